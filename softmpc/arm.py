@@ -1,0 +1,153 @@
+"""Physical parameters of a multi-segment soft bending arm (the paper's Table III).
+
+A :class:`SoftArm` is the one source of truth for the arm: the URDF, the viewer geometry
+and the dynamics are all derived from it. Everything is in SI units.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from softmpc.errors import InvalidParameterError, SoftMPCTypeError
+from softmpc.validation import as_vector, non_negative, positive
+
+__all__ = ["PAPER_ARM", "STANDARD_GRAVITY", "Segment", "SoftArm"]
+
+STANDARD_GRAVITY = 9.81
+"""Gravity used by the paper's reproduction [m/s²] (PAPER-NOTES item 10)."""
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One constant-curvature soft bending actuator.
+
+    Attributes:
+        length: arc length of the segment [m].
+        mass: mass of the segment, lumped at the chord midpoint [kg].
+        stiffness: bending stiffness K of eq. (2) [N·m/rad].
+        damping: bending damping D of eq. (2) [N·m·s/rad].
+        inertia: optional rotational inertia about z at the chord midpoint [kg·m²]
+            (0 in the paper's point-mass model).
+        radius: outer radius of the actuator, for visual geometry only [m]; it has no
+            effect on the dynamics.
+    """
+
+    length: float
+    mass: float
+    stiffness: float
+    damping: float
+    inertia: float = 0.0
+    radius: float = 0.008
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "length", positive(self.length, "segment length", "m"))
+        object.__setattr__(self, "mass", positive(self.mass, "segment mass", "kg"))
+        object.__setattr__(
+            self, "stiffness", non_negative(self.stiffness, "segment stiffness", "N·m/rad")
+        )
+        object.__setattr__(
+            self, "damping", non_negative(self.damping, "segment damping", "N·m·s/rad")
+        )
+        object.__setattr__(self, "inertia", non_negative(self.inertia, "segment inertia", "kg·m²"))
+        object.__setattr__(self, "radius", positive(self.radius, "segment radius", "m"))
+
+
+@dataclass(frozen=True)
+class SoftArm:
+    """A planar arm of constant-curvature segments, base at the origin pointing +y.
+
+    Attributes:
+        segments: the segments from base to tip (at least one).
+        gravity: gravity vector in the world frame [m/s²]; the arm bends in the x-y plane.
+    """
+
+    segments: tuple[Segment, ...]
+    gravity: tuple[float, float, float] = field(default=(0.0, -STANDARD_GRAVITY, 0.0))
+
+    def __post_init__(self) -> None:
+        segs = self.segments
+        if isinstance(segs, Segment) or not isinstance(segs, Sequence):
+            raise SoftMPCTypeError(
+                f"segments must be a sequence of Segment, got {type(segs).__name__}"
+            )
+        segs = tuple(segs)
+        if len(segs) < 1:
+            raise InvalidParameterError("segments must hold at least one Segment, got 0")
+        for i, seg in enumerate(segs):
+            if not isinstance(seg, Segment):
+                raise SoftMPCTypeError(f"segments[{i}] must be a Segment, got {type(seg).__name__}")
+        object.__setattr__(self, "segments", segs)
+        g = as_vector(self.gravity, "gravity", 3)
+        object.__setattr__(self, "gravity", (float(g[0]), float(g[1]), float(g[2])))
+
+    @property
+    def n_segments(self) -> int:
+        """Number of segments n (the dimension of q)."""
+        return len(self.segments)
+
+    @property
+    def lengths(self) -> np.ndarray:
+        """Segment lengths, shape (n,), [m]."""
+        return np.array([s.length for s in self.segments])
+
+    @property
+    def masses(self) -> np.ndarray:
+        """Segment masses, shape (n,), [kg]."""
+        return np.array([s.mass for s in self.segments])
+
+    @property
+    def stiffness(self) -> np.ndarray:
+        """Diagonal of K, shape (n,), [N·m/rad]."""
+        return np.array([s.stiffness for s in self.segments])
+
+    @property
+    def damping(self) -> np.ndarray:
+        """Diagonal of D, shape (n,), [N·m·s/rad]."""
+        return np.array([s.damping for s in self.segments])
+
+    @property
+    def inertias(self) -> np.ndarray:
+        """Rotational inertias at the chord midpoints, shape (n,), [kg·m²]."""
+        return np.array([s.inertia for s in self.segments])
+
+    @property
+    def total_length(self) -> float:
+        """Sum of the segment lengths [m]."""
+        return float(self.lengths.sum())
+
+    def scaled(self, *, mass: float = 1.0, stiffness: float = 1.0, damping: float = 1.0) -> SoftArm:
+        """A copy with every segment's mass, stiffness and damping scaled (model mismatch).
+
+        Args:
+            mass: factor on every mass (and inertia).
+            stiffness: factor on every stiffness.
+            damping: factor on every damping.
+        """
+        factors = {"mass": mass, "stiffness": stiffness, "damping": damping}
+        for name, value in factors.items():
+            positive(value, f"{name} scale")
+        segs = tuple(
+            Segment(
+                length=s.length,
+                mass=s.mass * mass,
+                stiffness=s.stiffness * stiffness,
+                damping=s.damping * damping,
+                inertia=s.inertia * mass,
+                radius=s.radius,
+            )
+            for s in self.segments
+        )
+        return SoftArm(segments=segs, gravity=self.gravity)
+
+
+PAPER_ARM = SoftArm(
+    segments=(
+        Segment(length=0.067, mass=0.020, stiffness=0.068, damping=0.0029),
+        Segment(length=0.077, mass=0.0251, stiffness=0.070, damping=0.0029),
+    ),
+    gravity=(0.0, -STANDARD_GRAVITY, 0.0),
+)
+"""The paper's two-segment arm, Table III in SI units, gravity along -y."""

@@ -1,0 +1,224 @@
+"""Constant-curvature kinematics of a planar multi-segment arm.
+
+Conventions (DESIGN.md, PAPER-NOTES items 1 and 10): the base sits at the origin with the
+arm pointing +y when straight; a positive bending angle q_i moves the segment's tip towards
++x and turns the frame clockwise by q_i. The segment transform is the position column of
+the paper's eq. (1) with the rotation R(-q_i), the rigid transform of a circular arc. The
+printed eq. (1) (rotation R(+q_i)) is kept only as :func:`paper_eq1_tip`.
+
+All functions are exact at q = 0: the factor ``sin(q/2)/q`` and its derivatives are
+evaluated by their Taylor series below :data:`SERIES_THRESHOLD`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc.arm import SoftArm
+from softmpc.validation import as_vector
+
+__all__ = [
+    "SERIES_THRESHOLD",
+    "arc_points",
+    "half_sinc",
+    "paper_eq1_tip",
+    "rotation",
+    "segment_frames",
+    "segment_transform",
+    "tip_jacobian",
+    "tip_orientation",
+    "tip_position",
+]
+
+SERIES_THRESHOLD = 0.25
+"""Below this |q| [rad], sin(q/2)/q and its derivatives come from their Taylor series.
+
+At 0.25 the series truncated after q^14 is exact to ~1e-25 and the closed forms lose at most
+~eps/q² ≈ 4e-15 relative, so both sides agree to machine precision at the switch.
+"""
+
+_N_TERMS = 8
+# sin(q/2)/q = sum_k c_k q^(2k), c_k = (-1)^k / (2^(2k+1) (2k+1)!)
+_COEFFS = np.array(
+    [(-1) ** k / (2 ** (2 * k + 1) * math.factorial(2 * k + 1)) for k in range(_N_TERMS)]
+)
+_POWERS = 2 * np.arange(_N_TERMS)
+
+
+def half_sinc(q: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """s(q) = sin(q/2)/q and its first two derivatives, elementwise, exact near 0.
+
+    L·s(q) is the length of each prismatic joint of the RPPR chain (eq. (4)), i.e. half the
+    chord of a segment of length L bent by q.
+
+    Args:
+        q: bending angles, any shape, [rad].
+
+    Returns:
+        (s, ds/dq, d²s/dq²), each of the shape of ``q``.
+    """
+    q = np.asarray(q, dtype=float)
+    small = np.abs(q) < SERIES_THRESHOLD
+    # Closed forms on the large side (the small side is masked out, so no 0/0 is used).
+    qs = np.where(small, 1.0, q)
+    sn, cs = np.sin(qs / 2.0), np.cos(qs / 2.0)
+    s = sn / qs
+    ds = cs / (2.0 * qs) - sn / qs**2
+    d2s = -sn / (4.0 * qs) - cs / qs**2 + 2.0 * sn / qs**3
+    if np.any(small):
+        qq = np.where(small, q, 0.0)[..., None]
+        s_ser = np.sum(_COEFFS * qq**_POWERS, axis=-1)
+        ds_ser = np.sum((_COEFFS * _POWERS)[1:] * qq ** (_POWERS[1:] - 1), axis=-1)
+        d2s_ser = np.sum(
+            (_COEFFS * _POWERS * (_POWERS - 1))[1:] * qq ** np.maximum(_POWERS[1:] - 2, 0),
+            axis=-1,
+        )
+        s = np.where(small, s_ser, s)
+        ds = np.where(small, ds_ser, ds)
+        d2s = np.where(small, d2s_ser, d2s)
+    return s, ds, d2s
+
+
+def rotation(angle: float) -> np.ndarray:
+    """The 2-D rotation matrix R(angle) (counter-clockwise for angle > 0)."""
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([[c, -s], [s, c]])
+
+
+def _arc_chord(q: float, length: float) -> np.ndarray:
+    """Tip of one segment in its base frame: L·[(1-cos q)/q, sin q/q] (eq. (1), column 3)."""
+    s, _, _ = half_sinc(q)
+    return 2.0 * length * float(s) * np.array([math.sin(q / 2.0), math.cos(q / 2.0)])
+
+
+def segment_transform(q: float, length: float) -> np.ndarray:
+    """Homogeneous 3x3 transform from a segment's base to its tip (the consistent arc).
+
+    Args:
+        q: bending angle [rad].
+        length: arc length [m].
+
+    Returns:
+        [[R(-q), p], [0, 1]] with p = L·[(1-cos q)/q, sin q/q].
+    """
+    T = np.eye(3)
+    T[:2, :2] = rotation(-q)
+    T[:2, 2] = _arc_chord(q, length)
+    return T
+
+
+def _frames(q: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    frames = np.empty((len(q) + 1, 3, 3))
+    frames[0] = np.eye(3)
+    for i, (qi, li) in enumerate(zip(q, lengths, strict=True)):
+        frames[i + 1] = frames[i] @ segment_transform(float(qi), float(li))
+    return frames
+
+
+def segment_frames(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
+    """World frames of every segment boundary, base first, tip last.
+
+    Args:
+        q: bending angles, shape (n,), [rad].
+        arm: the arm.
+
+    Returns:
+        Homogeneous transforms, shape (n+1, 3, 3).
+    """
+    qv = as_vector(q, "q", arm.n_segments)
+    return _frames(qv, arm.lengths)
+
+
+def tip_position(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
+    """Tip (x, y) of the arm in the world frame [m], consistent arc model.
+
+    Args:
+        q: bending angles, shape (n,), [rad].
+        arm: the arm.
+
+    Returns:
+        Shape (2,), [m].
+    """
+    return segment_frames(q, arm)[-1][:2, 2].copy()
+
+
+def tip_orientation(q: npt.ArrayLike, arm: SoftArm) -> float:
+    """Angle of the tip tangent, measured clockwise from +y [rad]: the sum of the q_i."""
+    return float(np.sum(as_vector(q, "q", arm.n_segments)))
+
+
+def tip_jacobian(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
+    """Analytic Jacobian d tip_position / dq, shape (2, n), [m/rad].
+
+    Column k is R(-φ_k) p_k'(q_k) + S⁻¹(tip - o_k), where φ_k is the base angle of
+    segment k, o_k its tip, and S⁻¹ turns a vector 90° clockwise: bending segment k turns
+    everything beyond it clockwise about o_k.
+    """
+    qv = as_vector(q, "q", arm.n_segments)
+    lengths = arm.lengths
+    frames = _frames(qv, lengths)
+    tip = frames[-1][:2, 2]
+    s, ds, _ = half_sinc(qv)
+    jac = np.empty((2, arm.n_segments))
+    for k, (qk, lk) in enumerate(zip(qv, lengths, strict=True)):
+        half = qk / 2.0
+        u = np.array([math.sin(half), math.cos(half)])
+        du = 0.5 * np.array([math.cos(half), -math.sin(half)])
+        dp_local = 2.0 * lk * (ds[k] * u + s[k] * du)
+        lever = tip - frames[k + 1][:2, 2]
+        jac[:, k] = frames[k][:2, :2] @ dp_local + np.array([lever[1], -lever[0]])
+    return jac
+
+
+def arc_points(q: npt.ArrayLike, arm: SoftArm, samples_per_segment: int = 16) -> np.ndarray:
+    """Points along the arm's backbone (each segment a circular arc), base to tip.
+
+    Args:
+        q: bending angles, shape (n,), [rad].
+        arm: the arm.
+        samples_per_segment: arc subdivisions per segment (>= 1).
+
+    Returns:
+        Shape (n·samples_per_segment + 1, 2), [m]; row k·samples_per_segment is the base
+        of segment k (the segment boundaries), the last row the tip.
+    """
+    qv = as_vector(q, "q", arm.n_segments)
+    lengths = arm.lengths
+    frames = _frames(qv, lengths)
+    fractions = np.arange(1, samples_per_segment + 1) / samples_per_segment
+    points = [frames[0][:2, 2]]
+    for k, (qk, lk) in enumerate(zip(qv, lengths, strict=True)):
+        # A sub-arc of fraction f of the segment has angle f·q and length f·L.
+        for f in fractions:
+            points.append(frames[k][:2, :2] @ _arc_chord(f * qk, f * lk) + frames[k][:2, 2])
+    return np.array(points)
+
+
+def paper_eq1_tip(q: npt.ArrayLike, lengths: npt.ArrayLike) -> np.ndarray:
+    """Tip (x, y) from the literal composition of the paper's printed eq. (1) [m].
+
+    This is the erratum of PAPER-NOTES item 1: eq. (1) pairs the arc's position column
+    (which bends towards +x) with the rotation R(+q) (which turns counter-clockwise), so it
+    is not the rigid transform of any arc. It reproduces the paper's target
+    (2.087, 141.397) mm at q = (0.35, 0.45) rad, L = (67, 77) mm, and is used for nothing
+    else; the model everywhere uses :func:`segment_transform`.
+
+    Args:
+        q: bending angles, shape (n,), [rad].
+        lengths: segment lengths, shape (n,), [m].
+
+    Returns:
+        Shape (2,), [m].
+    """
+    lv = as_vector(lengths, "lengths")
+    qv = as_vector(q, "q", lv.shape[0])
+    T = np.eye(3)
+    for qi, li in zip(qv, lv, strict=True):
+        Ti = np.eye(3)
+        Ti[:2, :2] = rotation(float(qi))
+        Ti[:2, 2] = _arc_chord(float(qi), float(li))
+        T = T @ Ti
+    return T[:2, 2].copy()

@@ -1,0 +1,90 @@
+"""The mapping from curvature space to the RPPR joint space, eqs. (4)-(5).
+
+Each segment's bending angle q_i maps to four rigid joint coordinates (PAPER-NOTES items 2
+and 3; both revolute joints carry +q_i/2, correcting the printed eq. (4)):
+
+    m_i(q_i) = [q_i/2,  L_i s(q_i),  L_i s(q_i),  q_i/2],   s(q) = sin(q/2)/q,
+
+stacked over the segments as in eq. (5). The mapping is separable, so its Jacobian J(q) is
+block diagonal with one 4x1 column per segment, and the velocity-product term of
+ξ̈ = J q̈ + J̇ q̇ is [0, L s'' q̇², L s'' q̇², 0] per segment.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc.kinematics import half_sinc
+from softmpc.validation import as_vector
+
+__all__ = ["JOINTS_PER_SEGMENT", "CurvatureMapping"]
+
+JOINTS_PER_SEGMENT = 4
+"""Rigid joints per segment in the RPPR chain (Table I)."""
+
+
+class CurvatureMapping:
+    """ξ = m(q), its Jacobian and J̇ q̇ for an arm with the given segment lengths.
+
+    Args:
+        lengths: segment arc lengths, shape (n,), [m].
+    """
+
+    def __init__(self, lengths: npt.ArrayLike) -> None:
+        self.lengths = as_vector(lengths, "lengths")
+        self.n = self.lengths.shape[0]
+        self.nxi = JOINTS_PER_SEGMENT * self.n
+        # Row and column of the one non-zero entry of J per rigid joint.
+        self._rows = np.arange(self.nxi)
+        self._cols = np.repeat(np.arange(self.n), JOINTS_PER_SEGMENT)
+
+    def _check(self, q: npt.ArrayLike, name: str = "q") -> np.ndarray:
+        return as_vector(q, name, self.n)
+
+    def joint_positions(self, q: npt.ArrayLike) -> np.ndarray:
+        """ξ = m(q), shape (4n,): [rad, m, m, rad] per segment (eqs. (4)-(5))."""
+        qv = self._check(q)
+        s, _, _ = half_sinc(qv)
+        return self._stack(qv / 2.0, self.lengths * s)
+
+    def jacobian_entries(self, q: npt.ArrayLike) -> np.ndarray:
+        """The non-zero entries of J(q) = dm/dq, shape (4n,) (entry k sits at row k)."""
+        qv = self._check(q)
+        _, ds, _ = half_sinc(qv)
+        return self._stack(np.full(self.n, 0.5), self.lengths * ds)
+
+    def jacobian(self, q: npt.ArrayLike) -> np.ndarray:
+        """J(q) = dm/dq, shape (4n, n), block diagonal."""
+        J = np.zeros((self.nxi, self.n))
+        J[self._rows, self._cols] = self.jacobian_entries(q)
+        return J
+
+    def velocity_product(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> np.ndarray:
+        """J̇(q, q̇) q̇, shape (4n,): the part of ξ̈ that does not depend on q̈."""
+        qv = self._check(q)
+        dqv = self._check(dq, "dq")
+        _, _, d2s = half_sinc(qv)
+        return self._stack(np.zeros(self.n), self.lengths * d2s * dqv**2)
+
+    def all_terms(
+        self, q: np.ndarray, dq: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """ξ, ξ̇ = J q̇, J̇ q̇ and the entries of J in one pass, for validated q, q̇.
+
+        The dynamics call this once per evaluation; inputs are not re-validated here.
+        """
+        s, ds, d2s = half_sinc(q)
+        xi = self._stack(q / 2.0, self.lengths * s)
+        jac = self._stack(np.full(self.n, 0.5), self.lengths * ds)
+        dxi = jac * np.repeat(dq, JOINTS_PER_SEGMENT)
+        acc = self._stack(np.zeros(self.n), self.lengths * d2s * dq**2)
+        return xi, dxi, acc, jac
+
+    def _stack(self, rev: np.ndarray, pri: np.ndarray) -> np.ndarray:
+        out = np.empty((self.n, JOINTS_PER_SEGMENT))
+        out[:, 0] = rev
+        out[:, 1] = pri
+        out[:, 2] = pri
+        out[:, 3] = rev
+        return out.reshape(-1)

@@ -1,0 +1,115 @@
+"""Validation of user input, shared by every public entry point.
+
+One function per kind of check, each raising the package's own error with a message that
+names the quantity, the expected and the actual value.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError, SoftMPCTypeError
+
+
+def as_vector(value: npt.ArrayLike, name: str, size: int | None = None) -> np.ndarray:
+    """Return ``value`` as a finite float vector, optionally of a given length.
+
+    Args:
+        value: the input; a scalar is accepted only when ``size`` is 1.
+        name: the quantity's name, used in error messages.
+        size: the required length, or None for any length.
+
+    Returns:
+        A new float64 array of shape (size,).
+
+    Raises:
+        SoftMPCTypeError: the value is not numeric.
+        ShapeError: the value is not a vector of the required length.
+        NonFiniteError: the value contains NaN or infinity.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise SoftMPCTypeError(
+            f"{name} must be numeric, got {type(value).__name__} {value!r}"
+        ) from exc
+    if size == 1 and arr.ndim == 0:
+        arr = arr.reshape(1)
+    expected = f"({size},)" if size is not None else "(n,)"
+    if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
+        raise ShapeError(f"{name} must have shape {expected}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def as_matrix(value: npt.ArrayLike, name: str, shape: tuple[int, int]) -> np.ndarray:
+    """Return ``value`` as a finite float matrix of the given shape.
+
+    Raises:
+        SoftMPCTypeError, ShapeError, NonFiniteError: as :func:`as_vector`.
+    """
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise SoftMPCTypeError(
+            f"{name} must be numeric, got {type(value).__name__} {value!r}"
+        ) from exc
+    if arr.shape != shape:
+        raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise NonFiniteError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def as_real(value: object, name: str) -> float:
+    """Return ``value`` as a finite Python float.
+
+    Raises:
+        SoftMPCTypeError: the value is not a real number (strings such as ``"67 mm"`` too).
+        NonFiniteError: the value is NaN or infinite.
+    """
+    if isinstance(value, bool) or not isinstance(value, numbers.Real):
+        if isinstance(value, np.ndarray) and value.shape == ():
+            value = value.item()
+        else:
+            raise SoftMPCTypeError(
+                f"{name} must be a real number in SI units, got {type(value).__name__} {value!r}"
+            )
+    x = float(value)  # type: ignore[arg-type]  # checked numbers.Real above
+    if not math.isfinite(x):
+        raise NonFiniteError(f"{name} must be finite, got {x}")
+    return x
+
+
+def positive(value: object, name: str, unit: str = "") -> float:
+    """Return ``value`` as a float, requiring it to be finite and > 0."""
+    x = as_real(value, name)
+    if x <= 0.0:
+        raise InvalidParameterError(f"{name} must be > 0{_unit(unit)}, got {x}")
+    return x
+
+
+def non_negative(value: object, name: str, unit: str = "") -> float:
+    """Return ``value`` as a float, requiring it to be finite and >= 0."""
+    x = as_real(value, name)
+    if x < 0.0:
+        raise InvalidParameterError(f"{name} must be >= 0{_unit(unit)}, got {x}")
+    return x
+
+
+def positive_int(value: object, name: str) -> int:
+    """Return ``value`` as an int, requiring it to be an integer >= 1."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise SoftMPCTypeError(f"{name} must be an integer >= 1, got {value!r}")
+    if int(value) < 1:
+        raise InvalidParameterError(f"{name} must be an integer >= 1, got {value}")
+    return int(value)
+
+
+def _unit(unit: str) -> str:
+    return f" [{unit}]" if unit else ""
