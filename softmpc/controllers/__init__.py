@@ -1,0 +1,5 @@
+"""Controllers: one class per file, all with the interface of :class:`Controller`."""
+
+from softmpc.controllers.base import Controller, Reference
+
+__all__ = ["Controller", "Reference"]
