@@ -1,0 +1,470 @@
+"""The ``softmpc`` command: a thin layer over the library.
+
+Each subcommand is three things, so adding one touches nothing else:
+
+* ``add_<name>_parser(subparsers)``: builds the subcommand's parser with
+  :func:`add_command_parser` (which adds the common ``--arm`` and ``--debug`` options);
+* ``_run_<name>(args) -> int``: does the work and returns the exit code;
+* one entry ``"<name>": (add_<name>_parser, _run_<name>)`` in :data:`COMMANDS`.
+
+Exit codes: 0 success; 2 bad usage or bad input (every argparse error and every
+:class:`softmpc.SoftMPCError` becomes one line on stderr, no traceback); 1 anything else
+(one line and a hint to use ``--debug``, which shows the traceback); 130 on Ctrl-C.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import traceback
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+import numpy as np
+
+from softmpc.arm import PAPER_ARM, SoftArm
+from softmpc.errors import OutputExistsError, SoftMPCError
+
+__all__ = ["COMMANDS", "add_command_parser", "get_argument_parser", "main"]
+
+PROG = "softmpc"
+
+Subparsers = Any  # argparse's _SubParsersAction is private; this is what add_parser is called on
+AddParser = Callable[[Subparsers], argparse.ArgumentParser]
+RunCommand = Callable[[argparse.Namespace], int]
+
+
+class UsageError(Exception):
+    """A command-line usage error (raised by the parser instead of exiting)."""
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are exceptions, so main() prints one line."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{self.prog}: error: {message}")
+
+
+def _common_options() -> argparse.ArgumentParser:
+    # default=SUPPRESS: a subcommand's option must not overwrite the same option given
+    # before the subcommand (softmpc --debug info == softmpc info --debug).
+    common = _ArgumentParser(add_help=False)
+    common.add_argument(
+        "--arm",
+        type=Path,
+        metavar="FILE",
+        default=argparse.SUPPRESS,
+        help="the arm as a TOML file (default: the paper's Table III arm)",
+    )
+    common.add_argument(
+        "--debug",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="show the full traceback on errors",
+    )
+    return common
+
+
+def add_command_parser(
+    subparsers: Subparsers, name: str, help: str, description: str | None = None
+) -> argparse.ArgumentParser:
+    """Add a subcommand with the common options (``--arm FILE``, ``--debug``).
+
+    Args:
+        subparsers: what ``parser.add_subparsers()`` returned.
+        name: the subcommand's name.
+        help: one line for ``softmpc --help``.
+        description: the subcommand's ``--help`` text (default: ``help``).
+
+    Returns:
+        The subcommand's parser, to add its own options to.
+    """
+    parser: argparse.ArgumentParser = subparsers.add_parser(
+        name,
+        help=help,
+        description=description or help,
+        parents=[_common_options()],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
+    return parser
+
+
+def load_arm_option(args: argparse.Namespace) -> SoftArm:
+    """The arm named by ``--arm FILE``, or the paper's arm when the option is absent."""
+    path = getattr(args, "arm", None)
+    if path is None:
+        return PAPER_ARM
+    from softmpc.config import load_arm
+
+    return load_arm(path)
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not np.isfinite(value) or value <= 0.0:
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def _add_simulation_options(parser: argparse.ArgumentParser, t_final_help: str) -> None:
+    parser.add_argument(
+        "--t-final", type=_positive_float, default=3.0, metavar="S", help=t_final_help
+    )
+    parser.add_argument(
+        "--physics-dt",
+        type=_positive_float,
+        default=None,
+        metavar="S",
+        help="plant integration step [s] (default: the simulation's own choice)",
+    )
+
+
+def _progress_wanted() -> bool:
+    return sys.stderr.isatty() and sys.stdout.isatty()
+
+
+# --- reproduce -------------------------------------------------------------------------
+
+
+def add_reproduce_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """``softmpc reproduce``: the paper's Figs. 4-11, metrics.json, metrics.md, replays."""
+    parser = add_command_parser(
+        subparsers,
+        "reproduce",
+        help="reproduce the paper: both scenarios x both controllers, figures 4-11, metrics",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=Path("results"), metavar="DIR", help="output folder"
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="replace an existing output folder when done"
+    )
+    _add_simulation_options(parser, "simulated time of each scenario [s] (the paper's: 3)")
+    parser.add_argument("--no-replay", action="store_true", help="skip the HTML replays (faster)")
+    return parser
+
+
+def _run_reproduce(args: argparse.Namespace) -> int:
+    from softmpc import reproduce
+
+    arm = load_arm_option(args)
+    with _Progress(enabled=_progress_wanted(), total=reproduce.step_count()) as bar:
+        report = reproduce.reproduce(
+            args.out,
+            arm=arm,
+            t_final=args.t_final,
+            physics_dt=args.physics_dt,
+            force=args.force,
+            replays=not args.no_replay,
+            progress=bar.step,
+        )
+    print(f"wrote {len(report.files)} files to {report.out}/:")
+    for path in report.files:
+        print(f"  {path.relative_to(report.out)}")
+    for note in report.notes:
+        print(f"note: {note}")
+    print()
+    print(report.markdown)
+    return 0
+
+
+class _Progress:
+    """A tqdm bar on a terminal, nothing otherwise; ``step(label)`` advances it."""
+
+    def __init__(self, *, enabled: bool, total: int) -> None:
+        self._bar: Any = None
+        if enabled:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, unit="step", file=sys.stderr, leave=False)
+
+    def step(self, label: str) -> None:
+        if self._bar is not None:
+            self._bar.set_description(label)
+            self._bar.update(1)
+
+    def __enter__(self) -> _Progress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.close()
+
+
+# --- run -------------------------------------------------------------------------------
+
+
+def add_run_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """``softmpc run``: one scenario with one controller."""
+    from softmpc.reproduce import CONTROLLERS, SCENARIOS
+
+    parser = add_command_parser(
+        subparsers, "run", help="one closed-loop run: a scenario with a controller"
+    )
+    parser.add_argument("--scenario", required=True, choices=sorted(SCENARIOS))
+    parser.add_argument("--controller", required=True, choices=sorted(CONTROLLERS))
+    _add_simulation_options(parser, "simulated time [s]")
+    parser.add_argument(
+        "--out", type=Path, metavar="DIR", help="save the result (.npz) and its figures here"
+    )
+    parser.add_argument("--html", type=Path, metavar="FILE", help="write an HTML replay")
+    parser.add_argument(
+        "--force", action="store_true", help="replace an existing --out folder or --html file"
+    )
+    return parser
+
+
+def _run_run(args: argparse.Namespace) -> int:
+    from softmpc import reproduce
+
+    arm = load_arm_option(args)
+    # Refuse existing outputs before simulating, not after.
+    for dest in (args.out, args.html):
+        if dest is not None and dest.exists() and not args.force:
+            raise OutputExistsError(f"{dest} exists already; refusing to overwrite it")
+    result = reproduce.run_scenario(
+        args.scenario,
+        args.controller,
+        arm=arm,
+        t_final=args.t_final,
+        physics_dt=args.physics_dt,
+    )
+    metrics = reproduce.result_metrics(result)
+    print(f"{args.scenario} / {args.controller}, t_final = {args.t_final:g} s:")
+    print(json.dumps(metrics, indent=2))
+    if args.out is not None:
+        files = reproduce.write_run(result, arm, args.out, name=args.scenario, force=args.force)
+        print(f"wrote {', '.join(str(f) for f in files)}")
+    if args.html is not None:
+        path = reproduce.write_replay_file(result, arm, args.html, force=args.force)
+        print(f"wrote {path}")
+    return 0
+
+
+# --- urdf ------------------------------------------------------------------------------
+
+
+def add_urdf_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """``softmpc urdf``: the URDF of the arm's rigid RPPR equivalent."""
+    parser = add_command_parser(
+        subparsers, "urdf", help="write the URDF of the arm's rigid RPPR equivalent"
+    )
+    parser.add_argument("--out", type=Path, metavar="FILE", help="file to write (default: stdout)")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out file")
+    return parser
+
+
+def _run_urdf(args: argparse.Namespace) -> int:
+    from softmpc.output import staged_file
+    from softmpc.urdf import build_urdf
+
+    text = build_urdf(load_arm_option(args))
+    if args.out is None:
+        sys.stdout.write(text)
+        return 0
+    with staged_file(args.out, force=args.force) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    print(f"wrote {args.out}")
+    return 0
+
+
+# --- info ------------------------------------------------------------------------------
+
+
+def add_info_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """``softmpc info``: the model's summary."""
+    return add_command_parser(
+        subparsers,
+        "info",
+        help="the arm's summary: segments, rigid DOFs, M(0), time constants, stable step",
+    )
+
+
+def _run_info(args: argparse.Namespace) -> int:
+    from softmpc.dynamics import CurvatureDynamics
+
+    arm = load_arm_option(args)
+    dyn = CurvatureDynamics(arm)
+    source = getattr(args, "arm", None) or "the paper's arm (Table III)"
+    print(f"arm: {source}")
+    print(f"gravity [m/s²]: {list(arm.gravity)}")
+    print(_segment_table(arm))
+    print(f"curvature DOFs n: {dyn.n}; rigid RPPR equivalent DOFs (4n): {dyn.rigid_dof}")
+    print("M(q = 0) [kg·m²]:")
+    for row in dyn.mass_matrix(np.zeros(dyn.n)):
+        print("  " + "  ".join(f"{x:12.6e}" for x in row))
+    fastest, max_step = _linear_modes(dyn)
+    print(f"fastest time constant of the plant at q = 0: {fastest:.4g} s")
+    print(
+        f"largest stable Dormand-Prince 5 physics step at q = 0: {max_step:.4g} s"
+        f" (the paper's 1 ms step is {'stable' if max_step > 1e-3 else 'unstable'})"
+    )
+    return 0
+
+
+def _segment_table(arm: SoftArm) -> str:
+    header = (
+        "segment  length [m]  mass [kg]  stiffness [N·m/rad]  damping [N·m·s/rad]  inertia [kg·m²]"
+    )
+    rows = [header]
+    for i, s in enumerate(arm.segments, start=1):
+        rows.append(
+            f"{i:>7}  {s.length:>10.4g}  {s.mass:>9.4g}  {s.stiffness:>19.4g}  "
+            f"{s.damping:>19.4g}  {s.inertia:>15.4g}"
+        )
+    return "\n".join(rows)
+
+
+def _linear_modes(dyn: Any) -> tuple[float, float]:
+    """(fastest time constant [s], largest stable DP5 step [s]) of the plant at q = 0.
+
+    The linearisation at rest, x = (q, q̇): A = [[0, I], [-M⁻¹ (K + ∂g/∂q), -M⁻¹ D]], with
+    K + ∂g/∂q = ∂h/∂q and D = ∂h/∂q̇ at (0, 0) by central differences of the bias h.
+    """
+    from softmpc.integrators import dp5_stable_step
+
+    n = dyn.n
+    zero = np.zeros(n)
+    step = 1e-6
+    eye = np.eye(n)
+    stiffness = np.column_stack(
+        [(dyn.bias(step * e, zero) - dyn.bias(-step * e, zero)) / (2 * step) for e in eye]
+    )
+    damping = np.column_stack(
+        [(dyn.bias(zero, step * e) - dyn.bias(zero, -step * e)) / (2 * step) for e in eye]
+    )
+    m_inv = np.linalg.inv(dyn.mass_matrix(zero))
+    a = np.block([[np.zeros((n, n)), eye], [-m_inv @ stiffness, -m_inv @ damping]])
+    eigenvalues = np.linalg.eigvals(a)
+    decay = np.abs(eigenvalues.real)
+    fastest = float(1.0 / decay.max()) if decay.max() > 0.0 else float("inf")
+    return fastest, dp5_stable_step(eigenvalues)
+
+
+# --- view ------------------------------------------------------------------------------
+
+
+def add_view_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """``softmpc view``: simulate, then play the run in a live meshcat viewer."""
+    from softmpc.reproduce import CONTROLLERS, SCENARIOS
+
+    parser = add_command_parser(
+        subparsers, "view", help="simulate a run and play it in the live meshcat viewer"
+    )
+    parser.add_argument("--scenario", default="ramp", choices=sorted(SCENARIOS))
+    parser.add_argument("--controller", default="mpc", choices=sorted(CONTROLLERS))
+    _add_simulation_options(parser, "simulated time [s]")
+    parser.add_argument("--loop", action="store_true", help="replay until Ctrl-C")
+    parser.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed")
+    return parser
+
+
+def _run_view(args: argparse.Namespace) -> int:
+    from softmpc import reproduce
+
+    arm = load_arm_option(args)
+    try:
+        from softmpc.viewer import LiveViewer
+    except ImportError as exc:
+        raise SoftMPCError(f"the live viewer is not available: {exc}") from exc
+    result = reproduce.run_scenario(
+        args.scenario, args.controller, arm=arm, t_final=args.t_final, physics_dt=args.physics_dt
+    )
+    try:
+        with LiveViewer(arm) as viewer:
+            print(f"viewer: {viewer.url}  (Ctrl-C to stop)", flush=True)
+            viewer.play(result, speed=args.speed, loop=args.loop)
+    except KeyboardInterrupt:
+        print("stopped", file=sys.stderr)
+        return 130
+    return 0
+
+
+# --- the registry and main --------------------------------------------------------------
+
+COMMANDS: dict[str, tuple[AddParser, RunCommand]] = {
+    # reproduce, run and view are registered once the simulation modules have landed.
+    "urdf": (add_urdf_parser, _run_urdf),
+    "info": (add_info_parser, _run_info),
+}
+"""Subcommand name -> (function adding its parser, function running it)."""
+
+
+def get_argument_parser() -> argparse.ArgumentParser:
+    """The ``softmpc`` parser with every subcommand of :data:`COMMANDS`."""
+    from softmpc import __version__
+
+    parser = _ArgumentParser(
+        prog=PROG,
+        description="softmpc: model-based control of multi-segment soft bending actuators.",
+    )
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show the full traceback on errors")
+    parser.add_argument("--arm", type=Path, metavar="FILE", help="the arm as a TOML file")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for add_parser, run in COMMANDS.values():
+        add_parser(subparsers).set_defaults(run=run)
+    return parser
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text or type(exc).__name__
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the ``softmpc`` command.
+
+    Args:
+        argv: the arguments without the program name (default: ``sys.argv[1:]``).
+
+    Returns:
+        The exit code: 0 success, 2 bad usage or input, 1 other errors, 130 interrupted.
+    """
+    argv = list(sys.argv[1:] if argv is None else argv)
+    debug = "--debug" in argv
+    try:
+        parser = get_argument_parser()
+        args = parser.parse_args(argv)
+    except UsageError as exc:
+        print(f"{_one_line(exc)} (see {PROG} --help)", file=sys.stderr)
+        return 2
+    except SystemExit as exc:  # --help and --version exit through argparse
+        return exc.code if isinstance(exc.code, int) else 0
+    try:
+        code: int = args.run(args)
+        return code
+    except KeyboardInterrupt:
+        print(f"{PROG}: interrupted", file=sys.stderr)
+        return 130
+    except OutputExistsError as exc:
+        _report(exc, debug)
+        hint = "" if getattr(args, "force", True) else " (use --force to replace it)"
+        print(f"{PROG}: error: {_one_line(exc)}{hint}", file=sys.stderr)
+        return 2
+    except SoftMPCError as exc:
+        _report(exc, debug)
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        _report(exc, debug)
+        print(
+            f"{PROG}: internal error: {type(exc).__name__}: {_one_line(exc)}"
+            f"{'' if debug else ' (run again with --debug for the traceback)'}",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _report(exc: BaseException, debug: bool) -> None:
+    if debug:
+        traceback.print_exception(type(exc), exc, exc.__traceback__, file=sys.stderr)
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
