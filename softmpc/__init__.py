@@ -7,6 +7,7 @@ meshcat viewer. See DESIGN in docs/ for the map.
 """
 
 from softmpc.arm import PAPER_ARM, Segment, SoftArm
+from softmpc.controllers import AnalyticMPC
 from softmpc.dynamics import CurvatureDynamics
 from softmpc.errors import (
     ConfigError,
@@ -36,6 +37,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "PAPER_ARM",
+    "AnalyticMPC",
     "ConfigError",
     "ControllerError",
     "CurvatureDynamics",
