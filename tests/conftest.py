@@ -1,4 +1,4 @@
-"""Shared pytest fixtures."""
+"""Shared fixtures."""
 
 import numpy as np
 import pytest
@@ -6,5 +6,5 @@ import pytest
 
 @pytest.fixture
 def rng() -> np.random.Generator:
-    """A seeded generator: every random test case is reproducible."""
+    """A seeded random generator, so random cases are reproducible."""
     return np.random.default_rng(20261212)
