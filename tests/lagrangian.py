@@ -80,7 +80,7 @@ def _series_evaluator(coefficient: Callable[[int], mpmath.mpf]) -> Callable[...,
 
     def evaluate(order: object, q: object) -> mpmath.mpf:
         # The lambdified expressions call each (k, q) many times: evaluate it once.
-        return cached(int(order), mpmath.mpf(q), mpmath.mp.dps)  # type: ignore[call-overload,arg-type]
+        return cached(int(order), mpmath.mpf(q), mpmath.mp.dps)
 
     return evaluate
 
