@@ -22,10 +22,11 @@ from __future__ import annotations
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg.lapack import dposv
 
 from softmpc.controllers.base import Reference
 from softmpc.controllers.prediction import DynamicsModel, TaylorPrediction, reference_samples
-from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
+from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError, SolverError
 from softmpc.validation import as_matrix, as_real, as_vector
 
 __all__ = ["AnalyticMPC"]
@@ -93,12 +94,7 @@ class AnalyticMPC:
         self._input_hessian = self.psi_tau.T @ self.psi_tau  # R = Ψ_τᵀΨ_τ, (mn, mn)
         # R H = R (1_m ⊗ I_n) h: the column sums of R's block columns.
         self._input_bias = self._input_hessian @ np.kron(np.ones((m, 1)), np.eye(n))
-        # Index arrays that scatter M into the diagonal blocks of 𝕄 = blockdiag(M, …, M).
-        blocks = np.arange(m)[:, None, None] * n
-        rows = blocks + np.arange(n)[None, :, None]
-        cols = blocks + np.arange(n)[None, None, :]
-        self._block_rows = np.broadcast_to(rows, (m, n, n)).reshape(-1)
-        self._block_cols = np.broadcast_to(cols, (m, n, n)).reshape(-1)
+        self._block_index = np.arange(m)
         self.last_objective: float | None = None
         self._last_state: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -106,12 +102,10 @@ class AnalyticMPC:
 
     def _block_mass(self, M: np.ndarray) -> np.ndarray:
         """𝕄 = blockdiag(M, …, M), shape (mn, mn)."""
-        mn = self.prediction.control_horizon * self.n
-        block = np.zeros((mn, mn))
-        block[self._block_rows, self._block_cols] = np.tile(
-            M.reshape(-1), self.prediction.control_horizon
-        )
-        return block
+        m, n = self.prediction.control_horizon, self.n
+        block = np.zeros((m, n, m, n))
+        block[self._block_index, :, self._block_index, :] = M
+        return block.reshape(m * n, m * n)
 
     def _reduced_hessian(self, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """P' = Δt⁴ AᵀWA + 𝕄 R 𝕄 (so that P = 𝐌 P' 𝐌, eq. 21) and 𝕄."""
@@ -140,16 +134,16 @@ class AnalyticMPC:
         Raises:
             ControllerError: the reference returned a wrong shape or a non-finite value.
         """
-        qv, dqv = self._state(q, dq)
         pred = self.prediction
+        M, h = self.model.mass_matrix_and_bias(q, dq)  # validates q and dq
+        qv, dqv = np.array(q, dtype=float), np.array(dq, dtype=float)
         desired = reference_samples(reference, as_real(t, "t"), self.dt, pred.horizon, self.n)
-        M, h = self.model.mass_matrix_and_bias(qv, dqv)
         hessian, block = self._reduced_hessian(M)
         # d = Q_d − I_a q − I_b q̇; in acceleration form E = d + Δt² A𝐌H (eq. 24) is implicit.
         d = (desired - pred.free_response(qv, dqv)).reshape(-1)
         rhs = self._tracking_gain @ d - block @ (self._input_bias @ h)
-        acc = np.linalg.solve(hessian, rhs)  # predicted accelerations 𝐌(T* − H)
-        inputs = block @ acc + np.tile(h, pred.control_horizon)  # T* of eq. (25)
+        acc = _solve_positive_definite(hessian, rhs)  # predicted accelerations 𝐌(T* − H)
+        inputs = (acc.reshape(pred.control_horizon, self.n) @ M + h).reshape(-1)  # T*, eq. (25)
         tracking = self._psi_q_acc @ acc - self.psi_q @ d
         effort = self.psi_tau @ inputs
         self.last_objective = float(tracking @ tracking + effort @ effort)
@@ -172,7 +166,7 @@ class AnalyticMPC:
         qv, dqv = self._state(q, dq)
         M, _ = self.model.mass_matrix_and_bias(qv, dqv)
         hessian, _ = self._reduced_hessian(M)
-        first = np.linalg.solve(hessian, self._tracking_gain)[: self.n]
+        first = _solve_positive_definite(hessian, self._tracking_gain)[: self.n]
         result: np.ndarray = M @ first
         return result
 
@@ -197,7 +191,10 @@ class AnalyticMPC:
         M, _ = self.model.mass_matrix_and_bias(qv, dqv)
         hessian, _ = self._reduced_hessian(M)
         # M⁻¹ k_mpc = [P'⁻¹ Δt² AᵀW]₀, so no inverse of M is needed.
-        x = np.linalg.solve(hessian, self._tracking_gain)[: self.n] @ self.prediction.velocity
+        x = (
+            _solve_positive_definite(hessian, self._tracking_gain)[: self.n]
+            @ self.prediction.velocity
+        )
         return np.linalg.eigvalsh(0.5 * (x + x.T))
 
     def predict(self, q: npt.ArrayLike, dq: npt.ArrayLike, inputs: npt.ArrayLike) -> np.ndarray:
@@ -223,6 +220,21 @@ class AnalyticMPC:
             f"AnalyticMPC(n={self.n}, dt={self.dt}, horizon={pred.horizon}, "
             f"control_horizon={pred.control_horizon})"
         )
+
+
+def _solve_positive_definite(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """x = matrix⁻¹ rhs by Cholesky (LAPACK dposv: no wrapper overhead for tiny systems).
+
+    Raises:
+        SolverError: the matrix is not positive definite (M(q) of the model is not).
+    """
+    _, x, info = dposv(matrix, rhs)
+    if info != 0:
+        raise SolverError(
+            f"the MPC Hessian P' must be positive definite, Cholesky failed (LAPACK info {info})"
+        )
+    result: np.ndarray = x
+    return result
 
 
 def _weight_matrix(value: npt.ArrayLike, name: str, blocks: int, n: int, per: str) -> np.ndarray:

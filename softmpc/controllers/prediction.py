@@ -23,7 +23,13 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.controllers.base import Reference
-from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
+from softmpc.errors import (
+    ControllerError,
+    InvalidParameterError,
+    NonFiniteError,
+    ShapeError,
+    SoftMPCTypeError,
+)
 from softmpc.validation import as_matrix, as_vector, positive, positive_int
 
 __all__ = ["DynamicsModel", "TaylorPrediction", "acceleration_coefficients", "reference_samples"]
@@ -120,14 +126,19 @@ def reference_samples(
     Raises:
         ControllerError: the reference returned a value of the wrong shape or non-finite.
     """
-    rows = np.empty((horizon, n))
-    for j in range(horizon):
-        tj = t + (j + 1) * dt
+    times = t + dt * np.arange(1, horizon + 1)
+    try:
+        rows = np.array([reference(float(tj)) for tj in times], dtype=float)
+    except (TypeError, ValueError):
+        rows = np.empty(0)  # ragged or non-numeric: the per-sample check below names it
+    if rows.shape == (horizon, n) and np.isfinite(rows).all():
+        return rows
+    for tj in times:
         try:
-            rows[j] = as_vector(reference(tj), "reference(t)", n)
-        except (ShapeError, NonFiniteError) as exc:
+            as_vector(reference(float(tj)), "reference(t)", n)
+        except (ShapeError, NonFiniteError, SoftMPCTypeError) as exc:
             raise ControllerError(f"reference at t = {tj:.6g} s: {exc}") from exc
-    return rows
+    raise ControllerError(f"reference returned inconsistent values over t = {times.tolist()} s")
 
 
 def _horizons(horizon: int, control_horizon: int) -> tuple[int, int]:
