@@ -238,7 +238,13 @@ def _run_run(args: argparse.Namespace) -> int:
     print(f"{args.scenario} / {args.controller}, t_final = {args.t_final:g} s:")
     print(json.dumps(metrics, indent=2))
     if args.out is not None:
-        files = reproduce.write_run(result, arm, args.out, name=args.scenario, force=args.force)
+        files = reproduce.write_run(
+            result,
+            args.out,
+            name=f"{args.scenario}_{args.controller}",
+            label=args.controller,
+            force=args.force,
+        )
         print(f"wrote {', '.join(str(f) for f in files)}")
     if args.html is not None:
         path = reproduce.write_replay_file(result, arm, args.html, force=args.force)
@@ -287,6 +293,7 @@ def add_info_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 def _run_info(args: argparse.Namespace) -> int:
     from softmpc.dynamics import CurvatureDynamics
+    from softmpc.simulation import default_physics_step, fastest_time_constant, max_stable_step
 
     arm = load_arm_option(args)
     dyn = CurvatureDynamics(arm)
@@ -298,12 +305,14 @@ def _run_info(args: argparse.Namespace) -> int:
     print("M(q = 0) [kg·m²]:")
     for row in dyn.mass_matrix(np.zeros(dyn.n)):
         print("  " + "  ".join(f"{x:12.6e}" for x in row))
-    fastest, max_step = _linear_modes(dyn)
+    fastest = fastest_time_constant(dyn, np.zeros(dyn.n))
+    max_step = max_stable_step(dyn, np.zeros(dyn.n))
     print(f"fastest time constant of the plant at q = 0: {fastest:.4g} s")
     print(
         f"largest stable Dormand-Prince 5 physics step at q = 0: {max_step:.4g} s"
         f" (the paper's 1 ms step is {'stable' if max_step > 1e-3 else 'unstable'})"
     )
+    print(f"default physics step of softmpc.simulate: {default_physics_step(dyn):.4g} s")
     return 0
 
 
@@ -318,32 +327,6 @@ def _segment_table(arm: SoftArm) -> str:
             f"{s.damping:>19.4g}  {s.inertia:>15.4g}"
         )
     return "\n".join(rows)
-
-
-def _linear_modes(dyn: Any) -> tuple[float, float]:
-    """(fastest time constant [s], largest stable DP5 step [s]) of the plant at q = 0.
-
-    The linearisation at rest, x = (q, q̇): A = [[0, I], [-M⁻¹ (K + ∂g/∂q), -M⁻¹ D]], with
-    K + ∂g/∂q = ∂h/∂q and D = ∂h/∂q̇ at (0, 0) by central differences of the bias h.
-    """
-    from softmpc.integrators import dp5_stable_step
-
-    n = dyn.n
-    zero = np.zeros(n)
-    step = 1e-6
-    eye = np.eye(n)
-    stiffness = np.column_stack(
-        [(dyn.bias(step * e, zero) - dyn.bias(-step * e, zero)) / (2 * step) for e in eye]
-    )
-    damping = np.column_stack(
-        [(dyn.bias(zero, step * e) - dyn.bias(zero, -step * e)) / (2 * step) for e in eye]
-    )
-    m_inv = np.linalg.inv(dyn.mass_matrix(zero))
-    a = np.block([[np.zeros((n, n)), eye], [-m_inv @ stiffness, -m_inv @ damping]])
-    eigenvalues = np.linalg.eigvals(a)
-    decay = np.abs(eigenvalues.real)
-    fastest = float(1.0 / decay.max()) if decay.max() > 0.0 else float("inf")
-    return fastest, dp5_stable_step(eigenvalues)
 
 
 # --- view ------------------------------------------------------------------------------
@@ -385,12 +368,112 @@ def _run_view(args: argparse.Namespace) -> int:
     return 0
 
 
+# --- sweep -----------------------------------------------------------------------------
+
+
+def _non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def add_sweep_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """``softmpc sweep``: a parameter sweep / Monte Carlo study on Dask (docs/sweeps.md)."""
+    parser = add_command_parser(
+        subparsers,
+        "sweep",
+        help="run a sweep or Monte Carlo study (TOML) on a local Dask cluster or a scheduler",
+    )
+    parser.add_argument("study", type=Path, metavar="STUDY.toml", help="the study file")
+    parser.add_argument(
+        "--out", type=Path, metavar="DIR", help="output folder (default: results/<study file name>)"
+    )
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument(
+        "--scheduler", metavar="ADDRESS", help="an existing Dask scheduler, e.g. tcp://host:8786"
+    )
+    where.add_argument(
+        "--workers",
+        type=_non_negative_int,
+        metavar="N",
+        help="worker processes of the local cluster (default: one per core; 0: serial)",
+    )
+    where.add_argument("--serial", action="store_true", help="run in this process (= --workers 0)")
+    journal = parser.add_mutually_exclusive_group()
+    journal.add_argument(
+        "--resume", action="store_true", help="continue the journal in --out: run missing points"
+    )
+    journal.add_argument(
+        "--force", action="store_true", help="discard an existing journal in --out and start over"
+    )
+    return parser
+
+
+def _run_sweep(args: argparse.Namespace) -> int:
+    import contextlib
+    import dataclasses
+
+    from softmpc import sweep
+
+    study = sweep.load_study(args.study)
+    if getattr(args, "arm", None) is not None:
+        study = dataclasses.replace(study, arm=load_arm_option(args))
+    out = args.out if args.out is not None else Path("results") / args.study.stem
+    workers = 0 if args.serial else args.workers
+    with contextlib.ExitStack() as stack:
+        bar: list[_Progress] = []
+
+        def on_start(todo: int, total: int) -> None:
+            print(f"{study.name}: {todo} of {total} points to run, output in {out}/", flush=True)
+            bar.append(stack.enter_context(_Progress(enabled=_progress_wanted(), total=todo)))
+
+        def on_row(row: dict[str, Any]) -> None:
+            bar[0].step(f"{row['controller']} #{row['index']}")
+
+        try:
+            outcome = sweep.run_study(
+                study,
+                out,
+                workers=workers,
+                scheduler=args.scheduler,
+                resume=args.resume,
+                force=args.force,
+                on_row=on_row,
+                on_start=on_start,
+            )
+        except KeyboardInterrupt:
+            stack.close()
+            print(
+                f"{PROG}: interrupted; finished points are in {out / sweep.JOURNAL_NAME}, "
+                "continue with --resume",
+                file=sys.stderr,
+            )
+            return 130
+    rate = outcome.n_run / outcome.elapsed if outcome.elapsed > 0 else float("nan")
+    print(
+        f"ran {outcome.n_run} points in {outcome.elapsed:.1f} s ({rate:.2f} simulations/s); "
+        f"{len(outcome.rows)} rows, {outcome.n_failed} failed"
+    )
+    for path in outcome.files.values():
+        print(f"wrote {path}")
+    print()
+    print(sweep.summary_markdown(sweep.summarize(study, outcome.rows)))
+    return 0
+
+
 # --- the registry and main --------------------------------------------------------------
 
 COMMANDS: dict[str, tuple[AddParser, RunCommand]] = {
-    # reproduce, run and view are registered once the simulation modules have landed.
+    "reproduce": (add_reproduce_parser, _run_reproduce),
+    "run": (add_run_parser, _run_run),
     "urdf": (add_urdf_parser, _run_urdf),
     "info": (add_info_parser, _run_info),
+    "sweep": (add_sweep_parser, _run_sweep),
+    "view": (add_view_parser, _run_view),
 }
 """Subcommand name -> (function adding its parser, function running it)."""
 

@@ -24,7 +24,7 @@ __all__ = ["staged_directory", "staged_file"]
 def _refuse_existing(dest: Path, force: bool, kind: str) -> None:
     if dest.exists() and not force:
         raise OutputExistsError(
-            f"{kind} {dest} exists already; refusing to overwrite it (force replaces it)",
+            f"{kind} {dest} exists already; refusing to overwrite it",
         )
 
 

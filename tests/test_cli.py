@@ -1,0 +1,426 @@
+"""The softmpc command: each subcommand through main([...]), exit codes, one-line errors,
+atomic output (nothing half-written), refusal to overwrite."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+import softmpc.reproduce
+from softmpc import PAPER_ARM, build_urdf
+from softmpc.cli import COMMANDS, get_argument_parser, main
+from softmpc.config import load_arm
+from softmpc.dynamics import CurvatureDynamics
+from softmpc.metrics import compute_metrics
+from softmpc.plots import PAPER_FIGURES
+from softmpc.simulation import SimulationResult, max_stable_step
+
+MODELS = Path(__file__).resolve().parent.parent / "models"
+T_SHORT = "0.05"
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _error_line(capsys: pytest.CaptureFixture[str]) -> str:
+    """The one line main() wrote to stderr (asserting it is one line, no traceback)."""
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def _listing(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+# ---- reproduce ---------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str]:
+    out = tmp_path_factory.mktemp("repro") / "results"
+    # A module-scoped fixture cannot use capsys: capture by redirection.
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = main(["reproduce", "--out", str(out), "--t-final", T_SHORT])
+    return out, code, stdout.getvalue() + "\0" + stderr.getvalue()
+
+
+def test_reproduce_writes_every_file(reproduced: tuple[Path, int, str]) -> None:
+    out, code, output = reproduced
+    stdout, stderr = output.split("\0")
+    assert code == 0
+    assert stderr == ""  # no progress bar when not on a terminal
+    expected = {*PAPER_FIGURES.values(), "metrics.json", "metrics.md", "runs"}
+    expected |= {"replay_ramp_mpc.html", "replay_sine_mpc.html"}
+    assert set(_listing(out)) == expected
+    assert _listing(out / "runs") == [
+        "ramp_mpc.npz",
+        "ramp_pid.npz",
+        "sine_mpc.npz",
+        "sine_pid.npz",
+    ]
+    for name in PAPER_FIGURES.values():
+        assert (out / name).read_bytes()[:8] == PNG_SIGNATURE
+        assert name in stdout
+    for scenario in ("ramp", "sine"):
+        html = (out / f"replay_{scenario}_mpc.html").read_text(encoding="utf-8")
+        assert html.lstrip().lower().startswith("<!doctype html")
+    assert not [p for p in out.parent.iterdir() if p.name.startswith(".")]  # no leftovers
+
+
+def test_reproduce_metrics_json(reproduced: tuple[Path, int, str]) -> None:
+    out, _, _ = reproduced
+    doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    settings = doc["settings"]
+    assert settings["control_dt"] == 1e-3
+    assert settings["t_final"] == float(T_SHORT)
+    assert settings["controllers"]["mpc"]["psi_q"] == [800.0, 100.0]
+    assert settings["controllers"]["pid"] == {"kp": 4.0, "ki": 1.0, "kd": 0.0}
+    assert settings["arm"]["segments"][1]["mass"] == PAPER_ARM.segments[1].mass
+    assert doc["paper"]["ramp"]["mpc"]["tip_error_final_mm"] == [0.071, 0.038]
+    assert doc["paper"]["ramp"]["pid"]["tip_error_final_mm"] == [0.272, 0.556]
+    assert doc["paper"]["target_tip_mm_eq1"] == [2.087, 141.397]
+    np.testing.assert_allclose(
+        doc["target_tip_mm"]["paper_eq1_literal"], [2.087, 141.397], atol=5e-4
+    )
+    for scenario in ("ramp", "sine"):
+        for ctrl in ("mpc", "pid"):
+            m = doc["scenarios"][scenario][ctrl]
+            assert len(m["tip_error_final_mm"]) == 2
+            assert len(m["curvature_error_final_rad"]) == 2
+            assert isinstance(m["curvature_error_rms_rad"], float)
+            assert len(m["tau_max_abs"]) == 2
+            # The numbers are those of the saved runs.
+            run = SimulationResult.load_npz(out / "runs" / f"{scenario}_{ctrl}.npz")
+            again = compute_metrics(run)
+            np.testing.assert_allclose(
+                m["tip_error_final_mm"], again["tip_error_final_mm"], rtol=1e-12
+            )
+            np.testing.assert_allclose(m["tau_max_abs"], again["tau_max_abs"], rtol=1e-12)
+            assert run.t[-1] == pytest.approx(float(T_SHORT), rel=1e-12)
+
+
+def test_reproduce_metrics_markdown(reproduced: tuple[Path, int, str]) -> None:
+    out, _, stdout = reproduced
+    md = (out / "metrics.md").read_text(encoding="utf-8")
+    doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    assert md in stdout
+    rows = {
+        tuple(cell.strip() for cell in line.strip("|").split("|")[:2]): line
+        for line in md.splitlines()
+        if line.startswith("| ramp") or line.startswith("| sine")
+    }
+    assert set(rows) == {("ramp", "MPC"), ("ramp", "PID"), ("sine", "MPC"), ("sine", "PID")}
+    assert "| 0.071, 0.038 |" in rows[("ramp", "MPC")]
+    assert "| 0.272, 0.556 |" in rows[("ramp", "PID")]
+    assert "not reported" in rows[("sine", "MPC")]
+    dx, dy = doc["scenarios"]["ramp"]["pid"]["tip_error_final_mm"]
+    assert f"| {dx:.3f}, {dy:.3f} |" in rows[("ramp", "PID")]
+
+
+def test_reproduce_refuses_existing_folder_then_force_replaces(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "results"
+    out.mkdir()
+    (out / "keep.txt").write_text("mine", encoding="utf-8")
+    args = ["reproduce", "--out", str(out), "--t-final", T_SHORT, "--no-replay"]
+    assert main(args) == 2
+    line = _error_line(capsys)
+    assert str(out) in line
+    assert "exists already" in line
+    assert "--force" in line
+    assert _listing(out) == ["keep.txt"]
+    assert main([*args, "--force"]) == 0
+    assert "keep.txt" not in _listing(out)
+    assert "metrics.json" in _listing(out)
+    assert _listing(tmp_path) == ["results"]
+
+
+@pytest.mark.parametrize("target", ["save_figure", "metrics_document", "run_scenario"])
+def test_reproduce_failure_leaves_nothing(
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+    target: str,
+) -> None:
+    original = getattr(softmpc.reproduce, target)
+    calls = {"n": 0}
+
+    def failing(*args: Any, **kwargs: Any) -> Any:
+        calls["n"] += 1
+        if calls["n"] == 3:  # after some output (or runs) exist already
+            raise RuntimeError(f"{target} failed")
+        return original(*args, **kwargs)
+
+    monkeypatch.setattr(softmpc.reproduce, target, failing)
+    fresh = tmp_path / "fresh"
+    existing = tmp_path / "existing"
+    existing.mkdir()
+    (existing / "metrics.json").write_text("{}", encoding="utf-8")
+    for out, extra in ((fresh, []), (existing, ["--force"])):
+        calls["n"] = 0 if target != "metrics_document" else 2
+        code = main(["reproduce", "--out", str(out), "--t-final", "0.02", "--no-replay", *extra])
+        assert code == 1
+        line = _error_line(capsys)
+        assert f"RuntimeError: {target} failed" in line
+        assert "--debug" in line
+    assert _listing(tmp_path) == ["existing"]
+    assert _listing(existing) == ["metrics.json"]
+    assert (existing / "metrics.json").read_text(encoding="utf-8") == "{}"
+
+
+def test_unwritable_output_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    blocker = tmp_path / "a_file"
+    blocker.write_text("", encoding="utf-8")
+    out = blocker / "results"
+    assert main(["reproduce", "--out", str(out), "--t-final", T_SHORT]) == 2
+    line = _error_line(capsys)
+    assert line.startswith("softmpc: error: cannot write output ")
+    assert str(out) in line
+
+
+# ---- run ---------------------------------------------------------------------------------
+
+
+def test_run_prints_metrics_and_saves(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "run"
+    html = tmp_path / "replay.html"
+    argv = ["run", "--scenario", "ramp", "--controller", "mpc", "--t-final", T_SHORT]
+    assert main([*argv, "--out", str(out), "--html", str(html)]) == 0
+    stdout = capsys.readouterr().out
+    run = SimulationResult.load_npz(out / "ramp_mpc.npz")
+    metrics = json.loads(stdout[stdout.index("{") : stdout.rindex("}") + 1])
+    np.testing.assert_allclose(
+        metrics["tip_error_final_mm"], compute_metrics(run)["tip_error_final_mm"], rtol=1e-12
+    )
+    assert _listing(out) == [
+        "control_input.png",
+        "curvature_error.png",
+        "curvature_segment1.png",
+        "curvature_segment2.png",
+        "objective.png",
+        "ramp_mpc.npz",
+        "tip_path.png",
+    ]
+    assert html.read_text(encoding="utf-8").lstrip().lower().startswith("<!doctype html")
+    # Existing outputs are refused before simulating, replaced with --force.
+    assert main([*argv, "--out", str(out)]) == 2
+    assert "--force" in _error_line(capsys)
+    assert main([*argv, "--html", str(html), "--force"]) == 0
+
+
+def test_run_pid_has_no_objective_figure(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    argv = ["run", "--scenario", "sine", "--controller", "pid", "--t-final", "0.02"]
+    assert main([*argv, "--out", str(out)]) == 0
+    assert "objective.png" not in _listing(out)
+    assert "sine_pid.npz" in _listing(out)
+
+
+@pytest.mark.parametrize(
+    ("argv", "fragment"),
+    [
+        (["run", "--scenario", "stairs", "--controller", "mpc"], "invalid choice: 'stairs'"),
+        (["run", "--scenario", "ramp", "--controller", "lqr"], "invalid choice: 'lqr'"),
+        (["run", "--scenario", "ramp"], "the following arguments are required: --controller"),
+        (["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "-1"], "> 0"),
+        (["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "x"], "'x'"),
+        (["frobnicate"], "invalid choice: 'frobnicate'"),
+        ([], "required: COMMAND"),
+    ],
+)
+def test_bad_usage_is_one_line_exit_2(
+    argv: list[str], fragment: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    line = _error_line(capsys)
+    assert "error:" in line
+    assert fragment in line
+
+
+def test_bad_physics_step_is_input_error(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "0.01"]
+    assert main([*argv, "--physics-dt", "3e-4"]) == 2
+    line = _error_line(capsys)
+    assert "physics_dt = 0.0003 s" in line
+    assert "control_dt = 0.001 s" in line
+
+
+def test_internal_error_exit_1_and_debug_traceback(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    def boom(*args: Any, **kwargs: Any) -> Any:
+        raise ZeroDivisionError("boom")
+
+    monkeypatch.setattr(softmpc.reproduce, "run_scenario", boom)
+    argv = ["run", "--scenario", "ramp", "--controller", "pid"]
+    assert main(argv) == 1
+    line = _error_line(capsys)
+    assert line == (
+        "softmpc: internal error: ZeroDivisionError: boom "
+        "(run again with --debug for the traceback)"
+    )
+    assert main([*argv, "--debug"]) == 1
+    err = capsys.readouterr().err
+    assert "Traceback" in err
+    assert "ZeroDivisionError: boom" in err
+
+
+# ---- --arm -------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        (
+            "[[segments]]\nlength = 0.067\nmas = 0.02\nstiffness = 0.07\ndamping = 0.003\n",
+            "unknown key 'segments[0].mas'; did you mean 'mass'?",
+        ),
+        (
+            "[[segments]]\nlength = 0.067\nmass = 0.02\n",
+            "segments[0] is missing stiffness, damping",
+        ),
+        (
+            '[[segments]]\nlength = "67 mm"\nmass = 0.02\nstiffness = 0.07\ndamping = 0.003\n',
+            "segments[0].length must be a number in SI units [m], got the string '67 mm'",
+        ),
+        ("[[segments]\nlength = 0.067\n", "invalid TOML"),
+    ],
+)
+@pytest.mark.parametrize("command", ["info", "urdf"])
+def test_malformed_arm_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, fragment: str, command: str
+) -> None:
+    path = tmp_path / "arm.toml"
+    path.write_text(text, encoding="utf-8")
+    assert main([command, "--arm", str(path)]) == 2
+    line = _error_line(capsys)
+    assert line.startswith(f"softmpc: error: {path}: ")
+    assert fragment in line
+
+
+def test_missing_arm_file_and_debug(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = tmp_path / "nope.toml"
+    assert main(["--arm", str(path), "info"]) == 2
+    assert _error_line(capsys) == f"softmpc: error: {path}: arm file not found"
+    assert main(["--debug", "info", "--arm", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err
+    assert "ConfigError" in err
+
+
+# ---- urdf and info -------------------------------------------------------------------------
+
+
+def test_urdf_stdout_equals_build_urdf(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["urdf"]) == 0
+    assert capsys.readouterr().out == build_urdf(PAPER_ARM)
+
+
+def test_urdf_of_arm_file_to_file(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    arm_file = MODELS / "three_segment_arm.toml"
+    out = tmp_path / "arm.urdf"
+    assert main(["urdf", "--arm", str(arm_file), "--out", str(out)]) == 0
+    assert out.read_text(encoding="utf-8") == build_urdf(load_arm(arm_file))
+    assert main(["urdf", "--out", str(out)]) == 2
+    assert "exists already" in _error_line(capsys)
+    assert main(["urdf", "--out", str(out), "--force"]) == 0
+    assert out.read_text(encoding="utf-8") == build_urdf(PAPER_ARM)
+
+
+def test_info_summary(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["info", "--arm", str(MODELS / "three_segment_arm.toml")]) == 0
+    out = capsys.readouterr().out
+    arm = load_arm(MODELS / "three_segment_arm.toml")
+    dyn = CurvatureDynamics(arm)
+    assert "rigid RPPR equivalent DOFs (4n): 12" in out
+    for row in dyn.mass_matrix(np.zeros(3)):
+        assert "  ".join(f"{x:12.6e}" for x in row) in out
+    assert f"physics step at q = 0: {max_stable_step(dyn, np.zeros(3)):.4g} s" in out
+    table = [
+        r for r in (line.split() for line in out.splitlines()) if len(r) == 6 and r[0].isdigit()
+    ]
+    assert [float(r[1]) for r in table] == [0.06, 0.05, 0.04]
+
+
+def test_info_paper_arm_says_one_millisecond_is_unstable(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["info"]) == 0
+    out = capsys.readouterr().out
+    step = max_stable_step(CurvatureDynamics(PAPER_ARM), np.zeros(2))
+    assert step < 1e-3
+    assert "the paper's 1 ms step is unstable" in out
+
+
+# ---- view ----------------------------------------------------------------------------------
+
+
+class _FakeViewer:
+    """Stands in for LiveViewer (no server): records play() and can raise Ctrl-C."""
+
+    interrupt = False
+    played: list[tuple[Any, float, bool]] = []  # noqa: RUF012  (class-level record)
+
+    def __init__(self, arm: Any, **kwargs: Any) -> None:
+        self.url = "http://127.0.0.1:7000/static/"
+        self.closed = False
+
+    def __enter__(self) -> _FakeViewer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.closed = True
+
+    def play(self, result: Any, speed: float = 1.0, loop: bool = False) -> None:
+        type(self).played.append((result, speed, loop))
+        if type(self).interrupt:
+            raise KeyboardInterrupt
+
+
+@pytest.mark.parametrize(("interrupt", "code"), [(False, 0), (True, 130)])
+def test_view_plays_and_ctrl_c_is_clean(
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+    interrupt: bool,
+    code: int,
+) -> None:
+    import softmpc.viewer
+
+    monkeypatch.setattr(_FakeViewer, "interrupt", interrupt)
+    monkeypatch.setattr(_FakeViewer, "played", [])
+    monkeypatch.setattr(softmpc.viewer, "LiveViewer", _FakeViewer)
+    argv = ["view", "--scenario", "sine", "--controller", "pid", "--t-final", "0.01", "--loop"]
+    assert main(argv) == code
+    captured = capsys.readouterr()
+    assert "http://127.0.0.1:7000/static/" in captured.out
+    assert "Traceback" not in captured.err
+    ((result, speed, loop),) = _FakeViewer.played
+    assert (speed, loop) == (1.0, True)
+    assert result.t[-1] == pytest.approx(0.01, rel=1e-12)
+
+
+# ---- structure -----------------------------------------------------------------------------
+
+
+def test_every_registered_command_has_help() -> None:
+    parser = get_argument_parser()
+    help_text = parser.format_help()
+    for name in COMMANDS:
+        assert name in help_text
+    assert {"reproduce", "run", "urdf", "info", "view"} <= set(COMMANDS)
+
+
+def test_help_and_version_exit_0(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--help"]) == 0
+    assert "reproduce" in capsys.readouterr().out
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.startswith("softmpc 0.1.0")
