@@ -11,6 +11,7 @@ import math
 
 import mpmath
 import numpy as np
+import pinocchio as pin
 import pytest
 from lagrangian import SERIES_FUNCTIONS, ReferenceDynamics, pcc_reference
 
@@ -196,6 +197,16 @@ def test_mass_matrix_symmetric_positive_definite(rng: np.random.Generator, n: in
         M = dyn.mass_matrix(rng.uniform(-2.5, 2.5, n))
         np.testing.assert_allclose(M, M.T, rtol=0, atol=1e-15 * np.abs(M).max())
         assert np.linalg.eigvalsh(M).min() > 0.0
+
+
+@pytest.mark.parametrize("n", [1, 2, 3])
+def test_rigid_mass_matrix_is_singular(rng: np.random.Generator, n: int) -> None:
+    """The rigid B has rank 2n < 4n (point masses): why M = JᵀBJ and not ABA (docs/model.md)."""
+    dyn = CurvatureDynamics(random_arm(rng, n))
+    q = rng.uniform(-1.5, 1.5, n)
+    B = pin.crba(dyn.model, dyn.data, dyn.joint_positions(q))
+    assert np.linalg.matrix_rank(B, tol=1e-12 * np.abs(B).max()) == 2 * n
+    assert np.linalg.eigvalsh(dyn.mass_matrix(q)).min() > 0.0
 
 
 @pytest.mark.parametrize("n", [1, 2, 3])
