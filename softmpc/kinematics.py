@@ -36,8 +36,9 @@ __all__ = [
 SERIES_THRESHOLD = 0.25
 """Below this |q| [rad], sin(q/2)/q and its derivatives come from their Taylor series.
 
-At 0.25 the series truncated after q^14 is exact to ~1e-25 and the closed forms lose at most
-~eps/q² ≈ 4e-15 relative, so both sides agree to machine precision at the switch.
+At 0.25 the series truncated after q^14 is exact to ~1e-29. The closed forms of the
+derivatives cancel there (s'' about 400-fold: measured ~7e-14 relative error, s' ~2e-14), so
+both sides agree to ~1e-13 relative at the switch (tests/test_kinematics.py).
 """
 
 _N_TERMS = 8
