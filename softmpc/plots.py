@@ -149,7 +149,11 @@ def curvature_error_figure(
 
 
 def control_input_figure(
-    results: Results, *, figure_number: int | None = None, scenario: str = ""
+    results: Results,
+    *,
+    figure_number: int | None = None,
+    scenario: str = "",
+    zoom_start: float = 0.05,
 ) -> Figure:
     """Control input τ_i of every segment (one panel each, base first) (Fig. 7).
 
@@ -157,16 +161,43 @@ def control_input_figure(
         results: label -> result.
         figure_number: the paper's figure number, shown in the title.
         scenario: a short name of the reference, shown in the title.
+        zoom_start: an inset shows t >= zoom_start · t_final at its own scale (0: none).
     """
     _check(results)
     n = int(np.shape(_first(results).tau)[1])
     fig, axes = _new_figure(n, height=2.4 * n + 0.6)
+    t_end = float(_first(results).t[-1])
     for i, ax in enumerate(axes):
         for label, res in results.items():
             ax.step(res.t, res.tau[:, i], where="post", linewidth=1.0, **_style(label))
         ax.set_ylabel(f"segment {i + 1}: τ [N·m]")
         ax.grid(True, alpha=0.3)
-        ax.legend(loc="best")
+        ax.legend(loc="upper right")
+        # The initial step of the reference makes a short large kick; an inset shows the
+        # rest of the run at its own scale.
+        t_zoom = zoom_start * t_end
+        if t_end > 0.0 and t_zoom > 0.0:
+            inset = ax.inset_axes((0.3, 0.38, 0.42, 0.5))
+            low, high = np.inf, -np.inf
+            for label, res in results.items():
+                keep = res.t >= t_zoom
+                inset.step(
+                    res.t[keep],
+                    res.tau[keep, i],
+                    where="post",
+                    linewidth=0.8,
+                    color=_style(label).get("color"),
+                )
+                if keep.any():
+                    low = min(low, float(res.tau[keep, i].min()))
+                    high = max(high, float(res.tau[keep, i].max()))
+            if np.isfinite(low) and np.isfinite(high):
+                pad = 0.1 * (high - low) or 1e-6
+                inset.set_xlim(t_zoom, t_end)
+                inset.set_ylim(low - pad, high + pad)
+            inset.set_title(f"t ≥ {t_zoom:.3g} s", fontsize=7, pad=2)
+            inset.tick_params(labelsize=6)
+            inset.grid(True, alpha=0.3)
     axes[-1].set_xlabel("time t [s]")
     fig.suptitle(_title(figure_number, f"control inputs, {scenario}".rstrip(", ")))
     return fig
@@ -209,6 +240,7 @@ def tip_path_figure(
     scenario: str = "",
     marker: npt.ArrayLike | None = None,
     marker_label: str = "",
+    zoom_mm: float = 1.0,
 ) -> Figure:
     """The tip's path in the x-y plane, desired and each run, in millimetres (Fig. 9).
 
@@ -218,6 +250,7 @@ def tip_path_figure(
         scenario: a short name of the reference, shown in the title.
         marker: an extra point to mark, shape (2,), [m] (e.g. the paper's target).
         marker_label: its legend entry.
+        zoom_mm: half-width of an inset around the desired final tip [mm] (0: none).
     """
     _check(results)
     fig, (ax,) = _new_figure(height=5.0)
@@ -231,11 +264,33 @@ def tip_path_figure(
     if marker is not None:
         point = np.asarray(marker, dtype=float) * 1e3
         ax.plot(point[0], point[1], "x", color="tab:green", markersize=9, label=marker_label)
+    if zoom_mm > 0.0:
+        # The final errors are fractions of a millimetre: an inset around the desired
+        # final tip shows them.
+        inset = ax.inset_axes((0.08, 0.08, 0.38, 0.38))
+        inset.plot(tip_ref[:, 0], tip_ref[:, 1], **dict(_REFERENCE_STYLE, label=None))
+        inset.plot(tip_ref[-1, 0], tip_ref[-1, 1], "k+", markersize=12)
+        for label, res in results.items():
+            tip = np.asarray(res.tip) * 1e3
+            inset.plot(
+                tip[:, 0],
+                tip[:, 1],
+                linewidth=1.0,
+                marker=".",
+                markersize=2,
+                color=_style(label).get("color"),
+            )
+            inset.plot(tip[-1, 0], tip[-1, 1], "o", markersize=4, color=_style(label).get("color"))
+        inset.set_xlim(tip_ref[-1, 0] - zoom_mm, tip_ref[-1, 0] + zoom_mm)
+        inset.set_ylim(tip_ref[-1, 1] - zoom_mm, tip_ref[-1, 1] + zoom_mm)
+        inset.set_title(f"final tip, ±{zoom_mm:g} mm (dots: t_final)", fontsize=7)
+        inset.tick_params(labelsize=6)
+        inset.grid(True, alpha=0.3)
     ax.set_xlabel("tip x [mm]")
     ax.set_ylabel("tip y [mm]")
+    ax.legend(loc="upper right")
     ax.set_title(_title(figure_number, f"tip path in the x-y plane, {scenario}".rstrip(", ")))
     ax.grid(True, alpha=0.3)
-    ax.legend(loc="best")
     return fig
 
 

@@ -169,3 +169,19 @@ def test_plots_does_not_touch_pyplot() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
     )
     assert out.stdout.strip() == "False"
+
+
+def test_zoom_insets(runs: dict[str, SimulationResult]) -> None:
+    tau = control_input_figure(runs, zoom_start=0.2)
+    (inset,) = tau.axes[0].child_axes
+    t_end = float(runs["mpc"].t[-1])
+    for line in inset.get_lines():
+        assert float(np.min(line.get_xdata())) >= 0.2 * t_end
+    np.testing.assert_allclose(inset.get_xlim(), (0.2 * t_end, t_end))
+    assert control_input_figure(runs, zoom_start=0.0).axes[0].child_axes == []
+
+    tip = tip_path_figure(runs, zoom_mm=0.5)
+    (zoom,) = tip.axes[0].child_axes
+    final = runs["mpc"].tip_ref[-1] * 1e3
+    np.testing.assert_allclose(zoom.get_xlim(), (final[0] - 0.5, final[0] + 0.5))
+    np.testing.assert_allclose(zoom.get_ylim(), (final[1] - 0.5, final[1] + 0.5))
