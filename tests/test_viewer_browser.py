@@ -1,0 +1,95 @@
+"""A real browser plays the HTML replay: headless Chromium, offline, and the arm is visible."""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import shutil
+import signal
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.colors import rgb_to_hsv
+from PIL import Image
+from test_viewer import ARM, make_result, no_leftover_processes  # noqa: F401 - a fixture
+
+from softmpc import viewer
+
+CHROMIUM = shutil.which("chromium")
+WINDOW = (800, 600)
+
+# Flags that make headless Chromium render WebGL without a GPU or a display: SwiftShader
+# (software GL through ANGLE), which Chromium only allows when asked for explicitly.
+CHROMIUM_FLAGS = (
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--no-first-run",
+    "--use-angle=swiftshader",
+    "--enable-unsafe-swiftshader",
+    "--host-resolver-rules=MAP * ~NOTFOUND",  # no name resolves: the page must be offline
+    "--hide-scrollbars",
+)
+
+
+def chromium_screenshot(page: Path, png: Path, profile: Path, budget_ms: int = 4000) -> None:
+    """Open ``page`` (file://) in headless Chromium and save a screenshot of it to ``png``.
+
+    ``--virtual-time-budget`` lets the page run that long (in virtual time) before the
+    shot, so the viewer has loaded its commands and the animation has started.
+    """
+    command = [
+        CHROMIUM or "chromium",
+        *CHROMIUM_FLAGS,
+        f"--user-data-dir={profile}",
+        f"--window-size={WINDOW[0]},{WINDOW[1]}",
+        f"--virtual-time-budget={budget_ms}",
+        f"--screenshot={png}",
+        page.resolve().as_uri(),
+    ]
+    process = subprocess.Popen(
+        command,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.STDOUT,
+        start_new_session=True,  # its own process group, so all its helpers can be ended
+    )
+    try:
+        output, _ = process.communicate(timeout=120)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(process.pid, signal.SIGKILL)
+        process.wait()
+    assert png.exists(), f"chromium wrote no screenshot:\n{output.decode(errors='replace')[-2000:]}"
+
+
+def arm_coloured(rgb: np.ndarray) -> np.ndarray:
+    """Pixels of the arm's saturated orange (viewer.ARM_COLOR), lit or seen through the ghost."""
+    hsv = rgb_to_hsv(rgb.astype(float) / 255.0)
+    hue = hsv[..., 0] * 360.0
+    return (hue > 15.0) & (hue < 45.0) & (hsv[..., 1] > 0.5) & (hsv[..., 2] > 0.45)
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+def test_replay_shows_the_arm_in_chromium(tmp_path: Path) -> None:
+    page = viewer.write_replay(make_result(), ARM, tmp_path / "replay.html")
+    png = tmp_path / "shot.png"
+    chromium_screenshot(page, png, tmp_path / "profile")
+    rgb = np.asarray(Image.open(png).convert("RGB"))
+    assert rgb.shape == (WINDOW[1], WINDOW[0], 3)
+    orange = arm_coloured(rgb)
+    rows, cols = np.nonzero(orange)
+    # The arm (a 144 mm arm framed to fill the view) covers thousands of pixels...
+    assert orange.sum() > 3000, f"only {orange.sum()} arm-coloured pixels"
+    # ...in the middle of the picture, where the framing puts the motion...
+    assert WINDOW[0] * 0.25 < cols.mean() < WINDOW[0] * 0.75
+    assert WINDOW[1] * 0.15 < rows.mean() < WINDOW[1] * 0.85
+    # ...standing upright: taller than wide, as the paper's arm bends by less than 1 rad.
+    assert np.ptp(rows) > np.ptp(cols)
+    # The sky has none of it (the colour test does not match meshcat's background).
+    assert not orange[: WINDOW[1] // 8, : WINDOW[0] // 8].any()
