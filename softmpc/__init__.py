@@ -32,6 +32,7 @@ from softmpc.kinematics import (
 )
 from softmpc.mapping import CurvatureMapping
 from softmpc.urdf import build_urdf
+from softmpc.viewer import LiveViewer, write_replay
 
 __version__ = "0.1.0"
 
@@ -43,6 +44,7 @@ __all__ = [
     "CurvatureDynamics",
     "CurvatureMapping",
     "InvalidParameterError",
+    "LiveViewer",
     "MissingDependencyError",
     "NonFiniteError",
     "OutputExistsError",
@@ -60,4 +62,5 @@ __all__ = [
     "segment_transform",
     "tip_jacobian",
     "tip_position",
+    "write_replay",
 ]
