@@ -1,0 +1,74 @@
+"""The example scripts run (short simulated times) and print what they promise."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from softmpc import tip_position
+from softmpc.config import load_arm
+
+ROOT = Path(__file__).resolve().parent.parent
+SCRIPTS = ROOT / "scripts"
+MODELS = ROOT / "models"
+TIMEOUT = 300  # [s] generous: the machine may be shared; each script takes seconds
+
+
+def _run(name: str, *args: str) -> str:
+    proc = subprocess.run(
+        [sys.executable, str(SCRIPTS / name), *args],
+        capture_output=True,
+        text=True,
+        timeout=TIMEOUT,
+        check=False,
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "Traceback" not in proc.stderr
+    return proc.stdout
+
+
+def test_reproduce_paper_script(tmp_path: Path) -> None:
+    out = tmp_path / "results"
+    stdout = _run("reproduce_paper.py", "--out", str(out), "--t-final", "0.02", "--no-replay")
+    doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    assert set(doc["scenarios"]) == {"ramp", "sine"}
+    assert doc["settings"]["t_final"] == 0.02
+    assert (out / "fig09_tip_path_ramp.png").is_file()
+    assert (out / "metrics.md").read_text(encoding="utf-8") in stdout
+
+
+@pytest.mark.parametrize("controller", ["mpc", "pid"])
+def test_custom_arm_script(controller: str) -> None:
+    stdout = _run("custom_arm.py", "--controller", controller, "--t-final", "0.12")
+    assert stdout.startswith(f"3-segment arm, {controller}, 0.12 s")
+    metrics = json.loads(stdout[stdout.index("{") :])
+    assert len(metrics["curvature_error_final_rad"]) == 3
+    assert len(metrics["tau_max_abs"]) == 3
+    # The script's arm is models/three_segment_arm.toml; at t = 0.12 s its reference has
+    # ramped every segment to 0.3 · (0.12 − 0.1) / 0.5 = 0.012 rad. The printed tip error
+    # is the distance of the printed tip from that reference's tip (both to 0.001 mm).
+    arm = load_arm(MODELS / "three_segment_arm.toml")
+    tip_ref = tip_position(np.full(3, 0.012), arm) * 1e3
+    tip_line = next(line for line in stdout.splitlines() if line.startswith("final tip [mm]:"))
+    tip = np.array(json.loads(tip_line.split(":", 1)[1]))
+    np.testing.assert_allclose(metrics["tip_error_final_mm"], np.abs(tip - tip_ref), atol=1.5e-3)
+    assert metrics["tip_error_final_mm"][0] > 0.0  # the arm lags a moving reference
+
+
+def test_custom_controller_script() -> None:
+    stdout = _run("custom_controller.py", "--t-final", "0.05")
+    lines = stdout.strip().splitlines()
+    assert lines[0] == "paper's arm, ramp reference eq. (50), 0.05 s"
+    assert lines[1].strip().startswith("PD + gravity compensation: final curvature error [")
+    assert lines[2].strip().startswith("PID (paper): final curvature error [")
+    for line in lines[1:]:
+        groups = re.findall(r"\[([^\]]*)\]", line)
+        values = [float(x) for group in groups for x in group.split(",")]
+        assert len(values) == 4  # two curvature errors [rad], two tip errors [mm]
+        assert all(np.isfinite(values))
