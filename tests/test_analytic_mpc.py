@@ -378,3 +378,56 @@ def test_eq48_matrix_is_symmetric_for_per_step_weights(dyn, rng):
     np.testing.assert_allclose(
         mpc.stability_eigenvalues(q, dq), np.sort(np.linalg.eigvals(x).real), rtol=1e-8
     )
+
+
+# ---- closed loop: the paper's comparison (Sec. IV), asserted as a comparison ---------------
+
+
+@pytest.fixture(scope="module")
+def paper_runs(dyn) -> dict[tuple[str, str], softmpc.SimulationResult]:
+    """MPC (eq. 51) and PID (Table II) on the ramp (50) and sine (52) scenarios, 3 s each."""
+    references = {"ramp": softmpc.paper_ramp, "sine": softmpc.paper_sine}
+    controllers = {"MPC": lambda: softmpc.AnalyticMPC(dyn), "PID": lambda: softmpc.PID()}
+    return {
+        (scenario, name): softmpc.simulate(dyn, make(), reference, t_final=3.0)
+        for scenario, reference in references.items()
+        for name, make in controllers.items()
+    }
+
+
+@pytest.mark.slow
+def test_ramp_final_tip_error_mpc_below_pid(paper_runs):
+    final = {
+        name: np.abs(paper_runs["ramp", name].tip[-1] - paper_runs["ramp", name].tip_ref[-1])
+        for name in ("MPC", "PID")
+    }
+    assert final["MPC"][0] < final["PID"][0]  # x
+    assert final["MPC"][1] < final["PID"][1]  # y
+
+
+@pytest.mark.slow
+def test_sine_rms_curvature_error_mpc_below_pid(paper_runs):
+    rms = {
+        name: np.sqrt(
+            np.mean((paper_runs["sine", name].q - paper_runs["sine", name].q_ref) ** 2, axis=0)
+        )
+        for name in ("MPC", "PID")
+    }
+    assert np.all(rms["MPC"] < rms["PID"]), rms
+
+
+@pytest.mark.slow
+def test_closed_loop_records_objective_and_settles_at_predicted_offset(dyn, paper_runs):
+    """The MPC's final state is the loop's equilibrium: the input penalty ‖Ψ_τ T‖² leaves a
+    static offset (τ = k_mpc E balances h(q, 0) below q_d), which the run reaches by t = 3 s."""
+    run = paper_runs["ramp", "MPC"]
+    assert run.objective is not None
+    assert np.all(np.isfinite(run.objective))
+    mpc = softmpc.AnalyticMPC(dyn)
+    q_final, dq_final = run.q[-1], run.dq[-1]
+    tau = mpc(run.t[-1], q_final, np.zeros(2), softmpc.paper_ramp)
+    # at rest the law balances the model's static load: residual far below the load itself
+    static = dyn.bias(q_final, np.zeros(2))
+    np.testing.assert_allclose(tau, static, rtol=1e-3)
+    assert np.all(q_final < run.q_ref[-1])  # offset is below the reference (effort penalty)
+    assert np.max(np.abs(dq_final)) < 1e-6
