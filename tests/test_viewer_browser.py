@@ -32,13 +32,16 @@ CHROMIUM_FLAGS = (
     "--no-first-run",
     "--use-angle=swiftshader",
     "--enable-unsafe-swiftshader",
-    "--host-resolver-rules=MAP * ~NOTFOUND",  # no name resolves: the page must be offline
     "--hide-scrollbars",
 )
+OFFLINE = "--host-resolver-rules=MAP * ~NOTFOUND"  # no host name resolves: no network at all
+LOOPBACK_ONLY = OFFLINE + ", EXCLUDE 127.0.0.1"  # only the live viewer's own server
 
 
-def chromium_screenshot(page: Path, png: Path, profile: Path, budget_ms: int = 4000) -> None:
-    """Open ``page`` (file://) in headless Chromium and save a screenshot of it to ``png``.
+def chromium_screenshot(
+    url: str, png: Path, profile: Path, *, budget_ms: int = 4000, network: str = OFFLINE
+) -> None:
+    """Open ``url`` in headless Chromium and save a screenshot of it to ``png``.
 
     ``--virtual-time-budget`` lets the page run that long (in virtual time) before the
     shot, so the viewer has loaded its commands and the animation has started.
@@ -46,11 +49,12 @@ def chromium_screenshot(page: Path, png: Path, profile: Path, budget_ms: int = 4
     command = [
         CHROMIUM or "chromium",
         *CHROMIUM_FLAGS,
+        network,
         f"--user-data-dir={profile}",
         f"--window-size={WINDOW[0]},{WINDOW[1]}",
         f"--virtual-time-budget={budget_ms}",
         f"--screenshot={png}",
-        page.resolve().as_uri(),
+        url,
     ]
     process = subprocess.Popen(
         command,
@@ -79,7 +83,7 @@ def arm_coloured(rgb: np.ndarray) -> np.ndarray:
 def test_replay_shows_the_arm_in_chromium(tmp_path: Path) -> None:
     page = viewer.write_replay(make_result(), ARM, tmp_path / "replay.html")
     png = tmp_path / "shot.png"
-    chromium_screenshot(page, png, tmp_path / "profile")
+    chromium_screenshot(page.resolve().as_uri(), png, tmp_path / "profile")
     rgb = np.asarray(Image.open(png).convert("RGB"))
     assert rgb.shape == (WINDOW[1], WINDOW[0], 3)
     orange = arm_coloured(rgb)
@@ -93,3 +97,20 @@ def test_replay_shows_the_arm_in_chromium(tmp_path: Path) -> None:
     assert np.ptp(rows) > np.ptp(cols)
     # The sky has none of it (the colour test does not match meshcat's background).
     assert not orange[: WINDOW[1] // 8, : WINDOW[0] // 8].any()
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+def test_live_viewer_shows_the_arm_in_chromium(tmp_path: Path) -> None:
+    png = tmp_path / "live.png"
+    with viewer.LiveViewer(ARM) as live:
+        live.show([0.5, 0.6], [0.35, 0.45])
+        chromium_screenshot(
+            live.url, png, tmp_path / "profile", budget_ms=3000, network=LOOPBACK_ONLY
+        )
+    orange = arm_coloured(np.asarray(Image.open(png).convert("RGB")))
+    rows, cols = np.nonzero(orange)
+    # The live view frames the whole reach of the arm, so the arm is smaller than in a replay.
+    assert orange.sum() > 1500, f"only {orange.sum()} arm-coloured pixels"
+    # Bent by 1.1 rad in all towards +x: the top of the arm is right of its base.
+    top, bottom = rows < np.percentile(rows, 10), rows > np.percentile(rows, 90)
+    assert cols[top].mean() > cols[bottom].mean() + 20
