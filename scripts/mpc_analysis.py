@@ -277,6 +277,9 @@ def main(argv: list[str] | None = None) -> None:
     stability_figure(ramp, eig48, args.figures / "stability_eq48.png")
     report["ramp"] = {
         "first_tau_Nm": {name: run.tau[0].tolist() for name, run in runs.items()},
+        "first_tau_sine_Nm (MPC at rest, t = 0)": mpc(
+            0.0, np.zeros(2), np.zeros(2), softmpc.paper_sine
+        ).tolist(),
         "peak_abs_tau_Nm": {
             name: np.abs(run.tau).max(axis=0).tolist() for name, run in runs.items()
         },
