@@ -54,8 +54,9 @@ from softmpc.errors import (
     SoftMPCError,
     SoftMPCTypeError,
 )
-from softmpc.kinematics import arc_points, segment_frames
+from softmpc.kinematics import arc_points, segment_frames, tip_position
 from softmpc.mapping import CurvatureMapping
+from softmpc.output import staged_file
 from softmpc.urdf import build_urdf
 from softmpc.validation import as_matrix, as_vector, positive
 
@@ -306,6 +307,9 @@ def _rx90() -> np.ndarray:
 class _ArmScene:
     """The meshcat scene of one arm: objects, their poses for a q, traces and framing."""
 
+    ROOT = "/softmpc"
+    """Every node of the scene hangs under this meshcat path."""
+
     def __init__(
         self,
         arm: SoftArm,
@@ -329,8 +333,6 @@ class _ArmScene:
         self._mapping = CurvatureMapping(arm.lengths)
 
     # Paths of the nodes (absolute meshcat paths).
-    ROOT = "/softmpc"
-
     def _chain(self, name: str) -> str:
         return f"{self.ROOT}/{name}"
 
@@ -352,19 +354,18 @@ class _ArmScene:
             radius = seg.radius * (_GHOST_SCALE if chain == "reference" else 1.0)
             vis[path].set_object(mg.Cylinder(seg.length / self.pieces, radius), material_for())
         for i, path in enumerate(self.boundary_paths(chain)):
-            r = self.radii[min(i, self.arm.n_segments - 1)]
-            neighbours = self.radii[max(i - 1, 0) : i + 1]
-            r = float(np.max(neighbours)) if neighbours.size else float(r)
+            # Boundary i joins segments i-1 and i: a collar around the wider of the two.
+            r = float(np.max(self.radii[max(i - 1, 0) : i + 1]))
             vis[path].set_object(mg.Cylinder(0.3 * r, 1.3 * r), material_for(boundary=True))
 
     def draw(self, vis: Any) -> None:
-        """Send the static scene: objects, the base mount, lights off the floor, rigid model."""
+        """Send the static scene: the chains' objects, the base mount, the rigid model."""
         mg = _meshcat().geometry
 
         def arm_material(boundary: bool = False) -> Any:
             return mg.MeshPhongMaterial(color=BOUNDARY_COLOR if boundary else ARM_COLOR)
 
-        def ghost_material(boundary: bool = False) -> Any:
+        def ghost_material(boundary: bool = False) -> Any:  # collars as translucent as the rest
             return mg.MeshPhongMaterial(color=GHOST_COLOR, opacity=GHOST_OPACITY, depthWrite=False)
 
         # meshcat's floor grid and axes sit at the world origin, which the framing moves to
@@ -469,7 +470,7 @@ class _ArmScene:
             lines.append(("trace/reference", q_ref, GHOST_COLOR))
         for name, angles, color in lines:
             rows = np.unique(np.r_[np.arange(0, angles.shape[0], step), angles.shape[0] - 1])
-            tips = np.array([segment_frames(angles[k], self.arm)[-1][:2, 2] for k in rows])
+            tips = np.array([tip_position(angles[k], self.arm) for k in rows])
             position = np.zeros((3, tips.shape[0]), dtype=np.float32)
             position[:2] = tips.T
             vis[self._chain(name)].set_object(
@@ -616,7 +617,8 @@ def write_replay(
     """Write :func:`replay_html` of ``result`` to ``path`` atomically.
 
     The page is written to a temporary file in the same folder and moved over ``path``
-    (os.replace) only once complete, so an existing file is replaced whole or not at all.
+    (os.replace, by :func:`softmpc.output.staged_file`) only once complete and synced, so
+    an existing file is replaced whole or not at all.
 
     Args:
         result, arm, fps, show_reference, show_trace, show_rigid: as :func:`replay_html`.
@@ -629,7 +631,6 @@ def write_replay(
         InvalidParameterError: ``path`` cannot be written.
         And everything :func:`replay_html` raises (before anything is written).
     """
-    target = Path(path)
     html = replay_html(
         result,
         arm,
@@ -638,28 +639,17 @@ def write_replay(
         show_trace=show_trace,
         show_rigid=show_rigid,
     )
-    try:
-        target.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(
-            prefix=f".{target.name}.partial-", suffix=".html", dir=target.parent
-        )
-    except OSError as exc:
-        raise InvalidParameterError(f"cannot write replay {target}: {exc.strerror or exc}") from exc
-    tmp = Path(tmp_name)
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as handle:
-            handle.write(html)
-            handle.flush()
-            os.fsync(handle.fileno())
-        umask = os.umask(0)
-        os.umask(umask)
-        tmp.chmod(0o666 & ~umask)
-        os.replace(tmp, target)
-    except OSError as exc:
-        raise InvalidParameterError(f"cannot write replay {target}: {exc.strerror or exc}") from exc
-    finally:
-        if tmp.exists():
-            tmp.unlink()
+    target = Path(path)
+    with staged_file(target) as tmp:
+        try:
+            with tmp.open("w", encoding="utf-8") as handle:
+                handle.write(html)
+                handle.flush()
+                os.fsync(handle.fileno())
+        except OSError as exc:
+            raise InvalidParameterError(
+                f"cannot write replay {target}: {exc.strerror or exc}"
+            ) from exc
     return target
 
 
