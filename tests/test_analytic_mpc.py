@@ -46,44 +46,6 @@ def future_references(reference, t: float, p: int) -> np.ndarray:
     return np.array([reference(t + j * DT) for j in range(1, p + 1)])
 
 
-# ---- the closed form against brute-force minimisation of objective (16) ------------------
-
-
-@pytest.mark.parametrize(("p", "m"), [(2, 2), (5, 3), (10, 1)])
-def test_closed_form_minimises_objective(dyn, rng, p, m):
-    psi_q = rng.uniform(50.0, 900.0, p)
-    psi_tau = rng.uniform(0.05, 5.0, m)
-    mpc = softmpc.AnalyticMPC(
-        dyn, dt=DT, horizon=p, control_horizon=m, psi_q=psi_q, psi_tau=psi_tau
-    )
-    for _ in range(3):
-        q, dq = random_state(rng)
-        reference = random_reference(rng)
-        t = float(rng.uniform(0.0, 3.0))
-        tau = mpc(t, q, dq, reference)
-        desired = future_references(reference, t, p)
-
-        def residual(x, q=q, dq=dq, desired=desired):
-            inputs = x.reshape(m, 2)
-            err = (mpc.predict(q, dq, inputs) - desired).reshape(-1)
-            return np.concatenate([mpc.psi_q @ err, mpc.psi_tau @ x])
-
-        brute = least_squares(
-            residual,
-            np.zeros(2 * m),
-            jac="3-point",
-            x_scale="jac",
-            xtol=1e-15,
-            ftol=1e-15,
-            gtol=1e-15,
-        )
-        np.testing.assert_allclose(tau, brute.x[:2], rtol=1e-9, atol=1e-12)
-        np.testing.assert_allclose(mpc.last_objective, 2 * brute.cost, rtol=1e-9)
-        np.testing.assert_allclose(
-            mpc.last_objective, objective(mpc, q, dq, brute.x.reshape(m, 2), desired), rtol=1e-9
-        )
-
-
 def random_spd(rng: np.random.Generator, size: int, scale: float) -> np.ndarray:
     root = rng.normal(size=(size, size))
     return scale * (root @ root.T / size + 0.5 * np.eye(size))
@@ -101,6 +63,30 @@ def brute_force(mpc: softmpc.AnalyticMPC, q, dq, desired) -> np.ndarray:
         residual, np.zeros(m * n), jac="3-point", x_scale="jac", xtol=1e-15, ftol=1e-15, gtol=1e-15
     )
     return result.x.reshape(m, n)
+
+
+# ---- the closed form against brute-force minimisation of objective (16) ------------------
+
+
+@pytest.mark.parametrize(("p", "m"), [(2, 2), (5, 3), (10, 1)])
+def test_closed_form_minimises_objective(dyn, rng, p, m):
+    psi_q = rng.uniform(50.0, 900.0, p)
+    psi_tau = rng.uniform(0.05, 5.0, m)
+    mpc = softmpc.AnalyticMPC(
+        dyn, dt=DT, horizon=p, control_horizon=m, psi_q=psi_q, psi_tau=psi_tau
+    )
+    for _ in range(3):
+        q, dq = random_state(rng)
+        reference = random_reference(rng)
+        t = float(rng.uniform(0.0, 3.0))
+        tau = mpc(t, q, dq, reference)
+        desired = future_references(reference, t, p)
+
+        best = brute_force(mpc, q, dq, desired)
+        np.testing.assert_allclose(tau, best[0], rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            mpc.last_objective, objective(mpc, q, dq, best, desired), rtol=1e-9
+        )
 
 
 def test_closed_form_with_full_weight_matrices(dyn, rng):
