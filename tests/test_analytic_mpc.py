@@ -316,6 +316,19 @@ def test_prediction_matches_direct_taylor_sum(rng, p, m):
     assert pred.acceleration.shape == (3 * p, 3 * m)
 
 
+def test_controller_prediction_is_frozen_model(dyn, rng):
+    """predict() uses M⁻¹ and h at the current state for every step (erratum 5)."""
+    mpc = softmpc.AnalyticMPC(dyn, horizon=3, control_horizon=2, psi_q=(1, 1, 1), psi_tau=(1, 1))
+    q, dq = random_state(rng)
+    inputs = rng.normal(scale=0.05, size=(2, 2))
+    M, h = dyn.mass_matrix_and_bias(q, dq)
+    a0, a1 = np.linalg.solve(M, inputs[0] - h), np.linalg.solve(M, inputs[1] - h)
+    q1 = q + DT * dq + 0.5 * DT**2 * a0
+    q2 = q1 + DT * (dq + DT * a0) + 0.5 * DT**2 * a1
+    q3 = q2 + DT * (dq + DT * (a0 + a1)) + 0.5 * DT**2 * a1  # last input held
+    np.testing.assert_allclose(mpc.predict(q, dq, inputs), [q1, q2, q3], rtol=1e-12, atol=1e-15)
+
+
 def test_coefficients_analytic_form():
     """For p = m: the printed eq. (12); for p > m the last column is (i − m + 1)²/2."""
     p = 6
