@@ -7,7 +7,7 @@ meshcat viewer. See DESIGN in docs/ for the map.
 """
 
 from softmpc.arm import PAPER_ARM, Segment, SoftArm
-from softmpc.controllers import AnalyticMPC
+from softmpc.controllers import PID, AnalyticMPC
 from softmpc.dynamics import CurvatureDynamics
 from softmpc.errors import (
     ConfigError,
@@ -31,13 +31,26 @@ from softmpc.kinematics import (
     tip_position,
 )
 from softmpc.mapping import CurvatureMapping
+from softmpc.metrics import compute_metrics
+from softmpc.simulation import (
+    DEFAULT_PHYSICS_DT,
+    SimulationResult,
+    default_physics_step,
+    fastest_time_constant,
+    max_stable_step,
+    plant_eigenvalues,
+    simulate,
+)
+from softmpc.trajectories import constant, interpolated, paper_ramp, paper_sine, ramp, sine
 from softmpc.urdf import build_urdf
 from softmpc.viewer import LiveViewer, write_replay
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "DEFAULT_PHYSICS_DT",
     "PAPER_ARM",
+    "PID",
     "AnalyticMPC",
     "ConfigError",
     "ControllerError",
@@ -51,15 +64,28 @@ __all__ = [
     "Segment",
     "ShapeError",
     "SimulationDiverged",
+    "SimulationResult",
     "SoftArm",
     "SoftMPCError",
     "SoftMPCTypeError",
     "SolverError",
     "arc_points",
     "build_urdf",
+    "compute_metrics",
+    "constant",
+    "default_physics_step",
+    "fastest_time_constant",
+    "interpolated",
+    "max_stable_step",
     "paper_eq1_tip",
+    "paper_ramp",
+    "paper_sine",
+    "plant_eigenvalues",
+    "ramp",
     "segment_frames",
     "segment_transform",
+    "simulate",
+    "sine",
     "tip_jacobian",
     "tip_position",
     "write_replay",

@@ -2,5 +2,6 @@
 
 from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.pid import PID
 
-__all__ = ["AnalyticMPC", "Controller", "Reference"]
+__all__ = ["PID", "AnalyticMPC", "Controller", "Reference"]

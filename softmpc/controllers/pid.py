@@ -1,0 +1,158 @@
+"""The paper's PID baseline (Table II), in discrete time at the control period.
+
+With the error e_k = q_d(t_k) − q_k at control step k (per segment):
+
+    I_k = I_{k−1} + e_k Δt            (I_{−1} = 0: rectangle rule, current error included)
+    d_k = (e_k − e_{k−1}) / Δt        (d_0 = 0: no derivative on the first call)
+    τ_k = K_p e_k + K_i I_k + K_d d_k
+
+Table II uses K_p = 4, K_i = 1, K_d = 0 on each segment. Optional output limits clip τ to
+[τ_min, τ_max]; then anti-windup by conditional integration: where the unclipped τ_k is
+beyond a limit and e_k pushes it further out, the integral keeps I_{k−1}. Limits are off
+by default, so the default PID is exactly Table II.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc.controllers.base import Reference
+from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
+from softmpc.validation import as_vector, positive
+
+__all__ = ["PID"]
+
+
+def _gains(value: npt.ArrayLike, name: str) -> np.ndarray:
+    """A gain (or limit) as a 1-D float array: a scalar becomes shape (1,)."""
+    arr = as_vector(np.atleast_1d(np.asarray(value, dtype=float)), name)
+    if arr.shape[0] == 0:
+        raise ShapeError(f"{name} must be a scalar or have shape (n,), got shape (0,)")
+    return arr
+
+
+class PID:
+    """Independent discrete PID per segment: τ = K_p e + K_i Σ e Δt + K_d Δe/Δt.
+
+    Args:
+        kp: proportional gain [N·m/rad], scalar or shape (n,), >= 0.
+        ki: integral gain [N·m/(rad·s)], scalar or shape (n,), >= 0.
+        kd: derivative gain [N·m·s/rad], scalar or shape (n,), >= 0.
+        dt: control period Δt [s], > 0; must equal the simulation's control period.
+        tau_min: lower output limit [N·m], scalar or shape (n,), or None for none.
+        tau_max: upper output limit [N·m], scalar or shape (n,), or None for none.
+
+    Attributes:
+        dt: the control period [s].
+        last_objective: always None (PID minimises nothing).
+
+    Raises:
+        InvalidParameterError: a gain is negative, dt <= 0, or tau_min >= tau_max.
+        NonFiniteError: a gain or limit is not finite.
+    """
+
+    last_objective: float | None = None
+
+    def __init__(
+        self,
+        kp: npt.ArrayLike = 4.0,
+        ki: npt.ArrayLike = 1.0,
+        kd: npt.ArrayLike = 0.0,
+        dt: float = 1e-3,
+        tau_min: npt.ArrayLike | None = None,
+        tau_max: npt.ArrayLike | None = None,
+    ) -> None:
+        self.kp = _gains(kp, "kp")
+        self.ki = _gains(ki, "ki")
+        self.kd = _gains(kd, "kd")
+        for name, gain in (("kp", self.kp), ("ki", self.ki), ("kd", self.kd)):
+            if np.any(gain < 0.0):
+                raise InvalidParameterError(f"{name} must be >= 0, got {gain.tolist()}")
+        self.dt = positive(dt, "dt", "s")
+        self.tau_min = None if tau_min is None else _gains(tau_min, "tau_min")
+        self.tau_max = None if tau_max is None else _gains(tau_max, "tau_max")
+        if self.tau_min is not None and self.tau_max is not None:
+            try:
+                ok = bool(np.all(self.tau_min < self.tau_max))
+            except ValueError as exc:  # lengths that do not broadcast
+                raise ShapeError(
+                    f"tau_min and tau_max must have matching shapes, got "
+                    f"{self.tau_min.shape} and {self.tau_max.shape}"
+                ) from exc
+            if not ok:
+                raise InvalidParameterError(
+                    f"tau_min must be < tau_max, got tau_min = {self.tau_min.tolist()} "
+                    f"and tau_max = {self.tau_max.tolist()} [N·m]"
+                )
+        self.last_objective = None
+        self.reset()
+
+    def reset(self) -> None:
+        """Clear the integral and the previous error before a new run."""
+        self._integral: np.ndarray | None = None
+        self._previous_error: np.ndarray | None = None
+
+    @property
+    def integral(self) -> np.ndarray | None:
+        """The running integral I_k of the error [rad·s], or None before the first call."""
+        return None if self._integral is None else self._integral.copy()
+
+    def _check_size(self, n: int) -> None:
+        arrays = [("kp", self.kp), ("ki", self.ki), ("kd", self.kd)]
+        arrays += [
+            (name, v)
+            for name, v in (("tau_min", self.tau_min), ("tau_max", self.tau_max))
+            if v is not None
+        ]
+        for name, value in arrays:
+            if value.shape[0] not in (1, n):
+                raise ShapeError(
+                    f"{name} must be a scalar or have shape ({n},) for a {n}-segment arm, "
+                    f"got {value.shape}"
+                )
+
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: Reference) -> np.ndarray:
+        """The PID input τ_k [N·m], shape (n,), for the state (q, dq) at time t [s].
+
+        Raises:
+            ShapeError: the gains or the reference do not match q's length.
+            ControllerError: the reference returned a non-finite value.
+        """
+        qv = np.asarray(q, dtype=float)
+        n = qv.shape[0]
+        try:
+            q_d = as_vector(reference(t), "reference(t)", n)
+        except NonFiniteError as exc:
+            raise ControllerError(f"PID: {exc} at t = {t} s") from exc
+        error = q_d - qv
+        if self._integral is None or self._previous_error is None:
+            self._check_size(n)
+            integral_before = np.zeros(n)
+            derivative = np.zeros(n)
+        else:
+            integral_before = self._integral
+            derivative = (error - self._previous_error) / self.dt
+        integral = integral_before + error * self.dt
+        tau: np.ndarray = self.kp * error + self.ki * integral + self.kd * derivative
+        if self.tau_min is not None or self.tau_max is not None:
+            low = -np.inf if self.tau_min is None else self.tau_min
+            high = np.inf if self.tau_max is None else self.tau_max
+            # Conditional integration: freeze I where τ is saturated and e drives it further.
+            winding = ((tau > high) & (error > 0.0)) | ((tau < low) & (error < 0.0))
+            if np.any(winding):
+                integral = np.where(winding, integral_before, integral)
+                tau = self.kp * error + self.ki * integral + self.kd * derivative
+            tau = np.clip(tau, low, high)
+        self._integral = integral
+        self._previous_error = error
+        return tau
+
+    def __repr__(self) -> str:
+        def show(v: np.ndarray | None) -> object:
+            return None if v is None else (float(v[0]) if v.shape[0] == 1 else v.tolist())
+
+        return (
+            f"PID(kp={show(self.kp)}, ki={show(self.ki)}, kd={show(self.kd)}, dt={self.dt}, "
+            f"tau_min={show(self.tau_min)}, tau_max={show(self.tau_max)})"
+        )

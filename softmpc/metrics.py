@@ -1,0 +1,99 @@
+"""Scalar summaries of a run: tip and curvature errors, effort, overshoot, settling, timing.
+
+:func:`compute_metrics` returns plain floats and lists (JSON-ready). Definitions, per
+segment i, with e_i(t) = q_i(t) − q_ref,i(t):
+
+- final errors: at the last sample; tip error per axis |tip − tip_ref| in [mm].
+- RMS curvature error: sqrt(mean over samples (and segments) of e²) [rad].
+- peak effort: max over samples of |τ_i| [N·m].
+- overshoot: with the step Δ_i = q_ref,i(t_N) − q_i(t_0) from the initial state to the
+  reference's final value, overshoot_i = max(0, max_t sign(Δ_i)(q_i(t) − q_ref,i(t_N)))
+  [rad], also as a percentage of |Δ_i| (None when Δ_i = 0).
+- settling time: the first sample time after which |q_i − q_ref,i(t_N)| stays within
+  ``settle_band`` · |Δ_i| (default 2 %) until the end [s]; None if the last sample is
+  outside the band or Δ_i = 0. It measures settling to the final reference value, so it
+  is meaningful for references that end constant (the ramp), not for the sine.
+- controller time: median and 99th percentile of the per-call wall time [µs].
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from softmpc.errors import SoftMPCTypeError
+from softmpc.simulation import SimulationResult
+from softmpc.validation import positive
+
+__all__ = ["compute_metrics"]
+
+
+def _floats(values: np.ndarray) -> list[float]:
+    return [float(v) for v in values]
+
+
+def _settling_time(t: np.ndarray, distance: np.ndarray, band: float) -> float | None:
+    outside = np.nonzero(distance > band)[0]
+    if outside.size == 0:
+        return float(t[0])
+    last = int(outside[-1])
+    if last == t.shape[0] - 1:
+        return None
+    return float(t[last + 1])
+
+
+def compute_metrics(result: SimulationResult, settle_band: float = 0.02) -> dict[str, Any]:
+    """All summary metrics of a run, as a dict of plain floats and lists (JSON-ready).
+
+    Args:
+        result: the recorded run.
+        settle_band: settling band as a fraction of each segment's step |Δ_i| (see the
+            module docstring), > 0.
+
+    Returns:
+        Keys: ``tip_error_final_mm`` [|dx|, |dy|]; ``curvature_error_final_rad`` [n];
+        ``curvature_error_rms_rad`` (scalar over samples and segments);
+        ``curvature_error_rms_per_segment_rad`` [n]; ``tau_max_abs`` [n] [N·m];
+        ``overshoot_rad`` [n]; ``overshoot_percent`` [n, None where Δ_i = 0];
+        ``settling_time_s`` [n, None if not settled]; ``settle_band`` (the fraction
+        used); ``controller_time_median_us``, ``controller_time_p99_us``; ``t_final_s``,
+        ``control_dt_s``, ``physics_dt_s`` (None for Radau).
+    """
+    if not isinstance(result, SimulationResult):
+        raise SoftMPCTypeError(f"result must be a SimulationResult, got {type(result).__name__}")
+    band = positive(settle_band, "settle_band")
+    error = result.q - result.q_ref
+    tip_error_mm = np.abs(result.tip[-1] - result.tip_ref[-1]) * 1e3
+    final_ref = result.q_ref[-1]
+    step = final_ref - result.q[0]
+    direction = np.sign(step)
+    beyond = np.max(direction * (result.q - final_ref), axis=0)
+    overshoot = np.where(direction != 0.0, np.maximum(beyond, 0.0), 0.0)
+    percent: list[float | None] = []
+    settling: list[float | None] = []
+    for i in range(result.n):
+        if step[i] == 0.0:
+            percent.append(None)
+            settling.append(None)
+            continue
+        percent.append(float(100.0 * overshoot[i] / abs(step[i])))
+        distance = np.abs(result.q[:, i] - final_ref[i])
+        settling.append(_settling_time(result.t, distance, band * abs(step[i])))
+    times_us = result.controller_time * 1e6
+    return {
+        "tip_error_final_mm": _floats(tip_error_mm),
+        "curvature_error_final_rad": _floats(np.abs(error[-1])),
+        "curvature_error_rms_rad": float(np.sqrt(np.mean(error**2))),
+        "curvature_error_rms_per_segment_rad": _floats(np.sqrt(np.mean(error**2, axis=0))),
+        "tau_max_abs": _floats(np.max(np.abs(result.tau), axis=0)),
+        "overshoot_rad": _floats(overshoot),
+        "overshoot_percent": percent,
+        "settling_time_s": settling,
+        "settle_band": band,
+        "controller_time_median_us": float(np.median(times_us)),
+        "controller_time_p99_us": float(np.percentile(times_us, 99.0)),
+        "t_final_s": float(result.t[-1]),
+        "control_dt_s": float(result.control_dt),
+        "physics_dt_s": None if result.physics_dt is None else float(result.physics_dt),
+    }

@@ -1,0 +1,267 @@
+"""Reference trajectories t -> q_d(t): the paper's ramp (eq. 50) and sine (eq. 52), and more.
+
+Every reference is a callable ``reference(t) -> q_d`` returning a new float array of shape
+(n,) [rad], as the controllers and :func:`softmpc.simulate` expect. The factories
+:func:`ramp`, :func:`sine`, :func:`constant` and :func:`interpolated` return small
+picklable objects (so references travel to worker processes); :func:`paper_ramp` and
+:func:`paper_sine` are the paper's two scenarios, instances of the first two.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError
+from softmpc.validation import as_real, as_vector, positive
+
+__all__ = [
+    "ConstantReference",
+    "InterpolatedReference",
+    "RampReference",
+    "SineReference",
+    "constant",
+    "interpolated",
+    "paper_ramp",
+    "paper_sine",
+    "ramp",
+    "sine",
+]
+
+
+def _time(t: object) -> float:
+    return as_real(t, "t")
+
+
+class ConstantReference:
+    """q_d(t) = q_d for all t. Build with :func:`constant`."""
+
+    def __init__(self, q_d: npt.ArrayLike) -> None:
+        self.q_d = as_vector(q_d, "q_d")
+
+    def __call__(self, t: float) -> np.ndarray:
+        """q_d, shape (n,), [rad] (t is checked to be a real number)."""
+        _time(t)
+        return self.q_d.copy()
+
+    def __repr__(self) -> str:
+        return f"constant({self.q_d.tolist()})"
+
+
+class RampReference:
+    """Hold ``q_start``, move linearly to ``q_end`` over [t_start, t_end], hold ``q_end``.
+
+    Build with :func:`ramp`.
+    """
+
+    def __init__(
+        self, q_start: npt.ArrayLike, q_end: npt.ArrayLike, t_start: float, t_end: float
+    ) -> None:
+        self.q_start = as_vector(q_start, "q_start")
+        self.q_end = as_vector(q_end, "q_end", self.q_start.shape[0])
+        self.t_start = as_real(t_start, "t_start")
+        self.t_end = as_real(t_end, "t_end")
+        if self.t_end <= self.t_start:
+            raise InvalidParameterError(
+                f"t_end must be > t_start = {self.t_start} s, got {self.t_end} s"
+            )
+        self._rate = (self.q_end - self.q_start) / (self.t_end - self.t_start)
+
+    def __call__(self, t: float) -> np.ndarray:
+        """q_d(t), shape (n,), [rad]."""
+        tv = _time(t)
+        if tv <= self.t_start:
+            return self.q_start.copy()
+        if tv > self.t_end:
+            return self.q_end.copy()
+        result: np.ndarray = self.q_start + self._rate * (tv - self.t_start)
+        return result
+
+    def __repr__(self) -> str:
+        return (
+            f"ramp({self.q_start.tolist()}, {self.q_end.tolist()}, "
+            f"t_start={self.t_start}, t_end={self.t_end})"
+        )
+
+
+class SineReference:
+    """q_d(t) = offset + amplitude · sin(2π · frequency · t + phase), per segment.
+
+    Build with :func:`sine`.
+    """
+
+    def __init__(
+        self,
+        offset: npt.ArrayLike,
+        amplitude: npt.ArrayLike,
+        frequency: float,
+        phase: npt.ArrayLike = 0.0,
+        n: int | None = None,
+    ) -> None:
+        arrays = [np.atleast_1d(np.asarray(v, dtype=float)) for v in (offset, amplitude, phase)]
+        size = n if n is not None else max(a.shape[0] for a in arrays)
+        names = ("offset", "amplitude", "phase")
+        checked = []
+        for name, arr in zip(names, arrays, strict=True):
+            if arr.ndim != 1 or arr.shape[0] not in (1, size):
+                raise ShapeError(
+                    f"{name} must be a scalar or have shape ({size},), got {np.shape(arr)}"
+                )
+            checked.append(as_vector(np.broadcast_to(arr, (size,)), name, size))
+        self.offset, self.amplitude, self.phase = checked
+        self.frequency = positive(frequency, "frequency", "Hz")
+        self._omega = 2.0 * math.pi * self.frequency
+
+    def __call__(self, t: float) -> np.ndarray:
+        """q_d(t), shape (n,), [rad]."""
+        tv = _time(t)
+        result: np.ndarray = self.offset + self.amplitude * np.sin(self._omega * tv + self.phase)
+        return result
+
+    def __repr__(self) -> str:
+        return (
+            f"sine(offset={self.offset.tolist()}, amplitude={self.amplitude.tolist()}, "
+            f"frequency={self.frequency}, phase={self.phase.tolist()})"
+        )
+
+
+class InterpolatedReference:
+    """Piecewise-linear interpolation of samples, held constant outside their time span.
+
+    Build with :func:`interpolated`.
+    """
+
+    def __init__(self, t_samples: npt.ArrayLike, q_samples: npt.ArrayLike) -> None:
+        self.t_samples = as_vector(t_samples, "t_samples")
+        k = self.t_samples.shape[0]
+        if k < 1:
+            raise ShapeError("t_samples must hold at least one time, got 0")
+        if np.any(np.diff(self.t_samples) <= 0.0):
+            raise InvalidParameterError(
+                f"t_samples must be strictly increasing, got {self.t_samples.tolist()}"
+            )
+        q = np.array(q_samples, dtype=float)
+        if q.ndim == 1 and q.shape[0] == k:  # one segment given as a flat sequence
+            q = q[:, None]
+        if q.ndim != 2 or q.shape[0] != k:
+            raise ShapeError(f"q_samples must have shape ({k}, n), got {q.shape}")
+        if not np.all(np.isfinite(q)):
+            raise NonFiniteError(f"q_samples must be finite, got {q.tolist()}")
+        self.q_samples = q
+
+    def __call__(self, t: float) -> np.ndarray:
+        """q_d(t), shape (n,), [rad]."""
+        tv = _time(t)
+        ts = self.t_samples
+        if tv <= ts[0]:
+            return self.q_samples[0].copy()
+        if tv >= ts[-1]:
+            return self.q_samples[-1].copy()
+        i = int(np.searchsorted(ts, tv, side="right")) - 1
+        w = (tv - ts[i]) / (ts[i + 1] - ts[i])
+        result: np.ndarray = (1.0 - w) * self.q_samples[i] + w * self.q_samples[i + 1]
+        return result
+
+    def __repr__(self) -> str:
+        return f"interpolated({self.t_samples.shape[0]} samples, n={self.q_samples.shape[1]})"
+
+
+def constant(q_d: npt.ArrayLike) -> ConstantReference:
+    """A constant reference.
+
+    Args:
+        q_d: desired bending angles, shape (n,), [rad].
+    """
+    return ConstantReference(q_d)
+
+
+def ramp(
+    q_start: npt.ArrayLike, q_end: npt.ArrayLike, t_start: float, t_end: float
+) -> RampReference:
+    """A hold-ramp-hold reference (eq. (50) is ``ramp((0.1, 0.1), (0.35, 0.45), 0.5, 1.5)``).
+
+    Args:
+        q_start: angles held for t <= t_start, shape (n,), [rad].
+        q_end: angles reached at t_end and held after, shape (n,), [rad].
+        t_start: start of the ramp [s].
+        t_end: end of the ramp [s], > t_start.
+
+    Raises:
+        ShapeError: q_start and q_end differ in length.
+        InvalidParameterError: t_end <= t_start.
+    """
+    return RampReference(q_start, q_end, t_start, t_end)
+
+
+def sine(
+    offset: npt.ArrayLike,
+    amplitude: npt.ArrayLike,
+    frequency: float,
+    phase: npt.ArrayLike = 0.0,
+    n: int | None = None,
+) -> SineReference:
+    """A sinusoidal reference, offset + amplitude · sin(2π f t + phase).
+
+    Eq. (52) is ``sine(30°, 10°, 2 Hz, n=2)`` with the angles in radians.
+
+    Args:
+        offset: mean angle, scalar or shape (n,), [rad].
+        amplitude: amplitude, scalar or shape (n,), [rad].
+        frequency: frequency f [Hz], > 0.
+        phase: phase, scalar or shape (n,), [rad].
+        n: number of segments; needed when all of offset, amplitude and phase are
+            scalars and n > 1.
+
+    Raises:
+        ShapeError: a per-segment argument has the wrong length.
+        InvalidParameterError: frequency <= 0.
+    """
+    return SineReference(offset, amplitude, frequency, phase, n)
+
+
+def interpolated(t_samples: npt.ArrayLike, q_samples: npt.ArrayLike) -> InterpolatedReference:
+    """A reference interpolated linearly between samples, held constant outside them.
+
+    Args:
+        t_samples: sample times, strictly increasing, shape (k,), [s].
+        q_samples: angles at those times, shape (k, n) (or (k,) for one segment), [rad].
+
+    Raises:
+        ShapeError: the shapes do not match.
+        InvalidParameterError: times not strictly increasing.
+        NonFiniteError: non-finite samples.
+    """
+    return InterpolatedReference(t_samples, q_samples)
+
+
+_PAPER_RAMP = ramp((0.1, 0.1), (0.35, 0.45), t_start=0.5, t_end=1.5)
+_PAPER_SINE = sine(math.radians(30.0), math.radians(10.0), frequency=2.0, n=2)
+
+
+def paper_ramp(t: float) -> np.ndarray:
+    """The paper's ramp reference, eq. (50), for the two-segment arm.
+
+    q_d = (0.1, 0.1) for t <= 0.5 s; (0.25(t-0.5)+0.1, 0.35(t-0.5)+0.1) for
+    0.5 < t <= 1.5 s; (0.35, 0.45) after.
+
+    Args:
+        t: time [s].
+
+    Returns:
+        Shape (2,), [rad].
+    """
+    return _PAPER_RAMP(t)
+
+
+def paper_sine(t: float) -> np.ndarray:
+    """The paper's sinusoidal reference, eq. (52): q₁ = q₂ = (30 + 10 sin(4πt)) · π/180.
+
+    Args:
+        t: time [s].
+
+    Returns:
+        Shape (2,), [rad].
+    """
+    return _PAPER_SINE(t)
