@@ -366,7 +366,11 @@ class _ArmScene:
             return mg.MeshPhongMaterial(color=BOUNDARY_COLOR if boundary else ARM_COLOR)
 
         def ghost_material(boundary: bool = False) -> Any:  # collars as translucent as the rest
-            return mg.MeshPhongMaterial(color=GHOST_COLOR, opacity=GHOST_OPACITY, depthWrite=False)
+            # Front faces only (side=0, three.js FrontSide) and no depth writes: each piece
+            # tints what is behind it once, however the translucent pieces are sorted.
+            return mg.MeshPhongMaterial(
+                color=GHOST_COLOR, opacity=GHOST_OPACITY, depthWrite=False, side=0
+            )
 
         # meshcat's floor grid and axes sit at the world origin, which the framing moves to
         # the middle of the motion: they would cut through the arm, so they start hidden.
