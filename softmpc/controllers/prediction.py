@@ -37,7 +37,11 @@ __all__ = ["DynamicsModel", "TaylorPrediction", "acceleration_coefficients", "re
 
 @runtime_checkable
 class DynamicsModel(Protocol):
-    """What a predictive controller needs of its model (:class:`~softmpc.CurvatureDynamics`)."""
+    """What a predictive controller needs of its model (:class:`~softmpc.CurvatureDynamics`).
+
+    ``mass_matrix_and_bias`` is also where q and q̇ are validated (shape (n,), finite): the
+    controllers pass the state to it first and do not check it a second time.
+    """
 
     n: int
 
