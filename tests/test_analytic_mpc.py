@@ -275,6 +275,12 @@ def test_invalid_model_and_reference_raise(dyn):
         mpc.predict(np.zeros(2), np.zeros(2), np.zeros(2))
 
 
+def test_non_finite_state_raises(dyn):
+    mpc = softmpc.AnalyticMPC(dyn)
+    with pytest.raises(NonFiniteError, match=r"dq must be finite"):
+        mpc(0.0, np.zeros(2), np.array([0.0, np.nan]), lambda t: np.zeros(2))
+
+
 def test_reset_and_last_values(dyn):
     mpc = softmpc.AnalyticMPC(dyn)
     assert mpc.last_objective is None
