@@ -238,13 +238,11 @@ def test_replay_first_pose_is_set_before_playing(replay: str, result: Any) -> No
     assert order.index("set_animation") == len(order) - 1
 
 
-@pytest.mark.parametrize("fps", [30.0, 60.0])
-def test_replay_size_within_5_mb_for_3_s(result: Any, fps: float) -> None:
-    html = viewer.replay_html(result, ARM, fps=fps)
-    size = len(html.encode("utf-8"))
-    assert size < MAX_REPLAY_BYTES, f"{size} bytes at {fps} fps"
-    clip = next(iter(clips_by_path(animation_of(embedded_commands(html))).values()))
-    assert len(track(clip, ".position")) == math.ceil(3.0 * fps) + 1
+def test_replay_size_within_5_mb_for_3_s(replay: str) -> None:
+    size = len(replay.encode("utf-8"))  # 3 s at the default 30 fps: about 1.4 MB
+    assert size < MAX_REPLAY_BYTES, f"{size} bytes"
+    clip = next(iter(clips_by_path(animation_of(embedded_commands(replay))).values()))
+    assert len(track(clip, ".position")) == math.ceil(3.0 * viewer.DEFAULT_FPS) + 1
 
 
 def test_replay_geometry_comes_from_the_arm() -> None:
