@@ -86,7 +86,6 @@ def add_command_parser(
         help=help,
         description=description or help,
         parents=[_common_options()],
-        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
     )
     return parser
 
@@ -113,14 +112,19 @@ def _positive_float(text: str) -> float:
 
 def _add_simulation_options(parser: argparse.ArgumentParser, t_final_help: str) -> None:
     parser.add_argument(
-        "--t-final", type=_positive_float, default=3.0, metavar="S", help=t_final_help
+        "--t-final",
+        type=_positive_float,
+        default=3.0,
+        metavar="S",
+        help=f"{t_final_help} (default: 3)",
     )
     parser.add_argument(
         "--physics-dt",
         type=_positive_float,
         default=None,
         metavar="S",
-        help="plant integration step [s] (default: the simulation's own choice)",
+        help="plant integration step [s], dividing the 1 ms control period "
+        "(default: softmpc.simulation.default_physics_step, 0.1 ms for the paper's arm)",
     )
 
 
@@ -139,12 +143,16 @@ def add_reproduce_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="reproduce the paper: both scenarios x both controllers, figures 4-11, metrics",
     )
     parser.add_argument(
-        "--out", type=Path, default=Path("results"), metavar="DIR", help="output folder"
+        "--out",
+        type=Path,
+        default=Path("results"),
+        metavar="DIR",
+        help="output folder (default: results)",
     )
     parser.add_argument(
         "--force", action="store_true", help="replace an existing output folder when done"
     )
-    _add_simulation_options(parser, "simulated time of each scenario [s] (the paper's: 3)")
+    _add_simulation_options(parser, "simulated time of each scenario [s], as in the paper")
     parser.add_argument("--no-replay", action="store_true", help="skip the HTML replays (faster)")
     return parser
 
@@ -206,8 +214,18 @@ def add_run_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser = add_command_parser(
         subparsers, "run", help="one closed-loop run: a scenario with a controller"
     )
-    parser.add_argument("--scenario", required=True, choices=sorted(SCENARIOS))
-    parser.add_argument("--controller", required=True, choices=sorted(CONTROLLERS))
+    parser.add_argument(
+        "--scenario",
+        required=True,
+        choices=sorted(SCENARIOS),
+        help="the reference: ramp (eq. 50) or sine (eq. 52)",
+    )
+    parser.add_argument(
+        "--controller",
+        required=True,
+        choices=sorted(CONTROLLERS),
+        help="mpc (analytic MPC, eq. 51 weights) or pid (Kp=4, Ki=1, Kd=0)",
+    )
     _add_simulation_options(parser, "simulated time [s]")
     parser.add_argument(
         "--out", type=Path, metavar="DIR", help="save the result (.npz) and its figures here"
@@ -339,11 +357,17 @@ def add_view_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser = add_command_parser(
         subparsers, "view", help="simulate a run and play it in the live meshcat viewer"
     )
-    parser.add_argument("--scenario", default="ramp", choices=sorted(SCENARIOS))
-    parser.add_argument("--controller", default="mpc", choices=sorted(CONTROLLERS))
+    parser.add_argument(
+        "--scenario", default="ramp", choices=sorted(SCENARIOS), help="(default: ramp)"
+    )
+    parser.add_argument(
+        "--controller", default="mpc", choices=sorted(CONTROLLERS), help="(default: mpc)"
+    )
     _add_simulation_options(parser, "simulated time [s]")
     parser.add_argument("--loop", action="store_true", help="replay until Ctrl-C")
-    parser.add_argument("--speed", type=_positive_float, default=1.0, help="playback speed")
+    parser.add_argument(
+        "--speed", type=_positive_float, default=1.0, help="playback speed (default: 1)"
+    )
     return parser
 
 
