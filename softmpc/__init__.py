@@ -7,7 +7,9 @@ meshcat viewer. See DESIGN in docs/ for the map.
 """
 
 from softmpc.arm import PAPER_ARM, Segment, SoftArm
-from softmpc.controllers import PID, AnalyticMPC
+from softmpc.config import arm_from_mapping, load_arm
+from softmpc.comparison import ContactForce, contact_force, run_comparison
+from softmpc.controllers import PID, AnalyticMPC, ComputedTorque, ConstrainedMPC, IntegralMPC
 from softmpc.dynamics import CurvatureDynamics
 from softmpc.errors import (
     ConfigError,
@@ -52,10 +54,14 @@ __all__ = [
     "PAPER_ARM",
     "PID",
     "AnalyticMPC",
+    "ComputedTorque",
     "ConfigError",
+    "ConstrainedMPC",
+    "ContactForce",
     "ControllerError",
     "CurvatureDynamics",
     "CurvatureMapping",
+    "IntegralMPC",
     "InvalidParameterError",
     "LiveViewer",
     "MissingDependencyError",
@@ -70,18 +76,22 @@ __all__ = [
     "SoftMPCTypeError",
     "SolverError",
     "arc_points",
+    "arm_from_mapping",
     "build_urdf",
     "compute_metrics",
     "constant",
+    "contact_force",
     "default_physics_step",
     "fastest_time_constant",
     "interpolated",
+    "load_arm",
     "max_stable_step",
     "paper_eq1_tip",
     "paper_ramp",
     "paper_sine",
     "plant_eigenvalues",
     "ramp",
+    "run_comparison",
     "segment_frames",
     "segment_transform",
     "simulate",
