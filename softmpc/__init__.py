@@ -8,8 +8,7 @@ meshcat viewer. See DESIGN in docs/ for the map.
 
 from softmpc.arm import PAPER_ARM, Segment, SoftArm
 from softmpc.config import arm_from_mapping, load_arm
-from softmpc.comparison import ContactForce, contact_force, run_comparison
-from softmpc.controllers import PID, AnalyticMPC, ComputedTorque, ConstrainedMPC, IntegralMPC
+from softmpc.controllers import PID, AnalyticMPC
 from softmpc.dynamics import CurvatureDynamics
 from softmpc.errors import (
     ConfigError,
@@ -54,14 +53,10 @@ __all__ = [
     "PAPER_ARM",
     "PID",
     "AnalyticMPC",
-    "ComputedTorque",
     "ConfigError",
-    "ConstrainedMPC",
-    "ContactForce",
     "ControllerError",
     "CurvatureDynamics",
     "CurvatureMapping",
-    "IntegralMPC",
     "InvalidParameterError",
     "LiveViewer",
     "MissingDependencyError",
@@ -80,7 +75,6 @@ __all__ = [
     "build_urdf",
     "compute_metrics",
     "constant",
-    "contact_force",
     "default_physics_step",
     "fastest_time_constant",
     "interpolated",
@@ -91,7 +85,6 @@ __all__ = [
     "paper_sine",
     "plant_eigenvalues",
     "ramp",
-    "run_comparison",
     "segment_frames",
     "segment_transform",
     "simulate",
