@@ -134,21 +134,37 @@ class AnalyticMPC:
         Raises:
             ControllerError: the reference returned a wrong shape or a non-finite value.
         """
+        M, h, qv, dqv, d = self._step_terms(t, q, dq, reference)
+        hessian, block = self._reduced_hessian(M)
+        rhs = self._tracking_gain @ d - block @ (self._input_bias @ h)
+        acc = _solve_positive_definite(hessian, rhs)  # predicted accelerations 𝐌(T* − H)
+        inputs = (acc.reshape(self.prediction.control_horizon, self.n) @ M + h).reshape(-1)
+        self._record(acc, inputs, d, qv, dqv)  # inputs is T*, eq. (25)
+        return inputs[: self.n].copy()
+
+    def _step_terms(
+        self, t: float, q: npt.ArrayLike, dq: npt.ArrayLike, reference: Reference
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """M(q), h(q, q̇), q, q̇ and d = Q_d − I_a q − I_b q̇ (shape (pn,)) of step k.
+
+        In acceleration form E = d + Δt² A𝐌H (eq. 24) is implicit. Shared with
+        :class:`~softmpc.controllers.constrained_mpc.ConstrainedMPC`.
+        """
         pred = self.prediction
         M, h = self.model.mass_matrix_and_bias(q, dq)  # validates q and dq
         qv, dqv = np.array(q, dtype=float), np.array(dq, dtype=float)
         desired = reference_samples(reference, as_real(t, "t"), self.dt, pred.horizon, self.n)
-        hessian, block = self._reduced_hessian(M)
-        # d = Q_d − I_a q − I_b q̇; in acceleration form E = d + Δt² A𝐌H (eq. 24) is implicit.
         d = (desired - pred.free_response(qv, dqv)).reshape(-1)
-        rhs = self._tracking_gain @ d - block @ (self._input_bias @ h)
-        acc = _solve_positive_definite(hessian, rhs)  # predicted accelerations 𝐌(T* − H)
-        inputs = (acc.reshape(pred.control_horizon, self.n) @ M + h).reshape(-1)  # T*, eq. (25)
+        return M, h, qv, dqv, d
+
+    def _record(
+        self, acc: np.ndarray, inputs: np.ndarray, d: np.ndarray, qv: np.ndarray, dqv: np.ndarray
+    ) -> None:
+        """Store objective (16) of the inputs T (mn,) with accelerations 𝐌(T − H) (mn,)."""
         tracking = self._psi_q_acc @ acc - self.psi_q @ d
         effort = self.psi_tau @ inputs
         self.last_objective = float(tracking @ tracking + effort @ effort)
         self._last_state = (qv, dqv)
-        return inputs[: self.n].copy()
 
     def reset(self) -> None:
         """Forget the last step (the law itself has no internal state)."""

@@ -1,0 +1,180 @@
+"""Computed torque (feedback linearisation): the model-based baseline of soft-robot control.
+
+Della Santina et al. (the paper's ref. [20]) control PCC soft arms through the augmented
+rigid robot with the computed-torque law
+
+    τ = M(q) (q̈_d + K_p e + K_d ė + K_i ∫e dt) + h(q, q̇),   e = q_d − q,
+
+which, with a perfect model and no limits, turns the closed loop into the linear error
+dynamics ë + K_d ė + K_p e + K_i ∫e = 0 on every segment (K_i = 0: ë + K_d ė + K_p e = 0).
+It is implemented here in discrete time at the control period Δt (τ held between calls).
+
+Reference derivatives: if the reference object has callable ``velocity(t)`` and
+``acceleration(t)`` attributes they are used; otherwise central differences at Δt,
+q̇_d ≈ (q_d(t+Δt) − q_d(t−Δt)) / 2Δt and q̈_d ≈ (q_d(t+Δt) − 2q_d(t) + q_d(t−Δt)) / Δt²
+(exact for the piecewise-linear ramp away from its corners).
+
+With limits, τ is clipped to [τ_min, τ_max] and the integral uses conditional integration
+(anti-windup, :func:`~softmpc.controllers.saturation.winding`): where the unclipped τ is
+beyond a limit and the error pushes it further, the integral keeps its previous value.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc.controllers.base import Reference
+from softmpc.controllers.prediction import DynamicsModel
+from softmpc.controllers.saturation import input_limits, limited, winding
+from softmpc.errors import (
+    ControllerError,
+    InvalidParameterError,
+    NonFiniteError,
+    ShapeError,
+    SoftMPCTypeError,
+)
+from softmpc.validation import as_vector, positive
+
+__all__ = ["ComputedTorque"]
+
+
+class ComputedTorque:
+    """τ = M(q)(q̈_d + K_p e + K_d ė + K_i ∫e) + h(q, q̇), optionally saturated.
+
+    Args:
+        dyn: the controller's model (``n`` and ``mass_matrix_and_bias(q, dq)``), e.g. a
+            :class:`~softmpc.CurvatureDynamics`; it may differ from the simulated plant.
+        kp: proportional gain K_p [1/s²], scalar or shape (n,), > 0.
+        kd: derivative gain K_d [1/s], scalar or shape (n,), ≥ 0.
+        ki: integral gain K_i [1/s³], scalar or shape (n,), ≥ 0.
+        tau_min: lower input limit [N·m], scalar or (n,), or None (give both or neither).
+        tau_max: upper input limit [N·m], scalar or (n,), or None.
+        dt: control period Δt [s] (the finite-difference step and the integration step).
+
+    Attributes:
+        n, dt: number of segments, control period [s].
+        kp, kd, ki: gains per segment, shape (n,).
+        tau_min, tau_max: limits per segment, shape (n,), [N·m], or None.
+        last_objective: always None (computed torque minimises nothing).
+
+    Raises:
+        SoftMPCTypeError: ``dyn`` lacks the dynamics interface.
+        InvalidParameterError: a gain out of range, only one limit, tau_min >= tau_max.
+        ShapeError, NonFiniteError: a gain or limit is malformed.
+    """
+
+    def __init__(
+        self,
+        dyn: DynamicsModel,
+        kp: npt.ArrayLike,
+        kd: npt.ArrayLike,
+        ki: npt.ArrayLike = 0.0,
+        tau_min: npt.ArrayLike | None = None,
+        tau_max: npt.ArrayLike | None = None,
+        dt: float = 1e-3,
+    ) -> None:
+        if not isinstance(dyn, DynamicsModel):
+            raise SoftMPCTypeError(
+                "dyn must be a CurvatureDynamics (with n and mass_matrix_and_bias), "
+                f"got {type(dyn).__name__}"
+            )
+        self.model = dyn
+        self.n = int(dyn.n)
+        self.dt = positive(dt, "dt", "s")
+        self.kp = self._gain(kp, "kp", "1/s²")
+        self.kd = self._gain(kd, "kd", "1/s")
+        self.ki = self._gain(ki, "ki", "1/s³")
+        if np.any(self.kp <= 0.0):
+            raise InvalidParameterError(f"kp must be > 0 [1/s²], got {self.kp.tolist()}")
+        self.tau_min: np.ndarray | None = None
+        self.tau_max: np.ndarray | None = None
+        if limited(tau_min, tau_max) and tau_min is not None and tau_max is not None:
+            self.tau_min, self.tau_max = input_limits(tau_min, tau_max, self.n)
+        self.last_objective: float | None = None
+        self.reset()
+
+    def _gain(self, value: npt.ArrayLike, name: str, unit: str) -> np.ndarray:
+        arr = np.atleast_1d(np.asarray(value, dtype=float))
+        if arr.ndim != 1 or arr.shape[0] not in (1, self.n):
+            raise ShapeError(f"{name} must be a scalar or have shape ({self.n},), got {arr.shape}")
+        gain = as_vector(np.broadcast_to(arr, (self.n,)), name, self.n)
+        if np.any(gain < 0.0):
+            raise InvalidParameterError(f"{name} must be >= 0 [{unit}], got {gain.tolist()}")
+        return gain
+
+    def reset(self) -> None:
+        """Clear the error integral before a new run."""
+        self._integral = np.zeros(self.n)
+
+    @property
+    def integral(self) -> np.ndarray:
+        """The running integral ∫e dt [rad·s], shape (n,)."""
+        return self._integral.copy()
+
+    def reference_derivatives(
+        self, t: float, reference: Reference
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """q_d(t), q̇_d(t) and q̈_d(t), each shape (n,), [rad], [rad/s], [rad/s²].
+
+        From the reference's ``velocity`` and ``acceleration`` if it has both, else by
+        central differences at Δt (see the module docstring).
+
+        Raises:
+            ControllerError: the reference returned a wrong shape or a non-finite value.
+        """
+        velocity = getattr(reference, "velocity", None)
+        acceleration = getattr(reference, "acceleration", None)
+        try:
+            q_d = as_vector(reference(t), "reference(t)", self.n)
+            if callable(velocity) and callable(acceleration):
+                dq_d = as_vector(velocity(t), "reference.velocity(t)", self.n)
+                ddq_d = as_vector(acceleration(t), "reference.acceleration(t)", self.n)
+            else:
+                after = as_vector(reference(t + self.dt), "reference(t + dt)", self.n)
+                before = as_vector(reference(t - self.dt), "reference(t - dt)", self.n)
+                dq_d = (after - before) / (2.0 * self.dt)
+                ddq_d = (after - 2.0 * q_d + before) / self.dt**2
+        except (ShapeError, NonFiniteError, SoftMPCTypeError) as exc:
+            raise ControllerError(f"ComputedTorque: {exc} at t = {t} s") from exc
+        return q_d, dq_d, ddq_d
+
+    def __call__(
+        self, t: float, q: npt.ArrayLike, dq: npt.ArrayLike, reference: Reference
+    ) -> np.ndarray:
+        """The computed torque τ [N·m], shape (n,), for the state (q, dq) at time t [s].
+
+        Raises:
+            ControllerError: the reference returned a wrong shape or a non-finite value.
+        """
+        M, h = self.model.mass_matrix_and_bias(q, dq)  # validates q and dq
+        q_d, dq_d, ddq_d = self.reference_derivatives(t, reference)
+        error = q_d - np.asarray(q, dtype=float)
+        error_rate = dq_d - np.asarray(dq, dtype=float)
+        integral = self._integral + error * self.dt
+        feedback = ddq_d + self.kp * error + self.kd * error_rate
+
+        def law(integral_value: np.ndarray) -> np.ndarray:
+            result: np.ndarray = M @ (feedback + self.ki * integral_value) + h
+            return result
+
+        tau = law(integral)
+        if self.tau_min is not None and self.tau_max is not None:
+            hold = winding(tau, error, self.tau_min, self.tau_max)
+            if np.any(hold):
+                integral = np.where(hold, self._integral, integral)
+                tau = law(integral)
+            tau = np.clip(tau, self.tau_min, self.tau_max)
+        self._integral = integral
+        return tau
+
+    def __repr__(self) -> str:
+        limits = (
+            ""
+            if self.tau_min is None or self.tau_max is None
+            else f", tau_min={self.tau_min.tolist()}, tau_max={self.tau_max.tolist()}"
+        )
+        return (
+            f"ComputedTorque(n={self.n}, kp={self.kp.tolist()}, kd={self.kd.tolist()}, "
+            f"ki={self.ki.tolist()}{limits}, dt={self.dt})"
+        )

@@ -1,0 +1,88 @@
+"""Input limits shared by the limited controllers: parsing and the anti-windup rule.
+
+:func:`input_limits` turns scalar or per-segment limits into two checked (n,) arrays;
+:func:`winding` is the conditional-integration test of anti-windup: an integrator must
+hold where the input is at (or beyond) a limit and the error pushes it further out.
+Used by :class:`~softmpc.ConstrainedMPC`, :class:`~softmpc.IntegralMPC` and
+:class:`~softmpc.ComputedTorque`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc.errors import InvalidParameterError, ShapeError
+from softmpc.validation import as_real, as_vector
+
+__all__ = ["input_limits", "limited", "winding"]
+
+
+def input_limits(
+    tau_min: npt.ArrayLike, tau_max: npt.ArrayLike, n: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Box limits on τ as two (n,) arrays, from scalars or per-segment values.
+
+    Args:
+        tau_min: lower limit [N·m], a scalar or shape (n,), finite.
+        tau_max: upper limit [N·m], a scalar or shape (n,), finite.
+        n: number of segments.
+
+    Returns:
+        (low, high), each shape (n,), [N·m].
+
+    Raises:
+        ShapeError: a limit is neither a scalar nor of shape (n,).
+        NonFiniteError, SoftMPCTypeError: a limit is not a finite number.
+        InvalidParameterError: tau_min >= tau_max for some segment.
+    """
+    limits = []
+    for name, value in (("tau_min", tau_min), ("tau_max", tau_max)):
+        if np.ndim(value) == 0:
+            limits.append(np.full(n, as_real(value, name)))
+            continue
+        shape = np.shape(value)
+        if shape != (n,):
+            raise ShapeError(
+                f"{name} must be a scalar or have shape ({n},) (one limit per segment), "
+                f"got shape {shape}"
+            )
+        limits.append(as_vector(value, name, n))
+    low, high = limits
+    if np.any(low >= high):
+        raise InvalidParameterError(
+            f"tau_min must be < tau_max for every segment, got tau_min = {low.tolist()} and "
+            f"tau_max = {high.tolist()} [N·m]"
+        )
+    return low, high
+
+
+def limited(tau_min: npt.ArrayLike | None, tau_max: npt.ArrayLike | None) -> bool:
+    """True if both limits are given, False if neither.
+
+    Raises:
+        InvalidParameterError: only one of the two is given.
+    """
+    if tau_min is None and tau_max is None:
+        return False
+    if tau_min is None or tau_max is None:
+        raise InvalidParameterError(
+            f"give both tau_min and tau_max or neither, got tau_min = {tau_min!r} and "
+            f"tau_max = {tau_max!r}"
+        )
+    return True
+
+
+def winding(tau: np.ndarray, error: np.ndarray, low: np.ndarray, high: np.ndarray) -> np.ndarray:
+    """Where an integrator of ``error`` would wind up: τ at a limit, error pushing past it.
+
+    Args:
+        tau: the input (before or after clipping), shape (n,), [N·m].
+        error: the integrated error q_d − q, shape (n,), [rad].
+        low, high: the limits, shape (n,), [N·m].
+
+    Returns:
+        Boolean mask, shape (n,): True where the integral must hold its value.
+    """
+    result: np.ndarray = ((tau >= high) & (error > 0.0)) | ((tau <= low) & (error < 0.0))
+    return result
