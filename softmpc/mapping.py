@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.kinematics import half_sinc
-from softmpc.validation import as_vector
+from softmpc.validation import as_vector, positive_vector
 
 __all__ = ["JOINTS_PER_SEGMENT", "CurvatureMapping"]
 
@@ -32,7 +32,7 @@ class CurvatureMapping:
     """
 
     def __init__(self, lengths: npt.ArrayLike) -> None:
-        self.lengths = as_vector(lengths, "lengths")
+        self.lengths = positive_vector(lengths, "lengths", unit="m")
         self.n = self.lengths.shape[0]
         self.nxi = JOINTS_PER_SEGMENT * self.n
         # Row and column of the one non-zero entry of J per rigid joint.

@@ -15,6 +15,20 @@ import numpy.typing as npt
 from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError, SoftMPCTypeError
 
 
+def as_array(value: npt.ArrayLike, name: str) -> np.ndarray:
+    """Return ``value`` as a new float64 array of any shape (no finiteness check).
+
+    Raises:
+        SoftMPCTypeError: the value is not numeric (e.g. a string, or a ragged sequence).
+    """
+    try:
+        return np.array(value, dtype=float)
+    except (TypeError, ValueError) as exc:
+        raise SoftMPCTypeError(
+            f"{name} must be numeric, got {type(value).__name__} {value!r}"
+        ) from exc
+
+
 def as_vector(value: npt.ArrayLike, name: str, size: int | None = None) -> np.ndarray:
     """Return ``value`` as a finite float vector, optionally of a given length.
 
@@ -31,12 +45,7 @@ def as_vector(value: npt.ArrayLike, name: str, size: int | None = None) -> np.nd
         ShapeError: the value is not a vector of the required length.
         NonFiniteError: the value contains NaN or infinity.
     """
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise SoftMPCTypeError(
-            f"{name} must be numeric, got {type(value).__name__} {value!r}"
-        ) from exc
+    arr = as_array(value, name)
     if size == 1 and arr.ndim == 0:
         arr = arr.reshape(1)
     expected = f"({size},)" if size is not None else "(n,)"
@@ -47,18 +56,30 @@ def as_vector(value: npt.ArrayLike, name: str, size: int | None = None) -> np.nd
     return arr
 
 
+def positive_vector(
+    value: npt.ArrayLike, name: str, size: int | None = None, unit: str = ""
+) -> np.ndarray:
+    """Return ``value`` as a finite vector of at least one entry, every entry > 0.
+
+    Raises:
+        SoftMPCTypeError, ShapeError, NonFiniteError: as :func:`as_vector`.
+        InvalidParameterError: the vector is empty or an entry is <= 0.
+    """
+    arr = as_vector(value, name, size)
+    if arr.shape[0] == 0:
+        raise ShapeError(f"{name} must hold at least one value, got shape (0,)")
+    if np.any(arr <= 0.0):
+        raise InvalidParameterError(f"{name} must be > 0{_unit(unit)}, got {arr.tolist()}")
+    return arr
+
+
 def as_matrix(value: npt.ArrayLike, name: str, shape: tuple[int, int]) -> np.ndarray:
     """Return ``value`` as a finite float matrix of the given shape.
 
     Raises:
         SoftMPCTypeError, ShapeError, NonFiniteError: as :func:`as_vector`.
     """
-    try:
-        arr = np.array(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise SoftMPCTypeError(
-            f"{name} must be numeric, got {type(value).__name__} {value!r}"
-        ) from exc
+    arr = as_array(value, name)
     if arr.shape != shape:
         raise ShapeError(f"{name} must have shape {shape}, got {arr.shape}")
     if not np.all(np.isfinite(arr)):
