@@ -1,0 +1,397 @@
+"""Trigger every input-validation rule through softmpc's public API and print the error.
+
+Each rule is one bad input to one public entry point. The script calls it, catches the
+error and prints its type and message: the table in docs/errors.md is this script's
+output, and tests/test_validation_rules.py runs the same triggers and checks each
+error's type and message.
+
+    python scripts/error_messages.py             # a Markdown table, one row per rule
+    python scripts/error_messages.py --plain     # "area | rule | Type: message" lines
+
+Exit code 0 when every rule raised a softmpc error, 1 otherwise (the offending rule says
+what came instead).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import math
+import sys
+import tempfile
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import softmpc
+from softmpc.config import arm_from_mapping, load_arm
+from softmpc.output import staged_directory
+
+SEGMENT = {"length": 0.067, "mass": 0.020, "stiffness": 0.068, "damping": 0.0029}
+"""The paper's first segment (Table III, SI) as keyword arguments; each rule spoils one."""
+
+TMP_PLACEHOLDER = "<tmp>"
+"""Stands for the temporary folder in printed messages (it differs between runs)."""
+
+
+@dataclass(frozen=True)
+class Rule:
+    """One validation rule: where it lives, what it refuses, and a call that breaks it."""
+
+    area: str
+    rule: str
+    trigger: Callable[[Path], object]
+    """Called with a fresh temporary folder (for the rules about files)."""
+
+
+class FixedOutput:
+    """A controller that returns the same value at every step (zeros, a wrong shape, NaN)."""
+
+    def __init__(self, output: Any, dt: float = 1e-3) -> None:
+        self.output = output
+        self.dt = dt
+
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: Any) -> Any:
+        return self.output
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+
+@functools.cache
+def paper_dynamics() -> softmpc.CurvatureDynamics:
+    """The paper's two-segment arm's dynamics (built once)."""
+    return softmpc.CurvatureDynamics(softmpc.PAPER_ARM)
+
+
+def _segment(**change: Any) -> softmpc.Segment:
+    return softmpc.Segment(**{**SEGMENT, **change})
+
+
+def _arm(**change: Any) -> softmpc.SoftArm:
+    return softmpc.SoftArm(**{"segments": (_segment(),), **change})
+
+
+def _simulate(**change: Any) -> softmpc.SimulationResult:
+    """A 10 ms run of the paper's arm under a zero input, with one argument changed."""
+    args: dict[str, Any] = {
+        "dyn": paper_dynamics(),
+        "controller": FixedOutput(np.zeros(2)),
+        "reference": softmpc.paper_ramp,
+        "t_final": 0.01,
+    }
+    args.update(change)
+    return softmpc.simulate(**args)
+
+
+def _arm_file(folder: Path, text: str) -> softmpc.SoftArm:
+    path = folder / "arm.toml"
+    path.write_text(text, encoding="utf-8")
+    return load_arm(path)
+
+
+def _segment_table(**change: Any) -> dict[str, Any]:
+    return {"segments": [{**SEGMENT, **change}]}
+
+
+def _dyn(method: str, *args: Any) -> object:
+    result: object = getattr(paper_dynamics(), method)(*args)
+    return result
+
+
+def _existing_folder(folder: Path) -> None:
+    (folder / "results").mkdir()
+    with staged_directory(folder / "results"):
+        pass
+
+
+def _short_result() -> softmpc.SimulationResult:
+    return _simulate(t_final=0.002)
+
+
+Q, DQ, TAU = (0.1, 0.2), (0.0, 0.0), (0.0, 0.0)
+NAN, INF = math.nan, math.inf
+
+RULES: tuple[Rule, ...] = (
+    # ---- Segment -------------------------------------------------------------------------
+    Rule("Segment", "length > 0", lambda _: _segment(length=0.0)),
+    Rule("Segment", "mass > 0", lambda _: _segment(mass=-0.02)),
+    Rule("Segment", "stiffness >= 0", lambda _: _segment(stiffness=-0.068)),
+    Rule("Segment", "damping >= 0", lambda _: _segment(damping=-1e-3)),
+    Rule("Segment", "inertia >= 0", lambda _: _segment(inertia=-1e-6)),
+    Rule("Segment", "radius > 0", lambda _: _segment(radius=0.0)),
+    Rule("Segment", "every field finite", lambda _: _segment(length=NAN)),
+    Rule("Segment", "every field a real number", lambda _: _segment(length="67 mm")),
+    # ---- SoftArm -------------------------------------------------------------------------
+    Rule("SoftArm", "at least one segment", lambda _: softmpc.SoftArm(segments=())),
+    Rule("SoftArm", "segments a sequence", lambda _: softmpc.SoftArm(segments=_segment())),
+    Rule("SoftArm", "each segment a Segment", lambda _: _arm(segments=(_segment(), 0.067))),
+    Rule("SoftArm", "gravity a 3-vector", lambda _: _arm(gravity=(0.0, -9.81))),
+    Rule("SoftArm", "gravity finite", lambda _: _arm(gravity=(0.0, INF, 0.0))),
+    Rule("SoftArm.scaled", "factors > 0", lambda _: softmpc.PAPER_ARM.scaled(mass=0.0)),
+    # ---- kinematics and mapping ----------------------------------------------------------
+    Rule(
+        "tip_position", "q of shape (n,)", lambda _: softmpc.tip_position((0.1,), softmpc.PAPER_ARM)
+    ),
+    Rule("tip_position", "q finite", lambda _: softmpc.tip_position((NAN,), _arm())),
+    Rule(
+        "arc_points",
+        "samples_per_segment an integer >= 1",
+        lambda _: softmpc.arc_points((0.1,), _arm(), samples_per_segment=0),
+    ),
+    Rule("CurvatureMapping", "lengths > 0", lambda _: softmpc.CurvatureMapping((0.067, 0.0))),
+    Rule("CurvatureMapping", "at least one length", lambda _: softmpc.CurvatureMapping(())),
+    Rule(
+        "CurvatureMapping",
+        "q of shape (n,)",
+        lambda _: softmpc.CurvatureMapping((0.067, 0.077)).jacobian((0.1, 0.2, 0.3)),
+    ),
+    # ---- CurvatureDynamics ---------------------------------------------------------------
+    Rule("CurvatureDynamics", "arm a SoftArm", lambda _: softmpc.CurvatureDynamics("paper")),
+    Rule("CurvatureDynamics", "q of shape (n,)", lambda _: _dyn("mass_matrix", (0.1, 0.2, 0.3))),
+    Rule("CurvatureDynamics", "q numeric", lambda _: _dyn("mass_matrix", ("a", "b"))),
+    Rule("CurvatureDynamics", "q finite", lambda _: _dyn("gravity", (NAN, 0.2))),
+    Rule("CurvatureDynamics", "dq of shape (n,)", lambda _: _dyn("bias", Q, (0.0,))),
+    Rule("CurvatureDynamics", "dq finite", lambda _: _dyn("energy", Q, (0.0, INF))),
+    Rule("CurvatureDynamics", "tau of shape (n,)", lambda _: _dyn("forward", Q, DQ, (0.0,) * 3)),
+    Rule("CurvatureDynamics", "tau finite", lambda _: _dyn("forward", Q, DQ, (NAN, 0.0))),
+    Rule(
+        "CurvatureDynamics",
+        "f_ext of shape (2,)",
+        lambda _: _dyn("forward", Q, DQ, TAU, (0.0, 0.0, 1.0)),
+    ),
+    Rule("CurvatureDynamics", "f_ext finite", lambda _: _dyn("external_torque", Q, (INF, 0.0))),
+    Rule("CurvatureDynamics", "ddq of shape (n,)", lambda _: _dyn("inverse", Q, DQ, (0.0,))),
+    # ---- AnalyticMPC ---------------------------------------------------------------------
+    Rule("AnalyticMPC", "dyn a dynamics model", lambda _: softmpc.AnalyticMPC("paper")),
+    Rule("AnalyticMPC", "dt > 0", lambda _: softmpc.AnalyticMPC(paper_dynamics(), dt=0.0)),
+    Rule("AnalyticMPC", "horizon >= 1", lambda _: softmpc.AnalyticMPC(paper_dynamics(), horizon=0)),
+    Rule(
+        "AnalyticMPC",
+        "control_horizon <= horizon",
+        lambda _: softmpc.AnalyticMPC(paper_dynamics(), horizon=2, control_horizon=3),
+    ),
+    Rule(
+        "AnalyticMPC",
+        "psi_q one weight per prediction step",
+        lambda _: softmpc.AnalyticMPC(paper_dynamics(), psi_q=(800.0, 100.0, 1.0)),
+    ),
+    Rule(
+        "AnalyticMPC",
+        "psi_q weights > 0",
+        lambda _: softmpc.AnalyticMPC(paper_dynamics(), psi_q=(800.0, 0.0)),
+    ),
+    Rule(
+        "AnalyticMPC",
+        "psi_tau weights finite",
+        lambda _: softmpc.AnalyticMPC(paper_dynamics(), psi_tau=(5.0, NAN)),
+    ),
+    Rule(
+        "AnalyticMPC",
+        "psi_q matrix symmetric",
+        lambda _: softmpc.AnalyticMPC(paper_dynamics(), psi_q=np.triu(np.ones((4, 4)))),
+    ),
+    Rule(
+        "AnalyticMPC",
+        "psi_tau matrix positive definite",
+        lambda _: softmpc.AnalyticMPC(paper_dynamics(), psi_tau=-np.eye(4)),
+    ),
+    Rule(
+        "AnalyticMPC",
+        "reference of shape (n,)",
+        lambda _: softmpc.AnalyticMPC(paper_dynamics())(0.0, Q, DQ, lambda t: (0.1,)),
+    ),
+    # ---- PID -----------------------------------------------------------------------------
+    Rule("PID", "gains >= 0", lambda _: softmpc.PID(kp=-4.0)),
+    Rule("PID", "gains finite", lambda _: softmpc.PID(ki=INF)),
+    Rule("PID", "gains numeric", lambda _: softmpc.PID(kd="fast")),
+    Rule("PID", "dt > 0", lambda _: softmpc.PID(dt=-1e-3)),
+    Rule("PID", "limits ordered", lambda _: softmpc.PID(tau_min=0.1, tau_max=-0.1)),
+    Rule(
+        "PID",
+        "gains one per segment",
+        lambda _: softmpc.PID(kp=(4.0, 4.0, 4.0))(
+            0.0, np.array(Q), np.array(DQ), softmpc.paper_ramp
+        ),
+    ),
+    # ---- simulate ------------------------------------------------------------------------
+    Rule("simulate", "t_final > 0", lambda _: _simulate(t_final=0.0)),
+    Rule("simulate", "control_dt > 0", lambda _: _simulate(control_dt=-1e-3)),
+    Rule("simulate", "physics_dt > 0", lambda _: _simulate(physics_dt=0.0)),
+    Rule("simulate", "physics_dt divides control_dt", lambda _: _simulate(physics_dt=3e-4)),
+    Rule("simulate", "t_final a whole number of periods", lambda _: _simulate(t_final=0.0105)),
+    Rule(
+        "simulate",
+        "controller.dt equals control_dt",
+        lambda _: _simulate(controller=FixedOutput(np.zeros(2), dt=2e-3)),
+    ),
+    Rule("simulate", "q0 of shape (n,)", lambda _: _simulate(q0=(0.1, 0.2, 0.3))),
+    Rule("simulate", "dq0 finite", lambda _: _simulate(dq0=(0.0, NAN))),
+    Rule("simulate", "f_ext of shape (2,)", lambda _: _simulate(f_ext=(0.0,))),
+    Rule("simulate", "integrator known", lambda _: _simulate(integrator="euler")),
+    Rule("simulate", "controller callable", lambda _: _simulate(controller=np.zeros(2))),
+    Rule("simulate", "reference callable", lambda _: _simulate(reference=(0.1, 0.1))),
+    Rule(
+        "simulate",
+        "controller output of shape (n,)",
+        lambda _: _simulate(controller=FixedOutput(np.zeros(3))),
+    ),
+    Rule(
+        "simulate",
+        "controller output finite",
+        lambda _: _simulate(controller=FixedOutput(np.array([0.0, NAN]))),
+    ),
+    Rule(
+        "simulate",
+        "reference output of shape (n,)",
+        lambda _: _simulate(reference=softmpc.ramp((0.0,), (0.1,), 0.0, 1.0)),
+    ),
+    Rule(
+        "simulate",
+        "reference output finite",
+        lambda _: _simulate(reference=lambda t: (0.1, INF if t > 0.004 else 0.1)),
+    ),
+    Rule(
+        "simulate",
+        "f_ext(t) output finite",
+        lambda _: _simulate(f_ext=lambda t: (0.0, NAN)),
+    ),
+    Rule(
+        "simulate",
+        "state stays finite and in range (divergence)",
+        lambda _: _simulate(physics_dt=1e-3, q0=(0.3, 0.3)),
+    ),
+    # ---- TOML arm files ------------------------------------------------------------------
+    Rule(
+        "arm file",
+        "no unknown keys",
+        lambda _: arm_from_mapping({"segments": [{**SEGMENT, "stifness": 0.07}]}),
+    ),
+    Rule(
+        "arm file",
+        "no unknown top-level keys",
+        lambda _: arm_from_mapping({**_segment_table(), "gravity_vector": [0, -9.81, 0]}),
+    ),
+    Rule(
+        "arm file",
+        "required fields present",
+        lambda _: arm_from_mapping({"segments": [{"length": 0.067, "mass": 0.02}]}),
+    ),
+    Rule("arm file", "at least one segment", lambda _: arm_from_mapping({"segments": []})),
+    Rule("arm file", "segments present", lambda _: arm_from_mapping({"gravity": [0, -9.81, 0]})),
+    Rule(
+        "arm file",
+        "numbers, not strings with units",
+        lambda _: arm_from_mapping(_segment_table(length="67 mm")),
+    ),
+    Rule(
+        "arm file",
+        "numbers, not other types",
+        lambda _: arm_from_mapping(_segment_table(mass=True)),
+    ),
+    Rule(
+        "arm file",
+        "values in range",
+        lambda _: arm_from_mapping(_segment_table(mass=-0.02)),
+    ),
+    Rule(
+        "arm file",
+        "gravity three numbers",
+        lambda _: arm_from_mapping({**_segment_table(), "gravity": [0.0, -9.81]}),
+    ),
+    Rule("arm file", "valid TOML", lambda folder: _arm_file(folder, "[[segments]\nlength = 1\n")),
+    Rule("arm file", "file exists", lambda folder: load_arm(folder / "missing.toml")),
+    # ---- trajectories --------------------------------------------------------------------
+    Rule("ramp", "t_end > t_start", lambda _: softmpc.ramp((0.1,), (0.3,), 1.5, 0.5)),
+    Rule("ramp", "q_end as long as q_start", lambda _: softmpc.ramp((0.1, 0.1), (0.3,), 0.5, 1.5)),
+    Rule("sine", "frequency > 0", lambda _: softmpc.sine(0.5, 0.1, frequency=0.0)),
+    Rule(
+        "sine",
+        "per-segment values of one length",
+        lambda _: softmpc.sine((0.5, 0.5), (0.1, 0.1, 0.1), 2.0),
+    ),
+    Rule("sine", "values numeric", lambda _: softmpc.sine("30 deg", 0.1, 2.0)),
+    Rule(
+        "interpolated",
+        "times strictly increasing",
+        lambda _: softmpc.interpolated((0.0, 1.0, 1.0), (0.0, 0.1, 0.2)),
+    ),
+    Rule(
+        "interpolated",
+        "one sample row per time",
+        lambda _: softmpc.interpolated((0.0, 1.0), np.zeros((3, 2))),
+    ),
+    Rule("constant", "q_d finite", lambda _: softmpc.constant((0.1, NAN))),
+    Rule("references", "t a real number", lambda _: softmpc.paper_ramp("0.5 s")),
+    # ---- metrics, viewer, output ---------------------------------------------------------
+    Rule("compute_metrics", "result a SimulationResult", lambda _: softmpc.compute_metrics({})),
+    Rule(
+        "compute_metrics",
+        "settle_band > 0",
+        lambda _: softmpc.compute_metrics(_short_result(), settle_band=0.0),
+    ),
+    Rule(
+        "write_replay",
+        "fps > 0",
+        lambda folder: softmpc.write_replay(
+            _short_result(), softmpc.PAPER_ARM, folder / "replay.html", fps=0.0
+        ),
+    ),
+    Rule("output", "existing results folder not overwritten", _existing_folder),
+)
+
+
+def run_rule(rule: Rule) -> BaseException | None:
+    """Call the rule's trigger in a fresh temporary folder; return what it raised."""
+    with tempfile.TemporaryDirectory() as tmp:
+        try:
+            rule.trigger(Path(tmp))
+        except Exception as exc:
+            return _with_placeholder(exc, tmp)
+    return None
+
+
+def _with_placeholder(exc: Exception, tmp: str) -> Exception:
+    """The same error with the temporary folder's path replaced by TMP_PLACEHOLDER."""
+    message = str(exc)
+    if tmp not in message:
+        return exc
+    clean = type(exc).__new__(type(exc))
+    clean.args = (message.replace(tmp, TMP_PLACEHOLDER),)
+    return clean
+
+
+def describe(exc: BaseException | None) -> tuple[str, str]:
+    """(type name, message) of a rule's outcome, flagging outcomes that are not errors."""
+    if exc is None:
+        return "NO ERROR", "the bad input was accepted"
+    name = type(exc).__name__
+    if not isinstance(exc, softmpc.SoftMPCError):
+        name = f"NOT A SoftMPCError: {name}"
+    return name, str(exc)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--plain", action="store_true", help="one line per rule, no table")
+    args = parser.parse_args(argv)
+    failures = 0
+    if not args.plain:
+        print("| where | rule | error | message |")
+        print("| --- | --- | --- | --- |")
+    for rule in RULES:
+        name, message = describe(run_rule(rule))
+        failures += name.startswith(("NO ERROR", "NOT A"))
+        if args.plain:
+            print(f"{rule.area} | {rule.rule} | {name}: {message}")
+        else:
+            cell = message.replace("|", "\\|")
+            print(f"| {rule.area} | {rule.rule} | `{name}` | {cell} |")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

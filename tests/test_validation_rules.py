@@ -1,0 +1,507 @@
+"""One test per input-validation rule, across every public entry point.
+
+The triggers (one bad input each, through the public API) live in
+scripts/error_messages.py, whose output is the table in docs/errors.md; here each is run
+and its error checked: the specific class, the builtin it must also be (so ``except
+ValueError`` keeps working), and the message, which must name the quantity, what was
+expected and what came.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+import sys
+from pathlib import Path
+from types import ModuleType
+
+import pytest
+
+from softmpc.errors import (
+    ConfigError,
+    ControllerError,
+    InvalidParameterError,
+    NonFiniteError,
+    OutputExistsError,
+    ShapeError,
+    SimulationDiverged,
+    SoftMPCError,
+    SoftMPCTypeError,
+)
+
+ROOT = Path(__file__).resolve().parent.parent
+DOC = ROOT / "docs" / "errors.md"
+
+
+def _load_script() -> ModuleType:
+    path = ROOT / "scripts" / "error_messages.py"
+    spec = importlib.util.spec_from_file_location("error_messages", path)
+    assert spec is not None
+    assert spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look the module up by name
+    spec.loader.exec_module(module)
+    return module
+
+
+SCRIPT = _load_script()
+RULES = {(rule.area, rule.rule): rule for rule in SCRIPT.RULES}
+
+V, T = ValueError, TypeError
+FLOAT = r"-?[0-9.]+(?:e[-+][0-9]+)?"
+
+# (area, rule): (error class, builtin it also is, regex the whole message must match)
+EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]] = {
+    ("Segment", "length > 0"): (
+        InvalidParameterError,
+        V,
+        r"segment length must be > 0 \[m\], got 0\.0",
+    ),
+    ("Segment", "mass > 0"): (
+        InvalidParameterError,
+        V,
+        r"segment mass must be > 0 \[kg\], got -0\.02",
+    ),
+    ("Segment", "stiffness >= 0"): (
+        InvalidParameterError,
+        V,
+        r"segment stiffness must be >= 0 \[N·m/rad\], got -0\.068",
+    ),
+    ("Segment", "damping >= 0"): (
+        InvalidParameterError,
+        V,
+        r"segment damping must be >= 0 \[N·m·s/rad\], got -0\.001",
+    ),
+    ("Segment", "inertia >= 0"): (
+        InvalidParameterError,
+        V,
+        r"segment inertia must be >= 0 \[kg·m²\], got -1e-06",
+    ),
+    ("Segment", "radius > 0"): (
+        InvalidParameterError,
+        V,
+        r"segment radius must be > 0 \[m\], got 0\.0",
+    ),
+    ("Segment", "every field finite"): (
+        NonFiniteError,
+        V,
+        r"segment length must be finite, got nan",
+    ),
+    ("Segment", "every field a real number"): (
+        SoftMPCTypeError,
+        T,
+        r"segment length must be a real number in SI units, got str '67 mm'",
+    ),
+    ("SoftArm", "at least one segment"): (
+        InvalidParameterError,
+        V,
+        r"segments must hold at least one Segment, got 0",
+    ),
+    ("SoftArm", "segments a sequence"): (
+        SoftMPCTypeError,
+        T,
+        r"segments must be a sequence of Segment, got Segment",
+    ),
+    ("SoftArm", "each segment a Segment"): (
+        SoftMPCTypeError,
+        T,
+        r"segments\[1\] must be a Segment, got float",
+    ),
+    ("SoftArm", "gravity a 3-vector"): (
+        ShapeError,
+        V,
+        r"gravity must have shape \(3,\), got \(2,\)",
+    ),
+    ("SoftArm", "gravity finite"): (
+        NonFiniteError,
+        V,
+        r"gravity must be finite, got \[0\.0, inf, 0\.0\]",
+    ),
+    ("SoftArm.scaled", "factors > 0"): (
+        InvalidParameterError,
+        V,
+        r"mass scale must be > 0, got 0\.0",
+    ),
+    ("tip_position", "q of shape (n,)"): (ShapeError, V, r"q must have shape \(2,\), got \(1,\)"),
+    ("tip_position", "q finite"): (NonFiniteError, V, r"q must be finite, got \[nan\]"),
+    ("arc_points", "samples_per_segment an integer >= 1"): (
+        InvalidParameterError,
+        V,
+        r"samples_per_segment must be an integer >= 1, got 0",
+    ),
+    ("CurvatureMapping", "lengths > 0"): (
+        InvalidParameterError,
+        V,
+        r"lengths must be > 0 \[m\], got \[0\.067, 0\.0\]",
+    ),
+    ("CurvatureMapping", "at least one length"): (
+        ShapeError,
+        V,
+        r"lengths must hold at least one value, got shape \(0,\)",
+    ),
+    ("CurvatureMapping", "q of shape (n,)"): (
+        ShapeError,
+        V,
+        r"q must have shape \(2,\), got \(3,\)",
+    ),
+    ("CurvatureDynamics", "arm a SoftArm"): (
+        SoftMPCTypeError,
+        T,
+        r"arm must be a SoftArm, got str",
+    ),
+    ("CurvatureDynamics", "q of shape (n,)"): (
+        ShapeError,
+        V,
+        r"q must have shape \(2,\), got \(3,\)",
+    ),
+    ("CurvatureDynamics", "q numeric"): (
+        SoftMPCTypeError,
+        T,
+        r"q must be numeric, got tuple \('a', 'b'\)",
+    ),
+    ("CurvatureDynamics", "q finite"): (NonFiniteError, V, r"q must be finite, got \[nan, 0\.2\]"),
+    ("CurvatureDynamics", "dq of shape (n,)"): (
+        ShapeError,
+        V,
+        r"dq must have shape \(2,\), got \(1,\)",
+    ),
+    ("CurvatureDynamics", "dq finite"): (
+        NonFiniteError,
+        V,
+        r"dq must be finite, got \[0\.0, inf\]",
+    ),
+    ("CurvatureDynamics", "tau of shape (n,)"): (
+        ShapeError,
+        V,
+        r"tau must have shape \(2,\), got \(3,\)",
+    ),
+    ("CurvatureDynamics", "tau finite"): (
+        NonFiniteError,
+        V,
+        r"tau must be finite, got \[nan, 0\.0\]",
+    ),
+    ("CurvatureDynamics", "f_ext of shape (2,)"): (
+        ShapeError,
+        V,
+        r"f_ext must have shape \(2,\), got \(3,\)",
+    ),
+    ("CurvatureDynamics", "f_ext finite"): (
+        NonFiniteError,
+        V,
+        r"f_ext must be finite, got \[inf, 0\.0\]",
+    ),
+    ("CurvatureDynamics", "ddq of shape (n,)"): (
+        ShapeError,
+        V,
+        r"ddq must have shape \(2,\), got \(1,\)",
+    ),
+    ("AnalyticMPC", "dyn a dynamics model"): (
+        SoftMPCTypeError,
+        T,
+        r"dyn must be a CurvatureDynamics \(with n and mass_matrix_and_bias\), got str",
+    ),
+    ("AnalyticMPC", "dt > 0"): (InvalidParameterError, V, r"dt must be > 0 \[s\], got 0\.0"),
+    ("AnalyticMPC", "horizon >= 1"): (
+        InvalidParameterError,
+        V,
+        r"horizon must be an integer >= 1, got 0",
+    ),
+    ("AnalyticMPC", "control_horizon <= horizon"): (
+        InvalidParameterError,
+        V,
+        r"control_horizon must be <= horizon \(m <= p\), got m = 3 and p = 2",
+    ),
+    ("AnalyticMPC", "psi_q one weight per prediction step"): (
+        ShapeError,
+        V,
+        r"psi_q must have one weight per prediction step \(p\), shape \(2,\), "
+        r"or be a \(4, 4\) matrix, got shape \(3,\)",
+    ),
+    ("AnalyticMPC", "psi_q weights > 0"): (
+        InvalidParameterError,
+        V,
+        r"psi_q entries must be > 0, got \[800\.0, 0\.0\]",
+    ),
+    ("AnalyticMPC", "psi_tau weights finite"): (
+        NonFiniteError,
+        V,
+        r"psi_tau must be finite, got \[5\.0, nan\]",
+    ),
+    ("AnalyticMPC", "psi_q matrix symmetric"): (
+        InvalidParameterError,
+        V,
+        r"psi_q must be a symmetric matrix, got \[\[1\.0, 1\.0, 1\.0, 1\.0\], \[0\.0, .*\]\]",
+    ),
+    ("AnalyticMPC", "psi_tau matrix positive definite"): (
+        InvalidParameterError,
+        V,
+        r"psi_tau must be positive definite, got smallest eigenvalue -1",
+    ),
+    ("AnalyticMPC", "reference of shape (n,)"): (
+        ControllerError,
+        RuntimeError,
+        r"reference at t = 0\.001 s: reference\(t\) must have shape \(2,\), got \(1,\)",
+    ),
+    ("PID", "gains >= 0"): (InvalidParameterError, V, r"kp must be >= 0, got \[-4\.0\]"),
+    ("PID", "gains finite"): (NonFiniteError, V, r"ki must be finite, got \[inf\]"),
+    ("PID", "gains numeric"): (SoftMPCTypeError, T, r"kd must be numeric, got str 'fast'"),
+    ("PID", "dt > 0"): (InvalidParameterError, V, r"dt must be > 0 \[s\], got -0\.001"),
+    ("PID", "limits ordered"): (
+        InvalidParameterError,
+        V,
+        r"tau_min must be < tau_max, got tau_min = \[0\.1\] and tau_max = \[-0\.1\] \[N·m\]",
+    ),
+    ("PID", "gains one per segment"): (
+        ShapeError,
+        V,
+        r"kp must be a scalar or have shape \(2,\) for a 2-segment arm, got \(3,\)",
+    ),
+    ("simulate", "t_final > 0"): (InvalidParameterError, V, r"t_final must be > 0 \[s\], got 0\.0"),
+    ("simulate", "control_dt > 0"): (
+        InvalidParameterError,
+        V,
+        r"control_dt must be > 0 \[s\], got -0\.001",
+    ),
+    ("simulate", "physics_dt > 0"): (
+        InvalidParameterError,
+        V,
+        r"physics_dt must be > 0 \[s\], got 0\.0",
+    ),
+    ("simulate", "physics_dt divides control_dt"): (
+        InvalidParameterError,
+        V,
+        r"physics_dt must divide control_dt into a whole number of steps .*, "
+        r"got physics_dt = 0\.0003 s and control_dt = 0\.001 s \(ratio 3\.333+\)",
+    ),
+    ("simulate", "t_final a whole number of periods"): (
+        InvalidParameterError,
+        V,
+        r"t_final must be a whole number of control periods, "
+        r"got t_final = 0\.0105 s and control_dt = 0\.001 s",
+    ),
+    ("simulate", "controller.dt equals control_dt"): (
+        InvalidParameterError,
+        V,
+        r"controller\.dt must equal control_dt, got controller\.dt = 0\.002 s "
+        r"and control_dt = 0\.001 s",
+    ),
+    ("simulate", "q0 of shape (n,)"): (ShapeError, V, r"q0 must have shape \(2,\), got \(3,\)"),
+    ("simulate", "dq0 finite"): (NonFiniteError, V, r"dq0 must be finite, got \[0\.0, nan\]"),
+    ("simulate", "f_ext of shape (2,)"): (
+        ShapeError,
+        V,
+        r"f_ext must have shape \(2,\), got \(1,\)",
+    ),
+    ("simulate", "integrator known"): (
+        InvalidParameterError,
+        V,
+        r"integrator must be one of \('dp5', 'radau'\), got 'euler'",
+    ),
+    ("simulate", "controller callable"): (
+        SoftMPCTypeError,
+        T,
+        r"controller must be callable as controller\(t, q, dq, reference\) and have reset\(\), "
+        r"got ndarray",
+    ),
+    ("simulate", "reference callable"): (
+        SoftMPCTypeError,
+        T,
+        r"reference must be a callable t -> q_d, got tuple",
+    ),
+    ("simulate", "controller output of shape (n,)"): (
+        ControllerError,
+        RuntimeError,
+        r"controller must return shape \(2,\), got \(3,\) at step 0 \(t = 0 s\)",
+    ),
+    ("simulate", "controller output finite"): (
+        ControllerError,
+        RuntimeError,
+        r"controller returned a non-finite value \[0\.0, nan\] at step 0 \(t = 0 s\)",
+    ),
+    ("simulate", "reference output of shape (n,)"): (
+        ControllerError,
+        RuntimeError,
+        r"reference must return shape \(2,\), got \(1,\) at step 0 \(t = 0 s\)",
+    ),
+    ("simulate", "reference output finite"): (
+        ControllerError,
+        RuntimeError,
+        # The trigger's reference turns infinite after t = 4 ms: step 5 is the first.
+        r"reference returned a non-finite value \[0\.1, inf\] at step 5 \(t = 0\.005 s\)",
+    ),
+    ("simulate", "f_ext(t) output finite"): (
+        ControllerError,
+        RuntimeError,
+        r"f_ext\(t\) must return a finite force of shape \(2,\) \[N\], got \[0\.0, nan\] "
+        r"\(shape \(2,\)\) at t = 0\.0 s",
+    ),
+    ("simulate", "state stays finite and in range (divergence)"): (
+        SimulationDiverged,
+        RuntimeError,
+        rf"simulation diverged at t = {FLOAT} s with physics_dt = 0\.001 s: "
+        rf"q = \[.*\] rad, dq = \[.*\] rad/s left the range \(finite, \|q\| <= 4π rad, "
+        rf"\|dq\| <= 10000 rad/s\)\. Remedy: use a smaller physics_dt, e\.g\. the default "
+        rf"\(physics_dt=None, here 0\.0001 s\); at q0 the plant's fastest time constant is "
+        rf"{FLOAT} s and the largest stable DP5 step is {FLOAT} s",
+    ),
+    ("arm file", "no unknown keys"): (
+        ConfigError,
+        V,
+        r"unknown key 'segments\[0\]\.stifness'; did you mean 'stiffness'\? "
+        r"\(valid keys: length, mass, stiffness, damping, inertia, radius\)",
+    ),
+    ("arm file", "no unknown top-level keys"): (
+        ConfigError,
+        V,
+        r"unknown key 'gravity_vector'; did you mean 'gravity'\? \(valid keys: gravity, segments\)",
+    ),
+    ("arm file", "required fields present"): (
+        ConfigError,
+        V,
+        r"segments\[0\] is missing stiffness, damping \(SI units\)",
+    ),
+    ("arm file", "at least one segment"): (
+        ConfigError,
+        V,
+        r"segments is empty: an arm needs at least one segment",
+    ),
+    ("arm file", "segments present"): (
+        ConfigError,
+        V,
+        r"missing \[\[segments\]\]: an arm needs at least one segment",
+    ),
+    ("arm file", "numbers, not strings with units"): (
+        ConfigError,
+        V,
+        r"segments\[0\]\.length must be a number in SI units \[m\], got the string '67 mm'; "
+        r"write SI floats without units, e\.g\. 0\.067 for 67 mm",
+    ),
+    ("arm file", "numbers, not other types"): (
+        ConfigError,
+        V,
+        r"segments\[0\]\.mass must be a number in SI units \[kg\], got bool True",
+    ),
+    ("arm file", "values in range"): (
+        ConfigError,
+        V,
+        r"segments\[0\]: segment mass must be > 0 \[kg\], got -0\.02",
+    ),
+    ("arm file", "gravity three numbers"): (
+        ConfigError,
+        V,
+        r"gravity must be an array of 3 numbers \[m/s²\], got \[0\.0, -9\.81\]",
+    ),
+    ("arm file", "valid TOML"): (
+        ConfigError,
+        V,
+        r"<tmp>/arm\.toml: invalid TOML: .*\(at line 1, column 11\)",
+    ),
+    ("arm file", "file exists"): (ConfigError, V, r"<tmp>/missing\.toml: arm file not found"),
+    ("ramp", "t_end > t_start"): (
+        InvalidParameterError,
+        V,
+        r"t_end must be > t_start = 1\.5 s, got 0\.5 s",
+    ),
+    ("ramp", "q_end as long as q_start"): (
+        ShapeError,
+        V,
+        r"q_end must have shape \(2,\), got \(1,\)",
+    ),
+    ("sine", "frequency > 0"): (
+        InvalidParameterError,
+        V,
+        r"frequency must be > 0 \[Hz\], got 0\.0",
+    ),
+    ("sine", "per-segment values of one length"): (
+        ShapeError,
+        V,
+        r"offset must be a scalar or have shape \(3,\), got \(2,\)",
+    ),
+    ("sine", "values numeric"): (SoftMPCTypeError, T, r"offset must be numeric, got str '30 deg'"),
+    ("interpolated", "times strictly increasing"): (
+        InvalidParameterError,
+        V,
+        r"t_samples must be strictly increasing, got \[0\.0, 1\.0, 1\.0\]",
+    ),
+    ("interpolated", "one sample row per time"): (
+        ShapeError,
+        V,
+        r"q_samples must have shape \(2, n\), got \(3, 2\)",
+    ),
+    ("constant", "q_d finite"): (NonFiniteError, V, r"q_d must be finite, got \[0\.1, nan\]"),
+    ("references", "t a real number"): (
+        SoftMPCTypeError,
+        T,
+        r"t must be a real number in SI units, got str '0\.5 s'",
+    ),
+    ("compute_metrics", "result a SimulationResult"): (
+        SoftMPCTypeError,
+        T,
+        r"result must be a SimulationResult, got dict",
+    ),
+    ("compute_metrics", "settle_band > 0"): (
+        InvalidParameterError,
+        V,
+        r"settle_band must be > 0, got 0\.0",
+    ),
+    ("write_replay", "fps > 0"): (InvalidParameterError, V, r"fps must be > 0 \[1/s\], got 0\.0"),
+    ("output", "existing results folder not overwritten"): (
+        OutputExistsError,
+        FileExistsError,
+        r"output folder <tmp>/results exists already; refusing to overwrite it",
+    ),
+}
+
+PENDING: set[tuple[str, str]] = {
+    # Gaps found by this suite in modules whose owners are still editing them; the fix
+    # lands once they are done (the marks are strict: a fixed rule fails until unmarked).
+    ("arc_points", "samples_per_segment an integer >= 1"),
+    ("PID", "gains numeric"),
+    ("sine", "values numeric"),
+}
+
+
+def test_every_rule_has_an_expectation() -> None:
+    assert set(RULES) == set(EXPECTED)
+
+
+def _cases() -> list[object]:
+    cases = []
+    for key in EXPECTED:
+        marks = [pytest.mark.xfail(reason="fix pending", strict=True)] if key in PENDING else []
+        cases.append(pytest.param(key, id=" / ".join(key), marks=marks))
+    return cases
+
+
+@pytest.mark.parametrize("key", _cases())
+def test_rule(key: tuple[str, str], tmp_path: Path) -> None:
+    error, builtin, pattern = EXPECTED[key]
+    assert issubclass(error, builtin)
+    full = pattern.replace(SCRIPT.TMP_PLACEHOLDER, re.escape(str(tmp_path)))
+    with pytest.raises(error, match=full) as info:
+        RULES[key].trigger(tmp_path)
+    # Exactly this class, also the builtin, and the whole message as expected (fullmatch:
+    # no quantity, expected value or actual value missing).
+    assert type(info.value) is error
+    assert isinstance(info.value, builtin)
+    assert re.fullmatch(full, str(info.value)), str(info.value)
+
+
+def test_builtin_catches_rule_error() -> None:
+    """``except ValueError`` catches a shape error raised deep in the library."""
+    raised = SCRIPT.run_rule(RULES[("simulate", "q0 of shape (n,)")])
+    assert isinstance(raised, ShapeError)
+    with pytest.raises(ValueError, match=r"q0 must have shape \(2,\), got \(3,\)"):
+        raise raised
+
+
+@pytest.mark.xfail(reason="docs/errors.md is written once the pending gaps are fixed", strict=True)
+def test_script_exits_zero_and_doc_is_its_output(capsys: pytest.CaptureFixture[str]) -> None:
+    """docs/errors.md holds the script's table as printed by a run of today's code."""
+    status = SCRIPT.main([])
+    table = capsys.readouterr().out
+    assert status == 0, table
+    doc = DOC.read_text(encoding="utf-8")
+    assert table in doc, (
+        "docs/errors.md is out of date: paste the output of python scripts/error_messages.py"
+    )
