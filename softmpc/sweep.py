@@ -27,6 +27,7 @@ import itertools
 import json
 import math
 import os
+import signal
 import sys
 import time
 import warnings
@@ -424,7 +425,10 @@ class Study:
             "control_dt": self.control_dt,
             "physics_dt": self.physics_dt,
             "seed": self.seed,
-            "controller_settings": {k: dict(v) for k, v in self.controller_settings.items()},
+            "controller_settings": {  # the effective settings, registry defaults included
+                c: {**_controller_registry()[c].settings, **self.controller_settings.get(c, {})}
+                for c in self.controllers
+            },
             "fixed": dict(self.fixed),
             "grid": [[n, list(v)] for n, v in self.grid],
             "samples": self.samples,
@@ -819,6 +823,7 @@ def iter_rows(
                 )
             )
             client = stack.enter_context(Client(cluster))
+            client.run(_ignore_interrupts)
         futures = [client.submit(run_point, study, p, pure=False) for p in points]
         try:
             for future in as_completed(futures):
@@ -833,6 +838,13 @@ def iter_rows(
                 yield row
         finally:
             client.cancel(futures)
+
+
+def _ignore_interrupts() -> None:
+    """Run on each worker of a local cluster: Ctrl-C reaches the whole process group, but
+    only the sweep's own process should act on it (it then shuts the cluster down in
+    order); a worker interrupted mid-task would print a traceback and die instead."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
 
 
 # ---- the journal ------------------------------------------------------------------------
@@ -1233,7 +1245,7 @@ def write_outputs(
 
 def benchmark_throughput(
     n_points: int = 40,
-    t_final: float = 0.5,
+    t_final: float = 0.1,
     workers: int = 2,
     repeats: int = 3,
     controller: str = "mpc",
@@ -1241,14 +1253,27 @@ def benchmark_throughput(
     """Sweep throughput [simulations/s], serial and on a local cluster.
 
     The sweep is ``n_points`` runs of the paper's ramp with the plant's stiffness scale
-    spread over 0.8-1.2. Cluster start-up (and the workers' first import of softmpc) is
-    measured separately and excluded from the throughput: the cluster is started, warmed
-    up with one task per worker, then timed on the sweep. Each figure is the median of
-    ``repeats`` runs.
+    spread over 0.8-1.2, run through :func:`iter_rows` exactly as ``softmpc sweep`` runs
+    them (the cluster through its scheduler address, rows streamed with ``as_completed``).
+    Cluster start-up (and the workers' first import of softmpc) is measured separately and
+    excluded: the cluster is started and warmed up with one task per worker first (the
+    serial mode is warmed up with one point too). The serial and cluster runs alternate,
+    so a machine whose load changes affects both alike; each throughput is the median over
+    ``repeats``.
+
+    Args:
+        n_points: points of the sweep.
+        t_final: simulated time per point [s].
+        workers: worker processes of the LocalCluster.
+        repeats: timed runs of each mode.
+        controller: the controller of every point (a key of softmpc.reproduce.CONTROLLERS).
 
     Returns:
         ``{"n_points", "t_final", "workers", "repeats", "serial_per_s", "cluster_per_s",
         "speedup", "cluster_startup_s", "serial_runs_s", "cluster_runs_s"}``.
+
+    Raises:
+        SoftMPCError: a benchmark point failed.
     """
     from distributed import Client, LocalCluster, wait
 
@@ -1259,12 +1284,9 @@ def benchmark_throughput(
         grid=(("plant.stiffness_scale", tuple(np.linspace(0.8, 1.2, n_points).tolist())),),
     )
     points = study.points()
-    serial = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        rows = [run_point(study, p) for p in points]
-        serial.append(time.perf_counter() - t0)
-    _raise_on_failures(rows)
+    run_point(study, points[0])  # warm-up: imports, as the cluster's warm-up tasks do
+    serial: list[float] = []
+    cluster_runs: list[float] = []
     t0 = time.perf_counter()
     with (
         LocalCluster(
@@ -1276,17 +1298,15 @@ def benchmark_throughput(
         ) as cluster,
         Client(cluster) as client,
     ):
-        warm = [client.submit(run_point, study, points[0], pure=False) for _ in range(workers)]
-        wait(warm)
+        wait([client.submit(run_point, study, points[0], pure=False) for _ in range(workers)])
         startup = time.perf_counter() - t0
-        cluster_runs = []
         for _ in range(repeats):
-            t0 = time.perf_counter()
-            futures = client.map(run_point, [study] * len(points), points, pure=False)
-            rows = client.gather(futures)
-            cluster_runs.append(time.perf_counter() - t0)
-            del futures
-    _raise_on_failures(rows)
+            for mode, times in (("serial", serial), ("cluster", cluster_runs)):
+                address = cluster.scheduler_address if mode == "cluster" else None
+                t0 = time.perf_counter()
+                rows = list(iter_rows(study, points, workers=0, scheduler=address))
+                times.append(time.perf_counter() - t0)
+                _raise_on_failures(rows)
     serial_rate = n_points / float(np.median(serial))
     cluster_rate = n_points / float(np.median(cluster_runs))
     return {

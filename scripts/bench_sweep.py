@@ -1,0 +1,54 @@
+"""Sweep throughput: simulations per second, serial vs a local Dask cluster.
+
+    python scripts/bench_sweep.py                       # 40 points, 0.1 s ramp, 2 workers
+    python scripts/bench_sweep.py --t-final 0.5 --repeats 1 --json bench.json
+
+Each point is one closed-loop run of the paper's ramp (eq. 50) with the MPC, on a plant
+whose stiffness is spread over 0.8-1.2 of nominal. The cluster's start-up (including the
+workers' first import of softmpc) is reported separately and excluded from its
+throughput; each throughput is the median over the repeats. The measuring function is
+:func:`softmpc.sweep.benchmark_throughput`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+from pathlib import Path
+
+from softmpc.sweep import benchmark_throughput
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--points", type=int, default=40, help="points in the sweep")
+    parser.add_argument("--t-final", type=float, default=0.1, help="simulated time per point [s]")
+    parser.add_argument("--workers", type=int, default=2, help="worker processes of the cluster")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs of each mode")
+    parser.add_argument("--controller", default="mpc", help="controller of every point")
+    parser.add_argument("--json", type=Path, help="also write the numbers to this file")
+    args = parser.parse_args()
+    r = benchmark_throughput(
+        n_points=args.points,
+        t_final=args.t_final,
+        workers=args.workers,
+        repeats=args.repeats,
+        controller=args.controller,
+    )
+    print(
+        f"{r['n_points']} points x {r['t_final']:g} s of the paper's ramp ({args.controller}), "
+        f"median of {r['repeats']} runs, {os.cpu_count()} cores, "
+        f"load average {os.getloadavg()[0]:.2f}"
+    )
+    print(f"serial:               {r['serial_per_s']:7.2f} simulations/s")
+    print(f"{r['workers']}-worker LocalCluster: {r['cluster_per_s']:7.2f} simulations/s")
+    print(f"speed-up:             {r['speedup']:7.2f} x (target >= 1.7 x on 2 workers)")
+    print(f"cluster start-up:     {r['cluster_startup_s']:7.2f} s (excluded from the above)")
+    if args.json is not None:
+        args.json.write_text(json.dumps(r, indent=2) + "\n", encoding="utf-8")
+        print(f"wrote {args.json}")
+
+
+if __name__ == "__main__":
+    main()
