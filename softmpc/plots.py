@@ -43,7 +43,14 @@ _STYLE = {
     "mpc": {"color": "tab:blue", "label": "MPC"},
     "pid": {"color": "tab:red", "label": "PID"},
 }
-_REFERENCE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.2, "label": "desired"}
+# Drawn above the runs (zorder), so it stays visible where a run tracks it closely.
+_REFERENCE_STYLE = {
+    "color": "black",
+    "linestyle": "--",
+    "linewidth": 1.2,
+    "label": "desired",
+    "zorder": 3,
+}
 _SIZE = (7.0, 4.0)
 
 PAPER_FIGURES: dict[int, str] = {
@@ -225,6 +232,10 @@ def objective_figure(
     fig, (ax,) = _new_figure()
     objective = np.asarray(result.objective, dtype=float)
     ax.plot(result.t, objective, color=_style("mpc").get("color"), label=f"{label} objective J")
+    if np.all(objective > 0.0):
+        # The initial step makes J thousands of times larger than later on: a log axis
+        # shows its rise during the ramp, which the paper discusses.
+        ax.set_yscale("log")
     ax.set_xlabel("time t [s]")
     ax.set_ylabel("objective J, eq. (16) [-]")
     ax.set_title(_title(figure_number, f"MPC objective over time, {scenario}".rstrip(", ")))

@@ -102,6 +102,9 @@ def test_objective_figure(runs: dict[str, SimulationResult]) -> None:
     fig = objective_figure(runs["mpc"], figure_number=8)
     np.testing.assert_allclose(_lines(fig)["MPC objective J"], runs["mpc"].objective)
     assert fig.axes[0].get_ylabel() == "objective J, eq. (16) [-]"
+    assert fig.axes[0].get_yscale() == "log"  # rng.random() > 0 everywhere
+    runs["mpc"].objective[3] = 0.0  # a zero cannot go on a log axis
+    assert objective_figure(runs["mpc"]).axes[0].get_yscale() == "linear"
     with pytest.raises(InvalidParameterError, match=r"result\.objective is None"):
         objective_figure(runs["pid"])
 
