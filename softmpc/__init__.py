@@ -7,8 +7,9 @@ meshcat viewer. See DESIGN in docs/ for the map.
 """
 
 from softmpc.arm import PAPER_ARM, Segment, SoftArm
+from softmpc.comparison import ContactForce, contact_force, run_comparison
 from softmpc.config import arm_from_mapping, load_arm
-from softmpc.controllers import PID, AnalyticMPC
+from softmpc.controllers import PID, AnalyticMPC, ComputedTorque, ConstrainedMPC, IntegralMPC
 from softmpc.dynamics import CurvatureDynamics
 from softmpc.errors import (
     ConfigError,
@@ -53,10 +54,14 @@ __all__ = [
     "PAPER_ARM",
     "PID",
     "AnalyticMPC",
+    "ComputedTorque",
     "ConfigError",
+    "ConstrainedMPC",
+    "ContactForce",
     "ControllerError",
     "CurvatureDynamics",
     "CurvatureMapping",
+    "IntegralMPC",
     "InvalidParameterError",
     "LiveViewer",
     "MissingDependencyError",
@@ -75,6 +80,7 @@ __all__ = [
     "build_urdf",
     "compute_metrics",
     "constant",
+    "contact_force",
     "default_physics_step",
     "fastest_time_constant",
     "interpolated",
@@ -85,6 +91,7 @@ __all__ = [
     "paper_sine",
     "plant_eigenvalues",
     "ramp",
+    "run_comparison",
     "segment_frames",
     "segment_transform",
     "simulate",

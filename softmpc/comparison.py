@@ -1,0 +1,542 @@
+"""Beyond the paper: every controller on the ramp under input limits, mismatch and a tip force.
+
+:func:`run_comparison` runs the paper's ramp reference (eq. 50) for 3 s on the paper's arm
+with five controllers, in three cases (:data:`CASES`):
+
+* ``limited``: τ limited to ±:data:`TAU_LIMIT` N·m on every controller. AnalyticMPC's
+  output is *clipped* (its law does not know the limits); ConstrainedMPC and IntegralMPC
+  respect them through the QP; PID and ComputedTorque are saturated with anti-windup.
+* ``mismatch``: the plant's masses and stiffnesses are :data:`MISMATCH` × the controllers'
+  model (``arm.scaled(mass=1.2, stiffness=1.2)``); no limits.
+* ``tip_force``: the nominal plant with the contact force :func:`contact_force` at the
+  tip during the grasp (hold) phase of the ramp; no limits.
+
+ConstrainedMPC runs with its ±:data:`TAU_LIMIT` N·m limits in every case (it is the MPC
+for a real actuator; at the final hold the limits are inactive). The controllers and their
+settings are the registry :data:`COMPARISON_CONTROLLERS`. :func:`comparison_document` gives
+the metrics as a JSON-ready dict (the ``extended`` key of ``softmpc reproduce``'s
+``metrics.json``), :func:`comparison_markdown` the table appended to ``metrics.md``, and
+:func:`comparison_figure` the figure (``extended_comparison.png``).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc.arm import PAPER_ARM, SoftArm
+from softmpc.controllers.analytic_mpc import AnalyticMPC
+from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.computed_torque import ComputedTorque
+from softmpc.controllers.constrained_mpc import ConstrainedMPC
+from softmpc.controllers.integral_mpc import DEFAULT_KI, IntegralMPC
+from softmpc.controllers.pid import PID
+from softmpc.controllers.saturation import input_limits
+from softmpc.dynamics import CurvatureDynamics
+from softmpc.errors import InvalidParameterError
+from softmpc.metrics import compute_metrics
+from softmpc.simulation import SimulationResult, simulate
+from softmpc.trajectories import paper_ramp
+from softmpc.validation import as_real, as_vector, positive
+
+if TYPE_CHECKING:
+    from matplotlib.figure import Figure
+
+__all__ = [
+    "CASES",
+    "COMPARISON_CONTROLLERS",
+    "MISMATCH",
+    "TAU_LIMIT",
+    "ClippedController",
+    "Comparison",
+    "ComparisonCase",
+    "ComparisonController",
+    "ContactForce",
+    "comparison_document",
+    "comparison_figure",
+    "comparison_markdown",
+    "contact_force",
+    "run_comparison",
+]
+
+TAU_LIMIT = 0.1
+"""The input limit of the ``limited`` case, |τ_i| ≤ 0.1 N·m [N·m]."""
+
+MISMATCH = 1.2
+"""The plant's masses and stiffnesses over the model's in the ``mismatch`` case."""
+
+CT_GAINS = {"kp": 1.0e4, "kd": 200.0}
+"""ComputedTorque's gains: K_p = ω², K_d = 2ω with ω = 100 rad/s (critically damped)."""
+
+# ---- the tip force --------------------------------------------------------------------
+
+
+class ContactForce:
+    """A tip contact f(t) [N]: zero, then a smooth (raised-cosine) rise to ``force``, held.
+
+    f(t) = 0 for t ≤ t_on; force · (1 − cos(π (t − t_on) / rise)) / 2 for
+    t_on < t < t_on + rise; force after.
+
+    Args:
+        force: the contact force (f_x, f_y) in the world frame, shape (2,), [N].
+        t_on: when the contact begins [s].
+        rise: how long it takes to build up [s], > 0.
+    """
+
+    def __init__(
+        self, force: npt.ArrayLike = (-0.1, 0.0), t_on: float = 2.0, rise: float = 0.1
+    ) -> None:
+        self.force = as_vector(force, "force", 2)
+        self.t_on = as_real(t_on, "t_on")
+        self.rise = positive(rise, "rise", "s")
+
+    def __call__(self, t: float) -> np.ndarray:
+        """f(t), shape (2,), [N]."""
+        s = (as_real(t, "t") - self.t_on) / self.rise
+        weight = 0.0 if s <= 0.0 else 1.0 if s >= 1.0 else 0.5 * (1.0 - math.cos(math.pi * s))
+        result: np.ndarray = weight * self.force
+        return result
+
+    def __repr__(self) -> str:
+        return f"ContactForce(force={self.force.tolist()}, t_on={self.t_on}, rise={self.rise})"
+
+
+_CONTACT = ContactForce()
+
+
+def contact_force(t: float) -> np.ndarray:
+    """The comparison's grasp contact: 0.1 N against the bending (−x) from t = 2 s.
+
+    The ramp reference (eq. 50) reaches its target at 1.5 s; from 2.0 s the tip presses on
+    an object that pushes back along −x with 0.1 N, built up over 0.1 s (raised cosine)
+    and held to the end. It enters the plant as J_tipᵀ f in eq. (2).
+
+    Args:
+        t: time [s].
+
+    Returns:
+        (f_x, f_y), shape (2,), [N].
+    """
+    return _CONTACT(t)
+
+
+# ---- controllers ------------------------------------------------------------------------
+
+
+class ClippedController:
+    """A controller whose output is clipped to [tau_min, tau_max] (no anti-windup).
+
+    Used for AnalyticMPC under limits: the paper's law is computed unaware of them and
+    then saturated by the actuator.
+    """
+
+    def __init__(self, controller: Controller, tau_min: npt.ArrayLike, tau_max: npt.ArrayLike):
+        self.controller = controller
+        self.n = int(getattr(controller, "n", np.size(tau_min)))
+        self.tau_min, self.tau_max = input_limits(tau_min, tau_max, self.n)
+        self.dt = getattr(controller, "dt", None)
+
+    @property
+    def last_objective(self) -> float | None:
+        """The inner controller's objective at the last step (of its unclipped optimum)."""
+        value = getattr(self.controller, "last_objective", None)
+        return None if value is None else float(value)
+
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: Reference) -> np.ndarray:
+        """The inner controller's τ clipped to the limits [N·m], shape (n,)."""
+        result: np.ndarray = np.clip(
+            self.controller(t, q, dq, reference), self.tau_min, self.tau_max
+        )
+        return result
+
+    def reset(self) -> None:
+        """Reset the inner controller."""
+        self.controller.reset()
+
+
+Builder = Callable[[CurvatureDynamics, float, "float | None"], Controller]
+
+
+@dataclass(frozen=True)
+class ComparisonController:
+    """A controller of the comparison.
+
+    Attributes:
+        label: the name in the table and figure.
+        settings: a description of its settings (for metrics.json).
+        build: ``build(model, control_dt, limit)`` -> controller; ``limit`` is the
+            symmetric input limit [N·m] or None.
+        color: the figure's line colour.
+    """
+
+    label: str
+    settings: Mapping[str, Any]
+    build: Builder
+    color: str
+
+
+def _mpc(dyn: CurvatureDynamics, dt: float, limit: float | None) -> Controller:
+    mpc = AnalyticMPC(dyn, dt=dt)
+    return mpc if limit is None else ClippedController(mpc, -limit, limit)
+
+
+def _constrained(dyn: CurvatureDynamics, dt: float, limit: float | None) -> Controller:
+    del limit  # always at its own limits
+    return ConstrainedMPC(dyn, dt=dt, tau_min=-TAU_LIMIT, tau_max=TAU_LIMIT)
+
+
+def _integral(dyn: CurvatureDynamics, dt: float, limit: float | None) -> Controller:
+    if limit is None:
+        return IntegralMPC(dyn, dt=dt, ki=DEFAULT_KI)
+    return IntegralMPC(dyn, dt=dt, ki=DEFAULT_KI, tau_min=-limit, tau_max=limit)
+
+
+def _pid(dyn: CurvatureDynamics, dt: float, limit: float | None) -> Controller:
+    del dyn  # model-free
+    if limit is None:
+        return PID(kp=4.0, ki=1.0, kd=0.0, dt=dt)
+    return PID(kp=4.0, ki=1.0, kd=0.0, dt=dt, tau_min=-limit, tau_max=limit)
+
+
+def _computed_torque(dyn: CurvatureDynamics, dt: float, limit: float | None) -> Controller:
+    if limit is None:
+        return ComputedTorque(dyn, dt=dt, **CT_GAINS)
+    return ComputedTorque(dyn, dt=dt, tau_min=-limit, tau_max=limit, **CT_GAINS)
+
+
+_MPC_WEIGHTS = "m = p = 2, psi_q = (800, 100), psi_tau = (5, 0.1) (eq. 51)"
+
+COMPARISON_CONTROLLERS: dict[str, ComparisonController] = {
+    "mpc": ComparisonController(
+        "AnalyticMPC", {"weights": _MPC_WEIGHTS, "limits": "clipped"}, _mpc, "tab:blue"
+    ),
+    "constrained_mpc": ComparisonController(
+        "ConstrainedMPC",
+        {"weights": _MPC_WEIGHTS, "limits": f"±{TAU_LIMIT} N·m in every case (QP)"},
+        _constrained,
+        "tab:cyan",
+    ),
+    "integral_mpc": ComparisonController(
+        "IntegralMPC",
+        {"weights": _MPC_WEIGHTS, "ki_per_s": DEFAULT_KI, "limits": "QP, anti-windup"},
+        _integral,
+        "tab:purple",
+    ),
+    "pid": ComparisonController(
+        "PID",
+        {"kp": 4.0, "ki": 1.0, "kd": 0.0, "limits": "saturated, anti-windup"},
+        _pid,
+        "tab:red",
+    ),
+    "computed_torque": ComparisonController(
+        "ComputedTorque",
+        {**CT_GAINS, "ki": 0.0, "limits": "saturated, anti-windup"},
+        _computed_torque,
+        "tab:green",
+    ),
+}
+"""Controller name -> :class:`ComparisonController` (settings as in the module docstring)."""
+
+# ---- cases ------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class ComparisonCase:
+    """One column of the comparison.
+
+    Attributes:
+        name: short name.
+        description: one line, for the table.
+        mismatch: the plant's masses and stiffnesses over the model's.
+        f_ext: the tip force (None, or t -> (2,) [N]).
+        limit: the symmetric input limit [N·m], or None.
+    """
+
+    name: str
+    description: str
+    mismatch: float = 1.0
+    f_ext: Callable[[float], np.ndarray] | None = None
+    limit: float | None = None
+
+    def plant(self, arm: SoftArm) -> SoftArm:
+        """The plant's arm for the controllers' model ``arm``."""
+        if self.mismatch == 1.0:
+            return arm
+        return arm.scaled(mass=self.mismatch, stiffness=self.mismatch)
+
+
+CASES: dict[str, ComparisonCase] = {
+    "limited": ComparisonCase(
+        "limited", f"τ limited to ±{TAU_LIMIT} N·m (AnalyticMPC clipped)", limit=TAU_LIMIT
+    ),
+    "mismatch": ComparisonCase(
+        "mismatch",
+        f"plant masses and stiffnesses × {MISMATCH} (no limits)",
+        mismatch=MISMATCH,
+    ),
+    "tip_force": ComparisonCase(
+        "tip_force",
+        "tip contact 0.1 N along −x from t = 2 s (no limits)",
+        f_ext=contact_force,
+    ),
+}
+"""Case name -> :class:`ComparisonCase`."""
+
+# ---- running ------------------------------------------------------------------------------
+
+
+@dataclass
+class Comparison:
+    """The runs of the comparison.
+
+    Attributes:
+        arm: the controllers' model arm (the plant is derived per case).
+        t_final: simulated time [s].
+        control_dt: control period [s].
+        runs: case -> controller -> result.
+        wall_time: case -> controller -> wall time of the run [s].
+    """
+
+    arm: SoftArm
+    t_final: float
+    control_dt: float
+    runs: dict[str, dict[str, SimulationResult]] = field(default_factory=dict)
+    wall_time: dict[str, dict[str, float]] = field(default_factory=dict)
+
+
+def run_comparison(
+    *,
+    arm: SoftArm = PAPER_ARM,
+    reference: Reference = paper_ramp,
+    t_final: float = 3.0,
+    control_dt: float = 1e-3,
+    physics_dt: float | None = None,
+    cases: Mapping[str, ComparisonCase] | None = None,
+    controllers: Mapping[str, ComparisonController] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> Comparison:
+    """Run every controller in every case, from straight and at rest.
+
+    Args:
+        arm: the controllers' model (and the nominal plant).
+        reference: t -> q_d (default: the paper's ramp, eq. 50).
+        t_final: simulated time [s].
+        control_dt: control period [s].
+        physics_dt: plant step [s] (None: the simulation's default).
+        cases: the cases (default :data:`CASES`).
+        controllers: the controllers (default :data:`COMPARISON_CONTROLLERS`).
+        progress: called with ``"case/controller"`` after each run.
+
+    Returns:
+        The runs.
+
+    Raises:
+        InvalidParameterError: no cases or no controllers.
+        SimulationDiverged, ControllerError, SolverError: a run failed.
+    """
+    cases = CASES if cases is None else cases
+    controllers = COMPARISON_CONTROLLERS if controllers is None else controllers
+    if not cases or not controllers:
+        raise InvalidParameterError(
+            f"the comparison needs at least one case and one controller, got "
+            f"{len(cases)} cases and {len(controllers)} controllers"
+        )
+    model = CurvatureDynamics(arm)
+    comp = Comparison(arm=arm, t_final=t_final, control_dt=control_dt)
+    for name, case in cases.items():
+        plant = model if case.mismatch == 1.0 else CurvatureDynamics(case.plant(arm))
+        comp.runs[name], comp.wall_time[name] = {}, {}
+        for ctrl_name, spec in controllers.items():
+            start = time.perf_counter()
+            comp.runs[name][ctrl_name] = simulate(
+                plant,
+                spec.build(model, control_dt, case.limit),
+                reference,
+                t_final,
+                control_dt=control_dt,
+                physics_dt=physics_dt,
+                f_ext=case.f_ext,
+            )
+            comp.wall_time[name][ctrl_name] = time.perf_counter() - start
+            if progress is not None:
+                progress(f"{name}/{ctrl_name}")
+    return comp
+
+
+# ---- the table --------------------------------------------------------------------------
+
+
+def _run_summary(result: SimulationResult, limit: float | None) -> dict[str, Any]:
+    metrics = compute_metrics(result)
+    tip = metrics["tip_error_final_mm"]
+    summary = {
+        "tip_error_final_mm": tip,
+        "tip_error_final_norm_mm": float(math.hypot(*tip)),
+        "curvature_error_final_rad": metrics["curvature_error_final_rad"],
+        "curvature_error_rms_rad": metrics["curvature_error_rms_rad"],
+        "tau_max_abs": metrics["tau_max_abs"],
+        "overshoot_rad": metrics["overshoot_rad"],
+        "settling_time_s": metrics["settling_time_s"],
+        "controller_time_median_us": metrics["controller_time_median_us"],
+    }
+    if limit is not None:
+        summary["limit_exceeded"] = bool(np.any(np.abs(result.tau) > limit))
+        summary["saturated_fraction"] = float(np.mean(np.any(np.abs(result.tau) >= limit, axis=1)))
+    return summary
+
+
+def comparison_document(
+    comp: Comparison,
+    cases: Mapping[str, ComparisonCase] | None = None,
+    controllers: Mapping[str, ComparisonController] | None = None,
+) -> dict[str, Any]:
+    """The comparison as a JSON-ready dict (``metrics.json``'s ``extended`` key).
+
+    Returns:
+        ``{"settings": ..., "cases": {case: {controller: summary}}, "wall_time_s": ...}``;
+        a summary holds the final tip error per axis and its norm [mm], the final and RMS
+        curvature errors [rad], the peak |τ| [N·m], overshoot [rad], settling time [s],
+        the median controller time [µs] and, in a limited case, whether any τ exceeded the
+        limit and the fraction of steps at it.
+    """
+    cases = CASES if cases is None else cases
+    controllers = COMPARISON_CONTROLLERS if controllers is None else controllers
+    first = next(iter(next(iter(comp.runs.values())).values()))
+    return {
+        "settings": {
+            "t_final": comp.t_final,
+            "control_dt": comp.control_dt,
+            "physics_dt": first.physics_dt,
+            "reference": "ramp, eq. (50)",
+            "cases": {
+                name: {
+                    "description": case.description,
+                    "mismatch": case.mismatch,
+                    "limit_Nm": case.limit,
+                    "f_ext": None if case.f_ext is None else repr(_CONTACT),
+                }
+                for name, case in cases.items()
+                if name in comp.runs
+            },
+            "controllers": {
+                name: {"label": spec.label, **dict(spec.settings)}
+                for name, spec in controllers.items()
+            },
+        },
+        "cases": {
+            name: {
+                ctrl: _run_summary(res, cases[name].limit if name in cases else None)
+                for ctrl, res in runs.items()
+            }
+            for name, runs in comp.runs.items()
+        },
+        "wall_time_s": {name: dict(times) for name, times in comp.wall_time.items()},
+    }
+
+
+def _num(x: float | None) -> str:
+    if x is None:
+        return "n/a"
+    if x == 0.0 or 1e-3 <= abs(x) < 1e4:
+        return f"{x:.3f}" if abs(x) < 100 else f"{x:.0f}"
+    return f"{x:.2e}"
+
+
+def comparison_markdown(doc: Mapping[str, Any]) -> str:
+    """The comparison as a Markdown section (appended to ``metrics.md``).
+
+    Args:
+        doc: the output of :func:`comparison_document`.
+    """
+    settings = doc["settings"]
+    labels = {name: c["label"] for name, c in settings["controllers"].items()}
+    lines = [
+        "## Beyond the paper: input limits, model mismatch, tip force",
+        "",
+        f"The ramp (eq. 50), {settings['t_final']:g} s from straight and at rest; control "
+        f"period {settings['control_dt'] * 1e3:g} ms. Final tip error = |tip_desired − tip| "
+        "at the final time (Euclidean norm, and per axis).",
+        "",
+    ]
+    for name, case in settings["cases"].items():
+        lines += [
+            f"### {name}: {case['description']}",
+            "",
+            "| controller | final tip error [mm] | x, y [mm] | final curvature error "
+            "q1, q2 [rad] | RMS curvature error [rad] | max abs τ1, τ2 [N·m] |"
+            + (" steps at limit |" if case["limit_Nm"] is not None else ""),
+            "|---|---|---|---|---|---|" + ("---|" if case["limit_Nm"] is not None else ""),
+        ]
+        for ctrl, s in doc["cases"][name].items():
+            row = (
+                f"| {labels.get(ctrl, ctrl)} | {_num(s['tip_error_final_norm_mm'])} "
+                f"| {', '.join(_num(v) for v in s['tip_error_final_mm'])} "
+                f"| {', '.join(_num(v) for v in s['curvature_error_final_rad'])} "
+                f"| {_num(s['curvature_error_rms_rad'])} "
+                f"| {', '.join(_num(v) for v in s['tau_max_abs'])} |"
+            )
+            if case["limit_Nm"] is not None:
+                row += f" {100 * s['saturated_fraction']:.1f} % |"
+            lines.append(row)
+        lines.append("")
+    lines += [
+        "AnalyticMPC's output is clipped in the limited case (its law ignores the limits); "
+        f"ConstrainedMPC keeps its ±{TAU_LIMIT:g} N·m limits in every case. "
+        'See docs/control.md, "Beyond the paper".',
+        "",
+    ]
+    return "\n".join(lines)
+
+
+# ---- the figure -------------------------------------------------------------------------
+
+
+def comparison_figure(
+    comp: Comparison, controllers: Mapping[str, ComparisonController] | None = None
+) -> Figure:
+    """Tip error and first-segment input over time, one column per case.
+
+    Row 1: |tip − tip_desired| [mm] (log scale); row 2: τ₁ [N·m] (the segment that
+    carries the other's weight), with the limit drawn in the limited case.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib only when drawing
+    from matplotlib.figure import Figure
+
+    controllers = COMPARISON_CONTROLLERS if controllers is None else controllers
+    names = list(comp.runs)
+    fig = Figure(figsize=(4.2 * len(names), 6.0), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, len(names), squeeze=False)
+    for col, name in enumerate(names):
+        case = CASES.get(name)
+        top, bottom = axes[0][col], axes[1][col]
+        for ctrl, res in comp.runs[name].items():
+            spec = controllers.get(ctrl)
+            style = {"label": spec.label if spec else ctrl, "linewidth": 1.0}
+            if spec is not None:
+                style["color"] = spec.color
+            error_mm = np.linalg.norm(res.tip - res.tip_ref, axis=1) * 1e3
+            top.semilogy(res.t, np.maximum(error_mm, 1e-9), **style)
+            bottom.plot(res.t, res.tau[:, 0], **style)
+        top.set_title(case.description if case else name, fontsize=9)
+        top.set_ylabel("tip error [mm]")
+        top.set_ylim(1e-6, None)
+        top.grid(True, which="major", alpha=0.3)
+        bottom.set_xlabel("t [s]")
+        bottom.set_ylabel("τ₁ [N·m]")
+        bottom.grid(True, alpha=0.3)
+        if case is not None and case.limit is not None:
+            for sign in (-1.0, 1.0):
+                bottom.axhline(sign * case.limit, color="black", linestyle=":", linewidth=0.8)
+            bottom.set_ylim(-1.5 * case.limit, 1.5 * case.limit)
+        else:
+            bottom.set_ylim(-0.1, 0.2)
+    axes[0][0].legend(fontsize=8, loc="upper right")
+    fig.suptitle("Ramp (eq. 50): limits, 20 % mismatch, tip force", fontsize=11)
+    return fig

@@ -1,0 +1,79 @@
+"""The extended comparison (softmpc.comparison): cases, controllers, document, table, figure."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+import softmpc
+from softmpc.comparison import (
+    CASES,
+    COMPARISON_CONTROLLERS,
+    TAU_LIMIT,
+    ClippedController,
+    comparison_document,
+    comparison_figure,
+    comparison_markdown,
+    run_comparison,
+)
+from softmpc.errors import InvalidParameterError
+from softmpc.plots import save_figure
+
+
+@pytest.fixture(scope="module")
+def short() -> softmpc.comparison.Comparison:
+    """Every controller, every case, over the first 20 ms of the ramp (the 0.1 rad step)."""
+    return run_comparison(t_final=0.02, physics_dt=2.5e-4)
+
+
+def test_every_case_and_controller_runs(short):
+    assert list(short.runs) == list(CASES)
+    for runs in short.runs.values():
+        assert list(runs) == list(COMPARISON_CONTROLLERS)
+    limited = short.runs["limited"]
+    for name, res in limited.items():
+        assert np.max(np.abs(res.tau)) <= TAU_LIMIT, name
+    # ConstrainedMPC keeps its limits in the unlimited cases; AnalyticMPC does not.
+    assert np.max(np.abs(short.runs["mismatch"]["constrained_mpc"].tau)) <= TAU_LIMIT
+    assert np.max(np.abs(short.runs["mismatch"]["mpc"].tau)) > 1.0
+    # The mismatch case simulates the heavier plant: same controller, different motion.
+    assert not np.allclose(short.runs["mismatch"]["pid"].q, short.runs["tip_force"]["pid"].q)
+
+
+def test_document_table_and_figure(short, tmp_path):
+    doc = comparison_document(short)
+    json.dumps(doc)  # JSON-ready
+    summary = doc["cases"]["limited"]["constrained_mpc"]
+    res = short.runs["limited"]["constrained_mpc"]
+    tip = np.abs(res.tip[-1] - res.tip_ref[-1]) * 1e3
+    np.testing.assert_allclose(summary["tip_error_final_mm"], tip, rtol=1e-12)
+    assert summary["tip_error_final_norm_mm"] == pytest.approx(np.hypot(*tip), rel=1e-12)
+    assert summary["limit_exceeded"] is False
+    assert "limit_exceeded" not in doc["cases"]["mismatch"]["mpc"]
+    text = comparison_markdown(doc)
+    for case in CASES.values():
+        assert case.description in text
+    for spec in COMPARISON_CONTROLLERS.values():
+        assert text.count(f"| {spec.label} |") == len(CASES)
+    fig = comparison_figure(short)
+    assert len(fig.axes) == 2 * len(CASES)
+    save_figure(fig, tmp_path / "extended.png")
+    assert (tmp_path / "extended.png").stat().st_size > 10_000
+
+
+def test_clipped_controller(rng):
+    dyn = softmpc.CurvatureDynamics(softmpc.PAPER_ARM)
+    inner = softmpc.AnalyticMPC(dyn)
+    clipped = ClippedController(softmpc.AnalyticMPC(dyn), -0.1, 0.1)
+    q, dq = rng.uniform(-0.5, 0.5, 2), rng.uniform(-1.0, 1.0, 2)
+    expected = np.clip(inner(0.0, q, dq, softmpc.paper_ramp), -0.1, 0.1)
+    np.testing.assert_array_equal(clipped(0.0, q, dq, softmpc.paper_ramp), expected)
+    assert clipped.last_objective == pytest.approx(inner.last_objective, rel=1e-12)
+    assert clipped.dt == inner.dt
+
+
+def test_needs_a_case_and_a_controller():
+    with pytest.raises(InvalidParameterError, match="at least one case and one controller"):
+        run_comparison(t_final=0.01, cases={})
