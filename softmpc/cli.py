@@ -161,7 +161,8 @@ def _run_reproduce(args: argparse.Namespace) -> int:
     from softmpc import reproduce
 
     arm = load_arm_option(args)
-    with _Progress(enabled=_progress_wanted(), total=reproduce.step_count()) as bar:
+    total = reproduce.step_count(replays=not args.no_replay)
+    with _Progress(enabled=_progress_wanted(), total=total) as bar:
         report = reproduce.reproduce(
             args.out,
             arm=arm,

@@ -177,6 +177,28 @@ def test_reproduce_failure_leaves_nothing(
     assert (existing / "metrics.json").read_text(encoding="utf-8") == "{}"
 
 
+def test_progress_bar_on_a_terminal(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import softmpc.cli
+
+    labels: list[str] = []
+    step = softmpc.cli._Progress.step
+
+    def record(self: Any, label: str) -> None:
+        labels.append(label)
+        step(self, label)
+
+    monkeypatch.setattr(softmpc.cli, "_progress_wanted", lambda: True)
+    monkeypatch.setattr(softmpc.cli._Progress, "step", record)
+    argv = ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "0.01", "--no-replay"]
+    assert main(argv) == 0
+    err = capsys.readouterr().err
+    assert "0/6" in err  # the bar, on stderr, with the total of steps
+    assert "ramp/pid" in err
+    assert labels == ["ramp/mpc", "ramp/pid", "sine/mpc", "sine/pid", "figures", "metrics"]
+
+
 def test_unwritable_output_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     blocker = tmp_path / "a_file"
     blocker.write_text("", encoding="utf-8")
