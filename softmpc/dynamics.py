@@ -13,21 +13,54 @@ curvature space. The rigid B is singular (massless links), hence CRBA + RNEA, ne
 
 from __future__ import annotations
 
+import math
 from functools import cached_property
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
+from scipy.linalg.lapack import dposv
 
 from softmpc.arm import SoftArm
 from softmpc.errors import SoftMPCTypeError
-from softmpc.kinematics import half_sinc, tip_jacobian
+from softmpc.kinematics import _half_sinc_scalar, half_sinc, tip_jacobian
 from softmpc.mapping import JOINTS_PER_SEGMENT, CurvatureMapping
 from softmpc.urdf import build_urdf
 from softmpc.validation import as_vector
 
 __all__ = ["CurvatureDynamics"]
+
+
+def solve_positive_definite(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
+    """x = matrix⁻¹ rhs for a small symmetric positive definite matrix (M(q)), shape (n,).
+
+    Closed forms for n ≤ 2 (no LAPACK call overhead), Cholesky (LAPACK dposv) above.
+
+    Raises:
+        numpy.linalg.LinAlgError: the matrix is not positive definite (or not finite), as
+            numpy.linalg.solve raises for a singular one.
+    """
+    n = rhs.shape[0]
+    if n == 1:
+        a = float(matrix[0, 0])
+        if not a > 0.0:
+            raise np.linalg.LinAlgError(f"M must be positive definite, got [[{a}]]")
+        return rhs / a
+    if n == 2:
+        (a, b), (_, c) = matrix.tolist()
+        det = a * c - b * b
+        if not (a > 0.0 and det > 0.0 and math.isfinite(det)):
+            raise np.linalg.LinAlgError(f"M must be positive definite, got {matrix.tolist()}")
+        r0, r1 = rhs.tolist()
+        return np.array(((c * r0 - b * r1) / det, (a * r1 - b * r0) / det))
+    _, x, info = dposv(matrix, rhs)
+    if info != 0:
+        raise np.linalg.LinAlgError(
+            f"M must be positive definite, Cholesky failed (LAPACK info {info})"
+        )
+    result: np.ndarray = x
+    return result
 
 
 class CurvatureDynamics:
@@ -57,15 +90,115 @@ class CurvatureDynamics:
         self.mapping = CurvatureMapping(arm.lengths)
         self._stiffness = arm.stiffness
         self._damping = arm.damping
-        nxi = JOINTS_PER_SEGMENT * self.n
+        n, k = self.n, JOINTS_PER_SEGMENT
+        nxi = k * n
         if self.model.nq != nxi or self.model.nv != nxi:
             raise RuntimeError(  # a generator bug, not a user error
                 f"URDF model must have {nxi} joint coordinates, got nq={self.model.nq}"
             )
-        self._zero_xi = np.zeros(nxi)
-        # Segment k's four rigid joints form rows 4k..4k+3 of J; summing B's entries over
-        # those blocks, weighted by J, gives Jᵀ B J without forming the sparse J.
-        self._segment_of_joint = np.repeat(np.arange(self.n), JOINTS_PER_SEGMENT)
+        # The evaluation fast path (see _rigid_terms). J is block diagonal with one entry
+        # per rigid joint; it is kept dense, (4n, n), so that the pull-backs Jᵀ B J and
+        # Jᵀ v are two and one small matmuls, and refreshed in place at its non-zeros.
+        self._jacobian = np.zeros((nxi, n))
+        self._jacobian_flat = self._jacobian.reshape(-1)
+        self._jacobian_nonzeros = np.arange(nxi) * n + np.repeat(np.arange(n), k)
+        self._segments = tuple(
+            zip(arm.lengths.tolist(), arm.damping.tolist(), arm.stiffness.tolist(), strict=True)
+        )
+        # Vectorised path: columns [q/2, L s, L s', L s' q̇, q̇/2, L s'' q̇², 1/2, 0] (8n+2
+        # entries) gathered into the rows ξ, J entries, ξ̇ = J q̇, J̇ q̇ (each (4n,)).
+        seg = np.arange(n)
+        half_q, chord, slope, rate, half_rate, curv = (c * n + seg for c in range(6))
+        half, zero = np.full(n, 6 * n), np.full(n, 6 * n + 1)
+        self._gather = np.stack(
+            [
+                np.stack(rows, axis=1).reshape(-1)
+                for rows in (
+                    (half_q, chord, chord, half_q),
+                    (half, slope, slope, half),
+                    (half_rate, rate, rate, half_rate),
+                    (zero, curv, curv, zero),
+                )
+            ]
+        )
+        self._constants = np.array([0.5, 0.0])
+        self._zero = np.zeros(n)
+        self._packed_rows = 4 * nxi
+
+    # ---- the evaluation fast path (no validation: q, dq are float arrays of shape (n,)) --
+
+    SCALAR_SEGMENTS = 4
+    """Up to this many segments the mapping is evaluated with ``math`` per segment (cheaper
+    than NumPy's per-call overhead on tiny arrays); above, vectorised over the segments."""
+
+    def _rigid_terms(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The rows ξ, J entries, ξ̇ = J q̇, J̇ q̇ (shape (4, 4n)) and D q̇ + K q (shape (n,)).
+
+        Also refreshes the dense J used by the pull-backs. Eqs. (4)-(5); q, q̇ unchecked.
+        """
+        if self.n <= self.SCALAR_SEGMENTS:
+            xi: list[float] = []
+            jac: list[float] = []
+            dxi: list[float] = []
+            acc: list[float] = []
+            elastic: list[float] = []
+            for qi, dqi, (length, damping, stiffness) in zip(
+                q.tolist(), dq.tolist(), self._segments, strict=True
+            ):
+                s, ds, d2s = _half_sinc_scalar(qi)
+                chord, slope = length * s, length * ds
+                rate, curv = slope * dqi, length * d2s * dqi * dqi
+                xi += (0.5 * qi, chord, chord, 0.5 * qi)
+                jac += (0.5, slope, slope, 0.5)
+                dxi += (0.5 * dqi, rate, rate, 0.5 * dqi)
+                acc += (0.0, curv, curv, 0.0)
+                elastic.append(damping * dqi + stiffness * qi)
+            # One array for all (one NumPy call), viewed as the four rows and D q̇ + K q.
+            packed = np.array(xi + jac + dxi + acc + elastic)
+            rows = packed[: self._packed_rows].reshape(JOINTS_PER_SEGMENT, -1)
+            extra = packed[self._packed_rows :]
+        else:
+            s_, ds_, d2s_ = half_sinc(q)
+            lengths = self.mapping.lengths
+            slope_ = lengths * ds_
+            columns = np.concatenate(
+                (
+                    0.5 * q,
+                    lengths * s_,
+                    slope_,
+                    slope_ * dq,
+                    0.5 * dq,
+                    lengths * d2s_ * dq * dq,
+                    self._constants,
+                )
+            )
+            rows = columns[self._gather]
+            extra = self._damping * dq + self._stiffness * q
+        self._jacobian_flat[self._jacobian_nonzeros] = rows[1]
+        return rows, extra
+
+    def _evaluate(
+        self, q: np.ndarray, dq: np.ndarray, mass: bool = True, bias: bool = True
+    ) -> tuple[np.ndarray | None, np.ndarray | None]:
+        """M(q) (if ``mass``) and h(q, q̇) (if ``bias``) for unchecked float q, q̇ of shape (n,).
+
+        One CRBA for B(ξ) and one RNEA at ξ̈ = J̇ q̇ for Jᵀ RNEA = C q̇ + g (module docstring).
+        """
+        rows, extra = self._rigid_terms(q, dq)
+        J = self._jacobian
+        Jt = J.T
+        # ndarray.dot: about half the call overhead of the @ operator on these tiny arrays.
+        M = Jt.dot(pin.crba(self.model, self.data, rows[0])).dot(J) if mass else None
+        if bias:
+            h = Jt.dot(pin.rnea(self.model, self.data, rows[0], rows[2], rows[3])) + extra
+        else:
+            h = None
+        return M, h
+
+    def _forward_unchecked(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
+        """q̈ = M⁻¹ (τ − h) for unchecked float arrays (the integrators' right-hand side)."""
+        M, h = self._evaluate(q, dq)
+        return solve_positive_definite(M, tau - h)  # type: ignore[arg-type]
 
     # ---- helpers -------------------------------------------------------------------------
 
@@ -74,27 +207,6 @@ class CurvatureDynamics:
 
     def _dq(self, dq: npt.ArrayLike) -> np.ndarray:
         return as_vector(dq, "dq", self.n)
-
-    def _pull_back_matrix(self, B: np.ndarray, jac: np.ndarray) -> np.ndarray:
-        """Jᵀ B J for block-diagonal J given by its entries (one per rigid joint)."""
-        W = B * jac[:, None] * jac[None, :]
-        n, k = self.n, JOINTS_PER_SEGMENT
-        return W.reshape(n, k, n, k).sum(axis=(1, 3))
-
-    def _pull_back_vector(self, v: np.ndarray, jac: np.ndarray) -> np.ndarray:
-        """Jᵀ v for block-diagonal J given by its entries."""
-        result: np.ndarray = (v * jac).reshape(self.n, JOINTS_PER_SEGMENT).sum(axis=1)
-        return result
-
-    def _mass_matrix(self, xi: np.ndarray, jac: np.ndarray) -> np.ndarray:
-        B = pin.crba(self.model, self.data, xi)
-        return self._pull_back_matrix(B, jac)
-
-    def _rnea_terms(
-        self, xi: np.ndarray, dxi: np.ndarray, acc: np.ndarray, jac: np.ndarray
-    ) -> np.ndarray:
-        """Jᵀ RNEA(ξ, ξ̇, J̇ q̇) = C(q, q̇) q̇ + g(q)."""
-        return self._pull_back_vector(pin.rnea(self.model, self.data, xi, dxi, acc), jac)
 
     # ---- public API ----------------------------------------------------------------------
 
@@ -109,24 +221,25 @@ class CurvatureDynamics:
 
     def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:
         """M(q) = Jᵀ B(m(q)) J, shape (n, n), [kg·m²] (symmetric positive definite)."""
-        qv = self._q(q)
-        xi, _, _, jac = self.mapping.all_terms(qv, np.zeros(self.n))
-        return self._mass_matrix(xi, jac)
+        M, _ = self._evaluate(self._q(q), self._zero, bias=False)
+        return M  # type: ignore[return-value]
 
     def gravity(self, q: npt.ArrayLike) -> np.ndarray:
         """g(q) of eq. (2), shape (n,), [N·m]: the generalized gravity torque alone."""
-        qv = self._q(q)
-        xi, _, _, jac = self.mapping.all_terms(qv, np.zeros(self.n))
-        g = pin.computeGeneralizedGravity(self.model, self.data, xi)
-        return self._pull_back_vector(g, jac)
+        rows, _ = self._rigid_terms(self._q(q), self._zero)
+        result: np.ndarray = self._jacobian.T @ pin.computeGeneralizedGravity(
+            self.model, self.data, rows[0]
+        )
+        return result
 
     def coriolis(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> np.ndarray:
         """C(q, q̇) q̇ of eq. (2), shape (n,), [N·m]: velocity-product forces alone."""
         qv, dqv = self._q(q), self._dq(dq)
-        xi, dxi, acc, jac = self.mapping.all_terms(qv, dqv)
-        return self._rnea_terms(xi, dxi, acc, jac) - self._pull_back_vector(
-            pin.computeGeneralizedGravity(self.model, self.data, xi), jac
-        )
+        rows, _ = self._rigid_terms(qv, dqv)
+        rigid = pin.rnea(self.model, self.data, rows[0], rows[2], rows[3])
+        rigid = rigid - pin.computeGeneralizedGravity(self.model, self.data, rows[0])
+        result: np.ndarray = self._jacobian.T @ rigid
+        return result
 
     def coriolis_matrix(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> np.ndarray:
         """C(q, q̇) as a matrix (Christoffel form), shape (n, n), so that Ṁ - 2C is skew.
@@ -151,19 +264,14 @@ class CurvatureDynamics:
 
     def bias(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> np.ndarray:
         """h(q, q̇) = C(q, q̇) q̇ + D q̇ + g(q) + K q of eq. (2), shape (n,), [N·m]."""
-        qv, dqv = self._q(q), self._dq(dq)
-        xi, dxi, acc, jac = self.mapping.all_terms(qv, dqv)
-        return self._rnea_terms(xi, dxi, acc, jac) + self._damping * dqv + self._stiffness * qv
+        _, h = self._evaluate(self._q(q), self._dq(dq), mass=False)
+        return h  # type: ignore[return-value]
 
     def mass_matrix_and_bias(
         self, q: npt.ArrayLike, dq: npt.ArrayLike
     ) -> tuple[np.ndarray, np.ndarray]:
         """M(q) and h(q, q̇) in one pass (what the controllers and the integrator need)."""
-        qv, dqv = self._q(q), self._dq(dq)
-        xi, dxi, acc, jac = self.mapping.all_terms(qv, dqv)
-        M = self._mass_matrix(xi, jac)
-        h = self._rnea_terms(xi, dxi, acc, jac) + self._damping * dqv + self._stiffness * qv
-        return M, h
+        return self._evaluate(self._q(q), self._dq(dq))  # type: ignore[return-value]
 
     def external_torque(self, q: npt.ArrayLike, f_ext: npt.ArrayLike) -> np.ndarray:
         """J_tipᵀ f_ext: generalized torque of a planar force at the tip, shape (n,), [N·m].
@@ -191,12 +299,11 @@ class CurvatureDynamics:
             tau: generalized input torques, shape (n,), [N·m].
             f_ext: optional planar tip force (f_x, f_y), shape (2,), [N].
         """
-        tauv = as_vector(tau, "tau", self.n)
-        M, h = self.mass_matrix_and_bias(q, dq)
-        rhs = tauv - h
-        if f_ext is not None:
-            rhs = rhs + self.external_torque(q, f_ext)
-        return np.linalg.solve(M, rhs)
+        qv, dqv, tauv = self._q(q), self._dq(dq), as_vector(tau, "tau", self.n)
+        if f_ext is None:
+            return self._forward_unchecked(qv, dqv, tauv)
+        M, h = self._evaluate(qv, dqv)
+        return solve_positive_definite(M, tauv - h + self.external_torque(qv, f_ext))  # type: ignore[arg-type]
 
     def inverse(self, q: npt.ArrayLike, dq: npt.ArrayLike, ddq: npt.ArrayLike) -> np.ndarray:
         """Inverse dynamics τ = M(q) q̈ + h(q, q̇), shape (n,), [N·m]."""

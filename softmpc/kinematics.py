@@ -13,6 +13,8 @@ evaluated by their Taylor series below :data:`SERIES_THRESHOLD`.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -42,11 +44,47 @@ both sides agree to ~1e-13 relative at the switch (tests/test_kinematics.py).
 """
 
 _N_TERMS = 8
-# sin(q/2)/q = sum_k c_k q^(2k), c_k = (-1)^k / (2^(2k+1) (2k+1)!)
-_COEFFS = np.array(
-    [(-1) ** k / (2 ** (2 * k + 1) * math.factorial(2 * k + 1)) for k in range(_N_TERMS)]
-)
-_POWERS = 2 * np.arange(_N_TERMS)
+# sin(q/2)/q = sum_k c_k q^(2k), c_k = (-1)^k / (2^(2k+1) (2k+1)!); with u = q² the series
+# and its derivatives are polynomials in u, evaluated by Horner (highest power first).
+_COEFFS = [(-1) ** k / (2 ** (2 * k + 1) * math.factorial(2 * k + 1)) for k in range(_N_TERMS)]
+_S_HORNER = _COEFFS[::-1]
+# ds/dq = q * sum_{k>=1} 2k c_k u^(k-1);  d²s/dq² = sum_{k>=1} 2k (2k-1) c_k u^(k-1)
+_DS_HORNER = [2 * k * _COEFFS[k] for k in range(1, _N_TERMS)][::-1]
+_D2S_HORNER = [2 * k * (2 * k - 1) * _COEFFS[k] for k in range(1, _N_TERMS)][::-1]
+
+_Number = TypeVar("_Number", float, np.ndarray)
+
+
+def _horner(coefficients: list[float], u: _Number) -> _Number:
+    result: Any = coefficients[0]
+    for c in coefficients[1:]:
+        result = result * u + c
+    return cast(_Number, result)
+
+
+def _half_sinc_series(q: _Number) -> tuple[_Number, _Number, _Number]:
+    """The Taylor series of s, s', s'' (floats or arrays), for |q| < SERIES_THRESHOLD."""
+    u = q * q
+    return _horner(_S_HORNER, u), q * _horner(_DS_HORNER, u), _horner(_D2S_HORNER, u)
+
+
+def _half_sinc_closed(
+    q: _Number, sin: Callable[[_Number], _Number], cos: Callable[[_Number], _Number]
+) -> tuple[_Number, _Number, _Number]:
+    """The closed forms of s, s', s'' (q != 0), with math's or NumPy's sin and cos."""
+    half = 0.5 * q
+    sn, cs = sin(half), cos(half)
+    s = sn / q
+    ds = cs / (2.0 * q) - sn / (q * q)
+    d2s = -sn / (4.0 * q) - cs / (q * q) + 2.0 * sn / (q * q * q)
+    return s, ds, d2s
+
+
+def _half_sinc_scalar(q: float) -> tuple[float, float, float]:
+    """:func:`half_sinc` for one float, with ``math`` (the dynamics' fast path for small n)."""
+    if -SERIES_THRESHOLD < q < SERIES_THRESHOLD:
+        return _half_sinc_series(q)
+    return _half_sinc_closed(q, math.sin, math.cos)
 
 
 def half_sinc(q: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -62,24 +100,17 @@ def half_sinc(q: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         (s, ds/dq, d²s/dq²), each of the shape of ``q``.
     """
     q = np.asarray(q, dtype=float)
+    if q.ndim == 0:
+        s0, ds0, d2s0 = _half_sinc_scalar(float(q))
+        return np.asarray(s0), np.asarray(ds0), np.asarray(d2s0)
     small = np.abs(q) < SERIES_THRESHOLD
-    # Closed forms on the large side (the small side is masked out, so no 0/0 is used).
-    qs = np.where(small, 1.0, q)
-    sn, cs = np.sin(qs / 2.0), np.cos(qs / 2.0)
-    s = sn / qs
-    ds = cs / (2.0 * qs) - sn / qs**2
-    d2s = -sn / (4.0 * qs) - cs / qs**2 + 2.0 * sn / qs**3
-    if np.any(small):
-        qq = np.where(small, q, 0.0)[..., None]
-        s_ser = np.sum(_COEFFS * qq**_POWERS, axis=-1)
-        ds_ser = np.sum((_COEFFS * _POWERS)[1:] * qq ** (_POWERS[1:] - 1), axis=-1)
-        d2s_ser = np.sum(
-            (_COEFFS * _POWERS * (_POWERS - 1))[1:] * qq ** np.maximum(_POWERS[1:] - 2, 0),
-            axis=-1,
-        )
-        s = np.where(small, s_ser, s)
-        ds = np.where(small, ds_ser, ds)
-        d2s = np.where(small, d2s_ser, d2s)
+    if not small.any():
+        return _half_sinc_closed(q, np.sin, np.cos)
+    # Closed forms on the large side (the small side is masked out, so no 0/0 is used);
+    # the series only on the small side.
+    s, ds, d2s = _half_sinc_closed(np.where(small, 1.0, q), np.sin, np.cos)
+    s_ser, ds_ser, d2s_ser = _half_sinc_series(q[small])
+    s[small], ds[small], d2s[small] = s_ser, ds_ser, d2s_ser
     return s, ds, d2s
 
 

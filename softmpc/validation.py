@@ -48,10 +48,11 @@ def as_vector(value: npt.ArrayLike, name: str, size: int | None = None) -> np.nd
     arr = as_array(value, name)
     if size == 1 and arr.ndim == 0:
         arr = arr.reshape(1)
-    expected = f"({size},)" if size is not None else "(n,)"
     if arr.ndim != 1 or (size is not None and arr.shape[0] != size):
+        expected = f"({size},)" if size is not None else "(n,)"
         raise ShapeError(f"{name} must have shape {expected}, got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
+    # The method, not np.all(...): half the cost on the tiny vectors of every dynamics call.
+    if not np.isfinite(arr).all():
         raise NonFiniteError(f"{name} must be finite, got {arr.tolist()}")
     return arr
 

@@ -274,3 +274,30 @@ def test_energy_terms_match_lagrangian(rng: np.random.Generator, n: int) -> None
             energy["kinetic"] + energy["gravity"] + energy["elastic"],
             rtol=1e-15,
         )
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_vectorised_and_scalar_paths_match_lagrangian(rng: np.random.Generator, n: int) -> None:
+    """Both evaluation paths (math per segment, NumPy over segments) against the reference."""
+    arm = random_arm(rng, n)
+    scalar, vectorised = CurvatureDynamics(arm), CurvatureDynamics(arm)
+    vectorised.SCALAR_SEGMENTS = 0  # type: ignore[misc]  # force the NumPy path
+    for q in (np.zeros(n), np.full(n, 1e-8), *rng.uniform(-1.5, 1.5, (2, n))):
+        dq = rng.uniform(-3.0, 3.0, n)
+        for dyn in (scalar, vectorised):
+            assert_matches_reference(dyn, q, dq)
+
+
+def test_paths_agree_for_eight_segments(rng: np.random.Generator) -> None:
+    arm = random_arm(rng, 8)
+    scalar, vectorised = CurvatureDynamics(arm), CurvatureDynamics(arm)
+    scalar.SCALAR_SEGMENTS = 8  # type: ignore[misc]
+    for q in (np.zeros(8), rng.uniform(-0.3, 0.3, 8), rng.uniform(-2.0, 2.0, 8)):
+        dq, tau = rng.uniform(-3.0, 3.0, 8), rng.uniform(-0.1, 0.1, 8)
+        M_s, h_s = scalar.mass_matrix_and_bias(q, dq)
+        M_v, h_v = vectorised.mass_matrix_and_bias(q, dq)
+        np.testing.assert_allclose(M_v, M_s, rtol=1e-13, atol=1e-15 * np.abs(M_s).max())
+        np.testing.assert_allclose(h_v, h_s, rtol=1e-13, atol=1e-15 * np.abs(h_s).max())
+        np.testing.assert_allclose(
+            vectorised.forward(q, dq, tau), scalar.forward(q, dq, tau), rtol=1e-10
+        )
