@@ -77,6 +77,7 @@ def main() -> None:
 
     columns = [(s, c) for s in SCENARIOS for c in args.controllers]
     errors: dict[tuple[str, str, int], float] = {}
+    worst_time: dict[tuple[str, str, int], float] = {}
     header = "| physics_dt [ms] | " + " | ".join(f"{s} {c} [µm]" for s, c in columns) + " |"
     print()
     print(header)
@@ -89,9 +90,18 @@ def main() -> None:
                 errors[s, c, m] = float("inf")
                 cells.append("diverged")
             else:
-                errors[s, c, m] = float(np.max(np.linalg.norm(coarse - fine, axis=1)))
+                distance = np.linalg.norm(coarse - fine, axis=1)
+                errors[s, c, m] = float(np.max(distance))
+                worst_time[s, c, m] = int(np.argmax(distance)) * CONTROL_DT
                 cells.append(f"{errors[s, c, m] * 1e6:.3g}")
         print(f"| 1/{m} = {1.0 / m:.4g} | " + " | ".join(cells) + " |")
+    print()
+    print("time of the largest distance [s]:")
+    for m in SUBDIVISIONS:
+        cells = [
+            f"{worst_time[s, c, m]:.3f}" if (s, c, m) in worst_time else "-" for s, c in columns
+        ]
+        print(f"| 1/{m} | " + " | ".join(cells) + " |")
     passing = [m for m in SUBDIVISIONS if all(errors[s, c, m] < TOLERANCE for s, c in columns)]
     chosen = min(passing) if passing else None
     print()

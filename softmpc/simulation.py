@@ -61,8 +61,12 @@ __all__ = [
     "simulate",
 ]
 
-DEFAULT_PHYSICS_DT = 1e-4
-"""Default plant step [s] for the paper's arm, from the convergence study (docs/control.md)."""
+DEFAULT_PHYSICS_DT = 1.25e-4
+"""Default plant step [s] (1/8 ms), from the convergence study (docs/control.md).
+
+The largest step dividing 1 ms whose tip trajectory stays within 1 µm of a 4× finer run
+for both paper scenarios and both paper controllers (worst: PID on the sine, 0.81 µm).
+"""
 
 STABILITY_MARGIN = 0.5
 """The default step is at most this fraction of :func:`max_stable_step` at q0."""

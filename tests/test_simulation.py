@@ -25,9 +25,11 @@ from softmpc import (
 )
 from softmpc.trajectories import constant, paper_ramp, paper_sine
 
-# The window the 1 µm checks run over: the first 0.2 s hold the initial step of each
-# reference from the straight arm (0.1 rad for the ramp, 0.52 rad for the sine), the
-# largest transient of each scenario. The full 3 s matrix is scripts/convergence_study.py.
+# The window the 1 µm checks run over. In the full 3 s study (scripts/convergence_study.py,
+# docs/control.md) every scenario's largest distance occurs in the first 20 ms, in the
+# response to the initial step of the reference from the straight arm (0.1 rad for the
+# ramp, 0.52 rad for the sine): a 20 ms run gives the same maxima to three digits. The
+# first 0.2 s hold that transient with a wide margin, at a fifteenth of the cost.
 CHECK_WINDOW = 0.2
 
 # A plant step for the one-segment arm without gravity: its stability limit is 6.7 ms, so
@@ -257,7 +259,7 @@ def test_radau_reference_agrees_with_dp5(dyn: CurvatureDynamics) -> None:
     radau = simulate(dyn, PID(), paper_ramp, 0.003, integrator="radau")
     assert radau.physics_dt is None
     assert radau.integrator == "radau"
-    # DP5 at the default step is itself ~1e-8 m from the exact solution (the study).
+    # DP5 at the default step is itself ~5e-8 m from the exact solution (the study).
     assert max_tip_distance(dp5, radau) < 1e-7
 
 
