@@ -124,7 +124,7 @@ def _add_simulation_options(parser: argparse.ArgumentParser, t_final_help: str) 
         default=None,
         metavar="S",
         help="plant integration step [s], dividing the 1 ms control period "
-        "(default: softmpc.simulation.default_physics_step, 0.1 ms for the paper's arm)",
+        "(default: softmpc.default_physics_step of the arm; `softmpc info` shows it)",
     )
 
 

@@ -199,6 +199,19 @@ def test_progress_bar_on_a_terminal(
     assert labels == ["ramp/mpc", "ramp/pid", "sine/mpc", "sine/pid", "figures", "metrics"]
 
 
+def test_reproduce_ctrl_c_leaves_nothing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def interrupted(*args: Any, **kwargs: Any) -> Any:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(softmpc.reproduce, "metrics_document", interrupted)
+    argv = ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "0.01", "--no-replay"]
+    assert main(argv) == 130
+    assert _error_line(capsys) == "softmpc: interrupted"
+    assert _listing(tmp_path) == []  # the figures written so far went with the staged folder
+
+
 def test_unwritable_output_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     blocker = tmp_path / "a_file"
     blocker.write_text("", encoding="utf-8")
