@@ -204,11 +204,18 @@ def run_scenario(
         The run, from straight and at rest.
 
     Raises:
-        InvalidParameterError: an unknown scenario or controller name, or bad times.
+        InvalidParameterError: an unknown scenario or controller name, an arm whose
+            number of segments is not the reference's, or bad times.
         SimulationDiverged, ControllerError: from :func:`softmpc.simulate`.
     """
     spec: Scenario = _lookup(SCENARIOS, scenario, "scenario")
     ctrl: ControllerSpec = _lookup(CONTROLLERS, controller, "controller")
+    size = np.shape(spec.reference(0.0))[0]
+    if size != arm.n_segments:
+        raise InvalidParameterError(
+            f"the {scenario} scenario (eq. {spec.equation}) is for {size} segments, "
+            f"got an arm with {arm.n_segments}"
+        )
     dyn = CurvatureDynamics(arm)
     return simulate(
         dyn,

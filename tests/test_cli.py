@@ -281,6 +281,15 @@ def test_bad_usage_is_one_line_exit_2(
     assert fragment in line
 
 
+def test_scenario_needs_two_segments(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["run", "--scenario", "sine", "--controller", "pid", "--t-final", "0.01"]
+    assert main([*argv, "--arm", str(MODELS / "three_segment_arm.toml")]) == 2
+    line = _error_line(capsys)
+    assert line == (
+        "softmpc: error: the sine scenario (eq. (52)) is for 2 segments, got an arm with 3"
+    )
+
+
 def test_bad_physics_step_is_input_error(capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "0.01"]
     assert main([*argv, "--physics-dt", "3e-4"]) == 2
