@@ -121,7 +121,7 @@ def test_ramp_with_limits(dyn):
     def residual(q):
         return analytic(3.0, q, np.zeros(2), lambda t: q_d) - dyn.bias(q, np.zeros(2))
 
-    fixed_point = fsolve(residual, q_d, xtol=1e-14)
+    fixed_point = fsolve(residual, q_d, xtol=1e-12)
     np.testing.assert_allclose(res.q[-1], fixed_point, atol=1e-7)
 
 
