@@ -426,9 +426,14 @@ def simulate(
     solve = np.linalg.solve
     concatenate = np.concatenate
     tau_held = np.zeros(n)
+    # CurvatureDynamics' unchecked evaluation (one CRBA + one RNEA, no input validation):
+    # the state is the loop's own float array, so checking it at every stage is wasted.
+    forward_unchecked = getattr(dyn, "_forward_unchecked", None)
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
         q, dq = x[:n], x[n:]
+        if force is None and forward_unchecked is not None:
+            return concatenate((dq, forward_unchecked(q, dq, tau_held)))
         M, bias = mass_matrix_and_bias(q, dq)
         generalized = tau_held - bias
         if force is not None:
