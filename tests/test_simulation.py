@@ -89,6 +89,7 @@ def test_default_physics_step_is_the_study_choice(dyn: CurvatureDynamics) -> Non
 def test_default_step_shrinks_for_a_faster_plant(dyn: CurvatureDynamics) -> None:
     light = CurvatureDynamics(PAPER_ARM.scaled(mass=0.01))
     h = softmpc.default_physics_step(light, 1e-3)
+    assert h < DEFAULT_PHYSICS_DT / 10
     assert h <= 0.5 * softmpc.max_stable_step(light, np.zeros(2))
     np.testing.assert_allclose(1e-3 / h, round(1e-3 / h), rtol=1e-12)
 
