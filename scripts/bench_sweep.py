@@ -45,6 +45,10 @@ def main() -> None:
     print(f"{r['workers']}-worker LocalCluster: {r['cluster_per_s']:7.2f} simulations/s")
     print(f"speed-up:             {r['speedup']:7.2f} x (target >= 1.7 x on 2 workers)")
     print(f"cluster start-up:     {r['cluster_startup_s']:7.2f} s (excluded from the above)")
+    busy = ", ".join(f"{e:.0%}" for e in r["cluster_efficiency"])
+    print(f"workers busy:         {busy} of each cluster run's wall time x workers")
+    print(f"serial runs [s]:      {', '.join(f'{t:.1f}' for t in r['serial_runs_s'])}")
+    print(f"cluster runs [s]:     {', '.join(f'{t:.1f}' for t in r['cluster_runs_s'])}")
     if args.json is not None:
         args.json.write_text(json.dumps(r, indent=2) + "\n", encoding="utf-8")
         print(f"wrote {args.json}")

@@ -1259,7 +1259,9 @@ def benchmark_throughput(
     excluded: the cluster is started and warmed up with one task per worker first (the
     serial mode is warmed up with one point too). The serial and cluster runs alternate,
     so a machine whose load changes affects both alike; each throughput is the median over
-    ``repeats``.
+    ``repeats``. ``cluster_efficiency`` is, per cluster run, the workers' compute time
+    (from Dask's task stream) over workers × wall time: the share of the run the workers
+    were busy simulating, which a machine shared with other jobs does not distort.
 
     Args:
         n_points: points of the sweep.
@@ -1270,12 +1272,13 @@ def benchmark_throughput(
 
     Returns:
         ``{"n_points", "t_final", "workers", "repeats", "serial_per_s", "cluster_per_s",
-        "speedup", "cluster_startup_s", "serial_runs_s", "cluster_runs_s"}``.
+        "speedup", "cluster_startup_s", "serial_runs_s", "cluster_runs_s",
+        "cluster_efficiency"}``.
 
     Raises:
         SoftMPCError: a benchmark point failed.
     """
-    from distributed import Client, LocalCluster, wait
+    from distributed import Client, LocalCluster, get_task_stream, wait
 
     study = Study(
         name="throughput",
@@ -1287,6 +1290,7 @@ def benchmark_throughput(
     run_point(study, points[0])  # warm-up: imports, as the cluster's warm-up tasks do
     serial: list[float] = []
     cluster_runs: list[float] = []
+    busy: list[float] = []  # seconds the workers spent computing, per cluster run
     t0 = time.perf_counter()
     with (
         LocalCluster(
@@ -1301,12 +1305,23 @@ def benchmark_throughput(
         wait([client.submit(run_point, study, points[0], pure=False) for _ in range(workers)])
         startup = time.perf_counter() - t0
         for _ in range(repeats):
-            for mode, times in (("serial", serial), ("cluster", cluster_runs)):
-                address = cluster.scheduler_address if mode == "cluster" else None
+            t0 = time.perf_counter()
+            rows = list(iter_rows(study, points, workers=0))
+            serial.append(time.perf_counter() - t0)
+            _raise_on_failures(rows)
+            with get_task_stream(client=client) as stream:
                 t0 = time.perf_counter()
-                rows = list(iter_rows(study, points, workers=0, scheduler=address))
-                times.append(time.perf_counter() - t0)
-                _raise_on_failures(rows)
+                rows = list(iter_rows(study, points, scheduler=cluster.scheduler_address))
+                cluster_runs.append(time.perf_counter() - t0)
+            _raise_on_failures(rows)
+            busy.append(
+                sum(
+                    ss["stop"] - ss["start"]
+                    for task in stream.data
+                    for ss in task["startstops"]
+                    if ss["action"] == "compute"
+                )
+            )
     serial_rate = n_points / float(np.median(serial))
     cluster_rate = n_points / float(np.median(cluster_runs))
     return {
@@ -1320,6 +1335,7 @@ def benchmark_throughput(
         "cluster_startup_s": startup,
         "serial_runs_s": serial,
         "cluster_runs_s": cluster_runs,
+        "cluster_efficiency": [b / (workers * w) for b, w in zip(busy, cluster_runs, strict=True)],
     }
 
 

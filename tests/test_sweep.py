@@ -15,6 +15,7 @@ import numpy as np
 import psutil
 import pyarrow.parquet as pq
 import pytest
+from distributed import Client, LocalCluster
 
 from softmpc import sweep
 from softmpc.cli import main
@@ -198,8 +199,9 @@ def test_cli_sweep_on_a_two_worker_cluster_equals_the_serial_run(tmp_path, capsy
     assert (tmp_path / "cluster" / "heatmap.png").stat().st_size > 0
 
 
-def test_interrupted_cluster_sweep_resumes_to_the_uninterrupted_table(tmp_path):
-    study = _study()
+def test_interrupted_cluster_sweep_resumes_to_the_uninterrupted_table(tmp_path, capsys):
+    path = _write(tmp_path, TINY)
+    study = sweep.load_study(path)
     full = sweep.run_study(study, tmp_path / "full", workers=0)
 
     seen = []
@@ -219,13 +221,22 @@ def test_interrupted_cluster_sweep_resumes_to_the_uninterrupted_table(tmp_path):
     with pytest.raises(OutputExistsError, match="--resume"):
         sweep.run_study(study, out, workers=0)
 
-    todo = []
-    resumed = sweep.run_study(
-        study, out, workers=0, resume=True, on_start=lambda n, total: todo.append((n, total))
-    )
-    assert todo == [(5, 8)]
-    assert resumed.n_run == 5
-    assert resumed.rows == full.rows
+    # Resume on an existing scheduler (which the command must leave running).
+    with (
+        LocalCluster(
+            n_workers=2, threads_per_worker=1, host="127.0.0.1", dashboard_address=None
+        ) as cluster,
+        Client(cluster) as client,
+    ):
+        args = ["sweep", str(path), "--out", str(out), "--resume"]
+        assert main([*args, "--scheduler", cluster.scheduler_address]) == 0
+        assert len(client.scheduler_info()["workers"]) == 2
+    printed = capsys.readouterr().out
+    assert "tiny: 5 of 8 points to run" in printed
+    assert "ran 5 points" in printed
+    resumed = _journal_rows(out)
+    assert len(resumed) == 8
+    assert sorted(resumed, key=lambda r: r["index"]) == full.rows
     assert (out / "table.csv").read_bytes() == (tmp_path / "full" / "table.csv").read_bytes()
     # Nothing is left to do, and a journal of another study is refused.
     again = sweep.run_study(study, out, workers=0, resume=True)
@@ -371,3 +382,38 @@ def test_shipped_studies_load():
     mc = sweep.load_study(root / "monte_carlo.toml")
     assert mc.samples == 200
     assert mc.n_points == 200 * len(mc.controllers)
+
+
+def test_study_arm_from_a_file_relative_to_the_study_or_inline(tmp_path):
+    from softmpc.config import load_arm
+
+    arm_text = """
+[[segments]]
+length = 0.067
+mass = 0.030
+stiffness = 0.068
+damping = 0.0029
+
+[[segments]]
+length = 0.077
+mass = 0.035
+stiffness = 0.070
+damping = 0.0029
+"""
+    (tmp_path / "arms").mkdir()
+    _write(tmp_path / "arms", arm_text, "heavy.toml")
+    path = _write(tmp_path, TINY.replace('name = "tiny"', 'name = "tiny"\narm = "arms/heavy.toml"'))
+    study = sweep.load_study(path)
+    assert study.arm == load_arm(tmp_path / "arms" / "heavy.toml")
+    np.testing.assert_allclose(study.arm.masses, [0.030, 0.035], rtol=0, atol=0)
+    assert study.fingerprint() != _study().fingerprint()
+    inline = _study(
+        TINY.replace(
+            'name = "tiny"',
+            'name = "tiny"\narm = {segments = [{length = 0.1, mass = 0.02, stiffness = 0.07, '
+            "damping = 0.003}, {length = 0.1, mass = 0.02, stiffness = 0.07, damping = 0.003}]}",
+        )
+    )
+    np.testing.assert_allclose(inline.arm.lengths, [0.1, 0.1], rtol=0, atol=0)
+    with pytest.raises(ConfigError, match=r"study.arm: unknown key 'segments\[0\].mas'"):
+        _study(TINY.replace('name = "tiny"', 'name = "tiny"\narm = {segments = [{mas = 1}]}'))
