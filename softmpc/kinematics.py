@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.arm import SoftArm
-from softmpc.validation import as_vector
+from softmpc.validation import as_vector, positive_int
 
 __all__ = [
     "SERIES_THRESHOLD",
@@ -211,16 +211,20 @@ def arc_points(q: npt.ArrayLike, arm: SoftArm, samples_per_segment: int = 16) ->
     Args:
         q: bending angles, shape (n,), [rad].
         arm: the arm.
-        samples_per_segment: arc subdivisions per segment (>= 1).
+        samples_per_segment: arc subdivisions per segment (an integer >= 1).
 
     Returns:
         Shape (n·samples_per_segment + 1, 2), [m]; row k·samples_per_segment is the base
         of segment k (the segment boundaries), the last row the tip.
+
+    Raises:
+        InvalidParameterError, SoftMPCTypeError: samples_per_segment is not an integer >= 1.
     """
     qv = as_vector(q, "q", arm.n_segments)
+    samples = positive_int(samples_per_segment, "samples_per_segment")
     lengths = arm.lengths
     frames = _frames(qv, lengths)
-    fractions = np.arange(1, samples_per_segment + 1) / samples_per_segment
+    fractions = np.arange(1, samples + 1) / samples
     points = [frames[0][:2, 2]]
     for k, (qk, lk) in enumerate(zip(qv, lengths, strict=True)):
         # A sub-arc of fraction f of the segment has angle f·q and length f·L.
