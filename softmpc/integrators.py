@@ -45,30 +45,38 @@ _A61, _A62, _A63, _A64, _A65 = (
     -5103.0 / 18656.0,
 )
 _B1, _B3, _B4, _B5, _B6 = 35.0 / 384.0, 500.0 / 1113.0, 125.0 / 192.0, -2187.0 / 6784.0, 11.0 / 84.0
+# Rows of the tableau as arrays: one dot product per stage instead of a chain of small
+# array operations (half the step's overhead on the plant's 2n = 4 states).
+_A3 = np.array([_A31, _A32])
+_A4 = np.array([_A41, _A42, _A43])
+_A5 = np.array([_A51, _A52, _A53, _A54])
+_A6 = np.array([_A61, _A62, _A63, _A64, _A65])
+_B = np.array([_B1, 0.0, _B3, _B4, _B5, _B6])
 
 
 def dormand_prince5_step(f: RightHandSide, t: float, x: np.ndarray, h: float) -> np.ndarray:
     """One fixed step of Dormand-Prince 5 (fifth-order solution of the DP5(4) pair).
 
     This is the simulation's inner loop, so it does not validate its arguments and
-    allocates only the six stage derivatives and a few temporaries.
+    allocates only the (6, k) stage derivatives and a few temporaries.
 
     Args:
-        f: right-hand side ``f(t, x) -> dx/dt``.
+        f: right-hand side ``f(t, x) -> dx/dt``, returning shape (k,).
         t: time at the start of the step [s].
-        x: state at ``t``, a float array (any shape f accepts).
+        x: state at ``t``, a float (or complex) array of shape (k,).
         h: step [s].
 
     Returns:
-        The state at ``t + h`` (a new array).
+        The state at ``t + h``, shape (k,) (a new array).
     """
-    k1 = f(t, x)
-    k2 = f(t + _C2 * h, x + (h * _A21) * k1)
-    k3 = f(t + _C3 * h, x + h * (_A31 * k1 + _A32 * k2))
-    k4 = f(t + _C4 * h, x + h * (_A41 * k1 + _A42 * k2 + _A43 * k3))
-    k5 = f(t + _C5 * h, x + h * (_A51 * k1 + _A52 * k2 + _A53 * k3 + _A54 * k4))
-    k6 = f(t + h, x + h * (_A61 * k1 + _A62 * k2 + _A63 * k3 + _A64 * k4 + _A65 * k5))
-    result: np.ndarray = x + h * (_B1 * k1 + _B3 * k3 + _B4 * k4 + _B5 * k5 + _B6 * k6)
+    k = np.empty((6, x.shape[0]), dtype=np.result_type(x.dtype, np.float64))
+    k[0] = f(t, x)
+    k[1] = f(t + _C2 * h, x + (h * _A21) * k[0])
+    k[2] = f(t + _C3 * h, x + h * _A3.dot(k[:2]))
+    k[3] = f(t + _C4 * h, x + h * _A4.dot(k[:3]))
+    k[4] = f(t + _C5 * h, x + h * _A5.dot(k[:4]))
+    k[5] = f(t + h, x + h * _A6.dot(k[:5]))
+    result: np.ndarray = x + h * _B.dot(k)
     return result
 
 
