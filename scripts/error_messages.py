@@ -142,6 +142,11 @@ RULES: tuple[Rule, ...] = (
         "samples_per_segment an integer >= 1",
         lambda _: softmpc.arc_points((0.1,), _arm(), samples_per_segment=0),
     ),
+    Rule(
+        "paper_eq1_tip",
+        "lengths > 0",
+        lambda _: softmpc.paper_eq1_tip((0.35, 0.45), (0.067, -0.077)),
+    ),
     Rule("CurvatureMapping", "lengths > 0", lambda _: softmpc.CurvatureMapping((0.067, 0.0))),
     Rule("CurvatureMapping", "at least one length", lambda _: softmpc.CurvatureMapping(())),
     Rule(
@@ -338,6 +343,13 @@ RULES: tuple[Rule, ...] = (
         "fps > 0",
         lambda folder: softmpc.write_replay(
             _short_result(), softmpc.PAPER_ARM, folder / "replay.html", fps=0.0
+        ),
+    ),
+    Rule(
+        "write_replay",
+        "result matches the arm",
+        lambda folder: softmpc.write_replay(
+            _short_result(), _arm(segments=(_segment(),) * 3), folder / "replay.html"
         ),
     ),
     Rule("output", "existing results folder not overwritten", _existing_folder),

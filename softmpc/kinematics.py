@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.arm import SoftArm
-from softmpc.validation import as_vector, positive_int
+from softmpc.validation import as_vector, positive_int, positive_vector
 
 __all__ = [
     "SERIES_THRESHOLD",
@@ -249,7 +249,7 @@ def paper_eq1_tip(q: npt.ArrayLike, lengths: npt.ArrayLike) -> np.ndarray:
     Returns:
         Shape (2,), [m].
     """
-    lv = as_vector(lengths, "lengths")
+    lv = positive_vector(lengths, "lengths", unit="m")
     qv = as_vector(q, "q", lv.shape[0])
     T = np.eye(3)
     for qi, li in zip(qv, lv, strict=True):

@@ -17,6 +17,7 @@ from types import ModuleType
 
 import pytest
 
+from softmpc.cli import main
 from softmpc.errors import (
     ConfigError,
     ControllerError,
@@ -128,6 +129,11 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         InvalidParameterError,
         V,
         r"samples_per_segment must be an integer >= 1, got 0",
+    ),
+    ("paper_eq1_tip", "lengths > 0"): (
+        InvalidParameterError,
+        V,
+        r"lengths must be > 0 \[m\], got \[0\.067, -0\.077\]",
     ),
     ("CurvatureMapping", "lengths > 0"): (
         InvalidParameterError,
@@ -341,7 +347,7 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         rf"simulation diverged at t = {FLOAT} s with physics_dt = 0\.001 s: "
         rf"q = \[.*\] rad, dq = \[.*\] rad/s left the range \(finite, \|q\| <= 4π rad, "
         rf"\|dq\| <= 10000 rad/s\)\. Remedy: use a smaller physics_dt, e\.g\. the default "
-        rf"\(physics_dt=None, here 0\.0001 s\); at q0 the plant's fastest time constant is "
+        rf"\(physics_dt=None, here {FLOAT} s\); at q0 the plant's fastest time constant is "
         rf"{FLOAT} s and the largest stable DP5 step is {FLOAT} s",
     ),
     ("arm file", "no unknown keys"): (
@@ -445,6 +451,11 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"settle_band must be > 0, got 0\.0",
     ),
     ("write_replay", "fps > 0"): (InvalidParameterError, V, r"fps must be > 0 \[1/s\], got 0\.0"),
+    ("write_replay", "result matches the arm"): (
+        ShapeError,
+        V,
+        r"result\.q must have shape \(3, 3\), got \(3, 2\)",
+    ),
     ("output", "existing results folder not overwritten"): (
         OutputExistsError,
         FileExistsError,
@@ -455,7 +466,6 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
 PENDING: set[tuple[str, str]] = {
     # Gaps found by this suite in modules whose owners are still editing them; the fix
     # lands once they are done (the marks are strict: a fixed rule fails until unmarked).
-    ("arc_points", "samples_per_segment an integer >= 1"),
     ("PID", "gains numeric"),
     ("sine", "values numeric"),
 }
@@ -505,3 +515,57 @@ def test_script_exits_zero_and_doc_is_its_output(capsys: pytest.CaptureFixture[s
     assert table in doc, (
         "docs/errors.md is out of date: paste the output of python scripts/error_messages.py"
     )
+
+
+# ---- the command line: every SoftMPCError is one line on stderr and exit code 2 -----------
+
+
+def _one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1, err
+    return lines[0]
+
+
+def test_cli_divergence_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    """A run that diverges (1 ms physics step, PAPER-NOTES item 8) exits 2 with the remedy."""
+    argv = ["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "0.05"]
+    assert main([*argv, "--physics-dt", "1e-3"]) == 2
+    line = _one_error_line(capsys)
+    assert re.fullmatch(
+        rf"softmpc: error: simulation diverged at t = {FLOAT} s with physics_dt = 0\.001 s: "
+        r"q = \[.*\] rad, dq = \[.*\] rad/s left the range .*Remedy: use a smaller physics_dt.*",
+        line,
+    ), line
+    assert main([*argv, "--physics-dt", "1e-3", "--debug"]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" in err
+    assert "SimulationDiverged" in err
+
+
+def test_cli_out_of_range_arm_value_is_one_line_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "arm.toml"
+    path.write_text(
+        "[[segments]]\nlength = 0.067\nmass = -0.02\nstiffness = 0.068\ndamping = 0.0029\n",
+        encoding="utf-8",
+    )
+    assert main(["info", "--arm", str(path)]) == 2
+    assert _one_error_line(capsys) == (
+        f"softmpc: error: {path}: segments[0]: segment mass must be > 0 [kg], got -0.02"
+    )
+
+
+def test_cli_existing_replay_file_not_overwritten(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    html = tmp_path / "replay.html"
+    html.write_text("mine", encoding="utf-8")
+    argv = ["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "0.01"]
+    assert main([*argv, "--html", str(html)]) == 2
+    line = _one_error_line(capsys)
+    assert str(html) in line
+    assert "exists already" in line
+    assert html.read_text(encoding="utf-8") == "mine"
