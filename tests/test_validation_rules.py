@@ -569,3 +569,22 @@ def test_cli_existing_replay_file_not_overwritten(
     assert str(html) in line
     assert "exists already" in line
     assert html.read_text(encoding="utf-8") == "mine"
+
+
+def test_divergence_detected_at_the_physics_step_inside_a_period() -> None:
+    """The state is checked after every physics step, not only at the control samples.
+
+    With a 5 ms control period and a 1 ms physics step (beyond the paper's arm's stable
+    DP5 step, PAPER-NOTES item 8) the bent arm blows up at the 4th physics step: the
+    error names t = 4 ms, inside the first period, with the offending state.
+    """
+    controller = SCRIPT.FixedOutput([0.0, 0.0], dt=5e-3)
+    with pytest.raises(SimulationDiverged, match=r"^simulation diverged at t = 0\.004 s") as info:
+        SCRIPT._simulate(
+            controller=controller, control_dt=5e-3, physics_dt=1e-3, t_final=0.1, q0=(0.3, 0.3)
+        )
+    message = str(info.value)
+    dq = re.search(r"dq = \[([^\]]*)\] rad/s", message)
+    assert dq is not None, message
+    assert max(abs(float(v)) for v in dq.group(1).split(",")) > 1e4  # DQ_BOUND
+    assert "Remedy: use a smaller physics_dt" in message
