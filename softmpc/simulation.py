@@ -9,12 +9,12 @@ own model (e.g. ``AnalyticMPC(CurvatureDynamics(other_arm))``), so a model-misma
 is one line: build the controller from a different arm than the plant.
 
 Why the physics step is finer than Δt (PAPER-NOTES item 8): with Table III's point masses
-the plant's fastest mode decays at ~7500 1/s (damping over the smallest eigenvalue of M),
-so one explicit DP5 step per millisecond (hλ ≈ -7.5, far outside the stability region,
-which ends at hλ ≈ -3.3 on the real axis) blows up. :func:`fastest_time_constant` and
-:func:`max_stable_step` report these numbers for any arm; the default physics step
-(:data:`DEFAULT_PHYSICS_DT`) comes from the convergence study in docs/control.md
-(scripts/convergence_study.py).
+the plant's fastest mode decays at ~8000 1/s when straight (damping over the smallest
+eigenvalue of M), so one explicit DP5 step per millisecond (hλ ≈ -8, far outside the
+stability region, which ends at hλ ≈ -3.3 on the real axis) blows up.
+:func:`fastest_time_constant` and :func:`max_stable_step` report these numbers for any
+arm; the default physics step (:data:`DEFAULT_PHYSICS_DT`) comes from the convergence
+study in docs/control.md (scripts/convergence_study.py).
 
 Divergence is checked after every physics step: the state must be finite, every
 |q_i| <= :data:`Q_BOUND` (4π rad, two full turns, beyond any PCC actuator) and every
@@ -121,7 +121,8 @@ def plant_eigenvalues(dyn: CurvatureDynamics, q: npt.ArrayLike) -> np.ndarray:
 def fastest_time_constant(dyn: CurvatureDynamics, q: npt.ArrayLike) -> float:
     """1 / max|λ| over the linearised plant's eigenvalues at rest at q [s].
 
-    For the paper's arm this is the decay time of the damped fast mode (~0.13 ms).
+    For the paper's arm this is the decay time of the damped fast mode (0.125 ms when
+    straight).
     """
     return float(1.0 / np.max(np.abs(plant_eigenvalues(dyn, q))))
 
