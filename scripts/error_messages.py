@@ -222,6 +222,43 @@ RULES: tuple[Rule, ...] = (
             0.0, np.array(Q), np.array(DQ), softmpc.paper_ramp
         ),
     ),
+    # ---- the other controllers -----------------------------------------------------------
+    Rule(
+        "ConstrainedMPC",
+        "limits ordered",
+        lambda _: softmpc.ConstrainedMPC(paper_dynamics(), tau_min=0.1, tau_max=-0.1),
+    ),
+    Rule(
+        "ConstrainedMPC",
+        "limits one per segment",
+        lambda _: softmpc.ConstrainedMPC(paper_dynamics(), tau_min=(-1.0,) * 3, tau_max=1.0),
+    ),
+    Rule(
+        "ConstrainedMPC",
+        "limits finite",
+        lambda _: softmpc.ConstrainedMPC(paper_dynamics(), tau_min=NAN, tau_max=1.0),
+    ),
+    Rule(
+        "ComputedTorque",
+        "kp > 0",
+        lambda _: softmpc.ComputedTorque(paper_dynamics(), kp=0.0, kd=10.0),
+    ),
+    Rule(
+        "ComputedTorque",
+        "gains finite",
+        lambda _: softmpc.ComputedTorque(paper_dynamics(), kp=100.0, kd=INF),
+    ),
+    Rule(
+        "ComputedTorque",
+        "gains numeric",
+        lambda _: softmpc.ComputedTorque(paper_dynamics(), kp="stiff", kd=10.0),
+    ),
+    Rule(
+        "ComputedTorque",
+        "both limits or neither",
+        lambda _: softmpc.ComputedTorque(paper_dynamics(), kp=100.0, kd=10.0, tau_min=-1.0),
+    ),
+    Rule("IntegralMPC", "ki >= 0", lambda _: softmpc.IntegralMPC(paper_dynamics(), ki=-1.0)),
     # ---- simulate ------------------------------------------------------------------------
     Rule("simulate", "t_final > 0", lambda _: _simulate(t_final=0.0)),
     Rule("simulate", "control_dt > 0", lambda _: _simulate(control_dt=-1e-3)),

@@ -262,6 +262,40 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"kp must be a scalar or have shape \(2,\) for a 2-segment arm, got \(3,\)",
     ),
+    ("ConstrainedMPC", "limits ordered"): (
+        InvalidParameterError,
+        V,
+        r"tau_min must be < tau_max for every segment, got tau_min = \[0\.1, 0\.1\] and "
+        r"tau_max = \[-0\.1, -0\.1\] \[N·m\]",
+    ),
+    ("ConstrainedMPC", "limits one per segment"): (
+        ShapeError,
+        V,
+        r"tau_min must be a scalar or have shape \(2,\) \(one limit per segment\), "
+        r"got shape \(3,\)",
+    ),
+    ("ConstrainedMPC", "limits finite"): (NonFiniteError, V, r"tau_min must be finite, got nan"),
+    ("ComputedTorque", "kp > 0"): (
+        InvalidParameterError,
+        V,
+        r"kp must be > 0 \[1/s²\], got \[0\.0, 0\.0\]",
+    ),
+    ("ComputedTorque", "gains finite"): (NonFiniteError, V, r"kd must be finite, got \[inf, inf\]"),
+    ("ComputedTorque", "gains numeric"): (
+        SoftMPCTypeError,
+        T,
+        r"kp must be numeric, got str 'stiff'",
+    ),
+    ("ComputedTorque", "both limits or neither"): (
+        InvalidParameterError,
+        V,
+        r"give both tau_min and tau_max or neither, got tau_min = -1\.0 and tau_max = None",
+    ),
+    ("IntegralMPC", "ki >= 0"): (
+        InvalidParameterError,
+        V,
+        r"ki must be >= 0 \[1/s\], got \[-1\.0, -1\.0\]",
+    ),
     ("simulate", "t_final > 0"): (InvalidParameterError, V, r"t_final must be > 0 \[s\], got 0\.0"),
     ("simulate", "control_dt > 0"): (
         InvalidParameterError,
@@ -467,6 +501,7 @@ PENDING: set[tuple[str, str]] = {
     # Gaps found by this suite in modules whose owners are still editing them; the fix
     # lands once they are done (the marks are strict: a fixed rule fails until unmarked).
     ("PID", "gains numeric"),
+    ("ComputedTorque", "gains numeric"),
     ("sine", "values numeric"),
 }
 
