@@ -15,15 +15,25 @@ Hypothesis runs derandomized without a database, so CI sees the same examples ea
 from __future__ import annotations
 
 import math
+import re
 
 import mpmath
 import numpy as np
+import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from lagrangian import SERIES_FUNCTIONS
 from test_dynamics import ATOL_FRACTION, RTOL, reference, scales
 
-from softmpc import CurvatureDynamics, CurvatureMapping, Segment, SoftArm
+from softmpc import (
+    PAPER_ARM,
+    CurvatureDynamics,
+    CurvatureMapping,
+    NonFiniteError,
+    Segment,
+    ShapeError,
+    SoftArm,
+)
 from softmpc.kinematics import SERIES_THRESHOLD
 
 TWO_PI = 2.0 * math.pi
@@ -231,3 +241,36 @@ def test_reference_series_cover_two_pi() -> None:
                 with mpmath.workdps(50):
                     series = SERIES_FUNCTIONS["SinHalfOverQ"](k, x)
                 assert abs(series - exact) <= mpmath.mpf(10) ** -45 * (1 + abs(exact))
+
+
+# ---- validation over arbitrary bad input ---------------------------------------------------
+
+_PAPER_DYNAMICS = CurvatureDynamics(PAPER_ARM)
+
+
+@settings(PROPERTY, max_examples=60)
+@given(st.lists(st.integers(0, 4), min_size=0, max_size=3).filter(lambda s: s != [2]))
+def test_any_wrong_shape_is_a_shape_error_naming_both_shapes(shape: list[int]) -> None:
+    bad = np.zeros(tuple(shape))
+    for method, args in (
+        ("mass_matrix", (bad,)),
+        ("bias", (bad, np.zeros(2))),
+        ("forward", (np.zeros(2), np.zeros(2), bad)),
+    ):
+        name = {"mass_matrix": "q", "bias": "q", "forward": "tau"}[method]
+        expected = re.escape(f"{name} must have shape (2,), got {tuple(shape)}")
+        with pytest.raises(ShapeError, match=f"^{expected}$"):
+            getattr(_PAPER_DYNAMICS, method)(*args)
+
+
+@settings(PROPERTY, max_examples=60)
+@given(
+    st.integers(0, 1),
+    st.sampled_from((math.nan, math.inf, -math.inf)),
+    st.sampled_from(("q", "dq", "tau")),
+)
+def test_any_non_finite_entry_is_refused(index: int, value: float, which: str) -> None:
+    args = {"q": np.array([0.1, 0.2]), "dq": np.zeros(2), "tau": np.zeros(2)}
+    args[which][index] = value
+    with pytest.raises(NonFiniteError, match=f"^{which} must be finite, got "):
+        _PAPER_DYNAMICS.forward(args["q"], args["dq"], args["tau"])
