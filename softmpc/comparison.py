@@ -498,19 +498,34 @@ def comparison_markdown(doc: Mapping[str, Any]) -> str:
 
 
 def comparison_figure(
-    comp: Comparison, controllers: Mapping[str, ComparisonController] | None = None
+    comp: Comparison,
+    controllers: Mapping[str, ComparisonController] | None = None,
+    *,
+    cases: list[str] | None = None,
+    t_max: float | None = None,
 ) -> Figure:
     """Tip error and first-segment input over time, one column per case.
 
     Row 1: |tip − tip_desired| [mm] (log scale); row 2: τ₁ [N·m] (the segment that
     carries the other's weight), with the limit drawn in the limited case.
+
+    Args:
+        comp: the runs.
+        controllers: labels and colours (default :data:`COMPARISON_CONTROLLERS`).
+        cases: the cases to draw, in order (default: all of ``comp.runs``).
+        t_max: draw up to this time [s] (default: the whole run).
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib only when drawing
     from matplotlib.figure import Figure
 
     controllers = COMPARISON_CONTROLLERS if controllers is None else controllers
-    names = list(comp.runs)
-    fig = Figure(figsize=(4.2 * len(names), 6.0), layout="constrained")
+    names = list(comp.runs) if cases is None else cases
+    unknown = [name for name in names if name not in comp.runs]
+    if unknown or not names:
+        raise InvalidParameterError(
+            f"cases must be a non-empty list of {sorted(comp.runs)}, got {names!r}"
+        )
+    fig = Figure(figsize=(max(4.2 * len(names), 7.0), 6.0), layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, len(names), squeeze=False)
     for col, name in enumerate(names):
@@ -528,6 +543,9 @@ def comparison_figure(
         top.set_ylabel("tip error [mm]")
         top.set_ylim(1e-6, None)
         top.grid(True, which="major", alpha=0.3)
+        if t_max is not None:
+            top.set_xlim(0.0, t_max)
+            bottom.set_xlim(0.0, t_max)
         bottom.set_xlabel("t [s]")
         bottom.set_ylabel("τ₁ [N·m]")
         bottom.grid(True, alpha=0.3)

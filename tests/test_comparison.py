@@ -61,6 +61,11 @@ def test_document_table_and_figure(short, tmp_path):
     assert len(fig.axes) == 2 * len(CASES)
     save_figure(fig, tmp_path / "extended.png")
     assert (tmp_path / "extended.png").stat().st_size > 10_000
+    zoom = comparison_figure(short, cases=["limited"], t_max=0.01)
+    assert len(zoom.axes) == 2
+    assert zoom.axes[0].get_xlim() == (0.0, 0.01)
+    with pytest.raises(InvalidParameterError, match=r"cases must be a non-empty list of"):
+        comparison_figure(short, cases=["nope"])
 
 
 def test_clipped_controller(rng):
