@@ -72,6 +72,10 @@ class ConstrainedMPC(AnalyticMPC):
             largest entry is 1 (> 0); the answer is then polished (see the module docstring).
         max_iter: the solver's iteration limit (≥ 1).
 
+    The analysis methods inherited from AnalyticMPC (``gain``, ``last_gain``,
+    ``stability_eigenvalues``) describe the unconstrained law, i.e. this controller
+    wherever the limits are inactive; ``predict`` is the shared prediction model.
+
     Attributes:
         tau_min, tau_max: the limits per segment, shape (n,), [N·m].
         last_objective: objective (16) at the returned inputs of the last step, or None.
