@@ -142,6 +142,9 @@ RULES: tuple[Rule, ...] = (
         "samples_per_segment an integer >= 1",
         lambda _: softmpc.arc_points((0.1,), _arm(), samples_per_segment=0),
     ),
+    Rule("segment_transform", "q finite", lambda _: softmpc.segment_transform(NAN, 0.067)),
+    Rule("segment_transform", "length > 0", lambda _: softmpc.segment_transform(0.1, -0.067)),
+    Rule("build_urdf", "arm a SoftArm", lambda _: softmpc.build_urdf("paper")),
     Rule(
         "paper_eq1_tip",
         "lengths > 0",

@@ -20,7 +20,7 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.arm import SoftArm
-from softmpc.validation import as_vector, positive_int, positive_vector
+from softmpc.validation import as_real, as_vector, positive, positive_int, positive_vector
 
 __all__ = [
     "SERIES_THRESHOLD",
@@ -135,7 +135,16 @@ def segment_transform(q: float, length: float) -> np.ndarray:
 
     Returns:
         [[R(-q), p], [0, 1]] with p = L·[(1-cos q)/q, sin q/q].
+
+    Raises:
+        SoftMPCTypeError, NonFiniteError: q or length is not a finite real number.
+        InvalidParameterError: length <= 0.
     """
+    return _segment_transform(as_real(q, "q"), positive(length, "length", "m"))
+
+
+def _segment_transform(q: float, length: float) -> np.ndarray:
+    """:func:`segment_transform` for checked floats."""
     T = np.eye(3)
     T[:2, :2] = rotation(-q)
     T[:2, 2] = _arc_chord(q, length)
@@ -146,7 +155,7 @@ def _frames(q: np.ndarray, lengths: np.ndarray) -> np.ndarray:
     frames = np.empty((len(q) + 1, 3, 3))
     frames[0] = np.eye(3)
     for i, (qi, li) in enumerate(zip(q, lengths, strict=True)):
-        frames[i + 1] = frames[i] @ segment_transform(float(qi), float(li))
+        frames[i + 1] = frames[i] @ _segment_transform(float(qi), float(li))
     return frames
 
 

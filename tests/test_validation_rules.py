@@ -130,6 +130,13 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"samples_per_segment must be an integer >= 1, got 0",
     ),
+    ("segment_transform", "q finite"): (NonFiniteError, V, r"q must be finite, got nan"),
+    ("segment_transform", "length > 0"): (
+        InvalidParameterError,
+        V,
+        r"length must be > 0 \[m\], got -0\.067",
+    ),
+    ("build_urdf", "arm a SoftArm"): (SoftMPCTypeError, T, r"arm must be a SoftArm, got str"),
     ("paper_eq1_tip", "lengths > 0"): (
         InvalidParameterError,
         V,
