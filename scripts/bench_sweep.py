@@ -47,6 +47,8 @@ def main() -> None:
     print(f"cluster start-up:     {r['cluster_startup_s']:7.2f} s (excluded from the above)")
     busy = ", ".join(f"{e:.0%}" for e in r["cluster_efficiency"])
     print(f"workers busy:         {busy} of each cluster run's wall time x workers")
+    cpu_serial, cpu_cluster = r["serial_cpu_per_simulation_s"], r["cluster_cpu_per_simulation_s"]
+    print(f"CPU per simulation:   {cpu_serial:.3f} s serial, {cpu_cluster:.3f} s on the cluster")
     print(f"serial runs [s]:      {', '.join(f'{t:.1f}' for t in r['serial_runs_s'])}")
     print(f"cluster runs [s]:     {', '.join(f'{t:.1f}' for t in r['cluster_runs_s'])}")
     if args.json is not None:

@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import difflib
+import functools
 import hashlib
 import itertools
 import json
@@ -41,7 +42,11 @@ from typing import TYPE_CHECKING, Any, TextIO
 import numpy as np
 
 from softmpc.arm import PAPER_ARM, SoftArm
+from softmpc.comparison import CT_GAINS, TAU_LIMIT
 from softmpc.config import _check_keys, arm_from_mapping, load_arm
+from softmpc.controllers.computed_torque import ComputedTorque
+from softmpc.controllers.constrained_mpc import ConstrainedMPC
+from softmpc.controllers.integral_mpc import DEFAULT_KI, IntegralMPC
 from softmpc.errors import (
     ConfigError,
     MissingDependencyError,
@@ -49,6 +54,8 @@ from softmpc.errors import (
     SoftMPCError,
 )
 from softmpc.output import staged_file
+from softmpc.reproduce import CONTROLLERS as PAPER_CONTROLLERS
+from softmpc.reproduce import SCENARIOS, ControllerSpec
 from softmpc.validation import non_negative, positive
 
 if sys.version_info >= (3, 11):
@@ -63,6 +70,7 @@ if TYPE_CHECKING:
     from softmpc.dynamics import CurvatureDynamics
 
 __all__ = [
+    "CONTROLLERS",
     "CONTROLLER_FAMILIES",
     "DISTRIBUTIONS",
     "PARAMETERS",
@@ -174,17 +182,46 @@ parameters are applied in this order (so ``mpc.psi_q`` comes before ``mpc.psi_q_
 
 # ---- controllers ------------------------------------------------------------------------
 
-CONTROLLER_FAMILIES: dict[str, str] = {"mpc": "mpc", "pid": "pid"}
-"""Controller name (a key of :data:`softmpc.reproduce.CONTROLLERS`, which builds them) ->
-the parameter family that applies to it: ``mpc.*`` parameters set the settings of every
-controller of family ``mpc``. A controller added to that registry is sweepable at once;
-one line here lets it share a family's parameters (a controller not listed here is its
-own family)."""
+
+def _model_based(
+    cls: Callable[..., Controller], dyn: CurvatureDynamics, control_dt: float, **settings: Any
+) -> Controller:
+    return cls(dyn, dt=control_dt, **settings)
 
 
-def _controller_registry() -> Mapping[str, Any]:
-    from softmpc.reproduce import CONTROLLERS
+CONTROLLERS: dict[str, ControllerSpec] = {
+    **PAPER_CONTROLLERS,
+    "constrained_mpc": ControllerSpec(
+        "ConstrainedMPC",
+        {**PAPER_CONTROLLERS["mpc"].settings, "tau_min": -TAU_LIMIT, "tau_max": TAU_LIMIT},
+        functools.partial(_model_based, ConstrainedMPC),
+    ),
+    "integral_mpc": ControllerSpec(
+        "IntegralMPC",
+        {**PAPER_CONTROLLERS["mpc"].settings, "ki": DEFAULT_KI},
+        functools.partial(_model_based, IntegralMPC),
+    ),
+    "computed_torque": ControllerSpec(
+        "ComputedTorque", dict(CT_GAINS), functools.partial(_model_based, ComputedTorque)
+    ),
+}
+"""Controllers a study may name: the paper's two (:data:`CONTROLLERS`,
+with the paper's settings) and the beyond-the-paper ones with the settings of
+:mod:`softmpc.comparison` (ConstrainedMPC at ±``TAU_LIMIT`` N·m). One entry adds one;
+every setting can be overridden per study in ``[controllers.<name>]``."""
 
+CONTROLLER_FAMILIES: dict[str, str] = {
+    "mpc": "mpc",
+    "constrained_mpc": "mpc",
+    "integral_mpc": "mpc",
+    "pid": "pid",
+}
+"""Controller name -> the parameter family that applies to it: ``mpc.*`` parameters set
+the settings of every controller of family ``mpc``. A controller not listed is its own
+family (no sweepable parameters until :data:`PARAMETERS` has some for it)."""
+
+
+def _controller_registry() -> Mapping[str, ControllerSpec]:
     return CONTROLLERS
 
 
@@ -265,8 +302,6 @@ class Distribution:
 
 
 def _scenario_registry() -> Mapping[str, Any]:
-    from softmpc.reproduce import SCENARIOS
-
     return SCENARIOS
 
 
@@ -276,7 +311,7 @@ class StudyPoint:
 
     Attributes:
         index: position in the study's table (0-based); rows are sorted by it.
-        controller: a key of :data:`softmpc.reproduce.CONTROLLERS`.
+        controller: a key of :data:`CONTROLLERS`.
         sample: Monte Carlo sample index, or None for a pure grid.
         values: the swept and drawn parameter values, by name, in column order.
     """
@@ -296,7 +331,7 @@ class Study:
         arm: the nominal arm; the controllers' model is built from it.
         scenario: reference trajectory, a key of :data:`softmpc.reproduce.SCENARIOS`
             (``ramp``: eq. (50), ``sine``: eq. (52)).
-        controllers: controller names (keys of :data:`softmpc.reproduce.CONTROLLERS`),
+        controllers: controller names (keys of :data:`CONTROLLERS`),
             compared point by point on the same plants.
         t_final: simulated time per point [s].
         control_dt: control period [s].
@@ -1261,19 +1296,22 @@ def benchmark_throughput(
     so a machine whose load changes affects both alike; each throughput is the median over
     ``repeats``. ``cluster_efficiency`` is, per cluster run, the workers' compute time
     (from Dask's task stream) over workers × wall time: the share of the run the workers
-    were busy simulating, which a machine shared with other jobs does not distort.
+    were busy simulating, which a machine shared with other jobs does not distort. The CPU
+    seconds per simulation (this process serially, all workers on the cluster) show
+    whether the cluster does more work per point; on an idle machine the speed-up is then
+    about ``workers x efficiency x serial CPU / cluster CPU``.
 
     Args:
         n_points: points of the sweep.
         t_final: simulated time per point [s].
         workers: worker processes of the LocalCluster.
         repeats: timed runs of each mode.
-        controller: the controller of every point (a key of softmpc.reproduce.CONTROLLERS).
+        controller: the controller of every point (a key of :data:`CONTROLLERS`).
 
     Returns:
         ``{"n_points", "t_final", "workers", "repeats", "serial_per_s", "cluster_per_s",
         "speedup", "cluster_startup_s", "serial_runs_s", "cluster_runs_s",
-        "cluster_efficiency"}``.
+        "cluster_efficiency", "serial_cpu_per_simulation_s", "cluster_cpu_per_simulation_s"}``.
 
     Raises:
         SoftMPCError: a benchmark point failed.
@@ -1291,6 +1329,8 @@ def benchmark_throughput(
     serial: list[float] = []
     cluster_runs: list[float] = []
     busy: list[float] = []  # seconds the workers spent computing, per cluster run
+    serial_cpu: list[float] = []  # CPU seconds of this process, per serial run
+    cluster_cpu: list[float] = []  # CPU seconds of all workers, per cluster run
     t0 = time.perf_counter()
     with (
         LocalCluster(
@@ -1305,14 +1345,18 @@ def benchmark_throughput(
         wait([client.submit(run_point, study, points[0], pure=False) for _ in range(workers)])
         startup = time.perf_counter() - t0
         for _ in range(repeats):
-            t0 = time.perf_counter()
+            cpu0, t0 = time.process_time(), time.perf_counter()
             rows = list(iter_rows(study, points, workers=0))
             serial.append(time.perf_counter() - t0)
+            serial_cpu.append(time.process_time() - cpu0)
             _raise_on_failures(rows)
+            cpu_before = client.run(time.process_time)
             with get_task_stream(client=client) as stream:
                 t0 = time.perf_counter()
                 rows = list(iter_rows(study, points, scheduler=cluster.scheduler_address))
                 cluster_runs.append(time.perf_counter() - t0)
+            cpu_after = client.run(time.process_time)
+            cluster_cpu.append(sum(cpu_after[w] - cpu_before[w] for w in cpu_after))
             _raise_on_failures(rows)
             busy.append(
                 sum(
@@ -1336,6 +1380,8 @@ def benchmark_throughput(
         "serial_runs_s": serial,
         "cluster_runs_s": cluster_runs,
         "cluster_efficiency": [b / (workers * w) for b, w in zip(busy, cluster_runs, strict=True)],
+        "serial_cpu_per_simulation_s": float(np.median(serial_cpu)) / n_points,
+        "cluster_cpu_per_simulation_s": float(np.median(cluster_cpu)) / n_points,
     }
 
 

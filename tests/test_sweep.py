@@ -417,3 +417,25 @@ damping = 0.0029
     np.testing.assert_allclose(inline.arm.lengths, [0.1, 0.1], rtol=0, atol=0)
     with pytest.raises(ConfigError, match=r"study.arm: unknown key 'segments\[0\].mas'"):
         _study(TINY.replace('name = "tiny"', 'name = "tiny"\narm = {segments = [{mas = 1}]}'))
+
+
+def test_every_registered_controller_runs_and_family_parameters_reach_it(tmp_path):
+    from softmpc.dynamics import CurvatureDynamics
+
+    names = sorted(sweep.CONTROLLERS)
+    assert {"mpc", "pid", "constrained_mpc", "integral_mpc", "computed_torque"} <= set(names)
+    study = sweep.Study(controllers=tuple(names), t_final=0.02, physics_dt=2e-4)
+    outcome = sweep.run_study(study, tmp_path / "out", workers=0)
+    assert [r["controller"] for r in outcome.rows] == names
+    assert [r["status"] for r in outcome.rows] == ["ok"] * len(names), outcome.rows
+    # mpc.* parameters set every controller of the mpc family: Ψ_τ doubles, Ψ_q becomes
+    # uniform over the prediction steps.
+    dyn = CurvatureDynamics(study.arm)
+    values = {"mpc.psi_tau_scale": 2.0, "mpc.psi_q": 300.0}
+    for name in ("mpc", "constrained_mpc"):
+        base = sweep._controller_for(study, name, {}, dyn)
+        scaled = sweep._controller_for(study, name, values, dyn)
+        np.testing.assert_allclose(scaled.psi_tau, 2.0 * base.psi_tau, rtol=1e-15, atol=0)
+        np.testing.assert_allclose(scaled.psi_q, 300.0 * np.eye(4), rtol=1e-15, atol=0)
+    inner = sweep._controller_for(study, "integral_mpc", values, dyn).mpc
+    np.testing.assert_allclose(inner.psi_q, 300.0 * np.eye(4), rtol=1e-15, atol=0)
