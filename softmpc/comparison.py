@@ -51,6 +51,7 @@ if TYPE_CHECKING:
 __all__ = [
     "CASES",
     "COMPARISON_CONTROLLERS",
+    "COMPARISON_FIGURE",
     "MISMATCH",
     "TAU_LIMIT",
     "ClippedController",
@@ -64,6 +65,9 @@ __all__ = [
     "contact_force",
     "run_comparison",
 ]
+
+COMPARISON_FIGURE = "extended_comparison.png"
+"""The file name of :func:`comparison_figure` in ``softmpc reproduce``'s output folder."""
 
 TAU_LIMIT = 0.1
 """The input limit of the ``limited`` case, |τ_i| ≤ 0.1 N·m [N·m]."""
