@@ -25,7 +25,6 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -47,6 +46,7 @@ from softmpc.errors import (
 )
 from softmpc.integrators import dormand_prince5_step, dp5_stable_step, reference_solution
 from softmpc.kinematics import tip_position
+from softmpc.output import staged_file
 from softmpc.validation import as_real, as_vector, positive
 
 __all__ = [
@@ -263,17 +263,12 @@ class SimulationResult:
 
 
 def _write_atomic(path: Path, write: Callable[[Any], None], binary: bool) -> Path:
-    """Write through a temporary file in the same folder, then os.replace onto ``path``."""
-    folder = path.parent if str(path.parent) else Path(".")
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=folder)
-    try:
-        fh: Any = os.fdopen(fd, "wb") if binary else os.fdopen(fd, "w", newline="")
-        with fh:
-            write(fh)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    """Write through :func:`softmpc.output.staged_file`: complete or not at all."""
+    with (
+        staged_file(path) as tmp,
+        tmp.open("wb" if binary else "w", newline=None if binary else "") as fh,
+    ):
+        write(fh)
     return path
 
 
