@@ -415,7 +415,10 @@ def add_sweep_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("study", type=Path, metavar="STUDY.toml", help="the study file")
     parser.add_argument(
-        "--out", type=Path, metavar="DIR", help="output folder (default: results/<study file name>)"
+        "--out",
+        type=Path,
+        metavar="DIR",
+        help="output folder (default: sweeps/<study file name>; results/ belongs to reproduce)",
     )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
@@ -447,7 +450,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
     study = sweep.load_study(args.study)
     if getattr(args, "arm", None) is not None:
         study = dataclasses.replace(study, arm=load_arm_option(args))
-    out = args.out if args.out is not None else Path("results") / args.study.stem
+    out = args.out if args.out is not None else Path("sweeps") / args.study.stem
     workers = 0 if args.serial else args.workers
     with contextlib.ExitStack() as stack:
         bar: list[_Progress] = []
