@@ -495,6 +495,51 @@ def _run_sweep(args: argparse.Namespace) -> int:
 
 # --- the registry and main --------------------------------------------------------------
 
+# --- bench -----------------------------------------------------------------------------
+
+
+def add_bench_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """``softmpc bench``: timings of the model, controllers and simulator, and issue 7's targets."""
+    parser = add_command_parser(
+        subparsers,
+        "bench",
+        help="benchmark: dynamics, controller steps, the 3 s MPC ramp, a SymPy baseline",
+        description="Measure (median of repeats after a warm-up) the bare Pinocchio calls, "
+        "CurvatureDynamics for 2/4/8 segments, one MPC and one PID step, the paper's 3 s MPC "
+        "ramp as a real-time factor with its accuracy, and a lambdified SymPy closed form; "
+        "print a table with each performance target met or missed. The paper's arm is "
+        "always used (--arm is ignored).",
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="short measurements (a few seconds; noisier)"
+    )
+    parser.add_argument(
+        "--repeats", type=int, default=None, metavar="N", help="timed repeats per figure"
+    )
+    parser.add_argument(
+        "--sweep",
+        action="store_true",
+        help="also measure sweep throughput, serial vs a 2-worker local Dask cluster",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, metavar="FILE.json", help="also write the results"
+    )
+    return parser
+
+
+def _run_bench(args: argparse.Namespace) -> int:
+    from softmpc.bench import format_table, run_benchmarks, settings_for, write_json
+
+    settings = settings_for(quick=args.quick, repeats=args.repeats, sweep=args.sweep)
+    results = run_benchmarks(
+        settings, progress=lambda name: print(f"measuring {name} ...", file=sys.stderr)
+    )
+    print(format_table(results))
+    if args.out is not None:
+        print(f"wrote {write_json(results, args.out)}")
+    return 0
+
+
 COMMANDS: dict[str, tuple[AddParser, RunCommand]] = {
     "reproduce": (add_reproduce_parser, _run_reproduce),
     "run": (add_run_parser, _run_run),
@@ -502,6 +547,7 @@ COMMANDS: dict[str, tuple[AddParser, RunCommand]] = {
     "info": (add_info_parser, _run_info),
     "sweep": (add_sweep_parser, _run_sweep),
     "view": (add_view_parser, _run_view),
+    "bench": (add_bench_parser, _run_bench),
 }
 """Subcommand name -> (function adding its parser, function running it)."""
 
