@@ -658,7 +658,8 @@ def _axis(value: Any, where: str) -> tuple[float, ...]:
         if isinstance(num, bool) or not isinstance(num, int) or num < 0:
             raise ConfigError(f"{where}.num must be an integer >= 0, got {num!r}")
         lo, hi = _float(value["start"], f"{where}.start"), _float(value["stop"], f"{where}.stop")
-        return tuple(float(x) for x in np.linspace(lo, hi, num))
+        # 12 significant digits: 0.8, not linspace's 0.7999999999999999, in the table
+        return tuple(float(f"{x:.12g}") for x in np.linspace(lo, hi, num))
     values = _typed(value, list, where)
     return tuple(_float(v, f"{where}[{i}]") for i, v in enumerate(values))
 
@@ -805,6 +806,25 @@ def _flatten_metrics(metrics: Mapping[str, Any]) -> dict[str, float | None]:
 # ---- running points ---------------------------------------------------------------------
 
 
+def local_cluster(n_workers: int) -> Any:
+    """A LocalCluster of single-threaded worker processes listening on 127.0.0.1 only.
+
+    Every server of the cluster binds to 127.0.0.1: the scheduler, the workers and the
+    scheduler's HTTP endpoint, which Dask starts even without a dashboard; it gets a free
+    port (``127.0.0.1:0``) because Dask's default 8787 warns and moves when taken.
+    """
+    from distributed import LocalCluster
+
+    return LocalCluster(
+        n_workers=n_workers,
+        threads_per_worker=1,
+        processes=True,
+        host="127.0.0.1",
+        dashboard_address="127.0.0.1:0",
+        scheduler_kwargs={"dashboard": False},
+    )
+
+
 def iter_rows(
     study: Study,
     points: Sequence[StudyPoint],
@@ -836,7 +856,7 @@ def iter_rows(
             yield run_point(study, point)
         return
     try:
-        from distributed import Client, LocalCluster, as_completed
+        from distributed import Client, as_completed
     except ImportError as exc:  # pragma: no cover - dask is a runtime dependency
         raise MissingDependencyError(
             "sweeps need dask.distributed: pip install 'dask[distributed]'"
@@ -848,15 +868,7 @@ def iter_rows(
             n = workers if workers is not None else (os.cpu_count() or 1)
             if n < 0:
                 raise SoftMPCError(f"workers must be >= 0, got {n}")
-            cluster = stack.enter_context(
-                LocalCluster(
-                    n_workers=n,
-                    threads_per_worker=1,
-                    processes=True,
-                    host="127.0.0.1",
-                    dashboard_address=None,
-                )
-            )
+            cluster = stack.enter_context(local_cluster(n))
             client = stack.enter_context(Client(cluster))
             client.run(_ignore_interrupts)
         futures = [client.submit(run_point, study, p, pure=False) for p in points]
@@ -1316,7 +1328,7 @@ def benchmark_throughput(
     Raises:
         SoftMPCError: a benchmark point failed.
     """
-    from distributed import Client, LocalCluster, get_task_stream, wait
+    from distributed import Client, get_task_stream, wait
 
     study = Study(
         name="throughput",
@@ -1333,13 +1345,7 @@ def benchmark_throughput(
     cluster_cpu: list[float] = []  # CPU seconds of all workers, per cluster run
     t0 = time.perf_counter()
     with (
-        LocalCluster(
-            n_workers=workers,
-            threads_per_worker=1,
-            processes=True,
-            host="127.0.0.1",
-            dashboard_address=None,
-        ) as cluster,
+        local_cluster(workers) as cluster,
         Client(cluster) as client,
     ):
         wait([client.submit(run_point, study, points[0], pure=False) for _ in range(workers)])

@@ -376,8 +376,8 @@ def test_shipped_studies_load():
     root = Path(__file__).resolve().parents[1] / "scripts" / "studies"
     grid = sweep.load_study(root / "robustness_grid.toml")
     assert [n for n, _ in grid.grid] == ["plant.mass_scale", "plant.stiffness_scale"]
-    for _, values in grid.grid:
-        np.testing.assert_allclose([min(values), max(values)], [0.7, 1.3], rtol=1e-12)
+    for _, values in grid.grid:  # {start, stop, num} gives clean decimals, not 0.79999...
+        assert values == (0.7, 0.8, 0.9, 1.0, 1.1, 1.2, 1.3)
     assert set(grid.controllers) == {"mpc", "pid"}
     mc = sweep.load_study(root / "monte_carlo.toml")
     assert mc.samples == 200
