@@ -52,6 +52,7 @@ __all__ = [
     "CASES",
     "COMPARISON_CONTROLLERS",
     "COMPARISON_FIGURE",
+    "CT_GAINS",
     "MISMATCH",
     "TAU_LIMIT",
     "ClippedController",

@@ -54,24 +54,27 @@ def test_integral_shifts_the_reference(dyn, rng):
 
 
 def test_anti_windup_with_limits(dyn):
-    """Conditional integration: w_i holds where τ_i(k−1) sat at a limit and e_i pushes on."""
-    limit, ki = 0.01, 10.0
+    """Clamping: w holds while any τ_i(k−1) sat at a limit, and integrates otherwise."""
+    limit, ki = 1.0, 10.0  # the 0.5 rad step asks for ~40 N·m
     limited = IntegralMPC(dyn, dt=DT, ki=ki, tau_min=-limit, tau_max=limit)
     q, dq = np.zeros(2), np.zeros(2)
     target = softmpc.constant((0.5, 0.5))
     error = np.array([0.5, 0.5])
     tau = limited(0.0, q, dq, target)  # no previous input: integrates
     np.testing.assert_allclose(limited.reference_shift, ki * DT * error)
-    frozen_steps = 0
+    assert np.any(np.abs(tau) == limit)  # far from the target: saturated
     for k in range(1, 10):
-        before = limited.reference_shift
-        pushing_out = ((tau >= limit) & (error > 0)) | ((tau <= -limit) & (error < 0))
         tau = limited(k * DT, q, dq, target)
         assert np.all(np.abs(tau) <= limit)
-        expected = np.where(pushing_out, before, before + ki * DT * error)
-        np.testing.assert_allclose(limited.reference_shift, expected, rtol=1e-14, atol=0.0)
-        frozen_steps += int(pushing_out.sum())
-    assert frozen_steps >= 9  # at this state segment 2 is pinned at +limit every step
+    np.testing.assert_allclose(limited.reference_shift, ki * DT * error)  # held since
+    # Near the target the inputs are inside the limits and w integrates again.
+    near = np.array([0.5, 0.5]) - 1e-4
+    before = limited.reference_shift
+    tau = limited(0.02, near, dq, target)  # previous τ was saturated: held once more
+    np.testing.assert_allclose(limited.reference_shift, before)
+    assert np.all(np.abs(tau) < limit)
+    limited(0.021, near, dq, target)
+    np.testing.assert_allclose(limited.reference_shift, before + ki * DT * 1e-4, rtol=1e-12)
     free = IntegralMPC(dyn, dt=DT, ki=ki)
     for k in range(10):
         free(k * DT, q, dq, target)

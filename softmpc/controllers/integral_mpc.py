@@ -20,13 +20,18 @@ Why on the reference and not as a torque K_i ∫e added to τ: the MPC's own out
 minimiser of objective (16) for the shifted reference, so with input limits the inner
 :class:`~softmpc.controllers.constrained_mpc.ConstrainedMPC` still guarantees them (an
 added torque would have to be clipped after the QP), and K_i is in [1/s], independent of
-the MPC's torque scale. Anti-windup with limits: conditional integration, as in
-:class:`~softmpc.PID`, but decided on the previous input so that each step costs one QP:
-where τ_{k−1} sat at a limit and e_k pushes further that way, w keeps its previous value.
+the MPC's torque scale. Anti-windup with limits: clamping, decided on the previous input so
+that each step costs one QP: while any τ_i(k−1) sits at a limit, the whole w holds its
+value. The per-segment rule of :class:`~softmpc.PID` (hold w_i only where τ_i is at a limit
+and e_i pushes further) is too weak here: the QP couples the segments, and in the first
+0.14 s of the limited ramp its answer jumps between both limits, so w kept integrating the
+0.1 rad step; on the ramp with ±0.1 N·m the tip error at 0.2 s was 0.20 mm with that rule
+and is 0.06 mm with clamping (docs/control.md, "Beyond the paper").
 
 Tuning (docs/control.md, "Beyond the paper"): K_i = 10 1/s (time constant ~0.1 s, ten
 times slower than the MPC's own settling of the 0.1 rad step, ~10 ms) removes the ramp's
-final error under the 20 % mismatch; larger K_i mainly adds overshoot after the ramp.
+final error under the 20 % mismatch; K_i = 3 and 30 1/s do too, with a slightly lower and
+higher RMS curvature error.
 """
 
 from __future__ import annotations
@@ -38,7 +43,7 @@ from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Reference
 from softmpc.controllers.constrained_mpc import ConstrainedMPC
 from softmpc.controllers.prediction import DynamicsModel
-from softmpc.controllers.saturation import limited, winding
+from softmpc.controllers.saturation import limited
 from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
 from softmpc.validation import as_vector
 
@@ -156,7 +161,9 @@ class IntegralMPC:
             raise ControllerError(f"IntegralMPC: {exc} at t = {t} s") from exc
         step = self.ki * self.dt * error
         if self._limits is not None and self._last_tau is not None:
-            step = np.where(winding(self._last_tau, error, *self._limits), 0.0, step)
+            low, high = self._limits
+            if np.any((self._last_tau <= low) | (self._last_tau >= high)):
+                step = np.zeros(self.n)
         self._shift = self._shift + step
         tau = self.mpc(t, qv, dq, _ShiftedReference(reference, self._shift.copy()))
         self._last_tau = tau.copy()
