@@ -208,6 +208,19 @@ class CurvatureDynamics:
     def _dq(self, dq: npt.ArrayLike) -> np.ndarray:
         return as_vector(dq, "dq", self.n)
 
+    def _vectors(self, values: tuple[npt.ArrayLike, ...], names: tuple[str, ...]) -> np.ndarray:
+        """Several (n,) inputs validated as one (k, n) array: one NumPy call, one finiteness
+        check. On any doubt, as_vector per input, for its exact message (or its scalar
+        rule for n = 1)."""
+        try:
+            stacked = np.array(values, dtype=float)
+        except (TypeError, ValueError):
+            stacked = None
+        if stacked is not None and stacked.shape == (len(values), self.n):
+            if np.isfinite(stacked).all():
+                return stacked
+        return np.array([as_vector(v, name, self.n) for v, name in zip(values, names, strict=True)])
+
     # ---- public API ----------------------------------------------------------------------
 
     @cached_property
@@ -264,14 +277,16 @@ class CurvatureDynamics:
 
     def bias(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> np.ndarray:
         """h(q, q̇) = C(q, q̇) q̇ + D q̇ + g(q) + K q of eq. (2), shape (n,), [N·m]."""
-        _, h = self._evaluate(self._q(q), self._dq(dq), mass=False)
+        qv, dqv = self._vectors((q, dq), ("q", "dq"))
+        _, h = self._evaluate(qv, dqv, mass=False)
         return h  # type: ignore[return-value]
 
     def mass_matrix_and_bias(
         self, q: npt.ArrayLike, dq: npt.ArrayLike
     ) -> tuple[np.ndarray, np.ndarray]:
         """M(q) and h(q, q̇) in one pass (what the controllers and the integrator need)."""
-        return self._evaluate(self._q(q), self._dq(dq))  # type: ignore[return-value]
+        qv, dqv = self._vectors((q, dq), ("q", "dq"))
+        return self._evaluate(qv, dqv)  # type: ignore[return-value]
 
     def external_torque(self, q: npt.ArrayLike, f_ext: npt.ArrayLike) -> np.ndarray:
         """J_tipᵀ f_ext: generalized torque of a planar force at the tip, shape (n,), [N·m].
@@ -299,7 +314,7 @@ class CurvatureDynamics:
             tau: generalized input torques, shape (n,), [N·m].
             f_ext: optional planar tip force (f_x, f_y), shape (2,), [N].
         """
-        qv, dqv, tauv = self._q(q), self._dq(dq), as_vector(tau, "tau", self.n)
+        qv, dqv, tauv = self._vectors((q, dq, tau), ("q", "dq", "tau"))
         if f_ext is None:
             return self._forward_unchecked(qv, dqv, tauv)
         M, h = self._evaluate(qv, dqv)
