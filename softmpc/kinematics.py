@@ -20,7 +20,15 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.arm import SoftArm
-from softmpc.validation import as_real, as_vector, positive, positive_int, positive_vector
+from softmpc.errors import ShapeError
+from softmpc.validation import (
+    as_matrix,
+    as_real,
+    as_vector,
+    positive,
+    positive_int,
+    positive_vector,
+)
 
 __all__ = [
     "SERIES_THRESHOLD",
@@ -33,6 +41,7 @@ __all__ = [
     "tip_jacobian",
     "tip_orientation",
     "tip_position",
+    "tip_positions",
 ]
 
 SERIES_THRESHOLD = 0.25
@@ -184,6 +193,38 @@ def tip_position(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
         Shape (2,), [m].
     """
     return segment_frames(q, arm)[-1][:2, 2].copy()
+
+
+def tip_positions(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
+    """:func:`tip_position` of many configurations at once (vectorised over the rows).
+
+    Segment i's chord 2 L_i s(q_i) points along the angle φ_{i-1} + q_i/2 (clockwise from
+    +y, φ_{i-1} = q_1 + … + q_{i-1}), so the tip is Σ_i 2 L_i s(q_i) (sin, cos)(φ_{i-1} + q_i/2).
+
+    Args:
+        q: bending angles, shape (N, n), [rad] (one configuration per row).
+        arm: the arm.
+
+    Returns:
+        Shape (N, 2), [m].
+
+    Raises:
+        ShapeError, NonFiniteError, SoftMPCTypeError: q is not a finite (N, n) array.
+    """
+    rows = np.asarray(q)
+    if rows.ndim != 2:
+        raise ShapeError(f"q must have shape (N, {arm.n_segments}), got {rows.shape}")
+    qm = as_matrix(rows, "q", (rows.shape[0], arm.n_segments))
+    tips = np.zeros((qm.shape[0], 2))
+    phi = np.zeros(qm.shape[0])
+    for qi, length in zip(qm.T, arm.lengths.tolist(), strict=True):
+        s, _, _ = half_sinc(qi)
+        chord = 2.0 * length * s
+        angle = phi + 0.5 * qi
+        tips[:, 0] += chord * np.sin(angle)
+        tips[:, 1] += chord * np.cos(angle)
+        phi = phi + qi
+    return tips
 
 
 def tip_orientation(q: npt.ArrayLike, arm: SoftArm) -> float:

@@ -20,6 +20,7 @@ from softmpc.kinematics import (
     tip_jacobian,
     tip_orientation,
     tip_position,
+    tip_positions,
 )
 
 NEAR_ZERO_AND_THRESHOLD = [
@@ -195,3 +196,12 @@ def test_kinematics_reject_wrong_shapes() -> None:
         tip_position([0.1, 0.2, 0.3], PAPER_ARM)
     with pytest.raises(ShapeError, match=r"q must have shape \(2,\), got \(1,\)"):
         paper_eq1_tip([0.1], (0.067, 0.077))
+
+
+def test_tip_positions_equal_tip_position_row_by_row(rng: np.random.Generator) -> None:
+    arm = PAPER_ARM
+    q = np.vstack([np.zeros(2), [1e-9, -1e-9], rng.uniform(-2.5, 2.5, (20, 2))])
+    expected = np.array([tip_position(row, arm) for row in q])
+    np.testing.assert_allclose(tip_positions(q, arm), expected, rtol=0, atol=1e-15)
+    with pytest.raises(ShapeError, match=r"q must have shape \(N, 2\), got \(2,\)"):
+        tip_positions(np.zeros(2), arm)
