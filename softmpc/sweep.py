@@ -1244,10 +1244,16 @@ def plot_distributions(study: Study, rows: Sequence[Mapping[str, Any]]) -> Figur
     fig = Figure(figsize=(4.0 * ncols, 3.0 * nrows), layout="constrained")
     axes = fig.subplots(nrows, ncols, squeeze=False).ravel()
     for ax, m in zip(axes, metrics, strict=False):
-        for ctrl in study.controllers:
-            vals = [r[m] for r in rows if r["controller"] == ctrl and r.get(m) is not None]
+        per_ctrl = {
+            ctrl: [r[m] for r in rows if r["controller"] == ctrl and r.get(m) is not None]
+            for ctrl in study.controllers
+        }
+        bins = _bins([v for vals in per_ctrl.values() for v in vals])
+        for ctrl, vals in per_ctrl.items():
             if vals:
-                ax.hist(vals, bins=20, alpha=0.6, label=f"{ctrl} (n={len(vals)})")
+                ax.hist(vals, bins=bins, alpha=0.6, label=f"{ctrl} (n={len(vals)})")
+        if bins.size > 1 and bins[0] > 0 and bins[-1] / bins[0] > 100:
+            ax.set_xscale("log")
         ax.set_xlabel(m)
         ax.set_ylabel("points")
         if ax.get_legend_handles_labels()[0]:
@@ -1258,6 +1264,21 @@ def plot_distributions(study: Study, rows: Sequence[Mapping[str, Any]]) -> Figur
         ax.set_visible(False)
     fig.suptitle(f"{study.name}: distributions over {max(study.samples, 1)} samples")
     return fig
+
+
+def _bins(values: Sequence[float], n: int = 30) -> np.ndarray:
+    """Bin edges shared by every controller: logarithmic when the positive values span
+    more than two decades (heavy tails, e.g. a few unstable plants), linear otherwise."""
+    v = np.asarray(values, dtype=float)
+    if v.size == 0:
+        return np.array([0.0, 1.0])
+    lo, hi = float(v.min()), float(v.max())
+    if lo > 0 and hi / lo > 100:
+        return np.geomspace(lo, hi, n + 1)
+    if hi == lo:
+        half = 0.01 * abs(lo) or 0.5
+        return np.array([lo - half, lo + half])
+    return np.linspace(lo, hi, n + 1)
 
 
 def write_outputs(

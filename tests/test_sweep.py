@@ -439,3 +439,16 @@ def test_every_registered_controller_runs_and_family_parameters_reach_it(tmp_pat
         np.testing.assert_allclose(scaled.psi_q, 300.0 * np.eye(4), rtol=1e-15, atol=0)
     inner = sweep._controller_for(study, "integral_mpc", values, dyn).mpc
     np.testing.assert_allclose(inner.psi_q, 300.0 * np.eye(4), rtol=1e-15, atol=0)
+
+
+def test_benchmark_throughput_reports_consistent_numbers():
+    r = sweep.benchmark_throughput(n_points=2, t_final=0.005, workers=2, repeats=1)
+    assert (r["n_points"], r["workers"], r["repeats"]) == (2, 2, 1)
+    assert len(r["serial_runs_s"]) == len(r["cluster_runs_s"]) == 1
+    np.testing.assert_allclose(r["serial_per_s"], 2 / r["serial_runs_s"][0], rtol=1e-12)
+    np.testing.assert_allclose(r["cluster_per_s"], 2 / r["cluster_runs_s"][0], rtol=1e-12)
+    np.testing.assert_allclose(r["speedup"], r["cluster_per_s"] / r["serial_per_s"], rtol=1e-12)
+    assert 0.0 < r["cluster_efficiency"][0] <= 1.0
+    assert r["serial_cpu_per_simulation_s"] > 0.0
+    assert r["cluster_cpu_per_simulation_s"] > 0.0
+    assert r["cluster_startup_s"] > 0.0
