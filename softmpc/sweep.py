@@ -865,7 +865,7 @@ def iter_rows(
         if scheduler is not None:
             client = stack.enter_context(Client(scheduler))
         else:
-            n = workers if workers is not None else (os.cpu_count() or 1)
+            n = workers if workers is not None else _cores()
             if n < 0:
                 raise SoftMPCError(f"workers must be >= 0, got {n}")
             cluster = stack.enter_context(local_cluster(n))
@@ -885,6 +885,13 @@ def iter_rows(
                 yield row
         finally:
             client.cancel(futures)
+
+
+def _cores() -> int:
+    """CPU cores this process may run on (the affinity mask, where the OS has one)."""
+    if hasattr(os, "sched_getaffinity"):
+        return max(1, len(os.sched_getaffinity(0)))
+    return os.cpu_count() or 1
 
 
 def _ignore_interrupts() -> None:
