@@ -464,7 +464,7 @@ def simulate(
         try:
             x = _advance(rhs, x, tk, dt, h, substeps, n)
         except SimulationDiverged as exc:
-            raise SimulationDiverged(f"{exc}. {_limits(dyn, dt, q_init)}") from exc.__cause__
+            raise SimulationDiverged(f"{exc}. {_limits(dyn, dt, q_init, h)}") from exc.__cause__
         q_log[k + 1], dq_log[k + 1] = x[:n], x[n:]
 
     q_ref[n_steps] = _checked_output(reference(float(t[-1])), n, "reference", n_steps, t[-1])
@@ -552,11 +552,25 @@ def _diverged(
     )
 
 
-def _limits(dyn: CurvatureDynamics, control_dt: float, q0: np.ndarray) -> str:
-    """The remedy part of a divergence message, with this plant's numbers at q0."""
-    return (
+def _limits(dyn: CurvatureDynamics, control_dt: float, q0: np.ndarray, h: float | None) -> str:
+    """The remedy part of a divergence message, with this plant's numbers at q0.
+
+    A step well inside the plant's stable DP5 step points at the closed loop rather than
+    the integrator (e.g. the paper's MPC on a plant with much less damping than its model
+    diverges at any physics step), so the message says which of the two is more likely.
+    """
+    stable = max_stable_step(dyn, q0)
+    text = (
         f"Remedy: use a smaller physics_dt, e.g. the default (physics_dt=None, here "
         f"{default_physics_step(dyn, control_dt, q0):.6g} s); at q0 the plant's fastest time "
         f"constant is {fastest_time_constant(dyn, q0):.3g} s and the largest stable DP5 step "
-        f"is {max_stable_step(dyn, q0):.3g} s"
+        f"is {stable:.3g} s"
     )
+    if h is None or h <= 0.5 * stable:
+        text += (
+            ". The step used is well inside that limit, so the closed loop itself is more "
+            "likely unstable (a controller tuned for another plant, e.g. less damping than "
+            "its model): if a smaller physics_dt diverges at the same time, retune the "
+            "controller"
+        )
+    return text
