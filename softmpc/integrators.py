@@ -11,10 +11,13 @@ tight tolerances, for convergence studies. :func:`dp5_stability_function` and
 
 from __future__ import annotations
 
+import cmath
+import math
 from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg.lapack import dgeev, zgesv
 
 from softmpc.errors import InvalidParameterError, SolverError
 from softmpc.validation import as_real, as_vector, positive
@@ -23,6 +26,9 @@ __all__ = [
     "dormand_prince5_step",
     "dp5_stability_function",
     "dp5_stable_step",
+    "exponential_rosenbrock4_step",
+    "finite_difference_jacobian",
+    "phi_functions",
     "reference_solution",
 ]
 
@@ -180,3 +186,173 @@ def reference_solution(
         raise SolverError(f"solve_ivp (Radau) failed from t = {start} s to {end} s: {sol.message}")
     result: np.ndarray = sol.y[:, -1].copy()
     return result
+
+
+# ---- exponential Rosenbrock (exprb43): the stiff-aware plant integrator --------------------
+
+_PHI_BLOCKS = 5  # φ0..φ4: exprb43 needs φ1, φ3 and φ4
+_TAYLOR_DEGREE = 12
+_TAYLOR_NORM = 0.25  # 1-norm of the scaled Taylor argument: truncation below 1e-16 relative
+_EIGENVECTOR_CONDITION = 1e6  # above: the eigenvector route loses digits, use the augmented one
+_SERIES_RADIUS = 0.5  # below |z|: φ_k(z) from its power series (the recurrence cancels)
+_INV_FACTORIAL = [1.0 / math.factorial(k) for k in range(24)]
+
+PhiMatrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""φ1(hA/2), φ1(hA), φ3(hA), φ4(hA), each (d, d)."""
+
+
+def _phi_scalars(z: complex) -> tuple[complex, complex, complex]:
+    """φ1(z), φ3(z), φ4(z) of one complex z; φ_{k+1}(z) = (φ_k(z) − 1/k!)/z, φ0 = e^z."""
+    if abs(z) < _SERIES_RADIUS:
+        # φ4(z) = Σ_j z^j/(j+4)! by Horner (16 terms: < 1e-20 at |z| = 0.5), then downwards
+        # φ_k = z φ_{k+1} + 1/k!, which is stable for small z.
+        p4: complex = _INV_FACTORIAL[20]
+        for j in range(15, -1, -1):
+            p4 = p4 * z + _INV_FACTORIAL[4 + j]
+        p3 = z * p4 + _INV_FACTORIAL[3]
+        return z * (z * p3 + 0.5) + 1.0, p3, p4
+    p1 = (cmath.exp(z) - 1.0) / z
+    p3 = ((p1 - 1.0) / z - 0.5) / z
+    return p1, p3, (p3 - _INV_FACTORIAL[3]) / z
+
+
+def _phi_by_augmented_exponential(matrix: np.ndarray, h: float) -> PhiMatrices:
+    """The φ matrices from exp of one augmented matrix (robust: any A, defective too).
+
+    With Ã = [[hA, I, 0, 0, 0], [0, 0, I, 0, 0], …, [0, 0, 0, 0, 0]] (five blocks), the top
+    block row of exp(tÃ) is [e^{thA}, t φ1(thA), t² φ2(thA), t³ φ3(thA), t⁴ φ4(thA)]
+    (Sidje, ACM TOMS 24 (1998), Expokit), so exp(Ã/2) gives φ1(hA/2) and one more
+    squaring gives the rest. exp by scaling and squaring of a degree-12 Taylor polynomial.
+    """
+    d = matrix.shape[0]
+    size = d * _PHI_BLOCKS
+    big = np.zeros((size, size))
+    big[:d, :d] = h * matrix
+    for k in range(_PHI_BLOCKS - 1):
+        big[d * k : d * (k + 1), d * (k + 1) : d * (k + 2)] = np.eye(d)
+    norm = float(np.abs(big).sum(axis=0).max())
+    squarings = max(1, math.ceil(math.log2(norm / _TAYLOR_NORM)))
+    scaled = big / 2.0**squarings
+    identity = np.eye(size)
+    expo = identity + scaled / _TAYLOR_DEGREE
+    for j in range(_TAYLOR_DEGREE - 1, 0, -1):
+        expo = identity + scaled.dot(expo) / j
+    for _ in range(squarings - 1):
+        expo = expo.dot(expo)
+    half_phi1 = 2.0 * expo[:d, d : 2 * d]
+    expo = expo.dot(expo)
+    return half_phi1, expo[:d, d : 2 * d], expo[:d, 3 * d : 4 * d], expo[:d, 4 * d :]
+
+
+def phi_functions(matrix: npt.ArrayLike, h: float) -> PhiMatrices:
+    """φ1(hA/2), φ1(hA), φ3(hA), φ4(hA) of a real square matrix A (exprb43's matrices).
+
+    φ0(z) = e^z, φ_{k+1}(z) = (φ_k(z) − 1/k!)/z (so φ1(z) = (e^z − 1)/z). Through the
+    eigendecomposition A = V Λ V⁻¹ (LAPACK dgeev; scalar φ's, by series near 0), which is
+    the cheapest for the plant's 2n × 2n Jacobian; when V is ill-conditioned (a nearly
+    defective A) or dgeev fails, by one augmented matrix exponential instead.
+
+    Args:
+        matrix: A, shape (d, d).
+        h: step [s].
+
+    Returns:
+        The four (d, d) real matrices.
+    """
+    A = np.asarray(matrix, dtype=float)
+    d = A.shape[0]
+    wr, wi, _, vr, info = dgeev(A, compute_vl=0)
+    if info == 0:
+        V = vr.astype(complex)
+        imaginary = wi.tolist()
+        j = 0
+        while j < d:  # dgeev stores a conjugate pair as (re, im) columns
+            if imaginary[j] != 0.0:
+                V[:, j] = vr[:, j] + 1j * vr[:, j + 1]
+                V[:, j + 1] = V[:, j].conj()
+                j += 2
+            else:
+                j += 1
+        _, _, V_inv, solved = zgesv(V, np.eye(d, dtype=complex))
+        condition = np.abs(V).sum(axis=0).max() * np.abs(V_inv).sum(axis=0).max()
+        if solved == 0 and condition < _EIGENVECTOR_CONDITION:
+            scalars = np.empty((4, d), dtype=complex)
+            j = 0
+            while j < d:
+                lam = complex(wr[j], imaginary[j])
+                scalars[0, j] = _phi_scalars(0.5 * h * lam)[0]
+                scalars[1:, j] = _phi_scalars(h * lam)
+                if imaginary[j] != 0.0:  # the conjugate eigenvalue: conjugate φ's
+                    scalars[:, j + 1] = scalars[:, j].conj()
+                    j += 2
+                else:
+                    j += 1
+            # φ(hA) = V diag(φ(hλ)) V⁻¹, the four matrices in one contraction.
+            half_phi1, phi1, phi3, phi4 = np.matmul(V * scalars[:, None, :], V_inv).real
+            return half_phi1, phi1, phi3, phi4
+    return _phi_by_augmented_exponential(A, h)
+
+
+def exponential_rosenbrock4_step(
+    f: RightHandSide,
+    t: float,
+    x: np.ndarray,
+    h: float,
+    jacobian: Callable[[float, np.ndarray, np.ndarray], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """One step of the exponential Rosenbrock method exprb43, with an error estimate.
+
+    Hochbruck, Ostermann & Schweitzer, SIAM J. Numer. Anal. 47 (2009) 786-803. With
+    A = ∂f/∂x at (t, x) and the remainder D(U) = f(U) − f(x) − A (U − x):
+
+        U₂ = x + (h/2) φ1(hA/2) f(x)
+        U₃ = x + h φ1(hA) f(x) + h φ1(hA) D(U₂)
+        x₁ = x + h φ1(hA) f(x) + h (16φ3 − 48φ4)(hA) D(U₂) + h (−2φ3 + 12φ4)(hA) D(U₃)
+
+    Order 4; the embedded order-3 solution drops the φ4 terms, so x₁ minus it,
+    h φ4(hA) (12 D(U₃) − 48 D(U₂)), is the error estimate. The linearised dynamics are
+    integrated exactly, so a stiff, nearly linear mode (the plant's fast damped mode)
+    does not limit the step: three evaluations of f and one Jacobian per step. Stages are
+    evaluated at t, t + h/2 and t + h (an explicitly time-dependent f, such as a
+    time-varying tip force, is then integrated to lower order).
+
+    Args:
+        f: right-hand side f(t, x) -> dx/dt.
+        t: time at the start of the step [s].
+        x: state, shape (d,).
+        h: step [s].
+        jacobian: (t, x, f(t, x)) -> ∂f/∂x, shape (d, d).
+
+    Returns:
+        (the state at t + h, the error estimate), each of shape (d,).
+    """
+    fx = f(t, x)
+    A = jacobian(t, x, fx)
+    half_phi1, phi1, phi3, phi4 = phi_functions(A, h)
+    u2 = x + (0.5 * h) * half_phi1.dot(fx)
+    d2 = f(t + 0.5 * h, u2) - fx - A.dot(u2 - x)
+    linear = x + h * phi1.dot(fx)
+    u3 = linear + h * phi1.dot(d2)
+    d3 = f(t + h, u3) - fx - A.dot(u3 - x)
+    error = h * phi4.dot(12.0 * d3 - 48.0 * d2)
+    x1: np.ndarray = linear + h * phi3.dot(16.0 * d2 - 2.0 * d3) + error
+    return x1, error
+
+
+def finite_difference_jacobian(
+    f: RightHandSide, t: float, x: np.ndarray, fx: np.ndarray, relative_step: float = 1.5e-8
+) -> np.ndarray:
+    """∂f/∂x by forward differences (one evaluation of f per state), shape (d, d).
+
+    Column j is (f(t, x + δ_j e_j) − f(t, x)) / δ_j with δ_j = relative_step · max(1, |x_j|)
+    (√ε of float64 by default: about 8 correct digits, which exprb43 needs only to that
+    accuracy, since its remainder D(U) absorbs the rest).
+    """
+    d = x.shape[0]
+    jac = np.empty((d, d))
+    for j in range(d):
+        step = relative_step * max(1.0, abs(float(x[j])))
+        shifted = x.copy()
+        shifted[j] += step
+        jac[:, j] = (f(t, shifted) - fx) / step
+    return jac

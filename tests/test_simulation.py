@@ -388,3 +388,46 @@ def test_model_mismatch_is_one_line(dyn: CurvatureDynamics) -> None:
     assert np.max(np.abs(matched.tau - mismatched.tau)) > 1e-4 * np.max(np.abs(matched.tau))
     # The plant (and so the tip map) is the same arm in both runs.
     np.testing.assert_allclose(mismatched.tip_ref, matched.tip_ref, rtol=0.0, atol=0.0)
+
+
+# ---- the exponential Rosenbrock integrator (integrator="exprb43") -----------------------
+
+
+def test_exprb43_open_loop_step_response_is_the_linear_solution(
+    one_segment: CurvatureDynamics,
+) -> None:
+    # As the DP5 test above, at one substep per 1 ms period (hλ ≈ -0.5 on the fast root).
+    tau0 = 1e-6
+    seg = PAPER_ARM.segments[0]
+    M0 = float(one_segment.mass_matrix([0.0])[0, 0])
+    r1, r2 = np.roots([M0, seg.damping, seg.stiffness])
+    result = simulate(
+        one_segment, ConstantTorque([tau0]), constant([0.0]), 0.2, integrator="exprb43"
+    )
+    assert result.physics_dt == pytest.approx(1e-3)
+    assert result.integrator == "exprb43"
+    t = result.t
+    expected = (
+        tau0 / seg.stiffness * (1.0 - (r2 * np.exp(r1 * t) - r1 * np.exp(r2 * t)) / (r2 - r1))
+    )
+    np.testing.assert_allclose(result.q[:, 0], expected.real, rtol=1e-6, atol=1e-13)
+
+
+@pytest.mark.parametrize("controller", ["PID", "MPC"])
+def test_exprb43_within_1um_of_dp5_and_of_its_4x_finer_run(
+    dyn: CurvatureDynamics, controller: str
+) -> None:
+    def make() -> object:
+        return PID() if controller == "PID" else softmpc.AnalyticMPC(dyn)
+
+    def run(**options: object) -> SimulationResult:
+        return simulate(dyn, make(), paper_ramp, CHECK_WINDOW, **options)  # type: ignore[arg-type]
+
+    coarse = run(integrator="exprb43")
+    assert max_tip_distance(coarse, run(integrator="exprb43", physics_dt=2.5e-4)) < 1e-6
+    assert max_tip_distance(coarse, run()) < 1e-6  # the DP5 default
+
+
+def test_exprb43_reports_divergence(dyn: CurvatureDynamics) -> None:
+    with pytest.raises(SimulationDiverged, match="simulation diverged at t = "):
+        simulate(dyn, ConstantTorque([1e6, 1e6]), constant([0.0, 0.0]), 0.01, integrator="exprb43")
