@@ -244,24 +244,33 @@ def _tip_distance(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.linalg.norm(a - b, axis=1)))
 
 
-def bench_scenario(settings: BenchSettings) -> dict[str, Any]:
+def bench_scenario(settings: BenchSettings, integrator: str = "dp5") -> dict[str, Any]:
     """The paper's ramp with the MPC at simulate()'s defaults: real-time factor and accuracy.
 
     The accuracy is the criterion of the simulation's convergence study: the largest tip
     distance between the default run and one at a 4x finer physics step, over
-    ``accuracy_time`` seconds.
+    ``accuracy_time`` seconds. ``integrator`` is simulate()'s option ("dp5", the default,
+    or "exprb43", whose coarsest substep is the control period).
     """
     dyn = CurvatureDynamics(PAPER_ARM)
 
     def run(t_final: float, physics_dt: float | None = None) -> Any:
-        return simulate(dyn, AnalyticMPC(dyn), paper_ramp, t_final, physics_dt=physics_dt)
+        return simulate(
+            dyn,
+            AnalyticMPC(dyn),
+            paper_ramp,
+            t_final,
+            physics_dt=physics_dt,
+            integrator=integrator,
+        )
 
     run(0.01)  # warm-up
-    walls = []
+    walls, cpus = [], []
     for _ in range(positive_int(settings.scenario_repeats, "scenario_repeats")):
-        start = time.perf_counter()
+        start, cpu = time.perf_counter(), time.process_time()
         result = run(settings.scenario_time)
         walls.append(time.perf_counter() - start)
+        cpus.append(time.process_time() - cpu)
     wall = float(np.median(walls))
     physics_dt = result.physics_dt
     if settings.accuracy_time == settings.scenario_time:
@@ -274,6 +283,8 @@ def bench_scenario(settings: BenchSettings) -> dict[str, Any]:
         "wall_s": wall,
         "wall_runs_s": walls,
         "real_time_factor": settings.scenario_time / wall,
+        "cpu_s": float(np.median(cpus)),
+        "real_time_factor_cpu": settings.scenario_time / float(np.median(cpus)),
         "physics_dt_s": physics_dt,
         "integrator": result.integrator,
         "controller_time_median_s": float(np.median(result.controller_time)),
@@ -386,6 +397,20 @@ TARGETS: tuple[Target, ...] = (
         lambda r: 1e6 * r["scenario"]["tip_distance_to_4x_finer_m"],
     ),
     Target(
+        "3 s MPC ramp, real-time factor (integrator='exprb43', not the default)",
+        "x",
+        10.0,
+        False,
+        lambda r: r["scenario_exprb43"]["real_time_factor"],
+    ),
+    Target(
+        "3 s MPC ramp, tip distance to 4x finer step (integrator='exprb43')",
+        "µm",
+        1.0,
+        True,
+        lambda r: 1e6 * r["scenario_exprb43"]["tip_distance_to_4x_finer_m"],
+    ),
+    Target(
         "MPC step, median",
         "µs",
         50.0,
@@ -437,6 +462,8 @@ def run_benchmarks(
     results["controllers"] = bench_controllers(settings)
     say("scenario")
     results["scenario"] = bench_scenario(settings)
+    say("scenario (integrator='exprb43')")
+    results["scenario_exprb43"] = bench_scenario(settings, "exprb43")
     say("baseline")
     results["baseline"] = bench_baseline(settings, _forward_s(results, 2))
     if settings.sweep:
@@ -478,14 +505,17 @@ def format_table(results: dict[str, Any]) -> str:
             f"| {label} | {_us(c['median_s'])} µs | p99 {_us(c['p99_s'])} µs over "
             f"{c['count']} calls |"
         )
-    s = results["scenario"]
-    step = "Radau" if s["physics_dt_s"] is None else f"{1e3 * s['physics_dt_s']:g} ms"
-    lines += [
-        f"| {s['t_final_s']:g} s MPC ramp, wall time | {s['wall_s']:.3f} s | real-time factor "
-        f"{s['real_time_factor']:.3g}x; {s['integrator']}, physics step {step} |",
-        f"| tip distance to 4x finer step | {1e6 * s['tip_distance_to_4x_finer_m']:.3g} µm | "
-        f"over the first {s['accuracy_window_s']:g} s |",
-    ]
+    for key, label in (("scenario", "default"), ("scenario_exprb43", "integrator='exprb43'")):
+        s = results[key]
+        step = "Radau" if s["physics_dt_s"] is None else f"{1e3 * s['physics_dt_s']:g} ms"
+        lines += [
+            f"| {s['t_final_s']:g} s MPC ramp ({label}), wall time | {s['wall_s']:.3f} s | "
+            f"real-time factor {s['real_time_factor']:.3g}x (CPU time: "
+            f"{s['real_time_factor_cpu']:.3g}x); {s['integrator']}, physics step {step} |",
+            f"| tip distance to 4x finer step ({label}) | "
+            f"{1e6 * s['tip_distance_to_4x_finer_m']:.3g} µm | over the first "
+            f"{s['accuracy_window_s']:g} s |",
+        ]
     b = results["baseline"]
     lines += [
         f"| SymPy closed form, forward | {_us(b['forward']['median_s'])} µs | lambdified with "

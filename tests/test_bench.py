@@ -82,6 +82,7 @@ def test_bench_result_has_every_part(results: dict[str, Any]) -> None:
         "dynamics",
         "controllers",
         "scenario",
+        "scenario_exprb43",
         "baseline",
         "targets",
         "total_wall_s",
@@ -101,12 +102,16 @@ def test_bench_result_has_every_part(results: dict[str, Any]) -> None:
     steps = 1e-3 / scenario["physics_dt_s"]
     np.testing.assert_allclose(steps, round(steps), rtol=1e-9)
     assert 0.0 <= scenario["tip_distance_to_4x_finer_m"] < 1e-6
+    exponential = results["scenario_exprb43"]
+    assert exponential["integrator"] == "exprb43"
+    assert exponential["physics_dt_s"] == pytest.approx(1e-3)  # coarsest substep: the period
+    assert 0.0 <= exponential["tip_distance_to_4x_finer_m"] < 1e-6
     assert results["machine"]["nproc"] >= 1
 
 
 def test_targets_are_checked_from_the_figures(results: dict[str, Any]) -> None:
     targets = {t["name"]: t for t in results["targets"]}
-    assert len(targets) == len(TARGETS) == 6
+    assert len(targets) == len(TARGETS) == 8
     ratio = targets["forward / bare Pinocchio calls"]
     np.testing.assert_allclose(
         ratio["value"],
