@@ -225,6 +225,11 @@ RULES: tuple[Rule, ...] = (
             0.0, np.array(Q), np.array(DQ), softmpc.paper_ramp
         ),
     ),
+    Rule(
+        "PID",
+        "state finite when called",
+        lambda _: softmpc.PID()(0.0, np.array([NAN, 0.1]), np.zeros(2), softmpc.paper_ramp),
+    ),
     # ---- the other controllers -----------------------------------------------------------
     Rule(
         "ConstrainedMPC",
@@ -263,6 +268,7 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule("IntegralMPC", "ki >= 0", lambda _: softmpc.IntegralMPC(paper_dynamics(), ki=-1.0)),
     # ---- simulate ------------------------------------------------------------------------
+    Rule("simulate", "dyn a CurvatureDynamics", lambda _: _simulate(dyn=softmpc.PAPER_ARM)),
     Rule("simulate", "t_final > 0", lambda _: _simulate(t_final=0.0)),
     Rule("simulate", "control_dt > 0", lambda _: _simulate(control_dt=-1e-3)),
     Rule("simulate", "physics_dt > 0", lambda _: _simulate(physics_dt=0.0)),
@@ -308,6 +314,11 @@ RULES: tuple[Rule, ...] = (
         "simulate",
         "state stays finite and in range (divergence)",
         lambda _: _simulate(physics_dt=1e-3, q0=(0.3, 0.3)),
+    ),
+    Rule(
+        "plant_eigenvalues",
+        "dyn a CurvatureDynamics",
+        lambda _: softmpc.max_stable_step(softmpc.PAPER_ARM, (0.0, 0.0)),
     ),
     # ---- TOML arm files ------------------------------------------------------------------
     Rule(

@@ -95,6 +95,15 @@ substeps exceed it is integrated again with twice as many (docs/performance.md: 
 paper's ramp and sine stay within ~1e-9 m of the DP5 default and of a 4x finer run)."""
 
 
+def _plant(dyn: object) -> CurvatureDynamics:
+    """``dyn`` if it is a CurvatureDynamics, else SoftMPCTypeError (not an AttributeError later)."""
+    if not isinstance(dyn, CurvatureDynamics):
+        raise SoftMPCTypeError(
+            f"dyn must be a CurvatureDynamics (the plant), got {type(dyn).__name__}"
+        )
+    return dyn
+
+
 # ---- the plant's time scales --------------------------------------------------------------
 
 
@@ -112,7 +121,7 @@ def plant_eigenvalues(dyn: CurvatureDynamics, q: npt.ArrayLike) -> np.ndarray:
     Returns:
         The 2n eigenvalues [1/s], complex, sorted by decreasing magnitude.
     """
-    n = dyn.n
+    n = _plant(dyn).n
     qv = as_vector(q, "q", n)
     zero = np.zeros(n)
     _, tau_eq = dyn.mass_matrix_and_bias(qv, zero)
@@ -404,7 +413,7 @@ def simulate(
         raise SoftMPCTypeError(
             f"reference must be a callable t -> q_d, got {type(reference).__name__}"
         )
-    n = dyn.n
+    n = _plant(dyn).n
     dt = positive(control_dt, "control_dt", "s")
     duration = positive(t_final, "t_final", "s")
     n_steps = round(duration / dt)

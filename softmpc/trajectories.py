@@ -15,7 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError
-from softmpc.validation import as_real, as_vector, positive
+from softmpc.validation import as_array, as_real, as_vector, positive
 
 __all__ = [
     "ConstantReference",
@@ -100,9 +100,12 @@ class SineReference:
         phase: npt.ArrayLike = 0.0,
         n: int | None = None,
     ) -> None:
-        arrays = [np.atleast_1d(np.asarray(v, dtype=float)) for v in (offset, amplitude, phase)]
-        size = n if n is not None else max(a.shape[0] for a in arrays)
         names = ("offset", "amplitude", "phase")
+        arrays = [
+            np.atleast_1d(as_array(v, name))
+            for v, name in zip((offset, amplitude, phase), names, strict=True)
+        ]
+        size = n if n is not None else max(a.shape[0] for a in arrays)
         checked = []
         for name, arr in zip(names, arrays, strict=True):
             if arr.ndim != 1 or arr.shape[0] not in (1, size):

@@ -303,6 +303,21 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"ki must be >= 0 \[1/s\], got \[-1\.0, -1\.0\]",
     ),
+    ("simulate", "dyn a CurvatureDynamics"): (
+        SoftMPCTypeError,
+        T,
+        r"dyn must be a CurvatureDynamics \(the plant\), got SoftArm",
+    ),
+    ("plant_eigenvalues", "dyn a CurvatureDynamics"): (
+        SoftMPCTypeError,
+        T,
+        r"dyn must be a CurvatureDynamics \(the plant\), got SoftArm",
+    ),
+    ("PID", "state finite when called"): (
+        NonFiniteError,
+        V,
+        r"q must be finite, got \[nan, 0\.1\]",
+    ),
     ("simulate", "t_final > 0"): (InvalidParameterError, V, r"t_final must be > 0 \[s\], got 0\.0"),
     ("simulate", "control_dt > 0"): (
         InvalidParameterError,
@@ -342,7 +357,7 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("simulate", "integrator known"): (
         InvalidParameterError,
         V,
-        r"integrator must be one of \('dp5', 'radau'\), got 'euler'",
+        r"integrator must be one of \('dp5', 'radau', 'exprb43'\), got 'euler'",
     ),
     ("simulate", "controller callable"): (
         SoftMPCTypeError,
@@ -507,9 +522,7 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
 PENDING: set[tuple[str, str]] = {
     # Gaps found by this suite in modules whose owners are still editing them; the fix
     # lands once they are done (the marks are strict: a fixed rule fails until unmarked).
-    ("PID", "gains numeric"),
     ("ComputedTorque", "gains numeric"),
-    ("sine", "values numeric"),
 }
 
 

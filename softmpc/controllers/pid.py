@@ -19,14 +19,14 @@ import numpy.typing as npt
 
 from softmpc.controllers.base import Reference
 from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
-from softmpc.validation import as_vector, positive
+from softmpc.validation import as_array, as_vector, positive
 
 __all__ = ["PID"]
 
 
 def _gains(value: npt.ArrayLike, name: str) -> np.ndarray:
     """A gain (or limit) as a 1-D float array: a scalar becomes shape (1,)."""
-    arr = as_vector(np.atleast_1d(np.asarray(value, dtype=float)), name)
+    arr = as_vector(np.atleast_1d(as_array(value, name)), name)
     if arr.shape[0] == 0:
         raise ShapeError(f"{name} must be a scalar or have shape (n,), got shape (0,)")
     return arr
@@ -50,6 +50,7 @@ class PID:
     Raises:
         InvalidParameterError: a gain is negative, dt <= 0, or tau_min >= tau_max.
         NonFiniteError: a gain or limit is not finite.
+        SoftMPCTypeError: a gain or limit is not numeric.
     """
 
     last_objective: float | None = None
@@ -116,11 +117,13 @@ class PID:
         """The PID input τ_k [N·m], shape (n,), for the state (q, dq) at time t [s].
 
         Raises:
-            ShapeError: the gains or the reference do not match q's length.
+            ShapeError: the gains, dq or the reference do not match q's length.
+            NonFiniteError: q or dq is not finite.
             ControllerError: the reference returned a non-finite value.
         """
-        qv = np.asarray(q, dtype=float)
+        qv = as_vector(q, "q")
         n = qv.shape[0]
+        as_vector(dq, "dq", n)  # unused by the law, but a NaN rate is a caller's bug
         try:
             q_d = as_vector(reference(t), "reference(t)", n)
         except NonFiniteError as exc:
