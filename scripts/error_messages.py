@@ -451,8 +451,10 @@ def main(argv: list[str] | None = None) -> int:
         if args.plain:
             print(f"{rule.area} | {rule.rule} | {name}: {message}")
         else:
+            # A code span shows the message verbatim (<tmp>, *, _); GFM tables still need
+            # their cell separator escaped inside it.
             cell = message.replace("|", "\\|")
-            print(f"| {rule.area} | {rule.rule} | `{name}` | {cell} |")
+            print(f"| {rule.area} | {rule.rule} | `{name}` | `{cell}` |")
     return 1 if failures else 0
 
 

@@ -560,6 +560,12 @@ def test_builtin_catches_rule_error() -> None:
         raise raised
 
 
+# Numbers printed to 7 or more decimals (the state of a diverged run): round-off in the
+# dynamics changes their last digits, which the divergence amplifies, so the doc check
+# compares them masked. Every other number (inputs, limits, 3-6 digit remedies) is exact.
+_LONG_NUMBER = re.compile(r"-?[0-9]+\.[0-9]{7,}(?:e[-+]?[0-9]+)?")
+
+
 @pytest.mark.xfail(reason="docs/errors.md is written once the pending gaps are fixed", strict=True)
 def test_script_exits_zero_and_doc_is_its_output(capsys: pytest.CaptureFixture[str]) -> None:
     """docs/errors.md holds the script's table as printed by a run of today's code."""
@@ -567,7 +573,7 @@ def test_script_exits_zero_and_doc_is_its_output(capsys: pytest.CaptureFixture[s
     table = capsys.readouterr().out
     assert status == 0, table
     doc = DOC.read_text(encoding="utf-8")
-    assert table in doc, (
+    assert _LONG_NUMBER.sub("#", table) in _LONG_NUMBER.sub("#", doc), (
         "docs/errors.md is out of date: paste the output of python scripts/error_messages.py"
     )
 
