@@ -154,6 +154,11 @@ def add_reproduce_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )
     _add_simulation_options(parser, "simulated time of each scenario [s], as in the paper")
     parser.add_argument("--no-replay", action="store_true", help="skip the HTML replays (faster)")
+    parser.add_argument(
+        "--no-extended",
+        action="store_true",
+        help="skip the extended comparison beyond the paper (15 more runs; much faster)",
+    )
     return parser
 
 
@@ -161,7 +166,7 @@ def _run_reproduce(args: argparse.Namespace) -> int:
     from softmpc import reproduce
 
     arm = load_arm_option(args)
-    total = reproduce.step_count(replays=not args.no_replay)
+    total = reproduce.step_count(replays=not args.no_replay, extended=not args.no_extended)
     with _Progress(enabled=_progress_wanted(), total=total) as bar:
         report = reproduce.reproduce(
             args.out,
@@ -171,6 +176,7 @@ def _run_reproduce(args: argparse.Namespace) -> int:
             force=args.force,
             replays=not args.no_replay,
             progress=bar.step,
+            extended=not args.no_extended,
         )
     print(f"wrote {len(report.files)} files to {report.out}/:")
     for path in report.files:

@@ -11,7 +11,11 @@ eq. (51) and the PID with K_p = 4, K_i = 1, K_d = 0, for 3 s each on the paper's
   ``metrics.md`` (the same side by side as a Markdown table);
 * one HTML replay per scenario, of the MPC run (``replay_ramp_mpc.html``, ...), when
   :mod:`softmpc.viewer` is available;
-* the raw runs (``runs/<scenario>_<controller>.npz``).
+* the raw runs (``runs/<scenario>_<controller>.npz``);
+* unless ``extended=False``, the extended comparison beyond the paper
+  (:mod:`softmpc.comparison`, docs/control.md "Beyond the paper"): every controller on the
+  ramp under input limits, model mismatch and a tip force, as ``extended_comparison.png``,
+  a section appended to ``metrics.md`` and the ``extended`` key of ``metrics.json``.
 
 The folder is written under a temporary name next to its destination and renamed into
 place only when complete (:func:`softmpc.output.staged_directory`).
@@ -34,6 +38,16 @@ from typing import Any
 import numpy as np
 
 from softmpc.arm import PAPER_ARM, SoftArm
+from softmpc.comparison import (
+    CASES,
+    COMPARISON_CONTROLLERS,
+    COMPARISON_FIGURE,
+    Comparison,
+    comparison_document,
+    comparison_figure,
+    comparison_markdown,
+    run_comparison,
+)
 from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.pid import PID
@@ -240,6 +254,8 @@ class Reproduction:
         control_dt: control period [s].
         runs: scenario -> controller -> result.
         wall_time: scenario -> controller -> wall time of the run [s].
+        extended: the extended comparison (:func:`softmpc.comparison.run_comparison`),
+            or None when not run.
     """
 
     arm: SoftArm
@@ -247,6 +263,7 @@ class Reproduction:
     control_dt: float
     runs: dict[str, dict[str, SimulationResult]] = field(default_factory=dict)
     wall_time: dict[str, dict[str, float]] = field(default_factory=dict)
+    extended: Comparison | None = None
 
 
 def run_reproduction(
@@ -256,6 +273,7 @@ def run_reproduction(
     control_dt: float = CONTROL_DT,
     physics_dt: float | None = None,
     progress: Progress | None = None,
+    extended: bool = True,
 ) -> Reproduction:
     """Run every scenario of :data:`SCENARIOS` with every controller of :data:`CONTROLLERS`.
 
@@ -265,6 +283,7 @@ def run_reproduction(
         control_dt: control period [s].
         physics_dt: plant step [s] (None: the simulation's default).
         progress: called with a label after each run (e.g. to advance a progress bar).
+        extended: also run the extended comparison (two-segment arms only).
 
     Returns:
         The runs.
@@ -286,6 +305,14 @@ def run_reproduction(
             rep.wall_time[scenario][controller] = time.perf_counter() - start
             if progress is not None:
                 progress(f"{scenario}/{controller}")
+    if extended and arm.n_segments == len(PAPER_TARGET_Q):
+        rep.extended = run_comparison(
+            arm=arm,
+            t_final=t_final,
+            control_dt=control_dt,
+            physics_dt=physics_dt,
+            progress=progress,
+        )
     return rep
 
 
@@ -420,10 +447,11 @@ def metrics_markdown(doc: Mapping[str, Any]) -> str:
 # ---- writing --------------------------------------------------------------------------
 
 
-def step_count(*, replays: bool = True) -> int:
-    """Progress steps of :func:`reproduce`: runs, figures, metrics and replays."""
+def step_count(*, replays: bool = True, extended: bool = True) -> int:
+    """Progress steps of :func:`reproduce`: runs, figures, metrics, replays, extended."""
     runs = len(SCENARIOS) * len(CONTROLLERS)
-    return runs + 2 + (len(SCENARIOS) if replays else 0)
+    more = len(CASES) * len(COMPARISON_CONTROLLERS) + 1 if extended else 0
+    return runs + 2 + (len(SCENARIOS) if replays else 0) + more
 
 
 def _viewer_write_replay() -> Callable[..., Path]:
@@ -514,6 +542,12 @@ def write_reproduction(
 
     doc = metrics_document(rep)
     markdown = metrics_markdown(doc)
+    if rep.extended is not None:
+        doc["extended"] = comparison_document(rep.extended)
+        markdown += "\n" + comparison_markdown(doc["extended"])
+        save_figure(comparison_figure(rep.extended), out / COMPARISON_FIGURE)
+        written.append(COMPARISON_FIGURE)
+        step("extended comparison")
     (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     (out / "metrics.md").write_text(markdown, encoding="utf-8")
     written += ["metrics.json", "metrics.md"]
@@ -547,6 +581,7 @@ def reproduce(
     force: bool = False,
     replays: bool = True,
     progress: Progress | None = None,
+    extended: bool = True,
 ) -> ReproductionReport:
     """Reproduce the paper's Sec. IV into the folder ``out`` (see the module docstring).
 
@@ -562,6 +597,7 @@ def reproduce(
         force: replace an existing ``out``.
         replays: write the HTML replays (when the viewer is available).
         progress: called with a label after each step (:func:`step_count` steps).
+        extended: also run and write the extended comparison (15 more runs).
 
     Returns:
         What was written.
@@ -580,6 +616,7 @@ def reproduce(
             control_dt=control_dt,
             physics_dt=physics_dt,
             progress=progress,
+            extended=extended,
         )
         written, notes, doc, markdown = write_reproduction(
             rep, tmp, replays=replays, progress=progress

@@ -12,6 +12,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+import softmpc.comparison
 import softmpc.reproduce
 from softmpc import PAPER_ARM, build_urdf
 from softmpc.cli import COMMANDS, get_argument_parser, main
@@ -58,7 +59,7 @@ def test_reproduce_writes_every_file(reproduced: tuple[Path, int, str]) -> None:
     assert code == 0
     assert stderr == ""  # no progress bar when not on a terminal
     expected = {*PAPER_FIGURES.values(), "metrics.json", "metrics.md", "runs"}
-    expected |= {"replay_ramp_mpc.html", "replay_sine_mpc.html"}
+    expected |= {"replay_ramp_mpc.html", "replay_sine_mpc.html", "extended_comparison.png"}
     assert set(_listing(out)) == expected
     assert _listing(out / "runs") == [
         "ramp_mpc.npz",
@@ -123,6 +124,28 @@ def test_reproduce_metrics_markdown(reproduced: tuple[Path, int, str]) -> None:
     assert "not reported" in rows[("sine", "MPC")]
     dx, dy = doc["scenarios"]["ramp"]["pid"]["tip_error_final_mm"]
     assert f"| {dx:.3f}, {dy:.3f} |" in rows[("ramp", "PID")]
+
+
+def test_reproduce_extended_comparison(reproduced: tuple[Path, int, str], tmp_path: Path) -> None:
+    """The extended comparison (softmpc.comparison): figure, metrics.json key, metrics.md."""
+    out, _, _ = reproduced
+    doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    extended = doc["extended"]
+    assert list(extended["cases"]) == list(softmpc.comparison.CASES)
+    for runs in extended["cases"].values():
+        assert list(runs) == list(softmpc.comparison.COMPARISON_CONTROLLERS)
+    assert extended["settings"]["t_final"] == float(T_SHORT)
+    md = (out / "metrics.md").read_text(encoding="utf-8")
+    assert md.endswith(softmpc.comparison.comparison_markdown(extended))
+    assert (out / "extended_comparison.png").read_bytes()[:8] == PNG_SIGNATURE
+    skipped = tmp_path / "r"
+    argv = ["reproduce", "--out", str(skipped), "--t-final", "0.01", "--no-replay"]
+    assert main([*argv, "--no-extended"]) == 0
+    assert "extended" not in json.loads((skipped / "metrics.json").read_text(encoding="utf-8"))
+    assert not (skipped / "extended_comparison.png").exists()
+    runs = len(softmpc.comparison.CASES) * len(softmpc.comparison.COMPARISON_CONTROLLERS)
+    paper = softmpc.reproduce.step_count(replays=False, extended=False)
+    assert softmpc.reproduce.step_count(replays=False) == paper + runs + 1
 
 
 def test_reproduce_refuses_existing_folder_then_force_replaces(
@@ -192,7 +215,7 @@ def test_progress_bar_on_a_terminal(
     monkeypatch.setattr(softmpc.cli, "_progress_wanted", lambda: True)
     monkeypatch.setattr(softmpc.cli._Progress, "step", record)
     argv = ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "0.01", "--no-replay"]
-    assert main(argv) == 0
+    assert main([*argv, "--no-extended"]) == 0
     err = capsys.readouterr().err
     assert "0/6" in err  # the bar, on stderr, with the total of steps
     assert "ramp/pid" in err
