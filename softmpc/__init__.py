@@ -31,6 +31,7 @@ from softmpc.kinematics import (
     segment_transform,
     tip_jacobian,
     tip_position,
+    tip_positions,
 )
 from softmpc.mapping import CurvatureMapping
 from softmpc.metrics import compute_metrics
@@ -98,5 +99,6 @@ __all__ = [
     "sine",
     "tip_jacobian",
     "tip_position",
+    "tip_positions",
     "write_replay",
 ]
