@@ -431,3 +431,17 @@ def test_exprb43_within_1um_of_dp5_and_of_its_4x_finer_run(
 def test_exprb43_reports_divergence(dyn: CurvatureDynamics) -> None:
     with pytest.raises(SimulationDiverged, match="simulation diverged at t = "):
         simulate(dyn, ConstantTorque([1e6, 1e6]), constant([0.0, 0.0]), 0.01, integrator="exprb43")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("controller", ["PID", "MPC"])
+def test_exprb43_within_1um_of_its_4x_finer_run_on_the_sine(
+    dyn: CurvatureDynamics, controller: str
+) -> None:
+    # The sine's 0.52 rad initial step is the most violent transient (q̇ ~ 400 rad/s under
+    # the MPC): the error control subdivides there.
+    def run(**options: object) -> SimulationResult:
+        made = PID() if controller == "PID" else softmpc.AnalyticMPC(dyn)
+        return simulate(dyn, made, paper_sine, CHECK_WINDOW, integrator="exprb43", **options)  # type: ignore[arg-type]
+
+    assert max_tip_distance(run(), run(physics_dt=2.5e-4)) < 1e-6
