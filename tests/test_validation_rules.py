@@ -519,23 +519,12 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ),
 }
 
-PENDING: set[tuple[str, str]] = {
-    # Gaps found by this suite in modules whose owners are still editing them; the fix
-    # lands once they are done (the marks are strict: a fixed rule fails until unmarked).
-    ("ComputedTorque", "gains numeric"),
-}
-
-
 def test_every_rule_has_an_expectation() -> None:
     assert set(RULES) == set(EXPECTED)
 
 
 def _cases() -> list[object]:
-    cases = []
-    for key in EXPECTED:
-        marks = [pytest.mark.xfail(reason="fix pending", strict=True)] if key in PENDING else []
-        cases.append(pytest.param(key, id=" / ".join(key), marks=marks))
-    return cases
+    return [pytest.param(key, id=" / ".join(key)) for key in EXPECTED]
 
 
 @pytest.mark.parametrize("key", _cases())
@@ -566,7 +555,6 @@ def test_builtin_catches_rule_error() -> None:
 _LONG_NUMBER = re.compile(r"-?[0-9]+\.[0-9]{7,}(?:e[-+]?[0-9]+)?")
 
 
-@pytest.mark.xfail(reason="docs/errors.md is written once the pending gaps are fixed", strict=True)
 def test_script_exits_zero_and_doc_is_its_output(capsys: pytest.CaptureFixture[str]) -> None:
     """docs/errors.md holds the script's table as printed by a run of today's code."""
     status = SCRIPT.main([])

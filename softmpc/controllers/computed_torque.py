@@ -34,7 +34,7 @@ from softmpc.errors import (
     ShapeError,
     SoftMPCTypeError,
 )
-from softmpc.validation import as_vector, positive
+from softmpc.validation import as_array, as_vector, positive
 
 __all__ = ["ComputedTorque"]
 
@@ -95,7 +95,7 @@ class ComputedTorque:
         self.reset()
 
     def _gain(self, value: npt.ArrayLike, name: str, unit: str) -> np.ndarray:
-        arr = np.atleast_1d(np.asarray(value, dtype=float))
+        arr = np.atleast_1d(as_array(value, name))
         if arr.ndim != 1 or arr.shape[0] not in (1, self.n):
             raise ShapeError(f"{name} must be a scalar or have shape ({self.n},), got {arr.shape}")
         gain = as_vector(np.broadcast_to(arr, (self.n,)), name, self.n)
