@@ -519,6 +519,7 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ),
 }
 
+
 def test_every_rule_has_an_expectation() -> None:
     assert set(RULES) == set(EXPECTED)
 
