@@ -9,10 +9,17 @@ rigid robot's equation B(ξ) ξ̈ + c(ξ, ξ̇) + g_ξ(ξ) = Jᵀ-dual forces pu
 
 RNEA at acceleration J̇ q̇ returns B J̇ q̇ + c + g_ξ, so Jᵀ of it is C(q, q̇) q̇ + g(q) in
 curvature space. The rigid B is singular (massless links), hence CRBA + RNEA, never ABA.
+
+Two implementations evaluate M and h. By default a compiled core
+(``softmpc/_dynamics_core.cpp``) runs the mapping, Pinocchio's C++ crba and rnea, the
+pull-back and the solve in one call, on a model rebuilt from this module's Pinocchio model;
+``CurvatureDynamics(arm, compiled=False)`` evaluates the same formulas with NumPy around
+Pinocchio's Python bindings (the readable reference the core is tested against).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from functools import cached_property
 from typing import Any
@@ -22,9 +29,18 @@ import numpy.typing as npt
 import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
+from softmpc import _dynamics_core
 from softmpc.arm import SoftArm
 from softmpc.errors import SoftMPCTypeError
-from softmpc.kinematics import _half_sinc_scalar, half_sinc, tip_jacobian
+from softmpc.kinematics import (
+    _D2S_HORNER,
+    _DS_HORNER,
+    _S_HORNER,
+    SERIES_THRESHOLD,
+    _half_sinc_scalar,
+    half_sinc,
+    tip_jacobian,
+)
 from softmpc.mapping import JOINTS_PER_SEGMENT, CurvatureMapping
 from softmpc.urdf import build_urdf
 from softmpc.validation import as_vector
@@ -63,11 +79,48 @@ def solve_positive_definite(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     return result
 
 
+def _compiled_core(model: Any, arm: SoftArm) -> _dynamics_core.DynamicsCore:
+    """The compiled evaluation of ``model`` (the URDF's Pinocchio model) for ``arm``.
+
+    The C++ side rebuilds the rigid robot joint by joint from this model's joint types,
+    axes, placements and inertias, so both implementations evaluate the same robot.
+    """
+    joints = []
+    for i in range(1, model.njoints):
+        joint = model.joints[i].extract()
+        placement, inertia = model.jointPlacements[i], model.inertias[i]
+        joints.append(
+            (
+                model.joints[i].shortname(),
+                np.asarray(getattr(joint, "axis", np.zeros(3)), dtype=float),
+                int(model.parents[i]),
+                placement.rotation,
+                placement.translation,
+                float(inertia.mass),
+                inertia.lever,
+                inertia.inertia,
+            )
+        )
+    return _dynamics_core.DynamicsCore(
+        joints,
+        np.asarray(model.gravity.linear, dtype=float),
+        arm.lengths,
+        arm.stiffness,
+        arm.damping,
+        _S_HORNER,
+        _DS_HORNER,
+        _D2S_HORNER,
+        SERIES_THRESHOLD,
+    )
+
+
 class CurvatureDynamics:
     """The arm's dynamics in curvature coordinates q (one bending angle per segment).
 
     Args:
         arm: the soft arm (any number of segments).
+        compiled: evaluate M and h with the compiled core (default), or with NumPy around
+            Pinocchio's Python bindings (False; same results to round-off, ~3x slower).
 
     Attributes:
         arm: the arm the dynamics were built from.
@@ -76,9 +129,10 @@ class CurvatureDynamics:
         data: Pinocchio data used by this object's evaluations.
         mapping: the curvature-to-joint mapping m(q).
         urdf: the URDF text the model was built from.
+        compiled: whether the compiled core evaluates M and h.
     """
 
-    def __init__(self, arm: SoftArm) -> None:
+    def __init__(self, arm: SoftArm, *, compiled: bool = True) -> None:
         if not isinstance(arm, SoftArm):
             raise SoftMPCTypeError(f"arm must be a SoftArm, got {type(arm).__name__}")
         self.arm = arm
@@ -124,6 +178,13 @@ class CurvatureDynamics:
         self._constants = np.array([0.5, 0.0])
         self._zero = np.zeros(n)
         self._packed_rows = 4 * nxi
+        self.compiled = bool(compiled)
+        self._core = _compiled_core(self.model, arm) if self.compiled else None
+
+    def __reduce__(self) -> tuple[Any, tuple[SoftArm]]:
+        # Rebuilt from the arm on unpickling (Dask ships plants to workers): the compiled
+        # core holds C++ state that does not pickle.
+        return functools.partial(CurvatureDynamics, compiled=self.compiled), (self.arm,)
 
     # ---- the evaluation fast path (no validation: q, dq are float arrays of shape (n,)) --
 
@@ -184,6 +245,9 @@ class CurvatureDynamics:
 
         One CRBA for B(ξ) and one RNEA at ξ̈ = J̇ q̇ for Jᵀ RNEA = C q̇ + g (module docstring).
         """
+        if self._core is not None:
+            M_core, h_core = self._core.mass_matrix_and_bias(q, dq)
+            return (M_core if mass else None), (h_core if bias else None)
         rows, extra = self._rigid_terms(q, dq)
         J = self._jacobian
         Jt = J.T
@@ -196,7 +260,16 @@ class CurvatureDynamics:
         return M, h
 
     def _forward_unchecked(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """q̈ = M⁻¹ (τ − h) for unchecked float arrays (the integrators' right-hand side)."""
+        """q̈ = M⁻¹ (τ − h) for unchecked float arrays (the integrators' right-hand side).
+
+        Raises:
+            numpy.linalg.LinAlgError: M(q) is not positive definite (as the NumPy path).
+        """
+        if self._core is not None:
+            try:
+                return self._core.forward(q, dq, tau)
+            except ValueError as exc:
+                raise np.linalg.LinAlgError(f"{exc}, at q = {q.tolist()}") from exc
         M, h = self._evaluate(q, dq)
         return solve_positive_definite(M, tau - h)  # type: ignore[arg-type]
 

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from softmpc import _dynamics_core
 from softmpc.controllers.base import Controller, Reference
 from softmpc.dynamics import CurvatureDynamics
 from softmpc.errors import (
@@ -457,6 +458,9 @@ def simulate(
     # CurvatureDynamics' unchecked evaluation (one CRBA + one RNEA, no input validation):
     # the state is the loop's own float array, so checking it at every stage is wasted.
     forward_unchecked = getattr(dyn, "_forward_unchecked", None)
+    # Fixed DP5 without a tip force: whole control periods in the compiled core (one call
+    # per period; the same tableau and the same divergence check after every substep).
+    core = getattr(dyn, "_core", None) if integrator == "dp5" and force is None else None
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
         q, dq = x[:n], x[n:]
@@ -509,6 +513,8 @@ def simulate(
                 x, exponential_substeps = _advance_exponential(
                     rhs, jacobian, x, tk, dt, start_with, n
                 )
+            elif core is not None and h is not None:
+                x = _advance_compiled(core, x, tau_held, tk, h, substeps, n)
             else:
                 x = _advance(rhs, x, tk, dt, h, substeps, n)
         except SimulationDiverged as exc:
@@ -579,6 +585,24 @@ def _advance(
                 raise _diverged(tj + h, x, h, n, str(exc)) from exc
             _check_bounds(x, tj + h, h, n)
     return x
+
+
+def _advance_compiled(
+    core: _dynamics_core.DynamicsCore,
+    x: np.ndarray,
+    tau: np.ndarray,
+    t0: float,
+    h: float,
+    substeps: int,
+    n: int,
+) -> np.ndarray:
+    """:func:`_advance` with DP5 in the compiled core: one call per control period."""
+    y, status, failed = core.advance_dp5(x, tau, h, substeps, Q_BOUND, DQ_BOUND)
+    if status == _dynamics_core.NOT_POSITIVE_DEFINITE:
+        raise _diverged(t0 + (failed + 1) * h, y, h, n, "M(q) is not positive definite")
+    if status != _dynamics_core.OK:
+        raise _diverged(t0 + (failed + 1) * h, y, h, n, None)
+    return y
 
 
 _MAX_EXPRB_SUBSTEPS = 4096

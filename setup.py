@@ -1,0 +1,51 @@
+"""Build of softmpc's compiled dynamics core (softmpc/_dynamics_core.cpp); the rest of the
+project's metadata is in pyproject.toml.
+
+The core includes Pinocchio's C++ headers (its crba and rnea templates; nothing is linked),
+with Eigen and Boost's headers, all from PyPI packages that pyproject.toml's
+[build-system] installs: libpinocchio, cmeel-eigen and cmeel-boost (cmeel's packages keep
+their headers under <site-packages>/cmeel.prefix/include).
+"""
+
+from __future__ import annotations
+
+from importlib.metadata import PackageNotFoundError, distribution
+
+from pybind11.setup_helpers import Pybind11Extension, build_ext
+from setuptools import setup
+
+
+def _include(package: str, subdirectory: str = "") -> str:
+    """The cmeel include folder that `package` installed (a clear error if it did not)."""
+    try:
+        path = distribution(package).locate_file(f"cmeel.prefix/include/{subdirectory}")
+    except PackageNotFoundError as exc:
+        raise RuntimeError(
+            f"building softmpc's dynamics core needs the PyPI package {package} "
+            "(a build requirement in pyproject.toml)"
+        ) from exc
+    return str(path)
+
+
+core = Pybind11Extension(
+    "softmpc._dynamics_core",
+    ["softmpc/_dynamics_core.cpp"],
+    include_dirs=[
+        _include("libpinocchio"),
+        _include("cmeel-eigen", "eigen3"),
+        _include("cmeel-boost"),
+    ],
+    # Pinocchio's joint variant has more alternatives than Boost.MPL's default limits;
+    # these are the definitions Pinocchio's own CMake exports to its users.
+    define_macros=[
+        ("BOOST_MPL_LIMIT_LIST_SIZE", "30"),
+        ("BOOST_MPL_LIMIT_VECTOR_SIZE", "30"),
+        ("BOOST_MPL_CFG_NO_PREPROCESSED_HEADERS", None),
+        ("BOOST_FUSION_INVOKE_MAX_ARITY", "12"),
+        ("NDEBUG", None),
+    ],
+    cxx_std=17,
+    extra_compile_args=["-O2", "-g0"],
+)
+
+setup(ext_modules=[core], cmdclass={"build_ext": build_ext})

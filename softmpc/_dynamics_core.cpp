@@ -1,0 +1,302 @@
+// The compiled counterpart of softmpc/dynamics.py's evaluation fast path (issue 7).
+//
+// CurvatureDynamics pulls Pinocchio's rigid dynamics back into curvature space (eq. (2)):
+//
+//     M(q) = Jᵀ B(ξ) J                         B from CRBA
+//     h(q, q̇) = Jᵀ RNEA(ξ, J q̇, J̇ q̇) + D q̇ + K q
+//
+// with ξ = m(q) of eqs. (4)-(5). In Python every evaluation pays NumPy's per-call overhead
+// around Pinocchio's two ~1 µs calls; this file does the same arithmetic in one C++ call,
+// through Pinocchio's own C++ crba and rnea (header-only templates, nothing linked).
+//
+// The rigid model is not re-derived here: it is rebuilt joint by joint from the Pinocchio
+// model that dynamics.py loaded from the generated URDF (joint types, axes, placements,
+// inertias and gravity are passed in), so both paths evaluate the same robot. The
+// half-sinc series coefficients and threshold come from softmpc.kinematics for the same
+// reason. tests/test_dynamics_core.py checks every entry point against the Python path.
+//
+// Also here: advance_dp5, a whole control period of fixed Dormand-Prince 5 substeps with a
+// held input (the simulate loop's inner loop, softmpc/integrators.py's tableau), with the
+// divergence check of softmpc/simulation.py after every substep.
+
+#include <pybind11/eigen.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <tuple>
+#include <vector>
+
+#include <Eigen/Cholesky>
+#include <Eigen/Core>
+
+#include "pinocchio/algorithm/crba.hpp"
+#include "pinocchio/algorithm/rnea.hpp"
+#include "pinocchio/multibody.hpp"
+
+namespace py = pybind11;
+
+namespace {
+
+using Vector = Eigen::VectorXd;
+using Matrix = Eigen::MatrixXd;
+using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+constexpr int kJointsPerSegment = 4;  // R P P R per segment (softmpc.mapping)
+
+// Status codes of advance_dp5 (softmpc/simulation.py turns them into SimulationDiverged).
+constexpr int kOk = 0;
+constexpr int kOutOfRange = 1;       // non-finite state, or |q| or |q̇| beyond the bounds
+constexpr int kNotPositiveDefinite = 2;  // M(q) not positive definite at a stage
+
+// The Dormand-Prince 5(4) tableau, fifth-order solution (softmpc/integrators.py).
+constexpr double kC2 = 1.0 / 5.0, kC3 = 3.0 / 10.0, kC4 = 4.0 / 5.0, kC5 = 8.0 / 9.0;
+constexpr double kA21 = 1.0 / 5.0;
+constexpr double kA31 = 3.0 / 40.0, kA32 = 9.0 / 40.0;
+constexpr double kA41 = 44.0 / 45.0, kA42 = -56.0 / 15.0, kA43 = 32.0 / 9.0;
+constexpr double kA51 = 19372.0 / 6561.0, kA52 = -25360.0 / 2187.0, kA53 = 64448.0 / 6561.0,
+                 kA54 = -212.0 / 729.0;
+constexpr double kA61 = 9017.0 / 3168.0, kA62 = -355.0 / 33.0, kA63 = 46732.0 / 5247.0,
+                 kA64 = 49.0 / 176.0, kA65 = -5103.0 / 18656.0;
+constexpr double kB1 = 35.0 / 384.0, kB3 = 500.0 / 1113.0, kB4 = 125.0 / 192.0,
+                 kB5 = -2187.0 / 6784.0, kB6 = 11.0 / 84.0;
+
+double horner(const std::vector<double>& coefficients, double u) {
+  double result = coefficients.front();
+  for (std::size_t i = 1; i < coefficients.size(); ++i) result = result * u + coefficients[i];
+  return result;
+}
+
+pinocchio::JointModel make_joint(const std::string& kind, const Eigen::Vector3d& axis) {
+  if (kind == "JointModelRevoluteUnaligned") return pinocchio::JointModelRevoluteUnaligned(axis);
+  if (kind == "JointModelPrismaticUnaligned") return pinocchio::JointModelPrismaticUnaligned(axis);
+  if (kind == "JointModelRX") return pinocchio::JointModelRX();
+  if (kind == "JointModelRY") return pinocchio::JointModelRY();
+  if (kind == "JointModelRZ") return pinocchio::JointModelRZ();
+  if (kind == "JointModelPX") return pinocchio::JointModelPX();
+  if (kind == "JointModelPY") return pinocchio::JointModelPY();
+  if (kind == "JointModelPZ") return pinocchio::JointModelPZ();
+  throw std::invalid_argument("joint type must be a 1-DOF revolute or prismatic joint, got " +
+                              kind);
+}
+
+const double* vector_data(const Array& value, py::ssize_t size, const char* name) {
+  if (value.ndim() != 1 || value.shape(0) != size)
+    throw std::invalid_argument(std::string(name) + " must have shape (" +
+                                std::to_string(size) + ",)");
+  return value.data();
+}
+
+class DynamicsCore {
+ public:
+  // joints: (type name, axis, parent index, placement rotation, placement translation,
+  //          mass, lever, rotational inertia) per joint of the rigid model, in order.
+  using JointSpec = std::tuple<std::string, Eigen::Vector3d, int, Eigen::Matrix3d,
+                               Eigen::Vector3d, double, Eigen::Vector3d, Eigen::Matrix3d>;
+
+  DynamicsCore(const std::vector<JointSpec>& joints, const Eigen::Vector3d& gravity,
+               const Vector& lengths, const Vector& stiffness, const Vector& damping,
+               std::vector<double> s_series, std::vector<double> ds_series,
+               std::vector<double> d2s_series, double series_threshold)
+      : n_(static_cast<int>(lengths.size())),
+        lengths_(lengths),
+        stiffness_(stiffness),
+        damping_(damping),
+        s_series_(std::move(s_series)),
+        ds_series_(std::move(ds_series)),
+        d2s_series_(std::move(d2s_series)),
+        threshold_(series_threshold) {
+    if (static_cast<int>(joints.size()) != kJointsPerSegment * n_)
+      throw std::invalid_argument("the rigid model must have 4 joints per segment, got " +
+                                  std::to_string(joints.size()) + " joints for " +
+                                  std::to_string(n_) + " segments");
+    for (const auto& [kind, axis, parent, rotation, translation, mass, lever, inertia] :
+         joints) {
+      const auto id = model_.addJoint(static_cast<pinocchio::JointIndex>(parent),
+                                      make_joint(kind, axis), pinocchio::SE3(rotation, translation),
+                                      kind + "_" + std::to_string(model_.njoints));
+      model_.appendBodyToJoint(id, pinocchio::Inertia(mass, lever, inertia));
+    }
+    model_.gravity.linear(gravity);
+    data_ = pinocchio::Data(model_);
+    const int nxi = kJointsPerSegment * n_;
+    xi_.setZero(nxi);
+    dxi_.setZero(nxi);
+    acc_.setZero(nxi);
+    jacobian_.setZero(nxi, n_);
+    projected_.setZero(nxi, n_);
+    mass_.setZero(n_, n_);
+    bias_.setZero(n_);
+    rhs_.setZero(n_);
+    for (int i = 0; i < 7; ++i) stage_[i].setZero(2 * n_);
+  }
+
+  int n() const { return n_; }
+
+  // M(q) into mass_, h(q, q̇) into bias_. Eqs. (4)-(5) and the module comment's pull-back.
+  void evaluate(const double* q, const double* dq) {
+    for (int i = 0; i < n_; ++i) {
+      double s, ds, d2s;
+      half_sinc(q[i], s, ds, d2s);
+      const double L = lengths_[i];
+      const int r = kJointsPerSegment * i;
+      const double chord = L * s, slope = L * ds, curvature = L * d2s * dq[i] * dq[i];
+      xi_.segment<4>(r) << 0.5 * q[i], chord, chord, 0.5 * q[i];
+      jacobian_(r, i) = 0.5;
+      jacobian_(r + 1, i) = slope;
+      jacobian_(r + 2, i) = slope;
+      jacobian_(r + 3, i) = 0.5;
+      dxi_.segment<4>(r) << 0.5 * dq[i], slope * dq[i], slope * dq[i], 0.5 * dq[i];
+      acc_.segment<4>(r) << 0.0, curvature, curvature, 0.0;
+    }
+    pinocchio::crba(model_, data_, xi_);
+    // crba fills the upper triangle; only that triangle is read below (selfadjointView).
+    projected_.noalias() = data_.M.selfadjointView<Eigen::Upper>() * jacobian_;
+    mass_.noalias() = jacobian_.transpose() * projected_;
+    pinocchio::rnea(model_, data_, xi_, dxi_, acc_);
+    bias_.noalias() = jacobian_.transpose() * data_.tau;
+    for (int i = 0; i < n_; ++i) bias_[i] += damping_[i] * dq[i] + stiffness_[i] * q[i];
+  }
+
+  // q̈ = M⁻¹ (τ − h) into out; false if M is not positive definite (or not finite).
+  bool forward(const double* q, const double* dq, const double* tau, double* out) {
+    evaluate(q, dq);
+    for (int i = 0; i < n_; ++i) rhs_[i] = tau[i] - bias_[i];
+    cholesky_.compute(mass_);
+    if (cholesky_.info() != Eigen::Success) return false;
+    Eigen::Map<Vector>(out, n_) = cholesky_.solve(rhs_);
+    return true;
+  }
+
+  // ẋ = (q̇, q̈) at x = (q, q̇) under the held input.
+  bool state_derivative(const Vector& x, const double* tau, Vector& dx) {
+    dx.head(n_) = x.tail(n_);
+    return forward(x.data(), x.data() + n_, tau, dx.data() + n_);
+  }
+
+  // `substeps` fixed DP5 steps of size h from x (in place) with τ held. Returns (status,
+  // index of the failing substep or -1); on failure x holds the state of the failure: the
+  // state after the substep for kOutOfRange, before it for kNotPositiveDefinite.
+  std::pair<int, int> advance_dp5(double* state, const double* tau, double h, int substeps,
+                                  double q_bound, double dq_bound) {
+    Eigen::Map<Vector> x(state, 2 * n_);
+    Vector& y = stage_[6];
+    auto& k = stage_;
+    for (int j = 0; j < substeps; ++j) {
+      bool ok = state_derivative(x, tau, k[0]);
+      y = x + (h * kA21) * k[0];
+      ok = ok && state_derivative(y, tau, k[1]);
+      y = x + h * (kA31 * k[0] + kA32 * k[1]);
+      ok = ok && state_derivative(y, tau, k[2]);
+      y = x + h * (kA41 * k[0] + kA42 * k[1] + kA43 * k[2]);
+      ok = ok && state_derivative(y, tau, k[3]);
+      y = x + h * (kA51 * k[0] + kA52 * k[1] + kA53 * k[2] + kA54 * k[3]);
+      ok = ok && state_derivative(y, tau, k[4]);
+      y = x + h * (kA61 * k[0] + kA62 * k[1] + kA63 * k[2] + kA64 * k[3] + kA65 * k[4]);
+      ok = ok && state_derivative(y, tau, k[5]);
+      if (!ok) return {kNotPositiveDefinite, j};
+      x += h * (kB1 * k[0] + kB3 * k[2] + kB4 * k[3] + kB5 * k[4] + kB6 * k[5]);
+      // Written so that NaN fails the test too (softmpc.simulation._check_bounds).
+      if (!(x.head(n_).cwiseAbs().maxCoeff() <= q_bound &&
+            x.tail(n_).cwiseAbs().maxCoeff() <= dq_bound))
+        return {kOutOfRange, j};
+    }
+    return {kOk, -1};
+  }
+
+  const Matrix& mass() const { return mass_; }
+  const Vector& bias() const { return bias_; }
+
+ private:
+  // s(q) = sin(q/2)/q and its first two derivatives (softmpc.kinematics.half_sinc).
+  void half_sinc(double q, double& s, double& ds, double& d2s) const {
+    if (-threshold_ < q && q < threshold_) {
+      const double u = q * q;
+      s = horner(s_series_, u);
+      ds = q * horner(ds_series_, u);
+      d2s = horner(d2s_series_, u);
+      return;
+    }
+    const double sn = std::sin(0.5 * q), cs = std::cos(0.5 * q);
+    s = sn / q;
+    ds = cs / (2.0 * q) - sn / (q * q);
+    d2s = -sn / (4.0 * q) - cs / (q * q) + 2.0 * sn / (q * q * q);
+  }
+
+  int n_;
+  Vector lengths_, stiffness_, damping_;
+  std::vector<double> s_series_, ds_series_, d2s_series_;
+  double threshold_;
+  pinocchio::Model model_;
+  pinocchio::Data data_;
+  Vector xi_, dxi_, acc_, bias_, rhs_;
+  Matrix jacobian_, projected_, mass_;
+  Eigen::LLT<Matrix> cholesky_;
+  Vector stage_[7];
+};
+
+}  // namespace
+
+PYBIND11_MODULE(_dynamics_core, module) {
+  module.doc() =
+      "Compiled evaluation of CurvatureDynamics (see softmpc/_dynamics_core.cpp); used "
+      "through softmpc.dynamics.CurvatureDynamics, not directly.";
+  module.attr("OK") = kOk;
+  module.attr("OUT_OF_RANGE") = kOutOfRange;
+  module.attr("NOT_POSITIVE_DEFINITE") = kNotPositiveDefinite;
+  py::class_<DynamicsCore>(module, "DynamicsCore")
+      .def(py::init<const std::vector<DynamicsCore::JointSpec>&, const Eigen::Vector3d&,
+                    const Vector&, const Vector&, const Vector&, std::vector<double>,
+                    std::vector<double>, std::vector<double>, double>(),
+           py::arg("joints"), py::arg("gravity"), py::arg("lengths"), py::arg("stiffness"),
+           py::arg("damping"), py::arg("s_series"), py::arg("ds_series"),
+           py::arg("d2s_series"), py::arg("series_threshold"))
+      .def_property_readonly("n", &DynamicsCore::n)
+      .def(
+          "mass_matrix_and_bias",
+          [](DynamicsCore& core, const Array& q, const Array& dq) {
+            const auto n = core.n();
+            core.evaluate(vector_data(q, n, "q"), vector_data(dq, n, "dq"));
+            py::array_t<double> mass({n, n});
+            Eigen::Map<Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+                mass.mutable_data(), n, n) = core.mass();
+            py::array_t<double> bias(n);
+            Eigen::Map<Vector>(bias.mutable_data(), n) = core.bias();
+            return py::make_tuple(mass, bias);
+          },
+          py::arg("q"), py::arg("dq"), "(M(q), h(q, q̇)) for float vectors of shape (n,).")
+      .def(
+          "forward",
+          [](DynamicsCore& core, const Array& q, const Array& dq, const Array& tau) {
+            const auto n = core.n();
+            py::array_t<double> out(n);
+            if (!core.forward(vector_data(q, n, "q"), vector_data(dq, n, "dq"),
+                              vector_data(tau, n, "tau"), out.mutable_data()))
+              throw std::domain_error("M(q) is not positive definite");
+            return out;
+          },
+          py::arg("q"), py::arg("dq"), py::arg("tau"),
+          "q̈ = M⁻¹ (τ − h); numpy.linalg.LinAlgError-like ValueError if M is not PD.")
+      .def(
+          "advance_dp5",
+          [](DynamicsCore& core, const Array& x, const Array& tau, double h, int substeps,
+             double q_bound, double dq_bound) {
+            const auto n = core.n();
+            py::array_t<double> out(2 * n);
+            std::copy_n(vector_data(x, 2 * n, "x"), 2 * n, out.mutable_data());
+            const double* tau_data = vector_data(tau, n, "tau");
+            double* state = out.mutable_data();
+            std::pair<int, int> result;
+            {
+              py::gil_scoped_release release;
+              result = core.advance_dp5(state, tau_data, h, substeps, q_bound, dq_bound);
+            }
+            return py::make_tuple(out, result.first, result.second);
+          },
+          py::arg("x"), py::arg("tau"), py::arg("h"), py::arg("substeps"), py::arg("q_bound"),
+          py::arg("dq_bound"),
+          "(x, status, substep): `substeps` DP5 steps of size h with τ held (see the source).");
+}

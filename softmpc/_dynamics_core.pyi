@@ -1,0 +1,49 @@
+# Type stub of the compiled core (softmpc/_dynamics_core.cpp).
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+OK: int
+OUT_OF_RANGE: int
+NOT_POSITIVE_DEFINITE: int
+
+_JointSpec = tuple[
+    str,
+    npt.ArrayLike,
+    int,
+    npt.ArrayLike,
+    npt.ArrayLike,
+    float,
+    npt.ArrayLike,
+    npt.ArrayLike,
+]
+
+class DynamicsCore:
+    def __init__(
+        self,
+        joints: Sequence[_JointSpec],
+        gravity: npt.ArrayLike,
+        lengths: npt.ArrayLike,
+        stiffness: npt.ArrayLike,
+        damping: npt.ArrayLike,
+        s_series: Sequence[float],
+        ds_series: Sequence[float],
+        d2s_series: Sequence[float],
+        series_threshold: float,
+    ) -> None: ...
+    @property
+    def n(self) -> int: ...
+    def mass_matrix_and_bias(
+        self, q: npt.ArrayLike, dq: npt.ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+    def forward(self, q: npt.ArrayLike, dq: npt.ArrayLike, tau: npt.ArrayLike) -> np.ndarray: ...
+    def advance_dp5(
+        self,
+        x: npt.ArrayLike,
+        tau: npt.ArrayLike,
+        h: float,
+        substeps: int,
+        q_bound: float,
+        dq_bound: float,
+    ) -> tuple[np.ndarray, int, int]: ...
