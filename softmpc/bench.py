@@ -19,6 +19,9 @@ What is measured (issue 7):
   :func:`simulate`, as a real-time factor (simulated s per wall s), with its default
   physics step, and the accuracy criterion of the simulation: the largest tip distance
   between that run and one at a 4x finer physics step;
+* ``numpy_path``: ``forward`` (2 segments) and the 3 s ramp again with
+  ``CurvatureDynamics(arm, compiled=False)``, the NumPy implementation around Pinocchio's
+  Python bindings, as the before-figure of the compiled core in the same run;
 * ``baseline``: the same arm's forward dynamics as a lambdified SymPy closed form
   (:mod:`softmpc.bench_baseline`), and the ratio of its time per evaluation to softmpc's;
 * ``sweep`` (optional): :func:`softmpc.sweep.benchmark_throughput`, serial vs a 2-worker
@@ -244,15 +247,18 @@ def _tip_distance(a: np.ndarray, b: np.ndarray) -> float:
     return float(np.max(np.linalg.norm(a - b, axis=1)))
 
 
-def bench_scenario(settings: BenchSettings, integrator: str = "dp5") -> dict[str, Any]:
+def bench_scenario(
+    settings: BenchSettings, integrator: str = "dp5", compiled: bool = True
+) -> dict[str, Any]:
     """The paper's ramp with the MPC at simulate()'s defaults: real-time factor and accuracy.
 
     The accuracy is the criterion of the simulation's convergence study: the largest tip
     distance between the default run and one at a 4x finer physics step, over
     ``accuracy_time`` seconds. ``integrator`` is simulate()'s option ("dp5", the default,
-    or "exprb43", whose coarsest substep is the control period).
+    or "exprb43", whose coarsest substep is the control period); ``compiled`` is
+    CurvatureDynamics' (False: the NumPy path, timed only, without the accuracy check).
     """
-    dyn = CurvatureDynamics(PAPER_ARM)
+    dyn = CurvatureDynamics(PAPER_ARM, compiled=compiled)
 
     def run(t_final: float, physics_dt: float | None = None) -> Any:
         return simulate(
@@ -273,12 +279,7 @@ def bench_scenario(settings: BenchSettings, integrator: str = "dp5") -> dict[str
         cpus.append(time.process_time() - cpu)
     wall = float(np.median(walls))
     physics_dt = result.physics_dt
-    if settings.accuracy_time == settings.scenario_time:
-        coarse_tip = result.tip
-    else:
-        coarse_tip = run(settings.accuracy_time).tip
-    fine = run(settings.accuracy_time, None if physics_dt is None else physics_dt / 4)
-    return {
+    timing = {
         "t_final_s": settings.scenario_time,
         "wall_s": wall,
         "wall_runs_s": walls,
@@ -287,10 +288,30 @@ def bench_scenario(settings: BenchSettings, integrator: str = "dp5") -> dict[str
         "real_time_factor_cpu": settings.scenario_time / float(np.median(cpus)),
         "physics_dt_s": physics_dt,
         "integrator": result.integrator,
+        "compiled": compiled,
         "controller_time_median_s": float(np.median(result.controller_time)),
+    }
+    if not compiled:
+        return timing
+    if settings.accuracy_time == settings.scenario_time:
+        coarse_tip = result.tip
+    else:
+        coarse_tip = run(settings.accuracy_time).tip
+    fine = run(settings.accuracy_time, None if physics_dt is None else physics_dt / 4)
+    return {
+        **timing,
         "accuracy_window_s": settings.accuracy_time,
         "tip_distance_to_4x_finer_m": _tip_distance(coarse_tip, fine.tip),
     }
+
+
+def bench_numpy_path(settings: BenchSettings) -> dict[str, Any]:
+    """The before-figures: forward and the 3 s ramp with ``compiled=False`` (NumPy path)."""
+    dyn = CurvatureDynamics(PAPER_ARM, compiled=False)
+    q, dq, tau = _state(dyn.n)
+    forward = time_call(lambda: dyn.forward(q, dq, tau), settings.repeats, settings.min_loop_time)
+    one_run = BenchSettings(**{**settings.__dict__, "scenario_repeats": 1})
+    return {"forward": forward, "scenario": bench_scenario(one_run, compiled=False)}
 
 
 def bench_baseline(settings: BenchSettings, softmpc_forward_s: float) -> dict[str, Any]:
@@ -447,7 +468,8 @@ def run_benchmarks(
 
     Returns:
         A JSON-ready dict: ``machine``, ``settings``, ``pinocchio``, ``dynamics``,
-        ``controllers``, ``scenario``, ``baseline``, optionally ``sweep``, ``targets``
+        ``controllers``, ``scenario``, ``scenario_exprb43``, ``numpy_path``, ``baseline``,
+        optionally ``sweep``, ``targets``
         and ``total_wall_s``.
     """
     settings = settings or BenchSettings()
@@ -464,6 +486,8 @@ def run_benchmarks(
     results["scenario"] = bench_scenario(settings)
     say("scenario (integrator='exprb43')")
     results["scenario_exprb43"] = bench_scenario(settings, "exprb43")
+    say("NumPy path (compiled=False)")
+    results["numpy_path"] = bench_numpy_path(settings)
     say("baseline")
     results["baseline"] = bench_baseline(settings, _forward_s(results, 2))
     if settings.sweep:
@@ -516,6 +540,14 @@ def format_table(results: dict[str, Any]) -> str:
             f"{1e6 * s['tip_distance_to_4x_finer_m']:.3g} µm | over the first "
             f"{s['accuracy_window_s']:g} s |",
         ]
+    before = results["numpy_path"]
+    lines += [
+        f"| forward, 2 segments, compiled=False | {_us(before['forward']['median_s'])} µs | "
+        "the NumPy path: before the compiled core |",
+        f"| {before['scenario']['t_final_s']:g} s MPC ramp (default), compiled=False | "
+        f"{before['scenario']['wall_s']:.3f} s | real-time factor "
+        f"{before['scenario']['real_time_factor']:.3g}x: before the compiled core |",
+    ]
     b = results["baseline"]
     lines += [
         f"| SymPy closed form, forward | {_us(b['forward']['median_s'])} µs | lambdified with "

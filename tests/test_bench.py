@@ -83,6 +83,7 @@ def test_bench_result_has_every_part(results: dict[str, Any]) -> None:
         "controllers",
         "scenario",
         "scenario_exprb43",
+        "numpy_path",
         "baseline",
         "targets",
         "total_wall_s",
@@ -106,6 +107,11 @@ def test_bench_result_has_every_part(results: dict[str, Any]) -> None:
     assert exponential["integrator"] == "exprb43"
     assert exponential["physics_dt_s"] == pytest.approx(1e-3)  # coarsest substep: the period
     assert 0.0 <= exponential["tip_distance_to_4x_finer_m"] < 1e-6
+    before = results["numpy_path"]
+    assert before["forward"]["median_s"] > 0.0
+    assert before["scenario"]["compiled"] is False
+    assert scenario["compiled"] is True
+    assert before["scenario"]["physics_dt_s"] == scenario["physics_dt_s"]  # the same run
     assert results["machine"]["nproc"] >= 1
 
 
@@ -146,7 +152,8 @@ def test_json_is_valid_and_round_trips(results: dict[str, Any], tmp_path: Path) 
 
 def test_table_shows_every_figure_and_target(results: dict[str, Any]) -> None:
     table = format_table(results)
-    for label in ("Pinocchio crba + rnea", "forward, 8 segments", "AnalyticMPC step", "SymPy"):
+    labels = ("Pinocchio crba + rnea", "forward, 8 segments", "AnalyticMPC step", "SymPy")
+    for label in (*labels, "compiled=False"):
         assert label in table
     for target in results["targets"]:
         assert target["name"] in table
