@@ -95,6 +95,10 @@ def as_real(value: object, name: str) -> float:
         SoftMPCTypeError: the value is not a real number (strings such as ``"67 mm"`` too).
         NonFiniteError: the value is NaN or infinite.
     """
+    if type(value) is float:  # the common case, without the ABC check (the control loop)
+        if not math.isfinite(value):
+            raise NonFiniteError(f"{name} must be finite, got {value}")
+        return value
     if isinstance(value, bool) or not isinstance(value, numbers.Real):
         if isinstance(value, np.ndarray) and value.shape == ():
             value = value.item()

@@ -94,7 +94,6 @@ class AnalyticMPC:
         self._input_hessian = self.psi_tau.T @ self.psi_tau  # R = Ψ_τᵀΨ_τ, (mn, mn)
         # R H = R (1_m ⊗ I_n) h: the column sums of R's block columns.
         self._input_bias = self._input_hessian @ np.kron(np.ones((m, 1)), np.eye(n))
-        self._block_index = np.arange(m)
         self.last_objective: float | None = None
         self._last_state: tuple[np.ndarray, np.ndarray] | None = None
 
@@ -103,9 +102,10 @@ class AnalyticMPC:
     def _block_mass(self, M: np.ndarray) -> np.ndarray:
         """𝕄 = blockdiag(M, …, M), shape (mn, mn)."""
         m, n = self.prediction.control_horizon, self.n
-        block = np.zeros((m, n, m, n))
-        block[self._block_index, :, self._block_index, :] = M
-        return block.reshape(m * n, m * n)
+        block = np.zeros((m * n, m * n))
+        for i in range(0, m * n, n):  # m slice assignments: cheaper than one fancy index
+            block[i : i + n, i : i + n] = M
+        return block
 
     def _reduced_hessian(self, M: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """P' = Δt⁴ AᵀWA + 𝕄 R 𝕄 (so that P = 𝐌 P' 𝐌, eq. 21) and 𝕄."""

@@ -130,9 +130,9 @@ def reference_samples(
     Raises:
         ControllerError: the reference returned a value of the wrong shape or non-finite.
     """
-    times = t + dt * np.arange(1, horizon + 1)
+    times = [t + dt * j for j in range(1, horizon + 1)]  # floats: no NumPy scalar per call
     try:
-        rows = np.array([reference(float(tj)) for tj in times], dtype=float)
+        rows = np.array([reference(tj) for tj in times], dtype=float)
     except (TypeError, ValueError):
         rows = np.empty(0)  # ragged or non-numeric: the per-sample check below names it
     if rows.shape == (horizon, n) and np.isfinite(rows).all():
@@ -142,7 +142,7 @@ def reference_samples(
             as_vector(reference(float(tj)), "reference(t)", n)
         except (ShapeError, NonFiniteError, SoftMPCTypeError) as exc:
             raise ControllerError(f"reference at t = {tj:.6g} s: {exc}") from exc
-    raise ControllerError(f"reference returned inconsistent values over t = {times.tolist()} s")
+    raise ControllerError(f"reference returned inconsistent values over t = {times} s")
 
 
 def _horizons(horizon: int, control_horizon: int) -> tuple[int, int]:
