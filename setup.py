@@ -45,7 +45,9 @@ core = Pybind11Extension(
         ("NDEBUG", None),
     ],
     cxx_std=17,
-    extra_compile_args=["-O2", "-g0"],
+    # -O3, portable (no -march): Pinocchio's crba runs 2x faster here than at -O2 (0.44 vs
+    # 0.94 us for the paper's 8-joint chain); rnea ~10 % faster.
+    extra_compile_args=["-O3", "-g0"],
 )
 
 setup(ext_modules=[core], cmdclass={"build_ext": build_ext})
