@@ -17,14 +17,23 @@
 //
 // Also here: advance_dp5, a whole control period of fixed Dormand-Prince 5 substeps with a
 // held input (the simulate loop's inner loop, softmpc/integrators.py's tableau), with the
-// divergence check of softmpc/simulation.py after every substep.
+// divergence check of softmpc/simulation.py after every substep; and advance_exprb43, a
+// whole control period of the exponential Rosenbrock method exprb43 with the error control
+// of softmpc/simulation.py's _advance_exponential (substeps doubled until every substep's
+// error estimate of q is within the tolerance), the same step as softmpc/integrators.py's
+// exponential_rosenbrock4_step with finite_difference_jacobian and phi_functions. The
+// module's phi_functions exposes its φ matrices, both routes, for the tests
+// (tests/test_exprb43_compiled.py checks all of it against the Python path).
 
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <algorithm>
 #include <cmath>
+#include <complex>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <tuple>
@@ -32,6 +41,8 @@
 
 #include <Eigen/Cholesky>
 #include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
 
 #include "pinocchio/algorithm/crba.hpp"
 #include "pinocchio/algorithm/rnea.hpp"
@@ -43,6 +54,9 @@ namespace {
 
 using Vector = Eigen::VectorXd;
 using Matrix = Eigen::MatrixXd;
+using Complex = std::complex<double>;
+using ComplexMatrix = Eigen::MatrixXcd;
+using ComplexVector = Eigen::VectorXcd;
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
 constexpr int kJointsPerSegment = 4;  // R P P R per segment (softmpc.mapping)
@@ -51,6 +65,7 @@ constexpr int kJointsPerSegment = 4;  // R P P R per segment (softmpc.mapping)
 constexpr int kOk = 0;
 constexpr int kOutOfRange = 1;       // non-finite state, or |q| or |q̇| beyond the bounds
 constexpr int kNotPositiveDefinite = 2;  // M(q) not positive definite at a stage
+constexpr int kAboveTolerance = 3;  // advance_exprb43: still above tolerance at max substeps
 
 // The Dormand-Prince 5(4) tableau, fifth-order solution (softmpc/integrators.py).
 constexpr double kC2 = 1.0 / 5.0, kC3 = 3.0 / 10.0, kC4 = 4.0 / 5.0, kC5 = 8.0 / 9.0;
@@ -63,6 +78,43 @@ constexpr double kA61 = 9017.0 / 3168.0, kA62 = -355.0 / 33.0, kA63 = 46732.0 / 
                  kA64 = 49.0 / 176.0, kA65 = -5103.0 / 18656.0;
 constexpr double kB1 = 35.0 / 384.0, kB3 = 500.0 / 1113.0, kB4 = 125.0 / 192.0,
                  kB5 = -2187.0 / 6784.0, kB6 = 11.0 / 84.0;
+
+// exprb43's constants (softmpc/integrators.py): φ0..φ4 blocks of the augmented matrix, its
+// Taylor exponential, the eigenvector-condition switch and the scalar series radius.
+constexpr int kPhiBlocks = 5;
+constexpr int kTaylorDegree = 12;
+constexpr double kTaylorNorm = 0.25;
+constexpr double kEigenvectorCondition = 1e6;
+constexpr double kSeriesRadius = 0.5;
+constexpr double kRelativeStep = 1.5e-8;  // finite_difference_jacobian's default
+
+double inverse_factorial(int k) {
+  double value = 1.0;
+  for (int i = 2; i <= k; ++i) value *= i;
+  return 1.0 / value;
+}
+
+// φ1(z), φ3(z), φ4(z) of one complex z (softmpc.integrators._phi_scalars, term for term).
+void phi_scalars(Complex z, Complex& p1, Complex& p3, Complex& p4) {
+  if (std::abs(z) < kSeriesRadius) {
+    Complex p = inverse_factorial(20);
+    for (int j = 15; j >= 0; --j) p = p * z + inverse_factorial(4 + j);
+    p4 = p;
+    p3 = z * p4 + inverse_factorial(3);
+    p1 = z * (z * p3 + 0.5) + 1.0;
+    return;
+  }
+  p1 = (std::exp(z) - 1.0) / z;
+  p3 = ((p1 - 1.0) / z - 0.5) / z;
+  p4 = (p3 - inverse_factorial(3)) / z;
+}
+
+// |x_i| <= bound for every entry (false for NaN, unlike a maxCoeff that may skip it).
+bool all_within(const Eigen::Ref<const Vector>& x, double bound) {
+  for (Eigen::Index i = 0; i < x.size(); ++i)
+    if (!(std::abs(x[i]) <= bound)) return false;
+  return true;
+}
 
 double horner(const std::vector<double>& coefficients, double u) {
   double result = coefficients.front();
@@ -89,6 +141,83 @@ const double* vector_data(const Array& value, py::ssize_t size, const char* name
                                 std::to_string(size) + ",)");
   return value.data();
 }
+
+// φ1(hA/2), φ1(hA), φ3(hA), φ4(hA) of a real square matrix A, exprb43's matrices
+// (softmpc.integrators.phi_functions, route for route).
+struct PhiFunctions {
+  Matrix half_phi1, phi1, phi3, phi4;
+  bool augmented = false;  // whether the last compute() took the augmented route
+
+  // By the eigendecomposition when its eigenvectors are well conditioned (and not
+  // `force_augmented`), else by the augmented matrix exponential.
+  void compute(const Matrix& A, double h, bool force_augmented = false) {
+    const int d = static_cast<int>(A.rows());
+    augmented = false;
+    if (!A.allFinite()) {  // NaN φ's: the step's state is NaN and fails the range check
+      for (Matrix* m : {&half_phi1, &phi1, &phi3, &phi4})
+        m->setConstant(d, d, std::numeric_limits<double>::quiet_NaN());
+      return;
+    }
+    if (!force_augmented) eigen_.compute(A, true);
+    if (!force_augmented && eigen_.info() == Eigen::Success) {
+      const ComplexMatrix V = eigen_.eigenvectors();
+      const ComplexVector& lambda = eigen_.eigenvalues();
+      lu_.compute(V);
+      const ComplexMatrix V_inv = lu_.inverse();
+      const double condition = V.cwiseAbs().colwise().sum().maxCoeff() *
+                               V_inv.cwiseAbs().colwise().sum().maxCoeff();
+      if (V_inv.allFinite() && std::isfinite(condition) && condition < kEigenvectorCondition) {
+        ComplexVector s[4];
+        for (auto& v : s) v.resize(d);
+        int j = 0;
+        while (j < d) {
+          Complex unused3, unused4;
+          phi_scalars(0.5 * h * lambda[j], s[0][j], unused3, unused4);
+          phi_scalars(h * lambda[j], s[1][j], s[2][j], s[3][j]);
+          if (lambda[j].imag() != 0.0 && j + 1 < d) {  // the conjugate: conjugate φ's
+            for (auto& v : s) v[j + 1] = std::conj(v[j]);
+            j += 2;
+          } else {
+            j += 1;
+          }
+        }
+        Matrix* out[4] = {&half_phi1, &phi1, &phi3, &phi4};
+        for (int i = 0; i < 4; ++i) *out[i] = ((V * s[i].asDiagonal()) * V_inv).real();
+        return;
+      }
+    }
+    augmented = true;
+    by_augmented_exponential(A, h);
+  }
+
+  // softmpc.integrators._phi_by_augmented_exponential: the top block row of exp(Ã) with
+  // Ã = [[hA, I, 0, 0, 0], [0, 0, I, 0, 0], ..., 0] by scaling and squaring of a degree-12
+  // Taylor polynomial; exp(Ã/2) gives φ1(hA/2) on the way.
+  void by_augmented_exponential(const Matrix& A, double h) {
+    const int d = static_cast<int>(A.rows());
+    const int size = d * kPhiBlocks;
+    Matrix big = Matrix::Zero(size, size);
+    big.topLeftCorner(d, d) = h * A;
+    for (int k = 0; k < kPhiBlocks - 1; ++k)
+      big.block(d * k, d * (k + 1), d, d).setIdentity();
+    const double norm = big.cwiseAbs().colwise().sum().maxCoeff();
+    const int squarings =
+        std::max(1, static_cast<int>(std::ceil(std::log2(norm / kTaylorNorm))));
+    const Matrix scaled = big / std::ldexp(1.0, squarings);
+    const Matrix identity = Matrix::Identity(size, size);
+    Matrix expo = identity + scaled / kTaylorDegree;
+    for (int j = kTaylorDegree - 1; j > 0; --j) expo = identity + (scaled * expo) / j;
+    for (int i = 0; i < squarings - 1; ++i) expo = expo * expo;
+    half_phi1 = 2.0 * expo.block(0, d, d, d);
+    expo = expo * expo;
+    phi1 = expo.block(0, d, d, d);
+    phi3 = expo.block(0, 3 * d, d, d);
+    phi4 = expo.block(0, 4 * d, d, d);
+  }
+
+  Eigen::EigenSolver<Matrix> eigen_;
+  Eigen::PartialPivLU<ComplexMatrix> lu_;
+};
 
 class DynamicsCore {
  public:
@@ -132,6 +261,12 @@ class DynamicsCore {
     bias_.setZero(n_);
     rhs_.setZero(n_);
     for (int i = 0; i < 7; ++i) stage_[i].setZero(2 * n_);
+    const int d = 2 * n_;
+    for (Vector* v : {&fx_, &shifted_, &column_, &u2_, &u3_, &d2_, &d3_, &linear_, &error_,
+                      &step_start_, &next_})
+      v->setZero(d);
+    jac_.setZero(d, d);
+    stage_q_.setZero(n_);
   }
 
   int n() const { return n_; }
@@ -207,10 +342,100 @@ class DynamicsCore {
     return {kOk, -1};
   }
 
+  // One control period of exprb43 from x (in place) with τ held: `substeps` (at least 1)
+  // substeps of dt / substeps, doubled while a substep's error estimate of q exceeds
+  // `tolerance`, as softmpc.simulation._advance_exponential. Returns (status, substeps of
+  // the last pass, index of the failing substep or -1). On failure x holds the state the
+  // Python path reports: before the substep for kNotPositiveDefinite (and stage_q() the q
+  // at which M failed), after it for kOutOfRange and kAboveTolerance.
+  std::tuple<int, int, int> advance_exprb43(double* state, const double* tau, double dt,
+                                            int substeps, double tolerance, int max_substeps,
+                                            double q_bound, double dq_bound) {
+    Eigen::Map<Vector> x(state, 2 * n_);
+    substeps = std::max(substeps, 1);
+    Vector& y = step_start_;
+    while (true) {
+      const double h = dt / substeps;
+      y = x;
+      bool accepted = true;
+      int j = 0;
+      for (; j < substeps; ++j) {
+        if (!exprb43_step(y, tau, h, next_, error_)) {
+          x = y;
+          return {kNotPositiveDefinite, substeps, j};
+        }
+        y = next_;
+        if (!(all_within(y.head(n_), q_bound) && all_within(y.tail(n_), dq_bound))) {
+          x = y;
+          return {kOutOfRange, substeps, j};
+        }
+        if (!all_within(error_.head(n_), tolerance)) {
+          accepted = false;
+          break;
+        }
+      }
+      if (accepted) {
+        x = y;
+        return {kOk, substeps, -1};
+      }
+      if (substeps >= max_substeps) {
+        x = y;
+        return {kAboveTolerance, substeps, j};
+      }
+      substeps *= 2;
+    }
+  }
+
+  // One exprb43 step of size h from x (softmpc.integrators.exponential_rosenbrock4_step
+  // with simulate's Jacobian): the state after it into x1, the error estimate into error.
+  // False if M(q) is not positive definite at a stage (its q in stage_q_).
+  bool exprb43_step(const Vector& x, const double* tau, double h, Vector& x1, Vector& error) {
+    if (!derivative_at(x, tau, fx_)) return false;
+    if (!jacobian(x, tau)) return false;
+    phi_.compute(jac_, h);
+    const Matrix &half_phi1 = phi_.half_phi1, &phi1 = phi_.phi1, &phi3 = phi_.phi3,
+                 &phi4 = phi_.phi4;
+    u2_ = x + (0.5 * h) * (half_phi1 * fx_);
+    if (!derivative_at(u2_, tau, d2_)) return false;
+    d2_ = d2_ - fx_ - jac_ * (u2_ - x);
+    linear_ = x + h * (phi1 * fx_);
+    u3_ = linear_ + h * (phi1 * d2_);
+    if (!derivative_at(u3_, tau, d3_)) return false;
+    d3_ = d3_ - fx_ - jac_ * (u3_ - x);
+    error = h * (phi4 * (12.0 * d3_ - 48.0 * d2_));
+    x1 = linear_ + h * (phi3 * (16.0 * d2_ - 2.0 * d3_)) + error;
+    return true;
+  }
+
+  const Vector& stage_q() const { return stage_q_; }
+
   const Matrix& mass() const { return mass_; }
   const Vector& bias() const { return bias_; }
 
  private:
+  // ẋ at a stage; on failure its q goes to stage_q_ (the Python path's message names it).
+  bool derivative_at(const Vector& x, const double* tau, Vector& dx) {
+    if (state_derivative(x, tau, dx)) return true;
+    stage_q_ = x.head(n_);
+    return false;
+  }
+
+  // ∂f/∂x into jac_ at x (fx_ = f(x)): forward differences with δ_j = 1.5e-8 max(1, |x_j|),
+  // the kinematic rows [0, I] exact (softmpc.simulation's jacobian).
+  bool jacobian(const Vector& x, const double* tau) {
+    const int d = 2 * n_;
+    for (int j = 0; j < d; ++j) {
+      const double step = kRelativeStep * std::max(1.0, std::abs(x[j]));
+      shifted_ = x;
+      shifted_[j] += step;
+      if (!derivative_at(shifted_, tau, column_)) return false;
+      jac_.col(j) = (column_ - fx_) / step;
+    }
+    jac_.topRows(n_).setZero();
+    jac_.topRightCorner(n_, n_).setIdentity();
+    return true;
+  }
+
   // s(q) = sin(q/2)/q and its first two derivatives (softmpc.kinematics.half_sinc).
   void half_sinc(double q, double& s, double& ds, double& d2s) const {
     if (-threshold_ < q && q < threshold_) {
@@ -236,6 +461,11 @@ class DynamicsCore {
   Matrix jacobian_, projected_, mass_;
   Eigen::LLT<Matrix> cholesky_;
   Vector stage_[7];
+  // exprb43's work space.
+  Vector fx_, shifted_, column_, u2_, u3_, d2_, d3_, linear_, error_, step_start_, next_,
+      stage_q_;
+  Matrix jac_;
+  PhiFunctions phi_;
 };
 
 }  // namespace
@@ -247,6 +477,19 @@ PYBIND11_MODULE(_dynamics_core, module) {
   module.attr("OK") = kOk;
   module.attr("OUT_OF_RANGE") = kOutOfRange;
   module.attr("NOT_POSITIVE_DEFINITE") = kNotPositiveDefinite;
+  module.attr("ABOVE_TOLERANCE") = kAboveTolerance;
+  module.def(
+      "phi_functions",
+      [](const Matrix& A, double h, bool augmented) {
+        if (A.rows() != A.cols() || A.rows() == 0)
+          throw std::invalid_argument("A must be a non-empty square matrix");
+        PhiFunctions phi;
+        phi.compute(A, h, augmented);
+        return py::make_tuple(phi.half_phi1, phi.phi1, phi.phi3, phi.phi4, phi.augmented);
+      },
+      py::arg("A"), py::arg("h"), py::arg("augmented") = false,
+      "(φ1(hA/2), φ1(hA), φ3(hA), φ4(hA), augmented): exprb43's φ matrices as advance_exprb43 "
+      "computes them; augmented=True forces the augmented-exponential route (for tests).");
   py::class_<DynamicsCore>(module, "DynamicsCore")
       .def(py::init<const std::vector<DynamicsCore::JointSpec>&, const Eigen::Vector3d&,
                     const Vector&, const Vector&, const Vector&, std::vector<double>,
@@ -298,5 +541,31 @@ PYBIND11_MODULE(_dynamics_core, module) {
           },
           py::arg("x"), py::arg("tau"), py::arg("h"), py::arg("substeps"), py::arg("q_bound"),
           py::arg("dq_bound"),
-          "(x, status, substep): `substeps` DP5 steps of size h with τ held (see the source).");
+          "(x, status, substep): `substeps` DP5 steps of size h with τ held (see the source).")
+      .def(
+          "advance_exprb43",
+          [](DynamicsCore& core, const Array& x, const Array& tau, double dt, int substeps,
+             double tolerance, int max_substeps, double q_bound, double dq_bound) {
+            const auto n = core.n();
+            py::array_t<double> out(2 * n);
+            std::copy_n(vector_data(x, 2 * n, "x"), 2 * n, out.mutable_data());
+            const double* tau_data = vector_data(tau, n, "tau");
+            double* state = out.mutable_data();
+            std::tuple<int, int, int> result;
+            {
+              py::gil_scoped_release release;
+              result = core.advance_exprb43(state, tau_data, dt, substeps, tolerance,
+                                            max_substeps, q_bound, dq_bound);
+            }
+            py::array_t<double> stage_q(n);
+            Eigen::Map<Vector>(stage_q.mutable_data(), n) = core.stage_q();
+            return py::make_tuple(out, std::get<0>(result), std::get<1>(result),
+                                  std::get<2>(result), stage_q);
+          },
+          py::arg("x"), py::arg("tau"), py::arg("dt"), py::arg("substeps"),
+          py::arg("tolerance"), py::arg("max_substeps"), py::arg("q_bound"),
+          py::arg("dq_bound"),
+          "(x, status, substeps, substep, stage_q): one control period dt of exprb43 with τ "
+          "held and error-controlled substeps; substep is the failing one (-1 if OK), stage_q "
+          "the q at which M(q) failed (NOT_POSITIVE_DEFINITE only; see the source).");
 }

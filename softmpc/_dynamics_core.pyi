@@ -7,6 +7,7 @@ import numpy.typing as npt
 OK: int
 OUT_OF_RANGE: int
 NOT_POSITIVE_DEFINITE: int
+ABOVE_TOLERANCE: int
 
 _JointSpec = tuple[
     str,
@@ -18,6 +19,10 @@ _JointSpec = tuple[
     npt.ArrayLike,
     npt.ArrayLike,
 ]
+
+def phi_functions(
+    A: npt.ArrayLike, h: float, augmented: bool = False
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]: ...
 
 class DynamicsCore:
     def __init__(
@@ -47,3 +52,14 @@ class DynamicsCore:
         q_bound: float,
         dq_bound: float,
     ) -> tuple[np.ndarray, int, int]: ...
+    def advance_exprb43(
+        self,
+        x: npt.ArrayLike,
+        tau: npt.ArrayLike,
+        dt: float,
+        substeps: int,
+        tolerance: float,
+        max_substeps: int,
+        q_bound: float,
+        dq_bound: float,
+    ) -> tuple[np.ndarray, int, int, int, np.ndarray]: ...

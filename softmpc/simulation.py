@@ -461,6 +461,10 @@ def simulate(
     # Fixed DP5 without a tip force: whole control periods in the compiled core (one call
     # per period; the same tableau and the same divergence check after every substep).
     core = getattr(dyn, "_core", None) if integrator == "dp5" and force is None else None
+    # exprb43 without a tip force likewise: one call per period, error control included.
+    exponential_core = (
+        getattr(dyn, "_core", None) if integrator == "exprb43" and force is None else None
+    )
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
         q, dq = x[:n], x[n:]
@@ -510,9 +514,14 @@ def simulate(
             if integrator == "exprb43":
                 # Start from half the last period's substeps: coarse again after a transient.
                 start_with = max(substeps, exponential_substeps // 2)
-                x, exponential_substeps = _advance_exponential(
-                    rhs, jacobian, x, tk, dt, start_with, n
-                )
+                if exponential_core is not None:
+                    x, exponential_substeps = _advance_exponential_compiled(
+                        exponential_core, x, tau_held, tk, dt, start_with, n
+                    )
+                else:
+                    x, exponential_substeps = _advance_exponential(
+                        rhs, jacobian, x, tk, dt, start_with, n
+                    )
             elif core is not None and h is not None:
                 x = _advance_compiled(core, x, tau_held, tk, h, substeps, n)
             else:
@@ -646,6 +655,39 @@ def _advance_exponential(
                     f"with {substeps} substeps per period",
                 )
             substeps *= 2
+
+
+def _advance_exponential_compiled(
+    core: _dynamics_core.DynamicsCore,
+    x: np.ndarray,
+    tau: np.ndarray,
+    t0: float,
+    dt: float,
+    substeps: int,
+    n: int,
+) -> tuple[np.ndarray, int]:
+    """:func:`_advance_exponential` in the compiled core: one call per control period (the
+    same step, Jacobian, error control and divergence checks; the same messages)."""
+    y, status, used, failed, stage_q = core.advance_exprb43(
+        x, tau, dt, substeps, EXPRB_TOLERANCE, _MAX_EXPRB_SUBSTEPS, Q_BOUND, DQ_BOUND
+    )
+    if status == _dynamics_core.OK:
+        return y, used
+    h = dt / used
+    t_failed = t0 + failed * h + h  # as _advance_exponential's tj + h
+    if status == _dynamics_core.NOT_POSITIVE_DEFINITE:
+        # The message of CurvatureDynamics._forward_unchecked's LinAlgError on this path.
+        detail = f"M(q) is not positive definite, at q = {stage_q.tolist()}"
+        raise _diverged(t_failed, y, h, n, detail)
+    if status == _dynamics_core.ABOVE_TOLERANCE:
+        raise _diverged(
+            t0 + dt,
+            y,
+            h,
+            n,
+            f"exprb43 error estimate above {EXPRB_TOLERANCE:g} rad with {used} substeps per period",
+        )
+    raise _diverged(t_failed, y, h, n, None)
 
 
 def _check_bounds(x: np.ndarray, t: float, h: float | None, n: int) -> None:
