@@ -255,8 +255,7 @@ class DynamicsCore {
     xi_.setZero(nxi);
     dxi_.setZero(nxi);
     acc_.setZero(nxi);
-    jacobian_.setZero(nxi, n_);
-    projected_.setZero(nxi, n_);
+    segment_jacobian_.setZero(kJointsPerSegment, n_);
     mass_.setZero(n_, n_);
     bias_.setZero(n_);
     rhs_.setZero(n_);
@@ -280,20 +279,32 @@ class DynamicsCore {
       const int r = kJointsPerSegment * i;
       const double chord = L * s, slope = L * ds, curvature = L * d2s * dq[i] * dq[i];
       xi_.segment<4>(r) << 0.5 * q[i], chord, chord, 0.5 * q[i];
-      jacobian_(r, i) = 0.5;
-      jacobian_(r + 1, i) = slope;
-      jacobian_(r + 2, i) = slope;
-      jacobian_(r + 3, i) = 0.5;
+      segment_jacobian_.col(i) << 0.5, slope, slope, 0.5;
       dxi_.segment<4>(r) << 0.5 * dq[i], slope * dq[i], slope * dq[i], 0.5 * dq[i];
       acc_.segment<4>(r) << 0.0, curvature, curvature, 0.0;
     }
+    // J is block diagonal, one 4-vector j_a per segment, so M_ab = j_aᵀ B_ab j_b over the
+    // 4 x 4 blocks of B (half the multiply-adds of the dense Jᵀ B J for two segments, and M
+    // exactly symmetric). crba fills B's upper triangle: blocks with a < b lie in it, and
+    // the diagonal blocks are read through their upper triangle.
     pinocchio::crba(model_, data_, xi_);
-    // crba fills the upper triangle; only that triangle is read below (selfadjointView).
-    projected_.noalias() = data_.M.selfadjointView<Eigen::Upper>() * jacobian_;
-    mass_.noalias() = jacobian_.transpose() * projected_;
+    const auto& B = data_.M;
+    for (int a = 0; a < n_; ++a) {
+      const Eigen::Vector4d ja = segment_jacobian_.col(a);
+      const Eigen::Matrix4d diagonal =
+          B.block<4, 4>(kJointsPerSegment * a, kJointsPerSegment * a)
+              .selfadjointView<Eigen::Upper>();
+      mass_(a, a) = ja.dot(diagonal * ja);
+      for (int b = a + 1; b < n_; ++b) {
+        const Eigen::Vector4d jb = segment_jacobian_.col(b);
+        mass_(a, b) = mass_(b, a) =
+            ja.dot(B.block<4, 4>(kJointsPerSegment * a, kJointsPerSegment * b) * jb);
+      }
+    }
     pinocchio::rnea(model_, data_, xi_, dxi_, acc_);
-    bias_.noalias() = jacobian_.transpose() * data_.tau;
-    for (int i = 0; i < n_; ++i) bias_[i] += damping_[i] * dq[i] + stiffness_[i] * q[i];
+    for (int a = 0; a < n_; ++a)
+      bias_[a] = segment_jacobian_.col(a).dot(data_.tau.segment<4>(kJointsPerSegment * a)) +
+                 damping_[a] * dq[a] + stiffness_[a] * q[a];
   }
 
   // q̈ = M⁻¹ (τ − h) into out; false if M is not positive definite (or not finite).
@@ -458,7 +469,8 @@ class DynamicsCore {
   pinocchio::Model model_;
   pinocchio::Data data_;
   Vector xi_, dxi_, acc_, bias_, rhs_;
-  Matrix jacobian_, projected_, mass_;
+  Eigen::Matrix<double, 4, Eigen::Dynamic> segment_jacobian_;  // j_a per column
+  Matrix mass_;
   Eigen::LLT<Matrix> cholesky_;
   Vector stage_[7];
   // exprb43's work space.

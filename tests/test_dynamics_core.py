@@ -77,7 +77,7 @@ def test_mass_matrix_bias_and_forward_equal_numpy_path(rng: np.random.Generator,
         M, h = compiled.mass_matrix_and_bias(q, dq)
         M_ref, h_ref = numpy_path.mass_matrix_and_bias(q, dq)
         assert_close(M, M_ref)
-        assert_close(M, M.T)
+        np.testing.assert_array_equal(M, M.T)  # the core fills M_ab and M_ba from one sum
         assert_close(h, h_ref)
         assert_close(compiled.mass_matrix(q), M_ref)
         assert_close(compiled.bias(q, dq), h_ref)
