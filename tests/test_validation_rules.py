@@ -550,10 +550,15 @@ def test_builtin_catches_rule_error() -> None:
         raise raised
 
 
-# Numbers printed to 7 or more decimals (the state of a diverged run): round-off in the
-# dynamics changes their last digits, which the divergence amplifies, so the doc check
-# compares them masked. Every other number (inputs, limits, 3-6 digit remedies) is exact.
-_LONG_NUMBER = re.compile(r"-?[0-9]+\.[0-9]{7,}(?:e[-+]?[0-9]+)?")
+# The state of a diverged run (q = [...], dq = [...]): round-off in the dynamics changes its
+# last digits (and with them how many digits are printed), which the divergence amplifies,
+# so the doc check compares it masked. Every other number (inputs, limits, 3-6 digit
+# remedies) is exact.
+_DIVERGED_STATE = re.compile(r"(\bd?q = )\[[^\]]*\]")
+
+
+def _masked(text: str) -> str:
+    return _DIVERGED_STATE.sub(r"\1[#]", text)
 
 
 def test_script_exits_zero_and_doc_is_its_output(capsys: pytest.CaptureFixture[str]) -> None:
@@ -562,7 +567,7 @@ def test_script_exits_zero_and_doc_is_its_output(capsys: pytest.CaptureFixture[s
     table = capsys.readouterr().out
     assert status == 0, table
     doc = DOC.read_text(encoding="utf-8")
-    assert _LONG_NUMBER.sub("#", table) in _LONG_NUMBER.sub("#", doc), (
+    assert _masked(table) in _masked(doc), (
         "docs/errors.md is out of date: paste the output of python scripts/error_messages.py"
     )
 

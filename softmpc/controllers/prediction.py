@@ -94,6 +94,7 @@ class TaylorPrediction:
         self.horizon, self.control_horizon = _horizons(horizon, control_horizon)
         p, eye = self.horizon, np.eye(self.n)
         self.steps = np.arange(1, p + 1, dtype=float)
+        self._step_times = self.steps * self.dt  # i Δt, i = 1..p [s]
         self.coefficients = acceleration_coefficients(p, self.control_horizon)
         self.position = np.kron(np.ones((p, 1)), eye)
         self.velocity = np.kron(self.steps[:, None] * self.dt, eye)
@@ -101,7 +102,7 @@ class TaylorPrediction:
 
     def free_response(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """I_a q + I_b q̇: the prediction at zero acceleration, shape (p, n), [rad]."""
-        result: np.ndarray = q + np.multiply.outer(self.steps * self.dt, dq)
+        result: np.ndarray = q + np.multiply.outer(self._step_times, dq)
         return result
 
     def predict(self, q: npt.ArrayLike, dq: npt.ArrayLike, ddq: npt.ArrayLike) -> np.ndarray:
