@@ -13,6 +13,9 @@ What is measured (issue 7):
   ξ = m(q) of the paper's arm at q = (0.35, 0.45) rad;
 * ``dynamics``: :meth:`CurvatureDynamics.forward`, ``mass_matrix`` and ``bias`` for arms
   of 2, 4 and 8 segments (copies of the paper's first segment for 4 and 8);
+* ``dp5_period``: one control period of the default plant integration in the compiled
+  core (``advance_dp5``: 8 DP5 substeps of 0.125 ms, 48 evaluations), per period and per
+  evaluation, the floor of the default simulation's cost;
 * ``controllers``: one :class:`AnalyticMPC` step and one :class:`PID` step at the paper's
   settings (median and 99th percentile over individual calls along a ramp);
 * ``scenario``: the paper's 3 s ramp (eq. 50) with the MPC at the default settings of
@@ -223,6 +226,33 @@ def bench_dynamics(settings: BenchSettings) -> dict[str, Any]:
     return {
         str(segments): _dynamics_calls(CurvatureDynamics(_arm_of(segments)), settings)
         for segments in SEGMENT_COUNTS
+    }
+
+
+def bench_dp5_period(settings: BenchSettings) -> dict[str, Any]:
+    """One control period of default DP5 substeps in the compiled core, paper's arm."""
+    from softmpc.simulation import DQ_BOUND, Q_BOUND, default_physics_step
+
+    dyn = CurvatureDynamics(PAPER_ARM)
+    core = dyn._core
+    if core is None:  # pragma: no cover - CurvatureDynamics compiles by default
+        raise RuntimeError("the compiled core is missing")
+    q, dq, tau = _state(dyn.n)
+    x = np.concatenate((q, dq))
+    control_dt = 1e-3
+    h = default_physics_step(dyn, control_dt)
+    substeps = round(control_dt / h)
+    timing = time_call(
+        lambda: core.advance_dp5(x, tau, h, substeps, Q_BOUND, DQ_BOUND),
+        settings.repeats,
+        settings.min_loop_time,
+    )
+    evaluations = 6 * substeps
+    return {
+        **timing,
+        "substeps": substeps,
+        "evaluations": evaluations,
+        "per_evaluation_s": timing["median_s"] / evaluations,
     }
 
 
@@ -468,7 +498,8 @@ def run_benchmarks(
 
     Returns:
         A JSON-ready dict: ``machine``, ``settings``, ``pinocchio``, ``dynamics``,
-        ``controllers``, ``scenario``, ``scenario_exprb43``, ``numpy_path``, ``baseline``,
+        ``dp5_period``, ``controllers``, ``scenario``, ``scenario_exprb43``, ``numpy_path``,
+        ``baseline``,
         optionally ``sweep``, ``targets``
         and ``total_wall_s``.
     """
@@ -480,6 +511,8 @@ def run_benchmarks(
     results["pinocchio"] = bench_pinocchio(settings)
     say("dynamics")
     results["dynamics"] = bench_dynamics(settings)
+    say("DP5 period (compiled core)")
+    results["dp5_period"] = bench_dp5_period(settings)
     say("controllers")
     results["controllers"] = bench_controllers(settings)
     say("scenario")
@@ -523,6 +556,12 @@ def format_table(results: dict[str, Any]) -> str:
                 f"| {name}, {segments} segments | {_us(calls[name]['median_s'])} µs | "
                 "public API (validated input) |"
             )
+    period = results["dp5_period"]
+    lines.append(
+        f"| DP5 control period in the compiled core | {_us(period['median_s'])} µs | "
+        f"{period['substeps']} substeps, {period['evaluations']} evaluations: "
+        f"{_us(period['per_evaluation_s'])} µs each |"
+    )
     for name, label in (("mpc", "AnalyticMPC step"), ("pid", "PID step")):
         c = results["controllers"][name]
         lines.append(

@@ -80,6 +80,7 @@ def test_bench_result_has_every_part(results: dict[str, Any]) -> None:
         "settings",
         "pinocchio",
         "dynamics",
+        "dp5_period",
         "controllers",
         "scenario",
         "scenario_exprb43",
@@ -107,6 +108,10 @@ def test_bench_result_has_every_part(results: dict[str, Any]) -> None:
     assert exponential["integrator"] == "exprb43"
     assert exponential["physics_dt_s"] == pytest.approx(1e-3)  # coarsest substep: the period
     assert 0.0 <= exponential["tip_distance_to_4x_finer_m"] < 1e-6
+    period = results["dp5_period"]
+    assert period["substeps"] * scenario["physics_dt_s"] == pytest.approx(1e-3)
+    assert period["evaluations"] == 6 * period["substeps"]
+    assert period["per_evaluation_s"] * period["evaluations"] == pytest.approx(period["median_s"])
     before = results["numpy_path"]
     assert before["forward"]["median_s"] > 0.0
     assert before["scenario"]["compiled"] is False
@@ -153,7 +158,7 @@ def test_json_is_valid_and_round_trips(results: dict[str, Any], tmp_path: Path) 
 def test_table_shows_every_figure_and_target(results: dict[str, Any]) -> None:
     table = format_table(results)
     labels = ("Pinocchio crba + rnea", "forward, 8 segments", "AnalyticMPC step", "SymPy")
-    for label in (*labels, "compiled=False"):
+    for label in (*labels, "compiled=False", "DP5 control period"):
         assert label in table
     for target in results["targets"]:
         assert target["name"] in table
