@@ -388,8 +388,13 @@ def simulate(
             "exprb43" (exponential Rosenbrock, order 4, exact on the linearised plant so
             the fast damped mode does not limit its step; substeps per period doubled
             from control_dt / physics_dt (default 1) until the error estimate of q is
-            within :data:`EXPRB_TOLERANCE`; about 3x faster than "dp5" at its default
+            within :data:`EXPRB_TOLERANCE`; about 2x faster than "dp5" at its default
             step for the paper's scenarios, at equal or better accuracy).
+
+    Without a tip force, "dp5" and "exprb43" integrate each control period in one call of
+    the plant's compiled core (``CurvatureDynamics(arm)``, the default); a tip force or
+    ``compiled=False`` dynamics take the Python integrators (same methods, same results
+    to round-off).
 
     Returns:
         The recorded :class:`SimulationResult`.
