@@ -1,7 +1,7 @@
 """Sweep throughput: simulations per second, serial vs a local Dask cluster.
 
-    python scripts/bench_sweep.py                       # 40 points, 0.1 s ramp, 2 workers
-    python scripts/bench_sweep.py --t-final 0.5 --repeats 1 --json bench.json
+    python scripts/bench_sweep.py                       # 40 points, the paper's 3 s ramp, 2 workers
+    python scripts/bench_sweep.py --t-final 0.1 --repeats 1 --json bench.json
 
 Each point is one closed-loop run of the paper's ramp (eq. 50) with the MPC, on a plant
 whose stiffness is spread over 0.8-1.2 of nominal. The cluster's start-up (including the
@@ -23,7 +23,9 @@ from softmpc.sweep import benchmark_throughput
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--points", type=int, default=40, help="points in the sweep")
-    parser.add_argument("--t-final", type=float, default=0.1, help="simulated time per point [s]")
+    # The paper's 3 s: with the compiled core a 0.1 s point costs ~17 ms, which Dask's
+    # per-task cost (a few ms) no longer hides (docs/sweeps.md, Throughput).
+    parser.add_argument("--t-final", type=float, default=3.0, help="simulated time per point [s]")
     parser.add_argument("--workers", type=int, default=2, help="worker processes of the cluster")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs of each mode")
     parser.add_argument("--controller", default="mpc", help="controller of every point")
