@@ -12,8 +12,8 @@ import re
 from collections.abc import Callable
 
 import numpy as np
-import numpy.typing as npt
 import pytest
+from open_loop import ConstantTorque
 
 from softmpc import (
     PAPER_ARM,
@@ -49,19 +49,6 @@ def compiled(arm: SoftArm) -> CurvatureDynamics:
 @pytest.fixture(scope="module")
 def numpy_dyn(arm: SoftArm) -> CurvatureDynamics:
     return CurvatureDynamics(arm, compiled=False)
-
-
-class ConstantTorque:
-    """τ = tau for every call."""
-
-    def __init__(self, tau: npt.ArrayLike) -> None:
-        self.tau = np.asarray(tau, dtype=float)
-
-    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: object) -> np.ndarray:
-        return self.tau.copy()
-
-    def reset(self) -> None:
-        pass
 
 
 RightHandSide = Callable[[float, np.ndarray], np.ndarray]

@@ -7,8 +7,8 @@ import dataclasses
 from pathlib import Path
 
 import numpy as np
-import numpy.typing as npt
 import pytest
+from open_loop import ConstantTorque
 
 import softmpc
 from softmpc import (
@@ -194,19 +194,6 @@ def test_proportional_steady_state_is_analytic(one_segment: CurvatureDynamics) -
     np.testing.assert_allclose(result.q[-1], [kp * q_d / (kp + stiffness)], rtol=1e-7)
     np.testing.assert_allclose(result.dq[-1], [0.0], atol=1e-6)
     np.testing.assert_allclose(result.tau[-1], kp * (q_d - result.q[-2]), rtol=1e-12)
-
-
-class ConstantTorque:
-    """τ = tau for every call."""
-
-    def __init__(self, tau: npt.ArrayLike) -> None:
-        self.tau = np.asarray(tau, dtype=float)
-
-    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: object) -> np.ndarray:
-        return self.tau.copy()
-
-    def reset(self) -> None:
-        pass
 
 
 def test_open_loop_step_response_matches_linear_solution(one_segment: CurvatureDynamics) -> None:
