@@ -463,13 +463,9 @@ def simulate(
     # CurvatureDynamics' unchecked evaluation (one CRBA + one RNEA, no input validation):
     # the state is the loop's own float array, so checking it at every stage is wasted.
     forward_unchecked = getattr(dyn, "_forward_unchecked", None)
-    # Fixed DP5 without a tip force: whole control periods in the compiled core (one call
-    # per period; the same tableau and the same divergence check after every substep).
-    core = getattr(dyn, "_core", None) if integrator == "dp5" and force is None else None
-    # exprb43 without a tip force likewise: one call per period, error control included.
-    exponential_core = (
-        getattr(dyn, "_core", None) if integrator == "exprb43" and force is None else None
-    )
+    # Without a tip force, DP5 and exprb43 periods run in the plant's compiled core: one
+    # call per control period, with the same method, error control and divergence checks.
+    core = getattr(dyn, "_core", None) if force is None else None
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
         q, dq = x[:n], x[n:]
@@ -519,15 +515,15 @@ def simulate(
             if integrator == "exprb43":
                 # Start from half the last period's substeps: coarse again after a transient.
                 start_with = max(substeps, exponential_substeps // 2)
-                if exponential_core is not None:
+                if core is not None:
                     x, exponential_substeps = _advance_exponential_compiled(
-                        exponential_core, x, tau_held, tk, dt, start_with, n
+                        core, x, tau_held, tk, dt, start_with, n
                     )
                 else:
                     x, exponential_substeps = _advance_exponential(
                         rhs, jacobian, x, tk, dt, start_with, n
                     )
-            elif core is not None and h is not None:
+            elif core is not None and h is not None:  # DP5 (Radau has no fixed step h)
                 x = _advance_compiled(core, x, tau_held, tk, h, substeps, n)
             else:
                 x = _advance(rhs, x, tk, dt, h, substeps, n)
