@@ -6,6 +6,17 @@ Pinocchio to :class:`CurvatureDynamics` (dynamics.py), into the controllers
 meshcat viewer. See DESIGN in docs/ for the map.
 """
 
+try:  # the compiled dynamics core (softmpc/_dynamics_core.cpp), built by pip install
+    from softmpc import _dynamics_core  # noqa: F401  (checked here, used by dynamics.py)
+except ImportError as _exc:  # pragma: no cover - depends on how softmpc was installed
+    raise ImportError(
+        f"softmpc's compiled dynamics core is missing from {__path__[0]}: this is a source "
+        "tree that was not built (e.g. `python -m pytest` or `python -c` run in a clone "
+        "after a non-editable `pip install .`, which imports the clone instead of the "
+        "installed package). Run the installed package from another folder or with the "
+        "`pytest` command, or build in place with `pip install -e .`"
+    ) from _exc
+
 from softmpc.arm import PAPER_ARM, Segment, SoftArm
 from softmpc.comparison import ContactForce, contact_force, run_comparison
 from softmpc.config import arm_from_mapping, load_arm

@@ -166,10 +166,17 @@ def test_save_figure_failure_leaves_old_file(
     assert sorted(p.name for p in tmp_path.iterdir()) == ["fig.png"]
 
 
-def test_plots_does_not_touch_pyplot() -> None:
+def test_plots_does_not_touch_pyplot(tmp_path: Path) -> None:
     code = "import sys, softmpc.plots; print('matplotlib.pyplot' in sys.modules)"
+    # Outside the repository: `python -c` puts the working folder first on sys.path, and a
+    # clone's softmpc/ has no compiled core after a non-editable install.
     out = subprocess.run(
-        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=True
+        [sys.executable, "-c", code],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=True,
+        cwd=tmp_path,
     )
     assert out.stdout.strip() == "False"
 
