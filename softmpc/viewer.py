@@ -836,6 +836,10 @@ class LiveViewer:
             bufsize=0,  # unbuffered: select() below must see every line still unread
             stderr=log,
             start_new_session=True,  # Ctrl-C reaches this process, which then ends the server
+            # `python -c` puts its working folder first on sys.path: run it where this very
+            # softmpc package lives, so the server imports it (and not, say, the unbuilt
+            # softmpc/ of a clone the user happens to be in).
+            cwd=Path(__file__).resolve().parents[1],
         )
         self._finalizer = weakref.finalize(self, _stop_process, self.process, log)
         try:
