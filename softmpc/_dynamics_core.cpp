@@ -34,6 +34,7 @@
 #include <cmath>
 #include <complex>
 #include <limits>
+#include <optional>
 #include <stdexcept>
 #include <string>
 #include <tuple>
@@ -45,6 +46,7 @@
 #include <Eigen/LU>
 
 #include "pinocchio/algorithm/crba.hpp"
+#include "pinocchio/algorithm/jacobian.hpp"
 #include "pinocchio/algorithm/rnea.hpp"
 #include "pinocchio/multibody.hpp"
 
@@ -260,6 +262,8 @@ class DynamicsCore {
     bias_.setZero(n_);
     rhs_.setZero(n_);
     for (int i = 0; i < 7; ++i) stage_[i].setZero(2 * n_);
+    tip_jacobian_.setZero(6, nxi);
+    rigid_force_.setZero(nxi);
     const int d = 2 * n_;
     for (Vector* v : {&fx_, &shifted_, &column_, &u2_, &u3_, &d2_, &d3_, &linear_, &error_,
                       &step_start_, &next_})
@@ -307,14 +311,45 @@ class DynamicsCore {
                  damping_[a] * dq[a] + stiffness_[a] * q[a];
   }
 
-  // q̈ = M⁻¹ (τ − h) into out; false if M is not positive definite (or not finite).
+  // J_tipᵀ f of eq. (2) added to rhs_, for the planar tip force f (f_x, f_y) [N] at the
+  // ξ of the last evaluate(). The tip is the origin of the chain's last joint (the RPPR
+  // equivalence keeps tip position and orientation), so J_tip = [x, y rows of that joint's
+  // world-aligned linear Jacobian] J; tests check it against kinematics.tip_jacobian.
+  void add_tip_force(const double* f) {
+    const auto tip = static_cast<pinocchio::JointIndex>(model_.njoints - 1);
+    tip_jacobian_.setZero();
+    pinocchio::computeJointJacobian(model_, data_, xi_, tip, tip_jacobian_);
+    // The tip joint's orientation from the joint placements that rnea just computed (no
+    // algorithm above fills data_.oMi).
+    Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
+    for (auto i = tip; i > 0; i = model_.parents[i])
+      rotation = data_.liMi[i].rotation() * rotation;
+    // Generalized force on ξ: (R J_local_linear)ᵀ (f_x, f_y, 0).
+    const Eigen::Vector3d force = rotation.transpose() * Eigen::Vector3d(f[0], f[1], 0.0);
+    rigid_force_.noalias() = tip_jacobian_.topRows<3>().transpose() * force;
+    for (int a = 0; a < n_; ++a)
+      rhs_[a] += segment_jacobian_.col(a).dot(rigid_force_.segment<4>(kJointsPerSegment * a));
+  }
+
+  // q̈ = M⁻¹ (τ + J_tipᵀ f − h) into out (f: force_, the current stage's tip force, if
+  // set); false if M is not positive definite (or not finite).
   bool forward(const double* q, const double* dq, const double* tau, double* out) {
     evaluate(q, dq);
     for (int i = 0; i < n_; ++i) rhs_[i] = tau[i] - bias_[i];
+    if (force_ != nullptr) add_tip_force(force_);
     cholesky_.compute(mass_);
     if (cholesky_.info() != Eigen::Success) return false;
     Eigen::Map<Vector>(out, n_) = cholesky_.solve(rhs_);
     return true;
+  }
+
+  // forward with an explicit tip force (or none): the Python binding's entry point.
+  bool forward_with(const double* q, const double* dq, const double* tau, const double* f,
+                    double* out) {
+    force_ = f;
+    const bool ok = forward(q, dq, tau, out);
+    force_ = nullptr;
+    return ok;
   }
 
   // ẋ = (q̇, q̈) at x = (q, q̇) under the held input.
@@ -323,26 +358,35 @@ class DynamicsCore {
     return forward(x.data(), x.data() + n_, tau, dx.data() + n_);
   }
 
-  // `substeps` fixed DP5 steps of size h from x (in place) with τ held. Returns (status,
-  // index of the failing substep or -1); on failure x holds the state of the failure: the
-  // state after the substep for kOutOfRange, before it for kNotPositiveDefinite.
+  // `substeps` fixed DP5 steps of size h from x (in place) with τ held. `forces`: null,
+  // or the tip force (f_x, f_y) [N] at each stage, 6 per substep in order (2 * 6 *
+  // substeps values). Returns (status, index of the failing substep or -1); on failure x
+  // holds the state of the failure: the state after the substep for kOutOfRange, before it
+  // for kNotPositiveDefinite.
   std::pair<int, int> advance_dp5(double* state, const double* tau, double h, int substeps,
-                                  double q_bound, double dq_bound) {
+                                  double q_bound, double dq_bound,
+                                  const double* forces = nullptr) {
     Eigen::Map<Vector> x(state, 2 * n_);
     Vector& y = stage_[6];
     auto& k = stage_;
+    const auto stage = [&](int j, int i, const Vector& at, Vector& dx) {
+      force_ = forces == nullptr ? nullptr : forces + 2 * (6 * j + i);
+      const bool ok = state_derivative(at, tau, dx);
+      force_ = nullptr;
+      return ok;
+    };
     for (int j = 0; j < substeps; ++j) {
-      bool ok = state_derivative(x, tau, k[0]);
+      bool ok = stage(j, 0, x, k[0]);
       y = x + (h * kA21) * k[0];
-      ok = ok && state_derivative(y, tau, k[1]);
+      ok = ok && stage(j, 1, y, k[1]);
       y = x + h * (kA31 * k[0] + kA32 * k[1]);
-      ok = ok && state_derivative(y, tau, k[2]);
+      ok = ok && stage(j, 2, y, k[2]);
       y = x + h * (kA41 * k[0] + kA42 * k[1] + kA43 * k[2]);
-      ok = ok && state_derivative(y, tau, k[3]);
+      ok = ok && stage(j, 3, y, k[3]);
       y = x + h * (kA51 * k[0] + kA52 * k[1] + kA53 * k[2] + kA54 * k[3]);
-      ok = ok && state_derivative(y, tau, k[4]);
+      ok = ok && stage(j, 4, y, k[4]);
       y = x + h * (kA61 * k[0] + kA62 * k[1] + kA63 * k[2] + kA64 * k[3] + kA65 * k[4]);
-      ok = ok && state_derivative(y, tau, k[5]);
+      ok = ok && stage(j, 5, y, k[5]);
       if (!ok) return {kNotPositiveDefinite, j};
       x += h * (kB1 * k[0] + kB3 * k[2] + kB4 * k[3] + kB5 * k[4] + kB6 * k[5]);
       // Written so that NaN fails the test too (softmpc.simulation._check_bounds).
@@ -473,6 +517,9 @@ class DynamicsCore {
   Matrix mass_;
   Eigen::LLT<Matrix> cholesky_;
   Vector stage_[7];
+  const double* force_ = nullptr;  // the current stage's tip force (2,) [N], or none
+  pinocchio::Data::Matrix6x tip_jacobian_;
+  Vector rigid_force_;
   // exprb43's work space.
   Vector fx_, shifted_, column_, u2_, u3_, d2_, d3_, linear_, error_, step_start_, next_,
       stage_q_;
@@ -525,35 +572,46 @@ PYBIND11_MODULE(_dynamics_core, module) {
           py::arg("q"), py::arg("dq"), "(M(q), h(q, q̇)) for float vectors of shape (n,).")
       .def(
           "forward",
-          [](DynamicsCore& core, const Array& q, const Array& dq, const Array& tau) {
+          [](DynamicsCore& core, const Array& q, const Array& dq, const Array& tau,
+             const std::optional<Array>& f_ext) {
             const auto n = core.n();
             py::array_t<double> out(n);
-            if (!core.forward(vector_data(q, n, "q"), vector_data(dq, n, "dq"),
-                              vector_data(tau, n, "tau"), out.mutable_data()))
+            const double* force = f_ext ? vector_data(*f_ext, 2, "f_ext") : nullptr;
+            if (!core.forward_with(vector_data(q, n, "q"), vector_data(dq, n, "dq"),
+                                   vector_data(tau, n, "tau"), force, out.mutable_data()))
               throw std::domain_error("M(q) is not positive definite");
             return out;
           },
-          py::arg("q"), py::arg("dq"), py::arg("tau"),
-          "q̈ = M⁻¹ (τ − h); numpy.linalg.LinAlgError-like ValueError if M is not PD.")
+          py::arg("q"), py::arg("dq"), py::arg("tau"), py::arg("f_ext") = py::none(),
+          "q̈ = M⁻¹ (τ + J_tipᵀ f_ext − h); ValueError if M is not positive definite.")
       .def(
           "advance_dp5",
           [](DynamicsCore& core, const Array& x, const Array& tau, double h, int substeps,
-             double q_bound, double dq_bound) {
+             double q_bound, double dq_bound, const std::optional<Array>& forces) {
             const auto n = core.n();
             py::array_t<double> out(2 * n);
             std::copy_n(vector_data(x, 2 * n, "x"), 2 * n, out.mutable_data());
             const double* tau_data = vector_data(tau, n, "tau");
+            const double* force_data = nullptr;
+            if (forces) {
+              if (forces->ndim() != 2 || forces->shape(0) != 6 * substeps || forces->shape(1) != 2)
+                throw std::invalid_argument("forces must have shape (" +
+                                            std::to_string(6 * substeps) + ", 2)");
+              force_data = forces->data();
+            }
             double* state = out.mutable_data();
             std::pair<int, int> result;
             {
               py::gil_scoped_release release;
-              result = core.advance_dp5(state, tau_data, h, substeps, q_bound, dq_bound);
+              result =
+                  core.advance_dp5(state, tau_data, h, substeps, q_bound, dq_bound, force_data);
             }
             return py::make_tuple(out, result.first, result.second);
           },
           py::arg("x"), py::arg("tau"), py::arg("h"), py::arg("substeps"), py::arg("q_bound"),
-          py::arg("dq_bound"),
-          "(x, status, substep): `substeps` DP5 steps of size h with τ held (see the source).")
+          py::arg("dq_bound"), py::arg("forces") = py::none(),
+          "(x, status, substep): `substeps` DP5 steps of size h with τ held and optionally a "
+          "tip force per stage, shape (6 substeps, 2) [N] (see the source).")
       .def(
           "advance_exprb43",
           [](DynamicsCore& core, const Array& x, const Array& tau, double dt, int substeps,

@@ -42,7 +42,13 @@ class DynamicsCore:
     def mass_matrix_and_bias(
         self, q: npt.ArrayLike, dq: npt.ArrayLike
     ) -> tuple[np.ndarray, np.ndarray]: ...
-    def forward(self, q: npt.ArrayLike, dq: npt.ArrayLike, tau: npt.ArrayLike) -> np.ndarray: ...
+    def forward(
+        self,
+        q: npt.ArrayLike,
+        dq: npt.ArrayLike,
+        tau: npt.ArrayLike,
+        f_ext: npt.ArrayLike | None = None,
+    ) -> np.ndarray: ...
     def advance_dp5(
         self,
         x: npt.ArrayLike,
@@ -51,6 +57,7 @@ class DynamicsCore:
         substeps: int,
         q_bound: float,
         dq_bound: float,
+        forces: npt.ArrayLike | None = None,
     ) -> tuple[np.ndarray, int, int]: ...
     def advance_exprb43(
         self,

@@ -390,6 +390,12 @@ class CurvatureDynamics:
         qv, dqv, tauv = self._vectors((q, dq, tau), ("q", "dq", "tau"))
         if f_ext is None:
             return self._forward_unchecked(qv, dqv, tauv)
+        if self._core is not None:
+            force = as_vector(f_ext, "f_ext", 2)
+            try:
+                return self._core.forward(qv, dqv, tauv, force)
+            except ValueError as exc:
+                raise np.linalg.LinAlgError(f"{exc}, at q = {qv.tolist()}") from exc
         M, h = self._evaluate(qv, dqv)
         return solve_positive_definite(M, tauv - h + self.external_torque(qv, f_ext))  # type: ignore[arg-type]
 

@@ -23,6 +23,7 @@ from softmpc.errors import InvalidParameterError, SolverError
 from softmpc.validation import as_real, as_vector, positive
 
 __all__ = [
+    "DP5_NODES",
     "dormand_prince5_step",
     "dp5_stability_function",
     "dp5_stable_step",
@@ -58,6 +59,10 @@ _A4 = np.array([_A41, _A42, _A43])
 _A5 = np.array([_A51, _A52, _A53, _A54])
 _A6 = np.array([_A61, _A62, _A63, _A64, _A65])
 _B = np.array([_B1, 0.0, _B3, _B4, _B5, _B6])
+
+DP5_NODES = (0.0, _C2, _C3, _C4, _C5, 1.0)
+"""The nodes c_i of the six stages of :func:`dormand_prince5_step`: stage i of a step from t
+is evaluated at t + c_i h (what a time-dependent right-hand side, e.g. a tip force, sees)."""
 
 
 def dormand_prince5_step(f: RightHandSide, t: float, x: np.ndarray, h: float) -> np.ndarray:

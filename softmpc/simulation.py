@@ -46,6 +46,7 @@ from softmpc.errors import (
     SoftMPCTypeError,
 )
 from softmpc.integrators import (
+    DP5_NODES,
     dormand_prince5_step,
     dp5_stable_step,
     exponential_rosenbrock4_step,
@@ -391,10 +392,10 @@ def simulate(
             within :data:`EXPRB_TOLERANCE`; about 2x faster than "dp5" at its default
             step for the paper's scenarios, at equal or better accuracy).
 
-    Without a tip force, "dp5" and "exprb43" integrate each control period in one call of
-    the plant's compiled core (``CurvatureDynamics(arm)``, the default); a tip force or
-    ``compiled=False`` dynamics take the Python integrators (same methods, same results
-    to round-off).
+    "dp5" (with or without a tip force) and "exprb43" without a tip force integrate each
+    control period in one call of the plant's compiled core (``CurvatureDynamics(arm)``,
+    the default); exprb43 with a tip force and ``compiled=False`` dynamics take the Python
+    integrators (same methods, same results to round-off).
 
     Returns:
         The recorded :class:`SimulationResult`.
@@ -463,9 +464,10 @@ def simulate(
     # CurvatureDynamics' unchecked evaluation (one CRBA + one RNEA, no input validation):
     # the state is the loop's own float array, so checking it at every stage is wasted.
     forward_unchecked = getattr(dyn, "_forward_unchecked", None)
-    # Without a tip force, DP5 and exprb43 periods run in the plant's compiled core: one
-    # call per control period, with the same method, error control and divergence checks.
-    core = getattr(dyn, "_core", None) if force is None else None
+    # DP5 periods (with a tip force too) and exprb43 periods without one run in the plant's
+    # compiled core: one call per control period, with the same method, error control and
+    # divergence checks.
+    core = getattr(dyn, "_core", None)
 
     def rhs(t: float, x: np.ndarray) -> np.ndarray:
         q, dq = x[:n], x[n:]
@@ -515,7 +517,7 @@ def simulate(
             if integrator == "exprb43":
                 # Start from half the last period's substeps: coarse again after a transient.
                 start_with = max(substeps, exponential_substeps // 2)
-                if core is not None:
+                if core is not None and force is None:
                     x, exponential_substeps = _advance_exponential_compiled(
                         core, x, tau_held, tk, dt, start_with, n
                     )
@@ -524,7 +526,7 @@ def simulate(
                         rhs, jacobian, x, tk, dt, start_with, n
                     )
             elif core is not None and h is not None:  # DP5 (Radau has no fixed step h)
-                x = _advance_compiled(core, x, tau_held, tk, h, substeps, n)
+                x = _advance_compiled(core, x, tau_held, tk, h, substeps, n, force)
             else:
                 x = _advance(rhs, x, tk, dt, h, substeps, n)
         except SimulationDiverged as exc:
@@ -605,9 +607,19 @@ def _advance_compiled(
     h: float,
     substeps: int,
     n: int,
+    force: Callable[[float], np.ndarray] | None = None,
 ) -> np.ndarray:
-    """:func:`_advance` with DP5 in the compiled core: one call per control period."""
-    y, status, failed = core.advance_dp5(x, tau, h, substeps, Q_BOUND, DQ_BOUND)
+    """:func:`_advance` with DP5 in the compiled core: one call per control period.
+
+    A tip force is evaluated here at every stage time of the period (as the Python
+    integrator would, t_j + c_i h) and passed to the core as one (6 substeps, 2) array.
+    """
+    forces = None
+    if force is not None:
+        forces = np.array(
+            [force(tj + c * h) for tj in (t0 + j * h for j in range(substeps)) for c in DP5_NODES]
+        )
+    y, status, failed = core.advance_dp5(x, tau, h, substeps, Q_BOUND, DQ_BOUND, forces)
     if status == _dynamics_core.NOT_POSITIVE_DEFINITE:
         raise _diverged(t0 + (failed + 1) * h, y, h, n, "M(q) is not positive definite")
     if status != _dynamics_core.OK:

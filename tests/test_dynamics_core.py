@@ -22,11 +22,12 @@ from softmpc import (
     Segment,
     SimulationDiverged,
     SoftArm,
+    contact_force,
     paper_ramp,
     simulate,
 )
 from softmpc import _dynamics_core as core_module
-from softmpc.integrators import dormand_prince5_step
+from softmpc.integrators import DP5_NODES, dormand_prince5_step
 from softmpc.kinematics import SERIES_THRESHOLD
 from softmpc.simulation import DQ_BOUND, Q_BOUND
 
@@ -109,6 +110,60 @@ def test_dp5_period_equals_python_dp5(rng: np.random.Generator, n: int) -> None:
         assert (status, failed) == (core_module.OK, -1)
         np.testing.assert_allclose(result, expected, rtol=1e-12, atol=1e-14)
         np.testing.assert_array_equal(x[:n], x[:n])  # the input state is not modified
+
+
+@pytest.mark.parametrize("n", [2, 3])
+def test_tip_force_equals_numpy_path(rng: np.random.Generator, n: int) -> None:
+    """J_tipᵀ f from Pinocchio's joint Jacobian in the core vs kinematics.tip_jacobian."""
+    arm = PAPER_ARM if n == 2 else random_arm(rng, n)
+    compiled, numpy_path = CurvatureDynamics(arm), CurvatureDynamics(arm, compiled=False)
+    for q, dq in states(rng, n):
+        tau, force = rng.uniform(-0.1, 0.1, n), rng.uniform(-1.0, 1.0, 2)
+        expected = numpy_path.forward(q, dq, tau, force)
+        condition = float(np.linalg.cond(numpy_path.mass_matrix(q)))
+        assert_close(compiled.forward(q, dq, tau, force), expected, condition)
+        # The force's own effect, M⁻¹ J_tipᵀ f, not only the total.
+        effect = compiled.forward(q, dq, tau, force) - compiled.forward(q, dq, tau)
+        desired = np.linalg.solve(numpy_path.mass_matrix(q), numpy_path.external_torque(q, force))
+        np.testing.assert_allclose(effect, desired, rtol=1e-9, atol=1e-9 * np.abs(desired).max())
+
+
+def test_dp5_period_with_stage_forces_equals_python_dp5(rng: np.random.Generator) -> None:
+    """advance_dp5 with a tip force per stage: the Python DP5 evaluating f(t) per stage."""
+    dyn = CurvatureDynamics(PAPER_ARM, compiled=False)
+    core = CurvatureDynamics(PAPER_ARM)._core
+    assert core is not None
+    h, substeps, t0 = 1.25e-4, 8, 0.0123
+
+    def force(t: float) -> np.ndarray:
+        return np.array([0.3 * np.sin(900.0 * t), -0.2 + 50.0 * t])
+
+    x = np.concatenate((rng.uniform(-1.0, 1.0, 2), rng.uniform(-3.0, 3.0, 2)))
+    tau = rng.uniform(-0.1, 0.1, 2)
+
+    def rhs(t: float, y: np.ndarray) -> np.ndarray:
+        return np.concatenate((y[2:], dyn.forward(y[:2], y[2:], tau, force(t))))
+
+    expected = x.copy()
+    for j in range(substeps):
+        expected = dormand_prince5_step(rhs, t0 + j * h, expected, h)
+    forces = np.array([force(t0 + j * h + c * h) for j in range(substeps) for c in DP5_NODES])
+    result, status, _ = core.advance_dp5(x, tau, h, substeps, Q_BOUND, DQ_BOUND, forces)
+    assert status == core_module.OK
+    np.testing.assert_allclose(result, expected, rtol=1e-12, atol=1e-14)
+    with pytest.raises(ValueError, match=r"forces must have shape \(48, 2\)"):
+        core.advance_dp5(x, tau, h, substeps, Q_BOUND, DQ_BOUND, forces[:-1])
+
+
+def test_simulation_with_tip_force_equals_numpy_plant() -> None:
+    """The ramp with the paper-style contact (0.1 N from t = 2 s), compiled vs NumPy plant."""
+    runs = []
+    for compiled in (True, False):
+        model = CurvatureDynamics(PAPER_ARM, compiled=compiled)
+        runs.append(simulate(model, PID(), paper_ramp, 2.2, f_ext=contact_force))
+    fast, reference = runs
+    np.testing.assert_allclose(fast.tip, reference.tip, rtol=0.0, atol=1e-12)
+    np.testing.assert_allclose(fast.q, reference.q, rtol=0.0, atol=1e-12)
 
 
 def test_dp5_period_reports_the_failing_substep() -> None:
