@@ -259,19 +259,25 @@ class CurvatureDynamics:
             h = None
         return M, h
 
-    def _forward_unchecked(self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray) -> np.ndarray:
-        """q̈ = M⁻¹ (τ − h) for unchecked float arrays (the integrators' right-hand side).
+    def _forward_unchecked(
+        self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, f_ext: np.ndarray | None = None
+    ) -> np.ndarray:
+        """q̈ = M⁻¹ (τ + J_tipᵀ f_ext − h) for unchecked float arrays (f_ext optional, (2,)):
+        the integrators' right-hand side.
 
         Raises:
             numpy.linalg.LinAlgError: M(q) is not positive definite (as the NumPy path).
         """
         if self._core is not None:
             try:
-                return self._core.forward(q, dq, tau)
+                return self._core.forward(q, dq, tau, f_ext)
             except ValueError as exc:
                 raise np.linalg.LinAlgError(f"{exc}, at q = {q.tolist()}") from exc
         M, h = self._evaluate(q, dq)
-        return solve_positive_definite(M, tau - h)  # type: ignore[arg-type]
+        generalized = tau - h
+        if f_ext is not None:
+            generalized = generalized + self.external_torque(q, f_ext)
+        return solve_positive_definite(M, generalized)  # type: ignore[arg-type]
 
     # ---- helpers -------------------------------------------------------------------------
 
@@ -388,16 +394,8 @@ class CurvatureDynamics:
             f_ext: optional planar tip force (f_x, f_y), shape (2,), [N].
         """
         qv, dqv, tauv = self._vectors((q, dq, tau), ("q", "dq", "tau"))
-        if f_ext is None:
-            return self._forward_unchecked(qv, dqv, tauv)
-        if self._core is not None:
-            force = as_vector(f_ext, "f_ext", 2)
-            try:
-                return self._core.forward(qv, dqv, tauv, force)
-            except ValueError as exc:
-                raise np.linalg.LinAlgError(f"{exc}, at q = {qv.tolist()}") from exc
-        M, h = self._evaluate(qv, dqv)
-        return solve_positive_definite(M, tauv - h + self.external_torque(qv, f_ext))  # type: ignore[arg-type]
+        force = None if f_ext is None else as_vector(f_ext, "f_ext", 2)
+        return self._forward_unchecked(qv, dqv, tauv, force)
 
     def inverse(self, q: npt.ArrayLike, dq: npt.ArrayLike, ddq: npt.ArrayLike) -> np.ndarray:
         """Inverse dynamics τ = M(q) q̈ + h(q, q̇), shape (n,), [N·m]."""
