@@ -606,6 +606,13 @@ def format_table(results: dict[str, Any]) -> str:
             f"{t['unit']} | {'met' if t['met'] else 'MISSED'} |"
         )
     lines.append("")
+    scenario_time = results["settings"]["scenario_time"]
+    if scenario_time != BenchSettings.scenario_time:
+        lines.append(
+            f"note: short settings (the ramp over {scenario_time:g} s, not the paper's "
+            f"{BenchSettings.scenario_time:g} s): the targets are checked on these figures, "
+            "but only the full `softmpc bench` measures them as issue 7 states them"
+        )
     lines.append(f"total bench time: {results['total_wall_s']:.1f} s")
     return "\n".join(lines)
 

@@ -163,6 +163,8 @@ def test_table_shows_every_figure_and_target(results: dict[str, Any]) -> None:
     for target in results["targets"]:
         assert target["name"] in table
     assert table.count("| met |") + table.count("| MISSED |") == len(TARGETS)
+    # TINY is a short run: the table says the targets are measured by the full bench only.
+    assert f"the ramp over {TINY.scenario_time:g} s, not the paper's 3 s" in table
 
 
 def test_sympy_baseline_equals_softmpc(rng: np.random.Generator) -> None:
