@@ -1,5 +1,9 @@
-"""Build of softmpc's compiled dynamics core (softmpc/_dynamics_core.cpp); the rest of the
-project's metadata is in pyproject.toml.
+"""Build of softmpc's compiled dynamics core (softmpc/model/_dynamics_core.cpp); the rest of
+the project's metadata is in pyproject.toml.
+
+The core is optional: where it cannot be compiled (no C++ compiler, e.g. ``CC=false
+CXX=false pip install .``), the install goes on without it and softmpc runs on its NumPy
+backend (``softmpc info`` says which backend runs and why).
 
 The core includes Pinocchio's C++ headers (its crba and rnea templates; nothing is linked),
 with Eigen and Boost's headers, all from PyPI packages that pyproject.toml's
@@ -9,6 +13,7 @@ their headers under <site-packages>/cmeel.prefix/include).
 
 from __future__ import annotations
 
+import sys
 from importlib.metadata import PackageNotFoundError, distribution
 
 from pybind11.setup_helpers import Pybind11Extension, build_ext
@@ -28,8 +33,8 @@ def _include(package: str, subdirectory: str = "") -> str:
 
 
 core = Pybind11Extension(
-    "softmpc._dynamics_core",
-    ["softmpc/_dynamics_core.cpp"],
+    "softmpc.model._dynamics_core",
+    ["softmpc/model/_dynamics_core.cpp"],
     include_dirs=[
         _include("libpinocchio"),
         _include("cmeel-eigen", "eigen3"),
@@ -50,4 +55,30 @@ core = Pybind11Extension(
     extra_compile_args=["-O3", "-g0"],
 )
 
-setup(ext_modules=[core], cmdclass={"build_ext": build_ext})
+
+class OptionalBuildExt(build_ext):  # type: ignore[misc]
+    """build_ext that warns and goes on when the core cannot be compiled."""
+
+    def run(self) -> None:
+        try:
+            super().run()
+        except Exception as exc:
+            self._skip(exc)
+
+    def build_extension(self, ext: Pybind11Extension) -> None:
+        try:
+            super().build_extension(ext)
+        except Exception as exc:
+            self._skip(exc)
+
+    @staticmethod
+    def _skip(exc: Exception) -> None:
+        print(
+            "softmpc: the compiled dynamics core could not be built "
+            f"({type(exc).__name__}: {exc}); installing without it, softmpc will run on "
+            "its NumPy backend",
+            file=sys.stderr,
+        )
+
+
+setup(ext_modules=[core], cmdclass={"build_ext": OptionalBuildExt})

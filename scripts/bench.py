@@ -15,7 +15,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from softmpc.bench import format_table, run_benchmarks, settings_for, write_json
+from softmpc.bench.runner import format_table, run_benchmarks, settings_for, write_json
 
 
 def main() -> None:

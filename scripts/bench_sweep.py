@@ -7,7 +7,7 @@ Each point is one closed-loop run of the paper's ramp (eq. 50) with the MPC, on 
 whose stiffness is spread over 0.8-1.2 of nominal. The cluster's start-up (including the
 workers' first import of softmpc) is reported separately and excluded from its
 throughput; each throughput is the median over the repeats. The measuring function is
-:func:`softmpc.sweep.benchmark_throughput`.
+:func:`softmpc.studies.sweep.benchmark_throughput`.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import json
 import os
 from pathlib import Path
 
-from softmpc.sweep import benchmark_throughput
+from softmpc.studies.sweep import benchmark_throughput
 
 
 def main() -> None:

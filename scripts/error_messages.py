@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 import softmpc
-from softmpc.config import arm_from_mapping, load_arm
-from softmpc.output import staged_directory
+from softmpc._atomic import staged_directory
+from softmpc.io.arm_file import arm_from_mapping, load_arm
 
 SEGMENT = {"length": 0.067, "mass": 0.020, "stiffness": 0.068, "damping": 0.0029}
 """The paper's first segment (Table III, SI) as keyword arguments; each rule spoils one."""
@@ -140,22 +140,38 @@ RULES: tuple[Rule, ...] = (
     Rule(
         "arc_points",
         "samples_per_segment an integer >= 1",
-        lambda _: softmpc.arc_points((0.1,), _arm(), samples_per_segment=0),
+        lambda _: softmpc.model.kinematics.arc_points((0.1,), _arm(), samples_per_segment=0),
     ),
-    Rule("segment_transform", "q finite", lambda _: softmpc.segment_transform(NAN, 0.067)),
-    Rule("segment_transform", "length > 0", lambda _: softmpc.segment_transform(0.1, -0.067)),
+    Rule(
+        "segment_transform",
+        "q finite",
+        lambda _: softmpc.model.kinematics.segment_transform(NAN, 0.067),
+    ),
+    Rule(
+        "segment_transform",
+        "length > 0",
+        lambda _: softmpc.model.kinematics.segment_transform(0.1, -0.067),
+    ),
     Rule("build_urdf", "arm a SoftArm", lambda _: softmpc.build_urdf("paper")),
     Rule(
         "paper_eq1_tip",
         "lengths > 0",
         lambda _: softmpc.paper_eq1_tip((0.35, 0.45), (0.067, -0.077)),
     ),
-    Rule("CurvatureMapping", "lengths > 0", lambda _: softmpc.CurvatureMapping((0.067, 0.0))),
-    Rule("CurvatureMapping", "at least one length", lambda _: softmpc.CurvatureMapping(())),
+    Rule(
+        "CurvatureMapping",
+        "lengths > 0",
+        lambda _: softmpc.model.mapping.CurvatureMapping((0.067, 0.0)),
+    ),
+    Rule(
+        "CurvatureMapping",
+        "at least one length",
+        lambda _: softmpc.model.mapping.CurvatureMapping(()),
+    ),
     Rule(
         "CurvatureMapping",
         "q of shape (n,)",
-        lambda _: softmpc.CurvatureMapping((0.067, 0.077)).jacobian((0.1, 0.2, 0.3)),
+        lambda _: softmpc.model.mapping.CurvatureMapping((0.067, 0.077)).jacobian((0.1, 0.2, 0.3)),
     ),
     # ---- CurvatureDynamics ---------------------------------------------------------------
     Rule("CurvatureDynamics", "arm a SoftArm", lambda _: softmpc.CurvatureDynamics("paper")),
@@ -318,7 +334,7 @@ RULES: tuple[Rule, ...] = (
     Rule(
         "plant_eigenvalues",
         "dyn a CurvatureDynamics",
-        lambda _: softmpc.max_stable_step(softmpc.PAPER_ARM, (0.0, 0.0)),
+        lambda _: softmpc.sim.loop.max_stable_step(softmpc.PAPER_ARM, (0.0, 0.0)),
     ),
     # ---- TOML arm files ------------------------------------------------------------------
     Rule(
@@ -373,12 +389,12 @@ RULES: tuple[Rule, ...] = (
     Rule(
         "interpolated",
         "times strictly increasing",
-        lambda _: softmpc.interpolated((0.0, 1.0, 1.0), (0.0, 0.1, 0.2)),
+        lambda _: softmpc.references.interpolated((0.0, 1.0, 1.0), (0.0, 0.1, 0.2)),
     ),
     Rule(
         "interpolated",
         "one sample row per time",
-        lambda _: softmpc.interpolated((0.0, 1.0), np.zeros((3, 2))),
+        lambda _: softmpc.references.interpolated((0.0, 1.0), np.zeros((3, 2))),
     ),
     Rule("constant", "q_d finite", lambda _: softmpc.constant((0.1, NAN))),
     Rule("references", "t a real number", lambda _: softmpc.paper_ramp("0.5 s")),

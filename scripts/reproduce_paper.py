@@ -13,7 +13,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from softmpc.reproduce import T_FINAL, reproduce
+from softmpc.studies.paper import T_FINAL, reproduce
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -1,115 +1,125 @@
 """softmpc: model-based control of multi-segment soft bending actuators (PCC).
 
-The data flows from :class:`SoftArm` (arm.py) through the RPPR URDF (urdf.py) and
-Pinocchio to :class:`CurvatureDynamics` (dynamics.py), into the controllers
-(controllers/), the stepping loop (simulation.py), and out to metrics, plots and the
-meshcat viewer. See DESIGN in docs/ for the map.
+The data flows from :class:`SoftArm` (``model/arm.py``) through the RPPR URDF
+(``model/urdf.py``) and Pinocchio to :class:`CurvatureDynamics` (``model/dynamics.py``), an
+actuator and the :class:`Plant` (``model/plant.py``), into the controllers
+(``controllers/``), the sampled-data loop (``sim/``), and out to metrics and figures
+(``analysis/``), files (``io/``) and the meshcat viewer (``viz/``). docs/architecture.md
+maps the layers.
+
+The names below are loaded on first use, so ``import softmpc`` imports neither the
+compiled core nor any optional library (dask, pyarrow, matplotlib, meshcat, sympy);
+everything else is reached through its subpackage (``softmpc.model.kinematics``, ...).
 """
 
-try:  # the compiled dynamics core (softmpc/_dynamics_core.cpp), built by pip install
-    from softmpc import _dynamics_core  # noqa: F401  (checked here, used by dynamics.py)
-except ImportError as _exc:  # pragma: no cover - depends on how softmpc was installed
-    raise ImportError(
-        f"softmpc's compiled dynamics core is missing from {__path__[0]}: this is a source "
-        "tree that was not built (e.g. `python -m pytest` or `python -c` run in a clone "
-        "after a non-editable `pip install .`, which imports the clone instead of the "
-        "installed package). Run the installed package from another folder or with the "
-        "`pytest` command, or build in place with `pip install -e .`"
-    ) from _exc
+from __future__ import annotations
 
-from softmpc.arm import PAPER_ARM, Segment, SoftArm
-from softmpc.comparison import ContactForce, contact_force, run_comparison
-from softmpc.config import arm_from_mapping, load_arm
-from softmpc.controllers import PID, AnalyticMPC, ComputedTorque, ConstrainedMPC, IntegralMPC
-from softmpc.dynamics import CurvatureDynamics
-from softmpc.errors import (
-    ConfigError,
-    ControllerError,
-    InvalidParameterError,
-    MissingDependencyError,
-    NonFiniteError,
-    OutputExistsError,
-    ShapeError,
-    SimulationDiverged,
-    SoftMPCError,
-    SoftMPCTypeError,
-    SolverError,
-)
-from softmpc.kinematics import (
-    arc_points,
-    paper_eq1_tip,
-    segment_frames,
-    segment_transform,
-    tip_jacobian,
-    tip_position,
-    tip_positions,
-)
-from softmpc.mapping import CurvatureMapping
-from softmpc.metrics import compute_metrics
-from softmpc.simulation import (
-    DEFAULT_PHYSICS_DT,
-    SimulationResult,
-    default_physics_step,
-    fastest_time_constant,
-    max_stable_step,
-    plant_eigenvalues,
-    simulate,
-)
-from softmpc.trajectories import constant, interpolated, paper_ramp, paper_sine, ramp, sine
-from softmpc.urdf import build_urdf
-from softmpc.viewer import LiveViewer, write_replay
+import importlib
+from typing import TYPE_CHECKING, Any
 
 __version__ = "0.1.0"
 
+_LAZY: dict[str, str] = {
+    # errors
+    "SoftMPCError": "softmpc.errors",
+    "SimulationDiverged": "softmpc.errors",
+    # model
+    "PAPER_ARM": "softmpc.model.arm",
+    "Segment": "softmpc.model.arm",
+    "SoftArm": "softmpc.model.arm",
+    "tip_position": "softmpc.model.kinematics",
+    "paper_eq1_tip": "softmpc.model.kinematics",
+    "build_urdf": "softmpc.model.urdf",
+    "CurvatureDynamics": "softmpc.model.dynamics",
+    "IdealTorque": "softmpc.model.actuators",
+    "Plant": "softmpc.model.plant",
+    # controllers and references
+    "Controller": "softmpc.controllers.base",
+    "Reference": "softmpc.controllers.base",
+    "AnalyticMPC": "softmpc.controllers.analytic_mpc",
+    "PID": "softmpc.controllers.pid",
+    "ConstrainedMPC": "softmpc.controllers.constrained_mpc",
+    "IntegralMPC": "softmpc.controllers.integral_mpc",
+    "ComputedTorque": "softmpc.controllers.computed_torque",
+    "paper_ramp": "softmpc.references",
+    "paper_sine": "softmpc.references",
+    "ramp": "softmpc.references",
+    "sine": "softmpc.references",
+    "constant": "softmpc.references",
+    # simulation, analysis, files, viewer
+    "simulate": "softmpc.sim.loop",
+    "SimulationResult": "softmpc.sim.result",
+    "compute_metrics": "softmpc.analysis.metrics",
+    "load_arm": "softmpc.io.arm_file",
+    "write_replay": "softmpc.viz.viewer",
+    "LiveViewer": "softmpc.viz.viewer",
+}
+
 __all__ = [
-    "DEFAULT_PHYSICS_DT",
     "PAPER_ARM",
     "PID",
     "AnalyticMPC",
     "ComputedTorque",
-    "ConfigError",
     "ConstrainedMPC",
-    "ContactForce",
-    "ControllerError",
+    "Controller",
     "CurvatureDynamics",
-    "CurvatureMapping",
+    "IdealTorque",
     "IntegralMPC",
-    "InvalidParameterError",
     "LiveViewer",
-    "MissingDependencyError",
-    "NonFiniteError",
-    "OutputExistsError",
+    "Plant",
+    "Reference",
     "Segment",
-    "ShapeError",
     "SimulationDiverged",
     "SimulationResult",
     "SoftArm",
     "SoftMPCError",
-    "SoftMPCTypeError",
-    "SolverError",
-    "arc_points",
-    "arm_from_mapping",
+    "__version__",
     "build_urdf",
     "compute_metrics",
     "constant",
-    "contact_force",
-    "default_physics_step",
-    "fastest_time_constant",
-    "interpolated",
     "load_arm",
-    "max_stable_step",
     "paper_eq1_tip",
     "paper_ramp",
     "paper_sine",
-    "plant_eigenvalues",
     "ramp",
-    "run_comparison",
-    "segment_frames",
-    "segment_transform",
     "simulate",
     "sine",
-    "tip_jacobian",
     "tip_position",
-    "tip_positions",
     "write_replay",
 ]
+
+
+def __getattr__(name: str) -> Any:
+    """Import the module that defines ``name`` on first use (PEP 562)."""
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'softmpc' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return __all__
+
+
+if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerly
+    from softmpc.analysis.metrics import compute_metrics
+    from softmpc.controllers.analytic_mpc import AnalyticMPC
+    from softmpc.controllers.base import Controller, Reference
+    from softmpc.controllers.computed_torque import ComputedTorque
+    from softmpc.controllers.constrained_mpc import ConstrainedMPC
+    from softmpc.controllers.integral_mpc import IntegralMPC
+    from softmpc.controllers.pid import PID
+    from softmpc.errors import SimulationDiverged, SoftMPCError
+    from softmpc.io.arm_file import load_arm
+    from softmpc.model.actuators import IdealTorque
+    from softmpc.model.arm import PAPER_ARM, Segment, SoftArm
+    from softmpc.model.dynamics import CurvatureDynamics
+    from softmpc.model.kinematics import paper_eq1_tip, tip_position
+    from softmpc.model.plant import Plant
+    from softmpc.model.urdf import build_urdf
+    from softmpc.references import constant, paper_ramp, paper_sine, ramp, sine
+    from softmpc.sim.loop import simulate
+    from softmpc.sim.result import SimulationResult
+    from softmpc.viz.viewer import LiveViewer, write_replay

@@ -8,6 +8,20 @@ quantity, what was expected and what came, e.g. ``"q must have shape (2,), got (
 
 from __future__ import annotations
 
+__all__ = [
+    "ConfigError",
+    "ControllerError",
+    "InvalidParameterError",
+    "MissingDependencyError",
+    "NonFiniteError",
+    "OutputExistsError",
+    "ShapeError",
+    "SimulationDiverged",
+    "SoftMPCError",
+    "SoftMPCTypeError",
+    "SolverError",
+]
+
 
 class SoftMPCError(Exception):
     """Base of every error softmpc raises on purpose."""

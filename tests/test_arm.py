@@ -7,16 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from softmpc import (
-    PAPER_ARM,
-    InvalidParameterError,
-    NonFiniteError,
-    Segment,
-    ShapeError,
-    SoftArm,
-    SoftMPCError,
-    SoftMPCTypeError,
-)
+from softmpc import PAPER_ARM, Segment, SoftArm, SoftMPCError
+from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError, SoftMPCTypeError
 
 GOOD = {"length": 0.067, "mass": 0.02, "stiffness": 0.068, "damping": 0.0029}
 

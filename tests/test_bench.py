@@ -12,9 +12,9 @@ from typing import Any
 import numpy as np
 import pytest
 
-from softmpc import PAPER_ARM, CurvatureDynamics, MissingDependencyError
-from softmpc import bench as bench_module
-from softmpc.bench import (
+from softmpc import PAPER_ARM, CurvatureDynamics
+from softmpc.bench import runner as bench_module
+from softmpc.bench.runner import (
     TARGETS,
     BenchSettings,
     format_table,
@@ -24,9 +24,9 @@ from softmpc.bench import (
     time_steps,
     write_json,
 )
-from softmpc.bench_baseline import SympyDynamics
-from softmpc.cli import main
-from softmpc.errors import InvalidParameterError
+from softmpc.bench.sympy_baseline import SympyDynamics
+from softmpc.cli.commands import main
+from softmpc.errors import InvalidParameterError, MissingDependencyError
 
 TINY = BenchSettings(
     repeats=2,

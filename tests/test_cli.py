@@ -12,15 +12,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-import softmpc.comparison
-import softmpc.reproduce
+import softmpc.studies.comparison
+import softmpc.studies.paper
 from softmpc import PAPER_ARM, build_urdf
-from softmpc.cli import COMMANDS, get_argument_parser, main
-from softmpc.config import load_arm
-from softmpc.dynamics import CurvatureDynamics
-from softmpc.metrics import compute_metrics
-from softmpc.plots import PAPER_FIGURES
-from softmpc.simulation import SimulationResult, max_stable_step
+from softmpc.analysis.metrics import compute_metrics
+from softmpc.analysis.plots import PAPER_FIGURES
+from softmpc.cli.commands import COMMANDS, get_argument_parser, main
+from softmpc.io.arm_file import load_arm
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.sim.loop import SimulationResult, max_stable_step
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 T_SHORT = "0.05"
@@ -127,25 +127,27 @@ def test_reproduce_metrics_markdown(reproduced: tuple[Path, int, str]) -> None:
 
 
 def test_reproduce_extended_comparison(reproduced: tuple[Path, int, str], tmp_path: Path) -> None:
-    """The extended comparison (softmpc.comparison): figure, metrics.json key, metrics.md."""
+    """The extended comparison: figure, metrics.json key, metrics.md."""
     out, _, _ = reproduced
     doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
     extended = doc["extended"]
-    assert list(extended["cases"]) == list(softmpc.comparison.CASES)
+    assert list(extended["cases"]) == list(softmpc.studies.comparison.CASES)
     for runs in extended["cases"].values():
-        assert list(runs) == list(softmpc.comparison.COMPARISON_CONTROLLERS)
+        assert list(runs) == list(softmpc.studies.comparison.COMPARISON_CONTROLLERS)
     assert extended["settings"]["t_final"] == float(T_SHORT)
     md = (out / "metrics.md").read_text(encoding="utf-8")
-    assert md.endswith(softmpc.comparison.comparison_markdown(extended))
+    assert md.endswith(softmpc.studies.comparison.comparison_markdown(extended))
     assert (out / "extended_comparison.png").read_bytes()[:8] == PNG_SIGNATURE
     skipped = tmp_path / "r"
     argv = ["reproduce", "--out", str(skipped), "--t-final", "0.01", "--no-replay"]
     assert main([*argv, "--no-extended"]) == 0
     assert "extended" not in json.loads((skipped / "metrics.json").read_text(encoding="utf-8"))
     assert not (skipped / "extended_comparison.png").exists()
-    runs = len(softmpc.comparison.CASES) * len(softmpc.comparison.COMPARISON_CONTROLLERS)
-    paper = softmpc.reproduce.step_count(replays=False, extended=False)
-    assert softmpc.reproduce.step_count(replays=False) == paper + runs + 1
+    runs = len(softmpc.studies.comparison.CASES) * len(
+        softmpc.studies.comparison.COMPARISON_CONTROLLERS
+    )
+    paper = softmpc.studies.paper.step_count(replays=False, extended=False)
+    assert softmpc.studies.paper.step_count(replays=False) == paper + runs + 1
 
 
 def test_reproduce_refuses_existing_folder_then_force_replaces(
@@ -174,7 +176,7 @@ def test_reproduce_failure_leaves_nothing(
     monkeypatch: pytest.MonkeyPatch,
     target: str,
 ) -> None:
-    original = getattr(softmpc.reproduce, target)
+    original = getattr(softmpc.studies.paper, target)
     calls = {"n": 0}
 
     def failing(*args: Any, **kwargs: Any) -> Any:
@@ -183,7 +185,7 @@ def test_reproduce_failure_leaves_nothing(
             raise RuntimeError(f"{target} failed")
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(softmpc.reproduce, target, failing)
+    monkeypatch.setattr(softmpc.studies.paper, target, failing)
     fresh = tmp_path / "fresh"
     existing = tmp_path / "existing"
     existing.mkdir()
@@ -203,17 +205,17 @@ def test_reproduce_failure_leaves_nothing(
 def test_progress_bar_on_a_terminal(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import softmpc.cli
+    import softmpc.cli.commands
 
     labels: list[str] = []
-    step = softmpc.cli._Progress.step
+    step = softmpc.cli.commands._Progress.step
 
     def record(self: Any, label: str) -> None:
         labels.append(label)
         step(self, label)
 
-    monkeypatch.setattr(softmpc.cli, "_progress_wanted", lambda: True)
-    monkeypatch.setattr(softmpc.cli._Progress, "step", record)
+    monkeypatch.setattr(softmpc.cli.commands, "_progress_wanted", lambda: True)
+    monkeypatch.setattr(softmpc.cli.commands._Progress, "step", record)
     argv = ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "0.01", "--no-replay"]
     assert main([*argv, "--no-extended"]) == 0
     err = capsys.readouterr().err
@@ -228,7 +230,7 @@ def test_reproduce_ctrl_c_leaves_nothing(
     def interrupted(*args: Any, **kwargs: Any) -> Any:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(softmpc.reproduce, "metrics_document", interrupted)
+    monkeypatch.setattr(softmpc.studies.paper, "metrics_document", interrupted)
     argv = ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "0.01", "--no-replay"]
     assert main(argv) == 130
     assert _error_line(capsys) == "softmpc: interrupted"
@@ -327,7 +329,7 @@ def test_internal_error_exit_1_and_debug_traceback(
     def boom(*args: Any, **kwargs: Any) -> Any:
         raise ZeroDivisionError("boom")
 
-    monkeypatch.setattr(softmpc.reproduce, "run_scenario", boom)
+    monkeypatch.setattr(softmpc.studies.paper, "run_scenario", boom)
     argv = ["run", "--scenario", "ramp", "--controller", "pid"]
     assert main(argv) == 1
     line = _error_line(capsys)
@@ -460,11 +462,11 @@ def test_view_plays_and_ctrl_c_is_clean(
     interrupt: bool,
     code: int,
 ) -> None:
-    import softmpc.viewer
+    import softmpc.viz.viewer
 
     monkeypatch.setattr(_FakeViewer, "interrupt", interrupt)
     monkeypatch.setattr(_FakeViewer, "played", [])
-    monkeypatch.setattr(softmpc.viewer, "LiveViewer", _FakeViewer)
+    monkeypatch.setattr(softmpc.viz.viewer, "LiveViewer", _FakeViewer)
     argv = ["view", "--scenario", "sine", "--controller", "pid", "--t-final", "0.01", "--loop"]
     assert main(argv) == code
     captured = capsys.readouterr()

@@ -1,4 +1,4 @@
-"""The extended comparison (softmpc.comparison): cases, controllers, document, table, figure."""
+"""The extended comparison (softmpc.studies.comparison): cases, controllers, document, figure."""
 
 from __future__ import annotations
 
@@ -8,7 +8,9 @@ import numpy as np
 import pytest
 
 import softmpc
-from softmpc.comparison import (
+from softmpc.analysis.plots import save_figure
+from softmpc.errors import InvalidParameterError
+from softmpc.studies.comparison import (
     CASES,
     COMPARISON_CONTROLLERS,
     TAU_LIMIT,
@@ -18,12 +20,10 @@ from softmpc.comparison import (
     comparison_markdown,
     run_comparison,
 )
-from softmpc.errors import InvalidParameterError
-from softmpc.plots import save_figure
 
 
 @pytest.fixture(scope="module")
-def short() -> softmpc.comparison.Comparison:
+def short() -> softmpc.studies.comparison.Comparison:
     """Every controller, every case, over the first 20 ms of the ramp (the 0.1 rad step)."""
     return run_comparison(t_final=0.02, physics_dt=2.5e-4)
 

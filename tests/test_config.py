@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from softmpc import PAPER_ARM, ConfigError, SoftArm
-from softmpc.config import arm_from_mapping, load_arm
+from softmpc import PAPER_ARM, SoftArm
+from softmpc.errors import ConfigError
+from softmpc.io.arm_file import arm_from_mapping, load_arm
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 

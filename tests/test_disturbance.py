@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 import softmpc
-from softmpc.comparison import ContactForce, contact_force
 from softmpc.errors import ControllerError, InvalidParameterError, ShapeError
+from softmpc.studies.comparison import ContactForce, contact_force
 
 DT = 1e-3
 

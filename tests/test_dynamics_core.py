@@ -4,7 +4,7 @@
 compiled=False)`` with NumPy around Pinocchio's Python bindings. tests/test_dynamics.py
 checks the default (compiled) path against the hand-derived Lagrangian; here the two
 implementations are checked against each other entry point by entry point, including the
-core's DP5 control period against :func:`softmpc.integrators.dormand_prince5_step`.
+core's DP5 control period against :func:`softmpc.sim.integrators.dormand_prince5_step`.
 """
 
 from __future__ import annotations
@@ -22,14 +22,14 @@ from softmpc import (
     Segment,
     SimulationDiverged,
     SoftArm,
-    contact_force,
     paper_ramp,
     simulate,
 )
-from softmpc import _dynamics_core as core_module
-from softmpc.integrators import DP5_NODES, dormand_prince5_step
-from softmpc.kinematics import SERIES_THRESHOLD
-from softmpc.simulation import DQ_BOUND, Q_BOUND
+from softmpc.model import _dynamics_core as core_module
+from softmpc.model.kinematics import SERIES_THRESHOLD
+from softmpc.sim.integrators import DP5_NODES, dormand_prince5_step
+from softmpc.sim.loop import DQ_BOUND, Q_BOUND
+from softmpc.studies.comparison import contact_force
 
 # Both paths perform the same floating-point operations in different orders (Eigen's and
 # NumPy's summation), so they differ by round-off: a few ulps of each quantity's size.

@@ -7,6 +7,7 @@ import inspect
 import pytest
 
 import softmpc
+import softmpc.errors
 from softmpc import errors
 from softmpc.errors import (
     ConfigError,
@@ -60,9 +61,15 @@ def test_error_is_package_error_and_builtin(
 
 
 @pytest.mark.parametrize("error", BUILTIN_OF, ids=lambda c: c.__name__)
-def test_error_exported_at_top_level(error: type[SoftMPCError]) -> None:
-    assert getattr(softmpc, error.__name__) is error
-    assert error.__name__ in softmpc.__all__
+def test_error_listed_in_the_errors_module(error: type[SoftMPCError]) -> None:
+    assert getattr(softmpc.errors, error.__name__) is error
+    assert error.__name__ in softmpc.errors.__all__
+
+
+def test_base_error_and_divergence_at_top_level() -> None:
+    """The curated top level carries the base class and SimulationDiverged (DESIGN.md)."""
+    assert softmpc.SoftMPCError is SoftMPCError
+    assert softmpc.SimulationDiverged is softmpc.errors.SimulationDiverged
 
 
 def test_value_errors_are_not_type_errors() -> None:

@@ -2,7 +2,7 @@
 
 simulate(..., integrator="exprb43") without a tip force integrates each control period in
 one call of the compiled core; with a tip force, or with CurvatureDynamics(compiled=False),
-it runs softmpc.simulation._advance_exponential in Python. Both must be the same method:
+it runs softmpc.sim.loop._advance_exponential in Python. Both must be the same method:
 the same step, Jacobian, φ functions, substep doubling and divergence messages.
 """
 
@@ -15,22 +15,15 @@ import numpy as np
 import pytest
 from open_loop import ConstantTorque
 
-from softmpc import (
-    PAPER_ARM,
-    AnalyticMPC,
-    CurvatureDynamics,
-    SimulationDiverged,
-    SoftArm,
-    _dynamics_core,
-    simulate,
-    simulation,
-)
-from softmpc.integrators import (
+from softmpc import PAPER_ARM, AnalyticMPC, CurvatureDynamics, SimulationDiverged, SoftArm, simulate
+from softmpc.model import _dynamics_core
+from softmpc.references import constant, paper_ramp
+from softmpc.sim import loop as simulation
+from softmpc.sim.integrators import (
     exponential_rosenbrock4_step,
     finite_difference_jacobian,
     phi_functions,
 )
-from softmpc.trajectories import constant, paper_ramp
 
 DT = 1e-3
 THREE_SEGMENTS = SoftArm(segments=(*PAPER_ARM.segments, PAPER_ARM.segments[1]))

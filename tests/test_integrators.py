@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from softmpc.errors import InvalidParameterError
-from softmpc.integrators import (
+from softmpc.sim.integrators import (
     dormand_prince5_step,
     dp5_stability_function,
     dp5_stable_step,

@@ -9,8 +9,9 @@ import mpmath
 import numpy as np
 import pytest
 
-from softmpc import PAPER_ARM, Segment, ShapeError, SoftArm
-from softmpc.kinematics import (
+from softmpc import PAPER_ARM, Segment, SoftArm
+from softmpc.errors import ShapeError
+from softmpc.model.kinematics import (
     SERIES_THRESHOLD,
     arc_points,
     half_sinc,

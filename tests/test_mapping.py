@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
-from softmpc import CurvatureMapping, NonFiniteError, ShapeError
-from softmpc.kinematics import SERIES_THRESHOLD
+from softmpc.errors import NonFiniteError, ShapeError
+from softmpc.model.kinematics import SERIES_THRESHOLD
+from softmpc.model.mapping import CurvatureMapping
 
 
 @pytest.fixture

@@ -7,7 +7,8 @@ import json
 import numpy as np
 import pytest
 
-from softmpc import InvalidParameterError, SimulationResult, SoftMPCTypeError, compute_metrics
+from softmpc import SimulationResult, compute_metrics
+from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 
 
 def synthetic(objective: bool = False) -> SimulationResult:

@@ -5,8 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from softmpc import PID, ControllerError, InvalidParameterError, NonFiniteError, ShapeError
-from softmpc.trajectories import constant
+from softmpc import PID
+from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
+from softmpc.references import constant
 
 
 def test_defaults_are_table_ii() -> None:

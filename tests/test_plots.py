@@ -11,8 +11,7 @@ import numpy as np
 import pytest
 from matplotlib.figure import Figure
 
-from softmpc import InvalidParameterError
-from softmpc.plots import (
+from softmpc.analysis.plots import (
     PAPER_FIGURES,
     control_input_figure,
     curvature_error_figure,
@@ -22,7 +21,8 @@ from softmpc.plots import (
     save_figure,
     tip_path_figure,
 )
-from softmpc.simulation import SimulationResult
+from softmpc.errors import InvalidParameterError
+from softmpc.sim.loop import SimulationResult
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
@@ -167,7 +167,7 @@ def test_save_figure_failure_leaves_old_file(
 
 
 def test_plots_does_not_touch_pyplot(tmp_path: Path) -> None:
-    code = "import sys, softmpc.plots; print('matplotlib.pyplot' in sys.modules)"
+    code = "import sys, softmpc.analysis.plots; print('matplotlib.pyplot' in sys.modules)"
     # Outside the repository: `python -c` puts the working folder first on sys.path, and a
     # clone's softmpc/ has no compiled core after a non-editable install.
     out = subprocess.run(

@@ -25,16 +25,10 @@ from hypothesis import strategies as st
 from lagrangian import SERIES_FUNCTIONS
 from test_dynamics import ATOL_FRACTION, RTOL, reference, scales
 
-from softmpc import (
-    PAPER_ARM,
-    CurvatureDynamics,
-    CurvatureMapping,
-    NonFiniteError,
-    Segment,
-    ShapeError,
-    SoftArm,
-)
-from softmpc.kinematics import SERIES_THRESHOLD
+from softmpc import PAPER_ARM, CurvatureDynamics, Segment, SoftArm
+from softmpc.errors import NonFiniteError, ShapeError
+from softmpc.model.kinematics import SERIES_THRESHOLD
+from softmpc.model.mapping import CurvatureMapping
 
 TWO_PI = 2.0 * math.pi
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from softmpc import tip_position
-from softmpc.config import load_arm
+from softmpc.io.arm_file import load_arm
 
 ROOT = Path(__file__).resolve().parent.parent
 SCRIPTS = ROOT / "scripts"

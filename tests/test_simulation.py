@@ -12,18 +12,17 @@ from open_loop import ConstantTorque
 
 import softmpc
 from softmpc import (
-    DEFAULT_PHYSICS_DT,
     PAPER_ARM,
     PID,
-    ControllerError,
     CurvatureDynamics,
-    InvalidParameterError,
     SimulationDiverged,
     SimulationResult,
     SoftArm,
     simulate,
 )
-from softmpc.trajectories import constant, paper_ramp, paper_sine
+from softmpc.errors import ControllerError, InvalidParameterError
+from softmpc.references import constant, paper_ramp, paper_sine
+from softmpc.sim.loop import DEFAULT_PHYSICS_DT
 
 # The window the 1 µm checks run over. In the full 3 s study (scripts/convergence_study.py,
 # docs/control.md) every scenario's largest distance occurs in the first 20 ms, in the
@@ -81,16 +80,18 @@ def max_tip_distance(a: SimulationResult, b: SimulationResult) -> float:
 
 
 def test_default_physics_step_is_the_study_choice(dyn: CurvatureDynamics) -> None:
-    assert softmpc.default_physics_step(dyn, 1e-3) == pytest.approx(DEFAULT_PHYSICS_DT, rel=1e-12)
+    assert softmpc.sim.loop.default_physics_step(dyn, 1e-3) == pytest.approx(
+        DEFAULT_PHYSICS_DT, rel=1e-12
+    )
     # The study's step is well inside the DP5 stability limit of the plant at rest.
-    assert DEFAULT_PHYSICS_DT < 0.5 * softmpc.max_stable_step(dyn, np.zeros(2))
+    assert DEFAULT_PHYSICS_DT < 0.5 * softmpc.sim.loop.max_stable_step(dyn, np.zeros(2))
 
 
 def test_default_step_shrinks_for_a_faster_plant(dyn: CurvatureDynamics) -> None:
     light = CurvatureDynamics(PAPER_ARM.scaled(mass=0.01))
-    h = softmpc.default_physics_step(light, 1e-3)
+    h = softmpc.sim.loop.default_physics_step(light, 1e-3)
     assert h < DEFAULT_PHYSICS_DT / 10
-    assert h <= 0.5 * softmpc.max_stable_step(light, np.zeros(2))
+    assert h <= 0.5 * softmpc.sim.loop.max_stable_step(light, np.zeros(2))
     np.testing.assert_allclose(1e-3 / h, round(1e-3 / h), rtol=1e-12)
 
 
@@ -344,26 +345,30 @@ def test_plant_eigenvalues_of_one_segment_are_analytic(one_segment: CurvatureDyn
     seg = PAPER_ARM.segments[0]
     M0 = float(one_segment.mass_matrix([0.0])[0, 0])
     expected = np.sort(np.roots([M0, seg.damping, seg.stiffness]).real)
-    actual = softmpc.plant_eigenvalues(one_segment, [0.0])
+    actual = softmpc.sim.loop.plant_eigenvalues(one_segment, [0.0])
     np.testing.assert_allclose(np.sort(actual.real), expected, rtol=1e-6)
     np.testing.assert_allclose(
-        softmpc.fastest_time_constant(one_segment, [0.0]), 1.0 / np.max(np.abs(expected)), rtol=1e-6
+        softmpc.sim.loop.fastest_time_constant(one_segment, [0.0]),
+        1.0 / np.max(np.abs(expected)),
+        rtol=1e-6,
     )
     np.testing.assert_allclose(
-        softmpc.max_stable_step(one_segment, [0.0]) * np.max(np.abs(expected)), 3.3066, rtol=1e-4
+        softmpc.sim.loop.max_stable_step(one_segment, [0.0]) * np.max(np.abs(expected)),
+        3.3066,
+        rtol=1e-4,
     )
 
 
 def test_paper_plant_is_too_fast_for_1ms_steps(dyn: CurvatureDynamics) -> None:
     # PAPER-NOTES item 8: the fastest mode needs steps well under 1 ms.
-    assert softmpc.fastest_time_constant(dyn, np.zeros(2)) < 2e-4
-    assert softmpc.max_stable_step(dyn, np.zeros(2)) < 1e-3
+    assert softmpc.sim.loop.fastest_time_constant(dyn, np.zeros(2)) < 2e-4
+    assert softmpc.sim.loop.max_stable_step(dyn, np.zeros(2)) < 1e-3
 
 
 def test_simulate_rejects_non_controllers(dyn: CurvatureDynamics) -> None:
-    with pytest.raises(softmpc.SoftMPCTypeError, match=r"controller must be callable"):
+    with pytest.raises(softmpc.errors.SoftMPCTypeError, match=r"controller must be callable"):
         simulate(dyn, lambda t, q, dq, ref: np.zeros(2), paper_ramp, 0.01)  # type: ignore[arg-type]
-    with pytest.raises(softmpc.SoftMPCTypeError, match=r"reference must be a callable"):
+    with pytest.raises(softmpc.errors.SoftMPCTypeError, match=r"reference must be a callable"):
         simulate(dyn, PID(), [0.1, 0.1], 0.01)  # type: ignore[arg-type]
 
 

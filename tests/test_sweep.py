@@ -1,4 +1,4 @@
-"""Sweeps and Monte Carlo studies on Dask (softmpc.sweep, ``softmpc sweep``).
+"""Sweeps and Monte Carlo studies on Dask (softmpc.studies.sweep, ``softmpc sweep``).
 
 Every closed-loop run here is tiny (t_final 0.05 s at physics_dt 2e-4 s, a fraction of a
 second each) so the file runs in seconds; the local clusters have 2 worker processes and
@@ -17,9 +17,9 @@ import pyarrow.parquet as pq
 import pytest
 from distributed import Client, LocalCluster
 
-from softmpc import sweep
-from softmpc.cli import main
+from softmpc.cli.commands import main
 from softmpc.errors import ConfigError, OutputExistsError
+from softmpc.studies import sweep
 
 TINY = """
 [study]
@@ -385,7 +385,7 @@ def test_shipped_studies_load():
 
 
 def test_study_arm_from_a_file_relative_to_the_study_or_inline(tmp_path):
-    from softmpc.config import load_arm
+    from softmpc.io.arm_file import load_arm
 
     arm_text = """
 [[segments]]
@@ -420,7 +420,7 @@ damping = 0.0029
 
 
 def test_every_registered_controller_runs_and_family_parameters_reach_it(tmp_path):
-    from softmpc.dynamics import CurvatureDynamics
+    from softmpc.model.dynamics import CurvatureDynamics
 
     names = sorted(sweep.CONTROLLERS)
     assert {"mpc", "pid", "constrained_mpc", "integral_mpc", "computed_torque"} <= set(names)

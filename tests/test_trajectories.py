@@ -8,18 +8,9 @@ import pickle
 import numpy as np
 import pytest
 
-from softmpc import (
-    InvalidParameterError,
-    NonFiniteError,
-    ShapeError,
-    SoftMPCTypeError,
-    constant,
-    interpolated,
-    paper_ramp,
-    paper_sine,
-    ramp,
-    sine,
-)
+from softmpc import constant, paper_ramp, paper_sine, ramp, sine
+from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError, SoftMPCTypeError
+from softmpc.references import interpolated
 
 
 @pytest.mark.parametrize(

@@ -10,9 +10,10 @@ import numpy as np
 import pinocchio as pin
 import pytest
 
-from softmpc import PAPER_ARM, CurvatureMapping, Segment, SoftArm, build_urdf, segment_frames
-from softmpc.kinematics import SERIES_THRESHOLD, half_sinc
-from softmpc.urdf import joint_names, mass_link_names, tip_frame_name
+from softmpc import PAPER_ARM, Segment, SoftArm, build_urdf
+from softmpc.model.kinematics import SERIES_THRESHOLD, half_sinc, segment_frames
+from softmpc.model.mapping import CurvatureMapping
+from softmpc.model.urdf import joint_names, mass_link_names, tip_frame_name
 
 MODEL_FILE = Path(__file__).resolve().parents[1] / "models" / "two_segment_rppr.urdf"
 REGENERATE = (

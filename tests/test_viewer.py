@@ -28,8 +28,6 @@ import pytest
 import umsgpack
 
 import softmpc
-from softmpc import viewer
-from softmpc.arm import Segment, SoftArm
 from softmpc.errors import (
     InvalidParameterError,
     MissingDependencyError,
@@ -37,7 +35,9 @@ from softmpc.errors import (
     SoftMPCError,
     SoftMPCTypeError,
 )
-from softmpc.kinematics import segment_frames, tip_position
+from softmpc.model.arm import Segment, SoftArm
+from softmpc.model.kinematics import segment_frames, tip_position
+from softmpc.viz import viewer
 
 ARM = softmpc.PAPER_ARM
 MAX_REPLAY_BYTES = 5 * 1024 * 1024
@@ -53,10 +53,10 @@ def make_result(
 
     It is a softmpc.SimulationResult (all fields consistent with the trajectory), built
     from arrays instead of a simulation: these tests are about drawing, not dynamics.
-    (Where softmpc.simulation is not there, a namespace with the same fields stands in.)
+    (Where softmpc.sim.loop is not there, a namespace with the same fields stands in.)
     """
     try:
-        from softmpc.simulation import SimulationResult as result_type
+        from softmpc.sim.loop import SimulationResult as result_type
     except ImportError:
         result_type = types.SimpleNamespace
     t = np.arange(round(duration / dt) + 1) * dt
@@ -276,7 +276,7 @@ def test_replay_geometry_comes_from_the_arm() -> None:
 def test_replay_arc_pieces_lie_on_the_arc(result: Any, replay: str) -> None:
     clips = clips_by_path(animation_of(embedded_commands(replay)))
     pieces = viewer.PIECES_PER_SEGMENT
-    points = softmpc.arc_points(result.q[-1], ARM, pieces)
+    points = softmpc.model.kinematics.arc_points(result.q[-1], ARM, pieces)
     for j in range(ARM.n_segments * pieces):
         value = track(clips[f"/softmpc/arm/piece{j:03d}"], ".position")[-1]["value"]
         np.testing.assert_allclose(value[:2], 0.5 * (points[j] + points[j + 1]), atol=1e-7)

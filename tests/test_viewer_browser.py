@@ -15,7 +15,7 @@ from matplotlib.colors import rgb_to_hsv
 from PIL import Image
 from test_viewer import ARM, make_result, no_leftover_processes  # noqa: F401 - a fixture
 
-from softmpc import viewer
+from softmpc.viz import viewer
 
 CHROMIUM = shutil.which("chromium")
 WINDOW = (800, 600)

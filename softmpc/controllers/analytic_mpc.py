@@ -24,10 +24,10 @@ import numpy as np
 import numpy.typing as npt
 from scipy.linalg.lapack import dposv
 
+from softmpc._validation import as_matrix, as_real, as_vector
 from softmpc.controllers.base import Reference
 from softmpc.controllers.prediction import DynamicsModel, TaylorPrediction, reference_samples
 from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError, SolverError
-from softmpc.validation import as_matrix, as_real, as_vector
 
 __all__ = ["AnalyticMPC"]
 

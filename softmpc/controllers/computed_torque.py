@@ -24,6 +24,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from softmpc._validation import as_array, as_vector, positive
 from softmpc.controllers.base import Reference
 from softmpc.controllers.prediction import DynamicsModel
 from softmpc.controllers.saturation import input_limits, limited, winding
@@ -34,7 +35,6 @@ from softmpc.errors import (
     ShapeError,
     SoftMPCTypeError,
 )
-from softmpc.validation import as_array, as_vector, positive
 
 __all__ = ["ComputedTorque"]
 

@@ -35,12 +35,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from softmpc._validation import positive, positive_int
 from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Reference
 from softmpc.controllers.prediction import DynamicsModel
 from softmpc.controllers.saturation import input_limits
 from softmpc.errors import MissingDependencyError, SolverError
-from softmpc.validation import positive, positive_int
 
 __all__ = ["ConstrainedMPC"]
 

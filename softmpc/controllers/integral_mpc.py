@@ -39,13 +39,13 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from softmpc._validation import as_vector
 from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Reference
 from softmpc.controllers.constrained_mpc import ConstrainedMPC
 from softmpc.controllers.prediction import DynamicsModel
 from softmpc.controllers.saturation import limited
 from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
-from softmpc.validation import as_vector
 
 __all__ = ["DEFAULT_KI", "IntegralMPC"]
 

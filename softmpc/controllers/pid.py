@@ -17,9 +17,9 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from softmpc._validation import as_array, as_vector, positive
 from softmpc.controllers.base import Reference
 from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
-from softmpc.validation import as_array, as_vector, positive
 
 __all__ = ["PID"]
 

@@ -22,6 +22,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
+from softmpc._validation import as_matrix, as_vector, positive, positive_int
 from softmpc.controllers.base import Reference
 from softmpc.errors import (
     ControllerError,
@@ -30,7 +31,6 @@ from softmpc.errors import (
     ShapeError,
     SoftMPCTypeError,
 )
-from softmpc.validation import as_matrix, as_vector, positive, positive_int
 
 __all__ = ["DynamicsModel", "TaylorPrediction", "acceleration_coefficients", "reference_samples"]
 

@@ -12,8 +12,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
+from softmpc._validation import as_real, as_vector
 from softmpc.errors import InvalidParameterError, ShapeError
-from softmpc.validation import as_real, as_vector
 
 __all__ = ["input_limits", "limited", "winding"]
 

@@ -41,9 +41,8 @@ from typing import TYPE_CHECKING, Any, TextIO
 
 import numpy as np
 
-from softmpc.arm import PAPER_ARM, SoftArm
-from softmpc.comparison import CT_GAINS, TAU_LIMIT
-from softmpc.config import _check_keys, arm_from_mapping, load_arm
+from softmpc._atomic import staged_file
+from softmpc._validation import non_negative, positive
 from softmpc.controllers.computed_torque import ComputedTorque
 from softmpc.controllers.constrained_mpc import ConstrainedMPC
 from softmpc.controllers.integral_mpc import DEFAULT_KI, IntegralMPC
@@ -53,10 +52,11 @@ from softmpc.errors import (
     OutputExistsError,
     SoftMPCError,
 )
-from softmpc.output import staged_file
-from softmpc.reproduce import CONTROLLERS as PAPER_CONTROLLERS
-from softmpc.reproduce import SCENARIOS, ControllerSpec
-from softmpc.validation import non_negative, positive
+from softmpc.io.arm_file import _check_keys, arm_from_mapping, load_arm
+from softmpc.model.arm import PAPER_ARM, SoftArm
+from softmpc.studies.comparison import CT_GAINS, TAU_LIMIT
+from softmpc.studies.paper import CONTROLLERS as PAPER_CONTROLLERS
+from softmpc.studies.paper import SCENARIOS, ControllerSpec
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -67,7 +67,7 @@ if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
     from softmpc.controllers.base import Controller
-    from softmpc.dynamics import CurvatureDynamics
+    from softmpc.model.dynamics import CurvatureDynamics
 
 __all__ = [
     "CONTROLLERS",
@@ -127,7 +127,7 @@ class SweepParameter:
             (``"mpc"``, ``"pid"``; see :data:`CONTROLLER_FAMILIES`) whose settings it sets.
         key: the setting it changes within the target.
         description: one line, with the unit in brackets.
-        check: validator ``(value, name) -> float`` from softmpc.validation.
+        check: validator ``(value, name) -> float`` from softmpc._validation.
         apply: ``(settings, key, value)``: how a controller parameter changes the
             controller's settings (default: ``settings[key] = value``).
     """
@@ -207,7 +207,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
 }
 """Controllers a study may name: the paper's two (:data:`CONTROLLERS`,
 with the paper's settings) and the beyond-the-paper ones with the settings of
-:mod:`softmpc.comparison` (ConstrainedMPC at ±``TAU_LIMIT`` N·m). One entry adds one;
+:mod:`softmpc.studies.comparison` (ConstrainedMPC at ±``TAU_LIMIT`` N·m). One entry adds one;
 every setting can be overridden per study in ``[controllers.<name>]``."""
 
 CONTROLLER_FAMILIES: dict[str, str] = {
@@ -329,7 +329,7 @@ class Study:
     Attributes:
         name: the study's name (titles, summary).
         arm: the nominal arm; the controllers' model is built from it.
-        scenario: reference trajectory, a key of :data:`softmpc.reproduce.SCENARIOS`
+        scenario: reference trajectory, a key of :data:`softmpc.studies.paper.SCENARIOS`
             (``ramp``: eq. (50), ``sine``: eq. (52)).
         controllers: controller names (keys of :data:`CONTROLLERS`),
             compared point by point on the same plants.
@@ -478,7 +478,7 @@ class Study:
         Raises:
             ConfigError: a controller rejects its settings.
         """
-        from softmpc.dynamics import CurvatureDynamics
+        from softmpc.model.dynamics import CurvatureDynamics
 
         dyn = CurvatureDynamics(self.arm)
         for ctrl in self.controllers:
@@ -723,9 +723,9 @@ def run_point(study: Study, point: StudyPoint) -> dict[str, Any]:
         ``{"index", "controller", ["sample"], <parameters>, "status", "error", "warning",
         <metrics>}``; metrics are floats, or None for a failed point.
     """
-    from softmpc.dynamics import CurvatureDynamics
-    from softmpc.metrics import compute_metrics
-    from softmpc.simulation import simulate
+    from softmpc.analysis.metrics import compute_metrics
+    from softmpc.model.dynamics import CurvatureDynamics
+    from softmpc.sim.loop import simulate
 
     row: dict[str, Any] = {"index": point.index, "controller": point.controller}
     if point.sample is not None:
@@ -1089,7 +1089,7 @@ def _csv_cell(value: Any) -> Any:
 def summarize(study: Study, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Worst case and quantiles of each metric, per controller.
 
-    The worst case is the largest value (every metric of softmpc.metrics is an error or an
+    The worst case is the largest value (every metric of softmpc.analysis.metrics is an error or an
     effort: larger is worse); it comes with the index and parameters of that point.
     Quantiles are over the successful points where the metric is defined;
     ``n_undefined`` counts the others (e.g. a settling time of a run that never settled,
@@ -1292,7 +1292,7 @@ def write_outputs(
     study: Study, rows: Sequence[Mapping[str, Any]], out_dir: str | PathLike[str]
 ) -> dict[str, Path]:
     """Write table (CSV, Parquet), summary (JSON, Markdown) and figures into ``out_dir``."""
-    from softmpc.plots import save_figure
+    from softmpc.analysis.plots import save_figure
 
     out = Path(out_dir)
     files = write_table(study, rows, out)

@@ -19,9 +19,7 @@ from typing import Any, TypeVar, cast
 import numpy as np
 import numpy.typing as npt
 
-from softmpc.arm import SoftArm
-from softmpc.errors import ShapeError
-from softmpc.validation import (
+from softmpc._validation import (
     as_matrix,
     as_real,
     as_vector,
@@ -29,6 +27,8 @@ from softmpc.validation import (
     positive_int,
     positive_vector,
 )
+from softmpc.errors import ShapeError
+from softmpc.model.arm import SoftArm
 
 __all__ = [
     "SERIES_THRESHOLD",

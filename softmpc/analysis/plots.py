@@ -22,8 +22,8 @@ import numpy.typing as npt
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from softmpc._atomic import staged_file
 from softmpc.errors import InvalidParameterError
-from softmpc.output import staged_file
 
 __all__ = [
     "PAPER_FIGURES",

@@ -29,10 +29,11 @@ import numpy.typing as npt
 import pinocchio as pin
 from scipy.linalg.lapack import dposv
 
-from softmpc import _dynamics_core
-from softmpc.arm import SoftArm
+from softmpc._validation import as_vector
 from softmpc.errors import SoftMPCTypeError
-from softmpc.kinematics import (
+from softmpc.model import _dynamics_core
+from softmpc.model.arm import SoftArm
+from softmpc.model.kinematics import (
     _D2S_HORNER,
     _DS_HORNER,
     _S_HORNER,
@@ -41,9 +42,8 @@ from softmpc.kinematics import (
     half_sinc,
     tip_jacobian,
 )
-from softmpc.mapping import JOINTS_PER_SEGMENT, CurvatureMapping
-from softmpc.urdf import build_urdf
-from softmpc.validation import as_vector
+from softmpc.model.mapping import JOINTS_PER_SEGMENT, CurvatureMapping
+from softmpc.model.urdf import build_urdf
 
 __all__ = ["CurvatureDynamics"]
 

@@ -14,8 +14,8 @@ import math
 import numpy as np
 import numpy.typing as npt
 
+from softmpc._validation import as_array, as_real, as_vector, positive
 from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError
-from softmpc.validation import as_array, as_real, as_vector, positive
 
 __all__ = [
     "ConstantReference",

@@ -11,8 +11,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from softmpc._validation import as_vector, non_negative, positive
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
-from softmpc.validation import as_vector, non_negative, positive
 
 __all__ = ["PAPER_ARM", "STANDARD_GRAVITY", "Segment", "SoftArm"]
 

@@ -6,19 +6,19 @@ eq. (51) and the PID with K_p = 4, K_i = 1, K_d = 0, for 3 s each on the paper's
 (Table III), and writes into one output folder:
 
 * the reproductions of the paper's Figs. 4-11 (``fig04_...png`` ... ``fig11_...png``,
-  :data:`softmpc.plots.PAPER_FIGURES`);
+  :data:`softmpc.analysis.plots.PAPER_FIGURES`);
 * ``metrics.json`` (settings, the paper's reported numbers, softmpc's numbers) and
   ``metrics.md`` (the same side by side as a Markdown table);
 * one HTML replay per scenario, of the MPC run (``replay_ramp_mpc.html``, ...), when
-  :mod:`softmpc.viewer` is available;
+  :mod:`softmpc.viz.viewer` is available;
 * the raw runs (``runs/<scenario>_<controller>.npz``);
 * unless ``extended=False``, the extended comparison beyond the paper
-  (:mod:`softmpc.comparison`, docs/control.md "Beyond the paper"): every controller on the
+  (:mod:`softmpc.studies.comparison`, docs/control.md "Beyond the paper"): every controller on the
   ramp under input limits, model mismatch and a tip force, as ``extended_comparison.png``,
   a section appended to ``metrics.md`` and the ``extended`` key of ``metrics.json``.
 
 The folder is written under a temporary name next to its destination and renamed into
-place only when complete (:func:`softmpc.output.staged_directory`).
+place only when complete (:func:`softmpc._atomic.staged_directory`).
 
 The scenarios and controllers are registries (:data:`SCENARIOS`, :data:`CONTROLLERS`);
 the command line's ``run`` and ``view`` take their names from there.
@@ -37,8 +37,27 @@ from typing import Any
 
 import numpy as np
 
-from softmpc.arm import PAPER_ARM, SoftArm
-from softmpc.comparison import (
+from softmpc._atomic import staged_directory, staged_file
+from softmpc.analysis.metrics import compute_metrics
+from softmpc.analysis.plots import (
+    control_input_figure,
+    curvature_error_figure,
+    curvature_figure,
+    objective_figure,
+    paper_figures,
+    save_figure,
+    tip_path_figure,
+)
+from softmpc.controllers.analytic_mpc import AnalyticMPC
+from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.pid import PID
+from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.model.arm import PAPER_ARM, SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.kinematics import paper_eq1_tip, tip_position
+from softmpc.references import paper_ramp, paper_sine
+from softmpc.sim.loop import SimulationResult, simulate
+from softmpc.studies.comparison import (
     CASES,
     COMPARISON_CONTROLLERS,
     COMPARISON_FIGURE,
@@ -48,25 +67,6 @@ from softmpc.comparison import (
     comparison_markdown,
     run_comparison,
 )
-from softmpc.controllers.analytic_mpc import AnalyticMPC
-from softmpc.controllers.base import Controller, Reference
-from softmpc.controllers.pid import PID
-from softmpc.dynamics import CurvatureDynamics
-from softmpc.errors import InvalidParameterError, MissingDependencyError
-from softmpc.kinematics import paper_eq1_tip, tip_position
-from softmpc.metrics import compute_metrics
-from softmpc.output import staged_directory, staged_file
-from softmpc.plots import (
-    control_input_figure,
-    curvature_error_figure,
-    curvature_figure,
-    objective_figure,
-    paper_figures,
-    save_figure,
-    tip_path_figure,
-)
-from softmpc.simulation import SimulationResult, simulate
-from softmpc.trajectories import paper_ramp, paper_sine
 
 __all__ = [
     "CONTROLLERS",
@@ -212,7 +212,7 @@ def run_scenario(
         arm: the arm (plant and, for MPC, model); two segments for the paper's references.
         t_final: simulated time [s].
         control_dt: control period [s].
-        physics_dt: plant step [s] (None: :func:`softmpc.simulation.default_physics_step`).
+        physics_dt: plant step [s] (None: :func:`softmpc.sim.loop.default_physics_step`).
 
     Returns:
         The run, from straight and at rest.
@@ -254,7 +254,7 @@ class Reproduction:
         control_dt: control period [s].
         runs: scenario -> controller -> result.
         wall_time: scenario -> controller -> wall time of the run [s].
-        extended: the extended comparison (:func:`softmpc.comparison.run_comparison`),
+        extended: the extended comparison (:func:`softmpc.studies.comparison.run_comparison`),
             or None when not run.
     """
 
@@ -333,7 +333,7 @@ def _plain(value: Any) -> Any:
 
 
 def result_metrics(result: SimulationResult) -> dict[str, Any]:
-    """:func:`softmpc.metrics.compute_metrics` of a run, as JSON-ready values."""
+    """:func:`softmpc.analysis.metrics.compute_metrics` of a run, as JSON-ready values."""
     plain: dict[str, Any] = _plain(compute_metrics(result))
     return plain
 
@@ -455,18 +455,18 @@ def step_count(*, replays: bool = True, extended: bool = True) -> int:
 
 
 def _viewer_write_replay() -> Callable[..., Path]:
-    """softmpc.viewer.write_replay, or MissingDependencyError naming what is missing."""
+    """softmpc.viz.viewer.write_replay, or MissingDependencyError naming what is missing."""
     try:
-        from softmpc.viewer import write_replay
+        from softmpc.viz.viewer import write_replay
     except ImportError as exc:  # the viewer module or meshcat is not installed
-        raise MissingDependencyError(f"HTML replays need softmpc.viewer: {exc}") from exc
+        raise MissingDependencyError(f"HTML replays need softmpc.viz.viewer: {exc}") from exc
     return write_replay
 
 
 def write_replay_file(
     result: SimulationResult, arm: SoftArm, path: str | PathLike[str], *, force: bool = False
 ) -> Path:
-    """Write one run's HTML replay atomically (:func:`softmpc.viewer.write_replay`).
+    """Write one run's HTML replay atomically (:func:`softmpc.viz.viewer.write_replay`).
 
     Raises:
         MissingDependencyError: the viewer is not available.

@@ -15,8 +15,8 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from softmpc.kinematics import half_sinc
-from softmpc.validation import as_vector, positive_vector
+from softmpc._validation import as_vector, positive_vector
+from softmpc.model.kinematics import half_sinc
 
 __all__ = ["JOINTS_PER_SEGMENT", "CurvatureMapping"]
 

@@ -1,16 +1,16 @@
 """meshcat views of a soft arm: a live viewer on 127.0.0.1 and a self-contained HTML replay.
 
-What is drawn (every size comes from the :class:`~softmpc.arm.SoftArm`):
+What is drawn (every size comes from the :class:`~softmpc.model.arm.SoftArm`):
 
 - the soft arm itself: each segment as its constant-curvature arc, a chain of short
-  cylinders of the segment's radius laid along :func:`~softmpc.kinematics.arc_points`
+  cylinders of the segment's radius laid along :func:`~softmpc.model.kinematics.arc_points`
   (not the RPPR links), in a saturated orange (:data:`ARM_COLOR`);
 - the segment boundaries (base, joints between segments, tip) as dark collars at
-  :func:`~softmpc.kinematics.segment_frames`;
+  :func:`~softmpc.model.kinematics.segment_frames`;
 - the reference shape ``q_ref`` as a translucent ghost of the same geometry;
 - the tip's trace: the whole path of the tip (and of the reference tip) as lines;
 - optionally (``show_rigid=True``) the rigid RPPR equivalent from
-  :func:`~softmpc.urdf.build_urdf`, loaded and placed by
+  :func:`~softmpc.model.urdf.build_urdf`, loaded and placed by
   ``pinocchio.visualize.MeshcatVisualizer``, drawn just in front of the arc.
 
 The arm lives in the x-y plane with y up (DESIGN.md); meshcat's world is z-up, so the whole
@@ -47,18 +47,18 @@ from typing import IO, Any, Protocol
 import numpy as np
 import numpy.typing as npt
 
-from softmpc.arm import SoftArm
+from softmpc._atomic import staged_file
+from softmpc._validation import as_matrix, as_vector, positive
 from softmpc.errors import (
     InvalidParameterError,
     MissingDependencyError,
     SoftMPCError,
     SoftMPCTypeError,
 )
-from softmpc.kinematics import arc_points, segment_frames, tip_position
-from softmpc.mapping import CurvatureMapping
-from softmpc.output import staged_file
-from softmpc.urdf import build_urdf
-from softmpc.validation import as_matrix, as_vector, positive
+from softmpc.model.arm import SoftArm
+from softmpc.model.kinematics import arc_points, segment_frames, tip_position
+from softmpc.model.mapping import CurvatureMapping
+from softmpc.model.urdf import build_urdf
 
 __all__ = [
     "ARM_COLOR",
@@ -207,7 +207,7 @@ class ReplayTrajectory:
         """Read ``result.t``, ``result.q`` and (if present) ``result.q_ref``.
 
         Args:
-            result: a :class:`~softmpc.simulation.SimulationResult` or any object with the
+            result: a :class:`~softmpc.sim.loop.SimulationResult` or any object with the
                 attributes ``t`` (N+1,) and ``q`` (N+1, n), and optionally ``q_ref``.
             arm: the arm the result belongs to (fixes n).
 
@@ -574,7 +574,7 @@ def replay_html(
     adds about 0.14 MB per second of motion at 30 fps for the two-segment arm.
 
     Args:
-        result: a :class:`~softmpc.simulation.SimulationResult` (or any object with ``t``
+        result: a :class:`~softmpc.sim.loop.SimulationResult` (or any object with ``t``
             (N+1,) [s], ``q`` (N+1, n) [rad] and optionally ``q_ref`` (N+1, n) [rad]).
         arm: the arm that was simulated; all drawn sizes come from it.
         fps: frames per second of the animation [1/s] (the motion is interpolated).
@@ -621,7 +621,7 @@ def write_replay(
     """Write :func:`replay_html` of ``result`` to ``path`` atomically.
 
     The page is written to a temporary file in the same folder and moved over ``path``
-    (os.replace, by :func:`softmpc.output.staged_file`) only once complete and synced, so
+    (os.replace, by :func:`softmpc._atomic.staged_file`) only once complete and synced, so
     an existing file is replaced whole or not at all.
 
     Args:
@@ -827,7 +827,7 @@ class LiveViewer:
             [
                 sys.executable,
                 "-c",
-                "from softmpc.viewer import _serve; _serve()",
+                "from softmpc.viz.viewer import _serve; _serve()",
                 str(web_port),
                 str(os.getpid()),
             ],

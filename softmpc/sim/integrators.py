@@ -19,8 +19,8 @@ import numpy as np
 import numpy.typing as npt
 from scipy.linalg.lapack import dgeev, zgesv
 
+from softmpc._validation import as_real, as_vector, positive
 from softmpc.errors import InvalidParameterError, SolverError
-from softmpc.validation import as_real, as_vector, positive
 
 __all__ = [
     "DP5_NODES",

@@ -24,9 +24,9 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from softmpc.arm import SoftArm
+from softmpc._validation import as_vector
 from softmpc.errors import MissingDependencyError
-from softmpc.validation import as_vector
+from softmpc.model.arm import SoftArm
 
 __all__ = ["SympyDynamics"]
 

@@ -22,8 +22,8 @@ from __future__ import annotations
 import math
 from xml.sax.saxutils import quoteattr
 
-from softmpc.arm import Segment, SoftArm
 from softmpc.errors import SoftMPCTypeError
+from softmpc.model.arm import Segment, SoftArm
 
 __all__ = ["build_urdf", "joint_names", "mass_link_names", "tip_frame_name"]
 

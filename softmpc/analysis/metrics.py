@@ -22,9 +22,9 @@ from typing import Any
 
 import numpy as np
 
+from softmpc._validation import positive
 from softmpc.errors import SoftMPCTypeError
-from softmpc.simulation import SimulationResult
-from softmpc.validation import positive
+from softmpc.sim.loop import SimulationResult
 
 __all__ = ["compute_metrics"]
 

@@ -26,8 +26,8 @@ What is measured (issue 7):
   ``CurvatureDynamics(arm, compiled=False)``, the NumPy implementation around Pinocchio's
   Python bindings, as the before-figure of the compiled core in the same run;
 * ``baseline``: the same arm's forward dynamics as a lambdified SymPy closed form
-  (:mod:`softmpc.bench_baseline`), and the ratio of its time per evaluation to softmpc's;
-* ``sweep`` (optional): :func:`softmpc.sweep.benchmark_throughput`, serial vs a 2-worker
+  (:mod:`softmpc.bench.sympy_baseline`), and the ratio of its time per evaluation to softmpc's;
+* ``sweep`` (optional): :func:`softmpc.studies.sweep.benchmark_throughput`, serial vs a 2-worker
   local Dask cluster.
 
 :func:`run_benchmarks` returns a plain dict (JSON-ready); :func:`format_table` renders it;
@@ -50,14 +50,14 @@ from typing import Any
 
 import numpy as np
 
-from softmpc.arm import PAPER_ARM, SoftArm
+from softmpc._atomic import staged_file
+from softmpc._validation import positive, positive_int
 from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.pid import PID
-from softmpc.dynamics import CurvatureDynamics
-from softmpc.output import staged_file
-from softmpc.simulation import simulate
-from softmpc.trajectories import paper_ramp
-from softmpc.validation import positive, positive_int
+from softmpc.model.arm import PAPER_ARM, SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.references import paper_ramp
+from softmpc.sim.loop import simulate
 
 __all__ = [
     "TARGETS",
@@ -231,7 +231,7 @@ def bench_dynamics(settings: BenchSettings) -> dict[str, Any]:
 
 def bench_dp5_period(settings: BenchSettings) -> dict[str, Any]:
     """One control period of default DP5 substeps in the compiled core, paper's arm."""
-    from softmpc.simulation import DQ_BOUND, Q_BOUND, default_physics_step
+    from softmpc.sim.loop import DQ_BOUND, Q_BOUND, default_physics_step
 
     dyn = CurvatureDynamics(PAPER_ARM)
     core = dyn._core
@@ -346,7 +346,7 @@ def bench_numpy_path(settings: BenchSettings) -> dict[str, Any]:
 
 def bench_baseline(settings: BenchSettings, softmpc_forward_s: float) -> dict[str, Any]:
     """The SymPy closed form of the paper's arm: derivation time and forward per evaluation."""
-    from softmpc.bench_baseline import SympyDynamics
+    from softmpc.bench.sympy_baseline import SympyDynamics
 
     start = time.perf_counter()
     sym = SympyDynamics(PAPER_ARM)
@@ -365,7 +365,7 @@ def bench_baseline(settings: BenchSettings, softmpc_forward_s: float) -> dict[st
 
 def bench_sweep() -> dict[str, Any]:
     """Sweep throughput, serial vs a 2-worker LocalCluster (small settings)."""
-    from softmpc.sweep import benchmark_throughput
+    from softmpc.studies.sweep import benchmark_throughput
 
     return benchmark_throughput(n_points=8, t_final=0.1, workers=2, repeats=1)
 

@@ -28,8 +28,8 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from softmpc.arm import PAPER_ARM, Segment, SoftArm
 from softmpc.errors import ConfigError, SoftMPCError
+from softmpc.model.arm import PAPER_ARM, Segment, SoftArm
 
 if sys.version_info >= (3, 11):
     import tomllib

@@ -24,8 +24,8 @@ from typing import Any, NoReturn
 
 import numpy as np
 
-from softmpc.arm import PAPER_ARM, SoftArm
 from softmpc.errors import OutputExistsError, SoftMPCError
+from softmpc.model.arm import PAPER_ARM, SoftArm
 
 __all__ = ["COMMANDS", "add_command_parser", "get_argument_parser", "main"]
 
@@ -95,7 +95,7 @@ def load_arm_option(args: argparse.Namespace) -> SoftArm:
     path = getattr(args, "arm", None)
     if path is None:
         return PAPER_ARM
-    from softmpc.config import load_arm
+    from softmpc.io.arm_file import load_arm
 
     return load_arm(path)
 
@@ -163,7 +163,7 @@ def add_reproduce_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def _run_reproduce(args: argparse.Namespace) -> int:
-    from softmpc import reproduce
+    from softmpc.studies import paper as reproduce
 
     arm = load_arm_option(args)
     total = reproduce.step_count(replays=not args.no_replay, extended=not args.no_extended)
@@ -216,7 +216,7 @@ class _Progress:
 
 def add_run_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """``softmpc run``: one scenario with one controller."""
-    from softmpc.reproduce import CONTROLLERS, SCENARIOS
+    from softmpc.studies.paper import CONTROLLERS, SCENARIOS
 
     parser = add_command_parser(
         subparsers, "run", help="one closed-loop run: a scenario with a controller"
@@ -245,7 +245,7 @@ def add_run_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def _run_run(args: argparse.Namespace) -> int:
-    from softmpc import reproduce
+    from softmpc.studies import paper as reproduce
 
     arm = load_arm_option(args)
     # Refuse existing outputs before simulating, not after.
@@ -291,8 +291,8 @@ def add_urdf_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def _run_urdf(args: argparse.Namespace) -> int:
-    from softmpc.output import staged_file
-    from softmpc.urdf import build_urdf
+    from softmpc._atomic import staged_file
+    from softmpc.model.urdf import build_urdf
 
     text = build_urdf(load_arm_option(args))
     if args.out is None:
@@ -317,8 +317,8 @@ def add_info_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def _run_info(args: argparse.Namespace) -> int:
-    from softmpc.dynamics import CurvatureDynamics
-    from softmpc.simulation import default_physics_step, fastest_time_constant, max_stable_step
+    from softmpc.model.dynamics import CurvatureDynamics
+    from softmpc.sim.loop import default_physics_step, fastest_time_constant, max_stable_step
 
     arm = load_arm_option(args)
     dyn = CurvatureDynamics(arm)
@@ -359,7 +359,7 @@ def _segment_table(arm: SoftArm) -> str:
 
 def add_view_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """``softmpc view``: simulate, then play the run in a live meshcat viewer."""
-    from softmpc.reproduce import CONTROLLERS, SCENARIOS
+    from softmpc.studies.paper import CONTROLLERS, SCENARIOS
 
     parser = add_command_parser(
         subparsers, "view", help="simulate a run and play it in the live meshcat viewer"
@@ -379,11 +379,11 @@ def add_view_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def _run_view(args: argparse.Namespace) -> int:
-    from softmpc import reproduce
+    from softmpc.studies import paper as reproduce
 
     arm = load_arm_option(args)
     try:
-        from softmpc.viewer import LiveViewer
+        from softmpc.viz.viewer import LiveViewer
     except ImportError as exc:
         raise SoftMPCError(f"the live viewer is not available: {exc}") from exc
     result = reproduce.run_scenario(
@@ -451,7 +451,7 @@ def _run_sweep(args: argparse.Namespace) -> int:
     import contextlib
     import dataclasses
 
-    from softmpc import sweep
+    from softmpc.studies import sweep
 
     study = sweep.load_study(args.study)
     if getattr(args, "arm", None) is not None:
@@ -534,7 +534,7 @@ def add_bench_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def _run_bench(args: argparse.Namespace) -> int:
-    from softmpc.bench import format_table, run_benchmarks, settings_for, write_json
+    from softmpc.bench.runner import format_table, run_benchmarks, settings_for, write_json
 
     settings = settings_for(quick=args.quick, repeats=args.repeats, sweep=args.sweep)
     results = run_benchmarks(

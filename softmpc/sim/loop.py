@@ -24,19 +24,14 @@ Divergence is checked after every physics step: the state must be finite, every
 from __future__ import annotations
 
 import math
-import os
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
-from pathlib import Path
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
-from softmpc import _dynamics_core
+from softmpc._validation import as_real, as_vector, positive
 from softmpc.controllers.base import Controller, Reference
-from softmpc.dynamics import CurvatureDynamics
 from softmpc.errors import (
     ControllerError,
     InvalidParameterError,
@@ -45,7 +40,10 @@ from softmpc.errors import (
     SimulationDiverged,
     SoftMPCTypeError,
 )
-from softmpc.integrators import (
+from softmpc.model import _dynamics_core
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.kinematics import tip_positions
+from softmpc.sim.integrators import (
     DP5_NODES,
     dormand_prince5_step,
     dp5_stable_step,
@@ -53,9 +51,7 @@ from softmpc.integrators import (
     finite_difference_jacobian,
     reference_solution,
 )
-from softmpc.kinematics import tip_positions
-from softmpc.output import staged_file
-from softmpc.validation import as_real, as_vector, positive
+from softmpc.sim.result import SimulationResult
 
 __all__ = [
     "DEFAULT_PHYSICS_DT",
@@ -154,7 +150,7 @@ def max_stable_step(dyn: CurvatureDynamics, q: npt.ArrayLike) -> float:
     """Largest fixed DP5 step [s] that is linearly stable for the plant at rest at q.
 
     Every hλ of :func:`plant_eigenvalues` must lie in the DP5 stability region
-    (:func:`softmpc.integrators.dp5_stable_step`). The closed loop adds the controller's
+    (:func:`softmpc.sim.integrators.dp5_stable_step`). The closed loop adds the controller's
     feedback, but that acts only at the control period (zero-order hold), so within a
     period the plant's own eigenvalues decide.
     """
@@ -176,123 +172,6 @@ def default_physics_step(
     target = min(DEFAULT_PHYSICS_DT, STABILITY_MARGIN * max_stable_step(dyn, q))
     steps = max(1, math.ceil(dt / target * (1.0 - _DIVIDES_RTOL)))
     return dt / steps
-
-
-# ---- the result ---------------------------------------------------------------------------
-
-
-@dataclass
-class SimulationResult:
-    """A recorded run, sampled at the control period (N control steps, N+1 samples).
-
-    Sample k is the state at t_k = k Δt, when the controller was called. ``tau[k]`` is
-    the input held over [t_k, t_{k+1}); the last row ``tau[N]`` repeats ``tau[N−1]`` (no
-    controller call is made at t_N), and so does ``objective[N]``.
-
-    Attributes:
-        t: sample times, shape (N+1,), [s].
-        q: bending angles, shape (N+1, n), [rad].
-        dq: bending rates, shape (N+1, n), [rad/s].
-        q_ref: reference q_d(t_k), shape (N+1, n), [rad].
-        tau: input held from each sample, shape (N+1, n), [N·m].
-        tip: tip position, shape (N+1, 2), [m].
-        tip_ref: tip position of q_ref (tip_position(q_ref)), shape (N+1, 2), [m].
-        objective: the controller's ``last_objective`` per step, shape (N+1,), or None.
-        controller_time: wall time of each controller call, shape (N,), [s].
-        control_dt: the control period Δt [s].
-        physics_dt: the plant step [s], or None when integrated by Radau.
-        integrator: "dp5" or "radau".
-    """
-
-    t: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    q_ref: np.ndarray
-    tau: np.ndarray
-    tip: np.ndarray
-    tip_ref: np.ndarray
-    objective: np.ndarray | None
-    controller_time: np.ndarray
-    control_dt: float
-    physics_dt: float | None
-    integrator: str = "dp5"
-
-    @property
-    def n(self) -> int:
-        """Number of segments."""
-        return int(self.q.shape[1])
-
-    _ARRAYS = ("t", "q", "dq", "q_ref", "tau", "tip", "tip_ref", "controller_time")
-
-    def save_npz(self, path: str | os.PathLike[str]) -> Path:
-        """Write the result to a ``.npz`` file atomically; returns the path written.
-
-        ``objective`` None and ``physics_dt`` None are stored as empty arrays.
-        """
-        arrays: dict[str, Any] = {name: getattr(self, name) for name in self._ARRAYS}
-        arrays["objective"] = np.empty(0) if self.objective is None else self.objective
-        arrays["control_dt"] = np.array(self.control_dt)
-        arrays["physics_dt"] = np.empty(0) if self.physics_dt is None else self.physics_dt
-        arrays["integrator"] = np.array(self.integrator)
-
-        def write(fh: Any) -> None:
-            np.savez(fh, **arrays)
-
-        return _write_atomic(Path(path), write, binary=True)
-
-    @classmethod
-    def load_npz(cls, path: str | os.PathLike[str]) -> SimulationResult:
-        """Read a result written by :meth:`save_npz`."""
-        with np.load(Path(path), allow_pickle=False) as data:
-            fields = {name: data[name].copy() for name in cls._ARRAYS}
-            objective = data["objective"]
-            physics_dt = data["physics_dt"]
-            return cls(
-                **fields,
-                objective=None if objective.size == 0 else objective.copy(),
-                control_dt=float(data["control_dt"]),
-                physics_dt=None if physics_dt.size == 0 else float(physics_dt),
-                integrator=str(data["integrator"]),
-            )
-
-    def save_csv(self, path: str | os.PathLike[str]) -> Path:
-        """Write one row per sample to a CSV file atomically; returns the path written.
-
-        Columns: t, q1..qn, dq1..dqn, q_ref1..q_refn, tau1..taun, tip_x, tip_y,
-        tip_ref_x, tip_ref_y, [objective,] controller_time (empty in the last row, where
-        no controller call was made). Units are SI as in the attributes.
-        """
-        n = self.n
-        names = ["t"]
-        for prefix in ("q", "dq", "q_ref", "tau"):
-            names += [f"{prefix}{i + 1}" for i in range(n)]
-        names += ["tip_x", "tip_y", "tip_ref_x", "tip_ref_y"]
-        columns = [self.t[:, None], self.q, self.dq, self.q_ref, self.tau, self.tip, self.tip_ref]
-        if self.objective is not None:
-            names.append("objective")
-            columns.append(self.objective[:, None])
-        names.append("controller_time")
-        table = np.hstack(columns)
-        times = self.controller_time
-
-        def write(fh: Any) -> None:
-            fh.write(",".join(names) + "\n")
-            for k, row in enumerate(table):
-                cells = [repr(float(v)) for v in row]
-                cells.append(repr(float(times[k])) if k < times.shape[0] else "")
-                fh.write(",".join(cells) + "\n")
-
-        return _write_atomic(Path(path), write, binary=False)
-
-
-def _write_atomic(path: Path, write: Callable[[Any], None], binary: bool) -> Path:
-    """Write through :func:`softmpc.output.staged_file`: complete or not at all."""
-    with (
-        staged_file(path) as tmp,
-        tmp.open("wb" if binary else "w", newline=None if binary else "") as fh,
-    ):
-        write(fh)
-    return path
 
 
 # ---- the loop -----------------------------------------------------------------------------

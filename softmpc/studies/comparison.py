@@ -30,7 +30,8 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 import numpy.typing as npt
 
-from softmpc.arm import PAPER_ARM, SoftArm
+from softmpc._validation import as_real, as_vector, positive
+from softmpc.analysis.metrics import compute_metrics
 from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.computed_torque import ComputedTorque
@@ -38,12 +39,11 @@ from softmpc.controllers.constrained_mpc import ConstrainedMPC
 from softmpc.controllers.integral_mpc import DEFAULT_KI, IntegralMPC
 from softmpc.controllers.pid import PID
 from softmpc.controllers.saturation import input_limits
-from softmpc.dynamics import CurvatureDynamics
 from softmpc.errors import InvalidParameterError
-from softmpc.metrics import compute_metrics
-from softmpc.simulation import SimulationResult, simulate
-from softmpc.trajectories import paper_ramp
-from softmpc.validation import as_real, as_vector, positive
+from softmpc.model.arm import PAPER_ARM, SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.references import paper_ramp
+from softmpc.sim.loop import SimulationResult, simulate
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

@@ -12,7 +12,7 @@
 // The rigid model is not re-derived here: it is rebuilt joint by joint from the Pinocchio
 // model that dynamics.py loaded from the generated URDF (joint types, axes, placements,
 // inertias and gravity are passed in), so both paths evaluate the same robot. The
-// half-sinc series coefficients and threshold come from softmpc.kinematics for the same
+// half-sinc series coefficients and threshold come from softmpc.model.kinematics for the same
 // reason. tests/test_dynamics_core.py checks every entry point against the Python path.
 //
 // Also here: advance_dp5, a whole control period of fixed Dormand-Prince 5 substeps with a
@@ -61,7 +61,7 @@ using ComplexMatrix = Eigen::MatrixXcd;
 using ComplexVector = Eigen::VectorXcd;
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
-constexpr int kJointsPerSegment = 4;  // R P P R per segment (softmpc.mapping)
+constexpr int kJointsPerSegment = 4;  // R P P R per segment (softmpc.model.mapping)
 
 // Status codes of advance_dp5 (softmpc/simulation.py turns them into SimulationDiverged).
 constexpr int kOk = 0;
@@ -96,7 +96,7 @@ double inverse_factorial(int k) {
   return 1.0 / value;
 }
 
-// φ1(z), φ3(z), φ4(z) of one complex z (softmpc.integrators._phi_scalars, term for term).
+// φ1(z), φ3(z), φ4(z) of one complex z (softmpc.sim.integrators._phi_scalars, term for term).
 void phi_scalars(Complex z, Complex& p1, Complex& p3, Complex& p4) {
   if (std::abs(z) < kSeriesRadius) {
     Complex p = inverse_factorial(20);
@@ -145,7 +145,7 @@ const double* vector_data(const Array& value, py::ssize_t size, const char* name
 }
 
 // φ1(hA/2), φ1(hA), φ3(hA), φ4(hA) of a real square matrix A, exprb43's matrices
-// (softmpc.integrators.phi_functions, route for route).
+// (softmpc.sim.integrators.phi_functions, route for route).
 struct PhiFunctions {
   Matrix half_phi1, phi1, phi3, phi4;
   bool augmented = false;  // whether the last compute() took the augmented route
@@ -192,7 +192,7 @@ struct PhiFunctions {
     by_augmented_exponential(A, h);
   }
 
-  // softmpc.integrators._phi_by_augmented_exponential: the top block row of exp(Ã) with
+  // softmpc.sim.integrators._phi_by_augmented_exponential: the top block row of exp(Ã) with
   // Ã = [[hA, I, 0, 0, 0], [0, 0, I, 0, 0], ..., 0] by scaling and squaring of a degree-12
   // Taylor polynomial; exp(Ã/2) gives φ1(hA/2) on the way.
   void by_augmented_exponential(const Matrix& A, double h) {
@@ -389,7 +389,7 @@ class DynamicsCore {
       ok = ok && stage(j, 5, y, k[5]);
       if (!ok) return {kNotPositiveDefinite, j};
       x += h * (kB1 * k[0] + kB3 * k[2] + kB4 * k[3] + kB5 * k[4] + kB6 * k[5]);
-      // Written so that NaN fails the test too (softmpc.simulation._check_bounds).
+      // Written so that NaN fails the test too (softmpc.sim.loop._check_bounds).
       if (!(x.head(n_).cwiseAbs().maxCoeff() <= q_bound &&
             x.tail(n_).cwiseAbs().maxCoeff() <= dq_bound))
         return {kOutOfRange, j};
@@ -399,7 +399,7 @@ class DynamicsCore {
 
   // One control period of exprb43 from x (in place) with τ held: `substeps` (at least 1)
   // substeps of dt / substeps, doubled while a substep's error estimate of q exceeds
-  // `tolerance`, as softmpc.simulation._advance_exponential. Returns (status, substeps of
+  // `tolerance`, as softmpc.sim.loop._advance_exponential. Returns (status, substeps of
   // the last pass, index of the failing substep or -1). On failure x holds the state the
   // Python path reports: before the substep for kNotPositiveDefinite (and stage_q() the q
   // at which M failed), after it for kOutOfRange and kAboveTolerance.
@@ -441,7 +441,7 @@ class DynamicsCore {
     }
   }
 
-  // One exprb43 step of size h from x (softmpc.integrators.exponential_rosenbrock4_step
+  // One exprb43 step of size h from x (softmpc.sim.integrators.exponential_rosenbrock4_step
   // with simulate's Jacobian): the state after it into x1, the error estimate into error.
   // False if M(q) is not positive definite at a stage (its q in stage_q_).
   bool exprb43_step(const Vector& x, const double* tau, double h, Vector& x1, Vector& error) {
@@ -476,7 +476,7 @@ class DynamicsCore {
   }
 
   // ∂f/∂x into jac_ at x (fx_ = f(x)): forward differences with δ_j = 1.5e-8 max(1, |x_j|),
-  // the kinematic rows [0, I] exact (softmpc.simulation's jacobian).
+  // the kinematic rows [0, I] exact (softmpc.sim.loop's jacobian).
   bool jacobian(const Vector& x, const double* tau) {
     const int d = 2 * n_;
     for (int j = 0; j < d; ++j) {
@@ -491,7 +491,7 @@ class DynamicsCore {
     return true;
   }
 
-  // s(q) = sin(q/2)/q and its first two derivatives (softmpc.kinematics.half_sinc).
+  // s(q) = sin(q/2)/q and its first two derivatives (softmpc.model.kinematics.half_sinc).
   void half_sinc(double q, double& s, double& ds, double& d2s) const {
     if (-threshold_ < q && q < threshold_) {
       const double u = q * q;
@@ -532,7 +532,7 @@ class DynamicsCore {
 PYBIND11_MODULE(_dynamics_core, module) {
   module.doc() =
       "Compiled evaluation of CurvatureDynamics (see softmpc/_dynamics_core.cpp); used "
-      "through softmpc.dynamics.CurvatureDynamics, not directly.";
+      "through softmpc.model.dynamics.CurvatureDynamics, not directly.";
   module.attr("OK") = kOk;
   module.attr("OUT_OF_RANGE") = kOutOfRange;
   module.attr("NOT_POSITIVE_DEFINITE") = kNotPositiveDefinite;

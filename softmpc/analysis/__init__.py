@@ -1,0 +1,1 @@
+"""Analysis of recorded runs: metrics and figures (layer 5)."""

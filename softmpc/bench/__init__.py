@@ -1,0 +1,1 @@
+"""softmpc bench: the performance measurements and their targets (layer 7)."""

@@ -1,0 +1,1 @@
+"""Files: arm files (TOML) in and out (layer 5)."""

@@ -1,0 +1,133 @@
+"""The recorded run of :func:`softmpc.simulate`: arrays sampled at the control period.
+
+:class:`SimulationResult` is pure data; it writes and reads itself as NPZ (lossless) and
+CSV (one row per sample, the format ``softmpc fit`` reads), each atomically.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from softmpc._atomic import staged_file
+
+__all__ = ["SimulationResult"]
+
+
+@dataclass
+class SimulationResult:
+    """A recorded run, sampled at the control period (N control steps, N+1 samples).
+
+    Sample k is the state at t_k = k Δt, when the controller was called. ``tau[k]`` is
+    the input held over [t_k, t_{k+1}); the last row ``tau[N]`` repeats ``tau[N−1]`` (no
+    controller call is made at t_N), and so does ``objective[N]``.
+
+    Attributes:
+        t: sample times, shape (N+1,), [s].
+        q: bending angles, shape (N+1, n), [rad].
+        dq: bending rates, shape (N+1, n), [rad/s].
+        q_ref: reference q_d(t_k), shape (N+1, n), [rad].
+        tau: input held from each sample, shape (N+1, n), [N·m].
+        tip: tip position, shape (N+1, 2), [m].
+        tip_ref: tip position of q_ref (tip_position(q_ref)), shape (N+1, 2), [m].
+        objective: the controller's ``last_objective`` per step, shape (N+1,), or None.
+        controller_time: wall time of each controller call, shape (N,), [s].
+        control_dt: the control period Δt [s].
+        physics_dt: the plant step [s], or None when integrated by Radau.
+        integrator: "dp5" or "radau".
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    q_ref: np.ndarray
+    tau: np.ndarray
+    tip: np.ndarray
+    tip_ref: np.ndarray
+    objective: np.ndarray | None
+    controller_time: np.ndarray
+    control_dt: float
+    physics_dt: float | None
+    integrator: str = "dp5"
+
+    @property
+    def n(self) -> int:
+        """Number of segments."""
+        return int(self.q.shape[1])
+
+    _ARRAYS = ("t", "q", "dq", "q_ref", "tau", "tip", "tip_ref", "controller_time")
+
+    def save_npz(self, path: str | os.PathLike[str]) -> Path:
+        """Write the result to a ``.npz`` file atomically; returns the path written.
+
+        ``objective`` None and ``physics_dt`` None are stored as empty arrays.
+        """
+        arrays: dict[str, Any] = {name: getattr(self, name) for name in self._ARRAYS}
+        arrays["objective"] = np.empty(0) if self.objective is None else self.objective
+        arrays["control_dt"] = np.array(self.control_dt)
+        arrays["physics_dt"] = np.empty(0) if self.physics_dt is None else self.physics_dt
+        arrays["integrator"] = np.array(self.integrator)
+
+        def write(fh: Any) -> None:
+            np.savez(fh, **arrays)
+
+        return _write_atomic(Path(path), write, binary=True)
+
+    @classmethod
+    def load_npz(cls, path: str | os.PathLike[str]) -> SimulationResult:
+        """Read a result written by :meth:`save_npz`."""
+        with np.load(Path(path), allow_pickle=False) as data:
+            fields = {name: data[name].copy() for name in cls._ARRAYS}
+            objective = data["objective"]
+            physics_dt = data["physics_dt"]
+            return cls(
+                **fields,
+                objective=None if objective.size == 0 else objective.copy(),
+                control_dt=float(data["control_dt"]),
+                physics_dt=None if physics_dt.size == 0 else float(physics_dt),
+                integrator=str(data["integrator"]),
+            )
+
+    def save_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Write one row per sample to a CSV file atomically; returns the path written.
+
+        Columns: t, q1..qn, dq1..dqn, q_ref1..q_refn, tau1..taun, tip_x, tip_y,
+        tip_ref_x, tip_ref_y, [objective,] controller_time (empty in the last row, where
+        no controller call was made). Units are SI as in the attributes.
+        """
+        n = self.n
+        names = ["t"]
+        for prefix in ("q", "dq", "q_ref", "tau"):
+            names += [f"{prefix}{i + 1}" for i in range(n)]
+        names += ["tip_x", "tip_y", "tip_ref_x", "tip_ref_y"]
+        columns = [self.t[:, None], self.q, self.dq, self.q_ref, self.tau, self.tip, self.tip_ref]
+        if self.objective is not None:
+            names.append("objective")
+            columns.append(self.objective[:, None])
+        names.append("controller_time")
+        table = np.hstack(columns)
+        times = self.controller_time
+
+        def write(fh: Any) -> None:
+            fh.write(",".join(names) + "\n")
+            for k, row in enumerate(table):
+                cells = [repr(float(v)) for v in row]
+                cells.append(repr(float(times[k])) if k < times.shape[0] else "")
+                fh.write(",".join(cells) + "\n")
+
+        return _write_atomic(Path(path), write, binary=False)
+
+
+def _write_atomic(path: Path, write: Callable[[Any], None], binary: bool) -> Path:
+    """Write through :func:`softmpc._atomic.staged_file`: complete or not at all."""
+    with (
+        staged_file(path) as tmp,
+        tmp.open("wb" if binary else "w", newline=None if binary else "") as fh,
+    ):
+        write(fh)
+    return path
