@@ -113,8 +113,8 @@ def main() -> None:
     q0 = np.zeros(dyn.n)
     print(
         f"plant at q = 0: fastest time constant "
-        f"{softmpc.sim.loop.fastest_time_constant(dyn, q0):.4g} s, "
-        f"largest stable DP5 step {softmpc.sim.loop.max_stable_step(dyn, q0):.4g} s"
+        f"{softmpc.model.linearisation.fastest_time_constant(dyn, q0):.4g} s, "
+        f"largest stable DP5 step {softmpc.sim.integrators.dp5.max_stable_step(dyn, q0):.4g} s"
     )
 
     import matplotlib
@@ -130,7 +130,7 @@ def main() -> None:
         ax.loglog(steps_ms[ok], err[ok] * 1e6, "o-", label=f"{s}, {c}")
     ax.loglog(steps_ms, 1.0 * (steps_ms / 0.1) ** 5, "k:", label="slope 5")
     ax.axhline(TOLERANCE * 1e6, color="r", ls="--", label="1 µm")
-    stable = softmpc.sim.loop.max_stable_step(dyn, q0) * 1e3
+    stable = softmpc.sim.integrators.dp5.max_stable_step(dyn, q0) * 1e3
     ax.axvline(stable, color="grey", ls="-.", label=f"DP5 stability limit at q=0 ({stable:.2f} ms)")
     ax.set_xlabel("physics step h [ms]")
     ax.set_ylabel(f"max tip distance to h/{REFINEMENT} run [µm]")

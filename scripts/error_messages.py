@@ -334,7 +334,7 @@ RULES: tuple[Rule, ...] = (
     Rule(
         "plant_eigenvalues",
         "dyn a CurvatureDynamics",
-        lambda _: softmpc.sim.loop.max_stable_step(softmpc.PAPER_ARM, (0.0, 0.0)),
+        lambda _: softmpc.sim.integrators.dp5.max_stable_step(softmpc.PAPER_ARM, (0.0, 0.0)),
     ),
     # ---- TOML arm files ------------------------------------------------------------------
     Rule(

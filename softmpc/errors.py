@@ -19,6 +19,7 @@ __all__ = [
     "SimulationDiverged",
     "SoftMPCError",
     "SoftMPCTypeError",
+    "SoftMPCWarning",
     "SolverError",
 ]
 
@@ -69,3 +70,7 @@ class MissingDependencyError(SoftMPCError, ImportError):
 
 class OutputExistsError(SoftMPCError, FileExistsError):
     """An output file or folder exists already and overwriting was not requested."""
+
+
+class SoftMPCWarning(UserWarning):
+    """A warning softmpc issues on purpose (e.g. running on the NumPy backend)."""

@@ -158,7 +158,7 @@ def test_json_is_valid_and_round_trips(results: dict[str, Any], tmp_path: Path) 
 def test_table_shows_every_figure_and_target(results: dict[str, Any]) -> None:
     table = format_table(results)
     labels = ("Pinocchio crba + rnea", "forward, 8 segments", "AnalyticMPC step", "SymPy")
-    for label in (*labels, "compiled=False", "DP5 control period"):
+    for label in (*labels, "backend='numpy'", "DP5 control period"):
         assert label in table
     for target in results["targets"]:
         assert target["name"] in table

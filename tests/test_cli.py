@@ -20,7 +20,8 @@ from softmpc.analysis.plots import PAPER_FIGURES
 from softmpc.cli.commands import COMMANDS, get_argument_parser, main
 from softmpc.io.arm_file import load_arm
 from softmpc.model.dynamics import CurvatureDynamics
-from softmpc.sim.loop import SimulationResult, max_stable_step
+from softmpc.sim.integrators.dp5 import max_stable_step
+from softmpc.sim.loop import SimulationResult
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 T_SHORT = "0.05"

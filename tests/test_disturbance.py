@@ -74,12 +74,36 @@ def test_simulate_applies_the_force_as_a_generalized_torque(dyn):
     reference = softmpc.constant((0.0, 0.0))
     q0 = np.array([0.3, 0.4])
     with_force = softmpc.simulate(
-        dyn, ConstantTorque(dyn, tau0), reference, 1e-5, 1e-5, 1e-6, q0=q0, f_ext=force
+        dyn,
+        ConstantTorque(dyn, tau0),
+        reference,
+        1e-5,
+        control_dt=1e-5,
+        physics_dt=1e-6,
+        integrator="dp5",
+        q0=q0,
+        f_ext=force,
     )
     as_torque = softmpc.simulate(
-        dyn, ConstantTorque(dyn, tau0, force), reference, 1e-5, 1e-5, 1e-6, q0=q0
+        dyn,
+        ConstantTorque(dyn, tau0, force),
+        reference,
+        1e-5,
+        control_dt=1e-5,
+        physics_dt=1e-6,
+        integrator="dp5",
+        q0=q0,
     )
-    without = softmpc.simulate(dyn, ConstantTorque(dyn, tau0), reference, 1e-5, 1e-5, 1e-6, q0=q0)
+    without = softmpc.simulate(
+        dyn,
+        ConstantTorque(dyn, tau0),
+        reference,
+        1e-5,
+        control_dt=1e-5,
+        physics_dt=1e-6,
+        integrator="dp5",
+        q0=q0,
+    )
     # Within 10 µs J_tip changes by O(|dq| dt) ~ 1e-9 relative: the runs agree to that.
     np.testing.assert_allclose(with_force.dq[-1], as_torque.dq[-1], rtol=1e-6, atol=1e-12)
     assert np.abs(with_force.dq[-1] - without.dq[-1]).max() > 1e-3

@@ -16,7 +16,7 @@ import pytest
 from lagrangian import SERIES_FUNCTIONS, ReferenceDynamics, pcc_reference
 
 from softmpc import PAPER_ARM, CurvatureDynamics, Segment, SoftArm
-from softmpc.model.kinematics import SERIES_THRESHOLD
+from softmpc.model.half_sinc import SERIES_THRESHOLD
 
 RTOL = 1e-10
 # Absolute tolerances are 1e-14 of each quantity's natural size (below). Entries can be

@@ -1,7 +1,7 @@
 """The compiled dynamics core (softmpc/_dynamics_core.cpp) against the NumPy path.
 
 ``CurvatureDynamics(arm)`` evaluates with the core; ``CurvatureDynamics(arm,
-compiled=False)`` with NumPy around Pinocchio's Python bindings. tests/test_dynamics.py
+backend="numpy")`` with NumPy around Pinocchio's Python bindings. tests/test_dynamics.py
 checks the default (compiled) path against the hand-derived Lagrangian; here the two
 implementations are checked against each other entry point by entry point, including the
 core's DP5 control period against :func:`softmpc.sim.integrators.dormand_prince5_step`.
@@ -26,9 +26,9 @@ from softmpc import (
     simulate,
 )
 from softmpc.model import _dynamics_core as core_module
-from softmpc.model.kinematics import SERIES_THRESHOLD
-from softmpc.sim.integrators import DP5_NODES, dormand_prince5_step
-from softmpc.sim.loop import DQ_BOUND, Q_BOUND
+from softmpc.model.half_sinc import SERIES_THRESHOLD
+from softmpc.sim.integrators.base import DQ_BOUND, Q_BOUND
+from softmpc.sim.integrators.dp5 import DP5_NODES, dormand_prince5_step
 from softmpc.studies.comparison import contact_force
 
 # Both paths perform the same floating-point operations in different orders (Eigen's and
@@ -70,7 +70,7 @@ def states(rng: np.random.Generator, n: int) -> list[tuple[np.ndarray, np.ndarra
 @pytest.mark.parametrize("n", [1, 2, 3, 6])
 def test_mass_matrix_bias_and_forward_equal_numpy_path(rng: np.random.Generator, n: int) -> None:
     arm = PAPER_ARM if n == 2 else random_arm(rng, n)
-    compiled, numpy_path = CurvatureDynamics(arm), CurvatureDynamics(arm, compiled=False)
+    compiled, numpy_path = CurvatureDynamics(arm), CurvatureDynamics(arm, backend="numpy")
     assert compiled.compiled
     assert not numpy_path.compiled
     for q, dq in states(rng, n):
@@ -92,7 +92,7 @@ def test_mass_matrix_bias_and_forward_equal_numpy_path(rng: np.random.Generator,
 def test_dp5_period_equals_python_dp5(rng: np.random.Generator, n: int) -> None:
     """advance_dp5: the same tableau as integrators.dormand_prince5_step, substep by substep."""
     arm = PAPER_ARM if n == 2 else random_arm(rng, n)
-    dyn = CurvatureDynamics(arm, compiled=False)
+    dyn = CurvatureDynamics(arm, backend="numpy")
     core = CurvatureDynamics(arm)._core
     assert core is not None
     h, substeps = 1.25e-4, 8
@@ -116,7 +116,7 @@ def test_dp5_period_equals_python_dp5(rng: np.random.Generator, n: int) -> None:
 def test_tip_force_equals_numpy_path(rng: np.random.Generator, n: int) -> None:
     """J_tipᵀ f from Pinocchio's joint Jacobian in the core vs kinematics.tip_jacobian."""
     arm = PAPER_ARM if n == 2 else random_arm(rng, n)
-    compiled, numpy_path = CurvatureDynamics(arm), CurvatureDynamics(arm, compiled=False)
+    compiled, numpy_path = CurvatureDynamics(arm), CurvatureDynamics(arm, backend="numpy")
     for q, dq in states(rng, n):
         tau, force = rng.uniform(-0.1, 0.1, n), rng.uniform(-1.0, 1.0, 2)
         expected = numpy_path.forward(q, dq, tau, force)
@@ -130,7 +130,7 @@ def test_tip_force_equals_numpy_path(rng: np.random.Generator, n: int) -> None:
 
 def test_dp5_period_with_stage_forces_equals_python_dp5(rng: np.random.Generator) -> None:
     """advance_dp5 with a tip force per stage: the Python DP5 evaluating f(t) per stage."""
-    dyn = CurvatureDynamics(PAPER_ARM, compiled=False)
+    dyn = CurvatureDynamics(PAPER_ARM, backend="numpy")
     core = CurvatureDynamics(PAPER_ARM)._core
     assert core is not None
     h, substeps, t0 = 1.25e-4, 8, 0.0123

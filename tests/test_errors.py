@@ -42,7 +42,9 @@ def test_every_error_class_is_listed() -> None:
     defined = {
         obj
         for _, obj in inspect.getmembers(errors, inspect.isclass)
-        if obj.__module__ == errors.__name__ and obj is not SoftMPCError
+        if obj.__module__ == errors.__name__
+        and obj is not SoftMPCError
+        and not issubclass(obj, Warning)
     }
     assert defined == set(BUILTIN_OF)
 

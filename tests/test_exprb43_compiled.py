@@ -1,7 +1,7 @@
 """The compiled exprb43 control period (DynamicsCore.advance_exprb43) against the Python path.
 
 simulate(..., integrator="exprb43") without a tip force integrates each control period in
-one call of the compiled core; with a tip force, or with CurvatureDynamics(compiled=False),
+one call of the compiled core; with a tip force, or with CurvatureDynamics(backend="numpy"),
 it runs softmpc.sim.loop._advance_exponential in Python. Both must be the same method:
 the same step, Jacobian, φ functions, substep doubling and divergence messages.
 """
@@ -19,7 +19,7 @@ from softmpc import PAPER_ARM, AnalyticMPC, CurvatureDynamics, SimulationDiverge
 from softmpc.model import _dynamics_core
 from softmpc.references import constant, paper_ramp
 from softmpc.sim import loop as simulation
-from softmpc.sim.integrators import (
+from softmpc.sim.integrators.exprb43 import (
     exponential_rosenbrock4_step,
     finite_difference_jacobian,
     phi_functions,
@@ -41,7 +41,7 @@ def compiled(arm: SoftArm) -> CurvatureDynamics:
 
 @pytest.fixture(scope="module")
 def numpy_dyn(arm: SoftArm) -> CurvatureDynamics:
-    return CurvatureDynamics(arm, compiled=False)
+    return CurvatureDynamics(arm, backend="numpy")
 
 
 RightHandSide = Callable[[float, np.ndarray], np.ndarray]
@@ -215,7 +215,7 @@ def test_simulate_with_compiled_and_numpy_dynamics_agree_on_the_mpc_ramp() -> No
         return simulate(dyn, controller, paper_ramp, 0.2, integrator="exprb43").tip
 
     tip_compiled = run(CurvatureDynamics(PAPER_ARM))
-    tip_python = run(CurvatureDynamics(PAPER_ARM, compiled=False))
+    tip_python = run(CurvatureDynamics(PAPER_ARM, backend="numpy"))
     distance = np.linalg.norm(tip_compiled - tip_python, axis=1)
     assert float(distance.max()) < 1e-9  # [m]
 
@@ -248,7 +248,7 @@ def test_simulate_uses_the_compiled_period_only_without_tip_force(
     simulate(dyn, hold, reference, 0.005, integrator="exprb43", f_ext=[0.0, -0.01])
     assert calls == {"compiled": 5, "python": 5}
     simulate(
-        CurvatureDynamics(PAPER_ARM, compiled=False), hold, reference, 0.005, integrator="exprb43"
+        CurvatureDynamics(PAPER_ARM, backend="numpy"), hold, reference, 0.005, integrator="exprb43"
     )
     assert calls == {"compiled": 5, "python": 10}
 

@@ -6,15 +6,17 @@ import numpy as np
 import pytest
 
 from softmpc.errors import InvalidParameterError
-from softmpc.sim.integrators import (
+from softmpc.sim.integrators.dp5 import (
     dormand_prince5_step,
     dp5_stability_function,
     dp5_stable_step,
+)
+from softmpc.sim.integrators.exprb43 import (
     exponential_rosenbrock4_step,
     finite_difference_jacobian,
     phi_functions,
-    reference_solution,
 )
+from softmpc.sim.integrators.radau import reference_solution
 
 OMEGA = 2.0 * np.pi  # [rad/s], a 1 Hz oscillator
 

@@ -11,8 +11,8 @@ import pytest
 
 from softmpc import PAPER_ARM, Segment, SoftArm
 from softmpc.errors import ShapeError
+from softmpc.model.half_sinc import SERIES_THRESHOLD
 from softmpc.model.kinematics import (
-    SERIES_THRESHOLD,
     arc_points,
     half_sinc,
     paper_eq1_tip,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from softmpc.errors import NonFiniteError, ShapeError
-from softmpc.model.kinematics import SERIES_THRESHOLD
+from softmpc.model.half_sinc import SERIES_THRESHOLD
 from softmpc.model.mapping import CurvatureMapping
 
 

@@ -99,10 +99,9 @@ def test_energy_never_increases_without_input(rng: np.random.Generator, case: st
 
 
 def test_energy_constant_without_damping() -> None:
-    """D = 0, τ = 0: E is conserved to 1e-6 relative over 1 s at the default physics step.
+    """D = 0, τ = 0: E is conserved to 1e-6 relative over 1 s with the default integrator.
 
-    (Measured: 1.8e-8 relative with DP5 at the default step; the arm swings at up to
-    ~240 rad/s, so the check is not made on a quiet trajectory.)
+    (The arm swings at up to ~240 rad/s, so the check is not made on a quiet trajectory.)
     """
     arm = _undamped(PAPER_ARM)
     dyn = CurvatureDynamics(arm)
@@ -115,20 +114,28 @@ def test_energy_constant_without_damping() -> None:
     assert max(kinetic) > 0.1 * energy[0]  # and trades potential for kinetic energy
 
 
-def test_power_balance_input_work_without_damping() -> None:
+@pytest.mark.parametrize(("integrator", "bound"), [("dp5", 1e-9), ("exprb43", 1e-8)])
+def test_power_balance_input_work_without_damping(integrator: str, bound: float) -> None:
     """D = 0: E(t_{k+1}) − E(t_k) = τ_kᵀ (q_{k+1} − q_k), the held input's exact work.
 
-    Measured residual: at most 1.1e-12 J per period, against energy changes of up to
-    2.5e-3 J per period; the bound 1e-9 · E0 (~5e-11 J) is the DP5 step's error with a
-    margin, six orders of magnitude below the work itself.
+    The residual per period is the integrator's error: DP5 at its default step (bound
+    1e-9 · E0, ~5e-11 J) and exprb43 at its default error tolerance of 1e-8 rad per
+    substep (bound 1e-8 · E0); both far below the work itself (up to 2.5e-3 J per period).
     """
     arm = _undamped(PAPER_ARM)
     dyn = CurvatureDynamics(arm)
-    result = simulate(dyn, HeldInput(2, _torque), _hold_reference(2), t_final=0.3, q0=(0.6, -0.4))
+    result = simulate(
+        dyn,
+        HeldInput(2, _torque),
+        _hold_reference(2),
+        t_final=0.3,
+        q0=(0.6, -0.4),
+        integrator=integrator,
+    )
     energy = _energies(dyn, result)
     work = np.einsum("ki,ki->k", result.tau[:-1], np.diff(result.q, axis=0))
     assert np.abs(work).max() > 1e-3
-    np.testing.assert_allclose(np.diff(energy), work, rtol=0.0, atol=1e-9 * energy[0])
+    np.testing.assert_allclose(np.diff(energy), work, rtol=0.0, atol=bound * energy[0])
 
 
 def test_power_balance_with_damping() -> None:

@@ -27,7 +27,7 @@ from test_dynamics import ATOL_FRACTION, RTOL, reference, scales
 
 from softmpc import PAPER_ARM, CurvatureDynamics, Segment, SoftArm
 from softmpc.errors import NonFiniteError, ShapeError
-from softmpc.model.kinematics import SERIES_THRESHOLD
+from softmpc.model.half_sinc import SERIES_THRESHOLD
 from softmpc.model.mapping import CurvatureMapping
 
 TWO_PI = 2.0 * math.pi

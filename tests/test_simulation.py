@@ -22,7 +22,7 @@ from softmpc import (
 )
 from softmpc.errors import ControllerError, InvalidParameterError
 from softmpc.references import constant, paper_ramp, paper_sine
-from softmpc.sim.loop import DEFAULT_PHYSICS_DT
+from softmpc.sim.integrators.dp5 import DEFAULT_PHYSICS_DT
 
 # The window the 1 µm checks run over. In the full 3 s study (scripts/convergence_study.py,
 # docs/control.md) every scenario's largest distance occurs in the first 20 ms, in the
@@ -80,32 +80,46 @@ def max_tip_distance(a: SimulationResult, b: SimulationResult) -> float:
 
 
 def test_default_physics_step_is_the_study_choice(dyn: CurvatureDynamics) -> None:
-    assert softmpc.sim.loop.default_physics_step(dyn, 1e-3) == pytest.approx(
+    assert softmpc.sim.integrators.dp5.default_physics_step(dyn, 1e-3) == pytest.approx(
         DEFAULT_PHYSICS_DT, rel=1e-12
     )
     # The study's step is well inside the DP5 stability limit of the plant at rest.
-    assert DEFAULT_PHYSICS_DT < 0.5 * softmpc.sim.loop.max_stable_step(dyn, np.zeros(2))
+    assert DEFAULT_PHYSICS_DT < 0.5 * softmpc.sim.integrators.dp5.max_stable_step(dyn, np.zeros(2))
 
 
 def test_default_step_shrinks_for_a_faster_plant(dyn: CurvatureDynamics) -> None:
     light = CurvatureDynamics(PAPER_ARM.scaled(mass=0.01))
-    h = softmpc.sim.loop.default_physics_step(light, 1e-3)
+    h = softmpc.sim.integrators.dp5.default_physics_step(light, 1e-3)
     assert h < DEFAULT_PHYSICS_DT / 10
-    assert h <= 0.5 * softmpc.sim.loop.max_stable_step(light, np.zeros(2))
+    assert h <= 0.5 * softmpc.sim.integrators.dp5.max_stable_step(light, np.zeros(2))
     np.testing.assert_allclose(1e-3 / h, round(1e-3 / h), rtol=1e-12)
 
 
 def _meets_criterion(dyn: CurvatureDynamics, make_controller: object, reference: object) -> None:
-    coarse = simulate(dyn, make_controller(), reference, CHECK_WINDOW)  # type: ignore[operator]
+    """DP5 at its default step is within 1 µm of DP5 at a 4x finer step (the convergence
+    study's criterion), and the default integrator is within 1 µm of DP5 at 1/32 ms."""
+    coarse = simulate(dyn, make_controller(), reference, CHECK_WINDOW, integrator="dp5")  # type: ignore[operator]
     assert coarse.physics_dt == pytest.approx(DEFAULT_PHYSICS_DT)
     fine = simulate(
         dyn,
         make_controller(),  # type: ignore[operator]
         reference,
         CHECK_WINDOW,
+        integrator="dp5",
         physics_dt=DEFAULT_PHYSICS_DT / 4,
     )
     assert max_tip_distance(coarse, fine) < 1e-6
+    converged = simulate(
+        dyn,
+        make_controller(),  # type: ignore[operator]
+        reference,
+        CHECK_WINDOW,
+        integrator="dp5",
+        physics_dt=1e-3 / 32,
+    )
+    default = simulate(dyn, make_controller(), reference, CHECK_WINDOW)  # type: ignore[operator]
+    assert default.integrator == "exprb43"
+    assert max_tip_distance(default, converged) < 1e-6
 
 
 def test_default_step_within_1um_of_4x_finer_pid_ramp(dyn: CurvatureDynamics) -> None:
@@ -133,7 +147,7 @@ def test_paper_plant_step_raises_diverged(dyn: CurvatureDynamics) -> None:
         match=r"diverged at t = \S+ s with physics_dt = 0.001 s: q = \[.*\] rad, dq = \[.*\] "
         r"rad/s.*Remedy: use a smaller physics_dt, e.g. the default",
     ):
-        simulate(dyn, PID(), paper_ramp, 3.0, control_dt=1e-3, physics_dt=1e-3)
+        simulate(dyn, PID(), paper_ramp, 3.0, control_dt=1e-3, physics_dt=1e-3, integrator="dp5")
 
 
 def test_physics_dt_must_divide_control_dt(dyn: CurvatureDynamics) -> None:
@@ -345,15 +359,15 @@ def test_plant_eigenvalues_of_one_segment_are_analytic(one_segment: CurvatureDyn
     seg = PAPER_ARM.segments[0]
     M0 = float(one_segment.mass_matrix([0.0])[0, 0])
     expected = np.sort(np.roots([M0, seg.damping, seg.stiffness]).real)
-    actual = softmpc.sim.loop.plant_eigenvalues(one_segment, [0.0])
+    actual = softmpc.model.linearisation.plant_eigenvalues(one_segment, [0.0])
     np.testing.assert_allclose(np.sort(actual.real), expected, rtol=1e-6)
     np.testing.assert_allclose(
-        softmpc.sim.loop.fastest_time_constant(one_segment, [0.0]),
+        softmpc.model.linearisation.fastest_time_constant(one_segment, [0.0]),
         1.0 / np.max(np.abs(expected)),
         rtol=1e-6,
     )
     np.testing.assert_allclose(
-        softmpc.sim.loop.max_stable_step(one_segment, [0.0]) * np.max(np.abs(expected)),
+        softmpc.sim.integrators.dp5.max_stable_step(one_segment, [0.0]) * np.max(np.abs(expected)),
         3.3066,
         rtol=1e-4,
     )
@@ -361,8 +375,8 @@ def test_plant_eigenvalues_of_one_segment_are_analytic(one_segment: CurvatureDyn
 
 def test_paper_plant_is_too_fast_for_1ms_steps(dyn: CurvatureDynamics) -> None:
     # PAPER-NOTES item 8: the fastest mode needs steps well under 1 ms.
-    assert softmpc.sim.loop.fastest_time_constant(dyn, np.zeros(2)) < 2e-4
-    assert softmpc.sim.loop.max_stable_step(dyn, np.zeros(2)) < 1e-3
+    assert softmpc.model.linearisation.fastest_time_constant(dyn, np.zeros(2)) < 2e-4
+    assert softmpc.sim.integrators.dp5.max_stable_step(dyn, np.zeros(2)) < 1e-3
 
 
 def test_simulate_rejects_non_controllers(dyn: CurvatureDynamics) -> None:

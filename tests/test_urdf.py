@@ -11,7 +11,8 @@ import pinocchio as pin
 import pytest
 
 from softmpc import PAPER_ARM, Segment, SoftArm, build_urdf
-from softmpc.model.kinematics import SERIES_THRESHOLD, half_sinc, segment_frames
+from softmpc.model.half_sinc import SERIES_THRESHOLD
+from softmpc.model.kinematics import half_sinc, segment_frames
 from softmpc.model.mapping import CurvatureMapping
 from softmpc.model.urdf import joint_names, mass_link_names, tip_frame_name
 

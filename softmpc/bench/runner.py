@@ -23,7 +23,7 @@ What is measured (issue 7):
   physics step, and the accuracy criterion of the simulation: the largest tip distance
   between that run and one at a 4x finer physics step;
 * ``numpy_path``: ``forward`` (2 segments) and the 3 s ramp again with
-  ``CurvatureDynamics(arm, compiled=False)``, the NumPy implementation around Pinocchio's
+  ``CurvatureDynamics(arm, backend="numpy")``, the NumPy implementation around Pinocchio's
   Python bindings, as the before-figure of the compiled core in the same run;
 * ``baseline``: the same arm's forward dynamics as a lambdified SymPy closed form
   (:mod:`softmpc.bench.sympy_baseline`), and the ratio of its time per evaluation to softmpc's;
@@ -231,12 +231,11 @@ def bench_dynamics(settings: BenchSettings) -> dict[str, Any]:
 
 def bench_dp5_period(settings: BenchSettings) -> dict[str, Any]:
     """One control period of default DP5 substeps in the compiled core, paper's arm."""
-    from softmpc.sim.loop import DQ_BOUND, Q_BOUND, default_physics_step
+    from softmpc.sim.integrators.base import DQ_BOUND, Q_BOUND
+    from softmpc.sim.integrators.dp5 import default_physics_step
 
-    dyn = CurvatureDynamics(PAPER_ARM)
-    core = dyn._core
-    if core is None:  # pragma: no cover - CurvatureDynamics compiles by default
-        raise RuntimeError("the compiled core is missing")
+    dyn = CurvatureDynamics(PAPER_ARM, backend="compiled")
+    core = dyn.backend.core  # type: ignore[attr-defined]  # the compiled backend's C++ object
     q, dq, tau = _state(dyn.n)
     x = np.concatenate((q, dq))
     control_dt = 1e-3
@@ -288,7 +287,7 @@ def bench_scenario(
     or "exprb43", whose coarsest substep is the control period); ``compiled`` is
     CurvatureDynamics' (False: the NumPy path, timed only, without the accuracy check).
     """
-    dyn = CurvatureDynamics(PAPER_ARM, compiled=compiled)
+    dyn = CurvatureDynamics(PAPER_ARM, backend="compiled" if compiled else "numpy")
 
     def run(t_final: float, physics_dt: float | None = None) -> Any:
         return simulate(
@@ -336,8 +335,8 @@ def bench_scenario(
 
 
 def bench_numpy_path(settings: BenchSettings) -> dict[str, Any]:
-    """The before-figures: forward and the 3 s ramp with ``compiled=False`` (NumPy path)."""
-    dyn = CurvatureDynamics(PAPER_ARM, compiled=False)
+    """The before-figures: forward and the 3 s ramp with ``backend="numpy"`` (NumPy path)."""
+    dyn = CurvatureDynamics(PAPER_ARM, backend="numpy")
     q, dq, tau = _state(dyn.n)
     forward = time_call(lambda: dyn.forward(q, dq, tau), settings.repeats, settings.min_loop_time)
     one_run = BenchSettings(**{**settings.__dict__, "scenario_repeats": 1})
@@ -519,7 +518,7 @@ def run_benchmarks(
     results["scenario"] = bench_scenario(settings)
     say("scenario (integrator='exprb43')")
     results["scenario_exprb43"] = bench_scenario(settings, "exprb43")
-    say("NumPy path (compiled=False)")
+    say("NumPy path (backend='numpy')")
     results["numpy_path"] = bench_numpy_path(settings)
     say("baseline")
     results["baseline"] = bench_baseline(settings, _forward_s(results, 2))
@@ -581,9 +580,9 @@ def format_table(results: dict[str, Any]) -> str:
         ]
     before = results["numpy_path"]
     lines += [
-        f"| forward, 2 segments, compiled=False | {_us(before['forward']['median_s'])} µs | "
+        f"| forward, 2 segments, backend='numpy' | {_us(before['forward']['median_s'])} µs | "
         "the NumPy path: before the compiled core |",
-        f"| {before['scenario']['t_final_s']:g} s MPC ramp (default), compiled=False | "
+        f"| {before['scenario']['t_final_s']:g} s MPC ramp (default), backend='numpy' | "
         f"{before['scenario']['wall_s']:.3f} s | real-time factor "
         f"{before['scenario']['real_time_factor']:.3g}x: before the compiled core |",
     ]

@@ -318,26 +318,31 @@ def add_info_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 def _run_info(args: argparse.Namespace) -> int:
     from softmpc.model.dynamics import CurvatureDynamics
-    from softmpc.sim.loop import default_physics_step, fastest_time_constant, max_stable_step
+    from softmpc.sim.integrators.selection import integration_summary
 
     arm = load_arm_option(args)
     dyn = CurvatureDynamics(arm)
+    summary = integration_summary(dyn)
     source = getattr(args, "arm", None) or "the paper's arm (Table III)"
     print(f"arm: {source}")
     print(f"gravity [m/s²]: {list(arm.gravity)}")
     print(_segment_table(arm))
     print(f"curvature DOFs n: {dyn.n}; rigid RPPR equivalent DOFs (4n): {dyn.rigid_dof}")
+    print(f"dynamics backend: {summary['backend']} ({summary['backend_reason']})")
     print("M(q = 0) [kg·m²]:")
     for row in dyn.mass_matrix(np.zeros(dyn.n)):
         print("  " + "  ".join(f"{x:12.6e}" for x in row))
-    fastest = fastest_time_constant(dyn, np.zeros(dyn.n))
-    max_step = max_stable_step(dyn, np.zeros(dyn.n))
-    print(f"fastest time constant of the plant at q = 0: {fastest:.4g} s")
+    max_step = summary["dp5_stable_step"]
+    print(f"fastest time constant of the plant at q = 0: {summary['fastest_time_constant']:.4g} s")
     print(
         f"largest stable Dormand-Prince 5 physics step at q = 0: {max_step:.4g} s"
         f" (the paper's 1 ms step is {'stable' if max_step > 1e-3 else 'unstable'})"
     )
-    print(f"default physics step of softmpc.simulate: {default_physics_step(dyn):.4g} s")
+    print(f"DP5 default physics step (integrator='dp5'): {summary['dp5_step']:.4g} s")
+    print(
+        f"default integrator of softmpc.simulate: {summary['integrator']} "
+        f"({summary['integrator_reason']})"
+    )
     return 0
 
 

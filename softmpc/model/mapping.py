@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_vector, positive_vector
-from softmpc.model.kinematics import half_sinc
+from softmpc.model.half_sinc import half_sinc
 
 __all__ = ["JOINTS_PER_SEGMENT", "CurvatureMapping"]
 

@@ -21,25 +21,33 @@ __all__ = ["SimulationResult"]
 
 @dataclass
 class SimulationResult:
-    """A recorded run, sampled at the control period (N control steps, N+1 samples).
+    """A recorded run, sampled every ``record_every`` control periods (N + 1 samples).
 
-    Sample k is the state at t_k = k Δt, when the controller was called. ``tau[k]`` is
-    the input held over [t_k, t_{k+1}); the last row ``tau[N]`` repeats ``tau[N−1]`` (no
-    controller call is made at t_N), and so does ``objective[N]``.
+    Sample k is the state at t_k, when the controller was called. ``u[k]`` is the command
+    held over the period from t_k and ``tau[k]`` the generalized torque the actuator gave
+    at t_k (for the ideal torque input the two are equal); the last row of each repeats the
+    one before (no controller call is made at the final time), and so does
+    ``objective[N]``.
 
     Attributes:
         t: sample times, shape (N+1,), [s].
         q: bending angles, shape (N+1, n), [rad].
         dq: bending rates, shape (N+1, n), [rad/s].
         q_ref: reference q_d(t_k), shape (N+1, n), [rad].
-        tau: input held from each sample, shape (N+1, n), [N·m].
+        tau: generalized input torque at each sample, shape (N+1, n), [N·m].
         tip: tip position, shape (N+1, 2), [m].
         tip_ref: tip position of q_ref (tip_position(q_ref)), shape (N+1, 2), [m].
         objective: the controller's ``last_objective`` per step, shape (N+1,), or None.
-        controller_time: wall time of each controller call, shape (N,), [s].
+        controller_time: wall time of the controller call at each sample but the last,
+            shape (N,), [s].
         control_dt: the control period Δt [s].
-        physics_dt: the plant step [s], or None when integrated by Radau.
-        integrator: "dp5" or "radau".
+        physics_dt: the plant step [s] (the coarsest substep for exprb43), or None when
+            integrated by Radau.
+        integrator: the integrator's registry name (``"exprb43"``, ``"dp5"``, ...).
+        u: the command held from each sample, shape (N+1, n_u), in the actuator's units
+            (None: equal to ``tau``, the ideal torque input).
+        z: the actuator state at each sample, shape (N+1, n_z) (None: no actuator state).
+        record_every: control periods between two samples.
     """
 
     t: np.ndarray
@@ -54,6 +62,9 @@ class SimulationResult:
     control_dt: float
     physics_dt: float | None
     integrator: str = "dp5"
+    u: np.ndarray | None = None
+    z: np.ndarray | None = None
+    record_every: int = 1
 
     @property
     def n(self) -> int:
@@ -65,9 +76,12 @@ class SimulationResult:
     def save_npz(self, path: str | os.PathLike[str]) -> Path:
         """Write the result to a ``.npz`` file atomically; returns the path written.
 
-        ``objective`` None and ``physics_dt`` None are stored as empty arrays.
+        ``objective``, ``physics_dt``, ``u`` and ``z`` None are stored as empty arrays.
         """
         arrays: dict[str, Any] = {name: getattr(self, name) for name in self._ARRAYS}
+        arrays["u"] = np.empty(0) if self.u is None else self.u
+        arrays["z"] = np.empty(0) if self.z is None else self.z
+        arrays["record_every"] = np.array(self.record_every)
         arrays["objective"] = np.empty(0) if self.objective is None else self.objective
         arrays["control_dt"] = np.array(self.control_dt)
         arrays["physics_dt"] = np.empty(0) if self.physics_dt is None else self.physics_dt
@@ -85,27 +99,41 @@ class SimulationResult:
             fields = {name: data[name].copy() for name in cls._ARRAYS}
             objective = data["objective"]
             physics_dt = data["physics_dt"]
+            optional: dict[str, Any] = {
+                name: (None if data[name].size == 0 else data[name].copy())
+                for name in ("u", "z")
+                if name in data.files
+            }
+            every = int(data["record_every"]) if "record_every" in data.files else 1
             return cls(
                 **fields,
                 objective=None if objective.size == 0 else objective.copy(),
                 control_dt=float(data["control_dt"]),
                 physics_dt=None if physics_dt.size == 0 else float(physics_dt),
                 integrator=str(data["integrator"]),
+                record_every=every,
+                **optional,
             )
 
     def save_csv(self, path: str | os.PathLike[str]) -> Path:
         """Write one row per sample to a CSV file atomically; returns the path written.
 
-        Columns: t, q1..qn, dq1..dqn, q_ref1..q_refn, tau1..taun, tip_x, tip_y,
-        tip_ref_x, tip_ref_y, [objective,] controller_time (empty in the last row, where
-        no controller call was made). Units are SI as in the attributes.
+        Columns: t, q1..qn, dq1..dqn, q_ref1..q_refn, tau1..taun, [u1..u<n_u> and
+        z1..z<n_z> for an actuated plant,] tip_x, tip_y, tip_ref_x, tip_ref_y,
+        [objective,] controller_time (empty in the last row, where no controller call was
+        made). Units are SI as in the attributes.
         """
         n = self.n
         names = ["t"]
         for prefix in ("q", "dq", "q_ref", "tau"):
             names += [f"{prefix}{i + 1}" for i in range(n)]
+        columns = [self.t[:, None], self.q, self.dq, self.q_ref, self.tau]
+        for prefix, values in (("u", self.u), ("z", self.z)):
+            if values is not None and values.shape[1] > 0:
+                names += [f"{prefix}{i + 1}" for i in range(values.shape[1])]
+                columns.append(values)
         names += ["tip_x", "tip_y", "tip_ref_x", "tip_ref_y"]
-        columns = [self.t[:, None], self.q, self.dq, self.q_ref, self.tau, self.tip, self.tip_ref]
+        columns += [self.tip, self.tip_ref]
         if self.objective is not None:
             names.append("objective")
             columns.append(self.objective[:, None])

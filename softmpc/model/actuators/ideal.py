@@ -1,0 +1,51 @@
+"""The ideal torque input of the paper: the command is the generalized torque, u = τ [N·m]."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from softmpc._validation import positive_int
+
+__all__ = ["IdealTorque"]
+
+
+@dataclass(frozen=True)
+class IdealTorque:
+    """u = τ [N·m], applied at once and in any amount; no actuator state (z is empty).
+
+    Attributes:
+        n: number of segments it is sized for (0: not yet sized, see
+            :meth:`for_segments`).
+    """
+
+    n: int = 0
+
+    @property
+    def n_states(self) -> int:
+        """0: the ideal input has no state."""
+        return 0
+
+    @property
+    def n_inputs(self) -> int:
+        """One torque per segment."""
+        return self.n
+
+    def for_segments(self, n: int) -> IdealTorque:
+        """The ideal input for an arm of ``n`` segments."""
+        return IdealTorque(positive_int(n, "n"))
+
+    def initial_state(self) -> np.ndarray:
+        """The empty state, shape (0,)."""
+        return np.zeros(0)
+
+    def state_derivative(
+        self, q: np.ndarray, dq: np.ndarray, z: np.ndarray, u: np.ndarray
+    ) -> np.ndarray:
+        """The empty derivative, shape (0,)."""
+        return np.zeros(0)
+
+    def torque(self, q: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """τ = u [N·m]."""
+        return u

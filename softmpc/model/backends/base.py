@@ -1,0 +1,121 @@
+"""The backend seam: what a dynamics backend evaluates, and how one is chosen.
+
+A backend evaluates, for float arrays it does not validate (the public
+:class:`~softmpc.model.dynamics.CurvatureDynamics` validates once at its boundary):
+
+    M(q) = Jᵀ B(ξ) J,   h(q, q̇) = Jᵀ RNEA(ξ, J q̇, J̇ q̇) + D q̇ + K q     (eq. (2))
+    q̈ = M⁻¹ (τ + J_tipᵀ f_ext − h)                                         (eq. (3))
+
+with ξ = m(q) (eqs. (4)-(5)), B from Pinocchio's CRBA and RNEA at ξ̈ = J̇ q̇.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+
+from softmpc.errors import InvalidParameterError, SoftMPCWarning
+from softmpc.model.arm import SoftArm
+
+__all__ = ["BACKENDS", "DynamicsBackend", "PeriodStatus", "backend_status", "make_backend"]
+
+
+class PeriodStatus:
+    """Status codes of the compiled core's period integrators (``advance_dp5``,
+    ``advance_exprb43``), as the C++ side defines them."""
+
+    OK = 0
+    OUT_OF_RANGE = 1
+    """A non-finite state, or |q| or |q̇| beyond the bounds."""
+    NOT_POSITIVE_DEFINITE = 2
+    """M(q) failed its Cholesky factorisation."""
+    ABOVE_TOLERANCE = 3
+    """exprb43's error estimate stayed above the tolerance at the largest substep count."""
+
+
+@runtime_checkable
+class DynamicsBackend(Protocol):
+    """One evaluation of the curvature-space dynamics (unchecked float arrays of shape (n,))."""
+
+    name: str
+    """``"compiled"`` or ``"numpy"``."""
+
+    def mass_matrix_and_bias(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """M(q), shape (n, n), [kg·m²], and h(q, q̇), shape (n,), [N·m] (eq. (2))."""
+        ...
+
+    def forward(
+        self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, f_ext: np.ndarray | None = None
+    ) -> np.ndarray:
+        """q̈ [rad/s²] (eq. (3)); f_ext a planar tip force (2,) [N] or None.
+
+        Raises:
+            numpy.linalg.LinAlgError: M(q) is not positive definite.
+        """
+        ...
+
+
+def _compiled_factory() -> Callable[[Any, SoftArm], DynamicsBackend]:
+    from softmpc.model.backends.compiled import CompiledBackend
+
+    return CompiledBackend
+
+
+def _numpy_factory() -> Callable[[Any, SoftArm], DynamicsBackend]:
+    from softmpc.model.backends.numpy_backend import NumpyBackend
+
+    return NumpyBackend
+
+
+BACKENDS: dict[str, Callable[[], Callable[[Any, SoftArm], DynamicsBackend]]] = {
+    "compiled": _compiled_factory,
+    "numpy": _numpy_factory,
+}
+"""Backend name -> a function returning its class (imported on first use)."""
+
+_status: tuple[bool, str] | None = None
+
+
+def backend_status() -> tuple[bool, str]:
+    """(whether the compiled core is available, why or why not), checked once.
+
+    The first call that finds the core missing warns once (:class:`SoftMPCWarning`).
+    """
+    global _status
+    if _status is None:
+        try:
+            from softmpc.model import _dynamics_core  # noqa: F401
+        except ImportError as exc:
+            _status = (
+                False,
+                f"the compiled core is not installed ({exc}); it is built by `pip install .` "
+                "when a C++17 compiler is present",
+            )
+            warnings.warn(
+                "softmpc runs on its NumPy backend (about 3x slower): " + _status[1],
+                SoftMPCWarning,
+                stacklevel=3,
+            )
+        else:
+            _status = (True, "the compiled core was built at install")
+    return _status
+
+
+def make_backend(name: str, model: Any, arm: SoftArm) -> DynamicsBackend:
+    """The backend ``name`` (``"auto"``, ``"compiled"`` or ``"numpy"``) for a Pinocchio model.
+
+    ``"auto"`` is the compiled core when it is installed, else NumPy.
+
+    Raises:
+        InvalidParameterError: an unknown name, or ``"compiled"`` when the core is missing.
+    """
+    if name == "auto":
+        name = "compiled" if backend_status()[0] else "numpy"
+    if name not in BACKENDS:
+        raise InvalidParameterError(f"backend must be one of {['auto', *BACKENDS]}, got {name!r}")
+    if name == "compiled" and not backend_status()[0]:
+        raise InvalidParameterError(f"backend 'compiled' is not available: {backend_status()[1]}")
+    return BACKENDS[name]()(model, arm)

@@ -1,0 +1,100 @@
+"""The plant: the arm's dynamics driven through an actuator, state x = (q, q̇, z).
+
+    q̈ = M(q)⁻¹ (τ(q, z, u) + J_tipᵀ f_ext − h(q, q̇))      (eqs. (2)-(3))
+    ż = f_z(q, q̇, z, u)                                   (the actuator's own dynamics)
+
+:func:`softmpc.simulate` integrates a :class:`Plant`; a bare
+:class:`~softmpc.model.dynamics.CurvatureDynamics` is the plant with the ideal torque
+input (:func:`as_plant`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from softmpc.errors import SoftMPCTypeError
+from softmpc.model.actuators import Actuator, IdealTorque
+from softmpc.model.arm import SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
+
+__all__ = ["Plant", "as_plant"]
+
+
+class Plant:
+    """Dynamics + actuator.
+
+    Args:
+        dynamics: the arm's curvature-space dynamics.
+        actuator: the actuator (default :class:`IdealTorque`, u = τ); sized for the arm.
+
+    Attributes:
+        dynamics: the arm's dynamics.
+        actuator: the actuator, sized for ``dynamics.n`` segments.
+        n: number of segments (size of q).
+        n_z: size of the actuator state z.
+        n_u: size of the command u.
+    """
+
+    def __init__(self, dynamics: CurvatureDynamics, actuator: Actuator | None = None) -> None:
+        if not isinstance(dynamics, CurvatureDynamics):
+            raise SoftMPCTypeError(
+                f"dynamics must be a CurvatureDynamics, got {type(dynamics).__name__}"
+            )
+        chosen = IdealTorque() if actuator is None else actuator
+        if not isinstance(chosen, Actuator):
+            raise SoftMPCTypeError(
+                "actuator must implement the Actuator protocol (n_states, n_inputs, "
+                f"for_segments, initial_state, state_derivative, torque), got "
+                f"{type(chosen).__name__}"
+            )
+        self.dynamics = dynamics
+        self.actuator: Actuator = chosen.for_segments(dynamics.n)
+        self.n = dynamics.n
+        self.n_z = self.actuator.n_states
+        self.n_u = self.actuator.n_inputs
+
+    @property
+    def arm(self) -> SoftArm:
+        """The arm."""
+        return self.dynamics.arm
+
+    @property
+    def ideal_torque(self) -> bool:
+        """Whether the input is the ideal torque (no actuator state; u = τ)."""
+        return isinstance(self.actuator, IdealTorque)
+
+    def initial_state(self, q0: np.ndarray, dq0: np.ndarray) -> np.ndarray:
+        """x = (q0, q̇0, z at rest), shape (2n + n_z,)."""
+        return np.concatenate((q0, dq0, self.actuator.initial_state()))
+
+    def derivative(
+        self, x: np.ndarray, u: np.ndarray, f_ext: np.ndarray | None = None
+    ) -> np.ndarray:
+        """ẋ = (q̇, q̈, ż) for an unchecked state x, command u and optional tip force [N].
+
+        Raises:
+            numpy.linalg.LinAlgError: M(q) is not positive definite.
+        """
+        n = self.n
+        q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
+        tau = self.actuator.torque(q, z, u)
+        ddq = self.dynamics.backend.forward(q, dq, tau, f_ext)
+        if self.n_z == 0:
+            return np.concatenate((dq, ddq))
+        return np.concatenate((dq, ddq, self.actuator.state_derivative(q, dq, z, u)))
+
+
+def as_plant(plant_or_dynamics: object) -> Plant:
+    """``plant_or_dynamics`` as a :class:`Plant` (dynamics alone: the ideal torque input).
+
+    Raises:
+        SoftMPCTypeError: neither a Plant nor a CurvatureDynamics.
+    """
+    if isinstance(plant_or_dynamics, Plant):
+        return plant_or_dynamics
+    if isinstance(plant_or_dynamics, CurvatureDynamics):
+        return Plant(plant_or_dynamics)
+    raise SoftMPCTypeError(
+        "plant must be a Plant or a CurvatureDynamics (the plant), got "
+        f"{type(plant_or_dynamics).__name__}"
+    )

@@ -1,0 +1,264 @@
+"""exprb43: the exponential Rosenbrock integrator for stiff plants, error-controlled.
+
+Hochbruck, Ostermann & Schweitzer, SIAM J. Numer. Anal. 47 (2009) 786-803. Each step
+integrates the plant linearised at its start exactly (through the φ functions of its
+Jacobian), so a stiff, nearly linear mode such as a soft arm's fast damped mode does not
+limit the step. A control period starts with :attr:`Exprb43.coarse_substeps` substeps
+(``physics_dt``; default one per period) and doubles them until every substep's error
+estimate of q is within :data:`TOLERANCE`; the next period starts from half the count the
+last one needed, so the step coarsens again after a transient.
+
+Fast path: an ideal-torque plant without a tip force on the compiled backend runs each
+whole period in one C++ call (the same step, Jacobian, error control and checks).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import numpy.typing as npt
+import scipy.linalg
+
+from softmpc._validation import positive
+from softmpc.model.backends.base import PeriodStatus
+from softmpc.model.plant import Plant
+from softmpc.sim.integrators.base import (
+    DQ_BOUND,
+    Q_BOUND,
+    Force,
+    Integrator,
+    check_state,
+    diverged,
+    steps_per_period,
+)
+
+__all__ = [
+    "TOLERANCE",
+    "Exprb43",
+    "exponential_rosenbrock4_step",
+    "finite_difference_jacobian",
+    "phi_functions",
+]
+
+RightHandSide = Callable[[float, np.ndarray], np.ndarray]
+
+TOLERANCE = 1e-8
+"""The largest error estimate of q [rad] a substep may have (docs/performance.md shows the
+accuracy this gives on the paper's scenarios)."""
+
+MAX_SUBSTEPS = 4096
+"""The most substeps per control period before a period is reported as failed."""
+
+PhiMatrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
+"""φ1(hA/2), φ1(hA), φ3(hA), φ4(hA), each (d, d)."""
+
+_PHI_BLOCKS = 5  # φ0..φ4: exprb43 needs φ1, φ3 and φ4
+
+
+def _augmented_exponential(matrix: np.ndarray, t: float) -> np.ndarray:
+    """exp(t·Ã) for Ã = [[A, I, 0, 0, 0], [0, 0, I, 0, 0], …, [0, 0, 0, 0, 0]] (five blocks).
+
+    Its top block row is [e^{tA}, t φ1(tA), t² φ2(tA), t³ φ3(tA), t⁴ φ4(tA)] (Sidje, ACM
+    TOMS 24 (1998), Expokit).
+    """
+    d = matrix.shape[0]
+    big = np.zeros((d * _PHI_BLOCKS, d * _PHI_BLOCKS))
+    big[:d, :d] = matrix
+    for k in range(_PHI_BLOCKS - 1):
+        big[d * k : d * (k + 1), d * (k + 1) : d * (k + 2)] = np.eye(d)
+    result: np.ndarray = scipy.linalg.expm(t * big)
+    return result
+
+
+def phi_functions(matrix: npt.ArrayLike, h: float) -> PhiMatrices:
+    """φ1(hA/2), φ1(hA), φ3(hA), φ4(hA) of a real square matrix A (exprb43's matrices).
+
+    φ0(z) = e^z, φ_{k+1}(z) = (φ_k(z) − 1/k!)/z (so φ1(z) = (e^z − 1)/z), from the
+    exponential of one augmented matrix (any A, defective ones too).
+
+    Args:
+        matrix: A, shape (d, d).
+        h: step [s].
+
+    Returns:
+        The four (d, d) real matrices.
+    """
+    A = np.asarray(matrix, dtype=float)
+    d = A.shape[0]
+    half = _augmented_exponential(A, 0.5 * h)
+    full = _augmented_exponential(A, h)
+    return (
+        half[:d, d : 2 * d] / (0.5 * h),
+        full[:d, d : 2 * d] / h,
+        full[:d, 3 * d : 4 * d] / h**3,
+        full[:d, 4 * d :] / h**4,
+    )
+
+
+def exponential_rosenbrock4_step(
+    f: RightHandSide,
+    t: float,
+    x: np.ndarray,
+    h: float,
+    jacobian: Callable[[float, np.ndarray, np.ndarray], np.ndarray],
+) -> tuple[np.ndarray, np.ndarray]:
+    """One step of the exponential Rosenbrock method exprb43, with an error estimate.
+
+    Hochbruck, Ostermann & Schweitzer, SIAM J. Numer. Anal. 47 (2009) 786-803. With
+    A = ∂f/∂x at (t, x) and the remainder D(U) = f(U) − f(x) − A (U − x):
+
+        U₂ = x + (h/2) φ1(hA/2) f(x)
+        U₃ = x + h φ1(hA) f(x) + h φ1(hA) D(U₂)
+        x₁ = x + h φ1(hA) f(x) + h (16φ3 − 48φ4)(hA) D(U₂) + h (−2φ3 + 12φ4)(hA) D(U₃)
+
+    Order 4; the embedded order-3 solution drops the φ4 terms, so x₁ minus it,
+    h φ4(hA) (12 D(U₃) − 48 D(U₂)), is the error estimate. The linearised dynamics are
+    integrated exactly, so a stiff, nearly linear mode (the plant's fast damped mode)
+    does not limit the step: three evaluations of f and one Jacobian per step. Stages are
+    evaluated at t, t + h/2 and t + h (an explicitly time-dependent f, such as a
+    time-varying tip force, is then integrated to lower order).
+
+    Args:
+        f: right-hand side f(t, x) -> dx/dt.
+        t: time at the start of the step [s].
+        x: state, shape (d,).
+        h: step [s].
+        jacobian: (t, x, f(t, x)) -> ∂f/∂x, shape (d, d).
+
+    Returns:
+        (the state at t + h, the error estimate), each of shape (d,).
+    """
+    fx = f(t, x)
+    A = jacobian(t, x, fx)
+    half_phi1, phi1, phi3, phi4 = phi_functions(A, h)
+    u2 = x + (0.5 * h) * half_phi1.dot(fx)
+    d2 = f(t + 0.5 * h, u2) - fx - A.dot(u2 - x)
+    linear = x + h * phi1.dot(fx)
+    u3 = linear + h * phi1.dot(d2)
+    d3 = f(t + h, u3) - fx - A.dot(u3 - x)
+    error = h * phi4.dot(12.0 * d3 - 48.0 * d2)
+    x1: np.ndarray = linear + h * phi3.dot(16.0 * d2 - 2.0 * d3) + error
+    return x1, error
+
+
+def finite_difference_jacobian(
+    f: RightHandSide, t: float, x: np.ndarray, fx: np.ndarray, relative_step: float = 1.5e-8
+) -> np.ndarray:
+    """∂f/∂x by forward differences (one evaluation of f per state), shape (d, d).
+
+    Column j is (f(t, x + δ_j e_j) − f(t, x)) / δ_j with δ_j = relative_step · max(1, |x_j|)
+    (√ε of float64 by default: about 8 correct digits, which exprb43 needs only to that
+    accuracy, since its remainder D(U) absorbs the rest).
+    """
+    d = x.shape[0]
+    jac = np.empty((d, d))
+    for j in range(d):
+        step = relative_step * max(1.0, abs(float(x[j])))
+        shifted = x.copy()
+        shifted[j] += step
+        jac[:, j] = (f(t, shifted) - fx) / step
+    return jac
+
+
+class Exprb43(Integrator):
+    """exprb43 with error-controlled substeps (module docstring)."""
+
+    name = "exprb43"
+    description = "exponential Rosenbrock, order 4, error-controlled (stiff-aware; the default)"
+
+    def __init__(
+        self, plant: Plant, control_dt: float, physics_dt: float | None, x0: np.ndarray
+    ) -> None:
+        super().__init__(plant, control_dt, physics_dt, x0)
+        h = self.control_dt if physics_dt is None else positive(physics_dt, "physics_dt", "s")
+        self.coarse_substeps = steps_per_period(self.control_dt, h)
+        self.step = self.control_dt / self.coarse_substeps
+        self.substeps = self.coarse_substeps
+        backend = plant.dynamics.backend
+        self._core = getattr(backend, "core", None) if plant.ideal_torque else None
+        n = plant.n
+        d = 2 * n + plant.n_z
+        self._kinematic_rows = np.eye(n, d, n)  # ∂q/∂t = q̇: exact rows of the Jacobian
+
+    def evaluations_per_period(self) -> float:
+        d = 2 * self.plant.n + self.plant.n_z
+        return float(self.substeps * (3 + d))  # three stages and a difference Jacobian
+
+    def remedy(self, q0: np.ndarray) -> str:
+        del q0
+        return (
+            "Remedy: a smaller physics_dt makes exprb43 start from more substeps; "
+            "integrator='radau' is implicit and error-controlled; if the plant itself is "
+            "unstable under this controller (a smaller step diverges at the same time), "
+            "retune the controller"
+        )
+
+    def advance(self, x: np.ndarray, u: np.ndarray, t0: float, force: Force | None) -> np.ndarray:
+        start_with = max(self.coarse_substeps, self.substeps // 2)
+        if self._core is not None and force is None:
+            return self._advance_compiled(x, u, t0, start_with)
+        return self._advance_numpy(x, u, t0, force, start_with)
+
+    def _above_tolerance(self, t0: float, x: np.ndarray, substeps: int) -> Exception:
+        return diverged(
+            t0,
+            x,
+            self.plant.n,
+            f"physics_dt = {self.control_dt / substeps:.6g} s",
+            f"exprb43 could not keep its error estimate within {TOLERANCE:g} rad over the "
+            f"period from t = {t0:.6g} s with {substeps} substeps; the state shown is the "
+            "one at the start of that period",
+        )
+
+    def _advance_compiled(
+        self, x: np.ndarray, u: np.ndarray, t0: float, substeps: int
+    ) -> np.ndarray:
+        y, status, used, failed, stage_q = self._core.advance_exprb43(  # type: ignore[union-attr]
+            x, u, self.control_dt, substeps, TOLERANCE, MAX_SUBSTEPS, Q_BOUND, DQ_BOUND
+        )
+        if status == PeriodStatus.OK:
+            self.substeps = used
+            return y
+        if status == PeriodStatus.ABOVE_TOLERANCE:
+            raise self._above_tolerance(t0, x, used)
+        h = self.control_dt / used
+        detail = (
+            f"M(q) is not positive definite, at q = {stage_q.tolist()}"
+            if status == PeriodStatus.NOT_POSITIVE_DEFINITE
+            else None
+        )
+        raise diverged(t0 + (failed + 1) * h, y, self.plant.n, f"physics_dt = {h:.6g} s", detail)
+
+    def _advance_numpy(
+        self, x: np.ndarray, u: np.ndarray, t0: float, force: Force | None, substeps: int
+    ) -> np.ndarray:
+        rhs = self._rhs(u, force)
+        n = self.plant.n
+
+        def jacobian(t: float, y: np.ndarray, fy: np.ndarray) -> np.ndarray:
+            A = finite_difference_jacobian(rhs, t, y, fy)
+            A[:n] = self._kinematic_rows
+            return A
+
+        with np.errstate(over="ignore", invalid="ignore"):
+            while True:
+                h = self.control_dt / substeps
+                y = x
+                accepted = True
+                for j in range(substeps):
+                    tj = t0 + j * h
+                    try:
+                        y, error = exponential_rosenbrock4_step(rhs, tj, y, h, jacobian)
+                    except (np.linalg.LinAlgError, ValueError) as exc:
+                        raise diverged(tj + h, y, n, f"physics_dt = {h:.6g} s", str(exc)) from exc
+                    check_state(y, tj + h, n, f"physics_dt = {h:.6g} s")
+                    if not np.abs(error[:n]).max() <= TOLERANCE:
+                        accepted = False
+                        break
+                if accepted:
+                    self.substeps = substeps
+                    return y
+                if substeps >= MAX_SUBSTEPS:
+                    raise self._above_tolerance(t0, x, substeps)
+                substeps *= 2

@@ -1,0 +1,54 @@
+"""Which integrator :func:`softmpc.simulate` uses when none is named.
+
+exprb43 integrates the plant's linearisation exactly, so its step is set by accuracy, not
+by the plant's fastest mode: at one substep per 1 ms period it is both faster and more
+accurate than DP5 on the paper's arm (docs/performance.md), and it stays usable for stiffer
+arms, where DP5's stable step shrinks with the fastest time constant.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from softmpc.model.backends import backend_status
+from softmpc.model.linearisation import fastest_time_constant
+from softmpc.model.plant import Plant, as_plant
+from softmpc.sim.integrators.dp5 import default_physics_step, max_stable_step
+
+__all__ = ["DEFAULT_INTEGRATOR", "default_integrator", "integration_summary"]
+
+DEFAULT_INTEGRATOR = "exprb43"
+"""The integrator of ``simulate(..., integrator=None)``."""
+
+
+def default_integrator(plant: Plant, control_dt: float, q0: np.ndarray) -> str:
+    """The name of the integrator to use for this plant (module docstring)."""
+    del plant, control_dt, q0
+    return DEFAULT_INTEGRATOR
+
+
+def integration_summary(plant: object, control_dt: float = 1e-3) -> dict[str, Any]:
+    """How :func:`softmpc.simulate` will evaluate and integrate this plant (``softmpc info``).
+
+    Returns:
+        ``backend`` and ``backend_reason`` (which dynamics backend runs and why),
+        ``fastest_time_constant`` [s] and ``dp5_stable_step`` [s] at q = 0, ``dp5_step``
+        (DP5's default step [s]), ``integrator`` and ``integrator_reason`` (the default).
+    """
+    the_plant = as_plant(plant)
+    q0 = np.zeros(the_plant.n)
+    available, reason = backend_status()
+    name = the_plant.dynamics.backend.name
+    if name == "numpy" and available:
+        reason = "chosen with backend='numpy'"
+    return {
+        "backend": name,
+        "backend_reason": reason,
+        "fastest_time_constant": fastest_time_constant(the_plant.dynamics, q0),
+        "dp5_stable_step": max_stable_step(the_plant, q0),
+        "dp5_step": default_physics_step(the_plant, control_dt, q0),
+        "integrator": default_integrator(the_plant, control_dt, q0),
+        "integrator_reason": "exact on the linearised plant, error-controlled substeps",
+    }
