@@ -5,11 +5,15 @@ Every reference is a callable ``reference(t) -> q_d`` returning a new float arra
 :func:`ramp`, :func:`sine`, :func:`constant` and :func:`interpolated` return small
 picklable objects (so references travel to worker processes); :func:`paper_ramp` and
 :func:`paper_sine` are the paper's two scenarios, instances of the first two.
+:data:`SCENARIOS` names the references the command line offers (``softmpc run
+--scenario ramp``).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
@@ -18,9 +22,11 @@ from softmpc._validation import as_array, as_real, as_vector, positive
 from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError
 
 __all__ = [
+    "SCENARIOS",
     "ConstantReference",
     "InterpolatedReference",
     "RampReference",
+    "Scenario",
     "SineReference",
     "constant",
     "interpolated",
@@ -268,3 +274,29 @@ def paper_sine(t: float) -> np.ndarray:
         Shape (2,), [rad].
     """
     return _PAPER_SINE(t)
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """A named reference trajectory.
+
+    Attributes:
+        name: short name (``ramp``).
+        reference: t [s] -> q_d, shape (n,), [rad].
+        equation: the paper's equation number, e.g. ``"(50)"``.
+        description: one line.
+    """
+
+    name: str
+    reference: Callable[[float], np.ndarray]
+    equation: str
+    description: str
+
+
+SCENARIOS: dict[str, Scenario] = {
+    "ramp": Scenario(
+        "ramp", paper_ramp, "(50)", "step to 0.1 rad, ramps to (0.35, 0.45) rad over 0.5-1.5 s"
+    ),
+    "sine": Scenario("sine", paper_sine, "(52)", "q1 = q2 = 30° + 10° sin(4πt), 2 Hz"),
+}
+"""Scenario name -> :class:`Scenario`: the paper's ramp (eq. 50) and sine (eq. 52)."""

@@ -14,6 +14,7 @@ import pytest
 
 import softmpc.studies.comparison
 import softmpc.studies.paper
+import softmpc.studies.run
 from softmpc import PAPER_ARM, build_urdf
 from softmpc.analysis.metrics import compute_metrics
 from softmpc.analysis.plots import PAPER_FIGURES
@@ -329,7 +330,7 @@ def test_internal_error_exit_1_and_debug_traceback(
     def boom(*args: Any, **kwargs: Any) -> Any:
         raise ZeroDivisionError("boom")
 
-    monkeypatch.setattr(softmpc.studies.paper, "run_scenario", boom)
+    monkeypatch.setattr(softmpc.studies.run, "run_scenario", boom)
     argv = ["run", "--scenario", "ramp", "--controller", "pid"]
     assert main(argv) == 1
     line = _error_line(capsys)

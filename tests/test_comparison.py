@@ -9,12 +9,14 @@ import pytest
 
 import softmpc
 from softmpc.analysis.plots import save_figure
+from softmpc.controllers import CONTROLLERS, Saturated
 from softmpc.errors import InvalidParameterError
 from softmpc.studies.comparison import (
     CASES,
     COMPARISON_CONTROLLERS,
     TAU_LIMIT,
-    ClippedController,
+    build_controller,
+    case_limit,
     comparison_document,
     comparison_figure,
     comparison_markdown,
@@ -36,7 +38,7 @@ def test_every_case_and_controller_runs(short):
     for name, res in limited.items():
         assert np.max(np.abs(res.tau)) <= TAU_LIMIT, name
     # ConstrainedMPC keeps its limits in the unlimited cases; AnalyticMPC does not.
-    assert np.max(np.abs(short.runs["mismatch"]["constrained_mpc"].tau)) <= TAU_LIMIT
+    assert np.max(np.abs(short.runs["mismatch"]["constrained-mpc"].tau)) <= TAU_LIMIT
     assert np.max(np.abs(short.runs["mismatch"]["mpc"].tau)) > 1.0
     # The mismatch case simulates the heavier plant: same controller, different motion.
     assert not np.allclose(short.runs["mismatch"]["pid"].q, short.runs["tip_force"]["pid"].q)
@@ -45,8 +47,8 @@ def test_every_case_and_controller_runs(short):
 def test_document_table_and_figure(short, tmp_path):
     doc = comparison_document(short)
     json.dumps(doc)  # JSON-ready
-    summary = doc["cases"]["limited"]["constrained_mpc"]
-    res = short.runs["limited"]["constrained_mpc"]
+    summary = doc["cases"]["limited"]["constrained-mpc"]
+    res = short.runs["limited"]["constrained-mpc"]
     tip = np.abs(res.tip[-1] - res.tip_ref[-1]) * 1e3
     np.testing.assert_allclose(summary["tip_error_final_mm"], tip, rtol=1e-12)
     assert summary["tip_error_final_norm_mm"] == pytest.approx(np.hypot(*tip), rel=1e-12)
@@ -55,8 +57,20 @@ def test_document_table_and_figure(short, tmp_path):
     text = comparison_markdown(doc)
     for case in CASES.values():
         assert case.description in text
-    for spec in COMPARISON_CONTROLLERS.values():
-        assert text.count(f"| {spec.label} |") == len(CASES)
+    for style in COMPARISON_CONTROLLERS.values():
+        assert text.count(f"| {style.label} |") == len(CASES)
+    # The settings recorded are the registry's defaults (the paper's for the MPCs and PID).
+    settings = doc["settings"]["controllers"]
+    assert settings["mpc"]["psi_q"] == (800.0, 100.0)
+    assert settings["pid"]["kp"] == 4.0
+    assert settings["integral-mpc"]["ki"] == 10.0
+    assert settings["computed-torque"] == {
+        "label": "ComputedTorque",
+        "limits": "saturated, anti-windup",
+        "kp": 1.0e4,
+        "kd": 200.0,
+        "ki": 0.0,
+    }
     fig = comparison_figure(short)
     assert len(fig.axes) == 2 * len(CASES)
     save_figure(fig, tmp_path / "extended.png")
@@ -68,17 +82,31 @@ def test_document_table_and_figure(short, tmp_path):
         comparison_figure(short, cases=["nope"])
 
 
-def test_clipped_controller(rng):
+def test_controllers_are_the_registry_s_with_the_case_limits():
+    """Every comparison controller is registered; limits follow the case, except that a
+    controller that needs limits (ConstrainedMPC) keeps ±TAU_LIMIT everywhere."""
+    assert set(COMPARISON_CONTROLLERS) <= set(CONTROLLERS)
+    for name in COMPARISON_CONTROLLERS:
+        assert case_limit(name, CASES["limited"]) == TAU_LIMIT
+        expected = TAU_LIMIT if name == "constrained-mpc" else None
+        assert case_limit(name, CASES["mismatch"]) == expected, name
     dyn = softmpc.CurvatureDynamics(softmpc.PAPER_ARM)
-    inner = softmpc.AnalyticMPC(dyn)
-    clipped = ClippedController(softmpc.AnalyticMPC(dyn), -0.1, 0.1)
-    q, dq = rng.uniform(-0.5, 0.5, 2), rng.uniform(-1.0, 1.0, 2)
-    expected = np.clip(inner(0.0, q, dq, softmpc.paper_ramp), -0.1, 0.1)
-    np.testing.assert_array_equal(clipped(0.0, q, dq, softmpc.paper_ramp), expected)
-    assert clipped.last_objective == pytest.approx(inner.last_objective, rel=1e-12)
-    assert clipped.dt == inner.dt
+    clipped = build_controller("mpc", dyn, 1e-3, CASES["limited"])
+    assert isinstance(clipped, Saturated)
+    np.testing.assert_array_equal(clipped.tau_max, [TAU_LIMIT, TAU_LIMIT])
+    assert isinstance(build_controller("mpc", dyn, 1e-3, CASES["tip_force"]), softmpc.AnalyticMPC)
 
 
 def test_needs_a_case_and_a_controller():
     with pytest.raises(InvalidParameterError, match="at least one case and one controller"):
         run_comparison(t_final=0.01, cases={})
+    with pytest.raises(InvalidParameterError, match=r"got 'pdi'; did you mean 'pid'\?"):
+        run_comparison(t_final=0.01, controllers=["pdi"])
+
+
+def test_a_subset_of_controllers(tmp_path):
+    comp = run_comparison(t_final=0.01, physics_dt=2.5e-4, controllers=["pid"])
+    assert [list(runs) for runs in comp.runs.values()] == [["pid"]] * len(CASES)
+    assert comparison_document(comp)["settings"]["controllers"] == {
+        "pid": {"label": "PID", "limits": "saturated, anti-windup", "kp": 4.0, "ki": 1.0, "kd": 0.0}
+    }

@@ -127,7 +127,9 @@ def test_ramp_with_limits(dyn):
 
 def test_warm_start_is_the_shifted_solution(dyn, rng):
     weights = {"psi_q": (800.0, 100.0, 50.0), "psi_tau": (5.0, 0.1, 0.1)}
-    mpc = ConstrainedMPC(dyn, DT, 3, 3, tau_min=-0.1, tau_max=0.1, **weights)
+    mpc = ConstrainedMPC(
+        dyn, dt=DT, horizon=3, control_horizon=3, tau_min=-0.1, tau_max=0.1, **weights
+    )
     q, dq = random_state(rng)
     mpc(0.0, q, dq, random_reference(rng))
     planned = mpc.last_inputs

@@ -216,7 +216,8 @@ class _Progress:
 
 def add_run_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """``softmpc run``: one scenario with one controller."""
-    from softmpc.studies.paper import CONTROLLERS, SCENARIOS
+    from softmpc.controllers import CONTROLLERS
+    from softmpc.references import SCENARIOS
 
     parser = add_command_parser(
         subparsers, "run", help="one closed-loop run: a scenario with a controller"
@@ -245,7 +246,7 @@ def add_run_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def _run_run(args: argparse.Namespace) -> int:
-    from softmpc.studies import paper as reproduce
+    from softmpc.studies import run as reproduce
 
     arm = load_arm_option(args)
     # Refuse existing outputs before simulating, not after.
@@ -359,7 +360,8 @@ def _segment_table(arm: SoftArm) -> str:
 
 def add_view_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """``softmpc view``: simulate, then play the run in a live meshcat viewer."""
-    from softmpc.studies.paper import CONTROLLERS, SCENARIOS
+    from softmpc.controllers import CONTROLLERS
+    from softmpc.references import SCENARIOS
 
     parser = add_command_parser(
         subparsers, "view", help="simulate a run and play it in the live meshcat viewer"
@@ -379,7 +381,7 @@ def add_view_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def _run_view(args: argparse.Namespace) -> int:
-    from softmpc.studies import paper as reproduce
+    from softmpc.studies import run as reproduce
 
     arm = load_arm_option(args)
     try:

@@ -1,4 +1,9 @@
-"""Controllers: one class per file, all with the interface of :class:`Controller`."""
+"""Controllers: one class per file, all with the interface of :class:`Controller`.
+
+Importing this package imports every controller module, and each registers its
+controller in :data:`CONTROLLERS` next to its definition, so the registry is complete:
+``CONTROLLERS.build("pid", model, dt=1e-3)``.
+"""
 
 from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Controller, Reference
@@ -6,13 +11,19 @@ from softmpc.controllers.computed_torque import ComputedTorque
 from softmpc.controllers.constrained_mpc import ConstrainedMPC
 from softmpc.controllers.integral_mpc import IntegralMPC
 from softmpc.controllers.pid import PID
+from softmpc.controllers.registry import CONTROLLERS, ControllerEntry, ControllerRegistry
+from softmpc.controllers.saturation import Saturated
 
 __all__ = [
+    "CONTROLLERS",
     "PID",
     "AnalyticMPC",
     "ComputedTorque",
     "ConstrainedMPC",
     "Controller",
+    "ControllerEntry",
+    "ControllerRegistry",
     "IntegralMPC",
     "Reference",
+    "Saturated",
 ]

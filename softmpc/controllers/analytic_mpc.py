@@ -20,20 +20,39 @@ built once at construction; a step costs one ``mass_matrix_and_bias`` and one sm
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 from scipy.linalg.lapack import dposv
 
 from softmpc._validation import as_matrix, as_real, as_vector
-from softmpc.controllers.base import Reference
+from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.prediction import DynamicsModel, TaylorPrediction, reference_samples
+from softmpc.controllers.registry import CONTROLLERS
+from softmpc.controllers.saturation import Saturated, limited
 from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError, SolverError
 
-__all__ = ["AnalyticMPC"]
+__all__ = ["PAPER_HORIZON", "PAPER_PSI_Q", "PAPER_PSI_TAU", "AnalyticMPC"]
+
+# The paper's settings (Sec. IV, eq. 51): the defaults of AnalyticMPC and of the MPCs built
+# on it (ConstrainedMPC, IntegralMPC), written here once.
+
+PAPER_HORIZON = 2
+"""The prediction and control horizon of the paper's study, p = m = 2."""
+
+PAPER_PSI_Q = (800.0, 100.0)
+"""Ψ_q of eq. (51): one tracking weight per prediction step [1/rad]."""
+
+PAPER_PSI_TAU = (5.0, 0.1)
+"""Ψ_τ of eq. (51): one input weight per control step [1/(N·m)]."""
 
 
 class AnalyticMPC:
     """The paper's receding-horizon law, eqs. (7)-(29), with errata 4-6 applied.
+
+    Every argument after ``dyn`` is keyword-only; the defaults are the paper's settings
+    (Sec. IV: Δt = 1 ms, p = m = 2, the weights of eq. (51)).
 
     Args:
         dyn: the controller's model, a :class:`~softmpc.CurvatureDynamics` (or any object
@@ -67,11 +86,12 @@ class AnalyticMPC:
     def __init__(
         self,
         dyn: DynamicsModel,
+        *,
         dt: float = 1e-3,
-        horizon: int = 2,
-        control_horizon: int = 2,
-        psi_q: npt.ArrayLike = (800.0, 100.0),
-        psi_tau: npt.ArrayLike = (5.0, 0.1),
+        horizon: int = PAPER_HORIZON,
+        control_horizon: int = PAPER_HORIZON,
+        psi_q: npt.ArrayLike = PAPER_PSI_Q,
+        psi_tau: npt.ArrayLike = PAPER_PSI_TAU,
     ) -> None:
         if not isinstance(dyn, DynamicsModel):
             raise SoftMPCTypeError(
@@ -236,6 +256,23 @@ class AnalyticMPC:
             f"AnalyticMPC(n={self.n}, dt={self.dt}, horizon={pred.horizon}, "
             f"control_horizon={pred.control_horizon})"
         )
+
+
+@CONTROLLERS.add(
+    "mpc",
+    label="MPC",
+    controller=AnalyticMPC,
+    tags=("paper", "model-based"),
+    description="the paper's analytic MPC (eqs. 6-29, weights of eq. 51); clipped to limits",
+)
+def _build(
+    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
+) -> Controller:
+    """AnalyticMPC on ``model``; with limits, its output is clipped (:class:`Saturated`)."""
+    mpc = AnalyticMPC(model, dt=dt, **settings)
+    if not limited(tau_min, tau_max):
+        return mpc
+    return Saturated(mpc, tau_min=tau_min, tau_max=tau_max)
 
 
 def _solve_positive_definite(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:

@@ -21,12 +21,15 @@ beyond a limit and the error pushes it further, the integral keeps its previous 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_array, as_vector, positive
-from softmpc.controllers.base import Reference
+from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.prediction import DynamicsModel
+from softmpc.controllers.registry import CONTROLLERS
 from softmpc.controllers.saturation import input_limits, limited, winding
 from softmpc.errors import (
     ControllerError,
@@ -41,6 +44,10 @@ __all__ = ["ComputedTorque"]
 
 class ComputedTorque:
     """τ = M(q)(q̈_d + K_p e + K_d ė + K_i ∫e) + h(q, q̇), optionally saturated.
+
+    Every argument after ``dyn`` is keyword-only. The default gains place both closed-loop
+    poles of ë + K_d ė + K_p e = 0 at −ω with ω = 100 rad/s (K_p = ω², K_d = 2ω:
+    critically damped, time constant 1/ω = 10 ms).
 
     Args:
         dyn: the controller's model (``n`` and ``mass_matrix_and_bias(q, dq)``), e.g. a
@@ -67,8 +74,9 @@ class ComputedTorque:
     def __init__(
         self,
         dyn: DynamicsModel,
-        kp: npt.ArrayLike,
-        kd: npt.ArrayLike,
+        *,
+        kp: npt.ArrayLike = 1.0e4,
+        kd: npt.ArrayLike = 200.0,
         ki: npt.ArrayLike = 0.0,
         tau_min: npt.ArrayLike | None = None,
         tau_max: npt.ArrayLike | None = None,
@@ -178,3 +186,17 @@ class ComputedTorque:
             f"ComputedTorque(n={self.n}, kp={self.kp.tolist()}, kd={self.kd.tolist()}, "
             f"ki={self.ki.tolist()}{limits}, dt={self.dt})"
         )
+
+
+@CONTROLLERS.add(
+    "computed-torque",
+    label="ComputedTorque",
+    controller=ComputedTorque,
+    tags=("model-based",),
+    description="computed torque (feedback linearisation, Kp = 1e4, Kd = 200); anti-windup",
+)
+def _build(
+    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
+) -> Controller:
+    """ComputedTorque on ``model``; with limits, saturated with anti-windup."""
+    return ComputedTorque(model, dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)

@@ -36,11 +36,17 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import positive, positive_int
-from softmpc.controllers.analytic_mpc import AnalyticMPC
-from softmpc.controllers.base import Reference
+from softmpc.controllers.analytic_mpc import (
+    PAPER_HORIZON,
+    PAPER_PSI_Q,
+    PAPER_PSI_TAU,
+    AnalyticMPC,
+)
+from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.prediction import DynamicsModel
-from softmpc.controllers.saturation import input_limits
-from softmpc.errors import MissingDependencyError, SolverError
+from softmpc.controllers.registry import CONTROLLERS
+from softmpc.controllers.saturation import input_limits, limited
+from softmpc.errors import InvalidParameterError, MissingDependencyError, SolverError
 
 __all__ = ["ConstrainedMPC"]
 
@@ -58,6 +64,11 @@ def _proxqp() -> Any:
 
 class ConstrainedMPC(AnalyticMPC):
     """The paper's MPC (eqs. 7-16) with box limits on τ over the control horizon, as a QP.
+
+    Every argument after ``dyn`` is keyword-only; the MPC's defaults are AnalyticMPC's
+    (the paper's settings). The limits have no default: the box is this controller's
+    point, so ``tau_min`` and ``tau_max`` are required (the registry's
+    ``constrained-mpc`` refuses to build without them, too).
 
     Args:
         dyn: the controller's model (see :class:`~softmpc.AnalyticMPC`).
@@ -92,18 +103,25 @@ class ConstrainedMPC(AnalyticMPC):
     def __init__(
         self,
         dyn: DynamicsModel,
-        dt: float = 1e-3,
-        horizon: int = 2,
-        control_horizon: int = 2,
-        psi_q: npt.ArrayLike = (800.0, 100.0),
-        psi_tau: npt.ArrayLike = (5.0, 0.1),
         *,
+        dt: float = 1e-3,
+        horizon: int = PAPER_HORIZON,
+        control_horizon: int = PAPER_HORIZON,
+        psi_q: npt.ArrayLike = PAPER_PSI_Q,
+        psi_tau: npt.ArrayLike = PAPER_PSI_TAU,
         tau_min: npt.ArrayLike,
         tau_max: npt.ArrayLike,
         eps_abs: float = 1e-9,
         max_iter: int = 1000,
     ) -> None:
-        super().__init__(dyn, dt, horizon, control_horizon, psi_q, psi_tau)
+        super().__init__(
+            dyn,
+            dt=dt,
+            horizon=horizon,
+            control_horizon=control_horizon,
+            psi_q=psi_q,
+            psi_tau=psi_tau,
+        )
         self.tau_min, self.tau_max = input_limits(tau_min, tau_max, self.n)
         m = self.prediction.control_horizon
         self._low = np.tile(self.tau_min, m)
@@ -267,3 +285,27 @@ class ConstrainedMPC(AnalyticMPC):
             f"control_horizon={pred.control_horizon}, tau_min={self.tau_min.tolist()}, "
             f"tau_max={self.tau_max.tolist()})"
         )
+
+
+@CONTROLLERS.add(
+    "constrained-mpc",
+    label="ConstrainedMPC",
+    controller=ConstrainedMPC,
+    tags=("model-based", "needs-limits"),
+    description="the paper's MPC as a QP with box limits on τ (needs tau_min, tau_max)",
+)
+def _build(
+    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
+) -> Controller:
+    """ConstrainedMPC on ``model`` within [tau_min, tau_max].
+
+    Raises:
+        InvalidParameterError: the limits are not given (the box is the controller's point;
+            there is no default box).
+    """
+    if not limited(tau_min, tau_max):
+        raise InvalidParameterError(
+            "constrained-mpc needs input limits: give tau_min and tau_max [N·m] (its QP keeps "
+            f"τ within them), got tau_min = {tau_min!r} and tau_max = {tau_max!r}"
+        )
+    return ConstrainedMPC(model, dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)

@@ -36,21 +36,26 @@ higher RMS curvature error.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_vector
-from softmpc.controllers.analytic_mpc import AnalyticMPC
-from softmpc.controllers.base import Reference
+from softmpc.controllers.analytic_mpc import (
+    PAPER_HORIZON,
+    PAPER_PSI_Q,
+    PAPER_PSI_TAU,
+    AnalyticMPC,
+)
+from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.constrained_mpc import ConstrainedMPC
 from softmpc.controllers.prediction import DynamicsModel
+from softmpc.controllers.registry import CONTROLLERS
 from softmpc.controllers.saturation import limited
 from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
 
-__all__ = ["DEFAULT_KI", "IntegralMPC"]
-
-DEFAULT_KI = 10.0
-"""Default integral rate K_i [1/s] (see the module docstring and docs/control.md)."""
+__all__ = ["IntegralMPC"]
 
 
 class _ShiftedReference:
@@ -67,6 +72,9 @@ class _ShiftedReference:
 
 class IntegralMPC:
     """The paper's MPC with integral action on its reference (offset-free tracking).
+
+    Every argument after ``dyn`` is keyword-only; the MPC's defaults are AnalyticMPC's
+    (the paper's settings), K_i = 10 1/s that of the module docstring.
 
     Args:
         dyn: the controller's model (see :class:`~softmpc.AnalyticMPC`).
@@ -95,25 +103,31 @@ class IntegralMPC:
     def __init__(
         self,
         dyn: DynamicsModel,
+        *,
         dt: float = 1e-3,
-        horizon: int = 2,
-        control_horizon: int = 2,
-        psi_q: npt.ArrayLike = (800.0, 100.0),
-        psi_tau: npt.ArrayLike = (5.0, 0.1),
-        ki: npt.ArrayLike = DEFAULT_KI,
+        horizon: int = PAPER_HORIZON,
+        control_horizon: int = PAPER_HORIZON,
+        psi_q: npt.ArrayLike = PAPER_PSI_Q,
+        psi_tau: npt.ArrayLike = PAPER_PSI_TAU,
+        ki: npt.ArrayLike = 10.0,
         tau_min: npt.ArrayLike | None = None,
         tau_max: npt.ArrayLike | None = None,
     ) -> None:
         self.mpc: AnalyticMPC
         self._limits: tuple[np.ndarray, np.ndarray] | None = None
+        mpc_settings: dict[str, Any] = {
+            "dt": dt,
+            "horizon": horizon,
+            "control_horizon": control_horizon,
+            "psi_q": psi_q,
+            "psi_tau": psi_tau,
+        }
         if limited(tau_min, tau_max) and tau_min is not None and tau_max is not None:
-            constrained = ConstrainedMPC(
-                dyn, dt, horizon, control_horizon, psi_q, psi_tau, tau_min=tau_min, tau_max=tau_max
-            )
+            constrained = ConstrainedMPC(dyn, tau_min=tau_min, tau_max=tau_max, **mpc_settings)
             self.mpc = constrained
             self._limits = (constrained.tau_min, constrained.tau_max)
         else:
-            self.mpc = AnalyticMPC(dyn, dt, horizon, control_horizon, psi_q, psi_tau)
+            self.mpc = AnalyticMPC(dyn, **mpc_settings)
         self.n = self.mpc.n
         self.dt = self.mpc.dt
         gain = np.atleast_1d(np.asarray(ki, dtype=float))
@@ -172,3 +186,17 @@ class IntegralMPC:
 
     def __repr__(self) -> str:
         return f"IntegralMPC({self.mpc!r}, ki={self.ki.tolist()})"
+
+
+@CONTROLLERS.add(
+    "integral-mpc",
+    label="IntegralMPC",
+    controller=IntegralMPC,
+    tags=("model-based",),
+    description="the paper's MPC plus an integrator on its reference (offset-free); QP limits",
+)
+def _build(
+    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
+) -> Controller:
+    """IntegralMPC on ``model``; with limits, the inner MPC is a ConstrainedMPC."""
+    return IntegralMPC(model, dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)

@@ -14,11 +14,14 @@ by default, so the default PID is exactly Table II.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_array, as_vector, positive
-from softmpc.controllers.base import Reference
+from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.registry import CONTROLLERS
 from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
 
 __all__ = ["PID"]
@@ -34,6 +37,8 @@ def _gains(value: npt.ArrayLike, name: str) -> np.ndarray:
 
 class PID:
     """Independent discrete PID per segment: τ = K_p e + K_i Σ e Δt + K_d Δe/Δt.
+
+    Every argument is keyword-only; the default gains are the paper's Table II.
 
     Args:
         kp: proportional gain [N·m/rad], scalar or shape (n,), >= 0.
@@ -57,6 +62,7 @@ class PID:
 
     def __init__(
         self,
+        *,
         kp: npt.ArrayLike = 4.0,
         ki: npt.ArrayLike = 1.0,
         kd: npt.ArrayLike = 0.0,
@@ -159,3 +165,18 @@ class PID:
             f"PID(kp={show(self.kp)}, ki={show(self.ki)}, kd={show(self.kd)}, dt={self.dt}, "
             f"tau_min={show(self.tau_min)}, tau_max={show(self.tau_max)})"
         )
+
+
+@CONTROLLERS.add(
+    "pid",
+    label="PID",
+    controller=PID,
+    tags=("paper",),
+    description="the paper's PID baseline (Table II: Kp = 4, Ki = 1, Kd = 0); anti-windup",
+)
+def _build(
+    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
+) -> Controller:
+    """PID at the control period ``dt``; model-free, so ``model`` is ignored."""
+    del model
+    return PID(dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)

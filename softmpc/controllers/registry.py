@@ -2,7 +2,7 @@
 
 Each controller module registers its controller next to its definition::
 
-    @CONTROLLERS.add("mpc", label="MPC", tags=("paper",))
+    @CONTROLLERS.add("mpc", label="MPC", controller=AnalyticMPC, tags=("paper",))
     def _build(model, *, dt, tau_min=None, tau_max=None, **settings):
         return AnalyticMPC(model, dt=dt, **settings)
 
@@ -12,7 +12,12 @@ model-free controller ignores it), ``dt`` the control period [s], ``tau_min``/``
 optional input limits [N·m] (a controller without native limits is clipped by
 :class:`~softmpc.controllers.saturation.Saturated`), ``settings`` overrides of the
 controller's defaults. The defaults are the controller's own constructor defaults (the
-paper's settings for the paper's controllers), so they are written once.
+paper's settings for the paper's controllers), so they are written once;
+:attr:`ControllerEntry.defaults` reads them from the constructor's signature, for the
+records of a study (``metrics.json``) and the documentation.
+
+``softmpc.controllers`` imports every controller module, so the registry is complete as
+soon as any part of ``softmpc.controllers`` is imported.
 
 Subsets are tags, never second registries (``CONTROLLERS.names("paper")`` are the two
 controllers of the paper's study, ``softmpc reproduce``).
@@ -21,6 +26,7 @@ controllers of the paper's study, ``softmpc reproduce``).
 from __future__ import annotations
 
 import difflib
+import inspect
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -28,7 +34,16 @@ from typing import Any, Protocol
 from softmpc.controllers.base import Controller
 from softmpc.errors import InvalidParameterError
 
-__all__ = ["CONTROLLERS", "ControllerBuilder", "ControllerEntry", "ControllerRegistry"]
+__all__ = [
+    "CONTROLLERS",
+    "ControllerBuilder",
+    "ControllerEntry",
+    "ControllerRegistry",
+    "constructor_defaults",
+]
+
+_BUILDER_ARGUMENTS = frozenset({"dt", "tau_min", "tau_max"})
+"""The builder's own keywords: not settings, so not in :attr:`ControllerEntry.defaults`."""
 
 
 class ControllerBuilder(Protocol):
@@ -53,8 +68,12 @@ class ControllerEntry:
         name: the registry key and CLI name (``"mpc"``).
         label: the name in figures and tables (``"MPC"``).
         build: the builder (module docstring).
-        tags: subsets this controller belongs to (``"paper"``, ``"model-based"``, ...).
+        tags: subsets this controller belongs to (``"paper"``, ``"model-based"``,
+            ``"needs-limits"``: the builder refuses to build without tau_min and tau_max).
         description: one line for ``softmpc run --help`` and the docs.
+        defaults: the settings a build without overrides uses: the keyword defaults of the
+            controller's constructor except dt, tau_min and tau_max (the paper's settings
+            for the paper's controllers).
     """
 
     name: str
@@ -62,6 +81,23 @@ class ControllerEntry:
     build: ControllerBuilder
     tags: frozenset[str] = field(default_factory=frozenset)
     description: str = ""
+    defaults: Mapping[str, Any] = field(default_factory=dict)
+
+
+def constructor_defaults(cls: Callable[..., Any]) -> dict[str, Any]:
+    """The keyword defaults of ``cls``'s constructor, except dt, tau_min and tau_max.
+
+    Args:
+        cls: a controller class (or any callable with a signature).
+
+    Returns:
+        Parameter name -> default value, in the signature's order.
+    """
+    return {
+        name: parameter.default
+        for name, parameter in inspect.signature(cls).parameters.items()
+        if parameter.default is not inspect.Parameter.empty and name not in _BUILDER_ARGUMENTS
+    }
 
 
 class ControllerRegistry(Mapping[str, ControllerEntry]):
@@ -75,15 +111,28 @@ class ControllerRegistry(Mapping[str, ControllerEntry]):
         name: str,
         *,
         label: str,
+        controller: Callable[..., Any] | None = None,
         tags: tuple[str, ...] = (),
         description: str = "",
     ) -> Callable[[ControllerBuilder], ControllerBuilder]:
-        """Decorator registering ``build`` under ``name`` (a name is registered once)."""
+        """Decorator registering ``build`` under ``name`` (a name is registered once).
+
+        Args:
+            name: the registry key and CLI name (hyphens, ``"constrained-mpc"``).
+            label: the name in figures and tables.
+            controller: the class ``build`` makes; its constructor's keyword defaults
+                become :attr:`ControllerEntry.defaults` (None: no defaults recorded).
+            tags: the subsets the controller belongs to.
+            description: one line for the command line's help and the docs.
+        """
 
         def register(build: ControllerBuilder) -> ControllerBuilder:
             if name in self._entries:
                 raise RuntimeError(f"controller {name!r} is registered twice")  # a code bug
-            self._entries[name] = ControllerEntry(name, label, build, frozenset(tags), description)
+            defaults = {} if controller is None else constructor_defaults(controller)
+            self._entries[name] = ControllerEntry(
+                name, label, build, frozenset(tags), description, defaults
+            )
             return build
 
         return register

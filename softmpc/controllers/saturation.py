@@ -1,10 +1,11 @@
-"""Input limits shared by the limited controllers: parsing and the anti-windup rule.
+"""Input limits shared by the limited controllers: parsing, the anti-windup rule, clipping.
 
 :func:`input_limits` turns scalar or per-segment limits into two checked (n,) arrays;
 :func:`winding` is the conditional-integration test of anti-windup: an integrator must
 hold where the input is at (or beyond) a limit and the error pushes it further out.
 Used by :class:`~softmpc.ConstrainedMPC`, :class:`~softmpc.IntegralMPC` and
-:class:`~softmpc.ComputedTorque`.
+:class:`~softmpc.ComputedTorque`. :class:`Saturated` clips a controller that knows no
+limits (the paper's :class:`~softmpc.AnalyticMPC`), as an actuator would.
 """
 
 from __future__ import annotations
@@ -13,9 +14,10 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_real, as_vector
+from softmpc.controllers.base import Controller, Reference
 from softmpc.errors import InvalidParameterError, ShapeError
 
-__all__ = ["input_limits", "limited", "winding"]
+__all__ = ["Saturated", "input_limits", "limited", "winding"]
 
 
 def input_limits(
@@ -86,3 +88,56 @@ def winding(tau: np.ndarray, error: np.ndarray, low: np.ndarray, high: np.ndarra
     """
     result: np.ndarray = ((tau >= high) & (error > 0.0)) | ((tau <= low) & (error < 0.0))
     return result
+
+
+class Saturated:
+    """A controller whose output is clipped to [tau_min, tau_max] (no anti-windup).
+
+    For a controller without native limits (the paper's AnalyticMPC): its law is
+    computed unaware of the limits and then saturated, as by the actuator.
+
+    Args:
+        controller: the inner controller.
+        tau_min: lower limit [N·m], a scalar or shape (n,).
+        tau_max: upper limit [N·m], a scalar or shape (n,), > tau_min.
+
+    Attributes:
+        controller: the inner controller.
+        n: number of segments (the inner controller's ``n``, else the limits' length).
+        dt: the inner controller's control period [s], or None if it has none.
+        tau_min, tau_max: the limits per segment, shape (n,), [N·m].
+
+    Raises:
+        ShapeError, NonFiniteError, InvalidParameterError: as :func:`input_limits`.
+    """
+
+    def __init__(
+        self, controller: Controller, *, tau_min: npt.ArrayLike, tau_max: npt.ArrayLike
+    ) -> None:
+        self.controller = controller
+        self.n = int(getattr(controller, "n", np.size(tau_min)))
+        self.tau_min, self.tau_max = input_limits(tau_min, tau_max, self.n)
+        self.dt = getattr(controller, "dt", None)
+
+    @property
+    def last_objective(self) -> float | None:
+        """The inner controller's objective at the last step (of its unclipped optimum)."""
+        value = getattr(self.controller, "last_objective", None)
+        return None if value is None else float(value)
+
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: Reference) -> np.ndarray:
+        """The inner controller's τ clipped to the limits [N·m], shape (n,)."""
+        result: np.ndarray = np.clip(
+            self.controller(t, q, dq, reference), self.tau_min, self.tau_max
+        )
+        return result
+
+    def reset(self) -> None:
+        """Reset the inner controller."""
+        self.controller.reset()
+
+    def __repr__(self) -> str:
+        return (
+            f"Saturated({self.controller!r}, tau_min={self.tau_min.tolist()}, "
+            f"tau_max={self.tau_max.tolist()})"
+        )

@@ -12,18 +12,20 @@ with five controllers, in three cases (:data:`CASES`):
   tip during the grasp (hold) phase of the ramp; no limits.
 
 ConstrainedMPC runs with its ±:data:`TAU_LIMIT` N·m limits in every case (it is the MPC
-for a real actuator; at the final hold the limits are inactive). The controllers and their
-settings are the registry :data:`COMPARISON_CONTROLLERS`. :func:`comparison_document` gives
-the metrics as a JSON-ready dict (the ``extended`` key of ``softmpc reproduce``'s
-``metrics.json``), :func:`comparison_markdown` the table appended to ``metrics.md``, and
-:func:`comparison_figure` the figure (``extended_comparison.png``).
+for a real actuator; at the final hold the limits are inactive). The controllers are
+names of the controller registry :data:`softmpc.controllers.CONTROLLERS`, built with their
+defaults; :data:`COMPARISON_CONTROLLERS` lists them and how each is shown.
+:func:`comparison_document` gives the metrics as a JSON-ready dict (the ``extended`` key
+of ``softmpc reproduce``'s ``metrics.json``), :func:`comparison_markdown` the table
+appended to ``metrics.md``, and :func:`comparison_figure` the figure
+(``extended_comparison.png``).
 """
 
 from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
@@ -32,13 +34,8 @@ import numpy.typing as npt
 
 from softmpc._validation import as_real, as_vector, positive
 from softmpc.analysis.metrics import compute_metrics
-from softmpc.controllers.analytic_mpc import AnalyticMPC
+from softmpc.controllers import CONTROLLERS
 from softmpc.controllers.base import Controller, Reference
-from softmpc.controllers.computed_torque import ComputedTorque
-from softmpc.controllers.constrained_mpc import ConstrainedMPC
-from softmpc.controllers.integral_mpc import DEFAULT_KI, IntegralMPC
-from softmpc.controllers.pid import PID
-from softmpc.controllers.saturation import input_limits
 from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
@@ -52,14 +49,14 @@ __all__ = [
     "CASES",
     "COMPARISON_CONTROLLERS",
     "COMPARISON_FIGURE",
-    "CT_GAINS",
     "MISMATCH",
     "TAU_LIMIT",
-    "ClippedController",
     "Comparison",
     "ComparisonCase",
-    "ComparisonController",
+    "ComparisonStyle",
     "ContactForce",
+    "build_controller",
+    "case_limit",
     "comparison_document",
     "comparison_figure",
     "comparison_markdown",
@@ -75,9 +72,6 @@ TAU_LIMIT = 0.1
 
 MISMATCH = 1.2
 """The plant's masses and stiffnesses over the model's in the ``mismatch`` case."""
-
-CT_GAINS = {"kp": 1.0e4, "kd": 200.0}
-"""ComputedTorque's gains: K_p = ω², K_d = 2ω with ω = 100 rad/s (critically damped)."""
 
 # ---- the tip force --------------------------------------------------------------------
 
@@ -134,119 +128,60 @@ def contact_force(t: float) -> np.ndarray:
 # ---- controllers ------------------------------------------------------------------------
 
 
-class ClippedController:
-    """A controller whose output is clipped to [tau_min, tau_max] (no anti-windup).
-
-    Used for AnalyticMPC under limits: the paper's law is computed unaware of them and
-    then saturated by the actuator.
-    """
-
-    def __init__(self, controller: Controller, tau_min: npt.ArrayLike, tau_max: npt.ArrayLike):
-        self.controller = controller
-        self.n = int(getattr(controller, "n", np.size(tau_min)))
-        self.tau_min, self.tau_max = input_limits(tau_min, tau_max, self.n)
-        self.dt = getattr(controller, "dt", None)
-
-    @property
-    def last_objective(self) -> float | None:
-        """The inner controller's objective at the last step (of its unclipped optimum)."""
-        value = getattr(self.controller, "last_objective", None)
-        return None if value is None else float(value)
-
-    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: Reference) -> np.ndarray:
-        """The inner controller's τ clipped to the limits [N·m], shape (n,)."""
-        result: np.ndarray = np.clip(
-            self.controller(t, q, dq, reference), self.tau_min, self.tau_max
-        )
-        return result
-
-    def reset(self) -> None:
-        """Reset the inner controller."""
-        self.controller.reset()
-
-
-Builder = Callable[[CurvatureDynamics, float, "float | None"], Controller]
-
-
 @dataclass(frozen=True)
-class ComparisonController:
-    """A controller of the comparison.
+class ComparisonStyle:
+    """How the comparison shows one registered controller.
 
     Attributes:
-        label: the name in the table and figure.
-        settings: a description of its settings (for metrics.json).
-        build: ``build(model, control_dt, limit)`` -> controller; ``limit`` is the
-            symmetric input limit [N·m] or None.
+        label: its name in the table and the figure (the class name: three MPCs compete).
         color: the figure's line colour.
+        limits: how it meets input limits (for ``metrics.json``).
     """
 
     label: str
-    settings: Mapping[str, Any]
-    build: Builder
     color: str
+    limits: str
 
 
-def _mpc(dyn: CurvatureDynamics, dt: float, limit: float | None) -> Controller:
-    mpc = AnalyticMPC(dyn, dt=dt)
-    return mpc if limit is None else ClippedController(mpc, -limit, limit)
-
-
-def _constrained(dyn: CurvatureDynamics, dt: float, limit: float | None) -> Controller:
-    del limit  # always at its own limits
-    return ConstrainedMPC(dyn, dt=dt, tau_min=-TAU_LIMIT, tau_max=TAU_LIMIT)
-
-
-def _integral(dyn: CurvatureDynamics, dt: float, limit: float | None) -> Controller:
-    if limit is None:
-        return IntegralMPC(dyn, dt=dt, ki=DEFAULT_KI)
-    return IntegralMPC(dyn, dt=dt, ki=DEFAULT_KI, tau_min=-limit, tau_max=limit)
-
-
-def _pid(dyn: CurvatureDynamics, dt: float, limit: float | None) -> Controller:
-    del dyn  # model-free
-    if limit is None:
-        return PID(kp=4.0, ki=1.0, kd=0.0, dt=dt)
-    return PID(kp=4.0, ki=1.0, kd=0.0, dt=dt, tau_min=-limit, tau_max=limit)
-
-
-def _computed_torque(dyn: CurvatureDynamics, dt: float, limit: float | None) -> Controller:
-    if limit is None:
-        return ComputedTorque(dyn, dt=dt, **CT_GAINS)
-    return ComputedTorque(dyn, dt=dt, tau_min=-limit, tau_max=limit, **CT_GAINS)
-
-
-_MPC_WEIGHTS = "m = p = 2, psi_q = (800, 100), psi_tau = (5, 0.1) (eq. 51)"
-
-COMPARISON_CONTROLLERS: dict[str, ComparisonController] = {
-    "mpc": ComparisonController(
-        "AnalyticMPC", {"weights": _MPC_WEIGHTS, "limits": "clipped"}, _mpc, "tab:blue"
+COMPARISON_CONTROLLERS: dict[str, ComparisonStyle] = {
+    "mpc": ComparisonStyle("AnalyticMPC", "tab:blue", "clipped"),
+    "constrained-mpc": ComparisonStyle(
+        "ConstrainedMPC", "tab:cyan", f"±{TAU_LIMIT} N·m in every case (QP)"
     ),
-    "constrained_mpc": ComparisonController(
-        "ConstrainedMPC",
-        {"weights": _MPC_WEIGHTS, "limits": f"±{TAU_LIMIT} N·m in every case (QP)"},
-        _constrained,
-        "tab:cyan",
-    ),
-    "integral_mpc": ComparisonController(
-        "IntegralMPC",
-        {"weights": _MPC_WEIGHTS, "ki_per_s": DEFAULT_KI, "limits": "QP, anti-windup"},
-        _integral,
-        "tab:purple",
-    ),
-    "pid": ComparisonController(
-        "PID",
-        {"kp": 4.0, "ki": 1.0, "kd": 0.0, "limits": "saturated, anti-windup"},
-        _pid,
-        "tab:red",
-    ),
-    "computed_torque": ComparisonController(
-        "ComputedTorque",
-        {**CT_GAINS, "ki": 0.0, "limits": "saturated, anti-windup"},
-        _computed_torque,
-        "tab:green",
-    ),
+    "integral-mpc": ComparisonStyle("IntegralMPC", "tab:purple", "QP, anti-windup"),
+    "pid": ComparisonStyle("PID", "tab:red", "saturated, anti-windup"),
+    "computed-torque": ComparisonStyle("ComputedTorque", "tab:green", "saturated, anti-windup"),
 }
-"""Controller name -> :class:`ComparisonController` (settings as in the module docstring)."""
+"""The comparison's controllers, names of :data:`softmpc.controllers.CONTROLLERS` in table
+order, and how each is shown. Each is built by the registry with its defaults (the paper's
+settings for the MPCs and the PID)."""
+
+
+def _label(name: str) -> str:
+    style = COMPARISON_CONTROLLERS.get(name)
+    return style.label if style is not None else CONTROLLERS[name].label
+
+
+def case_limit(controller: str, case: ComparisonCase) -> float | None:
+    """The symmetric input limit [N·m] ``controller`` runs with in ``case``, or None.
+
+    The case's limit; a controller that needs limits (tag ``needs-limits``:
+    ConstrainedMPC) keeps ±:data:`TAU_LIMIT` in the cases without.
+    """
+    if case.limit is None and "needs-limits" in CONTROLLERS[controller].tags:
+        return TAU_LIMIT
+    return case.limit
+
+
+def build_controller(
+    controller: str, model: CurvatureDynamics, control_dt: float, case: ComparisonCase
+) -> Controller:
+    """A fresh registered ``controller`` on ``model`` for ``case`` (:func:`case_limit`)."""
+    limit = case_limit(controller, case)
+    if limit is None:
+        return CONTROLLERS.build(controller, model, dt=control_dt)
+    return CONTROLLERS.build(controller, model, dt=control_dt, tau_min=-limit, tau_max=limit)
+
 
 # ---- cases ------------------------------------------------------------------------------
 
@@ -323,7 +258,7 @@ def run_comparison(
     control_dt: float = 1e-3,
     physics_dt: float | None = None,
     cases: Mapping[str, ComparisonCase] | None = None,
-    controllers: Mapping[str, ComparisonController] | None = None,
+    controllers: Sequence[str] | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> Comparison:
     """Run every controller in every case, from straight and at rest.
@@ -335,33 +270,36 @@ def run_comparison(
         control_dt: control period [s].
         physics_dt: plant step [s] (None: the simulation's default).
         cases: the cases (default :data:`CASES`).
-        controllers: the controllers (default :data:`COMPARISON_CONTROLLERS`).
+        controllers: registered controller names (default: those of
+            :data:`COMPARISON_CONTROLLERS`), each built by :func:`build_controller`.
         progress: called with ``"case/controller"`` after each run.
 
     Returns:
         The runs.
 
     Raises:
-        InvalidParameterError: no cases or no controllers.
+        InvalidParameterError: no cases or no controllers, or an unknown controller name.
         SimulationDiverged, ControllerError, SolverError: a run failed.
     """
     cases = CASES if cases is None else cases
-    controllers = COMPARISON_CONTROLLERS if controllers is None else controllers
-    if not cases or not controllers:
+    names = list(COMPARISON_CONTROLLERS if controllers is None else controllers)
+    if not cases or not names:
         raise InvalidParameterError(
             f"the comparison needs at least one case and one controller, got "
-            f"{len(cases)} cases and {len(controllers)} controllers"
+            f"{len(cases)} cases and {len(names)} controllers"
         )
+    for ctrl_name in names:
+        CONTROLLERS[ctrl_name]  # an unknown name fails before any run
     model = CurvatureDynamics(arm)
     comp = Comparison(arm=arm, t_final=t_final, control_dt=control_dt)
     for name, case in cases.items():
         plant = model if case.mismatch == 1.0 else CurvatureDynamics(case.plant(arm))
         comp.runs[name], comp.wall_time[name] = {}, {}
-        for ctrl_name, spec in controllers.items():
+        for ctrl_name in names:
             start = time.perf_counter()
             comp.runs[name][ctrl_name] = simulate(
                 plant,
-                spec.build(model, control_dt, case.limit),
+                build_controller(ctrl_name, model, control_dt, case),
                 reference,
                 t_final,
                 control_dt=control_dt,
@@ -397,22 +335,22 @@ def _run_summary(result: SimulationResult, limit: float | None) -> dict[str, Any
 
 
 def comparison_document(
-    comp: Comparison,
-    cases: Mapping[str, ComparisonCase] | None = None,
-    controllers: Mapping[str, ComparisonController] | None = None,
+    comp: Comparison, cases: Mapping[str, ComparisonCase] | None = None
 ) -> dict[str, Any]:
     """The comparison as a JSON-ready dict (``metrics.json``'s ``extended`` key).
 
     Returns:
         ``{"settings": ..., "cases": {case: {controller: summary}}, "wall_time_s": ...}``;
+        the settings of each controller are its label, how it meets limits and its
+        registry defaults (:attr:`softmpc.controllers.ControllerEntry.defaults`);
         a summary holds the final tip error per axis and its norm [mm], the final and RMS
         curvature errors [rad], the peak |τ| [N·m], overshoot [rad], settling time [s],
         the median controller time [µs] and, in a limited case, whether any τ exceeded the
         limit and the fraction of steps at it.
     """
     cases = CASES if cases is None else cases
-    controllers = COMPARISON_CONTROLLERS if controllers is None else controllers
-    first = next(iter(next(iter(comp.runs.values())).values()))
+    first_runs = next(iter(comp.runs.values()))
+    first = next(iter(first_runs.values()))
     return {
         "settings": {
             "t_final": comp.t_final,
@@ -429,10 +367,7 @@ def comparison_document(
                 for name, case in cases.items()
                 if name in comp.runs
             },
-            "controllers": {
-                name: {"label": spec.label, **dict(spec.settings)}
-                for name, spec in controllers.items()
-            },
+            "controllers": {name: _controller_settings(name) for name in first_runs},
         },
         "cases": {
             name: {
@@ -443,6 +378,12 @@ def comparison_document(
         },
         "wall_time_s": {name: dict(times) for name, times in comp.wall_time.items()},
     }
+
+
+def _controller_settings(name: str) -> dict[str, Any]:
+    style = COMPARISON_CONTROLLERS.get(name)
+    limits = {} if style is None else {"limits": style.limits}
+    return {"label": _label(name), **limits, **CONTROLLERS[name].defaults}
 
 
 def _num(x: float | None) -> str:
@@ -504,7 +445,6 @@ def comparison_markdown(doc: Mapping[str, Any]) -> str:
 
 def comparison_figure(
     comp: Comparison,
-    controllers: Mapping[str, ComparisonController] | None = None,
     *,
     cases: list[str] | None = None,
     t_max: float | None = None,
@@ -516,14 +456,12 @@ def comparison_figure(
 
     Args:
         comp: the runs.
-        controllers: labels and colours (default :data:`COMPARISON_CONTROLLERS`).
         cases: the cases to draw, in order (default: all of ``comp.runs``).
         t_max: draw up to this time [s] (default: the whole run).
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib only when drawing
     from matplotlib.figure import Figure
 
-    controllers = COMPARISON_CONTROLLERS if controllers is None else controllers
     names = list(comp.runs) if cases is None else cases
     unknown = [name for name in names if name not in comp.runs]
     if unknown or not names:
@@ -537,10 +475,10 @@ def comparison_figure(
         case = CASES.get(name)
         top, bottom = axes[0][col], axes[1][col]
         for ctrl, res in comp.runs[name].items():
-            spec = controllers.get(ctrl)
-            style = {"label": spec.label if spec else ctrl, "linewidth": 1.0}
-            if spec is not None:
-                style["color"] = spec.color
+            known = COMPARISON_CONTROLLERS.get(ctrl)
+            style = {"label": _label(ctrl), "linewidth": 1.0}
+            if known is not None:
+                style["color"] = known.color
             error_mm = np.linalg.norm(res.tip - res.tip_ref, axis=1) * 1e3
             top.semilogy(res.t, np.maximum(error_mm, 1e-9), **style)
             bottom.plot(res.t, res.tau[:, 0], **style)

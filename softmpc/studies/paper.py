@@ -20,8 +20,10 @@ eq. (51) and the PID with K_p = 4, K_i = 1, K_d = 0, for 3 s each on the paper's
 The folder is written under a temporary name next to its destination and renamed into
 place only when complete (:func:`softmpc._atomic.staged_directory`).
 
-The scenarios and controllers are registries (:data:`SCENARIOS`, :data:`CONTROLLERS`);
-the command line's ``run`` and ``view`` take their names from there.
+The scenarios are :data:`PAPER_SCENARIOS` of :data:`softmpc.references.SCENARIOS`, the
+controllers those tagged ``paper`` in :data:`softmpc.controllers.CONTROLLERS`, built with
+their defaults, which are the paper's settings; each run is
+:func:`softmpc.studies.run.run_scenario`.
 """
 
 from __future__ import annotations
@@ -35,28 +37,14 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from softmpc._atomic import staged_directory, staged_file
-from softmpc.analysis.metrics import compute_metrics
-from softmpc.analysis.plots import (
-    control_input_figure,
-    curvature_error_figure,
-    curvature_figure,
-    objective_figure,
-    paper_figures,
-    save_figure,
-    tip_path_figure,
-)
-from softmpc.controllers.analytic_mpc import AnalyticMPC
-from softmpc.controllers.base import Controller, Reference
-from softmpc.controllers.pid import PID
-from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc._atomic import staged_directory
+from softmpc.analysis.plots import paper_figures, save_figure
+from softmpc.controllers import CONTROLLERS
+from softmpc.errors import MissingDependencyError
 from softmpc.model.arm import PAPER_ARM, SoftArm
-from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.kinematics import paper_eq1_tip, tip_position
-from softmpc.references import paper_ramp, paper_sine
-from softmpc.sim.loop import SimulationResult, simulate
+from softmpc.references import SCENARIOS
+from softmpc.sim.loop import SimulationResult
 from softmpc.studies.comparison import (
     CASES,
     COMPARISON_CONTROLLERS,
@@ -67,27 +55,22 @@ from softmpc.studies.comparison import (
     comparison_markdown,
     run_comparison,
 )
+from softmpc.studies.run import json_ready, result_metrics, run_scenario, viewer_write_replay
 
 __all__ = [
-    "CONTROLLERS",
     "PAPER_REPORTED",
+    "PAPER_SCENARIOS",
     "PAPER_TARGET_Q",
     "REPLAY_CONTROLLER",
-    "SCENARIOS",
-    "ControllerSpec",
     "Reproduction",
     "ReproductionReport",
-    "Scenario",
     "metrics_document",
     "metrics_markdown",
+    "paper_controllers",
     "reproduce",
-    "result_metrics",
     "run_reproduction",
-    "run_scenario",
     "step_count",
-    "write_replay_file",
     "write_reproduction",
-    "write_run",
 ]
 
 # ---- what the paper reports (Sec. IV), to compare against ---------------------------------
@@ -114,132 +97,20 @@ CONTROL_DT = 1e-3
 T_FINAL = 3.0
 """Simulated time of each scenario [s] (PAPER-NOTES item 10)."""
 
-# ---- the registries ---------------------------------------------------------------------
-
-
-@dataclass(frozen=True)
-class Scenario:
-    """A reference of the paper's study.
-
-    Attributes:
-        name: short name (``ramp``).
-        reference: t [s] -> q_d, shape (2,), [rad].
-        equation: the paper's equation number.
-        description: one line.
-    """
-
-    name: str
-    reference: Reference
-    equation: str
-    description: str
-
-
-SCENARIOS: dict[str, Scenario] = {
-    "ramp": Scenario(
-        "ramp", paper_ramp, "(50)", "step to 0.1 rad, ramps to (0.35, 0.45) rad over 0.5-1.5 s"
-    ),
-    "sine": Scenario("sine", paper_sine, "(52)", "q1 = q2 = 30° + 10° sin(4πt), 2 Hz"),
-}
-"""Scenario name -> :class:`Scenario`."""
-
-
-@dataclass(frozen=True)
-class ControllerSpec:
-    """A controller of the paper's study: how to build it and with which settings.
-
-    Attributes:
-        label: the name in figures and tables.
-        settings: keyword arguments of ``build`` (the paper's values, Sec. IV).
-        build: ``build(dyn, control_dt, **settings) -> Controller``.
-    """
-
-    label: str
-    settings: Mapping[str, Any]
-    build: Callable[..., Controller]
-
-    def make(self, dyn: CurvatureDynamics, control_dt: float = CONTROL_DT) -> Controller:
-        """A fresh controller for the model ``dyn`` at the control period [s]."""
-        return self.build(dyn, control_dt, **self.settings)
-
-
-def _build_mpc(dyn: CurvatureDynamics, control_dt: float, **settings: Any) -> Controller:
-    return AnalyticMPC(dyn, dt=control_dt, **settings)
-
-
-def _build_pid(dyn: CurvatureDynamics, control_dt: float, **settings: Any) -> Controller:
-    del dyn  # model-free
-    return PID(dt=control_dt, **settings)
-
-
-CONTROLLERS: dict[str, ControllerSpec] = {
-    "mpc": ControllerSpec(
-        "MPC",
-        {"horizon": 2, "control_horizon": 2, "psi_q": (800.0, 100.0), "psi_tau": (5.0, 0.1)},
-        _build_mpc,
-    ),
-    "pid": ControllerSpec("PID", {"kp": 4.0, "ki": 1.0, "kd": 0.0}, _build_pid),
-}
-"""Controller name -> :class:`ControllerSpec` with the paper's settings (m = p = 2,
-eq. (51); PID K_p = 4, K_i = 1, K_d = 0)."""
+PAPER_SCENARIOS = ("ramp", "sine")
+"""The paper's two scenarios, keys of :data:`softmpc.references.SCENARIOS`: the ramp
+eq. (50) and the sine eq. (52)."""
 
 REPLAY_CONTROLLER = "mpc"
 """The controller whose run of each scenario is written as an HTML replay."""
 
 
-def _lookup(registry: Mapping[str, Any], name: str, what: str) -> Any:
-    if name not in registry:
-        raise InvalidParameterError(f"{what} must be one of {sorted(registry)}, got {name!r}")
-    return registry[name]
+def paper_controllers() -> tuple[str, ...]:
+    """The controllers of the paper's study: those tagged ``paper`` (``mpc``, ``pid``)."""
+    return CONTROLLERS.names("paper")
 
 
 # ---- running --------------------------------------------------------------------------
-
-
-def run_scenario(
-    scenario: str,
-    controller: str,
-    *,
-    arm: SoftArm = PAPER_ARM,
-    t_final: float = T_FINAL,
-    control_dt: float = CONTROL_DT,
-    physics_dt: float | None = None,
-) -> SimulationResult:
-    """One closed-loop run of the paper's study.
-
-    Args:
-        scenario: a key of :data:`SCENARIOS` (``ramp``, ``sine``).
-        controller: a key of :data:`CONTROLLERS` (``mpc``, ``pid``).
-        arm: the arm (plant and, for MPC, model); two segments for the paper's references.
-        t_final: simulated time [s].
-        control_dt: control period [s].
-        physics_dt: plant step [s] (None: :func:`softmpc.sim.loop.default_physics_step`).
-
-    Returns:
-        The run, from straight and at rest.
-
-    Raises:
-        InvalidParameterError: an unknown scenario or controller name, an arm whose
-            number of segments is not the reference's, or bad times.
-        SimulationDiverged, ControllerError: from :func:`softmpc.simulate`.
-    """
-    spec: Scenario = _lookup(SCENARIOS, scenario, "scenario")
-    ctrl: ControllerSpec = _lookup(CONTROLLERS, controller, "controller")
-    size = np.shape(spec.reference(0.0))[0]
-    if size != arm.n_segments:
-        raise InvalidParameterError(
-            f"the {scenario} scenario (eq. {spec.equation}) is for {size} segments, "
-            f"got an arm with {arm.n_segments}"
-        )
-    dyn = CurvatureDynamics(arm)
-    return simulate(
-        dyn,
-        ctrl.make(dyn, control_dt),
-        spec.reference,
-        t_final,
-        control_dt=control_dt,
-        physics_dt=physics_dt,
-    )
-
 
 Progress = Callable[[str], None]
 
@@ -275,7 +146,7 @@ def run_reproduction(
     progress: Progress | None = None,
     extended: bool = True,
 ) -> Reproduction:
-    """Run every scenario of :data:`SCENARIOS` with every controller of :data:`CONTROLLERS`.
+    """Run every scenario of :data:`PAPER_SCENARIOS` with every :func:`paper_controllers`.
 
     Args:
         arm: the arm.
@@ -289,10 +160,10 @@ def run_reproduction(
         The runs.
     """
     rep = Reproduction(arm=arm, t_final=t_final, control_dt=control_dt)
-    for scenario in SCENARIOS:
+    for scenario in PAPER_SCENARIOS:
         rep.runs[scenario] = {}
         rep.wall_time[scenario] = {}
-        for controller in CONTROLLERS:
+        for controller in paper_controllers():
             start = time.perf_counter()
             rep.runs[scenario][controller] = run_scenario(
                 scenario,
@@ -319,25 +190,6 @@ def run_reproduction(
 # ---- metrics --------------------------------------------------------------------------
 
 
-def _plain(value: Any) -> Any:
-    """A JSON-ready copy: arrays to lists, NumPy scalars to Python numbers."""
-    if isinstance(value, Mapping):
-        return {str(k): _plain(v) for k, v in value.items()}
-    if isinstance(value, (list, tuple)):
-        return [_plain(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _plain(value.tolist())
-    if isinstance(value, np.generic):
-        return value.item()
-    return value
-
-
-def result_metrics(result: SimulationResult) -> dict[str, Any]:
-    """:func:`softmpc.analysis.metrics.compute_metrics` of a run, as JSON-ready values."""
-    plain: dict[str, Any] = _plain(compute_metrics(result))
-    return plain
-
-
 def metrics_document(rep: Reproduction) -> dict[str, Any]:
     """The content of ``metrics.json``: settings, the paper's numbers, softmpc's numbers.
 
@@ -355,8 +207,11 @@ def metrics_document(rep: Reproduction) -> dict[str, Any]:
         "integrator": first.integrator,
         "t_final": rep.t_final,
         "initial_state": "q = 0, dq = 0 (straight, at rest)",
-        "controllers": {name: dict(spec.settings) for name, spec in CONTROLLERS.items()},
-        "scenarios": {name: f"eq. {s.equation}: {s.description}" for name, s in SCENARIOS.items()},
+        "controllers": {name: dict(CONTROLLERS[name].defaults) for name in paper_controllers()},
+        "scenarios": {
+            name: f"eq. {SCENARIOS[name].equation}: {SCENARIOS[name].description}"
+            for name in PAPER_SCENARIOS
+        },
         "arm": {
             "gravity": list(rep.arm.gravity),
             "segments": [
@@ -372,13 +227,13 @@ def metrics_document(rep: Reproduction) -> dict[str, Any]:
         },
     }
     doc: dict[str, Any] = {
-        "settings": _plain(settings),
-        "paper": _plain(PAPER_REPORTED),
+        "settings": json_ready(settings),
+        "paper": json_ready(PAPER_REPORTED),
         "scenarios": {
             scenario: {ctrl: result_metrics(res) for ctrl, res in runs.items()}
             for scenario, runs in rep.runs.items()
         },
-        "wall_time_s": _plain(rep.wall_time),
+        "wall_time_s": json_ready(rep.wall_time),
     }
     if rep.arm.n_segments == len(PAPER_TARGET_Q):
         doc["target_tip_mm"] = {
@@ -449,34 +304,9 @@ def metrics_markdown(doc: Mapping[str, Any]) -> str:
 
 def step_count(*, replays: bool = True, extended: bool = True) -> int:
     """Progress steps of :func:`reproduce`: runs, figures, metrics, replays, extended."""
-    runs = len(SCENARIOS) * len(CONTROLLERS)
+    runs = len(PAPER_SCENARIOS) * len(paper_controllers())
     more = len(CASES) * len(COMPARISON_CONTROLLERS) + 1 if extended else 0
-    return runs + 2 + (len(SCENARIOS) if replays else 0) + more
-
-
-def _viewer_write_replay() -> Callable[..., Path]:
-    """softmpc.viz.viewer.write_replay, or MissingDependencyError naming what is missing."""
-    try:
-        from softmpc.viz.viewer import write_replay
-    except ImportError as exc:  # the viewer module or meshcat is not installed
-        raise MissingDependencyError(f"HTML replays need softmpc.viz.viewer: {exc}") from exc
-    return write_replay
-
-
-def write_replay_file(
-    result: SimulationResult, arm: SoftArm, path: str | PathLike[str], *, force: bool = False
-) -> Path:
-    """Write one run's HTML replay atomically (:func:`softmpc.viz.viewer.write_replay`).
-
-    Raises:
-        MissingDependencyError: the viewer is not available.
-        OutputExistsError: ``path`` exists and ``force`` is false.
-    """
-    write_replay = _viewer_write_replay()
-    dest = Path(path)
-    with staged_file(dest, force=force) as tmp:
-        write_replay(result, arm, tmp)
-    return dest
+    return runs + 2 + (len(PAPER_SCENARIOS) if replays else 0) + more
 
 
 @dataclass
@@ -555,7 +385,7 @@ def write_reproduction(
 
     if replays:
         try:
-            write_replay = _viewer_write_replay()
+            write_replay = viewer_write_replay()
         except MissingDependencyError as exc:
             notes.append(f"HTML replays not written: {exc}")
         else:
@@ -629,45 +459,3 @@ def reproduce(
         metrics=doc,
         wall_time=time.perf_counter() - start,
     )
-
-
-def write_run(
-    result: SimulationResult,
-    out: str | PathLike[str],
-    *,
-    name: str = "run",
-    label: str = "run",
-    force: bool = False,
-) -> list[Path]:
-    """Save one run into the folder ``out`` (staged): ``<name>.npz`` and its figures.
-
-    Figures: ``curvature_segment<i>.png`` for each segment, ``curvature_error.png``,
-    ``control_input.png``, ``tip_path.png``, and ``objective.png`` when the run has one.
-
-    Args:
-        result: the run.
-        out: the output folder.
-        name: the stem of the ``.npz`` file.
-        label: the run's name in the legends (``mpc``/``pid`` get their colours).
-        force: replace an existing ``out``.
-
-    Returns:
-        The files written.
-    """
-    dest = Path(out)
-    runs = {label: result}
-    figures = {
-        f"curvature_segment{i + 1}.png": curvature_figure(runs, i + 1) for i in range(result.n)
-    }
-    figures["curvature_error.png"] = curvature_error_figure(runs)
-    figures["control_input.png"] = control_input_figure(runs)
-    figures["tip_path.png"] = tip_path_figure(runs)
-    if result.objective is not None:
-        figures["objective.png"] = objective_figure(result, label=label)
-    names = [f"{name}.npz"]
-    with staged_directory(dest, force=force) as tmp:
-        result.save_npz(tmp / names[0])
-        for fname, fig in figures.items():
-            save_figure(fig, tmp / fname)
-            names.append(fname)
-    return [dest / n for n in names]

@@ -1,0 +1,181 @@
+"""One closed-loop run by name: a scenario and a registered controller, and its files.
+
+:func:`run_scenario` simulates a scenario of :data:`softmpc.references.SCENARIOS` with a
+controller of :data:`softmpc.controllers.CONTROLLERS` (built with its defaults, on the
+arm's own dynamics, so model and plant agree); :func:`result_metrics` gives the run's
+metrics as JSON-ready values; :func:`write_run` saves it with its figures and
+:func:`write_replay_file` as an HTML replay. ``softmpc run`` and ``softmpc view`` are
+these functions; the paper's study (:mod:`softmpc.studies.paper`) runs its own two
+controllers on its two scenarios through :func:`run_scenario`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc._atomic import staged_directory, staged_file
+from softmpc.analysis.metrics import compute_metrics
+from softmpc.analysis.plots import (
+    control_input_figure,
+    curvature_error_figure,
+    curvature_figure,
+    objective_figure,
+    save_figure,
+    tip_path_figure,
+)
+from softmpc.controllers import CONTROLLERS
+from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.model.arm import PAPER_ARM, SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.references import SCENARIOS, Scenario
+from softmpc.sim.loop import SimulationResult, simulate
+
+__all__ = ["json_ready", "result_metrics", "run_scenario", "write_replay_file", "write_run"]
+
+
+def _scenario(name: str) -> Scenario:
+    if name not in SCENARIOS:
+        raise InvalidParameterError(f"scenario must be one of {sorted(SCENARIOS)}, got {name!r}")
+    return SCENARIOS[name]
+
+
+def run_scenario(
+    scenario: str,
+    controller: str,
+    *,
+    t_final: float,
+    arm: SoftArm = PAPER_ARM,
+    control_dt: float = 1e-3,
+    physics_dt: float | None = None,
+    integrator: str | None = None,
+    tau_min: npt.ArrayLike | None = None,
+    tau_max: npt.ArrayLike | None = None,
+) -> SimulationResult:
+    """One closed-loop run, from straight and at rest.
+
+    Args:
+        scenario: a key of :data:`softmpc.references.SCENARIOS` (``ramp``, ``sine``).
+        controller: a registered controller name (``mpc``, ``pid``, ...).
+        t_final: simulated time [s].
+        arm: the arm (plant and, for a model-based controller, model); as many segments
+            as the scenario's reference has components.
+        control_dt: control period [s].
+        physics_dt: plant step [s] (None: :func:`softmpc.sim.loop.default_physics_step`).
+        integrator: the plant integrator's name (None: :func:`softmpc.simulate`'s default).
+        tau_min: lower input limit [N·m] (scalar or (n,)), or None for none.
+        tau_max: upper input limit [N·m], or None; give both or neither.
+
+    Returns:
+        The run.
+
+    Raises:
+        InvalidParameterError: an unknown scenario or controller name, an arm whose
+            number of segments is not the reference's, bad times or limits, or a
+            controller that needs limits built without them.
+        SimulationDiverged, ControllerError: from :func:`softmpc.simulate`.
+    """
+    spec = _scenario(scenario)
+    size = np.shape(spec.reference(0.0))[0]
+    if size != arm.n_segments:
+        raise InvalidParameterError(
+            f"the {scenario} scenario (eq. {spec.equation}) is for {size} segments, "
+            f"got an arm with {arm.n_segments}"
+        )
+    dyn = CurvatureDynamics(arm)
+    ctrl = CONTROLLERS.build(controller, dyn, dt=control_dt, tau_min=tau_min, tau_max=tau_max)
+    options: dict[str, Any] = {} if integrator is None else {"integrator": integrator}
+    return simulate(
+        dyn, ctrl, spec.reference, t_final, control_dt=control_dt, physics_dt=physics_dt, **options
+    )
+
+
+def json_ready(value: Any) -> Any:
+    """A JSON-ready copy: arrays to lists, NumPy scalars to Python numbers."""
+    if isinstance(value, Mapping):
+        return {str(k): json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return json_ready(value.tolist())
+    if isinstance(value, np.generic):
+        return value.item()
+    return value
+
+
+def result_metrics(result: SimulationResult) -> dict[str, Any]:
+    """:func:`softmpc.analysis.metrics.compute_metrics` of a run, as JSON-ready values."""
+    plain: dict[str, Any] = json_ready(compute_metrics(result))
+    return plain
+
+
+def viewer_write_replay() -> Callable[..., Path]:
+    """softmpc.viz.viewer.write_replay, or MissingDependencyError naming what is missing."""
+    try:
+        from softmpc.viz.viewer import write_replay
+    except ImportError as exc:  # the viewer module or meshcat is not installed
+        raise MissingDependencyError(f"HTML replays need softmpc.viz.viewer: {exc}") from exc
+    return write_replay
+
+
+def write_replay_file(
+    result: SimulationResult, arm: SoftArm, path: str | PathLike[str], *, force: bool = False
+) -> Path:
+    """Write one run's HTML replay atomically (:func:`softmpc.viz.viewer.write_replay`).
+
+    Raises:
+        MissingDependencyError: the viewer is not available.
+        OutputExistsError: ``path`` exists and ``force`` is false.
+    """
+    write_replay = viewer_write_replay()
+    dest = Path(path)
+    with staged_file(dest, force=force) as tmp:
+        write_replay(result, arm, tmp)
+    return dest
+
+
+def write_run(
+    result: SimulationResult,
+    out: str | PathLike[str],
+    *,
+    name: str = "run",
+    label: str = "run",
+    force: bool = False,
+) -> list[Path]:
+    """Save one run into the folder ``out`` (staged): ``<name>.npz`` and its figures.
+
+    Figures: ``curvature_segment<i>.png`` for each segment, ``curvature_error.png``,
+    ``control_input.png``, ``tip_path.png``, and ``objective.png`` when the run has one.
+
+    Args:
+        result: the run.
+        out: the output folder.
+        name: the stem of the ``.npz`` file.
+        label: the run's name in the legends (``mpc``/``pid`` get their colours).
+        force: replace an existing ``out``.
+
+    Returns:
+        The files written.
+    """
+    dest = Path(out)
+    runs = {label: result}
+    figures = {
+        f"curvature_segment{i + 1}.png": curvature_figure(runs, i + 1) for i in range(result.n)
+    }
+    figures["curvature_error.png"] = curvature_error_figure(runs)
+    figures["control_input.png"] = control_input_figure(runs)
+    figures["tip_path.png"] = tip_path_figure(runs)
+    if result.objective is not None:
+        figures["objective.png"] = objective_figure(result, label=label)
+    names = [f"{name}.npz"]
+    with staged_directory(dest, force=force) as tmp:
+        result.save_npz(tmp / names[0])
+        for fname, fig in figures.items():
+            save_figure(fig, tmp / fname)
+            names.append(fname)
+    return [dest / n for n in names]
