@@ -25,7 +25,7 @@ from softmpc.bench.runner import (
     write_json,
 )
 from softmpc.bench.sympy_baseline import SympyDynamics
-from softmpc.cli.commands import main
+from softmpc.cli import main
 from softmpc.errors import InvalidParameterError, MissingDependencyError
 
 TINY = BenchSettings(

@@ -12,16 +12,20 @@ from typing import Any
 import numpy as np
 import pytest
 
+import softmpc.cli.reproduce
 import softmpc.studies.comparison
 import softmpc.studies.paper
 import softmpc.studies.run
 from softmpc import PAPER_ARM, build_urdf
 from softmpc.analysis.metrics import compute_metrics
 from softmpc.analysis.plots import PAPER_FIGURES
-from softmpc.cli.commands import COMMANDS, get_argument_parser, main
+from softmpc.cli import get_argument_parser, main
+from softmpc.cli.app import COMMANDS
+from softmpc.cli.common import Progress
+from softmpc.controllers import CONTROLLERS
 from softmpc.io.arm_file import load_arm
 from softmpc.model.dynamics import CurvatureDynamics
-from softmpc.sim.loop import SimulationResult, max_stable_step
+from softmpc.sim.loop import INTEGRATORS, SimulationResult, max_stable_step
 
 MODELS = Path(__file__).resolve().parent.parent / "models"
 T_SHORT = "0.05"
@@ -206,17 +210,15 @@ def test_reproduce_failure_leaves_nothing(
 def test_progress_bar_on_a_terminal(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
 ) -> None:
-    import softmpc.cli.commands
-
     labels: list[str] = []
-    step = softmpc.cli.commands._Progress.step
+    step = Progress.step
 
     def record(self: Any, label: str) -> None:
         labels.append(label)
         step(self, label)
 
-    monkeypatch.setattr(softmpc.cli.commands, "_progress_wanted", lambda: True)
-    monkeypatch.setattr(softmpc.cli.commands._Progress, "step", record)
+    monkeypatch.setattr(softmpc.cli.reproduce, "progress_wanted", lambda: True)
+    monkeypatch.setattr(Progress, "step", record)
     argv = ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "0.01", "--no-replay"]
     assert main([*argv, "--no-extended"]) == 0
     err = capsys.readouterr().err
@@ -286,6 +288,58 @@ def test_run_pid_has_no_objective_figure(tmp_path: Path) -> None:
     assert "sine_pid.npz" in _listing(out)
 
 
+@pytest.mark.parametrize("name", CONTROLLERS.names())
+def test_run_every_registered_controller(name: str, capsys: pytest.CaptureFixture[str]) -> None:
+    """Every registered controller runs through ``softmpc run --controller NAME``; one that
+    needs limits gets them from --tau-limit and refuses to run without."""
+    argv = ["run", "--scenario", "ramp", "--controller", name, "--t-final", T_SHORT]
+    if "needs-limits" in CONTROLLERS[name].tags:
+        assert main(argv) == 2
+        assert _error_line(capsys) == (
+            f"softmpc: error: --controller {name} needs input limits: give --tau-limit LIMIT "
+            "(|τ_i| <= LIMIT [N·m])"
+        )
+        argv += ["--tau-limit", "0.1"]
+    assert main(argv) == 0
+    stdout = capsys.readouterr().out
+    assert stdout.startswith(f"ramp / {name}, t_final = {T_SHORT} s:")
+    metrics = json.loads(stdout[stdout.index("{") : stdout.rindex("}") + 1])
+    assert len(metrics["tip_error_final_mm"]) == 2
+
+
+def test_run_tau_limit_reaches_the_controller(tmp_path: Path) -> None:
+    """--tau-limit limits every input (AnalyticMPC, which has no limits of its own, is
+    clipped); the registry's limits themselves are tested in test_registry.py."""
+    out = tmp_path / "run"
+    argv = ["run", "--scenario", "ramp", "--controller", "mpc", "--t-final", "0.02"]
+    assert main([*argv, "--tau-limit", "0.05", "--out", str(out)]) == 0
+    tau = SimulationResult.load_npz(out / "ramp_mpc.npz").tau
+    assert np.max(np.abs(tau)) == pytest.approx(0.05, rel=1e-12)  # the MPC hits the limit
+
+
+def test_run_integrator_choice(tmp_path: Path) -> None:
+    """--integrator NAME reaches simulate: the run records it; without it, the default."""
+    argv = ["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "0.01"]
+    for name in INTEGRATORS:
+        assert main([*argv, "--integrator", name, "--out", str(tmp_path / name)]) == 0
+        assert SimulationResult.load_npz(tmp_path / name / "ramp_pid.npz").integrator == name
+    assert main([*argv, "--out", str(tmp_path / "default")]) == 0
+    default = SimulationResult.load_npz(tmp_path / "default" / "ramp_pid.npz")
+    assert (
+        default.integrator
+        == softmpc.studies.run.run_scenario("ramp", "pid", t_final=0.01).integrator
+    )
+
+
+def test_unknown_controller_lists_the_registered_ones(capsys: pytest.CaptureFixture[str]) -> None:
+    for command in ("run", "view"):
+        assert main([command, "--scenario", "ramp", "--controller", "lqr"]) == 2
+        line = _error_line(capsys)
+        assert "argument --controller: invalid choice: 'lqr'" in line
+        for name in CONTROLLERS:
+            assert f"'{name}'" in line
+
+
 @pytest.mark.parametrize(
     ("argv", "fragment"),
     [
@@ -294,6 +348,8 @@ def test_run_pid_has_no_objective_figure(tmp_path: Path) -> None:
         (["run", "--scenario", "ramp"], "the following arguments are required: --controller"),
         (["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "-1"], "> 0"),
         (["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "x"], "'x'"),
+        (["run", "--scenario", "ramp", "--controller", "pid", "--tau-limit", "0"], "> 0"),
+        (["run", "--scenario", "ramp", "--controller", "pid", "--integrator", "rk4"], "'rk4'"),
         (["frobnicate"], "invalid choice: 'frobnicate'"),
         ([], "required: COMMAND"),
     ],
@@ -486,7 +542,12 @@ def test_every_registered_command_has_help() -> None:
     help_text = parser.format_help()
     for name in COMMANDS:
         assert name in help_text
-    assert {"reproduce", "run", "urdf", "info", "view"} <= set(COMMANDS)
+    assert set(COMMANDS) == {"reproduce", "run", "urdf", "info", "view", "sweep", "bench"}
+    for name, module in COMMANDS.items():
+        # One module per command, each with add_parser(subparsers) and run(args) -> int.
+        assert module.__name__ == f"softmpc.cli.{name}"
+        assert callable(module.add_parser)
+        assert callable(module.run)
 
 
 def test_help_and_version_exit_0(capsys: pytest.CaptureFixture[str]) -> None:

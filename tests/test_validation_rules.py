@@ -17,7 +17,7 @@ from types import ModuleType
 
 import pytest
 
-from softmpc.cli.commands import main
+from softmpc.cli import main
 from softmpc.errors import (
     ConfigError,
     ControllerError,

@@ -263,7 +263,7 @@ class AnalyticMPC:
     label="MPC",
     controller=AnalyticMPC,
     tags=("paper", "model-based"),
-    description="the paper's analytic MPC (eqs. 6-29, weights of eq. 51); clipped to limits",
+    description="the paper's analytic MPC, eqs. (6)-(29), weights of eq. (51), clipped to limits",
 )
 def _build(
     model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any

@@ -292,7 +292,7 @@ class ConstrainedMPC(AnalyticMPC):
     label="ConstrainedMPC",
     controller=ConstrainedMPC,
     tags=("model-based", "needs-limits"),
-    description="the paper's MPC as a QP with box limits on τ (needs tau_min, tau_max)",
+    description="the paper's MPC as a QP within box limits on τ (needs the limits)",
 )
 def _build(
     model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any

@@ -193,7 +193,7 @@ class IntegralMPC:
     label="IntegralMPC",
     controller=IntegralMPC,
     tags=("model-based",),
-    description="the paper's MPC plus an integrator on its reference (offset-free); QP limits",
+    description="the paper's MPC plus an integrator on its reference (offset-free)",
 )
 def _build(
     model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any

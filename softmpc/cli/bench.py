@@ -1,0 +1,54 @@
+"""``softmpc bench``: timings of the model, controllers and simulator against the targets."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from softmpc.cli.common import Subparsers, add_command_parser
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """Add ``softmpc bench`` and its options."""
+    parser = add_command_parser(
+        subparsers,
+        "bench",
+        help="benchmark: dynamics, controller steps, the 3 s MPC ramp, a SymPy baseline",
+        description="Measure (median of repeats after a warm-up) the bare Pinocchio calls, "
+        "CurvatureDynamics for 2/4/8 segments, one MPC and one PID step, the paper's 3 s MPC "
+        "ramp as a real-time factor with its accuracy, and a lambdified SymPy closed form; "
+        "print a table with each performance target met or missed. The paper's arm is "
+        "always used (--arm is ignored).",
+    )
+    parser.add_argument(
+        "--quick", action="store_true", help="short measurements (a few seconds; noisier)"
+    )
+    parser.add_argument(
+        "--repeats", type=int, default=None, metavar="N", help="timed repeats per figure"
+    )
+    parser.add_argument(
+        "--sweep",
+        action="store_true",
+        help="also measure sweep throughput, serial vs a 2-worker local Dask cluster",
+    )
+    parser.add_argument(
+        "--out", type=Path, default=None, metavar="FILE.json", help="also write the results"
+    )
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Measure, print the table, optionally write the JSON."""
+    from softmpc.bench.runner import format_table, run_benchmarks, settings_for, write_json
+
+    settings = settings_for(quick=args.quick, repeats=args.repeats, sweep=args.sweep)
+    results = run_benchmarks(
+        settings, progress=lambda name: print(f"measuring {name} ...", file=sys.stderr)
+    )
+    print(format_table(results))
+    if args.out is not None:
+        print(f"wrote {write_json(results, args.out)}")
+    return 0

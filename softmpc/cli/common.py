@@ -1,0 +1,244 @@
+"""What the ``softmpc`` subcommands share: the parser, the common options, progress.
+
+:func:`add_command_parser` adds a subcommand with the options every command takes
+(``--arm FILE``, ``--debug``); :func:`add_simulation_options` the simulated time and plant
+step; :func:`add_scenario_options` the scenario, the controller (any registered one),
+input limits and the integrator of ``run`` and ``view``, and :func:`run_scenario_options`
+runs what they name. :class:`Progress` is the progress bar on a terminal.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any, NoReturn
+
+import numpy as np
+
+from softmpc.errors import InvalidParameterError
+from softmpc.model.arm import PAPER_ARM, SoftArm
+
+if TYPE_CHECKING:
+    from softmpc.sim.result import SimulationResult
+
+__all__ = [
+    "PROG",
+    "ArgumentParser",
+    "Progress",
+    "Subparsers",
+    "UsageError",
+    "add_command_parser",
+    "add_scenario_options",
+    "add_simulation_options",
+    "load_arm_option",
+    "positive_float",
+    "progress_wanted",
+    "run_scenario_options",
+]
+
+PROG = "softmpc"
+
+Subparsers = Any  # argparse's _SubParsersAction is private; this is what add_parser is called on
+
+
+class UsageError(Exception):
+    """A command-line usage error (raised by the parser instead of exiting)."""
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """An ArgumentParser whose errors are exceptions, so main() prints one line."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(f"{self.prog}: error: {message}")
+
+
+def _common_options() -> argparse.ArgumentParser:
+    # default=SUPPRESS: a subcommand's option must not overwrite the same option given
+    # before the subcommand (softmpc --debug info == softmpc info --debug).
+    common = ArgumentParser(add_help=False)
+    common.add_argument(
+        "--arm",
+        type=Path,
+        metavar="FILE",
+        default=argparse.SUPPRESS,
+        help="the arm as a TOML file (default: the paper's Table III arm)",
+    )
+    common.add_argument(
+        "--debug",
+        action="store_true",
+        default=argparse.SUPPRESS,
+        help="show the full traceback on errors",
+    )
+    return common
+
+
+def add_command_parser(
+    subparsers: Subparsers, name: str, help: str, description: str | None = None
+) -> argparse.ArgumentParser:
+    """Add a subcommand with the common options (``--arm FILE``, ``--debug``).
+
+    Args:
+        subparsers: what ``parser.add_subparsers()`` returned.
+        name: the subcommand's name.
+        help: one line for ``softmpc --help``.
+        description: the subcommand's ``--help`` text (default: ``help``).
+
+    Returns:
+        The subcommand's parser, to add its own options to.
+    """
+    parser: argparse.ArgumentParser = subparsers.add_parser(
+        name,
+        help=help,
+        description=description or help,
+        parents=[_common_options()],
+    )
+    return parser
+
+
+def load_arm_option(args: argparse.Namespace) -> SoftArm:
+    """The arm named by ``--arm FILE``, or the paper's arm when the option is absent."""
+    path = getattr(args, "arm", None)
+    if path is None:
+        return PAPER_ARM
+    from softmpc.io.arm_file import load_arm
+
+    return load_arm(path)
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not np.isfinite(value) or value <= 0.0:
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def add_simulation_options(parser: argparse.ArgumentParser, t_final_help: str) -> None:
+    """``--t-final S`` (default 3) and ``--physics-dt S`` (default: the arm's)."""
+    parser.add_argument(
+        "--t-final",
+        type=positive_float,
+        default=3.0,
+        metavar="S",
+        help=f"{t_final_help} (default: 3)",
+    )
+    parser.add_argument(
+        "--physics-dt",
+        type=positive_float,
+        default=None,
+        metavar="S",
+        help="plant integration step [s], dividing the 1 ms control period "
+        "(default: softmpc.default_physics_step of the arm; `softmpc info` shows it)",
+    )
+
+
+def add_scenario_options(parser: argparse.ArgumentParser, *, required: bool) -> None:
+    """``--scenario``, ``--controller``, ``--tau-limit``, ``--integrator`` and the
+    simulation options, for the commands that simulate one run.
+
+    Args:
+        parser: the subcommand's parser.
+        required: ``--scenario`` and ``--controller`` are required (``run``), or default
+            to ``ramp`` and ``mpc`` (``view``).
+    """
+    from softmpc.controllers import CONTROLLERS
+    from softmpc.references import SCENARIOS
+    from softmpc.sim.loop import INTEGRATORS
+
+    scenarios = ", ".join(f"{s.name} (eq. {s.equation})" for s in SCENARIOS.values())
+    controllers = "; ".join(f"{e.name}: {e.description}" for e in CONTROLLERS.values())
+    needs_limits = ", ".join(e.name for e in CONTROLLERS.values() if "needs-limits" in e.tags)
+    parser.add_argument(
+        "--scenario",
+        required=required,
+        default=None if required else "ramp",
+        choices=sorted(SCENARIOS),
+        help=f"the reference: {scenarios}" + ("" if required else " (default: ramp)"),
+    )
+    parser.add_argument(
+        "--controller",
+        required=required,
+        default=None if required else "mpc",
+        choices=sorted(CONTROLLERS),
+        help=f"a registered controller with its defaults ({controllers})"
+        + ("" if required else " (default: mpc)"),
+    )
+    parser.add_argument(
+        "--tau-limit",
+        type=positive_float,
+        default=None,
+        metavar="LIMIT",
+        help="limit every input to |τ_i| <= LIMIT [N·m] (controllers without native limits are "
+        f"clipped); required by {needs_limits} (default: no limits)",
+    )
+    parser.add_argument(
+        "--integrator",
+        choices=list(INTEGRATORS),
+        default=None,
+        help="the plant integrator (default: softmpc.simulate's)",
+    )
+    add_simulation_options(parser, "simulated time [s]")
+
+
+def run_scenario_options(args: argparse.Namespace, arm: SoftArm) -> SimulationResult:
+    """Simulate the run the options of :func:`add_scenario_options` name.
+
+    Returns:
+        The :class:`~softmpc.SimulationResult`.
+
+    Raises:
+        InvalidParameterError: a controller that needs limits without ``--tau-limit``.
+        SoftMPCError: from :func:`softmpc.studies.run.run_scenario`.
+    """
+    from softmpc.controllers import CONTROLLERS
+    from softmpc.studies import run as single
+
+    limit = args.tau_limit
+    if limit is None and "needs-limits" in CONTROLLERS[args.controller].tags:
+        raise InvalidParameterError(
+            f"--controller {args.controller} needs input limits: give --tau-limit LIMIT "
+            "(|τ_i| <= LIMIT [N·m])"
+        )
+    return single.run_scenario(
+        args.scenario,
+        args.controller,
+        arm=arm,
+        t_final=args.t_final,
+        physics_dt=args.physics_dt,
+        integrator=args.integrator,
+        tau_min=None if limit is None else -limit,
+        tau_max=limit,
+    )
+
+
+def progress_wanted() -> bool:
+    """True when both stdout and stderr are terminals (a progress bar is welcome)."""
+    return sys.stderr.isatty() and sys.stdout.isatty()
+
+
+class Progress:
+    """A tqdm bar on a terminal, nothing otherwise; ``step(label)`` advances it."""
+
+    def __init__(self, *, enabled: bool, total: int) -> None:
+        self._bar: Any = None
+        if enabled:
+            from tqdm import tqdm
+
+            self._bar = tqdm(total=total, unit="step", file=sys.stderr, leave=False)
+
+    def step(self, label: str) -> None:
+        """Advance the bar by one, showing ``label``."""
+        if self._bar is not None:
+            self._bar.set_description(label)
+            self._bar.update(1)
+
+    def __enter__(self) -> Progress:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._bar is not None:
+            self._bar.close()

@@ -1,0 +1,60 @@
+"""``softmpc info``: the arm's summary (segments, DOFs, M(0), time constants, stable step)."""
+
+from __future__ import annotations
+
+import argparse
+
+import numpy as np
+
+from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option
+from softmpc.model.arm import SoftArm
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """Add ``softmpc info``."""
+    return add_command_parser(
+        subparsers,
+        "info",
+        help="the arm's summary: segments, rigid DOFs, M(0), time constants, stable step",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print the arm's summary."""
+    from softmpc.model.dynamics import CurvatureDynamics
+    from softmpc.sim.loop import default_physics_step, fastest_time_constant, max_stable_step
+
+    arm = load_arm_option(args)
+    dyn = CurvatureDynamics(arm)
+    source = getattr(args, "arm", None) or "the paper's arm (Table III)"
+    print(f"arm: {source}")
+    print(f"gravity [m/s²]: {list(arm.gravity)}")
+    print(_segment_table(arm))
+    print(f"curvature DOFs n: {dyn.n}; rigid RPPR equivalent DOFs (4n): {dyn.rigid_dof}")
+    print("M(q = 0) [kg·m²]:")
+    for row in dyn.mass_matrix(np.zeros(dyn.n)):
+        print("  " + "  ".join(f"{x:12.6e}" for x in row))
+    fastest = fastest_time_constant(dyn, np.zeros(dyn.n))
+    max_step = max_stable_step(dyn, np.zeros(dyn.n))
+    print(f"fastest time constant of the plant at q = 0: {fastest:.4g} s")
+    print(
+        f"largest stable Dormand-Prince 5 physics step at q = 0: {max_step:.4g} s"
+        f" (the paper's 1 ms step is {'stable' if max_step > 1e-3 else 'unstable'})"
+    )
+    print(f"default physics step of softmpc.simulate: {default_physics_step(dyn):.4g} s")
+    return 0
+
+
+def _segment_table(arm: SoftArm) -> str:
+    header = (
+        "segment  length [m]  mass [kg]  stiffness [N·m/rad]  damping [N·m·s/rad]  inertia [kg·m²]"
+    )
+    rows = [header]
+    for i, s in enumerate(arm.segments, start=1):
+        rows.append(
+            f"{i:>7}  {s.length:>10.4g}  {s.mass:>9.4g}  {s.stiffness:>19.4g}  "
+            f"{s.damping:>19.4g}  {s.inertia:>15.4g}"
+        )
+    return "\n".join(rows)

@@ -1,0 +1,71 @@
+"""``softmpc reproduce``: the paper's Figs. 4-11, metrics.json, metrics.md, replays."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from softmpc.cli.common import (
+    Progress,
+    Subparsers,
+    add_command_parser,
+    add_simulation_options,
+    load_arm_option,
+    progress_wanted,
+)
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """Add ``softmpc reproduce`` and its options."""
+    parser = add_command_parser(
+        subparsers,
+        "reproduce",
+        help="reproduce the paper: both scenarios x both controllers, figures 4-11, metrics",
+    )
+    parser.add_argument(
+        "--out",
+        type=Path,
+        default=Path("results"),
+        metavar="DIR",
+        help="output folder (default: results)",
+    )
+    parser.add_argument(
+        "--force", action="store_true", help="replace an existing output folder when done"
+    )
+    add_simulation_options(parser, "simulated time of each scenario [s], as in the paper")
+    parser.add_argument("--no-replay", action="store_true", help="skip the HTML replays (faster)")
+    parser.add_argument(
+        "--no-extended",
+        action="store_true",
+        help="skip the extended comparison beyond the paper (15 more runs; much faster)",
+    )
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the paper's study (:func:`softmpc.studies.paper.reproduce`) and print its table."""
+    from softmpc.studies import paper
+
+    arm = load_arm_option(args)
+    total = paper.step_count(replays=not args.no_replay, extended=not args.no_extended)
+    with Progress(enabled=progress_wanted(), total=total) as bar:
+        report = paper.reproduce(
+            args.out,
+            arm=arm,
+            t_final=args.t_final,
+            physics_dt=args.physics_dt,
+            force=args.force,
+            replays=not args.no_replay,
+            progress=bar.step,
+            extended=not args.no_extended,
+        )
+    print(f"wrote {len(report.files)} files to {report.out}/:")
+    for path in report.files:
+        print(f"  {path.relative_to(report.out)}")
+    for note in report.notes:
+        print(f"note: {note}")
+    print()
+    print(report.markdown)
+    return 0

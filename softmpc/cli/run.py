@@ -1,0 +1,61 @@
+"""``softmpc run``: one scenario with one registered controller; metrics, files, replay."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from pathlib import Path
+
+from softmpc.cli.common import (
+    Subparsers,
+    add_command_parser,
+    add_scenario_options,
+    load_arm_option,
+    run_scenario_options,
+)
+from softmpc.errors import OutputExistsError
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """Add ``softmpc run`` and its options."""
+    parser = add_command_parser(
+        subparsers, "run", help="one closed-loop run: a scenario with a controller"
+    )
+    add_scenario_options(parser, required=True)
+    parser.add_argument(
+        "--out", type=Path, metavar="DIR", help="save the result (.npz) and its figures here"
+    )
+    parser.add_argument("--html", type=Path, metavar="FILE", help="write an HTML replay")
+    parser.add_argument(
+        "--force", action="store_true", help="replace an existing --out folder or --html file"
+    )
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Simulate, print the metrics as JSON, and write what ``--out``/``--html`` ask for."""
+    from softmpc.studies import run as single
+
+    arm = load_arm_option(args)
+    # Refuse existing outputs before simulating, not after.
+    for dest in (args.out, args.html):
+        if dest is not None and dest.exists() and not args.force:
+            raise OutputExistsError(f"{dest} exists already; refusing to overwrite it")
+    result = run_scenario_options(args, arm)
+    print(f"{args.scenario} / {args.controller}, t_final = {args.t_final:g} s:")
+    print(json.dumps(single.result_metrics(result), indent=2))
+    if args.out is not None:
+        files = single.write_run(
+            result,
+            args.out,
+            name=f"{args.scenario}_{args.controller}",
+            label=args.controller,
+            force=args.force,
+        )
+        print(f"wrote {', '.join(str(f) for f in files)}")
+    if args.html is not None:
+        path = single.write_replay_file(result, arm, args.html, force=args.force)
+        print(f"wrote {path}")
+    return 0

@@ -1,0 +1,49 @@
+"""``softmpc view``: simulate one run, then play it in a live meshcat viewer."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from softmpc.cli.common import (
+    Subparsers,
+    add_command_parser,
+    add_scenario_options,
+    load_arm_option,
+    positive_float,
+    run_scenario_options,
+)
+from softmpc.errors import SoftMPCError
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """Add ``softmpc view`` and its options."""
+    parser = add_command_parser(
+        subparsers, "view", help="simulate a run and play it in the live meshcat viewer"
+    )
+    add_scenario_options(parser, required=False)
+    parser.add_argument("--loop", action="store_true", help="replay until Ctrl-C")
+    parser.add_argument(
+        "--speed", type=positive_float, default=1.0, help="playback speed (default: 1)"
+    )
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Simulate, serve the viewer on 127.0.0.1, play; 130 on Ctrl-C."""
+    arm = load_arm_option(args)
+    try:
+        from softmpc.viz.viewer import LiveViewer
+    except ImportError as exc:
+        raise SoftMPCError(f"the live viewer is not available: {exc}") from exc
+    result = run_scenario_options(args, arm)
+    try:
+        with LiveViewer(arm) as viewer:
+            print(f"viewer: {viewer.url}  (Ctrl-C to stop)", flush=True)
+            viewer.play(result, speed=args.speed, loop=args.loop)
+    except KeyboardInterrupt:
+        print("stopped", file=sys.stderr)
+        return 130
+    return 0

@@ -1,0 +1,206 @@
+"""The controller registry (softmpc.controllers.registry): one builder signature, tags,
+defaults read from the constructors, clear errors, keyword-only constructors."""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from typing import Any
+
+import numpy as np
+import pytest
+
+import softmpc
+from softmpc.controllers import (
+    CONTROLLERS,
+    PID,
+    AnalyticMPC,
+    ComputedTorque,
+    ConstrainedMPC,
+    ControllerRegistry,
+    IntegralMPC,
+    Saturated,
+)
+from softmpc.errors import InvalidParameterError
+
+DT = 1e-3
+LIMIT = 0.05
+
+
+@pytest.fixture(scope="module")
+def dyn() -> softmpc.CurvatureDynamics:
+    return softmpc.CurvatureDynamics(softmpc.PAPER_ARM)
+
+
+def _limits(name: str) -> dict[str, Any]:
+    """No limits, unless the controller needs them."""
+    if "needs-limits" in CONTROLLERS[name].tags:
+        return {"tau_min": -LIMIT, "tau_max": LIMIT}
+    return {}
+
+
+def test_every_controller_softmpc_ships_is_registered() -> None:
+    assert set(CONTROLLERS) == {"mpc", "pid", "constrained-mpc", "integral-mpc", "computed-torque"}
+    assert len(CONTROLLERS) == 5
+    for name, entry in CONTROLLERS.items():
+        assert entry.name == name
+        assert "_" not in name  # CLI names use hyphens
+        assert entry.label
+        assert entry.description
+
+
+def test_the_registry_is_complete_whatever_is_imported_first() -> None:
+    """Importing any part of softmpc.controllers registers every controller."""
+    code = "from softmpc.controllers.registry import CONTROLLERS; print(sorted(CONTROLLERS))"
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout
+    assert out.strip() == str(sorted(CONTROLLERS))
+
+
+@pytest.mark.parametrize("name", CONTROLLERS.names())
+def test_every_controller_builds_and_runs(dyn, name: str) -> None:
+    """The uniform signature build(model, *, dt, tau_min, tau_max) for every controller, and
+    a short closed-loop run from it."""
+    controller = CONTROLLERS.build(name, dyn, dt=DT, **_limits(name))
+    assert isinstance(controller, softmpc.Controller)
+    result = softmpc.simulate(dyn, controller, softmpc.paper_ramp, 0.02, control_dt=DT)
+    assert result.tau.shape == (21, 2)
+    assert np.all(np.isfinite(result.q))
+    # The ramp starts at 0.1 rad: every controller pushes the arm towards it.
+    assert np.all(result.q[-1] > 0.0), name
+
+
+@pytest.mark.parametrize("name", CONTROLLERS.names())
+def test_every_controller_keeps_given_limits(dyn, name: str) -> None:
+    controller = CONTROLLERS.build(name, dyn, dt=DT, tau_min=-LIMIT, tau_max=LIMIT)
+    result = softmpc.simulate(dyn, controller, softmpc.paper_ramp, 0.02, control_dt=DT)
+    assert np.max(np.abs(result.tau)) <= LIMIT, name
+
+
+def test_a_controller_without_native_limits_is_saturated(dyn, rng) -> None:
+    clipped = CONTROLLERS.build("mpc", dyn, dt=DT, tau_min=-LIMIT, tau_max=LIMIT)
+    assert isinstance(clipped, Saturated)
+    assert isinstance(clipped.controller, AnalyticMPC)
+    assert isinstance(CONTROLLERS.build("mpc", dyn, dt=DT), AnalyticMPC)
+    q, dq = rng.uniform(-0.5, 0.5, 2), rng.uniform(-1.0, 1.0, 2)
+    free = AnalyticMPC(dyn)(0.0, q, dq, softmpc.paper_ramp)
+    np.testing.assert_array_equal(
+        clipped(0.0, q, dq, softmpc.paper_ramp), np.clip(free, -LIMIT, LIMIT)
+    )
+
+
+def test_tags() -> None:
+    assert CONTROLLERS.names("paper") == ("mpc", "pid")
+    assert set(CONTROLLERS.names("model-based")) == {
+        "mpc",
+        "constrained-mpc",
+        "integral-mpc",
+        "computed-torque",
+    }
+    assert CONTROLLERS.names("needs-limits") == ("constrained-mpc",)
+    assert CONTROLLERS.names("no-such-tag") == ()
+    assert CONTROLLERS.names() == tuple(CONTROLLERS)
+
+
+def test_defaults_are_the_constructors_and_the_paper_s_settings() -> None:
+    """The paper's settings are written once, as the constructor defaults; the registry
+    reads them from there (eq. (51): p = m = 2, Ψ_q = (800, 100), Ψ_τ = (5, 0.1); Table II:
+    K_p = 4, K_i = 1, K_d = 0)."""
+    mpc = {"horizon": 2, "control_horizon": 2, "psi_q": (800.0, 100.0), "psi_tau": (5.0, 0.1)}
+    assert CONTROLLERS["mpc"].defaults == mpc
+    assert CONTROLLERS["pid"].defaults == {"kp": 4.0, "ki": 1.0, "kd": 0.0}
+    assert CONTROLLERS["integral-mpc"].defaults == {**mpc, "ki": 10.0}
+    assert CONTROLLERS["constrained-mpc"].defaults == {**mpc, "eps_abs": 1e-9, "max_iter": 1000}
+    assert CONTROLLERS["computed-torque"].defaults == {"kp": 1.0e4, "kd": 200.0, "ki": 0.0}
+
+
+def test_a_build_without_settings_is_the_default_construction(dyn, rng) -> None:
+    q, dq = rng.uniform(-0.5, 0.5, 2), rng.uniform(-1.0, 1.0, 2)
+    pairs = [
+        (CONTROLLERS.build("mpc", dyn, dt=DT), AnalyticMPC(dyn)),
+        (CONTROLLERS.build("pid", dyn, dt=DT), PID()),
+        (CONTROLLERS.build("integral-mpc", dyn, dt=DT), IntegralMPC(dyn)),
+        (CONTROLLERS.build("computed-torque", dyn, dt=DT), ComputedTorque(dyn)),
+        (
+            CONTROLLERS.build("constrained-mpc", dyn, dt=DT, tau_min=-LIMIT, tau_max=LIMIT),
+            ConstrainedMPC(dyn, tau_min=-LIMIT, tau_max=LIMIT),
+        ),
+    ]
+    for built, direct in pairs:
+        assert type(built) is type(direct)
+        np.testing.assert_allclose(
+            built(0.1, q, dq, softmpc.paper_ramp),
+            direct(0.1, q, dq, softmpc.paper_ramp),
+            rtol=1e-12,
+            atol=1e-15,
+        )
+
+
+def test_settings_override_the_defaults(dyn) -> None:
+    pid = CONTROLLERS.build("pid", None, dt=2e-3, kp=2.0, kd=0.5)
+    assert isinstance(pid, PID)
+    np.testing.assert_array_equal(pid.kp, [2.0])
+    np.testing.assert_array_equal(pid.kd, [0.5])
+    assert pid.dt == 2e-3
+    mpc = CONTROLLERS.build("mpc", dyn, dt=DT, horizon=3, psi_q=(1.0, 1.0, 1.0))
+    assert isinstance(mpc, AnalyticMPC)
+    assert mpc.prediction.horizon == 3
+    with pytest.raises(TypeError, match=r"unexpected keyword argument 'gain'"):
+        CONTROLLERS.build("pid", None, dt=DT, gain=1.0)
+
+
+def test_unknown_name_lists_the_known_ones_with_a_suggestion(dyn) -> None:
+    known = str(list(CONTROLLERS))
+    with pytest.raises(
+        InvalidParameterError,
+        match=rf"^controller must be one of {re.escape(known)}, got 'constraint-mpc'; "
+        r"did you mean 'constrained-mpc'\?$",
+    ):
+        CONTROLLERS.build("constraint-mpc", dyn, dt=DT)
+    with pytest.raises(InvalidParameterError, match=r"got 'lqr'$"):
+        CONTROLLERS["lqr"]
+    assert "lqr" not in CONTROLLERS
+
+
+def test_constrained_mpc_refuses_to_build_without_limits(dyn) -> None:
+    with pytest.raises(
+        InvalidParameterError,
+        match=r"^constrained-mpc needs input limits: give tau_min and tau_max \[N·m\] .*"
+        r"got tau_min = None and tau_max = None$",
+    ):
+        CONTROLLERS.build("constrained-mpc", dyn, dt=DT)
+    with pytest.raises(InvalidParameterError, match=r"give both tau_min and tau_max or neither"):
+        CONTROLLERS.build("constrained-mpc", dyn, dt=DT, tau_max=LIMIT)
+    with pytest.raises(TypeError, match=r"missing 2 required keyword-only arguments"):
+        ConstrainedMPC(dyn)  # type: ignore[call-arg]
+
+
+@pytest.mark.parametrize(
+    "make",
+    [
+        lambda dyn: AnalyticMPC(dyn, 1e-3),
+        lambda dyn: ConstrainedMPC(dyn, 1e-3, tau_min=-0.1, tau_max=0.1),
+        lambda dyn: IntegralMPC(dyn, 1e-3),
+        lambda dyn: ComputedTorque(dyn, 1e4, 200.0),
+        lambda dyn: PID(4.0),
+    ],
+    ids=["AnalyticMPC", "ConstrainedMPC", "IntegralMPC", "ComputedTorque", "PID"],
+)
+def test_positional_arguments_after_the_model_are_refused(dyn, make) -> None:
+    with pytest.raises(TypeError, match=r"positional argument"):
+        make(dyn)
+
+
+def test_a_name_is_registered_once() -> None:
+    registry = ControllerRegistry()
+
+    @registry.add("mine", label="Mine", controller=PID, tags=("test",))
+    def build(model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None) -> PID:
+        return PID(dt=dt)
+
+    assert registry.names("test") == ("mine",)
+    assert registry["mine"].defaults == {"kp": 4.0, "ki": 1.0, "kd": 0.0}
+    with pytest.raises(RuntimeError, match=r"controller 'mine' is registered twice"):
+        registry.add("mine", label="Again")(build)
