@@ -27,7 +27,9 @@ from typing import Any
 import numpy as np
 
 import softmpc
+import softmpc.model.mapping  # reached as softmpc.model.mapping below
 from softmpc._atomic import staged_directory
+from softmpc.controllers import CONTROLLERS
 from softmpc.io.arm_file import arm_from_mapping, load_arm
 
 SEGMENT = {"length": 0.067, "mass": 0.020, "stiffness": 0.068, "damping": 0.0029}
@@ -283,6 +285,17 @@ RULES: tuple[Rule, ...] = (
         lambda _: softmpc.ComputedTorque(paper_dynamics(), kp=100.0, kd=10.0, tau_min=-1.0),
     ),
     Rule("IntegralMPC", "ki >= 0", lambda _: softmpc.IntegralMPC(paper_dynamics(), ki=-1.0)),
+    # ---- the controller registry ---------------------------------------------------------
+    Rule(
+        "CONTROLLERS.build",
+        "name registered",
+        lambda _: CONTROLLERS.build("constraint-mpc", paper_dynamics(), dt=1e-3),
+    ),
+    Rule(
+        "CONTROLLERS.build",
+        "constrained-mpc given limits",
+        lambda _: CONTROLLERS.build("constrained-mpc", paper_dynamics(), dt=1e-3),
+    ),
     # ---- simulate ------------------------------------------------------------------------
     Rule("simulate", "dyn a CurvatureDynamics", lambda _: _simulate(dyn=softmpc.PAPER_ARM)),
     Rule("simulate", "t_final > 0", lambda _: _simulate(t_final=0.0)),

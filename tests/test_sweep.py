@@ -17,7 +17,7 @@ import pyarrow.parquet as pq
 import pytest
 from distributed import Client, LocalCluster
 
-from softmpc.cli.commands import main
+from softmpc.cli import main
 from softmpc.errors import ConfigError, OutputExistsError
 from softmpc.studies import sweep
 

@@ -303,6 +303,18 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"ki must be >= 0 \[1/s\], got \[-1\.0, -1\.0\]",
     ),
+    ("CONTROLLERS.build", "name registered"): (
+        InvalidParameterError,
+        V,
+        r"controller must be one of \['mpc', 'computed-torque', 'constrained-mpc', "
+        r"'integral-mpc', 'pid'\], got 'constraint-mpc'; did you mean 'constrained-mpc'\?",
+    ),
+    ("CONTROLLERS.build", "constrained-mpc given limits"): (
+        InvalidParameterError,
+        V,
+        r"constrained-mpc needs input limits: give tau_min and tau_max \[N·m\] \(its QP keeps "
+        r"τ within them\), got tau_min = None and tau_max = None",
+    ),
     ("simulate", "dyn a CurvatureDynamics"): (
         SoftMPCTypeError,
         T,
