@@ -44,7 +44,7 @@ def main(argv: list[str] | None = None) -> None:
     if args.controller == "mpc":
         controller = softmpc.AnalyticMPC(dyn, dt=1e-3)  # the paper's weights, eq. (51)
     else:
-        controller = softmpc.PID(kp=4.0, ki=1.0, kd=0.0, dt=1e-3)
+        controller = softmpc.PID(dt=1e-3)  # the paper's gains, Table II
 
     result = softmpc.simulate(dyn, controller, reference, t_final=args.t_final)
     metrics = softmpc.compute_metrics(result)

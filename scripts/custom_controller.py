@@ -70,7 +70,7 @@ def main(argv: list[str] | None = None) -> None:
     assert isinstance(mine, Controller)  # the structural protocol, checked at runtime
     runs = {
         "PD + gravity compensation": mine,
-        "PID (paper)": softmpc.PID(kp=4.0, ki=1.0, kd=0.0, dt=1e-3),
+        "PID (paper)": softmpc.PID(dt=1e-3),  # Table II's gains are the defaults
     }
     print(f"paper's arm, ramp reference eq. (50), {args.t_final:g} s")
     for name, controller in runs.items():

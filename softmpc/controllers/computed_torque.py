@@ -193,7 +193,7 @@ class ComputedTorque:
     label="ComputedTorque",
     controller=ComputedTorque,
     tags=("model-based",),
-    description="computed torque (feedback linearisation), Kp = 1e4, Kd = 200",
+    description="computed torque (feedback linearisation, Della Santina et al.)",
 )
 def _build(
     model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any

@@ -172,7 +172,7 @@ class PID:
     label="PID",
     controller=PID,
     tags=("paper",),
-    description="the paper's PID baseline, Table II: Kp = 4, Ki = 1, Kd = 0",
+    description="the paper's PID baseline (Table II)",
 )
 def _build(
     model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
