@@ -22,7 +22,7 @@ from softmpc.analysis.plots import (
     tip_path_figure,
 )
 from softmpc.errors import InvalidParameterError
-from softmpc.sim.loop import SimulationResult
+from softmpc.sim.result import SimulationResult
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -56,7 +56,7 @@ def make_result(
     (Where softmpc.sim.loop is not there, a namespace with the same fields stands in.)
     """
     try:
-        from softmpc.sim.loop import SimulationResult as result_type
+        from softmpc.sim.result import SimulationResult as result_type
     except ImportError:
         result_type = types.SimpleNamespace
     t = np.arange(round(duration / dt) + 1) * dt

@@ -24,7 +24,7 @@ import numpy as np
 
 from softmpc._validation import positive
 from softmpc.errors import SoftMPCTypeError
-from softmpc.sim.loop import SimulationResult
+from softmpc.sim.result import SimulationResult
 
 __all__ = ["compute_metrics"]
 
