@@ -80,7 +80,7 @@ def _arm(**change: Any) -> softmpc.SoftArm:
 def _simulate(**change: Any) -> softmpc.SimulationResult:
     """A 10 ms run of the paper's arm under a zero input, with one argument changed."""
     args: dict[str, Any] = {
-        "dyn": paper_dynamics(),
+        "plant": paper_dynamics(),
         "controller": FixedOutput(np.zeros(2)),
         "reference": softmpc.paper_ramp,
         "t_final": 0.01,
@@ -297,7 +297,11 @@ RULES: tuple[Rule, ...] = (
         lambda _: CONTROLLERS.build("constrained-mpc", paper_dynamics(), dt=1e-3),
     ),
     # ---- simulate ------------------------------------------------------------------------
-    Rule("simulate", "dyn a CurvatureDynamics", lambda _: _simulate(dyn=softmpc.PAPER_ARM)),
+    Rule(
+        "simulate",
+        "plant a Plant or CurvatureDynamics",
+        lambda _: _simulate(plant=softmpc.PAPER_ARM),
+    ),
     Rule("simulate", "t_final > 0", lambda _: _simulate(t_final=0.0)),
     Rule("simulate", "control_dt > 0", lambda _: _simulate(control_dt=-1e-3)),
     Rule("simulate", "physics_dt > 0", lambda _: _simulate(physics_dt=0.0)),
@@ -312,6 +316,22 @@ RULES: tuple[Rule, ...] = (
     Rule("simulate", "dq0 finite", lambda _: _simulate(dq0=(0.0, NAN))),
     Rule("simulate", "f_ext of shape (2,)", lambda _: _simulate(f_ext=(0.0,))),
     Rule("simulate", "integrator known", lambda _: _simulate(integrator="euler")),
+    Rule(
+        "simulate",
+        "radau takes no physics_dt",
+        lambda _: _simulate(integrator="radau", physics_dt=1e-4),
+    ),
+    Rule("simulate", "record_every divides the periods", lambda _: _simulate(record_every=3)),
+    Rule(
+        "simulate",
+        "the recording fits in memory",
+        lambda _: _simulate(t_final=1e7, max_wall_time=None),
+    ),
+    Rule(
+        "simulate",
+        "estimated wall time within max_wall_time",
+        lambda _: _simulate(t_final=1e4, max_wall_time=1.0),
+    ),
     Rule("simulate", "controller callable", lambda _: _simulate(controller=np.zeros(2))),
     Rule("simulate", "reference callable", lambda _: _simulate(reference=(0.1, 0.1))),
     Rule(
@@ -342,7 +362,7 @@ RULES: tuple[Rule, ...] = (
     Rule(
         "simulate",
         "state stays finite and in range (divergence)",
-        lambda _: _simulate(physics_dt=1e-3, q0=(0.3, 0.3)),
+        lambda _: _simulate(integrator="dp5", physics_dt=1e-3, q0=(0.3, 0.3)),
     ),
     Rule(
         "plant_eigenvalues",

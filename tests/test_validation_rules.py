@@ -315,10 +315,10 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"constrained-mpc needs input limits: give tau_min and tau_max \[N·m\] \(its QP keeps "
         r"τ within them\), got tau_min = None and tau_max = None",
     ),
-    ("simulate", "dyn a CurvatureDynamics"): (
+    ("simulate", "plant a Plant or CurvatureDynamics"): (
         SoftMPCTypeError,
         T,
-        r"dyn must be a CurvatureDynamics \(the plant\), got SoftArm",
+        r"plant must be a Plant or a CurvatureDynamics \(the plant\), got SoftArm",
     ),
     ("plant_eigenvalues", "dyn a CurvatureDynamics"): (
         SoftMPCTypeError,
@@ -369,7 +369,33 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("simulate", "integrator known"): (
         InvalidParameterError,
         V,
-        r"integrator must be one of \('dp5', 'radau', 'exprb43'\), got 'euler'",
+        r"integrator must be one of \('dp5', 'exprb43', 'radau'\) \(or None for the default\), "
+        r"got 'euler'",
+    ),
+    ("simulate", "radau takes no physics_dt"): (
+        InvalidParameterError,
+        V,
+        r"integrator 'radau' chooses its own steps; physics_dt must be None, got 0\.0001 s",
+    ),
+    ("simulate", "record_every divides the periods"): (
+        InvalidParameterError,
+        V,
+        r"record_every must divide the number of control periods, got record_every = 3 and "
+        r"10 periods",
+    ),
+    ("simulate", "the recording fits in memory"): (
+        InvalidParameterError,
+        V,
+        rf"the recording would need {FLOAT} [KMGT]iB \(10000000001 samples of 17 floats\) but "
+        rf"{FLOAT} [KMGT]iB of memory is available; record_every = 1 period\(s\)\. Remedy: a "
+        r"shorter t_final, or record every k-th period \(record_every=k, with k >= \d+\)",
+    ),
+    ("simulate", "estimated wall time within max_wall_time"): (
+        InvalidParameterError,
+        V,
+        rf"the run would take about {FLOAT} (s|min|h|days) of wall time \(more than "
+        r"max_wall_time = 1 s\): 10000000 control periods x about 7 evaluations of the "
+        rf"plant each \(exprb43\) x {FLOAT} µs per evaluation\. Remedy: .*",
     ),
     ("simulate", "controller callable"): (
         SoftMPCTypeError,
@@ -414,7 +440,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         RuntimeError,
         rf"simulation diverged at t = {FLOAT} s with physics_dt = 0\.001 s: "
         rf"q = \[.*\] rad, dq = \[.*\] rad/s left the range \(finite, \|q\| <= 4π rad, "
-        rf"\|dq\| <= 10000 rad/s\)\. Remedy: use a smaller physics_dt, e\.g\. the default "
+        rf"\|dq\| <= 10000 rad/s\); the period started at t = {FLOAT} s from q = \[.*\] rad, "
+        rf"dq = \[.*\] rad/s\. Remedy: use a smaller physics_dt, e\.g\. the default "
         rf"\(physics_dt=None, here {FLOAT} s\); at q0 the plant's fastest time constant is "
         rf"{FLOAT} s and the largest stable DP5 step is {FLOAT} s",
     ),
@@ -564,13 +591,19 @@ def test_builtin_catches_rule_error() -> None:
 
 # The state of a diverged run (q = [...], dq = [...]): round-off in the dynamics changes its
 # last digits (and with them how many digits are printed), which the divergence amplifies,
-# so the doc check compares it masked. Every other number (inputs, limits, 3-6 digit
-# remedies) is exact.
+# so the doc check compares it masked, as it does the machine's own figures below. Every
+# other number (inputs, limits, 3-6 digit remedies) is exact.
 _DIVERGED_STATE = re.compile(r"(\bd?q = )\[[^\]]*\]")
+# The memory available and the wall-time estimates are the machine's, measured when the
+# rule runs.
+_MACHINE = re.compile(
+    r"(?<=need )[0-9.]+ [KMGT]?i?B|[0-9.]+ [KMGT]?i?B(?= of memory)|"
+    r"(?<=take about )[0-9.]+ (s|min|h|days)|(?<=x )[0-9.]+(?= µs per evaluation)|(?<=k >= )\d+"
+)
 
 
 def _masked(text: str) -> str:
-    return _DIVERGED_STATE.sub(r"\1[#]", text)
+    return _MACHINE.sub("#", _DIVERGED_STATE.sub(r"\1[#]", text))
 
 
 def test_script_exits_zero_and_doc_is_its_output(capsys: pytest.CaptureFixture[str]) -> None:
@@ -598,6 +631,7 @@ def _one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
 def test_cli_divergence_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     """A run that diverges (1 ms physics step, PAPER-NOTES item 8) exits 2 with the remedy."""
     argv = ["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "0.05"]
+    argv += ["--integrator", "dp5"]
     assert main([*argv, "--physics-dt", "1e-3"]) == 2
     line = _one_error_line(capsys)
     assert re.fullmatch(
@@ -648,7 +682,12 @@ def test_divergence_detected_at_the_physics_step_inside_a_period() -> None:
     controller = SCRIPT.FixedOutput([0.0, 0.0], dt=5e-3)
     with pytest.raises(SimulationDiverged, match=r"^simulation diverged at t = 0\.004 s") as info:
         SCRIPT._simulate(
-            controller=controller, control_dt=5e-3, physics_dt=1e-3, t_final=0.1, q0=(0.3, 0.3)
+            controller=controller,
+            control_dt=5e-3,
+            integrator="dp5",
+            physics_dt=1e-3,
+            t_final=0.1,
+            q0=(0.3, 0.3),
         )
     message = str(info.value)
     dq = re.search(r"dq = \[([^\]]*)\] rad/s", message)
