@@ -252,10 +252,13 @@ class Exprb43(Integrator):
                         y, error = exponential_rosenbrock4_step(rhs, tj, y, h, jacobian)
                     except (np.linalg.LinAlgError, ValueError) as exc:
                         raise diverged(tj + h, y, n, f"physics_dt = {h:.6g} s", str(exc)) from exc
-                    check_state(y, tj + h, n, f"physics_dt = {h:.6g} s")
+                    # A substep whose error estimate is too large (NaN included) is refined
+                    # before its state is judged: a step too coarse for a stiff plant can
+                    # throw the state anywhere without the plant diverging.
                     if not np.abs(error[:n]).max() <= TOLERANCE:
                         accepted = False
                         break
+                    check_state(y, tj + h, n, f"physics_dt = {h:.6g} s")
                 if accepted:
                     self.substeps = substeps
                     return y
