@@ -12,7 +12,10 @@ import json
 import math
 import os
 import re
+import select
+import signal
 import socket
+import subprocess
 import sys
 import threading
 import time
@@ -518,17 +521,141 @@ def test_live_loop_stops_on_request(live: Any) -> None:
     assert 0.7 <= time.monotonic() - start < 2.5  # looped past its 0.2 s, then stopped
 
 
-def test_live_ctrl_c_during_play_ends_the_server() -> None:
+def ctrl_c_while_playing(
+    live: Any, monkeypatch: pytest.MonkeyPatch, press: Any = _thread.interrupt_main
+) -> threading.Thread:
+    """A thread that presses Ctrl-C (``press()``) once ``live.play`` has shown a few frames.
+
+    If play has not ended 5 s after the press, the thread stops the viewer instead: a
+    Ctrl-C that does not work then fails the test (no KeyboardInterrupt) and never hangs it.
+    """
+    frames = threading.Semaphore(0)
+    show = live.show
+
+    def counting_show(*args: Any, **kwargs: Any) -> None:
+        show(*args, **kwargs)
+        frames.release()
+
+    monkeypatch.setattr(live, "show", counting_show)
+
+    def press_ctrl_c() -> None:
+        for _ in range(3):
+            if not frames.acquire(timeout=30.0):
+                break
+        press()
+        deadline = time.monotonic() + 5.0
+        while not live.closed and time.monotonic() < deadline:
+            time.sleep(0.05)
+        live.stop()
+
+    thread = threading.Thread(target=press_ctrl_c, daemon=True)
+    thread.start()
+    return thread
+
+
+def test_live_ctrl_c_during_play_ends_the_server(monkeypatch: pytest.MonkeyPatch) -> None:
     result = make_result(duration=0.2, dt=1e-2)
-    timer = threading.Timer(0.5, _thread.interrupt_main)
     with pytest.raises(KeyboardInterrupt):  # noqa: PT012 - the with block is the subject
         with viewer.LiveViewer(ARM) as v:
             pid = v.process.pid
-            timer.start()
+            presser = ctrl_c_while_playing(v, monkeypatch)
             v.play(result, loop=True)
-    timer.join()
+    presser.join()
     assert v.closed
     assert not psutil.pid_exists(pid)
+
+
+@pytest.fixture
+def sigint_handler() -> Any:
+    """Lets a test set SIGINT's handler; the suite's own handler is put back afterwards."""
+    original = signal.getsignal(signal.SIGINT)
+    yield
+    signal.signal(signal.SIGINT, original)
+
+
+def real_sigint() -> None:
+    os.kill(os.getpid(), signal.SIGINT)
+
+
+@pytest.mark.parametrize(
+    ("disposition", "press"),
+    [
+        # A process started with SIGINT ignored, as a shell starts a background job: a
+        # real SIGINT, as Ctrl-C sends it.
+        pytest.param(signal.SIG_IGN, real_sigint, id="ignored"),
+        # SIGINT left at the system default by earlier code. interrupt_main() stands in for
+        # Ctrl-C: were play not to take the signal over, a real SIGINT would end pytest.
+        pytest.param(signal.SIG_DFL, _thread.interrupt_main, id="default"),
+    ],
+)
+def test_live_ctrl_c_ends_a_looping_play_whatever_sigint_was(
+    monkeypatch: pytest.MonkeyPatch, sigint_handler: None, disposition: Any, press: Any
+) -> None:
+    signal.signal(signal.SIGINT, disposition)
+    result = make_result(duration=0.2, dt=1e-2)
+    with pytest.raises(KeyboardInterrupt):  # noqa: PT012 - the with block is the subject
+        with viewer.LiveViewer(ARM) as v:
+            pid = v.process.pid
+            presser = ctrl_c_while_playing(v, monkeypatch, press)
+            v.play(result, loop=True)
+    presser.join()
+    assert v.closed
+    assert not psutil.pid_exists(pid)
+    assert signal.getsignal(signal.SIGINT) == disposition  # play put the handler back
+
+
+def test_live_play_keeps_a_handler_installed_from_python(live: Any, sigint_handler: None) -> None:
+    def handler(signum: int, frame: Any) -> None:
+        raise AssertionError("not called: no SIGINT here")
+
+    signal.signal(signal.SIGINT, handler)
+    live.play(make_result(duration=0.1, dt=1e-2))
+    assert signal.getsignal(signal.SIGINT) is handler
+
+
+def test_live_command_started_with_sigint_ignored_ends_on_ctrl_c() -> None:
+    """``softmpc view --loop`` as a shell's background job: SIGINT ignored from the start.
+
+    ``trap "" INT`` makes sh ignore SIGINT, and a signal ignored stays ignored across exec,
+    so Python starts with it ignored, exactly as a job started with ``&`` does.
+    """
+    command = [
+        "sh",
+        "-c",
+        'trap "" INT; exec "$0" "$@"',
+        sys.executable,
+        "-m",
+        "softmpc",
+        "view",
+        "--scenario",
+        "sine",
+        "--controller",
+        "pid",
+        "--t-final",
+        "0.2",
+        "--loop",
+    ]
+    process = subprocess.Popen(
+        command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    try:
+        assert process.stdout is not None
+        ready = select.select([process.stdout], [], [], 60.0)[0]
+        line = process.stdout.readline().decode() if ready else ""
+        assert line.startswith("viewer: http://127.0.0.1:"), line
+        (server,) = psutil.Process(process.pid).children()
+        time.sleep(0.5)  # well into the looping play
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=30.0)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert process.returncode == 130, err.decode()
+    assert "stopped" in err.decode()
+    # The server (in a session of its own, so no longer this test's descendant once its
+    # parent is gone) was ended by the command, not left to notice that it is orphaned.
+    assert not psutil.pid_exists(server.pid)
 
 
 def test_live_close_on_exception_and_twice() -> None:

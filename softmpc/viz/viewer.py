@@ -28,10 +28,12 @@ leaves its process behind, so it is not used).
 from __future__ import annotations
 
 import base64
+import contextlib
 import json
 import math
 import os
 import select
+import signal
 import subprocess
 import sys
 import tempfile
@@ -709,7 +711,11 @@ def _serve() -> None:
 
 
 def _stop_process(process: subprocess.Popen[bytes], log: IO[bytes]) -> None:
-    """Terminate the server and wait for it (kill it if it does not stop in time)."""
+    """Terminate the server and wait for it.
+
+    It is killed if it does not stop in time, or if a second Ctrl-C interrupts the wait:
+    this runs once (a finalizer), so it must not return with the server still running.
+    """
     try:
         if process.poll() is None:
             process.terminate()
@@ -718,6 +724,10 @@ def _stop_process(process: subprocess.Popen[bytes], log: IO[bytes]) -> None:
             except subprocess.TimeoutExpired:
                 process.kill()
                 process.wait()
+    except KeyboardInterrupt:
+        process.kill()
+        process.wait()
+        raise
     finally:
         if process.stdout is not None:
             process.stdout.close()
@@ -889,7 +899,9 @@ class LiveViewer:
         """Play ``result`` at ``speed`` times real time, :data:`LIVE_FPS` frames a second.
 
         Returns when the motion has played once (``loop=False``), or when :meth:`stop` is
-        called from another thread; Ctrl-C raises KeyboardInterrupt out of it as usual.
+        called from another thread. Ctrl-C raises KeyboardInterrupt out of it, also in a
+        process that started with SIGINT ignored (as a shell's background job does); the
+        previous SIGINT handler is back when it returns.
 
         Args:
             result: a SimulationResult or any object with ``t``, ``q`` (and ``q_ref``).
@@ -901,10 +913,11 @@ class LiveViewer:
         trajectory = ReplayTrajectory.from_result(result, self._scene.arm)
         self._scene.draw_traces(vis, trajectory.q, trajectory.q_ref)
         self._stop.clear()
-        while True:
-            self._play_once(trajectory, rate)
-            if not loop or self._stop.is_set():
-                return
+        with _ctrl_c_raises():
+            while True:
+                self._play_once(trajectory, rate)
+                if not loop or self._stop.is_set():
+                    return
 
     def _play_once(self, trajectory: ReplayTrajectory, rate: float) -> None:
         """Show, about LIVE_FPS times a second, the sample due at the current time."""
@@ -934,6 +947,34 @@ class LiveViewer:
         if self.process is not None:
             self.process = None
             self._finalizer()
+
+
+@contextlib.contextmanager
+def _ctrl_c_raises() -> Iterator[None]:
+    """Within the block, Ctrl-C (SIGINT) raises KeyboardInterrupt; the handler is put back after.
+
+    Python raises KeyboardInterrupt only while SIGINT's handler is its own. A process can
+    start with SIGINT ignored (a POSIX shell starts a background job ``cmd &`` so, when it
+    has no job control, and Python keeps it) or earlier code may have set it to be ignored
+    or to the system default: a looping :meth:`LiveViewer.play` would then never end on
+    Ctrl-C, or the process would die without ending its server. So for these two
+    dispositions Python's handler is installed for the block and the previous one restored
+    on leaving it, whatever happens inside. A handler installed from Python (someone's own
+    choice of what Ctrl-C means) is left alone, and so is everything outside the main
+    thread, where handlers cannot be set (:meth:`LiveViewer.stop` ends a play from there).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    if previous not in (signal.SIG_IGN, signal.SIG_DFL):
+        yield
+        return
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _check_port(port: int) -> int:
