@@ -51,8 +51,8 @@ _LAZY: dict[str, str] = {
     "SimulationResult": "softmpc.sim.result",
     "compute_metrics": "softmpc.analysis.metrics",
     "load_arm": "softmpc.io.arm_file",
-    "write_replay": "softmpc.viz.viewer",
-    "LiveViewer": "softmpc.viz.viewer",
+    "write_replay": "softmpc.viz.replay",
+    "LiveViewer": "softmpc.viz.live",
 }
 
 __all__ = [
@@ -122,4 +122,5 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.references import constant, paper_ramp, paper_sine, ramp, sine
     from softmpc.sim.loop import simulate
     from softmpc.sim.result import SimulationResult
-    from softmpc.viz.viewer import LiveViewer, write_replay
+    from softmpc.viz.live import LiveViewer
+    from softmpc.viz.replay import write_replay

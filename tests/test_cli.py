@@ -521,11 +521,11 @@ def test_view_plays_and_ctrl_c_is_clean(
     interrupt: bool,
     code: int,
 ) -> None:
-    import softmpc.viz.viewer
+    import softmpc.viz.live
 
     monkeypatch.setattr(_FakeViewer, "interrupt", interrupt)
     monkeypatch.setattr(_FakeViewer, "played", [])
-    monkeypatch.setattr(softmpc.viz.viewer, "LiveViewer", _FakeViewer)
+    monkeypatch.setattr(softmpc.viz.live, "LiveViewer", _FakeViewer)
     argv = ["view", "--scenario", "sine", "--controller", "pid", "--t-final", "0.01", "--loop"]
     assert main(argv) == code
     captured = capsys.readouterr()

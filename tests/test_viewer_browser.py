@@ -13,9 +13,10 @@ import numpy as np
 import pytest
 from matplotlib.colors import rgb_to_hsv
 from PIL import Image
-from test_viewer import ARM, make_result, no_leftover_processes  # noqa: F401 - a fixture
+from viz_helpers import ARM, make_result, no_leftover_processes  # noqa: F401 - a fixture
 
-from softmpc.viz import viewer
+from softmpc.viz.live import LiveViewer
+from softmpc.viz.replay import write_replay
 
 CHROMIUM = shutil.which("chromium")
 WINDOW = (800, 600)
@@ -73,7 +74,7 @@ def chromium_screenshot(
 
 
 def arm_coloured(rgb: np.ndarray) -> np.ndarray:
-    """Pixels of the arm's saturated orange (viewer.ARM_COLOR), lit or seen through the ghost."""
+    """Pixels of the arm's saturated orange (scene.ARM_COLOR), lit or seen through the ghost."""
     hsv = rgb_to_hsv(rgb.astype(float) / 255.0)
     hue = hsv[..., 0] * 360.0
     return (hue > 15.0) & (hue < 45.0) & (hsv[..., 1] > 0.5) & (hsv[..., 2] > 0.45)
@@ -81,7 +82,7 @@ def arm_coloured(rgb: np.ndarray) -> np.ndarray:
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
 def test_replay_shows_the_arm_in_chromium(tmp_path: Path) -> None:
-    page = viewer.write_replay(make_result(), ARM, tmp_path / "replay.html")
+    page = write_replay(make_result(), ARM, tmp_path / "replay.html")
     png = tmp_path / "shot.png"
     chromium_screenshot(page.resolve().as_uri(), png, tmp_path / "profile")
     rgb = np.asarray(Image.open(png).convert("RGB"))
@@ -102,7 +103,7 @@ def test_replay_shows_the_arm_in_chromium(tmp_path: Path) -> None:
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
 def test_live_viewer_shows_the_arm_in_chromium(tmp_path: Path) -> None:
     png = tmp_path / "live.png"
-    with viewer.LiveViewer(ARM) as live:
+    with LiveViewer(ARM) as live:
         live.show([0.5, 0.6], [0.35, 0.45])
         chromium_screenshot(
             live.url, png, tmp_path / "profile", budget_ms=3000, network=LOOPBACK_ONLY

@@ -35,7 +35,7 @@ def run(args: argparse.Namespace) -> int:
     """Simulate, serve the viewer on 127.0.0.1, play; 130 on Ctrl-C."""
     arm = load_arm_option(args)
     try:
-        from softmpc.viz.viewer import LiveViewer
+        from softmpc.viz.live import LiveViewer
     except ImportError as exc:
         raise SoftMPCError(f"the live viewer is not available: {exc}") from exc
     result = run_scenario_options(args, arm)

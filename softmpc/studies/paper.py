@@ -10,7 +10,7 @@ eq. (51) and the PID with K_p = 4, K_i = 1, K_d = 0, for 3 s each on the paper's
 * ``metrics.json`` (settings, the paper's reported numbers, softmpc's numbers) and
   ``metrics.md`` (the same side by side as a Markdown table);
 * one HTML replay per scenario, of the MPC run (``replay_ramp_mpc.html``, ...), when
-  :mod:`softmpc.viz.viewer` is available;
+  :mod:`softmpc.viz.replay` is available;
 * the raw runs (``runs/<scenario>_<controller>.npz``);
 * unless ``extended=False``, the extended comparison beyond the paper
   (:mod:`softmpc.studies.comparison`, docs/control.md "Beyond the paper"): every controller on the

@@ -116,18 +116,18 @@ def result_metrics(result: SimulationResult) -> dict[str, Any]:
 
 
 def viewer_write_replay() -> Callable[..., Path]:
-    """softmpc.viz.viewer.write_replay, or MissingDependencyError naming what is missing."""
+    """softmpc.viz.replay.write_replay, or MissingDependencyError naming what is missing."""
     try:
-        from softmpc.viz.viewer import write_replay
+        from softmpc.viz.replay import write_replay
     except ImportError as exc:  # the viewer module or meshcat is not installed
-        raise MissingDependencyError(f"HTML replays need softmpc.viz.viewer: {exc}") from exc
+        raise MissingDependencyError(f"HTML replays need softmpc.viz.replay: {exc}") from exc
     return write_replay
 
 
 def write_replay_file(
     result: SimulationResult, arm: SoftArm, path: str | PathLike[str], *, force: bool = False
 ) -> Path:
-    """Write one run's HTML replay atomically (:func:`softmpc.viz.viewer.write_replay`).
+    """Write one run's HTML replay atomically (:func:`softmpc.viz.replay.write_replay`).
 
     Raises:
         MissingDependencyError: the viewer is not available.

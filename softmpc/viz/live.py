@@ -1,0 +1,381 @@
+"""The live viewer: a meshcat server on 127.0.0.1 that a browser watches while Python plays.
+
+:class:`LiveViewer` starts its own meshcat server process, meshcat's ZMQ/WebSocket bridge
+with its web page, websocket and zmq command socket all bound to 127.0.0.1 only, sends it
+the scene (:class:`~softmpc.viz.scene.ArmScene`) and poses over zmq, and ends it on
+:meth:`LiveViewer.close` (a ``with`` block does that, also on an exception or Ctrl-C); the
+server also ends by itself once its parent process is gone. meshcat 0.3.2's own launcher
+listens on every interface and leaves its process behind, so it is not used.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import select
+import signal
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+import weakref
+from collections.abc import Iterator
+from pathlib import Path
+from typing import IO, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc._validation import as_vector, positive
+from softmpc.errors import (
+    InvalidParameterError,
+    MissingDependencyError,
+    SoftMPCError,
+    SoftMPCTypeError,
+)
+from softmpc.model.arm import SoftArm
+from softmpc.viz._commands import pack
+from softmpc.viz.scene import ArmScene
+from softmpc.viz.trajectory import ReplayTrajectory
+
+try:
+    import meshcat.visualizer
+    import zmq
+except ImportError as exc:
+    raise MissingDependencyError(
+        "the meshcat viewer needs the meshcat package: pip install meshcat"
+    ) from exc
+
+__all__ = ["LIVE_FPS", "LOOPBACK", "LiveViewer"]
+
+LOOPBACK = "127.0.0.1"
+"""The only address the live viewer's server listens on (web page and zmq socket)."""
+
+LIVE_FPS = 30.0
+"""Frames per second the live viewer sends while playing (each frame is ~60 commands)."""
+
+_SERVER_START_TIMEOUT = 30.0  # [s]
+_REQUEST_TIMEOUT = 10.0  # [s] for one command to the server
+_STOP_TIMEOUT = 5.0  # [s] to wait for the server after SIGTERM before SIGKILL
+_PARENT_POLL = 0.5  # [s] the server checks this often that its parent still lives
+# The folder that holds this softmpc package: the server runs there (see LiveViewer).
+_PACKAGE_PARENT = Path(__file__).resolve().parents[2]
+
+
+def _serve() -> None:
+    """Entry point of the server process: meshcat's ZMQ/WebSocket bridge on 127.0.0.1.
+
+    Arguments (sys.argv): the web port (0 picks a free one) and the parent's pid. Prints
+    ``zmq_url=...`` and ``web_url=...`` once listening; stops when the parent is gone.
+    """
+    import tornado.httpserver
+    import tornado.ioloop
+    import tornado.netutil
+    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+
+    port, parent = int(sys.argv[1]), int(sys.argv[2])
+    bound: list[int] = []
+
+    class LoopbackBridge(ZMQWebSocketBridge):
+        def make_app(self) -> Any:
+            app = super().make_app()
+
+            def listen(port: int, **kwargs: Any) -> Any:
+                # meshcat's bridge calls app.listen(port), which binds every interface.
+                sockets = tornado.netutil.bind_sockets(port, address=LOOPBACK)
+                server = tornado.httpserver.HTTPServer(app, **kwargs)
+                server.add_sockets(sockets)
+                bound.append(sockets[0].getsockname()[1])
+                return server
+
+            app.listen = listen
+            return app
+
+    bridge = LoopbackBridge(zmq_url=f"tcp://{LOOPBACK}:*", host=LOOPBACK, port=port)
+    bridge.zmq_url = bridge.zmq_socket.getsockopt_string(zmq.LAST_ENDPOINT)
+    bridge.fileserver_port = bound[0]
+    bridge.web_url = f"http://{LOOPBACK}:{bound[0]}/static/"
+    print(f"zmq_url={bridge.zmq_url}", flush=True)
+    print(f"web_url={bridge.web_url}", flush=True)
+
+    def orphaned() -> None:
+        if os.getppid() != parent:
+            bridge.ioloop.stop()
+
+    tornado.ioloop.PeriodicCallback(orphaned, _PARENT_POLL * 1000.0).start()
+    try:
+        bridge.run()
+    except KeyboardInterrupt:
+        pass
+
+
+def _stop_process(process: subprocess.Popen[bytes], log: IO[bytes]) -> None:
+    """Terminate the server and wait for it.
+
+    It is killed if it does not stop in time, or if a second Ctrl-C interrupts the wait:
+    this runs once (a finalizer), so it must not return with the server still running.
+    """
+    try:
+        if process.poll() is None:
+            process.terminate()
+            try:
+                process.wait(timeout=_STOP_TIMEOUT)
+            except subprocess.TimeoutExpired:
+                process.kill()
+                process.wait()
+    except KeyboardInterrupt:
+        process.kill()
+        process.wait()
+        raise
+    finally:
+        if process.stdout is not None:
+            process.stdout.close()
+        log.close()
+
+
+def _read_urls(process: subprocess.Popen[bytes], log: IO[bytes], timeout: float) -> dict[str, str]:
+    """Read ``zmq_url=`` and ``web_url=`` from the server's stdout within ``timeout``."""
+    stdout = process.stdout
+    if stdout is None:  # not reachable: the server is started with stdout=PIPE
+        raise SoftMPCError("the meshcat server has no output to read its address from")
+    urls: dict[str, str] = {}
+    deadline = time.monotonic() + timeout
+    while len(urls) < 2:
+        remaining = deadline - time.monotonic()
+        ready = remaining > 0 and select.select([stdout], [], [], remaining)[0]
+        line = stdout.readline() if ready else b""
+        if not line:
+            log.seek(0)
+            detail = log.read().decode("utf-8", "replace").strip().splitlines()[-5:]
+            state = "exited" if process.poll() is not None else f"did not start in {timeout} s"
+            raise SoftMPCError(
+                f"the meshcat server {state}: " + (" | ".join(detail) or "no output")
+            )
+        key, _, value = line.decode("utf-8", "replace").strip().partition("=")
+        if key in ("zmq_url", "web_url"):
+            urls[key] = value
+    return urls
+
+
+class _Connection:
+    """A meshcat window that sends each command to the server over zmq (REQ/REP)."""
+
+    def __init__(self, zmq_url: str, timeout: float) -> None:
+        self._context = zmq.Context()
+        self._socket = self._context.socket(zmq.REQ)
+        self._socket.setsockopt(zmq.LINGER, 0)
+        self._socket.setsockopt(zmq.RCVTIMEO, int(timeout * 1000))
+        self._socket.setsockopt(zmq.SNDTIMEO, int(timeout * 1000))
+        self._socket.connect(zmq_url)
+        self._timeout = timeout
+
+    def send(self, command: Any) -> None:
+        data = command.lower()
+        try:
+            self._socket.send_multipart(
+                [data["type"].encode("utf-8"), data["path"].encode("utf-8"), pack(command)]
+            )
+            self._socket.recv()
+        except zmq.Again as exc:
+            raise SoftMPCError(
+                f"the meshcat server did not answer within {self._timeout} s"
+            ) from exc
+
+    def close(self) -> None:
+        self._socket.close(linger=0)
+        self._context.term()
+
+
+class LiveViewer:
+    """A meshcat viewer in the browser, served from 127.0.0.1 by a process this object owns.
+
+    Use it as a context manager, which ends the server on leaving (also on an exception or
+    Ctrl-C)::
+
+        with LiveViewer(arm) as viewer:
+            print(viewer.url)          # open it in a browser on this machine
+            viewer.play(result, loop=True)
+
+    Args:
+        arm: the arm to draw; all sizes come from it.
+        port: the web port on 127.0.0.1, or None for a free one.
+        show_reference: draw the reference as a translucent ghost.
+        show_trace: draw the whole tip path of a played result.
+        show_rigid: also draw the rigid RPPR equivalent (Pinocchio's MeshcatVisualizer).
+
+    Attributes:
+        url: the viewer's web address, ``http://127.0.0.1:PORT/static/``.
+        process: the server process (None once closed).
+
+    Raises:
+        MissingDependencyError: meshcat is not installed.
+        SoftMPCError: the server did not start.
+    """
+
+    def __init__(
+        self,
+        arm: SoftArm,
+        *,
+        port: int | None = None,
+        show_reference: bool = True,
+        show_trace: bool = True,
+        show_rigid: bool = False,
+    ) -> None:
+        self._scene = ArmScene(
+            arm, show_reference=show_reference, show_trace=show_trace, show_rigid=show_rigid
+        )
+        web_port = 0 if port is None else _check_port(port)
+        self._stop = threading.Event()
+        self._connection: _Connection | None = None
+        log = tempfile.TemporaryFile()
+        self.process: subprocess.Popen[bytes] | None = subprocess.Popen(
+            [
+                sys.executable,
+                "-c",
+                "from softmpc.viz.live import _serve; _serve()",
+                str(web_port),
+                str(os.getpid()),
+            ],
+            stdin=subprocess.DEVNULL,
+            stdout=subprocess.PIPE,
+            bufsize=0,  # unbuffered: select() below must see every line still unread
+            stderr=log,
+            start_new_session=True,  # Ctrl-C reaches this process, which then ends the server
+            # `python -c` puts its working folder first on sys.path: run it in the folder
+            # that holds this very softmpc package, so the server imports it (and not, say,
+            # the unbuilt softmpc/ of a clone the user happens to be in).
+            cwd=_PACKAGE_PARENT,
+        )
+        self._finalizer = weakref.finalize(self, _stop_process, self.process, log)
+        try:
+            urls = _read_urls(self.process, log, _SERVER_START_TIMEOUT)
+            self.url: str = urls["web_url"]
+            self._connection = _Connection(urls["zmq_url"], _REQUEST_TIMEOUT)
+            self._vis = meshcat.Visualizer(window=self._connection)
+            self._scene.draw(self._vis)
+            self._scene.frame(self._vis, self._scene.workspace_points())
+            self.show(np.zeros(arm.n_segments))
+        except BaseException:
+            self.close()
+            raise
+
+    def __enter__(self) -> LiveViewer:
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.close()
+
+    @property
+    def closed(self) -> bool:
+        """True once :meth:`close` has ended the server."""
+        return self.process is None
+
+    def _require_open(self) -> Any:
+        if self.closed:
+            raise SoftMPCError("the LiveViewer is closed")
+        return self._vis
+
+    def show(self, q: npt.ArrayLike, q_ref: npt.ArrayLike | None = None) -> None:
+        """Draw the arm at bending angles q, and the reference ghost at q_ref if given.
+
+        Args:
+            q: bending angles, shape (n,), [rad].
+            q_ref: reference bending angles, shape (n,), [rad], or None to hide the ghost.
+        """
+        vis = self._require_open()
+        n = self._scene.arm.n_segments
+        qv = as_vector(q, "q", n)
+        qr = None if q_ref is None else as_vector(q_ref, "q_ref", n)
+        for path, pose in self._scene.poses(qv, qr):
+            vis[path].set_transform(pose)
+        self._scene.set_visible_reference(vis, qr is not None)
+
+    def play(self, result: Any, speed: float = 1.0, loop: bool = False) -> None:
+        """Play ``result`` at ``speed`` times real time, :data:`LIVE_FPS` frames a second.
+
+        Returns when the motion has played once (``loop=False``), or when :meth:`stop` is
+        called from another thread. Ctrl-C raises KeyboardInterrupt out of it, also in a
+        process that started with SIGINT ignored (as a shell's background job does); the
+        previous SIGINT handler is back when it returns.
+
+        Args:
+            result: a SimulationResult or any object with ``t``, ``q`` (and ``q_ref``).
+            speed: playback speed, 1 for real time.
+            loop: start over at the end, until stopped.
+        """
+        vis = self._require_open()
+        rate = positive(speed, "speed")
+        trajectory = ReplayTrajectory.from_result(result, self._scene.arm)
+        self._scene.draw_traces(vis, trajectory.q, trajectory.q_ref)
+        self._stop.clear()
+        with _ctrl_c_raises():
+            while True:
+                self._play_once(trajectory, rate)
+                if not loop or self._stop.is_set():
+                    return
+
+    def _play_once(self, trajectory: ReplayTrajectory, rate: float) -> None:
+        """Show, about LIVE_FPS times a second, the sample due at the current time."""
+        t, q, q_ref = trajectory.t - trajectory.t[0], trajectory.q, trajectory.q_ref
+        start = time.monotonic()
+        while not self._stop.is_set():
+            frame_start = time.monotonic()
+            elapsed = (frame_start - start) * rate
+            if elapsed >= t[-1]:
+                break
+            k = int(np.searchsorted(t, elapsed, side="right")) - 1
+            self.show(q[k], None if q_ref is None else q_ref[k])
+            self._stop.wait(max(0.0, frame_start + 1.0 / LIVE_FPS - time.monotonic()))
+        if not self._stop.is_set():
+            self.show(q[-1], None if q_ref is None else q_ref[-1])
+
+    def stop(self) -> None:
+        """Make a running :meth:`play` return (safe to call from another thread)."""
+        self._stop.set()
+
+    def close(self) -> None:
+        """End the server process and wait for it; idempotent."""
+        self._stop.set()
+        if self._connection is not None:
+            self._connection.close()
+            self._connection = None
+        if self.process is not None:
+            self.process = None
+            self._finalizer()
+
+
+@contextlib.contextmanager
+def _ctrl_c_raises() -> Iterator[None]:
+    """Within the block, Ctrl-C (SIGINT) raises KeyboardInterrupt; the handler is put back after.
+
+    Python raises KeyboardInterrupt only while SIGINT's handler is its own. A process can
+    start with SIGINT ignored (a POSIX shell starts a background job ``cmd &`` so, when it
+    has no job control, and Python keeps it) or earlier code may have set it to be ignored
+    or to the system default: a looping :meth:`LiveViewer.play` would then never end on
+    Ctrl-C, or the process would die without ending its server. So for these two
+    dispositions Python's handler is installed for the block and the previous one restored
+    on leaving it, whatever happens inside. A handler installed from Python (someone's own
+    choice of what Ctrl-C means) is left alone, and so is everything outside the main
+    thread, where handlers cannot be set (:meth:`LiveViewer.stop` ends a play from there).
+    """
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.getsignal(signal.SIGINT)
+    if previous not in (signal.SIG_IGN, signal.SIG_DFL):
+        yield
+        return
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
+def _check_port(port: int) -> int:
+    if isinstance(port, bool) or not isinstance(port, int | np.integer):
+        raise SoftMPCTypeError(f"port must be an integer, got {type(port).__name__} {port!r}")
+    if not 1 <= int(port) <= 65535:
+        raise InvalidParameterError(f"port must be in [1, 65535], got {port}")
+    return int(port)

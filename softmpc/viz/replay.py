@@ -1,0 +1,227 @@
+"""A run of the arm as one self-contained HTML page that plays offline, with no server.
+
+The scene (:class:`~softmpc.viz.scene.ArmScene`) and the animation are meshcat commands,
+recorded instead of sent, packed with the msgpack packer meshcat uses (umsgpack) and
+embedded in base64 next to meshcat's own JavaScript bundle, inlined: the page loads
+nothing from anywhere and plays the motion in real time, looping.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import os
+from os import PathLike
+from pathlib import Path
+from typing import Any
+
+from softmpc._atomic import staged_file
+from softmpc._validation import positive
+from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.model.arm import SoftArm
+from softmpc.viz._commands import Recorder, pack
+from softmpc.viz.scene import ArmScene
+from softmpc.viz.trajectory import ReplayTrajectory
+
+try:
+    import meshcat
+    import meshcat.animation
+    import meshcat.visualizer
+except ImportError as exc:
+    raise MissingDependencyError(
+        "the meshcat viewer needs the meshcat package: pip install meshcat"
+    ) from exc
+
+__all__ = ["DEFAULT_FPS", "replay_html", "write_replay"]
+
+DEFAULT_FPS = 30.0
+"""Frame rate of a replay [1/s]: a 3 s run is 91 frames, about 1.4 MB of HTML."""
+
+_REPLAY_TEMPLATE = """<!DOCTYPE html>
+<html lang="en">
+<head>
+<meta charset="utf-8">
+<title>{title}</title>
+<style>
+body {{ margin: 0; background: #191970; }}
+#meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
+#softmpc-caption {{ position: absolute; left: 8px; bottom: 8px; color: #fff;
+  font: 13px sans-serif; text-shadow: 0 0 3px #000; pointer-events: none; }}
+</style>
+</head>
+<body>
+<div id="meshcat-pane"></div>
+<div id="softmpc-caption">{caption}</div>
+<script>
+{bundle}
+</script>
+<script type="application/json" id="softmpc-commands">{commands}</script>
+<script>
+(function () {{
+  "use strict";
+  var viewer = new MeshCat.Viewer(document.getElementById("meshcat-pane"));
+  var commands = JSON.parse(document.getElementById("softmpc-commands").textContent);
+  commands.forEach(function (encoded) {{
+    var text = atob(encoded);
+    var bytes = new Uint8Array(text.length);
+    for (var i = 0; i < text.length; i++) {{ bytes[i] = text.charCodeAt(i); }}
+    viewer.handle_command_bytearray(bytes);
+  }});
+  var caption = document.getElementById("softmpc-caption");
+  var base = caption.textContent;
+  function tick() {{
+    caption.textContent = base + "  |  t = " + viewer.animator.time.toFixed(2) + " s";
+    requestAnimationFrame(tick);
+  }}
+  requestAnimationFrame(tick);
+  window.softmpcViewer = viewer;
+}})();
+</script>
+</body>
+</html>
+"""
+
+
+def _replay_commands(
+    trajectory: ReplayTrajectory, scene: ArmScene, fps: float
+) -> tuple[list[Any], int]:
+    """The meshcat commands of a replay (scene, first pose, looping animation), and m frames."""
+    times, q, q_ref = trajectory.resampled(fps)
+    recorder = Recorder()
+    vis = meshcat.Visualizer(window=recorder)
+    scene.draw(vis)
+    scene.frame(vis, scene.motion_points(q, q_ref))
+    scene.draw_traces(vis, trajectory.q, trajectory.q_ref)
+    first_ref = None if q_ref is None else q_ref[0]
+    for path, pose in scene.poses(q[0], first_ref):
+        vis[path].set_transform(pose)
+    # Key times are frame numbers; the clip's fps is the true frame rate, so the clip lasts
+    # exactly the result's duration and plays in real time.
+    frame_rate = (times.shape[0] - 1) / trajectory.duration
+    animation = meshcat.animation.Animation(default_framerate=frame_rate)
+    for k in range(times.shape[0]):
+        frame = animation.at_frame(vis, k)
+        for path, pose in scene.poses(q[k], None if q_ref is None else q_ref[k]):
+            frame[path].set_transform(pose)
+    # repetitions=inf with three.js's LoopRepeat: loops until the page is closed.
+    vis.set_animation(animation, play=True, repetitions=math.inf)
+    return recorder.commands, times.shape[0]
+
+
+def _bundle_js() -> str:
+    """meshcat's JavaScript viewer bundle, as shipped inside the meshcat package."""
+    path = Path(meshcat.__file__).parent / "viewer" / "dist" / "main.min.js"
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise MissingDependencyError(
+            f"meshcat's viewer bundle {path} is missing; reinstall it: pip install meshcat"
+        ) from exc
+    # Inline, "</script" would end the script element; it can only occur inside a string
+    # literal of the bundle, where "<\/script" means the same.
+    return text.replace("</script", "<\\/script")
+
+
+def _check_fps(fps: float) -> float:
+    return positive(fps, "fps", "1/s")
+
+
+def replay_html(
+    result: Any,
+    arm: SoftArm,
+    *,
+    fps: float = DEFAULT_FPS,
+    show_reference: bool = True,
+    show_trace: bool = True,
+    show_rigid: bool = False,
+) -> str:
+    """One self-contained HTML page that plays ``result`` in real time, looping, offline.
+
+    The page holds meshcat's JavaScript bundle and the scene and animation as base64
+    msgpack meshcat commands (``<script id="softmpc-commands">``, a JSON list); it loads
+    nothing from anywhere and needs no server. About 0.85 MB is the bundle; the animation
+    adds about 0.14 MB per second of motion at 30 fps for the two-segment arm.
+
+    Args:
+        result: a :class:`~softmpc.sim.result.SimulationResult` (or any object with ``t``
+            (N+1,) [s], ``q`` (N+1, n) [rad] and optionally ``q_ref`` (N+1, n) [rad]).
+        arm: the arm that was simulated; all drawn sizes come from it.
+        fps: frames per second of the animation [1/s] (the motion is interpolated).
+        show_reference: draw ``q_ref`` as a translucent ghost (if the result has one).
+        show_trace: draw the whole path of the tip (and of the reference tip).
+        show_rigid: also draw the rigid RPPR equivalent (Pinocchio's MeshcatVisualizer).
+
+    Returns:
+        The HTML document.
+
+    Raises:
+        MissingDependencyError: meshcat is not installed.
+        SoftMPCTypeError, ShapeError, InvalidParameterError: a bad result or argument.
+    """
+    fps = _check_fps(fps)
+    scene = ArmScene(
+        arm, show_reference=show_reference, show_trace=show_trace, show_rigid=show_rigid
+    )
+    trajectory = ReplayTrajectory.from_result(result, arm)
+    commands, frames = _replay_commands(trajectory, scene, fps)
+    encoded = [base64.b64encode(pack(c)).decode("ascii") for c in commands]
+    caption = (
+        f"softmpc replay: {arm.n_segments}-segment arm, {trajectory.duration:.2f} s, "
+        f"{frames} frames, looping"
+    )
+    return _REPLAY_TEMPLATE.format(
+        title="softmpc replay",
+        caption=caption,
+        bundle=_bundle_js(),
+        commands=json.dumps(encoded),
+    )
+
+
+def write_replay(
+    result: Any,
+    arm: SoftArm,
+    path: str | PathLike[str],
+    *,
+    fps: float = DEFAULT_FPS,
+    show_reference: bool = True,
+    show_trace: bool = True,
+    show_rigid: bool = False,
+) -> Path:
+    """Write :func:`replay_html` of ``result`` to ``path`` atomically.
+
+    The page is written to a temporary file in the same folder and moved over ``path``
+    (os.replace, by :func:`softmpc._atomic.staged_file`) only once complete and synced, so
+    an existing file is replaced whole or not at all.
+
+    Args:
+        result, arm, fps, show_reference, show_trace, show_rigid: as :func:`replay_html`.
+        path: the HTML file to write (its folder is created if missing).
+
+    Returns:
+        The path written.
+
+    Raises:
+        InvalidParameterError: ``path`` cannot be written.
+        And everything :func:`replay_html` raises (before anything is written).
+    """
+    html = replay_html(
+        result,
+        arm,
+        fps=fps,
+        show_reference=show_reference,
+        show_trace=show_trace,
+        show_rigid=show_rigid,
+    )
+    target = Path(path)
+    with staged_file(target) as tmp:
+        try:
+            with tmp.open("w", encoding="utf-8") as handle:
+                handle.write(html)
+                handle.flush()
+                os.fsync(handle.fileno())
+        except OSError as exc:
+            raise InvalidParameterError(
+                f"cannot write replay {target}: {exc.strerror or exc}"
+            ) from exc
+    return target

@@ -1,0 +1,335 @@
+"""The meshcat scene of a soft arm: what is drawn, where, and how it is framed.
+
+What is drawn (every size comes from the :class:`~softmpc.model.arm.SoftArm`, the one
+source of truth for the geometry):
+
+- the soft arm itself: each segment as its constant-curvature arc, a chain of short
+  cylinders of the segment's radius laid along :func:`~softmpc.model.kinematics.arc_points`
+  (not the RPPR links), in a saturated orange (:data:`ARM_COLOR`);
+- the segment boundaries (base, joints between segments, tip) as dark collars at
+  :func:`~softmpc.model.kinematics.segment_frames`;
+- the reference shape ``q_ref`` as a translucent ghost of the same geometry;
+- the tip's trace: the whole path of the tip (and of the reference tip) as lines;
+- optionally (``show_rigid=True``) the rigid RPPR equivalent from
+  :func:`~softmpc.model.urdf.build_urdf`, loaded and placed by
+  ``pinocchio.visualize.MeshcatVisualizer``, drawn just in front of the arc.
+
+The arm lives in the x-y plane with y up; meshcat's world is z-up, so the whole scene
+hangs under the node ``/softmpc`` whose transform turns arm-y into meshcat-z and puts the
+middle of the motion at meshcat's origin, where the orbit camera looks.
+
+An :class:`ArmScene` only issues meshcat commands into a ``meshcat.Visualizer``; the
+replay (:mod:`softmpc.viz.replay`) records them into a page, the live viewer
+(:mod:`softmpc.viz.live`) sends them to its server.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import numpy as np
+
+from softmpc.errors import MissingDependencyError, SoftMPCTypeError
+from softmpc.model.arm import SoftArm
+from softmpc.model.kinematics import arc_points, segment_frames, tip_position
+from softmpc.model.mapping import CurvatureMapping
+from softmpc.model.urdf import build_urdf
+from softmpc.viz._commands import Recorder
+
+try:
+    import meshcat.commands
+    import meshcat.geometry as mg
+    import meshcat.visualizer
+except ImportError as exc:
+    raise MissingDependencyError(
+        "the meshcat viewer needs the meshcat package: pip install meshcat"
+    ) from exc
+
+__all__ = [
+    "ARM_COLOR",
+    "BASE_COLOR",
+    "BOUNDARY_COLOR",
+    "GHOST_COLOR",
+    "GHOST_OPACITY",
+    "PIECES_PER_SEGMENT",
+    "RIGID_RGBA",
+    "TRACE_COLOR",
+    "ArmScene",
+]
+
+PIECES_PER_SEGMENT = 12
+"""Cylinders per segment along its arc: at most q/12 of bend between two pieces."""
+
+ARM_COLOR = 0xFF7A00
+"""The soft arm's colour (saturated orange, RGB 255/122/0): distinct from meshcat's blue sky."""
+
+GHOST_COLOR = 0x9ADCFF
+"""The reference ghost's colour (pale blue), drawn with :data:`GHOST_OPACITY`."""
+
+GHOST_OPACITY = 0.3
+BOUNDARY_COLOR = 0x262626
+"""Segment boundary collars (near black)."""
+
+TRACE_COLOR = 0xFFF04D
+"""The tip's path (yellow); the reference tip's path uses :data:`GHOST_COLOR`."""
+
+RIGID_RGBA = (0.22, 0.30, 0.85, 1.0)
+"""The rigid RPPR equivalent (blue), so it stands out in front of the orange arc."""
+
+BASE_COLOR = 0x4A4A4A
+
+_GHOST_SCALE = 1.2  # the ghost is a little wider than the arm, so it envelops it when they agree
+_CAMERA_FOV = 75.0  # [deg] vertical field of view of meshcat's default camera
+_CAMERA_ELEVATION = 0.15  # camera height over the arm's plane, per unit of distance
+_FRAMING_MARGIN = 1.25  # the view is this much larger than the motion's bounding box
+_MAX_TRACE_POINTS = 600  # the tip path is decimated to at most this many vertices
+
+
+def _planar_to_4x4(frames: np.ndarray) -> np.ndarray:
+    """Planar homogeneous transforms (k, 3, 3) as spatial ones (k, 4, 4) about z."""
+    out = np.zeros((frames.shape[0], 4, 4))
+    out[:, :2, :2] = frames[:, :2, :2]
+    out[:, :2, 3] = frames[:, :2, 2]
+    out[:, 2, 2] = 1.0
+    out[:, 3, 3] = 1.0
+    return out
+
+
+def _rx90() -> np.ndarray:
+    """Rotation by +90° about x: arm-y (up in the arm's plane) becomes meshcat-z."""
+    return np.array(
+        [[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, -1.0, 0.0], [0.0, 1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0]]
+    )
+
+
+class ArmScene:
+    """The meshcat scene of one arm: its objects, their poses for a q, traces and framing.
+
+    Args:
+        arm: the arm to draw; every size comes from it.
+        show_reference: draw the reference as a translucent ghost.
+        show_trace: draw the tip's path (:meth:`draw_traces`).
+        show_rigid: also draw the rigid RPPR equivalent (Pinocchio's MeshcatVisualizer).
+        pieces_per_segment: cylinders along each segment's arc.
+
+    Raises:
+        SoftMPCTypeError: ``arm`` is not a SoftArm.
+    """
+
+    ROOT = "/softmpc"
+    """Every node of the scene hangs under this meshcat path."""
+
+    def __init__(
+        self,
+        arm: SoftArm,
+        *,
+        show_reference: bool,
+        show_trace: bool,
+        show_rigid: bool,
+        pieces_per_segment: int = PIECES_PER_SEGMENT,
+    ) -> None:
+        if not isinstance(arm, SoftArm):
+            raise SoftMPCTypeError(f"arm must be a SoftArm, got {type(arm).__name__}")
+        self.arm = arm
+        self.show_reference = bool(show_reference)
+        self.show_trace = bool(show_trace)
+        self.show_rigid = bool(show_rigid)
+        self.pieces = pieces_per_segment
+        self.radii = np.array([seg.radius for seg in arm.segments])
+        self._rigid: Any = None
+        self._rigid_setup: list[Any] = []
+        self._rigid_window = Recorder()
+        self._mapping = CurvatureMapping(arm.lengths)
+
+    # Paths of the nodes (absolute meshcat paths).
+    def _chain(self, name: str) -> str:
+        return f"{self.ROOT}/{name}"
+
+    def piece_paths(self, chain: str) -> list[str]:
+        """Paths of the cylinders of ``chain`` ("arm" or "reference"), base to tip."""
+        n = self.arm.n_segments * self.pieces
+        return [f"{self._chain(chain)}/piece{j:03d}" for j in range(n)]
+
+    def boundary_paths(self, chain: str) -> list[str]:
+        """Paths of the collars of ``chain``: base, joints between segments, tip."""
+        return [f"{self._chain(chain)}/boundary{i}" for i in range(self.arm.n_segments + 1)]
+
+    # Geometry.
+    def _draw_chain(self, vis: Any, chain: str, material_for: Callable[..., Any]) -> None:
+        for j, path in enumerate(self.piece_paths(chain)):
+            i = j // self.pieces
+            seg = self.arm.segments[i]
+            # A piece is as long as its sub-arc, a little longer than its chord, so the
+            # pieces overlap on the inside of the bend and leave no gap on the outside.
+            radius = seg.radius * (_GHOST_SCALE if chain == "reference" else 1.0)
+            vis[path].set_object(mg.Cylinder(seg.length / self.pieces, radius), material_for())
+        for i, path in enumerate(self.boundary_paths(chain)):
+            # Boundary i joins segments i-1 and i: a collar around the wider of the two.
+            r = float(np.max(self.radii[max(i - 1, 0) : i + 1]))
+            vis[path].set_object(mg.Cylinder(0.3 * r, 1.3 * r), material_for(boundary=True))
+
+    def draw(self, vis: Any) -> None:
+        """Send the static scene: the chains' objects, the base mount, the rigid model.
+
+        Args:
+            vis: the ``meshcat.Visualizer`` to draw into.
+        """
+
+        def arm_material(boundary: bool = False) -> Any:
+            return mg.MeshPhongMaterial(color=BOUNDARY_COLOR if boundary else ARM_COLOR)
+
+        def ghost_material(boundary: bool = False) -> Any:  # collars as translucent as the rest
+            # Front faces only (side=0, three.js FrontSide) and no depth writes: each piece
+            # tints what is behind it once, however the translucent pieces are sorted.
+            return mg.MeshPhongMaterial(
+                color=GHOST_COLOR, opacity=GHOST_OPACITY, depthWrite=False, side=0
+            )
+
+        # meshcat's floor grid and axes sit at the world origin, which the framing moves to
+        # the middle of the motion: they would cut through the arm, so they start hidden.
+        vis["/Grid"].set_property("visible", False)
+        vis["/Axes"].set_property("visible", False)
+        self._draw_chain(vis, "arm", arm_material)
+        if self.show_reference:
+            self._draw_chain(vis, "reference", ghost_material)
+        r_base = float(self.radii[0])
+        mount = np.eye(4)
+        mount[1, 3] = -0.3 * r_base  # a short disc just below the base, along -y
+        vis[self._chain("base")].set_object(
+            mg.Cylinder(0.6 * r_base, 1.8 * r_base), mg.MeshPhongMaterial(color=BASE_COLOR)
+        )
+        vis[self._chain("base")].set_transform(mount)
+        if self.show_rigid:
+            self._draw_rigid(vis)
+
+    def _rigid_visualizer(self) -> Any:
+        """Pinocchio's MeshcatVisualizer of the arm's URDF, drawing into a recorder."""
+        if self._rigid is None:
+            try:
+                import pinocchio as pin
+                from pinocchio.visualize import MeshcatVisualizer
+            except ImportError as exc:  # pragma: no cover - pin is a hard dependency
+                raise MissingDependencyError(
+                    "show_rigid needs Pinocchio's meshcat visualizer: pip install pin"
+                ) from exc
+            urdf = build_urdf(self.arm)
+            model = pin.buildModelFromXML(urdf)
+            visual = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL)
+            viz = MeshcatVisualizer(model, None, visual)
+            recorder_vis = meshcat.Visualizer(window=self._rigid_window)[self._chain("rigid")]
+            viz.initViewer(viewer=recorder_vis)
+            viz.loadViewerModel(rootNodeName="rppr", visual_color=list(RIGID_RGBA))
+            self._rigid_setup = list(self._rigid_window.commands)
+            self._rigid_window.commands.clear()
+            self._rigid = viz
+        return self._rigid
+
+    def _draw_rigid(self, vis: Any) -> None:
+        self._rigid_visualizer()
+        for command in self._rigid_setup:
+            vis.window.send(command)
+        # In front of the arc (towards the camera, arm +z), so the links are not hidden in
+        # the tube they stand for.
+        offset = np.eye(4)
+        offset[2, 3] = 2.0 * float(np.max(self.radii))
+        vis[self._chain("rigid")].set_transform(offset)
+
+    # Poses.
+    def _chain_poses(self, chain: str, q: np.ndarray) -> Iterator[tuple[str, np.ndarray]]:
+        points = arc_points(q, self.arm, self.pieces)
+        chord = points[1:] - points[:-1]
+        middle = 0.5 * (points[1:] + points[:-1])
+        # Each cylinder lies along +y in its own frame: turn +y onto the chord.
+        angle = np.arctan2(-chord[:, 0], chord[:, 1])
+        c, s = np.cos(angle), np.sin(angle)
+        for j, path in enumerate(self.piece_paths(chain)):
+            pose = np.eye(4)
+            pose[:2, :2] = [[c[j], -s[j]], [s[j], c[j]]]
+            pose[:2, 3] = middle[j]
+            yield path, pose
+        frames = _planar_to_4x4(segment_frames(q, self.arm))
+        yield from zip(self.boundary_paths(chain), frames, strict=True)
+
+    def _rigid_poses(self, q: np.ndarray) -> Iterator[tuple[str, np.ndarray]]:
+        viz = self._rigid_visualizer()
+        self._rigid_window.commands.clear()
+        viz.display(self._mapping.joint_positions(q))
+        for command in self._rigid_window.commands:
+            if isinstance(command, meshcat.commands.SetTransform):
+                yield command.path.lower(), np.asarray(command.matrix, dtype=float)
+        self._rigid_window.commands.clear()
+
+    def poses(self, q: np.ndarray, q_ref: np.ndarray | None) -> list[tuple[str, np.ndarray]]:
+        """The pose of every moving node for bending angles q (and reference q_ref).
+
+        Args:
+            q: bending angles, shape (n,), [rad].
+            q_ref: reference bending angles, shape (n,), [rad], or None (no ghost).
+
+        Returns:
+            (meshcat path, pose) pairs, each pose a 4x4 homogeneous transform in the
+            arm's frame (translation [m]).
+        """
+        out = list(self._chain_poses("arm", q))
+        if self.show_reference and q_ref is not None:
+            out.extend(self._chain_poses("reference", q_ref))
+        if self.show_rigid:
+            out.extend(self._rigid_poses(q))
+        return out
+
+    def set_visible_reference(self, vis: Any, visible: bool) -> None:
+        """Show or hide the reference ghost (where the scene has one)."""
+        if self.show_reference:
+            vis[self._chain("reference")].set_property("visible", bool(visible))
+
+    # Traces.
+    def draw_traces(self, vis: Any, q: np.ndarray, q_ref: np.ndarray | None) -> None:
+        """The whole path of the tip (and of the reference tip) as lines.
+
+        Args:
+            vis: the ``meshcat.Visualizer`` to draw into.
+            q: bending angles of every sample, shape (N+1, n), [rad].
+            q_ref: reference bending angles, shape (N+1, n), [rad], or None.
+        """
+        if not self.show_trace:
+            return
+        step = max(1, math.ceil(q.shape[0] / _MAX_TRACE_POINTS))
+        lines = [("trace/tip", q, TRACE_COLOR)]
+        if self.show_reference and q_ref is not None:
+            lines.append(("trace/reference", q_ref, GHOST_COLOR))
+        for name, angles, color in lines:
+            rows = np.unique(np.r_[np.arange(0, angles.shape[0], step), angles.shape[0] - 1])
+            tips = np.array([tip_position(angles[k], self.arm) for k in rows])
+            position = np.zeros((3, tips.shape[0]), dtype=np.float32)
+            position[:2] = tips.T
+            vis[self._chain(name)].set_object(
+                mg.Line(mg.PointsGeometry(position), mg.LineBasicMaterial(color=color))
+            )
+
+    # Framing.
+    def frame(self, vis: Any, points: np.ndarray) -> None:
+        """Centre the scene on ``points`` (arm plane, (k, 2) [m]) and back the camera off."""
+        pad = 2.0 * float(np.max(self.radii))
+        low, high = points.min(axis=0) - pad, points.max(axis=0) + pad
+        centre = 0.5 * (low + high)
+        half = 0.5 * float(np.max(high - low)) * _FRAMING_MARGIN
+        distance = half / math.tan(math.radians(_CAMERA_FOV / 2.0))
+        root = _rx90()
+        root[:3, 3] = -(root[:3, :3] @ np.array([centre[0], centre[1], 0.0]))
+        vis[self.ROOT].set_transform(root)
+        # The camera's own frame is three.js's y-up one: (x, height, towards the viewer).
+        vis["/Cameras/default/rotated/<object>"].set_property(
+            "position", [0.0, _CAMERA_ELEVATION * distance, distance]
+        )
+
+    def workspace_points(self) -> np.ndarray:
+        """Corners of the square the arm can reach, for framing before any motion is known."""
+        reach = self.arm.total_length
+        return np.array([[-reach, -0.25 * reach], [reach, reach]])
+
+    def motion_points(self, q: np.ndarray, q_ref: np.ndarray | None) -> np.ndarray:
+        """Backbone points of every frame (actual and reference), for framing a replay."""
+        sets = [q] if q_ref is None or not self.show_reference else [q, q_ref]
+        return np.vstack([arc_points(qk, self.arm, 4) for angles in sets for qk in angles])

@@ -1,0 +1,295 @@
+"""The self-contained HTML replay (softmpc.viz.replay): offline, animated, small, atomic.
+
+The browser test (headless Chromium) is in test_viewer_browser.py.
+"""
+
+from __future__ import annotations
+
+import base64
+import importlib
+import json
+import math
+import os
+import re
+import sys
+import types
+from html.parser import HTMLParser
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+import umsgpack
+from viz_helpers import ARM, make_result
+
+import softmpc.viz
+from softmpc.errors import InvalidParameterError, MissingDependencyError, SoftMPCTypeError
+from softmpc.model.kinematics import segment_frames, tip_position
+from softmpc.viz.replay import DEFAULT_FPS, replay_html, write_replay
+from softmpc.viz.scene import PIECES_PER_SEGMENT
+
+MAX_REPLAY_BYTES = 5 * 1024 * 1024
+
+
+# --- helpers ---------------------------------------------------------------------------
+
+
+def embedded_commands(html: str) -> list[dict[str, Any]]:
+    """The meshcat commands a replay page feeds its viewer, decoded."""
+    match = re.search(
+        r'<script type="application/json" id="softmpc-commands">(.*?)</script>', html, re.S
+    )
+    assert match is not None, "the replay has no embedded command list"
+    return [umsgpack.unpackb(base64.b64decode(c)) for c in json.loads(match.group(1))]
+
+
+def animation_of(commands: list[dict[str, Any]]) -> dict[str, Any]:
+    found = [c for c in commands if c["type"] == "set_animation"]
+    assert len(found) == 1, f"expected one set_animation command, got {len(found)}"
+    return found[0]
+
+
+def clips_by_path(animation: dict[str, Any]) -> dict[str, dict[str, Any]]:
+    return {a["path"]: a["clip"] for a in animation["animations"]}
+
+
+def track(clip: dict[str, Any], name: str) -> list[dict[str, Any]]:
+    (found,) = [t for t in clip["tracks"] if t["name"] == name]
+    return found["keys"]
+
+
+class ReferenceCollector(HTMLParser):
+    """Every attribute and every piece of style text of an HTML document."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.attributes: list[tuple[str, str, str]] = []
+        self.styles: list[str] = []
+        self.scripts_with_src = 0
+        self._in_style = False
+
+    def handle_starttag(self, tag: str, attrs: list[tuple[str, str | None]]) -> None:
+        for name, value in attrs:
+            self.attributes.append((tag, name, value or ""))
+            if name == "style":
+                self.styles.append(value or "")
+        if tag == "script" and any(name == "src" for name, _ in attrs):
+            self.scripts_with_src += 1
+        self._in_style = tag == "style"
+
+    def handle_endtag(self, tag: str) -> None:
+        self._in_style = False
+
+    def handle_data(self, data: str) -> None:
+        if self._in_style:
+            self.styles.append(data)
+
+
+@pytest.fixture(scope="module")
+def result() -> Any:
+    return make_result()
+
+
+@pytest.fixture(scope="module")
+def replay(result: Any) -> str:
+    return replay_html(result, ARM)
+
+
+# --- the page: self-contained, animated, small --------------------------------------------
+
+
+def test_replay_is_self_contained(replay: str) -> None:
+    collector = ReferenceCollector()
+    collector.feed(replay)
+    collector.close()
+    assert collector.scripts_with_src == 0
+    external = re.compile(r"^\s*(https?:|//)", re.I)
+    linking = {"src", "href", "action", "data", "poster", "srcset", "xlink:href"}
+    assert [
+        (tag, name, value)
+        for tag, name, value in collector.attributes
+        if name in linking and external.match(value)
+    ] == []
+    assert "<link" not in replay.lower()
+    for style in collector.styles:
+        assert not re.search(r"url\(\s*['\"]?\s*(https?:|//)", style, re.I), style
+        assert "@import" not in style
+    # The only absolute URLs anywhere (meshcat's bundle included) are XML namespace names,
+    # which browsers never fetch.
+    urls = set(re.findall(r"https?://[^\s\"'<>)]+", replay))
+    assert urls <= {"http://www.w3.org/1999/xhtml", "http://www.w3.org/2000/svg"}, urls
+    # meshcat's bundle is inlined.
+    assert "MeshCat.Viewer" in replay
+    assert "handle_command_bytearray" in replay
+
+
+def test_replay_animation_has_every_frame_and_loops(replay: str, result: Any) -> None:
+    fps = DEFAULT_FPS
+    frames = math.ceil(3.0 * fps) + 1  # 91: both ends of [0, 3] s
+    animation = animation_of(embedded_commands(replay))
+    assert animation["options"]["play"] is True
+    assert animation["options"]["repetitions"] == math.inf
+    clips = clips_by_path(animation)
+    n = ARM.n_segments
+    moving = n * PIECES_PER_SEGMENT + n + 1  # arc pieces and boundaries, per chain
+    assert sum(p.startswith("/softmpc/arm/") for p in clips) == moving
+    assert sum(p.startswith("/softmpc/reference/") for p in clips) == moving
+    assert len(clips) == 2 * moving
+    for clip in clips.values():
+        assert {t["name"] for t in clip["tracks"]} == {".position", ".quaternion"}
+        keys = track(clip, ".position")
+        assert [k["time"] for k in keys] == list(range(frames))
+        # Real time: the last key is at 3 s.
+        np.testing.assert_allclose(keys[-1]["time"] / clip["fps"], 3.0, rtol=1e-12)
+    # The tip boundary follows the arm's tip, the reference tip the reference's.
+    tip_keys = track(clips[f"/softmpc/arm/boundary{n}"], ".position")
+    ref_keys = track(clips[f"/softmpc/reference/boundary{n}"], ".position")
+    times = np.linspace(0.0, 3.0, frames)
+    for k in (0, 30, frames - 1):
+        q_k = [np.interp(times[k], result.t, result.q[:, i]) for i in range(n)]
+        q_ref_k = [np.interp(times[k], result.t, result.q_ref[:, i]) for i in range(n)]
+        np.testing.assert_allclose(tip_keys[k]["value"][:2], tip_position(q_k, ARM), atol=1e-7)
+        np.testing.assert_allclose(ref_keys[k]["value"][:2], tip_position(q_ref_k, ARM), atol=1e-7)
+    # The tip collar turns with the tip tangent: clockwise by the sum of the angles.
+    quat = track(clips[f"/softmpc/arm/boundary{n}"], ".quaternion")[-1]["value"]
+    total = float(np.sum(result.q[-1]))
+    np.testing.assert_allclose(
+        quat, [0.0, 0.0, -math.sin(total / 2), math.cos(total / 2)], atol=1e-6
+    )
+
+
+def test_replay_first_pose_is_set_before_playing(replay: str, result: Any) -> None:
+    commands = embedded_commands(replay)
+    transforms = {c["path"]: c["matrix"] for c in commands if c["type"] == "set_transform"}
+    n = ARM.n_segments
+    for i, frame in enumerate(segment_frames(result.q[0], ARM)):
+        matrix = np.array(transforms[f"/softmpc/arm/boundary{i}"]).reshape(4, 4).T
+        np.testing.assert_allclose(matrix[:2, 3], frame[:2, 2], atol=1e-7)
+    assert f"/softmpc/arm/boundary{n}" in transforms
+    # The set_animation command comes after every object it animates.
+    order = [c["type"] for c in commands]
+    assert order.index("set_animation") == len(order) - 1
+
+
+def test_replay_size_within_5_mb_for_3_s(replay: str) -> None:
+    size = len(replay.encode("utf-8"))  # 3 s at the default 30 fps: about 1.4 MB
+    assert size < MAX_REPLAY_BYTES, f"{size} bytes"
+    clip = next(iter(clips_by_path(animation_of(embedded_commands(replay))).values()))
+    assert len(track(clip, ".position")) == math.ceil(3.0 * DEFAULT_FPS) + 1
+
+
+def test_replay_options_drop_what_they_say(result: Any) -> None:
+    html = replay_html(result, ARM, show_reference=False, show_trace=False, fps=5.0)
+    paths = {c["path"] for c in embedded_commands(html)}
+    assert not any(p.startswith("/softmpc/reference") for p in paths)
+    assert not any(p.startswith("/softmpc/trace") for p in paths)
+    # A result without a reference: no ghost is animated.
+    bare = types.SimpleNamespace(t=result.t, q=result.q)
+    clips = clips_by_path(animation_of(embedded_commands(replay_html(bare, ARM, fps=5.0))))
+    assert clips
+    assert not any(p.startswith("/softmpc/reference") for p in clips)
+
+
+def test_replay_rigid_equivalent_through_pinocchio(result: Any) -> None:
+    html = replay_html(result, ARM, show_rigid=True, fps=10.0)
+    commands = embedded_commands(html)
+    clips = clips_by_path(animation_of(commands))
+    q_end = result.q[-1]
+    frames = segment_frames(q_end, ARM)[:, :2, 2]
+    # The point-mass spheres of the URDF sit at the chord midpoints of the arcs.
+    for i in range(ARM.n_segments):
+        path = f"/softmpc/rigid/rppr/visuals/seg{i}_mass_0"
+        value = track(clips[path], ".position")[-1]["value"]
+        np.testing.assert_allclose(value[:2], 0.5 * (frames[i] + frames[i + 1]), atol=1e-6)
+    spheres = [
+        c
+        for c in commands
+        if c["type"] == "set_object" and c["path"].startswith("/softmpc/rigid/rppr/visuals/seg")
+    ]
+    assert len(spheres) == 3 * ARM.n_segments  # two chord rods and a mass per segment
+
+
+def test_replay_rejects_bad_input() -> None:
+    # The result is checked by ReplayTrajectory (test_trajectory.py), before anything else.
+    good = make_result(duration=0.1)
+    with pytest.raises(SoftMPCTypeError, match="result must have attribute 'q'"):
+        replay_html(types.SimpleNamespace(t=good.t), ARM)
+    with pytest.raises(InvalidParameterError, match=r"fps must be > 0 \[1/s\], got -1.0"):
+        replay_html(good, ARM, fps=-1.0)
+    with pytest.raises(SoftMPCTypeError, match="arm must be a SoftArm"):
+        replay_html(good, "paper")
+
+
+@pytest.mark.parametrize("module", ["softmpc.viz.scene", "softmpc.viz.replay", "softmpc.viz.live"])
+def test_missing_meshcat_says_how_to_install(monkeypatch: pytest.MonkeyPatch, module: str) -> None:
+    monkeypatch.setitem(sys.modules, "meshcat", None)
+    for name in [m for m in sys.modules if m.startswith("softmpc.viz.")]:
+        # Imported anew here; the modules and the package's attributes are put back after.
+        monkeypatch.delitem(sys.modules, name)
+        short = name.rpartition(".")[2]
+        monkeypatch.setattr(softmpc.viz, short, getattr(softmpc.viz, short))
+    with pytest.raises(MissingDependencyError, match="pip install meshcat"):
+        importlib.import_module(module)
+
+
+# --- atomic write ---------------------------------------------------------------------------
+
+
+def test_write_replay_writes_the_page(tmp_path: Path, result: Any, replay: str) -> None:
+    path = write_replay(result, ARM, tmp_path / "sub" / "replay.html")
+    assert path == tmp_path / "sub" / "replay.html"
+    written = path.read_text(encoding="utf-8")
+    # Same page as replay_html, up to meshcat's random object uuids.
+    uuid = re.compile(rb"[0-9a-f]{8}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{4}-[0-9a-f]{12}")
+    assert len(written) == len(replay)
+    written_cmds = embedded_commands(written)
+    replay_cmds = embedded_commands(replay)
+    assert [c["type"] for c in written_cmds] == [c["type"] for c in replay_cmds]
+    assert uuid.sub(b"", umsgpack.packb(written_cmds[-1])) == uuid.sub(
+        b"", umsgpack.packb(replay_cmds[-1])
+    )
+    assert sorted(p.name for p in path.parent.iterdir()) == ["replay.html"]
+
+
+def test_write_replay_replaces_only_when_complete(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    target = tmp_path / "replay.html"
+    target.write_text("old replay", encoding="utf-8")
+    real_replace = os.replace
+    seen: list[str] = []
+
+    def checking_replace(src: Any, dst: Any) -> None:
+        # At the moment of the move the new page is complete and the old one untouched.
+        seen.append(Path(dst).read_text(encoding="utf-8"))
+        assert Path(src).read_text(encoding="utf-8").rstrip().endswith("</html>")
+        real_replace(src, dst)
+
+    monkeypatch.setattr(os, "replace", checking_replace)
+    write_replay(make_result(duration=0.1), ARM, target, fps=10.0)
+    assert seen == ["old replay"]
+    assert target.read_text(encoding="utf-8").rstrip().endswith("</html>")
+
+
+def test_write_replay_failure_midway_keeps_the_old_file(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    target = tmp_path / "replay.html"
+    target.write_text("old replay", encoding="utf-8")
+
+    def disk_full(fd: int) -> None:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr(os, "fsync", disk_full)
+    with pytest.raises(InvalidParameterError, match=r"cannot write replay .*No space left"):
+        write_replay(make_result(duration=0.1), ARM, target, fps=10.0)
+    assert target.read_text(encoding="utf-8") == "old replay"
+    assert [p.name for p in tmp_path.iterdir()] == ["replay.html"]  # no partial file left
+
+
+def test_write_replay_bad_result_writes_nothing(tmp_path: Path) -> None:
+    target = tmp_path / "replay.html"
+    with pytest.raises(SoftMPCTypeError):
+        write_replay(object(), ARM, target)
+    assert not target.exists()
+    assert list(tmp_path.iterdir()) == []
