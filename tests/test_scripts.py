@@ -18,6 +18,8 @@ ROOT = Path(__file__).resolve().parent.parent
 SCRIPTS = ROOT / "scripts"
 MODELS = ROOT / "models"
 TIMEOUT = 300  # [s] generous: the machine may be shared; each script takes seconds
+# Above the suite's 120 s: the script's own timeout ends it first (subprocess.run kills it).
+pytestmark = pytest.mark.timeout(TIMEOUT + 60)
 
 
 def _run(name: str, *args: str) -> str:

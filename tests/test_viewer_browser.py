@@ -65,7 +65,9 @@ def chromium_screenshot(
         start_new_session=True,  # its own process group, so all its helpers can be ended
     )
     try:
-        output, _ = process.communicate(timeout=120)
+        # Well within the suite's per-test timeout, so that the group is killed below even
+        # when chromium hangs (a run ended by the timeout would leave it running).
+        output, _ = process.communicate(timeout=60)
     finally:
         with contextlib.suppress(ProcessLookupError):
             os.killpg(process.pid, signal.SIGKILL)
