@@ -229,7 +229,7 @@ def test_live_play_keeps_a_handler_installed_from_python(live: Any, sigint_handl
     assert signal.getsignal(signal.SIGINT) is handler
 
 
-def test_live_command_started_with_sigint_ignored_ends_on_ctrl_c() -> None:
+def test_live_command_started_with_sigint_ignored_ends_on_ctrl_c(tmp_path: Path) -> None:
     """``softmpc view --loop`` as a shell's background job: SIGINT ignored from the start.
 
     ``trap "" INT`` makes sh ignore SIGINT, and a signal ignored stays ignored across exec,
@@ -252,7 +252,12 @@ def test_live_command_started_with_sigint_ignored_ends_on_ctrl_c() -> None:
         "--loop",
     ]
     process = subprocess.Popen(
-        command, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.PIPE
+        command,
+        stdin=subprocess.DEVNULL,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        # `python -m` puts its working folder first on sys.path: not a clone's softmpc/.
+        cwd=tmp_path,
     )
     try:
         assert process.stdout is not None
