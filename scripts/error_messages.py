@@ -329,6 +329,19 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule(
         "simulate",
+        "mass matrix well conditioned",
+        lambda _: _simulate(
+            plant=softmpc.CurvatureDynamics(
+                softmpc.SoftArm(
+                    segments=(softmpc.Segment(0.01, 0.002, 0.05, 0.001),) * 40
+                )
+            ),
+            controller=FixedOutput(np.zeros(40)),
+            reference=softmpc.constant(np.zeros(40)),
+        ),
+    ),
+    Rule(
+        "simulate",
         "estimated wall time within max_wall_time",
         lambda _: _simulate(t_final=1e4, max_wall_time=1.0),
     ),

@@ -15,6 +15,7 @@ __all__ = [
     "MissingDependencyError",
     "NonFiniteError",
     "OutputExistsError",
+    "RunTooLongError",
     "ShapeError",
     "SimulationDiverged",
     "SoftMPCError",
@@ -74,3 +75,7 @@ class OutputExistsError(SoftMPCError, FileExistsError):
 
 class SoftMPCWarning(UserWarning):
     """A warning softmpc issues on purpose (e.g. running on the NumPy backend)."""
+
+
+class RunTooLongError(SoftMPCError, RuntimeError):
+    """A run would take longer than its wall-time budget (estimated up front or on the way)."""

@@ -24,6 +24,7 @@ from softmpc.errors import (
     InvalidParameterError,
     NonFiniteError,
     OutputExistsError,
+    RunTooLongError,
     ShapeError,
     SimulationDiverged,
     SoftMPCError,
@@ -390,9 +391,17 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         rf"{FLOAT} [KMGT]iB of memory is available; record_every = 1 period\(s\)\. Remedy: a "
         r"shorter t_final, or record every k-th period \(record_every=k, with k >= \d+\)",
     ),
-    ("simulate", "estimated wall time within max_wall_time"): (
+    ("simulate", "mass matrix well conditioned"): (
         InvalidParameterError,
         V,
+        rf"the arm's mass matrix M\(q0\) has condition number {FLOAT}, expected <= 1e\+12: "
+        rf"its lightest mode \(time constant {FLOAT} s\) cannot be integrated in double "
+        r"precision\. Remedy: give the segments rotational inertia \(inertia, \[kg·m²\], in "
+        r"the arm file\) or use fewer, longer segments",
+    ),
+    ("simulate", "estimated wall time within max_wall_time"): (
+        RunTooLongError,
+        RuntimeError,
         rf"the run would take about {FLOAT} (s|min|h|days) of wall time \(more than "
         r"max_wall_time = 1 s\): 10000000 control periods x about 7 evaluations of the "
         rf"plant each \(exprb43\) x {FLOAT} µs per evaluation\. Remedy: .*",

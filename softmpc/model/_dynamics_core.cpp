@@ -420,13 +420,16 @@ class DynamicsCore {
           return {kNotPositiveDefinite, substeps, j};
         }
         y = next_;
-        if (!(all_within(y.head(n_), q_bound) && all_within(y.tail(n_), dq_bound))) {
-          x = y;
-          return {kOutOfRange, substeps, j};
-        }
+        // A substep whose error estimate is too large (NaN included) is refined before its
+        // state is judged: a step too coarse for a stiff plant can throw the state anywhere
+        // without the plant diverging.
         if (!all_within(error_.head(n_), tolerance)) {
           accepted = false;
           break;
+        }
+        if (!(all_within(y.head(n_), q_bound) && all_within(y.tail(n_), dq_bound))) {
+          x = y;
+          return {kOutOfRange, substeps, j};
         }
       }
       if (accepted) {

@@ -12,9 +12,15 @@ from collections.abc import Callable
 
 import numpy as np
 
-from softmpc.errors import InvalidParameterError
+from softmpc.errors import InvalidParameterError, RunTooLongError
 
-__all__ = ["available_memory", "check_memory", "check_wall_time", "time_per_call"]
+__all__ = [
+    "Projection",
+    "available_memory",
+    "check_memory",
+    "check_wall_time",
+    "time_per_call",
+]
 
 MEMORY_FRACTION = 0.5
 """A recording may use at most this fraction of the memory available when the run starts."""
@@ -78,11 +84,11 @@ def check_wall_time(estimate: float, limit: float | None, detail: str) -> None:
     """Refuse a run whose estimated wall time [s] exceeds ``limit`` [s] (None: no limit).
 
     Raises:
-        InvalidParameterError: the estimate is over the limit (with ``detail``: how it was
+        RunTooLongError: the estimate is over the limit (with ``detail``: how it was
             estimated and what would make it cheaper).
     """
     if limit is not None and estimate > limit:
-        raise InvalidParameterError(
+        raise RunTooLongError(
             f"the run would take about {_duration(estimate)} of wall time (more than "
             f"max_wall_time = {_duration(limit)}): {detail}"
         )
@@ -96,3 +102,45 @@ def _duration(seconds: float) -> str:
     if seconds < 2.0 * 86400.0:
         return f"{seconds / 3600.0:.3g} h"
     return f"{seconds / 86400.0:.3g} days"
+
+
+class Projection:
+    """Watches a running loop and stops it once its projected wall time is over the limit.
+
+    The up-front estimate counts the plant's evaluations only; this catches what it cannot
+    see (a slow controller, an integrator refining its steps for a stiff plant).
+
+    Args:
+        total: the number of iterations of the run.
+        limit: the wall-time budget [s] (None: never stop).
+        detail: what to say after the projection (the remedy).
+    """
+
+    CHECK_EVERY = 64
+    """Iterations between two looks at the clock."""
+
+    MIN_ELAPSED = 5.0
+    """No projection before this much wall time [s] (the first periods may be atypical)."""
+
+    def __init__(self, total: int, limit: float | None, detail: str) -> None:
+        self.total, self.limit, self.detail = total, limit, detail
+        self.start = time.perf_counter()
+
+    def check(self, done: int, t: float) -> None:
+        """After ``done`` iterations (simulated time t [s]): raise if over the budget.
+
+        Raises:
+            RunTooLongError: the run so far projects to more than the limit.
+        """
+        if self.limit is None or done % self.CHECK_EVERY:
+            return
+        elapsed = time.perf_counter() - self.start
+        if elapsed < self.MIN_ELAPSED:
+            return
+        projected = elapsed / done * self.total
+        if projected > self.limit:
+            raise RunTooLongError(
+                f"stopped at t = {t:.6g} s after {_duration(elapsed)}: at this rate the run "
+                f"would take about {_duration(projected)} of wall time (more than "
+                f"max_wall_time = {_duration(self.limit)}). {self.detail}"
+            )

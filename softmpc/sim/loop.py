@@ -32,9 +32,10 @@ from softmpc.errors import (
 )
 from softmpc.model.kinematics import tip_positions
 from softmpc.model.plant import Plant, as_plant
-from softmpc.sim.budget import check_memory, check_wall_time, time_per_call
+from softmpc.sim.budget import Projection, check_memory, check_wall_time, time_per_call
 from softmpc.sim.integrators import default_integrator, integrator_class
 from softmpc.sim.integrators.base import DIVIDES_RTOL, Force, diverged
+from softmpc.sim.integrators.selection import check_integrable
 from softmpc.sim.result import SimulationResult
 
 __all__ = ["simulate"]
@@ -168,8 +169,9 @@ def simulate(
             function t -> (2,).
         record_every: record one sample every this many control periods (a long run's
             recording then fits in memory); must divide the number of periods.
-        max_wall_time: refuse up front a run whose estimated wall time exceeds this [s]
-            (None: no limit). The estimate counts the plant's evaluations only.
+        max_wall_time: refuse a run whose estimated wall time exceeds this [s] (None: no
+            limit): up front from the plant's evaluations, and on the way from the time
+            the periods so far took.
 
     Returns:
         The recorded :class:`~softmpc.sim.result.SimulationResult`.
@@ -178,8 +180,11 @@ def simulate(
         SoftMPCTypeError: a plant, controller or reference of the wrong kind.
         InvalidParameterError: non-positive times, physics_dt not dividing control_dt,
             t_final not a whole number of periods, controller.dt != control_dt, an unknown
-            integrator, a recording that would not fit in memory, or a run estimated to
-            take longer than ``max_wall_time`` (each message gives the numbers and a remedy).
+            integrator, a recording that would not fit in memory, or a plant whose mass
+            matrix is too ill-conditioned to integrate (each message gives the numbers and
+            a remedy).
+        RunTooLongError: the run is estimated, up front or on the way, to take longer
+            than ``max_wall_time`` (the message gives the estimate and a remedy).
         ControllerError: the controller, reference or f_ext returned a wrong shape or a
             non-finite value (the message names the step and time).
         SimulationDiverged: the state left the finite / physical range (the message
@@ -205,13 +210,21 @@ def simulate(
     q_init = np.zeros(n) if q0 is None else as_vector(q0, "q0", n)
     dq_init = np.zeros(n) if dq0 is None else as_vector(dq0, "dq0", n)
     x = the_plant.initial_state(q_init, dq_init)
+    check_integrable(the_plant, q_init)
     name = default_integrator(the_plant, dt, q_init) if integrator is None else integrator
     stepper = integrator_class(name)(the_plant, dt, physics_dt, x)
     force = _external_force(f_ext)
 
     samples = n_steps // every + 1
     check_memory(samples, 1 + 4 * n + n_u + n_z + 6, every)
-    if max_wall_time is not None:
+    remedy = (
+        "Remedy: a shorter t_final; for a stiff plant (softmpc info shows its fastest "
+        "time constant) the default integrator (exprb43) rather than dp5, or a less stiff "
+        "mass distribution (rotational inertia per segment, fewer and longer segments); or "
+        "pass max_wall_time=None to run anyway"
+    )
+    limit = None if max_wall_time is None else positive(max_wall_time, "max_wall_time", "s")
+    if limit is not None:
         u_rest = np.zeros(n_u)
         try:
             per_call = time_per_call(lambda: the_plant.derivative(x, u_rest), repeats=9)
@@ -220,14 +233,12 @@ def simulate(
         estimate = n_steps * stepper.evaluations_per_period() * per_call
         check_wall_time(
             estimate,
-            positive(max_wall_time, "max_wall_time", "s"),
+            limit,
             f"{n_steps} control periods x about {stepper.evaluations_per_period():.3g} "
-            f"evaluations of the plant each ({name}) x {per_call * 1e6:.3g} µs per evaluation. "
-            "Remedy: a shorter t_final; for a stiff plant (softmpc info shows its fastest "
-            "time constant) the default integrator (exprb43) rather than dp5, or a stiffer "
-            "mass distribution (rotational inertia per segment); or pass max_wall_time=None "
-            "to run anyway",
+            f"evaluations of the plant each ({name}) x {per_call * 1e6:.3g} µs per "
+            f"evaluation. {remedy}",
         )
+    projection = Projection(n_steps, limit, remedy)
 
     t = np.arange(samples) * (every * dt)
     q_log = np.empty((samples, n))
@@ -268,6 +279,7 @@ def simulate(
                 f"{exc}; the period started at t = {tk:.6g} s from q = {q.tolist()} rad, "
                 f"dq = {dq.tolist()} rad/s. {stepper.remedy(q_init)}"
             ) from exc.__cause__
+        projection.check(k + 1, tk + dt)
 
     last = samples - 1
     q_log[last], dq_log[last], z_log[last] = x[:n], x[n : 2 * n], x[2 * n :]

@@ -21,6 +21,7 @@ import numpy.typing as npt
 import scipy.linalg
 
 from softmpc._validation import positive
+from softmpc.errors import SimulationDiverged
 from softmpc.model.backends.base import PeriodStatus
 from softmpc.model.plant import Plant
 from softmpc.sim.integrators.base import (
@@ -188,10 +189,11 @@ class Exprb43(Integrator):
     def remedy(self, q0: np.ndarray) -> str:
         del q0
         return (
-            "Remedy: a smaller physics_dt makes exprb43 start from more substeps; "
-            "integrator='radau' is implicit and error-controlled; if the plant itself is "
-            "unstable under this controller (a smaller step diverges at the same time), "
-            "retune the controller"
+            "Remedy: if the plant itself is unstable under this controller (a controller "
+            "tuned for another plant), retune the controller; a plant too stiff for exprb43 "
+            "(softmpc info shows its fastest time constant) can be made less stiff with "
+            "rotational inertia per segment or fewer, longer segments, or integrated by the "
+            "implicit integrator='radau' (slow)"
         )
 
     def advance(self, x: np.ndarray, u: np.ndarray, t0: float, force: Force | None) -> np.ndarray:
@@ -200,15 +202,11 @@ class Exprb43(Integrator):
             return self._advance_compiled(x, u, t0, start_with)
         return self._advance_numpy(x, u, t0, force, start_with)
 
-    def _above_tolerance(self, t0: float, x: np.ndarray, substeps: int) -> Exception:
-        return diverged(
-            t0,
-            x,
-            self.plant.n,
-            f"physics_dt = {self.control_dt / substeps:.6g} s",
-            f"exprb43 could not keep its error estimate within {TOLERANCE:g} rad over the "
-            f"period from t = {t0:.6g} s with {substeps} substeps; the state shown is the "
-            "one at the start of that period",
+    def _above_tolerance(self, t0: float, substeps: int) -> SimulationDiverged:
+        return SimulationDiverged(
+            f"simulation stopped at t = {t0:.6g} s: exprb43 could not keep its error estimate "
+            f"within {TOLERANCE:g} rad over the control period even with {substeps} substeps "
+            f"(physics_dt = {self.control_dt / substeps:.6g} s)"
         )
 
     def _advance_compiled(
@@ -221,7 +219,7 @@ class Exprb43(Integrator):
             self.substeps = used
             return y
         if status == PeriodStatus.ABOVE_TOLERANCE:
-            raise self._above_tolerance(t0, x, used)
+            raise self._above_tolerance(t0, used)
         h = self.control_dt / used
         detail = (
             f"M(q) is not positive definite, at q = {stage_q.tolist()}"
@@ -263,5 +261,5 @@ class Exprb43(Integrator):
                     self.substeps = substeps
                     return y
                 if substeps >= MAX_SUBSTEPS:
-                    raise self._above_tolerance(t0, x, substeps)
+                    raise self._above_tolerance(t0, substeps)
                 substeps *= 2

@@ -12,15 +12,47 @@ from typing import Any
 
 import numpy as np
 
+from softmpc.errors import InvalidParameterError
 from softmpc.model.backends import backend_status
 from softmpc.model.linearisation import fastest_time_constant
 from softmpc.model.plant import Plant, as_plant
 from softmpc.sim.integrators.dp5 import default_physics_step, max_stable_step
 
-__all__ = ["DEFAULT_INTEGRATOR", "default_integrator", "integration_summary"]
+__all__ = [
+    "DEFAULT_INTEGRATOR",
+    "MAX_CONDITION",
+    "check_integrable",
+    "default_integrator",
+    "integration_summary",
+]
 
 DEFAULT_INTEGRATOR = "exprb43"
 """The integrator of ``simulate(..., integrator=None)``."""
+
+
+MAX_CONDITION = 1e12
+"""The largest condition number of M(q0) a simulation accepts: above it, solving
+M q̈ = τ − h loses more than 12 of float64's 16 digits, and no integrator can hold an error
+tolerance of 1e-8 rad on the result."""
+
+
+def check_integrable(plant: Plant, q0: np.ndarray) -> None:
+    """Refuse up front a plant whose mass matrix is too ill-conditioned to integrate.
+
+    Raises:
+        InvalidParameterError: cond(M(q0)) > :data:`MAX_CONDITION` (the message gives the
+            condition number, the fastest time constant and the remedy).
+    """
+    M = plant.dynamics.mass_matrix(q0)
+    condition = float(np.linalg.cond(M))
+    if not condition <= MAX_CONDITION:
+        raise InvalidParameterError(
+            f"the arm's mass matrix M(q0) has condition number {condition:.3g}, expected <= "
+            f"{MAX_CONDITION:g}: its lightest mode (time constant "
+            f"{fastest_time_constant(plant.dynamics, q0):.3g} s) cannot be integrated in "
+            "double precision. Remedy: give the segments rotational inertia (inertia, "
+            "[kg·m²], in the arm file) or use fewer, longer segments"
+        )
 
 
 def default_integrator(plant: Plant, control_dt: float, q0: np.ndarray) -> str:
