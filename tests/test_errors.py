@@ -16,6 +16,7 @@ from softmpc.errors import (
     MissingDependencyError,
     NonFiniteError,
     OutputExistsError,
+    RunTooLongError,
     ShapeError,
     SimulationDiverged,
     SoftMPCError,
@@ -34,6 +35,7 @@ BUILTIN_OF = {
     SolverError: RuntimeError,
     MissingDependencyError: ImportError,
     OutputExistsError: FileExistsError,
+    RunTooLongError: RuntimeError,
 }
 """Each error class and the builtin it must also be."""
 
