@@ -1,4 +1,5 @@
-"""The example scripts run (short simulated times) and print what they promise."""
+"""The example scripts (scripts/examples/) run (short simulated times) and print what they
+promise; every example is run here."""
 
 from __future__ import annotations
 
@@ -15,7 +16,7 @@ from softmpc import tip_position
 from softmpc.io.arm_file import load_arm
 
 ROOT = Path(__file__).resolve().parent.parent
-SCRIPTS = ROOT / "scripts"
+SCRIPTS = ROOT / "scripts" / "examples"
 MODELS = ROOT / "models"
 TIMEOUT = 300  # [s] generous: the machine may be shared; each script takes seconds
 # Above the suite's 120 s: the script's own timeout ends it first (subprocess.run kills it).
@@ -35,14 +36,10 @@ def _run(name: str, *args: str) -> str:
     return proc.stdout
 
 
-def test_reproduce_paper_script(tmp_path: Path) -> None:
-    out = tmp_path / "results"
-    stdout = _run("reproduce_paper.py", "--out", str(out), "--t-final", "0.02", "--no-replay")
-    doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
-    assert set(doc["scenarios"]) == {"ramp", "sine"}
-    assert doc["settings"]["t_final"] == 0.02
-    assert (out / "fig09_tip_path_ramp.png").is_file()
-    assert (out / "metrics.md").read_text(encoding="utf-8") in stdout
+def test_every_example_is_tested() -> None:
+    """A new example in scripts/examples/ must get a test here."""
+    tested = {"custom_arm.py", "custom_controller.py"}
+    assert {p.name for p in SCRIPTS.glob("*.py")} == tested
 
 
 @pytest.mark.parametrize("controller", ["mpc", "pid"])

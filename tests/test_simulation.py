@@ -24,7 +24,7 @@ from softmpc.errors import ControllerError, InvalidParameterError
 from softmpc.references import constant, paper_ramp, paper_sine
 from softmpc.sim.integrators.dp5 import DEFAULT_PHYSICS_DT
 
-# The window the 1 µm checks run over. In the full 3 s study (scripts/convergence_study.py,
+# The window the 1 µm checks run over. In the full 3 s study (scripts/tools/convergence_study.py,
 # docs/control.md) every scenario's largest distance occurs in the first 20 ms, in the
 # response to the initial step of the reference from the straight arm (0.1 rad for the
 # ramp, 0.52 rad for the sine): a 20 ms run gives the same maxima to three digits. The

@@ -1,7 +1,7 @@
 """One test per input-validation rule, across every public entry point.
 
 The triggers (one bad input each, through the public API) live in
-scripts/error_messages.py, whose output is the table in docs/errors.md; here each is run
+scripts/tools/error_messages.py, whose output is the table in docs/errors.md; here each is run
 and its error checked: the specific class, the builtin it must also be (so ``except
 ValueError`` keeps working), and the message, which must name the quantity, what was
 expected and what came.
@@ -36,7 +36,7 @@ DOC = ROOT / "docs" / "errors.md"
 
 
 def _load_script() -> ModuleType:
-    path = ROOT / "scripts" / "error_messages.py"
+    path = ROOT / "scripts" / "tools" / "error_messages.py"
     spec = importlib.util.spec_from_file_location("error_messages", path)
     assert spec is not None
     assert spec.loader is not None
@@ -622,7 +622,7 @@ def test_script_exits_zero_and_doc_is_its_output(capsys: pytest.CaptureFixture[s
     assert status == 0, table
     doc = DOC.read_text(encoding="utf-8")
     assert _masked(table) in _masked(doc), (
-        "docs/errors.md is out of date: paste the output of python scripts/error_messages.py"
+        "docs/errors.md is out of date: paste the output of python scripts/tools/error_messages.py"
     )
 
 

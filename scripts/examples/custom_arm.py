@@ -4,8 +4,8 @@ The arm is not the paper's: three shorter segments, lighter towards the tip. The
 reference holds straight, ramps every segment to 0.3 rad, then holds. Everything used here is
 softmpc's public API.
 
-    python scripts/custom_arm.py                    # MPC, 1 s
-    python scripts/custom_arm.py --controller pid --t-final 0.2
+    python scripts/examples/custom_arm.py                    # MPC, 1 s
+    python scripts/examples/custom_arm.py --controller pid --t-final 0.2
 """
 
 from __future__ import annotations

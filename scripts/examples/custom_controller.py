@@ -11,8 +11,8 @@ stiffness K, so with a constant reference the arm settles with zero error (the P
 integrator is not needed). It runs on the paper's arm with the paper's ramp, eq. (50),
 and is compared with the paper's PID.
 
-    python scripts/custom_controller.py
-    python scripts/custom_controller.py --t-final 0.3
+    python scripts/examples/custom_controller.py
+    python scripts/examples/custom_controller.py --t-final 0.3
 """
 
 from __future__ import annotations

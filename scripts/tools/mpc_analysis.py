@@ -3,7 +3,7 @@ docs/control.md (sections "How close to dead-beat" and "The stability quantity o
 
 Run from the repository root:
 
-    python scripts/mpc_analysis.py            # prints the numbers, writes the figures
+    python scripts/tools/mpc_analysis.py            # prints the numbers, writes the figures
 
 It uses only softmpc's public API. The closed-loop runs (ramp, MPC and PID) take about
 half a minute.

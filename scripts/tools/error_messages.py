@@ -5,8 +5,8 @@ error and prints its type and message: the table in docs/errors.md is this scrip
 output, and tests/test_validation_rules.py runs the same triggers and checks each
 error's type and message.
 
-    python scripts/error_messages.py             # a Markdown table, one row per rule
-    python scripts/error_messages.py --plain     # "area | rule | Type: message" lines
+    python scripts/tools/error_messages.py             # a Markdown table, one row per rule
+    python scripts/tools/error_messages.py --plain     # "area | rule | Type: message" lines
 
 Exit code 0 when every rule raised a softmpc error, 1 otherwise (the offending rule says
 what came instead).

@@ -8,7 +8,7 @@ The chosen step is the largest h (dividing 1 ms) whose error is below 1 µm ever
 Prints the table (markdown) and saves a log-log figure of tip error against h.
 Uses only softmpc's public API. Run from the repository root:
 
-    /work/venv/bin/python scripts/convergence_study.py --output docs/figures/convergence.png
+    python scripts/tools/convergence_study.py --output docs/figures/convergence.png
 """
 
 from __future__ import annotations
