@@ -84,7 +84,7 @@ def test_paper_arm_is_table_iii_in_si() -> None:
     np.testing.assert_allclose(PAPER_ARM.stiffness, [0.068, 0.07], rtol=1e-15)
     np.testing.assert_allclose(PAPER_ARM.damping, [0.0029, 0.0029], rtol=1e-15)
     np.testing.assert_allclose(PAPER_ARM.inertias, [0.0, 0.0], atol=0)
-    assert PAPER_ARM.gravity == (0.0, -9.81, 0.0)  # PAPER-NOTES item 10
+    assert PAPER_ARM.gravity == (0.0, -9.81, 0.0)  # docs/paper-notes.md, item 10
     assert PAPER_ARM.n_segments == 2
     np.testing.assert_allclose(PAPER_ARM.total_length, 0.144, rtol=1e-15)
 

@@ -1,5 +1,5 @@
 """PCC kinematics: half_sinc against mpmath, tip Jacobian against finite differences, the
-consistent arc against the literal eq. (1) (PAPER-NOTES item 1)."""
+consistent arc against the literal eq. (1) (docs/paper-notes.md, item 1)."""
 
 from __future__ import annotations
 
@@ -164,7 +164,7 @@ def test_arc_points_run_along_the_backbone(rng: np.random.Generator) -> None:
     assert steps[:10].sum() < PAPER_ARM.lengths[0] < steps[:10].sum() * 1.01
 
 
-# ---- PAPER-NOTES item 1: the literal eq. (1) vs the consistent arc ---------------------
+# ---- docs/paper-notes.md, item 1: the literal eq. (1) vs the consistent arc ---------------------
 
 
 def test_paper_eq1_tip_reproduces_paper_target() -> None:

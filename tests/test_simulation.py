@@ -374,7 +374,7 @@ def test_plant_eigenvalues_of_one_segment_are_analytic(one_segment: CurvatureDyn
 
 
 def test_paper_plant_is_too_fast_for_1ms_steps(dyn: CurvatureDynamics) -> None:
-    # PAPER-NOTES item 8: the fastest mode needs steps well under 1 ms.
+    # docs/paper-notes.md, item 8: the fastest mode needs steps well under 1 ms.
     assert softmpc.model.linearisation.fastest_time_constant(dyn, np.zeros(2)) < 2e-4
     assert softmpc.sim.integrators.dp5.max_stable_step(dyn, np.zeros(2)) < 1e-3
 

@@ -1,5 +1,5 @@
 """The RPPR URDF: the committed model file, its structure in Pinocchio, and its forward
-kinematics at ξ = m(q) against the arc transform (PAPER-NOTES items 2-3)."""
+kinematics at ξ = m(q) against the arc transform (docs/paper-notes.md, items 2-3)."""
 
 from __future__ import annotations
 

@@ -638,7 +638,7 @@ def _one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
 
 
 def test_cli_divergence_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
-    """A run that diverges (1 ms physics step, PAPER-NOTES item 8) exits 2 with the remedy."""
+    """A run that diverges (1 ms physics step, docs/paper-notes.md, item 8) exits 2 with the remedy."""
     argv = ["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "0.05"]
     argv += ["--integrator", "dp5"]
     assert main([*argv, "--physics-dt", "1e-3"]) == 2
@@ -685,7 +685,7 @@ def test_divergence_detected_at_the_physics_step_inside_a_period() -> None:
     """The state is checked after every physics step, not only at the control samples.
 
     With a 5 ms control period and a 1 ms physics step (beyond the paper's arm's stable
-    DP5 step, PAPER-NOTES item 8) the bent arm blows up at the 4th physics step: the
+    DP5 step, docs/paper-notes.md, item 8) the bent arm blows up at the 4th physics step: the
     error names t = 4 ms, inside the first period, with the offending state.
     """
     controller = SCRIPT.FixedOutput([0.0, 0.0], dt=5e-3)

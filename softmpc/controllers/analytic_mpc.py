@@ -3,7 +3,7 @@
 At each control step k the controller predicts the bending angles over p periods with the
 Taylor model of eq. (7) (see :mod:`softmpc.controllers.prediction`), the accelerations from
 eq. (13) Q̈ = 𝐌 (T − H) with 𝐌 = blockdiag(M⁻¹(q(k)), …) and H = [h(q(k), q̇(k)), …]
-frozen at the current state (PAPER-NOTES item 5), and minimises objective (16)
+frozen at the current state (docs/paper-notes.md, item 5), and minimises objective (16)
 
     J(T) = ‖Ψ_q (Q(k+1|k) − Q_d(k+1|k))‖² + ‖Ψ_τ T‖²
 

@@ -8,7 +8,7 @@ them (the control horizon, m ≤ p), the predicted bending angles stack as eq. (
 with I_a = [I, …, I]ᵀ (pn × n, eq. 10), I_b = [I, 2I, …, pI]ᵀ Δt (pn × n, eq. 11) and
 Q̈(k) = [q̈(k), …, q̈(k+m-1)] (mn). With the acceleration constant over each period,
 q(k+i) = q + iΔt q̇ + Δt² Σ_j (2(i-j)-1)/2 q̈(k+j) exactly, which is eq. (12) with the Δt²
-factor the printed equation lacks (PAPER-NOTES item 4). Beyond the control horizon the last
+factor the printed equation lacks (docs/paper-notes.md, item 4). Beyond the control horizon the last
 input block is held, so q̈(k+j) = q̈(k+m-1) for j ≥ m and the last block column of A
 collects Σ_{j≥m-1} (2(i-j)-1)/2 = (i-m+1)²/2. For p = m this is the printed eq. (12); for
 p > m the printed matrix instead drops the accelerations after the control horizon (its last

@@ -1,4 +1,4 @@
-// The compiled counterpart of softmpc/dynamics.py's evaluation fast path (issue 7).
+// The compiled dynamics backend (softmpc/model/backends/compiled.py wraps it).
 //
 // CurvatureDynamics pulls Pinocchio's rigid dynamics back into curvature space (eq. (2)):
 //

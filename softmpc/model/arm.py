@@ -17,7 +17,7 @@ from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 __all__ = ["PAPER_ARM", "STANDARD_GRAVITY", "Segment", "SoftArm"]
 
 STANDARD_GRAVITY = 9.81
-"""Gravity used by the paper's reproduction [m/s²] (PAPER-NOTES item 10)."""
+"""Gravity used by the paper's reproduction [m/s²] (docs/paper-notes.md, item 10)."""
 
 
 @dataclass(frozen=True)

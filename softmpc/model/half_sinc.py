@@ -21,9 +21,9 @@ __all__ = ["SERIES_THRESHOLD", "half_sinc", "series_coefficients"]
 SERIES_THRESHOLD = 0.25
 """Below this |q| [rad], sin(q/2)/q and its derivatives come from their Taylor series.
 
-At 0.25 the series truncated after q^14 is exact to ~1e-29. The closed forms of the
-derivatives cancel there (s'' about 400-fold: measured ~7e-14 relative error, s' ~2e-14), so
-both sides agree to ~1e-13 relative at the switch (tests/test_kinematics.py).
+At 0.25 the series truncated after q^14 is exact to ~1e-29, while the closed forms of the
+derivatives cancel (s'' most); docs/model.md gives the error on each side of the switch,
+which tests/test_kinematics.py checks.
 """
 
 _N_TERMS = 8

@@ -1,6 +1,6 @@
 """Constant-curvature kinematics of a planar multi-segment arm.
 
-Conventions (DESIGN.md, PAPER-NOTES items 1 and 10): the base sits at the origin with the
+Conventions (docs/paper-notes.md, items 1 and 10): the base sits at the origin with the
 arm pointing +y when straight; a positive bending angle q_i moves the segment's tip towards
 +x and turns the frame clockwise by q_i. The segment transform is the position column of
 the paper's eq. (1) with the rotation R(-q_i), the rigid transform of a circular arc. The
@@ -205,7 +205,7 @@ def arc_points(q: npt.ArrayLike, arm: SoftArm, samples_per_segment: int = 16) ->
 def paper_eq1_tip(q: npt.ArrayLike, lengths: npt.ArrayLike) -> np.ndarray:
     """Tip (x, y) from the literal composition of the paper's printed eq. (1) [m].
 
-    This is the erratum of PAPER-NOTES item 1: eq. (1) pairs the arc's position column
+    This is the erratum of docs/paper-notes.md, item 1: eq. (1) pairs the arc's position column
     (which bends towards +x) with the rotation R(+q) (which turns counter-clockwise), so it
     is not the rigid transform of any arc. It reproduces the paper's target
     (2.087, 141.397) mm at q = (0.35, 0.45) rad, L = (67, 77) mm, and is used for nothing

@@ -1,6 +1,6 @@
 """The mapping from curvature space to the RPPR joint space, eqs. (4)-(5).
 
-Each segment's bending angle q_i maps to four rigid joint coordinates (PAPER-NOTES items 2
+Each segment's bending angle q_i maps to four rigid joint coordinates (docs/paper-notes.md, items 2
 and 3; both revolute joints carry +q_i/2, correcting the printed eq. (4)):
 
     m_i(q_i) = [q_i/2,  L_i s(q_i),  L_i s(q_i),  q_i/2],   s(q) = sin(q/2)/q,

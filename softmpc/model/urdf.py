@@ -1,6 +1,6 @@
 """URDF of the rigid robot equivalent to a soft arm: one planar RPPR chain per segment.
 
-Table I of the paper is garbled (PAPER-NOTES item 3); the chain here is the one whose
+Table I of the paper is garbled (docs/paper-notes.md, item 3); the chain here is the one whose
 forward kinematics at ξ = m(q) equals the arc transform exactly (docs/model.md):
 
 ====  =========  =============  =========================================

@@ -89,7 +89,7 @@ PAPER_REPORTED: dict[str, Any] = {
 }
 """The numbers the paper reports for its own simulation, Sec. IV: the final tip error of
 the ramp scenario (x, y) [mm] for MPC and PID, and the target tip position (x, y) [mm],
-which is the literal composition of eq. (1) at q = (0.35, 0.45) (PAPER-NOTES item 1).
+which is the literal composition of eq. (1) at q = (0.35, 0.45) (docs/paper-notes.md, item 1).
 They are the paper's results, shown beside softmpc's; they are not expected outputs."""
 
 CONTROL_DT = 1e-3
@@ -100,7 +100,7 @@ PAPER_INTEGRATOR = "dp5"
 (Sec. IV), at the step of the convergence study (docs/control.md)."""
 
 T_FINAL = 3.0
-"""Simulated time of each scenario [s] (PAPER-NOTES item 10)."""
+"""Simulated time of each scenario [s] (docs/paper-notes.md, item 10)."""
 
 PAPER_SCENARIOS = ("ramp", "sine")
 """The paper's two scenarios, keys of :data:`softmpc.references.SCENARIOS`: the ramp
