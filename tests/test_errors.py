@@ -71,7 +71,7 @@ def test_error_listed_in_the_errors_module(error: type[SoftMPCError]) -> None:
 
 
 def test_base_error_and_divergence_at_top_level() -> None:
-    """The curated top level carries the base class and SimulationDiverged (docs/architecture.md)."""
+    """The curated top level carries the base class and SimulationDiverged."""
     assert softmpc.SoftMPCError is SoftMPCError
     assert softmpc.SimulationDiverged is softmpc.errors.SimulationDiverged
 

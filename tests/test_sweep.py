@@ -249,7 +249,7 @@ def test_interrupted_cluster_sweep_resumes_to_the_uninterrupted_table(tmp_path, 
 def test_a_failing_point_is_recorded_and_the_rest_completes(tmp_path, capsys):
     text = TINY.replace(
         '"plant.stiffness_scale" = {start = 0.9, stop = 1.1, num = 2}',
-        '"sim.physics_dt" = [2e-4, 1e-3]',  # 1 ms: the paper's unstable step (docs/paper-notes.md, item 8)
+        '"sim.physics_dt" = [2e-4, 1e-3]',  # 1 ms: the paper's unstable step (PAPER-NOTES 8)
     ).replace("physics_dt = 2e-4\n", "")
     path = _write(tmp_path, text)
     assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--serial"]) == 0

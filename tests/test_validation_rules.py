@@ -638,7 +638,7 @@ def _one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
 
 
 def test_cli_divergence_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
-    """A run that diverges (1 ms physics step, docs/paper-notes.md, item 8) exits 2 with the remedy."""
+    """A run that diverges (DP5 at 1 ms, docs/paper-notes.md, item 8) exits 2, with the remedy."""
     argv = ["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "0.05"]
     argv += ["--integrator", "dp5"]
     assert main([*argv, "--physics-dt", "1e-3"]) == 2

@@ -1,6 +1,6 @@
 """Sweep throughput: simulations per second, serial vs a local Dask cluster.
 
-    python scripts/tools/bench_sweep.py                       # 40 points, the paper's 3 s ramp, 2 workers
+    python scripts/tools/bench_sweep.py    # 40 points, the paper's 3 s ramp, 2 workers
     python scripts/tools/bench_sweep.py --t-final 0.1 --repeats 1 --json bench.json
 
 Each point is one closed-loop run of the paper's ramp (eq. 50) with the MPC, on a plant

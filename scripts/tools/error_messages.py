@@ -332,9 +332,7 @@ RULES: tuple[Rule, ...] = (
         "mass matrix well conditioned",
         lambda _: _simulate(
             plant=softmpc.CurvatureDynamics(
-                softmpc.SoftArm(
-                    segments=(softmpc.Segment(0.01, 0.002, 0.05, 0.001),) * 40
-                )
+                softmpc.SoftArm(segments=(softmpc.Segment(0.01, 0.002, 0.05, 0.001),) * 40)
             ),
             controller=FixedOutput(np.zeros(40)),
             reference=softmpc.constant(np.zeros(40)),
