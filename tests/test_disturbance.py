@@ -7,7 +7,8 @@ import pytest
 
 import softmpc
 from softmpc.errors import ControllerError, InvalidParameterError, ShapeError
-from softmpc.studies.comparison import ContactForce, contact_force
+from softmpc.sim.disturbances import ContactForce
+from softmpc.studies.comparison import contact_force
 
 DT = 1e-3
 
@@ -134,9 +135,9 @@ def test_contact_force_profile():
     custom = ContactForce(force=(0.0, 0.2), t_on=1.0, rise=0.5)
     np.testing.assert_allclose(custom(1.25), [0.0, 0.1], rtol=1e-12)
     with pytest.raises(ShapeError, match=r"force must have shape \(2,\)"):
-        ContactForce(force=(1.0, 2.0, 3.0))
+        ContactForce(force=(1.0, 2.0, 3.0), t_on=0.0, rise=0.1)
     with pytest.raises(InvalidParameterError, match=r"rise must be > 0 \[s\]"):
-        ContactForce(rise=0.0)
+        ContactForce(force=(0.0, 0.1), t_on=0.0, rise=0.0)
 
 
 def test_integral_mpc_rejects_a_constant_force_that_the_analytic_mpc_does_not(dyn):

@@ -33,8 +33,9 @@ from softmpc.errors import (
 from softmpc.model.kinematics import tip_positions
 from softmpc.model.plant import Plant, as_plant
 from softmpc.sim.budget import Projection, check_memory, check_wall_time, time_per_call
+from softmpc.sim.disturbances import tip_force
 from softmpc.sim.integrators import default_integrator, integrator_class
-from softmpc.sim.integrators.base import DIVIDES_RTOL, Force, diverged
+from softmpc.sim.integrators.base import DIVIDES_RTOL, diverged
 from softmpc.sim.integrators.selection import check_integrable
 from softmpc.sim.result import SimulationResult
 
@@ -42,27 +43,6 @@ __all__ = ["simulate"]
 
 MAX_WALL_TIME = 3600.0
 """Default limit [s] on a run's estimated wall time (``simulate(..., max_wall_time=...)``)."""
-
-
-def _external_force(f_ext: object) -> Force | None:
-    """f_ext as a function of time returning a checked (2,) force [N], or None."""
-    if f_ext is None:
-        return None
-    if callable(f_ext):
-        fn = f_ext
-
-        def force(t: float) -> np.ndarray:
-            value = np.asarray(fn(t), dtype=float)
-            if value.shape != (2,) or not np.isfinite(value).all():
-                raise ControllerError(
-                    f"f_ext(t) must return a finite force of shape (2,) [N], got "
-                    f"{value.tolist()} (shape {value.shape}) at t = {t} s"
-                )
-            return value
-
-        return force
-    constant = as_vector(f_ext, "f_ext", 2)  # type: ignore[arg-type]
-    return lambda t: constant
 
 
 def _checked_output(value: object, n: int, what: str, k: int, t: float) -> np.ndarray:
@@ -213,7 +193,7 @@ def simulate(
     check_integrable(the_plant, q_init)
     name = default_integrator(the_plant, dt, q_init) if integrator is None else integrator
     stepper = integrator_class(name)(the_plant, dt, physics_dt, x)
-    force = _external_force(f_ext)
+    force = tip_force(f_ext)
 
     samples = n_steps // every + 1
     check_memory(samples, 1 + 4 * n + n_u + n_z + 6, every)

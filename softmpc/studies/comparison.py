@@ -30,9 +30,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import numpy.typing as npt
 
-from softmpc._validation import as_real, as_vector, positive
 from softmpc.analysis.metrics import compute_metrics
 from softmpc.controllers import CONTROLLERS
 from softmpc.controllers.base import Controller, Reference
@@ -40,6 +38,7 @@ from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.references import paper_ramp
+from softmpc.sim.disturbances import ContactForce
 from softmpc.sim.loop import simulate
 from softmpc.sim.result import SimulationResult
 
@@ -77,37 +76,7 @@ MISMATCH = 1.2
 # ---- the tip force --------------------------------------------------------------------
 
 
-class ContactForce:
-    """A tip contact f(t) [N]: zero, then a smooth (raised-cosine) rise to ``force``, held.
-
-    f(t) = 0 for t ≤ t_on; force · (1 − cos(π (t − t_on) / rise)) / 2 for
-    t_on < t < t_on + rise; force after.
-
-    Args:
-        force: the contact force (f_x, f_y) in the world frame, shape (2,), [N].
-        t_on: when the contact begins [s].
-        rise: how long it takes to build up [s], > 0.
-    """
-
-    def __init__(
-        self, force: npt.ArrayLike = (-0.1, 0.0), t_on: float = 2.0, rise: float = 0.1
-    ) -> None:
-        self.force = as_vector(force, "force", 2)
-        self.t_on = as_real(t_on, "t_on")
-        self.rise = positive(rise, "rise", "s")
-
-    def __call__(self, t: float) -> np.ndarray:
-        """f(t), shape (2,), [N]."""
-        s = (as_real(t, "t") - self.t_on) / self.rise
-        weight = 0.0 if s <= 0.0 else 1.0 if s >= 1.0 else 0.5 * (1.0 - math.cos(math.pi * s))
-        result: np.ndarray = weight * self.force
-        return result
-
-    def __repr__(self) -> str:
-        return f"ContactForce(force={self.force.tolist()}, t_on={self.t_on}, rise={self.rise})"
-
-
-_CONTACT = ContactForce()
+_CONTACT = ContactForce(force=(-0.1, 0.0), t_on=2.0, rise=0.1)
 
 
 def contact_force(t: float) -> np.ndarray:
