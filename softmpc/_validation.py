@@ -6,13 +6,21 @@ names the quantity, the expected and the actual value.
 
 from __future__ import annotations
 
+import difflib
 import math
 import numbers
+from collections.abc import Iterable, Mapping
 
 import numpy as np
 import numpy.typing as npt
 
-from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError, SoftMPCTypeError
+from softmpc.errors import (
+    ConfigError,
+    InvalidParameterError,
+    NonFiniteError,
+    ShapeError,
+    SoftMPCTypeError,
+)
 
 
 def as_array(value: npt.ArrayLike, name: str) -> np.ndarray:
@@ -135,6 +143,38 @@ def positive_int(value: object, name: str) -> int:
     if int(value) < 1:
         raise InvalidParameterError(f"{name} must be an integer >= 1, got {value}")
     return int(value)
+
+
+def did_you_mean(name: object, options: Iterable[str], n: int = 1) -> str:
+    """The hint for a misspelt name: ``"; did you mean 'mass'?"``, or "" without a close match.
+
+    Args:
+        name: the name that was given.
+        options: the valid names.
+        n: at most this many suggestions (joined with "or").
+    """
+    close = difflib.get_close_matches(str(name), list(options), n=n)
+    return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+
+
+def check_keys(table: Mapping[str, object], valid: tuple[str, ...], where: str) -> None:
+    """Refuse a key of a configuration table that is not one of ``valid``.
+
+    Args:
+        table: the table read from a file (TOML).
+        valid: the keys it may have, in the order the message lists them.
+        where: prefix of the key in the message (``"segments[1]."``, ``""`` at the top).
+
+    Raises:
+        ConfigError: ``unknown key 'segments[1].mas'; did you mean 'mass'? (valid keys:
+            ...)``.
+    """
+    for key in table:
+        if key not in valid:
+            raise ConfigError(
+                f"unknown key '{where}{key}'{did_you_mean(key, valid)} "
+                f"(valid keys: {', '.join(valid)})"
+            )
 
 
 def _unit(unit: str) -> str:

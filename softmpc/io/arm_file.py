@@ -19,7 +19,6 @@ types, values written as strings with units (``"67 mm"``), no segments, bad TOML
 
 from __future__ import annotations
 
-import difflib
 import re
 import sys
 from collections.abc import Mapping
@@ -28,6 +27,7 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
+from softmpc._validation import check_keys
 from softmpc.errors import ConfigError, SoftMPCError
 from softmpc.model.arm import PAPER_ARM, Segment, SoftArm
 
@@ -101,7 +101,7 @@ def arm_from_mapping(mapping: Mapping[str, Any]) -> SoftArm:
     """
     if not isinstance(mapping, Mapping):
         raise ConfigError(f"an arm must be a table, got {type(mapping).__name__}")
-    _check_keys(mapping, TOP_LEVEL_KEYS, "")
+    check_keys(mapping, TOP_LEVEL_KEYS, "")
     if "segments" not in mapping:
         raise ConfigError("missing [[segments]]: an arm needs at least one segment")
     raw_segments = mapping["segments"]
@@ -119,17 +119,9 @@ def arm_from_mapping(mapping: Mapping[str, Any]) -> SoftArm:
         raise ConfigError(f"gravity: {exc}") from exc
 
 
-def _check_keys(table: Mapping[str, Any], valid: tuple[str, ...], where: str) -> None:
-    for key in table:
-        if key not in valid:
-            close = difflib.get_close_matches(str(key), valid, n=1)
-            hint = f"; did you mean '{close[0]}'?" if close else ""
-            raise ConfigError(f"unknown key '{where}{key}'{hint} (valid keys: {', '.join(valid)})")
-
-
 def _segment(i: int, raw: Mapping[str, Any]) -> Segment:
     where = f"segments[{i}]"
-    _check_keys(raw, SEGMENT_KEYS, f"{where}.")
+    check_keys(raw, SEGMENT_KEYS, f"{where}.")
     missing = [k for k in REQUIRED_SEGMENT_KEYS if k not in raw]
     if missing:
         raise ConfigError(f"{where} is missing {', '.join(missing)} (SI units)")
