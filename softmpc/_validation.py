@@ -157,6 +157,17 @@ def did_you_mean(name: object, options: Iterable[str], n: int = 1) -> str:
     return f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
 
 
+def unknown_name(what: str, name: object, options: Iterable[str]) -> str:
+    """The message for a name that is not one of ``options``, with up to three close matches.
+
+    Returns:
+        ``unknown parameter 'plant.mas_scale'; did you mean 'plant.mass_scale'? (known:
+        ...)``, the known names sorted.
+    """
+    known = sorted(options)
+    return f"unknown {what} {name!r}{did_you_mean(name, known, n=3)} (known: {', '.join(known)})"
+
+
 def check_keys(table: Mapping[str, object], valid: tuple[str, ...], where: str) -> None:
     """Refuse a key of a configuration table that is not one of ``valid``.
 

@@ -1,0 +1,309 @@
+"""A study: base scenario, grid axes and Monte Carlo distributions, validated, and its points.
+
+Point indices run over grid cells (row-major, axes in the order given), then Monte Carlo
+samples, then controllers innermost, so the controllers of one plant are adjacent. A
+sample's draws depend only on (seed, sample index, parameter name), never on scheduling
+or on the order of the parameters.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import itertools
+import json
+import math
+import zlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from softmpc._validation import check_keys, positive, unknown_name
+from softmpc.controllers import CONTROLLERS
+from softmpc.errors import ConfigError, SoftMPCError
+from softmpc.model.arm import PAPER_ARM, SoftArm
+from softmpc.references import SCENARIOS
+from softmpc.studies.sweep.controllers import build_controller, controller_settings, settable_keys
+from softmpc.studies.sweep.distributions import Distribution
+from softmpc.studies.sweep.parameters import ParameterValue, integrator_name, sweep_parameter
+
+__all__ = ["Study", "StudyPoint"]
+
+
+@dataclass(frozen=True)
+class StudyPoint:
+    """One simulation of a study.
+
+    Attributes:
+        index: position in the study's table (0-based); rows are sorted by it.
+        controller: a name of :data:`softmpc.controllers.CONTROLLERS`.
+        sample: Monte Carlo sample index, or None for a pure grid.
+        values: the swept and drawn parameter values, by name, in column order.
+    """
+
+    index: int
+    controller: str
+    sample: int | None
+    values: tuple[tuple[str, ParameterValue], ...]
+
+
+@dataclass(frozen=True)
+class Study:
+    """A sweep: base scenario, grid axes and Monte Carlo distributions.
+
+    Attributes:
+        name: the study's name (titles, summary).
+        arm: the nominal arm; the controllers' model is built from it.
+        scenario: reference trajectory, a key of :data:`softmpc.references.SCENARIOS`
+            (``ramp``: eq. (50), ``sine``: eq. (52)).
+        controllers: names of :data:`softmpc.controllers.CONTROLLERS` (default: those
+            tagged ``paper``), compared point by point on the same plants.
+        t_final: simulated time per point [s].
+        control_dt: control period [s].
+        physics_dt: the integrator's step [s] (exprb43: its coarsest substep), or None
+            for the integrator's default.
+        integrator: a name of :data:`softmpc.sim.integrators.INTEGRATORS`, or None for
+            :func:`softmpc.simulate`'s default.
+        seed: seed of the Monte Carlo draws.
+        controller_settings: per controller, settings overriding its registry defaults
+            (keys of its defaults, and ``tau_min``/``tau_max`` [N·m]).
+        fixed: parameters set on every point, by name.
+        grid: axes as (parameter name, values); the grid is their Cartesian product.
+        samples: number of Monte Carlo samples (0: no Monte Carlo).
+        distributions: Monte Carlo parameters as (name, distribution).
+        heatmap_metric: metric shown in the heatmap, or None for the default.
+
+    Raises:
+        ConfigError: any field is invalid; the message names it (``grid.pid.kp``).
+    """
+
+    name: str = "study"
+    arm: SoftArm = PAPER_ARM
+    scenario: str = "ramp"
+    controllers: tuple[str, ...] = CONTROLLERS.names("paper")
+    t_final: float = 3.0
+    control_dt: float = 1e-3
+    physics_dt: float | None = None
+    integrator: str | None = None
+    seed: int = 0
+    controller_settings: Mapping[str, Mapping[str, Any]] = field(default_factory=dict)
+    fixed: Mapping[str, ParameterValue] = field(default_factory=dict)
+    grid: tuple[tuple[str, tuple[ParameterValue, ...]], ...] = ()
+    samples: int = 0
+    distributions: tuple[tuple[str, Distribution], ...] = ()
+    heatmap_metric: str | None = None
+
+    def __post_init__(self) -> None:
+        if self.scenario not in SCENARIOS:
+            raise ConfigError(
+                f"study.scenario: {unknown_name('scenario', self.scenario, SCENARIOS)}"
+            )
+        self._check_controllers()
+        for key in ("t_final", "control_dt", "physics_dt"):
+            value = getattr(self, key)
+            if value is not None:
+                _as_config_error(positive, value, f"study.{key}", "s")
+        if self.integrator is not None:
+            integrator_name(self.integrator, "study.integrator")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"study.seed must be an integer >= 0, got {self.seed!r}")
+        if isinstance(self.samples, bool) or not isinstance(self.samples, int) or self.samples < 0:
+            raise ConfigError(f"monte_carlo.samples must be an integer >= 0, got {self.samples!r}")
+        if bool(self.samples) != bool(self.distributions):
+            raise ConfigError(
+                "monte_carlo needs both samples >= 1 and at least one distribution, got "
+                f"samples={self.samples} and {len(self.distributions)} distributions"
+            )
+        self._check_parameters()
+
+    def _check_controllers(self) -> None:
+        if not self.controllers:
+            raise ConfigError(
+                "study.controllers is empty: name at least one of " + ", ".join(CONTROLLERS)
+            )
+        for name in self.controllers:
+            _as_config_error(CONTROLLERS.__getitem__, name, where="study.controllers")
+        if len(set(self.controllers)) != len(self.controllers):
+            raise ConfigError(f"study.controllers lists a name twice: {list(self.controllers)}")
+        for name, table in self.controller_settings.items():
+            _as_config_error(CONTROLLERS.__getitem__, name, where=f"[controllers.{name}]")
+            if name not in self.controllers:
+                raise ConfigError(
+                    f"[controllers.{name}] is set but '{name}' is not in study.controllers"
+                )
+            check_keys(table, settable_keys(name), f"controllers.{name}.")
+
+    def _check_parameters(self) -> None:
+        sections = (
+            [("grid", n) for n, _ in self.grid]
+            + [("monte_carlo.parameters", n) for n, _ in self.distributions]
+            + [("fixed", n) for n in self.fixed]
+        )
+        for where, name in sections:
+            param = sweep_parameter(name, where)
+            if param.target not in ("plant", "sim") and param.target not in self.controllers:
+                raise ConfigError(
+                    f"{where}: parameter {name} applies to controller '{param.target}', but "
+                    f"the study runs {list(self.controllers)}"
+                )
+            if where == "monte_carlo.parameters" and not param.numeric:
+                raise ConfigError(f"{where}.{name}: only numeric parameters can be drawn")
+        names = [name for _, name in sections]
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise ConfigError(
+                f"parameter {dup[0]} is given more than once (grid/monte_carlo/fixed)"
+            )
+        grid = []
+        for name, values in self.grid:
+            if not values:
+                raise ConfigError(f"grid.{name} is empty: an axis needs at least one value")
+            check = sweep_parameter(name, "grid").check
+            grid.append((name, tuple(_as_config_error(check, v, f"grid.{name}") for v in values)))
+        fixed = {
+            name: _as_config_error(sweep_parameter(name, "fixed").check, v, f"fixed.{name}")
+            for name, v in self.fixed.items()
+        }
+        # Numbers as floats (an axis written [1, 2] is 1.0, 2.0), as the table records them.
+        object.__setattr__(self, "grid", tuple(grid))
+        object.__setattr__(self, "fixed", fixed)
+
+    # ---- points ---------------------------------------------------------------------
+
+    @property
+    def parameter_names(self) -> tuple[str, ...]:
+        """Columns of swept and drawn parameters: grid axes, then Monte Carlo ones."""
+        return tuple(n for n, _ in self.grid) + tuple(n for n, _ in self.distributions)
+
+    @property
+    def n_points(self) -> int:
+        """Number of simulations: controllers x grid cells x Monte Carlo samples."""
+        cells = math.prod(len(v) for _, v in self.grid)
+        return cells * max(self.samples, 1) * len(self.controllers)
+
+    def draws(self, sample: int) -> dict[str, float]:
+        """The Monte Carlo values of one sample.
+
+        Each parameter's draw comes from its own stream, seeded by (seed, sample, a CRC of
+        the parameter's name): independent of scheduling, of the other parameters and of
+        their order in the file.
+        """
+        out = {}
+        for name, dist in self.distributions:
+            seq = np.random.SeedSequence(self.seed, spawn_key=(sample, zlib.crc32(name.encode())))
+            out[name] = dist.draw(np.random.default_rng(seq))
+        return out
+
+    def points(self) -> list[StudyPoint]:
+        """Every point, by index (module docstring)."""
+        cells = list(itertools.product(*(values for _, values in self.grid)))
+        samples: list[int | None] = list(range(self.samples)) if self.samples else [None]
+        grid_names = [n for n, _ in self.grid]
+        pts: list[StudyPoint] = []
+        for cell in cells:
+            for sample in samples:
+                values: dict[str, ParameterValue] = dict(zip(grid_names, cell, strict=True))
+                if sample is not None:
+                    values.update(self.draws(sample))
+                items = tuple((n, values[n]) for n in self.parameter_names)
+                for ctrl in self.controllers:
+                    pts.append(StudyPoint(len(pts), ctrl, sample, items))
+        return pts
+
+    def settings_of(self, controller: str) -> Mapping[str, Any]:
+        """The study's ``[controllers.<name>]`` settings of ``controller`` (may be empty)."""
+        return self.controller_settings.get(controller, {})
+
+    def fingerprint(self) -> str:
+        """SHA-256 of everything that determines the table (not output options)."""
+        data = {
+            "arm": dataclasses.asdict(self.arm),
+            "scenario": self.scenario,
+            "controllers": list(self.controllers),
+            "t_final": self.t_final,
+            "control_dt": self.control_dt,
+            "physics_dt": self.physics_dt,
+            "integrator": self.integrator,
+            "seed": self.seed,
+            "controller_settings": {  # the effective settings, registry defaults included
+                c: controller_settings(c, self.settings_of(c), {}) for c in self.controllers
+            },
+            "fixed": dict(self.fixed),
+            "grid": [[n, list(v)] for n, v in self.grid],
+            "samples": self.samples,
+            "distributions": [[n, d.kind, dict(d.params)] for n, d in self.distributions],
+        }
+        text = json.dumps(data, sort_keys=True, default=list)
+        return hashlib.sha256(text.encode()).hexdigest()
+
+    # ---- checks that build things ---------------------------------------------------
+
+    def check_buildable(self) -> None:
+        """Build every controller and integrator the study uses once, before any point runs.
+
+        Each controller is built with its settings and the fixed parameters, then once
+        per value of each of its grid axes; the integrator with each ``physics_dt`` it
+        will get (study, fixed or grid values; drawn values cannot be checked ahead).
+
+        Raises:
+            ConfigError: a controller rejects its settings (``[controllers.<name>]: ...``,
+                or ``grid.<parameter> = value: ...``), or an integrator its step.
+        """
+        from softmpc.model.dynamics import CurvatureDynamics
+
+        dyn = CurvatureDynamics(self.arm)
+        for ctrl in self.controllers:
+            axes: list[tuple[str, dict[str, ParameterValue]]] = [
+                (f"grid.{name} = {value!r}", {name: value})
+                for name, values in self.grid
+                if sweep_parameter(name, "grid").target == ctrl
+                for value in values
+            ]
+            for where, values in [(f"[controllers.{ctrl}]", {}), *axes]:
+                try:
+                    build_controller(
+                        ctrl,
+                        dyn,
+                        control_dt=self.control_dt,
+                        overrides=self.settings_of(ctrl),
+                        values={**self.fixed, **values},
+                    )
+                except SoftMPCError as exc:
+                    raise ConfigError(f"{where}: {exc}") from exc
+                except (TypeError, KeyError, ValueError) as exc:
+                    raise ConfigError(f"{where}: bad settings: {exc}") from exc
+        self._check_integration(dyn)
+
+    def _values_of(self, name: str, default: ParameterValue | None) -> tuple[Any, ...]:
+        """The values parameter ``name`` takes on the grid or as fixed, else ``default``."""
+        axes = dict(self.grid)
+        if name in axes:
+            return axes[name]
+        return (self.fixed.get(name, default),)
+
+    def _check_integration(self, dyn: object) -> None:
+        from softmpc.model.plant import as_plant
+        from softmpc.sim.integrators import default_integrator, integrator_class
+
+        plant = as_plant(dyn)
+        q0 = np.zeros(plant.n)
+        x0 = plant.initial_state(q0, q0)
+        for name in self._values_of("sim.integrator", self.integrator):
+            chosen = default_integrator(plant, self.control_dt, q0) if name is None else name
+            for step in self._values_of("sim.physics_dt", self.physics_dt):
+                try:
+                    integrator_class(chosen)(plant, self.control_dt, step, x0)
+                except SoftMPCError as exc:
+                    raise ConfigError(f"integrator {chosen!r}: {exc}") from exc
+
+
+def _as_config_error(check: Any, *args: Any, where: str | None = None) -> Any:
+    """``check(*args)`` (with ``where`` prefixed to a message), its errors as ConfigError."""
+    try:
+        return check(*args)
+    except ConfigError:
+        raise
+    except SoftMPCError as exc:
+        raise ConfigError(str(exc) if where is None else f"{where}: {exc}") from exc
