@@ -8,3 +8,44 @@ import pytest
 def rng() -> np.random.Generator:
     """A seeded random generator, so random cases are reproducible."""
     return np.random.default_rng(20261212)
+
+
+def _is_resource_tracker(proc) -> bool:
+    # multiprocessing starts one resource tracker per interpreter, on first use, and keeps
+    # it (idle, shared by every later cluster) until the interpreter exits: it is not part
+    # of any cluster.
+    import psutil
+
+    try:
+        return "multiprocessing.resource_tracker" in " ".join(proc.cmdline())
+    except psutil.NoSuchProcess:
+        return False
+
+
+def _running_children() -> set[int]:
+    import psutil
+
+    alive = set()
+    for proc in psutil.Process().children(recursive=True):
+        try:
+            if proc.status() != psutil.STATUS_ZOMBIE and not _is_resource_tracker(proc):
+                alive.add(proc.pid)
+        except psutil.NoSuchProcess:
+            pass
+    return alive
+
+
+@pytest.fixture
+def no_leftover_processes():
+    """Every process a test starts (cluster workers, nannies) has ended after the test.
+
+    Use with ``pytestmark = pytest.mark.usefixtures("no_leftover_processes")``.
+    """
+    import time
+
+    before = _running_children()
+    yield
+    deadline = time.monotonic() + 10.0
+    while (extra := _running_children() - before) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert extra == set(), f"processes left running: {sorted(extra)}"
