@@ -29,6 +29,9 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2, help="worker processes of the cluster")
     parser.add_argument("--repeats", type=int, default=3, help="timed runs of each mode")
     parser.add_argument("--controller", default="mpc", help="controller of every point")
+    parser.add_argument(
+        "--integrator", help="the plant's integrator (default: simulate's default; dp5, exprb43)"
+    )
     parser.add_argument("--json", type=Path, help="also write the numbers to this file")
     args = parser.parse_args()
     r = benchmark_throughput(
@@ -37,6 +40,7 @@ def main() -> None:
         workers=args.workers,
         repeats=args.repeats,
         controller=args.controller,
+        integrator=args.integrator,
     )
     print(
         f"{r['n_points']} points x {r['t_final']:g} s of the paper's ramp ({args.controller}), "
