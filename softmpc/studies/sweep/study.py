@@ -124,11 +124,11 @@ class Study:
                 "study.controllers is empty: name at least one of " + ", ".join(CONTROLLERS)
             )
         for name in self.controllers:
-            _as_config_error(CONTROLLERS.__getitem__, name, where="study.controllers")
+            _registered(name, "study.controllers")
         if len(set(self.controllers)) != len(self.controllers):
             raise ConfigError(f"study.controllers lists a name twice: {list(self.controllers)}")
         for name, table in self.controller_settings.items():
-            _as_config_error(CONTROLLERS.__getitem__, name, where=f"[controllers.{name}]")
+            _registered(name, f"[controllers.{name}]")
             if name not in self.controllers:
                 raise ConfigError(
                     f"[controllers.{name}] is set but '{name}' is not in study.controllers"
@@ -299,11 +299,19 @@ class Study:
                     raise ConfigError(f"integrator {chosen!r}: {exc}") from exc
 
 
-def _as_config_error(check: Any, *args: Any, where: str | None = None) -> Any:
-    """``check(*args)`` (with ``where`` prefixed to a message), its errors as ConfigError."""
+def _registered(name: str, where: str) -> None:
+    """Refuse a controller name the registry does not know, with the registry's message."""
+    try:
+        CONTROLLERS[name]
+    except SoftMPCError as exc:
+        raise ConfigError(f"{where}: {exc}") from None
+
+
+def _as_config_error(check: Any, *args: Any) -> Any:
+    """``check(*args)``, a validator of softmpc._validation, its errors as ConfigError."""
     try:
         return check(*args)
     except ConfigError:
         raise
     except SoftMPCError as exc:
-        raise ConfigError(str(exc) if where is None else f"{where}: {exc}") from exc
+        raise ConfigError(str(exc)) from exc
