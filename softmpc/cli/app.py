@@ -15,13 +15,15 @@ from __future__ import annotations
 import argparse
 import sys
 import traceback
+import warnings
 from collections.abc import Callable, Sequence
 from pathlib import Path
 from types import ModuleType
+from typing import Any
 
 from softmpc.cli import bench, info, reproduce, run, sweep, urdf, view
 from softmpc.cli.common import PROG, ArgumentParser, UsageError
-from softmpc.errors import OutputExistsError, SoftMPCError
+from softmpc.errors import OutputExistsError, SoftMPCError, SoftMPCWarning
 
 __all__ = ["COMMANDS", "get_argument_parser", "main"]
 
@@ -82,7 +84,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return exc.code if isinstance(exc.code, int) else 0
     command: RunCommand = args.run
     try:
-        return command(args)
+        with warnings.catch_warnings():
+            warnings.simplefilter("default", SoftMPCWarning)
+            previous = warnings.showwarning
+            warnings.showwarning = _show_warning
+            try:
+                return command(args)
+            finally:
+                warnings.showwarning = previous
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
@@ -103,6 +112,21 @@ def main(argv: Sequence[str] | None = None) -> int:
             file=sys.stderr,
         )
         return 1
+
+
+def _show_warning(
+    message: Warning | str,
+    category: type[Warning],
+    filename: str,
+    lineno: int,
+    file: Any = None,
+    line: str | None = None,
+) -> None:
+    """softmpc's own warnings as one line, ``softmpc: warning: ...``; others as Python's."""
+    if issubclass(category, SoftMPCWarning):
+        print(f"{PROG}: warning: {_one_line(Exception(str(message)))}", file=sys.stderr)
+    else:
+        sys.stderr.write(warnings.formatwarning(message, category, filename, lineno, line))
 
 
 def _report(exc: BaseException, debug: bool) -> None:

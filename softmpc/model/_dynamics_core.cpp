@@ -422,12 +422,18 @@ class DynamicsCore {
         y = next_;
         // A substep whose error estimate is too large (NaN included) is refined before its
         // state is judged: a step too coarse for a stiff plant can throw the state anywhere
-        // without the plant diverging.
+        // without the plant diverging. At the finest step the state is judged first.
+        const bool within_range =
+            all_within(y.head(n_), q_bound) && all_within(y.tail(n_), dq_bound);
+        if (!within_range && substeps >= max_substeps) {
+          x = y;
+          return {kOutOfRange, substeps, j};
+        }
         if (!all_within(error_.head(n_), tolerance)) {
           accepted = false;
           break;
         }
-        if (!(all_within(y.head(n_), q_bound) && all_within(y.tail(n_), dq_bound))) {
+        if (!within_range) {
           x = y;
           return {kOutOfRange, substeps, j};
         }

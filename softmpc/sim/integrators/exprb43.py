@@ -252,7 +252,10 @@ class Exprb43(Integrator):
                         raise diverged(tj + h, y, n, f"physics_dt = {h:.6g} s", str(exc)) from exc
                     # A substep whose error estimate is too large (NaN included) is refined
                     # before its state is judged: a step too coarse for a stiff plant can
-                    # throw the state anywhere without the plant diverging.
+                    # throw the state anywhere without the plant diverging. At the finest
+                    # step the state is judged first.
+                    if substeps >= MAX_SUBSTEPS:
+                        check_state(y, tj + h, n, f"physics_dt = {h:.6g} s")
                     if not np.abs(error[:n]).max() <= TOLERANCE:
                         accepted = False
                         break
