@@ -1,4 +1,4 @@
-"""The recorded run of :func:`softmpc.simulate`: arrays sampled at the control period.
+"""The recorded run of :func:`softmpc.simulate`: arrays sampled every control period (or k-th).
 
 :class:`SimulationResult` is pure data; it writes and reads itself as NPZ (lossless) and
 CSV (one row per sample, the format ``softmpc fit`` reads), each atomically.

@@ -1,5 +1,5 @@
 """Sweep throughput [simulations/s], serial and on a local Dask cluster (``softmpc bench
---sweep``, ``scripts/bench_sweep.py``)."""
+--sweep``, ``scripts/tools/bench_sweep.py``)."""
 
 from __future__ import annotations
 
