@@ -11,19 +11,20 @@
 //
 // The rigid model is not re-derived here: it is rebuilt joint by joint from the Pinocchio
 // model that dynamics.py loaded from the generated URDF (joint types, axes, placements,
-// inertias and gravity are passed in), so both paths evaluate the same robot. The
-// half-sinc series coefficients and threshold come from softmpc.model.kinematics for the same
-// reason. tests/test_dynamics_core.py checks every entry point against the Python path.
+// inertias and gravity are passed in), so both backends evaluate the same robot. The
+// half-sinc series coefficients and threshold come from softmpc.model.half_sinc for the
+// same reason. tests/test_backends.py checks every entry point against the NumPy backend.
 //
-// Also here: advance_dp5, a whole control period of fixed Dormand-Prince 5 substeps with a
-// held input (the simulate loop's inner loop, softmpc/integrators.py's tableau), with the
-// divergence check of softmpc/simulation.py after every substep; and advance_exprb43, a
-// whole control period of the exponential Rosenbrock method exprb43 with the error control
-// of softmpc/simulation.py's _advance_exponential (substeps doubled until every substep's
-// error estimate of q is within the tolerance), the same step as softmpc/integrators.py's
-// exponential_rosenbrock4_step with finite_difference_jacobian and phi_functions. The
-// module's phi_functions exposes its φ matrices, both routes, for the tests
-// (tests/test_exprb43_compiled.py checks all of it against the Python path).
+// Also here, the integrators' fast paths (softmpc/sim/integrators/): advance_dp5, a whole
+// control period of fixed Dormand-Prince 5 substeps with a held input (dp5.py's tableau),
+// with the divergence check of integrators/base.py's check_state after every substep; and
+// advance_exprb43, a whole control period of the exponential Rosenbrock method exprb43 with
+// the error control of exprb43.py (substeps doubled until every substep's error estimate of
+// q is within the tolerance), the same step as exprb43.py's exponential_rosenbrock4_step
+// with finite_difference_jacobian. Its φ matrices are computed here by an eigendecomposition
+// or a Taylor exponential of the augmented matrix (exprb43.py takes SciPy's expm of it);
+// the module's phi_functions exposes them for the tests. tests/test_integrator_backends.py
+// checks the periods against the NumPy paths, tests/test_integrators.py the φ matrices.
 
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
@@ -63,13 +64,14 @@ using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
 
 constexpr int kJointsPerSegment = 4;  // R P P R per segment (softmpc.model.mapping)
 
-// Status codes of advance_dp5 (softmpc/simulation.py turns them into SimulationDiverged).
+// Status codes of the period integrators (softmpc.model.backends.PeriodStatus mirrors them;
+// the integrators turn them into SimulationDiverged).
 constexpr int kOk = 0;
 constexpr int kOutOfRange = 1;       // non-finite state, or |q| or |q̇| beyond the bounds
 constexpr int kNotPositiveDefinite = 2;  // M(q) not positive definite at a stage
 constexpr int kAboveTolerance = 3;  // advance_exprb43: still above tolerance at max substeps
 
-// The Dormand-Prince 5(4) tableau, fifth-order solution (softmpc/integrators.py).
+// The Dormand-Prince 5(4) tableau, fifth-order solution (softmpc/sim/integrators/dp5.py).
 constexpr double kC2 = 1.0 / 5.0, kC3 = 3.0 / 10.0, kC4 = 4.0 / 5.0, kC5 = 8.0 / 9.0;
 constexpr double kA21 = 1.0 / 5.0;
 constexpr double kA31 = 3.0 / 40.0, kA32 = 9.0 / 40.0;
@@ -81,8 +83,9 @@ constexpr double kA61 = 9017.0 / 3168.0, kA62 = -355.0 / 33.0, kA63 = 46732.0 / 
 constexpr double kB1 = 35.0 / 384.0, kB3 = 500.0 / 1113.0, kB4 = 125.0 / 192.0,
                  kB5 = -2187.0 / 6784.0, kB6 = 11.0 / 84.0;
 
-// exprb43's constants (softmpc/integrators.py): φ0..φ4 blocks of the augmented matrix, its
-// Taylor exponential, the eigenvector-condition switch and the scalar series radius.
+// exprb43's constants (softmpc/sim/integrators/exprb43.py): φ0..φ4 blocks of the augmented
+// matrix, its Taylor exponential, the eigenvector-condition switch and the scalar series
+// radius.
 constexpr int kPhiBlocks = 5;
 constexpr int kTaylorDegree = 12;
 constexpr double kTaylorNorm = 0.25;
@@ -96,7 +99,7 @@ double inverse_factorial(int k) {
   return 1.0 / value;
 }
 
-// φ1(z), φ3(z), φ4(z) of one complex z (softmpc.sim.integrators._phi_scalars, term for term).
+// φ1(z), φ3(z), φ4(z) of one complex z: a Taylor series near 0, else the recurrence.
 void phi_scalars(Complex z, Complex& p1, Complex& p3, Complex& p4) {
   if (std::abs(z) < kSeriesRadius) {
     Complex p = inverse_factorial(20);
@@ -116,6 +119,13 @@ bool all_within(const Eigen::Ref<const Vector>& x, double bound) {
   for (Eigen::Index i = 0; i < x.size(); ++i)
     if (!(std::abs(x[i]) <= bound)) return false;
   return true;
+}
+
+// The divergence check of both period integrators (softmpc.sim.integrators.base.check_state):
+// x = (q, q̇) with n entries each is finite with every |q_i| <= q_bound and |q̇_i| <= dq_bound.
+bool in_range(const Eigen::Ref<const Vector>& x, Eigen::Index n, double q_bound,
+              double dq_bound) {
+  return all_within(x.head(n), q_bound) && all_within(x.tail(n), dq_bound);
 }
 
 double horner(const std::vector<double>& coefficients, double u) {
@@ -144,8 +154,8 @@ const double* vector_data(const Array& value, py::ssize_t size, const char* name
   return value.data();
 }
 
-// φ1(hA/2), φ1(hA), φ3(hA), φ4(hA) of a real square matrix A, exprb43's matrices
-// (softmpc.sim.integrators.phi_functions, route for route).
+// φ1(hA/2), φ1(hA), φ3(hA), φ4(hA) of a real square matrix A, exprb43's matrices (the
+// same as softmpc.sim.integrators.exprb43.phi_functions, by other routes).
 struct PhiFunctions {
   Matrix half_phi1, phi1, phi3, phi4;
   bool augmented = false;  // whether the last compute() took the augmented route
@@ -192,7 +202,7 @@ struct PhiFunctions {
     by_augmented_exponential(A, h);
   }
 
-  // softmpc.sim.integrators._phi_by_augmented_exponential: the top block row of exp(Ã) with
+  // The top block row of exp(Ã) with
   // Ã = [[hA, I, 0, 0, 0], [0, 0, I, 0, 0], ..., 0] by scaling and squaring of a degree-12
   // Taylor polynomial; exp(Ã/2) gives φ1(hA/2) on the way.
   void by_augmented_exponential(const Matrix& A, double h) {
@@ -389,19 +399,16 @@ class DynamicsCore {
       ok = ok && stage(j, 5, y, k[5]);
       if (!ok) return {kNotPositiveDefinite, j};
       x += h * (kB1 * k[0] + kB3 * k[2] + kB4 * k[3] + kB5 * k[4] + kB6 * k[5]);
-      // Written so that NaN fails the test too (softmpc.sim.loop._check_bounds).
-      if (!(x.head(n_).cwiseAbs().maxCoeff() <= q_bound &&
-            x.tail(n_).cwiseAbs().maxCoeff() <= dq_bound))
-        return {kOutOfRange, j};
+      if (!in_range(x, n_, q_bound, dq_bound)) return {kOutOfRange, j};
     }
     return {kOk, -1};
   }
 
   // One control period of exprb43 from x (in place) with τ held: `substeps` (at least 1)
   // substeps of dt / substeps, doubled while a substep's error estimate of q exceeds
-  // `tolerance`, as softmpc.sim.loop._advance_exponential. Returns (status, substeps of
+  // `tolerance`, as exprb43.py's NumPy path. Returns (status, substeps of
   // the last pass, index of the failing substep or -1). On failure x holds the state the
-  // Python path reports: before the substep for kNotPositiveDefinite (and stage_q() the q
+  // NumPy path reports: before the substep for kNotPositiveDefinite (and stage_q() the q
   // at which M failed), after it for kOutOfRange and kAboveTolerance.
   std::tuple<int, int, int> advance_exprb43(double* state, const double* tau, double dt,
                                             int substeps, double tolerance, int max_substeps,
@@ -423,8 +430,7 @@ class DynamicsCore {
         // A substep whose error estimate is too large (NaN included) is refined before its
         // state is judged: a step too coarse for a stiff plant can throw the state anywhere
         // without the plant diverging. At the finest step the state is judged first.
-        const bool within_range =
-            all_within(y.head(n_), q_bound) && all_within(y.tail(n_), dq_bound);
+        const bool within_range = in_range(y, n_, q_bound, dq_bound);
         if (!within_range && substeps >= max_substeps) {
           x = y;
           return {kOutOfRange, substeps, j};
@@ -450,8 +456,8 @@ class DynamicsCore {
     }
   }
 
-  // One exprb43 step of size h from x (softmpc.sim.integrators.exponential_rosenbrock4_step
-  // with simulate's Jacobian): the state after it into x1, the error estimate into error.
+  // One exprb43 step of size h from x (exprb43.py's exponential_rosenbrock4_step with the
+  // Jacobian of its NumPy path): the state after it into x1, the error estimate into error.
   // False if M(q) is not positive definite at a stage (its q in stage_q_).
   bool exprb43_step(const Vector& x, const double* tau, double h, Vector& x1, Vector& error) {
     if (!derivative_at(x, tau, fx_)) return false;
@@ -477,7 +483,7 @@ class DynamicsCore {
   const Vector& bias() const { return bias_; }
 
  private:
-  // ẋ at a stage; on failure its q goes to stage_q_ (the Python path's message names it).
+  // ẋ at a stage; on failure its q goes to stage_q_ (the divergence message names it).
   bool derivative_at(const Vector& x, const double* tau, Vector& dx) {
     if (state_derivative(x, tau, dx)) return true;
     stage_q_ = x.head(n_);
@@ -485,7 +491,7 @@ class DynamicsCore {
   }
 
   // ∂f/∂x into jac_ at x (fx_ = f(x)): forward differences with δ_j = 1.5e-8 max(1, |x_j|),
-  // the kinematic rows [0, I] exact (softmpc.sim.loop's jacobian).
+  // the kinematic rows [0, I] exact (as exprb43.py's NumPy path).
   bool jacobian(const Vector& x, const double* tau) {
     const int d = 2 * n_;
     for (int j = 0; j < d; ++j) {
@@ -500,7 +506,7 @@ class DynamicsCore {
     return true;
   }
 
-  // s(q) = sin(q/2)/q and its first two derivatives (softmpc.model.kinematics.half_sinc).
+  // s(q) = sin(q/2)/q and its first two derivatives (softmpc.model.half_sinc).
   void half_sinc(double q, double& s, double& ds, double& d2s) const {
     if (-threshold_ < q && q < threshold_) {
       const double u = q * q;
@@ -540,7 +546,7 @@ class DynamicsCore {
 
 PYBIND11_MODULE(_dynamics_core, module) {
   module.doc() =
-      "Compiled evaluation of CurvatureDynamics (see softmpc/_dynamics_core.cpp); used "
+      "Compiled evaluation of CurvatureDynamics (see softmpc/model/_dynamics_core.cpp); used "
       "through softmpc.model.dynamics.CurvatureDynamics, not directly.";
   module.attr("OK") = kOk;
   module.attr("OUT_OF_RANGE") = kOutOfRange;
