@@ -197,7 +197,7 @@ class DormandPrince5(Integrator):
 
     Fast path: an ideal-torque plant on the compiled backend runs each whole period in one
     C++ call (a tip force is evaluated here at every stage time, t_j + c_i h, and passed
-    as one array).
+    as one array); :attr:`fast_path` says whether it is taken.
     """
 
     name = "dp5"
@@ -218,6 +218,12 @@ class DormandPrince5(Integrator):
         self.step = self.control_dt / self.substeps
         backend = plant.dynamics.backend
         self._core = getattr(backend, "core", None) if plant.ideal_torque else None
+
+    @property
+    def fast_path(self) -> bool:
+        """Whether :meth:`advance` runs each period in one call of the compiled core (an
+        ideal-torque plant on the compiled backend; a tip force too), read-only."""
+        return self._core is not None
 
     def evaluations_per_period(self) -> float:
         return 6.0 * self.substeps

@@ -9,7 +9,8 @@ estimate of q is within :data:`TOLERANCE`; the next period starts from half the 
 last one needed, so the step coarsens again after a transient.
 
 Fast path: an ideal-torque plant without a tip force on the compiled backend runs each
-whole period in one C++ call (the same step, Jacobian, error control and checks).
+whole period in one C++ call (the same step, Jacobian, error control and checks);
+:attr:`Exprb43.fast_path` says whether it is taken.
 """
 
 from __future__ import annotations
@@ -181,6 +182,13 @@ class Exprb43(Integrator):
         n = plant.n
         d = 2 * n + plant.n_z
         self._kinematic_rows = np.eye(n, d, n)  # ∂q/∂t = q̇: exact rows of the Jacobian
+
+    @property
+    def fast_path(self) -> bool:
+        """Whether :meth:`advance` runs periods in one call of the compiled core (an
+        ideal-torque plant on the compiled backend; a period with a tip force still takes
+        the NumPy path), read-only."""
+        return self._core is not None
 
     def evaluations_per_period(self) -> float:
         d = 2 * self.plant.n + self.plant.n_z
