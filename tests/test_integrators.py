@@ -1,11 +1,21 @@
-"""Tests of the fixed-step Dormand-Prince 5 step and the Radau reference integrator."""
+"""The integrators' NumPy step functions: DP5, exprb43 (with its φ matrices) and Radau.
+
+The compiled core's φ matrices are checked here too, against the same exact values; its
+whole periods are compared with these steps in tests/test_integrator_backends.py.
+"""
 
 from __future__ import annotations
 
+import functools
+
+import mpmath
 import numpy as np
 import pytest
 
+from softmpc import PAPER_ARM, CurvatureDynamics, Segment, SoftArm
 from softmpc.errors import InvalidParameterError
+from softmpc.model.backends import backend_status
+from softmpc.model.plant import Plant
 from softmpc.sim.integrators.dp5 import (
     dormand_prince5_step,
     dp5_stability_function,
@@ -93,36 +103,177 @@ def test_reference_solution_rejects_empty_interval() -> None:
 # ---- exponential Rosenbrock (exprb43) ---------------------------------------------------
 
 
-def augmented_phi(matrix: np.ndarray, h: float) -> tuple[np.ndarray, ...]:
-    """φ1(hA/2), φ1(hA), φ3(hA), φ4(hA) from SciPy's expm of the augmented matrix."""
-    from scipy.linalg import expm
+# The φ matrices are checked against mpmath: the top block row of exp([[hA, I, 0, 0, 0],
+# [0, 0, I, 0, 0], ..., 0]) is [e^{hA}, φ1(hA), φ2(hA), φ3(hA), φ4(hA)] (Sidje, Expokit),
+# here at 50 digits (against 80 digits it agrees to 1e-51 for every matrix below).
+U = float(np.finfo(float).eps)
+"""Unit round-off of float64 [-] (2.2e-16)."""
 
-    d = matrix.shape[0]
-    big = np.zeros((5 * d, 5 * d))
-    big[:d, :d] = h * matrix
-    for k in range(4):
-        big[d * k : d * (k + 1), d * (k + 1) : d * (k + 2)] = np.eye(d)
-    full, half = expm(big), expm(big / 2.0)
-    return (
-        2.0 * half[:d, d : 2 * d],
-        full[:d, d : 2 * d],
-        full[:d, 3 * d : 4 * d],
-        full[:d, 4 * d :],
+SPREAD = np.diag([-8000.0, -23.6, -0.01, 0.0])  # the plant's spread, and φ_k(0) = 1/k!
+COMPLEX = np.array([[0.0, 1.0], [-4e4, -60.0]])  # complex pair
+DEFECTIVE = np.array([[-5.0, 1.0, 0.0], [0.0, -5.0, 0.0], [0.0, 0.0, -1.0]])  # Jordan block
+
+
+def plant_jacobian(arm: SoftArm, x: np.ndarray) -> np.ndarray:
+    """∂ẋ/∂x of the ideal-torque plant at x under its holding torque, as exprb43 forms it."""
+    plant = Plant(CurvatureDynamics(arm, backend="numpy"))
+    n = plant.n
+    tau = plant.dynamics.bias(x[:n], np.zeros(n))
+
+    def f(t: float, y: np.ndarray) -> np.ndarray:
+        return plant.derivative(y, tau)
+
+    A = finite_difference_jacobian(f, 0.0, x, f(0.0, x))
+    A[:n] = np.eye(n, 2 * n, n)
+    return A
+
+
+def light_arm() -> SoftArm:
+    """The paper's arm with 1/100 of its masses: a fast mode at λ ≈ -8e5 1/s."""
+    segments = tuple(
+        Segment(length=s.length, mass=s.mass / 100, stiffness=s.stiffness, damping=s.damping)
+        for s in PAPER_ARM.segments
+    )
+    return SoftArm(segments=segments, gravity=PAPER_ARM.gravity)
+
+
+def phi_matrices() -> dict[str, np.ndarray]:
+    rotation = np.linalg.qr(np.random.default_rng(7).standard_normal((4, 4)))[0]
+    return {
+        "spread": SPREAD,
+        "complex pair": COMPLEX,
+        "defective": DEFECTIVE,
+        # ||hA|| = 0.015 at h = 1 ms: where SciPy's expm uses its lowest Padé degree (3).
+        "defective, small": 2.5 * DEFECTIVE,
+        "paper plant at q = 0": plant_jacobian(PAPER_ARM, np.zeros(4)),
+        "paper plant moving": plant_jacobian(PAPER_ARM, np.array([0.8, -1.2, 3.0, -5.0])),
+        "stiff, normal (-1e6, -3e5)": rotation @ np.diag([-1e6, -3e5, -20.0, -1.0]) @ rotation.T,
+        "stiff plant (light arm, -8e5)": plant_jacobian(light_arm(), np.zeros(4)),
+        "stiff, non-normal (|λ| = 1e6)": np.array([[0.0, 1.0], [-1e12, -6e5]]),
+    }
+
+
+THREE_SEGMENTS = SoftArm(segments=(*PAPER_ARM.segments, PAPER_ARM.segments[1]))
+
+PHI_MATRICES = phi_matrices()
+PHI_STEPS = (1e-3, 1.25e-4)  # [s]: the control period and DP5's default step
+
+
+@functools.cache
+def exact_phi(name: str, h: float) -> tuple[np.ndarray, ...]:
+    """φ1(hA/2), φ1(hA), φ3(hA), φ4(hA) of PHI_MATRICES[name] from mpmath at 50 digits."""
+    A = PHI_MATRICES[name]
+    d = A.shape[0]
+    with mpmath.workdps(50):
+
+        def top_row(t: object) -> list[np.ndarray]:
+            big = mpmath.zeros(5 * d, 5 * d)
+            for i in range(d):
+                for j in range(d):
+                    big[i, j] = mpmath.mpf(float(A[i, j])) * t
+            for k in range(4):
+                for i in range(d):
+                    big[d * k + i, d * (k + 1) + i] = 1
+            E = mpmath.expm(big)
+            return [
+                np.array([[float(E[i, d * k + j]) for j in range(d)] for i in range(d)])
+                for k in range(5)
+            ]
+
+        half, full = top_row(mpmath.mpf(h) / 2), top_row(mpmath.mpf(h))
+    return half[1], full[1], full[3], full[4]
+
+
+def rounding_bound(A: np.ndarray, h: float) -> float:
+    """64 u max(1, ||hA||₁): the relative accuracy of φ_k(hA) that rounding allows.
+
+    A perturbation of hA of relative size u moves exp(hA), and with it the φ_k, by up to
+    ||hA|| u relative (the condition number of exp at a normal matrix, Van Loan 1977); 64
+    leaves room for the dimension of the augmented matrix and the method's own constants.
+    """
+    return 64.0 * U * max(1.0, float(np.linalg.norm(h * A, 1)))
+
+
+TRUNCATION = (0.0, 0.0, 1e-11, 1e-9)
+"""The plain route's extra relative error of (φ1(hA/2), φ1(hA), φ3, φ4) [-].
+
+phi_functions takes SciPy's expm of t·[[A, I, …]], whose top block row is [e^{tA}, t φ1,
+t² φ2, t³ φ3, t⁴ φ4], and divides by t^k. expm picks its Padé degree m for the whole
+matrix; its truncation error, of the order of X^{2m+1} (m!)²/((2m)!(2m+1)!), falls on the
+small blocks t³φ3 and t⁴φ4 relative to their own size as 6 c_m ||tA||^{2m-2} and 24 c_m
+||tA||^{2m-3}. With degree 3, used up to ||tA|| = θ₃ = 0.015, that is at most 3e-12 for φ3
+and 8e-10 for φ4 (the "defective, small" matrix comes close); larger ||tA|| get a
+higher degree and round-off only. It does not matter to exprb43: φ3 and φ4 multiply the
+remainders D(U) (its order-3 and order-4 corrections, the latter its error estimate, at
+most TOLERANCE = 1e-8 rad for an accepted substep), so 1e-9 of them moves q by ~1e-17 rad,
+while φ1, which multiplies f (the whole increment), keeps round-off accuracy.
+"""
+
+
+def compiled_phi_functions(
+    A: np.ndarray, h: float, augmented: bool
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]:
+    """The compiled core's φ matrices and whether it took the augmented route (its module
+    function exposes what advance_exprb43 computes)."""
+    if not backend_status()[0]:
+        pytest.skip("the compiled core is not built")
+    from softmpc.model import _dynamics_core
+
+    return _dynamics_core.phi_functions(A, h, augmented)
+
+
+def assert_phi_close(
+    actual: tuple[np.ndarray, ...], desired: tuple[np.ndarray, ...], rtol: tuple[float, ...]
+) -> None:
+    """Each φ matrix equal to its ``rtol`` relative to the 1-norm of the exact one."""
+    labels = ("φ1(hA/2)", "φ1(hA)", "φ3(hA)", "φ4(hA)")
+    for label, a, d, tol in zip(labels, actual, desired, rtol, strict=True):
+        error = float(np.linalg.norm(a - d, 1) / np.linalg.norm(d, 1))
+        assert error <= tol, f"{label}: relative error {error:.2e} > {tol:.2e}"
+
+
+@pytest.mark.parametrize("name", list(PHI_MATRICES))
+@pytest.mark.parametrize("h", PHI_STEPS)
+def test_phi_functions_match_mpmath(name: str, h: float) -> None:
+    """The plain expm route: φ1 to round-off, φ3 and φ4 to round-off plus TRUNCATION."""
+    A = PHI_MATRICES[name]
+    bound = rounding_bound(A, h)
+    assert_phi_close(
+        phi_functions(A, h), exact_phi(name, h), tuple(bound + extra for extra in TRUNCATION)
     )
 
 
-@pytest.mark.parametrize(
-    "matrix",
-    [
-        np.diag([-8000.0, -23.6, -0.01, 0.0]),  # the plant's spread, and φ_k(0) = 1/k!
-        np.array([[0.0, 1.0], [-4e4, -60.0]]),  # complex pair
-        np.array([[-5.0, 1.0, 0.0], [0.0, -5.0, 0.0], [0.0, 0.0, -1.0]]),  # defective
-    ],
-)
-def test_phi_functions_match_scipy_expm(matrix: np.ndarray) -> None:
-    h = 1e-3
-    for actual, desired in zip(phi_functions(matrix, h), augmented_phi(matrix, h), strict=True):
-        np.testing.assert_allclose(actual, desired, rtol=1e-12, atol=1e-14 * np.abs(desired).max())
+@pytest.mark.parametrize("name", list(PHI_MATRICES))
+@pytest.mark.parametrize("h", PHI_STEPS)
+@pytest.mark.parametrize("augmented", [False, True], ids=["default route", "augmented"])
+def test_compiled_phi_functions_match_mpmath(name: str, h: float, augmented: bool) -> None:
+    """The core's routes (an eigendecomposition while its eigenvectors are well conditioned,
+    else a Taylor exponential of the augmented matrix) keep every block to round-off."""
+    A = PHI_MATRICES[name]
+    *phis, used = compiled_phi_functions(A, h, augmented)
+    if augmented or name.startswith("defective"):
+        assert used  # a Jordan block has no eigenvector basis
+    elif name in ("spread", "complex pair") or "plant" in name:
+        assert not used
+    assert_phi_close(tuple(phis), exact_phi(name, h), (rounding_bound(A, h),) * 4)
+
+
+@pytest.mark.parametrize("arm", [PAPER_ARM, THREE_SEGMENTS], ids=["paper", "three"])
+def test_compiled_and_numpy_phi_functions_agree_on_plant_jacobians(
+    arm: SoftArm, rng: np.random.Generator
+) -> None:
+    """Both within their bounds of the exact φ, hence within the sum of the bounds of each
+    other, at random states of the plant, on both of the core's routes."""
+    n = arm.n_segments
+    for _ in range(3):
+        x = np.concatenate((rng.uniform(-1.5, 1.5, n), rng.uniform(-10.0, 10.0, n)))
+        A = plant_jacobian(arm, x)
+        for h in PHI_STEPS:
+            desired = phi_functions(A, h)
+            bound = 2.0 * rounding_bound(A, h)
+            for augmented in (False, True):
+                *phis, _ = compiled_phi_functions(A, h, augmented)
+                assert_phi_close(tuple(phis), desired, tuple(bound + e for e in TRUNCATION))
 
 
 def test_phi_functions_of_a_scalar_are_the_closed_forms() -> None:
