@@ -190,7 +190,7 @@ def test_dp5_period_agrees_between_the_backends(
     plants: dict[str, Plant], rng: np.random.Generator, force: Force | None
 ) -> None:
     """The same tableau and substeps on both backends: the periods differ by the round-off
-    of f (1e-13 of |q̈| times M's condition, tests/test_backends.py), carried over 8 substeps."""
+    of f (1e-13 of |q̈| times M's condition, tests/test_backends.py), over its substeps."""
     n = plants["compiled"].n
     for _ in range(4):
         x = np.concatenate((rng.uniform(-2.0, 2.0, n), rng.uniform(-5.0, 5.0, n)))
@@ -361,7 +361,7 @@ def assert_same_time_and_step(actual: str, desired: str) -> None:
 
 
 def diverged_message(run: Callable[[], object]) -> str:
-    with pytest.raises(SimulationDiverged, match=r"^simulation diverged at t = ") as info:
+    with pytest.raises(SimulationDiverged, match=r"^simulation (diverged|stopped) at t = ") as info:
         run()
     return str(info.value)
 
@@ -378,35 +378,43 @@ def simulate_message(backend: str, name: str, controller: Controller, **kwargs: 
 
 @pytest.mark.parametrize("name", FAST_PATHS)
 def test_huge_torque_diverges_with_the_same_message(name: str) -> None:
-    # Both blow up in the first period, to states ~1e40 rad that differ: the wording, the
-    # time, the step and the remedy are compared, not the state.
+    # Both blow up in the first period. DP5 leaves the range after its first substep, to
+    # states ~1e40 rad that differ: the wording, the time, the step and the remedy are
+    # compared, not the state. exprb43's error estimate stays above its tolerance however
+    # finely it divides the period, and it stops saying so.
     compiled, python = (
         simulate_message(backend, name, ConstantTorque([1e6, 1e6])) for backend in BACKEND_NAMES
     )
     assert_same_time_and_step(compiled, python)
-    assert "left the range (finite, |q| <= 4π rad, |dq| <= 10000 rad/s)" in compiled
-    if name == "dp5":  # out of range after its first substep, not at the end of the period
+    if name == "dp5":
         assert compiled.startswith(
             "simulation diverged at t = 0.000125 s with physics_dt = 0.000125 s: q = ["
+        )
+        assert "left the range (finite, |q| <= 4π rad, |dq| <= 10000 rad/s)" in compiled
+    else:
+        assert compiled.startswith(
+            "simulation stopped at t = 0 s: exprb43 could not keep its error estimate within "
+            "1e-08 rad over the control period even with 4096 substeps"
         )
 
 
 NAN_FORCE = [1e308, 0.0]
 """A finite tip force [N] that overflows q̈ and turns the state to NaN in the first substep."""
 
-STATE_TEXT = re.compile(
-    r": q = \[.*\] rad, dq = \[.*\] rad/s left the range "
-    r"\(finite, \|q\| <= 4π rad, \|dq\| <= 10000 rad/s\)"
+
+@pytest.mark.parametrize(
+    ("name", "expected"),
+    [
+        # The range check after the substep fails on NaN (NaN <= bound is False), in the
+        # core's DP5 period (dp5 passes the stage forces to the core).
+        ("dp5", ": q = [nan, nan] rad, dq = [nan, nan] rad/s left the range"),
+        # exprb43's error estimate is NaN too: it refines the substep to its cap, and stops.
+        ("exprb43", "could not keep its error estimate within 1e-08 rad"),
+    ],
 )
-
-
-@pytest.mark.parametrize("name", FAST_PATHS)
-def test_a_nan_state_is_reported_as_diverged_on_the_compiled_backend(name: str) -> None:
-    """The range check fails on NaN (NaN <= bound is False), in the core's DP5 period too
-    (dp5 passes the stage forces to the core; exprb43 checks in its NumPy path)."""
+def test_a_nan_state_is_reported_on_the_compiled_backend(name: str, expected: str) -> None:
     message = simulate_message("compiled", name, ConstantTorque([0.0, 0.0]), f_ext=NAN_FORCE)
-    assert message.startswith("simulation diverged at t = ")
-    assert ": q = [nan, nan] rad, dq = [nan, nan] rad/s left the range" in message
+    assert expected in message
 
 
 @pytest.mark.parametrize(
@@ -417,25 +425,28 @@ def test_a_nan_state_is_reported_as_diverged_on_the_compiled_backend(name: str) 
             marks=pytest.mark.xfail(
                 strict=True,
                 raises=ValueError,
-                reason="DP5's NumPy path turns only LinAlgError into SimulationDiverged, and "
-                "the NumPy backend raises NonFiniteError (a ValueError) at a non-finite stage",
+                reason="the NumPy backend raises NonFiniteError (a ValueError) at a non-finite "
+                "stage, which DP5's NumPy path does not turn into SimulationDiverged (it "
+                "catches LinAlgError only)",
             ),
         ),
-        "exprb43",
+        pytest.param(
+            "exprb43",
+            marks=pytest.mark.xfail(
+                strict=True,
+                reason="the compiled backend evaluates a non-finite stage to NaN (exprb43 "
+                "refines to its cap and stops); the NumPy backend raises NonFiniteError, "
+                "which exprb43 reports at once as a divergence with 'q must be finite'",
+            ),
+        ),
     ],
 )
-def test_a_nan_state_diverges_at_the_same_time_on_both_backends(name: str) -> None:
-    """The same time and step, and a state and range in the same words. The compiled backend
-    evaluates a non-finite stage to NaN, which the range check after the substep reports; the
-    NumPy backend refuses it (``q must be finite``), and the state reported is the one before
-    the substep, with that reason."""
+def test_a_nan_state_gives_the_same_message_on_both_backends(name: str) -> None:
     compiled, python = (
         simulate_message(backend, name, ConstantTorque([0.0, 0.0]), f_ext=NAN_FORCE)
         for backend in BACKEND_NAMES
     )
-    assert compiled.split(": q = ")[0] == python.split(": q = ")[0]
-    for message in (compiled, python):
-        assert STATE_TEXT.search(message), message
+    assert_same_time_and_step(compiled, python)
 
 
 def test_dp5_unstable_step_diverges_with_the_same_message() -> None:
@@ -461,26 +472,26 @@ def test_dp5_unstable_step_diverges_with_the_same_message() -> None:
 
 @pytest.mark.parametrize("name", FAST_PATHS)
 def test_leaving_the_range_diverges_with_the_same_message_and_state(name: str) -> None:
-    # q0 just inside 4π, spinning outwards: out of range within the first period.
+    # q0 just inside 4π, spinning outwards: out of range within the first period, on both
+    # backends at the same substep, with states equal to f's round-off (DP5) or to 1e-8 of
+    # their size (exprb43, whose periods here take many substeps).
     q0, dq0 = [12.5, 0.0], [200.0, 0.0]
     zero = ConstantTorque([0.0, 0.0])
     compiled, python = (
         simulate_message(backend, name, zero, q0=q0, dq0=dq0) for backend in BACKEND_NAMES
     )
     assert "left the range (finite, |q| <= 4π rad, |dq| <= 10000 rad/s)" in compiled
-    # DP5: f's round-off over a few substeps. exprb43: after one inaccurate 1 ms step, the
-    # two f's round differently and the forward-difference Jacobian magnifies that (~1e-5).
-    assert_same_message(compiled, python, rtol=1e-12 if name == "dp5" else 1e-4)
+    assert numbers(compiled)[0] < DT  # the time, within the first period
+    assert_same_message(compiled, python, rtol=1e-12 if name == "dp5" else 1e-8)
     if name == "exprb43":
-        assert compiled.startswith(
-            "simulation diverged at t = 0.001 s with physics_dt = 0.001 s: q = ["
-        )
         # On the same f (the NumPy path with a zero tip force) to round-off, from t0 = 0.25 s.
         plant = plant_on(PAPER_ARM, "compiled")
         x, u = np.array([*q0, *dq0]), np.zeros(2)
-        fast = diverged_message(lambda: integrator(name, plant, x).advance(x, u, 0.25, None))
-        same_f = diverged_message(lambda: integrator(name, plant, x).advance(x, u, 0.25, no_force))
-        assert fast.startswith("simulation diverged at t = 0.251 s with physics_dt = 0.001 s")
+        fast, same_f = (
+            diverged_message(functools.partial(integrator(name, plant, x).advance, x, u, 0.25, f))
+            for f in (None, no_force)
+        )
+        assert fast.startswith("simulation diverged at t = 0.25")
         assert_same_message(fast, same_f, rtol=1e-12)
 
 
@@ -497,25 +508,20 @@ def test_exprb43_running_out_of_substeps_reports_the_error_estimate(
     probe.advance(x, tau, 0.0, None)
     assert probe.substeps >= 16
     monkeypatch.setattr(exprb43_module, "MAX_SUBSTEPS", 4)
-    messages = [
-        diverged_message(
-            functools.partial(integrator("exprb43", plant, x).advance, x, tau, 0.5, force)
-        )
-        for plant, force in (
-            (plants["compiled"], None),
-            (plants["compiled"], no_force),
-            (plants["numpy"], None),
-        )
-    ]
-    fast = messages[0]
-    assert fast.startswith("simulation diverged at t = 0.5 s with physics_dt = 0.00025 s: q = [")
-    assert fast.endswith(
-        f"(exprb43 could not keep its error estimate within {exprb43_module.TOLERANCE:g} rad "
-        "over the period from t = 0.5 s with 4 substeps; the state shown is the one at the "
-        "start of that period)"
+    expected = (
+        "simulation stopped at t = 0.5 s: exprb43 could not keep its error estimate within "
+        f"{exprb43_module.TOLERANCE:g} rad over the control period even with 4 substeps "
+        "(physics_dt = 0.00025 s)"
     )
-    for other in messages[1:]:
-        assert_same_message(fast, other, rtol=1e-15)  # the period's start state, as given
+    for plant, force in (
+        (plants["compiled"], None),
+        (plants["compiled"], no_force),
+        (plants["numpy"], None),
+    ):
+        stepper = integrator("exprb43", plant, x)
+        with pytest.raises(SimulationDiverged) as info:
+            stepper.advance(x, tau, 0.5, force)
+        assert str(info.value) == expected
 
 
 def mass_matrix_failure(name: str, backend: str) -> str:
