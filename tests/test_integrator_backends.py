@@ -25,11 +25,11 @@ from softmpc.controllers.base import Controller
 from softmpc.model.backends import backend_status, make_backend
 from softmpc.model.plant import Plant
 from softmpc.references import constant, paper_ramp
+from softmpc.sim.disturbances import ContactForce
 from softmpc.sim.integrators import INTEGRATORS, Integrator
 from softmpc.sim.integrators import exprb43 as exprb43_module
 from softmpc.sim.integrators.dp5 import DormandPrince5
 from softmpc.sim.integrators.exprb43 import Exprb43
-from softmpc.studies.comparison import contact_force
 
 pytestmark = pytest.mark.skipif(
     not backend_status()[0], reason="the compiled core is not built (NumPy backend only)"
@@ -315,9 +315,8 @@ def test_mpc_ramp_agrees_between_the_backends(name: str, t_final: float) -> None
     assert_same_run(fast, reference, RUN_RTOL[name])
 
 
-def shifted_contact(t: float) -> np.ndarray:
-    """The comparison's grasp contact (0.1 N along −x, raised over 0.1 s) started at t = 0."""
-    return contact_force(t + 2.0)
+CONTACT = ContactForce(force=(-0.1, 0.0), t_on=0.0, rise=0.1)
+"""The comparison's grasp contact (0.1 N along −x, raised over 0.1 s), from t = 0."""
 
 
 @pytest.mark.parametrize(("name", "t_final"), [("dp5", 0.3), ("exprb43", 0.02)])
@@ -326,9 +325,7 @@ def test_run_with_a_tip_force_agrees_between_the_backends(name: str, t_final: fl
     runs = []
     for backend in BACKEND_NAMES:
         dyn = CurvatureDynamics(PAPER_ARM, backend=backend)
-        runs.append(
-            run_simulation(dyn, PID(), paper_ramp, t_final, integrator=name, f_ext=shifted_contact)
-        )
+        runs.append(run_simulation(dyn, PID(), paper_ramp, t_final, integrator=name, f_ext=CONTACT))
     fast, reference = runs
     assert_same_run(fast, reference, RUN_RTOL[name])
 
@@ -358,6 +355,12 @@ def assert_same_time_and_step(actual: str, desired: str) -> None:
     assert masked(actual) == masked(desired)
     assert actual.split(": q = ")[0] == desired.split(": q = ")[0]
     assert actual.split("the period started at")[1] == desired.split("the period started at")[1]
+
+
+def known_difference(name: str, reason: str, **options: Any) -> Any:
+    """The parameter ``name`` of a test that fails, for ``reason``, until the paths agree
+    (a strict xfail: the test says so when they do)."""
+    return pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=reason, **options))
 
 
 def diverged_message(run: Callable[[], object]) -> str:
@@ -420,24 +423,18 @@ def test_a_nan_state_is_reported_on_the_compiled_backend(name: str, expected: st
 @pytest.mark.parametrize(
     "name",
     [
-        pytest.param(
+        known_difference(
             "dp5",
-            marks=pytest.mark.xfail(
-                strict=True,
-                raises=ValueError,
-                reason="the NumPy backend raises NonFiniteError (a ValueError) at a non-finite "
-                "stage, which DP5's NumPy path does not turn into SimulationDiverged (it "
-                "catches LinAlgError only)",
-            ),
+            "the NumPy backend raises NonFiniteError (a ValueError) at a non-finite stage, "
+            "which DP5's NumPy path does not turn into SimulationDiverged (it catches "
+            "LinAlgError only)",
+            raises=ValueError,
         ),
-        pytest.param(
+        known_difference(
             "exprb43",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="the compiled backend evaluates a non-finite stage to NaN (exprb43 "
-                "refines to its cap and stops); the NumPy backend raises NonFiniteError, "
-                "which exprb43 reports at once as a divergence with 'q must be finite'",
-            ),
+            "the compiled backend evaluates a non-finite stage to NaN (exprb43 refines to its "
+            "cap and stops); the NumPy backend raises NonFiniteError, which exprb43 reports "
+            "at once as a divergence with 'q must be finite'",
         ),
     ],
 )
@@ -555,14 +552,10 @@ def test_mass_matrix_not_positive_definite_diverges(name: str, backend: str) -> 
     "name",
     [
         "dp5",
-        pytest.param(
+        known_difference(
             "exprb43",
-            marks=pytest.mark.xfail(
-                strict=True,
-                reason="exprb43's fast path adds the stage's q ('M(q) is not positive "
-                "definite, at q = [...]'); its NumPy path reports the backend's LinAlgError, "
-                "which does not name it",
-            ),
+            "exprb43's fast path adds the stage's q ('M(q) is not positive definite, at q = "
+            "[...]'); its NumPy path reports the backend's LinAlgError, which does not name it",
         ),
     ],
 )
