@@ -381,43 +381,32 @@ def simulate_message(backend: str, name: str, controller: Controller, **kwargs: 
 
 @pytest.mark.parametrize("name", FAST_PATHS)
 def test_huge_torque_diverges_with_the_same_message(name: str) -> None:
-    # Both blow up in the first period. DP5 leaves the range after its first substep, to
-    # states ~1e40 rad that differ: the wording, the time, the step and the remedy are
-    # compared, not the state. exprb43's error estimate stays above its tolerance however
-    # finely it divides the period, and it stops saying so.
+    # Both blow up in the first substep, to states ~1e40 rad that differ: the wording, the
+    # time, the step and the remedy are compared, not the state. exprb43 refines the period
+    # to its finest step first (its error estimate is never within the tolerance), where a
+    # state out of range is divergence.
     compiled, python = (
         simulate_message(backend, name, ConstantTorque([1e6, 1e6])) for backend in BACKEND_NAMES
     )
     assert_same_time_and_step(compiled, python)
-    if name == "dp5":
-        assert compiled.startswith(
-            "simulation diverged at t = 0.000125 s with physics_dt = 0.000125 s: q = ["
-        )
-        assert "left the range (finite, |q| <= 4π rad, |dq| <= 10000 rad/s)" in compiled
-    else:
-        assert compiled.startswith(
-            "simulation stopped at t = 0 s: exprb43 could not keep its error estimate within "
-            "1e-08 rad over the control period even with 4096 substeps"
-        )
+    step = "0.000125" if name == "dp5" else f"{DT / exprb43_module.MAX_SUBSTEPS:.6g}"
+    assert compiled.startswith(
+        f"simulation diverged at t = {step} s with physics_dt = {step} s: q = ["
+    )
+    assert "left the range (finite, |q| <= 4π rad, |dq| <= 10000 rad/s)" in compiled
 
 
 NAN_FORCE = [1e308, 0.0]
 """A finite tip force [N] that overflows q̈ and turns the state to NaN in the first substep."""
 
 
-@pytest.mark.parametrize(
-    ("name", "expected"),
-    [
-        # The range check after the substep fails on NaN (NaN <= bound is False), in the
-        # core's DP5 period (dp5 passes the stage forces to the core).
-        ("dp5", ": q = [nan, nan] rad, dq = [nan, nan] rad/s left the range"),
-        # exprb43's error estimate is NaN too: it refines the substep to its cap, and stops.
-        ("exprb43", "could not keep its error estimate within 1e-08 rad"),
-    ],
-)
-def test_a_nan_state_is_reported_on_the_compiled_backend(name: str, expected: str) -> None:
+@pytest.mark.parametrize("name", FAST_PATHS)
+def test_a_nan_state_is_reported_on_the_compiled_backend(name: str) -> None:
+    """The range check fails on NaN (NaN <= bound is False), in the core's DP5 period too
+    (dp5 passes the stage forces to the core); exprb43, whose error estimate is NaN as well,
+    refines to its finest step and reports the state there."""
     message = simulate_message("compiled", name, ConstantTorque([0.0, 0.0]), f_ext=NAN_FORCE)
-    assert expected in message
+    assert ": q = [nan, nan] rad, dq = [nan, nan] rad/s left the range" in message
 
 
 @pytest.mark.parametrize(
@@ -433,8 +422,9 @@ def test_a_nan_state_is_reported_on_the_compiled_backend(name: str, expected: st
         known_difference(
             "exprb43",
             "the compiled backend evaluates a non-finite stage to NaN (exprb43 refines to its "
-            "cap and stops); the NumPy backend raises NonFiniteError, which exprb43 reports "
-            "at once as a divergence with 'q must be finite'",
+            "finest step and reports the NaN state there); the NumPy backend raises "
+            "NonFiniteError, which exprb43 reports at once, at the coarse step, with the "
+            "state before it and 'q must be finite'",
         ),
     ],
 )
