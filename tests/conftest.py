@@ -1,6 +1,13 @@
 """Shared fixtures."""
 
-import numpy as np
+import os
+
+# The suite's matrices are tiny (at most 40 x 40): a multi-threaded BLAS only adds thread
+# hand-offs (SciPy's expm of exprb43's 20 x 20 matrix took ~10 ms instead of ~40 µs on a
+# loaded 2-core machine). Set before NumPy loads its BLAS; a caller's setting wins.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402  (after the BLAS setting)
 import pytest
 
 

@@ -357,12 +357,6 @@ def assert_same_time_and_step(actual: str, desired: str) -> None:
     assert actual.split("the period started at")[1] == desired.split("the period started at")[1]
 
 
-def known_difference(name: str, reason: str, **options: Any) -> Any:
-    """The parameter ``name`` of a test that fails, for ``reason``, until the paths agree
-    (a strict xfail: the test says so when they do)."""
-    return pytest.param(name, marks=pytest.mark.xfail(strict=True, reason=reason, **options))
-
-
 def diverged_message(run: Callable[[], object]) -> str:
     with pytest.raises(SimulationDiverged, match=r"^simulation (diverged|stopped) at t = ") as info:
         run()
@@ -409,25 +403,7 @@ def test_a_nan_state_is_reported_on_the_compiled_backend(name: str) -> None:
     assert ": q = [nan, nan] rad, dq = [nan, nan] rad/s left the range" in message
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        known_difference(
-            "dp5",
-            "the NumPy backend raises NonFiniteError (a ValueError) at a non-finite stage, "
-            "which DP5's NumPy path does not turn into SimulationDiverged (it catches "
-            "LinAlgError only)",
-            raises=ValueError,
-        ),
-        known_difference(
-            "exprb43",
-            "the compiled backend evaluates a non-finite stage to NaN (exprb43 refines to its "
-            "finest step and reports the NaN state there); the NumPy backend raises "
-            "NonFiniteError, which exprb43 reports at once, at the coarse step, with the "
-            "state before it and 'q must be finite'",
-        ),
-    ],
-)
+@pytest.mark.parametrize("name", FAST_PATHS)
 def test_a_nan_state_gives_the_same_message_on_both_backends(name: str) -> None:
     compiled, python = (
         simulate_message(backend, name, ConstantTorque([0.0, 0.0]), f_ext=NAN_FORCE)
@@ -538,17 +514,7 @@ def test_mass_matrix_not_positive_definite_diverges(name: str, backend: str) -> 
     )
 
 
-@pytest.mark.parametrize(
-    "name",
-    [
-        "dp5",
-        known_difference(
-            "exprb43",
-            "exprb43's fast path adds the stage's q ('M(q) is not positive definite, at q = "
-            "[...]'); its NumPy path reports the backend's LinAlgError, which does not name it",
-        ),
-    ],
-)
+@pytest.mark.parametrize("name", FAST_PATHS)
 def test_mass_matrix_not_positive_definite_gives_the_same_message(name: str) -> None:
     compiled, python = (mass_matrix_failure(name, backend) for backend in BACKEND_NAMES)
     assert compiled == python

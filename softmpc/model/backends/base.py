@@ -6,7 +6,9 @@ A backend evaluates, for float arrays it does not validate (the public
     M(q) = Jᵀ B(ξ) J,   h(q, q̇) = Jᵀ RNEA(ξ, J q̇, J̇ q̇) + D q̇ + K q     (eq. (2))
     q̈ = M⁻¹ (τ + J_tipᵀ f_ext − h)                                         (eq. (3))
 
-with ξ = m(q) (eqs. (4)-(5)), B from Pinocchio's CRBA and RNEA at ξ̈ = J̇ q̇.
+with ξ = m(q) (eqs. (4)-(5)), B from Pinocchio's CRBA and RNEA at ξ̈ = J̇ q̇. A non-finite
+input gives a non-finite output (the integrators' range check then reports the state); a
+finite M(q) that is not positive definite raises ``numpy.linalg.LinAlgError``.
 """
 
 from __future__ import annotations

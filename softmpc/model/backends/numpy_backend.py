@@ -15,7 +15,7 @@ import pinocchio as pin
 
 from softmpc.model.arm import SoftArm
 from softmpc.model.kinematics import tip_jacobian
-from softmpc.model.mapping import CurvatureMapping
+from softmpc.model.mapping import JOINTS_PER_SEGMENT, CurvatureMapping
 
 __all__ = ["NumpyBackend", "solve_positive_definite"]
 
@@ -26,8 +26,6 @@ def solve_positive_definite(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
     Raises:
         numpy.linalg.LinAlgError: the matrix is not positive definite (or not finite).
     """
-    if not np.isfinite(matrix).all():
-        raise np.linalg.LinAlgError("M(q) is not positive definite (not finite)")
     try:
         lower = np.linalg.cholesky(matrix)
     except np.linalg.LinAlgError:
@@ -53,9 +51,13 @@ class NumpyBackend:
         self.mapping = CurvatureMapping(arm.lengths)
 
     def mass_matrix_and_bias(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """M(q) [kg·m²] and h(q, q̇) [N·m] (eq. (2))."""
-        xi, dxi, acc, _ = self.mapping.all_terms(q, dq)
-        J = self.mapping.jacobian(q)
+        """M(q) [kg·m²] and h(q, q̇) [N·m] (eq. (2)); NaN for a non-finite state."""
+        n = self.mapping.n
+        if not (np.isfinite(q).all() and np.isfinite(dq).all()):
+            return np.full((n, n), np.nan), np.full(n, np.nan)
+        xi, dxi, acc, entries = self.mapping.all_terms(q, dq)
+        J = np.zeros((self.mapping.nxi, n))
+        J[np.arange(self.mapping.nxi), np.repeat(np.arange(n), JOINTS_PER_SEGMENT)] = entries
         B = pin.crba(self.model, self.data, xi)
         M = J.T @ B @ J
         h = J.T @ pin.rnea(self.model, self.data, xi, dxi, acc)
@@ -65,8 +67,10 @@ class NumpyBackend:
     def forward(
         self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, f_ext: np.ndarray | None = None
     ) -> np.ndarray:
-        """q̈ = M⁻¹ (τ + J_tipᵀ f_ext − h) [rad/s²] (eq. (3))."""
+        """q̈ = M⁻¹ (τ + J_tipᵀ f_ext − h) [rad/s²] (eq. (3)); NaN for a non-finite input."""
         M, h = self.mass_matrix_and_bias(q, dq)
+        if not (np.isfinite(M).all() and np.isfinite(tau).all()):
+            return np.full(q.shape[0], np.nan)
         generalized = tau - h
         if f_ext is not None:
             generalized = generalized + tip_jacobian(q, self.arm).T @ f_ext

@@ -58,18 +58,18 @@ PhiMatrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 _PHI_BLOCKS = 5  # φ0..φ4: exprb43 needs φ1, φ3 and φ4
 
 
-def _augmented_exponential(matrix: np.ndarray, t: float) -> np.ndarray:
-    """exp(t·Ã) for Ã = [[A, I, 0, 0, 0], [0, 0, I, 0, 0], …, [0, 0, 0, 0, 0]] (five blocks).
+def _augmented_exponential(matrix: np.ndarray, h: float) -> np.ndarray:
+    """exp(Ã) for Ã = [[hA, I, 0, 0, 0], [0, 0, I, 0, 0], …, [0, 0, 0, 0, 0]] (five blocks).
 
-    Its top block row is [e^{tA}, t φ1(tA), t² φ2(tA), t³ φ3(tA), t⁴ φ4(tA)] (Sidje, ACM
-    TOMS 24 (1998), Expokit).
+    Its top block row is [e^{hA}, φ1(hA), φ2(hA), φ3(hA), φ4(hA)] (Sidje, ACM TOMS 24
+    (1998), Expokit).
     """
     d = matrix.shape[0]
     big = np.zeros((d * _PHI_BLOCKS, d * _PHI_BLOCKS))
-    big[:d, :d] = matrix
+    big[:d, :d] = h * matrix
     for k in range(_PHI_BLOCKS - 1):
         big[d * k : d * (k + 1), d * (k + 1) : d * (k + 2)] = np.eye(d)
-    result: np.ndarray = scipy.linalg.expm(t * big)
+    result: np.ndarray = scipy.linalg.expm(big)
     return result
 
 
@@ -77,7 +77,7 @@ def phi_functions(matrix: npt.ArrayLike, h: float) -> PhiMatrices:
     """φ1(hA/2), φ1(hA), φ3(hA), φ4(hA) of a real square matrix A (exprb43's matrices).
 
     φ0(z) = e^z, φ_{k+1}(z) = (φ_k(z) − 1/k!)/z (so φ1(z) = (e^z − 1)/z), from the
-    exponential of one augmented matrix (any A, defective ones too).
+    exponential of one augmented matrix each for h/2 and h (any A, defective ones too).
 
     Args:
         matrix: A, shape (d, d).
@@ -90,12 +90,7 @@ def phi_functions(matrix: npt.ArrayLike, h: float) -> PhiMatrices:
     d = A.shape[0]
     half = _augmented_exponential(A, 0.5 * h)
     full = _augmented_exponential(A, h)
-    return (
-        half[:d, d : 2 * d] / (0.5 * h),
-        full[:d, d : 2 * d] / h,
-        full[:d, 3 * d : 4 * d] / h**3,
-        full[:d, 4 * d :] / h**4,
-    )
+    return half[:d, d : 2 * d], full[:d, d : 2 * d], full[:d, 3 * d : 4 * d], full[:d, 4 * d :]
 
 
 def exponential_rosenbrock4_step(
@@ -220,7 +215,7 @@ class Exprb43(Integrator):
     def _advance_compiled(
         self, x: np.ndarray, u: np.ndarray, t0: float, substeps: int
     ) -> np.ndarray:
-        y, status, used, failed, stage_q = self._core.advance_exprb43(  # type: ignore[union-attr]
+        y, status, used, failed, _ = self._core.advance_exprb43(  # type: ignore[union-attr]
             x, u, self.control_dt, substeps, TOLERANCE, MAX_SUBSTEPS, Q_BOUND, DQ_BOUND
         )
         if status == PeriodStatus.OK:
@@ -230,7 +225,7 @@ class Exprb43(Integrator):
             raise self._above_tolerance(t0, used)
         h = self.control_dt / used
         detail = (
-            f"M(q) is not positive definite, at q = {stage_q.tolist()}"
+            "M(q) is not positive definite"
             if status == PeriodStatus.NOT_POSITIVE_DEFINITE
             else None
         )
