@@ -7,7 +7,7 @@ import os
 # loaded 2-core machine). Set before NumPy loads its BLAS; a caller's setting wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import numpy as np  # noqa: E402  (after the BLAS setting)
+import numpy as np
 import pytest
 
 
