@@ -1,4 +1,5 @@
-# Type stub of the compiled core (softmpc/_dynamics_core.cpp).
+# Type stub of the compiled core (softmpc/model/_dynamics_core.cpp), wrapped by
+# softmpc/model/backends/compiled.py.
 from collections.abc import Sequence
 
 import numpy as np
