@@ -1,11 +1,15 @@
-"""softmpc bench: it runs on tiny settings and writes valid JSON (no timing assertions)."""
+"""softmpc bench: one real ``softmpc bench --quick`` run, its JSON and its table; the timing
+helpers, the targets and the SymPy baseline (no assertion on how fast anything is)."""
 
 from __future__ import annotations
 
+import contextlib
+import io
 import json
 import math
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -13,34 +17,61 @@ import numpy as np
 import pytest
 
 from softmpc import PAPER_ARM, CurvatureDynamics
-from softmpc.bench import runner as bench_module
-from softmpc.bench.runner import (
+from softmpc.bench import (
     TARGETS,
     BenchSettings,
+    Target,
     format_table,
-    run_benchmarks,
     settings_for,
     time_call,
+    time_runs,
     time_steps,
     write_json,
 )
+from softmpc.bench.scenarios import REFINEMENT
 from softmpc.bench.sympy_baseline import SympyDynamics
 from softmpc.cli import main
 from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.sim.integrators.dp5 import default_physics_step
+from softmpc.sim.integrators.selection import DEFAULT_INTEGRATOR
 
-TINY = BenchSettings(
-    repeats=2,
-    min_loop_time=1e-4,
-    controller_steps=5,
-    scenario_time=0.01,
-    scenario_repeats=1,
-    accuracy_time=0.005,
-)
+QUICK = BenchSettings.quick()
 
 
 @pytest.fixture(scope="module")
-def results() -> dict[str, Any]:
-    return run_benchmarks(TINY)
+def quick_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
+    """``softmpc bench --quick --out FILE`` once: its stdout, stderr and the JSON it wrote."""
+    path = tmp_path_factory.mktemp("bench") / "bench.json"
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(["bench", "--quick", "--out", str(path)])
+    return {
+        "code": code,
+        "stdout": out.getvalue(),
+        "stderr": err.getvalue(),
+        "path": path,
+        "results": json.loads(path.read_text(encoding="utf-8")),
+    }
+
+
+@pytest.fixture
+def results(quick_run: dict[str, Any]) -> dict[str, Any]:
+    return quick_run["results"]
+
+
+def _numbers(tree: object, path: str = "") -> Iterator[tuple[str, float]]:
+    """Every number in a JSON tree, with its path (``scenario_default.wall_s``)."""
+    if isinstance(tree, dict):
+        for key, value in tree.items():
+            yield from _numbers(value, f"{path}.{key}" if path else key)
+    elif isinstance(tree, list):
+        for i, value in enumerate(tree):
+            yield from _numbers(value, f"{path}[{i}]")
+    elif isinstance(tree, (int, float)) and not isinstance(tree, bool):
+        yield path, float(tree)
+
+
+# ---- the timing helpers ---------------------------------------------------------------------
 
 
 def test_time_call_measures_a_known_sleep() -> None:
@@ -67,76 +98,191 @@ def test_time_steps_counts_and_orders_percentiles() -> None:
     assert timing["p99_s"] >= timing["median_s"] > 0.0
 
 
-def test_time_call_rejects_bad_settings() -> None:
+def test_time_runs_returns_the_median_and_the_last_result() -> None:
+    calls: list[int] = []
+
+    def run() -> int:
+        time.sleep(1e-3)
+        calls.append(1)
+        return len(calls)
+
+    timing, last = time_runs(run, 3)
+    assert last == 3  # no warm-up: exactly the timed runs
+    assert len(timing["wall_runs_s"]) == 3
+    assert timing["wall_s"] == pytest.approx(float(np.median(timing["wall_runs_s"])))
+    assert min(timing["wall_runs_s"]) >= 1e-3
+    assert timing["cpu_s"] >= 0.0
+
+
+def test_timing_rejects_bad_settings() -> None:
     with pytest.raises(InvalidParameterError, match="repeats must be an integer >= 1, got 0"):
         time_call(lambda: None, repeats=0)
     with pytest.raises(InvalidParameterError, match="min_loop_time must be > 0"):
         time_call(lambda: None, min_loop_time=0.0)
+    with pytest.raises(InvalidParameterError, match="count must be an integer >= 1, got 0"):
+        time_steps(lambda k: None, 0)
 
 
-def test_bench_result_has_every_part(results: dict[str, Any]) -> None:
-    assert set(results) >= {
+def test_settings_for_cli_options() -> None:
+    assert settings_for() == BenchSettings()
+    quick = settings_for(quick=True, repeats=4, sweep=True)
+    assert quick.repeats == 4
+    assert quick.sweep
+    assert quick.scenario_time < BenchSettings.scenario_time
+    with pytest.raises(InvalidParameterError, match="repeats must be an integer >= 1, got 0"):
+        settings_for(repeats=0)
+    with pytest.raises(InvalidParameterError, match=r"scenario_time must be > 0 \[s\], got -1"):
+        BenchSettings(scenario_time=-1.0)
+
+
+# ---- one real quick run ---------------------------------------------------------------------
+
+
+def test_quick_run_has_every_part(quick_run: dict[str, Any], results: dict[str, Any]) -> None:
+    assert quick_run["code"] == 0
+    assert set(results) == {
         "machine",
         "settings",
         "pinocchio",
         "dynamics",
-        "dp5_period",
+        "periods",
         "controllers",
-        "scenario",
-        "scenario_exprb43",
-        "numpy_path",
+        "scenario_reference",
+        "scenario_default",
+        "scenario_dp5",
+        "numpy_backend",
         "baseline",
         "targets",
         "total_wall_s",
-    }
-    assert "sweep" not in results  # opt-in
+    }  # no "sweep": opt-in
+    assert results["settings"] == {**QUICK.as_dict()}
     assert set(results["dynamics"]) == {"2", "4", "8"}
     for calls in results["dynamics"].values():
         assert set(calls) == {"forward", "mass_matrix", "bias"}
-        assert all(c["median_s"] > 0.0 for c in calls.values())
-    assert results["controllers"]["mpc"]["count"] == TINY.controller_steps
-    scenario = results["scenario"]
-    assert scenario["t_final_s"] == TINY.scenario_time
-    np.testing.assert_allclose(
-        scenario["real_time_factor"], TINY.scenario_time / scenario["wall_s"], rtol=1e-12
-    )
-    # The default step of simulate() divides the 1 ms control period.
-    steps = 1e-3 / scenario["physics_dt_s"]
-    np.testing.assert_allclose(steps, round(steps), rtol=1e-9)
-    assert 0.0 <= scenario["tip_distance_to_4x_finer_m"] < 1e-6
-    exponential = results["scenario_exprb43"]
-    assert exponential["integrator"] == "exprb43"
-    assert exponential["physics_dt_s"] == pytest.approx(1e-3)  # coarsest substep: the period
-    assert 0.0 <= exponential["tip_distance_to_4x_finer_m"] < 1e-6
-    period = results["dp5_period"]
-    assert period["substeps"] * scenario["physics_dt_s"] == pytest.approx(1e-3)
-    assert period["evaluations"] == 6 * period["substeps"]
-    assert period["per_evaluation_s"] * period["evaluations"] == pytest.approx(period["median_s"])
-    before = results["numpy_path"]
-    assert before["forward"]["median_s"] > 0.0
-    assert before["scenario"]["compiled"] is False
-    assert scenario["compiled"] is True
-    assert before["scenario"]["physics_dt_s"] == scenario["physics_dt_s"]  # the same run
+    assert results["controllers"]["mpc"]["count"] == QUICK.controller_steps
     assert results["machine"]["nproc"] >= 1
+    assert results["machine"]["compiled_core"] is True
 
 
-def test_targets_are_checked_from_the_figures(results: dict[str, Any]) -> None:
-    targets = {t["name"]: t for t in results["targets"]}
-    assert len(targets) == len(TARGETS) == 8
-    ratio = targets["forward / bare Pinocchio calls"]
+def test_quick_run_figures_are_finite_and_positive(results: dict[str, Any]) -> None:
+    numbers = dict(_numbers(results))
+    assert all(math.isfinite(v) for v in numbers.values())
+    times = {k: v for k, v in numbers.items() if k.endswith("_s") or "wall_runs_s[" in k}
+    assert len(times) > 50
+    # Every time is > 0 except a state time; a CPU time can round to 0 only for a tiny run.
+    assert all(v > 0.0 for k, v in times.items() if not k.endswith(("t_s", "cpu_s"))), times
+    for key in ("scenario_default", "scenario_dp5"):
+        assert results[key]["real_time_factor"] > 0.0
+        np.testing.assert_allclose(
+            results[key]["real_time_factor"],
+            QUICK.scenario_time / results[key]["wall_s"],
+            rtol=1e-12,
+        )
+
+
+def test_quick_run_scenarios_are_the_ones_named(results: dict[str, Any]) -> None:
+    default, dp5 = results["scenario_default"], results["scenario_dp5"]
+    reference = results["scenario_reference"]
+    assert default["integrator"] == DEFAULT_INTEGRATOR == "exprb43"
+    assert default["physics_dt_s"] == pytest.approx(1e-3)  # its coarsest substep: the period
+    assert dp5["integrator"] == reference["integrator"] == "dp5"
+    dp5_step = default_physics_step(CurvatureDynamics(PAPER_ARM), 1e-3)
+    np.testing.assert_allclose(dp5["physics_dt_s"], dp5_step, rtol=1e-12)
+    np.testing.assert_allclose(reference["physics_dt_s"], dp5_step / REFINEMENT, rtol=1e-12)
+    np.testing.assert_allclose(reference["physics_dt_s"], 1e-3 / 32, rtol=1e-12)  # 1/32 ms
+    assert default["backend"] == dp5["backend"] == "compiled"
+    # Accuracy is not timing: both runs are within the 1 µm criterion over the whole run.
+    assert 0.0 <= default["tip_distance_to_reference_m"] < 1e-6
+    assert 0.0 <= dp5["tip_distance_to_reference_m"] < 1e-6
+
+
+def test_quick_run_periods_and_numpy_backend(results: dict[str, Any]) -> None:
+    periods = results["periods"]
+    n = 2
+    assert periods["dp5"]["substeps"] * results["scenario_dp5"]["physics_dt_s"] == pytest.approx(
+        1e-3
+    )
+    assert periods["dp5"]["evaluations"] == 6 * periods["dp5"]["substeps"]
+    assert periods["exprb43"]["substeps"] >= 1
+    assert periods["exprb43"]["evaluations"] == (3 + 2 * n) * periods["exprb43"]["substeps"]
+    for name in ("dp5", "exprb43"):
+        p = periods[name]
+        assert p["per_evaluation_s"] * p["evaluations"] == pytest.approx(p["median_s"])
+    assert len(periods["state"]["q"]) == len(periods["state"]["tau"]) == n
+    numpy = results["numpy_backend"]
+    assert numpy["scenario"]["backend"] == "numpy"
+    assert numpy["scenario"]["integrator"] == results["scenario_default"]["integrator"]
+    assert len(numpy["scenario"]["wall_runs_s"]) == 1
     np.testing.assert_allclose(
-        ratio["value"],
+        numpy["forward_numpy_over_compiled"],
+        numpy["forward"]["median_s"] / results["dynamics"]["2"]["forward"]["median_s"],
+        rtol=1e-12,
+    )
+    np.testing.assert_allclose(
+        numpy["scenario_numpy_over_compiled"],
+        numpy["scenario"]["wall_s"] / results["scenario_default"]["wall_s"],
+        rtol=1e-12,
+    )
+
+
+def test_quick_run_checks_every_target(results: dict[str, Any]) -> None:
+    checked = results["targets"]
+    assert [t["name"] for t in checked] == [t.name for t in TARGETS]
+    for target, row in zip(TARGETS, checked, strict=True):
+        assert row == target.check(results)  # recomputed from the figures in the JSON
+        at_most = row["relation"] == "<="
+        assert at_most == target.at_most
+        within = row["value"] <= row["limit"] if at_most else row["value"] >= row["limit"]
+        assert row["met"] == within
+    names = {t["name"]: t for t in checked}
+    np.testing.assert_allclose(
+        names["forward / bare Pinocchio calls"]["value"],
         results["dynamics"]["2"]["forward"]["median_s"] / results["pinocchio"]["median_s"],
         rtol=1e-12,
     )
-    assert ratio["met"] == (ratio["value"] <= 3.0)
-    rtf = targets["3 s MPC ramp, real-time factor"]
-    assert rtf["met"] == (rtf["value"] >= 10.0)
-    sympy = targets["SymPy closed form / softmpc, forward"]
-    np.testing.assert_allclose(sympy["value"], results["baseline"]["sympy_over_softmpc"])
+    np.testing.assert_allclose(
+        names["3 s MPC ramp, default simulate(), real-time factor"]["value"],
+        results["scenario_default"]["real_time_factor"],
+        rtol=1e-12,
+    )
+    assert names["3 s MPC ramp, default simulate(), real-time factor"]["limit"] == 15.0
 
 
-def test_target_met_and_missed_on_synthetic_figures(results: dict[str, Any]) -> None:
+def test_quick_run_table_and_output(quick_run: dict[str, Any]) -> None:
+    table, err = quick_run["stdout"], quick_run["stderr"]
+    for label in (
+        "Pinocchio crba + rnea",
+        "forward, 8 segments",
+        "DP5 control period in the compiled core",
+        "exprb43 control period in the compiled core",
+        "AnalyticMPC step",
+        "default simulate(), wall time",
+        "integrator='dp5', wall time",
+        "reference run",
+        "backend='numpy'",
+        "SymPy",
+        "| target | measured | limit | |",
+    ):
+        assert label in table
+    for target in quick_run["results"]["targets"]:
+        verdict = "met" if target["met"] else "MISSED"
+        assert f"| {target['name']} | " in table
+        assert any(
+            line.startswith(f"| {target['name']} |") and line.endswith(f"| {verdict} |")
+            for line in table.splitlines()
+        )
+    assert table.count("| met |") + table.count("| MISSED |") == len(TARGETS)
+    # A short run: the table says only the full bench measures the paper's scenario.
+    assert f"the ramp over {QUICK.scenario_time:g} s, not the paper's 3 s" in table
+    assert f"wrote {quick_run['path']}" in table
+    assert "measuring scenario (default integrator) ..." in err
+    assert not list(quick_run["path"].parent.glob(".*partial*"))  # the staging file renamed
+
+
+# ---- the targets and the report on given figures --------------------------------------------
+
+
+def test_target_met_missed_and_not_finite(results: dict[str, Any]) -> None:
     fake = json.loads(json.dumps(results))
     fake["pinocchio"]["median_s"] = 1e-6
     fake["dynamics"]["2"]["forward"]["median_s"] = 2.5e-6
@@ -145,26 +291,29 @@ def test_target_met_and_missed_on_synthetic_figures(results: dict[str, Any]) -> 
     assert first["value"] == pytest.approx(2.5)
     fake["dynamics"]["2"]["forward"]["median_s"] = 3.5e-6
     assert not TARGETS[0].check(fake)["met"]
+    at_least = Target("speed", "x", 15.0, False, lambda r: r["v"])
+    assert at_least.check({"v": 15.0})["met"]
+    assert not at_least.check({"v": 14.9})["met"]
+    assert not at_least.check({"v": math.inf})["met"]  # never met by a non-finite value
+    assert not at_least.check({"v": math.nan})["met"]
 
 
-def test_json_is_valid_and_round_trips(results: dict[str, Any], tmp_path: Path) -> None:
-    path = write_json(results, tmp_path / "bench.json")
-    loaded = json.loads(path.read_text(encoding="utf-8"))
-    assert loaded["targets"] == results["targets"]
-    assert loaded["scenario"]["physics_dt_s"] == results["scenario"]["physics_dt_s"]
-    assert not list(tmp_path.glob(".*partial*"))  # the staging file was renamed
+def test_table_of_a_full_run_has_no_short_note(results: dict[str, Any]) -> None:
+    full = json.loads(json.dumps(results))
+    full["settings"]["scenario_time"] = BenchSettings.scenario_time
+    full["machine"]["load_average_1min"] = None
+    table = format_table(full)
+    assert "short settings" not in table
+    assert "load average unknown" in table
 
 
-def test_table_shows_every_figure_and_target(results: dict[str, Any]) -> None:
-    table = format_table(results)
-    labels = ("Pinocchio crba + rnea", "forward, 8 segments", "AnalyticMPC step", "SymPy")
-    for label in (*labels, "backend='numpy'", "DP5 control period"):
-        assert label in table
-    for target in results["targets"]:
-        assert target["name"] in table
-    assert table.count("| met |") + table.count("| MISSED |") == len(TARGETS)
-    # TINY is a short run: the table says the targets are measured by the full bench only.
-    assert f"the ramp over {TINY.scenario_time:g} s, not the paper's 3 s" in table
+def test_write_json_refuses_nan(tmp_path: Path) -> None:
+    with pytest.raises(ValueError, match="not JSON compliant"):
+        write_json({"x": math.nan}, tmp_path / "bad.json")
+    assert not (tmp_path / "bad.json").exists()
+
+
+# ---- the SymPy baseline and the CLI's errors ------------------------------------------------
 
 
 def test_sympy_baseline_equals_softmpc(rng: np.random.Generator) -> None:
@@ -184,37 +333,6 @@ def test_sympy_missing_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None
     monkeypatch.setitem(sys.modules, "sympy", None)  # import sympy now raises ImportError
     with pytest.raises(MissingDependencyError, match="pip install sympy"):
         SympyDynamics(PAPER_ARM)
-
-
-def test_settings_for_cli_options() -> None:
-    assert settings_for() == BenchSettings()
-    quick = settings_for(quick=True, repeats=4, sweep=True)
-    assert quick.repeats == 4
-    assert quick.sweep
-    assert quick.scenario_time < 3.0
-    with pytest.raises(InvalidParameterError, match="repeats must be an integer >= 1"):
-        settings_for(repeats=0)
-
-
-def test_cli_bench_prints_table_and_writes_json(
-    monkeypatch: pytest.MonkeyPatch, tmp_path: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
-    chosen: list[dict[str, Any]] = []
-
-    def tiny(quick: bool = False, repeats: int | None = None, sweep: bool = False) -> Any:
-        chosen.append({"quick": quick, "repeats": repeats, "sweep": sweep})
-        return TINY
-
-    monkeypatch.setattr(bench_module, "settings_for", tiny)
-    out = tmp_path / "bench.json"
-    assert main(["bench", "--quick", "--repeats", "2", "--out", str(out)]) == 0
-    assert chosen == [{"quick": True, "repeats": 2, "sweep": False}]
-    captured = capsys.readouterr()
-    assert "| target | measured | limit |" in captured.out
-    assert f"wrote {out}" in captured.out
-    assert "measuring scenario" in captured.err
-    data = json.loads(out.read_text(encoding="utf-8"))
-    assert all(math.isfinite(t["value"]) for t in data["targets"])
 
 
 def test_cli_bench_rejects_bad_repeats(capsys: pytest.CaptureFixture[str]) -> None:

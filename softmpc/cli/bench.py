@@ -16,12 +16,14 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser = add_command_parser(
         subparsers,
         "bench",
-        help="benchmark: dynamics, controller steps, the 3 s MPC ramp, a SymPy baseline",
+        help="benchmark: dynamics, integrator periods, controller steps, the 3 s MPC ramp",
         description="Measure (median of repeats after a warm-up) the bare Pinocchio calls, "
-        "CurvatureDynamics for 2/4/8 segments, one MPC and one PID step, the paper's 3 s MPC "
-        "ramp as a real-time factor with its accuracy, and a lambdified SymPy closed form; "
-        "print a table with each performance target met or missed. The paper's arm is "
-        "always used (--arm is ignored).",
+        "CurvatureDynamics for 2/4/8 segments, one DP5 and one exprb43 control period in the "
+        "compiled core, one MPC and one PID step, the paper's 3 s MPC ramp with the default "
+        "integrator and with the paper's DP5 as real-time factors with their accuracy, the "
+        "NumPy backend, and a lambdified SymPy closed form; print a table with each "
+        "performance target met or missed. The paper's arm is always used (--arm is "
+        "ignored).",
     )
     parser.add_argument(
         "--quick", action="store_true", help="short measurements (a few seconds; noisier)"
@@ -42,7 +44,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Measure, print the table, optionally write the JSON."""
-    from softmpc.bench.runner import format_table, run_benchmarks, settings_for, write_json
+    from softmpc.bench import format_table, run_benchmarks, settings_for, write_json
 
     settings = settings_for(quick=args.quick, repeats=args.repeats, sweep=args.sweep)
     results = run_benchmarks(

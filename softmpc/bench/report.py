@@ -1,0 +1,164 @@
+"""The bench's results as Markdown tables, and as a JSON file."""
+
+from __future__ import annotations
+
+import json
+import os
+from pathlib import Path
+from typing import Any
+
+from softmpc._atomic import staged_file
+from softmpc.bench.settings import BenchSettings
+
+__all__ = ["format_table", "write_json"]
+
+
+def _us(seconds: float) -> str:
+    return f"{1e6 * seconds:.2f}"
+
+
+def _step(seconds: float | None) -> str:
+    return "none (Radau)" if seconds is None else f"{1e3 * seconds:g} ms"
+
+
+def _machine_line(m: dict[str, Any]) -> str:
+    load = m["load_average_1min"]
+    load_text = "unknown" if load is None else f"{load:.2f}"
+    core = "compiled core installed" if m.get("compiled_core", True) else "no compiled core"
+    return (
+        f"machine: {m['nproc']} cores, {m['cpu']}, load average {load_text}; "
+        f"Python {m['python']}, NumPy {m['numpy']}, Pinocchio {m['pinocchio']}; {core}"
+    )
+
+
+def _per_call_rows(results: dict[str, Any]) -> list[str]:
+    rows = [
+        f"| Pinocchio crba + rnea (paper's arm) | {_us(results['pinocchio']['median_s'])} µs | "
+        "bare calls of one evaluation |",
+    ]
+    for segments, calls in results["dynamics"].items():
+        for name in ("forward", "mass_matrix", "bias"):
+            rows.append(
+                f"| {name}, {segments} segments | {_us(calls[name]['median_s'])} µs | "
+                "public API (validated input) |"
+            )
+    periods = results["periods"]
+    t_state = periods["state"]["t_s"]
+    for name, label in (("dp5", "DP5"), ("exprb43", "exprb43")):
+        p = periods[name]
+        substeps = f"{p['substeps']} substep{'s' if p['substeps'] != 1 else ''}"
+        rows.append(
+            f"| {label} control period in the compiled core | {_us(p['median_s'])} µs | "
+            f"{substeps}, {p['evaluations']} evaluations: {_us(p['per_evaluation_s'])} µs "
+            f"each; from the ramp's state at t = {t_state:g} s |"
+        )
+    for name, label in (("mpc", "AnalyticMPC step"), ("pid", "PID step")):
+        c = results["controllers"][name]
+        rows.append(
+            f"| {label} | {_us(c['median_s'])} µs | p99 {_us(c['p99_s'])} µs over "
+            f"{c['count']} calls |"
+        )
+    return rows
+
+
+def _scenario_row(s: dict[str, Any], label: str, note: str) -> str:
+    return (
+        f"| {s['t_final_s']:g} s MPC ramp, {label}, wall time | {s['wall_s']:.3f} s | "
+        f"real-time factor {s['real_time_factor']:.3g}x (CPU time: "
+        f"{s['real_time_factor_cpu']:.3g}x); {s['integrator']}, physics step "
+        f"{_step(s['physics_dt_s'])}, {s['backend']} backend{note} |"
+    )
+
+
+def _scenario_rows(results: dict[str, Any]) -> list[str]:
+    ref, default, dp5 = (
+        results["scenario_reference"],
+        results["scenario_default"],
+        results["scenario_dp5"],
+    )
+    whole = f"over the whole {ref['t_final_s']:g} s"
+    return [
+        f"| {ref['t_final_s']:g} s MPC ramp, reference run, wall time | {ref['wall_s']:.3f} s | "
+        f"{ref['integrator']} at {_step(ref['physics_dt_s'])}: the converged reference "
+        "of the tip distances |",
+        _scenario_row(default, "default simulate()", ""),
+        f"| tip distance to the reference, default simulate() | "
+        f"{1e6 * default['tip_distance_to_reference_m']:.3g} µm | {whole} |",
+        _scenario_row(dp5, "integrator='dp5'", "; the paper's (softmpc reproduce)"),
+        f"| tip distance to 4x finer DP5, integrator='dp5' | "
+        f"{1e6 * dp5['tip_distance_to_reference_m']:.3g} µm | {whole} |",
+    ]
+
+
+def _other_rows(results: dict[str, Any]) -> list[str]:
+    numpy = results["numpy_backend"]
+    s = numpy["scenario"]
+    b = results["baseline"]
+    rows = [
+        f"| forward, 2 segments, backend='numpy' | {_us(numpy['forward']['median_s'])} µs | "
+        f"{numpy['forward_numpy_over_compiled']:.2f}x the compiled backend's time |",
+        f"| {s['t_final_s']:g} s MPC ramp, default simulate(), backend='numpy' | "
+        f"{s['wall_s']:.3f} s | real-time factor {s['real_time_factor']:.3g}x; "
+        f"{numpy['scenario_numpy_over_compiled']:.2f}x the compiled backend's wall time "
+        "(one run) |",
+        f"| SymPy closed form, forward | {_us(b['forward']['median_s'])} µs | lambdified with "
+        f"cse; derived in {b['derive_and_lambdify_s']:.2f} s; "
+        f"{b['sympy_over_softmpc']:.2f}x softmpc's time |",
+    ]
+    if "sweep" in results:
+        w = results["sweep"]
+        rows.append(
+            f"| sweep throughput | {w['serial_per_s']:.2f} / {w['cluster_per_s']:.2f} sim/s | "
+            f"serial / {w['workers']}-worker LocalCluster ({w['speedup']:.2f}x) |"
+        )
+    return rows
+
+
+def format_table(results: dict[str, Any]) -> str:
+    """The results of :func:`~softmpc.bench.run_benchmarks` as Markdown.
+
+    The machine, a table of every figure, then a table of the targets, each ``met`` or
+    ``MISSED``, and the bench's own wall time.
+    """
+    lines = [
+        _machine_line(results["machine"]),
+        "",
+        "| measurement | median | note |",
+        "|---|---:|---|",
+        *_per_call_rows(results),
+        *_scenario_rows(results),
+        *_other_rows(results),
+        "",
+        "| target | measured | limit | |",
+        "|---|---:|---:|---|",
+    ]
+    for t in results["targets"]:
+        lines.append(
+            f"| {t['name']} | {t['value']:.3g} {t['unit']} | {t['relation']} {t['limit']:g} "
+            f"{t['unit']} | {'met' if t['met'] else 'MISSED'} |"
+        )
+    lines.append("")
+    scenario_time = results["settings"]["scenario_time"]
+    if scenario_time != BenchSettings.scenario_time:
+        lines.append(
+            f"note: short settings (the ramp over {scenario_time:g} s, not the paper's "
+            f"{BenchSettings.scenario_time:g} s): the targets are checked on these figures, "
+            "but only the full `softmpc bench` measures them on the paper's scenario"
+        )
+    lines.append(f"total bench time: {results['total_wall_s']:.1f} s")
+    return "\n".join(lines)
+
+
+def write_json(results: dict[str, Any], path: str | os.PathLike[str]) -> Path:
+    """Write the results as JSON, atomically (a temporary file renamed).
+
+    Returns:
+        The path written.
+
+    Raises:
+        ValueError: a figure is not finite (JSON has no NaN).
+    """
+    target = Path(path)
+    with staged_file(target) as tmp:
+        tmp.write_text(json.dumps(results, indent=2, allow_nan=False) + "\n", encoding="utf-8")
+    return target

@@ -1,0 +1,153 @@
+"""The bench's closed-loop runs: the paper's 3 s MPC ramp through :func:`softmpc.simulate`.
+
+The scenario is the paper's ramp (eq. (50)) tracked by :class:`AnalyticMPC` at the paper's
+settings on the paper's arm, at a 1 ms control period. It is timed as a real-time factor
+(simulated seconds per wall second) with the integrator :func:`softmpc.simulate` uses when
+none is named, and with the paper's fixed-step DP5 (``integrator="dp5"``, what ``softmpc
+reproduce`` runs). A run's accuracy is the largest distance of its tip from the tip of a
+converged reference run over the whole run: DP5 at :data:`REFINEMENT` times finer than
+DP5's default step, which is also the convergence check of DP5 itself.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from softmpc.bench.settings import BenchSettings
+from softmpc.bench.timing import time_runs
+from softmpc.controllers.analytic_mpc import AnalyticMPC
+from softmpc.model.arm import PAPER_ARM
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.references import paper_ramp
+from softmpc.sim.integrators.dp5 import default_physics_step
+from softmpc.sim.loop import simulate
+from softmpc.sim.result import SimulationResult
+
+__all__ = [
+    "CONTROL_DT",
+    "REFINEMENT",
+    "bench_ramp",
+    "bench_reference",
+    "ramp",
+    "ramp_state",
+    "tip_distance",
+]
+
+CONTROL_DT = 1e-3
+"""The control period of every bench scenario [s] (the paper's)."""
+
+REFINEMENT = 4
+"""The reference run's DP5 step is DP5's default step divided by this (1/32 ms for the
+paper's arm)."""
+
+WARM_UP_TIME = 0.01
+"""Simulated time of the untimed run before a timed scenario [s]."""
+
+
+def ramp(
+    dyn: CurvatureDynamics,
+    t_final: float,
+    integrator: str | None = None,
+    physics_dt: float | None = None,
+) -> SimulationResult:
+    """The paper's ramp (eq. (50)) from rest, with the MPC at its paper settings.
+
+    Args:
+        dyn: the plant's dynamics (the MPC's model is the same).
+        t_final: simulated time [s], a whole number of control periods.
+        integrator: :func:`softmpc.simulate`'s option (None: its default).
+        physics_dt: the integrator's step [s] (None: its default).
+    """
+    return simulate(
+        dyn,
+        AnalyticMPC(dyn, dt=CONTROL_DT),
+        paper_ramp,
+        t_final,
+        control_dt=CONTROL_DT,
+        integrator=integrator,
+        physics_dt=physics_dt,
+    )
+
+
+def ramp_state(dyn: CurvatureDynamics, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The state of the default ramp run at time t and the torque the MPC holds from t.
+
+    Args:
+        dyn: the plant's dynamics.
+        t: a time on the ramp [s], a whole number of control periods.
+
+    Returns:
+        (q [rad], q̇ [rad/s], τ [N·m]), each of shape (n,).
+    """
+    result = ramp(dyn, t + CONTROL_DT)
+    return result.q[-2].copy(), result.dq[-2].copy(), result.tau[-2].copy()
+
+
+def tip_distance(tip: np.ndarray, reference_tip: np.ndarray) -> float:
+    """The largest distance between two recorded tip paths, each (N+1, 2) [m], in [m]."""
+    return float(np.max(np.linalg.norm(tip - reference_tip, axis=1)))
+
+
+def bench_reference(settings: BenchSettings) -> tuple[dict[str, Any], np.ndarray]:
+    """The converged reference run: DP5 at its default step / :data:`REFINEMENT`.
+
+    Returns:
+        (``{"integrator", "physics_dt_s", "t_final_s", "wall_s"}``, its tip path (N+1, 2)
+        [m]).
+    """
+    dyn = CurvatureDynamics(PAPER_ARM)
+    step = default_physics_step(dyn, CONTROL_DT) / REFINEMENT
+    timing, result = time_runs(
+        lambda: ramp(dyn, settings.scenario_time, integrator="dp5", physics_dt=step), 1
+    )
+    figures = {
+        "integrator": result.integrator,
+        "physics_dt_s": result.physics_dt,
+        "t_final_s": settings.scenario_time,
+        "wall_s": timing["wall_s"],
+    }
+    return figures, result.tip
+
+
+def bench_ramp(
+    settings: BenchSettings,
+    reference_tip: np.ndarray | None,
+    integrator: str | None = None,
+    backend: str = "auto",
+) -> dict[str, Any]:
+    """The ramp's real-time factor (median of the timed runs) and its accuracy.
+
+    Args:
+        settings: the ramp's length and number of timed runs (``scenario_repeats``; one run
+            on the NumPy backend).
+        reference_tip: the reference run's tip path (:func:`bench_reference`), or None to
+            skip the accuracy.
+        integrator: :func:`softmpc.simulate`'s option (None: its default).
+        backend: :class:`CurvatureDynamics`' backend (``"auto"``, ``"compiled"``,
+            ``"numpy"``).
+
+    Returns:
+        ``t_final_s``, ``wall_s`` (median), ``wall_runs_s``, ``cpu_s``, ``real_time_factor``
+        and ``real_time_factor_cpu`` (simulated s per wall or CPU s), ``integrator``,
+        ``physics_dt_s`` (exprb43: its coarsest substep), ``backend``,
+        ``controller_time_median_s`` and, with a reference, ``tip_distance_to_reference_m``.
+    """
+    dyn = CurvatureDynamics(PAPER_ARM, backend=backend)
+    repeats = 1 if dyn.backend.name == "numpy" else settings.scenario_repeats
+    ramp(dyn, WARM_UP_TIME, integrator)
+    timing, result = time_runs(lambda: ramp(dyn, settings.scenario_time, integrator), repeats)
+    figures: dict[str, Any] = {
+        "t_final_s": settings.scenario_time,
+        **timing,
+        "real_time_factor": settings.scenario_time / timing["wall_s"],
+        "real_time_factor_cpu": settings.scenario_time / timing["cpu_s"],
+        "integrator": result.integrator,
+        "physics_dt_s": result.physics_dt,
+        "backend": dyn.backend.name,
+        "controller_time_median_s": float(np.median(result.controller_time)),
+    }
+    if reference_tip is not None:
+        figures["tip_distance_to_reference_m"] = tip_distance(result.tip, reference_tip)
+    return figures

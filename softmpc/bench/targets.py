@@ -1,0 +1,106 @@
+"""The performance targets ``softmpc bench`` checks, each a limit on one measured figure."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+__all__ = ["TARGETS", "Target", "forward_s"]
+
+
+@dataclass(frozen=True)
+class Target:
+    """A limit on one figure of the bench's results.
+
+    Attributes:
+        name: what is limited, as the table shows it.
+        unit: the unit of ``limit`` and of the measured value (``"x"`` for a ratio).
+        limit: the limit, in ``unit``.
+        at_most: True: the measured value must be <= limit; False: >= limit.
+        measure: the results of :func:`~softmpc.bench.run_benchmarks` -> the value, in
+            ``unit``.
+    """
+
+    name: str
+    unit: str
+    limit: float
+    at_most: bool
+    measure: Callable[[dict[str, Any]], float]
+
+    def check(self, results: dict[str, Any]) -> dict[str, Any]:
+        """The measured value against the limit (a non-finite value is never met).
+
+        Returns:
+            ``{"name", "value", "limit", "relation", "unit", "met"}``.
+        """
+        value = float(self.measure(results))
+        met = value <= self.limit if self.at_most else value >= self.limit
+        return {
+            "name": self.name,
+            "value": value,
+            "limit": self.limit,
+            "relation": "<=" if self.at_most else ">=",
+            "unit": self.unit,
+            "met": bool(met and math.isfinite(value)),
+        }
+
+
+def forward_s(results: dict[str, Any], segments: int) -> float:
+    """The measured ``forward`` of an arm of ``segments`` segments [s per call]."""
+    return float(results["dynamics"][str(segments)]["forward"]["median_s"])
+
+
+TARGETS: tuple[Target, ...] = (
+    Target(
+        "forward / bare Pinocchio calls",
+        "x",
+        3.0,
+        True,
+        lambda r: forward_s(r, 2) / r["pinocchio"]["median_s"],
+    ),
+    Target(
+        "3 s MPC ramp, default simulate(), real-time factor",
+        "x",
+        15.0,
+        False,
+        lambda r: r["scenario_default"]["real_time_factor"],
+    ),
+    Target(
+        "3 s MPC ramp, default simulate(), tip distance to the converged reference",
+        "µm",
+        1.0,
+        True,
+        lambda r: 1e6 * r["scenario_default"]["tip_distance_to_reference_m"],
+    ),
+    Target(
+        "3 s MPC ramp, integrator='dp5', tip distance to 4x finer DP5",
+        "µm",
+        1.0,
+        True,
+        lambda r: 1e6 * r["scenario_dp5"]["tip_distance_to_reference_m"],
+    ),
+    Target(
+        "MPC step, median",
+        "µs",
+        50.0,
+        True,
+        lambda r: 1e6 * r["controllers"]["mpc"]["median_s"],
+    ),
+    Target(
+        "forward, 8 segments / 2 segments",
+        "x",
+        3.0,
+        True,
+        lambda r: forward_s(r, 8) / forward_s(r, 2),
+    ),
+    Target(
+        "SymPy closed form / softmpc, forward",
+        "x",
+        3.0,
+        False,
+        lambda r: r["baseline"]["sympy_over_softmpc"],
+    ),
+)
+"""Every target, in the order of the table."""
