@@ -32,7 +32,9 @@ def machine_info() -> dict[str, Any]:
     Returns:
         ``nproc``, ``cpu`` (model name), ``load_average_1min`` (None where the platform has
         none), ``python``, ``numpy``, ``pinocchio`` (versions), ``platform``,
-        ``openblas_coretype`` (the environment variable, or None) and ``compiled_core``
+        ``openblas_coretype`` and ``blas_threads`` (the environment variables
+        ``OPENBLAS_CORETYPE``, ``OPENBLAS_NUM_THREADS`` and ``OMP_NUM_THREADS``, None where
+        unset: the BLAS calls of the NumPy paths depend on them) and ``compiled_core``
         (whether the compiled dynamics core is installed).
     """
     import pinocchio as pin
@@ -47,5 +49,8 @@ def machine_info() -> dict[str, Any]:
         "pinocchio": pin.__version__,
         "platform": sys.platform,
         "openblas_coretype": os.environ.get("OPENBLAS_CORETYPE"),
+        "blas_threads": {
+            name: os.environ.get(name) for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS")
+        },
         "compiled_core": backend_status()[0],
     }
