@@ -3,10 +3,10 @@ helpers, the targets and the SymPy baseline (no assertion on how fast anything i
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
+import os
+import subprocess
 import sys
 import time
 from collections.abc import Iterator
@@ -40,15 +40,27 @@ QUICK = BenchSettings.quick()
 
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
-    """``softmpc bench --quick --out FILE`` once: its stdout, stderr and the JSON it wrote."""
-    path = tmp_path_factory.mktemp("bench") / "bench.json"
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        code = main(["bench", "--quick", "--out", str(path)])
+    """``softmpc bench --quick --out FILE`` once: its stdout, stderr and the JSON it wrote.
+
+    In a subprocess with one BLAS thread: the NumPy backend's exprb43 is mostly small
+    ``scipy.linalg.expm`` calls, which OpenBLAS's threads slow down several times over
+    when the other core is busy (docs/performance.md); the figures are not asserted.
+    """
+    folder = tmp_path_factory.mktemp("bench")
+    path = folder / "bench.json"
+    proc = subprocess.run(
+        [sys.executable, "-m", "softmpc", "bench", "--quick", "--out", str(path)],
+        capture_output=True,
+        text=True,
+        timeout=110,
+        check=False,
+        cwd=folder,
+        env={**os.environ, "OPENBLAS_NUM_THREADS": "1"},
+    )
+    assert proc.returncode == 0, proc.stderr
     return {
-        "code": code,
-        "stdout": out.getvalue(),
-        "stderr": err.getvalue(),
+        "stdout": proc.stdout,
+        "stderr": proc.stderr,
         "path": path,
         "results": json.loads(path.read_text(encoding="utf-8")),
     }
@@ -138,8 +150,7 @@ def test_settings_for_cli_options() -> None:
 # ---- one real quick run ---------------------------------------------------------------------
 
 
-def test_quick_run_has_every_part(quick_run: dict[str, Any], results: dict[str, Any]) -> None:
-    assert quick_run["code"] == 0
+def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
     assert set(results) == {
         "machine",
         "settings",
@@ -162,6 +173,7 @@ def test_quick_run_has_every_part(quick_run: dict[str, Any], results: dict[str, 
     assert results["controllers"]["mpc"]["count"] == QUICK.controller_steps
     assert results["machine"]["nproc"] >= 1
     assert results["machine"]["compiled_core"] is True
+    assert results["machine"]["blas_threads"]["OPENBLAS_NUM_THREADS"] == "1"
 
 
 def test_quick_run_figures_are_finite_and_positive(results: dict[str, Any]) -> None:
