@@ -97,7 +97,8 @@ def backend_status() -> tuple[bool, str]:
                 "when a C++17 compiler is present",
             )
             warnings.warn(
-                "softmpc runs on its NumPy backend (about 3x slower): " + _status[1],
+                "softmpc runs on its NumPy backend (10-20x slower than the compiled core on "
+                "the paper's scenarios; set OPENBLAS_NUM_THREADS=1): " + _status[1],
                 SoftMPCWarning,
                 stacklevel=3,
             )

@@ -27,10 +27,10 @@ def solve_positive_definite(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:
         numpy.linalg.LinAlgError: the matrix is not positive definite (or not finite).
     """
     try:
-        lower = np.linalg.cholesky(matrix)
+        np.linalg.cholesky(matrix)  # raises unless positive definite
     except np.linalg.LinAlgError:
         raise np.linalg.LinAlgError("M(q) is not positive definite") from None
-    result: np.ndarray = np.linalg.solve(lower.T, np.linalg.solve(lower, rhs))
+    result: np.ndarray = np.linalg.solve(matrix, rhs)
     return result
 
 

@@ -58,26 +58,28 @@ PhiMatrices = tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]
 _PHI_BLOCKS = 5  # φ0..φ4: exprb43 needs φ1, φ3 and φ4
 
 
-def _augmented_exponential(matrix: np.ndarray, h: float) -> np.ndarray:
-    """exp(Ã) for Ã = [[hA, I, 0, 0, 0], [0, 0, I, 0, 0], …, [0, 0, 0, 0, 0]] (five blocks).
+def _augmented_exponential(matrix: np.ndarray, h: float, scale: float = 1.0) -> np.ndarray:
+    """exp(scale · Ã) for Ã = [[hA, I, 0, 0, 0], [0, 0, I, 0, 0], …, [0, 0, 0, 0, 0]].
 
-    Its top block row is [e^{hA}, φ1(hA), φ2(hA), φ3(hA), φ4(hA)] (Sidje, ACM TOMS 24
-    (1998), Expokit).
+    For scale 1 its top block row is [e^{hA}, φ1(hA), φ2(hA), φ3(hA), φ4(hA)] (Sidje, ACM
+    TOMS 24 (1998), Expokit); five blocks of A's size.
     """
     d = matrix.shape[0]
     big = np.zeros((d * _PHI_BLOCKS, d * _PHI_BLOCKS))
     big[:d, :d] = h * matrix
     for k in range(_PHI_BLOCKS - 1):
         big[d * k : d * (k + 1), d * (k + 1) : d * (k + 2)] = np.eye(d)
-    result: np.ndarray = scipy.linalg.expm(big)
+    result: np.ndarray = scipy.linalg.expm(scale * big)
     return result
 
 
 def phi_functions(matrix: npt.ArrayLike, h: float) -> PhiMatrices:
     """φ1(hA/2), φ1(hA), φ3(hA), φ4(hA) of a real square matrix A (exprb43's matrices).
 
-    φ0(z) = e^z, φ_{k+1}(z) = (φ_k(z) − 1/k!)/z (so φ1(z) = (e^z − 1)/z), from the
-    exponential of one augmented matrix each for h/2 and h (any A, defective ones too).
+    φ0(z) = e^z, φ_{k+1}(z) = (φ_k(z) − 1/k!)/z (so φ1(z) = (e^z − 1)/z). With Ã the
+    augmented matrix of :func:`_augmented_exponential` for h, exp(Ã/2) has the top block
+    row [e^{hA/2}, φ1(hA/2)/2, …] and its square, exp(Ã), [e^{hA}, φ1(hA), …, φ4(hA)]: one
+    matrix exponential for both (any A, defective ones too).
 
     Args:
         matrix: A, shape (d, d).
@@ -88,9 +90,14 @@ def phi_functions(matrix: npt.ArrayLike, h: float) -> PhiMatrices:
     """
     A = np.asarray(matrix, dtype=float)
     d = A.shape[0]
-    half = _augmented_exponential(A, 0.5 * h)
-    full = _augmented_exponential(A, h)
-    return half[:d, d : 2 * d], full[:d, d : 2 * d], full[:d, 3 * d : 4 * d], full[:d, 4 * d :]
+    half = _augmented_exponential(A, h, 0.5)
+    full = half @ half
+    return (
+        2.0 * half[:d, d : 2 * d],
+        full[:d, d : 2 * d],
+        full[:d, 3 * d : 4 * d],
+        full[:d, 4 * d :],
+    )
 
 
 def exponential_rosenbrock4_step(
