@@ -6,5 +6,6 @@ Every actuator implements :class:`~softmpc.model.actuators.base.Actuator`; the d
 
 from softmpc.model.actuators.base import Actuator
 from softmpc.model.actuators.ideal import IdealTorque
+from softmpc.model.actuators.pressure_lag import PressureLag
 
-__all__ = ["Actuator", "IdealTorque"]
+__all__ = ["Actuator", "IdealTorque", "PressureLag"]

@@ -1,0 +1,140 @@
+"""A pressure-commanded chamber per segment with first-order pressure dynamics.
+
+Each chamber's gauge pressure p [Pa] follows its saturated command with separate
+inflation and deflation time constants, and pushes its segment with a generalized torque
+proportional to the pressure:
+
+    p_cmd = clip(u, p_min, p_max),
+    ṗ = (p_cmd − p) / T,   T = T_up if p_cmd > p else T_down,
+    τ = (g + g_q q) p                (one chamber per segment)
+    τ = (g + g_q q) (p₁ − p₂)        (antagonistic: two chambers per segment)
+
+with g [N·m/Pa] the effective area times the moment arm and g_q [N·m/(Pa·rad)] its change
+with bending. docs/actuation.md gives the defaults and their reasoning.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from softmpc.errors import InvalidParameterError, SoftMPCTypeError
+from softmpc.model.actuators.parameters import SegmentValue, segment_array, segment_parameter
+
+__all__ = ["PressureLag"]
+
+
+@dataclass(frozen=True)
+class PressureLag:
+    """Chamber pressures [Pa] that follow their commands with a first-order lag.
+
+    Every parameter is a scalar (the same for every segment) or a sequence of one value
+    per segment. The state z holds the chambers' gauge pressures [Pa] (0 at rest: the
+    atmosphere); the command u holds their pressure commands [Pa], clipped to
+    [p_min, p_max] by the valve. With ``antagonistic``, z and u hold the n chambers that
+    bend the segments towards positive q, then the n that bend them back.
+
+    Attributes:
+        gain: torque per pressure g [N·m/Pa] (effective area × moment arm).
+        gain_q: change of the gain with bending g_q [N·m/(Pa·rad)].
+        p_min: lowest pressure command the valve gives [Pa] (gauge).
+        p_max: highest pressure command the valve gives [Pa] (gauge), > p_min.
+        tau_up: inflation time constant T_up [s], > 0.
+        tau_down: deflation time constant T_down [s], > 0.
+        antagonistic: two chambers per segment, τ = (g + g_q q)(p₁ − p₂).
+        n: number of segments it is sized for (0: not yet sized, see
+            :meth:`for_segments`).
+    """
+
+    gain: SegmentValue = 1e-6
+    gain_q: SegmentValue = 0.0
+    p_min: SegmentValue = 0.0
+    p_max: SegmentValue = 150e3
+    tau_up: SegmentValue = 0.03
+    tau_down: SegmentValue = 0.05
+    antagonistic: bool = False
+    n: int = 0
+    _arrays: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.antagonistic, bool):
+            raise SoftMPCTypeError(
+                f"antagonistic must be a bool, got {type(self.antagonistic).__name__} "
+                f"{self.antagonistic!r}"
+            )
+        n = self.n
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise InvalidParameterError(f"n must be an integer >= 0 (segments), got {n!r}")
+        checked = {
+            "gain": segment_parameter(self.gain, "gain", n, "N·m/Pa"),
+            "gain_q": segment_parameter(self.gain_q, "gain_q", n, "N·m/(Pa·rad)"),
+            "p_min": segment_parameter(self.p_min, "p_min", n, "Pa"),
+            "p_max": segment_parameter(self.p_max, "p_max", n, "Pa"),
+            "tau_up": segment_parameter(self.tau_up, "tau_up", n, "s", minimum=0.0, strict=True),
+            "tau_down": segment_parameter(
+                self.tau_down, "tau_down", n, "s", minimum=0.0, strict=True
+            ),
+        }
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+        p_min, p_max = segment_array(checked["p_min"]), segment_array(checked["p_max"])
+        if p_min.shape == p_max.shape or p_min.ndim == 0 or p_max.ndim == 0:
+            if np.any(p_min >= p_max):
+                raise InvalidParameterError(
+                    f"p_min must be < p_max [Pa], got p_min = {p_min.tolist()} and "
+                    f"p_max = {p_max.tolist()}"
+                )
+        arrays = tuple(segment_array(checked[k]) for k in checked)
+        if self.antagonistic:  # both chambers of a segment share its parameters
+            arrays = arrays[:2] + tuple(np.concatenate((a, a)) if a.ndim else a for a in arrays[2:])
+        object.__setattr__(self, "_arrays", arrays)
+
+    @property
+    def chambers(self) -> int:
+        """Chambers per segment: 2 if antagonistic, else 1."""
+        return 2 if self.antagonistic else 1
+
+    @property
+    def n_states(self) -> int:
+        """One gauge pressure per chamber."""
+        return self.chambers * self.n
+
+    @property
+    def n_inputs(self) -> int:
+        """One pressure command per chamber."""
+        return self.chambers * self.n
+
+    def for_segments(self, n: int) -> PressureLag:
+        """This actuator for an arm of ``n`` segments (scalars broadcast, sequences checked).
+
+        Raises:
+            ShapeError: a per-segment parameter whose length is not ``n``.
+            InvalidParameterError: ``n`` < 1.
+        """
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise InvalidParameterError(f"n must be an integer >= 1 (segments), got {n!r}")
+        return dataclasses.replace(self, n=n)
+
+    def initial_state(self) -> np.ndarray:
+        """Every chamber at the atmosphere: 0 Pa gauge, shape (n_states,)."""
+        return np.zeros(self.n_states)
+
+    def command(self, u: np.ndarray) -> np.ndarray:
+        """The pressure the valve aims at, clip(u, p_min, p_max) [Pa], shape (n_inputs,)."""
+        return np.clip(u, self._arrays[2], self._arrays[3])
+
+    def state_derivative(
+        self, q: np.ndarray, dq: np.ndarray, z: np.ndarray, u: np.ndarray
+    ) -> np.ndarray:
+        """ṗ = (p_cmd − p) / T [Pa/s] with T = T_up while inflating, else T_down."""
+        error = self.command(u) - z
+        return error / np.where(error > 0.0, self._arrays[4], self._arrays[5])
+
+    def torque(self, q: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """τ = (g + g_q q) p, or (g + g_q q)(p₁ − p₂) if antagonistic [N·m], shape (n,)."""
+        gain = self._arrays[0] + self._arrays[1] * q
+        if self.antagonistic:
+            return gain * (z[: self.n] - z[self.n :])
+        return gain * z
