@@ -52,6 +52,7 @@ class Plant:
         self.n = dynamics.n
         self.n_z = self.actuator.n_states
         self.n_u = self.actuator.n_inputs
+        self._check_command = getattr(self.actuator, "check_command", None)
 
     @property
     def arm(self) -> SoftArm:
@@ -66,6 +67,18 @@ class Plant:
     def initial_state(self, q0: np.ndarray, dq0: np.ndarray) -> np.ndarray:
         """x = (q0, q̇0, z at rest), shape (2n + n_z,)."""
         return np.concatenate((q0, dq0, self.actuator.initial_state()))
+
+    def check_command(self, u: np.ndarray) -> None:
+        """Refuse a command outside the actuator's range, if the actuator has one.
+
+        An actuator may define ``check_command(u)`` (e.g. a valve opening must lie in
+        [−1, 1]); without it every finite command is accepted.
+
+        Raises:
+            ControllerError: from the actuator, naming the entry, the bound and the value.
+        """
+        if self._check_command is not None:
+            self._check_command(u)
 
     def derivative(
         self, x: np.ndarray, u: np.ndarray, f_ext: np.ndarray | None = None

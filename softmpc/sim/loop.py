@@ -166,7 +166,8 @@ def simulate(
         RunTooLongError: the run is estimated, up front or on the way, to take longer
             than ``max_wall_time`` (the message gives the estimate and a remedy).
         ControllerError: the controller, reference or f_ext returned a wrong shape or a
-            non-finite value (the message names the step and time).
+            non-finite value, or a command outside the actuator's range (the message names
+            the step and time).
         SimulationDiverged: the state left the finite / physical range (the message
             names the time, the state and the remedy).
     """
@@ -242,6 +243,10 @@ def simulate(
         output = controller(tk, q.copy(), dq.copy(), reference)
         elapsed = perf_counter() - start
         u = _checked_output(output, n_u, "controller", k, tk)
+        try:
+            the_plant.check_command(u)
+        except ControllerError as exc:
+            raise ControllerError(f"controller: {exc} at step {k} (t = {tk:.6g} s)") from exc
         value = getattr(controller, "last_objective", None)
         if k == 0 and value is not None:
             objective = np.empty(samples)

@@ -8,6 +8,10 @@ the plant is
 An actuator is written once for any number of segments: :meth:`Actuator.for_segments`
 returns the actuator sized for an arm of n segments (parameters broadcast, checked), which
 is what :class:`~softmpc.model.plant.Plant` holds.
+
+An actuator whose commands have a range (a valve opening in [−1, 1]) may also define
+``check_command(u)``, raising :class:`~softmpc.errors.ControllerError` for a command
+outside it; the plant calls it once per control period (optional, not in the protocol).
 """
 
 from __future__ import annotations

@@ -1,0 +1,209 @@
+"""A chamber per segment filled and vented through a proportional valve (ISO 6358 flow).
+
+The valve's command u ∈ [−1, 1] opens the chamber to the supply (u > 0) or to the
+atmosphere (u < 0). The mass flow into the chamber follows ISO 6358 with sonic conductance
+C and critical pressure ratio b, from the upstream pressure p_up to the downstream p_down:
+
+    ṁ = |u| · C · ρ₀ · p_up · sqrt(T₀ / T) · φ(p_down / p_up),
+    φ(r) = 1 for r ≤ b (choked),  φ(r) = sqrt(1 − ((r − b) / (1 − b))²) for r > b,
+
+with ρ₀ = 1.185 kg/m³ and T₀ = 293.15 K (ISO 6358's reference), signed positive into the
+chamber (air flows from the higher pressure to the lower, so the chamber is vented when it
+is above the side it is open to and filled when below). The chamber is a polytropic gas
+volume V(q) = V₀ + V_q · q at absolute pressure p:
+
+    ṗ = (n / V) · (R T ṁ − p V̇),   V̇ = V_q · q̇,   R = 287 J/(kg·K),
+
+n = 1 isothermal … 1.4 adiabatic. The state z is the gauge pressure p − p_atm [Pa], and
+the generalized torque τ = g · (p − p_atm). docs/actuation.md gives the defaults and their
+reasoning.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from softmpc.errors import ControllerError, InvalidParameterError
+from softmpc.model.actuators.parameters import SegmentValue, segment_array, segment_parameter
+
+__all__ = ["BENDING_RANGE", "GAS_CONSTANT", "ISO_DENSITY", "ISO_TEMPERATURE", "ValveChamber"]
+
+GAS_CONSTANT = 287.0
+"""Specific gas constant of air R [J/(kg·K)]."""
+
+ISO_DENSITY = 1.185
+"""ISO 6358's reference density of air ρ₀ [kg/m³]."""
+
+ISO_TEMPERATURE = 293.15
+"""ISO 6358's reference temperature T₀ [K]."""
+
+BENDING_RANGE = 2.0 * math.pi
+"""The bending angles |q| ≤ this [rad] over which the chamber's volume must stay > 0."""
+
+
+@dataclass(frozen=True)
+class ValveChamber:
+    """One chamber per segment behind a proportional valve between supply and atmosphere.
+
+    Every per-segment parameter is a scalar (the same for every segment) or a sequence of
+    one value per segment. z holds the chambers' gauge pressures [Pa] (0 at rest: the
+    atmosphere); u holds the valve openings, each in [−1, 1] (a command outside is refused
+    by :meth:`check_command`, which :func:`softmpc.simulate` calls every control period).
+
+    Attributes:
+        gain: torque per gauge pressure g [N·m/Pa].
+        conductance: the valve's sonic conductance C [m³/(s·Pa)], > 0.
+        critical_ratio: the valve's critical pressure ratio b, in [0, 1).
+        supply_pressure: the supply's gauge pressure [Pa], > 0.
+        volume: the chamber's volume straight, V₀ [m³], > 0.
+        volume_slope: the volume's change with bending V_q [m³/rad]; V(q) must stay > 0
+            for |q| ≤ :data:`BENDING_RANGE`.
+        polytropic_index: n, 1 (isothermal) to 1.4 (adiabatic).
+        temperature: the gas temperature T [K], > 0.
+        atmosphere: the atmosphere's absolute pressure [Pa], > 0.
+        n: number of segments it is sized for (0: not yet sized, see
+            :meth:`for_segments`).
+    """
+
+    gain: SegmentValue = 1e-6
+    conductance: SegmentValue = 1e-9
+    critical_ratio: SegmentValue = 0.4
+    supply_pressure: SegmentValue = 250e3
+    volume: SegmentValue = 8e-6
+    volume_slope: SegmentValue = 0.0
+    polytropic_index: SegmentValue = 1.0
+    temperature: SegmentValue = ISO_TEMPERATURE
+    atmosphere: SegmentValue = 101325.0
+    n: int = 0
+    _arrays: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        n = self.n
+        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
+            raise InvalidParameterError(f"n must be an integer >= 0 (segments), got {n!r}")
+        checked = {
+            "gain": segment_parameter(self.gain, "gain", n, "N·m/Pa"),
+            "conductance": segment_parameter(
+                self.conductance, "conductance", n, "m³/(s·Pa)", minimum=0.0, strict=True
+            ),
+            "critical_ratio": segment_parameter(
+                self.critical_ratio, "critical_ratio", n, "1", minimum=0.0
+            ),
+            "supply_pressure": segment_parameter(
+                self.supply_pressure, "supply_pressure", n, "Pa, gauge", minimum=0.0, strict=True
+            ),
+            "volume": segment_parameter(self.volume, "volume", n, "m³", minimum=0.0, strict=True),
+            "volume_slope": segment_parameter(self.volume_slope, "volume_slope", n, "m³/rad"),
+            "polytropic_index": segment_parameter(
+                self.polytropic_index, "polytropic_index", n, "1", minimum=1.0
+            ),
+            "temperature": segment_parameter(
+                self.temperature, "temperature", n, "K", minimum=0.0, strict=True
+            ),
+            "atmosphere": segment_parameter(
+                self.atmosphere, "atmosphere", n, "Pa", minimum=0.0, strict=True
+            ),
+        }
+        for name, value in checked.items():
+            object.__setattr__(self, name, value)
+        arrays = {k: segment_array(v) for k, v in checked.items()}
+        _at_most(arrays["critical_ratio"], 1.0, "critical_ratio", "1", strict=True)
+        _at_most(arrays["polytropic_index"], 1.4, "polytropic_index", "1", strict=False)
+        v0, vq = arrays["volume"], arrays["volume_slope"]
+        if v0.shape == vq.shape or v0.ndim == 0 or vq.ndim == 0:
+            smallest = v0 - np.abs(vq) * BENDING_RANGE
+            if np.any(smallest <= 0.0):
+                raise InvalidParameterError(
+                    f"volume + volume_slope · q must stay > 0 [m³] for |q| <= 2π rad, got "
+                    f"volume = {v0.tolist()} and volume_slope = {vq.tolist()} (smallest "
+                    f"volume {smallest.tolist()} m³)"
+                )
+        object.__setattr__(self, "_arrays", tuple(arrays.values()))
+
+    @property
+    def n_states(self) -> int:
+        """One gauge pressure per chamber."""
+        return self.n
+
+    @property
+    def n_inputs(self) -> int:
+        """One valve opening per chamber."""
+        return self.n
+
+    def for_segments(self, n: int) -> ValveChamber:
+        """This actuator for an arm of ``n`` segments (scalars broadcast, sequences checked).
+
+        Raises:
+            ShapeError: a per-segment parameter whose length is not ``n``.
+            InvalidParameterError: ``n`` < 1.
+        """
+        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+            raise InvalidParameterError(f"n must be an integer >= 1 (segments), got {n!r}")
+        return dataclasses.replace(self, n=n)
+
+    def initial_state(self) -> np.ndarray:
+        """Every chamber at the atmosphere: 0 Pa gauge, shape (n,)."""
+        return np.zeros(self.n)
+
+    def check_command(self, u: np.ndarray) -> None:
+        """Refuse a valve opening outside [−1, 1].
+
+        Raises:
+            ControllerError: names the entry, the bound and the value.
+        """
+        bad = np.flatnonzero(np.abs(u) > 1.0)
+        if bad.size:
+            i = int(bad[0])
+            raise ControllerError(f"valve command u[{i}] must be in [-1, 1], got {float(u[i])!r}")
+
+    def volume_at(self, q: np.ndarray) -> np.ndarray:
+        """V(q) = V₀ + V_q · q [m³], shape (n,)."""
+        return self._arrays[4] + self._arrays[5] * q
+
+    def mass_flow(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """ṁ into each chamber [kg/s] (ISO 6358, module docstring), shape (n,)."""
+        gauge_supply, ratio, temperature, atmosphere = (
+            self._arrays[3],
+            self._arrays[2],
+            self._arrays[7],
+            self._arrays[8],
+        )
+        p = z + atmosphere
+        other = np.where(u > 0.0, gauge_supply + atmosphere, atmosphere)
+        upstream, downstream = np.maximum(other, p), np.minimum(other, p)
+        r = downstream / upstream
+        x = np.clip((r - ratio) / (1.0 - ratio), 0.0, 1.0)
+        phi = np.sqrt(1.0 - x * x)
+        scale = self._arrays[1] * ISO_DENSITY * np.sqrt(ISO_TEMPERATURE / temperature)
+        return np.abs(u) * np.sign(other - p) * scale * upstream * phi
+
+    def chamber_mass(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
+        """The gas in each chamber, m = p V / (R T) [kg] (absolute p), shape (n,)."""
+        p = z + self._arrays[8]
+        return p * self.volume_at(q) / (GAS_CONSTANT * self._arrays[7])
+
+    def state_derivative(
+        self, q: np.ndarray, dq: np.ndarray, z: np.ndarray, u: np.ndarray
+    ) -> np.ndarray:
+        """ṗ = (n / V) (R T ṁ − p V̇) [Pa/s] (module docstring)."""
+        p = z + self._arrays[8]
+        dV = self._arrays[5] * dq
+        rt_mdot = GAS_CONSTANT * self._arrays[7] * self.mass_flow(z, u)
+        return self._arrays[6] / self.volume_at(q) * (rt_mdot - p * dV)
+
+    def torque(self, q: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """τ = g · (p − p_atm) [N·m], shape (n,)."""
+        return self._arrays[0] * z
+
+
+def _at_most(value: np.ndarray, bound: float, name: str, unit: str, *, strict: bool) -> None:
+    bad = value >= bound if strict else value > bound
+    if np.any(bad):
+        sign = "<" if strict else "<="
+        raise InvalidParameterError(
+            f"{name} must be {sign} {bound:g} [{unit}], got {value.tolist()}"
+        )
