@@ -12,6 +12,13 @@ The file format, SI units throughout::
     inertia = 0.0                     # optional [kg·m²]
     radius = 0.008                    # optional, visual only [m]
 
+    [segments.actuator]               # optional; every segment or none, of one type
+    type = "pressure_lag"             # or "valve_chamber"
+    gain = 1e-6                       # [N·m/Pa]; the other fields of PressureLag or
+    p_max = 150e3                     # ValveChamber (SI units), omitted ones default
+
+Without actuator tables the arm has the ideal torque input.
+
 Every problem is a :class:`softmpc.ConfigError` whose message names the field
 (``segments[1].mass``): unknown keys (with the closest valid key), missing fields, wrong
 types, values written as strings with units (``"67 mm"``), no segments, bad TOML syntax.
@@ -27,8 +34,9 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from softmpc._validation import check_keys
+from softmpc._validation import check_keys, did_you_mean
 from softmpc.errors import ConfigError, SoftMPCError
+from softmpc.model.actuators import PressureLag, ValveChamber
 from softmpc.model.arm import PAPER_ARM, Segment, SoftArm
 
 if sys.version_info >= (3, 11):
@@ -39,7 +47,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 __all__ = ["arm_from_mapping", "load_arm"]
 
 TOP_LEVEL_KEYS = ("gravity", "segments")
-SEGMENT_KEYS = tuple(f.name for f in fields(Segment))
+SEGMENT_KEYS = (*(f.name for f in fields(Segment)), "actuator")
 REQUIRED_SEGMENT_KEYS = tuple(
     f.name for f in fields(Segment) if f.default is MISSING and f.default_factory is MISSING
 )
@@ -51,6 +59,29 @@ _UNITS = {
     "damping": "N·m·s/rad",
     "inertia": "kg·m²",
     "radius": "m",
+}
+
+ACTUATORS: dict[str, type[PressureLag] | type[ValveChamber]] = {
+    "pressure_lag": PressureLag,
+    "valve_chamber": ValveChamber,
+}
+"""The actuator types of an arm file's ``[segments.actuator]`` tables."""
+
+_ACTUATOR_UNITS = {
+    "gain": "N·m/Pa",
+    "gain_q": "N·m/(Pa·rad)",
+    "p_min": "Pa",
+    "p_max": "Pa",
+    "tau_up": "s",
+    "tau_down": "s",
+    "conductance": "m³/(s·Pa)",
+    "critical_ratio": "1",
+    "supply_pressure": "Pa",
+    "volume": "m³",
+    "volume_slope": "m³/rad",
+    "polytropic_index": "1",
+    "temperature": "K",
+    "atmosphere": "Pa",
 }
 
 
@@ -112,9 +143,10 @@ def arm_from_mapping(mapping: Mapping[str, Any]) -> SoftArm:
     if not raw_segments:
         raise ConfigError("segments is empty: an arm needs at least one segment")
     segments = tuple(_segment(i, raw) for i, raw in enumerate(raw_segments))
+    actuator = _actuator([raw.get("actuator") for raw in raw_segments])
     gravity = _gravity(mapping.get("gravity", PAPER_ARM.gravity))
     try:
-        return SoftArm(segments=segments, gravity=gravity)
+        return SoftArm(segments=segments, gravity=gravity, actuator=actuator)
     except SoftMPCError as exc:
         raise ConfigError(f"gravity: {exc}") from exc
 
@@ -125,11 +157,76 @@ def _segment(i: int, raw: Mapping[str, Any]) -> Segment:
     missing = [k for k in REQUIRED_SEGMENT_KEYS if k not in raw]
     if missing:
         raise ConfigError(f"{where} is missing {', '.join(missing)} (SI units)")
-    values = {key: _number(raw[key], f"{where}.{key}", _UNITS[key]) for key in raw}
+    values = {
+        key: _number(raw[key], f"{where}.{key}", _UNITS[key]) for key in raw if key != "actuator"
+    }
     try:
         return Segment(**values)
     except SoftMPCError as exc:
         raise ConfigError(f"{where}: {exc}") from exc
+
+
+def _actuator(tables: list[object]) -> PressureLag | ValveChamber | None:
+    """The arm's actuator from its segments' tables (None if no segment has one)."""
+    if all(t is None for t in tables):
+        return None
+    per_segment: list[dict[str, Any]] = []
+    kind: str | None = None
+    for i, table in enumerate(tables):
+        where = f"segments[{i}].actuator"
+        if not isinstance(table, Mapping):
+            raise ConfigError(
+                f"{where} must be a table ([segments.actuator]) when another segment has "
+                f"one (every segment or none), got {type(table).__name__}"
+            )
+        name = table.get("type")
+        if name not in ACTUATORS:
+            hint = did_you_mean(name, ACTUATORS) if isinstance(name, str) else ""
+            raise ConfigError(
+                f"{where}.type must be one of {', '.join(map(repr, ACTUATORS))}, got {name!r}{hint}"
+            )
+        if kind is not None and name != kind:
+            raise ConfigError(
+                f"{where}.type must be the same for every segment, got {name!r} after {kind!r}"
+            )
+        kind = name
+        cls = ACTUATORS[name]
+        valid = ("type", *(f.name for f in fields(cls) if f.init and f.name != "n"))
+        check_keys(table, valid, f"{where}.")
+        values: dict[str, Any] = {}
+        for key, value in table.items():
+            if key == "type":
+                continue
+            if key == "antagonistic":
+                if not isinstance(value, bool):
+                    raise ConfigError(f"{where}.antagonistic must be true or false, got {value!r}")
+                values[key] = value
+            else:
+                values[key] = _number(value, f"{where}.{key}", _ACTUATOR_UNITS[key])
+        try:
+            cls(**values)
+        except SoftMPCError as exc:
+            raise ConfigError(f"{where}: {exc}") from exc
+        per_segment.append(values)
+    assert kind is not None  # every table was checked above
+    cls = ACTUATORS[kind]
+    defaults = cls()
+    combined: dict[str, Any] = {}
+    for key in {k for values in per_segment for k in values}:
+        column = [values.get(key, getattr(defaults, key)) for values in per_segment]
+        if key == "antagonistic":
+            if len(set(column)) > 1:
+                raise ConfigError(
+                    f"segments[*].actuator.antagonistic must be the same for every segment, "
+                    f"got {column}"
+                )
+            combined[key] = column[0]
+        else:
+            combined[key] = tuple(column)
+    try:
+        return cls(**combined)
+    except SoftMPCError as exc:
+        raise ConfigError(f"segments[*].actuator: {exc}") from exc
 
 
 _UNIT_STRING = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*([A-Za-z]+)\s*$")

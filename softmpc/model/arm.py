@@ -13,6 +13,7 @@ import numpy as np
 
 from softmpc._validation import as_vector, non_negative, positive
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
+from softmpc.model.actuators.base import Actuator
 
 __all__ = ["PAPER_ARM", "STANDARD_GRAVITY", "Segment", "SoftArm"]
 
@@ -62,10 +63,13 @@ class SoftArm:
     Attributes:
         segments: the segments from base to tip (at least one).
         gravity: gravity vector in the world frame [m/s²]; the arm bends in the x-y plane.
+        actuator: the arm's actuator (e.g. a pressure chamber per segment), sized for its
+            segments; None for the paper's ideal torque input. ``Plant(dynamics)`` uses it.
     """
 
     segments: tuple[Segment, ...]
     gravity: tuple[float, float, float] = field(default=(0.0, -STANDARD_GRAVITY, 0.0))
+    actuator: Actuator | None = None
 
     def __post_init__(self) -> None:
         segs = self.segments
@@ -82,6 +86,13 @@ class SoftArm:
         object.__setattr__(self, "segments", segs)
         g = as_vector(self.gravity, "gravity", 3)
         object.__setattr__(self, "gravity", (float(g[0]), float(g[1]), float(g[2])))
+        if self.actuator is not None:
+            if not isinstance(self.actuator, Actuator):
+                raise SoftMPCTypeError(
+                    "actuator must implement the Actuator protocol or be None, got "
+                    f"{type(self.actuator).__name__}"
+                )
+            object.__setattr__(self, "actuator", self.actuator.for_segments(len(segs)))
 
     @property
     def n_segments(self) -> int:
@@ -140,7 +151,7 @@ class SoftArm:
             )
             for s in self.segments
         )
-        return SoftArm(segments=segs, gravity=self.gravity)
+        return SoftArm(segments=segs, gravity=self.gravity, actuator=self.actuator)
 
 
 PAPER_ARM = SoftArm(

@@ -4,8 +4,8 @@
     ż = f_z(q, q̇, z, u)                                   (the actuator's own dynamics)
 
 :func:`softmpc.simulate` integrates a :class:`Plant`; a bare
-:class:`~softmpc.model.dynamics.CurvatureDynamics` is the plant with the ideal torque
-input (:func:`as_plant`).
+:class:`~softmpc.model.dynamics.CurvatureDynamics` is the plant with its arm's actuator,
+the ideal torque input for an arm without one (:func:`as_plant`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ class Plant:
 
     Args:
         dynamics: the arm's curvature-space dynamics.
-        actuator: the actuator (default :class:`IdealTorque`, u = τ); sized for the arm.
+        actuator: the actuator, sized for the arm (None: the arm's own actuator,
+            ``dynamics.arm.actuator``, or :class:`IdealTorque`, u = τ, if it has none).
 
     Attributes:
         dynamics: the arm's dynamics.
@@ -40,7 +41,8 @@ class Plant:
             raise SoftMPCTypeError(
                 f"dynamics must be a CurvatureDynamics, got {type(dynamics).__name__}"
             )
-        chosen = IdealTorque() if actuator is None else actuator
+        given = actuator if actuator is not None else dynamics.arm.actuator
+        chosen = IdealTorque() if given is None else given
         if not isinstance(chosen, Actuator):
             raise SoftMPCTypeError(
                 "actuator must implement the Actuator protocol (n_states, n_inputs, "
@@ -98,7 +100,7 @@ class Plant:
 
 
 def as_plant(plant_or_dynamics: object) -> Plant:
-    """``plant_or_dynamics`` as a :class:`Plant` (dynamics alone: the ideal torque input).
+    """``plant_or_dynamics`` as a :class:`Plant` (dynamics alone: the arm's actuator).
 
     Raises:
         SoftMPCTypeError: neither a Plant nor a CurvatureDynamics.

@@ -131,7 +131,8 @@ def simulate(
 
     Args:
         plant: the PLANT: a :class:`~softmpc.model.plant.Plant` (dynamics + actuator), or a
-            :class:`~softmpc.model.dynamics.CurvatureDynamics` (the ideal torque input). The
+            :class:`~softmpc.model.dynamics.CurvatureDynamics` (its arm's actuator; the ideal
+            torque input for an arm without one). The
             controller carries its own model, so a model-mismatch study passes a controller
             built on another arm.
         controller: the controller; if it has an attribute ``dt`` it must equal

@@ -27,11 +27,15 @@ __all__ = ["Actuator"]
 class Actuator(Protocol):
     """What the plant needs of an actuator (unchecked float arrays in its methods)."""
 
-    n_states: int
-    """Size of z (0 for an actuator without state)."""
+    @property
+    def n_states(self) -> int:
+        """Size of z (0 for an actuator without state)."""
+        ...
 
-    n_inputs: int
-    """Size of the command u."""
+    @property
+    def n_inputs(self) -> int:
+        """Size of the command u."""
+        ...
 
     def for_segments(self, n: int) -> Actuator:
         """This actuator sized for an arm of ``n`` segments (raises on a size mismatch)."""
