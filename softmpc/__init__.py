@@ -32,6 +32,8 @@ _LAZY: dict[str, str] = {
     "build_urdf": "softmpc.model.urdf",
     "CurvatureDynamics": "softmpc.model.dynamics",
     "IdealTorque": "softmpc.model.actuators",
+    "PressureLag": "softmpc.model.actuators",
+    "ValveChamber": "softmpc.model.actuators",
     "Plant": "softmpc.model.plant",
     # controllers and references
     "Controller": "softmpc.controllers.base",
@@ -67,12 +69,14 @@ __all__ = [
     "IntegralMPC",
     "LiveViewer",
     "Plant",
+    "PressureLag",
     "Reference",
     "Segment",
     "SimulationDiverged",
     "SimulationResult",
     "SoftArm",
     "SoftMPCError",
+    "ValveChamber",
     "__version__",
     "build_urdf",
     "compute_metrics",
@@ -113,7 +117,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.controllers.pid import PID
     from softmpc.errors import SimulationDiverged, SoftMPCError
     from softmpc.io.arm_file import load_arm
-    from softmpc.model.actuators import IdealTorque
+    from softmpc.model.actuators import IdealTorque, PressureLag, ValveChamber
     from softmpc.model.arm import PAPER_ARM, Segment, SoftArm
     from softmpc.model.dynamics import CurvatureDynamics
     from softmpc.model.kinematics import paper_eq1_tip, tip_position
