@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from actuator_helpers import Hold
 
 from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError, SoftMPCTypeError
 from softmpc.model.actuators import PressureLag
@@ -12,19 +13,6 @@ from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant
 from softmpc.references import constant
 from softmpc.sim.loop import simulate
-
-
-class Hold:
-    """A controller that holds one command."""
-
-    def __init__(self, u: list[float]) -> None:
-        self.u = np.array(u, dtype=float)
-
-    def reset(self) -> None:
-        """Nothing to reset."""
-
-    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: object) -> np.ndarray:
-        return self.u.copy()
 
 
 class PressureP:

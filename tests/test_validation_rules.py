@@ -458,7 +458,7 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         ConfigError,
         V,
         r"unknown key 'segments\[0\]\.stifness'; did you mean 'stiffness'\? "
-        r"\(valid keys: length, mass, stiffness, damping, inertia, radius\)",
+        r"\(valid keys: length, mass, stiffness, damping, inertia, radius, actuator\)",
     ),
     ("arm file", "no unknown top-level keys"): (
         ConfigError,

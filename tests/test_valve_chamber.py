@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from actuator_helpers import Hold
 from scipy.integrate import solve_ivp
 
 from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError
@@ -17,19 +18,6 @@ from softmpc.sim.integrators.dp5 import dormand_prince5_step
 from softmpc.sim.loop import simulate
 
 ATM = 101325.0
-
-
-class Hold:
-    """A controller that holds one command."""
-
-    def __init__(self, u: list[float]) -> None:
-        self.u = np.array(u, dtype=float)
-
-    def reset(self) -> None:
-        """Nothing to reset."""
-
-    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: object) -> np.ndarray:
-        return self.u.copy()
 
 
 @pytest.fixture(scope="module")

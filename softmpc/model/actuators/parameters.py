@@ -13,7 +13,7 @@ import numpy as np
 from softmpc._validation import as_real, as_vector
 from softmpc.errors import InvalidParameterError, ShapeError
 
-__all__ = ["SegmentValue", "segment_array", "segment_parameter"]
+__all__ = ["SegmentValue", "segment_array", "segment_count", "segment_parameter"]
 
 SegmentValue = float | tuple[float, ...]
 """A parameter for every segment (float) or per segment (tuple)."""
@@ -69,3 +69,14 @@ def segment_parameter(
 def segment_array(value: SegmentValue) -> np.ndarray:
     """The parameter as a float array: shape () for an unsized scalar, else (n,)."""
     return np.array(value, dtype=float)
+
+
+def segment_count(n: object, minimum: int) -> int:
+    """``n`` as a number of segments, an integer >= ``minimum`` (0: not yet sized).
+
+    Raises:
+        InvalidParameterError: not an integer, or below ``minimum``.
+    """
+    if isinstance(n, bool) or not isinstance(n, int) or n < minimum:
+        raise InvalidParameterError(f"n must be an integer >= {minimum} (segments), got {n!r}")
+    return n

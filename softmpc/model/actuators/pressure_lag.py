@@ -21,7 +21,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
-from softmpc.model.actuators.parameters import SegmentValue, segment_array, segment_parameter
+from softmpc.model.actuators.parameters import (
+    SegmentValue,
+    segment_array,
+    segment_count,
+    segment_parameter,
+)
 
 __all__ = ["PressureLag"]
 
@@ -64,9 +69,7 @@ class PressureLag:
                 f"antagonistic must be a bool, got {type(self.antagonistic).__name__} "
                 f"{self.antagonistic!r}"
             )
-        n = self.n
-        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-            raise InvalidParameterError(f"n must be an integer >= 0 (segments), got {n!r}")
+        n = segment_count(self.n, 0)
         checked = {
             "gain": segment_parameter(self.gain, "gain", n, "N·m/Pa"),
             "gain_q": segment_parameter(self.gain_q, "gain_q", n, "N·m/(Pa·rad)"),
@@ -107,15 +110,12 @@ class PressureLag:
         return self.chambers * self.n
 
     def for_segments(self, n: int) -> PressureLag:
-        """This actuator for an arm of ``n`` segments (scalars broadcast, sequences checked).
+        """These chambers for an arm of ``n`` segments (see :func:`segment_parameter`).
 
         Raises:
-            ShapeError: a per-segment parameter whose length is not ``n``.
-            InvalidParameterError: ``n`` < 1.
+            ShapeError, InvalidParameterError: a parameter of the wrong length; ``n`` < 1.
         """
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise InvalidParameterError(f"n must be an integer >= 1 (segments), got {n!r}")
-        return dataclasses.replace(self, n=n)
+        return dataclasses.replace(self, n=segment_count(n, 1))
 
     def initial_state(self) -> np.ndarray:
         """Every chamber at the atmosphere: 0 Pa gauge, shape (n_states,)."""

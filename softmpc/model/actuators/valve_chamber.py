@@ -28,7 +28,12 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from softmpc.errors import ControllerError, InvalidParameterError
-from softmpc.model.actuators.parameters import SegmentValue, segment_array, segment_parameter
+from softmpc.model.actuators.parameters import (
+    SegmentValue,
+    segment_array,
+    segment_count,
+    segment_parameter,
+)
 
 __all__ = ["BENDING_RANGE", "GAS_CONSTANT", "ISO_DENSITY", "ISO_TEMPERATURE", "ValveChamber"]
 
@@ -82,9 +87,7 @@ class ValveChamber:
     _arrays: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        n = self.n
-        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-            raise InvalidParameterError(f"n must be an integer >= 0 (segments), got {n!r}")
+        n = segment_count(self.n, 0)
         checked = {
             "gain": segment_parameter(self.gain, "gain", n, "N·m/Pa"),
             "conductance": segment_parameter(
@@ -135,15 +138,12 @@ class ValveChamber:
         return self.n
 
     def for_segments(self, n: int) -> ValveChamber:
-        """This actuator for an arm of ``n`` segments (scalars broadcast, sequences checked).
+        """These valves for an arm of ``n`` segments (see :func:`segment_parameter`).
 
         Raises:
-            ShapeError: a per-segment parameter whose length is not ``n``.
-            InvalidParameterError: ``n`` < 1.
+            ShapeError, InvalidParameterError: a parameter of the wrong length; ``n`` < 1.
         """
-        if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-            raise InvalidParameterError(f"n must be an integer >= 1 (segments), got {n!r}")
-        return dataclasses.replace(self, n=n)
+        return dataclasses.replace(self, n=segment_count(n, 1))
 
     def initial_state(self) -> np.ndarray:
         """Every chamber at the atmosphere: 0 Pa gauge, shape (n,)."""
