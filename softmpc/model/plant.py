@@ -4,8 +4,8 @@
     ż = f_z(q, q̇, z, u)                                   (the actuator's own dynamics)
 
 :func:`softmpc.simulate` integrates a :class:`Plant`; a bare
-:class:`~softmpc.model.dynamics.CurvatureDynamics` is the plant with the ideal torque
-input (:func:`as_plant`).
+:class:`~softmpc.model.dynamics.CurvatureDynamics` is the plant with its arm's actuator,
+the ideal torque input for an arm without one (:func:`as_plant`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ class Plant:
 
     Args:
         dynamics: the arm's curvature-space dynamics.
-        actuator: the actuator (default :class:`IdealTorque`, u = τ); sized for the arm.
+        actuator: the actuator, sized for the arm (None: the arm's own actuator,
+            ``dynamics.arm.actuator``, or :class:`IdealTorque`, u = τ, if it has none).
 
     Attributes:
         dynamics: the arm's dynamics.
@@ -40,7 +41,8 @@ class Plant:
             raise SoftMPCTypeError(
                 f"dynamics must be a CurvatureDynamics, got {type(dynamics).__name__}"
             )
-        chosen = IdealTorque() if actuator is None else actuator
+        given = actuator if actuator is not None else dynamics.arm.actuator
+        chosen = IdealTorque() if given is None else given
         if not isinstance(chosen, Actuator):
             raise SoftMPCTypeError(
                 "actuator must implement the Actuator protocol (n_states, n_inputs, "
@@ -52,6 +54,7 @@ class Plant:
         self.n = dynamics.n
         self.n_z = self.actuator.n_states
         self.n_u = self.actuator.n_inputs
+        self._check_command = getattr(self.actuator, "check_command", None)
 
     @property
     def arm(self) -> SoftArm:
@@ -66,6 +69,18 @@ class Plant:
     def initial_state(self, q0: np.ndarray, dq0: np.ndarray) -> np.ndarray:
         """x = (q0, q̇0, z at rest), shape (2n + n_z,)."""
         return np.concatenate((q0, dq0, self.actuator.initial_state()))
+
+    def check_command(self, u: np.ndarray) -> None:
+        """Refuse a command outside the actuator's range, if the actuator has one.
+
+        An actuator may define ``check_command(u)`` (e.g. a valve opening must lie in
+        [−1, 1]); without it every finite command is accepted.
+
+        Raises:
+            ControllerError: from the actuator, naming the entry, the bound and the value.
+        """
+        if self._check_command is not None:
+            self._check_command(u)
 
     def derivative(
         self, x: np.ndarray, u: np.ndarray, f_ext: np.ndarray | None = None
@@ -85,7 +100,7 @@ class Plant:
 
 
 def as_plant(plant_or_dynamics: object) -> Plant:
-    """``plant_or_dynamics`` as a :class:`Plant` (dynamics alone: the ideal torque input).
+    """``plant_or_dynamics`` as a :class:`Plant` (dynamics alone: the arm's actuator).
 
     Raises:
         SoftMPCTypeError: neither a Plant nor a CurvatureDynamics.
