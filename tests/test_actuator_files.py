@@ -102,3 +102,19 @@ def test_every_segment_or_none_has_an_actuator() -> None:
     mapping = {"segments": [{**SEGMENT, "actuator": {"type": "pressure_lag"}}, SEGMENT]}
     with pytest.raises(ConfigError, match=r"segments\[1\]\.actuator must be a table"):
         arm_from_mapping(mapping)
+
+
+def test_the_torque_controllers_refuse_an_actuated_arm(capsys: pytest.CaptureFixture[str]) -> None:
+    """softmpc run with models/pneumatic_finger.toml: one line, exit 2, no silent run that
+    would feed torques [N·m] to a pressure actuator as pressures [Pa]."""
+    from softmpc.cli import main
+
+    finger = Path(__file__).resolve().parent.parent / "models" / "pneumatic_finger.toml"
+    argv = ["--arm", str(finger), "run", "--scenario", "ramp", "--controller", "mpc"]
+    assert main([*argv, "--t-final", "0.01"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1, err
+    assert err[0].startswith(
+        "softmpc: error: this arm's segments carry a PressureLag actuator, whose commands are "
+        "not torques"
+    ), err[0]

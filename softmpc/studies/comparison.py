@@ -41,6 +41,7 @@ from softmpc.references import paper_ramp
 from softmpc.sim.disturbances import ContactForce
 from softmpc.sim.loop import simulate
 from softmpc.sim.result import SimulationResult
+from softmpc.studies.run import require_torque_input
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
@@ -262,6 +263,7 @@ def run_comparison(
         )
     for ctrl_name in names:
         CONTROLLERS[ctrl_name]  # an unknown name fails before any run
+    require_torque_input(arm)
     model = CurvatureDynamics(arm)
     comp = Comparison(arm=arm, t_final=t_final, control_dt=control_dt)
     for name, case in cases.items():

@@ -37,7 +37,14 @@ from softmpc.references import SCENARIOS, Scenario
 from softmpc.sim.loop import simulate
 from softmpc.sim.result import SimulationResult
 
-__all__ = ["json_ready", "result_metrics", "run_scenario", "write_replay_file", "write_run"]
+__all__ = [
+    "json_ready",
+    "require_torque_input",
+    "result_metrics",
+    "run_scenario",
+    "write_replay_file",
+    "write_run",
+]
 
 
 def _scenario(name: str) -> Scenario:
@@ -88,12 +95,32 @@ def run_scenario(
             f"the {scenario} scenario (eq. {spec.equation}) is for {size} segments, "
             f"got an arm with {arm.n_segments}"
         )
+    require_torque_input(arm)
     dyn = CurvatureDynamics(arm)
     ctrl = CONTROLLERS.build(controller, dyn, dt=control_dt, tau_min=tau_min, tau_max=tau_max)
     options: dict[str, Any] = {} if integrator is None else {"integrator": integrator}
     return simulate(
         dyn, ctrl, spec.reference, t_final, control_dt=control_dt, physics_dt=physics_dt, **options
     )
+
+
+def require_torque_input(arm: SoftArm) -> None:
+    """Refuse an arm with an actuator where the registered (torque) controllers drive it.
+
+    Every registered controller commands generalized torques [N·m]; an arm whose segments
+    carry an actuator takes that actuator's commands (pressures [Pa], valve openings), so
+    the studies run such an arm only once a controller commands in its units.
+
+    Raises:
+        InvalidParameterError: the arm has an actuator.
+    """
+    if arm.actuator is not None:
+        raise InvalidParameterError(
+            f"this arm's segments carry a {type(arm.actuator).__name__} actuator, whose "
+            "commands are not torques, but the registered controllers command torques "
+            "[N·m]; simulate it from Python with softmpc.Plant(dyn) and a controller that "
+            "returns the actuator's commands (docs/actuation.md)"
+        )
 
 
 def json_ready(value: Any) -> Any:

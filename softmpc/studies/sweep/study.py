@@ -252,7 +252,9 @@ class Study:
                 or ``grid.<parameter> = value: ...``), or an integrator its step.
         """
         from softmpc.model.dynamics import CurvatureDynamics
+        from softmpc.studies.run import require_torque_input
 
+        require_torque_input(self.arm)
         dyn = CurvatureDynamics(self.arm)
         for ctrl in self.controllers:
             axes: list[tuple[str, dict[str, ParameterValue]]] = [
