@@ -21,6 +21,8 @@ from pathlib import Path
 import numpy as np
 
 import softmpc
+import softmpc.model.linearisation
+import softmpc.sim.integrators.dp5
 
 CONTROL_DT = 1e-3
 TOLERANCE = 1e-6  # [m]
@@ -49,6 +51,7 @@ def run(job: tuple[str, str, int, float]) -> tuple[str, str, int, np.ndarray | N
             SCENARIOS[scenario],
             t_final=t_final,
             control_dt=CONTROL_DT,
+            integrator="dp5",
             physics_dt=CONTROL_DT / m,
         )
     except softmpc.SimulationDiverged:

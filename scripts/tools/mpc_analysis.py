@@ -25,7 +25,7 @@ from scipy.optimize import fsolve
 
 import softmpc
 
-FIGURES = Path(__file__).resolve().parents[1] / "docs" / "figures"
+FIGURES = Path(__file__).resolve().parents[2] / "docs" / "figures"
 
 
 def per_mode_problem(mpc: softmpc.AnalyticMPC, mass: float) -> dict[str, object]:

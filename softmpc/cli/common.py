@@ -131,8 +131,9 @@ def add_simulation_options(parser: argparse.ArgumentParser, t_final_help: str) -
         type=positive_float,
         default=None,
         metavar="S",
-        help="plant integration step [s], dividing the 1 ms control period "
-        "(default: softmpc.default_physics_step of the arm; `softmpc info` shows it)",
+        help="plant integration step [s], dividing the 1 ms control period (default: the "
+        "integrator's own: exprb43's coarsest substep is the period, DP5's comes from the "
+        "arm's stiffness; `softmpc info` shows it)",
     )
 
 

@@ -33,6 +33,7 @@ from typing import Any, Protocol
 
 from softmpc.controllers.base import Controller
 from softmpc.errors import InvalidParameterError
+from softmpc.model.arm import SoftArm
 
 __all__ = [
     "CONTROLLERS",
@@ -184,3 +185,22 @@ class ControllerRegistry(Mapping[str, ControllerEntry]):
 
 CONTROLLERS = ControllerRegistry()
 """Every controller softmpc ships, registered by its own module (``controllers/*.py``)."""
+
+
+def require_torque_input(arm: SoftArm) -> None:
+    """Refuse an arm with an actuator for the registered controllers, which command torques.
+
+    Every registered controller commands generalized torques [N·m]; an arm whose segments
+    carry an actuator takes that actuator's commands (pressures [Pa], valve openings), so a
+    study or command that pairs the two refuses the arm instead of feeding it torques.
+
+    Raises:
+        InvalidParameterError: the arm has an actuator.
+    """
+    if arm.actuator is not None:
+        raise InvalidParameterError(
+            f"this arm's segments carry a {type(arm.actuator).__name__} actuator, whose "
+            "commands are not torques, but the registered controllers command torques "
+            "[N·m]; simulate it from Python with softmpc.Plant(dyn) and a controller that "
+            "returns the actuator's commands (docs/actuation.md)"
+        )

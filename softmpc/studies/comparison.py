@@ -34,6 +34,7 @@ import numpy as np
 from softmpc.analysis.metrics import compute_metrics
 from softmpc.controllers import CONTROLLERS
 from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.registry import require_torque_input
 from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
@@ -41,7 +42,6 @@ from softmpc.references import paper_ramp
 from softmpc.sim.disturbances import ContactForce
 from softmpc.sim.loop import simulate
 from softmpc.sim.result import SimulationResult
-from softmpc.studies.run import require_torque_input
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure

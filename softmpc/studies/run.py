@@ -30,6 +30,7 @@ from softmpc.analysis.plots import (
     tip_path_figure,
 )
 from softmpc.controllers import CONTROLLERS
+from softmpc.controllers.registry import require_torque_input
 from softmpc.errors import InvalidParameterError, MissingDependencyError
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
@@ -102,25 +103,6 @@ def run_scenario(
     return simulate(
         dyn, ctrl, spec.reference, t_final, control_dt=control_dt, physics_dt=physics_dt, **options
     )
-
-
-def require_torque_input(arm: SoftArm) -> None:
-    """Refuse an arm with an actuator where the registered (torque) controllers drive it.
-
-    Every registered controller commands generalized torques [N·m]; an arm whose segments
-    carry an actuator takes that actuator's commands (pressures [Pa], valve openings), so
-    the studies run such an arm only once a controller commands in its units.
-
-    Raises:
-        InvalidParameterError: the arm has an actuator.
-    """
-    if arm.actuator is not None:
-        raise InvalidParameterError(
-            f"this arm's segments carry a {type(arm.actuator).__name__} actuator, whose "
-            "commands are not torques, but the registered controllers command torques "
-            "[N·m]; simulate it from Python with softmpc.Plant(dyn) and a controller that "
-            "returns the actuator's commands (docs/actuation.md)"
-        )
 
 
 def json_ready(value: Any) -> Any:

@@ -251,8 +251,8 @@ class Study:
             ConfigError: a controller rejects its settings (``[controllers.<name>]: ...``,
                 or ``grid.<parameter> = value: ...``), or an integrator its step.
         """
+        from softmpc.controllers.registry import require_torque_input
         from softmpc.model.dynamics import CurvatureDynamics
-        from softmpc.studies.run import require_torque_input
 
         require_torque_input(self.arm)
         dyn = CurvatureDynamics(self.arm)
