@@ -431,7 +431,7 @@ def test_exprb43_within_1um_of_dp5_and_of_its_4x_finer_run(
 
     coarse = run(integrator="exprb43")
     assert max_tip_distance(coarse, run(integrator="exprb43", physics_dt=2.5e-4)) < 1e-6
-    assert max_tip_distance(coarse, run()) < 1e-6  # the DP5 default
+    assert max_tip_distance(coarse, run(integrator="dp5")) < 1e-6  # the paper's DP5
 
 
 def test_exprb43_reports_divergence(dyn: CurvatureDynamics) -> None:
