@@ -24,7 +24,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Print the arm's summary: which backend and integrator run it, and why."""
     from softmpc.model.dynamics import CurvatureDynamics
-    from softmpc.sim.integrators.selection import integration_summary
+    from softmpc.sim.integrators.selection import MAX_CONDITION, integration_summary
 
     arm = load_arm_option(args)
     dyn = CurvatureDynamics(arm)
@@ -45,6 +45,15 @@ def run(args: argparse.Namespace) -> int:
         f" (the paper's 1 ms step is {'stable' if max_step > 1e-3 else 'unstable'})"
     )
     print(f"DP5 default physics step (integrator='dp5'): {summary['dp5_step']:.4g} s")
+    condition = summary["mass_matrix_condition"]
+    if summary["integrable"]:
+        print(f"condition number of M(q = 0): {condition:.3g}")
+    else:
+        print(
+            f"condition number of M(q = 0): {condition:.3g}, above {MAX_CONDITION:g}: "
+            "softmpc.simulate refuses this arm (give the segments rotational inertia, or "
+            "use fewer, longer segments)"
+        )
     print(
         f"default integrator of softmpc.simulate: {summary['integrator']} "
         f"({summary['integrator_reason']})"

@@ -65,7 +65,9 @@ def integration_summary(plant: object, control_dt: float = 1e-3) -> dict[str, An
     """How :func:`softmpc.simulate` will evaluate and integrate this plant (``softmpc info``).
 
     Returns:
-        ``backend`` and ``backend_reason`` (which dynamics backend runs and why),
+        ``mass_matrix_condition`` (cond(M(0))) and ``integrable`` (whether it is within
+        :data:`MAX_CONDITION`), ``backend`` and ``backend_reason`` (which dynamics backend
+        runs and why),
         ``fastest_time_constant`` [s] and ``dp5_stable_step`` [s] at q = 0, ``dp5_step``
         (DP5's default step [s]), ``integrator`` and ``integrator_reason`` (the default).
     """
@@ -75,7 +77,10 @@ def integration_summary(plant: object, control_dt: float = 1e-3) -> dict[str, An
     name = the_plant.dynamics.backend.name
     if name == "numpy" and available:
         reason = "chosen with backend='numpy'"
+    condition = float(np.linalg.cond(the_plant.dynamics.mass_matrix(q0)))
     return {
+        "mass_matrix_condition": condition,
+        "integrable": condition <= MAX_CONDITION,
         "backend": name,
         "backend_reason": reason,
         "fastest_time_constant": fastest_time_constant(the_plant.dynamics, q0),
