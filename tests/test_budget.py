@@ -111,3 +111,15 @@ def test_a_run_slower_than_its_budget_is_stopped_on_the_way(
     ):
         simulate(dyn, SlowController(2, 2e-3), paper_ramp, 10.0, max_wall_time=5.0)
     assert time.perf_counter() - start < 3.0
+
+
+def test_info_says_when_simulate_would_refuse_the_arm(
+    tmp_path: pytest.TempPathFactory, capsys: pytest.CaptureFixture[str]
+) -> None:
+    segment = "[[segments]]\nlength = 0.010\nmass = 0.002\nstiffness = 0.05\ndamping = 0.001\n"
+    path = tmp_path / "forty.toml"  # type: ignore[operator]
+    path.write_text(segment * 40, encoding="utf-8")
+    assert main(["--arm", str(path), "info"]) == 0
+    out = capsys.readouterr().out
+    assert "condition number of M(q = 0): 1.1e+13, above 1e+12: softmpc.simulate refuses" in out
+    assert "default integrator of softmpc.simulate: exprb43" in out
