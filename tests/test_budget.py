@@ -8,6 +8,7 @@ numbers and a remedy, quickly, instead of hanging or failing with MemoryError.
 from __future__ import annotations
 
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -114,10 +115,10 @@ def test_a_run_slower_than_its_budget_is_stopped_on_the_way(
 
 
 def test_info_says_when_simulate_would_refuse_the_arm(
-    tmp_path: pytest.TempPathFactory, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     segment = "[[segments]]\nlength = 0.010\nmass = 0.002\nstiffness = 0.05\ndamping = 0.001\n"
-    path = tmp_path / "forty.toml"  # type: ignore[operator]
+    path = tmp_path / "forty.toml"
     path.write_text(segment * 40, encoding="utf-8")
     assert main(["--arm", str(path), "info"]) == 0
     out = capsys.readouterr().out
