@@ -43,6 +43,7 @@ _LAZY: dict[str, str] = {
     "ConstrainedMPC": "softmpc.controllers.constrained_mpc",
     "IntegralMPC": "softmpc.controllers.integral_mpc",
     "ComputedTorque": "softmpc.controllers.computed_torque",
+    "InverseActuator": "softmpc.controllers.inverse_actuator",
     "paper_ramp": "softmpc.references",
     "paper_sine": "softmpc.references",
     "ramp": "softmpc.references",
@@ -67,6 +68,7 @@ __all__ = [
     "CurvatureDynamics",
     "IdealTorque",
     "IntegralMPC",
+    "InverseActuator",
     "LiveViewer",
     "Plant",
     "PressureLag",
@@ -114,6 +116,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.controllers.computed_torque import ComputedTorque
     from softmpc.controllers.constrained_mpc import ConstrainedMPC
     from softmpc.controllers.integral_mpc import IntegralMPC
+    from softmpc.controllers.inverse_actuator import InverseActuator
     from softmpc.controllers.pid import PID
     from softmpc.errors import SimulationDiverged, SoftMPCError
     from softmpc.io.arm_file import load_arm

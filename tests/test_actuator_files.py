@@ -104,14 +104,34 @@ def test_every_segment_or_none_has_an_actuator() -> None:
         arm_from_mapping(mapping)
 
 
-def test_the_torque_controllers_refuse_an_actuated_arm(capsys: pytest.CaptureFixture[str]) -> None:
-    """softmpc run with models/pneumatic_finger.toml: one line, exit 2, no silent run that
-    would feed torques [N·m] to a pressure actuator as pressures [Pa]."""
+def test_softmpc_run_drives_the_pneumatic_finger_through_the_inverse_map(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """softmpc run --arm models/pneumatic_finger.toml: the MPC's torques become pressure
+    commands (InverseActuator); the run records the commands u and the pressures z."""
+    from softmpc.cli import main
+    from softmpc.sim.result import SimulationResult
+
+    finger = Path(__file__).resolve().parent.parent / "models" / "pneumatic_finger.toml"
+    out = tmp_path / "run"
+    argv = ["--arm", str(finger), "run", "--scenario", "ramp", "--controller", "mpc"]
+    assert main([*argv, "--t-final", "0.05", "--out", str(out)]) == 0
+    capsys.readouterr()
+    result = SimulationResult.load_npz(next(out.glob("*.npz")))
+    assert result.u is not None
+    assert result.z is not None
+    assert result.z.shape == (51, 2)
+    assert np.all(result.u >= 0.0)  # within [p_min, p_max]
+    assert np.all(result.u <= 150e3)
+    assert result.z[-1].max() > 1e3  # the chambers filled
+
+
+def test_the_reproduction_refuses_an_actuated_arm(capsys: pytest.CaptureFixture[str]) -> None:
+    """softmpc reproduce is the paper's torque study: one line, exit 2, for an actuated arm."""
     from softmpc.cli import main
 
     finger = Path(__file__).resolve().parent.parent / "models" / "pneumatic_finger.toml"
-    argv = ["--arm", str(finger), "run", "--scenario", "ramp", "--controller", "mpc"]
-    assert main([*argv, "--t-final", "0.01"]) == 2
+    assert main(["--arm", str(finger), "reproduce", "--t-final", "0.01", "--no-replay"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
     assert err[0].startswith(

@@ -10,6 +10,7 @@ from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.computed_torque import ComputedTorque
 from softmpc.controllers.constrained_mpc import ConstrainedMPC
 from softmpc.controllers.integral_mpc import IntegralMPC
+from softmpc.controllers.inverse_actuator import InverseActuator
 from softmpc.controllers.pid import PID
 from softmpc.controllers.registry import CONTROLLERS, ControllerEntry, ControllerRegistry
 from softmpc.controllers.saturation import Saturated
@@ -24,6 +25,7 @@ __all__ = [
     "ControllerEntry",
     "ControllerRegistry",
     "IntegralMPC",
+    "InverseActuator",
     "Reference",
     "Saturated",
 ]

@@ -30,10 +30,13 @@ from softmpc.analysis.plots import (
     tip_path_figure,
 )
 from softmpc.controllers import CONTROLLERS
+from softmpc.controllers.inverse_actuator import InverseActuator
 from softmpc.controllers.registry import require_torque_input
 from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.model.actuators import PressureLag
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.plant import Plant
 from softmpc.references import SCENARIOS, Scenario
 from softmpc.sim.loop import simulate
 from softmpc.sim.result import SimulationResult
@@ -96,12 +99,22 @@ def run_scenario(
             f"the {scenario} scenario (eq. {spec.equation}) is for {size} segments, "
             f"got an arm with {arm.n_segments}"
         )
-    require_torque_input(arm)
+    if not isinstance(arm.actuator, PressureLag | None):
+        require_torque_input(arm)
     dyn = CurvatureDynamics(arm)
+    plant = Plant(dyn)
     ctrl = CONTROLLERS.build(controller, dyn, dt=control_dt, tau_min=tau_min, tau_max=tau_max)
+    if arm.actuator is not None:  # pressure chambers: the torque through the inverse map
+        ctrl = InverseActuator(ctrl, plant)
     options: dict[str, Any] = {} if integrator is None else {"integrator": integrator}
     return simulate(
-        dyn, ctrl, spec.reference, t_final, control_dt=control_dt, physics_dt=physics_dt, **options
+        plant,
+        ctrl,
+        spec.reference,
+        t_final,
+        control_dt=control_dt,
+        physics_dt=physics_dt,
+        **options,
     )
 
 

@@ -121,6 +121,13 @@ class PressureLag:
         """Every chamber at the atmosphere: 0 Pa gauge, shape (n_states,)."""
         return np.zeros(self.n_states)
 
+    def static_map_parameters(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """(g [N·m/Pa], g_q [N·m/(Pa·rad)], p_min [Pa], p_max [Pa]) of τ = (g + g_q q) p.
+
+        g and g_q per segment, the limits per chamber (scalars stay scalars, broadcast).
+        """
+        return self._arrays[0], self._arrays[1], self._arrays[2], self._arrays[3]
+
     def command(self, u: np.ndarray) -> np.ndarray:
         """The pressure the valve aims at, clip(u, p_min, p_max) [Pa], shape (n_inputs,)."""
         return np.clip(u, self._arrays[2], self._arrays[3])
