@@ -69,7 +69,7 @@ def test_scaling_an_arm_keeps_its_actuator() -> None:
         ),
         (
             [{"type": "pressure_lag"}, {"type": "pressure_lag", "tau_down": -0.05}],
-            r"segments\[1\]\.actuator: tau_down must be > 0 \[s\], got -0.05",
+            r"segments\[1\]\.actuator: tau_down must be >= 0 \[s\], got -0.05",
         ),
         (
             [{"type": "pressure_lag"}, {"type": "pressure_lag", "p_min": 2e5}],

@@ -43,6 +43,32 @@ def test_step_response_is_the_first_order_lag(dynamics: CurvatureDynamics) -> No
     np.testing.assert_allclose(res.z, expected, rtol=1e-6, atol=1e-6)
 
 
+def test_a_delayed_command_arrives_whole_periods_later(dynamics: CurvatureDynamics) -> None:
+    delay = 0.007
+    lag = PressureLag(tau_up=0.02, tau_down=0.05, delay=delay)
+    res = simulate(Plant(dynamics, lag), Hold([50e3, 80e3]), constant([0.0, 0.0]), 0.2)
+    assert res.z is not None
+    late = np.maximum(res.t - delay, 0.0)[:, None]
+    expected = np.array([50e3, 80e3]) * (1.0 - np.exp(-late / 0.02))
+    np.testing.assert_allclose(res.z, expected, rtol=1e-6, atol=1e-6)
+    assert np.all(res.z[: round(delay / 1e-3) + 1] == 0.0)  # nothing before the delay
+
+
+def test_a_delay_that_is_not_whole_periods_is_refused(dynamics: CurvatureDynamics) -> None:
+    plant = Plant(dynamics, PressureLag(delay=0.0025))
+    with pytest.raises(InvalidParameterError, match=r"delay must be a whole number of control"):
+        simulate(plant, Hold([1e3, 1e3]), constant([0.0, 0.0]), 0.01)
+
+
+def test_without_a_lag_the_pressure_is_the_clipped_command(dynamics: CurvatureDynamics) -> None:
+    source = PressureLag(tau_up=0.0, tau_down=0.0, p_max=100e3)
+    plant = Plant(dynamics, source)
+    assert plant.n_z == 0
+    res = simulate(plant, Hold([50e3, 300e3]), constant([0.0, 0.0]), 0.05)
+    assert res.z is None
+    np.testing.assert_allclose(res.tau, np.tile([0.05, 0.1], (res.t.size, 1)), rtol=1e-12)
+
+
 def test_deflation_uses_its_own_time_constant(dynamics: CurvatureDynamics) -> None:
     lag = PressureLag(tau_up=0.02, tau_down=[0.05, 0.08]).for_segments(2)
     p0 = np.array([100e3, 60e3])
@@ -111,9 +137,10 @@ def test_closed_loop_records_commands_pressures_and_torques(dynamics: CurvatureD
 @pytest.mark.parametrize(
     ("kwargs", "error", "match"),
     [
-        ({"tau_up": -0.01}, InvalidParameterError, r"tau_up must be > 0 \[s\], got -0.01"),
-        ({"tau_down": 0.0}, InvalidParameterError, r"tau_down must be > 0 \[s\], got 0.0"),
-        ({"tau_up": [0.02, -1.0]}, InvalidParameterError, r"tau_up must be > 0 \[s\], got \[0.02"),
+        ({"tau_up": -0.01}, InvalidParameterError, r"tau_up must be >= 0 \[s\], got -0.01"),
+        ({"tau_down": 0.0}, InvalidParameterError, r"all > 0 \[s\] \(a lag\) or all 0"),
+        ({"tau_up": [0.02, -1.0]}, InvalidParameterError, r"tau_up must be >= 0 \[s\], got \[0.02"),
+        ({"delay": -1e-3}, InvalidParameterError, r"delay must be >= 0 \[s\], got -0.001"),
         ({"p_min": 2e5}, InvalidParameterError, r"p_min must be < p_max \[Pa\], got p_min = 200"),
         ({"p_max": [1e5, 0.0]}, InvalidParameterError, r"p_min must be < p_max"),
         ({"gain": float("nan")}, NonFiniteError, r"gain must be finite, got nan"),

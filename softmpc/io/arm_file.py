@@ -74,6 +74,7 @@ _ACTUATOR_UNITS = {
     "p_max": "Pa",
     "tau_up": "s",
     "tau_down": "s",
+    "delay": "s",
     "conductance": "m³/(s·Pa)",
     "critical_ratio": "1",
     "supply_pressure": "Pa",
@@ -83,6 +84,10 @@ _ACTUATOR_UNITS = {
     "temperature": "K",
     "atmosphere": "Pa",
 }
+
+
+_SHARED_KEYS = ("antagonistic", "delay")
+"""Actuator fields that hold for the whole arm, so every segment must give the same value."""
 
 
 def load_arm(path: str | PathLike[str]) -> SoftArm:
@@ -214,11 +219,10 @@ def _actuator(tables: list[object]) -> PressureLag | ValveChamber | None:
     combined: dict[str, Any] = {}
     for key in {k for values in per_segment for k in values}:
         column = [values.get(key, getattr(defaults, key)) for values in per_segment]
-        if key == "antagonistic":
+        if key in _SHARED_KEYS:
             if len(set(column)) > 1:
                 raise ConfigError(
-                    f"segments[*].actuator.antagonistic must be the same for every segment, "
-                    f"got {column}"
+                    f"segments[*].actuator.{key} must be the same for every segment, got {column}"
                 )
             combined[key] = column[0]
         else:

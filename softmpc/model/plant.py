@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from softmpc.errors import SoftMPCTypeError
+from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators import Actuator, IdealTorque
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
@@ -65,6 +65,26 @@ class Plant:
     def ideal_torque(self) -> bool:
         """Whether the input is the ideal torque (no actuator state; u = τ)."""
         return isinstance(self.actuator, IdealTorque)
+
+    @property
+    def delay(self) -> float:
+        """The actuator's transport delay of the command [s] (0 for one without)."""
+        return float(getattr(self.actuator, "delay", 0.0))
+
+    def delay_periods(self, control_dt: float) -> int:
+        """The transport delay as a whole number of control periods of ``control_dt`` [s].
+
+        Raises:
+            InvalidParameterError: the delay is not a whole number of periods (to 1e-9).
+        """
+        ratio = self.delay / control_dt
+        periods = round(ratio)
+        if abs(ratio - periods) > 1e-9 * max(ratio, 1.0):
+            raise InvalidParameterError(
+                f"the actuator's delay must be a whole number of control periods, got delay = "
+                f"{self.delay!r} s and control_dt = {control_dt!r} s (ratio {ratio:.12g})"
+            )
+        return periods
 
     def initial_state(self, q0: np.ndarray, dq0: np.ndarray) -> np.ndarray:
         """x = (q0, q̇0, z at rest), shape (2n + n_z,)."""

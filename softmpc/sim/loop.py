@@ -1,12 +1,17 @@
 """The sampled-data loop: a controller at the control period, the plant between its calls.
 
 :func:`simulate` calls ``controller(t, q, dq, reference)`` once per control period Δt and
-holds its command u (zero-order hold) while an integrator advances the plant
+holds its command u (zero-order hold; an actuator with a transport delay d receives it d
+later, a whole number of periods) while an integrator advances the plant
 
     M(q) q̈ + h(q, q̇) = τ(q, z, u) + J_tipᵀ f_ext,   ż = f_z(q, q̇, z, u)      (eq. (2))
 
 over the period. The loop never knows how the plant is integrated: it asks the integrator
 (:mod:`softmpc.sim.integrators`) to advance one period at a time.
+
+A controller with ``uses_actuator_state = True`` (a pressure loop, the actuator-aware MPC)
+is called as ``controller(t, q, dq, reference, z=z)`` with the actuator's state z too (the
+chamber pressures a pressure sensor gives).
 
 The plant is the ``plant`` passed to :func:`simulate`; a model-based controller carries its
 own model (e.g. ``AnalyticMPC(CurvatureDynamics(other_arm))``), so a model-mismatch study
@@ -17,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from collections.abc import Callable
 
 import numpy as np
@@ -136,7 +142,8 @@ def simulate(
             controller carries its own model, so a model-mismatch study passes a controller
             built on another arm.
         controller: the controller; if it has an attribute ``dt`` it must equal
-            ``control_dt``. It returns the actuator's command u, shape (n_u,).
+            ``control_dt``. It returns the actuator's command u, shape (n_u,); with
+            ``uses_actuator_state = True`` it is also given ``z=`` the actuator's state.
         reference: callable t -> q_d, shape (n,), [rad].
         t_final: duration [s]; a whole number of control periods (to within 1e-9).
         control_dt: control period Δt [s].
@@ -160,7 +167,8 @@ def simulate(
     Raises:
         SoftMPCTypeError: a plant, controller or reference of the wrong kind.
         InvalidParameterError: non-positive times, physics_dt not dividing control_dt,
-            t_final not a whole number of periods, controller.dt != control_dt, an unknown
+            t_final not a whole number of periods, controller.dt != control_dt, an
+            actuator delay that is not a whole number of periods, an unknown
             integrator, a recording that would not fit in memory, or a plant whose mass
             matrix is too ill-conditioned to integrate (each message gives the numbers and
             a remedy).
@@ -196,6 +204,9 @@ def simulate(
     name = default_integrator(the_plant, dt, q_init) if integrator is None else integrator
     stepper = integrator_class(name)(the_plant, dt, physics_dt, x)
     force = tip_force(f_ext)
+    lag = the_plant.delay_periods(dt)
+    pending: deque[np.ndarray] = deque(np.zeros(n_u) for _ in range(lag))
+    with_z = bool(getattr(controller, "uses_actuator_state", False))
 
     samples = n_steps // every + 1
     check_memory(samples, 1 + 4 * n + n_u + n_z + 6, every)
@@ -241,25 +252,32 @@ def simulate(
         reference_now = _checked_output(reference(tk), n, "reference", k, tk)
         q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
         start = perf_counter()
-        output = controller(tk, q.copy(), dq.copy(), reference)
+        if with_z:
+            output = controller(tk, q.copy(), dq.copy(), reference, z=z.copy())
+        else:
+            output = controller(tk, q.copy(), dq.copy(), reference)
         elapsed = perf_counter() - start
         u = _checked_output(output, n_u, "controller", k, tk)
         try:
             the_plant.check_command(u)
         except ControllerError as exc:
             raise ControllerError(f"controller: {exc} at step {k} (t = {tk:.6g} s)") from exc
+        applied = u
+        if lag:  # the command issued d periods ago arrives now
+            pending.append(u)
+            applied = pending.popleft()
         value = getattr(controller, "last_objective", None)
         if k == 0 and value is not None:
             objective = np.empty(samples)
         checked = None if objective is None else _checked_objective(value, k, tk)
         if recorded == 0:
             q_log[row], dq_log[row], z_log[row] = q, dq, z
-            q_ref[row], u_log[row], tau_log[row] = reference_now, u, torque(q, z, u)
+            q_ref[row], u_log[row], tau_log[row] = reference_now, u, torque(q, z, applied)
             controller_time[row] = elapsed
             if objective is not None:
                 objective[row] = checked
         try:
-            x = stepper.advance(x, u, tk, force)
+            x = stepper.advance(x, applied, tk, force)
         except SimulationDiverged as exc:
             raise SimulationDiverged(
                 f"{exc}; the period started at t = {tk:.6g} s from q = {q.tolist()} rad, "
@@ -271,7 +289,7 @@ def simulate(
     q_log[last], dq_log[last], z_log[last] = x[:n], x[n : 2 * n], x[2 * n :]
     q_ref[last] = _checked_output(reference(float(t[-1])), n, "reference", n_steps, t[-1])
     u_log[last] = u_log[last - 1]
-    tau_log[last] = torque(q_log[last], z_log[last], u_log[last])
+    tau_log[last] = torque(q_log[last], z_log[last], applied)
     if the_plant.ideal_torque:
         tau_log[last] = tau_log[last - 1]
     if objective is not None:

@@ -4,13 +4,16 @@ Each chamber's gauge pressure p [Pa] follows its saturated command with separate
 inflation and deflation time constants, and pushes its segment with a generalized torque
 proportional to the pressure:
 
-    p_cmd = clip(u, p_min, p_max),
+    p_cmd(t) = clip(u(t − d), p_min, p_max),
     ṗ = (p_cmd − p) / T,   T = T_up if p_cmd > p else T_down,
     τ = (g + g_q q) p                (one chamber per segment)
     τ = (g + g_q q) (p₁ − p₂)        (antagonistic: two chambers per segment)
 
-with g [N·m/Pa] the effective area times the moment arm and g_q [N·m/(Pa·rad)] its change
-with bending. docs/actuation.md gives the defaults and their reasoning.
+with g [N·m/Pa] the effective area times the moment arm, g_q [N·m/(Pa·rad)] its change
+with bending and d ≥ 0 [s] the transport delay of the command (the loop delays the command
+by d, a whole number of control periods; :func:`softmpc.simulate`). With T_up = T_down = 0
+the chambers are an ideal pressure source, p = p_cmd at once: no state, τ = (g + g_q q)
+p_cmd. docs/actuation.md gives the defaults and their reasoning.
 """
 
 from __future__ import annotations
@@ -20,6 +23,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from softmpc._validation import as_real
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators.parameters import (
     SegmentValue,
@@ -46,8 +50,9 @@ class PressureLag:
         gain_q: change of the gain with bending g_q [N·m/(Pa·rad)].
         p_min: lowest pressure command the valve gives [Pa] (gauge).
         p_max: highest pressure command the valve gives [Pa] (gauge), > p_min.
-        tau_up: inflation time constant T_up [s], > 0.
-        tau_down: deflation time constant T_down [s], > 0.
+        tau_up: inflation time constant T_up [s], > 0 (or 0 with tau_down = 0: no lag).
+        tau_down: deflation time constant T_down [s], > 0 (or 0 with tau_up = 0).
+        delay: transport delay d of every command [s], >= 0 (the same for every chamber).
         antagonistic: two chambers per segment, τ = (g + g_q q)(p₁ − p₂).
         n: number of segments it is sized for (0: not yet sized, see
             :meth:`for_segments`).
@@ -59,6 +64,7 @@ class PressureLag:
     p_max: SegmentValue = 150e3
     tau_up: SegmentValue = 0.03
     tau_down: SegmentValue = 0.05
+    delay: float = 0.0
     antagonistic: bool = False
     n: int = 0
     _arrays: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False)
@@ -75,11 +81,13 @@ class PressureLag:
             "gain_q": segment_parameter(self.gain_q, "gain_q", n, "N·m/(Pa·rad)"),
             "p_min": segment_parameter(self.p_min, "p_min", n, "Pa"),
             "p_max": segment_parameter(self.p_max, "p_max", n, "Pa"),
-            "tau_up": segment_parameter(self.tau_up, "tau_up", n, "s", minimum=0.0, strict=True),
-            "tau_down": segment_parameter(
-                self.tau_down, "tau_down", n, "s", minimum=0.0, strict=True
-            ),
+            "tau_up": segment_parameter(self.tau_up, "tau_up", n, "s", minimum=0.0),
+            "tau_down": segment_parameter(self.tau_down, "tau_down", n, "s", minimum=0.0),
         }
+        delay = as_real(self.delay, "delay")
+        if delay < 0.0:
+            raise InvalidParameterError(f"delay must be >= 0 [s], got {delay!r}")
+        object.__setattr__(self, "delay", delay)
         for name, value in checked.items():
             object.__setattr__(self, name, value)
         p_min, p_max = segment_array(checked["p_min"]), segment_array(checked["p_max"])
@@ -89,6 +97,14 @@ class PressureLag:
                     f"p_min must be < p_max [Pa], got p_min = {p_min.tolist()} and "
                     f"p_max = {p_max.tolist()}"
                 )
+        constants = np.concatenate(
+            [np.ravel(segment_array(checked[k])) for k in ("tau_up", "tau_down")]
+        )
+        if np.any(constants == 0.0) and np.any(constants > 0.0):
+            raise InvalidParameterError(
+                "tau_up and tau_down must be all > 0 [s] (a lag) or all 0 (an ideal pressure "
+                f"source), got tau_up = {checked['tau_up']} and tau_down = {checked['tau_down']}"
+            )
         arrays = tuple(segment_array(checked[k]) for k in checked)
         if self.antagonistic:  # both chambers of a segment share its parameters
             arrays = arrays[:2] + tuple(np.concatenate((a, a)) if a.ndim else a for a in arrays[2:])
@@ -100,9 +116,14 @@ class PressureLag:
         return 2 if self.antagonistic else 1
 
     @property
+    def instantaneous(self) -> bool:
+        """Whether the chambers have no lag (T_up = T_down = 0): p = p_cmd, no state."""
+        return bool(np.all(self._arrays[4] == 0.0))
+
+    @property
     def n_states(self) -> int:
-        """One gauge pressure per chamber."""
-        return self.chambers * self.n
+        """One gauge pressure per chamber (none without a lag)."""
+        return 0 if self.instantaneous else self.chambers * self.n
 
     @property
     def n_inputs(self) -> int:
@@ -121,6 +142,18 @@ class PressureLag:
         """Every chamber at the atmosphere: 0 Pa gauge, shape (n_states,)."""
         return np.zeros(self.n_states)
 
+    def time_constants(self) -> tuple[np.ndarray, np.ndarray]:
+        """(T_up, T_down) [s] per chamber, shape (n_inputs,) each (0 without a lag)."""
+        size = self.n_inputs
+        return (
+            np.broadcast_to(self._arrays[4], (size,)).copy(),
+            np.broadcast_to(self._arrays[5], (size,)).copy(),
+        )
+
+    def pressure(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The chambers' gauge pressures p [Pa]: z, or p_cmd without a lag."""
+        return self.command(u) if self.instantaneous else z
+
     def static_map_parameters(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """(g [N·m/Pa], g_q [N·m/(Pa·rad)], p_min [Pa], p_max [Pa]) of τ = (g + g_q q) p.
 
@@ -136,12 +169,15 @@ class PressureLag:
         self, q: np.ndarray, dq: np.ndarray, z: np.ndarray, u: np.ndarray
     ) -> np.ndarray:
         """ṗ = (p_cmd − p) / T [Pa/s] with T = T_up while inflating, else T_down."""
+        if self.instantaneous:
+            return np.zeros(0)
         error = self.command(u) - z
         return error / np.where(error > 0.0, self._arrays[4], self._arrays[5])
 
     def torque(self, q: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
         """τ = (g + g_q q) p, or (g + g_q q)(p₁ − p₂) if antagonistic [N·m], shape (n,)."""
         gain = self._arrays[0] + self._arrays[1] * q
+        p = self.pressure(z, u)
         if self.antagonistic:
-            return gain * (z[: self.n] - z[self.n :])
-        return gain * z
+            return gain * (p[: self.n] - p[self.n :])
+        return gain * p
