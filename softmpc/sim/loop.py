@@ -207,6 +207,7 @@ def simulate(
     lag = the_plant.delay_periods(dt)
     pending: deque[np.ndarray] = deque(np.zeros(n_u) for _ in range(lag))
     with_z = bool(getattr(controller, "uses_actuator_state", False))
+    observing: Callable[..., object] = controller  # called with z= too when with_z
 
     samples = n_steps // every + 1
     check_memory(samples, 1 + 4 * n + n_u + n_z + 6, every)
@@ -253,7 +254,7 @@ def simulate(
         q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
         start = perf_counter()
         if with_z:
-            output = controller(tk, q.copy(), dq.copy(), reference, z=z.copy())
+            output = observing(tk, q.copy(), dq.copy(), reference, z=z.copy())
         else:
             output = controller(tk, q.copy(), dq.copy(), reference)
         elapsed = perf_counter() - start
