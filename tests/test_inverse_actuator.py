@@ -83,3 +83,17 @@ def test_a_valve_has_no_static_map(dyn: CurvatureDynamics) -> None:
         r"\(IdealTorque or PressureLag\), got ValveChamber",
     ):
         InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, ValveChamber()))
+
+
+def test_the_torque_box_of_the_chambers(dyn: CurvatureDynamics) -> None:
+    """One-sided: g p_min .. g p_max; antagonistic: g (p_min − p_max) .. g (p_max − p_min)."""
+    one_sided = PressureLag(gain=(1e-6, 2e-6), p_min=10e3, p_max=150e3)
+    low, high = InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, one_sided)).torque_limits()
+    np.testing.assert_allclose(low, [0.01, 0.02], rtol=1e-12)
+    np.testing.assert_allclose(high, [0.15, 0.30], rtol=1e-12)
+    both = PressureLag(gain=1e-6, p_max=150e3, antagonistic=True)
+    low, high = InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, both)).torque_limits()
+    np.testing.assert_allclose(low, [-0.15, -0.15], rtol=1e-12)
+    np.testing.assert_allclose(high, [0.15, 0.15], rtol=1e-12)
+    with pytest.raises(SoftMPCTypeError, match="torque_limits needs a PressureLag"):
+        InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, IdealTorque())).torque_limits()

@@ -63,6 +63,34 @@ class InverseActuator:
         """Reset the wrapped controller."""
         self.controller.reset()
 
+    def torque_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The torque box the chambers give straight (q = 0), (τ_min, τ_max) [N·m], (n,) each.
+
+        One chamber per segment: g·p_min .. g·p_max; antagonistic chambers:
+        g·(p_min − p_max) .. g·(p_max − p_min) (−g·p_max .. g·p_max for p_min = 0). The
+        box for a torque controller that needs limits (ConstrainedMPC), so the τ it plans
+        is one the chambers can give at steady state.
+
+        Raises:
+            SoftMPCTypeError: the actuator is the ideal torque (no box).
+        """
+        actuator = self.actuator
+        if not isinstance(actuator, PressureLag):
+            raise SoftMPCTypeError(
+                "torque_limits needs a PressureLag (its pressure box), got "
+                f"{type(actuator).__name__}, which has no torque limits"
+            )
+        gain, _, p_min, p_max = actuator.static_map_parameters()
+        n = actuator.n
+        g = np.broadcast_to(gain, (n,))
+        low = np.broadcast_to(p_min, (actuator.n_inputs,))
+        high = np.broadcast_to(p_max, (actuator.n_inputs,))
+        if actuator.antagonistic:  # τ = g (p₁ − p₂): one chamber full, the other at p_min
+            ends = (g * (low[:n] - high[n:]), g * (high[:n] - low[n:]))
+        else:
+            ends = (g * low, g * high)
+        return np.minimum(*ends), np.maximum(*ends)
+
     def command(self, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """The actuator command that gives τ [N·m] at steady state, shape (n_inputs,)."""
         actuator = self.actuator
