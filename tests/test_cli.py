@@ -13,6 +13,9 @@ import numpy as np
 import pytest
 
 import softmpc.cli.reproduce
+import softmpc.controllers
+import softmpc.studies.actuation
+import softmpc.studies.actuation_report
 import softmpc.studies.comparison
 import softmpc.studies.paper
 import softmpc.studies.run
@@ -67,6 +70,7 @@ def test_reproduce_writes_every_file(reproduced: tuple[Path, int, str]) -> None:
     assert stderr == ""  # no progress bar when not on a terminal
     expected = {*PAPER_FIGURES.values(), "metrics.json", "metrics.md", "runs"}
     expected |= {"replay_ramp_mpc.html", "replay_sine_mpc.html", "extended_comparison.png"}
+    expected |= {"actuation_lag_rms.png", "actuation_pressures_20ms.png", "actuation_valve.png"}
     assert set(_listing(out)) == expected
     assert _listing(out / "runs") == [
         "ramp_mpc.npz",
@@ -143,7 +147,7 @@ def test_reproduce_extended_comparison(reproduced: tuple[Path, int, str], tmp_pa
         assert list(runs) == list(softmpc.studies.comparison.COMPARISON_CONTROLLERS)
     assert extended["settings"]["t_final"] == float(T_SHORT)
     md = (out / "metrics.md").read_text(encoding="utf-8")
-    assert md.endswith(softmpc.studies.comparison.comparison_markdown(extended))
+    assert softmpc.studies.comparison.comparison_markdown(extended) in md
     assert (out / "extended_comparison.png").read_bytes()[:8] == PNG_SIGNATURE
     skipped = tmp_path / "r"
     argv = ["reproduce", "--out", str(skipped), "--t-final", "0.01", "--no-replay"]
@@ -154,6 +158,28 @@ def test_reproduce_extended_comparison(reproduced: tuple[Path, int, str], tmp_pa
         softmpc.studies.comparison.COMPARISON_CONTROLLERS
     )
     paper = softmpc.studies.paper.step_count(replays=False, extended=False)
+    assert softmpc.studies.paper.step_count(replays=False) == paper + runs + 1
+
+
+def test_reproduce_actuation_study(reproduced: tuple[Path, int, str], tmp_path: Path) -> None:
+    """The quick actuation study: metrics.json's actuation key, its section of metrics.md."""
+    out, _, _ = reproduced
+    doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    actuation = doc["actuation"]
+    assert actuation["preset"] == "quick"
+    assert actuation["lag"]["settings"]["lags_s"] == [0.0, 0.02, 0.05]
+    assert list(actuation["lag"]["scenarios"]) == ["ramp"]
+    assert list(actuation["lag"]["scenarios"]["ramp"]) == list(softmpc.controllers.CONTROLLERS)
+    assert actuation["valve"]["settings"]["supplies_Pa"] == [250e3]
+    md = (out / "metrics.md").read_text(encoding="utf-8")
+    assert md.endswith(softmpc.studies.actuation_report.actuation_markdown(actuation))
+    skipped = tmp_path / "r"
+    argv = ["reproduce", "--out", str(skipped), "--t-final", "0.01", "--no-replay"]
+    assert main([*argv, "--no-extended", "--no-actuation"]) == 0
+    assert "actuation" not in json.loads((skipped / "metrics.json").read_text(encoding="utf-8"))
+    assert not list(skipped.glob("actuation_*.png"))
+    runs = softmpc.studies.actuation.preset_runs("quick")
+    paper = softmpc.studies.paper.step_count(replays=False, actuation=None)
     assert softmpc.studies.paper.step_count(replays=False) == paper + runs + 1
 
 
@@ -222,7 +248,7 @@ def test_progress_bar_on_a_terminal(
     monkeypatch.setattr(softmpc.cli.reproduce, "progress_wanted", lambda: True)
     monkeypatch.setattr(Progress, "step", record)
     argv = ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "0.01", "--no-replay"]
-    assert main([*argv, "--no-extended"]) == 0
+    assert main([*argv, "--no-extended", "--no-actuation"]) == 0
     err = capsys.readouterr().err
     assert "0/6" in err  # the bar, on stderr, with the total of steps
     assert "ramp/pid" in err

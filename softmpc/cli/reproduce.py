@@ -41,6 +41,19 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         action="store_true",
         help="skip the extended comparison beyond the paper (15 more runs; much faster)",
     )
+    actuation = parser.add_mutually_exclusive_group()
+    actuation.add_argument(
+        "--no-actuation",
+        action="store_true",
+        help="skip the pressure-actuation study (its quick preset: the ramp through chambers "
+        "lagging 0, 20, 50 ms with every controller, and one valve)",
+    )
+    actuation.add_argument(
+        "--full-actuation",
+        action="store_true",
+        help="run the full pressure-actuation study (both scenarios, lags 0-50 ms, 9 valves; "
+        "several minutes; docs/actuation.md)",
+    )
     return parser
 
 
@@ -49,7 +62,10 @@ def run(args: argparse.Namespace) -> int:
     from softmpc.studies import paper
 
     arm = load_arm_option(args)
-    total = paper.step_count(replays=not args.no_replay, extended=not args.no_extended)
+    actuation = None if args.no_actuation else "full" if args.full_actuation else "quick"
+    total = paper.step_count(
+        replays=not args.no_replay, extended=not args.no_extended, actuation=actuation
+    )
     with Progress(enabled=progress_wanted(), total=total) as bar:
         report = paper.reproduce(
             args.out,
@@ -60,6 +76,7 @@ def run(args: argparse.Namespace) -> int:
             replays=not args.no_replay,
             progress=bar.step,
             extended=not args.no_extended,
+            actuation=actuation,
         )
     print(f"wrote {len(report.files)} files to {report.out}/:")
     for path in report.files:

@@ -15,7 +15,12 @@ eq. (51) and the PID with K_p = 4, K_i = 1, K_d = 0, for 3 s each on the paper's
 * unless ``extended=False``, the extended comparison beyond the paper
   (:mod:`softmpc.studies.comparison`, docs/control.md "Beyond the paper"): every controller on the
   ramp under input limits, model mismatch and a tip force, as ``extended_comparison.png``,
-  a section appended to ``metrics.md`` and the ``extended`` key of ``metrics.json``.
+  a section appended to ``metrics.md`` and the ``extended`` key of ``metrics.json``;
+* unless ``actuation=None``, the pressure-actuation study (:mod:`softmpc.studies.actuation`,
+  docs/actuation.md): the scenarios through lagging chambers and through valves with a
+  pressure loop, in its ``quick`` preset (the ramp at T = 0, 20, 50 ms and the default
+  valve) or its ``full`` one, as ``actuation_*.png``, a section of ``metrics.md`` and the
+  ``actuation`` key of ``metrics.json``.
 
 The folder is written under a temporary name next to its destination and renamed into
 place only when complete (:func:`softmpc._atomic.staged_directory`).
@@ -45,6 +50,12 @@ from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.kinematics import paper_eq1_tip, tip_position
 from softmpc.references import SCENARIOS
 from softmpc.sim.result import SimulationResult
+from softmpc.studies.actuation import ActuationStudy, preset_runs, run_actuation_study
+from softmpc.studies.actuation_report import (
+    actuation_document,
+    actuation_figures,
+    actuation_markdown,
+)
 from softmpc.studies.comparison import (
     CASES,
     COMPARISON_CONTROLLERS,
@@ -132,6 +143,8 @@ class Reproduction:
         wall_time: scenario -> controller -> wall time of the run [s].
         extended: the extended comparison (:func:`softmpc.studies.comparison.run_comparison`),
             or None when not run.
+        actuation: the actuation study
+            (:func:`softmpc.studies.actuation.run_actuation_study`), or None when not run.
     """
 
     arm: SoftArm
@@ -140,6 +153,7 @@ class Reproduction:
     runs: dict[str, dict[str, SimulationResult]] = field(default_factory=dict)
     wall_time: dict[str, dict[str, float]] = field(default_factory=dict)
     extended: Comparison | None = None
+    actuation: ActuationStudy | None = None
 
 
 def run_reproduction(
@@ -151,6 +165,7 @@ def run_reproduction(
     integrator: str = PAPER_INTEGRATOR,
     progress: Progress | None = None,
     extended: bool = True,
+    actuation: str | None = "quick",
 ) -> Reproduction:
     """Run every scenario of :data:`PAPER_SCENARIOS` with every :func:`paper_controllers`.
 
@@ -162,6 +177,8 @@ def run_reproduction(
         integrator: the plant integrator (default :data:`PAPER_INTEGRATOR`, the paper's).
         progress: called with a label after each run (e.g. to advance a progress bar).
         extended: also run the extended comparison (two-segment arms only).
+        actuation: also run the actuation study in this preset (``"quick"`` or ``"full"``,
+            two-segment arms only), or None.
 
     Returns:
         The runs.
@@ -191,6 +208,16 @@ def run_reproduction(
             control_dt=control_dt,
             physics_dt=physics_dt,
             integrator=integrator,
+            progress=progress,
+        )
+    if actuation is not None and arm.n_segments == len(PAPER_TARGET_Q):
+        rep.actuation = run_actuation_study(
+            actuation,
+            arm=arm,
+            t_final=t_final,
+            control_dt=control_dt,
+            integrator=integrator,
+            physics_dt=physics_dt,
             progress=progress,
         )
     return rep
@@ -311,10 +338,14 @@ def metrics_markdown(doc: Mapping[str, Any]) -> str:
 # ---- writing --------------------------------------------------------------------------
 
 
-def step_count(*, replays: bool = True, extended: bool = True) -> int:
-    """Progress steps of :func:`reproduce`: runs, figures, metrics, replays, extended."""
+def step_count(
+    *, replays: bool = True, extended: bool = True, actuation: str | None = "quick"
+) -> int:
+    """Progress steps of :func:`reproduce`: runs, figures, metrics, replays, extended,
+    actuation."""
     runs = len(PAPER_SCENARIOS) * len(paper_controllers())
     more = len(CASES) * len(COMPARISON_CONTROLLERS) + 1 if extended else 0
+    more += preset_runs(actuation) + 1 if actuation is not None else 0
     return runs + 2 + (len(PAPER_SCENARIOS) if replays else 0) + more
 
 
@@ -387,6 +418,13 @@ def write_reproduction(
         save_figure(comparison_figure(rep.extended), out / COMPARISON_FIGURE)
         written.append(COMPARISON_FIGURE)
         step("extended comparison")
+    if rep.actuation is not None:
+        doc["actuation"] = actuation_document(rep.actuation)
+        markdown += "\n" + actuation_markdown(doc["actuation"])
+        for name, fig in actuation_figures(rep.actuation).items():
+            save_figure(fig, out / name)
+            written.append(name)
+        step("actuation study")
     (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     (out / "metrics.md").write_text(markdown, encoding="utf-8")
     written += ["metrics.json", "metrics.md"]
@@ -421,6 +459,7 @@ def reproduce(
     replays: bool = True,
     progress: Progress | None = None,
     extended: bool = True,
+    actuation: str | None = "quick",
 ) -> ReproductionReport:
     """Reproduce the paper's Sec. IV into the folder ``out`` (see the module docstring).
 
@@ -437,6 +476,8 @@ def reproduce(
         replays: write the HTML replays (when the viewer is available).
         progress: called with a label after each step (:func:`step_count` steps).
         extended: also run and write the extended comparison (15 more runs).
+        actuation: also run and write the actuation study in this preset (``"quick"``:
+            :func:`softmpc.studies.actuation.preset_runs` runs; ``"full"``), or None.
 
     Returns:
         What was written.
@@ -456,6 +497,7 @@ def reproduce(
             physics_dt=physics_dt,
             progress=progress,
             extended=extended,
+            actuation=actuation,
         )
         written, notes, doc, markdown = write_reproduction(
             rep, tmp, replays=replays, progress=progress
