@@ -141,6 +141,13 @@ def _num(x: float | None, digits: int = 3) -> str:
     return f"{x:.{digits}f}"
 
 
+def _values(value: float | list[float], scale: float = 1.0) -> str:
+    """A scalar or per-segment parameter, scaled, for the tables' text."""
+    if isinstance(value, list):
+        return "(" + ", ".join(f"{v * scale:g}" for v in value) + ")"
+    return f"{value * scale:g}"
+
+
 def _cell(summary: Mapping[str, Any]) -> str:
     if summary["status"] != "ok":
         return f"diverged ({summary['status']})"
@@ -171,13 +178,14 @@ _DETAIL_HEADER = [
 
 def _lag_markdown(lag: Mapping[str, Any]) -> list[str]:
     settings = lag["settings"]
+    chambers = settings["chambers"]
     lags = settings["lags_s"]
     labels = settings["controllers"]
     lines = [
         "### Through lagging chambers (PressureLag, T_up = T_down = T)",
         "",
-        f"Chambers g = {settings['chambers']['gain_Nm_per_Pa']:g} N·m/Pa, "
-        f"{settings['chambers']['p_min_Pa'] / 1e3:g}-{settings['chambers']['p_max_Pa'] / 1e3:g} "
+        f"Chambers g = {_values(chambers['gain_Nm_per_Pa'])} N·m/Pa, "
+        f"{_values(chambers['p_min_Pa'], 1e-3)} to {_values(chambers['p_max_Pa'], 1e-3)} "
         f"kPa; {settings['t_final']:g} s per run, {settings['integrator']}. RMS curvature "
         "error [rad]; ✗: not stable.",
         "",
