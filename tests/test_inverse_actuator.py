@@ -83,3 +83,16 @@ def test_a_valve_has_no_static_map(dyn: CurvatureDynamics) -> None:
         r"\(IdealTorque or PressureLag\), got ValveChamber",
     ):
         InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, ValveChamber()))
+
+
+def test_the_torque_limits_are_the_pressure_box_through_the_gain(dyn: CurvatureDynamics) -> None:
+    one_sided = InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, PressureLag(gain=[1e-6, 2e-6])))
+    low, high = one_sided.torque_limits()
+    np.testing.assert_allclose(low, [0.0, 0.0], atol=0.0)
+    np.testing.assert_allclose(high, [0.15, 0.3], rtol=1e-15)
+    both = PressureLag(gain=1e-6, p_min=5e3, p_max=100e3, antagonistic=True)
+    low, high = InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, both)).torque_limits()
+    np.testing.assert_allclose(low, [-0.095, -0.095], rtol=1e-12)
+    np.testing.assert_allclose(high, [0.095, 0.095], rtol=1e-12)
+    with pytest.raises(SoftMPCTypeError, match="ideal torque input has no torque limits"):
+        InverseActuator(Fixed([0.0, 0.0]), Plant(dyn)).torque_limits()

@@ -63,6 +63,34 @@ class InverseActuator:
         """Reset the wrapped controller."""
         self.controller.reset()
 
+    def torque_limits(self) -> tuple[np.ndarray, np.ndarray]:
+        """The torques the chambers can give at q = 0, (τ_min, τ_max) [N·m], shape (n,) each.
+
+        One chamber per segment: [g p_min, g p_max]; antagonistic: [−g p_max, g p_max]
+        (the other chamber at p_min = 0 gives the extremes). The box of a torque
+        controller (ConstrainedMPC) within which the inverse map is not clipped; with
+        g_q ≠ 0 the box changes with bending and this is its value straight.
+
+        Raises:
+            SoftMPCTypeError: the ideal torque input, which has no box.
+        """
+        actuator = self.actuator
+        if not isinstance(actuator, PressureLag):
+            raise SoftMPCTypeError("the ideal torque input has no torque limits")
+        gain, _, p_min, p_max = actuator.static_map_parameters()
+        n = actuator.n
+        low, high = (
+            np.broadcast_to(p_min, (actuator.n_inputs,)),
+            np.broadcast_to(p_max, (actuator.n_inputs,)),
+        )
+        g = np.broadcast_to(gain, (n,))
+        if actuator.antagonistic:
+            tau_min = g * low[:n] - g * high[n:]
+            tau_max = g * high[:n] - g * low[n:]
+        else:
+            tau_min, tau_max = g * low, g * high
+        return np.minimum(tau_min, tau_max), np.maximum(tau_min, tau_max)
+
     def command(self, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """The actuator command that gives τ [N·m] at steady state, shape (n_inputs,)."""
         actuator = self.actuator
