@@ -135,7 +135,7 @@ def test_warm_start_is_the_shifted_solution(dyn, rng):
     planned = mpc.last_inputs
     assert planned.shape == (3, 2)
     np.testing.assert_array_equal(mpc._warm, np.concatenate((planned[1:], planned[-1:])).ravel())
-    np.testing.assert_allclose(planned.ravel(), mpc._qp.results.x, atol=1e-6)  # solver's own
+    np.testing.assert_allclose(planned.ravel(), mpc._box.qp.results.x, atol=1e-6)  # solver's own
     mpc.reset()
     assert mpc._warm is None
     assert mpc.last_objective is None
@@ -167,7 +167,7 @@ def _fake_solver(status, x):
 def test_solver_failure_raises(dyn, monkeypatch):
     mpc = ConstrainedMPC(dyn, dt=DT, tau_min=-0.1, tau_max=0.1)
     status = proxqp.QPSolverOutput.PROXQP_MAX_ITER_REACHED
-    monkeypatch.setattr(mpc, "_proxqp", _fake_solver(status, np.zeros(4)))
+    monkeypatch.setattr(mpc._box, "_proxqp", _fake_solver(status, np.zeros(4)))
     with pytest.raises(SolverError, match="PROXQP_MAX_ITER_REACHED after 7 iterations"):
         mpc(0.0, np.zeros(2), np.zeros(2), lambda t: np.full(2, 0.1))
 
@@ -176,7 +176,7 @@ def test_answer_outside_the_limits_raises(dyn, monkeypatch):
     """A 'solved' answer 0.05 N·m beyond the limit, at an interior optimum, is refused."""
     mpc = ConstrainedMPC(dyn, dt=DT, tau_min=-1.0, tau_max=1.0)
     status = proxqp.QPSolverOutput.PROXQP_SOLVED
-    monkeypatch.setattr(mpc, "_proxqp", _fake_solver(status, [1.05, 0.0, 0.0, 0.0]))
+    monkeypatch.setattr(mpc._box, "_proxqp", _fake_solver(status, [1.05, 0.0, 0.0, 0.0]))
     with pytest.raises(SolverError, match=r"input 0 = 1\.05 N·m is 0\.05 N·m outside"):
         mpc(0.0, np.zeros(2), np.zeros(2), lambda t: np.zeros(2))
 

@@ -13,19 +13,15 @@ and the controller solves, every control period,
     minimise ½ Tᵀ P T − (Gᵀ W E)ᵀ T   subject to   τ_min ≤ τ(k+j) ≤ τ_max, j = 0..m-1,
 
 whose unconstrained minimiser is the paper's T* = P⁻¹ Gᵀ W E (eq. 25). The QP is small
-and dense with box constraints only, which is what proxsuite's dense ProxQP solves natively
-(proxsuite comes from Pinocchio's own ecosystem). Each step is warm-started from the
-previous step's solution shifted by one block (the last block repeated); proxsuite's
-dense warm start takes the primal point (its box multipliers restart at zero).
+and dense with box constraints only (:class:`~softmpc.controllers.box_qp.BoxQP`, proxsuite's
+dense ProxQP). Each step is warm-started from the previous step's solution shifted by one
+block (the last block repeated); proxsuite's dense warm start takes the primal point (its
+box multipliers restart at zero).
 
-Exactness. The solver's answer fixes the active set; the controller then *polishes* it:
-with the active inputs at their bounds it solves the equality-constrained KKT system for
-the free ones exactly and keeps that answer if it is feasible and its multipliers have the
-right signs (the exact QP solution for that active set). So with inactive limits the
-controller returns the analytic law to rounding (tested to 1e-8 against AnalyticMPC).
-Otherwise the solver's own answer is used, clipped to the limits only if it lies within
-the solver's tolerance of them; anything further out, or any status other than solved,
-raises :class:`~softmpc.errors.SolverError`. The returned τ never leaves the limits.
+Exactness. :class:`~softmpc.controllers.box_qp.BoxQP` polishes the solver's answer to the
+exact solution of its active set, so with inactive limits the controller returns the
+analytic law to rounding (tested to 1e-8 against AnalyticMPC). The returned τ never leaves
+the limits; a solver failure raises :class:`~softmpc.errors.SolverError`.
 """
 
 from __future__ import annotations
@@ -35,7 +31,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from softmpc._validation import positive, positive_int
 from softmpc.controllers.analytic_mpc import (
     PAPER_HORIZON,
     PAPER_PSI_Q,
@@ -43,23 +38,13 @@ from softmpc.controllers.analytic_mpc import (
     AnalyticMPC,
 )
 from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.box_qp import BoxQP
 from softmpc.controllers.prediction import DynamicsModel
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.controllers.saturation import input_limits, limited
-from softmpc.errors import InvalidParameterError, MissingDependencyError, SolverError
+from softmpc.errors import InvalidParameterError
 
 __all__ = ["ConstrainedMPC"]
-
-
-def _proxqp() -> Any:
-    """The ``proxsuite.proxqp`` module, or MissingDependencyError."""
-    try:
-        from proxsuite import proxqp
-    except ImportError as exc:
-        raise MissingDependencyError(
-            "ConstrainedMPC needs proxsuite (the QP solver): pip install proxsuite"
-        ) from exc
-    return proxqp
 
 
 class ConstrainedMPC(AnalyticMPC):
@@ -126,16 +111,22 @@ class ConstrainedMPC(AnalyticMPC):
         m = self.prediction.control_horizon
         self._low = np.tile(self.tau_min, m)
         self._high = np.tile(self.tau_max, m)
-        self.eps_abs = positive(eps_abs, "eps_abs")
-        self.max_iter = positive_int(max_iter, "max_iter")
-        self._proxqp = _proxqp()
+        self._box = BoxQP(
+            self._low,
+            self._high,
+            owner="ConstrainedMPC",
+            unit="N·m",
+            eps_abs=eps_abs,
+            max_iter=max_iter,
+        )
+        self.eps_abs, self.max_iter = self._box.eps_abs, self._box.max_iter
         self.reset()
 
     def reset(self) -> None:
         """Forget the last step and the warm start."""
         super().reset()
         self._warm: np.ndarray | None = None
-        self._qp: Any = None
+        self._box.reset()
         self.last_active: np.ndarray | None = None
         self.last_inputs: np.ndarray | None = None
         self.last_iterations: int | None = None
@@ -168,87 +159,18 @@ class ConstrainedMPC(AnalyticMPC):
 
     def _solve(self, hessian: np.ndarray, linear: np.ndarray) -> np.ndarray:
         """The QP's minimiser T (mn,) within the limits; updates the warm start."""
-        proxqp = self._proxqp
-        size = linear.shape[0]
         x0 = (
             np.clip(np.linalg.solve(hessian, linear), self._low, self._high)
             if self._warm is None
             else self._warm
         )
-        # ½TᵀPT − cᵀT scaled by P's largest entry: the same minimiser, and eps_abs becomes
-        # a tolerance relative to the problem's scale (P's entries reach ~1e6-1e8).
-        scale = float(np.abs(hessian).max())
-        hessian, linear = hessian / scale, linear / scale
-        qp = self._qp
-        if qp is None:
-            qp = proxqp.dense.QP(size, 0, 0, True)
-            qp.settings.eps_abs = self.eps_abs
-            qp.settings.eps_rel = 0.0
-            qp.settings.max_iter = self.max_iter
-            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
-            qp.settings.verbose = False
-            qp.init(hessian, -linear, None, None, None, None, None, self._low, self._high)
-            self._qp = qp
-        else:
-            qp.update(H=hessian, g=-linear, update_preconditioner=True)
-        qp.solve(x0, None, None)  # proxsuite warm-starts from x; box multipliers start at 0
-        info = qp.results.info
-        if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-            raise SolverError(
-                f"ConstrainedMPC: the QP solver (proxsuite ProxQP) returned status "
-                f"{info.status.name} after {info.iter} iterations (primal residual "
-                f"{info.pri_res:.3g}, dual residual {info.dua_res:.3g}, eps_abs "
-                f"{self.eps_abs:g})"
-            )
-        x, z = np.array(qp.results.x), np.array(qp.results.z)
-        inputs = self._polish(hessian, linear, x, z)
-        if inputs is None:
-            inputs = self._within_limits(x)
-        self.last_iterations = int(info.iter)
+        inputs = self._box.solve(hessian, linear, x0)
+        self.last_iterations = self._box.last_iterations
         self.last_active = (inputs <= self._low) | (inputs >= self._high)
         self.last_inputs = inputs.reshape(-1, self.n).copy()
         n = self.n
         self._warm = np.concatenate((inputs[n:], inputs[-n:]))  # shifted, last block held
         return inputs
-
-    def _polish(
-        self, hessian: np.ndarray, linear: np.ndarray, x: np.ndarray, z: np.ndarray
-    ) -> np.ndarray | None:
-        """The exact KKT solution for the active set that (x, z) suggests, or None.
-
-        Inputs within tolerance of a bound, or with a multiplier pushing them onto it, are
-        fixed at the bound; the rest solve P_ff T_f = c_f − P_fa T_a. The result counts only
-        if every free input is within the limits and every fixed one's multiplier
-        λ = c − P T (the negative gradient of ½TᵀPT − cᵀT) points out of the box.
-        """
-        tol = 10.0 * self.eps_abs
-        at_low = (x <= self._low + tol) | (z < -tol)
-        at_high = ~at_low & ((x >= self._high - tol) | (z > tol))
-        fixed = at_low | at_high
-        inputs = np.where(at_low, self._low, np.where(at_high, self._high, 0.0))
-        free = ~fixed
-        if free.any():
-            rhs = linear[free] - hessian[np.ix_(free, fixed)] @ inputs[fixed]
-            inputs[free] = np.linalg.solve(hessian[np.ix_(free, free)], rhs)
-        if np.any(inputs[free] < self._low[free]) or np.any(inputs[free] > self._high[free]):
-            return None
-        multipliers = linear - hessian @ inputs  # KKT: P T − c + λ = 0, λ = c − P T
-        if np.any(multipliers[at_low] > 0.0) or np.any(multipliers[at_high] < 0.0):
-            return None
-        return inputs
-
-    def _within_limits(self, x: np.ndarray) -> np.ndarray:
-        """Clip the solver's x to the limits if it is within its tolerance of them."""
-        tol = 10.0 * self.eps_abs * max(1.0, float(np.abs(x).max()))
-        beyond = np.maximum(self._low - x, x - self._high)
-        if np.any(beyond > tol):
-            worst = int(np.argmax(beyond))
-            raise SolverError(
-                f"ConstrainedMPC: the QP solver's input {worst} = {x[worst]:.12g} N·m is "
-                f"{beyond[worst]:.3g} N·m outside the limits [{self._low[worst]:g}, "
-                f"{self._high[worst]:g}] N·m, beyond its tolerance {tol:.3g}"
-            )
-        return np.clip(x, self._low, self._high)
 
     # ---- the controller interface --------------------------------------------------------
 
