@@ -40,6 +40,7 @@ _LAZY: dict[str, str] = {
     "Reference": "softmpc.controllers.base",
     "AnalyticMPC": "softmpc.controllers.analytic_mpc",
     "PID": "softmpc.controllers.pid",
+    "ActuatorMPC": "softmpc.controllers.actuator_mpc",
     "ConstrainedMPC": "softmpc.controllers.constrained_mpc",
     "IntegralMPC": "softmpc.controllers.integral_mpc",
     "ComputedTorque": "softmpc.controllers.computed_torque",
@@ -61,6 +62,7 @@ _LAZY: dict[str, str] = {
 __all__ = [
     "PAPER_ARM",
     "PID",
+    "ActuatorMPC",
     "AnalyticMPC",
     "ComputedTorque",
     "ConstrainedMPC",
@@ -111,6 +113,7 @@ def __dir__() -> list[str]:
 
 if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerly
     from softmpc.analysis.metrics import compute_metrics
+    from softmpc.controllers.actuator_mpc import ActuatorMPC
     from softmpc.controllers.analytic_mpc import AnalyticMPC
     from softmpc.controllers.base import Controller, Reference
     from softmpc.controllers.computed_torque import ComputedTorque

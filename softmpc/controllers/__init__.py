@@ -5,6 +5,7 @@ controller in :data:`CONTROLLERS` next to its definition, so the registry is com
 ``CONTROLLERS.build("pid", model, dt=1e-3)``.
 """
 
+from softmpc.controllers.actuator_mpc import ActuatorMPC
 from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.computed_torque import ComputedTorque
@@ -18,6 +19,7 @@ from softmpc.controllers.saturation import Saturated
 __all__ = [
     "CONTROLLERS",
     "PID",
+    "ActuatorMPC",
     "AnalyticMPC",
     "ComputedTorque",
     "ConstrainedMPC",

@@ -27,6 +27,7 @@ from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
+from threadpoolctl import threadpool_limits
 
 from softmpc._validation import as_real, as_vector, positive, positive_int
 from softmpc.controllers.base import Controller, Reference
@@ -247,44 +248,45 @@ def simulate(
 
     controller.reset()
     perf_counter = time.perf_counter
-    for k in range(n_steps):
-        tk = k * dt
-        row, recorded = divmod(k, every)
-        reference_now = _checked_output(reference(tk), n, "reference", k, tk)
-        q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
-        start = perf_counter()
-        if with_z:
-            output = observing(tk, q.copy(), dq.copy(), reference, z=z.copy())
-        else:
-            output = controller(tk, q.copy(), dq.copy(), reference)
-        elapsed = perf_counter() - start
-        u = _checked_output(output, n_u, "controller", k, tk)
-        try:
-            the_plant.check_command(u)
-        except ControllerError as exc:
-            raise ControllerError(f"controller: {exc} at step {k} (t = {tk:.6g} s)") from exc
-        applied = u
-        if lag:  # the command issued d periods ago arrives now
-            pending.append(u)
-            applied = pending.popleft()
-        value = getattr(controller, "last_objective", None)
-        if k == 0 and value is not None:
-            objective = np.empty(samples)
-        checked = None if objective is None else _checked_objective(value, k, tk)
-        if recorded == 0:
-            q_log[row], dq_log[row], z_log[row] = q, dq, z
-            q_ref[row], u_log[row], tau_log[row] = reference_now, u, torque(q, z, applied)
-            controller_time[row] = elapsed
-            if objective is not None:
-                objective[row] = checked
-        try:
-            x = stepper.advance(x, applied, tk, force)
-        except SimulationDiverged as exc:
-            raise SimulationDiverged(
-                f"{exc}; the period started at t = {tk:.6g} s from q = {q.tolist()} rad, "
-                f"dq = {dq.tolist()} rad/s. {stepper.remedy(q_init)}"
-            ) from exc.__cause__
-        projection.check(k + 1, tk + dt)
+    with threadpool_limits(limits=1, user_api="blas"):  # tiny matrices: threads only cost
+        for k in range(n_steps):
+            tk = k * dt
+            row, recorded = divmod(k, every)
+            reference_now = _checked_output(reference(tk), n, "reference", k, tk)
+            q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
+            start = perf_counter()
+            if with_z:
+                output = observing(tk, q.copy(), dq.copy(), reference, z=z.copy())
+            else:
+                output = controller(tk, q.copy(), dq.copy(), reference)
+            elapsed = perf_counter() - start
+            u = _checked_output(output, n_u, "controller", k, tk)
+            try:
+                the_plant.check_command(u)
+            except ControllerError as exc:
+                raise ControllerError(f"controller: {exc} at step {k} (t = {tk:.6g} s)") from exc
+            applied = u
+            if lag:  # the command issued d periods ago arrives now
+                pending.append(u)
+                applied = pending.popleft()
+            value = getattr(controller, "last_objective", None)
+            if k == 0 and value is not None:
+                objective = np.empty(samples)
+            checked = None if objective is None else _checked_objective(value, k, tk)
+            if recorded == 0:
+                q_log[row], dq_log[row], z_log[row] = q, dq, z
+                q_ref[row], u_log[row], tau_log[row] = reference_now, u, torque(q, z, applied)
+                controller_time[row] = elapsed
+                if objective is not None:
+                    objective[row] = checked
+            try:
+                x = stepper.advance(x, applied, tk, force)
+            except SimulationDiverged as exc:
+                raise SimulationDiverged(
+                    f"{exc}; the period started at t = {tk:.6g} s from q = {q.tolist()} rad, "
+                    f"dq = {dq.tolist()} rad/s. {stepper.remedy(q_init)}"
+                ) from exc.__cause__
+            projection.check(k + 1, tk + dt)
 
     last = samples - 1
     q_log[last], dq_log[last], z_log[last] = x[:n], x[n : 2 * n], x[2 * n :]

@@ -1,0 +1,431 @@
+"""An MPC whose prediction includes the chambers' pressure lag and the command's delay.
+
+The paper's MPC (eqs. 7-29) predicts with the input torque applied at once; through a
+pressure chamber the torque arrives only as fast as the pressure rises. This controller
+commands pressures [Pa] to a :class:`~softmpc.model.actuators.PressureLag` plant and
+predicts with the lag and delay included (docs/control.md, "The actuator-aware MPC").
+
+Model. The state is x = (q, q̇, p) with p the chambers' gauge pressures (without a lag,
+x = (q, q̇) and p = p_cmd). At each control step the plant is linearised at the measured
+state x₀ (p from the pressure sensors ``z``, or from the controller's own estimate):
+
+    q̈ ≈ q̈₀ + A_q (q − q₀) + A_q̇ (q̇ − q̇₀) + M⁻¹G (p − p₀),   G = ∂τ/∂p = (g + g_q q₀)
+    ṗ = Λ (p_cmd − p),   Λ = diag(1 / T_i),  T_i = T_up if the last command > p_i else T_down
+
+with q̈₀ the forward dynamics at x₀ and A_q, A_q̇ their central differences. This affine
+system, ẋ = A (x − x₀) + B p_cmd + c, is discretised exactly for a held command (zero-order
+hold, the exponential of the augmented matrix [[A, B, c], [0, 0, 0]]).
+
+Prediction. The d commands already issued but not yet applied (the transport delay, d
+control periods) are replayed first; from there the command issued now is held for one
+control period Δt and the next N − 1 planned commands for ``step`` each (move blocking:
+the horizon N·step looks several lag time constants ahead at a small QP). With the
+stacked planned commands U = (u₀, …, u_{N−1}) the predicted bending angles at the end of
+each interval are affine in U, Q = S U + f.
+
+Objective. With the reference sampled at the same instants, Q_d, and u₋₁ the last command:
+
+    J(U) = w_q ‖Q − Q_d‖² + w_Δ Σ_j ‖u_j − u_{j−1}‖² + w_u ‖U‖²,
+    p_min ≤ u_j ≤ p_max,
+
+a box-constrained QP in U (:class:`~softmpc.controllers.box_qp.BoxQP`), warm-started from
+the previous plan shifted by one interval. The controller applies u₀ and re-plans at the
+next control period (receding horizon).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy.linalg import expm
+
+from softmpc._validation import as_real, as_vector, positive, positive_int
+from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.box_qp import BoxQP
+from softmpc.controllers.registry import CONTROLLERS
+from softmpc.errors import (
+    ControllerError,
+    InvalidParameterError,
+    NonFiniteError,
+    ShapeError,
+    SoftMPCTypeError,
+)
+from softmpc.model.actuators import PressureLag
+from softmpc.model.plant import Plant, as_plant
+
+__all__ = ["ActuatorMPC", "LinearModel"]
+
+_STEP = 1e-6  # central-difference step of q [rad] and q̇ [rad/s]
+
+
+class LinearModel:
+    """The affine model ẋ = A (x − x₀) + B u + c about x₀, and its zero-order-hold steps.
+
+    Attributes:
+        A: shape (n_x, n_x); B: shape (n_x, n_u); c: ẋ at x₀ with u = 0, shape (n_x,).
+        x0: the linearisation point, shape (n_x,).
+    """
+
+    def __init__(self, A: np.ndarray, B: np.ndarray, c: np.ndarray, x0: np.ndarray) -> None:
+        self.A, self.B, self.c, self.x0 = A, B, c, x0
+
+    def transition(self, duration: float) -> np.ndarray:
+        """exp([[A, B, c], [0, 0, 0]] · duration): the step over ``duration`` [s], u held.
+
+        Its blocks are (Φ, Γ, γ) of δx⁺ = Φ δx + Γ u + γ with δx = x − x₀; the step over
+        k · duration is its k-th power (the held input is constant over both).
+        """
+        nx, nu = self.B.shape
+        augmented = np.zeros((nx + nu + 1, nx + nu + 1))
+        augmented[:nx, :nx] = self.A
+        augmented[:nx, nx : nx + nu] = self.B
+        augmented[:nx, -1] = self.c
+        result: np.ndarray = expm(augmented * duration)
+        return result
+
+    def blocks(self, transition: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(Φ, Γ, γ) of a :meth:`transition` matrix."""
+        nx, nu = self.B.shape
+        return transition[:nx, :nx], transition[:nx, nx : nx + nu], transition[:nx, -1]
+
+
+class ActuatorMPC:
+    """Receding-horizon pressure commands that account for the chambers' lag and delay.
+
+    Every argument after ``plant`` is keyword-only. The objective and the model are in the
+    module docstring.
+
+    Args:
+        plant: the controller's model of the plant: a :class:`~softmpc.Plant` (or a
+            CurvatureDynamics whose arm carries one) with a
+            :class:`~softmpc.model.actuators.PressureLag` actuator. It may differ from the
+            simulated plant (mismatch studies).
+        dt: control period Δt [s]; the actuator's delay must be a whole number of them.
+        horizon: N, the number of planned commands (≥ 1).
+        step: how long each planned command after the first is held in the prediction
+            [s], a whole number of control periods.
+        tracking_weight: w_q [1/rad²], > 0.
+        rate_weight: w_Δ [1/Pa²], ≥ 0.
+        effort_weight: w_u [1/Pa²], ≥ 0 (w_Δ + w_u > 0 keeps the QP strictly convex).
+        eps_abs: the QP solver's tolerance (> 0), see :class:`BoxQP`.
+        max_iter: the QP solver's iteration limit (≥ 1).
+
+    Attributes:
+        plant: the controller's model.
+        n: number of segments.
+        dt: control period [s].
+        last_objective: J at the returned plan of the last step (constant terms included),
+            or None before the first step.
+        last_plan: the planned commands U of the last step, shape (N, n_u), [Pa], or None.
+        pressure_estimate: the controller's estimate of p [Pa] for the next step (used
+            when it is called without ``z``), shape (n_u,).
+
+    Raises:
+        SoftMPCTypeError: the plant's actuator is not a PressureLag.
+        InvalidParameterError: a non-positive period, horizon, step or weight, a step or
+            delay that is not a whole number of periods.
+        MissingDependencyError: proxsuite is not installed.
+    """
+
+    uses_actuator_state = True
+
+    def __init__(
+        self,
+        plant: Plant | Any,
+        *,
+        dt: float = 1e-3,
+        horizon: int = 20,
+        step: float = 5e-3,
+        tracking_weight: float = 1.0,
+        rate_weight: float = 1e-12,
+        effort_weight: float = 1e-14,
+        eps_abs: float = 1e-9,
+        max_iter: int = 1000,
+    ) -> None:
+        self.plant = as_plant(plant)
+        actuator = self.plant.actuator
+        if not isinstance(actuator, PressureLag):
+            raise SoftMPCTypeError(
+                "ActuatorMPC needs a plant with PressureLag chambers (pressure commands), got "
+                f"{type(actuator).__name__} (a valve: close a pressure loop around it and "
+                "give this controller the loop's equivalent PressureLag)"
+            )
+        self.actuator: PressureLag = actuator
+        self.n = self.plant.n
+        self.dt = positive(dt, "dt", "s")
+        self.horizon = positive_int(horizon, "horizon")
+        self.step = positive(step, "step", "s")
+        self.blocking = _whole_periods(self.step, self.dt, "step")
+        self.delay_periods = self.plant.delay_periods(self.dt)
+        self.tracking_weight = positive(tracking_weight, "tracking_weight", "1/rad²")
+        self.rate_weight = _non_negative(rate_weight, "rate_weight", "1/Pa²")
+        self.effort_weight = _non_negative(effort_weight, "effort_weight", "1/Pa²")
+        if self.rate_weight + self.effort_weight <= 0.0:
+            raise InvalidParameterError(
+                "rate_weight + effort_weight must be > 0 [1/Pa²] (a strictly convex QP), got "
+                f"rate_weight = {self.rate_weight!r} and effort_weight = {self.effort_weight!r}"
+            )
+        gain, gain_q, p_min, p_max = actuator.static_map_parameters()
+        n_u = actuator.n_inputs
+        self._gain, self._gain_q = (
+            np.broadcast_to(gain, (self.n,)),
+            np.broadcast_to(gain_q, (self.n,)),
+        )
+        self._p_min = np.broadcast_to(p_min, (n_u,)).astype(float)
+        self._p_max = np.broadcast_to(p_max, (n_u,)).astype(float)
+        self._t_up, self._t_down = actuator.time_constants()
+        self._scale = float(np.max(self._p_max - self._p_min))  # QP variables in p / scale
+        self._box = BoxQP(
+            np.tile(self._p_min, self.horizon) / self._scale,
+            np.tile(self._p_max, self.horizon) / self._scale,
+            owner="ActuatorMPC",
+            unit="(scaled pressure)",
+            eps_abs=eps_abs,
+            max_iter=max_iter,
+        )
+        self.reset()
+
+    # ---- state --------------------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Forget the plan, the issued commands and the pressure estimate."""
+        n_u = self.actuator.n_inputs
+        rest = np.clip(np.zeros(n_u), self._p_min, self._p_max)
+        self._last = rest.copy()
+        self._pending: deque[np.ndarray] = deque(rest.copy() for _ in range(self.delay_periods))
+        self.pressure_estimate = self.actuator.initial_state() if not self._instant else rest
+        self._warm: np.ndarray | None = None
+        self._box.reset()
+        self.last_objective: float | None = None
+        self.last_plan: np.ndarray | None = None
+
+    @property
+    def _instant(self) -> bool:
+        return self.actuator.instantaneous
+
+    def _gain_matrix(self, q: np.ndarray) -> np.ndarray:
+        """G = ∂τ/∂p at q, shape (n, n_u) [N·m/Pa]."""
+        g = np.diag(self._gain + self._gain_q * q)
+        return np.hstack((g, -g)) if self.actuator.antagonistic else g
+
+    def linear_model(self, q: np.ndarray, dq: np.ndarray, p: np.ndarray) -> LinearModel:
+        """The affine model at (q, q̇, p) (module docstring): x = (q, q̇[, p]), u = p_cmd.
+
+        Args:
+            q: bending angles, shape (n,), [rad].
+            dq: bending rates, shape (n,), [rad/s].
+            p: the chambers' pressures (without a lag: the pressure applied last), shape
+                (n_u,), [Pa].
+        """
+        n, n_u = self.n, self.actuator.n_inputs
+        dynamics = self.plant.dynamics
+        forward = dynamics.backend.forward
+
+        def acceleration(qv: np.ndarray, dqv: np.ndarray) -> np.ndarray:
+            return forward(qv, dqv, self.actuator.torque(qv, p, p))
+
+        ddq0 = acceleration(q, dq)
+        jac = np.empty((n, 2 * n))
+        for j in range(2 * n):
+            dx = np.zeros(2 * n)
+            dx[j] = _STEP
+            jac[:, j] = (
+                acceleration(q + dx[:n], dq + dx[n:]) - acceleration(q - dx[:n], dq - dx[n:])
+            ) / (2.0 * _STEP)
+        M, _ = dynamics.mass_matrix_and_bias(q, dq)
+        input_gain = np.linalg.solve(M, self._gain_matrix(q))  # ∂q̈/∂p = M⁻¹ G
+        size = 2 * n if self._instant else 2 * n + n_u
+        A = np.zeros((size, size))
+        A[:n, n : 2 * n] = np.eye(n)
+        A[n : 2 * n, : 2 * n] = jac
+        B = np.zeros((size, n_u))
+        c = np.concatenate((dq, ddq0, np.zeros(size - 2 * n)))
+        if self._instant:  # q̈ = q̈₀ + M⁻¹G (p_cmd − p)
+            B[n : 2 * n] = input_gain
+            c[n : 2 * n] -= input_gain @ p
+            x0 = np.concatenate((q, dq))
+        else:  # q̈ += M⁻¹G (p − p₀), ṗ = Λ (p_cmd − p)
+            rates = 1.0 / np.where(self._last > p, self._t_up, self._t_down)
+            A[n : 2 * n, 2 * n :] = input_gain
+            A[2 * n :, 2 * n :] = -np.diag(rates)
+            B[2 * n :] = np.diag(rates)
+            c[2 * n :] = -rates * p
+            x0 = np.concatenate((q, dq, p))
+        return LinearModel(A, B, c, x0)
+
+    # ---- the QP -------------------------------------------------------------------------
+
+    def prediction_times(self, t: float) -> np.ndarray:
+        """The instants [s] the prediction's bending angles are compared with the reference."""
+        start = t + (self.delay_periods + 1) * self.dt
+        return start + self.step * np.arange(self.horizon)
+
+    def condensed(self, model: LinearModel) -> tuple[np.ndarray, np.ndarray]:
+        """(S, f) with the predicted bending angles Q = S U + f, shapes (Nn, N n_u), (Nn,).
+
+        U stacks the planned commands [Pa]; the pending (delayed) commands are replayed
+        first.
+        """
+        n, n_u, N = self.n, self.actuator.n_inputs, self.horizon
+        one = model.transition(self.dt)
+        phi1, gamma1, offset1 = model.blocks(one)
+        delta = np.zeros(model.A.shape[0])
+        for u in self._pending:
+            delta = phi1 @ delta + gamma1 @ u + offset1
+        phi, gamma, offset = model.blocks(np.linalg.matrix_power(one, self.blocking))
+        rows = np.zeros((model.A.shape[0], N * n_u))  # ∂x_j/∂U
+        S = np.empty((N * n, N * n_u))
+        f = np.empty(N * n)
+        free = phi1 @ delta + offset1
+        rows[:, :n_u] = gamma1
+        for j in range(N):
+            if j:
+                free = phi @ free + offset
+                rows = phi @ rows
+                rows[:, j * n_u : (j + 1) * n_u] += gamma
+            S[j * n : (j + 1) * n] = rows[:n]
+            f[j * n : (j + 1) * n] = free[:n] + model.x0[:n]
+        return S, f
+
+    def qp_terms(
+        self, S: np.ndarray, f: np.ndarray, q_ref: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, float]:
+        """(P, c, r) with J(U) = UᵀPU − 2cᵀU + r (module docstring), U in Pa."""
+        n_u, N = self.actuator.n_inputs, self.horizon
+        difference = np.eye(N * n_u) - np.eye(N * n_u, k=-n_u)  # u_j − u_{j−1}
+        previous = np.zeros(N * n_u)
+        previous[:n_u] = self._last
+        error = q_ref - f
+        wq, wr, wu = self.tracking_weight, self.rate_weight, self.effort_weight
+        P = wq * S.T @ S + wr * difference.T @ difference + wu * np.eye(N * n_u)
+        c = wq * S.T @ error + wr * difference.T @ previous
+        r = wq * float(error @ error) + wr * float(previous @ previous)
+        return 0.5 * (P + P.T), c, r
+
+    def objective(self, plan: npt.ArrayLike, P: np.ndarray, c: np.ndarray, r: float) -> float:
+        """J of a plan U [Pa] from :meth:`qp_terms`."""
+        u = np.ravel(plan)
+        return float(u @ P @ u - 2.0 * c @ u + r)
+
+    # ---- the controller interface -------------------------------------------------------
+
+    def __call__(
+        self,
+        t: float,
+        q: npt.ArrayLike,
+        dq: npt.ArrayLike,
+        reference: Reference,
+        z: npt.ArrayLike | None = None,
+    ) -> np.ndarray:
+        """The pressure command p_cmd(k) [Pa], shape (n_u,), within [p_min, p_max].
+
+        Args:
+            t: time of step k [s].
+            q: bending angles, shape (n,), [rad].
+            dq: bending rates, shape (n,), [rad/s].
+            reference: t -> q_d(t), shape (n,), [rad].
+            z: the measured chamber pressures [Pa], shape (n_states,), or None to use the
+                controller's own estimate (its model of the lag driven by its commands).
+
+        Raises:
+            ControllerError: the reference returned a wrong shape or a non-finite value.
+            SolverError: the QP solver failed.
+        """
+        qv, dqv = as_vector(q, "q", self.n), as_vector(dq, "dq", self.n)
+        n_u = self.actuator.n_inputs
+        if z is None or self._instant:
+            p = self.pressure_estimate
+        else:
+            p = as_vector(z, "z", n_u)
+        model = self.linear_model(qv, dqv, p)
+        S, f = self.condensed(model)
+        q_ref = _reference(reference, self.prediction_times(t), self.n)
+        P, c, r = self.qp_terms(S, f, q_ref)
+        scale = self._scale
+        x0 = np.tile(self._last, self.horizon) if self._warm is None else self._warm
+        scaled = self._box.solve(P * scale * scale, c * scale, x0 / scale)
+        plan = np.clip(
+            scaled * scale, np.tile(self._p_min, self.horizon), np.tile(self._p_max, self.horizon)
+        )
+        self.last_objective = self.objective(plan, P, c, r)
+        self.last_plan = plan.reshape(self.horizon, n_u).copy()
+        self._warm = np.concatenate((plan[n_u:], plan[-n_u:]))
+        command = plan[:n_u].copy()
+        self._advance_estimate(p, command)
+        self._last = command
+        return command
+
+    def _advance_estimate(self, p: np.ndarray, command: np.ndarray) -> None:
+        """The pressure one period on, from the command applied over it (after the delay)."""
+        applied = command
+        if self.delay_periods:
+            self._pending.append(command)
+            applied = self._pending.popleft()
+        if self._instant:
+            self.pressure_estimate = applied.copy()
+            return
+        target = np.clip(applied, self._p_min, self._p_max)
+        lag = np.where(target > p, self._t_up, self._t_down)
+        self.pressure_estimate = target + (p - target) * np.exp(-self.dt / lag)
+
+    def __repr__(self) -> str:
+        return (
+            f"ActuatorMPC(n={self.n}, dt={self.dt}, horizon={self.horizon}, step={self.step}, "
+            f"delay_periods={self.delay_periods})"
+        )
+
+
+def _whole_periods(value: float, dt: float, name: str) -> int:
+    ratio = value / dt
+    periods = round(ratio)
+    if periods < 1 or abs(ratio - periods) > 1e-9 * ratio:
+        raise InvalidParameterError(
+            f"{name} must be a whole number of control periods, got {name} = {value!r} s and "
+            f"dt = {dt!r} s"
+        )
+    return periods
+
+
+def _non_negative(value: object, name: str, unit: str) -> float:
+    number = as_real(value, name)
+    if number < 0.0:
+        raise InvalidParameterError(f"{name} must be >= 0 [{unit}], got {number!r}")
+    return number
+
+
+def _reference(reference: Reference, times: np.ndarray, n: int) -> np.ndarray:
+    """q_d at ``times``, stacked, shape (len(times) n,)."""
+    rows = []
+    for tj in times:
+        try:
+            rows.append(as_vector(reference(float(tj)), "reference(t)", n))
+        except (ShapeError, NonFiniteError, SoftMPCTypeError, TypeError, ValueError) as exc:
+            raise ControllerError(f"reference at t = {tj:.6g} s: {exc}") from exc
+    return np.concatenate(rows)
+
+
+@CONTROLLERS.add(
+    "actuator-mpc",
+    label="ActuatorMPC",
+    controller=ActuatorMPC,
+    tags=("model-based", "actuator"),
+    description="MPC of the chamber pressures whose prediction includes their lag and delay",
+)
+def _build(
+    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
+) -> Controller:
+    """ActuatorMPC on the plant ``model`` (its pressure box is the limit; no τ limits).
+
+    Raises:
+        InvalidParameterError: torque limits were given (the chambers' pressure box limits
+            this controller; give p_min/p_max in the actuator instead).
+    """
+    if tau_min is not None or tau_max is not None:
+        raise InvalidParameterError(
+            "actuator-mpc commands pressures within the actuator's [p_min, p_max]; torque "
+            f"limits do not apply, got tau_min = {tau_min!r} and tau_max = {tau_max!r}"
+        )
+    return ActuatorMPC(model, dt=dt, **settings)
