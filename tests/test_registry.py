@@ -41,8 +41,16 @@ def _limits(name: str) -> dict[str, Any]:
 
 
 def test_every_controller_softmpc_ships_is_registered() -> None:
-    assert set(CONTROLLERS) == {"mpc", "pid", "constrained-mpc", "integral-mpc", "computed-torque"}
-    assert len(CONTROLLERS) == 5
+    assert set(CONTROLLERS) == {
+        "mpc",
+        "pid",
+        "constrained-mpc",
+        "integral-mpc",
+        "computed-torque",
+        "actuator-mpc",
+        "pressure-pid",
+    }
+    assert len(CONTROLLERS) == 7
     for name, entry in CONTROLLERS.items():
         assert entry.name == name
         assert "_" not in name  # CLI names use hyphens
@@ -59,20 +67,42 @@ def test_the_registry_is_complete_whatever_is_imported_first() -> None:
     assert out.strip() == str(sorted(CONTROLLERS))
 
 
+def _model(dyn: softmpc.CurvatureDynamics, name: str) -> Any:
+    """The plant with pressure chambers for an "actuator" controller, else the dynamics."""
+    if "actuator" in CONTROLLERS[name].tags:
+        return softmpc.Plant(dyn, softmpc.PressureLag(tau_up=0.01, tau_down=0.01))
+    return dyn
+
+
 @pytest.mark.parametrize("name", CONTROLLERS.names())
 def test_every_controller_builds_and_runs(dyn, name: str) -> None:
     """The uniform signature build(model, *, dt, tau_min, tau_max) for every controller, and
-    a short closed-loop run from it."""
-    controller = CONTROLLERS.build(name, dyn, dt=DT, **_limits(name))
+    a short closed-loop run from it (an "actuator" controller on a plant with chambers)."""
+    model = _model(dyn, name)
+    controller = CONTROLLERS.build(name, model, dt=DT, **_limits(name))
     assert isinstance(controller, softmpc.Controller)
-    result = softmpc.simulate(dyn, controller, softmpc.paper_ramp, 0.02, control_dt=DT)
+    result = softmpc.simulate(model, controller, softmpc.paper_ramp, 0.02, control_dt=DT)
     assert result.tau.shape == (21, 2)
     assert np.all(np.isfinite(result.q))
     # The ramp starts at 0.1 rad: every controller pushes the arm towards it.
     assert np.all(result.q[-1] > 0.0), name
 
 
-@pytest.mark.parametrize("name", CONTROLLERS.names())
+@pytest.mark.parametrize("name", CONTROLLERS.names("actuator"))
+def test_every_actuator_controller_keeps_the_pressure_box(dyn, name: str) -> None:
+    plant = _model(dyn, name)
+    result = softmpc.simulate(plant, CONTROLLERS.build(name, plant, dt=DT), softmpc.paper_ramp, 0.3)
+    assert result.u is not None
+    assert result.u.min() >= 0.0
+    assert result.u.max() <= 150e3
+    assert np.all(result.q[-1] > 0.05), name
+    with pytest.raises(InvalidParameterError, match="torque limits do not apply"):
+        CONTROLLERS.build(name, plant, dt=DT, tau_min=-LIMIT, tau_max=LIMIT)
+
+
+@pytest.mark.parametrize(
+    "name", [n for n in CONTROLLERS.names() if "actuator" not in CONTROLLERS[n].tags]
+)
 def test_every_controller_keeps_given_limits(dyn, name: str) -> None:
     controller = CONTROLLERS.build(name, dyn, dt=DT, tau_min=-LIMIT, tau_max=LIMIT)
     result = softmpc.simulate(dyn, controller, softmpc.paper_ramp, 0.02, control_dt=DT)
@@ -98,7 +128,9 @@ def test_tags() -> None:
         "constrained-mpc",
         "integral-mpc",
         "computed-torque",
+        "actuator-mpc",
     }
+    assert CONTROLLERS.names("actuator") == ("actuator-mpc", "pressure-pid")
     assert CONTROLLERS.names("needs-limits") == ("constrained-mpc",)
     assert CONTROLLERS.names("no-such-tag") == ()
     assert CONTROLLERS.names() == tuple(CONTROLLERS)

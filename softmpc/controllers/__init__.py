@@ -13,6 +13,7 @@ from softmpc.controllers.constrained_mpc import ConstrainedMPC
 from softmpc.controllers.integral_mpc import IntegralMPC
 from softmpc.controllers.inverse_actuator import InverseActuator
 from softmpc.controllers.pid import PID
+from softmpc.controllers.pressure_pid import PressurePID
 from softmpc.controllers.registry import CONTROLLERS, ControllerEntry, ControllerRegistry
 from softmpc.controllers.saturation import Saturated
 
@@ -28,6 +29,7 @@ __all__ = [
     "ControllerRegistry",
     "IntegralMPC",
     "InverseActuator",
+    "PressurePID",
     "Reference",
     "Saturated",
 ]
