@@ -167,7 +167,7 @@ def test_ramp_through_lagging_chambers_meets_the_target(dyn: CurvatureDynamics) 
         assert res.u.max() <= 150e3
         assert res.z.min() >= -1e-9
         assert res.z.max() <= 150e3
-        np.testing.assert_allclose(res.q[-1], res.q_ref[-1], atol=2e-3)
+        np.testing.assert_allclose(res.q[-1], res.q_ref[-1], atol=1e-4)  # no bias at the hold
 
 
 class _Blind:

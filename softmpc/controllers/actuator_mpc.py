@@ -109,7 +109,9 @@ class ActuatorMPC:
             [s], a whole number of control periods.
         tracking_weight: w_q [1/rad²], > 0.
         rate_weight: w_Δ [1/Pa²], ≥ 0.
-        effort_weight: w_u [1/Pa²], ≥ 0 (w_Δ + w_u > 0 keeps the QP strictly convex).
+        effort_weight: w_u [1/Pa²], ≥ 0 (w_Δ + w_u > 0 keeps the QP strictly convex). A
+            w_u > 0 biases the hold (it trades curvature error for lower pressure); it is
+            for antagonistic chambers, to prefer no co-contraction.
         eps_abs: the QP solver's tolerance (> 0), see :class:`BoxQP`.
         max_iter: the QP solver's iteration limit (≥ 1).
 
@@ -141,7 +143,7 @@ class ActuatorMPC:
         step: float = 5e-3,
         tracking_weight: float = 1.0,
         rate_weight: float = 1e-12,
-        effort_weight: float = 1e-14,
+        effort_weight: float = 0.0,
         eps_abs: float = 1e-9,
         max_iter: int = 1000,
     ) -> None:
