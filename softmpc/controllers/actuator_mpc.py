@@ -180,9 +180,17 @@ class ActuatorMPC:
         self._p_max = np.broadcast_to(p_max, (n_u,)).astype(float)
         self._t_up, self._t_down = actuator.time_constants()
         self._scale = float(np.max(self._p_max - self._p_min))  # QP variables in p / scale
+        self._plan_min = np.tile(self._p_min, self.horizon)
+        self._plan_max = np.tile(self._p_max, self.horizon)
+        size = self.horizon * n_u
+        difference = np.eye(size) - np.eye(size, k=-n_u)  # D: u_j − u_{j−1}
+        self._regulariser = (
+            self.rate_weight * difference.T @ difference + self.effort_weight * np.eye(size)
+        )
+        self._rate_first = self.rate_weight * difference.T[:, :n_u]  # w_Δ Dᵀ e₀
         self._box = BoxQP(
-            np.tile(self._p_min, self.horizon) / self._scale,
-            np.tile(self._p_max, self.horizon) / self._scale,
+            self._plan_min / self._scale,
+            self._plan_max / self._scale,
             owner="ActuatorMPC",
             unit="(scaled pressure)",
             eps_abs=eps_abs,
@@ -296,15 +304,11 @@ class ActuatorMPC:
         self, S: np.ndarray, f: np.ndarray, q_ref: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, float]:
         """(P, c, r) with J(U) = UᵀPU − 2cᵀU + r (module docstring), U in Pa."""
-        n_u, N = self.actuator.n_inputs, self.horizon
-        difference = np.eye(N * n_u) - np.eye(N * n_u, k=-n_u)  # u_j − u_{j−1}
-        previous = np.zeros(N * n_u)
-        previous[:n_u] = self._last
         error = q_ref - f
-        wq, wr, wu = self.tracking_weight, self.rate_weight, self.effort_weight
-        P = wq * S.T @ S + wr * difference.T @ difference + wu * np.eye(N * n_u)
-        c = wq * S.T @ error + wr * difference.T @ previous
-        r = wq * float(error @ error) + wr * float(previous @ previous)
+        wq = self.tracking_weight
+        P = wq * S.T @ S + self._regulariser
+        c = wq * S.T @ error + self._rate_first @ self._last
+        r = wq * float(error @ error) + self.rate_weight * float(self._last @ self._last)
         return 0.5 * (P + P.T), c, r
 
     def objective(self, plan: npt.ArrayLike, P: np.ndarray, c: np.ndarray, r: float) -> float:
@@ -400,6 +404,12 @@ def _non_negative(value: object, name: str, unit: str) -> float:
 
 def _reference(reference: Reference, times: np.ndarray, n: int) -> np.ndarray:
     """q_d at ``times``, stacked, shape (len(times) n,)."""
+    try:
+        stacked = np.array([reference(tj) for tj in times.tolist()], dtype=float)
+    except (TypeError, ValueError):
+        stacked = np.empty(0)  # ragged or non-numeric: the per-sample check below names it
+    if stacked.shape == (times.shape[0], n) and np.isfinite(stacked).all():
+        return stacked.ravel()
     rows = []
     for tj in times:
         try:
