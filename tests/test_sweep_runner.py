@@ -179,8 +179,8 @@ def test_existing_journal_without_resume_is_exit_2(tmp_path, capsys):
     assert main(["sweep", str(path), "--out", str(out), "--serial", "--force"]) == 0
 
 
-def test_every_registered_controller_runs(tmp_path):
-    names = tuple(CONTROLLERS)
+def test_every_registered_torque_controller_runs(tmp_path):
+    names = tuple(n for n in CONTROLLERS if "actuator" not in CONTROLLERS[n].tags)
     needs_limits = CONTROLLERS.names("needs-limits")
     assert "constrained-mpc" in needs_limits
     s = sweep.Study(

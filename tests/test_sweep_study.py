@@ -130,6 +130,10 @@ BAD_STUDIES = {
         TINY.replace('["mpc", "pid"]', '["mpc", "pd"]'),
         r"study.controllers: controller must be one of \[.*\], got 'pd'; did you mean 'pid'\?",
     ),
+    "an actuator's controller": (
+        TINY.replace('["mpc", "pid"]', '["mpc", "actuator-mpc"]'),
+        r"study.controllers: 'actuator-mpc' commands an actuator \(pressures\), but a sweep runs",
+    ),
     "a controller name with an underscore": (
         TINY.replace('["mpc", "pid"]', '["mpc", "constrained_mpc"]'),
         r"got 'constrained_mpc'; did you mean 'constrained-mpc'\?",
@@ -282,7 +286,8 @@ damping = 0.0029
 
 
 def test_controller_parameters_come_from_the_registry_defaults():
-    for name, entry in CONTROLLERS.items():
+    torque = {n: e for n, e in CONTROLLERS.items() if "actuator" not in e.tags}
+    for name, entry in torque.items():
         for key, default in entry.defaults.items():
             if isinstance(default, float):
                 assert f"{name}.{key}" in sweep.PARAMETERS
@@ -291,7 +296,7 @@ def test_controller_parameters_come_from_the_registry_defaults():
         assert {f"{name}.tau_min", f"{name}.tau_max"} <= set(sweep.PARAMETERS)
     assert "mpc.horizon" not in sweep.PARAMETERS  # integer settings are set, not swept
     own = {p.target for p in sweep.PARAMETERS.values()} - {"plant", "sim"}
-    assert own == set(CONTROLLERS)
+    assert own == set(torque)  # the actuator's controllers command pressures: not swept
     # A study's settings start from the registry's defaults (the paper's for mpc and pid).
     assert sweep.controller_settings("pid", {}, {}) == dict(CONTROLLERS["pid"].defaults)
     settings = sweep.controller_settings("mpc", {"horizon": 3}, {"mpc.psi_q_scale": 2.0})

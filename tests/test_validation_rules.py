@@ -307,8 +307,9 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("CONTROLLERS.build", "name registered"): (
         InvalidParameterError,
         V,
-        r"controller must be one of \['mpc', 'computed-torque', 'constrained-mpc', "
-        r"'integral-mpc', 'pid'\], got 'constraint-mpc'; did you mean 'constrained-mpc'\?",
+        r"controller must be one of \['actuator-mpc', 'mpc', 'computed-torque', 'constrained-mpc', "
+        r"'integral-mpc', 'pid', 'pressure-pid'\], got 'constraint-mpc'; did you mean "
+        r"'constrained-mpc'\?",
     ),
     ("CONTROLLERS.build", "constrained-mpc given limits"): (
         InvalidParameterError,

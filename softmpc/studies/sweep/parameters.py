@@ -167,7 +167,12 @@ def _all_parameters() -> dict[str, SweepParameter]:
             numeric=False,
         ),
     ]
-    derived = [p for entry in CONTROLLERS.values() for p in _controller_parameters(entry)]
+    derived = [  # the actuator's controllers command pressures: not in a torque sweep
+        p
+        for entry in CONTROLLERS.values()
+        if "actuator" not in entry.tags
+        for p in _controller_parameters(entry)
+    ]
     return {p.name: p for p in (*fixed, *derived)}
 
 

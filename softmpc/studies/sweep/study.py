@@ -125,6 +125,12 @@ class Study:
             )
         for name in self.controllers:
             _registered(name, "study.controllers")
+            if "actuator" in CONTROLLERS[name].tags:
+                raise ConfigError(
+                    f"study.controllers: {name!r} commands an actuator (pressures), but a sweep "
+                    "runs the paper's torque-input arm; sweep a torque controller, or run "
+                    f"`softmpc run --arm models/pneumatic_finger.toml --controller {name}`"
+                )
         if len(set(self.controllers)) != len(self.controllers):
             raise ConfigError(f"study.controllers lists a name twice: {list(self.controllers)}")
         for name, table in self.controller_settings.items():
