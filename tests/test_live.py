@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import _thread
 import asyncio
+import contextlib
+import dataclasses
 import os
 import re
 import select
@@ -29,6 +31,7 @@ from viz_helpers import ARM, make_result, no_leftover_processes  # noqa: F401 - 
 
 import softmpc
 from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCError, SoftMPCTypeError
+from softmpc.model.actuators import PressureLag
 from softmpc.model.kinematics import tip_position
 from softmpc.viz.live import LiveViewer
 from softmpc.viz.scene import PIECES_PER_SEGMENT
@@ -93,6 +96,11 @@ async def scene_messages(url: str) -> list[dict[str, Any]]:
             messages.append(umsgpack.unpackb(message))
     finally:
         connection.close()
+        # Wait for the close handshake, so the socket is closed before the loop ends (a
+        # socket left to the garbage collector is a ResourceWarning, an error here).
+        with contextlib.suppress(asyncio.TimeoutError):
+            while await asyncio.wait_for(connection.read_message(), timeout=1.0) is not None:
+                pass
     return messages
 
 
@@ -125,6 +133,38 @@ def test_live_play_runs_in_real_time(live: Any) -> None:
     tip = np.array(transforms[f"/softmpc/arm/boundary{ARM.n_segments}"]).reshape(4, 4).T
     np.testing.assert_allclose(tip[:2, 3], result.tip[-1], atol=1e-7)  # ends on the last sample
     assert "/softmpc/trace/tip" in {m["path"] for m in messages if m["type"] == "set_object"}
+
+
+def colour_messages(messages: list[dict[str, Any]]) -> dict[str, list[list[float]]]:
+    """The ``color`` properties a browser receives, by path, in order."""
+    found: dict[str, list[list[float]]] = {}
+    for m in messages:
+        if m["type"] == "set_property" and m["property"] == "color":
+            found.setdefault(m["path"], []).append(m["value"])
+    return found
+
+
+def test_live_play_colours_the_segments_by_their_pressure() -> None:
+    result = make_result(duration=0.3)
+    z = np.zeros((result.t.shape[0], ARM.n_segments))
+    z[:, 0] = np.minimum(150e3 * result.t / 0.2, 150e3)  # at p_max for the last 0.1 s
+    arm = dataclasses.replace(ARM, actuator=PressureLag(p_max=150e3))
+    pressurised = dataclasses.replace(result, z=z)
+    red = [*(np.array([0xC8, 0x10, 0x2E]) / 255.0), 1.0]  # scene.PRESSURE_COLOR, opaque
+    orange = [*(np.array([0xFF, 0x7A, 0x00]) / 255.0), 1.0]  # scene.ARM_COLOR
+    base, tip = "/softmpc/arm/piece000", f"/softmpc/arm/piece{2 * PIECES_PER_SEGMENT - 1:03d}"
+    with LiveViewer(arm) as live:
+        assert colour_messages(asyncio.run(scene_messages(live.url))) == {}  # drawn at rest
+        live.play(pressurised)
+        live.play(pressurised, speed=2.0)  # the server keeps each property's last value only
+        colours = colour_messages(asyncio.run(scene_messages(live.url)))
+        assert set(colours) == {f"/softmpc/arm/piece{j:03d}" for j in range(PIECES_PER_SEGMENT)}
+        assert all(len(values) == 1 for values in colours.values())
+        np.testing.assert_allclose(colours[base][0], red, atol=1e-6)  # the last frame's
+        assert tip not in colours  # never pressurised: never sent
+        live.show([0.1, 0.1])  # a pose without a run: the rest colour again
+        colours = colour_messages(asyncio.run(scene_messages(live.url)))
+        np.testing.assert_allclose(colours[base][0], orange, atol=1e-6)
 
 
 def test_live_loop_stops_on_request(live: Any) -> None:

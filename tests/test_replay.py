@@ -6,6 +6,7 @@ The browser test (headless Chromium) is in test_viewer_browser.py.
 from __future__ import annotations
 
 import base64
+import dataclasses
 import importlib
 import json
 import math
@@ -24,9 +25,15 @@ from viz_helpers import ARM, make_result
 
 import softmpc.viz
 from softmpc.errors import InvalidParameterError, MissingDependencyError, SoftMPCTypeError
+from softmpc.model.actuators import PressureLag
 from softmpc.model.kinematics import segment_frames, tip_position
 from softmpc.viz.replay import DEFAULT_FPS, replay_html, write_replay
-from softmpc.viz.scene import PIECES_PER_SEGMENT
+from softmpc.viz.scene import (
+    ARM_COLOR,
+    COUNTER_PRESSURE_COLOR,
+    PIECES_PER_SEGMENT,
+    PRESSURE_COLOR,
+)
 
 MAX_REPLAY_BYTES = 5 * 1024 * 1024
 
@@ -293,3 +300,80 @@ def test_write_replay_bad_result_writes_nothing(tmp_path: Path) -> None:
         write_replay(object(), ARM, target)
     assert not target.exists()
     assert list(tmp_path.iterdir()) == []
+
+
+# --- pressures: each segment's colour ------------------------------------------------------
+
+
+def rgb_of(color: int) -> np.ndarray:
+    return np.array([color >> 16, (color >> 8) & 0xFF, color & 0xFF]) / 255.0
+
+
+def pressurised_result(duration: float = 3.0) -> Any:
+    """The viewer's result with a chamber state: the base segment's pressure ramps from 0 to
+    p_max (150 kPa) over the run, the tip's stays at 0 (the atmosphere)."""
+    base = make_result(duration=duration)
+    z = np.zeros((base.t.shape[0], ARM.n_segments))
+    z[:, 0] = 150e3 * base.t / base.t[-1]
+    return dataclasses.replace(base, z=z, u=z.copy())
+
+
+CHAMBERS = dataclasses.replace(ARM, actuator=PressureLag(p_max=150e3))
+
+
+def test_replay_colours_each_segment_by_its_pressure() -> None:
+    result = pressurised_result()
+    html = replay_html(result, CHAMBERS)
+    clips = clips_by_path(animation_of(embedded_commands(html)))
+    frames = math.ceil(3.0 * DEFAULT_FPS) + 1
+    times = np.linspace(0.0, 3.0, frames)
+    load = np.interp(times, result.t, result.z[:, 0]) / 150e3
+    rest, high = rgb_of(ARM_COLOR), rgb_of(PRESSURE_COLOR)
+    n_pieces = ARM.n_segments * PIECES_PER_SEGMENT
+    coloured = [p for p in clips if p.endswith("/<object>")]
+    assert coloured == [f"/softmpc/arm/piece{j:03d}/<object>" for j in range(n_pieces)]
+    for j in range(n_pieces):
+        keys = track(clips[f"/softmpc/arm/piece{j:03d}/<object>"], ".material.color")
+        assert [k["time"] for k in keys] == list(range(frames))
+        values = np.array([k["value"] for k in keys])
+        # float32 in the page: 1e-7 of a colour component.
+        expected = rest + load[:, None] * (high - rest) if j < PIECES_PER_SEGMENT else rest
+        np.testing.assert_allclose(values, np.broadcast_to(expected, values.shape), atol=1e-6)
+    base = np.array(
+        [k["value"] for k in track(clips["/softmpc/arm/piece000/<object>"], ".material.color")]
+    )
+    # A high-pressure frame is redder than a rest frame: less green for its red.
+    green_per_red = base[:, 1] / base[:, 0]
+    assert green_per_red[-1] < 0.25 * green_per_red[0]
+    assert np.all(np.diff(green_per_red) < 0.0)
+    # The legend names the scale; an ideal-torque page has none.
+    assert re.search(r'id="softmpc-legend">[^<]*chamber pressure[^<]*0 kPa<span', html)
+    assert "150 kPa</div>" in html
+    assert 'id="softmpc-legend"' not in replay_html(result, ARM, fps=5.0)
+
+
+def test_replay_colours_antagonistic_chambers_by_the_net_pressure() -> None:
+    base = make_result(duration=1.0)
+    z = np.zeros((base.t.shape[0], 2 * ARM.n_segments))
+    z[:, 0] = 100e3  # segment 1: +100 kPa net, towards +q
+    z[:, 3] = 50e3  # segment 2: -50 kPa net, the second chamber
+    arm = dataclasses.replace(ARM, actuator=PressureLag(p_max=100e3, antagonistic=True))
+    html = replay_html(dataclasses.replace(base, z=z), arm, fps=5.0)
+    clips = clips_by_path(animation_of(embedded_commands(html)))
+    first = track(clips["/softmpc/arm/piece000/<object>"], ".material.color")[0]["value"]
+    last = f"/softmpc/arm/piece{ARM.n_segments * PIECES_PER_SEGMENT - 1:03d}/<object>"
+    tip = track(clips[last], ".material.color")[0]["value"]
+    np.testing.assert_allclose(first, rgb_of(PRESSURE_COLOR), atol=1e-6)
+    expected = 0.5 * rgb_of(ARM_COLOR) + 0.5 * rgb_of(COUNTER_PRESSURE_COLOR)
+    np.testing.assert_allclose(tip, expected, atol=1e-6)
+    assert "net chamber pressure" in html
+    assert "−100 kPa<span" in html
+
+
+def test_replay_sets_the_first_frame_colours_before_playing() -> None:
+    commands = embedded_commands(replay_html(pressurised_result(1.0), CHAMBERS, fps=5.0))
+    colours = {c["path"]: c["value"] for c in commands if c.get("property") == "color"}
+    assert len(colours) == ARM.n_segments * PIECES_PER_SEGMENT
+    np.testing.assert_allclose(
+        colours["/softmpc/arm/piece000"], [*rgb_of(ARM_COLOR), 1.0], atol=1e-6
+    )

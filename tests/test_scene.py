@@ -19,7 +19,14 @@ from softmpc.errors import SoftMPCTypeError
 from softmpc.model.arm import Segment, SoftArm
 from softmpc.model.kinematics import arc_points, segment_frames
 from softmpc.viz._commands import Recorder, pack
-from softmpc.viz.scene import ARM_COLOR, PIECES_PER_SEGMENT, ArmScene
+from softmpc.viz.scene import (
+    ARM_COLOR,
+    COUNTER_PRESSURE_COLOR,
+    PIECES_PER_SEGMENT,
+    PRESSURE_COLOR,
+    ArmScene,
+    pressure_color,
+)
 
 
 def scene(arm: SoftArm = ARM, **options: bool) -> ArmScene:
@@ -130,3 +137,32 @@ def test_framing_puts_the_middle_of_the_motion_at_the_origin() -> None:
 def test_scene_needs_a_soft_arm() -> None:
     with pytest.raises(SoftMPCTypeError, match="arm must be a SoftArm, got str"):
         ArmScene("paper", show_reference=True, show_trace=True, show_rigid=False)
+
+
+def hex_rgb(color: int) -> np.ndarray:
+    return np.array([color >> 16, (color >> 8) & 0xFF, color & 0xFF]) / 255.0
+
+
+def test_pressure_colour_runs_from_the_rest_colour_to_the_pressure_colours() -> None:
+    rest, high, low = hex_rgb(ARM_COLOR), hex_rgb(PRESSURE_COLOR), hex_rgb(COUNTER_PRESSURE_COLOR)
+    np.testing.assert_allclose(pressure_color(0.0), rest, atol=1e-15)
+    np.testing.assert_allclose(pressure_color([1.0, 3.0]), [high, high], atol=1e-15)
+    np.testing.assert_allclose(pressure_color([-1.0, -2.0]), [low, low], atol=1e-15)
+    np.testing.assert_allclose(pressure_color(0.25), 0.75 * rest + 0.25 * high, atol=1e-15)
+    # Redder with pressure: red over green grows along the positive side.
+    rgb = pressure_color(np.linspace(0.0, 1.0, 11))
+    assert np.all(np.diff(rgb[:, 0] - rgb[:, 1]) > 0.0)
+    assert pressure_color(np.zeros((2, 4))).shape == (2, 4, 3)
+
+
+def test_piece_colours_follow_their_segment() -> None:
+    arm_scene = scene()
+    pairs = arm_scene.piece_colors(np.array([1.0, -0.5]))
+    assert [path for path, _ in pairs] == arm_scene.piece_paths("arm")
+    colours = np.array([rgb for _, rgb in pairs])
+    base, tip = colours[:PIECES_PER_SEGMENT], colours[PIECES_PER_SEGMENT:]
+    np.testing.assert_allclose(
+        base, np.tile(hex_rgb(PRESSURE_COLOR), (PIECES_PER_SEGMENT, 1)), atol=1e-15
+    )
+    halfway = 0.5 * hex_rgb(ARM_COLOR) + 0.5 * hex_rgb(COUNTER_PRESSURE_COLOR)
+    np.testing.assert_allclose(tip, np.tile(halfway, (PIECES_PER_SEGMENT, 1)), atol=1e-15)

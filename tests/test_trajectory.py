@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import types
 
@@ -10,6 +11,12 @@ import pytest
 from viz_helpers import ARM, make_result
 
 from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
+from softmpc.model.actuators import IdealTorque, PressureLag, ValveChamber
+from softmpc.model.arm import SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.plant import Plant
+from softmpc.references import constant
+from softmpc.sim.loop import simulate
 from softmpc.viz.trajectory import ReplayTrajectory
 
 
@@ -55,3 +62,86 @@ def test_resampled_spans_the_result_at_most_one_frame_period_apart(
             q_ref[:, i], np.interp(times, result.t, result.q_ref[:, i]), atol=0
         )
     np.testing.assert_allclose(q[-1], result.q[-1], atol=1e-15)  # the last sample is kept
+
+
+# --- pressures (a run through pressure chambers) -------------------------------------------
+
+
+def with_actuator(actuator: object) -> SoftArm:
+    return dataclasses.replace(ARM, actuator=actuator)
+
+
+def test_an_ideal_torque_run_has_no_pressures() -> None:
+    result = make_result(duration=0.1)
+    for arm in (ARM, with_actuator(IdealTorque())):
+        trajectory = ReplayTrajectory.from_result(result, arm)
+        assert trajectory.pressure is None
+        assert trajectory.load is None
+        assert trajectory.load_at(np.array([0.0, 0.05])) is None
+    # Chambers, but a result that carries neither z nor u (a kinematic one): none either.
+    bare = types.SimpleNamespace(t=result.t, q=result.q)
+    assert ReplayTrajectory.from_result(bare, with_actuator(PressureLag())).pressure is None
+
+
+def test_lagged_chambers_show_their_state_over_p_max() -> None:
+    result = make_result(duration=0.1)
+    z = np.column_stack([np.linspace(0.0, 200e3, result.t.shape[0]), np.full(101, 30e3)])
+    arm = with_actuator(PressureLag(p_max=(150e3, 100e3)))
+    trajectory = ReplayTrajectory.from_result(dataclasses.replace(result, z=z), arm)
+    np.testing.assert_array_equal(trajectory.pressure, z)
+    np.testing.assert_array_equal(trajectory.full_scale, [150e3, 100e3])
+    assert not trajectory.two_sided
+    load = trajectory.load
+    np.testing.assert_allclose(load[:, 1], 0.3, rtol=1e-12)
+    np.testing.assert_allclose(load[:, 0], np.minimum(z[:, 0] / 150e3, 1.0), rtol=1e-12)
+    times = np.array([0.0125, 0.05])
+    np.testing.assert_allclose(
+        trajectory.load_at(times)[:, 0], np.interp(times, result.t, load[:, 0]), rtol=1e-12
+    )
+    with pytest.raises(ShapeError, match=r"result.z must have shape \(101, 2\), got \(101, 3\)"):
+        ReplayTrajectory.from_result(dataclasses.replace(result, z=np.zeros((101, 3))), arm)
+
+
+def test_antagonistic_chambers_show_the_net_pressure_two_sided() -> None:
+    result = make_result(duration=0.1)
+    rng = np.random.default_rng(3)
+    z = rng.uniform(0.0, 120e3, size=(101, 4))  # the chambers towards +q, then the others
+    arm = with_actuator(PressureLag(p_min=0.0, p_max=120e3, antagonistic=True))
+    trajectory = ReplayTrajectory.from_result(dataclasses.replace(result, z=z), arm)
+    np.testing.assert_allclose(trajectory.pressure, z[:, :2] - z[:, 2:], rtol=1e-12)
+    np.testing.assert_array_equal(trajectory.full_scale, [120e3, 120e3])
+    assert trajectory.two_sided
+    assert trajectory.load.min() < -0.5 < 0.5 < trajectory.load.max()
+
+
+def test_a_valve_shows_its_chamber_over_the_supply_pressure() -> None:
+    result = make_result(duration=0.1)
+    z = np.full((101, 2), 50e3)
+    arm = with_actuator(ValveChamber(supply_pressure=(250e3, 200e3)))
+    trajectory = ReplayTrajectory.from_result(dataclasses.replace(result, z=z), arm)
+    np.testing.assert_allclose(trajectory.load, np.tile([0.2, 0.25], (101, 1)), rtol=1e-12)
+
+
+def test_an_ideal_pressure_source_shows_the_command_that_reached_it() -> None:
+    # A simulated run: the torque the loop recorded is g · p of the pressure that reached
+    # the chamber (delayed, clipped), an oracle independent of the viewer's reading of u.
+    lag = PressureLag(gain=1e-6, p_min=0.0, p_max=150e3, tau_up=0.0, tau_down=0.0, delay=5e-3)
+    plant = Plant(CurvatureDynamics(ARM), lag)
+
+    class Steps:
+        def reset(self) -> None:
+            pass
+
+        def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, ref: object) -> np.ndarray:
+            return np.array([200e3 if t >= 0.02 else 40e3, -10e3 + 1e6 * t])  # clipped both ends
+
+    result = simulate(plant, Steps(), constant([0.0, 0.0]), 0.1)
+    assert result.z is None  # no state: the pressure is the command
+    trajectory = ReplayTrajectory.from_result(result, ARM, lag)
+    np.testing.assert_allclose(trajectory.pressure * 1e-6, result.tau, rtol=1e-12, atol=1e-15)
+    # The delay shows: the step at 20 ms reaches the chamber at 25 ms (samples 24, 25).
+    np.testing.assert_allclose(result.t[[24, 25]], [0.024, 0.025], rtol=1e-12)
+    np.testing.assert_allclose(trajectory.pressure[[24, 25], 0], [40e3, 150e3])
+    np.testing.assert_allclose(trajectory.pressure[:5, 1], 0.0)  # before the first arrives
+    with pytest.raises(SoftMPCTypeError, match="actuator must implement the Actuator protocol"):
+        ReplayTrajectory.from_result(result, ARM, "chambers")  # type: ignore[arg-type]

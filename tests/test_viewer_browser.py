@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import os
 import shutil
 import signal
@@ -15,6 +16,7 @@ from matplotlib.colors import rgb_to_hsv
 from PIL import Image
 from viz_helpers import ARM, make_result, no_leftover_processes  # noqa: F401 - a fixture
 
+from softmpc.model.actuators import PressureLag
 from softmpc.viz.live import LiveViewer
 from softmpc.viz.replay import write_replay
 
@@ -82,6 +84,13 @@ def arm_coloured(rgb: np.ndarray) -> np.ndarray:
     return (hue > 15.0) & (hue < 45.0) & (hsv[..., 1] > 0.5) & (hsv[..., 2] > 0.45)
 
 
+def pressure_coloured(rgb: np.ndarray) -> np.ndarray:
+    """Pixels of the full-pressure red (scene.PRESSURE_COLOR, hue 350°), lit."""
+    hsv = rgb_to_hsv(rgb.astype(float) / 255.0)
+    hue = hsv[..., 0] * 360.0
+    return ((hue > 335.0) | (hue < 5.0)) & (hsv[..., 1] > 0.6) & (hsv[..., 2] > 0.3)
+
+
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
 def test_replay_shows_the_arm_in_chromium(tmp_path: Path) -> None:
     page = write_replay(make_result(), ARM, tmp_path / "replay.html")
@@ -100,6 +109,29 @@ def test_replay_shows_the_arm_in_chromium(tmp_path: Path) -> None:
     assert np.ptp(rows) > np.ptp(cols)
     # The sky has none of it (the colour test does not match meshcat's background).
     assert not orange[: WINDOW[1] // 8, : WINDOW[0] // 8].any()
+    # An ideal-torque run is all orange: no pressure colour.
+    assert pressure_coloured(rgb).sum() < 50, f"{pressure_coloured(rgb).sum()} red pixels"
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+def test_replay_shows_a_pressurised_segment_in_its_pressure_colour(tmp_path: Path) -> None:
+    result = make_result(duration=1.0)
+    z = np.zeros((result.t.shape[0], ARM.n_segments))
+    z[:, 0] = 150e3  # the base segment's chamber at p_max, the tip's at the atmosphere
+    arm = dataclasses.replace(ARM, actuator=PressureLag(p_max=150e3))
+    page = write_replay(
+        dataclasses.replace(result, z=z), arm, tmp_path / "replay.html", show_reference=False
+    )
+    png = tmp_path / "shot.png"
+    chromium_screenshot(page.resolve().as_uri(), png, tmp_path / "profile")
+    rgb = np.asarray(Image.open(png).convert("RGB"))
+    red, orange = pressure_coloured(rgb), arm_coloured(rgb)
+    assert red.sum() > 1500, f"only {red.sum()} pressure-coloured pixels"
+    assert orange.sum() > 1500, f"only {orange.sum()} rest-coloured pixels"
+    # The red is the base segment, below the orange tip segment (rows grow downwards)...
+    assert np.nonzero(red)[0].mean() > np.nonzero(orange)[0].mean() + 50
+    # ...and nowhere in the sky.
+    assert not red[: WINDOW[1] // 8, : WINDOW[0] // 8].any()
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")

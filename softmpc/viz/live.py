@@ -6,6 +6,10 @@ the scene (:class:`~softmpc.viz.scene.ArmScene`) and poses over zmq, and ends it
 :meth:`LiveViewer.close` (a ``with`` block does that, also on an exception or Ctrl-C); the
 server also ends by itself once its parent process is gone. meshcat 0.3.2's own launcher
 listens on every interface and leaves its process behind, so it is not used.
+
+A played run through pressure chambers colours each segment with its gauge pressure, as
+the replay does (:func:`~softmpc.viz.scene.pressure_color`), by meshcat ``color``
+properties sent when a piece's colour changes.
 """
 
 from __future__ import annotations
@@ -34,9 +38,10 @@ from softmpc.errors import (
     SoftMPCError,
     SoftMPCTypeError,
 )
+from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
 from softmpc.viz._commands import pack
-from softmpc.viz.scene import ArmScene
+from softmpc.viz.scene import ArmScene, pressure_color
 from softmpc.viz.trajectory import ReplayTrajectory
 
 try:
@@ -72,7 +77,8 @@ def _serve() -> None:
     import tornado.httpserver
     import tornado.ioloop
     import tornado.netutil
-    from meshcat.servers.zmqserver import ZMQWebSocketBridge
+    import umsgpack
+    from meshcat.servers.zmqserver import ZMQWebSocketBridge, find_node
 
     port, parent = int(sys.argv[1]), int(sys.argv[2])
     bound: list[int] = []
@@ -91,6 +97,17 @@ def _serve() -> None:
 
             app.listen = listen
             return app
+
+        def handle_zmq(self, frames: list[bytes]) -> None:
+            super().handle_zmq(frames)
+            if frames[0] == b"set_property" and len(frames) == 3:
+                # meshcat's bridge keeps every property ever set, to replay them to each
+                # browser that connects: keep the last value of each, or a looping play
+                # (colours, the ghost's visibility) would grow the server without bound.
+                path = [part for part in frames[1].decode("utf-8").split("/") if part]
+                node = find_node(self.tree, path)
+                latest = {umsgpack.unpackb(data)["property"]: data for data in node.properties}
+                node.properties = list(latest.values())
 
     bridge = LoopbackBridge(zmq_url=f"tcp://{LOOPBACK}:*", host=LOOPBACK, port=port)
     bridge.zmq_url = bridge.zmq_socket.getsockopt_string(zmq.LAST_ENDPOINT)
@@ -228,6 +245,7 @@ class LiveViewer:
         web_port = 0 if port is None else _check_port(port)
         self._stop = threading.Event()
         self._connection: _Connection | None = None
+        self._colors: dict[str, list[float]] = {}  # the last colour sent to each piece
         log = tempfile.TemporaryFile()
         self.process: subprocess.Popen[bytes] | None = subprocess.Popen(
             [
@@ -283,15 +301,31 @@ class LiveViewer:
             q: bending angles, shape (n,), [rad].
             q_ref: reference bending angles, shape (n,), [rad], or None to hide the ghost.
         """
-        vis = self._require_open()
+        self._require_open()
         n = self._scene.arm.n_segments
         qv = as_vector(q, "q", n)
         qr = None if q_ref is None else as_vector(q_ref, "q_ref", n)
-        for path, pose in self._scene.poses(qv, qr):
-            vis[path].set_transform(pose)
-        self._scene.set_visible_reference(vis, qr is not None)
+        self._draw(qv, qr, np.zeros(n))
 
-    def play(self, result: Any, speed: float = 1.0, loop: bool = False) -> None:
+    def _draw(self, q: np.ndarray, q_ref: np.ndarray | None, load: np.ndarray) -> None:
+        """Pose the arm (and ghost) and colour its segments by ``load`` (pressure/full scale)."""
+        vis = self._require_open()
+        for path, pose in self._scene.poses(q, q_ref):
+            vis[path].set_transform(pose)
+        self._scene.set_visible_reference(vis, q_ref is not None)
+        for path, rgb in self._scene.piece_colors(load):
+            color = _screen_color(rgb)
+            if self._colors.get(path, _REST_COLOR) != color:  # sent only when it changes
+                vis[path].set_property("color", color)
+                self._colors[path] = color
+
+    def play(
+        self,
+        result: Any,
+        speed: float = 1.0,
+        loop: bool = False,
+        actuator: Actuator | None = None,
+    ) -> None:
         """Play ``result`` at ``speed`` times real time, :data:`LIVE_FPS` frames a second.
 
         Returns when the motion has played once (``loop=False``), or when :meth:`stop` is
@@ -303,10 +337,13 @@ class LiveViewer:
             result: a SimulationResult or any object with ``t``, ``q`` (and ``q_ref``).
             speed: playback speed, 1 for real time.
             loop: start over at the end, until stopped.
+            actuator: the actuator the run was driven through (None: the arm's own); for
+                pressure chambers each segment's colour follows its gauge pressure, as in
+                :func:`~softmpc.viz.replay.replay_html`.
         """
         vis = self._require_open()
         rate = positive(speed, "speed")
-        trajectory = ReplayTrajectory.from_result(result, self._scene.arm)
+        trajectory = ReplayTrajectory.from_result(result, self._scene.arm, actuator)
         self._scene.draw_traces(vis, trajectory.q, trajectory.q_ref)
         self._stop.clear()
         with _ctrl_c_raises():
@@ -318,17 +355,23 @@ class LiveViewer:
     def _play_once(self, trajectory: ReplayTrajectory, rate: float) -> None:
         """Show, about LIVE_FPS times a second, the sample due at the current time."""
         t, q, q_ref = trajectory.t - trajectory.t[0], trajectory.q, trajectory.q_ref
+        load = trajectory.load
+        if load is None:
+            load = np.zeros_like(q)
+
+        def draw(k: int) -> None:
+            self._draw(q[k], None if q_ref is None else q_ref[k], load[k])
+
         start = time.monotonic()
         while not self._stop.is_set():
             frame_start = time.monotonic()
             elapsed = (frame_start - start) * rate
             if elapsed >= t[-1]:
                 break
-            k = int(np.searchsorted(t, elapsed, side="right")) - 1
-            self.show(q[k], None if q_ref is None else q_ref[k])
+            draw(int(np.searchsorted(t, elapsed, side="right")) - 1)
             self._stop.wait(max(0.0, frame_start + 1.0 / LIVE_FPS - time.monotonic()))
         if not self._stop.is_set():
-            self.show(q[-1], None if q_ref is None else q_ref[-1])
+            draw(-1)
 
     def stop(self) -> None:
         """Make a running :meth:`play` return (safe to call from another thread)."""
@@ -371,6 +414,14 @@ def _ctrl_c_raises() -> Iterator[None]:
         yield
     finally:
         signal.signal(signal.SIGINT, previous)
+
+
+def _screen_color(rgb: np.ndarray) -> list[float]:
+    """(r, g, b) in whole steps of 1/255 (what a screen shows), as meshcat's (r, g, b, a)."""
+    return [*(np.round(rgb * 255.0) / 255.0).tolist(), 1.0]
+
+
+_REST_COLOR = _screen_color(pressure_color(0.0))  # every piece's colour as drawn
 
 
 def _check_port(port: int) -> int:

@@ -4,6 +4,11 @@ The scene (:class:`~softmpc.viz.scene.ArmScene`) and the animation are meshcat c
 recorded instead of sent, packed with the msgpack packer meshcat uses (umsgpack) and
 embedded in base64 next to meshcat's own JavaScript bundle, inlined: the page loads
 nothing from anywhere and plays the motion in real time, looping.
+
+A run through pressure chambers also animates each segment's colour with its gauge
+pressure (:func:`~softmpc.viz.scene.pressure_color`): a ``.material.color`` track (three.js's
+ColorKeyframeTrack) on each arm piece's mesh, next to the pieces' pose tracks, and a
+legend of the colour scale in the page.
 """
 
 from __future__ import annotations
@@ -19,9 +24,10 @@ from typing import Any
 from softmpc._atomic import staged_file
 from softmpc._validation import positive
 from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
 from softmpc.viz._commands import Recorder, pack
-from softmpc.viz.scene import ArmScene
+from softmpc.viz.scene import ArmScene, pressure_color
 from softmpc.viz.trajectory import ReplayTrajectory
 
 try:
@@ -48,11 +54,15 @@ body {{ margin: 0; background: #191970; }}
 #meshcat-pane {{ width: 100vw; height: 100vh; overflow: hidden; }}
 #softmpc-caption {{ position: absolute; left: 8px; bottom: 8px; color: #fff;
   font: 13px sans-serif; text-shadow: 0 0 3px #000; pointer-events: none; }}
+#softmpc-legend {{ position: absolute; left: 8px; bottom: 30px; color: #fff;
+  font: 13px sans-serif; text-shadow: 0 0 3px #000; pointer-events: none; }}
+#softmpc-legend span.bar {{ display: inline-block; width: 120px; height: 10px;
+  margin: 0 6px; vertical-align: middle; border: 1px solid #000; }}
 </style>
 </head>
 <body>
 <div id="meshcat-pane"></div>
-<div id="softmpc-caption">{caption}</div>
+<div id="softmpc-caption">{caption}</div>{legend}
 <script>
 {bundle}
 </script>
@@ -96,6 +106,10 @@ def _replay_commands(
     first_ref = None if q_ref is None else q_ref[0]
     for path, pose in scene.poses(q[0], first_ref):
         vis[path].set_transform(pose)
+    load = trajectory.load_at(times)
+    if load is not None:
+        for path, rgb in scene.piece_colors(load[0]):
+            vis[path].set_property("color", [*rgb.tolist(), 1.0])  # meshcat's (r, g, b, a)
     # Key times are frame numbers; the clip's fps is the true frame rate, so the clip lasts
     # exactly the result's duration and plays in real time.
     frame_rate = (times.shape[0] - 1) / trajectory.duration
@@ -104,9 +118,34 @@ def _replay_commands(
         frame = animation.at_frame(vis, k)
         for path, pose in scene.poses(q[k], None if q_ref is None else q_ref[k]):
             frame[path].set_transform(pose)
+        if load is not None:
+            # The colour lives on the piece's mesh, the node "<object>" under its path.
+            for path, rgb in scene.piece_colors(load[k]):
+                frame[f"{path}/<object>"].set_property("material.color", "color", rgb.tolist())
     # repetitions=inf with three.js's LoopRepeat: loops until the page is closed.
     vis.set_animation(animation, play=True, repetitions=math.inf)
     return recorder.commands, times.shape[0]
+
+
+def _css_color(rgb: Any) -> str:
+    return "#" + "".join(f"{round(255 * c):02x}" for c in rgb)
+
+
+def _legend(trajectory: ReplayTrajectory) -> str:
+    """The colour scale of the pressures as an HTML line ("" without pressures)."""
+    if trajectory.full_scale is None:
+        return ""
+    scales = sorted({round(float(s) / 1e3, 6) for s in trajectory.full_scale})
+    top = " / ".join(f"{s:g}" for s in scales) + " kPa"
+    stops = [-1.0, 0.0, 1.0] if trajectory.two_sided else [0.0, 1.0]
+    gradient = ", ".join(_css_color(pressure_color(f)) for f in stops)
+    what = "net chamber pressure p₁ − p₂" if trajectory.two_sided else "chamber pressure"
+    low = f"−{top}" if trajectory.two_sided else "0 kPa"
+    return (
+        f'\n<div id="softmpc-legend">segment colour: {what} (gauge) {low}'
+        f'<span class="bar" style="background: linear-gradient(to right, {gradient})"></span>'
+        f"{top}</div>"
+    )
 
 
 def _bundle_js() -> str:
@@ -135,6 +174,7 @@ def replay_html(
     show_reference: bool = True,
     show_trace: bool = True,
     show_rigid: bool = False,
+    actuator: Actuator | None = None,
 ) -> str:
     """One self-contained HTML page that plays ``result`` in real time, looping, offline.
 
@@ -151,6 +191,11 @@ def replay_html(
         show_reference: draw ``q_ref`` as a translucent ghost (if the result has one).
         show_trace: draw the whole path of the tip (and of the reference tip).
         show_rigid: also draw the rigid RPPR equivalent (Pinocchio's MeshcatVisualizer).
+        actuator: the actuator the run was driven through (None: ``arm.actuator``); for
+            pressure chambers each segment's colour follows its gauge pressure
+            (:class:`~softmpc.viz.trajectory.ReplayTrajectory`, from ``result.z`` or
+            ``result.u``) and the page has a legend; an ideal torque input draws the arm
+            in its one colour.
 
     Returns:
         The HTML document.
@@ -163,7 +208,7 @@ def replay_html(
     scene = ArmScene(
         arm, show_reference=show_reference, show_trace=show_trace, show_rigid=show_rigid
     )
-    trajectory = ReplayTrajectory.from_result(result, arm)
+    trajectory = ReplayTrajectory.from_result(result, arm, actuator)
     commands, frames = _replay_commands(trajectory, scene, fps)
     encoded = [base64.b64encode(pack(c)).decode("ascii") for c in commands]
     caption = (
@@ -173,6 +218,7 @@ def replay_html(
     return _REPLAY_TEMPLATE.format(
         title="softmpc replay",
         caption=caption,
+        legend=_legend(trajectory),
         bundle=_bundle_js(),
         commands=json.dumps(encoded),
     )
@@ -187,6 +233,7 @@ def write_replay(
     show_reference: bool = True,
     show_trace: bool = True,
     show_rigid: bool = False,
+    actuator: Actuator | None = None,
 ) -> Path:
     """Write :func:`replay_html` of ``result`` to ``path`` atomically.
 
@@ -195,7 +242,8 @@ def write_replay(
     an existing file is replaced whole or not at all.
 
     Args:
-        result, arm, fps, show_reference, show_trace, show_rigid: as :func:`replay_html`.
+        result, arm, fps, show_reference, show_trace, show_rigid, actuator: as
+            :func:`replay_html`.
         path: the HTML file to write (its folder is created if missing).
 
     Returns:
@@ -212,6 +260,7 @@ def write_replay(
         show_reference=show_reference,
         show_trace=show_trace,
         show_rigid=show_rigid,
+        actuator=actuator,
     )
     target = Path(path)
     with staged_file(target) as tmp:

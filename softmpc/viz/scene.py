@@ -5,7 +5,10 @@ source of truth for the geometry):
 
 - the soft arm itself: each segment as its constant-curvature arc, a chain of short
   cylinders of the segment's radius laid along :func:`~softmpc.model.kinematics.arc_points`
-  (not the RPPR links), in a saturated orange (:data:`ARM_COLOR`);
+  (not the RPPR links), in a saturated orange (:data:`ARM_COLOR`); for a run through
+  pressure chambers each segment's colour shows its chamber's gauge pressure
+  (:func:`pressure_color`: orange at 0 Pa, red at full scale, violet at full scale the
+  other way, for the second chamber of an antagonistic pair);
 - the segment boundaries (base, joints between segments, tip) as dark collars at
   :func:`~softmpc.model.kinematics.segment_frames`;
 - the reference shape ``q_ref`` as a translucent ghost of the same geometry;
@@ -30,6 +33,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 import numpy as np
+import numpy.typing as npt
 
 from softmpc.errors import MissingDependencyError, SoftMPCTypeError
 from softmpc.model.arm import SoftArm
@@ -51,12 +55,15 @@ __all__ = [
     "ARM_COLOR",
     "BASE_COLOR",
     "BOUNDARY_COLOR",
+    "COUNTER_PRESSURE_COLOR",
     "GHOST_COLOR",
     "GHOST_OPACITY",
     "PIECES_PER_SEGMENT",
+    "PRESSURE_COLOR",
     "RIGID_RGBA",
     "TRACE_COLOR",
     "ArmScene",
+    "pressure_color",
 ]
 
 PIECES_PER_SEGMENT = 12
@@ -64,6 +71,13 @@ PIECES_PER_SEGMENT = 12
 
 ARM_COLOR = 0xFF7A00
 """The soft arm's colour (saturated orange, RGB 255/122/0): distinct from meshcat's blue sky."""
+
+PRESSURE_COLOR = 0xC8102E
+"""A segment's colour at full-scale gauge pressure (deep red, RGB 200/16/46)."""
+
+COUNTER_PRESSURE_COLOR = 0x7B1FA2
+"""A segment's colour at full-scale net pressure towards negative bending (violet,
+RGB 123/31/162): the second chamber of an antagonistic pair."""
 
 GHOST_COLOR = 0x9ADCFF
 """The reference ghost's colour (pale blue), drawn with :data:`GHOST_OPACITY`."""
@@ -85,6 +99,30 @@ _CAMERA_FOV = 75.0  # [deg] vertical field of view of meshcat's default camera
 _CAMERA_ELEVATION = 0.15  # camera height over the arm's plane, per unit of distance
 _FRAMING_MARGIN = 1.25  # the view is this much larger than the motion's bounding box
 _MAX_TRACE_POINTS = 600  # the tip path is decimated to at most this many vertices
+
+
+def _rgb(color: int) -> np.ndarray:
+    """0xRRGGBB as (r, g, b) in [0, 1], the components three.js's Color holds."""
+    return np.array([(color >> 16) & 0xFF, (color >> 8) & 0xFF, color & 0xFF]) / 255.0
+
+
+def pressure_color(load: npt.ArrayLike) -> np.ndarray:
+    """The colour of a segment whose pressure is ``load`` times its full scale.
+
+    Linear in RGB from :data:`ARM_COLOR` (0: the atmosphere) to :data:`PRESSURE_COLOR`
+    (+1) or :data:`COUNTER_PRESSURE_COLOR` (−1); beyond ±1 it stays there.
+
+    Args:
+        load: pressure over full scale, any shape (...), [1].
+
+    Returns:
+        (r, g, b) in [0, 1], shape (..., 3).
+    """
+    f = np.clip(np.asarray(load, dtype=float), -1.0, 1.0)[..., None]
+    rest = _rgb(ARM_COLOR)
+    target = np.where(f >= 0.0, _rgb(PRESSURE_COLOR), _rgb(COUNTER_PRESSURE_COLOR))
+    out: np.ndarray = rest + np.abs(f) * (target - rest)
+    return out
 
 
 def _planar_to_4x4(frames: np.ndarray) -> np.ndarray:
@@ -278,6 +316,18 @@ class ArmScene:
         if self.show_rigid:
             out.extend(self._rigid_poses(q))
         return out
+
+    def piece_colors(self, load: np.ndarray) -> list[tuple[str, np.ndarray]]:
+        """The colour of every piece of the arm for its segments' pressures.
+
+        Args:
+            load: each segment's pressure over its full scale, shape (n,), [1].
+
+        Returns:
+            (meshcat path, (r, g, b) in [0, 1]) pairs, one per arm piece, base to tip.
+        """
+        rgb = pressure_color(np.repeat(load, self.pieces))
+        return list(zip(self.piece_paths("arm"), rgb, strict=True))
 
     def set_visible_reference(self, vis: Any, visible: bool) -> None:
         """Show or hide the reference ghost (where the scene has one)."""
