@@ -2,9 +2,10 @@
 
 :func:`add_command_parser` adds a subcommand with the options every command takes
 (``--arm FILE``, ``--debug``); :func:`add_simulation_options` the simulated time and plant
-step; :func:`add_scenario_options` the scenario, the controller (any registered one),
-input limits and the integrator of ``run`` and ``view``, and :func:`run_scenario_options`
-runs what they name. :class:`Progress` is the progress bar on a terminal.
+step; :func:`add_scenario_command` adds a subcommand that simulates one run (``run``,
+``view``) with those and :func:`add_scenario_options` (the scenario, the controller, any
+registered one, input limits and the integrator), and :func:`run_scenario_options` runs
+what they name. :class:`Progress` is the progress bar on a terminal.
 """
 
 from __future__ import annotations
@@ -29,6 +30,7 @@ __all__ = [
     "Subparsers",
     "UsageError",
     "add_command_parser",
+    "add_scenario_command",
     "add_scenario_options",
     "add_simulation_options",
     "load_arm_option",
@@ -183,6 +185,21 @@ def add_scenario_options(parser: argparse.ArgumentParser, *, required: bool) -> 
         help="the plant integrator (default: softmpc.simulate's)",
     )
     add_simulation_options(parser, "simulated time [s]")
+
+
+def add_scenario_command(
+    subparsers: Subparsers, name: str, help: str, *, required: bool
+) -> argparse.ArgumentParser:
+    """:func:`add_command_parser` with :func:`add_scenario_options`: a command that
+    simulates one run, which :func:`run_scenario_options` runs.
+
+    ``subparsers``, ``name`` and ``help`` are those of :func:`add_command_parser`,
+    ``required`` that of :func:`add_scenario_options`; returns the subcommand's parser,
+    to add its own options to.
+    """
+    parser = add_command_parser(subparsers, name, help=help)
+    add_scenario_options(parser, required=required)
+    return parser
 
 
 def run_scenario_options(args: argparse.Namespace, arm: SoftArm) -> SimulationResult:

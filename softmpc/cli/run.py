@@ -8,8 +8,7 @@ from pathlib import Path
 
 from softmpc.cli.common import (
     Subparsers,
-    add_command_parser,
-    add_scenario_options,
+    add_scenario_command,
     load_arm_option,
     run_scenario_options,
 )
@@ -20,10 +19,9 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``softmpc run`` and its options."""
-    parser = add_command_parser(
-        subparsers, "run", help="one closed-loop run: a scenario with a controller"
+    parser = add_scenario_command(
+        subparsers, "run", help="one closed-loop run: a scenario with a controller", required=True
     )
-    add_scenario_options(parser, required=True)
     parser.add_argument(
         "--out", type=Path, metavar="DIR", help="save the result (.npz) and its figures here"
     )

@@ -7,8 +7,7 @@ import sys
 
 from softmpc.cli.common import (
     Subparsers,
-    add_command_parser,
-    add_scenario_options,
+    add_scenario_command,
     load_arm_option,
     positive_float,
     run_scenario_options,
@@ -20,10 +19,12 @@ __all__ = ["add_parser", "run"]
 
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``softmpc view`` and its options."""
-    parser = add_command_parser(
-        subparsers, "view", help="simulate a run and play it in the live meshcat viewer"
+    parser = add_scenario_command(
+        subparsers,
+        "view",
+        help="simulate a run and play it in the live meshcat viewer",
+        required=False,
     )
-    add_scenario_options(parser, required=False)
     parser.add_argument("--loop", action="store_true", help="replay until Ctrl-C")
     parser.add_argument(
         "--speed", type=positive_float, default=1.0, help="playback speed (default: 1)"
