@@ -149,3 +149,23 @@ def test_live_viewer_shows_the_arm_in_chromium(tmp_path: Path) -> None:
     # Bent by 1.1 rad in all towards +x: the top of the arm is right of its base.
     top, bottom = rows < np.percentile(rows, 10), rows > np.percentile(rows, 90)
     assert cols[top].mean() > cols[bottom].mean() + 20
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+def test_live_viewer_shows_a_pressurised_segment_in_its_pressure_colour(tmp_path: Path) -> None:
+    result = make_result(duration=0.2)
+    z = np.zeros((result.t.shape[0], ARM.n_segments))
+    z[:, 1] = 150e3  # the tip segment's chamber at p_max, the base's at the atmosphere
+    arm = dataclasses.replace(ARM, actuator=PressureLag(p_max=150e3))
+    png = tmp_path / "live.png"
+    with LiveViewer(arm, show_reference=False) as live:
+        live.play(dataclasses.replace(result, z=z))  # ends on its last frame, colours kept
+        chromium_screenshot(
+            live.url, png, tmp_path / "profile", budget_ms=3000, network=LOOPBACK_ONLY
+        )
+    rgb = np.asarray(Image.open(png).convert("RGB"))
+    red, orange = pressure_coloured(rgb), arm_coloured(rgb)
+    assert red.sum() > 500, f"only {red.sum()} pressure-coloured pixels"
+    assert orange.sum() > 500, f"only {orange.sum()} rest-coloured pixels"
+    # The red is the tip segment, above the orange base segment (rows grow downwards).
+    assert np.nonzero(red)[0].mean() < np.nonzero(orange)[0].mean() - 50
