@@ -85,15 +85,14 @@ def test_a_valve_has_no_static_map(dyn: CurvatureDynamics) -> None:
         InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, ValveChamber()))
 
 
-def test_the_torque_box_of_the_chambers(dyn: CurvatureDynamics) -> None:
-    """One-sided: g p_min .. g p_max; antagonistic: g (p_min − p_max) .. g (p_max − p_min)."""
-    one_sided = PressureLag(gain=(1e-6, 2e-6), p_min=10e3, p_max=150e3)
-    low, high = InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, one_sided)).torque_limits()
-    np.testing.assert_allclose(low, [0.01, 0.02], rtol=1e-12)
-    np.testing.assert_allclose(high, [0.15, 0.30], rtol=1e-12)
-    both = PressureLag(gain=1e-6, p_max=150e3, antagonistic=True)
+def test_the_torque_limits_are_the_pressure_box_through_the_gain(dyn: CurvatureDynamics) -> None:
+    one_sided = InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, PressureLag(gain=[1e-6, 2e-6])))
+    low, high = one_sided.torque_limits()
+    np.testing.assert_allclose(low, [0.0, 0.0], atol=0.0)
+    np.testing.assert_allclose(high, [0.15, 0.3], rtol=1e-15)
+    both = PressureLag(gain=1e-6, p_min=5e3, p_max=100e3, antagonistic=True)
     low, high = InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, both)).torque_limits()
-    np.testing.assert_allclose(low, [-0.15, -0.15], rtol=1e-12)
-    np.testing.assert_allclose(high, [0.15, 0.15], rtol=1e-12)
-    with pytest.raises(SoftMPCTypeError, match="torque_limits needs a PressureLag"):
-        InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, IdealTorque())).torque_limits()
+    np.testing.assert_allclose(low, [-0.095, -0.095], rtol=1e-12)
+    np.testing.assert_allclose(high, [0.095, 0.095], rtol=1e-12)
+    with pytest.raises(SoftMPCTypeError, match="ideal torque input has no torque limits"):
+        InverseActuator(Fixed([0.0, 0.0]), Plant(dyn)).torque_limits()

@@ -5,6 +5,7 @@ controller in :data:`CONTROLLERS` next to its definition, so the registry is com
 ``CONTROLLERS.build("pid", model, dt=1e-3)``.
 """
 
+from softmpc.controllers.actuator_mpc import ActuatorMPC
 from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.computed_torque import ComputedTorque
@@ -13,12 +14,14 @@ from softmpc.controllers.integral_mpc import IntegralMPC
 from softmpc.controllers.inverse_actuator import InverseActuator
 from softmpc.controllers.pid import PID
 from softmpc.controllers.pressure_loop import PressureLoop
+from softmpc.controllers.pressure_pid import PressurePID
 from softmpc.controllers.registry import CONTROLLERS, ControllerEntry, ControllerRegistry
 from softmpc.controllers.saturation import Saturated
 
 __all__ = [
     "CONTROLLERS",
     "PID",
+    "ActuatorMPC",
     "AnalyticMPC",
     "ComputedTorque",
     "ConstrainedMPC",
@@ -28,6 +31,7 @@ __all__ = [
     "IntegralMPC",
     "InverseActuator",
     "PressureLoop",
+    "PressurePID",
     "Reference",
     "Saturated",
 ]
