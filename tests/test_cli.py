@@ -319,8 +319,11 @@ def test_run_pid_has_no_objective_figure(tmp_path: Path) -> None:
 @pytest.mark.parametrize("name", CONTROLLERS.names())
 def test_run_every_registered_controller(name: str, capsys: pytest.CaptureFixture[str]) -> None:
     """Every registered controller runs through ``softmpc run --controller NAME``; one that
-    needs limits gets them from --tau-limit and refuses to run without."""
+    needs limits gets them from --tau-limit and refuses to run without; one that commands
+    an actuator (tag ``actuator``) runs on the finger's pressure chambers."""
     argv = ["run", "--scenario", "ramp", "--controller", name, "--t-final", T_SHORT]
+    if "actuator" in CONTROLLERS[name].tags:
+        argv = ["--arm", str(MODELS / "pneumatic_finger.toml"), *argv]
     if "needs-limits" in CONTROLLERS[name].tags:
         assert main(argv) == 2
         assert _error_line(capsys) == (
