@@ -54,7 +54,7 @@ def compute_metrics(result: SimulationResult, settle_band: float = 0.02) -> dict
     Returns:
         Keys: ``tip_error_final_mm`` [|dx|, |dy|]; ``curvature_error_final_rad`` [n];
         ``curvature_error_rms_rad`` (scalar over samples and segments);
-        ``curvature_error_rms_per_segment_rad`` [n]; ``tau_max_abs`` [n] [N·m];
+        ``curvature_error_rms_per_segment_rad`` [n]; ``tau_max_abs`` [n], [N·m];
         ``overshoot_rad`` [n]; ``overshoot_percent`` [n, None where Δ_i = 0];
         ``settling_time_s`` [n, None if not settled]; ``settle_band`` (the fraction
         used); ``controller_time_median_us``, ``controller_time_p99_us``; ``t_final_s``,

@@ -40,8 +40,10 @@ __all__ = [
 ]
 
 PROG = "softmpc"
+"""The command's name, at the start of its usage lines and one-line errors."""
 
 Subparsers = Any  # argparse's _SubParsersAction is private; this is what add_parser is called on
+"""The type of the object each command's ``add_parser`` registers its subcommand on."""
 
 
 class UsageError(Exception):

@@ -81,7 +81,8 @@ def winding(tau: np.ndarray, error: np.ndarray, low: np.ndarray, high: np.ndarra
     Args:
         tau: the input (before or after clipping), shape (n,), [N·m].
         error: the integrated error q_d − q, shape (n,), [rad].
-        low, high: the limits, shape (n,), [N·m].
+        low: the lower limits, shape (n,), [N·m].
+        high: the upper limits, shape (n,), [N·m].
 
     Returns:
         Boolean mask, shape (n,): True where the integral must hold its value.

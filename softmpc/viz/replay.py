@@ -242,8 +242,13 @@ def write_replay(
     an existing file is replaced whole or not at all.
 
     Args:
-        result, arm, fps, show_reference, show_trace, show_rigid, actuator: as
-            :func:`replay_html`.
+        result: as :func:`replay_html`.
+        arm: as :func:`replay_html`.
+        fps: as :func:`replay_html`.
+        show_reference: as :func:`replay_html`.
+        show_trace: as :func:`replay_html`.
+        show_rigid: as :func:`replay_html`.
+        actuator: as :func:`replay_html`.
         path: the HTML file to write (its folder is created if missing).
 
     Returns:
@@ -251,7 +256,8 @@ def write_replay(
 
     Raises:
         InvalidParameterError: ``path`` cannot be written.
-        And everything :func:`replay_html` raises (before anything is written).
+        MissingDependencyError, SoftMPCTypeError, ShapeError, InvalidParameterError: as
+            :func:`replay_html` (before anything is written).
     """
     html = replay_html(
         result,

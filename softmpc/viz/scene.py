@@ -83,6 +83,8 @@ GHOST_COLOR = 0x9ADCFF
 """The reference ghost's colour (pale blue), drawn with :data:`GHOST_OPACITY`."""
 
 GHOST_OPACITY = 0.3
+"""Opacity of the reference ghost, 0 (invisible) to 1 (opaque), so the arm shows through it."""
+
 BOUNDARY_COLOR = 0x262626
 """Segment boundary collars (near black)."""
 
@@ -93,6 +95,7 @@ RIGID_RGBA = (0.22, 0.30, 0.85, 1.0)
 """The rigid RPPR equivalent (blue), so it stands out in front of the orange arc."""
 
 BASE_COLOR = 0x4A4A4A
+"""The base mount, a short disc just below the first segment (dark grey)."""
 
 _GHOST_SCALE = 1.2  # the ghost is a little wider than the arm, so it envelops it when they agree
 _CAMERA_FOV = 75.0  # [deg] vertical field of view of meshcat's default camera

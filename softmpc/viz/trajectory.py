@@ -113,7 +113,7 @@ class ReplayTrajectory:
 
     @property
     def duration(self) -> float:
-        """t[-1] - t[0] [s]."""
+        """``t[-1] - t[0]`` [s]."""
         return float(self.t[-1] - self.t[0])
 
     def resampled(self, fps: float) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:

@@ -64,7 +64,8 @@ def build_controller(
         name: a registered controller name.
         model: the controller's (nominal) dynamics model.
         control_dt: the control period [s].
-        overrides, values: as :func:`controller_settings`.
+        overrides: as :func:`controller_settings`.
+        values: as :func:`controller_settings`.
 
     Raises:
         InvalidParameterError: the registry or the controller rejects the settings (e.g.
