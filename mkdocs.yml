@@ -10,8 +10,10 @@ strict: true
 # An artefact opened from the disk (no server): page links end in .html, and no page loads
 # anything from the network (system fonts). Search needs a server: `mkdocs serve`.
 use_directory_urls: false
-exclude_docs: |
-  bench.json
+# Links to a missing #anchor or an unrecognised target fail the strict build too.
+validation:
+  anchors: warn
+  unrecognized_links: warn
 theme:
   name: material
   font: false
