@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import sys
 import time
 from pathlib import Path
 
@@ -20,6 +21,7 @@ NOTEBOOKS = Path(__file__).resolve().parent.parent / "docs" / "notebooks"
 PATHS = sorted(NOTEBOOKS.glob("*.ipynb"))
 CELL_TIMEOUT = 120  # [s] per cell; each notebook takes 5-20 s on a loaded 2-core machine
 NOTEBOOK_TIMEOUT = 240  # [s] the whole notebook, kernel start included
+KERNEL = "softmpc-tests"
 
 PRIVATE_IMPORT = re.compile(r"\bsoftmpc(?:\.\w+)*\._\w")
 """A dotted path through a private softmpc module or name (``softmpc._atomic``, ...)."""
@@ -75,12 +77,23 @@ def test_runs(path: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> No
     # jupyter_core warns (DeprecationWarning, an error here) until its paths are platformdirs'
     monkeypatch.setenv("JUPYTER_PLATFORM_DIRS", "1")
     monkeypatch.setenv("OPENBLAS_NUM_THREADS", os.environ.get("OPENBLAS_NUM_THREADS", "1"))
+    # A kernel spec of this very interpreter, first on the search path: a "python3" spec
+    # installed elsewhere on the machine could start another Python without softmpc.
+    spec = tmp_path / "jupyter" / "kernels" / KERNEL
+    spec.mkdir(parents=True)
+    argv = [sys.executable, "-m", "ipykernel_launcher", "-f", "{connection_file}"]
+    spec.joinpath("kernel.json").write_text(
+        json.dumps({"argv": argv, "display_name": KERNEL, "language": "python"})
+    )
+    monkeypatch.setenv("JUPYTER_PATH", str(tmp_path / "jupyter"))
+    work = tmp_path / "work"
+    work.mkdir()
     notebook = nbformat.read(path, as_version=4)
     client = nbclient.NotebookClient(
         notebook,
         timeout=CELL_TIMEOUT,
-        kernel_name="python3",
-        resources={"metadata": {"path": str(tmp_path)}},
+        kernel_name=KERNEL,
+        resources={"metadata": {"path": str(work)}},
     )
     start = time.perf_counter()
     client.execute()  # a failing cell raises CellExecutionError with its traceback
