@@ -37,11 +37,14 @@ def public_modules() -> dict[str, list[str]]:
         if any(part.startswith("_") for part in parts):
             continue  # private modules (and __main__) are not part of the reference
         for node in ast.parse(path.read_text(encoding="utf-8")).body:
-            target = node.targets[0] if isinstance(node, ast.Assign) else None
-            if isinstance(node, ast.AnnAssign):
-                target = node.target
+            if isinstance(node, ast.Assign) and len(node.targets) == 1:
+                target, value = node.targets[0], node.value
+            elif isinstance(node, ast.AnnAssign) and node.value is not None:
+                target, value = node.target, node.value
+            else:
+                continue
             if isinstance(target, ast.Name) and target.id == "__all__":
-                found[".".join(parts)] = list(ast.literal_eval(node.value))  # type: ignore[union-attr]
+                found[".".join(parts)] = list(ast.literal_eval(value))
     return found
 
 

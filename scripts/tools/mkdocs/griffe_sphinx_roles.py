@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
+from functools import partial
 from typing import Any
 
 import griffe
@@ -33,7 +34,7 @@ class SphinxRoles(griffe.Extension):
         for obj in _objects(pkg):
             if obj.docstring is not None:
                 obj.docstring.value = ROLE.sub(
-                    lambda match, obj=obj: _reference(match, obj, pkg), obj.docstring.value
+                    partial(_reference, obj=obj, pkg=pkg), obj.docstring.value
                 )
 
 
@@ -58,7 +59,7 @@ def _resolve(target: str, obj: griffe.Object, pkg: griffe.Module) -> str | None:
     module = obj if obj.is_module else obj.module
     if target.startswith("."):
         package = module if module.is_init_module or module.parent is None else module.parent
-        candidates = [module.path + target, package.path + target]  # type: ignore[union-attr]
+        candidates = [module.path + target, package.path + target]
     elif target.split(".", 1)[0] == pkg.name:
         candidates = [target]
     else:
