@@ -56,6 +56,7 @@ _LAZY: dict[str, str] = {
     "compute_metrics": "softmpc.analysis.metrics",
     "load_arm": "softmpc.io.arm_file",
     "write_replay": "softmpc.viz.replay",
+    "write_video": "softmpc.viz.video",
     "LiveViewer": "softmpc.viz.live",
 }
 
@@ -94,6 +95,7 @@ __all__ = [
     "sine",
     "tip_position",
     "write_replay",
+    "write_video",
 ]
 
 
@@ -134,3 +136,4 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.sim.result import SimulationResult
     from softmpc.viz.live import LiveViewer
     from softmpc.viz.replay import write_replay
+    from softmpc.viz.video import write_video

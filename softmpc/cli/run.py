@@ -27,18 +27,33 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("--html", type=Path, metavar="FILE", help="write an HTML replay")
     parser.add_argument(
-        "--force", action="store_true", help="replace an existing --out folder or --html file"
+        "--video",
+        type=Path,
+        metavar="FILE",
+        help="write a video, FILE.mp4 or FILE.gif (meshcat in headless Chromium if "
+        "installed, else matplotlib)",
+    )
+    parser.add_argument(
+        "--video-renderer",
+        choices=("auto", "browser", "matplotlib"),
+        default="auto",
+        help="how --video draws the frames (default: auto)",
+    )
+    parser.add_argument(
+        "--force",
+        action="store_true",
+        help="replace an existing --out folder or --html/--video file",
     )
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
-    """Simulate, print the metrics as JSON, and write what ``--out``/``--html`` ask for."""
+    """Simulate, print the metrics as JSON, and write what ``--out``/``--html``/``--video`` ask."""
     from softmpc.studies import run as single
 
     arm = load_arm_option(args)
     # Refuse existing outputs before simulating, not after.
-    for dest in (args.out, args.html):
+    for dest in (args.out, args.html, args.video):
         if dest is not None and dest.exists() and not args.force:
             raise OutputExistsError(f"{dest} exists already; refusing to overwrite it")
     result = run_scenario_options(args, arm)
@@ -55,5 +70,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {', '.join(str(f) for f in files)}")
     if args.html is not None:
         path = single.write_replay_file(result, arm, args.html, force=args.force)
+        print(f"wrote {path}")
+    if args.video is not None:
+        from softmpc.viz.video import write_video
+
+        path = write_video(result, arm, args.video, renderer=args.video_renderer)
         print(f"wrote {path}")
     return 0

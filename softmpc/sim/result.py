@@ -1,7 +1,8 @@
 """The recorded run of :func:`softmpc.simulate`: arrays sampled every control period (or k-th).
 
 :class:`SimulationResult` is pure data; it writes and reads itself as NPZ (lossless) and
-CSV (one row per sample, the format ``softmpc fit`` reads), each atomically.
+CSV (one row per sample, the format ``softmpc fit`` reads), each atomically, and turns
+into a pandas DataFrame with the same columns (:meth:`SimulationResult.to_dataframe`).
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from softmpc._atomic import staged_file
+from softmpc.errors import MissingDependencyError
 
 __all__ = ["SimulationResult"]
 
@@ -115,14 +117,9 @@ class SimulationResult:
                 **optional,
             )
 
-    def save_csv(self, path: str | os.PathLike[str]) -> Path:
-        """Write one row per sample to a CSV file atomically; returns the path written.
-
-        Columns: t, q1..qn, dq1..dqn, q_ref1..q_refn, tau1..taun, [u1..u<n_u> and
-        z1..z<n_z> for an actuated plant,] tip_x, tip_y, tip_ref_x, tip_ref_y,
-        [objective,] controller_time (empty in the last row, where no controller call was
-        made). Units are SI as in the attributes.
-        """
+    def _columns(self) -> tuple[list[str], np.ndarray]:
+        """The column names and the (N+1, columns) table of :meth:`save_csv`, without
+        ``controller_time``."""
         n = self.n
         names = ["t"]
         for prefix in ("q", "dq", "q_ref", "tau"):
@@ -137,8 +134,18 @@ class SimulationResult:
         if self.objective is not None:
             names.append("objective")
             columns.append(self.objective[:, None])
+        return names, np.hstack(columns)
+
+    def save_csv(self, path: str | os.PathLike[str]) -> Path:
+        """Write one row per sample to a CSV file atomically; returns the path written.
+
+        Columns: t, q1..qn, dq1..dqn, q_ref1..q_refn, tau1..taun, [u1..u<n_u> and
+        z1..z<n_z> for an actuated plant,] tip_x, tip_y, tip_ref_x, tip_ref_y,
+        [objective,] controller_time (empty in the last row, where no controller call was
+        made). Units are SI as in the attributes.
+        """
+        names, table = self._columns()
         names.append("controller_time")
-        table = np.hstack(columns)
         times = self.controller_time
 
         def write(fh: Any) -> None:
@@ -149,6 +156,28 @@ class SimulationResult:
                 fh.write(",".join(cells) + "\n")
 
         return _write_atomic(Path(path), write, binary=False)
+
+    def to_dataframe(self) -> Any:
+        """The result as a pandas DataFrame, one row per sample, the columns of :meth:`save_csv`.
+
+        ``controller_time`` is NaN in the last row (no controller call at the final time).
+        The index is the sample number; ``t`` [s] is a column.
+
+        Raises:
+            MissingDependencyError: pandas is not installed.
+        """
+        try:
+            import pandas as pd
+        except ImportError as exc:
+            raise MissingDependencyError(
+                "SimulationResult.to_dataframe needs pandas: pip install pandas"
+            ) from exc
+        names, table = self._columns()
+        frame = pd.DataFrame(table, columns=names)
+        times = np.full(table.shape[0], np.nan)
+        times[: self.controller_time.shape[0]] = self.controller_time
+        frame["controller_time"] = times
+        return frame
 
 
 def _write_atomic(path: Path, write: Callable[[Any], None], binary: bool) -> Path:

@@ -1,0 +1,179 @@
+"""Frames of the planar arm drawn by matplotlib: the renderer that needs no browser.
+
+:class:`PlanarRenderer` draws the arm as it is in the arm's plane (x right, y up, the
+base at the origin): each segment's constant-curvature arc
+(:func:`~softmpc.model.kinematics.arc_points`) as a thick line in the arm's colour
+(:data:`~softmpc.viz.scene.ARM_COLOR`, the colour of the meshcat scene), the segment
+boundaries as dark dots, the reference shape as a pale translucent ghost, the tip's path
+so far as a line, and the time. Each frame is an RGB array, the unit of
+:func:`softmpc.write_video` and of the Gymnasium environment's ``render()``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from softmpc._validation import positive_int
+from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.model.arm import SoftArm
+from softmpc.model.kinematics import arc_points
+
+__all__ = ["BACKGROUND", "DEFAULT_SIZE", "PlanarRenderer", "frame_size"]
+
+DEFAULT_SIZE = (640, 480)
+"""Width and height of a frame [px] unless asked otherwise."""
+
+BACKGROUND = "#1b2333"
+"""The figure's background (dark slate): the orange arm and the pale ghost both stand out."""
+
+_ARM = "#ff7a00"  # scene.ARM_COLOR
+_GHOST = "#9adcff"  # scene.GHOST_COLOR
+_BOUNDARY = "#262626"  # scene.BOUNDARY_COLOR
+_TRACE = "#fff04d"  # scene.TRACE_COLOR
+_SAMPLES = 16  # arc subdivisions per segment
+_MARGIN = 1.15  # the view is this much larger than what it must show
+
+
+def frame_size(size: object) -> tuple[int, int]:
+    """``size`` as (width, height) [px], each an even integer >= 16 (what H.264 accepts).
+
+    Raises:
+        InvalidParameterError: not two even integers >= 16.
+    """
+    try:
+        width, height = size  # type: ignore[misc]  # checked by the except
+    except (TypeError, ValueError) as exc:
+        raise InvalidParameterError(
+            f"size must be (width, height) in pixels, got {size!r}"
+        ) from exc
+    checked = (positive_int(width, "size[0]"), positive_int(height, "size[1]"))
+    if any(v < 16 or v % 2 for v in checked):
+        raise InvalidParameterError(
+            f"size must be two even numbers of pixels >= 16 (H.264 frames), got {checked}"
+        )
+    return checked
+
+
+class PlanarRenderer:
+    """Draws frames of one arm into a fixed view.
+
+    Args:
+        arm: the arm; every drawn size comes from it.
+        size: (width, height) of a frame [px].
+        bounds: the region of the arm's plane to show, ((x_min, y_min), (x_max, y_max))
+            [m] (None: all the arm can reach, a half disc of its length above the base's
+            height and a little below).
+
+    Raises:
+        MissingDependencyError: matplotlib is not installed.
+        InvalidParameterError: a bad size.
+    """
+
+    def __init__(
+        self,
+        arm: SoftArm,
+        size: tuple[int, int] = DEFAULT_SIZE,
+        bounds: np.ndarray | None = None,
+    ) -> None:
+        try:
+            from matplotlib.backends.backend_agg import FigureCanvasAgg
+            from matplotlib.figure import Figure
+        except ImportError as exc:
+            raise MissingDependencyError(
+                "the planar frame renderer needs matplotlib: pip install matplotlib"
+            ) from exc
+        self.arm = arm
+        self.size = frame_size(size)
+        width, height = self.size
+        dpi = 100.0
+        self._figure = Figure(figsize=(width / dpi, height / dpi), dpi=dpi, facecolor=BACKGROUND)
+        self._canvas = FigureCanvasAgg(self._figure)
+        axes = self._figure.add_axes((0.0, 0.0, 1.0, 1.0))
+        axes.set_facecolor(BACKGROUND)
+        axes.set_axis_off()
+        self._axes = axes
+        reach = arm.total_length
+        region = (
+            np.array([[-reach, -0.3 * reach], [reach, reach]])
+            if bounds is None
+            else np.asarray(bounds, dtype=float)
+        )
+        self._set_view(region)
+        # Line widths in points: the arm as thick as its segments' mean radius, on screen.
+        points_per_metre = 72.0 * (height / dpi) / self._span[1]
+        radius = float(np.mean([s.radius for s in arm.segments]))
+        arm_width = max(2.0 * radius * points_per_metre, 3.0)
+        axes.plot([-0.06 * reach, 0.06 * reach], [0.0, 0.0], color="#8a8a8a", lw=0.6 * arm_width)
+        (self._ghost,) = axes.plot([], [], color=_GHOST, alpha=0.45, lw=1.6 * arm_width)
+        (self._trace,) = axes.plot([], [], color=_TRACE, lw=1.2)
+        (self._arm,) = axes.plot([], [], color=_ARM, lw=arm_width, solid_capstyle="round")
+        (self._joints,) = axes.plot(
+            [], [], "o", color=_BOUNDARY, ms=0.45 * arm_width, mec=_BOUNDARY
+        )
+        self._text = axes.text(
+            0.02, 0.03, "", color="white", transform=axes.transAxes, fontsize=10
+        )
+
+    def _set_view(self, region: np.ndarray) -> None:
+        """Show ``region`` whole, at equal scale in x and y, centred."""
+        low, high = region.min(axis=0), region.max(axis=0)
+        centre = 0.5 * (low + high)
+        span = np.maximum(high - low, 1e-6) * _MARGIN
+        aspect = self.size[0] / self.size[1]
+        span = np.array([max(span[0], span[1] * aspect), max(span[1], span[0] / aspect)])
+        self._span = span
+        self._axes.set_xlim(centre[0] - span[0] / 2, centre[0] + span[0] / 2)
+        self._axes.set_ylim(centre[1] - span[1] / 2, centre[1] + span[1] / 2)
+
+    @staticmethod
+    def motion_bounds(arm: SoftArm, q: np.ndarray, q_ref: np.ndarray | None) -> np.ndarray:
+        """The region a motion covers (every frame's backbone, and the base) [m], (2, 2)."""
+        sets = [q] if q_ref is None else [q, q_ref]
+        points = np.vstack(
+            [np.zeros((1, 2))] + [arc_points(qk, arm, 4) for angles in sets for qk in angles]
+        )
+        pad = 3.0 * max(s.radius for s in arm.segments)
+        return np.array([points.min(axis=0) - pad, points.max(axis=0) + pad])
+
+    def render(
+        self,
+        q: np.ndarray,
+        q_ref: np.ndarray | None = None,
+        trace: np.ndarray | None = None,
+        time: float | None = None,
+    ) -> np.ndarray:
+        """One frame.
+
+        Args:
+            q: bending angles, shape (n,), [rad].
+            q_ref: the reference's bending angles, shape (n,), [rad], drawn as the ghost
+                (None: no ghost).
+            trace: the tip's path to draw, shape (k, 2), [m] (None: none).
+            time: the time to print in the corner [s] (None: none).
+
+        Returns:
+            The frame, shape (height, width, 3), uint8 RGB.
+        """
+        points = arc_points(q, self.arm, _SAMPLES)
+        self._arm.set_data(points[:, 0], points[:, 1])
+        boundaries = points[::_SAMPLES]
+        self._joints.set_data(boundaries[:, 0], boundaries[:, 1])
+        if q_ref is None:
+            self._ghost.set_data([], [])
+        else:
+            ghost = arc_points(q_ref, self.arm, _SAMPLES)
+            self._ghost.set_data(ghost[:, 0], ghost[:, 1])
+        if trace is None:
+            self._trace.set_data([], [])
+        else:
+            self._trace.set_data(trace[:, 0], trace[:, 1])
+        self._text.set_text("" if time is None else f"t = {time:.2f} s")
+        self._canvas.draw()
+        rgba: Any = self._canvas.buffer_rgba()
+        return np.array(rgba)[..., :3]
+
+    def close(self) -> None:
+        """Free the figure (frames rendered so far stay valid)."""
+        self._figure.clear()
