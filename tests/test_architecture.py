@@ -106,7 +106,18 @@ def test_no_module_is_too_long(name: str, path: Path) -> None:
 
 def test_import_softmpc_is_light() -> None:
     """`import softmpc` and its curated names' lookup table load no optional library."""
-    heavy = ("dask", "distributed", "pyarrow", "matplotlib", "meshcat", "sympy", "proxsuite")
+    heavy = (
+        "dask",
+        "distributed",
+        "pyarrow",
+        "matplotlib",
+        "meshcat",
+        "sympy",
+        "proxsuite",
+        "gymnasium",
+        "imageio_ffmpeg",
+        "pandas",
+    )
     code = f"import sys, softmpc; print(','.join(m for m in {heavy!r} if m in sys.modules))"
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=60

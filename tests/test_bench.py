@@ -161,6 +161,7 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         "scenario_reference",
         "scenario_default",
         "scenario_dp5",
+        "env_steps",
         "numpy_backend",
         "baseline",
         "targets",

@@ -68,7 +68,8 @@ def test_to_dataframe_has_the_csv_columns_and_values(tmp_path: Path) -> None:
     frame = result.to_dataframe()
     from_csv = pd.read_csv(result.save_csv(tmp_path / "run.csv"))
     assert list(frame.columns) == list(from_csv.columns)
-    assert "z1" in frame.columns and "u2" in frame.columns
+    assert "z1" in frame.columns
+    assert "u2" in frame.columns
     np.testing.assert_allclose(frame.to_numpy(), from_csv.to_numpy(), rtol=1e-15, equal_nan=True)
     np.testing.assert_allclose(frame["q2"], result.q[:, 1], rtol=0, atol=0)
     assert np.isnan(frame["controller_time"].iloc[-1])

@@ -62,7 +62,9 @@ def _check_upright_then_bent(frames: list[np.ndarray]) -> None:
 def test_matplotlib_video_decodes_with_every_frame(tmp_path: Path, suffix: str) -> None:
     result = make_result(duration=1.0)
     fps = 12.0
-    path = write_video(result, ARM, tmp_path / f"run{suffix}", fps, renderer="matplotlib", size=SIZE)
+    path = write_video(
+        result, ARM, tmp_path / f"run{suffix}", fps, renderer="matplotlib", size=SIZE
+    )
     assert path == tmp_path / f"run{suffix}"
     size, frames = (_mp4_frames if suffix == ".mp4" else _gif_frames)(path)
     assert size == SIZE

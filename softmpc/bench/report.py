@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from softmpc._atomic import staged_file
+from softmpc.bench.env_steps import env_steps_rows
 from softmpc.bench.settings import BenchSettings
 
 __all__ = ["format_table", "write_json"]
@@ -127,6 +128,7 @@ def format_table(results: dict[str, Any]) -> str:
         "|---|---:|---|",
         *_per_call_rows(results),
         *_scenario_rows(results),
+        *env_steps_rows(results),
         *_other_rows(results),
         "",
         "| target | measured | limit | |",

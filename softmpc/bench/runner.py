@@ -6,6 +6,7 @@ import time
 from collections.abc import Callable
 from typing import Any
 
+from softmpc.bench.env_steps import bench_env_steps
 from softmpc.bench.machine import machine_info
 from softmpc.bench.measurements import (
     bench_baseline,
@@ -36,7 +37,7 @@ def run_benchmarks(
     Returns:
         A JSON-ready dict: ``machine``, ``settings``, ``pinocchio``, ``dynamics``,
         ``periods``, ``controllers``, ``scenario_reference``, ``scenario_default``,
-        ``scenario_dp5``, ``numpy_backend``, ``baseline``, optionally ``sweep``, then
+        ``scenario_dp5``, ``env_steps``, ``numpy_backend``, ``baseline``, optionally ``sweep``, then
         ``targets`` and ``total_wall_s`` [s].
     """
     settings = settings or BenchSettings()
@@ -58,6 +59,8 @@ def run_benchmarks(
     results["scenario_default"] = bench_ramp(settings, reference_tip)
     say("scenario (integrator='dp5')")
     results["scenario_dp5"] = bench_ramp(settings, reference_tip, integrator="dp5")
+    say("Gymnasium env steps vs simulate()")
+    results["env_steps"] = bench_env_steps(settings)
     say("NumPy backend (backend='numpy')")
     results["numpy_backend"] = bench_numpy_backend(
         settings, forward_s(results, 2), results["scenario_default"]["wall_s"]

@@ -82,6 +82,13 @@ TARGETS: tuple[Target, ...] = (
         lambda r: 1e6 * r["scenario_dp5"]["tip_distance_to_reference_m"],
     ),
     Target(
+        "Gymnasium env steps per CPU second (one core), 2 segments, MPC ramp's commands",
+        "1/s",
+        20000.0,
+        False,
+        lambda r: r["env_steps"]["env"]["steps_per_cpu_s"] if "env" in r["env_steps"] else math.nan,
+    ),
+    Target(
         "MPC step, median",
         "µs",
         50.0,

@@ -42,12 +42,9 @@ def frame_size(size: object) -> tuple[int, int]:
     Raises:
         InvalidParameterError: not two even integers >= 16.
     """
-    try:
-        width, height = size  # type: ignore[misc]  # checked by the except
-    except (TypeError, ValueError) as exc:
-        raise InvalidParameterError(
-            f"size must be (width, height) in pixels, got {size!r}"
-        ) from exc
+    if not isinstance(size, tuple | list) or len(size) != 2:
+        raise InvalidParameterError(f"size must be (width, height) in pixels, got {size!r}")
+    width, height = size[0], size[1]
     checked = (positive_int(width, "size[0]"), positive_int(height, "size[1]"))
     if any(v < 16 or v % 2 for v in checked):
         raise InvalidParameterError(
@@ -109,12 +106,11 @@ class PlanarRenderer:
         (self._ghost,) = axes.plot([], [], color=_GHOST, alpha=0.45, lw=1.6 * arm_width)
         (self._trace,) = axes.plot([], [], color=_TRACE, lw=1.2)
         (self._arm,) = axes.plot([], [], color=_ARM, lw=arm_width, solid_capstyle="round")
+        (self._marker,) = axes.plot([], [], "+", color=_GHOST, ms=2.5 * arm_width, mew=2.0)
         (self._joints,) = axes.plot(
             [], [], "o", color=_BOUNDARY, ms=0.45 * arm_width, mec=_BOUNDARY
         )
-        self._text = axes.text(
-            0.02, 0.03, "", color="white", transform=axes.transAxes, fontsize=10
-        )
+        self._text = axes.text(0.02, 0.03, "", color="white", transform=axes.transAxes, fontsize=10)
 
     def _set_view(self, region: np.ndarray) -> None:
         """Show ``region`` whole, at equal scale in x and y, centred."""
@@ -143,6 +139,7 @@ class PlanarRenderer:
         q_ref: np.ndarray | None = None,
         trace: np.ndarray | None = None,
         time: float | None = None,
+        marker: np.ndarray | None = None,
     ) -> np.ndarray:
         """One frame.
 
@@ -152,6 +149,8 @@ class PlanarRenderer:
                 (None: no ghost).
             trace: the tip's path to draw, shape (k, 2), [m] (None: none).
             time: the time to print in the corner [s] (None: none).
+            marker: a point to mark with a cross (a tip target), shape (2,), [m] (None:
+                none).
 
         Returns:
             The frame, shape (height, width, 3), uint8 RGB.
@@ -169,6 +168,10 @@ class PlanarRenderer:
             self._trace.set_data([], [])
         else:
             self._trace.set_data(trace[:, 0], trace[:, 1])
+        if marker is None:
+            self._marker.set_data([], [])
+        else:
+            self._marker.set_data([marker[0]], [marker[1]])
         self._text.set_text("" if time is None else f"t = {time:.2f} s")
         self._canvas.draw()
         rgba: Any = self._canvas.buffer_rgba()

@@ -120,9 +120,7 @@ def render_frames(
     from softmpc.viz.replay import replay_html
 
     times, _, _ = trajectory.resampled(rate)
-    html = replay_html(
-        result, arm, fps=rate, show_reference=show_reference, show_trace=show_trace
-    )
+    html = replay_html(result, arm, fps=rate, show_reference=show_reference, show_trace=show_trace)
     return browser_frames(html, times - times[0], pixels)
 
 
@@ -156,7 +154,9 @@ def _encode_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
     # One palette for every frame (from a strip of frames across the run): no flicker of
     # colours between frames, and a smaller file.
     picks = [frames[k] for k in np.linspace(0, len(frames) - 1, 6).astype(int)]
-    palette = Image.fromarray(np.vstack(picks)).quantize(colors=128, method=Image.Quantize.MEDIANCUT)
+    palette = Image.fromarray(np.vstack(picks)).quantize(
+        colors=128, method=Image.Quantize.MEDIANCUT
+    )
     images = [
         Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames
     ]
@@ -217,9 +217,7 @@ def write_video(
         try:
             import imageio_ffmpeg  # noqa: F401 - checked before rendering
         except ImportError as exc:
-            raise MissingDependencyError(
-                f"writing .mp4 needs imageio-ffmpeg: {_INSTALL}"
-            ) from exc
+            raise MissingDependencyError(f"writing .mp4 needs imageio-ffmpeg: {_INSTALL}") from exc
     rate = positive(fps, "fps", "1/s")
     frames = render_frames(
         result,

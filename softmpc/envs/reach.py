@@ -1,0 +1,50 @@
+"""``softmpc/SoftArmReach-v0``: the soft arm reaching a tip target (Gymnasium).
+
+The same plant, actions, episodes and rendering as :class:`~softmpc.envs.soft_arm.SoftArmEnv`;
+the target is a point of the arm's plane that the tip should reach, drawn each episode as
+the tip of bending angles uniform in ±``target_range`` [rad] (so it is reachable), or set
+by ``reset(options={"target": (x, y)})`` [m]. The observation holds it in place of q_d:
+``(q [rad], q̇ [rad/s], tip target (x, y) [m], z [Pa])``. The reward per step, for the tip
+p(q) (:func:`~softmpc.model.kinematics.tip_position`), the arm's length L and the scaled
+action a:
+
+    r = −‖p(q) − p_target‖² / L² − effort_weight · ‖a‖²
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from softmpc._validation import as_vector
+from softmpc.envs.soft_arm import SoftArmEnv
+from softmpc.model.kinematics import tip_position
+
+__all__ = ["SoftArmReachEnv"]
+
+
+class SoftArmReachEnv(SoftArmEnv):
+    """The tip-reaching task (module docstring); arguments as :class:`SoftArmEnv`."""
+
+    target_size = 2
+
+    def _target_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        reach = self.arm.total_length
+        return np.full(2, -reach), np.full(2, reach)
+
+    def _draw_target(self, options: dict[str, Any]) -> np.ndarray:
+        if "target" in options:
+            return as_vector(options["target"], "options['target']", 2)
+        span = self.target_range
+        return tip_position(self.np_random.uniform(-span, span, self.plant.n), self.arm)
+
+    def _target_now(self, t: float) -> np.ndarray:
+        return self._target
+
+    def _error(self, x: np.ndarray, target: np.ndarray) -> float:
+        e = tip_position(x[: self._n], self.arm) - target
+        return float(e.dot(e)) / self.arm.total_length**2
+
+    def _ghost(self) -> tuple[np.ndarray | None, np.ndarray | None]:
+        return None, self._target
