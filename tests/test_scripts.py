@@ -38,7 +38,7 @@ def _run(name: str, *args: str) -> str:
 
 def test_every_example_is_tested() -> None:
     """A new example in scripts/examples/ must get a test here."""
-    tested = {"custom_arm.py", "custom_controller.py"}
+    tested = {"custom_arm.py", "custom_controller.py", "gym_mpc_baseline.py"}
     assert {p.name for p in SCRIPTS.glob("*.py")} == tested
 
 
@@ -71,3 +71,29 @@ def test_custom_controller_script() -> None:
         values = [float(x) for group in groups for x in group.split(",")]
         assert len(values) == 4  # two curvature errors [rad], two tip errors [mm]
         assert all(np.isfinite(values))
+
+
+def test_gym_mpc_baseline_script() -> None:
+    pytest.importorskip("gymnasium", reason="pip install 'softmpc[gym]'")
+    stdout = _run("gym_mpc_baseline.py", "--episodes", "2", "--episode-time", "0.3")
+    lines = stdout.strip().splitlines()
+    assert lines[0].startswith("softmpc/SoftArm-v0, paper's arm and ramp, |tau| <= 0.1 N·m")
+    returns = {}
+    for line in lines[1:]:
+        name, rest = line.split(": mean return ")
+        mean, episodes = rest.split(" ", 1)
+        values = [float(v) for v in episodes.strip("[]").split(",")]
+        assert len(values) == 2
+        np.testing.assert_allclose(float(mean), np.mean(values), rtol=2e-3)
+        returns[name] = float(mean)
+    assert list(returns) == [
+        "paper's MPC, constrained to the Box",
+        "paper's MPC, unconstrained, clipped",
+        "gravity + elastic feed-forward",
+        "random actions",
+    ]
+    assert all(r < 0.0 for r in returns.values())  # every reward is minus a squared error
+    # The MPC that knows the Box tracks best; the random actions worst.
+    best = returns["paper's MPC, constrained to the Box"]
+    assert best == max(returns.values())
+    assert returns["random actions"] == min(returns.values())
