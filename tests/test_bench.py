@@ -351,3 +351,20 @@ def test_sympy_missing_is_a_clear_error(monkeypatch: pytest.MonkeyPatch) -> None
 def test_cli_bench_rejects_bad_repeats(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["bench", "--repeats", "0"]) == 2
     assert "repeats must be an integer >= 1, got 0" in capsys.readouterr().err
+
+
+def test_quick_run_env_steps_replay_the_same_physics(results: dict[str, Any]) -> None:
+    """The env's row steps the MPC ramp's commands through softmpc/SoftArm-v0 and through
+    simulate(): the same plant along the same path (no timing is asserted)."""
+    pytest.importorskip("gymnasium", reason="pip install 'softmpc[gym]'")
+    e = results["env_steps"]
+    assert e["steps"] == round(QUICK.scenario_time / 1e-3)
+    assert e["final_q_difference_rad"] < 1e-9
+    for part in ("env", "simulate"):
+        np.testing.assert_allclose(
+            e[part]["steps_per_s"], e["steps"] / e[part]["wall_s"], rtol=1e-12
+        )
+    np.testing.assert_allclose(
+        e["env_over_simulate"], e["env"]["steps_per_s"] / e["simulate"]["steps_per_s"], rtol=1e-12
+    )
+    assert "Gymnasium env steps" in format_table(results)

@@ -14,8 +14,10 @@ frame and encodes them:
   matplotlib.
 
 MP4 (H.264, yuv420p) is encoded by imageio-ffmpeg, whose wheel ships ffmpeg; GIF by
-Pillow. The file is written to a temporary name beside ``path`` and moved over it once
-complete (:func:`softmpc._atomic.staged_file`).
+Pillow, with one palette for the whole run and durations in the hundredths of a second GIF
+stores that add up to the run's time (Pillow stores identical consecutive frames once,
+with their durations added). The file is written to a temporary name beside ``path`` and
+moved over it once complete (:func:`softmpc._atomic.staged_file`).
 """
 
 from __future__ import annotations
@@ -146,6 +148,13 @@ def _encode_mp4(frames: list[np.ndarray], path: Path, fps: float) -> None:
     writer.close()
 
 
+def _gif_durations(count: int, fps: float) -> list[int]:
+    """Frame durations [ms] in the hundredths of a second GIF stores, which add up to the
+    frames' times (at 30 fps: 30, 40, 30, 30, 40, ... ms) instead of drifting."""
+    ticks = np.round(np.arange(count + 1) * (100.0 / fps)).astype(int)
+    return [10 * int(d) for d in np.diff(ticks)]
+
+
 def _encode_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
     try:
         from PIL import Image
@@ -155,7 +164,7 @@ def _encode_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
     # colours between frames, and a smaller file.
     picks = [frames[k] for k in np.linspace(0, len(frames) - 1, 6).astype(int)]
     palette = Image.fromarray(np.vstack(picks)).quantize(
-        colors=128, method=Image.Quantize.MEDIANCUT
+        colors=255, method=Image.Quantize.MEDIANCUT
     )
     images = [
         Image.fromarray(f).quantize(palette=palette, dither=Image.Dither.NONE) for f in frames
@@ -165,7 +174,7 @@ def _encode_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
         format="GIF",
         save_all=True,
         append_images=images[1:],
-        duration=round(1000.0 / fps),  # [ms]; GIF stores hundredths of a second
+        duration=_gif_durations(len(images), fps),
         loop=0,
         optimize=False,
         disposal=1,
