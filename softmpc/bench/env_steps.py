@@ -3,7 +3,8 @@
 The commands are the paper's MPC ramp's (eq. (50), :class:`AnalyticMPC` at its paper
 settings on the paper's arm, recorded once by :func:`softmpc.simulate`): the same command
 sequence is then replayed both through ``softmpc/SoftArm-v0`` (one ``env.step`` per
-period, from rest, the ramp as the reference) and through :func:`softmpc.simulate` (a
+period, from rest, the ramp as the reference, the action Box wide enough for every
+command) and through :func:`softmpc.simulate` (a
 controller that returns the recorded command of each period), so both integrate the same
 plant along the same path and differ only by the loop around the integrator; the largest
 difference of their final bending angles checks that. A second figure steps the
@@ -78,6 +79,7 @@ def bench_env_steps(settings: BenchSettings) -> dict[str, Any]:
         initial_range=0.0,
         episode_time=settings.scenario_time,
         control_dt=CONTROL_DT,
+        torque_limit=float(np.max(np.abs(commands))),  # the Box clips none of them
         disable_env_checker=True,
     ).unwrapped
 
@@ -97,19 +99,22 @@ def bench_env_steps(settings: BenchSettings) -> dict[str, Any]:
     env_timing, q_env = _cpu_steps(through_env, steps, repeats)
     sim_timing, q_sim = _cpu_steps(through_simulate, steps, repeats)
 
-    actions = env.action_space
+    env.close()
+    # Random actions in the default Box (±0.1 N·m), constant targets drawn per episode.
+    random_env = gymnasium.make("softmpc/SoftArm-v0", disable_env_checker=True).unwrapped
+    actions = random_env.action_space
     actions.seed(0)
     randoms = [actions.sample() for _ in range(RANDOM_STEPS)]
 
     def random_steps() -> None:
-        env.reset(seed=1)
+        random_env.reset(seed=1)
         for u in randoms:
-            _, _, terminated, truncated, _ = env.step(u)
+            _, _, terminated, truncated, _ = random_env.step(u)
             if terminated or truncated:
-                env.reset()
+                random_env.reset()
 
     random_timing, _ = _cpu_steps(random_steps, RANDOM_STEPS, 1)
-    env.close()
+    random_env.close()
     return {
         "steps": steps,
         "t_final_s": settings.scenario_time,
