@@ -4,6 +4,8 @@ seeding, episodes, vector environments and rendering."""
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -227,3 +229,13 @@ def test_import_softmpc_envs_registers_both() -> None:
     env = gym.make("softmpc/SoftArm-v0", arm=str(MODELS / "three_segment_arm.toml"))
     assert env.observation_space.shape == (9,)
     env.close()
+
+
+def test_without_gymnasium_the_error_names_the_install() -> None:
+    code = "import sys; sys.modules['gymnasium'] = None; import softmpc.envs"
+    done = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=60, check=False
+    )
+    assert done.returncode == 1
+    assert "MissingDependencyError" in done.stderr
+    assert "pip install 'softmpc[gym]'" in done.stderr

@@ -140,3 +140,17 @@ def test_browser_video_is_meshcats_picture(tmp_path: Path) -> None:
     # meshcat's sky, not the matplotlib renderer's slate: the top rows are mostly blue.
     top = last[: SIZE[1] // 10].reshape(-1, 3).astype(int)
     assert np.mean(top[:, 2] > top[:, 0] + 40) > 0.9
+
+
+def test_auto_renders_with_matplotlib_without_chromium(monkeypatch: pytest.MonkeyPatch) -> None:
+    import softmpc.viz.browser as browser
+    import softmpc.viz.video as video
+
+    monkeypatch.setattr(video, "find_chromium", lambda: None)
+    monkeypatch.setattr(browser, "find_chromium", lambda: None)
+    frames = render_frames(make_result(duration=0.2), ARM, 10.0, size=SIZE)
+    assert len(frames) == 3
+    # The matplotlib renderer's slate background (frames.BACKGROUND), not meshcat's sky.
+    np.testing.assert_array_equal(frames[0][0, 0], [0x1B, 0x23, 0x33])
+    with pytest.raises(MissingDependencyError, match="apt-get install chromium"):
+        render_frames(make_result(duration=0.2), ARM, 10.0, renderer="browser", size=SIZE)

@@ -269,7 +269,8 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
     def _observation(self, x: np.ndarray, target: np.ndarray) -> np.ndarray:
         n2 = 2 * self._n
         obs = np.concatenate((x[:n2], target, x[n2:]))
-        return np.clip(obs, self._obs_low, self._obs_high, out=obs)
+        # np.minimum/np.maximum: the same as np.clip, at half its call overhead.
+        return np.minimum(np.maximum(obs, self._obs_low, out=obs), self._obs_high, out=obs)
 
     def step(self, action: npt.ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Hold ``action`` (clipped to the Box) over one control period.
