@@ -31,7 +31,7 @@ from softmpc.errors import MissingDependencyError, SoftMPCError
 
 __all__ = ["BATCH", "CHROMIUM_FLAGS", "browser_frames", "find_chromium"]
 
-BATCH = 60
+BATCH = 150
 """Frames captured per Chromium process (bounds the page Chromium prints)."""
 
 CHROMIUM_FLAGS = (
