@@ -8,7 +8,8 @@ actuator and the :class:`Plant` (``model/plant.py``), into the controllers
 maps the layers.
 
 The names below are loaded on first use, so ``import softmpc`` imports neither the
-compiled core nor any optional library (dask, pyarrow, matplotlib, meshcat, sympy);
+compiled core nor any optional library (dask, pyarrow, matplotlib, meshcat, sympy,
+gymnasium, imageio-ffmpeg, pandas);
 everything else is reached through its subpackage (``softmpc.model.kinematics``, ...).
 """
 
