@@ -31,6 +31,7 @@ import numpy as np
 from softmpc._atomic import staged_file
 from softmpc._validation import positive
 from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.kinematics import tip_positions
 from softmpc.viz.browser import browser_frames, find_chromium
@@ -91,6 +92,7 @@ def render_frames(
     size: tuple[int, int] = DEFAULT_SIZE,
     show_reference: bool = True,
     show_trace: bool = True,
+    actuator: Actuator | None = None,
 ) -> list[np.ndarray]:
     """The frames of :func:`write_video`, as RGB arrays.
 
@@ -104,6 +106,9 @@ def render_frames(
         size: (width, height) of a frame [px], even numbers.
         show_reference: draw the reference as a ghost.
         show_trace: draw the tip's path.
+        actuator: the actuator the run was driven through (None: ``arm.actuator``); the
+            browser renderer colours pressurised segments by their pressure, as the
+            replay does (the matplotlib renderer draws every segment in the arm's colour).
 
     Returns:
         The frames, each (height, width, 3) uint8.
@@ -191,6 +196,7 @@ def write_video(
     size: tuple[int, int] = DEFAULT_SIZE,
     show_reference: bool = True,
     show_trace: bool = True,
+    actuator: Actuator | None = None,
 ) -> Path:
     """Write ``result`` as a video, ``.mp4`` (H.264) or ``.gif``, atomically.
 
@@ -205,6 +211,7 @@ def write_video(
         size: (width, height) of the frames [px], even numbers.
         show_reference: draw the reference shape as a ghost.
         show_trace: draw the tip's path.
+        actuator: as :func:`render_frames`.
 
     Returns:
         The path written.
@@ -236,6 +243,7 @@ def write_video(
         size=size,
         show_reference=show_reference,
         show_trace=show_trace,
+        actuator=actuator,
     )
     with staged_file(target) as tmp:
         if suffix == ".mp4":
