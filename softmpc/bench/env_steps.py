@@ -48,11 +48,18 @@ class _Replay:
         self.k = 0
 
 
-def _cpu_steps(run: Any, steps: int, repeats: int) -> tuple[dict[str, Any], Any]:
-    timing, last = time_runs(run, repeats)
-    timing["steps_per_s"] = steps / timing["wall_s"]
-    timing["steps_per_cpu_s"] = steps / timing["cpu_s"] if timing["cpu_s"] > 0 else float("inf")
-    return timing, last
+def _figures(runs: list[tuple[dict[str, Any], Any]], steps: int) -> dict[str, Any]:
+    """The median wall and CPU times of single timed runs, and steps per second of each."""
+    walls = [timing["wall_s"] for timing, _ in runs]
+    cpus = [timing["cpu_s"] for timing, _ in runs]
+    wall, cpu = float(np.median(walls)), float(np.median(cpus))
+    return {
+        "wall_s": wall,
+        "wall_runs_s": walls,
+        "cpu_s": cpu,
+        "steps_per_s": steps / wall,
+        "steps_per_cpu_s": steps / cpu if cpu > 0 else float("inf"),
+    }
 
 
 def bench_env_steps(settings: BenchSettings) -> dict[str, Any]:
@@ -61,7 +68,8 @@ def bench_env_steps(settings: BenchSettings) -> dict[str, Any]:
     Returns:
         ``{"steps", "env", "simulate", "env_over_simulate", "final_q_difference_rad",
         "random_actions"}``: ``env`` and ``simulate`` hold ``wall_s``, ``cpu_s``,
-        ``steps_per_s`` and ``steps_per_cpu_s`` (medians of ``scenario_repeats`` runs);
+        ``steps_per_s`` and ``steps_per_cpu_s`` (medians of ``scenario_repeats`` runs of
+        each, the two loops alternated);
         or ``{"skipped": reason}`` without gymnasium.
     """
     try:
@@ -95,9 +103,13 @@ def bench_env_steps(settings: BenchSettings) -> dict[str, Any]:
         return result.q[-1]
 
     through_env()  # warm-up, untimed
-    repeats = settings.scenario_repeats
-    env_timing, q_env = _cpu_steps(through_env, steps, repeats)
-    sim_timing, q_sim = _cpu_steps(through_simulate, steps, repeats)
+    # Alternated, so that a change of the machine's load falls on both loops alike.
+    env_runs, sim_runs = [], []
+    for _ in range(settings.scenario_repeats):
+        env_runs.append(time_runs(through_env, 1))
+        sim_runs.append(time_runs(through_simulate, 1))
+    env_timing, sim_timing = _figures(env_runs, steps), _figures(sim_runs, steps)
+    q_env, q_sim = env_runs[-1][1], sim_runs[-1][1]
 
     env.close()
     # Random actions in the default Box (±0.1 N·m), constant targets drawn per episode.
@@ -113,7 +125,7 @@ def bench_env_steps(settings: BenchSettings) -> dict[str, Any]:
             if terminated or truncated:
                 random_env.reset()
 
-    random_timing, _ = _cpu_steps(random_steps, RANDOM_STEPS, 1)
+    random_timing = _figures([time_runs(random_steps, 1)], RANDOM_STEPS)
     random_env.close()
     return {
         "steps": steps,
