@@ -75,11 +75,15 @@ def test_actuated_envs_pass_the_checker_in_the_actuators_units(arm, low, high) -
     env.close()
 
 
-@pytest.mark.parametrize("arm", [softmpc.PAPER_ARM, LAGGED_ARM], ids=["torque", "delayed-pressure"])
-def test_steps_follow_simulate_exactly(arm) -> None:
+@pytest.mark.parametrize(
+    ("arm", "integrator"),
+    [(softmpc.PAPER_ARM, None), (softmpc.PAPER_ARM, "dp5"), (LAGGED_ARM, None)],
+    ids=["torque", "torque-dp5", "delayed-pressure"],
+)
+def test_steps_follow_simulate_exactly(arm, integrator) -> None:
     """The same commands through env.step and through simulate give the same states (the
     same integrator, and the actuator's transport delay as a queue of periods)."""
-    env = SoftArmEnv(arm, reference=paper_ramp, episode_time=0.2)
+    env = SoftArmEnv(arm, reference=paper_ramp, episode_time=0.2, integrator=integrator)
     rng = np.random.default_rng(3)
     high = env.action_space.high
     commands = np.cumsum(rng.uniform(-0.02, 0.02, (200, 2)), axis=0) * high + 0.3 * high
@@ -93,8 +97,14 @@ def test_steps_follow_simulate_exactly(arm) -> None:
     assert truncated
     assert not terminated
     result = softmpc.simulate(
-        softmpc.Plant(softmpc.CurvatureDynamics(arm)), Replay(commands), paper_ramp, 0.2, q0=q0
+        softmpc.Plant(softmpc.CurvatureDynamics(arm)),
+        Replay(commands),
+        paper_ramp,
+        0.2,
+        q0=q0,
+        integrator=integrator,
     )
+    assert result.integrator == (integrator or "exprb43")
     states_arr = np.array(states)
     np.testing.assert_allclose(states_arr[:, :2], result.q, rtol=0, atol=1e-12)
     np.testing.assert_allclose(states_arr[:, 2:4], result.dq, rtol=0, atol=1e-9)
@@ -178,6 +188,10 @@ def test_bad_arguments_are_refused() -> None:
         SoftArmEnv(episode_time=0.0105)
     with pytest.raises(InvalidParameterError, match="render_mode must be None or one of"):
         SoftArmEnv(render_mode="ascii")
+    with pytest.raises(InvalidParameterError, match="physics_dt must divide control_dt"):
+        SoftArmEnv(integrator="dp5", physics_dt=3e-4)
+    with pytest.raises(InvalidParameterError, match="integrator must be one of"):
+        SoftArmEnv(integrator="euler")
     with pytest.raises(SoftMPCTypeError, match="arm must be a SoftArm"):
         SoftArmEnv(arm=42)  # type: ignore[arg-type]
 

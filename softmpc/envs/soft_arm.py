@@ -113,7 +113,8 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
     Raises:
         SoftMPCTypeError: a bad arm, or an actuator whose range is not known.
         InvalidParameterError: a non-positive time, an episode that is not a whole number
-            of periods, an unknown integrator or render mode.
+            of periods, a physics_dt that does not divide it, an unknown integrator or
+            render mode.
     """
 
     # A class attribute of gymnasium.Env that subclasses replace (not a ClassVar there).
@@ -168,6 +169,8 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
         name = default_integrator(self.plant, self.control_dt, np.zeros(n))
         self._integrator: type[Integrator] = integrator_class(integrator or name)
         self._physics_dt = physics_dt
+        rest = self.plant.initial_state(np.zeros(n), np.zeros(n))
+        self._integrator(self.plant, self.control_dt, physics_dt, rest)  # checks physics_dt
         self._lag = self.plant.delay_periods(self.control_dt)
 
         low, high = command_bounds(self.plant, positive(torque_limit, "torque_limit", "N·m"))
