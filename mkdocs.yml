@@ -74,6 +74,8 @@ nav:
       - The paper's errata: paper-notes.md
       - Control: control.md
       - Viewer: viewer.md
+      - Video: video.md
+      - Gymnasium environments: environments.md
       - Command line: cli.md
       - Errors: errors.md
       - Sweeps: sweeps.md
@@ -89,5 +91,6 @@ nav:
       - io: api/io.md
       - viz: api/viz.md
       - studies: api/studies.md
+      - envs: api/envs.md
       - bench: api/bench.md
       - cli: api/cli.md

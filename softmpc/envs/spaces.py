@@ -2,7 +2,7 @@
 
 A command's range is the actuator's own: the torque limit the environment is given for
 :class:`~softmpc.model.actuators.IdealTorque` (the ideal input has none of its own), the
-valve's pressure range [p_min, p_max] [Pa] for
+valve's pressure range p_min to p_max [Pa] for
 :class:`~softmpc.model.actuators.PressureLag`, the opening [−1, 1] for
 :class:`~softmpc.model.actuators.ValveChamber`. The actuator state z (gauge pressures [Pa])
 stays within the pressures the actuator can reach.
