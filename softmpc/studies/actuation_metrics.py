@@ -54,7 +54,7 @@ class ActuatedRun:
 
 
 def command_limits(actuator: Actuator) -> tuple[np.ndarray, np.ndarray]:
-    """The command's range per entry: [p_min, p_max] [Pa] of chambers, [−1, 1] of valves."""
+    """The command's range per entry: p_min to p_max [Pa] for chambers, −1 to 1 for valves."""
     if isinstance(actuator, PressureLag):
         _, _, low, high = actuator.static_map_parameters()
     elif isinstance(actuator, ValveChamber):
