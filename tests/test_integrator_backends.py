@@ -1,9 +1,10 @@
 """The integrators' compiled fast paths against their NumPy paths, through the seams.
 
-An integrator with a fast path (its ``fast_path`` property) advances an ideal-torque plant
-on the compiled backend one control period per call of the C++ core
-(``advance_dp5``, ``advance_exprb43``); on the NumPy backend, or with an actuator, it steps
-:meth:`~softmpc.model.plant.Plant.derivative` in Python. Both must be the same method:
+An integrator with a fast path (its ``fast_path`` property) advances a plant the core can
+advance (the ideal torque here; the actuators in tests/test_actuated_core.py) on the
+compiled backend one control period per call of the C++ core (``advance_dp5``,
+``advance_exprb43``); on the NumPy backend, or with an actuator the core does not know, it
+steps :meth:`~softmpc.model.plant.Plant.derivative` in Python. Both must be the same method:
 the same steps, error control and divergence messages. Everything here goes through
 :meth:`Integrator.advance` or :func:`softmpc.simulate`.
 """
@@ -114,7 +115,8 @@ def test_the_fast_paths_are_dp5_and_exprb43() -> None:
 
 
 class LaggedTorque:
-    """τ = z with ż = (u − z) / 5 ms: an actuator with state, so no compiled fast path."""
+    """τ = z with ż = (u − z) / 5 ms: an actuator with state that does not export its
+    parameters to the core (no ``core_parameters``), so no compiled fast path."""
 
     def __init__(self, n: int = 0) -> None:
         self.n_states: int = n
@@ -158,7 +160,7 @@ class CountingBackend:
 
 
 @pytest.mark.parametrize("name", FAST_PATHS)
-def test_fast_path_only_for_an_ideal_torque_plant_on_the_compiled_backend(name: str) -> None:
+def test_fast_path_only_for_a_plant_the_core_knows_on_the_compiled_backend(name: str) -> None:
     x = np.zeros(4)
     assert with_fast_path(name, plant_on(PAPER_ARM, "compiled"), x).fast_path
     assert not with_fast_path(name, plant_on(PAPER_ARM, "numpy"), x).fast_path

@@ -25,6 +25,12 @@
 // or a Taylor exponential of the augmented matrix (exprb43.py takes SciPy's expm of it);
 // the module's phi_functions exposes them for the tests. tests/test_integrator_backends.py
 // checks the periods against the NumPy paths, tests/test_integrators.py the φ matrices.
+//
+// Both period integrators advance the plant x = (q, q̇, z) of an arm driven by an actuator
+// (class ActuatorModel, exposed as Actuator: a kind and its parameters per chamber, from the
+// Python actuator's core_parameters()): the pressure lag, the ideal pressure source and the
+// valve-fed chamber of softmpc/model/actuators/, the same formulas; without one, the ideal
+// torque u = τ. tests/test_actuated_core.py checks them against the Python classes.
 
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
@@ -122,10 +128,12 @@ bool all_within(const Eigen::Ref<const Vector>& x, double bound) {
 }
 
 // The divergence check of both period integrators (softmpc.sim.integrators.base.check_state):
-// x = (q, q̇) with n entries each is finite with every |q_i| <= q_bound and |q̇_i| <= dq_bound.
+// x = (q, q̇, z), q and q̇ with n entries each, is finite with every |q_i| <= q_bound and
+// |q̇_i| <= dq_bound.
 bool in_range(const Eigen::Ref<const Vector>& x, Eigen::Index n, double q_bound,
               double dq_bound) {
-  return all_within(x.head(n), q_bound) && all_within(x.tail(n), dq_bound);
+  return all_within(x.head(n), q_bound) && all_within(x.segment(n, n), dq_bound) &&
+         x.tail(x.size() - 2 * n).allFinite();
 }
 
 double horner(const std::vector<double>& coefficients, double u) {
@@ -231,6 +239,125 @@ struct PhiFunctions {
   Eigen::PartialPivLU<ComplexMatrix> lu_;
 };
 
+// An actuator the period integrators can drive (softmpc.model.actuators; the Python classes
+// are the reference, tests/test_actuated_core.py compares the two). The plant's state is
+// x = (q, q̇, z) with z the actuator's own state; with none (the ideal torque, u = τ) the
+// integrators take a null ActuatorModel. Its parameters, one per chamber (or per segment),
+// come from the actuator's core_parameters() through softmpc.model.plant.Plant.
+enum class ActuatorKind { kPressureLag, kPressureSource, kValveChamber };
+
+class ActuatorModel {
+ public:
+  // kind: "pressure_lag" (gain, gain_q per segment; p_min, p_max, tau_up, tau_down per
+  // chamber, n or 2n of them: one-sided or antagonistic), "pressure_source" (the same
+  // without a lag: the chambers' pressure is the clipped command, no state) or
+  // "valve_chamber" (gain, flow_scale, critical_ratio, supply, volume, volume_slope,
+  // polytropic_index, gas_rt, atmosphere, each per segment; see valve_chamber.py).
+  ActuatorModel(const std::string& kind, int n, const std::vector<Vector>& parameters) : n_(n) {
+    if (n < 1) throw std::invalid_argument("n must be >= 1, got " + std::to_string(n));
+    std::size_t expected = 0;
+    if (kind == "pressure_lag" || kind == "pressure_source") {
+      kind_ = kind == "pressure_lag" ? ActuatorKind::kPressureLag : ActuatorKind::kPressureSource;
+      expected = 6;
+    } else if (kind == "valve_chamber") {
+      kind_ = ActuatorKind::kValveChamber;
+      expected = 9;
+    } else {
+      throw std::invalid_argument(
+          "actuator kind must be pressure_lag, pressure_source or valve_chamber, got " + kind);
+    }
+    if (parameters.size() != expected)
+      throw std::invalid_argument(kind + " takes " + std::to_string(expected) +
+                                  " parameter arrays, got " + std::to_string(parameters.size()));
+    params_ = parameters;
+    inputs_ = n;
+    if (kind_ != ActuatorKind::kValveChamber) {
+      inputs_ = static_cast<int>(params_[2].size());
+      if (inputs_ != n && inputs_ != 2 * n)
+        throw std::invalid_argument("p_min must have n or 2n entries (one per chamber), got " +
+                                    std::to_string(inputs_));
+    }
+    for (std::size_t i = 0; i < params_.size(); ++i) {
+      const auto size = static_cast<int>(params_[i].size());
+      const bool per_segment = kind_ == ActuatorKind::kValveChamber || i < 2;
+      const int want = per_segment ? n : inputs_;
+      if (size != want)
+        throw std::invalid_argument(kind + " parameter " + std::to_string(i) + " must have " +
+                                    std::to_string(want) + " entries, got " +
+                                    std::to_string(size));
+    }
+    states_ = kind_ == ActuatorKind::kPressureSource ? 0 : inputs_;
+    pressure_.setZero(inputs_);
+  }
+
+  int n() const { return n_; }
+  int n_states() const { return states_; }
+  int n_inputs() const { return inputs_; }
+
+  // τ(q, z, u) [N·m] into tau (n entries).
+  void torque(const double* q, const double* z, const double* u, double* tau) {
+    const Vector& g = params_[0];
+    if (kind_ == ActuatorKind::kValveChamber) {  // τ = g · (p − p_atm)
+      for (int i = 0; i < n_; ++i) tau[i] = g[i] * z[i];
+      return;
+    }
+    const Vector& g_q = params_[1];
+    const double* p = z;  // the chambers' pressures: z, or p_cmd without a lag
+    if (kind_ == ActuatorKind::kPressureSource) {
+      command(u, pressure_.data());
+      p = pressure_.data();
+    }
+    for (int i = 0; i < n_; ++i) {
+      const double gain = g[i] + g_q[i] * q[i];
+      tau[i] = inputs_ == n_ ? gain * p[i] : gain * (p[i] - p[n_ + i]);
+    }
+  }
+
+  // ż(q, q̇, z, u) into dz (n_states() entries).
+  void state_derivative(const double* q, const double* dq, const double* z, const double* u,
+                        double* dz) {
+    if (kind_ == ActuatorKind::kPressureSource) return;
+    if (kind_ == ActuatorKind::kPressureLag) {  // ṗ = (p_cmd − p) / T, T_up or T_down
+      const Vector &tau_up = params_[4], &tau_down = params_[5];
+      command(u, pressure_.data());
+      for (int i = 0; i < inputs_; ++i) {
+        const double error = pressure_[i] - z[i];
+        dz[i] = error / (error > 0.0 ? tau_up[i] : tau_down[i]);
+      }
+      return;
+    }
+    // ISO 6358 flow into a polytropic chamber: ṗ = (n / V) (R T ṁ − p V̇).
+    const Vector &scale = params_[1], &ratio = params_[2], &supply = params_[3],
+                 &volume = params_[4], &slope = params_[5], &index = params_[6],
+                 &gas_rt = params_[7], &atmosphere = params_[8];
+    for (int i = 0; i < n_; ++i) {
+      const double p = z[i] + atmosphere[i];
+      const double other = u[i] > 0.0 ? supply[i] : atmosphere[i];
+      const double upstream = std::max(other, p), downstream = std::min(other, p);
+      const double r = downstream / upstream;
+      const double x = std::clamp((r - ratio[i]) / (1.0 - ratio[i]), 0.0, 1.0);
+      const double phi = std::sqrt(1.0 - x * x);
+      const double sign = (other > p) - (other < p);
+      const double mass_flow = std::abs(u[i]) * sign * scale[i] * upstream * phi;
+      const double dV = slope[i] * dq[i];
+      const double rt_mdot = gas_rt[i] * mass_flow;
+      dz[i] = index[i] / (volume[i] + slope[i] * q[i]) * (rt_mdot - p * dV);
+    }
+  }
+
+ private:
+  // p_cmd = clip(u, p_min, p_max) [Pa] per chamber.
+  void command(const double* u, double* out) const {
+    const Vector &p_min = params_[2], &p_max = params_[3];
+    for (int i = 0; i < inputs_; ++i) out[i] = std::min(std::max(u[i], p_min[i]), p_max[i]);
+  }
+
+  ActuatorKind kind_;
+  int n_, inputs_, states_;
+  std::vector<Vector> params_;
+  Vector pressure_;
+};
+
 class DynamicsCore {
  public:
   // joints: (type name, axis, parent index, placement rotation, placement translation,
@@ -271,21 +398,23 @@ class DynamicsCore {
     mass_.setZero(n_, n_);
     bias_.setZero(n_);
     rhs_.setZero(n_);
-    for (int i = 0; i < 7; ++i) stage_[i].setZero(2 * n_);
+    tau_.setZero(n_);
     tip_jacobian_.setZero(6, nxi);
     rigid_force_.setZero(nxi);
-    const int d = 2 * n_;
-    for (Vector* v : {&fx_, &shifted_, &column_, &u2_, &u3_, &d2_, &d3_, &linear_, &error_,
-                      &step_start_, &next_})
-      v->setZero(d);
-    jac_.setZero(d, d);
     stage_q_.setZero(n_);
+    drive(nullptr);
   }
 
   int n() const { return n_; }
 
-  // M(q) into mass_, h(q, q̇) into bias_. Eqs. (4)-(5) and the module comment's pull-back.
-  void evaluate(const double* q, const double* dq) {
+  // What a stage shares with the last evaluation (the exprb43 Jacobian's columns: a step of
+  // q̇ leaves M(q), one of z leaves M(q) and h(q, q̇) as they were), so that it is not
+  // computed again: the same arithmetic, fewer operations.
+  enum class Shared { kNothing, kMass, kMassAndBias };
+
+  // M(q) into mass_ (unless `shared` says it is the last one's), h(q, q̇) into bias_.
+  // Eqs. (4)-(5) and the module comment's pull-back.
+  void evaluate(const double* q, const double* dq, Shared shared = Shared::kNothing) {
     for (int i = 0; i < n_; ++i) {
       double s, ds, d2s;
       half_sinc(q[i], s, ds, d2s);
@@ -297,6 +426,15 @@ class DynamicsCore {
       dxi_.segment<4>(r) << 0.5 * dq[i], slope * dq[i], slope * dq[i], 0.5 * dq[i];
       acc_.segment<4>(r) << 0.0, curvature, curvature, 0.0;
     }
+    if (shared == Shared::kNothing) assemble_mass();
+    pinocchio::rnea(model_, data_, xi_, dxi_, acc_);
+    for (int a = 0; a < n_; ++a)
+      bias_[a] = segment_jacobian_.col(a).dot(data_.tau.segment<4>(kJointsPerSegment * a)) +
+                 damping_[a] * dq[a] + stiffness_[a] * q[a];
+  }
+
+  // M = Jᵀ B J into mass_ at the ξ and J of the mapping evaluate() just computed.
+  void assemble_mass() {
     // J is block diagonal, one 4-vector j_a per segment, so M_ab = j_aᵀ B_ab j_b over the
     // 4 x 4 blocks of B (half the multiply-adds of the dense Jᵀ B J for two segments, and M
     // exactly symmetric). crba fills B's upper triangle: blocks with a < b lie in it, and
@@ -315,10 +453,6 @@ class DynamicsCore {
             ja.dot(B.block<4, 4>(kJointsPerSegment * a, kJointsPerSegment * b) * jb);
       }
     }
-    pinocchio::rnea(model_, data_, xi_, dxi_, acc_);
-    for (int a = 0; a < n_; ++a)
-      bias_[a] = segment_jacobian_.col(a).dot(data_.tau.segment<4>(kJointsPerSegment * a)) +
-                 damping_[a] * dq[a] + stiffness_[a] * q[a];
   }
 
   // J_tipᵀ f of eq. (2) added to rhs_, for the planar tip force f (f_x, f_y) [N] at the
@@ -342,12 +476,14 @@ class DynamicsCore {
   }
 
   // q̈ = M⁻¹ (τ + J_tipᵀ f − h) into out (f: force_, the current stage's tip force, if
-  // set); false if M is not positive definite (or not finite).
-  bool forward(const double* q, const double* dq, const double* tau, double* out) {
-    evaluate(q, dq);
+  // set); false if M is not positive definite (or not finite). `shared`: what the last
+  // evaluation, which succeeded, had in common with this one (M, its factorisation, h).
+  bool forward(const double* q, const double* dq, const double* tau, double* out,
+               Shared shared = Shared::kNothing) {
+    if (shared != Shared::kMassAndBias) evaluate(q, dq, shared);
     for (int i = 0; i < n_; ++i) rhs_[i] = tau[i] - bias_[i];
     if (force_ != nullptr) add_tip_force(force_);
-    cholesky_.compute(mass_);
+    if (shared == Shared::kNothing) cholesky_.compute(mass_);
     if (cholesky_.info() != Eigen::Success) return false;
     Eigen::Map<Vector>(out, n_) = cholesky_.solve(rhs_);
     return true;
@@ -362,26 +498,55 @@ class DynamicsCore {
     return ok;
   }
 
-  // ẋ = (q̇, q̈) at x = (q, q̇) under the held input.
-  bool state_derivative(const Vector& x, const double* tau, Vector& dx) {
-    dx.head(n_) = x.tail(n_);
-    return forward(x.data(), x.data() + n_, tau, dx.data() + n_);
+  // ẋ = (q̇, q̈, ż) at x = (q, q̇, z) under the held command u: τ = u without an actuator
+  // (the ideal torque), else τ(q, z, u) and ż of the actuator set by drive().
+  bool state_derivative(const Vector& x, const double* u, Vector& dx,
+                        Shared shared = Shared::kNothing) {
+    const double *q = x.data(), *dq = x.data() + n_;
+    dx.head(n_) = x.segment(n_, n_);
+    if (actuator_ == nullptr) return forward(q, dq, u, dx.data() + n_, shared);
+    const double* z = x.data() + 2 * n_;
+    actuator_->torque(q, z, u, tau_.data());
+    if (!forward(q, dq, tau_.data(), dx.data() + n_, shared)) return false;
+    actuator_->state_derivative(q, dq, z, u, dx.data() + 2 * n_);
+    return true;
   }
 
-  // `substeps` fixed DP5 steps of size h from x (in place) with τ held. `forces`: null,
-  // or the tip force (f_x, f_y) [N] at each stage, 6 per substep in order (2 * 6 *
-  // substeps values). Returns (status, index of the failing substep or -1); on failure x
+  // The plant the period integrators advance: the arm driven by `actuator` (null: the ideal
+  // torque), with state x of 2n + n_states() entries; sizes the work space for it.
+  void drive(ActuatorModel* actuator) {
+    actuator_ = actuator;
+    const int d = state_size();
+    if (fx_.size() == d) return;
+    for (int i = 0; i < 7; ++i) stage_[i].setZero(d);
+    for (Vector* v : {&fx_, &shifted_, &column_, &u2_, &u3_, &d2_, &d3_, &linear_, &error_,
+                      &step_start_, &next_})
+      v->setZero(d);
+    jac_.setZero(d, d);
+  }
+
+  // Size of the state x of the plant drive() set: 2n + the actuator's n_states().
+  int state_size() const {
+    return 2 * n_ + (actuator_ == nullptr ? 0 : actuator_->n_states());
+  }
+
+  // Size of the command u of that plant: n torques, or the actuator's n_inputs().
+  int input_size() const { return actuator_ == nullptr ? n_ : actuator_->n_inputs(); }
+
+  // `substeps` fixed DP5 steps of size h from x (in place) with the command u held.
+  // `forces`: null, or the tip force (f_x, f_y) [N] at each stage, 6 per substep in order
+  // (2 * 6 * substeps values). Returns (status, index of the failing substep or -1); on failure x
   // holds the state of the failure: the state after the substep for kOutOfRange, before it
   // for kNotPositiveDefinite.
-  std::pair<int, int> advance_dp5(double* state, const double* tau, double h, int substeps,
+  std::pair<int, int> advance_dp5(double* state, const double* u, double h, int substeps,
                                   double q_bound, double dq_bound,
                                   const double* forces = nullptr) {
-    Eigen::Map<Vector> x(state, 2 * n_);
+    Eigen::Map<Vector> x(state, state_size());
     Vector& y = stage_[6];
     auto& k = stage_;
     const auto stage = [&](int j, int i, const Vector& at, Vector& dx) {
       force_ = forces == nullptr ? nullptr : forces + 2 * (6 * j + i);
-      const bool ok = state_derivative(at, tau, dx);
+      const bool ok = state_derivative(at, u, dx);
       force_ = nullptr;
       return ok;
     };
@@ -404,16 +569,16 @@ class DynamicsCore {
     return {kOk, -1};
   }
 
-  // One control period of exprb43 from x (in place) with τ held: `substeps` (at least 1)
+  // One control period of exprb43 from x (in place) with the command u held: `substeps` (at least 1)
   // substeps of dt / substeps, doubled while a substep's error estimate of q exceeds
   // `tolerance`, as exprb43.py's NumPy path. Returns (status, substeps of
   // the last pass, index of the failing substep or -1). On failure x holds the state the
   // NumPy path reports: before the substep for kNotPositiveDefinite (and stage_q() the q
   // at which M failed), after it for kOutOfRange and kAboveTolerance.
-  std::tuple<int, int, int> advance_exprb43(double* state, const double* tau, double dt,
+  std::tuple<int, int, int> advance_exprb43(double* state, const double* u, double dt,
                                             int substeps, double tolerance, int max_substeps,
                                             double q_bound, double dq_bound) {
-    Eigen::Map<Vector> x(state, 2 * n_);
+    Eigen::Map<Vector> x(state, state_size());
     substeps = std::max(substeps, 1);
     Vector& y = step_start_;
     while (true) {
@@ -422,7 +587,7 @@ class DynamicsCore {
       bool accepted = true;
       int j = 0;
       for (; j < substeps; ++j) {
-        if (!exprb43_step(y, tau, h, next_, error_)) {
+        if (!exprb43_step(y, u, h, next_, error_)) {
           x = y;
           return {kNotPositiveDefinite, substeps, j};
         }
@@ -459,18 +624,18 @@ class DynamicsCore {
   // One exprb43 step of size h from x (exprb43.py's exponential_rosenbrock4_step with the
   // Jacobian of its NumPy path): the state after it into x1, the error estimate into error.
   // False if M(q) is not positive definite at a stage (its q in stage_q_).
-  bool exprb43_step(const Vector& x, const double* tau, double h, Vector& x1, Vector& error) {
-    if (!derivative_at(x, tau, fx_)) return false;
-    if (!jacobian(x, tau)) return false;
+  bool exprb43_step(const Vector& x, const double* u, double h, Vector& x1, Vector& error) {
+    if (!derivative_at(x, u, fx_)) return false;
+    if (!jacobian(x, u)) return false;
     phi_.compute(jac_, h);
     const Matrix &half_phi1 = phi_.half_phi1, &phi1 = phi_.phi1, &phi3 = phi_.phi3,
                  &phi4 = phi_.phi4;
     u2_ = x + (0.5 * h) * (half_phi1 * fx_);
-    if (!derivative_at(u2_, tau, d2_)) return false;
+    if (!derivative_at(u2_, u, d2_)) return false;
     d2_ = d2_ - fx_ - jac_ * (u2_ - x);
     linear_ = x + h * (phi1 * fx_);
     u3_ = linear_ + h * (phi1 * d2_);
-    if (!derivative_at(u3_, tau, d3_)) return false;
+    if (!derivative_at(u3_, u, d3_)) return false;
     d3_ = d3_ - fx_ - jac_ * (u3_ - x);
     error = h * (phi4 * (12.0 * d3_ - 48.0 * d2_));
     x1 = linear_ + h * (phi3 * (16.0 * d2_ - 2.0 * d3_)) + error;
@@ -484,25 +649,35 @@ class DynamicsCore {
 
  private:
   // ẋ at a stage; on failure its q goes to stage_q_ (the divergence message names it).
-  bool derivative_at(const Vector& x, const double* tau, Vector& dx) {
-    if (state_derivative(x, tau, dx)) return true;
+  bool derivative_at(const Vector& x, const double* u, Vector& dx,
+                     Shared shared = Shared::kNothing) {
+    if (state_derivative(x, u, dx, shared)) return true;
     stage_q_ = x.head(n_);
     return false;
   }
 
-  // ∂f/∂x into jac_ at x (fx_ = f(x)): forward differences with δ_j = 1.5e-8 max(1, |x_j|),
-  // the kinematic rows [0, I] exact (as exprb43.py's NumPy path).
-  bool jacobian(const Vector& x, const double* tau) {
-    const int d = 2 * n_;
-    for (int j = 0; j < d; ++j) {
+  // ∂f/∂x into jac_ at x (fx_ = f(x), the last evaluation), over the whole state (q, q̇, z):
+  // forward differences with δ_j = 1.5e-8 max(1, |x_j|), the kinematic rows [0, I, 0]
+  // exact (as exprb43.py's NumPy path). The columns of z come first (they share M(q) and
+  // h(q, q̇) with f(x)), then those of q̇ (M(q)), then those of q.
+  bool jacobian(const Vector& x, const double* u) {
+    const int d = static_cast<int>(x.size());
+    const auto column = [&](int j, Shared shared) {
       const double step = kRelativeStep * std::max(1.0, std::abs(x[j]));
       shifted_ = x;
       shifted_[j] += step;
-      if (!derivative_at(shifted_, tau, column_)) return false;
+      if (!derivative_at(shifted_, u, column_, shared)) return false;
       jac_.col(j) = (column_ - fx_) / step;
-    }
+      return true;
+    };
+    for (int j = 2 * n_; j < d; ++j)
+      if (!column(j, Shared::kMassAndBias)) return false;
+    for (int j = n_; j < 2 * n_; ++j)
+      if (!column(j, Shared::kMass)) return false;
+    for (int j = 0; j < n_; ++j)
+      if (!column(j, Shared::kNothing)) return false;
     jac_.topRows(n_).setZero();
-    jac_.topRightCorner(n_, n_).setIdentity();
+    jac_.block(0, n_, n_, n_).setIdentity();
     return true;
   }
 
@@ -527,7 +702,8 @@ class DynamicsCore {
   double threshold_;
   pinocchio::Model model_;
   pinocchio::Data data_;
-  Vector xi_, dxi_, acc_, bias_, rhs_;
+  Vector xi_, dxi_, acc_, bias_, rhs_, tau_;
+  ActuatorModel* actuator_ = nullptr;  // the plant's actuator (drive()), or the ideal torque
   Eigen::Matrix<double, 4, Eigen::Dynamic> segment_jacobian_;  // j_a per column
   Matrix mass_;
   Eigen::LLT<Matrix> cholesky_;
@@ -601,12 +777,14 @@ PYBIND11_MODULE(_dynamics_core, module) {
           "q̈ = M⁻¹ (τ + J_tipᵀ f_ext − h); ValueError if M is not positive definite.")
       .def(
           "advance_dp5",
-          [](DynamicsCore& core, const Array& x, const Array& tau, double h, int substeps,
-             double q_bound, double dq_bound, const std::optional<Array>& forces) {
-            const auto n = core.n();
-            py::array_t<double> out(2 * n);
-            std::copy_n(vector_data(x, 2 * n, "x"), 2 * n, out.mutable_data());
-            const double* tau_data = vector_data(tau, n, "tau");
+          [](DynamicsCore& core, const Array& x, const Array& u, double h, int substeps,
+             double q_bound, double dq_bound, const std::optional<Array>& forces,
+             ActuatorModel* actuator) {
+            core.drive(actuator);
+            const auto d = core.state_size();
+            py::array_t<double> out(d);
+            std::copy_n(vector_data(x, d, "x"), d, out.mutable_data());
+            const double* u_data = vector_data(u, core.input_size(), "u");
             const double* force_data = nullptr;
             if (forces) {
               if (forces->ndim() != 2 || forces->shape(0) != 6 * substeps || forces->shape(1) != 2)
@@ -619,27 +797,31 @@ PYBIND11_MODULE(_dynamics_core, module) {
             {
               py::gil_scoped_release release;
               result =
-                  core.advance_dp5(state, tau_data, h, substeps, q_bound, dq_bound, force_data);
+                  core.advance_dp5(state, u_data, h, substeps, q_bound, dq_bound, force_data);
             }
             return py::make_tuple(out, result.first, result.second);
           },
-          py::arg("x"), py::arg("tau"), py::arg("h"), py::arg("substeps"), py::arg("q_bound"),
-          py::arg("dq_bound"), py::arg("forces") = py::none(),
-          "(x, status, substep): `substeps` DP5 steps of size h with τ held and optionally a "
-          "tip force per stage, shape (6 substeps, 2) [N] (see the source).")
+          py::arg("x"), py::arg("u"), py::arg("h"), py::arg("substeps"), py::arg("q_bound"),
+          py::arg("dq_bound"), py::arg("forces") = py::none(), py::arg("actuator") = py::none(),
+          "(x, status, substep): `substeps` DP5 steps of size h with the command u held and "
+          "optionally a tip force per stage, shape (6 substeps, 2) [N]; x = (q, q̇, z) and u "
+          "are the actuator's (None: the ideal torque, x = (q, q̇), u = τ; see the source).")
       .def(
           "advance_exprb43",
-          [](DynamicsCore& core, const Array& x, const Array& tau, double dt, int substeps,
-             double tolerance, int max_substeps, double q_bound, double dq_bound) {
+          [](DynamicsCore& core, const Array& x, const Array& u, double dt, int substeps,
+             double tolerance, int max_substeps, double q_bound, double dq_bound,
+             ActuatorModel* actuator) {
+            core.drive(actuator);
             const auto n = core.n();
-            py::array_t<double> out(2 * n);
-            std::copy_n(vector_data(x, 2 * n, "x"), 2 * n, out.mutable_data());
-            const double* tau_data = vector_data(tau, n, "tau");
+            const auto d = core.state_size();
+            py::array_t<double> out(d);
+            std::copy_n(vector_data(x, d, "x"), d, out.mutable_data());
+            const double* u_data = vector_data(u, core.input_size(), "u");
             double* state = out.mutable_data();
             std::tuple<int, int, int> result;
             {
               py::gil_scoped_release release;
-              result = core.advance_exprb43(state, tau_data, dt, substeps, tolerance,
+              result = core.advance_exprb43(state, u_data, dt, substeps, tolerance,
                                             max_substeps, q_bound, dq_bound);
             }
             py::array_t<double> stage_q(n);
@@ -647,10 +829,40 @@ PYBIND11_MODULE(_dynamics_core, module) {
             return py::make_tuple(out, std::get<0>(result), std::get<1>(result),
                                   std::get<2>(result), stage_q);
           },
-          py::arg("x"), py::arg("tau"), py::arg("dt"), py::arg("substeps"),
+          py::arg("x"), py::arg("u"), py::arg("dt"), py::arg("substeps"),
           py::arg("tolerance"), py::arg("max_substeps"), py::arg("q_bound"),
-          py::arg("dq_bound"),
-          "(x, status, substeps, substep, stage_q): one control period dt of exprb43 with τ "
-          "held and error-controlled substeps; substep is the failing one (-1 if OK), stage_q "
+          py::arg("dq_bound"), py::arg("actuator") = py::none(),
+          "(x, status, substeps, substep, stage_q): one control period dt of exprb43 with the "
+          "command u held and error-controlled substeps over the whole state x = (q, q̇, z) "
+          "(actuator None: the ideal torque); substep is the failing one (-1 if OK), stage_q "
           "the q at which M(q) failed (NOT_POSITIVE_DEFINITE only; see the source).");
+  py::class_<ActuatorModel>(module, "Actuator")
+      .def(py::init<const std::string&, int, const std::vector<Vector>&>(), py::arg("kind"),
+           py::arg("n"), py::arg("parameters"))
+      .def_property_readonly("n_states", &ActuatorModel::n_states)
+      .def_property_readonly("n_inputs", &ActuatorModel::n_inputs)
+      .def(
+          "torque",
+          [](ActuatorModel& actuator, const Array& q, const Array& z, const Array& u) {
+            const auto n = static_cast<py::ssize_t>(actuator.n());
+            py::array_t<double> out(n);
+            actuator.torque(vector_data(q, n, "q"), vector_data(z, actuator.n_states(), "z"),
+                            vector_data(u, actuator.n_inputs(), "u"), out.mutable_data());
+            return out;
+          },
+          py::arg("q"), py::arg("z"), py::arg("u"), "τ(q, z, u) [N·m], shape (n,).")
+      .def(
+          "state_derivative",
+          [](ActuatorModel& actuator, const Array& q, const Array& dq, const Array& z,
+             const Array& u) {
+            const auto n = static_cast<py::ssize_t>(actuator.n());
+            py::array_t<double> out(actuator.n_states());
+            actuator.state_derivative(vector_data(q, n, "q"), vector_data(dq, n, "dq"),
+                                      vector_data(z, actuator.n_states(), "z"),
+                                      vector_data(u, actuator.n_inputs(), "u"),
+                                      out.mutable_data());
+            return out;
+          },
+          py::arg("q"), py::arg("dq"), py::arg("z"), py::arg("u"),
+          "ż(q, q̇, z, u), shape (n_states,).");
 }

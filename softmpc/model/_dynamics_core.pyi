@@ -53,21 +53,34 @@ class DynamicsCore:
     def advance_dp5(
         self,
         x: npt.ArrayLike,
-        tau: npt.ArrayLike,
+        u: npt.ArrayLike,
         h: float,
         substeps: int,
         q_bound: float,
         dq_bound: float,
         forces: npt.ArrayLike | None = None,
+        actuator: Actuator | None = None,
     ) -> tuple[np.ndarray, int, int]: ...
     def advance_exprb43(
         self,
         x: npt.ArrayLike,
-        tau: npt.ArrayLike,
+        u: npt.ArrayLike,
         dt: float,
         substeps: int,
         tolerance: float,
         max_substeps: int,
         q_bound: float,
         dq_bound: float,
+        actuator: Actuator | None = None,
     ) -> tuple[np.ndarray, int, int, int, np.ndarray]: ...
+
+class Actuator:
+    def __init__(self, kind: str, n: int, parameters: Sequence[npt.ArrayLike]) -> None: ...
+    @property
+    def n_states(self) -> int: ...
+    @property
+    def n_inputs(self) -> int: ...
+    def torque(self, q: npt.ArrayLike, z: npt.ArrayLike, u: npt.ArrayLike) -> np.ndarray: ...
+    def state_derivative(
+        self, q: npt.ArrayLike, dq: npt.ArrayLike, z: npt.ArrayLike, u: npt.ArrayLike
+    ) -> np.ndarray: ...

@@ -10,6 +10,8 @@ the ideal torque input for an arm without one (:func:`as_plant`).
 
 from __future__ import annotations
 
+from typing import Any, NamedTuple
+
 import numpy as np
 
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
@@ -17,7 +19,17 @@ from softmpc.model.actuators import Actuator, IdealTorque
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 
-__all__ = ["Plant", "as_plant"]
+__all__ = ["CompiledPlant", "Plant", "as_plant"]
+
+
+class CompiledPlant(NamedTuple):
+    """What the compiled core needs to advance a plant (:meth:`Plant.compiled`)."""
+
+    core: Any
+    """The dynamics backend's C++ core (``_dynamics_core.DynamicsCore``)."""
+
+    actuator: Any
+    """Its actuator (``_dynamics_core.Actuator``), or None for the ideal torque."""
 
 
 class Plant:
@@ -101,6 +113,29 @@ class Plant:
         """
         if self._check_command is not None:
             self._check_command(u)
+
+    def compiled(self) -> CompiledPlant | None:
+        """The compiled core and this plant's actuator in it, when the core can advance it.
+
+        The core advances the plant when the dynamics' backend has one (the compiled
+        backend) and the actuator is the ideal torque or exports its parameters to it
+        (``core_parameters()``: :class:`~softmpc.model.actuators.PressureLag`, with or
+        without a lag, and :class:`~softmpc.model.actuators.ValveChamber`), evaluating
+        the same formulas as the actuator's methods; otherwise None (the integrators then
+        step :meth:`derivative`).
+        """
+        core = getattr(self.dynamics.backend, "core", None)
+        if core is None:
+            return None
+        if self.ideal_torque:
+            return CompiledPlant(core, None)
+        export = getattr(self.actuator, "core_parameters", None)
+        if export is None:
+            return None
+        from softmpc.model.backends.compiled import core_actuator
+
+        kind, parameters = export()
+        return CompiledPlant(core, core_actuator(kind, self.n, parameters))
 
     def derivative(
         self, x: np.ndarray, u: np.ndarray, f_ext: np.ndarray | None = None

@@ -12,6 +12,12 @@ is what :class:`~softmpc.model.plant.Plant` holds.
 An actuator whose commands have a range (a valve opening in [−1, 1]) may also define
 ``check_command(u)``, raising :class:`~softmpc.errors.ControllerError` for a command
 outside it; the plant calls it once per control period (optional, not in the protocol).
+
+An actuator the compiled core implements too may define ``core_parameters()``, returning
+its kind and its parameter arrays as ``_dynamics_core.Actuator`` takes them (optional, not
+in the protocol): :meth:`~softmpc.model.plant.Plant.compiled` then lets the integrators
+advance the plant in the core. The Python methods stay the reference the core is tested
+against (tests/test_actuated_core.py).
 """
 
 from __future__ import annotations

@@ -68,6 +68,7 @@ class PressureLag:
     antagonistic: bool = False
     n: int = 0
     _arrays: tuple[np.ndarray, ...] = field(init=False, repr=False, compare=False)
+    _instantaneous: bool = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         if not isinstance(self.antagonistic, bool):
@@ -109,6 +110,8 @@ class PressureLag:
         if self.antagonistic:  # both chambers of a segment share its parameters
             arrays = arrays[:2] + tuple(np.concatenate((a, a)) if a.ndim else a for a in arrays[2:])
         object.__setattr__(self, "_arrays", arrays)
+        # Read at every evaluation of the plant: decided once.
+        object.__setattr__(self, "_instantaneous", bool(np.all(arrays[4] == 0.0)))
 
     @property
     def chambers(self) -> int:
@@ -118,7 +121,7 @@ class PressureLag:
     @property
     def instantaneous(self) -> bool:
         """Whether the chambers have no lag (T_up = T_down = 0): p = p_cmd, no state."""
-        return bool(np.all(self._arrays[4] == 0.0))
+        return self._instantaneous
 
     @property
     def n_states(self) -> int:
@@ -160,6 +163,25 @@ class PressureLag:
         g and g_q per segment, the limits per chamber (scalars stay scalars, broadcast).
         """
         return self._arrays[0], self._arrays[1], self._arrays[2], self._arrays[3]
+
+    def core_parameters(self) -> tuple[str, tuple[np.ndarray, ...]]:
+        """These chambers as the compiled core drives them (``_dynamics_core.Actuator``).
+
+        Returns:
+            (``"pressure_lag"``, or ``"pressure_source"`` without a lag; (g [N·m/Pa],
+            g_q [N·m/(Pa·rad)]) per segment, then (p_min [Pa], p_max [Pa], T_up [s],
+            T_down [s]) per chamber), every array broadcast to its size.
+
+        Raises:
+            InvalidParameterError: the actuator is not sized (``n = 0``, see
+                :meth:`for_segments`).
+        """
+        n = segment_count(self.n, 1)
+        kind = "pressure_source" if self.instantaneous else "pressure_lag"
+        sizes = (n,) * 2 + (self.n_inputs,) * 4
+        return kind, tuple(
+            np.broadcast_to(a, (size,)).copy() for a, size in zip(self._arrays, sizes, strict=True)
+        )
 
     def command(self, u: np.ndarray) -> np.ndarray:
         """The pressure the valve aims at, clip(u, p_min, p_max) [Pa], shape (n_inputs,)."""

@@ -166,20 +166,49 @@ class ValveChamber:
 
     def mass_flow(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:
         """ṁ into each chamber [kg/s] (ISO 6358, module docstring), shape (n,)."""
-        gauge_supply, ratio, temperature, atmosphere = (
-            self._arrays[3],
-            self._arrays[2],
-            self._arrays[7],
-            self._arrays[8],
-        )
+        gauge_supply, ratio, atmosphere = self._arrays[3], self._arrays[2], self._arrays[8]
         p = z + atmosphere
         other = np.where(u > 0.0, gauge_supply + atmosphere, atmosphere)
         upstream, downstream = np.maximum(other, p), np.minimum(other, p)
         r = downstream / upstream
         x = np.clip((r - ratio) / (1.0 - ratio), 0.0, 1.0)
         phi = np.sqrt(1.0 - x * x)
-        scale = self._arrays[1] * ISO_DENSITY * np.sqrt(ISO_TEMPERATURE / temperature)
-        return np.abs(u) * np.sign(other - p) * scale * upstream * phi
+        return np.abs(u) * np.sign(other - p) * self._flow_scale() * upstream * phi
+
+    def _flow_scale(self) -> np.ndarray:
+        """C · ρ₀ · sqrt(T₀ / T) of the mass flow [kg/(s·Pa)] (module docstring)."""
+        scale: np.ndarray = (
+            self._arrays[1] * ISO_DENSITY * np.sqrt(ISO_TEMPERATURE / self._arrays[7])
+        )
+        return scale
+
+    def core_parameters(self) -> tuple[str, tuple[np.ndarray, ...]]:
+        """These valves and chambers as the compiled core drives them
+        (``_dynamics_core.Actuator``), each array per segment.
+
+        Returns:
+            (``"valve_chamber"``; (g [N·m/Pa], C ρ₀ sqrt(T₀/T) [kg/(s·Pa)], b [1], the
+            supply's absolute pressure [Pa], V₀ [m³], V_q [m³/rad], n [1], R T [J/kg], the
+            atmosphere [Pa])).
+
+        Raises:
+            InvalidParameterError: the actuator is not sized (``n = 0``, see
+                :meth:`for_segments`).
+        """
+        n = segment_count(self.n, 1)
+        gain, _, ratio, supply, volume, slope, index, temperature, atmosphere = self._arrays
+        values = (
+            gain,
+            self._flow_scale(),
+            ratio,
+            supply + atmosphere,
+            volume,
+            slope,
+            index,
+            GAS_CONSTANT * temperature,
+            atmosphere,
+        )
+        return "valve_chamber", tuple(np.broadcast_to(v, (n,)).copy() for v in values)
 
     def chamber_mass(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
         """The gas in each chamber, m = p V / (R T) [kg] (absolute p), shape (n,)."""

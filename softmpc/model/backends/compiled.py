@@ -1,14 +1,16 @@
 """The compiled backend: the C++ core (``_dynamics_core.cpp``) behind the backend seam.
 
 One C++ call evaluates the mapping, Pinocchio's C++ ``crba`` and ``rnea``, the pull-back
-and the solve; the core also advances the ideal-torque plant over whole control periods
-(DP5 or exprb43 substeps), which the integrators in :mod:`softmpc.sim.integrators` use as
+and the solve; the core also advances the plant over whole control periods (DP5 or exprb43
+substeps), the ideal-torque plant or one driven by an actuator the core knows
+(:func:`core_actuator`), which the integrators in :mod:`softmpc.sim.integrators` use as
 their fast path. The C++ side rebuilds the rigid robot joint by joint from the Pinocchio
 model it is given, so both backends evaluate the same robot.
 """
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -18,7 +20,7 @@ from softmpc.model.arm import SoftArm
 from softmpc.model.backends.base import PeriodStatus
 from softmpc.model.half_sinc import SERIES_THRESHOLD, series_coefficients
 
-__all__ = ["CompiledBackend"]
+__all__ = ["CompiledBackend", "core_actuator"]
 
 if (
     _dynamics_core.OK,
@@ -96,3 +98,17 @@ class CompiledBackend:
             return self.core.forward(q, dq, tau, f_ext)
         except ValueError as exc:  # the core's Cholesky failed
             raise np.linalg.LinAlgError(str(exc)) from exc
+
+
+def core_actuator(kind: str, n: int, parameters: Sequence[np.ndarray]) -> Any:
+    """The compiled core's actuator (``_dynamics_core.Actuator``) for the period integrators.
+
+    Args:
+        kind: ``"pressure_lag"``, ``"pressure_source"`` or ``"valve_chamber"``.
+        n: number of segments.
+        parameters: the actuator's parameter arrays, as its ``core_parameters()`` gives them.
+
+    Raises:
+        ValueError: an unknown kind, or arrays of the wrong number or size.
+    """
+    return _dynamics_core.Actuator(kind, n, [np.asarray(a, dtype=float) for a in parameters])

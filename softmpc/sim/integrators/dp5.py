@@ -195,9 +195,13 @@ def default_physics_step(
 class DormandPrince5(Integrator):
     """Fixed-step DP5 at ``physics_dt`` (default :func:`default_physics_step`).
 
-    Fast path: an ideal-torque plant on the compiled backend runs each whole period in one
-    C++ call (a tip force is evaluated here at every stage time, t_j + c_i h, and passed
-    as one array); :attr:`fast_path` says whether it is taken.
+    Fast path: on the compiled backend, a plant the core can advance
+    (:meth:`~softmpc.model.plant.Plant.compiled`: the ideal torque, a
+    :class:`~softmpc.model.actuators.PressureLag` with or without a lag, a
+    :class:`~softmpc.model.actuators.ValveChamber`) runs each whole period in one C++ call
+    (a tip force is evaluated here at every stage time, t_j + c_i h, and passed as one
+    array); :attr:`fast_path` says whether it is taken. The step is chosen from the arm's
+    eigenvalues either way (:func:`default_physics_step`).
     """
 
     name = "dp5"
@@ -216,14 +220,14 @@ class DormandPrince5(Integrator):
         )
         self.substeps = steps_per_period(self.control_dt, h)
         self.step = self.control_dt / self.substeps
-        backend = plant.dynamics.backend
-        self._core = getattr(backend, "core", None) if plant.ideal_torque else None
+        self._compiled = plant.compiled()
 
     @property
     def fast_path(self) -> bool:
-        """Whether :meth:`advance` runs each period in one call of the compiled core (an
-        ideal-torque plant on the compiled backend; a tip force too), read-only."""
-        return self._core is not None
+        """Whether :meth:`advance` runs each period in one call of the compiled core (a plant
+        the core can advance, :meth:`~softmpc.model.plant.Plant.compiled`, on the compiled
+        backend; a tip force too), read-only."""
+        return self._compiled is not None
 
     def evaluations_per_period(self) -> float:
         return 6.0 * self.substeps
@@ -247,14 +251,15 @@ class DormandPrince5(Integrator):
 
     def advance(self, x: np.ndarray, u: np.ndarray, t0: float, force: Force | None) -> np.ndarray:
         h, n = self.control_dt / self.substeps, self.plant.n
-        if self._core is not None:
+        if self._compiled is not None:
             forces = None
             if force is not None:
                 forces = np.array(
                     [force(t0 + j * h + c * h) for j in range(self.substeps) for c in DP5_NODES]
                 )
-            y, status, failed = self._core.advance_dp5(
-                x, u, h, self.substeps, Q_BOUND, DQ_BOUND, forces
+            core, actuator = self._compiled
+            y, status, failed = core.advance_dp5(
+                x, u, h, self.substeps, Q_BOUND, DQ_BOUND, forces, actuator
             )
             if status == PeriodStatus.OK:
                 return y

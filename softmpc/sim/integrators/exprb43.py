@@ -8,8 +8,18 @@ limit the step. A control period starts with :attr:`Exprb43.coarse_substeps` sub
 estimate of q is within :data:`TOLERANCE`; the next period starts from half the count the
 last one needed, so the step coarsens again after a transient.
 
-Fast path: an ideal-torque plant without a tip force on the compiled backend runs each
-whole period in one C++ call (the same step, Jacobian, error control and checks);
+The state is the plant's whole x = (q, q̇, z): each step linearises f about its start over
+all of it, A = ∂f/∂x of size 2n + n_z (forward differences, the kinematic rows [0, I, 0]
+exact), so the actuator's own dynamics (a pressure lag, a chamber filled through a valve)
+and their coupling to the arm (τ(q, z, u), V(q) and V̇(q̇) of a chamber) are integrated
+through the same φ functions as the arm's; the error control judges q alone, into which
+the errors of q̇ and z flow within a step.
+
+Fast path: on the compiled backend, a plant the core can advance
+(:meth:`~softmpc.model.plant.Plant.compiled`: the ideal torque, a
+:class:`~softmpc.model.actuators.PressureLag` with or without a lag, a
+:class:`~softmpc.model.actuators.ValveChamber`) without a tip force runs each whole period
+in one C++ call (the same step, Jacobian, error control and checks);
 :attr:`Exprb43.fast_path` says whether it is taken.
 """
 
@@ -179,18 +189,17 @@ class Exprb43(Integrator):
         self.coarse_substeps = steps_per_period(self.control_dt, h)
         self.step = self.control_dt / self.coarse_substeps
         self.substeps = self.coarse_substeps
-        backend = plant.dynamics.backend
-        self._core = getattr(backend, "core", None) if plant.ideal_torque else None
+        self._compiled = plant.compiled()
         n = plant.n
         d = 2 * n + plant.n_z
         self._kinematic_rows = np.eye(n, d, n)  # ∂q/∂t = q̇: exact rows of the Jacobian
 
     @property
     def fast_path(self) -> bool:
-        """Whether :meth:`advance` runs periods in one call of the compiled core (an
-        ideal-torque plant on the compiled backend; a period with a tip force still takes
-        the NumPy path), read-only."""
-        return self._core is not None
+        """Whether :meth:`advance` runs periods in one call of the compiled core (a plant
+        the core can advance, :meth:`~softmpc.model.plant.Plant.compiled`, on the compiled
+        backend; a period with a tip force still takes the NumPy path), read-only."""
+        return self._compiled is not None
 
     def evaluations_per_period(self) -> float:
         d = 2 * self.plant.n + self.plant.n_z
@@ -208,7 +217,7 @@ class Exprb43(Integrator):
 
     def advance(self, x: np.ndarray, u: np.ndarray, t0: float, force: Force | None) -> np.ndarray:
         start_with = max(self.coarse_substeps, self.substeps // 2)
-        if self._core is not None and force is None:
+        if self._compiled is not None and force is None:
             return self._advance_compiled(x, u, t0, start_with)
         return self._advance_numpy(x, u, t0, force, start_with)
 
@@ -222,8 +231,9 @@ class Exprb43(Integrator):
     def _advance_compiled(
         self, x: np.ndarray, u: np.ndarray, t0: float, substeps: int
     ) -> np.ndarray:
-        y, status, used, failed, _ = self._core.advance_exprb43(  # type: ignore[union-attr]
-            x, u, self.control_dt, substeps, TOLERANCE, MAX_SUBSTEPS, Q_BOUND, DQ_BOUND
+        core, actuator = self._compiled  # type: ignore[misc]  # advance() checked it
+        y, status, used, failed, _ = core.advance_exprb43(
+            x, u, self.control_dt, substeps, TOLERANCE, MAX_SUBSTEPS, Q_BOUND, DQ_BOUND, actuator
         )
         if status == PeriodStatus.OK:
             self.substeps = used
