@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pytest
 
-from softmpc import PAPER_ARM, CurvatureDynamics
+from softmpc import PAPER_ARM, CurvatureDynamics, load_arm
 from softmpc.bench import (
     TARGETS,
     BenchSettings,
@@ -162,6 +162,7 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         "scenario_default",
         "scenario_dp5",
         "env_steps",
+        "pneumatic",
         "numpy_backend",
         "baseline",
         "targets",
@@ -238,6 +239,32 @@ def test_quick_run_periods_and_numpy_backend(results: dict[str, Any]) -> None:
     )
 
 
+def test_quick_run_pneumatic_ramp(results: dict[str, Any]) -> None:
+    """The pneumatic ramp on both paths: the default integrator, the same run to round-off
+    (tests/test_actuated_core.py), accurate to the 1 µm criterion, against 4x finer DP5."""
+    pneumatic = results["pneumatic"]
+    compiled, numpy = pneumatic["compiled"], pneumatic["numpy"]
+    assert (compiled["backend"], numpy["backend"]) == ("compiled", "numpy")
+    assert compiled["integrator"] == numpy["integrator"] == DEFAULT_INTEGRATOR
+    assert len(numpy["wall_runs_s"]) == 1
+    assert len(compiled["wall_runs_s"]) == QUICK.scenario_repeats
+    np.testing.assert_allclose(
+        pneumatic["numpy_over_compiled"], numpy["wall_s"] / compiled["wall_s"], rtol=1e-12
+    )
+    assert 0.0 <= pneumatic["tip_distance_numpy_m"] < 1e-9
+    assert 0.0 <= compiled["tip_distance_to_reference_m"] < 1e-6
+    assert pneumatic["reference"]["integrator"] == "dp5"
+    np.testing.assert_allclose(pneumatic["reference"]["physics_dt_s"], 1e-3 / 32, rtol=1e-12)
+    assert 0.0 < compiled["controller_time_total_s"] < compiled["wall_s"]
+
+
+def test_the_bench_pneumatic_arm_is_the_model_file() -> None:
+    from softmpc.bench.scenarios import PNEUMATIC_ARM
+
+    models = Path(__file__).resolve().parent.parent / "models"
+    assert load_arm(models / "pneumatic_finger.toml") == PNEUMATIC_ARM
+
+
 def test_quick_run_checks_every_target(results: dict[str, Any]) -> None:
     checked = results["targets"]
     assert [t["name"] for t in checked] == [t.name for t in TARGETS]
@@ -272,6 +299,9 @@ def test_quick_run_table_and_output(quick_run: dict[str, Any]) -> None:
         "default simulate(), wall time",
         "integrator='dp5', wall time",
         "reference run",
+        "pneumatic ramp, default simulate(), compiled backend, wall time",
+        "pneumatic ramp, default simulate(), numpy backend, wall time",
+        "tip distance to 4x finer DP5, pneumatic ramp",
         "backend='numpy'",
         "SymPy",
         "| target | measured | limit | |",

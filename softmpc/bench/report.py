@@ -91,6 +91,30 @@ def _scenario_rows(results: dict[str, Any]) -> list[str]:
     ]
 
 
+def _pneumatic_rows(results: dict[str, Any]) -> list[str]:
+    pneumatic = results["pneumatic"]
+    ref, compiled, numpy = pneumatic["reference"], pneumatic["compiled"], pneumatic["numpy"]
+    rows = []
+    for s, note in (
+        (compiled, ""),
+        (numpy, f"; {pneumatic['numpy_over_compiled']:.2f}x the compiled core's wall time"),
+    ):
+        rows.append(
+            f"| {s['t_final_s']:g} s pneumatic ramp, default simulate(), {s['backend']} "
+            f"backend, wall time | {s['wall_s']:.3f} s | real-time factor "
+            f"{s['real_time_factor']:.3g}x (CPU time: {s['real_time_factor_cpu']:.3g}x); "
+            f"{s['integrator']}, physics step {_step(s['physics_dt_s'])}; MPC through the "
+            f"inverse map {s['controller_time_total_s']:.3f} s of it{note} |"
+        )
+    rows.append(
+        f"| tip distance to 4x finer DP5, pneumatic ramp | "
+        f"{1e6 * compiled['tip_distance_to_reference_m']:.3g} µm | {ref['integrator']} at "
+        f"{_step(ref['physics_dt_s'])} ({ref['wall_s']:.2f} s); the NumPy path's run is "
+        f"{1e6 * pneumatic['tip_distance_numpy_m']:.2g} µm from the compiled one |"
+    )
+    return rows
+
+
 def _other_rows(results: dict[str, Any]) -> list[str]:
     numpy = results["numpy_backend"]
     s = numpy["scenario"]
@@ -129,6 +153,7 @@ def format_table(results: dict[str, Any]) -> str:
         *_per_call_rows(results),
         *_scenario_rows(results),
         *env_steps_rows(results),
+        *_pneumatic_rows(results),
         *_other_rows(results),
         "",
         "| target | measured | limit | |",

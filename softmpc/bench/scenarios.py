@@ -7,10 +7,17 @@ none is named, and with the paper's fixed-step DP5 (``integrator="dp5"``, what `
 reproduce`` runs). A run's accuracy is the largest distance of its tip from the tip of a
 converged reference run over the whole run: DP5 at :data:`REFINEMENT` times finer than
 DP5's default step, which is also the convergence check of DP5 itself.
+
+The pneumatic ramp (:func:`pneumatic_ramp`) is the same ramp and MPC on the pneumatic
+finger (:data:`PNEUMATIC_ARM`, ``models/pneumatic_finger.toml``): the MPC's torques become
+pressure commands through :class:`InverseActuator`, and the plant's state holds the
+chambers' pressures, as ``softmpc run --arm models/pneumatic_finger.toml --scenario ramp
+--controller mpc`` runs it.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -18,8 +25,11 @@ import numpy as np
 from softmpc.bench.settings import BenchSettings
 from softmpc.bench.timing import time_runs
 from softmpc.controllers.analytic_mpc import AnalyticMPC
-from softmpc.model.arm import PAPER_ARM
+from softmpc.controllers.inverse_actuator import InverseActuator
+from softmpc.model.actuators import PressureLag
+from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.plant import Plant
 from softmpc.references import paper_ramp
 from softmpc.sim.integrators.dp5 import default_physics_step
 from softmpc.sim.loop import simulate
@@ -27,9 +37,12 @@ from softmpc.sim.result import SimulationResult
 
 __all__ = [
     "CONTROL_DT",
+    "PNEUMATIC_ARM",
     "REFINEMENT",
+    "bench_pneumatic",
     "bench_ramp",
     "bench_reference",
+    "pneumatic_ramp",
     "ramp",
     "ramp_state",
     "tip_distance",
@@ -44,6 +57,14 @@ paper's arm)."""
 
 WARM_UP_TIME = 0.01
 """Simulated time of the untimed run before a timed scenario [s]."""
+
+PNEUMATIC_ARM = SoftArm(
+    segments=PAPER_ARM.segments,
+    gravity=PAPER_ARM.gravity,
+    actuator=PressureLag(gain=1e-6, p_min=0.0, p_max=150e3, tau_up=0.03, tau_down=0.05),
+)
+"""The pneumatic finger of ``models/pneumatic_finger.toml``: the paper's arm with one
+one-sided chamber per segment (tests/test_bench.py checks that the two are equal)."""
 
 
 def ramp(
@@ -63,6 +84,35 @@ def ramp(
     return simulate(
         dyn,
         AnalyticMPC(dyn, dt=CONTROL_DT),
+        paper_ramp,
+        t_final,
+        control_dt=CONTROL_DT,
+        integrator=integrator,
+        physics_dt=physics_dt,
+    )
+
+
+def pneumatic_ramp(
+    t_final: float,
+    backend: str = "auto",
+    integrator: str | None = None,
+    physics_dt: float | None = None,
+) -> SimulationResult:
+    """The paper's ramp on :data:`PNEUMATIC_ARM`, the MPC through the inverse static map.
+
+    Args:
+        t_final: simulated time [s], a whole number of control periods.
+        backend: :class:`CurvatureDynamics`' backend (``"auto"``, ``"compiled"``,
+            ``"numpy"``); the MPC's model and the plant share it.
+        integrator: :func:`softmpc.simulate`'s option (None: its default).
+        physics_dt: the integrator's step [s] (None: its default).
+    """
+    dyn = CurvatureDynamics(PNEUMATIC_ARM, backend=backend)
+    plant = Plant(dyn)
+    controller = InverseActuator(AnalyticMPC(dyn, dt=CONTROL_DT), plant)
+    return simulate(
+        plant,
+        controller,
         paper_ramp,
         t_final,
         control_dt=CONTROL_DT,
@@ -135,9 +185,24 @@ def bench_ramp(
         ``controller_time_median_s`` and, with a reference, ``tip_distance_to_reference_m``.
     """
     dyn = CurvatureDynamics(PAPER_ARM, backend=backend)
-    repeats = 1 if dyn.backend.name == "numpy" else settings.scenario_repeats
-    ramp(dyn, WARM_UP_TIME, integrator)
-    timing, result = time_runs(lambda: ramp(dyn, settings.scenario_time, integrator), repeats)
+    return _timed_run(
+        settings,
+        lambda t_final: ramp(dyn, t_final, integrator),
+        dyn.backend.name,
+        reference_tip,
+    )
+
+
+def _timed_run(
+    settings: BenchSettings,
+    run: Callable[[float], SimulationResult],
+    backend: str,
+    reference_tip: np.ndarray | None,
+) -> dict[str, Any]:
+    """:func:`bench_ramp`'s figures of ``run(t_final)`` on ``backend`` (its Returns)."""
+    repeats = 1 if backend == "numpy" else settings.scenario_repeats
+    run(WARM_UP_TIME)
+    timing, result = time_runs(lambda: run(settings.scenario_time), repeats)
     figures: dict[str, Any] = {
         "t_final_s": settings.scenario_time,
         **timing,
@@ -145,9 +210,47 @@ def bench_ramp(
         "real_time_factor_cpu": settings.scenario_time / timing["cpu_s"],
         "integrator": result.integrator,
         "physics_dt_s": result.physics_dt,
-        "backend": dyn.backend.name,
+        "backend": backend,
         "controller_time_median_s": float(np.median(result.controller_time)),
+        "controller_time_total_s": float(np.sum(result.controller_time)),
     }
     if reference_tip is not None:
         figures["tip_distance_to_reference_m"] = tip_distance(result.tip, reference_tip)
     return figures
+
+
+def bench_pneumatic(settings: BenchSettings) -> dict[str, Any]:
+    """The pneumatic ramp (:func:`pneumatic_ramp`) with the default integrator, timed on the
+    compiled backend and (one run) on the NumPy backend, with its accuracy against DP5 at
+    DP5's default step / :data:`REFINEMENT` on the compiled backend.
+
+    Returns:
+        ``reference`` (``integrator``, ``physics_dt_s``, ``wall_s``), ``compiled`` and
+        ``numpy`` (:func:`bench_ramp`'s figures, the accuracy for both),
+        ``numpy_over_compiled`` (ratio of wall times) and ``tip_distance_numpy_m`` (between
+        the two backends' runs [m]).
+    """
+    step = default_physics_step(CurvatureDynamics(PNEUMATIC_ARM), CONTROL_DT) / REFINEMENT
+    timing, reference = time_runs(
+        lambda: pneumatic_ramp(settings.scenario_time, integrator="dp5", physics_dt=step), 1
+    )
+    runs: dict[str, Any] = {}
+    tips: dict[str, np.ndarray] = {}
+    for backend in ("compiled", "numpy"):
+
+        def run(t_final: float, backend: str = backend) -> SimulationResult:
+            result = pneumatic_ramp(t_final, backend=backend)
+            tips[backend] = result.tip
+            return result
+
+        runs[backend] = _timed_run(settings, run, backend, reference.tip)
+    return {
+        "reference": {
+            "integrator": reference.integrator,
+            "physics_dt_s": reference.physics_dt,
+            "wall_s": timing["wall_s"],
+        },
+        **runs,
+        "numpy_over_compiled": runs["numpy"]["wall_s"] / runs["compiled"]["wall_s"],
+        "tip_distance_numpy_m": tip_distance(tips["numpy"], tips["compiled"]),
+    }

@@ -89,6 +89,20 @@ TARGETS: tuple[Target, ...] = (
         lambda r: r["env_steps"]["env"]["steps_per_cpu_s"] if "env" in r["env_steps"] else math.nan,
     ),
     Target(
+        "3 s pneumatic ramp, default simulate(), real-time factor",
+        "x",
+        10.0,
+        False,
+        lambda r: r["pneumatic"]["compiled"]["real_time_factor"],
+    ),
+    Target(
+        "3 s pneumatic ramp, default simulate(), tip distance to 4x finer DP5",
+        "µm",
+        1.0,
+        True,
+        lambda r: 1e6 * r["pneumatic"]["compiled"]["tip_distance_to_reference_m"],
+    ),
+    Target(
         "MPC step, median",
         "µs",
         50.0,

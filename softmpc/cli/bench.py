@@ -21,7 +21,9 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "CurvatureDynamics for 2/4/8 segments, one DP5 and one exprb43 control period in the "
         "compiled core, one MPC and one PID step, the paper's 3 s MPC ramp with the default "
         "integrator and with the paper's DP5 as real-time factors with their accuracy, the "
-        "NumPy backend, and a lambdified SymPy closed form; print a table with each "
+        "same ramp on the pneumatic finger (models/pneumatic_finger.toml: the MPC through "
+        "the inverse map onto pressure chambers) on the compiled core and on the NumPy "
+        "path, the NumPy backend, and a lambdified SymPy closed form; print a table with each "
         "performance target met or missed. The paper's arm is always used (--arm is "
         "ignored).",
     )
