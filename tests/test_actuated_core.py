@@ -141,6 +141,16 @@ def test_core_actuator_refuses_a_wrong_parameter_block() -> None:
         core_actuator("piston", 2, parameters)
     with pytest.raises(InvalidParameterError, match=r"n must be an integer >= 1"):
         ACTUATORS["valve"].core_parameters()  # type: ignore[attr-defined]  # not sized
+    compiled = plant_of("one-sided", "compiled").compiled()
+    assert compiled is not None
+    three = core_actuator("pressure_lag", 3, PressureLag().for_segments(3).core_parameters()[1])
+    x, u = np.zeros(4 + 2), np.zeros(2)
+    with pytest.raises(ValueError, match=r"the actuator is for 3 segments, the arm has 2"):
+        compiled.core.advance_dp5(x, u, 1e-4, 1, 1.0, 1.0, None, three)
+    with pytest.raises(ValueError, match=r"x must have shape \(6,\)"):
+        compiled.core.advance_exprb43(x[:4], u, 1e-3, 1, 1e-8, 4, 1.0, 1.0, compiled.actuator)
+    with pytest.raises(ValueError, match=r"u must have shape \(2,\)"):
+        compiled.core.advance_dp5(x, np.zeros(3), 1e-4, 1, 1.0, 1.0, None, compiled.actuator)
 
 
 @pytest.mark.parametrize("integrator", FAST_PATHS)

@@ -513,8 +513,12 @@ class DynamicsCore {
   }
 
   // The plant the period integrators advance: the arm driven by `actuator` (null: the ideal
-  // torque), with state x of 2n + n_states() entries; sizes the work space for it.
+  // torque), with state x of 2n + n_states() entries; sizes the work space for it. Every
+  // advance_* call sets it first (the pointer is not read between calls).
   void drive(ActuatorModel* actuator) {
+    if (actuator != nullptr && actuator->n() != n_)
+      throw std::invalid_argument("the actuator is for " + std::to_string(actuator->n()) +
+                                  " segments, the arm has " + std::to_string(n_));
     actuator_ = actuator;
     const int d = state_size();
     if (fx_.size() == d) return;
