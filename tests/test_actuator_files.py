@@ -33,6 +33,22 @@ def test_the_pneumatic_finger_has_a_pressure_lag_per_segment() -> None:
     assert (plant.n_z, plant.n_u) == (2, 2)
 
 
+def test_the_valve_finger_has_a_valve_per_segment_and_runs() -> None:
+    arm = load_arm(MODELS / "valve_finger.toml")
+    assert arm.segments == PAPER_ARM.segments
+    assert arm.actuator == ValveChamber(
+        gain=1e-6, conductance=1e-9, critical_ratio=0.4, supply_pressure=250e3, volume=8e-6
+    ).for_segments(2)
+    from softmpc.studies.run import run_scenario
+
+    res = run_scenario("ramp", "actuator-mpc", t_final=0.3, arm=arm)
+    assert res.u is not None
+    assert res.z is not None
+    assert np.abs(res.u).max() <= 1.0  # valve openings
+    assert res.z.max() > 5e3  # the loop filled the chambers
+    assert np.all(res.q[-1] > 0.05)  # towards the ramp's 0.1 rad hold
+
+
 def test_an_arm_without_actuator_tables_keeps_the_ideal_torque() -> None:
     arm = load_arm(MODELS / "paper_arm.toml")
     assert arm.actuator is None
