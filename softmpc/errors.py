@@ -11,6 +11,9 @@ from __future__ import annotations
 __all__ = [
     "ConfigError",
     "ControllerError",
+    "DataError",
+    "FitError",
+    "IdentifiabilityWarning",
     "InvalidParameterError",
     "MissingDependencyError",
     "NonFiniteError",
@@ -79,3 +82,17 @@ class SoftMPCWarning(UserWarning):
 
 class RunTooLongError(SoftMPCError, RuntimeError):
     """A run would take longer than its wall-time budget (estimated up front or on the way)."""
+
+
+class DataError(SoftMPCError, ValueError):
+    """Measured data for identification are malformed: missing columns, NaN samples,
+    times that do not increase, or too few samples for the parameters asked for."""
+
+
+class FitError(SoftMPCError, RuntimeError):
+    """An identification did not converge (the message gives its final cost)."""
+
+
+class IdentifiabilityWarning(SoftMPCWarning):
+    """A fitted parameter is poorly determined by the data (large standard error or a
+    correlation near ±1); the message says which excitation would determine it."""

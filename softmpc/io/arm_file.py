@@ -1,4 +1,4 @@
-"""Arms from TOML files: ``load_arm(path)`` and ``arm_from_mapping(mapping)``.
+"""Arms in TOML files: ``load_arm(path)``, ``arm_from_mapping(mapping)``, ``save_arm(arm, path)``.
 
 The file format, SI units throughout::
 
@@ -44,7 +44,7 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-__all__ = ["arm_from_mapping", "load_arm"]
+__all__ = ["arm_from_mapping", "arm_to_toml", "load_arm", "save_arm"]
 
 TOP_LEVEL_KEYS = ("gravity", "segments")
 SEGMENT_KEYS = (*(f.name for f in fields(Segment)), "actuator")
@@ -264,3 +264,68 @@ def _si_hint(text: str) -> str:
         si = float(match.group(1)) * _TO_SI[match.group(2)]
         return f"e.g. {si:g} for {text.strip()}"
     return "e.g. 0.067 for 67 mm"
+
+
+def arm_to_toml(arm: SoftArm, header: str = "") -> str:
+    """The TOML text of ``arm`` (the format above), which :func:`load_arm` reads back exactly.
+
+    Every number is written with ``repr`` (the shortest text that reads back as the same
+    float); an actuator is written as one ``[segments.actuator]`` table per segment.
+
+    Args:
+        arm: the arm.
+        header: comment lines to start the file with (without the leading ``#``).
+
+    Raises:
+        ConfigError: an actuator that arm files cannot describe (not one of
+            :data:`ACTUATORS`).
+    """
+    lines = [f"# {line}" if line else "#" for line in header.splitlines()]
+    g = arm.gravity
+    lines += [f"gravity = [{g[0]!r}, {g[1]!r}, {g[2]!r}]  # [m/s²]", ""]
+    actuator = arm.actuator
+    kind = None
+    if actuator is not None:
+        kind = next((k for k, cls in ACTUATORS.items() if isinstance(actuator, cls)), None)
+        if kind is None:
+            raise ConfigError(
+                f"an arm file cannot describe a {type(actuator).__name__} actuator (known: "
+                f"{', '.join(ACTUATORS)})"
+            )
+    for i, seg in enumerate(arm.segments):
+        lines.append("[[segments]]")
+        for f in fields(Segment):
+            lines.append(f"{f.name} = {float(getattr(seg, f.name))!r}  # [{_UNITS[f.name]}]")
+        if actuator is not None:
+            lines += ["", "[segments.actuator]", f'type = "{kind}"']
+            for f in fields(actuator):
+                if not f.init or f.name == "n":
+                    continue
+                value = getattr(actuator, f.name)
+                if isinstance(value, tuple):
+                    value = value[i]
+                if isinstance(value, bool):
+                    lines.append(f"{f.name} = {'true' if value else 'false'}")
+                else:
+                    unit = _ACTUATOR_UNITS[f.name]
+                    lines.append(f"{f.name} = {float(value)!r}  # [{unit}]")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def save_arm(
+    arm: SoftArm, path: str | PathLike[str], *, header: str = "", force: bool = True
+) -> Path:
+    """Write ``arm`` to a TOML file atomically (:func:`arm_to_toml`); returns the path.
+
+    Raises:
+        OutputExistsError: the file exists and ``force`` is false.
+        ConfigError: as :func:`arm_to_toml`.
+    """
+    from softmpc._atomic import staged_file
+
+    text = arm_to_toml(arm, header)
+    target = Path(path)
+    with staged_file(target, force=force) as tmp:
+        tmp.write_text(text, encoding="utf-8")
+    return target

@@ -1,0 +1,176 @@
+"""Data for identification tutorials and tests: a stabilising controller on a rich reference.
+
+:func:`excite` runs a registered controller (the paper's MPC by default; through the
+static inverse of the chambers' map for a PressureLag arm) on a reference rich in
+frequencies and returns the run with Gaussian noise of standard deviation σ added to the
+recorded curvature q (the rates q̇ and the inputs stay as simulated). Signals, per segment
+i = 0..n−1 with amplitude A [rad] around the offset q̄ [rad]:
+
+- ``chirp``: q̄ + A sin(φ(t) + iπ/2), the frequency swept exponentially from f_min to
+  f_max [Hz] over the record;
+- ``multisine``: q̄ + A Σ_k sin(2π f_k t + φ_ik) / max|Σ|, 12 frequencies f_k log-spaced in
+  [f_min, f_max] with Schroeder phases shifted per segment;
+- ``steps``: q̄ + A · (levels drawn uniformly in [−1, 1], held 0.2-0.8 s), seeded.
+
+Each fades in from q = 0 over the first :data:`FADE_IN` seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numpy as np
+
+from softmpc._validation import non_negative, positive
+from softmpc.controllers import CONTROLLERS
+from softmpc.controllers.inverse_actuator import InverseActuator
+from softmpc.controllers.registry import require_torque_input
+from softmpc.errors import InvalidParameterError
+from softmpc.model.actuators import PressureLag
+from softmpc.model.arm import SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.plant import Plant
+from softmpc.sim.loop import simulate
+from softmpc.sim.result import SimulationResult
+
+__all__ = ["SIGNALS", "ExcitationReference", "excitation", "excite"]
+
+SIGNALS = ("chirp", "multisine", "steps")
+"""The reference signals :func:`excite` offers."""
+
+_TONES = 12
+
+FADE_IN = 1.0
+"""The reference fades in from 0 over this time [s] (a smoothstep), so the record starts at
+rest as a measurement should."""
+
+
+@dataclass(frozen=True)
+class ExcitationReference:
+    """q_d(t) sampled from a precomputed table (linear interpolation), picklable.
+
+    Attributes:
+        t: table times, shape (K,), [s].
+        q: table values, shape (K, n), [rad].
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+
+    def __call__(self, t: float) -> np.ndarray:
+        """q_d(t), shape (n,), [rad]."""
+        return np.array([np.interp(t, self.t, column) for column in self.q.T])
+
+
+def excitation(
+    signal: str,
+    n: int,
+    t_final: float,
+    *,
+    amplitude: float = 0.25,
+    offset: float = 0.2,
+    f_min: float = 0.1,
+    f_max: float = 4.0,
+    seed: int = 0,
+    dt: float = 1e-3,
+) -> ExcitationReference:
+    """The reference of ``signal`` for ``n`` segments (module docstring).
+
+    Raises:
+        InvalidParameterError: an unknown signal, f_max <= f_min, non-positive times.
+    """
+    if signal not in SIGNALS:
+        raise InvalidParameterError(
+            f"signal must be one of {', '.join(SIGNALS)}, got {signal!r}"
+        )
+    positive(t_final, "t_final", "s")
+    lo, hi = positive(f_min, "f_min", "Hz"), positive(f_max, "f_max", "Hz")
+    if hi <= lo:
+        raise InvalidParameterError(f"f_max must be > f_min = {lo} Hz, got {hi} Hz")
+    t = np.arange(round(t_final / dt) + 1) * dt
+    q = np.empty((t.shape[0], n))
+    rng = np.random.default_rng(seed)
+    if signal == "chirp":
+        rate = math.log(hi / lo) / t_final
+        phase = 2.0 * math.pi * lo * np.expm1(rate * t) / rate
+        for i in range(n):
+            q[:, i] = np.sin(phase + i * math.pi / 2.0)
+    elif signal == "multisine":
+        freqs = np.geomspace(lo, hi, _TONES)
+        k = np.arange(1, _TONES + 1)
+        for i in range(n):
+            phases = -math.pi * k * (k - 1) / _TONES + 2.0 * math.pi * i / (n + 1)
+            wave = np.sin(2.0 * math.pi * np.outer(t, freqs) + phases).sum(axis=1)
+            q[:, i] = wave / np.abs(wave).max()
+    else:
+        for i in range(n):
+            edges = [0.0]
+            while edges[-1] < t_final:
+                edges.append(edges[-1] + rng.uniform(0.2, 0.8))
+            levels = rng.uniform(-1.0, 1.0, len(edges))
+            q[:, i] = levels[np.searchsorted(edges, t, side="right") - 1]
+    ramp = np.clip(t / min(FADE_IN, t_final), 0.0, 1.0)
+    fade = ramp * ramp * (3.0 - 2.0 * ramp)  # smoothstep: starts at rest, no jump
+    return ExcitationReference(t, fade[:, None] * (offset + amplitude * q))
+
+
+def excite(
+    arm: SoftArm,
+    signal: str = "chirp",
+    t_final: float = 10.0,
+    *,
+    noise: float = 1e-3,
+    seed: int = 0,
+    control_dt: float = 1e-3,
+    controller: str = "mpc",
+    amplitude: float = 0.25,
+    offset: float = 0.2,
+    f_min: float = 0.1,
+    f_max: float = 4.0,
+) -> SimulationResult:
+    """A run of ``arm`` under a stabilising controller on an exciting reference, q noisy.
+
+    Args:
+        arm: the arm (ideal torque, or PressureLag chambers).
+        signal: ``"chirp"``, ``"multisine"`` or ``"steps"`` (module docstring).
+        t_final: duration [s].
+        noise: standard deviation σ of the noise added to q [rad] (0: none).
+        seed: seed of the noise and of the steps.
+        control_dt: the control (and sampling) period [s].
+        controller: a registered torque controller (``mpc``, ``pid``, ...).
+        amplitude: the reference's amplitude A [rad].
+        offset: the reference's mean q̄ [rad].
+        f_min: the lowest frequency of chirp and multisine [Hz].
+        f_max: the highest frequency [Hz].
+
+    Returns:
+        The run, its ``q`` with the noise added.
+
+    Raises:
+        InvalidParameterError: bad options, an unknown controller or signal, an arm with
+            an actuator other than PressureLag.
+        SimulationDiverged, ControllerError: from :func:`softmpc.simulate`.
+    """
+    sigma = non_negative(noise, "noise", "rad")
+    reference = excitation(
+        signal,
+        arm.n_segments,
+        t_final,
+        amplitude=amplitude,
+        offset=offset,
+        f_min=f_min,
+        f_max=f_max,
+        seed=seed,
+        dt=control_dt,
+    )
+    if not isinstance(arm.actuator, PressureLag | None):
+        require_torque_input(arm)
+    dyn = CurvatureDynamics(arm)
+    plant = Plant(dyn)
+    ctrl = CONTROLLERS.build(controller, dyn, dt=control_dt)
+    if arm.actuator is not None:
+        ctrl = InverseActuator(ctrl, plant)
+    result = simulate(plant, ctrl, reference, t_final, control_dt=control_dt)
+    rng = np.random.default_rng(seed)
+    return replace(result, q=result.q + sigma * rng.standard_normal(result.q.shape))

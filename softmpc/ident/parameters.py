@@ -1,0 +1,285 @@
+"""The parameters a fit may adjust, and the map from the parameter vector θ to an arm.
+
+A parameter is named ``NAME`` (one value per segment, or per input for ``offset``) or
+``NAME:shared`` (one factor on every segment's value, or one offset for every input).
+Positive quantities (stiffness, damping, mass, inertia, the actuator's gain, tau_up and
+tau_down) are fitted as θ = ln(value) (a shared one as θ = ln(factor)), so they stay
+positive and a step in θ is a relative change; the delay [s] (>= 0) and the input offset
+are fitted as they are.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from softmpc._validation import did_you_mean
+from softmpc.errors import InvalidParameterError
+from softmpc.model.actuators import PressureLag
+from softmpc.model.arm import Segment, SoftArm
+
+__all__ = [
+    "ACTUATOR_PARAMETERS",
+    "PARAMETERS",
+    "SEGMENT_PARAMETERS",
+    "Parameter",
+    "Parametrisation",
+    "parametrise",
+]
+
+SEGMENT_PARAMETERS = ("stiffness", "damping", "mass", "inertia")
+"""Segment fields a fit may adjust (length-independent ones)."""
+
+ACTUATOR_PARAMETERS = ("gain", "tau_up", "tau_down", "delay")
+"""PressureLag fields a fit may adjust."""
+
+PARAMETERS = (*SEGMENT_PARAMETERS, *ACTUATOR_PARAMETERS, "offset")
+"""Every name :func:`parametrise` accepts (each also as ``NAME:shared``)."""
+
+UNITS = {
+    "stiffness": "N·m/rad",
+    "damping": "N·m·s/rad",
+    "mass": "kg",
+    "inertia": "kg·m²",
+    "gain": "N·m/Pa",
+    "tau_up": "s",
+    "tau_down": "s",
+    "delay": "s",
+    "offset": "input units",
+}
+
+DEFAULT_RANGE = 10.0
+"""Default bounds of a positive parameter: its initial value divided and multiplied by this."""
+
+MAX_DELAY = 0.5
+"""Default upper bound on the delay [s]."""
+
+
+@dataclass(frozen=True)
+class Parameter:
+    """One entry of θ.
+
+    Attributes:
+        name: the quantity (``stiffness``, ``delay``, ...).
+        index: the segment (or input) it belongs to, or None for a shared one.
+        log: θ = ln(value) (or ln(factor) when shared); else θ = value.
+        initial: the value at θ0 (a shared positive one: the factor 1).
+        lower: the lower bound on the value (or factor).
+        upper: the upper bound on the value (or factor).
+    """
+
+    name: str
+    index: int | None
+    log: bool
+    initial: float
+    lower: float
+    upper: float
+
+    @property
+    def label(self) -> str:
+        """``stiffness1`` (1-based, as the data's columns), ``stiffness:shared``, ``delay``."""
+        if self.name == "delay":
+            return "delay"
+        return f"{self.name}:shared" if self.index is None else f"{self.name}{self.index + 1}"
+
+    @property
+    def unit(self) -> str:
+        """The value's unit (a shared positive parameter is a factor: 1)."""
+        return "1" if self.index is None and self.log else UNITS[self.name]
+
+    def to_theta(self, value: float) -> float:
+        """The θ entry of ``value``."""
+        return math.log(value) if self.log else value
+
+    def to_value(self, theta: float) -> float:
+        """The value of a θ entry."""
+        return math.exp(theta) if self.log else theta
+
+
+@dataclass(frozen=True)
+class Parametrisation:
+    """θ ↔ (arm, input offset, delay) for one initial arm.
+
+    Attributes:
+        arm: the initial arm.
+        parameters: the entries of θ, in order.
+    """
+
+    arm: SoftArm
+    parameters: tuple[Parameter, ...]
+
+    @property
+    def labels(self) -> list[str]:
+        """The labels of θ's entries."""
+        return [p.label for p in self.parameters]
+
+    def theta0(self) -> np.ndarray:
+        """θ at the initial arm."""
+        return np.array([p.to_theta(p.initial) for p in self.parameters])
+
+    def bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lower, upper) bounds on θ."""
+        lower = [p.to_theta(p.lower) if p.log else p.lower for p in self.parameters]
+        upper = [p.to_theta(p.upper) if p.log else p.upper for p in self.parameters]
+        return np.array(lower), np.array(upper)
+
+    def values(self, theta: np.ndarray) -> dict[str, float]:
+        """Label -> value (or factor) of θ."""
+        return {p.label: p.to_value(float(v)) for p, v in zip(self.parameters, theta)}
+
+    def build(self, theta: np.ndarray) -> tuple[SoftArm, np.ndarray, float]:
+        """The arm of θ, the input offset (shape (m,)) and the delay [s].
+
+        The arm's actuator keeps its own delay; the caller replays the input shifted by
+        the returned delay instead (a fitted delay need not be a whole period).
+        """
+        arm = self.arm
+        n = arm.n_segments
+        seg = {name: np.array([getattr(s, name) for s in arm.segments]) for name in SEGMENT_PARAMETERS}
+        act: dict[str, np.ndarray] = {}
+        lag = arm.actuator
+        if isinstance(lag, PressureLag):
+            for name in ("gain", "tau_up", "tau_down"):
+                act[name] = np.array(getattr(lag, name), dtype=float).copy()
+        m = 0 if lag is None else lag.n_inputs
+        offset = np.zeros(n if lag is None else m)
+        delay = float(getattr(lag, "delay", 0.0))
+        for p, th in zip(self.parameters, theta):
+            value = p.to_value(float(th))
+            target = seg.get(p.name, act.get(p.name))
+            if p.name == "delay":
+                delay = value
+            elif p.name == "offset":
+                if p.index is None:
+                    offset[:] = value
+                else:
+                    offset[p.index] = value
+            elif target is not None:
+                if p.index is None:
+                    target *= value
+                else:
+                    target[p.index] = value
+        segments = tuple(
+            dataclasses.replace(s, **{k: float(seg[k][i]) for k in SEGMENT_PARAMETERS})
+            for i, s in enumerate(arm.segments)
+        )
+        actuator = arm.actuator
+        if isinstance(lag, PressureLag) and act:
+            actuator = dataclasses.replace(lag, **{k: tuple(map(float, v)) for k, v in act.items()})
+        return SoftArm(segments=segments, gravity=arm.gravity, actuator=actuator), offset, delay
+
+
+def _initial(arm: SoftArm, name: str) -> np.ndarray:
+    if name in SEGMENT_PARAMETERS:
+        return np.array([getattr(s, name) for s in arm.segments], dtype=float)
+    lag = arm.actuator
+    if name == "offset":
+        return np.zeros(arm.n_segments if lag is None else lag.n_inputs)
+    if not isinstance(lag, PressureLag):
+        kind = "the ideal torque input" if lag is None else type(lag).__name__
+        raise InvalidParameterError(
+            f"parameter {name!r} belongs to a PressureLag actuator, but the arm has {kind}; "
+            "give an arm file with [segments.actuator] type = \"pressure_lag\""
+        )
+    if name == "delay":
+        return np.array([lag.delay])
+    if lag.instantaneous and name in ("tau_up", "tau_down"):
+        raise InvalidParameterError(
+            f"parameter {name!r}: the arm's chambers have no lag (tau_up = tau_down = 0); give "
+            "positive initial time constants in the arm file"
+        )
+    values = np.array(getattr(lag, name), dtype=float)
+    return values[: arm.n_segments] if values.ndim else np.full(arm.n_segments, float(values))
+
+
+def parametrise(
+    arm: SoftArm,
+    names: Sequence[str],
+    bounds: Mapping[str, tuple[float, float]] | None = None,
+) -> Parametrisation:
+    """The parametrisation of ``names`` (``"stiffness"``, ``"mass:shared"``, ...) for ``arm``.
+
+    Args:
+        arm: the initial arm (the initial guess).
+        names: parameter names, each of :data:`PARAMETERS`, optionally ``NAME:shared``.
+        bounds: ``{name: (lower, upper)}`` on the values (a shared positive parameter's
+            bounds are on its factor); default: a positive parameter within its initial
+            value ÷ and × :data:`DEFAULT_RANGE`, the delay in [0, :data:`MAX_DELAY`] s,
+            an offset unbounded.
+
+    Raises:
+        InvalidParameterError: an unknown name (with the closest valid one), a name given
+            twice, a parameter the arm does not have, a positive one whose initial value
+            is 0, or bounds that exclude the initial guess.
+    """
+    if isinstance(names, str) or not names:
+        raise InvalidParameterError(
+            f"parameters must be a non-empty sequence of names, got {names!r}"
+        )
+    bounds = dict(bounds or {})
+    for key in bounds:
+        if key.partition(":")[0] not in PARAMETERS:
+            raise InvalidParameterError(
+                f"bounds: unknown parameter {key!r}{did_you_mean(key, PARAMETERS)} "
+                f"(known: {', '.join(PARAMETERS)})"
+            )
+    entries: list[Parameter] = []
+    seen: set[str] = set()
+    for raw in names:
+        name, _, mode = str(raw).strip().partition(":")
+        if name not in PARAMETERS:
+            raise InvalidParameterError(
+                f"unknown parameter {raw!r}{did_you_mean(name, PARAMETERS)} "
+                f"(known: {', '.join(PARAMETERS)}, each also as NAME:shared)"
+            )
+        if mode not in ("", "shared"):
+            raise InvalidParameterError(
+                f"parameter {raw!r}: the only qualifier is ':shared', got {mode!r}"
+            )
+        if name in seen:
+            raise InvalidParameterError(f"parameter {name!r} is given twice")
+        seen.add(name)
+        initial = _initial(arm, name)
+        log = name not in ("delay", "offset")
+        if log and np.any(initial <= 0.0):
+            raise InvalidParameterError(
+                f"parameter {name!r} is fitted in log space, so its initial value must be > 0, "
+                f"got {initial.tolist()} [{UNITS[name]}] in the arm; set a positive guess"
+            )
+        shared = mode == "shared" or name == "delay"
+        given = bounds.get(raw, bounds.get(name))
+        if shared:
+            start = 1.0 if log else float(initial[0] if name == "delay" else 0.0)
+            entries.append(_entry(name, None, log, start, given))
+        else:
+            entries += [_entry(name, i, log, float(v), given) for i, v in enumerate(initial)]
+    return Parametrisation(arm, tuple(entries))
+
+
+def _entry(
+    name: str, index: int | None, log: bool, initial: float, given: tuple[float, float] | None
+) -> Parameter:
+    if given is not None:
+        lower, upper = (float(v) for v in given)
+    elif log:
+        lower, upper = initial / DEFAULT_RANGE, initial * DEFAULT_RANGE
+    elif name == "delay":
+        lower, upper = 0.0, MAX_DELAY
+    else:
+        lower, upper = -math.inf, math.inf
+    probe = Parameter(name, index, log, initial, lower, upper)
+    if not lower < upper or (log and lower <= 0.0):
+        raise InvalidParameterError(
+            f"bounds of {probe.label} must satisfy 0 < lower < upper for a positive parameter "
+            f"(lower < upper otherwise), got ({lower:g}, {upper:g})"
+        )
+    if not lower <= initial <= upper:
+        raise InvalidParameterError(
+            f"bounds of {probe.label} exclude its initial guess: {initial:g} [{probe.unit}] is "
+            f"not in [{lower:g}, {upper:g}]"
+        )
+    return probe
