@@ -21,7 +21,7 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from softmpc.cli import bench, info, reproduce, run, sweep, urdf, view
+from softmpc.cli import bench, excite, fit, info, reproduce, run, sweep, urdf, view
 from softmpc.cli.common import PROG, ArgumentParser, UsageError
 from softmpc.errors import OutputExistsError, SoftMPCError, SoftMPCWarning
 
@@ -37,6 +37,8 @@ COMMANDS: dict[str, ModuleType] = {
     "sweep": sweep,
     "view": view,
     "bench": bench,
+    "fit": fit,
+    "excite": excite,
 }
 """Subcommand name -> its module (``add_parser(subparsers)``, ``run(args) -> int``)."""
 

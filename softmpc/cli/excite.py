@@ -1,0 +1,69 @@
+"""``softmpc excite``: data for identification from a controlled run on a rich reference."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
+from softmpc.errors import InvalidParameterError, OutputExistsError
+
+__all__ = ["add_parser", "run"]
+
+
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """Add ``softmpc excite`` and its options."""
+    from softmpc.ident.excite import SIGNALS
+
+    parser = add_command_parser(
+        subparsers,
+        "excite",
+        help="generate identification data: a controlled run on a chirp, multisine or steps",
+    )
+    parser.add_argument("--signal", choices=SIGNALS, default="chirp", help="(default: chirp)")
+    parser.add_argument(
+        "--t-final", type=positive_float, default=10.0, metavar="S", help="duration [s] (10)"
+    )
+    parser.add_argument(
+        "--noise", type=float, default=1e-3, metavar="RAD", help="σ of the noise on q [rad]"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the noise and the steps")
+    parser.add_argument(
+        "--controller", default="mpc", help="a registered torque controller (default: mpc)"
+    )
+    parser.add_argument(
+        "--amplitude", type=positive_float, default=0.25, metavar="RAD", help="(0.25)"
+    )
+    parser.add_argument("--offset", type=float, default=0.2, metavar="RAD", help="(0.2)")
+    parser.add_argument("--f-min", type=positive_float, default=0.1, metavar="HZ", help="(0.1)")
+    parser.add_argument("--f-max", type=positive_float, default=4.0, metavar="HZ", help="(4)")
+    parser.add_argument("--out", type=Path, required=True, metavar="FILE", help=".csv or .npz")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out file")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Simulate and write the CSV (or NPZ)."""
+    from softmpc.ident.excite import excite
+
+    arm = load_arm_option(args)
+    suffix = args.out.suffix.lower()
+    if suffix not in (".csv", ".npz"):
+        raise InvalidParameterError(f"--out must end in .csv or .npz, got {args.out}")
+    if args.out.exists() and not args.force:
+        raise OutputExistsError(f"output file {args.out} exists already; refusing to overwrite it")
+    result = excite(
+        arm,
+        args.signal,
+        args.t_final,
+        noise=args.noise,
+        seed=args.seed,
+        controller=args.controller,
+        amplitude=args.amplitude,
+        offset=args.offset,
+        f_min=args.f_min,
+        f_max=args.f_max,
+    )
+    path = result.save_csv(args.out) if suffix == ".csv" else result.save_npz(args.out)
+    print(f"wrote {path} ({result.t.shape[0]} samples, {args.signal}, σ = {args.noise:g} rad)")
+    return 0

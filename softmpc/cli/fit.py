@@ -1,0 +1,142 @@
+"""``softmpc fit``: identify an arm's (and actuator's) parameters from measured data."""
+
+from __future__ import annotations
+
+import argparse
+import shlex
+import sys
+from pathlib import Path
+
+from softmpc.cli.common import (
+    PROG,
+    Progress,
+    Subparsers,
+    add_command_parser,
+    load_arm_option,
+    positive_float,
+    progress_wanted,
+)
+from softmpc.errors import InvalidParameterError, OutputExistsError
+
+__all__ = ["add_parser", "run"]
+
+
+def _bound(text: str) -> tuple[str, tuple[float, float]]:
+    """argparse type: ``NAME=LOWER:UPPER``."""
+    name, _, span = text.partition("=")
+    lower, _, upper = span.partition(":")
+    try:
+        return name.strip(), (float(lower), float(upper))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected NAME=LOWER:UPPER (e.g. stiffness=0.01:1), got {text!r}"
+        ) from None
+
+
+def _fraction(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1), got {text!r}") from None
+    if not 0.0 <= value < 1.0:
+        raise argparse.ArgumentTypeError(f"expected a number in [0, 1), got {text!r}")
+    return value
+
+
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """Add ``softmpc fit`` and its options."""
+    from softmpc.ident.parameters import PARAMETERS
+
+    parser = add_command_parser(
+        subparsers,
+        "fit",
+        help="identify the arm's parameters from measured data (CSV or NPZ)",
+        description="Output-error least squares: the measured input replayed into the arm "
+        "given by --arm (the initial guess), its simulated curvature fitted to the measured "
+        "one. docs/identification.md describes the data format and the method.",
+    )
+    parser.add_argument("data", type=Path, nargs="+", metavar="DATA", help="CSV or NPZ files")
+    parser.add_argument(
+        "--fit",
+        default="stiffness,damping,mass",
+        metavar="NAMES",
+        help=f"comma-separated parameters: {', '.join(PARAMETERS)}; NAME:shared for one "
+        "factor on every segment (default: stiffness,damping,mass)",
+    )
+    parser.add_argument(
+        "--validate", type=Path, nargs="+", metavar="FILE", help="held-out data files"
+    )
+    parser.add_argument(
+        "--holdout",
+        type=_fraction,
+        default=0.3,
+        metavar="F",
+        help="without --validate, hold out the last F of every record (default: 0.3)",
+    )
+    parser.add_argument(
+        "--bound",
+        type=_bound,
+        action="append",
+        default=[],
+        metavar="NAME=LO:HI",
+        help="bounds on a parameter's value (a factor for NAME:shared); repeatable",
+    )
+    parser.add_argument(
+        "--shooting",
+        type=positive_float,
+        metavar="S",
+        help="multiple shooting: restart from the measured state every S seconds",
+    )
+    parser.add_argument(
+        "--loss",
+        default="linear",
+        choices=("linear", "soft_l1", "huber", "cauchy", "arctan"),
+        help="least-squares loss; soft_l1/huber/cauchy are robust to outliers (default: linear)",
+    )
+    parser.add_argument("--starts", type=int, default=1, metavar="K", help="multi-start count")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    parser.add_argument(
+        "--workers", type=int, default=1, metavar="P", help="processes for the Jacobian"
+    )
+    parser.add_argument(
+        "--max-evaluations", type=int, default=60, metavar="K", help="per start (default: 60)"
+    )
+    parser.add_argument("--out", type=Path, metavar="DIR", help="write the fit's files here")
+    parser.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Fit, print the parameter table, and write ``--out``."""
+    from softmpc.ident.fit import fit
+    from softmpc.ident.report import report_markdown, write_fit
+
+    arm = load_arm_option(args)
+    if args.out is not None and args.out.exists() and not args.force:
+        raise OutputExistsError(f"output folder {args.out} exists already; refusing to overwrite it")
+    names = [name.strip() for name in args.fit.split(",") if name.strip()]
+    if not names:
+        raise InvalidParameterError(f"--fit must name at least one parameter, got {args.fit!r}")
+    with Progress(enabled=progress_wanted(), total=args.max_evaluations * args.starts) as bar:
+        result = fit(
+            [str(p) for p in args.data],
+            arm,
+            names,
+            bounds=dict(args.bound),
+            validation=[str(p) for p in args.validate] if args.validate else args.holdout,
+            shooting=args.shooting,
+            loss=args.loss,
+            starts=args.starts,
+            seed=args.seed,
+            workers=args.workers,
+            max_evaluations=args.max_evaluations,
+            progress=bar.step,
+        )
+    command = " ".join([PROG, *map(shlex.quote, sys.argv[1:])]) if sys.argv else PROG
+    data = [p.name for p in args.data] + [p.name for p in args.validate or []]
+    text = report_markdown(result, data)
+    print(text.split("## Correlation")[0].rstrip())
+    if args.out is not None:
+        files = write_fit(result, args.out, data=data, command=command, force=args.force)
+        print(f"wrote {', '.join(str(f) for f in files)}")
+    return 0
