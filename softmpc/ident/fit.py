@@ -414,7 +414,7 @@ def _result(
         else:
             stderr[label] = float(sigma[k])
             intervals[label] = (value - Z95 * sigma[k], value + Z95 * sigma[k])
-    notes = _identifiability(par, values, stderr, sigma, correlation)
+    notes = _identifiability(par, values, stderr, sigma, correlation, problem.stretches)
     for note in notes:
         warnings.warn(note, IdentifiabilityWarning, stacklevel=3)
     arm, offset, delay = par.build(theta)
@@ -451,20 +451,34 @@ def _identifiability(
     stderr: dict[str, float],
     sigma: np.ndarray,
     correlation: np.ndarray,
+    stretches: list[Record],
 ) -> list[str]:
+    """The warnings: a standard error above :data:`RELATIVE_ERROR_LIMIT` of the value (of
+    the input's RMS for an offset, of max(delay, one period) for the delay), and pairs of
+    the other parameters correlated beyond :data:`CORRELATION_LIMIT`."""
     notes = []
+    flagged = set()
     prms = par.parameters
+    u = np.vstack([s.u for s in stretches])
     for k, prm in enumerate(prms):
-        relative = sigma[k] if prm.log else stderr[prm.label] / max(abs(values[prm.label]), 1e-12)
+        if prm.log:
+            relative, of = float(sigma[k]), "its value"
+        elif prm.name == "offset":
+            channel = u if prm.index is None else u[:, prm.index]
+            scale = max(float(np.sqrt(np.mean(channel**2))), 1e-300)
+            relative, of = stderr[prm.label] / scale, "the input's RMS"
+        else:
+            scale = max(abs(values[prm.label]), stretches[0].period)
+            relative, of = stderr[prm.label] / scale, "max(delay, one sample period)"
         if not relative <= RELATIVE_ERROR_LIMIT:
+            flagged.add(k)
             notes.append(
                 f"{prm.label} is not identifiable from these data (standard error "
-                f"{100 * relative:.3g} % of its value); to determine it, "
-                f"{_REMEDIES[prm.name]}"
+                f"{100 * relative:.3g} % of {of}); to determine it, {_REMEDIES[prm.name]}"
             )
     for i in range(len(prms)):
         for j in range(i + 1, len(prms)):
-            if abs(correlation[i, j]) > CORRELATION_LIMIT:
+            if abs(correlation[i, j]) > CORRELATION_LIMIT and not {i, j} & flagged:
                 notes.append(
                     f"{prms[i].label} and {prms[j].label} are not separable from these data "
                     f"(correlation {correlation[i, j]:+.4f}); to separate them, "
