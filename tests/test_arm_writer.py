@@ -13,7 +13,9 @@ from softmpc.io.arm_file import arm_to_toml, load_arm, save_arm
     "actuator",
     [
         None,
-        softmpc.PressureLag(gain=(1.1e-6, 0.9e-6), tau_up=(0.031, 0.029), tau_down=0.05, delay=0.004),
+        softmpc.PressureLag(
+            gain=(1.1e-6, 0.9e-6), tau_up=(0.031, 0.029), tau_down=0.05, delay=0.004
+        ),
         softmpc.PressureLag(gain=2e-6, antagonistic=True, p_min=(0.0, 1e3)),
         softmpc.ValveChamber(conductance=(1e-9, 2e-9), volume=9e-6),
     ],

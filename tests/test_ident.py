@@ -52,7 +52,9 @@ def test_recovers_scaled_paper_arm_from_nominal_within_5_percent() -> None:
     print(f"6-parameter fit: {elapsed:.1f} s, {result.evaluations} evaluations")
 
 
-@pytest.mark.parametrize("names", [("stiffness", "damping", "mass"), ("stiffness:shared", "mass:shared", "offset")])
+@pytest.mark.parametrize(
+    "names", [("stiffness", "damping", "mass"), ("stiffness:shared", "mass:shared", "offset")]
+)
 def test_fit_started_at_the_truth_stays_there(clean, names) -> None:
     result = fit(clean, TRUE, names, validation=0.0)
     for label, value in result.values.items():
@@ -168,7 +170,11 @@ ROWS = "".join(f"{k * 1e-3},0,0,0,0\n" for k in range(50))
         ("t,q1,q2,tau1,tau2\n0,0,0,0,0\n0.001,nan,0,0,0\n0.002,0,0,0,0\n", r"q1 is not finite"),
         ("t,q1,q2,tau1,tau2\n0,0,0,0,0\n0.001,0,,0,0\n0.002,0,0,0,0\n", r"q2 is not finite"),
         ("t,q1,q2,tau1,tau2\n0,0,0,0,0\n0.001,x,0,0,0\n0.002,0,0,0,0\n", "expected a number"),
-        ("t,q1,q2,tau1,tau2\n" + "".join(f"{k * 1e-3 + (k > 20) * 4e-4},0,0,0,0\n" for k in range(40)), "non-uniform sampling"),
+        (
+            "t,q1,q2,tau1,tau2\n"
+            + "".join(f"{k * 1e-3 + (k > 20) * 4e-4},0,0,0,0\n" for k in range(40)),
+            "non-uniform sampling",
+        ),
     ],
 )
 def test_bad_data_files_are_refused(tmp_path, text, match) -> None:
@@ -190,7 +196,9 @@ def test_missing_file_and_wrong_kind() -> None:
 
 
 def test_unknown_parameter_names_the_closest() -> None:
-    with pytest.raises(InvalidParameterError, match="unknown parameter 'stifness'; did you mean 'stiffness'"):
+    with pytest.raises(
+        InvalidParameterError, match="unknown parameter 'stifness'; did you mean 'stiffness'"
+    ):
         parametrise(PAPER, ("stifness",))
     with pytest.raises(InvalidParameterError, match="only qualifier is ':shared'"):
         parametrise(PAPER, ("mass:each",))
@@ -201,7 +209,9 @@ def test_unknown_parameter_names_the_closest() -> None:
 
 
 def test_bounds_that_exclude_the_initial_guess() -> None:
-    with pytest.raises(InvalidParameterError, match=r"bounds of stiffness1 exclude its initial guess: 0.068"):
+    with pytest.raises(
+        InvalidParameterError, match=r"bounds of stiffness1 exclude its initial guess: 0.068"
+    ):
         parametrise(PAPER, ("stiffness",), {"stiffness": (0.1, 0.2)})
     with pytest.raises(InvalidParameterError, match="0 < lower < upper"):
         parametrise(PAPER, ("mass",), {"mass": (0.0, 1.0)})
@@ -216,7 +226,11 @@ def test_bad_options() -> None:
     with pytest.raises(InvalidParameterError, match="loss must be one of"):
         fit([], PAPER, loss="l2")
     with pytest.raises(InvalidParameterError, match="validation must be a fraction"):
-        fit(Record(np.arange(100) * 1e-3, np.zeros((100, 2)), np.zeros((100, 2))), PAPER, validation=1.5)
+        fit(
+            Record(np.arange(100) * 1e-3, np.zeros((100, 2)), np.zeros((100, 2))),
+            PAPER,
+            validation=1.5,
+        )
 
 
 def test_excitation_signals_start_at_rest_and_differ_per_segment() -> None:

@@ -18,7 +18,8 @@ def _error_line(capsys: pytest.CaptureFixture[str]) -> str:
     err = capsys.readouterr().err
     lines = err.strip().splitlines()
     assert len(lines) == 1, err
-    assert "internal error" not in lines[0] and "Traceback" not in err
+    assert "internal error" not in lines[0]
+    assert "Traceback" not in err
     return lines[0]
 
 
@@ -28,17 +29,42 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> Path:
     save_arm(TRUE, folder / "true.toml")
     save_arm(softmpc.PAPER_ARM, folder / "nominal.toml")
     for signal, name in (("steps", "steps.csv"), ("multisine", "multi.npz")):
-        code = main(["excite", "--arm", str(folder / "true.toml"), "--signal", signal,
-                     "--t-final", "1.5", "--seed", "4", "--out", str(folder / name)])
+        code = main(
+            [
+                "excite",
+                "--arm",
+                str(folder / "true.toml"),
+                "--signal",
+                signal,
+                "--t-final",
+                "1.5",
+                "--seed",
+                "4",
+                "--out",
+                str(folder / name),
+            ]
+        )
         assert code == 0
     return folder
 
 
-def test_excite_then_fit_writes_every_output(files: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_excite_then_fit_writes_every_output(
+    files: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = files / "fit"
-    code = main(["fit", str(files / "steps.csv"), str(files / "multi.npz"), "--arm",
-                 str(files / "nominal.toml"), "--fit", "stiffness:shared,damping:shared",
-                 "--out", str(out)])
+    code = main(
+        [
+            "fit",
+            str(files / "steps.csv"),
+            str(files / "multi.npz"),
+            "--arm",
+            str(files / "nominal.toml"),
+            "--fit",
+            "stiffness:shared,damping:shared",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 0
     printed = capsys.readouterr().out
     assert "| stiffness:shared |" in printed
@@ -50,22 +76,51 @@ def test_excite_then_fit_writes_every_output(files: Path, capsys: pytest.Capture
     factor = summary["parameters"]["stiffness:shared"]["value"]
     assert abs(arm.segments[0].stiffness - factor * 0.068) < 1e-12
     assert set(summary) >= {"parameters", "correlation", "nrmse", "cost", "evaluations", "time"}
-    assert summary["nrmse"]["validation"] and summary["data"] == ["steps.csv", "multi.npz"]
+    assert summary["nrmse"]["validation"]
+    assert summary["data"] == ["steps.csv", "multi.npz"]
     page = (out / "report.html").read_text()
-    assert "data:image/png;base64," in page and "src=\"http" not in page
+    assert "data:image/png;base64," in page
+    assert 'src="http' not in page
     assert "![fit](fit.png)" in (out / "report.md").read_text()
     # The fitted arm runs with every command.
-    assert main(["run", "--arm", str(out / "fitted_arm.toml"), "--scenario", "ramp",
-                 "--controller", "pid", "--t-final", "0.05"]) == 0
+    assert (
+        main(
+            [
+                "run",
+                "--arm",
+                str(out / "fitted_arm.toml"),
+                "--scenario",
+                "ramp",
+                "--controller",
+                "pid",
+                "--t-final",
+                "0.05",
+            ]
+        )
+        == 0
+    )
 
 
-def test_existing_out_is_refused_before_fitting(files: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_existing_out_is_refused_before_fitting(
+    files: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     out = files / "taken"
     out.mkdir()
-    code = main(["fit", str(files / "steps.csv"), "--arm", str(files / "nominal.toml"),
-                 "--fit", "stiffness:shared", "--out", str(out)])
+    code = main(
+        [
+            "fit",
+            str(files / "steps.csv"),
+            "--arm",
+            str(files / "nominal.toml"),
+            "--fit",
+            "stiffness:shared",
+            "--out",
+            str(out),
+        ]
+    )
     assert code == 2
-    assert "exists already" in _error_line(capsys) and list(out.iterdir()) == []
+    assert "exists already" in _error_line(capsys)
+    assert list(out.iterdir()) == []
 
 
 @pytest.mark.parametrize(
@@ -80,21 +135,35 @@ def test_bad_fits_exit_2_with_one_line_and_write_nothing(
     files: Path, capsys: pytest.CaptureFixture[str], extra: list[str], match: str
 ) -> None:
     out = files / "never"
-    code = main(["fit", str(files / "steps.csv"), "--arm", str(files / "nominal.toml"),
-                 "--out", str(out), *extra])
+    code = main(
+        [
+            "fit",
+            str(files / "steps.csv"),
+            "--arm",
+            str(files / "nominal.toml"),
+            "--out",
+            str(out),
+            *extra,
+        ]
+    )
     assert code == 2
     assert match in _error_line(capsys)
-    assert not out.exists() and not list(files.glob(".never*"))
+    assert not out.exists()
+    assert not list(files.glob(".never*"))
 
 
-def test_bad_data_file_exits_2(files: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_bad_data_file_exits_2(
+    files: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     bad = tmp_path / "bad.csv"
     bad.write_text("t,q1,tau1\n0,0,0\n")
     assert main(["fit", str(bad), "--arm", str(files / "nominal.toml")]) == 2
     assert "missing column(s) q2" in _error_line(capsys)
 
 
-def test_excite_refuses_a_bad_suffix_and_an_existing_file(files: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_excite_refuses_a_bad_suffix_and_an_existing_file(
+    files: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["excite", "--out", str(files / "data.txt")]) == 2
     assert ".csv or .npz" in _error_line(capsys)
     assert main(["excite", "--out", str(files / "steps.csv")]) == 2

@@ -113,7 +113,9 @@ def run(args: argparse.Namespace) -> int:
 
     arm = load_arm_option(args)
     if args.out is not None and args.out.exists() and not args.force:
-        raise OutputExistsError(f"output folder {args.out} exists already; refusing to overwrite it")
+        raise OutputExistsError(
+            f"output folder {args.out} exists already; refusing to overwrite it"
+        )
     names = [name.strip() for name in args.fit.split(",") if name.strip()]
     if not names:
         raise InvalidParameterError(f"--fit must name at least one parameter, got {args.fit!r}")

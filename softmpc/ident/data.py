@@ -17,10 +17,12 @@ other interval is refused.
 from __future__ import annotations
 
 import csv
+import itertools
 import os
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -81,7 +83,9 @@ def input_columns(arm: SoftArm) -> tuple[str, int]:
     return "u", arm.actuator.for_segments(arm.n_segments).n_inputs
 
 
-def load_records(paths: str | os.PathLike[str] | Sequence[str | os.PathLike[str]], arm: SoftArm) -> list[Record]:
+def load_records(
+    paths: str | os.PathLike[str] | Sequence[str | os.PathLike[str]], arm: SoftArm
+) -> list[Record]:
     """Read one or several data files (CSV or NPZ) for ``arm``, checked and split at gaps.
 
     Args:
@@ -130,16 +134,16 @@ def as_records(data: object, arm: SoftArm) -> list[Record]:
     )
 
 
-def _from_result(result: object, arm: SoftArm, source: str) -> Record:
+def _from_result(result: Any, arm: SoftArm, source: str) -> Record:
     prefix, _ = input_columns(arm)
-    u = getattr(result, "tau") if prefix == "tau" else getattr(result, "u")
+    u = result.tau if prefix == "tau" else result.u
     if u is None:
         raise DataError(
             f"{source}: the arm has an actuator ({type(arm.actuator).__name__}), so the data "
             "need its commands u, but this result was recorded with the ideal torque input"
         )
-    t, q = np.asarray(getattr(result, "t"), float), np.asarray(getattr(result, "q"), float)
-    return Record(t, q, np.asarray(u, float), np.asarray(getattr(result, "dq"), float), source)
+    t, q = np.asarray(result.t, float), np.asarray(result.q, float)
+    return Record(t, q, np.asarray(u, float), np.asarray(result.dq, float), source)
 
 
 def _read_file(path: Path, arm: SoftArm) -> Record:
@@ -151,7 +155,9 @@ def _read_file(path: Path, arm: SoftArm) -> Record:
         try:
             result = SimulationResult.load_npz(path)
         except (OSError, KeyError, ValueError) as exc:
-            raise DataError(f"{path}: not an NPZ written by SimulationResult.save_npz ({exc})") from exc
+            raise DataError(
+                f"{path}: not an NPZ written by SimulationResult.save_npz ({exc})"
+            ) from exc
         return _from_result(result, arm, path.name)
     return _read_csv(path, arm)
 
@@ -258,4 +264,4 @@ def split_at_gaps(record: Record) -> list[Record]:
             "period first (e.g. numpy.interp onto numpy.arange(t0, t1, dt))"
         )
     cuts = [0, *(int(k) + 1 for k in np.flatnonzero(whole >= 2)), record.t.shape[0]]
-    return [record.part(a, b) for a, b in zip(cuts[:-1], cuts[1:]) if b - a >= 3]
+    return [record.part(a, b) for a, b in itertools.pairwise(cuts) if b - a >= 3]

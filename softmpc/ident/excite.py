@@ -81,9 +81,7 @@ def excitation(
         InvalidParameterError: an unknown signal, f_max <= f_min, non-positive times.
     """
     if signal not in SIGNALS:
-        raise InvalidParameterError(
-            f"signal must be one of {', '.join(SIGNALS)}, got {signal!r}"
-        )
+        raise InvalidParameterError(f"signal must be one of {', '.join(SIGNALS)}, got {signal!r}")
     positive(t_final, "t_final", "s")
     lo, hi = positive(f_min, "f_min", "Hz"), positive(f_max, "f_max", "Hz")
     if hi <= lo:

@@ -24,9 +24,11 @@ import scipy.optimize
 from softmpc._validation import positive_int
 from softmpc.errors import DataError, FitError, IdentifiabilityWarning, InvalidParameterError
 from softmpc.ident.data import Record, as_records
+from softmpc.ident.equation_error import equation_error_guess
 from softmpc.ident.parameters import Parametrisation, parametrise
 from softmpc.ident.problem import Problem, set_worker_problem, shooting_stretches
 from softmpc.ident.replay import simulate_record
+from softmpc.model.actuators import PressureLag
 from softmpc.model.arm import SoftArm
 
 __all__ = ["CORRELATION_LIMIT", "RELATIVE_ERROR_LIMIT", "Curve", "FitResult", "fit"]
@@ -170,6 +172,7 @@ def fit(
     workers: int = 1,
     backend: str = "auto",
     max_evaluations: int = 60,
+    initial: str = "equation-error",
     progress: Callable[[str], None] | None = None,
 ) -> FitResult:
     """Identify ``parameters`` of ``arm`` from measured data (output-error least squares).
@@ -197,6 +200,9 @@ def fit(
         workers: processes evaluating the Jacobian's columns in parallel (1: none).
         backend: the dynamics backend (``"auto"``: the compiled core when installed).
         max_evaluations: the most residual evaluations per start.
+        initial: ``"equation-error"``: start from the linear equation-error estimate
+            (:mod:`softmpc.ident.equation_error`) where it applies and simulates better
+            than the arm; ``"arm"``: start from the arm.
         progress: called with a short status after each residual evaluation.
 
     Returns:
@@ -213,6 +219,8 @@ def fit(
     started = time.perf_counter()
     if not isinstance(arm, SoftArm):
         raise InvalidParameterError(f"arm must be a SoftArm, got {type(arm).__name__}")
+    if initial not in ("equation-error", "arm"):
+        raise InvalidParameterError(f"initial must be 'equation-error' or 'arm', got {initial!r}")
     if loss not in LOSSES:
         raise InvalidParameterError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     n_starts = positive_int(starts, "starts")
@@ -238,7 +246,10 @@ def fit(
             n_workers, initializer=set_worker_problem, initargs=(problem,)
         )
     try:
-        outcome, costs = _minimise(problem, n_starts, seed, loss, f_scale, limit, executor, progress)
+        start = _start(problem, training) if initial == "equation-error" else None
+        outcome, costs = _minimise(
+            problem, start, n_starts, seed, loss, f_scale, limit, executor, progress
+        )
     finally:
         if executor is not None:
             executor.shutdown()
@@ -256,12 +267,23 @@ def _split(
         raise InvalidParameterError(
             f"validation must be a fraction in [0, 1) or held-out data, got {validation!r}"
         )
-    splits = [max(3, int(math.ceil((1.0 - fraction) * r.t.shape[0]))) for r in records]
-    return [r.part(0, s) for r, s in zip(records, splits)], [], splits
+    splits = [max(3, math.ceil((1.0 - fraction) * r.t.shape[0])) for r in records]
+    return [r.part(0, s) for r, s in zip(records, splits, strict=True)], [], splits
+
+
+def _start(problem: Problem, training: list[Record]) -> np.ndarray | None:
+    """The equation-error estimate, if it applies and simulates better than the arm."""
+    guess = equation_error_guess(problem.parametrisation, training)
+    if guess is None:
+        return None
+    r_guess = problem.residuals(guess)
+    r_arm = problem.residuals(problem.parametrisation.theta0())
+    return guess if float(r_guess @ r_guess) < float(r_arm @ r_arm) else None
 
 
 def _minimise(
     problem: Problem,
+    start: np.ndarray | None,
     n_starts: int,
     seed: int,
     loss: str,
@@ -272,7 +294,7 @@ def _minimise(
 ) -> tuple[Any, list[float]]:
     par = problem.parametrisation
     lower, upper = par.bounds()
-    theta0 = par.theta0()
+    theta0 = par.theta0() if start is None else start
     rng = np.random.default_rng(seed)
     guesses = [theta0]
     logs = np.array([p.log for p in par.parameters])
@@ -333,7 +355,7 @@ def _minimise(
     return best, costs
 
 
-SETTLED = 0.05
+SETTLED = 0.2
 """A fit has converged when the Gauss-Newton step is below this many standard errors of
 every parameter: further iterations would move the estimates by less than their
 uncertainty (and cost one Jacobian, p simulations, each)."""
@@ -418,7 +440,7 @@ def _result(
     for note in notes:
         warnings.warn(note, IdentifiabilityWarning, stacklevel=3)
     arm, offset, delay = par.build(theta)
-    if arm.actuator is not None and hasattr(arm.actuator, "delay"):
+    if isinstance(arm.actuator, PressureLag):  # the arm file's delay: whole sample periods
         period = records[0].period
         arm = replace(arm, actuator=replace(arm.actuator, delay=round(delay / period) * period))
     curves, nrmse = _validate(arm, offset, delay, records, splits, held_out, problem.backend)
@@ -498,7 +520,7 @@ def _validate(
 ) -> tuple[list[Curve], dict[str, np.ndarray]]:
     """The fitted model run over every record (training part and held-out rest)."""
     curves = []
-    for record, split in [*zip(records, splits), *((h, 0) for h in held_out)]:
+    for record, split in [*zip(records, splits, strict=True), *((h, 0) for h in held_out)]:
         q = simulate_record(arm, record, offset, delay, backend)
         q_model = np.full_like(record.q, np.nan) if q is None else q
         curves.append(Curve(record.source, record.t, record.q, q_model, split))

@@ -14,13 +14,14 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from softmpc._validation import did_you_mean
 from softmpc.errors import InvalidParameterError
 from softmpc.model.actuators import PressureLag
-from softmpc.model.arm import Segment, SoftArm
+from softmpc.model.arm import SoftArm
 
 __all__ = [
     "ACTUATOR_PARAMETERS",
@@ -129,7 +130,7 @@ class Parametrisation:
 
     def values(self, theta: np.ndarray) -> dict[str, float]:
         """Label -> value (or factor) of θ."""
-        return {p.label: p.to_value(float(v)) for p, v in zip(self.parameters, theta)}
+        return {p.label: p.to_value(float(v)) for p, v in zip(self.parameters, theta, strict=True)}
 
     def build(self, theta: np.ndarray) -> tuple[SoftArm, np.ndarray, float]:
         """The arm of θ, the input offset (shape (m,)) and the delay [s].
@@ -139,7 +140,9 @@ class Parametrisation:
         """
         arm = self.arm
         n = arm.n_segments
-        seg = {name: np.array([getattr(s, name) for s in arm.segments]) for name in SEGMENT_PARAMETERS}
+        seg = {
+            name: np.array([getattr(s, name) for s in arm.segments]) for name in SEGMENT_PARAMETERS
+        }
         act: dict[str, np.ndarray] = {}
         lag = arm.actuator
         if isinstance(lag, PressureLag):
@@ -148,7 +151,7 @@ class Parametrisation:
         m = 0 if lag is None else lag.n_inputs
         offset = np.zeros(n if lag is None else m)
         delay = float(getattr(lag, "delay", 0.0))
-        for p, th in zip(self.parameters, theta):
+        for p, th in zip(self.parameters, theta, strict=True):
             value = p.to_value(float(th))
             target = seg.get(p.name, act.get(p.name))
             if p.name == "delay":
@@ -169,7 +172,8 @@ class Parametrisation:
         )
         actuator = arm.actuator
         if isinstance(lag, PressureLag) and act:
-            actuator = dataclasses.replace(lag, **{k: tuple(map(float, v)) for k, v in act.items()})
+            changes: dict[str, Any] = {k: tuple(map(float, v)) for k, v in act.items()}
+            actuator = dataclasses.replace(lag, **changes)
         return SoftArm(segments=segments, gravity=arm.gravity, actuator=actuator), offset, delay
 
 
@@ -183,7 +187,7 @@ def _initial(arm: SoftArm, name: str) -> np.ndarray:
         kind = "the ideal torque input" if lag is None else type(lag).__name__
         raise InvalidParameterError(
             f"parameter {name!r} belongs to a PressureLag actuator, but the arm has {kind}; "
-            "give an arm file with [segments.actuator] type = \"pressure_lag\""
+            'give an arm file with [segments.actuator] type = "pressure_lag"'
         )
     if name == "delay":
         return np.array([lag.delay])

@@ -33,7 +33,7 @@ def shooting_stretches(records: Sequence[Record], every: float | None) -> list[R
         return list(records)
     stretches = []
     for record in records:
-        size = max(int(round(every / record.period)), 3)
+        size = max(round(every / record.period), 3)
         starts = list(range(0, record.t.shape[0] - 1, size))
         for a in starts:
             b = min(a + size + 1, record.t.shape[0])
@@ -69,7 +69,7 @@ class Problem:
     def residuals(self, theta: np.ndarray) -> np.ndarray:
         """r(θ), shape (m,), [rad]."""
         parts = []
-        for record, q in zip(self.stretches, self.simulations(theta)):
+        for record, q in zip(self.stretches, self.simulations(theta), strict=True):
             if q is None:
                 parts.append(np.full(record.q.size, DIVERGED_RESIDUAL))
             else:
@@ -91,8 +91,10 @@ class Problem:
             trial[j] += h
             shifted.append(trial)
         run: Callable[[np.ndarray], np.ndarray] = self.residuals
-        columns = list(executor.map(_residuals_in_worker, shifted)) if executor else map(run, shifted)
-        return np.column_stack([(r - r0) / h for r, h in zip(columns, steps)])
+        columns = (
+            list(executor.map(_residuals_in_worker, shifted)) if executor else map(run, shifted)
+        )
+        return np.column_stack([(r - r0) / h for r, h in zip(columns, steps, strict=True)])
 
 
 _WORKER_PROBLEM: Problem | None = None

@@ -11,12 +11,14 @@ ideal-torque arm), run from the record's first measured state.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
 
 from softmpc.errors import SimulationDiverged
 from softmpc.ident.data import Record
+from softmpc.model.actuators import PressureLag
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant
@@ -104,11 +106,9 @@ def simulate_record(
         delay: the input's delay [s], >= 0.
         backend: the dynamics backend (``"auto"``, ``"compiled"``, ``"numpy"``).
     """
-    import dataclasses
-
     actuator = arm.actuator
-    if actuator is not None and getattr(actuator, "delay", 0.0):
-        actuator = dataclasses.replace(actuator, delay=0.0)  # type: ignore[type-var]
+    if isinstance(actuator, PressureLag) and actuator.delay:
+        actuator = dataclasses.replace(actuator, delay=0.0)
     model = SoftArm(segments=arm.segments, gravity=arm.gravity, actuator=actuator)
     plant = Plant(CurvatureDynamics(model, backend=backend))
     dt = record.period

@@ -54,7 +54,9 @@ def fit_figure(result: FitResult) -> Any:
                 ax.axvspan(split_t, t[-1], color="C1", alpha=0.08, lw=0)
         ax = axes[n, c]
         for i in range(n):
-            ax.plot(t, 1e3 * (curve.q_model[:, i] - curve.q_measured[:, i]), lw=0.5, label=f"q{i + 1}")
+            ax.plot(
+                t, 1e3 * (curve.q_model[:, i] - curve.q_measured[:, i]), lw=0.5, label=f"q{i + 1}"
+            )
         if split_t is not None:
             ax.axvspan(split_t, t[-1], color="C1", alpha=0.08, lw=0, label="validation")
         ax.set_ylabel("residual [mrad]")
@@ -101,7 +103,11 @@ def report_markdown(result: FitResult, data: list[str], command: str = "") -> st
     lines += [f"Data: {', '.join(data)}.", ""]
     lines += ["| " + " | ".join(_HEADER) + " |", "|" + "---|" * len(_HEADER)]
     lines += ["| " + " | ".join(row) + " |" for row in _rows(result)]
-    lines += ["", "NRMSE per segment (RMSE over the standard deviation of the measured curvature):", ""]
+    lines += [
+        "",
+        "NRMSE per segment (RMSE over the standard deviation of the measured curvature):",
+        "",
+    ]
     for part, values in result.nrmse.items():
         lines.append(f"- {part}: " + ", ".join(f"q{i + 1} {v:.4f}" for i, v in enumerate(values)))
     lines += [
@@ -118,7 +124,7 @@ def report_markdown(result: FitResult, data: list[str], command: str = "") -> st
     lines += ["## Correlation of the estimates", ""]
     labels = result.labels
     lines += ["| | " + " | ".join(labels) + " |", "|" + "---|" * (len(labels) + 1)]
-    for label, row in zip(labels, result.correlation):
+    for label, row in zip(labels, result.correlation, strict=True):
         lines.append(f"| {label} | " + " | ".join(f"{v:+.3f}" for v in row) + " |")
     lines += ["", "## Measured and simulated curvature", "", "![fit](fit.png)", ""]
     return "\n".join(lines)
@@ -134,10 +140,12 @@ def _report_html(result: FitResult, png: bytes) -> str:
     corr_head = "".join(f"<th>{esc(label)}</th>" for label in result.labels)
     corr = "".join(
         f"<tr><th>{esc(label)}</th>" + "".join(f"<td>{v:+.3f}</td>" for v in row) + "</tr>"
-        for label, row in zip(result.labels, result.correlation)
+        for label, row in zip(result.labels, result.correlation, strict=True)
     )
     nrmse = "".join(
-        f"<li>{esc(part)}: " + ", ".join(f"q{i + 1} {v:.4f}" for i, v in enumerate(values)) + "</li>"
+        f"<li>{esc(part)}: "
+        + ", ".join(f"q{i + 1} {v:.4f}" for i, v in enumerate(values))
+        + "</li>"
         for part, values in result.nrmse.items()
     )
     notes = "".join(f"<li>{esc(w)}</li>" for w in result.warnings)
@@ -215,7 +223,10 @@ def _arm_header(result: FitResult, command: str) -> str:
     lines = ["The arm identified by softmpc fit (SI units)."]
     if command:
         lines.append(f"command: {command}")
-    lines += [f"{label} = {result.values[label]:.6g} ± {result.stderr[label]:.2g}" for label in result.labels]
+    lines += [
+        f"{label} = {result.values[label]:.6g} ± {result.stderr[label]:.2g}"
+        for label in result.labels
+    ]
     if np.any(result.offset):
         lines.append(f"input offset (not part of the arm) = {result.offset.tolist()}")
     return "\n".join(lines)

@@ -287,7 +287,7 @@ def arm_to_toml(arm: SoftArm, header: str = "") -> str:
     kind = None
     if actuator is not None:
         kind = next((k for k, cls in ACTUATORS.items() if isinstance(actuator, cls)), None)
-        if kind is None:
+        if kind is None or not isinstance(actuator, (PressureLag, ValveChamber)):
             raise ConfigError(
                 f"an arm file cannot describe a {type(actuator).__name__} actuator (known: "
                 f"{', '.join(ACTUATORS)})"
