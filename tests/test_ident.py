@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import re
 import time
 import warnings
@@ -252,3 +253,19 @@ def test_no_warning_for_well_excited_data(noisy) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", IdentifiabilityWarning)
         fit(noisy, PAPER, ("stiffness:shared",))
+
+
+@pytest.mark.timeout(120)
+def test_pressure_lag_time_constants_and_delay_within_10_percent() -> None:
+    finger = softmpc.load_arm("models/pneumatic_finger.toml")
+    lag = finger.actuator
+    nominal = dataclasses.replace(finger, actuator=dataclasses.replace(lag, delay=0.005))
+    true = dataclasses.replace(
+        nominal, actuator=dataclasses.replace(lag, tau_up=0.036, tau_down=0.042, delay=0.008)
+    )
+    data = excite(true, "steps", 0.8, noise=1e-3, seed=2)
+    result = fit(data, nominal, ("tau_up:shared", "tau_down:shared", "delay"), validation=0.0)
+    np.testing.assert_allclose(result.values["tau_up:shared"], 1.2, rtol=0.1)
+    np.testing.assert_allclose(result.values["tau_down:shared"], 0.84, rtol=0.1)
+    np.testing.assert_allclose(result.values["delay"], 0.008, rtol=0.1)
+    assert result.arm.actuator.delay == pytest.approx(0.008)  # whole sample periods

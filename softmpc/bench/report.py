@@ -111,6 +111,16 @@ def _other_rows(results: dict[str, Any]) -> list[str]:
             f"| sweep throughput | {w['serial_per_s']:.2f} / {w['cluster_per_s']:.2f} sim/s | "
             f"serial / {w['workers']}-worker LocalCluster ({w['speedup']:.2f}x) |"
         )
+    if "identification" in results:
+        f = results["identification"]
+        ours, base = f["softmpc"], f["baseline"]
+        stopped = "" if base["converged"] else ", stopped at its budget (a lower bound)"
+        rows.append(
+            f"| fit, 6 parameters, {f['record_s']:g} s record | {ours['wall_s']:.1f} s | "
+            f"worst error {100 * ours['worst_error']:.2g} %; finite-difference least_squares "
+            f"over NumPy: {base['wall_s']:.1f} s{stopped}, worst error "
+            f"{100 * base['worst_error']:.2g} %; {f['speedup']:.1f}x |"
+        )
     return rows
 
 

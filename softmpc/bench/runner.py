@@ -67,6 +67,12 @@ def run_benchmarks(
     if settings.sweep:
         say("sweep")
         results["sweep"] = bench_sweep()
+    if settings.identification:
+        from softmpc.bench.identification import bench_identification
+
+        say("identification (softmpc.fit vs finite differences over NumPy)")
+        quick = settings.scenario_time < BenchSettings.scenario_time
+        results["identification"] = bench_identification(1.0 if quick else 10.0)
     results["targets"] = [target.check(results) for target in TARGETS]
     results["total_wall_s"] = time.perf_counter() - start
     return results

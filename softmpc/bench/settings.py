@@ -22,6 +22,8 @@ class BenchSettings:
         scenario_repeats: timed runs of each compiled-backend scenario (median wall time);
             the NumPy-backend scenario runs once.
         sweep: also measure the sweep throughput (starts a 2-worker local Dask cluster).
+        identification: also time ``softmpc.fit`` against a finite-difference fit over the
+            NumPy backend (:mod:`softmpc.bench.identification`; minutes).
 
     Raises:
         InvalidParameterError: a count below 1 or a time that is not > 0.
@@ -33,6 +35,7 @@ class BenchSettings:
     scenario_time: float = 3.0
     scenario_repeats: int = 3
     sweep: bool = False
+    identification: bool = False
 
     def __post_init__(self) -> None:
         for name in ("repeats", "controller_steps", "scenario_repeats"):
@@ -57,9 +60,12 @@ class BenchSettings:
 
 
 def settings_for(
-    quick: bool = False, repeats: int | None = None, sweep: bool = False
+    quick: bool = False,
+    repeats: int | None = None,
+    sweep: bool = False,
+    identification: bool = False,
 ) -> BenchSettings:
-    """The settings of ``softmpc bench [--quick] [--repeats N] [--sweep]``.
+    """The settings of ``softmpc bench [--quick] [--repeats N] [--sweep] [--identification]``.
 
     Raises:
         InvalidParameterError: ``repeats`` < 1.
@@ -67,4 +73,4 @@ def settings_for(
     base = BenchSettings.quick() if quick else BenchSettings()
     if repeats is not None:
         base = replace(base, repeats=repeats)
-    return replace(base, sweep=sweep)
+    return replace(base, sweep=sweep, identification=identification)

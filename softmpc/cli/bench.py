@@ -37,6 +37,12 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="also measure sweep throughput, serial vs a 2-worker local Dask cluster",
     )
     parser.add_argument(
+        "--identification",
+        action="store_true",
+        help="also time softmpc.fit (6 parameters, 10 s record; 1 s with --quick) against a "
+        "finite-difference least_squares over the NumPy backend (minutes)",
+    )
+    parser.add_argument(
         "--out", type=Path, default=None, metavar="FILE.json", help="also write the results"
     )
     return parser
@@ -46,7 +52,12 @@ def run(args: argparse.Namespace) -> int:
     """Measure, print the table, optionally write the JSON."""
     from softmpc.bench import format_table, run_benchmarks, settings_for, write_json
 
-    settings = settings_for(quick=args.quick, repeats=args.repeats, sweep=args.sweep)
+    settings = settings_for(
+        quick=args.quick,
+        repeats=args.repeats,
+        sweep=args.sweep,
+        identification=args.identification,
+    )
     results = run_benchmarks(
         settings, progress=lambda name: print(f"measuring {name} ...", file=sys.stderr)
     )
