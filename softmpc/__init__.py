@@ -55,6 +55,8 @@ _LAZY: dict[str, str] = {
     "SimulationResult": "softmpc.sim.result",
     "compute_metrics": "softmpc.analysis.metrics",
     "load_arm": "softmpc.io.arm_file",
+    "fit": "softmpc.ident.fit",
+    "FitResult": "softmpc.ident.fit",
     "write_replay": "softmpc.viz.replay",
     "LiveViewer": "softmpc.viz.live",
 }
@@ -68,6 +70,7 @@ __all__ = [
     "ConstrainedMPC",
     "Controller",
     "CurvatureDynamics",
+    "FitResult",
     "IdealTorque",
     "IntegralMPC",
     "InverseActuator",
@@ -85,6 +88,7 @@ __all__ = [
     "build_urdf",
     "compute_metrics",
     "constant",
+    "fit",
     "load_arm",
     "paper_eq1_tip",
     "paper_ramp",
@@ -122,6 +126,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.controllers.inverse_actuator import InverseActuator
     from softmpc.controllers.pid import PID
     from softmpc.errors import SimulationDiverged, SoftMPCError
+    from softmpc.ident.fit import FitResult, fit
     from softmpc.io.arm_file import load_arm
     from softmpc.model.actuators import IdealTorque, PressureLag, ValveChamber
     from softmpc.model.arm import PAPER_ARM, Segment, SoftArm

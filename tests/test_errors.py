@@ -12,6 +12,8 @@ from softmpc import errors
 from softmpc.errors import (
     ConfigError,
     ControllerError,
+    DataError,
+    FitError,
     InvalidParameterError,
     MissingDependencyError,
     NonFiniteError,
@@ -36,6 +38,8 @@ BUILTIN_OF = {
     MissingDependencyError: ImportError,
     OutputExistsError: FileExistsError,
     RunTooLongError: RuntimeError,
+    DataError: ValueError,
+    FitError: RuntimeError,
 }
 """Each error class and the builtin it must also be."""
 

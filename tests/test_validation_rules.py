@@ -21,6 +21,7 @@ from softmpc.cli import main
 from softmpc.errors import (
     ConfigError,
     ControllerError,
+    DataError,
     InvalidParameterError,
     NonFiniteError,
     OutputExistsError,
@@ -564,6 +565,48 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         OutputExistsError,
         FileExistsError,
         r"output folder <tmp>/results exists already; refusing to overwrite it",
+    ),
+    ("fit", "known parameter names"): (
+        InvalidParameterError,
+        V,
+        r"unknown parameter 'stifness'; did you mean 'stiffness'\? \(known: stiffness, damping, "
+        r"mass, inertia, gain, tau_up, tau_down, delay, offset, each also as NAME:shared\)",
+    ),
+    ("fit", "bounds include the initial guess"): (
+        InvalidParameterError,
+        V,
+        r"bounds of mass1 exclude its initial guess: 0\.02 \[kg\] is not in \[0\.03, 0\.1\]",
+    ),
+    ("fit data", "the arm's columns present"): (
+        DataError,
+        V,
+        r"data\.csv: missing column\(s\) q2, tau2 \(the arm has 2 segments and 2 inputs "
+        r"tau1\.\.tau2; found columns t, q1, tau1\)",
+    ),
+    ("fit data", "time strictly increasing"): (
+        DataError,
+        V,
+        r"data\.csv: time must be strictly increasing, got t = 0\.0 s then 0\.0 s at samples 0 "
+        r"and 1",
+    ),
+    ("fit data", "samples finite"): (
+        DataError,
+        V,
+        r"data\.csv: q1 is not finite \(nan\) at sample 1 \(t = 0\.001 s\); drop those rows "
+        r"\(a gap is handled\) or fill them",
+    ),
+    ("fit data", "uniform sampling (gaps of whole periods are split)"): (
+        DataError,
+        V,
+        r"data\.csv: non-uniform sampling: the interval after t = 0\.005 s is 0\.0014 s, the "
+        r"period is 0\.001 s; resample the log to a fixed period first \(e\.g\. numpy\.interp "
+        r"onto numpy\.arange\(t0, t1, dt\)\)",
+    ),
+    ("fit data", "enough samples for the parameters"): (
+        DataError,
+        V,
+        r"the training data hold 5 samples \(10 residuals\); identifying 6 parameters needs "
+        r"at least 60 residuals: give a longer record",
     ),
 }
 

@@ -464,7 +464,56 @@ RULES: tuple[Rule, ...] = (
         ),
     ),
     Rule("output", "existing results folder not overwritten", _existing_folder),
+    # ---- identification (softmpc.fit) ----------------------------------------------------
+    Rule(
+        "fit", "known parameter names", lambda _: softmpc.fit([], softmpc.PAPER_ARM, ("stifness",))
+    ),
+    Rule(
+        "fit",
+        "bounds include the initial guess",
+        lambda _: softmpc.fit([], softmpc.PAPER_ARM, ("mass",), bounds={"mass": (0.03, 0.1)}),
+    ),
+    Rule(
+        "fit data",
+        "the arm's columns present",
+        lambda folder: _fit_csv(folder, "t,q1,tau1\n0,0,0\n"),
+    ),
+    Rule(
+        "fit data",
+        "time strictly increasing",
+        lambda folder: _fit_csv(folder, _CSV_HEADER + "0,0,0,0,0\n0,0,0,0,0\n0.001,0,0,0,0\n"),
+    ),
+    Rule(
+        "fit data",
+        "samples finite",
+        lambda folder: _fit_csv(
+            folder, _CSV_HEADER + "0,0,0,0,0\n0.001,nan,0,0,0\n0.002,0,0,0,0\n"
+        ),
+    ),
+    Rule(
+        "fit data",
+        "uniform sampling (gaps of whole periods are split)",
+        lambda folder: _fit_csv(
+            folder,
+            _CSV_HEADER + "".join(f"{k * 1e-3 + (k > 5) * 4e-4},0,0,0,0\n" for k in range(9)),
+        ),
+    ),
+    Rule(
+        "fit data",
+        "enough samples for the parameters",
+        lambda folder: _fit_csv(
+            folder, _CSV_HEADER + "".join(f"{k * 1e-3},0,0,0,0\n" for k in range(5))
+        ),
+    ),
 )
+
+_CSV_HEADER = "t,q1,q2,tau1,tau2\n"
+
+
+def _fit_csv(folder: Path, text: str) -> object:
+    path = folder / "data.csv"
+    path.write_text(text, encoding="utf-8")
+    return softmpc.fit(path, softmpc.PAPER_ARM, validation=0.0)
 
 
 def run_rule(rule: Rule) -> BaseException | None:

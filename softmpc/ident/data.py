@@ -230,7 +230,8 @@ def _checked(record: Record, arm: SoftArm) -> Record:
     if np.any(steps <= 0.0):
         k = int(np.flatnonzero(steps <= 0.0)[0])
         raise DataError(
-            f"{src}: time must be strictly increasing, got t = {t[k]!r} s then {t[k + 1]!r} s "
+            f"{src}: time must be strictly increasing, got t = {float(t[k])!r} s then "
+            f"{float(t[k + 1])!r} s "
             f"at samples {k} and {k + 1}"
         )
     dq = None if record.dq is None else np.asarray(record.dq, dtype=float).reshape(q.shape)
