@@ -40,7 +40,7 @@ def noisy() -> softmpc.SimulationResult:
 @pytest.mark.timeout(120)
 def test_recovers_scaled_paper_arm_from_nominal_within_5_percent() -> None:
     """The issue's target: 10 s at 1 kHz, σ = 1e-3 rad, six parameters from the nominal arm."""
-    data = excite(TRUE, "chirp", 10.0, noise=1e-3, seed=1)
+    data = excite(TRUE, "steps", 10.0, noise=1e-3, seed=1)
     start = time.perf_counter()
     result = fit(data, PAPER, ("stiffness", "damping", "mass"))
     elapsed = time.perf_counter() - start

@@ -1,12 +1,13 @@
 """The recovery table of docs/identification.md: seeded fits of the scaled paper arm.
 
 Each repeat draws the stiffness, damping and mass factors uniformly in [0.7, 1.4] (one
-factor each, applied to both segments), generates a 10 s chirp at 1 kHz with σ = 1e-3 rad
+factor each, applied to both segments), generates 10 s of steps (or ``--signal``) at 1 kHz
+with σ = 1e-3 rad
 (``softmpc.ident.excite.excite``), fits the six per-segment parameters from the nominal arm
 (``softmpc.fit`` with its defaults: the last 30 % held out) and records the relative
 errors, whether each true value lies in its 95 % interval, and the wall time.
 
-    python scripts/tools/identification_study.py --repeats 10 [--workers 2]
+    python scripts/tools/identification_study.py --repeats 10 [--signal chirp] [--workers 2]
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ def main() -> None:
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--t-final", type=float, default=10.0)
     parser.add_argument("--workers", type=int, default=1)
+    parser.add_argument("--signal", default="steps", choices=("steps", "chirp", "multisine"))
     parser.add_argument("--json", default=None, help="also write the rows to this file")
     args = parser.parse_args()
     rows = []
@@ -36,7 +38,7 @@ def main() -> None:
     for seed in range(1, args.repeats + 1):
         factors = dict(zip(NAMES, np.random.default_rng(seed).uniform(0.7, 1.4, 3), strict=True))
         true = softmpc.PAPER_ARM.scaled(**factors)
-        data = excite(true, "chirp", args.t_final, noise=1e-3, seed=seed)
+        data = excite(true, args.signal, args.t_final, noise=1e-3, seed=seed)
         start = time.perf_counter()
         result = softmpc.fit(data, softmpc.PAPER_ARM, NAMES, workers=args.workers)
         elapsed = time.perf_counter() - start

@@ -1,7 +1,7 @@
 """The bench's identification row: ``softmpc.fit`` against a plain finite-difference fit.
 
-Data: the paper's arm with its stiffness, damping and mass scaled by 1.3, 0.75 and 1.2, a
-chirp (``softmpc excite``) with σ = 1e-3 rad noise, over the bench's record length (10 s
+Data: the paper's arm with its stiffness, damping and mass scaled by 1.3, 0.75 and 1.2,
+smoothed steps (``softmpc excite``) with σ = 1e-3 rad noise, over the bench's record length (10 s
 in the full bench). Both fits start from the nominal arm and fit the six per-segment
 parameters on the first 70 % of the record. ``softmpc.fit`` runs as it ships (compiled
 backend, equation-error start, its own convergence test); the baseline is
@@ -30,7 +30,7 @@ __all__ = ["BASELINE_BUDGET", "FACTORS", "bench_identification"]
 FACTORS = {"stiffness": 1.3, "damping": 0.75, "mass": 1.2}
 """The true arm: the paper's with these factors."""
 
-BASELINE_BUDGET = 600.0
+BASELINE_BUDGET = 300.0
 """The most wall time the baseline fit may take [s]."""
 
 _NAMES = ("stiffness", "damping", "mass")
@@ -52,7 +52,7 @@ def bench_identification(record_time: float = 10.0) -> dict[str, Any]:
         and, for the baseline, ``converged`` (False: stopped at the budget).
     """
     true = PAPER_ARM.scaled(**FACTORS)
-    data = excite(true, "chirp", record_time, noise=1e-3, seed=1)
+    data = excite(true, "steps", record_time, noise=1e-3, seed=1)
     truth = np.array([getattr(s, k) for k in _NAMES for s in true.segments])
     start = time.perf_counter()
     ours = fit(data, PAPER_ARM, _NAMES)

@@ -20,7 +20,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "excite",
         help="generate identification data: a controlled run on a chirp, multisine or steps",
     )
-    parser.add_argument("--signal", choices=SIGNALS, default="chirp", help="(default: chirp)")
+    parser.add_argument("--signal", choices=SIGNALS, default="steps", help="(default: steps)")
     parser.add_argument(
         "--t-final", type=positive_float, default=10.0, metavar="S", help="duration [s] (10)"
     )

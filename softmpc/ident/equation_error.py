@@ -29,7 +29,7 @@ __all__ = ["WINDOW", "equation_error_guess"]
 WINDOW = 0.1
 """The span of the Savitzky-Golay filter (cubic) that estimates q, q̇ and q̈ [s]: long
 enough to average the noise out of q̈ (a 1e-3 rad noise at 1 kHz ruins q̈ over 0.03 s),
-short against the periods of the motion (a chirp up to 4 Hz)."""
+short against the periods of the motion (`softmpc excite`'s chirp ends at 4 Hz)."""
 
 
 def equation_error_guess(par: Parametrisation, records: list[Record]) -> np.ndarray | None:

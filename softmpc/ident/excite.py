@@ -10,7 +10,8 @@ i = 0..n−1 with amplitude A [rad] around the offset q̄ [rad]:
   f_max [Hz] over the record;
 - ``multisine``: q̄ + A Σ_k sin(2π f_k t + φ_ik) / max|Σ|, 12 frequencies f_k log-spaced in
   [f_min, f_max] with Schroeder phases shifted per segment;
-- ``steps``: q̄ + A · (levels drawn uniformly in [−1, 1], held 0.2-0.8 s), seeded.
+- ``steps``: q̄ + A · (levels drawn uniformly in [−1, 1], held 0.2-0.8 s, each step a
+  ramp over :data:`STEP_TIME`), seeded.
 
 Each fades in from q = 0 over the first :data:`FADE_IN` seconds.
 """
@@ -41,6 +42,10 @@ SIGNALS = ("chirp", "multisine", "steps")
 
 _TONES = 12
 
+STEP_TIME = 0.05
+"""Each step of ``steps`` is a smooth transition over this time [s] (a moving average of
+the held levels), so the stabilising controller is not asked for an impulse."""
+
 FADE_IN = 1.0
 """The reference fades in from 0 over this time [s] (a smoothstep), so the record starts at
 rest as a measurement should."""
@@ -61,6 +66,16 @@ class ExcitationReference:
     def __call__(self, t: float) -> np.ndarray:
         """q_d(t), shape (n,), [rad]."""
         return np.array([np.interp(t, self.t, column) for column in self.q.T])
+
+
+def _smoothed(values: np.ndarray, width: int) -> np.ndarray:
+    """A centred moving average over ``width`` samples (edges held)."""
+    if width <= 1:
+        return values
+    padded = np.concatenate((np.full(width, values[0]), values, np.full(width, values[-1])))
+    kernel = np.ones(width) / width
+    result: np.ndarray = np.convolve(padded, kernel, mode="same")[width:-width]
+    return result
 
 
 def excitation(
@@ -107,7 +122,8 @@ def excitation(
             while edges[-1] < t_final:
                 edges.append(edges[-1] + rng.uniform(0.2, 0.8))
             levels = rng.uniform(-1.0, 1.0, len(edges))
-            q[:, i] = levels[np.searchsorted(edges, t, side="right") - 1]
+            held = levels[np.searchsorted(edges, t, side="right") - 1]
+            q[:, i] = _smoothed(held, round(STEP_TIME / dt))
     ramp = np.clip(t / min(FADE_IN, t_final), 0.0, 1.0)
     fade = ramp * ramp * (3.0 - 2.0 * ramp)  # smoothstep: starts at rest, no jump
     return ExcitationReference(t, fade[:, None] * (offset + amplitude * q))
@@ -115,7 +131,7 @@ def excitation(
 
 def excite(
     arm: SoftArm,
-    signal: str = "chirp",
+    signal: str = "steps",
     t_final: float = 10.0,
     *,
     noise: float = 1e-3,
@@ -131,7 +147,8 @@ def excite(
 
     Args:
         arm: the arm (ideal torque, or PressureLag chambers).
-        signal: ``"chirp"``, ``"multisine"`` or ``"steps"`` (module docstring).
+        signal: ``"steps"``, ``"chirp"`` or ``"multisine"`` (module docstring); steps
+            accelerate the arm most, which the masses need (docs/identification.md).
         t_final: duration [s].
         noise: standard deviation σ of the noise added to q [rad] (0: none).
         seed: seed of the noise and of the steps.
