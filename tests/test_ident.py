@@ -269,3 +269,12 @@ def test_pressure_lag_time_constants_and_delay_within_10_percent() -> None:
     np.testing.assert_allclose(result.values["tau_down:shared"], 0.84, rtol=0.1)
     np.testing.assert_allclose(result.values["delay"], 0.008, rtol=0.1)
     assert result.arm.actuator.delay == pytest.approx(0.008)  # whole sample periods
+
+
+@pytest.mark.usefixtures("no_leftover_processes")
+def test_parallel_jacobian_gives_the_same_fit(clean) -> None:
+    start = PAPER.scaled(mass=FACTORS["mass"], damping=FACTORS["damping"])
+    serial = fit(clean, start, ("stiffness",), validation=0.0)
+    parallel = fit(clean, start, ("stiffness",), validation=0.0, workers=2)
+    for label, value in serial.values.items():
+        np.testing.assert_allclose(parallel.values[label], value, rtol=1e-12)

@@ -11,6 +11,7 @@ s² = Σ r² / (m − p) the residual variance; docs/identification.md justifies
 from __future__ import annotations
 
 import math
+import multiprocessing
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -242,8 +243,13 @@ def fit(
         )
     executor: Executor | None = None
     if n_workers > 1:
+        # spawn, not fork: the parent may hold threads (BLAS, a progress bar) that a fork
+        # would copy mid-state; each worker builds its own compiled models from the arm.
         executor = ProcessPoolExecutor(
-            n_workers, initializer=set_worker_problem, initargs=(problem,)
+            n_workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=set_worker_problem,
+            initargs=(problem,),
         )
     try:
         start = _start(problem, training) if initial == "equation-error" else None
