@@ -243,11 +243,14 @@ def fit(
         )
     executor: Executor | None = None
     if n_workers > 1:
-        # spawn, not fork: the parent may hold threads (BLAS, a progress bar) that a fork
-        # would copy mid-state; each worker builds its own compiled models from the arm.
+        # fork where there is one: spawn and forkserver re-import the caller's main module
+        # in every worker (``python -m softmpc`` would run the command again there, a
+        # script without a main guard would rerun itself). Each worker rebuilds its
+        # compiled models from the pickled arm.
+        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else None
         executor = ProcessPoolExecutor(
             n_workers,
-            mp_context=multiprocessing.get_context("spawn"),
+            mp_context=multiprocessing.get_context(method),
             initializer=set_worker_problem,
             initargs=(problem,),
         )
