@@ -544,7 +544,17 @@ def test_every_registered_command_has_help() -> None:
     help_text = parser.format_help()
     for name in COMMANDS:
         assert name in help_text
-    assert set(COMMANDS) == {"reproduce", "run", "urdf", "info", "view", "sweep", "bench"}
+    assert set(COMMANDS) == {
+        "reproduce",
+        "run",
+        "urdf",
+        "info",
+        "view",
+        "sweep",
+        "bench",
+        "fit",
+        "excite",
+    }
     for name, module in COMMANDS.items():
         # One module per command, each with add_parser(subparsers) and run(args) -> int.
         assert module.__name__ == f"softmpc.cli.{name}"
