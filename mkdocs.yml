@@ -79,6 +79,7 @@ nav:
       - Command line: cli.md
       - Errors: errors.md
       - Sweeps: sweeps.md
+      - Identification: identification.md
       - Performance: performance.md
   - API reference:
       - api/index.md
@@ -89,6 +90,7 @@ nav:
       - sim: api/sim.md
       - analysis: api/analysis.md
       - io: api/io.md
+      - ident: api/ident.md
       - viz: api/viz.md
       - studies: api/studies.md
       - envs: api/envs.md

@@ -67,7 +67,7 @@ class Record:
 
     @property
     def duration(self) -> float:
-        """t[-1] − t[0] [s]."""
+        """The record's length, the last time minus the first [s]."""
         return float(self.t[-1] - self.t[0])
 
     def part(self, start: int, stop: int) -> Record:
