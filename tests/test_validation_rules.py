@@ -257,6 +257,78 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         RuntimeError,
         r"reference at t = 0\.001 s: reference\(t\) must have shape \(2,\), got \(1,\)",
     ),
+    ("PressureLag", "time constants >= 0"): (
+        InvalidParameterError,
+        V,
+        r"tau_up must be >= 0 \[s\], got -0\.01",
+    ),
+    ("PressureLag", "time constants all > 0 or all 0"): (
+        InvalidParameterError,
+        V,
+        r"tau_up and tau_down must be all > 0 \[s\] \(a lag\) or all 0 \(an ideal pressure "
+        r"source\), got tau_up = 0\.03 and tau_down = 0\.0",
+    ),
+    ("PressureLag", "p_min < p_max"): (
+        InvalidParameterError,
+        V,
+        r"p_min must be < p_max \[Pa\], got p_min = 200000\.0 and p_max = 150000\.0",
+    ),
+    ("PressureLag", "delay >= 0"): (
+        InvalidParameterError,
+        V,
+        r"delay must be >= 0 \[s\], got -0\.001",
+    ),
+    ("PressureLag", "per-segment values one per segment"): (
+        ShapeError,
+        V,
+        r"tau_up must hold 2 \(one per segment\) values, got 3",
+    ),
+    ("simulate", "actuator delay a whole number of periods"): (
+        InvalidParameterError,
+        V,
+        r"the actuator's delay must be a whole number of control periods, got delay = 0\.0025 s "
+        r"and control_dt = 0\.001 s \(ratio 2\.5\)",
+    ),
+    ("ValveChamber", "supply above the atmosphere"): (
+        InvalidParameterError,
+        V,
+        r"supply_pressure must be > 0 \[Pa, gauge\], got 0\.0",
+    ),
+    ("ValveChamber", "volume > 0 over the bending range"): (
+        InvalidParameterError,
+        V,
+        r"volume \+ volume_slope · q must stay > 0 \[m³\] for \|q\| <= 2π rad, got volume = 8e-06 "
+        rf"and volume_slope = 2e-06 \(smallest volume {FLOAT} m³\)",
+    ),
+    ("ValveChamber", "critical ratio < 1"): (
+        InvalidParameterError,
+        V,
+        r"critical_ratio must be < 1 \[1\], got 1\.0",
+    ),
+    ("simulate", "valve command in [-1, 1]"): (
+        ControllerError,
+        RuntimeError,
+        r"controller: valve command u\[0\] must be in \[-1, 1\], got 1\.5 at step 0 \(t = 0 s\)",
+    ),
+    ("ActuatorMPC", "plant with PressureLag chambers"): (
+        SoftMPCTypeError,
+        T,
+        r"ActuatorMPC needs a plant with PressureLag chambers \(pressure commands\), got "
+        r"ValveChamber \(a valve: close a pressure loop around it and give this controller the "
+        r"loop's equivalent PressureLag\)",
+    ),
+    ("ActuatorMPC", "step a whole number of periods"): (
+        InvalidParameterError,
+        V,
+        r"step must be a whole number of control periods, got step = 0\.0025 s and dt = 0\.001 s",
+    ),
+    ("InverseActuator", "actuator with a static map"): (
+        SoftMPCTypeError,
+        T,
+        r"InverseActuator needs an actuator with a static map from command to torque \(IdealTorque "
+        r"or PressureLag\), got ValveChamber \(its command sets a flow: close a pressure loop "
+        r"around it first\)",
+    ),
     ("PID", "gains >= 0"): (InvalidParameterError, V, r"kp must be >= 0, got \[-4\.0\]"),
     ("PID", "gains finite"): (NonFiniteError, V, r"ki must be finite, got \[inf\]"),
     ("PID", "gains numeric"): (SoftMPCTypeError, T, r"kd must be numeric, got str 'fast'"),

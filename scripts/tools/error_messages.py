@@ -380,6 +380,69 @@ RULES: tuple[Rule, ...] = (
         "dyn a CurvatureDynamics",
         lambda _: softmpc.sim.integrators.dp5.max_stable_step(softmpc.PAPER_ARM, (0.0, 0.0)),
     ),
+    # ---- actuators and their controllers --------------------------------------------------
+    Rule("PressureLag", "time constants >= 0", lambda _: softmpc.PressureLag(tau_up=-0.01)),
+    Rule(
+        "PressureLag",
+        "time constants all > 0 or all 0",
+        lambda _: softmpc.PressureLag(tau_up=0.03, tau_down=0.0),
+    ),
+    Rule("PressureLag", "p_min < p_max", lambda _: softmpc.PressureLag(p_min=200e3)),
+    Rule("PressureLag", "delay >= 0", lambda _: softmpc.PressureLag(delay=-1e-3)),
+    Rule(
+        "PressureLag",
+        "per-segment values one per segment",
+        lambda _: softmpc.Plant(paper_dynamics(), softmpc.PressureLag(tau_up=(0.02, 0.03, 0.04))),
+    ),
+    Rule(
+        "simulate",
+        "actuator delay a whole number of periods",
+        lambda _: _simulate(
+            plant=softmpc.Plant(paper_dynamics(), softmpc.PressureLag(delay=25e-4))
+        ),
+    ),
+    Rule(
+        "ValveChamber",
+        "supply above the atmosphere",
+        lambda _: softmpc.ValveChamber(supply_pressure=0.0),
+    ),
+    Rule(
+        "ValveChamber",
+        "volume > 0 over the bending range",
+        lambda _: softmpc.ValveChamber(volume=8e-6, volume_slope=2e-6),
+    ),
+    Rule(
+        "ValveChamber",
+        "critical ratio < 1",
+        lambda _: softmpc.ValveChamber(critical_ratio=1.0),
+    ),
+    Rule(
+        "simulate",
+        "valve command in [-1, 1]",
+        lambda _: _simulate(
+            plant=softmpc.Plant(paper_dynamics(), softmpc.ValveChamber()),
+            controller=FixedOutput(np.array([1.5, 0.0])),
+        ),
+    ),
+    Rule(
+        "ActuatorMPC",
+        "plant with PressureLag chambers",
+        lambda _: softmpc.ActuatorMPC(softmpc.Plant(paper_dynamics(), softmpc.ValveChamber())),
+    ),
+    Rule(
+        "ActuatorMPC",
+        "step a whole number of periods",
+        lambda _: softmpc.ActuatorMPC(
+            softmpc.Plant(paper_dynamics(), softmpc.PressureLag()), step=2.5e-3
+        ),
+    ),
+    Rule(
+        "InverseActuator",
+        "actuator with a static map",
+        lambda _: softmpc.InverseActuator(
+            softmpc.PID(), softmpc.Plant(paper_dynamics(), softmpc.ValveChamber())
+        ),
+    ),
     # ---- TOML arm files ------------------------------------------------------------------
     Rule(
         "arm file",
