@@ -12,12 +12,14 @@ __all__ = [
     "ConfigError",
     "ControllerError",
     "DataError",
+    "DeviceError",
     "FitError",
     "IdentifiabilityWarning",
     "InvalidParameterError",
     "MissingDependencyError",
     "NonFiniteError",
     "OutputExistsError",
+    "ProtocolError",
     "RunTooLongError",
     "ShapeError",
     "SimulationDiverged",
@@ -96,3 +98,11 @@ class FitError(SoftMPCError, RuntimeError):
 class IdentifiabilityWarning(SoftMPCWarning):
     """A fitted parameter is poorly determined by the data (large standard error or a
     correlation near ±1); the message says which excitation would determine it."""
+
+
+class DeviceError(SoftMPCError, RuntimeError):
+    """A device (or the link to it) failed: unreachable, silent, or refused by the watchdog."""
+
+
+class ProtocolError(SoftMPCError, ValueError):
+    """A packet of the wire protocol is malformed: bad magic, version, kind or size."""

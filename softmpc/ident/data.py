@@ -165,7 +165,8 @@ def _read_file(path: Path, arm: SoftArm) -> Record:
 def _read_csv(path: Path, arm: SoftArm) -> Record:
     try:
         with path.open(newline="", encoding="utf-8") as fh:
-            rows = list(csv.reader(fh))
+            # '#' lines are metadata (the real-time runner's log), not rows
+            rows = list(csv.reader(line for line in fh if not line.startswith("#")))
     except (OSError, UnicodeDecodeError) as exc:
         raise DataError(f"{path}: cannot read the CSV file ({exc})") from exc
     if not rows:
