@@ -1,0 +1,166 @@
+"""UdpDevice and SimulatedDevice on 127.0.0.1: what the link accepts, drops and counts.
+
+Every socket binds 127.0.0.1; every device thread is stopped by its test (``with``).
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from collections.abc import Iterator
+
+import numpy as np
+import pytest
+
+import softmpc
+from softmpc.errors import DeviceError, InvalidParameterError
+from softmpc.model.plant import Plant
+from softmpc.realtime import SimulatedDevice, UdpDevice, parse_address
+from softmpc.realtime.protocol import Kind, decode, encode
+
+
+@pytest.fixture
+def plant() -> Plant:
+    return Plant(softmpc.CurvatureDynamics(softmpc.PAPER_ARM))
+
+
+def test_parse_address_refuses_non_loopback_without_allow_remote() -> None:
+    assert parse_address("udp://127.0.0.1:9000") == ("127.0.0.1", 9000)
+    assert parse_address("udp://localhost:9000") == ("localhost", 9000)
+    with pytest.raises(InvalidParameterError, match=r"loopback .*--allow-remote.*'10.0.0.2'"):
+        parse_address("udp://10.0.0.2:9000")
+    assert parse_address("udp://10.0.0.2:9000", allow_remote=True) == ("10.0.0.2", 9000)
+    with pytest.raises(InvalidParameterError, match=r"udp://HOST:PORT, got 'tcp://"):
+        parse_address("tcp://127.0.0.1:9000")
+    with pytest.raises(InvalidParameterError, match="udp://HOST:PORT"):
+        parse_address("udp://127.0.0.1")
+
+
+def test_no_device_on_the_port_is_a_clear_error() -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]  # a port nobody answers on (bound, never read)
+        with pytest.raises(DeviceError, match=rf"no measurement .*127.0.0.1:{port} within 0.2 s"):
+            UdpDevice("127.0.0.1", port, n=2, n_u=2, connect_timeout=0.2)
+
+
+@pytest.fixture
+def fake_device() -> Iterator[socket.socket]:
+    """A raw UDP socket on 127.0.0.1 standing in for a device the test scripts by hand."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.bind(("127.0.0.1", 0))
+    sock.settimeout(2.0)
+    yield sock
+    sock.close()
+
+
+def _settle() -> None:
+    time.sleep(0.05)  # loopback delivery
+
+
+def test_udp_device_drops_and_counts_bad_packets(fake_device: socket.socket) -> None:
+    link = UdpDevice("127.0.0.1", fake_device.getsockname()[1], n=2, n_u=2, connect_timeout=0)
+    with link:
+        hello, client = fake_device.recvfrom(1024)
+        assert decode(hello).kind == Kind.HELLO
+        good = encode(Kind.MEASUREMENT, 10, 0.5, [0.1, 0.2, 0.0, 0.0])
+        fake_device.sendto(good, client)
+        _settle()
+        m = link.read()
+        assert m is not None
+        np.testing.assert_array_equal(m.q, [0.1, 0.2])
+        assert m.dq is None  # flag bit 0 not set
+        bad_magic = b"XXXX" + good[4:]
+        wrong_version = good[:4] + bytes([9]) + good[5:]
+        truncated = good[:-3]
+        wrong_count = encode(Kind.MEASUREMENT, 11, 0.6, [0.1, 0.2, 0.3])
+        wrong_kind = encode(Kind.COMMAND, 12, 0.6, [0.1, 0.2, 0.3, 0.4])
+        replayed = good  # sequence 10 again
+        older = encode(Kind.MEASUREMENT, 9, 0.4, [9.0, 9.0, 0.0, 0.0])
+        for packet in (bad_magic, wrong_version, truncated, wrong_count, wrong_kind):
+            fake_device.sendto(packet, client)
+        fake_device.sendto(replayed, client)
+        fake_device.sendto(older, client)
+        _settle()
+        assert link.read() is None  # nothing acted on
+        assert link.counters.malformed == 5
+        assert link.counters.old == 2
+        fake_device.sendto(encode(Kind.MEASUREMENT, 14, 0.7, [0.3, 0.4, 1.0, 2.0], 1), client)
+        _settle()
+        m = link.read()
+        assert m is not None
+        np.testing.assert_array_equal(m.dq, [1.0, 2.0])
+        assert link.counters.lost == 3  # 11, 12, 13 never came as measurements
+        assert link.counters.received == 2
+        link.write(np.array([1.5, -2.5]))
+        command = decode(fake_device.recv(1024), Kind.COMMAND, 2)
+        np.testing.assert_array_equal(command.values, [1.5, -2.5])
+
+
+def test_simulated_device_is_the_plant_in_wall_clock_time(plant: Plant) -> None:
+    """With the command held at zero, each measurement is the simulated open-loop state at
+    its time stamp; the noise knob adds Gaussian noise of the given σ."""
+    rate, sigma = 500.0, 2e-3
+    with (
+        SimulatedDevice(plant, rate=rate, noise=sigma, measure_dq=True, seed=3) as device,
+        UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as link,
+    ):
+        samples = []
+        end = time.perf_counter() + 0.6
+        while time.perf_counter() < end:
+            m = link.read()
+            if m is not None:
+                samples.append(m)
+            time.sleep(0.001)
+    assert len(samples) > 100  # about 300 sent in 0.6 s
+    reference = softmpc.simulate(
+        plant, _Zero(), lambda t: np.zeros(2), t_final=0.8, control_dt=1.0 / rate
+    )
+    index = np.array([round(m.timestamp * rate) for m in samples])
+    q = np.array([m.q for m in samples])
+    dq = np.array([m.dq for m in samples])
+    np.testing.assert_allclose(dq, reference.dq[index], atol=1e-6)  # dq: no noise
+    error = q - reference.q[index]
+    np.testing.assert_allclose(error.mean(axis=0), 0.0, atol=5 * sigma / np.sqrt(len(q)))
+    np.testing.assert_allclose(error.std(axis=0), sigma, rtol=0.25)
+    assert device.counters.overruns <= device.counters.periods // 10
+
+
+class _Zero:
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: object) -> np.ndarray:
+        return np.zeros(2)
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+
+def test_simulated_device_loss_and_commands(plant: Plant) -> None:
+    with (
+        SimulatedDevice(plant, rate=500.0, loss=0.2, seed=1) as device,
+        UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as link,
+    ):
+        link.write(np.array([1e-3, 2e-3]))
+        end = time.perf_counter() + 0.5
+        while time.perf_counter() < end:
+            link.read()
+            time.sleep(0.002)
+        raw = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        with raw:
+            raw.sendto(b"garbage", ("127.0.0.1", device.port))
+            raw.sendto(encode(Kind.COMMAND, 1, 0.0, [1.0, 2.0, 3.0]), ("127.0.0.1", device.port))
+            time.sleep(0.05)
+        np.testing.assert_array_equal(device._u, [1e-3, 2e-3])  # the bad ones not acted on
+    counters = device.counters
+    assert counters.commands == 1
+    assert counters.refused == 2
+    total = counters.sent + counters.dropped
+    assert 0.1 < counters.dropped / total < 0.3  # loss = 0.2 of about 250
+    assert link.counters.lost > 0
+    assert link.counters.lost <= counters.dropped
+
+
+def test_simulated_device_refuses_bad_knobs(plant: Plant) -> None:
+    with pytest.raises(InvalidParameterError, match=r"loss must be in \[0, 1\), got 1.5"):
+        SimulatedDevice(plant, loss=1.5)
+    with pytest.raises(InvalidParameterError, match="rate"):
+        SimulatedDevice(plant, rate=0.0)
