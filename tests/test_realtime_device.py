@@ -105,6 +105,7 @@ def test_simulated_device_is_the_plant_in_wall_clock_time(plant: Plant) -> None:
         SimulatedDevice(plant, rate=rate, noise=sigma, measure_dq=True, seed=3) as device,
         UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as link,
     ):
+        link.write(np.zeros(2))  # the plant starts with the first command
         samples = []
         end = time.perf_counter() + 0.6
         while time.perf_counter() < end:

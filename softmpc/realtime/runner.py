@@ -262,10 +262,12 @@ def control(
                     q_hat, dq_hat = q, dq
             reference_now = np.asarray(reference(t), float)
             called = clock()
+            # the controller sees the estimate (filtered q, and q predicted in a period
+            # without a measurement) when there is an estimator, else the measurement
             if with_z:
-                output = controller(t, q.copy(), dq.copy(), reference, z=z)
+                output = controller(t, q_hat.copy(), dq_hat.copy(), reference, z=z)
             else:
-                output = controller(t, q.copy(), dq.copy(), reference)
+                output = controller(t, q_hat.copy(), dq_hat.copy(), reference)
             stats.controller_time.append(clock() - called)
             command = np.asarray(output, float).reshape(n_u)
             if not np.isfinite(command).all():

@@ -1,9 +1,10 @@
 """A simulated device: the plant advancing in wall-clock time behind the wire protocol.
 
-:class:`SimulatedDevice` binds a UDP socket (127.0.0.1 by default), waits for a client's
-hello, then advances the plant one device period at a time on the wall clock, holding the
-newest valid command, and sends a measurement (q with Gaussian noise, optionally q̇ and
-the chamber pressures) each period to the client. Knobs give the faults a real link has:
+:class:`SimulatedDevice` binds a UDP socket (127.0.0.1 by default), answers a client's
+hello with the initial state, and from the client's first command on advances the plant
+one device period at a time on the wall clock, holding the newest valid command, and
+sends a measurement (q with Gaussian noise, optionally q̇ and the chamber pressures) each
+period to the client. Knobs give the faults a real link has:
 measurement latency, packet loss, reordering and a blackout window in which nothing is
 sent. It runs in a thread (:meth:`SimulatedDevice.start` / :meth:`SimulatedDevice.stop`,
 or ``with``) or in the foreground (:meth:`SimulatedDevice.serve`, ``softmpc device-sim``).
@@ -69,7 +70,7 @@ class SimulatedDevice:
         latency: delay between sampling and sending a measurement [s].
         loss: probability of dropping a measurement (0 ≤ loss < 1).
         reorder: probability of sending a measurement after the next one (0 ≤ reorder < 1).
-        blackout: (start, duration) [s] after the first hello in which nothing is sent, or None.
+        blackout: (start, duration) [s] after the first command in which nothing is sent, or None.
         measure_dq: send q̇ too (flag bit 0).
         measure_z: send the chamber pressures z too (flag bit 1).
         seed: the noise and fault generator's seed.
@@ -119,6 +120,7 @@ class SimulatedDevice:
         self._sock.bind((host, port))
         self._sock.setblocking(False)
         self._client: tuple[str, int] | None = None
+        self._hellos = 0
         self._last_command: int | None = None
         self._sequence = 0
         self._outbox: list[tuple[float, int, bytes]] = []
@@ -126,7 +128,7 @@ class SimulatedDevice:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self.t = 0.0
-        """The plant's time since the first hello [s]."""
+        """The plant's time since the first command [s]."""
         self.error: str | None = None
         """Why the device stopped on its own (the plant diverged), or None."""
 
@@ -148,6 +150,7 @@ class SimulatedDevice:
                 continue
             if packet.kind == Kind.HELLO:
                 self._client = sender
+                self._hellos += 1
                 continue
             if packet.kind != Kind.COMMAND or packet.values.shape != self._u.shape:
                 self.counters.refused += 1
@@ -206,12 +209,16 @@ class SimulatedDevice:
     def serve(self, duration: float | None = None) -> None:
         """Run in the foreground until :meth:`stop` (or ``duration`` [s] of plant time)."""
         clock = time.perf_counter
-        while self._client is None and not self._stop.is_set():
+        # Until the first command the plant rests at its initial state (so t = 0 is when
+        # the client starts controlling); a hello is answered with that state.
+        while self.counters.commands == 0 and not self._stop.is_set():
             self._receive()
-            time.sleep(0.001)
+            if self._hellos:
+                self._hellos = 0
+                self._queue(self._measurement(), clock())
+            self._flush(clock())
+            time.sleep(2e-4)
         start = clock()
-        self._queue(self._measurement(), start)
-        self._flush(start)
         k = 0
         while not self._stop.is_set() and (duration is None or self.t < duration):
             k += 1
