@@ -193,20 +193,6 @@ def control(
     safe = np.zeros(n_u) if safe_command is None else np.asarray(safe_command, float)
     low = -np.inf if command_min is None else np.asarray(command_min, float)
     high = np.inf if command_max is None else np.asarray(command_max, float)
-    call_time = controller_capacity(controller, reference, n)
-    if call_time > dt:
-        raise InvalidParameterError(
-            f"rate must leave the controller time to run: its median call takes "
-            f"{call_time * 1e3:.3g} ms, more than the period {dt * 1e3:.3g} ms at {rate:g} Hz "
-            f"(this machine holds at most about {1.0 / call_time:.0f} Hz)"
-        )
-    if call_time > 0.5 * dt:
-        warnings.warn(
-            f"the controller's median call takes {call_time * 1e3:.3g} ms, more than half the "
-            f"period {dt * 1e3:.3g} ms: expect overruns",
-            SoftMPCWarning,
-            stacklevel=2,
-        )
     with_z = bool(getattr(controller, "uses_actuator_state", False))
     stats = RunStatistics(period=dt)
     t_log, q_log, ref_log, u_log = [], [], [], []
@@ -214,12 +200,26 @@ def control(
     u = safe.copy()
     q = dq = z = None
     since_valid = 0
-    controller.reset()
-    if estimator is not None:
-        estimator.reset()
     clock = time.perf_counter
-    start = clock() + dt
     try:
+        call_time = controller_capacity(controller, reference, n)
+        if call_time > dt:
+            raise InvalidParameterError(
+                f"rate must leave the controller time to run: its median call takes "
+                f"{call_time * 1e3:.3g} ms, more than the period {dt * 1e3:.3g} ms at {rate:g} Hz "
+                f"(this machine holds at most about {1.0 / call_time:.0f} Hz)"
+            )
+        if call_time > 0.5 * dt:
+            warnings.warn(
+                f"the controller's median call takes {call_time * 1e3:.3g} ms, more than half the "
+                f"period {dt * 1e3:.3g} ms: expect overruns",
+                SoftMPCWarning,
+                stacklevel=2,
+            )
+        controller.reset()
+        if estimator is not None:
+            estimator.reset()
+        start = clock() + dt
         for k in range(steps):
             deadline = start + k * dt
             began = _wait_until(deadline)
