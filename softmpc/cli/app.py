@@ -21,7 +21,19 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
-from softmpc.cli import bench, excite, fit, info, reproduce, run, sweep, urdf, view
+from softmpc.cli import (
+    bench,
+    control,
+    device_sim,
+    excite,
+    fit,
+    info,
+    reproduce,
+    run,
+    sweep,
+    urdf,
+    view,
+)
 from softmpc.cli.common import PROG, ArgumentParser, UsageError
 from softmpc.errors import OutputExistsError, SoftMPCError, SoftMPCWarning
 
@@ -39,6 +51,8 @@ COMMANDS: dict[str, ModuleType] = {
     "bench": bench,
     "fit": fit,
     "excite": excite,
+    "control": control,
+    "device-sim": device_sim,
 }
 """Subcommand name -> its module (``add_parser(subparsers)``, ``run(args) -> int``)."""
 

@@ -149,6 +149,8 @@ class UdpDevice:
             self._pending: Measurement | None = None
             if connect_timeout > 0:
                 self._pending = self._wait(connect_timeout)
+            self.first = self._pending
+            """The first measurement (None without ``connect_timeout``): what the device gives."""
         except BaseException:
             self._sock.close()
             raise

@@ -1,0 +1,119 @@
+"""``softmpc control``: a registered controller at a fixed rate against a device."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
+from softmpc.errors import InvalidParameterError, OutputExistsError
+
+__all__ = ["WATCHDOG_EXIT", "add_parser", "run"]
+
+WATCHDOG_EXIT = 3
+"""The exit code when the watchdog stopped the run (the safe command was sent)."""
+
+
+def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
+    """Add ``softmpc control`` and its options."""
+    from softmpc.controllers import CONTROLLERS
+    from softmpc.realtime.estimator import ESTIMATORS
+    from softmpc.references import SCENARIOS
+
+    parser = add_command_parser(
+        subparsers,
+        "control",
+        help="run a controller in real time against a device (docs/hardware.md)",
+        description="The fixed-rate loop: each period read the newest measurement, estimate "
+        "q̇ if the device gives none, call the controller, write the command. A watchdog "
+        f"sends the safe command and exits with code {WATCHDOG_EXIT} when no measurement "
+        "came for --watchdog periods.",
+    )
+    parser.add_argument("--device", required=True, metavar="URL", help="udp://127.0.0.1:PORT")
+    parser.add_argument(
+        "--allow-remote", action="store_true", help="allow a device that is not on loopback"
+    )
+    parser.add_argument("--controller", default="mpc", choices=sorted(CONTROLLERS))
+    parser.add_argument("--scenario", default="ramp", choices=sorted(SCENARIOS))
+    parser.add_argument("--t-final", type=positive_float, default=3.0, help="duration [s]")
+    parser.add_argument("--rate", type=positive_float, default=1000.0, help="control rate [Hz]")
+    parser.add_argument("--log", type=Path, metavar="FILE", help="write the run's CSV log here")
+    parser.add_argument("--force", action="store_true", help="replace an existing --log")
+    parser.add_argument(
+        "--estimator", choices=ESTIMATORS, default="kalman", help="q̇ when the device gives none"
+    )
+    parser.add_argument(
+        "--sensor-noise", type=positive_float, default=1e-3, metavar="RAD",
+        help="the Kalman filter's measurement σ [rad] (default 1e-3)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--watchdog", type=int, default=20, metavar="K",
+        help="periods without a measurement before the safe command (default 20)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--tau-limit", type=positive_float, default=None, metavar="LIMIT",
+        help="clip every command to |u_i| <= LIMIT (default: none)",
+    )  # fmt: skip
+    return parser
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the loop, print the summary; exit code 3 when the watchdog stopped it."""
+    from softmpc.model.dynamics import CurvatureDynamics
+    from softmpc.model.plant import Plant
+    from softmpc.realtime.device import UdpDevice, parse_address
+    from softmpc.realtime.estimator import FiniteDifference, KalmanEstimator
+    from softmpc.realtime.log import RunLog
+    from softmpc.realtime.runner import control
+    from softmpc.references import SCENARIOS
+    from softmpc.studies.run import plant_controller
+
+    host, port = parse_address(args.device, allow_remote=args.allow_remote)
+    if args.log is not None and args.log.exists() and not args.force:
+        raise OutputExistsError(f"{args.log} exists already; refusing to overwrite it")
+    if args.watchdog < 1:
+        raise InvalidParameterError(f"--watchdog must be >= 1 period, got {args.watchdog}")
+    arm = load_arm_option(args)
+    dyn = CurvatureDynamics(arm)
+    plant = Plant(dyn)
+    dt = 1.0 / args.rate
+    limit = args.tau_limit
+    controller = plant_controller(
+        args.controller, plant, dt=dt,
+        tau_min=None if limit is None else -limit, tau_max=limit,
+    )  # fmt: skip
+    if args.estimator == "kalman":
+        estimator: object = (
+            KalmanEstimator.linearised(dyn, dt, noise=args.sensor_noise)
+            if plant.ideal_torque
+            else KalmanEstimator.kinematic(plant.n, dt, noise=args.sensor_noise)
+        )
+    else:
+        estimator = FiniteDifference(plant.n, dt)
+    reference = SCENARIOS[args.scenario].reference
+    with UdpDevice(host, port, n=plant.n, n_u=plant.n_u, n_z=plant.n_z) as link:
+        log = None
+        if args.log is not None:
+            measured_dq = link.first is not None and link.first.dq is not None
+            log = RunLog(
+                args.log, n=plant.n, n_u=plant.n_u, torque_input=plant.ideal_torque,
+                measured_dq=measured_dq,
+                metadata={"device": args.device, "controller": args.controller,
+                          "scenario": args.scenario, "rate_hz": args.rate,
+                          "estimator": args.estimator, "watchdog_periods": args.watchdog},
+            )  # fmt: skip
+        result = control(
+            link, controller, reference, n=plant.n, n_u=plant.n_u, t_final=args.t_final,
+            rate=args.rate, estimator=estimator, torque_input=plant.ideal_torque,
+            command_min=None if limit is None else -limit, command_max=limit,
+            watchdog_periods=args.watchdog, log=log,
+        )  # fmt: skip
+    print(json.dumps(result.statistics.summary(), indent=2))
+    if args.log is not None:
+        print(f"wrote {args.log}")
+    if result.stopped_by is not None:
+        print(f"softmpc control: stopped: {result.stopped_by}", file=sys.stderr)
+        return WATCHDOG_EXIT
+    return 0
