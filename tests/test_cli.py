@@ -583,10 +583,12 @@ def test_every_registered_command_has_help() -> None:
         "bench",
         "fit",
         "excite",
+        "control",
+        "device-sim",
     }
     for name, module in COMMANDS.items():
         # One module per command, each with add_parser(subparsers) and run(args) -> int.
-        assert module.__name__ == f"softmpc.cli.{name}"
+        assert module.__name__ == f"softmpc.cli.{name.replace('-', '_')}"
         assert callable(module.add_parser)
         assert callable(module.run)
 

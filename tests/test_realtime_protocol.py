@@ -84,7 +84,7 @@ def test_wrong_version_refused() -> None:
 def test_unknown_kind_refused() -> None:
     raw = _good()
     raw[5] = 77
-    with pytest.raises(ProtocolError, match="kind must be one of .*got 77"):
+    with pytest.raises(ProtocolError, match=r"kind must be one of .*got 77"):
         decode(bytes(raw))
 
 
@@ -98,7 +98,7 @@ def test_unexpected_kind_and_count_refused() -> None:
 
 @pytest.mark.parametrize("cut", [0, 1, 23, 24, 25, 47])
 def test_truncated_packet_refused(cut: int) -> None:
-    with pytest.raises(ProtocolError, match="packet (must have at least 24 bytes|size must be)"):
+    with pytest.raises(ProtocolError, match=r"packet (must have at least 24 bytes|size must be)"):
         decode(bytes(_good()[:cut]))
 
 

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 import softmpc
-from softmpc.errors import InvalidParameterError, SoftMPCWarning
+from softmpc.errors import InvalidParameterError
 from softmpc.ident.data import load_records
 from softmpc.model.plant import Plant
 from softmpc.realtime import (
@@ -191,7 +191,8 @@ def test_a_blackout_engages_the_watchdog_within_k_periods(plant: Plant) -> None:
                          watchdog_periods=k, safe_command=[0.0, 0.0])  # fmt: skip
         time.sleep(0.05)
         np.testing.assert_array_equal(device._u, [0.0, 0.0])  # the device holds the safe one
-    assert result.stopped_by is not None and f"for {k} periods" in result.stopped_by
+    assert result.stopped_by is not None
+    assert f"for {k} periods" in result.stopped_by
     # the k - 1 silent periods before the watchdog engaged are recorded (on the held
     # measurement), the k-th is where it stopped
     stopped_at = len(result.t)
@@ -225,7 +226,8 @@ def test_the_device_dying_mid_run_stops_the_runner_with_a_complete_log(
                              watchdog_periods=10)  # fmt: skip
     finally:
         device.stop()
-    assert result.stopped_by is not None and "watchdog" in result.stopped_by
+    assert result.stopped_by is not None
+    assert "watchdog" in result.stopped_by
     assert 150 + 10 - 3 <= len(result.t) <= 150 + 10 + 3  # killed after 150, k = 10
     lines = log_path.read_text(encoding="utf-8").splitlines()
     rows = list(csv.reader(line for line in lines if not line.startswith("#")))
@@ -233,5 +235,31 @@ def test_the_device_dying_mid_run_stops_the_runner_with_a_complete_log(
     assert len(body) == len(result.t)
     assert all(len(row) == len(header) for row in body)
     assert any(line.startswith("# event:") and "watchdog" in line for line in lines)
-    assert lines[-2].startswith("# summary:") and lines[-1].startswith("# stopped_by:")
-    assert header[:3] == ["t", "q1", "q2"] and "tau1" in header and "latency" in header
+    assert lines[-2].startswith("# summary:")
+    assert lines[-1].startswith("# stopped_by:")
+    assert header[:3] == ["t", "q1", "q2"]
+    assert "tau1" in header
+    assert "latency" in header
+
+
+def test_a_missed_period_holds_the_measurement_when_the_device_gives_dq() -> None:
+    """The estimator (given, unused: the device measures q̇) must not stand in for a missed
+    sample with its own never-updated state."""
+    from softmpc.realtime import KalmanEstimator
+
+    seen: list[np.ndarray] = []
+
+    class Recorder(Fixed):
+        def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: object):
+            seen.append(q.copy())
+            return np.zeros(2)
+
+    def every_other(k: int) -> Measurement | None:
+        if k % 2:
+            return None
+        return Measurement(k / RATE, np.array([0.3, -0.2]), np.zeros(2), sequence=k + 1)
+
+    control(ScriptedDevice(every_other), Recorder(np.zeros(2)), _ramp, n=2, n_u=2,
+            t_final=0.04, rate=RATE, estimator=KalmanEstimator.kinematic(2, 1 / RATE))  # fmt: skip
+    run = seen[-20:]  # the 20 periods (the calls before are the runner timing the controller)
+    np.testing.assert_array_equal(np.array(run), np.tile([0.3, -0.2], (20, 1)))

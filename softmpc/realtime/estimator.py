@@ -53,7 +53,9 @@ class FiniteDifference:
         self._dq = np.zeros(self.n)
         self._missed = 0
 
-    def update(self, q: npt.ArrayLike, tau: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def update(
+        self, q: npt.ArrayLike, tau: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """A new sample q [rad]; returns (q_hat [rad], dq_hat [rad/s]). ``tau`` is unused."""
         del tau
         q_now = as_vector(q, "q", self.n)
@@ -166,7 +168,9 @@ class KalmanEstimator:
         self.P = self.A @ self.P @ self.A.T + self.Q
         return self.x[: self.n].copy(), self.x[self.n :].copy()
 
-    def update(self, q: npt.ArrayLike, tau: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    def update(
+        self, q: npt.ArrayLike, tau: np.ndarray | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
         """A new sample q [rad] after the torque ``tau`` was held over the last period.
 
         Returns:

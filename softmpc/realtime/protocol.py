@@ -119,9 +119,7 @@ def encode(
     """
     payload = np.ascontiguousarray(values, dtype="<f8").reshape(-1)
     if payload.size > MAX_COUNT:
-        raise ProtocolError(
-            f"payload must have at most {MAX_COUNT} values, got {payload.size}"
-        )
+        raise ProtocolError(f"payload must have at most {MAX_COUNT} values, got {payload.size}")
     if not math.isfinite(timestamp):
         raise ProtocolError(f"timestamp must be finite, got {timestamp!r}")
     if not 0 <= flags < 2**32:

@@ -194,12 +194,14 @@ def control(
     low = -np.inf if command_min is None else np.asarray(command_min, float)
     high = np.inf if command_max is None else np.asarray(command_max, float)
     with_z = bool(getattr(controller, "uses_actuator_state", False))
+    observing: Callable[..., object] = controller  # called with z= too when with_z
     stats = RunStatistics(period=dt)
     t_log, q_log, ref_log, u_log = [], [], [], []
     stopped_by: str | None = None
     u = safe.copy()
     q = dq = z = None
     since_valid = 0
+    estimating = False
     clock = time.perf_counter
     try:
         call_time = controller_capacity(controller, reference, n)
@@ -230,6 +232,7 @@ def control(
             if measurement is not None:
                 since_valid = 0
                 q, z = measurement.q, measurement.z
+                estimating = measurement.dq is None
                 if measurement.dq is not None:
                     dq = measurement.dq
                     q_hat, dq_hat = q, dq
@@ -253,19 +256,19 @@ def control(
                     if log is not None:
                         log.event(stopped_by)
                     break
-                if q is None:  # nothing measured yet: hold the safe command
+                if q is None or dq is None:  # nothing measured yet: hold the safe command
                     device.write(safe)
                     continue
-                if estimator is not None:
+                if estimating:  # the estimator predicts the period it had no sample
                     q_hat, dq_hat = estimator.predict(tau)
-                else:
+                else:  # the device gives q̇: hold its last measurement
                     q_hat, dq_hat = q, dq
             reference_now = np.asarray(reference(t), float)
             called = clock()
             # the controller sees the estimate (filtered q, and q predicted in a period
             # without a measurement) when there is an estimator, else the measurement
             if with_z:
-                output = controller(t, q_hat.copy(), dq_hat.copy(), reference, z=z)
+                output = observing(t, q_hat.copy(), dq_hat.copy(), reference, z=z)
             else:
                 output = controller(t, q_hat.copy(), dq_hat.copy(), reference)
             stats.controller_time.append(clock() - called)
