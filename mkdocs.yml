@@ -80,6 +80,7 @@ nav:
       - Errors: errors.md
       - Sweeps: sweeps.md
       - Identification: identification.md
+      - Hardware (real-time loop): hardware.md
       - Performance: performance.md
   - API reference:
       - api/index.md
