@@ -89,6 +89,7 @@ nav:
       - controllers: api/controllers.md
       - references: api/references.md
       - sim: api/sim.md
+      - realtime: api/realtime.md
       - analysis: api/analysis.md
       - io: api/io.md
       - ident: api/ident.md

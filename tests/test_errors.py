@@ -13,11 +13,13 @@ from softmpc.errors import (
     ConfigError,
     ControllerError,
     DataError,
+    DeviceError,
     FitError,
     InvalidParameterError,
     MissingDependencyError,
     NonFiniteError,
     OutputExistsError,
+    ProtocolError,
     RunTooLongError,
     ShapeError,
     SimulationDiverged,
@@ -40,6 +42,8 @@ BUILTIN_OF = {
     RunTooLongError: RuntimeError,
     DataError: ValueError,
     FitError: RuntimeError,
+    DeviceError: RuntimeError,
+    ProtocolError: ValueError,
 }
 """Each error class and the builtin it must also be."""
 

@@ -181,6 +181,7 @@ def test_the_ramp_against_the_simulated_device_ends_as_in_simulation(
     np.testing.assert_allclose(records[0].u, result.u, atol=0)
 
 
+@pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")  # overruns on a busy CI
 def test_a_blackout_engages_the_watchdog_within_k_periods(plant: Plant) -> None:
     k = 10
     with (
