@@ -165,3 +165,22 @@ def test_simulated_device_refuses_bad_knobs(plant: Plant) -> None:
         SimulatedDevice(plant, loss=1.5)
     with pytest.raises(InvalidParameterError, match="rate"):
         SimulatedDevice(plant, rate=0.0)
+
+
+def test_simulated_device_latency_delays_every_measurement(plant: Plant) -> None:
+    latency = 0.05
+    with (
+        SimulatedDevice(plant, rate=500.0, latency=latency) as device,
+        UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as link,
+    ):
+        link.read()
+        link.write(np.zeros(2))  # the plant starts now: its first sample is 2 ms later
+        sent = time.perf_counter()
+        moving = None
+        while moving is None and time.perf_counter() < sent + 1.0:
+            m = link.read()
+            if m is not None and m.timestamp > 0:
+                moving = time.perf_counter() - sent
+            time.sleep(5e-4)
+    assert moving is not None
+    assert latency <= moving <= latency + 0.1  # + a period and the link, loosely
