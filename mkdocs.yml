@@ -80,6 +80,7 @@ nav:
       - Errors: errors.md
       - Sweeps: sweeps.md
       - Identification: identification.md
+      - Hardware (real-time loop): hardware.md
       - Performance: performance.md
   - API reference:
       - api/index.md
@@ -88,6 +89,7 @@ nav:
       - controllers: api/controllers.md
       - references: api/references.md
       - sim: api/sim.md
+      - realtime: api/realtime.md
       - analysis: api/analysis.md
       - io: api/io.md
       - ident: api/ident.md
