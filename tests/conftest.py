@@ -11,6 +11,22 @@ import numpy as np
 import pytest
 
 
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    """Skip a ``wall_clock`` test when other processes already hold every core.
+
+    Such a test runs a real-time loop against the simulated device in wall-clock time; its
+    deadlines are only meaningful when the machine has a core for it (the 1-minute load
+    average, the test run itself included, at most the number of cores).
+    """
+    if item.get_closest_marker("wall_clock") is None:
+        return
+    load, cores = os.getloadavg()[0], os.cpu_count() or 1
+    if load > cores:
+        pytest.skip(
+            f"real-time test on an overloaded machine: load average {load:.2f} > {cores} cores"
+        )
+
+
 @pytest.fixture
 def rng() -> np.random.Generator:
     """A seeded random generator, so random cases are reproducible."""

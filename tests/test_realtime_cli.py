@@ -36,6 +36,7 @@ def test_control_with_no_device_listening_is_one_line_exit_2(
     assert "no measurement from the device" in capsys.readouterr().err
 
 
+@pytest.mark.wall_clock
 @pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
 def test_control_runs_and_writes_a_log_fit_reads(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
@@ -53,6 +54,7 @@ def test_control_runs_and_writes_a_log_fit_reads(
     assert log.read_text(encoding="utf-8").startswith("# device:")
 
 
+@pytest.mark.wall_clock
 @pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
 def test_control_exits_3_when_the_watchdog_stops_it(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]

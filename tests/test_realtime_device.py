@@ -97,6 +97,7 @@ def test_udp_device_drops_and_counts_bad_packets(fake_device: socket.socket) -> 
         np.testing.assert_array_equal(command.values, [1.5, -2.5])
 
 
+@pytest.mark.wall_clock
 def test_simulated_device_is_the_plant_in_wall_clock_time(plant: Plant) -> None:
     """With the command held at zero, each measurement is the simulated open-loop state at
     its time stamp; the noise knob adds Gaussian noise of the given σ."""
@@ -135,6 +136,7 @@ class _Zero:
         """Nothing to reset."""
 
 
+@pytest.mark.wall_clock
 def test_simulated_device_loss_and_commands(plant: Plant) -> None:
     with (
         SimulatedDevice(plant, rate=500.0, loss=0.2, seed=1) as device,
@@ -167,6 +169,7 @@ def test_simulated_device_refuses_bad_knobs(plant: Plant) -> None:
         SimulatedDevice(plant, rate=0.0)
 
 
+@pytest.mark.wall_clock
 def test_simulated_device_latency_delays_every_measurement(plant: Plant) -> None:
     latency = 0.05
     with (

@@ -27,6 +27,12 @@ from softmpc.studies.run import plant_controller
 RATE = 500.0
 """The tests' control rate [Hz]: one a loaded 2-core machine holds with the device thread."""
 
+# The loop warns when periods overran; on a loaded machine a few do, which is what the
+# warning is for, not what these tests check (they assert the loop's logic and counts).
+pytestmark = pytest.mark.filterwarnings(
+    "ignore:.*overruns in .* periods:softmpc.errors.SoftMPCWarning"
+)
+
 ARM = softmpc.PAPER_ARM
 
 
@@ -141,6 +147,7 @@ def _tip_error(q: np.ndarray, q_ref: np.ndarray) -> float:
     return float(np.linalg.norm(softmpc.tip_position(q, ARM) - softmpc.tip_position(q_ref, ARM)))
 
 
+@pytest.mark.wall_clock
 @pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")  # overruns on a busy CI
 @pytest.mark.parametrize("faults", [{}, {"loss": 0.05, "reorder": 0.01}], ids=["clean", "lossy"])
 def test_the_ramp_against_the_simulated_device_ends_as_in_simulation(
@@ -181,6 +188,7 @@ def test_the_ramp_against_the_simulated_device_ends_as_in_simulation(
     np.testing.assert_allclose(records[0].u, result.u, atol=0)
 
 
+@pytest.mark.wall_clock
 @pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")  # overruns on a busy CI
 def test_a_blackout_engages_the_watchdog_within_k_periods(plant: Plant) -> None:
     k = 10
@@ -208,6 +216,7 @@ class FixedZero(Fixed):
         super().__init__(np.zeros(2))
 
 
+@pytest.mark.wall_clock
 @pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
 def test_the_device_dying_mid_run_stops_the_runner_with_a_complete_log(
     plant: Plant, tmp_path: Path
