@@ -17,26 +17,16 @@ from PIL import Image
 from viz_helpers import ARM, make_result, no_leftover_processes  # noqa: F401 - a fixture
 
 from softmpc.model.actuators import PressureLag
+from softmpc.viz.browser import CHROMIUM_FLAGS as BROWSER_FLAGS
 from softmpc.viz.live import LiveViewer
 from softmpc.viz.replay import write_replay
 
 CHROMIUM = shutil.which("chromium")
 WINDOW = (800, 600)
 
-# Flags that make headless Chromium render WebGL without a GPU or a display: SwiftShader
-# (software GL through ANGLE), which Chromium only allows when asked for explicitly.
-CHROMIUM_FLAGS = (
-    "--headless",
-    "--no-sandbox",
-    "--disable-gpu",
-    "--disable-background-networking",
-    "--disable-component-update",
-    "--disable-sync",
-    "--no-first-run",
-    "--use-angle=swiftshader",
-    "--enable-unsafe-swiftshader",
-    "--hide-scrollbars",
-)
+# The library's flags (SwiftShader WebGL without a GPU or display), less its network rule:
+# each screenshot here chooses its own, offline or loopback only.
+CHROMIUM_FLAGS = tuple(f for f in BROWSER_FLAGS if not f.startswith("--host-resolver-rules"))
 OFFLINE = "--host-resolver-rules=MAP * ~NOTFOUND"  # no host name resolves: no network at all
 LOOPBACK_ONLY = OFFLINE + ", EXCLUDE 127.0.0.1"  # only the live viewer's own server
 
