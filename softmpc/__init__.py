@@ -36,6 +36,7 @@ _LAZY: dict[str, str] = {
     "PressureLag": "softmpc.model.actuators",
     "ValveChamber": "softmpc.model.actuators",
     "Plant": "softmpc.model.plant",
+    "HybridRobot": "softmpc.model.hybrid",
     # controllers and references
     "Controller": "softmpc.controllers.base",
     "Reference": "softmpc.controllers.base",
@@ -73,6 +74,7 @@ __all__ = [
     "Controller",
     "CurvatureDynamics",
     "FitResult",
+    "HybridRobot",
     "IdealTorque",
     "IntegralMPC",
     "InverseActuator",
@@ -134,6 +136,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.model.actuators import IdealTorque, PressureLag, ValveChamber
     from softmpc.model.arm import PAPER_ARM, Segment, SoftArm
     from softmpc.model.dynamics import CurvatureDynamics
+    from softmpc.model.hybrid import HybridRobot
     from softmpc.model.kinematics import paper_eq1_tip, tip_position
     from softmpc.model.plant import Plant
     from softmpc.model.urdf import build_urdf

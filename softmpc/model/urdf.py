@@ -25,7 +25,7 @@ from xml.sax.saxutils import quoteattr
 from softmpc.errors import SoftMPCTypeError
 from softmpc.model.arm import Segment, SoftArm
 
-__all__ = ["build_urdf", "joint_names", "mass_link_names", "tip_frame_name"]
+__all__ = ["base_link_name", "build_urdf", "joint_names", "mass_link_names", "tip_frame_name"]
 
 _REVOLUTE_AXIS = "0 0 -1"  # a positive angle turns clockwise in the x-y plane
 _PRISMATIC_AXIS = "0 1 0"  # along the chord, which the revolute joint has turned onto +y
@@ -37,19 +37,25 @@ def _num(x: float) -> str:
     return repr(float(x))
 
 
-def joint_names(i: int) -> tuple[str, str, str, str]:
-    """Names of the four joints of segment i (0-based), base to tip."""
-    return (f"seg{i}_bend_base", f"seg{i}_chord_1", f"seg{i}_chord_2", f"seg{i}_bend_tip")
+def joint_names(i: int, prefix: str = "") -> tuple[str, str, str, str]:
+    """Names of the four joints of segment i (0-based), base to tip (``prefix`` first)."""
+    p = f"{prefix}seg{i}"
+    return (f"{p}_bend_base", f"{p}_chord_1", f"{p}_chord_2", f"{p}_bend_tip")
 
 
-def mass_link_names(n: int) -> list[str]:
+def mass_link_names(n: int, prefix: str = "") -> list[str]:
     """Names of the links that carry each segment's point mass."""
-    return [f"seg{i}_mass" for i in range(n)]
+    return [f"{prefix}seg{i}_mass" for i in range(n)]
 
 
-def tip_frame_name(n: int) -> str:
+def tip_frame_name(n: int, prefix: str = "") -> str:
     """Name of the link at the arm's tip."""
-    return f"seg{n - 1}_tip"
+    return f"{prefix}seg{n - 1}_tip"
+
+
+def base_link_name(prefix: str = "") -> str:
+    """Name of the link the arm's first joint hangs from."""
+    return f"{prefix}base_link"
 
 
 def _inertial(mass: float, izz: float) -> str:
@@ -102,15 +108,11 @@ def _joint(
     )
 
 
-def _segment(i: int, seg: Segment, parent: str) -> tuple[str, str]:
+def _segment(i: int, seg: Segment, parent: str, prefix: str = "") -> tuple[str, str]:
     """URDF text of segment i attached to ``parent``; returns (text, tip link name)."""
-    j_base, j_c1, j_c2, j_tip = joint_names(i)
-    l_chord, l_mass, l_end, l_tip = (
-        f"seg{i}_chord",
-        f"seg{i}_mass",
-        f"seg{i}_chord_end",
-        f"seg{i}_tip",
-    )
+    j_base, j_c1, j_c2, j_tip = joint_names(i, prefix)
+    p = f"{prefix}seg{i}"
+    l_chord, l_mass, l_end, l_tip = (f"{p}_chord", f"{p}_mass", f"{p}_chord_end", f"{p}_tip")
     half = seg.length / 2.0  # the largest value of L sin(q/2)/q, reached at q = 0
     rod = 0.5 * seg.radius
     text = (
@@ -126,12 +128,13 @@ def _segment(i: int, seg: Segment, parent: str) -> tuple[str, str]:
     return text, l_tip
 
 
-def build_urdf(arm: SoftArm, name: str = "soft_arm_rppr") -> str:
+def build_urdf(arm: SoftArm, name: str = "soft_arm_rppr", *, prefix: str = "") -> str:
     """The URDF text of the arm's equivalent rigid robot (n x RPPR, planar in x-y).
 
     Args:
         arm: the soft arm; every length, mass, inertia and visual size comes from it.
         name: the robot's name in the URDF.
+        prefix: put before every link and joint name (several arms in one robot).
 
     Returns:
         The URDF document as a string (load it with ``pinocchio.buildModelFromXML``).
@@ -149,11 +152,11 @@ def build_urdf(arm: SoftArm, name: str = "soft_arm_rppr") -> str:
         f"<robot name={quoteattr(name)}>\n",
         '  <material name="chord"><color rgba="0.55 0.55 0.6 1"/></material>\n',
         '  <material name="mass"><color rgba="0.9 0.35 0.1 1"/></material>\n',
-        _link("base_link"),
+        _link(base_link_name(prefix)),
     ]
-    parent = "base_link"
+    parent = base_link_name(prefix)
     for i, seg in enumerate(arm.segments):
-        text, parent = _segment(i, seg, parent)
+        text, parent = _segment(i, seg, parent, prefix)
         parts.append(text)
     parts.append("</robot>\n")
     return "".join(parts)
