@@ -1,0 +1,319 @@
+"""HybridRobot: a rigid robot from a URDF carrying the soft finger, checked against
+independent references: today's CurvatureDynamics (rigid part at rest), Pinocchio's ABA on
+the rigid robot alone (massless finger), the Lagrangian of the combined model's own energy
+(finite differences), and energy conservation along trajectories."""
+
+from __future__ import annotations
+
+import dataclasses
+import warnings
+
+import numpy as np
+import pinocchio as pin
+import pytest
+from scipy.integrate import solve_ivp
+
+import softmpc
+from softmpc.errors import InvalidParameterError, SoftMPCTypeError, SoftMPCWarning
+from softmpc.model.arm import PAPER_ARM, SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.hybrid.robots import load_robot
+
+TILTED = ([0.01, 0.02, 0.05], [0.3, -0.2, 1.0])
+"""A placement of the finger's base in the hand frame (xyz [m], rpy [rad]) that tilts its
+plane out of every coordinate plane of the world."""
+
+
+def _with(arm: SoftArm, **changes: float) -> SoftArm:
+    return SoftArm(tuple(dataclasses.replace(s, **changes) for s in arm.segments))
+
+
+def _random_state(robot: softmpc.HybridRobot, rng: np.random.Generator, spread: float = 0.4):
+    q = robot.neutral() + spread * rng.standard_normal(robot.n)
+    return q, rng.standard_normal(robot.n)
+
+
+@pytest.fixture(scope="module")
+def panda() -> softmpc.HybridRobot:
+    return softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED, backend="numpy")
+
+
+def _aligned_placement(robot_name: str, frame: str, q_rigid: np.ndarray) -> pin.SE3:
+    """The placement whose finger base has world gravity along its -y (the paper's plane)."""
+    model = load_robot(robot_name).model
+    data = model.createData()
+    pin.framesForwardKinematics(model, data, q_rigid)
+    mount = data.oMf[model.getFrameId(frame)]
+    # The base's +y along the world's +z (against gravity), its x along the world's x.
+    target = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, -1.0], [0.0, 1.0, 0.0]])
+    return pin.SE3(mount.rotation.T @ target, np.zeros(3))
+
+
+# ---- the soft part with the rigid part at rest ----------------------------------------------
+
+
+@pytest.mark.parametrize("aligned", [True, False], ids=["gravity-aligned", "tilted"])
+def test_soft_block_equals_curvature_dynamics(aligned: bool, rng: np.random.Generator) -> None:
+    q_rigid = pin.neutral(load_robot("panda").model) + 0.4 * rng.standard_normal(9)
+    placement = _aligned_placement("panda", "panda_hand", q_rigid) if aligned else TILTED
+    robot = softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, placement, backend="numpy")
+    s = robot.soft_slice(0)
+    q = np.concatenate([q_rigid, [0.7, -0.4]])
+    dq = np.concatenate([np.zeros(9), [1.3, -2.1]])  # rigid joints at rest
+    # Today's model under the gravity the finger's base frame sees.
+    g_base = robot.base_placements(q)[0].rotation.T @ robot.gravity
+    if aligned:
+        np.testing.assert_allclose(g_base, [0.0, -9.81, 0.0], atol=1e-12)
+    reference = CurvatureDynamics(
+        SoftArm(PAPER_ARM.segments, gravity=tuple(g_base)), backend="numpy"
+    )
+    M, h = robot.mass_matrix_and_bias(q, dq)
+    M_ref, h_ref = reference.mass_matrix_and_bias(q[s], dq[s])
+    np.testing.assert_allclose(M[s, s], M_ref, rtol=1e-12, atol=1e-12 * np.abs(M_ref).max())
+    np.testing.assert_allclose(h[s], h_ref, rtol=1e-12, atol=1e-12 * np.abs(h_ref).max())
+    # q̈: rigid torques that hold the rigid joints still leave the finger's q̈ of today.
+    tau_soft = np.array([0.004, -0.002])
+    ddq_ref = reference.forward(q[s], dq[s], tau_soft)
+    tau = np.concatenate([M[:9, s] @ ddq_ref + h[:9], tau_soft])
+    ddq = robot.forward(q, dq, tau)
+    # M's condition number is ~1e7 (finger vs arm inertia): the solve's round-off sets 1e-12.
+    np.testing.assert_allclose(ddq[s], ddq_ref, rtol=1e-12, atol=1e-12 * np.abs(ddq_ref).max())
+    np.testing.assert_allclose(ddq[:9], 0.0, atol=1e-12)
+
+
+def test_massless_finger_leaves_the_robots_aba(rng: np.random.Generator) -> None:
+    light = _with(PAPER_ARM, mass=1e-9)
+    robot = softmpc.HybridRobot("panda", "panda_hand", light, TILTED, backend="numpy")
+    rigid = load_robot("panda").model
+    data = rigid.createData()
+    s = robot.soft_slice(0)
+    for _ in range(5):
+        q, dq = _random_state(robot, rng)
+        tau = rng.standard_normal(robot.n)
+        # The finger's own elastic and damping torques balanced: what is left of its
+        # forces on the arm is O(its mass).
+        tau[s] = robot.layout.stiffness[s] * q[s] + robot.damping[s] * dq[s]
+        ddq = robot.forward(q, dq, tau)
+        # ABA without the URDF's viscous damping, which the hybrid model includes in h.
+        reference = pin.aba(rigid, data, q[:9], dq[:9], tau[:9] - rigid.damping * dq[:9])
+        np.testing.assert_allclose(ddq[:9], reference, rtol=0, atol=1e-9 * np.abs(reference).max())
+
+
+# ---- the Lagrangian identity ------------------------------------------------------------
+
+
+def test_mass_matrix_and_bias_from_the_energy(
+    panda: softmpc.HybridRobot, rng: np.random.Generator
+) -> None:
+    """M from ∂²T/∂q̇², h = (∂p/∂q) q̇ − ∂T/∂q + ∂V/∂q + D q̇ with p = ∂T/∂q̇, all from the
+    combined model's kinetic and potential energy (Pinocchio's, neither CRBA nor RNEA)."""
+    robot = panda
+    n = robot.n
+    eye = np.eye(n)
+
+    def kinetic(q: np.ndarray, dq: np.ndarray) -> float:
+        return robot.energy(q, dq)["kinetic"]
+
+    def potential(q: np.ndarray) -> float:
+        e = robot.energy(q, np.zeros(n))
+        return e["gravity"] + e["elastic"]
+
+    def momentum(q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+        # T is quadratic in q̇: ∂T/∂q̇_i = T(q̇ + e_i) − T(q̇) − T(e_i), exactly.
+        return np.array(
+            [kinetic(q, dq + eye[i]) - kinetic(q, dq) - kinetic(q, eye[i]) for i in range(n)]
+        )
+
+    step = 1e-5
+    for _ in range(3):
+        q, dq = _random_state(robot, rng, spread=0.5)
+        M, h = robot.mass_matrix_and_bias(q, dq)
+        M_energy = np.array(
+            [
+                [
+                    kinetic(q, eye[i] + eye[j]) - kinetic(q, eye[i]) - kinetic(q, eye[j])
+                    for j in range(n)
+                ]
+                for i in range(n)
+            ]
+        )
+        np.testing.assert_allclose(M, M_energy, rtol=1e-10, atol=1e-13 * np.abs(M).max())
+        dp = (momentum(q + step * dq, dq) - momentum(q - step * dq, dq)) / (2 * step)
+        dT = np.array(
+            [
+                (kinetic(q + step * eye[i], dq) - kinetic(q - step * eye[i], dq)) / (2 * step)
+                for i in range(n)
+            ]
+        )
+        dV = np.array(
+            [
+                (potential(q + step * eye[i]) - potential(q - step * eye[i])) / (2 * step)
+                for i in range(n)
+            ]
+        )
+        h_energy = dp - dT + dV + robot.damping * dq
+        s = robot.soft_slice(0)
+        # Central differences: truncation ~step², round-off ~1e-16 |E| / step.
+        np.testing.assert_allclose(h[:9], h_energy[:9], rtol=1e-7, atol=1e-8)
+        np.testing.assert_allclose(h[s], h_energy[s], rtol=1e-6, atol=1e-8)
+
+
+# ---- energy along trajectories ------------------------------------------------------------
+
+
+def _energy_run(damped: bool) -> np.ndarray:
+    model = load_robot("panda").model
+    arm = PAPER_ARM
+    if not damped:
+        model.damping[:] = 0.0
+        arm = _with(PAPER_ARM, damping=0.0)
+    robot = softmpc.HybridRobot(model, "panda_hand", arm, TILTED, backend="numpy")
+    n = robot.n
+    rng = np.random.default_rng(3)
+    x0 = np.concatenate(
+        [robot.neutral() + 0.3 * rng.standard_normal(n), 0.5 * rng.standard_normal(n)]
+    )
+
+    def rhs(_t: float, x: np.ndarray) -> np.ndarray:
+        return np.concatenate([x[n:], robot.forward(x[:n], x[n:], np.zeros(n))])
+
+    sol = solve_ivp(
+        rhs, (0.0, 1.0), x0, method="DOP853", rtol=1e-10, atol=1e-12, t_eval=np.linspace(0, 1, 201)
+    )
+    assert sol.status == 0, sol.message
+    return np.array([robot.energy(x[:n], x[n:])["total"] for x in sol.y.T])
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_energy_is_conserved_without_input_or_damping() -> None:
+    energy = _energy_run(damped=False)
+    np.testing.assert_allclose(energy, energy[0], rtol=0, atol=1e-6)
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(300)
+def test_energy_never_increases_with_damping() -> None:
+    energy = _energy_run(damped=True)
+    assert energy[-1] < energy[0] - 1e-3  # the damping does dissipate
+    assert np.all(np.diff(energy) <= 1e-9), np.diff(energy).max()
+
+
+# ---- kinematics, limits, several arms ---------------------------------------------------
+
+
+def test_tip_in_the_world_frame(panda: softmpc.HybridRobot, rng: np.random.Generator) -> None:
+    """The tip is the arm's own tip (kinematics.tip_position, in its base plane) carried
+    by the finger's base placement."""
+    from softmpc.model.kinematics import tip_position
+
+    q, _ = _random_state(panda, rng)
+    base = panda.base_placements(q)[0]
+    planar = tip_position(q[panda.soft_slice(0)], PAPER_ARM)
+    expected = base.act(np.array([planar[0], planar[1], 0.0]))
+    np.testing.assert_allclose(panda.tip_position(q), expected, atol=1e-14)
+
+
+def test_effort_limits_come_from_the_urdf(panda: softmpc.HybridRobot) -> None:
+    limits = panda.effort_limits()
+    assert limits.shape == (panda.n_rigid,)
+    np.testing.assert_array_equal(limits[:7], [87, 87, 87, 87, 12, 12, 12])  # panda.urdf
+
+
+def test_two_arms(rng: np.random.Generator) -> None:
+    robot = softmpc.HybridRobot.with_arms(
+        "panda",
+        [("panda_hand", PAPER_ARM, TILTED), ("panda_link5", PAPER_ARM, ([0, 0.05, 0], [0, 0, 0]))],
+        backend="numpy",
+    )
+    assert robot.n == 9 + 2 + 2
+    q, dq = _random_state(robot, rng)
+    M, h = robot.mass_matrix_and_bias(q, dq)
+    assert np.isfinite(h).all()
+    np.testing.assert_allclose(M, M.T, atol=0)
+    assert np.linalg.eigvalsh(M).min() > 0
+    assert robot.tip_positions(q).shape == (2, 3)
+    # An arm's own block of M depends only on the bodies it carries (its subtree): the
+    # same as on a robot carrying that arm alone.
+    single = softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED, backend="numpy")
+    s0 = robot.soft_slice(0)
+    np.testing.assert_allclose(
+        robot.mass_matrix(q)[s0, s0], single.mass_matrix(q[:11])[s0, s0], rtol=1e-12
+    )
+
+
+# ---- the combined URDF -----------------------------------------------------------------
+
+
+def test_combined_urdf_gives_the_same_model(
+    panda: softmpc.HybridRobot, rng: np.random.Generator
+) -> None:
+    """The URDF text (the mount a fixed joint) loads into a model with the same dynamics
+    (its joints in the URDF parser's order: compared joint by joint, by name)."""
+    model = pin.buildModelFromXML(panda.urdf())
+    assert model.nv == panda.model.nv
+    order = [model.idx_vs[model.getJointId(panda.model.names[i])] for i in range(1, model.njoints)]
+    q, dq = _random_state(panda, rng)
+    xi, dxi, _, _ = panda.layout.all_terms(q, dq)
+    xi_urdf, dxi_urdf = np.zeros(model.nv), np.zeros(model.nv)
+    xi_urdf[order], dxi_urdf[order] = xi, dxi
+    data, own = model.createData(), panda.model.createData()
+    B_urdf = pin.crba(model, data, xi_urdf)
+    B_urdf = np.triu(B_urdf) + np.triu(B_urdf, 1).T
+    B = pin.crba(panda.model, own, xi)
+    B = np.triu(B) + np.triu(B, 1).T
+    np.testing.assert_allclose(B_urdf[np.ix_(order, order)], B, atol=1e-12)
+    np.testing.assert_allclose(
+        pin.rnea(model, data, xi_urdf, dxi_urdf, np.zeros(model.nv))[order],
+        pin.rnea(panda.model, own, xi, dxi, np.zeros(model.nv)),
+        atol=1e-11,
+    )
+    pin.framesForwardKinematics(model, data, xi_urdf)
+    tip = data.oMf[model.getFrameId("arm0_seg1_tip")].translation
+    np.testing.assert_allclose(tip, panda.tip_position(q), atol=1e-12)
+
+
+# ---- bad input ----------------------------------------------------------------------------
+
+
+def test_unknown_robot_lists_the_available_ones() -> None:
+    with pytest.raises(InvalidParameterError, match=r"one of \[.*'panda'.*'ur5'.*got 'pandas'"):
+        softmpc.HybridRobot("pandas", "panda_hand", PAPER_ARM)
+
+
+def test_unknown_frame_suggests_the_closest() -> None:
+    with pytest.raises(
+        InvalidParameterError, match=r"'panda_hnd' is not a frame.*did you mean 'panda_hand'"
+    ):
+        softmpc.HybridRobot("panda", "panda_hnd", PAPER_ARM)
+
+
+def test_continuous_joint_is_refused() -> None:
+    with pytest.raises(
+        InvalidParameterError,
+        match=r"joint 'joint1' .* revolute or prismatic .*JointModelRUBX with nq=2.*continuous",
+    ):
+        softmpc.HybridRobot("double_pendulum_continuous", "link2", PAPER_ARM)
+
+
+def test_free_flyer_is_refused() -> None:
+    model = pin.buildModelFromUrdf(str(load_robot("panda").urdf_path), pin.JointModelFreeFlyer())
+    with pytest.raises(InvalidParameterError, match=r"JointModelFreeFlyer with nq=7"):
+        softmpc.HybridRobot(model, "panda_hand", PAPER_ARM)
+
+
+def test_bad_placement_and_arm() -> None:
+    with pytest.raises(InvalidParameterError, match=r"placement must be a pinocchio.SE3 or \(xyz"):
+        softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, placement=[1, 2, 3])
+    with pytest.raises(SoftMPCTypeError, match="arm must be a SoftArm, got str"):
+        softmpc.HybridRobot("panda", "panda_hand", "paper")  # type: ignore[arg-type]
+
+
+def test_a_finger_inside_the_base_warns() -> None:
+    with pytest.warns(
+        SoftMPCWarning, match=r"soft arm 0 mounted at 'panda_link0' lies inside the robot's base"
+    ):
+        softmpc.HybridRobot("panda", "panda_link0", PAPER_ARM, backend="numpy")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SoftMPCWarning)
+        softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, backend="numpy")
