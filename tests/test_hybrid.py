@@ -167,7 +167,8 @@ def _energy_run(damped: bool) -> np.ndarray:
     if not damped:
         model.damping[:] = 0.0
         arm = _with(PAPER_ARM, damping=0.0)
-    robot = softmpc.HybridRobot(model, "panda_hand", arm, TILTED, backend="numpy")
+    # The compiled core when built (the same model to round-off, see below): 3x faster.
+    robot = softmpc.HybridRobot(model, "panda_hand", arm, TILTED)
     n = robot.n
     rng = np.random.default_rng(3)
     x0 = np.concatenate(
@@ -317,3 +318,53 @@ def test_a_finger_inside_the_base_warns() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", SoftMPCWarning)
         softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, backend="numpy")
+
+
+# ---- the compiled core against the NumPy reference ----------------------------------------
+
+
+def _compiled_available() -> bool:
+    try:
+        from softmpc.model import _dynamics_core
+    except ImportError:
+        return False
+    return hasattr(_dynamics_core.DynamicsCore, "rigid_joints")
+
+
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+@pytest.mark.parametrize(
+    ("robot", "arms"),
+    [
+        ("panda", [("panda_hand", PAPER_ARM, TILTED)]),
+        ("ur5", [("tool0", PAPER_ARM, None)]),
+        (
+            "double_pendulum",
+            [
+                ("link2", PAPER_ARM, None),
+                ("link1", _with(PAPER_ARM, mass=0.05), ([0, 0, 0.2], [0, 0, 0])),
+            ],
+        ),
+    ],
+    ids=["panda", "ur5", "double-pendulum-two-arms"],
+)
+def test_compiled_equals_numpy(robot: str, arms: list, rng: np.random.Generator) -> None:
+    numpy_robot = softmpc.HybridRobot.with_arms(robot, arms, backend="numpy")
+    compiled = softmpc.HybridRobot.with_arms(robot, arms, backend="compiled")
+    assert compiled.backend.name == "compiled"
+    for _ in range(5):
+        q, dq = _random_state(numpy_robot, rng, spread=0.6)
+        tau = rng.standard_normal(numpy_robot.n)
+        M, h = numpy_robot.mass_matrix_and_bias(q, dq)
+        M_c, h_c = compiled.mass_matrix_and_bias(q, dq)
+        np.testing.assert_allclose(M_c, M, rtol=0, atol=1e-13 * np.abs(M).max())
+        np.testing.assert_allclose(h_c, h, rtol=0, atol=1e-13 * np.abs(h).max())
+        ddq = numpy_robot.forward(q, dq, tau)
+        # Two Cholesky solves of M (condition ~1e7) agree to ~1e7 eps.
+        np.testing.assert_allclose(
+            compiled.forward(q, dq, tau), ddq, rtol=0, atol=1e-8 * np.abs(ddq).max()
+        )
+
+
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+def test_auto_picks_the_compiled_core() -> None:
+    assert softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED).backend.name == "compiled"

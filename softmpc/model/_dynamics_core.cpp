@@ -31,6 +31,12 @@
 // Python actuator's core_parameters()): the pressure lag, the ideal pressure source and the
 // valve-fed chamber of softmpc/model/actuators/, the same formulas; without one, the ideal
 // torque u = τ. tests/test_actuated_core.py checks them against the Python classes.
+//
+// The same core serves a rigid robot carrying the arm (softmpc.model.hybrid): its first
+// `rigid_joints` joints are the robot's own, one coordinate each, mapped by the identity
+// (ξ_a = q_a, J = 1, J̇ q̇ = 0 there), and the RPPR segments follow; q = (q_rigid, q_soft),
+// stiffness and damping are given per coordinate. tests/test_hybrid.py checks it against
+// the NumPy HybridRobot.
 
 #include <pybind11/eigen.h>
 #include <pybind11/numpy.h>
@@ -368,8 +374,10 @@ class DynamicsCore {
   DynamicsCore(const std::vector<JointSpec>& joints, const Eigen::Vector3d& gravity,
                const Vector& lengths, const Vector& stiffness, const Vector& damping,
                std::vector<double> s_series, std::vector<double> ds_series,
-               std::vector<double> d2s_series, double series_threshold)
-      : n_(static_cast<int>(lengths.size())),
+               std::vector<double> d2s_series, double series_threshold, int rigid_joints)
+      : n_(rigid_joints + static_cast<int>(lengths.size())),
+        nr_(rigid_joints),
+        ns_(static_cast<int>(lengths.size())),
         lengths_(lengths),
         stiffness_(stiffness),
         damping_(damping),
@@ -377,10 +385,15 @@ class DynamicsCore {
         ds_series_(std::move(ds_series)),
         d2s_series_(std::move(d2s_series)),
         threshold_(series_threshold) {
-    if (static_cast<int>(joints.size()) != kJointsPerSegment * n_)
+    if (rigid_joints < 0 ||
+        static_cast<int>(joints.size()) != rigid_joints + kJointsPerSegment * ns_)
       throw std::invalid_argument("the rigid model must have 4 joints per segment, got " +
                                   std::to_string(joints.size()) + " joints for " +
-                                  std::to_string(n_) + " segments");
+                                  std::to_string(ns_) + " segments (after " +
+                                  std::to_string(rigid_joints) + " rigid joints)");
+    if (stiffness.size() != n_ || damping.size() != n_)
+      throw std::invalid_argument("stiffness and damping must have one entry per coordinate (" +
+                                  std::to_string(n_) + ")");
     for (const auto& [kind, axis, parent, rotation, translation, mass, lever, inertia] :
          joints) {
       const auto id = model_.addJoint(static_cast<pinocchio::JointIndex>(parent),
@@ -390,11 +403,11 @@ class DynamicsCore {
     }
     model_.gravity.linear(gravity);
     data_ = pinocchio::Data(model_);
-    const int nxi = kJointsPerSegment * n_;
+    const int nxi = nr_ + kJointsPerSegment * ns_;
     xi_.setZero(nxi);
     dxi_.setZero(nxi);
     acc_.setZero(nxi);
-    segment_jacobian_.setZero(kJointsPerSegment, n_);
+    segment_jacobian_.setZero(kJointsPerSegment, ns_);
     mass_.setZero(n_, n_);
     bias_.setZero(n_);
     rhs_.setZero(n_);
@@ -406,6 +419,7 @@ class DynamicsCore {
   }
 
   int n() const { return n_; }
+  int rigid_joints() const { return nr_; }
 
   // What a stage shares with the last evaluation (the exprb43 Jacobian's columns: a step of
   // q̇ leaves M(q), one of z leaves M(q) and h(q, q̇) as they were), so that it is not
@@ -415,23 +429,35 @@ class DynamicsCore {
   // M(q) into mass_ (unless `shared` says it is the last one's), h(q, q̇) into bias_.
   // Eqs. (4)-(5) and the module comment's pull-back.
   void evaluate(const double* q, const double* dq, Shared shared = Shared::kNothing) {
-    for (int i = 0; i < n_; ++i) {
+    for (int a = 0; a < nr_; ++a) {  // the rigid joints: the identity
+      xi_[a] = q[a];
+      dxi_[a] = dq[a];
+    }
+    for (int i = 0; i < ns_; ++i) {
+      const double qi = q[nr_ + i], dqi = dq[nr_ + i];
       double s, ds, d2s;
-      half_sinc(q[i], s, ds, d2s);
+      half_sinc(qi, s, ds, d2s);
       const double L = lengths_[i];
-      const int r = kJointsPerSegment * i;
-      const double chord = L * s, slope = L * ds, curvature = L * d2s * dq[i] * dq[i];
-      xi_.segment<4>(r) << 0.5 * q[i], chord, chord, 0.5 * q[i];
+      const int r = row(i);
+      const double chord = L * s, slope = L * ds, curvature = L * d2s * dqi * dqi;
+      xi_.segment<4>(r) << 0.5 * qi, chord, chord, 0.5 * qi;
       segment_jacobian_.col(i) << 0.5, slope, slope, 0.5;
-      dxi_.segment<4>(r) << 0.5 * dq[i], slope * dq[i], slope * dq[i], 0.5 * dq[i];
+      dxi_.segment<4>(r) << 0.5 * dqi, slope * dqi, slope * dqi, 0.5 * dqi;
       acc_.segment<4>(r) << 0.0, curvature, curvature, 0.0;
     }
     if (shared == Shared::kNothing) assemble_mass();
     pinocchio::rnea(model_, data_, xi_, dxi_, acc_);
-    for (int a = 0; a < n_; ++a)
-      bias_[a] = segment_jacobian_.col(a).dot(data_.tau.segment<4>(kJointsPerSegment * a)) +
+    for (int a = 0; a < nr_; ++a)
+      bias_[a] = data_.tau[a] + damping_[a] * dq[a] + stiffness_[a] * q[a];
+    for (int i = 0; i < ns_; ++i) {
+      const int a = nr_ + i;
+      bias_[a] = segment_jacobian_.col(i).dot(data_.tau.segment<4>(row(i))) +
                  damping_[a] * dq[a] + stiffness_[a] * q[a];
+    }
   }
+
+  // The first joint of segment i in ξ.
+  int row(int i) const { return nr_ + kJointsPerSegment * i; }
 
   // M = Jᵀ B J into mass_ at the ξ and J of the mapping evaluate() just computed.
   void assemble_mass() {
@@ -439,18 +465,27 @@ class DynamicsCore {
     // 4 x 4 blocks of B (half the multiply-adds of the dense Jᵀ B J for two segments, and M
     // exactly symmetric). crba fills B's upper triangle: blocks with a < b lie in it, and
     // the diagonal blocks are read through their upper triangle.
+    //
+    // With rigid joints first (J = 1 on them), their block is B's own and the coupling of
+    // rigid joint a with segment j is B's row a over j's four joints times j_j (all in the
+    // upper triangle, since a precedes j's joints).
     pinocchio::crba(model_, data_, xi_);
     const auto& B = data_.M;
-    for (int a = 0; a < n_; ++a) {
-      const Eigen::Vector4d ja = segment_jacobian_.col(a);
+    for (int a = 0; a < nr_; ++a) {
+      for (int b = a; b < nr_; ++b) mass_(a, b) = mass_(b, a) = B(a, b);
+      for (int j = 0; j < ns_; ++j)
+        mass_(a, nr_ + j) = mass_(nr_ + j, a) =
+            B.block<1, 4>(a, row(j)).dot(segment_jacobian_.col(j).transpose());
+    }
+    for (int i = 0; i < ns_; ++i) {
+      const Eigen::Vector4d ja = segment_jacobian_.col(i);
       const Eigen::Matrix4d diagonal =
-          B.block<4, 4>(kJointsPerSegment * a, kJointsPerSegment * a)
-              .selfadjointView<Eigen::Upper>();
-      mass_(a, a) = ja.dot(diagonal * ja);
-      for (int b = a + 1; b < n_; ++b) {
-        const Eigen::Vector4d jb = segment_jacobian_.col(b);
-        mass_(a, b) = mass_(b, a) =
-            ja.dot(B.block<4, 4>(kJointsPerSegment * a, kJointsPerSegment * b) * jb);
+          B.block<4, 4>(row(i), row(i)).selfadjointView<Eigen::Upper>();
+      mass_(nr_ + i, nr_ + i) = ja.dot(diagonal * ja);
+      for (int j = i + 1; j < ns_; ++j) {
+        const Eigen::Vector4d jb = segment_jacobian_.col(j);
+        mass_(nr_ + i, nr_ + j) = mass_(nr_ + j, nr_ + i) =
+            ja.dot(B.block<4, 4>(row(i), row(j)) * jb);
       }
     }
   }
@@ -460,6 +495,8 @@ class DynamicsCore {
   // equivalence keeps tip position and orientation), so J_tip = [x, y rows of that joint's
   // world-aligned linear Jacobian] J; tests check it against kinematics.tip_jacobian.
   void add_tip_force(const double* f) {
+    if (nr_ > 0)
+      throw std::invalid_argument("a planar tip force is for an arm without rigid joints");
     const auto tip = static_cast<pinocchio::JointIndex>(model_.njoints - 1);
     tip_jacobian_.setZero();
     pinocchio::computeJointJacobian(model_, data_, xi_, tip, tip_jacobian_);
@@ -471,8 +508,8 @@ class DynamicsCore {
     // Generalized force on ξ: (R J_local_linear)ᵀ (f_x, f_y, 0).
     const Eigen::Vector3d force = rotation.transpose() * Eigen::Vector3d(f[0], f[1], 0.0);
     rigid_force_.noalias() = tip_jacobian_.topRows<3>().transpose() * force;
-    for (int a = 0; a < n_; ++a)
-      rhs_[a] += segment_jacobian_.col(a).dot(rigid_force_.segment<4>(kJointsPerSegment * a));
+    for (int i = 0; i < ns_; ++i)
+      rhs_[i] += segment_jacobian_.col(i).dot(rigid_force_.segment<4>(row(i)));
   }
 
   // q̈ = M⁻¹ (τ + J_tipᵀ f − h) into out (f: force_, the current stage's tip force, if
@@ -700,7 +737,9 @@ class DynamicsCore {
     d2s = -sn / (4.0 * q) - cs / (q * q) + 2.0 * sn / (q * q * q);
   }
 
-  int n_;
+  int n_;   // coordinates: rigid joints, then segments
+  int nr_;  // rigid joints (the identity block of the mapping)
+  int ns_;  // segments
   Vector lengths_, stiffness_, damping_;
   std::vector<double> s_series_, ds_series_, d2s_series_;
   double threshold_;
@@ -747,11 +786,12 @@ PYBIND11_MODULE(_dynamics_core, module) {
   py::class_<DynamicsCore>(module, "DynamicsCore")
       .def(py::init<const std::vector<DynamicsCore::JointSpec>&, const Eigen::Vector3d&,
                     const Vector&, const Vector&, const Vector&, std::vector<double>,
-                    std::vector<double>, std::vector<double>, double>(),
+                    std::vector<double>, std::vector<double>, double, int>(),
            py::arg("joints"), py::arg("gravity"), py::arg("lengths"), py::arg("stiffness"),
            py::arg("damping"), py::arg("s_series"), py::arg("ds_series"),
-           py::arg("d2s_series"), py::arg("series_threshold"))
+           py::arg("d2s_series"), py::arg("series_threshold"), py::arg("rigid_joints") = 0)
       .def_property_readonly("n", &DynamicsCore::n)
+      .def_property_readonly("rigid_joints", &DynamicsCore::rigid_joints)
       .def(
           "mass_matrix_and_bias",
           [](DynamicsCore& core, const Array& q, const Array& dq) {

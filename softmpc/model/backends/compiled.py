@@ -20,7 +20,7 @@ from softmpc.model.arm import SoftArm
 from softmpc.model.backends.base import PeriodStatus
 from softmpc.model.half_sinc import SERIES_THRESHOLD, series_coefficients
 
-__all__ = ["CompiledBackend", "core_actuator"]
+__all__ = ["CompiledBackend", "core_actuator", "joint_specs"]
 
 if (
     _dynamics_core.OK,
@@ -36,7 +36,7 @@ if (
     raise ImportError("softmpc's compiled core is out of step with softmpc.model.backends")
 
 
-def _joint_specs(model: Any) -> list[tuple[Any, ...]]:
+def joint_specs(model: Any) -> list[tuple[Any, ...]]:
     """Each joint of the Pinocchio model as (type, axis, parent, R, p, mass, lever, inertia)."""
     joints = []
     for i in range(1, model.njoints):
@@ -74,7 +74,7 @@ class CompiledBackend:
     def __init__(self, model: Any, arm: SoftArm) -> None:
         s_series, ds_series, d2s_series = series_coefficients()
         self.core = _dynamics_core.DynamicsCore(
-            _joint_specs(model),
+            joint_specs(model),
             np.asarray(model.gravity.linear, dtype=float),
             arm.lengths,
             arm.stiffness,

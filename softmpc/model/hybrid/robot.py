@@ -27,6 +27,7 @@ import pinocchio as pin
 from softmpc._validation import as_vector
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.arm import SoftArm
+from softmpc.model.backends import backend_status
 from softmpc.model.backends.numpy_backend import solve_positive_definite
 from softmpc.model.hybrid.compose import (
     Mount,
@@ -175,8 +176,8 @@ class HybridRobot:
         self._base_frames = [
             self.model.getFrameId(base_link_name(arm_prefix(k))) for k in range(len(self.arms))
         ]
-        self.backend = self._make_backend(backend)
         self._backend_name = backend
+        self.backend = self._make_backend(backend)
         self._package_dirs = list(package_dirs or [])
 
     def _make_backend(self, name: str) -> Any:
@@ -184,16 +185,18 @@ class HybridRobot:
             raise InvalidParameterError(
                 f"backend must be one of ['auto', 'compiled', 'numpy'], got {name!r}"
             )
-        if name in ("auto", "compiled"):
+        if name == "auto":
+            name = "compiled" if backend_status()[0] else "numpy"
+        if name == "compiled":
             try:
                 from softmpc.model.hybrid.compiled import CompiledHybrid
+
+                return CompiledHybrid(self.model, self.layout, self.damping)
             except ImportError as exc:
-                if name == "compiled":
+                if self._backend_name == "compiled":
                     raise InvalidParameterError(
                         f"backend 'compiled' is not available for the hybrid robot: {exc}"
                     ) from None
-            else:
-                return CompiledHybrid(self.model, self.layout, self.damping)
         return _NumpyHybrid(self.model, self.layout, self.damping)
 
     # ---- coordinates ---------------------------------------------------------------------
