@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -18,6 +19,8 @@ from softmpc.errors import InvalidParameterError, SoftMPCTypeError, SoftMPCWarni
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.hybrid.robots import load_robot
+
+PAPER_ARM_FILE = Path(__file__).resolve().parents[1] / "models" / "paper_arm.toml"
 
 TILTED = ([0.01, 0.02, 0.05], [0.3, -0.2, 1.0])
 """A placement of the finger's base in the hand frame (xyz [m], rpy [rad]) that tilts its
@@ -368,3 +371,39 @@ def test_compiled_equals_numpy(robot: str, arms: list, rng: np.random.Generator)
 @pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
 def test_auto_picks_the_compiled_core() -> None:
     assert softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED).backend.name == "compiled"
+
+
+# ---- softmpc urdf --robot ------------------------------------------------------------------
+
+
+def test_cli_writes_the_combined_urdf(tmp_path, rng: np.random.Generator) -> None:
+    from softmpc.cli.app import main
+
+    out = tmp_path / "panda_finger.urdf"
+    argv = ["urdf", "--robot", "panda", "--mount", "panda_hand", "--arm", str(PAPER_ARM_FILE)]
+    assert (
+        main(
+            [*argv, "--placement", "0.01", "0.02", "0.05", "0.3", "-0.2", "1.0", "--out", str(out)]
+        )
+        == 0
+    )
+    robot = softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED, backend="numpy")
+    model = pin.buildModelFromXML(out.read_text(encoding="utf-8"))
+    data = model.createData()
+    q, _ = _random_state(robot, rng)
+    xi = np.zeros(model.nv)
+    for i in range(1, robot.model.njoints):
+        xi[model.idx_vs[model.getJointId(robot.model.names[i])]] = robot.joint_positions(q)[
+            robot.model.idx_vs[i]
+        ]
+    pin.framesForwardKinematics(model, data, xi)
+    np.testing.assert_allclose(
+        data.oMf[model.getFrameId("arm0_seg1_tip")].translation, robot.tip_position(q), atol=1e-12
+    )
+
+
+def test_cli_mount_needs_a_robot(capsys: pytest.CaptureFixture[str]) -> None:
+    from softmpc.cli.app import main
+
+    assert main(["urdf", "--mount", "panda_hand"]) != 0
+    assert "--mount and --placement need --robot" in capsys.readouterr().err

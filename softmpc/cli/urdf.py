@@ -1,4 +1,10 @@
-"""``softmpc urdf``: the URDF of the arm's rigid RPPR equivalent."""
+"""``softmpc urdf``: the URDF of the arm's rigid RPPR equivalent, alone or on a robot.
+
+With ``--robot`` and ``--mount`` it writes the robot's own URDF with the arm appended: the
+arm's links and joints prefixed ``arm0_``, attached by a fixed joint ``arm0_mount`` from
+the link holding the mount frame, whose origin is the frame's placement in that link
+composed with ``--placement``.
+"""
 
 from __future__ import annotations
 
@@ -7,6 +13,7 @@ import sys
 from pathlib import Path
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option
+from softmpc.cli.robot_options import add_robot_options, hybrid_from_args
 
 __all__ = ["add_parser", "run"]
 
@@ -18,15 +25,19 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("--out", type=Path, metavar="FILE", help="file to write (default: stdout)")
     parser.add_argument("--force", action="store_true", help="replace an existing --out file")
+    add_robot_options(parser)
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
-    """Write :func:`softmpc.build_urdf` of the arm to stdout or ``--out`` (atomically)."""
+    """Write :func:`softmpc.build_urdf` of the arm, or the robot carrying it
+    (:meth:`softmpc.HybridRobot.urdf`), to stdout or ``--out`` (atomically)."""
     from softmpc._atomic import staged_file
     from softmpc.model.urdf import build_urdf
 
-    text = build_urdf(load_arm_option(args))
+    arm = load_arm_option(args)
+    robot = hybrid_from_args(args, arm, backend="numpy")
+    text = build_urdf(arm) if robot is None else robot.urdf()
     if args.out is None:
         sys.stdout.write(text)
         return 0
