@@ -65,6 +65,20 @@ def as_vector(value: npt.ArrayLike, name: str, size: int | None = None) -> np.nd
     return arr
 
 
+def as_vectors(values: tuple[npt.ArrayLike, ...], names: tuple[str, ...], size: int) -> np.ndarray:
+    """Several inputs of shape (size,) validated as one (k, size) array: one NumPy call and
+    one finiteness check on the fast path; on any doubt :func:`as_vector` per input, for its
+    exact message (and its scalar rule for size 1)."""
+    try:
+        stacked = np.array(values, dtype=float)
+    except (TypeError, ValueError):
+        stacked = None
+    if stacked is not None and stacked.shape == (len(values), size):
+        if np.isfinite(stacked).all():
+            return stacked
+    return np.array([as_vector(v, name, size) for v, name in zip(values, names, strict=True)])
+
+
 def positive_vector(
     value: npt.ArrayLike, name: str, size: int | None = None, unit: str = ""
 ) -> np.ndarray:

@@ -156,6 +156,7 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         "settings",
         "pinocchio",
         "dynamics",
+        "hybrid",
         "periods",
         "controllers",
         "scenario_reference",
@@ -293,6 +294,7 @@ def test_quick_run_table_and_output(quick_run: dict[str, Any]) -> None:
     for label in (
         "Pinocchio crba + rnea",
         "forward, 8 segments",
+        "Panda + finger, HybridRobot.forward",
         "DP5 control period in the compiled core",
         "exprb43 control period in the compiled core",
         "AnalyticMPC step",

@@ -9,6 +9,7 @@ from typing import Any
 
 from softmpc._atomic import staged_file
 from softmpc.bench.env_steps import env_steps_rows
+from softmpc.bench.hybrid import hybrid_rows
 from softmpc.bench.settings import BenchSettings
 
 __all__ = ["format_table", "write_json"]
@@ -161,6 +162,7 @@ def format_table(results: dict[str, Any]) -> str:
         "| measurement | median | note |",
         "|---|---:|---|",
         *_per_call_rows(results),
+        *hybrid_rows(results),
         *_scenario_rows(results),
         *env_steps_rows(results),
         *_pneumatic_rows(results),

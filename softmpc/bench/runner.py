@@ -7,6 +7,7 @@ from collections.abc import Callable
 from typing import Any
 
 from softmpc.bench.env_steps import bench_env_steps
+from softmpc.bench.hybrid import bench_hybrid
 from softmpc.bench.machine import machine_info
 from softmpc.bench.measurements import (
     bench_baseline,
@@ -35,7 +36,7 @@ def run_benchmarks(
         progress: called with the name of each part before it runs (the CLI prints it).
 
     Returns:
-        A JSON-ready dict: ``machine``, ``settings``, ``pinocchio``, ``dynamics``,
+        A JSON-ready dict: ``machine``, ``settings``, ``pinocchio``, ``dynamics``, ``hybrid``,
         ``periods``, ``controllers``, ``scenario_reference``, ``scenario_default``,
         ``scenario_dp5``, ``env_steps``, ``pneumatic``, ``numpy_backend``, ``baseline``,
         optionally ``sweep``, then
@@ -49,6 +50,8 @@ def run_benchmarks(
     results["pinocchio"] = bench_pinocchio(settings)
     say("dynamics")
     results["dynamics"] = bench_dynamics(settings)
+    say("hybrid robot (Panda + finger)")
+    results["hybrid"] = bench_hybrid(settings)
     say("integrator periods (compiled core)")
     results["periods"] = bench_periods(settings)
     say("controllers")

@@ -117,6 +117,13 @@ TARGETS: tuple[Target, ...] = (
         lambda r: forward_s(r, 8) / forward_s(r, 2),
     ),
     Target(
+        "Panda + finger: HybridRobot.forward / bare Pinocchio calls",
+        "x",
+        3.0,
+        True,
+        lambda r: r["hybrid"]["forward_over_bare"],
+    ),
+    Target(
         "SymPy closed form / softmpc, forward",
         "x",
         3.0,

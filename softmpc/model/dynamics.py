@@ -25,7 +25,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from softmpc._validation import as_vector
+from softmpc._validation import as_vector, as_vectors
 from softmpc.errors import SoftMPCTypeError
 from softmpc.model.arm import SoftArm
 from softmpc.model.backends import DynamicsBackend, make_backend
@@ -87,17 +87,7 @@ class CurvatureDynamics:
         return as_vector(dq, "dq", self.n)
 
     def _vectors(self, values: tuple[npt.ArrayLike, ...], names: tuple[str, ...]) -> np.ndarray:
-        """Several (n,) inputs validated as one (k, n) array: one NumPy call, one finiteness
-        check. On any doubt, as_vector per input, for its exact message (or its scalar
-        rule for n = 1)."""
-        try:
-            stacked = np.array(values, dtype=float)
-        except (TypeError, ValueError):
-            stacked = None
-        if stacked is not None and stacked.shape == (len(values), self.n):
-            if np.isfinite(stacked).all():
-                return stacked
-        return np.array([as_vector(v, name, self.n) for v, name in zip(values, names, strict=True)])
+        return as_vectors(values, names, self.n)
 
     # ---- public API ----------------------------------------------------------------------
 

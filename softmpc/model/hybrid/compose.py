@@ -14,7 +14,6 @@ composed with ``placement``.
 
 from __future__ import annotations
 
-import difflib
 import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -23,6 +22,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from softmpc._validation import did_you_mean
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError, SoftMPCWarning
 from softmpc.model.arm import SoftArm
 from softmpc.model.hybrid.robots import LoadedRobot
@@ -86,8 +86,7 @@ def frame_id(model: Any, frame: str, robot_name: str) -> int:
     if model.existFrame(frame):
         return int(model.getFrameId(frame))
     names = [f.name for f in model.frames]
-    close = difflib.get_close_matches(frame, names, n=3, cutoff=0.5)
-    hint = f"; did you mean {' or '.join(repr(c) for c in close)}?" if close else ""
+    hint = did_you_mean(frame, names, n=3)
     raise InvalidParameterError(
         f"mount frame {frame!r} is not a frame of {robot_name}{hint} ({len(names)} frames, "
         f"e.g. {names[-3:]})"

@@ -24,7 +24,7 @@ import numpy as np
 import numpy.typing as npt
 import pinocchio as pin
 
-from softmpc._validation import as_vector
+from softmpc._validation import as_vector, as_vectors
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.arm import SoftArm
 from softmpc.model.backends import backend_status
@@ -246,9 +246,8 @@ class HybridRobot:
         self, q: npt.ArrayLike, dq: npt.ArrayLike
     ) -> tuple[np.ndarray, np.ndarray]:
         """M(q) and h(q, q̇) in one pass."""
-        result: tuple[np.ndarray, np.ndarray] = self.backend.mass_matrix_and_bias(
-            self._q(q), self._q(dq, "dq")
-        )
+        qv, dqv = as_vectors((q, dq), ("q", "dq"), self.n)
+        result: tuple[np.ndarray, np.ndarray] = self.backend.mass_matrix_and_bias(qv, dqv)
         return result
 
     def forward(self, q: npt.ArrayLike, dq: npt.ArrayLike, tau: npt.ArrayLike) -> np.ndarray:
@@ -258,9 +257,8 @@ class HybridRobot:
         Raises:
             numpy.linalg.LinAlgError: M(q) is not positive definite.
         """
-        result: np.ndarray = self.backend.forward(
-            self._q(q), self._q(dq, "dq"), self._q(tau, "tau")
-        )
+        qv, dqv, tauv = as_vectors((q, dq, tau), ("q", "dq", "tau"), self.n)
+        result: np.ndarray = self.backend.forward(qv, dqv, tauv)
         return result
 
     def inverse(self, q: npt.ArrayLike, dq: npt.ArrayLike, ddq: npt.ArrayLike) -> np.ndarray:
