@@ -210,6 +210,45 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"ddq must have shape \(2,\), got \(1,\)",
     ),
+    ("HybridRobot", "robot a known name"): (
+        InvalidParameterError,
+        V,
+        r"robot must be a URDF path, a pinocchio.Model or one of \[.*'panda'.*'ur5'.*\], "
+        r"got 'pandas'",
+    ),
+    ("HybridRobot", "robot a URDF file that exists"): (
+        InvalidParameterError,
+        V,
+        r"robot URDF file '.*no.urdf' does not exist",
+    ),
+    ("HybridRobot", "robot a name, a URDF path or a pinocchio.Model"): (
+        SoftMPCTypeError,
+        T,
+        r"robot must be a pinocchio.Model, a URDF path or a robot name, got int",
+    ),
+    ("HybridRobot", "mount a frame of the robot"): (
+        InvalidParameterError,
+        V,
+        r"mount frame 'panda_hnd' is not a frame of panda; did you mean 'panda_hand'.*",
+    ),
+    ("HybridRobot", "rigid joints revolute or prismatic, one coordinate"): (
+        InvalidParameterError,
+        V,
+        r"joint 'joint1' of double_pendulum_continuous must be revolute or prismatic with one "
+        r"coordinate, got JointModelRUBX with nq=2 \(a continuous joint: .*\)",
+    ),
+    ("HybridRobot", "placement an SE3 or (xyz, rpy)"): (
+        InvalidParameterError,
+        V,
+        r"placement must be a pinocchio.SE3 or \(xyz \[m\], rpy \[rad\]\) with three finite "
+        r"numbers each, got \(0.0, 0.1\)",
+    ),
+    ("HybridRobot", "arm a SoftArm"): (SoftMPCTypeError, T, r"arm must be a SoftArm, got str"),
+    ("HybridRobot", "q of shape (n,)"): (
+        ShapeError,
+        V,
+        r"q must have shape \(11,\), got \(2,\)",
+    ),
     ("AnalyticMPC", "dyn a dynamics model"): (
         SoftMPCTypeError,
         T,

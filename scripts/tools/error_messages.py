@@ -191,6 +191,31 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule("CurvatureDynamics", "f_ext finite", lambda _: _dyn("external_torque", Q, (INF, 0.0))),
     Rule("CurvatureDynamics", "ddq of shape (n,)", lambda _: _dyn("inverse", Q, DQ, (0.0,))),
+    # ---- HybridRobot --------------------------------------------------------------------
+    Rule("HybridRobot", "robot a known name", lambda _: _hybrid("pandas")),
+    Rule("HybridRobot", "robot a URDF file that exists", lambda f: _hybrid(str(f / "no.urdf"))),
+    Rule(
+        "HybridRobot",
+        "robot a name, a URDF path or a pinocchio.Model",
+        lambda _: _hybrid(3),
+    ),
+    Rule("HybridRobot", "mount a frame of the robot", lambda _: _hybrid("panda", "panda_hnd")),
+    Rule(
+        "HybridRobot",
+        "rigid joints revolute or prismatic, one coordinate",
+        lambda _: _hybrid("double_pendulum_continuous", "link2"),
+    ),
+    Rule(
+        "HybridRobot",
+        "placement an SE3 or (xyz, rpy)",
+        lambda _: _hybrid("panda", placement=(0.0, 0.1)),
+    ),
+    Rule(
+        "HybridRobot",
+        "arm a SoftArm",
+        lambda _: softmpc.HybridRobot("panda", "panda_hand", "paper"),
+    ),
+    Rule("HybridRobot", "q of shape (n,)", lambda _: _hybrid("panda").forward(Q, Q, Q)),
     # ---- AnalyticMPC ---------------------------------------------------------------------
     Rule("AnalyticMPC", "dyn a dynamics model", lambda _: softmpc.AnalyticMPC("paper")),
     Rule("AnalyticMPC", "dt > 0", lambda _: softmpc.AnalyticMPC(paper_dynamics(), dt=0.0)),
@@ -571,6 +596,10 @@ RULES: tuple[Rule, ...] = (
 )
 
 _CSV_HEADER = "t,q1,q2,tau1,tau2\n"
+
+
+def _hybrid(robot: object, mount: str = "panda_hand", placement: object = None) -> Any:
+    return softmpc.HybridRobot(robot, mount, softmpc.PAPER_ARM, placement, backend="numpy")
 
 
 def _fit_csv(folder: Path, text: str) -> object:
