@@ -71,6 +71,7 @@ nav:
       - Contributing: contributing.md
       - The model: model.md
       - Actuation: actuation.md
+      - Hybrid robots: hybrid.md
       - The paper's errata: paper-notes.md
       - Control: control.md
       - Viewer: viewer.md
