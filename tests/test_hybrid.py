@@ -429,3 +429,15 @@ def test_compiled_period_integrator_advances_the_hybrid_robot() -> None:
     reference = solve_ivp(rhs, (0.0, 0.1), x0, method="DOP853", rtol=1e-11, atol=1e-12).y[:, -1]
     # DP5's local error at h = 0.125 ms on the finger's ~60 Hz mode: ~1e-8 over 0.1 s.
     np.testing.assert_allclose(x, reference, rtol=0, atol=1e-7)
+
+
+def test_pickles_and_names_its_coordinates(rng: np.random.Generator) -> None:
+    import pickle
+
+    robot = softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED)
+    copy = pickle.loads(pickle.dumps(robot))
+    assert copy.backend.name == robot.backend.name
+    q, dq = _random_state(robot, rng)
+    np.testing.assert_array_equal(copy.forward(q, dq, 0 * q), robot.forward(q, dq, 0 * q))
+    assert robot.coordinate_names[:2] == ["panda_joint1", "panda_joint2"]
+    assert robot.coordinate_names[-2:] == ["arm0_q1", "arm0_q2"]

@@ -19,14 +19,13 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="benchmark: dynamics, integrator periods, controller steps, the 3 s MPC ramp",
         description="Measure (median of repeats after a warm-up) the bare Pinocchio calls, "
         "CurvatureDynamics for 2/4/8 segments, HybridRobot.forward of a Panda carrying the "
-        "finger against the bare calls on its combined model, one DP5 and one exprb43 control period in the "
-        "compiled core, one MPC and one PID step, the paper's 3 s MPC ramp with the default "
-        "integrator and with the paper's DP5 as real-time factors with their accuracy, the "
-        "same ramp on the pneumatic finger (models/pneumatic_finger.toml: the MPC through "
-        "the inverse map onto pressure chambers) on the compiled core and on the NumPy "
-        "path, the NumPy backend, and a lambdified SymPy closed form; print a table with each "
-        "performance target met or missed. The paper's arm is always used (--arm is "
-        "ignored).",
+        "finger against the bare calls on its combined model, one DP5 and one exprb43 control "
+        "period in the compiled core, one MPC and one PID step, the paper's 3 s MPC ramp with "
+        "the default integrator and with the paper's DP5 as real-time factors with their "
+        "accuracy, the same ramp on the pneumatic finger (models/pneumatic_finger.toml: the MPC"
+        " through the inverse map onto pressure chambers) on the compiled core and on the NumPy"
+        " path, the NumPy backend, and a lambdified SymPy closed form; print a table with each "
+        "performance target met or missed. The paper's arm is always used (--arm is ignored).",
     )
     parser.add_argument(
         "--quick", action="store_true", help="short measurements (a few seconds; noisier)"

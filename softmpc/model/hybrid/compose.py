@@ -23,7 +23,12 @@ import numpy as np
 import pinocchio as pin
 
 from softmpc._validation import did_you_mean
-from softmpc.errors import InvalidParameterError, SoftMPCTypeError, SoftMPCWarning
+from softmpc.errors import (
+    InvalidParameterError,
+    MissingDependencyError,
+    SoftMPCTypeError,
+    SoftMPCWarning,
+)
 from softmpc.model.arm import SoftArm
 from softmpc.model.hybrid.robots import LoadedRobot
 from softmpc.model.urdf import base_link_name, build_urdf
@@ -118,7 +123,7 @@ def check_not_in_base(robot: LoadedRobot, model: Any, mounts: Sequence[Mount]) -
         return
     try:
         collision = robot.geometry("collision")
-    except Exception:  # no meshes, no check (the dynamics do not need them)
+    except MissingDependencyError:  # no meshes, no check (the dynamics do not need them)
         return
     if collision is None:
         return

@@ -74,6 +74,12 @@ class _NumpyHybrid:
         return solve_positive_definite(M, tau - h)
 
 
+def _rebuild(
+    robot: Any, arms: list[tuple[str, SoftArm, Any]], backend: str, package_dirs: Any
+) -> HybridRobot:
+    return HybridRobot.with_arms(robot, arms, backend=backend, package_dirs=package_dirs)
+
+
 class HybridRobot:
     """A rigid robot (URDF, example-robot-data name or Pinocchio model) carrying soft arms.
 
@@ -98,6 +104,7 @@ class HybridRobot:
         arms: the soft arms, in mount order.
         layout: the mapping q -> ξ.
         rigid_joint_names: the rigid joints' names, in coordinate order.
+        coordinate_names: a name per coordinate: the rigid joints', then ``arm<k>_q<i>``.
         gravity: gravity in the world frame [m/s²] (the robot model's).
 
     Raises:
@@ -176,9 +183,18 @@ class HybridRobot:
         self._base_frames = [
             self.model.getFrameId(base_link_name(arm_prefix(k))) for k in range(len(self.arms))
         ]
+        self.coordinate_names = self.rigid_joint_names + [
+            f"{arm_prefix(k)}q{i + 1}" for k, a in enumerate(self.arms) for i in range(a.n_segments)
+        ]
+        self._source = (robot, [(m.frame, m.arm, m.placement) for m in mounts], package_dirs)
         self._backend_name = backend
         self.backend = self._make_backend(backend)
-        self._package_dirs = list(package_dirs or [])
+
+    def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
+        # Rebuilt from what it was made of on unpickling (Dask ships models to workers):
+        # the compiled core holds C++ state that does not pickle.
+        robot, arms, package_dirs = self._source
+        return _rebuild, (robot, arms, self._backend_name, package_dirs)
 
     def _make_backend(self, name: str) -> Any:
         if name not in ("auto", "compiled", "numpy"):
