@@ -441,3 +441,24 @@ def test_pickles_and_names_its_coordinates(rng: np.random.Generator) -> None:
     np.testing.assert_array_equal(copy.forward(q, dq, 0 * q), robot.forward(q, dq, 0 * q))
     assert robot.coordinate_names[:2] == ["panda_joint1", "panda_joint2"]
     assert robot.coordinate_names[-2:] == ["arm0_q1", "arm0_q2"]
+
+
+def test_visual_model_has_the_robots_meshes_and_the_finger(
+    panda: softmpc.HybridRobot, rng: np.random.Generator
+) -> None:
+    visual = panda.visual_model
+    meshes = [o.meshPath for o in visual.geometryObjects if o.meshPath.endswith(".dae")]
+    assert meshes
+    assert all(Path(m).is_file() for m in meshes)  # package:// resolved
+    assert {o.name for o in visual.geometryObjects} >= {"arm0_seg1_mass_0"}
+    # Placed by the combined model: the finger's last mass sphere sits on the chord midpoint
+    # of its segment, i.e. on the model's mass link.
+    q, _ = _random_state(panda, rng)
+    xi = panda.joint_positions(q)
+    data, geometry_data = panda.model.createData(), visual.createData()
+    pin.forwardKinematics(panda.model, data, xi)
+    pin.updateGeometryPlacements(panda.model, data, visual, geometry_data)
+    pin.updateFramePlacements(panda.model, data)
+    sphere = geometry_data.oMg[visual.getGeometryId("arm0_seg1_mass_0")].translation
+    mass = data.oMf[panda.model.getFrameId("arm0_seg1_mass")].translation
+    np.testing.assert_allclose(sphere, mass, atol=1e-12)
