@@ -410,24 +410,29 @@ def test_cli_mount_needs_a_robot(capsys: pytest.CaptureFixture[str]) -> None:
 
 
 @pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
-def test_compiled_period_integrator_advances_the_hybrid_robot() -> None:
-    """The core's DP5 control periods (ideal torque, x = (q, q̇)) on the hybrid robot
-    against SciPy's DOP853 at tight tolerances over 0.1 s (100 periods of 8 substeps)."""
+@pytest.mark.parametrize("method", ["dp5", "exprb43"])
+def test_compiled_period_integrators_advance_the_hybrid_robot(method: str) -> None:
+    """The core's control periods (ideal torque, x = (q, q̇)) on the hybrid robot against
+    SciPy's DOP853 at tight tolerances over 0.1 s (100 periods of 1 ms)."""
     robot = softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED, backend="compiled")
     n = robot.n
     x0 = np.concatenate([robot.neutral() + 0.1, np.zeros(n)])
     u = np.zeros(n)
     u[robot.soft_slice(0)] = 0.01
     x = x0.copy()
+    core = robot.backend.core
     for _ in range(100):
-        x, status, _ = robot.backend.core.advance_dp5(x, u, 1e-3 / 8, 8, 1e3, 1e4)
+        if method == "dp5":  # 8 fixed substeps of 0.125 ms
+            x, status, _ = core.advance_dp5(x, u, 1e-3 / 8, 8, 1e3, 1e4)
+        else:  # substeps doubled until q's error estimate is within 1e-8
+            x, status, *_ = core.advance_exprb43(x, u, 1e-3, 1, 1e-8, 64, 1e3, 1e4)
         assert status == 0
 
     def rhs(_t: float, y: np.ndarray) -> np.ndarray:
         return np.concatenate([y[n:], robot.forward(y[:n], y[n:], u)])
 
     reference = solve_ivp(rhs, (0.0, 0.1), x0, method="DOP853", rtol=1e-11, atol=1e-12).y[:, -1]
-    # DP5's local error at h = 0.125 ms on the finger's ~60 Hz mode: ~1e-8 over 0.1 s.
+    # Both methods' error over 0.1 s on the finger's ~60 Hz mode is ~1e-8 (measured).
     np.testing.assert_allclose(x, reference, rtol=0, atol=1e-7)
 
 
