@@ -6,20 +6,27 @@
 :func:`softmpc.simulate` integrates a :class:`Plant`; a bare
 :class:`~softmpc.model.dynamics.CurvatureDynamics` is the plant with its arm's actuator,
 the ideal torque input for an arm without one (:func:`as_plant`).
+
+A rigid robot carrying the arm (:class:`~softmpc.model.hybrid.HybridRobot`, q =
+(q_rigid, q_soft)) is a plant the same way: its actuator is a
+:class:`~softmpc.model.actuators.hybrid.HybridActuator`, the rigid joints' motor torques
+(saturated at the URDF's effort limits) and the soft arm's actuator on the soft joints.
 """
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
+import numpy.typing as npt
 
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators import Actuator, IdealTorque
+from softmpc.model.actuators.hybrid import HybridActuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 
-__all__ = ["CompiledPlant", "Plant", "as_plant"]
+__all__ = ["CompiledPlant", "Plant", "RobotDynamics", "as_plant"]
 
 
 class CompiledPlant(NamedTuple):
@@ -32,26 +39,71 @@ class CompiledPlant(NamedTuple):
     """Its actuator (``_dynamics_core.Actuator``), or None for the ideal torque."""
 
 
+@runtime_checkable
+class RobotDynamics(Protocol):
+    """What the plant needs of a rigid robot carrying a soft arm (q = (q_rigid, q_soft)).
+
+    :class:`~softmpc.model.hybrid.HybridRobot` is one; ``forward`` validates its inputs.
+    """
+
+    n: int
+    n_rigid: int
+    arm: SoftArm
+
+    @property
+    def effort_limit(self) -> np.ndarray:
+        """The rigid joints' effort limits, shape (n_rigid,), [N·m] or [N]."""
+        ...
+
+    def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:
+        """M(q), shape (n, n)."""
+        ...
+
+    def mass_matrix_and_bias(
+        self, q: npt.ArrayLike, dq: npt.ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """M(q), shape (n, n), and h(q, q̇), shape (n,)."""
+        ...
+
+    def forward(
+        self, q: npt.ArrayLike, dq: npt.ArrayLike, tau: npt.ArrayLike, f_ext: Any = None
+    ) -> np.ndarray:
+        """q̈ = M⁻¹ (τ − h), shape (n,)."""
+        ...
+
+
 class Plant:
     """Dynamics + actuator.
 
     Args:
-        dynamics: the arm's curvature-space dynamics.
+        dynamics: the arm's curvature-space dynamics, or a rigid robot carrying the arm
+            (:class:`RobotDynamics`: a :class:`~softmpc.model.hybrid.HybridRobot`).
         actuator: the actuator, sized for the arm (None: the arm's own actuator,
             ``dynamics.arm.actuator``, or :class:`IdealTorque`, u = τ, if it has none).
+            On a robot it drives the soft joints and the plant's actuator is the
+            :class:`~softmpc.model.actuators.hybrid.HybridActuator` of it and the robot's
+            effort limits (or give that HybridActuator itself).
 
     Attributes:
-        dynamics: the arm's dynamics.
-        actuator: the actuator, sized for ``dynamics.n`` segments.
-        n: number of segments (size of q).
+        dynamics: the arm's dynamics (or the robot's).
+        actuator: the actuator, sized for ``dynamics.n`` joints.
+        n: number of generalized coordinates (size of q: the segments, and on a robot
+            its rigid joints first).
+        n_rigid: number of rigid joints (0 for an arm alone).
         n_z: size of the actuator state z.
         n_u: size of the command u.
     """
 
-    def __init__(self, dynamics: CurvatureDynamics, actuator: Actuator | None = None) -> None:
-        if not isinstance(dynamics, CurvatureDynamics):
+    def __init__(
+        self, dynamics: CurvatureDynamics | RobotDynamics, actuator: Actuator | None = None
+    ) -> None:
+        robot = not isinstance(dynamics, CurvatureDynamics) and isinstance(
+            dynamics, RobotDynamics
+        )
+        if not (robot or isinstance(dynamics, CurvatureDynamics)):
             raise SoftMPCTypeError(
-                f"dynamics must be a CurvatureDynamics, got {type(dynamics).__name__}"
+                "dynamics must be a CurvatureDynamics or a HybridRobot, got "
+                f"{type(dynamics).__name__}"
             )
         given = actuator if actuator is not None else dynamics.arm.actuator
         chosen = IdealTorque() if given is None else given
@@ -61,12 +113,17 @@ class Plant:
                 f"for_segments, initial_state, state_derivative, torque), got "
                 f"{type(chosen).__name__}"
             )
+        self.n_rigid = int(dynamics.n_rigid) if robot else 0  # type: ignore[union-attr]
+        if robot and not isinstance(chosen, HybridActuator):
+            limit = dynamics.effort_limit  # type: ignore[union-attr]
+            chosen = HybridActuator(limit, chosen, dynamics.n - self.n_rigid)
         self.dynamics = dynamics
         self.actuator: Actuator = chosen.for_segments(dynamics.n)
         self.n = dynamics.n
         self.n_z = self.actuator.n_states
         self.n_u = self.actuator.n_inputs
         self._check_command = getattr(self.actuator, "check_command", None)
+        self._forward = dynamics.forward if robot else dynamics.backend.forward  # type: ignore[union-attr]
 
     @property
     def arm(self) -> SoftArm:
@@ -75,8 +132,18 @@ class Plant:
 
     @property
     def ideal_torque(self) -> bool:
-        """Whether the input is the ideal torque (no actuator state; u = τ)."""
+        """Whether the input is the ideal torque (no actuator state; u = τ).
+
+        False on a robot: its rigid joints' torques are clipped at the effort limits, so u
+        and τ may differ (:attr:`soft_actuator` is the soft arm's input)."""
         return isinstance(self.actuator, IdealTorque)
+
+    @property
+    def soft_actuator(self) -> Actuator:
+        """The actuator of the soft joints (the plant's own for an arm alone)."""
+        if isinstance(self.actuator, HybridActuator):
+            return self.actuator.soft
+        return self.actuator
 
     @property
     def delay(self) -> float:
@@ -122,10 +189,10 @@ class Plant:
         (``core_parameters()``: :class:`~softmpc.model.actuators.PressureLag`, with or
         without a lag, and :class:`~softmpc.model.actuators.ValveChamber`), evaluating
         the same formulas as the actuator's methods; otherwise None (the integrators then
-        step :meth:`derivative`).
+        step :meth:`derivative`; always for a robot).
         """
-        core = getattr(self.dynamics.backend, "core", None)
-        if core is None:
+        core = getattr(getattr(self.dynamics, "backend", None), "core", None)
+        if core is None or self.n_rigid:
             return None
         if self.ideal_torque:
             return CompiledPlant(core, None)
@@ -148,7 +215,7 @@ class Plant:
         n = self.n
         q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
         tau = self.actuator.torque(q, z, u)
-        ddq = self.dynamics.backend.forward(q, dq, tau, f_ext)
+        ddq = self._forward(q, dq, tau, f_ext)
         if self.n_z == 0:
             return np.concatenate((dq, ddq))
         return np.concatenate((dq, ddq, self.actuator.state_derivative(q, dq, z, u)))
@@ -158,13 +225,13 @@ def as_plant(plant_or_dynamics: object) -> Plant:
     """``plant_or_dynamics`` as a :class:`Plant` (dynamics alone: the arm's actuator).
 
     Raises:
-        SoftMPCTypeError: neither a Plant nor a CurvatureDynamics.
+        SoftMPCTypeError: neither a Plant, a CurvatureDynamics nor a robot.
     """
     if isinstance(plant_or_dynamics, Plant):
         return plant_or_dynamics
-    if isinstance(plant_or_dynamics, CurvatureDynamics):
+    if isinstance(plant_or_dynamics, (CurvatureDynamics, RobotDynamics)):
         return Plant(plant_or_dynamics)
     raise SoftMPCTypeError(
-        "plant must be a Plant or a CurvatureDynamics (the plant), got "
+        "plant must be a Plant, a CurvatureDynamics or a HybridRobot (the plant), got "
         f"{type(plant_or_dynamics).__name__}"
     )

@@ -139,9 +139,11 @@ def simulate(
     Args:
         plant: the PLANT: a :class:`~softmpc.model.plant.Plant` (dynamics + actuator), or a
             :class:`~softmpc.model.dynamics.CurvatureDynamics` (its arm's actuator; the ideal
-            torque input for an arm without one). The
-            controller carries its own model, so a model-mismatch study passes a controller
-            built on another arm.
+            torque input for an arm without one), or a
+            :class:`~softmpc.model.hybrid.HybridRobot` (q = (q_rigid, q_soft); the rigid
+            joints take torques clipped at their effort limits, the soft joints the arm's
+            actuator's commands). The controller carries its own model, so a
+            model-mismatch study passes a controller built on another arm.
         controller: the controller; if it has an attribute ``dt`` it must equal
             ``control_dt``. It returns the actuator's command u, shape (n_u,); with
             ``uses_actuator_state = True`` it is also given ``z=`` the actuator's state.
@@ -155,7 +157,7 @@ def simulate(
         q0: initial bending angles, shape (n,), [rad] (default straight, 0).
         dq0: initial bending rates, shape (n,), [rad/s] (default at rest, 0).
         f_ext: optional planar tip force [N] in the world frame: a constant (2,) or a
-            function t -> (2,).
+            function t -> (2,) (an arm alone: a robot takes none).
         record_every: record one sample every this many control periods (a long run's
             recording then fits in memory); must divide the number of periods.
         max_wall_time: refuse a run whose estimated wall time exceeds this [s] (None: no
@@ -204,6 +206,11 @@ def simulate(
     check_integrable(the_plant, q_init)
     name = default_integrator(the_plant, dt, q_init) if integrator is None else integrator
     stepper = integrator_class(name)(the_plant, dt, physics_dt, x)
+    if f_ext is not None and the_plant.n_rigid:
+        raise InvalidParameterError(
+            "f_ext is a planar tip force on an arm alone; a robot carrying the arm "
+            f"({the_plant.n_rigid} rigid joints) takes no f_ext, got {f_ext!r}"
+        )
     force = tip_force(f_ext)
     lag = the_plant.delay_periods(dt)
     pending: deque[np.ndarray] = deque(np.zeros(n_u) for _ in range(lag))
@@ -297,15 +304,15 @@ def simulate(
         tau_log[last] = tau_log[last - 1]
     if objective is not None:
         objective[last] = objective[last - 1]
-    arm = the_plant.arm
+    arm, rigid = the_plant.arm, the_plant.n_rigid
     return SimulationResult(
         t=t,
         q=q_log,
         dq=dq_log,
         q_ref=q_ref,
         tau=tau_log,
-        tip=tip_positions(q_log, arm),
-        tip_ref=tip_positions(q_ref, arm),
+        tip=tip_positions(q_log[:, rigid:], arm),
+        tip_ref=tip_positions(q_ref[:, rigid:], arm),
         objective=objective,
         controller_time=controller_time,
         control_dt=dt,
@@ -314,4 +321,12 @@ def simulate(
         u=None if the_plant.ideal_torque else u_log,
         z=None if n_z == 0 else z_log,
         record_every=every,
+        n_rigid=rigid,
+        tip_world=None if not rigid else _world_tips(the_plant.dynamics, q_log),
     )
+
+
+def _world_tips(robot: object, q: np.ndarray) -> np.ndarray:
+    """The soft arm's tip in the world frame at every sample, shape (N+1, 3), [m]."""
+    position = robot.tip_position  # type: ignore[attr-defined]  # a RobotDynamics
+    return np.array([position(qk) for qk in q])

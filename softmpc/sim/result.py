@@ -7,6 +7,7 @@ into a pandas DataFrame with the same columns (:meth:`SimulationResult.to_datafr
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -50,6 +51,11 @@ class SimulationResult:
             (None: equal to ``tau``, the ideal torque input).
         z: the actuator state at each sample, shape (N+1, n_z) (None: no actuator state).
         record_every: control periods between two samples.
+        n_rigid: number of rigid joints of a robot carrying the arm (0: the arm alone); q,
+            dq, q_ref and tau then hold the rigid joints first, then the segments, and
+            ``tip``/``tip_ref`` are the soft arm's tip in its own base frame.
+        tip_world: the soft arm's tip in the world frame, shape (N+1, 3), [m], on a robot
+            (None: the arm alone).
     """
 
     t: np.ndarray
@@ -67,11 +73,42 @@ class SimulationResult:
     u: np.ndarray | None = None
     z: np.ndarray | None = None
     record_every: int = 1
+    n_rigid: int = 0
+    tip_world: np.ndarray | None = None
 
     @property
     def n(self) -> int:
-        """Number of segments."""
+        """Number of generalized coordinates (the segments, and a robot's rigid joints)."""
         return int(self.q.shape[1])
+
+    def soft(self) -> SimulationResult:
+        """The soft arm's part of a robot's run: its segments' columns, as an arm alone.
+
+        The metrics, figures and replays of an arm read it unchanged; ``u`` keeps the
+        soft actuator's commands (None when they equal τ: an ideal torque input). The arm
+        alone's result is itself.
+        """
+        r = self.n_rigid
+        if r == 0:
+            return self
+        u = None if self.u is None else self.u[:, r:]
+        if u is not None and self.z is None and np.array_equal(u, self.tau[:, r:]):
+            u = None
+        return dataclasses.replace(
+            self,
+            q=self.q[:, r:],
+            dq=self.dq[:, r:],
+            q_ref=self.q_ref[:, r:],
+            tau=self.tau[:, r:],
+            u=u,
+            n_rigid=0,
+            tip_world=None,
+        )
+
+    def rigid(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """A robot's rigid joints: (q, dq, q_ref), each shape (N+1, n_rigid), [rad] or [m]."""
+        r = self.n_rigid
+        return self.q[:, :r], self.dq[:, :r], self.q_ref[:, :r]
 
     _ARRAYS = ("t", "q", "dq", "q_ref", "tau", "tip", "tip_ref", "controller_time")
 
@@ -88,6 +125,8 @@ class SimulationResult:
         arrays["control_dt"] = np.array(self.control_dt)
         arrays["physics_dt"] = np.empty(0) if self.physics_dt is None else self.physics_dt
         arrays["integrator"] = np.array(self.integrator)
+        arrays["n_rigid"] = np.array(self.n_rigid)
+        arrays["tip_world"] = np.empty(0) if self.tip_world is None else self.tip_world
 
         def write(fh: Any) -> None:
             np.savez(fh, **arrays)
@@ -107,6 +146,10 @@ class SimulationResult:
                 if name in data.files
             }
             every = int(data["record_every"]) if "record_every" in data.files else 1
+            if "n_rigid" in data.files:
+                optional["n_rigid"] = int(data["n_rigid"])
+                world = data["tip_world"]
+                optional["tip_world"] = None if world.size == 0 else world.copy()
             return cls(
                 **fields,
                 objective=None if objective.size == 0 else objective.copy(),
@@ -131,6 +174,9 @@ class SimulationResult:
                 columns.append(values)
         names += ["tip_x", "tip_y", "tip_ref_x", "tip_ref_y"]
         columns += [self.tip, self.tip_ref]
+        if self.tip_world is not None:
+            names += ["tip_world_x", "tip_world_y", "tip_world_z"]
+            columns.append(self.tip_world)
         if self.objective is not None:
             names.append("objective")
             columns.append(self.objective[:, None])
@@ -140,7 +186,8 @@ class SimulationResult:
         """Write one row per sample to a CSV file atomically; returns the path written.
 
         Columns: t, q1..qn, dq1..dqn, q_ref1..q_refn, tau1..taun, [u1..u<n_u> and
-        z1..z<n_z> for an actuated plant,] tip_x, tip_y, tip_ref_x, tip_ref_y,
+        z1..z<n_z> for an actuated plant,] tip_x, tip_y, tip_ref_x, tip_ref_y, [tip_world_x,
+        tip_world_y, tip_world_z on a robot,]
         [objective,] controller_time (empty in the last row, where no controller call was
         made). Units are SI as in the attributes.
         """

@@ -1,0 +1,132 @@
+"""The input of a hybrid robot: motor torques on its rigid joints, the soft arm's actuator on its own.
+
+A rigid robot carrying a soft arm (:class:`~softmpc.model.hybrid.HybridRobot`) has the
+generalized coordinates (q_rigid, q_soft). Its command is u = (τ_rigid, u_soft):
+
+    τ = (clip(τ_rigid, −τ_effort, τ_effort), τ_soft(q_soft, z, u_soft)),
+    ż = f_z(q_soft, q̇_soft, z, u_soft),
+
+the rigid joints' motor torques [N·m] (or forces [N] for prismatic joints) saturated at the
+effort limits of the robot's URDF, and the soft arm's actuator
+(:class:`~softmpc.model.actuators.IdealTorque`, :class:`~softmpc.model.actuators.PressureLag`,
+...) on the soft joints with its own state z.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc._validation import as_vector
+from softmpc.errors import InvalidParameterError, SoftMPCTypeError
+from softmpc.model.actuators.base import Actuator
+
+__all__ = ["HybridActuator"]
+
+
+@dataclass(frozen=True)
+class HybridActuator:
+    """Saturated motor torques on the rigid joints, the soft arm's actuator on the soft ones.
+
+    Args:
+        effort: the rigid joints' effort limits (URDF ``<limit effort>``), shape
+            (n_rigid,), [N·m] or [N], each > 0 (``inf``: unlimited).
+        soft: the soft arm's actuator, sized for its ``n_soft`` segments.
+        n_soft: number of soft segments.
+
+    Attributes:
+        n_rigid: number of rigid joints.
+    """
+
+    effort: npt.ArrayLike
+    soft: Actuator
+    n_soft: int
+    _limit: np.ndarray = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        limit = np.atleast_1d(np.asarray(self.effort, dtype=float))
+        if limit.ndim != 1 or np.isnan(limit).any() or np.any(limit <= 0.0):
+            raise InvalidParameterError(
+                f"effort must be a vector of positive effort limits [N·m], got {limit.tolist()}"
+            )
+        if not isinstance(self.soft, Actuator):
+            raise SoftMPCTypeError(
+                f"soft must implement the Actuator protocol, got {type(self.soft).__name__}"
+            )
+        object.__setattr__(self, "soft", self.soft.for_segments(self.n_soft))
+        object.__setattr__(self, "_limit", limit)
+
+    @property
+    def n_rigid(self) -> int:
+        """Number of rigid joints."""
+        return int(self._limit.shape[0])
+
+    @property
+    def limit(self) -> np.ndarray:
+        """The effort limits, shape (n_rigid,), [N·m] or [N]."""
+        return self._limit.copy()
+
+    @property
+    def n_states(self) -> int:
+        """The soft actuator's state size."""
+        return int(self.soft.n_states)
+
+    @property
+    def n_inputs(self) -> int:
+        """n_rigid torques, then the soft actuator's commands."""
+        return self.n_rigid + int(self.soft.n_inputs)
+
+    @property
+    def delay(self) -> float:
+        """The soft actuator's transport delay [s] (the rigid motors have none)."""
+        return float(getattr(self.soft, "delay", 0.0))
+
+    def for_segments(self, n: int) -> HybridActuator:
+        """Itself, if ``n`` is its number of joints, n_rigid + n_soft.
+
+        Raises:
+            InvalidParameterError: ``n`` is another number.
+        """
+        if n != self.n_rigid + self.n_soft:
+            raise InvalidParameterError(
+                f"a HybridActuator for {self.n_rigid} rigid joints and {self.n_soft} soft "
+                f"segments drives {self.n_rigid + self.n_soft} joints, got n = {n}"
+            )
+        return self
+
+    def initial_state(self) -> np.ndarray:
+        """The soft actuator's rest state."""
+        return self.soft.initial_state()
+
+    def split(self, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(τ_rigid, u_soft) of a command u."""
+        return u[: self.n_rigid], u[self.n_rigid :]
+
+    def state_derivative(
+        self, q: np.ndarray, dq: np.ndarray, z: np.ndarray, u: np.ndarray
+    ) -> np.ndarray:
+        """ż of the soft actuator on the soft block of (q, q̇)."""
+        r = self.n_rigid
+        return self.soft.state_derivative(q[r:], dq[r:], z, u[r:])
+
+    def torque(self, q: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """τ = (clip(τ_rigid, ±effort), τ_soft(q_soft, z, u_soft)), shape (n,)."""
+        r = self.n_rigid
+        rigid = np.clip(u[:r], -self._limit, self._limit)
+        return np.concatenate((rigid, self.soft.torque(q[r:], z, u[r:])))
+
+    def check_command(self, u: np.ndarray) -> None:
+        """The soft actuator's check of its commands (the rigid torques are clipped).
+
+        Raises:
+            ControllerError: from the soft actuator.
+        """
+        check = getattr(self.soft, "check_command", None)
+        if check is not None:
+            check(u[self.n_rigid :])
+
+    def saturate(self, tau_rigid: npt.ArrayLike) -> np.ndarray:
+        """The rigid torques clipped to the effort limits, shape (n_rigid,)."""
+        return np.clip(as_vector(tau_rigid, "tau_rigid", self.n_rigid), -self._limit, self._limit)
