@@ -105,8 +105,8 @@ class HybridController:
         kd: derivative gain K_d [1/s], scalar or (n_rigid,), ≥ 0.
         ki: integral gain K_i [1/s³], scalar or (n_rigid,), ≥ 0.
         tau_min: lower limit of the rigid torques [N·m], scalar or (n_rigid,) (None: minus
-            the model's ``effort_limit`` if it has one, else unlimited).
-        tau_max: upper limit [N·m] (None: the model's ``effort_limit``).
+            the model's ``effort_limits()`` if it has them, else unlimited).
+        tau_max: upper limit [N·m] (None: the model's ``effort_limits()``).
         dt: control period Δt [s]; the soft controller's ``dt``, if it has one, must agree.
 
     Attributes:
@@ -154,9 +154,9 @@ class HybridController:
             raise InvalidParameterError(
                 f"the soft controller's dt must equal dt, got {soft_dt!r} s and {dt!r} s"
             )
-        effort = getattr(model, "effort_limit", None)
-        if tau_min is None and tau_max is None and effort is not None:
-            tau_max = np.asarray(effort, dtype=float)
+        effort = getattr(model, "effort_limits", None)
+        if tau_min is None and tau_max is None and callable(effort):
+            tau_max = np.asarray(effort(), dtype=float)
             tau_min = -tau_max
         self._block = _RigidBlock(model, self.n_rigid)
         self.rigid = ComputedTorque(

@@ -15,18 +15,18 @@ A rigid robot carrying the arm (:class:`~softmpc.model.hybrid.HybridRobot`, q =
 
 from __future__ import annotations
 
-from typing import Any, NamedTuple, Protocol, runtime_checkable
+from typing import Any, NamedTuple
 
 import numpy as np
-import numpy.typing as npt
 
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators import Actuator, IdealTorque
 from softmpc.model.actuators.hybrid import HybridActuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.hybrid import HybridRobot
 
-__all__ = ["CompiledPlant", "Plant", "RobotDynamics", "as_plant"]
+__all__ = ["CompiledPlant", "Plant", "as_plant"]
 
 
 class CompiledPlant(NamedTuple):
@@ -39,45 +39,12 @@ class CompiledPlant(NamedTuple):
     """Its actuator (``_dynamics_core.Actuator``), or None for the ideal torque."""
 
 
-@runtime_checkable
-class RobotDynamics(Protocol):
-    """What the plant needs of a rigid robot carrying a soft arm (q = (q_rigid, q_soft)).
-
-    :class:`~softmpc.model.hybrid.HybridRobot` is one; ``forward`` validates its inputs.
-    """
-
-    n: int
-    n_rigid: int
-    arm: SoftArm
-
-    @property
-    def effort_limit(self) -> np.ndarray:
-        """The rigid joints' effort limits, shape (n_rigid,), [N·m] or [N]."""
-        ...
-
-    def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:
-        """M(q), shape (n, n)."""
-        ...
-
-    def mass_matrix_and_bias(
-        self, q: npt.ArrayLike, dq: npt.ArrayLike
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """M(q), shape (n, n), and h(q, q̇), shape (n,)."""
-        ...
-
-    def forward(
-        self, q: npt.ArrayLike, dq: npt.ArrayLike, tau: npt.ArrayLike, f_ext: Any = None
-    ) -> np.ndarray:
-        """q̈ = M⁻¹ (τ − h), shape (n,)."""
-        ...
-
-
 class Plant:
     """Dynamics + actuator.
 
     Args:
-        dynamics: the arm's curvature-space dynamics, or a rigid robot carrying the arm
-            (:class:`RobotDynamics`: a :class:`~softmpc.model.hybrid.HybridRobot`).
+        dynamics: the arm's curvature-space dynamics, or a rigid robot carrying one arm
+            (a :class:`~softmpc.model.hybrid.HybridRobot`).
         actuator: the actuator, sized for the arm (None: the arm's own actuator,
             ``dynamics.arm.actuator``, or :class:`IdealTorque`, u = τ, if it has none).
             On a robot it drives the soft joints and the plant's actuator is the
@@ -95,17 +62,20 @@ class Plant:
     """
 
     def __init__(
-        self, dynamics: CurvatureDynamics | RobotDynamics, actuator: Actuator | None = None
+        self, dynamics: CurvatureDynamics | HybridRobot, actuator: Actuator | None = None
     ) -> None:
-        robot = not isinstance(dynamics, CurvatureDynamics) and isinstance(
-            dynamics, RobotDynamics
-        )
+        robot = isinstance(dynamics, HybridRobot)
         if not (robot or isinstance(dynamics, CurvatureDynamics)):
             raise SoftMPCTypeError(
                 "dynamics must be a CurvatureDynamics or a HybridRobot, got "
                 f"{type(dynamics).__name__}"
             )
-        given = actuator if actuator is not None else dynamics.arm.actuator
+        if isinstance(dynamics, HybridRobot) and len(dynamics.arms) != 1:
+            raise InvalidParameterError(
+                f"a Plant drives a robot carrying one soft arm, got {len(dynamics.arms)} arms"
+            )
+        arm = dynamics.arms[0] if isinstance(dynamics, HybridRobot) else dynamics.arm
+        given = actuator if actuator is not None else arm.actuator
         chosen = IdealTorque() if given is None else given
         if not isinstance(chosen, Actuator):
             raise SoftMPCTypeError(
@@ -113,22 +83,27 @@ class Plant:
                 f"for_segments, initial_state, state_derivative, torque), got "
                 f"{type(chosen).__name__}"
             )
-        self.n_rigid = int(dynamics.n_rigid) if robot else 0  # type: ignore[union-attr]
-        if robot and not isinstance(chosen, HybridActuator):
-            limit = dynamics.effort_limit  # type: ignore[union-attr]
-            chosen = HybridActuator(limit, chosen, dynamics.n - self.n_rigid)
+        self.n_rigid = 0
+        self._arm = arm
+        if isinstance(dynamics, HybridRobot):
+            self.n_rigid = dynamics.n_rigid
+            if not isinstance(chosen, HybridActuator):
+                chosen = HybridActuator(dynamics.effort_limits(), chosen, arm.n_segments)
+            robot_forward = dynamics.backend.forward
+            self._forward = lambda q, dq, tau, f_ext: robot_forward(q, dq, tau)
+        else:
+            self._forward = dynamics.backend.forward
         self.dynamics = dynamics
         self.actuator: Actuator = chosen.for_segments(dynamics.n)
         self.n = dynamics.n
         self.n_z = self.actuator.n_states
         self.n_u = self.actuator.n_inputs
         self._check_command = getattr(self.actuator, "check_command", None)
-        self._forward = dynamics.forward if robot else dynamics.backend.forward  # type: ignore[union-attr]
 
     @property
     def arm(self) -> SoftArm:
-        """The arm."""
-        return self.dynamics.arm
+        """The arm (the soft arm a robot carries)."""
+        return self._arm
 
     @property
     def ideal_torque(self) -> bool:
@@ -191,7 +166,7 @@ class Plant:
         the same formulas as the actuator's methods; otherwise None (the integrators then
         step :meth:`derivative`; always for a robot).
         """
-        core = getattr(getattr(self.dynamics, "backend", None), "core", None)
+        core = getattr(self.dynamics.backend, "core", None)
         if core is None or self.n_rigid:
             return None
         if self.ideal_torque:
@@ -229,7 +204,7 @@ def as_plant(plant_or_dynamics: object) -> Plant:
     """
     if isinstance(plant_or_dynamics, Plant):
         return plant_or_dynamics
-    if isinstance(plant_or_dynamics, (CurvatureDynamics, RobotDynamics)):
+    if isinstance(plant_or_dynamics, (CurvatureDynamics, HybridRobot)):
         return Plant(plant_or_dynamics)
     raise SoftMPCTypeError(
         "plant must be a Plant, a CurvatureDynamics or a HybridRobot (the plant), got "

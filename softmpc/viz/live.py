@@ -40,7 +40,9 @@ from softmpc.errors import (
 )
 from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
+from softmpc.model.hybrid import HybridRobot
 from softmpc.viz._commands import pack
+from softmpc.viz.robot_scene import robot_scene
 from softmpc.viz.scene import ArmScene, pressure_color
 from softmpc.viz.trajectory import ReplayTrajectory
 
@@ -215,7 +217,10 @@ class LiveViewer:
             viewer.play(result, loop=True)
 
     Args:
-        arm: the arm to draw; all sizes come from it.
+        arm: the arm to draw; all sizes come from it. Or a
+            :class:`~softmpc.model.hybrid.HybridRobot`: the robot with its own meshes and
+            the arm carried by its mount (:class:`~softmpc.viz.robot_scene.RobotScene`;
+            ``show_rigid`` does not apply); poses then take q = (q_rigid, q_soft).
         port: the web port on 127.0.0.1, or None for a free one.
         show_reference: draw the reference as a translucent ghost.
         show_trace: draw the whole tip path of a played result.
@@ -232,15 +237,19 @@ class LiveViewer:
 
     def __init__(
         self,
-        arm: SoftArm,
+        arm: SoftArm | HybridRobot,
         *,
         port: int | None = None,
         show_reference: bool = True,
         show_trace: bool = True,
         show_rigid: bool = False,
     ) -> None:
-        self._scene = ArmScene(
-            arm, show_reference=show_reference, show_trace=show_trace, show_rigid=show_rigid
+        self._scene: Any = (
+            ArmScene(
+                arm, show_reference=show_reference, show_trace=show_trace, show_rigid=show_rigid
+            )
+            if isinstance(arm, SoftArm)
+            else robot_scene(arm, show_reference=show_reference, show_trace=show_trace)
         )
         web_port = 0 if port is None else _check_port(port)
         self._stop = threading.Event()
@@ -273,7 +282,7 @@ class LiveViewer:
             self._vis = meshcat.Visualizer(window=self._connection)
             self._scene.draw(self._vis)
             self._scene.frame(self._vis, self._scene.workspace_points())
-            self.show(np.zeros(arm.n_segments))
+            self.show(self._scene.rest())
         except BaseException:
             self.close()
             raise
@@ -302,10 +311,10 @@ class LiveViewer:
             q_ref: reference bending angles, shape (n,), [rad], or None to hide the ghost.
         """
         self._require_open()
-        n = self._scene.arm.n_segments
+        n = self._scene.n
         qv = as_vector(q, "q", n)
         qr = None if q_ref is None else as_vector(q_ref, "q_ref", n)
-        self._draw(qv, qr, np.zeros(n))
+        self._draw(qv, qr, np.zeros(self._scene.arm.n_segments))
 
     def _draw(self, q: np.ndarray, q_ref: np.ndarray | None, load: np.ndarray) -> None:
         """Pose the arm (and ghost) and colour its segments by ``load`` (pressure/full scale)."""
@@ -343,7 +352,7 @@ class LiveViewer:
         """
         vis = self._require_open()
         rate = positive(speed, "speed")
-        trajectory = ReplayTrajectory.from_result(result, self._scene.arm, actuator)
+        trajectory = self._scene.trajectory(result, actuator)
         self._scene.draw_traces(vis, trajectory.q, trajectory.q_ref)
         self._stop.clear()
         with _ctrl_c_raises():
@@ -357,7 +366,7 @@ class LiveViewer:
         t, q, q_ref = trajectory.t - trajectory.t[0], trajectory.q, trajectory.q_ref
         load = trajectory.load
         if load is None:
-            load = np.zeros_like(q)
+            load = np.zeros((q.shape[0], self._scene.arm.n_segments))
 
         def draw(k: int) -> None:
             self._draw(q[k], None if q_ref is None else q_ref[k], load[k])

@@ -26,7 +26,9 @@ from softmpc._validation import positive
 from softmpc.errors import InvalidParameterError, MissingDependencyError
 from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
+from softmpc.model.hybrid import HybridRobot
 from softmpc.viz._commands import Recorder, pack
+from softmpc.viz.robot_scene import RobotScene
 from softmpc.viz.scene import ArmScene, pressure_color
 from softmpc.viz.trajectory import ReplayTrajectory
 
@@ -94,7 +96,7 @@ body {{ margin: 0; background: #191970; }}
 
 
 def _replay_commands(
-    trajectory: ReplayTrajectory, scene: ArmScene, fps: float
+    trajectory: ReplayTrajectory, scene: ArmScene | RobotScene, fps: float
 ) -> tuple[list[Any], int]:
     """The meshcat commands of a replay (scene, first pose, looping animation), and m frames."""
     times, q, q_ref = trajectory.resampled(fps)
@@ -168,13 +170,14 @@ def _check_fps(fps: float) -> float:
 
 def replay_html(
     result: Any,
-    arm: SoftArm,
+    arm: SoftArm | HybridRobot,
     *,
     fps: float = DEFAULT_FPS,
     show_reference: bool = True,
     show_trace: bool = True,
     show_rigid: bool = False,
     actuator: Actuator | None = None,
+    meshes: str = "visual",
 ) -> str:
     """One self-contained HTML page that plays ``result`` in real time, looping, offline.
 
@@ -186,7 +189,11 @@ def replay_html(
     Args:
         result: a :class:`~softmpc.sim.result.SimulationResult` (or any object with ``t``
             (N+1,) [s], ``q`` (N+1, n) [rad] and optionally ``q_ref`` (N+1, n) [rad]).
-        arm: the arm that was simulated; all drawn sizes come from it.
+        arm: the arm that was simulated; all drawn sizes come from it. Or the
+            :class:`~softmpc.model.hybrid.HybridRobot` that carried it (a result of that
+            robot, q = (q_rigid, q_soft)): the robot is drawn with its own meshes and the
+            arm on its mount (:class:`~softmpc.viz.robot_scene.RobotScene`; ``show_rigid``
+            does not apply).
         fps: frames per second of the animation [1/s] (the motion is interpolated).
         show_reference: draw ``q_ref`` as a translucent ghost (if the result has one).
         show_trace: draw the whole path of the tip (and of the reference tip).
@@ -196,6 +203,8 @@ def replay_html(
             (:class:`~softmpc.viz.trajectory.ReplayTrajectory`, from ``result.z`` or
             ``result.u``) and the page has a legend; an ideal torque input draws the arm
             in its one colour.
+        meshes: a robot's ``"visual"`` meshes (example-robot-data's Panda: about 15 MB of
+            page) or its ``"collision"`` meshes (far smaller).
 
     Returns:
         The HTML document.
@@ -205,15 +214,22 @@ def replay_html(
         SoftMPCTypeError, ShapeError, InvalidParameterError: a bad result or argument.
     """
     fps = _check_fps(fps)
-    scene = ArmScene(
-        arm, show_reference=show_reference, show_trace=show_trace, show_rigid=show_rigid
-    )
-    trajectory = ReplayTrajectory.from_result(result, arm, actuator)
+    scene: ArmScene | RobotScene
+    if isinstance(arm, HybridRobot):
+        scene = RobotScene(
+            arm, show_reference=show_reference, show_trace=show_trace, meshes=meshes
+        )
+        what = f"{arm.robot.name} carrying a {arm.arms[0].n_segments}-segment arm"
+    else:
+        scene = ArmScene(
+            arm, show_reference=show_reference, show_trace=show_trace, show_rigid=show_rigid
+        )
+        what = f"{arm.n_segments}-segment arm"
+    trajectory = scene.trajectory(result, actuator)
     commands, frames = _replay_commands(trajectory, scene, fps)
     encoded = [base64.b64encode(pack(c)).decode("ascii") for c in commands]
     caption = (
-        f"softmpc replay: {arm.n_segments}-segment arm, {trajectory.duration:.2f} s, "
-        f"{frames} frames, looping"
+        f"softmpc replay: {what}, {trajectory.duration:.2f} s, {frames} frames, looping"
     )
     return _REPLAY_TEMPLATE.format(
         title="softmpc replay",
@@ -226,7 +242,7 @@ def replay_html(
 
 def write_replay(
     result: Any,
-    arm: SoftArm,
+    arm: SoftArm | HybridRobot,
     path: str | PathLike[str],
     *,
     fps: float = DEFAULT_FPS,
@@ -234,6 +250,7 @@ def write_replay(
     show_trace: bool = True,
     show_rigid: bool = False,
     actuator: Actuator | None = None,
+    meshes: str = "visual",
 ) -> Path:
     """Write :func:`replay_html` of ``result`` to ``path`` atomically.
 
@@ -249,6 +266,7 @@ def write_replay(
         show_trace: as :func:`replay_html`.
         show_rigid: as :func:`replay_html`.
         actuator: as :func:`replay_html`.
+        meshes: as :func:`replay_html`.
         path: the HTML file to write (its folder is created if missing).
 
     Returns:
@@ -267,6 +285,7 @@ def write_replay(
         show_trace=show_trace,
         show_rigid=show_rigid,
         actuator=actuator,
+        meshes=meshes,
     )
     target = Path(path)
     with staged_file(target) as tmp:

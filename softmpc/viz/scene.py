@@ -36,11 +36,13 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.errors import MissingDependencyError, SoftMPCTypeError
+from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.kinematics import arc_points, segment_frames, tip_position
 from softmpc.model.mapping import CurvatureMapping
 from softmpc.model.urdf import build_urdf
 from softmpc.viz._commands import Recorder
+from softmpc.viz.trajectory import ReplayTrajectory
 
 try:
     import meshcat.commands
@@ -154,13 +156,15 @@ class ArmScene:
         show_trace: draw the tip's path (:meth:`draw_traces`).
         show_rigid: also draw the rigid RPPR equivalent (Pinocchio's MeshcatVisualizer).
         pieces_per_segment: cylinders along each segment's arc.
+        root: the meshcat path the scene hangs under (a robot's scene,
+            :class:`~softmpc.viz.robot_scene.RobotScene`, hangs the arm under its mount).
 
     Raises:
         SoftMPCTypeError: ``arm`` is not a SoftArm.
     """
 
     ROOT = "/softmpc"
-    """Every node of the scene hangs under this meshcat path."""
+    """Every node of the scene hangs under this meshcat path (by default)."""
 
     def __init__(
         self,
@@ -170,9 +174,11 @@ class ArmScene:
         show_trace: bool,
         show_rigid: bool,
         pieces_per_segment: int = PIECES_PER_SEGMENT,
+        root: str = ROOT,
     ) -> None:
         if not isinstance(arm, SoftArm):
             raise SoftMPCTypeError(f"arm must be a SoftArm, got {type(arm).__name__}")
+        self.ROOT = root
         self.arm = arm
         self.show_reference = bool(show_reference)
         self.show_trace = bool(show_trace)
@@ -183,6 +189,19 @@ class ArmScene:
         self._rigid_setup: list[Any] = []
         self._rigid_window = Recorder()
         self._mapping = CurvatureMapping(arm.lengths)
+
+    @property
+    def n(self) -> int:
+        """Number of coordinates a pose takes (the arm's segments)."""
+        return self.arm.n_segments
+
+    def rest(self) -> np.ndarray:
+        """The pose drawn before any motion: straight, shape (n,)."""
+        return np.zeros(self.n)
+
+    def trajectory(self, result: Any, actuator: Actuator | None = None) -> ReplayTrajectory:
+        """``result`` as the trajectory this scene plays (:meth:`ReplayTrajectory.from_result`)."""
+        return ReplayTrajectory.from_result(result, self.arm, actuator)
 
     # Paths of the nodes (absolute meshcat paths).
     def _chain(self, name: str) -> str:
