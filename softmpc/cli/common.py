@@ -30,10 +30,12 @@ __all__ = [
     "Subparsers",
     "UsageError",
     "add_command_parser",
+    "add_robot_options",
     "add_scenario_command",
     "add_scenario_options",
     "add_simulation_options",
     "load_arm_option",
+    "load_robot_option",
     "positive_float",
     "progress_wanted",
     "run_scenario_options",
@@ -108,6 +110,85 @@ def load_arm_option(args: argparse.Namespace) -> SoftArm:
     from softmpc.io.arm_file import load_arm
 
     return load_arm(path)
+
+
+def add_robot_options(parser: argparse.ArgumentParser) -> None:
+    """``--robot``, ``--mount``, ``--placement`` and ``--hand-path``: the arm on a robot."""
+    parser.add_argument(
+        "--robot",
+        metavar="NAME|URDF",
+        default=None,
+        help="mount the arm on this rigid robot: an example-robot-data name (panda, ur5, "
+        "...) or a URDF file (default: the arm alone)",
+    )
+    parser.add_argument(
+        "--mount",
+        metavar="FRAME",
+        default=None,
+        help="the robot's frame the arm's base is attached to (required with --robot)",
+    )
+    parser.add_argument(
+        "--placement",
+        metavar="X,Y,Z,R,P,Y",
+        default=None,
+        help="the arm's base in the mount frame: xyz [m] and roll, pitch, yaw [rad] "
+        "(default with --robot panda: 0.11 m out of the hand along its z, the finger "
+        "pointing out of it; else the mount frame itself)",
+    )
+    parser.add_argument(
+        "--hand-path",
+        metavar="DX,DY,DZ",
+        default=None,
+        help="with --robot: move the mount frame along this straight line [m] (world "
+        "frame) over 0.5-1.5 s (minimum jerk) while the arm tracks the scenario (default: "
+        "hold it)",
+    )
+
+
+def _numbers(text: str | None, count: int, option: str) -> list[float] | None:
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != count or not np.isfinite(values).all():
+        raise InvalidParameterError(
+            f"{option} must be {count} comma-separated numbers, got {text!r}"
+        )
+    return values
+
+
+def load_robot_option(args: argparse.Namespace, arm: SoftArm) -> Any:
+    """The HybridRobot of ``--robot``/``--mount``/``--placement`` carrying ``arm``, or None.
+
+    Raises:
+        InvalidParameterError: ``--robot`` without ``--mount`` (or the reverse), a
+            malformed ``--placement``, or what HybridRobot raises (an unknown robot or
+            frame, with the names available).
+    """
+    robot, mount = getattr(args, "robot", None), getattr(args, "mount", None)
+    if robot is None and mount is None:
+        for option in ("placement", "hand_path"):
+            if getattr(args, option, None) is not None:
+                raise InvalidParameterError(
+                    f"--{option.replace('_', '-')} needs --robot and --mount"
+                )
+        return None
+    if robot is None or mount is None:
+        raise InvalidParameterError(
+            "--robot and --mount go together: give the robot and the frame the arm is "
+            f"mounted at, got --robot {robot!r} and --mount {mount!r}"
+        )
+    from softmpc.model.hybrid import HybridRobot
+    from softmpc.studies.hybrid import PANDA_PLACEMENT
+
+    values = _numbers(args.placement, 6, "--placement")
+    if values is not None:
+        placement: Any = (values[:3], values[3:])
+    else:
+        placement = PANDA_PLACEMENT if robot == "panda" and mount == "panda_hand" else None
+    return HybridRobot(robot, mount, arm, placement)
 
 
 def positive_float(text: str) -> float:
@@ -204,15 +285,22 @@ def add_scenario_command(
     return parser
 
 
-def run_scenario_options(args: argparse.Namespace, arm: SoftArm) -> SimulationResult:
+def run_scenario_options(
+    args: argparse.Namespace, arm: SoftArm, robot: Any = None
+) -> SimulationResult:
     """Simulate the run the options of :func:`add_scenario_options` name.
+
+    With ``robot`` (:func:`load_robot_option`) the arm is carried by it: the controller
+    drives the arm inside a :class:`~softmpc.controllers.hybrid.HybridController`
+    (computed torque on the rigid joints) and the mount follows ``--hand-path``.
 
     Returns:
         The :class:`~softmpc.SimulationResult`.
 
     Raises:
         InvalidParameterError: a controller that needs limits without ``--tau-limit``.
-        SoftMPCError: from :func:`softmpc.studies.run.run_scenario`.
+        SoftMPCError: from :func:`softmpc.studies.run.run_scenario` (or
+            :func:`softmpc.studies.hybrid.run_robot`).
     """
     from softmpc.controllers import CONTROLLERS
     from softmpc.studies import run as single
@@ -222,6 +310,19 @@ def run_scenario_options(args: argparse.Namespace, arm: SoftArm) -> SimulationRe
         raise InvalidParameterError(
             f"--controller {args.controller} needs input limits: give --tau-limit LIMIT "
             "(|τ_i| <= LIMIT [N·m])"
+        )
+    if robot is not None:
+        from softmpc.references import SCENARIOS
+        from softmpc.studies.hybrid import run_robot
+
+        return run_robot(
+            robot,
+            args.controller,
+            SCENARIOS[args.scenario].reference,
+            displacement=_numbers(getattr(args, "hand_path", None), 3, "--hand-path"),
+            t_final=args.t_final,
+            tau_min=None if limit is None else -limit,
+            tau_max=limit,
         )
     return single.run_scenario(
         args.scenario,

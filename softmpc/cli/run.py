@@ -8,11 +8,13 @@ from pathlib import Path
 
 from softmpc.cli.common import (
     Subparsers,
+    add_robot_options,
     add_scenario_command,
     load_arm_option,
+    load_robot_option,
     run_scenario_options,
 )
-from softmpc.errors import OutputExistsError
+from softmpc.errors import InvalidParameterError, OutputExistsError
 
 __all__ = ["add_parser", "run"]
 
@@ -44,6 +46,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         action="store_true",
         help="replace an existing --out folder or --html/--video file",
     )
+    add_robot_options(parser)
     return parser
 
 
@@ -52,12 +55,18 @@ def run(args: argparse.Namespace) -> int:
     from softmpc.studies import run as single
 
     arm = load_arm_option(args)
+    robot = load_robot_option(args, arm)
+    if robot is not None and args.video is not None:
+        raise InvalidParameterError(
+            "--video draws the arm alone; with --robot write an HTML replay (--html)"
+        )
     # Refuse existing outputs before simulating, not after.
     for dest in (args.out, args.html, args.video):
         if dest is not None and dest.exists() and not args.force:
             raise OutputExistsError(f"{dest} exists already; refusing to overwrite it")
-    result = run_scenario_options(args, arm)
-    print(f"{args.scenario} / {args.controller}, t_final = {args.t_final:g} s:")
+    result = run_scenario_options(args, arm, robot)
+    where = "" if robot is None else f" on {robot!r}"
+    print(f"{args.scenario} / {args.controller}{where}, t_final = {args.t_final:g} s:")
     print(json.dumps(single.result_metrics(result), indent=2))
     if args.out is not None:
         files = single.write_run(
@@ -69,7 +78,8 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"wrote {', '.join(str(f) for f in files)}")
     if args.html is not None:
-        path = single.write_replay_file(result, arm, args.html, force=args.force)
+        drawn = arm if robot is None else robot
+        path = single.write_replay_file(result, drawn, args.html, force=args.force)
         print(f"wrote {path}")
     if args.video is not None:
         from softmpc.viz.video import write_video

@@ -60,6 +60,8 @@ __all__ = [
     "reach_metrics",
     "run_carry",
     "run_reach",
+    "run_robot",
+    "start_pose",
     "soft_model",
     "tip_jacobian",
 ]
@@ -72,8 +74,9 @@ PANDA_PLACEMENT = ((0.0, 0.0, 0.11), (math.pi / 2, 0.0, 0.0))
 """The finger's base in the Panda's ``panda_hand`` frame, (xyz [m], rpy [rad]): 0.11 m out
 of the hand, between the gripper's jaws, its +y (the straight finger) along the hand's +z."""
 
-HAND_PATH = (0.0, 0.3, 0.0)
-"""The hand's displacement in the world frame over the carry scenario [m]: 0.3 m sideways."""
+HAND_PATH = (0.3, 0.0, 0.0)
+"""The hand's displacement in the world frame over the carry scenario [m]: 0.3 m along
+world x, in the finger's plane of bending (world x-z at the ready pose)."""
 
 MOVE_START = 0.5
 """When the hand starts moving [s] (with the finger's ramp, eq. (50))."""
@@ -238,10 +241,65 @@ def soft_model(robot: HybridRobot, q: npt.ArrayLike) -> CurvatureDynamics:
 
 
 def _controller(
-    robot: HybridRobot, soft: str, q0: np.ndarray, dt: float, actuator: Any = None
+    robot: HybridRobot,
+    soft: str,
+    q0: np.ndarray,
+    dt: float,
+    actuator: Any = None,
+    tau_min: Any = None,
+    tau_max: Any = None,
 ) -> HybridController:
     finger = Plant(soft_model(robot, q0), actuator)
-    return HybridController(robot, plant_controller(soft, finger, dt=dt), dt=dt)
+    inner = plant_controller(soft, finger, dt=dt, tau_min=tau_min, tau_max=tau_max)
+    return HybridController(robot, inner, dt=dt)
+
+
+def start_pose(robot: HybridRobot) -> np.ndarray:
+    """The rigid joints' start: :data:`PANDA_READY` for the Panda, else the neutral pose."""
+    if robot.robot.name == "panda" and robot.n_rigid == len(PANDA_READY):
+        return np.array(PANDA_READY)
+    return robot.neutral()[: robot.n_rigid]
+
+
+def run_robot(
+    robot: HybridRobot,
+    soft: str,
+    finger_reference: Callable[[float], Any] = paper_ramp,
+    *,
+    displacement: npt.ArrayLike | None = None,
+    t_final: float = 3.0,
+    control_dt: float = 1e-3,
+    actuator: Any = None,
+    tau_min: npt.ArrayLike | None = None,
+    tau_max: npt.ArrayLike | None = None,
+) -> SimulationResult:
+    """The finger tracks ``finger_reference`` while the mount holds or moves along a line.
+
+    Args:
+        robot: the robot.
+        soft: the finger's controller, a registered name (``mpc``, ``pid``,
+            ``computed-torque``, ...), built on the finger's own dynamics
+            (:func:`soft_model`) for its actuator.
+        finger_reference: the finger's reference t -> q_soft,d.
+        displacement: the mount frame's straight path in the world frame [m], shape (3,),
+            over [0.5, 1.5] s (:func:`hand_path_trajectory`), or None to hold it.
+        t_final: simulated time [s].
+        control_dt: control period [s].
+        actuator: the finger's actuator (None: its arm's own, else the ideal torque).
+        tau_min: the finger's lower torque limit [N·m] (scalar or (n_soft,)), or None.
+        tau_max: its upper torque limit [N·m], or None; give both or neither.
+
+    Returns:
+        The run, from the reference at t = 0 at rest, the rigid joints at
+        :func:`start_pose`.
+    """
+    q_rigid = start_pose(robot)
+    path = np.zeros(3) if displacement is None else as_vector(displacement, "displacement", 3)
+    rigid = hand_path_trajectory(robot, q_rigid, path)
+    reference = RobotReference(rigid, finger_reference)
+    q0 = reference(0.0)
+    controller = _controller(robot, soft, q0, control_dt, actuator, tau_min, tau_max)
+    return simulate(Plant(robot, actuator), controller, reference, t_final, control_dt, q0=q0)
 
 
 def run_carry(
@@ -258,8 +316,7 @@ def run_carry(
     """The carry scenario (module docstring): the hand moves (or holds) while the finger ramps.
 
     Args:
-        soft: the finger's controller, a registered name (``mpc``, ``pid``,
-            ``computed-torque``, ...).
+        soft: the finger's controller, a registered name.
         moving: move the hand along ``displacement`` (False: hold it at the start).
         robot: the robot (None: :func:`panda_finger` of the paper's arm).
         t_final: simulated time [s].
@@ -269,19 +326,16 @@ def run_carry(
         actuator: the finger's actuator (None: its arm's own, else the ideal torque).
 
     Returns:
-        The run, from the reference's start at rest (the rigid joints at
-        :data:`PANDA_READY`).
+        The run (:func:`run_robot`).
     """
-    the_robot = panda_finger() if robot is None else robot
-    r = the_robot.n_rigid
-    q_rigid = np.array(PANDA_READY[:r]) if r == len(PANDA_READY) else np.zeros(r)
-    path = np.asarray(displacement, dtype=float) * (1.0 if moving else 0.0)
-    rigid = hand_path_trajectory(the_robot, q_rigid, path)
-    reference = RobotReference(rigid, finger_reference)
-    q0 = reference(0.0)
-    controller = _controller(the_robot, soft, q0, control_dt, actuator)
-    return simulate(
-        Plant(the_robot, actuator), controller, reference, t_final, control_dt, q0=q0
+    return run_robot(
+        panda_finger() if robot is None else robot,
+        soft,
+        finger_reference,
+        displacement=displacement if moving else None,
+        t_final=t_final,
+        control_dt=control_dt,
+        actuator=actuator,
     )
 
 
@@ -337,8 +391,6 @@ def reach_configuration(
     w = np.r_[np.ones(r), np.full(robot.n - r, 0.05)] if weights is None else as_vector(
         weights, "weights", robot.n
     )
-    w = w.copy()
-    w[r - 2 : r] = 1e6 if robot.n_rigid == len(PANDA_READY) else w[r - 2 : r]  # gripper fixed
     inverse = 1.0 / w
     for _ in range(iterations):
         error = goal - robot.tip_position(q)
@@ -373,7 +425,7 @@ def run_reach(
     the_robot = panda_finger() if robot is None else robot
     r = the_robot.n_rigid
     q0 = np.zeros(the_robot.n)
-    q0[:r] = PANDA_READY[:r] if r == len(PANDA_READY) else 0.0
+    q0[:r] = start_pose(the_robot)
     target = the_robot.tip_position(q0) + as_vector(target_offset, "target_offset", 3)
     goal = reach_configuration(the_robot, q0, target)
     t = t_start + duration * np.linspace(0.0, 1.0, 21)

@@ -39,6 +39,7 @@ from softmpc.errors import ControllerError, InvalidParameterError, MissingDepend
 from softmpc.model.actuators import ValveChamber
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.hybrid import HybridRobot
 from softmpc.model.plant import Plant
 from softmpc.references import SCENARIOS, Scenario
 from softmpc.sim.loop import simulate
@@ -219,8 +220,19 @@ def json_ready(value: Any) -> Any:
 
 
 def result_metrics(result: SimulationResult) -> dict[str, Any]:
-    """:func:`softmpc.analysis.metrics.compute_metrics` of a run, as JSON-ready values."""
-    plain: dict[str, Any] = json_ready(compute_metrics(result))
+    """:func:`softmpc.analysis.metrics.compute_metrics` of a run, as JSON-ready values.
+
+    For a robot's run, those of its arm's part (:meth:`SimulationResult.soft`) and the
+    rigid joints' largest tracking error ``rigid_error_max`` [rad or m], largest torque
+    ``rigid_torque_max_abs`` and the world tip's final position ``tip_world_final_m``.
+    """
+    metrics = compute_metrics(result.soft())
+    if result.n_rigid and result.tip_world is not None:
+        q_r, _, q_r_ref = result.rigid()
+        metrics["rigid_error_max"] = float(np.max(np.abs(q_r - q_r_ref)))
+        metrics["rigid_torque_max_abs"] = np.max(np.abs(result.tau[:, : result.n_rigid]), axis=0)
+        metrics["tip_world_final_m"] = result.tip_world[-1]
+    plain: dict[str, Any] = json_ready(metrics)
     return plain
 
 
@@ -234,9 +246,14 @@ def viewer_write_replay() -> Callable[..., Path]:
 
 
 def write_replay_file(
-    result: SimulationResult, arm: SoftArm, path: str | PathLike[str], *, force: bool = False
+    result: SimulationResult,
+    arm: SoftArm | HybridRobot,
+    path: str | PathLike[str],
+    *,
+    force: bool = False,
 ) -> Path:
-    """Write one run's HTML replay atomically (:func:`softmpc.viz.replay.write_replay`).
+    """Write one run's HTML replay atomically (:func:`softmpc.viz.replay.write_replay`;
+    ``arm`` may be the HybridRobot that carried it).
 
     Raises:
         MissingDependencyError: the viewer is not available.
@@ -260,7 +277,8 @@ def write_run(
     """Save one run into the folder ``out`` (staged): ``<name>.npz`` and its figures.
 
     Figures: ``curvature_segment<i>.png`` for each segment, ``curvature_error.png``,
-    ``control_input.png``, ``tip_path.png``, and ``objective.png`` when the run has one.
+    ``control_input.png``, ``tip_path.png``, and ``objective.png`` when the run has one
+    (for a robot's run, of its arm's part; the ``.npz`` holds the whole run).
 
     Args:
         result: the run.
@@ -273,15 +291,16 @@ def write_run(
         The files written.
     """
     dest = Path(out)
-    runs = {label: result}
+    finger = result.soft()
+    runs = {label: finger}
     figures = {
-        f"curvature_segment{i + 1}.png": curvature_figure(runs, i + 1) for i in range(result.n)
+        f"curvature_segment{i + 1}.png": curvature_figure(runs, i + 1) for i in range(finger.n)
     }
     figures["curvature_error.png"] = curvature_error_figure(runs)
     figures["control_input.png"] = control_input_figure(runs)
     figures["tip_path.png"] = tip_path_figure(runs)
     if result.objective is not None:
-        figures["objective.png"] = objective_figure(result, label=label)
+        figures["objective.png"] = objective_figure(finger, label=label)
     names = [f"{name}.npz"]
     with staged_directory(dest, force=force) as tmp:
         result.save_npz(tmp / names[0])
