@@ -6,7 +6,8 @@ scenario; writes the figures, metrics.json and the replays into OUT, prints the 
 as markdown tables, and (with --screenshot) renders a replay frame with headless Chromium.
 Run from the repository root:
 
-    python scripts/tools/hybrid_study.py --out out/hybrid --screenshot docs/figures/hybrid_replay.png
+    python scripts/tools/hybrid_study.py --out out/hybrid --figures docs/figures \
+        --screenshot docs/figures/hybrid_replay.png
 """
 
 from __future__ import annotations

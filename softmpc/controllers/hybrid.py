@@ -1,4 +1,4 @@
-"""A rigid robot carrying a soft arm: computed torque on its joints, any softmpc controller on the arm.
+"""A robot carrying a soft arm: computed torque on its joints, any softmpc controller on the arm.
 
 With q = (q_r, q_s), the rigid joints first, the robot's equation of motion splits into
 
@@ -105,7 +105,8 @@ class HybridController:
         kd: derivative gain K_d [1/s], scalar or (n_rigid,), ≥ 0.
         ki: integral gain K_i [1/s³], scalar or (n_rigid,), ≥ 0.
         tau_min: lower limit of the rigid torques [N·m], scalar or (n_rigid,) (None: minus
-            the model's ``effort_limits()`` if it has them, else unlimited).
+            the model's ``effort_limits()`` if it has them and every one is finite and
+            positive, else unlimited).
         tau_max: upper limit [N·m] (None: the model's ``effort_limits()``).
         dt: control period Δt [s]; the soft controller's ``dt``, if it has one, must agree.
 
@@ -156,8 +157,9 @@ class HybridController:
             )
         effort = getattr(model, "effort_limits", None)
         if tau_min is None and tau_max is None and callable(effort):
-            tau_max = np.asarray(effort(), dtype=float)
-            tau_min = -tau_max
+            limit = np.asarray(effort(), dtype=float)
+            if np.all(limit > 0.0) and np.isfinite(limit).all():  # 0: the URDF gives none
+                tau_max, tau_min = limit, -limit
         self._block = _RigidBlock(model, self.n_rigid)
         self.rigid = ComputedTorque(
             self._block, kp=kp, kd=kd, ki=ki, tau_min=tau_min, tau_max=tau_max, dt=dt

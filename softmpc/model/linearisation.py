@@ -18,6 +18,7 @@ import numpy.typing as npt
 from softmpc._validation import as_vector
 from softmpc.errors import SoftMPCTypeError
 from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.hybrid import HybridRobot
 from softmpc.model.plant import Plant
 
 __all__ = ["fastest_time_constant", "plant_eigenvalues", "state_matrix"]
@@ -25,16 +26,19 @@ __all__ = ["fastest_time_constant", "plant_eigenvalues", "state_matrix"]
 _STEP = 1e-7  # central-difference step of q [rad] and q̇ [rad/s]
 
 
-def _dynamics(dyn: object) -> CurvatureDynamics:
+def _dynamics(dyn: object) -> CurvatureDynamics | HybridRobot:
     inner = getattr(dyn, "dynamics", dyn)  # a Plant carries its dynamics
-    if not isinstance(inner, CurvatureDynamics):
+    if not isinstance(inner, CurvatureDynamics | HybridRobot):
         raise SoftMPCTypeError(
-            f"dyn must be a CurvatureDynamics (the plant), got {type(dyn).__name__}"
+            f"dyn must be a CurvatureDynamics or a HybridRobot (the plant), got "
+            f"{type(dyn).__name__}"
         )
     return inner
 
 
-def state_matrix(dyn: CurvatureDynamics | Plant, q: npt.ArrayLike) -> np.ndarray:
+def state_matrix(
+    dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike
+) -> np.ndarray:
     """A = ∂ẋ/∂x at rest at q, shape (2n, 2n), [1/s] and [1/s²] blocks (module docstring).
 
     Args:
@@ -57,7 +61,9 @@ def state_matrix(dyn: CurvatureDynamics | Plant, q: npt.ArrayLike) -> np.ndarray
     return A
 
 
-def plant_eigenvalues(dyn: CurvatureDynamics | Plant, q: npt.ArrayLike) -> np.ndarray:
+def plant_eigenvalues(
+    dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike
+) -> np.ndarray:
     """Eigenvalues of :func:`state_matrix` [1/s], complex, sorted by decreasing magnitude.
 
     Args:
@@ -69,7 +75,9 @@ def plant_eigenvalues(dyn: CurvatureDynamics | Plant, q: npt.ArrayLike) -> np.nd
     return result
 
 
-def fastest_time_constant(dyn: CurvatureDynamics | Plant, q: npt.ArrayLike) -> float:
+def fastest_time_constant(
+    dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike
+) -> float:
     """1 / max|λ| over the linearised plant's eigenvalues at rest at q [s].
 
     For a soft arm this is the decay time of its damped fast mode (the mass matrix's

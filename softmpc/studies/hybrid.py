@@ -61,8 +61,8 @@ __all__ = [
     "run_carry",
     "run_reach",
     "run_robot",
-    "start_pose",
     "soft_model",
+    "start_pose",
     "tip_jacobian",
 ]
 
@@ -388,8 +388,10 @@ def reach_configuration(
     q = as_vector(q_start, "q_start", robot.n).copy()
     goal = as_vector(target, "target", 3)
     r = robot.n_rigid
-    w = np.r_[np.ones(r), np.full(robot.n - r, 0.05)] if weights is None else as_vector(
-        weights, "weights", robot.n
+    w = (
+        np.r_[np.ones(r), np.full(robot.n - r, 0.05)]
+        if weights is None
+        else as_vector(weights, "weights", robot.n)
     )
     inverse = 1.0 / w
     for _ in range(iterations):
@@ -468,8 +470,10 @@ def reach_metrics(
         raise InvalidParameterError("reach_metrics needs a robot's run (tip_world), got None")
     distance = np.linalg.norm(result.tip_world - np.asarray(target, dtype=float), axis=1)
     outside = np.nonzero(distance > band)[0]
-    settled = None if outside.size and outside[-1] == distance.size - 1 else (
-        float(result.t[outside[-1] + 1]) if outside.size else 0.0
+    settled = (
+        None
+        if outside.size and outside[-1] == distance.size - 1
+        else (float(result.t[outside[-1] + 1]) if outside.size else 0.0)
     )
     plain: dict[str, Any] = json_ready(
         {

@@ -183,7 +183,7 @@ def carry_rms_figure(study: HybridStudy) -> Figure:
 def reach_figure(study: HybridStudy) -> Figure:
     """The reach: the world tip's distance to the target, and the finger's bending angles."""
     run = study.reach
-    assert run.tip_world is not None  # a robot's run  # noqa: S101 - internal invariant
+    assert run.tip_world is not None  # a robot's run
     fig, (top, bottom) = _figure(2, 5.0)
     distance = np.linalg.norm(run.tip_world - study.target, axis=1)
     top.semilogy(run.t, np.maximum(distance, 1e-6) * 1e3, color="tab:blue")
@@ -233,7 +233,9 @@ def write_study(
         names.append("metrics.json")
         if replays:
             first = next(iter(study.carry))
-            write_replay(study.carry[first]["moving"], study.robot, tmp / "carry.html", meshes=meshes)
+            write_replay(
+                study.carry[first]["moving"], study.robot, tmp / "carry.html", meshes=meshes
+            )
             write_replay(study.reach, study.robot, tmp / "reach.html", meshes=meshes)
             names += ["carry.html", "reach.html"]
     return [dest / n for n in names]

@@ -216,9 +216,7 @@ def replay_html(
     fps = _check_fps(fps)
     scene: ArmScene | RobotScene
     if isinstance(arm, HybridRobot):
-        scene = RobotScene(
-            arm, show_reference=show_reference, show_trace=show_trace, meshes=meshes
-        )
+        scene = RobotScene(arm, show_reference=show_reference, show_trace=show_trace, meshes=meshes)
         what = f"{arm.robot.name} carrying a {arm.arms[0].n_segments}-segment arm"
     else:
         scene = ArmScene(
@@ -228,9 +226,7 @@ def replay_html(
     trajectory = scene.trajectory(result, actuator)
     commands, frames = _replay_commands(trajectory, scene, fps)
     encoded = [base64.b64encode(pack(c)).decode("ascii") for c in commands]
-    caption = (
-        f"softmpc replay: {what}, {trajectory.duration:.2f} s, {frames} frames, looping"
-    )
+    caption = f"softmpc replay: {what}, {trajectory.duration:.2f} s, {frames} frames, looping"
     return _REPLAY_TEMPLATE.format(
         title="softmpc replay",
         caption=caption,

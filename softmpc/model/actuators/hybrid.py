@@ -1,4 +1,4 @@
-"""The input of a hybrid robot: motor torques on its rigid joints, the soft arm's actuator on its own.
+"""A hybrid robot's input: motor torques on its rigid joints, the soft arm's actuator on its own.
 
 A rigid robot carrying a soft arm (:class:`~softmpc.model.hybrid.HybridRobot`) has the
 generalized coordinates (q_rigid, q_soft). Its command is u = (τ_rigid, u_soft):
@@ -32,7 +32,8 @@ class HybridActuator:
 
     Args:
         effort: the rigid joints' effort limits (URDF ``<limit effort>``), shape
-            (n_rigid,), [N·m] or [N], each > 0 (``inf``: unlimited).
+            (n_rigid,), [N·m] or [N], each ≥ 0; 0 (a URDF that gives none, as
+            Pinocchio reads it) and ``inf`` mean unlimited.
         soft: the soft arm's actuator, sized for its ``n_soft`` segments.
         n_soft: number of soft segments.
 
@@ -46,11 +47,12 @@ class HybridActuator:
     _limit: np.ndarray = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
-        limit = np.atleast_1d(np.asarray(self.effort, dtype=float))
-        if limit.ndim != 1 or np.isnan(limit).any() or np.any(limit <= 0.0):
+        limit = np.atleast_1d(np.asarray(self.effort, dtype=float)).copy()
+        if limit.ndim != 1 or np.isnan(limit).any() or np.any(limit < 0.0):
             raise InvalidParameterError(
-                f"effort must be a vector of positive effort limits [N·m], got {limit.tolist()}"
+                f"effort must be a vector of effort limits >= 0 [N·m], got {limit.tolist()}"
             )
+        limit[limit == 0.0] = np.inf
         if not isinstance(self.soft, Actuator):
             raise SoftMPCTypeError(
                 f"soft must implement the Actuator protocol, got {type(self.soft).__name__}"
@@ -65,7 +67,7 @@ class HybridActuator:
 
     @property
     def limit(self) -> np.ndarray:
-        """The effort limits, shape (n_rigid,), [N·m] or [N]."""
+        """The effort limits, shape (n_rigid,), [N·m] or [N] (``inf``: unlimited)."""
         return self._limit.copy()
 
     @property
