@@ -71,6 +71,7 @@ nav:
       - Contributing: contributing.md
       - The model: model.md
       - Actuation: actuation.md
+      - On a rigid robot: hybrid.md
       - The paper's errata: paper-notes.md
       - Control: control.md
       - Viewer: viewer.md
