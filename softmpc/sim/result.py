@@ -186,10 +186,10 @@ class SimulationResult:
         """Write one row per sample to a CSV file atomically; returns the path written.
 
         Columns: t, q1..qn, dq1..dqn, q_ref1..q_refn, tau1..taun, [u1..u<n_u> and
-        z1..z<n_z> for an actuated plant,] tip_x, tip_y, tip_ref_x, tip_ref_y, [tip_world_x,
-        tip_world_y, tip_world_z on a robot,]
-        [objective,] controller_time (empty in the last row, where no controller call was
-        made). Units are SI as in the attributes.
+        z1..z<n_z> for an actuated plant,] tip_x, tip_y, tip_ref_x, tip_ref_y, then on a
+        robot tip_world_x, tip_world_y, tip_world_z, [objective,] controller_time (empty
+        in the last row, where no controller call was made). Units are SI as in the
+        attributes.
         """
         names, table = self._columns()
         names.append("controller_time")
