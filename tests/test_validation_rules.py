@@ -393,12 +393,12 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("simulate", "plant a Plant or CurvatureDynamics"): (
         SoftMPCTypeError,
         T,
-        r"plant must be a Plant or a CurvatureDynamics \(the plant\), got SoftArm",
+        r"plant must be a Plant, a CurvatureDynamics or a HybridRobot \(the plant\), got SoftArm",
     ),
     ("plant_eigenvalues", "dyn a CurvatureDynamics"): (
         SoftMPCTypeError,
         T,
-        r"dyn must be a CurvatureDynamics \(the plant\), got SoftArm",
+        r"dyn must be a CurvatureDynamics or a HybridRobot \(the plant\), got SoftArm",
     ),
     ("PID", "state finite when called"): (
         NonFiniteError,
@@ -680,6 +680,44 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"the training data hold 5 samples \(10 residuals\); identifying 6 parameters needs "
         r"at least 60 residuals: give a longer record",
+    ),
+    ("simulate a robot", "no planar tip force"): (
+        InvalidParameterError,
+        V,
+        r"f_ext is a planar tip force on an arm alone; a robot carrying the arm \(2 rigid "
+        r"joints\) takes no f_ext, got \(0\.1, 0\.0\)",
+    ),
+    ("HybridActuator", "effort limits >= 0"): (
+        InvalidParameterError,
+        V,
+        r"effort must be a vector of effort limits >= 0 \[N·m\], got \[87\.0, -1\.0\]",
+    ),
+    ("HybridController", "model a HybridRobot"): (
+        SoftMPCTypeError,
+        T,
+        r"model must be a HybridRobot \(with n, n_rigid and mass_matrix_and_bias\), got "
+        r"CurvatureDynamics",
+    ),
+    ("HybridController", "the soft controller's dt equals dt"): (
+        InvalidParameterError,
+        V,
+        r"the soft controller's dt must equal dt, got 0\.002 s and 0\.001 s",
+    ),
+    ("RobotScene", "meshes visual or collision"): (
+        InvalidParameterError,
+        V,
+        r"meshes must be one of \['visual', 'collision'\], got 'wireframe'",
+    ),
+    ("softmpc run --robot", "--robot with --mount"): (
+        InvalidParameterError,
+        V,
+        r"--robot and --mount go together: give the robot and the frame the arm is mounted "
+        r"at, got --robot 'panda' and --mount None",
+    ),
+    ("softmpc run --robot", "--placement six numbers"): (
+        InvalidParameterError,
+        V,
+        r"--placement must be 6 comma-separated numbers, got '0,0,0\.1'",
     ),
 }
 

@@ -117,6 +117,49 @@ def _short_result() -> softmpc.SimulationResult:
 Q, DQ, TAU = (0.1, 0.2), (0.0, 0.0), (0.0, 0.0)
 NAN, INF = math.nan, math.inf
 
+
+@functools.cache
+def pendulum_finger() -> Any:
+    """The double pendulum of example-robot-data carrying the paper's arm (built once)."""
+    from softmpc.model.hybrid import HybridRobot
+
+    return HybridRobot("double_pendulum", "link2", softmpc.PAPER_ARM)
+
+
+def _robot_options(**options: Any) -> object:
+    import argparse
+
+    from softmpc.cli.common import load_robot_option
+
+    defaults = {"robot": None, "mount": None, "placement": None, "hand_path": None}
+    return load_robot_option(argparse.Namespace(**{**defaults, **options}), softmpc.PAPER_ARM)
+
+
+def _robot_simulation() -> object:
+    robot = pendulum_finger()
+    return softmpc.simulate(
+        robot, FixedOutput(np.zeros(4)), lambda t: np.zeros(4), 0.01, f_ext=(0.1, 0.0)
+    )
+
+
+def _hybrid_controller(model: Any, soft_dt: float = 1e-3) -> object:
+    from softmpc.controllers.hybrid import HybridController
+
+    return HybridController(model, softmpc.PID(dt=soft_dt), dt=1e-3)
+
+
+def _hybrid_actuator() -> object:
+    from softmpc.model.actuators.hybrid import HybridActuator
+
+    return HybridActuator((87.0, -1.0), softmpc.IdealTorque(), 2)
+
+
+def _robot_scene() -> object:
+    from softmpc.viz.robot_scene import RobotScene
+
+    return RobotScene(pendulum_finger(), meshes="wireframe")
+
+
 RULES: tuple[Rule, ...] = (
     # ---- Segment -------------------------------------------------------------------------
     Rule("Segment", "length > 0", lambda _: _segment(length=0.0)),
@@ -567,6 +610,26 @@ RULES: tuple[Rule, ...] = (
         lambda folder: _fit_csv(
             folder, _CSV_HEADER + "".join(f"{k * 1e-3},0,0,0,0\n" for k in range(5))
         ),
+    ),
+    # ---- a robot carrying the arm: simulation, control, viewer, command line --------------
+    Rule("simulate a robot", "no planar tip force", lambda _: _robot_simulation()),
+    Rule("HybridActuator", "effort limits >= 0", lambda _: _hybrid_actuator()),
+    Rule(
+        "HybridController",
+        "model a HybridRobot",
+        lambda _: _hybrid_controller(paper_dynamics()),
+    ),
+    Rule(
+        "HybridController",
+        "the soft controller's dt equals dt",
+        lambda _: _hybrid_controller(pendulum_finger(), soft_dt=2e-3),
+    ),
+    Rule("RobotScene", "meshes visual or collision", lambda _: _robot_scene()),
+    Rule("softmpc run --robot", "--robot with --mount", lambda _: _robot_options(robot="panda")),
+    Rule(
+        "softmpc run --robot",
+        "--placement six numbers",
+        lambda _: _robot_options(robot="panda", mount="panda_hand", placement="0,0,0.1"),
     ),
 )
 

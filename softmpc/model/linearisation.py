@@ -36,9 +36,7 @@ def _dynamics(dyn: object) -> CurvatureDynamics | HybridRobot:
     return inner
 
 
-def state_matrix(
-    dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike
-) -> np.ndarray:
+def state_matrix(dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike) -> np.ndarray:
     """A = ∂ẋ/∂x at rest at q, shape (2n, 2n), [1/s] and [1/s²] blocks (module docstring).
 
     Args:
@@ -61,9 +59,7 @@ def state_matrix(
     return A
 
 
-def plant_eigenvalues(
-    dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike
-) -> np.ndarray:
+def plant_eigenvalues(dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike) -> np.ndarray:
     """Eigenvalues of :func:`state_matrix` [1/s], complex, sorted by decreasing magnitude.
 
     Args:
@@ -75,9 +71,7 @@ def plant_eigenvalues(
     return result
 
 
-def fastest_time_constant(
-    dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike
-) -> float:
+def fastest_time_constant(dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike) -> float:
     """1 / max|λ| over the linearised plant's eigenvalues at rest at q [s].
 
     For a soft arm this is the decay time of its damped fast mode (the mass matrix's
