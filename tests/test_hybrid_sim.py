@@ -366,3 +366,19 @@ def test_cli_robot_needs_a_mount(capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["run", "--robot", "panda", "--scenario", "ramp", "--controller", "pid"])
     assert code == 2
     assert "--robot and --mount go together" in capsys.readouterr().err
+
+
+def test_a_finger_with_pressure_chambers_on_a_robot(pendulum: HybridRobot) -> None:
+    chambers = PressureLag(tau_up=0.02, tau_down=0.02)
+    result = run_robot(pendulum, "computed-torque", paper_ramp, t_final=0.02, actuator=chambers)
+    assert result.z is not None
+    assert result.u is not None
+    assert result.z.shape == (21, 2)
+    assert result.u.shape == (21, 4)
+    # τ of the finger is the chambers' gain times their pressure (PressureLag's own map).
+    np.testing.assert_allclose(
+        result.tau[:, 2:],
+        chambers.for_segments(2).torque(result.q[:, 2:], result.z, result.u[:, 2:]),
+        rtol=1e-12,
+    )
+    assert np.all(result.z >= 0.0)  # one-sided chambers: gauge pressure from the atmosphere up

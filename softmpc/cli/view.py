@@ -7,8 +7,10 @@ import sys
 
 from softmpc.cli.common import (
     Subparsers,
+    add_robot_options,
     add_scenario_command,
     load_arm_option,
+    load_robot_option,
     positive_float,
     run_scenario_options,
 )
@@ -29,19 +31,21 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser.add_argument(
         "--speed", type=positive_float, default=1.0, help="playback speed (default: 1)"
     )
+    add_robot_options(parser)
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, serve the viewer on 127.0.0.1, play; 130 on Ctrl-C."""
     arm = load_arm_option(args)
+    robot = load_robot_option(args, arm)
     try:
         from softmpc.viz.live import LiveViewer
     except ImportError as exc:
         raise SoftMPCError(f"the live viewer is not available: {exc}") from exc
-    result = run_scenario_options(args, arm)
+    result = run_scenario_options(args, arm, robot)
     try:
-        with LiveViewer(arm) as viewer:
+        with LiveViewer(arm if robot is None else robot) as viewer:
             print(f"viewer: {viewer.url}  (Ctrl-C to stop)", flush=True)
             viewer.play(result, speed=args.speed, loop=args.loop)
     except KeyboardInterrupt:
