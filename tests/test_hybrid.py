@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import dataclasses
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pinocchio as pin
@@ -18,6 +19,8 @@ from softmpc.errors import InvalidParameterError, SoftMPCTypeError, SoftMPCWarni
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.hybrid.robots import load_robot
+
+PAPER_ARM_FILE = Path(__file__).resolve().parents[1] / "models" / "paper_arm.toml"
 
 TILTED = ([0.01, 0.02, 0.05], [0.3, -0.2, 1.0])
 """A placement of the finger's base in the hand frame (xyz [m], rpy [rad]) that tilts its
@@ -167,7 +170,8 @@ def _energy_run(damped: bool) -> np.ndarray:
     if not damped:
         model.damping[:] = 0.0
         arm = _with(PAPER_ARM, damping=0.0)
-    robot = softmpc.HybridRobot(model, "panda_hand", arm, TILTED, backend="numpy")
+    # The compiled core when built (the same model to round-off, see below): 3x faster.
+    robot = softmpc.HybridRobot(model, "panda_hand", arm, TILTED)
     n = robot.n
     rng = np.random.default_rng(3)
     x0 = np.concatenate(
@@ -317,3 +321,89 @@ def test_a_finger_inside_the_base_warns() -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error", SoftMPCWarning)
         softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, backend="numpy")
+
+
+# ---- the compiled core against the NumPy reference ----------------------------------------
+
+
+def _compiled_available() -> bool:
+    try:
+        from softmpc.model import _dynamics_core
+    except ImportError:
+        return False
+    return hasattr(_dynamics_core.DynamicsCore, "rigid_joints")
+
+
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+@pytest.mark.parametrize(
+    ("robot", "arms"),
+    [
+        ("panda", [("panda_hand", PAPER_ARM, TILTED)]),
+        ("ur5", [("tool0", PAPER_ARM, None)]),
+        (
+            "double_pendulum",
+            [
+                ("link2", PAPER_ARM, None),
+                ("link1", _with(PAPER_ARM, mass=0.05), ([0, 0, 0.2], [0, 0, 0])),
+            ],
+        ),
+    ],
+    ids=["panda", "ur5", "double-pendulum-two-arms"],
+)
+def test_compiled_equals_numpy(robot: str, arms: list, rng: np.random.Generator) -> None:
+    numpy_robot = softmpc.HybridRobot.with_arms(robot, arms, backend="numpy")
+    compiled = softmpc.HybridRobot.with_arms(robot, arms, backend="compiled")
+    assert compiled.backend.name == "compiled"
+    for _ in range(5):
+        q, dq = _random_state(numpy_robot, rng, spread=0.6)
+        tau = rng.standard_normal(numpy_robot.n)
+        M, h = numpy_robot.mass_matrix_and_bias(q, dq)
+        M_c, h_c = compiled.mass_matrix_and_bias(q, dq)
+        np.testing.assert_allclose(M_c, M, rtol=0, atol=1e-13 * np.abs(M).max())
+        np.testing.assert_allclose(h_c, h, rtol=0, atol=1e-13 * np.abs(h).max())
+        ddq = numpy_robot.forward(q, dq, tau)
+        # Two Cholesky solves of M (condition ~1e7) agree to ~1e7 eps.
+        np.testing.assert_allclose(
+            compiled.forward(q, dq, tau), ddq, rtol=0, atol=1e-8 * np.abs(ddq).max()
+        )
+
+
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+def test_auto_picks_the_compiled_core() -> None:
+    assert softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED).backend.name == "compiled"
+
+
+# ---- softmpc urdf --robot ------------------------------------------------------------------
+
+
+def test_cli_writes_the_combined_urdf(tmp_path, rng: np.random.Generator) -> None:
+    from softmpc.cli.app import main
+
+    out = tmp_path / "panda_finger.urdf"
+    argv = ["urdf", "--robot", "panda", "--mount", "panda_hand", "--arm", str(PAPER_ARM_FILE)]
+    assert (
+        main(
+            [*argv, "--placement", "0.01", "0.02", "0.05", "0.3", "-0.2", "1.0", "--out", str(out)]
+        )
+        == 0
+    )
+    robot = softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED, backend="numpy")
+    model = pin.buildModelFromXML(out.read_text(encoding="utf-8"))
+    data = model.createData()
+    q, _ = _random_state(robot, rng)
+    xi = np.zeros(model.nv)
+    for i in range(1, robot.model.njoints):
+        xi[model.idx_vs[model.getJointId(robot.model.names[i])]] = robot.joint_positions(q)[
+            robot.model.idx_vs[i]
+        ]
+    pin.framesForwardKinematics(model, data, xi)
+    np.testing.assert_allclose(
+        data.oMf[model.getFrameId("arm0_seg1_tip")].translation, robot.tip_position(q), atol=1e-12
+    )
+
+
+def test_cli_mount_needs_a_robot(capsys: pytest.CaptureFixture[str]) -> None:
+    from softmpc.cli.app import main
+
+    assert main(["urdf", "--mount", "panda_hand"]) != 0
+    assert "--mount and --placement need --robot" in capsys.readouterr().err
