@@ -342,6 +342,10 @@ def test_cli_run_on_a_robot_writes_a_self_contained_replay(
             "ramp",
             "--controller",
             "pid",
+            "--placement",
+            *("0", "0", "0.11", "1.5707963", "0", "0"),
+            "--hand-path",
+            "0.3,0,0",
             "--t-final",
             "0.02",
             "--html",
@@ -365,7 +369,7 @@ def test_cli_run_on_a_robot_writes_a_self_contained_replay(
 def test_cli_robot_needs_a_mount(capsys: pytest.CaptureFixture[str]) -> None:
     code = main(["run", "--robot", "panda", "--scenario", "ramp", "--controller", "pid"])
     assert code == 2
-    assert "--robot and --mount go together" in capsys.readouterr().err
+    assert "needs --mount" in capsys.readouterr().err
 
 
 def test_a_finger_with_pressure_chambers_on_a_robot(pendulum: HybridRobot) -> None:

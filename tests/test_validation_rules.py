@@ -708,16 +708,10 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"meshes must be one of \['visual', 'collision'\], got 'wireframe'",
     ),
-    ("softmpc run --robot", "--robot with --mount"): (
+    ("softmpc run --robot", "--hand-path three numbers"): (
         InvalidParameterError,
         V,
-        r"--robot and --mount go together: give the robot and the frame the arm is mounted "
-        r"at, got --robot 'panda' and --mount None",
-    ),
-    ("softmpc run --robot", "--placement six numbers"): (
-        InvalidParameterError,
-        V,
-        r"--placement must be 6 comma-separated numbers, got '0,0,0\.1'",
+        r"--hand-path must be 3 comma-separated numbers \[m\], got '0\.3,0'",
     ),
 }
 

@@ -126,13 +126,12 @@ def pendulum_finger() -> Any:
     return HybridRobot("double_pendulum", "link2", softmpc.PAPER_ARM)
 
 
-def _robot_options(**options: Any) -> object:
+def _hand_path(text: str) -> object:
     import argparse
 
-    from softmpc.cli.common import load_robot_option
+    from softmpc.cli.common import hand_path_option
 
-    defaults = {"robot": None, "mount": None, "placement": None, "hand_path": None}
-    return load_robot_option(argparse.Namespace(**{**defaults, **options}), softmpc.PAPER_ARM)
+    return hand_path_option(argparse.Namespace(hand_path=text))
 
 
 def _robot_simulation() -> object:
@@ -625,12 +624,7 @@ RULES: tuple[Rule, ...] = (
         lambda _: _hybrid_controller(pendulum_finger(), soft_dt=2e-3),
     ),
     Rule("RobotScene", "meshes visual or collision", lambda _: _robot_scene()),
-    Rule("softmpc run --robot", "--robot with --mount", lambda _: _robot_options(robot="panda")),
-    Rule(
-        "softmpc run --robot",
-        "--placement six numbers",
-        lambda _: _robot_options(robot="panda", mount="panda_hand", placement="0,0,0.1"),
-    ),
+    Rule("softmpc run --robot", "--hand-path three numbers", lambda _: _hand_path("0.3,0")),
 )
 
 _CSV_HEADER = "t,q1,q2,tau1,tau2\n"

@@ -30,12 +30,12 @@ __all__ = [
     "Subparsers",
     "UsageError",
     "add_command_parser",
-    "add_robot_options",
+    "add_hand_path_option",
     "add_scenario_command",
     "add_scenario_options",
     "add_simulation_options",
+    "hand_path_option",
     "load_arm_option",
-    "load_robot_option",
     "positive_float",
     "progress_wanted",
     "run_scenario_options",
@@ -112,29 +112,8 @@ def load_arm_option(args: argparse.Namespace) -> SoftArm:
     return load_arm(path)
 
 
-def add_robot_options(parser: argparse.ArgumentParser) -> None:
-    """``--robot``, ``--mount``, ``--placement`` and ``--hand-path``: the arm on a robot."""
-    parser.add_argument(
-        "--robot",
-        metavar="NAME|URDF",
-        default=None,
-        help="mount the arm on this rigid robot: an example-robot-data name (panda, ur5, "
-        "...) or a URDF file (default: the arm alone)",
-    )
-    parser.add_argument(
-        "--mount",
-        metavar="FRAME",
-        default=None,
-        help="the robot's frame the arm's base is attached to (required with --robot)",
-    )
-    parser.add_argument(
-        "--placement",
-        metavar="X,Y,Z,R,P,Y",
-        default=None,
-        help="the arm's base in the mount frame: xyz [m] and roll, pitch, yaw [rad] "
-        "(default with --robot panda: 0.11 m out of the hand along its z, the finger "
-        "pointing out of it; else the mount frame itself)",
-    )
+def add_hand_path_option(parser: argparse.ArgumentParser) -> None:
+    """``--hand-path DX,DY,DZ``: with ``--robot``, move the mount frame along a line."""
     parser.add_argument(
         "--hand-path",
         metavar="DX,DY,DZ",
@@ -145,50 +124,24 @@ def add_robot_options(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def _numbers(text: str | None, count: int, option: str) -> list[float] | None:
+def hand_path_option(args: argparse.Namespace) -> list[float] | None:
+    """The three numbers of ``--hand-path``, or None.
+
+    Raises:
+        InvalidParameterError: not three comma-separated finite numbers.
+    """
+    text = getattr(args, "hand_path", None)
     if text is None:
         return None
     try:
         values = [float(v) for v in text.split(",")]
     except ValueError:
         values = []
-    if len(values) != count or not np.isfinite(values).all():
+    if len(values) != 3 or not np.isfinite(values).all():
         raise InvalidParameterError(
-            f"{option} must be {count} comma-separated numbers, got {text!r}"
+            f"--hand-path must be 3 comma-separated numbers [m], got {text!r}"
         )
     return values
-
-
-def load_robot_option(args: argparse.Namespace, arm: SoftArm) -> Any:
-    """The HybridRobot of ``--robot``/``--mount``/``--placement`` carrying ``arm``, or None.
-
-    Raises:
-        InvalidParameterError: ``--robot`` without ``--mount`` (or the reverse), a
-            malformed ``--placement``, or what HybridRobot raises (an unknown robot or
-            frame, with the names available).
-    """
-    robot, mount = getattr(args, "robot", None), getattr(args, "mount", None)
-    if robot is None and mount is None:
-        for option in ("placement", "hand_path"):
-            if getattr(args, option, None) is not None:
-                raise InvalidParameterError(
-                    f"--{option.replace('_', '-')} needs --robot and --mount"
-                )
-        return None
-    if robot is None or mount is None:
-        raise InvalidParameterError(
-            "--robot and --mount go together: give the robot and the frame the arm is "
-            f"mounted at, got --robot {robot!r} and --mount {mount!r}"
-        )
-    from softmpc.model.hybrid import HybridRobot
-    from softmpc.studies.hybrid import PANDA_PLACEMENT
-
-    values = _numbers(args.placement, 6, "--placement")
-    if values is not None:
-        placement: Any = (values[:3], values[3:])
-    else:
-        placement = PANDA_PLACEMENT if robot == "panda" and mount == "panda_hand" else None
-    return HybridRobot(robot, mount, arm, placement)
 
 
 def positive_float(text: str) -> float:
@@ -290,9 +243,10 @@ def run_scenario_options(
 ) -> SimulationResult:
     """Simulate the run the options of :func:`add_scenario_options` name.
 
-    With ``robot`` (:func:`load_robot_option`) the arm is carried by it: the controller
-    drives the arm inside a :class:`~softmpc.controllers.hybrid.HybridController`
-    (computed torque on the rigid joints) and the mount follows ``--hand-path``.
+    With ``robot`` (:func:`softmpc.cli.robot_options.hybrid_from_args`) the arm is carried
+    by it: the controller drives the arm inside a
+    :class:`~softmpc.controllers.hybrid.HybridController` (computed torque on the rigid
+    joints) and the mount follows ``--hand-path``.
 
     Returns:
         The :class:`~softmpc.SimulationResult`.
@@ -319,7 +273,7 @@ def run_scenario_options(
             robot,
             args.controller,
             SCENARIOS[args.scenario].reference,
-            displacement=_numbers(getattr(args, "hand_path", None), 3, "--hand-path"),
+            displacement=hand_path_option(args),
             t_final=args.t_final,
             tau_min=None if limit is None else -limit,
             tau_max=limit,

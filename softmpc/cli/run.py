@@ -8,12 +8,12 @@ from pathlib import Path
 
 from softmpc.cli.common import (
     Subparsers,
-    add_robot_options,
+    add_hand_path_option,
     add_scenario_command,
     load_arm_option,
-    load_robot_option,
     run_scenario_options,
 )
+from softmpc.cli.robot_options import add_robot_options, hybrid_from_args
 from softmpc.errors import InvalidParameterError, OutputExistsError
 
 __all__ = ["add_parser", "run"]
@@ -47,6 +47,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="replace an existing --out folder or --html/--video file",
     )
     add_robot_options(parser)
+    add_hand_path_option(parser)
     return parser
 
 
@@ -55,7 +56,9 @@ def run(args: argparse.Namespace) -> int:
     from softmpc.studies import run as single
 
     arm = load_arm_option(args)
-    robot = load_robot_option(args, arm)
+    robot = hybrid_from_args(args, arm)
+    if robot is None and args.hand_path is not None:
+        raise InvalidParameterError("--hand-path needs --robot and --mount")
     if robot is not None and args.video is not None:
         raise InvalidParameterError(
             "--video draws the arm alone; with --robot write an HTML replay (--html)"

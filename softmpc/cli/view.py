@@ -7,14 +7,14 @@ import sys
 
 from softmpc.cli.common import (
     Subparsers,
-    add_robot_options,
+    add_hand_path_option,
     add_scenario_command,
     load_arm_option,
-    load_robot_option,
     positive_float,
     run_scenario_options,
 )
-from softmpc.errors import SoftMPCError
+from softmpc.cli.robot_options import add_robot_options, hybrid_from_args
+from softmpc.errors import InvalidParameterError, SoftMPCError
 
 __all__ = ["add_parser", "run"]
 
@@ -32,13 +32,16 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "--speed", type=positive_float, default=1.0, help="playback speed (default: 1)"
     )
     add_robot_options(parser)
+    add_hand_path_option(parser)
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
     """Simulate, serve the viewer on 127.0.0.1, play; 130 on Ctrl-C."""
     arm = load_arm_option(args)
-    robot = load_robot_option(args, arm)
+    robot = hybrid_from_args(args, arm)
+    if robot is None and args.hand_path is not None:
+        raise InvalidParameterError("--hand-path needs --robot and --mount")
     try:
         from softmpc.viz.live import LiveViewer
     except ImportError as exc:
