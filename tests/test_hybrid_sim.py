@@ -89,10 +89,12 @@ def test_plant_of_a_robot_has_rigid_torques_then_the_arm_actuator(panda: HybridR
     assert isinstance(plant.actuator, HybridActuator)
     assert isinstance(plant.soft_actuator, IdealTorque)
     assert not plant.ideal_torque  # the rigid torques are clipped
-    assert plant.compiled() is None  # the integrators' NumPy path
+    # The core advances the robot when it evaluates it and the arm takes torques.
+    assert (plant.compiled() is not None) == (panda.backend.name == "compiled")
     lagged = Plant(panda, PressureLag())
     assert (lagged.n_z, lagged.n_u) == (2, 11)
     assert isinstance(lagged.soft_actuator, PressureLag)
+    assert lagged.compiled() is None  # the integrators' NumPy path
 
 
 def test_rigid_torques_are_clipped_at_the_urdf_effort_limits(panda: HybridRobot) -> None:
@@ -103,6 +105,8 @@ def test_rigid_torques_are_clipped_at_the_urdf_effort_limits(panda: HybridRobot)
     np.testing.assert_allclose(tau[:9], effort, rtol=0, atol=0)
     np.testing.assert_allclose(tau[9:], [0.01, -0.02], rtol=0, atol=0)
     np.testing.assert_allclose(actuator.torque(np.zeros(11), np.zeros(0), -u)[:9], -effort)
+    # What the loop hands the compiled core, which applies u as τ: the same torques.
+    np.testing.assert_allclose(Plant(panda).limited(u), tau, rtol=0, atol=0)
 
 
 def test_unlimited_effort_of_a_urdf_without_limits(pendulum: HybridRobot) -> None:
@@ -185,6 +189,30 @@ def test_robot_result_round_trips_through_npz(held: SimulationResult, tmp_path: 
 def test_a_robot_takes_no_planar_tip_force(pendulum: HybridRobot) -> None:
     with pytest.raises(InvalidParameterError, match="takes no f_ext"):
         simulate(Plant(pendulum), Zero(4), lambda t: np.zeros(4), 0.01, DT, f_ext=(0.1, 0.0))
+
+
+class OpenLoop:
+    """Fixed torques: a sine on the first joint, -5 N·m on the second, 0.01 on segment 1."""
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: Any) -> np.ndarray:
+        return np.r_[2.0 * np.sin(40.0 * t), -5.0, 0.01, 0.0]
+
+
+@pytest.mark.timeout(120)
+def test_compiled_and_numpy_paths_run_the_same_robot() -> None:
+    fast_robot = HybridRobot("double_pendulum", "link2", PAPER_ARM)
+    if fast_robot.backend.name != "compiled":
+        pytest.skip("the compiled core serving rigid joints is not built")
+    slow_robot = HybridRobot("double_pendulum", "link2", PAPER_ARM, backend="numpy")
+    q0 = np.r_[0.3, -0.2, 0.3, -0.2]
+    fast = simulate(fast_robot, OpenLoop(), lambda t: q0, 0.03, DT, q0=q0)
+    reference = simulate(slow_robot, OpenLoop(), lambda t: q0, 0.03, DT, q0=q0)
+    np.testing.assert_allclose(fast.q, reference.q, rtol=0, atol=1e-9)
+    # -5 N·m on joint 2 is applied as it comes (the URDF gives no effort limit).
+    np.testing.assert_allclose(fast.tau[:-1, 1], -5.0)
 
 
 # --- the composite controller -----------------------------------------------------------

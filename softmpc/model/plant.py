@@ -156,6 +156,13 @@ class Plant:
         if self._check_command is not None:
             self._check_command(u)
 
+    def limited(self, u: np.ndarray) -> np.ndarray:
+        """The command as the plant's actuator takes it: on a robot its rigid torques
+        clipped at the effort limits (:meth:`HybridActuator.limited`), else u itself."""
+        if isinstance(self.actuator, HybridActuator):
+            return self.actuator.limited(u)
+        return u
+
     def compiled(self) -> CompiledPlant | None:
         """The compiled core and this plant's actuator in it, when the core can advance it.
 
@@ -164,11 +171,17 @@ class Plant:
         (``core_parameters()``: :class:`~softmpc.model.actuators.PressureLag`, with or
         without a lag, and :class:`~softmpc.model.actuators.ValveChamber`), evaluating
         the same formulas as the actuator's methods; otherwise None (the integrators then
-        step :meth:`derivative`; always for a robot).
+        step :meth:`derivative`). A robot's plant runs on the core (a HybridRobot on the
+        compiled backend) when its arm's input is the ideal torque: the core applies
+        u as τ, so :func:`softmpc.simulate` hands it :meth:`limited` commands; a robot
+        whose arm has an actuator takes the NumPy path.
         """
         core = getattr(self.dynamics.backend, "core", None)
-        if core is None or self.n_rigid:
+        if core is None:
             return None
+        if self.n_rigid:
+            soft = self.soft_actuator
+            return CompiledPlant(core, None) if isinstance(soft, IdealTorque) else None
         if self.ideal_torque:
             return CompiledPlant(core, None)
         export = getattr(self.actuator, "core_parameters", None)

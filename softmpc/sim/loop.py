@@ -252,6 +252,7 @@ def simulate(
     controller_time = np.empty(samples - 1)
     objective: np.ndarray | None = None
     torque = the_plant.actuator.torque
+    clipped, limited = the_plant.n_rigid > 0, the_plant.limited
 
     controller.reset()
     perf_counter = time.perf_counter
@@ -276,6 +277,8 @@ def simulate(
             if lag:  # the command issued d periods ago arrives now
                 pending.append(u)
                 applied = pending.popleft()
+            if clipped:  # a robot's rigid torques at their effort limits, for every path
+                applied = limited(applied)
             value = getattr(controller, "last_objective", None)
             if k == 0 and value is not None:
                 objective = np.empty(samples)

@@ -129,6 +129,16 @@ class HybridActuator:
         if check is not None:
             check(u[self.n_rigid :])
 
+    def limited(self, u: np.ndarray) -> np.ndarray:
+        """The command with its rigid torques clipped to the effort limits (u_soft as is).
+
+        ``torque(q, z, limited(u))`` equals ``torque(q, z, u)``: the clip depends on the
+        command alone, so a caller may apply it before handing u to an integrator that
+        does not know the limits (the compiled core).
+        """
+        r = self.n_rigid
+        return np.concatenate((np.clip(u[:r], -self._limit, self._limit), u[r:]))
+
     def saturate(self, tau_rigid: npt.ArrayLike) -> np.ndarray:
         """The rigid torques clipped to the effort limits, shape (n_rigid,)."""
         return np.clip(as_vector(tau_rigid, "tau_rigid", self.n_rigid), -self._limit, self._limit)
