@@ -10,6 +10,7 @@ from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.computed_torque import ComputedTorque
 from softmpc.controllers.constrained_mpc import ConstrainedMPC
+from softmpc.controllers.hybrid import HybridController
 from softmpc.controllers.integral_mpc import IntegralMPC
 from softmpc.controllers.inverse_actuator import InverseActuator
 from softmpc.controllers.pid import PID
@@ -28,6 +29,7 @@ __all__ = [
     "Controller",
     "ControllerEntry",
     "ControllerRegistry",
+    "HybridController",
     "IntegralMPC",
     "InverseActuator",
     "PressureLoop",

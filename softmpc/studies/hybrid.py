@@ -470,11 +470,13 @@ def reach_metrics(
         raise InvalidParameterError("reach_metrics needs a robot's run (tip_world), got None")
     distance = np.linalg.norm(result.tip_world - np.asarray(target, dtype=float), axis=1)
     outside = np.nonzero(distance > band)[0]
-    settled = (
-        None
-        if outside.size and outside[-1] == distance.size - 1
-        else (float(result.t[outside[-1] + 1]) if outside.size else 0.0)
-    )
+    settled: float | None
+    if outside.size == 0:
+        settled = float(result.t[0])  # within the band from the start
+    elif outside[-1] == distance.size - 1:
+        settled = None  # still outside at the end
+    else:
+        settled = float(result.t[outside[-1] + 1])
     plain: dict[str, Any] = json_ready(
         {
             "tip_error_final_m": float(distance[-1]),

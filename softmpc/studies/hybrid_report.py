@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 from softmpc._atomic import staged_directory
 from softmpc.analysis.plots import save_figure
 from softmpc.controllers import CONTROLLERS
+from softmpc.errors import InvalidParameterError
 from softmpc.model.hybrid import HybridRobot
 from softmpc.sim.result import SimulationResult
 from softmpc.studies.hybrid import (
@@ -183,7 +184,8 @@ def carry_rms_figure(study: HybridStudy) -> Figure:
 def reach_figure(study: HybridStudy) -> Figure:
     """The reach: the world tip's distance to the target, and the finger's bending angles."""
     run = study.reach
-    assert run.tip_world is not None  # a robot's run
+    if run.tip_world is None:
+        raise InvalidParameterError("reach_figure needs a robot's run (tip_world), got None")
     fig, (top, bottom) = _figure(2, 5.0)
     distance = np.linalg.norm(run.tip_world - study.target, axis=1)
     top.semilogy(run.t, np.maximum(distance, 1e-6) * 1e3, color="tab:blue")

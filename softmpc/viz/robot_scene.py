@@ -27,6 +27,7 @@ import math
 from typing import Any
 
 import numpy as np
+import pinocchio as pin
 
 from softmpc.errors import InvalidParameterError, MissingDependencyError, SoftMPCTypeError
 from softmpc.model.actuators import Actuator
@@ -182,8 +183,6 @@ class RobotScene:
 
     def base_pose(self, q: np.ndarray) -> np.ndarray:
         """The arm's base frame in the world at q, a 4x4 homogeneous transform [m]."""
-        import pinocchio as pin
-
         pin.framesForwardKinematics(self._model, self._data, self._rigid(q))
         result: np.ndarray = (self._data.oMf[self._mount] * self._placement).homogeneous
         return result
@@ -250,8 +249,6 @@ class RobotScene:
     def motion_points(self, q: np.ndarray, q_ref: np.ndarray | None) -> np.ndarray:
         """Points framing the motion: the robot's base and joints, the arm's backbone."""
         del q_ref
-        import pinocchio as pin
-
         points = [np.zeros((1, 3))]
         for qk in q:
             pin.forwardKinematics(self._model, self._data, self._rigid(qk))
