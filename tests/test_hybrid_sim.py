@@ -414,3 +414,17 @@ def test_a_finger_with_pressure_chambers_on_a_robot(pendulum: HybridRobot) -> No
         rtol=1e-12,
     )
     assert np.all(result.z >= 0.0)  # one-sided chambers: gauge pressure from the atmosphere up
+
+
+def test_reach_metrics_time_within_the_band(held: SimulationResult) -> None:
+    from softmpc.studies.hybrid import reach_metrics
+
+    target = np.array([1.0, 0.0, 0.0])
+    # The tip closes on the target at 1 m/s from 20.5 mm: inside 5 mm from t = 0.0155 s on.
+    distance = np.maximum(0.0205 - held.t, 0.0)
+    path = target - distance[:, None] * np.array([1.0, 0.0, 0.0])
+    metrics = reach_metrics(dataclasses.replace(held, tip_world=path), target)
+    np.testing.assert_allclose(metrics["time_within_band_s"], 0.016, atol=1e-12)
+    np.testing.assert_allclose(metrics["tip_error_start_m"], 0.0205, atol=1e-15)
+    away = reach_metrics(dataclasses.replace(held, tip_world=path[::-1]), target)
+    assert away["time_within_band_s"] is None
