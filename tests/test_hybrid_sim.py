@@ -17,7 +17,7 @@ import umsgpack
 from softmpc.cli import main
 from softmpc.controllers import PID
 from softmpc.controllers.hybrid import HybridController, ReferenceBlock
-from softmpc.errors import InvalidParameterError, SoftMPCTypeError
+from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
 from softmpc.model.actuators import IdealTorque, PressureLag
 from softmpc.model.actuators.hybrid import HybridActuator
 from softmpc.model.arm import PAPER_ARM, SoftArm
@@ -428,3 +428,16 @@ def test_reach_metrics_time_within_the_band(held: SimulationResult) -> None:
     np.testing.assert_allclose(metrics["tip_error_start_m"], 0.0205, atol=1e-15)
     away = reach_metrics(dataclasses.replace(held, tip_world=path[::-1]), target)
     assert away["time_within_band_s"] is None
+
+
+@pytest.mark.timeout(120)
+def test_live_viewer_plays_a_robot_run(held: SimulationResult, panda: HybridRobot) -> None:
+    from softmpc.viz.live import LiveViewer
+
+    with LiveViewer(panda) as viewer:
+        assert viewer.url.startswith("http://127.0.0.1:")
+        viewer.show(held.q[-1], held.q_ref[-1])
+        with pytest.raises(ShapeError, match=r"q must have shape \(11,\)"):
+            viewer.show(held.q[-1, 9:])
+        viewer.play(held, speed=4.0)
+    assert viewer.closed
