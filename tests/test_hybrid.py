@@ -407,3 +407,58 @@ def test_cli_mount_needs_a_robot(capsys: pytest.CaptureFixture[str]) -> None:
 
     assert main(["urdf", "--mount", "panda_hand"]) != 0
     assert "--mount and --placement need --robot" in capsys.readouterr().err
+
+
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+def test_compiled_period_integrator_advances_the_hybrid_robot() -> None:
+    """The core's DP5 control periods (ideal torque, x = (q, q̇)) on the hybrid robot
+    against SciPy's DOP853 at tight tolerances over 0.1 s (100 periods of 8 substeps)."""
+    robot = softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED, backend="compiled")
+    n = robot.n
+    x0 = np.concatenate([robot.neutral() + 0.1, np.zeros(n)])
+    u = np.zeros(n)
+    u[robot.soft_slice(0)] = 0.01
+    x = x0.copy()
+    for _ in range(100):
+        x, status, _ = robot.backend.core.advance_dp5(x, u, 1e-3 / 8, 8, 1e3, 1e4)
+        assert status == 0
+
+    def rhs(_t: float, y: np.ndarray) -> np.ndarray:
+        return np.concatenate([y[n:], robot.forward(y[:n], y[n:], u)])
+
+    reference = solve_ivp(rhs, (0.0, 0.1), x0, method="DOP853", rtol=1e-11, atol=1e-12).y[:, -1]
+    # DP5's local error at h = 0.125 ms on the finger's ~60 Hz mode: ~1e-8 over 0.1 s.
+    np.testing.assert_allclose(x, reference, rtol=0, atol=1e-7)
+
+
+def test_pickles_and_names_its_coordinates(rng: np.random.Generator) -> None:
+    import pickle
+
+    robot = softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED)
+    copy = pickle.loads(pickle.dumps(robot))
+    assert copy.backend.name == robot.backend.name
+    q, dq = _random_state(robot, rng)
+    np.testing.assert_array_equal(copy.forward(q, dq, 0 * q), robot.forward(q, dq, 0 * q))
+    assert robot.coordinate_names[:2] == ["panda_joint1", "panda_joint2"]
+    assert robot.coordinate_names[-2:] == ["arm0_q1", "arm0_q2"]
+
+
+def test_visual_model_has_the_robots_meshes_and_the_finger(
+    panda: softmpc.HybridRobot, rng: np.random.Generator
+) -> None:
+    visual = panda.visual_model
+    meshes = [o.meshPath for o in visual.geometryObjects if o.meshPath.endswith(".dae")]
+    assert meshes
+    assert all(Path(m).is_file() for m in meshes)  # package:// resolved
+    assert {o.name for o in visual.geometryObjects} >= {"arm0_seg1_mass_0"}
+    # Placed by the combined model: the finger's last mass sphere sits on the chord midpoint
+    # of its segment, i.e. on the model's mass link.
+    q, _ = _random_state(panda, rng)
+    xi = panda.joint_positions(q)
+    data, geometry_data = panda.model.createData(), visual.createData()
+    pin.forwardKinematics(panda.model, data, xi)
+    pin.updateGeometryPlacements(panda.model, data, visual, geometry_data)
+    pin.updateFramePlacements(panda.model, data)
+    sphere = geometry_data.oMg[visual.getGeometryId("arm0_seg1_mass_0")].translation
+    mass = data.oMf[panda.model.getFrameId("arm0_seg1_mass")].translation
+    np.testing.assert_allclose(sphere, mass, atol=1e-12)
