@@ -30,9 +30,11 @@ __all__ = [
     "Subparsers",
     "UsageError",
     "add_command_parser",
+    "add_hand_path_option",
     "add_scenario_command",
     "add_scenario_options",
     "add_simulation_options",
+    "hand_path_option",
     "load_arm_option",
     "positive_float",
     "progress_wanted",
@@ -108,6 +110,38 @@ def load_arm_option(args: argparse.Namespace) -> SoftArm:
     from softmpc.io.arm_file import load_arm
 
     return load_arm(path)
+
+
+def add_hand_path_option(parser: argparse.ArgumentParser) -> None:
+    """``--hand-path DX,DY,DZ``: with ``--robot``, move the mount frame along a line."""
+    parser.add_argument(
+        "--hand-path",
+        metavar="DX,DY,DZ",
+        default=None,
+        help="with --robot: move the mount frame along this straight line [m] (world "
+        "frame) over 0.5-1.5 s (minimum jerk) while the arm tracks the scenario (default: "
+        "hold it)",
+    )
+
+
+def hand_path_option(args: argparse.Namespace) -> list[float] | None:
+    """The three numbers of ``--hand-path``, or None.
+
+    Raises:
+        InvalidParameterError: not three comma-separated finite numbers.
+    """
+    text = getattr(args, "hand_path", None)
+    if text is None:
+        return None
+    try:
+        values = [float(v) for v in text.split(",")]
+    except ValueError:
+        values = []
+    if len(values) != 3 or not np.isfinite(values).all():
+        raise InvalidParameterError(
+            f"--hand-path must be 3 comma-separated numbers [m], got {text!r}"
+        )
+    return values
 
 
 def positive_float(text: str) -> float:
@@ -204,15 +238,23 @@ def add_scenario_command(
     return parser
 
 
-def run_scenario_options(args: argparse.Namespace, arm: SoftArm) -> SimulationResult:
+def run_scenario_options(
+    args: argparse.Namespace, arm: SoftArm, robot: Any = None
+) -> SimulationResult:
     """Simulate the run the options of :func:`add_scenario_options` name.
+
+    With ``robot`` (:func:`softmpc.cli.robot_options.hybrid_from_args`) the arm is carried
+    by it: the controller drives the arm inside a
+    :class:`~softmpc.controllers.hybrid.HybridController` (computed torque on the rigid
+    joints) and the mount follows ``--hand-path``.
 
     Returns:
         The :class:`~softmpc.SimulationResult`.
 
     Raises:
         InvalidParameterError: a controller that needs limits without ``--tau-limit``.
-        SoftMPCError: from :func:`softmpc.studies.run.run_scenario`.
+        SoftMPCError: from :func:`softmpc.studies.run.run_scenario` (or
+            :func:`softmpc.studies.hybrid.run_robot`).
     """
     from softmpc.controllers import CONTROLLERS
     from softmpc.studies import run as single
@@ -222,6 +264,19 @@ def run_scenario_options(args: argparse.Namespace, arm: SoftArm) -> SimulationRe
         raise InvalidParameterError(
             f"--controller {args.controller} needs input limits: give --tau-limit LIMIT "
             "(|τ_i| <= LIMIT [N·m])"
+        )
+    if robot is not None:
+        from softmpc.references import SCENARIOS
+        from softmpc.studies.hybrid import run_robot
+
+        return run_robot(
+            robot,
+            args.controller,
+            SCENARIOS[args.scenario].reference,
+            displacement=hand_path_option(args),
+            t_final=args.t_final,
+            tau_min=None if limit is None else -limit,
+            tau_max=limit,
         )
     return single.run_scenario(
         args.scenario,
