@@ -50,6 +50,9 @@ class DynamicsCore:
         tau: npt.ArrayLike,
         f_ext: npt.ArrayLike | None = None,
     ) -> np.ndarray: ...
+    def forward_derivatives(
+        self, q: npt.ArrayLike, dq: npt.ArrayLike, tau: npt.ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
     def advance_dp5(
         self,
         x: npt.ArrayLike,

@@ -200,6 +200,29 @@ class CurvatureDynamics:
         except np.linalg.LinAlgError as exc:
             raise np.linalg.LinAlgError(f"{exc}, at q = {qv.tolist()}") from exc
 
+    def forward_derivatives(
+        self, q: npt.ArrayLike, dq: npt.ArrayLike, tau: npt.ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """q̈ of eq. (3) and its analytical Jacobians (docs/derivatives.md).
+
+        Args:
+            q: bending angles, shape (n,), [rad].
+            dq: bending rates, shape (n,), [rad/s].
+            tau: generalized input torques, shape (n,), [N·m].
+
+        Returns:
+            (q̈ (n,) [rad/s²], ∂q̈/∂q (n, n) [1/s²], ∂q̈/∂q̇ (n, n) [1/s],
+            ∂q̈/∂τ = M⁻¹ (n, n) [1/(kg·m²)]), exact at q = 0.
+
+        Raises:
+            numpy.linalg.LinAlgError: M(q) is not positive definite.
+        """
+        qv, dqv, tauv = self._vectors((q, dq, tau), ("q", "dq", "tau"))
+        try:
+            return self.backend.forward_derivatives(qv, dqv, tauv)
+        except np.linalg.LinAlgError as exc:
+            raise np.linalg.LinAlgError(f"{exc}, at q = {qv.tolist()}") from exc
+
     def inverse(self, q: npt.ArrayLike, dq: npt.ArrayLike, ddq: npt.ArrayLike) -> np.ndarray:
         """Inverse dynamics τ = M(q) q̈ + h(q, q̇), shape (n,), [N·m]."""
         ddqv = as_vector(ddq, "ddq", self.n)

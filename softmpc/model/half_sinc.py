@@ -16,7 +16,7 @@ from typing import Any, TypeVar, cast
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["SERIES_THRESHOLD", "half_sinc", "series_coefficients"]
+__all__ = ["SERIES_THRESHOLD", "half_sinc", "half_sinc_third", "series_coefficients"]
 
 SERIES_THRESHOLD = 0.25
 """Below this |q| [rad], sin(q/2)/q and its derivatives come from their Taylor series.
@@ -34,6 +34,9 @@ _S_HORNER = _COEFFS[::-1]
 # ds/dq = q * sum_{k>=1} 2k c_k u^(k-1);  d²s/dq² = sum_{k>=1} 2k (2k-1) c_k u^(k-1)
 _DS_HORNER = [2 * k * _COEFFS[k] for k in range(1, _N_TERMS)][::-1]
 _D2S_HORNER = [2 * k * (2 * k - 1) * _COEFFS[k] for k in range(1, _N_TERMS)][::-1]
+# d³s/dq³ = d/dq P_d2s(q²) = 2q P_d2s'(u) = q * sum_{k>=2} 2k (2k-1) (2k-2) c_k u^(k-2): the
+# s'' polynomial differentiated, which is how the compiled core builds it too.
+_D3S_HORNER = [2 * k * (2 * k - 1) * (2 * k - 2) * _COEFFS[k] for k in range(2, _N_TERMS)][::-1]
 
 _Number = TypeVar("_Number", float, np.ndarray)
 
@@ -88,6 +91,34 @@ def half_sinc(q: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     s_ser, ds_ser, d2s_ser = _half_sinc_series(q[small])
     s[small], ds[small], d2s[small] = s_ser, ds_ser, d2s_ser
     return s, ds, d2s
+
+
+def half_sinc_third(q: npt.ArrayLike) -> np.ndarray:
+    """d³s/dq³ of s(q) = sin(q/2)/q, elementwise, exact near 0.
+
+    The derivatives of the dynamics need it: ξ̈ holds L s''(q) q̇², whose q-derivative is
+    L s'''(q) q̇². Above :data:`SERIES_THRESHOLD` the closed form
+
+        s''' = −cos(q/2)/(8q) + 3 sin(q/2)/(4q²) + 3 cos(q/2)/q³ − 6 sin(q/2)/q⁴,
+
+    below it q·P(q²), P the s'' series' polynomial differentiated (as :func:`half_sinc`).
+
+    Args:
+        q: bending angles, any shape, [rad].
+
+    Returns:
+        d³s/dq³ [1/rad³], the shape of ``q``.
+    """
+    q = np.asarray(q, dtype=float)
+    small = np.abs(q) < SERIES_THRESHOLD
+    big = np.where(small, 1.0, q)
+    half = 0.5 * big
+    sn, cs = np.sin(half), np.cos(half)
+    q2 = big * big
+    closed = -cs / (8.0 * big) + 0.75 * sn / q2 + 3.0 * cs / (q2 * big) - 6.0 * sn / (q2 * q2)
+    series = q * _horner(_D3S_HORNER, q * q)
+    result: np.ndarray = np.where(small, series, closed)
+    return result
 
 
 def series_coefficients() -> tuple[list[float], list[float], list[float]]:

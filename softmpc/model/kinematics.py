@@ -32,6 +32,8 @@ from softmpc.model.half_sinc import half_sinc
 __all__ = [
     "arc_points",
     "paper_eq1_tip",
+    "point_jacobians",
+    "point_positions",
     "rotation",
     "segment_frames",
     "segment_transform",
@@ -156,22 +158,56 @@ def tip_jacobian(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
 
     Column k is R(-φ_k) p_k'(q_k) + S⁻¹(tip - o_k), where φ_k is the base angle of
     segment k, o_k its tip, and S⁻¹ turns a vector 90° clockwise: bending segment k turns
-    everything beyond it clockwise about o_k.
+    everything beyond it clockwise about o_k. The last of :func:`point_jacobians`.
     """
     qv = as_vector(q, "q", arm.n_segments)
-    lengths = arm.lengths
-    frames = _frames(qv, lengths)
-    tip = frames[-1][:2, 2]
+    result: np.ndarray = _point_jacobians(qv, arm.lengths, _frames(qv, arm.lengths))[-1]
+    return result
+
+
+def point_positions(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
+    """The end of every segment in the world frame, base side first, tip last [m].
+
+    Args:
+        q: bending angles, shape (n,), [rad].
+        arm: the arm.
+
+    Returns:
+        Shape (n, 2), [m]: row i is the end of segment i (row n−1 the tip).
+    """
+    qv = as_vector(q, "q", arm.n_segments)
+    return _frames(qv, arm.lengths)[1:, :2, 2].copy()
+
+
+def point_jacobians(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
+    """Analytic Jacobians of :func:`point_positions` by q, shape (n, 2, n), [m/rad].
+
+    Entry [i, :, k] is zero for k > i (segment k lies beyond point i) and otherwise
+    R(-φ_k) p_k'(q_k) + S⁻¹(o_i - o_k) as in :func:`tip_jacobian`; exact at q = 0 (the
+    half-sinc series).
+
+    Args:
+        q: bending angles, shape (n,), [rad].
+        arm: the arm.
+    """
+    qv = as_vector(q, "q", arm.n_segments)
+    return _point_jacobians(qv, arm.lengths, _frames(qv, arm.lengths))
+
+
+def _point_jacobians(qv: np.ndarray, lengths: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    n = qv.shape[0]
     s, ds, _ = half_sinc(qv)
-    jac = np.empty((2, arm.n_segments))
-    for k, (qk, lk) in enumerate(zip(qv, lengths, strict=True)):
-        half = qk / 2.0
-        u = np.array([math.sin(half), math.cos(half)])
-        du = 0.5 * np.array([math.cos(half), -math.sin(half)])
-        dp_local = 2.0 * lk * (ds[k] * u + s[k] * du)
-        lever = tip - frames[k + 1][:2, 2]
-        jac[:, k] = frames[k][:2, :2] @ dp_local + np.array([lever[1], -lever[0]])
-    return jac
+    half = qv / 2.0
+    sin, cos = np.sin(half), np.cos(half)
+    # p_k'(q_k) in segment k's base frame, then turned into the world frame.
+    local = 2.0 * lengths * np.array([ds * sin + 0.5 * s * cos, ds * cos - 0.5 * s * sin])
+    own = np.einsum("kab,bk->ka", frames[:-1, :2, :2], local)
+    ends = frames[1:, :2, 2]
+    lever = ends[:, None, :] - ends[None, :, :]  # [i, k] = o_i - o_k
+    jac = own[None, :, :] + np.stack((lever[..., 1], -lever[..., 0]), axis=-1)
+    jac = jac * np.tri(n)[:, :, None]  # point i does not move with the segments beyond it
+    result: np.ndarray = jac.transpose(0, 2, 1)
+    return result
 
 
 def arc_points(q: npt.ArrayLike, arm: SoftArm, samples_per_segment: int = 16) -> np.ndarray:

@@ -16,7 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_vector, positive_vector
-from softmpc.model.half_sinc import half_sinc
+from softmpc.model.half_sinc import half_sinc, half_sinc_third
 
 __all__ = ["JOINTS_PER_SEGMENT", "CurvatureMapping"]
 
@@ -80,6 +80,18 @@ class CurvatureMapping:
         dxi = jac * np.repeat(dq, JOINTS_PER_SEGMENT)
         acc = self._stack(np.zeros(self.n), self.lengths * d2s * dq**2)
         return xi, dxi, acc, jac
+
+    def derivative_terms(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The mapping's second-order terms for validated q, q̇, each shape (4n,).
+
+        The entries of ∂J/∂q (entry k: J's entry k differentiated by its segment's q),
+        [0, L s'', L s'', 0] per segment, and those of ∂(J̇ q̇)/∂q, [0, L s''' q̇², L s''' q̇², 0]
+        per segment; both block diagonal like J, exact at q = 0 through the series.
+        """
+        _, _, d2s = half_sinc(q)
+        d3s = half_sinc_third(q)
+        zero = np.zeros(self.n)
+        return self._stack(zero, self.lengths * d2s), self._stack(zero, self.lengths * d3s * dq**2)
 
     def _stack(self, rev: np.ndarray, pri: np.ndarray) -> np.ndarray:
         out = np.empty((self.n, JOINTS_PER_SEGMENT))

@@ -16,6 +16,7 @@ import numpy as np
 
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators import Actuator, IdealTorque
+from softmpc.model.actuators.base import actuator_jacobians
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 
@@ -152,6 +153,54 @@ class Plant:
         if self.n_z == 0:
             return np.concatenate((dq, ddq))
         return np.concatenate((dq, ddq, self.actuator.state_derivative(q, dq, z, u)))
+
+    def derivative_jacobians(
+        self, x: np.ndarray, u: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """ẋ = f(x, u) of :meth:`derivative` (no tip force) and its Jacobians.
+
+        With τ = τ(q, z, u) and q̈ = q̈(q, q̇, τ) (docs/derivatives.md):
+
+            A = ∂f/∂x = [[0, I, 0], [∂q̈/∂q + M⁻¹ ∂τ/∂q, ∂q̈/∂q̇, M⁻¹ ∂τ/∂z], [∂ż/∂q, ∂ż/∂q̇, ∂ż/∂z]]
+            B = ∂f/∂u = [[0], [M⁻¹ ∂τ/∂u], [∂ż/∂u]]
+
+        The actuator's part comes from its ``jacobians`` when it has one, else central
+        differences (:func:`~softmpc.model.actuators.base.actuator_jacobians`); a branch
+        of the actuator (the lag's inflating or deflating constant) is the one of this state.
+        The transport delay is not part of f.
+
+        Args:
+            x: state (q, q̇, z), shape (2n + n_z,) (unchecked).
+            u: command, shape (n_u,) (unchecked).
+
+        Returns:
+            (f (nx,), A (nx, nx), B (nx, n_u)), nx = 2n + n_z.
+
+        Raises:
+            numpy.linalg.LinAlgError: M(q) is not positive definite.
+        """
+        n, nz = self.n, self.n_z
+        q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
+        tau = self.actuator.torque(q, z, u)
+        ddq, dddq_dq, dddq_ddq, m_inv = self.dynamics.backend.forward_derivatives(q, dq, tau)
+        jac = actuator_jacobians(self.actuator, q, dq, z, u)
+        nx = 2 * n + nz
+        f = np.empty(nx)
+        f[:n], f[n : 2 * n] = dq, ddq
+        A = np.zeros((nx, nx))
+        A[:n, n : 2 * n] = np.eye(n)
+        A[n : 2 * n, :n] = dddq_dq + m_inv @ jac.dtau_dq
+        A[n : 2 * n, n : 2 * n] = dddq_ddq
+        B = np.zeros((nx, self.n_u))
+        B[n : 2 * n] = m_inv @ jac.dtau_du
+        if nz:
+            f[2 * n :] = self.actuator.state_derivative(q, dq, z, u)
+            A[n : 2 * n, 2 * n :] = m_inv @ jac.dtau_dz
+            A[2 * n :, :n] = jac.dzdot_dq
+            A[2 * n :, n : 2 * n] = jac.dzdot_ddq
+            A[2 * n :, 2 * n :] = jac.dzdot_dz
+            B[2 * n :] = jac.dzdot_du
+        return f, A, B
 
 
 def as_plant(plant_or_dynamics: object) -> Plant:

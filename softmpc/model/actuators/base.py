@@ -18,15 +18,21 @@ its kind and its parameter arrays as ``_dynamics_core.Actuator`` takes them (opt
 in the protocol): :meth:`~softmpc.model.plant.Plant.compiled` then lets the integrators
 advance the plant in the core. The Python methods stay the reference the core is tested
 against (tests/test_actuated_core.py).
+
+An actuator may define ``jacobians(q, dq, z, u)`` returning :class:`ActuatorJacobians`
+(optional, not in the protocol): :meth:`~softmpc.model.plant.Plant.derivative_jacobians`
+uses it through :func:`actuator_jacobians`, which differentiates one without it by central
+differences.
 """
 
 from __future__ import annotations
 
-from typing import Protocol, runtime_checkable
+from collections.abc import Callable
+from typing import NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["Actuator"]
+__all__ = ["FD_RELATIVE_STEP", "Actuator", "ActuatorJacobians", "actuator_jacobians"]
 
 
 @runtime_checkable
@@ -60,3 +66,71 @@ class Actuator(Protocol):
     def torque(self, q: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
         """τ [N·m], shape (n,)."""
         ...
+
+
+class ActuatorJacobians(NamedTuple):
+    """The actuator's Jacobians at one (q, q̇, z, u), of τ(q, z, u) and ż = f_z(q, q̇, z, u).
+
+    An actuator may define ``jacobians(q, dq, z, u) -> ActuatorJacobians`` (optional, not
+    in the protocol); :func:`actuator_jacobians` falls back to central differences of
+    ``torque`` and ``state_derivative`` for one that does not.
+    """
+
+    dtau_dq: np.ndarray
+    """∂τ/∂q, shape (n, n)."""
+    dtau_dz: np.ndarray
+    """∂τ/∂z, shape (n, n_states)."""
+    dtau_du: np.ndarray
+    """∂τ/∂u, shape (n, n_inputs)."""
+    dzdot_dq: np.ndarray
+    """∂ż/∂q, shape (n_states, n)."""
+    dzdot_ddq: np.ndarray
+    """∂ż/∂q̇, shape (n_states, n)."""
+    dzdot_dz: np.ndarray
+    """∂ż/∂z, shape (n_states, n_states)."""
+    dzdot_du: np.ndarray
+    """∂ż/∂u, shape (n_states, n_inputs)."""
+
+
+FD_RELATIVE_STEP = 1e-6
+"""Relative step of the central differences of :func:`actuator_jacobians`' fallback: entry
+i of an argument v is moved by ±1e-6 · max(|v_i|, 1) (error ~1e-12 relative for smooth
+functions of arguments of size 1; in SI units pressures are ~1e5, hence the scaling)."""
+
+
+def _central(function: Callable[[np.ndarray], np.ndarray], v: np.ndarray, rows: int) -> np.ndarray:
+    out = np.zeros((rows, v.shape[0]))
+    for i in range(v.shape[0]):
+        step = FD_RELATIVE_STEP * max(abs(float(v[i])), 1.0)
+        up, down = v.copy(), v.copy()
+        up[i] += step
+        down[i] -= step
+        out[:, i] = (function(up) - function(down)) / (2.0 * step)
+    return out
+
+
+def actuator_jacobians(
+    actuator: Actuator, q: np.ndarray, dq: np.ndarray, z: np.ndarray, u: np.ndarray
+) -> ActuatorJacobians:
+    """The actuator's own ``jacobians`` if it has one, else central differences.
+
+    Args:
+        actuator: an actuator sized for the arm.
+        q, dq: bending angles [rad] and rates [rad/s], shape (n,).
+        z: actuator state, shape (n_states,).
+        u: command, shape (n_inputs,).
+    """
+    own = getattr(actuator, "jacobians", None)
+    if own is not None:
+        result: ActuatorJacobians = own(q, dq, z, u)
+        return result
+    n, nz = q.shape[0], z.shape[0]
+    return ActuatorJacobians(
+        _central(lambda v: actuator.torque(v, z, u), q, n),
+        _central(lambda v: actuator.torque(q, v, u), z, n),
+        _central(lambda v: actuator.torque(q, z, v), u, n),
+        _central(lambda v: actuator.state_derivative(v, dq, z, u), q, nz),
+        _central(lambda v: actuator.state_derivative(q, v, z, u), dq, nz),
+        _central(lambda v: actuator.state_derivative(q, dq, v, u), z, nz),
+        _central(lambda v: actuator.state_derivative(q, dq, z, v), u, nz),
+    )

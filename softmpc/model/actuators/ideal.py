@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from softmpc._validation import positive_int
+from softmpc.model.actuators.base import ActuatorJacobians
 
 __all__ = ["IdealTorque"]
 
@@ -49,3 +50,13 @@ class IdealTorque:
     def torque(self, q: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
         """τ = u [N·m]."""
         return u
+
+    def jacobians(
+        self, q: np.ndarray, dq: np.ndarray, z: np.ndarray, u: np.ndarray
+    ) -> ActuatorJacobians:
+        """∂τ/∂u = I; every other Jacobian is zero or empty."""
+        n = q.shape[0]
+        zero, empty = np.zeros((n, n)), np.zeros((0, n))
+        return ActuatorJacobians(
+            zero, np.zeros((n, 0)), np.eye(n), empty, empty, np.zeros((0, 0)), empty
+        )

@@ -25,6 +25,7 @@ import numpy as np
 
 from softmpc._validation import as_real
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
+from softmpc.model.actuators.base import ActuatorJacobians
 from softmpc.model.actuators.parameters import (
     SegmentValue,
     segment_array,
@@ -203,3 +204,47 @@ class PressureLag:
         if self.antagonistic:
             return gain * (p[: self.n] - p[self.n :])
         return gain * p
+
+    def jacobians(
+        self, q: np.ndarray, dq: np.ndarray, z: np.ndarray, u: np.ndarray
+    ) -> ActuatorJacobians:
+        """The Jacobians of τ and ṗ, with the lag's branch (T_up or T_down) of this state.
+
+        The clip's derivative is taken as 1 on the closed range [p_min, p_max] (a command
+        at a bound still moves the pressure from inside), 0 outside it.
+        """
+        n, size = self.n, self.n_inputs
+        gain = self._arrays[0] + self._arrays[1] * q
+        p = self.pressure(z, u)
+        slope = np.broadcast_to(self._arrays[1], (n,))
+        dtau_dp = np.zeros((n, size))
+        dtau_dp[:, :n] = np.diag(gain)
+        if self.antagonistic:
+            dtau_dp[:, n:] = -np.diag(gain)
+            dtau_dq = np.diag(slope * (p[:n] - p[n:]))
+        else:
+            dtau_dq = np.diag(slope * p)
+        inside = ((u >= self._arrays[2]) & (u <= self._arrays[3])).astype(float)
+        if self.instantaneous:
+            empty = np.zeros((0, n))
+            return ActuatorJacobians(
+                dtau_dq,
+                np.zeros((n, 0)),
+                dtau_dp * inside,
+                empty,
+                empty,
+                np.zeros((0, 0)),
+                np.zeros((0, size)),
+            )
+        error = self.command(u) - z
+        lag = np.where(error > 0.0, self._arrays[4], self._arrays[5])
+        zero = np.zeros((size, n))
+        return ActuatorJacobians(
+            dtau_dq,
+            dtau_dp,
+            np.zeros((n, size)),
+            zero,
+            zero.copy(),
+            np.diag(-1.0 / lag),
+            np.diag(inside / lag),
+        )

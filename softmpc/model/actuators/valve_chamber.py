@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from softmpc.errors import ControllerError, InvalidParameterError
+from softmpc.model.actuators.base import ActuatorJacobians
 from softmpc.model.actuators.parameters import (
     SegmentValue,
     segment_array,
@@ -166,14 +167,64 @@ class ValveChamber:
 
     def mass_flow(self, z: np.ndarray, u: np.ndarray) -> np.ndarray:
         """ṁ into each chamber [kg/s] (ISO 6358, module docstring), shape (n,)."""
-        gauge_supply, ratio, atmosphere = self._arrays[3], self._arrays[2], self._arrays[8]
-        p = z + atmosphere
-        other = np.where(u > 0.0, gauge_supply + atmosphere, atmosphere)
+        supply = self._arrays[3] + self._arrays[8]
+        other = np.where(u > 0.0, supply, self._arrays[8])
+        flow, _ = self._unit_flow(z + self._arrays[8], other)
+        result: np.ndarray = np.abs(u) * flow
+        return result
+
+    def _unit_flow(self, p: np.ndarray, other: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """ṁ at a full opening between the chamber (absolute p [Pa]) and the side ``other``
+        [Pa] it is open to, and its derivative by p [kg/(s·Pa)].
+
+        ∂φ/∂r = −x / (φ (1 − b)) inside the subsonic range; 0 where choked (x = 0), and
+        where x = 1 (p = other: no flow, the slope infinite) it is taken as 0.
+        """
+        ratio = self._arrays[2]
+        above = p > other
         upstream, downstream = np.maximum(other, p), np.minimum(other, p)
         r = downstream / upstream
-        x = np.clip((r - ratio) / (1.0 - ratio), 0.0, 1.0)
+        x_raw = (r - ratio) / (1.0 - ratio)
+        x = np.clip(x_raw, 0.0, 1.0)
         phi = np.sqrt(1.0 - x * x)
-        return np.abs(u) * np.sign(other - p) * self._flow_scale() * upstream * phi
+        d_up = above.astype(float)
+        dr_dp = ((1.0 - d_up) * upstream - downstream * d_up) / (upstream * upstream)
+        inside = (x_raw > 0.0) & (x_raw < 1.0)
+        dphi_dp = np.where(inside, -x / np.where(inside, phi, 1.0) * dr_dp / (1.0 - ratio), 0.0)
+        scale = np.sign(other - p) * self._flow_scale()
+        return scale * upstream * phi, scale * (d_up * phi + upstream * dphi_dp)
+
+    def jacobians(
+        self, q: np.ndarray, dq: np.ndarray, z: np.ndarray, u: np.ndarray
+    ) -> ActuatorJacobians:
+        """The Jacobians of τ = g z and ṗ (module docstring), every block diagonal.
+
+        ∂ṁ/∂u = ±(the full-opening flow of the side u selects); at u = 0, where |u| has a
+        kink, the mean of the two sides' slopes (what central differences give).
+        """
+        atmosphere = self._arrays[8]
+        p = z + atmosphere
+        fill, dfill = self._unit_flow(p, self._arrays[3] + atmosphere)
+        vent, dvent = self._unit_flow(p, np.broadcast_to(atmosphere, p.shape))
+        opening = np.abs(u)
+        mdot = opening * np.where(u > 0.0, fill, vent)
+        dmdot_dz = opening * np.where(u > 0.0, dfill, dvent)
+        dmdot_du = np.where(u > 0.0, fill, np.where(u < 0.0, -vent, 0.5 * (fill - vent)))
+        rt, index, slope = GAS_CONSTANT * self._arrays[7], self._arrays[6], self._arrays[5]
+        volume = self.volume_at(q)
+        rate = rt * mdot - p * slope * dq
+        n = self.n
+        slope_n = np.broadcast_to(slope, (n,))
+        zero = np.zeros((n, n))
+        return ActuatorJacobians(
+            zero,
+            np.diag(np.broadcast_to(self._arrays[0], (n,)).astype(float)),
+            zero.copy(),
+            np.diag(-index * slope_n * rate / volume**2),
+            np.diag(-index / volume * p * slope_n),
+            np.diag(index / volume * (rt * dmdot_dz - slope_n * dq)),
+            np.diag(index / volume * rt * dmdot_du),
+        )
 
     def _flow_scale(self) -> np.ndarray:
         """C · ρ₀ · sqrt(T₀ / T) of the mass flow [kg/(s·Pa)] (module docstring)."""

@@ -59,6 +59,17 @@ class DynamicsBackend(Protocol):
         """
         ...
 
+    def forward_derivatives(
+        self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """q̈ [rad/s²] and its Jacobians ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ = M⁻¹, each (n, n)
+        (:mod:`softmpc.model.derivatives`).
+
+        Raises:
+            numpy.linalg.LinAlgError: M(q) is not positive definite.
+        """
+        ...
+
 
 def _compiled_factory() -> Callable[[Any, SoftArm], DynamicsBackend]:
     from softmpc.model.backends.compiled import CompiledBackend

@@ -84,6 +84,13 @@ class CompiledBackend:
             d2s_series,
             SERIES_THRESHOLD,
         )
+        # A core built before forward_derivatives existed: its derivatives come from the
+        # NumPy reference until the core is rebuilt (tests/test_derivatives.py requires it).
+        self._reference: Any = None
+        if not hasattr(self.core, "forward_derivatives"):
+            from softmpc.model.backends.numpy_backend import NumpyBackend
+
+            self._reference = NumpyBackend(model, arm)
 
     def mass_matrix_and_bias(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """M(q) [kg·m²] and h(q, q̇) [N·m] (eq. (2))."""
@@ -98,6 +105,21 @@ class CompiledBackend:
             return self.core.forward(q, dq, tau, f_ext)
         except ValueError as exc:  # the core's Cholesky failed
             raise np.linalg.LinAlgError(str(exc)) from exc
+
+    def forward_derivatives(
+        self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """q̈ [rad/s²] and ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ (:mod:`softmpc.model.derivatives`)."""
+        if self._reference is not None:
+            result: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] = (
+                self._reference.forward_derivatives(q, dq, tau)
+            )
+            return result
+        try:
+            ddq, d_q, d_dq, d_tau = self.core.forward_derivatives(q, dq, tau)
+        except ValueError as exc:  # the core's Cholesky failed
+            raise np.linalg.LinAlgError(str(exc)) from exc
+        return ddq, d_q, d_dq, d_tau
 
 
 def core_actuator(kind: str, n: int, parameters: Sequence[np.ndarray]) -> Any:

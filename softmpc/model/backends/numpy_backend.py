@@ -14,6 +14,7 @@ import numpy as np
 import pinocchio as pin
 
 from softmpc.model.arm import SoftArm
+from softmpc.model.derivatives import ForwardDerivatives, forward_derivatives
 from softmpc.model.kinematics import tip_jacobian
 from softmpc.model.mapping import JOINTS_PER_SEGMENT, CurvatureMapping
 
@@ -75,3 +76,9 @@ class NumpyBackend:
         if f_ext is not None:
             generalized = generalized + tip_jacobian(q, self.arm).T @ f_ext
         return solve_positive_definite(M, generalized)
+
+    def forward_derivatives(
+        self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray
+    ) -> ForwardDerivatives:
+        """q̈ [rad/s²] and ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ (:mod:`softmpc.model.derivatives`)."""
+        return forward_derivatives(self.model, self.data, self.mapping, self.arm, q, dq, tau)
