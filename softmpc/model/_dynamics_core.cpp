@@ -54,6 +54,7 @@
 
 #include "pinocchio/algorithm/crba.hpp"
 #include "pinocchio/algorithm/jacobian.hpp"
+#include "pinocchio/algorithm/rnea-derivatives.hpp"
 #include "pinocchio/algorithm/rnea.hpp"
 #include "pinocchio/multibody.hpp"
 
@@ -402,6 +403,19 @@ class DynamicsCore {
     tip_jacobian_.setZero(6, nxi);
     rigid_force_.setZero(nxi);
     stage_q_.setZero(n_);
+    djac_.setZero(kJointsPerSegment, n_);
+    dacc_.setZero(kJointsPerSegment, n_);
+    ddxi_.setZero(nxi);
+    rigid_mass_.setZero(nxi, nxi);
+    rnea_dq_.setZero(nxi, nxi);
+    rnea_dv_.setZero(nxi, nxi);
+    rnea_da_.setZero(nxi, nxi);
+    id_dq_.setZero(n_, n_);
+    id_ddq_.setZero(n_, n_);
+    // d³s/dq³ = 2q P'(q²) below the threshold, P the polynomial of the d²s/dq² series
+    // (highest power first), differentiated as softmpc.model.half_sinc does.
+    const int degree = static_cast<int>(d2s_series_.size()) - 1;
+    for (int k = 0; k < degree; ++k) d3s_series_.push_back(2.0 * (degree - k) * d2s_series_[k]);
     drive(nullptr);
   }
 
@@ -490,6 +504,58 @@ class DynamicsCore {
   }
 
   // forward with an explicit tip force (or none): the Python binding's entry point.
+  // q̈ = M⁻¹ (τ − h) and its Jacobians ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ = M⁻¹ (softmpc/model/
+  // derivatives.py, docs/derivatives.md): the inverse dynamics ID = Jᵀ r(ξ, ξ̇, ξ̈) + D q̇ + K q
+  // differentiated through the mapping at the solution q̈, with Pinocchio's RNEA derivatives
+  // ∂r/∂ξ, ∂r/∂ξ̇ at ξ̈ = J q̈ + J̇ q̇ and B from the CRBA; ∂q̈/∂(q, q̇) = −M⁻¹ ∂ID/∂(q, q̇).
+  // False if M is not positive definite.
+  bool forward_derivatives(const double* q, const double* dq, const double* tau, double* ddq,
+                           Matrix& d_q, Matrix& d_dq, Matrix& d_tau) {
+    evaluate(q, dq);
+    rigid_mass_ = data_.M.selfadjointView<Eigen::Upper>();  // crba fills the upper triangle
+    cholesky_.compute(mass_);
+    if (cholesky_.info() != Eigen::Success || !mass_.allFinite()) return false;
+    Eigen::Map<const Vector> tau_v(tau, n_);
+    Eigen::Map<Vector> ddq_v(ddq, n_);
+    ddq_v = cholesky_.solve(tau_v - bias_);
+    for (int i = 0; i < n_; ++i) {
+      double s, ds, d2s;
+      half_sinc(q[i], s, ds, d2s);
+      const double L = lengths_[i], bend = L * d2s, third = L * half_sinc_third(q[i]) * dq[i] * dq[i];
+      djac_.col(i) << 0.0, bend, bend, 0.0;
+      dacc_.col(i) << 0.0, third, third, 0.0;
+      ddxi_.segment<4>(kJointsPerSegment * i) =
+          segment_jacobian_.col(i) * ddq[i] + acc_.segment<4>(kJointsPerSegment * i);
+    }
+    rnea_dq_.setZero();
+    rnea_dv_.setZero();
+    rnea_da_.setZero();
+    pinocchio::computeRNEADerivatives(model_, data_, xi_, dxi_, ddxi_, rnea_dq_, rnea_dv_,
+                                      rnea_da_);
+    for (int b = 0; b < n_; ++b) {
+      const int cb = kJointsPerSegment * b;
+      const Eigen::Vector4d jb = segment_jacobian_.col(b);
+      const Eigen::Vector4d vb = djac_.col(b) * dq[b];             // ∂ξ̇/∂q_b
+      const Eigen::Vector4d wb = djac_.col(b) * ddq[b] + dacc_.col(b);  // ∂ξ̈/∂q_b
+      for (int a = 0; a < n_; ++a) {
+        const int ca = kJointsPerSegment * a;
+        const Eigen::Vector4d ja = segment_jacobian_.col(a);
+        const auto Rq = rnea_dq_.block<4, 4>(ca, cb);
+        const auto Rv = rnea_dv_.block<4, 4>(ca, cb);
+        const auto Bab = rigid_mass_.block<4, 4>(ca, cb);
+        id_dq_(a, b) = ja.dot(Rq * jb + Rv * vb + Bab * wb);
+        id_ddq_(a, b) = ja.dot(Rv * jb + Bab * (2.0 * vb));
+      }
+      id_dq_(b, b) += djac_.col(b).dot(data_.tau.segment<4>(cb)) + stiffness_[b];
+      id_ddq_(b, b) += damping_[b];
+    }
+    d_tau = cholesky_.solve(Matrix::Identity(n_, n_));
+    d_tau = 0.5 * (d_tau + d_tau.transpose()).eval();
+    d_q = -cholesky_.solve(id_dq_);
+    d_dq = -cholesky_.solve(id_ddq_);
+    return true;
+  }
+
   bool forward_with(const double* q, const double* dq, const double* tau, const double* f,
                     double* out) {
     force_ = f;
@@ -700,9 +766,16 @@ class DynamicsCore {
     d2s = -sn / (4.0 * q) - cs / (q * q) + 2.0 * sn / (q * q * q);
   }
 
+  // d³s/dq³ (softmpc.model.half_sinc.half_sinc_third).
+  double half_sinc_third(double q) const {
+    if (-threshold_ < q && q < threshold_) return q * horner(d3s_series_, q * q);
+    const double sn = std::sin(0.5 * q), cs = std::cos(0.5 * q), q2 = q * q;
+    return -cs / (8.0 * q) + 0.75 * sn / q2 + 3.0 * cs / (q2 * q) - 6.0 * sn / (q2 * q2);
+  }
+
   int n_;
   Vector lengths_, stiffness_, damping_;
-  std::vector<double> s_series_, ds_series_, d2s_series_;
+  std::vector<double> s_series_, ds_series_, d2s_series_, d3s_series_;
   double threshold_;
   pinocchio::Model model_;
   pinocchio::Data data_;
@@ -720,6 +793,11 @@ class DynamicsCore {
       stage_q_;
   Matrix jac_;
   PhiFunctions phi_;
+  // forward_derivatives' work space: the mapping's second-order terms per segment, ξ̈, the
+  // full rigid B, the RNEA derivatives and ∂ID/∂q, ∂ID/∂q̇.
+  Eigen::Matrix<double, 4, Eigen::Dynamic> djac_, dacc_;
+  Vector ddxi_;
+  Matrix rigid_mass_, rnea_dq_, rnea_dv_, rnea_da_, id_dq_, id_ddq_;
 };
 
 }  // namespace
@@ -779,6 +857,21 @@ PYBIND11_MODULE(_dynamics_core, module) {
           },
           py::arg("q"), py::arg("dq"), py::arg("tau"), py::arg("f_ext") = py::none(),
           "q̈ = M⁻¹ (τ + J_tipᵀ f_ext − h); ValueError if M is not positive definite.")
+      .def(
+          "forward_derivatives",
+          [](DynamicsCore& core, const Array& q, const Array& dq, const Array& tau) {
+            const auto n = core.n();
+            py::array_t<double> ddq(n);
+            Matrix d_q(n, n), d_dq(n, n), d_tau(n, n);
+            if (!core.forward_derivatives(vector_data(q, n, "q"), vector_data(dq, n, "dq"),
+                                          vector_data(tau, n, "tau"), ddq.mutable_data(), d_q,
+                                          d_dq, d_tau))
+              throw std::domain_error("M(q) is not positive definite");
+            return py::make_tuple(ddq, d_q, d_dq, d_tau);
+          },
+          py::arg("q"), py::arg("dq"), py::arg("tau"),
+          "(q̈, ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ); ValueError if M is not positive definite.")
+
       .def(
           "advance_dp5",
           [](DynamicsCore& core, const Array& x, const Array& u, double h, int substeps,
