@@ -228,6 +228,71 @@ def pcc_reference(
         )
 
 
+def pcc_forward_jacobians(
+    q: Sequence[float],
+    dq: Sequence[float],
+    tau: Sequence[float],
+    lengths: Sequence[float],
+    masses: Sequence[float],
+    inertias: Sequence[float],
+    gravity: Sequence[float],
+    stiffness: Sequence[float],
+    damping: Sequence[float],
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """q̈ = M⁻¹ (τ − C q̇ − g − D q̇ − K q) of the point-mass PCC arm and its Jacobians.
+
+    Everything at DIGITS digits from the Lagrangian of :func:`pcc_reference`: ∂q̈/∂τ = M⁻¹;
+    ∂q̈/∂q̇ from central differences of step 1 in q̇ (exact: C q̇ is quadratic in q̇);
+    ∂q̈/∂q from central differences of step 1e-15 [rad] (truncation ~1e-30, round-off
+    ~1e-35 relative at 50 digits).
+
+    Returns:
+        (q̈ (n,), ∂q̈/∂q (n, n), ∂q̈/∂q̇ (n, n), ∂q̈/∂τ (n, n)), rounded to float64.
+    """
+    n = len(q)
+    model = _pcc_model(n)
+    with mpmath.workdps(DIGITS):
+        mp = [[mpmath.mpf(float(v)) for v in values] for values in (q, dq, tau)]
+        params = [mpmath.mpf(float(v)) for v in (*lengths, *masses, *inertias)]
+        params += [mpmath.mpf(float(gravity[0])), mpmath.mpf(float(gravity[1]))]
+        k_mp = [mpmath.mpf(float(v)) for v in stiffness]
+        d_mp = [mpmath.mpf(float(v)) for v in damping]
+
+        def terms(qv: list[mpmath.mpf], dqv: list[mpmath.mpf]) -> tuple[object, object]:
+            M, coriolis, grav, _, _ = model(*qv, *dqv, *params)
+            mass = mpmath.matrix(n, n)
+            for i in range(n):
+                for j in range(n):
+                    mass[i, j] = M[i * n + j]
+            bias = mpmath.matrix(
+                [coriolis[i] + grav[i] + d_mp[i] * dqv[i] + k_mp[i] * qv[i] for i in range(n)]
+            )
+            return mass, bias
+
+        def accel(qv: list[mpmath.mpf], dqv: list[mpmath.mpf]) -> object:
+            mass, bias = terms(qv, dqv)
+            return mpmath.lu_solve(mass, mpmath.matrix(mp[2]) - bias)
+
+        mass, _ = terms(mp[0], mp[1])
+        ddq = accel(mp[0], mp[1])
+        jac_q, jac_dq = np.zeros((n, n)), np.zeros((n, n))
+        for vector, step, out in ((0, mpmath.mpf("1e-15"), jac_q), (1, mpmath.mpf(1), jac_dq)):
+            for j in range(n):
+                up = [list(mp[0]), list(mp[1])]
+                down = [list(mp[0]), list(mp[1])]
+                up[vector][j] += step
+                down[vector][j] -= step
+                column = (accel(*up) - accel(*down)) / (2 * step)
+                out[:, j] = [float(column[i]) for i in range(n)]
+        inverse = mass**-1
+        return (
+            np.array([float(ddq[i]) for i in range(n)]),
+            jac_q,
+            jac_dq,
+            np.array([[float(inverse[i, j]) for j in range(n)] for i in range(n)]),
+        )
+
+
 # ---- serial revolute chain with full rigid-body inertias (URDF parameters) --------------
 
 
