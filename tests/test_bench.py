@@ -171,7 +171,7 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
     assert results["settings"] == {**QUICK.as_dict()}
     assert set(results["dynamics"]) == {"2", "4", "8"}
     for calls in results["dynamics"].values():
-        assert set(calls) == {"forward", "mass_matrix", "bias"}
+        assert set(calls) == {"forward", "mass_matrix", "bias", "forward_derivatives"}
     assert results["controllers"]["mpc"]["count"] == QUICK.controller_steps
     assert results["machine"]["nproc"] >= 1
     assert results["machine"]["compiled_core"] is True
@@ -286,6 +286,13 @@ def test_quick_run_checks_every_target(results: dict[str, Any]) -> None:
         rtol=1e-12,
     )
     assert names["3 s MPC ramp, default simulate(), real-time factor"]["limit"] == 15.0
+    dynamics = results["dynamics"]["2"]
+    np.testing.assert_allclose(
+        names["forward_derivatives / forward, 2 segments"]["value"],
+        dynamics["forward_derivatives"]["median_s"] / dynamics["forward"]["median_s"],
+        rtol=1e-12,
+    )
+    assert names["forward_derivatives / forward, 2 segments"]["limit"] == 10.0
 
 
 def test_quick_run_table_and_output(quick_run: dict[str, Any]) -> None:
@@ -293,6 +300,7 @@ def test_quick_run_table_and_output(quick_run: dict[str, Any]) -> None:
     for label in (
         "Pinocchio crba + rnea",
         "forward, 8 segments",
+        "forward_derivatives, 2 segments",
         "DP5 control period in the compiled core",
         "exprb43 control period in the compiled core",
         "AnalyticMPC step",

@@ -103,12 +103,14 @@ def _dynamics_calls(dyn: CurvatureDynamics, settings: BenchSettings) -> dict[str
         "forward": lambda: dyn.forward(q, dq, tau),
         "mass_matrix": lambda: dyn.mass_matrix(q),
         "bias": lambda: dyn.bias(q, dq),
+        "forward_derivatives": lambda: dyn.forward_derivatives(q, dq, tau),
     }
     return {name: _time(fn, settings) for name, fn in calls.items()}
 
 
 def bench_dynamics(settings: BenchSettings) -> dict[str, Any]:
-    """``forward``, ``mass_matrix`` and ``bias`` through the public API (validated input).
+    """``forward``, ``mass_matrix``, ``bias`` and ``forward_derivatives`` (q̈ and its three
+    Jacobians) through the public API (validated input).
 
     Returns:
         Segment count (``"2"``, ``"4"``, ``"8"``) -> call name -> :func:`time_call` figures.

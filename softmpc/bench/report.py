@@ -38,7 +38,7 @@ def _per_call_rows(results: dict[str, Any]) -> list[str]:
         "bare calls of one evaluation |",
     ]
     for segments, calls in results["dynamics"].items():
-        for name in ("forward", "mass_matrix", "bias"):
+        for name in ("forward", "mass_matrix", "bias", "forward_derivatives"):
             rows.append(
                 f"| {name}, {segments} segments | {_us(calls[name]['median_s'])} µs | "
                 "public API (validated input) |"

@@ -117,6 +117,13 @@ TARGETS: tuple[Target, ...] = (
         lambda r: forward_s(r, 8) / forward_s(r, 2),
     ),
     Target(
+        "forward_derivatives / forward, 2 segments",
+        "x",
+        10.0,
+        True,
+        lambda r: float(r["dynamics"]["2"]["forward_derivatives"]["median_s"]) / forward_s(r, 2),
+    ),
+    Target(
         "SymPy closed form / softmpc, forward",
         "x",
         3.0,
