@@ -73,6 +73,7 @@ nav:
       - Actuation: actuation.md
       - The paper's errata: paper-notes.md
       - Control: control.md
+      - Derivatives: derivatives.md
       - Viewer: viewer.md
       - Video: video.md
       - Gymnasium environments: environments.md

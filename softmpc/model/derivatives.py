@@ -66,10 +66,13 @@ def forward_derivatives(
     """q̈ and its Jacobians by q, q̇ and τ (module docstring), NaN for a non-finite input.
 
     Args:
-        model, data: the Pinocchio model of the RPPR chain and a data of its own.
+        model: the Pinocchio model of the RPPR chain.
+        data: a Pinocchio data of that model, for this evaluation's use.
         mapping: the arm's curvature mapping.
         arm: the arm (stiffness K, damping D).
-        q, dq, tau: unchecked float arrays, shape (n,) [rad], [rad/s], [N·m].
+        q: bending angles, shape (n,), [rad] (unchecked).
+        dq: bending rates, shape (n,), [rad/s] (unchecked).
+        tau: generalized torques, shape (n,), [N·m] (unchecked).
 
     Raises:
         numpy.linalg.LinAlgError: M(q) is not positive definite.

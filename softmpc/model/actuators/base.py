@@ -116,7 +116,8 @@ def actuator_jacobians(
 
     Args:
         actuator: an actuator sized for the arm.
-        q, dq: bending angles [rad] and rates [rad/s], shape (n,).
+        q: bending angles, shape (n,), [rad].
+        dq: bending rates, shape (n,), [rad/s].
         z: actuator state, shape (n_states,).
         u: command, shape (n_inputs,).
     """
