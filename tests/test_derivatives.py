@@ -16,7 +16,7 @@ from lagrangian import pcc_forward_jacobians
 from test_dynamics import SPECIAL_Q, random_arm
 
 from softmpc import PAPER_ARM, CurvatureDynamics, Segment, SoftArm
-from softmpc.errors import ShapeError
+from softmpc.errors import NonFiniteError, ShapeError
 from softmpc.model.actuators import IdealTorque, PressureLag, ValveChamber
 from softmpc.model.actuators.base import actuator_jacobians
 from softmpc.model.backends import backend_status
@@ -189,12 +189,25 @@ def test_compiled_derivatives_match_numpy(rng: np.random.Generator, n: int) -> N
 
 
 @pytest.mark.parametrize("backend", ["numpy", pytest.param("compiled", marks=compiled)])
+@pytest.mark.parametrize("which", [0, 1, 2])
+def test_non_finite_state_gives_non_finite_derivatives(backend: str, which: int) -> None:
+    """As forward: the backend is unchecked, NaN in gives NaN out (the integrators report)."""
+    dyn = CurvatureDynamics(PAPER_ARM, backend=backend)
+    state = [np.array([0.1, 0.2]), np.array([0.3, -0.1]), np.array([0.01, 0.0])]
+    state[which] = np.array([np.nan, 0.2])
+    for out in dyn.backend.forward_derivatives(*state):
+        assert np.isnan(out).all()
+
+
+@pytest.mark.parametrize("backend", ["numpy", pytest.param("compiled", marks=compiled)])
 def test_derivatives_reject_bad_input(backend: str) -> None:
     dyn = CurvatureDynamics(PAPER_ARM, backend=backend)
     with pytest.raises(ShapeError, match="dq"):
         dyn.forward_derivatives([0.1, 0.2], [0.0], [0.0, 0.0])
     with pytest.raises(ShapeError, match="tau"):
         dyn.forward_derivatives([0.1, 0.2], [0.0, 0.0], [0.0, 0.0, 0.0])
+    with pytest.raises(NonFiniteError, match="q must be finite"):
+        dyn.forward_derivatives([math.nan, 0.2], [0.0, 0.0], [0.0, 0.0])
 
 
 # ---- Plant.derivative_jacobians ----------------------------------------------------------

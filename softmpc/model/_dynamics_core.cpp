@@ -503,7 +503,6 @@ class DynamicsCore {
     return true;
   }
 
-  // forward with an explicit tip force (or none): the Python binding's entry point.
   // q̈ = M⁻¹ (τ − h) and its Jacobians ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ = M⁻¹ (softmpc/model/
   // derivatives.py, docs/derivatives.md): the inverse dynamics ID = Jᵀ r(ξ, ξ̇, ξ̈) + D q̇ + K q
   // differentiated through the mapping at the solution q̈, with Pinocchio's RNEA derivatives
@@ -511,6 +510,17 @@ class DynamicsCore {
   // False if M is not positive definite.
   bool forward_derivatives(const double* q, const double* dq, const double* tau, double* ddq,
                            Matrix& d_q, Matrix& d_dq, Matrix& d_tau) {
+    const auto finite = [this](const double* v) {
+      return Eigen::Map<const Vector>(v, n_).allFinite();
+    };
+    if (!(finite(q) && finite(dq) && finite(tau))) {  // NaN out, as the NumPy reference
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      std::fill_n(ddq, n_, nan);
+      d_q.setConstant(nan);
+      d_dq.setConstant(nan);
+      d_tau.setConstant(nan);
+      return true;
+    }
     evaluate(q, dq);
     rigid_mass_ = data_.M.selfadjointView<Eigen::Upper>();  // crba fills the upper triangle
     cholesky_.compute(mass_);
@@ -556,6 +566,7 @@ class DynamicsCore {
     return true;
   }
 
+  // forward with an explicit tip force (or none): the Python binding's entry point.
   bool forward_with(const double* q, const double* dq, const double* tau, const double* f,
                     double* out) {
     force_ = f;
