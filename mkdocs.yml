@@ -74,6 +74,7 @@ nav:
       - Hybrid robots: hybrid.md
       - The paper's errata: paper-notes.md
       - Control: control.md
+      - Derivatives: derivatives.md
       - Viewer: viewer.md
       - Video: video.md
       - Gymnasium environments: environments.md

@@ -369,6 +369,35 @@ def test_compiled_equals_numpy(robot: str, arms: list, rng: np.random.Generator)
 
 
 @pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+@pytest.mark.parametrize("robot", ["double_pendulum", "panda"])
+def test_compiled_forward_derivatives_with_rigid_joints(
+    robot: str, rng: np.random.Generator
+) -> None:
+    """The core's ∂q̈/∂(q, q̇, τ) on a robot carrying a finger: central differences of q̈."""
+    mount, placement = ("link2", None) if robot == "double_pendulum" else ("panda_hand", TILTED)
+    hybrid = softmpc.HybridRobot(robot, mount, PAPER_ARM, placement, backend="compiled")
+    core = hybrid.backend.core
+    step = 1e-6
+    for _ in range(3):
+        q, dq = _random_state(hybrid, rng, spread=0.6)
+        tau = rng.standard_normal(hybrid.n)
+        ddq, d_q, d_dq, d_tau = core.forward_derivatives(q, dq, tau)
+        np.testing.assert_allclose(ddq, hybrid.forward(q, dq, tau), rtol=1e-10, atol=1e-10)
+        for derivative, moved in ((d_q, 0), (d_dq, 1), (d_tau, 2)):
+            reference = np.empty_like(derivative)
+            for j in range(hybrid.n):
+                args_plus = [q.copy(), dq.copy(), tau.copy()]
+                args_minus = [q.copy(), dq.copy(), tau.copy()]
+                args_plus[moved][j] += step
+                args_minus[moved][j] -= step
+                reference[:, j] = (hybrid.forward(*args_plus) - hybrid.forward(*args_minus)) / (
+                    2 * step
+                )
+            scale = np.abs(reference).max()
+            np.testing.assert_allclose(derivative, reference, rtol=0, atol=1e-5 * scale)
+
+
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
 def test_auto_picks_the_compiled_core() -> None:
     assert softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED).backend.name == "compiled"
 

@@ -60,6 +60,7 @@
 
 #include "pinocchio/algorithm/crba.hpp"
 #include "pinocchio/algorithm/jacobian.hpp"
+#include "pinocchio/algorithm/rnea-derivatives.hpp"
 #include "pinocchio/algorithm/rnea.hpp"
 #include "pinocchio/multibody.hpp"
 
@@ -415,6 +416,22 @@ class DynamicsCore {
     tip_jacobian_.setZero(6, nxi);
     rigid_force_.setZero(nxi);
     stage_q_.setZero(n_);
+    djac_.setZero(kJointsPerSegment, ns_);
+    full_jacobian_.setZero(nxi, n_);
+    dxi_dq_.setZero(nxi, n_);
+    ddxi_dq_.setZero(nxi, n_);
+    work_.setZero(nxi, n_);
+    ddxi_.setZero(nxi);
+    rigid_mass_.setZero(nxi, nxi);
+    rnea_dq_.setZero(nxi, nxi);
+    rnea_dv_.setZero(nxi, nxi);
+    rnea_da_.setZero(nxi, nxi);
+    id_dq_.setZero(n_, n_);
+    id_ddq_.setZero(n_, n_);
+    // d³s/dq³ = 2q P'(q²) below the threshold, P the polynomial of the d²s/dq² series
+    // (highest power first), differentiated as softmpc.model.half_sinc does.
+    const int degree = static_cast<int>(d2s_series_.size()) - 1;
+    for (int k = 0; k < degree; ++k) d3s_series_.push_back(2.0 * (degree - k) * d2s_series_[k]);
     drive(nullptr);
   }
 
@@ -523,6 +540,76 @@ class DynamicsCore {
     if (shared == Shared::kNothing) cholesky_.compute(mass_);
     if (cholesky_.info() != Eigen::Success) return false;
     Eigen::Map<Vector>(out, n_) = cholesky_.solve(rhs_);
+    return true;
+  }
+
+  // q̈ = M⁻¹ (τ − h) and its Jacobians ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ = M⁻¹ (softmpc/model/
+  // derivatives.py, docs/derivatives.md): the inverse dynamics ID = Jᵀ r(ξ, ξ̇, ξ̈) + D q̇ + K q
+  // differentiated through the mapping at the solution q̈, with Pinocchio's RNEA derivatives
+  // ∂r/∂ξ, ∂r/∂ξ̇ at ξ̈ = J q̈ + J̇ q̇ and B from the CRBA; ∂q̈/∂(q, q̇) = −M⁻¹ ∂ID/∂(q, q̇).
+  // False if M is not positive definite.
+  bool forward_derivatives(const double* q, const double* dq, const double* tau, double* ddq,
+                           Matrix& d_q, Matrix& d_dq, Matrix& d_tau) {
+    const auto finite = [this](const double* v) {
+      return Eigen::Map<const Vector>(v, n_).allFinite();
+    };
+    if (!(finite(q) && finite(dq) && finite(tau))) {  // NaN out, as the NumPy reference
+      const double nan = std::numeric_limits<double>::quiet_NaN();
+      std::fill_n(ddq, n_, nan);
+      d_q.setConstant(nan);
+      d_dq.setConstant(nan);
+      d_tau.setConstant(nan);
+      return true;
+    }
+    evaluate(q, dq);
+    rigid_mass_ = data_.M.selfadjointView<Eigen::Upper>();  // crba fills the upper triangle
+    cholesky_.compute(mass_);
+    if (cholesky_.info() != Eigen::Success || !mass_.allFinite()) return false;
+    Eigen::Map<const Vector> tau_v(tau, n_);
+    Eigen::Map<Vector> ddq_v(ddq, n_);
+    ddq_v = cholesky_.solve(tau_v - bias_);
+    // The mapping's first and second-order terms as nξ x n matrices (the identity on rigid
+    // joints): J, ∂ξ̇/∂q = (∂J/∂q_b) q̇_b and ∂ξ̈/∂q = (∂J/∂q_b) q̈_b + ∂(J̇q̇)/∂q_b per column.
+    for (int a = 0; a < nr_; ++a) {
+      full_jacobian_(a, a) = 1.0;
+      ddxi_[a] = ddq[a];
+    }
+    for (int i = 0; i < ns_; ++i) {
+      const int a = nr_ + i, r = row(i);
+      double s, ds, d2s;
+      half_sinc(q[a], s, ds, d2s);
+      const double L = lengths_[i], bend = L * d2s;
+      const double third = L * half_sinc_third(q[a]) * dq[a] * dq[a];
+      djac_.col(i) << 0.0, bend, bend, 0.0;
+      full_jacobian_.block<4, 1>(r, a) = segment_jacobian_.col(i);
+      dxi_dq_.block<4, 1>(r, a) = djac_.col(i) * dq[a];
+      ddxi_dq_.block<4, 1>(r, a) = djac_.col(i) * ddq[a] + Eigen::Vector4d(0.0, third, third, 0.0);
+      ddxi_.segment<4>(r) = segment_jacobian_.col(i) * ddq[a] + acc_.segment<4>(r);
+    }
+    rnea_dq_.setZero();
+    rnea_dv_.setZero();
+    rnea_da_.setZero();
+    pinocchio::computeRNEADerivatives(model_, data_, xi_, dxi_, ddxi_, rnea_dq_, rnea_dv_,
+                                      rnea_da_);
+    // ∂ID/∂q = Jᵀ (∂r/∂ξ J + ∂r/∂ξ̇ ∂ξ̇/∂q + B ∂ξ̈/∂q) + diag((∂J/∂q_b)ᵀ r) + K,
+    // ∂ID/∂q̇ = Jᵀ (∂r/∂ξ̇ J + 2 B ∂ξ̇/∂q) + D (∂ξ̇/∂q̇ = J, ∂ξ̈/∂q̇ = 2 ∂ξ̇/∂q).
+    work_.noalias() = rnea_dq_ * full_jacobian_;
+    work_.noalias() += rnea_dv_ * dxi_dq_;
+    work_.noalias() += rigid_mass_ * ddxi_dq_;
+    id_dq_.noalias() = full_jacobian_.transpose() * work_;
+    work_.noalias() = rnea_dv_ * full_jacobian_;
+    work_.noalias() += 2.0 * rigid_mass_ * dxi_dq_;
+    id_ddq_.noalias() = full_jacobian_.transpose() * work_;
+    for (int i = 0; i < ns_; ++i)
+      id_dq_(nr_ + i, nr_ + i) += djac_.col(i).dot(data_.tau.segment<4>(row(i)));
+    for (int a = 0; a < n_; ++a) {
+      id_dq_(a, a) += stiffness_[a];
+      id_ddq_(a, a) += damping_[a];
+    }
+    d_tau = cholesky_.solve(Matrix::Identity(n_, n_));
+    d_tau = 0.5 * (d_tau + d_tau.transpose()).eval();
+    d_q = -cholesky_.solve(id_dq_);
+    d_dq = -cholesky_.solve(id_ddq_);
     return true;
   }
 
@@ -737,11 +824,18 @@ class DynamicsCore {
     d2s = -sn / (4.0 * q) - cs / (q * q) + 2.0 * sn / (q * q * q);
   }
 
+  // d³s/dq³ (softmpc.model.half_sinc.half_sinc_third).
+  double half_sinc_third(double q) const {
+    if (-threshold_ < q && q < threshold_) return q * horner(d3s_series_, q * q);
+    const double sn = std::sin(0.5 * q), cs = std::cos(0.5 * q), q2 = q * q;
+    return -cs / (8.0 * q) + 0.75 * sn / q2 + 3.0 * cs / (q2 * q) - 6.0 * sn / (q2 * q2);
+  }
+
   int n_;   // coordinates: rigid joints, then segments
   int nr_;  // rigid joints (the identity block of the mapping)
   int ns_;  // segments
   Vector lengths_, stiffness_, damping_;
-  std::vector<double> s_series_, ds_series_, d2s_series_;
+  std::vector<double> s_series_, ds_series_, d2s_series_, d3s_series_;
   double threshold_;
   pinocchio::Model model_;
   pinocchio::Data data_;
@@ -759,6 +853,12 @@ class DynamicsCore {
       stage_q_;
   Matrix jac_;
   PhiFunctions phi_;
+  // forward_derivatives' work space: ∂j_a/∂q_a per segment, ξ̈, the mapping's J, ∂ξ̇/∂q and
+  // ∂ξ̈/∂q (nξ x n), the full rigid B, the RNEA derivatives and ∂ID/∂q, ∂ID/∂q̇.
+  Eigen::Matrix<double, 4, Eigen::Dynamic> djac_;
+  Vector ddxi_;
+  Matrix full_jacobian_, dxi_dq_, ddxi_dq_, work_;
+  Matrix rigid_mass_, rnea_dq_, rnea_dv_, rnea_da_, id_dq_, id_ddq_;
 };
 
 }  // namespace
@@ -819,6 +919,21 @@ PYBIND11_MODULE(_dynamics_core, module) {
           },
           py::arg("q"), py::arg("dq"), py::arg("tau"), py::arg("f_ext") = py::none(),
           "q̈ = M⁻¹ (τ + J_tipᵀ f_ext − h); ValueError if M is not positive definite.")
+      .def(
+          "forward_derivatives",
+          [](DynamicsCore& core, const Array& q, const Array& dq, const Array& tau) {
+            const auto n = core.n();
+            py::array_t<double> ddq(n);
+            Matrix d_q(n, n), d_dq(n, n), d_tau(n, n);
+            if (!core.forward_derivatives(vector_data(q, n, "q"), vector_data(dq, n, "dq"),
+                                          vector_data(tau, n, "tau"), ddq.mutable_data(), d_q,
+                                          d_dq, d_tau))
+              throw std::domain_error("M(q) is not positive definite");
+            return py::make_tuple(ddq, d_q, d_dq, d_tau);
+          },
+          py::arg("q"), py::arg("dq"), py::arg("tau"),
+          "(q̈, ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ); ValueError if M is not positive definite.")
+
       .def(
           "advance_dp5",
           [](DynamicsCore& core, const Array& x, const Array& u, double h, int substeps,
