@@ -15,7 +15,12 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import softmpc
-from softmpc.errors import InvalidParameterError, SoftMPCTypeError, SoftMPCWarning
+from softmpc.errors import (
+    InvalidParameterError,
+    MissingDependencyError,
+    SoftMPCTypeError,
+    SoftMPCWarning,
+)
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.hybrid.robots import load_robot
@@ -376,12 +381,11 @@ def test_compiled_forward_derivatives_with_rigid_joints(
     """The core's ∂q̈/∂(q, q̇, τ) on a robot carrying a finger: central differences of q̈."""
     mount, placement = ("link2", None) if robot == "double_pendulum" else ("panda_hand", TILTED)
     hybrid = softmpc.HybridRobot(robot, mount, PAPER_ARM, placement, backend="compiled")
-    core = hybrid.backend.core
     step = 1e-6
     for _ in range(3):
         q, dq = _random_state(hybrid, rng, spread=0.6)
         tau = rng.standard_normal(hybrid.n)
-        ddq, d_q, d_dq, d_tau = core.forward_derivatives(q, dq, tau)
+        ddq, d_q, d_dq, d_tau = hybrid.backend.forward_derivatives(q, dq, tau)
         np.testing.assert_allclose(ddq, hybrid.forward(q, dq, tau), rtol=1e-10, atol=1e-10)
         for derivative, moved in ((d_q, 0), (d_dq, 1), (d_tau, 2)):
             reference = np.empty_like(derivative)
@@ -395,6 +399,16 @@ def test_compiled_forward_derivatives_with_rigid_joints(
                 )
             scale = np.abs(reference).max()
             np.testing.assert_allclose(derivative, reference, rtol=0, atol=1e-5 * scale)
+    # The plant's Jacobians of ẋ = f(x, u) take them (the rigid torques and the ideal torque).
+    _, A, _ = softmpc.Plant(hybrid).derivative_jacobians(np.concatenate([q, dq]), tau)
+    np.testing.assert_allclose(A[hybrid.n :, : hybrid.n], d_q)
+
+
+def test_numpy_hybrid_refuses_derivatives() -> None:
+    hybrid = softmpc.HybridRobot("double_pendulum", "link2", PAPER_ARM, backend="numpy")
+    zero = np.zeros(hybrid.n)
+    with pytest.raises(MissingDependencyError, match="compiled core"):
+        hybrid.backend.forward_derivatives(zero, zero, zero)
 
 
 @pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")

@@ -21,8 +21,8 @@ import numpy as np
 
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators import Actuator, IdealTorque
-from softmpc.model.actuators.hybrid import HybridActuator
 from softmpc.model.actuators.base import actuator_jacobians
+from softmpc.model.actuators.hybrid import HybridActuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.hybrid import HybridRobot

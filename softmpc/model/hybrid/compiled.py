@@ -74,3 +74,13 @@ class CompiledHybrid:
             return self.core.forward(q, dq, tau, None)
         except ValueError as exc:  # the core's Cholesky failed
             raise np.linalg.LinAlgError(str(exc)) from exc
+
+    def forward_derivatives(
+        self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """q̈ and ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ (docs/derivatives.md; the identity map on rigid joints)."""
+        try:
+            ddq, d_q, d_dq, d_tau = self.core.forward_derivatives(q, dq, tau)
+        except ValueError as exc:  # the core's Cholesky failed
+            raise np.linalg.LinAlgError(str(exc)) from exc
+        return ddq, d_q, d_dq, d_tau

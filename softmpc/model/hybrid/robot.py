@@ -25,7 +25,7 @@ import numpy.typing as npt
 import pinocchio as pin
 
 from softmpc._validation import as_vector, as_vectors
-from softmpc.errors import InvalidParameterError, SoftMPCTypeError
+from softmpc.errors import InvalidParameterError, MissingDependencyError, SoftMPCTypeError
 from softmpc.model.arm import SoftArm
 from softmpc.model.backends import backend_status
 from softmpc.model.backends.numpy_backend import solve_positive_definite
@@ -72,6 +72,15 @@ class _NumpyHybrid:
         if not (np.isfinite(M).all() and np.isfinite(tau).all()):
             return np.full(q.shape[0], np.nan)
         return solve_positive_definite(M, tau - h)
+
+    def forward_derivatives(
+        self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Refused: a robot's analytical derivatives are the compiled core's."""
+        raise MissingDependencyError(
+            "the derivatives of a HybridRobot's dynamics need the compiled core "
+            "(backend='compiled'); the NumPy reference serves arms alone"
+        )
 
 
 def _rebuild(
