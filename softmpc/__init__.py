@@ -45,6 +45,7 @@ _LAZY: dict[str, str] = {
     "ConstrainedMPC": "softmpc.controllers.constrained_mpc",
     "IntegralMPC": "softmpc.controllers.integral_mpc",
     "ComputedTorque": "softmpc.controllers.computed_torque",
+    "NonlinearMPC": "softmpc.controllers.nonlinear_mpc",
     "InverseActuator": "softmpc.controllers.inverse_actuator",
     "paper_ramp": "softmpc.references",
     "paper_sine": "softmpc.references",
@@ -77,6 +78,7 @@ __all__ = [
     "IntegralMPC",
     "InverseActuator",
     "LiveViewer",
+    "NonlinearMPC",
     "Plant",
     "PressureLag",
     "Reference",
@@ -126,6 +128,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.controllers.computed_torque import ComputedTorque
     from softmpc.controllers.constrained_mpc import ConstrainedMPC
     from softmpc.controllers.integral_mpc import IntegralMPC
+    from softmpc.controllers.nonlinear_mpc import NonlinearMPC
     from softmpc.controllers.inverse_actuator import InverseActuator
     from softmpc.controllers.pid import PID
     from softmpc.errors import SimulationDiverged, SoftMPCError

@@ -1,0 +1,578 @@
+"""NonlinearMPC: multiple-shooting nonlinear MPC by real-time-iteration SQP.
+
+Every control period the controller poses the problem (N1)-(N4) of
+:mod:`~softmpc.controllers.nonlinear_mpc.problem` at the measured state, makes one
+Gauss-Newton SQP iteration (:mod:`~softmpc.controllers.nonlinear_mpc.sqp`: one QP) from the
+previous plan shifted by one control period, and applies the first command (real-time
+iteration: the plan converges over the periods while the state moves). A QP that fails
+leaves the previous plan, shifted, in force: the controller applies it and says so in
+``last_status`` and its counters, never raising inside the loop. docs/control.md,
+"NonlinearMPC", has the formulation and the defaults' reasoning.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections import deque
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from softmpc._validation import as_real, as_vector, non_negative, positive, positive_int
+from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.nonlinear_mpc.problem import (
+    Circle,
+    HalfPlane,
+    Obstacle,
+    OcpData,
+    OcpSolution,
+    OcpWeights,
+    horizon_settings,
+    ocp_constraints,
+    ocp_cost,
+    rollout,
+    step_matrix,
+)
+from softmpc.controllers.nonlinear_mpc.sqp import RtiSolver
+from softmpc.controllers.registry import CONTROLLERS
+from softmpc.errors import (
+    ControllerError,
+    InvalidParameterError,
+    NonFiniteError,
+    ShapeError,
+    SoftMPCTypeError,
+    SolverError,
+)
+from softmpc.model.actuators import PressureLag, ValveChamber
+from softmpc.model.plant import Plant, as_plant
+
+__all__ = ["NonlinearMPC"]
+
+_LOG = logging.getLogger(__name__)
+
+TRACKING_WEIGHT = 1.0
+"""w of (N3a) [1/rad²]; in tip mode w / L² [1/m²] with L the arm's length."""
+
+VELOCITY_WEIGHT = 1e-6
+"""w_q̇ [s²/rad²]."""
+
+EFFORT_WEIGHT = 1e-4
+"""w_u [1/(N·m)²] on the torque; on an actuator's command, divided by its torque per unit²."""
+
+RATE_WEIGHT = 1e-2
+"""w_Δ [1/(N·m)²], like EFFORT_WEIGHT."""
+
+TERMINAL_FACTOR = 10.0
+"""w_N / w."""
+
+
+class NonlinearMPC:
+    """Nonlinear MPC of the plant's own commands, by real-time-iteration SQP.
+
+    Every argument after ``dyn_or_plant`` is keyword-only. With none of them,
+    ``NonlinearMPC(dyn)`` tracks the curvature reference it is called with (a drop-in for
+    the paper's controllers); ``tip_target`` puts the tip on a point instead.
+
+    Args:
+        dyn_or_plant: the controller's model: a :class:`~softmpc.CurvatureDynamics` (the
+            arm's own actuator, u = τ without one) or a :class:`~softmpc.Plant`.
+        dt: control period Δt [s].
+        horizon: N, the number of shooting intervals, in [1, 1000].
+        interval: h, the length of each [s] (a whole number of control periods or not).
+        tip_target: p* = (x, y) [m] for the tip (tip mode), or None (curvature mode).
+        tracking_weight: w [1/rad²] (tip mode: [1/m²]), > 0; None: the default (module
+            constants).
+        velocity_weight: w_q̇ [s²/rad²], ≥ 0.
+        effort_weight: w_u [1/(command unit)²], ≥ 0; None: the default.
+        rate_weight: w_Δ [1/(command unit)²], ≥ 0 (w_u + w_Δ > 0); None: the default.
+        terminal_weight: w_N [as tracking_weight], ≥ 0; None: 10 w.
+        u_min: lower command bound, scalar or (nu,) (None: the actuator's, −∞ for torques).
+        u_max: upper command bound (None: the actuator's, +∞ for torques).
+        q_min: lower curvature bound [rad], scalar or (n,), or None.
+        q_max: upper curvature bound [rad], scalar or (n,), or None.
+        obstacles: circles and half-planes (:class:`Circle`, :class:`HalfPlane`, or the
+            tuples ``("circle", (x, y), r)`` and ``("half-plane", (nx, ny), b)``).
+        point_fractions: where the constrained points lie on each segment, as fractions
+            of its arc length in (0, 1] (1: the segment's end).
+        slack_weight: ρ₁, the L1 penalty of a relaxed state constraint [cost/m], > 0.
+        slack_quadratic: ρ₂, its quadratic penalty [cost/m²], > 0.
+        eps_abs: the QP solver's tolerance (> 0).
+        qp_max_iter: the QP solver's iteration limit (≥ 1).
+        initial_iterations: SQP iterations at the first step after a reset (≥ 1).
+
+    Attributes:
+        plant: the controller's model.
+        n: number of segments.
+        dt: control period [s].
+        last_status: ``"solved"``, ``"slack"`` (a state constraint relaxed: infeasible
+            as posed), ``"fallback"`` (the QP failed; the previous plan, shifted, was
+            applied) or None before the first step.
+        fallback_count: steps that fell back since the last reset.
+        slack_count: steps with a relaxed state constraint since the last reset.
+        last_slack: the largest relaxation at the last step [m or rad].
+        last_plan: the commands U of the last step, shape (N, nu).
+        last_states: the predicted nodes X of the last step, shape (N+1, nx).
+        last_objective: J of (N2) at the last step's plan, or None.
+
+    Raises:
+        SoftMPCTypeError: a model or obstacle of the wrong type.
+        InvalidParameterError: a weight, horizon, interval, bound or obstacle out of
+            range (an obstacle containing the base).
+        ShapeError: a bound or target of the wrong shape.
+        MissingDependencyError: proxsuite is needed (constraints) and not installed.
+    """
+
+    def __init__(
+        self,
+        dyn_or_plant: Any,
+        *,
+        dt: float = 1e-3,
+        horizon: int = 20,
+        interval: float = 5e-3,
+        tip_target: npt.ArrayLike | None = None,
+        tracking_weight: float | None = None,
+        velocity_weight: float = VELOCITY_WEIGHT,
+        effort_weight: float | None = None,
+        rate_weight: float | None = None,
+        terminal_weight: float | None = None,
+        u_min: npt.ArrayLike | None = None,
+        u_max: npt.ArrayLike | None = None,
+        q_min: npt.ArrayLike | None = None,
+        q_max: npt.ArrayLike | None = None,
+        obstacles: Sequence[Any] = (),
+        point_fractions: Sequence[float] = (1.0,),
+        slack_weight: float = 1e3,
+        slack_quadratic: float = 1e3,
+        eps_abs: float = 1e-9,
+        qp_max_iter: int = 200,
+        initial_iterations: int = 10,
+    ) -> None:
+        self.plant = as_plant(dyn_or_plant)
+        plant = self.plant
+        self.n = plant.n
+        self.dt = positive(dt, "dt", "s")
+        N, h = horizon_settings(horizon, interval)
+        self.uses_actuator_state = plant.n_z > 0
+        self.delay_periods = plant.delay_periods(self.dt)
+        self._target = None if tip_target is None else as_vector(tip_target, "tip_target", 2)
+        self.weights = _weights(
+            plant,
+            tip=self._target is not None,
+            tracking=tracking_weight,
+            velocity=velocity_weight,
+            effort=effort_weight,
+            rate=rate_weight,
+            terminal=terminal_weight,
+        )
+        u_lo, u_hi = _command_box(plant, u_min, u_max)
+        q_lo, q_hi = _curvature_box(self.n, q_min, q_max)
+        obstacle_list = tuple(_obstacle(o) for o in obstacles)
+        fractions = _fractions(point_fractions)
+        self.initial_iterations = positive_int(initial_iterations, "initial_iterations")
+        nx = 2 * self.n + plant.n_z
+        self._template = OcpData(
+            plant=plant,
+            x0=np.zeros(nx),
+            N=N,
+            h=h,
+            step_matrix=np.zeros((nx, nx)),
+            t0=0.0,
+            weights=self.weights,
+            reference=None if self._target is not None else np.zeros((N + 1, self.n)),
+            tip_target=self._target,
+            u_min=u_lo,
+            u_max=u_hi,
+            q_min=q_lo,
+            q_max=q_hi,
+            obstacles=obstacle_list,
+            point_fractions=fractions,
+            u_prev=np.zeros(plant.n_u),
+        )
+        self._solver_settings: dict[str, Any] = {
+            "slack_weight": positive(slack_weight, "slack_weight", "cost/m"),
+            "slack_quadratic": positive(slack_quadratic, "slack_quadratic", "cost/m²"),
+            "eps_abs": positive(eps_abs, "eps_abs"),
+            "qp_max_iter": positive_int(qp_max_iter, "qp_max_iter"),
+        }
+        self.solver = RtiSolver(self._template, **self._solver_settings)
+        self.N, self.h = N, h
+        self._node_offsets = h * np.arange(N + 1)
+        self._shift = self.dt / h
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the plan, the warm start, the counters and the pending commands."""
+        self.solver.reset()
+        self._X: np.ndarray | None = None
+        self._U: np.ndarray | None = None
+        self._last = np.clip(np.zeros(self.plant.n_u), self._template.u_min, self._template.u_max)
+        self._pending: deque[np.ndarray] = deque(
+            self._last.copy() for _ in range(self.delay_periods)
+        )
+        self._z_estimate = self.plant.actuator.initial_state()
+        self.last_status: str | None = None
+        self.fallback_count = 0
+        self.slack_count = 0
+        self.last_slack = 0.0
+        self.last_plan: np.ndarray | None = None
+        self.last_states: np.ndarray | None = None
+        self.last_objective: float | None = None
+
+    # ---- the problem ----------------------------------------------------------------------
+
+    def ocp(
+        self,
+        t: float,
+        q: npt.ArrayLike,
+        dq: npt.ArrayLike,
+        reference: Reference | None = None,
+        z: npt.ArrayLike | None = None,
+    ) -> OcpData:
+        """The problem (N1)-(N4) this controller poses at time t for the state (q, q̇, z).
+
+        The pending commands of the actuator's delay are replayed first (the problem
+        starts where they leave the state, at t + d·Δt).
+
+        Args:
+            t: time [s].
+            q: bending angles, shape (n,), [rad].
+            dq: bending rates, shape (n,), [rad/s].
+            reference: t -> q_d(t), shape (n,) [rad] (curvature mode; ignored in tip mode).
+            z: the actuator's state, shape (n_z,) (None: the controller's own estimate).
+
+        Raises:
+            ShapeError, NonFiniteError: a state of the wrong shape or not finite.
+            ControllerError: no reference in curvature mode, or one that returned a wrong
+                shape or a non-finite value.
+        """
+        t0, x0, phi = self._initial_state(as_real(t, "t"), q, dq, z)
+        return self._problem(t0, x0, phi, reference)
+
+    def _initial_state(
+        self, t: float, q: npt.ArrayLike, dq: npt.ArrayLike, z: npt.ArrayLike | None
+    ) -> tuple[float, np.ndarray, np.ndarray]:
+        """(t₀, x₀, Φ): the problem's start (after the pending commands) and its Φ."""
+        n, plant = self.n, self.plant
+        qv, dqv = as_vector(q, "q", n), as_vector(dq, "dq", n)
+        zv = self._z_estimate if z is None or plant.n_z == 0 else as_vector(z, "z", plant.n_z)
+        x0 = np.concatenate((qv, dqv, zv))
+        if self._pending:  # the delayed commands still to arrive
+            phi_dt = step_matrix(plant, x0, self._last, self.dt)
+            for u in self._pending:
+                x0 = x0 + phi_dt @ plant.derivative(x0, u)
+        phi = step_matrix(plant, x0, self._last, self.h)
+        return t + self.delay_periods * self.dt, x0, phi
+
+    def _problem(
+        self, t0: float, x0: np.ndarray, phi: np.ndarray, reference: Reference | None
+    ) -> OcpData:
+        samples = None
+        if self._target is None:
+            if reference is None:
+                raise ControllerError(
+                    "NonlinearMPC in curvature mode needs a reference (t -> q_d), got None"
+                )
+            samples = _reference(reference, t0 + self._node_offsets, self.n)
+        template = self._template
+        return OcpData(
+            plant=template.plant,
+            x0=x0,
+            N=template.N,
+            h=template.h,
+            step_matrix=phi,
+            t0=t0,
+            weights=template.weights,
+            reference=samples,
+            tip_target=template.tip_target,
+            u_min=template.u_min,
+            u_max=template.u_max,
+            q_min=template.q_min,
+            q_max=template.q_max,
+            obstacles=template.obstacles,
+            point_fractions=template.point_fractions,
+            u_prev=self._last.copy(),
+        )
+
+    def solve_converged(self, ocp: OcpData, max_iter: int = 50, tol: float = 1e-10) -> OcpSolution:
+        """Repeated SQP iterations on a frozen problem until the step is below ``tol``.
+
+        Starts from the controller's current plan if it has one for this problem's size,
+        else from u_prev held and its rollout. The controller's own plan is not changed.
+
+        Args:
+            ocp: a problem (from :meth:`ocp`, or one with the same structure).
+            max_iter: the iteration limit (≥ 1).
+            tol: the convergence tolerance on the scaled step and the gaps (> 0).
+
+        Returns:
+            The solution; status ``"converged"``, ``"slack"``, ``"max_iter"`` or
+            ``"qp_failed"``.
+        """
+        limit = positive_int(max_iter, "max_iter")
+        tolerance = positive(tol, "tol")
+        solver = RtiSolver(ocp, **self._solver_settings)
+        U = np.tile(ocp.u_prev, (ocp.N, 1)) if self._U is None else self._U.copy()
+        X = rollout(ocp, U)
+        status, slack, iterations = "max_iter", 0.0, 0
+        for iterations in range(1, limit + 1):  # noqa: B007 (used after the loop)
+            try:
+                result = solver.iterate_ocp(ocp, X, U)
+            except SolverError:
+                status = "qp_failed"
+                break
+            X, U, slack = result.X, result.U, result.slack
+            if result.step <= tolerance and result.gap <= tolerance:
+                status = "slack" if slack > 1e-8 else "converged"
+                break
+        return OcpSolution(U, X, ocp_cost(ocp, X, U), iterations, status, slack)
+
+    # ---- the controller -------------------------------------------------------------------
+
+    def __call__(
+        self,
+        t: float,
+        q: npt.ArrayLike,
+        dq: npt.ArrayLike,
+        reference: Reference | None = None,
+        z: npt.ArrayLike | None = None,
+    ) -> np.ndarray:
+        """The command u(k), shape (nu,): τ [N·m] or the actuator's command.
+
+        Args:
+            t: time of step k [s].
+            q: bending angles, shape (n,), [rad].
+            dq: bending rates, shape (n,), [rad/s].
+            reference: t -> q_d(t) (curvature mode).
+            z: the actuator's state (pressure sensors), or None for the own estimate.
+
+        Raises:
+            ShapeError, NonFiniteError, ControllerError: bad state or reference (the QP's
+                failure never raises: see ``last_status``).
+        """
+        t0, x0, phi = self._initial_state(as_real(t, "t"), q, dq, z)
+        ocp = self._problem(t0, x0, phi, reference)
+        first = self._U is None
+        if first:
+            self._U = np.tile(self._last, (self.N, 1))
+            self._X = rollout(ocp, self._U)
+        assert self._X is not None
+        assert self._U is not None
+        X, U = self._X, self._U
+        status = "solved"
+        try:
+            for _ in range(self.initial_iterations if first else 1):
+                result = self.solver.iterate_ocp(ocp, X, U)
+                X, U = result.X, result.U
+            self.last_slack = result.slack
+            if result.slack > 1e-8:
+                status = "slack"
+                self.slack_count += 1
+        except SolverError as exc:
+            status = "fallback"
+            self.fallback_count += 1
+            self.solver.reset()
+            _LOG.warning("NonlinearMPC at t = %.6g s: %s; the previous plan applies", t, exc)
+        self.last_status = status
+        command = np.clip(U[0], ocp.u_min, ocp.u_max)
+        self.last_plan, self.last_states = U, X
+        self.last_objective = ocp_cost(ocp, X, U) if status != "fallback" else None
+        self._X, self._U = _shifted(X, self._shift), _shifted(U, self._shift)
+        self._advance(x0, command)
+        return command
+
+    def _advance(self, x0: np.ndarray, command: np.ndarray) -> None:
+        """Remember the command; step the own estimate of z over one period."""
+        applied = command
+        if self.delay_periods:
+            self._pending.append(command)
+            applied = self._pending.popleft()
+        if self.plant.n_z:
+            phi_dt = step_matrix(self.plant, x0, applied, self.dt)
+            nxt = x0 + phi_dt @ self.plant.derivative(x0, applied)
+            self._z_estimate = nxt[2 * self.n :]
+        self._last = command
+
+    def constraint_values(self, X: npt.ArrayLike) -> np.ndarray:
+        """g(x_k) of (N4) for the nodes X (N+1, nx), shape (N, n_constraints)."""
+        return ocp_constraints(self._template, X)
+
+    def __repr__(self) -> str:
+        mode = "curvature" if self._target is None else f"tip {self._target.tolist()}"
+        return (
+            f"NonlinearMPC(n={self.n}, dt={self.dt}, horizon={self.N}, interval={self.h}, "
+            f"{mode}, obstacles={len(self._template.obstacles)})"
+        )
+
+
+# ---- helpers --------------------------------------------------------------------------------
+
+
+def _shifted(values: np.ndarray, fraction: float) -> np.ndarray:
+    """The plan ``values`` (rows at t₀ + k h) resampled at t₀ + Δt + k h, the last held."""
+    if fraction >= 1.0:
+        steps = min(round(fraction), values.shape[0])
+        return np.vstack((values[steps:], np.repeat(values[-1:], steps, axis=0)))
+    nxt = np.vstack((values[1:], values[-1:]))
+    result: np.ndarray = (1.0 - fraction) * values + fraction * nxt
+    return result
+
+
+def _torque_per_unit(plant: Plant) -> float:
+    """The torque one unit of command gives [N·m per unit] (1 for a torque)."""
+    actuator = plant.actuator
+    if isinstance(actuator, PressureLag):
+        gain = np.abs(np.asarray(actuator.static_map_parameters()[0], dtype=float))
+        return float(gain.max())
+    return 1.0
+
+
+def _weights(
+    plant: Plant,
+    *,
+    tip: bool,
+    tracking: float | None,
+    velocity: float,
+    effort: float | None,
+    rate: float | None,
+    terminal: float | None,
+) -> OcpWeights:
+    unit = "1/m²" if tip else "1/rad²"
+    if tracking is None:
+        length = float(np.sum(plant.arm.lengths))
+        w = TRACKING_WEIGHT / length**2 if tip else TRACKING_WEIGHT
+    else:
+        w = positive(tracking, "tracking_weight", unit)
+    gain2 = _torque_per_unit(plant) ** 2
+    w_u = EFFORT_WEIGHT * gain2 if effort is None else non_negative(effort, "effort_weight")
+    w_du = RATE_WEIGHT * gain2 if rate is None else non_negative(rate, "rate_weight")
+    if w_u + w_du <= 0.0:
+        raise InvalidParameterError(
+            "effort_weight + rate_weight must be > 0 (a strictly convex QP), got "
+            f"effort_weight = {w_u!r} and rate_weight = {w_du!r}"
+        )
+    w_n = TERMINAL_FACTOR * w if terminal is None else non_negative(terminal, "terminal_weight")
+    return OcpWeights(
+        tracking=w,
+        velocity=non_negative(velocity, "velocity_weight", "s²/rad²"),
+        effort=w_u,
+        rate=w_du,
+        terminal=w_n,
+    )
+
+
+def _bound(value: npt.ArrayLike | None, name: str, size: int, default: np.ndarray) -> np.ndarray:
+    if value is None:
+        return default.copy()
+    arr = np.asarray(value, dtype=float)
+    if arr.ndim == 0:
+        arr = np.full(size, float(arr))
+    if arr.shape != (size,):
+        raise ShapeError(f"{name} must be a scalar or have shape ({size},), got {arr.shape}")
+    if np.isnan(arr).any():
+        raise NonFiniteError(f"{name} must not be NaN, got {arr.tolist()}")
+    return arr
+
+
+def _command_box(
+    plant: Plant, u_min: npt.ArrayLike | None, u_max: npt.ArrayLike | None
+) -> tuple[np.ndarray, np.ndarray]:
+    nu = plant.n_u
+    actuator = plant.actuator
+    if isinstance(actuator, PressureLag):
+        _, _, p_min, p_max = actuator.static_map_parameters()
+        low, high = np.broadcast_to(p_min, (nu,)), np.broadcast_to(p_max, (nu,))
+    elif isinstance(actuator, ValveChamber):
+        low, high = np.full(nu, -1.0), np.full(nu, 1.0)
+    else:
+        low, high = np.full(nu, -np.inf), np.full(nu, np.inf)
+    lo = _bound(u_min, "u_min", nu, np.asarray(low, dtype=float))
+    hi = _bound(u_max, "u_max", nu, np.asarray(high, dtype=float))
+    if np.any(lo >= hi):
+        raise InvalidParameterError(
+            f"u_min must be < u_max entry by entry, got u_min = {lo.tolist()} and "
+            f"u_max = {hi.tolist()}"
+        )
+    return lo, hi
+
+
+def _curvature_box(
+    n: int, q_min: npt.ArrayLike | None, q_max: npt.ArrayLike | None
+) -> tuple[np.ndarray, np.ndarray]:
+    lo = _bound(q_min, "q_min", n, np.full(n, -np.inf))
+    hi = _bound(q_max, "q_max", n, np.full(n, np.inf))
+    if np.any(lo >= hi):
+        raise InvalidParameterError(
+            f"q_min must be < q_max [rad] entry by entry, got q_min = {lo.tolist()} and "
+            f"q_max = {hi.tolist()}"
+        )
+    return lo, hi
+
+
+def _obstacle(value: Any) -> Obstacle:
+    if isinstance(value, Circle | HalfPlane):
+        return value
+    if isinstance(value, tuple | list) and len(value) == 3 and isinstance(value[0], str):
+        kind, first, second = value
+        if kind == "circle":
+            return Circle(np.asarray(first, dtype=float), second)
+        if kind == "half-plane":
+            return HalfPlane(np.asarray(first, dtype=float), second)
+    raise SoftMPCTypeError(
+        "an obstacle must be a Circle, a HalfPlane, ('circle', (x, y), r) or "
+        f"('half-plane', (nx, ny), b), got {value!r}"
+    )
+
+
+def _fractions(values: Sequence[float]) -> tuple[float, ...]:
+    arr = as_vector(np.asarray(values, dtype=float), "point_fractions")
+    if arr.shape[0] == 0 or np.any(arr <= 0.0) or np.any(arr > 1.0):
+        raise InvalidParameterError(
+            f"point_fractions must hold at least one value in (0, 1], got {arr.tolist()}"
+        )
+    return tuple(sorted(set(arr.tolist())))
+
+
+def _reference(reference: Reference, times: np.ndarray, n: int) -> np.ndarray:
+    """q_d at ``times``, shape (len(times), n)."""
+    try:
+        stacked = np.array([reference(tj) for tj in times.tolist()], dtype=float)
+    except (TypeError, ValueError):
+        stacked = np.empty(0)
+    if stacked.shape == (times.shape[0], n) and np.isfinite(stacked).all():
+        return stacked
+    for tj in times:
+        try:
+            as_vector(reference(float(tj)), "reference(t)", n)
+        except (ShapeError, NonFiniteError, SoftMPCTypeError, TypeError, ValueError) as exc:
+            raise ControllerError(f"reference at t = {tj:.6g} s: {exc}") from exc
+    raise ControllerError("the reference's samples do not stack")  # pragma: no cover
+
+
+@CONTROLLERS.add(
+    "nonlinear-mpc",
+    label="NonlinearMPC",
+    controller=NonlinearMPC,
+    tags=("model-based", "actuator"),
+    description="multiple-shooting nonlinear MPC (RTI-SQP, proxsuite) of the plant's commands",
+)
+def _build(
+    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
+) -> Controller:
+    """NonlinearMPC on ``model``; tau_min/tau_max are its command box for a torque input.
+
+    Raises:
+        InvalidParameterError: torque limits given for a plant whose commands are not
+            torques (its actuator's box limits it).
+    """
+    plant = as_plant(model)
+    if tau_min is not None or tau_max is not None:
+        if not plant.ideal_torque:
+            raise InvalidParameterError(
+                "nonlinear-mpc commands the actuator within its own box; torque limits do "
+                f"not apply, got tau_min = {tau_min!r} and tau_max = {tau_max!r}"
+            )
+        settings.setdefault("u_min", tau_min)
+        settings.setdefault("u_max", tau_max)
+    return NonlinearMPC(plant, dt=dt, **settings)
