@@ -27,7 +27,9 @@ external solver (the CasADi baseline) can pose exactly the same problem.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from collections.abc import Callable
+from dataclasses import dataclass, field, replace
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -36,8 +38,14 @@ from scipy.linalg import expm
 from softmpc._validation import as_real, as_vector, positive, positive_int
 from softmpc.errors import InvalidParameterError, ShapeError
 from softmpc.model.arm import SoftArm
-from softmpc.model.kinematics import segment_frames, segment_transform, tip_jacobian
+from softmpc.model.kinematics import point_jacobians, point_positions
 from softmpc.model.plant import Plant
+
+_phi_functions: Callable[..., Any] | None
+try:  # the compiled core's φ functions (SciPy's expm takes ~1000x longer on these)
+    from softmpc.model._dynamics_core import phi_functions as _phi_functions
+except ImportError:  # an install without the compiled core
+    _phi_functions = None
 
 __all__ = [
     "Circle",
@@ -45,18 +53,16 @@ __all__ = [
     "OcpData",
     "OcpSolution",
     "OcpWeights",
+    "PointSet",
     "discrete_step",
     "ocp_constraints",
     "ocp_cost",
     "ocp_residuals",
-    "point_kinematics",
     "rk4_step",
     "rollout",
     "shooting_sensitivities",
     "step_matrix",
 ]
-
-_FD_STEP = 1e-6  # relative central-difference step of x and u, until analytic Jacobians land
 
 
 @dataclass(frozen=True)
@@ -249,41 +255,17 @@ def rk4_step(plant: Plant, x: npt.ArrayLike, u: npt.ArrayLike, h: float) -> np.n
     return result
 
 
-def _jacobians(
-    plant: Plant, x: np.ndarray, u: np.ndarray
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(f, ∂f/∂x, ∂f/∂u) of the plant at (x, u): the one place the Jacobians come from.
-
-    Central differences for now (``Plant.derivative_jacobians`` replaces them).
-    """
-    f = plant.derivative(x, u)
-    A = np.empty((x.shape[0], x.shape[0]))
-    B = np.empty((x.shape[0], u.shape[0]))
-    for target, base, other, first in ((A, x, u, True), (B, u, x, False)):
-        for i in range(base.shape[0]):
-            step = _FD_STEP * max(1.0, abs(float(base[i])))
-            up, down = base.copy(), base.copy()
-            up[i] += step
-            down[i] -= step
-            if first:
-                target[:, i] = (plant.derivative(up, other) - plant.derivative(down, other)) / (
-                    2.0 * step
-                )
-            else:
-                target[:, i] = (plant.derivative(other, up) - plant.derivative(other, down)) / (
-                    2.0 * step
-                )
-    return f, A, B
-
-
 def step_matrix(plant: Plant, x: np.ndarray, u: np.ndarray, h: float) -> np.ndarray:
     """Φ = h φ₁(h J₀) of (N1), J₀ = ∂f/∂x at (x, u), shape (nx, nx), [s].
 
-    φ₁(z) = (e^z − 1)/z, taken from the exponential of [[h J₀, h I], [0, 0]] (its top
-    right block).
+    φ₁(z) = (e^z − 1)/z: from the compiled core's φ functions (the ones exprb43 uses)
+    when it is built, else from the exponential of [[h J₀, h I], [0, 0]] (its top right
+    block).
     """
+    _, A, _ = plant.derivative_jacobians(x, u)
+    if _phi_functions is not None:
+        return h * _phi_functions(A, h)[1]
     nx = x.shape[0]
-    _, A, _ = _jacobians(plant, x, u)
     augmented = np.zeros((2 * nx, 2 * nx))
     augmented[:nx, :nx] = h * A
     augmented[:nx, nx:] = h * np.eye(nx)
@@ -342,7 +324,7 @@ def shooting_sensitivities(
     A = np.empty((N, nx, nx))
     B = np.empty((N, nx, U.shape[1]))
     for k in range(N):
-        f[k], A[k], B[k] = _jacobians(plant, X[k], U[k])
+        f[k], A[k], B[k] = plant.derivative_jacobians(X[k], U[k])
     F = X + f @ phi.T
     Fx = np.eye(nx) + phi @ A
     Fu = phi @ B
@@ -352,40 +334,64 @@ def shooting_sensitivities(
 # ---- kinematics of the constrained points -----------------------------------------------
 
 
-def point_kinematics(
-    q: np.ndarray, arm: SoftArm, fractions: tuple[float, ...]
-) -> tuple[np.ndarray, np.ndarray]:
-    """Positions and Jacobians of the points at ``fractions`` of every segment.
+class PointSet:
+    """The constrained points of an arm: ``fractions`` of every segment's arc length.
+
+    A point at fraction f of segment k is the tip of the arm cut there: segments 0..k−1
+    and f of segment k (curvature f q_k over length f L_k), so its position and Jacobian
+    come from :func:`~softmpc.model.kinematics.point_positions` and
+    :func:`~softmpc.model.kinematics.point_jacobians` of that shorter arm (the column of
+    q_k scaled by f).
 
     Args:
-        q: bending angles, shape (n,), [rad].
         arm: the arm.
-        fractions: fractions of each segment's arc length in (0, 1].
-
-    Returns:
-        (P, J), shapes (m, 2) [m] and (m, 2, n) [m/rad], m = n·len(fractions), segment by
-        segment (segment 0's points first).
+        fractions: fractions of each segment's arc length in (0, 1], sorted.
     """
-    n = arm.n_segments
-    positions = _points(q, arm, fractions)
-    jac = np.empty((positions.shape[0], 2, n))
-    for i in range(n):
-        step = _FD_STEP * max(1.0, abs(float(q[i])))
-        up, down = q.copy(), q.copy()
-        up[i] += step
-        down[i] -= step
-        jac[:, :, i] = (_points(up, arm, fractions) - _points(down, arm, fractions)) / (2 * step)
-    return positions, jac
+
+    def __init__(self, arm: SoftArm, fractions: tuple[float, ...]) -> None:
+        self.arm, self.fractions = arm, fractions
+        n = arm.n_segments
+        self.size = n * len(fractions)
+        self._ends = [i * len(fractions) + len(fractions) - 1 for i in range(n)]
+        self._cuts: list[tuple[int, int, float, SoftArm]] = []  # (row, segment, f, cut arm)
+        for k in range(n):
+            for i, f in enumerate(fractions):
+                if f < 1.0:
+                    segments = (
+                        *arm.segments[:k],
+                        replace(arm.segments[k], length=f * arm.segments[k].length),
+                    )
+                    cut = SoftArm(segments, gravity=arm.gravity)
+                    self._cuts.append((k * len(fractions) + i, k, f, cut))
+
+    def positions(self, q: np.ndarray) -> np.ndarray:
+        """The points' positions, shape (size, 2), [m], segment by segment."""
+        out = np.empty((self.size, 2))
+        out[self._ends] = point_positions(q, self.arm)
+        for row, k, f, cut in self._cuts:
+            out[row] = point_positions(_cut_angles(q, k, f), cut)[-1]
+        return out
+
+    def kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(positions (size, 2) [m], Jacobians (size, 2, n) [m/rad])."""
+        n = self.arm.n_segments
+        P = np.empty((self.size, 2))
+        J = np.zeros((self.size, 2, n))
+        P[self._ends] = point_positions(q, self.arm)
+        J[self._ends] = point_jacobians(q, self.arm)
+        for row, k, f, cut in self._cuts:
+            angles = _cut_angles(q, k, f)
+            P[row] = point_positions(angles, cut)[-1]
+            jac = point_jacobians(angles, cut)[-1]
+            J[row, :, : k + 1] = jac
+            J[row, :, k] *= f
+        return P, J
 
 
-def _points(q: np.ndarray, arm: SoftArm, fractions: tuple[float, ...]) -> np.ndarray:
-    frames = segment_frames(q, arm)
-    rows = []
-    for k, (qk, lk) in enumerate(zip(q.tolist(), arm.lengths.tolist(), strict=True)):
-        for f in fractions:
-            local = segment_transform(f * qk, f * lk)[:2, 2]
-            rows.append(frames[k][:2, :2] @ local + frames[k][:2, 2])
-    return np.array(rows)
+def _cut_angles(q: np.ndarray, k: int, f: float) -> np.ndarray:
+    angles = q[: k + 1].copy()
+    angles[k] *= f
+    return angles
 
 
 # ---- cost and constraints -----------------------------------------------------------------
@@ -444,12 +450,12 @@ def ocp_constraints(ocp: OcpData, X: npt.ArrayLike) -> np.ndarray:
     n = ocp.plant.n
     rows = np.empty((ocp.N, ocp.n_constraints))
     bounded = ocp.bounded_q
+    points = PointSet(ocp.plant.arm, ocp.point_fractions)
     for k in range(ocp.N):
         q = Xa[k + 1, :n]
         rows[k, : bounded.shape[0]] = np.concatenate((q - ocp.q_min, ocp.q_max - q))[bounded]
         if ocp.obstacles:
-            points = _points(q, ocp.plant.arm, ocp.point_fractions)
-            rows[k, bounded.shape[0] :] = clearances(points, ocp.obstacles).ravel()
+            rows[k, bounded.shape[0] :] = clearances(points.positions(q), ocp.obstacles).ravel()
     return rows
 
 
@@ -465,12 +471,12 @@ def clearances(points: np.ndarray, obstacles: tuple[Obstacle, ...]) -> np.ndarra
 
 
 def _tip(q: np.ndarray, arm: SoftArm) -> np.ndarray:
-    return segment_frames(q, arm)[-1][:2, 2]
+    return point_positions(q, arm)[-1]
 
 
 def tip_and_jacobian(q: np.ndarray, arm: SoftArm) -> tuple[np.ndarray, np.ndarray]:
     """The tip position (2,) [m] and its Jacobian (2, n) [m/rad]."""
-    return _tip(q, arm), tip_jacobian(q, arm)
+    return _tip(q, arm), point_jacobians(q, arm)[-1]
 
 
 def _trajectory(ocp: OcpData, X: npt.ArrayLike, U: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:

@@ -32,7 +32,7 @@ from softmpc.controllers.box_qp import proxqp_module
 from softmpc.controllers.nonlinear_mpc.problem import (
     Circle,
     OcpData,
-    point_kinematics,
+    PointSet,
     shooting_sensitivities,
     tip_and_jacobian,
 )
@@ -92,6 +92,7 @@ class RtiSolver:
         self.bounded = template.bounded_q
         self.obstacles = template.obstacles
         self.fractions = template.point_fractions
+        self.points = PointSet(self.plant.arm, self.fractions)
         self.n_constraints = template.n_constraints
         self.slack_weight, self.slack_quadratic = slack_weight, slack_quadratic
         self.eps_abs, self.qp_max_iter = eps_abs, qp_max_iter
@@ -231,7 +232,7 @@ class RtiSolver:
         if self.obstacles:
             rows[:, nb:] = 0.0
             for k in range(N):
-                points, jac = point_kinematics(X[k + 1, :n], self.plant.arm, self.fractions)
+                points, jac = self.points.kinematics(X[k + 1, :n])
                 j = nb
                 for p, J in zip(points, jac, strict=True):
                     for obstacle in self.obstacles:
