@@ -124,9 +124,8 @@ class RtiSolver:
         return self.boxed or self.n_constraints > 0
 
     def reset(self) -> None:
-        """Forget the QP solver's problem and its multipliers."""
+        """Forget the QP solver's problem."""
         self.qp: Any = None
-        self._z: np.ndarray | None = None
         self.last_qp_iterations = 0
 
     # ---- one iteration ------------------------------------------------------------------
@@ -274,24 +273,24 @@ class RtiSolver:
         s = self.scale
         low[:size] = (np.tile(self.u_min, N) - u) / s
         high[:size] = (np.tile(self.u_max, N) - u) / s
+        scale = float(np.abs(hessian).max())
         if m:
+            # The slacks in units of κ: their Hessian block ρ₂κ² equals the commands' scale.
+            kappa = math.sqrt(scale / self.slack_quadratic)
             C_u, lower = self._constraint_rows(X, E, c, s)
             C = np.zeros((N * m, total))
             C[:, :size] = C_u
-            C[np.arange(N * m), size + np.repeat(np.arange(N), m)] = 1.0
+            C[np.arange(N * m), size + np.repeat(np.arange(N), m)] = kappa
             norms = np.linalg.norm(C, axis=1)
             C, lower = C / norms[:, None], lower / norms
-            upper = np.full(N * m, np.inf)
-            H[size:, size:] = self.slack_quadratic * np.eye(N)
-            g[size:] = self.slack_weight
+            upper = np.full(N * m, 1e20)
+            H[size:, size:] = scale * np.eye(N)
+            g[size:] = self.slack_weight * kappa
         else:
-            C, lower, upper = None, None, None
-        scale = float(np.abs(H).max())
+            C, lower, upper, kappa = None, None, None, 1.0
         H, g = H / scale, g / scale
         low = np.maximum(low, -1e20)
         high = np.minimum(high, 1e20)
-        if lower is not None:
-            upper = np.full(lower.shape[0], 1e20)
         qp = self.qp
         if qp is None:
             qp = proxqp.dense.QP(total, 0, N * m, True)
@@ -306,17 +305,18 @@ class RtiSolver:
             qp.update(
                 H=H, g=g, C=C, l=lower, u=upper, l_box=low, u_box=high, update_preconditioner=True
             )
-        qp.solve(np.zeros(total), None, self._z)
+        try:  # from ΔU = 0, the shifted plan (multipliers from a previous QP mislead it)
+            qp.solve(np.zeros(total), None, None)
+        except ValueError as exc:  # proxsuite refuses its input (sizes, non-finite values)
+            raise SolverError(f"NonlinearMPC: the QP solver refused the QP: {exc}") from exc
         info = qp.results.info
         self.last_qp_iterations = int(info.iter)
         if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-            self._z = None
             raise SolverError(
                 f"NonlinearMPC: the QP solver (proxsuite ProxQP) returned status "
                 f"{info.status.name} after {info.iter} iterations (primal residual "
                 f"{info.pri_res:.3g}, dual residual {info.dua_res:.3g})"
             )
-        self._z = np.array(qp.results.z)
         x = np.clip(np.array(qp.results.x), low, high)
-        slack = float(x[size:].max()) if n_slack else 0.0
+        slack = kappa * float(x[size:].max()) if n_slack else 0.0
         return x[:size], slack
