@@ -55,6 +55,7 @@ __all__ = [
     "OcpWeights",
     "PointSet",
     "discrete_step",
+    "node_jacobians",
     "ocp_constraints",
     "ocp_cost",
     "ocp_residuals",
@@ -262,7 +263,7 @@ def step_matrix(plant: Plant, x: np.ndarray, u: np.ndarray, h: float) -> np.ndar
     when it is built, else from the exponential of [[h J₀, h I], [0, 0]] (its top right
     block).
     """
-    _, A, _ = plant.derivative_jacobians(x, u)
+    A = node_jacobians(plant, x[None, :], u[None, :])[1][0]
     if _phi_functions is not None:
         return h * _phi_functions(A, h)[1]
     nx = x.shape[0]
@@ -303,6 +304,42 @@ def rollout(ocp: OcpData, U: npt.ArrayLike) -> np.ndarray:
     return X
 
 
+def node_jacobians(
+    plant: Plant, X: np.ndarray, U: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """f, ∂f/∂x and ∂f/∂u of the plant at every (x_k, u_k), stacked.
+
+    :meth:`~softmpc.Plant.derivative_jacobians` per node; for the ideal torque (u = τ,
+    x = (q, q̇)) the same matrices assembled from the backend's ``forward_derivatives``
+    for all nodes at once (the control loop's fast path).
+
+    Args:
+        plant: the plant.
+        X: states, shape (N, nx).
+        U: commands, shape (N, nu).
+
+    Returns:
+        (f, A, B), shapes (N, nx), (N, nx, nx), (N, nx, nu).
+    """
+    N, nx = X.shape
+    n = plant.n
+    f = np.empty((N, nx))
+    A = np.zeros((N, nx, nx))
+    B = np.zeros((N, nx, U.shape[1]))
+    if plant.ideal_torque:
+        forward_derivatives = plant.dynamics.backend.forward_derivatives
+        for k in range(N):
+            f[k, n:], A[k, n:, :n], A[k, n:, n:], B[k, n:] = forward_derivatives(
+                X[k, :n], X[k, n:], U[k]
+            )
+        f[:, :n] = X[:, n:]
+        A[:, :n, n:] = np.eye(n)
+    else:
+        for k in range(N):
+            f[k], A[k], B[k] = plant.derivative_jacobians(X[k], U[k])
+    return f, A, B
+
+
 def shooting_sensitivities(
     plant: Plant, phi: np.ndarray, X: np.ndarray, U: np.ndarray
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -319,14 +356,9 @@ def shooting_sensitivities(
     Returns:
         (F, F_x, F_u), shapes (N, nx), (N, nx, nx), (N, nx, nu).
     """
-    N, nx = X.shape
-    f = np.empty((N, nx))
-    A = np.empty((N, nx, nx))
-    B = np.empty((N, nx, U.shape[1]))
-    for k in range(N):
-        f[k], A[k], B[k] = plant.derivative_jacobians(X[k], U[k])
+    f, A, B = node_jacobians(plant, X, U)
     F = X + f @ phi.T
-    Fx = np.eye(nx) + phi @ A
+    Fx = np.eye(X.shape[1]) + phi @ A
     Fu = phi @ B
     return F, Fx, Fu
 

@@ -26,7 +26,7 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg.lapack import dposv
 
 from softmpc.controllers.box_qp import proxqp_module
 from softmpc.controllers.nonlinear_mpc.problem import (
@@ -104,7 +104,13 @@ class RtiSolver:
         difference = np.eye(size) - np.eye(size, k=-nu)  # D: u_k − u_{k−1}
         w = self.weights
         self._input_hessian = w.effort * np.eye(size) + w.rate * difference.T @ difference
-        self._difference = difference
+        self._rate_first = w.rate * difference.T[:, :nu]  # w_Δ Dᵀ e₀: u_{−1}'s term
+        self.scaled = bool(np.any(self.scale != 1.0))
+        self._condensed = np.zeros((N + 1, self.nx, 1 + size))
+        self._drive = np.zeros((N, self.nx, 1 + size))
+        self._block_rows = np.arange(N)[:, None, None]
+        self._block_states = np.arange(self.nx)[None, :, None]
+        self._block_columns = (1 + np.arange(N)[:, None] * nu + np.arange(nu)[None, :])[:, None, :]
         track = 2 if self.tip_mode else n
         self.n_residuals = track + n
         roots = np.full(N, math.sqrt(w.tracking))
@@ -151,40 +157,44 @@ class RtiSolver:
         Raises:
             SolverError: the QP solver failed or a linearisation is not finite.
         """
-        N, nx, nu = self.N, self.nx, self.nu
+        N, nu = self.N, self.nu
         F, Fx, Fu = shooting_sensitivities(self.plant, phi, X[:-1], U)
         gaps = F - X[1:]
-        c = np.empty((N + 1, nx))
-        E = np.zeros((N + 1, nx, N * nu))
-        c[0] = x0 - X[0]
+        # M[k] = [c_k | E_k]: the affine map ΔU -> Δx_k of (N6), built in place.
+        M, drive = self._condensed, self._drive  # drive[k] = [d_k | B_k in block k]
+        drive[:, :, 0] = gaps
+        drive[self._block_rows, self._block_states, self._block_columns] = Fu
+        M[0, :, 0] = x0 - X[0]
         for k in range(N):
-            c[k + 1] = Fx[k] @ c[k] + gaps[k]
-            E[k + 1] = Fx[k] @ E[k]
-            E[k + 1, :, k * nu : (k + 1) * nu] += Fu[k]
+            np.matmul(Fx[k], M[k], out=M[k + 1])
+            M[k + 1] += drive[k]
         r, R = self._state_residuals(X, reference, tip_target)
-        G = (R @ E[1:]).reshape(N * self.n_residuals, N * nu)
-        rc = (r + np.einsum("kij,kj->ki", R, c[1:])).ravel()
+        W = (R @ M[1:]).reshape(N * self.n_residuals, 1 + N * nu)  # [r_c | G] of Δr
+        W[:, 0] += r.ravel()
+        normal = W[:, 1:].T @ W  # [Gᵀ r_c | GᵀG]
         u = U.ravel()
-        previous = np.zeros(N * nu)
-        previous[:nu] = u_prev
-        w = self.weights
-        hessian = G.T @ G + self._input_hessian
-        gradient = (
-            G.T @ rc
-            + w.effort * u
-            + w.rate * self._difference.T @ (self._difference @ u - previous)
-        )
-        if not (np.isfinite(hessian).all() and np.isfinite(gradient).all()):
-            raise SolverError("NonlinearMPC: the linearised problem is not finite")
+        gradient = normal[:, 0] + self._input_hessian @ u
+        gradient[:] -= self._rate_first @ u_prev
+        hessian = normal[:, 1:] + self._input_hessian
         s = self.scale
-        hessian = hessian * s[:, None] * s[None, :]
-        gradient = gradient * s
+        if self.scaled:
+            hessian *= s[:, None] * s[None, :]
+            gradient *= s
         if self.needs_qp_solver:
-            v, slack = self._solve_qp(hessian, gradient, X, E, c, u)
+            v, slack = self._solve_qp(hessian, gradient, X, M[:, :, 1:], M[:, :, 0], u)
         else:
-            v, slack = cho_solve(cho_factor(hessian), -gradient), 0.0
-        du = v * s
-        X_new = X + c + (E @ du)
+            _, v, info = dposv(hessian, -gradient)
+            if info != 0:
+                raise SolverError(
+                    f"NonlinearMPC: the QP's Hessian is not positive definite (LAPACK info {info})"
+                )
+            slack = 0.0
+        if not np.isfinite(v).all():
+            raise SolverError("NonlinearMPC: the QP's solution is not finite")
+        du = v * s if self.scaled else v
+        step = np.empty(1 + N * nu)
+        step[0], step[1:] = 1.0, du
+        X_new = X + M @ step
         U_new = U + du.reshape(N, nu)
         return IterationResult(
             X_new, U_new, float(np.abs(v).max()), float(np.abs(gaps).max()), slack
