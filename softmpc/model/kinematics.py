@@ -33,6 +33,7 @@ __all__ = [
     "arc_points",
     "paper_eq1_tip",
     "point_jacobians",
+    "point_kinematics",
     "point_positions",
     "rotation",
     "segment_frames",
@@ -208,6 +209,77 @@ def _point_jacobians(qv: np.ndarray, lengths: np.ndarray, frames: np.ndarray) ->
     jac = jac * np.tri(n)[:, :, None]  # point i does not move with the segments beyond it
     result: np.ndarray = jac.transpose(0, 2, 1)
     return result
+
+
+def point_kinematics(
+    q: npt.ArrayLike, arm: SoftArm, fractions: tuple[float, ...] = (1.0,)
+) -> tuple[np.ndarray, np.ndarray]:
+    """Points at ``fractions`` of every segment and their Jacobians, for many configurations.
+
+    The vectorised form of :func:`point_positions` and :func:`point_jacobians`, extended to
+    points inside the arcs. Segment i's chord 2 L_i s(q_i) points along φ_i + q_i/2
+    (clockwise from +y, φ_i = q_0 + … + q_{i−1}); the point at fraction f of segment i is
+    o_{i−1} + 2 f L_i s(f q_i) (sin, cos)(φ_i + f q_i/2). Bending segment k < i moves it by
+    the change of chord k and turns it about o_k: ∂p/∂q_k = ∂chord_k/∂q_k + S⁻¹(p − o_k)
+    with S⁻¹ (x, y) = (y, −x); segments beyond i do not move it.
+
+    Args:
+        q: bending angles, shape (N, n), [rad] (one configuration per row).
+        arm: the arm.
+        fractions: fractions of each segment's arc length in (0, 1] (1: the segment's end).
+
+    Returns:
+        (P, J): shapes (N, m, 2) [m] and (N, m, 2, n) [m/rad], m = n·len(fractions),
+        segment by segment, fractions in the given order.
+
+    Raises:
+        ShapeError, NonFiniteError, SoftMPCTypeError: q is not a finite (N, n) array.
+    """
+    rows = np.asarray(q)
+    n = arm.n_segments
+    if rows.ndim != 2:
+        raise ShapeError(f"q must have shape (N, {n}), got {rows.shape}")
+    qm = as_matrix(rows, "q", (rows.shape[0], n))
+    count, per = qm.shape[0], len(fractions)
+    P = np.empty((count, n * per, 2))
+    J = np.zeros((count, n * per, 2, n))
+    base = np.zeros((count, 2))  # o_{i−1}
+    phi = np.zeros(count)
+    ends: list[np.ndarray] = []  # o_k for k < i
+    chords: list[np.ndarray] = []  # ∂chord_k/∂q_k for k < i, shape (N, 2)
+    for i, length in enumerate(arm.lengths.tolist()):
+        qi = qm[:, i]
+        for j, f in enumerate(fractions):
+            s, ds, _ = half_sinc(f * qi)
+            angle = phi + 0.5 * f * qi
+            sin, cos = np.sin(angle), np.cos(angle)
+            chord = 2.0 * f * length * s
+            point = base + np.stack((chord * sin, chord * cos), axis=1)
+            row = i * per + j
+            P[:, row] = point
+            for k in range(i):
+                lever = point - ends[k]
+                J[:, row, 0, k] = chords[k][:, 0] + lever[:, 1]
+                J[:, row, 1, k] = chords[k][:, 1] - lever[:, 0]
+            own = (
+                2.0
+                * f
+                * length
+                * np.stack(
+                    (f * ds * sin + 0.5 * f * s * cos, f * ds * cos - 0.5 * f * s * sin), axis=1
+                )
+            )
+            J[:, row, :, i] = own
+        s, ds, _ = half_sinc(qi)
+        angle = phi + 0.5 * qi
+        sin, cos = np.sin(angle), np.cos(angle)
+        chords.append(
+            2.0 * length * np.stack((ds * sin + 0.5 * s * cos, ds * cos - 0.5 * s * sin), axis=1)
+        )
+        base = base + 2.0 * length * s[:, None] * np.stack((sin, cos), axis=1)
+        ends.append(base)
+        phi = phi + qi
+    return P, J
 
 
 def arc_points(q: npt.ArrayLike, arm: SoftArm, samples_per_segment: int = 16) -> np.ndarray:

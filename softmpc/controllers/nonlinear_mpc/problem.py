@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -37,8 +37,7 @@ from scipy.linalg import expm
 
 from softmpc._validation import as_real, as_vector, positive, positive_int
 from softmpc.errors import InvalidParameterError, ShapeError
-from softmpc.model.arm import SoftArm
-from softmpc.model.kinematics import point_jacobians, point_positions
+from softmpc.model.kinematics import point_kinematics
 from softmpc.model.plant import Plant
 
 _phi_functions: Callable[..., Any] | None
@@ -53,7 +52,7 @@ __all__ = [
     "OcpData",
     "OcpSolution",
     "OcpWeights",
-    "PointSet",
+    "clearances_and_gradients",
     "discrete_step",
     "node_jacobians",
     "ocp_constraints",
@@ -363,69 +362,6 @@ def shooting_sensitivities(
     return F, Fx, Fu
 
 
-# ---- kinematics of the constrained points -----------------------------------------------
-
-
-class PointSet:
-    """The constrained points of an arm: ``fractions`` of every segment's arc length.
-
-    A point at fraction f of segment k is the tip of the arm cut there: segments 0..k−1
-    and f of segment k (curvature f q_k over length f L_k), so its position and Jacobian
-    come from :func:`~softmpc.model.kinematics.point_positions` and
-    :func:`~softmpc.model.kinematics.point_jacobians` of that shorter arm (the column of
-    q_k scaled by f).
-
-    Args:
-        arm: the arm.
-        fractions: fractions of each segment's arc length in (0, 1], sorted.
-    """
-
-    def __init__(self, arm: SoftArm, fractions: tuple[float, ...]) -> None:
-        self.arm, self.fractions = arm, fractions
-        n = arm.n_segments
-        self.size = n * len(fractions)
-        self._ends = [i * len(fractions) + len(fractions) - 1 for i in range(n)]
-        self._cuts: list[tuple[int, int, float, SoftArm]] = []  # (row, segment, f, cut arm)
-        for k in range(n):
-            for i, f in enumerate(fractions):
-                if f < 1.0:
-                    segments = (
-                        *arm.segments[:k],
-                        replace(arm.segments[k], length=f * arm.segments[k].length),
-                    )
-                    cut = SoftArm(segments, gravity=arm.gravity)
-                    self._cuts.append((k * len(fractions) + i, k, f, cut))
-
-    def positions(self, q: np.ndarray) -> np.ndarray:
-        """The points' positions, shape (size, 2), [m], segment by segment."""
-        out = np.empty((self.size, 2))
-        out[self._ends] = point_positions(q, self.arm)
-        for row, k, f, cut in self._cuts:
-            out[row] = point_positions(_cut_angles(q, k, f), cut)[-1]
-        return out
-
-    def kinematics(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(positions (size, 2) [m], Jacobians (size, 2, n) [m/rad])."""
-        n = self.arm.n_segments
-        P = np.empty((self.size, 2))
-        J = np.zeros((self.size, 2, n))
-        P[self._ends] = point_positions(q, self.arm)
-        J[self._ends] = point_jacobians(q, self.arm)
-        for row, k, f, cut in self._cuts:
-            angles = _cut_angles(q, k, f)
-            P[row] = point_positions(angles, cut)[-1]
-            jac = point_jacobians(angles, cut)[-1]
-            J[row, :, : k + 1] = jac
-            J[row, :, k] *= f
-        return P, J
-
-
-def _cut_angles(q: np.ndarray, k: int, f: float) -> np.ndarray:
-    angles = q[: k + 1].copy()
-    angles[k] *= f
-    return angles
-
-
 # ---- cost and constraints -----------------------------------------------------------------
 
 
@@ -450,7 +386,7 @@ def ocp_residuals(ocp: OcpData, X: npt.ArrayLike, U: npt.ArrayLike) -> np.ndarra
         assert ocp.reference is not None  # the dataclass holds one or the other
         track = root[:, None] * (q - ocp.reference[1:])
     else:
-        tips = np.array([_tip(qk, ocp.plant.arm) for qk in q])
+        tips = point_kinematics(q, ocp.plant.arm)[0][:, -1]
         track = root[:, None] * (tips - ocp.tip_target)
     velocity = math.sqrt(w.velocity) * Xa[1:, n : 2 * n]
     previous = np.vstack((ocp.u_prev[None, :], Ua[:-1]))
@@ -482,33 +418,42 @@ def ocp_constraints(ocp: OcpData, X: npt.ArrayLike) -> np.ndarray:
     n = ocp.plant.n
     rows = np.empty((ocp.N, ocp.n_constraints))
     bounded = ocp.bounded_q
-    points = PointSet(ocp.plant.arm, ocp.point_fractions)
-    for k in range(ocp.N):
-        q = Xa[k + 1, :n]
-        rows[k, : bounded.shape[0]] = np.concatenate((q - ocp.q_min, ocp.q_max - q))[bounded]
-        if ocp.obstacles:
-            rows[k, bounded.shape[0] :] = clearances(points.positions(q), ocp.obstacles).ravel()
+    q = Xa[1:, :n]
+    rows[:, : bounded.shape[0]] = np.hstack((q - ocp.q_min, ocp.q_max - q))[:, bounded]
+    if ocp.obstacles:
+        points, jac = point_kinematics(q, ocp.plant.arm, ocp.point_fractions)
+        rows[:, bounded.shape[0] :] = clearances_and_gradients(points, jac, ocp.obstacles)[0]
     return rows
 
 
-def clearances(points: np.ndarray, obstacles: tuple[Obstacle, ...]) -> np.ndarray:
-    """Each point's clearance of each obstacle [m], shape (m, n_obstacles)."""
-    out = np.empty((points.shape[0], len(obstacles)))
+def clearances_and_gradients(
+    points: np.ndarray, jac: np.ndarray, obstacles: tuple[Obstacle, ...]
+) -> tuple[np.ndarray, np.ndarray]:
+    """Each point's clearance of each obstacle and its gradient by q.
+
+    Args:
+        points: positions, shape (N, m, 2), [m].
+        jac: their Jacobians, shape (N, m, 2, n), [m/rad].
+        obstacles: the obstacles.
+
+    Returns:
+        (g, ∂g/∂q): shapes (N, m·n_obstacles) [m] and (N, m·n_obstacles, n) [m/rad],
+        point by point, the obstacles in order for each.
+    """
+    N, m, _, n = jac.shape
+    values = np.empty((N, m, len(obstacles)))
+    grads = np.empty((N, m, len(obstacles), n))
     for j, obstacle in enumerate(obstacles):
         if isinstance(obstacle, Circle):
-            out[:, j] = np.hypot(*(points - obstacle.centre).T) - obstacle.radius
+            offset = points - obstacle.centre
+            distance = np.hypot(offset[..., 0], offset[..., 1])
+            values[:, :, j] = distance - obstacle.radius
+            direction = offset / np.maximum(distance, 1e-12)[..., None]
+            grads[:, :, j] = np.einsum("kpa,kpan->kpn", direction, jac)
         else:
-            out[:, j] = points @ obstacle.normal - obstacle.offset
-    return out
-
-
-def _tip(q: np.ndarray, arm: SoftArm) -> np.ndarray:
-    return point_positions(q, arm)[-1]
-
-
-def tip_and_jacobian(q: np.ndarray, arm: SoftArm) -> tuple[np.ndarray, np.ndarray]:
-    """The tip position (2,) [m] and its Jacobian (2, n) [m/rad]."""
-    return _tip(q, arm), point_jacobians(q, arm)[-1]
+            values[:, :, j] = points @ obstacle.normal - obstacle.offset
+            grads[:, :, j] = np.einsum("a,kpan->kpn", obstacle.normal, jac)
+    return values.reshape(N, -1), grads.reshape(N, -1, n)
 
 
 def _trajectory(ocp: OcpData, X: npt.ArrayLike, U: npt.ArrayLike) -> tuple[np.ndarray, np.ndarray]:

@@ -30,13 +30,12 @@ from scipy.linalg.lapack import dposv
 
 from softmpc.controllers.box_qp import proxqp_module
 from softmpc.controllers.nonlinear_mpc.problem import (
-    Circle,
     OcpData,
-    PointSet,
+    clearances_and_gradients,
     shooting_sensitivities,
-    tip_and_jacobian,
 )
 from softmpc.errors import SolverError
+from softmpc.model.kinematics import point_kinematics
 
 __all__ = ["IterationResult", "RtiSolver"]
 
@@ -92,7 +91,6 @@ class RtiSolver:
         self.bounded = template.bounded_q
         self.obstacles = template.obstacles
         self.fractions = template.point_fractions
-        self.points = PointSet(self.plant.arm, self.fractions)
         self.n_constraints = template.n_constraints
         self.slack_weight, self.slack_quadratic = slack_weight, slack_quadratic
         self.eps_abs, self.qp_max_iter = eps_abs, qp_max_iter
@@ -214,10 +212,9 @@ class RtiSolver:
             R = self._R
         else:
             R = self._R.copy()
-            for k in range(self.N):
-                tip, jac = tip_and_jacobian(q[k], self.plant.arm)
-                r[k, :2] = roots[k] * (tip - tip_target)
-                R[k, :2, :n] = roots[k] * jac
+            points, jac = point_kinematics(q, self.plant.arm)
+            r[:, :2] = roots * (points[:, -1] - tip_target)
+            R[:, :2, :n] = roots[:, :, None] * jac[:, -1]
         track = r.shape[1] - n
         r[:, track:] = math.sqrt(self.weights.velocity) * X[1:, n : 2 * n]
         return r, R
@@ -240,20 +237,8 @@ class RtiSolver:
             values[:, :nb] = np.hstack((q - self.q_min, self.q_max - q))[:, self.bounded]
         if self.obstacles:
             rows[:, nb:] = 0.0
-            for k in range(N):
-                points, jac = self.points.kinematics(X[k + 1, :n])
-                j = nb
-                for p, J in zip(points, jac, strict=True):
-                    for obstacle in self.obstacles:
-                        if isinstance(obstacle, Circle):
-                            offset = p - obstacle.centre
-                            distance = float(math.hypot(offset[0], offset[1]))
-                            values[k, j] = distance - obstacle.radius
-                            rows[k, j, :n] = (offset / max(distance, 1e-12)) @ J
-                        else:
-                            values[k, j] = float(p @ obstacle.normal) - obstacle.offset
-                            rows[k, j, :n] = obstacle.normal @ J
-                        j += 1
+            points, jac = point_kinematics(X[1:, :n], self.plant.arm, self.fractions)
+            values[:, nb:], rows[:, nb:, :n] = clearances_and_gradients(points, jac, self.obstacles)
         C = (rows @ E[1:]).reshape(N * m, -1) * scale[None, :]
         lower = (-values - np.einsum("kij,kj->ki", rows, c[1:])).ravel()
         return C, lower
@@ -307,7 +292,8 @@ class RtiSolver:
             qp.settings.eps_abs = self.eps_abs
             qp.settings.eps_rel = 0.0
             qp.settings.max_iter = self.qp_max_iter
-            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
+            # From the last QP's solution and multipliers (its active set is mostly this one's).
+            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
             qp.settings.verbose = False
             qp.init(H, g, None, None, C, lower, upper, low, high)
             self.qp = qp
@@ -315,13 +301,15 @@ class RtiSolver:
             qp.update(
                 H=H, g=g, C=C, l=lower, u=upper, l_box=low, u_box=high, update_preconditioner=True
             )
-        try:  # from ΔU = 0, the shifted plan (multipliers from a previous QP mislead it)
-            qp.solve(np.zeros(total), None, None)
+        try:
+            qp.solve()
         except ValueError as exc:  # proxsuite refuses its input (sizes, non-finite values)
+            self.qp = None
             raise SolverError(f"NonlinearMPC: the QP solver refused the QP: {exc}") from exc
         info = qp.results.info
         self.last_qp_iterations = int(info.iter)
         if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
+            self.qp = None  # the next QP starts afresh
             raise SolverError(
                 f"NonlinearMPC: the QP solver (proxsuite ProxQP) returned status "
                 f"{info.status.name} after {info.iter} iterations (primal residual "
