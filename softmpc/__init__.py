@@ -128,8 +128,8 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.controllers.computed_torque import ComputedTorque
     from softmpc.controllers.constrained_mpc import ConstrainedMPC
     from softmpc.controllers.integral_mpc import IntegralMPC
-    from softmpc.controllers.nonlinear_mpc import NonlinearMPC
     from softmpc.controllers.inverse_actuator import InverseActuator
+    from softmpc.controllers.nonlinear_mpc import NonlinearMPC
     from softmpc.controllers.pid import PID
     from softmpc.errors import SimulationDiverged, SoftMPCError
     from softmpc.ident.fit import FitResult, fit

@@ -249,7 +249,7 @@ def test_the_pressure_lag_plant_runs_and_keeps_its_box(dyn, delay) -> None:
     assert mpc.fallback_count == 0
 
 
-def test_the_finger_file_through_the_registry_and_plant_controller() -> None:
+def test_the_finger_file_through_the_registry_and_plant_controller(dyn) -> None:
     plant = Plant(CurvatureDynamics(load_arm(MODELS / "pneumatic_finger.toml")))
     mpc = plant_controller("nonlinear-mpc", plant, dt=DT)
     assert isinstance(mpc, NonlinearMPC)
@@ -258,12 +258,8 @@ def test_the_finger_file_through_the_registry_and_plant_controller() -> None:
     assert mpc.last_status == "solved"
     with pytest.raises(InvalidParameterError, match="torque limits do not apply"):
         CONTROLLERS.build("nonlinear-mpc", plant, dt=DT, tau_min=-1.0, tau_max=1.0)
-    torque = CONTROLLERS.build("nonlinear-mpc", PAPER_ARM_DYN(), dt=DT, tau_min=-0.2, tau_max=0.2)
+    torque = CONTROLLERS.build("nonlinear-mpc", dyn, dt=DT, tau_min=-0.2, tau_max=0.2)
     np.testing.assert_array_equal(torque.solver.u_max, [0.2, 0.2])
-
-
-def PAPER_ARM_DYN() -> CurvatureDynamics:  # noqa: N802 (reads as the constant it builds)
-    return CurvatureDynamics(PAPER_ARM)
 
 
 # ---- bad input ---------------------------------------------------------------------------

@@ -11,8 +11,8 @@ from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.computed_torque import ComputedTorque
 from softmpc.controllers.constrained_mpc import ConstrainedMPC
 from softmpc.controllers.integral_mpc import IntegralMPC
-from softmpc.controllers.nonlinear_mpc import NonlinearMPC
 from softmpc.controllers.inverse_actuator import InverseActuator
+from softmpc.controllers.nonlinear_mpc import NonlinearMPC
 from softmpc.controllers.pid import PID
 from softmpc.controllers.pressure_loop import PressureLoop
 from softmpc.controllers.pressure_pid import PressurePID
