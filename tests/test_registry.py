@@ -49,8 +49,9 @@ def test_every_controller_softmpc_ships_is_registered() -> None:
         "computed-torque",
         "actuator-mpc",
         "pressure-pid",
+        "nonlinear-mpc",
     }
-    assert len(CONTROLLERS) == 7
+    assert len(CONTROLLERS) == 8
     for name, entry in CONTROLLERS.items():
         assert entry.name == name
         assert "_" not in name  # CLI names use hyphens
@@ -129,8 +130,9 @@ def test_tags() -> None:
         "integral-mpc",
         "computed-torque",
         "actuator-mpc",
+        "nonlinear-mpc",
     }
-    assert CONTROLLERS.names("actuator") == ("actuator-mpc", "pressure-pid")
+    assert set(CONTROLLERS.names("actuator")) == {"actuator-mpc", "pressure-pid", "nonlinear-mpc"}
     assert CONTROLLERS.names("needs-limits") == ("constrained-mpc",)
     assert CONTROLLERS.names("no-such-tag") == ()
     assert CONTROLLERS.names() == tuple(CONTROLLERS)
