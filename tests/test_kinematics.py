@@ -16,6 +16,7 @@ from softmpc.model.kinematics import (
     arc_points,
     half_sinc,
     paper_eq1_tip,
+    point_kinematics,
     segment_frames,
     segment_transform,
     tip_jacobian,
@@ -162,6 +163,38 @@ def test_arc_points_run_along_the_backbone(rng: np.random.Generator) -> None:
     np.testing.assert_allclose(steps[10:], steps[10], rtol=1e-12)
     # ... and the sampled length approaches the arc length from below.
     assert steps[:10].sum() < PAPER_ARM.lengths[0] < steps[:10].sum() * 1.01
+
+
+@pytest.mark.parametrize("n", [1, 3])
+def test_point_kinematics_are_the_arc_points_and_their_derivatives(rng, n: int) -> None:
+    """Points at fractions of each segment: on the arcs (arc_points' samples at f = k/10),
+    and their Jacobians against central differences, at q = 0 too."""
+    segments = tuple(
+        Segment(length=0.05 + 0.01 * i, mass=0.02, stiffness=0.07, damping=0.003) for i in range(n)
+    )
+    arm = SoftArm(segments)
+    fractions = (0.3, 0.7, 1.0)
+    q = np.vstack((np.zeros(n), rng.uniform(-1.5, 1.5, (4, n))))
+    P, J = point_kinematics(q, arm, fractions)
+    assert P.shape == (5, 3 * n, 2)
+    assert J.shape == (5, 3 * n, 2, n)
+    for row, qk in enumerate(q):
+        samples = arc_points(qk, arm, samples_per_segment=10)
+        for i in range(n):
+            for j, f in enumerate(fractions):
+                np.testing.assert_allclose(
+                    P[row, 3 * i + j], samples[10 * i + round(10 * f)], rtol=0, atol=1e-15
+                )
+        for k in range(n):
+            step = 1e-6
+            up, down = qk.copy(), qk.copy()
+            up[k] += step
+            down[k] -= step
+            column = (
+                point_kinematics(up[None], arm, fractions)[0]
+                - point_kinematics(down[None], arm, fractions)[0]
+            )[0] / (2 * step)
+            np.testing.assert_allclose(J[row, :, :, k], column, rtol=0, atol=1e-9)
 
 
 # ---- docs/paper-notes.md, item 1: the literal eq. (1) vs the consistent arc ---------------------
