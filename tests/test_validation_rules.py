@@ -322,6 +322,84 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"step must be a whole number of control periods, got step = 0\.0025 s and dt = 0\.001 s",
     ),
+    ("NonlinearMPC", "horizon in [1, 1000]"): (
+        InvalidParameterError,
+        V,
+        r"horizon must be an integer in \[1, 1000\], got 5000",
+    ),
+    ("NonlinearMPC", "interval > 0"): (
+        InvalidParameterError,
+        V,
+        r"interval must be > 0 \[s\], got 0\.0",
+    ),
+    ("NonlinearMPC", "tracking_weight > 0"): (
+        InvalidParameterError,
+        V,
+        r"tracking_weight must be > 0 \[1/rad²\], got -1\.0",
+    ),
+    ("NonlinearMPC", "effort_weight + rate_weight > 0"): (
+        InvalidParameterError,
+        V,
+        r"effort_weight \+ rate_weight must be > 0 \(a strictly convex QP\), got effort_weight = "
+        r"0\.0 and rate_weight = 0\.0",
+    ),
+    ("NonlinearMPC", "tip_target an (x, y) point"): (
+        ShapeError,
+        V,
+        r"tip_target must have shape \(2,\), got \(3,\)",
+    ),
+    ("NonlinearMPC", "u_min/u_max a scalar or one per input"): (
+        ShapeError,
+        V,
+        r"u_min must be a scalar or have shape \(2,\), got \(3,\)",
+    ),
+    ("NonlinearMPC", "u_min < u_max"): (
+        InvalidParameterError,
+        V,
+        r"u_min must be < u_max entry by entry, got u_min = \[0\.1, 0\.1\] and u_max = "
+        r"\[-0\.1, -0\.1\]",
+    ),
+    ("NonlinearMPC", "q_min < q_max"): (
+        InvalidParameterError,
+        V,
+        r"q_min must be < q_max \[rad\] entry by entry, got q_min = \[0\.5, 0\.5\] and q_max = "
+        r"\[0\.1, 0\.1\]",
+    ),
+    ("NonlinearMPC", "a circular obstacle leaves the base outside"): (
+        InvalidParameterError,
+        V,
+        r"a circular obstacle must leave the arm's base \(the origin\) outside, got centre = "
+        r"\[0\.0, 0\.01\] m and radius = 0\.02 m \(distance to the base 0\.01 m\)",
+    ),
+    ("NonlinearMPC", "a half-plane obstacle leaves the base allowed"): (
+        InvalidParameterError,
+        V,
+        r"a half-plane obstacle must leave the arm's base \(the origin\) in the allowed side "
+        r"nᵀp ≥ b, i\.e\. b < 0, got normal = \[0\.0, 1\.0\] and b = 0\.01 m \(for the unit "
+        r"normal\)",
+    ),
+    ("NonlinearMPC", "obstacles are circles or half-planes"): (
+        SoftMPCTypeError,
+        T,
+        r"an obstacle must be a Circle, a HalfPlane, \('circle', \(x, y\), r\) or "
+        r"\('half-plane', \(nx, ny\), b\), got 'wall'",
+    ),
+    ("NonlinearMPC", "point_fractions in (0, 1]"): (
+        InvalidParameterError,
+        V,
+        r"point_fractions must hold at least one value in \(0, 1\], got \[0\.0\]",
+    ),
+    ("NonlinearMPC", "a reference in curvature mode"): (
+        ControllerError,
+        RuntimeError,
+        r"NonlinearMPC in curvature mode needs a reference \(t -> q_d\), got None",
+    ),
+    ("nonlinear-mpc", "no torque limits on an actuated plant"): (
+        InvalidParameterError,
+        V,
+        r"nonlinear-mpc commands the actuator within its own box; torque limits do not apply, "
+        r"got tau_min = -0\.1 and tau_max = 0\.1",
+    ),
     ("InverseActuator", "actuator with a static map"): (
         SoftMPCTypeError,
         T,
@@ -381,8 +459,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         InvalidParameterError,
         V,
         r"controller must be one of \['actuator-mpc', 'mpc', 'computed-torque', 'constrained-mpc', "
-        r"'integral-mpc', 'pid', 'pressure-pid'\], got 'constraint-mpc'; did you mean "
-        r"'constrained-mpc'\?",
+        r"'integral-mpc', 'nonlinear-mpc', 'pid', 'pressure-pid'\], got 'constraint-mpc'; did "
+        r"you mean 'constrained-mpc'\?",
     ),
     ("CONTROLLERS.build", "constrained-mpc given limits"): (
         InvalidParameterError,

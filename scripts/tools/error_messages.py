@@ -437,6 +437,84 @@ RULES: tuple[Rule, ...] = (
         ),
     ),
     Rule(
+        "NonlinearMPC",
+        "horizon in [1, 1000]",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), horizon=5000),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "interval > 0",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), interval=0.0),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "tracking_weight > 0",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), tracking_weight=-1.0),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "effort_weight + rate_weight > 0",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), effort_weight=0.0, rate_weight=0.0),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "tip_target an (x, y) point",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), tip_target=(0.05, 0.1, 0.0)),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "u_min/u_max a scalar or one per input",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), u_min=(-1.0,) * 3),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "u_min < u_max",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), u_min=0.1, u_max=-0.1),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "q_min < q_max",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), q_min=0.5, q_max=0.1),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "a circular obstacle leaves the base outside",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), obstacles=[("circle", (0.0, 0.01), 0.02)]),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "a half-plane obstacle leaves the base allowed",
+        lambda _: softmpc.NonlinearMPC(
+            paper_dynamics(), obstacles=[("half-plane", (0.0, 1.0), 0.01)]
+        ),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "obstacles are circles or half-planes",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), obstacles=["wall"]),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "point_fractions in (0, 1]",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), point_fractions=(0.0,)),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "a reference in curvature mode",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics())(0.0, Q, DQ, None),
+    ),
+    Rule(
+        "nonlinear-mpc",
+        "no torque limits on an actuated plant",
+        lambda _: CONTROLLERS.build(
+            "nonlinear-mpc",
+            softmpc.Plant(paper_dynamics(), softmpc.PressureLag()),
+            dt=1e-3,
+            tau_min=-0.1,
+            tau_max=0.1,
+        ),
+    ),
+    Rule(
         "InverseActuator",
         "actuator with a static map",
         lambda _: softmpc.InverseActuator(
