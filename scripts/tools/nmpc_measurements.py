@@ -13,12 +13,36 @@ from __future__ import annotations
 
 import argparse
 import os
+import time
 
 import numpy as np
 
 import softmpc
 from softmpc.controllers.nonlinear_mpc import rk4_step, rollout
 from softmpc.references import constant
+
+
+class CpuTimed:
+    """A controller wrapped to record the CPU time of each call (time.thread_time).
+
+    Wall time on a loaded machine counts the time other processes hold the core; the
+    thread's CPU time does not, so both are printed.
+    """
+
+    def __init__(self, controller: softmpc.NonlinearMPC) -> None:
+        self.controller = controller
+        self.times: list[float] = []
+
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: object) -> np.ndarray:
+        start = time.thread_time()
+        u = self.controller(t, q, dq, reference)  # type: ignore[arg-type]
+        self.times.append(time.thread_time() - start)
+        return u
+
+    def reset(self) -> None:
+        """Reset the controller."""
+        self.controller.reset()
+        self.times = []
 
 
 class Held:

@@ -146,7 +146,7 @@ class NonlinearMPC:
         slack_weight: float = 1e3,
         slack_quadratic: float = 1e3,
         eps_abs: float = 1e-9,
-        qp_max_iter: int = 200,
+        qp_max_iter: int = 1000,
         initial_iterations: int = 10,
     ) -> None:
         self.plant = as_plant(dyn_or_plant)
@@ -377,7 +377,7 @@ class NonlinearMPC:
         self.last_status = status
         command = np.clip(U[0], ocp.u_min, ocp.u_max)
         self.last_plan, self.last_states = U, X
-        self.last_objective = ocp_cost(ocp, X, U) if status != "fallback" else None
+        self.last_objective = ocp_cost(ocp, X, U)  # of the plan applied (shifted on fallback)
         self._X, self._U = _shifted(X, self._shift), _shifted(U, self._shift)
         self._advance(x0, command)
         return command

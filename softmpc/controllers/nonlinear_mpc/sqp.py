@@ -243,6 +243,45 @@ class RtiSolver:
         lower = (-values - np.einsum("kij,kj->ki", rows, c[1:])).ravel()
         return C, lower
 
+    def _qp_solve(self, *problem: Any) -> Any:
+        """Set up (first time) or update proxsuite's QP and solve it; the QP object.
+
+        Raises:
+            SolverError: proxsuite refused the problem (sizes, non-finite values).
+        """
+        proxqp = self._proxqp
+        assert proxqp is not None  # needs_qp_solver
+        H, g, C, lower, upper, low, high = problem
+        qp = self.qp
+        try:
+            if qp is None:
+                qp = proxqp.dense.QP(H.shape[0], 0, 0 if C is None else C.shape[0], True)
+                qp.settings.eps_abs = self.eps_abs
+                qp.settings.eps_rel = 0.0
+                qp.settings.max_iter = self.qp_max_iter
+                # From the last QP's solution and multipliers (its active set is mostly
+                # this one's).
+                qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                qp.settings.verbose = False
+                qp.init(H, g, None, None, C, lower, upper, low, high)
+                self.qp = qp
+            else:
+                qp.update(
+                    H=H,
+                    g=g,
+                    C=C,
+                    l=lower,
+                    u=upper,
+                    l_box=low,
+                    u_box=high,
+                    update_preconditioner=True,
+                )
+            qp.solve()
+        except ValueError as exc:  # proxsuite refuses its input (sizes, non-finite values)
+            self.qp = None
+            raise SolverError(f"NonlinearMPC: the QP solver refused the QP: {exc}") from exc
+        return qp
+
     def _solve_qp(
         self,
         hessian: np.ndarray,
@@ -286,27 +325,14 @@ class RtiSolver:
         H, g = H / scale, g / scale
         low = np.maximum(low, -1e20)
         high = np.minimum(high, 1e20)
-        qp = self.qp
-        if qp is None:
-            qp = proxqp.dense.QP(total, 0, N * m, True)
-            qp.settings.eps_abs = self.eps_abs
-            qp.settings.eps_rel = 0.0
-            qp.settings.max_iter = self.qp_max_iter
-            # From the last QP's solution and multipliers (its active set is mostly this one's).
-            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
-            qp.settings.verbose = False
-            qp.init(H, g, None, None, C, lower, upper, low, high)
-            self.qp = qp
-        else:
-            qp.update(
-                H=H, g=g, C=C, l=lower, u=upper, l_box=low, u_box=high, update_preconditioner=True
-            )
-        try:
-            qp.solve()
-        except ValueError as exc:  # proxsuite refuses its input (sizes, non-finite values)
-            self.qp = None
-            raise SolverError(f"NonlinearMPC: the QP solver refused the QP: {exc}") from exc
+        warm = self.qp is not None
+        qp = self._qp_solve(H, g, C, lower, upper, low, high)
         info = qp.results.info
+        if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED and warm:
+            # The previous result misled the warm start: once more from a cold start.
+            self.qp = None
+            qp = self._qp_solve(H, g, C, lower, upper, low, high)
+            info = qp.results.info
         self.last_qp_iterations = int(info.iter)
         if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
             self.qp = None  # the next QP starts afresh
