@@ -109,12 +109,15 @@ def step_times(dyn: softmpc.CurvatureDynamics, t_final: float) -> None:
     }
     load = os.getloadavg()[0]
     for name, (controller, reference) in cases.items():
-        result = softmpc.simulate(dyn, controller, reference, t_final)
-        times = result.controller_time[1:] * 1e6
+        timed = CpuTimed(controller)
+        result = softmpc.simulate(dyn, timed, reference, t_final)
+        wall = result.controller_time[1:] * 1e6
+        cpu = np.array(timed.times[1:]) * 1e6
         print(
-            f"step time, {name} (N = 20, 2 segments, {times.size} steps, load average "
-            f"{load:.1f} on {os.cpu_count()} cores): median {np.median(times):.0f} µs, "
-            f"p99 {np.percentile(times, 99):.0f} µs"
+            f"step time, {name} (N = 20, 2 segments, {wall.size} steps, load average "
+            f"{load:.1f} on {os.cpu_count()} cores): wall median {np.median(wall):.0f} µs, "
+            f"p99 {np.percentile(wall, 99):.0f} µs; CPU median {np.median(cpu):.0f} µs, "
+            f"p99 {np.percentile(cpu, 99):.0f} µs; fallbacks {controller.fallback_count}"
         )
 
 

@@ -326,13 +326,21 @@ def node_jacobians(
     A = np.zeros((N, nx, nx))
     B = np.zeros((N, nx, U.shape[1]))
     if plant.ideal_torque:
-        forward_derivatives = plant.dynamics.backend.forward_derivatives
-        for k in range(N):
-            f[k, n:], A[k, n:, :n], A[k, n:, n:], B[k, n:] = forward_derivatives(
-                X[k, :n], X[k, n:], U[k]
-            )
-        f[:, :n] = X[:, n:]
+        backend = plant.dynamics.backend
+        core = getattr(backend, "core", None)  # the compiled core's own call: no wrapper
+        evaluate = (
+            core.forward_derivatives
+            if core is not None and hasattr(core, "forward_derivatives")
+            else backend.forward_derivatives
+        )
+        try:
+            rows = map(evaluate, list(X[:, :n]), list(X[:, n:]), list(U))
+            ddq, d_q, d_dq, m_inv = zip(*rows, strict=True)
+        except ValueError as exc:  # the core's Cholesky failed
+            raise np.linalg.LinAlgError(str(exc)) from exc
+        f[:, :n], f[:, n:] = X[:, n:], ddq
         A[:, :n, n:] = np.eye(n)
+        A[:, n:, :n], A[:, n:, n:], B[:, n:] = d_q, d_dq, m_inv
     else:
         for k in range(N):
             f[k], A[k], B[k] = plant.derivative_jacobians(X[k], U[k])

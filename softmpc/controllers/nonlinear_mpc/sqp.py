@@ -156,7 +156,10 @@ class RtiSolver:
             SolverError: the QP solver failed or a linearisation is not finite.
         """
         N, nu = self.N, self.nu
-        F, Fx, Fu = shooting_sensitivities(self.plant, phi, X[:-1], U)
+        try:
+            F, Fx, Fu = shooting_sensitivities(self.plant, phi, X[:-1], U)
+        except np.linalg.LinAlgError as exc:  # M(q) not positive definite at a node
+            raise SolverError(f"NonlinearMPC: the model failed at a shooting node: {exc}") from exc
         gaps = F - X[1:]
         # M[k] = [c_k | E_k]: the affine map ΔU -> Δx_k of (N6), built in place.
         M, drive = self._condensed, self._drive  # drive[k] = [d_k | B_k in block k]
