@@ -126,6 +126,7 @@ def closed_loop(dyn: softmpc.CurvatureDynamics) -> None:
     for name, controller in (
         ("AnalyticMPC", softmpc.AnalyticMPC(dyn)),
         ("NonlinearMPC", softmpc.NonlinearMPC(dyn, dt=1e-3)),
+        ("NonlinearMPC, h = 1 ms", softmpc.NonlinearMPC(dyn, dt=1e-3, interval=1e-3)),
     ):
         result = softmpc.simulate(dyn, controller, softmpc.paper_ramp, 3.0)
         error = result.q - result.q_ref

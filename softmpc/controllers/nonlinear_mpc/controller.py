@@ -313,7 +313,9 @@ class NonlinearMPC:
         limit = positive_int(max_iter, "max_iter")
         tolerance = positive(tol, "tol")
         solver = RtiSolver(ocp, **self._solver_settings)
-        U = np.tile(ocp.u_prev, (ocp.N, 1)) if self._U is None else self._U.copy()
+        shape = (ocp.N, ocp.u_prev.shape[0])
+        own = self._U is not None and self._U.shape == shape
+        U = self._U.copy() if own else np.tile(ocp.u_prev, (ocp.N, 1))  # type: ignore[union-attr]
         X = rollout(ocp, U)
         status, slack, iterations = "max_iter", 0.0, 0
         for iterations in range(1, limit + 1):  # noqa: B007 (used after the loop)
