@@ -191,7 +191,9 @@ def test_an_infeasible_state_constraint_is_relaxed_and_reported(dyn, caplog) -> 
     """The state starts beyond q_max: the slack keeps the QP feasible, the loop goes on,
     the status says so and the arm is brought back inside."""
     mpc = NonlinearMPC(dyn, q_max=0.1)
-    result = simulate(dyn, mpc, constant([0.0, 0.0]), 0.1, q0=[0.3, 0.3], dq0=[0.0, 0.0])
+    with caplog.at_level(logging.INFO, logger="softmpc.controllers.nonlinear_mpc.controller"):
+        result = simulate(dyn, mpc, constant([0.0, 0.0]), 0.1, q0=[0.3, 0.3], dq0=[0.0, 0.0])
+    assert "a state constraint is relaxed" in caplog.text
     assert mpc.slack_count > 0
     assert mpc.fallback_count == 0
     assert result.q[-1].max() <= 0.1 + 1e-3

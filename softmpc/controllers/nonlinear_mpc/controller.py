@@ -371,6 +371,12 @@ class NonlinearMPC:
             if result.slack > 1e-8:
                 status = "slack"
                 self.slack_count += 1
+                _LOG.info(
+                    "NonlinearMPC at t = %.6g s: a state constraint is relaxed by %.3g (it "
+                    "cannot be met from this state)",
+                    t,
+                    result.slack,
+                )
         except SolverError as exc:
             status = "fallback"
             self.fallback_count += 1
