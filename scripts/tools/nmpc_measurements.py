@@ -127,13 +127,18 @@ def closed_loop(dyn: softmpc.CurvatureDynamics) -> None:
         ("AnalyticMPC", softmpc.AnalyticMPC(dyn)),
         ("NonlinearMPC", softmpc.NonlinearMPC(dyn, dt=1e-3)),
         ("NonlinearMPC, h = 1 ms", softmpc.NonlinearMPC(dyn, dt=1e-3, interval=1e-3)),
+        (
+            "NonlinearMPC, h = 1 ms, w_rate = 1e-4, w_u = 1e-6",
+            softmpc.NonlinearMPC(dyn, dt=1e-3, interval=1e-3, rate_weight=1e-4, effort_weight=1e-6),
+        ),
     ):
         result = softmpc.simulate(dyn, controller, softmpc.paper_ramp, 3.0)
         error = result.q - result.q_ref
         tip = np.linalg.norm(result.tip - result.tip_ref, axis=1)
         print(
             f"ramp 3 s, {name}: RMS curvature error {np.sqrt(np.mean(error**2)):.4f} rad, "
-            f"RMS tip error {np.sqrt(np.mean(tip**2)) * 1e3:.2f} mm, peak |τ| "
+            f"RMS tip error {np.sqrt(np.mean(tip**2)) * 1e3:.3f} mm (after 0.5 s "
+            f"{np.sqrt(np.mean(tip[500:] ** 2)) * 1e3:.4f} mm), peak |τ| "
             f"{np.abs(result.tau).max():.3f} N·m"
         )
     plant = softmpc.Plant(dyn, softmpc.PressureLag(tau_up=0.02, tau_down=0.02))
