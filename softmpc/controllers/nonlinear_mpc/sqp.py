@@ -91,6 +91,16 @@ class RtiSolver:
         self.bounded = template.bounded_q
         self.obstacles = template.obstacles
         self.fractions = template.point_fractions
+        # One evaluation of the points per iteration serves the tip and the obstacles: the
+        # obstacles' fractions, with the segment ends (the tip among them) added if missing.
+        ends = self.fractions if self.fractions[-1] == 1.0 else (*self.fractions, 1.0)
+        per = len(ends)
+        self._kinematic_fractions = ends
+        self._tip_row = self.n * per - 1
+        self._obstacle_points = np.array(
+            [i * per + j for i in range(self.n) for j in range(len(self.fractions))]
+        )
+        self._points: tuple[np.ndarray, np.ndarray] = (np.empty(0), np.empty(0))  # this iterate's
         self.n_constraints = template.n_constraints
         self.slack_weight, self.slack_quadratic = slack_weight, slack_quadratic
         self.eps_abs, self.qp_max_iter = eps_abs, qp_max_iter
@@ -169,6 +179,10 @@ class RtiSolver:
         for k in range(N):
             np.matmul(Fx[k], M[k], out=M[k + 1])
             M[k + 1] += drive[k]
+        if self.tip_mode or self.obstacles:
+            self._points = point_kinematics(
+                X[1:, : self.n], self.plant.arm, self._kinematic_fractions
+            )
         r, R = self._state_residuals(X, reference, tip_target)
         W = (R @ M[1:]).reshape(N * self.n_residuals, 1 + N * nu)  # [r_c | G] of Δr
         W[:, 0] += r.ravel()
@@ -215,9 +229,9 @@ class RtiSolver:
             R = self._R
         else:
             R = self._R.copy()
-            points, jac = point_kinematics(q, self.plant.arm)
-            r[:, :2] = roots * (points[:, -1] - tip_target)
-            R[:, :2, :n] = roots[:, :, None] * jac[:, -1]
+            points, jac = self._points
+            r[:, :2] = roots * (points[:, self._tip_row] - tip_target)
+            R[:, :2, :n] = roots[:, :, None] * jac[:, self._tip_row]
         track = r.shape[1] - n
         r[:, track:] = math.sqrt(self.weights.velocity) * X[1:, n : 2 * n]
         return r, R
@@ -240,7 +254,8 @@ class RtiSolver:
             values[:, :nb] = np.hstack((q - self.q_min, self.q_max - q))[:, self.bounded]
         if self.obstacles:
             rows[:, nb:] = 0.0
-            points, jac = point_kinematics(X[1:, :n], self.plant.arm, self.fractions)
+            points, jac = self._points
+            points, jac = points[:, self._obstacle_points], jac[:, self._obstacle_points]
             values[:, nb:], rows[:, nb:, :n] = clearances_and_gradients(points, jac, self.obstacles)
         C = (rows @ E[1:]).reshape(N * m, -1) * scale[None, :]
         lower = (-values - np.einsum("kij,kj->ki", rows, c[1:])).ravel()
@@ -277,7 +292,7 @@ class RtiSolver:
                     u=upper,
                     l_box=low,
                     u_box=high,
-                    update_preconditioner=True,
+                    update_preconditioner=False,
                 )
             qp.solve()
         except ValueError as exc:  # proxsuite refuses its input (sizes, non-finite values)
