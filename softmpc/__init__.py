@@ -46,6 +46,7 @@ _LAZY: dict[str, str] = {
     "ConstrainedMPC": "softmpc.controllers.constrained_mpc",
     "IntegralMPC": "softmpc.controllers.integral_mpc",
     "ComputedTorque": "softmpc.controllers.computed_torque",
+    "NonlinearMPC": "softmpc.controllers.nonlinear_mpc",
     "InverseActuator": "softmpc.controllers.inverse_actuator",
     "paper_ramp": "softmpc.references",
     "paper_sine": "softmpc.references",
@@ -79,6 +80,7 @@ __all__ = [
     "IntegralMPC",
     "InverseActuator",
     "LiveViewer",
+    "NonlinearMPC",
     "Plant",
     "PressureLag",
     "Reference",
@@ -129,6 +131,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.controllers.constrained_mpc import ConstrainedMPC
     from softmpc.controllers.integral_mpc import IntegralMPC
     from softmpc.controllers.inverse_actuator import InverseActuator
+    from softmpc.controllers.nonlinear_mpc import NonlinearMPC
     from softmpc.controllers.pid import PID
     from softmpc.errors import SimulationDiverged, SoftMPCError
     from softmpc.ident.fit import FitResult, fit

@@ -13,6 +13,7 @@ from softmpc.controllers.constrained_mpc import ConstrainedMPC
 from softmpc.controllers.hybrid import HybridController
 from softmpc.controllers.integral_mpc import IntegralMPC
 from softmpc.controllers.inverse_actuator import InverseActuator
+from softmpc.controllers.nonlinear_mpc import NonlinearMPC
 from softmpc.controllers.pid import PID
 from softmpc.controllers.pressure_loop import PressureLoop
 from softmpc.controllers.pressure_pid import PressurePID
@@ -32,6 +33,7 @@ __all__ = [
     "HybridController",
     "IntegralMPC",
     "InverseActuator",
+    "NonlinearMPC",
     "PressureLoop",
     "PressurePID",
     "Reference",
