@@ -441,3 +441,16 @@ def test_live_viewer_plays_a_robot_run(held: SimulationResult, panda: HybridRobo
             viewer.show(held.q[-1, 9:])
         viewer.play(held, speed=4.0)
     assert viewer.closed
+
+
+def test_nonlinear_mpc_over_the_whole_robot() -> None:
+    """NonlinearMPC on a robot's plant plans the rigid joints and the finger together."""
+    from softmpc.controllers.nonlinear_mpc import NonlinearMPC
+
+    robot = HybridRobot("double_pendulum", "link2", PAPER_ARM)
+    if robot.backend.name != "compiled":
+        pytest.skip("a robot's analytical derivatives need the compiled core")
+    target = np.array([0.3, -0.2, 0.2, 0.1])
+    result = simulate(robot, NonlinearMPC(robot, dt=1e-3), lambda t: target, t_final=0.5)
+    # Rigid joints and finger reach their targets (hundreds of mrad from the start) together.
+    np.testing.assert_allclose(result.q[-1], target, atol=2e-3)

@@ -312,7 +312,7 @@ def test_bad_calls_are_refused(dyn) -> None:
         mpc(0.0, [0.0, 0.0, 0.0], [0.0, 0.0], paper_ramp)
     with pytest.raises(ControllerError, match=r"reference at t = 0 s"):
         mpc(0.0, [0.0, 0.0], [0.0, 0.0], lambda t: [0.0])
-    with pytest.raises(SoftMPCTypeError, match="plant must be a Plant, a CurvatureDynamics or a HybridRobot"):
+    with pytest.raises(SoftMPCTypeError, match="plant must be a Plant, a CurvatureDynamics"):
         NonlinearMPC("arm")
     ocp = mpc.ocp(0.0, [0.0, 0.0], [0.0, 0.0], paper_ramp)
     with pytest.raises(ShapeError, match=r"U must have shape \(20, 2\), got \(19, 2\)"):
