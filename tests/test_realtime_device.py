@@ -16,7 +16,10 @@ import softmpc
 from softmpc.errors import DeviceError, InvalidParameterError
 from softmpc.model.plant import Plant
 from softmpc.realtime import SimulatedDevice, UdpDevice, parse_address
-from softmpc.realtime.protocol import Kind, decode, encode
+from softmpc.realtime.protocol import FLAG_APPLIED, Kind, decode, encode
+
+NAN3 = [np.nan] * 3
+"""The applied-command block (u_applied for n_u = 2, s_applied) of a device without echo."""
 
 
 @pytest.fixture
@@ -63,7 +66,7 @@ def test_udp_device_drops_and_counts_bad_packets(fake_device: socket.socket) -> 
     with link:
         hello, client = fake_device.recvfrom(1024)
         assert decode(hello).kind == Kind.HELLO
-        good = encode(Kind.MEASUREMENT, 10, 0.5, [0.1, 0.2, 0.0, 0.0])
+        good = encode(Kind.MEASUREMENT, 10, 0.5, [0.1, 0.2, 0.0, 0.0, *NAN3])
         fake_device.sendto(good, client)
         _settle()
         m = link.read()
@@ -76,7 +79,7 @@ def test_udp_device_drops_and_counts_bad_packets(fake_device: socket.socket) -> 
         wrong_count = encode(Kind.MEASUREMENT, 11, 0.6, [0.1, 0.2, 0.3])
         wrong_kind = encode(Kind.COMMAND, 12, 0.6, [0.1, 0.2, 0.3, 0.4])
         replayed = good  # sequence 10 again
-        older = encode(Kind.MEASUREMENT, 9, 0.4, [9.0, 9.0, 0.0, 0.0])
+        older = encode(Kind.MEASUREMENT, 9, 0.4, [9.0, 9.0, 0.0, 0.0, *NAN3])
         for packet in (bad_magic, wrong_version, truncated, wrong_count, wrong_kind):
             fake_device.sendto(packet, client)
         fake_device.sendto(replayed, client)
@@ -85,16 +88,38 @@ def test_udp_device_drops_and_counts_bad_packets(fake_device: socket.socket) -> 
         assert link.read() is None  # nothing acted on
         assert link.counters.malformed == 5
         assert link.counters.old == 2
-        fake_device.sendto(encode(Kind.MEASUREMENT, 14, 0.7, [0.3, 0.4, 1.0, 2.0], 1), client)
+        fake_device.sendto(encode(Kind.MEASUREMENT, 14, 0.7, [0.3, 0.4, 1.0, 2.0, *NAN3], 1), client)
         _settle()
         m = link.read()
         assert m is not None
         np.testing.assert_array_equal(m.dq, [1.0, 2.0])
         assert link.counters.lost == 3  # 11, 12, 13 never came as measurements
         assert link.counters.received == 2
-        link.write(np.array([1.5, -2.5]))
+        sequence = link.write(np.array([1.5, -2.5]))
         command = decode(fake_device.recv(1024), Kind.COMMAND, 2)
         np.testing.assert_array_equal(command.values, [1.5, -2.5])
+        assert command.sequence == sequence
+
+
+def test_udp_device_reads_the_echo_and_keeps_every_sample(fake_device: socket.socket) -> None:
+    """The applied command and its sequence number come with a measurement (flag bit 2);
+    every valid sample of a read is kept, oldest first, the newest returned."""
+    link = UdpDevice("127.0.0.1", fake_device.getsockname()[1], n=2, n_u=2, connect_timeout=0)
+    with link:
+        _, client = fake_device.recvfrom(1024)
+        for k in range(3):
+            payload = [0.1 * k, 0.0, np.nan, np.nan, 2.0 * k, -1.0, 40.0 + k]
+            fake_device.sendto(encode(Kind.MEASUREMENT, k + 1, k * 1e-3, payload, FLAG_APPLIED),
+                               client)  # fmt: skip
+        _settle()
+        newest = link.read()
+    assert newest is not None
+    assert [m.sequence for m in link.samples] == [1, 2, 3]
+    assert newest is link.samples[-1]
+    np.testing.assert_array_equal(newest.applied, [4.0, -1.0])
+    assert newest.applied_sequence == 42
+    assert newest.dq is None
+    assert link.counters.superseded == 2
 
 
 @pytest.mark.wall_clock

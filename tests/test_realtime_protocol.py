@@ -26,7 +26,7 @@ def test_header_is_24_bytes_with_the_documented_offsets() -> None:
     assert HEADER.size == 24
     assert len(data) == 24 + 16
     assert data[0:4] == b"SMPC"
-    assert data[4] == 1  # version
+    assert data[4] == 2  # version
     assert data[5] == 1  # kind: measurement
     assert int.from_bytes(data[6:8], "little") == 2  # count
     assert int.from_bytes(data[8:12], "little") == 0x01020304  # sequence
@@ -76,8 +76,8 @@ def test_bad_magic_refused() -> None:
 
 def test_wrong_version_refused() -> None:
     raw = _good()
-    raw[4] = 2
-    with pytest.raises(ProtocolError, match="version must be 1, got 2"):
+    raw[4] = 1  # version 1 measurements had no applied command: refused, not misread
+    with pytest.raises(ProtocolError, match="version must be 2, got 1"):
         decode(bytes(raw))
 
 

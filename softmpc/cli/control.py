@@ -54,7 +54,18 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )  # fmt: skip
     parser.add_argument(
         "--tau-limit", type=positive_float, default=None, metavar="LIMIT",
-        help="clip every command to |u_i| <= LIMIT (default: none)",
+        help="clip every torque command to |u_i| <= LIMIT (default: none; pressure and "
+        "valve commands are clipped to the actuator's range)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--no-predictor", action="store_true",
+        help="call the controller with the sample's state, not the state predicted over the "
+        "commands the device has not applied yet",
+    )  # fmt: skip
+    parser.add_argument(
+        "--delay", type=int, default=1, metavar="PERIODS",
+        help="commands taken as pending when the device does not echo what it applied "
+        "(default 1)",
     )  # fmt: skip
     return parser
 
@@ -66,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
     from softmpc.realtime.device import UdpDevice, parse_address
     from softmpc.realtime.estimator import FiniteDifference, KalmanEstimator
     from softmpc.realtime.log import RunLog
-    from softmpc.realtime.runner import control
+    from softmpc.realtime.predictor import DelayPredictor
+    from softmpc.realtime.runner import command_limits, control
     from softmpc.references import SCENARIOS
     from softmpc.studies.run import plant_controller
 
@@ -79,11 +91,14 @@ def run(args: argparse.Namespace) -> int:
     dyn = CurvatureDynamics(arm)
     plant = Plant(dyn)
     dt = 1.0 / args.rate
-    limit = args.tau_limit
+    limit = args.tau_limit if plant.ideal_torque else None
     controller = plant_controller(
         args.controller, plant, dt=dt,
         tau_min=None if limit is None else -limit, tau_max=limit,
     )  # fmt: skip
+    safe, low, high = command_limits(plant)
+    if limit is not None:
+        low, high = low.clip(-limit, None), high.clip(None, limit)
     if args.estimator == "kalman":
         estimator: object = (
             KalmanEstimator.linearised(dyn, dt, noise=args.sensor_noise)
@@ -94,6 +109,10 @@ def run(args: argparse.Namespace) -> int:
         estimator = FiniteDifference(plant.n, dt)
     reference = SCENARIOS[args.scenario].reference
     with UdpDevice(host, port, n=plant.n, n_u=plant.n_u, n_z=plant.n_z) as link:
+        measured_z = link.first is not None and link.first.z is not None
+        predictor = None
+        if not args.no_predictor and (plant.ideal_torque or measured_z):
+            predictor = DelayPredictor(plant, dt)
         log = None
         if args.log is not None:
             measured_dq = link.first is not None and link.first.dq is not None
@@ -102,13 +121,14 @@ def run(args: argparse.Namespace) -> int:
                 measured_dq=measured_dq,
                 metadata={"device": args.device, "controller": args.controller,
                           "scenario": args.scenario, "rate_hz": args.rate,
-                          "estimator": args.estimator, "watchdog_periods": args.watchdog},
+                          "estimator": args.estimator, "watchdog_periods": args.watchdog,
+                          "predictor": predictor is not None, "arm": str(args.arm or "paper")},
             )  # fmt: skip
         result = control(
             link, controller, reference, n=plant.n, n_u=plant.n_u, t_final=args.t_final,
             rate=args.rate, estimator=estimator, torque_input=plant.ideal_torque,
-            command_min=None if limit is None else -limit, command_max=limit,
-            watchdog_periods=args.watchdog, log=log,
+            predictor=predictor, delay_periods=args.delay, safe_command=safe,
+            command_min=low, command_max=high, watchdog_periods=args.watchdog, log=log,
         )  # fmt: skip
     print(json.dumps(result.statistics.summary(), indent=2))
     if args.log is not None:

@@ -47,6 +47,9 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="send nothing in this window of plant time [s]",
     )  # fmt: skip
     parser.add_argument("--measure-dq", action="store_true", help="send q̇ too")
+    parser.add_argument(
+        "--measure-z", action="store_true", help="send the chamber pressures too (actuated arms)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="the noise and faults' seed")
     parser.add_argument(
         "--q0", type=float, nargs="+", default=None, metavar="RAD",
@@ -87,6 +90,7 @@ def run(args: argparse.Namespace) -> int:
         reorder=args.reorder,
         blackout=args.blackout,
         measure_dq=args.measure_dq,
+        measure_z=args.measure_z,
         seed=args.seed,
         q0=args.q0,
     )

@@ -1,7 +1,10 @@
 """Devices: what the real-time runner reads measurements from and writes commands to.
 
 A :class:`Device` has ``read() -> Measurement | None`` (the newest valid measurement that
-arrived since the last call, or None), ``write(command)`` and ``close()``.
+arrived since the last call, or None), ``write(command)`` and ``close()``. A device may
+also say which command it held over each sample interval (:attr:`Measurement.applied`),
+which is what makes a run's log unbiased fit data, and keep every valid sample of a read
+(:attr:`UdpDevice.samples`), not only the newest.
 :class:`UdpDevice` speaks the wire protocol of :mod:`softmpc.realtime.protocol` over UDP:
 it drops and counts malformed packets and old ones (reordered or replayed sequence
 numbers), and counts the measurements lost (gaps in the sequence).
@@ -10,6 +13,7 @@ numbers), and counts the measurements lost (gaps in the sequence).
 from __future__ import annotations
 
 import ipaddress
+import math
 import socket
 import time
 from dataclasses import dataclass, field
@@ -20,7 +24,16 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.errors import DeviceError, InvalidParameterError, ProtocolError
-from softmpc.realtime.protocol import FLAG_DQ, FLAG_Z, Kind, decode, encode, newer
+from softmpc.realtime.protocol import (
+    FLAG_APPLIED,
+    FLAG_DQ,
+    FLAG_Z,
+    Kind,
+    decode,
+    encode,
+    measurement_count,
+    newer,
+)
 
 __all__ = ["Device", "LinkCounters", "Measurement", "UdpDevice", "parse_address"]
 
@@ -35,6 +48,10 @@ class Measurement:
         dq: bending rates, shape (n,), [rad/s], or None when the device does not measure them.
         z: chamber pressures (the actuator state), shape (n_z,), [Pa], or None.
         sequence: the packet's sequence number.
+        applied: the command the device held over the sample interval that ended at this
+            sample, shape (n_u,), or None when the device does not say.
+        applied_sequence: the sequence number of the command packet ``applied`` came from
+            (0: none yet, the device's initial command), or None.
     """
 
     timestamp: float
@@ -42,6 +59,8 @@ class Measurement:
     dq: np.ndarray | None = None
     z: np.ndarray | None = None
     sequence: int = 0
+    applied: np.ndarray | None = None
+    applied_sequence: int | None = None
 
 
 @runtime_checkable
@@ -52,8 +71,8 @@ class Device(Protocol):
         """The newest valid measurement since the last call, or None (never blocks long)."""
         ...
 
-    def write(self, command: np.ndarray) -> None:
-        """Send the command u to hold from now on."""
+    def write(self, command: np.ndarray) -> int | None:
+        """Send the command u to hold from now on; its sequence number if it has one."""
         ...
 
     def close(self) -> None:
@@ -137,8 +156,10 @@ class UdpDevice:
         self.n, self.n_u, self.n_z = n, n_u, n_z
         self.address = (host, int(port))
         self.counters = LinkCounters()
-        self._count = 2 * n + n_z
+        self._count = measurement_count(n, n_z, n_u)
         self._sequence = 0
+        self.samples: list[Measurement] = []
+        """Every valid measurement the last :meth:`read` accepted, oldest first."""
         self._last: int | None = None
         self._start = time.perf_counter()
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -168,17 +189,19 @@ class UdpDevice:
             f"within {timeout:g} s (is `softmpc device-sim` running on that port?)"
         )
 
-    def _send(self, kind: Kind, values: npt.ArrayLike) -> None:
+    def _send(self, kind: Kind, values: npt.ArrayLike) -> int:
         self._sequence += 1
         packet = encode(kind, self._sequence, time.perf_counter() - self._start, values)
         try:
             self._sock.sendto(packet, self.address)
         except OSError as exc:  # e.g. ICMP port unreachable reported on a later send
             self.counters.errors.append(str(exc))
+        return self._sequence
 
     def read(self) -> Measurement | None:
         """The newest valid measurement that arrived since the last call, or None."""
         best, self._pending = self._pending, None
+        samples = self.samples = [] if best is None else [best]
         while True:
             try:
                 data = self._sock.recv(65536)
@@ -195,29 +218,34 @@ class UdpDevice:
             if not newer(packet.sequence, self._last):
                 self.counters.old += 1
                 continue
+            values = packet.values
+            n, n_z = self.n, self.n_z
+            applied = bool(packet.flags & FLAG_APPLIED) and math.isfinite(values[-1])
+            sample = Measurement(
+                timestamp=packet.timestamp,
+                q=values[:n].copy(),
+                dq=values[n : 2 * n].copy() if packet.flags & FLAG_DQ else None,
+                z=values[2 * n : 2 * n + n_z].copy() if packet.flags & FLAG_Z and n_z else None,
+                sequence=packet.sequence,
+                applied=values[2 * n + n_z : -1].copy() if applied else None,
+                applied_sequence=int(values[-1]) if applied else None,
+            )
+            if not np.isfinite(sample.q).all():
+                self.counters.malformed += 1
+                continue
             if self._last is not None:
                 self.counters.lost += (packet.sequence - self._last - 1) % 2**32
             self._last = packet.sequence
             self.counters.received += 1
             if best is not None:
                 self.counters.superseded += 1
-            values = packet.values
-            n = self.n
-            best = Measurement(
-                timestamp=packet.timestamp,
-                q=values[:n].copy(),
-                dq=values[n : 2 * n].copy() if packet.flags & FLAG_DQ else None,
-                z=values[2 * n :].copy() if packet.flags & FLAG_Z and self.n_z else None,
-                sequence=packet.sequence,
-            )
-        if best is not None and not np.isfinite(best.q).all():
-            self.counters.malformed += 1
-            return None
+            best = sample
+            samples.append(sample)
         return best
 
-    def write(self, command: np.ndarray) -> None:
-        """Send the command u (shape (n_u,))."""
-        self._send(Kind.COMMAND, np.asarray(command, dtype=float).reshape(self.n_u))
+    def write(self, command: np.ndarray) -> int:
+        """Send the command u (shape (n_u,)); returns the packet's sequence number."""
+        return self._send(Kind.COMMAND, np.asarray(command, dtype=float).reshape(self.n_u))
 
     def close(self) -> None:
         """Close the socket (idempotent)."""

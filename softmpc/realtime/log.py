@@ -1,20 +1,28 @@
 """The real-time runner's log: a CSV in the columns ``softmpc fit`` reads, flushed per row.
 
-Columns: ``t`` (the period's nominal time k Δt [s]), ``q1..qn`` [rad] (the measurement
-used), ``dq1..dqn`` [rad/s] (only when the device measures q̇), ``q_ref1..q_refn`` [rad],
-the command (``tau1..taun`` [N·m] for the ideal torque input, else ``u1..u<n_u>``),
-``q_est1..q_estn`` and ``dq_est1..dq_estn`` (the estimator's output), and the timing:
-``t_wall`` (the period's start on the wall clock from the run's start [s]), ``latency``
-(read → write [s]), ``jitter`` (start behind the deadline [s]) and ``fresh`` (1: a new
-measurement arrived this period; 0: q is the last one). Metadata and events are ``#``
-comment lines: the settings before the header, events as they happen, the summary at
-the end. Every row is flushed as written, so a crash keeps the log up to it.
+One row per sample the device sent and the runner accepted (a sample lost on the link has
+no row; ``softmpc fit`` splits the record there). Columns: ``t`` (the sample's time stamp
+on the device's clock [s]), ``q1..qn`` [rad] (as measured), ``dq1..dqn`` [rad/s] (only
+when the device measures q̇), ``q_ref1..q_refn`` [rad] (the reference of the period that
+read the sample), the command held from this sample to the next (``tau1..taun`` [N·m] for
+the ideal torque input, else ``u1..u<n_u>``): the device's own echo when it gives one, so
+the row's input is what acted on the plant over the interval, not what was written when;
+else the command written in the period that read the sample. Then ``q_est1..q_estn`` and
+``dq_est1..dq_estn`` (the estimator's output at the sample; NaN for a sample overtaken by a
+newer one in the same period), and the timing of the period that read it: ``t_period``
+(its nominal time k Δt [s]), ``t_wall`` (its start on the wall clock from the run's start
+[s]), ``latency`` (read → write [s]), ``jitter`` (start behind the deadline [s]) and
+``delay`` (commands written but not yet applied at the sample, in periods). Metadata and
+events are ``#`` comment lines: the settings before the header, events as they happen, the
+summary at the end. Every row is flushed as written, so a crash keeps the log up to it
+(with an echoing device, up to the sample before the last: its command is not known yet).
 """
 
 from __future__ import annotations
 
 import json
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -52,9 +60,10 @@ class RunLog:
         if measured_dq:
             names += [f"dq{i + 1}" for i in range(n)]
         names += [f"q_ref{i + 1}" for i in range(n)]
+        self._command_at = len(names)
         names += [f"{command}{i + 1}" for i in range(n_u)]
         names += [f"q_est{i + 1}" for i in range(n)] + [f"dq_est{i + 1}" for i in range(n)]
-        names += ["t_wall", "latency", "jitter", "fresh"]
+        names += ["t_period", "t_wall", "latency", "jitter", "delay"]
         self.columns = names
         self._fh = self.path.open("w", encoding="utf-8", newline="")
         for key, value in (metadata or {}).items():
@@ -62,23 +71,11 @@ class RunLog:
         self._fh.write(",".join(names) + "\n")
         self._fh.flush()
 
-    def row(
-        self,
-        t: float,
-        q: np.ndarray,
-        dq: np.ndarray | None,
-        q_ref: np.ndarray,
-        u: np.ndarray,
-        q_est: np.ndarray,
-        dq_est: np.ndarray,
-        timing: tuple[float, float, float, bool],
-    ) -> None:
-        """One period's row (``dq`` None: the estimate stands in, when q̇ columns exist)."""
-        values: list[float] = [t, *q]
-        if self.measured_dq:
-            values += list(dq_est if dq is None else dq)
-        values += [*q_ref, *u, *q_est, *dq_est, timing[0], timing[1], timing[2]]
-        cells = [repr(float(v)) for v in values] + ["1" if timing[3] else "0"]
+    def sample(self, values: Sequence[float], command: np.ndarray) -> None:
+        """One sample's row: ``values`` are the columns but the command, in order."""
+        at = self._command_at
+        cells = [repr(float(v)) for v in values]
+        cells[at:at] = [repr(float(v)) for v in command]
         self._fh.write(",".join(cells) + "\n")
         self._fh.flush()
 

@@ -11,13 +11,16 @@ offset     type    field
 5          uint8   kind (:class:`Kind`: hello, measurement, command)
 6          uint16  count: number of float64 values in the payload
 8          uint32  sequence number (per sender, +1 per packet, wraps at 2³²)
-12         uint32  flags (measurement: bit 0 = q̇ valid, bit 1 = pressures valid)
+12         uint32  flags (measurement: bit 0 q̇ valid, bit 1 pressures valid, bit 2 applied valid)
 16         float64 time stamp [s] on the sender's clock
 24         float64 payload, ``count`` values
 =========  ======  ===========================================================
 
-The payload of a measurement is (q, q̇, z) (n + n + n_z values; q̇ is NaN unless flag bit
-0 is set), of a command the command u (n_u values), of a hello nothing. No pickle, nothing
+The payload of a measurement is (q, q̇, z, u_applied, s_applied) (n + n + n_z + n_u + 1
+values; q̇ is NaN unless flag bit 0 is set, z unless bit 1): u_applied is the command the
+device held over the sample interval that ended at this sample and s_applied the sequence
+number of the command packet it came from (both NaN unless flag bit 2 is set). A command's
+payload is the command u (n_u values), a hello's nothing. No pickle, nothing
 executable: :func:`decode` reads numbers with :mod:`struct` and refuses anything else.
 """
 
@@ -34,6 +37,7 @@ import numpy.typing as npt
 from softmpc.errors import ProtocolError
 
 __all__ = [
+    "FLAG_APPLIED",
     "FLAG_DQ",
     "FLAG_Z",
     "HEADER",
@@ -44,6 +48,7 @@ __all__ = [
     "Packet",
     "decode",
     "encode",
+    "measurement_count",
     "newer",
     "packet_size",
 ]
@@ -51,8 +56,10 @@ __all__ = [
 MAGIC = b"SMPC"
 """The first four bytes of every packet."""
 
-VERSION = 1
-"""The protocol version this module speaks; a packet of another version is refused."""
+VERSION = 2
+"""The protocol version this module speaks; a packet of another version is refused.
+
+Version 2 added the applied command (u_applied, s_applied) to the measurement."""
 
 HEADER = struct.Struct("<4sBBHIId")
 """The header: magic, version, kind, count, sequence, flags, time stamp (24 bytes)."""
@@ -65,6 +72,9 @@ FLAG_DQ = 1
 
 FLAG_Z = 2
 """Measurement flag bit: the pressure block z of the payload is measured."""
+
+FLAG_APPLIED = 4
+"""Measurement flag bit: the applied-command block (u_applied, s_applied) is valid."""
 
 
 class Kind(enum.IntEnum):
@@ -95,6 +105,11 @@ class Packet:
     timestamp: float
     values: np.ndarray
     flags: int = 0
+
+
+def measurement_count(n: int, n_z: int, n_u: int) -> int:
+    """The payload size of a measurement: q, q̇ (n each), z (n_z), u_applied (n_u), s_applied."""
+    return 2 * n + n_z + n_u + 1
 
 
 def packet_size(count: int) -> int:

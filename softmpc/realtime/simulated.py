@@ -3,8 +3,9 @@
 :class:`SimulatedDevice` binds a UDP socket (127.0.0.1 by default), answers a client's
 hello with the initial state, and from the client's first command on advances the plant
 one device period at a time on the wall clock, holding the newest valid command, and
-sends a measurement (q with Gaussian noise, optionally q̇ and the chamber pressures) each
-period to the client. Knobs give the faults a real link has:
+sends a measurement each period to the client: q with Gaussian noise, optionally q̇ and
+the chamber pressures, and the command it held over the period with that command's
+sequence number (what a run's log needs to be unbiased fit data). Knobs give the faults a real link has:
 measurement latency, packet loss, reordering and a blackout window in which nothing is
 sent. It runs in a thread (:meth:`SimulatedDevice.start` / :meth:`SimulatedDevice.stop`,
 or ``with``) or in the foreground (:meth:`SimulatedDevice.serve`, ``softmpc device-sim``).
@@ -29,7 +30,7 @@ from softmpc.errors import (
     SimulationDiverged,
 )
 from softmpc.model.plant import Plant, as_plant
-from softmpc.realtime.protocol import FLAG_DQ, FLAG_Z, Kind, decode, encode, newer
+from softmpc.realtime.protocol import FLAG_APPLIED, FLAG_DQ, FLAG_Z, Kind, decode, encode, newer
 from softmpc.sim.integrators import default_integrator, integrator_class
 
 __all__ = ["DeviceCounters", "SimulatedDevice"]
@@ -115,6 +116,8 @@ class SimulatedDevice:
         name = default_integrator(self.plant, self.period, q_init)
         self._stepper = integrator_class(name)(self.plant, self.period, None, self.x)
         self._u = np.zeros(self.plant.n_u)
+        self._u_sequence = 0
+        self._applied: tuple[np.ndarray, int] | None = (self._u, 0)  # the initial command
         self._rng = np.random.default_rng(seed)
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self._sock.bind((host, port))
@@ -168,7 +171,7 @@ class SimulatedDevice:
                 continue
             self._last_command = packet.sequence
             self._client = sender
-            self._u = packet.values
+            self._u, self._u_sequence = packet.values, packet.sequence
             self.counters.commands += 1
 
     def _measurement(self) -> bytes:
@@ -177,8 +180,14 @@ class SimulatedDevice:
         dq = self.x[n : 2 * n] if self.measure_dq else np.full(n, np.nan)
         z = self.x[2 * n :] if self.measure_z else np.full(self.plant.n_z, np.nan)
         flags = (FLAG_DQ if self.measure_dq else 0) | (FLAG_Z if self.measure_z else 0)
+        if self._applied is None:
+            applied = np.full(self.plant.n_u + 1, np.nan)
+        else:
+            applied = np.append(self._applied[0], float(self._applied[1]))
+            flags |= FLAG_APPLIED
         self._sequence += 1
-        return encode(Kind.MEASUREMENT, self._sequence, self.t, np.concatenate((q, dq, z)), flags)
+        payload = np.concatenate((q, dq, z, applied))
+        return encode(Kind.MEASUREMENT, self._sequence, self.t, payload, flags)
 
     def _queue(self, packet: bytes, now: float) -> None:
         """Apply the faults (blackout, loss, reordering) and queue the packet for sending."""
@@ -232,6 +241,7 @@ class SimulatedDevice:
             if now - deadline > self.period:
                 self.counters.overruns += 1
             self._receive()
+            self._applied = (self._u, self._u_sequence)
             try:
                 self.x = self._stepper.advance(self.x, self._u, self.t, None)
             except SimulationDiverged as exc:  # the plant broke: go silent, as a device would
