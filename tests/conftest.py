@@ -16,12 +16,13 @@ def pytest_runtest_setup(item: pytest.Item) -> None:
 
     Such a test runs a real-time loop against the simulated device in wall-clock time; its
     deadlines are only meaningful when the machine has a core for it (the 1-minute load
-    average, the test run itself included, at most the number of cores).
+    average, the test run itself included, at most the number of cores). Set
+    ``SOFTMPC_WALL_CLOCK_ANYWAY=1`` to run them regardless.
     """
     if item.get_closest_marker("wall_clock") is None:
         return
     load, cores = os.getloadavg()[0], os.cpu_count() or 1
-    if load > cores:
+    if load > cores and not os.environ.get("SOFTMPC_WALL_CLOCK_ANYWAY"):
         pytest.skip(
             f"real-time test on an overloaded machine: load average {load:.2f} > {cores} cores"
         )

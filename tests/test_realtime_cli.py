@@ -49,7 +49,7 @@ def test_control_runs_and_writes_a_log_fit_reads(
     assert code == 0
     assert '"periods": 300' in capsys.readouterr().out
     records = load_records(log, softmpc.PAPER_ARM)
-    np.testing.assert_allclose(records[0].t[-1], 0.598, atol=1e-12)
+    assert 0.58 <= records[-1].t[-1] <= 0.6  # device time stamps, up to the last sample
     assert records[0].dq is not None  # the device measured q̇: the log carries it
     assert log.read_text(encoding="utf-8").startswith("# device:")
 
@@ -67,3 +67,59 @@ def test_control_exits_3_when_the_watchdog_stops_it(
                      "--t-final", "0.6", "--watchdog", "5"])  # fmt: skip
     assert code == WATCHDOG_EXIT
     assert "watchdog: no valid measurement for 5 periods" in capsys.readouterr().err
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+@pytest.mark.wall_clock
+@pytest.mark.timeout(60)
+@pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
+def test_control_mpc_ramp_from_straight_at_1khz_ends_as_in_simulation(tmp_path: Path) -> None:
+    """`softmpc device-sim` in its own process, `softmpc control --controller mpc
+    --scenario ramp` from the straight pose at 1 kHz: the run completes (the predictor and
+    the phase lock take the device's delay out of the loop) and its final tip error, from
+    the device's last noise-free sample, is within 2x the simulation's."""
+    import os
+    import subprocess
+    import sys
+
+    from softmpc.studies.run import plant_controller
+
+    port = _free_port()
+    root = Path(__file__).resolve().parents[1]
+    device = subprocess.Popen(
+        [sys.executable, "-m", "softmpc", "device-sim", "--port", str(port), "--duration", "8"],
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
+        env={**os.environ, "PYTHONPATH": str(root)},
+    )  # fmt: skip
+    try:
+        assert device.stdout is not None
+        assert device.stdout.readline().startswith("serving")
+        log = tmp_path / "ramp.csv"
+        code = main(["control", "--device", f"udp://127.0.0.1:{port}", "--controller", "mpc",
+                     "--scenario", "ramp", "--t-final", "3", "--rate", "1000",
+                     "--sensor-noise", "1e-4", "--log", str(log)])  # fmt: skip
+    finally:
+        device.terminate()
+        device.wait(10)
+        if device.stdout is not None:
+            device.stdout.close()
+    assert code == 0
+    arm = softmpc.PAPER_ARM
+    plant = Plant(softmpc.CurvatureDynamics(arm))
+    sim = softmpc.simulate(plant, plant_controller("mpc", plant, dt=1e-3), softmpc.paper_ramp,
+                           3.0, control_dt=1e-3)  # fmt: skip
+    last = load_records(log, arm)[-1]
+
+    def tip(q: np.ndarray, t: float) -> float:
+        target = softmpc.tip_position(np.asarray(softmpc.paper_ramp(t)), arm)
+        return float(np.linalg.norm(softmpc.tip_position(q, arm) - target))
+
+    assert last.t[-1] > 2.95
+    assert tip(last.q[-1], last.t[-1]) <= 2 * tip(sim.q[-1], sim.t[-1])

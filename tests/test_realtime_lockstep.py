@@ -42,16 +42,17 @@ class LockstepDevice:
 
     def __init__(
         self, plant: Plant, delay: int, q0: np.ndarray, echo: bool = False,
-        noise: float = 0.0, measure_dq: bool = True, seed: int = 0,
+        noise: float = 0.0, measure_dq: bool = True, seed: int = 0, dt: float = DT,
     ) -> None:  # fmt: skip
         self.plant, self.delay, self.echo, self.noise = plant, delay, echo, noise
+        self.dt = dt
         self.measure_dq = measure_dq
         self.rng = np.random.default_rng(seed)
         self.states: list[np.ndarray] = []
         self.held_log: list[np.ndarray] = []
         """The command held over each interval [t_{k-1}, t_k], k = 1, 2, ..."""
         self.x = plant.initial_state(q0, np.zeros(plant.n))
-        self.stepper = integrator_class("exprb43")(plant, DT, None, self.x)
+        self.stepper = integrator_class("exprb43")(plant, dt, None, self.x)
         self.queue: list[tuple[int, np.ndarray]] = [(0, np.zeros(plant.n_u))] * delay
         self.held, self.held_sequence = np.zeros(plant.n_u), 0
         self.k = 0
@@ -66,15 +67,16 @@ class LockstepDevice:
                 self.held_sequence, self.held = self.queue.pop(0)
             self.held_log.append(self.held.copy())
             try:
-                self.x = self.stepper.advance(self.x, self.held, (self.k - 1) * DT, None)
+                self.x = self.stepper.advance(self.x, self.held, (self.k - 1) * self.dt, None)
             except SimulationDiverged:
                 self.broken = True
                 return None
         n = self.plant.n
         self.states.append(self.x.copy())
         m = Measurement(
-            timestamp=self.k * DT, q=self.x[:n] + self.rng.normal(0.0, self.noise, n),
+            timestamp=self.k * self.dt, q=self.x[:n] + self.rng.normal(0.0, self.noise, n),
             dq=self.x[n : 2 * n].copy() if self.measure_dq else None,
+            z=self.x[2 * n :].copy() if self.plant.n_z else None,
             sequence=self.k + 1,
             applied=self.held.copy() if self.echo else None,
             applied_sequence=self.held_sequence if self.echo else None,
@@ -224,3 +226,52 @@ def test_a_fit_from_the_log_recovers_the_arm_behind_the_device(tmp_path: Path) -
         np.testing.assert_allclose(fitted.values[f"stiffness{i + 1}"], segment.stiffness, rtol=0.03)
         np.testing.assert_allclose(fitted.values[f"damping{i + 1}"], segment.damping, rtol=0.03)
         np.testing.assert_allclose(fitted.values[f"mass{i + 1}"], segment.mass, rtol=0.10)
+
+
+FINGER = Path(__file__).resolve().parents[1] / "models" / "pneumatic_finger.toml"
+
+
+@pytest.mark.parametrize(("name", "rate"), [("pressure-pid", 1000.0), ("actuator-mpc", 200.0)])
+def test_pressure_commands_through_the_runner_track_as_in_simulation(name: str, rate: float) -> None:
+    """The pneumatic finger (pressure commands [Pa], chamber pressures measured) behind one
+    period of delay: through the runner, with the predictor on the actuated plant, the ramp
+    ends within 2x the simulation's tip error; every command within [p_min, p_max]."""
+    from softmpc.io.arm_file import load_arm
+    from softmpc.realtime import command_limits
+
+    arm = load_arm(FINGER)
+    plant = Plant(softmpc.CurvatureDynamics(arm))
+    dt, t_final = 1.0 / rate, 2.0
+    sim = softmpc.simulate(plant, plant_controller(name, plant, dt=dt), softmpc.paper_ramp,
+                           t_final, control_dt=dt)  # fmt: skip
+    device = LockstepDevice(plant, delay=1, q0=np.zeros(2), echo=True, dt=dt)
+    safe, low, high = command_limits(plant)
+    result = control(device, plant_controller(name, plant, dt=dt), softmpc.paper_ramp, n=2,
+                     n_u=plant.n_u, t_final=t_final, rate=rate, torque_input=False,
+                     estimator=KalmanEstimator.kinematic(2, dt), safe_command=safe,
+                     command_min=low, command_max=high, predictor=DelayPredictor(plant, dt))  # fmt: skip
+    assert result.stopped_by is None
+    tip = np.linalg.norm(softmpc.tip_position(device.x[:2], arm)
+                         - softmpc.tip_position(sim.q_ref[-2], arm))  # fmt: skip
+    sim_tip = np.linalg.norm(softmpc.tip_position(sim.q[-2], arm)
+                             - softmpc.tip_position(sim.q_ref[-2], arm))  # fmt: skip
+    assert tip <= 2 * sim_tip + 1e-6
+    assert np.all(result.u >= low) and np.all(result.u <= high)
+    assert np.ptp(result.u) > 1e3  # pressures [Pa] were commanded, not torques
+    np.testing.assert_array_equal(device.queue[-1][1], safe)  # left vented at the end
+
+
+def test_the_safe_command_vents_the_chambers() -> None:
+    from softmpc.io.arm_file import load_arm
+    from softmpc.realtime import command_limits
+
+    finger = Plant(softmpc.CurvatureDynamics(load_arm(FINGER)))
+    safe, low, high = command_limits(finger)
+    np.testing.assert_array_equal(safe, [0.0, 0.0])  # zero gauge pressure
+    np.testing.assert_array_equal(high, [150e3, 150e3])
+    valve = Plant(softmpc.CurvatureDynamics(load_arm(FINGER.with_name("valve_finger.toml"))))
+    safe, low, high = command_limits(valve)
+    np.testing.assert_array_equal(safe, [-1.0, -1.0])  # open to the atmosphere
+    np.testing.assert_array_equal(low, [-1.0, -1.0])
+    torque = Plant(softmpc.CurvatureDynamics(ARM))
+    np.testing.assert_array_equal(command_limits(torque)[0], [0.0, 0.0])

@@ -181,11 +181,15 @@ def test_the_ramp_against_the_simulated_device_ends_as_in_simulation(
         assert stats.link["old"] > 0  # the reordered ones, dropped
         assert stats.missed > 0
     assert stats.summary()["overrun_rate"] < 0.2  # loose: a loaded machine; the doc has figures
-    records = load_records(log_path, ARM)
-    assert len(records) == 1
-    np.testing.assert_allclose(records[0].t, result.t, atol=1e-12)
-    np.testing.assert_allclose(records[0].q, result.q, atol=0)
-    np.testing.assert_allclose(records[0].u, result.u, atol=0)
+    records = load_records(log_path, ARM)  # a row per sample, split where samples were lost
+    logged = sum(r.t.shape[0] for r in records)
+    assert logged >= 0.8 * stats.link["received"] - stats.unlogged
+    written = {tuple(u) for u in result.u} | {(0.0, 0.0)}
+    for record in records:
+        np.testing.assert_allclose(np.diff(record.t), 1 / RATE, rtol=1e-9)
+        assert all(tuple(u) in written for u in record.u)  # the device's echo: written ones
+    if not faults:
+        assert len(records) == 1
 
 
 @pytest.mark.wall_clock
@@ -242,7 +246,7 @@ def test_the_device_dying_mid_run_stops_the_runner_with_a_complete_log(
     lines = log_path.read_text(encoding="utf-8").splitlines()
     rows = list(csv.reader(line for line in lines if not line.startswith("#")))
     header, body = rows[0], rows[1:]
-    assert len(body) == len(result.t)
+    assert len(result.t) - 20 <= len(body) <= len(result.t) + 20  # a row per sample
     assert all(len(row) == len(header) for row in body)
     assert any(line.startswith("# event:") and "watchdog" in line for line in lines)
     assert lines[-2].startswith("# summary:")
@@ -273,3 +277,49 @@ def test_a_missed_period_holds_the_measurement_when_the_device_gives_dq() -> Non
             t_final=0.04, rate=RATE, estimator=KalmanEstimator.kinematic(2, 1 / RATE))  # fmt: skip
     run = seen[-20:]  # the 20 periods (the calls before are the runner timing the controller)
     np.testing.assert_array_equal(np.array(run), np.tile([0.3, -0.2], (20, 1)))
+
+
+def test_late_and_stale_samples_are_counted() -> None:
+    """Samples read a period or more after their time stamp says (beyond the link's
+    smallest age) are late; one whose time stamp is not after the last one's is stale:
+    counted as late and not used."""
+    seen: list[float] = []
+
+    class Recorder(Fixed):
+        def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: object):
+            seen.append(float(q[0]))
+            return np.zeros(2)
+
+    clock = time.perf_counter
+    origin = clock()
+
+    def sample(k: int, stamp: float | None = None, value: float | None = None) -> Measurement:
+        # a device's stamp is when it sampled: here when the runner would have read it
+        return Measurement(clock() - origin if stamp is None else stamp,
+                           np.full(2, k / 1e3 if value is None else value), np.zeros(2),
+                           sequence=k + 1)  # fmt: skip
+
+    class Bursty(ScriptedDevice):
+        """Samples 30-32 held back and delivered with 33; sample 40 with a stale stamp."""
+
+        held: list[Measurement] = []
+
+        def read(self) -> Measurement | None:
+            k = self.k
+            self.k += 1
+            if 30 <= k <= 32:
+                self.held.append(sample(k))
+                self.samples = []
+                return None
+            self.samples = [*self.held, sample(k)] if k == 33 else [sample(k)]
+            if k == 40:
+                self.samples = [sample(k, stamp=0.0, value=9.0)]
+            return self.samples[-1]
+
+    result = control(Bursty(_still), Recorder(np.zeros(2)), _ramp, n=2, n_u=2, t_final=0.1,
+                     rate=RATE)  # fmt: skip
+    stats = result.statistics
+    assert stats.late == 3 + 1  # samples 30, 31, 32 (3, 2, 1 periods late) and the stale one
+    assert 9.0 not in seen  # the stale sample is not acted on
+    assert stats.missed == 3 + 1
+    assert stats.summary()["late"] == 4

@@ -19,6 +19,7 @@ WATCHDOG_EXIT = 3
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``softmpc control`` and its options."""
     from softmpc.controllers import CONTROLLERS
+    from softmpc.ident.excite import SIGNALS
     from softmpc.realtime.estimator import ESTIMATORS
     from softmpc.references import SCENARIOS
 
@@ -37,6 +38,11 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("--controller", default="mpc", choices=sorted(CONTROLLERS))
     parser.add_argument("--scenario", default="ramp", choices=sorted(SCENARIOS))
+    parser.add_argument(
+        "--excite", choices=SIGNALS, default=None, metavar="SIGNAL",
+        help="track an identification reference instead of the scenario's "
+        f"({', '.join(SIGNALS)}; as `softmpc excite`), for a log to fit",
+    )  # fmt: skip
     parser.add_argument("--t-final", type=positive_float, default=3.0, help="duration [s]")
     parser.add_argument("--rate", type=positive_float, default=1000.0, help="control rate [Hz]")
     parser.add_argument("--log", type=Path, metavar="FILE", help="write the run's CSV log here")
@@ -63,15 +69,25 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "commands the device has not applied yet",
     )  # fmt: skip
     parser.add_argument(
+        "--no-sync", action="store_true",
+        help="keep the loop's own phase instead of locking it to the device's samples",
+    )  # fmt: skip
+    parser.add_argument(
         "--delay", type=int, default=1, metavar="PERIODS",
         help="commands taken as pending when the device does not echo what it applied "
         "(default 1)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--priority", type=int, default=None, metavar="P",
+        help="run under the real-time FIFO scheduler at priority P (1-99; Linux, needs root "
+        "or CAP_SYS_NICE): keeps the deadlines on a busy machine",
     )  # fmt: skip
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the loop, print the summary; exit code 3 when the watchdog stopped it."""
+    from softmpc.ident.excite import excitation
     from softmpc.model.dynamics import CurvatureDynamics
     from softmpc.model.plant import Plant
     from softmpc.realtime.device import UdpDevice, parse_address
@@ -83,6 +99,10 @@ def run(args: argparse.Namespace) -> int:
     from softmpc.studies.run import plant_controller
 
     host, port = parse_address(args.device, allow_remote=args.allow_remote)
+    if args.priority is not None:
+        from softmpc.realtime.runner import realtime_priority
+
+        realtime_priority(args.priority)
     if args.log is not None and args.log.exists() and not args.force:
         raise OutputExistsError(f"{args.log} exists already; refusing to overwrite it")
     if args.watchdog < 1:
@@ -107,7 +127,11 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         estimator = FiniteDifference(plant.n, dt)
-    reference = SCENARIOS[args.scenario].reference
+    reference = (
+        SCENARIOS[args.scenario].reference
+        if args.excite is None
+        else excitation(args.excite, plant.n, args.t_final)
+    )
     with UdpDevice(host, port, n=plant.n, n_u=plant.n_u, n_z=plant.n_z) as link:
         measured_z = link.first is not None and link.first.z is not None
         predictor = None
@@ -120,15 +144,17 @@ def run(args: argparse.Namespace) -> int:
                 args.log, n=plant.n, n_u=plant.n_u, torque_input=plant.ideal_torque,
                 measured_dq=measured_dq,
                 metadata={"device": args.device, "controller": args.controller,
-                          "scenario": args.scenario, "rate_hz": args.rate,
+                          "scenario": args.excite or args.scenario, "rate_hz": args.rate,
                           "estimator": args.estimator, "watchdog_periods": args.watchdog,
-                          "predictor": predictor is not None, "arm": str(args.arm or "paper")},
+                          "predictor": predictor is not None, "sync": not args.no_sync,
+                          "arm": str(args.arm or "paper")},
             )  # fmt: skip
         result = control(
             link, controller, reference, n=plant.n, n_u=plant.n_u, t_final=args.t_final,
             rate=args.rate, estimator=estimator, torque_input=plant.ideal_torque,
             predictor=predictor, delay_periods=args.delay, safe_command=safe,
             command_min=low, command_max=high, watchdog_periods=args.watchdog, log=log,
+            sync=not args.no_sync,
         )  # fmt: skip
     print(json.dumps(result.statistics.summary(), indent=2))
     if args.log is not None:

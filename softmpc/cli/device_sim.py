@@ -59,6 +59,11 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "--duration", type=positive_float, default=None, metavar="S",
         help="stop after S seconds of plant time (default: run until Ctrl-C)",
     )  # fmt: skip
+    parser.add_argument(
+        "--priority", type=int, default=None, metavar="P",
+        help="run under the real-time FIFO scheduler at priority P (1-99; Linux, needs root "
+        "or CAP_SYS_NICE): keeps the deadlines on a busy machine",
+    )  # fmt: skip
     return parser
 
 
@@ -78,6 +83,10 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(
             f"--host must be a loopback address unless --allow-remote is given, got {args.host!r}"
         )
+    if args.priority is not None:
+        from softmpc.realtime.runner import realtime_priority
+
+        realtime_priority(args.priority)
     arm = load_arm_option(args)
     device = SimulatedDevice(
         Plant(CurvatureDynamics(arm)),

@@ -44,7 +44,14 @@ from softmpc.realtime.device import Device, Measurement
 from softmpc.realtime.log import RunLog
 from softmpc.realtime.predictor import CommandTimeline, DelayPredictor
 
-__all__ = ["ControlResult", "RunStatistics", "command_limits", "control", "controller_capacity"]
+__all__ = [
+    "ControlResult",
+    "RunStatistics",
+    "command_limits",
+    "control",
+    "controller_capacity",
+    "realtime_priority",
+]
 
 SPIN = 2e-4
 """How long before a deadline the runner stops sleeping and spins [s]."""
@@ -52,8 +59,16 @@ SPIN = 2e-4
 LATE = 0.5
 """A sample read more than this many periods after the link's smallest age is late."""
 
-DRIFT = 1e-4
-"""How fast the smallest age relaxes upwards, per sample, in periods (clock drift)."""
+SYNC_WAIT = 0.5
+"""With ``sync``, how long after its deadline a period waits for a sample, in periods."""
+
+SYNC_CREEP = 1e-3
+"""With ``sync``, how far the deadlines creep earlier each period that found a sample
+waiting, in periods (a period that waited moves them later by half the wait)."""
+
+DRIFT = 1e-3
+"""How fast the smallest age relaxes upwards, per sample, in periods (clock drift; a delay
+that stays is no longer late after about 1/DRIFT samples)."""
 
 
 @dataclass
@@ -179,6 +194,30 @@ def command_limits(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return np.zeros(n_u), np.full(n_u, -np.inf), np.full(n_u, np.inf)
 
 
+def realtime_priority(priority: int) -> None:
+    """Run this process under the real-time FIFO scheduler at ``priority`` (1-99, Linux).
+
+    A process at real-time priority is not preempted by ordinary ones (the kernel still
+    leaves them 5 % of each second by default), which is what keeps a loop's deadlines on
+    a machine busy with other work.
+
+    Raises:
+        InvalidParameterError: a priority outside 1-99, or the system refuses it (not
+            Linux, or no permission: root or CAP_SYS_NICE / an rtprio limit is needed).
+    """
+    import os
+
+    if not isinstance(priority, int) or not 1 <= priority <= 99:
+        raise InvalidParameterError(f"priority must be an integer in [1, 99], got {priority!r}")
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except (AttributeError, OSError) as exc:
+        raise InvalidParameterError(
+            f"priority {priority} needs the real-time scheduler (Linux, root or CAP_SYS_NICE): "
+            f"{exc}"
+        ) from None
+
+
 def _wait_until(deadline: float) -> float:
     clock = time.perf_counter
     remaining = deadline - clock()
@@ -215,9 +254,10 @@ class _Samples:
             stats.late += 1
             return False
         age = now - m.timestamp
-        self.smallest_age = min(self.smallest_age + DRIFT * self.dt, age)
-        if age > self.smallest_age + LATE * self.dt:
-            stats.late += 1
+        if last is not None:  # the first sample may predate the device's clock (its hello)
+            self.smallest_age = min(self.smallest_age + DRIFT * self.dt, age)
+            if age > self.smallest_age + LATE * self.dt:
+                stats.late += 1
         if m.dq is None and self.estimator is not None:
             tau = (m.applied if m.applied is not None else held) if self.torque_input else None
             if last is not None:  # lost samples: the estimator predicts over them
@@ -268,6 +308,7 @@ def control(
     log: RunLog | None = None,
     on_period: Callable[[int], None] | None = None,
     collect_garbage: bool = False,
+    sync: bool = False,
 ) -> ControlResult:
     """Run ``controller`` against ``device`` at ``rate`` for ``t_final`` seconds.
 
@@ -298,6 +339,10 @@ def control(
         on_period: called with the period number after each period (tests, progress).
         collect_garbage: let Python's cyclic garbage collector run during the loop
             (default: frozen and disabled for the loop, enabled again after).
+        sync: lock the loop's phase to the device's samples: a period that finds no new
+            sample polls for one up to :data:`SYNC_WAIT` periods and moves the following
+            deadlines towards its arrival (so the command reaches the device within the
+            sample's period; the latency is then counted from the read that got it).
 
     Returns:
         The run's :class:`ControlResult`; ``stopped_by`` says when the watchdog stopped it.
@@ -355,13 +400,24 @@ def control(
             gc.freeze()
             gc.disable()
         start = clock() + dt
+        origin = start  # the run's clock (start moves with ``sync``)
         for k in range(steps):
             deadline = start + k * dt
             began = _wait_until(deadline)
             t = k * dt
             newest: Measurement | None = device.read()
             batch = getattr(device, "samples", None) or ([] if newest is None else [newest])
-            now = began - start
+            read_at = began
+            if sync and not batch:  # wait a little for the sample, and move the phase to it
+                give_up = deadline + SYNC_WAIT * dt
+                while not batch and (read_at := clock()) < give_up:
+                    newest = device.read()
+                    batch = getattr(device, "samples", None) or ([] if newest is None else [newest])
+                if batch:
+                    start += 0.5 * (read_at - began)
+            elif sync:  # creep earlier until a read finds nothing yet
+                start -= SYNC_CREEP * dt
+            now = read_at - origin
             held = timeline.assumed_held()
             held = safe if held is None else held
             accepted = [m for m in batch if samples.accept(m, now, stats, held)]
@@ -424,7 +480,7 @@ def control(
             written_count += 1
             seq = sequence if isinstance(sequence, int) else written_count
             timeline.written(seq, u)
-            latency[periods], jitter[periods] = done - began, began - deadline
+            latency[periods], jitter[periods] = done - read_at, began - deadline
             delays[periods] = len(pending)
             if done > deadline + dt:
                 stats.overruns += 1
@@ -433,7 +489,7 @@ def control(
             )  # fmt: skip
             periods += 1
             if log is not None:
-                timing = [now + dt, done - began, began - deadline, float(delays[periods - 1])]
+                timing = [now + dt, done - read_at, began - deadline, float(delays[periods - 1])]
                 for m in accepted:
                     est = samples.estimate if m is sample else (m.q * np.nan, m.q * np.nan)
                     values = [m.timestamp, *m.q]
