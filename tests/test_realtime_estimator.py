@@ -89,3 +89,35 @@ def test_bad_settings_refused(name: str) -> None:
     kwargs[name] = -1.0
     with pytest.raises(InvalidParameterError, match=name):
         KalmanEstimator.kinematic(2, kwargs["dt"], noise=kwargs["noise"])
+
+
+def test_the_kalman_filter_matches_the_textbook_equations_once_steady(rng: np.random.Generator) -> None:
+    """After convergence the filter keeps its gain (the steady-state filter): its estimates
+    equal the full predict/update equations, written out here, to 1e-9, also across a
+    period without a sample (where it returns to the full equations)."""
+    dt = 1e-3
+    dyn = softmpc.CurvatureDynamics(softmpc.PAPER_ARM)
+    kf = KalmanEstimator.linearised(dyn, dt, noise=1e-3, acceleration=20.0)
+    A, B, Q, R, H = kf.A, kf.B, kf.Q, kf.R, kf.H
+    x_eq, tau_eq = kf.x_eq, kf.tau_eq
+    x, P = None, None
+    for k in range(1500):
+        q = 0.01 * np.sin(np.array([3.0, 5.0]) * k * dt) + rng.normal(0.0, 1e-3, 2)
+        tau = tau_eq + 1e-3 * np.array([np.cos(k * dt), 1.0])
+        if k == 900:  # a missed sample
+            kf.predict(tau)
+            x = x_eq + A @ (x - x_eq) + B @ (tau - tau_eq)
+            P = A @ P @ A.T + Q
+            continue
+        got = kf.update(q, tau)
+        if x is None:
+            x = np.concatenate((q, np.zeros(2)))
+            P = np.diag(np.concatenate((np.diag(R), np.ones(2))))
+        else:
+            x = x_eq + A @ (x - x_eq) + B @ (tau - tau_eq)
+            P = A @ P @ A.T + Q
+            K = P @ H.T @ np.linalg.inv(H @ P @ H.T + R)
+            x = x + K @ (q - H @ x)
+            P = (np.eye(4) - K @ H) @ P
+        np.testing.assert_allclose(np.concatenate(got), x, rtol=0, atol=1e-9)
+    assert kf._steady is not None  # it did reach the steady state

@@ -62,10 +62,11 @@ def run_pair(device_args: list[str], control_args: list[str], log: Path) -> dict
     finally:
         device.terminate()
         try:
-            device.wait(10)
+            _, err = device.communicate(timeout=10)
+            print("device-sim:", err.strip()[-600:])
         except subprocess.TimeoutExpired:
             device.kill()
-            device.wait()
+            device.communicate()
     summary: dict = {}
     for line in log.read_text(encoding="utf-8").splitlines():
         if line.startswith("# summary: "):

@@ -157,15 +157,20 @@ class KalmanEstimator:
         self.x = self.x_eq.copy()
         self.P = np.eye(2 * self.n)
         self._started = False
+        self._steady: np.ndarray | None = None
 
-    def predict(self, tau: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-        """Advance one period with the torque τ held [N·m] (None: no input term)."""
-        deviation = self.x - self.x_eq
-        x = self.x_eq + self.A @ deviation
+    def _advance(self, tau: np.ndarray | None, covariance: bool) -> None:
+        x = self.x_eq + self.A @ (self.x - self.x_eq)
         if self.B is not None and tau is not None:
             x = x + self.B @ (np.asarray(tau, float) - self.tau_eq)
         self.x = x
-        self.P = self.A @ self.P @ self.A.T + self.Q
+        if covariance:
+            self.P = self.A @ self.P @ self.A.T + self.Q
+
+    def predict(self, tau: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """Advance one period with the torque τ held [N·m] (None: no input term)."""
+        self._steady = None  # a period without a sample: the covariance grows again
+        self._advance(tau, True)
         return self.x[: self.n].copy(), self.x[self.n :].copy()
 
     def update(
@@ -173,22 +178,34 @@ class KalmanEstimator:
     ) -> tuple[np.ndarray, np.ndarray]:
         """A new sample q [rad] after the torque ``tau`` was held over the last period.
 
+        Once the covariance has converged (two updates in a row agree to 1e-12), the gain
+        is kept (the steady-state filter: the same estimates, a fraction of the cost)
+        until a period without a sample.
+
         Returns:
             (q_hat [rad], dq_hat [rad/s]).
         """
         q_now = as_vector(q, "q", self.n)
+        n = self.n
         if not self._started:  # the first sample sets q; the rate starts at 0
-            self.x = np.concatenate((q_now, np.zeros(self.n)))
-            self.P = np.diag(np.concatenate((np.diag(self.R), np.full(self.n, 1.0))))
+            self.x = np.concatenate((q_now, np.zeros(n)))
+            self.P = np.diag(np.concatenate((np.diag(self.R), np.full(n, 1.0))))
             self._started = True
-            return q_now.copy(), np.zeros(self.n)
-        self.predict(tau)
-        innovation = q_now - self.x[: self.n]
-        S = self.P[: self.n, : self.n] + self.R
-        K = np.linalg.solve(S, self.P[: self.n, :]).T
+            return q_now.copy(), np.zeros(n)
+        if self._steady is not None:
+            self._advance(tau, False)
+            self.x = self.x + self._steady @ (q_now - self.x[:n])
+            return self.x[:n].copy(), self.x[n:].copy()
+        before = self.P
+        self._advance(tau, True)
+        innovation = q_now - self.x[:n]
+        S = self.P[:n, :n] + self.R
+        K = np.linalg.solve(S, self.P[:n, :]).T
         self.x = self.x + K @ innovation
         self.P = self.P - K @ self.H @ self.P
-        return self.x[: self.n].copy(), self.x[self.n :].copy()
+        if np.allclose(self.P, before, rtol=1e-12, atol=0.0):
+            self._steady = K
+        return self.x[:n].copy(), self.x[n:].copy()
 
 
 ESTIMATORS = ("kalman", "finite-difference")
