@@ -88,7 +88,9 @@ def test_udp_device_drops_and_counts_bad_packets(fake_device: socket.socket) -> 
         assert link.read() is None  # nothing acted on
         assert link.counters.malformed == 5
         assert link.counters.old == 2
-        fake_device.sendto(encode(Kind.MEASUREMENT, 14, 0.7, [0.3, 0.4, 1.0, 2.0, *NAN3], 1), client)
+        fake_device.sendto(
+            encode(Kind.MEASUREMENT, 14, 0.7, [0.3, 0.4, 1.0, 2.0, *NAN3], 1), client
+        )
         _settle()
         m = link.read()
         assert m is not None

@@ -91,7 +91,9 @@ def test_bad_settings_refused(name: str) -> None:
         KalmanEstimator.kinematic(2, kwargs["dt"], noise=kwargs["noise"])
 
 
-def test_the_kalman_filter_matches_the_textbook_equations_once_steady(rng: np.random.Generator) -> None:
+def test_the_kalman_filter_matches_the_textbook_equations_once_steady(
+    rng: np.random.Generator,
+) -> None:
     """After convergence the filter keeps its gain (the steady-state filter): its estimates
     equal the full predict/update equations, written out here, to 1e-9, also across a
     period without a sample (where it returns to the full equations)."""

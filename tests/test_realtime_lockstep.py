@@ -14,9 +14,9 @@ import pytest
 
 import softmpc
 from softmpc.errors import SimulationDiverged
-from softmpc.model.plant import Plant
 from softmpc.ident.data import load_records
 from softmpc.ident.excite import excitation
+from softmpc.model.plant import Plant
 from softmpc.realtime import KalmanEstimator, Measurement, RunLog, control
 from softmpc.realtime.predictor import MAX_DELAY, CommandTimeline, DelayPredictor
 from softmpc.sim.integrators import integrator_class
@@ -111,7 +111,8 @@ def test_the_predictor_restores_the_simulated_loop_under_one_period_of_delay(
     result = control(delayed, plant_controller("mpc", plant, dt=DT), softmpc.paper_ramp, n=2,
                      n_u=2, t_final=t_final, rate=RATE, watchdog_periods=5)  # fmt: skip
     assert delayed.broken  # the plant diverged under the delayed MPC ...
-    assert result.stopped_by is not None and "watchdog" in result.stopped_by
+    assert result.stopped_by is not None
+    assert "watchdog" in result.stopped_by
     device = LockstepDevice(plant, delay=1, q0=q0)
     result = control(device, plant_controller("mpc", plant, dt=DT), softmpc.paper_ramp, n=2,
                      n_u=2, t_final=t_final, rate=RATE, delay_periods=1,
@@ -232,7 +233,9 @@ FINGER = Path(__file__).resolve().parents[1] / "models" / "pneumatic_finger.toml
 
 
 @pytest.mark.parametrize(("name", "rate"), [("pressure-pid", 1000.0), ("actuator-mpc", 200.0)])
-def test_pressure_commands_through_the_runner_track_as_in_simulation(name: str, rate: float) -> None:
+def test_pressure_commands_through_the_runner_track_as_in_simulation(
+    name: str, rate: float
+) -> None:
     """The pneumatic finger (pressure commands [Pa], chamber pressures measured) behind one
     period of delay: through the runner, with the predictor on the actuated plant, the ramp
     ends within 2x the simulation's tip error; every command within [p_min, p_max]."""
@@ -249,14 +252,16 @@ def test_pressure_commands_through_the_runner_track_as_in_simulation(name: str, 
     result = control(device, plant_controller(name, plant, dt=dt), softmpc.paper_ramp, n=2,
                      n_u=plant.n_u, t_final=t_final, rate=rate, torque_input=False,
                      estimator=KalmanEstimator.kinematic(2, dt), safe_command=safe,
-                     command_min=low, command_max=high, predictor=DelayPredictor(plant, dt))  # fmt: skip
+                     command_min=low, command_max=high,
+                     predictor=DelayPredictor(plant, dt))  # fmt: skip
     assert result.stopped_by is None
     tip = np.linalg.norm(softmpc.tip_position(device.x[:2], arm)
                          - softmpc.tip_position(sim.q_ref[-2], arm))  # fmt: skip
     sim_tip = np.linalg.norm(softmpc.tip_position(sim.q[-2], arm)
                              - softmpc.tip_position(sim.q_ref[-2], arm))  # fmt: skip
     assert tip <= 2 * sim_tip + 1e-6
-    assert np.all(result.u >= low) and np.all(result.u <= high)
+    assert np.all(result.u >= low)
+    assert np.all(result.u <= high)
     assert np.ptp(result.u) > 1e3  # pressures [Pa] were commanded, not torques
     np.testing.assert_array_equal(device.queue[-1][1], safe)  # left vented at the end
 

@@ -302,7 +302,9 @@ def test_late_and_stale_samples_are_counted() -> None:
     class Bursty(ScriptedDevice):
         """Samples 30-32 held back and delivered with 33; sample 40 with a stale stamp."""
 
-        held: list[Measurement] = []
+        def __init__(self) -> None:
+            super().__init__(_still)
+            self.held: list[Measurement] = []
 
         def read(self) -> Measurement | None:
             k = self.k
@@ -316,7 +318,7 @@ def test_late_and_stale_samples_are_counted() -> None:
                 self.samples = [sample(k, stamp=0.0, value=9.0)]
             return self.samples[-1]
 
-    result = control(Bursty(_still), Recorder(np.zeros(2)), _ramp, n=2, n_u=2, t_final=0.1,
+    result = control(Bursty(), Recorder(np.zeros(2)), _ramp, n=2, n_u=2, t_final=0.1,
                      rate=RATE)  # fmt: skip
     stats = result.statistics
     assert stats.late == 3 + 1  # samples 30, 31, 32 (3, 2, 1 periods late) and the stale one

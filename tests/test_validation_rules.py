@@ -681,6 +681,16 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"the training data hold 5 samples \(10 residuals\); identifying 6 parameters needs "
         r"at least 60 residuals: give a longer record",
     ),
+    ("real-time loop", "assumed delay a whole number of periods >= 0"): (
+        InvalidParameterError,
+        V,
+        r"delay_periods must be an integer >= 0, got -1",
+    ),
+    ("real-time loop", "real-time priority in 1-99"): (
+        InvalidParameterError,
+        V,
+        r"priority must be an integer in \[1, 99\], got 0",
+    ),
 }
 
 

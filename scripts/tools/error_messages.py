@@ -568,7 +568,33 @@ RULES: tuple[Rule, ...] = (
             folder, _CSV_HEADER + "".join(f"{k * 1e-3},0,0,0,0\n" for k in range(5))
         ),
     ),
+    # ---- the real-time loop (softmpc.realtime) -------------------------------------------
+    Rule(
+        "real-time loop",
+        "assumed delay a whole number of periods >= 0",
+        lambda _: _realtime().control(
+            None,
+            None,
+            None,
+            n=2,
+            n_u=2,
+            t_final=1.0,
+            delay_periods=-1,  # type: ignore[arg-type]
+        ),
+    ),
+    Rule(
+        "real-time loop",
+        "real-time priority in 1-99",
+        lambda _: _realtime().realtime_priority(0),
+    ),
 )
+
+
+def _realtime() -> Any:
+    import softmpc.realtime.runner
+
+    return softmpc.realtime.runner
+
 
 _CSV_HEADER = "t,q1,q2,tau1,tau2\n"
 

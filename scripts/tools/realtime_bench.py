@@ -112,7 +112,9 @@ def histogram(log: Path, summary: dict, figure: Path, title: str) -> None:
     ax.hist(latency, bins=np.linspace(0, max(1.0, np.percentile(latency, 99.9)), 80))
     ax.set_yscale("log")
     for key, style in (("latency_ms_p50", "--"), ("latency_ms_p99", ":")):
-        ax.axvline(summary[key], color="k", linestyle=style, label=f"{key[11:]} {summary[key]:.3f} ms")
+        ax.axvline(
+            summary[key], color="k", linestyle=style, label=f"{key[11:]} {summary[key]:.3f} ms"
+        )
     ax.set_xlabel("read → write latency per period [ms]")
     ax.set_ylabel("periods")
     ax.set_title(title, fontsize=9)
@@ -140,8 +142,9 @@ def main() -> None:
     work = Path(tempfile.mkdtemp(prefix="softmpc-rt-"))
     log = args.log or work / f"{args.mode}.csv"
     device = ["--noise", str(args.noise), "--rate", str(args.rate)]
+    sensor = str(max(args.noise, 1e-4))
     control = ["--controller", args.controller, "--t-final", str(t_final),
-               "--rate", str(args.rate), "--sensor-noise", str(max(args.noise, 1e-4)), *args.extra]  # fmt: skip
+               "--rate", str(args.rate), "--sensor-noise", sensor, *args.extra]  # fmt: skip
     if args.priority is not None:
         device += ["--priority", str(args.priority)]
         control += ["--priority", str(args.priority)]
@@ -186,7 +189,9 @@ def main() -> None:
         for name in ("stiffness", "damping", "mass"):
             for i, segment in enumerate(truth.segments):
                 true, got = getattr(segment, name), fitted.values[f"{name}{i + 1}"]
-                print(f"| {name}{i + 1} | {true:.5g} | {got:.5g} | {100 * (got / true - 1):+.2f} % |")
+                print(
+                    f"| {name}{i + 1} | {true:.5g} | {got:.5g} | {100 * (got / true - 1):+.2f} % |"
+                )
 
 
 if __name__ == "__main__":

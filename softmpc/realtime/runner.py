@@ -242,9 +242,7 @@ class _Samples:
         self.waiting: tuple[Measurement, list[float]] | None = None
         self.echoed = False
 
-    def accept(
-        self, m: Measurement, now: float, stats: RunStatistics, held: np.ndarray
-    ) -> bool:
+    def accept(self, m: Measurement, now: float, stats: RunStatistics, held: np.ndarray) -> bool:
         """Take a sample (estimator, lateness); False when its time stamp is stale.
 
         ``held`` is the runner's guess of the command held before the sample, for a device
@@ -255,7 +253,13 @@ class _Samples:
             return False
         age = now - m.timestamp
         if last is not None:  # the first sample may predate the device's clock (its hello)
-            self.smallest_age = min(self.smallest_age + DRIFT * self.dt, age)
+            smallest = self.smallest_age
+            # the smallest age seen, relaxing upwards for drift; a sudden drop by more
+            # than a tenth of a period per sample is followed only gradually (a glitch)
+            self.smallest_age = (
+                age if math.isinf(smallest)
+                else max(min(smallest + DRIFT * self.dt, age), smallest - 0.1 * self.dt)
+            )  # fmt: skip
             if age > self.smallest_age + LATE * self.dt:
                 stats.late += 1
         if m.dq is None and self.estimator is not None:
@@ -270,7 +274,9 @@ class _Samples:
         self.last = m
         return True
 
-    def row(self, m: Measurement, values: list[float], written: np.ndarray, stats: RunStatistics):
+    def row(
+        self, m: Measurement, values: list[float], written: np.ndarray, stats: RunStatistics
+    ) -> None:
         """Log sample ``m`` (``values`` without the command): at once when the device gives
         no echo (with the command written), else when the next sample says what was held."""
         if self.log is None:
@@ -411,6 +417,7 @@ def control(
             if sync and not batch:  # wait a little for the sample, and move the phase to it
                 give_up = deadline + SYNC_WAIT * dt
                 while not batch and (read_at := clock()) < give_up:
+                    time.sleep(0)  # let a device thread in this process run (the GIL)
                     newest = device.read()
                     batch = getattr(device, "samples", None) or ([] if newest is None else [newest])
                 if batch:
@@ -438,15 +445,17 @@ def control(
                 if samples.last is None:  # nothing measured yet: hold the safe command
                     device.write(safe)
                     continue
-            else:
+            sample = samples.last
+            if fresh:
                 since_valid = 0
-                if samples.last.dq is None and estimator is None:
+                assert sample is not None
+                if sample.dq is None and estimator is None:
                     raise InvalidParameterError(
                         "the device gives no q̇: an estimator is needed (estimator=...)"
                     )
-                timeline.fresh(samples.last.applied_sequence)
-            sample = samples.last
-            assert sample is not None and samples.estimate is not None
+                timeline.fresh(sample.applied_sequence)
+            assert sample is not None
+            assert samples.estimate is not None
             q_hat, dq_hat = samples.estimate
             z = sample.z
             pending = list(timeline.pending)
@@ -461,7 +470,7 @@ def control(
                 t = sample.timestamp - first_stamp + len(pending) * dt
             else:
                 q_in, dq_in, z_in = q_hat.copy(), dq_hat.copy(), z
-            reference_now = reference(t)
+            reference_now = np.asarray(reference(t), float)
             called = clock()
             if with_z:
                 output = observing(t, q_in, dq_in, reference, z=z_in)

@@ -5,9 +5,9 @@ hello with the initial state, and from the client's first command on advances th
 one device period at a time on the wall clock, holding the newest valid command, and
 sends a measurement each period to the client: q with Gaussian noise, optionally q̇ and
 the chamber pressures, and the command it held over the period with that command's
-sequence number (what a run's log needs to be unbiased fit data). Knobs give the faults a real link has:
-measurement latency, packet loss, reordering and a blackout window in which nothing is
-sent. It runs in a thread (:meth:`SimulatedDevice.start` / :meth:`SimulatedDevice.stop`,
+sequence number (what a run's log needs to be unbiased fit data). Knobs give the faults a
+real link has: measurement latency, packet loss, reordering and a blackout window in which
+nothing is sent. It runs in a thread (:meth:`SimulatedDevice.start` / :meth:`SimulatedDevice.stop`,
 or ``with``) or in the foreground (:meth:`SimulatedDevice.serve`, ``softmpc device-sim``).
 """
 
