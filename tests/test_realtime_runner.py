@@ -325,3 +325,38 @@ def test_late_and_stale_samples_are_counted() -> None:
     assert 9.0 not in seen  # the stale sample is not acted on
     assert stats.missed == 3 + 1
     assert stats.summary()["late"] == 4
+
+
+@pytest.mark.wall_clock
+@pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
+def test_pressure_commands_over_the_wire(tmp_path: Path) -> None:
+    """The pneumatic finger behind UDP: pressures [Pa] over the wire, the chamber pressures
+    in the measurement, PressurePID through the runner: the ramp's rms curvature error
+    within 2x the simulation's, every command within [p_min, p_max], left vented."""
+    from softmpc.io.arm_file import load_arm
+    from softmpc.realtime import DelayPredictor, KalmanEstimator, command_limits
+
+    arm = load_arm(Path(__file__).resolve().parents[1] / "models" / "pneumatic_finger.toml")
+    finger = Plant(softmpc.CurvatureDynamics(arm))
+    dt, t_final = 1 / RATE, 1.5
+    sim = softmpc.simulate(finger, plant_controller("pressure-pid", finger, dt=dt),
+                           softmpc.paper_ramp, t_final, control_dt=dt)  # fmt: skip
+    safe, low, high = command_limits(finger)
+    with (
+        SimulatedDevice(finger, rate=RATE, measure_z=True, noise=1e-4) as device,
+        UdpDevice("127.0.0.1", device.port, n=2, n_u=2, n_z=2) as link,
+    ):
+        assert link.first is not None
+        assert link.first.z is not None  # the pressures are measured
+        result = control(link, plant_controller("pressure-pid", finger, dt=dt),
+                         softmpc.paper_ramp, n=2, n_u=2, t_final=t_final, rate=RATE,
+                         estimator=KalmanEstimator.kinematic(2, dt, noise=1e-4),
+                         torque_input=False, safe_command=safe, command_min=low,
+                         command_max=high, predictor=DelayPredictor(finger, dt),
+                         sync=True)  # fmt: skip
+        time.sleep(0.05)
+        np.testing.assert_array_equal(device._u, safe)  # vented at the end
+    assert result.stopped_by is None
+    assert np.all((result.u >= low) & (result.u <= high))
+    rms = np.sqrt(np.mean((result.q - result.q_ref) ** 2))
+    assert rms <= 2 * np.sqrt(np.mean((sim.q - sim.q_ref) ** 2))
