@@ -177,9 +177,9 @@ def main() -> None:
         print(f"{'simulation tip error':>20}: {tip_error(sim.q[-1], sim.q_ref[-1]):.3g} m "
               f"(at {sim.t[-1]:g} s, same controller and rate)")  # fmt: skip
     if args.mode == "load" and args.figure is not None:
+        priority = "" if args.priority is None else f", --priority {args.priority}"
         histogram(log, summary, args.figure,
-                  f"{t_final:g} s at {args.rate:g} Hz, paper's MPC"
-                  f"{'' if args.priority is None else f', --priority {args.priority}'}, load average "
+                  f"{t_final:g} s at {args.rate:g} Hz, paper's MPC{priority}, load average "
                   f"{load[0]:.2f} → {os.getloadavg()[0]:.2f}")  # fmt: skip
     if args.mode == "fit":
         started = time.perf_counter()
