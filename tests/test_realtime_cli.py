@@ -51,7 +51,9 @@ def test_control_runs_and_writes_a_log_fit_reads(
     records = load_records(log, softmpc.PAPER_ARM)
     assert 0.58 <= records[-1].t[-1] <= 0.6  # device time stamps, up to the last sample
     assert records[0].dq is not None  # the device measured q̇: the log carries it
-    assert log.read_text(encoding="utf-8").startswith("# device:")
+    text = log.read_text(encoding="utf-8")
+    assert text.startswith("# device:")
+    assert '"late": ' in text.splitlines()[-2]  # the summary line carries the late count
 
 
 @pytest.mark.wall_clock

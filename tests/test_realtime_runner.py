@@ -16,6 +16,7 @@ from softmpc.errors import InvalidParameterError
 from softmpc.ident.data import load_records
 from softmpc.model.plant import Plant
 from softmpc.realtime import (
+    DelayPredictor,
     Measurement,
     RunLog,
     SimulatedDevice,
@@ -168,7 +169,8 @@ def test_the_ramp_against_the_simulated_device_ends_as_in_simulation(
         UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as link,
     ):
         result = control(link, plant_controller("mpc", plant, dt=1 / RATE), softmpc.paper_ramp,
-                         n=2, n_u=2, t_final=t_final, rate=RATE, log=log)  # fmt: skip
+                         n=2, n_u=2, t_final=t_final, rate=RATE, log=log, sync=True,
+                         predictor=DelayPredictor(plant, 1 / RATE))  # fmt: skip
     stats = result.statistics
     assert result.stopped_by is None
     assert stats.periods == round(t_final * RATE)
@@ -354,7 +356,9 @@ def test_pressure_commands_over_the_wire(tmp_path: Path) -> None:
                          torque_input=False, safe_command=safe, command_min=low,
                          command_max=high, predictor=DelayPredictor(finger, dt),
                          sync=True)  # fmt: skip
-        time.sleep(0.05)
+        deadline = time.perf_counter() + 1.0  # the device thread takes the last command
+        while not np.array_equal(device._u, safe) and time.perf_counter() < deadline:
+            time.sleep(0.01)
         np.testing.assert_array_equal(device._u, safe)  # vented at the end
     assert result.stopped_by is None
     assert np.all((result.u >= low) & (result.u <= high))
