@@ -73,9 +73,10 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="keep the loop's own phase instead of locking it to the device's samples",
     )  # fmt: skip
     parser.add_argument(
-        "--delay", type=int, default=1, metavar="PERIODS",
-        help="commands taken as pending when the device does not echo what it applied "
-        "(default 1)",
+        "--delay", type=int, default=0, metavar="PERIODS",
+        help="the device's delay in periods when it does not echo what it applied (default "
+        "0: with the phase lock a command reaches the device within the sample's period); "
+        "it must be right",
     )  # fmt: skip
     parser.add_argument(
         "--priority", type=int, default=None, metavar="P",

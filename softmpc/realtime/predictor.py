@@ -12,7 +12,7 @@ integrator as the simulation,
 and the controller is called with x̂: with an exact model the loop is then the simulated
 one, whatever the delay m. Each period is one exponential Rosenbrock step (exprb43, the
 simulation's integrator, on the compiled core, without its error control: a prediction
-must take a bounded time, about 20 µs a period on the paper's arm), or the simulation's
+must take a bounded time; docs/hardware.md gives its cost), or the simulation's
 integrator when the plant has no compiled core.
 
 :class:`CommandTimeline` says which commands those are. A device holds each command from
@@ -54,7 +54,7 @@ class CommandTimeline:
             device does not echo what it held.
     """
 
-    def __init__(self, assumed_delay: int = 1) -> None:
+    def __init__(self, assumed_delay: int = 0) -> None:
         self.assumed_delay = assumed_delay
         self.sent: deque[tuple[int, np.ndarray]] = deque(maxlen=MAX_DELAY)
         self.pending: list[np.ndarray] = []

@@ -305,7 +305,7 @@ def control(
     rate: float = 1000.0,
     estimator: Any = None,
     predictor: DelayPredictor | None = None,
-    delay_periods: int = 1,
+    delay_periods: int = 0,
     torque_input: bool = True,
     safe_command: npt.ArrayLike | None = None,
     command_min: npt.ArrayLike | None = None,
@@ -334,7 +334,8 @@ def control(
             the controller is called (:class:`~softmpc.realtime.predictor.DelayPredictor`);
             None: the controller gets the sample's state (held in periods without one).
         delay_periods: the commands taken as pending at a fresh sample when the device
-            does not echo the command it held (with the echo they are counted).
+            does not echo the command it held (with the echo they are counted); it must
+            be the device's actual delay (docs/hardware.md).
         torque_input: the command is the torque (the estimator's model takes it as input).
         safe_command: what the watchdog and any failure send (default zeros).
         command_min: lower limit of each command (scalar or (n_u,)), or None.

@@ -29,6 +29,7 @@ from softmpc.errors import (
     ProtocolError,
     SimulationDiverged,
 )
+from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant, as_plant
 from softmpc.realtime.protocol import FLAG_APPLIED, FLAG_DQ, FLAG_Z, Kind, decode, encode, newer
 from softmpc.sim.integrators import default_integrator, integrator_class
@@ -63,7 +64,9 @@ class SimulatedDevice:
     """The plant behind the wire protocol, advancing in wall-clock time.
 
     Args:
-        plant: a :class:`~softmpc.model.plant.Plant` or a CurvatureDynamics.
+        plant: a :class:`~softmpc.model.plant.Plant` or a CurvatureDynamics (the device
+            builds its own dynamics of the same arm and actuator, so that its thread
+            shares no compiled core with the caller's).
         host: the address to bind (default 127.0.0.1).
         port: the UDP port (0: any free one; see :attr:`port`).
         rate: the device's rate [Hz] (one plant period and one measurement per 1/rate).
@@ -99,7 +102,10 @@ class SimulatedDevice:
         seed: int = 0,
         q0: npt.ArrayLike | None = None,
     ) -> None:
-        self.plant = as_plant(plant)
+        given = as_plant(plant)
+        # its own dynamics: the compiled core's period integrators release the GIL and keep
+        # workspace per core, so a device thread must not share a core with the runner
+        self.plant = Plant(CurvatureDynamics(given.arm), given.actuator)
         self.period = 1.0 / positive(rate, "rate", "Hz")
         self.noise = non_negative(noise, "noise", "rad")
         self.latency = non_negative(latency, "latency", "s")
