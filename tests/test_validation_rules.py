@@ -210,6 +210,45 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"ddq must have shape \(2,\), got \(1,\)",
     ),
+    ("HybridRobot", "robot a known name"): (
+        InvalidParameterError,
+        V,
+        r"robot must be a URDF path, a pinocchio.Model or one of \[.*'panda'.*'ur5'.*\], "
+        r"got 'pandas'",
+    ),
+    ("HybridRobot", "robot a URDF file that exists"): (
+        InvalidParameterError,
+        V,
+        r"robot URDF file '.*no.urdf' does not exist",
+    ),
+    ("HybridRobot", "robot a name, a URDF path or a pinocchio.Model"): (
+        SoftMPCTypeError,
+        T,
+        r"robot must be a pinocchio.Model, a URDF path or a robot name, got int",
+    ),
+    ("HybridRobot", "mount a frame of the robot"): (
+        InvalidParameterError,
+        V,
+        r"mount frame 'panda_hnd' is not a frame of panda; did you mean 'panda_hand'.*",
+    ),
+    ("HybridRobot", "rigid joints revolute or prismatic, one coordinate"): (
+        InvalidParameterError,
+        V,
+        r"joint 'joint1' of double_pendulum_continuous must be revolute or prismatic with one "
+        r"coordinate, got JointModelRUBX with nq=2 \(a continuous joint: .*\)",
+    ),
+    ("HybridRobot", "placement an SE3 or (xyz, rpy)"): (
+        InvalidParameterError,
+        V,
+        r"placement must be a pinocchio.SE3 or \(xyz \[m\], rpy \[rad\]\) with three finite "
+        r"numbers each, got \(0.0, 0.1\)",
+    ),
+    ("HybridRobot", "arm a SoftArm"): (SoftMPCTypeError, T, r"arm must be a SoftArm, got str"),
+    ("HybridRobot", "q of shape (n,)"): (
+        ShapeError,
+        V,
+        r"q must have shape \(11,\), got \(2,\)",
+    ),
     ("AnalyticMPC", "dyn a dynamics model"): (
         SoftMPCTypeError,
         T,
@@ -393,12 +432,12 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("simulate", "plant a Plant or CurvatureDynamics"): (
         SoftMPCTypeError,
         T,
-        r"plant must be a Plant or a CurvatureDynamics \(the plant\), got SoftArm",
+        r"plant must be a Plant, a CurvatureDynamics or a HybridRobot \(the plant\), got SoftArm",
     ),
     ("plant_eigenvalues", "dyn a CurvatureDynamics"): (
         SoftMPCTypeError,
         T,
-        r"dyn must be a CurvatureDynamics \(the plant\), got SoftArm",
+        r"dyn must be a CurvatureDynamics or a HybridRobot \(the plant\), got SoftArm",
     ),
     ("PID", "state finite when called"): (
         NonFiniteError,
@@ -690,6 +729,38 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         InvalidParameterError,
         V,
         r"priority must be an integer in \[1, 99\], got 0",
+    ),
+    ("simulate a robot", "no planar tip force"): (
+        InvalidParameterError,
+        V,
+        r"f_ext is a planar tip force on an arm alone; a robot carrying the arm \(2 rigid "
+        r"joints\) takes no f_ext, got \(0\.1, 0\.0\)",
+    ),
+    ("HybridActuator", "effort limits >= 0"): (
+        InvalidParameterError,
+        V,
+        r"effort must be a vector of effort limits >= 0 \[N·m\], got \[87\.0, -1\.0\]",
+    ),
+    ("HybridController", "model a HybridRobot"): (
+        SoftMPCTypeError,
+        T,
+        r"model must be a HybridRobot \(with n, n_rigid and mass_matrix_and_bias\), got "
+        r"CurvatureDynamics",
+    ),
+    ("HybridController", "the soft controller's dt equals dt"): (
+        InvalidParameterError,
+        V,
+        r"the soft controller's dt must equal dt, got 0\.002 s and 0\.001 s",
+    ),
+    ("RobotScene", "meshes visual or collision"): (
+        InvalidParameterError,
+        V,
+        r"meshes must be one of \['visual', 'collision'\], got 'wireframe'",
+    ),
+    ("softmpc run --robot", "--hand-path three numbers"): (
+        InvalidParameterError,
+        V,
+        r"--hand-path must be 3 comma-separated numbers \[m\], got '0\.3,0'",
     ),
 }
 
