@@ -64,9 +64,9 @@ class SimulatedDevice:
     """The plant behind the wire protocol, advancing in wall-clock time.
 
     Args:
-        plant: a :class:`~softmpc.model.plant.Plant` or a CurvatureDynamics (the device
-            builds its own dynamics of the same arm and actuator, so that its thread
-            shares no compiled core with the caller's).
+        plant: a :class:`~softmpc.model.plant.Plant` or a CurvatureDynamics (for an arm
+            the device builds its own dynamics of the same arm and actuator, so that its
+            thread shares no compiled core with the caller's).
         host: the address to bind (default 127.0.0.1).
         port: the UDP port (0: any free one; see :attr:`port`).
         rate: the device's rate [Hz] (one plant period and one measurement per 1/rate).
@@ -105,7 +105,11 @@ class SimulatedDevice:
         given = as_plant(plant)
         # its own dynamics: the compiled core's period integrators release the GIL and keep
         # workspace per core, so a device thread must not share a core with the runner
-        self.plant = Plant(CurvatureDynamics(given.arm), given.actuator)
+        self.plant = (
+            Plant(CurvatureDynamics(given.dynamics.arm), given.actuator)
+            if isinstance(given.dynamics, CurvatureDynamics)
+            else given
+        )
         self.period = 1.0 / positive(rate, "rate", "Hz")
         self.noise = non_negative(noise, "noise", "rad")
         self.latency = non_negative(latency, "latency", "s")
