@@ -19,6 +19,7 @@ WATCHDOG_EXIT = 3
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``softmpc control`` and its options."""
     from softmpc.controllers import CONTROLLERS
+    from softmpc.ident.excite import SIGNALS
     from softmpc.realtime.estimator import ESTIMATORS
     from softmpc.references import SCENARIOS
 
@@ -37,6 +38,11 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument("--controller", default="mpc", choices=sorted(CONTROLLERS))
     parser.add_argument("--scenario", default="ramp", choices=sorted(SCENARIOS))
+    parser.add_argument(
+        "--excite", choices=SIGNALS, default=None, metavar="SIGNAL",
+        help="track an identification reference instead of the scenario's "
+        f"({', '.join(SIGNALS)}; as `softmpc excite`), for a log to fit",
+    )  # fmt: skip
     parser.add_argument("--t-final", type=positive_float, default=3.0, help="duration [s]")
     parser.add_argument("--rate", type=positive_float, default=1000.0, help="control rate [Hz]")
     parser.add_argument("--log", type=Path, metavar="FILE", help="write the run's CSV log here")
@@ -54,23 +60,50 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )  # fmt: skip
     parser.add_argument(
         "--tau-limit", type=positive_float, default=None, metavar="LIMIT",
-        help="clip every command to |u_i| <= LIMIT (default: none)",
+        help="clip every torque command to |u_i| <= LIMIT (default: none; pressure and "
+        "valve commands are clipped to the actuator's range)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--no-predictor", action="store_true",
+        help="call the controller with the sample's state, not the state predicted over the "
+        "commands the device has not applied yet",
+    )  # fmt: skip
+    parser.add_argument(
+        "--no-sync", action="store_true",
+        help="keep the loop's own phase instead of locking it to the device's samples",
+    )  # fmt: skip
+    parser.add_argument(
+        "--delay", type=int, default=0, metavar="PERIODS",
+        help="the device's delay in periods when it does not echo what it applied (default "
+        "0: with the phase lock a command reaches the device within the sample's period); "
+        "it must be right",
+    )  # fmt: skip
+    parser.add_argument(
+        "--priority", type=int, default=None, metavar="P",
+        help="run under the real-time FIFO scheduler at priority P (1-99; Linux, needs root "
+        "or CAP_SYS_NICE): keeps the deadlines on a busy machine",
     )  # fmt: skip
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
     """Run the loop, print the summary; exit code 3 when the watchdog stopped it."""
+    from softmpc.ident.excite import excitation
     from softmpc.model.dynamics import CurvatureDynamics
     from softmpc.model.plant import Plant
     from softmpc.realtime.device import UdpDevice, parse_address
     from softmpc.realtime.estimator import FiniteDifference, KalmanEstimator
     from softmpc.realtime.log import RunLog
-    from softmpc.realtime.runner import control
+    from softmpc.realtime.predictor import DelayPredictor
+    from softmpc.realtime.runner import command_limits, control
     from softmpc.references import SCENARIOS
     from softmpc.studies.run import plant_controller
 
     host, port = parse_address(args.device, allow_remote=args.allow_remote)
+    if args.priority is not None:
+        from softmpc.realtime.runner import realtime_priority
+
+        realtime_priority(args.priority)
     if args.log is not None and args.log.exists() and not args.force:
         raise OutputExistsError(f"{args.log} exists already; refusing to overwrite it")
     if args.watchdog < 1:
@@ -79,11 +112,14 @@ def run(args: argparse.Namespace) -> int:
     dyn = CurvatureDynamics(arm)
     plant = Plant(dyn)
     dt = 1.0 / args.rate
-    limit = args.tau_limit
+    limit = args.tau_limit if plant.ideal_torque else None
     controller = plant_controller(
         args.controller, plant, dt=dt,
         tau_min=None if limit is None else -limit, tau_max=limit,
     )  # fmt: skip
+    safe, low, high = command_limits(plant)
+    if limit is not None:
+        low, high = low.clip(-limit, None), high.clip(None, limit)
     if args.estimator == "kalman":
         estimator: object = (
             KalmanEstimator.linearised(dyn, dt, noise=args.sensor_noise)
@@ -92,8 +128,16 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         estimator = FiniteDifference(plant.n, dt)
-    reference = SCENARIOS[args.scenario].reference
+    reference = (
+        SCENARIOS[args.scenario].reference
+        if args.excite is None
+        else excitation(args.excite, plant.n, args.t_final)
+    )
     with UdpDevice(host, port, n=plant.n, n_u=plant.n_u, n_z=plant.n_z) as link:
+        measured_z = link.first is not None and link.first.z is not None
+        predictor = None
+        if not args.no_predictor and (plant.ideal_torque or measured_z):
+            predictor = DelayPredictor(plant, dt)
         log = None
         if args.log is not None:
             measured_dq = link.first is not None and link.first.dq is not None
@@ -101,14 +145,17 @@ def run(args: argparse.Namespace) -> int:
                 args.log, n=plant.n, n_u=plant.n_u, torque_input=plant.ideal_torque,
                 measured_dq=measured_dq,
                 metadata={"device": args.device, "controller": args.controller,
-                          "scenario": args.scenario, "rate_hz": args.rate,
-                          "estimator": args.estimator, "watchdog_periods": args.watchdog},
+                          "scenario": args.excite or args.scenario, "rate_hz": args.rate,
+                          "estimator": args.estimator, "watchdog_periods": args.watchdog,
+                          "predictor": predictor is not None, "sync": not args.no_sync,
+                          "arm": str(args.arm or "paper")},
             )  # fmt: skip
         result = control(
             link, controller, reference, n=plant.n, n_u=plant.n_u, t_final=args.t_final,
             rate=args.rate, estimator=estimator, torque_input=plant.ideal_torque,
-            command_min=None if limit is None else -limit, command_max=limit,
-            watchdog_periods=args.watchdog, log=log,
+            predictor=predictor, delay_periods=args.delay, safe_command=safe,
+            command_min=low, command_max=high, watchdog_periods=args.watchdog, log=log,
+            sync=not args.no_sync,
         )  # fmt: skip
     print(json.dumps(result.statistics.summary(), indent=2))
     if args.log is not None:

@@ -47,6 +47,9 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="send nothing in this window of plant time [s]",
     )  # fmt: skip
     parser.add_argument("--measure-dq", action="store_true", help="send q̇ too")
+    parser.add_argument(
+        "--measure-z", action="store_true", help="send the chamber pressures too (actuated arms)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="the noise and faults' seed")
     parser.add_argument(
         "--q0", type=float, nargs="+", default=None, metavar="RAD",
@@ -55,6 +58,11 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser.add_argument(
         "--duration", type=positive_float, default=None, metavar="S",
         help="stop after S seconds of plant time (default: run until Ctrl-C)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--priority", type=int, default=None, metavar="P",
+        help="run under the real-time FIFO scheduler at priority P (1-99; Linux, needs root "
+        "or CAP_SYS_NICE): keeps the deadlines on a busy machine",
     )  # fmt: skip
     return parser
 
@@ -75,6 +83,10 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(
             f"--host must be a loopback address unless --allow-remote is given, got {args.host!r}"
         )
+    if args.priority is not None:
+        from softmpc.realtime.runner import realtime_priority
+
+        realtime_priority(args.priority)
     arm = load_arm_option(args)
     device = SimulatedDevice(
         Plant(CurvatureDynamics(arm)),
@@ -87,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
         reorder=args.reorder,
         blackout=args.blackout,
         measure_dq=args.measure_dq,
+        measure_z=args.measure_z,
         seed=args.seed,
         q0=args.q0,
     )
