@@ -163,6 +163,7 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         "scenario_dp5",
         "env_steps",
         "pneumatic",
+        "nmpc",
         "numpy_backend",
         "baseline",
         "targets",
@@ -308,13 +309,15 @@ def test_quick_run_table_and_output(quick_run: dict[str, Any]) -> None:
     ):
         assert label in table
     for target in quick_run["results"]["targets"]:
-        verdict = "met" if target["met"] else "MISSED"
+        verdict = {None: "skipped", True: "met", False: "MISSED"}[target["met"]]
         assert f"| {target['name']} | " in table
         assert any(
             line.startswith(f"| {target['name']} |") and line.endswith(f"| {verdict} |")
             for line in table.splitlines()
         )
-    assert table.count("| met |") + table.count("| MISSED |") == len(TARGETS)
+    verdicts = ("| met |", "| MISSED |", "| skipped |")
+    targets_part = table.split("| target | measured |")[1]
+    assert sum(targets_part.count(v) for v in verdicts) == len(TARGETS)
     # A short run: the table says only the full bench measures the paper's scenario.
     assert f"the ramp over {QUICK.scenario_time:g} s, not the paper's 3 s" in table
     assert f"wrote {quick_run['path']}" in table

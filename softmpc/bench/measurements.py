@@ -34,6 +34,7 @@ __all__ = [
     "BENCH_TAU",
     "PERIOD_STATE_TIME",
     "SEGMENT_COUNTS",
+    "arm_of",
     "bench_baseline",
     "bench_controllers",
     "bench_dynamics",
@@ -60,7 +61,8 @@ PERIOD_STATE_TIME = 1.0
 middle of the ramp's rising part, eq. (50)), with the MPC's torque of that period."""
 
 
-def _arm_of(segments: int) -> SoftArm:
+def arm_of(segments: int) -> SoftArm:
+    """The bench's arm of ``segments`` segments (:data:`SEGMENT_COUNTS`)."""
     if segments == PAPER_ARM.n_segments:
         return PAPER_ARM
     return SoftArm(segments=(PAPER_ARM.segments[0],) * segments, gravity=PAPER_ARM.gravity)
@@ -114,7 +116,7 @@ def bench_dynamics(settings: BenchSettings) -> dict[str, Any]:
         Segment count (``"2"``, ``"4"``, ``"8"``) -> call name -> :func:`time_call` figures.
     """
     return {
-        str(segments): _dynamics_calls(CurvatureDynamics(_arm_of(segments)), settings)
+        str(segments): _dynamics_calls(CurvatureDynamics(arm_of(segments)), settings)
         for segments in SEGMENT_COUNTS
     }
 

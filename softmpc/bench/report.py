@@ -9,6 +9,7 @@ from typing import Any
 
 from softmpc._atomic import staged_file
 from softmpc.bench.env_steps import env_steps_rows
+from softmpc.bench.nmpc import nmpc_rows
 from softmpc.bench.settings import BenchSettings
 
 __all__ = ["format_table", "write_json"]
@@ -164,12 +165,19 @@ def format_table(results: dict[str, Any]) -> str:
         *_scenario_rows(results),
         *env_steps_rows(results),
         *_pneumatic_rows(results),
+        *nmpc_rows(results),
         *_other_rows(results),
         "",
         "| target | measured | limit | |",
         "|---|---:|---:|---|",
     ]
     for t in results["targets"]:
+        if t["met"] is None:
+            lines.append(
+                f"| {t['name']} | skipped | {t['relation']} {t['limit']:g} {t['unit']} | "
+                "skipped |"
+            )
+            continue
         lines.append(
             f"| {t['name']} | {t['value']:.3g} {t['unit']} | {t['relation']} {t['limit']:g} "
             f"{t['unit']} | {'met' if t['met'] else 'MISSED'} |"

@@ -17,6 +17,7 @@ from softmpc.bench.measurements import (
     bench_pinocchio,
     bench_sweep,
 )
+from softmpc.bench.nmpc import bench_nmpc
 from softmpc.bench.scenarios import bench_pneumatic, bench_ramp, bench_reference
 from softmpc.bench.settings import BenchSettings
 from softmpc.bench.targets import TARGETS, forward_s
@@ -37,7 +38,7 @@ def run_benchmarks(
     Returns:
         A JSON-ready dict: ``machine``, ``settings``, ``pinocchio``, ``dynamics``,
         ``periods``, ``controllers``, ``scenario_reference``, ``scenario_default``,
-        ``scenario_dp5``, ``env_steps``, ``pneumatic``, ``numpy_backend``, ``baseline``,
+        ``scenario_dp5``, ``env_steps``, ``pneumatic``, ``nmpc``, ``numpy_backend``, ``baseline``,
         optionally ``sweep``, then
         ``targets`` and ``total_wall_s`` [s].
     """
@@ -64,6 +65,8 @@ def run_benchmarks(
     results["env_steps"] = bench_env_steps(settings)
     say("pneumatic ramp (compiled core, then the NumPy path)")
     results["pneumatic"] = bench_pneumatic(settings)
+    say("NonlinearMPC steps (2, 4, 8 segments) and the CasADi + IPOPT baseline")
+    results["nmpc"] = bench_nmpc(settings)
     say("NumPy backend (backend='numpy')")
     results["numpy_backend"] = bench_numpy_backend(
         settings, forward_s(results, 2), results["scenario_default"]["wall_s"]

@@ -20,31 +20,42 @@ class Target:
         limit: the limit, in ``unit``.
         at_most: True: the measured value must be <= limit; False: >= limit.
         measure: the results of :func:`~softmpc.bench.run_benchmarks` -> the value, in
-            ``unit``.
+            ``unit``, or None when the figure was skipped (an optional dependency missing).
     """
 
     name: str
     unit: str
     limit: float
     at_most: bool
-    measure: Callable[[dict[str, Any]], float]
+    measure: Callable[[dict[str, Any]], float | None]
 
     def check(self, results: dict[str, Any]) -> dict[str, Any]:
         """The measured value against the limit (a non-finite value is never met).
 
         Returns:
-            ``{"name", "value", "limit", "relation", "unit", "met"}``.
+            ``{"name", "value", "limit", "relation", "unit", "met"}``; a skipped figure has
+            value None and ``met`` None.
         """
-        value = float(self.measure(results))
-        met = value <= self.limit if self.at_most else value >= self.limit
-        return {
+        measured = self.measure(results)
+        row: dict[str, Any] = {
             "name": self.name,
-            "value": value,
+            "value": None,
             "limit": self.limit,
             "relation": "<=" if self.at_most else ">=",
             "unit": self.unit,
-            "met": bool(met and math.isfinite(value)),
+            "met": None,
         }
+        if measured is None:
+            return row
+        value = float(measured)
+        met = value <= self.limit if self.at_most else value >= self.limit
+        return {**row, "value": value, "met": bool(met and math.isfinite(value))}
+
+
+def _baseline_figure(results: dict[str, Any], key: str) -> float | None:
+    """A figure of the CasADi + IPOPT baseline, None when it was skipped."""
+    baseline = results["nmpc"]["baseline"]
+    return None if "skipped" in baseline else float(baseline[key])
 
 
 def forward_s(results: dict[str, Any], segments: int) -> float:
@@ -108,6 +119,27 @@ TARGETS: tuple[Target, ...] = (
         50.0,
         True,
         lambda r: 1e6 * r["controllers"]["mpc"]["median_s"],
+    ),
+    Target(
+        "NonlinearMPC step (N = 20, h = 5 ms), 2 segments, median",
+        "µs",
+        500.0,
+        True,
+        lambda r: 1e6 * r["nmpc"]["steps"]["2"]["median_s"],
+    ),
+    Target(
+        "CasADi + IPOPT solve / NonlinearMPC step, the same problem",
+        "x",
+        20.0,
+        False,
+        lambda r: _baseline_figure(r, "ipopt_over_rti_step"),
+    ),
+    Target(
+        "optimal cost, NonlinearMPC converged vs IPOPT, relative difference",
+        "",
+        1e-4,
+        True,
+        lambda r: _baseline_figure(r, "cost_relative_difference"),
     ),
     Target(
         "forward, 8 segments / 2 segments",
