@@ -41,6 +41,12 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         action="store_true",
         help="skip the extended comparison beyond the paper (15 more runs; much faster)",
     )
+    parser.add_argument(
+        "--no-nmpc",
+        action="store_true",
+        help="skip the NonlinearMPC study (the ramp, a grasp around an obstacle and the "
+        "ramp through lagging chambers, against the paper's MPC)",
+    )
     actuation = parser.add_mutually_exclusive_group()
     actuation.add_argument(
         "--no-actuation",
@@ -64,7 +70,10 @@ def run(args: argparse.Namespace) -> int:
     arm = load_arm_option(args)
     actuation = None if args.no_actuation else "full" if args.full_actuation else "quick"
     total = paper.step_count(
-        replays=not args.no_replay, extended=not args.no_extended, actuation=actuation
+        replays=not args.no_replay,
+        extended=not args.no_extended,
+        actuation=actuation,
+        nmpc=not args.no_nmpc,
     )
     with Progress(enabled=progress_wanted(), total=total) as bar:
         report = paper.reproduce(
@@ -77,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
             progress=bar.step,
             extended=not args.no_extended,
             actuation=actuation,
+            nmpc=not args.no_nmpc,
         )
     print(f"wrote {len(report.files)} files to {report.out}/:")
     for path in report.files:

@@ -57,6 +57,7 @@ __all__ = [
     "LAG",
     "LAG_CONTROLLERS",
     "NMPC_CONTROLLERS",
+    "NMPC_RUNS",
     "STUDY_INTEGRATOR",
     "NmpcStudy",
     "grasp_limits",
@@ -74,6 +75,9 @@ NMPC_CONTROLLERS = ("nonlinear-mpc", "mpc")
 
 LAG_CONTROLLERS = ("nonlinear-mpc", "mpc", "actuator-mpc")
 """The lag scenario's controllers (ActuatorMPC: the actuation study's lag-aware MPC)."""
+
+NMPC_RUNS = 2 * len(NMPC_CONTROLLERS) + len(LAG_CONTROLLERS)
+"""Runs of :func:`run_nmpc_study` (its progress steps), those taken as known included."""
 
 GRASP_DISTANCE = 0.04
 """The grasp target's distance from the straight arm's tip [m]."""
@@ -181,7 +185,7 @@ def _timed(run: Callable[[], SimulationResult]) -> tuple[SimulationResult, float
 
 
 def _grasp_runs(
-    arm: SoftArm, control_dt: float, integrator: str
+    arm: SoftArm, control_dt: float, integrator: str, grasp_time: float
 ) -> tuple[dict[str, tuple[SimulationResult, float]], dict[str, Any]]:
     target, obstacle = grasp_target(arm), grasp_obstacle(arm)
     tau_min, tau_max = grasp_limits(arm)
@@ -202,7 +206,7 @@ def _grasp_runs(
     runs = {
         name: _timed(
             lambda c=controller: simulate(
-                dyn, c, reference, GRASP_TIME, control_dt=control_dt, integrator=integrator
+                dyn, c, reference, grasp_time, control_dt=control_dt, integrator=integrator
             )
         )
         for name, controller in controllers.items()
@@ -213,6 +217,12 @@ def _grasp_runs(
         "tau_min": tau_min,
         "tau_max": tau_max,
         "reference": reference,
+        "counters": {
+            "nonlinear-mpc": {
+                "fallback_steps": controllers["nonlinear-mpc"].fallback_count,
+                "slack_steps": controllers["nonlinear-mpc"].slack_count,
+            }
+        },
     }
     return runs, info
 
@@ -221,6 +231,7 @@ def run_nmpc_study(
     *,
     arm: SoftArm = PAPER_ARM,
     t_final: float = 3.0,
+    grasp_time: float = GRASP_TIME,
     control_dt: float = 1e-3,
     integrator: str = STUDY_INTEGRATOR,
     known: Mapping[str, Mapping[str, SimulationResult]] | None = None,
@@ -231,6 +242,7 @@ def run_nmpc_study(
     Args:
         arm: the arm (two segments: the paper's ramp).
         t_final: simulated time of the ramp and lag runs [s].
+        grasp_time: simulated time of the grasp runs [s].
         control_dt: control period [s].
         integrator: the plant integrator.
         known: runs already made with exactly this scenario's settings, scenario ->
@@ -245,7 +257,7 @@ def run_nmpc_study(
     known = {} if known is None else known
     settings = {
         "t_final": t_final,
-        "grasp_time": GRASP_TIME,
+        "grasp_time": grasp_time,
         "control_dt": control_dt,
         "integrator": integrator,
         "lag_s": LAG,
@@ -259,7 +271,7 @@ def run_nmpc_study(
     for scenario in ("ramp", "grasp", "lag"):
         study.runs[scenario], study.wall_time[scenario] = {}, {}
         if scenario == "grasp":
-            grasp, study.grasp = _grasp_runs(arm, control_dt, integrator)
+            grasp, study.grasp = _grasp_runs(arm, control_dt, integrator, grasp_time)
             for name, (result, wall) in grasp.items():
                 study.runs[scenario][name], study.wall_time[scenario][name] = result, wall
                 if progress is not None:

@@ -20,7 +20,12 @@ eq. (51) and the PID with K_p = 4, K_i = 1, K_d = 0, for 3 s each on the paper's
   docs/actuation.md): the scenarios through lagging chambers and through valves with a
   pressure loop, in its ``quick`` preset (the ramp at T = 0, 20, 50 ms and the default
   valve) or its ``full`` one, as ``actuation_*.png``, a section of ``metrics.md`` and the
-  ``actuation`` key of ``metrics.json``.
+  ``actuation`` key of ``metrics.json``;
+* unless ``nmpc=False``, the NonlinearMPC study (:mod:`softmpc.studies.nmpc`,
+  docs/control.md "NonlinearMPC"): NonlinearMPC against the paper's MPC on the ramp, a
+  grasp around an obstacle under the chambers' torque box and the ramp through chambers
+  lagging 20 ms, as ``nmpc_*.png``, a section of ``metrics.md`` and the ``nmpc`` key of
+  ``metrics.json``.
 
 The folder is written under a temporary name next to its destination and renamed into
 place only when complete (:func:`softmpc._atomic.staged_directory`).
@@ -56,6 +61,8 @@ from softmpc.studies.actuation_report import (
     actuation_figures,
     actuation_markdown,
 )
+from softmpc.studies.nmpc import LAG, NMPC_RUNS, NmpcStudy, run_nmpc_study
+from softmpc.studies.nmpc_report import nmpc_document, nmpc_figures, nmpc_markdown
 from softmpc.studies.comparison import (
     CASES,
     COMPARISON_CONTROLLERS,
@@ -145,6 +152,8 @@ class Reproduction:
             or None when not run.
         actuation: the actuation study
             (:func:`softmpc.studies.actuation.run_actuation_study`), or None when not run.
+        nmpc: the NonlinearMPC study (:func:`softmpc.studies.nmpc.run_nmpc_study`), or
+            None when not run.
     """
 
     arm: SoftArm
@@ -154,6 +163,7 @@ class Reproduction:
     wall_time: dict[str, dict[str, float]] = field(default_factory=dict)
     extended: Comparison | None = None
     actuation: ActuationStudy | None = None
+    nmpc: NmpcStudy | None = None
 
 
 def run_reproduction(
@@ -166,6 +176,7 @@ def run_reproduction(
     progress: Progress | None = None,
     extended: bool = True,
     actuation: str | None = "quick",
+    nmpc: bool = True,
 ) -> Reproduction:
     """Run every scenario of :data:`PAPER_SCENARIOS` with every :func:`paper_controllers`.
 
@@ -179,6 +190,8 @@ def run_reproduction(
         extended: also run the extended comparison (two-segment arms only).
         actuation: also run the actuation study in this preset (``"quick"`` or ``"full"``,
             two-segment arms only), or None.
+        nmpc: also run the NonlinearMPC study (two-segment arms only); it takes the paper's
+            MPC ramp run and the actuation study's runs at its lag from this reproduction.
 
     Returns:
         The runs.
@@ -220,7 +233,32 @@ def run_reproduction(
             physics_dt=physics_dt,
             progress=progress,
         )
+    if nmpc and arm.n_segments == len(PAPER_TARGET_Q):
+        rep.nmpc = run_nmpc_study(
+            arm=arm,
+            t_final=t_final,
+            control_dt=control_dt,
+            integrator=integrator,
+            known=_known_nmpc_runs(rep, physics_dt),
+            progress=progress,
+        )
     return rep
+
+
+def _known_nmpc_runs(rep: Reproduction, physics_dt: float | None) -> dict[str, Any]:
+    """The reproduction's runs the NonlinearMPC study would repeat (same settings)."""
+    if physics_dt is not None:  # the study runs at the integrator's default step
+        return {}
+    known: dict[str, Any] = {"ramp": {"mpc": rep.runs["ramp"]["mpc"]}}
+    study = rep.actuation
+    if study is not None and "ramp" in study.lag.runs and LAG in study.lag.lags:
+        index = study.lag.lags.index(LAG)
+        known["lag"] = {
+            name: runs[index].result
+            for name, runs in study.lag.runs["ramp"].items()
+            if runs[index].result is not None
+        }
+    return known
 
 
 # ---- metrics --------------------------------------------------------------------------
@@ -339,13 +377,18 @@ def metrics_markdown(doc: Mapping[str, Any]) -> str:
 
 
 def step_count(
-    *, replays: bool = True, extended: bool = True, actuation: str | None = "quick"
+    *,
+    replays: bool = True,
+    extended: bool = True,
+    actuation: str | None = "quick",
+    nmpc: bool = True,
 ) -> int:
     """Progress steps of :func:`reproduce`: runs, figures, metrics, replays, extended,
-    actuation."""
+    actuation, NonlinearMPC."""
     runs = len(PAPER_SCENARIOS) * len(paper_controllers())
     more = len(CASES) * len(COMPARISON_CONTROLLERS) + 1 if extended else 0
     more += preset_runs(actuation) + 1 if actuation is not None else 0
+    more += NMPC_RUNS + 1 if nmpc else 0
     return runs + 2 + (len(PAPER_SCENARIOS) if replays else 0) + more
 
 
@@ -425,6 +468,13 @@ def write_reproduction(
             save_figure(fig, out / name)
             written.append(name)
         step("actuation study")
+    if rep.nmpc is not None:
+        doc["nmpc"] = nmpc_document(rep.nmpc)
+        markdown += "\n" + nmpc_markdown(doc["nmpc"])
+        for name, fig in nmpc_figures(rep.nmpc).items():
+            save_figure(fig, out / name)
+            written.append(name)
+        step("NonlinearMPC study")
     (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
     (out / "metrics.md").write_text(markdown, encoding="utf-8")
     written += ["metrics.json", "metrics.md"]
@@ -460,6 +510,7 @@ def reproduce(
     progress: Progress | None = None,
     extended: bool = True,
     actuation: str | None = "quick",
+    nmpc: bool = True,
 ) -> ReproductionReport:
     """Reproduce the paper's Sec. IV into the folder ``out`` (see the module docstring).
 
@@ -478,6 +529,7 @@ def reproduce(
         extended: also run and write the extended comparison (15 more runs).
         actuation: also run and write the actuation study in this preset (``"quick"``:
             :func:`softmpc.studies.actuation.preset_runs` runs; ``"full"``), or None.
+        nmpc: also run and write the NonlinearMPC study.
 
     Returns:
         What was written.
@@ -498,6 +550,7 @@ def reproduce(
             progress=progress,
             extended=extended,
             actuation=actuation,
+            nmpc=nmpc,
         )
         written, notes, doc, markdown = write_reproduction(
             rep, tmp, replays=replays, progress=progress
