@@ -26,17 +26,16 @@ import math
 from typing import Any
 
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg.lapack import dposv
 
 from softmpc.controllers.box_qp import proxqp_module
 from softmpc.controllers.nonlinear_mpc.problem import (
-    Circle,
     OcpData,
-    PointSet,
+    clearances_and_gradients,
     shooting_sensitivities,
-    tip_and_jacobian,
 )
 from softmpc.errors import SolverError
+from softmpc.model.kinematics import point_kinematics
 
 __all__ = ["IterationResult", "RtiSolver"]
 
@@ -92,7 +91,6 @@ class RtiSolver:
         self.bounded = template.bounded_q
         self.obstacles = template.obstacles
         self.fractions = template.point_fractions
-        self.points = PointSet(self.plant.arm, self.fractions)
         self.n_constraints = template.n_constraints
         self.slack_weight, self.slack_quadratic = slack_weight, slack_quadratic
         self.eps_abs, self.qp_max_iter = eps_abs, qp_max_iter
@@ -104,7 +102,13 @@ class RtiSolver:
         difference = np.eye(size) - np.eye(size, k=-nu)  # D: u_k − u_{k−1}
         w = self.weights
         self._input_hessian = w.effort * np.eye(size) + w.rate * difference.T @ difference
-        self._difference = difference
+        self._rate_first = w.rate * difference.T[:, :nu]  # w_Δ Dᵀ e₀: u_{−1}'s term
+        self.scaled = bool(np.any(self.scale != 1.0))
+        self._condensed = np.zeros((N + 1, self.nx, 1 + size))
+        self._drive = np.zeros((N, self.nx, 1 + size))
+        self._block_rows = np.arange(N)[:, None, None]
+        self._block_states = np.arange(self.nx)[None, :, None]
+        self._block_columns = (1 + np.arange(N)[:, None] * nu + np.arange(nu)[None, :])[:, None, :]
         track = 2 if self.tip_mode else n
         self.n_residuals = track + n
         roots = np.full(N, math.sqrt(w.tracking))
@@ -124,9 +128,8 @@ class RtiSolver:
         return self.boxed or self.n_constraints > 0
 
     def reset(self) -> None:
-        """Forget the QP solver's problem and its multipliers."""
+        """Forget the QP solver's problem."""
         self.qp: Any = None
-        self._z: np.ndarray | None = None
         self.last_qp_iterations = 0
 
     # ---- one iteration ------------------------------------------------------------------
@@ -152,40 +155,47 @@ class RtiSolver:
         Raises:
             SolverError: the QP solver failed or a linearisation is not finite.
         """
-        N, nx, nu = self.N, self.nx, self.nu
-        F, Fx, Fu = shooting_sensitivities(self.plant, phi, X[:-1], U)
+        N, nu = self.N, self.nu
+        try:
+            F, Fx, Fu = shooting_sensitivities(self.plant, phi, X[:-1], U)
+        except np.linalg.LinAlgError as exc:  # M(q) not positive definite at a node
+            raise SolverError(f"NonlinearMPC: the model failed at a shooting node: {exc}") from exc
         gaps = F - X[1:]
-        c = np.empty((N + 1, nx))
-        E = np.zeros((N + 1, nx, N * nu))
-        c[0] = x0 - X[0]
+        # M[k] = [c_k | E_k]: the affine map ΔU -> Δx_k of (N6), built in place.
+        M, drive = self._condensed, self._drive  # drive[k] = [d_k | B_k in block k]
+        drive[:, :, 0] = gaps
+        drive[self._block_rows, self._block_states, self._block_columns] = Fu
+        M[0, :, 0] = x0 - X[0]
         for k in range(N):
-            c[k + 1] = Fx[k] @ c[k] + gaps[k]
-            E[k + 1] = Fx[k] @ E[k]
-            E[k + 1, :, k * nu : (k + 1) * nu] += Fu[k]
+            np.matmul(Fx[k], M[k], out=M[k + 1])
+            M[k + 1] += drive[k]
         r, R = self._state_residuals(X, reference, tip_target)
-        G = (R @ E[1:]).reshape(N * self.n_residuals, N * nu)
-        rc = (r + np.einsum("kij,kj->ki", R, c[1:])).ravel()
+        W = (R @ M[1:]).reshape(N * self.n_residuals, 1 + N * nu)  # [r_c | G] of Δr
+        W[:, 0] += r.ravel()
+        normal = W[:, 1:].T @ W  # [Gᵀ r_c | GᵀG]
         u = U.ravel()
-        previous = np.zeros(N * nu)
-        previous[:nu] = u_prev
-        w = self.weights
-        hessian = G.T @ G + self._input_hessian
-        gradient = (
-            G.T @ rc
-            + w.effort * u
-            + w.rate * self._difference.T @ (self._difference @ u - previous)
-        )
-        if not (np.isfinite(hessian).all() and np.isfinite(gradient).all()):
-            raise SolverError("NonlinearMPC: the linearised problem is not finite")
+        gradient = normal[:, 0] + self._input_hessian @ u
+        gradient[:] -= self._rate_first @ u_prev
+        hessian = normal[:, 1:] + self._input_hessian
         s = self.scale
-        hessian = hessian * s[:, None] * s[None, :]
-        gradient = gradient * s
+        if self.scaled:
+            hessian *= s[:, None] * s[None, :]
+            gradient *= s
         if self.needs_qp_solver:
-            v, slack = self._solve_qp(hessian, gradient, X, E, c, u)
+            v, slack = self._solve_qp(hessian, gradient, X, M[:, :, 1:], M[:, :, 0], u)
         else:
-            v, slack = cho_solve(cho_factor(hessian), -gradient), 0.0
-        du = v * s
-        X_new = X + c + (E @ du)
+            _, v, info = dposv(hessian, -gradient)
+            if info != 0:
+                raise SolverError(
+                    f"NonlinearMPC: the QP's Hessian is not positive definite (LAPACK info {info})"
+                )
+            slack = 0.0
+        if not np.isfinite(v).all():
+            raise SolverError("NonlinearMPC: the QP's solution is not finite")
+        du = v * s if self.scaled else v
+        step = np.empty(1 + N * nu)
+        step[0], step[1:] = 1.0, du
+        X_new = X + M @ step
         U_new = U + du.reshape(N, nu)
         return IterationResult(
             X_new, U_new, float(np.abs(v).max()), float(np.abs(gaps).max()), slack
@@ -205,10 +215,9 @@ class RtiSolver:
             R = self._R
         else:
             R = self._R.copy()
-            for k in range(self.N):
-                tip, jac = tip_and_jacobian(q[k], self.plant.arm)
-                r[k, :2] = roots[k] * (tip - tip_target)
-                R[k, :2, :n] = roots[k] * jac
+            points, jac = point_kinematics(q, self.plant.arm)
+            r[:, :2] = roots * (points[:, -1] - tip_target)
+            R[:, :2, :n] = roots[:, :, None] * jac[:, -1]
         track = r.shape[1] - n
         r[:, track:] = math.sqrt(self.weights.velocity) * X[1:, n : 2 * n]
         return r, R
@@ -231,23 +240,50 @@ class RtiSolver:
             values[:, :nb] = np.hstack((q - self.q_min, self.q_max - q))[:, self.bounded]
         if self.obstacles:
             rows[:, nb:] = 0.0
-            for k in range(N):
-                points, jac = self.points.kinematics(X[k + 1, :n])
-                j = nb
-                for p, J in zip(points, jac, strict=True):
-                    for obstacle in self.obstacles:
-                        if isinstance(obstacle, Circle):
-                            offset = p - obstacle.centre
-                            distance = float(math.hypot(offset[0], offset[1]))
-                            values[k, j] = distance - obstacle.radius
-                            rows[k, j, :n] = (offset / max(distance, 1e-12)) @ J
-                        else:
-                            values[k, j] = float(p @ obstacle.normal) - obstacle.offset
-                            rows[k, j, :n] = obstacle.normal @ J
-                        j += 1
+            points, jac = point_kinematics(X[1:, :n], self.plant.arm, self.fractions)
+            values[:, nb:], rows[:, nb:, :n] = clearances_and_gradients(points, jac, self.obstacles)
         C = (rows @ E[1:]).reshape(N * m, -1) * scale[None, :]
         lower = (-values - np.einsum("kij,kj->ki", rows, c[1:])).ravel()
         return C, lower
+
+    def _qp_solve(self, *problem: Any) -> Any:
+        """Set up (first time) or update proxsuite's QP and solve it; the QP object.
+
+        Raises:
+            SolverError: proxsuite refused the problem (sizes, non-finite values).
+        """
+        proxqp = self._proxqp
+        assert proxqp is not None  # needs_qp_solver
+        H, g, C, lower, upper, low, high = problem
+        qp = self.qp
+        try:
+            if qp is None:
+                qp = proxqp.dense.QP(H.shape[0], 0, 0 if C is None else C.shape[0], True)
+                qp.settings.eps_abs = self.eps_abs
+                qp.settings.eps_rel = 0.0
+                qp.settings.max_iter = self.qp_max_iter
+                # From the last QP's solution and multipliers (its active set is mostly
+                # this one's).
+                qp.settings.initial_guess = proxqp.InitialGuess.WARM_START_WITH_PREVIOUS_RESULT
+                qp.settings.verbose = False
+                qp.init(H, g, None, None, C, lower, upper, low, high)
+                self.qp = qp
+            else:
+                qp.update(
+                    H=H,
+                    g=g,
+                    C=C,
+                    l=lower,
+                    u=upper,
+                    l_box=low,
+                    u_box=high,
+                    update_preconditioner=True,
+                )
+            qp.solve()
+        except ValueError as exc:  # proxsuite refuses its input (sizes, non-finite values)
+            self.qp = None
+            raise SolverError(f"NonlinearMPC: the QP solver refused the QP: {exc}") from exc
+        return qp
 
     def _solve_qp(
         self,
@@ -274,49 +310,40 @@ class RtiSolver:
         s = self.scale
         low[:size] = (np.tile(self.u_min, N) - u) / s
         high[:size] = (np.tile(self.u_max, N) - u) / s
+        scale = float(np.abs(hessian).max())
         if m:
+            # The slacks in units of κ: their Hessian block ρ₂κ² equals the commands' scale.
+            kappa = math.sqrt(scale / self.slack_quadratic)
             C_u, lower = self._constraint_rows(X, E, c, s)
             C = np.zeros((N * m, total))
             C[:, :size] = C_u
-            C[np.arange(N * m), size + np.repeat(np.arange(N), m)] = 1.0
+            C[np.arange(N * m), size + np.repeat(np.arange(N), m)] = kappa
             norms = np.linalg.norm(C, axis=1)
             C, lower = C / norms[:, None], lower / norms
-            upper = np.full(N * m, np.inf)
-            H[size:, size:] = self.slack_quadratic * np.eye(N)
-            g[size:] = self.slack_weight
+            upper = np.full(N * m, 1e20)
+            H[size:, size:] = scale * np.eye(N)
+            g[size:] = self.slack_weight * kappa
         else:
-            C, lower, upper = None, None, None
-        scale = float(np.abs(H).max())
+            C, lower, upper, kappa = None, None, None, 1.0
         H, g = H / scale, g / scale
         low = np.maximum(low, -1e20)
         high = np.minimum(high, 1e20)
-        if lower is not None:
-            upper = np.full(lower.shape[0], 1e20)
-        qp = self.qp
-        if qp is None:
-            qp = proxqp.dense.QP(total, 0, N * m, True)
-            qp.settings.eps_abs = self.eps_abs
-            qp.settings.eps_rel = 0.0
-            qp.settings.max_iter = self.qp_max_iter
-            qp.settings.initial_guess = proxqp.InitialGuess.WARM_START
-            qp.settings.verbose = False
-            qp.init(H, g, None, None, C, lower, upper, low, high)
-            self.qp = qp
-        else:
-            qp.update(
-                H=H, g=g, C=C, l=lower, u=upper, l_box=low, u_box=high, update_preconditioner=True
-            )
-        qp.solve(np.zeros(total), None, self._z)
+        warm = self.qp is not None
+        qp = self._qp_solve(H, g, C, lower, upper, low, high)
         info = qp.results.info
+        if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED and warm:
+            # The previous result misled the warm start: once more from a cold start.
+            self.qp = None
+            qp = self._qp_solve(H, g, C, lower, upper, low, high)
+            info = qp.results.info
         self.last_qp_iterations = int(info.iter)
         if info.status != proxqp.QPSolverOutput.PROXQP_SOLVED:
-            self._z = None
+            self.qp = None  # the next QP starts afresh
             raise SolverError(
                 f"NonlinearMPC: the QP solver (proxsuite ProxQP) returned status "
                 f"{info.status.name} after {info.iter} iterations (primal residual "
                 f"{info.pri_res:.3g}, dual residual {info.dua_res:.3g})"
             )
-        self._z = np.array(qp.results.z)
         x = np.clip(np.array(qp.results.x), low, high)
-        slack = float(x[size:].max()) if n_slack else 0.0
+        slack = kappa * float(x[size:].max()) if n_slack else 0.0
         return x[:size], slack
