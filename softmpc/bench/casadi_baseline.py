@@ -93,9 +93,9 @@ class CasadiArm:
         for i, seg in enumerate(arm.segments):
             for f in fractions:  # the chord of the sub-arc f·L bent by f·q
                 angle = phi + f * q[i] / 2.0
-                points.append(origin + 2.0 * f * seg.length * _half_sinc(ca, f * q[i]) * _unit(
-                    ca, angle
-                ))
+                points.append(
+                    origin + 2.0 * f * seg.length * _half_sinc(ca, f * q[i]) * _unit(ca, angle)
+                )
             angle = phi + q[i] / 2.0
             chord = seg.length * _half_sinc(ca, q[i])
             point = origin + chord * _unit(ca, angle)  # the point mass: the chord's middle

@@ -18,6 +18,7 @@ over the RTI step's median: what each does per control period.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from typing import Any
@@ -64,7 +65,13 @@ def _closed_loop(segments: int, settings: BenchSettings) -> dict[str, Any]:
     dyn = CurvatureDynamics(arm_of(segments))
     controller = NonlinearMPC(dyn, dt=CONTROL_DT)
     steps = _steps(segments, settings)
-    result = simulate(dyn, controller, _repeated(segments), steps * CONTROL_DT)
+    log = logging.getLogger("softmpc.controllers.nonlinear_mpc.controller")
+    level = log.level
+    log.setLevel(logging.ERROR)  # a fallback is counted below, not logged step by step
+    try:
+        result = simulate(dyn, controller, _repeated(segments), steps * CONTROL_DT)
+    finally:
+        log.setLevel(level)
     times = result.controller_time[1:]  # the first call iterates initial_iterations times
     return {
         "median_s": float(np.median(times)),

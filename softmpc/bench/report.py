@@ -174,8 +174,7 @@ def format_table(results: dict[str, Any]) -> str:
     for t in results["targets"]:
         if t["met"] is None:
             lines.append(
-                f"| {t['name']} | skipped | {t['relation']} {t['limit']:g} {t['unit']} | "
-                "skipped |"
+                f"| {t['name']} | skipped | {t['relation']} {t['limit']:g} {t['unit']} | skipped |"
             )
             continue
         lines.append(

@@ -34,6 +34,7 @@ from typing import Any
 
 import numpy as np
 
+from softmpc.controllers.base import Controller
 from softmpc.controllers.inverse_actuator import InverseActuator
 from softmpc.controllers.nonlinear_mpc import Circle, NonlinearMPC
 from softmpc.controllers.registry import CONTROLLERS
@@ -178,12 +179,6 @@ class NmpcStudy:
     grasp: dict[str, Any] = field(default_factory=dict)
 
 
-def _timed(run: Callable[[], SimulationResult]) -> tuple[SimulationResult, float]:
-    start = time.perf_counter()
-    result = run()
-    return result, time.perf_counter() - start
-
-
 def _grasp_runs(
     arm: SoftArm, control_dt: float, integrator: str, grasp_time: float
 ) -> tuple[dict[str, tuple[SimulationResult, float]], dict[str, Any]]:
@@ -191,26 +186,26 @@ def _grasp_runs(
     tau_min, tau_max = grasp_limits(arm)
     reference = grasp_reference(arm)
     dyn = CurvatureDynamics(arm)
-    controllers = {
-        "nonlinear-mpc": NonlinearMPC(
-            dyn,
-            dt=control_dt,
-            tip_target=target,
-            u_min=tau_min,
-            u_max=tau_max,
-            obstacles=[obstacle],
-            point_fractions=GRASP_POINTS,
-        ),
+    nmpc = NonlinearMPC(
+        dyn,
+        dt=control_dt,
+        tip_target=target,
+        u_min=tau_min,
+        u_max=tau_max,
+        obstacles=[obstacle],
+        point_fractions=GRASP_POINTS,
+    )
+    controllers: dict[str, Controller] = {
+        "nonlinear-mpc": nmpc,
         "mpc": CONTROLLERS.build("mpc", dyn, dt=control_dt, tau_min=tau_min, tau_max=tau_max),
     }
-    runs = {
-        name: _timed(
-            lambda c=controller: simulate(
-                dyn, c, reference, grasp_time, control_dt=control_dt, integrator=integrator
-            )
+    runs = {}
+    for name, controller in controllers.items():
+        start = time.perf_counter()
+        result = simulate(
+            dyn, controller, reference, grasp_time, control_dt=control_dt, integrator=integrator
         )
-        for name, controller in controllers.items()
-    }
+        runs[name] = (result, time.perf_counter() - start)
     info = {
         "target": target,
         "obstacle": obstacle,
@@ -219,8 +214,8 @@ def _grasp_runs(
         "reference": reference,
         "counters": {
             "nonlinear-mpc": {
-                "fallback_steps": controllers["nonlinear-mpc"].fallback_count,
-                "slack_steps": controllers["nonlinear-mpc"].slack_count,
+                "fallback_steps": nmpc.fallback_count,
+                "slack_steps": nmpc.slack_count,
             }
         },
     }
@@ -283,17 +278,16 @@ def run_nmpc_study(
             if given is not None:
                 study.runs[scenario][name], study.wall_time[scenario][name] = given, None
             else:
-                result, wall = _timed(
-                    lambda a=run_arm, c=name: run_scenario(
-                        "ramp",
-                        c,
-                        arm=a,
-                        t_final=t_final,
-                        control_dt=control_dt,
-                        integrator=integrator,
-                    )
+                start = time.perf_counter()
+                study.runs[scenario][name] = run_scenario(
+                    "ramp",
+                    name,
+                    arm=run_arm,
+                    t_final=t_final,
+                    control_dt=control_dt,
+                    integrator=integrator,
                 )
-                study.runs[scenario][name], study.wall_time[scenario][name] = result, wall
+                study.wall_time[scenario][name] = time.perf_counter() - start
             if progress is not None:
                 progress(f"nmpc/{scenario}/{name}")
     return study

@@ -139,9 +139,7 @@ def nmpc_document(study: NmpcStudy) -> dict[str, Any]:
     doc = {
         "settings": {
             **study.settings,
-            "controllers": {
-                name: _label(name) for runs in study.runs.values() for name in runs
-            },
+            "controllers": {name: _label(name) for runs in study.runs.values() for name in runs},
         },
         "grasp": {
             "distance_m": GRASP_DISTANCE,
@@ -157,8 +155,8 @@ def nmpc_document(study: NmpcStudy) -> dict[str, Any]:
         "scenarios": scenarios,
         "wall_time_s": study.wall_time,
     }
-    result: dict[str, Any] = json_ready(doc)
-    return result
+    ready: dict[str, Any] = json_ready(doc)
+    return ready
 
 
 # ---- Markdown --------------------------------------------------------------------------------

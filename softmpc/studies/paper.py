@@ -61,8 +61,6 @@ from softmpc.studies.actuation_report import (
     actuation_figures,
     actuation_markdown,
 )
-from softmpc.studies.nmpc import LAG, NMPC_RUNS, NmpcStudy, run_nmpc_study
-from softmpc.studies.nmpc_report import nmpc_document, nmpc_figures, nmpc_markdown
 from softmpc.studies.comparison import (
     CASES,
     COMPARISON_CONTROLLERS,
@@ -73,6 +71,8 @@ from softmpc.studies.comparison import (
     comparison_markdown,
     run_comparison,
 )
+from softmpc.studies.nmpc import LAG, NMPC_RUNS, NmpcStudy, run_nmpc_study
+from softmpc.studies.nmpc_report import nmpc_document, nmpc_figures, nmpc_markdown
 from softmpc.studies.run import json_ready, result_metrics, run_scenario, viewer_write_replay
 
 __all__ = [
