@@ -10,7 +10,8 @@
   finger's chambers give (:meth:`InverseActuator.torque_limits` of
   ``models/pneumatic_finger.toml``: 0 to 0.15 N·m, one-sided), with the circular obstacle
   :func:`grasp_obstacle` across the path the curvatures' straight line takes. NonlinearMPC
-  runs in tip mode with the obstacle on :data:`GRASP_POINTS` of every segment;
+  runs in tip mode with the obstacle, grown by :data:`GRASP_MARGIN`, on
+  :data:`GRASP_POINTS` of every segment;
   AnalyticMPC tracks the straight line in curvature to the target's curvatures
   (:func:`grasp_reference`), clipped to the same box, and knows nothing of the obstacle.
 * ``lag``: the paper's ramp on the finger's chambers lagging T_up = T_down =
@@ -51,6 +52,7 @@ from softmpc.studies.run import run_scenario
 __all__ = [
     "GRASP_DEADLINE",
     "GRASP_DISTANCE",
+    "GRASP_MARGIN",
     "GRASP_OBSTACLE_RADIUS",
     "GRASP_POINTS",
     "GRASP_RAMP_TIME",
@@ -102,6 +104,11 @@ GRASP_OBSTACLE_OFFSET = 0.001
 """The obstacle's centre lies this far outwards (away from the base) of the curvatures'
 straight line's tip path at its middle [m]: no route passes outside it (beyond the arm's
 reach), the tip must pass inside, the tip segment bent more than the base segment."""
+
+GRASP_MARGIN = 0.001
+"""NonlinearMPC keeps its points this much further off the obstacle than its radius [m]:
+the constraint holds at the nodes, 5 ms apart, and the tip moves up to ~2 mm between two
+(without the margin the arm grazed the obstacle by 0.36 mm, docs/control.md)."""
 
 GRASP_POINTS = (0.5, 1.0)
 """Where on every segment NonlinearMPC keeps its points off the obstacle (arc fractions)."""
@@ -192,7 +199,7 @@ def _grasp_runs(
         tip_target=target,
         u_min=tau_min,
         u_max=tau_max,
-        obstacles=[obstacle],
+        obstacles=[Circle(obstacle.centre, obstacle.radius + GRASP_MARGIN)],
         point_fractions=GRASP_POINTS,
     )
     controllers: dict[str, Controller] = {

@@ -233,16 +233,21 @@ def _grasp_figure(study: NmpcStudy) -> Figure:
     paths.add_patch(
         CirclePatch(tuple(1e3 * obstacle.centre), 1e3 * obstacle.radius, color="0.6", alpha=0.6)
     )
+    tips = []
     for name, result in study.runs["grasp"].items():
         colour = _COLOURS.get(name)
         paths.plot(1e3 * result.tip[:, 0], 1e3 * result.tip[:, 1], color=colour, label=_label(name))
         arm = 1e3 * arc_points(result.q[-1], study.arm, CLEARANCE_SAMPLES)
         paths.plot(arm[:, 0], arm[:, 1], color=colour, lw=0.8, ls="--")
-        inputs.plot(result.t, result.tau, color=colour, label=[f"{_label(name)} τ1", "τ2"])
+        tips.append(1e3 * result.tip)
+        inputs.plot(result.t, result.tau[:, 0], color=colour, label=f"{_label(name)} τ1")
+        inputs.plot(result.t, result.tau[:, 1], color=colour, ls="--", label=f"{_label(name)} τ2")
     paths.plot(*(1e3 * target), marker="x", color="k", ms=9, ls="", label="target")
-    paths.plot(0.0, 1e3 * study.runs["grasp"]["mpc"].tip[0, 1], marker="o", color="k", ls="")
+    corner_low = np.min(np.vstack(tips), axis=0) - 5.0
+    corner_high = np.max(np.vstack(tips), axis=0) + 5.0
+    paths.set(xlim=(corner_low[0], corner_high[0]), ylim=(corner_low[1], corner_high[1]))
     paths.set(xlabel="x [mm]", ylabel="y [mm]", title="grasp: tip paths (arms at the end dashed)")
-    paths.set_aspect("equal", adjustable="datalim")
+    paths.set_aspect("equal", adjustable="box")
     paths.legend(loc="lower left")
     inputs.axhline(study.grasp["tau_max"][0], color="0.5", lw=0.8, ls=":")
     inputs.axhline(study.grasp["tau_min"][0], color="0.5", lw=0.8, ls=":")

@@ -71,7 +71,7 @@ from softmpc.studies.comparison import (
     comparison_markdown,
     run_comparison,
 )
-from softmpc.studies.nmpc import LAG, NMPC_RUNS, NmpcStudy, run_nmpc_study
+from softmpc.studies.nmpc import GRASP_TIME, LAG, NMPC_RUNS, NmpcStudy, run_nmpc_study
 from softmpc.studies.nmpc_report import nmpc_document, nmpc_figures, nmpc_markdown
 from softmpc.studies.run import json_ready, result_metrics, run_scenario, viewer_write_replay
 
@@ -237,6 +237,7 @@ def run_reproduction(
         rep.nmpc = run_nmpc_study(
             arm=arm,
             t_final=t_final,
+            grasp_time=min(GRASP_TIME, t_final),
             control_dt=control_dt,
             integrator=integrator,
             known=_known_nmpc_runs(rep, physics_dt),
