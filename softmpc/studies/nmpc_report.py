@@ -206,15 +206,16 @@ def nmpc_markdown(doc: Mapping[str, Any]) -> str:
         f"radius {1e3 * g['obstacle']['radius_m']:g} mm.",
         "",
         "| controller | reached at [s] | by the deadline | final tip error [mm] | least "
-        "clearance [mm] | time inside the obstacle [s] | peak τ1, τ2 [N·m] |",
-        "|---|---:|---|---:|---:|---:|---:|",
+        "clearance [mm] | time inside the obstacle [s] | peak τ1, τ2 [N·m] | step median / "
+        "p99 [µs] |",
+        "|---|---:|---|---:|---:|---:|---:|---:|",
     ]
     for name, m in s.get("grasp", {}).items():
         lines.append(
             f"| {_label(name)} | {_num(m['reach_time_s'])} | "
             f"{'yes' if m['reached_by_deadline'] else 'no'} | {_num(m['tip_error_final_mm'])} | "
             f"{_num(m['clearance_min_mm'])} | {_num(m['time_in_obstacle_s'])} | "
-            f"{_num(m['tau_max_abs'])} |"
+            f"{_num(m['tau_max_abs'])} | {_num(m['step_median_us'])} / {_num(m['step_p99_us'])} |"
         )
     lines.append("")
     return "\n".join(lines)
