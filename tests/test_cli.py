@@ -17,6 +17,8 @@ import softmpc.controllers
 import softmpc.studies.actuation
 import softmpc.studies.actuation_report
 import softmpc.studies.comparison
+import softmpc.studies.nmpc
+import softmpc.studies.nmpc_report
 import softmpc.studies.paper
 import softmpc.studies.run
 from softmpc import PAPER_ARM, build_urdf
@@ -71,6 +73,7 @@ def test_reproduce_writes_every_file(reproduced: tuple[Path, int, str]) -> None:
     expected = {*PAPER_FIGURES.values(), "metrics.json", "metrics.md", "runs"}
     expected |= {"replay_ramp_mpc.html", "replay_sine_mpc.html", "extended_comparison.png"}
     expected |= {"actuation_lag_rms.png", "actuation_pressures_20ms.png", "actuation_valve.png"}
+    expected |= {"nmpc_grasp.png", "nmpc_tracking.png"}
     assert set(_listing(out)) == expected
     assert _listing(out / "runs") == [
         "ramp_mpc.npz",
@@ -172,7 +175,8 @@ def test_reproduce_actuation_study(reproduced: tuple[Path, int, str], tmp_path: 
     assert list(actuation["lag"]["scenarios"]["ramp"]) == list(softmpc.controllers.CONTROLLERS)
     assert actuation["valve"]["settings"]["supplies_Pa"] == [250e3]
     md = (out / "metrics.md").read_text(encoding="utf-8")
-    assert md.endswith(softmpc.studies.actuation_report.actuation_markdown(actuation))
+    assert softmpc.studies.actuation_report.actuation_markdown(actuation) in md
+    assert md.endswith(softmpc.studies.nmpc_report.nmpc_markdown(doc["nmpc"]))
     skipped = tmp_path / "r"
     argv = ["reproduce", "--out", str(skipped), "--t-final", "0.01", "--no-replay"]
     assert main([*argv, "--no-extended", "--no-actuation"]) == 0
@@ -180,6 +184,26 @@ def test_reproduce_actuation_study(reproduced: tuple[Path, int, str], tmp_path: 
     assert not list(skipped.glob("actuation_*.png"))
     runs = softmpc.studies.actuation.preset_runs("quick")
     paper = softmpc.studies.paper.step_count(replays=False, actuation=None)
+    assert softmpc.studies.paper.step_count(replays=False) == paper + runs + 1
+
+
+def test_reproduce_nmpc_study(reproduced: tuple[Path, int, str], tmp_path: Path) -> None:
+    """The NonlinearMPC study: metrics.json's nmpc key, its figures; --no-nmpc skips it."""
+    out, _, _ = reproduced
+    doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    nmpc = doc["nmpc"]
+    assert set(nmpc["scenarios"]) == {"ramp", "grasp", "lag"}
+    assert nmpc["settings"]["t_final"] == float(T_SHORT)
+    assert nmpc["wall_time_s"]["ramp"]["mpc"] is None  # the reproduction's run, not repeated
+    for name in ("nmpc_grasp.png", "nmpc_tracking.png"):
+        assert (out / name).read_bytes()[:8] == PNG_SIGNATURE
+    skipped = tmp_path / "r"
+    argv = ["reproduce", "--out", str(skipped), "--t-final", "0.01", "--no-replay"]
+    assert main([*argv, "--no-extended", "--no-actuation", "--no-nmpc"]) == 0
+    assert "nmpc" not in json.loads((skipped / "metrics.json").read_text(encoding="utf-8"))
+    assert not list(skipped.glob("nmpc_*.png"))
+    paper = softmpc.studies.paper.step_count(replays=False, nmpc=False)
+    runs = softmpc.studies.nmpc.NMPC_RUNS
     assert softmpc.studies.paper.step_count(replays=False) == paper + runs + 1
 
 
@@ -248,7 +272,7 @@ def test_progress_bar_on_a_terminal(
     monkeypatch.setattr(softmpc.cli.reproduce, "progress_wanted", lambda: True)
     monkeypatch.setattr(Progress, "step", record)
     argv = ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "0.01", "--no-replay"]
-    assert main([*argv, "--no-extended", "--no-actuation"]) == 0
+    assert main([*argv, "--no-extended", "--no-actuation", "--no-nmpc"]) == 0
     err = capsys.readouterr().err
     assert "0/6" in err  # the bar, on stderr, with the total of steps
     assert "ramp/pid" in err

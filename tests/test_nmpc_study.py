@@ -93,6 +93,6 @@ def test_a_short_study_reports_every_run() -> None:
     assert not grasp["nonlinear-mpc"]["reached_by_deadline"]  # 30 ms is too short
     markdown = nmpc_markdown(doc)
     assert "| grasp |" not in markdown  # the grasp has its own table
-    assert markdown.count("| ramp |") == 2
-    assert markdown.count("| lag |") == 3
+    assert markdown.count("| the paper's ramp |") == 2
+    assert markdown.count("| the ramp, chambers lagging |") == 3
     assert set(nmpc_figures(study)) == {GRASP_FIGURE, TRACKING_FIGURE}

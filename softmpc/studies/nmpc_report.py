@@ -185,10 +185,11 @@ def nmpc_markdown(doc: Mapping[str, Any]) -> str:
         "error [rad] | peak abs τ1, τ2 [N·m] | step median / p99 [µs] |",
         "|---|---|---:|---:|---:|---:|---:|",
     ]
+    titles = {"ramp": "the paper's ramp", "lag": "the ramp, chambers lagging"}
     for scenario in ("ramp", "lag"):
         for name, m in s.get(scenario, {}).items():
             lines.append(
-                f"| {scenario} | {_label(name)} | {_num(m['tip_error_final_mm'])} | "
+                f"| {titles[scenario]} | {_label(name)} | {_num(m['tip_error_final_mm'])} | "
                 f"{_num(m['tip_error_rms_mm'])} | {_num(m['curvature_error_rms_rad'])} | "
                 f"{_num(m['tau_max_abs'])} | {_num(m['step_median_us'])} / "
                 f"{_num(m['step_p99_us'])} |"
