@@ -113,6 +113,7 @@ def test_import_softmpc_is_light() -> None:
         "matplotlib",
         "meshcat",
         "sympy",
+        "casadi",
         "proxsuite",
         "gymnasium",
         "imageio_ffmpeg",
