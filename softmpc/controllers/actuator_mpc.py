@@ -43,14 +43,11 @@ import numpy.typing as npt
 from scipy.linalg import expm
 
 from softmpc._validation import as_real, as_vector, positive, positive_int
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Controller, Reference, reference_samples
 from softmpc.controllers.box_qp import BoxQP
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.errors import (
-    ControllerError,
     InvalidParameterError,
-    NonFiniteError,
-    ShapeError,
     SoftMPCTypeError,
 )
 from softmpc.model.actuators import PressureLag
@@ -348,7 +345,7 @@ class ActuatorMPC:
             p = as_vector(z, "z", n_u)
         model = self.linear_model(qv, dqv, p)
         S, f = self.condensed(model)
-        q_ref = _reference(reference, self.prediction_times(t), self.n)
+        q_ref = reference_samples(reference, self.prediction_times(t), self.n).ravel()
         P, c, r = self.qp_terms(S, f, q_ref)
         scale = self._scale
         x0 = np.tile(self._last, self.horizon) if self._warm is None else self._warm
@@ -400,23 +397,6 @@ def _non_negative(value: object, name: str, unit: str) -> float:
     if number < 0.0:
         raise InvalidParameterError(f"{name} must be >= 0 [{unit}], got {number!r}")
     return number
-
-
-def _reference(reference: Reference, times: np.ndarray, n: int) -> np.ndarray:
-    """q_d at ``times``, stacked, shape (len(times) n,)."""
-    try:
-        stacked = np.array([reference(tj) for tj in times.tolist()], dtype=float)
-    except (TypeError, ValueError):
-        stacked = np.empty(0)  # ragged or non-numeric: the per-sample check below names it
-    if stacked.shape == (times.shape[0], n) and np.isfinite(stacked).all():
-        return stacked.ravel()
-    rows = []
-    for tj in times:
-        try:
-            rows.append(as_vector(reference(float(tj)), "reference(t)", n))
-        except (ShapeError, NonFiniteError, SoftMPCTypeError, TypeError, ValueError) as exc:
-            raise ControllerError(f"reference at t = {tj:.6g} s: {exc}") from exc
-    return np.concatenate(rows)
 
 
 @CONTROLLERS.add(

@@ -17,7 +17,10 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 import numpy.typing as npt
 
-__all__ = ["Controller", "Reference"]
+from softmpc._validation import as_vector
+from softmpc.errors import ControllerError, NonFiniteError, ShapeError, SoftMPCTypeError
+
+__all__ = ["Controller", "Reference", "reference_samples"]
 
 Reference = Callable[[float], npt.ArrayLike]
 """A reference trajectory: time [s] -> desired bending angles q_d, shape (n,), [rad]."""
@@ -34,3 +37,24 @@ class Controller(Protocol):
     def reset(self) -> None:
         """Clear internal state before a new run."""
         ...
+
+
+def reference_samples(reference: Reference, times: np.ndarray, n: int) -> np.ndarray:
+    """q_d at ``times`` [s], shape (len(times), n) [rad]: a predictive controller's look-ahead.
+
+    Raises:
+        ControllerError: a sample is not a finite vector of n values (naming its time).
+    """
+    try:
+        stacked = np.array([reference(tj) for tj in times.tolist()], dtype=float)
+    except (TypeError, ValueError):
+        stacked = np.empty(0)  # ragged or non-numeric: the per-sample check below names it
+    if stacked.shape == (times.shape[0], n) and np.isfinite(stacked).all():
+        return stacked
+    rows = []
+    for tj in times:
+        try:
+            rows.append(as_vector(reference(float(tj)), "reference(t)", n))
+        except (ShapeError, NonFiniteError, SoftMPCTypeError, TypeError, ValueError) as exc:
+            raise ControllerError(f"reference at t = {tj:.6g} s: {exc}") from exc
+    return np.stack(rows)

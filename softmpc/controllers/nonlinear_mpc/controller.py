@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_real, as_vector, non_negative, positive, positive_int
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Controller, Reference, reference_samples
 from softmpc.controllers.nonlinear_mpc.problem import (
     Circle,
     HalfPlane,
@@ -274,7 +274,7 @@ class NonlinearMPC:
                 raise ControllerError(
                     "NonlinearMPC in curvature mode needs a reference (t -> q_d), got None"
                 )
-            samples = _reference(reference, t0 + self._node_offsets, self.n)
+            samples = reference_samples(reference, t0 + self._node_offsets, self.n)
         template = self._template
         return OcpData(
             plant=template.plant,
@@ -540,22 +540,6 @@ def _fractions(values: Sequence[float]) -> tuple[float, ...]:
             f"point_fractions must hold at least one value in (0, 1], got {arr.tolist()}"
         )
     return tuple(sorted(set(arr.tolist())))
-
-
-def _reference(reference: Reference, times: np.ndarray, n: int) -> np.ndarray:
-    """q_d at ``times``, shape (len(times), n)."""
-    try:
-        stacked = np.array([reference(tj) for tj in times.tolist()], dtype=float)
-    except (TypeError, ValueError):
-        stacked = np.empty(0)
-    if stacked.shape == (times.shape[0], n) and np.isfinite(stacked).all():
-        return stacked
-    for tj in times:
-        try:
-            as_vector(reference(float(tj)), "reference(t)", n)
-        except (ShapeError, NonFiniteError, SoftMPCTypeError, TypeError, ValueError) as exc:
-            raise ControllerError(f"reference at t = {tj:.6g} s: {exc}") from exc
-    raise ControllerError("the reference's samples do not stack")  # pragma: no cover
 
 
 @CONTROLLERS.add(
