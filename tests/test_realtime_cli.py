@@ -87,18 +87,19 @@ def test_control_mpc_ramp_from_straight_at_1khz_ends_as_in_simulation(tmp_path: 
     --scenario ramp` from the straight pose at 1 kHz: the run completes (the predictor and
     the phase lock take the device's delay out of the loop) and its final tip error, from
     the device's last noise-free sample, is within 2x the simulation's."""
-    import os
     import subprocess
     import sys
 
     from softmpc.studies.run import plant_controller
 
     port = _free_port()
-    root = Path(__file__).resolve().parents[1]
+    # `python -m` puts its working folder first on sys.path: the folder holding the softmpc
+    # package this test imports (the installed one, with its compiled core, in CI; the
+    # checkout in development), so the device serves the same package, at the same speed.
+    beside = Path(softmpc.__file__).resolve().parents[1]
     device = subprocess.Popen(
         [sys.executable, "-m", "softmpc", "device-sim", "--port", str(port), "--duration", "8"],
-        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True,
-        env={**os.environ, "PYTHONPATH": str(root)},
+        stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True, cwd=beside,
     )  # fmt: skip
     try:
         assert device.stdout is not None
