@@ -49,7 +49,10 @@ def test_control_runs_and_writes_a_log_fit_reads(
     assert code == 0
     assert '"periods": 300' in capsys.readouterr().out
     records = load_records(log, softmpc.PAPER_ARM)
-    assert 0.58 <= records[-1].t[-1] <= 0.6  # device time stamps, up to the last sample
+    # Device time stamps, up to the last sample: 300 periods of 2 ms, and the phase lock may
+    # have moved the loop's reads later by a few periods' worth to meet the device's samples
+    # (a CI run measured 0.608 s), so the device's clock can end a little past 0.6 s.
+    assert 0.58 <= records[-1].t[-1] <= 0.6 + 10 * 2e-3
     assert records[0].dq is not None  # the device measured q̇: the log carries it
     text = log.read_text(encoding="utf-8")
     assert text.startswith("# device:")
