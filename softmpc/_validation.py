@@ -128,7 +128,7 @@ def as_real(value: object, name: str) -> float:
             raise SoftMPCTypeError(
                 f"{name} must be a real number in SI units, got {type(value).__name__} {value!r}"
             )
-    x = float(value)  # type: ignore[arg-type]  # checked numbers.Real above
+    x = float(value)  # numbers.Real, checked above
     if not math.isfinite(x):
         raise NonFiniteError(f"{name} must be finite, got {x}")
     return x
