@@ -1,6 +1,7 @@
 """Shared fixtures."""
 
 import os
+from pathlib import Path
 
 # The suite's matrices are tiny (at most 40 x 40): a multi-threaded BLAS only adds thread
 # hand-offs (SciPy's expm of exprb43's 20 x 20 matrix took ~10 ms instead of ~40 µs on a
@@ -9,6 +10,62 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import numpy as np
 import pytest
+
+CHECKOUT = Path(__file__).resolve().parent.parent
+"""The clone the tests live in: no test may read from or write into its working folder."""
+
+_NOT_WATCHED = {
+    ".git",
+    "build",
+    "dist",
+    "__pycache__",
+    ".pytest_cache",
+    ".mypy_cache",
+    ".ruff_cache",
+}
+"""Folders of the checkout that tools write while the suite runs (git, the build, caches)."""
+
+
+def _checkout_entries() -> set[str]:
+    """Every file and folder of the checkout, relative to it (tools' own folders left out)."""
+    entries = set()
+    for root, dirs, files in os.walk(CHECKOUT):
+        dirs[:] = [d for d in dirs if d not in _NOT_WATCHED and not d.endswith(".egg-info")]
+        base = os.path.relpath(root, CHECKOUT)
+        entries.update(os.path.join(base, name) for name in (*dirs, *files))
+    return entries
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _session_working_folder(tmp_path_factory: pytest.TempPathFactory) -> object:
+    """The session's fixtures (module- and session-scoped ones run before a test's own
+    folder exists) also run outside the checkout, and the whole run leaves it unchanged."""
+    start = os.getcwd()
+    os.chdir(tmp_path_factory.mktemp("session-cwd"))
+    before = _checkout_entries()
+    yield
+    os.chdir(start)
+    added = sorted(_checkout_entries() - before)
+    assert not added, f"the test session left files in the checkout {CHECKOUT}: {added[:10]}"
+
+
+@pytest.fixture(autouse=True)
+def _own_working_folder(
+    tmp_path_factory: pytest.TempPathFactory, monkeypatch: pytest.MonkeyPatch
+) -> object:
+    """Each test runs in an empty working folder of its own, and leaves the checkout as it was.
+
+    The README's quick start runs ``softmpc reproduce`` (which leaves ``results/``) and then
+    the tests in the same clone, so a test must not depend on what the working folder holds
+    (it starts in a new empty one) nor write into the checkout (it fails if it added a file
+    or folder there). Tests reach the repository's files from their own path
+    (``Path(__file__).resolve().parents[1]``).
+    """
+    monkeypatch.chdir(tmp_path_factory.mktemp("cwd"))
+    before = _checkout_entries()
+    yield
+    added = sorted(_checkout_entries() - before)
+    assert not added, f"the test left files in the checkout {CHECKOUT}: {added[:10]}"
 
 
 def pytest_runtest_setup(item: pytest.Item) -> None:

@@ -6,6 +6,7 @@ import dataclasses
 import re
 import time
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -257,7 +258,9 @@ def test_no_warning_for_well_excited_data(noisy) -> None:
 
 @pytest.mark.timeout(120)
 def test_pressure_lag_time_constants_and_delay_within_10_percent() -> None:
-    finger = softmpc.load_arm("models/pneumatic_finger.toml")
+    finger = softmpc.load_arm(
+        Path(__file__).resolve().parents[1] / "models" / "pneumatic_finger.toml"
+    )
     lag = finger.actuator
     nominal = dataclasses.replace(finger, actuator=dataclasses.replace(lag, delay=0.005))
     true = dataclasses.replace(
