@@ -1,12 +1,19 @@
 """Shared fixtures."""
 
 import os
+import tempfile
 from pathlib import Path
 
 # The suite's matrices are tiny (at most 40 x 40): a multi-threaded BLAS only adds thread
 # hand-offs (SciPy's expm of exprb43's 20 x 20 matrix took ~10 ms instead of ~40 µs on a
 # loaded 2-core machine). Set before NumPy loads its BLAS; a caller's setting wins.
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+# Hypothesis keeps its cache under the working folder it was imported in (the checkout):
+# give it a folder of its own, so that no test writes into the checkout.
+os.environ.setdefault(
+    "HYPOTHESIS_STORAGE_DIRECTORY", tempfile.mkdtemp(prefix="softmpc-tests-hypothesis-")
+)
 
 import numpy as np
 import pytest
