@@ -1,7 +1,8 @@
 """Validation of user input, shared by every public entry point.
 
 One function per kind of check, each raising the package's own error with a message that
-names the quantity, the expected and the actual value.
+names the quantity, the expected and the actual value; :func:`check_allocation` refuses an
+input whose size would need more memory than the machine has (before allocating it).
 """
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ from __future__ import annotations
 import difflib
 import math
 import numbers
+import os
 from collections.abc import Iterable, Mapping
 
 import numpy as np
@@ -204,3 +206,52 @@ def check_keys(table: Mapping[str, object], valid: tuple[str, ...], where: str) 
 
 def _unit(unit: str) -> str:
     return f" [{unit}]" if unit else ""
+
+
+MEMORY_FRACTION = 0.5
+"""An allocation made for one input may use at most this fraction of the available memory."""
+
+
+def available_memory() -> int | None:
+    """The memory available to new allocations [bytes] (Linux MemAvailable), or None."""
+    try:
+        with open("/proc/meminfo", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except OSError:
+        pass
+    try:
+        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
+    except (ValueError, OSError, AttributeError):
+        return None
+
+
+def format_size(nbytes: float) -> str:
+    """A size in bytes as text with a binary unit: ``"1.24 TiB"``."""
+    for unit in ("bytes", "KiB", "MiB", "GiB"):
+        if nbytes < 1024.0:
+            return f"{nbytes:.3g} {unit}"
+        nbytes /= 1024.0
+    return f"{nbytes:.3g} TiB"
+
+
+def check_allocation(nbytes: float, what: str, remedy: str) -> None:
+    """Refuse an allocation of ``nbytes`` that would not fit in memory.
+
+    Args:
+        nbytes: the estimated size [bytes].
+        what: what needs it, as the message's subject (``"the dynamics of a 200-segment
+            arm"``).
+        remedy: the sentence that says how to need less.
+
+    Raises:
+        InvalidParameterError: ``nbytes`` exceeds :data:`MEMORY_FRACTION` of the available
+            memory (the message gives both sizes and the remedy).
+    """
+    available = available_memory()
+    if available is not None and nbytes > MEMORY_FRACTION * available:
+        raise InvalidParameterError(
+            f"{what} would need {format_size(nbytes)} but {format_size(available)} of memory "
+            f"is available (at most {MEMORY_FRACTION:.0%} of it may be used). {remedy}"
+        )

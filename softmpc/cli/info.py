@@ -38,21 +38,24 @@ def run(args: argparse.Namespace) -> int:
     print("M(q = 0) [kg·m²]:")
     for row in dyn.mass_matrix(np.zeros(dyn.n)):
         print("  " + "  ".join(f"{x:12.6e}" for x in row))
-    max_step = summary["dp5_stable_step"]
-    print(f"fastest time constant of the plant at q = 0: {summary['fastest_time_constant']:.4g} s")
-    print(
-        f"largest stable Dormand-Prince 5 physics step at q = 0: {max_step:.4g} s"
-        f" (the paper's 1 ms step is {'stable' if max_step > 1e-3 else 'unstable'})"
-    )
-    print(f"DP5 default physics step (integrator='dp5'): {summary['dp5_step']:.4g} s")
     condition = summary["mass_matrix_condition"]
     if summary["integrable"]:
+        max_step = summary["dp5_stable_step"]
+        print(
+            f"fastest time constant of the plant at q = 0: {summary['fastest_time_constant']:.4g} s"
+        )
+        print(
+            f"largest stable Dormand-Prince 5 physics step at q = 0: {max_step:.4g} s"
+            f" (the paper's 1 ms step is {'stable' if max_step > 1e-3 else 'unstable'})"
+        )
+        print(f"DP5 default physics step (integrator='dp5'): {summary['dp5_step']:.4g} s")
         print(f"condition number of M(q = 0): {condition:.3g}")
     else:
         print(
             f"condition number of M(q = 0): {condition:.3g}, above {MAX_CONDITION:g}: "
-            "softmpc.simulate refuses this arm (give the segments rotational inertia, or "
-            "use fewer, longer segments)"
+            "softmpc.simulate refuses this arm, and its time constants and stable steps "
+            "cannot be resolved (give the segments rotational inertia, or use fewer, longer "
+            "segments of comparable masses and lengths)"
         )
     print(
         f"default integrator of softmpc.simulate: {summary['integrator']} "

@@ -15,10 +15,15 @@ from softmpc._validation import as_vector, non_negative, positive
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators.base import Actuator
 
-__all__ = ["PAPER_ARM", "STANDARD_GRAVITY", "Segment", "SoftArm"]
+__all__ = ["PAPER_ARM", "SEGMENT_LENGTH_RANGE", "STANDARD_GRAVITY", "Segment", "SoftArm"]
 
 STANDARD_GRAVITY = 9.81
 """Gravity used by the paper's reproduction [m/s²] (docs/paper-notes.md, item 10)."""
+
+SEGMENT_LENGTH_RANGE = (1e-6, 100.0)
+"""The lengths a segment may have [m]: outside, it is no soft bending actuator (a length
+written in the wrong unit), and next to a segment of ordinary size its mass matrix would
+be singular in double precision."""
 
 
 @dataclass(frozen=True)
@@ -26,7 +31,7 @@ class Segment:
     """One constant-curvature soft bending actuator.
 
     Attributes:
-        length: arc length of the segment [m].
+        length: arc length of the segment [m], within :data:`SEGMENT_LENGTH_RANGE`.
         mass: mass of the segment, lumped at the chord midpoint [kg].
         stiffness: bending stiffness K of eq. (2) [N·m/rad].
         damping: bending damping D of eq. (2) [N·m·s/rad].
@@ -44,7 +49,14 @@ class Segment:
     radius: float = 0.008
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "length", positive(self.length, "segment length", "m"))
+        length = positive(self.length, "segment length", "m")
+        low, high = SEGMENT_LENGTH_RANGE
+        if not low <= length <= high:
+            raise InvalidParameterError(
+                f"segment length must be in [{low:g}, {high:g}] [m] (a soft bending segment; "
+                f"SI units), got {length!r}"
+            )
+        object.__setattr__(self, "length", length)
         object.__setattr__(self, "mass", positive(self.mass, "segment mass", "kg"))
         object.__setattr__(
             self, "stiffness", non_negative(self.stiffness, "segment stiffness", "N·m/rad")

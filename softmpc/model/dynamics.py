@@ -28,7 +28,7 @@ import pinocchio as pin
 from softmpc._validation import as_vector, as_vectors
 from softmpc.errors import SoftMPCTypeError
 from softmpc.model.arm import SoftArm
-from softmpc.model.backends import DynamicsBackend, make_backend
+from softmpc.model.backends import DynamicsBackend, check_data_memory, make_backend
 from softmpc.model.half_sinc import half_sinc
 from softmpc.model.kinematics import tip_jacobian
 from softmpc.model.mapping import JOINTS_PER_SEGMENT, CurvatureMapping
@@ -63,6 +63,7 @@ class CurvatureDynamics:
         self.urdf = build_urdf(arm)
         self.model: Any = pin.buildModelFromXML(self.urdf)
         self.model.gravity.linear = np.asarray(arm.gravity, dtype=float)
+        check_data_memory(self.model, f"the dynamics of a {self.n}-segment arm")
         self.data: Any = self.model.createData()
         self.mapping = CurvatureMapping(arm.lengths)
         nxi = JOINTS_PER_SEGMENT * self.n

@@ -1,52 +1,68 @@
 """What a run will cost, checked before it starts: its recording's memory and its wall time.
 
-A run that cannot fit in memory, or would take longer than the caller allows, is refused
-up front with the estimate and a remedy, instead of failing (or running for hours) later.
+A run that cannot fit in memory, would take longer than the caller allows, or whose
+control periods would each take longer than :data:`MAX_PERIOD_TIME` (Ctrl-C is served
+between periods: the compiled core advances a whole period in one call) is refused up
+front with the estimate and a remedy, instead of failing (or running for hours) later.
+:func:`run_cost` makes the estimate :func:`softmpc.simulate` and a sweep's validation use.
 """
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from softmpc._validation import MEMORY_FRACTION, available_memory, format_size
 from softmpc.errors import InvalidParameterError, RunTooLongError
+from softmpc.sim.integrators.base import DIVIDES_RTOL
+
+if TYPE_CHECKING:
+    from softmpc.model.plant import Plant
+    from softmpc.sim.integrators.base import Integrator
 
 __all__ = [
+    "MAX_PERIOD_TIME",
     "Projection",
+    "RunCost",
     "available_memory",
     "check_memory",
+    "check_recording",
+    "check_run_cost",
     "check_wall_time",
+    "control_periods",
+    "run_cost",
     "time_per_call",
 ]
 
-MEMORY_FRACTION = 0.5
-"""A recording may use at most this fraction of the memory available when the run starts."""
+MAX_PERIOD_TIME = 1.0
+"""The longest one control period may be estimated to take [s]: Ctrl-C is served between
+periods (the compiled core advances a whole period in one call), so a run stays
+interruptible within about this time."""
 
 
-def available_memory() -> int | None:
-    """The memory available to new allocations [bytes] (Linux MemAvailable), or None."""
-    try:
-        with open("/proc/meminfo", encoding="ascii") as fh:
-            for line in fh:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except OSError:
-        pass
-    try:
-        return int(os.sysconf("SC_AVPHYS_PAGES") * os.sysconf("SC_PAGE_SIZE"))
-    except (ValueError, OSError, AttributeError):
-        return None
+def control_periods(t_final: float, control_dt: float) -> int:
+    """The number of control periods in ``t_final``, which must be a whole number of them.
 
+    Args:
+        t_final: duration [s], > 0.
+        control_dt: control period [s], > 0.
 
-def _size(nbytes: float) -> str:
-    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB"):
-        if nbytes < 1024.0 or unit == "TiB":
-            return f"{nbytes:.3g} {unit}"
-        nbytes /= 1024.0
-    return f"{nbytes:.3g} TiB"  # pragma: no cover
+    Raises:
+        InvalidParameterError: ``t_final`` is not a whole number (>= 1) of control periods
+            (to within 1e-9 relative).
+    """
+    ratio = t_final / control_dt
+    n_steps = round(ratio) if np.isfinite(ratio) else 0
+    if n_steps < 1 or abs(ratio - n_steps) > DIVIDES_RTOL * ratio:
+        raise InvalidParameterError(
+            f"t_final must be a whole number of control periods, got t_final = {t_final!r} s "
+            f"and control_dt = {control_dt!r} s"
+        )
+    return int(n_steps)
 
 
 def check_memory(samples: int, floats_per_sample: int, record_every: int) -> None:
@@ -62,11 +78,28 @@ def check_memory(samples: int, floats_per_sample: int, record_every: int) -> Non
         fits = max(1, int(MEMORY_FRACTION * available / (8.0 * floats_per_sample)))
         minimum = max(2, -(-samples // fits) * record_every)
         raise InvalidParameterError(
-            f"the recording would need {_size(needed)} ({samples} samples of "
-            f"{floats_per_sample} floats) but {_size(available)} of memory is available; "
+            f"the recording would need {format_size(needed)} ({samples} samples of "
+            f"{floats_per_sample} floats) but {format_size(available)} of memory is available; "
             f"record_every = {record_every} period(s). Remedy: a shorter t_final, or record "
             f"every k-th period (record_every=k, with k >= {minimum})"
         )
+
+
+def check_recording(plant: Plant, periods: int, record_every: int = 1) -> int:
+    """Refuse a run whose recording would not fit (:func:`check_memory`); return its samples.
+
+    Args:
+        plant: the plant (its sizes set the floats of one sample).
+        periods: the run's control periods.
+        record_every: one sample every this many periods.
+
+    Raises:
+        InvalidParameterError: as :func:`check_memory`.
+    """
+    samples = periods // record_every + 1
+    n, n_u, n_z = plant.n, plant.n_u, plant.n_z
+    check_memory(samples, 1 + 4 * n + n_u + n_z + 6, record_every)
+    return samples
 
 
 def time_per_call(call: Callable[[], object], repeats: int = 21) -> float:
@@ -144,3 +177,76 @@ class Projection:
                 f"would take about {_duration(projected)} of wall time (more than "
                 f"max_wall_time = {_duration(self.limit)}). {self.detail}"
             )
+
+
+@dataclass(frozen=True)
+class RunCost:
+    """The estimated wall time of a run: periods x evaluations per period x one evaluation.
+
+    Attributes:
+        periods: control periods of the run.
+        evaluations: evaluations of the plant per period (the integrator's estimate).
+        per_evaluation: wall time of one evaluation of the plant [s].
+        integrator: the integrator's name.
+        step: its physics step [s] (None: it chooses its own).
+    """
+
+    periods: int
+    evaluations: float
+    per_evaluation: float
+    integrator: str
+    step: float | None
+
+    @property
+    def per_period(self) -> float:
+        """Estimated wall time of one control period [s]."""
+        return self.evaluations * self.per_evaluation
+
+    @property
+    def total(self) -> float:
+        """Estimated wall time of the run [s]."""
+        return self.periods * self.per_period
+
+    def describe(self) -> str:
+        """How the estimate was made, for messages."""
+        return (
+            f"{self.periods} control periods x about {self.evaluations:.3g} evaluations of the "
+            f"plant each ({self.integrator}) x {self.per_evaluation * 1e6:.3g} µs per "
+            "evaluation"
+        )
+
+
+def run_cost(plant: Plant, stepper: Integrator, periods: int, x: np.ndarray) -> RunCost:
+    """Estimate a run's wall time from one evaluation of the plant at state ``x``.
+
+    Args:
+        plant: the plant.
+        stepper: the integrator made for the run.
+        periods: the run's control periods.
+        x: a state of the plant (the initial one).
+
+    Raises:
+        numpy.linalg.LinAlgError: the plant cannot be evaluated at ``x`` (M not positive
+            definite).
+    """
+    u_rest = np.zeros(plant.n_u)
+    per_call = time_per_call(lambda: plant.derivative(x, u_rest), repeats=9)
+    return RunCost(periods, stepper.evaluations_per_period(), per_call, stepper.name, stepper.step)
+
+
+def check_run_cost(cost: RunCost, limit: float | None, remedy: str) -> None:
+    """Refuse a run estimated to exceed ``limit`` [s] (None: no limit) in all, or to take
+    longer than :data:`MAX_PERIOD_TIME` per control period (then only with a limit).
+
+    Raises:
+        RunTooLongError: the estimate and how it was made, with ``remedy``.
+    """
+    check_wall_time(cost.total, limit, f"{cost.describe()}. {remedy}")
+    if limit is not None and cost.per_period > MAX_PERIOD_TIME:
+        step = "" if cost.step is None else f" at physics_dt = {cost.step:.3g} s"
+        raise RunTooLongError(
+            f"one control period{step} would take about {_duration(cost.per_period)} of wall time "
+            f"(more than {_duration(MAX_PERIOD_TIME)}: Ctrl-C is served between periods): "
+            f"{cost.describe()}. Remedy: a larger physics_dt (the integrator's default: "
+            "physics_dt=None), or pass max_wall_time=None to run anyway"
+        )

@@ -39,10 +39,16 @@ from softmpc.errors import (
 )
 from softmpc.model.kinematics import tip_positions
 from softmpc.model.plant import Plant, as_plant
-from softmpc.sim.budget import Projection, check_memory, check_wall_time, time_per_call
+from softmpc.sim.budget import (
+    Projection,
+    check_recording,
+    check_run_cost,
+    control_periods,
+    run_cost,
+)
 from softmpc.sim.disturbances import tip_force
 from softmpc.sim.integrators import default_integrator, integrator_class
-from softmpc.sim.integrators.base import DIVIDES_RTOL, diverged
+from softmpc.sim.integrators.base import diverged
 from softmpc.sim.integrators.selection import check_integrable
 from softmpc.sim.result import SimulationResult
 
@@ -91,16 +97,6 @@ def _checked_objective(value: object, k: int, t: float) -> float:
             f"controller.last_objective is not finite ({result}) at step {k} (t = {t:.6g} s)"
         )
     return result
-
-
-def _periods(t_final: float, control_dt: float) -> int:
-    n_steps = round(t_final / control_dt)
-    if n_steps < 1 or abs(t_final / control_dt - n_steps) > DIVIDES_RTOL * t_final / control_dt:
-        raise InvalidParameterError(
-            f"t_final must be a whole number of control periods, got t_final = {t_final!r} s "
-            f"and control_dt = {control_dt!r} s"
-        )
-    return n_steps
 
 
 def _check_interfaces(controller: object, reference: object) -> None:
@@ -187,7 +183,7 @@ def simulate(
     the_plant = as_plant(plant)
     n, n_u, n_z = the_plant.n, the_plant.n_u, the_plant.n_z
     dt = positive(control_dt, "control_dt", "s")
-    n_steps = _periods(positive(t_final, "t_final", "s"), dt)
+    n_steps = control_periods(positive(t_final, "t_final", "s"), dt)
     every = positive_int(record_every, "record_every")
     if n_steps % every:
         raise InvalidParameterError(
@@ -217,8 +213,7 @@ def simulate(
     with_z = bool(getattr(controller, "uses_actuator_state", False))
     observing: Callable[..., object] = controller  # called with z= too when with_z
 
-    samples = n_steps // every + 1
-    check_memory(samples, 1 + 4 * n + n_u + n_z + 6, every)
+    samples = check_recording(the_plant, n_steps, every)
     remedy = (
         "Remedy: a shorter t_final; for a stiff plant (softmpc info shows its fastest "
         "time constant) the default integrator (exprb43) rather than dp5, or a less stiff "
@@ -227,19 +222,11 @@ def simulate(
     )
     limit = None if max_wall_time is None else positive(max_wall_time, "max_wall_time", "s")
     if limit is not None:
-        u_rest = np.zeros(n_u)
         try:
-            per_call = time_per_call(lambda: the_plant.derivative(x, u_rest), repeats=9)
+            cost = run_cost(the_plant, stepper, n_steps, x)
         except np.linalg.LinAlgError as exc:
             raise diverged(0.0, x, n, "the initial state", str(exc)) from exc
-        estimate = n_steps * stepper.evaluations_per_period() * per_call
-        check_wall_time(
-            estimate,
-            limit,
-            f"{n_steps} control periods x about {stepper.evaluations_per_period():.3g} "
-            f"evaluations of the plant each ({name}) x {per_call * 1e6:.3g} µs per "
-            f"evaluation. {remedy}",
-        )
+        check_run_cost(cost, limit, remedy)
     projection = Projection(n_steps, limit, remedy)
 
     t = np.arange(samples) * (every * dt)

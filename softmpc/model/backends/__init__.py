@@ -11,7 +11,15 @@ from softmpc.model.backends.base import (
     DynamicsBackend,
     PeriodStatus,
     backend_status,
+    check_data_memory,
     make_backend,
 )
 
-__all__ = ["BACKENDS", "DynamicsBackend", "PeriodStatus", "backend_status", "make_backend"]
+__all__ = [
+    "BACKENDS",
+    "DynamicsBackend",
+    "PeriodStatus",
+    "backend_status",
+    "check_data_memory",
+    "make_backend",
+]

@@ -19,10 +19,46 @@ from typing import Any, Protocol, runtime_checkable
 
 import numpy as np
 
+from softmpc._validation import check_allocation
 from softmpc.errors import InvalidParameterError, SoftMPCWarning
 from softmpc.model.arm import SoftArm
 
-__all__ = ["BACKENDS", "DynamicsBackend", "PeriodStatus", "backend_status", "make_backend"]
+__all__ = [
+    "BACKENDS",
+    "DATA_BYTES_PER_DOF_CUBED",
+    "DynamicsBackend",
+    "PeriodStatus",
+    "backend_status",
+    "check_data_memory",
+    "make_backend",
+]
+
+DATA_BYTES_PER_DOF_CUBED = 36.0
+"""The memory of one ``pinocchio.Data`` per cube of the model's velocity dimension nv
+[bytes]: it holds four nv x nv x nv tensors of doubles (the second derivatives of RNEA),
+32 nv³ bytes, which dominate from a few tens of joints on (36 nv³ measured at nv = 160)."""
+
+
+def check_data_memory(model: Any, what: str) -> None:
+    """Refuse, before any is created, Pinocchio data for ``model`` that would not fit.
+
+    A model's front end holds two ``pinocchio.Data`` (its own and its backend's), each
+    :data:`DATA_BYTES_PER_DOF_CUBED` x nv³ bytes.
+
+    Args:
+        model: the ``pinocchio.Model``.
+        what: the message's subject (``"the dynamics of a 200-segment arm"``).
+
+    Raises:
+        InvalidParameterError: more than half the available memory (the message gives both).
+    """
+    nv = int(model.nv)
+    check_allocation(
+        2.0 * DATA_BYTES_PER_DOF_CUBED * float(nv) ** 3,
+        f"{what} ({nv} rigid joints)",
+        "Remedy: fewer segments (Pinocchio's data grows as the cube of the joints, four per "
+        "segment)",
+    )
 
 
 class PeriodStatus:

@@ -27,7 +27,7 @@ import pinocchio as pin
 from softmpc._validation import as_vector, as_vectors
 from softmpc.errors import InvalidParameterError, MissingDependencyError, SoftMPCTypeError
 from softmpc.model.arm import SoftArm
-from softmpc.model.backends import backend_status
+from softmpc.model.backends import backend_status, check_data_memory
 from softmpc.model.backends.numpy_backend import solve_positive_definite
 from softmpc.model.hybrid.compose import (
     Mount,
@@ -173,6 +173,7 @@ class HybridRobot:
         self.arms = [m.arm for m in mounts]
         self.model: Any = append_arms(self.robot, mounts)
         check_not_in_base(self.robot, self.model, mounts)
+        check_data_memory(self.model, "the robot carrying the arm")
         self.data: Any = self.model.createData()
         n_rigid_joints = self.robot.model.njoints - 1
         self.layout = CoordinateLayout(

@@ -48,11 +48,18 @@ def check_integrable(plant: Plant, q0: np.ndarray) -> None:
     if not condition <= MAX_CONDITION:
         raise InvalidParameterError(
             f"the arm's mass matrix M(q0) has condition number {condition:.3g}, expected <= "
-            f"{MAX_CONDITION:g}: its lightest mode (time constant "
-            f"{fastest_time_constant(plant.dynamics, q0):.3g} s) cannot be integrated in "
-            "double precision. Remedy: give the segments rotational inertia (inertia, "
-            "[kg·m²], in the arm file) or use fewer, longer segments"
+            f"{MAX_CONDITION:g}: its lightest mode ({_lightest_mode(plant, q0)}) cannot be "
+            "integrated in double precision. Remedy: give the segments rotational inertia "
+            "(inertia, [kg·m²], in the arm file) or use fewer, longer segments"
         )
+
+
+def _lightest_mode(plant: Plant, q0: np.ndarray) -> str:
+    """The fastest mode's time constant as text, or why it has none (M singular)."""
+    try:
+        return f"time constant {fastest_time_constant(plant.dynamics, q0):.3g} s"
+    except np.linalg.LinAlgError:
+        return "too fast to resolve: M(q0) is singular in double precision"
 
 
 def default_integrator(plant: Plant, control_dt: float, q0: np.ndarray) -> str:
@@ -69,7 +76,9 @@ def integration_summary(plant: object, control_dt: float = 1e-3) -> dict[str, An
         :data:`MAX_CONDITION`), ``backend`` and ``backend_reason`` (which dynamics backend
         runs and why),
         ``fastest_time_constant`` [s] and ``dp5_stable_step`` [s] at q = 0, ``dp5_step``
-        (DP5's default step [s]), ``integrator`` and ``integrator_reason`` (the default).
+        (DP5's default step [s]) (these three None for a plant that is not integrable:
+        its modes cannot be resolved), ``integrator`` and ``integrator_reason`` (the
+        default).
     """
     the_plant = as_plant(plant)
     q0 = np.zeros(the_plant.n)
@@ -78,14 +87,17 @@ def integration_summary(plant: object, control_dt: float = 1e-3) -> dict[str, An
     if name == "numpy" and available:
         reason = "chosen with backend='numpy'"
     condition = float(np.linalg.cond(the_plant.dynamics.mass_matrix(q0)))
+    integrable = condition <= MAX_CONDITION
     return {
         "mass_matrix_condition": condition,
-        "integrable": condition <= MAX_CONDITION,
+        "integrable": integrable,
         "backend": name,
         "backend_reason": reason,
-        "fastest_time_constant": fastest_time_constant(the_plant.dynamics, q0),
-        "dp5_stable_step": max_stable_step(the_plant, q0),
-        "dp5_step": default_physics_step(the_plant, control_dt, q0),
+        "fastest_time_constant": (
+            fastest_time_constant(the_plant.dynamics, q0) if integrable else None
+        ),
+        "dp5_stable_step": max_stable_step(the_plant, q0) if integrable else None,
+        "dp5_step": default_physics_step(the_plant, control_dt, q0) if integrable else None,
         "integrator": default_integrator(the_plant, control_dt, q0),
         "integrator_reason": "exact on the linearised plant, error-controlled substeps",
     }
