@@ -1,36 +1,210 @@
-"""Atomic output: files and folders appear complete or not at all.
+"""Atomic output: files and folders appear complete or not at all, and are checked first.
 
 Everything softmpc writes goes first to a temporary name next to its destination (same
 file system, so the final move is an atomic rename) and is moved into place only when it
 is complete. An interrupted or failed run leaves the destination as it was. An existing
 destination is replaced only when ``force`` is true, and only once the new one is complete.
+
+Before any work, :func:`check_outputs` refuses what could not be written as asked, or
+would destroy something: an output that is the working folder or a folder above it, an
+existing output of the other kind (a file where a folder is asked for), one that exists
+without ``force``, one whose folder cannot be created or written (probed with a temporary
+file, removed at once), two outputs naming the same path (or one inside another's folder),
+and an output that is, or contains, one of the inputs.
 """
 
 from __future__ import annotations
 
 import contextlib
+import itertools
 import os
 import shutil
+import stat
 import tempfile
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
+from typing import Literal
 
 from softmpc.errors import InvalidParameterError, OutputExistsError
 
-__all__ = ["staged_directory", "staged_file"]
+__all__ = ["Output", "check_output", "check_outputs", "staged_directory", "staged_file"]
+
+OutputKind = Literal["file", "folder"]
+"""What an output is: one file, or a folder of files."""
 
 
-def _refuse_existing(dest: Path, force: bool, kind: str) -> None:
-    if dest.exists() and not force:
-        raise OutputExistsError(
-            f"{kind} {dest} exists already; refusing to overwrite it",
+@dataclass(frozen=True)
+class Output:
+    """An output a command or study will write.
+
+    Attributes:
+        path: where it goes.
+        kind: ``"file"`` or ``"folder"``.
+        label: how messages name it (``"--out"``, ``"output folder"``).
+        replace: True for an output written whole and moved into place (an existing one
+            is replaced only with ``force``); False for a folder written into, file by
+            file (it may exist: its files are the command's business, e.g. a sweep's
+            journal).
+    """
+
+    path: Path
+    kind: OutputKind
+    label: str
+    replace: bool = True
+
+
+def _resolved(path: Path) -> Path:
+    return Path(os.path.realpath(path))
+
+
+def _nearest_existing(path: Path) -> Path:
+    """``path`` or the nearest of its parents that exists (the root exists)."""
+    absolute = Path(os.path.abspath(path))
+    return next(p for p in (absolute, *absolute.parents) if os.path.lexists(p))
+
+
+def _check_destination(target: Path, kind: OutputKind, force: bool, label: str) -> None:
+    """The checks of :func:`check_output` that need no write: the working folder, the
+    kind of an existing destination, and an existing one without ``force``."""
+    if kind == "folder" and Path.cwd().resolve().is_relative_to(_resolved(target)):
+        raise InvalidParameterError(
+            f"{label} {str(target)!r} is the working folder or a folder above it; replacing "
+            "it would pull the working folder away: name a new folder for the output"
+        )
+    if os.path.lexists(target):
+        mode = os.stat(target).st_mode if target.exists() else 0
+        if not (stat.S_ISDIR(mode) if kind == "folder" else stat.S_ISREG(mode)):
+            raise InvalidParameterError(
+                f"{label} {target} exists and is {_kind_of(mode)}, expected a {kind}"
+            )
+        if not force:
+            raise OutputExistsError(f"{label} {target} exists already; refusing to overwrite it")
+
+
+def _kind_of(mode: int) -> str:
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISREG(mode):
+        return "a file"
+    return "not a regular file or folder"
+
+
+def _probe(folder: Path, target: Path, label: str) -> None:
+    """Create and remove a temporary file in ``folder``: the output can be written there."""
+    if not folder.is_dir():
+        raise InvalidParameterError(f"cannot write {label} {target}: {folder} is not a folder")
+    try:
+        fd, name = tempfile.mkstemp(prefix=".softmpc-probe-", dir=folder)
+    except OSError as exc:
+        raise _not_writable(target, exc, label) from exc
+    os.close(fd)
+    os.unlink(name)
+
+
+def check_output(
+    dest: str | PathLike[str],
+    *,
+    kind: OutputKind,
+    force: bool = False,
+    label: str | None = None,
+    replace: bool = True,
+) -> Path:
+    """Refuse, before any work, an output that cannot be written as asked.
+
+    Args:
+        dest: the file or folder to write.
+        kind: ``"file"`` or ``"folder"``.
+        force: an existing ``dest`` may be replaced.
+        label: how the message names the output (default ``"output file"`` or
+            ``"output folder"``).
+        replace: as :attr:`Output.replace` (False: an existing folder is written into).
+
+    Returns:
+        ``dest`` as a Path.
+
+    Raises:
+        InvalidParameterError: ``dest`` is the working folder or above it (a folder to
+            replace), exists as the other kind (or is not a regular file), or its folder
+            cannot be created or written.
+        OutputExistsError: ``dest`` exists, is to be replaced, and ``force`` is false.
+    """
+    target = Path(dest)
+    name = label or f"output {kind}"
+    if replace:
+        _check_destination(target, kind, force, name)
+        _probe(_nearest_existing(target.parent), target, name)
+    elif os.path.lexists(target):
+        if not target.is_dir():
+            raise InvalidParameterError(
+                f"{name} {target} exists and is not a folder, expected a folder to write into"
+            )
+        _probe(target, target, name)
+    else:
+        _probe(_nearest_existing(target.parent), target, name)
+    return target
+
+
+def _inside(inner: Path, outer: Path) -> bool:
+    return inner == outer or inner.is_relative_to(outer)
+
+
+def check_outputs(
+    outputs: Sequence[Output],
+    *,
+    force: bool = False,
+    inputs: Sequence[tuple[str, Path]] = (),
+) -> None:
+    """:func:`check_output` for each of several outputs, and how they relate.
+
+    Args:
+        outputs: what will be written.
+        force: existing outputs may be replaced.
+        inputs: (label, path) of what will be read (``("--arm", Path("arm.toml"))``);
+            those that do not exist are not compared.
+
+    Raises:
+        InvalidParameterError: an output is, or (a folder) contains, an input; two outputs
+            name the same path, or one lies inside another's folder; or any refusal of
+            :func:`check_output`.
+        OutputExistsError: as :func:`check_output`.
+    """
+    real = [_resolved(o.path) for o in outputs]
+    for output, out_path in zip(outputs, real, strict=True):
+        for label, path in inputs:
+            if not os.path.lexists(path):
+                continue
+            in_path = _resolved(path)
+            if in_path == out_path or (output.kind == "folder" and _inside(in_path, out_path)):
+                verb = "is" if in_path == out_path else "contains"
+                raise InvalidParameterError(
+                    f"{output.label} {output.path} {verb} the input {label} {path}; writing "
+                    "the output there would lose it: write the output elsewhere"
+                )
+    for (a, real_a), (b, real_b) in itertools.combinations(zip(outputs, real, strict=True), 2):
+        if real_a == real_b:
+            raise InvalidParameterError(
+                f"{a.label} and {b.label} both name {a.path}: give each output its own path"
+            )
+        for (outer, real_outer), (inner, real_inner) in (
+            ((a, real_a), (b, real_b)),
+            ((b, real_b), (a, real_a)),
+        ):
+            if outer.kind == "folder" and _inside(real_inner, real_outer):
+                raise InvalidParameterError(
+                    f"{inner.label} {inner.path} is inside {outer.label} {outer.path}, which "
+                    "the command writes: give it a path outside that folder"
+                )
+    for output in outputs:
+        check_output(
+            output.path, kind=output.kind, force=force, label=output.label, replace=output.replace
         )
 
 
-def _not_writable(dest: Path, exc: OSError) -> InvalidParameterError:
+def _not_writable(dest: Path, exc: OSError, label: str = "output") -> InvalidParameterError:
     reason = exc.strerror or str(exc)
-    return InvalidParameterError(f"cannot write output {dest}: {reason}")
+    return InvalidParameterError(f"cannot write {label} {dest}: {reason}")
 
 
 def _parent(dest: Path) -> Path:
@@ -62,12 +236,10 @@ def staged_directory(dest: str | PathLike[str], *, force: bool = False) -> Itera
     Raises:
         OutputExistsError: ``dest`` exists and ``force`` is false (checked before any work).
         InvalidParameterError: ``dest`` cannot be written (e.g. its parent is read-only),
-            or it exists and is not a folder.
+            it exists and is not a folder, or it is the working folder or above it.
     """
     target = Path(dest)
-    _refuse_existing(target, force, "output folder")
-    if target.exists() and not target.is_dir():
-        raise InvalidParameterError(f"output folder {target} exists and is not a folder")
+    _check_destination(target, "folder", force, "output folder")
     parent = _parent(target)
     try:
         tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=parent))
@@ -77,7 +249,7 @@ def staged_directory(dest: str | PathLike[str], *, force: bool = False) -> Itera
         yield tmp
         tmp.chmod(_umask_mode(0o777))
         if target.exists():
-            _refuse_existing(target, force, "output folder")
+            _check_destination(target, "folder", force, "output folder")
             old = Path(tempfile.mkdtemp(prefix=f".{target.name}.old-", dir=parent))
             os.replace(target, old / target.name)
             os.replace(tmp, target)
@@ -102,10 +274,11 @@ def staged_file(dest: str | PathLike[str], *, force: bool = True) -> Iterator[Pa
 
     Raises:
         OutputExistsError: ``dest`` exists and ``force`` is false.
-        InvalidParameterError: ``dest`` cannot be written.
+        InvalidParameterError: ``dest`` cannot be written, or it exists and is not a
+            regular file (a folder, a device).
     """
     target = Path(dest)
-    _refuse_existing(target, force, "output file")
+    _check_destination(target, "file", force, "output file")
     parent = _parent(target)
     try:
         fd, name = tempfile.mkstemp(

@@ -298,8 +298,7 @@ def test_unwritable_output_folder(tmp_path: Path, capsys: pytest.CaptureFixture[
     out = blocker / "results"
     assert main(["reproduce", "--out", str(out), "--t-final", T_SHORT]) == 2
     line = _error_line(capsys)
-    assert line.startswith("softmpc: error: cannot write output ")
-    assert str(out) in line
+    assert line == f"softmpc: error: cannot write --out {out}: {blocker} is not a folder"
 
 
 # ---- run ---------------------------------------------------------------------------------

@@ -5,9 +5,15 @@ Each subcommand is one module of :mod:`softmpc.cli` with ``add_parser(subparsers
 common ``--arm`` and ``--debug`` options) and ``run(args) -> int``; :data:`COMMANDS` lists
 them, so adding a command is one module and one entry.
 
+Before a command runs, :func:`softmpc.cli.options.check_paths` refuses the outputs it
+could not write or that would destroy something (docs/errors.md, "The command-line
+contract").
+
 Exit codes: 0 success; 2 bad usage or bad input (every argparse error and every
-:class:`softmpc.SoftMPCError` becomes one line on stderr, no traceback); 1 anything else
-(one line and a hint to use ``--debug``, which shows the traceback); 130 on Ctrl-C.
+:class:`softmpc.SoftMPCError` becomes one line on stderr, no traceback); 3 the command ran
+but what it ran failed in part (``control``: the watchdog stopped the run; ``sweep``: points
+failed); 1 anything else (one line and a hint to use ``--debug``, which shows the
+traceback); 130 on Ctrl-C.
 """
 
 from __future__ import annotations
@@ -35,6 +41,7 @@ from softmpc.cli import (
     view,
 )
 from softmpc.cli.common import PROG, ArgumentParser, UsageError
+from softmpc.cli.options import check_paths
 from softmpc.errors import OutputExistsError, SoftMPCError, SoftMPCWarning
 
 __all__ = ["COMMANDS", "get_argument_parser", "main"]
@@ -86,7 +93,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         argv: the arguments without the program name (default: ``sys.argv[1:]``).
 
     Returns:
-        The exit code: 0 success, 2 bad usage or input, 1 other errors, 130 interrupted.
+        The exit code: 0 success, 2 bad usage or input, 3 ran but failed in part, 1 other
+        errors (a bug), 130 interrupted.
     """
     argv = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in argv
@@ -105,6 +113,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             previous = warnings.showwarning
             warnings.showwarning = _show_warning
             try:
+                check_paths(args)
                 return command(args)
             finally:
                 warnings.showwarning = previous

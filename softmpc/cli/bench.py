@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from softmpc.cli.common import Subparsers, add_command_parser
+from softmpc.cli.options import add_output_option
 
 __all__ = ["add_parser", "run"]
 
@@ -44,8 +44,8 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="also time softmpc.fit (6 parameters, 10 s record; 1 s with --quick) against a "
         "finite-difference least_squares over the NumPy backend (minutes)",
     )
-    parser.add_argument(
-        "--out", type=Path, default=None, metavar="FILE.json", help="also write the results"
+    add_output_option(
+        parser, "--out", kind="file", metavar="FILE.json", help="also write the results"
     )
     return parser
 

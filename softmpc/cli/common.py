@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, NoReturn
 
 import numpy as np
 
+from softmpc.cli.options import add_controller_option
 from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import PAPER_ARM, SoftArm
 
@@ -24,6 +25,7 @@ if TYPE_CHECKING:
     from softmpc.sim.result import SimulationResult
 
 __all__ = [
+    "FAILED_EXIT",
     "PROG",
     "ArgumentParser",
     "Progress",
@@ -43,6 +45,10 @@ __all__ = [
 
 PROG = "softmpc"
 """The command's name, at the start of its usage lines and one-line errors."""
+
+FAILED_EXIT = 3
+"""The exit code of a command that ran to its end while what it ran failed in part (a
+sweep's points that failed; ``control``'s watchdog stopping the run has the same code)."""
 
 Subparsers = Any  # argparse's _SubParsersAction is private; this is what add_parser is called on
 """The type of the object each command's ``add_parser`` registers its subcommand on."""
@@ -189,7 +195,6 @@ def add_scenario_options(parser: argparse.ArgumentParser, *, required: bool) -> 
     from softmpc.sim.integrators import INTEGRATORS
 
     scenarios = ", ".join(f"{s.name} (eq. {s.equation})" for s in SCENARIOS.values())
-    controllers = "; ".join(f"{e.name}: {e.description}" for e in CONTROLLERS.values())
     needs_limits = ", ".join(e.name for e in CONTROLLERS.values() if "needs-limits" in e.tags)
     parser.add_argument(
         "--scenario",
@@ -198,21 +203,15 @@ def add_scenario_options(parser: argparse.ArgumentParser, *, required: bool) -> 
         choices=sorted(SCENARIOS),
         help=f"the reference: {scenarios}" + ("" if required else " (default: ramp)"),
     )
-    parser.add_argument(
-        "--controller",
-        required=required,
-        default=None if required else "mpc",
-        choices=sorted(CONTROLLERS),
-        help=f"a registered controller with its defaults ({controllers})"
-        + ("" if required else " (default: mpc)"),
-    )
+    add_controller_option(parser, required=required)
     parser.add_argument(
         "--tau-limit",
         type=positive_float,
         default=None,
         metavar="LIMIT",
         help="limit every input to |τ_i| <= LIMIT [N·m] (controllers without native limits are "
-        f"clipped); required by {needs_limits} (default: no limits)",
+        f"clipped); required by {needs_limits} on an arm without an actuator; an arm with "
+        "pressure chambers gives them the chambers' torque box (default: no limits)",
     )
     parser.add_argument(
         "--integrator",
@@ -252,7 +251,9 @@ def run_scenario_options(
         The :class:`~softmpc.SimulationResult`.
 
     Raises:
-        InvalidParameterError: a controller that needs limits without ``--tau-limit``.
+        InvalidParameterError: a controller that needs limits without ``--tau-limit`` on
+            an arm without an actuator (an actuator's controller is given the chambers'
+            torque box, :func:`softmpc.studies.run.plant_controller`).
         SoftMPCError: from :func:`softmpc.studies.run.run_scenario` (or
             :func:`softmpc.studies.hybrid.run_robot`).
     """
@@ -260,7 +261,8 @@ def run_scenario_options(
     from softmpc.studies import run as single
 
     limit = args.tau_limit
-    if limit is None and "needs-limits" in CONTROLLERS[args.controller].tags:
+    ideal = arm.actuator is None
+    if limit is None and ideal and "needs-limits" in CONTROLLERS[args.controller].tags:
         raise InvalidParameterError(
             f"--controller {args.controller} needs input limits: give --tau-limit LIMIT "
             "(|τ_i| <= LIMIT [N·m])"

@@ -13,6 +13,7 @@ from softmpc.cli.common import (
     load_arm_option,
     progress_wanted,
 )
+from softmpc.cli.options import add_output_option
 
 __all__ = ["add_parser", "run"]
 
@@ -24,15 +25,12 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "reproduce",
         help="reproduce the paper: both scenarios x both controllers, figures 4-11, metrics",
     )
-    parser.add_argument(
+    add_output_option(
+        parser,
         "--out",
-        type=Path,
-        default=Path("results"),
-        metavar="DIR",
+        kind="folder",
         help="output folder (default: results)",
-    )
-    parser.add_argument(
-        "--force", action="store_true", help="replace an existing output folder when done"
+        default_from=lambda args: Path("results"),
     )
     add_simulation_options(parser, "simulated time of each scenario [s], as in the paper")
     parser.add_argument("--no-replay", action="store_true", help="skip the HTML replays (faster)")

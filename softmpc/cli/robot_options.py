@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from softmpc.cli.options import add_input_argument
 from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import SoftArm
 
@@ -20,7 +21,8 @@ __all__ = ["add_robot_options", "hybrid_from_args"]
 def add_robot_options(parser: argparse.ArgumentParser) -> None:
     """Add ``--robot``, ``--mount`` and ``--placement`` to a command's parser."""
     group = parser.add_argument_group("rigid robot carrying the arm")
-    group.add_argument(
+    add_input_argument(
+        group,
         "--robot",
         metavar="NAME|URDF",
         help="mount the arm on this robot: an example-robot-data name (panda, ur5, ...) or a "

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from pathlib import Path
 
 from softmpc.cli.common import (
     Subparsers,
@@ -13,8 +12,9 @@ from softmpc.cli.common import (
     load_arm_option,
     run_scenario_options,
 )
+from softmpc.cli.options import add_output_option
 from softmpc.cli.robot_options import add_robot_options, hybrid_from_args
-from softmpc.errors import InvalidParameterError, OutputExistsError
+from softmpc.errors import InvalidParameterError
 
 __all__ = ["add_parser", "run"]
 
@@ -24,14 +24,14 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser = add_scenario_command(
         subparsers, "run", help="one closed-loop run: a scenario with a controller", required=True
     )
-    parser.add_argument(
-        "--out", type=Path, metavar="DIR", help="save the result (.npz) and its figures here"
+    add_output_option(
+        parser, "--out", kind="folder", help="save the result (.npz) and its figures here"
     )
-    parser.add_argument("--html", type=Path, metavar="FILE", help="write an HTML replay")
-    parser.add_argument(
+    add_output_option(parser, "--html", kind="file", help="write an HTML replay")
+    add_output_option(
+        parser,
         "--video",
-        type=Path,
-        metavar="FILE",
+        kind="file",
         help="write a video, FILE.mp4 or FILE.gif (meshcat in headless Chromium if "
         "installed, else matplotlib)",
     )
@@ -41,18 +41,14 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         default="auto",
         help="how --video draws the frames (default: auto)",
     )
-    parser.add_argument(
-        "--force",
-        action="store_true",
-        help="replace an existing --out folder or --html/--video file",
-    )
     add_robot_options(parser)
     add_hand_path_option(parser)
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
-    """Simulate, print the metrics as JSON, and write what ``--out``/``--html``/``--video`` ask."""
+    """Simulate, print the metrics as JSON, and write what ``--out``/``--html``/``--video`` ask
+    (each checked before the simulation)."""
     from softmpc.studies import run as single
 
     arm = load_arm_option(args)
@@ -63,10 +59,14 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(
             "--video draws the arm alone; with --robot write an HTML replay (--html)"
         )
-    # Refuse existing outputs before simulating, not after.
-    for dest in (args.out, args.html, args.video):
-        if dest is not None and dest.exists() and not args.force:
-            raise OutputExistsError(f"{dest} exists already; refusing to overwrite it")
+    # check_paths has checked the outputs' paths; what writing them needs is checked
+    # before simulating too.
+    if args.html is not None:
+        single.viewer_write_replay()
+    if args.video is not None:
+        from softmpc.viz.video import check_video_path
+
+        check_video_path(args.video)
     result = run_scenario_options(args, arm, robot)
     where = "" if robot is None else f" on {robot!r}"
     print(f"{args.scenario} / {args.controller}{where}, t_final = {args.t_final:g} s:")

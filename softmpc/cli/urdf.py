@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option
+from softmpc.cli.options import add_output_option
 from softmpc.cli.robot_options import add_robot_options, hybrid_from_args
 
 __all__ = ["add_parser", "run"]
@@ -23,8 +23,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser = add_command_parser(
         subparsers, "urdf", help="write the URDF of the arm's rigid RPPR equivalent"
     )
-    parser.add_argument("--out", type=Path, metavar="FILE", help="file to write (default: stdout)")
-    parser.add_argument("--force", action="store_true", help="replace an existing --out file")
+    add_output_option(parser, "--out", kind="file", help="file to write (default: stdout)")
     add_robot_options(parser)
     return parser
 

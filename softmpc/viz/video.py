@@ -28,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from softmpc._atomic import staged_file
+from softmpc._atomic import check_output, staged_file
 from softmpc._validation import positive
 from softmpc.errors import InvalidParameterError, MissingDependencyError
 from softmpc.model.actuators import Actuator
@@ -38,7 +38,7 @@ from softmpc.viz.browser import browser_frames, find_chromium
 from softmpc.viz.frames import DEFAULT_SIZE, PlanarRenderer, frame_size
 from softmpc.viz.trajectory import ReplayTrajectory
 
-__all__ = ["RENDERERS", "VIDEO_FORMATS", "render_frames", "write_video"]
+__all__ = ["RENDERERS", "VIDEO_FORMATS", "check_video_path", "render_frames", "write_video"]
 
 RENDERERS = ("auto", "browser", "matplotlib")
 """The renderers :func:`write_video` takes."""
@@ -186,6 +186,30 @@ def _encode_gif(frames: list[np.ndarray], path: Path, fps: float) -> None:
     )
 
 
+def check_video_path(path: str | PathLike[str]) -> Path:
+    """Refuse, before any rendering, a video path :func:`write_video` cannot write.
+
+    Returns:
+        ``path`` as a Path.
+
+    Raises:
+        InvalidParameterError: the suffix is not one of :data:`VIDEO_FORMATS`.
+        MissingDependencyError: ``.mp4`` without imageio-ffmpeg.
+    """
+    target = Path(path)
+    suffix = target.suffix.lower()
+    if suffix not in VIDEO_FORMATS:
+        raise InvalidParameterError(
+            f"video path must end in one of {VIDEO_FORMATS}, got {str(target)!r}"
+        )
+    if suffix == ".mp4":
+        try:
+            import imageio_ffmpeg  # noqa: F401 - checked before rendering
+        except ImportError as exc:
+            raise MissingDependencyError(f"writing .mp4 needs imageio-ffmpeg: {_INSTALL}") from exc
+    return target
+
+
 def write_video(
     result: Any,
     arm: SoftArm,
@@ -218,22 +242,13 @@ def write_video(
 
     Raises:
         InvalidParameterError: an unknown suffix, a bad fps, size or renderer, or a path
-            that cannot be written.
+            that cannot be written (checked before rendering).
         MissingDependencyError: imageio-ffmpeg (for .mp4) or the renderer asked for is
             missing (the message names the install command).
         SoftMPCError: Chromium failed (renderer ``"browser"``).
     """
-    target = Path(path)
-    suffix = target.suffix.lower()
-    if suffix not in VIDEO_FORMATS:
-        raise InvalidParameterError(
-            f"video path must end in one of {VIDEO_FORMATS}, got {str(target)!r}"
-        )
-    if suffix == ".mp4":
-        try:
-            import imageio_ffmpeg  # noqa: F401 - checked before rendering
-        except ImportError as exc:
-            raise MissingDependencyError(f"writing .mp4 needs imageio-ffmpeg: {_INSTALL}") from exc
+    target = check_video_path(path)
+    check_output(target, kind="file", force=True)
     rate = positive(fps, "fps", "1/s")
     frames = render_frames(
         result,
@@ -246,7 +261,7 @@ def write_video(
         actuator=actuator,
     )
     with staged_file(target) as tmp:
-        if suffix == ".mp4":
+        if target.suffix.lower() == ".mp4":
             _encode_mp4(frames, tmp, rate)
         else:
             _encode_gif(frames, tmp, rate)
