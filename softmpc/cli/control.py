@@ -5,9 +5,9 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from pathlib import Path
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
+from softmpc.cli.options import add_controller_option, add_output_option
 from softmpc.errors import InvalidParameterError, OutputExistsError
 
 __all__ = ["WATCHDOG_EXIT", "add_parser", "run"]
@@ -18,7 +18,6 @@ WATCHDOG_EXIT = 3
 
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``softmpc control`` and its options."""
-    from softmpc.controllers import CONTROLLERS
     from softmpc.ident.excite import SIGNALS
     from softmpc.realtime.estimator import ESTIMATORS
     from softmpc.references import SCENARIOS
@@ -36,7 +35,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser.add_argument(
         "--allow-remote", action="store_true", help="allow a device that is not on loopback"
     )
-    parser.add_argument("--controller", default="mpc", choices=sorted(CONTROLLERS))
+    add_controller_option(parser)
     parser.add_argument("--scenario", default="ramp", choices=sorted(SCENARIOS))
     parser.add_argument(
         "--excite", choices=SIGNALS, default=None, metavar="SIGNAL",
@@ -45,8 +44,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )  # fmt: skip
     parser.add_argument("--t-final", type=positive_float, default=3.0, help="duration [s]")
     parser.add_argument("--rate", type=positive_float, default=1000.0, help="control rate [Hz]")
-    parser.add_argument("--log", type=Path, metavar="FILE", help="write the run's CSV log here")
-    parser.add_argument("--force", action="store_true", help="replace an existing --log")
+    add_output_option(parser, "--log", kind="file", help="write the run's CSV log here")
     parser.add_argument(
         "--estimator", choices=ESTIMATORS, default="kalman", help="q̇ when the device gives none"
     )

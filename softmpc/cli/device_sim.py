@@ -6,6 +6,7 @@ import argparse
 import sys
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
+from softmpc.cli.options import non_negative_int
 from softmpc.errors import InvalidParameterError
 
 __all__ = ["add_parser", "run"]
@@ -50,7 +51,9 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser.add_argument(
         "--measure-z", action="store_true", help="send the chamber pressures too (actuated arms)"
     )
-    parser.add_argument("--seed", type=int, default=0, help="the noise and faults' seed")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="the noise and faults' seed"
+    )
     parser.add_argument(
         "--q0", type=float, nargs="+", default=None, metavar="RAD",
         help="the initial bending angles [rad] (default: straight)",

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
+from softmpc.cli.options import add_controller_option, add_output_option, non_negative_int
 from softmpc.errors import InvalidParameterError, OutputExistsError
 
 __all__ = ["add_parser", "run"]
@@ -27,18 +27,17 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser.add_argument(
         "--noise", type=float, default=1e-3, metavar="RAD", help="σ of the noise on q [rad]"
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the noise and the steps")
     parser.add_argument(
-        "--controller", default="mpc", help="a registered torque controller (default: mpc)"
+        "--seed", type=non_negative_int, default=0, help="seed of the noise and the steps"
     )
+    add_controller_option(parser)
     parser.add_argument(
         "--amplitude", type=positive_float, default=0.25, metavar="RAD", help="(0.25)"
     )
     parser.add_argument("--offset", type=float, default=0.2, metavar="RAD", help="(0.2)")
     parser.add_argument("--f-min", type=positive_float, default=0.1, metavar="HZ", help="(0.1)")
     parser.add_argument("--f-max", type=positive_float, default=4.0, metavar="HZ", help="(4)")
-    parser.add_argument("--out", type=Path, required=True, metavar="FILE", help=".csv or .npz")
-    parser.add_argument("--force", action="store_true", help="replace an existing --out file")
+    add_output_option(parser, "--out", kind="file", required=True, help=".csv or .npz")
     return parser
 
 
