@@ -114,8 +114,14 @@ def test_a_failing_point_is_recorded_and_the_rest_completes(tmp_path, capsys):
         .replace("seed = 3", 'seed = 3\nintegrator = "dp5"')
     )
     path = write_study(tmp_path, text)
-    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--serial"]) == 0
-    assert "8 rows, 4 failed" in capsys.readouterr().out
+    # The study ran to its end, but points failed: exit code 3, not 0, and one line says so.
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--serial"]) == 3
+    captured = capsys.readouterr()
+    assert "8 rows, 4 failed" in captured.out
+    assert captured.err.splitlines() == [
+        f"softmpc sweep: 4 of 8 points failed (their errors are in {tmp_path / 'out'}"
+        "/table.csv, column error)"
+    ]
     rows = journal_rows(tmp_path / "out")
     for row in rows:
         if row["sim.physics_dt"] == 1e-3:

@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from softmpc.cli.common import (
+    FAILED_EXIT,
     PROG,
     Progress,
     Subparsers,
@@ -15,18 +16,9 @@ from softmpc.cli.common import (
     load_arm_option,
     progress_wanted,
 )
+from softmpc.cli.options import add_input_argument, add_output_option, non_negative_int
 
 __all__ = ["add_parser", "run"]
-
-
-def _non_negative_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
-    return value
 
 
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
@@ -36,12 +28,15 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "sweep",
         help="run a sweep or Monte Carlo study (TOML) on a local Dask cluster or a scheduler",
     )
-    parser.add_argument("study", type=Path, metavar="STUDY.toml", help="the study file")
-    parser.add_argument(
+    add_input_argument(parser, "study", type=Path, metavar="STUDY.toml", help="the study file")
+    add_output_option(
+        parser,
         "--out",
-        type=Path,
-        metavar="DIR",
+        kind="folder",
         help="output folder (default: sweeps/<study file name>; results/ belongs to reproduce)",
+        replace=False,
+        default_from=lambda args: Path("sweeps") / args.study.stem,
+        force=False,
     )
     where = parser.add_mutually_exclusive_group()
     where.add_argument(
@@ -49,7 +44,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )
     where.add_argument(
         "--workers",
-        type=_non_negative_int,
+        type=non_negative_int,
         metavar="N",
         help="worker processes of the local cluster (default: one per core; 0: serial)",
     )
@@ -65,16 +60,15 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the study, journaled; 130 on Ctrl-C (finished points are kept)."""
+    """Run the study, journaled; 130 on Ctrl-C (finished points are kept); 3 when points
+    failed (the table records why)."""
     import contextlib
-    import dataclasses
 
     from softmpc.studies import sweep
 
-    study = sweep.load_study(args.study)
-    if getattr(args, "arm", None) is not None:
-        study = dataclasses.replace(study, arm=load_arm_option(args))
-    out = args.out if args.out is not None else Path("sweeps") / args.study.stem
+    arm = load_arm_option(args) if getattr(args, "arm", None) is not None else None
+    study = sweep.load_study(args.study, arm=arm)
+    out = args.out
     workers = 0 if args.serial else args.workers
     with contextlib.ExitStack() as stack:
         bar: list[Progress] = []
@@ -114,4 +108,11 @@ def run(args: argparse.Namespace) -> int:
         print(f"wrote {path}")
     print()
     print(sweep.summary_markdown(sweep.summarize(study, outcome.rows)))
+    if outcome.n_failed:
+        print(
+            f"{PROG} sweep: {outcome.n_failed} of {len(outcome.rows)} points failed (their "
+            f"errors are in {out / 'table.csv'}, column error)",
+            file=sys.stderr,
+        )
+        return FAILED_EXIT
     return 0

@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
 
-from softmpc._validation import unknown_name
-from softmpc.errors import ConfigError
+from softmpc._validation import as_real, unknown_name
+from softmpc.errors import ConfigError, SoftMPCError
 
 __all__ = ["DISTRIBUTIONS", "Distribution"]
 
@@ -61,11 +62,18 @@ class Distribution:
             raise ConfigError(
                 f"{self.kind} takes parameters {', '.join(names)}, got {', '.join(sorted(given))}"
             )
-        p = {k: float(v) for k, v in self.params.items()}
+        try:
+            p = {k: as_real(v, f"{self.kind} {k}") for k, v in self.params.items()}
+        except SoftMPCError as exc:
+            raise ConfigError(str(exc)) from exc
         if ("std" in p and p["std"] < 0) or ("sigma" in p and p["sigma"] < 0):
             raise ConfigError(f"{self.kind} spread must be >= 0, got {p}")
         if "low" in p and not p["low"] < p["high"]:
             raise ConfigError(f"{self.kind} needs low < high, got low={p['low']}, high={p['high']}")
+        if "low" in p and not math.isfinite(p["high"] - p["low"]):
+            raise ConfigError(
+                f"{self.kind} needs a finite width high - low, got low={p['low']}, high={p['high']}"
+            )
         if self.kind == "loguniform" and p["low"] <= 0:
             raise ConfigError(f"loguniform needs low > 0, got low={p['low']}")
         object.__setattr__(self, "params", p)

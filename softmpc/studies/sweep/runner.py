@@ -15,22 +15,46 @@ import json
 import os
 import signal
 import time
-from collections.abc import Callable, Generator, Sequence
+from collections.abc import Callable, Generator, Iterator, Sequence
 from dataclasses import dataclass
 from os import PathLike
 from pathlib import Path
 from typing import Any
 
-from softmpc.errors import SoftMPCError
+from softmpc._atomic import check_output
+from softmpc._validation import check_allocation, format_size
+from softmpc.errors import InvalidParameterError, SoftMPCError
 from softmpc.studies.sweep.dependencies import require
-from softmpc.studies.sweep.journal import JOURNAL_NAME, open_journal
+from softmpc.studies.sweep.journal import JOURNAL_NAME, check_journal, open_journal
 from softmpc.studies.sweep.point import STATUS_FAILED, run_point
 from softmpc.studies.sweep.report import write_outputs
 from softmpc.studies.sweep.study import Study, StudyPoint
 
-__all__ = ["SweepOutcome", "iter_rows", "local_cluster", "run_study"]
+__all__ = [
+    "CONNECT_TIMEOUT",
+    "MAX_WORKERS_PER_CORE",
+    "WORKER_BYTES",
+    "SweepOutcome",
+    "check_scheduler_address",
+    "check_workers",
+    "iter_rows",
+    "local_cluster",
+    "run_study",
+]
 
 _PURPOSE = "a sweep on a Dask cluster"
+
+_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+"""The schemes of Dask's communication layers (``distributed.comm``)."""
+
+CONNECT_TIMEOUT = 10.0
+"""How long to wait for a scheduler named by ``scheduler=`` to answer [s]."""
+
+MAX_WORKERS_PER_CORE = 2
+"""The most local worker processes per CPU core a sweep starts."""
+
+WORKER_BYTES = 256 * 2**20
+"""The memory one local worker process takes [bytes], with a margin (docs/sweeps.md)."""
 
 
 def local_cluster(n_workers: int) -> Any:
@@ -60,6 +84,113 @@ def local_cluster(n_workers: int) -> Any:
     )
 
 
+def check_scheduler_address(address: object) -> str:
+    """``address`` as a Dask scheduler address, ``[SCHEME://]HOST:PORT``.
+
+    Raises:
+        InvalidParameterError: not a string of that form (a known scheme, a host, a port in
+            1-65535).
+    """
+    text = address if isinstance(address, str) else ""
+    scheme, sep, location = text.rpartition("://")
+    host, colon, port = location.rpartition(":")
+    host = host.removeprefix("[").removesuffix("]")  # an IPv6 address in brackets
+    problem = ""
+    if sep and scheme not in _SCHEMES:
+        problem = f"unknown scheme {scheme!r} (known: {', '.join(_SCHEMES)})"
+    elif not colon or not host or any(c.isspace() for c in host):
+        problem = "a host and a port are needed"
+    elif not port.isdigit() or not 1 <= int(port) <= 65535:
+        problem = f"the port must be an integer in 1-65535, got {port!r}"
+    if problem:
+        raise InvalidParameterError(
+            f"scheduler must be an address like tcp://HOST:PORT, got {address!r}: {problem}"
+        )
+    return text
+
+
+def check_workers(workers: int, points: int) -> int:
+    """The number of local worker processes to start for ``points`` points.
+
+    At most one per point; refused beyond :data:`MAX_WORKERS_PER_CORE` per core or beyond
+    the memory :data:`WORKER_BYTES` each would take.
+
+    Raises:
+        InvalidParameterError: ``workers`` < 0, too many for the cores or the memory (the
+            message gives the estimate).
+    """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
+        raise InvalidParameterError(f"workers must be an integer >= 0, got {workers!r}")
+    cores = _cores()
+    if workers > MAX_WORKERS_PER_CORE * cores:
+        raise InvalidParameterError(
+            f"workers = {workers} would start {workers} worker processes on {cores} cores "
+            f"(about {format_size(workers * WORKER_BYTES)} of memory): a sweep's points are "
+            f"CPU-bound, so more than {MAX_WORKERS_PER_CORE} per core only cost memory and "
+            f"start-up time; give at most {MAX_WORKERS_PER_CORE * cores} (default: one per core)"
+        )
+    n = min(workers, max(points, 1))
+    check_allocation(
+        n * WORKER_BYTES,
+        f"a local cluster of {n} worker processes",
+        "Remedy: fewer workers (--workers N)",
+    )
+    return n
+
+
+@contextlib.contextmanager
+def _client(workers: int | None, scheduler: str | None, points: int) -> Iterator[Any]:
+    """The Dask client the points run on (None: serially in this process); a local cluster
+    started here is shut down on the way out, a scheduler is left running."""
+    if scheduler is None and workers == 0:
+        yield None
+        return
+    if scheduler is not None:
+        address = check_scheduler_address(scheduler)
+        distributed = require("distributed", _PURPOSE)
+        try:
+            client = distributed.Client(address, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as exc:
+            raise SoftMPCError(
+                f"no Dask scheduler answered at {address} within {CONNECT_TIMEOUT:g} s "
+                f"({type(exc).__name__}: {exc}); check the address, or run without "
+                "--scheduler on a local cluster"
+            ) from exc
+        with client:
+            yield client
+        return
+    n = check_workers(_cores() if workers is None else workers, points)
+    distributed = require("distributed", _PURPOSE)
+    with local_cluster(n) as cluster, distributed.Client(cluster) as client:
+        client.run(_ignore_interrupts)
+        yield client
+
+
+def _rows(
+    study: Study, points: Sequence[StudyPoint], client: Any
+) -> Generator[dict[str, Any], None, None]:
+    """The rows of ``points`` as they finish: serially (``client`` None) or on ``client``."""
+    if client is None:
+        for point in points:
+            yield run_point(study, point)
+        return
+    distributed = require("distributed", _PURPOSE)
+    futures = [client.submit(run_point, study, p, pure=False) for p in points]
+    try:
+        for future in distributed.as_completed(futures):
+            try:
+                row = future.result()
+            except Exception as exc:  # a lost worker or scheduler, not a point's failure
+                raise SoftMPCError(
+                    f"a Dask task failed outside the simulation ({type(exc).__name__}: "
+                    f"{exc}); finished points are kept, rerun with resume"
+                ) from exc
+            future.release()
+            yield row
+    finally:
+        client.cancel(futures)
+
+
 def iter_rows(
     study: Study,
     points: Sequence[StudyPoint],
@@ -75,48 +206,24 @@ def iter_rows(
     Args:
         study: the study.
         points: the points to run.
-        workers: 0 runs serially in this process; N >= 1 starts a LocalCluster of N
-            single-threaded worker processes on 127.0.0.1 (no dashboard); None uses one
-            worker per CPU core. Ignored with ``scheduler``.
+        workers: 0 runs serially in this process; N >= 1 starts a LocalCluster of
+            min(N, points) single-threaded worker processes on 127.0.0.1 (no dashboard),
+            refused beyond :data:`MAX_WORKERS_PER_CORE` per core; None uses one worker per
+            CPU core. Ignored with ``scheduler``.
         scheduler: address of an existing Dask scheduler (``tcp://host:8786``); its
-            workers must have softmpc installed. It is left running.
+            workers must have softmpc installed. It is left running. A scheduler that does
+            not answer within :data:`CONNECT_TIMEOUT` is an error.
 
     Raises:
-        SoftMPCError: workers < 0, or a Dask worker was lost (finished rows are already
-            yielded).
+        InvalidParameterError: a malformed scheduler address, or workers < 0 or too many.
+        SoftMPCError: the scheduler did not answer, or a Dask worker was lost (finished
+            rows are already yielded).
         MissingDependencyError: dask.distributed is not installed (and the run is not serial).
     """
     if not points:
         return
-    if scheduler is None and workers == 0:
-        for point in points:
-            yield run_point(study, point)
-        return
-    distributed = require("distributed", _PURPOSE)
-    with contextlib.ExitStack() as stack:
-        if scheduler is not None:
-            client = stack.enter_context(distributed.Client(scheduler))
-        else:
-            n = workers if workers is not None else _cores()
-            if n < 0:
-                raise SoftMPCError(f"workers must be >= 0, got {n}")
-            cluster = stack.enter_context(local_cluster(n))
-            client = stack.enter_context(distributed.Client(cluster))
-            client.run(_ignore_interrupts)
-        futures = [client.submit(run_point, study, p, pure=False) for p in points]
-        try:
-            for future in distributed.as_completed(futures):
-                try:
-                    row = future.result()
-                except Exception as exc:  # a lost worker or scheduler, not a point's failure
-                    raise SoftMPCError(
-                        f"a Dask task failed outside the simulation ({type(exc).__name__}: "
-                        f"{exc}); finished points are kept, rerun with resume"
-                    ) from exc
-                future.release()
-                yield row
-        finally:
-            client.cancel(futures)
+    with _client(workers, scheduler, len(points)) as client:
+        yield from _rows(study, points, client)
 
 
 def _cores() -> int:
@@ -178,21 +285,31 @@ def run_study(
     Returns:
         The outcome; its rows equal those of an uninterrupted run.
 
+    Before any point runs (and before anything is written): the output folder must be
+    writable (:func:`softmpc._atomic.check_output`), an existing journal allowed
+    (:func:`~softmpc.studies.sweep.journal.check_journal`), the scheduler address well
+    formed and the number of workers within the machine's cores and memory.
+
     Raises:
         OutputExistsError: a journal exists and neither resume nor force was given.
-        ConfigError: resume with a journal of a different study.
+        ConfigError: resume with a journal that is damaged or of a different study.
+        InvalidParameterError: an output folder that is a file or cannot be written, a
+            malformed scheduler address, too many workers.
+        SoftMPCError: the scheduler did not answer, or a worker was lost.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    fh, done = open_journal(out / JOURNAL_NAME, study, resume=resume, force=force)
+    out = check_output(out_dir, kind="folder", replace=False)
+    journal = out / JOURNAL_NAME
+    done = check_journal(journal, study, resume=resume, force=force)
     todo = [p for p in study.points() if p.index not in done]
+    if scheduler is not None:
+        check_scheduler_address(scheduler)
     if on_start is not None:
         on_start(len(todo), study.n_points)
     start = time.perf_counter()
-    with (
-        fh,
-        contextlib.closing(iter_rows(study, todo, workers=workers, scheduler=scheduler)) as rows,
-    ):
+    with contextlib.ExitStack() as stack:
+        client = stack.enter_context(_client(workers, scheduler, len(todo))) if todo else None
+        fh = stack.enter_context(open_journal(journal, study, resume=resume))
+        rows = stack.enter_context(contextlib.closing(_rows(study, todo, client)))
         for row in rows:
             fh.write(json.dumps(row, allow_nan=False) + "\n")
             fh.flush()

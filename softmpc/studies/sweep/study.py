@@ -20,7 +20,7 @@ from typing import Any
 
 import numpy as np
 
-from softmpc._validation import check_keys, positive, unknown_name
+from softmpc._validation import check_allocation, check_keys, positive, unknown_name
 from softmpc.controllers import CONTROLLERS
 from softmpc.errors import ConfigError, SoftMPCError
 from softmpc.model.arm import PAPER_ARM, SoftArm
@@ -29,7 +29,30 @@ from softmpc.studies.sweep.controllers import build_controller, controller_setti
 from softmpc.studies.sweep.distributions import Distribution
 from softmpc.studies.sweep.parameters import ParameterValue, integrator_name, sweep_parameter
 
-__all__ = ["Study", "StudyPoint"]
+__all__ = ["POINT_BYTES", "Study", "StudyPoint", "check_point_count"]
+
+POINT_BYTES = 8192
+"""The memory one point takes while a study runs [bytes], with a margin: its
+:class:`StudyPoint`, its row (every row is kept for the table), its task on a Dask
+cluster, and its share of the table being written (docs/sweeps.md, "Validation")."""
+
+
+def check_point_count(count: int, where: str) -> None:
+    """Refuse a study of ``count`` points whose bookkeeping would not fit in memory.
+
+    Raises:
+        ConfigError: ``count`` x :data:`POINT_BYTES` is more than half the available
+            memory (the message gives both, and names ``where`` the count comes from).
+    """
+    try:
+        check_allocation(
+            count * POINT_BYTES,
+            f"{where}: {count} points",
+            "A study keeps every point and row in memory: split it into smaller studies "
+            "(fewer grid values or Monte Carlo samples)",
+        )
+    except SoftMPCError as exc:
+        raise ConfigError(str(exc)) from exc
 
 
 @dataclass(frozen=True)
@@ -96,15 +119,30 @@ class Study:
     heatmap_metric: str | None = None
 
     def __post_init__(self) -> None:
+        from softmpc.sim.budget import control_periods
+
         if self.scenario not in SCENARIOS:
             raise ConfigError(
                 f"study.scenario: {unknown_name('scenario', self.scenario, SCENARIOS)}"
+            )
+        if not isinstance(self.arm, SoftArm):
+            raise ConfigError(f"study.arm must be a SoftArm, got {type(self.arm).__name__}")
+        spec = SCENARIOS[self.scenario]
+        size = int(np.shape(spec.reference(0.0))[0])
+        if size != self.arm.n_segments:
+            raise ConfigError(
+                f"study.scenario: the {self.scenario} scenario, eq. {spec.equation}, is for "
+                f"{size} segments, got an arm with {self.arm.n_segments}"
             )
         self._check_controllers()
         for key in ("t_final", "control_dt", "physics_dt"):
             value = getattr(self, key)
             if value is not None:
                 _as_config_error(positive, value, f"study.{key}", "s")
+        try:
+            control_periods(self.t_final, self.control_dt)
+        except SoftMPCError as exc:
+            raise ConfigError(f"study.t_final: {exc}") from exc
         if self.integrator is not None:
             integrator_name(self.integrator, "study.integrator")
         if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
@@ -156,6 +194,11 @@ class Study:
                 )
             if where == "monte_carlo.parameters" and not param.numeric:
                 raise ConfigError(f"{where}.{name}: only numeric parameters can be drawn")
+            if where == "monte_carlo.parameters" and param.target == "sim":
+                raise ConfigError(
+                    f"{where}.{name}: only plant and controller parameters can be drawn (a "
+                    "drawn physics step would not divide control_dt): put it in [grid]"
+                )
         names = [name for _, name in sections]
         if len(set(names)) != len(names):
             dup = sorted({n for n in names if names.count(n) > 1})
@@ -175,6 +218,7 @@ class Study:
         # Numbers as floats (an axis written [1, 2] is 1.0, 2.0), as the table records them.
         object.__setattr__(self, "grid", tuple(grid))
         object.__setattr__(self, "fixed", fixed)
+        check_point_count(self.n_points, "the study")
 
     # ---- points ---------------------------------------------------------------------
 
@@ -196,11 +240,37 @@ class Study:
         the parameter's name): independent of scheduling, of the other parameters and of
         their order in the file.
         """
-        out = {}
+        return {name: self._draw(sample, name, dist) for name, dist in self.distributions}
+
+    def _draw(self, sample: int, name: str, dist: Distribution) -> float:
+        seq = np.random.SeedSequence(self.seed, spawn_key=(sample, zlib.crc32(name.encode())))
+        return dist.draw(np.random.default_rng(seq))
+
+    def check_draws(self) -> None:
+        """Draw every Monte Carlo sample once and refuse a draw its parameter refuses.
+
+        Raises:
+            ConfigError: a drawn value is not finite or out of its parameter's range
+                (``monte_carlo.parameters.plant.mass_scale: sample 7 drew -0.2 from
+                normal(...)``), or a truncated normal rejects too many draws; so no point
+                runs with such a value.
+        """
         for name, dist in self.distributions:
-            seq = np.random.SeedSequence(self.seed, spawn_key=(sample, zlib.crc32(name.encode())))
-            out[name] = dist.draw(np.random.default_rng(seq))
-        return out
+            where = f"monte_carlo.parameters.{name}"
+            check = sweep_parameter(name, "monte_carlo.parameters").check
+            for sample in range(self.samples):
+                try:
+                    value = self._draw(sample, name, dist)
+                except ConfigError as exc:
+                    raise ConfigError(f"{where}: sample {sample}: {exc}") from exc
+                try:
+                    check(value, name)
+                except SoftMPCError as exc:
+                    raise ConfigError(
+                        f"{where}: sample {sample} drew {value!r} from {dist.describe()}, "
+                        f"which the parameter refuses ({exc}); draw from a distribution "
+                        "within its range (truncnormal, lognormal, loguniform)"
+                    ) from exc
 
     def points(self) -> list[StudyPoint]:
         """Every point, by index (module docstring)."""
@@ -253,15 +323,29 @@ class Study:
         per value of each of its grid axes; the integrator with each ``physics_dt`` it
         will get (study, fixed or grid values; drawn values cannot be checked ahead).
 
+        Then the points' simulations are checked as :func:`softmpc.simulate` checks them,
+        once for every plant they share: the mass matrix's conditioning, and each run's
+        estimated wall time (within simulate's default budget, and at most
+        :data:`softmpc.sim.budget.MAX_PERIOD_TIME` per control period); and every Monte
+        Carlo draw is checked against its parameter (:meth:`check_draws`). So a study
+        whose points would all fail for one reason is refused before any point runs.
+
         Raises:
             ConfigError: a controller rejects its settings (``[controllers.<name>]: ...``,
-                or ``grid.<parameter> = value: ...``), or an integrator its step.
+                or ``grid.<parameter> = value: ...``), an integrator its step, the arm is
+                not integrable or not torque-driven, a run would take too long, or a draw
+                is out of its parameter's range.
         """
         from softmpc.controllers.registry import require_torque_input
         from softmpc.model.dynamics import CurvatureDynamics
 
-        require_torque_input(self.arm)
-        dyn = CurvatureDynamics(self.arm)
+        try:
+            require_torque_input(self.arm)
+            dyn = CurvatureDynamics(self.arm)
+        except ConfigError:
+            raise
+        except SoftMPCError as exc:
+            raise ConfigError(f"study.arm: {exc}") from exc
         for ctrl in self.controllers:
             axes: list[tuple[str, dict[str, ParameterValue]]] = [
                 (f"grid.{name} = {value!r}", {name: value})
@@ -283,6 +367,7 @@ class Study:
                 except (TypeError, KeyError, ValueError) as exc:
                     raise ConfigError(f"{where}: bad settings: {exc}") from exc
         self._check_integration(dyn)
+        self.check_draws()
 
     def _values_of(self, name: str, default: ParameterValue | None) -> tuple[Any, ...]:
         """The values parameter ``name`` takes on the grid or as fixed, else ``default``."""
@@ -293,16 +378,32 @@ class Study:
 
     def _check_integration(self, dyn: object) -> None:
         from softmpc.model.plant import as_plant
+        from softmpc.sim.budget import check_recording, check_run_cost, control_periods, run_cost
         from softmpc.sim.integrators import default_integrator, integrator_class
+        from softmpc.sim.integrators.selection import check_integrable
+        from softmpc.sim.loop import MAX_WALL_TIME
 
         plant = as_plant(dyn)
         q0 = np.zeros(plant.n)
         x0 = plant.initial_state(q0, q0)
+        try:
+            check_integrable(plant, q0)
+        except SoftMPCError as exc:
+            raise ConfigError(f"study.arm: {exc}") from exc
+        periods = control_periods(self.t_final, self.control_dt)
+        try:
+            check_recording(plant, periods)
+        except SoftMPCError as exc:
+            raise ConfigError(f"study.t_final: {exc}") from exc
         for name in self._values_of("sim.integrator", self.integrator):
             chosen = default_integrator(plant, self.control_dt, q0) if name is None else name
             for step in self._values_of("sim.physics_dt", self.physics_dt):
                 try:
-                    integrator_class(chosen)(plant, self.control_dt, step, x0)
+                    stepper = integrator_class(chosen)(plant, self.control_dt, step, x0)
+                    cost = run_cost(plant, stepper, periods, x0)
+                    check_run_cost(
+                        cost, MAX_WALL_TIME, "Remedy: a shorter t_final or a larger physics_dt"
+                    )
                 except SoftMPCError as exc:
                     raise ConfigError(f"integrator {chosen!r}: {exc}") from exc
 

@@ -7,6 +7,8 @@ and distributions come with the closest valid names.
 
 from __future__ import annotations
 
+import contextlib
+import math
 import sys
 from collections.abc import Mapping
 from os import PathLike
@@ -21,7 +23,7 @@ from softmpc.io.arm_file import arm_from_mapping, load_arm
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.studies.sweep.distributions import DISTRIBUTIONS, Distribution
 from softmpc.studies.sweep.parameters import ParameterValue
-from softmpc.studies.sweep.study import Study
+from softmpc.studies.sweep.study import Study, check_point_count
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -44,11 +46,13 @@ _STUDY_KEYS = (
 _TOP_KEYS = ("study", "controllers", "fixed", "grid", "monte_carlo", "output")
 
 
-def load_study(path: str | PathLike[str]) -> Study:
+def load_study(path: str | PathLike[str], *, arm: SoftArm | None = None) -> Study:
     """Read a study from a TOML file (format in docs/sweeps.md).
 
     Args:
         path: the study file; an ``arm`` file named in it is relative to the study file.
+        arm: an arm that replaces the file's ``study.arm`` (``softmpc sweep --arm``); the
+            study is validated with it.
 
     Returns:
         The validated study (its controllers and integrators have been built once).
@@ -62,23 +66,28 @@ def load_study(path: str | PathLike[str]) -> Study:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError as exc:
         raise ConfigError(f"{p}: study file not found") from exc
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ConfigError(f"{p}: cannot read study file: {exc}") from exc
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: study file is not UTF-8 text") from exc
+    except OSError as exc:
+        raise ConfigError(f"{p}: cannot read study file: {exc.strerror or exc}") from exc
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: invalid TOML: {exc}") from exc
     try:
-        study = study_from_mapping(data, base_dir=p.parent)
+        study = study_from_mapping(data, base_dir=p.parent, arm=arm)
     except ConfigError as exc:
         raise ConfigError(f"{p}: {exc}") from exc
     return study
 
 
-def study_from_mapping(data: Mapping[str, Any], base_dir: str | PathLike[str] = ".") -> Study:
+def study_from_mapping(
+    data: Mapping[str, Any], base_dir: str | PathLike[str] = ".", *, arm: SoftArm | None = None
+) -> Study:
     """Build a :class:`Study` from a mapping with the layout of the study file.
 
     Args:
         data: the parsed file (``tomllib.loads``).
         base_dir: the folder an ``arm`` file name is relative to.
+        arm: an arm that replaces ``study.arm`` (which is then not read).
 
     Returns:
         The validated study (its controllers and integrators have been built once).
@@ -101,7 +110,9 @@ def study_from_mapping(data: Mapping[str, Any], base_dir: str | PathLike[str] = 
     if "controllers" in head:
         ctrls = _typed(head["controllers"], list, "study.controllers")
         kwargs["controllers"] = tuple(_typed(c, str, "study.controllers[]") for c in ctrls)
-    if "arm" in head:
+    if arm is not None:
+        kwargs["arm"] = arm
+    elif "arm" in head:
         kwargs["arm"] = _arm(head["arm"], Path(base_dir))
 
     kwargs["controller_settings"] = {
@@ -143,11 +154,15 @@ def _typed(value: Any, kind: type, where: str) -> Any:
 
 
 def _float(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
+    number = None
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        with contextlib.suppress(OverflowError):  # an integer beyond float's range
+            number = float(value)
+    if number is None or not math.isfinite(number):
         raise ConfigError(
-            f"{where} must be a number (SI units), got {type(value).__name__} {value!r}"
+            f"{where} must be a finite number (SI units), got {type(value).__name__} {value!r}"
         )
-    return float(value)
+    return number
 
 
 def _scalar(value: Any, where: str) -> ParameterValue:
@@ -165,6 +180,7 @@ def _axis(value: Any, where: str) -> tuple[ParameterValue, ...]:
         num = value["num"]
         if isinstance(num, bool) or not isinstance(num, int) or num < 0:
             raise ConfigError(f"{where}.num must be an integer >= 0, got {num!r}")
+        check_point_count(num, f"{where}.num")
         lo, hi = _float(value["start"], f"{where}.start"), _float(value["stop"], f"{where}.stop")
         # 12 significant digits: 0.8, not linspace's 0.7999999999999999, in the table
         return tuple(float(f"{x:.12g}") for x in np.linspace(lo, hi, num))
