@@ -23,16 +23,31 @@ An actuator may define ``jacobians(q, dq, z, u)`` returning :class:`ActuatorJaco
 (optional, not in the protocol): :meth:`~softmpc.model.plant.Plant.derivative_jacobians`
 uses it through :func:`actuator_jacobians`, which differentiates one without it by central
 differences.
+
+An actuator written for any number of segments derives from :class:`SegmentActuator`: it
+holds ``n`` (0 until :meth:`Actuator.for_segments` sizes it), and its array methods
+(:data:`SIZED_METHODS`) refuse to run unsized, with an error that names ``for_segments``,
+instead of failing on arrays of the wrong shape.
 """
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
-from typing import NamedTuple, Protocol, runtime_checkable
+from typing import Any, NamedTuple, Protocol, runtime_checkable
 
 import numpy as np
 
-__all__ = ["FD_RELATIVE_STEP", "Actuator", "ActuatorJacobians", "actuator_jacobians"]
+from softmpc.errors import InvalidParameterError
+
+__all__ = [
+    "FD_RELATIVE_STEP",
+    "SIZED_METHODS",
+    "Actuator",
+    "ActuatorJacobians",
+    "SegmentActuator",
+    "actuator_jacobians",
+]
 
 
 @runtime_checkable
@@ -66,6 +81,50 @@ class Actuator(Protocol):
     def torque(self, q: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
         """τ [N·m], shape (n,)."""
         ...
+
+
+SIZED_METHODS = (
+    "initial_state",
+    "state_derivative",
+    "torque",
+    "jacobians",
+    "check_command",
+    "core_parameters",
+)
+"""The methods of a :class:`SegmentActuator` that need it sized for an arm (``n >= 1``)."""
+
+
+def _sized(method: Callable[..., Any]) -> Callable[..., Any]:
+    @functools.wraps(method)
+    def guarded(self: Any, *args: Any, **kwargs: Any) -> Any:
+        if self.n < 1:
+            name = type(self).__name__
+            raise InvalidParameterError(
+                f"{name} is not sized for an arm: n must be an integer >= 1 (segments), got "
+                f"{self.n!r}; size it with {name}(...).for_segments(n) before calling "
+                f"{method.__name__} (softmpc.Plant and softmpc.SoftArm do so)"
+            )
+        return method(self, *args, **kwargs)
+
+    return guarded
+
+
+class SegmentActuator:
+    """The shared base of the actuators written for any number of segments.
+
+    A subclass has an attribute ``n``, the number of segments it is sized for (0: not yet,
+    see :meth:`Actuator.for_segments`); each of its :data:`SIZED_METHODS` it defines
+    raises :class:`~softmpc.errors.InvalidParameterError` while ``n`` is 0.
+    """
+
+    n: int
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        for name in SIZED_METHODS:
+            method = cls.__dict__.get(name)
+            if callable(method):
+                setattr(cls, name, _sized(method))
 
 
 class ActuatorJacobians(NamedTuple):

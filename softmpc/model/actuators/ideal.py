@@ -7,13 +7,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from softmpc._validation import positive_int
-from softmpc.model.actuators.base import ActuatorJacobians
+from softmpc.model.actuators.base import ActuatorJacobians, SegmentActuator
 
 __all__ = ["IdealTorque"]
 
 
 @dataclass(frozen=True)
-class IdealTorque:
+class IdealTorque(SegmentActuator):
     """u = τ [N·m], applied at once and in any amount; no actuator state (z is empty).
 
     Attributes:

@@ -25,7 +25,7 @@ import numpy as np
 
 from softmpc._validation import as_real
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
-from softmpc.model.actuators.base import ActuatorJacobians
+from softmpc.model.actuators.base import ActuatorJacobians, SegmentActuator
 from softmpc.model.actuators.parameters import (
     SegmentValue,
     segment_array,
@@ -37,7 +37,7 @@ __all__ = ["PressureLag"]
 
 
 @dataclass(frozen=True)
-class PressureLag:
+class PressureLag(SegmentActuator):
     """Chamber pressures [Pa] that follow their commands with a first-order lag.
 
     Every parameter is a scalar (the same for every segment) or a sequence of one value

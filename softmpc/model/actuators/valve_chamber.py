@@ -28,7 +28,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from softmpc.errors import ControllerError, InvalidParameterError
-from softmpc.model.actuators.base import ActuatorJacobians
+from softmpc.model.actuators.base import ActuatorJacobians, SegmentActuator
 from softmpc.model.actuators.parameters import (
     SegmentValue,
     segment_array,
@@ -52,7 +52,7 @@ BENDING_RANGE = 2.0 * math.pi
 
 
 @dataclass(frozen=True)
-class ValveChamber:
+class ValveChamber(SegmentActuator):
     """One chamber per segment behind a proportional valve between supply and atmosphere.
 
     Every per-segment parameter is a scalar (the same for every segment) or a sequence of
