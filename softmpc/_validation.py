@@ -229,11 +229,11 @@ def available_memory() -> int | None:
 
 def format_size(nbytes: float) -> str:
     """A size in bytes as text with a binary unit: ``"1.24 TiB"``."""
-    for unit in ("bytes", "KiB", "MiB", "GiB"):
+    for unit in ("bytes", "KiB", "MiB", "GiB", "TiB", "PiB"):
         if nbytes < 1024.0:
             return f"{nbytes:.3g} {unit}"
         nbytes /= 1024.0
-    return f"{nbytes:.3g} TiB"
+    return f"{nbytes:.3g} EiB"
 
 
 def check_allocation(nbytes: float, what: str, remedy: str) -> None:

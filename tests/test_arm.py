@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
 
 from softmpc import PAPER_ARM, Segment, SoftArm, SoftMPCError
 from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError, SoftMPCTypeError
+from softmpc.model.arm import MAX_GRAVITY, SEGMENT_RANGES
 
 GOOD = {"length": 0.067, "mass": 0.02, "stiffness": 0.068, "damping": 0.0029}
 
@@ -34,6 +36,35 @@ def test_segment_validation(field: str, value: object, error: type, match: str) 
     with pytest.raises(error, match=match) as info:
         Segment(**{**GOOD, field: value})  # type: ignore[arg-type]
     assert isinstance(info.value, SoftMPCError)
+
+
+@pytest.mark.parametrize("field", sorted(SEGMENT_RANGES))
+def test_segment_fields_within_the_range_of_a_soft_segment(field: str) -> None:
+    """Far outside a soft actuator (a unit mistake), and where the plant's forces and its
+    linearisation would overflow or be singular: each bound is accepted, beyond refused."""
+    low, high = SEGMENT_RANGES[field]
+    unit = {"length": "m", "mass": "kg", "stiffness": "N·m/rad", "damping": "N·m·s/rad",
+            "inertia": "kg·m²", "radius": "m"}[field]  # fmt: skip
+    for value in (low, high):
+        assert getattr(Segment(**{**GOOD, field: value}), field) == value
+    beyond = [high * 10.0] + ([low / 10.0] if low > 0.0 else [])
+    for value in beyond:
+        expected = (
+            f"segment {field} must be in [{low:g}, {high:g}] [{unit}] (a soft bending segment, "
+            f"in SI units), got {value!r}"
+        )
+        with pytest.raises(InvalidParameterError, match=re.escape(expected)):
+            Segment(**{**GOOD, field: value})
+
+
+def test_gravity_within_a_hundred_g() -> None:
+    seg = Segment(**GOOD)
+    assert SoftArm(segments=(seg,), gravity=(0.0, -MAX_GRAVITY, 0.0)).gravity[1] == -MAX_GRAVITY
+    for gravity in ((0.0, 0.0, 1e300), (0.0, -9810.0, 0.0), (900.0, 900.0, 0.0)):
+        with pytest.raises(
+            InvalidParameterError, match=r"gravity must have a magnitude <= 1000 \[m/s²\], got"
+        ):
+            SoftArm(segments=(seg,), gravity=gravity)
 
 
 def test_segment_accepts_zero_stiffness_damping_inertia_and_numpy_scalars() -> None:

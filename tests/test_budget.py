@@ -93,7 +93,7 @@ def test_dp5_on_a_stiff_arm_is_refused_with_its_cost() -> None:
         RunTooLongError,
         match=r"the run would take about [0-9.]+ (h|days) of wall time \(more than "
         r"max_wall_time = 60 min\): 50 control periods x about [0-9.e+]+ evaluations of the "
-        r"plant each \(dp5\)",
+        r"plant each \(dp5 at physics_dt = [0-9.e-]+ s\)",
     ):
         simulate(dyn, PID(), constant(np.full(20, 0.1)), 0.05, integrator="dp5")
 
@@ -124,3 +124,74 @@ def test_info_says_when_simulate_would_refuse_the_arm(
     out = capsys.readouterr().out
     assert "condition number of M(q = 0): 1.1e+13, above 1e+12: softmpc.simulate refuses" in out
     assert "default integrator of softmpc.simulate: exprb43" in out
+
+
+def test_a_control_period_longer_than_a_second_is_refused_up_front() -> None:
+    """Ctrl-C is served between control periods (the core advances one in a single call):
+    a physics step that makes one period take seconds is refused with the estimate."""
+    dyn = CurvatureDynamics(PAPER_ARM)
+    start = time.perf_counter()
+    with pytest.raises(
+        RunTooLongError,
+        match=r"one control period would take about [0-9.]+ (s|min) of wall time \(more than "
+        r"1 s: Ctrl-C is served between periods\): 10 control periods x about 6e\+06 "
+        r"evaluations of the plant each \(dp5 at physics_dt = 1e-09 s\) x [0-9.]+ µs per "
+        r"evaluation\. Remedy: a larger physics_dt",
+    ):
+        simulate(dyn, PID(), paper_ramp, 0.01, integrator="dp5", physics_dt=1e-9)
+    assert time.perf_counter() - start < 5.0
+    # Without a budget the caller asked to run anyway: the estimate is not made.
+    assert budget.MAX_PERIOD_TIME == 1.0
+
+
+def test_control_periods_of_an_infinite_ratio_are_refused() -> None:
+    with pytest.raises(
+        InvalidParameterError, match=r"t_final must be a whole number of control periods"
+    ):
+        budget.control_periods(1e308, 1e-300)
+    assert budget.control_periods(3.0, 1e-3) == 3000
+
+
+def test_dynamics_whose_pinocchio_data_cannot_fit_are_refused_up_front(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Pinocchio's data grows as nv³ (four nv x nv x nv tensors): 500 segments need ~0.5 TiB;
+    `softmpc info` of a 200-segment arm was killed by the kernel after growing to ~23 GB."""
+    segment = Segment(length=0.010, mass=0.002, stiffness=0.05, damping=0.001)
+    start = time.perf_counter()
+    with pytest.raises(
+        InvalidParameterError,
+        match=r"the dynamics of a 500-segment arm \(2000 rigid joints\) would need [0-9.]+ [GT]iB "
+        r"but [0-9.]+ [GT]iB of memory is available \(at most 50% of it may be used\)\. Remedy: "
+        r"fewer segments",
+    ):
+        CurvatureDynamics(SoftArm(segments=(segment,) * 500))
+    assert time.perf_counter() - start < 10.0
+    text = "[[segments]]\nlength = 0.010\nmass = 0.002\nstiffness = 0.05\ndamping = 0.001\n"
+    path = tmp_path / "long.toml"
+    path.write_text(text * 500, encoding="utf-8")
+    assert main(["info", "--arm", str(path)]) == 2
+    assert "the dynamics of a 500-segment arm" in capsys.readouterr().err
+
+
+def test_info_reports_an_arm_whose_modes_cannot_be_resolved(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A near-massless segment beside the paper's: M is singular in double precision; info
+    said 'internal error: LinAlgError', it now says so, and simulate refuses the arm."""
+    path = tmp_path / "light.toml"
+    path.write_text(
+        "[[segments]]\nlength = 1e-6\nmass = 1e-9\nstiffness = 0.068\ndamping = 0.0029\n"
+        "[[segments]]\nlength = 0.077\nmass = 0.0251\nstiffness = 0.07\ndamping = 0.0029\n",
+        encoding="utf-8",
+    )
+    assert main(["info", "--arm", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert (
+        "softmpc.simulate refuses this arm, and its time constants and stable steps cannot " in out
+    )
+    argv = ["run", "--arm", str(path), "--scenario", "ramp", "--controller", "pid"]
+    assert main([*argv, "--t-final", "0.01"]) == 2
+    assert capsys.readouterr().err.startswith(
+        "softmpc: error: the arm's mass matrix M(q0) has condition number "
+    )

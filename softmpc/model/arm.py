@@ -15,23 +15,44 @@ from softmpc._validation import as_vector, non_negative, positive
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators.base import Actuator
 
-__all__ = ["PAPER_ARM", "SEGMENT_LENGTH_RANGE", "STANDARD_GRAVITY", "Segment", "SoftArm"]
+__all__ = [
+    "MAX_GRAVITY",
+    "PAPER_ARM",
+    "SEGMENT_RANGES",
+    "STANDARD_GRAVITY",
+    "Segment",
+    "SoftArm",
+]
 
 STANDARD_GRAVITY = 9.81
 """Gravity used by the paper's reproduction [m/s²] (docs/paper-notes.md, item 10)."""
 
-SEGMENT_LENGTH_RANGE = (1e-6, 100.0)
-"""The lengths a segment may have [m]: outside, it is no soft bending actuator (a length
-written in the wrong unit), and next to a segment of ordinary size its mass matrix would
-be singular in double precision."""
+MAX_GRAVITY = 1000.0
+"""The largest magnitude of gravity an arm may have [m/s²] (about 100 g): beyond, the plant's
+forces overflow its linearisation long before any physical setting (mm/s² written as m/s²?)."""
+
+SEGMENT_RANGES: dict[str, tuple[float, float]] = {
+    "length": (1e-6, 100.0),
+    "mass": (1e-9, 1e6),
+    "stiffness": (0.0, 1e9),
+    "damping": (0.0, 1e9),
+    "inertia": (0.0, 1e6),
+    "radius": (1e-6, 100.0),
+}
+"""The values a segment's fields may take, [low, high] in SI units (m, kg, N·m/rad,
+N·m·s/rad, kg·m², m). Far outside a soft bending actuator (a value in the wrong unit);
+within them the plant's forces, its linearisation and its time constants stay finite in
+double precision, where a length of 1e-9 m or a mass of 1e308 kg made them overflow."""
 
 
 @dataclass(frozen=True)
 class Segment:
     """One constant-curvature soft bending actuator.
 
+    Every field lies within its range of :data:`SEGMENT_RANGES`.
+
     Attributes:
-        length: arc length of the segment [m], within :data:`SEGMENT_LENGTH_RANGE`.
+        length: arc length of the segment [m].
         mass: mass of the segment, lumped at the chord midpoint [kg].
         stiffness: bending stiffness K of eq. (2) [N·m/rad].
         damping: bending damping D of eq. (2) [N·m·s/rad].
@@ -49,23 +70,23 @@ class Segment:
     radius: float = 0.008
 
     def __post_init__(self) -> None:
-        length = positive(self.length, "segment length", "m")
-        low, high = SEGMENT_LENGTH_RANGE
-        if not low <= length <= high:
-            raise InvalidParameterError(
-                f"segment length must be in [{low:g}, {high:g}] [m] (a soft bending segment; "
-                f"SI units), got {length!r}"
-            )
-        object.__setattr__(self, "length", length)
-        object.__setattr__(self, "mass", positive(self.mass, "segment mass", "kg"))
-        object.__setattr__(
-            self, "stiffness", non_negative(self.stiffness, "segment stiffness", "N·m/rad")
+        checks = (
+            ("length", positive, "m"),
+            ("mass", positive, "kg"),
+            ("stiffness", non_negative, "N·m/rad"),
+            ("damping", non_negative, "N·m·s/rad"),
+            ("inertia", non_negative, "kg·m²"),
+            ("radius", positive, "m"),
         )
-        object.__setattr__(
-            self, "damping", non_negative(self.damping, "segment damping", "N·m·s/rad")
-        )
-        object.__setattr__(self, "inertia", non_negative(self.inertia, "segment inertia", "kg·m²"))
-        object.__setattr__(self, "radius", positive(self.radius, "segment radius", "m"))
+        for name, sign, unit in checks:
+            value = sign(getattr(self, name), f"segment {name}", unit)
+            low, high = SEGMENT_RANGES[name]
+            if not low <= value <= high:
+                raise InvalidParameterError(
+                    f"segment {name} must be in [{low:g}, {high:g}] [{unit}] (a soft bending "
+                    f"segment, in SI units), got {value!r}"
+                )
+            object.__setattr__(self, name, value)
 
 
 @dataclass(frozen=True)
@@ -74,7 +95,8 @@ class SoftArm:
 
     Attributes:
         segments: the segments from base to tip (at least one).
-        gravity: gravity vector in the world frame [m/s²]; the arm bends in the x-y plane.
+        gravity: gravity vector in the world frame [m/s²], of magnitude at most
+            :data:`MAX_GRAVITY`; the arm bends in the x-y plane.
         actuator: the arm's actuator (e.g. a pressure chamber per segment), sized for its
             segments; None for the paper's ideal torque input. ``Plant(dynamics)`` uses it.
     """
@@ -97,6 +119,11 @@ class SoftArm:
                 raise SoftMPCTypeError(f"segments[{i}] must be a Segment, got {type(seg).__name__}")
         object.__setattr__(self, "segments", segs)
         g = as_vector(self.gravity, "gravity", 3)
+        # The largest entry first: the norm of a huge vector overflows.
+        if float(np.abs(g).max()) > MAX_GRAVITY or float(np.linalg.norm(g)) > MAX_GRAVITY:
+            raise InvalidParameterError(
+                f"gravity must have a magnitude <= {MAX_GRAVITY:g} [m/s²], got {g.tolist()}"
+            )
         object.__setattr__(self, "gravity", (float(g[0]), float(g[1]), float(g[2])))
         if self.actuator is not None:
             if not isinstance(self.actuator, Actuator):

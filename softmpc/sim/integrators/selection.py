@@ -41,10 +41,10 @@ def check_integrable(plant: Plant, q0: np.ndarray) -> None:
 
     Raises:
         InvalidParameterError: cond(M(q0)) > :data:`MAX_CONDITION` (the message gives the
-            condition number, the fastest time constant and the remedy).
+            condition number, the fastest time constant and the remedy), or M(q0) is not
+            finite.
     """
-    M = plant.dynamics.mass_matrix(q0)
-    condition = float(np.linalg.cond(M))
+    condition = _condition(plant, q0)
     if not condition <= MAX_CONDITION:
         raise InvalidParameterError(
             f"the arm's mass matrix M(q0) has condition number {condition:.3g}, expected <= "
@@ -52,6 +52,22 @@ def check_integrable(plant: Plant, q0: np.ndarray) -> None:
             "integrated in double precision. Remedy: give the segments rotational inertia "
             "(inertia, [kg·m²], in the arm file) or use fewer, longer segments"
         )
+
+
+def _condition(plant: Plant, q0: np.ndarray) -> float:
+    """cond(M(q0)).
+
+    Raises:
+        InvalidParameterError: M(q0) is not finite (masses, inertias or lengths whose
+            products overflow double precision).
+    """
+    M = plant.dynamics.mass_matrix(q0)
+    if not np.isfinite(M).all():
+        raise InvalidParameterError(
+            "the arm's mass matrix M(q0) is not finite: its segments' masses, inertias and "
+            "lengths overflow double precision. Remedy: SI units (kg, kg·m², m) of a soft arm"
+        )
+    return float(np.linalg.cond(M))
 
 
 def _lightest_mode(plant: Plant, q0: np.ndarray) -> str:
@@ -71,6 +87,9 @@ def default_integrator(plant: Plant, control_dt: float, q0: np.ndarray) -> str:
 def integration_summary(plant: object, control_dt: float = 1e-3) -> dict[str, Any]:
     """How :func:`softmpc.simulate` will evaluate and integrate this plant (``softmpc info``).
 
+    Raises:
+        InvalidParameterError: M(0) is not finite.
+
     Returns:
         ``mass_matrix_condition`` (cond(M(0))) and ``integrable`` (whether it is within
         :data:`MAX_CONDITION`), ``backend`` and ``backend_reason`` (which dynamics backend
@@ -86,7 +105,7 @@ def integration_summary(plant: object, control_dt: float = 1e-3) -> dict[str, An
     name = the_plant.dynamics.backend.name
     if name == "numpy" and available:
         reason = "chosen with backend='numpy'"
-    condition = float(np.linalg.cond(the_plant.dynamics.mass_matrix(q0)))
+    condition = _condition(the_plant, q0)
     integrable = condition <= MAX_CONDITION
     return {
         "mass_matrix_condition": condition,
