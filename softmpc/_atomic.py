@@ -8,9 +8,9 @@ destination is replaced only when ``force`` is true, and only once the new one i
 Before any work, :func:`check_outputs` refuses what could not be written as asked, or
 would destroy something: an output that is the working folder or a folder above it, an
 existing output of the other kind (a file where a folder is asked for), one that exists
-without ``force``, one whose folder cannot be created or written (probed with a temporary
-file, removed at once), two outputs naming the same path (or one inside another's folder),
-and an output that is, or contains, one of the inputs.
+without ``force``, one whose folder cannot be created or written or whose name is too long
+(probed with a temporary file, removed at once), two outputs naming the same path (or one
+below another's path), and an output that is, or contains, one of the inputs.
 """
 
 from __future__ import annotations
@@ -91,10 +91,29 @@ def _kind_of(mode: int) -> str:
     return "not a regular file or folder"
 
 
+_STAGING_EXTRA = len(".") + len(".partial-") + 8
+"""How much longer than its destination's name the temporary name of a staged output is
+(``.NAME.partial-XXXXXXXX`` and the suffix)."""
+
+
 def _probe(folder: Path, target: Path, label: str) -> None:
-    """Create and remove a temporary file in ``folder``: the output can be written there."""
+    """The output can be written below ``folder``, the nearest existing folder above it:
+    every missing name fits the file system (with the staging name's extra length), and a
+    temporary file can be created in ``folder`` (removed at once)."""
     if not folder.is_dir():
         raise InvalidParameterError(f"cannot write {label} {target}: {folder} is not a folder")
+    try:
+        limit = int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (OSError, ValueError):
+        limit = 255
+    missing = Path(os.path.abspath(target)).relative_to(os.path.abspath(folder)).parts
+    for k, part in enumerate(missing):
+        extra = _STAGING_EXTRA + len(os.fsencode(target.suffix)) if k == len(missing) - 1 else 0
+        if len(os.fsencode(part)) + extra > limit:
+            raise InvalidParameterError(
+                f"cannot write {label} {target}: the name {part[:24]!r}... is "
+                f"{len(os.fsencode(part))} bytes, the file system takes at most {limit - extra}"
+            )
     try:
         fd, name = tempfile.mkstemp(prefix=".softmpc-probe-", dir=folder)
     except OSError as exc:
@@ -166,7 +185,7 @@ def check_outputs(
 
     Raises:
         InvalidParameterError: an output is, or (a folder) contains, an input; two outputs
-            name the same path, or one lies inside another's folder; or any refusal of
+            name the same path, or one lies below another's path; or any refusal of
             :func:`check_output`.
         OutputExistsError: as :func:`check_output`.
     """
@@ -191,10 +210,10 @@ def check_outputs(
             ((a, real_a), (b, real_b)),
             ((b, real_b), (a, real_a)),
         ):
-            if outer.kind == "folder" and _inside(real_inner, real_outer):
+            if _inside(real_inner, real_outer):
                 raise InvalidParameterError(
                     f"{inner.label} {inner.path} is inside {outer.label} {outer.path}, which "
-                    "the command writes: give it a path outside that folder"
+                    f"the command writes (a {outer.kind}): give it a path outside it"
                 )
     for output in outputs:
         check_output(

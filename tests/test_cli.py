@@ -361,6 +361,20 @@ def test_run_every_registered_controller(name: str, capsys: pytest.CaptureFixtur
     assert len(metrics["tip_error_final_mm"]) == 2
 
 
+@pytest.mark.parametrize("arm", ["pneumatic_finger.toml", "valve_finger.toml"])
+def test_run_gives_a_controller_that_needs_limits_the_chambers_torque_box(
+    arm: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """On an arm with chambers, a controller tagged needs-limits takes the chambers' torque
+    box (docs/actuation.md): run no longer asks for --tau-limit there."""
+    for name in CONTROLLERS.names("needs-limits"):
+        argv = ["--arm", str(MODELS / arm), "run", "--scenario", "ramp", "--controller", name]
+        assert main([*argv, "--t-final", "0.01"]) == 0, capsys.readouterr().err
+        stdout = capsys.readouterr().out
+        metrics = json.loads(stdout[stdout.index("{") : stdout.rindex("}") + 1])
+        assert np.isfinite(metrics["curvature_error_rms_rad"])
+
+
 def test_run_tau_limit_reaches_the_controller(tmp_path: Path) -> None:
     """--tau-limit limits every input (AnalyticMPC, which has no limits of its own, is
     clipped); the registry's limits themselves are tested in test_registry.py."""

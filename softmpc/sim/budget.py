@@ -209,9 +209,10 @@ class RunCost:
 
     def describe(self) -> str:
         """How the estimate was made, for messages."""
+        step = "" if self.step is None else f" at physics_dt = {self.step:.3g} s"
         return (
             f"{self.periods} control periods x about {self.evaluations:.3g} evaluations of the "
-            f"plant each ({self.integrator}) x {self.per_evaluation * 1e6:.3g} µs per "
+            f"plant each ({self.integrator}{step}) x {self.per_evaluation * 1e6:.3g} µs per "
             "evaluation"
         )
 
@@ -243,9 +244,8 @@ def check_run_cost(cost: RunCost, limit: float | None, remedy: str) -> None:
     """
     check_wall_time(cost.total, limit, f"{cost.describe()}. {remedy}")
     if limit is not None and cost.per_period > MAX_PERIOD_TIME:
-        step = "" if cost.step is None else f" at physics_dt = {cost.step:.3g} s"
         raise RunTooLongError(
-            f"one control period{step} would take about {_duration(cost.per_period)} of wall time "
+            f"one control period would take about {_duration(cost.per_period)} of wall time "
             f"(more than {_duration(MAX_PERIOD_TIME)}: Ctrl-C is served between periods): "
             f"{cost.describe()}. Remedy: a larger physics_dt (the integrator's default: "
             "physics_dt=None), or pass max_wall_time=None to run anyway"

@@ -32,7 +32,14 @@ from softmpc.studies.sweep.parameters import PARAMETERS, ParameterValue, SweepPa
 from softmpc.studies.sweep.plots import plot_distributions, plot_heatmap
 from softmpc.studies.sweep.point import STATUS_FAILED, STATUS_OK, SWEEP_METRICS, run_point
 from softmpc.studies.sweep.report import write_outputs
-from softmpc.studies.sweep.runner import SweepOutcome, iter_rows, local_cluster, run_study
+from softmpc.studies.sweep.runner import (
+    SweepOutcome,
+    check_scheduler_address,
+    check_workers,
+    iter_rows,
+    local_cluster,
+    run_study,
+)
 from softmpc.studies.sweep.study import Study, StudyPoint
 from softmpc.studies.sweep.study_file import load_study, study_from_mapping
 from softmpc.studies.sweep.summary import summarize, summary_markdown
@@ -54,6 +61,8 @@ __all__ = [
     "SweepParameter",
     "benchmark_throughput",
     "build_controller",
+    "check_scheduler_address",
+    "check_workers",
     "controller_settings",
     "iter_rows",
     "load_study",

@@ -182,6 +182,8 @@ def _axis(value: Any, where: str) -> tuple[ParameterValue, ...]:
             raise ConfigError(f"{where}.num must be an integer >= 0, got {num!r}")
         check_point_count(num, f"{where}.num")
         lo, hi = _float(value["start"], f"{where}.start"), _float(value["stop"], f"{where}.stop")
+        if not math.isfinite(hi - lo):
+            raise ConfigError(f"{where} needs a finite stop - start, got start={lo}, stop={hi}")
         # 12 significant digits: 0.8, not linspace's 0.7999999999999999, in the table
         return tuple(float(f"{x:.12g}") for x in np.linspace(lo, hi, num))
     values = _typed(value, list, where)
