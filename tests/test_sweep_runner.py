@@ -5,7 +5,10 @@ Every test checks that no process it started is left behind."""
 from __future__ import annotations
 
 import json
+import re
+import socket
 import sys
+import time
 
 import numpy as np
 import pyarrow as pa
@@ -16,7 +19,13 @@ from sweep_studies import MC, TINY, journal_rows, study, write_study
 
 from softmpc.cli import main
 from softmpc.controllers import CONTROLLERS
-from softmpc.errors import ConfigError, MissingDependencyError, OutputExistsError
+from softmpc.errors import (
+    ConfigError,
+    InvalidParameterError,
+    MissingDependencyError,
+    OutputExistsError,
+    SoftMPCError,
+)
 from softmpc.studies import sweep
 
 pytestmark = pytest.mark.usefixtures("no_leftover_processes")
@@ -222,3 +231,90 @@ def test_benchmark_throughput_reports_consistent_numbers():
     assert r["serial_cpu_per_simulation_s"] > 0.0
     assert r["cluster_cpu_per_simulation_s"] > 0.0
     assert r["cluster_startup_s"] > 0.0
+
+
+# ---- what is refused before anything runs or is written ---------------------------------
+
+
+def _journal(out, study_, *lines):
+    out.mkdir(exist_ok=True)
+    header = json.dumps({"study": study_.fingerprint(), "name": "tiny", "n_points": 8})
+    (out / sweep.JOURNAL_NAME).write_text("\n".join([header, *lines]) + "\n")
+
+
+def test_a_damaged_journal_is_refused_naming_the_line(tmp_path):
+    s = study()
+    out = tmp_path / "out"
+    journal = out / sweep.JOURNAL_NAME
+    out.mkdir()
+    journal.write_bytes(bytes(range(256)))
+    with pytest.raises(ConfigError, match=r"journal.jsonl: not a sweep journal \(not UTF-8 text\)"):
+        sweep.run_study(s, out, workers=0, resume=True)
+    journal.write_text('{"study": 5}\n')
+    with pytest.raises(ConfigError, match=r"not a sweep journal \(bad first line\)"):
+        sweep.run_study(s, out, workers=0, resume=True)
+    row = {"index": 1, "controller": "pid", "status": "ok"}
+    cases = {
+        "[1, 2]": r"line 2: not a row \(a JSON list\)",
+        json.dumps({**row, "index": 8}): r"line 2: index must be an integer in \[0, 8\), got 8",
+        json.dumps({**row, "controller": "mpc"}): r"line 2: point 1 is run by 'pid', got 'mpc'",
+        json.dumps(
+            {**row, "status": "maybe"}
+        ): r"line 2: status must be 'ok' or 'failed', got 'maybe'",
+        "{not json": r"line 2: not JSON",
+    }
+    for line, message in cases.items():
+        _journal(out, s, line, json.dumps(row))  # damaged before the last line: refused
+        with pytest.raises(ConfigError, match=rf"journal.jsonl, {message}; the journal is damaged"):
+            sweep.run_study(s, out, workers=0, resume=True)
+    journal.unlink()
+    journal.mkdir()
+    with pytest.raises(InvalidParameterError, match=r"journal.jsonl is a folder, expected a file"):
+        sweep.run_study(s, out, workers=0, force=True)
+    assert sorted(p.name for p in out.iterdir()) == [sweep.JOURNAL_NAME]  # nothing written
+
+
+def test_scheduler_addresses_are_checked_before_anything_is_written(tmp_path, capsys):
+    for address, problem in (
+        ("nonsense", "a host and a port are needed"),
+        ("tcp://:8786", "a host and a port are needed"),
+        ("tcp://127.0.0.1:99999", "the port must be an integer in 1-65535, got '99999'"),
+        ("udp://127.0.0.1:8786", "unknown scheme 'udp'"),
+    ):
+        with pytest.raises(InvalidParameterError, match=re.escape(problem)):
+            sweep.check_scheduler_address(address)
+    assert sweep.check_scheduler_address("tcp://[::1]:8786") == "tcp://[::1]:8786"
+    path = write_study(tmp_path, TINY)
+    out = tmp_path / "out"
+    assert main(["sweep", str(path), "--out", str(out), "--scheduler", "host-without-port"]) == 2
+    assert "scheduler must be an address like tcp://HOST:PORT" in capsys.readouterr().err
+    assert not out.exists()
+
+
+def test_an_unreachable_scheduler_is_an_error_within_the_timeout(tmp_path, monkeypatch):
+    monkeypatch.setattr(sweep.runner, "CONNECT_TIMEOUT", 1.0)
+    with socket.socket() as sock:  # a port nothing listens on
+        sock.bind(("127.0.0.1", 0))
+        port = sock.getsockname()[1]
+    out = tmp_path / "out"
+    start = time.perf_counter()
+    with pytest.raises(SoftMPCError, match=rf"no Dask scheduler answered at tcp://127.0.0.1:{port} "
+                       r"within 1 s"):  # fmt: skip
+        sweep.run_study(study(), out, scheduler=f"tcp://127.0.0.1:{port}")
+    assert time.perf_counter() - start < 20.0
+    assert not out.exists()  # the journal is opened only once the scheduler answered
+
+
+def test_too_many_local_workers_are_refused_before_any_starts(tmp_path, capsys):
+    path = write_study(tmp_path, TINY)
+    start = time.perf_counter()
+    assert main(["sweep", str(path), "--out", str(tmp_path / "out"), "--workers", "1000"]) == 2
+    assert time.perf_counter() - start < 10.0
+    line = capsys.readouterr().err.strip()
+    assert re.fullmatch(
+        r"softmpc: error: workers = 1000 would start 1000 worker processes on \d+ cores \(about "
+        r"[0-9.]+ GiB of memory\): a sweep's points are CPU-bound, so more than 2 per core only "
+        r"cost memory and start-up time; give at most \d+ \(default: one per core\)",
+        line,
+    ), line
+    assert sweep.check_workers(2, points=1) == 1  # never more workers than points

@@ -14,6 +14,7 @@ from sweep_studies import MC, TINY, study, write_study
 from softmpc.cli import main
 from softmpc.controllers import CONTROLLERS
 from softmpc.errors import ConfigError
+from softmpc.io.arm_file import load_arm
 from softmpc.studies import sweep
 
 pytestmark = pytest.mark.usefixtures("no_leftover_processes")
@@ -183,6 +184,82 @@ BAD_STUDIES = {
         MC.replace('"plant.mass_scale" =', '"sim.integrator" ='),
         r"monte_carlo.parameters.sim.integrator: only numeric parameters can be drawn",
     ),
+    # A study whose points would all fail for one reason is refused before any runs.
+    "an arm of another size than the reference": (
+        TINY.replace(
+            "seed = 3",
+            "seed = 3\narm = {segments = ["
+            + ", ".join(["{length = 0.05, mass = 0.02, stiffness = 0.07, damping = 0.003}"] * 3)
+            + "]}",
+        ),
+        r"study.scenario: the ramp scenario, eq. \(50\), is for 2 segments, got an arm with 3",
+    ),
+    "t_final not a whole number of control periods": (
+        TINY.replace("t_final = 0.05", "t_final = 0.0505"),
+        r"study.t_final: t_final must be a whole number of control periods, got t_final = "
+        r"0.0505 s and control_dt = 0.001 s",
+    ),
+    "a time that is not finite": (
+        TINY.replace("t_final = 0.05", "t_final = inf"),
+        r"study.t_final must be a finite number \(SI units\), got float inf",
+    ),
+    "a recording beyond the memory": (
+        TINY.replace("t_final = 0.05", "t_final = 1e9"),
+        r"study.t_final: the recording would need [0-9.]+ TiB",
+    ),
+    "a control period over its time budget": (
+        DP5.replace("physics_dt = 2e-4", "physics_dt = 1e-9"),
+        r"integrator 'dp5': one control period would take about [0-9.]+ (s|min) of wall time "
+        r"\(more than 1 s: Ctrl-C is served between periods\): 50 control periods x about "
+        r"6e\+06 evaluations of the plant each \(dp5 at physics_dt = 1e-09 s\)",
+    ),
+    "an arm too ill-conditioned to integrate": (
+        TINY.replace(
+            "seed = 3",
+            "seed = 3\narm = {segments = [{length = 1e-5, mass = 1e-6, "
+            "stiffness = 0.07, damping = 0.003}, {length = 0.077, mass = 0.0251, "
+            "stiffness = 0.07, damping = 0.0029}]}",
+        ),
+        r"study.arm: the arm's mass matrix M\(q0\) has condition number [0-9.e+]+, expected "
+        r"<= 1e\+12",
+    ),
+    "a grid beyond the memory": (
+        TINY.replace("num = 2", "num = 1000000000000"),
+        r"grid.plant.stiffness_scale.num: 1000000000000 points would need [0-9.]+ [PT]iB but",
+    ),
+    "samples beyond the memory": (
+        MC.replace("samples = 3", "samples = 1000000000000"),
+        r"the study: 1000000000000 points would need [0-9.]+ [PT]iB but",
+    ),
+    "an axis wider than a float": (
+        TINY.replace("start = 0.9, stop = 1.1", "start = -1e308, stop = 1e308"),
+        r"grid.plant.stiffness_scale needs a finite stop - start",
+    ),
+    "a distribution wider than a float": (
+        MC.replace("low = 0.7, high = 1.3", "low = -1e308, high = 1e308"),
+        r"monte_carlo.parameters.plant.mass_scale: uniform needs a finite width high - low",
+    ),
+    "a draw outside the parameter's range": (
+        MC.replace(
+            '{distribution = "uniform", low = 0.7, high = 1.3}',
+            '{distribution = "normal", mean = -1.0, std = 0.1}',
+        ),
+        r"monte_carlo.parameters.plant.mass_scale: sample 0 drew -[0-9.]+ from normal\(mean=-1, "
+        r"std=0.1\), which the parameter refuses \(plant.mass_scale must be > 0, got -[0-9.]+\)",
+    ),
+    "a draw that overflows": (
+        MC.replace(
+            '{distribution = "uniform", low = 0.7, high = 1.3}',
+            '{distribution = "lognormal", mean = 1000.0, sigma = 1.0}',
+        ),
+        r"monte_carlo.parameters.plant.mass_scale: sample 0 drew inf from lognormal\(mean=1000, "
+        r"sigma=1\), which the parameter refuses \(plant.mass_scale must be finite, got inf\)",
+    ),
+    "a drawn physics step": (
+        MC.replace('"plant.mass_scale" =', '"sim.physics_dt" ='),
+        r"monte_carlo.parameters.sim.physics_dt: only plant and controller parameters can be "
+        r"drawn",
+    ),
 }
 
 
@@ -198,6 +275,31 @@ def test_bad_study_file_is_one_line_naming_the_field_and_exit_2(tmp_path, capsys
     with pytest.raises(ConfigError, match=message):
         sweep.load_study(path)
     assert not out.exists()
+
+
+def test_the_arm_of_sweep_arm_is_the_one_validated(tmp_path, capsys):
+    """--arm replaces the study's arm before the study is validated, not after: a pressure
+    arm (commands in pascals) and a 3-segment arm (the ramp is for 2) are refused."""
+    path = write_study(tmp_path, TINY)
+    out = tmp_path / "out"
+    for arm, message in (
+        ("pneumatic_finger.toml", r"study.arm: this arm's segments carry a PressureLag actuator"),
+        (
+            "three_segment_arm.toml",
+            r"the ramp scenario, eq. \(50\), is for 2 segments, got an arm "
+            r"with 3",
+        ),
+    ):
+        assert (
+            main(["sweep", str(path), "--arm", str(ROOT / "models" / arm), "--out", str(out)]) == 2
+        )
+        line = capsys.readouterr().err.strip()
+        assert line.startswith(f"softmpc: error: {path}: "), line
+        with pytest.raises(ConfigError, match=message):
+            sweep.load_study(path, arm=load_arm(ROOT / "models" / arm))
+    assert not out.exists()
+    paper = sweep.load_study(path, arm=load_arm(ROOT / "models" / "paper_arm.toml"))
+    assert paper.arm == sweep.load_study(path).arm
 
 
 # ---- the integrator field ---------------------------------------------------------------

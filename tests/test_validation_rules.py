@@ -881,7 +881,7 @@ _DIVERGED_STATE = re.compile(r"(\bd?q = )\[[^\]]*\]")
 # The memory available and the wall-time estimates are the machine's, measured when the
 # rule runs.
 _MACHINE = re.compile(
-    r"(?<=need )[0-9.]+ [KMGT]?i?B|[0-9.]+ [KMGT]?i?B(?= of memory)|"
+    r"(?<=need )[0-9.e+]+ [KMGTPE]?i?B|[0-9.]+ [KMGTPE]?i?B(?= of memory)|"
     r"(?<=take about )[0-9.]+ (s|min|h|days)|(?<=x )[0-9.]+(?= µs per evaluation)|(?<=k >= )\d+"
 )
 
