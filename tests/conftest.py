@@ -22,6 +22,7 @@ _NOT_WATCHED = {
     ".pytest_cache",
     ".mypy_cache",
     ".ruff_cache",
+    ".hypothesis",  # hypothesis caches constants and unicode tables where it was imported
 }
 """Folders of the checkout that tools write while the suite runs (git, the build, caches)."""
 
