@@ -18,6 +18,7 @@ from softmpc.cli.options import (
     add_output_option,
     non_negative_int,
     output_path,
+    port_number,
 )
 from softmpc.controllers import CONTROLLERS
 from softmpc.errors import InvalidParameterError, OutputExistsError
@@ -150,6 +151,11 @@ def test_the_option_helpers_define_each_option_once() -> None:
     with pytest.raises(argparse.ArgumentTypeError, match=r"expected an integer >= 0, got '-1'"):
         non_negative_int("-1")
     assert non_negative_int("10000000000000000000000") == 10**22
+    with pytest.raises(
+        argparse.ArgumentTypeError, match=r"expected a port in 0-65535, got '70000'"
+    ):
+        port_number("70000")
+    assert port_number("0") == 0
 
 
 # ---- every command checks its outputs before the work ------------------------------------

@@ -85,6 +85,12 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"segment radius must be > 0 \[m\], got 0\.0",
     ),
+    ("Segment", "every field within the range of a soft segment"): (
+        InvalidParameterError,
+        V,
+        r"segment length must be in \[1e-06, 100\] \[m\] \(a soft bending segment, in SI "
+        r"units\), got 1e-09",
+    ),
     ("Segment", "every field finite"): (
         NonFiniteError,
         V,
@@ -119,6 +125,11 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         NonFiniteError,
         V,
         r"gravity must be finite, got \[0\.0, inf, 0\.0\]",
+    ),
+    ("SoftArm", "gravity within 1000 m/s²"): (
+        InvalidParameterError,
+        V,
+        r"gravity must have a magnitude <= 1000 \[m/s²\], got \[0\.0, -9810\.0, 0\.0\]",
     ),
     ("SoftArm.scaled", "factors > 0"): (
         InvalidParameterError,
@@ -163,6 +174,13 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         SoftMPCTypeError,
         T,
         r"arm must be a SoftArm, got str",
+    ),
+    ("CurvatureDynamics", "Pinocchio's data fits in memory"): (
+        InvalidParameterError,
+        V,
+        r"the dynamics of a 500-segment arm \(2000 rigid joints\) would need [0-9.]+ [GT]iB but "
+        r"[0-9.]+ [GT]iB of memory is available \(at most 50% of it may be used\)\. Remedy: fewer "
+        r"segments \(Pinocchio's data grows as the cube of the joints, four per segment\)",
     ),
     ("CurvatureDynamics", "q of shape (n,)"): (
         ShapeError,
@@ -327,6 +345,13 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"the actuator's delay must be a whole number of control periods, got delay = 0\.0025 s "
         r"and control_dt = 0\.001 s \(ratio 2\.5\)",
+    ),
+    ("ValveChamber", "sized for an arm before use (every actuator)"): (
+        InvalidParameterError,
+        V,
+        r"ValveChamber is not sized for an arm: n must be an integer >= 1 \(segments\), got 0; "
+        r"size it with ValveChamber\(\.\.\.\)\.for_segments\(n\) before calling state_derivative "
+        r"\(softmpc\.Plant and softmpc\.SoftArm do so\)",
     ),
     ("ValveChamber", "supply above the atmosphere"): (
         InvalidParameterError,
@@ -595,7 +620,17 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         RuntimeError,
         rf"the run would take about {FLOAT} (s|min|h|days) of wall time \(more than "
         r"max_wall_time = 1 s\): 10000000 control periods x about 7 evaluations of the "
-        rf"plant each \(exprb43\) x {FLOAT} µs per evaluation\. Remedy: .*",
+        rf"plant each \(exprb43 at physics_dt = 0\.001 s\) x {FLOAT} µs per evaluation\. "
+        r"Remedy: .*",
+    ),
+    ("simulate", "a control period within 1 s (Ctrl-C is served between periods)"): (
+        RunTooLongError,
+        RuntimeError,
+        r"one control period would take about [0-9.]+ (s|min) of wall time \(more than 1 s: "
+        r"Ctrl-C is served between periods\): 10 control periods x about 6e\+06 evaluations of "
+        r"the plant each \(dp5 at physics_dt = 1e-09 s\) x [0-9.]+ µs per evaluation\. Remedy: a "
+        r"larger physics_dt \(the integrator's default: physics_dt=None\), or pass "
+        r"max_wall_time=None to run anyway",
     ),
     ("simulate", "controller callable"): (
         SoftMPCTypeError,
@@ -756,6 +791,109 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         FileExistsError,
         r"output folder <tmp>/results exists already; refusing to overwrite it",
     ),
+    ("output", "not the working folder or a folder above it"): (
+        InvalidParameterError,
+        V,
+        r"output folder '\.' is the working folder or a folder above it; replacing it would "
+        r"pull the working folder away: name a new folder for the output",
+    ),
+    ("output", "an existing output of the kind asked for"): (
+        InvalidParameterError,
+        V,
+        r"output file <tmp> exists and is a folder, expected a file",
+    ),
+    ("output", "its folder can be written"): (
+        InvalidParameterError,
+        V,
+        r"cannot write output file <tmp>/a_file/x\.csv: <tmp>/a_file is not a folder",
+    ),
+    ("output", "outputs name distinct paths"): (
+        InvalidParameterError,
+        V,
+        r"--html and --video both name <tmp>/x\.gif: give each output its own path",
+    ),
+    ("output", "no output below another's path"): (
+        InvalidParameterError,
+        V,
+        r"--html <tmp>/run/r\.html is inside --out <tmp>/run, which the command writes \(a "
+        r"folder\): give it a path outside it",
+    ),
+    ("output", "an output neither is nor holds an input"): (
+        InvalidParameterError,
+        V,
+        r"--out <tmp> contains the input --arm <tmp>/arm\.toml; writing the output there would "
+        r"lose it: write the output elsewhere",
+    ),
+    ("sweep study", "the reference has one entry per segment"): (
+        ConfigError,
+        V,
+        r"study\.scenario: the ramp scenario, eq\. \(50\), is for 2 segments, got an arm with 3",
+    ),
+    ("sweep study", "t_final a whole number of periods"): (
+        ConfigError,
+        V,
+        r"study\.t_final: t_final must be a whole number of control periods, got t_final = "
+        r"0\.0105 s and control_dt = 0\.001 s",
+    ),
+    ("sweep study", "each run within simulate's budget"): (
+        ConfigError,
+        V,
+        r"integrator 'dp5': one control period would take about [0-9.]+ (s|min) of wall time "
+        r"\(more than 1 s: Ctrl-C is served between periods\): .*",
+    ),
+    ("sweep study", "the points fit in memory"): (
+        ConfigError,
+        V,
+        r"grid\.plant\.mass_scale\.num: 1000000000000 points would need [0-9.]+ PiB but [0-9.]+ "
+        r"[GT]iB of memory is available \(at most 50% of it may be used\)\. A study keeps every "
+        r"point and row in memory: split it into smaller studies \(fewer grid values or Monte "
+        r"Carlo samples\)",
+    ),
+    ("sweep study", "a distribution of finite width"): (
+        ConfigError,
+        V,
+        r"monte_carlo\.parameters\.plant\.mass_scale: uniform needs a finite width high - low, "
+        r"got low=-1e\+308, high=1e\+308",
+    ),
+    ("sweep study", "every draw within its parameter's range"): (
+        ConfigError,
+        V,
+        r"monte_carlo\.parameters\.plant\.mass_scale: sample 0 drew -1\.135656539689805 from "
+        r"normal\(mean=-1, std=0\.1\), which the parameter refuses \(plant\.mass_scale must be "
+        r"> 0, got -1\.135656539689805\); draw from a distribution within its range "
+        r"\(truncnormal, lognormal, loguniform\)",
+    ),
+    ("sweep study", "no simulation setting drawn"): (
+        ConfigError,
+        V,
+        r"monte_carlo\.parameters\.sim\.physics_dt: only plant and controller parameters can "
+        r"be drawn \(a drawn physics step would not divide control_dt\): put it in \[grid\]",
+    ),
+    ("sweep journal", "UTF-8 text"): (
+        ConfigError,
+        V,
+        r"<tmp>/journal\.jsonl: not a sweep journal \(not UTF-8 text\); use another --out, or "
+        r"start over with --force",
+    ),
+    ("sweep journal", "rows of this study"): (
+        ConfigError,
+        V,
+        r"<tmp>/journal\.jsonl, line 2: index must be an integer in \[0, 1\), got 99; the "
+        r"journal is damaged: use another --out, or start over with --force",
+    ),
+    ("sweep", "scheduler address [SCHEME://]HOST:PORT"): (
+        InvalidParameterError,
+        V,
+        r"scheduler must be an address like tcp://HOST:PORT, got 'tcp://127\.0\.0\.1:99999': "
+        r"the port must be an integer in 1-65535, got '99999'",
+    ),
+    ("sweep", "local workers at most 2 per core"): (
+        InvalidParameterError,
+        V,
+        r"workers = 1000 would start 1000 worker processes on \d+ cores \(about [0-9.]+ [GT]iB "
+        r"of memory\): a sweep's points are CPU-bound, so more than 2 per core only cost memory "
+        r"and start-up time; give at most \d+ \(default: one per core\)",
+    ),
     ("fit", "known parameter names"): (
         InvalidParameterError,
         V,
@@ -882,7 +1020,8 @@ _DIVERGED_STATE = re.compile(r"(\bd?q = )\[[^\]]*\]")
 # rule runs.
 _MACHINE = re.compile(
     r"(?<=need )[0-9.e+]+ [KMGTPE]?i?B|[0-9.]+ [KMGTPE]?i?B(?= of memory)|"
-    r"(?<=take about )[0-9.]+ (s|min|h|days)|(?<=x )[0-9.]+(?= µs per evaluation)|(?<=k >= )\d+"
+    r"(?<=take about )[0-9.]+ (s|min|h|days)|(?<=x )[0-9.]+(?= µs per evaluation)|(?<=k >= )\d+|"
+    r"(?<=on )\d+(?= cores)|(?<=give at most )\d+"
 )
 
 

@@ -28,7 +28,7 @@ import numpy as np
 
 import softmpc
 import softmpc.model.mapping  # reached as softmpc.model.mapping below
-from softmpc._atomic import staged_directory
+from softmpc._atomic import Output, check_output, check_outputs, staged_directory, staged_file
 from softmpc.controllers import CONTROLLERS
 from softmpc.io.arm_file import arm_from_mapping, load_arm
 
@@ -159,6 +159,59 @@ def _robot_scene() -> object:
     return RobotScene(pendulum_finger(), meshes="wireframe")
 
 
+def _staged_folder(path: Path) -> None:
+    with staged_directory(path, force=True):
+        pass
+
+
+def _staged_file(path: Path) -> None:
+    with staged_file(path, force=True):
+        pass
+
+
+def _under_a_file(folder: Path) -> None:
+    (folder / "a_file").write_text("", encoding="utf-8")
+    check_output(folder / "a_file" / "x.csv", kind="file")
+
+
+def _output_holds_input(folder: Path) -> None:
+    (folder / "arm.toml").write_text("", encoding="utf-8")
+    check_outputs(
+        [Output(folder, "folder", "--out")], force=True, inputs=[("--arm", folder / "arm.toml")]
+    )
+
+
+def _sweep() -> Any:
+    from softmpc.studies import sweep
+
+    return sweep
+
+
+def _study(
+    head: dict[str, Any],
+    *,
+    grid: dict[str, Any] | None = None,
+    draw: dict[str, Any] | None = None,
+    drawn: str = "plant.mass_scale",
+) -> object:
+    """A study of the PID with ``head`` in [study], a grid and one Monte Carlo parameter."""
+    data: dict[str, Any] = {"study": {"controllers": ["pid"], "t_final": 0.01, **head}}
+    data["grid"] = grid if grid is not None else {"plant.damping_scale": [1.0]}
+    if draw is not None:
+        data["monte_carlo"] = {"samples": 2, "parameters": {drawn: draw}}
+    return _sweep().study_from_mapping(data)
+
+
+def _journal(folder: Path, text: bytes) -> object:
+    study = _study({})
+    path = folder / "journal.jsonl"
+    if text.startswith(b"{"):
+        header = b'{"study": "' + study.fingerprint().encode() + b'"}\n'  # type: ignore[attr-defined]
+        text = header + text
+    path.write_bytes(text)
+    return _sweep().read_journal(path, study)
+
+
 RULES: tuple[Rule, ...] = (
     # ---- Segment -------------------------------------------------------------------------
     Rule("Segment", "length > 0", lambda _: _segment(length=0.0)),
@@ -167,6 +220,11 @@ RULES: tuple[Rule, ...] = (
     Rule("Segment", "damping >= 0", lambda _: _segment(damping=-1e-3)),
     Rule("Segment", "inertia >= 0", lambda _: _segment(inertia=-1e-6)),
     Rule("Segment", "radius > 0", lambda _: _segment(radius=0.0)),
+    Rule(
+        "Segment",
+        "every field within the range of a soft segment",
+        lambda _: _segment(length=1e-9),
+    ),
     Rule("Segment", "every field finite", lambda _: _segment(length=NAN)),
     Rule("Segment", "every field a real number", lambda _: _segment(length="67 mm")),
     # ---- SoftArm -------------------------------------------------------------------------
@@ -175,6 +233,7 @@ RULES: tuple[Rule, ...] = (
     Rule("SoftArm", "each segment a Segment", lambda _: _arm(segments=(_segment(), 0.067))),
     Rule("SoftArm", "gravity a 3-vector", lambda _: _arm(gravity=(0.0, -9.81))),
     Rule("SoftArm", "gravity finite", lambda _: _arm(gravity=(0.0, INF, 0.0))),
+    Rule("SoftArm", "gravity within 1000 m/s²", lambda _: _arm(gravity=(0.0, -9810.0, 0.0))),
     Rule("SoftArm.scaled", "factors > 0", lambda _: softmpc.PAPER_ARM.scaled(mass=0.0)),
     # ---- kinematics and mapping ----------------------------------------------------------
     Rule(
@@ -219,6 +278,11 @@ RULES: tuple[Rule, ...] = (
     ),
     # ---- CurvatureDynamics ---------------------------------------------------------------
     Rule("CurvatureDynamics", "arm a SoftArm", lambda _: softmpc.CurvatureDynamics("paper")),
+    Rule(
+        "CurvatureDynamics",
+        "Pinocchio's data fits in memory",
+        lambda _: softmpc.CurvatureDynamics(softmpc.SoftArm(segments=(_segment(),) * 500)),
+    ),
     Rule("CurvatureDynamics", "q of shape (n,)", lambda _: _dyn("mass_matrix", (0.1, 0.2, 0.3))),
     Rule("CurvatureDynamics", "q numeric", lambda _: _dyn("mass_matrix", ("a", "b"))),
     Rule("CurvatureDynamics", "q finite", lambda _: _dyn("gravity", (NAN, 0.2))),
@@ -410,6 +474,11 @@ RULES: tuple[Rule, ...] = (
         "estimated wall time within max_wall_time",
         lambda _: _simulate(t_final=1e4, max_wall_time=1.0),
     ),
+    Rule(
+        "simulate",
+        "a control period within 1 s (Ctrl-C is served between periods)",
+        lambda _: _simulate(integrator="dp5", physics_dt=1e-9),
+    ),
     Rule("simulate", "controller callable", lambda _: _simulate(controller=np.zeros(2))),
     Rule("simulate", "reference callable", lambda _: _simulate(reference=(0.1, 0.1))),
     Rule(
@@ -467,6 +536,11 @@ RULES: tuple[Rule, ...] = (
         lambda _: _simulate(
             plant=softmpc.Plant(paper_dynamics(), softmpc.PressureLag(delay=25e-4))
         ),
+    ),
+    Rule(
+        "ValveChamber",
+        "sized for an arm before use (every actuator)",
+        lambda _: softmpc.ValveChamber().state_derivative(*(np.zeros(2),) * 4),
     ),
     Rule(
         "ValveChamber",
@@ -672,6 +746,88 @@ RULES: tuple[Rule, ...] = (
         ),
     ),
     Rule("output", "existing results folder not overwritten", _existing_folder),
+    Rule(
+        "output",
+        "not the working folder or a folder above it",
+        lambda _: _staged_folder(Path(".")),
+    ),
+    Rule(
+        "output",
+        "an existing output of the kind asked for",
+        lambda folder: _staged_file(folder),
+    ),
+    Rule("output", "its folder can be written", _under_a_file),
+    Rule(
+        "output",
+        "outputs name distinct paths",
+        lambda folder: check_outputs(
+            [
+                Output(folder / "x.gif", "file", "--html"),
+                Output(folder / "x.gif", "file", "--video"),
+            ]
+        ),
+    ),
+    Rule(
+        "output",
+        "no output below another's path",
+        lambda folder: check_outputs(
+            [
+                Output(folder / "run", "folder", "--out"),
+                Output(folder / "run/r.html", "file", "--html"),
+            ]
+        ),
+    ),
+    Rule("output", "an output neither is nor holds an input", _output_holds_input),
+    # ---- sweeps (softmpc.studies.sweep) ------------------------------------------------------
+    Rule(
+        "sweep study",
+        "the reference has one entry per segment",
+        lambda _: _study({"arm": {"segments": [SEGMENT] * 3}}),
+    ),
+    Rule("sweep study", "t_final a whole number of periods", lambda _: _study({"t_final": 0.0105})),
+    Rule(
+        "sweep study",
+        "each run within simulate's budget",
+        lambda _: _study({"integrator": "dp5", "physics_dt": 1e-9, "t_final": 0.01}),
+    ),
+    Rule(
+        "sweep study",
+        "the points fit in memory",
+        lambda _: _study({}, grid={"plant.mass_scale": {"start": 0.5, "stop": 1.5, "num": 10**12}}),
+    ),
+    Rule(
+        "sweep study",
+        "a distribution of finite width",
+        lambda _: _study({}, draw={"distribution": "uniform", "low": -1e308, "high": 1e308}),
+    ),
+    Rule(
+        "sweep study",
+        "every draw within its parameter's range",
+        lambda _: _study({}, draw={"distribution": "normal", "mean": -1.0, "std": 0.1}),
+    ),
+    Rule(
+        "sweep study",
+        "no simulation setting drawn",
+        lambda _: _study(
+            {}, draw={"distribution": "uniform", "low": 1e-4, "high": 2e-4}, drawn="sim.physics_dt"
+        ),
+    ),
+    Rule("sweep journal", "UTF-8 text", lambda folder: _journal(folder, b"\xff\xfe\x00")),
+    Rule(
+        "sweep journal",
+        "rows of this study",
+        lambda folder: _journal(folder, b'{"index": 99, "controller": "pid"}\n{}'),
+    ),
+    Rule(
+        "sweep",
+        "scheduler address [SCHEME://]HOST:PORT",
+        lambda _: _sweep().check_scheduler_address("tcp://127.0.0.1:99999"),
+    ),
+    Rule(
+        "sweep",
+        "local workers at most 2 per core",
+        lambda _: _sweep().check_workers(1000, points=1000),
+    ),
     # ---- identification (softmpc.fit) ----------------------------------------------------
     Rule(
         "fit", "known parameter names", lambda _: softmpc.fit([], softmpc.PAPER_ARM, ("stifness",))

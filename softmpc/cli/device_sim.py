@@ -6,7 +6,7 @@ import argparse
 import sys
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
-from softmpc.cli.options import non_negative_int
+from softmpc.cli.options import non_negative_int, port_number
 from softmpc.errors import InvalidParameterError
 
 __all__ = ["add_parser", "run"]
@@ -31,7 +31,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         description="The arm's plant behind the wire protocol of docs/hardware.md, on "
         "127.0.0.1:PORT; it starts moving with the first command. Stop it with Ctrl-C.",
     )
-    parser.add_argument("--port", type=int, required=True, help="the UDP port to listen on")
+    parser.add_argument("--port", type=port_number, required=True, help="the UDP port to listen on")
     parser.add_argument(
         "--host", default="127.0.0.1", help="the address to bind (default: 127.0.0.1)"
     )

@@ -29,6 +29,7 @@ __all__ = [
     "check_paths",
     "non_negative_int",
     "output_path",
+    "port_number",
 ]
 
 _OUTPUTS = "_outputs"
@@ -76,6 +77,17 @@ def non_negative_int(text: str) -> int:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
     if value < 0:
         raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def port_number(text: str) -> int:
+    """argparse type: a UDP or TCP port, an integer in 0-65535 (0: any free port)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a port in 0-65535, got {text!r}") from None
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"expected a port in 0-65535, got {text!r}")
     return value
 
 

@@ -40,9 +40,9 @@ SEGMENT_RANGES: dict[str, tuple[float, float]] = {
     "radius": (1e-6, 100.0),
 }
 """The values a segment's fields may take, [low, high] in SI units (m, kg, N·m/rad,
-N·m·s/rad, kg·m², m). Far outside a soft bending actuator (a value in the wrong unit);
-within them the plant's forces, its linearisation and its time constants stay finite in
-double precision, where a length of 1e-9 m or a mass of 1e308 kg made them overflow."""
+N·m·s/rad, kg·m², m): outside them a value is far from any soft bending actuator (a value
+in the wrong unit), and the plant's forces, its linearisation and its time constants
+could overflow or be singular in double precision; within them they stay finite."""
 
 
 @dataclass(frozen=True)

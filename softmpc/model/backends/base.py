@@ -36,7 +36,8 @@ __all__ = [
 DATA_BYTES_PER_DOF_CUBED = 36.0
 """The memory of one ``pinocchio.Data`` per cube of the model's velocity dimension nv
 [bytes]: it holds four nv x nv x nv tensors of doubles (the second derivatives of RNEA),
-32 nv³ bytes, which dominate from a few tens of joints on (36 nv³ measured at nv = 160)."""
+32 nv³ bytes, which dominate from a few tens of joints on; the rest is a margin
+(docs/errors.md)."""
 
 
 def check_data_memory(model: Any, what: str) -> None:

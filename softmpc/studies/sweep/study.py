@@ -321,7 +321,7 @@ class Study:
 
         Each controller is built with its settings and the fixed parameters, then once
         per value of each of its grid axes; the integrator with each ``physics_dt`` it
-        will get (study, fixed or grid values; drawn values cannot be checked ahead).
+        will get (study, fixed or grid values; a physics step cannot be drawn).
 
         Then the points' simulations are checked as :func:`softmpc.simulate` checks them,
         once for every plant they share: the mass matrix's conditioning, and each run's
