@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+from test_cli import _error_line
 
 from softmpc._atomic import Output, check_output, check_outputs, staged_directory, staged_file
 from softmpc.cli import main
@@ -24,14 +25,6 @@ from softmpc.controllers import CONTROLLERS
 from softmpc.errors import InvalidParameterError, OutputExistsError
 
 MODELS = Path(__file__).resolve().parents[1] / "models"
-
-
-def _error_line(capsys: pytest.CaptureFixture[str]) -> str:
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    return lines[0]
 
 
 def _entries(folder: Path) -> list[str]:

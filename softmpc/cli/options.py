@@ -69,26 +69,24 @@ def output_path(text: str) -> Path:
     return Path(text)
 
 
-def non_negative_int(text: str) -> int:
-    """argparse type: an integer >= 0 (a seed, a number of workers)."""
+def _integer(text: str, low: int, high: int | None, expected: str) -> int:
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+        value = low - 1
+    if value < low or (high is not None and value > high):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
     return value
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (a seed, a number of workers)."""
+    return _integer(text, 0, None, "an integer >= 0")
 
 
 def port_number(text: str) -> int:
     """argparse type: a UDP or TCP port, an integer in 0-65535 (0: any free port)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port in 0-65535, got {text!r}") from None
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a port in 0-65535, got {text!r}")
-    return value
+    return _integer(text, 0, 65535, "a port in 0-65535")
 
 
 def _append_default(parser: Any, key: str, item: object) -> None:

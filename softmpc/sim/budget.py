@@ -28,7 +28,6 @@ __all__ = [
     "MAX_PERIOD_TIME",
     "Projection",
     "RunCost",
-    "available_memory",
     "check_memory",
     "check_recording",
     "check_run_cost",
