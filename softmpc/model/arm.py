@@ -15,15 +15,41 @@ from softmpc._validation import as_vector, non_negative, positive
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators.base import Actuator
 
-__all__ = ["PAPER_ARM", "STANDARD_GRAVITY", "Segment", "SoftArm"]
+__all__ = [
+    "MAX_GRAVITY",
+    "PAPER_ARM",
+    "SEGMENT_RANGES",
+    "STANDARD_GRAVITY",
+    "Segment",
+    "SoftArm",
+]
 
 STANDARD_GRAVITY = 9.81
 """Gravity used by the paper's reproduction [m/s²] (docs/paper-notes.md, item 10)."""
+
+MAX_GRAVITY = 1000.0
+"""The largest magnitude of gravity an arm may have [m/s²] (about 100 g): beyond, the plant's
+forces overflow its linearisation long before any physical setting (mm/s² written as m/s²?)."""
+
+SEGMENT_RANGES: dict[str, tuple[float, float]] = {
+    "length": (1e-6, 100.0),
+    "mass": (1e-9, 1e6),
+    "stiffness": (0.0, 1e9),
+    "damping": (0.0, 1e9),
+    "inertia": (0.0, 1e6),
+    "radius": (1e-6, 100.0),
+}
+"""The values a segment's fields may take, [low, high] in SI units (m, kg, N·m/rad,
+N·m·s/rad, kg·m², m): outside them a value is far from any soft bending actuator (a value
+in the wrong unit), and the plant's forces, its linearisation and its time constants
+could overflow or be singular in double precision; within them they stay finite."""
 
 
 @dataclass(frozen=True)
 class Segment:
     """One constant-curvature soft bending actuator.
+
+    Every field lies within its range of :data:`SEGMENT_RANGES`.
 
     Attributes:
         length: arc length of the segment [m].
@@ -44,16 +70,23 @@ class Segment:
     radius: float = 0.008
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "length", positive(self.length, "segment length", "m"))
-        object.__setattr__(self, "mass", positive(self.mass, "segment mass", "kg"))
-        object.__setattr__(
-            self, "stiffness", non_negative(self.stiffness, "segment stiffness", "N·m/rad")
+        checks = (
+            ("length", positive, "m"),
+            ("mass", positive, "kg"),
+            ("stiffness", non_negative, "N·m/rad"),
+            ("damping", non_negative, "N·m·s/rad"),
+            ("inertia", non_negative, "kg·m²"),
+            ("radius", positive, "m"),
         )
-        object.__setattr__(
-            self, "damping", non_negative(self.damping, "segment damping", "N·m·s/rad")
-        )
-        object.__setattr__(self, "inertia", non_negative(self.inertia, "segment inertia", "kg·m²"))
-        object.__setattr__(self, "radius", positive(self.radius, "segment radius", "m"))
+        for name, sign, unit in checks:
+            value = sign(getattr(self, name), f"segment {name}", unit)
+            low, high = SEGMENT_RANGES[name]
+            if not low <= value <= high:
+                raise InvalidParameterError(
+                    f"segment {name} must be in [{low:g}, {high:g}] [{unit}] (a soft bending "
+                    f"segment, in SI units), got {value!r}"
+                )
+            object.__setattr__(self, name, value)
 
 
 @dataclass(frozen=True)
@@ -62,7 +95,8 @@ class SoftArm:
 
     Attributes:
         segments: the segments from base to tip (at least one).
-        gravity: gravity vector in the world frame [m/s²]; the arm bends in the x-y plane.
+        gravity: gravity vector in the world frame [m/s²], of magnitude at most
+            :data:`MAX_GRAVITY`; the arm bends in the x-y plane.
         actuator: the arm's actuator (e.g. a pressure chamber per segment), sized for its
             segments; None for the paper's ideal torque input. ``Plant(dynamics)`` uses it.
     """
@@ -85,6 +119,11 @@ class SoftArm:
                 raise SoftMPCTypeError(f"segments[{i}] must be a Segment, got {type(seg).__name__}")
         object.__setattr__(self, "segments", segs)
         g = as_vector(self.gravity, "gravity", 3)
+        # The largest entry first: the norm of a huge vector overflows.
+        if float(np.abs(g).max()) > MAX_GRAVITY or float(np.linalg.norm(g)) > MAX_GRAVITY:
+            raise InvalidParameterError(
+                f"gravity must have a magnitude <= {MAX_GRAVITY:g} [m/s²], got {g.tolist()}"
+            )
         object.__setattr__(self, "gravity", (float(g[0]), float(g[1]), float(g[2])))
         if self.actuator is not None:
             if not isinstance(self.actuator, Actuator):

@@ -41,18 +41,41 @@ def check_integrable(plant: Plant, q0: np.ndarray) -> None:
 
     Raises:
         InvalidParameterError: cond(M(q0)) > :data:`MAX_CONDITION` (the message gives the
-            condition number, the fastest time constant and the remedy).
+            condition number, the fastest time constant and the remedy), or M(q0) is not
+            finite.
     """
-    M = plant.dynamics.mass_matrix(q0)
-    condition = float(np.linalg.cond(M))
+    condition = _condition(plant, q0)
     if not condition <= MAX_CONDITION:
         raise InvalidParameterError(
             f"the arm's mass matrix M(q0) has condition number {condition:.3g}, expected <= "
-            f"{MAX_CONDITION:g}: its lightest mode (time constant "
-            f"{fastest_time_constant(plant.dynamics, q0):.3g} s) cannot be integrated in "
-            "double precision. Remedy: give the segments rotational inertia (inertia, "
-            "[kg·m²], in the arm file) or use fewer, longer segments"
+            f"{MAX_CONDITION:g}: its lightest mode ({_lightest_mode(plant, q0)}) cannot be "
+            "integrated in double precision. Remedy: give the segments rotational inertia "
+            "(inertia, [kg·m²], in the arm file) or use fewer, longer segments"
         )
+
+
+def _condition(plant: Plant, q0: np.ndarray) -> float:
+    """cond(M(q0)).
+
+    Raises:
+        InvalidParameterError: M(q0) is not finite (masses, inertias or lengths whose
+            products overflow double precision).
+    """
+    M = plant.dynamics.mass_matrix(q0)
+    if not np.isfinite(M).all():
+        raise InvalidParameterError(
+            "the arm's mass matrix M(q0) is not finite: its segments' masses, inertias and "
+            "lengths overflow double precision. Remedy: SI units (kg, kg·m², m) of a soft arm"
+        )
+    return float(np.linalg.cond(M))
+
+
+def _lightest_mode(plant: Plant, q0: np.ndarray) -> str:
+    """The fastest mode's time constant as text, or why it has none (M singular)."""
+    try:
+        return f"time constant {fastest_time_constant(plant.dynamics, q0):.3g} s"
+    except np.linalg.LinAlgError:
+        return "too fast to resolve: M(q0) is singular in double precision"
 
 
 def default_integrator(plant: Plant, control_dt: float, q0: np.ndarray) -> str:
@@ -64,12 +87,17 @@ def default_integrator(plant: Plant, control_dt: float, q0: np.ndarray) -> str:
 def integration_summary(plant: object, control_dt: float = 1e-3) -> dict[str, Any]:
     """How :func:`softmpc.simulate` will evaluate and integrate this plant (``softmpc info``).
 
+    Raises:
+        InvalidParameterError: M(0) is not finite.
+
     Returns:
         ``mass_matrix_condition`` (cond(M(0))) and ``integrable`` (whether it is within
         :data:`MAX_CONDITION`), ``backend`` and ``backend_reason`` (which dynamics backend
         runs and why),
         ``fastest_time_constant`` [s] and ``dp5_stable_step`` [s] at q = 0, ``dp5_step``
-        (DP5's default step [s]), ``integrator`` and ``integrator_reason`` (the default).
+        (DP5's default step [s]) (these three None for a plant that is not integrable:
+        its modes cannot be resolved), ``integrator`` and ``integrator_reason`` (the
+        default).
     """
     the_plant = as_plant(plant)
     q0 = np.zeros(the_plant.n)
@@ -77,15 +105,18 @@ def integration_summary(plant: object, control_dt: float = 1e-3) -> dict[str, An
     name = the_plant.dynamics.backend.name
     if name == "numpy" and available:
         reason = "chosen with backend='numpy'"
-    condition = float(np.linalg.cond(the_plant.dynamics.mass_matrix(q0)))
+    condition = _condition(the_plant, q0)
+    integrable = condition <= MAX_CONDITION
     return {
         "mass_matrix_condition": condition,
-        "integrable": condition <= MAX_CONDITION,
+        "integrable": integrable,
         "backend": name,
         "backend_reason": reason,
-        "fastest_time_constant": fastest_time_constant(the_plant.dynamics, q0),
-        "dp5_stable_step": max_stable_step(the_plant, q0),
-        "dp5_step": default_physics_step(the_plant, control_dt, q0),
+        "fastest_time_constant": (
+            fastest_time_constant(the_plant.dynamics, q0) if integrable else None
+        ),
+        "dp5_stable_step": max_stable_step(the_plant, q0) if integrable else None,
+        "dp5_step": default_physics_step(the_plant, control_dt, q0) if integrable else None,
         "integrator": default_integrator(the_plant, control_dt, q0),
         "integrator_reason": "exact on the linearised plant, error-controlled substeps",
     }
