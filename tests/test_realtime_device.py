@@ -18,8 +18,8 @@ from softmpc.model.plant import Plant
 from softmpc.realtime import SimulatedDevice, UdpDevice, parse_address
 from softmpc.realtime.protocol import FLAG_APPLIED, Kind, decode, encode
 
-NAN3 = [np.nan] * 3
-"""The applied-command block (u_applied for n_u = 2, s_applied) of a device without echo."""
+NAN2 = [np.nan] * 2
+"""The applied-command block (u_applied for n_u = 2) of a device without echo."""
 
 
 @pytest.fixture
@@ -66,7 +66,13 @@ def test_udp_device_drops_and_counts_bad_packets(fake_device: socket.socket) -> 
     with link:
         hello, client = fake_device.recvfrom(1024)
         assert decode(hello).kind == Kind.HELLO
-        good = encode(Kind.MEASUREMENT, 10, 0.5, [0.1, 0.2, 0.0, 0.0, *NAN3])
+        session = decode(hello).session
+        assert session == link.session != 0
+
+        def measurement(sequence: int, t: float, values: list[float], flags: int = 0) -> bytes:
+            return encode(Kind.MEASUREMENT, sequence, t, values, flags, session=session)
+
+        good = measurement(10, 0.5, [0.1, 0.2, 0.0, 0.0, *NAN2])
         fake_device.sendto(good, client)
         _settle()
         m = link.read()
@@ -74,23 +80,24 @@ def test_udp_device_drops_and_counts_bad_packets(fake_device: socket.socket) -> 
         np.testing.assert_array_equal(m.q, [0.1, 0.2])
         assert m.dq is None  # flag bit 0 not set
         bad_magic = b"XXXX" + good[4:]
-        wrong_version = good[:4] + bytes([9]) + good[5:]
+        wrong_version = good[:4] + bytes([2]) + good[5:]
         truncated = good[:-3]
-        wrong_count = encode(Kind.MEASUREMENT, 11, 0.6, [0.1, 0.2, 0.3])
-        wrong_kind = encode(Kind.COMMAND, 12, 0.6, [0.1, 0.2, 0.3, 0.4])
+        wrong_count = measurement(11, 0.6, [0.1, 0.2, 0.3])
+        wrong_kind = encode(Kind.COMMAND, 12, 0.6, [0.1, 0.2, 0.3, 0.4], session=session)
+        foreign = encode(Kind.MEASUREMENT, 13, 0.6, [0.1, 0.2, 0.0, 0.0, *NAN2],
+                         session=session ^ 1)  # fmt: skip
         replayed = good  # sequence 10 again
-        older = encode(Kind.MEASUREMENT, 9, 0.4, [9.0, 9.0, 0.0, 0.0, *NAN3])
-        for packet in (bad_magic, wrong_version, truncated, wrong_count, wrong_kind):
+        older = measurement(9, 0.4, [9.0, 9.0, 0.0, 0.0, *NAN2])
+        for packet in (bad_magic, wrong_version, truncated, wrong_count, wrong_kind, foreign):
             fake_device.sendto(packet, client)
         fake_device.sendto(replayed, client)
         fake_device.sendto(older, client)
         _settle()
         assert link.read() is None  # nothing acted on
-        assert link.counters.malformed == 5
-        assert link.counters.old == 2
-        fake_device.sendto(
-            encode(Kind.MEASUREMENT, 14, 0.7, [0.3, 0.4, 1.0, 2.0, *NAN3], 1), client
-        )
+        counters = link.counters
+        assert (counters.malformed, counters.version, counters.wrong_count) == (3, 1, 1)
+        assert (counters.foreign, counters.old, counters.last_count) == (1, 2, 3)
+        fake_device.sendto(measurement(14, 0.7, [0.3, 0.4, 1.0, 2.0, *NAN2], 1), client)
         _settle()
         m = link.read()
         assert m is not None
@@ -110,9 +117,9 @@ def test_udp_device_reads_the_echo_and_keeps_every_sample(fake_device: socket.so
     with link:
         _, client = fake_device.recvfrom(1024)
         for k in range(3):
-            payload = [0.1 * k, 0.0, np.nan, np.nan, 2.0 * k, -1.0, 40.0 + k]
-            fake_device.sendto(encode(Kind.MEASUREMENT, k + 1, k * 1e-3, payload, FLAG_APPLIED),
-                               client)  # fmt: skip
+            payload = [0.1 * k, 0.0, np.nan, np.nan, 2.0 * k, -1.0]
+            fake_device.sendto(encode(Kind.MEASUREMENT, k + 1, k * 1e-3, payload, FLAG_APPLIED,
+                                      session=link.session, echo=40 + k), client)  # fmt: skip
         _settle()
         newest = link.read()
     assert newest is not None
@@ -152,7 +159,7 @@ def test_simulated_device_is_the_plant_in_wall_clock_time(plant: Plant) -> None:
     error = q - reference.q[index]
     np.testing.assert_allclose(error.mean(axis=0), 0.0, atol=5 * sigma / np.sqrt(len(q)))
     np.testing.assert_allclose(error.std(axis=0), sigma, rtol=0.25)
-    assert device.counters.overruns <= device.counters.periods // 10
+    assert device.counters.late <= device.counters.periods // 10
 
 
 class _Zero:
@@ -179,10 +186,10 @@ def test_simulated_device_loss_and_commands(plant: Plant) -> None:
             raw.sendto(b"garbage", ("127.0.0.1", device.port))
             raw.sendto(encode(Kind.COMMAND, 1, 0.0, [1.0, 2.0, 3.0]), ("127.0.0.1", device.port))
             time.sleep(0.05)
-        np.testing.assert_array_equal(device._u, [1e-3, 2e-3])  # the bad ones not acted on
+        np.testing.assert_array_equal(device.held, [1e-3, 2e-3])  # the bad ones not acted on
     counters = device.counters
     assert counters.commands == 1
-    assert counters.refused == 2
+    assert counters.refused.as_dict() == {"malformed": 1, "foreign": 1}
     total = counters.sent + counters.dropped
     assert 0.1 < counters.dropped / total < 0.3  # loss = 0.2 of about 250
     assert link.counters.lost > 0

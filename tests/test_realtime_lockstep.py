@@ -18,7 +18,8 @@ from softmpc.ident.data import load_records
 from softmpc.ident.excite import excitation
 from softmpc.model.plant import Plant
 from softmpc.realtime import KalmanEstimator, Measurement, RunLog, control
-from softmpc.realtime.predictor import MAX_DELAY, CommandTimeline, DelayPredictor
+from softmpc.realtime.predictor import DelayPredictor
+from softmpc.realtime.timeline import MAX_DELAY, CommandTimeline
 from softmpc.sim.integrators import integrator_class
 from softmpc.studies.run import plant_controller
 
@@ -93,6 +94,17 @@ class LockstepDevice:
         """Nothing to close."""
 
 
+class _EndState:
+    """``on_period``: the device's state after each period (the last: the run's end)."""
+
+    def __init__(self, device: LockstepDevice) -> None:
+        self.device = device
+        self.x = device.x
+
+    def __call__(self, k: int) -> None:
+        self.x = self.device.x.copy()
+
+
 def _tip_error(q: np.ndarray, q_ref: np.ndarray) -> float:
     return float(np.linalg.norm(softmpc.tip_position(q, ARM) - softmpc.tip_position(q_ref, ARM)))
 
@@ -126,13 +138,15 @@ def test_the_predictor_restores_the_simulated_loop_under_one_period_of_delay(
 def test_with_the_echo_the_predictor_measures_the_delay(plant: Plant) -> None:
     """A two-period delay the runner is not told about: the device's echo gives it."""
     device = LockstepDevice(plant, delay=2, q0=np.zeros(2), echo=True)
+    end = _EndState(device)  # after the run the runner reads on, for the safe command's echo
     result = control(device, plant_controller("mpc", plant, dt=DT), softmpc.paper_ramp, n=2,
                      n_u=2, t_final=0.5, rate=RATE, delay_periods=0,
-                     predictor=DelayPredictor(plant, DT))  # fmt: skip
+                     predictor=DelayPredictor(plant, DT), on_period=end)  # fmt: skip
     assert result.stopped_by is None
+    assert result.safe_confirmed
     sim = softmpc.simulate(plant, plant_controller("mpc", plant, dt=DT), softmpc.paper_ramp,
                            0.5, control_dt=DT)  # fmt: skip
-    assert _tip_error(device.x[:2], sim.q_ref[-2]) <= 2 * _tip_error(sim.q[-2], sim.q_ref[-2])
+    assert _tip_error(end.x[:2], sim.q_ref[-2]) <= 2 * _tip_error(sim.q[-2], sim.q_ref[-2])
     delay = result.statistics.delay
     assert np.median(delay[10:]) == 2  # the two periods, counted from the echo
 
@@ -248,14 +262,15 @@ def test_pressure_commands_through_the_runner_track_as_in_simulation(
     sim = softmpc.simulate(plant, plant_controller(name, plant, dt=dt), softmpc.paper_ramp,
                            t_final, control_dt=dt)  # fmt: skip
     device = LockstepDevice(plant, delay=1, q0=np.zeros(2), echo=True, dt=dt)
+    end = _EndState(device)
     safe, low, high = command_limits(plant)
     result = control(device, plant_controller(name, plant, dt=dt), softmpc.paper_ramp, n=2,
                      n_u=plant.n_u, t_final=t_final, rate=rate, torque_input=False,
                      estimator=KalmanEstimator.kinematic(2, dt), safe_command=safe,
                      command_min=low, command_max=high,
-                     predictor=DelayPredictor(plant, dt))  # fmt: skip
+                     predictor=DelayPredictor(plant, dt), on_period=end)  # fmt: skip
     assert result.stopped_by is None
-    tip = np.linalg.norm(softmpc.tip_position(device.x[:2], arm)
+    tip = np.linalg.norm(softmpc.tip_position(end.x[:2], arm)
                          - softmpc.tip_position(sim.q_ref[-2], arm))  # fmt: skip
     sim_tip = np.linalg.norm(softmpc.tip_position(sim.q[-2], arm)
                              - softmpc.tip_position(sim.q_ref[-2], arm))  # fmt: skip

@@ -205,7 +205,7 @@ def test_a_blackout_engages_the_watchdog_within_k_periods(plant: Plant) -> None:
         result = control(link, FixedZero(), _ramp, n=2, n_u=2, t_final=1.0, rate=RATE,
                          watchdog_periods=k, safe_command=[0.0, 0.0])  # fmt: skip
         time.sleep(0.05)
-        np.testing.assert_array_equal(device._u, [0.0, 0.0])  # the device holds the safe one
+        np.testing.assert_array_equal(device.held, [0.0, 0.0])  # the device holds the safe one
     assert result.stopped_by is not None
     assert f"for {k} periods" in result.stopped_by
     # the k - 1 silent periods before the watchdog engaged are recorded (on the held
@@ -357,9 +357,9 @@ def test_pressure_commands_over_the_wire(tmp_path: Path) -> None:
                          command_max=high, predictor=DelayPredictor(finger, dt),
                          sync=True)  # fmt: skip
         deadline = time.perf_counter() + 1.0  # the device thread takes the last command
-        while not np.array_equal(device._u, safe) and time.perf_counter() < deadline:
+        while not np.array_equal(device.held, safe) and time.perf_counter() < deadline:
             time.sleep(0.01)
-        np.testing.assert_array_equal(device._u, safe)  # vented at the end
+        np.testing.assert_array_equal(device.held, safe)  # vented at the end
     assert result.stopped_by is None
     assert np.all((result.u >= low) & (result.u <= high))
     rms = np.sqrt(np.mean((result.q - result.q_ref) ** 2))

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import sys
 from pathlib import Path
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
+from softmpc.cli.device_options import add_device_options, apply_priority, non_negative_int
 from softmpc.errors import InvalidParameterError, OutputExistsError
 
 __all__ = ["WATCHDOG_EXIT", "add_parser", "run"]
@@ -28,13 +30,15 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "control",
         help="run a controller in real time against a device (docs/hardware.md)",
         description="The fixed-rate loop: each period read the newest measurement, estimate "
-        "q̇ if the device gives none, call the controller, write the command. A watchdog "
-        f"sends the safe command and exits with code {WATCHDOG_EXIT} when no measurement "
-        "came for --watchdog periods.",
+        "q̇ if the device gives none, call the controller, write the command. A supervisor "
+        "hands the command to a safe fallback while the link's delay, missed samples or "
+        "lateness exceed what the controller's loop tolerates, and back once the link has "
+        f"recovered; a watchdog sends the safe command and exits with code {WATCHDOG_EXIT} "
+        "when no measurement came for --watchdog periods.",
     )
     parser.add_argument("--device", required=True, metavar="URL", help="udp://127.0.0.1:PORT")
-    parser.add_argument(
-        "--allow-remote", action="store_true", help="allow a device that is not on loopback"
+    add_device_options(
+        parser, rate_help="the control rate", remote_help="allow a device that is not on loopback"
     )
     parser.add_argument("--controller", default="mpc", choices=sorted(CONTROLLERS))
     parser.add_argument("--scenario", default="ramp", choices=sorted(SCENARIOS))
@@ -44,7 +48,6 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         f"({', '.join(SIGNALS)}; as `softmpc excite`), for a log to fit",
     )  # fmt: skip
     parser.add_argument("--t-final", type=positive_float, default=3.0, help="duration [s]")
-    parser.add_argument("--rate", type=positive_float, default=1000.0, help="control rate [Hz]")
     parser.add_argument("--log", type=Path, metavar="FILE", help="write the run's CSV log here")
     parser.add_argument("--force", action="store_true", help="replace an existing --log")
     parser.add_argument(
@@ -73,15 +76,20 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="keep the loop's own phase instead of locking it to the device's samples",
     )  # fmt: skip
     parser.add_argument(
-        "--delay", type=int, default=0, metavar="PERIODS",
+        "--no-supervisor", action="store_true",
+        help="no supervisor: the controller commands whatever the link does (the watchdog "
+        "still stops a silent link)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--recovery", type=positive_float, default=None, metavar="S",
+        help="how long the link must be healthy before the supervisor gives the command back "
+        "to the controller [s] (default 0.1)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--delay", type=non_negative_int, default=0, metavar="PERIODS",
         help="the device's delay in periods when it does not echo what it applied (default "
         "0: with the phase lock a command reaches the device within the sample's period); "
         "it must be right",
-    )  # fmt: skip
-    parser.add_argument(
-        "--priority", type=int, default=None, metavar="P",
-        help="run under the real-time FIFO scheduler at priority P (1-99; Linux, needs root "
-        "or CAP_SYS_NICE): keeps the deadlines on a busy machine",
     )  # fmt: skip
     return parser
 
@@ -91,21 +99,30 @@ def run(args: argparse.Namespace) -> int:
     from softmpc.ident.excite import excitation
     from softmpc.model.dynamics import CurvatureDynamics
     from softmpc.model.plant import Plant
-    from softmpc.realtime.device import UdpDevice, parse_address
-    from softmpc.realtime.estimator import FiniteDifference, KalmanEstimator
-    from softmpc.realtime.log import RunLog
-    from softmpc.realtime.predictor import DelayPredictor
-    from softmpc.realtime.runner import command_limits, control
+    from softmpc.realtime import (
+        ControlOptions,
+        DelayPredictor,
+        FiniteDifference,
+        KalmanEstimator,
+        RunLog,
+        SupervisorLimits,
+        UdpDevice,
+        command_limits,
+        control,
+        fallback_for,
+        loop_tolerance,
+        parse_address,
+    )
     from softmpc.references import SCENARIOS
     from softmpc.studies.run import plant_controller
 
     host, port = parse_address(args.device, allow_remote=args.allow_remote)
-    if args.priority is not None:
-        from softmpc.realtime.runner import realtime_priority
-
-        realtime_priority(args.priority)
-    if args.log is not None and args.log.exists() and not args.force:
-        raise OutputExistsError(f"{args.log} exists already; refusing to overwrite it")
+    apply_priority(args)
+    if args.log is not None:
+        if args.log.is_dir():
+            raise InvalidParameterError(f"--log must be a file, got the folder {args.log}")
+        if args.log.exists() and not args.force:
+            raise OutputExistsError(f"{args.log} exists already; refusing to overwrite it")
     if args.watchdog < 1:
         raise InvalidParameterError(f"--watchdog must be >= 1 period, got {args.watchdog}")
     arm = load_arm_option(args)
@@ -133,11 +150,26 @@ def run(args: argparse.Namespace) -> int:
         if args.excite is None
         else excitation(args.excite, plant.n, args.t_final)
     )
+    options = ControlOptions(
+        n=plant.n, n_u=plant.n_u, t_final=args.t_final, rate=args.rate,
+        delay_periods=args.delay, torque_input=plant.ideal_torque, safe_command=safe,
+        command_min=low, command_max=high, watchdog_periods=args.watchdog,
+        sync=not args.no_sync,
+    )  # fmt: skip
     with UdpDevice(host, port, n=plant.n, n_u=plant.n_u, n_z=plant.n_z) as link:
         measured_z = link.first is not None and link.first.z is not None
         predictor = None
         if not args.no_predictor and (plant.ideal_torque or measured_z):
             predictor = DelayPredictor(plant, dt)
+        fallback = None
+        if not args.no_supervisor:
+            tolerance = loop_tolerance(controller, plant, dt, reference)
+            limits = SupervisorLimits.for_loop(tolerance, predictor=predictor is not None)
+            if args.recovery is not None:
+                limits = dataclasses.replace(limits, recovery=args.recovery)
+            options = dataclasses.replace(options, supervisor=limits)
+            fallback = fallback_for(plant)
+            _say(_supervision(tolerance, limits, fallback))
         log = None
         if args.log is not None:
             measured_dq = link.first is not None and link.first.dq is not None
@@ -148,15 +180,20 @@ def run(args: argparse.Namespace) -> int:
                           "scenario": args.excite or args.scenario, "rate_hz": args.rate,
                           "estimator": args.estimator, "watchdog_periods": args.watchdog,
                           "predictor": predictor is not None, "sync": not args.no_sync,
+                          "supervisor": None if options.supervisor is None
+                          else dataclasses.asdict(options.supervisor),
                           "arm": str(args.arm or "paper")},
             )  # fmt: skip
-        result = control(
-            link, controller, reference, n=plant.n, n_u=plant.n_u, t_final=args.t_final,
-            rate=args.rate, estimator=estimator, torque_input=plant.ideal_torque,
-            predictor=predictor, delay_periods=args.delay, safe_command=safe,
-            command_min=low, command_max=high, watchdog_periods=args.watchdog, log=log,
-            sync=not args.no_sync,
-        )  # fmt: skip
+        try:
+            result = control(
+                link, controller, reference, options, estimator=estimator,
+                predictor=predictor, fallback=fallback, log=log,
+            )  # fmt: skip
+        except KeyboardInterrupt:
+            _say("interrupted: sent the safe command")
+            raise
+    for event in result.events:
+        _say(event)
     print(json.dumps(result.statistics.summary(), indent=2))
     if args.log is not None:
         print(f"wrote {args.log}")
@@ -164,3 +201,19 @@ def run(args: argparse.Namespace) -> int:
         print(f"softmpc control: stopped: {result.stopped_by}", file=sys.stderr)
         return WATCHDOG_EXIT
     return 0
+
+
+def _say(text: str) -> None:
+    print(f"softmpc control: {text}", file=sys.stderr, flush=True)
+
+
+def _supervision(tolerance: object, limits: object, fallback: object) -> str:
+    """The supervisor's start line: what the controller tolerates, the limits, the fallback."""
+    radius = ", ".join(f"{r:.3g}" for r in tolerance.radius[:4])  # type: ignore[attr-defined]
+    delay = tolerance.delay  # type: ignore[attr-defined]
+    tolerated = "no delay: unstable even without" if delay is None else f"{delay} periods of delay"
+    return (
+        f"supervisor: the controller's linearised loop tolerates {tolerated} (spectral radius "
+        f"{radius} for 0, 1, 2, 3 periods); it switches to the fallback "
+        f"({type(fallback).__name__}) beyond {limits}"
+    )

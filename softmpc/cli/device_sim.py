@@ -3,22 +3,41 @@
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
-from softmpc.errors import InvalidParameterError
+from softmpc.cli.device_options import (
+    add_device_options,
+    apply_priority,
+    non_negative_float,
+    non_negative_int,
+    port_number,
+)
+from softmpc.errors import InvalidParameterError, SimulationDiverged
 
 __all__ = ["add_parser", "run"]
 
 
-def _window(text: str) -> tuple[float, float]:
-    start, _, length = text.partition(":")
+def _pair(text: str, form: str, example: str, separator: str) -> tuple[float, float]:
+    first, found, second = text.partition(separator)
     try:
-        return float(start), float(length)
+        pair = float(first), float(second)
     except ValueError:
+        pair = (float("nan"), float("nan"))
+    if not found or not all(0.0 <= v < float("inf") for v in pair):
         raise argparse.ArgumentTypeError(
-            f"expected START:DURATION in seconds (e.g. 1.0:0.05), got {text!r}"
-        ) from None
+            f"expected {form} in seconds, two numbers >= 0 (e.g. {example}), got {text!r}"
+        )
+    return pair
+
+
+def _window(text: str) -> tuple[float, float]:
+    return _pair(text, "START:DURATION", "1.0:0.05", ":")
+
+
+def _stall(text: str) -> tuple[float, float]:
+    return _pair(text, "DURATION@TIME", "0.03@0.5", "@")
 
 
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
@@ -28,29 +47,50 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "device-sim",
         help="serve a simulated device (the arm's plant in wall-clock time) over UDP",
         description="The arm's plant behind the wire protocol of docs/hardware.md, on "
-        "127.0.0.1:PORT; it starts moving with the first command. Stop it with Ctrl-C.",
+        "127.0.0.1:PORT; it starts moving with the first command, holds its rate (a fixed "
+        "number of integration substeps a period, chosen at start-up) and prints its period "
+        "times at the end. Stop it with Ctrl-C (or SIGTERM).",
     )
-    parser.add_argument("--port", type=int, required=True, help="the UDP port to listen on")
+    parser.add_argument(
+        "--port", type=port_number, required=True, help="the UDP port to listen on (0: any free)"
+    )
     parser.add_argument(
         "--host", default="127.0.0.1", help="the address to bind (default: 127.0.0.1)"
     )
-    parser.add_argument(
-        "--allow-remote", action="store_true", help="allow --host other than a loopback address"
+    add_device_options(
+        parser,
+        rate_help="the device's rate",
+        remote_help="allow --host other than a loopback address",
     )
-    parser.add_argument("--rate", type=positive_float, default=1000.0, help="device rate [Hz]")
-    parser.add_argument("--noise", type=float, default=0.0, help="σ of the noise on q [rad]")
-    parser.add_argument("--latency", type=float, default=0.0, help="measurement latency [s]")
+    parser.add_argument(
+        "--noise", type=non_negative_float, default=0.0, help="σ of the noise on q [rad]"
+    )
+    parser.add_argument(
+        "--latency", type=non_negative_float, default=0.0, help="measurement latency [s]"
+    )
+    parser.add_argument(
+        "--jitter", type=non_negative_float, default=0.0, metavar="S",
+        help="a further random delay of each measurement, uniform in [0, S] [s]",
+    )  # fmt: skip
     parser.add_argument("--loss", type=float, default=0.0, help="packet loss probability")
     parser.add_argument("--reorder", type=float, default=0.0, help="reordering probability")
     parser.add_argument(
         "--blackout", type=_window, default=None, metavar="START:DURATION",
         help="send nothing in this window of plant time [s]",
     )  # fmt: skip
+    parser.add_argument(
+        "--stall", type=_stall, default=None, metavar="DURATION@TIME",
+        help="freeze the device for DURATION seconds at plant time TIME (it neither reads, "
+        "integrates nor sends), then resume on its clock: the missed periods' samples go "
+        "out late, flagged",
+    )  # fmt: skip
     parser.add_argument("--measure-dq", action="store_true", help="send q̇ too")
     parser.add_argument(
         "--measure-z", action="store_true", help="send the chamber pressures too (actuated arms)"
     )
-    parser.add_argument("--seed", type=int, default=0, help="the noise and faults' seed")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="the noise and faults' seed (>= 0)"
+    )
     parser.add_argument(
         "--q0", type=float, nargs="+", default=None, metavar="RAD",
         help="the initial bending angles [rad] (default: straight)",
@@ -59,57 +99,63 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "--duration", type=positive_float, default=None, metavar="S",
         help="stop after S seconds of plant time (default: run until Ctrl-C)",
     )  # fmt: skip
-    parser.add_argument(
-        "--priority", type=int, default=None, metavar="P",
-        help="run under the real-time FIFO scheduler at priority P (1-99; Linux, needs root "
-        "or CAP_SYS_NICE): keeps the deadlines on a busy machine",
-    )  # fmt: skip
     return parser
+
+
+def _say(text: str) -> None:
+    print(f"device-sim: {text}", file=sys.stderr, flush=True)
 
 
 def run(args: argparse.Namespace) -> int:
     """Serve until Ctrl-C (or --duration); the socket is closed on the way out."""
-    import ipaddress
-
     from softmpc.model.dynamics import CurvatureDynamics
     from softmpc.model.plant import Plant
+    from softmpc.realtime.device import is_loopback
+    from softmpc.realtime.faults import Faults
     from softmpc.realtime.simulated import SimulatedDevice
 
-    try:
-        loopback = ipaddress.ip_address(args.host).is_loopback
-    except ValueError:
-        loopback = args.host == "localhost"
-    if not loopback and not args.allow_remote:
+    if not is_loopback(args.host) and not args.allow_remote:
         raise InvalidParameterError(
             f"--host must be a loopback address unless --allow-remote is given, got {args.host!r}"
         )
-    if args.priority is not None:
-        from softmpc.realtime.runner import realtime_priority
-
-        realtime_priority(args.priority)
+    apply_priority(args)
     arm = load_arm_option(args)
+    faults = Faults(
+        latency=args.latency, jitter=args.jitter, loss=args.loss, reorder=args.reorder,
+        blackout=args.blackout, stall=None if args.stall is None else args.stall,
+    )  # fmt: skip
     device = SimulatedDevice(
-        Plant(CurvatureDynamics(arm)),
-        host=args.host,
-        port=args.port,
-        rate=args.rate,
-        noise=args.noise,
-        latency=args.latency,
-        loss=args.loss,
-        reorder=args.reorder,
-        blackout=args.blackout,
-        measure_dq=args.measure_dq,
-        measure_z=args.measure_z,
-        seed=args.seed,
-        q0=args.q0,
-    )
+        Plant(CurvatureDynamics(arm)), host=args.host, port=args.port, rate=args.rate,
+        noise=args.noise, faults=faults, measure_dq=args.measure_dq,
+        measure_z=args.measure_z, seed=args.seed, q0=args.q0, on_event=_say,
+    )  # fmt: skip
     print(f"serving a simulated device on udp://{args.host}:{device.port}", flush=True)
+    _say(device.stepper.describe())
+    previous = signal.signal(signal.SIGTERM, lambda *_: device.request_stop())
     try:
-        device.serve(args.duration)
+        device.serve(args.duration, collect_garbage=False)
     finally:
+        signal.signal(signal.SIGTERM, previous)
         device.stop()
-    print(f"device-sim: {device.counters}", file=sys.stderr)
+        _say(str(device.counters))
+        _say(_timing(device.times.summary()))
     if device.error is not None:
-        print(f"device-sim: the plant stopped: {device.error}", file=sys.stderr)
-        return 1
+        raise SimulationDiverged(f"the device's plant stopped: {device.error}")
     return 0
+
+
+def _timing(summary: dict[str, float]) -> str:
+    """The period times of :meth:`~softmpc.realtime.period_times.PeriodTimes.summary` in words."""
+    if not summary.get("periods"):
+        return "no period served"
+    text = (
+        f"period work: worst {summary['worst_ms']:.3g} ms at t = {summary['worst_at_s']:.6g} s, "
+        f"first {min(summary['periods'], 16)} periods max {summary['first_ms_max']:.3g} ms"
+    )
+    if "steady_ms_median" in summary:
+        text += (
+            f", steady median {summary['steady_ms_median']:.3g} ms, p99 "
+            f"{summary['steady_ms_p99']:.3g} ms; first-periods factor "
+            f"{summary['first_factor']:.3g}"
+        )
+    return text + f"; latest start {summary['worst_lateness_ms']:.3g} ms after its boundary"

@@ -16,10 +16,16 @@ newer one in the same period), and the timing of the period that read it: ``t_pe
 events are ``#`` comment lines: the settings before the header, events as they happen, the
 summary at the end. Every row is flushed as written, so a crash keeps the log up to it
 (with an echoing device, up to the sample before the last: its command is not known yet).
+
+The log is written under a temporary name next to ``path`` (its folder created if
+missing) and renamed to ``path`` when it is finished or closed, so a log it replaces is
+kept until the new one is; a process killed outright leaves its rows in the temporary
+file (``.NAME.partial-*``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 from collections.abc import Sequence
@@ -27,6 +33,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from softmpc._atomic import staged_file
+from softmpc.realtime.device import Measurement
 
 __all__ = ["RunLog"]
 
@@ -41,6 +50,9 @@ class RunLog:
         torque_input: the command is the torque (columns ``tau``) rather than ``u``.
         measured_dq: the device measures q̇ (columns ``dq``).
         metadata: settings written as ``# key: value`` lines before the header.
+
+    Raises:
+        InvalidParameterError: the log cannot be written there (the message says why).
     """
 
     def __init__(
@@ -65,7 +77,13 @@ class RunLog:
         names += [f"q_est{i + 1}" for i in range(n)] + [f"dq_est{i + 1}" for i in range(n)]
         names += ["t_period", "t_wall", "latency", "jitter", "delay"]
         self.columns = names
-        self._fh = self.path.open("w", encoding="utf-8", newline="")
+        self.unlogged = 0
+        """Samples left out because the command after them is unknown (the next sample,
+        which says, was lost)."""
+        self._waiting: tuple[Measurement, list[float]] | None = None
+        self._stage = contextlib.ExitStack()
+        staged = self._stage.enter_context(staged_file(self.path, force=True))
+        self._fh = staged.open("w", encoding="utf-8", newline="")
         for key, value in (metadata or {}).items():
             self._fh.write(f"# {key}: {json.dumps(value)}\n")
         self._fh.write(",".join(names) + "\n")
@@ -79,19 +97,35 @@ class RunLog:
         self._fh.write(",".join(cells) + "\n")
         self._fh.flush()
 
+    def record(self, m: Measurement, values: list[float], written: np.ndarray) -> None:
+        """Log sample ``m`` (``values`` without the command): at once when the device gives
+        no echo (with the command written), else when the next sample says what was held."""
+        waiting = self._waiting
+        if waiting is not None:
+            if m.applied is not None and m.sequence == waiting[0].sequence + 1:
+                self.sample(waiting[1], m.applied)
+            else:
+                self.unlogged += 1
+            self._waiting = None
+        if m.applied is None:
+            self.sample(values, written)
+        else:
+            self._waiting = (m, values)
+
     def event(self, text: str) -> None:
         """An event (e.g. the watchdog's) as a comment line."""
         self._fh.write(f"# event: {json.dumps(text)}\n")
         self._fh.flush()
 
     def finish(self, summary: dict[str, Any], stopped_by: str | None) -> None:
-        """The summary as comment lines; closes the file."""
+        """The summary as comment lines; closes the file (it takes its name)."""
         if self._fh.closed:
             return
         self._fh.write(f"# summary: {json.dumps(summary)}\n")
         self._fh.write(f"# stopped_by: {json.dumps(stopped_by)}\n")
-        self._fh.close()
+        self.close()
 
     def close(self) -> None:
-        """Close the file (idempotent)."""
+        """Close the file and give it its name (idempotent)."""
         self._fh.close()
+        self._stage.close()

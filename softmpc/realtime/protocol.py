@@ -1,6 +1,6 @@
 """The wire protocol between the real-time runner and a device: fixed-size binary packets.
 
-Every packet is a 24-byte header followed by ``count`` little-endian float64 values
+Every packet is a 32-byte header followed by ``count`` little-endian float64 values
 (docs/hardware.md gives the byte layout and the matching C struct):
 
 =========  ======  ===========================================================
@@ -8,20 +8,28 @@ offset     type    field
 =========  ======  ===========================================================
 0          char4   magic ``b"SMPC"``
 4          uint8   version (:data:`VERSION`)
-5          uint8   kind (:class:`Kind`: hello, measurement, command)
+5          uint8   kind (:class:`Kind`: hello, measurement, command, bye)
 6          uint16  count: number of float64 values in the payload
-8          uint32  sequence number (per sender, +1 per packet, wraps at 2³²)
-12         uint32  flags (measurement: bit 0 q̇ valid, bit 1 pressures valid, bit 2 applied valid)
-16         float64 time stamp [s] on the sender's clock
-24         float64 payload, ``count`` values
+8          uint32  sequence number (per sender and session, +1 per packet, wraps at 2³²)
+12         uint32  flags (measurement: bit 0 q̇ valid, bit 1 pressures valid, bit 2 applied
+                   valid, bit 3 sent late)
+16         uint32  session: the client's session number (never 0), on every packet
+20         uint32  echo (measurement): the sequence number of the command held over the
+                   sample interval that ended at this sample (0: one from before the
+                   session); 0 in other kinds
+24         float64 time stamp [s] on the sender's clock
+32         float64 payload, ``count`` values
 =========  ======  ===========================================================
 
-The payload of a measurement is (q, q̇, z, u_applied, s_applied) (n + n + n_z + n_u + 1
-values; q̇ is NaN unless flag bit 0 is set, z unless bit 1): u_applied is the command the
-device held over the sample interval that ended at this sample and s_applied the sequence
-number of the command packet it came from (both NaN unless flag bit 2 is set). A command's
-payload is the command u (n_u values), a hello's nothing. No pickle, nothing
-executable: :func:`decode` reads numbers with :mod:`struct` and refuses anything else.
+The payload of a measurement is (q, q̇, z, u_applied) (n + n + n_z + n_u values; q̇ is
+NaN unless flag bit 0 is set, z unless bit 1, u_applied unless bit 2): u_applied is the
+command the device held over the sample interval that ended at this sample, the echo its
+packet's sequence number. A command's payload is the command u (n_u values); a hello's
+and a bye's nothing. A client opens a session with a hello carrying a session number of
+its own choosing, and the device then takes commands only of that session, from that
+address, each newer than the last packet of the session and at most :data:`MAX_JUMP`
+ahead of it; a bye ends the session. No pickle, nothing executable: :func:`decode` reads
+numbers with :mod:`struct` and refuses anything else.
 """
 
 from __future__ import annotations
@@ -39,10 +47,12 @@ from softmpc.errors import ProtocolError
 __all__ = [
     "FLAG_APPLIED",
     "FLAG_DQ",
+    "FLAG_LATE",
     "FLAG_Z",
     "HEADER",
     "MAGIC",
     "MAX_COUNT",
+    "MAX_JUMP",
     "VERSION",
     "Kind",
     "Packet",
@@ -51,21 +61,29 @@ __all__ = [
     "measurement_count",
     "newer",
     "packet_size",
+    "within_jump",
 ]
 
 MAGIC = b"SMPC"
 """The first four bytes of every packet."""
 
-VERSION = 2
+VERSION = 3
 """The protocol version this module speaks; a packet of another version is refused.
 
-Version 2 added the applied command (u_applied, s_applied) to the measurement."""
+Version 2 added the applied command to the measurement; version 3 the session (hello,
+bye, a session number on every packet), the echo as a header field and the late flag."""
 
-HEADER = struct.Struct("<4sBBHIId")
-"""The header: magic, version, kind, count, sequence, flags, time stamp (24 bytes)."""
+HEADER = struct.Struct("<4sBBHIIIId")
+"""The header: magic, version, kind, count, sequence, flags, session, echo, time stamp
+(32 bytes)."""
 
 MAX_COUNT = 180
 """Most float64 values a packet may carry (keeps a packet under 1500-byte Ethernet MTU)."""
+
+MAX_JUMP = 1000
+"""The most a command's sequence number may be ahead of the last packet a device accepted
+from the session: a packet further ahead is refused (one far-ahead packet must not lock
+the genuine ones out)."""
 
 FLAG_DQ = 1
 """Measurement flag bit: the q̇ block of the payload is measured (not NaN)."""
@@ -74,18 +92,25 @@ FLAG_Z = 2
 """Measurement flag bit: the pressure block z of the payload is measured."""
 
 FLAG_APPLIED = 4
-"""Measurement flag bit: the applied-command block (u_applied, s_applied) is valid."""
+"""Measurement flag bit: the applied command (u_applied and the header's echo) is valid."""
+
+FLAG_LATE = 8
+"""Measurement flag bit: the device sent this sample after its period (it fell behind
+its clock, kept it, and caught up)."""
 
 
 class Kind(enum.IntEnum):
     """What a packet carries."""
 
     HELLO = 0
-    """Client → device: "send your measurements to me" (empty payload)."""
+    """Client → device: open (or keep opening) the session: "send your measurements to
+    me" (empty payload)."""
     MEASUREMENT = 1
-    """Device → client: a sample (q, q̇, z)."""
+    """Device → client: a sample (q, q̇, z, u_applied)."""
     COMMAND = 2
-    """Client → device: the command u to hold from now on."""
+    """Client → device: the command u to hold from the next period boundary on."""
+    BYE = 3
+    """Client → device: the session is over (empty payload)."""
 
 
 @dataclass(frozen=True)
@@ -97,7 +122,10 @@ class Packet:
         sequence: the sender's sequence number (0 ≤ sequence < 2³²).
         timestamp: the sender's clock at sending [s].
         values: the payload, shape (count,).
-        flags: the flag bits (:data:`FLAG_DQ`, :data:`FLAG_Z`).
+        flags: the flag bits (:data:`FLAG_DQ`, :data:`FLAG_Z`, :data:`FLAG_APPLIED`,
+            :data:`FLAG_LATE`).
+        session: the client's session number.
+        echo: a measurement's applied-command sequence number (0 otherwise).
     """
 
     kind: Kind
@@ -105,11 +133,13 @@ class Packet:
     timestamp: float
     values: np.ndarray
     flags: int = 0
+    session: int = 0
+    echo: int = 0
 
 
 def measurement_count(n: int, n_z: int, n_u: int) -> int:
-    """The payload size of a measurement: q, q̇ (n each), z (n_z), u_applied (n_u), s_applied."""
-    return 2 * n + n_z + n_u + 1
+    """The payload size of a measurement: q, q̇ (n each), z (n_z), u_applied (n_u)."""
+    return 2 * n + n_z + n_u
 
 
 def packet_size(count: int) -> int:
@@ -117,8 +147,21 @@ def packet_size(count: int) -> int:
     return HEADER.size + 8 * count
 
 
+def _uint32(value: int, name: str) -> int:
+    if not isinstance(value, int) or not 0 <= value < 2**32:
+        raise ProtocolError(f"{name} must be an integer in [0, 2**32), got {value!r}")
+    return value
+
+
 def encode(
-    kind: Kind, sequence: int, timestamp: float, values: npt.ArrayLike = (), flags: int = 0
+    kind: Kind,
+    sequence: int,
+    timestamp: float,
+    values: npt.ArrayLike = (),
+    flags: int = 0,
+    *,
+    session: int = 0,
+    echo: int = 0,
 ) -> bytes:
     """A packet as bytes.
 
@@ -128,19 +171,28 @@ def encode(
         timestamp: the sender's clock [s], finite.
         values: the payload, float64 values (at most :data:`MAX_COUNT`).
         flags: flag bits, 0 ≤ flags < 2³².
+        session: the session number, 0 ≤ session < 2³².
+        echo: a measurement's applied-command sequence number, 0 ≤ echo < 2³².
 
     Raises:
-        ProtocolError: a payload too long, a non-finite time stamp or flags out of range.
+        ProtocolError: a payload too long, a non-finite time stamp, or flags, session or
+            echo out of range.
     """
     payload = np.ascontiguousarray(values, dtype="<f8").reshape(-1)
     if payload.size > MAX_COUNT:
         raise ProtocolError(f"payload must have at most {MAX_COUNT} values, got {payload.size}")
     if not math.isfinite(timestamp):
         raise ProtocolError(f"timestamp must be finite, got {timestamp!r}")
-    if not 0 <= flags < 2**32:
-        raise ProtocolError(f"flags must be in [0, 2**32), got {flags!r}")
     header = HEADER.pack(
-        MAGIC, VERSION, int(kind), payload.size, sequence % 2**32, flags, float(timestamp)
+        MAGIC,
+        VERSION,
+        int(kind),
+        payload.size,
+        sequence % 2**32,
+        _uint32(flags, "flags"),
+        _uint32(session, "session"),
+        _uint32(echo, "echo"),
+        float(timestamp),
     )
     return header + payload.tobytes()
 
@@ -163,11 +215,16 @@ def decode(data: bytes, kind: Kind | None = None, count: int | None = None) -> P
     """
     if len(data) < HEADER.size:
         raise ProtocolError(f"packet must have at least {HEADER.size} bytes, got {len(data)}")
-    magic, version, raw_kind, n, sequence, flags, timestamp = HEADER.unpack_from(data)
+    magic, version, raw_kind, n, sequence, flags, session, echo, timestamp = HEADER.unpack_from(
+        data
+    )
     if magic != MAGIC:
         raise ProtocolError(f"packet magic must be {MAGIC!r}, got {magic!r}")
     if version != VERSION:
-        raise ProtocolError(f"packet version must be {VERSION}, got {version}")
+        raise ProtocolError(
+            f"packet version must be {VERSION}, got {version} (both ends must speak protocol "
+            f"version {VERSION}, docs/hardware.md)"
+        )
     try:
         got = Kind(raw_kind)
     except ValueError:
@@ -185,7 +242,7 @@ def decode(data: bytes, kind: Kind | None = None, count: int | None = None) -> P
     if not math.isfinite(timestamp):
         raise ProtocolError(f"packet timestamp must be finite, got {timestamp!r}")
     values = np.frombuffer(data, dtype="<f8", count=n, offset=HEADER.size).astype(float)
-    return Packet(got, sequence, timestamp, values, flags)
+    return Packet(got, sequence, timestamp, values, flags, session, echo)
 
 
 def newer(sequence: int, last: int | None) -> bool:
@@ -198,3 +255,8 @@ def newer(sequence: int, last: int | None) -> bool:
         return True
     difference = (sequence - last) % 2**32
     return 0 < difference < 2**31
+
+
+def within_jump(sequence: int, last: int) -> bool:
+    """Whether ``sequence`` is newer than ``last`` by at most :data:`MAX_JUMP`."""
+    return 0 < (sequence - last) % 2**32 <= MAX_JUMP

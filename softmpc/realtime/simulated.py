@@ -1,40 +1,55 @@
 """A simulated device: the plant advancing in wall-clock time behind the wire protocol.
 
-:class:`SimulatedDevice` binds a UDP socket (127.0.0.1 by default), answers a client's
-hello with the initial state, and from the client's first command on advances the plant
-one device period at a time on the wall clock, holding the newest valid command, and
-sends a measurement each period to the client: q with Gaussian noise, optionally q̇ and
-the chamber pressures, and the command it held over the period with that command's
-sequence number (what a run's log needs to be unbiased fit data). Knobs give the faults a
-real link has: measurement latency, packet loss, reordering and a blackout window in which
-nothing is sent. It runs in a thread (:meth:`SimulatedDevice.start` / :meth:`SimulatedDevice.stop`,
-or ``with``) or in the foreground (:meth:`SimulatedDevice.serve`, ``softmpc device-sim``).
+:class:`SimulatedDevice` binds a UDP socket (127.0.0.1 by default), takes sessions and
+commands as :class:`~softmpc.realtime.session.CommandInbox` says, answers a session's
+hello with the initial state, and from the first command on advances the plant one device
+period at a time on the wall clock, holding the newest valid command, and sends a
+measurement each period to the session's client: q with Gaussian noise, optionally q̇
+and the chamber pressures, and the command it held over the period with that command's
+sequence number (what a run's log needs to be unbiased fit data).
+
+It holds its rate: a period's work is bounded and known, a fixed number of exprb43
+substeps chosen and checked at start-up (:class:`~softmpc.realtime.fixed_step.FixedStep`),
+and every path a period takes is run before the first sample is served. When it falls
+behind nonetheless (a machine busy with other work, a ``stall``), it keeps its clock: the
+periods it missed are integrated with the command it held (a frozen device reads no new
+ones) and their samples sent at once, late, flagged (:data:`~softmpc.realtime.protocol.FLAG_LATE`)
+and counted, and an event says so. :attr:`SimulatedDevice.times` has each period's work
+time. The knobs of :class:`~softmpc.realtime.faults.Faults` give the faults a real link
+has (latency, jitter, loss, reordering, a blackout) and a freeze of the device (stall).
+It runs in a thread (:meth:`SimulatedDevice.start` / :meth:`SimulatedDevice.stop`, or
+``with``) or in the foreground (:meth:`SimulatedDevice.serve`, ``softmpc device-sim``).
 """
 
 from __future__ import annotations
 
-import heapq
+import gc
+import math
 import socket
 import threading
 import time
-from dataclasses import dataclass
+from collections.abc import Callable
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_vector, non_negative, positive
-from softmpc.errors import (
-    ControllerError,
-    InvalidParameterError,
-    ProtocolError,
-    SimulationDiverged,
-)
+from softmpc.errors import DeviceError, InvalidParameterError, SimulationDiverged
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant, as_plant
-from softmpc.realtime.protocol import FLAG_APPLIED, FLAG_DQ, FLAG_Z, Kind, decode, encode, newer
-from softmpc.sim.integrators import default_integrator, integrator_class
+from softmpc.realtime.device import check_port
+from softmpc.realtime.faults import Faults, Outbox
+from softmpc.realtime.fixed_step import FixedStep
+from softmpc.realtime.limits import command_limits, device_range
+from softmpc.realtime.period_times import PeriodTimes
+from softmpc.realtime.protocol import FLAG_APPLIED, FLAG_DQ, FLAG_LATE, FLAG_Z, Kind, encode
+from softmpc.realtime.session import CommandInbox, Refusals
 
 __all__ = ["DeviceCounters", "SimulatedDevice"]
+
+WARM_UP_PERIODS = 20
+"""Periods run on a scratch state before the first sample is served."""
 
 
 @dataclass
@@ -44,11 +59,14 @@ class DeviceCounters:
     Attributes:
         periods: plant periods advanced.
         sent: measurements sent.
-        dropped: measurements dropped on purpose (loss, blackout).
+        dropped: measurements dropped on purpose (loss, blackout) or failed to send.
         reordered: measurements sent after the next one on purpose.
         commands: valid commands accepted.
-        refused: packets refused (malformed, old sequence, command out of range).
-        overruns: periods started late by more than one period (the device fell behind).
+        refused: datagrams refused, by reason (:class:`~softmpc.realtime.session.Refusals`).
+        sessions: sessions opened.
+        late: periods whose sample was sent more than a period after its boundary (the
+            device fell behind, kept its clock and caught up).
+        stalls: freezes of the ``stall`` knob done.
     """
 
     periods: int = 0
@@ -56,8 +74,18 @@ class DeviceCounters:
     dropped: int = 0
     reordered: int = 0
     commands: int = 0
-    refused: int = 0
-    overruns: int = 0
+    refused: Refusals = field(default_factory=Refusals)
+    sessions: int = 0
+    late: int = 0
+    stalls: int = 0
+
+    def __str__(self) -> str:
+        refused = ", ".join(f"{k} {v}" for k, v in self.refused.as_dict().items()) or "none"
+        return (
+            f"{self.periods} periods, {self.sent} measurements sent, {self.dropped} dropped, "
+            f"{self.reordered} reordered, {self.late} late, {self.commands} commands taken, "
+            f"refused: {refused}, {self.sessions} sessions, {self.stalls} stalls"
+        )
 
 
 class SimulatedDevice:
@@ -71,18 +99,20 @@ class SimulatedDevice:
         port: the UDP port (0: any free one; see :attr:`port`).
         rate: the device's rate [Hz] (one plant period and one measurement per 1/rate).
         noise: standard deviation of the Gaussian noise on q [rad].
-        latency: delay between sampling and sending a measurement [s].
-        loss: probability of dropping a measurement (0 ≤ loss < 1).
-        reorder: probability of sending a measurement after the next one (0 ≤ reorder < 1).
-        blackout: (start, duration) [s] after the first command in which nothing is sent, or None.
+        faults: the link's and the device's faults (:class:`~softmpc.realtime.faults.Faults`).
         measure_dq: send q̇ too (flag bit 0).
         measure_z: send the chamber pressures z too (flag bit 1).
-        seed: the noise and fault generator's seed.
+        seed: the noise and fault generator's seed (an integer >= 0).
         q0: initial bending angles [rad] (default 0).
+        on_event: called with a line of text when the device falls behind or stalls
+            (default: kept in :attr:`events` only).
+        **knobs: the fields of :class:`~softmpc.realtime.faults.Faults` one by one
+            (``latency=``, ``loss=``, ...), instead of ``faults``.
 
     Raises:
-        InvalidParameterError: a non-positive rate, negative noise or latency, a
-            probability outside [0, 1).
+        InvalidParameterError: a non-positive rate, negative noise, a bad fault knob, a
+            negative seed, or a plant the device cannot integrate at its rate.
+        DeviceError: the address cannot be bound (in use, not this machine's).
     """
 
     def __init__(
@@ -93,14 +123,13 @@ class SimulatedDevice:
         port: int = 0,
         rate: float = 1000.0,
         noise: float = 0.0,
-        latency: float = 0.0,
-        loss: float = 0.0,
-        reorder: float = 0.0,
-        blackout: tuple[float, float] | None = None,
+        faults: Faults | None = None,
         measure_dq: bool = False,
         measure_z: bool = False,
         seed: int = 0,
         q0: npt.ArrayLike | None = None,
+        on_event: Callable[[str], None] | None = None,
+        **knobs: object,
     ) -> None:
         given = as_plant(plant)
         # its own dynamics: the compiled core's period integrators release the GIL and keep
@@ -112,155 +141,191 @@ class SimulatedDevice:
         )
         self.period = 1.0 / positive(rate, "rate", "Hz")
         self.noise = non_negative(noise, "noise", "rad")
-        self.latency = non_negative(latency, "latency", "s")
-        for name, value in (("loss", loss), ("reorder", reorder)):
-            if not 0.0 <= value < 1.0:
-                raise InvalidParameterError(f"{name} must be in [0, 1), got {value!r}")
-        self.loss, self.reorder = float(loss), float(reorder)
-        self.blackout = blackout
+        self.faults = faults if faults is not None else Faults(**knobs)  # type: ignore[arg-type]
         self.measure_dq, self.measure_z = measure_dq, measure_z and self.plant.n_z > 0
         self.counters = DeviceCounters()
+        self.times = PeriodTimes()
+        """The wall time of each period's work."""
+        self.events: list[str] = []
+        """What the device reported (fell behind, stalled), in order."""
+        self._on_event = on_event
         n = self.plant.n
         q_init = np.zeros(n) if q0 is None else as_vector(q0, "q0", n)
         self.x = self.plant.initial_state(q_init, np.zeros(n))
-        name = default_integrator(self.plant, self.period, q_init)
-        self._stepper = integrator_class(name)(self.plant, self.period, None, self.x)
-        self._u = np.zeros(self.plant.n_u)
-        self._u_sequence = 0
-        self._applied: tuple[np.ndarray, int] | None = (self._u, 0)  # the initial command
-        self._rng = np.random.default_rng(seed)
-        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self._sock.bind((host, port))
-        self._sock.setblocking(False)
-        self._client: tuple[str, int] | None = None
-        self._hellos = 0
-        self._last_command: int | None = None
+        safe, _, _ = command_limits(self.plant)
+        self.stepper = FixedStep.choose(self.plant, self.period, q_init, safe)
+        """The period integrator (its substeps, error and cost were checked at start-up)."""
+        self.inbox = CommandInbox(*device_range(self.plant), safe)
+        self._applied = (self.inbox.command, 0)
+        self._seed = _seed(seed)
+        self._rng = np.random.default_rng(self._seed)
+        self._outbox = Outbox(self.faults, self._rng)
         self._sequence = 0
-        self._outbox: list[tuple[float, int, bytes]] = []
-        self._held: bytes | None = None
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
+        self._stalled = False
         self.t = 0.0
         """The plant's time since the first command [s]."""
         self.error: str | None = None
         """Why the device stopped on its own (the plant diverged), or None."""
+        self._sock = _bind(host, port)
+        self._warm_up()
 
     @property
     def port(self) -> int:
         """The UDP port the device listens on."""
         return int(self._sock.getsockname()[1])
 
-    def _receive(self) -> None:
+    @property
+    def held(self) -> np.ndarray:
+        """The command the device holds now."""
+        return self.inbox.command
+
+    def _event(self, text: str) -> None:
+        self.events.append(text)
+        if self._on_event is not None:
+            self._on_event(text)
+
+    def _receive(self, now: float) -> None:
         while True:
             try:
                 data, sender = self._sock.recvfrom(65536)
             except (BlockingIOError, InterruptedError, ConnectionError):
                 return
-            try:
-                packet = decode(data)
-            except ProtocolError:
-                self.counters.refused += 1
-                continue
-            if packet.kind == Kind.HELLO:
-                self._client = sender
-                self._hellos += 1
-                continue
-            if packet.kind != Kind.COMMAND or packet.values.shape != self._u.shape:
-                self.counters.refused += 1
-                continue
-            if not newer(packet.sequence, self._last_command):
-                self.counters.refused += 1
-                continue
-            try:
-                self.plant.check_command(packet.values)
-            except ControllerError:
-                self.counters.refused += 1
-                continue
-            if not np.isfinite(packet.values).all():
-                self.counters.refused += 1
-                continue
-            self._last_command = packet.sequence
-            self._client = sender
-            self._u, self._u_sequence = packet.values, packet.sequence
-            self.counters.commands += 1
+            self.inbox.handle(data, sender, now)
 
-    def _measurement(self) -> bytes:
+    def _measurement(self, flags: int) -> bytes:
         n = self.plant.n
         q = self.x[:n] + (self._rng.normal(0.0, self.noise, n) if self.noise else 0.0)
         dq = self.x[n : 2 * n] if self.measure_dq else np.full(n, np.nan)
         z = self.x[2 * n :] if self.measure_z else np.full(self.plant.n_z, np.nan)
-        flags = (FLAG_DQ if self.measure_dq else 0) | (FLAG_Z if self.measure_z else 0)
-        if self._applied is None:
-            applied = np.full(self.plant.n_u + 1, np.nan)
-        else:
-            applied = np.append(self._applied[0], float(self._applied[1]))
-            flags |= FLAG_APPLIED
+        flags |= (FLAG_DQ if self.measure_dq else 0) | (FLAG_Z if self.measure_z else 0)
+        command, sequence = self._applied
         self._sequence += 1
-        payload = np.concatenate((q, dq, z, applied))
-        return encode(Kind.MEASUREMENT, self._sequence, self.t, payload, flags)
+        payload = np.concatenate((q, dq, z, command))
+        return encode(
+            Kind.MEASUREMENT, self._sequence, self.t, payload, flags | FLAG_APPLIED,
+            session=self.inbox.session, echo=sequence,
+        )  # fmt: skip
 
-    def _queue(self, packet: bytes, now: float) -> None:
-        """Apply the faults (blackout, loss, reordering) and queue the packet for sending."""
-        start, length = self.blackout if self.blackout is not None else (0.0, 0.0)
-        if (length > 0 and start <= self.t < start + length) or (
-            self.loss and self._rng.random() < self.loss
-        ):
-            self.counters.dropped += 1
+    def _send_sample(self, now: float, flags: int = 0) -> None:
+        client = self.inbox.client
+        if client is not None:
+            self._outbox.queue(self._measurement(flags), client, now, self.t)
+        self._outbox.flush(self._sock, now)
+
+    def _period(self, k: int, started: float, late: bool) -> None:
+        """Advance the plant over period k with the command held, send its sample."""
+        self._applied = (self.inbox.command, self.inbox.sequence)
+        self.x = self.stepper.advance(self.x, self._applied[0], self.t)
+        self.t = k * self.period
+        self.counters.periods += 1
+        self._send_sample(started, FLAG_LATE if late else 0)
+
+    def _warm_up(self) -> None:
+        """Run every path a period takes on a scratch state (nothing is sent)."""
+        saved = (self.x.copy(), self.t, self._sequence, self._applied)
+        counters = (self.counters.periods, self._outbox.dropped, self._outbox.reordered)
+        for k in range(WARM_UP_PERIODS):
+            self._period(k + 1, time.perf_counter(), late=bool(k % 2))
+        self.x, self.t, self._sequence, self._applied = saved
+        self.counters.periods, self._outbox.dropped, self._outbox.reordered = counters
+        self._rng = np.random.default_rng(self._seed)  # the seed's own stream from the start
+        self._outbox = Outbox(self.faults, self._rng)
+
+    def _stall(self, now: float) -> None:
+        stall = self.faults.stall
+        if stall is None or self._stalled or self.t < stall[1]:
             return
-        if self._held is None and self.reorder and self._rng.random() < self.reorder:
-            self._held = packet
-            self.counters.reordered += 1
-            return
-        heapq.heappush(self._outbox, (now + self.latency, self._sequence, packet))
-        if self._held is not None:
-            heapq.heappush(self._outbox, (now + self.latency, self._sequence + 1, self._held))
-            self._held = None
+        self._stalled = True
+        self.counters.stalls += 1
+        time.sleep(stall[0])  # frozen: nothing read, integrated or sent
+        self._event(
+            f"stalled for {(time.perf_counter() - now) * 1e3:.3g} ms at t = {self.t:.6g} s "
+            f"(the stall knob)"
+        )
 
-    def _flush(self, now: float) -> None:
-        while self._outbox and self._outbox[0][0] <= now and self._client is not None:
-            _, _, packet = heapq.heappop(self._outbox)
-            try:
-                self._sock.sendto(packet, self._client)
-                self.counters.sent += 1
-            except OSError:  # the client went away; keep serving
-                self.counters.dropped += 1
-
-    def serve(self, duration: float | None = None) -> None:
-        """Run in the foreground until :meth:`stop` (or ``duration`` [s] of plant time)."""
+    def _before_first_command(self) -> None:
+        """Rest at the initial state until a command came; answer each hello with it."""
         clock = time.perf_counter
-        # Until the first command the plant rests at its initial state (so t = 0 is when
-        # the client starts controlling); a hello is answered with that state.
-        while self.counters.commands == 0 and not self._stop.is_set():
-            self._receive()
-            if self._hellos:
-                self._hellos = 0
-                self._queue(self._measurement(), clock())
-            self._flush(clock())
+        while self.inbox.commands == 0 and not self._stop.is_set():
+            now = clock()
+            self._receive(now)
+            if self.inbox.hellos:
+                self.inbox.hellos = 0
+                self._send_sample(now)
+            self._outbox.flush(self._sock, now)
             time.sleep(2e-4)
+
+    def serve(self, duration: float | None = None, *, collect_garbage: bool = True) -> None:
+        """Run in the foreground until :meth:`stop` (or ``duration`` [s] of plant time).
+
+        ``collect_garbage=False`` disables Python's cyclic garbage collector while serving
+        (``softmpc device-sim``: no collector pause in a period; a device in a thread of
+        another program leaves the collector as it is)."""
+        collecting = gc.isenabled()
+        if not collect_garbage:
+            gc.collect()
+            gc.freeze()
+            gc.disable()
+        try:
+            self._before_first_command()
+            self._run(duration)
+        finally:
+            self._counts()
+            if not collect_garbage:
+                gc.unfreeze()
+                if collecting:
+                    gc.enable()
+
+    def _run(self, duration: float | None) -> None:
+        clock, period = time.perf_counter, self.period
         start = clock()
         k = 0
         while not self._stop.is_set() and (duration is None or self.t < duration):
-            k += 1
-            deadline = start + k * self.period
+            deadline = start + (k + 1) * period
             while (now := clock()) < deadline:
-                self._receive()
-                self._flush(now)
+                self._receive(now)
+                self._outbox.flush(self._sock, now)
                 remaining = deadline - clock()
                 if remaining > 2e-4:
                     time.sleep(min(remaining - 1e-4, 1e-3))
-            if now - deadline > self.period:
-                self.counters.overruns += 1
-            self._receive()
-            self._applied = (self._u, self._u_sequence)
+            self._stall(now)
+            due = math.floor((clock() - start) / period)
+            if due > k + 1:
+                self._catch_up(k, due, start)
+                k = due - 1
+            k += 1
+            began = clock()
+            self._receive(began)
             try:
-                self.x = self._stepper.advance(self.x, self._u, self.t, None)
+                self._period(k, began, late=False)
             except SimulationDiverged as exc:  # the plant broke: go silent, as a device would
                 self.error = str(exc)
                 return
-            self.t = k * self.period
-            self.counters.periods += 1
-            self._queue(self._measurement(), now)
-            self._flush(now)
+            self.times.record(clock() - began, began - (start + k * period), self.t)
+
+    def _catch_up(self, k: int, due: int, start: float) -> None:
+        """Periods k+1 .. due-1 are past: integrate them with the command held (a frozen
+        device read no new one) and send their samples late, flagged and counted."""
+        clock = time.perf_counter
+        behind = clock() - (start + (k + 1) * self.period)
+        for j in range(k + 1, due):
+            began = clock()
+            self._period(j, began, late=True)
+            self.counters.late += 1
+            self.times.record(clock() - began, began - (start + j * self.period), self.t)
+        self._event(
+            f"fell behind by {behind * 1e3:.3g} ms at t = {(k + 1) * self.period:.6g} s: "
+            f"kept the clock, sent {due - k - 1} samples late"
+        )
+
+    def _counts(self) -> None:
+        counters = self.counters
+        counters.sent, counters.dropped = self._outbox.sent, self._outbox.dropped
+        counters.reordered = self._outbox.reordered
+        counters.commands, counters.sessions = self.inbox.commands, self.inbox.sessions
+        counters.refused = self.inbox.refused
 
     def start(self) -> SimulatedDevice:
         """Serve in a background thread (stopped by :meth:`stop`)."""
@@ -268,12 +333,17 @@ class SimulatedDevice:
         self._thread.start()
         return self
 
+    def request_stop(self) -> None:
+        """Ask :meth:`serve` to return after the current period (safe from a signal handler)."""
+        self._stop.set()
+
     def stop(self, timeout: float = 5.0) -> None:
         """Stop serving, join the thread (if any) and close the socket."""
         self._stop.set()
         if self._thread is not None:
             self._thread.join(timeout)
             self._thread = None
+        self._counts()
         self._sock.close()
 
     def __enter__(self) -> SimulatedDevice:
@@ -281,3 +351,27 @@ class SimulatedDevice:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def _seed(seed: object) -> int:
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InvalidParameterError(f"seed must be an integer >= 0, got {seed!r}")
+    return int(seed)
+
+
+def _bind(host: str, port: int) -> socket.socket:
+    """A non-blocking UDP socket bound to (host, port).
+
+    Raises:
+        DeviceError: the port is out of range, in use, or the host is not this machine's.
+    """
+    port = check_port(port)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        sock.bind((host, port))
+    except OSError as exc:
+        sock.close()
+        reason = exc.strerror or str(exc)
+        raise DeviceError(f"cannot serve on udp://{host}:{port}: {reason}") from None
+    sock.setblocking(False)
+    return sock

@@ -25,6 +25,7 @@ in one C++ call (the same step, Jacobian, error control and checks);
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -221,6 +222,56 @@ class Exprb43(Integrator):
             return self._advance_compiled(x, u, t0, start_with)
         return self._advance_numpy(x, u, t0, force, start_with)
 
+    def advance_fixed(self, x: np.ndarray, u: np.ndarray, t0: float, substeps: int) -> np.ndarray:
+        """The state at t0 + control_dt from x in exactly ``substeps`` steps, without error
+        control: a period in a bounded, known time (the real-time predictor and device).
+
+        The plant's linearisation is integrated exactly at any step, so the count sets the
+        accuracy, not the stability; the state is still checked after every step.
+
+        Raises:
+            SimulationDiverged: the state left the range, or M(q) is not positive definite.
+        """
+        n = self.plant.n
+        h = self.control_dt / substeps
+        if self._compiled is not None:
+            core, actuator = self._compiled
+            y, status, _, failed, _ = core.advance_exprb43(
+                x, u, self.control_dt, substeps, math.inf, substeps, Q_BOUND, DQ_BOUND, actuator
+            )
+            if status == PeriodStatus.OK:
+                return y
+            detail = (
+                "M(q) is not positive definite"
+                if status == PeriodStatus.NOT_POSITIVE_DEFINITE
+                else None
+            )
+            raise diverged(t0 + (failed + 1) * h, y, n, f"physics_dt = {h:.6g} s", detail)
+        rhs = self._rhs(u, None)
+        y = x
+        with np.errstate(over="ignore", invalid="ignore"):
+            for j in range(substeps):
+                tj = t0 + j * h
+                try:
+                    y, _ = exponential_rosenbrock4_step(rhs, tj, y, h, self._jacobian(rhs))
+                except (np.linalg.LinAlgError, ValueError) as exc:
+                    raise diverged(tj + h, y, n, f"physics_dt = {h:.6g} s", str(exc)) from exc
+                check_state(y, tj + h, n, f"physics_dt = {h:.6g} s")
+        return y
+
+    def _jacobian(
+        self, rhs: RightHandSide
+    ) -> Callable[[float, np.ndarray, np.ndarray], np.ndarray]:
+        """∂f/∂x of ``rhs`` by forward differences, its kinematic rows exact."""
+        n = self.plant.n
+
+        def jacobian(t: float, y: np.ndarray, fy: np.ndarray) -> np.ndarray:
+            A = finite_difference_jacobian(rhs, t, y, fy)
+            A[:n] = self._kinematic_rows
+            return A
+
+        return jacobian
+
     def _above_tolerance(self, t0: float, substeps: int) -> SimulationDiverged:
         return SimulationDiverged(
             f"simulation stopped at t = {t0:.6g} s: exprb43 could not keep its error estimate "
@@ -253,12 +304,7 @@ class Exprb43(Integrator):
     ) -> np.ndarray:
         rhs = self._rhs(u, force)
         n = self.plant.n
-
-        def jacobian(t: float, y: np.ndarray, fy: np.ndarray) -> np.ndarray:
-            A = finite_difference_jacobian(rhs, t, y, fy)
-            A[:n] = self._kinematic_rows
-            return A
-
+        jacobian = self._jacobian(rhs)
         with np.errstate(over="ignore", invalid="ignore"):
             while True:
                 h = self.control_dt / substeps

@@ -1,0 +1,53 @@
+"""The command range of a plant's actuator: what the runner clips to, what a device takes.
+
+:func:`command_limits` gives the runner the safe command and the limits it enforces on
+every command (none for the ideal torque: the controller's own limits apply).
+:func:`device_range` gives a device the range of commands it accepts at all: the
+actuator's physical range for pressures and valves, and for the ideal torque
+±:data:`TORQUE_RANGE_FACTOR` × the torque the arm's stiffness needs to hold it bent to the
+integrators' bound |q| = 4π rad, far above any command a controller gives (the paper's MPC
+kicks with 8 N·m from the straight pose; the range is 85 N·m for the paper's arm) and far
+below where the plant's integration breaks down.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from softmpc.model.actuators import PressureLag, ValveChamber
+from softmpc.model.plant import Plant
+from softmpc.sim.integrators.base import Q_BOUND
+
+__all__ = ["TORQUE_RANGE_FACTOR", "command_limits", "device_range"]
+
+TORQUE_RANGE_FACTOR = 100.0
+"""A device takes torques up to this multiple of K_i × 4π rad (module docstring)."""
+
+
+def command_limits(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(safe command, lowest, highest command) of ``plant``'s actuator, each shape (n_u,).
+
+    The safe command takes the arm to rest unactuated: zero torque for the ideal torque
+    input, zero gauge pressure (vented; p_min if that is above zero) for pressure chambers,
+    a valve fully open to the atmosphere (u = −1) for valves. Limits: none for the torque,
+    [p_min, p_max] for pressure commands, [−1, 1] for valve openings.
+    """
+    n_u = plant.n_u
+    actuator = plant.actuator
+    if isinstance(actuator, PressureLag):
+        _, _, p_min, p_max = actuator.static_map_parameters()
+        low, high = np.broadcast_to(p_min, (n_u,)), np.broadcast_to(p_max, (n_u,))
+        return np.clip(np.zeros(n_u), low, high), low.astype(float), high.astype(float)
+    if isinstance(actuator, ValveChamber):
+        return -np.ones(n_u), -np.ones(n_u), np.ones(n_u)
+    return np.zeros(n_u), np.full(n_u, -np.inf), np.full(n_u, np.inf)
+
+
+def device_range(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
+    """(lowest, highest) command a device accepts, each finite, shape (n_u,) (module docstring)."""
+    _, low, high = command_limits(plant)
+    if plant.ideal_torque:
+        stiffness = np.array([s.stiffness for s in plant.arm.segments])
+        high = TORQUE_RANGE_FACTOR * stiffness * Q_BOUND
+        low = -high
+    return low, high
