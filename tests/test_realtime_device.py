@@ -5,9 +5,10 @@ Every socket binds 127.0.0.1; every device thread is stopped by its test (``with
 
 from __future__ import annotations
 
+import re
 import socket
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ import pytest
 import softmpc
 from softmpc.errors import DeviceError, InvalidParameterError
 from softmpc.model.plant import Plant
-from softmpc.realtime import SimulatedDevice, UdpDevice, parse_address
+from softmpc.realtime import Faults, SimulatedDevice, UdpDevice, parse_address
 from softmpc.realtime.protocol import FLAG_APPLIED, Kind, decode, encode
 
 NAN2 = [np.nan] * 2
@@ -221,3 +222,127 @@ def test_simulated_device_latency_delays_every_measurement(plant: Plant) -> None
             time.sleep(5e-4)
     assert moving is not None
     assert latency <= moving <= latency + 0.1  # + a period and the link, loosely
+
+
+def _wait_for(condition: Callable[[], bool], timeout: float = 2.0) -> bool:
+    """Whether ``condition()`` came true within ``timeout`` [s] (polled every 5 ms)."""
+    deadline = time.perf_counter() + timeout
+    while True:
+        if condition():
+            return True
+        if time.perf_counter() > deadline:
+            return False
+        time.sleep(0.005)
+
+
+def test_a_second_client_is_served_from_its_first_command(plant: Plant) -> None:
+    """Issue 32: after one client's session (ended by its bye), the next client's commands
+    are taken from its first one, not refused until its sequence numbers catch up."""
+    with SimulatedDevice(plant, rate=500.0, measure_dq=True) as device:
+        with UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as first:
+            for _ in range(300):
+                first.write(np.array([0.01, 0.02]))
+            assert _wait_for(lambda: device.inbox.commands == 300)
+        with UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as second:
+            assert second.session != first.session
+            sequence = second.write(np.array([-0.03, 0.04]))
+            assert _wait_for(lambda: np.array_equal(device.held, [-0.03, 0.04]))
+
+            def echoed() -> bool:
+                second.read()
+                return any(m.applied_sequence == sequence for m in second.samples)
+
+            assert _wait_for(echoed)
+    assert device.counters.sessions == 2
+    assert device.counters.refused.total == 0
+
+
+def test_hostile_packets_are_refused_and_the_device_keeps_serving(plant: Plant) -> None:
+    """Issue 32: a command far ahead in sequence, an absurd one (1e300), one of another
+    session and one of protocol version 2: each refused and counted, said in the device's
+    events for the version; the genuine commands after them are taken."""
+    with (
+        SimulatedDevice(plant, rate=500.0, measure_dq=True) as device,
+        UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as link,
+    ):
+        link.write(np.array([0.01, 0.01]))
+        assert _wait_for(lambda: device.inbox.commands == 1)
+        own = link._sock  # the link's own address: only the packets' content is hostile
+        ahead = encode(Kind.COMMAND, link._sequence + 5000, 0.0, [5.0, 5.0], session=link.session)
+        absurd = encode(Kind.COMMAND, link._sequence + 1, 0.0, [1e300, 0.0], session=link.session)
+        foreign = encode(
+            Kind.COMMAND, link._sequence + 2, 0.0, [2.0, 2.0], session=link.session ^ 1
+        )
+        old_version = bytearray(encode(Kind.HELLO, 1, 0.0, session=3))
+        old_version[4] = 2
+        for packet in (ahead, absurd, foreign, bytes(old_version)):
+            own.sendto(packet, ("127.0.0.1", device.port))
+        link._sequence += 2  # the absurd and the foreign one used numbers of the session
+        assert _wait_for(lambda: device.inbox.refused.total == 4)
+        np.testing.assert_array_equal(device.held, [0.01, 0.01])
+        link.write(np.array([0.02, -0.02]))  # genuine, one after the absurd one
+        assert _wait_for(lambda: np.array_equal(device.held, [0.02, -0.02]))
+        periods = device.counters.periods
+        assert _wait_for(lambda: device.counters.periods > periods + 10)  # still serving
+    assert device.counters.refused.as_dict() == {"version": 1, "foreign": 1, "jump": 1, "range": 1}
+    assert any("refused packets of protocol version [2]" in e for e in device.events)
+    assert device.error is None
+
+
+@pytest.mark.wall_clock
+def test_a_stalled_device_keeps_its_clock_and_flags_the_late_samples(plant: Plant) -> None:
+    """--stall: the device freezes, then sends the missed periods' samples at once, late
+    and flagged, on its clock: consecutive sequence numbers and time stamps a period apart."""
+    rate = 500.0
+    samples: list = []
+    faults = Faults(stall=(0.05, 0.1))
+    with (
+        SimulatedDevice(plant, rate=rate, measure_dq=True, faults=faults) as device,
+        UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as link,
+    ):
+        link.write(np.zeros(2))
+        end = time.perf_counter() + 0.5
+        while time.perf_counter() < end:
+            if link.read() is not None:
+                samples.extend(link.samples)
+            time.sleep(0.001)
+    assert device.counters.stalls == 1
+    late = [m for m in samples if m.late]
+    assert 0.05 * rate - 3 <= len(late) <= 0.05 * rate + 3  # the 25 periods of the freeze
+    assert device.counters.late == len(late)
+    stamps = np.array([m.timestamp for m in samples if m.timestamp > 0])
+    np.testing.assert_allclose(np.diff(stamps), 1 / rate, rtol=1e-9)  # nothing skipped
+    assert np.all(np.diff([m.sequence for m in samples]) == 1)
+    assert any(e.startswith("stalled for ") for e in device.events)
+    assert any("fell behind by" in e and "sent" in e and "late" in e for e in device.events)
+
+
+def test_device_knobs_and_addresses_are_refused_clearly(plant: Plant) -> None:
+    with pytest.raises(InvalidParameterError, match=r"seed must be an integer >= 0, got -1"):
+        SimulatedDevice(plant, seed=-1)
+    with pytest.raises(
+        InvalidParameterError, match=r"port must be an integer in \[0, 65535\], got 70000"
+    ):
+        SimulatedDevice(plant, port=70000)
+    with pytest.raises(InvalidParameterError, match=r"jitter must be >= 0 \[s\], got -0.1"):
+        SimulatedDevice(plant, jitter=-0.1)
+    with pytest.raises(InvalidParameterError, match=r"stall must be \(duration, time\)"):
+        SimulatedDevice(plant, stall=(0.1,))
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        port = taken.getsockname()[1]
+        with pytest.raises(DeviceError, match=rf"cannot serve on udp://127.0.0.1:{port}: .*in use"):
+            SimulatedDevice(plant, port=port)
+    for url, why in [
+        (
+            "udp://127.0.0.1:abc",
+            "udp://HOST:PORT, got 'udp://127.0.0.1:abc': Port could not be cast",
+        ),
+        ("udp://127.0.0.1:99999", "Port out of range"),
+        ("udp://[::1", "Invalid IPv6 URL"),
+        ("udp://[::1]:5000", "the link speaks IPv4"),
+        ("udp://127.0.0.1:0", "udp://HOST:PORT, got 'udp://127.0.0.1:0'"),
+        ("udp://127.0.0.1:5000/x", "udp://HOST:PORT, got 'udp://127.0.0.1:5000/x'"),
+    ]:
+        with pytest.raises(InvalidParameterError, match=re.escape(why)):
+            parse_address(url)

@@ -7,10 +7,14 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
 from softmpc.cli.device_options import add_device_options, apply_priority, non_negative_int
 from softmpc.errors import InvalidParameterError, OutputExistsError
+
+if TYPE_CHECKING:
+    from softmpc.realtime import LoopTolerance, SupervisorLimits
 
 __all__ = ["WATCHDOG_EXIT", "add_parser", "run"]
 
@@ -207,13 +211,15 @@ def _say(text: str) -> None:
     print(f"softmpc control: {text}", file=sys.stderr, flush=True)
 
 
-def _supervision(tolerance: object, limits: object, fallback: object) -> str:
+def _supervision(tolerance: LoopTolerance, limits: SupervisorLimits, fallback: object) -> str:
     """The supervisor's start line: what the controller tolerates, the limits, the fallback."""
-    radius = ", ".join(f"{r:.3g}" for r in tolerance.radius[:4])  # type: ignore[attr-defined]
-    delay = tolerance.delay  # type: ignore[attr-defined]
-    tolerated = "no delay: unstable even without" if delay is None else f"{delay} periods of delay"
+    radius = ", ".join(f"{r:.3g}" for r in tolerance.radius[:4])
+    delay = tolerance.delay
+    tolerated = "no delay (unstable even without)" if delay is None else f"{delay} periods of delay"
     return (
         f"supervisor: the controller's linearised loop tolerates {tolerated} (spectral radius "
-        f"{radius} for 0, 1, 2, 3 periods); it switches to the fallback "
-        f"({type(fallback).__name__}) beyond {limits}"
+        f"{radius} with 0, 1, 2, 3 periods); the fallback ({type(fallback).__name__}) takes over "
+        f"beyond {limits.missed} periods without a sample, a delay of {limits.delay} periods, "
+        f"samples {limits.late:g} periods late, a timing error of {limits.timing} periods, for "
+        f"{limits.grace} periods in a row; back after {limits.recovery:g} s of a healthy link"
     )

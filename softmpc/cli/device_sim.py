@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
+import json
 import signal
 import sys
 
@@ -138,7 +140,11 @@ def run(args: argparse.Namespace) -> int:
         signal.signal(signal.SIGTERM, previous)
         device.stop()
         _say(str(device.counters))
-        _say(_timing(device.times.summary()))
+        times = device.times.summary()
+        _say(_timing(times))
+        counters = dataclasses.asdict(device.counters)
+        counters["refused"] = device.counters.refused.as_dict()
+        print(json.dumps({"device": counters, "period_times": times}), flush=True)
     if device.error is not None:
         raise SimulationDiverged(f"the device's plant stopped: {device.error}")
     return 0
@@ -149,13 +155,14 @@ def _timing(summary: dict[str, float]) -> str:
     if not summary.get("periods"):
         return "no period served"
     text = (
-        f"period work: worst {summary['worst_ms']:.3g} ms at t = {summary['worst_at_s']:.6g} s, "
-        f"first {min(summary['periods'], 16)} periods max {summary['first_ms_max']:.3g} ms"
+        f"period work: worst {summary['worst_ms']:.3g} ms at t = {summary['worst_at_s']:.6g} s; "
+        f"first {min(summary['periods'], 16)} periods median {summary['first_ms_median']:.3g} "
+        f"ms, max {summary['first_ms_max']:.3g} ms"
     )
     if "steady_ms_median" in summary:
         text += (
-            f", steady median {summary['steady_ms_median']:.3g} ms, p99 "
+            f"; steady median {summary['steady_ms_median']:.3g} ms, p99 "
             f"{summary['steady_ms_p99']:.3g} ms; first-periods factor "
-            f"{summary['first_factor']:.3g}"
+            f"{summary['first_factor']:.3g} (CPU time {summary['cpu_first_factor']:.3g})"
         )
     return text + f"; latest start {summary['worst_lateness_ms']:.3g} ms after its boundary"

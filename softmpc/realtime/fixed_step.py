@@ -122,7 +122,8 @@ class FixedStep:
 
         Raises:
             InvalidParameterError: no count up to :data:`MAX_SUBSTEPS` is accurate enough,
-                or the fixed step is unstable at rest (the message gives the figures).
+                the period is too long to integrate the test motion at all, or the fixed
+                step is unstable at rest (the message gives the figures).
         """
         period = positive(period, "period", "s")
         n = plant.n
@@ -146,7 +147,7 @@ class FixedStep:
                     f"the device's plant must be integrable in at most {MAX_SUBSTEPS} fixed "
                     f"substeps a period of {period * 1e3:.4g} ms: with {substeps} the test "
                     f"motion is {error:.3g} rad off the error-controlled one (expected <= "
-                    f"{ACCURACY:g} rad); a lower --rate gives fewer, longer periods"
+                    f"{ACCURACY:g} rad); a higher --rate gives shorter periods"
                 )
             substeps *= 2
         stepper.error = error
@@ -193,7 +194,13 @@ def _error_controlled(
     """The test motion by the simulation's error-controlled exprb43."""
     reference = Exprb43(plant, period, None, x0)
     states, x = [x0], x0
-    for k in range(periods):
-        x = reference.advance(x, command, k * period, None)
-        states.append(x)
+    try:
+        for k in range(periods):
+            x = reference.advance(x, command, k * period, None)
+            states.append(x)
+    except SimulationDiverged as exc:
+        raise InvalidParameterError(
+            f"the device's period of {period * 1e3:.4g} ms must be short enough to integrate "
+            f"the arm's test motion over it ({exc}); a higher --rate gives shorter periods"
+        ) from None
     return np.array(states)

@@ -43,7 +43,15 @@ from softmpc.realtime.faults import Faults, Outbox
 from softmpc.realtime.fixed_step import FixedStep
 from softmpc.realtime.limits import command_limits, device_range
 from softmpc.realtime.period_times import PeriodTimes
-from softmpc.realtime.protocol import FLAG_APPLIED, FLAG_DQ, FLAG_LATE, FLAG_Z, Kind, encode
+from softmpc.realtime.protocol import (
+    FLAG_APPLIED,
+    FLAG_DQ,
+    FLAG_LATE,
+    FLAG_Z,
+    VERSION,
+    Kind,
+    encode,
+)
 from softmpc.realtime.session import CommandInbox, Refusals
 
 __all__ = ["DeviceCounters", "SimulatedDevice"]
@@ -164,12 +172,17 @@ class SimulatedDevice:
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._stalled = False
+        self._versions_said: set[int] = set()
         self.t = 0.0
         """The plant's time since the first command [s]."""
         self.error: str | None = None
         """Why the device stopped on its own (the plant diverged), or None."""
         self._sock = _bind(host, port)
-        self._warm_up()
+        self._sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        """Where the warm-up's samples go (127.0.0.1, any free port)."""
+        self._sink.bind(("127.0.0.1", 0))
+        self._sink.setblocking(False)
+        self._warm_up(WARM_UP_PERIODS)
 
     @property
     def port(self) -> int:
@@ -193,6 +206,13 @@ class SimulatedDevice:
             except (BlockingIOError, InterruptedError, ConnectionError):
                 return
             self.inbox.handle(data, sender, now)
+            if self.inbox.refused.versions_seen - self._versions_said:
+                self._versions_said |= self.inbox.refused.versions_seen
+                self._event(
+                    f"refused packets of protocol version "
+                    f"{sorted(self._versions_said)} from {sender[0]}:{sender[1]}: this device "
+                    f"speaks version {VERSION}"
+                )
 
     def _measurement(self, flags: int) -> bytes:
         n = self.plant.n
@@ -222,16 +242,31 @@ class SimulatedDevice:
         self.counters.periods += 1
         self._send_sample(started, FLAG_LATE if late else 0)
 
-    def _warm_up(self) -> None:
-        """Run every path a period takes on a scratch state (nothing is sent)."""
-        saved = (self.x.copy(), self.t, self._sequence, self._applied)
-        counters = (self.counters.periods, self._outbox.dropped, self._outbox.reordered)
-        for k in range(WARM_UP_PERIODS):
-            self._period(k + 1, time.perf_counter(), late=bool(k % 2))
-        self.x, self.t, self._sequence, self._applied = saved
-        self.counters.periods, self._outbox.dropped, self._outbox.reordered = counters
-        self._rng = np.random.default_rng(self._seed)  # the seed's own stream from the start
-        self._outbox = Outbox(self.faults, self._rng)
+    def _warm_up(self, periods: int) -> None:
+        """Run every path a period takes, a session's packets included, ``periods`` times on
+        scratch copies: the state, the inbox, the outbox and a sink socket (nothing reaches
+        a client)."""
+        saved = (self.x.copy(), self.t, self._sequence, self._applied, self.inbox, self._outbox)
+        count, rng = self.counters.periods, self._rng
+        inbox = CommandInbox(self.inbox.low, self.inbox.high, self.inbox.command)
+        self._rng = np.random.default_rng(0)
+        self.inbox, self._outbox = inbox, Outbox(self.faults, self._rng)
+        try:
+            address = self._sink.getsockname()
+            inbox.handle(encode(Kind.HELLO, 1, 0.0, session=1), address, 0.0)
+            for k in range(periods):
+                command = encode(Kind.COMMAND, k + 2, 0.0, inbox.command, session=1)
+                inbox.handle(command, address, 0.0)
+                self._period(k + 1, time.perf_counter(), late=bool(k % 2))
+            self._outbox.flush(self._sock, float("inf"))
+            while True:  # empty the sink
+                try:
+                    self._sink.recv(65536)
+                except (BlockingIOError, InterruptedError):
+                    break
+        finally:
+            self.x, self.t, self._sequence, self._applied, self.inbox, self._outbox = saved
+            self.counters.periods, self._rng = count, rng
 
     def _stall(self, now: float) -> None:
         stall = self.faults.stall
@@ -246,8 +281,10 @@ class SimulatedDevice:
         )
 
     def _before_first_command(self) -> None:
-        """Rest at the initial state until a command came; answer each hello with it."""
+        """Rest at the initial state until a command came; answer each hello with it. A
+        scratch period each period keeps the period's path as warm as it is when serving."""
         clock = time.perf_counter
+        warm = clock()
         while self.inbox.commands == 0 and not self._stop.is_set():
             now = clock()
             self._receive(now)
@@ -255,6 +292,9 @@ class SimulatedDevice:
                 self.inbox.hellos = 0
                 self._send_sample(now)
             self._outbox.flush(self._sock, now)
+            if now >= warm:
+                self._warm_up(1)
+                warm = now + self.period
             time.sleep(2e-4)
 
     def serve(self, duration: float | None = None, *, collect_garbage: bool = True) -> None:
@@ -296,14 +336,16 @@ class SimulatedDevice:
                 self._catch_up(k, due, start)
                 k = due - 1
             k += 1
-            began = clock()
+            began, cpu = clock(), time.thread_time()
             self._receive(began)
             try:
                 self._period(k, began, late=False)
             except SimulationDiverged as exc:  # the plant broke: go silent, as a device would
                 self.error = str(exc)
                 return
-            self.times.record(clock() - began, began - (start + k * period), self.t)
+            self.times.record(
+                clock() - began, time.thread_time() - cpu, began - (start + k * period), self.t
+            )
 
     def _catch_up(self, k: int, due: int, start: float) -> None:
         """Periods k+1 .. due-1 are past: integrate them with the command held (a frozen
@@ -311,10 +353,12 @@ class SimulatedDevice:
         clock = time.perf_counter
         behind = clock() - (start + (k + 1) * self.period)
         for j in range(k + 1, due):
-            began = clock()
+            began, cpu = clock(), time.thread_time()
             self._period(j, began, late=True)
             self.counters.late += 1
-            self.times.record(clock() - began, began - (start + j * self.period), self.t)
+            self.times.record(
+                clock() - began, time.thread_time() - cpu, began - (start + j * self.period), self.t
+            )
         self._event(
             f"fell behind by {behind * 1e3:.3g} ms at t = {(k + 1) * self.period:.6g} s: "
             f"kept the clock, sent {due - k - 1} samples late"
@@ -345,6 +389,7 @@ class SimulatedDevice:
             self._thread = None
         self._counts()
         self._sock.close()
+        self._sink.close()
 
     def __enter__(self) -> SimulatedDevice:
         return self.start()
