@@ -5,6 +5,7 @@ The device is a SimulatedDevice thread on 127.0.0.1 that each test stops.
 
 from __future__ import annotations
 
+import socket
 from pathlib import Path
 
 import numpy as np
@@ -129,3 +130,126 @@ def test_control_mpc_ramp_from_straight_at_1khz_ends_as_in_simulation(tmp_path: 
 
     assert last.t[-1] > 2.95
     assert tip(last.q[-1], last.t[-1]) <= 2 * tip(sim.q[-1], sim.t[-1])
+
+
+# ---- issue 32: everyday mistakes are one line and exit 2, never "internal error" ---------
+
+
+def _one_line(capsys: pytest.CaptureFixture[str]) -> str:
+    err = capsys.readouterr().err.strip()
+    assert "internal error" not in err
+    assert "Traceback" not in err
+    return err.splitlines()[-1]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["device-sim", "--port", "99999"], "expected a port number in [0, 65535], got 99999"),
+        (["device-sim", "--port", "-3"], "expected a port number in [0, 65535], got -3"),
+        (["device-sim", "--port", "http"], "--port: expected a port number, got 'http'"),
+        (["device-sim", "--port", "0", "--seed", "-1"], "--seed: expected an integer >= 0, got -1"),
+        (["device-sim", "--port", "0", "--stall", "0.03"], "--stall: expected DURATION@TIME"),
+        (["device-sim", "--port", "0", "--jitter", "-1"], "--jitter: expected a finite number"),
+        (["device-sim", "--port", "0", "--noise", "nan"], "--noise: expected a finite number >= 0"),
+        (["device-sim", "--port", "0", "--host", "10.255.255.1", "--allow-remote"],
+         "cannot serve on udp://10.255.255.1:0: Cannot assign requested address"),
+        (["control", "--device", "udp://127.0.0.1:abc"], "udp://HOST:PORT, got 'udp://127.0.0.1:abc'"),
+        (["control", "--device", "udp://127.0.0.1:70000"], "Port out of range 0-65535"),
+        (["control", "--device", "udp://[::1"], "Invalid IPv6 URL"),
+        (["control", "--device", "127.0.0.1:5000"], "udp://HOST:PORT, got '127.0.0.1:5000'"),
+        (["control", "--device", "udp://127.0.0.1:5", "--delay", "-1"], "expected an integer >= 0"),
+    ],
+)  # fmt: skip
+def test_everyday_mistakes_are_one_line_and_exit_2(
+    argv: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(argv) == 2
+    assert message in _one_line(capsys)
+
+
+def test_device_sim_on_a_port_in_use_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
+        taken.bind(("127.0.0.1", 0))
+        port = taken.getsockname()[1]
+        assert main(["device-sim", "--port", str(port)]) == 2
+    assert f"cannot serve on udp://127.0.0.1:{port}: Address already in use" in _one_line(capsys)
+
+
+def test_control_log_into_a_folder_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["control", "--device", "udp://127.0.0.1:5000", "--log", str(tmp_path)]) == 2
+    assert f"--log must be a file, got the folder {tmp_path}" in _one_line(capsys)
+
+
+@pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
+def test_control_log_into_a_missing_folder_creates_it(tmp_path: Path) -> None:
+    """As the other commands do with their outputs."""
+    plant = Plant(softmpc.CurvatureDynamics(softmpc.PAPER_ARM))
+    log = tmp_path / "new" / "folder" / "run.csv"
+    with SimulatedDevice(plant, rate=500.0, measure_dq=True) as device:
+        code = main(["control", "--device", f"udp://127.0.0.1:{device.port}", "--rate", "500",
+                     "--t-final", "0.05", "--log", str(log), "--watchdog", "50"])  # fmt: skip
+    assert code in (0, WATCHDOG_EXIT)  # a loaded machine may starve the device thread
+    assert log.read_text(encoding="utf-8").startswith("# device:")
+    assert sorted(p.name for p in log.parent.iterdir()) == ["run.csv"]  # no partial file left
+
+
+def test_a_device_serving_another_arm_is_named_as_such(capsys: pytest.CaptureFixture[str]) -> None:
+    """Issue 32: measurements arrive but are dropped for their size: say so, not "is
+    device-sim running?"."""
+    from softmpc.io.arm_file import load_arm
+
+    arm = load_arm(Path(__file__).resolve().parents[1] / "models" / "three_segment_arm.toml")
+    with SimulatedDevice(Plant(softmpc.CurvatureDynamics(arm))) as device:
+        assert main(["control", "--device", f"udp://127.0.0.1:{device.port}"]) == 2
+    line = _one_line(capsys)
+    assert "measurements of 9 values came, expected 6: is the device serving the same arm?" in line
+
+
+@pytest.mark.wall_clock
+@pytest.mark.timeout(60)
+@pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
+def test_two_controls_in_a_row_against_one_device_sim(tmp_path: Path) -> None:
+    """docs/hardware.md's own example: a second `softmpc control` against the same
+    `softmpc device-sim` has every command taken from its first (issue 32: before the
+    sessions its first N commands were refused, N the first run's count)."""
+    import json
+    import signal
+    import subprocess
+    import sys
+
+    port = _free_port()
+    beside = Path(softmpc.__file__).resolve().parents[1]
+    device = subprocess.Popen(
+        [sys.executable, "-m", "softmpc", "device-sim", "--port", str(port), "--rate", "500",
+         "--measure-dq"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=beside,
+    )  # fmt: skip
+    try:
+        assert device.stdout is not None
+        assert device.stdout.readline().startswith("serving")
+        codes = []
+        for i in range(2):
+            log = tmp_path / f"run{i}.csv"
+            argv = ["control", "--device", f"udp://127.0.0.1:{port}", "--rate", "500",
+                    "--t-final", "0.5", "--log", str(log)]  # fmt: skip
+            codes.append(main(argv))
+    finally:
+        device.send_signal(signal.SIGTERM)
+        out, _ = device.communicate(timeout=20)
+    assert codes == [0, 0]
+    summary = json.loads(out.splitlines()[-1])["device"]
+    assert summary["sessions"] == 2
+    assert summary["refused"] == {}
+    assert summary["commands"] >= 2 * 250  # every command of both runs (and the safe ones)
+    # the second run's first periods (its log's rows of t_period 1-3 periods): the device
+    # held the MPC's commands at once (the rows carry its echo), not the zeros held before
+    text = (tmp_path / "run1.csv").read_text(encoding="utf-8").splitlines()
+    table = [line.split(",") for line in text if not line.startswith("#")]
+    rows = np.array(table[1:], dtype=float)
+    period = rows[:, table[0].index("t_period")]
+    held = rows[:, [table[0].index("tau1"), table[0].index("tau2")]]
+    early = (period > 0) & (period <= 3 * 2e-3)
+    assert early.any()
+    assert np.abs(held[early]).max() > 1e-3

@@ -240,9 +240,10 @@ def test_a_second_client_is_served_from_its_first_command(plant: Plant) -> None:
     are taken from its first one, not refused until its sequence numbers catch up."""
     with SimulatedDevice(plant, rate=500.0, measure_dq=True) as device:
         with UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as first:
-            for _ in range(300):
+            for _ in range(120):  # paced: a burst would overflow the socket's buffer
                 first.write(np.array([0.01, 0.02]))
-            assert _wait_for(lambda: device.inbox.commands == 300)
+                time.sleep(0.001)
+            assert _wait_for(lambda: device.inbox.commands == 120)
         with UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as second:
             assert second.session != first.session
             sequence = second.write(np.array([-0.03, 0.04]))
