@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 import softmpc
-from softmpc.errors import InvalidParameterError
+from softmpc.errors import DeviceError, InvalidParameterError
 from softmpc.model.plant import Plant
 from softmpc.realtime import (
     ControlOptions,
@@ -21,7 +21,7 @@ from softmpc.realtime import (
     loop_tolerance,
 )
 from softmpc.realtime.supervisor import MAX_GRACE, LinkState, Supervisor
-from softmpc.realtime.timeline import HISTORY, CommandTimeline, EchoAlarm
+from softmpc.realtime.timeline import HISTORY, CommandTimeline
 from softmpc.studies.run import plant_controller
 
 pytestmark = pytest.mark.filterwarnings(
@@ -141,10 +141,10 @@ def test_an_echo_of_a_command_never_sent_is_an_alarm() -> None:
     for k in range(1, 4):
         timeline.written(k, np.array([float(k)]))
     timeline.fresh(2, np.array([2.0]), 5)
-    with pytest.raises(EchoAlarm, match="applied command 9, which this runner never sent"):
+    with pytest.raises(DeviceError, match="applied command 9, which this runner never sent"):
         timeline.fresh(9, np.array([2.0]), 6)
     with pytest.raises(
-        EchoAlarm, match=r"applied \[7.0\] as command 3, which this runner sent as \[3.0\]"
+        DeviceError, match=r"applied \[7.0\] as command 3, which this runner sent as \[3.0\]"
     ):
         timeline.fresh(3, np.array([7.0]), 6)
 
@@ -153,7 +153,7 @@ def test_a_device_that_applies_none_of_the_commands_is_an_alarm() -> None:
     timeline = CommandTimeline()
     for k in range(1, HISTORY + 1):
         timeline.written(k, np.zeros(1))
-    with pytest.raises(EchoAlarm, match=f"older than the last {HISTORY}.*applied none of them"):
+    with pytest.raises(DeviceError, match=f"older than the last {HISTORY}.*applied none of them"):
         timeline.fresh(0, np.zeros(1), 1)
 
 

@@ -808,6 +808,43 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"priority must be an integer in \[1, 99\], got 0",
     ),
+    ("real-time loop", "command limits in order"): (
+        InvalidParameterError,
+        V,
+        r"command_min must be <= command_max, got \[1\.0, 1\.0\] and \[0\.0, 0\.0\]",
+    ),
+    ("real-time loop", "supervisor limits integers >= 0"): (
+        InvalidParameterError,
+        V,
+        r"missed must be an integer >= 0, got -1",
+    ),
+    ("device address", "udp://HOST:PORT, the port a number in 1-65535"): (
+        InvalidParameterError,
+        V,
+        r"device must be udp://HOST:PORT, got 'udp://127\.0\.0\.1:abc': Port could not be cast "
+        r"to integer value as 'abc'",
+    ),
+    ("device address", "IPv4"): (
+        InvalidParameterError,
+        V,
+        r"device must be udp://HOST:PORT, got 'udp://\[::1\]:47600': the link speaks IPv4, give "
+        r"an IPv4 address or name",
+    ),
+    ("SimulatedDevice", "seed an integer >= 0"): (
+        InvalidParameterError,
+        V,
+        r"seed must be an integer >= 0, got -1",
+    ),
+    ("SimulatedDevice", "port in 0-65535"): (
+        InvalidParameterError,
+        V,
+        r"port must be an integer in \[0, 65535\], got 70000",
+    ),
+    ("device faults", "stall duration >= 0"): (
+        InvalidParameterError,
+        V,
+        r"stall duration must be >= 0 \[s\], got -0\.03",
+    ),
     ("simulate a robot", "no planar tip force"): (
         InvalidParameterError,
         V,

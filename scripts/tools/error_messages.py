@@ -732,6 +732,43 @@ RULES: tuple[Rule, ...] = (
         "real-time priority in 1-99",
         lambda _: _realtime().realtime_priority(0),
     ),
+    Rule(
+        "real-time loop",
+        "command limits in order",
+        lambda _: _realtime().ControlOptions(
+            n=2, n_u=2, t_final=1.0, command_min=1.0, command_max=0.0
+        ),
+    ),
+    Rule(
+        "real-time loop",
+        "supervisor limits integers >= 0",
+        lambda _: _realtime().SupervisorLimits(missed=-1, delay=0),
+    ),
+    Rule(
+        "device address",
+        "udp://HOST:PORT, the port a number in 1-65535",
+        lambda _: _realtime().parse_address("udp://127.0.0.1:abc"),
+    ),
+    Rule(
+        "device address",
+        "IPv4",
+        lambda _: _realtime().parse_address("udp://[::1]:47600"),
+    ),
+    Rule(
+        "SimulatedDevice",
+        "seed an integer >= 0",
+        lambda _: _realtime().SimulatedDevice(paper_dynamics(), seed=-1),
+    ),
+    Rule(
+        "SimulatedDevice",
+        "port in 0-65535",
+        lambda _: _realtime().SimulatedDevice(paper_dynamics(), port=70000),
+    ),
+    Rule(
+        "device faults",
+        "stall duration >= 0",
+        lambda _: _realtime().Faults(stall=(-0.03, 0.5)),
+    ),
     # ---- a robot carrying the arm: simulation, control, viewer, command line --------------
     Rule("simulate a robot", "no planar tip force", lambda _: _robot_simulation()),
     Rule("HybridActuator", "effort limits >= 0", lambda _: _hybrid_actuator()),
@@ -751,9 +788,9 @@ RULES: tuple[Rule, ...] = (
 
 
 def _realtime() -> Any:
-    import softmpc.realtime.runner
+    import softmpc.realtime
 
-    return softmpc.realtime.runner
+    return softmpc.realtime
 
 
 _CSV_HEADER = "t,q1,q2,tau1,tau2\n"

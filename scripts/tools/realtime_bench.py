@@ -3,25 +3,30 @@ processes on 127.0.0.1, the figures printed (and the latency histogram drawn).
 
     python scripts/tools/realtime_bench.py repeat [--runs 20] [--t-final 2]  # issue 23's runs
     python scripts/tools/realtime_bench.py stall [--stall 0.03@0.5]           # a device freeze
+    python scripts/tools/realtime_bench.py cost                 # a device period's integration
     python scripts/tools/realtime_bench.py load [--t-final 60] [--rate 1000] [--figure F]
     python scripts/tools/realtime_bench.py ramp [--t-final 3]     # from straight, vs simulate
     python scripts/tools/realtime_bench.py fit  [--t-final 8]     # the log into softmpc.fit
 
 ``repeat``: ``--runs`` runs in a row of the paper's MPC on the ramp from the straight pose
-at ``--rate`` for ``--t-final`` seconds against a fresh noise-free device each, as the
-issue's command; per run and in total: the runs that completed, the watchdog stops, the
+at ``--rate`` for ``--t-final`` seconds against a fresh noise-free device each, as issue
+23's command; per run and in total: the runs that completed, the watchdog stops, the
 divergences (the device's plant stopped, or |q - q_ref| beyond 0.5 rad anywhere in the
 log), the supervisor's switches, the device's worst period and steady median, the
 first-periods factor, the final curvature error. ``stall``: the same run with the device
 frozen (``--stall DURATION@TIME``), once with the default watchdog (20 periods) and once
-with ``--watchdog 50``. ``load``: the paper's MPC on the ramp (held after its 3 s) for
-``--t-final`` seconds at ``--rate``, device σ = 1e-3 rad, Kalman estimator, the
-predictor: overrun rate, p50/p99/max read → write latency, jitter, missed, late, the
-measured delay, and the load average before and after (other jobs on the machine change
-every figure). ``ramp``: the same from the straight pose for 3 s, with the final tip error
-against the simulation's. ``fit``: the device serves the paper's arm with stiffness ×1.2,
-damping ×0.8, mass ×1.1; the MPC (on the nominal arm) tracks the ``steps`` excitation;
-``softmpc.fit`` from the log, from the nominal arm, against the truth.
+with ``--watchdog 50``. ``cost``: in one process, no link: the CPU time of each period's
+integration on the paper's MPC ramp from the straight pose (the loop without delay, 1 kHz),
+by the simulation's error-controlled exprb43 (the device before it held its rate) and by
+the device's fixed step, first 16 periods against the rest. ``load``: the paper's MPC on
+the ramp (held after its 3 s) for ``--t-final`` seconds at ``--rate``, device σ = 1e-3
+rad, Kalman estimator, the predictor: overrun rate, p50/p99/max read → write latency,
+jitter, missed, late, the measured delay, and the load average before and after (other
+jobs on the machine change every figure). ``ramp``: the same from the straight pose for
+3 s, with the final tip error against the simulation's. ``fit``: the device serves the
+paper's arm with stiffness ×1.2, damping ×0.8, mass ×1.1; the MPC (on the nominal arm)
+tracks the ``steps`` excitation; ``softmpc.fit`` from the log, from the nominal arm,
+against the truth.
 """
 
 from __future__ import annotations
@@ -163,6 +168,7 @@ class Outcome:
     switches: int
     fallback_periods: int
     final_error_mrad: float
+    excursion_mrad: float
     device_worst_ms: float
     device_steady_ms: float
     first_factor: float
@@ -173,13 +179,15 @@ class Outcome:
 def judge(pair: Pair, log: Path) -> Outcome:
     """Completed, stopped by the watchdog, diverged (module docstring), and the figures."""
     data = rows(log) if log.exists() else {}
-    error = np.inf
+    error = excursion = np.inf
     worst = 0.0
     if data and len(data.get("t", ())):
         q = np.stack([data["q1"], data["q2"]], axis=1)
         q_ref = np.stack([data["q_ref1"], data["q_ref2"]], axis=1)
         worst = float(np.abs(q - q_ref).max())
         error = float(np.abs(q[-1] - q_ref[-1]).max() * 1e3)
+        after = data["t"] > 0.1  # past the ramp's first step (0.1 rad from straight)
+        excursion = float(np.abs(q - q_ref)[after].max() * 1e3) if after.any() else np.nan
     times = pair.device.get("period_times", {})
     stopped = "the plant stopped" in pair.device_err or "plant stopped" in pair.control_err
     return Outcome(
@@ -189,6 +197,7 @@ def judge(pair: Pair, log: Path) -> Outcome:
         switches=int(pair.summary.get("supervisor_switches", 0)),
         fallback_periods=int(pair.summary.get("fallback_periods", 0)),
         final_error_mrad=error,
+        excursion_mrad=excursion,
         device_worst_ms=float(times.get("worst_ms", np.nan)),
         device_steady_ms=float(times.get("steady_ms_median", np.nan)),
         first_factor=float(times.get("first_factor", np.nan)),
@@ -202,7 +211,8 @@ def print_outcome(label: str, o: Outcome) -> None:
         f"{label}: {'completed' if o.completed else 'STOPPED'}"
         f"{', watchdog' if o.watchdog else ''}{', DIVERGED' if o.diverged else ''}; "
         f"switches {o.switches} ({o.fallback_periods} fallback periods); final error "
-        f"{o.final_error_mrad:.3g} mrad; device worst {o.device_worst_ms:.3g} ms, steady median "
+        f"{o.final_error_mrad:.3g} mrad, largest after 0.1 s {o.excursion_mrad:.3g} mrad; "
+        f"device worst {o.device_worst_ms:.3g} ms, steady median "
         f"{o.device_steady_ms:.3g} ms, first-periods factor {o.first_factor:.3g} (CPU "
         f"{o.cpu_first_factor:.3g}), {o.late_samples} late samples",
         flush=True,
@@ -226,8 +236,8 @@ def repeat(args: argparse.Namespace, work: Path, device: list[str], control: lis
           f"{sum(o.switches > 0 for o in outcomes)} runs, "
           f"{sum(o.fallback_periods for o in outcomes)} fallback periods")  # fmt: skip
     print(f"{'device worst period':>26}: {max(o.device_worst_ms for o in outcomes):.3g} ms (max)")
-    print(f"{'device steady median':>26}: "
-          f"{np.median([o.device_steady_ms for o in outcomes]):.3g} ms (median of runs)")  # fmt: skip
+    steady = np.median([o.device_steady_ms for o in outcomes])
+    print(f"{'device steady median':>26}: {steady:.3g} ms (median of runs)")
     print(f"{'first-periods factor':>26}: {max(o.first_factor for o in outcomes):.3g} (max; CPU "
           f"time {max(o.cpu_first_factor for o in outcomes):.3g})")  # fmt: skip
     print(f"{'device late samples':>26}: {sum(o.late_samples for o in outcomes)}")
@@ -255,9 +265,43 @@ def stall(args: argparse.Namespace, work: Path, device: list[str], control: list
                 print("   ", line)
 
 
+def cost(args: argparse.Namespace) -> None:
+    from softmpc.realtime.fixed_step import FixedStep
+    from softmpc.sim.integrators import integrator_class
+    from softmpc.studies.run import plant_controller
+
+    plant = softmpc.Plant(softmpc.CurvatureDynamics(softmpc.PAPER_ARM))
+    dt = 1.0 / args.rate
+    x0 = plant.initial_state(np.zeros(2), np.zeros(2))
+    controlled = integrator_class("exprb43")(plant, dt, None, x0)
+    fixed = FixedStep.choose(plant, dt, np.zeros(2), np.zeros(2))
+    steppers = {
+        "error-controlled exprb43 (the device before)": (
+            lambda x, u, t: controlled.advance(x, u, t, None),
+            lambda: controlled.substeps,
+        ),
+        f"fixed step ({fixed.describe()})": (fixed.advance, lambda: fixed.substeps),
+    }
+    for name, (advance, substeps) in steppers.items():
+        controller = plant_controller("mpc", plant, dt=dt)
+        x, times, counts = x0, [], []
+        for k in range(round(2.0 / dt)):
+            u = controller(k * dt, x[:2], x[2:], softmpc.paper_ramp)
+            started = time.thread_time()
+            x = advance(x, u, k * dt)
+            times.append(time.thread_time() - started)
+            counts.append(substeps())
+        cpu = np.array(times) * 1e3
+        first, steady = cpu[:16], cpu[16:]
+        print(f"{name}:\n    first 16 periods: CPU median {np.median(first):.3f} ms, max "
+              f"{first.max():.3f} ms, substeps up to {max(counts[:16])}; steady median "
+              f"{np.median(steady):.3f} ms, p99 {np.percentile(steady, 99):.3f} ms; first-periods "
+              f"factor {np.median(first) / np.median(steady):.2g}")  # fmt: skip
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("mode", choices=("repeat", "stall", "load", "ramp", "fit"))
+    parser.add_argument("mode", choices=("repeat", "stall", "cost", "load", "ramp", "fit"))
     parser.add_argument("--t-final", type=float, default=None)
     parser.add_argument("--rate", type=float, default=1000.0)
     parser.add_argument("--noise", type=float, default=None)
@@ -293,6 +337,9 @@ def main() -> None:
         return
     if args.mode == "stall":
         stall(args, work, device, control)
+        return
+    if args.mode == "cost":
+        cost(args)
         return
     if args.mode == "fit":
         truth = softmpc.PAPER_ARM.scaled(**TRUTH)

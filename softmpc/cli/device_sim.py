@@ -72,7 +72,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )
     parser.add_argument(
         "--jitter", type=non_negative_float, default=0.0, metavar="S",
-        help="a further random delay of each measurement, uniform in [0, S] [s]",
+        help="a further random delay of each measurement, uniform between 0 and S seconds",
     )  # fmt: skip
     parser.add_argument("--loss", type=float, default=0.0, help="packet loss probability")
     parser.add_argument("--reorder", type=float, default=0.0, help="reordering probability")

@@ -42,7 +42,7 @@ class Faults:
 
     Attributes:
         latency: delay between sampling and sending a measurement [s].
-        jitter: a further random delay of each measurement, uniform in [0, jitter] [s].
+        jitter: the largest further random delay of each measurement [s] (uniform from 0).
         loss: probability of dropping a measurement (0 ≤ loss < 1).
         reorder: probability of sending a measurement after the next one (0 ≤ reorder < 1).
         blackout: (start, duration) [s] of plant time in which nothing is sent, or None.

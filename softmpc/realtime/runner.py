@@ -37,7 +37,7 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from softmpc.controllers.base import Controller, Reference
-from softmpc.errors import InvalidParameterError, SoftMPCWarning
+from softmpc.errors import DeviceError, InvalidParameterError, SoftMPCWarning
 from softmpc.realtime.clock import PeriodClock, wait_until
 from softmpc.realtime.device import Device, Measurement
 from softmpc.realtime.fallback import RampToSafe
@@ -48,7 +48,7 @@ from softmpc.realtime.protocol import newer
 from softmpc.realtime.samples import SampleStream
 from softmpc.realtime.statistics import ControlResult, RunStatistics
 from softmpc.realtime.supervisor import LinkState, Supervisor, Watchdog
-from softmpc.realtime.timeline import CommandTimeline, EchoAlarm
+from softmpc.realtime.timeline import CommandTimeline
 
 __all__ = ["control", "controller_capacity"]
 
@@ -287,7 +287,7 @@ class _Run:
             try:
                 index = round(sample.timestamp / dt)  # the device's period, on its clock
                 self.timeline.fresh(sample.applied_sequence, sample.applied, index)
-            except EchoAlarm as alarm:
+            except DeviceError as alarm:  # the echo names a command never sent
                 self._stop(f"echo alarm: {alarm}")
                 return False
         on_fallback = self._supervise(k, fresh, sample)

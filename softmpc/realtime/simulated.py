@@ -139,6 +139,7 @@ class SimulatedDevice:
         on_event: Callable[[str], None] | None = None,
         **knobs: object,
     ) -> None:
+        seed, port = _seed(seed), check_port(port)  # the cheap checks before any work
         given = as_plant(plant)
         # its own dynamics: the compiled core's period integrators release the GIL and keep
         # workspace per core, so a device thread must not share a core with the runner
@@ -165,7 +166,7 @@ class SimulatedDevice:
         """The period integrator (its substeps, error and cost were checked at start-up)."""
         self.inbox = CommandInbox(*device_range(self.plant), safe)
         self._applied = (self.inbox.command, 0)
-        self._seed = _seed(seed)
+        self._seed = seed
         self._rng = np.random.default_rng(self._seed)
         self._outbox = Outbox(self.faults, self._rng)
         self._sequence = 0
@@ -410,7 +411,6 @@ def _bind(host: str, port: int) -> socket.socket:
     Raises:
         DeviceError: the port is out of range, in use, or the host is not this machine's.
     """
-    port = check_port(port)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sock.bind((host, port))

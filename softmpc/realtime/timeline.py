@@ -11,7 +11,8 @@ pending at a fresh sample, one more for every period without a sample.
 
 :class:`CommandTimeline` also checks the echo: a sequence number the runner never wrote,
 values other than those it wrote under that number, or a command older than the ones it
-keeps (the device has ignored every recent command) is an alarm (:class:`EchoAlarm`).
+keeps (the device has ignored every recent command) is an alarm
+(:class:`~softmpc.errors.DeviceError`; the runner stops with the safe command).
 And it measures how wrong the prediction's timing was: a command written after the sample
 of period index i (its time stamp over the period) with p commands pending is predicted to
 act over the interval ending at period i + p + 1; the sample that first echoes it says
@@ -28,17 +29,13 @@ import numpy as np
 from softmpc.errors import DeviceError
 from softmpc.realtime.protocol import newer
 
-__all__ = ["HISTORY", "MAX_DELAY", "CommandTimeline", "EchoAlarm"]
+__all__ = ["HISTORY", "MAX_DELAY", "CommandTimeline"]
 
 MAX_DELAY = 20
 """The most pending commands the timeline keeps (a longer delay is a stall: predict no further)."""
 
 HISTORY = 1024
 """The commands kept to check the echo against."""
-
-
-class EchoAlarm(DeviceError):
-    """The device says it applied a command this runner never sent (module docstring)."""
 
 
 class CommandTimeline:
@@ -88,7 +85,7 @@ class CommandTimeline:
         """A fresh sample that echoed ``applied_sequence`` (None: no echo) and ``applied``.
 
         Raises:
-            EchoAlarm: the echo names a command this runner never wrote (module docstring).
+            DeviceError: the echo names a command this runner never wrote (module docstring).
         """
         self._previous, self._sample = self._sample, sample_index
         if applied_sequence is None:
@@ -117,18 +114,18 @@ class CommandTimeline:
     ) -> None:
         last = self.last_written
         if last is None or newer(echo, last):
-            raise EchoAlarm(
+            raise DeviceError(
                 f"the device applied command {echo}, which this runner never sent (its newest "
                 f"is {last}): another sender on the link?"
             )
         if found is None:
-            raise EchoAlarm(
+            raise DeviceError(
                 f"the device holds command {echo}, older than the last {len(self.sent)} this "
                 f"runner sent: it has applied none of them"
             )
         command, predicted = found
         if applied is not None and not np.array_equal(applied, command):
-            raise EchoAlarm(
+            raise DeviceError(
                 f"the device applied {applied.tolist()} as command {echo}, which this runner "
                 f"sent as {command.tolist()}: another sender on the link?"
             )
