@@ -21,26 +21,26 @@ __all__ = [
 ]
 
 
-def port_number(text: str) -> int:
-    """argparse type: a UDP port, an integer in [0, 65535] (0: any free one)."""
+def _integer(text: str, low: int, high: int | None, what: str) -> int:
+    """``text`` as an integer in [low, high] (high None: no upper bound), else a usage error."""
     try:
         value = int(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a port number, got {text!r}") from None
-    if not 0 <= value <= 65535:
-        raise argparse.ArgumentTypeError(f"expected a port number in [0, 65535], got {value}")
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+    if value < low or (high is not None and value > high):
+        bounds = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise argparse.ArgumentTypeError(f"expected {what} {bounds}, got {value}")
     return value
+
+
+def port_number(text: str) -> int:
+    """argparse type: a UDP port, an integer in [0, 65535] (0: any free one)."""
+    return _integer(text, 0, 65535, "a port number")
 
 
 def non_negative_int(text: str) -> int:
     """argparse type: an integer >= 0."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {value}")
-    return value
+    return _integer(text, 0, None, "an integer")
 
 
 def non_negative_float(text: str) -> float:

@@ -241,12 +241,7 @@ class Exprb43(Integrator):
             )
             if status == PeriodStatus.OK:
                 return y
-            detail = (
-                "M(q) is not positive definite"
-                if status == PeriodStatus.NOT_POSITIVE_DEFINITE
-                else None
-            )
-            raise diverged(t0 + (failed + 1) * h, y, n, f"physics_dt = {h:.6g} s", detail)
+            raise self._failed(t0, y, status, failed, h)
         rhs = self._rhs(u, None)
         y = x
         with np.errstate(over="ignore", invalid="ignore"):
@@ -291,13 +286,18 @@ class Exprb43(Integrator):
             return y
         if status == PeriodStatus.ABOVE_TOLERANCE:
             raise self._above_tolerance(t0, used)
-        h = self.control_dt / used
+        raise self._failed(t0, y, status, failed, self.control_dt / used)
+
+    def _failed(
+        self, t0: float, y: np.ndarray, status: int, failed: int, h: float
+    ) -> SimulationDiverged:
+        """The error for a compiled period that failed at substep ``failed`` of size h."""
         detail = (
             "M(q) is not positive definite"
             if status == PeriodStatus.NOT_POSITIVE_DEFINITE
             else None
         )
-        raise diverged(t0 + (failed + 1) * h, y, self.plant.n, f"physics_dt = {h:.6g} s", detail)
+        return diverged(t0 + (failed + 1) * h, y, self.plant.n, f"physics_dt = {h:.6g} s", detail)
 
     def _advance_numpy(
         self, x: np.ndarray, u: np.ndarray, t0: float, force: Force | None, substeps: int
