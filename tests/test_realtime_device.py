@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 import softmpc
-from softmpc.errors import DeviceError, InvalidParameterError
+from softmpc.errors import DeviceError, InvalidParameterError, SoftMPCTypeError
 from softmpc.model.plant import Plant
 from softmpc.realtime import Faults, SimulatedDevice, UdpDevice, parse_address
 from softmpc.realtime.protocol import FLAG_APPLIED, Kind, decode, encode
@@ -329,6 +329,10 @@ def test_device_knobs_and_addresses_are_refused_clearly(plant: Plant) -> None:
         SimulatedDevice(plant, jitter=-0.1)
     with pytest.raises(InvalidParameterError, match=r"stall must be \(duration, time\)"):
         SimulatedDevice(plant, stall=(0.1,))
+    with pytest.raises(
+        SoftMPCTypeError, match=r"knobs \['blackout', .*got faults=None and \['lossy'\]"
+    ):
+        SimulatedDevice(plant, lossy=0.1)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as taken:
         taken.bind(("127.0.0.1", 0))
         port = taken.getsockname()[1]

@@ -191,7 +191,11 @@ class _Run:
                     if on_period is not None:
                         on_period(k)
             except BaseException:
-                self._confirm(self._write(options.safe))
+                sequence = self._write(options.safe)
+                try:
+                    self._confirm(sequence)
+                except Exception as exc:  # the device is broken too: report, raise the first
+                    self._event(f"the safe command could not be confirmed: {exc}")
                 raise
             if self.safe_sequence is None:  # the run is over: leave the device safe
                 self.safe_sequence = self._write(options.safe)

@@ -23,6 +23,7 @@ It runs in a thread (:meth:`SimulatedDevice.start` / :meth:`SimulatedDevice.stop
 
 from __future__ import annotations
 
+import dataclasses
 import gc
 import math
 import socket
@@ -35,7 +36,12 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_vector, non_negative, positive
-from softmpc.errors import DeviceError, InvalidParameterError, SimulationDiverged
+from softmpc.errors import (
+    DeviceError,
+    InvalidParameterError,
+    SimulationDiverged,
+    SoftMPCTypeError,
+)
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant, as_plant
 from softmpc.realtime.device import check_port
@@ -120,6 +126,7 @@ class SimulatedDevice:
     Raises:
         InvalidParameterError: a non-positive rate, negative noise, a bad fault knob, a
             negative seed, or a plant the device cannot integrate at its rate.
+        SoftMPCTypeError: ``faults`` and knobs both given, or an unknown knob.
         DeviceError: the address cannot be bound (in use, not this machine's).
     """
 
@@ -150,11 +157,11 @@ class SimulatedDevice:
         )
         self.period = 1.0 / positive(rate, "rate", "Hz")
         self.noise = non_negative(noise, "noise", "rad")
-        self.faults = faults if faults is not None else Faults(**knobs)  # type: ignore[arg-type]
+        self.faults = _faults(faults, knobs)
         self.measure_dq, self.measure_z = measure_dq, measure_z and self.plant.n_z > 0
         self.counters = DeviceCounters()
         self.times = PeriodTimes()
-        """The wall time of each period's work."""
+        """The wall and CPU time of each period's work."""
         self.events: list[str] = []
         """What the device reported (fell behind, stalled), in order."""
         self._on_event = on_event
@@ -181,9 +188,14 @@ class SimulatedDevice:
         self._sock = _bind(host, port)
         self._sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         """Where the warm-up's samples go (127.0.0.1, any free port)."""
-        self._sink.bind(("127.0.0.1", 0))
-        self._sink.setblocking(False)
-        self._warm_up(WARM_UP_PERIODS)
+        try:
+            self._sink.bind(("127.0.0.1", 0))
+            self._sink.setblocking(False)
+            self._warm_up(WARM_UP_PERIODS)
+        except BaseException:
+            self._sock.close()
+            self._sink.close()
+            raise
 
     @property
     def port(self) -> int:
@@ -397,6 +409,22 @@ class SimulatedDevice:
 
     def __exit__(self, *exc: object) -> None:
         self.stop()
+
+
+def _faults(faults: Faults | None, knobs: dict[str, object]) -> Faults:
+    """``faults``, or the knobs given one by one as a :class:`Faults`.
+
+    Raises:
+        SoftMPCTypeError: both given, or a knob Faults does not have.
+    """
+    names = {f.name for f in dataclasses.fields(Faults)}
+    unknown = sorted(set(knobs) - names)
+    if unknown or (faults is not None and knobs):
+        raise SoftMPCTypeError(
+            f"give the faults as faults=Faults(...) or as the knobs {sorted(names)}, not both "
+            f"and no other, got faults={faults!r} and {sorted(knobs)}"
+        )
+    return faults if faults is not None else Faults(**knobs)  # type: ignore[arg-type]
 
 
 def _seed(seed: object) -> int:
