@@ -6,7 +6,7 @@
   inverse static map at q_d for pressure commands
   (:class:`~softmpc.controllers.inverse_actuator.InverseActuator`). It does not read the
   measurement, so the loop is the arm's own, damped and stable, whatever the delay; the
-  arm follows the reference with its own time constants (0.04-0.1 s for the paper's arm).
+  arm follows the reference with its own time constants (docs/hardware.md).
 * :class:`RampToSafe`: from the command held when it took over to the safe command, in a
   straight line over ``duration`` (for a valve, whose opening sets a flow, not a torque).
 

@@ -7,14 +7,14 @@ cannot afford that: its period must cost the same every time. :class:`FixedStep`
 fixed number of exprb43 substeps a period without error control
 (:meth:`~softmpc.sim.integrators.exprb43.Exprb43.advance_fixed`, the same step). The
 method integrates the plant's linearisation exactly, so the arm's fast damped mode (time
-constant 0.12 ms for the paper's arm, below any device period) does not limit the step's
+constant, below a millisecond for a soft arm's light segments) does not limit the step's
 stability; the count sets the accuracy.
 
 :meth:`FixedStep.choose` picks the count at start-up from the arm's time constants and
 checks it:
 
 * the test motion: the arm released at q0 + 0.5 rad with q̇ = ±50 rad/s alternating per
-  segment (the paper's MPC reaches 64 rad/s in the ramp's first step), the safe command
+  segment (a near-deadbeat controller's first step is that fast), the safe command
   held, over the slowest time constant 1/|Re λ| of the arm linearised at q0 (at least 20
   periods);
 * the count: the smallest of 1, 2, 4, … :data:`MAX_SUBSTEPS` whose motion stays within

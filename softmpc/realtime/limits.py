@@ -5,9 +5,8 @@ every command (none for the ideal torque: the controller's own limits apply).
 :func:`device_range` gives a device the range of commands it accepts at all: the
 actuator's physical range for pressures and valves, and for the ideal torque
 ±:data:`TORQUE_RANGE_FACTOR` × the torque the arm's stiffness needs to hold it bent to the
-integrators' bound |q| = 4π rad, far above any command a controller gives (the paper's MPC
-kicks with 8 N·m from the straight pose; the range is 85 N·m for the paper's arm) and far
-below where the plant's integration breaks down.
+integrators' bound |q| = 4π rad, far above any command a controller gives and far below
+where the plant's integration breaks down (docs/hardware.md gives the figures).
 """
 
 from __future__ import annotations

@@ -1,24 +1,26 @@
 """The loop's guards: a supervisor that never feeds an unstable loop, and the watchdog.
 
-The controller's loop tolerates a known delay: on its linearisation
-(:func:`~softmpc.realtime.tolerance.loop_tolerance`) the paper's MPC at 1 kHz tolerates no
-period it does not know about. :class:`Supervisor` watches, each period, what the link
-does to the loop and, when it exceeds what the controller tolerates
-(:class:`SupervisorLimits`), hands the command to a fallback that no delay destabilises
-(:mod:`~softmpc.realtime.fallback`), says why, and hands it back once the link has been
-healthy for :attr:`SupervisorLimits.recovery` seconds (the controller then starts afresh,
-``reset()``). It looks at:
+A controller's loop tolerates a known delay, measured on its linearisation
+(:func:`~softmpc.realtime.tolerance.loop_tolerance`; docs/hardware.md has the figures: the
+paper's MPC tolerates no period it does not know about). :class:`Supervisor` watches, each
+period, what the link does to the loop (:class:`LinkState`) and, when it exceeds what the
+controller tolerates (:class:`SupervisorLimits`), hands the command to a fallback that no
+delay destabilises (:mod:`~softmpc.realtime.fallback`), says why, and hands it back once
+the link has been healthy for :attr:`SupervisorLimits.recovery` seconds (the controller
+then starts afresh, ``reset()``). A period is faulty when
 
-* ``missed``: periods in a row without a sample;
-* ``delay``: the commands pending at the newest sample (the loop's delay, from the echo);
-* ``late``: a sample's age beyond the link's smallest, in periods, or the device's own
-  flag that it sent the sample late (it fell behind its clock);
-* ``timing``: with a predictor, how many periods earlier or later than predicted the
-  device applied the newest command it echoed (the predictor compensates the delay it
-  is told; this is the part it got wrong).
+* ``delay``: the commands pending at the newest sample, counting the periods since it
+  (the loop's delay, from the echo), exceed the limit;
+* ``late``: the newest sample's age beyond the link's smallest exceeds the limit [periods],
+  or the device flagged it as sent late (it fell behind its clock);
+* ``timing``: the device applied the newest command it echoed more periods earlier or
+  later than the predictor said than the limit (the predictor compensates the delay it is
+  told; this is the part it got wrong);
 
-:class:`Watchdog` stays the last line: after ``limit`` periods without a valid sample it
-stops the run with the safe command, supervisor or not.
+and the supervisor switches after more than ``grace`` faulty periods in a row, or after
+more than ``missed`` periods in a row without a sample. :class:`Watchdog` stays the last
+line: after ``limit`` periods without a valid sample it stops the run with the safe
+command, supervisor or not.
 """
 
 from __future__ import annotations

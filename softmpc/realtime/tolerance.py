@@ -11,9 +11,9 @@ its static part), the delay is a shift register:
 
 and the loop is stable when the spectral radius of that (2n + n_z + d n_u)-square matrix
 is below 1. :func:`loop_tolerance` gives the radius for d = 0 … :data:`MAX_CHECKED` and
-the largest d up to which every delay is stable: the paper's MPC at 1 kHz has radius
-0.875 without delay and 1.171 with one period, so it tolerates none (docs/hardware.md);
-a controller without feedback (the supervisor's fallback) tolerates every delay.
+the largest d up to which every delay is stable (docs/hardware.md has the figures of the
+registered controllers: the paper's MPC tolerates none); a controller without feedback (the
+supervisor's fallback) tolerates every delay.
 """
 
 from __future__ import annotations
