@@ -299,3 +299,32 @@ def test_options_are_one_frozen_dataclass_and_refuse_bad_settings() -> None:
         ControlOptions(n=2, n_u=2, t_final=1.0, safe_command=[np.inf, 0.0])
     with pytest.raises(InvalidParameterError, match="either as options or as keywords"):
         control(StallingDevice(0, 0), Constant(0.0), _at_rest, options, rate=500.0)
+
+
+def test_a_loop_unstable_without_delay_is_taken_as_tolerating_none() -> None:
+    """Its linearisation at rest is not the loop's operating point: the MPC's grace."""
+    from softmpc.realtime import LoopTolerance
+    from softmpc.realtime.supervisor import UNTRUSTED_GRACE
+
+    untrusted = LoopTolerance((1.1, 1.2, 1.3))
+    assert untrusted.delay is None
+    limits = SupervisorLimits.for_loop(untrusted, predictor=True)
+    assert (limits.grace, limits.missed, limits.timing) == (UNTRUSTED_GRACE, UNTRUSTED_GRACE, 0)
+
+
+def test_an_actuated_arm_is_linearised_where_its_chambers_rest() -> None:
+    """The pneumatic finger: the chambers at the pressure they settle to under the MPC's
+    command at the ramp's start pose (a pressure lag settles to its command), not 0 Pa."""
+    from pathlib import Path
+
+    from softmpc.io.arm_file import load_arm
+    from softmpc.realtime.tolerance import _actuator_at_rest
+
+    arm = load_arm(Path(__file__).resolve().parents[1] / "models" / "pneumatic_finger.toml")
+    finger = Plant(softmpc.CurvatureDynamics(arm))
+    x = finger.initial_state(np.array([0.1, 0.1]), np.zeros(2))
+    u = np.array([174.3, 5072.9])  # [Pa], the MPC's command there (through the inverse map)
+    rest = _actuator_at_rest(finger, x, u)
+    np.testing.assert_allclose(rest[4:], u, rtol=1e-9)
+    np.testing.assert_allclose(finger.derivative(rest, u)[4:], 0.0, atol=1e-6)
+    np.testing.assert_array_equal(rest[:4], x[:4])

@@ -215,7 +215,12 @@ def _supervision(tolerance: LoopTolerance, limits: SupervisorLimits, fallback: o
     """The supervisor's start line: what the controller tolerates, the limits, the fallback."""
     radius = ", ".join(f"{r:.3g}" for r in tolerance.radius[:4])
     delay = tolerance.delay
-    tolerated = "no delay (unstable even without)" if delay is None else f"{delay} periods of delay"
+    tolerated = (
+        "nothing: it is unstable even without delay at rest (its linearisation there is not "
+        "the loop's operating point), taken as tolerating no delay"
+        if delay is None
+        else f"{delay} periods of delay"
+    )
     return (
         f"supervisor: the controller's linearised loop tolerates {tolerated} (spectral radius "
         f"{radius} with 0, 1, 2, 3 periods); the fallback ({type(fallback).__name__}) takes over "

@@ -59,7 +59,11 @@ def add_device_options(
 ) -> None:
     """Add ``--rate HZ`` (default 1000), ``--allow-remote`` and ``--priority P``."""
     parser.add_argument(
-        "--rate", type=positive_float, default=1000.0, metavar="HZ", help=f"{rate_help} [Hz]"
+        "--rate",
+        type=positive_float,
+        default=1000.0,
+        metavar="HZ",
+        help=f"{rate_help} [Hz] (default 1000)",
     )
     parser.add_argument("--allow-remote", action="store_true", help=remote_help)
     parser.add_argument(

@@ -44,6 +44,11 @@ PREDICTED_DELAY = 10
 MAX_GRACE = 10
 """The most faulty periods in a row the supervisor tolerates [periods]."""
 
+UNTRUSTED_GRACE = 4
+"""The grace for a controller whose linearised loop is unstable even without delay (its
+linearisation at rest is not the loop's operating point: a command at its limit, an
+actuator's lag): it is taken as tolerating no delay, with the paper's MPC's grace."""
+
 
 @dataclass(frozen=True)
 class SupervisorLimits:
@@ -88,10 +93,14 @@ class SupervisorLimits:
         predictor every pending command is a period of delay the controller does not know
         about (``delay`` d); with one they are compensated up to :data:`PREDICTED_DELAY`,
         and what it gets wrong is the timing error (``timing`` d). ``missed``: d + grace.
+        A loop unstable even without delay is taken as tolerating none, with
+        :data:`UNTRUSTED_GRACE`.
         """
         tolerated = 0 if tolerance.delay is None else tolerance.delay
         doubling = tolerance.doubling_periods(tolerated + 1)
         grace = MAX_GRACE if math.isinf(doubling) else max(1, min(MAX_GRACE, int(doubling)))
+        if tolerance.delay is None:  # unstable at rest already: the linearisation says nothing
+            grace = UNTRUSTED_GRACE
         return cls(
             missed=tolerated + grace,
             delay=PREDICTED_DELAY if predictor else tolerated,

@@ -2,7 +2,8 @@
 
 In :func:`softmpc.simulate` the command computed from x(t_k) acts from t_k; a delay of d
 periods the controller does not know about makes it act from t_{k+d}. On the loop
-linearised about the reference's start pose at rest, with the plant discretised exactly
+linearised about the reference's start pose at rest (an actuator's state where it rests
+under the controller's command there), with the plant discretised exactly
 for the held command (ẋ = A x + B u, [Φ Γ] from the matrix exponential) and the
 controller's gain K = ∂u/∂x (central differences, the controller reset before each call:
 its static part), the delay is a shift register:
@@ -87,6 +88,28 @@ def _gain(
     return u0, gain
 
 
+def _actuator_at_rest(plant: Plant, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """x with the actuator's state z where ż = 0 under u, q and q̇ held (Newton's method
+    with a difference Jacobian); x itself when that does not converge."""
+    n2 = 2 * plant.n
+    state = x.copy()
+    for _ in range(20):
+        dz = plant.derivative(state, u)[n2:]
+        if np.abs(dz).max() <= 1e-9 * max(1.0, float(np.abs(state[n2:]).max())):
+            return state
+        J = np.empty((dz.shape[0], dz.shape[0]))
+        for j in range(dz.shape[0]):
+            shifted = state.copy()
+            step = STATE_STEP * max(1.0, abs(float(state[n2 + j])))
+            shifted[n2 + j] += step
+            J[:, j] = (plant.derivative(shifted, u)[n2:] - dz) / step
+        try:
+            state[n2:] = state[n2:] - np.linalg.solve(J, dz)
+        except np.linalg.LinAlgError:
+            return x
+    return x
+
+
 def _plant_matrices(plant: Plant, x: np.ndarray, u: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(A, B) = (∂f/∂x, ∂f/∂u) of the plant at (x, u) by central differences."""
     d, m = x.shape[0], u.shape[0]
@@ -119,6 +142,9 @@ def loop_tolerance(
     q_d = np.asarray(reference(t), float)
     x = plant.initial_state(q_d, np.zeros(n))
     u, K = _gain(controller, reference, x, n, t)
+    if plant.n_z:  # the actuator's state at rest under that command, and the gain there
+        x = _actuator_at_rest(plant, x, u)
+        u, K = _gain(controller, reference, x, n, t)
     A, B = _plant_matrices(plant, x, u)
     d, m = A.shape[0], B.shape[1]
     block = np.zeros((d + m, d + m))
