@@ -176,11 +176,17 @@ def test_device_sim_on_a_port_in_use_is_one_line_exit_2(capsys: pytest.CaptureFi
     assert f"cannot serve on udp://127.0.0.1:{port}: Address already in use" in _one_line(capsys)
 
 
-def test_control_log_into_a_folder_is_refused(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+@pytest.mark.parametrize("where", ["folder", "/dev/null"])
+def test_control_log_onto_a_folder_or_a_device_is_refused(
+    where: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    assert main(["control", "--device", "udp://127.0.0.1:5000", "--log", str(tmp_path)]) == 2
-    assert f"--log must be a file, got the folder {tmp_path}" in _one_line(capsys)
+    """The log is replaced by its finished file: never a folder or a device (/dev/null)."""
+    target = tmp_path if where == "folder" else Path(where)
+    argv = ["control", "--device", "udp://127.0.0.1:5000", "--log", str(target), "--force"]
+    assert main(argv) == 2
+    assert f"--log must be a regular file, got {target}, which exists and is not one" in (
+        _one_line(capsys)
+    )
 
 
 @pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")

@@ -123,8 +123,10 @@ def run(args: argparse.Namespace) -> int:
     host, port = parse_address(args.device, allow_remote=args.allow_remote)
     apply_priority(args)
     if args.log is not None:
-        if args.log.is_dir():
-            raise InvalidParameterError(f"--log must be a file, got the folder {args.log}")
+        if args.log.exists() and not args.log.is_file():
+            raise InvalidParameterError(
+                f"--log must be a regular file, got {args.log}, which exists and is not one"
+            )
         if args.log.exists() and not args.force:
             raise OutputExistsError(f"{args.log} exists already; refusing to overwrite it")
     if args.watchdog < 1:

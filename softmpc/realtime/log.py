@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 
 from softmpc._atomic import staged_file
+from softmpc.errors import InvalidParameterError
 from softmpc.realtime.device import Measurement
 
 __all__ = ["RunLog"]
@@ -52,7 +53,8 @@ class RunLog:
         metadata: settings written as ``# key: value`` lines before the header.
 
     Raises:
-        InvalidParameterError: the log cannot be written there (the message says why).
+        InvalidParameterError: the log cannot be written there (the message says why), or
+            ``path`` exists and is not a regular file (a folder, a device).
     """
 
     def __init__(
@@ -66,6 +68,11 @@ class RunLog:
         metadata: dict[str, Any] | None = None,
     ) -> None:
         self.path = Path(path)
+        if self.path.exists() and not self.path.is_file():
+            raise InvalidParameterError(
+                f"the log must be a regular file (it is replaced when the run ends), got "
+                f"{self.path}, which exists and is not one"
+            )
         self.measured_dq = measured_dq
         command = "tau" if torque_input else "u"
         names = ["t", *(f"q{i + 1}" for i in range(n))]
