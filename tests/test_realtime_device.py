@@ -351,3 +351,38 @@ def test_device_knobs_and_addresses_are_refused_clearly(plant: Plant) -> None:
     ]:
         with pytest.raises(InvalidParameterError, match=re.escape(why)):
             parse_address(url)
+
+
+@pytest.mark.wall_clock
+def test_a_device_that_fell_behind_applies_the_commands_as_they_arrived(plant: Plant) -> None:
+    """A device starved of the CPU (here: one period's integration made 40 ms slow) keeps
+    its clock and integrates the periods it missed each with the command that had arrived
+    by its boundary, as an on-time device would have held them: the late samples echo the
+    commands written meanwhile, in order, not the one held when it fell behind."""
+    rate = 500.0
+    device = SimulatedDevice(plant, rate=rate, measure_dq=True)
+    advance = device.stepper.advance
+    slow = {"left": 1}
+
+    def sometimes_slow(x, u, t0=0.0):
+        if t0 >= 0.1 and slow["left"]:
+            slow["left"] = 0
+            time.sleep(0.04)
+        return advance(x, u, t0)
+
+    device.stepper.advance = sometimes_slow  # type: ignore[method-assign]
+    samples: list = []
+    with device, UdpDevice("127.0.0.1", device.port, n=2, n_u=2) as link:
+        end = time.perf_counter() + 0.4
+        k = 0
+        while time.perf_counter() < end:
+            k += 1
+            link.write(np.array([1e-4 * k, 0.0]))
+            if link.read() is not None:
+                samples.extend(link.samples)
+            time.sleep(1 / rate)
+    late = [m for m in samples if m.late]
+    assert len(late) >= 15  # about 20 periods of 2 ms in the 40 ms
+    echoes = [m.applied_sequence for m in late]
+    assert len(set(echoes)) >= len(late) // 2  # the commands as they came, not one held
+    assert echoes == sorted(echoes)

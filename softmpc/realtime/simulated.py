@@ -11,12 +11,15 @@ sequence number (what a run's log needs to be unbiased fit data).
 It holds its rate: a period's work is bounded and known, a fixed number of exprb43
 substeps chosen and checked at start-up (:class:`~softmpc.realtime.fixed_step.FixedStep`),
 and every path a period takes is run before the first sample is served. When it falls
-behind nonetheless (a machine busy with other work, a ``stall``), it keeps its clock: the
-periods it missed are integrated with the command it held (a frozen device reads no new
-ones) and their samples sent at once, late, flagged (:data:`~softmpc.realtime.protocol.FLAG_LATE`)
-and counted, and an event says so. :attr:`SimulatedDevice.times` has each period's work
-time. The knobs of :class:`~softmpc.realtime.faults.Faults` give the faults a real link
-has (latency, jitter, loss, reordering, a blackout) and a freeze of the device (stall).
+behind nonetheless (a machine busy with other work), it keeps its clock: the periods it
+missed are integrated each with the newest command that had arrived by its boundary (the
+kernel stamps each datagram's arrival), as an on-time device would have held them, and
+their samples sent at once, late, flagged (:data:`~softmpc.realtime.protocol.FLAG_LATE`)
+and counted, and an event says so; after a ``stall`` (a freeze of the device itself) the
+missed periods hold the command it held, as a frozen device reads none.
+:attr:`SimulatedDevice.times` has each period's work time. The knobs of
+:class:`~softmpc.realtime.faults.Faults` give the faults a real link has (latency, jitter,
+loss, reordering, a blackout) and a freeze of the device (stall).
 It runs in a thread (:meth:`SimulatedDevice.start` / :meth:`SimulatedDevice.stop`, or
 ``with``) or in the foreground (:meth:`SimulatedDevice.serve`, ``softmpc device-sim``).
 """
@@ -27,8 +30,11 @@ import dataclasses
 import gc
 import math
 import socket
+import struct
+import sys
 import threading
 import time
+from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
@@ -64,6 +70,12 @@ __all__ = ["DeviceCounters", "SimulatedDevice"]
 
 WARM_UP_PERIODS = 20
 """Periods run on a scratch state before the first sample is served."""
+
+SO_TIMESTAMPNS: int | None = getattr(
+    socket, "SO_TIMESTAMPNS", 35 if sys.platform == "linux" else None
+)
+"""The socket option that has Linux stamp each datagram's arrival (``<asm/socket.h>``; the
+socket module does not export it); None elsewhere: the arrival is when it was read."""
 
 
 @dataclass
@@ -181,6 +193,8 @@ class SimulatedDevice:
         self._thread: threading.Thread | None = None
         self._stalled = False
         self._versions_said: set[int] = set()
+        self._inbound: deque[tuple[float, bytes, tuple[str, int]]] = deque()
+        """Datagrams read from the socket, not yet taken: (arrival [s], data, sender)."""
         self.t = 0.0
         """The plant's time since the first command [s]."""
         self.error: str | None = None
@@ -212,13 +226,27 @@ class SimulatedDevice:
         if self._on_event is not None:
             self._on_event(text)
 
-    def _receive(self, now: float) -> None:
+    def _drain(self) -> None:
+        """Move every datagram waiting on the socket to the inbound queue, with its arrival
+        time on the perf_counter clock (the kernel's time stamp where it gives one)."""
+        offset = time.time() - time.perf_counter()
         while True:
             try:
-                data, sender = self._sock.recvfrom(65536)
+                data, ancillary, _, sender = self._sock.recvmsg(65536, 64)
             except (BlockingIOError, InterruptedError, ConnectionError):
                 return
-            self.inbox.handle(data, sender, now)
+            arrived = _arrival(ancillary)
+            self._inbound.append(
+                (time.perf_counter() if arrived is None else arrived - offset, data, sender)
+            )
+
+    def _receive(self, up_to: float) -> None:
+        """Take the datagrams that arrived by ``up_to`` [s, perf_counter], in order."""
+        self._drain()
+        inbound = self._inbound
+        while inbound and inbound[0][0] <= up_to:
+            arrived, data, sender = inbound.popleft()
+            self.inbox.handle(data, sender, arrived)
             if self.inbox.refused.versions_seen - self._versions_said:
                 self._versions_said |= self.inbox.refused.versions_seen
                 self._event(
@@ -281,10 +309,11 @@ class SimulatedDevice:
             self.x, self.t, self._sequence, self._applied, self.inbox, self._outbox = saved
             self.counters.periods, self._rng = count, rng
 
-    def _stall(self, now: float) -> None:
+    def _stall(self, now: float) -> bool:
+        """Freeze now if the stall knob says so; whether it froze."""
         stall = self.faults.stall
         if stall is None or self._stalled or self.t < stall[1]:
-            return
+            return False
         self._stalled = True
         self.counters.stalls += 1
         time.sleep(stall[0])  # frozen: nothing read, integrated or sent
@@ -292,6 +321,7 @@ class SimulatedDevice:
             f"stalled for {(time.perf_counter() - now) * 1e3:.3g} ms at t = {self.t:.6g} s "
             f"(the stall knob)"
         )
+        return True
 
     def _before_first_command(self) -> None:
         """Rest at the initial state until a command came; answer each hello with it. A
@@ -335,38 +365,40 @@ class SimulatedDevice:
         clock, period = time.perf_counter, self.period
         start = clock()
         k = 0
-        while not self._stop.is_set() and (duration is None or self.t < duration):
-            deadline = start + (k + 1) * period
-            while (now := clock()) < deadline:
-                self._receive(now)
-                self._outbox.flush(self._sock, now)
-                remaining = deadline - clock()
-                if remaining > 2e-4:
-                    time.sleep(min(remaining - 1e-4, 1e-3))
-            self._stall(now)
-            due = math.floor((clock() - start) / period)
-            if due > k + 1:
-                self._catch_up(k, due, start)
-                k = due - 1
-            k += 1
-            began, cpu = clock(), time.thread_time()
-            self._receive(began)
-            try:
+        try:
+            while not self._stop.is_set() and (duration is None or self.t < duration):
+                deadline = start + (k + 1) * period
+                while (now := clock()) < deadline:
+                    self._receive(now)
+                    self._outbox.flush(self._sock, now)
+                    remaining = deadline - clock()
+                    if remaining > 2e-4:
+                        time.sleep(min(remaining - 1e-4, 1e-3))
+                frozen = self._stall(now)
+                due = math.floor((clock() - start) / period)
+                if due > k + 1:
+                    self._catch_up(k, due, start, frozen)
+                    k = due - 1
+                k += 1
+                began, cpu = clock(), time.thread_time()
+                self._receive(began)
                 self._period(k, began, late=False)
-            except SimulationDiverged as exc:  # the plant broke: go silent, as a device would
-                self.error = str(exc)
-                return
-            self.times.record(
-                clock() - began, time.thread_time() - cpu, began - (start + k * period), self.t
-            )
+                self.times.record(
+                    clock() - began, time.thread_time() - cpu, began - (start + k * period), self.t
+                )
+        except SimulationDiverged as exc:  # the plant broke: go silent, as a device would
+            self.error = str(exc)
 
-    def _catch_up(self, k: int, due: int, start: float) -> None:
-        """Periods k+1 .. due-1 are past: integrate them with the command held (a frozen
-        device read no new one) and send their samples late, flagged and counted."""
+    def _catch_up(self, k: int, due: int, start: float, frozen: bool) -> None:
+        """Periods k+1 .. due-1 are past: integrate each with the command the device would
+        have held (the newest that had arrived by its boundary; after a freeze, the one it
+        held: a frozen device reads none) and send their samples late, flagged and counted."""
         clock = time.perf_counter
         behind = clock() - (start + (k + 1) * self.period)
         for j in range(k + 1, due):
             began, cpu = clock(), time.thread_time()
+            if not frozen:
+                self._receive(start + j * self.period)
             self._period(j, began, late=True)
             self.counters.late += 1
             self.times.record(
@@ -433,6 +465,15 @@ def _seed(seed: object) -> int:
     return int(seed)
 
 
+def _arrival(ancillary: list[tuple[int, int, bytes]]) -> float | None:
+    """The kernel's arrival time stamp of a datagram [s, the real-time clock], or None."""
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS:
+            seconds, nanoseconds = struct.unpack("qq", data[:16])
+            return seconds + nanoseconds * 1e-9
+    return None
+
+
 def _bind(host: str, port: int) -> socket.socket:
     """A non-blocking UDP socket bound to (host, port).
 
@@ -440,6 +481,8 @@ def _bind(host: str, port: int) -> socket.socket:
         DeviceError: the port is out of range, in use, or the host is not this machine's.
     """
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    if SO_TIMESTAMPNS is not None:  # the kernel stamps each datagram's arrival
+        sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
     try:
         sock.bind((host, port))
     except OSError as exc:
