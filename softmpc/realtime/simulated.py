@@ -406,7 +406,7 @@ class SimulatedDevice:
             )
         self._event(
             f"fell behind by {behind * 1e3:.3g} ms at t = {(k + 1) * self.period:.6g} s: "
-            f"kept the clock, sent {due - k - 1} samples late"
+            f"kept the clock, sent {due - k - 1} sample{'s' if due - k - 2 else ''} late"
         )
 
     def _counts(self) -> None:
