@@ -83,3 +83,38 @@ def test_a_rate_too_low_for_any_fixed_step_is_refused(monkeypatch: pytest.Monkey
         FixedStep.choose(plant, 2e-3, np.zeros(2), np.zeros(2))
     with pytest.raises(InvalidParameterError, match="substeps must be an integer >= 1, got 0"):
         FixedStep(plant, 1e-3, 0)
+
+
+def _period_cpu(advance, plant: Plant, periods: int = 300) -> np.ndarray:
+    """CPU time of each period's integration [s] on the paper's MPC ramp from straight
+    (the loop without delay at 1 kHz), the command from the integrated state."""
+    import time
+
+    from softmpc.studies.run import plant_controller
+
+    controller = plant_controller("mpc", plant, dt=1e-3)
+    x = plant.initial_state(np.zeros(2), np.zeros(2))
+    times = np.empty(periods)
+    for k in range(periods):
+        u = controller(k * 1e-3, x[:2], x[2:], softmpc.paper_ramp)
+        started = time.thread_time()
+        x = advance(x, u, k * 1e-3)
+        times[k] = time.thread_time() - started
+    return times
+
+
+def test_the_first_periods_cost_what_the_steady_state_does() -> None:
+    """Issue 23's root cause, without a link: over the ramp's first transient the
+    simulation's error-controlled exprb43 (what the device integrated with) refines its
+    substeps and its first 16 periods cost several times its steady state (measured: 8x);
+    the device's fixed step costs the same from the first period (measured: 1.0x)."""
+    plant = _plant(softmpc.PAPER_ARM)
+    fixed = FixedStep.choose(plant, 1e-3, np.zeros(2), np.zeros(2))
+    controlled = integrator_class("exprb43")(plant, 1e-3, None, np.zeros(4))
+
+    def factor(times: np.ndarray) -> float:
+        return float(np.median(times[:16]) / np.median(times[16:]))
+
+    assert factor(_period_cpu(fixed.advance, plant)) <= 2.0
+    before = _period_cpu(lambda x, u, t: controlled.advance(x, u, t, None), plant)
+    assert factor(before) > 3.0
