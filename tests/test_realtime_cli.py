@@ -184,9 +184,9 @@ def test_control_log_onto_a_folder_or_a_device_is_refused(
     target = tmp_path if where == "folder" else Path(where)
     argv = ["control", "--device", "udp://127.0.0.1:5000", "--log", str(target), "--force"]
     assert main(argv) == 2
-    assert f"--log must be a regular file, got {target}, which exists and is not one" in (
-        _one_line(capsys)
-    )
+    line = _one_line(capsys)
+    assert f"--log {target} exists and is" in line
+    assert line.endswith("expected a file")
 
 
 @pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
