@@ -8,9 +8,11 @@ from typing import Any
 
 import numpy as np
 import pytest
+from matplotlib.colors import to_hex
 
 import softmpc.studies.run
 from softmpc import PAPER_ARM, PID, CurvatureDynamics, Plant, PressureLag, simulate
+from softmpc.analysis.plots import save_figure
 from softmpc.controllers import CONTROLLERS, ConstrainedMPC, InverseActuator
 from softmpc.controllers.pressure_loop import PressureLoop
 from softmpc.controllers.registry import ControllerRegistry
@@ -20,19 +22,17 @@ from softmpc.references import paper_ramp
 from softmpc.studies.actuation import (
     FINGER_GAIN,
     FINGER_P_MAX,
-    ActuationStudy,
-    finger_valves,
-    run_lag_study,
-    run_valve_study,
-)
-from softmpc.studies.actuation_metrics import chamber_pressures
-from softmpc.studies.actuation_report import (
     LAG_FIGURE,
     PRESSURE_FIGURE,
     VALVE_FIGURE,
+    ActuationRuns,
     actuation_document,
+    actuation_figures,
     actuation_markdown,
-    write_actuation,
+    chamber_pressures,
+    finger_valves,
+    run_lag_study,
+    run_valve_study,
 )
 from softmpc.studies.run import plant_controller
 
@@ -43,10 +43,10 @@ NAMES = ("pid", "constrained-mpc")
 
 
 @pytest.fixture(scope="module")
-def study() -> ActuationStudy:
+def study() -> ActuationRuns:
     lag = run_lag_study(LAGS, ("ramp",), NAMES, t_final=T_FINAL)
     valve = run_valve_study((250e3,), (1e-9,), ("pid",), t_final=T_FINAL)
-    return ActuationStudy(lag, valve)
+    return ActuationRuns(lag, valve)
 
 
 def test_the_chambers_are_the_finger_files() -> None:
@@ -59,7 +59,7 @@ def test_the_chambers_are_the_finger_files() -> None:
     np.testing.assert_array_equal(p_max, FINGER_P_MAX)
 
 
-def test_the_document(study: ActuationStudy, tmp_path: Path) -> None:
+def test_the_document(study: ActuationRuns) -> None:
     doc = actuation_document(study)
     assert json.loads(json.dumps(doc)) == doc  # JSON-ready
     lag = doc["lag"]
@@ -84,15 +84,22 @@ def test_the_document(study: ActuationStudy, tmp_path: Path) -> None:
     markdown = actuation_markdown(doc)
     assert "| ConstrainedMPC | 20 |" in markdown
     assert "| T = 0 ms | T = 20 ms |" in markdown
-    files = write_actuation(study, tmp_path / "out")
-    names = {path.name for path in files}
-    assert names == {LAG_FIGURE, PRESSURE_FIGURE, VALVE_FIGURE, "actuation.json", "actuation.md"}
-    for name in (LAG_FIGURE, PRESSURE_FIGURE, VALVE_FIGURE):
-        assert (tmp_path / "out" / name).read_bytes()[:8] == PNG
-    assert json.loads((tmp_path / "out" / "actuation.json").read_text(encoding="utf-8")) == doc
 
 
-def test_pressures_stay_within_the_chambers_limits(study: ActuationStudy) -> None:
+def test_the_figures(study: ActuationRuns, tmp_path: Path) -> None:
+    figures = actuation_figures(study)
+    assert set(figures) == {LAG_FIGURE, PRESSURE_FIGURE, VALVE_FIGURE}
+    for name, fig in figures.items():
+        save_figure(fig, tmp_path / name)
+        assert (tmp_path / name).read_bytes()[:8] == PNG
+    # Each controller in its registry colour (matplotlib reports it as RGBA).
+    (lag_axes,) = figures[LAG_FIGURE].axes
+    colours = {line.get_label(): line.get_color() for line in lag_axes.get_lines()}
+    for name in NAMES:
+        assert to_hex(colours[CONTROLLERS[name].label]) == to_hex(CONTROLLERS[name].color)
+
+
+def test_pressures_stay_within_the_chambers_limits(study: ActuationRuns) -> None:
     for runs in study.lag.runs["ramp"].values():
         for run in runs:
             p = chamber_pressures(run)
@@ -134,7 +141,7 @@ def test_a_run_that_diverges_is_recorded_not_raised() -> None:
     assert "simulation diverged at t = " in summary["failure"]
     assert "curvature_error_rms_rad" not in summary
     assert "diverged (SimulationDiverged)" in actuation_markdown(
-        actuation_document(ActuationStudy(lag, None))
+        actuation_document(ActuationRuns(lag, None))
     )
 
 

@@ -12,14 +12,15 @@ from typing import Any
 import numpy as np
 import pytest
 
+import softmpc.analysis.plots
 import softmpc.cli.reproduce
 import softmpc.controllers
+import softmpc.studies
 import softmpc.studies.actuation
-import softmpc.studies.actuation_report
-import softmpc.studies.comparison
+import softmpc.studies.extended
+import softmpc.studies.grid
 import softmpc.studies.nmpc
-import softmpc.studies.nmpc_report
-import softmpc.studies.paper
+import softmpc.studies.paper.study
 import softmpc.studies.run
 from softmpc import PAPER_ARM, build_urdf
 from softmpc.analysis.metrics import compute_metrics
@@ -28,6 +29,7 @@ from softmpc.cli import get_argument_parser, main
 from softmpc.cli.app import COMMANDS
 from softmpc.cli.common import Progress
 from softmpc.controllers import CONTROLLERS
+from softmpc.errors import InvalidParameterError
 from softmpc.io.arm_file import load_arm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.sim.integrators import INTEGRATORS
@@ -50,6 +52,11 @@ def _error_line(capsys: pytest.CaptureFixture[str]) -> str:
 
 def _listing(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir())
+
+
+def _without(*names: str) -> list[str]:
+    """The studies softmpc reproduce runs by default, but those named."""
+    return [n for n in softmpc.studies.STUDIES.names(softmpc.studies.REPRODUCE) if n not in names]
 
 
 # ---- reproduce ---------------------------------------------------------------------------
@@ -102,6 +109,7 @@ def test_reproduce_metrics_json(reproduced: tuple[Path, int, str]) -> None:
     assert doc["paper"]["ramp"]["mpc"]["tip_error_final_mm"] == [0.071, 0.038]
     assert doc["paper"]["ramp"]["pid"]["tip_error_final_mm"] == [0.272, 0.556]
     assert doc["paper"]["target_tip_mm_eq1"] == [2.087, 141.397]
+    assert settings["actuator"] == softmpc.studies.paper.TORQUE_INPUT  # torques, u = τ
     np.testing.assert_allclose(
         doc["target_tip_mm"]["paper_eq1_literal"], [2.087, 141.397], atol=5e-4
     )
@@ -145,23 +153,23 @@ def test_reproduce_extended_comparison(reproduced: tuple[Path, int, str], tmp_pa
     out, _, _ = reproduced
     doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
     extended = doc["extended"]
-    assert list(extended["cases"]) == list(softmpc.studies.comparison.CASES)
+    assert list(extended["cases"]) == list(softmpc.studies.extended.CASES)
     for runs in extended["cases"].values():
-        assert list(runs) == list(softmpc.studies.comparison.COMPARISON_CONTROLLERS)
+        assert list(runs) == list(softmpc.studies.extended.COMPARISON_CONTROLLERS)
     assert extended["settings"]["t_final"] == float(T_SHORT)
     md = (out / "metrics.md").read_text(encoding="utf-8")
-    assert softmpc.studies.comparison.comparison_markdown(extended) in md
+    assert softmpc.studies.extended.comparison_markdown(extended) in md
     assert (out / "extended_comparison.png").read_bytes()[:8] == PNG_SIGNATURE
     skipped = tmp_path / "r"
     argv = ["reproduce", "--out", str(skipped), "--t-final", "0.01", "--no-replay"]
     assert main([*argv, "--no-extended"]) == 0
     assert "extended" not in json.loads((skipped / "metrics.json").read_text(encoding="utf-8"))
     assert not (skipped / "extended_comparison.png").exists()
-    runs = len(softmpc.studies.comparison.CASES) * len(
-        softmpc.studies.comparison.COMPARISON_CONTROLLERS
+    runs = len(softmpc.studies.extended.CASES) * len(
+        softmpc.studies.extended.COMPARISON_CONTROLLERS
     )
-    paper = softmpc.studies.paper.step_count(replays=False, extended=False)
-    assert softmpc.studies.paper.step_count(replays=False) == paper + runs + 1
+    paper = softmpc.studies.step_count(_without("extended"), replays=False)
+    assert softmpc.studies.step_count(replays=False) == paper + runs + 1
 
 
 def test_reproduce_actuation_study(reproduced: tuple[Path, int, str], tmp_path: Path) -> None:
@@ -175,16 +183,16 @@ def test_reproduce_actuation_study(reproduced: tuple[Path, int, str], tmp_path: 
     assert list(actuation["lag"]["scenarios"]["ramp"]) == list(softmpc.controllers.CONTROLLERS)
     assert actuation["valve"]["settings"]["supplies_Pa"] == [250e3]
     md = (out / "metrics.md").read_text(encoding="utf-8")
-    assert softmpc.studies.actuation_report.actuation_markdown(actuation) in md
-    assert md.endswith(softmpc.studies.nmpc_report.nmpc_markdown(doc["nmpc"]))
+    assert softmpc.studies.actuation.actuation_markdown(actuation) in md
+    assert md.endswith(softmpc.studies.nmpc.nmpc_markdown(doc["nmpc"]))
     skipped = tmp_path / "r"
     argv = ["reproduce", "--out", str(skipped), "--t-final", "0.01", "--no-replay"]
     assert main([*argv, "--no-extended", "--no-actuation"]) == 0
     assert "actuation" not in json.loads((skipped / "metrics.json").read_text(encoding="utf-8"))
     assert not list(skipped.glob("actuation_*.png"))
     runs = softmpc.studies.actuation.preset_runs("quick")
-    paper = softmpc.studies.paper.step_count(replays=False, actuation=None)
-    assert softmpc.studies.paper.step_count(replays=False) == paper + runs + 1
+    paper = softmpc.studies.step_count(_without("actuation"), replays=False)
+    assert softmpc.studies.step_count(replays=False) == paper + runs + 1
 
 
 def test_reproduce_nmpc_study(reproduced: tuple[Path, int, str], tmp_path: Path) -> None:
@@ -202,9 +210,87 @@ def test_reproduce_nmpc_study(reproduced: tuple[Path, int, str], tmp_path: Path)
     assert main([*argv, "--no-extended", "--no-actuation", "--no-nmpc"]) == 0
     assert "nmpc" not in json.loads((skipped / "metrics.json").read_text(encoding="utf-8"))
     assert not list(skipped.glob("nmpc_*.png"))
-    paper = softmpc.studies.paper.step_count(replays=False, nmpc=False)
+    paper = softmpc.studies.step_count(_without("nmpc"), replays=False)
     runs = softmpc.studies.nmpc.NMPC_RUNS
-    assert softmpc.studies.paper.step_count(replays=False) == paper + runs + 1
+    assert softmpc.studies.step_count(replays=False) == paper + runs + 1
+
+
+def test_reproduce_is_its_studies_in_order(reproduced: tuple[Path, int, str]) -> None:
+    """metrics.json is the union of the studies' documents (each owns its keys) and
+    metrics.md their Markdown sections, in registration order."""
+    out, _, _ = reproduced
+    doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
+    md = (out / "metrics.md").read_text(encoding="utf-8")
+    studies = softmpc.studies.STUDIES
+    owned = {
+        "paper": ["settings", "paper", "scenarios", "wall_time_s", "target_tip_mm"],
+        "extended": ["extended"],
+        "actuation": ["actuation"],
+        "nmpc": ["nmpc"],
+    }
+    assert list(owned) == _without()
+    assert list(doc) == [key for keys in owned.values() for key in keys]
+    sections = [studies[name].markdown({k: doc[k] for k in keys}) for name, keys in owned.items()]
+    assert md == "\n".join(sections)
+
+
+MODEL_FLAGS = ("--no-replay", "--no-extended", "--no-actuation", "--no-nmpc")
+
+
+@pytest.mark.parametrize("before", [True, False], ids=["arm-first", "arm-after"])
+@pytest.mark.parametrize("skip", [(), MODEL_FLAGS], ids=["every-study", "paper-only"])
+def test_reproduce_refuses_an_actuated_arm_however_given(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], before: bool, skip: tuple[str, ...]
+) -> None:
+    """The paper's torque studies refuse an arm with pressure chambers before any run,
+    whether --arm comes before or after the command and whichever studies run."""
+    arm = ["--arm", str(MODELS / "pneumatic_finger.toml")]
+    out = tmp_path / "r"
+    argv = ["reproduce", "--out", str(out), "--t-final", "0.01", *skip]
+    assert main([*arm, *argv] if before else [*argv, *arm]) == 2
+    line = _error_line(capsys)
+    assert line.startswith("softmpc: error: softmpc reproduce's paper study runs torque ")
+    assert "carry a PressureLag actuator" in line
+    assert not out.exists()
+    assert _listing(tmp_path) == []  # nothing staged either
+
+
+def test_reproduce_refuses_an_actuated_arm_from_python(tmp_path: Path) -> None:
+    arm = load_arm(MODELS / "pneumatic_finger.toml")
+    for studies in (None, ["paper"], ["extended"], ["nmpc"]):
+        with pytest.raises(InvalidParameterError, match="carry a PressureLag actuator"):
+            softmpc.studies.reproduce(tmp_path / "r", arm=arm, t_final=0.01, studies=studies)
+    assert _listing(tmp_path) == []
+
+
+def test_reproduce_switches_come_from_the_registry(capsys: pytest.CaptureFixture[str]) -> None:
+    """--no-<name> for each study tagged reproduce, --<name> for the others, and each
+    study's own switches (mutually exclusive with its --no-<name>)."""
+    parser = get_argument_parser()
+    assert main(["reproduce", "--help"]) == 0
+    text = capsys.readouterr().out
+    for name, study in softmpc.studies.STUDIES.items():
+        flag = f"--no-{name}" if softmpc.studies.REPRODUCE in study.tags else f"--{name}"
+        assert flag in text, flag
+        for switch in study.switches:
+            assert f"--{switch}" in text
+    args = parser.parse_args(["reproduce", "--no-extended", "--full-actuation", "--hybrid"])
+    studies, options = softmpc.cli.reproduce.studies_from_args(args)
+    assert studies == ["paper", "actuation", "nmpc", "hybrid"]
+    assert options == {"actuation": {"preset": "full"}}
+    assert softmpc.cli.reproduce.studies_from_args(parser.parse_args(["reproduce"])) == (
+        _without(),
+        {},
+    )
+    assert main(["reproduce", "--no-actuation", "--full-actuation"]) == 2
+    assert "not allowed with argument --no-actuation" in _error_line(capsys)
+
+
+def test_reproduce_needs_a_study(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["reproduce", "--out", str(tmp_path / "r"), "--no-paper", *MODEL_FLAGS[1:]]
+    assert main(argv) == 2
+    assert "reproduce needs at least one study of ['paper'," in _error_line(capsys)
+    assert _listing(tmp_path) == []
 
 
 def test_reproduce_refuses_existing_folder_then_force_replaces(
@@ -226,14 +312,22 @@ def test_reproduce_refuses_existing_folder_then_force_replaces(
     assert _listing(tmp_path) == ["results"]
 
 
-@pytest.mark.parametrize("target", ["save_figure", "metrics_document", "run_scenario"])
+@pytest.mark.parametrize(
+    ("module", "target"),
+    [
+        (softmpc.analysis.plots, "save_figure"),
+        (softmpc.studies.paper.study, "paper_document"),
+        (softmpc.studies.grid, "run_scenario"),
+    ],
+)
 def test_reproduce_failure_leaves_nothing(
     tmp_path: Path,
     capsys: pytest.CaptureFixture[str],
     monkeypatch: pytest.MonkeyPatch,
+    module: Any,
     target: str,
 ) -> None:
-    original = getattr(softmpc.studies.paper, target)
+    original = getattr(module, target)
     calls = {"n": 0}
 
     def failing(*args: Any, **kwargs: Any) -> Any:
@@ -242,13 +336,13 @@ def test_reproduce_failure_leaves_nothing(
             raise RuntimeError(f"{target} failed")
         return original(*args, **kwargs)
 
-    monkeypatch.setattr(softmpc.studies.paper, target, failing)
+    monkeypatch.setattr(module, target, failing)
     fresh = tmp_path / "fresh"
     existing = tmp_path / "existing"
     existing.mkdir()
     (existing / "metrics.json").write_text("{}", encoding="utf-8")
     for out, extra in ((fresh, []), (existing, ["--force"])):
-        calls["n"] = 0 if target != "metrics_document" else 2
+        calls["n"] = 0 if target != "paper_document" else 2
         code = main(["reproduce", "--out", str(out), "--t-final", "0.02", "--no-replay", *extra])
         assert code == 1
         line = _error_line(capsys)
@@ -276,7 +370,7 @@ def test_progress_bar_on_a_terminal(
     err = capsys.readouterr().err
     assert "0/6" in err  # the bar, on stderr, with the total of steps
     assert "ramp/pid" in err
-    assert labels == ["ramp/mpc", "ramp/pid", "sine/mpc", "sine/pid", "figures", "metrics"]
+    assert labels == ["ramp/mpc", "ramp/pid", "sine/mpc", "sine/pid", "paper outputs", "metrics"]
 
 
 def test_reproduce_ctrl_c_leaves_nothing(
@@ -285,7 +379,7 @@ def test_reproduce_ctrl_c_leaves_nothing(
     def interrupted(*args: Any, **kwargs: Any) -> Any:
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(softmpc.studies.paper, "metrics_document", interrupted)
+    monkeypatch.setattr(softmpc.studies.paper.study, "paper_document", interrupted)
     argv = ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "0.01", "--no-replay"]
     assert main(argv) == 130
     assert _error_line(capsys) == "softmpc: interrupted"

@@ -1,4 +1,4 @@
-"""The extended comparison (softmpc.studies.comparison): cases, controllers, document, figure."""
+"""The extended comparison (softmpc.studies.extended): cases, controllers, document, figure."""
 
 from __future__ import annotations
 
@@ -11,10 +11,11 @@ import softmpc
 from softmpc.analysis.plots import save_figure
 from softmpc.controllers import CONTROLLERS, Saturated
 from softmpc.errors import InvalidParameterError
-from softmpc.studies.comparison import (
+from softmpc.studies.extended import (
     CASES,
     COMPARISON_CONTROLLERS,
     TAU_LIMIT,
+    Comparison,
     build_controller,
     case_limit,
     comparison_document,
@@ -25,7 +26,7 @@ from softmpc.studies.comparison import (
 
 
 @pytest.fixture(scope="module")
-def short() -> softmpc.studies.comparison.Comparison:
+def short() -> Comparison:
     """Every controller, every case, over the first 20 ms of the ramp (the 0.1 rad step)."""
     return run_comparison(t_final=0.02, physics_dt=2.5e-4)
 
@@ -57,8 +58,9 @@ def test_document_table_and_figure(short, tmp_path):
     text = comparison_markdown(doc)
     for case in CASES.values():
         assert case.description in text
-    for style in COMPARISON_CONTROLLERS.values():
-        assert text.count(f"| {style.label} |") == len(CASES)
+    for name in COMPARISON_CONTROLLERS:  # shown by class name: three MPCs compete
+        assert text.count(f"| {CONTROLLERS[name].class_name} |") == len(CASES)
+    assert text.count("| AnalyticMPC |") == len(CASES)
     # The settings recorded are the registry's defaults (the paper's for the MPCs and PID).
     settings = doc["settings"]["controllers"]
     assert settings["mpc"]["psi_q"] == (800.0, 100.0)

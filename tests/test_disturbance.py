@@ -8,7 +8,7 @@ import pytest
 import softmpc
 from softmpc.errors import ControllerError, InvalidParameterError, ShapeError
 from softmpc.sim.disturbances import ContactForce
-from softmpc.studies.comparison import contact_force
+from softmpc.studies.extended import contact_force
 
 DT = 1e-3
 

@@ -13,22 +13,20 @@ from softmpc import PAPER_ARM
 from softmpc.model.kinematics import tip_position
 from softmpc.studies.nmpc import (
     GRASP_DISTANCE,
+    GRASP_FIGURE,
     GRASP_OBSTACLE_RADIUS,
     NMPC_RUNS,
+    TRACKING_FIGURE,
+    grasp_clearance,
     grasp_limits,
     grasp_obstacle,
     grasp_reference,
     grasp_target,
-    run_nmpc_study,
-)
-from softmpc.studies.nmpc_report import (
-    GRASP_FIGURE,
-    TRACKING_FIGURE,
-    grasp_clearance,
     nmpc_document,
     nmpc_figures,
     nmpc_markdown,
     reach_time,
+    run_nmpc_study,
 )
 
 

@@ -1,10 +1,10 @@
 """The hybrid scenarios of docs/hybrid.md: a Panda carrying the paper's finger.
 
-Runs the carry scenario (the hand moves 0.3 m in 1 s while the finger tracks the paper's
-ramp, eq. 50) for each finger controller with the hand moving and holding, and the reach
-scenario; writes the figures, metrics.json and the replays into OUT, prints the metrics
-as markdown tables, and (with --screenshot) renders a replay frame with headless Chromium.
-Run from the repository root:
+Runs the registry's hybrid study (the hand moves 0.3 m in 1 s while the finger tracks the
+paper's ramp, eq. 50, for each finger controller with the hand moving and holding, and the
+reach) as ``softmpc reproduce --hybrid`` alone would: writes the figures, metrics.json,
+metrics.md and the replays into OUT and prints the study's Markdown; with --screenshot it
+renders a frame of the carry's replay with headless Chromium. Run from the repository root:
 
     python scripts/tools/hybrid_study.py --out out/hybrid --figures docs/figures \
         --screenshot docs/figures/hybrid_replay.png
@@ -13,14 +13,12 @@ Run from the repository root:
 from __future__ import annotations
 
 import argparse
-import json
 import shutil
-import time
 from pathlib import Path
 
 import numpy as np
 
-from softmpc.studies.hybrid_report import run_study, write_study
+from softmpc.studies import reproduce
 
 
 def main() -> None:
@@ -32,23 +30,18 @@ def main() -> None:
     parser.add_argument("--screenshot-time", type=float, default=1.0)
     parser.add_argument("--meshes", default="visual")
     args = parser.parse_args()
-    start = time.perf_counter()
-    study = run_study(t_final=args.t_final)
-    elapsed = time.perf_counter() - start
-    files = write_study(study, args.out, meshes=args.meshes, force=True)
-    metrics = study.metrics()
-    print(f"ran in {elapsed:.1f} s; wrote {', '.join(str(f) for f in files)}")
-    print("\n| finger controller | RMS holding [rad] | RMS moving [rad] | max moving [rad] |")
-    print("|---|---|---|---|")
-    for name, runs in metrics["carry"].items():
-        hold, move = runs["holding"], runs["moving"]
-        print(
-            f"| {name} | {hold['finger_curvature_rms_rad']:.3g} | "
-            f"{move['finger_curvature_rms_rad']:.3g} | {move['finger_curvature_max_rad']:.3g} |"
-        )
-    print("\nreach:", json.dumps(metrics["reach"]))
+    report = reproduce(
+        args.out,
+        t_final=args.t_final,
+        force=True,
+        studies=["hybrid"],
+        options={"hybrid": {"meshes": args.meshes}},
+    )
+    print(f"ran in {report.wall_time:.1f} s; wrote {', '.join(str(f) for f in report.files)}")
+    print()
+    print(report.markdown)
     if args.figures is not None:
-        for f in files:
+        for f in report.files:
             if f.suffix == ".png":
                 shutil.copy(f, args.figures / f.name)
     if args.screenshot is not None:
@@ -56,7 +49,7 @@ def main() -> None:
 
         from softmpc.viz.browser import browser_frames
 
-        html = (args.out / "carry.html").read_text(encoding="utf-8")
+        html = (args.out / "hybrid_carry.html").read_text(encoding="utf-8")
         frame = browser_frames(html, np.array([args.screenshot_time]), (900, 700))[0]
         Image.fromarray(frame).save(args.screenshot)
         print(f"wrote {args.screenshot}")

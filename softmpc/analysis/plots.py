@@ -7,7 +7,9 @@ directly (no pyplot), so using this module never changes the backend of a user's
 interactive session and needs no display. :func:`save_figure` writes a PNG atomically.
 
 Runs are passed as a mapping from a label (``"mpc"``, ``"pid"``) to a result; all runs of
-one figure must share the reference.
+one figure must share the reference. A label that names a registered controller is drawn
+as its registry entry says (:func:`controller_style`): the same colour and legend entry
+in every figure of every study.
 """
 
 from __future__ import annotations
@@ -23,11 +25,13 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from softmpc._atomic import staged_file
+from softmpc.controllers import CONTROLLERS
 from softmpc.errors import InvalidParameterError
 
 __all__ = [
     "PAPER_FIGURES",
     "control_input_figure",
+    "controller_style",
     "curvature_error_figure",
     "curvature_figure",
     "objective_figure",
@@ -39,10 +43,6 @@ __all__ = [
 Results = Mapping[str, Any]
 """Label -> SimulationResult."""
 
-_STYLE = {
-    "mpc": {"color": "tab:blue", "label": "MPC"},
-    "pid": {"color": "tab:red", "label": "PID"},
-}
 # Drawn above the runs (zorder), so it stays visible where a run tracks it closely.
 _REFERENCE_STYLE = {
     "color": "black",
@@ -66,8 +66,27 @@ PAPER_FIGURES: dict[int, str] = {
 """The paper's figure number -> the file name of its reproduction."""
 
 
-def _style(label: str) -> dict[str, Any]:
-    return dict(_STYLE.get(label.lower(), {"label": label}))
+def controller_style(name: str, label: str | None = None) -> dict[str, Any]:
+    """How a controller's runs are drawn: its registry entry's colour and legend entry.
+
+    Args:
+        name: a registered controller, by its name, label or class name in any case
+            (``"mpc"``, ``"PID"``, ``"AnalyticMPC"``); any other text is a plain label.
+        label: the legend entry (None: the entry's :attr:`~softmpc.controllers.
+            ControllerEntry.label`, or ``name`` itself when no controller matches).
+
+    Returns:
+        Keywords for Matplotlib's ``plot``: ``label``, and ``color`` when the controller
+        has one (otherwise the colour cycle's next is drawn).
+    """
+    key = name.lower()
+    for entry in CONTROLLERS.values():
+        if key in (entry.name, entry.label.lower(), entry.class_name.lower()):
+            style: dict[str, Any] = {"label": entry.label if label is None else label}
+            if entry.color is not None:
+                style["color"] = entry.color
+            return style
+    return {"label": name if label is None else label}
 
 
 def _new_figure(rows: int = 1, height: float | None = None) -> tuple[Figure, list[Any]]:
@@ -121,7 +140,7 @@ def curvature_figure(
     ref = _first(results)
     ax.plot(ref.t, ref.q_ref[:, i], **_REFERENCE_STYLE)
     for label, res in results.items():
-        ax.plot(res.t, res.q[:, i], linewidth=1.4, **_style(label))
+        ax.plot(res.t, res.q[:, i], linewidth=1.4, **controller_style(label))
     ax.set_xlabel("time t [s]")
     ax.set_ylabel(f"curvature q{segment} [rad]")
     ax.set_title(_title(figure_number, f"curvature of segment {segment}, {scenario}".rstrip(", ")))
@@ -145,7 +164,7 @@ def curvature_error_figure(
     fig, axes = _new_figure(n, height=2.4 * n + 0.6)
     for i, ax in enumerate(axes):
         for label, res in results.items():
-            ax.plot(res.t, res.q_ref[:, i] - res.q[:, i], linewidth=1.2, **_style(label))
+            ax.plot(res.t, res.q_ref[:, i] - res.q[:, i], linewidth=1.2, **controller_style(label))
         ax.axhline(0.0, color="black", linewidth=0.6)
         ax.set_ylabel(f"segment {i + 1}: q_d − q [rad]")
         ax.grid(True, alpha=0.3)
@@ -176,7 +195,7 @@ def control_input_figure(
     t_end = float(_first(results).t[-1])
     for i, ax in enumerate(axes):
         for label, res in results.items():
-            ax.step(res.t, res.tau[:, i], where="post", linewidth=1.0, **_style(label))
+            ax.step(res.t, res.tau[:, i], where="post", linewidth=1.0, **controller_style(label))
         ax.set_ylabel(f"segment {i + 1}: τ [N·m]")
         ax.grid(True, alpha=0.3)
         ax.legend(loc="upper right")
@@ -193,7 +212,7 @@ def control_input_figure(
                     res.tau[keep, i],
                     where="post",
                     linewidth=0.8,
-                    color=_style(label).get("color"),
+                    color=controller_style(label).get("color"),
                 )
                 if keep.any():
                     low = min(low, float(res.tau[keep, i].min()))
@@ -231,7 +250,12 @@ def objective_figure(
         )
     fig, (ax,) = _new_figure()
     objective = np.asarray(result.objective, dtype=float)
-    ax.plot(result.t, objective, color=_style("mpc").get("color"), label=f"{label} objective J")
+    ax.plot(
+        result.t,
+        objective,
+        color=controller_style(label).get("color"),
+        label=f"{label} objective J",
+    )
     if np.all(objective > 0.0):
         # The initial step makes J thousands of times larger than later on: a log axis
         # shows its rise during the ramp, which the paper discusses.
@@ -271,7 +295,7 @@ def tip_path_figure(
     ax.plot(tip_ref[-1, 0], tip_ref[-1, 1], "k+", markersize=12, label="desired final tip")
     for label, res in results.items():
         tip = np.asarray(res.tip) * 1e3
-        ax.plot(tip[:, 0], tip[:, 1], linewidth=1.2, **_style(label))
+        ax.plot(tip[:, 0], tip[:, 1], linewidth=1.2, **controller_style(label))
     if marker is not None:
         point = np.asarray(marker, dtype=float) * 1e3
         ax.plot(point[0], point[1], "x", color="tab:green", markersize=9, label=marker_label)
@@ -289,9 +313,15 @@ def tip_path_figure(
                 linewidth=1.0,
                 marker=".",
                 markersize=2,
-                color=_style(label).get("color"),
+                color=controller_style(label).get("color"),
             )
-            inset.plot(tip[-1, 0], tip[-1, 1], "o", markersize=4, color=_style(label).get("color"))
+            inset.plot(
+                tip[-1, 0],
+                tip[-1, 1],
+                "o",
+                markersize=4,
+                color=controller_style(label).get("color"),
+            )
         inset.set_xlim(tip_ref[-1, 0] - zoom_mm, tip_ref[-1, 0] + zoom_mm)
         inset.set_ylim(tip_ref[-1, 1] - zoom_mm, tip_ref[-1, 1] + zoom_mm)
         inset.set_title(f"final tip, ±{zoom_mm:g} mm (dots: t_final)", fontsize=7)

@@ -1,9 +1,17 @@
-"""``softmpc reproduce``: the paper's Figs. 4-11, metrics.json, metrics.md, replays."""
+"""``softmpc reproduce``: every study of the registry into one folder (figures, metrics, replays).
+
+The study switches come from :data:`softmpc.studies.STUDIES`: ``--no-<name>`` skips a study
+tagged ``reproduce``, ``--<name>`` runs one that is not, and a study's own switches
+(``--full-actuation``) run it with their options; a study's switches are mutually
+exclusive.
+"""
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 from softmpc.cli.common import (
     Progress,
@@ -14,15 +22,25 @@ from softmpc.cli.common import (
     progress_wanted,
 )
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_parser", "run", "studies_from_args"]
+
+_SKIP, _RUN = "skip", "run"
+"""What a study's switch asks for (its ``dest`` holds one of these or a switch's flag)."""
+
+
+def _dest(name: str) -> str:
+    return f"study:{name}"
 
 
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
-    """Add ``softmpc reproduce`` and its options."""
+    """Add ``softmpc reproduce`` and its options, a switch per registered study."""
+    from softmpc.studies import REPRODUCE, STUDIES
+
     parser = add_command_parser(
         subparsers,
         "reproduce",
-        help="reproduce the paper: both scenarios x both controllers, figures 4-11, metrics",
+        help="reproduce the paper: both scenarios x both controllers, figures 4-11, metrics, "
+        "and the studies beyond it",
     )
     parser.add_argument(
         "--out",
@@ -36,47 +54,52 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )
     add_simulation_options(parser, "simulated time of each scenario [s], as in the paper")
     parser.add_argument("--no-replay", action="store_true", help="skip the HTML replays (faster)")
-    parser.add_argument(
-        "--no-extended",
-        action="store_true",
-        help="skip the extended comparison beyond the paper (15 more runs; much faster)",
-    )
-    parser.add_argument(
-        "--no-nmpc",
-        action="store_true",
-        help="skip the NonlinearMPC study (the ramp, a grasp around an obstacle and the "
-        "ramp through lagging chambers, against the paper's MPC)",
-    )
-    actuation = parser.add_mutually_exclusive_group()
-    actuation.add_argument(
-        "--no-actuation",
-        action="store_true",
-        help="skip the pressure-actuation study (its quick preset: the ramp through chambers "
-        "lagging 0, 20, 50 ms with every controller, and one valve)",
-    )
-    actuation.add_argument(
-        "--full-actuation",
-        action="store_true",
-        help="run the full pressure-actuation study (both scenarios, lags 0-50 ms, 9 valves; "
-        "several minutes; docs/actuation.md)",
-    )
+    for name, study in STUDIES.items():
+        group = parser.add_mutually_exclusive_group()
+        if REPRODUCE in study.tags:
+            flag, const, verb = f"--no-{name}", _SKIP, "skip"
+        else:
+            flag, const, verb = f"--{name}", _RUN, "also run"
+        group.add_argument(
+            flag,
+            dest=_dest(name),
+            action="store_const",
+            const=const,
+            help=f"{verb} {study.description}",
+        )
+        for switch, spec in study.switches.items():
+            group.add_argument(
+                f"--{switch}", dest=_dest(name), action="store_const", const=switch, help=spec.help
+            )
     return parser
 
 
+def studies_from_args(args: argparse.Namespace) -> tuple[list[str], dict[str, Mapping[str, Any]]]:
+    """The studies the switches choose, and the options their own switches set."""
+    from softmpc.studies import REPRODUCE, STUDIES
+
+    names: list[str] = []
+    options: dict[str, Mapping[str, Any]] = {}
+    for name, study in STUDIES.items():
+        asked = getattr(args, _dest(name), None)
+        if asked == _SKIP or (asked is None and REPRODUCE not in study.tags):
+            continue
+        names.append(name)
+        switch = study.switches.get(str(asked))
+        if switch is not None:
+            options[name] = switch.options
+    return names, options
+
+
 def run(args: argparse.Namespace) -> int:
-    """Run the paper's study (:func:`softmpc.studies.paper.reproduce`) and print its table."""
-    from softmpc.studies import paper
+    """Run the chosen studies (:func:`softmpc.studies.reproduce`) and print their tables."""
+    from softmpc.studies import reproduce, step_count
 
     arm = load_arm_option(args)
-    actuation = None if args.no_actuation else "full" if args.full_actuation else "quick"
-    total = paper.step_count(
-        replays=not args.no_replay,
-        extended=not args.no_extended,
-        actuation=actuation,
-        nmpc=not args.no_nmpc,
-    )
+    studies, options = studies_from_args(args)
+    total = step_count(studies, options=options, replays=not args.no_replay)
     with Progress(enabled=progress_wanted(), total=total) as bar:
-        report = paper.reproduce(
+        report = reproduce(
             args.out,
             arm=arm,
             t_final=args.t_final,
@@ -84,9 +107,8 @@ def run(args: argparse.Namespace) -> int:
             force=args.force,
             replays=not args.no_replay,
             progress=bar.step,
-            extended=not args.no_extended,
-            actuation=actuation,
-            nmpc=not args.no_nmpc,
+            studies=studies,
+            options=options,
         )
     print(f"wrote {len(report.files)} files to {report.out}/:")
     for path in report.files:

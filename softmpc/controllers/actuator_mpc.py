@@ -402,6 +402,7 @@ def _non_negative(value: object, name: str, unit: str) -> float:
 @CONTROLLERS.add(
     "actuator-mpc",
     label="ActuatorMPC",
+    color="tab:brown",
     controller=ActuatorMPC,
     tags=("model-based", "actuator"),
     description="MPC of the chamber pressures whose prediction includes their lag and delay",

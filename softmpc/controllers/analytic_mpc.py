@@ -261,6 +261,7 @@ class AnalyticMPC:
 @CONTROLLERS.add(
     "mpc",
     label="MPC",
+    color="tab:blue",
     controller=AnalyticMPC,
     tags=("paper", "model-based"),
     description="the paper's analytic MPC, eqs. (6)-(29), weights of eq. (51), clipped to limits",

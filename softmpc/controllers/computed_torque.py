@@ -191,6 +191,7 @@ class ComputedTorque:
 @CONTROLLERS.add(
     "computed-torque",
     label="ComputedTorque",
+    color="tab:green",
     controller=ComputedTorque,
     tags=("model-based",),
     description="computed torque (feedback linearisation, Della Santina et al.)",

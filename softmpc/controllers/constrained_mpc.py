@@ -212,6 +212,7 @@ class ConstrainedMPC(AnalyticMPC):
 @CONTROLLERS.add(
     "constrained-mpc",
     label="ConstrainedMPC",
+    color="tab:cyan",
     controller=ConstrainedMPC,
     tags=("model-based", "needs-limits"),
     description="the paper's MPC as a QP within box limits on τ (needs the limits)",

@@ -191,6 +191,7 @@ class IntegralMPC:
 @CONTROLLERS.add(
     "integral-mpc",
     label="IntegralMPC",
+    color="tab:purple",
     controller=IntegralMPC,
     tags=("model-based",),
     description="the paper's MPC plus an integrator on its reference (offset-free)",

@@ -170,6 +170,7 @@ class PID:
 @CONTROLLERS.add(
     "pid",
     label="PID",
+    color="tab:red",
     controller=PID,
     tags=("paper",),
     description="the paper's PID baseline (Table II)",

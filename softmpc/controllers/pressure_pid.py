@@ -122,6 +122,7 @@ class PressurePID:
 @CONTROLLERS.add(
     "pressure-pid",
     label="Pressure PID",
+    color="tab:pink",
     controller=PressurePID,
     tags=("actuator",),
     description="the paper's PID in pressure units, anti-windup on the pressure box",

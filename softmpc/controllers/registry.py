@@ -2,7 +2,8 @@
 
 Each controller module registers its controller next to its definition::
 
-    @CONTROLLERS.add("mpc", label="MPC", controller=AnalyticMPC, tags=("paper",))
+    @CONTROLLERS.add("mpc", label="MPC", color="tab:blue", controller=AnalyticMPC,
+                     tags=("paper",))
     def _build(model, *, dt, tau_min=None, tau_max=None, **settings):
         return AnalyticMPC(model, dt=dt, **settings)
 
@@ -15,6 +16,11 @@ controller's defaults. The defaults are the controller's own constructor default
 paper's settings for the paper's controllers), so they are written once;
 :attr:`ControllerEntry.defaults` reads them from the constructor's signature, for the
 records of a study (``metrics.json``) and the documentation.
+
+How a controller is shown is part of its entry, written once: its ``label`` in tables
+and legends, its ``class_name`` (where several MPCs compete, the class tells them apart)
+and its line ``color`` in every figure
+(:func:`softmpc.analysis.plots.controller_style`).
 
 ``softmpc.controllers`` imports every controller module, so the registry is complete as
 soon as any part of ``softmpc.controllers`` is imported.
@@ -69,6 +75,10 @@ class ControllerEntry:
         name: the registry key and CLI name (``"mpc"``).
         label: the name in figures and tables (``"MPC"``).
         build: the builder (module docstring).
+        color: its line colour in every figure (a Matplotlib colour, ``"tab:blue"``), or
+            None for the colour cycle's next.
+        class_name: the name of the class ``build`` makes (``"AnalyticMPC"``; the label
+            when no class was given).
         tags: subsets this controller belongs to (``"paper"``, ``"model-based"``,
             ``"needs-limits"``: the builder refuses to build without tau_min and tau_max).
         description: one line for ``softmpc run --help`` and the docs.
@@ -83,6 +93,8 @@ class ControllerEntry:
     tags: frozenset[str] = field(default_factory=frozenset)
     description: str = ""
     defaults: Mapping[str, Any] = field(default_factory=dict)
+    color: str | None = None
+    class_name: str = ""
 
 
 def constructor_defaults(cls: Callable[..., Any]) -> dict[str, Any]:
@@ -112,6 +124,7 @@ class ControllerRegistry(Mapping[str, ControllerEntry]):
         name: str,
         *,
         label: str,
+        color: str | None = None,
         controller: Callable[..., Any] | None = None,
         tags: tuple[str, ...] = (),
         description: str = "",
@@ -121,8 +134,10 @@ class ControllerRegistry(Mapping[str, ControllerEntry]):
         Args:
             name: the registry key and CLI name (hyphens, ``"constrained-mpc"``).
             label: the name in figures and tables.
+            color: its line colour in every figure (None: the colour cycle's next).
             controller: the class ``build`` makes; its constructor's keyword defaults
-                become :attr:`ControllerEntry.defaults` (None: no defaults recorded).
+                become :attr:`ControllerEntry.defaults` and its name
+                :attr:`ControllerEntry.class_name` (None: no defaults recorded, the label).
             tags: the subsets the controller belongs to.
             description: one line for the command line's help and the docs.
         """
@@ -131,8 +146,9 @@ class ControllerRegistry(Mapping[str, ControllerEntry]):
             if name in self._entries:
                 raise RuntimeError(f"controller {name!r} is registered twice")  # a code bug
             defaults = {} if controller is None else constructor_defaults(controller)
+            class_name = label if controller is None else controller.__name__
             self._entries[name] = ControllerEntry(
-                name, label, build, frozenset(tags), description, defaults
+                name, label, build, frozenset(tags), description, defaults, color, class_name
             )
             return build
 
@@ -187,20 +203,34 @@ CONTROLLERS = ControllerRegistry()
 """Every controller softmpc ships, registered by its own module (``controllers/*.py``)."""
 
 
-def require_torque_input(arm: SoftArm) -> None:
+def require_torque_input(arm: SoftArm, *, needed_by: str | None = None) -> None:
     """Refuse an arm with an actuator for the registered controllers, which command torques.
 
     Every registered controller commands generalized torques [N·m]; an arm whose segments
     carry an actuator takes that actuator's commands (pressures [Pa], valve openings), so a
     study or command that pairs the two refuses the arm instead of feeding it torques.
 
+    Args:
+        arm: the arm.
+        needed_by: what needs the torque input (``"softmpc reproduce's paper study"``),
+            named in the message with the remedy of giving an arm without actuator
+            tables; None: the message says how to simulate the actuated arm instead.
+
     Raises:
         InvalidParameterError: the arm has an actuator.
     """
-    if arm.actuator is not None:
+    if arm.actuator is None:
+        return
+    actuator = type(arm.actuator).__name__
+    if needed_by is not None:
         raise InvalidParameterError(
-            f"this arm's segments carry a {type(arm.actuator).__name__} actuator, whose "
-            "commands are not torques, but the registered controllers command torques "
-            "[N·m]; simulate it from Python with softmpc.Plant(dyn) and a controller that "
-            "returns the actuator's commands (docs/actuation.md)"
+            f"{needed_by} runs torque controllers [N·m] on the arm, but this arm's segments "
+            f"carry a {actuator} actuator, whose commands are not torques; give an arm "
+            "without [segments.actuator] tables (docs/actuation.md)"
         )
+    raise InvalidParameterError(
+        f"this arm's segments carry a {actuator} actuator, whose "
+        "commands are not torques, but the registered controllers command torques "
+        "[N·m]; simulate it from Python with softmpc.Plant(dyn) and a controller that "
+        "returns the actuator's commands (docs/actuation.md)"
+    )

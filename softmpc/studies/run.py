@@ -6,8 +6,8 @@ arm's own dynamics, so model and plant agree, and made to command the arm's actu
 :func:`plant_controller`); :func:`result_metrics` gives the run's
 metrics as JSON-ready values; :func:`write_run` saves it with its figures and
 :func:`write_replay_file` as an HTML replay. ``softmpc run`` and ``softmpc view`` are
-these functions; the paper's study (:mod:`softmpc.studies.paper`) runs its own two
-controllers on its two scenarios through :func:`run_scenario`.
+these functions; the studies (:mod:`softmpc.studies.paper`, ...) make their runs through
+:func:`run_scenario` too.
 """
 
 from __future__ import annotations
@@ -47,6 +47,7 @@ from softmpc.sim.result import SimulationResult
 
 __all__ = [
     "ACTUATOR_TAG",
+    "check_scenario_fits",
     "json_ready",
     "plant_controller",
     "require_torque_input",
@@ -57,10 +58,25 @@ __all__ = [
 ]
 
 
-def _scenario(name: str) -> Scenario:
-    if name not in SCENARIOS:
-        raise InvalidParameterError(f"scenario must be one of {sorted(SCENARIOS)}, got {name!r}")
-    return SCENARIOS[name]
+def check_scenario_fits(scenario: str, arm: SoftArm) -> Scenario:
+    """The scenario ``scenario``, refused unless its reference fits ``arm``.
+
+    Raises:
+        InvalidParameterError: an unknown scenario, or an arm with another number of
+            segments than the reference has components.
+    """
+    if scenario not in SCENARIOS:
+        raise InvalidParameterError(
+            f"scenario must be one of {sorted(SCENARIOS)}, got {scenario!r}"
+        )
+    spec = SCENARIOS[scenario]
+    size = np.shape(spec.reference(0.0))[0]
+    if size != arm.n_segments:
+        raise InvalidParameterError(
+            f"the {scenario} scenario (eq. {spec.equation}) is for {size} segments, "
+            f"got an arm with {arm.n_segments}"
+        )
+    return spec
 
 
 ACTUATOR_TAG = "actuator"
@@ -177,13 +193,7 @@ def run_scenario(
             controller that needs limits built without them.
         SimulationDiverged, ControllerError: from :func:`softmpc.simulate`.
     """
-    spec = _scenario(scenario)
-    size = np.shape(spec.reference(0.0))[0]
-    if size != arm.n_segments:
-        raise InvalidParameterError(
-            f"the {scenario} scenario (eq. {spec.equation}) is for {size} segments, "
-            f"got an arm with {arm.n_segments}"
-        )
+    spec = check_scenario_fits(scenario, arm)
     plant = Plant(CurvatureDynamics(arm))
     ctrl = plant_controller(
         controller,

@@ -545,6 +545,7 @@ def _fractions(values: Sequence[float]) -> tuple[float, ...]:
 @CONTROLLERS.add(
     "nonlinear-mpc",
     label="NonlinearMPC",
+    color="tab:orange",
     controller=NonlinearMPC,
     tags=("model-based", "actuator"),
     description="multiple-shooting nonlinear MPC (RTI-SQP, proxsuite) of the plant's commands",

@@ -10,21 +10,22 @@ plant. :func:`run_valve_study` runs the ramp through valves and chambers
 (:class:`~softmpc.model.actuators.ValveChamber`) with a pressure loop, over the supply
 pressures :data:`SUPPLIES` and the valve conductances :data:`CONDUCTANCES`.
 
-Each run is summarised by :func:`~softmpc.studies.actuation_metrics.run_summary`: RMS
+Each run is summarised by :func:`~softmpc.studies.actuation.metrics.run_summary`: RMS
 curvature error, final tip error, the chamber pressures' range, the fraction of control
 periods with a command at a limit, whether the run is stable
-(:func:`~softmpc.studies.actuation_metrics.is_stable`) and its wall time. A run that diverges
-(:class:`~softmpc.errors.SimulationDiverged`) or whose controller's solver fails is
-recorded as unstable, with the error's message, not raised.
-:mod:`softmpc.studies.actuation_report` turns a study into ``actuation.json``, a Markdown
-section and figures (``softmpc reproduce``, docs/actuation.md).
+(:func:`~softmpc.studies.actuation.metrics.is_stable`) and its wall time. A run that
+diverges (:class:`~softmpc.errors.SimulationDiverged`) or whose controller's solver fails
+is recorded as unstable, with the error's message, not raised.
+:mod:`softmpc.studies.actuation.report` turns the runs into the ``actuation`` key of
+``softmpc reproduce``'s ``metrics.json``, a Markdown section and figures
+(docs/actuation.md).
 """
 
 from __future__ import annotations
 
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from itertools import product
 from typing import Any
 
 import numpy as np
@@ -35,8 +36,10 @@ from softmpc.errors import InvalidParameterError, SimulationDiverged, SolverErro
 from softmpc.model.actuators import Actuator, PressureLag, ValveChamber
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.references import SCENARIOS
-from softmpc.studies.actuation_metrics import ActuatedRun, run_summary
-from softmpc.studies.run import run_scenario
+from softmpc.sim.result import SimulationResult
+from softmpc.studies.actuation.metrics import ActuatedRun, run_summary
+from softmpc.studies.grid import Grid, ScenarioRuns, nested, run_grid
+from softmpc.studies.registry import Progress
 
 __all__ = [
     "CONDUCTANCES",
@@ -48,9 +51,9 @@ __all__ = [
     "STUDY_INTEGRATOR",
     "SUPPLIES",
     "VALVE_CONTROLLERS",
-    "ActuationStudy",
-    "LagStudy",
-    "ValveStudy",
+    "ActuationRuns",
+    "LagRuns",
+    "ValveRuns",
     "finger_chambers",
     "finger_valves",
     "preset_runs",
@@ -86,9 +89,6 @@ inverse map of the loop's equivalent lag, and the actuator-aware MPC."""
 STUDY_INTEGRATOR = "dp5"
 """The plant integrator of every run: the paper's fixed-step DP5 (its NumPy path, the one
 actuated plants take; docs/actuation.md gives its cost against exprb43's)."""
-
-Progress = Callable[[str], None]
-
 
 # ---- the actuators ------------------------------------------------------------------------
 
@@ -143,22 +143,44 @@ def study_controllers(names: Sequence[str] | None = None) -> tuple[str, ...]:
 # ---- one run --------------------------------------------------------------------------------
 
 
-def _run(scenario: str, controller: str, arm: SoftArm, settings: dict[str, Any]) -> ActuatedRun:
-    start = time.perf_counter()
-    actuator = _actuator(arm)
+Attempt = tuple[SimulationResult | None, str | None]
+"""A run and None, or None and the failure's type and message."""
+
+
+def _attempt(
+    runs: ScenarioRuns, scenario: str, controller: str, arm: SoftArm, settings: dict[str, Any]
+) -> Attempt:
+    """One run, or its failure (an unstable run is a result)."""
     try:
-        result = run_scenario(scenario, controller, arm=arm, **settings)
-    except (SimulationDiverged, SolverError) as exc:  # an unstable run is a result
-        failure = f"{type(exc).__name__}: {' '.join(str(exc).split())}"
-        return ActuatedRun(actuator, None, failure, time.perf_counter() - start)
-    return ActuatedRun(actuator, result, None, time.perf_counter() - start)
+        return runs.run(scenario, controller, arm=arm, **settings), None
+    except (SimulationDiverged, SolverError) as exc:
+        return None, f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+
+
+def _known(
+    runs: ScenarioRuns, scenario: str, controller: str, arm: SoftArm, settings: dict[str, Any]
+) -> Attempt | None:
+    """The run made earlier in the reproduction, or None."""
+    result = runs.known(scenario, controller, arm=arm, **settings)
+    return None if result is None else (result, None)
+
+
+def _actuated(grid: Grid[Attempt], arm_of: Callable[..., SoftArm], dicts: int) -> Any:
+    """The grid's attempts as :class:`ActuatedRun` (with their wall times), nested."""
+    return nested(
+        {
+            cell: ActuatedRun(_actuator(arm_of(*cell)), *timed.value, timed.wall_time)
+            for cell, timed in grid.items()
+        },
+        dicts,
+    )
 
 
 # ---- the studies ----------------------------------------------------------------------------
 
 
 @dataclass
-class LagStudy:
+class LagRuns:
     """The runs through lagging chambers.
 
     Attributes:
@@ -191,7 +213,7 @@ class LagStudy:
 
 
 @dataclass
-class ValveStudy:
+class ValveRuns:
     """The runs through valves with a pressure loop.
 
     Attributes:
@@ -256,8 +278,9 @@ def run_lag_study(
     control_dt: float = 1e-3,
     integrator: str = STUDY_INTEGRATOR,
     physics_dt: float | None = None,
+    runs: ScenarioRuns | None = None,
     progress: Progress | None = None,
-) -> LagStudy:
+) -> LagRuns:
     """Every scenario with every controller through chambers of every lag.
 
     Args:
@@ -270,6 +293,7 @@ def run_lag_study(
         control_dt: control period [s].
         integrator: the plant integrator.
         physics_dt: plant step [s] (None: the integrator's default).
+        runs: the reproduction's shared runs (None: a fresh record).
         progress: called with ``"scenario/controller/T"`` after each run.
 
     Returns:
@@ -292,16 +316,16 @@ def run_lag_study(
     base = finger_chambers(0.0, chambers)
     arms = [_with_actuator(arm, finger_chambers(t, base)) for t in times]  # checks each T
     settings = _settings(t_final, control_dt, integrator, physics_dt)
-    study = LagStudy(times, tuple(scenarios), names, base, settings)
-    for scenario in scenarios:
-        study.runs[scenario] = {}
-        for name in names:
-            study.runs[scenario][name] = []
-            for lag, lag_arm in zip(times, arms, strict=True):
-                study.runs[scenario][name].append(_run(scenario, name, lag_arm, settings))
-                if progress is not None:
-                    progress(f"{scenario}/{name}/T={lag * 1e3:g} ms")
-    return study
+    shared = ScenarioRuns() if runs is None else runs
+    grid = run_grid(
+        product(scenarios, names, range(len(times))),
+        lambda scenario, name, i: _attempt(shared, scenario, name, arms[i], settings),
+        label=lambda scenario, name, i: f"{scenario}/{name}/T={times[i] * 1e3:g} ms",
+        progress=progress,
+        known=lambda scenario, name, i: _known(shared, scenario, name, arms[i], settings),
+    )
+    runs_by_cell = _actuated(grid, lambda scenario, name, i: arms[i], dicts=2)
+    return LagRuns(times, tuple(scenarios), names, base, settings, runs_by_cell)
 
 
 def run_valve_study(
@@ -317,8 +341,9 @@ def run_valve_study(
     control_dt: float = 1e-3,
     integrator: str = STUDY_INTEGRATOR,
     physics_dt: float | None = None,
+    runs: ScenarioRuns | None = None,
     progress: Progress | None = None,
-) -> ValveStudy:
+) -> ValveRuns:
     """A scenario through valves with a pressure loop, for every supply and conductance.
 
     Args:
@@ -334,6 +359,7 @@ def run_valve_study(
         control_dt: control period [s].
         integrator: the plant integrator.
         physics_dt: plant step [s] (None: the integrator's default).
+        runs: the reproduction's shared runs (None: a fresh record).
         progress: called with ``"valve/controller/supply/C"`` after each run.
 
     Returns:
@@ -353,34 +379,36 @@ def run_valve_study(
         )
     if scenario not in SCENARIOS:
         raise InvalidParameterError(f"scenario must be of {sorted(SCENARIOS)}, got {scenario!r}")
-    grid = [[_with_actuator(arm, finger_valves(s, c)) for c in conductances] for s in supplies]
-    settings = _settings(t_final, control_dt, integrator, physics_dt)
-    study = ValveStudy(
+    arms = [[_with_actuator(arm, finger_valves(s, c)) for c in conductances] for s in supplies]
+    settings = _settings(t_final, control_dt, integrator, physics_dt) | {
+        "loop_gain": loop_gain,
+        "pressure_limit": p_max,
+    }
+    shared = ScenarioRuns() if runs is None else runs
+    grid = run_grid(
+        product(names, range(len(supplies)), range(len(conductances))),
+        lambda name, i, j: _attempt(shared, scenario, name, arms[i][j], settings),
+        label=lambda name, i, j: f"valve/{name}/{supplies[i] / 1e3:g} kPa/C={conductances[j]:g}",
+        progress=progress,
+        known=lambda name, i, j: _known(shared, scenario, name, arms[i][j], settings),
+    )
+    return ValveRuns(
         scenario,
         tuple(float(s) for s in supplies),
         tuple(float(c) for c in conductances),
         names,
         float(loop_gain),
         float(p_max),
-        settings,
+        _settings(t_final, control_dt, integrator, physics_dt),
+        _actuated(grid, lambda name, i, j: arms[i][j], dicts=1),
     )
-    loop = {"loop_gain": loop_gain, "pressure_limit": p_max}
-    for name in names:
-        study.runs[name] = []
-        for supply, row in zip(supplies, grid, strict=True):
-            study.runs[name].append([])
-            for conductance, valve_arm in zip(conductances, row, strict=True):
-                study.runs[name][-1].append(_run(scenario, name, valve_arm, settings | loop))
-                if progress is not None:
-                    progress(f"valve/{name}/{supply / 1e3:g} kPa/C={conductance:g}")
-    return study
 
 
 # ---- both -----------------------------------------------------------------------------------
 
 
 @dataclass
-class ActuationStudy:
+class ActuationRuns:
     """The lag study and, optionally, the valve study.
 
     Attributes:
@@ -389,8 +417,8 @@ class ActuationStudy:
         preset: which configuration ran (``"full"``, ``"quick"`` or ``"custom"``).
     """
 
-    lag: LagStudy
-    valve: ValveStudy | None
+    lag: LagRuns
+    valve: ValveRuns | None
     preset: str = "custom"
 
 
@@ -430,8 +458,9 @@ def run_actuation_study(
     physics_dt: float | None = None,
     controllers: Sequence[str] | None = None,
     valves: bool = True,
+    runs: ScenarioRuns | None = None,
     progress: Progress | None = None,
-) -> ActuationStudy:
+) -> ActuationRuns:
     """The lag study and the valve study of a preset of :data:`PRESETS`.
 
     Raises:
@@ -446,10 +475,11 @@ def run_actuation_study(
         "control_dt": control_dt,
         "integrator": integrator,
         "physics_dt": physics_dt,
+        "runs": ScenarioRuns() if runs is None else runs,
         "progress": progress,
     }
     lag = run_lag_study(config["lags"], config["scenarios"], controllers, **common)
     valve = (
         run_valve_study(config["supplies"], config["conductances"], **common) if valves else None
     )
-    return ActuationStudy(lag, valve, preset)
+    return ActuationRuns(lag, valve, preset)

@@ -20,16 +20,15 @@
   map (:class:`InverseActuator`), as :func:`~softmpc.studies.run.plant_controller` builds
   both; ActuatorMPC, the lag-aware MPC of the actuation study, beside them.
 
-Every run uses the paper's DP5 plant integrator at the 1 ms control period.
-:func:`run_nmpc_study` takes the reproduction's runs where it has them (the paper's MPC on
-the ramp; the actuation study's runs at T = 20 ms) instead of repeating them.
-:mod:`softmpc.studies.nmpc_report` summarises a study (docs/control.md, "NonlinearMPC").
+Every run uses the paper's DP5 plant integrator at the 1 ms control period. The ramp and
+lag runs are :func:`~softmpc.studies.run.run_scenario` runs, so in a reproduction those
+another study made already (the paper's MPC on the ramp; the actuation study's runs at
+T = 20 ms) are taken from its shared runs instead of repeated.
+:mod:`softmpc.studies.nmpc.report` summarises a study (docs/control.md, "NonlinearMPC").
 """
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -46,10 +45,12 @@ from softmpc.model.plant import Plant
 from softmpc.references import RampReference, ramp
 from softmpc.sim.loop import simulate
 from softmpc.sim.result import SimulationResult
-from softmpc.studies.actuation import finger_chambers
-from softmpc.studies.run import run_scenario
+from softmpc.studies.actuation.runs import finger_chambers
+from softmpc.studies.grid import ScenarioRuns, run_grid
+from softmpc.studies.registry import Progress
 
 __all__ = [
+    "CLEARANCE_SAMPLES",
     "GRASP_DEADLINE",
     "GRASP_DISTANCE",
     "GRASP_MARGIN",
@@ -57,12 +58,13 @@ __all__ = [
     "GRASP_POINTS",
     "GRASP_RAMP_TIME",
     "GRASP_TIME",
+    "GRASP_TOLERANCE",
     "LAG",
     "LAG_CONTROLLERS",
     "NMPC_CONTROLLERS",
     "NMPC_RUNS",
     "STUDY_INTEGRATOR",
-    "NmpcStudy",
+    "NmpcRuns",
     "grasp_limits",
     "grasp_obstacle",
     "grasp_reference",
@@ -80,7 +82,7 @@ LAG_CONTROLLERS = ("nonlinear-mpc", "mpc", "actuator-mpc")
 """The lag scenario's controllers (ActuatorMPC: the actuation study's lag-aware MPC)."""
 
 NMPC_RUNS = 2 * len(NMPC_CONTROLLERS) + len(LAG_CONTROLLERS)
-"""Runs of :func:`run_nmpc_study` (its progress steps), those taken as known included."""
+"""Runs of :func:`run_nmpc_study` (its progress steps), those taken from others included."""
 
 GRASP_DISTANCE = 0.04
 """The grasp target's distance from the straight arm's tip [m]."""
@@ -118,8 +120,6 @@ LAG = 0.02
 
 CLEARANCE_SAMPLES = 32
 """Arc points per segment at which a run's clearance of the obstacle is measured."""
-
-Progress = Callable[[str], None]
 
 
 def _target_curvature(arm: SoftArm) -> float:
@@ -167,15 +167,15 @@ def grasp_limits(arm: SoftArm = PAPER_ARM) -> tuple[np.ndarray, np.ndarray]:
 
 
 @dataclass
-class NmpcStudy:
+class NmpcRuns:
     """The runs of the study.
 
     Attributes:
         arm: the arm.
         settings: t_final [s] (ramp and lag), grasp time [s], control_dt [s], integrator.
         runs: scenario (``ramp``, ``grasp``, ``lag``) -> controller -> result.
-        wall_time: scenario -> controller -> wall time of the run [s] (None: taken from
-            the reproduction).
+        wall_time: scenario -> controller -> wall time of the run [s] (None: the same run
+            made earlier in the reproduction).
         grasp: the grasp's target [m], obstacle, torque box [N·m] and reference.
     """
 
@@ -186,47 +186,53 @@ class NmpcStudy:
     grasp: dict[str, Any] = field(default_factory=dict)
 
 
-def _grasp_runs(
-    arm: SoftArm, control_dt: float, integrator: str, grasp_time: float
-) -> tuple[dict[str, tuple[SimulationResult, float]], dict[str, Any]]:
-    target, obstacle = grasp_target(arm), grasp_obstacle(arm)
-    tau_min, tau_max = grasp_limits(arm)
-    reference = grasp_reference(arm)
-    dyn = CurvatureDynamics(arm)
-    nmpc = NonlinearMPC(
-        dyn,
-        dt=control_dt,
-        tip_target=target,
-        u_min=tau_min,
-        u_max=tau_max,
-        obstacles=[Circle(obstacle.centre, obstacle.radius + GRASP_MARGIN)],
-        point_fractions=GRASP_POINTS,
-    )
-    controllers: dict[str, Controller] = {
-        "nonlinear-mpc": nmpc,
-        "mpc": CONTROLLERS.build("mpc", dyn, dt=control_dt, tau_min=tau_min, tau_max=tau_max),
-    }
-    runs = {}
-    for name, controller in controllers.items():
-        start = time.perf_counter()
-        result = simulate(
-            dyn, controller, reference, grasp_time, control_dt=control_dt, integrator=integrator
+@dataclass
+class _Grasp:
+    """The grasp scenario: the plant, AnalyticMPC's reference, the two controllers."""
+
+    dynamics: CurvatureDynamics
+    reference: RampReference
+    nmpc: NonlinearMPC
+    mpc: Controller
+    info: dict[str, Any]
+
+    @classmethod
+    def build(cls, arm: SoftArm, control_dt: float) -> _Grasp:
+        """The scenario on ``arm``: its target, obstacle and torque box in ``info``."""
+        target, obstacle = grasp_target(arm), grasp_obstacle(arm)
+        tau_min, tau_max = grasp_limits(arm)
+        reference = grasp_reference(arm)
+        dyn = CurvatureDynamics(arm)
+        nmpc = NonlinearMPC(
+            dyn,
+            dt=control_dt,
+            tip_target=target,
+            u_min=tau_min,
+            u_max=tau_max,
+            obstacles=[Circle(obstacle.centre, obstacle.radius + GRASP_MARGIN)],
+            point_fractions=GRASP_POINTS,
         )
-        runs[name] = (result, time.perf_counter() - start)
-    info = {
-        "target": target,
-        "obstacle": obstacle,
-        "tau_min": tau_min,
-        "tau_max": tau_max,
-        "reference": reference,
-        "counters": {
-            "nonlinear-mpc": {
-                "fallback_steps": nmpc.fallback_count,
-                "slack_steps": nmpc.slack_count,
-            }
-        },
-    }
-    return runs, info
+        mpc = CONTROLLERS.build("mpc", dyn, dt=control_dt, tau_min=tau_min, tau_max=tau_max)
+        info = {
+            "target": target,
+            "obstacle": obstacle,
+            "tau_min": tau_min,
+            "tau_max": tau_max,
+            "reference": reference,
+        }
+        return cls(dyn, reference, nmpc, mpc, info)
+
+    def controller(self, name: str) -> Controller:
+        """``nonlinear-mpc`` or ``mpc``."""
+        return self.nmpc if name == "nonlinear-mpc" else self.mpc
+
+    def document(self) -> dict[str, Any]:
+        """``info`` and NonlinearMPC's counters of fallback and slack steps."""
+        counters = {
+            "fallback_steps": self.nmpc.fallback_count,
+            "slack_steps": self.nmpc.slack_count,
+        }
+        return {**self.info, "counters": {"nonlinear-mpc": counters}}
 
 
 def run_nmpc_study(
@@ -236,9 +242,9 @@ def run_nmpc_study(
     grasp_time: float = GRASP_TIME,
     control_dt: float = 1e-3,
     integrator: str = STUDY_INTEGRATOR,
-    known: Mapping[str, Mapping[str, SimulationResult]] | None = None,
+    runs: ScenarioRuns | None = None,
     progress: Progress | None = None,
-) -> NmpcStudy:
+) -> NmpcRuns:
     """The three scenarios (module docstring) with their controllers.
 
     Args:
@@ -247,16 +253,15 @@ def run_nmpc_study(
         grasp_time: simulated time of the grasp runs [s].
         control_dt: control period [s].
         integrator: the plant integrator.
-        known: runs already made with exactly this scenario's settings, scenario ->
-            controller -> result (``ramp``: the reproduction's; ``lag``: the actuation
-            study's at T = :data:`LAG`); they are used instead of running again.
+        runs: the reproduction's shared runs: a ramp or lag run made earlier with exactly
+            this scenario's settings is taken from there (None: a fresh record).
         progress: called with ``"nmpc/scenario/controller"`` after each run.
 
     Raises:
         InvalidParameterError: an arm the paper's ramp does not fit.
         SimulationDiverged, ControllerError, SolverError: a run failed.
     """
-    known = {} if known is None else known
+    shared = ScenarioRuns() if runs is None else runs
     settings = {
         "t_final": t_final,
         "grasp_time": grasp_time,
@@ -264,37 +269,44 @@ def run_nmpc_study(
         "integrator": integrator,
         "lag_s": LAG,
     }
-    study = NmpcStudy(arm=arm, settings=settings)
     lag_arm = SoftArm(segments=arm.segments, gravity=arm.gravity, actuator=finger_chambers(LAG))
-    plan: dict[str, tuple[SoftArm, tuple[str, ...]]] = {
-        "ramp": (arm, NMPC_CONTROLLERS),
-        "lag": (lag_arm, LAG_CONTROLLERS),
-    }
-    for scenario in ("ramp", "grasp", "lag"):
-        study.runs[scenario], study.wall_time[scenario] = {}, {}
-        if scenario == "grasp":
-            grasp, study.grasp = _grasp_runs(arm, control_dt, integrator, grasp_time)
-            for name, (result, wall) in grasp.items():
-                study.runs[scenario][name], study.wall_time[scenario][name] = result, wall
-                if progress is not None:
-                    progress(f"nmpc/grasp/{name}")
-            continue
-        run_arm, names = plan[scenario]
-        for name in names:
-            given = known.get(scenario, {}).get(name)
-            if given is not None:
-                study.runs[scenario][name], study.wall_time[scenario][name] = given, None
-            else:
-                start = time.perf_counter()
-                study.runs[scenario][name] = run_scenario(
-                    "ramp",
-                    name,
-                    arm=run_arm,
-                    t_final=t_final,
-                    control_dt=control_dt,
-                    integrator=integrator,
-                )
-                study.wall_time[scenario][name] = time.perf_counter() - start
-            if progress is not None:
-                progress(f"nmpc/{scenario}/{name}")
-    return study
+    ramp_arms = {"ramp": arm, "lag": lag_arm}
+    grasps: list[_Grasp] = []  # built at the first grasp run
+
+    def ramp_run(scenario: str, name: str) -> dict[str, Any]:
+        return {
+            "scenario": "ramp",
+            "controller": name,
+            "arm": ramp_arms[scenario],
+            "t_final": t_final,
+            "control_dt": control_dt,
+            "integrator": integrator,
+        }
+
+    def run(scenario: str, name: str) -> SimulationResult:
+        if scenario != "grasp":
+            return shared.run(**ramp_run(scenario, name))
+        if not grasps:
+            grasps.append(_Grasp.build(arm, control_dt))
+        grasp = grasps[0]
+        return simulate(
+            grasp.dynamics,
+            grasp.controller(name),
+            grasp.reference,
+            grasp_time,
+            control_dt=control_dt,
+            integrator=integrator,
+        )
+
+    def known(scenario: str, name: str) -> SimulationResult | None:
+        return None if scenario == "grasp" else shared.known(**ramp_run(scenario, name))
+
+    cells = [
+        *(("ramp", name) for name in NMPC_CONTROLLERS),
+        *(("grasp", name) for name in NMPC_CONTROLLERS),
+        *(("lag", name) for name in LAG_CONTROLLERS),
+    ]
+    grid = run_grid(cells, run, label="nmpc/{}/{}".format, progress=progress, known=known)
+    return NmpcRuns(
+        arm, settings, grid.values_nested(), grid.wall_times_nested(), grasps[0].document()
+    )

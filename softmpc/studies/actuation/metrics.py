@@ -1,4 +1,4 @@
-"""The metrics of one run of the actuation study (:mod:`softmpc.studies.actuation`).
+"""The metrics of one run of the actuation study (:mod:`softmpc.studies.actuation.runs`).
 
 :func:`run_summary` summarises an :class:`ActuatedRun`: RMS curvature error, final tip
 error, the chamber pressures' range, the fraction of control periods with a command at a
@@ -44,13 +44,14 @@ class ActuatedRun:
         actuator: the plant's actuator, sized.
         result: the run (None if it failed).
         failure: the error's type and message if it failed (None otherwise).
-        wall_time: wall time of the run [s].
+        wall_time: wall time of the run [s] (None: the same run made earlier in the
+            reproduction).
     """
 
     actuator: Actuator
     result: SimulationResult | None
     failure: str | None
-    wall_time: float
+    wall_time: float | None
 
 
 def command_limits(actuator: Actuator) -> tuple[np.ndarray, np.ndarray]:

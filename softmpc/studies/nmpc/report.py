@@ -9,29 +9,29 @@ Per run: the final tip error and the RMS tip error over the run (to the tip of t
 reference's curvatures, or the grasp's target) [mm], the RMS curvature error [rad], the
 peak |τ| per segment [N·m] (the chambers' torque on the lag plant, with the peak pressure
 command [kPa]), the controller's step time (median and p99) [µs]. The grasp adds the time
-the tip comes within :data:`~softmpc.studies.nmpc.GRASP_TOLERANCE` of the target for good,
-and the arm's least clearance of the obstacle over the run, measured on
-:data:`~softmpc.studies.nmpc.CLEARANCE_SAMPLES` points per segment (negative: the arm
+the tip comes within :data:`~softmpc.studies.nmpc.runs.GRASP_TOLERANCE` of the target for
+good, and the arm's least clearance of the obstacle over the run, measured on
+:data:`~softmpc.studies.nmpc.runs.CLEARANCE_SAMPLES` points per segment (negative: the arm
 went into it).
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from softmpc.controllers.registry import CONTROLLERS
+from softmpc.analysis.markdown import number, table
+from softmpc.controllers import CONTROLLERS
 from softmpc.model.kinematics import arc_points
 from softmpc.sim.result import SimulationResult
-from softmpc.studies.nmpc import (
+from softmpc.studies.nmpc.runs import (
     CLEARANCE_SAMPLES,
     GRASP_DEADLINE,
     GRASP_DISTANCE,
     GRASP_TOLERANCE,
-    NmpcStudy,
+    NmpcRuns,
 )
 from softmpc.studies.run import json_ready
 
@@ -54,13 +54,6 @@ GRASP_FIGURE = "nmpc_grasp.png"
 TRACKING_FIGURE = "nmpc_tracking.png"
 """The ramp and the lag runs: curvatures against the reference, and the inputs."""
 
-_COLOURS = {"nonlinear-mpc": "tab:orange", "mpc": "tab:blue", "actuator-mpc": "tab:purple"}
-
-
-def _label(name: str) -> str:
-    return CONTROLLERS[name].label if name in CONTROLLERS else name
-
-
 # ---- metrics ---------------------------------------------------------------------------------
 
 
@@ -76,7 +69,7 @@ def reach_time(result: SimulationResult, target: np.ndarray, tolerance: float) -
     return float(result.t[0] if outside.size == 0 else result.t[outside[-1] + 1])
 
 
-def grasp_clearance(result: SimulationResult, study: NmpcStudy) -> np.ndarray:
+def grasp_clearance(result: SimulationResult, study: NmpcRuns) -> np.ndarray:
     """The arm's least distance to the obstacle's edge at every sample [m] (< 0: inside)."""
     obstacle = study.grasp["obstacle"]
     clearance = np.empty(result.t.shape[0])
@@ -108,7 +101,7 @@ def _summary(result: SimulationResult, target: np.ndarray | None = None) -> dict
     return summary
 
 
-def nmpc_document(study: NmpcStudy) -> dict[str, Any]:
+def nmpc_document(study: NmpcRuns) -> dict[str, Any]:
     """The study as a JSON-ready dict.
 
     Returns:
@@ -139,7 +132,9 @@ def nmpc_document(study: NmpcStudy) -> dict[str, Any]:
     doc = {
         "settings": {
             **study.settings,
-            "controllers": {name: _label(name) for runs in study.runs.values() for name in runs},
+            "controllers": {
+                name: CONTROLLERS[name].label for runs in study.runs.values() for name in runs
+            },
         },
         "grasp": {
             "distance_m": GRASP_DISTANCE,
@@ -162,72 +157,101 @@ def nmpc_document(study: NmpcStudy) -> dict[str, Any]:
 # ---- Markdown --------------------------------------------------------------------------------
 
 
-def _num(value: Any, digits: int = 3) -> str:
-    if value is None:
-        return "n/a"
-    if isinstance(value, (list, tuple)):
-        return ", ".join(_num(v, digits) for v in value)
-    x = float(value)
-    return f"{x:.{digits}g}" if math.isfinite(x) else str(x)
+def _sig(value: Any) -> str:
+    """3 significant digits (:func:`~softmpc.analysis.markdown.number`)."""
+    return number(value, "significant")
 
 
 def nmpc_markdown(doc: Mapping[str, Any]) -> str:
     """The study's section of ``metrics.md`` (the output of :func:`nmpc_document`)."""
     s = doc["scenarios"]
     g = doc["grasp"]
+    labels = doc["settings"]["controllers"]
+    titles = {"ramp": "the paper's ramp", "lag": "the ramp, chambers lagging"}
+    tracking = [
+        [
+            titles[scenario],
+            labels.get(name, name),
+            _sig(m["tip_error_final_mm"]),
+            _sig(m["tip_error_rms_mm"]),
+            _sig(m["curvature_error_rms_rad"]),
+            _sig(m["tau_max_abs"]),
+            f"{_sig(m['step_median_us'])} / {_sig(m['step_p99_us'])}",
+        ]
+        for scenario in ("ramp", "lag")
+        for name, m in s.get(scenario, {}).items()
+    ]
+    grasp = [
+        [
+            labels.get(name, name),
+            _sig(m["reach_time_s"]),
+            "yes" if m["reached_by_deadline"] else "no",
+            _sig(m["tip_error_final_mm"]),
+            _sig(m["clearance_min_mm"]),
+            _sig(m["time_in_obstacle_s"]),
+            _sig(m["tau_max_abs"]),
+            f"{_sig(m['step_median_us'])} / {_sig(m['step_p99_us'])}",
+        ]
+        for name, m in s.get("grasp", {}).items()
+    ]
+    target = number([1e3 * v for v in g["target_m"]], "significant", 4)
+    centre = number([1e3 * v for v in g["obstacle"]["centre_m"]], "significant", 4)
     lines = [
         "## NonlinearMPC against the paper's MPC",
         "",
         f"DP5 plant, {1e3 * doc['settings']['control_dt']:g} ms control period; tip errors "
         "to the tip of the reference's curvatures (the grasp: to its target).",
         "",
-        "| scenario | controller | final tip error [mm] | RMS tip error [mm] | RMS curvature "
-        "error [rad] | peak abs τ1, τ2 [N·m] | step median / p99 [µs] |",
-        "|---|---|---:|---:|---:|---:|---:|",
-    ]
-    titles = {"ramp": "the paper's ramp", "lag": "the ramp, chambers lagging"}
-    for scenario in ("ramp", "lag"):
-        for name, m in s.get(scenario, {}).items():
-            lines.append(
-                f"| {titles[scenario]} | {_label(name)} | {_num(m['tip_error_final_mm'])} | "
-                f"{_num(m['tip_error_rms_mm'])} | {_num(m['curvature_error_rms_rad'])} | "
-                f"{_num(m['tau_max_abs'])} | {_num(m['step_median_us'])} / "
-                f"{_num(m['step_p99_us'])} |"
-            )
-    lines += [
+        *table(
+            [
+                "scenario",
+                "controller",
+                "final tip error [mm]",
+                "RMS tip error [mm]",
+                "RMS curvature error [rad]",
+                "peak abs τ1, τ2 [N·m]",
+                "step median / p99 [µs]",
+            ],
+            tracking,
+            "llrrrrr",
+        ),
         "",
         f"Lag: the finger's chambers with T_up = T_down = {1e3 * doc['settings']['lag_s']:g} "
         "ms; τ is the chambers' torque.",
         "",
-        f"Grasp: the tip to ({_num([1e3 * v for v in g['target_m']], 4)}) mm, "
-        f"{1e3 * g['distance_m']:g} mm from the straight arm's tip, by "
-        f"{g['deadline_s']:g} s (within {1e3 * g['tolerance_m']:g} mm) and held; τ in "
-        f"[{_num(g['tau_min_Nm'])}] to [{_num(g['tau_max_Nm'])}] N·m (the chambers' box); "
-        f"obstacle: circle at ({_num([1e3 * v for v in g['obstacle']['centre_m']], 4)}) mm, "
-        f"radius {1e3 * g['obstacle']['radius_m']:g} mm.",
+        f"Grasp: the tip to ({target}) mm, {1e3 * g['distance_m']:g} mm from the straight "
+        f"arm's tip, by {g['deadline_s']:g} s (within {1e3 * g['tolerance_m']:g} mm) and "
+        f"held; τ in [{_sig(g['tau_min_Nm'])}] to [{_sig(g['tau_max_Nm'])}] N·m (the "
+        f"chambers' box); obstacle: circle at ({centre}) mm, radius "
+        f"{1e3 * g['obstacle']['radius_m']:g} mm.",
         "",
-        "| controller | reached at [s] | by the deadline | final tip error [mm] | least "
-        "clearance [mm] | time inside the obstacle [s] | peak τ1, τ2 [N·m] | step median / "
-        "p99 [µs] |",
-        "|---|---:|---|---:|---:|---:|---:|---:|",
+        *table(
+            [
+                "controller",
+                "reached at [s]",
+                "by the deadline",
+                "final tip error [mm]",
+                "least clearance [mm]",
+                "time inside the obstacle [s]",
+                "peak τ1, τ2 [N·m]",
+                "step median / p99 [µs]",
+            ],
+            grasp,
+            "lrlrrrrr",
+        ),
+        "",
     ]
-    for name, m in s.get("grasp", {}).items():
-        lines.append(
-            f"| {_label(name)} | {_num(m['reach_time_s'])} | "
-            f"{'yes' if m['reached_by_deadline'] else 'no'} | {_num(m['tip_error_final_mm'])} | "
-            f"{_num(m['clearance_min_mm'])} | {_num(m['time_in_obstacle_s'])} | "
-            f"{_num(m['tau_max_abs'])} | {_num(m['step_median_us'])} / {_num(m['step_p99_us'])} |"
-        )
-    lines.append("")
     return "\n".join(lines)
 
 
 # ---- figures ---------------------------------------------------------------------------------
 
 
-def _grasp_figure(study: NmpcStudy) -> Figure:
+def _grasp_figure(study: NmpcRuns) -> Figure:
     from matplotlib.figure import Figure
     from matplotlib.patches import Circle as CirclePatch
+
+    from softmpc.analysis.plots import controller_style
 
     fig = Figure(figsize=(11, 4.5), layout="constrained")
     paths, inputs = fig.subplots(1, 2, width_ratios=(1.2, 1))
@@ -237,13 +261,14 @@ def _grasp_figure(study: NmpcStudy) -> Figure:
     )
     tips = []
     for name, result in study.runs["grasp"].items():
-        colour = _COLOURS.get(name)
-        paths.plot(1e3 * result.tip[:, 0], 1e3 * result.tip[:, 1], color=colour, label=_label(name))
+        style = controller_style(name)
+        colour, label = style.get("color"), style["label"]
+        paths.plot(1e3 * result.tip[:, 0], 1e3 * result.tip[:, 1], color=colour, label=label)
         arm = 1e3 * arc_points(result.q[-1], study.arm, CLEARANCE_SAMPLES)
         paths.plot(arm[:, 0], arm[:, 1], color=colour, lw=0.8, ls="--")
         tips.append(1e3 * result.tip)
-        inputs.plot(result.t, result.tau[:, 0], color=colour, label=f"{_label(name)} τ1")
-        inputs.plot(result.t, result.tau[:, 1], color=colour, ls="--", label=f"{_label(name)} τ2")
+        inputs.plot(result.t, result.tau[:, 0], color=colour, label=f"{label} τ1")
+        inputs.plot(result.t, result.tau[:, 1], color=colour, ls="--", label=f"{label} τ2")
     paths.plot(*(1e3 * target), marker="x", color="k", ms=9, ls="", label="target")
     corner_low = np.min(np.vstack(tips), axis=0) - 5.0
     corner_high = np.max(np.vstack(tips), axis=0) + 5.0
@@ -259,8 +284,10 @@ def _grasp_figure(study: NmpcStudy) -> Figure:
     return fig
 
 
-def _tracking_figure(study: NmpcStudy) -> Figure:
+def _tracking_figure(study: NmpcRuns) -> Figure:
     from matplotlib.figure import Figure
+
+    from softmpc.analysis.plots import controller_style
 
     fig = Figure(figsize=(11, 6), layout="constrained")
     axes = fig.subplots(2, 2, sharex=True)
@@ -268,9 +295,10 @@ def _tracking_figure(study: NmpcStudy) -> Figure:
         runs = study.runs.get(scenario, {})
         top, bottom = axes[0, column], axes[1, column]
         for name, result in runs.items():
-            colour = _COLOURS.get(name)
-            top.plot(result.t, result.q, color=colour, label=[_label(name), None])
-            bottom.plot(result.t, result.tau, color=colour, label=[_label(name), None])
+            style = controller_style(name)
+            colour, label = style.get("color"), style["label"]
+            top.plot(result.t, result.q, color=colour, label=[label, None])
+            bottom.plot(result.t, result.tau, color=colour, label=[label, None])
         if runs:
             first = next(iter(runs.values()))
             top.plot(first.t, first.q_ref, color="k", ls=":", lw=1, label=["reference", None])
@@ -280,6 +308,6 @@ def _tracking_figure(study: NmpcStudy) -> Figure:
     return fig
 
 
-def nmpc_figures(study: NmpcStudy) -> dict[str, Figure]:
+def nmpc_figures(study: NmpcRuns) -> dict[str, Figure]:
     """File name -> figure: :data:`GRASP_FIGURE` and :data:`TRACKING_FIGURE`."""
     return {GRASP_FIGURE: _grasp_figure(study), TRACKING_FIGURE: _tracking_figure(study)}

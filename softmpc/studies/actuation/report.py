@@ -1,34 +1,24 @@
 """The actuation study's outputs: a JSON-ready document, Markdown tables and figures.
 
 :func:`actuation_document` is the ``actuation`` key of ``softmpc reproduce``'s
-``metrics.json`` (and ``actuation.json`` of :func:`write_actuation`);
-:func:`actuation_markdown` its section of ``metrics.md``; :func:`actuation_figures` the
-figures: the RMS curvature error against the lag per controller and scenario
-(:data:`LAG_FIGURE`), the chamber pressures at T = 20 ms for each controller
-(:data:`PRESSURE_FIGURE`) and the valve study's RMS error and pressures
+``metrics.json``; :func:`actuation_markdown` its section of ``metrics.md``;
+:func:`actuation_figures` the figures: the RMS curvature error against the lag per
+controller and scenario (:data:`LAG_FIGURE`), the chamber pressures at T = 20 ms for each
+controller (:data:`PRESSURE_FIGURE`) and the valve study's RMS error and pressures
 (:data:`VALVE_FIGURE`).
 """
 
 from __future__ import annotations
 
-import json
-import math
 from collections.abc import Mapping
-from os import PathLike
-from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from softmpc._atomic import staged_directory
-from softmpc.analysis.plots import save_figure
+from softmpc.analysis.markdown import number, table
 from softmpc.controllers import CONTROLLERS
-from softmpc.studies.actuation import ActuationStudy, LagStudy, ValveStudy
-from softmpc.studies.actuation_metrics import (
-    FINAL_WINDOW,
-    STABLE_RMS,
-    chamber_pressures,
-)
+from softmpc.studies.actuation.metrics import FINAL_WINDOW, STABLE_RMS, chamber_pressures
+from softmpc.studies.actuation.runs import ActuationRuns, LagRuns, ValveRuns
 from softmpc.studies.run import json_ready
 
 if TYPE_CHECKING:
@@ -42,7 +32,6 @@ __all__ = [
     "actuation_document",
     "actuation_figures",
     "actuation_markdown",
-    "write_actuation",
 ]
 
 LAG_FIGURE = "actuation_lag_rms.png"
@@ -62,14 +51,10 @@ RAMP_TARGET_RMS = 0.015
 drawn in :data:`LAG_FIGURE`."""
 
 
-def _label(name: str) -> str:
-    return CONTROLLERS[name].label if name in CONTROLLERS else name
-
-
 # ---- the document ---------------------------------------------------------------------------
 
 
-def _lag_document(study: LagStudy) -> dict[str, Any]:
+def _lag_document(study: LagRuns) -> dict[str, Any]:
     gain, _, p_min, p_max = study.chambers.static_map_parameters()
     return {
         "settings": {
@@ -82,13 +67,13 @@ def _lag_document(study: LagStudy) -> dict[str, Any]:
                 "p_max_Pa": p_max,
                 "tau_up = tau_down": "T, each of lags_s",
             },
-            "controllers": {name: _label(name) for name in study.controllers},
+            "controllers": {name: CONTROLLERS[name].label for name in study.controllers},
         },
         "scenarios": study.summaries(),
     }
 
 
-def _valve_document(study: ValveStudy) -> dict[str, Any]:
+def _valve_document(study: ValveRuns) -> dict[str, Any]:
     lags = study.equivalent_lags()
     return {
         "settings": {
@@ -98,7 +83,7 @@ def _valve_document(study: ValveStudy) -> dict[str, Any]:
             "conductances_m3_per_s_Pa": list(study.conductances),
             "loop_gain": study.loop_gain,
             "p_max_Pa": study.p_max,
-            "controllers": {name: _label(name) for name in study.controllers},
+            "controllers": {name: CONTROLLERS[name].label for name in study.controllers},
         },
         "equivalent_lags": [
             [{"tau_up_s": lag.tau_up, "tau_down_s": lag.tau_down} for lag in row] for row in lags
@@ -107,7 +92,7 @@ def _valve_document(study: ValveStudy) -> dict[str, Any]:
     }
 
 
-def actuation_document(study: ActuationStudy) -> dict[str, Any]:
+def actuation_document(study: ActuationRuns) -> dict[str, Any]:
     """The study as a JSON-ready dict.
 
     Returns:
@@ -135,45 +120,57 @@ def actuation_document(study: ActuationStudy) -> dict[str, Any]:
 # ---- Markdown -------------------------------------------------------------------------------
 
 
-def _num(x: float | None, digits: int = 3) -> str:
-    if x is None or not math.isfinite(x):
-        return "n/a"
-    return f"{x:.{digits}f}"
-
-
 def _values(value: float | list[float], scale: float = 1.0) -> str:
-    """A scalar or per-segment parameter, scaled, for the tables' text."""
+    """A scalar or per-segment parameter, scaled: ``1e-06`` or ``(1e-06, 2e-06)``."""
     if isinstance(value, list):
-        return "(" + ", ".join(f"{v * scale:g}" for v in value) + ")"
-    return f"{value * scale:g}"
+        return "(" + number([v * scale for v in value], "significant", 6) + ")"
+    return number(value * scale, "significant", 6)
 
 
 def _cell(summary: Mapping[str, Any]) -> str:
     if summary["status"] != "ok":
         return f"diverged ({summary['status']})"
     mark = "" if summary["stable"] else " ✗"
-    return f"{_num(summary['curvature_error_rms_rad'])}{mark}"
+    return f"{number(summary['curvature_error_rms_rad'], 'fixed')}{mark}"
 
 
-def _detail_row(label: str, knob: str, s: Mapping[str, Any]) -> str:
-    if s["status"] != "ok":
-        return f"| {label} | {knob} | {s['status']} | | | | | no | {s['wall_time_s']:.1f} |"
-    return (
-        f"| {label} | {knob} | {_num(s['curvature_error_rms_rad'])} "
-        f"| {_num(s['tip_error_final_norm_mm'], 2)} "
-        f"| {', '.join(f'{p / 1e3:.0f}' for p in s['pressure_max_Pa'])} "
-        f"| {100 * s['at_limit_fraction']:.0f} % "
-        f"| {'yes' if s['pressures_within_limits'] else 'NO'} "
-        f"| {'yes' if s['stable'] else 'no'} | {s['wall_time_s']:.1f} |"
-    )
+_DETAIL = (
+    ("controller", "l"),
+    ("", "l"),  # the run's knob, named per table
+    ("RMS curvature error [rad]", "r"),
+    ("final tip error [mm]", "r"),
+    ("max pressure p1, p2 [kPa]", "l"),
+    ("periods at a limit", "r"),
+    ("pressures in range", "l"),
+    ("stable", "l"),
+    ("wall time [s]", "r"),
+)
+"""The columns of a table of every run: title and alignment."""
 
 
-_DETAIL_HEADER = [
-    "| controller | {knob} | RMS curvature error [rad] | final tip error [mm] "
-    "| max pressure p1, p2 [kPa] | periods at a limit | pressures in range | stable "
-    "| wall time [s] |",
-    "|---|---|---:|---:|---|---:|---|---|---:|",
-]
+def _detail_table(knob: str, rows: list[tuple[str, str, Mapping[str, Any]]]) -> list[str]:
+    """The table of every run: (controller label, the knob's value, summary) per row."""
+    header = [knob if i == 1 else title for i, (title, _) in enumerate(_DETAIL)]
+    cells = []
+    for label, value, s in rows:
+        wall = number(s["wall_time_s"], "fixed", 1)
+        if s["status"] != "ok":
+            cells.append([label, value, s["status"], "", "", "", "", "no", wall])
+            continue
+        cells.append(
+            [
+                label,
+                value,
+                number(s["curvature_error_rms_rad"], "fixed"),
+                number(s["tip_error_final_norm_mm"], "fixed", 2),
+                number([p / 1e3 for p in s["pressure_max_Pa"]], "fixed", 0),
+                f"{number(100 * s['at_limit_fraction'], 'fixed', 0)} %",
+                "yes" if s["pressures_within_limits"] else "NO",
+                "yes" if s["stable"] else "no",
+                wall,
+            ]
+        )
+    return table(header, cells, "".join(a for _, a in _DETAIL))
 
 
 def _lag_markdown(lag: Mapping[str, Any]) -> list[str]:
@@ -190,23 +187,17 @@ def _lag_markdown(lag: Mapping[str, Any]) -> list[str]:
         "error [rad]; ✗: not stable.",
         "",
     ]
+    header = ["controller", *(f"T = {t * 1e3:g} ms" for t in lags)]
     for scenario, by_controller in lag["scenarios"].items():
-        lines += [
-            f"{scenario}:",
-            "",
-            "| controller | " + " | ".join(f"T = {t * 1e3:g} ms" for t in lags) + " |",
-            "|---|" + "---:|" * len(lags),
+        rows = [[labels[ctrl], *map(_cell, summaries)] for ctrl, summaries in by_controller.items()]
+        lines += [f"{scenario}:", "", *table(header, rows, "l" + "r" * len(lags)), ""]
+    for scenario, by_controller in lag["scenarios"].items():
+        runs = [
+            (labels[ctrl], f"{t * 1e3:g}", s)
+            for ctrl, summaries in by_controller.items()
+            for t, s in zip(lags, summaries, strict=True)
         ]
-        for ctrl, summaries in by_controller.items():
-            lines.append(f"| {labels[ctrl]} | " + " | ".join(_cell(s) for s in summaries) + " |")
-        lines.append("")
-    for scenario, by_controller in lag["scenarios"].items():
-        lines += [f"{scenario}, every run:", ""]
-        lines += [_DETAIL_HEADER[0].format(knob="T [ms]"), _DETAIL_HEADER[1]]
-        for ctrl, summaries in by_controller.items():
-            for t, s in zip(lags, summaries, strict=True):
-                lines.append(_detail_row(labels[ctrl], f"{t * 1e3:g}", s))
-        lines.append("")
+        lines += [f"{scenario}, every run:", "", *_detail_table("T [ms]", runs), ""]
     return lines
 
 
@@ -214,6 +205,13 @@ def _valve_markdown(valve: Mapping[str, Any]) -> list[str]:
     settings = valve["settings"]
     labels = settings["controllers"]
     supplies, conductances = settings["supplies_Pa"], settings["conductances_m3_per_s_Pa"]
+    header = ["supply [kPa]", *(f"C = {c:g}" for c in conductances)]
+    align = "l" + "r" * len(conductances)
+    lags = [
+        [f"{supply / 1e3:g}"]
+        + [f"{lag['tau_up_s'] * 1e3:.1f} / {lag['tau_down_s'] * 1e3:.1f}" for lag in row]
+        for supply, row in zip(supplies, valve["equivalent_lags"], strict=True)
+    ]
     lines = [
         "### Through valves (ValveChamber) with a pressure loop",
         "",
@@ -223,29 +221,22 @@ def _valve_markdown(valve: Mapping[str, Any]) -> list[str]:
         "T_up / T_down [ms] of each valve, then each controller's RMS curvature error "
         "[rad] (✗: not stable):",
         "",
-        "| supply [kPa] | " + " | ".join(f"C = {c:g}" for c in conductances) + " |",
-        "|---|" + "---:|" * len(conductances),
+        *table(header, lags, align),
+        "",
     ]
-    for supply, row in zip(supplies, valve["equivalent_lags"], strict=True):
-        cells = [f"{lag['tau_up_s'] * 1e3:.1f} / {lag['tau_down_s'] * 1e3:.1f}" for lag in row]
-        lines.append(f"| {supply / 1e3:g} | " + " | ".join(cells) + " |")
-    lines.append("")
     for ctrl, rows in valve["controllers"].items():
-        lines += [
-            f"{labels[ctrl]}:",
-            "",
-            "| supply [kPa] | " + " | ".join(f"C = {c:g}" for c in conductances) + " |",
-            "|---|" + "---:|" * len(conductances),
+        cells = [
+            [f"{supply / 1e3:g}", *map(_cell, row)]
+            for supply, row in zip(supplies, rows, strict=True)
         ]
-        for supply, row in zip(supplies, rows, strict=True):
-            lines.append(f"| {supply / 1e3:g} | " + " | ".join(_cell(s) for s in row) + " |")
-        lines.append("")
-    lines += [_DETAIL_HEADER[0].format(knob="supply [kPa], C"), _DETAIL_HEADER[1]]
-    for ctrl, rows in valve["controllers"].items():
-        for supply, row in zip(supplies, rows, strict=True):
-            for c, s in zip(conductances, row, strict=True):
-                lines.append(_detail_row(labels[ctrl], f"{supply / 1e3:g}, {c:g}", s))
-    lines.append("")
+        lines += [f"{labels[ctrl]}:", "", *table(header, cells, align), ""]
+    runs = [
+        (labels[ctrl], f"{supply / 1e3:g}, {c:g}", s)
+        for ctrl, rows in valve["controllers"].items()
+        for supply, row in zip(supplies, rows, strict=True)
+        for c, s in zip(conductances, row, strict=True)
+    ]
+    lines += [*_detail_table("supply [kPa], C", runs), ""]
     return lines
 
 
@@ -281,20 +272,22 @@ def _figure(rows: int, cols: int, width: float, height: float) -> tuple[Figure, 
     return fig, fig.subplots(rows, cols, squeeze=False)
 
 
-def lag_figure(study: LagStudy) -> Figure:
-    """RMS curvature error [rad] against T [ms], one panel per scenario (✗: not stable)."""
+def lag_figure(study: LagRuns) -> Figure:
+    """RMS curvature error [rad] against T [ms], one panel per scenario (✗: not stable),
+    each controller in its registry colour."""
+    from softmpc.analysis.plots import controller_style
+
     summaries = study.summaries()
     fig, axes = _figure(1, len(study.scenarios), 5.2 * len(study.scenarios), 4.2)
     lags_ms = np.array(study.lags) * 1e3
-    colors = {name: f"C{i}" for i, name in enumerate(study.controllers)}
     for ax, scenario in zip(axes[0], study.scenarios, strict=True):
         for name, runs in summaries[scenario].items():
             rms = np.array(
                 [s["curvature_error_rms_rad"] if s["status"] == "ok" else np.nan for s in runs]
             )
             stable = np.array([s["stable"] for s in runs])
-            ax.semilogy(lags_ms, rms, "-o", color=colors[name], label=_label(name), markersize=4)
-            ax.semilogy(lags_ms[~stable], rms[~stable], "x", color=colors[name], markersize=10)
+            line = ax.semilogy(lags_ms, rms, "-o", markersize=4, **controller_style(name))[0]
+            ax.semilogy(lags_ms[~stable], rms[~stable], "x", color=line.get_color(), markersize=10)
         if scenario == "ramp":
             ax.axhline(RAMP_TARGET_RMS, color="black", linestyle=":", linewidth=0.8)
         ax.set_title(f"{scenario} (×: not stable)", fontsize=10)
@@ -305,7 +298,7 @@ def lag_figure(study: LagStudy) -> Figure:
     return fig
 
 
-def pressure_figure(study: LagStudy, lag: float = TRACE_LAG) -> Figure:
+def pressure_figure(study: LagRuns, lag: float = TRACE_LAG) -> Figure:
     """Chamber pressures [kPa] over time at T = ``lag``, one panel per controller and scenario."""
     index = int(np.argmin(np.abs(np.array(study.lags) - lag)))
     cols = len(study.controllers)
@@ -323,7 +316,7 @@ def pressure_figure(study: LagStudy, lag: float = TRACE_LAG) -> Figure:
                     ax.plot(run.result.t, p[:, i], linewidth=0.8, label=f"p{i + 1}")
             for bound in (np.min(p_min), np.max(p_max)):
                 ax.axhline(bound / 1e3, color="black", linestyle=":", linewidth=0.8)
-            ax.set_title(f"{_label(name)}, {scenario}", fontsize=9)
+            ax.set_title(f"{CONTROLLERS[name].label}, {scenario}", fontsize=9)
             ax.set_xlabel("t [s]")
             ax.set_ylabel("pressure [kPa]")
     axes[0][0].legend(fontsize=8)
@@ -331,7 +324,7 @@ def pressure_figure(study: LagStudy, lag: float = TRACE_LAG) -> Figure:
     return fig
 
 
-def valve_figure(study: ValveStudy) -> Figure:
+def valve_figure(study: ValveRuns) -> Figure:
     """Top: RMS error against conductance per supply; bottom: pressure p1 per supply at the
     middle conductance; one column per controller."""
     summaries = study.summaries()
@@ -349,19 +342,21 @@ def valve_figure(study: ValveStudy) -> Figure:
             if run.result is not None:
                 p = chamber_pressures(run)[:, 0] / 1e3
                 bottom.plot(run.result.t, p, color=f"C{i}", linewidth=0.8, label=label)
-        top.set_title(f"{_label(name)}: RMS error", fontsize=10)
+        top.set_title(f"{CONTROLLERS[name].label}: RMS error", fontsize=10)
         top.set_xlabel("valve conductance C [m³/(s·Pa)]")
         top.set_ylabel("RMS curvature error [rad]")
         top.grid(True, which="both", alpha=0.3)
         bottom.axhline(study.p_max / 1e3, color="black", linestyle=":", linewidth=0.8)
-        bottom.set_title(f"{_label(name)}: p1 at C = {study.conductances[middle]:g}", fontsize=10)
+        bottom.set_title(
+            f"{CONTROLLERS[name].label}: p1 at C = {study.conductances[middle]:g}", fontsize=10
+        )
         bottom.set_xlabel("t [s]")
         bottom.set_ylabel("pressure [kPa]")
     axes[0][0].legend(fontsize=8)
     return fig
 
 
-def actuation_figures(study: ActuationStudy) -> dict[str, Figure]:
+def actuation_figures(study: ActuationRuns) -> dict[str, Figure]:
     """File name -> figure: :data:`LAG_FIGURE`, :data:`PRESSURE_FIGURE` (when the study ran
     T = :data:`TRACE_LAG`) and :data:`VALVE_FIGURE` (when the valve study ran)."""
     figures = {LAG_FIGURE: lag_figure(study.lag)}
@@ -370,33 +365,3 @@ def actuation_figures(study: ActuationStudy) -> dict[str, Figure]:
     if study.valve is not None:
         figures[VALVE_FIGURE] = valve_figure(study.valve)
     return figures
-
-
-# ---- writing --------------------------------------------------------------------------------
-
-
-def write_figures(study: ActuationStudy, folder: Path) -> list[str]:
-    """Save :func:`actuation_figures` into the existing ``folder``; the names written."""
-    names = []
-    for name, fig in actuation_figures(study).items():
-        save_figure(fig, folder / name)
-        names.append(name)
-    return names
-
-
-def write_actuation(
-    study: ActuationStudy, out: str | PathLike[str], *, force: bool = False
-) -> list[Path]:
-    """Write ``actuation.json``, ``actuation.md`` and the figures into ``out`` (staged).
-
-    Raises:
-        OutputExistsError: ``out`` exists and ``force`` is false.
-    """
-    dest = Path(out)
-    doc = actuation_document(study)
-    with staged_directory(dest, force=force) as tmp:
-        names = write_figures(study, tmp)
-        (tmp / "actuation.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
-        (tmp / "actuation.md").write_text(actuation_markdown(doc), encoding="utf-8")
-        names += ["actuation.json", "actuation.md"]
-    return [dest / name for name in names]
