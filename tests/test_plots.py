@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 from softmpc.analysis.plots import (
     PAPER_FIGURES,
     control_input_figure,
+    controller_style,
     curvature_error_figure,
     curvature_figure,
     objective_figure,
@@ -21,6 +22,7 @@ from softmpc.analysis.plots import (
     save_figure,
     tip_path_figure,
 )
+from softmpc.controllers import CONTROLLERS
 from softmpc.errors import InvalidParameterError
 from softmpc.sim.result import SimulationResult
 
@@ -195,3 +197,18 @@ def test_zoom_insets(runs: dict[str, SimulationResult]) -> None:
     final = runs["mpc"].tip_ref[-1] * 1e3
     np.testing.assert_allclose(zoom.get_xlim(), (final[0] - 0.5, final[0] + 0.5))
     np.testing.assert_allclose(zoom.get_ylim(), (final[1] - 0.5, final[1] + 0.5))
+
+
+def test_a_controller_is_drawn_as_its_registry_entry_says(
+    runs: dict[str, SimulationResult],
+) -> None:
+    """Its colour and legend entry, found by its name, label or class name in any case."""
+    for key in ("integral-mpc", "IntegralMPC", "integralmpc"):
+        assert controller_style(key) == {"label": "IntegralMPC", "color": "tab:purple"}
+    assert controller_style("mpc") == controller_style("AnalyticMPC") == controller_style("MPC")
+    assert controller_style("mpc", "AnalyticMPC")["label"] == "AnalyticMPC"
+    assert controller_style("my run") == {"label": "my run"}  # the colour cycle's next
+    fig = curvature_figure({"pid": runs["pid"], "constrained-mpc": runs["mpc"]}, 1)
+    colours = {str(line.get_label()): line.get_color() for line in fig.axes[0].get_lines()}
+    assert colours["PID"] == CONTROLLERS["pid"].color
+    assert colours["ConstrainedMPC"] == CONTROLLERS["constrained-mpc"].color

@@ -59,6 +59,20 @@ def test_every_controller_softmpc_ships_is_registered() -> None:
         assert entry.description
 
 
+def test_every_controller_is_shown_in_a_colour_of_its_own() -> None:
+    """A controller's colour and class name are fields of its entry: one colour per
+    controller in every figure of every study."""
+    colours = [entry.color for entry in CONTROLLERS.values()]
+    assert None not in colours
+    assert len(set(colours)) == len(colours)
+    assert CONTROLLERS["mpc"].class_name == "AnalyticMPC"
+    assert CONTROLLERS["pid"].class_name == "PID"
+    fresh = ControllerRegistry()
+    fresh.add("plain", label="Plain")(CONTROLLERS["pid"].build)
+    assert fresh["plain"].color is None  # the colour cycle's next
+    assert fresh["plain"].class_name == "Plain"  # no class given: the label
+
+
 def test_the_registry_is_complete_whatever_is_imported_first() -> None:
     """Importing any part of softmpc.controllers registers every controller."""
     code = "from softmpc.controllers.registry import CONTROLLERS; print(sorted(CONTROLLERS))"

@@ -756,6 +756,29 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         FileExistsError,
         r"output folder <tmp>/results exists already; refusing to overwrite it",
     ),
+    ("reproduce", "torque input for the paper's studies"): (
+        InvalidParameterError,
+        V,
+        r"softmpc reproduce's paper study runs torque controllers \[N·m\] on the arm, but this "
+        r"arm's segments carry a PressureLag actuator, whose commands are not torques; give an "
+        r"arm without \[segments\.actuator\] tables \(docs/actuation\.md\)",
+    ),
+    ("reproduce", "a registered study"): (
+        InvalidParameterError,
+        V,
+        r"study must be one of \['paper', 'extended', 'actuation', 'nmpc', 'hybrid'\], got "
+        r"'nmcp'; did you mean 'nmpc'\?",
+    ),
+    ("reproduce", "an option the study has"): (
+        InvalidParameterError,
+        V,
+        r"the actuation study's options are \['preset'\], got \['presett'\]",
+    ),
+    ("reproduce", "a preset of the actuation study"): (
+        InvalidParameterError,
+        V,
+        r"the actuation study's preset must be one of \['full', 'quick'\], got 'fast'",
+    ),
     ("fit", "known parameter names"): (
         InvalidParameterError,
         V,

@@ -31,6 +31,7 @@ import softmpc.model.mapping  # reached as softmpc.model.mapping below
 from softmpc._atomic import staged_directory
 from softmpc.controllers import CONTROLLERS
 from softmpc.io.arm_file import arm_from_mapping, load_arm
+from softmpc.studies import reproduce
 
 SEGMENT = {"length": 0.067, "mass": 0.020, "stiffness": 0.068, "damping": 0.0029}
 """The paper's first segment (Table III, SI) as keyword arguments; each rule spoils one."""
@@ -672,6 +673,25 @@ RULES: tuple[Rule, ...] = (
         ),
     ),
     Rule("output", "existing results folder not overwritten", _existing_folder),
+    # ---- softmpc reproduce (softmpc.studies.reproduce) ----------------------------------------
+    Rule(
+        "reproduce",
+        "torque input for the paper's studies",
+        lambda folder: reproduce(folder / "r", arm=_arm(actuator=softmpc.PressureLag())),
+    ),
+    Rule(
+        "reproduce", "a registered study", lambda folder: reproduce(folder / "r", studies=["nmcp"])
+    ),
+    Rule(
+        "reproduce",
+        "an option the study has",
+        lambda folder: reproduce(folder / "r", options={"actuation": {"presett": "full"}}),
+    ),
+    Rule(
+        "reproduce",
+        "a preset of the actuation study",
+        lambda folder: reproduce(folder / "r", options={"actuation": {"preset": "fast"}}),
+    ),
     # ---- identification (softmpc.fit) ----------------------------------------------------
     Rule(
         "fit", "known parameter names", lambda _: softmpc.fit([], softmpc.PAPER_ARM, ("stifness",))

@@ -12,11 +12,11 @@ The imports below register the studies in the order ``softmpc reproduce`` runs t
 """
 
 # isort: off
-from softmpc.studies import paper
-from softmpc.studies import extended
-from softmpc.studies import actuation
-from softmpc.studies import nmpc
-from softmpc.studies import hybrid
+from softmpc.studies import paper  # noqa: F401  (registers the study)
+from softmpc.studies import extended  # noqa: F401
+from softmpc.studies import actuation  # noqa: F401
+from softmpc.studies import nmpc  # noqa: F401
+from softmpc.studies import hybrid  # noqa: F401
 
 # isort: on
 from softmpc.studies.registry import REPRODUCE, STUDIES, Study, StudyRegistry, StudySettings
@@ -29,12 +29,7 @@ __all__ = [
     "Study",
     "StudyRegistry",
     "StudySettings",
-    "actuation",
     "chosen_studies",
-    "extended",
-    "hybrid",
-    "nmpc",
-    "paper",
     "reproduce",
     "step_count",
 ]

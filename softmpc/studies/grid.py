@@ -157,7 +157,7 @@ class ScenarioRuns:
         """The run with these arguments: made earlier, or :func:`run_scenario` now (kept).
 
         Raises:
-            What :func:`run_scenario` raises.
+            SoftMPCError: what :func:`run_scenario` raises (the run is not kept).
         """
         key = self._key(scenario, controller, settings)
         if key not in self._runs:

@@ -22,14 +22,6 @@ import numpy.typing as npt
 
 from softmpc._atomic import staged_directory, staged_file
 from softmpc.analysis.metrics import compute_metrics
-from softmpc.analysis.plots import (
-    control_input_figure,
-    curvature_error_figure,
-    curvature_figure,
-    objective_figure,
-    save_figure,
-    tip_path_figure,
-)
 from softmpc.controllers import CONTROLLERS
 from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.inverse_actuator import InverseActuator
@@ -300,6 +292,15 @@ def write_run(
     Returns:
         The files written.
     """
+    from softmpc.analysis.plots import (  # matplotlib only when drawing
+        control_input_figure,
+        curvature_error_figure,
+        curvature_figure,
+        objective_figure,
+        save_figure,
+        tip_path_figure,
+    )
+
     dest = Path(out)
     finger = result.soft()
     runs = {label: finger}
