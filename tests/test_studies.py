@@ -21,6 +21,7 @@ from softmpc.studies import (
     REPRODUCE,
     STUDIES,
     Study,
+    StudyContext,
     StudyRegistry,
     StudySettings,
     chosen_studies,
@@ -28,7 +29,7 @@ from softmpc.studies import (
     step_count,
 )
 from softmpc.studies.grid import ScenarioRuns, nested, run_grid
-from softmpc.studies.registry import Progress, Replay
+from softmpc.studies.registry import Replay
 from softmpc.studies.run import run_scenario
 
 PNG = b"\x89PNG\r\n\x1a\n"
@@ -70,23 +71,19 @@ class Toy(Study):
         self.name, self.keys = name, keys
         self.checked: list[StudySettings] = []
 
-    def check(self, settings: StudySettings, options: Mapping[str, Any]) -> None:
-        self.checked.append(settings)
-        if options["t_final"] <= 0.0:
-            raise InvalidParameterError(f"the toy's t_final must be > 0, got {options['t_final']}")
+    def check(self, context: StudyContext) -> None:
+        self.checked.append(context.settings)
+        t_final = context.options["t_final"]
+        if t_final <= 0.0:
+            raise InvalidParameterError(f"the toy's t_final must be > 0, got {t_final}")
 
     def steps(self, options: Mapping[str, Any]) -> int:
         return 1
 
-    def run(
-        self,
-        settings: StudySettings,
-        options: Mapping[str, Any],
-        runs: ScenarioRuns,
-        progress: Progress,
-    ) -> Any:
-        result = runs.run("ramp", "pid", arm=settings.arm, t_final=options["t_final"])
-        progress(f"{self.name}/pid")
+    def run(self, context: StudyContext) -> Any:
+        arm, t_final = context.settings.arm, context.options["t_final"]
+        result = context.runs.run("ramp", "pid", arm=arm, t_final=t_final)
+        context.progress(f"{self.name}/pid")
         return result
 
     def document(self, result: Any) -> dict[str, Any]:
@@ -292,6 +289,12 @@ def test_the_nonlinear_mpc_study_takes_the_runs_others_made() -> None:
 
 
 # ---- the hybrid study, through reproduce -----------------------------------------------------
+
+
+def test_the_hybrid_study_checks_its_meshes_before_running(tmp_path: Path) -> None:
+    with pytest.raises(InvalidParameterError, match=r"meshes must be one of \['visual', 'coll"):
+        reproduce(tmp_path / "out", studies=["hybrid"], options={"hybrid": {"meshes": "fancy"}})
+    assert not (tmp_path / "out").exists()
 
 
 @pytest.mark.slow

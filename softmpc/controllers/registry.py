@@ -31,12 +31,12 @@ controllers of the paper's study, ``softmpc reproduce``).
 
 from __future__ import annotations
 
-import difflib
 import inspect
 from collections.abc import Callable, Iterator, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from softmpc._validation import did_you_mean
 from softmpc.controllers.base import Controller
 from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import SoftArm
@@ -194,9 +194,7 @@ class ControllerRegistry(Mapping[str, ControllerEntry]):
 
     def _unknown(self, name: object) -> str:
         known = list(self._entries)
-        close = difflib.get_close_matches(str(name), known, n=1)
-        hint = f"; did you mean {close[0]!r}?" if close else ""
-        return f"controller must be one of {known}, got {name!r}{hint}"
+        return f"controller must be one of {known}, got {name!r}{did_you_mean(name, known)}"
 
 
 CONTROLLERS = ControllerRegistry()

@@ -19,7 +19,14 @@ from softmpc.studies import nmpc  # noqa: F401
 from softmpc.studies import hybrid  # noqa: F401
 
 # isort: on
-from softmpc.studies.registry import REPRODUCE, STUDIES, Study, StudyRegistry, StudySettings
+from softmpc.studies.registry import (
+    REPRODUCE,
+    STUDIES,
+    Study,
+    StudyContext,
+    StudyRegistry,
+    StudySettings,
+)
 from softmpc.studies.reproduction import ReproductionReport, chosen_studies, reproduce, step_count
 
 __all__ = [
@@ -27,6 +34,7 @@ __all__ = [
     "STUDIES",
     "ReproductionReport",
     "Study",
+    "StudyContext",
     "StudyRegistry",
     "StudySettings",
     "chosen_studies",

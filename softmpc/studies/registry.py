@@ -28,12 +28,12 @@ the same key or file.
 
 from __future__ import annotations
 
-import difflib
 import re
 from collections.abc import Callable, Iterator, Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any, Protocol
 
+from softmpc._validation import did_you_mean
 from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import SoftArm
 from softmpc.sim.result import SimulationResult
@@ -50,6 +50,7 @@ __all__ = [
     "Progress",
     "Replay",
     "Study",
+    "StudyContext",
     "StudyRegistry",
     "StudySettings",
     "Switch",
@@ -82,6 +83,29 @@ class StudySettings:
     control_dt: float
     physics_dt: float | None
     integrator: str
+
+    def keywords(self) -> dict[str, Any]:
+        """The settings as keywords of a study's run function (``arm=``, ``t_final=``, ...)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@dataclass(frozen=True)
+class StudyContext:
+    """What a study is checked and run with.
+
+    Attributes:
+        settings: the shared settings.
+        options: its options, every key of :attr:`Study.options` given.
+        runs: the reproduction's runs of :func:`~softmpc.studies.run.run_scenario`, shared
+            by its studies: one another study made is taken from there instead of run
+            again.
+        progress: called with a label after each run.
+    """
+
+    settings: StudySettings
+    options: Mapping[str, Any]
+    runs: ScenarioRuns
+    progress: Progress
 
 
 @dataclass(frozen=True)
@@ -137,7 +161,7 @@ class Study(Protocol):
     options: Mapping[str, Any] = {}
     switches: Mapping[str, Switch] = {}
 
-    def check(self, settings: StudySettings, options: Mapping[str, Any]) -> None:
+    def check(self, context: StudyContext) -> None:
         """Refuse settings or options the study cannot run, before any study runs.
 
         Raises:
@@ -149,22 +173,8 @@ class Study(Protocol):
         """The number of times :meth:`run` calls its ``progress`` (one per run)."""
         ...
 
-    def run(
-        self,
-        settings: StudySettings,
-        options: Mapping[str, Any],
-        runs: ScenarioRuns,
-        progress: Progress,
-    ) -> Any:
-        """Run the study.
-
-        Args:
-            settings: the shared settings.
-            options: its options, every key of :attr:`options` given.
-            runs: the reproduction's runs of
-                :func:`~softmpc.studies.run.run_scenario`, shared by its studies: one
-                another study made is taken from there instead of run again.
-            progress: called with a label after each run.
+    def run(self, context: StudyContext) -> Any:
+        """Run the study (calling ``context.progress`` after each run).
 
         Returns:
             Its runs, as :meth:`document`, :meth:`figures`, :meth:`saved_runs` and
@@ -213,10 +223,8 @@ class StudyRegistry(Mapping[str, Study]):
             return self._entries[name]
         except KeyError:
             known = list(self._entries)
-            close = difflib.get_close_matches(str(name), known, n=1)
-            hint = f"; did you mean {close[0]!r}?" if close else ""
             raise InvalidParameterError(
-                f"study must be one of {known}, got {name!r}{hint}"
+                f"study must be one of {known}, got {name!r}{did_you_mean(name, known)}"
             ) from None
 
     def __contains__(self, name: object) -> bool:

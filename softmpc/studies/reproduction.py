@@ -32,7 +32,14 @@ from softmpc.errors import InvalidParameterError, MissingDependencyError
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.studies.grid import ScenarioRuns
 from softmpc.studies.paper.runs import CONTROL_DT, PAPER_INTEGRATOR, T_FINAL
-from softmpc.studies.registry import REPRODUCE, STUDIES, Progress, Study, StudySettings
+from softmpc.studies.registry import (
+    REPRODUCE,
+    STUDIES,
+    Progress,
+    Study,
+    StudyContext,
+    StudySettings,
+)
 from softmpc.studies.run import viewer_write_replay
 
 __all__ = ["ReproductionReport", "chosen_studies", "reproduce", "step_count"]
@@ -175,11 +182,13 @@ def _write_replays(
 ) -> list[str]:
     """Write every study's replays into ``folder``; the names written (notes: what they
     show, or why none was written)."""
-    chosen = {
-        replay.name: (name, replay)
+    chosen = [
+        (name, replay)
         for name, (study, opts, result) in results.items()
         for replay in study.replays(result, opts)
-    }
+    ]
+    for name, replay in chosen:
+        _claim(files, [replay.name], name, "the file")
     if not chosen:
         return []
     try:
@@ -187,12 +196,11 @@ def _write_replays(
     except MissingDependencyError as exc:
         notes.append(f"HTML replays not written: {exc}")
         return []
-    for fname, (name, replay) in chosen.items():
-        _claim(files, [fname], name, "the file")
-        write_replay(replay.result, replay.model, folder / fname, **replay.options)
-    shows = ", ".join(dict.fromkeys(replay.shows for _, replay in chosen.values()))
+    for _, replay in chosen:
+        write_replay(replay.result, replay.model, folder / replay.name, **replay.options)
+    shows = ", ".join(dict.fromkeys(replay.shows for _, replay in chosen))
     notes.append(f"the HTML replays show {shows} (open them in a browser; no server needed)")
-    return list(chosen)
+    return [replay.name for _, replay in chosen]
 
 
 def reproduce(
@@ -241,15 +249,18 @@ def reproduce(
     start = time.perf_counter()
     step = progress or _quiet
     settings = StudySettings(arm, t_final, control_dt, physics_dt, PAPER_INTEGRATOR)
-    chosen = chosen_studies(studies, options)
-    for name, opts in chosen.items():
-        STUDIES[name].check(settings, opts)
+    runs = ScenarioRuns()
+    contexts = {
+        name: StudyContext(settings, opts, runs, step)
+        for name, opts in chosen_studies(studies, options).items()
+    }
+    for name, context in contexts.items():
+        STUDIES[name].check(context)
     dest = Path(out)
     with staged_directory(dest, force=force) as tmp:
-        runs = ScenarioRuns()
         results = {
-            name: (STUDIES[name], opts, STUDIES[name].run(settings, opts, runs, step))
-            for name, opts in chosen.items()
+            name: (STUDIES[name], context.options, STUDIES[name].run(context))
+            for name, context in contexts.items()
         }
         written, notes, doc, markdown = _write(results, tmp, replays=replays, progress=step)
     return ReproductionReport(

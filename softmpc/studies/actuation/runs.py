@@ -23,7 +23,7 @@ is recorded as unstable, with the error's message, not raised.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from itertools import product
 from typing import Any
@@ -38,7 +38,7 @@ from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.references import SCENARIOS
 from softmpc.sim.result import SimulationResult
 from softmpc.studies.actuation.metrics import ActuatedRun, run_summary
-from softmpc.studies.grid import Grid, ScenarioRuns, nested, run_grid
+from softmpc.studies.grid import ScenarioRuns, nested, run_grid
 from softmpc.studies.registry import Progress
 
 __all__ = [
@@ -146,30 +146,39 @@ def study_controllers(names: Sequence[str] | None = None) -> tuple[str, ...]:
 Attempt = tuple[SimulationResult | None, str | None]
 """A run and None, or None and the failure's type and message."""
 
-
-def _attempt(
-    runs: ScenarioRuns, scenario: str, controller: str, arm: SoftArm, settings: dict[str, Any]
-) -> Attempt:
-    """One run, or its failure (an unstable run is a result)."""
-    try:
-        return runs.run(scenario, controller, arm=arm, **settings), None
-    except (SimulationDiverged, SolverError) as exc:
-        return None, f"{type(exc).__name__}: {' '.join(str(exc).split())}"
+Spec = tuple[str, str, SoftArm, dict[str, Any]]
+"""A run's scenario, controller, arm and the other keywords of ``run_scenario``."""
 
 
-def _known(
-    runs: ScenarioRuns, scenario: str, controller: str, arm: SoftArm, settings: dict[str, Any]
-) -> Attempt | None:
-    """The run made earlier in the reproduction, or None."""
-    result = runs.known(scenario, controller, arm=arm, **settings)
-    return None if result is None else (result, None)
+def _attempts(
+    runs: ScenarioRuns,
+    cells: Iterable[tuple[Any, ...]],
+    spec: Callable[..., Spec],
+    *,
+    label: Callable[..., str],
+    progress: Progress | None,
+    dicts: int,
+) -> Any:
+    """Every cell's run (``spec(*cell)``) as an :class:`ActuatedRun`, nested by cell; a run
+    that diverges or whose solver fails is recorded with its message (an unstable run is a
+    result), one the reproduction made earlier is taken (its wall time None)."""
 
+    def attempt(*cell: Any) -> Attempt:
+        scenario, controller, arm, settings = spec(*cell)
+        try:
+            return runs.run(scenario, controller, arm=arm, **settings), None
+        except (SimulationDiverged, SolverError) as exc:
+            return None, f"{type(exc).__name__}: {' '.join(str(exc).split())}"
 
-def _actuated(grid: Grid[Attempt], arm_of: Callable[..., SoftArm], dicts: int) -> Any:
-    """The grid's attempts as :class:`ActuatedRun` (with their wall times), nested."""
+    def known(*cell: Any) -> Attempt | None:
+        scenario, controller, arm, settings = spec(*cell)
+        result = runs.known(scenario, controller, arm=arm, **settings)
+        return None if result is None else (result, None)
+
+    grid = run_grid(cells, attempt, label=label, progress=progress, known=known)
     return nested(
         {
-            cell: ActuatedRun(_actuator(arm_of(*cell)), *timed.value, timed.wall_time)
+            cell: ActuatedRun(_actuator(spec(*cell)[2]), *timed.value, timed.wall_time)
             for cell, timed in grid.items()
         },
         dicts,
@@ -316,16 +325,15 @@ def run_lag_study(
     base = finger_chambers(0.0, chambers)
     arms = [_with_actuator(arm, finger_chambers(t, base)) for t in times]  # checks each T
     settings = _settings(t_final, control_dt, integrator, physics_dt)
-    shared = ScenarioRuns() if runs is None else runs
-    grid = run_grid(
+    done = _attempts(
+        ScenarioRuns() if runs is None else runs,
         product(scenarios, names, range(len(times))),
-        lambda scenario, name, i: _attempt(shared, scenario, name, arms[i], settings),
+        lambda scenario, name, i: (scenario, name, arms[i], settings),
         label=lambda scenario, name, i: f"{scenario}/{name}/T={times[i] * 1e3:g} ms",
         progress=progress,
-        known=lambda scenario, name, i: _known(shared, scenario, name, arms[i], settings),
+        dicts=2,
     )
-    runs_by_cell = _actuated(grid, lambda scenario, name, i: arms[i], dicts=2)
-    return LagRuns(times, tuple(scenarios), names, base, settings, runs_by_cell)
+    return LagRuns(times, tuple(scenarios), names, base, settings, done)
 
 
 def run_valve_study(
@@ -380,17 +388,15 @@ def run_valve_study(
     if scenario not in SCENARIOS:
         raise InvalidParameterError(f"scenario must be of {sorted(SCENARIOS)}, got {scenario!r}")
     arms = [[_with_actuator(arm, finger_valves(s, c)) for c in conductances] for s in supplies]
-    settings = _settings(t_final, control_dt, integrator, physics_dt) | {
-        "loop_gain": loop_gain,
-        "pressure_limit": p_max,
-    }
-    shared = ScenarioRuns() if runs is None else runs
-    grid = run_grid(
+    settings = _settings(t_final, control_dt, integrator, physics_dt)
+    loop = settings | {"loop_gain": loop_gain, "pressure_limit": p_max}
+    done = _attempts(
+        ScenarioRuns() if runs is None else runs,
         product(names, range(len(supplies)), range(len(conductances))),
-        lambda name, i, j: _attempt(shared, scenario, name, arms[i][j], settings),
+        lambda name, i, j: (scenario, name, arms[i][j], loop),
         label=lambda name, i, j: f"valve/{name}/{supplies[i] / 1e3:g} kPa/C={conductances[j]:g}",
         progress=progress,
-        known=lambda name, i, j: _known(shared, scenario, name, arms[i][j], settings),
+        dicts=1,
     )
     return ValveRuns(
         scenario,
@@ -399,8 +405,8 @@ def run_valve_study(
         names,
         float(loop_gain),
         float(p_max),
-        _settings(t_final, control_dt, integrator, physics_dt),
-        _actuated(grid, lambda name, i, j: arms[i][j], dicts=1),
+        settings,
+        done,
     )
 
 

@@ -17,15 +17,7 @@ from softmpc.studies.actuation.runs import (
     preset_runs,
     run_actuation_study,
 )
-from softmpc.studies.grid import ScenarioRuns
-from softmpc.studies.registry import (
-    REPRODUCE,
-    STUDIES,
-    Progress,
-    Study,
-    StudySettings,
-    Switch,
-)
+from softmpc.studies.registry import REPRODUCE, STUDIES, Study, StudyContext, Switch
 from softmpc.studies.run import check_scenario_fits
 
 if TYPE_CHECKING:
@@ -57,38 +49,28 @@ class ActuationStudy(Study):
         )
     }
 
-    def check(self, settings: StudySettings, options: Mapping[str, Any]) -> None:
+    def check(self, context: StudyContext) -> None:
         """Refuse an unknown preset, or an arm the preset's scenarios do not fit."""
-        preset = options["preset"]
+        preset = context.options["preset"]
         if preset not in PRESETS:
             raise InvalidParameterError(
                 f"the actuation study's preset must be one of {sorted(PRESETS)}, got {preset!r}"
             )
         for scenario in PRESETS[preset]["scenarios"]:
-            check_scenario_fits(scenario, settings.arm)
+            check_scenario_fits(scenario, context.settings.arm)
 
     def steps(self, options: Mapping[str, Any]) -> int:
         """One per run of the preset (:func:`~softmpc.studies.actuation.runs.preset_runs`)."""
         return preset_runs(options["preset"])
 
-    def run(
-        self,
-        settings: StudySettings,
-        options: Mapping[str, Any],
-        runs: ScenarioRuns,
-        progress: Progress,
-    ) -> ActuationRuns:
-        """:func:`~softmpc.studies.actuation.runs.run_actuation_study` with the shared
-        settings."""
+    def run(self, context: StudyContext) -> ActuationRuns:
+        """:func:`~softmpc.studies.actuation.runs.run_actuation_study` in the preset, with
+        the shared settings."""
         return run_actuation_study(
-            options["preset"],
-            arm=settings.arm,
-            t_final=settings.t_final,
-            control_dt=settings.control_dt,
-            integrator=settings.integrator,
-            physics_dt=settings.physics_dt,
-            runs=runs,
-            progress=progress,
+            context.options["preset"],
+            **context.settings.keywords(),
+            runs=context.runs,
+            progress=context.progress,
         )
 
     def document(self, result: ActuationRuns) -> dict[str, Any]:

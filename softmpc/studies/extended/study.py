@@ -18,8 +18,7 @@ from softmpc.studies.extended.runs import (
     Comparison,
     run_comparison,
 )
-from softmpc.studies.grid import ScenarioRuns
-from softmpc.studies.registry import REPRODUCE, STUDIES, Progress, Study, StudySettings
+from softmpc.studies.registry import REPRODUCE, STUDIES, Study, StudyContext
 from softmpc.studies.run import check_scenario_fits
 
 if TYPE_CHECKING:
@@ -42,31 +41,19 @@ class ExtendedStudy(Study):
     )
     tags = frozenset({REPRODUCE})
 
-    def check(self, settings: StudySettings, options: Mapping[str, Any]) -> None:
+    def check(self, context: StudyContext) -> None:
         """Refuse an arm with an actuator, or one the paper's ramp does not fit."""
-        require_torque_input(settings.arm, needed_by="softmpc reproduce's extended comparison")
-        check_scenario_fits("ramp", settings.arm)
+        arm = context.settings.arm
+        require_torque_input(arm, needed_by="softmpc reproduce's extended comparison")
+        check_scenario_fits("ramp", arm)
 
     def steps(self, options: Mapping[str, Any]) -> int:
         """One per run: every case with every controller."""
         return len(CASES) * len(COMPARISON_CONTROLLERS)
 
-    def run(
-        self,
-        settings: StudySettings,
-        options: Mapping[str, Any],
-        runs: ScenarioRuns,
-        progress: Progress,
-    ) -> Comparison:
+    def run(self, context: StudyContext) -> Comparison:
         """:func:`~softmpc.studies.extended.runs.run_comparison` with the shared settings."""
-        return run_comparison(
-            arm=settings.arm,
-            t_final=settings.t_final,
-            control_dt=settings.control_dt,
-            physics_dt=settings.physics_dt,
-            integrator=settings.integrator,
-            progress=progress,
-        )
+        return run_comparison(**context.settings.keywords(), progress=context.progress)
 
     def document(self, result: Comparison) -> dict[str, Any]:
         """``{"extended": comparison_document(result)}``."""

@@ -42,13 +42,14 @@ from softmpc.studies.hybrid.scenarios import (
     start_pose,
     tip_jacobian,
 )
-from softmpc.studies.hybrid.study import ROBOT, HybridStudy
+from softmpc.studies.hybrid.study import MESHES, ROBOT, HybridStudy
 
 __all__ = [
     "CARRY_MODES",
     "FINGER_CONTROLLERS",
     "HAND_PATH",
     "HYBRID_FIGURES",
+    "MESHES",
     "PANDA_PLACEMENT",
     "PANDA_READY",
     "REACH_T_FINAL",

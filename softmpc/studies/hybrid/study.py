@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
-from softmpc.studies.grid import ScenarioRuns
+from softmpc.errors import InvalidParameterError
 from softmpc.studies.hybrid.report import hybrid_document, hybrid_figures, hybrid_markdown
 from softmpc.studies.hybrid.runs import (
     FINGER_CONTROLLERS,
@@ -13,15 +13,18 @@ from softmpc.studies.hybrid.runs import (
     HybridRuns,
     run_hybrid_study,
 )
-from softmpc.studies.registry import STUDIES, Progress, Replay, Study, StudySettings
+from softmpc.studies.registry import STUDIES, Replay, Study, StudyContext
 
 if TYPE_CHECKING:
     from matplotlib.figure import Figure
 
-__all__ = ["ROBOT", "HybridStudy"]
+__all__ = ["MESHES", "ROBOT", "HybridStudy"]
 
 ROBOT = "robot"
 """The tag of the studies that put the arm on a rigid robot (they need example-robot-data)."""
+
+MESHES = ("visual", "collision")
+"""The robot's meshes the replays can draw (:func:`softmpc.viz.replay.write_replay`)."""
 
 
 class HybridStudy(Study):
@@ -43,24 +46,28 @@ class HybridStudy(Study):
     tags = frozenset({ROBOT})
     options: Mapping[str, Any] = {"meshes": "visual"}
 
+    def check(self, context: StudyContext) -> None:
+        """Refuse meshes other than ``visual`` and ``collision``."""
+        meshes = context.options["meshes"]
+        if meshes not in MESHES:
+            raise InvalidParameterError(
+                f"the hybrid study's meshes must be one of {list(MESHES)}, got {meshes!r}"
+            )
+
     def steps(self, options: Mapping[str, Any]) -> int:
         """One per run: each finger controller moving and holding, and the reach."""
         return 2 * len(FINGER_CONTROLLERS) + 1
 
-    def run(
-        self,
-        settings: StudySettings,
-        options: Mapping[str, Any],
-        runs: ScenarioRuns,
-        progress: Progress,
-    ) -> HybridRuns:
-        """:func:`~softmpc.studies.hybrid.runs.run_hybrid_study` with the shared settings."""
+    def run(self, context: StudyContext) -> HybridRuns:
+        """:func:`~softmpc.studies.hybrid.runs.run_hybrid_study` with the shared arm, times
+        and control period (its integrator is :func:`softmpc.simulate`'s default)."""
+        settings = context.settings
         return run_hybrid_study(
             arm=settings.arm,
             t_final=settings.t_final,
             reach_t_final=min(REACH_T_FINAL, settings.t_final),
             control_dt=settings.control_dt,
-            progress=progress,
+            progress=context.progress,
         )
 
     def document(self, result: HybridRuns) -> dict[str, Any]:

@@ -29,6 +29,7 @@ T = 20 ms) are taken from its shared runs instead of repeated.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -271,7 +272,7 @@ def run_nmpc_study(
     }
     lag_arm = SoftArm(segments=arm.segments, gravity=arm.gravity, actuator=finger_chambers(LAG))
     ramp_arms = {"ramp": arm, "lag": lag_arm}
-    grasps: list[_Grasp] = []  # built at the first grasp run
+    grasp = functools.cache(lambda: _Grasp.build(arm, control_dt))  # at the first grasp run
 
     def ramp_run(scenario: str, name: str) -> dict[str, Any]:
         return {
@@ -286,13 +287,10 @@ def run_nmpc_study(
     def run(scenario: str, name: str) -> SimulationResult:
         if scenario != "grasp":
             return shared.run(**ramp_run(scenario, name))
-        if not grasps:
-            grasps.append(_Grasp.build(arm, control_dt))
-        grasp = grasps[0]
         return simulate(
-            grasp.dynamics,
-            grasp.controller(name),
-            grasp.reference,
+            grasp().dynamics,
+            grasp().controller(name),
+            grasp().reference,
             grasp_time,
             control_dt=control_dt,
             integrator=integrator,
@@ -308,5 +306,5 @@ def run_nmpc_study(
     ]
     grid = run_grid(cells, run, label="nmpc/{}/{}".format, progress=progress, known=known)
     return NmpcRuns(
-        arm, settings, grid.values_nested(), grid.wall_times_nested(), grasps[0].document()
+        arm, settings, grid.values_nested(), grid.wall_times_nested(), grasp().document()
     )

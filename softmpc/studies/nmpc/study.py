@@ -6,10 +6,9 @@ from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any
 
 from softmpc.controllers.registry import require_torque_input
-from softmpc.studies.grid import ScenarioRuns
 from softmpc.studies.nmpc.report import nmpc_document, nmpc_figures, nmpc_markdown
 from softmpc.studies.nmpc.runs import GRASP_TIME, NMPC_RUNS, NmpcRuns, run_nmpc_study
-from softmpc.studies.registry import REPRODUCE, STUDIES, Progress, Study, StudySettings
+from softmpc.studies.registry import REPRODUCE, STUDIES, Study, StudyContext
 from softmpc.studies.run import check_scenario_fits
 
 if TYPE_CHECKING:
@@ -33,32 +32,29 @@ class NmpcStudy(Study):
     )
     tags = frozenset({REPRODUCE})
 
-    def check(self, settings: StudySettings, options: Mapping[str, Any]) -> None:
+    def check(self, context: StudyContext) -> None:
         """Refuse an arm with an actuator, or one the paper's ramp does not fit."""
-        require_torque_input(settings.arm, needed_by="softmpc reproduce's NonlinearMPC study")
-        check_scenario_fits("ramp", settings.arm)
+        arm = context.settings.arm
+        require_torque_input(arm, needed_by="softmpc reproduce's NonlinearMPC study")
+        check_scenario_fits("ramp", arm)
 
     def steps(self, options: Mapping[str, Any]) -> int:
         """One per run, those taken from the other studies included."""
         return NMPC_RUNS
 
-    def run(
-        self,
-        settings: StudySettings,
-        options: Mapping[str, Any],
-        runs: ScenarioRuns,
-        progress: Progress,
-    ) -> NmpcRuns:
-        """:func:`~softmpc.studies.nmpc.runs.run_nmpc_study` with the shared settings; the
-        grasp lasts 1 s, or ``t_final`` when shorter."""
+    def run(self, context: StudyContext) -> NmpcRuns:
+        """:func:`~softmpc.studies.nmpc.runs.run_nmpc_study` with the shared settings but
+        the plant step (the integrator's default); the grasp lasts 1 s, or ``t_final`` when
+        shorter."""
+        settings = context.settings
         return run_nmpc_study(
             arm=settings.arm,
             t_final=settings.t_final,
             grasp_time=min(GRASP_TIME, settings.t_final),
             control_dt=settings.control_dt,
             integrator=settings.integrator,
-            runs=runs,
-            progress=progress,
+            runs=context.runs,
+            progress=context.progress,
         )
 
     def document(self, result: NmpcRuns) -> dict[str, Any]:

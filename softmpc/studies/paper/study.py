@@ -7,7 +7,6 @@ from typing import TYPE_CHECKING, Any
 
 from softmpc.controllers import CONTROLLERS
 from softmpc.controllers.registry import require_torque_input
-from softmpc.studies.grid import ScenarioRuns
 from softmpc.studies.paper.report import paper_document, paper_figure_files, paper_markdown
 from softmpc.studies.paper.runs import (
     PAPER_SCENARIOS,
@@ -16,14 +15,7 @@ from softmpc.studies.paper.runs import (
     paper_controllers,
     run_paper,
 )
-from softmpc.studies.registry import (
-    REPRODUCE,
-    STUDIES,
-    Progress,
-    Replay,
-    Study,
-    StudySettings,
-)
+from softmpc.studies.registry import REPRODUCE, STUDIES, Replay, Study, StudyContext
 from softmpc.studies.run import check_scenario_fits
 
 if TYPE_CHECKING:
@@ -46,33 +38,22 @@ class PaperStudy(Study):
     )
     tags = frozenset({REPRODUCE})
 
-    def check(self, settings: StudySettings, options: Mapping[str, Any]) -> None:
+    def check(self, context: StudyContext) -> None:
         """Refuse an arm with an actuator (the paper's inputs are torques) or one the
         paper's references do not fit."""
-        require_torque_input(settings.arm, needed_by="softmpc reproduce's paper study")
+        arm = context.settings.arm
+        require_torque_input(arm, needed_by="softmpc reproduce's paper study")
         for scenario in PAPER_SCENARIOS:
-            check_scenario_fits(scenario, settings.arm)
+            check_scenario_fits(scenario, arm)
 
     def steps(self, options: Mapping[str, Any]) -> int:
         """One per run: every scenario with every controller."""
         return len(PAPER_SCENARIOS) * len(paper_controllers())
 
-    def run(
-        self,
-        settings: StudySettings,
-        options: Mapping[str, Any],
-        runs: ScenarioRuns,
-        progress: Progress,
-    ) -> PaperRuns:
+    def run(self, context: StudyContext) -> PaperRuns:
         """:func:`~softmpc.studies.paper.runs.run_paper` with the shared settings."""
         return run_paper(
-            arm=settings.arm,
-            t_final=settings.t_final,
-            control_dt=settings.control_dt,
-            physics_dt=settings.physics_dt,
-            integrator=settings.integrator,
-            runs=runs,
-            progress=progress,
+            **context.settings.keywords(), runs=context.runs, progress=context.progress
         )
 
     def document(self, result: PaperRuns) -> dict[str, Any]:
