@@ -143,7 +143,9 @@ def test_softmpc_run_drives_the_pneumatic_finger_through_the_inverse_map(
 
 
 def test_the_reproduction_refuses_an_actuated_arm(capsys: pytest.CaptureFixture[str]) -> None:
-    """softmpc reproduce is the paper's torque study: one line, exit 2, for an actuated arm."""
+    """softmpc reproduce's paper study is a torque study: one line, exit 2, for an actuated
+    arm, before any run (tests/test_cli.py: whichever way --arm is given and whichever
+    studies run)."""
     from softmpc.cli import main
 
     finger = Path(__file__).resolve().parent.parent / "models" / "pneumatic_finger.toml"
@@ -151,6 +153,7 @@ def test_the_reproduction_refuses_an_actuated_arm(capsys: pytest.CaptureFixture[
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1, err
     assert err[0].startswith(
-        "softmpc: error: this arm's segments carry a PressureLag actuator, whose commands are "
-        "not torques"
+        "softmpc: error: softmpc reproduce's paper study runs torque controllers [N·m] on the "
+        "arm, but this arm's segments carry a PressureLag actuator, whose commands are not "
+        "torques"
     ), err[0]
