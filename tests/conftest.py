@@ -22,8 +22,10 @@ _NOT_WATCHED = {
     ".pytest_cache",
     ".mypy_cache",
     ".ruff_cache",
+    ".hypothesis",
 }
-"""Folders of the checkout that tools write while the suite runs (git, the build, caches)."""
+"""Folders of the checkout that tools write while the suite runs (git, the build, caches;
+Hypothesis adds to its constants cache when the sources' literals change)."""
 
 
 def _checkout_entries() -> set[str]:
