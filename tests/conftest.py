@@ -31,7 +31,8 @@ _NOT_WATCHED = {
     ".ruff_cache",
     ".hypothesis",  # hypothesis caches constants and unicode tables where it was imported
 }
-"""Folders of the checkout that tools write while the suite runs (git, the build, caches)."""
+"""Folders of the checkout that tools write while the suite runs (git, the build, caches;
+Hypothesis adds to its constants cache when the sources' literals change)."""
 
 
 def _checkout_entries() -> set[str]:
