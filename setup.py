@@ -1,5 +1,6 @@
-"""Build of softmpc's compiled dynamics core (softmpc/model/_dynamics_core.cpp); the rest of
-the project's metadata is in pyproject.toml.
+"""Build of softmpc's compiled dynamics core (softmpc/model/_dynamics_core.cpp, the bindings,
+and the headers of softmpc/model/_core/ it includes); the rest of the project's metadata is
+in pyproject.toml.
 
 The core is optional: where it cannot be compiled (no C++ compiler, e.g. ``CC=false
 CXX=false pip install .``), the install goes on without it and softmpc runs on its NumPy
@@ -15,6 +16,7 @@ from __future__ import annotations
 
 import sys
 from importlib.metadata import PackageNotFoundError, distribution
+from pathlib import Path
 
 from pybind11.setup_helpers import Pybind11Extension, build_ext
 from setuptools import setup
@@ -32,9 +34,14 @@ def _include(package: str, subdirectory: str = "") -> str:
     return str(path)
 
 
+# The core's headers, one concept each: listed so that a change to one rebuilds the core
+# (`python setup.py build_ext --inplace`) and so that the source distribution carries them.
+HEADERS = sorted(p.as_posix() for p in Path("softmpc/model/_core").glob("*.hpp"))
+
 core = Pybind11Extension(
     "softmpc.model._dynamics_core",
     ["softmpc/model/_dynamics_core.cpp"],
+    depends=HEADERS,
     include_dirs=[
         _include("libpinocchio"),
         _include("cmeel-eigen", "eigen3"),

@@ -1,5 +1,5 @@
-# Type stub of the compiled core (softmpc/model/_dynamics_core.cpp), wrapped by
-# softmpc/model/backends/compiled.py.
+# Type stub of the compiled core (softmpc/model/_dynamics_core.cpp and the headers of
+# softmpc/model/_core/), wrapped by softmpc/model/backends/compiled.py.
 from collections.abc import Sequence
 
 import numpy as np
@@ -30,6 +30,8 @@ class DynamicsCore:
         self,
         joints: Sequence[_JointSpec],
         gravity: npt.ArrayLike,
+        rigid_joints: int,
+        kinds: Sequence[int],
         lengths: npt.ArrayLike,
         stiffness: npt.ArrayLike,
         damping: npt.ArrayLike,
@@ -37,7 +39,6 @@ class DynamicsCore:
         ds_series: Sequence[float],
         d2s_series: Sequence[float],
         series_threshold: float,
-        rigid_joints: int = 0,
     ) -> None: ...
     @property
     def n(self) -> int: ...

@@ -76,6 +76,8 @@ class CompiledBackend:
         self.core = _dynamics_core.DynamicsCore(
             joint_specs(model),
             np.asarray(model.gravity.linear, dtype=float),
+            0,
+            [0] * arm.n_segments,
             arm.lengths,
             arm.stiffness,
             arm.damping,

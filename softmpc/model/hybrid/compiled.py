@@ -53,6 +53,8 @@ class CompiledHybrid:
         self.core = _dynamics_core.DynamicsCore(
             joint_specs(model),
             np.asarray(model.gravity.linear, dtype=float),
+            layout.n_rigid,
+            [0] * len(lengths),
             lengths,
             np.asarray(layout.stiffness, dtype=float),
             np.asarray(damping, dtype=float),
@@ -60,7 +62,6 @@ class CompiledHybrid:
             ds_series,
             d2s_series,
             SERIES_THRESHOLD,
-            layout.n_rigid,
         )
 
     def mass_matrix_and_bias(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

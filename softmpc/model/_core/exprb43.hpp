@@ -1,0 +1,262 @@
+// advance_exprb43: a whole control period of the exponential Rosenbrock method exprb43 with
+// the error control of softmpc/sim/integrators/exprb43.py (substeps doubled until every
+// substep's error estimate of q is within the tolerance), the same step as exprb43.py's
+// exponential_rosenbrock4_step with finite_difference_jacobian. Its φ matrices are computed
+// here by an eigendecomposition or a Taylor exponential of the augmented matrix (exprb43.py
+// takes SciPy's expm of it); the module's phi_functions exposes them for the tests.
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+#include <limits>
+#include <tuple>
+
+#include <Eigen/Core>
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+
+#include "common.hpp"
+#include "plant.hpp"
+
+namespace softmpc::core {
+
+// exprb43's constants (softmpc/sim/integrators/exprb43.py): φ0..φ4 blocks of the augmented
+// matrix, its Taylor exponential, the eigenvector-condition switch and the scalar series
+// radius.
+constexpr int kPhiBlocks = 5;
+constexpr int kTaylorDegree = 12;
+constexpr double kTaylorNorm = 0.25;
+constexpr double kEigenvectorCondition = 1e6;
+constexpr double kSeriesRadius = 0.5;
+constexpr double kRelativeStep = 1.5e-8;  // finite_difference_jacobian's default
+
+inline double inverse_factorial(int k) {
+  double value = 1.0;
+  for (int i = 2; i <= k; ++i) value *= i;
+  return 1.0 / value;
+}
+
+// φ1(z), φ3(z), φ4(z) of one complex z: a Taylor series near 0, else the recurrence.
+inline void phi_scalars(Complex z, Complex& p1, Complex& p3, Complex& p4) {
+  if (std::abs(z) < kSeriesRadius) {
+    Complex p = inverse_factorial(20);
+    for (int j = 15; j >= 0; --j) p = p * z + inverse_factorial(4 + j);
+    p4 = p;
+    p3 = z * p4 + inverse_factorial(3);
+    p1 = z * (z * p3 + 0.5) + 1.0;
+    return;
+  }
+  p1 = (std::exp(z) - 1.0) / z;
+  p3 = ((p1 - 1.0) / z - 0.5) / z;
+  p4 = (p3 - inverse_factorial(3)) / z;
+}
+
+// φ1(hA/2), φ1(hA), φ3(hA), φ4(hA) of a real square matrix A, exprb43's matrices (the
+// same as softmpc.sim.integrators.exprb43.phi_functions, by other routes).
+struct PhiFunctions {
+  Matrix half_phi1, phi1, phi3, phi4;
+  bool augmented = false;  // whether the last compute() took the augmented route
+
+  // By the eigendecomposition when its eigenvectors are well conditioned (and not
+  // `force_augmented`), else by the augmented matrix exponential.
+  void compute(const Matrix& A, double h, bool force_augmented = false) {
+    const int d = static_cast<int>(A.rows());
+    augmented = false;
+    if (!A.allFinite()) {  // NaN φ's: the step's state is NaN and fails the range check
+      for (Matrix* m : {&half_phi1, &phi1, &phi3, &phi4})
+        m->setConstant(d, d, std::numeric_limits<double>::quiet_NaN());
+      return;
+    }
+    if (!force_augmented) eigen_.compute(A, true);
+    if (!force_augmented && eigen_.info() == Eigen::Success) {
+      const ComplexMatrix V = eigen_.eigenvectors();
+      const ComplexVector& lambda = eigen_.eigenvalues();
+      lu_.compute(V);
+      const ComplexMatrix V_inv = lu_.inverse();
+      const double condition = V.cwiseAbs().colwise().sum().maxCoeff() *
+                               V_inv.cwiseAbs().colwise().sum().maxCoeff();
+      if (V_inv.allFinite() && std::isfinite(condition) && condition < kEigenvectorCondition) {
+        ComplexVector s[4];
+        for (auto& v : s) v.resize(d);
+        int j = 0;
+        while (j < d) {
+          Complex unused3, unused4;
+          phi_scalars(0.5 * h * lambda[j], s[0][j], unused3, unused4);
+          phi_scalars(h * lambda[j], s[1][j], s[2][j], s[3][j]);
+          if (lambda[j].imag() != 0.0 && j + 1 < d) {  // the conjugate: conjugate φ's
+            for (auto& v : s) v[j + 1] = std::conj(v[j]);
+            j += 2;
+          } else {
+            j += 1;
+          }
+        }
+        Matrix* out[4] = {&half_phi1, &phi1, &phi3, &phi4};
+        for (int i = 0; i < 4; ++i) *out[i] = ((V * s[i].asDiagonal()) * V_inv).real();
+        return;
+      }
+    }
+    augmented = true;
+    by_augmented_exponential(A, h);
+  }
+
+  // The top block row of exp(Ã) with
+  // Ã = [[hA, I, 0, 0, 0], [0, 0, I, 0, 0], ..., 0] by scaling and squaring of a degree-12
+  // Taylor polynomial; exp(Ã/2) gives φ1(hA/2) on the way.
+  void by_augmented_exponential(const Matrix& A, double h) {
+    const int d = static_cast<int>(A.rows());
+    const int size = d * kPhiBlocks;
+    Matrix big = Matrix::Zero(size, size);
+    big.topLeftCorner(d, d) = h * A;
+    for (int k = 0; k < kPhiBlocks - 1; ++k)
+      big.block(d * k, d * (k + 1), d, d).setIdentity();
+    const double norm = big.cwiseAbs().colwise().sum().maxCoeff();
+    const int squarings =
+        std::max(1, static_cast<int>(std::ceil(std::log2(norm / kTaylorNorm))));
+    const Matrix scaled = big / std::ldexp(1.0, squarings);
+    const Matrix identity = Matrix::Identity(size, size);
+    Matrix expo = identity + scaled / kTaylorDegree;
+    for (int j = kTaylorDegree - 1; j > 0; --j) expo = identity + (scaled * expo) / j;
+    for (int i = 0; i < squarings - 1; ++i) expo = expo * expo;
+    half_phi1 = 2.0 * expo.block(0, d, d, d);
+    expo = expo * expo;
+    phi1 = expo.block(0, d, d, d);
+    phi3 = expo.block(0, 3 * d, d, d);
+    phi4 = expo.block(0, 4 * d, d, d);
+  }
+
+  Eigen::EigenSolver<Matrix> eigen_;
+  Eigen::PartialPivLU<ComplexMatrix> lu_;
+};
+
+class Exprb43 {
+ public:
+  // One control period of exprb43 from x (in place) with the command u held: `substeps` (at
+  // least 1) substeps of dt / substeps, doubled while a substep's error estimate of q
+  // exceeds `tolerance`, as exprb43.py's NumPy path. Returns (status, substeps of the last
+  // pass, index of the failing substep or -1). On failure x holds the state the NumPy path
+  // reports: before the substep for kNotPositiveDefinite (and stage_q() the q at which M
+  // failed), after it for kOutOfRange and kAboveTolerance.
+  std::tuple<int, int, int> advance(Plant& plant, double* state, const double* u, double dt,
+                                    int substeps, double tolerance, int max_substeps,
+                                    double q_bound, double dq_bound) {
+    plant_ = &plant;
+    n_ = plant.n();
+    const int d = plant.state_size();
+    if (fx_.size() != d) {
+      for (Vector* v : {&fx_, &shifted_, &column_, &u2_, &u3_, &d2_, &d3_, &linear_, &error_,
+                        &step_start_, &next_})
+        v->setZero(d);
+      jac_.setZero(d, d);
+    }
+    if (stage_q_.size() != n_) stage_q_.setZero(n_);
+    Eigen::Map<Vector> x(state, d);
+    substeps = std::max(substeps, 1);
+    Vector& y = step_start_;
+    while (true) {
+      const double h = dt / substeps;
+      y = x;
+      bool accepted = true;
+      int j = 0;
+      for (; j < substeps; ++j) {
+        if (!step(y, u, h, next_, error_)) {
+          x = y;
+          return {kNotPositiveDefinite, substeps, j};
+        }
+        y = next_;
+        // A substep whose error estimate is too large (NaN included) is refined before its
+        // state is judged: a step too coarse for a stiff plant can throw the state anywhere
+        // without the plant diverging. At the finest step the state is judged first.
+        const bool within_range = in_range(y, n_, q_bound, dq_bound);
+        if (!within_range && substeps >= max_substeps) {
+          x = y;
+          return {kOutOfRange, substeps, j};
+        }
+        if (!all_within(error_.head(n_), tolerance)) {
+          accepted = false;
+          break;
+        }
+        if (!within_range) {
+          x = y;
+          return {kOutOfRange, substeps, j};
+        }
+      }
+      if (accepted) {
+        x = y;
+        return {kOk, substeps, -1};
+      }
+      if (substeps >= max_substeps) {
+        x = y;
+        return {kAboveTolerance, substeps, j};
+      }
+      substeps *= 2;
+    }
+  }
+
+  // The q at which M(q) failed in the last advance() that returned kNotPositiveDefinite.
+  const Vector& stage_q() const { return stage_q_; }
+
+ private:
+  // One exprb43 step of size h from x (exprb43.py's exponential_rosenbrock4_step with the
+  // Jacobian of its NumPy path): the state after it into x1, the error estimate into error.
+  // False if M(q) is not positive definite at a stage (its q in stage_q_).
+  bool step(const Vector& x, const double* u, double h, Vector& x1, Vector& error) {
+    if (!derivative_at(x, u, fx_)) return false;
+    if (!jacobian(x, u)) return false;
+    phi_.compute(jac_, h);
+    const Matrix &half_phi1 = phi_.half_phi1, &phi1 = phi_.phi1, &phi3 = phi_.phi3,
+                 &phi4 = phi_.phi4;
+    u2_ = x + (0.5 * h) * (half_phi1 * fx_);
+    if (!derivative_at(u2_, u, d2_)) return false;
+    d2_ = d2_ - fx_ - jac_ * (u2_ - x);
+    linear_ = x + h * (phi1 * fx_);
+    u3_ = linear_ + h * (phi1 * d2_);
+    if (!derivative_at(u3_, u, d3_)) return false;
+    d3_ = d3_ - fx_ - jac_ * (u3_ - x);
+    error = h * (phi4 * (12.0 * d3_ - 48.0 * d2_));
+    x1 = linear_ + h * (phi3 * (16.0 * d2_ - 2.0 * d3_)) + error;
+    return true;
+  }
+
+  // ẋ at a stage; on failure its q goes to stage_q_ (the divergence message names it).
+  bool derivative_at(const Vector& x, const double* u, Vector& dx,
+                     Shared shared = Shared::kNothing) {
+    if (plant_->state_derivative(x, u, dx, shared)) return true;
+    stage_q_ = x.head(n_);
+    return false;
+  }
+
+  // ∂f/∂x into jac_ at x (fx_ = f(x), the last evaluation), over the whole state (q, q̇, z):
+  // forward differences with δ_j = 1.5e-8 max(1, |x_j|), the kinematic rows [0, I, 0]
+  // exact (as exprb43.py's NumPy path). The columns of z come first (they share M(q) and
+  // h(q, q̇) with f(x)), then those of q̇ (M(q)), then those of q.
+  bool jacobian(const Vector& x, const double* u) {
+    const int d = static_cast<int>(x.size());
+    const auto column = [&](int j, Shared shared) {
+      const double step = kRelativeStep * std::max(1.0, std::abs(x[j]));
+      shifted_ = x;
+      shifted_[j] += step;
+      if (!derivative_at(shifted_, u, column_, shared)) return false;
+      jac_.col(j) = (column_ - fx_) / step;
+      return true;
+    };
+    for (int j = 2 * n_; j < d; ++j)
+      if (!column(j, Shared::kMassAndBias)) return false;
+    for (int j = n_; j < 2 * n_; ++j)
+      if (!column(j, Shared::kMass)) return false;
+    for (int j = 0; j < n_; ++j)
+      if (!column(j, Shared::kNothing)) return false;
+    jac_.topRows(n_).setZero();
+    jac_.block(0, n_, n_, n_).setIdentity();
+    return true;
+  }
+
+  Plant* plant_ = nullptr;  // the plant of the current advance()
+  int n_ = 0;
+  Vector fx_, shifted_, column_, u2_, u3_, d2_, d3_, linear_, error_, step_start_, next_,
+      stage_q_;
+  Matrix jac_;
+  PhiFunctions phi_;
+};
+
+}  // namespace softmpc::core
