@@ -1,9 +1,10 @@
-"""The package's shape: imports only go down the layers, no module is too long, and
-``import softmpc`` stays light (docs/architecture.md)."""
+"""The package's shape: imports only go down the layers, no module (Python or C++) is too
+long, no function is too long, and ``import softmpc`` stays light (docs/architecture.md)."""
 
 from __future__ import annotations
 
 import ast
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -27,7 +28,18 @@ LAYERS: tuple[tuple[str, ...], ...] = (
 """The layers, lowest first: a module may import its own layer and the ones below."""
 
 MAX_LINES = 600
-"""No module longer than this (one concept per module)."""
+"""No module longer than this (one concept per module), Python or C++ (the compiled core's
+bindings and its headers)."""
+
+MAX_FUNCTION_LINES = 150
+"""No function longer than this, from its ``def`` (or C++ signature) to its last line."""
+
+LONG_FUNCTIONS = {
+    "softmpc.realtime.runner.control": "the real-time loop, being split on its own branch",
+    "softmpc.sim.loop.simulate": "the sampled-data loop, to become a step object (round 3)",
+}
+"""Functions known to be longer than MAX_FUNCTION_LINES, each with the work that shortens it:
+the test fails when one of them is no longer long (remove it here) or another one is."""
 
 
 def _modules() -> list[tuple[str, Path]]:
@@ -102,6 +114,98 @@ def test_the_layer_check_catches_an_upward_import(tmp_path: Path) -> None:
 def test_no_module_is_too_long(name: str, path: Path) -> None:
     lines = len(path.read_text(encoding="utf-8").splitlines())
     assert lines <= MAX_LINES, f"{name} has {lines} lines (more than {MAX_LINES})"
+
+
+def _cpp_files() -> list[Path]:
+    return sorted(p for p in PACKAGE.rglob("*") if p.suffix in (".cpp", ".hpp", ".h"))
+
+
+@pytest.mark.parametrize("path", _cpp_files(), ids=lambda p: str(p.relative_to(PACKAGE)))
+def test_no_cpp_file_is_too_long(path: Path) -> None:
+    lines = len(path.read_text(encoding="utf-8").splitlines())
+    assert lines <= MAX_LINES, (
+        f"{path.relative_to(PACKAGE)} has {lines} lines (more than {MAX_LINES})"
+    )
+
+
+def test_the_compiled_core_is_split_by_concept() -> None:
+    """The bindings include one header per concept (CONTRIBUTING.md), each of which exists."""
+    core = PACKAGE / "model" / "_dynamics_core.cpp"
+    included = re.findall(r'#include "(_core/[a-z0-9_]+\.hpp)"', core.read_text(encoding="utf-8"))
+    assert {"_core/dynamics.hpp", "_core/derivatives.hpp", "_core/actuators.hpp"} <= set(included)
+    assert {"_core/dp5.hpp", "_core/exprb43.hpp", "_core/layout.hpp"} <= set(included)
+    for header in included:
+        assert (core.parent / header).is_file(), header
+
+
+def python_functions(path: Path, module: str) -> list[tuple[str, int]]:
+    """(qualified name, lines) of every function and method in the file."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    found: list[tuple[str, int]] = []
+
+    def visit(node: ast.AST, prefix: str) -> None:
+        for child in ast.iter_child_nodes(node):
+            if isinstance(child, ast.FunctionDef | ast.AsyncFunctionDef):
+                name = f"{prefix}.{child.name}"
+                found.append((name, (child.end_lineno or child.lineno) - child.lineno + 1))
+                visit(child, name)
+            elif isinstance(child, ast.ClassDef):
+                visit(child, f"{prefix}.{child.name}")
+
+    visit(tree, module)
+    return found
+
+
+_CPP_BODY = re.compile(r"\)\s*(const\s*)?(noexcept\s*)?(override\s*)?(->\s*[\w:<>, ]+\s*)?$")
+
+
+def cpp_functions(text: str) -> list[tuple[int, int]]:
+    """(first line, lines) of every C++ function body outside another one: a brace after a
+    closing parenthesis (and qualifiers) that no function's brace encloses. Comments and
+    strings are blanked first; namespaces, classes and initialisers are not functions."""
+    code = re.sub(
+        r"//[^\n]*|/\*.*?\*/", lambda m: re.sub(r"[^\n]", " ", m.group()), text, flags=re.S
+    )
+    code = re.sub(r'"(\\.|[^"\\\n])*"', lambda m: " " * len(m.group()), code)
+    found: list[tuple[int, int]] = []
+    stack: list[tuple[bool, int]] = []  # (a function's body, its line)
+    for index, char in enumerate(code):
+        if char == "{":
+            inside = any(function for function, _ in stack)
+            before = code[:index].rstrip()
+            line = code.count("\n", 0, index) + 1
+            stack.append((not inside and bool(_CPP_BODY.search(before)), line))
+        elif char == "}" and stack:
+            function, line = stack.pop()
+            if function:
+                found.append((line, code.count("\n", 0, index) + 2 - line))
+    return found
+
+
+def test_the_function_checks_have_teeth(tmp_path: Path) -> None:
+    """Each check measures what it should: a Python method and a C++ method of known length."""
+    source = tmp_path / "long.py"
+    source.write_text("class A:\n    def f(self):\n" + "        x = 1\n" * 5, encoding="utf-8")
+    assert python_functions(source, "m") == [("m.A.f", 6)]
+    cpp = "namespace n {\nclass A {\n  int f(int a) const {\n    if (a) {\n      return 1;\n    }\n"
+    cpp += '    return "}";  // }\n  }\n};\n}  // namespace n\n'
+    assert cpp_functions(cpp) == [(3, 6)]
+
+
+def test_no_function_is_too_long() -> None:
+    long = {}
+    for name, path in _modules():
+        for function, lines in python_functions(path, name):
+            if lines > MAX_FUNCTION_LINES:
+                long[function] = lines
+    for path in _cpp_files():
+        for line, lines in cpp_functions(path.read_text(encoding="utf-8")):
+            if lines > MAX_FUNCTION_LINES:
+                long[f"{path.relative_to(PACKAGE)}:{line}"] = lines
+    unexpected = {f: n for f, n in long.items() if f not in LONG_FUNCTIONS}
+    assert not unexpected, f"functions longer than {MAX_FUNCTION_LINES} lines: {unexpected}"
+    shortened = sorted(set(LONG_FUNCTIONS) - set(long))
+    assert not shortened, f"no longer too long, remove from LONG_FUNCTIONS: {shortened}"
 
 
 def test_import_softmpc_is_light() -> None:

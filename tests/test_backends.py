@@ -19,6 +19,7 @@ from softmpc import PAPER_ARM, CurvatureDynamics, Segment, SoftArm
 from softmpc.errors import InvalidParameterError
 from softmpc.model.backends import BACKENDS, DynamicsBackend, backend_status, make_backend
 from softmpc.model.half_sinc import SERIES_THRESHOLD
+from softmpc.model.layout import CoordinateLayout
 from softmpc.sim.integrators.base import DQ_BOUND, Q_BOUND
 
 pytestmark = pytest.mark.skipif(
@@ -152,6 +153,7 @@ def chain(kinds: tuple[str, ...], mass: float) -> pin.Model:
 
 
 ONE_SEGMENT = SoftArm(segments=(PAPER_ARM.segments[0],))
+ONE_SEGMENT_LAYOUT = CoordinateLayout([ONE_SEGMENT], [""])
 
 
 def test_core_refuses_an_unsupported_joint() -> None:
@@ -160,13 +162,13 @@ def test_core_refuses_an_unsupported_joint() -> None:
         ValueError,
         match=r"joint type must be a 1-DOF revolute or prismatic joint, got JointModelSpherical",
     ):
-        make_backend("compiled", model, ONE_SEGMENT)
+        make_backend("compiled", model, ONE_SEGMENT_LAYOUT)
 
 
 def test_core_refuses_a_model_of_another_size() -> None:
     model = chain(("PY",), 1.0)
     with pytest.raises(ValueError, match=r"4 joints per segment, got 1 joints for 1 segments"):
-        make_backend("compiled", model, ONE_SEGMENT)
+        make_backend("compiled", model, ONE_SEGMENT_LAYOUT)
 
 
 def test_core_refuses_wrong_sizes() -> None:
@@ -191,7 +193,7 @@ def test_core_refuses_wrong_sizes() -> None:
 @pytest.mark.parametrize("name", sorted(BACKENDS))
 def test_singular_mass_matrix_is_an_error_not_nan(name: str) -> None:
     """A massless RPPR chain has M = 0: both backends raise instead of returning NaN."""
-    backend = make_backend(name, chain(("RZ", "PY", "PY", "RZ"), 0.0), ONE_SEGMENT)
+    backend = make_backend(name, chain(("RZ", "PY", "PY", "RZ"), 0.0), ONE_SEGMENT_LAYOUT)
     with pytest.raises(np.linalg.LinAlgError, match=r"^M\(q\) is not positive definite$"):
         backend.forward(np.zeros(1), np.zeros(1), np.ones(1))
     with pytest.raises(np.linalg.LinAlgError, match=r"^M\(q\) is not positive definite$"):
@@ -201,7 +203,7 @@ def test_singular_mass_matrix_is_an_error_not_nan(name: str) -> None:
 @pytest.mark.parametrize("name", sorted(BACKENDS))
 def test_public_forward_names_the_configuration_of_a_singular_mass_matrix(name: str) -> None:
     dyn = CurvatureDynamics(ONE_SEGMENT, backend=name)
-    dyn.backend = make_backend(name, chain(("RZ", "PY", "PY", "RZ"), 0.0), ONE_SEGMENT)
+    dyn.backend = make_backend(name, chain(("RZ", "PY", "PY", "RZ"), 0.0), ONE_SEGMENT_LAYOUT)
     with pytest.raises(
         np.linalg.LinAlgError, match=r"^M\(q\) is not positive definite, at q = \[0\.5\]$"
     ):

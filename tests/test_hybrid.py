@@ -17,7 +17,6 @@ from scipy.integrate import solve_ivp
 import softmpc
 from softmpc.errors import (
     InvalidParameterError,
-    MissingDependencyError,
     SoftMPCTypeError,
     SoftMPCWarning,
 )
@@ -404,11 +403,27 @@ def test_compiled_forward_derivatives_with_rigid_joints(
     np.testing.assert_allclose(A[hybrid.n :, : hybrid.n], d_q)
 
 
-def test_numpy_hybrid_refuses_derivatives() -> None:
-    hybrid = softmpc.HybridRobot("double_pendulum", "link2", PAPER_ARM, backend="numpy")
-    zero = np.zeros(hybrid.n)
-    with pytest.raises(MissingDependencyError, match="compiled core"):
-        hybrid.backend.forward_derivatives(zero, zero, zero)
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+@pytest.mark.parametrize("robot", ["double_pendulum", "panda"])
+def test_numpy_derivatives_with_rigid_joints_equal_the_cores(
+    robot: str, rng: np.random.Generator
+) -> None:
+    """The NumPy reference of ∂q̈/∂(q, q̇, τ) serves a robot too: the core's, to the round-off
+    of two solves with M (condition up to ~1e7 for the Panda carrying the finger)."""
+    mount, placement = ("link2", None) if robot == "double_pendulum" else ("panda_hand", TILTED)
+    fast, reference = (
+        softmpc.HybridRobot(robot, mount, PAPER_ARM, placement, backend=backend)
+        for backend in ("compiled", "numpy")
+    )
+    for _ in range(3):
+        q, dq = _random_state(fast, rng, spread=0.6)
+        tau = rng.standard_normal(fast.n)
+        for got, expected in zip(
+            fast.forward_derivatives(q, dq, tau),
+            reference.forward_derivatives(q, dq, tau),
+            strict=True,
+        ):
+            np.testing.assert_allclose(got, expected, rtol=0, atol=1e-8 * np.abs(expected).max())
 
 
 @pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")

@@ -89,12 +89,12 @@ def test_plant_of_a_robot_has_rigid_torques_then_the_arm_actuator(panda: HybridR
     assert isinstance(plant.actuator, HybridActuator)
     assert isinstance(plant.soft_actuator, IdealTorque)
     assert not plant.ideal_torque  # the rigid torques are clipped
-    # The core advances the robot when it evaluates it and the arm takes torques.
+    # The core advances the robot when it evaluates it, with the arm's actuator too.
     assert (plant.compiled() is not None) == (panda.backend.name == "compiled")
     lagged = Plant(panda, PressureLag())
     assert (lagged.n_z, lagged.n_u) == (2, 11)
     assert isinstance(lagged.soft_actuator, PressureLag)
-    assert lagged.compiled() is None  # the integrators' NumPy path
+    assert (lagged.compiled() is not None) == (panda.backend.name == "compiled")
 
 
 def test_rigid_torques_are_clipped_at_the_urdf_effort_limits(panda: HybridRobot) -> None:
@@ -213,6 +213,45 @@ def test_compiled_and_numpy_paths_run_the_same_robot() -> None:
     np.testing.assert_allclose(fast.q, reference.q, rtol=0, atol=1e-9)
     # -5 N·m on joint 2 is applied as it comes (the URDF gives no effort limit).
     np.testing.assert_allclose(fast.tau[:-1, 1], -5.0)
+
+
+class OpenLoopPressures:
+    """Fixed rigid torques (a sine, -5 N·m) and chamber pressures rising to 80 and 40 kPa."""
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: Any) -> np.ndarray:
+        return np.r_[2.0 * np.sin(40.0 * t), -5.0, 8e4 * min(1.0, 50.0 * t), 4e4]
+
+
+@pytest.mark.timeout(120)
+@pytest.mark.parametrize("integrator", ["exprb43", "dp5"])
+def test_compiled_and_numpy_paths_run_the_same_robot_with_chambers(integrator: str) -> None:
+    """The core drives the finger's chambers on a robot (u = (τ_rigid, pressures)) as the
+    Python HybridActuator and PressureLag do: both paths give the same run."""
+    fast_robot = HybridRobot("double_pendulum", "link2", PAPER_ARM)
+    if fast_robot.backend.name != "compiled":
+        pytest.skip("the compiled core is not built")
+    chambers = PressureLag(tau_up=0.02, tau_down=0.03, gain_q=1e-7)
+    fast_plant = Plant(fast_robot, chambers)
+    assert fast_plant.compiled() is not None
+    slow_plant = Plant(
+        HybridRobot("double_pendulum", "link2", PAPER_ARM, backend="numpy"), chambers
+    )
+    assert slow_plant.compiled() is None
+    q0 = np.r_[0.3, -0.2, 0.3, -0.2]
+    runs = [
+        simulate(plant, OpenLoopPressures(), lambda t: q0, 0.03, DT, q0=q0, integrator=integrator)
+        for plant in (fast_plant, slow_plant)
+    ]
+    # The two paths evaluate f to round-off of each other (tests/test_hybrid.py) over 30
+    # periods of a finger whose fastest mode is ~1e-4 s.
+    np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=1e-9)
+    assert runs[0].z is not None
+    assert runs[1].z is not None
+    np.testing.assert_allclose(runs[0].z, runs[1].z, rtol=1e-9, atol=1e-6)  # [Pa] of ~1e4
+    assert float(runs[0].z[-1].min()) > 1e4  # the chambers did fill
 
 
 # --- the composite controller -----------------------------------------------------------

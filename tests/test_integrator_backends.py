@@ -498,7 +498,7 @@ def mass_matrix_failure(name: str, backend: str) -> str:
     massless = dyn.model.copy()
     for i in range(massless.njoints):
         massless.inertias[i] = massless.inertias[i].Zero()
-    dyn.backend = make_backend(backend, massless, PAPER_ARM)
+    dyn.backend = make_backend(backend, massless, dyn.layout)
     x = np.array([0.1, 0.2, 3.0, 4.0])
     stepper = integrator(name, Plant(dyn), x, DT / 4)
     return diverged_message(lambda: stepper.advance(x, np.zeros(2), 0.5, None))

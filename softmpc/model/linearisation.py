@@ -17,8 +17,7 @@ import numpy.typing as npt
 
 from softmpc._validation import as_vector
 from softmpc.errors import SoftMPCTypeError
-from softmpc.model.dynamics import CurvatureDynamics
-from softmpc.model.hybrid import HybridRobot
+from softmpc.model.dynamics import RobotDynamics
 from softmpc.model.plant import Plant
 
 __all__ = ["fastest_time_constant", "plant_eigenvalues", "state_matrix"]
@@ -26,9 +25,9 @@ __all__ = ["fastest_time_constant", "plant_eigenvalues", "state_matrix"]
 _STEP = 1e-7  # central-difference step of q [rad] and q̇ [rad/s]
 
 
-def _dynamics(dyn: object) -> CurvatureDynamics | HybridRobot:
+def _dynamics(dyn: object) -> RobotDynamics:
     inner = getattr(dyn, "dynamics", dyn)  # a Plant carries its dynamics
-    if not isinstance(inner, CurvatureDynamics | HybridRobot):
+    if not isinstance(inner, RobotDynamics):
         raise SoftMPCTypeError(
             f"dyn must be a CurvatureDynamics or a HybridRobot (the plant), got "
             f"{type(dyn).__name__}"
@@ -36,7 +35,7 @@ def _dynamics(dyn: object) -> CurvatureDynamics | HybridRobot:
     return inner
 
 
-def state_matrix(dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike) -> np.ndarray:
+def state_matrix(dyn: RobotDynamics | Plant, q: npt.ArrayLike) -> np.ndarray:
     """A = ∂ẋ/∂x at rest at q, shape (2n, 2n), [1/s] and [1/s²] blocks (module docstring).
 
     Args:
@@ -59,7 +58,7 @@ def state_matrix(dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike)
     return A
 
 
-def plant_eigenvalues(dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike) -> np.ndarray:
+def plant_eigenvalues(dyn: RobotDynamics | Plant, q: npt.ArrayLike) -> np.ndarray:
     """Eigenvalues of :func:`state_matrix` [1/s], complex, sorted by decreasing magnitude.
 
     Args:
@@ -71,7 +70,7 @@ def plant_eigenvalues(dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.Array
     return result
 
 
-def fastest_time_constant(dyn: CurvatureDynamics | HybridRobot | Plant, q: npt.ArrayLike) -> float:
+def fastest_time_constant(dyn: RobotDynamics | Plant, q: npt.ArrayLike) -> float:
     """1 / max|λ| over the linearised plant's eigenvalues at rest at q [s].
 
     For a soft arm this is the decay time of its damped fast mode (the mass matrix's

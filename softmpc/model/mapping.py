@@ -8,6 +8,10 @@ and 3; both revolute joints carry +q_i/2, correcting the printed eq. (4)):
 stacked over the segments as in eq. (5). The mapping is separable, so its Jacobian J(q) is
 block diagonal with one 4x1 column per segment, and the velocity-product term of
 ξ̈ = J q̈ + J̇ q̇ is [0, L s'' q̇², L s'' q̇², 0] per segment.
+
+This is the mapping of the planar PCC segment kind (:data:`softmpc.model.segments.PLANAR_PCC`):
+:meth:`CurvatureMapping.dense_terms` and :meth:`CurvatureMapping.second_order_terms` are
+what the coordinate layout (:mod:`softmpc.model.layout`) asks of every kind's mapping.
 """
 
 from __future__ import annotations
@@ -56,9 +60,7 @@ class CurvatureMapping:
 
     def jacobian(self, q: npt.ArrayLike) -> np.ndarray:
         """J(q) = dm/dq, shape (4n, n), block diagonal."""
-        J = np.zeros((self.nxi, self.n))
-        J[self._rows, self._cols] = self.jacobian_entries(q)
-        return J
+        return self._dense(self.jacobian_entries(q))
 
     def velocity_product(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> np.ndarray:
         """J̇(q, q̇) q̇, shape (4n,): the part of ξ̈ that does not depend on q̈."""
@@ -92,6 +94,38 @@ class CurvatureMapping:
         d3s = half_sinc_third(q)
         zero = np.zeros(self.n)
         return self._stack(zero, self.lengths * d2s), self._stack(zero, self.lengths * d3s * dq**2)
+
+    def dense_terms(
+        self, q: np.ndarray, dq: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """ξ, ξ̇, J̇ q̇ (each (4n,)) and J as a matrix (4n, n), for validated q, q̇."""
+        xi, dxi, acc, entries = self.all_terms(q, dq)
+        return xi, dxi, acc, self._dense(entries)
+
+    def second_order_terms(
+        self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, r: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The mapping's second-order terms the derivatives need (docs/derivatives.md).
+
+        Args:
+            q, dq, ddq: bending angles, rates and accelerations, shape (n,) (validated).
+            r: a generalized force on ξ, shape (4n,) (the rigid chain's RNEA).
+
+        Returns:
+            (∂ξ̇/∂q, ∂ξ̈/∂q), each (4n, n), with ξ̇ = J q̇ and ξ̈ = J q̈ + J̇ q̇; and
+            ∂(Jᵀ r)/∂q at fixed r, (n, n) (diagonal: j'_iᵀ r_i on segment i).
+        """
+        djac, dacc = self.derivative_terms(q, dq)
+        dxi_dq = self._dense(djac * dq[self._cols])
+        ddxi_dq = self._dense(djac * ddq[self._cols] + dacc)
+        transpose = np.diag((djac * r).reshape(self.n, JOINTS_PER_SEGMENT).sum(axis=1))
+        return dxi_dq, ddxi_dq, transpose
+
+    def _dense(self, entries: np.ndarray) -> np.ndarray:
+        """The block-diagonal (4n, n) matrix with ``entries`` (4n,) at J's places."""
+        J = np.zeros((self.nxi, self.n))
+        J[self._rows, self._cols] = entries
+        return J
 
     def _stack(self, rev: np.ndarray, pri: np.ndarray) -> np.ndarray:
         out = np.empty((self.n, JOINTS_PER_SEGMENT))

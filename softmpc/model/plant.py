@@ -1,14 +1,15 @@
-"""The plant: the arm's dynamics driven through an actuator, state x = (q, q̇, z).
+"""The plant: a model's dynamics driven through an actuator, state x = (q, q̇, z).
 
     q̈ = M(q)⁻¹ (τ(q, z, u) + J_tipᵀ f_ext − h(q, q̇))      (eqs. (2)-(3))
     ż = f_z(q, q̇, z, u)                                   (the actuator's own dynamics)
 
-:func:`softmpc.simulate` integrates a :class:`Plant`; a bare
-:class:`~softmpc.model.dynamics.CurvatureDynamics` is the plant with its arm's actuator,
-the ideal torque input for an arm without one (:func:`as_plant`).
+:func:`softmpc.simulate` integrates a :class:`Plant`; a bare model
+(:class:`~softmpc.model.dynamics.CurvatureDynamics`, or a
+:class:`~softmpc.model.hybrid.HybridRobot` carrying the arm) is the plant with its arm's
+actuator, the ideal torque input for an arm without one (:func:`as_plant`).
 
-A rigid robot carrying the arm (:class:`~softmpc.model.hybrid.HybridRobot`, q =
-(q_rigid, q_soft)) is a plant the same way: its actuator is a
+The model's actuator covers its whole q (:func:`~softmpc.model.actuators.hybrid.model_actuator`):
+for an arm alone the arm's actuator; with rigid joints (q = (q_rigid, q_soft)) a
 :class:`~softmpc.model.actuators.hybrid.HybridActuator`, the rigid joints' motor torques
 (saturated at the URDF's effort limits) and the soft arm's actuator on the soft joints.
 """
@@ -22,10 +23,9 @@ import numpy as np
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators import Actuator, IdealTorque
 from softmpc.model.actuators.base import actuator_jacobians
-from softmpc.model.actuators.hybrid import HybridActuator
+from softmpc.model.actuators.hybrid import model_actuator
 from softmpc.model.arm import SoftArm
-from softmpc.model.dynamics import CurvatureDynamics
-from softmpc.model.hybrid import HybridRobot
+from softmpc.model.dynamics import RobotDynamics
 
 __all__ = ["CompiledPlant", "Plant", "as_plant"]
 
@@ -44,17 +44,19 @@ class Plant:
     """Dynamics + actuator.
 
     Args:
-        dynamics: the arm's curvature-space dynamics, or a rigid robot carrying one arm
-            (a :class:`~softmpc.model.hybrid.HybridRobot`).
-        actuator: the actuator, sized for the arm (None: the arm's own actuator,
-            ``dynamics.arm.actuator``, or :class:`IdealTorque`, u = τ, if it has none).
-            On a robot it drives the soft joints and the plant's actuator is the
+        dynamics: the model's dynamics: an arm's (:class:`~softmpc.model.dynamics.
+            CurvatureDynamics`) or a rigid robot carrying one arm (a
+            :class:`~softmpc.model.hybrid.HybridRobot`).
+        actuator: the arm's actuator, sized for it (None: the arm's own actuator,
+            ``arm.actuator``, or :class:`IdealTorque`, u = τ, if it has none). On a robot
+            it drives the soft joints and the plant's actuator is the
             :class:`~softmpc.model.actuators.hybrid.HybridActuator` of it and the robot's
             effort limits (or give that HybridActuator itself).
 
     Attributes:
-        dynamics: the arm's dynamics (or the robot's).
-        actuator: the actuator, sized for ``dynamics.n`` joints.
+        dynamics: the model's dynamics.
+        actuator: the actuator of the whole q, sized for ``dynamics.n`` coordinates.
+        soft_actuator: the arm's actuator (``actuator`` itself for an arm alone).
         n: number of generalized coordinates (size of q: the segments, and on a robot
             its rigid joints first).
         n_rigid: number of rigid joints (0 for an arm alone).
@@ -62,21 +64,18 @@ class Plant:
         n_u: size of the command u.
     """
 
-    def __init__(
-        self, dynamics: CurvatureDynamics | HybridRobot, actuator: Actuator | None = None
-    ) -> None:
-        robot = isinstance(dynamics, HybridRobot)
-        if not (robot or isinstance(dynamics, CurvatureDynamics)):
+    def __init__(self, dynamics: RobotDynamics, actuator: Actuator | None = None) -> None:
+        if not isinstance(dynamics, RobotDynamics):
             raise SoftMPCTypeError(
                 "dynamics must be a CurvatureDynamics or a HybridRobot, got "
                 f"{type(dynamics).__name__}"
             )
-        if isinstance(dynamics, HybridRobot) and len(dynamics.arms) != 1:
+        if len(dynamics.arms) != 1:
             raise InvalidParameterError(
                 f"a Plant drives a robot carrying one soft arm, got {len(dynamics.arms)} arms"
             )
-        arm = dynamics.arms[0] if isinstance(dynamics, HybridRobot) else dynamics.arm
-        given = actuator if actuator is not None else arm.actuator
+        self._arm = dynamics.arms[0]
+        given = actuator if actuator is not None else self._arm.actuator
         chosen = IdealTorque() if given is None else given
         if not isinstance(chosen, Actuator):
             raise SoftMPCTypeError(
@@ -84,22 +83,17 @@ class Plant:
                 f"for_segments, initial_state, state_derivative, torque), got "
                 f"{type(chosen).__name__}"
             )
-        self.n_rigid = 0
-        self._arm = arm
-        if isinstance(dynamics, HybridRobot):
-            self.n_rigid = dynamics.n_rigid
-            if not isinstance(chosen, HybridActuator):
-                chosen = HybridActuator(dynamics.effort_limits(), chosen, arm.n_segments)
-            robot_forward = dynamics.backend.forward
-            self._forward = lambda q, dq, tau, f_ext: robot_forward(q, dq, tau)
-        else:
-            self._forward = dynamics.backend.forward
         self.dynamics = dynamics
-        self.actuator: Actuator = chosen.for_segments(dynamics.n)
         self.n = dynamics.n
+        self.n_rigid = dynamics.n_rigid
+        self.actuator, self.soft_actuator = model_actuator(
+            dynamics.effort_limits(), chosen, self.n - self.n_rigid
+        )
         self.n_z = self.actuator.n_states
         self.n_u = self.actuator.n_inputs
+        self._forward = dynamics.backend.forward
         self._check_command = getattr(self.actuator, "check_command", None)
+        self._limited = getattr(self.actuator, "limited", None)
 
     @property
     def arm(self) -> SoftArm:
@@ -113,13 +107,6 @@ class Plant:
         False on a robot: its rigid joints' torques are clipped at the effort limits, so u
         and τ may differ (:attr:`soft_actuator` is the soft arm's input)."""
         return isinstance(self.actuator, IdealTorque)
-
-    @property
-    def soft_actuator(self) -> Actuator:
-        """The actuator of the soft joints (the plant's own for an arm alone)."""
-        if isinstance(self.actuator, HybridActuator):
-            return self.actuator.soft
-        return self.actuator
 
     @property
     def delay(self) -> float:
@@ -159,39 +146,34 @@ class Plant:
 
     def limited(self, u: np.ndarray) -> np.ndarray:
         """The command as the plant's actuator takes it: on a robot its rigid torques
-        clipped at the effort limits (:meth:`HybridActuator.limited`), else u itself."""
-        if isinstance(self.actuator, HybridActuator):
-            return self.actuator.limited(u)
+        clipped at the effort limits (an actuator's optional ``limited(u)``,
+        :meth:`HybridActuator.limited`), else u itself."""
+        if self._limited is not None:
+            result: np.ndarray = self._limited(u)
+            return result
         return u
 
     def compiled(self) -> CompiledPlant | None:
         """The compiled core and this plant's actuator in it, when the core can advance it.
 
         The core advances the plant when the dynamics' backend has one (the compiled
-        backend) and the actuator is the ideal torque or exports its parameters to it
-        (``core_parameters()``: :class:`~softmpc.model.actuators.PressureLag`, with or
-        without a lag, and :class:`~softmpc.model.actuators.ValveChamber`), evaluating
+        backend) and the actuator exports its parameters to it (``core_parameters()``:
+        :class:`IdealTorque`, :class:`~softmpc.model.actuators.PressureLag`, with or
+        without a lag, :class:`~softmpc.model.actuators.ValveChamber`, and a robot's
+        :class:`~softmpc.model.actuators.hybrid.HybridActuator` of one of them), evaluating
         the same formulas as the actuator's methods; otherwise None (the integrators then
-        step :meth:`derivative`). A robot's plant runs on the core (a HybridRobot on the
-        compiled backend) when its arm's input is the ideal torque: the core applies
-        u as τ, so :func:`softmpc.simulate` hands it :meth:`limited` commands; a robot
-        whose arm has an actuator takes the NumPy path.
+        step :meth:`derivative`). On a robot the core applies the rigid torques as they
+        come, so :func:`softmpc.simulate` hands it :meth:`limited` commands.
         """
         core = getattr(self.dynamics.backend, "core", None)
-        if core is None:
-            return None
-        if self.n_rigid:
-            soft = self.soft_actuator
-            return CompiledPlant(core, None) if isinstance(soft, IdealTorque) else None
-        if self.ideal_torque:
-            return CompiledPlant(core, None)
         export = getattr(self.actuator, "core_parameters", None)
-        if export is None:
+        exported = None if core is None or export is None else export()
+        if exported is None:
             return None
         from softmpc.model.backends.compiled import core_actuator
 
-        kind, parameters = export()
-        return CompiledPlant(core, core_actuator(kind, self.n, parameters))
+        kind, parameters = exported
+        return CompiledPlant(core, core_actuator(kind, self.n - self.n_rigid, parameters))
 
     def derivative(
         self, x: np.ndarray, u: np.ndarray, f_ext: np.ndarray | None = None
@@ -266,7 +248,7 @@ def as_plant(plant_or_dynamics: object) -> Plant:
     """
     if isinstance(plant_or_dynamics, Plant):
         return plant_or_dynamics
-    if isinstance(plant_or_dynamics, (CurvatureDynamics, HybridRobot)):
+    if isinstance(plant_or_dynamics, RobotDynamics):
         return Plant(plant_or_dynamics)
     raise SoftMPCTypeError(
         "plant must be a Plant, a CurvatureDynamics or a HybridRobot (the plant), got "

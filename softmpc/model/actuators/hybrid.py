@@ -1,7 +1,7 @@
-"""A hybrid robot's input: motor torques on its rigid joints, the soft arm's actuator on its own.
+"""A model's input: motor torques on its rigid joints, the soft arm's actuator on its own.
 
-A rigid robot carrying a soft arm (:class:`~softmpc.model.hybrid.HybridRobot`) has the
-generalized coordinates (q_rigid, q_soft). Its command is u = (τ_rigid, u_soft):
+A model's coordinates are (q_rigid, q_soft) (:mod:`softmpc.model.layout`). Its command is
+u = (τ_rigid, u_soft):
 
     τ = (clip(τ_rigid, −τ_effort, τ_effort), τ_soft(q_soft, z, u_soft)),
     ż = f_z(q_soft, q̇_soft, z, u_soft),
@@ -9,7 +9,8 @@ generalized coordinates (q_rigid, q_soft). Its command is u = (τ_rigid, u_soft)
 the rigid joints' motor torques [N·m] (or forces [N] for prismatic joints) saturated at the
 effort limits of the robot's URDF, and the soft arm's actuator
 (:class:`~softmpc.model.actuators.IdealTorque`, :class:`~softmpc.model.actuators.PressureLag`,
-...) on the soft joints with its own state z.
+...) on the soft joints with its own state z. Without rigid joints (an arm alone) that is
+the arm's actuator itself: :func:`model_actuator` gives a model's actuator either way.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ from softmpc._validation import as_vector
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators.base import Actuator
 
-__all__ = ["HybridActuator"]
+__all__ = ["HybridActuator", "model_actuator"]
 
 
 @dataclass(frozen=True)
@@ -139,6 +140,45 @@ class HybridActuator:
         r = self.n_rigid
         return np.concatenate((np.clip(u[:r], -self._limit, self._limit), u[r:]))
 
+    def core_parameters(self) -> tuple[str, tuple[np.ndarray, ...]] | None:
+        """The soft actuator's, as the compiled core drives it: the core applies the rigid
+        joints' torques as they come (the loop clips them first, :meth:`limited`) and the
+        soft actuator on the segments. None when the soft actuator has no compiled form."""
+        export = getattr(self.soft, "core_parameters", None)
+        if export is None:
+            return None
+        exported: tuple[str, tuple[np.ndarray, ...]] = export()
+        return exported
+
     def saturate(self, tau_rigid: npt.ArrayLike) -> np.ndarray:
         """The rigid torques clipped to the effort limits, shape (n_rigid,)."""
         return np.clip(as_vector(tau_rigid, "tau_rigid", self.n_rigid), -self._limit, self._limit)
+
+
+def model_actuator(
+    effort: npt.ArrayLike, actuator: Actuator, n_soft: int
+) -> tuple[Actuator, Actuator]:
+    """A model's actuator, sized for its coordinates, and the soft arm's part of it.
+
+    Args:
+        effort: the rigid joints' effort limits, shape (n_rigid,) (empty for an arm alone).
+        actuator: the soft arm's actuator, or a :class:`HybridActuator` of both parts.
+        n_soft: number of the arm's coordinates.
+
+    Returns:
+        (the actuator of the whole q, the soft arm's actuator): for an arm alone both are
+        the arm's actuator sized for it; with rigid joints the :class:`HybridActuator` of
+        the effort limits and the arm's actuator.
+
+    Raises:
+        InvalidParameterError: a HybridActuator for another number of joints.
+    """
+    limits = np.asarray(effort, dtype=float)
+    if isinstance(actuator, HybridActuator):
+        whole = actuator.for_segments(limits.shape[0] + n_soft)
+        return whole, whole.soft
+    if limits.shape[0] == 0:
+        sized = actuator.for_segments(n_soft)
+        return sized, sized
+    whole = HybridActuator(limits, actuator, n_soft)
+    return whole, whole.soft

@@ -51,6 +51,14 @@ class IdealTorque:
         """τ = u [N·m]."""
         return u
 
+    def core_parameters(self) -> tuple[str, tuple[np.ndarray, ...]]:
+        """The ideal torque as the compiled core drives it: its plant without an actuator.
+
+        Returns:
+            (``"ideal_torque"``, no parameters).
+        """
+        return "ideal_torque", ()
+
     def jacobians(
         self, q: np.ndarray, dq: np.ndarray, z: np.ndarray, u: np.ndarray
     ) -> ActuatorJacobians:

@@ -1,14 +1,17 @@
 """The backend seam: what a dynamics backend evaluates, and how one is chosen.
 
-A backend evaluates, for float arrays it does not validate (the public
-:class:`~softmpc.model.dynamics.CurvatureDynamics` validates once at its boundary):
+A backend evaluates, for a Pinocchio model and its coordinate layout
+(:class:`~softmpc.model.layout.CoordinateLayout`: the rigid joints, then each arm's
+segments) and float arrays it does not validate (the public
+:class:`~softmpc.model.dynamics.RobotDynamics` validates once at its boundary):
 
     M(q) = Jᵀ B(ξ) J,   h(q, q̇) = Jᵀ RNEA(ξ, J q̇, J̇ q̇) + D q̇ + K q     (eq. (2))
     q̈ = M⁻¹ (τ + J_tipᵀ f_ext − h)                                         (eq. (3))
 
-with ξ = m(q) (eqs. (4)-(5)), B from Pinocchio's CRBA and RNEA at ξ̈ = J̇ q̇. A non-finite
-input gives a non-finite output (the integrators' range check then reports the state); a
-finite M(q) that is not positive definite raises ``numpy.linalg.LinAlgError``.
+with ξ = m(q) the layout's mapping (eqs. (4)-(5) on each arm, the identity on the rigid
+joints), B from Pinocchio's CRBA and RNEA at ξ̈ = J̇ q̇. A non-finite input gives a
+non-finite output (the integrators' range check then reports the state); a finite M(q)
+that is not positive definite raises ``numpy.linalg.LinAlgError``.
 """
 
 from __future__ import annotations
@@ -20,7 +23,7 @@ from typing import Any, Protocol, runtime_checkable
 import numpy as np
 
 from softmpc.errors import InvalidParameterError, SoftMPCWarning
-from softmpc.model.arm import SoftArm
+from softmpc.model.layout import CoordinateLayout
 
 __all__ = ["BACKENDS", "DynamicsBackend", "PeriodStatus", "backend_status", "make_backend"]
 
@@ -40,7 +43,7 @@ class PeriodStatus:
 
 @runtime_checkable
 class DynamicsBackend(Protocol):
-    """One evaluation of the curvature-space dynamics (unchecked float arrays of shape (n,))."""
+    """One evaluation of a model's dynamics (unchecked float arrays of shape (n,))."""
 
     name: str
     """``"compiled"`` or ``"numpy"``."""
@@ -52,7 +55,7 @@ class DynamicsBackend(Protocol):
     def forward(
         self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, f_ext: np.ndarray | None = None
     ) -> np.ndarray:
-        """q̈ [rad/s²] (eq. (3)); f_ext a planar tip force (2,) [N] or None.
+        """q̈ [rad/s²] (eq. (3)); f_ext a planar tip force (2,) [N] on an arm alone, or None.
 
         Raises:
             numpy.linalg.LinAlgError: M(q) is not positive definite.
@@ -71,19 +74,19 @@ class DynamicsBackend(Protocol):
         ...
 
 
-def _compiled_factory() -> Callable[[Any, SoftArm], DynamicsBackend]:
+def _compiled_factory() -> Callable[[Any, CoordinateLayout], DynamicsBackend]:
     from softmpc.model.backends.compiled import CompiledBackend
 
     return CompiledBackend
 
 
-def _numpy_factory() -> Callable[[Any, SoftArm], DynamicsBackend]:
+def _numpy_factory() -> Callable[[Any, CoordinateLayout], DynamicsBackend]:
     from softmpc.model.backends.numpy_backend import NumpyBackend
 
     return NumpyBackend
 
 
-BACKENDS: dict[str, Callable[[], Callable[[Any, SoftArm], DynamicsBackend]]] = {
+BACKENDS: dict[str, Callable[[], Callable[[Any, CoordinateLayout], DynamicsBackend]]] = {
     "compiled": _compiled_factory,
     "numpy": _numpy_factory,
 }
@@ -118,8 +121,9 @@ def backend_status() -> tuple[bool, str]:
     return _status
 
 
-def make_backend(name: str, model: Any, arm: SoftArm) -> DynamicsBackend:
-    """The backend ``name`` (``"auto"``, ``"compiled"`` or ``"numpy"``) for a Pinocchio model.
+def make_backend(name: str, model: Any, layout: CoordinateLayout) -> DynamicsBackend:
+    """The backend ``name`` (``"auto"``, ``"compiled"`` or ``"numpy"``) for a Pinocchio model
+    and its coordinate layout.
 
     ``"auto"`` is the compiled core when it is installed, else NumPy.
 
@@ -132,4 +136,4 @@ def make_backend(name: str, model: Any, arm: SoftArm) -> DynamicsBackend:
         raise InvalidParameterError(f"backend must be one of {['auto', *BACKENDS]}, got {name!r}")
     if name == "compiled" and not backend_status()[0]:
         raise InvalidParameterError(f"backend 'compiled' is not available: {backend_status()[1]}")
-    return BACKENDS[name]()(model, arm)
+    return BACKENDS[name]()(model, layout)

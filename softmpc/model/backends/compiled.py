@@ -1,11 +1,12 @@
 """The compiled backend: the C++ core (``_dynamics_core.cpp``) behind the backend seam.
 
-One C++ call evaluates the mapping, Pinocchio's C++ ``crba`` and ``rnea``, the pull-back
-and the solve; the core also advances the plant over whole control periods (DP5 or exprb43
-substeps), the ideal-torque plant or one driven by an actuator the core knows
-(:func:`core_actuator`), which the integrators in :mod:`softmpc.sim.integrators` use as
-their fast path. The C++ side rebuilds the rigid robot joint by joint from the Pinocchio
-model it is given, so both backends evaluate the same robot.
+The core's one adapter. One C++ call evaluates the layout's mapping, Pinocchio's C++
+``crba`` and ``rnea``, the pull-back and the solve; the core also advances the plant over
+whole control periods (DP5 or exprb43 substeps), with the ideal torque or an actuator the
+core knows (:func:`core_actuator`), which the integrators in :mod:`softmpc.sim.integrators`
+use as their fast path. The C++ side rebuilds the rigid robot joint by joint from the
+Pinocchio model it is given and maps q to its joints by the same coordinate layout (rigid
+joints first, then each segment by its kind), so both backends evaluate the same model.
 """
 
 from __future__ import annotations
@@ -16,9 +17,9 @@ from typing import Any
 import numpy as np
 
 from softmpc.model import _dynamics_core
-from softmpc.model.arm import SoftArm
 from softmpc.model.backends.base import PeriodStatus
 from softmpc.model.half_sinc import SERIES_THRESHOLD, series_coefficients
+from softmpc.model.layout import CoordinateLayout
 
 __all__ = ["CompiledBackend", "core_actuator", "joint_specs"]
 
@@ -58,41 +59,39 @@ def joint_specs(model: Any) -> list[tuple[Any, ...]]:
 
 
 class CompiledBackend:
-    """M, h and q̈ of an arm in one C++ call each.
+    """M, h, q̈ and its derivatives of a model in one C++ call each.
 
     Args:
-        model: the Pinocchio model of the arm's RPPR chain (4n joints).
-        arm: the arm (lengths, stiffness K and damping D).
+        model: the Pinocchio model (the rigid joints, then each arm's chain).
+        layout: its coordinate layout (stiffness K and damping D per coordinate too).
 
     Attributes:
         core: the C++ object; its period integrators are used by the integrators' fast
             paths.
+
+    Raises:
+        ValueError: the model does not have the joints the layout says (one-coordinate
+            revolute or prismatic joints, four per planar segment).
     """
 
     name = "compiled"
 
-    def __init__(self, model: Any, arm: SoftArm) -> None:
+    def __init__(self, model: Any, layout: CoordinateLayout) -> None:
         s_series, ds_series, d2s_series = series_coefficients()
+        kinds, lengths = layout.core_segments()
         self.core = _dynamics_core.DynamicsCore(
             joint_specs(model),
             np.asarray(model.gravity.linear, dtype=float),
-            0,
-            [0] * arm.n_segments,
-            arm.lengths,
-            arm.stiffness,
-            arm.damping,
+            layout.n_rigid,
+            kinds,
+            lengths,
+            layout.stiffness,
+            layout.damping,
             s_series,
             ds_series,
             d2s_series,
             SERIES_THRESHOLD,
         )
-        # A core built before forward_derivatives existed: its derivatives come from the
-        # NumPy reference until the core is rebuilt (tests/test_derivatives.py requires it).
-        self._reference: Any = None
-        if not hasattr(self.core, "forward_derivatives"):
-            from softmpc.model.backends.numpy_backend import NumpyBackend
-
-            self._reference = NumpyBackend(model, arm)
 
     def mass_matrix_and_bias(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """M(q) [kg·m²] and h(q, q̇) [N·m] (eq. (2))."""
@@ -112,11 +111,6 @@ class CompiledBackend:
         self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """q̈ [rad/s²] and ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ (:mod:`softmpc.model.derivatives`)."""
-        if self._reference is not None:
-            result: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] = (
-                self._reference.forward_derivatives(q, dq, tau)
-            )
-            return result
         try:
             ddq, d_q, d_dq, d_tau = self.core.forward_derivatives(q, dq, tau)
         except ValueError as exc:  # the core's Cholesky failed
@@ -128,11 +122,17 @@ def core_actuator(kind: str, n: int, parameters: Sequence[np.ndarray]) -> Any:
     """The compiled core's actuator (``_dynamics_core.Actuator``) for the period integrators.
 
     Args:
-        kind: ``"pressure_lag"``, ``"pressure_source"`` or ``"valve_chamber"``.
-        n: number of segments.
+        kind: ``"ideal_torque"`` (the core's plant without an actuator, u = τ),
+            ``"pressure_lag"``, ``"pressure_source"`` or ``"valve_chamber"``.
+        n: number of segments it drives (the arm's, after the rigid joints).
         parameters: the actuator's parameter arrays, as its ``core_parameters()`` gives them.
+
+    Returns:
+        The core's actuator, or None for ``"ideal_torque"`` (the core's plant without one).
 
     Raises:
         ValueError: an unknown kind, or arrays of the wrong number or size.
     """
+    if kind == "ideal_torque":
+        return None
     return _dynamics_core.Actuator(kind, n, [np.asarray(a, dtype=float) for a in parameters])

@@ -1,9 +1,9 @@
 """Hybrid rigid-soft robots: a rigid robot from a URDF carrying PCC soft arms.
 
-:class:`HybridRobot` composes the robot (``robots``) and the arms' RPPR chains
-(``compose``) into one Pinocchio model, maps q = (q_rigid, q_arms) to its joints
-(``layout``) and evaluates the pulled-back dynamics (``robot``; the compiled core in
-``compiled``).
+:class:`HybridRobot` is the model (:class:`~softmpc.model.dynamics.RobotDynamics`) with
+rigid joints: it loads the robot (``robots``), composes it and the arms' chains into one
+Pinocchio model (``compose``: appendModel and the combined URDF) and lays out q =
+(q_rigid, q_arms) (:mod:`softmpc.model.layout`); its dynamics are every model's.
 """
 
 from softmpc.model.hybrid.robot import HybridRobot

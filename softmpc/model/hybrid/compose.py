@@ -1,6 +1,7 @@
 """Composing a rigid robot and soft arms into one Pinocchio model, and into one URDF.
 
-Each soft arm's RPPR chain (:func:`softmpc.model.urdf.build_urdf`, its names prefixed
+Each soft arm's chain (its segment kind's URDF, :mod:`softmpc.model.segments`: the RPPR
+chain of :func:`softmpc.model.urdf.build_urdf` for a planar arm; its names prefixed
 ``arm<k>_``) is attached by :func:`pinocchio.appendModel` at a frame of the robot, with the
 finger's base frame placed at ``frame ∘ placement``. The finger extends along the +y axis
 of its base frame and bends in that frame's x-y plane (the soft arm's planar convention),
@@ -31,14 +32,19 @@ from softmpc.errors import (
 )
 from softmpc.model.arm import SoftArm
 from softmpc.model.hybrid.robots import LoadedRobot
-from softmpc.model.urdf import base_link_name, build_urdf
+from softmpc.model.segments import segment_kind
 
-__all__ = ["Mount", "append_arms", "arm_prefix", "combined_urdf", "parse_placement"]
+__all__ = ["Mount", "append_arms", "arm_prefix", "arm_urdf", "combined_urdf", "parse_placement"]
 
 
 def arm_prefix(k: int) -> str:
     """The name prefix of soft arm k's links and joints."""
     return f"arm{k}_"
+
+
+def arm_urdf(arm: SoftArm, prefix: str) -> str:
+    """The URDF of the arm's chain (its segment kind's), every name prefixed."""
+    return segment_kind(arm).urdf(arm, prefix=prefix)
 
 
 @dataclass(frozen=True)
@@ -107,7 +113,7 @@ def append_arms(robot: LoadedRobot, mounts: Sequence[Mount]) -> Any:
     model = robot.model
     for k, mount in enumerate(mounts):
         fid = frame_id(model, mount.frame, robot.name)
-        soft = pin.buildModelFromXML(build_urdf(mount.arm, prefix=arm_prefix(k)))
+        soft = pin.buildModelFromXML(arm_urdf(mount.arm, arm_prefix(k)))
         model = pin.appendModel(model, soft, fid, mount.placement)
     model.gravity = pin.Motion(robot.model.gravity)
     return model
@@ -196,7 +202,7 @@ def combined_urdf(robot: LoadedRobot, mounts: Sequence[Mount]) -> str:
         origin = offset * mount.placement
         xyz = " ".join(_num(v) for v in origin.translation)
         rpy = " ".join(_num(v) for v in pin.rpy.matrixToRpy(origin.rotation))
-        soft = build_urdf(mount.arm, prefix=prefix)
+        soft = arm_urdf(mount.arm, prefix)
         body = soft[soft.index(">", soft.index("<robot")) + 1 : soft.rfind("</robot>")]
         if k > 0:  # the materials are defined once (URDF refuses a second definition)
             body = "".join(
@@ -208,7 +214,7 @@ def combined_urdf(robot: LoadedRobot, mounts: Sequence[Mount]) -> str:
             f"  <!-- soft arm {k} (softmpc RPPR equivalent), mounted at {mount.frame} -->\n"
             f'  <joint name="{prefix}mount" type="fixed">\n'
             f'    <parent link="{link}"/>\n'
-            f'    <child link="{base_link_name(prefix)}"/>\n'
+            f'    <child link="{segment_kind(mount.arm).base_frame(prefix)}"/>\n'
             f'    <origin xyz="{xyz}" rpy="{rpy}"/>\n'
             "  </joint>\n" + body.lstrip("\n")
         )

@@ -1,0 +1,126 @@
+"""The kinds of segment an arm may have, and the one place that dispatches on the kind.
+
+A segment's kind says how its coordinates become the joints of its rigid chain: how many
+entries of q each segment has and what they are called, how many joints its chain has in
+the URDF (their names, the chain's base and tip frames), the mapping ξ = m(q) with its
+Jacobian and second-order terms, its stiffness and damping per coordinate, and the
+compiled core's code for it. The coordinate layout (:mod:`softmpc.model.layout`) asks an
+arm's kind for all of these and nothing else asks which kind an arm has.
+
+Today every arm is of one kind, :data:`PLANAR_PCC` (the paper's: one bending angle per
+segment, the RPPR chain of Table I, corrected). A new kind (spatial segments with
+coordinates (b_x, b_y) and optionally an elongation) is one more :class:`SegmentKind` and a
+case of :func:`segment_kind`; CONTRIBUTING.md has the recipe.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Protocol
+
+import numpy as np
+
+from softmpc.model.arm import SoftArm
+from softmpc.model.mapping import JOINTS_PER_SEGMENT, CurvatureMapping
+from softmpc.model.urdf import base_link_name, build_urdf, joint_names, tip_frame_name
+
+__all__ = ["PLANAR_PCC", "ArmMapping", "SegmentKind", "segment_kind"]
+
+
+class ArmMapping(Protocol):
+    """What the coordinate layout needs of an arm's mapping ξ = m(q) (validated inputs).
+
+    q is the arm's coordinates (``nq`` entries, segment by segment), ξ its chain's joints
+    (``nxi`` entries, in the chain's order).
+    """
+
+    n: int
+    """Number of segments."""
+    nxi: int
+    """Number of joints of the arm's chain."""
+
+    def dense_terms(
+        self, q: np.ndarray, dq: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """ξ, ξ̇ = J q̇, J̇ q̇ (each (nxi,)) and J = ∂ξ/∂q, (nxi, nq)."""
+        ...
+
+    def second_order_terms(
+        self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, r: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """∂ξ̇/∂q and ∂ξ̈/∂q (each (nxi, nq)), and ∂(Jᵀ r)/∂q at fixed r (nq, nq)."""
+        ...
+
+
+@dataclass(frozen=True)
+class SegmentKind:
+    """A kind of segment: its coordinates, its rigid chain and its mapping.
+
+    Attributes:
+        name: a short name (``"planar"``).
+        coordinates: entries of q per segment.
+        coordinate_names: the name of each of them, numbered per segment in q's names
+            (``("q",)``: q1, q2, ...).
+        joints: joints per segment in its chain.
+        core_code: the compiled core's code of the kind (``SegmentKind`` in
+            ``softmpc/model/_core/layout.hpp``).
+        urdf: the URDF of an arm's chain, ``urdf(arm, name, prefix=...)``.
+        joint_names: the names of segment i's joints, ``joint_names(i, prefix)``.
+        base_frame: the name of the chain's base link, ``base_frame(prefix)``.
+        tip_frame: the name of an n-segment chain's tip link, ``tip_frame(n, prefix)``.
+        mapping: the arm's mapping ξ = m(q), ``mapping(arm)``.
+        stiffness: the arm's stiffness per coordinate [N·m/rad], ``stiffness(arm)``.
+        damping: the arm's damping per coordinate [N·m·s/rad], ``damping(arm)``.
+    """
+
+    name: str
+    coordinates: int
+    coordinate_names: tuple[str, ...]
+    joints: int
+    core_code: int
+    urdf: Callable[..., str]
+    joint_names: Callable[[int, str], tuple[str, ...]]
+    base_frame: Callable[[str], str]
+    tip_frame: Callable[[int, str], str]
+    mapping: Callable[[SoftArm], ArmMapping]
+    stiffness: Callable[[SoftArm], np.ndarray]
+    damping: Callable[[SoftArm], np.ndarray]
+
+
+def _curvature_mapping(arm: SoftArm) -> ArmMapping:
+    return CurvatureMapping(arm.lengths)
+
+
+def _stiffness(arm: SoftArm) -> np.ndarray:
+    return arm.stiffness
+
+
+def _damping(arm: SoftArm) -> np.ndarray:
+    return arm.damping
+
+
+PLANAR_PCC = SegmentKind(
+    name="planar",
+    coordinates=1,
+    coordinate_names=("q",),
+    joints=JOINTS_PER_SEGMENT,
+    core_code=0,
+    urdf=build_urdf,
+    joint_names=joint_names,
+    base_frame=base_link_name,
+    tip_frame=tip_frame_name,
+    mapping=_curvature_mapping,
+    stiffness=_stiffness,
+    damping=_damping,
+)
+"""The planar PCC segment (docs/model.md): one bending angle, the RPPR chain
+(:mod:`softmpc.model.urdf`), the mapping of eqs. (4)-(5) (:mod:`softmpc.model.mapping`)."""
+
+
+def segment_kind(arm: SoftArm) -> SegmentKind:
+    """The kind of the arm's segments (an arm's segments are all of one kind).
+
+    Every arm is planar PCC so far; this is where a second kind is told apart.
+    """
+    return PLANAR_PCC
