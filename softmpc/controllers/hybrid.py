@@ -134,7 +134,7 @@ class HybridController:
         tau_max: npt.ArrayLike | None = None,
         dt: float = 1e-3,
     ) -> None:
-        if not isinstance(model, DynamicsModel) or not getattr(model, "n_rigid", 0):
+        if not (isinstance(model, DynamicsModel) and hasattr(model, "n_rigid") and model.n_rigid):
             raise SoftMPCTypeError(
                 "model must be a HybridRobot (with n, n_rigid and mass_matrix_and_bias), "
                 f"got {type(model).__name__}"
