@@ -179,7 +179,6 @@ def test_derivatives_match_finite_differences(rng: np.random.Generator, n: int) 
 def test_compiled_derivatives_match_numpy(rng: np.random.Generator, n: int) -> None:
     arm = random_arm(rng, n, inertia=True)
     fast, ref = CurvatureDynamics(arm, backend="compiled"), CurvatureDynamics(arm, backend="numpy")
-    assert hasattr(fast.backend.core, "forward_derivatives"), "rebuild the compiled core"  # type: ignore[attr-defined]
     for q0 in (None, np.zeros(n), np.full(n, 1e-12), np.full(n, SERIES_THRESHOLD * (1 + 1e-9))):
         state = random_state(rng, n, q0)
         for got, expected in zip(

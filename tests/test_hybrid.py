@@ -21,6 +21,7 @@ from softmpc.errors import (
     SoftMPCWarning,
 )
 from softmpc.model.arm import PAPER_ARM, SoftArm
+from softmpc.model.backends import backend_status
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.hybrid.robots import load_robot
 
@@ -331,14 +332,10 @@ def test_a_finger_inside_the_base_warns() -> None:
 
 
 def _compiled_available() -> bool:
-    try:
-        from softmpc.model import _dynamics_core
-    except ImportError:
-        return False
-    return hasattr(_dynamics_core.DynamicsCore, "rigid_joints")
+    return backend_status()[0]
 
 
-@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core is not built")
 @pytest.mark.parametrize(
     ("robot", "arms"),
     [
@@ -372,7 +369,7 @@ def test_compiled_equals_numpy(robot: str, arms: list, rng: np.random.Generator)
         )
 
 
-@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core is not built")
 @pytest.mark.parametrize("robot", ["double_pendulum", "panda"])
 def test_compiled_forward_derivatives_with_rigid_joints(
     robot: str, rng: np.random.Generator
@@ -403,7 +400,7 @@ def test_compiled_forward_derivatives_with_rigid_joints(
     np.testing.assert_allclose(A[hybrid.n :, : hybrid.n], d_q)
 
 
-@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core is not built")
 @pytest.mark.parametrize("robot", ["double_pendulum", "panda"])
 def test_numpy_derivatives_with_rigid_joints_equal_the_cores(
     robot: str, rng: np.random.Generator
@@ -426,7 +423,7 @@ def test_numpy_derivatives_with_rigid_joints_equal_the_cores(
             np.testing.assert_allclose(got, expected, rtol=0, atol=1e-8 * np.abs(expected).max())
 
 
-@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core is not built")
 def test_auto_picks_the_compiled_core() -> None:
     assert softmpc.HybridRobot("panda", "panda_hand", PAPER_ARM, TILTED).backend.name == "compiled"
 
@@ -467,7 +464,7 @@ def test_cli_mount_needs_a_robot(capsys: pytest.CaptureFixture[str]) -> None:
     assert "--mount and --placement need --robot" in capsys.readouterr().err
 
 
-@pytest.mark.skipif(not _compiled_available(), reason="the compiled core serving rigid joints")
+@pytest.mark.skipif(not _compiled_available(), reason="the compiled core is not built")
 @pytest.mark.parametrize("method", ["dp5", "exprb43"])
 def test_compiled_period_integrators_advance_the_hybrid_robot(method: str) -> None:
     """The core's control periods (ideal torque, x = (q, q̇)) on the hybrid robot against

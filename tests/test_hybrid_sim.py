@@ -205,7 +205,7 @@ class OpenLoop:
 def test_compiled_and_numpy_paths_run_the_same_robot() -> None:
     fast_robot = HybridRobot("double_pendulum", "link2", PAPER_ARM)
     if fast_robot.backend.name != "compiled":
-        pytest.skip("the compiled core serving rigid joints is not built")
+        pytest.skip("the compiled core is not built")
     slow_robot = HybridRobot("double_pendulum", "link2", PAPER_ARM, backend="numpy")
     q0 = np.r_[0.3, -0.2, 0.3, -0.2]
     fast = simulate(fast_robot, OpenLoop(), lambda t: q0, 0.03, DT, q0=q0)
@@ -488,7 +488,7 @@ def test_nonlinear_mpc_over_the_whole_robot() -> None:
 
     robot = HybridRobot("double_pendulum", "link2", PAPER_ARM)
     if robot.backend.name != "compiled":
-        pytest.skip("a robot's analytical derivatives need the compiled core")
+        pytest.skip("the compiled core is not built (on NumPy the run is too slow here)")
     target = np.array([0.3, -0.2, 0.2, 0.1])
     result = simulate(robot, NonlinearMPC(robot, dt=1e-3), lambda t: target, t_final=0.5)
     # Rigid joints and finger reach their targets (hundreds of mrad from the start) together.

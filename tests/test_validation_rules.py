@@ -249,6 +249,12 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"q must have shape \(11,\), got \(2,\)",
     ),
+    ("HybridRobot", "f_ext only on an arm alone"): (
+        InvalidParameterError,
+        V,
+        r"f_ext is a planar tip force on an arm alone; this model has 2 rigid joints and "
+        r"1 arm\(s\), got f_ext = \(0\.1, 0\.0\)",
+    ),
     ("AnalyticMPC", "dyn a dynamics model"): (
         SoftMPCTypeError,
         T,

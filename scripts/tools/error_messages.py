@@ -258,6 +258,11 @@ RULES: tuple[Rule, ...] = (
         lambda _: softmpc.HybridRobot("panda", "panda_hand", "paper"),
     ),
     Rule("HybridRobot", "q of shape (n,)", lambda _: _hybrid("panda").forward(Q, Q, Q)),
+    Rule(
+        "HybridRobot",
+        "f_ext only on an arm alone",
+        lambda _: _hybrid("double_pendulum", "link2").forward(Q * 2, Q * 2, Q * 2, (0.1, 0.0)),
+    ),
     # ---- AnalyticMPC ---------------------------------------------------------------------
     Rule("AnalyticMPC", "dyn a dynamics model", lambda _: softmpc.AnalyticMPC("paper")),
     Rule("AnalyticMPC", "dt > 0", lambda _: softmpc.AnalyticMPC(paper_dynamics(), dt=0.0)),

@@ -188,8 +188,8 @@ class RobotDynamics:
     def _tip_force(self, f_ext: npt.ArrayLike) -> np.ndarray:
         if not self.layout.takes_tip_force:
             raise InvalidParameterError(
-                "f_ext is a planar tip force on an arm alone; a robot carrying the arm "
-                f"({self.n_rigid} rigid joints, {len(self.arms)} arms) takes none, got {f_ext!r}"
+                f"f_ext is a planar tip force on an arm alone; this model has {self.n_rigid} "
+                f"rigid joints and {len(self.arms)} arm(s), got f_ext = {f_ext!r}"
             )
         return as_vector(f_ext, "f_ext", 2)
 

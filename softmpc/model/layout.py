@@ -175,7 +175,9 @@ class CoordinateLayout:
         second derivatives are symmetric).
 
         Args:
-            q, dq, ddq: coordinates, rates and accelerations, shape (n,) (validated).
+            q: coordinates, shape (n,) (validated).
+            dq: their rates, shape (n,).
+            ddq: their accelerations, shape (n,).
             r: a generalized force on ξ, shape (nξ,).
         """
         dxi_dq = np.zeros((self.nxi, self.n))
@@ -201,8 +203,8 @@ class CoordinateLayout:
         alone (validated q; :attr:`takes_tip_force`)."""
         if not self.takes_tip_force:
             raise InvalidParameterError(
-                "a planar tip force is for an arm alone, got a model of "
-                f"{self.n_rigid} rigid joints and {len(self.blocks)} arms"
+                "a planar tip force is for an arm alone; this model has "
+                f"{self.n_rigid} rigid joints and {len(self.blocks)} arm(s)"
             )
         result: np.ndarray = tip_jacobian(q, self.arms[0]).T @ force
         return result

@@ -108,7 +108,9 @@ class CurvatureMapping:
         """The mapping's second-order terms the derivatives need (docs/derivatives.md).
 
         Args:
-            q, dq, ddq: bending angles, rates and accelerations, shape (n,) (validated).
+            q: bending angles, shape (n,), [rad] (validated).
+            dq: bending rates, shape (n,), [rad/s].
+            ddq: bending accelerations, shape (n,), [rad/s²].
             r: a generalized force on ξ, shape (4n,) (the rigid chain's RNEA).
 
         Returns:
