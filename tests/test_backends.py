@@ -171,6 +171,28 @@ def test_core_refuses_a_model_of_another_size() -> None:
         make_backend("compiled", model, ONE_SEGMENT_LAYOUT)
 
 
+def test_core_refuses_a_segment_kind_it_does_not_know() -> None:
+    """The core dispatches on a segment's kind in one place (_core/layout.hpp); a kind the
+    Python side might add before the core has it is refused with its code."""
+    from softmpc.model import _dynamics_core
+    from softmpc.model.backends.compiled import joint_specs
+    from softmpc.model.half_sinc import SERIES_THRESHOLD, series_coefficients
+
+    model = CurvatureDynamics(ONE_SEGMENT, backend="numpy").model
+    with pytest.raises(ValueError, match=r"segment kind must be 0 \(planar PCC\), got 7"):
+        _dynamics_core.DynamicsCore(
+            joint_specs(model),
+            np.zeros(3),
+            0,
+            [7],
+            ONE_SEGMENT.lengths,
+            ONE_SEGMENT.stiffness,
+            ONE_SEGMENT.damping,
+            *series_coefficients(),
+            SERIES_THRESHOLD,
+        )
+
+
 def test_core_refuses_wrong_sizes() -> None:
     backend = CurvatureDynamics(PAPER_ARM, backend="compiled").backend
     with pytest.raises(ValueError, match=r"q must have shape \(2,\)"):
