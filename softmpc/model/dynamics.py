@@ -77,7 +77,7 @@ class RobotDynamics:
         self.stiffness = layout.stiffness
         self.damping = layout.damping
         self.backend: DynamicsBackend = make_backend(backend, model, layout)
-        self._backend_name = backend
+        self._zero = np.zeros(self.n)  # q̇ = 0 of mass_matrix (the backends do not keep it)
         bases, tips = layout.frame_names()
         self._base_frames = [int(model.getFrameId(name)) for name in bases]
         self._tip_frames = [int(model.getFrameId(name)) for name in tips]
@@ -144,12 +144,14 @@ class RobotDynamics:
 
     def mass_matrix(self, q: npt.ArrayLike) -> np.ndarray:
         """M(q) = Jᵀ B(m(q)) J, shape (n, n), [kg·m²] (symmetric positive definite)."""
-        M, _ = self.backend.mass_matrix_and_bias(self._q(q), np.zeros(self.n))
+        M, _ = self.backend.mass_matrix_and_bias(self._q(q), self._zero)
         return M
 
     def bias(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> np.ndarray:
         """h(q, q̇) = C(q, q̇) q̇ + D q̇ + g(q) + K q of eq. (2), shape (n,), [N·m]."""
-        return self.mass_matrix_and_bias(q, dq)[1]
+        qv, dqv = as_vectors((q, dq), ("q", "dq"), self.n)
+        _, h = self.backend.mass_matrix_and_bias(qv, dqv)
+        return h
 
     def mass_matrix_and_bias(
         self, q: npt.ArrayLike, dq: npt.ArrayLike
