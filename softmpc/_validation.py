@@ -159,6 +159,15 @@ def positive_int(value: object, name: str) -> int:
     return int(value)
 
 
+def non_negative_int(value: object, name: str) -> int:
+    """Return ``value`` as an int, requiring it to be an integer >= 0 (e.g. a seed)."""
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise SoftMPCTypeError(f"{name} must be an integer >= 0, got {value!r}")
+    if int(value) < 0:
+        raise InvalidParameterError(f"{name} must be an integer >= 0, got {value}")
+    return int(value)
+
+
 def did_you_mean(name: object, options: Iterable[str], n: int = 1) -> str:
     """The hint for a misspelt name: ``"; did you mean 'mass'?"``, or "" without a close match.
 

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 __all__ = [
     "ConfigError",
+    "ConsistencyWarning",
     "ControllerError",
     "DataError",
     "DeviceError",
@@ -98,6 +99,12 @@ class FitError(SoftMPCError, RuntimeError):
 class IdentifiabilityWarning(SoftMPCWarning):
     """A fitted parameter is poorly determined by the data (large standard error or a
     correlation near ±1); the message says which excitation would determine it."""
+
+
+class ConsistencyWarning(SoftMPCWarning):
+    """A fit's residual is not what the measurement noise alone would leave (well above the
+    noise estimated from the data, or concentrated in time), so its intervals are not to
+    be trusted; the message says where, the likely cause and the remedy."""
 
 
 class DeviceError(SoftMPCError, RuntimeError):

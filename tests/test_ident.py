@@ -12,10 +12,19 @@ import numpy as np
 import pytest
 
 import softmpc
-from softmpc.errors import DataError, FitError, IdentifiabilityWarning, InvalidParameterError
+from softmpc.errors import (
+    ConsistencyWarning,
+    DataError,
+    FitError,
+    IdentifiabilityWarning,
+    InvalidParameterError,
+    SoftMPCWarning,
+)
 from softmpc.ident import Record, fit, load_records
 from softmpc.ident.excite import excitation, excite
+from softmpc.ident.initial_state import InitialState
 from softmpc.ident.parameters import parametrise
+from softmpc.ident.replay import replay_plant, simulate_record
 
 PAPER = softmpc.PAPER_ARM
 FACTORS = {"stiffness": 1.3, "damping": 0.75, "mass": 1.2}
@@ -89,7 +98,10 @@ def test_multiple_shooting_and_multi_start(clean) -> None:
 
 
 def test_validation_file_and_correlation(clean, noisy) -> None:
-    result = fit(noisy, PAPER, ("stiffness", "mass:shared"), validation=[clean])
+    # the nominal damping is 25 % off and not fitted: the residual says so
+    with pytest.warns(ConsistencyWarning, match="intervals are unreliable"):
+        result = fit(noisy, PAPER, ("stiffness", "mass:shared"), validation=[clean])
+    assert not result.reliable
     assert result.curves[-1].split == 0  # the held-out record is all validation
     np.testing.assert_allclose(np.diag(result.correlation), 1.0)
     np.testing.assert_allclose(result.correlation, result.correlation.T, atol=1e-12)
@@ -98,25 +110,40 @@ def test_validation_file_and_correlation(clean, noisy) -> None:
 
 
 def test_quasi_static_record_warns_that_mass_is_not_identifiable() -> None:
+    # Without gravity the masses act only through inertia, which a 0.05 Hz torque hardly
+    # excites, while the stiffness sets every bending angle.
+    weightless = dataclasses.replace(TRUE, gravity=(0.0, 0.0, 0.0))
     t = np.arange(2001) * 1e-3
     u = np.column_stack([0.01 * (1 - np.cos(2 * np.pi * 0.05 * t)), np.zeros_like(t)])
-    q = excite_free(TRUE, t, u) + 1e-3 * np.random.default_rng(5).standard_normal((t.size, 2))
+    q = excite_free(weightless, t, u)
+    q += 1e-3 * np.random.default_rng(5).standard_normal((t.size, 2))
     record = Record(t, q, u)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", IdentifiabilityWarning)
-        result = fit(record, TRUE, ("stiffness", "mass"), validation=0.0)
+        result = fit(record, weightless, ("stiffness", "mass"), validation=0.0)
     issued = [str(w.message) for w in caught if w.category is IdentifiabilityWarning]
     assert issued == result.warnings
     assert any(re.match(r"mass1 is not identifiable .* accelerate the arm", w) for w in issued)
+    assert result.stderr["stiffness1"] < 0.01 * result.values["stiffness1"]
+    assert result.reliable
+
+
+def test_quasi_static_record_with_gravity_determines_nothing() -> None:
+    """Gravity's torque on a slowly bent arm is proportional to the bending, as the
+    stiffness's is: neither is determined, and the fit says it learned nothing."""
+    t = np.arange(2001) * 1e-3
+    u = np.column_stack([0.01 * (1 - np.cos(2 * np.pi * 0.05 * t)), np.zeros_like(t)])
+    q = excite_free(TRUE, t, u) + 1e-3 * np.random.default_rng(5).standard_normal((t.size, 2))
+    with pytest.raises(FitError, match=r"learned nothing.*stiffness1 is not identifiable"):
+        fit(Record(t, q, u), TRUE, ("stiffness", "mass"), validation=0.0)
 
 
 def excite_free(arm: softmpc.SoftArm, t: np.ndarray, u: np.ndarray) -> np.ndarray:
-    """The open-loop curvature of ``arm`` under the held input ``u`` (noise-free)."""
-    from softmpc.ident.replay import simulate_record
-
-    q = simulate_record(arm, Record(t, np.zeros((t.shape[0], arm.n_segments)), u), np.zeros(2), 0.0)
-    assert q is not None
-    return q
+    """The open-loop curvature of ``arm`` from rest under the held input ``u`` (noise-free)."""
+    n = arm.n_segments
+    record = Record(t, np.zeros((t.shape[0], n)), u)
+    rest = InitialState(np.zeros(n), np.zeros(n), np.zeros(0))
+    return simulate_record(replay_plant(arm), record, np.zeros(u.shape[1]), 0.0, rest)
 
 
 # data files
@@ -186,8 +213,12 @@ def test_bad_data_files_are_refused(tmp_path, text, match) -> None:
 
 def test_too_short_a_record_is_refused(tmp_path) -> None:
     path = _write(tmp_path, "t,q1,q2,tau1,tau2\n" + ROWS[: ROWS.index("0.005")])
-    with pytest.raises(DataError, match="identifying 6 parameters needs at least 60 residuals"):
+    with pytest.raises(
+        DataError, match="identifying 6 parameters and 4 initial-state values needs at least 64"
+    ):
         fit(path, PAPER, validation=0.0)
+    with pytest.raises(DataError, match="identifying 6 parameters needs at least 60 residuals"):
+        fit(path, PAPER, validation=0.0, initial_state="data")
 
 
 def test_missing_file_and_wrong_kind() -> None:
@@ -250,10 +281,12 @@ def test_excite_adds_noise_of_the_given_level(clean, noisy) -> None:
     np.testing.assert_array_equal(noisy.tau, clean.tau)
 
 
-def test_no_warning_for_well_excited_data(noisy) -> None:
+def test_no_warning_for_well_excited_data_and_the_right_model(noisy) -> None:
+    start = PAPER.scaled(mass=FACTORS["mass"], damping=FACTORS["damping"])
     with warnings.catch_warnings():
-        warnings.simplefilter("error", IdentifiabilityWarning)
-        fit(noisy, PAPER, ("stiffness:shared",))
+        warnings.simplefilter("error", SoftMPCWarning)
+        result = fit(noisy, start, ("stiffness:shared",))
+    assert result.reliable
 
 
 @pytest.mark.timeout(120)

@@ -6,6 +6,7 @@ import argparse
 from pathlib import Path
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
+from softmpc.cli.fit import finite_float, non_negative_float, non_negative_int, writable_place
 from softmpc.errors import InvalidParameterError, OutputExistsError
 
 __all__ = ["add_parser", "run"]
@@ -25,18 +26,31 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "--t-final", type=positive_float, default=10.0, metavar="S", help="duration [s] (10)"
     )
     parser.add_argument(
-        "--noise", type=float, default=1e-3, metavar="RAD", help="σ of the noise on q [rad]"
+        "--noise",
+        type=non_negative_float,
+        default=1e-3,
+        metavar="RAD",
+        help="σ of the noise on q [rad]",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of the noise and the steps")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of the noise and the steps"
+    )
     parser.add_argument(
         "--controller", default="mpc", help="a registered torque controller (default: mpc)"
     )
     parser.add_argument(
         "--amplitude", type=positive_float, default=0.25, metavar="RAD", help="(0.25)"
     )
-    parser.add_argument("--offset", type=float, default=0.2, metavar="RAD", help="(0.2)")
+    parser.add_argument("--offset", type=finite_float, default=0.2, metavar="RAD", help="(0.2)")
     parser.add_argument("--f-min", type=positive_float, default=0.1, metavar="HZ", help="(0.1)")
     parser.add_argument("--f-max", type=positive_float, default=4.0, metavar="HZ", help="(4)")
+    parser.add_argument(
+        "--fade-in",
+        type=non_negative_float,
+        default=1.0,
+        metavar="S",
+        help="the reference fades in from rest over S seconds; 0: it starts with a step (1)",
+    )
     parser.add_argument("--out", type=Path, required=True, metavar="FILE", help=".csv or .npz")
     parser.add_argument("--force", action="store_true", help="replace an existing --out file")
     return parser
@@ -52,6 +66,9 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(f"--out must end in .csv or .npz, got {args.out}")
     if args.out.exists() and not args.force:
         raise OutputExistsError(f"output file {args.out} exists already; refusing to overwrite it")
+    if args.out.is_dir():
+        raise InvalidParameterError(f"--out {args.out} is a folder; give a .csv or .npz file")
+    writable_place(args.out)
     result = excite(
         arm,
         args.signal,
@@ -63,6 +80,7 @@ def run(args: argparse.Namespace) -> int:
         offset=args.offset,
         f_min=args.f_min,
         f_max=args.f_max,
+        fade_in=args.fade_in,
     )
     path = result.save_csv(args.out) if suffix == ".csv" else result.save_npz(args.out)
     print(f"wrote {path} ({result.t.shape[0]} samples, {args.signal}, σ = {args.noise:g} rad)")

@@ -3,8 +3,11 @@
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import shlex
 import sys
+import tempfile
 from pathlib import Path
 
 from softmpc.cli.common import (
@@ -43,8 +46,40 @@ def _fraction(text: str) -> float:
     return value
 
 
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (a seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
+    return value
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    value = finite_float(text)
+    if value < 0.0:
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
+    return value
+
+
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``softmpc fit`` and its options."""
+    from softmpc.ident.fit import MAX_WALL_TIME
+    from softmpc.ident.initial_state import INITIAL_STATES
     from softmpc.ident.parameters import PARAMETERS
 
     parser = add_command_parser(
@@ -85,7 +120,15 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "--shooting",
         type=positive_float,
         metavar="S",
-        help="multiple shooting: restart from the measured state every S seconds",
+        help="multiple shooting: restart the simulation every S seconds, each interval "
+        "from its own initial state",
+    )
+    parser.add_argument(
+        "--initial-state",
+        choices=INITIAL_STATES,
+        default="estimate",
+        help="each simulated stretch's initial state: estimate (fitted with the parameters, "
+        "the default), rest (at rest at the first samples) or data (from the first samples)",
     )
     parser.add_argument(
         "--loss",
@@ -94,14 +137,23 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="least-squares loss; soft_l1/huber/cauchy are robust to outliers (default: linear)",
     )
     parser.add_argument("--starts", type=int, default=1, metavar="K", help="multi-start count")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of the random starts"
+    )
     parser.add_argument(
         "--workers", type=int, default=1, metavar="P", help="processes for the Jacobian"
     )
     parser.add_argument(
         "--max-evaluations", type=int, default=60, metavar="K", help="per start (default: 60)"
     )
-    parser.add_argument("--out", type=Path, metavar="DIR", help="write the fit's files here")
+    parser.add_argument(
+        "--max-wall-time",
+        type=positive_float,
+        default=MAX_WALL_TIME,
+        metavar="S",
+        help=f"the fit's wall-time budget [s] (default: {MAX_WALL_TIME:g})",
+    )
+    parser.add_argument("--out", metavar="DIR", help="write the fit's files here")
     parser.add_argument("--force", action="store_true", help="replace an existing --out folder")
     return parser
 
@@ -112,10 +164,11 @@ def run(args: argparse.Namespace) -> int:
     from softmpc.ident.report import report_markdown, write_fit
 
     arm = load_arm_option(args)
-    if args.out is not None and args.out.exists() and not args.force:
-        raise OutputExistsError(
-            f"output folder {args.out} exists already; refusing to overwrite it"
-        )
+    inputs = [*args.data, *(args.validate or [])]
+    arm_file = getattr(args, "arm", None)
+    out = None
+    if args.out is not None:
+        out = output_folder(args.out, [*inputs, *([arm_file] if arm_file else [])], args.force)
     names = [name.strip() for name in args.fit.split(",") if name.strip()]
     if not names:
         raise InvalidParameterError(f"--fit must name at least one parameter, got {args.fit!r}")
@@ -127,18 +180,70 @@ def run(args: argparse.Namespace) -> int:
             bounds=dict(args.bound),
             validation=[str(p) for p in args.validate] if args.validate else args.holdout,
             shooting=args.shooting,
+            initial_state=args.initial_state,
             loss=args.loss,
             starts=args.starts,
             seed=args.seed,
             workers=args.workers,
             max_evaluations=args.max_evaluations,
+            max_wall_time=args.max_wall_time,
             progress=bar.step,
         )
     command = " ".join([PROG, *map(shlex.quote, sys.argv[1:])]) if sys.argv else PROG
-    data = [p.name for p in args.data] + [p.name for p in args.validate or []]
+    data = [p.name for p in inputs]
     text = report_markdown(result, data)
     print(text.split("## Correlation")[0].rstrip())
-    if args.out is not None:
-        files = write_fit(result, args.out, data=data, command=command, force=args.force)
+    if out is not None:
+        files = write_fit(result, out, data=data, command=command, force=args.force)
         print(f"wrote {', '.join(str(f) for f in files)}")
     return 0
+
+
+def output_folder(text: str, inputs: list[Path], force: bool) -> Path:
+    """The ``--out`` folder, checked before any work: named, not an input's folder nor the
+    working folder (``--force`` would delete them), a folder if it exists (and only with
+    ``--force``), and creatable.
+
+    Raises:
+        InvalidParameterError: an empty name, a folder that is or contains an input or the
+            working folder, an existing file, or a place that cannot be written.
+        OutputExistsError: the folder exists and ``force`` is false.
+    """
+    if not text.strip():
+        raise InvalidParameterError(f"--out must name a folder, got {text!r}")
+    out = Path(text)
+    where = out.resolve()
+    for path in inputs:
+        if where == path.resolve() or where in path.resolve().parents:
+            raise InvalidParameterError(
+                f"--out {out} contains the input {path}: writing the fit there would replace "
+                "the folder and delete it; choose another folder"
+            )
+    if where == Path.cwd().resolve() or where in Path.cwd().resolve().parents:
+        raise InvalidParameterError(
+            f"--out {out} is (or contains) the working folder; choose a folder of its own"
+        )
+    if out.exists() and not out.is_dir():
+        raise InvalidParameterError(f"--out {out} exists and is not a folder")
+    if out.exists() and not force:
+        raise OutputExistsError(f"output folder {out} exists already; refusing to overwrite it")
+    writable_place(out)
+    return out
+
+
+def writable_place(out: Path) -> None:
+    """Check, before any work, that ``out`` can be created: its nearest existing folder
+    takes a new entry (a probe folder, removed at once).
+
+    Raises:
+        InvalidParameterError: naming the output and the reason.
+    """
+    parent = out.resolve().parent
+    while not parent.exists():
+        parent = parent.parent
+    try:
+        os.rmdir(tempfile.mkdtemp(prefix=f".{out.name}.probe-", dir=parent))
+    except OSError as exc:
+        raise InvalidParameterError(
+            f"cannot write output {out}: {exc.strerror or exc} (in {parent})"
+        ) from exc

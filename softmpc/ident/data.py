@@ -6,40 +6,67 @@ ideal-torque arm, the actuator's commands otherwise, e.g. pressures [Pa]) and, o
 the measured rates q̇ [rad/s]. :func:`load_records` reads the CSV that
 :meth:`softmpc.SimulationResult.save_csv` writes (or any CSV with the columns ``t``,
 ``q1..qn`` and ``tau1..taun`` or ``u1..u<m>``; ``dq1..dqn`` used if present, other columns
-ignored) and the NPZ of :meth:`~softmpc.SimulationResult.save_npz`.
+ignored) and the NPZ of :meth:`~softmpc.SimulationResult.save_npz` (or any NPZ archive
+with the arrays ``t``, ``q`` and ``tau`` or ``u``, ``dq`` used if present).
 
-Sampling: the period is the median interval; intervals within :data:`JITTER` of it are
-accepted (the input is replayed on the nominal grid); an interval close to a whole number
-(>= 2) of periods is a gap, which splits the record into stretches fitted separately; any
-other interval is refused.
+Sampling: the period Δt is the slope of the least-squares line through the sample times
+against their index; every sample must lie within :data:`JITTER` Δt of that uniform grid
+(jitter: the input is replayed on the grid). An interval close to a whole number (>= 2)
+of periods is a gap, which splits the record into stretches fitted separately (a stretch
+of fewer than 3 samples is left out, with a warning); an interval below half a period (a
+duplicated row) and any other interval are refused, and so is a period so long against
+the arm's slowest time constant that the samples cannot show its motion
+(:func:`check_sampling_period`: times in milliseconds or sample numbers).
 """
 
 from __future__ import annotations
 
 import csv
+import functools
 import itertools
+import math
 import os
-from collections.abc import Iterable, Sequence
+import warnings
+import zipfile
+import zlib
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from softmpc.errors import DataError
+from softmpc.errors import DataError, SoftMPCWarning
 from softmpc.model.arm import SoftArm
 
 __all__ = [
     "JITTER",
+    "MAX_ANGLE",
+    "MAX_ARRAY_BYTES",
+    "PERIOD_LIMIT",
     "Record",
     "as_records",
+    "check_sampling_period",
     "input_columns",
     "load_records",
+    "slowest_time_constant",
     "split_at_gaps",
 ]
 
 JITTER = 0.01
-"""Largest accepted deviation of a sampling interval from the period (relative)."""
+"""Largest accepted distance of a sample time from the uniform grid (relative to Δt)."""
+
+MAX_ANGLE = 2.0 * math.pi
+"""Largest plausible measured bending angle [rad] (a full circle); beyond it a sample is
+refused as a unit mix-up (degrees) or a corrupt value. A measured rate may turn a segment
+by at most this much in one sample period."""
+
+MAX_ARRAY_BYTES = 2**30
+"""Largest array an NPZ data file may hold [bytes] (an hour at 1 kHz of a 2-segment arm
+is 58 MB), so a corrupt or hostile header cannot exhaust the memory."""
+
+PERIOD_LIMIT = 10.0
+"""The sampling period may be at most this many times the arm's slowest time constant."""
 
 
 @dataclass(frozen=True)
@@ -60,10 +87,10 @@ class Record:
     dq: np.ndarray | None = None
     source: str = "data"
 
-    @property
+    @functools.cached_property
     def period(self) -> float:
-        """The sampling period Δt [s] (median interval)."""
-        return float(np.median(np.diff(self.t)))
+        """The sampling period Δt [s]: the slope of the least-squares line t(k)."""
+        return _grid(self.t)[0]
 
     @property
     def duration(self) -> float:
@@ -74,6 +101,16 @@ class Record:
         """Samples ``start:stop`` as a record."""
         dq = None if self.dq is None else self.dq[start:stop]
         return Record(self.t[start:stop], self.q[start:stop], self.u[start:stop], dq, self.source)
+
+
+def _grid(t: np.ndarray) -> tuple[float, np.ndarray]:
+    """(Δt [s], each sample's distance from the uniform grid [s]) of the least-squares line
+    through t against the sample index."""
+    k = np.arange(t.shape[0], dtype=float)
+    k -= k.mean()
+    rel = t - t[0]
+    slope = float(k @ (rel - rel.mean()) / (k @ k))
+    return slope, rel - rel.mean() - slope * k
 
 
 def input_columns(arm: SoftArm) -> tuple[str, int]:
@@ -96,8 +133,10 @@ def load_records(
         The records, each uniformly sampled (a file with gaps gives several).
 
     Raises:
-        DataError: a missing or unreadable file, missing columns, columns for another arm
-            size, non-finite or non-increasing times, NaN samples, irregular sampling.
+        DataError: a missing, unreadable or malformed file (a stray quote, an oversized
+            cell, a truncated archive), missing columns or arrays, columns for another arm
+            size, non-finite or non-increasing times, NaN samples, implausible angles or
+            rates, irregular sampling or near-duplicate time stamps.
     """
     if isinstance(paths, (str, os.PathLike)):
         paths = [paths]
@@ -150,29 +189,105 @@ def _read_file(path: Path, arm: SoftArm) -> Record:
     if not path.is_file():
         raise DataError(f"{path}: data file not found")
     if path.suffix.lower() == ".npz":
-        from softmpc.sim.result import SimulationResult
-
-        try:
-            result = SimulationResult.load_npz(path)
-        except (OSError, KeyError, ValueError) as exc:
-            raise DataError(
-                f"{path}: not an NPZ written by SimulationResult.save_npz ({exc})"
-            ) from exc
-        return _from_result(result, arm, path.name)
+        return _read_npz(path, arm)
     return _read_csv(path, arm)
+
+
+_ARCHIVE_ERRORS = (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, zlib.error)
+"""What reading a damaged NPZ archive raises (a truncated file, a bad CRC, pickled data)."""
+
+
+def _read_npz(path: Path, arm: SoftArm) -> Record:
+    prefix, _ = input_columns(arm)
+    try:
+        archive = np.load(path, allow_pickle=False)
+    except _ARCHIVE_ERRORS as exc:
+        raise DataError(f"{path.name}: not a readable NPZ archive ({exc})") from exc
+    if not isinstance(archive, np.lib.npyio.NpzFile):
+        raise DataError(
+            f"{path.name}: a single NPY array, not an NPZ archive of the arrays t, q and "
+            f"{prefix} (numpy.savez)"
+        )
+    with archive:
+        names = set(archive.files)
+        missing = [name for name in ("t", "q", prefix) if name not in names]
+        if missing:
+            raise DataError(
+                f"{path.name}: missing array(s) {', '.join(missing)} (found "
+                f"{', '.join(sorted(names)) or 'none'}); the NPZ needs t, q and {prefix}"
+            )
+        arrays = {
+            name: _npz_array(archive, name, path)
+            for name in ("t", "q", prefix, "dq")
+            if name in names
+        }
+    u = arrays[prefix]
+    if prefix == "u" and u.size == 0:
+        raise DataError(
+            f"{path.name}: the arm has an actuator ({type(arm.actuator).__name__}), so the data "
+            "need its commands u, but the archive's u is empty (recorded with the ideal "
+            "torque input)"
+        )
+    dq = arrays.get("dq")
+    return Record(
+        arrays["t"], arrays["q"], u, None if dq is None or dq.size == 0 else dq, path.name
+    )
+
+
+def _npz_array(archive: Any, name: str, path: Path) -> np.ndarray:
+    """One array of the archive as float64, refusing what is not a plain numeric array."""
+    try:
+        size = archive.zip.getinfo(f"{name}.npy").file_size
+    except (KeyError, AttributeError):
+        size = 0
+    if size > MAX_ARRAY_BYTES:
+        raise DataError(
+            f"{path.name}: array {name} holds {size} bytes, more than the {MAX_ARRAY_BYTES} "
+            "a data file may hold; split the record into several files"
+        )
+    try:
+        values = archive[name]
+    except _ARCHIVE_ERRORS as exc:
+        raise DataError(f"{path.name}: array {name} cannot be read ({exc})") from exc
+    if not isinstance(values, np.ndarray) or values.dtype.kind not in "biuf":
+        kind = values.dtype if isinstance(values, np.ndarray) else type(values).__name__
+        raise DataError(f"{path.name}: array {name} must hold real numbers, got {kind}")
+    return np.asarray(values, dtype=float)
+
+
+def _csv_rows(fh: Iterable[str], path: Path) -> Iterator[tuple[int, list[str]]]:
+    """(line number, cells) of every row that is not metadata ('#') or blank."""
+    lines = (line for line in fh if not line.startswith("#"))  # the real-time log's metadata
+    reader = csv.reader(lines)
+    while True:
+        try:
+            row = next(reader)
+        except StopIteration:
+            return
+        except csv.Error as exc:
+            raise DataError(
+                f"{path.name}: malformed CSV at row {reader.line_num} ({exc}; a stray quote "
+                "opens a cell that runs on to the end of the file)"
+            ) from exc
+        if any(cell.strip() for cell in row):
+            yield reader.line_num, row
 
 
 def _read_csv(path: Path, arm: SoftArm) -> Record:
     try:
-        with path.open(newline="", encoding="utf-8") as fh:
-            # '#' lines are metadata (the real-time runner's log), not rows
-            rows = list(csv.reader(line for line in fh if not line.startswith("#")))
+        # utf-8-sig: a byte-order mark (spreadsheet exports) is not part of the first name
+        with path.open(newline="", encoding="utf-8-sig") as fh:
+            rows = list(_csv_rows(fh, path))
     except (OSError, UnicodeDecodeError) as exc:
         raise DataError(f"{path}: cannot read the CSV file ({exc})") from exc
     if not rows:
         raise DataError(f"{path}: the CSV file is empty")
-    header = [name.strip() for name in rows[0]]
-    index = {name: i for i, name in enumerate(header)}
+    header = [name.strip() for name in rows[0][1]]
+    index: dict[str, int] = {}
+    for i, name in enumerate(header):
+        if name in index and name:
+            raise DataError(f"{path.name}: column {name} appears twice in the header")
+        index[name] = i
     n = arm.n_segments
     prefix, m = input_columns(arm)
     q_names = [f"q{i + 1}" for i in range(n)]
@@ -192,15 +307,16 @@ def _read_csv(path: Path, arm: SoftArm) -> Record:
     dq_names = [f"dq{i + 1}" for i in range(n)]
     wanted = ["t", *q_names, *u_names] + (dq_names if all(c in index for c in dq_names) else [])
     table = np.empty((len(rows) - 1, len(wanted)))
-    for r, row in enumerate(rows[1:]):
+    for r, (line, row) in enumerate(rows[1:]):
         for c, name in enumerate(wanted):
             try:
                 cell = row[index[name]].strip()
                 table[r, c] = float(cell) if cell else np.nan
             except (IndexError, ValueError):
+                shown = row[index[name]] if index[name] < len(row) else "nothing"
                 raise DataError(
-                    f"{path.name}: row {r + 2}, column {name}: expected a number, got "
-                    f"{row[index[name]] if index[name] < len(row) else 'nothing'!r}"
+                    f"{path.name}: row {line}, column {name}: expected a number, got "
+                    f"{shown[:40]!r}{'...' if len(shown) > 40 else ''}"
                 ) from None
     dq = table[:, 1 + n + m :] if len(wanted) > 1 + n + m else None
     return Record(table[:, 0], table[:, 1 : 1 + n], table[:, 1 + n : 1 + n + m], dq, path.name)
@@ -217,25 +333,36 @@ def _checked(record: Record, arm: SoftArm) -> Record:
         q = q[:, None]
     if u.ndim == 1:
         u = u[:, None]
-    if t.ndim != 1 or q.shape != (t.shape[0], n) or u.shape != (t.shape[0], m):
+    dq = None if record.dq is None else np.asarray(record.dq, dtype=float)
+    if dq is not None and dq.ndim == 1:
+        dq = dq[:, None]
+    if (
+        t.ndim != 1
+        or q.shape != (t.shape[0], n)
+        or u.shape != (t.shape[0], m)
+        or (dq is not None and dq.shape != q.shape)
+    ):
+        shapes = f"{t.shape}, {q.shape} and {u.shape}"
+        if dq is not None:
+            shapes = f"{t.shape}, {q.shape}, {u.shape} and dq {dq.shape}"
         raise DataError(
-            f"{src}: expected t (N,), q (N, {n}) and u (N, {m}) for an arm of {n} segments "
-            f"and {m} inputs, got {t.shape}, {q.shape} and {u.shape}"
+            f"{src}: expected t (N,), q (N, {n}) and u (N, {m}) (and dq (N, {n}) if given) "
+            f"for an arm of {n} segments and {m} inputs, got {shapes}"
         )
     if t.shape[0] < 3:
         raise DataError(f"{src}: a record needs at least 3 samples, got {t.shape[0]}")
     if not np.all(np.isfinite(t)):
         k = int(np.flatnonzero(~np.isfinite(t))[0])
         raise DataError(f"{src}: time must be finite, got t = {t[k]} at sample {k}")
-    steps = np.diff(t)
-    if np.any(steps <= 0.0):
-        k = int(np.flatnonzero(steps <= 0.0)[0])
+    with np.errstate(over="ignore", invalid="ignore"):  # 1e308 - (-1e308): inf, refused
+        steps = np.diff(t)
+    if not np.all(steps > 0.0):
+        k = int(np.flatnonzero(~(steps > 0.0))[0])
         raise DataError(
             f"{src}: time must be strictly increasing, got t = {float(t[k])!r} s then "
             f"{float(t[k + 1])!r} s "
             f"at samples {k} and {k + 1}"
         )
-    dq = None if record.dq is None else np.asarray(record.dq, dtype=float).reshape(q.shape)
     for name, values in (("q", q), ("u", u), ("dq", dq)):
         if values is not None and not np.all(np.isfinite(values)):
             k, j = (int(v[0]) for v in np.nonzero(~np.isfinite(values)))
@@ -243,27 +370,121 @@ def _checked(record: Record, arm: SoftArm) -> Record:
                 f"{src}: {name}{j + 1} is not finite ({values[k, j]}) at sample {k} "
                 f"(t = {t[k]:.6g} s); drop those rows (a gap is handled) or fill them"
             )
+    if np.any(np.abs(q) > MAX_ANGLE):
+        k, j = (int(v[0]) for v in np.nonzero(np.abs(q) > MAX_ANGLE))
+        raise DataError(
+            f"{src}: q{j + 1} = {q[k, j]:.6g} rad at sample {k} (t = {t[k]:.6g} s) is beyond "
+            f"a full circle (±{MAX_ANGLE:.4g} rad): angles in degrees, or a corrupt sample?"
+        )
     return Record(t, q, u, dq, src)
 
 
 def split_at_gaps(record: Record) -> list[Record]:
     """``record`` split where samples are missing (an interval of 2 or more periods).
 
+    A stretch of fewer than 3 samples between gaps is left out (with a SoftMPCWarning).
+
     Raises:
-        DataError: an interval that is neither one period (to :data:`JITTER`) nor a gap of
-            a whole number of periods (non-uniform sampling).
+        DataError: an interval below half a period (a duplicated or inserted row), an
+            interval that is neither one period (to :data:`JITTER`) nor a gap of a whole
+            number of periods, samples that drift off the uniform grid by more than
+            :data:`JITTER` periods, a measured rate that would turn a segment by more than
+            :data:`MAX_ANGLE` in one period.
     """
-    steps = np.diff(record.t)
+    t = record.t
+    steps = np.diff(t)
     period = float(np.median(steps))
-    ratio = steps / period
+    with np.errstate(over="ignore"):
+        ratio = steps / period
     whole = np.round(ratio)
-    off = np.abs(ratio - whole) > JITTER * np.maximum(whole, 1.0)
+    if np.any(whole < 1.0):
+        k = int(np.flatnonzero(whole < 1.0)[0])
+        raise DataError(
+            f"{record.source}: near-duplicate time stamps: the interval after t = {t[k]:.9g} s "
+            f"is {steps[k]:.3g} s, {ratio[k]:.3g} of the period {period:.6g} s (a duplicated "
+            f"or inserted row, samples {k} and {k + 1}); remove it, or resample the log"
+        )
+    off = np.abs(ratio - whole) > JITTER * whole
     if np.any(off):
         k = int(np.flatnonzero(off)[0])
         raise DataError(
-            f"{record.source}: non-uniform sampling: the interval after t = {record.t[k]:.6g} s "
+            f"{record.source}: non-uniform sampling: the interval after t = {t[k]:.6g} s "
             f"is {steps[k]:.6g} s, the period is {period:.6g} s; resample the log to a fixed "
             "period first (e.g. numpy.interp onto numpy.arange(t0, t1, dt))"
         )
-    cuts = [0, *(int(k) + 1 for k in np.flatnonzero(whole >= 2)), record.t.shape[0]]
-    return [record.part(a, b) for a, b in itertools.pairwise(cuts) if b - a >= 3]
+    cuts = [0, *(int(k) + 1 for k in np.flatnonzero(whole >= 2)), t.shape[0]]
+    parts, left_out = [], []
+    for a, b in itertools.pairwise(cuts):
+        if b - a >= 3:
+            parts.append(_on_grid(record.part(a, b)))
+        else:
+            left_out.append(
+                f"t = {t[a]:.6g} s" if b - a == 1 else f"t = {t[a]:.6g}-{t[b - 1]:.6g} s"
+            )
+    if left_out:
+        warnings.warn(
+            f"{record.source}: {len(left_out)} stretch(es) of fewer than 3 samples between "
+            f"gaps left out ({', '.join(left_out[:3])}{', ...' if len(left_out) > 3 else ''})",
+            SoftMPCWarning,
+            stacklevel=3,
+        )
+    if not parts:
+        raise DataError(
+            f"{record.source}: no stretch of at least 3 uniformly sampled samples between gaps"
+        )
+    return parts
+
+
+def _on_grid(part: Record) -> Record:
+    """``part`` if its samples lie on a uniform grid (to :data:`JITTER`) and its rates are
+    plausible, else a DataError."""
+    period, deviation = _grid(part.t)
+    far = np.abs(deviation) > JITTER * period
+    if np.any(far):
+        k = int(np.flatnonzero(far)[0])
+        raise DataError(
+            f"{part.source}: the sample times drift off a uniform grid: t = {part.t[k]:.9g} s "
+            f"is {abs(deviation[k]):.3g} s from it, more than {JITTER:g} of the period "
+            f"{period:.6g} s (a clock running at a varying rate, or rows missing or "
+            "inserted); resample the log to a fixed period first"
+        )
+    if part.dq is not None and np.any(np.abs(part.dq) * period > MAX_ANGLE):
+        k, j = (int(v[0]) for v in np.nonzero(np.abs(part.dq) * period > MAX_ANGLE))
+        raise DataError(
+            f"{part.source}: dq{j + 1} = {part.dq[k, j]:.6g} rad/s at t = {part.t[k]:.6g} s "
+            f"would turn the segment by more than a full circle in one period ({period:.6g} s):"
+            " rates in degrees/s, or a corrupt sample?"
+        )
+    return part
+
+
+def slowest_time_constant(arm: SoftArm) -> float:
+    """1 / min|λ| over the eigenvalues of the arm linearised at rest at q = 0 [s] (inf for
+    an arm with a marginal mode)."""
+    from softmpc.model.dynamics import CurvatureDynamics
+    from softmpc.model.linearisation import plant_eigenvalues
+
+    magnitude = float(
+        np.min(np.abs(plant_eigenvalues(CurvatureDynamics(arm), np.zeros(arm.n_segments))))
+    )
+    return math.inf if magnitude == 0.0 else 1.0 / magnitude
+
+
+def check_sampling_period(records: Sequence[Record], arm: SoftArm) -> None:
+    """Refuse a record whose period exceeds :data:`PERIOD_LIMIT` times the arm's slowest
+    time constant (:func:`slowest_time_constant`): its samples cannot show the arm's
+    motion, and its replay would simulate an implausibly long time.
+
+    Raises:
+        DataError: naming the record, its period and the time constant.
+    """
+    slowest = slowest_time_constant(arm)
+    for record in records:
+        if record.period > PERIOD_LIMIT * slowest:
+            raise DataError(
+                f"{record.source}: the sampling period is {record.period:.6g} s, "
+                f"{record.period / slowest:.3g} times the arm's slowest time constant "
+                f"({slowest:.3g} s): samples that far apart cannot show its motion (and its "
+                f"replay would simulate {record.duration:.6g} s); are the times in "
+                "milliseconds or sample numbers? t must be in seconds"
+            )

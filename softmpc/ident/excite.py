@@ -13,7 +13,10 @@ i = 0..n−1 with amplitude A [rad] around the offset q̄ [rad]:
 - ``steps``: q̄ + A · (levels drawn uniformly in [−1, 1], held 0.2-0.8 s, each step a
   ramp over :data:`STEP_TIME`), seeded.
 
-Each fades in from q = 0 over the first :data:`FADE_IN` seconds.
+Each fades in from q = 0 over the first :data:`FADE_IN` seconds (``fade_in``, a
+smoothstep), so the record starts at rest; with ``fade_in = 0`` the reference starts at
+its first value (the offset q̄ for the chirp's first segment and the multisine) while the
+arm starts straight and at rest: a record that starts with a step.
 """
 
 from __future__ import annotations
@@ -23,7 +26,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from softmpc._validation import non_negative, positive
+from softmpc._validation import as_real, non_negative, non_negative_int, positive
 from softmpc.controllers import CONTROLLERS
 from softmpc.controllers.inverse_actuator import InverseActuator
 from softmpc.controllers.registry import require_torque_input
@@ -89,21 +92,25 @@ def excitation(
     f_max: float = 4.0,
     seed: int = 0,
     dt: float = 1e-3,
+    fade_in: float = FADE_IN,
 ) -> ExcitationReference:
     """The reference of ``signal`` for ``n`` segments (module docstring).
 
     Raises:
-        InvalidParameterError: an unknown signal, f_max <= f_min, non-positive times.
+        InvalidParameterError: an unknown signal, f_max <= f_min, non-positive times, a
+            negative fade-in.
     """
     if signal not in SIGNALS:
         raise InvalidParameterError(f"signal must be one of {', '.join(SIGNALS)}, got {signal!r}")
     positive(t_final, "t_final", "s")
+    positive(dt, "dt", "s")
+    amplitude, offset = positive(amplitude, "amplitude", "rad"), as_real(offset, "offset")
     lo, hi = positive(f_min, "f_min", "Hz"), positive(f_max, "f_max", "Hz")
     if hi <= lo:
         raise InvalidParameterError(f"f_max must be > f_min = {lo} Hz, got {hi} Hz")
     t = np.arange(round(t_final / dt) + 1) * dt
     q = np.empty((t.shape[0], n))
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(non_negative_int(seed, "seed"))
     if signal == "chirp":
         rate = math.log(hi / lo) / t_final
         phase = 2.0 * math.pi * lo * np.expm1(rate * t) / rate
@@ -124,7 +131,8 @@ def excitation(
             levels = rng.uniform(-1.0, 1.0, len(edges))
             held = levels[np.searchsorted(edges, t, side="right") - 1]
             q[:, i] = _smoothed(held, round(STEP_TIME / dt))
-    ramp = np.clip(t / min(FADE_IN, t_final), 0.0, 1.0)
+    span = min(non_negative(fade_in, "fade_in", "s"), t_final)
+    ramp = np.clip(t / span, 0.0, 1.0) if span > 0.0 else np.ones_like(t)
     fade = ramp * ramp * (3.0 - 2.0 * ramp)  # smoothstep: starts at rest, no jump
     return ExcitationReference(t, fade[:, None] * (offset + amplitude * q))
 
@@ -142,6 +150,7 @@ def excite(
     offset: float = 0.2,
     f_min: float = 0.1,
     f_max: float = 4.0,
+    fade_in: float = FADE_IN,
 ) -> SimulationResult:
     """A run of ``arm`` under a stabilising controller on an exciting reference, q noisy.
 
@@ -158,6 +167,8 @@ def excite(
         offset: the reference's mean q̄ [rad].
         f_min: the lowest frequency of chirp and multisine [Hz].
         f_max: the highest frequency [Hz].
+        fade_in: the reference fades in from 0 over this time [s]; 0: it starts at its
+            first value, a step from rest (a record that starts with a step).
 
     Returns:
         The run, its ``q`` with the noise added.
@@ -178,6 +189,7 @@ def excite(
         f_max=f_max,
         seed=seed,
         dt=control_dt,
+        fade_in=fade_in,
     )
     if not isinstance(arm.actuator, PressureLag | None):
         require_torque_input(arm)
@@ -187,5 +199,5 @@ def excite(
     if arm.actuator is not None:
         ctrl = InverseActuator(ctrl, plant)
     result = simulate(plant, ctrl, reference, t_final, control_dt=control_dt)
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(non_negative_int(seed, "seed"))
     return replace(result, q=result.q + sigma * rng.standard_normal(result.q.shape))

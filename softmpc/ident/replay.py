@@ -6,7 +6,8 @@ command held over [t_j, t_j+1) is (1 − f) u_{j−k} + f u_{j−k−1} (the mea
 of the exactly delayed hold, so the simulated curvature is continuous in d; exact when d is
 a whole number of periods), with u = 0 before the record starts. The model is
 :func:`softmpc.simulate` itself (its default integrator, the compiled fast path for an
-ideal-torque arm), run from the record's first measured state.
+ideal-torque arm, its wall-time budget), run from the stretch's initial state
+(:mod:`softmpc.ident.initial_state`).
 """
 
 from __future__ import annotations
@@ -16,18 +17,15 @@ import math
 
 import numpy as np
 
-from softmpc.errors import SimulationDiverged
 from softmpc.ident.data import Record
+from softmpc.ident.initial_state import InitialState
 from softmpc.model.actuators import PressureLag
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant
 from softmpc.sim.loop import simulate
 
-__all__ = ["InputReplay", "delayed_input", "initial_state", "simulate_record"]
-
-INITIAL_WINDOW = 7
-"""Samples of the local quadratic fit that estimates a record's initial state."""
+__all__ = ["InputReplay", "delayed_input", "replay_plant", "simulate_record"]
 
 DIVERGED_RESIDUAL = 10.0
 """The residual [rad] every sample gets when a trial parameter makes the model diverge."""
@@ -71,62 +69,60 @@ def delayed_input(u: np.ndarray, delay: float, dt: float) -> np.ndarray:
     return result
 
 
-def initial_state(record: Record) -> tuple[np.ndarray, np.ndarray]:
-    """(q0 [rad], q̇0 [rad/s]) at the record's start: a quadratic fitted to its first samples.
-
-    The fit takes some of the measurement noise out of q0 over a window short enough
-    (:data:`INITIAL_WINDOW` samples) for a moving arm; q̇0 is the first measured rate
-    where the data have one, else the quadratic's slope.
-    """
-    window = min(INITIAL_WINDOW, record.t.shape[0])
-    tau = record.t[:window] - record.t[0]
-    degree = 2 if window >= 5 else 1
-    coef = np.polynomial.polynomial.polyfit(tau, record.q[:window], degree)
-    q0 = coef[0]
-    if record.dq is not None:
-        dq0 = record.dq[0]
-    else:
-        dq0 = coef[1]
-    return np.asarray(q0, dtype=float), np.asarray(dq0, dtype=float)
-
-
-def simulate_record(
-    arm: SoftArm,
-    record: Record,
-    offset: np.ndarray,
-    delay: float,
-    backend: str = "auto",
-) -> np.ndarray | None:
-    """The model's curvature at the record's samples, shape (N, n) [rad], or None on divergence.
+def replay_plant(arm: SoftArm, backend: str = "auto") -> Plant:
+    """The plant a record is replayed into: ``arm`` with its actuator's own delay removed
+    (the replay shifts the input by the fitted delay instead, :func:`delayed_input`).
 
     Args:
-        arm: the model (its actuator's own delay is replaced by ``delay``).
-        record: the measured input and initial state.
-        offset: added to every input, shape (m,).
-        delay: the input's delay [s], >= 0.
+        arm: the model.
         backend: the dynamics backend (``"auto"``, ``"compiled"``, ``"numpy"``).
     """
     actuator = arm.actuator
     if isinstance(actuator, PressureLag) and actuator.delay:
         actuator = dataclasses.replace(actuator, delay=0.0)
     model = SoftArm(segments=arm.segments, gravity=arm.gravity, actuator=actuator)
-    plant = Plant(CurvatureDynamics(model, backend=backend))
+    return Plant(CurvatureDynamics(model, backend=backend))
+
+
+def simulate_record(
+    plant: Plant,
+    record: Record,
+    offset: np.ndarray,
+    delay: float,
+    state: InitialState,
+    *,
+    max_wall_time: float | None = None,
+) -> np.ndarray:
+    """The model's curvature at the record's samples, shape (N, n) [rad].
+
+    Args:
+        plant: the model (:func:`replay_plant`).
+        record: the measured input.
+        offset: added to every input, shape (m,).
+        delay: the input's delay [s], >= 0.
+        state: the initial state.
+        max_wall_time: the simulation's wall-time budget [s] (None: none).
+
+    Raises:
+        SimulationDiverged: the model left the finite or physical range.
+        RunTooLongError: the simulation would take longer than ``max_wall_time``.
+    """
     dt = record.period
     u = delayed_input(record.u + offset, delay, dt)
-    q0, dq0 = initial_state(record)
     n_periods = record.t.shape[0] - 1
-    zero = np.zeros(arm.n_segments)
-    try:
+    zero = np.zeros(plant.n)
+    # A trial model (or an absurd input) may overflow: the loop's divergence check turns
+    # the state it leaves into SimulationDiverged, which the fit handles.
+    with np.errstate(over="ignore", invalid="ignore"):
         result = simulate(
             plant,
             InputReplay(u, dt),
             lambda t: zero,
             t_final=n_periods * dt,
             control_dt=dt,
-            q0=q0,
-            dq0=dq0,
-            max_wall_time=None,
+            q0=state.q,
+            dq0=state.dq,
+            z0=state.z,
+            max_wall_time=max_wall_time,
         )
-    except SimulationDiverged:
-        return None
     return result.q

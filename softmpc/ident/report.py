@@ -22,7 +22,7 @@ from softmpc._atomic import staged_directory
 from softmpc.ident.fit import FitResult
 from softmpc.io.arm_file import save_arm
 
-__all__ = ["FILES", "fit_figure", "report_markdown", "write_fit"]
+__all__ = ["FILES", "consistency_lines", "fit_figure", "report_markdown", "write_fit"]
 
 FILES = ("fitted_arm.toml", "fit.json", "report.md", "fit.png", "report.html")
 """The files :func:`write_fit` writes."""
@@ -75,21 +75,51 @@ def _png(fig: Any) -> bytes:
 
 def _rows(result: FitResult) -> list[list[str]]:
     rows = []
+    flag = "" if result.reliable else " (unreliable)"
     for label in result.labels:
         lo, hi = result.intervals[label]
         value, err = result.values[label], result.stderr[label]
         relative = f"{100 * err / abs(value):.2g} %" if value else "-"
+        interval = f"[{lo:.6g}, {hi:.6g}]"
+        if not math.isfinite(err):
+            interval, relative = "not identifiable", "unbounded"
         rows.append(
             [
                 label,
                 f"{result.initial[label]:.6g}",
                 f"{value:.6g}",
                 f"{err:.3g} ({relative})",
-                f"[{lo:.6g}, {hi:.6g}]",
+                interval + flag,
                 result.units[label],
             ]
         )
     return rows
+
+
+def _identifiability_notes(result: FitResult) -> list[str]:
+    """The warnings other than the consistency check's (which has its own section)."""
+    check = () if result.consistency is None else result.consistency.notes
+    return [w for w in result.warnings if w not in check]
+
+
+def consistency_lines(result: FitResult) -> list[str]:
+    """The consistency check in words: the residual against the noise, and its verdict."""
+    check = result.consistency
+    if check is None:
+        return []
+    noise = ", ".join(f"q{i + 1} {1e3 * v:.3g}" for i, v in enumerate(check.noise))
+    rms = ", ".join(f"q{i + 1} {1e3 * v:.3g}" for i, v in enumerate(check.rms))
+    summary = (
+        f"Consistency: training residual RMS {rms} mrad against a measurement noise of "
+        f"{noise} mrad estimated from the data (ratio {check.ratio:.3g}, limit "
+        f"{check.limit:.3g}); initial states: {result.initial_state}."
+    )
+    if check.reliable:
+        return [summary + " The residual is consistent with the noise."]
+    return [
+        summary + " **The residual is NOT consistent with the noise: the standard errors and "
+        "95 % intervals are unreliable.**"
+    ] + [f"- {note}" for note in check.notes]
 
 
 _HEADER = ["parameter", "initial", "fitted", "standard error", "95 % interval", "unit"]
@@ -117,10 +147,12 @@ def report_markdown(result: FitResult, data: list[str], command: str = "") -> st
         f"{result.elapsed:.1f} s; {result.message}.",
         "",
     ]
+    lines += [*consistency_lines(result), ""]
     if len(result.starts) > 1:
         lines += ["Final cost of each start: " + ", ".join(f"{c:.6g}" for c in result.starts), ""]
-    if result.warnings:
-        lines += ["## Warnings", ""] + [f"- {w}" for w in result.warnings] + [""]
+    notes = _identifiability_notes(result)
+    if notes:
+        lines += ["## Warnings", ""] + [f"- {w}" for w in notes] + [""]
     lines += ["## Correlation of the estimates", ""]
     labels = result.labels
     lines += ["| | " + " | ".join(labels) + " |", "|" + "---|" * (len(labels) + 1)]
@@ -148,7 +180,13 @@ def _report_html(result: FitResult, png: bytes) -> str:
         + "</li>"
         for part, values in result.nrmse.items()
     )
-    notes = "".join(f"<li>{esc(w)}</li>" for w in result.warnings)
+    notes = "".join(f"<li>{esc(w)}</li>" for w in _identifiability_notes(result))
+    check = consistency_lines(result)
+    consistency = ""
+    if check:
+        verdict = esc(check[0]).replace("**", "")
+        items = "".join(f"<li>{esc(line[2:])}</li>" for line in check[1:])
+        consistency = f"<p>{verdict}</p>" + (f"<ul>{items}</ul>" if items else "")
     image = base64.b64encode(png).decode("ascii")
     summary = esc(
         f"Final cost {result.cost:.6g} rad² (RMS residual {1e3 * result.rms_residual:.4g} mrad); "
@@ -164,6 +202,7 @@ text-align:right}}img{{max-width:100%}}</style></head><body>
 <table><tr>{head}</tr>{rows}</table>
 <p>NRMSE per segment (RMSE over the standard deviation of the measured curvature):</p>
 <ul>{nrmse}</ul><p>{summary}</p>
+{consistency}
 {"<h2>Warnings</h2><ul>" + notes + "</ul>" if notes else ""}
 <h2>Correlation of the estimates</h2><table><tr><th></th>{corr_head}</tr>{corr}</table>
 <h2>Measured and simulated curvature</h2>

@@ -127,6 +127,7 @@ def simulate(
     dq0: npt.ArrayLike | None = None,
     *,
     f_ext: npt.ArrayLike | Callable[[float], npt.ArrayLike] | None = None,
+    z0: npt.ArrayLike | None = None,
     record_every: int = 1,
     max_wall_time: float | None = MAX_WALL_TIME,
 ) -> SimulationResult:
@@ -158,6 +159,8 @@ def simulate(
         dq0: initial bending rates, shape (n,), [rad/s] (default at rest, 0).
         f_ext: optional planar tip force [N] in the world frame: a constant (2,) or a
             function t -> (2,) (an arm alone: a robot takes none).
+        z0: the actuator's initial state, shape (n_z,) (default its rest state, e.g.
+            every chamber at the atmosphere).
         record_every: record one sample every this many control periods (a long run's
             recording then fits in memory); must divide the number of periods.
         max_wall_time: refuse a run whose estimated wall time exceeds this [s] (None: no
@@ -203,6 +206,8 @@ def simulate(
     q_init = np.zeros(n) if q0 is None else as_vector(q0, "q0", n)
     dq_init = np.zeros(n) if dq0 is None else as_vector(dq0, "dq0", n)
     x = the_plant.initial_state(q_init, dq_init)
+    if z0 is not None:
+        x[2 * n :] = as_vector(z0, "z0", n_z)
     check_integrable(the_plant, q_init)
     name = default_integrator(the_plant, dt, q_init) if integrator is None else integrator
     stepper = integrator_class(name)(the_plant, dt, physics_dt, x)
