@@ -3,8 +3,10 @@
 from __future__ import annotations
 
 import json
+import time
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import softmpc
@@ -168,3 +170,124 @@ def test_excite_refuses_a_bad_suffix_and_an_existing_file(
     assert ".csv or .npz" in _error_line(capsys)
     assert main(["excite", "--out", str(files / "steps.csv")]) == 2
     assert "exists already" in _error_line(capsys)
+
+
+def _fit(files: Path, *extra: str) -> int:
+    return main(["fit", str(files / "steps.csv"), "--arm", str(files / "nominal.toml"), *extra])
+
+
+def test_report_gives_the_initial_states_and_the_consistency_check(
+    files: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "fit"
+    assert (
+        _fit(files, "--fit", "stiffness:shared", "--initial-state", "rest", "--out", str(out)) == 0
+    )
+    printed = capsys.readouterr().out
+    assert "Consistency: training residual RMS" in printed
+    assert "initial states: rest" in printed
+    summary = json.loads((out / "fit.json").read_text())
+    assert summary["initial_state"]["mode"] == "rest"
+    assert summary["initial_state"]["stretches"][0]["dq0"] == [0.0, 0.0]
+    assert set(summary["consistency"]) >= {"reliable", "noise", "rms_residual", "ratio", "notes"}
+    assert summary["reliable"] == summary["consistency"]["reliable"]
+    assert "Consistency:" in (out / "report.html").read_text()
+
+
+def test_an_output_folder_that_holds_an_input_is_refused_and_the_data_survive(
+    files: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``softmpc fit DIR/run.csv --out DIR --force`` would replace DIR, deleting the data."""
+    folder = tmp_path / "DIR"
+    folder.mkdir()
+    data = folder / "run.csv"
+    data.write_bytes((files / "steps.csv").read_bytes())
+    arm = str(files / "nominal.toml")
+    for out in (folder, tmp_path):
+        code = main(["fit", str(data), "--arm", arm, "--out", str(out), "--force"])
+        assert code == 2
+        assert "contains the input" in _error_line(capsys)
+    assert data.read_bytes() == (files / "steps.csv").read_bytes()
+    assert sorted(p.name for p in folder.iterdir()) == ["run.csv"]
+
+
+@pytest.mark.parametrize(
+    ("out", "match"),
+    [("", "--out must name a folder"), (".", "is (or contains) the working folder")],
+)
+def test_an_empty_or_working_output_folder_is_refused(
+    files: Path, capsys: pytest.CaptureFixture[str], out: str, match: str
+) -> None:
+    assert _fit(files, "--fit", "stiffness:shared", "--out", out, "--force") == 2
+    assert match in _error_line(capsys)
+
+
+def test_an_output_that_cannot_be_written_is_refused_before_the_fit(
+    files: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    start = time.perf_counter()
+    assert _fit(files, "--fit", "stiffness,damping,mass", "--out", str(blocker / "fit")) == 2
+    assert "cannot write output" in _error_line(capsys)
+    assert _fit(files, "--fit", "stiffness:shared", "--out", str(blocker), "--force") == 2
+    assert "exists and is not a folder" in _error_line(capsys)
+    assert time.perf_counter() - start < 10.0  # refused up front, not after a fit
+    assert blocker.read_text() == "not a folder"
+
+
+@pytest.mark.parametrize(
+    ("extra", "match"),
+    [
+        (["--seed", "-1"], "argument --seed: expected an integer >= 0, got '-1'"),
+        (["--workers", "1000"], "workers must be at most the machine's"),
+        (["--workers", "0"], "workers must be an integer >= 1, got 0"),
+        (["--max-wall-time", "0"], "argument --max-wall-time: expected a finite number > 0"),
+        (["--initial-state", "guess"], "argument --initial-state: invalid choice: 'guess'"),
+    ],
+)
+def test_bad_options_exit_2_with_one_line(
+    files: Path, capsys: pytest.CaptureFixture[str], extra: list[str], match: str
+) -> None:
+    assert _fit(files, "--fit", "stiffness:shared", *extra) == 2
+    assert match in _error_line(capsys)
+
+
+def test_a_fit_over_its_wall_time_budget_stops_with_one_line(
+    files: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "never"
+    assert _fit(files, "--max-wall-time", "0.05", "--out", str(out)) == 2
+    assert "max_wall_time" in _error_line(capsys)
+    assert not out.exists()
+
+
+def test_excite_starts_with_a_step_without_fade_in_and_refuses_a_negative_seed(
+    files: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "step.csv"
+    code = main(
+        [
+            "excite",
+            "--signal",
+            "multisine",
+            "--fade-in",
+            "0",
+            "--offset",
+            "0.25",
+            "--t-final",
+            "0.2",
+            "--controller",
+            "pid",
+            "--out",
+            str(out),
+        ]
+    )
+    assert code == 0
+    header, first = out.read_text().splitlines()[:2]
+    row = dict(zip(header.split(","), first.split(","), strict=True))
+    np.testing.assert_allclose([float(row["q_ref1"]), float(row["q_ref2"])], 0.25)
+    assert main(["excite", "--seed", "-1", "--out", str(tmp_path / "x.csv")]) == 2
+    assert "expected an integer >= 0" in _error_line(capsys)
+    assert main(["excite", "--out", str(out / "x.csv")]) == 2  # below a file
+    assert "cannot write output" in _error_line(capsys)

@@ -199,28 +199,17 @@ _ARCHIVE_ERRORS = (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile, 
 
 def _read_npz(path: Path, arm: SoftArm) -> Record:
     prefix, _ = input_columns(arm)
-    try:
-        archive = np.load(path, allow_pickle=False)
-    except _ARCHIVE_ERRORS as exc:
-        raise DataError(f"{path.name}: not a readable NPZ archive ({exc})") from exc
-    if not isinstance(archive, np.lib.npyio.NpzFile):
-        raise DataError(
-            f"{path.name}: a single NPY array, not an NPZ archive of the arrays t, q and "
-            f"{prefix} (numpy.savez)"
-        )
-    with archive:
-        names = set(archive.files)
-        missing = [name for name in ("t", "q", prefix) if name not in names]
-        if missing:
+    with path.open("rb") as fh:  # closed here even when numpy's reader fails half-way
+        try:
+            archive = np.load(fh, allow_pickle=False)
+        except _ARCHIVE_ERRORS as exc:
+            raise DataError(f"{path.name}: not a readable NPZ archive ({exc})") from exc
+        if not isinstance(archive, np.lib.npyio.NpzFile):
             raise DataError(
-                f"{path.name}: missing array(s) {', '.join(missing)} (found "
-                f"{', '.join(sorted(names)) or 'none'}); the NPZ needs t, q and {prefix}"
+                f"{path.name}: a single NPY array, not an NPZ archive of the arrays t, q and "
+                f"{prefix} (numpy.savez)"
             )
-        arrays = {
-            name: _npz_array(archive, name, path)
-            for name in ("t", "q", prefix, "dq")
-            if name in names
-        }
+        arrays = _npz_arrays(archive, path, prefix)
     u = arrays[prefix]
     if prefix == "u" and u.size == 0:
         raise DataError(
@@ -234,24 +223,49 @@ def _read_npz(path: Path, arm: SoftArm) -> Record:
     )
 
 
+def _npz_arrays(archive: Any, path: Path, prefix: str) -> dict[str, np.ndarray]:
+    """The arrays t, q, the input and dq (if present) of an open archive."""
+    with archive:
+        names = set(archive.files)
+        missing = [name for name in ("t", "q", prefix) if name not in names]
+        if missing:
+            raise DataError(
+                f"{path.name}: missing array(s) {', '.join(missing)} (found "
+                f"{', '.join(sorted(names)) or 'none'}); the NPZ needs t, q and {prefix}"
+            )
+        return {
+            name: _npz_array(archive, name, path)
+            for name in ("t", "q", prefix, "dq")
+            if name in names
+        }
+
+
 def _npz_array(archive: Any, name: str, path: Path) -> np.ndarray:
-    """One array of the archive as float64, refusing what is not a plain numeric array."""
+    """One array of the archive as float64, refusing what is not a plain numeric array or
+    is larger than :data:`MAX_ARRAY_BYTES` (from its header, before reading it)."""
     try:
-        size = archive.zip.getinfo(f"{name}.npy").file_size
-    except (KeyError, AttributeError):
-        size = 0
+        with archive.zip.open(f"{name}.npy") as member:
+            version = np.lib.format.read_magic(member)
+            read_header = (
+                np.lib.format.read_array_header_1_0
+                if version == (1, 0)
+                else np.lib.format.read_array_header_2_0
+            )
+            shape, _, dtype = read_header(member)
+    except _ARCHIVE_ERRORS as exc:
+        raise DataError(f"{path.name}: array {name} cannot be read ({exc})") from exc
+    if dtype.kind not in "biuf":
+        raise DataError(f"{path.name}: array {name} must hold real numbers, got {dtype}")
+    size = math.prod(shape) * dtype.itemsize
     if size > MAX_ARRAY_BYTES:
         raise DataError(
-            f"{path.name}: array {name} holds {size} bytes, more than the {MAX_ARRAY_BYTES} "
-            "a data file may hold; split the record into several files"
+            f"{path.name}: array {name} of shape {shape} needs {size} bytes, more than the "
+            f"{MAX_ARRAY_BYTES} a data file may hold; split the record into several files"
         )
     try:
         values = archive[name]
     except _ARCHIVE_ERRORS as exc:
         raise DataError(f"{path.name}: array {name} cannot be read ({exc})") from exc
-    if not isinstance(values, np.ndarray) or values.dtype.kind not in "biuf":
-        kind = values.dtype if isinstance(values, np.ndarray) else type(values).__name__
-        raise DataError(f"{path.name}: array {name} must hold real numbers, got {kind}")
     return np.asarray(values, dtype=float)
 
 
@@ -260,17 +274,23 @@ def _csv_rows(fh: Iterable[str], path: Path) -> Iterator[tuple[int, list[str]]]:
     lines = (line for line in fh if not line.startswith("#"))  # the real-time log's metadata
     reader = csv.reader(lines)
     while True:
+        first = reader.line_num + 1
         try:
             row = next(reader)
         except StopIteration:
             return
         except csv.Error as exc:
             raise DataError(
-                f"{path.name}: malformed CSV at row {reader.line_num} ({exc}; a stray quote "
-                "opens a cell that runs on to the end of the file)"
+                f"{path.name}: malformed CSV at row {first} ({exc}; a stray quote opens a "
+                "cell that runs on to the end of the file)"
             ) from exc
+        if reader.line_num > first:
+            raise DataError(
+                f"{path.name}: malformed CSV at row {first}: a quoted cell runs over rows "
+                f"{first}-{reader.line_num} (a stray quote?)"
+            )
         if any(cell.strip() for cell in row):
-            yield reader.line_num, row
+            yield first, row
 
 
 def _read_csv(path: Path, arm: SoftArm) -> Record:
@@ -283,15 +303,15 @@ def _read_csv(path: Path, arm: SoftArm) -> Record:
     if not rows:
         raise DataError(f"{path}: the CSV file is empty")
     header = [name.strip() for name in rows[0][1]]
-    index: dict[str, int] = {}
-    for i, name in enumerate(header):
-        if name in index and name:
-            raise DataError(f"{path.name}: column {name} appears twice in the header")
-        index[name] = i
+    index = {name: i for i, name in enumerate(header)}
     n = arm.n_segments
     prefix, m = input_columns(arm)
     q_names = [f"q{i + 1}" for i in range(n)]
     u_names = [f"{prefix}{i + 1}" for i in range(m)]
+    used = {"t", *q_names, *u_names, *(f"dq{i + 1}" for i in range(n))}
+    twice = sorted({name for name in header if name in used and header.count(name) > 1})
+    if twice:
+        raise DataError(f"{path.name}: column {twice[0]} appears twice in the header")
     missing = [c for c in ("t", *q_names, *u_names) if c not in index]
     if missing:
         raise DataError(
@@ -324,7 +344,7 @@ def _read_csv(path: Path, arm: SoftArm) -> Record:
 
 def _checked(record: Record, arm: SoftArm) -> Record:
     n = arm.n_segments
-    _, m = input_columns(arm)
+    prefix, m = input_columns(arm)
     src = record.source
     t = np.asarray(record.t, dtype=float)
     q = np.asarray(record.q, dtype=float)
@@ -363,7 +383,7 @@ def _checked(record: Record, arm: SoftArm) -> Record:
             f"{float(t[k + 1])!r} s "
             f"at samples {k} and {k + 1}"
         )
-    for name, values in (("q", q), ("u", u), ("dq", dq)):
+    for name, values in (("q", q), (prefix, u), ("dq", dq)):
         if values is not None and not np.all(np.isfinite(values)):
             k, j = (int(v[0]) for v in np.nonzero(~np.isfinite(values)))
             raise DataError(

@@ -313,7 +313,8 @@ def fit(
         samples = sum(r.t.shape[0] for r in training)
         states = f" and {problem.states.size} initial-state values" if problem.states.size else ""
         raise DataError(
-            f"the training data hold {samples} samples ({problem.size} residuals); "
+            f"the training data ({_sources(training)}) hold {samples} samples "
+            f"({problem.size} residuals); "
             f"identifying {p} parameters{states} needs at least {needed} residuals: give a "
             "longer record"
             + (", longer shooting intervals" if shooting is not None and states else "")
@@ -342,6 +343,11 @@ def fit(
         if executor is not None:
             executor.shutdown()
     return _result(par, problem, outcome, costs, records, splits, held_out, started, loss, shooting)
+
+
+def _sources(records: Sequence[Record]) -> str:
+    """The records' file names, for messages."""
+    return ", ".join(dict.fromkeys(r.source for r in records))
 
 
 def _workers(value: object) -> int:
@@ -475,7 +481,8 @@ def _minimise(
             best = res
     if best.status <= 0 or not math.isfinite(best.cost):
         raise FitError(
-            f"the fit did not converge: {best.message} (final cost {best.cost:.6g} rad² after "
+            f"the fit to {_sources(problem.stretches)} did not converge: {best.message} (final "
+            f"cost {best.cost:.6g} rad² after "
             f"{best.nfev} evaluations); raise max_evaluations, give a better initial arm, use "
             "more starts or multiple shooting"
         )
@@ -731,7 +738,8 @@ def _learned_something(
     ]
     if all(not r < 1.0 for r in relative):
         raise FitError(
-            "the fit learned nothing: the data determine none of the fitted parameters (every "
+            f"the fit learned nothing from {_sources(stretches)}: the data determine none of "
+            "the fitted parameters (every "
             "standard error is at least 100 % of its value, or unbounded): "
             + "; ".join(notes[: len(par.parameters)])
             + ". Record a motion that excites them (softmpc excite), or check the input "

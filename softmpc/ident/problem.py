@@ -160,19 +160,12 @@ class Problem:
         Raises:
             SimulationDiverged: the model diverged on the stretch.
             RunTooLongError: the fit's wall-time budget is spent.
+            SoftMPCError: what else :func:`softmpc.simulate` refuses, naming the stretch.
         """
         plant, offset, delay = self.model(x[: self.p])
         stretch = self.stretches[index] if stretch is None else stretch
         state = self.states.state(x[self.p :], index)
-        try:
-            return simulate_record(
-                plant, stretch, offset, delay, state, max_wall_time=self.remaining()
-            )
-        except RunTooLongError as exc:
-            raise RunTooLongError(
-                f"replaying {stretch.source} (t = {stretch.t[0]:.6g}-{stretch.t[-1]:.6g} s, "
-                f"{stretch.t.shape[0]} samples) within the fit's budget: {exc}"
-            ) from exc
+        return simulate_record(plant, stretch, offset, delay, state, max_wall_time=self.remaining())
 
     def stretch_residuals(
         self, x: np.ndarray, index: int, samples: int | None = None

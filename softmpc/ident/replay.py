@@ -17,6 +17,7 @@ import math
 
 import numpy as np
 
+from softmpc.errors import SimulationDiverged, SoftMPCError
 from softmpc.ident.data import Record
 from softmpc.ident.initial_state import InitialState
 from softmpc.model.actuators import PressureLag
@@ -106,6 +107,8 @@ def simulate_record(
     Raises:
         SimulationDiverged: the model left the finite or physical range.
         RunTooLongError: the simulation would take longer than ``max_wall_time``.
+        SoftMPCError: what else :func:`softmpc.simulate` refuses (e.g. an initial state
+            whose mass matrix cannot be integrated), the message naming the record.
     """
     dt = record.period
     u = delayed_input(record.u + offset, delay, dt)
@@ -113,16 +116,24 @@ def simulate_record(
     zero = np.zeros(plant.n)
     # A trial model (or an absurd input) may overflow: the loop's divergence check turns
     # the state it leaves into SimulationDiverged, which the fit handles.
-    with np.errstate(over="ignore", invalid="ignore"):
-        result = simulate(
-            plant,
-            InputReplay(u, dt),
-            lambda t: zero,
-            t_final=n_periods * dt,
-            control_dt=dt,
-            q0=state.q,
-            dq0=state.dq,
-            z0=state.z,
-            max_wall_time=max_wall_time,
-        )
+    try:
+        with np.errstate(over="ignore", invalid="ignore"):
+            result = simulate(
+                plant,
+                InputReplay(u, dt),
+                lambda t: zero,
+                t_final=n_periods * dt,
+                control_dt=dt,
+                q0=state.q,
+                dq0=state.dq,
+                z0=state.z,
+                max_wall_time=max_wall_time,
+            )
+    except SimulationDiverged:
+        raise
+    except SoftMPCError as exc:
+        raise type(exc)(
+            f"replaying {record.source} (t = {record.t[0]:.6g}-{record.t[-1]:.6g} s, "
+            f"{record.t.shape[0]} samples): {exc}"
+        ) from exc
     return result.q
