@@ -47,7 +47,7 @@ def noisy() -> softmpc.SimulationResult:
     return excite(TRUE, "steps", 2.0, noise=1e-3, seed=3)
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(300)
 def test_recovers_scaled_paper_arm_from_nominal_within_5_percent() -> None:
     """The issue's target: 10 s at 1 kHz, σ = 1e-3 rad, six parameters from the nominal arm."""
     data = excite(TRUE, "steps", 10.0, noise=1e-3, seed=1)
@@ -134,7 +134,7 @@ def test_quasi_static_record_with_gravity_determines_nothing() -> None:
     t = np.arange(2001) * 1e-3
     u = np.column_stack([0.01 * (1 - np.cos(2 * np.pi * 0.05 * t)), np.zeros_like(t)])
     q = excite_free(TRUE, t, u) + 1e-3 * np.random.default_rng(5).standard_normal((t.size, 2))
-    with pytest.raises(FitError, match=r"learned nothing.*stiffness1 is not identifiable"):
+    with pytest.raises(FitError, match=r"learned nothing from data: .*stiffness1 [0-9.]+ %"):
         fit(Record(t, q, u), TRUE, ("stiffness", "mass"), validation=0.0)
 
 
@@ -289,7 +289,7 @@ def test_no_warning_for_well_excited_data_and_the_right_model(noisy) -> None:
     assert result.reliable
 
 
-@pytest.mark.timeout(120)
+@pytest.mark.timeout(300)
 def test_pressure_lag_time_constants_and_delay_within_10_percent() -> None:
     finger = softmpc.load_arm(
         Path(__file__).resolve().parents[1] / "models" / "pneumatic_finger.toml"

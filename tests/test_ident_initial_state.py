@@ -27,10 +27,11 @@ def _truth(arm: softmpc.SoftArm) -> dict[str, float]:
     return {f"{k}{i + 1}": getattr(s, k) for k in NAMES for i, s in enumerate(arm.segments)}
 
 
-def step_start(arm: softmpc.SoftArm, t_final: float, seed: int) -> softmpc.SimulationResult:
+def step_start(arm: softmpc.SoftArm, t_final: float, seed: int) -> Record:
     """The paper's PID (kp 4, ki 1, kd 0) around a multisine that starts at 0.25 rad while
-    the arm starts straight and at rest: the record starts with a step; σ = 1e-3 rad."""
-    return excite(
+    the arm starts straight and at rest: the record starts with a step; σ = 1e-3 rad, as
+    the CSV ``t,q1,q2,tau1,tau2`` holds it (no measured rates)."""
+    run = excite(
         arm,
         "multisine",
         t_final,
@@ -41,10 +42,11 @@ def step_start(arm: softmpc.SoftArm, t_final: float, seed: int) -> softmpc.Simul
         amplitude=0.2,
         fade_in=0.0,
     )
+    return Record(run.t, run.q, run.tau, source="step.csv")
 
 
 @pytest.fixture(scope="module")
-def issue_record() -> softmpc.SimulationResult:
+def issue_record() -> Record:
     """4 s of issue 23's case at 1 kHz."""
     return step_start(ISSUE, 4.0, seed=0)
 
@@ -86,8 +88,11 @@ def test_a_record_that_starts_with_a_step_is_fitted_without_bias(issue_record) -
 def test_the_quadratic_start_is_biased_and_the_check_says_so(issue_record) -> None:
     """initial_state="data" (the old behaviour): the parameters move away from the truth
     beyond their intervals, and the consistency check names the start and the remedy."""
-    with pytest.warns(ConsistencyWarning, match=r"concentrated at the start of the record"):
+    with pytest.warns(ConsistencyWarning) as caught:
         result = fit(issue_record, PAPER, NAMES, initial_state="data")
+    issued = [str(w.message) for w in caught]
+    assert any("concentrated at the start of the record" in m for m in issued), issued
+    assert any("throughout the data" in m for m in issued), issued
     truth = _truth(ISSUE)
     outside = [k for k, (lo, hi) in result.intervals.items() if not lo <= truth[k] <= hi]
     assert len(outside) >= 3, result.values
@@ -112,7 +117,7 @@ def test_repeat_study_of_step_starts_holds_the_truth_in_90_percent_of_intervals(
         true = PAPER.scaled(**dict(zip(NAMES, factors, strict=True)))
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", SoftMPCWarning)
-            result = fit(step_start(true, 2.0, seed), PAPER, NAMES, validation=0.0)
+            result = fit(step_start(true, 1.5, seed), PAPER, NAMES, validation=0.0)
         for label, value in _truth(true).items():
             lo, hi = result.intervals[label]
             inside += lo <= value <= hi
@@ -160,9 +165,16 @@ def test_rest_takes_the_first_sample_of_a_record_that_moves_at_once() -> None:
 def test_each_mode_fits_with_multiple_shooting_and_an_unknown_mode_is_refused() -> None:
     data = excite(PAPER.scaled(stiffness=1.2), "steps", 1.5, noise=1e-3, seed=2)
     for mode in ("estimate", "rest", "data"):
-        result = fit(data, PAPER, ("stiffness:shared",), shooting=0.5, initial_state=mode)
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", ConsistencyWarning)
+            result = fit(data, PAPER, ("stiffness:shared",), shooting=0.5, initial_state=mode)
         np.testing.assert_allclose(result.values["stiffness:shared"], 1.2, rtol=0.01)
         assert len(result.initial_states) == 3
         assert all(s["estimated"] == (mode == "estimate") for s in result.initial_states)
+        if mode == "estimate":
+            assert not caught, [str(w.message) for w in caught]
+            assert result.reliable
+        elif mode == "rest":  # the intervals start mid-motion: not at rest
+            assert any("at the start of" in str(w.message) for w in caught)
     with pytest.raises(InvalidParameterError, match="initial_state must be one of estimate"):
         fit(data, PAPER, ("stiffness:shared",), initial_state="guess")

@@ -22,6 +22,7 @@ from softmpc.errors import (
     ConfigError,
     ControllerError,
     DataError,
+    FitError,
     InvalidParameterError,
     NonFiniteError,
     OutputExistsError,
@@ -795,8 +796,82 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("fit data", "enough samples for the parameters"): (
         DataError,
         V,
-        r"the training data hold 5 samples \(10 residuals\); identifying 6 parameters needs "
-        r"at least 60 residuals: give a longer record",
+        r"the training data \(data\.csv\) hold 5 samples \(10 residuals\); identifying 6 "
+        r"parameters and 4 initial-state values needs at least 64 residuals: give a longer "
+        r"record",
+    ),
+    ("fit data", "no near-duplicate time stamps (a copied row)"): (
+        DataError,
+        V,
+        r"data\.csv: near-duplicate time stamps: the interval after t = 0\.002 s is 5e-06 s, "
+        r"0\.005 of the period 0\.001 s \(a duplicated or inserted row, samples 2 and 3\); "
+        r"remove it, or resample the log",
+    ),
+    ("fit data", "sample times on a uniform grid"): (
+        DataError,
+        V,
+        rf"data\.csv: the sample times drift off a uniform grid by up to {FLOAT} s \(at t = "
+        rf"{FLOAT} s\), more than 0\.01 of the period {FLOAT} s \(a clock running at a varying "
+        r"rate, or rows missing or inserted\); resample the log to a fixed period first",
+    ),
+    ("fit data", "bending angles within a full circle"): (
+        DataError,
+        V,
+        r"data\.csv: q1 = 20 rad at sample 1 \(t = 0\.001 s\) is beyond a full circle "
+        r"\(±6\.283 rad\): angles in degrees, or a corrupt sample\?",
+    ),
+    ("fit data", "a well-formed CSV"): (
+        DataError,
+        V,
+        r"data\.csv: malformed CSV at row 3: a quoted cell runs over rows 3-4 \(a stray "
+        r"quote\?\)",
+    ),
+    ("fit data", "an NPZ archive of t, q and tau"): (
+        DataError,
+        V,
+        r"data\.npz: missing array\(s\) tau \(found q, t\); the NPZ needs t, q and tau",
+    ),
+    ("fit data", "a sampling period the arm's motion shows (t in seconds)"): (
+        DataError,
+        V,
+        rf"data\.csv: the sampling period is 1 s, {FLOAT} times the arm's slowest time "
+        rf"constant \({FLOAT} s\): samples that far apart cannot show its motion \(and its "
+        r"replay would simulate 99 s\); are the times in milliseconds or sample numbers\? t "
+        r"must be in seconds",
+    ),
+    ("fit", "the initial model does not diverge on the data"): (
+        FitError,
+        RuntimeError,
+        r"data\.csv: the initial model diverges on the data \(t = 0-0\.099 s\), so the fit "
+        r"could learn nothing from them: simulation diverged at t = .* Check the record: its "
+        r"first samples \(the initial state\), an absurd input, the time unit \(seconds\); "
+        r"or give an initial arm closer to the truth",
+    ),
+    ("fit", "the data determine a parameter"): (
+        FitError,
+        RuntimeError,
+        r"the fit learned nothing from data\.csv: the data determine none of the fitted "
+        r"parameters \(standard errors relative to their values: stiffness1 unbounded: no "
+        r"effect, stiffness2 unbounded: no effect, damping1 unbounded: no effect, damping2 "
+        r"unbounded: no effect, mass1 unbounded: no effect, mass2 unbounded: no effect\); the "
+        r"records hold no motion these parameters act on\. Record one that excites them "
+        r"\(softmpc excite\), or check the input columns",
+    ),
+    ("fit", "initial_state estimate, rest or data"): (
+        InvalidParameterError,
+        V,
+        r"initial_state must be one of estimate, rest, data, got 'guess'",
+    ),
+    ("fit", "seed an integer >= 0"): (
+        InvalidParameterError,
+        V,
+        r"seed must be an integer >= 0, got -1",
+    ),
+    ("softmpc fit", "--out not holding an input"): (
+        InvalidParameterError,
+        V,
+        r"--out <tmp> contains the input <tmp>/run\.csv: writing the fit there would replace "
+        r"the folder and delete it; choose another folder",
     ),
     ("real-time loop", "assumed delay a whole number of periods >= 0"): (
         InvalidParameterError,

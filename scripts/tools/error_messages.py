@@ -713,6 +713,64 @@ RULES: tuple[Rule, ...] = (
             folder, _CSV_HEADER + "".join(f"{k * 1e-3},0,0,0,0\n" for k in range(5))
         ),
     ),
+    Rule(
+        "fit data",
+        "no near-duplicate time stamps (a copied row)",
+        lambda folder: _fit_csv(
+            folder,
+            _CSV_HEADER + "".join(f"{t!r},0,0,0,0\n" for t in (0.0, 0.001, 0.002, 0.002005)),
+        ),
+    ),
+    Rule(
+        "fit data",
+        "sample times on a uniform grid",
+        lambda folder: _fit_csv(
+            folder,
+            _CSV_HEADER
+            + "".join(f"{k * 1e-3 + max(k - 100, 0) * 9e-6!r},0,0,0,0\n" for k in range(201)),
+        ),
+    ),
+    Rule(
+        "fit data",
+        "bending angles within a full circle",
+        lambda folder: _fit_csv(folder, _CSV_HEADER + "0,0,0,0,0\n0.001,20,0,0,0\n0.002,0,0,0,0\n"),
+    ),
+    Rule(
+        "fit data",
+        "a well-formed CSV",
+        lambda folder: _fit_csv(folder, _CSV_HEADER + '0,0,0,0,0\n"0.001,0,0,0,0\n0.002,0,0,0,0\n'),
+    ),
+    Rule("fit data", "an NPZ archive of t, q and tau", lambda folder: _fit_npz(folder)),
+    Rule(
+        "fit data",
+        "a sampling period the arm's motion shows (t in seconds)",
+        lambda folder: _fit_csv(
+            folder, _CSV_HEADER + "".join(f"{k}.0,0,0,0.01,0\n" for k in range(100))
+        ),
+    ),
+    Rule(
+        "fit",
+        "the initial model does not diverge on the data",
+        lambda folder: _fit_csv(
+            folder,
+            _CSV_HEADER
+            + "".join(f"{k * 1e-3!r},0,0,{1e300 if k == 30 else 0.0},0\n" for k in range(100)),
+        ),
+    ),
+    Rule(
+        "fit",
+        "the data determine a parameter",
+        lambda folder: _fit_csv(
+            folder, _CSV_HEADER + "".join(f"{k * 1e-3!r},0,0,0,0\n" for k in range(100))
+        ),
+    ),
+    Rule(
+        "fit",
+        "initial_state estimate, rest or data",
+        lambda _: softmpc.fit([], softmpc.PAPER_ARM, initial_state="guess"),
+    ),
+    Rule("fit", "seed an integer >= 0", lambda _: softmpc.fit([], softmpc.PAPER_ARM, seed=-1)),
+    Rule("softmpc fit", "--out not holding an input", lambda folder: _fit_out_holds_input(folder)),
     # ---- the real-time loop (softmpc.realtime) -------------------------------------------
     Rule(
         "real-time loop",
@@ -767,6 +825,20 @@ def _fit_csv(folder: Path, text: str) -> object:
     path = folder / "data.csv"
     path.write_text(text, encoding="utf-8")
     return softmpc.fit(path, softmpc.PAPER_ARM, validation=0.0)
+
+
+def _fit_npz(folder: Path) -> object:
+    path = folder / "data.npz"
+    np.savez(path, t=np.arange(10) * 1e-3, q=np.zeros((10, 2)))
+    return softmpc.fit(path, softmpc.PAPER_ARM, validation=0.0)
+
+
+def _fit_out_holds_input(folder: Path) -> object:
+    from softmpc.cli.fit import output_folder
+
+    data = folder / "run.csv"
+    data.write_text(_CSV_HEADER, encoding="utf-8")
+    return output_folder(str(folder), [data], force=True)
 
 
 def run_rule(rule: Rule) -> BaseException | None:

@@ -34,6 +34,7 @@ import numpy as np
 
 import softmpc
 from softmpc.errors import SoftMPCWarning
+from softmpc.ident import Record
 from softmpc.ident.excite import excite
 
 NAMES = ("stiffness", "damping", "mass")
@@ -44,11 +45,10 @@ def truth(arm: softmpc.SoftArm) -> dict[str, float]:
     return {f"{k}{i + 1}": getattr(s, k) for k in NAMES for i, s in enumerate(arm.segments)}
 
 
-def step_record(
-    arm: softmpc.SoftArm, t_final: float, seed: int, noise: float = 1e-3
-) -> softmpc.SimulationResult:
-    """The paper's PID around a multisine starting at 0.25 rad, the arm at rest: a step."""
-    return excite(
+def step_record(arm: softmpc.SoftArm, t_final: float, seed: int, noise: float = 1e-3) -> Record:
+    """The paper's PID around a multisine starting at 0.25 rad, the arm at rest: a record
+    that starts with a step, as the CSV ``t,q1,q2,tau1,tau2`` holds it (no rates)."""
+    run = excite(
         arm,
         "multisine",
         t_final,
@@ -59,6 +59,7 @@ def step_record(
         amplitude=0.2,
         fade_in=0.0,
     )
+    return Record(run.t, run.q, run.tau, source="step.csv")
 
 
 def recovery(args: argparse.Namespace) -> list[dict[str, object]]:
@@ -114,6 +115,7 @@ def step(args: argparse.Namespace) -> list[dict[str, object]]:
     )
     values = truth(true)
     rows = []
+    curves: dict[str, object] = {}
     print(f"load average {os.getloadavg()[0]:.2f}")
     print(
         "| initial state | "
@@ -144,7 +146,37 @@ def step(args: argparse.Namespace) -> list[dict[str, object]]:
             flush=True,
         )
         rows.append({"mode": mode, "result": result.to_dict(), "time": elapsed})
+        curves[mode] = result.curves[0]
+    if args.figure:
+        _step_figure(curves, args.figure)
+        print(f"wrote {args.figure}")
     return rows
+
+
+def _step_figure(curves: dict[str, object], path: str) -> None:
+    """The residual of each mode's fitted model over the record's first second and over
+    the whole record (mrad)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9.0, 2.4 * len(curves)), layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(len(curves), 2, squeeze=False, sharey="row")
+    for row, (mode, curve) in enumerate(curves.items()):
+        t = curve.t - curve.t[0]  # type: ignore[attr-defined]
+        r = 1e3 * (curve.q_model - curve.q_measured)  # type: ignore[attr-defined]
+        for col, span in enumerate((t <= 1.0, slice(None))):
+            ax = axes[row, col]
+            for i in range(r.shape[1]):
+                ax.plot(t[span], r[span, i], lw=0.6, label=f"q{i + 1}")
+            ax.set_ylabel(f"{mode}: residual [mrad]" if col == 0 else "")
+            ax.axhline(0.0, color="0.5", lw=0.5)
+        axes[row, 0].legend(loc="upper right", fontsize=7)
+    axes[0, 0].set_title("first second")
+    axes[0, 1].set_title("whole record (the last 30 % held out)")
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    fig.savefig(path, dpi=110)
 
 
 def step_repeats(args: argparse.Namespace) -> list[dict[str, object]]:
@@ -201,6 +233,7 @@ def main() -> None:
         "step-repeats: one (default estimate)",
     )
     parser.add_argument("--json", default=None, help="also write the rows to this file")
+    parser.add_argument("--figure", default=None, help="step: the residuals of each mode (PNG)")
     args = parser.parse_args()
     if args.modes is None:
         args.modes = "estimate,rest,data" if args.study == "step" else "estimate"

@@ -38,6 +38,8 @@ import numpy as np
 
 from softmpc.errors import DataError, SoftMPCWarning
 from softmpc.model.arm import SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.linearisation import plant_eigenvalues
 
 __all__ = [
     "JITTER",
@@ -50,6 +52,7 @@ __all__ = [
     "input_columns",
     "load_records",
     "slowest_time_constant",
+    "sources",
     "split_at_gaps",
 ]
 
@@ -111,6 +114,11 @@ def _grid(t: np.ndarray) -> tuple[float, np.ndarray]:
     rel = t - t[0]
     slope = float(k @ (rel - rel.mean()) / (k @ k))
     return slope, rel - rel.mean() - slope * k
+
+
+def sources(records: Sequence[Record]) -> str:
+    """The records' file names, each once, for messages."""
+    return ", ".join(dict.fromkeys(r.source for r in records))
 
 
 def input_columns(arm: SoftArm) -> tuple[str, int]:
@@ -459,14 +467,13 @@ def _on_grid(part: Record) -> Record:
     """``part`` if its samples lie on a uniform grid (to :data:`JITTER`) and its rates are
     plausible, else a DataError."""
     period, deviation = _grid(part.t)
-    far = np.abs(deviation) > JITTER * period
-    if np.any(far):
-        k = int(np.flatnonzero(far)[0])
+    k = int(np.argmax(np.abs(deviation)))
+    if abs(deviation[k]) > JITTER * period:
         raise DataError(
-            f"{part.source}: the sample times drift off a uniform grid: t = {part.t[k]:.9g} s "
-            f"is {abs(deviation[k]):.3g} s from it, more than {JITTER:g} of the period "
-            f"{period:.6g} s (a clock running at a varying rate, or rows missing or "
-            "inserted); resample the log to a fixed period first"
+            f"{part.source}: the sample times drift off a uniform grid by up to "
+            f"{abs(deviation[k]):.3g} s (at t = {part.t[k]:.9g} s), more than {JITTER:g} of "
+            f"the period {period:.6g} s (a clock running at a varying rate, or rows missing "
+            "or inserted); resample the log to a fixed period first"
         )
     if part.dq is not None and np.any(np.abs(part.dq) * period > MAX_ANGLE):
         k, j = (int(v[0]) for v in np.nonzero(np.abs(part.dq) * period > MAX_ANGLE))
@@ -481,9 +488,6 @@ def _on_grid(part: Record) -> Record:
 def slowest_time_constant(arm: SoftArm) -> float:
     """1 / min|λ| over the eigenvalues of the arm linearised at rest at q = 0 [s] (inf for
     an arm with a marginal mode)."""
-    from softmpc.model.dynamics import CurvatureDynamics
-    from softmpc.model.linearisation import plant_eigenvalues
-
     magnitude = float(
         np.min(np.abs(plant_eigenvalues(CurvatureDynamics(arm), np.zeros(arm.n_segments))))
     )

@@ -5,9 +5,10 @@ initial state x0 = (q0, q̇0, z0). Three ways to set it (``fit(initial_state=...
 ``softmpc fit --initial-state``):
 
 - ``"estimate"`` (the default): x0 of every stretch is a nuisance parameter, fitted with
-  the model's parameters (the standard practice of output-error identification), from a
-  start given by the data (as ``"data"``). Its cost is 2n + n_z more columns of the
-  Jacobian per stretch, each simulating only its own stretch.
+  the model's parameters (the standard practice of output-error identification), from
+  the best of three candidates (``"data"``'s, ``"rest"``'s, and ``"data"``'s without the
+  first sample). Its cost is 2n + n_z more columns of the Jacobian per stretch, each
+  simulating only its own stretch over the initial state's :func:`memory`.
 - ``"rest"``: the arm at rest, q̇0 = 0 and z0 at rest (every chamber at the atmosphere),
   q0 the mean of the first samples while they stay within the noise of the first
   (at most :data:`INITIAL_WINDOW`; the first alone when the motion starts at once).
@@ -34,6 +35,8 @@ from softmpc.errors import InvalidParameterError
 from softmpc.ident.consistency import noise_level
 from softmpc.ident.data import Record
 from softmpc.model.arm import SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.linearisation import plant_eigenvalues
 
 __all__ = [
     "INITIAL_STATES",
@@ -43,6 +46,7 @@ __all__ = [
     "InitialState",
     "InitialStates",
     "at_rest",
+    "check_mode",
     "from_data",
     "memory",
 ]
@@ -101,13 +105,23 @@ def at_rest(record: Record) -> tuple[np.ndarray, np.ndarray]:
     return first[: max(count, 1)].mean(axis=0), np.zeros(record.q.shape[1])
 
 
+def check_mode(mode: object) -> str:
+    """``mode`` if it is one of :data:`INITIAL_STATES`.
+
+    Raises:
+        InvalidParameterError: another value.
+    """
+    if mode not in INITIAL_STATES:
+        raise InvalidParameterError(
+            f"initial_state must be one of {', '.join(INITIAL_STATES)}, got {mode!r}"
+        )
+    return str(mode)
+
+
 def memory(arm: SoftArm) -> float:
     """How long an initial state matters [s]: :data:`MEMORY` times the slowest decay time
     of the arm linearised at rest at q = 0, 1 / min|Re λ| (and of its actuator's time
     constants); inf for an arm with a mode that does not decay."""
-    from softmpc.model.dynamics import CurvatureDynamics
-    from softmpc.model.linearisation import plant_eigenvalues
-
     bare = dataclasses.replace(arm, actuator=None)
     rate = float(
         np.min(-np.real(plant_eigenvalues(CurvatureDynamics(bare), np.zeros(arm.n_segments))))
@@ -139,11 +153,7 @@ class InitialStates:
     """
 
     def __init__(self, stretches: Sequence[Record], rest_z: np.ndarray, mode: str) -> None:
-        if mode not in INITIAL_STATES:
-            raise InvalidParameterError(
-                f"initial_state must be one of {', '.join(INITIAL_STATES)}, got {mode!r}"
-            )
-        self.mode = mode
+        self.mode = check_mode(mode)
         self.periods = [s.period for s in stretches]
         rule = at_rest if mode == "rest" else from_data
         self.fixed = []

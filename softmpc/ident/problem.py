@@ -45,6 +45,9 @@ fallen below this fraction of its peak."""
 MIN_MEMORY_SAMPLES = 50
 """An initial state's column simulates at least this many samples of its stretch."""
 
+MEMO = 4
+"""Residual evaluations a problem remembers."""
+
 Task = tuple[np.ndarray, int | None, int]
 """A column's simulation: x, the stretch (None: every one) and its samples."""
 
@@ -96,10 +99,12 @@ class Problem:
         bounds = np.cumsum([0, *(s.q.size for s in stretches)])
         self.rows = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self._model: tuple[bytes, Plant, np.ndarray, float] | None = None
+        self._memo: dict[bytes, np.ndarray] = {}
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_model"] = None  # the compiled model is rebuilt where it is used
+        state["_memo"] = {}
         return state
 
     @property
@@ -182,8 +187,16 @@ class Problem:
         return (q - stretch.q).ravel()
 
     def residuals(self, x: np.ndarray) -> np.ndarray:
-        """r(x), shape (m,), [rad]."""
-        return np.concatenate([self.stretch_residuals(x, i) for i in range(len(self.stretches))])
+        """r(x), shape (m,), [rad] (the last few evaluations are remembered: the start's
+        checks and the solver's first evaluation share theirs)."""
+        key = x.tobytes()
+        if key not in self._memo:
+            if len(self._memo) >= MEMO:
+                del self._memo[next(iter(self._memo))]
+            self._memo[key] = np.concatenate(
+                [self.stretch_residuals(x, i) for i in range(len(self.stretches))]
+            )
+        return self._memo[key].copy()
 
     def split(self, r: np.ndarray) -> list[np.ndarray]:
         """r as one (N, n) array per stretch."""

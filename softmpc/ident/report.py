@@ -32,7 +32,8 @@ def fit_figure(result: FitResult) -> Any:
     """Measured vs simulated curvature and the residuals of every record (a Figure).
 
     One column per record; rows: the curvature of each segment (measured dots, model line;
-    the shaded part is held out for validation), then the residuals of all segments [mrad].
+    the shaded part is held out for validation), then the residuals of all segments [mrad]
+    with the regions where the consistency check found them concentrated shaded red.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -59,6 +60,17 @@ def fit_figure(result: FitResult) -> Any:
             )
         if split_t is not None:
             ax.axvspan(split_t, t[-1], color="C1", alpha=0.08, lw=0, label="validation")
+        regions = [] if result.consistency is None else result.consistency.regions
+        for k, region in enumerate(r for r in regions if r.source == curve.source):
+            if curve.t[0] <= region.start <= curve.t[-1]:
+                ax.axvspan(
+                    region.start - curve.t[0],
+                    region.end - curve.t[0],
+                    color="C3",
+                    alpha=0.15,
+                    lw=0,
+                    label="residual concentrated" if k == 0 else None,
+                )
         ax.set_ylabel("residual [mrad]")
         ax.set_xlabel("t [s]")
         axes[0, c].set_title(curve.source)
