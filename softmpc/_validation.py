@@ -150,22 +150,22 @@ def non_negative(value: object, name: str, unit: str = "") -> float:
     return x
 
 
+def _integer(value: object, name: str, minimum: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
+        raise SoftMPCTypeError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if int(value) < minimum:
+        raise InvalidParameterError(f"{name} must be an integer >= {minimum}, got {value}")
+    return int(value)
+
+
 def positive_int(value: object, name: str) -> int:
     """Return ``value`` as an int, requiring it to be an integer >= 1."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise SoftMPCTypeError(f"{name} must be an integer >= 1, got {value!r}")
-    if int(value) < 1:
-        raise InvalidParameterError(f"{name} must be an integer >= 1, got {value}")
-    return int(value)
+    return _integer(value, name, 1)
 
 
 def non_negative_int(value: object, name: str) -> int:
     """Return ``value`` as an int, requiring it to be an integer >= 0 (e.g. a seed)."""
-    if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-        raise SoftMPCTypeError(f"{name} must be an integer >= 0, got {value!r}")
-    if int(value) < 0:
-        raise InvalidParameterError(f"{name} must be an integer >= 0, got {value}")
-    return int(value)
+    return _integer(value, name, 0)
 
 
 def did_you_mean(name: object, options: Iterable[str], n: int = 1) -> str:

@@ -44,6 +44,18 @@ OUTCOMES: collections.Counter[str] = collections.Counter()
 """What the runs did, per format: generated, refused (exit 2), accepted (exit 0)."""
 
 
+def _settings(examples: int) -> settings:
+    """Derandomised, without a database or deadline, no shrinking, ``examples`` runs."""
+    return settings(
+        max_examples=examples,
+        deadline=None,
+        derandomize=True,
+        database=None,
+        phases=PHASES,
+        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+    )
+
+
 @pytest.fixture(autouse=True)
 def _hypothesis_home(tmp_path_factory: pytest.TempPathFactory) -> object:
     """Hypothesis keeps its caches (the constants it collects from the source) in a
@@ -240,14 +252,7 @@ def test_every_csv_mutation_keeps_the_contract(
 ) -> None:
     lines = bytes(base["csv"]).decode().splitlines()  # type: ignore[arg-type]
 
-    @settings(
-        max_examples=40,
-        deadline=None,
-        derandomize=True,
-        database=None,
-        phases=PHASES,
-        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-    )
+    @_settings(40)
     @given(st.data())
     def mutated(data: st.DataObject) -> None:
         ops = data.draw(st.lists(st.sampled_from(CSV_DAMAGE), min_size=1, max_size=3))
@@ -276,7 +281,7 @@ def test_csv_changes_of_form_give_the_same_fit(
 ) -> None:
     lines = bytes(base["csv"]).decode().splitlines()  # type: ignore[arg-type]
 
-    @settings(max_examples=5, deadline=None, derandomize=True, database=None, phases=PHASES)
+    @_settings(5)
     @given(st.data())
     def reformatted(data: st.DataObject) -> None:
         ops = data.draw(st.lists(st.sampled_from(CSV_COLUMNS), max_size=2))
@@ -346,14 +351,7 @@ def test_every_npz_mutation_keeps_the_contract(
 ) -> None:
     original: dict[str, np.ndarray] = base["npz"]  # type: ignore[assignment]
 
-    @settings(
-        max_examples=30,
-        deadline=None,
-        derandomize=True,
-        database=None,
-        phases=PHASES,
-        suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
-    )
+    @_settings(30)
     @given(st.data())
     def mutated(data: st.DataObject) -> None:
         arrays = dict(original)

@@ -16,10 +16,13 @@ Three studies (``--study``):
 - ``step-repeats``: ``--repeats`` such records (factors drawn per seed in [0.8, 1.25],
   ``--t-final`` long), each fitted with ``--initial-state`` (default estimate): the
   coverage of the 95 % intervals and the consistency check's ratio.
+- ``consistency``: the consistency check on a right model and a wrong one (a missing
+  mass), 2 s of steps.
 
     python scripts/tools/identification_study.py --repeats 10 [--signal chirp] [--workers 2]
     python scripts/tools/identification_study.py --study step
     python scripts/tools/identification_study.py --study step-repeats --repeats 12 --t-final 3
+    python scripts/tools/identification_study.py --study consistency
 """
 
 from __future__ import annotations
@@ -43,6 +46,17 @@ NAMES = ("stiffness", "damping", "mass")
 def truth(arm: softmpc.SoftArm) -> dict[str, float]:
     """label -> true value of the six per-segment parameters."""
     return {f"{k}{i + 1}": getattr(s, k) for k in NAMES for i, s in enumerate(arm.segments)}
+
+
+def scored(
+    true: softmpc.SoftArm, result: softmpc.FitResult
+) -> tuple[dict[str, float], dict[str, bool], str]:
+    """(relative error per parameter, whether its 95 % interval holds the truth, the
+    parameter of the largest error)."""
+    values = truth(true)
+    errors = {k: result.values[k] / v - 1.0 for k, v in values.items()}
+    inside = {k: bool(lo <= values[k] <= hi) for k, (lo, hi) in result.intervals.items()}
+    return errors, inside, max(errors, key=lambda k: abs(errors[k]))
 
 
 def step_record(arm: softmpc.SoftArm, t_final: float, seed: int, noise: float = 1e-3) -> Record:
@@ -73,10 +87,7 @@ def recovery(args: argparse.Namespace) -> list[dict[str, object]]:
         start = time.perf_counter()
         result = softmpc.fit(data, softmpc.PAPER_ARM, NAMES, workers=args.workers)
         elapsed = time.perf_counter() - start
-        values = truth(true)
-        errors = {k: result.values[k] / v - 1.0 for k, v in values.items()}
-        inside = {k: bool(lo <= values[k] <= hi) for k, (lo, hi) in result.intervals.items()}
-        worst = max(errors, key=lambda k: abs(errors[k]))
+        errors, inside, worst = scored(true, result)
         rows.append(
             {"seed": seed, "factors": factors, "errors": errors, "inside": inside, "time": elapsed}
         )
@@ -195,10 +206,7 @@ def step_repeats(args: argparse.Namespace) -> list[dict[str, object]]:
                 data, softmpc.PAPER_ARM, NAMES, validation=0.0, initial_state=args.modes
             )
         elapsed = time.perf_counter() - start
-        values = truth(true)
-        errors = {k: result.values[k] / v - 1.0 for k, v in values.items()}
-        inside = {k: bool(lo <= values[k] <= hi) for k, (lo, hi) in result.intervals.items()}
-        worst = max(errors, key=lambda k: abs(errors[k]))
+        errors, inside, worst = scored(true, result)
         assert result.consistency is not None
         ratio = result.consistency.ratio
         rows.append(
@@ -219,9 +227,39 @@ def step_repeats(args: argparse.Namespace) -> list[dict[str, object]]:
     return rows
 
 
+def consistency(args: argparse.Namespace) -> list[dict[str, object]]:
+    """The consistency check on a right and a wrong model: 2 s of steps from the paper's
+    arm with stiffness × 1.2, damping × 0.9, mass × 1.1, fitted for stiffness and damping
+    with the true masses, and with the masses 30 % low (a missing mass)."""
+    true = softmpc.PAPER_ARM.scaled(stiffness=1.2, damping=0.9, mass=1.1)
+    data = excite(true, "steps", args.t_final, seed=4)
+    rows = []
+    print(f"load average {os.getloadavg()[0]:.2f}")
+    print("| model | noise σ̂ [mrad] | residual RMS [mrad] | ratio (limit) | verdict |")
+    print("|---|---|---|---|---|")
+    for name, mass in (("true masses", 1.1), ("masses 30 % low", 0.77)):
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always", SoftMPCWarning)
+            result = softmpc.fit(data, softmpc.PAPER_ARM.scaled(mass=mass), NAMES[:2])
+        check = result.consistency
+        assert check is not None
+        verdict = "consistent" if check.reliable else f"{len(check.notes)} warning(s)"
+        print(
+            f"| {name} | {', '.join(f'{1e3 * v:.3f}' for v in check.noise)} | "
+            f"{', '.join(f'{1e3 * v:.3f}' for v in check.rms)} | {check.ratio:.2f} "
+            f"({check.limit:.2f}) | {verdict} |"
+        )
+        for w in caught:
+            print(f"    {w.category.__name__}: {w.message}")
+        rows.append({"model": name, "consistency": check.to_dict()})
+    return rows
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--study", default="recovery", choices=("recovery", "step", "step-repeats"))
+    parser.add_argument(
+        "--study", default="recovery", choices=("recovery", "step", "step-repeats", "consistency")
+    )
     parser.add_argument("--repeats", type=int, default=10)
     parser.add_argument("--t-final", type=float, default=10.0)
     parser.add_argument("--workers", type=int, default=1)
@@ -237,7 +275,15 @@ def main() -> None:
     args = parser.parse_args()
     if args.modes is None:
         args.modes = "estimate,rest,data" if args.study == "step" else "estimate"
-    rows = {"recovery": recovery, "step": step, "step-repeats": step_repeats}[args.study](args)
+    studies = {
+        "recovery": recovery,
+        "step": step,
+        "step-repeats": step_repeats,
+        "consistency": consistency,
+    }
+    if args.study == "consistency" and args.t_final == 10.0:
+        args.t_final = 2.0
+    rows = studies[args.study](args)
     if args.json:
         with open(args.json, "w", encoding="utf-8") as fh:
             json.dump(rows, fh, indent=2, default=float)

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, NoReturn
 
@@ -34,8 +35,11 @@ __all__ = [
     "add_scenario_command",
     "add_scenario_options",
     "add_simulation_options",
+    "finite_float",
     "hand_path_option",
     "load_arm_option",
+    "non_negative_float",
+    "non_negative_int",
     "positive_float",
     "progress_wanted",
     "run_scenario_options",
@@ -144,14 +148,40 @@ def hand_path_option(args: argparse.Namespace) -> list[float] | None:
     return values
 
 
-def positive_float(text: str) -> float:
-    """argparse type: a finite number > 0."""
+def _real(text: str, accept: Callable[[float], bool], expected: str) -> float:
+    """``text`` as a finite float that ``accept`` takes, else an ArgumentTypeError."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not np.isfinite(value) or value <= 0.0:
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    if not np.isfinite(value) or not accept(value):
+        raise argparse.ArgumentTypeError(f"expected {expected}, got {text!r}")
+    return value
+
+
+def positive_float(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    return _real(text, lambda v: v > 0.0, "a finite number > 0")
+
+
+def non_negative_float(text: str) -> float:
+    """argparse type: a finite number >= 0."""
+    return _real(text, lambda v: v >= 0.0, "a finite number >= 0")
+
+
+def finite_float(text: str) -> float:
+    """argparse type: a finite number."""
+    return _real(text, lambda v: True, "a finite number")
+
+
+def non_negative_int(text: str) -> int:
+    """argparse type: an integer >= 0 (a seed)."""
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}")
     return value
 
 

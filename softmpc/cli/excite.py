@@ -5,8 +5,16 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
-from softmpc.cli.fit import finite_float, non_negative_float, non_negative_int, writable_place
+from softmpc.cli.common import (
+    Subparsers,
+    add_command_parser,
+    finite_float,
+    load_arm_option,
+    non_negative_float,
+    non_negative_int,
+    positive_float,
+)
+from softmpc.cli.fit import writable_place
 from softmpc.errors import InvalidParameterError, OutputExistsError
 
 __all__ = ["add_parser", "run"]
