@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import math
 import time
 from pathlib import Path
 
@@ -291,3 +293,34 @@ def test_excite_starts_with_a_step_without_fade_in_and_refuses_a_negative_seed(
     assert "expected an integer >= 0" in _error_line(capsys)
     assert main(["excite", "--out", str(out / "x.csv")]) == 2  # below a file
     assert "cannot write output" in _error_line(capsys)
+
+
+@pytest.mark.filterwarnings("ignore::softmpc.errors.ConsistencyWarning")  # one of six fitted
+def test_an_unbounded_interval_is_reported_as_not_identifiable(files: Path, tmp_path: Path) -> None:
+    """A standard error so large that exp(1.96 σ) overflows is "not identifiable" in the
+    report and null in fit.json, never a crash after the fit has run."""
+    from softmpc.ident import fit
+    from softmpc.ident.report import write_fit
+    from softmpc.ident.uncertainty import interval
+
+    result = fit(str(files / "steps.csv"), softmpc.PAPER_ARM, ("stiffness:shared",))
+    value = result.values["stiffness:shared"]
+    stderr, bounds = interval(value, 1e3, log=True)
+    wide = dataclasses.replace(
+        result,
+        stderr={"stiffness:shared": stderr},
+        intervals={"stiffness:shared": bounds},
+    )
+    write_fit(wide, tmp_path / "out", data=["steps.csv"])
+    summary = json.loads((tmp_path / "out" / "fit.json").read_text())
+    assert summary["parameters"]["stiffness:shared"]["ci95"] == [0.0, None]
+    assert "| stiffness:shared |" in (tmp_path / "out" / "report.md").read_text()
+    unbounded = dataclasses.replace(wide, stderr={"stiffness:shared": math.inf})
+    write_fit(unbounded, tmp_path / "out2", data=["steps.csv"])
+    row = next(
+        line
+        for line in (tmp_path / "out2" / "report.md").read_text().splitlines()
+        if line.startswith("| stiffness:shared |")
+    )
+    assert "not identifiable" in row
+    assert "inf (unbounded)" in row

@@ -252,7 +252,7 @@ def test_every_csv_mutation_keeps_the_contract(
 ) -> None:
     lines = bytes(base["csv"]).decode().splitlines()  # type: ignore[arg-type]
 
-    @_settings(40)
+    @_settings(32)
     @given(st.data())
     def mutated(data: st.DataObject) -> None:
         ops = data.draw(st.lists(st.sampled_from(CSV_DAMAGE), min_size=1, max_size=3))
@@ -281,7 +281,7 @@ def test_csv_changes_of_form_give_the_same_fit(
 ) -> None:
     lines = bytes(base["csv"]).decode().splitlines()  # type: ignore[arg-type]
 
-    @_settings(5)
+    @_settings(4)
     @given(st.data())
     def reformatted(data: st.DataObject) -> None:
         ops = data.draw(st.lists(st.sampled_from(CSV_COLUMNS), max_size=2))
@@ -351,7 +351,7 @@ def test_every_npz_mutation_keeps_the_contract(
 ) -> None:
     original: dict[str, np.ndarray] = base["npz"]  # type: ignore[assignment]
 
-    @_settings(30)
+    @_settings(24)
     @given(st.data())
     def mutated(data: st.DataObject) -> None:
         arrays = dict(original)

@@ -159,7 +159,9 @@ def report_markdown(result: FitResult, data: list[str], command: str = "") -> st
         f"{result.elapsed:.1f} s; {result.message}.",
         "",
     ]
-    lines += [*consistency_lines(result), ""]
+    check = consistency_lines(result)
+    if check:
+        lines += [check[0], ""] + ([*check[1:], ""] if len(check) > 1 else [])
     if len(result.starts) > 1:
         lines += ["Final cost of each start: " + ", ".join(f"{c:.6g}" for c in result.starts), ""]
     notes = _identifiability_notes(result)
