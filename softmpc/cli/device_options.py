@@ -1,9 +1,7 @@
 """The options both ends of the real-time link take: ``--rate``, ``--allow-remote``, ``--priority``.
 
 Shared by ``softmpc control`` and ``softmpc device-sim``: :func:`add_device_options` adds
-them, :func:`apply_priority` applies ``--priority``; :func:`non_negative_float` is the
-argparse type of a non-negative time or fault rate (the integer types are in
-:mod:`softmpc.cli.options`).
+them, :func:`apply_priority` applies ``--priority``.
 """
 
 from __future__ import annotations
@@ -15,19 +13,7 @@ from softmpc.cli.common import positive_float
 __all__ = [
     "add_device_options",
     "apply_priority",
-    "non_negative_float",
 ]
-
-
-def non_negative_float(text: str) -> float:
-    """argparse type: a finite number >= 0."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not 0.0 <= value < float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, got {text!r}")
-    return value
 
 
 def add_device_options(

@@ -8,8 +8,14 @@ import json
 import signal
 import sys
 
-from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
-from softmpc.cli.device_options import add_device_options, apply_priority, non_negative_float
+from softmpc.cli.common import (
+    Subparsers,
+    add_command_parser,
+    load_arm_option,
+    non_negative_float,
+    positive_float,
+)
+from softmpc.cli.device_options import add_device_options, apply_priority
 from softmpc.cli.options import non_negative_int, port_number
 from softmpc.errors import InvalidParameterError, SimulationDiverged
 

@@ -4,9 +4,16 @@ from __future__ import annotations
 
 import argparse
 
-from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
+from softmpc.cli.common import (
+    Subparsers,
+    add_command_parser,
+    finite_float,
+    load_arm_option,
+    non_negative_float,
+    positive_float,
+)
 from softmpc.cli.options import add_controller_option, add_output_option, non_negative_int
-from softmpc.errors import InvalidParameterError, OutputExistsError
+from softmpc.errors import InvalidParameterError
 
 __all__ = ["add_parser", "run"]
 
@@ -25,7 +32,11 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "--t-final", type=positive_float, default=10.0, metavar="S", help="duration [s] (10)"
     )
     parser.add_argument(
-        "--noise", type=float, default=1e-3, metavar="RAD", help="σ of the noise on q [rad]"
+        "--noise",
+        type=non_negative_float,
+        default=1e-3,
+        metavar="RAD",
+        help="σ of the noise on q [rad]",
     )
     parser.add_argument(
         "--seed", type=non_negative_int, default=0, help="seed of the noise and the steps"
@@ -34,9 +45,16 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser.add_argument(
         "--amplitude", type=positive_float, default=0.25, metavar="RAD", help="(0.25)"
     )
-    parser.add_argument("--offset", type=float, default=0.2, metavar="RAD", help="(0.2)")
+    parser.add_argument("--offset", type=finite_float, default=0.2, metavar="RAD", help="(0.2)")
     parser.add_argument("--f-min", type=positive_float, default=0.1, metavar="HZ", help="(0.1)")
     parser.add_argument("--f-max", type=positive_float, default=4.0, metavar="HZ", help="(4)")
+    parser.add_argument(
+        "--fade-in",
+        type=non_negative_float,
+        default=1.0,
+        metavar="S",
+        help="the reference fades in from rest over S seconds; 0: it starts with a step (1)",
+    )
     add_output_option(parser, "--out", kind="file", required=True, help=".csv or .npz")
     return parser
 
@@ -49,8 +67,6 @@ def run(args: argparse.Namespace) -> int:
     suffix = args.out.suffix.lower()
     if suffix not in (".csv", ".npz"):
         raise InvalidParameterError(f"--out must end in .csv or .npz, got {args.out}")
-    if args.out.exists() and not args.force:
-        raise OutputExistsError(f"output file {args.out} exists already; refusing to overwrite it")
     result = excite(
         arm,
         args.signal,
@@ -62,6 +78,7 @@ def run(args: argparse.Namespace) -> int:
         offset=args.offset,
         f_min=args.f_min,
         f_max=args.f_max,
+        fade_in=args.fade_in,
     )
     path = result.save_csv(args.out) if suffix == ".csv" else result.save_npz(args.out)
     print(f"wrote {path} ({result.t.shape[0]} samples, {args.signal}, σ = {args.noise:g} rad)")

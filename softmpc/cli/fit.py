@@ -16,7 +16,8 @@ from softmpc.cli.common import (
     positive_float,
     progress_wanted,
 )
-from softmpc.errors import InvalidParameterError, OutputExistsError
+from softmpc.cli.options import add_input_argument, add_output_option, non_negative_int
+from softmpc.errors import InvalidParameterError
 
 __all__ = ["add_parser", "run"]
 
@@ -45,6 +46,8 @@ def _fraction(text: str) -> float:
 
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``softmpc fit`` and its options."""
+    from softmpc.ident.fit import MAX_WALL_TIME
+    from softmpc.ident.initial_state import INITIAL_STATES
     from softmpc.ident.parameters import PARAMETERS
 
     parser = add_command_parser(
@@ -55,7 +58,9 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "given by --arm (the initial guess), its simulated curvature fitted to the measured "
         "one. docs/identification.md describes the data format and the method.",
     )
-    parser.add_argument("data", type=Path, nargs="+", metavar="DATA", help="CSV or NPZ files")
+    add_input_argument(
+        parser, "data", type=Path, nargs="+", metavar="DATA", help="CSV or NPZ files"
+    )
     parser.add_argument(
         "--fit",
         default="stiffness,damping,mass",
@@ -63,8 +68,8 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help=f"comma-separated parameters: {', '.join(PARAMETERS)}; NAME:shared for one "
         "factor on every segment (default: stiffness,damping,mass)",
     )
-    parser.add_argument(
-        "--validate", type=Path, nargs="+", metavar="FILE", help="held-out data files"
+    add_input_argument(
+        parser, "--validate", type=Path, nargs="+", metavar="FILE", help="held-out data files"
     )
     parser.add_argument(
         "--holdout",
@@ -85,7 +90,15 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "--shooting",
         type=positive_float,
         metavar="S",
-        help="multiple shooting: restart from the measured state every S seconds",
+        help="multiple shooting: restart the simulation every S seconds, each interval "
+        "from its own initial state",
+    )
+    parser.add_argument(
+        "--initial-state",
+        choices=INITIAL_STATES,
+        default="estimate",
+        help="each simulated stretch's initial state: estimate (fitted with the parameters, "
+        "the default), rest (at rest at the first samples) or data (from the first samples)",
     )
     parser.add_argument(
         "--loss",
@@ -94,15 +107,23 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="least-squares loss; soft_l1/huber/cauchy are robust to outliers (default: linear)",
     )
     parser.add_argument("--starts", type=int, default=1, metavar="K", help="multi-start count")
-    parser.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    parser.add_argument(
+        "--seed", type=non_negative_int, default=0, help="seed of the random starts"
+    )
     parser.add_argument(
         "--workers", type=int, default=1, metavar="P", help="processes for the Jacobian"
     )
     parser.add_argument(
         "--max-evaluations", type=int, default=60, metavar="K", help="per start (default: 60)"
     )
-    parser.add_argument("--out", type=Path, metavar="DIR", help="write the fit's files here")
-    parser.add_argument("--force", action="store_true", help="replace an existing --out folder")
+    parser.add_argument(
+        "--max-wall-time",
+        type=positive_float,
+        default=MAX_WALL_TIME,
+        metavar="S",
+        help=f"the fit's wall-time budget [s] (default: {MAX_WALL_TIME:g})",
+    )
+    add_output_option(parser, "--out", kind="folder", help="write the fit's files here")
     return parser
 
 
@@ -112,10 +133,8 @@ def run(args: argparse.Namespace) -> int:
     from softmpc.ident.report import report_markdown, write_fit
 
     arm = load_arm_option(args)
-    if args.out is not None and args.out.exists() and not args.force:
-        raise OutputExistsError(
-            f"output folder {args.out} exists already; refusing to overwrite it"
-        )
+    inputs = [*args.data, *(args.validate or [])]
+    out = args.out
     names = [name.strip() for name in args.fit.split(",") if name.strip()]
     if not names:
         raise InvalidParameterError(f"--fit must name at least one parameter, got {args.fit!r}")
@@ -127,18 +146,20 @@ def run(args: argparse.Namespace) -> int:
             bounds=dict(args.bound),
             validation=[str(p) for p in args.validate] if args.validate else args.holdout,
             shooting=args.shooting,
+            initial_state=args.initial_state,
             loss=args.loss,
             starts=args.starts,
             seed=args.seed,
             workers=args.workers,
             max_evaluations=args.max_evaluations,
+            max_wall_time=args.max_wall_time,
             progress=bar.step,
         )
     command = " ".join([PROG, *map(shlex.quote, sys.argv[1:])]) if sys.argv else PROG
-    data = [p.name for p in args.data] + [p.name for p in args.validate or []]
+    data = [p.name for p in inputs]
     text = report_markdown(result, data)
     print(text.split("## Correlation")[0].rstrip())
-    if args.out is not None:
-        files = write_fit(result, args.out, data=data, command=command, force=args.force)
+    if out is not None:
+        files = write_fit(result, out, data=data, command=command, force=args.force)
         print(f"wrote {', '.join(str(f) for f in files)}")
     return 0

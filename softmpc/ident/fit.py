@@ -1,161 +1,80 @@
 """``softmpc.fit``: an arm's (and actuator's) parameters identified from measured data.
 
-Output-error least squares: θ minimises ½ Σ ρ(r_k(θ)²) with r the simulated minus the
-measured curvature (:mod:`softmpc.ident.problem`), the measured input replayed through a
-zero-order hold at the data's own sample times (:mod:`softmpc.ident.replay`), by
-``scipy.optimize.least_squares`` (trust-region reflective, which keeps θ within its
-bounds). Uncertainty from the Jacobian J at the optimum: cov(θ) = s² (JᵀJ)⁻¹ with
-s² = Σ r² / (m − p) the residual variance; docs/identification.md justifies each choice.
+Output-error least squares: x = (θ, ξ) minimises ½ Σ ρ(r_k(x)²) with r the simulated minus
+the measured curvature (:mod:`softmpc.ident.problem`), the measured input replayed through
+a zero-order hold at the data's own sample times (:mod:`softmpc.ident.replay`) from each
+stretch's initial state, estimated as the nuisance parameters ξ by default
+(:mod:`softmpc.ident.initial_state`), by ``scipy.optimize.least_squares``
+(trust-region reflective, which keeps θ within its bounds). Uncertainty from the Jacobian
+J at the optimum: cov(x) = s² (JᵀJ)⁻¹ with s² = Σ r² / (m − p − p_ξ) the residual variance,
+of which the θ block is the parameters' covariance (the initial states' uncertainty
+included); a direction of x the data do not determine (a zero or dependent column of J)
+has an infinite variance, never zero. The residual is checked against the noise the data
+show (:mod:`softmpc.ident.consistency`); docs/identification.md justifies each choice.
 """
 
 from __future__ import annotations
 
 import math
 import multiprocessing
+import os
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from concurrent.futures import Executor, ProcessPoolExecutor
-from dataclasses import dataclass, field, replace
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
-import scipy.optimize
 
-from softmpc._validation import positive_int
-from softmpc.errors import DataError, FitError, IdentifiabilityWarning, InvalidParameterError
-from softmpc.ident.data import Record, as_records
+from softmpc._validation import non_negative_int, positive, positive_int
+from softmpc.errors import (
+    ConsistencyWarning,
+    DataError,
+    FitError,
+    IdentifiabilityWarning,
+    InvalidParameterError,
+    SimulationDiverged,
+)
+from softmpc.ident.consistency import check_consistency
+from softmpc.ident.data import Record, as_records, check_sampling_period, sources
 from softmpc.ident.equation_error import equation_error_guess
+from softmpc.ident.initial_state import check_mode, memory
 from softmpc.ident.parameters import Parametrisation, parametrise
 from softmpc.ident.problem import Problem, set_worker_problem, shooting_stretches
-from softmpc.ident.replay import simulate_record
+from softmpc.ident.replay import DIVERGED_RESIDUAL
+from softmpc.ident.result import Curve, FitResult
+from softmpc.ident.solver import minimise
+from softmpc.ident.uncertainty import (
+    CORRELATION_LIMIT,
+    RELATIVE_ERROR_LIMIT,
+    check_learned,
+    covariance,
+    identifiability,
+    interval,
+)
+from softmpc.ident.validation import validate
 from softmpc.model.actuators import PressureLag
 from softmpc.model.arm import SoftArm
 
-__all__ = ["CORRELATION_LIMIT", "RELATIVE_ERROR_LIMIT", "Curve", "FitResult", "fit"]
-
-Z95 = 1.959963984540054
-"""The two-sided 95 % quantile of the standard normal distribution."""
-
-RELATIVE_ERROR_LIMIT = 0.1
-"""A parameter whose standard error exceeds this fraction of its value is reported as not
-identifiable from the data."""
-
-CORRELATION_LIMIT = 0.99
-"""Two parameters whose estimates correlate beyond ±this are reported as not separable."""
+__all__ = [
+    "CORRELATION_LIMIT",
+    "MAX_WALL_TIME",
+    "RELATIVE_ERROR_LIMIT",
+    "Curve",
+    "FitResult",
+    "fit",
+]
 
 MIN_SAMPLES_PER_PARAMETER = 10
-"""A fit needs at least this many residuals per fitted parameter."""
+"""A fit needs at least this many residuals per fitted parameter (beyond the initial
+states' values)."""
+
+MAX_WALL_TIME = 3600.0
+"""Default wall-time budget of a fit [s] (that of one :func:`softmpc.simulate` run)."""
 
 LOSSES = ("linear", "soft_l1", "huber", "cauchy", "arctan")
 """The loss functions ρ of ``scipy.optimize.least_squares`` a fit accepts."""
-
-_REMEDIES = {
-    "stiffness": "hold several bending angles over the range of use (slow steps)",
-    "damping": "move faster: a chirp or multisine up to the arm's natural frequency",
-    "mass": "accelerate the arm: a chirp or multisine up to its natural frequency, with "
-    "large bending so that gravity's torque changes",
-    "inertia": "accelerate the arm: a chirp or multisine up to and above its natural frequency",
-    "gain": "inputs of several sizes",
-    "tau_up": "pressure steps up (inflation), sampled faster than the time constant",
-    "tau_down": "pressure steps down (deflation), sampled faster than the time constant",
-    "delay": "sharp input changes (steps), sampled faster than the delay",
-    "offset": "inputs of both signs, or a return to rest",
-}
-
-
-@dataclass(frozen=True)
-class Curve:
-    """A record and the fitted model's simulation of it, for figures.
-
-    Attributes:
-        source: the record's file name.
-        t: sample times, shape (N,), [s].
-        q_measured: measured curvature, shape (N, n), [rad].
-        q_model: the fitted model's curvature, shape (N, n), [rad] (NaN if it diverged).
-        split: samples before this index trained the fit, the rest validated it.
-    """
-
-    source: str
-    t: np.ndarray
-    q_measured: np.ndarray
-    q_model: np.ndarray
-    split: int
-
-
-@dataclass
-class FitResult:
-    """The outcome of :func:`fit`.
-
-    Attributes:
-        arm: the fitted arm (its actuator's delay rounded to whole sample periods).
-        values: label -> fitted value (``stiffness1``, ``mass:shared`` a factor, ``delay``).
-        stderr: label -> standard error of the value (same unit).
-        intervals: label -> 95 % confidence interval (lower, upper).
-        initial: label -> value at the start (the initial arm).
-        units: label -> unit of the value.
-        labels: the parameters in order (rows and columns of ``correlation``).
-        correlation: correlation matrix of the estimates, shape (p, p).
-        nrmse: ``{"training": (n,), "validation": (n,)}``: RMSE of the curvature per
-            segment over the standard deviation of the measured curvature (validation
-            absent without held-out data).
-        cost: the final cost ½ Σ ρ(r²) [rad²].
-        rms_residual: root mean square training residual [rad].
-        evaluations: residual evaluations (each one simulation per stretch).
-        jacobians: Jacobian evaluations (each p more).
-        elapsed: wall time of the fit [s].
-        message: the optimiser's termination message.
-        starts: the final cost of every start.
-        warnings: identifiability warnings (also issued as IdentifiabilityWarning).
-        curves: the records with the fitted model's simulation of them.
-        offset: the fitted input offset, shape (m,) (zeros when not fitted).
-    """
-
-    arm: SoftArm
-    values: dict[str, float]
-    stderr: dict[str, float]
-    intervals: dict[str, tuple[float, float]]
-    initial: dict[str, float]
-    units: dict[str, str]
-    labels: list[str]
-    correlation: np.ndarray
-    nrmse: dict[str, np.ndarray]
-    cost: float
-    rms_residual: float
-    evaluations: int
-    jacobians: int
-    elapsed: float
-    message: str
-    starts: list[float]
-    warnings: list[str] = field(default_factory=list)
-    curves: list[Curve] = field(default_factory=list, repr=False)
-    offset: np.ndarray = field(default_factory=lambda: np.zeros(0))
-
-    def to_dict(self) -> dict[str, Any]:
-        """Everything but the arm and the curves, as JSON-ready Python values."""
-        return {
-            "parameters": {
-                label: {
-                    "value": self.values[label],
-                    "stderr": self.stderr[label],
-                    "ci95": list(self.intervals[label]),
-                    "initial": self.initial[label],
-                    "unit": self.units[label],
-                }
-                for label in self.labels
-            },
-            "correlation": {"labels": self.labels, "matrix": self.correlation.tolist()},
-            "nrmse": {k: v.tolist() for k, v in self.nrmse.items()},
-            "cost": self.cost,
-            "rms_residual": self.rms_residual,
-            "evaluations": self.evaluations,
-            "jacobians": self.jacobians,
-            "time": self.elapsed,
-            "message": self.message,
-            "starts": self.starts,
-            "warnings": self.warnings,
-            "offset": self.offset.tolist(),
-        }
 
 
 def fit(
@@ -166,6 +85,7 @@ def fit(
     bounds: Mapping[str, tuple[float, float]] | None = None,
     validation: float | object = 0.3,
     shooting: float | None = None,
+    initial_state: str = "estimate",
     loss: str = "linear",
     f_scale: float = 1e-3,
     starts: int = 1,
@@ -173,6 +93,7 @@ def fit(
     workers: int = 1,
     backend: str = "auto",
     max_evaluations: int = 60,
+    max_wall_time: float | None = MAX_WALL_TIME,
     initial: str = "equation-error",
     progress: Callable[[str], None] | None = None,
 ) -> FitResult:
@@ -189,18 +110,24 @@ def fit(
             positive parameter within ÷/× 10 of its initial value, delay in [0, 0.5] s.
         validation: the fraction of each record held out at its end (0: none), or
             held-out data (as ``data``), simulated with the fitted model.
-        shooting: re-initialise the simulation from the measured state every this many
-            seconds [s] (multiple shooting, for long or unstable records); None: each
-            record in one run.
+        shooting: restart the simulation every this many seconds [s] (multiple shooting,
+            for long or unstable records), each interval from its own initial state;
+            None: each record in one run.
+        initial_state: how each simulated stretch's initial state (q0, q̇0 and the
+            actuator's z0) is set: ``"estimate"`` (fitted with the parameters),
+            ``"rest"`` or ``"data"`` (:mod:`softmpc.ident.initial_state`).
         loss: ``scipy.optimize.least_squares``'s loss (``"soft_l1"``, ``"huber"``, ...
             are robust to outliers).
         f_scale: the residual [rad] where a robust loss starts to down-weight.
         starts: optimisations from the initial guess and ``starts − 1`` random guesses
             (θ0 ± ln 1.5 for positive parameters); the lowest cost wins.
-        seed: seed of the random starts.
-        workers: processes evaluating the Jacobian's columns in parallel (1: none).
+        seed: seed of the random starts, >= 0.
+        workers: processes evaluating the Jacobian's columns in parallel (1: none; at
+            most the machine's cores).
         backend: the dynamics backend (``"auto"``: the compiled core when installed).
         max_evaluations: the most residual evaluations per start.
+        max_wall_time: the fit's wall-time budget [s] (None: none); every replay gets
+            what is left of it, as :func:`softmpc.simulate` would.
         initial: ``"equation-error"``: start from the linear equation-error estimate
             (:mod:`softmpc.ident.equation_error`) where it applies and simulates better
             than the arm; ``"arm"``: start from the arm.
@@ -210,36 +137,52 @@ def fit(
         The :class:`FitResult`.
 
     Raises:
-        DataError: bad data (:func:`softmpc.ident.data.load_records`), or too few samples
-            for the parameters.
+        DataError: bad data (:func:`softmpc.ident.data.load_records`), a sampling period
+            implausible for the arm (times in milliseconds), or too few samples for the
+            parameters.
         InvalidParameterError: an unknown parameter (with a did-you-mean), bounds that
-            exclude the initial guess, an unknown loss, a bad option value.
-        FitError: the optimisation did not converge within ``max_evaluations`` (the
-            message gives the final cost).
+            exclude the initial guess, an unknown loss or initial-state mode, a bad
+            option value.
+        FitError: the model diverges on the data at the initial guess, the optimisation
+            did not converge within ``max_evaluations`` (the message gives the final
+            cost), the fitted model diverges, or the data determine none of the fitted
+            parameters (no excitation).
+        RunTooLongError: the fit would take longer than ``max_wall_time``.
     """
     started = time.perf_counter()
     if not isinstance(arm, SoftArm):
         raise InvalidParameterError(f"arm must be a SoftArm, got {type(arm).__name__}")
     if initial not in ("equation-error", "arm"):
         raise InvalidParameterError(f"initial must be 'equation-error' or 'arm', got {initial!r}")
+    check_mode(initial_state)
     if loss not in LOSSES:
         raise InvalidParameterError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     n_starts = positive_int(starts, "starts")
-    n_workers = positive_int(workers, "workers")
+    n_workers = _workers(workers)
     limit = positive_int(max_evaluations, "max_evaluations")
+    rng_seed = non_negative_int(seed, "seed")
+    budget = None if max_wall_time is None else positive(max_wall_time, "max_wall_time", "s")
     par = parametrise(arm, parameters, bounds)
     records = as_records(data, arm)
+    check_sampling_period(records, arm)
     training, held_out, splits = _split(records, validation, arm)
-    if shooting is not None and not (isinstance(shooting, (int, float)) and shooting > 0):
+    if held_out:
+        check_sampling_period(held_out, arm)
+    if shooting is not None and not (
+        isinstance(shooting, (int, float)) and math.isfinite(shooting) and shooting > 0
+    ):
         raise InvalidParameterError(f"shooting must be a time > 0 [s] or None, got {shooting!r}")
-    problem = Problem(par, shooting_stretches(training, shooting), backend)
+    problem = Problem(par, shooting_stretches(training, shooting), backend, initial_state, budget)
     p = len(par.parameters)
-    needed = MIN_SAMPLES_PER_PARAMETER * p
+    needed = MIN_SAMPLES_PER_PARAMETER * p + problem.states.size
     if problem.size < needed:
         samples = sum(r.t.shape[0] for r in training)
+        states = f" and {problem.states.size} initial-state values" if problem.states.size else ""
+        longer = ", longer shooting intervals" if shooting is not None and states else ""
         raise DataError(
-            f"the training data hold {samples} samples ({problem.size} residuals); "
-            f"identifying {p} parameters needs at least {needed} residuals: give a longer record"
+            f"the training data ({sources(training)}) hold {samples} samples "
+            f"({problem.size} residuals); identifying {p} parameter{'s' if p != 1 else ''}"
+            f"{states} needs at least {needed} residuals: give a longer record{longer}"
         )
     executor: Executor | None = None
     if n_workers > 1:
@@ -255,14 +198,26 @@ def fit(
             initargs=(problem,),
         )
     try:
+        problem.choose_starts(par.theta0())
+        _check_start(problem)
         start = _start(problem, training) if initial == "equation-error" else None
-        outcome, costs = _minimise(
-            problem, start, n_starts, seed, loss, f_scale, limit, executor, progress
+        outcome, costs = minimise(
+            problem, start, n_starts, rng_seed, loss, f_scale, limit, executor, progress
         )
     finally:
         if executor is not None:
             executor.shutdown()
-    return _result(par, problem, outcome, costs, records, splits, held_out, started, loss)
+    return _result(par, problem, outcome, costs, records, splits, held_out, started, loss, shooting)
+
+
+def _workers(value: object) -> int:
+    count = positive_int(value, "workers")
+    cores = os.cpu_count() or 1
+    if count > cores:
+        raise InvalidParameterError(
+            f"workers must be at most the machine's {cores} cores, got {count}"
+        )
+    return count
 
 
 def _split(
@@ -280,131 +235,37 @@ def _split(
     return [r.part(0, s) for r, s in zip(records, splits, strict=True)], [], splits
 
 
+def _check_start(problem: Problem) -> None:
+    """Refuse data on which the initial model diverges: the fit could learn nothing.
+
+    Raises:
+        FitError: naming the stretch, where the model diverged and the likely causes.
+    """
+    x = problem.start(problem.parametrisation.theta0())
+    r = problem.residuals(x)
+    for index, (rows, stretch) in enumerate(zip(problem.rows, problem.stretches, strict=True)):
+        if not np.all(r[rows] == DIVERGED_RESIDUAL):
+            continue
+        try:  # again, for the divergence's message
+            problem.simulate(x, index)
+        except SimulationDiverged as exc:
+            raise FitError(
+                f"{stretch.source}: the initial model diverges on the data (t = "
+                f"{stretch.t[0]:.6g}-{stretch.t[-1]:.6g} s), so the fit could learn nothing "
+                f"from them: {str(exc).split(' Remedy:')[0]} Check the record: its first "
+                "samples (the initial state), an absurd input, the time unit (seconds); or "
+                "give an initial arm closer to the truth"
+            ) from exc
+
+
 def _start(problem: Problem, training: list[Record]) -> np.ndarray | None:
     """The equation-error estimate, if it applies and simulates better than the arm."""
     guess = equation_error_guess(problem.parametrisation, training)
     if guess is None:
         return None
-    r_guess = problem.residuals(guess)
-    r_arm = problem.residuals(problem.parametrisation.theta0())
+    r_guess = problem.residuals(problem.start(guess))
+    r_arm = problem.residuals(problem.start(problem.parametrisation.theta0()))
     return guess if float(r_guess @ r_guess) < float(r_arm @ r_arm) else None
-
-
-def _minimise(
-    problem: Problem,
-    start: np.ndarray | None,
-    n_starts: int,
-    seed: int,
-    loss: str,
-    f_scale: float,
-    limit: int,
-    executor: Executor | None,
-    progress: Callable[[str], None] | None,
-) -> tuple[Any, list[float]]:
-    par = problem.parametrisation
-    lower, upper = par.bounds()
-    theta0 = par.theta0() if start is None else start
-    rng = np.random.default_rng(seed)
-    guesses = [theta0]
-    logs = np.array([p.log for p in par.parameters])
-    for _ in range(n_starts - 1):
-        shift = rng.uniform(-math.log(1.5), math.log(1.5), theta0.shape)
-        spread = np.where(logs, shift, shift * np.maximum(np.abs(theta0), 1e-3))
-        guesses.append(np.clip(theta0 + spread, lower, upper))
-    count = [0]
-    cache: dict[bytes, np.ndarray] = {}
-    jacobians = [0]
-
-    def residuals(theta: np.ndarray) -> np.ndarray:
-        r = problem.residuals(theta)
-        cache.clear()
-        cache[theta.tobytes()] = r
-        count[0] += 1
-        if progress is not None:
-            progress(f"evaluation {count[0]}, cost {0.5 * float(r @ r):.4g}")
-        return r
-
-    def jacobian(theta: np.ndarray) -> np.ndarray:
-        r0 = cache.get(theta.tobytes())
-        if r0 is None:
-            r0 = residuals(theta)
-        J = problem.jacobian(theta, r0, upper, executor)
-        jacobians[0] += 1
-        if loss == "linear" and _settled(theta, r0, J, lower, upper):
-            raise _Converged(theta, r0, J)
-        return J
-
-    best: Any = None
-    costs: list[float] = []
-    for guess in guesses:
-        count[0] = jacobians[0] = 0
-        try:
-            res = scipy.optimize.least_squares(
-                residuals,
-                guess,
-                jac=jacobian,
-                bounds=(lower, upper),
-                method="trf",
-                loss=loss,
-                f_scale=f_scale,
-                max_nfev=limit,
-                x_scale=1.0,
-            )
-        except _Converged as done:
-            res = done.result(count[0], jacobians[0])
-        costs.append(float(res.cost))
-        if best is None or res.cost < best.cost:
-            best = res
-    if best.status <= 0 or not math.isfinite(best.cost):
-        raise FitError(
-            f"the fit did not converge: {best.message} (final cost {best.cost:.6g} rad² after "
-            f"{best.nfev} evaluations); raise max_evaluations, give a better initial arm, use "
-            "more starts or multiple shooting"
-        )
-    return best, costs
-
-
-SETTLED = 0.2
-"""A fit has converged when the Gauss-Newton step is below this many standard errors of
-every parameter: further iterations would move the estimates by less than their
-uncertainty (and cost one Jacobian, p simulations, each)."""
-
-
-class _Converged(Exception):
-    """Raised from the Jacobian to stop least_squares once the estimates have settled."""
-
-    def __init__(self, theta: np.ndarray, r: np.ndarray, J: np.ndarray) -> None:
-        super().__init__("settled")
-        self.theta, self.r, self.J = theta.copy(), r, J
-
-    def result(self, evaluations: int, jacobians: int) -> Any:
-        return scipy.optimize.OptimizeResult(
-            x=self.theta,
-            fun=self.r,
-            jac=self.J,
-            cost=0.5 * float(self.r @ self.r),
-            nfev=evaluations,
-            njev=jacobians,
-            status=1,
-            message=f"the Gauss-Newton step is below {SETTLED:g} standard errors of every "
-            "parameter",
-        )
-
-
-def _settled(
-    theta: np.ndarray, r: np.ndarray, J: np.ndarray, lower: np.ndarray, upper: np.ndarray
-) -> bool:
-    """Whether the Gauss-Newton step from θ is below :data:`SETTLED` standard errors."""
-    m, p = J.shape
-    normal = J.T @ J
-    try:
-        step = -np.linalg.solve(normal, J.T @ r)
-        inverse = np.linalg.inv(normal)
-    except np.linalg.LinAlgError:
-        return False
-    step = np.where((theta <= lower) & (step < 0.0) | (theta >= upper) & (step > 0.0), 0.0, step)
-    sigma = np.sqrt(max(float(r @ r) / max(m - p, 1), 0.0) * np.maximum(np.diag(inverse), 0.0))
-    return bool(np.all(np.abs(step) <= SETTLED * sigma))
 
 
 def _result(
@@ -417,21 +278,27 @@ def _result(
     held_out: list[Record],
     started: float,
     loss: str,
+    shooting: float | None,
 ) -> FitResult:
-    theta = res.x
+    x = res.x
+    p = problem.p
+    theta = x[:p]
     labels = par.labels
-    m, p = res.fun.shape[0], theta.shape[0]
     if loss == "linear":  # least_squares's last Jacobian is the one at the optimum
         r, J = res.fun, res.jac
     else:  # least_squares's are scaled by the loss: the plain ones here
-        r = problem.residuals(theta)
-        J = problem.jacobian(theta, r, par.bounds()[1])
-    variance = float(r @ r) / max(m - p, 1)
-    cov_theta = variance * np.linalg.pinv(J.T @ J)
-    sigma = np.sqrt(np.maximum(np.diag(cov_theta), 0.0))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        correlation = cov_theta / np.outer(sigma, sigma)
-    correlation = np.nan_to_num(correlation)
+        r = problem.residuals(x)
+        J = problem.jacobian(x, r, problem.bounds()[1])
+    _check_fitted(problem, r)
+    m = r.shape[0]
+    variance = float(r @ r) / max(m - problem.width, 1)
+    full, why_all = covariance(J)
+    cov_theta, why = full[:p, :p], why_all[:p]
+    with np.errstate(invalid="ignore"):
+        sigma = np.sqrt(variance * np.diag(cov_theta))
+        correlation = variance * cov_theta / np.outer(sigma, sigma)
+    correlation[np.isinf(correlation)] = np.nan
+    np.fill_diagonal(correlation, 1.0)
     values, stderr, intervals, initial, units = {}, {}, {}, {}, {}
     for k, prm in enumerate(par.parameters):
         value = prm.to_value(float(theta[k]))
@@ -439,20 +306,26 @@ def _result(
         values[label] = value
         initial[label] = prm.initial
         units[label] = prm.unit
-        if prm.log:
-            stderr[label] = value * float(sigma[k])
-            intervals[label] = (value * math.exp(-Z95 * sigma[k]), value * math.exp(Z95 * sigma[k]))
-        else:
-            stderr[label] = float(sigma[k])
-            intervals[label] = (value - Z95 * sigma[k], value + Z95 * sigma[k])
-    notes = _identifiability(par, values, stderr, sigma, correlation, problem.stretches)
+        stderr[label], intervals[label] = interval(value, float(sigma[k]), prm.log)
+    notes = identifiability(par, values, stderr, sigma, why, correlation, problem.stretches)
+    check_learned(par, why, sigma, stderr, values, problem.stretches)
     for note in notes:
         warnings.warn(note, IdentifiabilityWarning, stacklevel=3)
+    consistency = check_consistency(
+        problem.stretches,
+        problem.split(r),
+        initial_state=problem.states.mode,
+        memory=memory(par.build(theta)[0]),
+        shooting=shooting is not None,
+    )
+    for note in consistency.notes:
+        warnings.warn(note, ConsistencyWarning, stacklevel=3)
     arm, offset, delay = par.build(theta)
     if isinstance(arm.actuator, PressureLag):  # the arm file's delay: whole sample periods
         period = records[0].period
         arm = replace(arm, actuator=replace(arm.actuator, delay=round(delay / period) * period))
-    curves, nrmse = _validate(arm, offset, delay, records, splits, held_out, problem.backend)
+    states = problem.states.states(x[p:])
+    curves, nrmse = validate(problem, theta, states, records, splits, held_out)
     return FitResult(
         arm=arm,
         values=values,
@@ -470,82 +343,31 @@ def _result(
         elapsed=time.perf_counter() - started,
         message=str(res.message),
         starts=costs,
-        warnings=notes,
+        warnings=notes + list(consistency.notes),
         curves=curves,
         offset=offset,
+        initial_state=problem.states.mode,
+        initial_states=[
+            {
+                "source": stretch.source,
+                "t0": float(stretch.t[0]),
+                "q0": state.q.tolist(),
+                "dq0": state.dq.tolist(),
+                "z0": state.z.tolist(),
+                "estimated": problem.states.mode == "estimate",
+            }
+            for stretch, state in zip(problem.stretches, states, strict=True)
+        ],
+        consistency=consistency,
     )
 
 
-def _identifiability(
-    par: Parametrisation,
-    values: dict[str, float],
-    stderr: dict[str, float],
-    sigma: np.ndarray,
-    correlation: np.ndarray,
-    stretches: list[Record],
-) -> list[str]:
-    """The warnings: a standard error above :data:`RELATIVE_ERROR_LIMIT` of the value (of
-    the input's RMS for an offset, of max(delay, one period) for the delay), and pairs of
-    the other parameters correlated beyond :data:`CORRELATION_LIMIT`."""
-    notes = []
-    flagged = set()
-    prms = par.parameters
-    u = np.vstack([s.u for s in stretches])
-    for k, prm in enumerate(prms):
-        if prm.log:
-            relative, of = float(sigma[k]), "its value"
-        elif prm.name == "offset":
-            channel = u if prm.index is None else u[:, prm.index]
-            scale = max(float(np.sqrt(np.mean(channel**2))), 1e-300)
-            relative, of = stderr[prm.label] / scale, "the input's RMS"
-        else:
-            scale = max(abs(values[prm.label]), stretches[0].period)
-            relative, of = stderr[prm.label] / scale, "max(delay, one sample period)"
-        if not relative <= RELATIVE_ERROR_LIMIT:
-            flagged.add(k)
-            notes.append(
-                f"{prm.label} is not identifiable from these data (standard error "
-                f"{100 * relative:.3g} % of {of}); to determine it, {_REMEDIES[prm.name]}"
+def _check_fitted(problem: Problem, r: np.ndarray) -> None:
+    """Refuse a fitted model that diverges on a stretch (its residual is the constant)."""
+    for rows, stretch in zip(problem.rows, problem.stretches, strict=True):
+        if np.all(r[rows] == DIVERGED_RESIDUAL):
+            raise FitError(
+                f"{stretch.source}: the fitted model diverges on the data (t = "
+                f"{stretch.t[0]:.6g}-{stretch.t[-1]:.6g} s); give an initial arm closer to "
+                "the truth, tighter bounds, or multiple shooting (--shooting)"
             )
-    for i in range(len(prms)):
-        for j in range(i + 1, len(prms)):
-            if abs(correlation[i, j]) > CORRELATION_LIMIT and not {i, j} & flagged:
-                notes.append(
-                    f"{prms[i].label} and {prms[j].label} are not separable from these data "
-                    f"(correlation {correlation[i, j]:+.4f}); to separate them, "
-                    f"{_REMEDIES[prms[j].name]}"
-                )
-    return notes
-
-
-def _validate(
-    arm: SoftArm,
-    offset: np.ndarray,
-    delay: float,
-    records: list[Record],
-    splits: list[int],
-    held_out: list[Record],
-    backend: str,
-) -> tuple[list[Curve], dict[str, np.ndarray]]:
-    """The fitted model run over every record (training part and held-out rest)."""
-    curves = []
-    for record, split in [*zip(records, splits, strict=True), *((h, 0) for h in held_out)]:
-        q = simulate_record(arm, record, offset, delay, backend)
-        q_model = np.full_like(record.q, np.nan) if q is None else q
-        curves.append(Curve(record.source, record.t, record.q, q_model, split))
-    nrmse = {"training": _nrmse([(c.q_measured[: c.split], c.q_model[: c.split]) for c in curves])}
-    tails = [(c.q_measured[c.split :], c.q_model[c.split :]) for c in curves]
-    if any(t[0].shape[0] > 0 for t in tails):
-        nrmse["validation"] = _nrmse(tails)
-    return curves, nrmse
-
-
-def _nrmse(pairs: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
-    """RMSE / standard deviation of the measurement, per segment, over all pairs."""
-    pairs = [(a, b) for a, b in pairs if a.shape[0] > 0]
-    measured = np.vstack([a for a, _ in pairs])
-    model = np.vstack([b for _, b in pairs])
-    rmse = np.sqrt(np.mean((model - measured) ** 2, axis=0))
-    spread = np.maximum(np.std(measured, axis=0), 1e-12)
-    result: np.ndarray = rmse / spread
-    return result
