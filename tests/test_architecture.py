@@ -118,6 +118,11 @@ def test_import_softmpc_is_light() -> None:
         "gymnasium",
         "imageio_ffmpeg",
         "pandas",
+        "mcap",
+        "mcap_ros2",
+        "rosbags",
+        "foxglove",
+        "websockets",
     )
     code = f"import sys, softmpc; print(','.join(m for m in {heavy!r} if m in sys.modules))"
     out = subprocess.run(

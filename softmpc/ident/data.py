@@ -147,6 +147,10 @@ def _from_result(result: Any, arm: SoftArm, source: str) -> Record:
 
 
 def _read_file(path: Path, arm: SoftArm) -> Record:
+    if path.suffix.lower() == ".mcap" or path.is_dir():  # an MCAP file or a ROS 2 bag folder
+        from softmpc.io.ros_record import read_record
+
+        return read_record(path, arm)
     if not path.is_file():
         raise DataError(f"{path}: data file not found")
     if path.suffix.lower() == ".npz":
