@@ -240,13 +240,23 @@ class RecordingReader:
             for connection, log_time, data in reader.messages(connections=chosen):
                 yield connection.topic, int(log_time), reader.deserialize(data, connection.msgtype)
 
-    def raw(self) -> Iterator[tuple[str, str, str, int, bytes]]:
-        """Every message undecoded: (topic, type, ros2msg definition, log time [ns], CDR)."""
-        reader = self._reader
+    def channels(self) -> dict[str, tuple[str, str]]:
+        """Topic -> (message type, its ros2msg definition), of every topic.
+
+        A bag that stores no definitions (older sqlite3 bags) gets the standard ones.
+        """
+        out: dict[str, tuple[str, str]] = {}
         with self._errors():
-            for connection, log_time, data in reader.messages():
-                text = connection.msgdef.data or ros.definition(connection.msgtype)
-                yield connection.topic, connection.msgtype, text, int(log_time), bytes(data)
+            for c in self._reader.connections:
+                text = c.msgdef.data or ros.definition(c.msgtype)
+                out.setdefault(c.topic, (c.msgtype, text))
+        return out
+
+    def raw(self) -> Iterator[tuple[str, int, bytes]]:
+        """Every message undecoded, in time order: (topic, log time [ns], CDR bytes)."""
+        with self._errors():
+            for connection, log_time, data in self._reader.messages():
+                yield connection.topic, int(log_time), bytes(data)
 
     def metadata(self) -> dict[str, Any]:
         """The ``softmpc`` metadata record of an MCAP file, values decoded ({} if none)."""

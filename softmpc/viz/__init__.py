@@ -7,8 +7,10 @@ viewer.
 - :mod:`softmpc.viz.replay`: :func:`~softmpc.viz.replay.write_replay` and
   :func:`~softmpc.viz.replay.replay_html`, one HTML page that plays offline;
 - :mod:`softmpc.viz.live`: :class:`~softmpc.viz.live.LiveViewer`, a meshcat server on
-  127.0.0.1 owned by the viewer.
+  127.0.0.1 owned by the viewer;
+- :mod:`softmpc.viz.foxglove`: :class:`~softmpc.viz.foxglove.FoxgloveViewer`, Foxglove's
+  WebSocket server on 127.0.0.1 streaming a run on the topics of softmpc's MCAP files.
 
 Each module that draws imports meshcat itself; ``import softmpc`` and ``import softmpc.viz``
-import no meshcat.
+import no meshcat (nor foxglove-sdk).
 """

@@ -14,17 +14,14 @@ properties sent when a piece's colour changes.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import select
-import signal
 import subprocess
 import sys
 import tempfile
 import threading
 import time
 import weakref
-from collections.abc import Iterator
 from pathlib import Path
 from typing import IO, Any
 
@@ -33,15 +30,14 @@ import numpy.typing as npt
 
 from softmpc._validation import as_vector, positive
 from softmpc.errors import (
-    InvalidParameterError,
     MissingDependencyError,
     SoftMPCError,
-    SoftMPCTypeError,
 )
 from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.hybrid import HybridRobot
 from softmpc.viz._commands import pack
+from softmpc.viz._server import LOOPBACK, check_port, ctrl_c_raises
 from softmpc.viz.robot_scene import robot_scene
 from softmpc.viz.scene import ArmScene, pressure_color
 from softmpc.viz.trajectory import ReplayTrajectory
@@ -55,9 +51,6 @@ except ImportError as exc:
     ) from exc
 
 __all__ = ["LIVE_FPS", "LOOPBACK", "LiveViewer"]
-
-LOOPBACK = "127.0.0.1"
-"""The only address the live viewer's server listens on (web page and zmq socket)."""
 
 LIVE_FPS = 30.0
 """Frames per second the live viewer sends while playing (each frame is ~60 commands)."""
@@ -251,7 +244,7 @@ class LiveViewer:
             if isinstance(arm, SoftArm)
             else robot_scene(arm, show_reference=show_reference, show_trace=show_trace)
         )
-        web_port = 0 if port is None else _check_port(port)
+        web_port = 0 if port is None else check_port(port)
         self._stop = threading.Event()
         self._connection: _Connection | None = None
         self._colors: dict[str, list[float]] = {}  # the last colour sent to each piece
@@ -355,7 +348,7 @@ class LiveViewer:
         trajectory = self._scene.trajectory(result, actuator)
         self._scene.draw_traces(vis, trajectory.q, trajectory.q_ref)
         self._stop.clear()
-        with _ctrl_c_raises():
+        with ctrl_c_raises():
             while True:
                 self._play_once(trajectory, rate)
                 if not loop or self._stop.is_set():
@@ -397,45 +390,9 @@ class LiveViewer:
             self._finalizer()
 
 
-@contextlib.contextmanager
-def _ctrl_c_raises() -> Iterator[None]:
-    """Within the block, Ctrl-C (SIGINT) raises KeyboardInterrupt; the handler is put back after.
-
-    Python raises KeyboardInterrupt only while SIGINT's handler is its own. A process can
-    start with SIGINT ignored (a POSIX shell starts a background job ``cmd &`` so, when it
-    has no job control, and Python keeps it) or earlier code may have set it to be ignored
-    or to the system default: a looping :meth:`LiveViewer.play` would then never end on
-    Ctrl-C, or the process would die without ending its server. So for these two
-    dispositions Python's handler is installed for the block and the previous one restored
-    on leaving it, whatever happens inside. A handler installed from Python (someone's own
-    choice of what Ctrl-C means) is left alone, and so is everything outside the main
-    thread, where handlers cannot be set (:meth:`LiveViewer.stop` ends a play from there).
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.getsignal(signal.SIGINT)
-    if previous not in (signal.SIG_IGN, signal.SIG_DFL):
-        yield
-        return
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 def _screen_color(rgb: np.ndarray) -> list[float]:
     """(r, g, b) in whole steps of 1/255 (what a screen shows), as meshcat's (r, g, b, a)."""
     return [*(np.round(rgb * 255.0) / 255.0).tolist(), 1.0]
 
 
 _REST_COLOR = _screen_color(pressure_color(0.0))  # every piece's colour as drawn
-
-
-def _check_port(port: int) -> int:
-    if isinstance(port, bool) or not isinstance(port, int | np.integer):
-        raise SoftMPCTypeError(f"port must be an integer, got {type(port).__name__} {port!r}")
-    if not 1 <= int(port) <= 65535:
-        raise InvalidParameterError(f"port must be in [1, 65535], got {port}")
-    return int(port)
