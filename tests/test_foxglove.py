@@ -3,6 +3,7 @@ decodes what it streams; the server ends with its viewer, on Ctrl-C and at the e
 
 from __future__ import annotations
 
+import json
 import signal
 import socket
 import subprocess
@@ -17,8 +18,6 @@ import pytest
 pytest.importorskip("foxglove")
 pytest.importorskip("websockets")
 
-from foxglove_client import collect
-
 import softmpc
 from softmpc.errors import InvalidParameterError
 from softmpc.io import ros_messages as ros
@@ -26,9 +25,12 @@ from softmpc.io import run_topics as topics
 from softmpc.io.mcap_log import save_mcap
 from softmpc.sim.result import SimulationResult
 from softmpc.viz.foxglove import FoxgloveViewer
+from softmpc.viz.foxglove_client import collect
+from softmpc.viz.foxglove_layout import SHIPPED, layout_json
 
 ARM = softmpc.PAPER_ARM
 PACKAGE_PARENT = Path(softmpc.__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[1]
 
 
 @pytest.fixture(scope="module")
@@ -130,6 +132,8 @@ SCRIPT = """
 import sys
 import softmpc
 from softmpc.viz.foxglove import FoxgloveViewer
+from softmpc.viz.foxglove_client import collect
+from softmpc.viz.foxglove_layout import SHIPPED, layout_json
 arm = softmpc.PAPER_ARM
 dyn = softmpc.CurvatureDynamics(arm)
 run = softmpc.simulate(dyn, softmpc.PID(dt=1e-3), softmpc.paper_ramp, 0.1)
@@ -166,3 +170,31 @@ def test_ctrl_c_stops_the_play_and_the_server() -> None:
     assert process.returncode == 130, err
     assert out.strip() == "interrupted"
     assert _refused(port)
+
+
+def test_the_shipped_layout_is_the_paper_arms_and_shows_its_topics(run: SimulationResult) -> None:
+    text = (ROOT / SHIPPED).read_text(encoding="utf-8")
+    assert text == layout_json(ARM), f"regenerate {SHIPPED} with softmpc.viz.foxglove_layout"
+    document = json.loads(text)
+    panels = document["configById"]
+    assert sorted(k.split("!")[0] for k in panels) == ["3D", "Plot", "Plot", "Plot", "Plot"]
+    kinds = topics.topic_types(topics.recording_from_result(run, ARM))
+    kinds[topics.TIMING + "latency"] = kinds[topics.TIMING + "jitter"] = ros.SCALAR  # real time
+    paths = [s["value"] for c in panels.values() for s in c.get("paths", [])]
+    assert len(paths) == 4 + 2 + 4 + 3
+    for path in paths:
+        topic = max((t for t in kinds if path.startswith(t + ".")), key=len, default=None)
+        assert topic is not None, f"{path} names no topic of a run"
+    (scene,) = (c for k, c in panels.items() if k.startswith("3D"))
+    assert kinds[next(iter(scene["topics"]))] == ros.MARKER_ARRAY
+    leaves = []
+
+    def walk(node: object) -> None:
+        if isinstance(node, str):
+            leaves.append(node)
+        else:
+            walk(node["first"])  # type: ignore[index]
+            walk(node["second"])  # type: ignore[index]
+
+    walk(document["layout"])
+    assert sorted(leaves) == sorted(panels)

@@ -1,5 +1,11 @@
-"""A minimal client of Foxglove's WebSocket protocol, for the tests: connect, subscribe to
-every advertised channel, collect the messages and decode them by the advertised schemas."""
+"""A headless client of Foxglove's WebSocket protocol: what a stream carries, decoded.
+
+:func:`collect` connects to a server (:class:`~softmpc.viz.foxglove.FoxgloveViewer`'s or any
+other), subscribes to every channel it advertises and records the messages;
+:meth:`Stream.decoded` decodes a topic's messages by the schema the server advertised (its
+``ros2msg`` definition, through rosbags), as Foxglove would. The tests check the viewer
+with it and ``scripts/tools/foxglove_figure.py`` draws docs/logging.md's figure from it.
+"""
 
 from __future__ import annotations
 
@@ -10,10 +16,21 @@ import time
 from dataclasses import dataclass, field
 from typing import Any
 
-import websockets
-from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+from softmpc.errors import MissingDependencyError
+
+try:
+    import websockets
+    from websockets.typing import Subprotocol
+    from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+except ImportError as exc:
+    raise MissingDependencyError(
+        "the Foxglove client needs websockets and rosbags: pip install 'softmpc[ros]'"
+    ) from exc
+
+__all__ = ["SUBPROTOCOL", "Stream", "collect"]
 
 SUBPROTOCOL = "foxglove.sdk.v1"
+"""The WebSocket subprotocol of Foxglove's SDK servers."""
 MESSAGE_DATA = 0x01  # server binary opcodes of the protocol
 TIME = 0x02
 
@@ -34,8 +51,11 @@ class Stream:
     def decoded(self, topic: str) -> list[tuple[int, Any]]:
         """(log time, message) of ``topic``, decoded by the schema the server advertised."""
         channel = self.topics()[topic]
-        assert channel["encoding"] == "cdr"
-        assert channel["schemaEncoding"] == "ros2msg"
+        if (channel["encoding"], channel["schemaEncoding"]) != ("cdr", "ros2msg"):
+            raise ValueError(
+                f"{topic} is {channel['encoding']} with a {channel['schemaEncoding']} schema; "
+                "this client decodes cdr with ros2msg schemas"
+            )
         store = get_typestore(Stores.EMPTY)
         store.register(get_types_from_msg(channel["schema"], channel["schemaName"]))
         return [
@@ -49,9 +69,11 @@ async def _collect(url: str, count: int, timeout: float) -> Stream:
     stream = Stream()
     deadline = time.monotonic() + timeout
     async with websockets.connect(
-        url, subprotocols=[SUBPROTOCOL], open_timeout=timeout, close_timeout=1.0
+        url,
+        subprotocols=[Subprotocol(SUBPROTOCOL)],
+        open_timeout=timeout,
+        close_timeout=1.0,
     ) as ws:
-        assert ws.subprotocol == SUBPROTOCOL
         while len(stream.messages) < count:
             left = deadline - time.monotonic()
             if left <= 0:
@@ -79,5 +101,9 @@ async def _collect(url: str, count: int, timeout: float) -> Stream:
 
 def collect(url: str, count: int, timeout: float = 20.0) -> Stream:
     """Connect to ``url``, subscribe to every channel, return after ``count`` messages (or
-    ``timeout`` seconds)."""
+    ``timeout`` seconds).
+
+    Raises:
+        OSError: nothing listens at ``url``; websockets' errors for a failed handshake.
+    """
     return asyncio.run(_collect(url, count, timeout))
