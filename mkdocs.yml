@@ -83,6 +83,7 @@ nav:
       - Sweeps: sweeps.md
       - Identification: identification.md
       - Hardware (real-time loop): hardware.md
+      - MCAP, ROS 2 bags, Foxglove: logging.md
       - Performance: performance.md
   - API reference:
       - api/index.md

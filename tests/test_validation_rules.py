@@ -798,6 +798,37 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"the training data hold 5 samples \(10 residuals\); identifying 6 parameters needs "
         r"at least 60 residuals: give a longer record",
     ),
+    ("fit data (MCAP, bag)", "a complete MCAP file"): (
+        DataError,
+        V,
+        r"<tmp>/run\.mcap: cannot read it as an MCAP file or ROS 2 bag \(File end magic is "
+        r"invalid\.\); is it complete \(a recording cut short has no summary at its end\)\?",
+    ),
+    ("fit data (MCAP, bag)", "a bag folder has metadata.yaml"): (
+        DataError,
+        V,
+        r"<tmp>: not a ROS 2 bag folder \(it has no metadata\.yaml\); give the bag's folder "
+        r"or an \.mcap file",
+    ),
+    ("fit data (MCAP, bag)", "the input topic present"): (
+        DataError,
+        V,
+        r"run\.mcap: no input topic /pressure_command \(topics: /joint_states "
+        r"\(sensor_msgs/msg/JointState\), .*\); name another with --input-topic",
+    ),
+    ("fit data (MCAP, bag)", "as many joints as the arm's coordinates"): (
+        DataError,
+        V,
+        r"run\.mcap: /joint_states has 2 joints \(segment1, segment2\), the arm has 3 "
+        r"coordinates \(segment1, segment2, segment3\): wrong joint count \(data for another "
+        r"arm\?\)",
+    ),
+    ("FoxgloveViewer", "host a loopback address unless allow_remote"): (
+        InvalidParameterError,
+        V,
+        r"the server's host must be a loopback address \(127\.0\.0\.1\) unless remote clients "
+        r"are allowed explicitly \(allow_remote, --allow-remote\), got '0\.0\.0\.0'",
+    ),
     ("real-time loop", "assumed delay a whole number of periods >= 0"): (
         InvalidParameterError,
         V,

@@ -713,6 +713,30 @@ RULES: tuple[Rule, ...] = (
             folder, _CSV_HEADER + "".join(f"{k * 1e-3},0,0,0,0\n" for k in range(5))
         ),
     ),
+    # ---- MCAP files and ROS 2 bags (softmpc.io.ros_record) ---------------------------------
+    Rule(
+        "fit data (MCAP, bag)", "a complete MCAP file", lambda folder: _ros_record(folder, cut=True)
+    ),
+    Rule(
+        "fit data (MCAP, bag)",
+        "a bag folder has metadata.yaml",
+        lambda folder: softmpc.fit(folder, softmpc.PAPER_ARM),
+    ),
+    Rule(
+        "fit data (MCAP, bag)",
+        "the input topic present",
+        lambda folder: _ros_record(folder, input_topic="/pressure_command"),
+    ),
+    Rule(
+        "fit data (MCAP, bag)",
+        "as many joints as the arm's coordinates",
+        lambda folder: _ros_record(folder, arm=_arm(segments=(_segment(),) * 3)),
+    ),
+    Rule(
+        "FoxgloveViewer",
+        "host a loopback address unless allow_remote",
+        lambda _: _foxglove_viewer(host="0.0.0.0"),
+    ),
     # ---- the real-time loop (softmpc.realtime) -------------------------------------------
     Rule(
         "real-time loop",
@@ -761,6 +785,23 @@ _CSV_HEADER = "t,q1,q2,tau1,tau2\n"
 
 def _hybrid(robot: object, mount: str = "panda_hand", placement: object = None) -> Any:
     return softmpc.HybridRobot(robot, mount, softmpc.PAPER_ARM, placement, backend="numpy")
+
+
+def _ros_record(folder: Path, *, cut: bool = False, arm: Any = None, **topics: str) -> object:
+    from softmpc.io.mcap_log import save_mcap
+    from softmpc.io.ros_record import read_record
+
+    path = save_mcap(_short_result(), folder / "run.mcap", softmpc.PAPER_ARM)
+    if cut:
+        data = path.read_bytes()
+        path.write_bytes(data[: len(data) // 2])
+    return read_record(path, arm or softmpc.PAPER_ARM, **topics)
+
+
+def _foxglove_viewer(**options: Any) -> object:
+    from softmpc.viz.foxglove import FoxgloveViewer
+
+    return FoxgloveViewer(softmpc.PAPER_ARM, port=0, **options)
 
 
 def _fit_csv(folder: Path, text: str) -> object:

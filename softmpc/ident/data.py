@@ -27,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from softmpc.errors import DataError
+from softmpc.io import is_recording
 from softmpc.model.arm import SoftArm
 
 __all__ = [
@@ -147,7 +148,7 @@ def _from_result(result: Any, arm: SoftArm, source: str) -> Record:
 
 
 def _read_file(path: Path, arm: SoftArm) -> Record:
-    if path.suffix.lower() == ".mcap" or path.is_dir():  # an MCAP file or a ROS 2 bag folder
+    if is_recording(path):  # an MCAP file or a ROS 2 bag folder
         from softmpc.io.ros_record import read_record
 
         return read_record(path, arm)

@@ -64,10 +64,15 @@ STORE = "ROS2_JAZZY"
 """The rosbags typestore whose standard message definitions softmpc writes."""
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
+"""Named joints' positions [rad or m], velocities and efforts, with a header stamp."""
 MULTI_ARRAY = "std_msgs/msg/Float64MultiArray"
+"""float64 values with a layout of labelled dimensions; no header."""
 SCALAR = "std_msgs/msg/Float64"
+"""One float64; no header."""
 POINT_STAMPED = "geometry_msgs/msg/PointStamped"
+"""A point (x, y, z) [m] in a frame, with a header stamp."""
 MARKER_ARRAY = "visualization_msgs/msg/MarkerArray"
+"""Markers that RViz and Foxglove's 3D panel draw."""
 
 ARROW = 0
 """``visualization_msgs/Marker`` type ARROW (two points: tail, head)."""

@@ -1,4 +1,5 @@
-"""Measured records for ``softmpc fit`` from an MCAP file or a ROS 2 bag folder.
+"""Measured records for ``softmpc fit`` (and motions to view) from an MCAP file or a ROS 2
+bag folder.
 
 :func:`read_record` takes the coordinates from a ``sensor_msgs/JointState`` topic and the
 input from a second topic, and gives the same in-memory
@@ -35,10 +36,11 @@ from softmpc.errors import DataError
 from softmpc.ident.data import Record
 from softmpc.io import ros_messages as ros
 from softmpc.io import run_topics as topics
-from softmpc.io.mcap_log import RecordingReader
+from softmpc.io.mcap_log import RecordingReader, read_recording
+from softmpc.io.run_topics import RunRecording
 from softmpc.model.arm import SoftArm
 
-__all__ = ["INPUT_TYPES", "read_record"]
+__all__ = ["INPUT_TYPES", "read_motion", "read_record"]
 
 INPUT_TYPES = (ros.MULTI_ARRAY, ros.JOINT_STATE)
 """The message types an input topic may have."""
@@ -114,14 +116,46 @@ def read_record(
     if len(widths) > 1:
         raise DataError(f"{source}: the messages on {inputs} have {sorted(widths)} values")
     velocities = [dq[k] for k in rows]
-    origin = stamps[0] // 1_000_000_000 * 1_000_000_000  # whole seconds of the first stamp
+    t = _times(stamps)
     return Record(
-        t=np.array([ros.seconds(stamps[k] - origin) for k in rows]),
+        t=t[rows],
         q=np.array([q[k] for k in rows]),
         u=np.array([u[held[k]] for k in rows]),
         dq=None if any(v is None for v in velocities) else np.array(velocities),
         source=source,
     )
+
+
+def read_motion(
+    path: str | os.PathLike[str], arm: SoftArm, *, joint_topic: str | None = None
+) -> RunRecording:
+    """A recording's motion, for a viewer: a run softmpc wrote, whole
+    (:func:`~softmpc.io.mcap_log.read_recording`), or any other recording's joint topic
+    (chosen and matched to ``arm``'s coordinates as :func:`read_record` does) as t and q.
+
+    Raises:
+        DataError: as :func:`read_record`, without the input topic's rules.
+    """
+    with RecordingReader(path) as reader:
+        if reader.metadata():
+            return read_recording(path)
+        joints = _joint_topic(reader, joint_topic)
+        expected = topics.coordinate_names(arm)
+        stamps, q = [], []
+        for _, _, message in reader.messages([joints]):
+            stamps.append(ros.stamp_of(message))
+            q.append(
+                np.asarray(message.position, float)[_joints(message, expected, joints, reader.name)]
+            )
+    if not stamps:
+        raise DataError(f"{reader.name}: no messages on {joints}")
+    return RunRecording(t=_times(stamps), names=tuple(expected), q=np.array(q))
+
+
+def _times(stamps: list[int]) -> np.ndarray:
+    """Stamps [ns] as times [s] from the whole second of the first (module docstring)."""
+    origin = stamps[0] // 1_000_000_000 * 1_000_000_000
+    return np.array([ros.seconds(stamp - origin) for stamp in stamps])
 
 
 def _listing(reader: RecordingReader) -> str:

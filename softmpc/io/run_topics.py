@@ -56,6 +56,7 @@ from softmpc.model.urdf import base_link_name
 
 __all__ = [
     "ACTUATOR_STATE",
+    "ARM_BASE",
     "COMMAND",
     "CONTACTS",
     "ESTIMATE",
@@ -69,6 +70,7 @@ __all__ = [
     "TIP",
     "TIP_REFERENCE",
     "TIP_WORLD",
+    "WORLD",
     "RunRecording",
     "coordinate_names",
     "messages",
@@ -78,20 +80,31 @@ __all__ = [
 ]
 
 JOINT_STATES = "/joint_states"
+"""The coordinates, their rates and torques (``sensor_msgs/JointState``), ROS's usual name."""
 REFERENCE = "/softmpc/reference"
+"""The reference q_ref (``sensor_msgs/JointState``)."""
 COMMAND = "/softmpc/command"
+"""The command held from each sample (``std_msgs/Float64MultiArray``)."""
 ACTUATOR_STATE = "/softmpc/actuator_state"
+"""The actuator's state z (``std_msgs/Float64MultiArray``)."""
 ESTIMATE = "/softmpc/estimate"
+"""The real-time estimator's q̂, q̇̂ (``sensor_msgs/JointState``)."""
 TIP = "/softmpc/tip"
+"""The tip (``geometry_msgs/PointStamped``)."""
 TIP_REFERENCE = "/softmpc/tip_reference"
+"""The tip of the reference (``geometry_msgs/PointStamped``)."""
 TIP_WORLD = "/softmpc/tip_world"
+"""On a robot, the tip in the world frame (``geometry_msgs/PointStamped``)."""
 CONTACTS = "/softmpc/contacts"
+"""Contact points and forces (``std_msgs/Float64MultiArray``, a row per contact)."""
 OBJECTIVE = "/softmpc/objective"
+"""The controller's objective (``std_msgs/Float64``)."""
 TIMING = "/softmpc/timing/"
 """Prefix of the timing topics (``/softmpc/timing/latency``, ...)."""
 LOG = "/softmpc/log/"
 """Prefix of a real-time log's other columns."""
 SCENE = "/softmpc/scene"
+"""The arm drawn (``visualization_msgs/MarkerArray``)."""
 
 SCENE_RATE = 30.0
 """Scene updates per second of run time [Hz] (and the last sample)."""
@@ -107,7 +120,7 @@ _BOUNDARY_RGBA = (0.15, 0.15, 0.15, 1.0)
 _ROBOT_RGBA = (0.45, 0.45, 0.5, 1.0)
 _CONTACT_RGBA = (0.1, 0.7, 0.2, 1.0)
 _FORCE_SCALE = 0.05  # [m/N]: a contact force's arrow length
-_ARC_SAMPLES = 16  # arc points per segment
+_ARC_SAMPLES = 8  # arc points per segment (chords of at most q/8)
 
 _LOG_TIMING = ("latency", "jitter", "delay", "t_wall", "t_period")
 

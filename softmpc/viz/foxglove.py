@@ -29,7 +29,7 @@ from softmpc.errors import MissingDependencyError, SoftMPCError
 from softmpc.io import ros_messages as ros
 from softmpc.io.mcap_log import RecordingReader
 from softmpc.io.run_topics import RunRecording, messages, recording_from_result, topic_types
-from softmpc.viz._server import LOOPBACK, check_host, check_port, ctrl_c_raises
+from softmpc.viz.server import LOOPBACK, check_host, check_port, ctrl_c_raises
 
 try:
     import foxglove
@@ -50,8 +50,7 @@ are dropped beyond it): about 0.7 s of a 1 kHz run's topics."""
 
 _STOP_TIMEOUT = 5.0  # [s] for the server to stop listening after stop()
 
-Encoded = tuple[str, int, bytes]
-"""A message ready to send: (topic, time [ns], CDR bytes)."""
+Encoded = tuple[str, int, bytes]  # a message ready to send: (topic, time [ns], CDR bytes)
 
 
 class _Listener(ServerListener):

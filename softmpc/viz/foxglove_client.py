@@ -20,8 +20,8 @@ from softmpc.errors import MissingDependencyError
 
 try:
     import websockets
-    from websockets.typing import Subprotocol
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
+    from websockets.typing import Subprotocol
 except ImportError as exc:
     raise MissingDependencyError(
         "the Foxglove client needs websockets and rosbags: pip install 'softmpc[ros]'"

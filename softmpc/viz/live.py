@@ -37,9 +37,9 @@ from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.hybrid import HybridRobot
 from softmpc.viz._commands import pack
-from softmpc.viz._server import LOOPBACK, check_port, ctrl_c_raises
 from softmpc.viz.robot_scene import robot_scene
 from softmpc.viz.scene import ArmScene, pressure_color
+from softmpc.viz.server import LOOPBACK, check_port, ctrl_c_raises
 from softmpc.viz.trajectory import ReplayTrajectory
 
 try:
