@@ -42,9 +42,15 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="how --video draws the frames (default: auto)",
     )
     parser.add_argument(
+        "--mcap",
+        type=Path,
+        metavar="FILE",
+        help="write the run as an MCAP file (ROS 2 messages; Foxglove, ros2 bag; docs/logging.md)",
+    )
+    parser.add_argument(
         "--force",
         action="store_true",
-        help="replace an existing --out folder or --html/--video file",
+        help="replace an existing --out folder or --html/--video/--mcap file",
     )
     add_robot_options(parser)
     add_hand_path_option(parser)
@@ -52,7 +58,8 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Simulate, print the metrics as JSON, and write what ``--out``/``--html``/``--video`` ask."""
+    """Simulate, print the metrics as JSON, and write what ``--out``/``--html``/``--video``/
+    ``--mcap`` ask."""
     from softmpc.studies import run as single
 
     arm = load_arm_option(args)
@@ -64,7 +71,7 @@ def run(args: argparse.Namespace) -> int:
             "--video draws the arm alone; with --robot write an HTML replay (--html)"
         )
     # Refuse existing outputs before simulating, not after.
-    for dest in (args.out, args.html, args.video):
+    for dest in (args.out, args.html, args.video, args.mcap):
         if dest is not None and dest.exists() and not args.force:
             raise OutputExistsError(f"{dest} exists already; refusing to overwrite it")
     result = run_scenario_options(args, arm, robot)
@@ -83,6 +90,13 @@ def run(args: argparse.Namespace) -> int:
     if args.html is not None:
         drawn = arm if robot is None else robot
         path = single.write_replay_file(result, drawn, args.html, force=args.force)
+        print(f"wrote {path}")
+    if args.mcap is not None:
+        from softmpc.io.mcap_log import save_mcap
+
+        settings = {"scenario": args.scenario, "controller": args.controller,
+                    "t_final": args.t_final, "tau_limit": args.tau_limit}  # fmt: skip
+        path = save_mcap(result, args.mcap, arm if robot is None else robot, settings=settings)
         print(f"wrote {path}")
     if args.video is not None:
         from softmpc.viz.video import write_video
