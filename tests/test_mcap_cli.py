@@ -48,3 +48,54 @@ def test_run_writes_the_run_it_saves(tmp_path: Path, capsys: pytest.CaptureFixtu
                  "--mcap", str(tmp_path / "run.mcap")]) == 2  # fmt: skip
     assert "run.mcap exists already" in _error_line(capsys)
     assert (tmp_path / "run.mcap").read_bytes() == before
+
+
+# ---- softmpc control --mcap ---------------------------------------------------------------
+
+
+@pytest.mark.wall_clock
+@pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
+@pytest.mark.parametrize("with_log", [True, False], ids=["log", "no-log"])
+def test_control_writes_its_log_as_mcap_after_the_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], with_log: bool
+) -> None:
+    from softmpc.ident.data import load_records
+    from softmpc.model.plant import Plant
+    from softmpc.realtime.simulated import SimulatedDevice
+
+    plant = Plant(softmpc.CurvatureDynamics(ARM))
+    log = tmp_path / "run.csv"
+    extra = ["--log", str(log)] if with_log else []
+    with SimulatedDevice(plant, rate=500.0, measure_dq=True, q0=[0.1, 0.1]) as device:
+        code = main(["control", "--device", f"udp://127.0.0.1:{device.port}", "--rate", "500",
+                     "--t-final", "0.3", "--mcap", str(tmp_path / "run.mcap"), *extra])  # fmt: skip
+    assert code == 0
+    out = capsys.readouterr().out
+    assert f"wrote {tmp_path / 'run.mcap'}" in out
+    recording = read_recording(tmp_path / "run.mcap")
+    assert recording.settings["source"] == "control"
+    assert recording.settings["summary"]["periods"] == 150
+    assert recording.dq is not None  # the device measured q̇
+    if with_log:
+        (from_csv,) = load_records(log, ARM)
+        (from_mcap,) = load_records(tmp_path / "run.mcap", ARM)
+        np.testing.assert_array_equal(from_mcap.q, from_csv.q)
+        np.testing.assert_array_equal(from_mcap.u, from_csv.u)
+        np.testing.assert_allclose(from_mcap.t, from_csv.t, rtol=0, atol=0.5e-9)
+    else:  # the log it was made from is gone, and was never announced
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+        assert "run.csv" not in out
+
+
+def test_control_refuses_an_existing_mcap_and_leaves_nothing_when_the_run_fails(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    (tmp_path / "run.mcap").write_bytes(b"keep")
+    device = ["control", "--device", "udp://127.0.0.1:9", "--t-final", "0.1"]  # nobody there
+    assert main([*device, "--mcap", str(tmp_path / "run.mcap")]) == 2
+    assert "run.mcap exists already" in _error_line(capsys)
+    assert main([*device, "--mcap", str(tmp_path / "new.mcap")]) == 2
+    assert "no measurement from the device" in _error_line(capsys)
+    # no MCAP file, and the log it would have been made from is gone
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+    assert (tmp_path / "run.mcap").read_bytes() == b"keep"

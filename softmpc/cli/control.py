@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -46,7 +47,12 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     parser.add_argument("--t-final", type=positive_float, default=3.0, help="duration [s]")
     parser.add_argument("--rate", type=positive_float, default=1000.0, help="control rate [Hz]")
     parser.add_argument("--log", type=Path, metavar="FILE", help="write the run's CSV log here")
-    parser.add_argument("--force", action="store_true", help="replace an existing --log")
+    parser.add_argument(
+        "--mcap", type=Path, metavar="FILE",
+        help="also write the run as an MCAP file, made from the log after the run "
+        "(docs/logging.md)",
+    )  # fmt: skip
+    parser.add_argument("--force", action="store_true", help="replace an existing --log/--mcap")
     parser.add_argument(
         "--estimator", choices=ESTIMATORS, default="kalman", help="q̇ when the device gives none"
     )
@@ -87,7 +93,31 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the loop, print the summary; exit code 3 when the watchdog stopped it."""
+    """Run the loop, print the summary; exit code 3 when the watchdog stopped it.
+
+    ``--mcap`` is written after the run from its log (nothing of it runs in the loop): a
+    log of its own beside the MCAP file when ``--log`` is not given, removed afterwards.
+    """
+    if args.mcap is None:
+        return _run(args)
+    if args.mcap.exists() and not args.force:
+        raise OutputExistsError(f"{args.mcap} exists already; refusing to overwrite it")
+    scratch = None
+    if args.log is None:
+        scratch = args.mcap.with_name(f".{args.mcap.name}.log-{os.getpid()}.csv")
+        args = argparse.Namespace(**{**vars(args), "log": scratch, "scratch_log": True})
+    try:
+        code = _run(args)
+        from softmpc.io.mcap_log import log_to_mcap
+
+        print(f"wrote {log_to_mcap(args.log, args.mcap, load_arm_option(args))}")
+    finally:
+        if scratch is not None:
+            scratch.unlink(missing_ok=True)
+    return code
+
+
+def _run(args: argparse.Namespace) -> int:
     from softmpc.ident.excite import excitation
     from softmpc.model.dynamics import CurvatureDynamics
     from softmpc.model.plant import Plant
@@ -158,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
             sync=not args.no_sync,
         )  # fmt: skip
     print(json.dumps(result.statistics.summary(), indent=2))
-    if args.log is not None:
+    if args.log is not None and not getattr(args, "scratch_log", False):
         print(f"wrote {args.log}")
     if result.stopped_by is not None:
         print(f"softmpc control: stopped: {result.stopped_by}", file=sys.stderr)
