@@ -99,3 +99,27 @@ def test_control_refuses_an_existing_mcap_and_leaves_nothing_when_the_run_fails(
     # no MCAP file, and the log it would have been made from is gone
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
     assert (tmp_path / "run.mcap").read_bytes() == b"keep"
+
+
+# ---- softmpc reproduce --mcap -------------------------------------------------------------
+
+
+@pytest.mark.timeout(300)
+def test_reproduce_writes_each_run_as_mcap(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    argv = ["reproduce", "--out", str(tmp_path / "results"), "--t-final", "0.05",
+            "--no-replay", "--no-extended", "--no-actuation", "--no-nmpc",
+            "--mcap", str(tmp_path / "mcap")]  # fmt: skip
+    assert main(argv) == 0
+    assert f"wrote 4 MCAP files to {tmp_path / 'mcap'}/" in capsys.readouterr().out
+    names = sorted(p.name for p in (tmp_path / "mcap").iterdir())
+    assert names == ["ramp_mpc.mcap", "ramp_pid.mcap", "sine_mpc.mcap", "sine_pid.mcap"]
+    saved = SimulationResult.load_npz(tmp_path / "results" / "runs" / "ramp_mpc.npz")
+    back = read_result(tmp_path / "mcap" / "ramp_mpc.mcap")
+    np.testing.assert_array_equal(back.q, saved.q)
+    np.testing.assert_array_equal(back.objective, saved.objective)
+    assert read_recording(tmp_path / "mcap" / "ramp_mpc.mcap").settings["run"] == "ramp_mpc"
+    assert main([*argv[:2], str(tmp_path / "other"), *argv[3:]]) == 2
+    assert "output folder" in _error_line(capsys)
+    assert not (tmp_path / "other").exists()

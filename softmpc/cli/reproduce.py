@@ -13,6 +13,8 @@ from softmpc.cli.common import (
     load_arm_option,
     progress_wanted,
 )
+from softmpc.errors import OutputExistsError
+from softmpc.model.arm import SoftArm
 
 __all__ = ["add_parser", "run"]
 
@@ -36,6 +38,10 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )
     add_simulation_options(parser, "simulated time of each scenario [s], as in the paper")
     parser.add_argument("--no-replay", action="store_true", help="skip the HTML replays (faster)")
+    parser.add_argument(
+        "--mcap", type=Path, metavar="DIR",
+        help="also write each run of runs/ as DIR/<scenario>_<controller>.mcap (docs/logging.md)",
+    )  # fmt: skip
     parser.add_argument(
         "--no-extended",
         action="store_true",
@@ -68,6 +74,10 @@ def run(args: argparse.Namespace) -> int:
     from softmpc.studies import paper
 
     arm = load_arm_option(args)
+    if args.mcap is not None and args.mcap.exists() and not args.force:
+        raise OutputExistsError(
+            f"output folder {args.mcap} exists already; refusing to overwrite it"
+        )
     actuation = None if args.no_actuation else "full" if args.full_actuation else "quick"
     total = paper.step_count(
         replays=not args.no_replay,
@@ -88,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
             actuation=actuation,
             nmpc=not args.no_nmpc,
         )
+    if args.mcap is not None:
+        _write_mcaps(report.files, args.mcap, arm, force=args.force)
     print(f"wrote {len(report.files)} files to {report.out}/:")
     for path in report.files:
         print(f"  {path.relative_to(report.out)}")
@@ -96,3 +108,18 @@ def run(args: argparse.Namespace) -> int:
     print()
     print(report.markdown)
     return 0
+
+
+def _write_mcaps(files: list[Path], folder: Path, arm: SoftArm, *, force: bool) -> None:
+    """Each run the study saved (its .npz) as an MCAP file in ``folder``, staged."""
+    from softmpc._atomic import staged_directory
+    from softmpc.io.mcap_log import save_mcap
+    from softmpc.sim.result import SimulationResult
+
+    runs = sorted(path for path in files if path.suffix == ".npz")
+    with staged_directory(folder, force=force) as tmp:
+        for path in runs:
+            settings = {"study": "reproduce", "run": path.stem}
+            save_mcap(SimulationResult.load_npz(path), tmp / f"{path.stem}.mcap", arm,
+                      settings=settings)  # fmt: skip
+    print(f"wrote {len(runs)} MCAP files to {folder}/")
