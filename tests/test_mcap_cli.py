@@ -3,6 +3,7 @@ and reproduce, fit from MCAP files and bags, view of a recording and --foxglove.
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -13,7 +14,7 @@ pytest.importorskip("rosbags")
 
 import softmpc
 from softmpc.cli import main
-from softmpc.io.mcap_log import read_recording, read_result
+from softmpc.io.mcap_log import read_recording, read_result, save_mcap
 from softmpc.sim.result import SimulationResult
 
 ARM = softmpc.PAPER_ARM
@@ -123,3 +124,62 @@ def test_reproduce_writes_each_run_as_mcap(
     assert main([*argv[:2], str(tmp_path / "other"), *argv[3:]]) == 2
     assert "output folder" in _error_line(capsys)
     assert not (tmp_path / "other").exists()
+
+
+# ---- softmpc fit FILE.mcap|BAG_DIR --------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Excited data of a stiffer arm as a CSV file and as the bag a ROS 2 bench records."""
+    from ros_bags import write_bag
+
+    from softmpc.ident.data import load_records
+    from softmpc.ident.excite import excite
+
+    folder = tmp_path_factory.mktemp("bench")
+    excite(ARM.scaled(stiffness=1.25), "steps", t_final=1.0, seed=4).save_csv(folder / "d.csv")
+    (record,) = load_records(folder / "d.csv", ARM)
+    write_bag(folder / "bag", record)
+    write_bag(folder / "two", record, joint_topics=("/a/joint_states", "/b/joint_states"))
+    return folder
+
+
+def test_fit_reads_a_bag_as_its_csv(bench: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    common = ["--fit", "stiffness:shared", "--max-evaluations", "15"]
+    assert main(["fit", str(bench / "d.csv"), *common, "--out", str(bench / "csv")]) == 0
+    assert main(["fit", str(bench / "bag"), "--joint-topic", "/finger/joint_states",
+                 "--input-topic", "/finger/effort_commands", *common,
+                 "--out", str(bench / "bagfit")]) == 0  # fmt: skip
+    capsys.readouterr()
+    values = [
+        json.loads((bench / name / "fit.json").read_text())["parameters"]["stiffness:shared"]
+        for name in ("csv", "bagfit")
+    ]
+    np.testing.assert_allclose(values[1]["value"], values[0]["value"], rtol=1e-9)
+    np.testing.assert_allclose(values[1]["value"], 1.25, rtol=0.03)
+    assert json.loads((bench / "bagfit" / "fit.json").read_text())["data"] == ["bag"]
+
+
+def test_fit_refuses_bad_recordings_in_one_line_and_writes_nothing(
+    bench: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = ["--out", str(tmp_path / "fit")]
+    cases = [
+        (["fit", str(bench / "bag"), *out], "no input topic /softmpc/command (topics: /finger"),
+        (["fit", str(bench / "two"), "--input-topic", "/finger/effort_commands", *out],
+         "2 sensor_msgs/msg/JointState topics (/a/joint_states, /b/joint_states) and none"),
+        (["fit", str(bench / "bag"), "--joint-topic", "/nope", *out], "no joint topic /nope"),
+        (["fit", str(bench / "d.csv"), "--joint-topic", "/j", *out],
+         "--joint-topic and --input-topic apply to MCAP files and ROS 2 bag folders"),
+    ]  # fmt: skip
+    run = tmp_path / "run.mcap"
+    dyn = softmpc.CurvatureDynamics(ARM)
+    save_mcap(softmpc.simulate(dyn, softmpc.PID(dt=1e-3), softmpc.paper_ramp, 0.1), run, ARM)
+    data = run.read_bytes()
+    (tmp_path / "cut.mcap").write_bytes(data[: len(data) // 2])
+    cases.append((["fit", str(tmp_path / "cut.mcap"), *out], "cut.mcap: cannot read it as an"))
+    for argv, message in cases:
+        assert main(argv) == 2, argv
+        assert message in _error_line(capsys)
+        assert not (tmp_path / "fit").exists()

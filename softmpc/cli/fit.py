@@ -17,6 +17,8 @@ from softmpc.cli.common import (
     progress_wanted,
 )
 from softmpc.errors import InvalidParameterError, OutputExistsError
+from softmpc.io import is_recording
+from softmpc.model.arm import SoftArm
 
 __all__ = ["add_parser", "run"]
 
@@ -55,7 +57,20 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "given by --arm (the initial guess), its simulated curvature fitted to the measured "
         "one. docs/identification.md describes the data format and the method.",
     )
-    parser.add_argument("data", type=Path, nargs="+", metavar="DATA", help="CSV or NPZ files")
+    parser.add_argument(
+        "data", type=Path, nargs="+", metavar="DATA",
+        help="CSV or NPZ files, MCAP files or ROS 2 bag folders",
+    )  # fmt: skip
+    parser.add_argument(
+        "--joint-topic", metavar="TOPIC", default=None,
+        help="in MCAP files and bags, the sensor_msgs/JointState topic (default: /joint_states, "
+        "or the only JointState topic)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--input-topic", metavar="TOPIC", default=None,
+        help="in MCAP files and bags, the input: a Float64MultiArray or the efforts of a "
+        "JointState (default: /softmpc/command)",
+    )  # fmt: skip
     parser.add_argument(
         "--fit",
         default="stiffness,damping,mass",
@@ -119,13 +134,21 @@ def run(args: argparse.Namespace) -> int:
     names = [name.strip() for name in args.fit.split(",") if name.strip()]
     if not names:
         raise InvalidParameterError(f"--fit must name at least one parameter, got {args.fit!r}")
+    topics = args.joint_topic is not None or args.input_topic is not None
+    if topics and not any(map(is_recording, [*args.data, *(args.validate or [])])):
+        raise InvalidParameterError(
+            "--joint-topic and --input-topic apply to MCAP files and ROS 2 bag folders; none "
+            "was given"
+        )
+    measured = _recordings(args.data, args, arm)
+    held_out = _recordings(args.validate, args, arm)
     with Progress(enabled=progress_wanted(), total=args.max_evaluations * args.starts) as bar:
         result = fit(
-            [str(p) for p in args.data],
+            measured,
             arm,
             names,
             bounds=dict(args.bound),
-            validation=[str(p) for p in args.validate] if args.validate else args.holdout,
+            validation=held_out or args.holdout,
             shooting=args.shooting,
             loss=args.loss,
             starts=args.starts,
@@ -142,3 +165,19 @@ def run(args: argparse.Namespace) -> int:
         files = write_fit(result, args.out, data=data, command=command, force=args.force)
         print(f"wrote {', '.join(str(f) for f in files)}")
     return 0
+
+
+def _recordings(paths: list[Path] | None, args: argparse.Namespace, arm: SoftArm) -> list[object]:
+    """The data files as ``fit`` takes them: MCAP files and bag folders read with the topic
+    options (:func:`softmpc.io.ros_record.read_record`), other files as paths."""
+    out: list[object] = []
+    for path in paths or []:
+        if is_recording(path):
+            from softmpc.io.ros_record import read_record
+
+            out.append(
+                read_record(path, arm, joint_topic=args.joint_topic, input_topic=args.input_topic)
+            )
+        else:
+            out.append(str(path))
+    return out
