@@ -4,7 +4,11 @@ and reproduce, fit from MCAP files and bags, view of a recording and --foxglove.
 from __future__ import annotations
 
 import json
+import signal
+import subprocess
+import sys
 from pathlib import Path
+from typing import ClassVar
 
 import numpy as np
 import pytest
@@ -183,3 +187,98 @@ def test_fit_refuses_bad_recordings_in_one_line_and_writes_nothing(
         assert main(argv) == 2, argv
         assert message in _error_line(capsys)
         assert not (tmp_path / "fit").exists()
+
+
+# ---- softmpc view FILE.mcap, softmpc view --foxglove --------------------------------------
+
+
+class _FakeViewer:
+    """Stands in for LiveViewer: records what it was asked to play."""
+
+    played: ClassVar[list[object]] = []
+
+    def __init__(self, arm: object, **kwargs: object) -> None:
+        self.url = "http://127.0.0.1:7000/static/"
+
+    def __enter__(self) -> _FakeViewer:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        pass
+
+    def play(self, result: object, speed: float = 1.0, loop: bool = False) -> None:
+        type(self).played.append(result)
+
+
+def test_view_plays_a_recording_with_the_arm_it_carries(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import softmpc.viz.live
+
+    arm = ARM.scaled(stiffness=2.0)
+    dyn = softmpc.CurvatureDynamics(arm)
+    result = softmpc.simulate(dyn, softmpc.PID(dt=1e-3), softmpc.paper_ramp, 0.05)
+    save_mcap(result, tmp_path / "run.mcap", arm)
+    drawn: list[object] = []
+
+    class Viewer(_FakeViewer):
+        def __init__(self, model: object, **kwargs: object) -> None:
+            drawn.append(model)
+            super().__init__(model)
+
+    monkeypatch.setattr(Viewer, "played", [])
+    monkeypatch.setattr(softmpc.viz.live, "LiveViewer", Viewer)
+    assert main(["view", str(tmp_path / "run.mcap")]) == 0
+    assert "http://127.0.0.1:7000/static/" in capsys.readouterr().out
+    assert drawn == [arm]  # the arm attached to the recording
+    (motion,) = Viewer.played
+    np.testing.assert_array_equal(motion.q, result.q)  # type: ignore[attr-defined]
+    np.testing.assert_array_equal(motion.q_ref, result.q_ref)  # type: ignore[attr-defined]
+
+
+def test_view_refuses_options_it_cannot_use(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["view", "--port", "9000"]) == 2
+    assert "--port, --host and --allow-remote need --foxglove" in _error_line(capsys)
+    assert main(["view", "--joint-topic", "/j"]) == 2
+    assert "--joint-topic applies to a recording" in _error_line(capsys)
+    assert main(["view", "--foxglove", "--host", "0.0.0.0"]) == 2
+    assert "loopback address (127.0.0.1) unless remote clients" in _error_line(capsys)
+    assert main(["view", "missing.mcap"]) == 2
+    assert "missing.mcap: no such file or bag folder" in _error_line(capsys)
+
+
+@pytest.mark.parametrize("recorded", [False, True], ids=["simulated", "recording"])
+def test_view_foxglove_streams_until_ctrl_c(tmp_path: Path, recorded: bool) -> None:
+    pytest.importorskip("foxglove")
+    from softmpc.viz.foxglove_client import collect
+
+    argv = ["view", "--foxglove", "--port", "0", "--t-final", "0.1", "--loop"]
+    if recorded:
+        dyn = softmpc.CurvatureDynamics(ARM)
+        result = softmpc.simulate(dyn, softmpc.PID(dt=1e-3), softmpc.paper_ramp, 0.1)
+        save_mcap(result, tmp_path / "run.mcap", ARM)
+        argv = ["view", str(tmp_path / "run.mcap"), "--foxglove", "--port", "0", "--loop"]
+    process = subprocess.Popen(
+        [sys.executable, "-m", "softmpc", *argv],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=Path(softmpc.__file__).resolve().parents[1],  # this test's softmpc
+    )
+    try:
+        assert process.stdout is not None
+        line = process.stdout.readline()
+        assert line.startswith("foxglove: ws://127.0.0.1:"), line
+        url = line.split()[1]
+        stream = collect(url, 200)
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=30)
+    finally:
+        if process.poll() is None:
+            process.kill()
+            process.communicate()
+    assert process.returncode == 130, err
+    assert err.strip() == "stopped"
+    joints = stream.decoded("/joint_states")
+    assert len(joints) > 10
+    assert list(joints[0][1].name) == ["segment1", "segment2"]
