@@ -74,6 +74,7 @@ __all__ = [
     "RunRecording",
     "coordinate_names",
     "messages",
+    "recording_from_columns",
     "recording_from_log",
     "recording_from_result",
     "topic_types",
@@ -295,6 +296,25 @@ def recording_from_log(path: str | os.PathLike[str], arm: SoftArm) -> RunRecordi
         raise DataError(f"{source}: a row of the real-time log is not numbers ({exc})") from exc
     if table.shape[1] != len(header):
         raise DataError(f"{source}: {table.shape[1]} values per row, {len(header)} columns")
+    return recording_from_columns(header, table, arm, settings, source=str(source))
+
+
+def recording_from_columns(
+    header: list[str],
+    table: np.ndarray,
+    arm: SoftArm,
+    settings: dict[str, Any] | None = None,
+    *,
+    source: str = "the log",
+) -> RunRecording:
+    """Rows in the columns of :class:`~softmpc.realtime.log.RunLog` (``header``, a row of
+    ``table`` per sample) as a :class:`RunRecording`, the tips computed from q and q_ref.
+
+    Raises:
+        DataError: no columns ``t``, ``q1..qn``, ``q_ref1..q_refn`` or the command for
+            ``arm`` (``source`` names the log in the message).
+    """
+    settings = {"source": "control", **(settings or {})}
     columns = {name: table[:, j] for j, name in enumerate(header)}
     names = coordinate_names(arm)
     n = len(names)

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +41,9 @@ class RunLog:
         torque_input: the command is the torque (columns ``tau``) rather than ``u``.
         measured_dq: the device measures q̇ (columns ``dq``).
         metadata: settings written as ``# key: value`` lines before the header.
+        listener: also called as ``listener(columns, values)`` with each row's values in
+            the order of :attr:`columns`, after the row is written (a live view; it must
+            return at once).
     """
 
     def __init__(
@@ -52,8 +55,10 @@ class RunLog:
         torque_input: bool,
         measured_dq: bool,
         metadata: dict[str, Any] | None = None,
+        listener: Callable[[list[str], list[float]], None] | None = None,
     ) -> None:
         self.path = Path(path)
+        self.listener = listener
         self.measured_dq = measured_dq
         command = "tau" if torque_input else "u"
         names = ["t", *(f"q{i + 1}" for i in range(n))]
@@ -78,6 +83,9 @@ class RunLog:
         cells[at:at] = [repr(float(v)) for v in command]
         self._fh.write(",".join(cells) + "\n")
         self._fh.flush()
+        if self.listener is not None:
+            row = [*map(float, values[:at]), *map(float, command), *map(float, values[at:])]
+            self.listener(self.columns, row)
 
     def event(self, text: str) -> None:
         """An event (e.g. the watchdog's) as a comment line."""

@@ -29,7 +29,7 @@ from softmpc.errors import MissingDependencyError, SoftMPCError
 from softmpc.io import ros_messages as ros
 from softmpc.io.mcap_log import RecordingReader
 from softmpc.io.run_topics import RunRecording, messages, recording_from_result, topic_types
-from softmpc.viz.server import LOOPBACK, check_host, check_port, ctrl_c_raises
+from softmpc.viz.server import LOOPBACK, STOP_TIMEOUT, check_host, check_port, ctrl_c_raises
 
 try:
     import foxglove
@@ -47,8 +47,6 @@ DEFAULT_PORT = 8765
 BACKLOG = 8192
 """Messages the server holds for a client that reads slower than they come (the oldest
 are dropped beyond it): about 0.7 s of a 1 kHz run's topics."""
-
-_STOP_TIMEOUT = 5.0  # [s] for the server to stop listening after stop()
 
 Encoded = tuple[str, int, bytes]  # a message ready to send: (topic, time [ns], CDR bytes)
 
@@ -269,7 +267,7 @@ class FoxgloveViewer:
             _wait_closed(self._host, self.port)
 
 
-def _wait_closed(host: str, port: int, timeout: float = _STOP_TIMEOUT) -> None:
+def _wait_closed(host: str, port: int, timeout: float = STOP_TIMEOUT) -> None:
     """Return once nothing listens on ``port`` any more: the SDK's stop returns while its
     server is still shutting down in its own threads."""
     probe_host = LOOPBACK if host in ("0.0.0.0", "::", "") else host

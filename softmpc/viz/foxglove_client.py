@@ -80,7 +80,7 @@ async def _collect(url: str, count: int, timeout: float) -> Stream:
                 break
             try:
                 frame = await asyncio.wait_for(ws.recv(), left)
-            except TimeoutError:
+            except (TimeoutError, websockets.ConnectionClosed):  # time is up, or the server left
                 break
             if isinstance(frame, str):
                 op = json.loads(frame)
@@ -101,7 +101,7 @@ async def _collect(url: str, count: int, timeout: float) -> Stream:
 
 def collect(url: str, count: int, timeout: float = 20.0) -> Stream:
     """Connect to ``url``, subscribe to every channel, return after ``count`` messages (or
-    ``timeout`` seconds).
+    ``timeout`` seconds, or when the server closes the connection).
 
     Raises:
         OSError: nothing listens at ``url``; websockets' errors for a failed handshake.

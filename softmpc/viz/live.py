@@ -15,7 +15,6 @@ properties sent when a piece's colour changes.
 from __future__ import annotations
 
 import os
-import select
 import subprocess
 import sys
 import tempfile
@@ -23,7 +22,7 @@ import threading
 import time
 import weakref
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -39,7 +38,7 @@ from softmpc.model.hybrid import HybridRobot
 from softmpc.viz._commands import pack
 from softmpc.viz.robot_scene import robot_scene
 from softmpc.viz.scene import ArmScene, pressure_color
-from softmpc.viz.server import LOOPBACK, check_port, ctrl_c_raises
+from softmpc.viz.server import LOOPBACK, check_port, ctrl_c_raises, read_announced, stop_process
 from softmpc.viz.trajectory import ReplayTrajectory
 
 try:
@@ -57,7 +56,6 @@ LIVE_FPS = 30.0
 
 _SERVER_START_TIMEOUT = 30.0  # [s]
 _REQUEST_TIMEOUT = 10.0  # [s] for one command to the server
-_STOP_TIMEOUT = 5.0  # [s] to wait for the server after SIGTERM before SIGKILL
 _PARENT_POLL = 0.5  # [s] the server checks this often that its parent still lives
 # The folder that holds this softmpc package: the server runs there (see LiveViewer).
 _PACKAGE_PARENT = Path(__file__).resolve().parents[2]
@@ -120,54 +118,6 @@ def _serve() -> None:
         bridge.run()
     except KeyboardInterrupt:
         pass
-
-
-def _stop_process(process: subprocess.Popen[bytes], log: IO[bytes]) -> None:
-    """Terminate the server and wait for it.
-
-    It is killed if it does not stop in time, or if a second Ctrl-C interrupts the wait:
-    this runs once (a finalizer), so it must not return with the server still running.
-    """
-    try:
-        if process.poll() is None:
-            process.terminate()
-            try:
-                process.wait(timeout=_STOP_TIMEOUT)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
-    except KeyboardInterrupt:
-        process.kill()
-        process.wait()
-        raise
-    finally:
-        if process.stdout is not None:
-            process.stdout.close()
-        log.close()
-
-
-def _read_urls(process: subprocess.Popen[bytes], log: IO[bytes], timeout: float) -> dict[str, str]:
-    """Read ``zmq_url=`` and ``web_url=`` from the server's stdout within ``timeout``."""
-    stdout = process.stdout
-    if stdout is None:  # not reachable: the server is started with stdout=PIPE
-        raise SoftMPCError("the meshcat server has no output to read its address from")
-    urls: dict[str, str] = {}
-    deadline = time.monotonic() + timeout
-    while len(urls) < 2:
-        remaining = deadline - time.monotonic()
-        ready = remaining > 0 and select.select([stdout], [], [], remaining)[0]
-        line = stdout.readline() if ready else b""
-        if not line:
-            log.seek(0)
-            detail = log.read().decode("utf-8", "replace").strip().splitlines()[-5:]
-            state = "exited" if process.poll() is not None else f"did not start in {timeout} s"
-            raise SoftMPCError(
-                f"the meshcat server {state}: " + (" | ".join(detail) or "no output")
-            )
-        key, _, value = line.decode("utf-8", "replace").strip().partition("=")
-        if key in ("zmq_url", "web_url"):
-            urls[key] = value
-    return urls
 
 
 class _Connection:
@@ -267,9 +217,11 @@ class LiveViewer:
             # the unbuilt softmpc/ of a clone the user happens to be in).
             cwd=_PACKAGE_PARENT,
         )
-        self._finalizer = weakref.finalize(self, _stop_process, self.process, log)
+        self._finalizer = weakref.finalize(self, stop_process, self.process, log)
         try:
-            urls = _read_urls(self.process, log, _SERVER_START_TIMEOUT)
+            urls = read_announced(
+                self.process, log, ("zmq_url", "web_url"), _SERVER_START_TIMEOUT, "meshcat server"
+            )
             self.url: str = urls["web_url"]
             self._connection = _Connection(urls["zmq_url"], _REQUEST_TIMEOUT)
             self._vis = meshcat.Visualizer(window=self._connection)

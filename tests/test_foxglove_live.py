@@ -1,0 +1,76 @@
+"""The live control loop's rows streamed to Foxglove (softmpc.viz.foxglove_live): a client
+receives what the log's listener is given; the server process ends with its stream."""
+
+from __future__ import annotations
+
+import socket
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("foxglove")
+pytest.importorskip("websockets")
+
+import softmpc
+from softmpc.realtime.log import RunLog
+from softmpc.viz.foxglove_client import Stream, collect
+from softmpc.viz.foxglove_live import LiveStream
+
+ARM = softmpc.PAPER_ARM
+
+
+def _refused(port: int) -> bool:
+    with socket.socket() as probe:
+        probe.settimeout(2.0)
+        return probe.connect_ex(("127.0.0.1", port)) != 0
+
+
+def _free_port() -> int:
+    with socket.socket() as probe:
+        probe.bind(("127.0.0.1", 0))
+        return int(probe.getsockname()[1])
+
+
+def test_the_rows_a_log_writes_reach_a_client(tmp_path: Path) -> None:
+    stream = LiveStream(ARM, n_u=2, torque_input=True, port=0)
+    port = int(stream.url.rsplit(":", 1)[1])
+    received: list[Stream] = []
+    client = threading.Thread(target=lambda: received.append(collect(stream.url, 60)))
+    client.start()
+    time.sleep(1.0)  # the client connects and subscribes
+    log = RunLog(tmp_path / "run.csv", n=2, n_u=2, torque_input=True, measured_dq=False,
+                 listener=stream)  # fmt: skip
+    sent = {}
+    for k in range(80):
+        t = 0.005 * k
+        values = [t, 0.1 + t, 0.2 - t, 0.05, 0.06, *([0.0] * 4), k * 0.005, t, 2e-4, 1e-5, 0.0]
+        command = [0.01 * k, -0.01 * k]
+        log.sample(values, np.array(command))
+        sent[round(t, 9)] = (values, command)
+        time.sleep(0.01)
+    log.finish({"periods": 80}, None)
+    client.join(timeout=30)
+    stream.close()
+    stream.close()  # idempotent
+    assert stream.dropped == 0
+    (got,) = received
+    topics = got.topics()
+    assert {"/joint_states", "/softmpc/estimate", "/softmpc/timing/latency"} <= set(topics)
+    joints = got.decoded("/joint_states")
+    assert joints, "no JointState came"
+    for stamp, message in joints:
+        values, command = sent[round(stamp / 1e9, 9)]  # a row the log was given, at its time
+        np.testing.assert_array_equal(message.position, values[1:3])
+        np.testing.assert_array_equal(message.effort, command)  # the torque input
+    assert _refused(port)
+
+
+def test_the_server_ends_when_the_stream_closes() -> None:
+    port = _free_port()
+    with LiveStream(ARM, n_u=2, torque_input=True, port=port) as stream:
+        assert stream.url == f"ws://127.0.0.1:{port}"
+        assert not _refused(port)
+    assert _refused(port)
