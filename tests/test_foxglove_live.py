@@ -74,3 +74,51 @@ def test_the_server_ends_when_the_stream_closes() -> None:
         assert stream.url == f"ws://127.0.0.1:{port}"
         assert not _refused(port)
     assert _refused(port)
+
+
+@pytest.mark.wall_clock
+@pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
+def test_control_foxglove_streams_the_loop(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from softmpc.cli import main
+    from softmpc.io.mcap_log import read_recording
+    from softmpc.model.plant import Plant
+    from softmpc.realtime.simulated import SimulatedDevice
+
+    port = _free_port()
+    received: list[Stream] = []
+    plant = Plant(softmpc.CurvatureDynamics(ARM))
+    with SimulatedDevice(plant, rate=200.0, measure_dq=True, q0=[0.1, 0.1]) as device:
+
+        def watch() -> None:  # as soon as the server listens
+            deadline = time.monotonic() + 30.0
+            while _refused(port) and time.monotonic() < deadline:
+                time.sleep(0.05)
+            received.append(collect(f"ws://127.0.0.1:{port}", 40, timeout=20))
+
+        client = threading.Thread(target=watch)
+        client.start()
+        argv = ["control", "--device", f"udp://127.0.0.1:{device.port}", "--rate", "200",
+                "--t-final", "1.5", "--watchdog", "100", "--foxglove", "--foxglove-port", str(port),
+                "--mcap", str(tmp_path / "run.mcap")]  # fmt: skip
+        assert main(argv) == 0
+        client.join(timeout=30)
+    assert f"foxglove: ws://127.0.0.1:{port}" in capsys.readouterr().out
+    joints = received[0].decoded("/joint_states")
+    assert joints  # how many depends on when the client came in (30 rows a second)
+    recorded = read_recording(tmp_path / "run.mcap")
+    stamps = set(np.round(recorded.t, 9))
+    assert all(round(stamp / 1e9, 9) in stamps for stamp, _ in joints)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
+    assert _refused(port)
+
+
+def test_control_refuses_a_foxglove_port_without_foxglove(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from softmpc.cli import main
+
+    argv = ["control", "--device", "udp://127.0.0.1:9", "--foxglove-port", "9000"]
+    assert main(argv) == 2
+    assert "--foxglove-port needs --foxglove" in capsys.readouterr().err

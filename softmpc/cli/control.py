@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
+import shutil
 import sys
+import tempfile
 from pathlib import Path
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
@@ -52,6 +53,15 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="also write the run as an MCAP file, made from the log after the run "
         "(docs/logging.md)",
     )  # fmt: skip
+    parser.add_argument(
+        "--foxglove", action="store_true",
+        help="stream the loop live to Foxglove from a server of its own on 127.0.0.1 "
+        "(docs/logging.md)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--foxglove-port", type=int, default=None, metavar="P",
+        help="with --foxglove, the WebSocket port (default 8765; 0: a free one)",
+    )  # fmt: skip
     parser.add_argument("--force", action="store_true", help="replace an existing --log/--mcap")
     parser.add_argument(
         "--estimator", choices=ESTIMATORS, default="kalman", help="q̇ when the device gives none"
@@ -95,25 +105,46 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     """Run the loop, print the summary; exit code 3 when the watchdog stopped it.
 
-    ``--mcap`` is written after the run from its log (nothing of it runs in the loop): a
-    log of its own beside the MCAP file when ``--log`` is not given, removed afterwards.
+    ``--mcap`` is written after the run from its log, and ``--foxglove`` streams the log's
+    rows to a server process of its own (:class:`~softmpc.viz.foxglove_live.LiveStream`):
+    nothing of either runs in the loop but a row's write to a pipe. Without ``--log`` they
+    use a log of their own, removed afterwards.
     """
-    if args.mcap is None:
+    if args.foxglove_port is not None and not args.foxglove:
+        raise InvalidParameterError("--foxglove-port needs --foxglove")
+    if args.mcap is None and not args.foxglove:
         return _run(args)
-    if args.mcap.exists() and not args.force:
+    if args.mcap is not None and args.mcap.exists() and not args.force:
         raise OutputExistsError(f"{args.mcap} exists already; refusing to overwrite it")
-    scratch = None
-    if args.log is None:
-        scratch = args.mcap.with_name(f".{args.mcap.name}.log-{os.getpid()}.csv")
-        args = argparse.Namespace(**{**vars(args), "log": scratch, "scratch_log": True})
+    arm = load_arm_option(args)
+    log: Path = args.log
+    scratch = args.log is None
+    if scratch:
+        log = Path(tempfile.mkdtemp(prefix="softmpc-control-")) / "log.csv"
+    stream = None
     try:
-        code = _run(args)
-        from softmpc.io.mcap_log import log_to_mcap
+        if args.foxglove:
+            from softmpc.model.dynamics import CurvatureDynamics
+            from softmpc.model.plant import Plant
+            from softmpc.viz.foxglove import DEFAULT_PORT
+            from softmpc.viz.foxglove_live import LIVE_RATE, LiveStream
 
-        print(f"wrote {log_to_mcap(args.log, args.mcap, load_arm_option(args))}")
+            plant = Plant(CurvatureDynamics(arm))
+            port = DEFAULT_PORT if args.foxglove_port is None else args.foxglove_port
+            stream = LiveStream(arm, n_u=plant.n_u, torque_input=plant.ideal_torque, port=port)
+            print(f"foxglove: {stream.url}  (the live loop: its newest sample {LIVE_RATE:g} "
+                  "times a second)", flush=True)  # fmt: skip
+        extra = {"log": log, "scratch_log": scratch, "listener": stream}
+        code = _run(argparse.Namespace(**{**vars(args), **extra}))
+        if args.mcap is not None:
+            from softmpc.io.mcap_log import log_to_mcap
+
+            print(f"wrote {log_to_mcap(log, args.mcap, arm)}")
     finally:
-        if scratch is not None:
-            scratch.unlink(missing_ok=True)
+        if stream is not None:
+            stream.close()
+        if scratch:
+            shutil.rmtree(log.parent, ignore_errors=True)
     return code
 
 
@@ -179,6 +210,7 @@ def _run(args: argparse.Namespace) -> int:
                           "estimator": args.estimator, "watchdog_periods": args.watchdog,
                           "predictor": predictor is not None, "sync": not args.no_sync,
                           "arm": str(args.arm or "paper")},
+                listener=getattr(args, "listener", None),
             )  # fmt: skip
         result = control(
             link, controller, reference, n=plant.n, n_u=plant.n_u, t_final=args.t_final,
