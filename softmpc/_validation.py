@@ -7,6 +7,7 @@ names the quantity, the expected and the actual value.
 from __future__ import annotations
 
 import difflib
+import ipaddress
 import math
 import numbers
 from collections.abc import Iterable, Mapping
@@ -204,3 +205,12 @@ def check_keys(table: Mapping[str, object], valid: tuple[str, ...], where: str) 
 
 def _unit(unit: str) -> str:
     return f" [{unit}]" if unit else ""
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is a loopback address (127.0.0.0/8, ::1) or ``localhost``: what a
+    server or device may use without being allowed remote peers explicitly."""
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"

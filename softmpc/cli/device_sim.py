@@ -69,17 +69,12 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Serve until Ctrl-C (or --duration); the socket is closed on the way out."""
-    import ipaddress
-
+    from softmpc._validation import is_loopback
     from softmpc.model.dynamics import CurvatureDynamics
     from softmpc.model.plant import Plant
     from softmpc.realtime.simulated import SimulatedDevice
 
-    try:
-        loopback = ipaddress.ip_address(args.host).is_loopback
-    except ValueError:
-        loopback = args.host == "localhost"
-    if not loopback and not args.allow_remote:
+    if not is_loopback(args.host) and not args.allow_remote:
         raise InvalidParameterError(
             f"--host must be a loopback address unless --allow-remote is given, got {args.host!r}"
         )

@@ -12,7 +12,6 @@ numbers), and counts the measurements lost (gaps in the sequence).
 
 from __future__ import annotations
 
-import ipaddress
 import math
 import socket
 import time
@@ -23,6 +22,7 @@ from urllib.parse import urlparse
 import numpy as np
 import numpy.typing as npt
 
+from softmpc._validation import is_loopback
 from softmpc.errors import DeviceError, InvalidParameterError, ProtocolError
 from softmpc.realtime.protocol import (
     FLAG_APPLIED,
@@ -111,11 +111,7 @@ def parse_address(url: str, *, allow_remote: bool = False) -> tuple[str, int]:
     if parsed.scheme != "udp" or parsed.hostname is None or parsed.port is None:
         raise InvalidParameterError(f"device must be udp://HOST:PORT, got {url!r}")
     host = parsed.hostname
-    try:
-        loopback = ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        loopback = host == "localhost"
-    if not loopback and not allow_remote:
+    if not is_loopback(host) and not allow_remote:
         raise InvalidParameterError(
             f"device host must be a loopback address (127.0.0.1) unless remote devices are "
             f"allowed explicitly (--allow-remote), got {host!r}"

@@ -11,7 +11,6 @@ ended by :func:`stop_process`.
 from __future__ import annotations
 
 import contextlib
-import ipaddress
 import select
 import signal
 import subprocess
@@ -22,6 +21,7 @@ from typing import IO
 
 import numpy as np
 
+from softmpc._validation import is_loopback
 from softmpc.errors import InvalidParameterError, SoftMPCError, SoftMPCTypeError
 
 __all__ = [
@@ -90,11 +90,7 @@ def check_host(host: str, *, allow_remote: bool) -> str:
     Raises:
         InvalidParameterError: a non-loopback host without ``allow_remote``.
     """
-    try:
-        loopback = ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        loopback = host == "localhost"
-    if not loopback and not allow_remote:
+    if not is_loopback(host) and not allow_remote:
         raise InvalidParameterError(
             f"the server's host must be a loopback address ({LOOPBACK}) unless remote "
             f"clients are allowed explicitly (allow_remote, --allow-remote), got {host!r}"
