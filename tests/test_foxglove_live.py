@@ -76,40 +76,59 @@ def test_the_server_ends_when_the_stream_closes() -> None:
     assert _refused(port)
 
 
+CLIENT = """
+import json, socket, sys, time
+from softmpc.viz.foxglove_client import collect
+port = int(sys.argv[1])
+deadline = time.monotonic() + 30.0
+while time.monotonic() < deadline:  # as soon as the server listens
+    with socket.socket() as probe:
+        if probe.connect_ex(("127.0.0.1", port)) == 0:
+            break
+    time.sleep(0.05)
+stream = collect(f"ws://127.0.0.1:{port}", 40, timeout=20)
+print(json.dumps([stamp for stamp, _ in stream.decoded("/joint_states")]))
+"""
+
+
 @pytest.mark.wall_clock
 @pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
 def test_control_foxglove_streams_the_loop(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    """The client in a process of its own, so that only the loop and the simulated device
+    share this process's interpreter."""
+    import json
+    import subprocess
+    import sys
+
     from softmpc.cli import main
     from softmpc.io.mcap_log import read_recording
     from softmpc.model.plant import Plant
     from softmpc.realtime.simulated import SimulatedDevice
 
     port = _free_port()
-    received: list[Stream] = []
     plant = Plant(softmpc.CurvatureDynamics(ARM))
-    with SimulatedDevice(plant, rate=200.0, measure_dq=True, q0=[0.1, 0.1]) as device:
-
-        def watch() -> None:  # as soon as the server listens
-            deadline = time.monotonic() + 30.0
-            while _refused(port) and time.monotonic() < deadline:
-                time.sleep(0.05)
-            received.append(collect(f"ws://127.0.0.1:{port}", 40, timeout=20))
-
-        client = threading.Thread(target=watch)
-        client.start()
-        argv = ["control", "--device", f"udp://127.0.0.1:{device.port}", "--rate", "200",
-                "--t-final", "1.5", "--watchdog", "100", "--foxglove", "--foxglove-port", str(port),
-                "--mcap", str(tmp_path / "run.mcap")]  # fmt: skip
-        assert main(argv) == 0
-        client.join(timeout=30)
+    client = subprocess.Popen(
+        [sys.executable, "-c", CLIENT, str(port)], stdout=subprocess.PIPE, text=True,
+        cwd=Path(softmpc.__file__).resolve().parents[1],  # the softmpc this test imports
+    )  # fmt: skip
+    try:
+        with SimulatedDevice(plant, rate=200.0, measure_dq=True, q0=[0.1, 0.1]) as device:
+            argv = ["control", "--device", f"udp://127.0.0.1:{device.port}", "--rate", "200",
+                    "--t-final", "1.5", "--watchdog", "100", "--foxglove",
+                    "--foxglove-port", str(port), "--mcap", str(tmp_path / "run.mcap")]  # fmt: skip
+            assert main(argv) == 0
+        out, _ = client.communicate(timeout=30)
+    finally:
+        if client.poll() is None:
+            client.kill()
+            client.communicate()
     assert f"foxglove: ws://127.0.0.1:{port}" in capsys.readouterr().out
-    joints = received[0].decoded("/joint_states")
-    assert joints  # how many depends on when the client came in (30 rows a second)
-    recorded = read_recording(tmp_path / "run.mcap")
-    stamps = set(np.round(recorded.t, 9))
-    assert all(round(stamp / 1e9, 9) in stamps for stamp, _ in joints)
+    stamps = json.loads(out)
+    assert stamps  # how many depends on when the client came in (20 rows a second)
+    recorded = set(np.round(read_recording(tmp_path / "run.mcap").t, 9))
+    assert all(round(stamp / 1e9, 9) in recorded for stamp in stamps)
     assert sorted(p.name for p in tmp_path.iterdir()) == ["run.mcap"]
     assert _refused(port)
 

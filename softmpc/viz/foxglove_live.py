@@ -5,7 +5,8 @@ on 127.0.0.1 and is fed the real-time log's rows over a pipe: the stream is the
 ``listener`` of :class:`~softmpc.realtime.log.RunLog`, and in the loop a row costs one
 non-blocking write of its float64 values (a row that does not fit into the pipe is dropped
 and counted, :attr:`LiveStream.dropped`). Decoding the rows, building the messages and
-serving Foxglove happen in the other process, which never holds the loop's interpreter.
+serving Foxglove happen in the other process, which never holds the loop's interpreter and
+runs at a lower scheduling priority (:data:`NICENESS`).
 
 The server announces the topics of a real-time run (the MCAP files' topics,
 :mod:`softmpc.io.run_topics`) before it gives its address, and publishes the newest row
@@ -36,10 +37,15 @@ from softmpc.realtime.log import RunLog
 from softmpc.viz.foxglove import DEFAULT_PORT, FoxgloveViewer
 from softmpc.viz.server import LOOPBACK, check_host, check_port, read_announced, stop_process
 
-__all__ = ["LIVE_RATE", "LiveStream"]
+__all__ = ["LIVE_RATE", "NICENESS", "LiveStream"]
 
-LIVE_RATE = 30.0
-"""How often the server publishes the newest row [Hz]."""
+LIVE_RATE = 20.0
+"""How often the server publishes the newest row [Hz] (one publication, the scene included,
+takes about 20 ms of the server's CPU on a loaded 2-core machine)."""
+
+NICENESS = 10
+"""How much lower the server process's scheduling priority is than the loop's (``nice``):
+on a busy machine its CPU goes to the loop first."""
 
 _START_TIMEOUT = 30.0  # [s] for the server process to announce its address
 _PACKAGE_PARENT = Path(__file__).resolve().parents[2]  # `python -c` imports this softmpc
@@ -155,6 +161,7 @@ def _serve() -> None:
     """The server process: arguments port, host, allow_remote, the parent's pid; stdin
     a JSON line (the arm and its command), a JSON line (the log's columns), then rows."""
     port, host, remote, parent = sys.argv[1], sys.argv[2], sys.argv[3] == "1", int(sys.argv[4])
+    os.nice(NICENESS)
     source = sys.stdin.buffer
     header = json.loads(source.readline())
     arm = arm_from_mapping(tomllib.loads(header["arm"]))
