@@ -8,6 +8,7 @@ input whose size would need more memory than the machine has (before allocating 
 from __future__ import annotations
 
 import difflib
+import ipaddress
 import math
 import numbers
 import os
@@ -264,3 +265,12 @@ def check_allocation(nbytes: float, what: str, remedy: str) -> None:
             f"{what} would need {format_size(nbytes)} but {format_size(available)} of memory "
             f"is available (at most {MEMORY_FRACTION:.0%} of it may be used). {remedy}"
         )
+
+
+def is_loopback(host: str) -> bool:
+    """Whether ``host`` is a loopback address (127.0.0.0/8, ::1) or ``localhost``: what a
+    server or device may use without being allowed remote peers explicitly."""
+    try:
+        return ipaddress.ip_address(host).is_loopback
+    except ValueError:
+        return host == "localhost"

@@ -29,7 +29,7 @@ _NOT_WATCHED = {
     ".pytest_cache",
     ".mypy_cache",
     ".ruff_cache",
-    ".hypothesis",  # hypothesis caches constants and unicode tables where it was imported
+    ".hypothesis",  # Hypothesis keeps its examples and the constants of changed sources here
 }
 """Folders of the checkout that tools write while the suite runs (git, the build, caches;
 Hypothesis adds to its constants cache when the sources' literals change)."""

@@ -5,12 +5,20 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import shutil
 import sys
+import tempfile
+from pathlib import Path
 from typing import TYPE_CHECKING
 
 from softmpc.cli.common import Subparsers, add_command_parser, load_arm_option, positive_float
 from softmpc.cli.device_options import add_device_options, apply_priority
-from softmpc.cli.options import add_controller_option, add_output_option, non_negative_int
+from softmpc.cli.options import (
+    add_controller_option,
+    add_output_option,
+    non_negative_int,
+    port_number,
+)
 from softmpc.errors import InvalidParameterError
 
 if TYPE_CHECKING:
@@ -52,6 +60,20 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )  # fmt: skip
     parser.add_argument("--t-final", type=positive_float, default=3.0, help="duration [s]")
     add_output_option(parser, "--log", kind="file", help="write the run's CSV log here")
+    add_output_option(
+        parser, "--mcap", kind="file",
+        help="also write the run as an MCAP file, made from the log after the run "
+        "(docs/logging.md)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--foxglove", action="store_true",
+        help="stream the loop live to Foxglove from a server of its own on 127.0.0.1 "
+        "(docs/logging.md)",
+    )  # fmt: skip
+    parser.add_argument(
+        "--foxglove-port", type=port_number, default=None, metavar="P",
+        help="with --foxglove, the WebSocket port (default 8765; 0: a free one)",
+    )  # fmt: skip
     parser.add_argument(
         "--estimator", choices=ESTIMATORS, default="kalman", help="q̇ when the device gives none"
     )
@@ -97,7 +119,50 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the loop, print the summary; exit code 3 when the watchdog stopped it."""
+    """Run the loop, print the summary; exit code 3 when the watchdog stopped it.
+
+    ``--mcap`` is written after the run from its log, and ``--foxglove`` streams the log's
+    rows to a server process of its own (:class:`~softmpc.viz.foxglove_live.LiveStream`):
+    nothing of either runs in the loop but a row's write to a pipe. Without ``--log`` they
+    use a log of their own, removed afterwards.
+    """
+    if args.foxglove_port is not None and not args.foxglove:
+        raise InvalidParameterError("--foxglove-port needs --foxglove")
+    if args.mcap is None and not args.foxglove:
+        return _run(args)
+    arm = load_arm_option(args)
+    log: Path = args.log
+    scratch = args.log is None
+    if scratch:
+        log = Path(tempfile.mkdtemp(prefix="softmpc-control-")) / "log.csv"
+    stream = None
+    try:
+        if args.foxglove:
+            from softmpc.model.dynamics import CurvatureDynamics
+            from softmpc.model.plant import Plant
+            from softmpc.viz.foxglove import DEFAULT_PORT
+            from softmpc.viz.foxglove_live import LIVE_RATE, LiveStream
+
+            plant = Plant(CurvatureDynamics(arm))
+            port = DEFAULT_PORT if args.foxglove_port is None else args.foxglove_port
+            stream = LiveStream(arm, n_u=plant.n_u, torque_input=plant.ideal_torque, port=port)
+            print(f"foxglove: {stream.url}  (the live loop: its newest sample {LIVE_RATE:g} "
+                  "times a second)", flush=True)  # fmt: skip
+        extra = {"log": log, "scratch_log": scratch, "listener": stream}
+        code = _run(argparse.Namespace(**{**vars(args), **extra}))
+        if args.mcap is not None:
+            from softmpc.io.mcap_log import log_to_mcap
+
+            print(f"wrote {log_to_mcap(log, args.mcap, arm)}")
+    finally:
+        if stream is not None:
+            stream.close()
+        if scratch:
+            shutil.rmtree(log.parent, ignore_errors=True)
+    return code
+
+
+def _run(args: argparse.Namespace) -> int:
     from softmpc.ident.excite import excitation
     from softmpc.model.dynamics import CurvatureDynamics
     from softmpc.model.plant import Plant
@@ -180,6 +245,7 @@ def run(args: argparse.Namespace) -> int:
                           "supervisor": None if options.supervisor is None
                           else dataclasses.asdict(options.supervisor),
                           "arm": str(args.arm or "paper")},
+                listener=getattr(args, "listener", None),
             )  # fmt: skip
         try:
             result = control(
@@ -192,7 +258,7 @@ def run(args: argparse.Namespace) -> int:
     for event in result.events:
         _say(event)
     print(json.dumps(result.statistics.summary(), indent=2))
-    if args.log is not None:
+    if args.log is not None and not getattr(args, "scratch_log", False):
         print(f"wrote {args.log}")
     if result.stopped_by is not None:
         print(f"softmpc control: stopped: {result.stopped_by}", file=sys.stderr)

@@ -111,9 +111,9 @@ def _say(text: str) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Serve until Ctrl-C (or --duration); the socket is closed on the way out."""
+    from softmpc._validation import is_loopback
     from softmpc.model.dynamics import CurvatureDynamics
     from softmpc.model.plant import Plant
-    from softmpc.realtime.device import is_loopback
     from softmpc.realtime.faults import Faults
     from softmpc.realtime.simulated import SimulatedDevice
 

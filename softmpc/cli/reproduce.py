@@ -22,6 +22,7 @@ from softmpc.cli.common import (
     progress_wanted,
 )
 from softmpc.cli.options import add_output_option
+from softmpc.model.arm import SoftArm
 
 __all__ = ["add_parser", "run", "studies_from_args"]
 
@@ -52,6 +53,10 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     )
     add_simulation_options(parser, "simulated time of each scenario [s], as in the paper")
     parser.add_argument("--no-replay", action="store_true", help="skip the HTML replays (faster)")
+    add_output_option(
+        parser, "--mcap", kind="folder",
+        help="also write each run of runs/ as DIR/<scenario>_<controller>.mcap (docs/logging.md)",
+    )  # fmt: skip
     for name, study in STUDIES.items():
         group = parser.add_mutually_exclusive_group()
         if REPRODUCE in study.tags:
@@ -108,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
             studies=studies,
             options=options,
         )
+    if args.mcap is not None:
+        _write_mcaps(report.files, args.mcap, arm, force=args.force)
     print(f"wrote {len(report.files)} files to {report.out}/:")
     for path in report.files:
         print(f"  {path.relative_to(report.out)}")
@@ -116,3 +123,18 @@ def run(args: argparse.Namespace) -> int:
     print()
     print(report.markdown)
     return 0
+
+
+def _write_mcaps(files: list[Path], folder: Path, arm: SoftArm, *, force: bool) -> None:
+    """Each run the study saved (its .npz) as an MCAP file in ``folder``, staged."""
+    from softmpc._atomic import staged_directory
+    from softmpc.io.mcap_log import save_mcap
+    from softmpc.sim.result import SimulationResult
+
+    runs = sorted(path for path in files if path.suffix == ".npz")
+    with staged_directory(folder, force=force) as tmp:
+        for path in runs:
+            settings = {"study": "reproduce", "run": path.stem}
+            save_mcap(SimulationResult.load_npz(path), tmp / f"{path.stem}.mcap", arm,
+                      settings=settings)  # fmt: skip
+    print(f"wrote {len(runs)} MCAP files to {folder}/")

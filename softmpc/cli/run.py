@@ -41,14 +41,18 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         default="auto",
         help="how --video draws the frames (default: auto)",
     )
+    add_output_option(
+        parser, "--mcap", kind="file",
+        help="write the run as an MCAP file (ROS 2 messages; Foxglove, ros2 bag; docs/logging.md)",
+    )  # fmt: skip
     add_robot_options(parser)
     add_hand_path_option(parser)
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
-    """Simulate, print the metrics as JSON, and write what ``--out``/``--html``/``--video`` ask
-    (each checked before the simulation)."""
+    """Simulate, print the metrics as JSON, and write what ``--out``/``--html``/``--video``/
+    ``--mcap`` ask (each checked before the simulation)."""
     from softmpc.studies import run as single
 
     arm = load_arm_option(args)
@@ -83,6 +87,13 @@ def run(args: argparse.Namespace) -> int:
     if args.html is not None:
         drawn = arm if robot is None else robot
         path = single.write_replay_file(result, drawn, args.html, force=args.force)
+        print(f"wrote {path}")
+    if args.mcap is not None:
+        from softmpc.io.mcap_log import save_mcap
+
+        settings = {"scenario": args.scenario, "controller": args.controller,
+                    "t_final": args.t_final, "tau_limit": args.tau_limit}  # fmt: skip
+        path = save_mcap(result, args.mcap, arm if robot is None else robot, settings=settings)
         print(f"wrote {path}")
     if args.video is not None:
         from softmpc.viz.video import write_video

@@ -37,6 +37,7 @@ from typing import Any
 import numpy as np
 
 from softmpc.errors import DataError, SoftMPCWarning
+from softmpc.io import is_recording
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.linearisation import plant_eigenvalues
@@ -194,6 +195,10 @@ def _from_result(result: Any, arm: SoftArm, source: str) -> Record:
 
 
 def _read_file(path: Path, arm: SoftArm) -> Record:
+    if is_recording(path):  # an MCAP file or a ROS 2 bag folder
+        from softmpc.io.ros_record import read_record
+
+        return read_record(path, arm)
     if not path.is_file():
         raise DataError(f"{path}: data file not found")
     if path.suffix.lower() == ".npz":

@@ -14,7 +14,6 @@ old sequence number) and counts the measurements lost (gaps in the sequence).
 
 from __future__ import annotations
 
-import ipaddress
 import secrets
 import socket
 import time
@@ -25,6 +24,7 @@ from urllib.parse import urlparse
 import numpy as np
 import numpy.typing as npt
 
+from softmpc._validation import is_loopback
 from softmpc.errors import DeviceError, InvalidParameterError, ProtocolError
 from softmpc.realtime.protocol import (
     FLAG_APPLIED,
@@ -175,14 +175,6 @@ def check_port(port: object, name: str = "port") -> int:
     if isinstance(port, bool) or not isinstance(port, int) or not 0 <= port <= 65535:
         raise InvalidParameterError(f"{name} must be an integer in [0, 65535], got {port!r}")
     return port
-
-
-def is_loopback(host: str) -> bool:
-    """Whether ``host`` is a loopback address (127.0.0.0/8, ::1) or ``localhost``."""
-    try:
-        return ipaddress.ip_address(host).is_loopback
-    except ValueError:
-        return host == "localhost"
 
 
 def parse_address(url: str, *, allow_remote: bool = False) -> tuple[str, int]:

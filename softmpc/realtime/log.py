@@ -28,7 +28,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -51,6 +51,9 @@ class RunLog:
         torque_input: the command is the torque (columns ``tau``) rather than ``u``.
         measured_dq: the device measures q̇ (columns ``dq``).
         metadata: settings written as ``# key: value`` lines before the header.
+        listener: also called as ``listener(columns, values)`` with each row's values in
+            the order of :attr:`columns`, after the row is written (a live view; it must
+            return at once).
 
     Raises:
         InvalidParameterError: the log cannot be written there (the message says why), or
@@ -66,6 +69,7 @@ class RunLog:
         torque_input: bool,
         measured_dq: bool,
         metadata: dict[str, Any] | None = None,
+        listener: Callable[[list[str], list[float]], None] | None = None,
     ) -> None:
         self.path = Path(path)
         if self.path.exists() and not self.path.is_file():
@@ -73,6 +77,7 @@ class RunLog:
                 f"the log must be a regular file (it is replaced when the run ends), got "
                 f"{self.path}, which exists and is not one"
             )
+        self.listener = listener
         self.measured_dq = measured_dq
         command = "tau" if torque_input else "u"
         names = ["t", *(f"q{i + 1}" for i in range(n))]
@@ -103,6 +108,9 @@ class RunLog:
         cells[at:at] = [repr(float(v)) for v in command]
         self._fh.write(",".join(cells) + "\n")
         self._fh.flush()
+        if self.listener is not None:
+            row = [*map(float, values[:at]), *map(float, command), *map(float, values[at:])]
+            self.listener(self.columns, row)
 
     def record(self, m: Measurement, values: list[float], written: np.ndarray) -> None:
         """Log sample ``m`` (``values`` without the command): at once when the device gives

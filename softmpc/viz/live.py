@@ -14,29 +14,23 @@ properties sent when a piece's colour changes.
 
 from __future__ import annotations
 
-import contextlib
 import os
-import select
-import signal
 import subprocess
 import sys
 import tempfile
 import threading
 import time
 import weakref
-from collections.abc import Iterator
 from pathlib import Path
-from typing import IO, Any
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_vector, positive
 from softmpc.errors import (
-    InvalidParameterError,
     MissingDependencyError,
     SoftMPCError,
-    SoftMPCTypeError,
 )
 from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
@@ -44,6 +38,7 @@ from softmpc.model.hybrid import HybridRobot
 from softmpc.viz._commands import pack
 from softmpc.viz.robot_scene import robot_scene
 from softmpc.viz.scene import ArmScene, pressure_color
+from softmpc.viz.server import LOOPBACK, check_port, ctrl_c_raises, read_announced, stop_process
 from softmpc.viz.trajectory import ReplayTrajectory
 
 try:
@@ -56,15 +51,11 @@ except ImportError as exc:
 
 __all__ = ["LIVE_FPS", "LOOPBACK", "LiveViewer"]
 
-LOOPBACK = "127.0.0.1"
-"""The only address the live viewer's server listens on (web page and zmq socket)."""
-
 LIVE_FPS = 30.0
 """Frames per second the live viewer sends while playing (each frame is ~60 commands)."""
 
 _SERVER_START_TIMEOUT = 30.0  # [s]
 _REQUEST_TIMEOUT = 10.0  # [s] for one command to the server
-_STOP_TIMEOUT = 5.0  # [s] to wait for the server after SIGTERM before SIGKILL
 _PARENT_POLL = 0.5  # [s] the server checks this often that its parent still lives
 # The folder that holds this softmpc package: the server runs there (see LiveViewer).
 _PACKAGE_PARENT = Path(__file__).resolve().parents[2]
@@ -127,54 +118,6 @@ def _serve() -> None:
         bridge.run()
     except KeyboardInterrupt:
         pass
-
-
-def _stop_process(process: subprocess.Popen[bytes], log: IO[bytes]) -> None:
-    """Terminate the server and wait for it.
-
-    It is killed if it does not stop in time, or if a second Ctrl-C interrupts the wait:
-    this runs once (a finalizer), so it must not return with the server still running.
-    """
-    try:
-        if process.poll() is None:
-            process.terminate()
-            try:
-                process.wait(timeout=_STOP_TIMEOUT)
-            except subprocess.TimeoutExpired:
-                process.kill()
-                process.wait()
-    except KeyboardInterrupt:
-        process.kill()
-        process.wait()
-        raise
-    finally:
-        if process.stdout is not None:
-            process.stdout.close()
-        log.close()
-
-
-def _read_urls(process: subprocess.Popen[bytes], log: IO[bytes], timeout: float) -> dict[str, str]:
-    """Read ``zmq_url=`` and ``web_url=`` from the server's stdout within ``timeout``."""
-    stdout = process.stdout
-    if stdout is None:  # not reachable: the server is started with stdout=PIPE
-        raise SoftMPCError("the meshcat server has no output to read its address from")
-    urls: dict[str, str] = {}
-    deadline = time.monotonic() + timeout
-    while len(urls) < 2:
-        remaining = deadline - time.monotonic()
-        ready = remaining > 0 and select.select([stdout], [], [], remaining)[0]
-        line = stdout.readline() if ready else b""
-        if not line:
-            log.seek(0)
-            detail = log.read().decode("utf-8", "replace").strip().splitlines()[-5:]
-            state = "exited" if process.poll() is not None else f"did not start in {timeout} s"
-            raise SoftMPCError(
-                f"the meshcat server {state}: " + (" | ".join(detail) or "no output")
-            )
-        key, _, value = line.decode("utf-8", "replace").strip().partition("=")
-        if key in ("zmq_url", "web_url"):
-            urls[key] = value
-    return urls
 
 
 class _Connection:
@@ -251,7 +194,7 @@ class LiveViewer:
             if isinstance(arm, SoftArm)
             else robot_scene(arm, show_reference=show_reference, show_trace=show_trace)
         )
-        web_port = 0 if port is None else _check_port(port)
+        web_port = 0 if port is None else check_port(port)
         self._stop = threading.Event()
         self._connection: _Connection | None = None
         self._colors: dict[str, list[float]] = {}  # the last colour sent to each piece
@@ -274,9 +217,11 @@ class LiveViewer:
             # the unbuilt softmpc/ of a clone the user happens to be in).
             cwd=_PACKAGE_PARENT,
         )
-        self._finalizer = weakref.finalize(self, _stop_process, self.process, log)
+        self._finalizer = weakref.finalize(self, stop_process, self.process, log)
         try:
-            urls = _read_urls(self.process, log, _SERVER_START_TIMEOUT)
+            urls = read_announced(
+                self.process, log, ("zmq_url", "web_url"), _SERVER_START_TIMEOUT, "meshcat server"
+            )
             self.url: str = urls["web_url"]
             self._connection = _Connection(urls["zmq_url"], _REQUEST_TIMEOUT)
             self._vis = meshcat.Visualizer(window=self._connection)
@@ -355,7 +300,7 @@ class LiveViewer:
         trajectory = self._scene.trajectory(result, actuator)
         self._scene.draw_traces(vis, trajectory.q, trajectory.q_ref)
         self._stop.clear()
-        with _ctrl_c_raises():
+        with ctrl_c_raises():
             while True:
                 self._play_once(trajectory, rate)
                 if not loop or self._stop.is_set():
@@ -397,45 +342,9 @@ class LiveViewer:
             self._finalizer()
 
 
-@contextlib.contextmanager
-def _ctrl_c_raises() -> Iterator[None]:
-    """Within the block, Ctrl-C (SIGINT) raises KeyboardInterrupt; the handler is put back after.
-
-    Python raises KeyboardInterrupt only while SIGINT's handler is its own. A process can
-    start with SIGINT ignored (a POSIX shell starts a background job ``cmd &`` so, when it
-    has no job control, and Python keeps it) or earlier code may have set it to be ignored
-    or to the system default: a looping :meth:`LiveViewer.play` would then never end on
-    Ctrl-C, or the process would die without ending its server. So for these two
-    dispositions Python's handler is installed for the block and the previous one restored
-    on leaving it, whatever happens inside. A handler installed from Python (someone's own
-    choice of what Ctrl-C means) is left alone, and so is everything outside the main
-    thread, where handlers cannot be set (:meth:`LiveViewer.stop` ends a play from there).
-    """
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    previous = signal.getsignal(signal.SIGINT)
-    if previous not in (signal.SIG_IGN, signal.SIG_DFL):
-        yield
-        return
-    signal.signal(signal.SIGINT, signal.default_int_handler)
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-
-
 def _screen_color(rgb: np.ndarray) -> list[float]:
     """(r, g, b) in whole steps of 1/255 (what a screen shows), as meshcat's (r, g, b, a)."""
     return [*(np.round(rgb * 255.0) / 255.0).tolist(), 1.0]
 
 
 _REST_COLOR = _screen_color(pressure_color(0.0))  # every piece's colour as drawn
-
-
-def _check_port(port: int) -> int:
-    if isinstance(port, bool) or not isinstance(port, int | np.integer):
-        raise SoftMPCTypeError(f"port must be an integer, got {type(port).__name__} {port!r}")
-    if not 1 <= int(port) <= 65535:
-        raise InvalidParameterError(f"port must be in [1, 65535], got {port}")
-    return int(port)
