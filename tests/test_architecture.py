@@ -35,7 +35,6 @@ MAX_FUNCTION_LINES = 150
 """No function longer than this, from its ``def`` (or C++ signature) to its last line."""
 
 LONG_FUNCTIONS = {
-    "softmpc.realtime.runner.control": "the real-time loop, being split on its own branch",
     "softmpc.sim.loop.simulate": "the sampled-data loop, to become a step object (round 3)",
 }
 """Functions known to be longer than MAX_FUNCTION_LINES, each with the work that shortens it:

@@ -126,7 +126,7 @@ def test_reproduce_writes_each_run_as_mcap(
     np.testing.assert_array_equal(back.objective, saved.objective)
     assert read_recording(tmp_path / "mcap" / "ramp_mpc.mcap").settings["run"] == "ramp_mpc"
     assert main([*argv[:2], str(tmp_path / "other"), *argv[3:]]) == 2
-    assert "output folder" in _error_line(capsys)
+    assert f"--mcap {tmp_path / 'mcap'} exists already" in _error_line(capsys)
     assert not (tmp_path / "other").exists()
 
 

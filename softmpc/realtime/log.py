@@ -38,7 +38,22 @@ from softmpc._atomic import staged_file
 from softmpc.errors import InvalidParameterError
 from softmpc.realtime.device import Measurement
 
-__all__ = ["RunLog"]
+__all__ = ["RunLog", "log_columns"]
+
+
+def log_columns(*, n: int, n_u: int, torque_input: bool, measured_dq: bool) -> list[str]:
+    """The columns of a run's log, in order: ``t``, ``q``, ``dq`` (when the device measures
+    it), ``q_ref``, the command (``tau``, or ``u`` for an actuated arm), the estimate
+    ``q_est``, ``dq_est``, and the period's timing (``t_period``, ``t_wall``, ``latency``,
+    ``jitter``, ``delay``)."""
+    command = "tau" if torque_input else "u"
+    names = ["t", *(f"q{i + 1}" for i in range(n))]
+    if measured_dq:
+        names += [f"dq{i + 1}" for i in range(n)]
+    names += [f"q_ref{i + 1}" for i in range(n)]
+    names += [f"{command}{i + 1}" for i in range(n_u)]
+    names += [f"q_est{i + 1}" for i in range(n)] + [f"dq_est{i + 1}" for i in range(n)]
+    return [*names, "t_period", "t_wall", "latency", "jitter", "delay"]
 
 
 class RunLog:
@@ -79,15 +94,8 @@ class RunLog:
             )
         self.listener = listener
         self.measured_dq = measured_dq
-        command = "tau" if torque_input else "u"
-        names = ["t", *(f"q{i + 1}" for i in range(n))]
-        if measured_dq:
-            names += [f"dq{i + 1}" for i in range(n)]
-        names += [f"q_ref{i + 1}" for i in range(n)]
-        self._command_at = len(names)
-        names += [f"{command}{i + 1}" for i in range(n_u)]
-        names += [f"q_est{i + 1}" for i in range(n)] + [f"dq_est{i + 1}" for i in range(n)]
-        names += ["t_period", "t_wall", "latency", "jitter", "delay"]
+        names = log_columns(n=n, n_u=n_u, torque_input=torque_input, measured_dq=measured_dq)
+        self._command_at = 1 + (3 if measured_dq else 2) * n  # after t, q, dq and q_ref
         self.columns = names
         self.unlogged = 0
         """Samples left out because the command after them is unknown (the next sample,
