@@ -59,6 +59,9 @@ TOLERANCE = 1e-13
 """The search stops when the bracket of s* is shorter than this [m]."""
 
 
+_FLAT = 1e-12  # |h'| below this at a junction is h' = 0 (the two arcs' round-off differs)
+
+
 class Placement(NamedTuple):
     """A shape where it is now, and how fast it moves (zero for a fixed one)."""
 
@@ -264,8 +267,9 @@ def deepest_points(arcs: BodyArcs, where: Placement, *, followed: np.ndarray) ->
         preceded = np.concatenate(([False], followed[:-1]))
         at_end = s_n >= arcs.length[near]
         at_start = s_n <= 0.0
-        handed_on = (at_end & followed[near] & (slope_end < 0.0)) | (
-            at_start & preceded[near] & (slope_end > 0.0)
+        # A junction itself (h' = 0 there, to round-off) is the next arc's.
+        handed_on = (at_end & followed[near] & (slope_end < _FLAT)) | (
+            at_start & preceded[near] & (slope_end > _FLAT)
         )
         active[near] = (gap_n < 0.0) & ~handed_on
     point = backbone - (arcs.radius + 0.5 * gap)[:, None] * normal
@@ -296,10 +300,38 @@ def _search(
         s[bracketed] = _illinois(
             arcs, where, rows[bracketed], a[bracketed], b[bracketed], ga[bracketed], gb[bracketed]
         )
-    # Without a sign change of h' the lowest sample is the minimum: an end of the arc
-    # (h' >= 0 at s = 0 or <= 0 at s = L), or h' = 0 at a sample.
+    # Without a sign change of h' the lowest sample is the minimum at an end of the arc
+    # (h' >= 0 at s = 0 or <= 0 at s = L); inside, h' jumps (a crease of φ deep inside a
+    # box or a cylinder): golden sections of h between the neighbouring samples.
+    creased = ~bracketed & (j > 0) & (j < SAMPLES)
+    if np.any(creased):
+        s[creased] = _golden(
+            arcs, where, rows[creased], s_grid[idx, j - 1][creased], s_grid[idx, j + 1][creased]
+        )
     gap, slope, backbone, normal = _gap(arcs, where, rows, s)
     return s, gap, slope, backbone, normal
+
+
+def _golden(
+    arcs: BodyArcs, where: Placement, rows: np.ndarray, a: np.ndarray, b: np.ndarray
+) -> np.ndarray:
+    """The minimiser of h in [a, b] by golden sections (h unimodal there)."""
+    ratio = 0.5 * (np.sqrt(5.0) - 1.0)
+    c, d = b - ratio * (b - a), a + ratio * (b - a)
+    hc, hd = _gap(arcs, where, rows, c)[0], _gap(arcs, where, rows, d)[0]
+    for _ in range(4 * MAX_ITERATIONS):
+        if np.all(b - a <= TOLERANCE):
+            break
+        left = hc < hd  # the minimum is in [a, d]
+        a, b = np.where(left, a, c), np.where(left, d, b)
+        c_new = np.where(left, b - ratio * (b - a), d)
+        d_new = np.where(left, c, a + ratio * (b - a))
+        c, d = c_new, d_new
+        fresh = np.where(left, c, d)
+        h_fresh = _gap(arcs, where, rows, fresh)[0]
+        hc, hd = np.where(left, h_fresh, hd), np.where(left, hc, h_fresh)
+    result: np.ndarray = 0.5 * (a + b)
+    return result
 
 
 def _illinois(
