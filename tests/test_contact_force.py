@@ -105,8 +105,9 @@ def test_first_touch_is_smooth() -> None:
     jac = contact_force_jacobians(gap, normal, velocity, *law)
     assert np.all(jac.force[2:] == 0.0)
     assert np.all(jac.d_gap[2:] == 0.0)
-    # |f| ≤ k |g|^1.5 (1 + d |v|) (1 + μ), |∂f/∂g| ≤ 1.5 k |g|^0.5 (...) at the first two
-    bound = DEFAULT_STIFFNESS * np.abs(gap[:2]) ** 0.5 * 1.2 * 1.5 * 1.5
+    # |∂f/∂g| = 1.5 k δ^0.5 (1 + d δ̇) |n − μ w| ≤ 1.5 k δ^0.5 (1 + d |v|) (1 + μ)
+    speed = np.linalg.norm(velocity[0])
+    bound = 1.5 * DEFAULT_STIFFNESS * np.abs(gap[:2]) ** 0.5 * (1 + DEFAULT_DAMPING * speed) * 1.5
     assert np.all(np.linalg.norm(jac.d_gap[:2], axis=1) <= bound)
     assert np.linalg.norm(jac.force[0]) < 1e-12
 

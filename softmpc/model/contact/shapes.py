@@ -43,8 +43,9 @@ __all__ = [
 DEFAULT_STIFFNESS = 1.0e5
 """k of eq. (C1) [N/m^1.5]: 1 N presses 0.46 mm, 0.01 N 0.022 mm (docs/contact.md)."""
 
-DEFAULT_DAMPING = 1.0
-"""d of eq. (C1) [s/m]: restitution e ≈ 1 − (2/3) d v, 0.8 at an impact of 0.3 m/s."""
+DEFAULT_DAMPING = 5.0
+"""d of eq. (C1) [s/m]: restitution e ≈ 1 − (2/3) d v (0.67 at 0.1 m/s, nearly plastic from
+0.3 m/s); a resting contact's ringing decays in ~0.1 s (docs/contact.md)."""
 
 DEFAULT_FRICTION = 0.5
 """μ of eq. (C2) [1]: silicone on a dry rigid surface is 0.5-1."""
