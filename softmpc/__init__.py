@@ -4,8 +4,9 @@ The data flows from :class:`SoftArm` (``model/arm.py``) through the RPPR URDF
 (``model/urdf.py``) and Pinocchio to :class:`CurvatureDynamics` (``model/dynamics.py``), an
 actuator and the :class:`Plant` (``model/plant.py``), into the controllers
 (``controllers/``), the sampled-data loop (``sim/``), and out to metrics and figures
-(``analysis/``), files (``io/``) and the meshcat viewer (``viz/``). docs/architecture.md
-maps the layers.
+(``analysis/``), files (``io/``) and the meshcat viewer (``viz/``); the environment the
+arm can touch (``Plane``, ``Sphere``, ``Cylinder``, ``Box``, ``RigidObject``) is
+``model/contact/``. docs/architecture.md maps the layers.
 
 The names below are loaded on first use, so ``import softmpc`` imports neither the
 compiled core nor any optional library (dask, pyarrow, matplotlib, meshcat, sympy,
@@ -37,6 +38,12 @@ _LAZY: dict[str, str] = {
     "ValveChamber": "softmpc.model.actuators",
     "Plant": "softmpc.model.plant",
     "HybridRobot": "softmpc.model.hybrid",
+    # the environment (docs/contact.md)
+    "Plane": "softmpc.model.contact",
+    "Sphere": "softmpc.model.contact",
+    "Cylinder": "softmpc.model.contact",
+    "Box": "softmpc.model.contact",
+    "RigidObject": "softmpc.model.contact",
     # controllers and references
     "Controller": "softmpc.controllers.base",
     "Reference": "softmpc.controllers.base",
@@ -70,10 +77,12 @@ __all__ = [
     "PID",
     "ActuatorMPC",
     "AnalyticMPC",
+    "Box",
     "ComputedTorque",
     "ConstrainedMPC",
     "Controller",
     "CurvatureDynamics",
+    "Cylinder",
     "FitResult",
     "HybridRobot",
     "IdealTorque",
@@ -81,14 +90,17 @@ __all__ = [
     "InverseActuator",
     "LiveViewer",
     "NonlinearMPC",
+    "Plane",
     "Plant",
     "PressureLag",
     "Reference",
+    "RigidObject",
     "Segment",
     "SimulationDiverged",
     "SimulationResult",
     "SoftArm",
     "SoftMPCError",
+    "Sphere",
     "ValveChamber",
     "__version__",
     "build_urdf",
@@ -138,6 +150,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.io.arm_file import load_arm
     from softmpc.model.actuators import IdealTorque, PressureLag, ValveChamber
     from softmpc.model.arm import PAPER_ARM, Segment, SoftArm
+    from softmpc.model.contact import Box, Cylinder, Plane, RigidObject, Sphere
     from softmpc.model.dynamics import CurvatureDynamics
     from softmpc.model.hybrid import HybridRobot
     from softmpc.model.kinematics import paper_eq1_tip, tip_position

@@ -115,7 +115,7 @@ def test_a_rolling_ball_agrees_with_mujoco() -> None:
 
 def test_the_rest_pose_agrees_with_mujoco() -> None:
     """A box set down on a flat floor: both settle on it, level, within their penetrations."""
-    t, ours = softmpc_run(0.0, 0.5, "box")
+    _, ours = softmpc_run(0.0, 0.5, "box")
     _, theirs = mujoco_run(0.0, 0.5, "box")
     np.testing.assert_allclose(ours[-1], [0.0, 0.0, HALF[2]], atol=2e-4)
     np.testing.assert_allclose(theirs[-1], [0.0, 0.0, HALF[2]], atol=3e-4)
