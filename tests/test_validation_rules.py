@@ -840,6 +840,76 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"--hand-path must be 3 comma-separated numbers \[m\], got '0\.3,0'",
     ),
+    ("Sphere", "radius > 0"): (
+        InvalidParameterError,
+        V,
+        r"Sphere radius must be > 0 \[m\], got -0\.01",
+    ),
+    ("Plane", "normal non-zero"): (
+        InvalidParameterError,
+        V,
+        r"Plane normal must be non-zero, got \[0\.0, 0\.0, 0\.0\]",
+    ),
+    ("Plane", "friction >= 0"): (
+        InvalidParameterError,
+        V,
+        r"Plane friction must be >= 0, got -0\.1",
+    ),
+    ("Plane", "stiffness > 0"): (
+        InvalidParameterError,
+        V,
+        r"Plane stiffness must be > 0 \[N/m\^1\.5\], got 0\.0",
+    ),
+    ("Plane", "slip_velocity > 0"): (
+        InvalidParameterError,
+        V,
+        r"Plane slip_velocity must be > 0 \[m/s\], got 0\.0",
+    ),
+    ("Cylinder", "length > 0 or None"): (
+        InvalidParameterError,
+        V,
+        r"Cylinder length must be > 0 \[m\], got -0\.02",
+    ),
+    ("Box", "half_extents > 0"): (
+        InvalidParameterError,
+        V,
+        r"Box half_extents must be > 0 \[m\] each, got \[0\.01, 0\.0, 0\.01\]",
+    ),
+    ("Box", "rotation a rotation matrix"): (
+        InvalidParameterError,
+        V,
+        r"Box rotation must be a rotation matrix \(RᵀR = I, det R = \+1, to 1e-9\), got "
+        r"\[\[1\.0, 0\.0, 0\.0\], \[0\.0, 1\.0, 0\.0\], \[0\.0, 0\.0, -1\.0\]\] "
+        r"\(\|RᵀR − I\| = 0, det R = -1\)",
+    ),
+    ("RigidObject", "mass > 0"): (
+        InvalidParameterError,
+        V,
+        r"RigidObject mass must be > 0 \[kg\], got 0\.0",
+    ),
+    ("RigidObject", "shape a Sphere, Box or Cylinder"): (
+        SoftMPCTypeError,
+        T,
+        r"RigidObject shape must be a Sphere, Box or Cylinder, got Plane",
+    ),
+    ("RigidObject", "inertia positive definite"): (
+        InvalidParameterError,
+        V,
+        r"RigidObject inertia must be symmetric positive definite \[kg·m²\], got "
+        r"\[\[1e-05, 0\.0, 0\.0\], \[0\.0, -1e-05, 0\.0\], \[0\.0, 0\.0, 1e-05\]\] "
+        r"\(eigenvalues \[-1e-05, 1e-05, 1e-05\]\)",
+    ),
+    ("free objects", "no object inside an obstacle at the start"): (
+        InvalidParameterError,
+        V,
+        r"objects\[0\] starts inside environment\[0\] \(Plane\): it overlaps it by "
+        r"0\.005 m \(at most 1e-06 m is allowed\)",
+    ),
+    ("scene file", "the field named"): (
+        ConfigError,
+        V,
+        r"environment\[0\]: Sphere radius must be > 0 \[m\], got 0\.0",
+    ),
 }
 
 

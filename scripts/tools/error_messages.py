@@ -31,6 +31,8 @@ import softmpc.model.mapping  # reached as softmpc.model.mapping below
 from softmpc._atomic import staged_directory
 from softmpc.controllers import CONTROLLERS
 from softmpc.io.arm_file import arm_from_mapping, load_arm
+from softmpc.io.scene_file import environment_from_tables
+from softmpc.model.contact.free_body import FreeBodies
 
 SEGMENT = {"length": 0.067, "mass": 0.020, "stiffness": 0.068, "damping": 0.0029}
 """The paper's first segment (Table III, SI) as keyword arguments; each rule spoils one."""
@@ -747,6 +749,50 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule("RobotScene", "meshes visual or collision", lambda _: _robot_scene()),
     Rule("softmpc run --robot", "--hand-path three numbers", lambda _: _hand_path("0.3,0")),
+    # ---- the environment: shapes, free objects, scene files (docs/contact.md) ------------
+    Rule("Sphere", "radius > 0", lambda _: softmpc.Sphere((0.0, 0.1, 0.0), -0.01)),
+    Rule("Plane", "normal non-zero", lambda _: softmpc.Plane((0.0, 0.0, 0.0), (0.0, 0.0, 0.0))),
+    Rule("Plane", "friction >= 0", lambda _: softmpc.Plane((0, 0, 0), (0, 1, 0), friction=-0.1)),
+    Rule("Plane", "stiffness > 0", lambda _: softmpc.Plane((0, 0, 0), (0, 1, 0), stiffness=0.0)),
+    Rule(
+        "Plane",
+        "slip_velocity > 0",
+        lambda _: softmpc.Plane((0, 0, 0), (0, 1, 0), slip_velocity=0.0),
+    ),
+    Rule(
+        "Cylinder",
+        "length > 0 or None",
+        lambda _: softmpc.Cylinder((0, 0, 0), (0, 0, 1), 0.01, length=-0.02),
+    ),
+    Rule("Box", "half_extents > 0", lambda _: softmpc.Box((0, 0, 0), (0.01, 0.0, 0.01))),
+    Rule(
+        "Box",
+        "rotation a rotation matrix",
+        lambda _: softmpc.Box((0, 0, 0), (0.01, 0.01, 0.01), rotation=np.diag([1.0, 1.0, -1.0])),
+    ),
+    Rule(
+        "RigidObject",
+        "mass > 0",
+        lambda _: softmpc.RigidObject(softmpc.Sphere((0, 0.1, 0), 0.01), mass=0.0),
+    ),
+    Rule(
+        "RigidObject",
+        "shape a Sphere, Box or Cylinder",
+        lambda _: softmpc.RigidObject(softmpc.Plane((0, 0, 0), (0, 1, 0)), mass=0.1),  # type: ignore[arg-type]
+    ),
+    Rule(
+        "RigidObject",
+        "inertia positive definite",
+        lambda _: softmpc.RigidObject(
+            softmpc.Sphere((0, 0.1, 0), 0.01), mass=0.1, inertia=(1e-5, -1e-5, 1e-5)
+        ),
+    ),
+    Rule("free objects", "no object inside an obstacle at the start", lambda _: _sunk_object()),
+    Rule(
+        "scene file",
+        "the field named",
+        lambda _: environment_from_tables([{"type": "sphere", "center": [0, 0, 0], "radius": 0}]),
+    ),
 )
 
 
@@ -767,6 +813,12 @@ def _fit_csv(folder: Path, text: str) -> object:
     path = folder / "data.csv"
     path.write_text(text, encoding="utf-8")
     return softmpc.fit(path, softmpc.PAPER_ARM, validation=0.0)
+
+
+def _sunk_object() -> object:
+    floor = softmpc.Plane((0.0, 0.0, 0.0), (0.0, 1.0, 0.0))
+    box = softmpc.RigidObject(softmpc.Box((0.0, 0.005, 0.0), (0.02, 0.01, 0.02)), mass=0.05)
+    return FreeBodies([box], [floor])
 
 
 def run_rule(rule: Rule) -> BaseException | None:
