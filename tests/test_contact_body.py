@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
 
 import softmpc
 from softmpc.errors import SoftMPCTypeError
@@ -144,3 +145,41 @@ def test_the_pairs_are_primitive_major() -> None:
 def test_the_environment_must_hold_primitives(item) -> None:
     with pytest.raises(SoftMPCTypeError, match=r"environment\[1\] must be a Plane, Sphere"):
         ArmContactModel(ARM, [Plane((0, 0, 0), (0, 1, 0)), item])
+
+
+@pytest.mark.slow
+def test_an_arm_released_onto_a_wall_never_gains_energy() -> None:
+    """The paper's arm released bent, no input, swings onto a wall (default contact law,
+    friction included): its mechanical energy plus the contacts' potential (C3) never rises
+    (1e-6 J) through the impact, integrated with scipy's LSODA on q̈ = M⁻¹ (Q − h)."""
+    dyn = softmpc.CurvatureDynamics(ARM)
+    wall = Plane((-0.0115, 0.0, 0.0), (1.0, 0.0, 0.0))
+    model = ArmContactModel(ARM, [wall])
+
+    def rhs(t: float, x: np.ndarray) -> np.ndarray:
+        q, dq = x[:2], x[2:]
+        return np.concatenate((dq, dyn.forward(q, dq, model.generalized_force(q, dq))))
+
+    def energy(x: np.ndarray) -> float:
+        state = model.contacts(x[:2], np.zeros(2))
+        gaps = np.where(state.active, state.gap, 0.0)
+        stored = float(contact_potential(gaps, np.full(2, wall.stiffness)).sum())
+        return dyn.energy(x[:2], x[2:])["total"] + stored
+
+    times = np.linspace(0.0, 0.2, 1001)
+    run = solve_ivp(
+        rhs,
+        (0.0, 0.2),
+        [0.9, 0.9, 0.0, 0.0],
+        method="LSODA",
+        rtol=1e-9,
+        atol=1e-12,
+        max_step=5e-4,
+        t_eval=times,
+    )
+    assert run.success
+    touching = [bool(model.contacts(x[:2], x[2:]).active.any()) for x in run.y.T]
+    assert 3 <= sum(touching) < len(times) // 2  # it hits the wall and comes off again
+    total = np.array([energy(x) for x in run.y.T])
+    assert np.max(np.diff(total)) < 1e-6
+    assert total[-1] < total[0] - 0.01  # the arm's damping and the impact dissipated
