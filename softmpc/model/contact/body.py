@@ -29,6 +29,7 @@ from softmpc.model.contact.geometry import (
     ArcContacts,
     BodyArcs,
     Placement,
+    cross,
     deepest_points,
     fixed,
 )
@@ -192,12 +193,13 @@ class ArmContactModel:
         if rows.size:
             J_c, J_w = self.body.jacobians(q, segment[rows], fraction[rows])
             lever = point[rows] - backbone[rows]
-            J_x = J_c - np.cross(lever[:, :, None], J_w, axis=1)
-            own = J_x @ dq
-            other = np.array(
-                [placements[p // self.n_arcs].velocity_at(point[p][None])[0] for p in rows]
-            )
-            velocity[rows] = own - other
+            # [ℓ]× J_ω, column by column
+            J_x = J_c - np.swapaxes(cross(lever[:, None, :], np.swapaxes(J_w, 1, 2)), 1, 2)
+            velocity[rows] = J_x @ dq
+            for j, where in enumerate(placements):
+                mine = rows[rows // self.n_arcs == j]
+                if mine.size and (where.velocity.any() or where.angular_velocity.any()):
+                    velocity[mine] -= where.velocity_at(point[mine])
         state = ArmContacts(
             gap, point, normal, velocity, np.zeros((k, 3)), active, segment, fraction
         )

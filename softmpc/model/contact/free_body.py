@@ -30,6 +30,7 @@ from softmpc.errors import InvalidParameterError, SimulationDiverged, SoftMPCTyp
 from softmpc.model.contact.force import contact_forces, contact_potential
 from softmpc.model.contact.geometry import (
     Placement,
+    cross,
     fixed,
     plane_contact_points,
     signed_distance,
@@ -253,7 +254,7 @@ class FreeBodies:
                 if not np.any(touching):
                     continue
                 point, gap, normal = point[touching], gap[touching], normal[touching]
-                v = velocity + np.cross(omega, point - position)
+                v = velocity + cross(omega, point - position)
                 law = np.broadcast_to(self._law[j], (gap.shape[0], 4))
                 force = contact_forces(gap, normal, v, *law.T)
                 rows.append((c, j, point, normal, gap, force))
@@ -276,7 +277,7 @@ class FreeBodies:
             position, rotation, velocity, omega = self.pose(x, c)
             mine = contacts.body == c
             force = obj.mass * self.gravity + contacts.force[mine].sum(axis=0)
-            torque = np.cross(contacts.point[mine] - position, contacts.force[mine]).sum(axis=0)
+            torque = cross(contacts.point[mine] - position, contacts.force[mine]).sum(axis=0)
             inertia = rotation @ self._inertia[c] @ rotation.T
             if self.planar:
                 dx[6 * c : 6 * c + 6] = (
@@ -291,8 +292,8 @@ class FreeBodies:
             quat = x[13 * c + 3 : 13 * c + 7]
             quat = quat / np.linalg.norm(quat)
             w, v = quat[0], quat[1:]
-            dquat = 0.5 * np.concatenate(([-omega @ v], w * omega + np.cross(omega, v)))
-            domega = np.linalg.solve(inertia, torque - np.cross(omega, inertia @ omega))
+            dquat = 0.5 * np.concatenate(([-omega @ v], w * omega + cross(omega, v)))
+            domega = np.linalg.solve(inertia, torque - cross(omega, inertia @ omega))
             dx[13 * c : 13 * c + 13] = np.concatenate((velocity, dquat, force / obj.mass, domega))
         return dx
 

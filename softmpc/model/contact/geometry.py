@@ -42,6 +42,7 @@ __all__ = [
     "BodyArcs",
     "Placement",
     "arc_points",
+    "cross",
     "deepest_points",
     "fixed",
     "local_signed_distance",
@@ -57,6 +58,19 @@ MAX_ITERATIONS = 40
 
 TOLERANCE = 1e-13
 """The search stops when the bracket of s* is shorter than this [m]."""
+
+
+def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """a × b along the last axis (3), broadcasting; np.cross without its axis shuffling."""
+    result: np.ndarray = np.stack(
+        (
+            a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+            a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+            a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0],
+        ),
+        axis=-1,
+    )
+    return result
 
 
 _FLAT = 1e-12  # |h'| below this at a junction is h' = 0 (the two arcs' round-off differs)
@@ -77,7 +91,7 @@ class Placement(NamedTuple):
 
     def velocity_at(self, points: np.ndarray) -> np.ndarray:
         """The velocity of the shape's material points at ``points`` (m, 3), [m/s]."""
-        result: np.ndarray = self.velocity + np.cross(self.angular_velocity, points - self.position)
+        result: np.ndarray = self.velocity + cross(self.angular_velocity, points - self.position)
         return result
 
 
