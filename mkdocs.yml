@@ -72,6 +72,7 @@ nav:
       - The model: model.md
       - Actuation: actuation.md
       - Hybrid robots: hybrid.md
+      - Contact: contact.md
       - The paper's errata: paper-notes.md
       - Control: control.md
       - Derivatives: derivatives.md

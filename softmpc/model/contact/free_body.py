@@ -353,7 +353,8 @@ def simulate_free_bodies(
         sample_dt: the spacing of the returned samples [s], > 0.
         method: the solve_ivp method (LSODA switches to a stiff method where the contacts'
             friction makes the motion stiff).
-        rtol, atol: its tolerances.
+        rtol: its relative tolerance.
+        atol: its absolute tolerance.
         max_step: its largest step [s] (free flight alone would step past an impact).
 
     Raises:
