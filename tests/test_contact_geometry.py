@@ -12,6 +12,7 @@ import softmpc
 from softmpc.model.contact import Box, Cylinder, Plane, Sphere
 from softmpc.model.contact.body import PlanarArmBody
 from softmpc.model.contact.geometry import (
+    BodyArcs,
     arc_points,
     deepest_points,
     fixed,
@@ -202,3 +203,38 @@ def test_plane_contact_points_of_a_box_and_a_cylinder() -> None:
     )
     np.testing.assert_allclose(np.sort(gaps)[:4], -1e-4, atol=1e-15)
     np.testing.assert_allclose(np.sort(gaps)[4:], 0.0399, atol=1e-15)
+
+
+@pytest.mark.parametrize("name", SHAPES)
+def test_deepest_points_of_arcs_in_space(name, rng) -> None:
+    """Arcs in any orientation (what a spatial arm gives) against dense samples of (G1)."""
+    k = 24
+    tangent = rng.normal(size=(k, 3))
+    tangent /= np.linalg.norm(tangent, axis=1, keepdims=True)
+    bend = np.cross(tangent, rng.normal(size=(k, 3)))
+    bend /= np.linalg.norm(bend, axis=1, keepdims=True)
+    arcs = BodyArcs(
+        origin=np.array([0.02, 0.1, 0.0]) + rng.uniform(-0.06, 0.06, (k, 3)),
+        tangent=tangent,
+        bend=bend,
+        curvature=rng.uniform(-20.0, 20.0, k),
+        length=rng.uniform(0.02, 0.08, k),
+        radius=np.full(k, 0.008),
+    )
+    found = deepest_points(arcs, fixed(SHAPES[name]), followed=np.zeros(k, dtype=bool))
+    samples = 20001
+    rows = np.repeat(np.arange(k), samples)
+    s = (arcs.length[:, None] * np.linspace(0.0, 1.0, samples)[None, :]).ravel()
+    points, _ = arc_points(arcs, rows, s)
+    gaps = signed_distance(fixed(SHAPES[name]), points)[0].reshape(k, samples) - 0.008
+    searched = found.gap <= 0.0
+    assert np.count_nonzero(searched) >= 3
+    best = gaps.min(axis=1)
+    assert np.all(found.gap[searched] <= best[searched] + 1e-15)
+    # the samples are 4 µm apart: a smooth minimum (backbone outside the shape) to 1e-9 m,
+    # one at a crease (deep inside a box) to its slope times the spacing
+    smooth = searched & (found.gap > -0.008)
+    assert np.any(smooth)
+    np.testing.assert_allclose(found.gap[smooth], best[smooth], atol=1e-9)
+    np.testing.assert_allclose(found.gap[searched], best[searched], atol=5e-6)
+    np.testing.assert_array_equal(found.active, found.gap < 0.0)  # no junctions here

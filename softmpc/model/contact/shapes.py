@@ -7,10 +7,11 @@ A :class:`RigidObject` is a free body whose shape is a Sphere, a Box or a finite
 its body frame sits at the shape's centre (its centre of mass: uniform density) with the
 shape's axes.
 
-Each shape has a placement (position x, rotation R whose columns are its axes in the
-world) and a canonical form in its own frame, which :mod:`softmpc.model.contact.geometry`
-measures: a plane through the origin with normal +z, a sphere at the origin, a cylinder
-along z, an axis-aligned box.
+Points, centres, normals and axes are 3-vectors [m]; a 2-vector (x, y) means (x, y, 0),
+in the planar arm's plane. Each shape has a placement (position x, rotation R whose
+columns are its axes in the world) and a canonical form in its own frame, which
+:mod:`softmpc.model.contact.geometry` measures: a plane through the origin with normal +z,
+a sphere at the origin, a cylinder along z, an axis-aligned box.
 """
 
 from __future__ import annotations
@@ -56,13 +57,23 @@ DEFAULT_SLIP_VELOCITY = 1.0e-4
 _ROTATION_TOLERANCE = 1e-9  # |RᵀR − I| and |det R − 1| a rotation matrix may have
 
 
+def _in_space(value: npt.ArrayLike, name: str) -> np.ndarray:
+    """A 3-vector; a 2-vector (x, y) is taken in the planar arm's plane, z = 0."""
+    v = as_vector(value, name)
+    if v.shape == (2,):
+        return np.array([v[0], v[1], 0.0])
+    if v.shape != (3,):
+        raise ShapeError(f"{name} must have shape (3,) (or (2,) in the x-y plane), got {v.shape}")
+    return v
+
+
 def _vector3(value: npt.ArrayLike, name: str) -> tuple[float, float, float]:
-    v = as_vector(value, name, 3)
+    v = _in_space(value, name)
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
 def _unit3(value: npt.ArrayLike, name: str) -> tuple[float, float, float]:
-    v = as_vector(value, name, 3)
+    v = _in_space(value, name)
     norm = float(np.linalg.norm(v))
     if norm == 0.0:
         raise InvalidParameterError(f"{name} must be non-zero, got {v.tolist()}")
@@ -372,10 +383,9 @@ class RigidObject:
         position, rotation = self._pose()
         object.__setattr__(self, "pose", (position, rotation))
         object.__setattr__(self, "velocity", _vector3(self.velocity, "RigidObject velocity"))
+        omega = as_vector(self.angular_velocity, "RigidObject angular_velocity", 3)
         object.__setattr__(
-            self,
-            "angular_velocity",
-            _vector3(self.angular_velocity, "RigidObject angular_velocity"),
+            self, "angular_velocity", (float(omega[0]), float(omega[1]), float(omega[2]))
         )
 
     def _inertia(self, mass: float) -> tuple[tuple[float, ...], ...]:
