@@ -10,11 +10,11 @@ import pytest
 from scipy.integrate import solve_ivp
 
 import softmpc
-from softmpc.errors import SoftMPCTypeError
+from softmpc.errors import ShapeError, SoftMPCTypeError
 from softmpc.model.contact import Box, Cylinder, Plane, Sphere
 from softmpc.model.contact.body import ArmContactModel, PlanarArmBody
 from softmpc.model.contact.force import contact_potential
-from softmpc.model.contact.geometry import arc_points
+from softmpc.model.contact.geometry import arc_points, fixed
 from softmpc.model.contact.shapes import rotation_about
 
 ARM = softmpc.PAPER_ARM
@@ -183,3 +183,33 @@ def test_an_arm_released_onto_a_wall_never_gains_energy() -> None:
     total = np.array([energy(x) for x in run.y.T])
     assert np.max(np.diff(total)) < 1e-6
     assert total[-1] < total[0] - 0.01  # the arm's damping and the impact dissipated
+
+
+def test_a_moving_shape_takes_part_through_its_placement(rng) -> None:
+    """An object's sphere at its current pose and twist: the arm's force and the reaction
+    −f at x balance the power, Q·q̇ − Σ f·v_object(x) = Σ f·v (v relative)."""
+    ball = Sphere((0.0, 0.0, 0.0), 0.02)
+    model = ArmContactModel(ARM, [ball])
+    q, dq = np.array([0.6, 0.6]), np.array([0.3, -0.2])
+    tip = softmpc.tip_position(q, ARM)
+    where = fixed(ball)._replace(
+        position=np.array([tip[0] + 0.027, tip[1], 0.0]),
+        velocity=np.array([-0.05, 0.02, 0.0]),
+        angular_velocity=np.array([0.0, 0.0, 3.0]),
+    )
+    state = model.contacts(q, dq, [where])
+    assert state.active.sum() == 1
+    Q = model.generalized_force(q, dq, [where])
+    on_object = where.velocity_at(state.point[state.active])
+    power = float(np.einsum("ij,ij->", state.force, state.velocity))
+    np.testing.assert_allclose(
+        Q @ dq - float(np.einsum("ij,ij->", state.force[state.active], on_object)),
+        power,
+        rtol=1e-12,
+    )
+    at_rest = model.contacts(
+        q, dq, [where._replace(velocity=np.zeros(3), angular_velocity=np.zeros(3))]
+    )
+    assert not np.allclose(at_rest.force, state.force)  # the object's motion matters
+    with pytest.raises(ShapeError, match=r"placements must hold one Placement per environment"):
+        model.contacts(q, dq, [])

@@ -22,9 +22,13 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from softmpc.errors import SoftMPCTypeError
+from softmpc.errors import ShapeError, SoftMPCTypeError
 from softmpc.model.arm import SoftArm
-from softmpc.model.contact.force import contact_force_jacobians, contact_forces
+from softmpc.model.contact.force import (
+    ContactForceJacobians,
+    contact_force_jacobians,
+    contact_forces,
+)
 from softmpc.model.contact.geometry import (
     ArcContacts,
     BodyArcs,
@@ -138,12 +142,14 @@ def _parameters(items: Sequence[Primitive], n_arcs: int) -> tuple[np.ndarray, ..
 
 
 class ArmContactModel:
-    """The contacts of an arm with fixed primitives: detection, forces, generalized forces.
+    """The contacts of an arm with the environment's shapes: detection, forces, generalized
+    forces.
 
     Args:
         body: the arm's body (a :class:`SoftArm` is taken as its :class:`PlanarArmBody`).
-        environment: the fixed primitives (Plane, Sphere, Cylinder, Box), whose contact
-            parameters apply.
+        environment: the shapes (Plane, Sphere, Cylinder, Box), whose contact parameters
+            apply: fixed where they are, or moved at each evaluation by ``placements`` (a
+            free object's shape at its current pose).
 
     Raises:
         SoftMPCTypeError: an item is not a fixed primitive.
@@ -205,39 +211,70 @@ class ArmContactModel:
         )
         return state, J_x
 
-    def contacts(self, q: np.ndarray, dq: np.ndarray) -> ArmContacts:
-        """Every pair's contact and force at (q, q̇) (checked arrays, shape (n,))."""
-        state, _ = self._kinematics(q, dq, self._placements)
-        rows = np.flatnonzero(state.active)
-        force = state.force
-        if rows.size:
-            force[rows] = contact_forces(
-                state.gap[rows],
-                state.normal[rows],
-                state.velocity[rows],
-                *(p[rows] for p in self._law),
+    def _placed(self, placements: Sequence[Placement] | None) -> Sequence[Placement]:
+        if placements is None:
+            return self._placements
+        if len(placements) != len(self.environment):
+            raise ShapeError(
+                f"placements must hold one Placement per environment item "
+                f"({len(self.environment)}), got {len(placements)}"
             )
-        return state
+        return placements
 
-    def generalized_force(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """Q of eq. (C4), shape (n,), [N·m]."""
-        state, J_x = self._kinematics(q, dq, self._placements)
+    def _evaluate(
+        self,
+        q: np.ndarray,
+        dq: np.ndarray,
+        placements: Sequence[Placement] | None,
+        *,
+        jacobians: bool = False,
+    ) -> tuple[ArmContacts, np.ndarray, ContactForceJacobians | None]:
+        """The pairs with their forces, J_x of the active ones, and ∂f if asked for."""
+        state, J_x = self._kinematics(q, dq, self._placed(placements))
         rows = np.flatnonzero(state.active)
         if not rows.size:
-            return np.zeros(self.n)
-        f = contact_forces(
+            return state, J_x, None
+        args = (
             state.gap[rows],
             state.normal[rows],
             state.velocity[rows],
             *(p[rows] for p in self._law),
         )
-        result: np.ndarray = np.einsum("kan,ka->n", J_x, f)
+        if jacobians:
+            jac = contact_force_jacobians(*args)
+            state.force[rows] = jac.force
+            return state, J_x, jac
+        state.force[rows] = contact_forces(*args)
+        return state, J_x, None
+
+    def contacts(
+        self, q: np.ndarray, dq: np.ndarray, placements: Sequence[Placement] | None = None
+    ) -> ArmContacts:
+        """Every pair's contact and force at (q, q̇).
+
+        Args:
+            q: bending angles, shape (n,), [rad] (checked).
+            dq: their rates, shape (n,), [rad/s].
+            placements: where each environment item is now and how it moves (a free
+                object's pose and twist), one per item; None: fixed where they are, at rest.
+        """
+        state, _, _ = self._evaluate(q, dq, placements)
+        return state
+
+    def generalized_force(
+        self, q: np.ndarray, dq: np.ndarray, placements: Sequence[Placement] | None = None
+    ) -> np.ndarray:
+        """Q of eq. (C4), shape (n,), [N·m] (arguments as :meth:`contacts`)."""
+        state, J_x, _ = self._evaluate(q, dq, placements)
+        if not state.active.any():
+            return np.zeros(self.n)
+        result: np.ndarray = np.einsum("kan,ka->n", J_x, state.force[state.active])
         return result
 
     def generalized_force_jacobians(
-        self, q: np.ndarray, dq: np.ndarray
+        self, q: np.ndarray, dq: np.ndarray, placements: Sequence[Placement] | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Q of eq. (C4) and its Jacobians.
+        """Q of eq. (C4) and its Jacobians (arguments as :meth:`contacts`).
 
         ∂Q/∂q̇ = Σ J_xᵀ (∂f/∂v) J_x is analytical (:func:`contact_force_jacobians`; the gap,
         normal and J_x do not depend on q̇); ∂Q/∂q comes from central differences of Q
@@ -246,24 +283,17 @@ class ArmContactModel:
         Returns:
             (Q (n,) [N·m], ∂Q/∂q (n, n) [N·m/rad], ∂Q/∂q̇ (n, n) [N·m·s/rad]).
         """
-        state, J_x = self._kinematics(q, dq, self._placements)
-        rows = np.flatnonzero(state.active)
+        _, J_x, jac = self._evaluate(q, dq, placements, jacobians=True)
         n = self.n
         Q, dQ_ddq = np.zeros(n), np.zeros((n, n))
-        if rows.size:
-            jac = contact_force_jacobians(
-                state.gap[rows],
-                state.normal[rows],
-                state.velocity[rows],
-                *(p[rows] for p in self._law),
-            )
+        if jac is not None:
             Q = np.einsum("kan,ka->n", J_x, jac.force)
             dQ_ddq = np.einsum("kan,kab,kbm->nm", J_x, jac.d_velocity, J_x)
         dQ_dq = np.empty((n, n))
         for j in range(n):
             step = np.zeros(n)
             step[j] = _FD_STEP
-            dQ_dq[:, j] = (
-                self.generalized_force(q + step, dq) - self.generalized_force(q - step, dq)
-            ) / (2.0 * _FD_STEP)
+            plus = self.generalized_force(q + step, dq, placements)
+            minus = self.generalized_force(q - step, dq, placements)
+            dQ_dq[:, j] = (plus - minus) / (2.0 * _FD_STEP)
         return Q, dQ_dq, dQ_ddq
