@@ -38,7 +38,7 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.model.spatial.arm import SpatialArm, spread
-from softmpc.model.spatial.half_angle import kappa, sigma
+from softmpc.model.spatial.half_angle import kappa, sigma, squared_bending
 from softmpc.model.spatial.jet import Jet, arcsin, arctan2, stack
 
 __all__ = ["JOINTS", "JOINTS_PER_SEGMENT", "ChainJoint", "SpatialMapping", "joint_names"]
@@ -94,13 +94,14 @@ def segment_joint_jets(rows: np.ndarray, lengths: np.ndarray, order: int) -> Jet
         order: the highest derivative carried (1-3).
     """
     bx, by, e = Jet.variables(rows, order)
-    w = bx * bx + by * by
+    w = squared_bending(rows, order)
     sig = sigma(w)
     kap = kappa(w)
-    alpha = arctan2(bx * sig, 1.0 - bx * bx * kap)
-    beta = arcsin(-(bx * by * kap))
-    gamma = arctan2(-(by * sig), 1.0 - by * by * kap)
-    half_chord = (1.0 + e) * lengths * sig
+    bx_kap, by_kap = bx * kap, by * kap
+    alpha = arctan2(bx * sig, 1.0 - bx * bx_kap)
+    beta = arcsin(-(by * bx_kap))
+    gamma = arctan2(-(by * sig), 1.0 - by * by_kap)
+    half_chord = (1.0 + e) * (sig * lengths)
     return stack([alpha, beta, gamma, half_chord, half_chord, alpha, beta, gamma])
 
 

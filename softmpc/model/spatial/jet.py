@@ -22,7 +22,6 @@ and for a product, ∇³(uv) = u ∇³v + v ∇³u + sym(∇²u ⊗ ∇v) + sym(
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
 from typing import Union
 
 import numpy as np
@@ -51,7 +50,6 @@ def _sym(h: np.ndarray, g: np.ndarray) -> np.ndarray:
     )
 
 
-@dataclass(frozen=True)
 class Jet:
     """Value, gradient, Hessian and third derivative of an array of functions of k variables.
 
@@ -62,10 +60,19 @@ class Jet:
         third: their third derivatives, shape S + (k, k, k), or None (order below three).
     """
 
-    value: np.ndarray
-    grad: np.ndarray
-    hess: np.ndarray | None = None
-    third: np.ndarray | None = None
+    __slots__ = ("grad", "hess", "third", "value")
+
+    def __init__(
+        self,
+        value: np.ndarray,
+        grad: np.ndarray,
+        hess: np.ndarray | None = None,
+        third: np.ndarray | None = None,
+    ) -> None:
+        self.value = value
+        self.grad = grad
+        self.hess = hess
+        self.third = third
 
     @classmethod
     def variables(cls, x: npt.ArrayLike, order: int) -> tuple[Jet, ...]:
@@ -88,25 +95,14 @@ class Jet:
         """The highest derivative carried (1, 2 or 3)."""
         return 1 + (self.hess is not None) + (self.third is not None)
 
-    def _lift(self, other: _Operand) -> Jet:
-        if isinstance(other, Jet):
-            return other
-        c = np.asarray(other)
-        zero = np.zeros_like
-        return Jet(
-            c + zero(self.value),
-            zero(self.grad) * c[..., None],
-            None if self.hess is None else zero(self.hess),
-            None if self.third is None else zero(self.third),
-        )
-
     def __add__(self, other: _Operand) -> Jet:
-        o = self._lift(other)
+        if not isinstance(other, Jet):  # a constant moves the value only
+            return Jet(self.value + other, self.grad, self.hess, self.third)
         return Jet(
-            self.value + o.value,
-            self.grad + o.grad,
-            None if self.hess is None or o.hess is None else self.hess + o.hess,
-            None if self.third is None or o.third is None else self.third + o.third,
+            self.value + other.value,
+            self.grad + other.grad,
+            None if self.hess is None or other.hess is None else self.hess + other.hess,
+            None if self.third is None or other.third is None else self.third + other.third,
         )
 
     __radd__ = __add__
@@ -120,10 +116,10 @@ class Jet:
         )
 
     def __sub__(self, other: _Operand) -> Jet:
-        return self + (-self._lift(other))
+        return self + (-other)
 
     def __rsub__(self, other: _Operand) -> Jet:
-        return self._lift(other) + (-self)
+        return (-self) + other
 
     def __mul__(self, other: _Operand) -> Jet:
         if not isinstance(other, Jet):  # a constant scales every derivative

@@ -23,7 +23,7 @@ import numpy.typing as npt
 from softmpc._validation import as_real, as_vector, positive, positive_int
 from softmpc.errors import InvalidParameterError
 from softmpc.model.spatial.arm import MAX_BENDING, SpatialArm
-from softmpc.model.spatial.half_angle import kappa, sigma
+from softmpc.model.spatial.half_angle import kappa, sigma, squared_bending
 from softmpc.model.spatial.jet import Jet, stack
 
 __all__ = [
@@ -56,9 +56,9 @@ def local_geometry(
         point's frame in the segment's base frame, as jets in the segment's (bx, by, e).
     """
     bx, by, e = Jet.variables(rows, order)
+    w = squared_bending(rows, order)
     if fraction != 1.0:
-        bx, by = bx * fraction, by * fraction
-    w = bx * bx + by * by
+        bx, by, w = bx * fraction, by * fraction, w * fraction**2
     sig = sigma(w)
     sinc = 2.0 * sig * (1.0 - w * kappa(w))  # sin θ/θ
     versine = 2.0 * sig * sig  # (1 − cos θ)/θ²
