@@ -72,4 +72,5 @@ def scales(arm: SpatialArm, dq: np.ndarray) -> tuple[float, float, float]:
     """Natural sizes of M [kg·m²], C q̇ and g [N·m]: the total mass at the arm's full reach."""
     m, length = float(arm.masses.sum()), arm.total_length * 1.3  # e up to 0.3
     inertia = m * length**2 + sum(s.inertia + s.axial_inertia for s in arm.segments)
-    return inertia, inertia * (float(dq @ dq) + 1.0), m * float(np.linalg.norm(arm.gravity)) * length
+    weight = m * float(np.linalg.norm(arm.gravity))
+    return inertia, inertia * (float(dq @ dq) + 1.0), weight * length

@@ -167,8 +167,10 @@ def _reference_model(
         return total
 
     def potential(q: list[mpmath.mpf]) -> mpmath.mpf:
-        masses = _kinematics(q, segments)[0]
-        return -sum((m * (g[0] * r[0] + g[1] * r[1] + g[2] * r[2]) for m, r in zip(mass, masses)), mpmath.mpf(0))
+        total = mpmath.mpf(0)
+        for m, r in zip(mass, _kinematics(q, segments)[0], strict=True):
+            total -= m * (g[0] * r[0] + g[1] * r[1] + g[2] * r[2])
+        return total
 
     def mass_matrix(q: list[mpmath.mpf]) -> mpmath.matrix:
         n = len(q)

@@ -47,28 +47,22 @@ def assert_matches_reference(
     rtol: float = RTOL,
     atol_fraction: float = ATOL_FRACTION,
 ) -> None:
+    """M, C q̇, g, h, the energies, the tip and its frame equal the reference's."""
     arm = dyn.arm
     ref = reference(arm, q, dq)
-    m_scale, c_scale, g_scale = scales(arm, dq)
-    RTOL, ATOL_FRACTION = rtol, atol_fraction  # noqa: N806 (the module's, or the caller's)
+    m_size, c_size, g_size = (atol_fraction * s for s in scales(arm, dq))
     M = dyn.mass_matrix(q)
-    np.testing.assert_allclose(M, ref.mass_matrix, rtol=RTOL, atol=ATOL_FRACTION * m_scale)
-    np.testing.assert_allclose(
-        dyn.coriolis(q, dq), ref.coriolis, rtol=RTOL, atol=ATOL_FRACTION * c_scale
-    )
-    np.testing.assert_allclose(dyn.gravity(q), ref.gravity, rtol=RTOL, atol=ATOL_FRACTION * g_scale)
+    np.testing.assert_allclose(M, ref.mass_matrix, rtol=rtol, atol=m_size)
+    np.testing.assert_allclose(dyn.coriolis(q, dq), ref.coriolis, rtol=rtol, atol=c_size)
+    np.testing.assert_allclose(dyn.gravity(q), ref.gravity, rtol=rtol, atol=g_size)
     expected_bias = ref.coriolis + ref.gravity + arm.damping * dq + arm.stiffness * q
     M2, h = dyn.mass_matrix_and_bias(q, dq)
     np.testing.assert_allclose(M2, M, rtol=0, atol=0)
-    np.testing.assert_allclose(h, expected_bias, rtol=RTOL, atol=ATOL_FRACTION * (c_scale + g_scale))
+    np.testing.assert_allclose(h, expected_bias, rtol=rtol, atol=c_size + g_size)
     np.testing.assert_allclose(dyn.bias(q, dq), h, rtol=0, atol=0)
     energy = dyn.energy(q, dq)
-    np.testing.assert_allclose(
-        energy["kinetic"], ref.kinetic, rtol=RTOL, atol=ATOL_FRACTION * c_scale
-    )
-    np.testing.assert_allclose(
-        energy["gravity"], ref.potential, rtol=RTOL, atol=ATOL_FRACTION * g_scale
-    )
+    np.testing.assert_allclose(energy["kinetic"], ref.kinetic, rtol=rtol, atol=c_size)
+    np.testing.assert_allclose(energy["gravity"], ref.potential, rtol=rtol, atol=g_size)
     np.testing.assert_allclose(tip_position(q, arm), ref.tip, rtol=0, atol=1e-15)
     np.testing.assert_allclose(tip_rotation(q, arm), ref.tip_rotation, rtol=0, atol=1e-14)
 
@@ -222,7 +216,8 @@ def test_states_outside_the_valid_range_are_refused(rng: np.random.Generator) ->
     q, dq = random_state(rng, arm)
     bad = q.copy()
     bad[arm.segments[0].n_coordinates : arm.segments[0].n_coordinates + 2] = bending(6.3, 1.0)
-    with pytest.raises(InvalidParameterError, match=r"bending angle \|b\| of segment 2 must be < 2π"):
+    message = r"bending angle \|b\| of segment 2 must be < 2π"
+    with pytest.raises(InvalidParameterError, match=message):
         dyn.mass_matrix(bad)
     bad = q.copy()
     bad[2] = -1.0  # segment 1 elongates ("mixed")

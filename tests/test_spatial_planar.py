@@ -17,8 +17,8 @@ import pytest
 from softmpc import CurvatureDynamics, Segment, SoftArm, tip_position
 from softmpc.model.kinematics import tip_orientation
 from softmpc.model.spatial import SpatialArm, SpatialDynamics, SpatialSegment
-from softmpc.model.spatial.kinematics import tip_rotation
 from softmpc.model.spatial.kinematics import tip_position as spatial_tip
+from softmpc.model.spatial.kinematics import tip_rotation
 
 RTOL = 1e-13
 """Round-off: the two models share no code below Pinocchio, and agree to ~1e-15."""
@@ -39,9 +39,7 @@ def twin_arms(rng: np.random.Generator, n: int, inertia: bool) -> tuple[SoftArm,
     angle = float(rng.uniform(0.0, 2.0 * math.pi))
     gx, gy = 9.81 * math.sin(angle), -9.81 * math.cos(angle)
     planar = SoftArm(segments=tuple(Segment(**p) for p in params), gravity=(gx, gy, 0.0))
-    spatial = SpatialArm(
-        segments=tuple(SpatialSegment(**p) for p in params), gravity=(gx, 0.0, gy)
-    )
+    spatial = SpatialArm(segments=tuple(SpatialSegment(**p) for p in params), gravity=(gx, 0.0, gy))
     return planar, spatial
 
 
