@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 from spatial_lagrangian import SegmentParameters, SpatialReference, spatial_reference
@@ -74,3 +75,18 @@ def scales(arm: SpatialArm, dq: np.ndarray) -> tuple[float, float, float]:
     inertia = m * length**2 + sum(s.inertia + s.axial_inertia for s in arm.segments)
     weight = m * float(np.linalg.norm(arm.gravity))
     return inertia, inertia * (float(dq @ dq) + 1.0), weight * length
+
+
+def jacobian_by_differences(
+    f: Callable[[np.ndarray], np.ndarray], q: np.ndarray, step: float = 1e-6
+) -> np.ndarray:
+    """∂f/∂q by central differences, the derivative by q_k on the last axis.
+
+    The default step [rad] gives truncation ~1e-12 and round-off ~1e-10 of f's size.
+    """
+    columns = []
+    for k in range(q.shape[0]):
+        shift = np.zeros_like(q)
+        shift[k] = step
+        columns.append((f(q + shift) - f(q - shift)) / (2 * step))
+    return np.stack(columns, axis=-1)
