@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import numpy as np
 import numpy.typing as npt
@@ -183,6 +184,10 @@ class SpatialArm:
     @property
     def coordinate_columns(self) -> np.ndarray:
         """Where each segment's (bx, by, e) sit in q, shape (n_segments, 3), −1 for no e."""
+        return self._columns.copy()
+
+    @cached_property
+    def _columns(self) -> np.ndarray:
         columns = np.full((self.n_segments, 3), -1, dtype=int)
         start = 0
         for i, seg in enumerate(self.segments):
@@ -207,7 +212,7 @@ class SpatialArm:
                 elongation e <= −1 (a length that is not positive).
         """
         qv = as_vector(q, name, self.n_coordinates)
-        rows = spread(qv, self.coordinate_columns)
+        rows = spread(qv, self._columns)
         theta = np.hypot(rows[:, 0], rows[:, 1])
         for i in np.flatnonzero(theta >= MAX_BENDING):
             raise InvalidParameterError(

@@ -124,6 +124,13 @@ class Jet:
     def __mul__(self, other: _Operand) -> Jet:
         if not isinstance(other, Jet):  # a constant scales every derivative
             c = np.asarray(other)
+            if c.ndim == 0:
+                return Jet(
+                    self.value * c,
+                    self.grad * c,
+                    None if self.hess is None else self.hess * c,
+                    None if self.third is None else self.third * c,
+                )
             return Jet(
                 self.value * c,
                 self.grad * c[..., None],
