@@ -125,7 +125,7 @@ mpmath (at the switch, σ_www's closed form loses ~8e-12 of itself, its series ~
 2π, σ = sin(θ/2)/θ itself is small and has ~3e-15)."""
 
 
-def _sigma_exact(w: float, k: int) -> mpmath.mpf:
+def sigma_exact(w: float, k: int) -> mpmath.mpf:
     """d^kσ/dw^k at w from σ's power series Σ_j (−w)^j / (2^(2j+1) (2j+1)!), 60 digits."""
     with mpmath.workdps(60):
         terms = [
@@ -143,7 +143,7 @@ def test_half_sinc_of_square_matches_mpmath(theta: float) -> None:
     w = theta * theta
     values = half_sinc_of_square(w)
     for k, (value, rtol) in enumerate(zip(values, SIGMA_RTOL, strict=True)):
-        exact = float(_sigma_exact(w, k))
+        exact = float(sigma_exact(w, k))
         np.testing.assert_allclose(value, exact, rtol=rtol, err_msg=f"derivative {k}")
 
 

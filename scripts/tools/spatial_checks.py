@@ -1,5 +1,7 @@
 """The figures of the spatial prototype's checks (docs/model.md, section 11).
 
+0. σ = sin(θ/2)/θ and its w-derivatives (softmpc/model/spatial/half_angle.py) against
+   60-digit mpmath, at and around the series switch θ = 1 and elsewhere.
 1. Against the independent Lagrangian (tests/spatial_lagrangian.py, 60 digits): for 1-4
    segments without, with and with mixed elongation, at random states, at the straight
    pose and across the series switches (θ = 0, 1e-12, 1e-8, 0.25·(1 ± 1e-9), 1 ± 1e-9,
@@ -30,10 +32,12 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2] / "tests"))
 from spatial_helpers import ELONGATION, bending, random_arm, random_state, reference, scales
 from test_spatial_energy import arm as energy_arm
 from test_spatial_energy import run as energy_run
+from test_spatial_jet import sigma_exact
 from test_spatial_planar import in_plane, twin_arms
 
 import softmpc
 from softmpc.model.spatial import SpatialDynamics
+from softmpc.model.spatial.half_angle import half_sinc_of_square
 from softmpc.model.spatial.kinematics import tip_position
 
 SWITCHES = (0.0, 1e-12, 1e-8, 0.25 * (1 - 1e-9), 0.25 * (1 + 1e-9), 1 - 1e-9, 1 + 1e-9, 2 - 1e-9)
@@ -62,6 +66,16 @@ def errors(dyn: SpatialDynamics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
 
 def main() -> None:
     rng = np.random.default_rng(2026)
+    print("| θ [rad] | σ | σ_w | σ_ww | σ_www |")
+    print("|---|---|---|---|---|")
+    for theta in (1e-8, 0.25, 0.25 * (1 + 1e-9), 0.5, 1 - 1e-9, 1 + 1e-9, 2.0, 4.0, 6.2):
+        values = half_sinc_of_square(theta * theta)
+        cells = []
+        for k, value in enumerate(values):
+            exact = float(sigma_exact(theta * theta, k))
+            cells.append(f"{abs(value - exact) / abs(exact):.1e}")
+        print(f"| {theta:.10g} | " + " | ".join(cells) + " |")
+    print()
     print("| arm | states | M / size | h / size | tip / length | largest relative |")
     print("|---|---|---|---|---|---|")
     for n in (1, 2, 3, 4):

@@ -2,9 +2,10 @@
 
 For n = 1, 2, 4 segments (and the spatial arm with every segment elongating), times
 ``mass_matrix_and_bias`` of SpatialDynamics (NumPy and Pinocchio's Python bindings) and of
-CurvatureDynamics on its NumPy backend and on the compiled core, interleaved in rounds so
-that the machine's load hits all alike; prints the median per call, the ratios to the
-planar NumPy backend, and the load average before and after. docs/model.md, section 11:
+CurvatureDynamics on its NumPy backend and on the compiled core, and Pinocchio's CRBA +
+RNEA alone on each chain, interleaved in rounds so that the machine's load hits all alike;
+prints the median per call, the ratios to the planar NumPy backend, and the load average
+before and after. docs/model.md, section 11:
 
     OPENBLAS_NUM_THREADS=1 python scripts/tools/spatial_timing.py
 """
@@ -17,6 +18,7 @@ import time
 from collections.abc import Callable
 
 import numpy as np
+import pinocchio as pin
 
 import softmpc
 from softmpc.model.backends import backend_status
@@ -55,6 +57,15 @@ def models(n: int) -> dict[str, Callable[[], object]]:
     if backend_status()[0]:
         compiled = softmpc.CurvatureDynamics(planar_arm, backend="compiled")
         calls["planar compiled"] = lambda: compiled.mass_matrix_and_bias(q, dq)
+    # The rigid part alone: Pinocchio's CRBA and RNEA on each chain (4 and 8 joints per
+    # segment), what a compiled spatial path would spend most of its time in.
+    for name, dyn, x in (("planar", planar, q), ("spatial", spatial, qs)):
+        xi = dyn.joint_positions(x)
+        v = np.ones(xi.shape[0])
+        calls[f"CRBA + RNEA, {name} chain"] = lambda d=dyn, xi=xi, v=v: (
+            pin.crba(d.model, d.data, xi),
+            pin.rnea(d.model, d.data, xi, v, v),
+        )
     return calls
 
 

@@ -144,7 +144,8 @@ class SpatialMapping:
         """ξ = m(q), shape (8 n_segments,): [rad, rad, rad, m, m, rad, rad, rad] per segment.
 
         Raises:
-            As :meth:`SpatialArm.segment_coordinates`.
+            InvalidParameterError, ShapeError, NonFiniteError: q is not a finite vector of
+                the arm's size in its valid range (:meth:`SpatialArm.segment_coordinates`).
         """
         rows = self.arm.segment_coordinates(q)
         return segment_joint_jets(rows, self.lengths, 1).value.reshape(-1)
