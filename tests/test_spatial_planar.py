@@ -13,8 +13,9 @@ import math
 
 import numpy as np
 import pytest
+from test_dynamics import random_arm
 
-from softmpc import CurvatureDynamics, Segment, SoftArm, tip_position
+from softmpc import CurvatureDynamics, SoftArm, tip_position
 from softmpc.model.kinematics import tip_orientation
 from softmpc.model.spatial import SpatialArm, SpatialDynamics, SpatialSegment
 from softmpc.model.spatial.kinematics import tip_position as spatial_tip
@@ -26,20 +27,15 @@ RTOL = 1e-13
 
 def twin_arms(rng: np.random.Generator, n: int, inertia: bool) -> tuple[SoftArm, SpatialArm]:
     """The same random arm, planar (gravity in x-y) and spatial (gravity in x-z)."""
-    params = [
-        dict(
-            length=float(rng.uniform(0.03, 0.12)),
-            mass=float(rng.uniform(0.005, 0.05)),
-            stiffness=float(rng.uniform(0.01, 0.1)),
-            damping=float(rng.uniform(0.001, 0.01)),
-            inertia=float(rng.uniform(1e-6, 1e-5)) if inertia else 0.0,
-        )
-        for _ in range(n)
-    ]
-    angle = float(rng.uniform(0.0, 2.0 * math.pi))
-    gx, gy = 9.81 * math.sin(angle), -9.81 * math.cos(angle)
-    planar = SoftArm(segments=tuple(Segment(**p) for p in params), gravity=(gx, gy, 0.0))
-    spatial = SpatialArm(segments=tuple(SpatialSegment(**p) for p in params), gravity=(gx, 0.0, gy))
+    planar = random_arm(rng, n, inertia)
+    gx, gy, _ = planar.gravity
+    spatial = SpatialArm(
+        segments=tuple(
+            SpatialSegment(s.length, s.mass, s.stiffness, s.damping, inertia=s.inertia)
+            for s in planar.segments
+        ),
+        gravity=(gx, 0.0, gy),
+    )
     return planar, spatial
 
 

@@ -195,15 +195,15 @@ class SpatialArm:
             start += seg.n_coordinates
         return columns
 
-    def segment_coordinates(self, q: npt.ArrayLike, name: str = "q") -> np.ndarray:
-        """q checked and laid out per segment as rows (bx, by, e), e = 0 where none.
+    def check_configuration(self, q: npt.ArrayLike, name: str = "q") -> np.ndarray:
+        """q checked: a finite vector of the arm's size within the valid range.
 
         Args:
             q: the arm's coordinates, shape (n_coordinates,), [rad] on b, [-] on e.
             name: the quantity's name in error messages.
 
         Returns:
-            Shape (n_segments, 3).
+            q as a new float array, shape (n_coordinates,).
 
         Raises:
             ShapeError, NonFiniteError, SoftMPCTypeError: q is not a finite vector of
@@ -224,7 +224,16 @@ class SpatialArm:
                 f"elongation e of segment {i + 1} must be > −1 (length L (1 + e) > 0), got "
                 f"{rows[i, 2]:.6g} (in {name} = {qv.tolist()})"
             )
-        return rows
+        return qv
+
+    def segment_coordinates(self, q: npt.ArrayLike, name: str = "q") -> np.ndarray:
+        """q checked (:meth:`check_configuration`) and laid out per segment as rows
+        (bx, by, e), e = 0 where a segment has none.
+
+        Returns:
+            Shape (n_segments, 3).
+        """
+        return spread(self.check_configuration(q, name), self._columns)
 
 
 def spread(values: np.ndarray, columns: np.ndarray) -> np.ndarray:

@@ -145,7 +145,7 @@ class SpatialMapping:
 
         Raises:
             InvalidParameterError, ShapeError, NonFiniteError: q is not a finite vector of
-                the arm's size in its valid range (:meth:`SpatialArm.segment_coordinates`).
+                the arm's size in its valid range (:meth:`SpatialArm.check_configuration`).
         """
         rows = self.arm.segment_coordinates(q)
         return segment_joint_jets(rows, self.lengths, 1).value.reshape(-1)

@@ -72,8 +72,7 @@ class SpatialDynamics:
     # ---- checked inputs ------------------------------------------------------------------
 
     def _q(self, q: npt.ArrayLike) -> np.ndarray:
-        self.arm.segment_coordinates(q)  # shape, finiteness and the valid range
-        return as_vector(q, "q", self.n)
+        return self.arm.check_configuration(q)  # shape, finiteness and the valid range
 
     def _rate(self, value: npt.ArrayLike, name: str) -> np.ndarray:
         return as_vector(value, name, self.n)

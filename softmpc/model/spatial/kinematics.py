@@ -177,7 +177,7 @@ def point_kinematics(
 
     Raises:
         InvalidParameterError: a fraction outside (0, 1] (and as
-            :meth:`SpatialArm.segment_coordinates`).
+            :meth:`SpatialArm.check_configuration`).
     """
     rows = arm.segment_coordinates(q)
     fracs = [as_real(f, "fraction") for f in fractions]
