@@ -22,6 +22,7 @@ _NOT_WATCHED = {
     ".pytest_cache",
     ".mypy_cache",
     ".ruff_cache",
+    ".hypothesis",  # Hypothesis caches each imported module's constants by source hash
 }
 """Folders of the checkout that tools write while the suite runs (git, the build, caches)."""
 

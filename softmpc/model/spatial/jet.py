@@ -53,6 +53,9 @@ def _sym(h: np.ndarray, g: np.ndarray) -> np.ndarray:
 class Jet:
     """Value, gradient, Hessian and third derivative of an array of functions of k variables.
 
+    Jets are values: no operation writes into its operands (they may share arrays). Combining
+    jets of two orders gives the lower one.
+
     Attributes:
         value: the functions' values, shape S.
         grad: their gradients, shape S + (k,).
