@@ -179,3 +179,25 @@ def test_build_spatial_urdf_refuses_a_planar_arm() -> None:
 
     with pytest.raises(SoftMPCTypeError, match="arm must be a SpatialArm, got SoftArm"):
         build_spatial_urdf(PAPER_ARM)  # type: ignore[arg-type]
+
+
+def test_visual_geometry_follows_the_chain(rng: np.random.Generator) -> None:
+    """The URDF's visuals (for viewers): two chord rods and a sphere per segment, the
+    spheres at the chord midpoints, the rods along the chord."""
+    arm = random_arm(rng, 2, "mixed")
+    urdf = build_spatial_urdf(arm)
+    model = pin.buildModelFromXML(urdf)
+    data = model.createData()
+    geometry = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL)
+    assert geometry.ngeoms == 3 * arm.n_segments
+    q, _ = random_state(rng, arm)
+    geometry_data = geometry.createData()
+    pin.forwardKinematics(model, data, SpatialMapping(arm).joint_positions(q))
+    pin.updateGeometryPlacements(model, data, geometry, geometry_data)
+    frames = segment_frames(q, arm)
+    for i in range(arm.n_segments):
+        chord = frames[i + 1, :3, 3] - frames[i, :3, 3]
+        sphere = geometry_data.oMg[geometry.getGeometryId(f"seg{i}_mass_0")]
+        np.testing.assert_allclose(sphere.translation, frames[i, :3, 3] + chord / 2, atol=1e-15)
+        rod = geometry_data.oMg[geometry.getGeometryId(f"seg{i}_chord_0")]
+        np.testing.assert_allclose(rod.rotation[:, 2], chord / np.linalg.norm(chord), atol=1e-12)
