@@ -19,7 +19,7 @@ LAYERS: tuple[tuple[str, ...], ...] = (
     ("softmpc.model",),
     ("softmpc.controllers", "softmpc.references"),
     ("softmpc.sim", "softmpc.realtime"),
-    ("softmpc.analysis", "softmpc.io", "softmpc.ident"),
+    ("softmpc.analysis", "softmpc.io", "softmpc.ident", "softmpc.estimators"),
     ("softmpc.viz",),
     ("softmpc.studies", "softmpc.bench", "softmpc.envs"),
     ("softmpc.cli",),

@@ -1,0 +1,363 @@
+"""The extended Kalman filter on the plant's state x = (q, q̇, z), optionally augmented with
+slowly varying parameters v (docs/estimation.md).
+
+Model. s = (x, v) with ẋ = f(x, u; v) the plant with the adapted values
+(:class:`~softmpc.estimators.adapted.AdaptedModel`) and v̇ = w_v a random walk, driven by
+white noise of spectral density Q_c = diag(0, σ_a² I, σ_ż² I, σ_v² S_v²): σ_a the
+acceleration's model error [rad/(s²·√Hz)], σ_ż the pressure rate's [Pa/(s·√Hz)] and σ_v
+each value's relative drift [1/√s] (S_v its scale). Measurements y = (q, z where sensed) +
+noise of standard deviation σ_q [rad] (σ_z [Pa]).
+
+Prediction over one period Δt, the command u held (zero-order hold). The plant's fastest
+mode (~0.1 ms for the paper's arm) is ten times faster than Δt = 1 ms, so an explicit
+Euler step f Δt is unstable; the filter uses the local linearisation (exponential
+Rosenbrock-Euler, second order): with J = ∂(f, 0)/∂s = [[A, F], [0, 0]] at s_k,
+
+    expm([[J Δt, (f, 0) Δt], [0, 0]]) = [[Φ, Γ], [0, 1]],   s_{k+1|k} = s_k + Γ,
+    P_{k+1|k} = Φ P_k Φᵀ + Q_d,   Q_d = ½ (Φ Q_c Φᵀ + Q_c) Δt,
+
+exact for a linear plant (every mode, however fast, is propagated by its exponential),
+with Φ = e^{JΔt} the transition the covariance needs from the same exponential. Q_d is the
+trapezoidal rule of ∫ e^{Jτ} Q_c e^{Jᵀτ} dτ. The exponential is of the scaled state
+(q [rad], q̇ [rad/s], z [10⁵ Pa], v / S_v), which keeps its entries within a few orders.
+
+Update with y: the innovation e = y − H s, S = H P Hᵀ + R, K = P Hᵀ S⁻¹, s ← s + K e and
+P ← (I − KH) P (I − KH)ᵀ + K R Kᵀ (Joseph's form: symmetric and positive for any gain,
+so a wrong noise setting degrades the estimate, never the covariance). The adapted values
+are then kept within the fit's default bounds (÷/× 10 of the model's own).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+from scipy.linalg import expm
+
+from softmpc._validation import as_vector, non_negative, positive
+from softmpc.errors import InvalidParameterError, SolverError
+from softmpc.estimators.adapted import AdaptedModel
+from softmpc.estimators.base import Estimate
+from softmpc.estimators.parameters import Adaptation, adaptation, parse_adapt
+from softmpc.estimators.registry import ESTIMATORS
+from softmpc.model.actuators import PressureLag
+from softmpc.model.plant import Plant, as_plant
+
+__all__ = [
+    "ACCELERATION",
+    "DRIFT",
+    "PRESSURE_RATE",
+    "PRESSURE_SCALE",
+    "SPREAD",
+    "ExtendedKalmanFilter",
+]
+
+ACCELERATION = 20.0
+"""Default σ_a, the model's acceleration error [rad/(s²·√Hz)] (docs/estimation.md)."""
+
+PRESSURE_RATE = 1e5
+"""Default σ_ż, the pressure rate's model error [Pa/(s·√Hz)]."""
+
+DRIFT = 0.3
+"""Default σ_v, an adapted value's relative drift [1/√s]: a random walk that moves it by
+about 30 % in a second, fast enough to follow a drift of 20 % in a second."""
+
+SPREAD = 0.2
+"""Default relative standard deviation of the adapted values at the start."""
+
+PRESSURE_SCALE = 1e5
+"""The scale of a pressure [Pa] in the filter's coordinates."""
+
+RATE_SPREAD = 1.0
+"""Standard deviation of q̇ at the first sample [rad/s] (the rate is not measured)."""
+
+PRESSURE_SPREAD = 1e4
+"""Standard deviation of an unmeasured pressure at the first sample [Pa]."""
+
+
+class ExtendedKalmanFilter:
+    """The EKF of the module docstring on ``plant``, one update per sample period.
+
+    Every argument after ``plant`` is keyword-only.
+
+    Args:
+        plant: the model (a :class:`~softmpc.model.plant.Plant` or a
+            :class:`~softmpc.CurvatureDynamics`): its parameters are the adapted values'
+            starting point v₀.
+        dt: sample period Δt [s].
+        noise: σ_q, the standard deviation of the measured q [rad].
+        pressure_noise: σ_z of the measured pressures [Pa], or None: z is not measured
+            (estimated from q and the commands).
+        acceleration: σ_a [rad/(s²·√Hz)].
+        pressure_rate: σ_ż [Pa/(s·√Hz)].
+        adapt: parameter names to adapt (``"stiffness,gain"`` or a sequence,
+            :data:`~softmpc.estimators.parameters.ADAPTABLE`); empty: the state only.
+        drift: σ_v, the adapted values' relative drift [1/√s].
+        spread: the adapted values' relative standard deviation at the start.
+        offset_scale: the scale S_v of an adapted offset [command units] (default: the
+            torque that bends the stiffest segment by 0.1 rad, or 1 % of a chamber's
+            pressure range).
+
+    Attributes:
+        n: size of q.
+        dt: sample period [s].
+        plant: the model's plant.
+        adaptation: the adapted parameters, or None.
+        delay_periods: the actuator's transport delay in periods; the filter holds the
+            commands it was given that long before they act.
+
+    Raises:
+        InvalidParameterError: a non-positive period or noise, pressure noise for a plant
+            without pressures, an unknown or unavailable parameter name.
+    """
+
+    def __init__(
+        self,
+        plant: Plant | object,
+        *,
+        dt: float,
+        noise: float = 1e-3,
+        pressure_noise: float | None = None,
+        acceleration: float = ACCELERATION,
+        pressure_rate: float = PRESSURE_RATE,
+        adapt: str | Sequence[str] | None = (),
+        drift: float = DRIFT,
+        spread: float = SPREAD,
+        offset_scale: float | None = None,
+    ) -> None:
+        self.plant = as_plant(plant)
+        self.dt = positive(dt, "dt", "s")
+        self.n = self.plant.n
+        n, nz = self.n, self.plant.n_z
+        self.nx = 2 * n + nz
+        names = parse_adapt(adapt)
+        self.adaptation: Adaptation | None = adaptation(self.plant, names) if names else None
+        p = 0 if self.adaptation is None else self.adaptation.size
+        self.size = self.nx + p
+        self._model = AdaptedModel(self.plant, self.adaptation)
+        sigma_q = positive(noise, "noise", "rad")
+        measured = [*range(n)]
+        r = [sigma_q**2] * n
+        if pressure_noise is not None:
+            if nz == 0:
+                raise InvalidParameterError(
+                    "pressure_noise is for a plant whose actuator has pressures (a PressureLag "
+                    "with a lag), but this plant has no actuator state"
+                )
+            sigma_z = positive(pressure_noise, "pressure_noise", "Pa") / PRESSURE_SCALE
+            measured += list(range(2 * n, 2 * n + nz))
+            r += [sigma_z**2] * nz
+        self._measured = np.array(measured)
+        self._r = np.diag(r)
+        self._measures_z = pressure_noise is not None
+        self.scale = np.ones(self.size)
+        self.scale[2 * n : self.nx] = PRESSURE_SCALE
+        spectral = np.zeros(self.size)
+        spectral[n : 2 * n] = positive(acceleration, "acceleration", "rad/(s²·√Hz)") ** 2
+        spectral[2 * n : self.nx] = (
+            non_negative(pressure_rate, "pressure_rate", "Pa/(s·√Hz)") / PRESSURE_SCALE
+        ) ** 2
+        self._spread0 = np.zeros(p)
+        if self.adaptation is not None:
+            a = self.adaptation
+            value_scale = np.abs(a.initial)
+            is_offset = np.array([prm.name == "offset" for prm in a.parametrisation.parameters])
+            if is_offset.any():
+                default = _offset_scale(self.plant)
+                chosen = default if offset_scale is None else positive(offset_scale, "offset_scale")
+                value_scale = np.where(is_offset, chosen, value_scale)
+            self.scale[self.nx :] = value_scale
+            spectral[self.nx :] = non_negative(drift, "drift", "1/√s") ** 2
+            self._spread0[:] = positive(spread, "spread")
+        self._qc = np.diag(spectral)
+        self._j_scale = self.scale[None, :] / self.scale[:, None]
+        self.delay_periods = self.plant.delay_periods(self.dt)
+        self.reset()
+
+    # ---- the estimator interface ---------------------------------------------------------
+
+    @property
+    def labels(self) -> tuple[str, ...]:
+        """The adapted parameters' labels (``stiffness1``, ...)."""
+        return () if self.adaptation is None else self.adaptation.labels
+
+    @property
+    def model(self) -> AdaptedModel:
+        """The plant with the current adapted values (the plant itself without adaptation)."""
+        return self._model
+
+    def reset(self) -> None:
+        """Forget every sample: the next update starts from it, q̇ = 0, z at rest."""
+        self._s = np.zeros(self.size)  # the scaled state
+        self._P = np.eye(self.size)
+        self._started = False
+        self._pending: deque[np.ndarray] = deque(
+            np.zeros(self.plant.n_u) for _ in range(self.delay_periods)
+        )
+        self._model = AdaptedModel(self.plant, self.adaptation)
+
+    def update(
+        self, q: npt.ArrayLike, tau: npt.ArrayLike | None = None, *, z: npt.ArrayLike | None = None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """A new sample after the command ``tau`` was held over the last period.
+
+        Args:
+            q: measured bending angles, shape (n,), [rad].
+            tau: the command u issued at the previous sample, shape (n_u,) (torques
+                [N·m] or the actuator's commands); the filter delays it by the
+                actuator's transport delay. Ignored at the first sample.
+            z: the measured pressures, shape (n_z,), [Pa] (with ``pressure_noise``).
+
+        Returns:
+            (q̂ [rad], q̇̂ [rad/s]).
+
+        Raises:
+            InvalidParameterError: no command after the first sample, or pressures missing
+                (or given when they are not measured).
+            ShapeError, NonFiniteError: a malformed q, command or z.
+            SolverError: the model could not be evaluated at the estimate (M(q) not
+                positive definite) or the estimate left the finite range.
+        """
+        n = self.n
+        y = as_vector(q, "q", n)
+        if self._measures_z != (z is not None):
+            raise InvalidParameterError(
+                "z (the measured pressures) must be given exactly when pressure_noise is set"
+                f" (pressure_noise {'set' if self._measures_z else 'not set'}, z "
+                f"{'missing' if z is None else 'given'})"
+            )
+        if z is not None:
+            y = np.concatenate((y, as_vector(z, "z", self.plant.n_z) / PRESSURE_SCALE))
+        if not self._started:
+            self._start(y)
+        else:
+            self._advance(self._command(tau))
+            self._correct(y)
+        return self._output()
+
+    def predict(self, tau: npt.ArrayLike | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """A period without a sample: the estimate advanced with the command held."""
+        if self._started:
+            self._advance(self._command(tau))
+        return self._output()
+
+    @property
+    def estimate(self) -> Estimate:
+        """x̂, its covariance and the adapted values (physical units)."""
+        n, nx = self.n, self.nx
+        s = self._s * self.scale
+        covariance = self._P * np.outer(self.scale, self.scale)
+        return Estimate(
+            q=s[:n].copy(),
+            dq=s[n : 2 * n].copy(),
+            z=s[2 * n : nx].copy(),
+            labels=self.labels,
+            parameters=s[nx:].copy(),
+            covariance=covariance,
+        )
+
+    # ---- the filter's steps --------------------------------------------------------------
+
+    def _command(self, tau: npt.ArrayLike | None) -> np.ndarray:
+        if tau is None:
+            raise InvalidParameterError(
+                "the EKF's model needs the command held over the period: give update(q, u)"
+            )
+        u = as_vector(tau, "command", self.plant.n_u)
+        if not self.delay_periods:
+            return u
+        self._pending.append(u)
+        return self._pending.popleft()
+
+    def _start(self, y: np.ndarray) -> None:
+        n, nx = self.n, self.nx
+        s = np.zeros(self.size)
+        s[:n] = y[:n]
+        s[2 * n : nx] = self.plant.actuator.initial_state() / PRESSURE_SCALE
+        spread = np.zeros(self.size)
+        spread[:n] = np.sqrt(self._r[0, 0])
+        spread[n : 2 * n] = RATE_SPREAD
+        spread[2 * n : nx] = PRESSURE_SPREAD / PRESSURE_SCALE
+        if self._measures_z:
+            s[2 * n : nx] = y[n:]
+            spread[2 * n : nx] = np.sqrt(self._r[-1, -1])
+        if self.adaptation is not None:
+            s[nx:] = self.adaptation.initial / self.scale[nx:]
+            spread[nx:] = self._spread0
+        self._s, self._P, self._started = s, np.diag(spread**2), True
+
+    def _advance(self, u: np.ndarray) -> None:
+        nx, m, dt = self.nx, self.size, self.dt
+        s = self._s * self.scale
+        model = self._model
+        try:
+            f, A, _, F = model.jacobians(s[:nx], u)
+        except np.linalg.LinAlgError as exc:
+            raise SolverError(
+                f"the EKF's model cannot be evaluated at its estimate q = "
+                f"{s[: self.n].tolist()} rad: {exc}; the estimate has diverged (check the "
+                "noise settings and the model)"
+            ) from exc
+        block = np.zeros((m + 1, m + 1))
+        block[:nx, :nx] = A
+        block[:nx, nx:m] = F
+        block[:m, :m] *= self._j_scale * dt
+        block[:nx, m] = f / self.scale[:nx] * dt
+        exponential = expm(block)
+        phi = exponential[:m, :m]
+        self._s = self._s + exponential[:m, m]
+        qc = self._qc
+        self._P = phi @ self._P @ phi.T + 0.5 * (phi @ qc @ phi.T + qc) * dt
+
+    def _correct(self, y: np.ndarray) -> None:
+        idx = self._measured
+        P = self._P
+        ph = P[:, idx]
+        innovation_cov = ph[idx] + self._r
+        gain = np.linalg.solve(innovation_cov, ph.T).T
+        self._s = self._s + gain @ (y - self._s[idx])
+        reduce = np.eye(self.size)
+        reduce[:, idx] -= gain
+        self._P = reduce @ P @ reduce.T + gain @ self._r @ gain.T
+        if not (np.isfinite(self._s).all() and np.isfinite(self._P).all()):
+            raise SolverError(
+                f"the EKF's estimate left the finite range: state {(self._s * self.scale).tolist()}"
+                "; check the noise settings and the model"
+            )
+        if self.adaptation is not None:
+            nx, a = self.nx, self.adaptation
+            values = np.clip(self._s[nx:] * self.scale[nx:], a.lower, a.upper)
+            self._s[nx:] = values / self.scale[nx:]
+            self._model = self._model.with_values(values)
+
+    def _output(self) -> tuple[np.ndarray, np.ndarray]:
+        n = self.n
+        return self._s[:n].copy(), self._s[n : 2 * n].copy()
+
+
+def _offset_scale(plant: Plant) -> float:
+    """The default scale of an offset: 1 % of a chamber's pressure range, or the torque
+    that bends the stiffest segment by 0.1 rad."""
+    actuator = plant.soft_actuator
+    if isinstance(actuator, PressureLag):
+        _, _, p_min, p_max = actuator.static_map_parameters()
+        return float(0.01 * np.max(np.asarray(p_max) - np.asarray(p_min)))
+    return float(0.1 * max(np.max(plant.arm.stiffness), 1e-6))
+
+
+
+@ESTIMATORS.add(
+    "ekf",
+    label="EKF",
+    adapts=True,
+    description="extended Kalman filter on (q, q̇, z) with the plant's analytical Jacobians, "
+    "optionally adapting parameters (random walk)",
+)
+def _build(
+    plant: Any, *, dt: float, noise: float = 1e-3, adapt: Sequence[str] = (), **settings: Any
+) -> ExtendedKalmanFilter:
+    """ExtendedKalmanFilter on ``plant``."""
+    return ExtendedKalmanFilter(plant, dt=dt, noise=noise, adapt=adapt, **settings)
