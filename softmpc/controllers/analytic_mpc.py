@@ -28,7 +28,12 @@ from scipy.linalg.lapack import dposv
 
 from softmpc._validation import as_matrix, as_real, as_vector
 from softmpc.controllers.base import Controller, Reference
-from softmpc.controllers.prediction import DynamicsModel, TaylorPrediction, reference_samples
+from softmpc.controllers.prediction import (
+    DynamicsModel,
+    TaylorPrediction,
+    dynamics_model,
+    reference_samples,
+)
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.controllers.saturation import Saturated, limited
 from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError, SolverError
@@ -93,12 +98,7 @@ class AnalyticMPC:
         psi_q: npt.ArrayLike = PAPER_PSI_Q,
         psi_tau: npt.ArrayLike = PAPER_PSI_TAU,
     ) -> None:
-        if not isinstance(dyn, DynamicsModel):
-            raise SoftMPCTypeError(
-                "dyn must be a CurvatureDynamics (with n and mass_matrix_and_bias), "
-                f"got {type(dyn).__name__}"
-            )
-        self.model = dyn
+        self.model = dynamics_model(dyn)
         self.n = int(dyn.n)
         self.prediction = TaylorPrediction(self.n, dt, horizon, control_horizon)
         self.dt = self.prediction.dt
@@ -190,6 +190,18 @@ class AnalyticMPC:
         """Forget the last step (the law itself has no internal state)."""
         self.last_objective = None
         self._last_state = None
+
+    def update_model(self, model: DynamicsModel) -> None:
+        """Predict with ``model`` from the next step on (e.g. the estimator's adapted arm).
+
+        Nothing the controller precomputes depends on its model (the Taylor matrices and
+        the weights do not), so the updated controller is the one built on ``model``.
+
+        Raises:
+            SoftMPCTypeError: not a dynamics model.
+            ShapeError: a model with another number of coordinates.
+        """
+        self.model = dynamics_model(model, self.n, "model")
 
     # ---- analysis ------------------------------------------------------------------------
 

@@ -28,7 +28,7 @@ import numpy.typing as npt
 
 from softmpc._validation import as_array, as_vector, positive
 from softmpc.controllers.base import Controller, Reference
-from softmpc.controllers.prediction import DynamicsModel
+from softmpc.controllers.prediction import DynamicsModel, dynamics_model
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.controllers.saturation import input_limits, limited, winding
 from softmpc.errors import (
@@ -82,12 +82,7 @@ class ComputedTorque:
         tau_max: npt.ArrayLike | None = None,
         dt: float = 1e-3,
     ) -> None:
-        if not isinstance(dyn, DynamicsModel):
-            raise SoftMPCTypeError(
-                "dyn must be a CurvatureDynamics (with n and mass_matrix_and_bias), "
-                f"got {type(dyn).__name__}"
-            )
-        self.model = dyn
+        self.model = dynamics_model(dyn)
         self.n = int(dyn.n)
         self.dt = positive(dt, "dt", "s")
         self.kp = self._gain(kp, "kp", "1/s²")
@@ -114,6 +109,16 @@ class ComputedTorque:
     def reset(self) -> None:
         """Clear the error integral before a new run."""
         self._integral = np.zeros(self.n)
+
+    def update_model(self, model: DynamicsModel) -> None:
+        """Compute the torque with ``model`` from the next step on (e.g. the estimator's
+        adapted arm); the error integral is kept (the loop runs on, with a better model).
+
+        Raises:
+            SoftMPCTypeError: not a dynamics model.
+            ShapeError: a model with another number of coordinates.
+        """
+        self.model = dynamics_model(model, self.n, "model")
 
     @property
     def integral(self) -> np.ndarray:

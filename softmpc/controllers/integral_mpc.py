@@ -145,6 +145,12 @@ class IntegralMPC:
         self.mpc.reset()
         self.last_objective: float | None = None
 
+    def update_model(self, model: DynamicsModel) -> None:
+        """Predict with ``model`` from the next step on (the inner MPC's
+        :meth:`~softmpc.controllers.analytic_mpc.AnalyticMPC.update_model`); the integral is
+        kept."""
+        self.mpc.update_model(model)
+
     @property
     def reference_shift(self) -> np.ndarray:
         """The integral w = K_i Σ e Δt added to the reference [rad], shape (n,)."""

@@ -32,7 +32,13 @@ from softmpc.errors import (
     SoftMPCTypeError,
 )
 
-__all__ = ["DynamicsModel", "TaylorPrediction", "acceleration_coefficients", "reference_samples"]
+__all__ = [
+    "DynamicsModel",
+    "TaylorPrediction",
+    "acceleration_coefficients",
+    "dynamics_model",
+    "reference_samples",
+]
 
 
 @runtime_checkable
@@ -50,6 +56,26 @@ class DynamicsModel(Protocol):
     ) -> tuple[np.ndarray, np.ndarray]:
         """M(q), shape (n, n), [kg·m²], and h(q, q̇), shape (n,), [N·m], of eq. (2)."""
         ...
+
+
+def dynamics_model(model: object, n: int | None = None, name: str = "dyn") -> DynamicsModel:
+    """``model`` checked as a controller's model: a :class:`DynamicsModel` (with ``n``
+    coordinates when ``n`` is given, as a controller's :meth:`update_model` needs).
+
+    Raises:
+        SoftMPCTypeError: not a dynamics model.
+        ShapeError: a model of another size than ``n``.
+    """
+    if not isinstance(model, DynamicsModel):
+        raise SoftMPCTypeError(
+            f"{name} must be a CurvatureDynamics (with n and mass_matrix_and_bias), "
+            f"got {type(model).__name__}"
+        )
+    if n is not None and int(model.n) != n:
+        raise ShapeError(
+            f"{name} must have the controller's {n} coordinates, got a model with {model.n}"
+        )
+    return model
 
 
 def acceleration_coefficients(horizon: int, control_horizon: int) -> np.ndarray:

@@ -15,7 +15,7 @@ import numpy.typing as npt
 
 from softmpc._validation import as_real, as_vector
 from softmpc.controllers.base import Controller, Reference
-from softmpc.errors import InvalidParameterError, ShapeError
+from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
 
 __all__ = ["Saturated", "input_limits", "limited", "winding"]
 
@@ -136,6 +136,19 @@ class Saturated:
     def reset(self) -> None:
         """Reset the inner controller."""
         self.controller.reset()
+
+    def update_model(self, model: object) -> None:
+        """Hand ``model`` to the inner controller's ``update_model``.
+
+        Raises:
+            SoftMPCTypeError: the inner controller holds no model to update.
+        """
+        update = getattr(self.controller, "update_model", None)
+        if update is None:
+            raise SoftMPCTypeError(
+                f"{type(self.controller).__name__} has no update_model: it holds no model"
+            )
+        update(model)
 
     def __repr__(self) -> str:
         return (

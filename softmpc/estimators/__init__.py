@@ -25,8 +25,8 @@ from softmpc.estimators.registry import ESTIMATORS, EstimatorEntry, EstimatorReg
 __all__ = [
     "ADAPTABLE",
     "ESTIMATORS",
-    "AdaptedModel",
     "Adaptation",
+    "AdaptedModel",
     "Estimate",
     "Estimator",
     "EstimatorEntry",

@@ -211,8 +211,7 @@ class AdaptedModel:
         F = np.zeros((nx, 0 if self.adaptation is None else self.adaptation.size))
         if self.adaptation is not None:
             a = self.adaptation
-            torque = -q[:, None] * a.stiffness - dq[:, None] * a.damping + pressure[:, None] * a.gain
+            torque = pressure[:, None] * a.gain - q[:, None] * a.stiffness - dq[:, None] * a.damping
             F[n : 2 * n] = m_inv @ torque
             F += B @ a.offset
         return f, A, B, F
-

@@ -152,7 +152,7 @@ class ExtendedKalmanFilter:
             r += [sigma_z**2] * nz
         self._measured = np.array(measured)
         self._r = np.diag(r)
-        self._measures_z = pressure_noise is not None
+        self.measures_pressure = pressure_noise is not None
         self.scale = np.ones(self.size)
         self.scale[2 * n : self.nx] = PRESSURE_SCALE
         spectral = np.zeros(self.size)
@@ -223,10 +223,10 @@ class ExtendedKalmanFilter:
         """
         n = self.n
         y = as_vector(q, "q", n)
-        if self._measures_z != (z is not None):
+        if self.measures_pressure != (z is not None):
             raise InvalidParameterError(
                 "z (the measured pressures) must be given exactly when pressure_noise is set"
-                f" (pressure_noise {'set' if self._measures_z else 'not set'}, z "
+                f" (pressure_noise {'set' if self.measures_pressure else 'not set'}, z "
                 f"{'missing' if z is None else 'given'})"
             )
         if z is not None:
@@ -281,7 +281,7 @@ class ExtendedKalmanFilter:
         spread[:n] = np.sqrt(self._r[0, 0])
         spread[n : 2 * n] = RATE_SPREAD
         spread[2 * n : nx] = PRESSURE_SPREAD / PRESSURE_SCALE
-        if self._measures_z:
+        if self.measures_pressure:
             s[2 * n : nx] = y[n:]
             spread[2 * n : nx] = np.sqrt(self._r[-1, -1])
         if self.adaptation is not None:
@@ -346,7 +346,6 @@ def _offset_scale(plant: Plant) -> float:
         _, _, p_min, p_max = actuator.static_map_parameters()
         return float(0.01 * np.max(np.asarray(p_max) - np.asarray(p_min)))
     return float(0.1 * max(np.max(plant.arm.stiffness), 1e-6))
-
 
 
 @ESTIMATORS.add(

@@ -111,7 +111,8 @@ class Adaptation:
     def arm(self, values: np.ndarray) -> SoftArm:
         """The arm whose parameters are ``values`` (the offset is not part of an arm)."""
         par = self.parametrisation
-        theta = np.array([p.to_theta(float(v)) for p, v in zip(par.parameters, values, strict=True)])
+        pairs = zip(par.parameters, values, strict=True)
+        theta = np.array([p.to_theta(float(v)) for p, v in pairs])
         arm, _, _ = par.build(theta)
         return arm
 
