@@ -19,6 +19,7 @@ from softmpc.estimators.adapted import AdaptedModel
 from softmpc.estimators.base import Estimate, Estimator
 from softmpc.estimators.ekf import ExtendedKalmanFilter
 from softmpc.estimators.linear import LinearEstimator
+from softmpc.estimators.mhe import MovingHorizonEstimator
 from softmpc.estimators.parameters import ADAPTABLE, Adaptation, adaptation, parse_adapt
 from softmpc.estimators.registry import ESTIMATORS, EstimatorEntry, EstimatorRegistry
 
@@ -33,6 +34,7 @@ __all__ = [
     "EstimatorRegistry",
     "ExtendedKalmanFilter",
     "LinearEstimator",
+    "MovingHorizonEstimator",
     "adaptation",
     "parse_adapt",
 ]

@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.estimators.parameters import Adaptation
-from softmpc.model.actuators import PressureLag
+from softmpc.model.actuators import IdealTorque, PressureLag
 from softmpc.model.actuators.base import actuator_jacobians
 from softmpc.model.arm import SoftArm
 from softmpc.model.plant import Plant
@@ -69,6 +69,23 @@ class AdaptedModel:
         self.plant = plant
         self.adaptation = adaptation
         self.n, self.n_z, self.n_u = plant.n, plant.n_z, plant.n_u
+        self._backend: Any = plant.dynamics.backend
+        self._dynamics = plant.dynamics
+        self._actuator = plant.actuator
+        self._ideal = isinstance(self._actuator, IdealTorque)
+        self._gain = adaptation is not None and adaptation.uses("gain")
+        self._antagonistic = isinstance(self._actuator, PressureLag) and self._actuator.antagonistic
+        # Which terms of F are there (each costs a product per evaluation).
+        self._terms = (
+            ()
+            if adaptation is None
+            else tuple(
+                name
+                for name in ("stiffness", "damping", "gain", "offset")
+                if np.any(getattr(adaptation, name))
+            )
+        )
+        self._zero_n, self._zero_u = np.zeros(self.n), np.zeros(self.n_u)
         p = 0 if adaptation is None else adaptation.size
         if values is None:
             v = np.zeros(0) if adaptation is None else adaptation.initial.copy()
@@ -76,28 +93,36 @@ class AdaptedModel:
             v = np.array(values, dtype=float).reshape(-1)
         if v.shape != (p,):
             raise ValueError(f"values must have shape ({p},), got {v.shape}")  # a caller's bug
+        self._set(v)
+
+    def _set(self, v: np.ndarray) -> None:
+        """Take the values v (a fresh array this object owns)."""
         v.flags.writeable = False
         self.values = v
-        self._backend: Any = plant.dynamics.backend
-        self._dynamics = plant.dynamics
-        self._actuator = plant.actuator
-        if adaptation is None:
-            zero_n, zero_u = np.zeros(self.n), np.zeros(self.n_u)
-            self._dK, self._dD, self._dg, self._offset = zero_n, zero_n, zero_n, zero_u
+        a = self.adaptation
+        if a is None:
+            self._dK = self._dD = self._dg = self._zero_n
+            self._offset = self._zero_u
             self._adapted = False
-        else:
-            d = v - adaptation.initial
-            self._dK = adaptation.stiffness @ d
-            self._dD = adaptation.damping @ d
-            self._dg = adaptation.gain @ d
-            self._offset = adaptation.offset @ v
-            self._adapted = True
-        self._gain = adaptation is not None and adaptation.uses("gain")
-        self._antagonistic = isinstance(self._actuator, PressureLag) and self._actuator.antagonistic
+            return
+        d = v - a.initial
+        zero_n = self._zero_n
+        self._dK = a.stiffness @ d if "stiffness" in self._terms else zero_n
+        self._dD = a.damping @ d if "damping" in self._terms else zero_n
+        self._dg = a.gain @ d if "gain" in self._terms else zero_n
+        self._offset = a.offset @ v if "offset" in self._terms else self._zero_u
+        self._adapted = True
 
     def with_values(self, values: npt.ArrayLike) -> AdaptedModel:
         """The same plant and parameters at other values v (nothing is rebuilt)."""
-        return AdaptedModel(self.plant, self.adaptation, values)
+        v = np.array(values, dtype=float).reshape(-1)
+        if v.shape != self.values.shape:
+            raise ValueError(f"values must have shape {self.values.shape}, got {v.shape}")
+        other = AdaptedModel.__new__(AdaptedModel)
+        other.__dict__.update(self.__dict__)  # a shallow copy (copy.copy costs 5x this)
+        other.__dict__.pop("arm", None)  # the cached arm is of these values
+        other._set(v)
+        return other
 
     # ---- what a torque controller holds -------------------------------------------------
 
@@ -144,6 +169,41 @@ class AdaptedModel:
             tau = tau - self._dK * q - self._dD * dq
         return tau, pressure
 
+    def _actuated_blocks(
+        self,
+        A: np.ndarray,
+        B: np.ndarray,
+        m_inv: np.ndarray,
+        ddq_q: np.ndarray,
+        q: np.ndarray,
+        dq: np.ndarray,
+        z: np.ndarray,
+        u: np.ndarray,
+    ) -> None:
+        """Fill A's and B's actuator blocks from the actuator's Jacobians (adapted gain)."""
+        n, nz = self.n, self.n_z
+        jac = actuator_jacobians(self._actuator, q, dq, z, u)
+        dtau_dz, dtau_du = jac.dtau_dz, jac.dtau_du
+        if self._gain:  # the adapted gain's share of ∂τ/∂p
+            share = np.diag(self._dg)
+            per_chamber = np.hstack((share, -share)) if self._antagonistic else share
+            if nz:
+                dtau_dz = dtau_dz + per_chamber
+            else:  # no lag: p = clip(u, p_min, p_max), of slope 1 inside its range
+                lag = self._actuator
+                assert isinstance(lag, PressureLag)
+                _, _, p_min, p_max = lag.static_map_parameters()
+                inside = ((u >= p_min) & (u <= p_max)).astype(float)
+                dtau_du = dtau_du + per_chamber * inside
+        A[n : 2 * n, :n] = ddq_q + m_inv @ (jac.dtau_dq - np.diag(self._dK))
+        B[n : 2 * n] = m_inv @ dtau_du
+        if nz:
+            A[n : 2 * n, 2 * n :] = m_inv @ dtau_dz
+            A[2 * n :, :n] = jac.dzdot_dq
+            A[2 * n :, n : 2 * n] = jac.dzdot_ddq
+            A[2 * n :, 2 * n :] = jac.dzdot_dz
+            B[2 * n :] = jac.dzdot_du
+
     def derivative(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
         """ẋ = f(x, u; v), shape (2n + n_z,), for an unchecked state and command.
 
@@ -179,39 +239,33 @@ class AdaptedModel:
         u = u + self._offset if self._adapted else u
         tau, pressure = self._torque(q, dq, z, u)
         ddq, ddq_q, ddq_dq, m_inv = self._backend.forward_derivatives(q, dq, tau)
-        jac = actuator_jacobians(self._actuator, q, dq, z, u)
-        dtau_dz, dtau_du = jac.dtau_dz, jac.dtau_du
-        if self._gain:  # the adapted gain's share of ∂τ/∂p
-            share = np.diag(self._dg)
-            per_chamber = np.hstack((share, -share)) if self._antagonistic else share
-            if nz:
-                dtau_dz = dtau_dz + per_chamber
-            else:  # no lag: p = clip(u, p_min, p_max), of slope 1 inside its range
-                lag = self._actuator
-                assert isinstance(lag, PressureLag)
-                _, _, p_min, p_max = lag.static_map_parameters()
-                inside = ((u >= p_min) & (u <= p_max)).astype(float)
-                dtau_du = dtau_du + per_chamber * inside
         nx = 2 * n + nz
         f = np.empty(nx)
         f[:n], f[n : 2 * n] = dq, ddq
         A = np.zeros((nx, nx))
         A[:n, n : 2 * n] = np.eye(n)
-        A[n : 2 * n, :n] = ddq_q + m_inv @ (jac.dtau_dq - np.diag(self._dK))
-        A[n : 2 * n, n : 2 * n] = ddq_dq - m_inv * self._dD
         B = np.zeros((nx, self.n_u))
-        B[n : 2 * n] = m_inv @ dtau_du
+        if self._ideal:  # ∂τ/∂q = −diag ΔK, ∂τ/∂u = I: no actuator Jacobians to evaluate
+            A[n : 2 * n, :n] = ddq_q - m_inv * self._dK if self._adapted else ddq_q
+            B[n : 2 * n] = m_inv
+        else:
+            self._actuated_blocks(A, B, m_inv, ddq_q, q, dq, z, u)
+        A[n : 2 * n, n : 2 * n] = ddq_dq - m_inv * self._dD if self._adapted else ddq_dq
         if nz:
             f[2 * n :] = self._actuator.state_derivative(q, dq, z, u)
-            A[n : 2 * n, 2 * n :] = m_inv @ dtau_dz
-            A[2 * n :, :n] = jac.dzdot_dq
-            A[2 * n :, n : 2 * n] = jac.dzdot_ddq
-            A[2 * n :, 2 * n :] = jac.dzdot_dz
-            B[2 * n :] = jac.dzdot_du
-        F = np.zeros((nx, 0 if self.adaptation is None else self.adaptation.size))
-        if self.adaptation is not None:
-            a = self.adaptation
-            torque = pressure[:, None] * a.gain - q[:, None] * a.stiffness - dq[:, None] * a.damping
+        a = self.adaptation
+        if a is None:
+            return f, A, B, np.zeros((nx, 0))
+        torque = np.zeros((n, a.size))
+        if "stiffness" in self._terms:
+            torque = torque - q[:, None] * a.stiffness
+        if "damping" in self._terms:
+            torque = torque - dq[:, None] * a.damping
+        if "gain" in self._terms:
+            torque = torque + pressure[:, None] * a.gain
+        F = np.zeros((nx, a.size))
+        if self._terms != ("offset",):
             F[n : 2 * n] = m_inv @ torque
+        if "offset" in self._terms:
             F += B @ a.offset
         return f, A, B, F

@@ -8,34 +8,31 @@ acceleration's model error [rad/(s²·√Hz)], σ_ż the pressure rate's [Pa/(s�
 each value's relative drift [1/√s] (S_v its scale). Measurements y = (q, z where sensed) +
 noise of standard deviation σ_q [rad] (σ_z [Pa]).
 
-Prediction over one period Δt, the command u held (zero-order hold). The plant's fastest
-mode (~0.1 ms for the paper's arm) is ten times faster than Δt = 1 ms, so an explicit
-Euler step f Δt is unstable; the filter uses the local linearisation (exponential
-Rosenbrock-Euler, second order): with J = ∂(f, 0)/∂s = [[A, F], [0, 0]] at s_k,
+Prediction over one period Δt, the command u held (zero-order hold), by the local
+linearisation of :mod:`~softmpc.estimators.transition` (the plant's fastest mode, ~0.1 ms
+for the paper's arm, is ten times faster than Δt = 1 ms, so an explicit Euler step is
+unstable; the exponential propagates every mode exactly for the linearised plant):
 
-    expm([[J Δt, (f, 0) Δt], [0, 0]]) = [[Φ, Γ], [0, 1]],   s_{k+1|k} = s_k + Γ,
-    P_{k+1|k} = Φ P_k Φᵀ + Q_d,   Q_d = ½ (Φ Q_c Φᵀ + Q_c) Δt,
+    s_{k+1|k} = s_k + Γ,   P_{k+1|k} = Φ P_k Φᵀ + Q_d,   Q_d = ½ (Φ Q_c Φᵀ + Q_c) Δt,
 
-exact for a linear plant (every mode, however fast, is propagated by its exponential),
-with Φ = e^{JΔt} the transition the covariance needs from the same exponential. Q_d is the
-trapezoidal rule of ∫ e^{Jτ} Q_c e^{Jᵀτ} dτ. The exponential is of the scaled state
-(q [rad], q̇ [rad/s], z [10⁵ Pa], v / S_v), which keeps its entries within a few orders.
+Q_d the trapezoidal rule of ∫ e^{Jτ} Q_c e^{Jᵀτ} dτ, in the scaled state (q [rad],
+q̇ over ω₀, z [10⁵ Pa], v / S_v).
 
 Update with y: the innovation e = y − H s, S = H P Hᵀ + R, K = P Hᵀ S⁻¹, s ← s + K e and
-P ← (I − KH) P (I − KH)ᵀ + K R Kᵀ (Joseph's form: symmetric and positive for any gain,
-so a wrong noise setting degrades the estimate, never the covariance). The adapted values
+P ← P − K H P, symmetrised. The adapted values
 are then kept within the fit's default bounds (÷/× 10 of the model's own).
 """
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.linalg import expm
+from scipy.linalg.lapack import dposv
 
 from softmpc._validation import as_vector, non_negative, positive
 from softmpc.errors import InvalidParameterError, SolverError
@@ -43,6 +40,7 @@ from softmpc.estimators.adapted import AdaptedModel
 from softmpc.estimators.base import Estimate
 from softmpc.estimators.parameters import Adaptation, adaptation, parse_adapt
 from softmpc.estimators.registry import ESTIMATORS
+from softmpc.estimators.transition import PRESSURE_SCALE, Transition, rate_scale
 from softmpc.model.actuators import PressureLag
 from softmpc.model.plant import Plant, as_plant
 
@@ -50,7 +48,6 @@ __all__ = [
     "ACCELERATION",
     "DRIFT",
     "PRESSURE_RATE",
-    "PRESSURE_SCALE",
     "SPREAD",
     "ExtendedKalmanFilter",
 ]
@@ -67,9 +64,6 @@ about 30 % in a second, fast enough to follow a drift of 20 % in a second."""
 
 SPREAD = 0.2
 """Default relative standard deviation of the adapted values at the start."""
-
-PRESSURE_SCALE = 1e5
-"""The scale of a pressure [Pa] in the filter's coordinates."""
 
 RATE_SPREAD = 1.0
 """Standard deviation of q̇ at the first sample [rad/s] (the rate is not measured)."""
@@ -108,6 +102,15 @@ class ExtendedKalmanFilter:
         adaptation: the adapted parameters, or None.
         delay_periods: the actuator's transport delay in periods; the filter holds the
             commands it was given that long before they act.
+        transition: the discretised period (scaled state, :attr:`scale`).
+        scale: the scale of each entry of s = (q, q̇, z, v).
+        measured: the entries of s that are measured (q's, and z's with pressure noise).
+        measurement_covariance: R in the scaled state, shape (len(measured),) * 2.
+        prior: (s, P) predicted for the last sample before its correction (scaled; at the
+            first sample, the starting values): the MHE's arrival cost.
+        applied: the command that acted over the last period (the given one, delayed), or
+            None at the first sample.
+        measurement: the last sample in the scaled state's units.
 
     Raises:
         InvalidParameterError: a non-positive period or noise, pressure noise for a plant
@@ -150,13 +153,19 @@ class ExtendedKalmanFilter:
             sigma_z = positive(pressure_noise, "pressure_noise", "Pa") / PRESSURE_SCALE
             measured += list(range(2 * n, 2 * n + nz))
             r += [sigma_z**2] * nz
-        self._measured = np.array(measured)
-        self._r = np.diag(r)
+        self.measured = np.array(measured)
+        # q alone is measured: a slice (a view) instead of an index array (a copy)
+        self._rows: slice | np.ndarray = slice(0, n) if len(measured) == n else self.measured
+        self.measurement_covariance = np.diag(r)
         self.measures_pressure = pressure_noise is not None
         self.scale = np.ones(self.size)
+        rest = self.plant.initial_state(np.zeros(n), np.zeros(n))
+        self.scale[n : 2 * n] = rate_scale(self._model, rest)
         self.scale[2 * n : self.nx] = PRESSURE_SCALE
         spectral = np.zeros(self.size)
-        spectral[n : 2 * n] = positive(acceleration, "acceleration", "rad/(s²·√Hz)") ** 2
+        spectral[n : 2 * n] = (
+            positive(acceleration, "acceleration", "rad/(s²·√Hz)") / self.scale[n]
+        ) ** 2
         spectral[2 * n : self.nx] = (
             non_negative(pressure_rate, "pressure_rate", "Pa/(s·√Hz)") / PRESSURE_SCALE
         ) ** 2
@@ -172,8 +181,8 @@ class ExtendedKalmanFilter:
             self.scale[self.nx :] = value_scale
             spectral[self.nx :] = non_negative(drift, "drift", "1/√s") ** 2
             self._spread0[:] = positive(spread, "spread")
-        self._qc = np.diag(spectral)
-        self._j_scale = self.scale[None, :] / self.scale[:, None]
+        self._half_qc = np.diag(spectral) * (0.5 * self.dt)
+        self.transition = Transition(self.nx, self.scale, self.dt)
         self.delay_periods = self.plant.delay_periods(self.dt)
         self.reset()
 
@@ -233,8 +242,13 @@ class ExtendedKalmanFilter:
             y = np.concatenate((y, as_vector(z, "z", self.plant.n_z) / PRESSURE_SCALE))
         if not self._started:
             self._start(y)
+            self.applied = None
         else:
-            self._advance(self._command(tau))
+            self.applied = self._command(tau)
+            self._advance(self.applied)
+        self.prior = (self._s.copy(), self._P.copy())
+        self.measurement = y
+        if self.applied is not None:
             self._correct(y)
         return self._output()
 
@@ -278,60 +292,56 @@ class ExtendedKalmanFilter:
         s[:n] = y[:n]
         s[2 * n : nx] = self.plant.actuator.initial_state() / PRESSURE_SCALE
         spread = np.zeros(self.size)
-        spread[:n] = np.sqrt(self._r[0, 0])
-        spread[n : 2 * n] = RATE_SPREAD
+        spread[:n] = np.sqrt(self.measurement_covariance[0, 0])
+        spread[n : 2 * n] = RATE_SPREAD / self.scale[n : 2 * n]
         spread[2 * n : nx] = PRESSURE_SPREAD / PRESSURE_SCALE
         if self.measures_pressure:
             s[2 * n : nx] = y[n:]
-            spread[2 * n : nx] = np.sqrt(self._r[-1, -1])
+            spread[2 * n : nx] = np.sqrt(self.measurement_covariance[-1, -1])
         if self.adaptation is not None:
             s[nx:] = self.adaptation.initial / self.scale[nx:]
             spread[nx:] = self._spread0
         self._s, self._P, self._started = s, np.diag(spread**2), True
 
+    def propagate(self, phi: np.ndarray, P: np.ndarray) -> np.ndarray:
+        """Φ P Φᵀ + Q_d with Q_d = ½ (Φ Q_c Φᵀ + Q_c) Δt (scaled state): one period's
+        covariance transition."""
+        half = self._half_qc
+        result: np.ndarray = phi @ (P + half) @ phi.T + half
+        return result
+
+    def scaled_state(self) -> tuple[np.ndarray, np.ndarray]:
+        """(s, P): the estimate and its covariance in the scaled state (copies)."""
+        return self._s.copy(), self._P.copy()
+
     def _advance(self, u: np.ndarray) -> None:
-        nx, m, dt = self.nx, self.size, self.dt
-        s = self._s * self.scale
-        model = self._model
-        try:
-            f, A, _, F = model.jacobians(s[:nx], u)
-        except np.linalg.LinAlgError as exc:
-            raise SolverError(
-                f"the EKF's model cannot be evaluated at its estimate q = "
-                f"{s[: self.n].tolist()} rad: {exc}; the estimate has diverged (check the "
-                "noise settings and the model)"
-            ) from exc
-        block = np.zeros((m + 1, m + 1))
-        block[:nx, :nx] = A
-        block[:nx, nx:m] = F
-        block[:m, :m] *= self._j_scale * dt
-        block[:nx, m] = f / self.scale[:nx] * dt
-        exponential = expm(block)
-        phi = exponential[:m, :m]
-        self._s = self._s + exponential[:m, m]
-        qc = self._qc
-        self._P = phi @ self._P @ phi.T + 0.5 * (phi @ qc @ phi.T + qc) * dt
+        self._s, phi = self.transition.step(self._model, self._s, u)
+        self._P = self.propagate(phi, self._P)
 
     def _correct(self, y: np.ndarray) -> None:
-        idx = self._measured
+        rows = self._rows
         P = self._P
-        ph = P[:, idx]
-        innovation_cov = ph[idx] + self._r
-        gain = np.linalg.solve(innovation_cov, ph.T).T
-        self._s = self._s + gain @ (y - self._s[idx])
-        reduce = np.eye(self.size)
-        reduce[:, idx] -= gain
-        self._P = reduce @ P @ reduce.T + gain @ self._r @ gain.T
-        if not (np.isfinite(self._s).all() and np.isfinite(self._P).all()):
+        ph = P[:, rows]
+        _, gain_t, info = dposv(ph[rows] + self.measurement_covariance, ph.T)
+        if info != 0:  # a covariance that is not positive: the filter has diverged
             raise SolverError(
-                f"the EKF's estimate left the finite range: state {(self._s * self.scale).tolist()}"
+                f"the EKF's innovation covariance is not positive definite (LAPACK info {info})"
+                "; check the noise settings and the model"
+            )
+        s = self._s + (y - self._s[rows]) @ gain_t
+        P = P - ph @ gain_t
+        self._P = 0.5 * (P + P.T)
+        if not math.isfinite(s.sum() + self._P.sum()):
+            raise SolverError(
+                f"the EKF's estimate left the finite range: state {(s * self.scale).tolist()}"
                 "; check the noise settings and the model"
             )
         if self.adaptation is not None:
             nx, a = self.nx, self.adaptation
-            values = np.clip(self._s[nx:] * self.scale[nx:], a.lower, a.upper)
-            self._s[nx:] = values / self.scale[nx:]
+            values = np.clip(s[nx:] * self.scale[nx:], a.lower, a.upper)
+            s[nx:] = values / self.scale[nx:]
             self._model = self._model.with_values(values)
+        self._s = s
 
     def _output(self) -> tuple[np.ndarray, np.ndarray]:
         n = self.n
