@@ -18,6 +18,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from softmpc._validation import as_real, positive
 from softmpc.errors import InvalidParameterError
@@ -178,18 +179,19 @@ def run_drifting(
     with_z = bool(getattr(controller, "uses_actuator_state", False))
     log = np.empty((steps + 1, 3 * n + n_z + n_u))
     controller.reset()
-    for k in range(steps):
-        t = k * dt
-        if level_of(t) != level:
-            level = level_of(t)
-            plant = Plant(CurvatureDynamics(drifted_arm(arm, drifts, t), backend=backend))
-            stepper = method(plant, dt, None, x)
-            arms.append((t, plant.arm))
-        q, dq, z = x[:n].copy(), x[n : 2 * n].copy(), x[2 * n :].copy()
-        args = (t, q, dq, reference)
-        u = np.asarray(controller(*args, z=z) if with_z else controller(*args), dtype=float)
-        log[k] = np.concatenate((x, u, reference(t)))
-        x = stepper.advance(x, u, t, None)
+    with threadpool_limits(limits=1, user_api="blas"):  # tiny matrices: threads only cost
+        for k in range(steps):
+            t = k * dt
+            if level_of(t) != level:
+                level = level_of(t)
+                plant = Plant(CurvatureDynamics(drifted_arm(arm, drifts, t), backend=backend))
+                stepper = method(plant, dt, None, x)
+                arms.append((t, plant.arm))
+            q, dq, z = x[:n].copy(), x[n : 2 * n].copy(), x[2 * n :].copy()
+            args = (t, q, dq, reference)
+            u = np.asarray(controller(*args, z=z) if with_z else controller(*args), dtype=float)
+            log[k] = np.concatenate((x, u, reference(t)))
+            x = stepper.advance(x, u, t, None)
     held = log[steps - 1, 2 * n + n_z : 2 * n + n_z + n_u]
     log[steps] = np.concatenate((x, held, reference(steps * dt)))
     cut = np.cumsum([n, n, n_z, n_u])

@@ -52,13 +52,13 @@ __all__ = [
     "ExtendedKalmanFilter",
 ]
 
-ACCELERATION = 20.0
+ACCELERATION = 0.5
 """Default σ_a, the model's acceleration error [rad/(s²·√Hz)] (docs/estimation.md)."""
 
 PRESSURE_RATE = 1e5
 """Default σ_ż, the pressure rate's model error [Pa/(s·√Hz)]."""
 
-DRIFT = 0.3
+DRIFT = 0.1
 """Default σ_v, an adapted value's relative drift [1/√s]: a random walk that moves it by
 about 30 % in a second, fast enough to follow a drift of 20 % in a second."""
 
@@ -345,7 +345,7 @@ class ExtendedKalmanFilter:
 
     def _output(self) -> tuple[np.ndarray, np.ndarray]:
         n = self.n
-        return self._s[:n].copy(), self._s[n : 2 * n].copy()
+        return self._s[:n].copy(), self._s[n : 2 * n] * self.scale[n : 2 * n]
 
 
 def _offset_scale(plant: Plant) -> float:
