@@ -66,7 +66,9 @@ def dynamics_model(model: object, n: int | None = None, name: str = "dyn") -> Dy
         SoftMPCTypeError: not a dynamics model.
         ShapeError: a model of another size than ``n``.
     """
-    if not isinstance(model, DynamicsModel):
+    # The protocol's check, without isinstance's cost on a runtime protocol (~10 µs: an
+    # update_model may run every control period).
+    if not (hasattr(model, "n") and callable(getattr(model, "mass_matrix_and_bias", None))):
         raise SoftMPCTypeError(
             f"{name} must be a CurvatureDynamics (with n and mass_matrix_and_bias), "
             f"got {type(model).__name__}"
@@ -75,7 +77,7 @@ def dynamics_model(model: object, n: int | None = None, name: str = "dyn") -> Dy
         raise ShapeError(
             f"{name} must have the controller's {n} coordinates, got a model with {model.n}"
         )
-    return model
+    return model  # type: ignore[return-value]  # it has the protocol's members
 
 
 def acceleration_coefficients(horizon: int, control_horizon: int) -> np.ndarray:
