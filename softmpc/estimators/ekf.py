@@ -55,7 +55,7 @@ __all__ = [
 ACCELERATION = 0.5
 """Default σ_a, the model's acceleration error [rad/(s²·√Hz)] (docs/estimation.md)."""
 
-PRESSURE_RATE = 1e5
+PRESSURE_RATE = 1e3
 """Default σ_ż, the pressure rate's model error [Pa/(s·√Hz)]."""
 
 DRIFT = 0.1
