@@ -198,10 +198,14 @@ def main() -> None:
     for name, value in rows.items():
         print(f"| {name} | {1e3 * value:.3f} | {value / adapted:.2f} |")
     tr = report["tracking"]
+    settled, during, late = (
+        tr["within_5_percent_from"],
+        100 * tr["worst_during_drift"],
+        100 * tr["worst_after_2_5"],
+    )
     print(
-        "\nEKF stiffness estimate: within 5 % of the truth from t = "
-        f"{tr['within_5_percent_from']:.3f} s on; worst error during the drift {100 * tr['worst_during_drift']:.2f} %, "
-        f"from 2.5 s on {100 * tr['worst_after_2_5']:.2f} %",
+        f"\nEKF stiffness estimate: within 5 % of the truth from t = {settled:.3f} s on; worst "
+        f"error during the drift {during:.2f} %, from 2.5 s on {late:.2f} %",
         flush=True,
     )
 
@@ -254,11 +258,13 @@ def main() -> None:
             "update_p99": float(np.percentile(times, 99)),
             "solves": mhe.solves,
         }
+        mhe_row = report["mhe"]
         print(
             f"\nMHE (window 100, a solve every 10 samples): within 5 % from "
-            f"{tr['within_5_percent_from']:.3f} s, worst from 2.5 s "
-            f"{100 * tr['worst_after_2_5']:.2f} %, RMS {1e3 * rms_error(r):.3f} mrad; update median {np.median(times):.0f} µs, "
-            f"p99 {np.percentile(times, 99):.0f} µs (wall, load {os.getloadavg()[0]:.2f})",
+            f"{mhe_row['within_5_percent_from']:.3f} s, worst from 2.5 s "
+            f"{100 * mhe_row['worst_after_2_5']:.2f} %, RMS {1e3 * mhe_row['rms']:.3f} mrad; "
+            f"update median {mhe_row['update_median']:.0f} µs, p99 {mhe_row['update_p99']:.0f} µs"
+            f" (wall, load {os.getloadavg()[0]:.2f})",
             flush=True,
         )
 
