@@ -82,6 +82,7 @@ nav:
       - Errors: errors.md
       - Sweeps: sweeps.md
       - Identification: identification.md
+      - Estimation and adaptation: estimation.md
       - Hardware (real-time loop): hardware.md
       - Performance: performance.md
   - API reference:
@@ -95,6 +96,7 @@ nav:
       - analysis: api/analysis.md
       - io: api/io.md
       - ident: api/ident.md
+      - estimators: api/estimators.md
       - viz: api/viz.md
       - studies: api/studies.md
       - envs: api/envs.md

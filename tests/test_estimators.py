@@ -231,3 +231,26 @@ def test_the_feedback_needs_an_updatable_controller(plant: Plant) -> None:
     EstimatedFeedback(softmpc.PID(dt=1e-3), ekf, adapt=False)  # keeps its own gains
     with pytest.raises(SoftMPCTypeError, match="estimator must implement the Estimator"):
         EstimatedFeedback(softmpc.PID(dt=1e-3), object())  # type: ignore[arg-type]
+
+
+def test_the_ekf_on_a_robot_carrying_the_arm() -> None:
+    """The state filter needs only the plant's Jacobians: a double pendulum carrying the
+    arm, released from a bent pose, is followed to better than the samples' noise."""
+    robot = softmpc.HybridRobot("double_pendulum", "link2", ARM)
+    plant = Plant(robot)
+    ekf = ExtendedKalmanFilter(plant, dt=1e-3, acceleration=5.0)
+
+    class Zero:
+        def reset(self) -> None: ...
+
+        def __call__(self, t, q, dq, reference):  # type: ignore[no-untyped-def]
+            return np.zeros(plant.n_u)
+
+    feedback = EstimatedFeedback(Zero(), ekf, noise=1e-3, seed=4, adapt=False)
+    q0 = np.array([0.3, -0.2, 0.1, 0.1])
+    result = softmpc.simulate(plant, feedback, lambda t: np.zeros(4), t_final=0.3, q0=q0)
+    history = feedback.history()
+    error = np.sqrt(np.mean((history["q"] - result.q[:-1])[50:] ** 2))
+    assert error < 0.7e-3
+    with pytest.raises(InvalidParameterError, match="adaptation needs an arm alone"):
+        ExtendedKalmanFilter(plant, dt=1e-3, adapt="stiffness")
