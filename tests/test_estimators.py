@@ -116,7 +116,7 @@ def test_measured_pressures_are_used() -> None:
     ekf = ExtendedKalmanFilter(plant, dt=1e-3, pressure_noise=100.0)
     ekf.update([0.0, 0.0], z=[1e4, 2e4])
     np.testing.assert_allclose(ekf.estimate.z, [1e4, 2e4])
-    with pytest.raises(InvalidParameterError, match="z .* must be given exactly when"):
+    with pytest.raises(InvalidParameterError, match=r"z .* must be given exactly when"):
         ekf.update([0.0, 0.0], [1e4, 2e4])
     with pytest.raises(InvalidParameterError, match="pressure_noise is for a plant whose"):
         ExtendedKalmanFilter(Plant(CurvatureDynamics(ARM)), dt=1e-3, pressure_noise=100.0)
@@ -185,7 +185,8 @@ def test_predict_advances_without_a_sample(plant: Plant) -> None:
     )
     np.testing.assert_allclose(q, run.q[-1], rtol=0, atol=5e-7)
     np.testing.assert_allclose(dq, run.dq[-1], rtol=0, atol=1e-3)
-    assert before.std is not None and ekf.estimate.std is not None
+    assert before.std is not None
+    assert ekf.estimate.std is not None
     assert np.all(ekf.estimate.std[:2] > before.std[:2])
 
 

@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 from softmpc.estimators.base import Estimate
 from softmpc.estimators.registry import ESTIMATORS
+from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import as_plant
 from softmpc.realtime.estimator import FiniteDifference, KalmanEstimator
 
@@ -88,11 +89,14 @@ def _build_kalman(
 ) -> LinearEstimator:
     """KalmanEstimator.linearised for an ideal-torque plant, else KalmanEstimator.kinematic."""
     the_plant = as_plant(plant)
-    if the_plant.ideal_torque and not the_plant.n_rigid:
-        inner = KalmanEstimator.linearised(the_plant.dynamics, dt, noise=noise, **settings)
+    dynamics = the_plant.dynamics
+    if the_plant.ideal_torque and isinstance(dynamics, CurvatureDynamics):
+        inner = KalmanEstimator.linearised(dynamics, dt, noise=noise, **settings)
     else:
         inner = KalmanEstimator.kinematic(the_plant.n, dt, noise=noise, **settings)
-    return LinearEstimator(inner, the_plant.n_z, the_plant.ideal_torque and not the_plant.n_rigid)
+    return LinearEstimator(
+        inner, the_plant.n_z, isinstance(inner, KalmanEstimator) and inner.B is not None
+    )
 
 
 @ESTIMATORS.add(
