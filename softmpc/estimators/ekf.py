@@ -28,7 +28,6 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -358,15 +357,11 @@ def _offset_scale(plant: Plant) -> float:
     return float(0.1 * max(np.max(plant.arm.stiffness), 1e-6))
 
 
-@ESTIMATORS.add(
+ESTIMATORS.add_class(
     "ekf",
+    ExtendedKalmanFilter,
     label="EKF",
     adapts=True,
     description="extended Kalman filter on (q, q̇, z) with the plant's analytical Jacobians, "
     "optionally adapting parameters (random walk)",
 )
-def _build(
-    plant: Any, *, dt: float, noise: float = 1e-3, adapt: Sequence[str] = (), **settings: Any
-) -> ExtendedKalmanFilter:
-    """ExtendedKalmanFilter on ``plant``."""
-    return ExtendedKalmanFilter(plant, dt=dt, noise=noise, adapt=adapt, **settings)

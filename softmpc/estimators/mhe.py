@@ -285,15 +285,11 @@ class MovingHorizonEstimator:
         return self._trajectory[self.every].copy()
 
 
-@ESTIMATORS.add(
+ESTIMATORS.add_class(
     "mhe",
+    MovingHorizonEstimator,
     label="MHE",
     adapts=True,
     description="moving-horizon estimator: output-error least squares over the last N "
     "samples (the EKF's prediction as arrival cost), warm-started",
 )
-def _build(
-    plant: Any, *, dt: float, noise: float = 1e-3, adapt: Sequence[str] = (), **settings: Any
-) -> MovingHorizonEstimator:
-    """MovingHorizonEstimator on ``plant``."""
-    return MovingHorizonEstimator(plant, dt=dt, noise=noise, adapt=adapt, **settings)

@@ -1,10 +1,13 @@
 """The one estimator registry: every estimator by name, with one builder signature.
 
-Each estimator module registers its estimator next to its definition::
+Each estimator module registers its estimator next to its definition: a class whose
+constructor has the builder's signature in one line, any other with a builder::
 
-    @ESTIMATORS.add("ekf", label="EKF", description="...")
+    ESTIMATORS.add_class("ekf", ExtendedKalmanFilter, label="EKF", adapts=True)
+
+    @ESTIMATORS.add("kalman", label="Kalman")
     def _build(plant, *, dt, noise=1e-3, adapt=(), **settings):
-        return ExtendedKalmanFilter(plant, dt=dt, noise=noise, adapt=adapt, **settings)
+        return LinearEstimator(KalmanEstimator.linearised(...), ...)
 
 Every builder has the signature ``build(plant, *, dt, noise=1e-3, adapt=(), **settings) ->
 Estimator``: ``plant`` the model (a :class:`~softmpc.model.plant.Plant` or a
@@ -80,6 +83,26 @@ class EstimatorRegistry(Mapping[str, EstimatorEntry]):
             return build
 
         return register
+
+    def add_class(
+        self, name: str, cls: type, *, label: str, adapts: bool = False, description: str = ""
+    ) -> None:
+        """Register ``cls`` under ``name``, built as ``cls(plant, dt=dt, noise=noise,
+        adapt=adapt, **settings)`` (an estimator whose constructor has the builder's
+        signature)."""
+
+        def build(
+            plant: Any,
+            *,
+            dt: float,
+            noise: float = 1e-3,
+            adapt: Sequence[str] = (),
+            **settings: Any,
+        ) -> Estimator:
+            estimator: Estimator = cls(plant, dt=dt, noise=noise, adapt=adapt, **settings)
+            return estimator
+
+        self.add(name, label=label, adapts=adapts, description=description)(build)
 
     def __getitem__(self, name: str) -> EstimatorEntry:
         try:
