@@ -255,3 +255,30 @@ def test_the_ekf_on_a_robot_carrying_the_arm() -> None:
     assert error < 0.7e-3
     with pytest.raises(InvalidParameterError, match="adaptation needs an arm alone"):
         ExtendedKalmanFilter(plant, dt=1e-3, adapt="stiffness")
+
+
+def test_an_input_offset_is_adapted(plant: Plant) -> None:
+    """The plant receives every command plus 5 mN·m on segment 1 (a bias the controller
+    does not know): the EKF adapting ``offset`` finds it within a tenth of it in 0.3 s."""
+    bias = np.array([0.005, 0.0])
+    ekf = ExtendedKalmanFilter(plant, dt=1e-3, adapt="offset")
+    assert ekf.labels == ("offset1", "offset2")
+    feedback = EstimatedFeedback(
+        softmpc.AnalyticMPC(CurvatureDynamics(ARM)), ekf, noise=1e-3, seed=6, adapt=False
+    )
+
+    class Biased:
+        dt = 1e-3
+        uses_actuator_state = True
+
+        def reset(self) -> None:
+            feedback.reset()
+
+        def __call__(self, t, q, dq, reference, z=None):  # type: ignore[no-untyped-def]
+            return feedback(t, q, dq, reference, z=z) + bias
+
+    softmpc.simulate(plant, Biased(), softmpc.paper_ramp, t_final=0.6)
+    offsets = feedback.history()["parameters"]
+    # within 0.5 mN·m (a tenth of the bias) from 0.3 s on
+    np.testing.assert_allclose(offsets[300:], np.broadcast_to(bias, offsets[300:].shape), atol=5e-4)
+    np.testing.assert_allclose(ekf.model.offset, ekf.estimate.parameters, rtol=1e-12)
