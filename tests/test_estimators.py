@@ -212,6 +212,13 @@ def test_the_registry(plant: Plant) -> None:
         q, dq = estimator.update([0.1, 0.1], [0.0, 0.0])
         assert q.shape == dq.shape == (2,)
         assert isinstance(estimator.estimate, Estimate)
+        assert set(estimator.estimate.columns()) >= {"q_est1", "dq_est2"}
+    lagging = Plant(CurvatureDynamics(dataclasses.replace(ARM, actuator=PressureLag())))
+    for name in ESTIMATORS:
+        estimator = ESTIMATORS.build(name, lagging, dt=1e-3)
+        estimator.update([0.1, 0.1], [1e4, 1e4])
+        estimator.update([0.1, 0.1], [1e4, 1e4])
+        assert "q_est2" in estimator.estimate.columns()
     with pytest.raises(InvalidParameterError, match="did you mean 'ekf'"):
         ESTIMATORS.build("ekff", plant, dt=1e-3)
     with pytest.raises(InvalidParameterError, match="'kalman' cannot adapt parameters"):

@@ -18,7 +18,7 @@ with σ = 1 mrad noise. It reports:
    ×0.8: the pressures estimated from q and the commands, the gain adapted.
 
     python scripts/tools/estimation_study.py [--figure docs/figures/estimation_drift.png]
-        [--skip-mhe] [--json FILE]
+        [--skip-mhe] [--json FILE] [--timing-only]
 """
 
 from __future__ import annotations
@@ -138,6 +138,19 @@ def pressure_study() -> dict[str, float]:
     }
 
 
+def print_timing(timing: dict[str, float]) -> None:
+    """The EKF's update-time line."""
+    print(
+        f"\nEKF update per sample (adapting the stiffness, {T_FINAL * 1000:.0f} samples): "
+        f"wall median {timing['wall_median']:.1f} µs, p99 {timing['wall_p99']:.1f} µs; CPU "
+        f"median {timing['cpu_median']:.1f} µs, p99 {timing['cpu_p99']:.1f} µs; one "
+        f"mass_matrix_and_bias {timing['model_median']:.1f} µs (ratio "
+        f"{timing['wall_median'] / timing['model_median']:.1f}); load average "
+        f"{timing['load']:.2f}",
+        flush=True,
+    )
+
+
 def figure(path: str, run: DriftRun, history: dict[str, np.ndarray], unadapted: DriftRun) -> None:
     import matplotlib
 
@@ -172,6 +185,9 @@ def main() -> None:
     parser.add_argument("--figure", default=None, help="write the drift figure here (PNG)")
     parser.add_argument("--json", default=None, help="also write the figures to this file")
     parser.add_argument("--skip-mhe", action="store_true", help="leave the MHE out (slow)")
+    parser.add_argument(
+        "--timing-only", action="store_true", help="only the EKF's update time (part 2)"
+    )
     args = parser.parse_args()
     started = time.perf_counter()
     print(f"load average at the start: {os.getloadavg()[0]:.2f}", flush=True)
@@ -179,6 +195,9 @@ def main() -> None:
     report: dict[str, Any] = {}
 
     run, history = closed_loop(ExtendedKalmanFilter(nominal, dt=1e-3, adapt="stiffness"))
+    if args.timing_only:
+        print_timing(update_times(run, history))
+        return
     exact = run_drifting(
         ARM, softmpc.AnalyticMPC(CurvatureDynamics(ARM)), softmpc.paper_ramp, DRIFT, t_final=T_FINAL
     )
@@ -211,15 +230,7 @@ def main() -> None:
 
     timing = update_times(run, history)
     report["timing"] = timing
-    print(
-        f"\nEKF update per sample (adapting the stiffness, {T_FINAL * 1000:.0f} samples): "
-        f"wall median {timing['wall_median']:.1f} µs, p99 {timing['wall_p99']:.1f} µs; CPU "
-        f"median {timing['cpu_median']:.1f} µs, p99 {timing['cpu_p99']:.1f} µs; one "
-        f"mass_matrix_and_bias {timing['model_median']:.1f} µs (ratio "
-        f"{timing['wall_median'] / timing['model_median']:.1f}); load average "
-        f"{timing['load']:.2f}",
-        flush=True,
-    )
+    print_timing(timing)
 
     print("\n| filter setting | within 5 % from [s] | worst error from 2.5 s | RMS [mrad] |")
     print("|---|---:|---:|---:|")

@@ -30,8 +30,7 @@ class LinearEstimator:
 
     Args:
         inner: a FiniteDifference or a KalmanEstimator.
-        n_z: size of the plant's actuator state (reported as its rest state, zeros: these
-            estimators do not estimate it).
+        n_z: size of the plant's actuator state (not estimated: the estimate's z is empty).
         torque: whether the inner estimator's model takes the command (the linearised
             Kalman filter of an ideal-torque plant); otherwise the command is not passed.
 
@@ -70,12 +69,13 @@ class LinearEstimator:
 
     @property
     def estimate(self) -> Estimate:
-        """(q̂, q̇̂), z at rest; the Kalman filter's covariance of (q, q̇)."""
+        """(q̂, q̇̂) (no z: these estimators do not estimate it); the Kalman filter's
+        covariance of (q, q̇)."""
         q, dq = self._last
         covariance = None
         if isinstance(self.inner, KalmanEstimator):
             covariance = np.array(self.inner.P, dtype=float)
-        return Estimate(q=q.copy(), dq=dq.copy(), z=np.zeros(self._n_z), covariance=covariance)
+        return Estimate(q=q.copy(), dq=dq.copy(), z=np.zeros(0), covariance=covariance)
 
 
 @ESTIMATORS.add(
