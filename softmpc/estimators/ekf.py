@@ -105,6 +105,8 @@ class ExtendedKalmanFilter:
         scale: the scale of each entry of s = (q, q̇, z, v).
         measured: the entries of s that are measured (q's, and z's with pressure noise).
         measurement_covariance: R in the scaled state, shape (len(measured),) * 2.
+        keep_prior: whether to keep :attr:`prior` (False: not kept, as it costs two copies
+            per sample; the MHE sets it).
         prior: (s, P) predicted for the last sample before its correction (scaled; at the
             first sample, the starting values): the MHE's arrival cost.
         applied: the command that acted over the last period (the given one, delayed), or
@@ -183,6 +185,10 @@ class ExtendedKalmanFilter:
         self._half_qc = np.diag(spectral) * (0.5 * self.dt)
         self.transition = Transition(self.nx, self.scale, self.dt)
         self.delay_periods = self.plant.delay_periods(self.dt)
+        self.keep_prior = False
+        self.prior: tuple[np.ndarray, np.ndarray] | None = None
+        self.applied: np.ndarray | None = None
+        self.measurement = np.zeros(0)
         self.reset()
 
     # ---- the estimator interface ---------------------------------------------------------
@@ -245,7 +251,8 @@ class ExtendedKalmanFilter:
         else:
             self.applied = self._command(tau)
             self._advance(self.applied)
-        self.prior = (self._s.copy(), self._P.copy())
+        if self.keep_prior:
+            self.prior = (self._s.copy(), self._P.copy())
         self.measurement = y
         if self.applied is not None:
             self._correct(y)

@@ -108,6 +108,7 @@ class MovingHorizonEstimator:
             plant, dt=dt, noise=noise, pressure_noise=pressure_noise, adapt=adapt,
             **filter_settings,
         )  # fmt: skip
+        self.filter.keep_prior = True
         self.n, self.dt = self.filter.n, self.filter.dt
         self.window = positive_int(window, "window")
         if self.window < 3:
@@ -164,6 +165,7 @@ class MovingHorizonEstimator:
         EKF's :meth:`~softmpc.estimators.ekf.ExtendedKalmanFilter.update`)."""
         ekf = self.filter
         ekf.update(q, tau, z=z)
+        assert ekf.prior is not None  # kept: keep_prior is set
         prior_s, prior_P = ekf.prior
         self._samples.append((ekf.measurement, ekf.applied, prior_s, prior_P))
         self._count += 1
