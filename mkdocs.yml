@@ -83,6 +83,7 @@ nav:
       - Errors: errors.md
       - Sweeps: sweeps.md
       - Identification: identification.md
+      - Estimation and adaptation: estimation.md
       - Hardware (real-time loop): hardware.md
       - MCAP, ROS 2 bags, Foxglove: logging.md
       - Performance: performance.md
@@ -97,6 +98,7 @@ nav:
       - analysis: api/analysis.md
       - io: api/io.md
       - ident: api/ident.md
+      - estimators: api/estimators.md
       - viz: api/viz.md
       - studies: api/studies.md
       - envs: api/envs.md
