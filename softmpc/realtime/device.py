@@ -47,7 +47,6 @@ __all__ = [
     "Measurement",
     "UdpDevice",
     "check_port",
-    "is_loopback",
     "parse_address",
 ]
 
