@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+import softmpc
 from softmpc import tip_position
 from softmpc.io.arm_file import load_arm
 
@@ -23,7 +24,14 @@ TIMEOUT = 300  # [s] generous: the machine may be shared; each script takes seco
 pytestmark = pytest.mark.timeout(TIMEOUT + 60)
 
 
-def _run(name: str, *args: str) -> str:
+def _run(name: str, *args: str, codes: tuple[int, ...] = (0,)) -> str:
+    """The script's stdout; it must exit with one of ``codes``, without a traceback."""
+    return _process(name, *args, codes=codes).stdout
+
+
+def _process(
+    name: str, *args: str, codes: tuple[int, ...] = (0,)
+) -> subprocess.CompletedProcess[str]:
     proc = subprocess.run(
         [sys.executable, str(SCRIPTS / name), *args],
         capture_output=True,
@@ -31,14 +39,21 @@ def _run(name: str, *args: str) -> str:
         timeout=TIMEOUT,
         check=False,
     )
-    assert proc.returncode == 0, proc.stderr
+    assert proc.returncode in codes, proc.stderr
     assert "Traceback" not in proc.stderr
-    return proc.stdout
+    return proc
 
 
 def test_every_example_is_tested() -> None:
     """A new example in scripts/examples/ must get a test here."""
-    tested = {"custom_arm.py", "custom_controller.py", "gym_mpc_baseline.py"}
+    tested = {
+        "custom_arm.py",
+        "custom_controller.py",
+        "gym_mpc_baseline.py",
+        "hybrid_robot.py",
+        "identification.py",
+        "realtime_loop.py",
+    }
     assert {p.name for p in SCRIPTS.glob("*.py")} == tested
 
 
@@ -97,3 +112,97 @@ def test_gym_mpc_baseline_script() -> None:
     best = returns["paper's MPC, constrained to the Box"]
     assert best == max(returns.values())
     assert returns["random actions"] == min(returns.values())
+
+
+def _line(stdout: str, prefix: str) -> str:
+    """The rest of the one line of ``stdout`` that starts with ``prefix``."""
+    lines = [line for line in stdout.splitlines() if line.startswith(prefix)]
+    assert len(lines) == 1, stdout
+    return lines[0][len(prefix) :].strip()
+
+
+def _groups(pattern: str, text: str) -> tuple[str, ...]:
+    """The groups of ``pattern`` matching the whole of ``text``."""
+    found = re.fullmatch(pattern, text)
+    assert found is not None, text
+    return found.groups()
+
+
+@pytest.mark.wall_clock
+def test_realtime_loop_script(tmp_path: Path) -> None:
+    """The paper's MPC at 500 Hz against the simulated device for 0.3 s: either it ran every
+    period and ends on the moving reference, or a machine
+    too busy to serve the device stopped it by the watchdog, which the script says (exit 3);
+    either way the device confirmed the safe command and the log holds the run."""
+    from softmpc.cli.control import WATCHDOG_EXIT
+    from softmpc.ident.data import load_records
+
+    proc = _process("realtime_loop.py", "--out", str(tmp_path), codes=(0, WATCHDOG_EXIT))
+    stdout = proc.stdout
+    assert stdout.startswith(
+        "paper's arm, the paper's MPC at 500 Hz against a simulated device on 127.0.0.1:"
+    )
+    summary, _ = json.JSONDecoder().raw_decode(stdout[stdout.index("{") :])
+    assert _line(stdout, "safe command confirmed by the device:") == "True"
+    records = load_records(tmp_path / "run.csv", softmpc.PAPER_ARM)
+    # a row per sample the loop used (as in tests/test_realtime_runner.py's bound)
+    assert sum(r.t.shape[0] for r in records) >= 0.8 * summary["received"] - summary["unlogged"]
+    if proc.returncode == WATCHDOG_EXIT:
+        assert "watchdog" in _line(stdout, "stopped:")
+        return
+    assert "stopped:" not in stdout
+    assert summary["periods"] == 150
+    error = json.loads(_line(stdout, "final curvature error [rad]:"))
+    assert len(error) == 2
+    # The reference moves 0.075 and 0.105 rad; the MPC ends within the 1 mrad noise, the
+    # supervisor's static hold (which has the loop when the link hiccuped late in the run)
+    # lags the ramp by 0.015-0.02 rad.
+    assert np.abs(error).max() < 0.05
+
+
+def test_identification_script(tmp_path: Path) -> None:
+    """The fit recovers the true arm's stiffness and damping (within 5 %, the truth inside
+    each 95 % interval), and the fitted arm's free simulation of the held-out chirp leaves
+    only the noise (NRMSE within 1.2x the noise floor the script prints)."""
+    stdout = _run("identification.py", "--out", str(tmp_path))
+    assert stdout.startswith("paper's arm, stiffness x1.2 and damping x0.8: steps 2 s (fit)")
+    truth = softmpc.PAPER_ARM.scaled(stiffness=1.2, damping=0.8)
+    number = r"([-+0-9.e]+)"
+    for name in ("stiffness", "damping"):
+        for i, segment in enumerate(truth.segments):
+            pattern = rf"truth {number}, fitted {number}, 95 % interval \[{number}, {number}\] .*"
+            line = _line(stdout, f"{name}{i + 1}:")
+            stated, value, low, high = (float(x) for x in _groups(pattern, line))
+            np.testing.assert_allclose(stated, getattr(segment, name), rtol=1e-5)
+            np.testing.assert_allclose(value, stated, rtol=0.05)
+            assert low < stated < high
+    for name in ("training", "held out"):
+        line = _line(stdout, f"NRMSE {name}:")
+        nrmse, floor = _groups(r"(\[.*\]) \(noise floor (\[.*\])\)", line)
+        assert np.all(np.array(json.loads(nrmse)) < 1.2 * np.array(json.loads(floor)))
+    fitted = load_arm(tmp_path / "fitted_arm.toml")
+    np.testing.assert_allclose(fitted.stiffness, truth.stiffness, rtol=0.05)
+    np.testing.assert_allclose(fitted.damping, truth.damping, rtol=0.05)
+    assert (tmp_path / "steps.csv").is_file()
+    assert (tmp_path / "chirp.csv").is_file()
+
+
+def test_hybrid_robot_script(tmp_path: Path) -> None:
+    """The Panda holds its pose while the finger reaches the ramp's first value; the printed
+    world tip is the model's tip at the printed final q, and the result file holds the run."""
+    from softmpc.sim.result import SimulationResult
+    from softmpc.studies.hybrid import PANDA_READY, panda_finger
+
+    stdout = _run("hybrid_robot.py", "--t-final", "0.2", "--out", str(tmp_path))
+    assert stdout.startswith("Panda + the paper's finger, 11 coordinates, 0.2 s")
+    error = np.array(json.loads(_line(stdout, "finger final error [rad]:")))
+    assert np.abs(error).max() < 2e-3  # from straight to 0.1 rad in 0.2 s
+    assert float(_line(stdout, "rigid joints' largest drift from the pose:")) < 0.01
+    q = np.array(json.loads(_line(stdout, "final q:")))
+    np.testing.assert_allclose(q[:9], PANDA_READY, atol=0.01)
+    tip = np.array(json.loads(_line(stdout, "final tip in the world [m]:")))
+    np.testing.assert_allclose(tip, panda_finger().tip_positions(q)[0], atol=1e-12)
+    result = SimulationResult.load_npz(tmp_path / "hybrid.npz")
+    assert result.tip_world is not None
+    np.testing.assert_allclose(result.q[-1], q, rtol=1e-15)
+    np.testing.assert_allclose(result.tip_world[-1], tip, atol=1e-12)
