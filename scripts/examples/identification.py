@@ -1,4 +1,4 @@
-"""Identification: excite a "true" arm, fit its stiffness and damping, compare on held-out data.
+r"""Identification: excite a "true" arm, fit its stiffness and damping, compare on held-out data.
 
 The "true" arm is the paper's with its stiffness ×1.2 and its damping ×0.8. The paper's MPC
 drives it through random steps (2 s, the training record) and a chirp (1.5 s, held out), and
