@@ -4,6 +4,7 @@ drifting ×1.2 over 1 s during the paper's ramp (docs/estimation.md)."""
 from __future__ import annotations
 
 import dataclasses
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from softmpc.estimators.feedback import EstimatedFeedback
 from softmpc.model.actuators import PressureLag
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant
+from softmpc.sim.result import SimulationResult
 
 ARM = softmpc.PAPER_ARM
 
@@ -92,3 +94,48 @@ def test_the_ekf_follows_a_drifting_stiffness_and_the_adapted_mpc_tracks_better(
 
     ratio = rms(run.q, run.q_ref) / rms(unadapted.q, unadapted.q_ref)
     assert ratio <= 0.5
+
+
+def test_simulate_with_an_estimator_gives_the_estimates_of_the_feedback_loop(
+    tmp_path: Path,
+) -> None:
+    """``simulate(..., estimator=...)`` against the other loop (run_drifting) fed by an
+    EstimatedFeedback: the plant stiffer by 1.2 than the EKF's and the MPC's model (the
+    drift study's end state), 1 mrad noise; the same estimates and the same trajectory."""
+    truth = ARM.scaled(stiffness=1.2)
+
+    def ekf() -> ExtendedKalmanFilter:
+        return ExtendedKalmanFilter(Plant(CurvatureDynamics(ARM)), dt=1e-3, adapt="stiffness")
+
+    feedback = EstimatedFeedback(softmpc.AnalyticMPC(CurvatureDynamics(ARM)), ekf(), noise=1e-3)
+    run = run_drifting(truth, feedback, softmpc.paper_ramp, [], t_final=0.4)
+    result = softmpc.simulate(
+        CurvatureDynamics(truth),
+        softmpc.AnalyticMPC(CurvatureDynamics(ARM)),
+        softmpc.paper_ramp,
+        t_final=0.4,
+        estimator=ekf(),
+        sensor_noise=1e-3,
+    )
+    assert result.estimates is not None
+    history = feedback.history()
+    np.testing.assert_allclose(result.q, run.q, rtol=0, atol=1e-10)
+    for i, column in enumerate(("stiffness1", "stiffness2")):
+        np.testing.assert_allclose(
+            result.estimates[column][:-1], history["parameters"][:, i], rtol=1e-9
+        )
+    np.testing.assert_allclose(result.estimates["q_est1"][:-1], history["q"][:, 0], atol=1e-12)
+    # the estimate moved from the nominal stiffness towards the truth
+    assert result.estimates["stiffness1"][-1] > 1.05 * ARM.stiffness[0]
+    assert "sd_stiffness1" in result.to_dataframe().columns
+    loaded = SimulationResult.load_npz(result.save_npz(tmp_path / "run.npz"))
+    assert loaded.estimates is not None
+    assert list(loaded.estimates) == list(result.estimates)
+    np.testing.assert_array_equal(loaded.estimates["stiffness2"], result.estimates["stiffness2"])
+
+
+def test_simulate_refuses_an_estimator_at_another_period() -> None:
+    ekf = ExtendedKalmanFilter(Plant(CurvatureDynamics(ARM)), dt=2e-3)
+    mpc = softmpc.AnalyticMPC(CurvatureDynamics(ARM))
+    with pytest.raises(InvalidParameterError, match=r"estimator.dt must equal control_dt"):
+        softmpc.simulate(ARM, mpc, softmpc.paper_ramp, t_final=0.01, estimator=ekf)

@@ -16,6 +16,12 @@ chamber pressures a pressure sensor gives).
 The plant is the ``plant`` passed to :func:`simulate`; a model-based controller carries its
 own model (e.g. ``AnalyticMPC(CurvatureDynamics(other_arm))``), so a model-mismatch study
 is one line: build the controller from a different arm than the plant.
+
+With ``estimator=`` the controller is fed by an estimator
+(:class:`~softmpc.sim.estimated.EstimatedFeedback`): each period the estimator is given the
+sample of q (with the sensor's noise) and the command of the period before, a controller
+holding a model is given the estimator's adapted model (``update_model``), and the
+controller is called with the estimate; the result carries the estimates.
 """
 
 from __future__ import annotations
@@ -47,6 +53,7 @@ from softmpc.sim.budget import (
     run_cost,
 )
 from softmpc.sim.disturbances import tip_force
+from softmpc.sim.estimated import EstimatedFeedback, estimate_columns
 from softmpc.sim.integrators import default_integrator, integrator_class
 from softmpc.sim.integrators.base import diverged
 from softmpc.sim.integrators.selection import check_integrable
@@ -126,6 +133,9 @@ def simulate(
     z0: npt.ArrayLike | None = None,
     record_every: int = 1,
     max_wall_time: float | None = MAX_WALL_TIME,
+    estimator: object | None = None,
+    sensor_noise: float = 0.0,
+    seed: int = 0,
 ) -> SimulationResult:
     """Run a controller against a plant from t = 0 to t_final.
 
@@ -162,6 +172,14 @@ def simulate(
         max_wall_time: refuse a run whose estimated wall time exceeds this [s] (None: no
             limit): up front from the plant's evaluations, and on the way from the time
             the periods so far took.
+        estimator: an estimator (the seam of :mod:`softmpc.estimators.base`, e.g.
+            ``ESTIMATORS.build("ekf", plant, dt=control_dt, adapt="stiffness")``) at the
+            control period, or None (the controller is given the true state). With one,
+            the controller is given its estimate from the samples of q, and, when it
+            adapts, its model each period (``controller.update_model``).
+        sensor_noise: σ of the Gaussian noise added to each sample of q given to the
+            estimator [rad] (0: exact samples); unused without an estimator.
+        seed: the sensor noise's seed.
 
     Returns:
         The recorded :class:`~softmpc.sim.result.SimulationResult`.
@@ -169,8 +187,8 @@ def simulate(
     Raises:
         SoftMPCTypeError: a plant, controller or reference of the wrong kind.
         InvalidParameterError: non-positive times, physics_dt not dividing control_dt,
-            t_final not a whole number of periods, controller.dt != control_dt, an
-            actuator delay that is not a whole number of periods, an unknown
+            t_final not a whole number of periods, controller.dt or estimator.dt !=
+            control_dt, an actuator delay that is not a whole number of periods, an unknown
             integrator, a recording that would not fit in memory, or a plant whose mass
             matrix is too ill-conditioned to integrate (each message gives the numbers and
             a remedy).
@@ -183,6 +201,11 @@ def simulate(
             names the time, the state and the remedy).
     """
     _check_interfaces(controller, reference)
+    feedback = None
+    if estimator is not None:
+        feedback = EstimatedFeedback(controller, estimator, noise=sensor_noise, seed=seed)
+        _check_period(getattr(estimator, "dt", None), control_dt, "estimator.dt")
+        controller = feedback
     the_plant = as_plant(plant)
     n, n_u, n_z = the_plant.n, the_plant.n_u, the_plant.n_z
     dt = positive(control_dt, "control_dt", "s")
@@ -193,12 +216,7 @@ def simulate(
             f"record_every must divide the number of control periods, got record_every = "
             f"{every} and {n_steps} periods"
         )
-    controller_dt = getattr(controller, "dt", None)
-    if controller_dt is not None and abs(as_real(controller_dt, "controller.dt") - dt) > 1e-12 * dt:
-        raise InvalidParameterError(
-            f"controller.dt must equal control_dt, got controller.dt = {controller_dt!r} s "
-            f"and control_dt = {dt!r} s"
-        )
+    _check_period(getattr(controller, "dt", None), dt, "controller.dt")
     q_init = np.zeros(n) if q0 is None else as_vector(q0, "q0", n)
     dq_init = np.zeros(n) if dq0 is None else as_vector(dq0, "dq0", n)
     x = the_plant.initial_state(q_init, dq_init)
@@ -318,7 +336,19 @@ def simulate(
         record_every=every,
         n_rigid=rigid,
         tip_world=None if not rigid else _world_tips(the_plant.dynamics, q_log),
+        estimates=None
+        if feedback is None
+        else estimate_columns(feedback.estimates, range(0, n_steps, every)),
     )
+
+
+def _check_period(value: object, control_dt: float, what: str) -> None:
+    """``what`` (a controller's or estimator's dt, or None) equals control_dt [s]."""
+    dt = positive(control_dt, "control_dt", "s")
+    if value is not None and abs(as_real(value, what) - dt) > 1e-12 * dt:
+        raise InvalidParameterError(
+            f"{what} must equal control_dt, got {what} = {value!r} s and control_dt = {dt!r} s"
+        )
 
 
 def _world_tips(robot: object, q: np.ndarray) -> np.ndarray:

@@ -56,6 +56,10 @@ class SimulationResult:
             ``tip``/``tip_ref`` are the soft arm's tip in its own base frame.
         tip_world: the soft arm's tip in the world frame, shape (N+1, 3), [m], on a robot
             (None: the arm alone).
+        estimates: an estimator's estimate at each sample, its log columns
+            (``Estimate.columns()``: ``q_est1..``, ``dq_est1..``, ``z_est1..``, the adapted
+            parameters, ``sd_...``) as name -> shape (N+1,), the last repeating the one
+            before (None: the controller was given the true state).
     """
 
     t: np.ndarray
@@ -75,6 +79,7 @@ class SimulationResult:
     record_every: int = 1
     n_rigid: int = 0
     tip_world: np.ndarray | None = None
+    estimates: dict[str, np.ndarray] | None = None
 
     @property
     def n(self) -> int:
@@ -127,6 +132,9 @@ class SimulationResult:
         arrays["integrator"] = np.array(self.integrator)
         arrays["n_rigid"] = np.array(self.n_rigid)
         arrays["tip_world"] = np.empty(0) if self.tip_world is None else self.tip_world
+        if self.estimates is not None:
+            arrays["estimate_names"] = np.array(list(self.estimates))
+            arrays["estimates"] = np.column_stack(list(self.estimates.values()))
 
         def write(fh: Any) -> None:
             np.savez(fh, **arrays)
@@ -150,6 +158,9 @@ class SimulationResult:
                 optional["n_rigid"] = int(data["n_rigid"])
                 world = data["tip_world"]
                 optional["tip_world"] = None if world.size == 0 else world.copy()
+            if "estimates" in data.files:
+                names = [str(name) for name in data["estimate_names"]]
+                optional["estimates"] = dict(zip(names, data["estimates"].T.copy(), strict=True))
             return cls(
                 **fields,
                 objective=None if objective.size == 0 else objective.copy(),
@@ -180,6 +191,9 @@ class SimulationResult:
         if self.objective is not None:
             names.append("objective")
             columns.append(self.objective[:, None])
+        if self.estimates is not None:
+            names += list(self.estimates)
+            columns += [values[:, None] for values in self.estimates.values()]
         return names, np.hstack(columns)
 
     def save_csv(self, path: str | os.PathLike[str]) -> Path:
@@ -187,7 +201,8 @@ class SimulationResult:
 
         Columns: t, q1..qn, dq1..dqn, q_ref1..q_refn, tau1..taun, [u1..u<n_u> and
         z1..z<n_z> for an actuated plant,] tip_x, tip_y, tip_ref_x, tip_ref_y, then on a
-        robot tip_world_x, tip_world_y, tip_world_z, [objective,] controller_time (empty
+        robot tip_world_x, tip_world_y, tip_world_z, [objective,] [the estimates' columns
+        (:attr:`estimates`),] controller_time (empty
         in the last row, where no controller call was made). Units are SI as in the
         attributes.
         """
