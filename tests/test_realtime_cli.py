@@ -259,3 +259,56 @@ def test_two_controls_in_a_row_against_one_device_sim(tmp_path: Path) -> None:
     early = (period > 0) & (period <= 3 * 2e-3)
     assert early.any()
     assert np.abs(held[early]).max() > 1e-3
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--estimator", "kalman", "--adapt", "stiffness"],
+         "estimator 'kalman' cannot adapt parameters (asked for stiffness); the ones that can: "
+         "ekf, mhe"),
+        (["--estimator", "ekf", "--adapt", "stifness"],
+         "adapt: 'stifness' is not an adaptable parameter; did you mean 'stiffness'?"),
+        (["--estimator", "ekf", "--adapt", "stiffness", "--controller", "pid"],
+         "--adapt needs a controller that holds a model (update_model: the MPCs, computed "
+         "torque), got --controller pid"),
+        (["--estimator", "ekfx"], "argument --estimator: invalid choice: 'ekfx'"),
+    ],
+)  # fmt: skip
+def test_control_refuses_an_adaptation_it_cannot_run(
+    extra: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Refused before the device is reached (none listens on port 5): one line, exit 2."""
+    assert main(["control", "--device", "udp://127.0.0.1:5", *extra]) == 2
+    assert message in _one_line(capsys)
+
+
+def _log_table(path: Path) -> tuple[list[str], np.ndarray]:
+    text = path.read_text(encoding="utf-8").splitlines()
+    table = [line.split(",") for line in text if not line.startswith("#")]
+    return table[0], np.array(table[1:], dtype=float)
+
+
+@pytest.mark.wall_clock
+@pytest.mark.timeout(120)
+@pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
+def test_control_with_the_ekf_adapts_the_mpcs_model_and_logs_the_estimates(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The device's arm 1.2 times stiffer than the controller's and the EKF's model (the
+    paper's arm): the EKF adapting the stiffness from the samples and the commands the
+    device echoes finds it, and the log has a column per adapted parameter."""
+    truth = Plant(softmpc.CurvatureDynamics(softmpc.PAPER_ARM.scaled(stiffness=1.2)))
+    log = tmp_path / "run.csv"
+    with SimulatedDevice(truth, rate=500.0, noise=1e-3, seed=3) as device:
+        code = main(["control", "--device", f"udp://127.0.0.1:{device.port}", "--rate", "500",
+                     "--t-final", "2.0", "--estimator", "ekf", "--adapt", "stiffness",
+                     "--log", str(log)])  # fmt: skip
+    assert code == 0, capsys.readouterr().err
+    names, rows = _log_table(log)
+    for name in ("stiffness1", "stiffness2", "sd_stiffness1", "sd_dq_est2", "q_est1"):
+        assert name in names
+    assert names.index("stiffness1") < names.index("t_period")
+    assert '# adapt: ["stiffness1", "stiffness2"]' in log.read_text(encoding="utf-8")
+    final = rows[-1, [names.index("stiffness1"), names.index("stiffness2")]]
+    np.testing.assert_allclose(final, 1.2 * softmpc.PAPER_ARM.stiffness, rtol=0.05)

@@ -583,6 +583,17 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"controller\.dt must equal control_dt, got controller\.dt = 0\.002 s "
         r"and control_dt = 0\.001 s",
     ),
+    ("simulate", "estimator.dt equals control_dt"): (
+        InvalidParameterError,
+        V,
+        r"estimator\.dt must equal control_dt, got estimator\.dt = 0\.002 s "
+        r"and control_dt = 0\.001 s",
+    ),
+    ("simulate", "sensor_noise >= 0"): (
+        InvalidParameterError,
+        V,
+        r"sensor_noise must be >= 0 \[rad\], got -0\.001",
+    ),
     ("simulate", "q0 of shape (n,)"): (ShapeError, V, r"q0 must have shape \(2,\), got \(3,\)"),
     ("simulate", "dq0 finite"): (NonFiniteError, V, r"dq0 must be finite, got \[0\.0, nan\]"),
     ("simulate", "f_ext of shape (2,)"): (

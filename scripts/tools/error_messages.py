@@ -30,6 +30,7 @@ import softmpc
 import softmpc.model.mapping  # reached as softmpc.model.mapping below
 from softmpc._atomic import Output, check_output, check_outputs, staged_directory, staged_file
 from softmpc.controllers import CONTROLLERS
+from softmpc.estimators import ESTIMATORS
 from softmpc.io.arm_file import arm_from_mapping, load_arm
 from softmpc.io.scene_file import environment_from_tables
 from softmpc.model.contact.free_body import FreeBodies
@@ -450,6 +451,18 @@ RULES: tuple[Rule, ...] = (
         "simulate",
         "controller.dt equals control_dt",
         lambda _: _simulate(controller=FixedOutput(np.zeros(2), dt=2e-3)),
+    ),
+    Rule(
+        "simulate",
+        "estimator.dt equals control_dt",
+        lambda _: _simulate(estimator=ESTIMATORS.build("ekf", paper_dynamics(), dt=2e-3)),
+    ),
+    Rule(
+        "simulate",
+        "sensor_noise >= 0",
+        lambda _: _simulate(
+            estimator=ESTIMATORS.build("ekf", paper_dynamics(), dt=1e-3), sensor_noise=-1e-3
+        ),
     ),
     Rule("simulate", "q0 of shape (n,)", lambda _: _simulate(q0=(0.1, 0.2, 0.3))),
     Rule("simulate", "dq0 finite", lambda _: _simulate(dq0=(0.0, NAN))),

@@ -32,8 +32,8 @@ WATCHDOG_EXIT = 3
 
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``softmpc control`` and its options."""
+    from softmpc.estimators import ADAPTABLE, ESTIMATORS
     from softmpc.ident.excite import SIGNALS
-    from softmpc.realtime.estimator import ESTIMATORS
     from softmpc.references import SCENARIOS
 
     parser = add_command_parser(
@@ -75,11 +75,22 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="with --foxglove, the WebSocket port (default 8765; 0: a free one)",
     )  # fmt: skip
     parser.add_argument(
-        "--estimator", choices=ESTIMATORS, default="kalman", help="q̇ when the device gives none"
-    )
+        "--estimator", choices=list(ESTIMATORS), default="kalman",
+        help="the state estimate when the device gives no q̇ (docs/estimation.md: "
+        + "; ".join(f"{name}: {entry.description}" for name, entry in ESTIMATORS.items())
+        + ")",
+    )  # fmt: skip
+    parser.add_argument(
+        "--adapt", default=None, metavar="NAMES",
+        help="with --estimator "
+        + "|".join(name for name, entry in ESTIMATORS.items() if entry.adapts)
+        + ", the parameters to adapt online, comma-separated (" + ", ".join(ADAPTABLE)
+        + ", each also NAME:shared); the controller (an MPC, computed torque) is given the "
+        "adapted model after each sample, and the log a column per parameter",
+    )  # fmt: skip
     parser.add_argument(
         "--sensor-noise", type=positive_float, default=1e-3, metavar="RAD",
-        help="the Kalman filter's measurement σ [rad] (default 1e-3)",
+        help="the estimator's measurement σ [rad] (default 1e-3)",
     )  # fmt: skip
     parser.add_argument(
         "--watchdog", type=int, default=20, metavar="K",
@@ -163,14 +174,13 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from softmpc.estimators import ESTIMATORS
     from softmpc.ident.excite import excitation
     from softmpc.model.dynamics import CurvatureDynamics
     from softmpc.model.plant import Plant
     from softmpc.realtime import (
         ControlOptions,
         DelayPredictor,
-        FiniteDifference,
-        KalmanEstimator,
         RunLog,
         SupervisorLimits,
         UdpDevice,
@@ -199,14 +209,17 @@ def _run(args: argparse.Namespace) -> int:
     safe, low, high = command_limits(plant)
     if limit is not None:
         low, high = low.clip(-limit, None), high.clip(None, limit)
-    if args.estimator == "kalman":
-        estimator: object = (
-            KalmanEstimator.linearised(dyn, dt, noise=args.sensor_noise)
-            if plant.ideal_torque
-            else KalmanEstimator.kinematic(plant.n, dt, noise=args.sensor_noise)
+    estimator = ESTIMATORS.build(
+        args.estimator, plant, dt=dt, noise=args.sensor_noise, adapt=args.adapt
+    )
+    if estimator.labels and not hasattr(controller, "update_model"):
+        raise InvalidParameterError(
+            f"--adapt needs a controller that holds a model (update_model: the MPCs, computed "
+            f"torque), got --controller {args.controller}"
         )
-    else:
-        estimator = FiniteDifference(plant.n, dt)
+    # a model-based estimator logs its whole estimate: the state, the adapted values, the
+    # standard deviations (the linear ones log q_est and dq_est alone)
+    logged = list(estimator.estimate.columns()) if ESTIMATORS[args.estimator].adapts else []
     reference = (
         SCENARIOS[args.scenario].reference
         if args.excite is None
@@ -237,8 +250,9 @@ def _run(args: argparse.Namespace) -> int:
             measured_dq = link.first is not None and link.first.dq is not None
             log = RunLog(
                 args.log, n=plant.n, n_u=plant.n_u, torque_input=plant.ideal_torque,
-                measured_dq=measured_dq,
-                metadata={"device": args.device, "controller": args.controller,
+                measured_dq=measured_dq, estimates=logged,
+                metadata={**({"adapt": list(estimator.labels)} if estimator.labels else {}),
+                          "device": args.device, "controller": args.controller,
                           "scenario": args.excite or args.scenario, "rate_hz": args.rate,
                           "estimator": args.estimator, "watchdog_periods": args.watchdog,
                           "predictor": predictor is not None, "sync": not args.no_sync,

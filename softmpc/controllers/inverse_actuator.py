@@ -63,6 +63,23 @@ class InverseActuator:
         """Reset the wrapped controller."""
         self.controller.reset()
 
+    def update_model(self, model: object) -> None:
+        """Hand ``model`` to the wrapped controller's ``update_model``, and invert the
+        chambers of ``model.arm`` (an estimator's adapted arm: its gain) from now on.
+
+        Raises:
+            SoftMPCTypeError: the wrapped controller holds no model to update.
+        """
+        update = getattr(self.controller, "update_model", None)
+        if update is None:
+            raise SoftMPCTypeError(
+                f"{type(self.controller).__name__} has no update_model: it holds no model"
+            )
+        update(model)
+        arm = getattr(model, "arm", None) if isinstance(self.actuator, PressureLag) else None
+        if arm is not None and isinstance(arm.actuator, PressureLag):
+            self.actuator = arm.actuator
+
     def torque_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """The torques the chambers can give at q = 0, (τ_min, τ_max) [N·m], shape (n,) each.
 

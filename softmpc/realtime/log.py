@@ -2,20 +2,23 @@
 
 One row per sample the device sent and the runner accepted (a sample lost on the link has
 no row; ``softmpc fit`` splits the record there). Columns: ``t`` (the sample's time stamp
-on the device's clock [s]), ``q1..qn`` [rad] (as measured), ``dq1..dqn`` [rad/s] (only
-when the device measures q̇), ``q_ref1..q_refn`` [rad] (the reference of the period that
-read the sample), the command held from this sample to the next (``tau1..taun`` [N·m] for
-the ideal torque input, else ``u1..u<n_u>``): the device's own echo when it gives one, so
-the row's input is what acted on the plant over the interval, not what was written when;
-else the command written in the period that read the sample. Then ``q_est1..q_estn`` and
+on the device's clock [s]), ``q1..qn`` [rad] (as measured), ``dq1..dqn`` [rad/s] (only when
+the device measures q̇), ``q_ref1..q_refn`` [rad] (the reference of the period that read
+the sample), the command held from this sample to the next (``tau1..taun`` [N·m] for the
+ideal torque input, else ``u1..u<n_u>``): the device's own echo when it gives one, so the
+row's input is what acted on the plant over the interval, not what was written when; else
+the command written in the period that read the sample. Then ``q_est1..q_estn`` and
 ``dq_est1..dq_estn`` (the estimator's output at the sample; NaN for a sample overtaken by a
-newer one in the same period), and the timing of the period that read it: ``t_period``
-(its nominal time k Δt [s]), ``t_wall`` (its start on the wall clock from the run's start
-[s]), ``latency`` (read → write [s]), ``jitter`` (start behind the deadline [s]) and
-``delay`` (commands written but not yet applied at the sample, in periods). Metadata and
-events are ``#`` comment lines: the settings before the header, events as they happen, the
-summary at the end. Every row is flushed as written, so a crash keeps the log up to it
-(with an echoing device, up to the sample before the last: its command is not known yet).
+newer one in the same period), the rest of the estimate when the log is given its columns
+(``Estimate.columns()`` of :mod:`softmpc.estimators`: ``z_est1..``, one per adapted
+parameter named after it, ``stiffness1``, and ``sd_`` + each name; NaN likewise), and the
+timing of the period that read it: ``t_period`` (its nominal time k Δt [s]), ``t_wall``
+(its start on the wall clock from the run's start [s]), ``latency`` (read → write [s]),
+``jitter`` (start behind the deadline [s]) and ``delay`` (commands written but not yet
+applied at the sample, in periods). Metadata and events are ``#`` comment lines: the
+settings before the header, events as they happen, the summary at the end. Every row is
+flushed as written, so a crash keeps the log up to it (with an echoing device, up to the
+sample before the last: its command is not known yet).
 
 The log is written under a temporary name next to ``path`` (its folder created if
 missing) and renamed to ``path`` when it is finished or closed, so a log it replaces is
@@ -41,11 +44,14 @@ from softmpc.realtime.device import Measurement
 __all__ = ["RunLog", "log_columns"]
 
 
-def log_columns(*, n: int, n_u: int, torque_input: bool, measured_dq: bool) -> list[str]:
+def log_columns(
+    *, n: int, n_u: int, torque_input: bool, measured_dq: bool, estimates: Sequence[str] = ()
+) -> list[str]:
     """The columns of a run's log, in order: ``t``, ``q``, ``dq`` (when the device measures
     it), ``q_ref``, the command (``tau``, or ``u`` for an actuated arm), the estimate
-    ``q_est``, ``dq_est``, and the period's timing (``t_period``, ``t_wall``, ``latency``,
-    ``jitter``, ``delay``)."""
+    ``q_est``, ``dq_est``, the names of ``estimates`` not among them (the rest of an
+    estimator's ``Estimate.columns()``), and the period's timing (``t_period``, ``t_wall``,
+    ``latency``, ``jitter``, ``delay``)."""
     command = "tau" if torque_input else "u"
     names = ["t", *(f"q{i + 1}" for i in range(n))]
     if measured_dq:
@@ -53,6 +59,7 @@ def log_columns(*, n: int, n_u: int, torque_input: bool, measured_dq: bool) -> l
     names += [f"q_ref{i + 1}" for i in range(n)]
     names += [f"{command}{i + 1}" for i in range(n_u)]
     names += [f"q_est{i + 1}" for i in range(n)] + [f"dq_est{i + 1}" for i in range(n)]
+    names += [name for name in estimates if name not in names]
     return [*names, "t_period", "t_wall", "latency", "jitter", "delay"]
 
 
@@ -65,6 +72,8 @@ class RunLog:
         n_u: size of the command.
         torque_input: the command is the torque (columns ``tau``) rather than ``u``.
         measured_dq: the device measures q̇ (columns ``dq``).
+        estimates: the estimator's columns (``Estimate.columns()``' names) to log beyond
+            ``q_est`` and ``dq_est`` (default none).
         metadata: settings written as ``# key: value`` lines before the header.
         listener: also called as ``listener(columns, values)`` with each row's values in
             the order of :attr:`columns`, after the row is written (a live view; it must
@@ -83,6 +92,7 @@ class RunLog:
         n_u: int,
         torque_input: bool,
         measured_dq: bool,
+        estimates: Sequence[str] = (),
         metadata: dict[str, Any] | None = None,
         listener: Callable[[list[str], list[float]], None] | None = None,
     ) -> None:
@@ -94,7 +104,12 @@ class RunLog:
             )
         self.listener = listener
         self.measured_dq = measured_dq
-        names = log_columns(n=n, n_u=n_u, torque_input=torque_input, measured_dq=measured_dq)
+        names = log_columns(
+            n=n, n_u=n_u, torque_input=torque_input, measured_dq=measured_dq, estimates=estimates
+        )
+        base = log_columns(n=n, n_u=n_u, torque_input=torque_input, measured_dq=measured_dq)
+        self.estimates = [name for name in names if name not in base]
+        """The estimate's columns beyond q_est and dq_est, in order."""
         self._command_at = 1 + (3 if measured_dq else 2) * n  # after t, q, dq and q_ref
         self.columns = names
         self.unlogged = 0

@@ -4,7 +4,9 @@
 on the wall clock (:mod:`~softmpc.realtime.clock`: a sleep to just before the deadline,
 then a short spin, optionally locked to the device's phase), with the newest measurement
 the device gave (:mod:`~softmpc.realtime.samples`), q̇ from the device or from the
-estimator (:mod:`~softmpc.realtime.estimator`) and, with a predictor
+estimator (:mod:`~softmpc.realtime.estimator`, or any of :data:`softmpc.estimators.ESTIMATORS`;
+a model-holding controller is given an adapting estimator's model after each sample,
+``controller.update_model``) and, with a predictor
 (:mod:`~softmpc.realtime.predictor`), the state advanced over the commands the device has
 not applied yet (:mod:`~softmpc.realtime.timeline`, which also checks the device's echo:
 a command the runner never sent stops the run), and writes the command at once. The
@@ -49,6 +51,7 @@ from softmpc.realtime.samples import SampleStream
 from softmpc.realtime.statistics import ControlResult, RunStatistics
 from softmpc.realtime.supervisor import LinkState, Supervisor, Watchdog
 from softmpc.realtime.timeline import CommandTimeline
+from softmpc.sim.estimated import adapting
 
 __all__ = ["control", "controller_capacity"]
 
@@ -90,8 +93,10 @@ def control(
         options: the run's settings (:class:`~softmpc.realtime.options.ControlOptions`);
             or give its fields as keywords (``n=2, n_u=2, t_final=1.0, rate=500.0``).
         estimator: gives q̇ when the device does not (``update``/``predict``,
-            :mod:`softmpc.realtime.estimator`), fed every sample in order; None: the
-            device must give q̇.
+            :mod:`softmpc.realtime.estimator`, or the seam of :mod:`softmpc.estimators`),
+            fed every sample in order with the command that acted; None: the device must
+            give q̇. One that adapts parameters hands its model to the controller after
+            each sample (``controller.update_model(estimator.model)``).
         predictor: advances the sample's state over the commands not applied yet before
             the controller is called (:class:`~softmpc.realtime.predictor.DelayPredictor`);
             None: the controller gets the sample's state (held in periods without one).
@@ -110,6 +115,7 @@ def control(
         InvalidParameterError: bad settings, a controller whose median call takes longer
             than the period (the message gives the measured time), a device that gives
             no q̇ without an estimator.
+        SoftMPCTypeError: an adapting estimator and a controller without update_model.
     """
     if options is None:
         options = ControlOptions(**settings)
@@ -157,7 +163,8 @@ class _Run:
         self.with_z = bool(getattr(controller, "uses_actuator_state", False))
         self.stats = RunStatistics(period=dt)
         self.trace = _Trace(options.steps, options.n, options.n_u)
-        self.samples = SampleStream(options.n, dt, estimator, options.torque_input)
+        self.samples = SampleStream(options.n, dt, estimator)
+        self.adapting = estimator is not None and adapting(controller, estimator)
         self.timeline = CommandTimeline(options.delay_periods)
         self.watchdog = Watchdog(options.watchdog_periods)
         self.supervisor = None if options.supervisor is None else Supervisor(options.supervisor, dt)
@@ -294,6 +301,8 @@ class _Run:
             except DeviceError as alarm:  # the echo names a command never sent
                 self._stop(f"echo alarm: {alarm}")
                 return False
+            if self.adapting:
+                self.controller.update_model(self.estimator.model)  # type: ignore[attr-defined]
         on_fallback = self._supervise(k, fresh, sample)
         delay = len(self.timeline.pending)
         u, reference_now, spent = self._command(k, sample, on_fallback)
@@ -411,7 +420,11 @@ class _Run:
             values = [m.timestamp, *m.q]
             if log.measured_dq:
                 values += list(m.dq if m.dq is not None else est[1])
-            values += [*reference_now, *est[0], *est[1], k * self.options.dt, *timing]
+            values += [*reference_now, *est[0], *est[1]]
+            if log.estimates:  # the rest of the estimator's estimate (Estimate.columns())
+                row = self.estimator.estimate.columns() if m is sample else {}
+                values += [row.get(name, np.nan) for name in log.estimates]
+            values += [k * self.options.dt, *timing]
             log.record(m, values, u)
 
     def _collect(self) -> None:

@@ -1,14 +1,15 @@
 """The runner's view of the samples: the estimator fed in order, stale ones refused, late
 ones measured.
 
-:meth:`SampleStream.accept` takes each valid sample a read returned, oldest first: a
-sample whose time stamp is not after the last one's is stale (counted as late, not used);
-the others feed the estimator (q̇ when the device gives none; the estimator predicts over
-lost samples) and are measured for lateness: a sample's age on the runner's clock beyond
-the link's smallest age (:attr:`SampleStream.smallest_age`, relaxing upwards by
-:data:`DRIFT` periods a sample for clock drift and following a sudden drop by only a
-tenth of a period per sample, a glitch), in periods. A sample more than :data:`LATE`
-periods late is counted late.
+:meth:`SampleStream.accept` takes each valid sample a read returned, oldest first: a sample
+whose time stamp is not after the last one's is stale (counted as late, not used); the
+others feed the estimator (q̇ when the device gives none; the estimator predicts over lost
+samples), each with the command that acted before it (the device's echo, else the runner's
+guess) and, for an estimator that measures pressures, the sample's z, and are measured for
+lateness: a sample's age on the runner's clock beyond the link's smallest age
+(:attr:`SampleStream.smallest_age`, relaxing upwards by :data:`DRIFT` periods a sample for
+clock drift and following a sudden drop by only a tenth of a period per sample, a glitch),
+in periods. A sample more than :data:`LATE` periods late is counted late.
 """
 
 from __future__ import annotations
@@ -37,11 +38,11 @@ class SampleStream:
         n: number of segments.
         dt: the control period [s].
         estimator: gives q̇ when the device does not (``update``/``predict``), or None.
-        torque_input: the command is the torque (the estimator's model takes it as input).
     """
 
-    def __init__(self, n: int, dt: float, estimator: Any, torque_input: bool) -> None:
-        self.n, self.dt, self.estimator, self.torque_input = n, dt, estimator, torque_input
+    def __init__(self, n: int, dt: float, estimator: Any) -> None:
+        self.n, self.dt, self.estimator = n, dt, estimator
+        self._measures_z = bool(getattr(estimator, "measures_pressure", False))
         self.last: Measurement | None = None
         """The newest accepted sample."""
         self.estimate: tuple[np.ndarray, np.ndarray] | None = None
@@ -75,11 +76,14 @@ class SampleStream:
             if self.lateness > LATE:
                 self.late += 1
         if m.dq is None and self.estimator is not None:
-            tau = (m.applied if m.applied is not None else held) if self.torque_input else None
+            u = m.applied if m.applied is not None else held
             if last is not None:  # lost samples: the estimator predicts over them
                 for _ in range(max(0, round((m.timestamp - last.timestamp) / self.dt) - 1)):
-                    self.estimator.predict(tau)
-            self.estimate = self.estimator.update(m.q, tau)
+                    self.estimator.predict(u)
+            if self._measures_z and m.z is not None:
+                self.estimate = self.estimator.update(m.q, u, z=m.z)
+            else:
+                self.estimate = self.estimator.update(m.q, u)
         else:
             self.estimate = (m.q, m.dq if m.dq is not None else np.zeros(self.n))
         self.last = m

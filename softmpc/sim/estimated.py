@@ -24,7 +24,7 @@ from softmpc._validation import non_negative
 from softmpc.controllers.base import Controller, Reference
 from softmpc.errors import SoftMPCTypeError
 
-__all__ = ["EstimatedFeedback", "estimate_columns"]
+__all__ = ["EstimatedFeedback", "adapting", "estimate_columns"]
 
 _SEAM = ("update", "predict", "reset", "estimate", "labels", "model")
 """The attributes an estimator has (the Estimator protocol of softmpc.estimators.base)."""
@@ -76,12 +76,7 @@ class EstimatedFeedback:
         self.noise = non_negative(noise, "noise", "rad")
         self.pressure_noise = non_negative(pressure_noise, "pressure_noise", "Pa")
         self.seed = seed
-        self.adapt = bool(adapt) and estimator.model is not None and bool(estimator.labels)
-        if self.adapt and not hasattr(controller, "update_model"):
-            raise SoftMPCTypeError(
-                f"{type(controller).__name__} has no update_model, so it cannot be given the "
-                "adapted model; pass adapt=False to keep its own"
-            )
+        self.adapt = bool(adapt) and adapting(controller, estimator)
         self.dt = getattr(controller, "dt", None)
         self._measures_z = bool(getattr(estimator, "measures_pressure", False))
         self._with_z = bool(getattr(controller, "uses_actuator_state", False))
@@ -151,3 +146,19 @@ def estimate_columns(estimates: list[Any], rows: range) -> dict[str, np.ndarray]
     table = [estimates[k].columns() for k in rows]
     table.append(table[-1])
     return {name: np.array([row[name] for row in table]) for name in table[0]}
+
+
+def adapting(controller: object, estimator: Any) -> bool:
+    """Whether the loop gives ``controller`` the model of ``estimator`` after each update:
+    when the estimator adapts parameters (it has labels and a model).
+
+    Raises:
+        SoftMPCTypeError: an adapting estimator and a controller without ``update_model``.
+    """
+    adapts = getattr(estimator, "model", None) is not None and bool(estimator.labels)
+    if adapts and not hasattr(controller, "update_model"):
+        raise SoftMPCTypeError(
+            f"{type(controller).__name__} has no update_model, so it cannot be given the "
+            "adapted model; pass adapt=False to keep its own"
+        )
+    return adapts

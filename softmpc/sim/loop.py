@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 from threadpoolctl import threadpool_limits
 
-from softmpc._validation import as_real, as_vector, positive, positive_int
+from softmpc._validation import as_real, as_vector, non_negative, positive, positive_int
 from softmpc.controllers.base import Controller, Reference
 from softmpc.errors import (
     ControllerError,
@@ -188,7 +188,7 @@ def simulate(
         SoftMPCTypeError: a plant, controller or reference of the wrong kind.
         InvalidParameterError: non-positive times, physics_dt not dividing control_dt,
             t_final not a whole number of periods, controller.dt or estimator.dt !=
-            control_dt, an actuator delay that is not a whole number of periods, an unknown
+            control_dt, a negative sensor_noise, an actuator delay that is not a whole number of periods, an unknown
             integrator, a recording that would not fit in memory, or a plant whose mass
             matrix is too ill-conditioned to integrate (each message gives the numbers and
             a remedy).
@@ -203,7 +203,8 @@ def simulate(
     _check_interfaces(controller, reference)
     feedback = None
     if estimator is not None:
-        feedback = EstimatedFeedback(controller, estimator, noise=sensor_noise, seed=seed)
+        noise = non_negative(sensor_noise, "sensor_noise", "rad")
+        feedback = EstimatedFeedback(controller, estimator, noise=noise, seed=seed)
         _check_period(getattr(estimator, "dt", None), control_dt, "estimator.dt")
         controller = feedback
     the_plant = as_plant(plant)
