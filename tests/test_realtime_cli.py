@@ -14,6 +14,7 @@ import pytest
 import softmpc
 from softmpc.cli.app import main
 from softmpc.cli.control import WATCHDOG_EXIT
+from softmpc.errors import InvalidParameterError
 from softmpc.ident.data import load_records
 from softmpc.model.plant import Plant
 from softmpc.realtime import SimulatedDevice
@@ -292,23 +293,72 @@ def _log_table(path: Path) -> tuple[list[str], np.ndarray]:
 @pytest.mark.wall_clock
 @pytest.mark.timeout(120)
 @pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
-def test_control_with_the_ekf_adapts_the_mpcs_model_and_logs_the_estimates(
+def test_control_with_the_ekf_follows_the_device_sims_drifting_stiffness(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """The device's arm 1.2 times stiffer than the controller's and the EKF's model (the
-    paper's arm): the EKF adapting the stiffness from the samples and the commands the
-    device echoes finds it, and the log has a column per adapted parameter."""
-    truth = Plant(softmpc.CurvatureDynamics(softmpc.PAPER_ARM.scaled(stiffness=1.2)))
+    """`softmpc device-sim --drift stiffness=1.2@0.5:1.5` (the paper arm's stiffness
+    ramping to 1.2 times its value over [0.5, 1.5] s) against `softmpc control --estimator
+    ekf --adapt stiffness` with the paper's MPC on the ramp, 1 mrad noise, 2 s at 500 Hz,
+    the arm starting at the ramp's first value: the EKF, fed the samples and the commands
+    the device echoes, ends within 5 % of the truth (the median of the last 0.2 s: a
+    supervisor's hand-back, under load, moves it for a moment); the MPC was given its model
+    after each sample, and the log has a column per adapted parameter."""
+    import signal
+    import subprocess
+    import sys
+
+    beside = Path(softmpc.__file__).resolve().parents[1]
+    device = subprocess.Popen(
+        [sys.executable, "-m", "softmpc", "device-sim", "--port", "0", "--rate", "500",
+         "--noise", "1e-3", "--seed", "3", "--q0", "0.1", "0.1",
+         "--drift", "stiffness=1.2@0.5:1.5"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+        text=True, cwd=beside,
+    )  # fmt: skip
     log = tmp_path / "run.csv"
-    with SimulatedDevice(truth, rate=500.0, noise=1e-3, seed=3) as device:
-        code = main(["control", "--device", f"udp://127.0.0.1:{device.port}", "--rate", "500",
-                     "--t-final", "2.0", "--estimator", "ekf", "--adapt", "stiffness",
-                     "--log", str(log)])  # fmt: skip
+    try:
+        assert device.stdout is not None
+        serving = device.stdout.readline()
+        assert serving.startswith("serving"), serving
+        url = serving.split()[-1]
+        code = main(["control", "--device", url, "--rate", "500", "--t-final", "2.0",
+                     "--estimator", "ekf", "--adapt", "stiffness", "--log", str(log)])  # fmt: skip
+    finally:
+        device.send_signal(signal.SIGTERM)
+        device.communicate(timeout=20)
     assert code == 0, capsys.readouterr().err
     names, rows = _log_table(log)
     for name in ("stiffness1", "stiffness2", "sd_stiffness1", "sd_dq_est2", "q_est1"):
         assert name in names
-    assert names.index("stiffness1") < names.index("t_period")
+    assert names.index("stiffness2") < names.index("t_period")
     assert '# adapt: ["stiffness1", "stiffness2"]' in log.read_text(encoding="utf-8")
-    final = rows[-1, [names.index("stiffness1"), names.index("stiffness2")]]
-    np.testing.assert_allclose(final, 1.2 * softmpc.PAPER_ARM.stiffness, rtol=0.05)
+    estimated = rows[:, [names.index("stiffness1"), names.index("stiffness2")]]
+    rows, estimated = rows[np.isfinite(estimated[:, 0])], estimated[np.isfinite(estimated[:, 0])]
+    assert rows[-1, 0] > 1.9  # the device's clock: the run went to its end
+    events = [line for line in log.read_text(encoding="utf-8").splitlines() if "event" in line]
+    end = np.median(estimated[rows[:, 0] >= rows[-1, 0] - 0.2], axis=0)  # the last 0.2 s
+    np.testing.assert_allclose(
+        end, 1.2 * softmpc.PAPER_ARM.stiffness, rtol=0.05, err_msg="\n".join(events)
+    )
+
+
+def test_the_device_sims_plant_drifts_through_its_levels() -> None:
+    """The simulated device steps through the staircase of a drift (1.2 times the
+    stiffness over [0.01, 0.02] s, two levels at 200 per second) as its time passes."""
+    from softmpc.sim.drift import Drift, level_times
+
+    drift = Drift.parse("stiffness=1.2@0.01:0.02")
+    np.testing.assert_allclose(level_times([drift]), [0.015, 0.02])
+    plant = Plant(softmpc.CurvatureDynamics(softmpc.PAPER_ARM))
+    device = SimulatedDevice(plant, rate=1000.0, drifts=[drift])
+    try:
+        stiffness = []
+        for k in range(1, 31):
+            device._period(k, 0.0, late=False)
+            stiffness.append(device.stepper.plant.arm.stiffness[0] / softmpc.PAPER_ARM.stiffness[0])
+    finally:
+        device.stop()
+    np.testing.assert_allclose(stiffness[14], 1.0)  # the period from t = 0.014 s
+    np.testing.assert_allclose(stiffness[15], 1.1)  # from 0.015 s
+    np.testing.assert_allclose(stiffness[-1], 1.2)
+    with pytest.raises(InvalidParameterError, match="a gain drift needs an arm whose actuator"):
+        SimulatedDevice(plant, drifts=[Drift.parse("gain=0.8@0:1")])

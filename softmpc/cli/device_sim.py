@@ -43,6 +43,15 @@ def _stall(text: str) -> tuple[float, float]:
     return _pair(text, "DURATION@TIME", "0.03@0.5", "@")
 
 
+def _drift(text: str) -> object:
+    from softmpc.sim.drift import Drift
+
+    try:
+        return Drift.parse(text)
+    except InvalidParameterError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``softmpc device-sim`` and its options."""
     parser = add_command_parser(
@@ -99,6 +108,12 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         help="the initial bending angles [rad] (default: straight)",
     )  # fmt: skip
     parser.add_argument(
+        "--drift", type=_drift, action="append", default=[], metavar="NAME=FACTOR@T0:T1",
+        help="a parameter of every segment (stiffness, damping, mass, or gain of the "
+        "chambers) moving linearly to FACTOR times its value between plant times T0 and T1 "
+        "[s], e.g. stiffness=1.2@1.0:2.0 (repeatable; docs/estimation.md)",
+    )  # fmt: skip
+    parser.add_argument(
         "--duration", type=positive_float, default=None, metavar="S",
         help="stop after S seconds of plant time (default: run until Ctrl-C)",
     )  # fmt: skip
@@ -131,6 +146,7 @@ def run(args: argparse.Namespace) -> int:
         Plant(CurvatureDynamics(arm)), host=args.host, port=args.port, rate=args.rate,
         noise=args.noise, faults=faults, measure_dq=args.measure_dq,
         measure_z=args.measure_z, seed=args.seed, q0=args.q0, on_event=_say,
+        drifts=args.drift,
     )  # fmt: skip
     print(f"serving a simulated device on udp://{args.host}:{device.port}", flush=True)
     _say(device.stepper.describe())

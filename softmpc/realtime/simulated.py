@@ -19,7 +19,12 @@ and counted, and an event says so; after a ``stall`` (a freeze of the device its
 missed periods hold the command it held, as a frozen device reads none.
 :attr:`SimulatedDevice.times` has each period's work time. The knobs of
 :class:`~softmpc.realtime.faults.Faults` give the faults a real link has (latency, jitter,
-loss, reordering, a blackout) and a freeze of the device (stall).
+loss, reordering, a blackout) and a freeze of the device (stall). With ``drifts`` the
+arm's parameters drift (:class:`~softmpc.sim.drift.Drift`, ``stiffness=1.2@1.0:2.0``): the
+device switches to the plant of each level of the staircase
+(:func:`~softmpc.sim.drift.level_times`) when its time comes, every level's plant and
+period integrator (the substeps chosen at start-up for the arm as given) built before the
+first sample is served.
 It runs in a thread (:meth:`SimulatedDevice.start` / :meth:`SimulatedDevice.stop`, or
 ``with``) or in the foreground (:meth:`SimulatedDevice.serve`, ``softmpc device-sim``).
 """
@@ -35,7 +40,7 @@ import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -65,6 +70,7 @@ from softmpc.realtime.protocol import (
     encode,
 )
 from softmpc.realtime.session import CommandInbox, Refusals
+from softmpc.sim.drift import Drift, drifted_arm, level_times
 
 __all__ = ["DeviceCounters", "SimulatedDevice"]
 
@@ -132,12 +138,15 @@ class SimulatedDevice:
         q0: initial bending angles [rad] (default 0).
         on_event: called with a line of text when the device falls behind or stalls
             (default: kept in :attr:`events` only).
+        drifts: parameters of the arm drifting linearly over plant time (module
+            docstring; an arm's plant only, its own actuator).
         **knobs: the fields of :class:`~softmpc.realtime.faults.Faults` one by one
             (``latency=``, ``loss=``, ...), instead of ``faults``.
 
     Raises:
         InvalidParameterError: a non-positive rate, negative noise, a bad fault knob, a
-            negative seed, or a plant the device cannot integrate at its rate.
+            negative seed, a plant the device cannot integrate at its rate, or drifts on
+            a plant that is not an arm alone.
         SoftMPCTypeError: ``faults`` and knobs both given, or an unknown knob.
         DeviceError: the address cannot be bound (in use, not this machine's).
     """
@@ -156,6 +165,7 @@ class SimulatedDevice:
         seed: int = 0,
         q0: npt.ArrayLike | None = None,
         on_event: Callable[[str], None] | None = None,
+        drifts: Sequence[Drift] = (),
         **knobs: object,
     ) -> None:
         seed, port = _seed(seed), check_port(port)  # the cheap checks before any work
@@ -183,6 +193,8 @@ class SimulatedDevice:
         safe, _, _ = command_limits(self.plant)
         self.stepper = FixedStep.choose(self.plant, self.period, q_init, safe)
         """The period integrator (its substeps, error and cost were checked at start-up)."""
+        self._levels = self._drifting(tuple(drifts), self.stepper.substeps)
+        self._level = 0
         self.inbox = CommandInbox(*device_range(self.plant), safe)
         self._applied = (self.inbox.command, 0)
         self._seed = seed
@@ -275,8 +287,28 @@ class SimulatedDevice:
             self._outbox.queue(self._measurement(flags), client, now, self.t)
         self._outbox.flush(self._sock, now)
 
+    def _drifting(self, drifts: tuple[Drift, ...], substeps: int) -> list[tuple[float, FixedStep]]:
+        """The staircase of ``drifts``: (time [s], the period integrator from then on)."""
+        if not drifts:
+            return []
+        dynamics = self.plant.dynamics
+        if not isinstance(dynamics, CurvatureDynamics):
+            raise InvalidParameterError(
+                f"drifts need an arm's plant (a CurvatureDynamics), got {type(dynamics).__name__}"
+            )
+        levels = []
+        for t in level_times(drifts):
+            arm = drifted_arm(dynamics.arm, drifts, math.nextafter(t, math.inf))
+            plant = Plant(CurvatureDynamics(arm, backend=dynamics.backend.name))
+            levels.append((t, FixedStep(plant, self.period, substeps)))
+        return levels
+
     def _period(self, k: int, started: float, late: bool) -> None:
         """Advance the plant over period k with the command held, send its sample."""
+        levels = self._levels
+        while self._level < len(levels) and levels[self._level][0] <= self.t + 1e-9:
+            self.stepper = levels[self._level][1]  # the drifting plant's next level
+            self._level += 1
         self._applied = (self.inbox.command, self.inbox.sequence)
         self.x = self.stepper.advance(self.x, self._applied[0], self.t)
         self.t = k * self.period
@@ -288,6 +320,7 @@ class SimulatedDevice:
         scratch copies: the state, the inbox, the outbox and a sink socket (nothing reaches
         a client)."""
         saved = (self.x.copy(), self.t, self._sequence, self._applied, self.inbox, self._outbox)
+        drift = (self.stepper, self._level)
         count, rng = self.counters.periods, self._rng
         inbox = CommandInbox(self.inbox.low, self.inbox.high, self.inbox.command)
         self._rng = np.random.default_rng(0)
@@ -308,6 +341,7 @@ class SimulatedDevice:
         finally:
             self.x, self.t, self._sequence, self._applied, self.inbox, self._outbox = saved
             self.counters.periods, self._rng = count, rng
+            self.stepper, self._level = drift
 
     def _stall(self, now: float) -> bool:
         """Freeze now if the stall knob says so; whether it froze."""

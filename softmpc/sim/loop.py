@@ -188,10 +188,10 @@ def simulate(
         SoftMPCTypeError: a plant, controller or reference of the wrong kind.
         InvalidParameterError: non-positive times, physics_dt not dividing control_dt,
             t_final not a whole number of periods, controller.dt or estimator.dt !=
-            control_dt, a negative sensor_noise, an actuator delay that is not a whole number of periods, an unknown
-            integrator, a recording that would not fit in memory, or a plant whose mass
-            matrix is too ill-conditioned to integrate (each message gives the numbers and
-            a remedy).
+            control_dt, a negative sensor_noise, an actuator delay that is not a whole
+            number of periods, an unknown integrator, a recording that would not fit in
+            memory, or a plant whose mass matrix is too ill-conditioned to integrate (each
+            message gives the numbers and a remedy).
         RunTooLongError: the run is estimated, up front or on the way, to take longer
             than ``max_wall_time`` (the message gives the estimate and a remedy).
         ControllerError: the controller, reference or f_ext returned a wrong shape or a
