@@ -295,3 +295,35 @@ def test_the_safe_command_vents_the_chambers() -> None:
     np.testing.assert_array_equal(low, [-1.0, -1.0])
     torque = Plant(softmpc.CurvatureDynamics(ARM))
     np.testing.assert_array_equal(command_limits(torque)[0], [0.0, 0.0])
+
+
+def test_an_adapting_ekf_in_the_runner_updates_the_mpc_and_fills_the_log(
+    tmp_path: Path, plant: Plant
+) -> None:
+    """The runner feeds the EKF each sample with the command the device echoes, hands its
+    adapted model to the MPC after each sample (update_model), and logs the estimate's
+    columns: against a device 1.2 times stiffer than the model, from the ramp's first
+    value, 1 mrad noise, the logged stiffness ends within 5 % of the truth."""
+    from softmpc.estimators import ESTIMATORS
+
+    truth = Plant(softmpc.CurvatureDynamics(ARM.scaled(stiffness=1.2)))
+    device = LockstepDevice(truth, delay=0, q0=np.full(2, 0.1), echo=True, noise=1e-3,
+                            measure_dq=False, seed=2)  # fmt: skip
+    ekf = ESTIMATORS.build("ekf", plant, dt=DT, noise=1e-3, adapt="stiffness")
+    mpc = plant_controller("mpc", plant, dt=DT)
+    path = tmp_path / "run.csv"
+    log = RunLog(path, n=2, n_u=2, torque_input=True, measured_dq=False,
+                 estimates=list(ekf.estimate.columns()))  # fmt: skip
+    result = control(device, mpc, softmpc.paper_ramp, n=2, n_u=2, t_final=1.0, rate=RATE,
+                     estimator=ekf, log=log)  # fmt: skip
+    assert result.stopped_by is None
+    assert mpc.model is ekf.model  # the model of the last update
+    header = next(line for line in path.read_text().splitlines() if not line.startswith("#"))
+    names = header.split(",")
+    assert names[names.index("dq_est2") + 1 : names.index("t_period")] == [
+        "stiffness1", "stiffness2", "sd_q_est1", "sd_q_est2", "sd_dq_est1", "sd_dq_est2",
+        "sd_stiffness1", "sd_stiffness2",
+    ]  # fmt: skip
+    rows = np.loadtxt(path, delimiter=",", comments="#", skiprows=1)
+    final = rows[-1, [names.index("stiffness1"), names.index("stiffness2")]]
+    np.testing.assert_allclose(final, 1.2 * ARM.stiffness, rtol=0.05)

@@ -79,3 +79,32 @@ def test_a_saturated_controller_without_a_model() -> None:
     saturated = softmpc.controllers.Saturated(softmpc.PID(dt=1e-3), tau_min=-1.0, tau_max=1.0)
     with pytest.raises(SoftMPCTypeError, match="PID has no update_model: it holds no model"):
         saturated.update_model(CurvatureDynamics(ARM))
+
+
+def test_the_inverse_actuator_takes_the_adapted_chambers() -> None:
+    """InverseActuator forwards the model to its torque controller and inverts the adapted
+    arm's chambers from then on: its commands are those of one built on the new arm."""
+    import dataclasses
+
+    from softmpc.controllers import InverseActuator
+    from softmpc.model.actuators import PressureLag
+
+    arm = dataclasses.replace(ARM, actuator=PressureLag(gain=1e-6))
+    plant = Plant(CurvatureDynamics(arm))
+    values = np.array([0.8e-6, 0.8e-6])  # each chamber's gain, 0.8 of the model's
+    model = AdaptedModel(plant, adaptation(plant, "gain"), values)
+    new_arm = dataclasses.replace(arm, actuator=PressureLag(gain=(0.8e-6, 0.8e-6)))
+    updated = InverseActuator(softmpc.AnalyticMPC(CurvatureDynamics(arm), dt=1e-3), plant)
+    updated.update_model(model)
+    rebuilt = InverseActuator(
+        softmpc.AnalyticMPC(CurvatureDynamics(new_arm), dt=1e-3), Plant(CurvatureDynamics(new_arm))
+    )
+    q, dq = np.array([0.05, 0.02]), np.array([0.1, -0.1])
+    np.testing.assert_allclose(
+        updated(0.0, q, dq, softmpc.paper_ramp),
+        rebuilt(0.0, q, dq, softmpc.paper_ramp),
+        rtol=1e-10,
+    )
+    assert updated.controller.model is model
+    with pytest.raises(SoftMPCTypeError, match="PID has no update_model: it holds no model"):
+        InverseActuator(softmpc.PID(dt=1e-3), plant).update_model(model)
