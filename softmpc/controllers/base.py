@@ -20,7 +20,7 @@ import numpy.typing as npt
 from softmpc._validation import as_vector
 from softmpc.errors import ControllerError, NonFiniteError, ShapeError, SoftMPCTypeError
 
-__all__ = ["Controller", "Reference", "reference_samples"]
+__all__ = ["Controller", "Reference", "reference_samples", "update_inner_model"]
 
 Reference = Callable[[float], npt.ArrayLike]
 """A reference trajectory: time [s] -> desired bending angles q_d, shape (n,), [rad]."""
@@ -58,3 +58,17 @@ def reference_samples(reference: Reference, times: np.ndarray, n: int) -> np.nda
         except (ShapeError, NonFiniteError, SoftMPCTypeError, TypeError, ValueError) as exc:
             raise ControllerError(f"reference at t = {tj:.6g} s: {exc}") from exc
     return np.stack(rows)
+
+
+def update_inner_model(controller: object, model: object) -> None:
+    """``controller.update_model(model)`` for a wrapper's inner controller.
+
+    Raises:
+        SoftMPCTypeError: the controller holds no model to update (no ``update_model``).
+    """
+    update = getattr(controller, "update_model", None)
+    if update is None:
+        raise SoftMPCTypeError(
+            f"{type(controller).__name__} has no update_model: it holds no model"
+        )
+    update(model)

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Controller, Reference, update_inner_model
 from softmpc.errors import SoftMPCTypeError
 from softmpc.model.actuators import IdealTorque, PressureLag
 from softmpc.model.plant import Plant, as_plant
@@ -70,12 +70,7 @@ class InverseActuator:
         Raises:
             SoftMPCTypeError: the wrapped controller holds no model to update.
         """
-        update = getattr(self.controller, "update_model", None)
-        if update is None:
-            raise SoftMPCTypeError(
-                f"{type(self.controller).__name__} has no update_model: it holds no model"
-            )
-        update(model)
+        update_inner_model(self.controller, model)
         arm = getattr(model, "arm", None) if isinstance(self.actuator, PressureLag) else None
         if arm is not None and isinstance(arm.actuator, PressureLag):
             self.actuator = arm.actuator

@@ -14,8 +14,8 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_real, as_vector
-from softmpc.controllers.base import Controller, Reference
-from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
+from softmpc.controllers.base import Controller, Reference, update_inner_model
+from softmpc.errors import InvalidParameterError, ShapeError
 
 __all__ = ["Saturated", "input_limits", "limited", "winding"]
 
@@ -143,12 +143,7 @@ class Saturated:
         Raises:
             SoftMPCTypeError: the inner controller holds no model to update.
         """
-        update = getattr(self.controller, "update_model", None)
-        if update is None:
-            raise SoftMPCTypeError(
-                f"{type(self.controller).__name__} has no update_model: it holds no model"
-            )
-        update(model)
+        update_inner_model(self.controller, model)
 
     def __repr__(self) -> str:
         return (
