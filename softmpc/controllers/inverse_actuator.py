@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Controller, Reference, update_inner_model
 from softmpc.errors import SoftMPCTypeError
 from softmpc.model.actuators import IdealTorque, PressureLag
 from softmpc.model.plant import Plant, as_plant
@@ -62,6 +62,18 @@ class InverseActuator:
     def reset(self) -> None:
         """Reset the wrapped controller."""
         self.controller.reset()
+
+    def update_model(self, model: object) -> None:
+        """Hand ``model`` to the wrapped controller's ``update_model``, and invert the
+        chambers of ``model.arm`` (an estimator's adapted arm: its gain) from now on.
+
+        Raises:
+            SoftMPCTypeError: the wrapped controller holds no model to update.
+        """
+        update_inner_model(self.controller, model)
+        arm = getattr(model, "arm", None) if isinstance(self.actuator, PressureLag) else None
+        if arm is not None and isinstance(arm.actuator, PressureLag):
+            self.actuator = arm.actuator
 
     def torque_limits(self) -> tuple[np.ndarray, np.ndarray]:
         """The torques the chambers can give at q = 0, (τ_min, τ_max) [N·m], shape (n,) each.
