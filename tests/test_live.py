@@ -186,13 +186,13 @@ def ctrl_c_while_playing(
     Ctrl-C that does not work then fails the test (no KeyboardInterrupt) and never hangs it.
     """
     frames = threading.Semaphore(0)
-    show = live.show
+    draw = live._draw  # every frame play shows goes through it
 
-    def counting_show(*args: Any, **kwargs: Any) -> None:
-        show(*args, **kwargs)
+    def counting_draw(*args: Any, **kwargs: Any) -> None:
+        draw(*args, **kwargs)
         frames.release()
 
-    monkeypatch.setattr(live, "show", counting_show)
+    monkeypatch.setattr(live, "_draw", counting_draw)
 
     def press_ctrl_c() -> None:
         for _ in range(3):
