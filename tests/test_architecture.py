@@ -16,7 +16,7 @@ import softmpc
 PACKAGE = Path(softmpc.__file__).resolve().parent
 
 LAYERS: tuple[tuple[str, ...], ...] = (
-    ("softmpc.errors", "softmpc._validation", "softmpc._atomic"),
+    ("softmpc.errors", "softmpc._validation", "softmpc._atomic", "softmpc._registry"),
     ("softmpc.model",),
     ("softmpc.controllers", "softmpc.references"),
     ("softmpc.sim", "softmpc.realtime"),

@@ -32,11 +32,11 @@ controllers of the paper's study, ``softmpc reproduce``).
 from __future__ import annotations
 
 import inspect
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from softmpc._validation import did_you_mean
+from softmpc._registry import Registry
 from softmpc.controllers.base import Controller
 from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import SoftArm
@@ -113,11 +113,11 @@ def constructor_defaults(cls: Callable[..., Any]) -> dict[str, Any]:
     }
 
 
-class ControllerRegistry(Mapping[str, ControllerEntry]):
+class ControllerRegistry(Registry[ControllerEntry]):
     """Name -> :class:`ControllerEntry`, in registration order, with tag subsets."""
 
     def __init__(self) -> None:
-        self._entries: dict[str, ControllerEntry] = {}
+        super().__init__("controller")
 
     def add(
         self,
@@ -143,31 +143,17 @@ class ControllerRegistry(Mapping[str, ControllerEntry]):
         """
 
         def register(build: ControllerBuilder) -> ControllerBuilder:
-            if name in self._entries:
-                raise RuntimeError(f"controller {name!r} is registered twice")  # a code bug
             defaults = {} if controller is None else constructor_defaults(controller)
             class_name = label if controller is None else controller.__name__
-            self._entries[name] = ControllerEntry(
-                name, label, build, frozenset(tags), description, defaults, color, class_name
+            self._register(
+                name,
+                ControllerEntry(
+                    name, label, build, frozenset(tags), description, defaults, color, class_name
+                ),
             )
             return build
 
         return register
-
-    def __getitem__(self, name: str) -> ControllerEntry:
-        try:
-            return self._entries[name]
-        except KeyError:
-            raise InvalidParameterError(self._unknown(name)) from None
-
-    def __contains__(self, name: object) -> bool:
-        return name in self._entries
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._entries)
-
-    def __len__(self) -> int:
-        return len(self._entries)
 
     def names(self, tag: str | None = None) -> tuple[str, ...]:
         """The registered names, in registration order, optionally only those tagged ``tag``."""
@@ -191,10 +177,6 @@ class ControllerRegistry(Mapping[str, ControllerEntry]):
         """
         entry = self[name]
         return entry.build(model, dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)
-
-    def _unknown(self, name: object) -> str:
-        known = list(self._entries)
-        return f"controller must be one of {known}, got {name!r}{did_you_mean(name, known)}"
 
 
 CONTROLLERS = ControllerRegistry()

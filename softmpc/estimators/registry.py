@@ -21,11 +21,11 @@ build through.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any, Protocol
 
-from softmpc._validation import did_you_mean
+from softmpc._registry import Registry
 from softmpc.errors import InvalidParameterError
 from softmpc.estimators.base import Estimator
 
@@ -65,11 +65,11 @@ class EstimatorEntry:
     description: str
 
 
-class EstimatorRegistry(Mapping[str, EstimatorEntry]):
+class EstimatorRegistry(Registry[EstimatorEntry]):
     """Name -> :class:`EstimatorEntry`, in registration order."""
 
     def __init__(self) -> None:
-        self._entries: dict[str, EstimatorEntry] = {}
+        super().__init__("estimator")
 
     def add(
         self, name: str, *, label: str, adapts: bool = False, description: str = ""
@@ -77,9 +77,7 @@ class EstimatorRegistry(Mapping[str, EstimatorEntry]):
         """Decorator registering ``build`` under ``name`` (a name is registered once)."""
 
         def register(build: EstimatorBuilder) -> EstimatorBuilder:
-            if name in self._entries:
-                raise RuntimeError(f"estimator {name!r} is registered twice")  # a code bug
-            self._entries[name] = EstimatorEntry(name, label, build, adapts, description)
+            self._register(name, EstimatorEntry(name, label, build, adapts, description))
             return build
 
         return register
@@ -103,24 +101,6 @@ class EstimatorRegistry(Mapping[str, EstimatorEntry]):
             return estimator
 
         self.add(name, label=label, adapts=adapts, description=description)(build)
-
-    def __getitem__(self, name: str) -> EstimatorEntry:
-        try:
-            return self._entries[name]
-        except KeyError:
-            known = list(self._entries)
-            raise InvalidParameterError(
-                f"estimator must be one of {known}, got {name!r}{did_you_mean(name, known)}"
-            ) from None
-
-    def __contains__(self, name: object) -> bool:
-        return name in self._entries
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._entries)
-
-    def __len__(self) -> int:
-        return len(self._entries)
 
     def build(
         self,

@@ -29,11 +29,11 @@ the same key or file.
 from __future__ import annotations
 
 import re
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields
 from typing import TYPE_CHECKING, Any, Protocol
 
-from softmpc._validation import did_you_mean
+from softmpc._registry import Registry
 from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import SoftArm
 from softmpc.sim.result import SimulationResult
@@ -203,38 +203,18 @@ class Study(Protocol):
         return []
 
 
-class StudyRegistry(Mapping[str, Study]):
+class StudyRegistry(Registry[Study]):
     """Name -> :class:`Study`, in registration order, with tag subsets."""
 
     def __init__(self) -> None:
-        self._entries: dict[str, Study] = {}
+        super().__init__("study")
 
     def add(self, study: Study) -> Study:
         """Register ``study`` under its name (a name is registered once); returns it."""
         if not _NAME.fullmatch(study.name):  # code bugs, not user input
             raise RuntimeError(f"a study's name must be lowercase-hyphenated, got {study.name!r}")
-        if study.name in self._entries:
-            raise RuntimeError(f"study {study.name!r} is registered twice")
-        self._entries[study.name] = study
+        self._register(study.name, study)
         return study
-
-    def __getitem__(self, name: str) -> Study:
-        try:
-            return self._entries[name]
-        except KeyError:
-            known = list(self._entries)
-            raise InvalidParameterError(
-                f"study must be one of {known}, got {name!r}{did_you_mean(name, known)}"
-            ) from None
-
-    def __contains__(self, name: object) -> bool:
-        return name in self._entries
-
-    def __iter__(self) -> Iterator[str]:
-        return iter(self._entries)
-
-    def __len__(self) -> int:
-        return len(self._entries)
 
     def names(self, tag: str | None = None) -> tuple[str, ...]:
         """The registered names, in registration order, optionally only those tagged ``tag``."""
