@@ -253,7 +253,10 @@ def test_two_controls_in_a_row_against_one_device_sim(tmp_path: Path) -> None:
     assert codes[1] in (0, WATCHDOG_EXIT)
     summary = json.loads(out.splitlines()[-1])["device"]
     assert summary["sessions"] == 2
-    assert summary["refused"] == {}
+    refused = summary["refused"]
+    if codes[1] == WATCHDOG_EXIT:  # a diverging second run's last commands may be non-finite
+        refused.pop("range", None)
+    assert refused == {}  # none as foreign, busy, old or too far ahead: sessions
     # every command of both runs (and the safe ones): 250 periods of 2 ms each
     assert summary["commands"] >= 250 + (250 if codes[1] == 0 else 1)
     # the second run's first periods (its log's rows of t_period 1-3 periods): the device
