@@ -28,6 +28,7 @@ from softmpc.bench import (
     time_steps,
     write_json,
 )
+from softmpc.bench.runner import PARTS
 from softmpc.bench.scenarios import REFINEMENT
 from softmpc.bench.sympy_baseline import SympyDynamics
 from softmpc.cli import main
@@ -170,6 +171,8 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         "targets",
         "total_wall_s",
     }  # no "sweep": opt-in
+    ran = [key for key in results if key not in {"machine", "settings", "targets", "total_wall_s"}]
+    assert ran == [part.key for part in PARTS if part.when(QUICK)]  # the table's order
     assert results["settings"] == {**QUICK.as_dict()}
     assert set(results["dynamics"]) == {"2", "4", "8"}
     for calls in results["dynamics"].values():

@@ -1,9 +1,15 @@
-"""One bench run: every measurement in one process, then every target checked."""
+"""One bench run: every measurement in one process, then every target checked.
+
+The measurements are the table :data:`PARTS`, run in order: a part is its key in the results,
+the name the CLI prints before it runs, the function that measures it from the settings and
+the results so far, and the settings under which it runs.
+"""
 
 from __future__ import annotations
 
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import Any
 
 from softmpc.bench.env_steps import bench_env_steps
@@ -23,68 +29,110 @@ from softmpc.bench.scenarios import bench_pneumatic, bench_ramp, bench_reference
 from softmpc.bench.settings import BenchSettings
 from softmpc.bench.targets import TARGETS, forward_s
 
-__all__ = ["run_benchmarks"]
+__all__ = ["PARTS", "BenchPart", "run_benchmarks"]
+
+Measure = Callable[[BenchSettings, dict[str, Any]], Any]
+"""``measure(settings, so_far) -> JSON-ready figures``; ``so_far`` holds the earlier parts'
+figures (and ``"_reference_tip"``, the reference run's tip path, for the scenarios)."""
+
+
+@dataclass(frozen=True)
+class BenchPart:
+    """One measurement of the bench.
+
+    Attributes:
+        key: its key in the results.
+        name: what the CLI prints before it runs.
+        measure: the measurement (:data:`Measure`).
+        when: whether it runs under the given settings (default: always).
+    """
+
+    key: str
+    name: str
+    measure: Measure
+    when: Callable[[BenchSettings], bool] = lambda settings: True
+
+
+def _reference(settings: BenchSettings, so_far: dict[str, Any]) -> Any:
+    figures, so_far["_reference_tip"] = bench_reference(settings)
+    return figures
+
+
+def _identification(settings: BenchSettings, so_far: dict[str, Any]) -> Any:
+    from softmpc.bench.identification import bench_identification
+
+    quick = settings.scenario_time < BenchSettings.scenario_time
+    return bench_identification(1.0 if quick else 10.0)
+
+
+PARTS: tuple[BenchPart, ...] = (
+    BenchPart("pinocchio", "pinocchio", lambda s, r: bench_pinocchio(s)),
+    BenchPart("dynamics", "dynamics", lambda s, r: bench_dynamics(s)),
+    BenchPart("hybrid", "hybrid robot (Panda + finger)", lambda s, r: bench_hybrid(s)),
+    BenchPart("periods", "integrator periods (compiled core)", lambda s, r: bench_periods(s)),
+    BenchPart("controllers", "controllers", lambda s, r: bench_controllers(s)),
+    BenchPart("scenario_reference", "reference run (DP5, 4x finer step)", _reference),
+    BenchPart(
+        "scenario_default",
+        "scenario (default integrator)",
+        lambda s, r: bench_ramp(s, r["_reference_tip"]),
+    ),
+    BenchPart(
+        "scenario_dp5",
+        "scenario (integrator='dp5')",
+        lambda s, r: bench_ramp(s, r["_reference_tip"], integrator="dp5"),
+    ),
+    BenchPart("env_steps", "Gymnasium env steps vs simulate()", lambda s, r: bench_env_steps(s)),
+    BenchPart(
+        "pneumatic",
+        "pneumatic ramp (compiled core, then the NumPy path)",
+        lambda s, r: bench_pneumatic(s),
+    ),
+    BenchPart(
+        "nmpc",
+        "NonlinearMPC steps (2, 4, 8 segments) and the CasADi + IPOPT baseline",
+        lambda s, r: bench_nmpc(s),
+    ),
+    BenchPart(
+        "numpy_backend",
+        "NumPy backend (backend='numpy')",
+        lambda s, r: bench_numpy_backend(s, forward_s(r, 2), r["scenario_default"]["wall_s"]),
+    ),
+    BenchPart("baseline", "baseline (SymPy)", lambda s, r: bench_baseline(s, forward_s(r, 2))),
+    BenchPart("sweep", "sweep", lambda s, r: bench_sweep(), when=lambda s: s.sweep),
+    BenchPart(
+        "identification",
+        "identification (softmpc.fit vs finite differences over NumPy)",
+        _identification,
+        when=lambda s: s.identification,
+    ),
+)
+"""The bench's measurements, in the order they run."""
 
 
 def run_benchmarks(
     settings: BenchSettings | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> dict[str, Any]:
-    """Run every measurement and check every target of :data:`~softmpc.bench.TARGETS`.
+    """Run every part of :data:`PARTS` and check every target of :data:`~softmpc.bench.TARGETS`.
 
     Args:
         settings: how long to measure (default :class:`BenchSettings`: the full bench).
         progress: called with the name of each part before it runs (the CLI prints it).
 
     Returns:
-        A JSON-ready dict: ``machine``, ``settings``, ``pinocchio``, ``dynamics``, ``hybrid``,
-        ``periods``, ``controllers``, ``scenario_reference``, ``scenario_default``,
-        ``scenario_dp5``, ``env_steps``, ``pneumatic``, ``nmpc``, ``numpy_backend``, ``baseline``,
-        optionally ``sweep``, then
-        ``targets`` and ``total_wall_s`` [s].
+        A JSON-ready dict: ``machine``, ``settings``, one key per part that ran (its
+        :attr:`BenchPart.key`), then ``targets`` and ``total_wall_s`` [s].
     """
     settings = settings or BenchSettings()
     say = progress or (lambda name: None)
     start = time.perf_counter()
     results: dict[str, Any] = {"machine": machine_info(), "settings": settings.as_dict()}
-    say("pinocchio")
-    results["pinocchio"] = bench_pinocchio(settings)
-    say("dynamics")
-    results["dynamics"] = bench_dynamics(settings)
-    say("hybrid robot (Panda + finger)")
-    results["hybrid"] = bench_hybrid(settings)
-    say("integrator periods (compiled core)")
-    results["periods"] = bench_periods(settings)
-    say("controllers")
-    results["controllers"] = bench_controllers(settings)
-    say("reference run (DP5, 4x finer step)")
-    reference, reference_tip = bench_reference(settings)
-    results["scenario_reference"] = reference
-    say("scenario (default integrator)")
-    results["scenario_default"] = bench_ramp(settings, reference_tip)
-    say("scenario (integrator='dp5')")
-    results["scenario_dp5"] = bench_ramp(settings, reference_tip, integrator="dp5")
-    say("Gymnasium env steps vs simulate()")
-    results["env_steps"] = bench_env_steps(settings)
-    say("pneumatic ramp (compiled core, then the NumPy path)")
-    results["pneumatic"] = bench_pneumatic(settings)
-    say("NonlinearMPC steps (2, 4, 8 segments) and the CasADi + IPOPT baseline")
-    results["nmpc"] = bench_nmpc(settings)
-    say("NumPy backend (backend='numpy')")
-    results["numpy_backend"] = bench_numpy_backend(
-        settings, forward_s(results, 2), results["scenario_default"]["wall_s"]
-    )
-    say("baseline (SymPy)")
-    results["baseline"] = bench_baseline(settings, forward_s(results, 2))
-    if settings.sweep:
-        say("sweep")
-        results["sweep"] = bench_sweep()
-    if settings.identification:
-        from softmpc.bench.identification import bench_identification
-
-        say("identification (softmpc.fit vs finite differences over NumPy)")
-        quick = settings.scenario_time < BenchSettings.scenario_time
-        results["identification"] = bench_identification(1.0 if quick else 10.0)
+    for part in PARTS:
+        if part.when(settings):
+            say(part.name)
+            results[part.key] = part.measure(settings, results)
+    results.pop("_reference_tip", None)
     results["targets"] = [target.check(results) for target in TARGETS]
     results["total_wall_s"] = time.perf_counter() - start
     return results

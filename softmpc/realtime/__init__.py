@@ -1,4 +1,4 @@
-"""The controller against a device at its own rate (DESIGN.md: ``realtime/``).
+"""The controller against a device at its own rate (docs/architecture.md, ``realtime/``).
 
 * :mod:`~softmpc.realtime.protocol`: the versioned binary wire protocol (docs/hardware.md).
 * :mod:`~softmpc.realtime.device`: the :class:`Device` protocol and :class:`UdpDevice`.
