@@ -241,3 +241,37 @@ def test_top_level_names_resolve() -> None:
     assert 25 <= len(softmpc.__all__) <= 45
     with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
         _ = softmpc.no_such_name  # type: ignore[attr-defined]
+
+
+TESTS = Path(__file__).resolve().parent
+"""The test tree: ``tests/<package>/`` mirrors ``softmpc/<package>/``."""
+
+
+def test_the_tests_mirror_the_packages() -> None:
+    """Every folder of tests/ (but support/, the shared helpers) is a package of softmpc."""
+    folders = {
+        path.parent.relative_to(TESTS)
+        for path in TESTS.rglob("test_*.py")
+        if path.parent != TESTS and "support" not in path.parts
+    }
+    assert folders, "no test lives in a package folder"
+    stray = sorted(str(f) for f in folders if not (PACKAGE / f / "__init__.py").is_file())
+    assert not stray, f"test folders that are no package of softmpc: {stray}"
+    helpers = sorted(p.name for p in (TESTS / "support").glob("test_*.py"))
+    assert not helpers, f"tests among the shared helpers (tests/support/): {helpers}"
+
+
+def test_no_test_file_imports_another() -> None:
+    """What test files share lives in tests/support/, never in another test file."""
+    offenders = []
+    for path in sorted(TESTS.rglob("test_*.py")):
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.ImportFrom) and (node.module or "").startswith("test_"):
+                offenders.append(f"{path.relative_to(TESTS)} imports {node.module}")
+            elif isinstance(node, ast.Import):
+                offenders += [
+                    f"{path.relative_to(TESTS)} imports {alias.name}"
+                    for alias in node.names
+                    if alias.name.startswith("test_")
+                ]
+    assert not offenders, offenders

@@ -148,7 +148,7 @@ def test_realtime_loop_script(tmp_path: Path) -> None:
     )
     summary, _ = json.JSONDecoder().raw_decode(stdout[stdout.index("{") :])
     records = load_records(tmp_path / "run.csv", softmpc.PAPER_ARM)
-    # a row per sample the loop used (as in tests/test_realtime_runner.py's bound)
+    # a row per sample the loop used (as in tests/realtime/test_realtime_runner.py's bound)
     assert sum(r.t.shape[0] for r in records) >= 0.8 * summary["received"] - summary["unlogged"]
     switches = len(re.findall(r"^event: supervisor at t = .* s: to the fallback", stdout, re.M))
     assert switches == summary["supervisor_switches"]

@@ -16,6 +16,7 @@ from pathlib import Path
 from types import ModuleType
 
 import pytest
+from cli_helpers import error_line
 
 from softmpc.cli import main
 from softmpc.errors import (
@@ -1290,20 +1291,12 @@ def test_script_exits_zero_and_doc_is_its_output(capsys: pytest.CaptureFixture[s
 # ---- the command line: every SoftMPCError is one line on stderr and exit code 2 -----------
 
 
-def _one_error_line(capsys: pytest.CaptureFixture[str]) -> str:
-    err = capsys.readouterr().err
-    assert "Traceback" not in err
-    lines = err.strip().splitlines()
-    assert len(lines) == 1, err
-    return lines[0]
-
-
 def test_cli_divergence_is_one_line_exit_2(capsys: pytest.CaptureFixture[str]) -> None:
     """A run that diverges (DP5 at 1 ms, docs/paper-notes.md, item 8) exits 2, with the remedy."""
     argv = ["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "0.05"]
     argv += ["--integrator", "dp5"]
     assert main([*argv, "--physics-dt", "1e-3"]) == 2
-    line = _one_error_line(capsys)
+    line = error_line(capsys)
     assert re.fullmatch(
         rf"softmpc: error: simulation diverged at t = {FLOAT} s with physics_dt = 0\.001 s: "
         r"q = \[.*\] rad, dq = \[.*\] rad/s left the range .*Remedy: use a smaller physics_dt.*",
@@ -1324,7 +1317,7 @@ def test_cli_out_of_range_arm_value_is_one_line_exit_2(
         encoding="utf-8",
     )
     assert main(["info", "--arm", str(path)]) == 2
-    assert _one_error_line(capsys) == (
+    assert error_line(capsys) == (
         f"softmpc: error: {path}: segments[0]: segment mass must be > 0 [kg], got -0.02"
     )
 
@@ -1336,7 +1329,7 @@ def test_cli_existing_replay_file_not_overwritten(
     html.write_text("mine", encoding="utf-8")
     argv = ["run", "--scenario", "ramp", "--controller", "pid", "--t-final", "0.01"]
     assert main([*argv, "--html", str(html)]) == 2
-    line = _one_error_line(capsys)
+    line = error_line(capsys)
     assert str(html) in line
     assert "exists already" in line
     assert html.read_text(encoding="utf-8") == "mine"

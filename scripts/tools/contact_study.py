@@ -1,9 +1,9 @@
 """The contact model's checks, with numbers and figures for docs/contact.md.
 
 Free objects on an incline (sliding against sticking, creep) and dropped on a floor
-(impacts), each beside the same case in MuJoCo (the peer; tests/test_contact_mujoco.py
+(impacts), each beside the same case in MuJoCo (the peer; tests/model/contact/test_contact_mujoco.py
 runs these functions too), the pressed arm against the constrained-equilibrium oracle of
-tests/contact_statics.py, the pressed plant's eigenvalues, and the NumPy cost of one
+tests/support/contact_statics.py, the pressed plant's eigenvalues, and the NumPy cost of one
 contact evaluation. Run from the repository root:
 
     python scripts/tools/contact_study.py --figures docs/figures

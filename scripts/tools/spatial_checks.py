@@ -2,7 +2,7 @@
 
 0. σ = sin(θ/2)/θ and its w-derivatives (softmpc/model/spatial/half_angle.py) against
    60-digit mpmath, at and around the series switch θ = 1 and elsewhere.
-1. Against the independent Lagrangian (tests/spatial_lagrangian.py, 60 digits): for 1-4
+1. Against the independent Lagrangian (tests/support/spatial_lagrangian.py, 60 digits): for 1-4
    segments without, with and with mixed elongation, at random states, at the straight
    pose and across the series switches (θ = 0, 1e-12, 1e-8, 0.25·(1 ± 1e-9), 1 ± 1e-9,
    2 − 1e-9), and near 2π in the worst direction (φ = 45°): the largest error of M, h and
@@ -10,7 +10,7 @@
    entrywise relative error over the entries above 1e-8 of that size.
 2. The planar restriction (by = 0, no elongation, gravity in x-z) against CurvatureDynamics:
    the largest relative difference of M and h on the in-plane coordinates.
-3. Energy along 1 s of free motion (the arm and state of tests/test_spatial_energy.py,
+3. Energy along 1 s of free motion (the arm and state of tests/model/spatial/test_spatial_energy.py,
    DOP853 at rtol 1e-9): its drift without damping; with damping, its largest rise and
    the largest mismatch of the energy balance E(t) + dissipated work = E(0).
 

@@ -64,7 +64,7 @@ PNEUMATIC_ARM = SoftArm(
     actuator=PressureLag(gain=1e-6, p_min=0.0, p_max=150e3, tau_up=0.03, tau_down=0.05),
 )
 """The pneumatic finger of ``models/pneumatic_finger.toml``: the paper's arm with one
-one-sided chamber per segment (tests/test_bench.py checks that the two are equal)."""
+one-sided chamber per segment (tests/bench/test_bench.py checks that the two are equal)."""
 
 
 def ramp(

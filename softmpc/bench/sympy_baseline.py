@@ -8,10 +8,10 @@ The forward dynamics is then q̈ = M⁻¹ (τ − C q̇ − g − D q̇ − K q)
 
 Segment i's base frame has angle φ_{i−1} = Σ_{j<i} q_j (clockwise from +y); its tip in
 that frame is L (1 − cos q, sin q)/q and its point mass sits at the chord midpoint
-L sin(q/2)/q (sin(q/2), cos(q/2)) (docs/paper-notes.md, items 1-3; tests/lagrangian.py is the
-extended-precision version of the same derivation). Like any closed form written with
-sin(q/2)/q, it divides by zero at q_i = 0: the baseline is for timing at a bent
-configuration, not a replacement of :class:`~softmpc.CurvatureDynamics`.
+L sin(q/2)/q (sin(q/2), cos(q/2)) (docs/paper-notes.md, items 1-3;
+tests/support/lagrangian.py is the extended-precision version of the same derivation).
+Like any closed form written with sin(q/2)/q, it divides by zero at q_i = 0: the baseline
+is for timing at a bent configuration, not a replacement of :class:`~softmpc.CurvatureDynamics`.
 
 SymPy is needed only here (the ``bench`` extra): ``pip install sympy``.
 """

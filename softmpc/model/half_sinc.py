@@ -23,7 +23,7 @@ SERIES_THRESHOLD = 0.25
 
 At 0.25 the series truncated after q^14 is exact to ~1e-29, while the closed forms of the
 derivatives cancel (s'' most); docs/model.md gives the error on each side of the switch,
-which tests/test_kinematics.py checks.
+which tests/model/test_kinematics.py checks.
 """
 
 _N_TERMS = 8

@@ -17,7 +17,7 @@ An actuator the compiled core implements too may define ``core_parameters()``, r
 its kind and its parameter arrays as ``_dynamics_core.Actuator`` takes them (optional, not
 in the protocol): :meth:`~softmpc.model.plant.Plant.compiled` then lets the integrators
 advance the plant in the core. The Python methods stay the reference the core is tested
-against (tests/test_actuated_core.py).
+against (tests/model/test_actuated_core.py).
 
 An actuator may define ``jacobians(q, dq, z, u)`` returning :class:`ActuatorJacobians`
 (optional, not in the protocol): :meth:`~softmpc.model.plant.Plant.derivative_jacobians`

@@ -44,7 +44,7 @@ Higher than the half-sinc's own threshold: dividing s′, s″, s‴ by powers o
 than s itself does (σ_www loses ~4e-8 of itself just above 0.25 rad), while the series,
 whose first omitted term of σ_www is ~8e-13 of it at θ = 1, stays exact longer. At 1 rad
 both sides agree with 50-digit mpmath to 1e-11 (σ_www), 1e-14 (σ_ww) and 1e-15 (σ, σ_w)
-relative (docs/model.md; tests/test_spatial_kinematics.py checks it).
+relative (docs/model.md; tests/model/spatial/test_spatial_kinematics.py checks it).
 """
 
 _P = np.asarray(series_coefficients()[0])[::-1]  # σ(u) = Σ_j P_j u^j, lowest power first

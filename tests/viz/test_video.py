@@ -1,0 +1,156 @@
+"""Videos of a run: the file decodes, has the frames and size asked for, and shows the arm."""
+
+from __future__ import annotations
+
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from browser_shots import CHROMIUM, arm_coloured
+from PIL import Image
+from viz_helpers import ARM, make_result, no_leftover_processes  # noqa: F401 - a fixture
+
+import softmpc
+from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.viz.video import render_frames, write_video
+
+imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg", reason="pip install 'softmpc[video]'")
+
+SIZE = (320, 240)
+
+
+def _mp4_frames(path: Path) -> tuple[tuple[int, int], list[np.ndarray]]:
+    """Decode with the ffmpeg executable itself: its log gives the size, stdout the frames."""
+    ffmpeg = imageio_ffmpeg.get_ffmpeg_exe()
+    command = [ffmpeg, "-nostdin", "-i", str(path), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"]
+    done = subprocess.run(command, capture_output=True, timeout=60, check=True)
+    found = re.search(r"Video: h264.*?, (\d+)x(\d+)", done.stderr.decode(errors="replace"))
+    assert found is not None, done.stderr.decode(errors="replace")[-1000:]
+    width, height = int(found.group(1)), int(found.group(2))
+    frames = np.frombuffer(done.stdout, dtype=np.uint8).reshape(-1, height, width, 3)
+    return (width, height), list(frames)
+
+
+def _gif_frames(path: Path) -> tuple[tuple[int, int], list[np.ndarray]]:
+    frames = []
+    with Image.open(path) as image:
+        for k in range(image.n_frames):
+            image.seek(k)
+            frames.append(np.asarray(image.convert("RGB")))
+        return image.size, frames
+
+
+def _check_upright_then_bent(frames: list[np.ndarray]) -> None:
+    """The arm shows in the first and last frames: straight first, bent towards +x last."""
+    first, last = arm_coloured(frames[0]), arm_coloured(frames[-1])
+    for mask in (first, last):
+        assert mask.sum() > 300, f"only {mask.sum()} arm-coloured pixels"
+    rows, cols = np.nonzero(first)
+    assert np.ptp(rows) > 3 * np.ptp(cols)  # straight up at t = 0: a narrow upright bar
+    rows, cols = np.nonzero(last)
+    top, bottom = rows < np.percentile(rows, 10), rows > np.percentile(rows, 90)
+    # Bent by 0.8 rad in all: the tip is right of the base (positive q bends towards +x).
+    assert cols[top].mean() > cols[bottom].mean() + 15
+    assert not first[: SIZE[1] // 10, : SIZE[0] // 10].any()  # the corner is background
+
+
+@pytest.mark.parametrize("suffix", [".mp4", ".gif"])
+def test_matplotlib_video_decodes_with_every_frame(tmp_path: Path, suffix: str) -> None:
+    result = make_result(duration=1.0)
+    fps = 12.0
+    path = write_video(
+        result, ARM, tmp_path / f"run{suffix}", fps, renderer="matplotlib", size=SIZE
+    )
+    assert path == tmp_path / f"run{suffix}"
+    size, frames = (_mp4_frames if suffix == ".mp4" else _gif_frames)(path)
+    assert size == SIZE
+    assert len(frames) == math.ceil(1.0 * fps) + 1  # first and last sample included
+    assert frames[0].shape == (SIZE[1], SIZE[0], 3)
+    _check_upright_then_bent(frames)
+    assert list(tmp_path.iterdir()) == [path]  # no temporary file left behind
+
+
+def test_matplotlib_frames_draw_the_reference_ghost_and_the_trace() -> None:
+    result = make_result(duration=1.0)
+    with_all = render_frames(result, ARM, 5.0, renderer="matplotlib", size=SIZE)
+    bare = render_frames(
+        result, ARM, 5.0, renderer="matplotlib", size=SIZE, show_reference=False, show_trace=False
+    )
+    # The ghost (translucent pale blue) and the tip's path (yellow) change pixels only
+    # where they are drawn: around the arm, in blue more than in red.
+    a, b = with_all[-1].astype(int), bare[-1].astype(int)
+    changed = np.any(np.abs(a - b) > 30, axis=-1) & ~arm_coloured(with_all[-1])
+    assert changed.sum() > 200
+    bluish = changed & (a[..., 2] > a[..., 0] + 40)
+    assert bluish.sum() > 0.5 * changed.sum()
+    yellow = np.all(np.abs(with_all[-1].astype(int) - [0xFF, 0xF0, 0x4D]) < 40, axis=-1)
+    assert yellow.sum() > 20
+    assert not np.all(np.abs(bare[-1].astype(int) - [0xFF, 0xF0, 0x4D]) < 40, axis=-1).any()
+
+
+def test_the_package_root_exposes_write_video() -> None:
+    assert softmpc.write_video is write_video
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        ({"path": "run.avi"}, r"must end in one of \('.mp4', '.gif'\), got '.*run.avi'"),
+        ({"renderer": "povray"}, "renderer must be one of .*got 'povray'"),
+        ({"size": (321, 240)}, r"two even numbers of pixels >= 16.*\(321, 240\)"),
+        ({"fps": 0.0}, "fps must be > 0"),
+    ],
+)
+def test_bad_arguments_are_refused(tmp_path: Path, kwargs: dict, match: str) -> None:
+    args = {"path": "run.gif", "renderer": "matplotlib", "size": SIZE, "fps": 10.0, **kwargs}
+    args["path"] = tmp_path / args["path"]
+    with pytest.raises(InvalidParameterError, match=match):
+        write_video(make_result(duration=0.2), ARM, **args)
+    assert not list(tmp_path.iterdir())
+
+
+def test_mp4_without_imageio_ffmpeg_names_the_install(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "imageio_ffmpeg", None)  # import raises ImportError
+    with pytest.raises(MissingDependencyError, match=r"pip install 'softmpc\[video\]'"):
+        write_video(make_result(duration=0.2), ARM, tmp_path / "run.mp4", renderer="matplotlib")
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+@pytest.mark.timeout(300)
+def test_browser_video_is_meshcats_picture(tmp_path: Path) -> None:
+    """Headless Chromium renders meshcat's scene: the orange arm on meshcat's blue sky."""
+    result = make_result(duration=0.5)
+    fps = 10.0
+    path = write_video(result, ARM, tmp_path / "run.mp4", fps, renderer="browser", size=SIZE)
+    size, frames = _mp4_frames(path)
+    assert size == SIZE
+    assert len(frames) == math.ceil(0.5 * fps) + 1
+    last = frames[-1]
+    orange = arm_coloured(last)
+    rows, cols = np.nonzero(orange)
+    assert orange.sum() > 300, f"only {orange.sum()} arm-coloured pixels"
+    assert SIZE[0] * 0.2 < cols.mean() < SIZE[0] * 0.8
+    assert np.ptp(rows) > np.ptp(cols)  # upright: the paper's arm bends by less than 1 rad
+    # meshcat's sky, not the matplotlib renderer's slate: the top rows are mostly blue.
+    top = last[: SIZE[1] // 10].reshape(-1, 3).astype(int)
+    assert np.mean(top[:, 2] > top[:, 0] + 40) > 0.9
+
+
+def test_auto_renders_with_matplotlib_without_chromium(monkeypatch: pytest.MonkeyPatch) -> None:
+    import softmpc.viz.browser as browser
+    import softmpc.viz.video as video
+
+    monkeypatch.setattr(video, "find_chromium", lambda: None)
+    monkeypatch.setattr(browser, "find_chromium", lambda: None)
+    frames = render_frames(make_result(duration=0.2), ARM, 10.0, size=SIZE)
+    assert len(frames) == 3
+    # The matplotlib renderer's slate background (frames.BACKGROUND), not meshcat's sky.
+    np.testing.assert_array_equal(frames[0][0, 0], [0x1B, 0x23, 0x33])
+    with pytest.raises(MissingDependencyError, match="apt-get install chromium"):
+        render_frames(make_result(duration=0.2), ARM, 10.0, renderer="browser", size=SIZE)
