@@ -17,6 +17,7 @@ from softmpc.cli.common import (
     positive_float,
     run_scenario_options,
 )
+from softmpc.cli.options import port_number
 from softmpc.cli.robot_options import add_robot_options, hybrid_from_args
 from softmpc.errors import InvalidParameterError, SoftMPCError
 from softmpc.model.arm import SoftArm
@@ -52,7 +53,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "(ws://127.0.0.1:PORT; the layout docs/foxglove/softmpc_layout.json)",
     )  # fmt: skip
     parser.add_argument(
-        "--port", type=int, default=None, metavar="P",
+        "--port", type=port_number, default=None, metavar="P",
         help="with --foxglove, the WebSocket port (default 8765; 0: a free one)",
     )  # fmt: skip
     parser.add_argument(
