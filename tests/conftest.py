@@ -68,7 +68,7 @@ def _own_working_folder(
     the tests in the same clone, so a test must not depend on what the working folder holds
     (it starts in a new empty one) nor write into the checkout (it fails if it added a file
     or folder there). Tests reach the repository's files from their own path
-    (``Path(__file__).resolve().parents[1]``).
+    (``Path(__file__).resolve().parents[2]`` from a test in tests/<package>/).
     """
     monkeypatch.chdir(tmp_path_factory.mktemp("cwd"))
     before = _checkout_entries()

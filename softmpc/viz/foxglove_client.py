@@ -65,16 +65,19 @@ class Stream:
         ]
 
 
-async def _collect(url: str, count: int, timeout: float) -> Stream:
+async def _collect(url: str, count: int, timeout: float, linger: float) -> Stream:
     stream = Stream()
     deadline = time.monotonic() + timeout
+    lingering = False
     async with websockets.connect(
         url,
         subprotocols=[Subprotocol(SUBPROTOCOL)],
         open_timeout=timeout,
         close_timeout=1.0,
     ) as ws:
-        while len(stream.messages) < count:
+        while True:
+            if not lingering and len(stream.messages) >= count:
+                lingering, deadline = True, min(deadline, time.monotonic() + linger)
             left = deadline - time.monotonic()
             if left <= 0:
                 break
@@ -99,11 +102,14 @@ async def _collect(url: str, count: int, timeout: float) -> Stream:
     return stream
 
 
-def collect(url: str, count: int, timeout: float = 20.0) -> Stream:
-    """Connect to ``url``, subscribe to every channel, return after ``count`` messages (or
-    ``timeout`` seconds, or when the server closes the connection).
+def collect(url: str, count: int, timeout: float = 20.0, linger: float = 0.0) -> Stream:
+    """Connect to ``url``, subscribe to every channel, return after ``count`` messages and
+    ``linger`` seconds more (or ``timeout`` seconds, or when the server closes the connection).
+
+    The server's time announcements and its messages travel separately, so the announcement
+    made just before the last message may arrive after it: ``linger`` [s] keeps reading for it.
 
     Raises:
         OSError: nothing listens at ``url``; websockets' errors for a failed handshake.
     """
-    return asyncio.run(_collect(url, count, timeout))
+    return asyncio.run(_collect(url, count, timeout, linger))

@@ -404,7 +404,7 @@ def test_cli_run_on_a_robot_writes_a_self_contained_replay(
             "--mount",
             "panda_hand",
             "--arm",
-            str(Path(__file__).parents[1] / "models" / "paper_arm.toml"),
+            str(Path(__file__).resolve().parents[2] / "models" / "paper_arm.toml"),
             "--scenario",
             "ramp",
             "--controller",

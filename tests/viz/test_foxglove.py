@@ -59,7 +59,7 @@ def test_a_client_receives_every_topic_and_decodes_it(run: SimulationResult) -> 
         assert viewer.url == f"ws://127.0.0.1:{viewer.port}"
         viewer.advertise(run)  # before the client connects
         thread = _played(lambda: viewer.play(run, wait=len(expected)))  # misses nothing
-        stream = collect(viewer.url, total)
+        stream = collect(viewer.url, total, linger=0.5)  # the last time announcement too
         thread.join(timeout=30)
         assert not thread.is_alive()
     assert stream.server["name"] == "softmpc"
