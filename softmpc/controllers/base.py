@@ -5,8 +5,17 @@ returns the input τ, which the simulation holds for that period (zero-order hol
 ``reference`` is a callable ``t -> q_d`` (shape (n,)), so predictive controllers can look
 ahead. ``reset()`` clears internal state (integrators, warm starts) before a new run.
 
-Controllers that minimise an objective expose its value at the last step as
-``last_objective`` (None otherwise); :func:`softmpc.simulate` records it.
+Three members are optional; a controller without one has its default, and every loop and
+wrapper reads them through the functions of this module, which state the defaults:
+
+- ``dt``: the control period [s] it was built for, which the loop must run at
+  (:func:`controller_dt`; default None: any period);
+- ``last_objective``: the value of the objective it minimised at its last step, which
+  :func:`softmpc.simulate` records (:func:`objective_of`; default None: it minimises
+  nothing, or has not stepped yet);
+- ``uses_actuator_state``: True when it is called as ``controller(t, q, dq, reference,
+  z=z)`` with the actuator's state z too, the chamber pressures a sensor gives
+  (:func:`uses_actuator_state`; default False).
 """
 
 from __future__ import annotations
@@ -20,7 +29,15 @@ import numpy.typing as npt
 from softmpc._validation import as_vector
 from softmpc.errors import ControllerError, NonFiniteError, ShapeError, SoftMPCTypeError
 
-__all__ = ["Controller", "Reference", "reference_samples", "update_inner_model"]
+__all__ = [
+    "Controller",
+    "Reference",
+    "controller_dt",
+    "objective_of",
+    "reference_samples",
+    "update_inner_model",
+    "uses_actuator_state",
+]
 
 Reference = Callable[[float], npt.ArrayLike]
 """A reference trajectory: time [s] -> desired bending angles q_d, shape (n,), [rad]."""
@@ -37,6 +54,26 @@ class Controller(Protocol):
     def reset(self) -> None:
         """Clear internal state before a new run."""
         ...
+
+
+def controller_dt(controller: object) -> float | None:
+    """The control period [s] ``controller`` was built for (its optional ``dt``), or None
+    when it has none (it runs at any period)."""
+    value: float | None = getattr(controller, "dt", None)
+    return value
+
+
+def objective_of(controller: object) -> float | None:
+    """The objective ``controller`` minimised at its last step (its optional
+    ``last_objective``), or None when it has none (it minimises nothing)."""
+    value: float | None = getattr(controller, "last_objective", None)
+    return value
+
+
+def uses_actuator_state(controller: object) -> bool:
+    """Whether ``controller`` is called with ``z=`` the actuator's state too (its optional
+    ``uses_actuator_state``; False when it has none)."""
+    return bool(getattr(controller, "uses_actuator_state", False))
 
 
 def reference_samples(reference: Reference, times: np.ndarray, n: int) -> np.ndarray:

@@ -25,7 +25,13 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import positive_int
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import (
+    Controller,
+    Reference,
+    controller_dt,
+    objective_of,
+    uses_actuator_state,
+)
 from softmpc.controllers.computed_torque import ComputedTorque
 from softmpc.controllers.prediction import DynamicsModel
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
@@ -150,7 +156,7 @@ class HybridController:
             raise InvalidParameterError(
                 f"model must have soft joints after its {self.n_rigid} rigid ones, got n = {self.n}"
             )
-        soft_dt = getattr(soft, "dt", None)
+        soft_dt = controller_dt(soft)
         if soft_dt is not None and abs(float(soft_dt) - dt) > 1e-12 * dt:
             raise InvalidParameterError(
                 f"the soft controller's dt must equal dt, got {soft_dt!r} s and {dt!r} s"
@@ -166,13 +172,13 @@ class HybridController:
         )
         self.soft = soft
         self.dt = self.rigid.dt
-        self.uses_actuator_state = bool(getattr(soft, "uses_actuator_state", False))
+        self.uses_actuator_state = uses_actuator_state(soft)
         self._references: tuple[Reference, ReferenceBlock, ReferenceBlock] | None = None
 
     @property
     def last_objective(self) -> float | None:
         """The soft controller's last objective (None if it minimises nothing)."""
-        value = getattr(self.soft, "last_objective", None)
+        value = objective_of(self.soft)
         return None if value is None else float(value)
 
     def reset(self) -> None:

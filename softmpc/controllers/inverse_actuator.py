@@ -16,7 +16,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from softmpc.controllers.base import Controller, Reference, update_inner_model
+from softmpc.controllers.base import (
+    Controller,
+    Reference,
+    controller_dt,
+    objective_of,
+    update_inner_model,
+)
 from softmpc.errors import SoftMPCTypeError
 from softmpc.model.actuators import IdealTorque, PressureLag
 from softmpc.model.plant import Plant, as_plant
@@ -51,13 +57,12 @@ class InverseActuator:
                 f"(IdealTorque or PressureLag), got {type(self.actuator).__name__} (its "
                 "command sets a flow: close a pressure loop around it first)"
             )
-        self.dt = getattr(torque_controller, "dt", None)
+        self.dt = controller_dt(torque_controller)
 
     @property
     def last_objective(self) -> float | None:
         """The wrapped controller's ``last_objective`` (None if it has none)."""
-        value: float | None = getattr(self.controller, "last_objective", None)
-        return value
+        return objective_of(self.controller)
 
     def reset(self) -> None:
         """Reset the wrapped controller."""

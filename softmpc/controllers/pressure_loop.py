@@ -31,7 +31,13 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import positive
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import (
+    Controller,
+    Reference,
+    controller_dt,
+    objective_of,
+    uses_actuator_state,
+)
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators import PressureLag, ValveChamber
 from softmpc.model.actuators.parameters import SegmentValue, segment_array
@@ -157,15 +163,14 @@ class PressureLoop:
         self.gain = positive(gain, "gain")
         self.pressure_scale = positive(pressure_scale, "pressure_scale", "Pa")
         self.p_max = _pressure_limit(valve, p_max)
-        self.dt = getattr(pressure_controller, "dt", None)
+        self.dt = controller_dt(pressure_controller)
         self.last_pressure_command: np.ndarray | None = None
-        self._inner_z = bool(getattr(pressure_controller, "uses_actuator_state", False))
+        self._inner_z = uses_actuator_state(pressure_controller)
 
     @property
     def last_objective(self) -> float | None:
         """The inner controller's ``last_objective`` (None if it has none)."""
-        value: float | None = getattr(self.controller, "last_objective", None)
-        return value
+        return objective_of(self.controller)
 
     def reset(self) -> None:
         """Reset the inner controller."""

@@ -14,7 +14,13 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_real, as_vector
-from softmpc.controllers.base import Controller, Reference, update_inner_model
+from softmpc.controllers.base import (
+    Controller,
+    Reference,
+    controller_dt,
+    objective_of,
+    update_inner_model,
+)
 from softmpc.errors import InvalidParameterError, ShapeError
 
 __all__ = ["Saturated", "input_limits", "limited", "winding"]
@@ -118,12 +124,12 @@ class Saturated:
         self.controller = controller
         self.n = int(getattr(controller, "n", np.size(tau_min)))
         self.tau_min, self.tau_max = input_limits(tau_min, tau_max, self.n)
-        self.dt = getattr(controller, "dt", None)
+        self.dt = controller_dt(controller)
 
     @property
     def last_objective(self) -> float | None:
         """The inner controller's objective at the last step (of its unclipped optimum)."""
-        value = getattr(self.controller, "last_objective", None)
+        value = objective_of(self.controller)
         return None if value is None else float(value)
 
     def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: Reference) -> np.ndarray:

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Controller, Reference, uses_actuator_state
 from softmpc.errors import DeviceError, InvalidParameterError, SoftMPCWarning
 from softmpc.realtime.clock import PeriodClock, wait_until
 from softmpc.realtime.device import Device, Measurement
@@ -160,7 +160,7 @@ class _Run:
         self.options, self.estimator, self.predictor = options, estimator, predictor
         self.fallback, self.log = fallback, log
         dt = options.dt
-        self.with_z = bool(getattr(controller, "uses_actuator_state", False))
+        self.with_z = uses_actuator_state(controller)
         self.stats = RunStatistics(period=dt)
         self.trace = _Trace(options.steps, options.n, options.n_u)
         self.samples = SampleStream(options.n, dt, estimator)

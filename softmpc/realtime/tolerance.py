@@ -26,7 +26,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from softmpc._validation import positive
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Controller, Reference, uses_actuator_state
 from softmpc.model.plant import Plant
 
 __all__ = ["MAX_CHECKED", "LoopTolerance", "loop_tolerance"]
@@ -70,7 +70,7 @@ def _gain(
     controller: Controller, reference: Reference, x: np.ndarray, n: int, t: float
 ) -> tuple[np.ndarray, np.ndarray]:
     """(u at x, ∂u/∂x) of the controller's static part at t (reset before each call)."""
-    with_z = bool(getattr(controller, "uses_actuator_state", False))
+    with_z = uses_actuator_state(controller)
 
     def command(state: np.ndarray) -> np.ndarray:
         controller.reset()

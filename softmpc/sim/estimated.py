@@ -21,7 +21,13 @@ from typing import Any
 import numpy as np
 
 from softmpc._validation import non_negative
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import (
+    Controller,
+    Reference,
+    controller_dt,
+    objective_of,
+    uses_actuator_state,
+)
 from softmpc.errors import SoftMPCTypeError
 
 __all__ = ["EstimatedFeedback", "adapting", "estimate_columns"]
@@ -77,16 +83,15 @@ class EstimatedFeedback:
         self.pressure_noise = non_negative(pressure_noise, "pressure_noise", "Pa")
         self.seed = seed
         self.adapt = bool(adapt) and adapting(controller, estimator)
-        self.dt = getattr(controller, "dt", None)
+        self.dt = controller_dt(controller)
         self._measures_z = bool(getattr(estimator, "measures_pressure", False))
-        self._with_z = bool(getattr(controller, "uses_actuator_state", False))
+        self._with_z = uses_actuator_state(controller)
         self.reset()
 
     @property
     def last_objective(self) -> float | None:
         """The controller's ``last_objective`` (None if it has none)."""
-        value: float | None = getattr(self.controller, "last_objective", None)
-        return value
+        return objective_of(self.controller)
 
     def reset(self) -> None:
         """Reset the controller and the estimator, restart the noise, forget the records."""
