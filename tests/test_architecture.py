@@ -34,9 +34,7 @@ bindings and its headers)."""
 MAX_FUNCTION_LINES = 150
 """No function longer than this, from its ``def`` (or C++ signature) to its last line."""
 
-LONG_FUNCTIONS = {
-    "softmpc.sim.loop.simulate": "the sampled-data loop, to become a step object (round 3)",
-}
+LONG_FUNCTIONS: dict[str, str] = {}
 """Functions known to be longer than MAX_FUNCTION_LINES, each with the work that shortens it:
 the test fails when one of them is no longer long (remove it here) or another one is."""
 

@@ -364,11 +364,11 @@ def test_a_device_that_fell_behind_applies_the_commands_as_they_arrived(plant: P
     advance = device.stepper.advance
     slow = {"left": 1}
 
-    def sometimes_slow(x, u, t0=0.0):
+    def sometimes_slow(x, u, t0=0.0, force=None):
         if t0 >= 0.1 and slow["left"]:
             slow["left"] = 0
             time.sleep(0.04)
-        return advance(x, u, t0)
+        return advance(x, u, t0, force)
 
     device.stepper.advance = sometimes_slow  # type: ignore[method-assign]
     samples: list = []

@@ -1,9 +1,10 @@
 """``softmpc/SoftArm-v0``: a soft arm tracking bending angles, as a Gymnasium environment.
 
 One :meth:`SoftArmEnv.step` holds the action over one control period Δt (zero-order
-hold) while the integrator :func:`softmpc.simulate` uses advances the plant
-(:mod:`softmpc.sim.integrators`, through the compiled core where it can); an actuator's
-transport delay holds the actions in a queue of whole periods, as the loop does.
+hold) through the plant's :class:`~softmpc.sim.session.PlantSession`, the step
+:func:`softmpc.simulate` loops over: the integrator it uses advances the plant
+(:mod:`softmpc.sim.integrators`, through the compiled core where it can), and an
+actuator's transport delay holds the actions in a delay line of whole periods.
 
 Spaces (n segments, n_u commands, n_z actuator states):
 
@@ -40,7 +41,6 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 from collections.abc import Callable
 from os import PathLike
 from typing import Any
@@ -63,9 +63,9 @@ from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.kinematics import tip_position
 from softmpc.model.plant import Plant
-from softmpc.sim.integrators import default_integrator, integrator_class
-from softmpc.sim.integrators.base import DQ_BOUND, Q_BOUND, Integrator
+from softmpc.sim.integrators.base import DQ_BOUND, Q_BOUND
 from softmpc.sim.integrators.selection import check_integrable
+from softmpc.sim.session import PlantSession
 
 __all__ = ["SoftArmEnv"]
 
@@ -108,6 +108,7 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
     Attributes:
         arm: the arm.
         plant: the plant (dynamics + the arm's actuator).
+        session: the plant's sampled-data step (its state ``session.x``).
         viewer: the live viewer once ``render_mode="human"`` has drawn (else None).
 
     Raises:
@@ -166,12 +167,9 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
             )
         self.render_mode = render_mode
         check_integrable(self.plant, np.zeros(n))
-        name = default_integrator(self.plant, self.control_dt, np.zeros(n))
-        self._integrator: type[Integrator] = integrator_class(integrator or name)
-        self._physics_dt = physics_dt
-        rest = self.plant.initial_state(np.zeros(n), np.zeros(n))
-        self._integrator(self.plant, self.control_dt, physics_dt, rest)  # checks physics_dt
-        self._lag = self.plant.delay_periods(self.control_dt)
+        self.session = PlantSession(self.plant, integrator or None, self.control_dt, physics_dt)
+        # at rest until the first reset; checks physics_dt and the actuator's delay
+        self.session.reset(self.plant.initial_state(np.zeros(n), np.zeros(n)))
 
         low, high = command_bounds(self.plant, positive(torque_limit, "torque_limit", "N·m"))
         self.action_space = gym.spaces.Box(low, high, dtype=np.float64)
@@ -187,12 +185,9 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         self.observation_space = gym.spaces.Box(self._obs_low, self._obs_high, dtype=np.float64)
         self._n, self._n_z = n, n_z
-        self._x = self.plant.initial_state(np.zeros(n), np.zeros(n))
         self._k = 0
         self._done = True
         self._target = np.zeros(self._target_length())
-        self._stepper: Integrator | None = None
-        self._pending: deque[np.ndarray] = deque()
         self._tips: list[np.ndarray] = []
         self._renderer: Any = None
         self.viewer: Any = None
@@ -258,16 +253,14 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ShapeError(
                 f"reference must return shape ({self._target_length()},), got {first.shape}"
             )
-        self._x = self.plant.initial_state(q0, dq0)
-        self._stepper = self._integrator(self.plant, self.control_dt, self._physics_dt, self._x)
-        self._pending = deque(np.zeros(self.plant.n_u) for _ in range(self._lag))
+        x = self.session.reset(self.plant.initial_state(q0, dq0))
         self._k = 0
         self._done = False
         self._tips = []
         self._wall_start = time.perf_counter()
         if self.render_mode == "human":
             self.render()
-        return self._observation(self._x, first), {"t": 0.0}
+        return self._observation(x, first), {"t": 0.0}
 
     def _observation(self, x: np.ndarray, target: np.ndarray) -> np.ndarray:
         n2 = 2 * self._n
@@ -286,26 +279,21 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
             SoftMPCError: the episode has ended (call reset()).
             ShapeError: an action of the wrong shape.
         """
-        if self._done or self._stepper is None:
+        if self._done:
             raise SoftMPCError("the episode has ended (or not begun): call reset() first")
         u = np.asarray(action, dtype=float)
         if u.shape != self._low.shape:
             raise ShapeError(f"action must have shape {self._low.shape}, got {u.shape}")
         u = np.minimum(np.maximum(u, self._low), self._high)  # NaN stays NaN: diverges
-        applied = u
-        if self._lag:
-            self._pending.append(u)
-            applied = self._pending.popleft()
         t0 = self._k * self.control_dt
         try:
             if not math.isfinite(u.dot(u)):
                 raise SimulationDiverged(f"the action is not finite: {u.tolist()}")
-            x = self._stepper.advance(self._x, applied, t0, None)
-        except SimulationDiverged as exc:
+            x = self.session.step(u, t0)
+        except SimulationDiverged as exc:  # the session keeps the state before the period
             self._done = True
-            obs = self._observation(self._x, self._target_now(t0))
+            obs = self._observation(self.session.x, self._target_now(t0))
             return obs, -self.divergence_penalty, True, False, {"t": t0, "diverged": str(exc)}
-        self._x = x
         self._k += 1
         t = self._k * self.control_dt
         target = self._target_now(t)
@@ -326,7 +314,7 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def render(self) -> np.ndarray | None:
         """A frame (``"rgb_array"``: (480, 640, 3) uint8) or a live view (``"human"``)."""
-        q = self._x[: self._n]
+        q = self.session.x[: self._n]
         ghost, marker = self._ghost()
         if self.render_mode == "rgb_array":
             if self._renderer is None:

@@ -35,6 +35,7 @@ from softmpc._validation import positive, positive_int
 from softmpc.errors import InvalidParameterError, SimulationDiverged
 from softmpc.model.linearisation import plant_eigenvalues
 from softmpc.model.plant import Plant
+from softmpc.sim.integrators.base import Force
 from softmpc.sim.integrators.exprb43 import Exprb43
 
 __all__ = ["ACCURACY", "MAX_SUBSTEPS", "FixedStep"]
@@ -102,12 +103,20 @@ class FixedStep:
             f"{self.cost * 1e3:.3g} ms a period measured at start-up)"
         )
 
-    def advance(self, x: np.ndarray, u: np.ndarray, t0: float = 0.0) -> np.ndarray:
-        """The state one period after x at t0 [s] with the command u held.
+    def advance(
+        self, x: np.ndarray, u: np.ndarray, t0: float = 0.0, force: Force | None = None
+    ) -> np.ndarray:
+        """The state one period after x at t0 [s] with the command u held (the signature of
+        :meth:`Integrator.advance <softmpc.sim.integrators.base.Integrator.advance>`).
 
         Raises:
+            InvalidParameterError: a tip force (the fixed step integrates the plant alone).
             SimulationDiverged: the state left the range (the message names it).
         """
+        if force is not None:
+            raise InvalidParameterError(
+                f"FixedStep integrates the plant without a tip force, got force = {force!r}"
+            )
         return self._exprb43.advance_fixed(x, u, t0, self.substeps)
 
     @classmethod

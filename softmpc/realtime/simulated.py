@@ -3,7 +3,9 @@
 :class:`SimulatedDevice` binds a UDP socket (127.0.0.1 by default), takes sessions and
 commands as :class:`~softmpc.realtime.session.CommandInbox` says, answers a session's
 hello with the initial state, and from the first command on advances the plant one device
-period at a time on the wall clock, holding the newest valid command, and sends a
+period at a time on the wall clock, holding the newest valid command as it is (through
+the plant's :class:`~softmpc.sim.session.PlantSession`, ``as_given``: the inbox checked
+it, and the device models no transport delay), and sends a
 measurement each period to the session's client: q with Gaussian noise, optionally q̇
 and the chamber pressures, and the command it held over the period with that command's
 sequence number (what a run's log needs to be unbiased fit data).
@@ -42,6 +44,7 @@ import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -71,6 +74,7 @@ from softmpc.realtime.protocol import (
 )
 from softmpc.realtime.session import CommandInbox, Refusals
 from softmpc.sim.drift import Drift, drifted_arm, level_times
+from softmpc.sim.session import PlantSession
 
 __all__ = ["DeviceCounters", "SimulatedDevice"]
 
@@ -189,11 +193,14 @@ class SimulatedDevice:
         self._on_event = on_event
         n = self.plant.n
         q_init = np.zeros(n) if q0 is None else as_vector(q0, "q0", n)
-        self.x = self.plant.initial_state(q_init, np.zeros(n))
         safe, _, _ = command_limits(self.plant)
-        self.stepper = FixedStep.choose(self.plant, self.period, q_init, safe)
-        """The period integrator (its substeps, error and cost were checked at start-up)."""
-        self._levels = self._drifting(tuple(drifts), self.stepper.substeps)
+        stepper = FixedStep.choose(self.plant, self.period, q_init, safe)
+        self.session = PlantSession(self.plant, stepper, self.period, as_given=True)
+        """The plant's period: the inbox's command held as it is (no delay line: the device
+        models none), advanced by a :class:`FixedStep` (its substeps, error and cost
+        checked at start-up)."""
+        self.session.reset(self.plant.initial_state(q_init, np.zeros(n)))
+        self._levels = self._drifting(tuple(drifts), stepper.substeps)
         self._level = 0
         self.inbox = CommandInbox(*device_range(self.plant), safe)
         self._applied = (self.inbox.command, 0)
@@ -227,6 +234,16 @@ class SimulatedDevice:
     def port(self) -> int:
         """The UDP port the device listens on."""
         return int(self._sock.getsockname()[1])
+
+    @property
+    def x(self) -> np.ndarray:
+        """The plant's state (q, q̇, z)."""
+        return self.session.x
+
+    @property
+    def stepper(self) -> FixedStep:
+        """The period integrator (of the drifting plant's level now)."""
+        return cast(FixedStep, self.session.integrator)
 
     @property
     def held(self) -> np.ndarray:
@@ -307,10 +324,10 @@ class SimulatedDevice:
         """Advance the plant over period k with the command held, send its sample."""
         levels = self._levels
         while self._level < len(levels) and levels[self._level][0] <= self.t + 1e-9:
-            self.stepper = levels[self._level][1]  # the drifting plant's next level
+            self.session.switch(levels[self._level][1])  # the drifting plant's next level
             self._level += 1
         self._applied = (self.inbox.command, self.inbox.sequence)
-        self.x = self.stepper.advance(self.x, self._applied[0], self.t)
+        self.session.step(self._applied[0], self.t)
         self.t = k * self.period
         self.counters.periods += 1
         self._send_sample(started, FLAG_LATE if late else 0)
@@ -320,7 +337,7 @@ class SimulatedDevice:
         scratch copies: the state, the inbox, the outbox and a sink socket (nothing reaches
         a client)."""
         saved = (self.x.copy(), self.t, self._sequence, self._applied, self.inbox, self._outbox)
-        drift = (self.stepper, self._level)
+        stepper, level = self.stepper, self._level
         count, rng = self.counters.periods, self._rng
         inbox = CommandInbox(self.inbox.low, self.inbox.high, self.inbox.command)
         self._rng = np.random.default_rng(0)
@@ -339,9 +356,10 @@ class SimulatedDevice:
                 except (BlockingIOError, InterruptedError):
                     break
         finally:
-            self.x, self.t, self._sequence, self._applied, self.inbox, self._outbox = saved
+            x, self.t, self._sequence, self._applied, self.inbox, self._outbox = saved
             self.counters.periods, self._rng = count, rng
-            self.stepper, self._level = drift
+            self.session.switch(stepper)  # the level and the state it had
+            self.session.x, self._level = x, level
 
     def _stall(self, now: float) -> bool:
         """Freeze now if the stall knob says so; whether it froze."""

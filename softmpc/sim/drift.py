@@ -22,12 +22,14 @@ import numpy as np
 from threadpoolctl import threadpool_limits
 
 from softmpc._validation import as_real, positive
+from softmpc.controllers.base import uses_actuator_state
 from softmpc.errors import InvalidParameterError
 from softmpc.model.actuators import PressureLag
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant
-from softmpc.sim.integrators import default_integrator, integrator_class
+from softmpc.sim.integrators import integrator_class
+from softmpc.sim.session import PlantSession
 
 __all__ = [
     "DRIFTABLE",
@@ -171,6 +173,7 @@ def run_drifting(
     Raises:
         InvalidParameterError: a plant with a transport delay (not modelled here), bad
             times, a drift the arm cannot take.
+        ControllerError: a command outside the actuator's range (naming the period).
         SimulationDiverged: from the integrator.
     """
     dt = positive(control_dt, "control_dt", "s")
@@ -179,13 +182,13 @@ def run_drifting(
     if plant.delay:
         raise InvalidParameterError("run_drifting does not model a transport delay; use delay = 0")
     n, n_z, n_u = plant.n, plant.n_z, plant.n_u
-    x = plant.initial_state(np.zeros(n), np.zeros(n))
-    method = integrator_class(default_integrator(plant, dt, x[:n]))
-    stepper = method(plant, dt, None, x)
+    session = PlantSession(plant, None, dt)
+    x = session.reset(plant.initial_state(np.zeros(n), np.zeros(n)))
+    method = integrator_class(session.name)
     level_of = _levels(drifts)
     level = level_of(0.0)
     arms = [(0.0, plant.arm)]
-    with_z = bool(getattr(controller, "uses_actuator_state", False))
+    with_z = uses_actuator_state(controller)
     log = np.empty((steps + 1, 3 * n + n_z + n_u))
     controller.reset()
     with threadpool_limits(limits=1, user_api="blas"):  # tiny matrices: threads only cost
@@ -194,13 +197,13 @@ def run_drifting(
             if level_of(t) != level:
                 level = level_of(t)
                 plant = Plant(CurvatureDynamics(drifted_arm(arm, drifts, t), backend=backend))
-                stepper = method(plant, dt, None, x)
+                session.switch(method(plant, dt, None, x))
                 arms.append((t, plant.arm))
             q, dq, z = x[:n].copy(), x[n : 2 * n].copy(), x[2 * n :].copy()
             args = (t, q, dq, reference)
             u = np.asarray(controller(*args, z=z) if with_z else controller(*args), dtype=float)
             log[k] = np.concatenate((x, u, reference(t)))
-            x = stepper.advance(x, u, t, None)
+            x = session.step(u, t)
     held = log[steps - 1, 2 * n + n_z : 2 * n + n_z + n_u]
     log[steps] = np.concatenate((x, held, reference(steps * dt)))
     cut = np.cumsum([n, n, n_z, n_u])

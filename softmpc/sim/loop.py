@@ -1,13 +1,16 @@
 """The sampled-data loop: a controller at the control period, the plant between its calls.
 
-:func:`simulate` calls ``controller(t, q, dq, reference)`` once per control period Δt and
-holds its command u (zero-order hold; an actuator with a transport delay d receives it d
-later, a whole number of periods) while an integrator advances the plant
+:func:`simulate` calls ``controller(t, q, dq, reference)`` once per control period Δt,
+checks its output and hands its command u to the plant's
+:class:`~softmpc.sim.session.PlantSession`, which holds it over the period (zero-order
+hold; an actuator with a transport delay d receives it d later, a whole number of
+periods) while an integrator advances the plant
 
     M(q) q̈ + h(q, q̇) = τ(q, z, u) + J_tipᵀ f_ext,   ż = f_z(q, q̇, z, u)      (eq. (2))
 
-over the period. The loop never knows how the plant is integrated: it asks the integrator
-(:mod:`softmpc.sim.integrators`) to advance one period at a time.
+over the period; the loop records each period and makes the result. It never knows how
+the plant is integrated: the session asks the integrator (:mod:`softmpc.sim.integrators`)
+to advance one period at a time.
 
 A controller with ``uses_actuator_state = True`` (a pressure loop, the actuator-aware MPC)
 is called as ``controller(t, q, dq, reference, z=z)`` with the actuator's state z too (the
@@ -28,15 +31,21 @@ from __future__ import annotations
 
 import math
 import time
-from collections import deque
 from collections.abc import Callable
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
 from threadpoolctl import threadpool_limits
 
 from softmpc._validation import as_real, as_vector, non_negative, positive, positive_int
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import (
+    Controller,
+    Reference,
+    controller_dt,
+    objective_of,
+    uses_actuator_state,
+)
 from softmpc.errors import (
     ControllerError,
     InvalidParameterError,
@@ -54,10 +63,10 @@ from softmpc.sim.budget import (
 )
 from softmpc.sim.disturbances import tip_force
 from softmpc.sim.estimated import EstimatedFeedback, estimate_columns
-from softmpc.sim.integrators import default_integrator, integrator_class
-from softmpc.sim.integrators.base import diverged
+from softmpc.sim.integrators.base import Force, Integrator, diverged
 from softmpc.sim.integrators.selection import check_integrable
 from softmpc.sim.result import SimulationResult
+from softmpc.sim.session import PlantSession
 
 __all__ = ["simulate"]
 
@@ -208,69 +217,27 @@ def simulate(
         _check_period(getattr(estimator, "dt", None), control_dt, "estimator.dt")
         controller = feedback
     the_plant = as_plant(plant)
-    n, n_u, n_z = the_plant.n, the_plant.n_u, the_plant.n_z
+    n, n_u = the_plant.n, the_plant.n_u
     dt = positive(control_dt, "control_dt", "s")
     n_steps = control_periods(positive(t_final, "t_final", "s"), dt)
-    every = positive_int(record_every, "record_every")
-    if n_steps % every:
-        raise InvalidParameterError(
-            f"record_every must divide the number of control periods, got record_every = "
-            f"{every} and {n_steps} periods"
-        )
-    _check_period(getattr(controller, "dt", None), dt, "controller.dt")
-    q_init = np.zeros(n) if q0 is None else as_vector(q0, "q0", n)
-    dq_init = np.zeros(n) if dq0 is None else as_vector(dq0, "dq0", n)
-    x = the_plant.initial_state(q_init, dq_init)
-    if z0 is not None:
-        x[2 * n :] = as_vector(z0, "z0", n_z)
+    every = _record_every(record_every, n_steps)
+    _check_period(controller_dt(controller), dt, "controller.dt")
+    x, q_init = _initial_state(the_plant, q0, dq0, z0)
     check_integrable(the_plant, q_init)
-    name = default_integrator(the_plant, dt, q_init) if integrator is None else integrator
-    stepper = integrator_class(name)(the_plant, dt, physics_dt, x)
-    if f_ext is not None and the_plant.n_rigid:
-        raise InvalidParameterError(
-            "f_ext is a planar tip force on an arm alone; a robot carrying the arm "
-            f"({the_plant.n_rigid} rigid joints) takes no f_ext, got {f_ext!r}"
-        )
-    force = tip_force(f_ext)
-    lag = the_plant.delay_periods(dt)
-    pending: deque[np.ndarray] = deque(np.zeros(n_u) for _ in range(lag))
-    with_z = bool(getattr(controller, "uses_actuator_state", False))
+    session = PlantSession(the_plant, integrator, dt, physics_dt)
+    session.reset(x)
+    stepper = cast(Integrator, session.integrator)  # made from a name: an Integrator
+    force = _tip_force(the_plant, f_ext)
+    with_z = uses_actuator_state(controller)
     observing: Callable[..., object] = controller  # called with z= too when with_z
-
-    samples = check_recording(the_plant, n_steps, every)
-    remedy = (
-        "Remedy: a shorter t_final; for a stiff plant (softmpc info shows its fastest "
-        "time constant) the default integrator (exprb43) rather than dp5, or a less stiff "
-        "mass distribution (rotational inertia per segment, fewer and longer segments); or "
-        "pass max_wall_time=None to run anyway"
-    )
-    limit = None if max_wall_time is None else positive(max_wall_time, "max_wall_time", "s")
-    if limit is not None:
-        try:
-            cost = run_cost(the_plant, stepper, n_steps, x)
-        except np.linalg.LinAlgError as exc:
-            raise diverged(0.0, x, n, "the initial state", str(exc)) from exc
-        check_run_cost(cost, limit, remedy)
-    projection = Projection(n_steps, limit, remedy)
-
-    t = np.arange(samples) * (every * dt)
-    q_log = np.empty((samples, n))
-    dq_log = np.empty((samples, n))
-    z_log = np.empty((samples, n_z))
-    q_ref = np.empty((samples, n))
-    u_log = np.empty((samples, n_u))
-    tau_log = np.empty((samples, n))
-    controller_time = np.empty(samples - 1)
-    objective: np.ndarray | None = None
-    torque = the_plant.actuator.torque
-    clipped, limited = the_plant.n_rigid > 0, the_plant.limited
+    log = _Recording(the_plant, check_recording(the_plant, n_steps, every), every, dt)
+    projection = _projection(the_plant, stepper, x, n_steps, max_wall_time)
 
     controller.reset()
     perf_counter = time.perf_counter
     with threadpool_limits(limits=1, user_api="blas"):  # tiny matrices: threads only cost
         for k in range(n_steps):
             tk = k * dt
-            row, recorded = divmod(k, every)
             reference_now = _checked_output(reference(tk), n, "reference", k, tk)
             q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
             start = perf_counter()
@@ -281,66 +248,172 @@ def simulate(
             elapsed = perf_counter() - start
             u = _checked_output(output, n_u, "controller", k, tk)
             try:
-                the_plant.check_command(u)
-            except ControllerError as exc:
-                raise ControllerError(f"controller: {exc} at step {k} (t = {tk:.6g} s)") from exc
-            applied = u
-            if lag:  # the command issued d periods ago arrives now
-                pending.append(u)
-                applied = pending.popleft()
-            if clipped:  # a robot's rigid torques at their effort limits, for every path
-                applied = limited(applied)
-            value = getattr(controller, "last_objective", None)
-            if k == 0 and value is not None:
-                objective = np.empty(samples)
-            checked = None if objective is None else _checked_objective(value, k, tk)
-            if recorded == 0:
-                q_log[row], dq_log[row], z_log[row] = q, dq, z
-                q_ref[row], u_log[row], tau_log[row] = reference_now, u, torque(q, z, applied)
-                controller_time[row] = elapsed
-                if objective is not None:
-                    objective[row] = checked
-            try:
-                x = stepper.advance(x, applied, tk, force)
+                after = session.step(u, tk, force)
             except SimulationDiverged as exc:
                 raise SimulationDiverged(
                     f"{exc}; the period started at t = {tk:.6g} s from q = {q.tolist()} rad, "
                     f"dq = {dq.tolist()} rad/s. {stepper.remedy(q_init)}"
                 ) from exc.__cause__
+            value = objective_of(controller)
+            log.record(k, tk, x, reference_now, u, session.applied, elapsed, value)
+            x = after
             projection.check(k + 1, tk + dt)
 
-    last = samples - 1
-    q_log[last], dq_log[last], z_log[last] = x[:n], x[n : 2 * n], x[2 * n :]
-    q_ref[last] = _checked_output(reference(float(t[-1])), n, "reference", n_steps, t[-1])
-    u_log[last] = u_log[last - 1]
-    tau_log[last] = torque(q_log[last], z_log[last], applied)
-    if the_plant.ideal_torque:
-        tau_log[last] = tau_log[last - 1]
-    if objective is not None:
-        objective[last] = objective[last - 1]
-    arm, rigid = the_plant.arm, the_plant.n_rigid
-    return SimulationResult(
-        t=t,
-        q=q_log,
-        dq=dq_log,
-        q_ref=q_ref,
-        tau=tau_log,
-        tip=tip_positions(q_log[:, rigid:], arm),
-        tip_ref=tip_positions(q_ref[:, rigid:], arm),
-        objective=objective,
-        controller_time=controller_time,
-        control_dt=dt,
-        physics_dt=stepper.step,
-        integrator=name,
-        u=None if the_plant.ideal_torque else u_log,
-        z=None if n_z == 0 else z_log,
-        record_every=every,
-        n_rigid=rigid,
-        tip_world=None if not rigid else _world_tips(the_plant.dynamics, q_log),
+    end = _checked_output(reference(float(log.t[-1])), n, "reference", n_steps, log.t[-1])
+    return log.result(
+        x,
+        end,
+        session.applied,
+        stepper,
         estimates=None
         if feedback is None
         else estimate_columns(feedback.estimates, range(0, n_steps, every)),
     )
+
+
+def _record_every(record_every: int, periods: int) -> int:
+    """``record_every`` checked: a whole number dividing the run's periods."""
+    every = positive_int(record_every, "record_every")
+    if periods % every:
+        raise InvalidParameterError(
+            f"record_every must divide the number of control periods, got record_every = "
+            f"{every} and {periods} periods"
+        )
+    return every
+
+
+def _tip_force(
+    plant: Plant, f_ext: npt.ArrayLike | Callable[[float], npt.ArrayLike] | None
+) -> Force | None:
+    """The tip force f_ext of :func:`simulate` as a function of time (an arm alone's)."""
+    if f_ext is not None and plant.n_rigid:
+        raise InvalidParameterError(
+            "f_ext is a planar tip force on an arm alone; a robot carrying the arm "
+            f"({plant.n_rigid} rigid joints) takes no f_ext, got {f_ext!r}"
+        )
+    return tip_force(f_ext)
+
+
+def _initial_state(
+    plant: Plant, q0: npt.ArrayLike | None, dq0: npt.ArrayLike | None, z0: npt.ArrayLike | None
+) -> tuple[np.ndarray, np.ndarray]:
+    """(x0 = (q0, q̇0, z0), q0) from the arguments of :func:`simulate` (defaults: rest)."""
+    n = plant.n
+    q_init = np.zeros(n) if q0 is None else as_vector(q0, "q0", n)
+    dq_init = np.zeros(n) if dq0 is None else as_vector(dq0, "dq0", n)
+    x = plant.initial_state(q_init, dq_init)
+    if z0 is not None:
+        x[2 * n :] = as_vector(z0, "z0", plant.n_z)
+    return x, q_init
+
+
+def _projection(
+    plant: Plant, stepper: Integrator, x: np.ndarray, periods: int, max_wall_time: float | None
+) -> Projection:
+    """The run's wall time checked up front (against ``max_wall_time`` [s], None: no limit)
+    and the projection that checks it on the way."""
+    remedy = (
+        "Remedy: a shorter t_final; for a stiff plant (softmpc info shows its fastest "
+        "time constant) the default integrator (exprb43) rather than dp5, or a less stiff "
+        "mass distribution (rotational inertia per segment, fewer and longer segments); or "
+        "pass max_wall_time=None to run anyway"
+    )
+    limit = None if max_wall_time is None else positive(max_wall_time, "max_wall_time", "s")
+    if limit is not None:
+        try:
+            cost = run_cost(plant, stepper, periods, x)
+        except np.linalg.LinAlgError as exc:
+            raise diverged(0.0, x, plant.n, "the initial state", str(exc)) from exc
+        check_run_cost(cost, limit, remedy)
+    return Projection(periods, limit, remedy)
+
+
+class _Recording:
+    """The samples of a run, one every ``every`` periods, and the result they make."""
+
+    def __init__(self, plant: Plant, samples: int, every: int, dt: float) -> None:
+        n, n_u, n_z = plant.n, plant.n_u, plant.n_z
+        self.plant, self.every, self.dt = plant, every, dt
+        self.t = np.arange(samples) * (every * dt)
+        self.q, self.dq, self.z = (
+            np.empty((samples, n)),
+            np.empty((samples, n)),
+            np.empty((samples, n_z)),
+        )
+        self.q_ref, self.tau = np.empty((samples, n)), np.empty((samples, n))
+        self.u = np.empty((samples, n_u))
+        self.controller_time = np.empty(samples - 1)
+        self.objective: np.ndarray | None = None
+        self._torque = plant.actuator.torque
+
+    def record(
+        self,
+        k: int,
+        t: float,
+        x: np.ndarray,
+        reference_now: np.ndarray,
+        u: np.ndarray,
+        applied: np.ndarray,
+        elapsed: float,
+        objective: object,
+    ) -> None:
+        """Period k from t [s]: the state x at t, the reference, the command u issued and
+        the one applied, the controller's time [s] and its objective (checked each period)."""
+        if k == 0 and objective is not None:
+            self.objective = np.empty(self.t.shape[0])
+        checked = None if self.objective is None else _checked_objective(objective, k, t)
+        row, recorded = divmod(k, self.every)
+        if recorded:
+            return
+        n = self.plant.n
+        q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
+        self.q[row], self.dq[row], self.z[row] = q, dq, z
+        self.q_ref[row], self.u[row], self.tau[row] = reference_now, u, self._torque(q, z, applied)
+        self.controller_time[row] = elapsed
+        if self.objective is not None:
+            self.objective[row] = checked
+
+    def result(
+        self,
+        x: np.ndarray,
+        reference_now: np.ndarray,
+        applied: np.ndarray,
+        stepper: Integrator,
+        estimates: dict[str, np.ndarray] | None,
+    ) -> SimulationResult:
+        """The result, with the final state x and reference at the last sample's time, the
+        command applied over the last period and the run's integrator (the command issued
+        last repeated)."""
+        plant, n, last = self.plant, self.plant.n, self.t.shape[0] - 1
+        self.q[last], self.dq[last], self.z[last] = x[:n], x[n : 2 * n], x[2 * n :]
+        self.q_ref[last] = reference_now
+        self.u[last] = self.u[last - 1]
+        self.tau[last] = self._torque(self.q[last], self.z[last], applied)
+        if plant.ideal_torque:
+            self.tau[last] = self.tau[last - 1]
+        if self.objective is not None:
+            self.objective[last] = self.objective[last - 1]
+        arm, rigid = plant.arm, plant.n_rigid
+        return SimulationResult(
+            t=self.t,
+            q=self.q,
+            dq=self.dq,
+            q_ref=self.q_ref,
+            tau=self.tau,
+            tip=tip_positions(self.q[:, rigid:], arm),
+            tip_ref=tip_positions(self.q_ref[:, rigid:], arm),
+            objective=self.objective,
+            controller_time=self.controller_time,
+            control_dt=self.dt,
+            physics_dt=stepper.step,
+            integrator=stepper.name,
+            u=None if plant.ideal_torque else self.u,
+            z=None if plant.n_z == 0 else self.z,
+            record_every=self.every,
+            n_rigid=rigid,
+            tip_world=None if not rigid else _world_tips(plant.dynamics, self.q),
+            estimates=estimates,
+        )
 
 
 def _check_period(value: object, control_dt: float, what: str) -> None:
