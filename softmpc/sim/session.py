@@ -102,15 +102,16 @@ class PlantSession:
         self.plant = plant
         self.control_dt = positive(control_dt, "control_dt", "s")
         self.integrator: PeriodIntegrator | None
-        if integrator is None or isinstance(integrator, str):
+        if integrator is None or isinstance(integrator, str) or not hasattr(integrator, "advance"):
+            # a name (integrator_class refuses anything but a registered one)
             rest = np.zeros(plant.n)
             name = (
                 default_integrator(plant, self.control_dt, rest)
                 if integrator is None
                 else integrator
             )
-            self.name = name
-            self._method: type[Integrator] | None = integrator_class(self.name)
+            self._method: type[Integrator] | None = integrator_class(name)
+            self.name = self._method.name
             self.integrator = None
         else:
             if physics_dt is not None:
@@ -162,6 +163,7 @@ class PlantSession:
         state and the delay line: a drifting plant's next level."""
         self.integrator = integrator
         self.plant = integrator.plant
+        self._clipped = self.plant.n_rigid > 0
 
     def step(self, u: np.ndarray, t: float, force: Force | None = None) -> np.ndarray:
         """Hold the command u over [t, t + Δt) (module docstring) and return the new state.

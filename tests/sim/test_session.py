@@ -147,6 +147,8 @@ def test_bad_arguments_are_refused() -> None:
     plant = Plant(CurvatureDynamics(PAPER_ARM))
     with pytest.raises(InvalidParameterError, match=r"integrator must be one of .* got 'rk4'"):
         PlantSession(plant, "rk4", DT)
+    with pytest.raises(InvalidParameterError, match=r"integrator must be one of .* got 5"):
+        PlantSession(plant, 5, DT)  # type: ignore[arg-type]
     with pytest.raises(InvalidParameterError, match="control_dt must be > 0"):
         PlantSession(plant, None, 0.0)
     session = PlantSession(plant, "dp5", DT, physics_dt=3e-4)
