@@ -381,6 +381,27 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         RuntimeError,
         r"controller: valve command u\[0\] must be in \[-1, 1\], got 1\.5 at step 0 \(t = 0 s\)",
     ),
+    ("PlantSession", "physics_dt None with a built period integrator"): (
+        InvalidParameterError,
+        V,
+        r"physics_dt must be None with a built period integrator \(it has its own step\), got "
+        r"physics_dt = 0\.0001 s",
+    ),
+    ("PlantSession", "x0 of the plant's state shape"): (
+        ShapeError,
+        V,
+        r"x0 must have shape \(4,\), got \(1,\)",
+    ),
+    ("PlantSession", "reset before the first step"): (
+        InvalidParameterError,
+        V,
+        r"the session has not been reset: call reset\(x0\) first",
+    ),
+    ("FixedStep", "no tip force (the simulated device's period)"): (
+        InvalidParameterError,
+        V,
+        r"FixedStep integrates the plant without a tip force: force must be None, got a function",
+    ),
     ("ActuatorMPC", "plant with PressureLag chambers"): (
         SoftMPCTypeError,
         T,

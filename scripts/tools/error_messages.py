@@ -587,6 +587,22 @@ RULES: tuple[Rule, ...] = (
         ),
     ),
     Rule(
+        "PlantSession",
+        "physics_dt None with a built period integrator",
+        lambda _: _session(_fixed_step(), physics_dt=1e-4),
+    ),
+    Rule("PlantSession", "x0 of the plant's state shape", lambda _: _session(None).reset([0.0])),
+    Rule(
+        "PlantSession",
+        "reset before the first step",
+        lambda _: _session(None).step(np.zeros(2), 0.0),
+    ),
+    Rule(
+        "FixedStep",
+        "no tip force (the simulated device's period)",
+        lambda _: _fixed_step().advance(np.zeros(4), np.zeros(2), 0.0, lambda t: np.zeros(2)),
+    ),
+    Rule(
         "ActuatorMPC",
         "plant with PressureLag chambers",
         lambda _: softmpc.ActuatorMPC(softmpc.Plant(paper_dynamics(), softmpc.ValveChamber())),
@@ -1106,6 +1122,18 @@ RULES: tuple[Rule, ...] = (
         lambda _: environment_from_tables([{"type": "sphere", "center": [0, 0, 0], "radius": 0}]),
     ),
 )
+
+
+def _session(integrator: Any, **options: Any) -> Any:
+    from softmpc.sim.session import PlantSession
+
+    return PlantSession(softmpc.Plant(paper_dynamics()), integrator, 1e-3, **options)
+
+
+def _fixed_step() -> Any:
+    from softmpc.realtime.fixed_step import FixedStep
+
+    return FixedStep(softmpc.Plant(paper_dynamics()), 1e-3, 1)
 
 
 def _realtime() -> Any:

@@ -115,7 +115,8 @@ class FixedStep:
         """
         if force is not None:
             raise InvalidParameterError(
-                f"FixedStep integrates the plant without a tip force, got force = {force!r}"
+                "FixedStep integrates the plant without a tip force: force must be None, got "
+                f"a {type(force).__name__}"
             )
         return self._exprb43.advance_fixed(x, u, t0, self.substeps)
 
