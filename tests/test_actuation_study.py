@@ -4,16 +4,15 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 import pytest
 from matplotlib.colors import to_hex
 
-import softmpc.studies.run
+import softmpc.controllers.for_plant
 from softmpc import PAPER_ARM, PID, CurvatureDynamics, Plant, PressureLag, simulate
 from softmpc.analysis.plots import save_figure
-from softmpc.controllers import CONTROLLERS, ConstrainedMPC, InverseActuator
+from softmpc.controllers import CONTROLLERS, ConstrainedMPC, InverseActuator, plant_controller
 from softmpc.controllers.pressure_loop import PressureLoop
 from softmpc.controllers.registry import ControllerRegistry
 from softmpc.errors import InvalidParameterError
@@ -34,7 +33,6 @@ from softmpc.studies.actuation import (
     run_lag_study,
     run_valve_study,
 )
-from softmpc.studies.run import plant_controller
 
 PNG = b"\x89PNG\r\n\x1a\n"
 T_FINAL = 0.2
@@ -171,12 +169,15 @@ class FixedPressure:
 def with_actuator_controller(monkeypatch: pytest.MonkeyPatch) -> ControllerRegistry:
     registry = ControllerRegistry()
 
-    @registry.add("fixed-pressure", label="Fixed", tags=("actuator",))
-    def _build(model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None) -> Any:
-        return FixedPressure(model, dt)
-
-    registry.add("pid", label="PID")(CONTROLLERS["pid"].build)
-    monkeypatch.setattr(softmpc.studies.run, "CONTROLLERS", registry)
+    registry.add(
+        "fixed-pressure",
+        label="Fixed",
+        controller=FixedPressure,
+        limits="refuse",
+        tags=("actuator",),
+    )
+    registry.add("pid", label="PID", limits="native", build=CONTROLLERS["pid"].build)
+    monkeypatch.setattr(softmpc.controllers.for_plant, "CONTROLLERS", registry)
     return registry
 
 

@@ -19,7 +19,7 @@ from softmpc import (
     load_arm,
     simulate,
 )
-from softmpc.controllers import CONTROLLERS
+from softmpc.controllers import CONTROLLERS, plant_controller
 from softmpc.controllers.nonlinear_mpc import (
     Circle,
     HalfPlane,
@@ -37,7 +37,6 @@ from softmpc.errors import (
 )
 from softmpc.model.kinematics import point_positions, tip_position
 from softmpc.references import constant, paper_ramp
-from softmpc.studies.run import plant_controller
 
 DT = 1e-3
 MODELS = __import__("pathlib").Path(__file__).resolve().parents[1] / "models"

@@ -95,7 +95,7 @@ def test_control_mpc_ramp_from_straight_at_1khz_ends_as_in_simulation(tmp_path: 
     import subprocess
     import sys
 
-    from softmpc.studies.run import plant_controller
+    from softmpc.controllers import plant_controller
 
     port = _free_port()
     # `python -m` puts its working folder first on sys.path: the folder holding the softmpc

@@ -90,7 +90,7 @@ def _period_cpu(advance, plant: Plant, periods: int = 300) -> np.ndarray:
     (the loop without delay at 1 kHz), the command from the integrated state."""
     import time
 
-    from softmpc.studies.run import plant_controller
+    from softmpc.controllers import plant_controller
 
     controller = plant_controller("mpc", plant, dt=1e-3)
     x = plant.initial_state(np.zeros(2), np.zeros(2))

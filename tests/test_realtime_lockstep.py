@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 
 import softmpc
+from softmpc.controllers import plant_controller
 from softmpc.errors import SimulationDiverged
 from softmpc.ident.data import load_records
 from softmpc.ident.excite import excitation
@@ -21,7 +22,6 @@ from softmpc.realtime import KalmanEstimator, Measurement, RunLog, control
 from softmpc.realtime.predictor import DelayPredictor
 from softmpc.realtime.timeline import MAX_DELAY, CommandTimeline
 from softmpc.sim.integrators import integrator_class
-from softmpc.studies.run import plant_controller
 
 ARM = softmpc.PAPER_ARM
 RATE = 1000.0

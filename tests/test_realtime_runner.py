@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 import softmpc
+from softmpc.controllers import plant_controller
 from softmpc.errors import InvalidParameterError
 from softmpc.ident.data import load_records
 from softmpc.model.plant import Plant
@@ -23,7 +24,6 @@ from softmpc.realtime import (
     UdpDevice,
     control,
 )
-from softmpc.studies.run import plant_controller
 
 RATE = 500.0
 """The tests' control rate [Hz]: one a loaded 2-core machine holds with the device thread."""

@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 import softmpc
+from softmpc.controllers import plant_controller
 from softmpc.errors import DeviceError, InvalidParameterError
 from softmpc.model.plant import Plant
 from softmpc.realtime import (
@@ -22,7 +23,6 @@ from softmpc.realtime import (
 )
 from softmpc.realtime.supervisor import MAX_GRACE, LinkState, Supervisor
 from softmpc.realtime.timeline import HISTORY, CommandTimeline
-from softmpc.studies.run import plant_controller
 
 pytestmark = pytest.mark.filterwarnings(
     "ignore:.*overruns in .* periods:softmpc.errors.SoftMPCWarning"

@@ -68,7 +68,7 @@ def test_every_controller_is_shown_in_a_colour_of_its_own() -> None:
     assert CONTROLLERS["mpc"].class_name == "AnalyticMPC"
     assert CONTROLLERS["pid"].class_name == "PID"
     fresh = ControllerRegistry()
-    fresh.add("plain", label="Plain")(CONTROLLERS["pid"].build)
+    fresh.add("plain", label="Plain", limits="native", build=CONTROLLERS["pid"].build)
     assert fresh["plain"].color is None  # the colour cycle's next
     assert fresh["plain"].class_name == "Plain"  # no class given: the label
 
@@ -244,11 +244,10 @@ def test_positional_arguments_after_the_model_are_refused(dyn, make) -> None:
 def test_a_name_is_registered_once() -> None:
     registry = ControllerRegistry()
 
-    @registry.add("mine", label="Mine", controller=PID, tags=("test",))
-    def build(model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None) -> PID:
-        return PID(dt=dt)
-
+    registry.add(
+        "mine", label="Mine", controller=PID, limits="native", takes_model=False, tags=("test",)
+    )
     assert registry.names("test") == ("mine",)
     assert registry["mine"].defaults == {"kp": 4.0, "ki": 1.0, "kd": 0.0}
     with pytest.raises(RuntimeError, match=r"controller 'mine' is registered twice"):
-        registry.add("mine", label="Again")(build)
+        registry.add("mine", label="Again", controller=PID, limits="native")

@@ -536,8 +536,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("CONTROLLERS.build", "constrained-mpc given limits"): (
         InvalidParameterError,
         V,
-        r"constrained-mpc needs input limits: give tau_min and tau_max \[N·m\] \(its QP keeps "
-        r"τ within them\), got tau_min = None and tau_max = None",
+        r"constrained-mpc needs input limits: give tau_min and tau_max \[N·m\] \(ConstrainedMPC "
+        r"keeps τ within them\), got tau_min = None and tau_max = None",
     ),
     ("simulate", "plant a Plant or CurvatureDynamics"): (
         SoftMPCTypeError,

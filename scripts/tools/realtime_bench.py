@@ -266,9 +266,9 @@ def stall(args: argparse.Namespace, work: Path, device: list[str], control: list
 
 
 def cost(args: argparse.Namespace) -> None:
+    from softmpc.controllers import plant_controller
     from softmpc.realtime.fixed_step import FixedStep
     from softmpc.sim.integrators import integrator_class
-    from softmpc.studies.run import plant_controller
 
     plant = softmpc.Plant(softmpc.CurvatureDynamics(softmpc.PAPER_ARM))
     dt = 1.0 / args.rate
@@ -364,7 +364,7 @@ def main() -> None:
         print(f"{'final tip error':>20}: {tip_error(q[-1], q_ref[-1]):.3g} m (measured q), "
               f"{tip_error(q_est[-1], q_ref[-1]):.3g} m (estimate)")  # fmt: skip
         plant = softmpc.Plant(softmpc.CurvatureDynamics(softmpc.PAPER_ARM))
-        from softmpc.studies.run import plant_controller
+        from softmpc.controllers import plant_controller
 
         dt = 1.0 / args.rate
         sim = softmpc.simulate(plant, plant_controller(args.controller, plant, dt=dt),

@@ -271,7 +271,7 @@ def run_scenario_options(
     Raises:
         InvalidParameterError: a controller that needs limits without ``--tau-limit`` on
             an arm without an actuator (an actuator's controller is given the chambers'
-            torque box, :func:`softmpc.studies.run.plant_controller`).
+            torque box, :func:`softmpc.controllers.plant_controller`).
         SoftMPCError: from :func:`softmpc.studies.run.run_scenario` (or
             :func:`softmpc.studies.hybrid.run_robot`).
     """

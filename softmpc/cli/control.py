@@ -174,6 +174,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from softmpc.controllers import plant_controller
     from softmpc.estimators import ESTIMATORS
     from softmpc.ident.excite import excitation
     from softmpc.model.dynamics import CurvatureDynamics
@@ -191,7 +192,6 @@ def _run(args: argparse.Namespace) -> int:
         parse_address,
     )
     from softmpc.references import SCENARIOS
-    from softmpc.studies.run import plant_controller
 
     host, port = parse_address(args.device, allow_remote=args.allow_remote)
     apply_priority(args)

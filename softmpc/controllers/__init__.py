@@ -10,6 +10,7 @@ from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Controller, Reference
 from softmpc.controllers.computed_torque import ComputedTorque
 from softmpc.controllers.constrained_mpc import ConstrainedMPC
+from softmpc.controllers.for_plant import ACTUATOR_TAG, plant_controller
 from softmpc.controllers.hybrid import HybridController
 from softmpc.controllers.integral_mpc import IntegralMPC
 from softmpc.controllers.inverse_actuator import InverseActuator
@@ -21,6 +22,7 @@ from softmpc.controllers.registry import CONTROLLERS, ControllerEntry, Controlle
 from softmpc.controllers.saturation import Saturated
 
 __all__ = [
+    "ACTUATOR_TAG",
     "CONTROLLERS",
     "PID",
     "ActuatorMPC",
@@ -38,4 +40,5 @@ __all__ = [
     "PressurePID",
     "Reference",
     "Saturated",
+    "plant_controller",
 ]

@@ -43,7 +43,7 @@ import numpy.typing as npt
 from scipy.linalg import expm
 
 from softmpc._validation import as_real, as_vector, positive, positive_int
-from softmpc.controllers.base import Controller, Reference, reference_samples
+from softmpc.controllers.base import Reference, reference_samples
 from softmpc.controllers.box_qp import BoxQP
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.errors import (
@@ -399,26 +399,12 @@ def _non_negative(value: object, name: str, unit: str) -> float:
     return number
 
 
-@CONTROLLERS.add(
+CONTROLLERS.add(
     "actuator-mpc",
     label="ActuatorMPC",
     color="tab:brown",
     controller=ActuatorMPC,
+    limits="refuse",
     tags=("model-based", "actuator"),
     description="MPC of the chamber pressures whose prediction includes their lag and delay",
 )
-def _build(
-    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
-) -> Controller:
-    """ActuatorMPC on the plant ``model`` (its pressure box is the limit; no τ limits).
-
-    Raises:
-        InvalidParameterError: torque limits were given (the chambers' pressure box limits
-            this controller; give p_min/p_max in the actuator instead).
-    """
-    if tau_min is not None or tau_max is not None:
-        raise InvalidParameterError(
-            "actuator-mpc commands pressures within the actuator's [p_min, p_max]; torque "
-            f"limits do not apply, got tau_min = {tau_min!r} and tau_max = {tau_max!r}"
-        )
-    return ActuatorMPC(model, dt=dt, **settings)

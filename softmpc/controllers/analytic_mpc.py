@@ -20,14 +20,12 @@ built once at construction; a step costs one ``mass_matrix_and_bias`` and one sm
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import numpy.typing as npt
 from scipy.linalg.lapack import dposv
 
 from softmpc._validation import as_matrix, as_real, as_vector
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Reference
 from softmpc.controllers.prediction import (
     DynamicsModel,
     TaylorPrediction,
@@ -35,7 +33,6 @@ from softmpc.controllers.prediction import (
     reference_samples,
 )
 from softmpc.controllers.registry import CONTROLLERS
-from softmpc.controllers.saturation import Saturated, limited
 from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError, SolverError
 
 __all__ = ["PAPER_HORIZON", "PAPER_PSI_Q", "PAPER_PSI_TAU", "AnalyticMPC"]
@@ -270,22 +267,15 @@ class AnalyticMPC:
         )
 
 
-@CONTROLLERS.add(
+CONTROLLERS.add(
     "mpc",
     label="MPC",
     color="tab:blue",
     controller=AnalyticMPC,
+    limits="clip",
     tags=("paper", "model-based"),
     description="the paper's analytic MPC, eqs. (6)-(29), weights of eq. (51), clipped to limits",
 )
-def _build(
-    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
-) -> Controller:
-    """AnalyticMPC on ``model``; with limits, its output is clipped (:class:`Saturated`)."""
-    mpc = AnalyticMPC(model, dt=dt, **settings)
-    if not limited(tau_min, tau_max):
-        return mpc
-    return Saturated(mpc, tau_min=tau_min, tau_max=tau_max)
 
 
 def _solve_positive_definite(matrix: np.ndarray, rhs: np.ndarray) -> np.ndarray:

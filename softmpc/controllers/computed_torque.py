@@ -21,13 +21,11 @@ beyond a limit and the error pushes it further, the integral keeps its previous 
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_array, as_vector, positive
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Reference
 from softmpc.controllers.prediction import DynamicsModel, dynamics_model
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.controllers.saturation import input_limits, limited, winding
@@ -193,16 +191,12 @@ class ComputedTorque:
         )
 
 
-@CONTROLLERS.add(
+CONTROLLERS.add(
     "computed-torque",
     label="ComputedTorque",
     color="tab:green",
     controller=ComputedTorque,
+    limits="native",
     tags=("model-based",),
     description="computed torque (feedback linearisation, Della Santina et al.)",
 )
-def _build(
-    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
-) -> Controller:
-    """ComputedTorque on ``model``; with limits, saturated with anti-windup."""
-    return ComputedTorque(model, dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)

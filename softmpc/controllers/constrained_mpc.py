@@ -26,8 +26,6 @@ the limits; a solver failure raises :class:`~softmpc.errors.SolverError`.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import numpy.typing as npt
 
@@ -37,12 +35,11 @@ from softmpc.controllers.analytic_mpc import (
     PAPER_PSI_TAU,
     AnalyticMPC,
 )
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Reference
 from softmpc.controllers.box_qp import BoxQP
 from softmpc.controllers.prediction import DynamicsModel
 from softmpc.controllers.registry import CONTROLLERS
-from softmpc.controllers.saturation import input_limits, limited
-from softmpc.errors import InvalidParameterError
+from softmpc.controllers.saturation import input_limits
 
 __all__ = ["ConstrainedMPC"]
 
@@ -209,26 +206,12 @@ class ConstrainedMPC(AnalyticMPC):
         )
 
 
-@CONTROLLERS.add(
+CONTROLLERS.add(
     "constrained-mpc",
     label="ConstrainedMPC",
     color="tab:cyan",
     controller=ConstrainedMPC,
-    tags=("model-based", "needs-limits"),
+    limits="required",
+    tags=("model-based",),
     description="the paper's MPC as a QP within box limits on τ (needs the limits)",
 )
-def _build(
-    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
-) -> Controller:
-    """ConstrainedMPC on ``model`` within [tau_min, tau_max].
-
-    Raises:
-        InvalidParameterError: the limits are not given (the box is the controller's point;
-            there is no default box).
-    """
-    if not limited(tau_min, tau_max):
-        raise InvalidParameterError(
-            "constrained-mpc needs input limits: give tau_min and tau_max [N·m] (its QP keeps "
-            f"τ within them), got tau_min = {tau_min!r} and tau_max = {tau_max!r}"
-        )
-    return ConstrainedMPC(model, dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)

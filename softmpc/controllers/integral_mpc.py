@@ -48,7 +48,7 @@ from softmpc.controllers.analytic_mpc import (
     PAPER_PSI_TAU,
     AnalyticMPC,
 )
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Reference
 from softmpc.controllers.constrained_mpc import ConstrainedMPC
 from softmpc.controllers.prediction import DynamicsModel
 from softmpc.controllers.registry import CONTROLLERS
@@ -194,16 +194,12 @@ class IntegralMPC:
         return f"IntegralMPC({self.mpc!r}, ki={self.ki.tolist()})"
 
 
-@CONTROLLERS.add(
+CONTROLLERS.add(
     "integral-mpc",
     label="IntegralMPC",
     color="tab:purple",
     controller=IntegralMPC,
+    limits="native",
     tags=("model-based",),
     description="the paper's MPC plus an integrator on its reference (offset-free)",
 )
-def _build(
-    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
-) -> Controller:
-    """IntegralMPC on ``model``; with limits, the inner MPC is a ConstrainedMPC."""
-    return IntegralMPC(model, dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)

@@ -14,13 +14,11 @@ by default, so the default PID is exactly Table II.
 
 from __future__ import annotations
 
-from typing import Any
-
 import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_array, as_vector, positive
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Reference
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
 
@@ -167,17 +165,13 @@ class PID:
         )
 
 
-@CONTROLLERS.add(
+CONTROLLERS.add(
     "pid",
     label="PID",
     color="tab:red",
     controller=PID,
+    limits="native",
+    takes_model=False,
     tags=("paper",),
     description="the paper's PID baseline (Table II)",
 )
-def _build(
-    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
-) -> Controller:
-    """PID at the control period ``dt``; model-free, so ``model`` is ignored."""
-    del model
-    return PID(dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Reference
 from softmpc.controllers.pid import PID
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
@@ -119,25 +119,12 @@ class PressurePID:
         return f"PressurePID({self.pid!r})"
 
 
-@CONTROLLERS.add(
+CONTROLLERS.add(
     "pressure-pid",
     label="Pressure PID",
     color="tab:pink",
     controller=PressurePID,
+    limits="refuse",
     tags=("actuator",),
     description="the paper's PID in pressure units, anti-windup on the pressure box",
 )
-def _build(
-    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
-) -> Controller:
-    """PressurePID on the plant ``model``; torque limits do not apply (the box does).
-
-    Raises:
-        InvalidParameterError: torque limits were given.
-    """
-    if tau_min is not None or tau_max is not None:
-        raise InvalidParameterError(
-            "pressure-pid commands pressures within the actuator's [p_min, p_max]; torque "
-            f"limits do not apply, got tau_min = {tau_min!r} and tau_max = {tau_max!r}"
-        )
-    return PressurePID(model, dt=dt, **settings)

@@ -1,21 +1,37 @@
-"""The one controller registry: every controller by name, with tags and one builder signature.
+"""The one controller registry: every controller by name, with tags and one builder.
 
-Each controller module registers its controller next to its definition::
+Each controller module registers its controller next to its definition, in one call::
 
-    @CONTROLLERS.add("mpc", label="MPC", color="tab:blue", controller=AnalyticMPC,
-                     tags=("paper",))
-    def _build(model, *, dt, tau_min=None, tau_max=None, **settings):
-        return AnalyticMPC(model, dt=dt, **settings)
+    CONTROLLERS.add("mpc", label="MPC", color="tab:blue", controller=AnalyticMPC,
+                    limits="clip", tags=("paper", "model-based"), description="...")
 
-Every builder has the signature ``build(model, *, dt, tau_min=None, tau_max=None,
-**settings) -> Controller``: ``model`` is the controller's own dynamics model (a
-model-free controller ignores it), ``dt`` the control period [s], ``tau_min``/``tau_max``
-optional input limits [N·m] (a controller without native limits is clipped by
-:class:`~softmpc.controllers.saturation.Saturated`), ``settings`` overrides of the
-controller's defaults. The defaults are the controller's own constructor defaults (the
-paper's settings for the paper's controllers), so they are written once;
-:attr:`ControllerEntry.defaults` reads them from the constructor's signature, for the
-records of a study (``metrics.json``) and the documentation.
+Every entry builds through one signature, ``entry.build(model, *, dt, tau_min=None,
+tau_max=None, **settings) -> Controller`` (:meth:`ControllerEntry.build`): ``model`` is the
+controller's own dynamics model (a plant for a controller of an actuator's commands),
+``dt`` the control period [s], ``tau_min``/``tau_max`` optional input limits [N·m] and
+``settings`` overrides of the controller's defaults. The builder is the same for every
+controller: it calls ``controller(model, dt=dt, **settings)`` (``controller(dt=dt,
+**settings)`` for a model-free one, ``takes_model=False``) and treats the limits as the
+entry's declared **limit policy** (:data:`LIMIT_POLICIES`) says:
+
+* ``clip``: the controller knows no limits; with limits, its output is clipped by
+  :class:`~softmpc.controllers.saturation.Saturated` (as by the actuator);
+* ``native``: the limits go to the constructor (``tau_min=``, ``tau_max=``: the
+  controller keeps them itself, with anti-windup or in its QP);
+* ``required``: as ``native``, and a build without both limits is refused (there is no
+  default box); these entries carry the tag ``needs-limits``;
+* ``refuse``: the controller takes no torque limits (it commands an actuator within the
+  actuator's own box); a build given limits is refused.
+
+A controller whose limits depend on the model it is given registers a builder of its
+own (``build=``, the signature above), called after the policy's checks: NonlinearMPC,
+whose limits are its command box u_min/u_max on an ideal-torque plant and refused on an
+actuated one.
+
+The defaults are the controller's own constructor defaults (the paper's settings for the
+paper's controllers), so they are written once; :attr:`ControllerEntry.defaults` reads
+them from the constructor's signature, for the records of a study (``metrics.json``) and
+the documentation.
 
 How a controller is shown is part of its entry, written once: its ``label`` in tables
 and legends, its ``class_name`` (where several MPCs compete, the class tells them apart)
@@ -34,20 +50,34 @@ from __future__ import annotations
 import inspect
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Literal, Protocol
 
 from softmpc._registry import Registry
 from softmpc.controllers.base import Controller
+from softmpc.controllers.saturation import Saturated, limited
 from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import SoftArm
 
 __all__ = [
     "CONTROLLERS",
+    "LIMIT_POLICIES",
+    "NEEDS_LIMITS_TAG",
     "ControllerBuilder",
     "ControllerEntry",
     "ControllerRegistry",
+    "LimitPolicy",
     "constructor_defaults",
+    "refuse_limits",
 ]
+
+LimitPolicy = Literal["clip", "native", "required", "refuse"]
+"""How a controller treats input limits (the module docstring)."""
+
+LIMIT_POLICIES: tuple[LimitPolicy, ...] = ("clip", "native", "required", "refuse")
+"""Every limit policy."""
+
+NEEDS_LIMITS_TAG = "needs-limits"
+"""The tag of the entries whose limit policy is ``required``."""
 
 _BUILDER_ARGUMENTS = frozenset({"dt", "tau_min", "tau_max"})
 """The builder's own keywords: not settings, so not in :attr:`ControllerEntry.defaults`."""
@@ -67,6 +97,19 @@ class ControllerBuilder(Protocol):
     ) -> Controller: ...
 
 
+def refuse_limits(name: str, tau_min: Any, tau_max: Any) -> None:
+    """Refuse torque limits for ``name``, a controller that commands an actuator.
+
+    Raises:
+        InvalidParameterError: tau_min or tau_max is given.
+    """
+    if tau_min is not None or tau_max is not None:
+        raise InvalidParameterError(
+            f"{name} commands the actuator within its own box; torque limits do not apply, "
+            f"got tau_min = {tau_min!r} and tau_max = {tau_max!r}"
+        )
+
+
 @dataclass(frozen=True)
 class ControllerEntry:
     """One registered controller.
@@ -74,27 +117,79 @@ class ControllerEntry:
     Attributes:
         name: the registry key and CLI name (``"mpc"``).
         label: the name in figures and tables (``"MPC"``).
-        build: the builder (module docstring).
-        color: its line colour in every figure (a Matplotlib colour, ``"tab:blue"``), or
-            None for the colour cycle's next.
-        class_name: the name of the class ``build`` makes (``"AnalyticMPC"``; the label
-            when no class was given).
+        controller: the class the entry builds (None only with a ``builder``).
+        limits: the limit policy (module docstring): ``"clip"``, ``"native"``,
+            ``"required"`` or ``"refuse"``.
+        takes_model: False for a model-free controller (built without the model).
+        builder: the entry's own builder (module docstring), or None for the generic one.
         tags: subsets this controller belongs to (``"paper"``, ``"model-based"``,
-            ``"needs-limits"``: the builder refuses to build without tau_min and tau_max).
+            ``"actuator"``; ``"needs-limits"`` for the limit policy ``required``).
         description: one line for ``softmpc run --help`` and the docs.
         defaults: the settings a build without overrides uses: the keyword defaults of the
             controller's constructor except dt, tau_min and tau_max (the paper's settings
             for the paper's controllers).
+        color: its line colour in every figure (a Matplotlib colour, ``"tab:blue"``), or
+            None for the colour cycle's next.
+        class_name: the name of the class the entry builds (``"AnalyticMPC"``; the label
+            when no class was given).
     """
 
     name: str
     label: str
-    build: ControllerBuilder
+    controller: Callable[..., Any] | None
+    limits: LimitPolicy
+    takes_model: bool = True
+    builder: ControllerBuilder | None = None
     tags: frozenset[str] = field(default_factory=frozenset)
     description: str = ""
     defaults: Mapping[str, Any] = field(default_factory=dict)
     color: str | None = None
     class_name: str = ""
+
+    def build(
+        self,
+        model: Any,
+        *,
+        dt: float,
+        tau_min: Any = None,
+        tau_max: Any = None,
+        **settings: Any,
+    ) -> Controller:
+        """A fresh controller for ``model`` at the control period ``dt`` [s].
+
+        Args:
+            model: the controller's model (ignored by a model-free controller).
+            dt: the control period [s].
+            tau_min: lower input limit [N·m] (scalar or (n,)), or None.
+            tau_max: upper input limit [N·m], or None.
+            **settings: overrides of the controller's defaults.
+
+        Raises:
+            InvalidParameterError: limits the policy refuses (none for ``required``, any
+                for ``refuse``, only one of the two for ``clip``), or a setting the
+                controller rejects.
+        """
+        if self.limits == "refuse":
+            refuse_limits(self.name, tau_min, tau_max)
+        elif self.limits == "required" and not limited(tau_min, tau_max):
+            raise InvalidParameterError(
+                f"{self.name} needs input limits: give tau_min and tau_max [N·m] "
+                f"({self.class_name} keeps τ within them), got tau_min = {tau_min!r} and "
+                f"tau_max = {tau_max!r}"
+            )
+        if self.builder is not None:
+            return self.builder(model, dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)
+        assert self.controller is not None  # ControllerRegistry.add: a class or a builder
+        if self.limits in ("native", "required"):
+            settings = {"tau_min": tau_min, "tau_max": tau_max, **settings}
+        made: Controller = (
+            self.controller(model, dt=dt, **settings)
+            if self.takes_model
+            else self.controller(dt=dt, **settings)
+        )
+        if self.limits == "clip" and limited(tau_min, tau_max):
+            return Saturated(made, tau_min=tau_min, tau_max=tau_max)
+        return made
 
 
 def constructor_defaults(cls: Callable[..., Any]) -> dict[str, Any]:
@@ -124,36 +219,60 @@ class ControllerRegistry(Registry[ControllerEntry]):
         name: str,
         *,
         label: str,
-        color: str | None = None,
+        limits: LimitPolicy,
         controller: Callable[..., Any] | None = None,
+        takes_model: bool = True,
+        build: ControllerBuilder | None = None,
+        color: str | None = None,
         tags: tuple[str, ...] = (),
         description: str = "",
-    ) -> Callable[[ControllerBuilder], ControllerBuilder]:
-        """Decorator registering ``build`` under ``name`` (a name is registered once).
+    ) -> ControllerEntry:
+        """Register a controller under ``name`` (a name is registered once).
 
         Args:
             name: the registry key and CLI name (hyphens, ``"constrained-mpc"``).
             label: the name in figures and tables.
-            color: its line colour in every figure (None: the colour cycle's next).
-            controller: the class ``build`` makes; its constructor's keyword defaults
+            limits: the limit policy (module docstring).
+            controller: the class the entry builds; its constructor's keyword defaults
                 become :attr:`ControllerEntry.defaults` and its name
-                :attr:`ControllerEntry.class_name` (None: no defaults recorded, the label).
+                :attr:`ControllerEntry.class_name` (None, with ``build``: no defaults
+                recorded, the label).
+            takes_model: False for a model-free controller (built without the model).
+            build: a builder of the entry's own, for a controller whose limits depend on
+                the model it is given (None: the generic builder).
+            color: its line colour in every figure (None: the colour cycle's next).
             tags: the subsets the controller belongs to.
             description: one line for the command line's help and the docs.
+
+        Returns:
+            The entry.
+
+        Raises:
+            RuntimeError: a name registered twice, an unknown limit policy, or neither a
+                class nor a builder (mistakes in the registering code).
         """
-
-        def register(build: ControllerBuilder) -> ControllerBuilder:
-            defaults = {} if controller is None else constructor_defaults(controller)
-            class_name = label if controller is None else controller.__name__
-            self._register(
-                name,
-                ControllerEntry(
-                    name, label, build, frozenset(tags), description, defaults, color, class_name
-                ),
+        if limits not in LIMIT_POLICIES:
+            raise RuntimeError(
+                f"controller {name!r}: limits must be one of {list(LIMIT_POLICIES)}, got {limits!r}"
             )
-            return build
-
-        return register
+        if controller is None and build is None:
+            raise RuntimeError(f"controller {name!r}: give the controller class or a builder")
+        policy_tags = {NEEDS_LIMITS_TAG} if limits == "required" else set()
+        entry = ControllerEntry(
+            name,
+            label,
+            controller,
+            limits,
+            takes_model=takes_model,
+            builder=build,
+            tags=frozenset(tags) | policy_tags,
+            description=description,
+            defaults={} if controller is None else constructor_defaults(controller),
+            color=color,
+            class_name=label if controller is None else controller.__name__,
+        )
+        self._register(name, entry)
+        return entry
 
     def names(self, tag: str | None = None) -> tuple[str, ...]:
         """The registered names, in registration order, optionally only those tagged ``tag``."""
@@ -169,14 +288,15 @@ class ControllerRegistry(Registry[ControllerEntry]):
         tau_max: Any = None,
         **settings: Any,
     ) -> Controller:
-        """A fresh controller ``name`` for ``model`` at the control period ``dt`` [s].
+        """A fresh controller ``name`` for ``model`` at the control period ``dt`` [s]
+        (:meth:`ControllerEntry.build`).
 
         Raises:
             InvalidParameterError: an unknown name (the message lists the known ones and
-                the closest match), or a setting the controller rejects.
+                the closest match), limits the controller's policy refuses, or a setting
+                the controller rejects.
         """
-        entry = self[name]
-        return entry.build(model, dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)
+        return self[name].build(model, dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)
 
 
 CONTROLLERS = ControllerRegistry()
@@ -184,11 +304,14 @@ CONTROLLERS = ControllerRegistry()
 
 
 def require_torque_input(arm: SoftArm, *, needed_by: str | None = None) -> None:
-    """Refuse an arm with an actuator for the registered controllers, which command torques.
+    """Refuse an arm with an actuator where torque controllers are to run on it directly.
 
-    Every registered controller commands generalized torques [N·m]; an arm whose segments
-    carry an actuator takes that actuator's commands (pressures [Pa], valve openings), so a
-    study or command that pairs the two refuses the arm instead of feeding it torques.
+    A study or command that builds its controllers on the arm's dynamics
+    (:meth:`ControllerRegistry.build`) feeds the arm generalized torques [N·m]; an arm whose
+    segments carry an actuator takes that actuator's commands (pressures [Pa], valve
+    openings), so such a caller refuses the arm instead of feeding it torques.
+    (:func:`~softmpc.controllers.for_plant.plant_controller` is the builder for an actuated
+    arm: it wraps a torque controller to command the actuator.)
 
     Args:
         arm: the arm.
@@ -210,7 +333,7 @@ def require_torque_input(arm: SoftArm, *, needed_by: str | None = None) -> None:
         )
     raise InvalidParameterError(
         f"this arm's segments carry a {actuator} actuator, whose "
-        "commands are not torques, but the registered controllers command torques "
-        "[N·m]; simulate it from Python with softmpc.Plant(dyn) and a controller that "
-        "returns the actuator's commands (docs/actuation.md)"
+        "commands are not torques, but this command runs torque controllers [N·m] on it; "
+        "simulate it from Python with softmpc.Plant(dyn) and a controller that returns "
+        "the actuator's commands (docs/actuation.md)"
     )

@@ -3,7 +3,7 @@
 :func:`run_scenario` simulates a scenario of :data:`softmpc.references.SCENARIOS` with a
 controller of :data:`softmpc.controllers.CONTROLLERS` (built with its defaults, on the
 arm's own dynamics, so model and plant agree, and made to command the arm's actuator by
-:func:`plant_controller`); :func:`result_metrics` gives the run's
+:func:`~softmpc.controllers.for_plant.plant_controller`); :func:`result_metrics` gives the run's
 metrics as JSON-ready values; :func:`write_run` saves it with its figures and
 :func:`write_replay_file` as an HTML replay. ``softmpc run`` and ``softmpc view`` are
 these functions; the studies (:mod:`softmpc.studies.paper`, ...) make their runs through
@@ -22,13 +22,10 @@ import numpy.typing as npt
 
 from softmpc._atomic import staged_directory, staged_file
 from softmpc.analysis.metrics import compute_metrics
-from softmpc.controllers import CONTROLLERS
-from softmpc.controllers.base import Controller, Reference
-from softmpc.controllers.inverse_actuator import InverseActuator
-from softmpc.controllers.pressure_loop import LOOP_GAIN, PressureLoop, equivalent_lag
+from softmpc.controllers.for_plant import plant_controller
+from softmpc.controllers.pressure_loop import LOOP_GAIN
 from softmpc.controllers.registry import require_torque_input
-from softmpc.errors import ControllerError, InvalidParameterError, MissingDependencyError
-from softmpc.model.actuators import ValveChamber
+from softmpc.errors import InvalidParameterError, MissingDependencyError
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.hybrid import HybridRobot
@@ -38,10 +35,8 @@ from softmpc.sim.loop import simulate
 from softmpc.sim.result import SimulationResult
 
 __all__ = [
-    "ACTUATOR_TAG",
     "check_scenario_fits",
     "json_ready",
-    "plant_controller",
     "require_torque_input",
     "result_metrics",
     "run_scenario",
@@ -71,77 +66,6 @@ def check_scenario_fits(scenario: str, arm: SoftArm) -> Scenario:
     return spec
 
 
-ACTUATOR_TAG = "actuator"
-"""The registry tag of controllers that command an actuator directly (built on the Plant)."""
-
-
-class _NotBuilt:
-    """The torque controller's place in an InverseActuator asked for its limits first."""
-
-    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: Reference) -> np.ndarray:
-        raise ControllerError("the torque controller was not built")  # never called
-
-    def reset(self) -> None:
-        """Nothing to reset."""
-
-
-def plant_controller(
-    name: str,
-    plant: Plant,
-    *,
-    dt: float,
-    tau_min: npt.ArrayLike | None = None,
-    tau_max: npt.ArrayLike | None = None,
-    loop_gain: float = LOOP_GAIN,
-    pressure_limit: npt.ArrayLike | None = None,
-) -> Controller:
-    """The registered controller ``name``, built to command ``plant``'s actuator.
-
-    * the ideal torque: the controller on the plant's dynamics;
-    * a :class:`~softmpc.model.actuators.PressureLag`: a controller tagged
-      :data:`ACTUATOR_TAG` built on the plant (it returns pressures), any other (a torque
-      controller) on the plant's dynamics inside
-      :class:`~softmpc.controllers.inverse_actuator.InverseActuator`; one tagged
-      ``needs-limits`` and given no limits gets the chambers' torque box
-      (:meth:`InverseActuator.torque_limits`);
-    * a :class:`~softmpc.model.actuators.ValveChamber`: the controller for the pressure
-      loop's equivalent lag (:func:`~softmpc.controllers.pressure_loop.equivalent_lag`),
-      inside a :class:`~softmpc.controllers.pressure_loop.PressureLoop`.
-
-    Args:
-        name: a registered controller name.
-        plant: the plant.
-        dt: the control period [s].
-        tau_min: lower torque limit [N·m] (scalar or (n,)), or None.
-        tau_max: upper torque limit [N·m], or None; give both or neither.
-        loop_gain: a valve's pressure-loop gain k (dimensionless).
-        pressure_limit: the highest pressure a valve's loop asks for [Pa] (None: the
-            supply's).
-
-    Raises:
-        InvalidParameterError: an unknown name, bad limits or settings (and what the
-            controller's builder raises, e.g. for an actuator controller on a plant it
-            cannot command).
-    """
-    actuator = plant.actuator
-    if isinstance(actuator, ValveChamber):
-        lag = equivalent_lag(actuator, gain=loop_gain, p_max=pressure_limit)
-        inner = plant_controller(
-            name, Plant(plant.dynamics, lag), dt=dt, tau_min=tau_min, tau_max=tau_max
-        )
-        return PressureLoop(inner, plant, gain=loop_gain, p_max=pressure_limit)
-    tags = CONTROLLERS[name].tags
-    if ACTUATOR_TAG in tags:
-        return CONTROLLERS.build(name, plant, dt=dt, tau_min=tau_min, tau_max=tau_max)
-    if plant.ideal_torque:
-        return CONTROLLERS.build(name, plant.dynamics, dt=dt, tau_min=tau_min, tau_max=tau_max)
-    wrapped = InverseActuator(_NotBuilt(), plant)
-    if tau_min is None and tau_max is None and "needs-limits" in tags:
-        tau_min, tau_max = wrapped.torque_limits()
-    torque = CONTROLLERS.build(name, plant.dynamics, dt=dt, tau_min=tau_min, tau_max=tau_max)
-    return InverseActuator(torque, plant)
-
-
 def run_scenario(
     scenario: str,
     controller: str,
@@ -158,7 +82,8 @@ def run_scenario(
 ) -> SimulationResult:
     """One closed-loop run, from straight and at rest.
 
-    The controller commands the arm's actuator as :func:`plant_controller` builds it
+    The controller commands the arm's actuator as
+    :func:`~softmpc.controllers.for_plant.plant_controller` builds it
     (through the inverse static map of pressure chambers, a pressure loop around valves).
 
     Args:
@@ -172,7 +97,7 @@ def run_scenario(
         integrator: the plant integrator's name (None: :func:`softmpc.simulate`'s default).
         tau_min: lower input limit [N·m] (scalar or (n,)), or None for none.
         tau_max: upper input limit [N·m], or None; give both or neither.
-        loop_gain: the pressure loop's gain k around a valve (:func:`plant_controller`).
+        loop_gain: the pressure loop's gain k around a valve (``plant_controller``).
         pressure_limit: the highest pressure a valve's loop asks for [Pa] (None: the
             supply's).
 

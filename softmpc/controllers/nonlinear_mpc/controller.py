@@ -36,7 +36,7 @@ from softmpc.controllers.nonlinear_mpc.problem import (
     step_matrix,
 )
 from softmpc.controllers.nonlinear_mpc.sqp import RtiSolver
-from softmpc.controllers.registry import CONTROLLERS
+from softmpc.controllers.registry import CONTROLLERS, refuse_limits
 from softmpc.errors import (
     ControllerError,
     InvalidParameterError,
@@ -542,30 +542,34 @@ def _fractions(values: Sequence[float]) -> tuple[float, ...]:
     return tuple(sorted(set(arr.tolist())))
 
 
-@CONTROLLERS.add(
-    "nonlinear-mpc",
-    label="NonlinearMPC",
-    color="tab:orange",
-    controller=NonlinearMPC,
-    tags=("model-based", "actuator"),
-    description="multiple-shooting nonlinear MPC (RTI-SQP, proxsuite) of the plant's commands",
-)
 def _build(
     model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
 ) -> Controller:
     """NonlinearMPC on ``model``; tau_min/tau_max are its command box for a torque input.
+
+    Its own builder because its limit policy depends on the model: native (the command box
+    u_min/u_max) on an ideal-torque plant, refused on an actuated one.
 
     Raises:
         InvalidParameterError: torque limits given for a plant whose commands are not
             torques (its actuator's box limits it).
     """
     plant = as_plant(model)
+    if not plant.ideal_torque:
+        refuse_limits("nonlinear-mpc", tau_min, tau_max)
     if tau_min is not None or tau_max is not None:
-        if not plant.ideal_torque:
-            raise InvalidParameterError(
-                "nonlinear-mpc commands the actuator within its own box; torque limits do "
-                f"not apply, got tau_min = {tau_min!r} and tau_max = {tau_max!r}"
-            )
         settings.setdefault("u_min", tau_min)
         settings.setdefault("u_max", tau_max)
     return NonlinearMPC(plant, dt=dt, **settings)
+
+
+CONTROLLERS.add(
+    "nonlinear-mpc",
+    label="NonlinearMPC",
+    color="tab:orange",
+    controller=NonlinearMPC,
+    limits="native",
+    build=_build,
+    tags=("model-based", "actuator"),
+    description="multiple-shooting nonlinear MPC (RTI-SQP, proxsuite) of the plant's commands",
+)

@@ -4,7 +4,7 @@
 driven by the pressure chambers of ``models/pneumatic_finger.toml`` (:data:`FINGER_GAIN`,
 0 to :data:`FINGER_P_MAX`) with equal inflation and deflation time constants
 T_up = T_down = T for each T of :data:`LAGS` (T = 0: the ideal pressure source), with
-every registered controller as :func:`softmpc.studies.run.plant_controller` builds it: a
+every registered controller as :func:`softmpc.controllers.plant_controller` builds it: a
 torque controller through the inverse static map, a controller tagged ``actuator`` on the
 plant. :func:`run_valve_study` runs the ramp through valves and chambers
 (:class:`~softmpc.model.actuators.ValveChamber`) with a pressure loop, over the supply

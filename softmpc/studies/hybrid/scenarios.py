@@ -16,7 +16,7 @@ joints, a registered controller on the finger):
   joint so that the finger bends for what it can reach and the arm does the rest; the
   robot then tracks a minimum-jerk joint path to it.
 
-The soft controller is built by :func:`~softmpc.studies.run.plant_controller` on the
+The soft controller is built by :func:`~softmpc.controllers.plant_controller` on the
 finger's own :class:`~softmpc.model.dynamics.CurvatureDynamics`, with gravity as its base
 sees it at the start (the arm's later tilting is part of the disturbance), so a finger
 driven through pressure chambers works the same way.
@@ -35,6 +35,7 @@ import pinocchio as pin
 
 from softmpc._validation import as_vector, positive
 from softmpc.analysis.metrics import compute_metrics
+from softmpc.controllers.for_plant import plant_controller
 from softmpc.controllers.hybrid import HybridController
 from softmpc.errors import InvalidParameterError, SoftMPCError
 from softmpc.model.arm import PAPER_ARM, SoftArm
@@ -44,7 +45,7 @@ from softmpc.model.plant import Plant
 from softmpc.references import paper_ramp
 from softmpc.sim.loop import simulate
 from softmpc.sim.result import SimulationResult
-from softmpc.studies.run import json_ready, plant_controller
+from softmpc.studies.run import json_ready
 
 __all__ = [
     "HAND_PATH",

@@ -17,7 +17,7 @@
 * ``lag``: the paper's ramp on the finger's chambers lagging T_up = T_down =
   :data:`LAG` (the plant's state holds the pressures): NonlinearMPC on that plant, which
   commands the pressures within their box, against AnalyticMPC through the inverse static
-  map (:class:`InverseActuator`), as :func:`~softmpc.studies.run.plant_controller` builds
+  map (:class:`InverseActuator`), as :func:`~softmpc.controllers.plant_controller` builds
   both; ActuatorMPC, the lag-aware MPC of the actuation study, beside them.
 
 Every run uses the paper's DP5 plant integrator at the 1 ms control period. The ramp and
