@@ -251,3 +251,100 @@ def test_a_name_is_registered_once() -> None:
     assert registry["mine"].defaults == {"kp": 4.0, "ki": 1.0, "kd": 0.0}
     with pytest.raises(RuntimeError, match=r"controller 'mine' is registered twice"):
         registry.add("mine", label="Again", controller=PID, limits="native")
+
+
+def test_the_limit_policy_is_a_field_of_every_entry() -> None:
+    """How a controller treats tau_min/tau_max is declared in its entry, and the one
+    builder reads it; the policy required is the needs-limits tag."""
+    policies = {name: entry.limits for name, entry in CONTROLLERS.items()}
+    assert policies == {
+        "actuator-mpc": "refuse",
+        "mpc": "clip",
+        "computed-torque": "native",
+        "constrained-mpc": "required",
+        "integral-mpc": "native",
+        "nonlinear-mpc": "native",
+        "pid": "native",
+        "pressure-pid": "refuse",
+    }
+    required = tuple(n for n, p in policies.items() if p == "required")
+    assert CONTROLLERS.names("needs-limits") == required
+    assert CONTROLLERS["pid"].takes_model is False
+    assert [n for n, e in CONTROLLERS.items() if e.builder is not None] == ["nonlinear-mpc"]
+
+
+class _Recorder:
+    """A controller that records what its constructor was given."""
+
+    def __init__(self, model: Any = None, **kwargs: Any) -> None:
+        self.model, self.kwargs = model, kwargs
+
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: Any) -> np.ndarray:
+        return np.full(2, 1.0)
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+
+@pytest.mark.parametrize(
+    ("policy", "given", "passed", "saturated"),
+    [
+        ("clip", {}, {}, False),
+        ("clip", {"tau_min": -0.5, "tau_max": 0.5}, {}, True),
+        ("native", {}, {"tau_min": None, "tau_max": None}, False),
+        ("native", {"tau_max": 0.5}, {"tau_min": None, "tau_max": 0.5}, False),
+        ("required", {"tau_min": -0.5, "tau_max": 0.5}, {"tau_min": -0.5, "tau_max": 0.5}, False),
+        ("refuse", {}, {}, False),
+    ],
+)
+def test_the_one_builder_treats_limits_as_the_policy_says(
+    policy: Any, given: dict[str, Any], passed: dict[str, Any], saturated: bool
+) -> None:
+    registry = ControllerRegistry()
+    registry.add("rec", label="Rec", controller=_Recorder, limits=policy)
+    built = registry.build("rec", "the model", dt=2e-3, gain=3.0, **given)
+    inner = built.controller if saturated else built
+    assert isinstance(built, Saturated) is saturated
+    assert isinstance(inner, _Recorder)
+    assert inner.model == "the model"
+    assert inner.kwargs == {"dt": 2e-3, "gain": 3.0, **passed}
+    if saturated:
+        np.testing.assert_array_equal(built(0.0, np.zeros(2), np.zeros(2), None), [0.5, 0.5])
+
+
+def test_the_policies_refuse_what_they_must_name_the_controller() -> None:
+    registry = ControllerRegistry()
+    registry.add("needy", label="Needy", controller=_Recorder, limits="required")
+    registry.add("pressures", label="Pressures", controller=_Recorder, limits="refuse")
+    registry.add("clipped", label="Clipped", controller=_Recorder, limits="clip")
+    registry.add("free", label="Free", controller=_Recorder, limits="native", takes_model=False)
+    with pytest.raises(
+        InvalidParameterError,
+        match=r"^needy needs input limits: give tau_min and tau_max \[N·m\] \(_Recorder keeps "
+        r"τ within them\), got tau_min = None and tau_max = None$",
+    ):
+        registry.build("needy", None, dt=DT)
+    with pytest.raises(
+        InvalidParameterError,
+        match=r"^pressures commands the actuator within its own box; torque limits do not "
+        r"apply, got tau_min = -0.1 and tau_max = None$",
+    ):
+        registry.build("pressures", None, dt=DT, tau_min=-0.1)
+    with pytest.raises(InvalidParameterError, match=r"give both tau_min and tau_max or neither"):
+        registry.build("clipped", None, dt=DT, tau_min=-0.1)
+    free = registry.build("free", "ignored", dt=DT)
+    assert isinstance(free, _Recorder)
+    assert free.model is None  # model-free: built without the model
+
+
+def test_a_registration_names_a_known_policy_and_a_class_or_a_builder() -> None:
+    registry = ControllerRegistry()
+    with pytest.raises(
+        RuntimeError,
+        match=r"controller 'odd': limits must be one of \['clip', 'native', 'required', "
+        r"'refuse'\], got 'soft'",
+    ):
+        registry.add("odd", label="Odd", controller=PID, limits="soft")  # type: ignore[arg-type]
+    with pytest.raises(RuntimeError, match=r"controller 'none': give the controller class"):
+        registry.add("none", label="None", limits="clip")
+    assert len(registry) == 0

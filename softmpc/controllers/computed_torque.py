@@ -15,8 +15,9 @@ q̇_d ≈ (q_d(t+Δt) − q_d(t−Δt)) / 2Δt and q̈_d ≈ (q_d(t+Δt) − 2q_
 (exact for the piecewise-linear ramp away from its corners).
 
 With limits, τ is clipped to [τ_min, τ_max] and the integral uses conditional integration
-(anti-windup, :func:`~softmpc.controllers.saturation.winding`): where the unclipped τ is
-beyond a limit and the error pushes it further, the integral keeps its previous value.
+(anti-windup, :func:`~softmpc.controllers.saturation.integrate_within`): where the
+unclipped τ is at or beyond a limit and the error pushes it further, the integral keeps
+its previous value.
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ from softmpc._validation import as_array, as_vector, positive
 from softmpc.controllers.base import Reference
 from softmpc.controllers.prediction import DynamicsModel, dynamics_model
 from softmpc.controllers.registry import CONTROLLERS
-from softmpc.controllers.saturation import input_limits, limited, winding
+from softmpc.controllers.saturation import input_limits, integrate_within, limited
 from softmpc.errors import (
     ControllerError,
     InvalidParameterError,
@@ -169,13 +170,12 @@ class ComputedTorque:
             result: np.ndarray = M @ (feedback + self.ki * integral_value) + h
             return result
 
-        tau = law(integral)
         if self.tau_min is not None and self.tau_max is not None:
-            hold = winding(tau, error, self.tau_min, self.tau_max)
-            if np.any(hold):
-                integral = np.where(hold, self._integral, integral)
-                tau = law(integral)
-            tau = np.clip(tau, self.tau_min, self.tau_max)
+            tau, integral = integrate_within(
+                law, self._integral, integral, error, self.tau_min, self.tau_max
+            )
+        else:
+            tau = law(integral)
         self._integral = integral
         return tau
 

@@ -7,8 +7,9 @@ With the error e_k = q_d(t_k) − q_k at control step k (per segment):
     τ_k = K_p e_k + K_i I_k + K_d d_k
 
 Table II uses K_p = 4, K_i = 1, K_d = 0 on each segment. Optional output limits clip τ to
-[τ_min, τ_max]; then anti-windup by conditional integration: where the unclipped τ_k is
-beyond a limit and e_k pushes it further out, the integral keeps I_{k−1}. Limits are off
+[τ_min, τ_max]; then anti-windup by conditional integration
+(:func:`~softmpc.controllers.saturation.integrate_within`): where the unclipped τ_k is at
+or beyond a limit and e_k pushes it further out, the integral keeps I_{k−1}. Limits are off
 by default, so the default PID is exactly Table II.
 """
 
@@ -20,9 +21,19 @@ import numpy.typing as npt
 from softmpc._validation import as_array, as_vector, positive
 from softmpc.controllers.base import Reference
 from softmpc.controllers.registry import CONTROLLERS
+from softmpc.controllers.saturation import integrate_within
 from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
 
-__all__ = ["PID"]
+__all__ = ["PID", "TABLE_II_KD", "TABLE_II_KI", "TABLE_II_KP"]
+
+TABLE_II_KP = 4.0
+"""The paper's proportional gain K_p (Table II) [N·m/rad]."""
+
+TABLE_II_KI = 1.0
+"""The paper's integral gain K_i (Table II) [N·m/(rad·s)]."""
+
+TABLE_II_KD = 0.0
+"""The paper's derivative gain K_d (Table II) [N·m·s/rad]."""
 
 
 def _gains(value: npt.ArrayLike, name: str) -> np.ndarray:
@@ -61,9 +72,9 @@ class PID:
     def __init__(
         self,
         *,
-        kp: npt.ArrayLike = 4.0,
-        ki: npt.ArrayLike = 1.0,
-        kd: npt.ArrayLike = 0.0,
+        kp: npt.ArrayLike = TABLE_II_KP,
+        ki: npt.ArrayLike = TABLE_II_KI,
+        kd: npt.ArrayLike = TABLE_II_KD,
         dt: float = 1e-3,
         tau_min: npt.ArrayLike | None = None,
         tau_max: npt.ArrayLike | None = None,
@@ -141,16 +152,17 @@ class PID:
             integral_before = self._integral
             derivative = (error - self._previous_error) / self.dt
         integral = integral_before + error * self.dt
-        tau: np.ndarray = self.kp * error + self.ki * integral + self.kd * derivative
+
+        def law(integral_value: np.ndarray) -> np.ndarray:
+            result: np.ndarray = self.kp * error + self.ki * integral_value + self.kd * derivative
+            return result
+
         if self.tau_min is not None or self.tau_max is not None:
             low = -np.inf if self.tau_min is None else self.tau_min
             high = np.inf if self.tau_max is None else self.tau_max
-            # Conditional integration: freeze I where τ is saturated and e drives it further.
-            winding = ((tau > high) & (error > 0.0)) | ((tau < low) & (error < 0.0))
-            if np.any(winding):
-                integral = np.where(winding, integral_before, integral)
-                tau = self.kp * error + self.ki * integral + self.kd * derivative
-            tau = np.clip(tau, low, high)
+            tau, integral = integrate_within(law, integral_before, integral, error, low, high)
+        else:
+            tau = law(integral)
         self._integral = integral
         self._previous_error = error
         return tau

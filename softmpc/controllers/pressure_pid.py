@@ -22,15 +22,13 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc.controllers.base import Reference
-from softmpc.controllers.pid import PID
+from softmpc.controllers.pid import PID, TABLE_II_KD, TABLE_II_KI, TABLE_II_KP
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators import PressureLag
 from softmpc.model.plant import Plant, as_plant
 
 __all__ = ["PressurePID"]
-
-_TABLE_II = (4.0, 1.0, 0.0)  # the paper's kp [N·m/rad], ki [N·m/(rad·s)], kd [N·m·s/rad]
 
 
 class PressurePID:
@@ -82,7 +80,7 @@ class PressurePID:
                 "[N·m/Pa]; give kp, ki and kd [Pa/rad, Pa/(rad·s), Pa·s/rad]"
             )
         safe = np.where(g == 0.0, 1.0, g)  # g = 0 only with every gain given
-        defaults = [value / safe for value in _TABLE_II]
+        defaults = [value / safe for value in (TABLE_II_KP, TABLE_II_KI, TABLE_II_KD)]
         self._low = np.broadcast_to(p_min, (actuator.n_inputs,)).astype(float)
         self._high = np.broadcast_to(p_max, (actuator.n_inputs,)).astype(float)
         if actuator.antagonistic:

@@ -3,12 +3,16 @@
 :func:`input_limits` turns scalar or per-segment limits into two checked (n,) arrays;
 :func:`winding` is the conditional-integration test of anti-windup: an integrator must
 hold where the input is at (or beyond) a limit and the error pushes it further out.
-Used by :class:`~softmpc.ConstrainedMPC`, :class:`~softmpc.IntegralMPC` and
-:class:`~softmpc.ComputedTorque`. :class:`Saturated` clips a controller that knows no
-limits (the paper's :class:`~softmpc.AnalyticMPC`), as an actuator would.
+:func:`integrate_within` applies it to a law with an integral term and clips the law's
+output. Used by :class:`~softmpc.ConstrainedMPC`, :class:`~softmpc.IntegralMPC`,
+:class:`~softmpc.ComputedTorque` and :class:`~softmpc.PID`. :class:`Saturated` clips a
+controller that knows no limits (the paper's :class:`~softmpc.AnalyticMPC`), as an
+actuator would.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import numpy as np
 import numpy.typing as npt
@@ -17,7 +21,7 @@ from softmpc._validation import as_real, as_vector
 from softmpc.controllers.base import Controller, Reference, update_inner_model
 from softmpc.errors import InvalidParameterError, ShapeError
 
-__all__ = ["Saturated", "input_limits", "limited", "winding"]
+__all__ = ["Saturated", "input_limits", "integrate_within", "limited", "winding"]
 
 
 def input_limits(
@@ -89,6 +93,41 @@ def winding(tau: np.ndarray, error: np.ndarray, low: np.ndarray, high: np.ndarra
     """
     result: np.ndarray = ((tau >= high) & (error > 0.0)) | ((tau <= low) & (error < 0.0))
     return result
+
+
+def integrate_within(
+    law: Callable[[np.ndarray], np.ndarray],
+    before: np.ndarray,
+    after: np.ndarray,
+    error: np.ndarray,
+    low: np.ndarray | float,
+    high: np.ndarray | float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """A law with an integral term, clipped to [low, high] with conditional integration.
+
+    The law's input τ = law(I) is computed with the integral ``after`` (this step's error
+    added); where it :func:`winds <winding>`, the integral keeps ``before`` and τ is
+    computed again; then τ is clipped.
+
+    Args:
+        law: I -> τ, the law at the integral I, shape (n,) -> (n,), [N·m].
+        before: the integral before this step's error was added, shape (n,).
+        after: the integral with it, shape (n,).
+        error: the integrated error, shape (n,), [rad].
+        low: the lower limits, shape (n,) or a scalar (−inf: none), [N·m].
+        high: the upper limits, shape (n,) or a scalar (+inf: none), [N·m].
+
+    Returns:
+        (τ clipped to [low, high], the integral to keep), each shape (n,).
+    """
+    tau = law(after)
+    hold = winding(tau, error, np.asarray(low), np.asarray(high))
+    integral = after
+    if np.any(hold):
+        integral = np.where(hold, before, after)
+        tau = law(integral)
+    clipped: np.ndarray = np.clip(tau, low, high)
+    return clipped, integral
 
 
 class Saturated:
