@@ -126,7 +126,6 @@ class ActuatorMPC:
         SoftMPCTypeError: the plant's actuator is not a PressureLag.
         InvalidParameterError: a non-positive period, horizon, step or weight, a step or
             delay that is not a whole number of periods.
-        MissingDependencyError: proxsuite is not installed.
     """
 
     uses_actuator_state = True

@@ -22,19 +22,16 @@ from typing import Any
 import numpy as np
 
 from softmpc._validation import positive, positive_int
-from softmpc.errors import MissingDependencyError, SolverError
+from softmpc.errors import SolverError
 
 __all__ = ["BoxQP", "proxqp_module"]
 
 
-def proxqp_module(owner: str) -> Any:
-    """The ``proxsuite.proxqp`` module, or MissingDependencyError naming ``owner``."""
-    try:
-        from proxsuite import proxqp
-    except ImportError as exc:  # an optional dependency of the QP-based controllers
-        raise MissingDependencyError(
-            f"{owner} needs proxsuite (the QP solver): pip install proxsuite"
-        ) from exc
+def proxqp_module() -> Any:
+    """The ``proxsuite.proxqp`` module (a required dependency), imported at first use so
+    that importing the controllers does not load the solver."""
+    from proxsuite import proxqp
+
     return proxqp
 
 
@@ -55,7 +52,6 @@ class BoxQP:
 
     Raises:
         InvalidParameterError: eps_abs <= 0 or max_iter < 1.
-        MissingDependencyError: proxsuite is not installed.
     """
 
     def __init__(
@@ -72,7 +68,7 @@ class BoxQP:
         self.owner, self.unit = owner, unit
         self.eps_abs = positive(eps_abs, "eps_abs")
         self.max_iter = positive_int(max_iter, "max_iter")
-        self._proxqp = proxqp_module(owner)
+        self._proxqp = proxqp_module()
         self.reset()
 
     def reset(self) -> None:

@@ -79,7 +79,6 @@ class ConstrainedMPC(AnalyticMPC):
     Raises:
         InvalidParameterError, ShapeError, NonFiniteError, SoftMPCTypeError: as
             AnalyticMPC, or a limit is malformed, or tau_min >= tau_max.
-        MissingDependencyError: proxsuite is not installed.
     """
 
     def __init__(

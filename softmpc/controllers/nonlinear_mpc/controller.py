@@ -30,7 +30,6 @@ from softmpc.controllers.nonlinear_mpc.problem import (
     OcpSolution,
     OcpWeights,
     horizon_settings,
-    ocp_constraints,
     ocp_cost,
     rollout,
     step_matrix,
@@ -121,7 +120,6 @@ class NonlinearMPC:
         InvalidParameterError: a weight, horizon, interval, bound or obstacle out of
             range (an obstacle containing the base).
         ShapeError: a bound or target of the wrong shape.
-        MissingDependencyError: proxsuite is needed (constraints) and not installed.
     """
 
     def __init__(
@@ -401,10 +399,6 @@ class NonlinearMPC:
             nxt = x0 + phi_dt @ self.plant.derivative(x0, applied)
             self._z_estimate = nxt[2 * self.n :]
         self._last = command
-
-    def constraint_values(self, X: npt.ArrayLike) -> np.ndarray:
-        """g(x_k) of (N4) for the nodes X (N+1, nx), shape (N, n_constraints)."""
-        return ocp_constraints(self._template, X)
 
     def __repr__(self) -> str:
         mode = "curvature" if self._target is None else f"tip {self._target.tolist()}"

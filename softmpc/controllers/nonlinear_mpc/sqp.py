@@ -129,7 +129,7 @@ class RtiSolver:
             R[:, :n, :n] = roots[:, None, None] * np.eye(n)
         R[:, track:, n : 2 * n] = math.sqrt(w.velocity) * np.eye(n)
         self._R = R
-        self._proxqp = proxqp_module("NonlinearMPC") if self.needs_qp_solver else None
+        self._proxqp = proxqp_module() if self.needs_qp_solver else None
         self.reset()
 
     @property
