@@ -1,9 +1,10 @@
 """NonlinearMPC: the multiple-shooting nonlinear MPC and its optimal-control problem.
 
-``problem`` holds the problem (:class:`OcpData`), its discretisation (:func:`discrete_step`),
-cost (:func:`ocp_cost`) and constraints (:func:`ocp_constraints`); ``sqp`` the
-real-time-iteration SQP step; ``controller`` the controller (docs/control.md,
-"NonlinearMPC").
+``settings`` groups the controller's settings (:class:`NonlinearMPCSettings`: the
+shooting grid, the cost, the constraints, the solver); ``problem`` holds the problem
+(:class:`OcpData`), its discretisation (:func:`discrete_step`), cost (:func:`ocp_cost`)
+and constraints (:func:`ocp_constraints`); ``sqp`` the real-time-iteration SQP step;
+``controller`` the controller (docs/control.md, "NonlinearMPC").
 """
 
 from softmpc.controllers.nonlinear_mpc.controller import NonlinearMPC
@@ -21,14 +22,26 @@ from softmpc.controllers.nonlinear_mpc.problem import (
     rollout,
     step_matrix,
 )
+from softmpc.controllers.nonlinear_mpc.settings import (
+    ConstraintSettings,
+    CostSettings,
+    NonlinearMPCSettings,
+    ShootingSettings,
+    SolverSettings,
+)
 
 __all__ = [
     "Circle",
+    "ConstraintSettings",
+    "CostSettings",
     "HalfPlane",
     "NonlinearMPC",
+    "NonlinearMPCSettings",
     "OcpData",
     "OcpSolution",
     "OcpWeights",
+    "ShootingSettings",
+    "SolverSettings",
     "discrete_step",
     "ocp_constraints",
     "ocp_cost",

@@ -20,57 +20,41 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from softmpc._validation import as_real, as_vector, non_negative, positive, positive_int
+from softmpc._validation import as_real, as_vector, positive, positive_int
 from softmpc.controllers.base import Controller, Reference, reference_samples
 from softmpc.controllers.nonlinear_mpc.problem import (
-    Circle,
-    HalfPlane,
-    Obstacle,
     OcpData,
     OcpSolution,
-    OcpWeights,
-    horizon_settings,
     ocp_cost,
     rollout,
     step_matrix,
+)
+from softmpc.controllers.nonlinear_mpc.settings import (
+    ConstraintSettings,
+    CostSettings,
+    NonlinearMPCSettings,
+    ShootingSettings,
+    SolverSettings,
 )
 from softmpc.controllers.nonlinear_mpc.sqp import RtiSolver
 from softmpc.controllers.registry import CONTROLLERS, refuse_limits
 from softmpc.errors import (
     ControllerError,
-    InvalidParameterError,
-    NonFiniteError,
-    ShapeError,
-    SoftMPCTypeError,
     SolverError,
 )
-from softmpc.model.actuators import PressureLag, ValveChamber
-from softmpc.model.plant import Plant, as_plant
+from softmpc.model.plant import as_plant
 
 __all__ = ["NonlinearMPC"]
 
 _LOG = logging.getLogger(__name__)
 
-TRACKING_WEIGHT = 1.0
-"""w of (N3a) [1/rad²]; in tip mode w / L² [1/m²] with L the arm's length."""
-
-VELOCITY_WEIGHT = 1e-6
-"""w_q̇ [s²/rad²]."""
-
-EFFORT_WEIGHT = 1e-4
-"""w_u [1/(N·m)²] on the torque; on an actuator's command, divided by its torque per unit²."""
-
-RATE_WEIGHT = 1e-2
-"""w_Δ [1/(N·m)²], like EFFORT_WEIGHT."""
-
-TERMINAL_FACTOR = 10.0
-"""w_N / w."""
-
 
 class NonlinearMPC:
     """Nonlinear MPC of the plant's own commands, by real-time-iteration SQP.
 
-    Every argument after ``dyn_or_plant`` is keyword-only. With none of them,
+    Every argument after ``dyn_or_plant`` is keyword-only; the defaults are the settings
+    groups' (:mod:`~softmpc.controllers.nonlinear_mpc.settings`), and
+    :meth:`from_settings` builds from a :class:`NonlinearMPCSettings`. With none of them,
     ``NonlinearMPC(dyn)`` tracks the curvature reference it is called with (a drop-in for
     the paper's controllers); ``tip_target`` puts the tip on a point instead.
 
@@ -78,33 +62,18 @@ class NonlinearMPC:
         dyn_or_plant: the controller's model: a :class:`~softmpc.CurvatureDynamics` (the
             arm's own actuator, u = τ without one) or a :class:`~softmpc.Plant`.
         dt: control period Δt [s].
-        horizon: N, the number of shooting intervals, in [1, 1000].
-        interval: h, the length of each [s] (a whole number of control periods or not).
-        tip_target: p* = (x, y) [m] for the tip (tip mode), or None (curvature mode).
-        tracking_weight: w [1/rad²] (tip mode: [1/m²]), > 0; None: the default (module
-            constants).
-        velocity_weight: w_q̇ [s²/rad²], ≥ 0.
-        effort_weight: w_u [1/(command unit)²], ≥ 0; None: the default.
-        rate_weight: w_Δ [1/(command unit)²], ≥ 0 (w_u + w_Δ > 0); None: the default.
-        terminal_weight: w_N [as tracking_weight], ≥ 0; None: 10 w.
-        u_min: lower command bound, scalar or (nu,) (None: the actuator's, −∞ for torques).
-        u_max: upper command bound (None: the actuator's, +∞ for torques).
-        q_min: lower curvature bound [rad], scalar or (n,), or None.
-        q_max: upper curvature bound [rad], scalar or (n,), or None.
-        obstacles: circles and half-planes (:class:`Circle`, :class:`HalfPlane`, or the
-            tuples ``("circle", (x, y), r)`` and ``("half-plane", (nx, ny), b)``).
-        point_fractions: where the constrained points lie on each segment, as fractions
-            of its arc length in (0, 1] (1: the segment's end).
-        slack_weight: ρ₁, the L1 penalty of a relaxed state constraint [cost/m], > 0.
-        slack_quadratic: ρ₂, its quadratic penalty [cost/m²], > 0.
-        eps_abs: the QP solver's tolerance (> 0).
-        qp_max_iter: the QP solver's iteration limit (≥ 1).
-        initial_iterations: SQP iterations at the first step after a reset (≥ 1).
+        horizon, interval: the shooting grid (:class:`ShootingSettings`).
+        tip_target, tracking_weight, velocity_weight, effort_weight, rate_weight,
+            terminal_weight: the cost (:class:`CostSettings`; tip mode with a tip target).
+        u_min, u_max, q_min, q_max, obstacles, point_fractions, slack_weight,
+            slack_quadratic: the constraints (:class:`ConstraintSettings`).
+        eps_abs, qp_max_iter, initial_iterations: the solver (:class:`SolverSettings`).
 
     Attributes:
         plant: the controller's model.
         n: number of segments.
         dt: control period [s].
+        settings: every other setting, by group (:class:`NonlinearMPCSettings`).
         last_status: ``"solved"``, ``"slack"`` (a state constraint relaxed: infeasible
             as posed), ``"fallback"`` (the QP failed; the previous plan, shifted, was
             applied) or None before the first step.
@@ -127,48 +96,63 @@ class NonlinearMPC:
         dyn_or_plant: Any,
         *,
         dt: float = 1e-3,
-        horizon: int = 20,
-        interval: float = 5e-3,
-        tip_target: npt.ArrayLike | None = None,
-        tracking_weight: float | None = None,
-        velocity_weight: float = VELOCITY_WEIGHT,
-        effort_weight: float | None = None,
-        rate_weight: float | None = None,
-        terminal_weight: float | None = None,
-        u_min: npt.ArrayLike | None = None,
-        u_max: npt.ArrayLike | None = None,
-        q_min: npt.ArrayLike | None = None,
-        q_max: npt.ArrayLike | None = None,
-        obstacles: Sequence[Any] = (),
-        point_fractions: Sequence[float] = (1.0,),
-        slack_weight: float = 1e3,
-        slack_quadratic: float = 1e3,
-        eps_abs: float = 1e-9,
-        qp_max_iter: int = 1000,
-        initial_iterations: int = 10,
+        horizon: int = ShootingSettings.horizon,
+        interval: float = ShootingSettings.interval,
+        tip_target: npt.ArrayLike | None = CostSettings.tip_target,
+        tracking_weight: float | None = CostSettings.tracking_weight,
+        velocity_weight: float = CostSettings.velocity_weight,
+        effort_weight: float | None = CostSettings.effort_weight,
+        rate_weight: float | None = CostSettings.rate_weight,
+        terminal_weight: float | None = CostSettings.terminal_weight,
+        u_min: npt.ArrayLike | None = ConstraintSettings.u_min,
+        u_max: npt.ArrayLike | None = ConstraintSettings.u_max,
+        q_min: npt.ArrayLike | None = ConstraintSettings.q_min,
+        q_max: npt.ArrayLike | None = ConstraintSettings.q_max,
+        obstacles: Sequence[Any] = ConstraintSettings.obstacles,
+        point_fractions: Sequence[float] = ConstraintSettings.point_fractions,
+        slack_weight: float = ConstraintSettings.slack_weight,
+        slack_quadratic: float = ConstraintSettings.slack_quadratic,
+        eps_abs: float = SolverSettings.eps_abs,
+        qp_max_iter: int = SolverSettings.qp_max_iter,
+        initial_iterations: int = SolverSettings.initial_iterations,
     ) -> None:
         self.plant = as_plant(dyn_or_plant)
         plant = self.plant
         self.n = plant.n
         self.dt = positive(dt, "dt", "s")
-        N, h = horizon_settings(horizon, interval)
+        self.settings = settings = NonlinearMPCSettings(
+            shooting=ShootingSettings(horizon=horizon, interval=interval),
+            cost=CostSettings(
+                tip_target=tip_target,
+                tracking_weight=tracking_weight,
+                velocity_weight=velocity_weight,
+                effort_weight=effort_weight,
+                rate_weight=rate_weight,
+                terminal_weight=terminal_weight,
+            ),
+            constraints=ConstraintSettings(
+                u_min=u_min,
+                u_max=u_max,
+                q_min=q_min,
+                q_max=q_max,
+                obstacles=obstacles,
+                point_fractions=point_fractions,
+                slack_weight=slack_weight,
+                slack_quadratic=slack_quadratic,
+            ),
+            solver=SolverSettings(
+                eps_abs=eps_abs, qp_max_iter=qp_max_iter, initial_iterations=initial_iterations
+            ),
+        )
+        N, h = settings.shooting.horizon, settings.shooting.interval
+        cost, constraints = settings.cost, settings.constraints
         self.uses_actuator_state = plant.n_z > 0
         self.delay_periods = plant.delay_periods(self.dt)
-        self._target = None if tip_target is None else as_vector(tip_target, "tip_target", 2)
-        self.weights = _weights(
-            plant,
-            tip=self._target is not None,
-            tracking=tracking_weight,
-            velocity=velocity_weight,
-            effort=effort_weight,
-            rate=rate_weight,
-            terminal=terminal_weight,
-        )
-        u_lo, u_hi = _command_box(plant, u_min, u_max)
-        q_lo, q_hi = _curvature_box(self.n, q_min, q_max)
-        obstacle_list = tuple(_obstacle(o) for o in obstacles)
-        fractions = _fractions(point_fractions)
-        self.initial_iterations = positive_int(initial_iterations, "initial_iterations")
+        self._target = None if cost.tip_target is None else np.array(cost.tip_target)
+        self.weights = cost.weights(plant)
+        u_lo, u_hi = constraints.command_box(plant)
+        q_lo, q_hi = constraints.curvature_box(self.n)
+        self.initial_iterations = settings.solver.initial_iterations
         nx = 2 * self.n + plant.n_z
         self._template = OcpData(
             plant=plant,
@@ -184,21 +168,32 @@ class NonlinearMPC:
             u_max=u_hi,
             q_min=q_lo,
             q_max=q_hi,
-            obstacles=obstacle_list,
-            point_fractions=fractions,
+            obstacles=tuple(constraints.obstacles),
+            point_fractions=tuple(constraints.point_fractions),
             u_prev=np.zeros(plant.n_u),
         )
         self._solver_settings: dict[str, Any] = {
-            "slack_weight": positive(slack_weight, "slack_weight", "cost/m"),
-            "slack_quadratic": positive(slack_quadratic, "slack_quadratic", "cost/m²"),
-            "eps_abs": positive(eps_abs, "eps_abs"),
-            "qp_max_iter": positive_int(qp_max_iter, "qp_max_iter"),
+            "slack_weight": constraints.slack_weight,
+            "slack_quadratic": constraints.slack_quadratic,
+            "eps_abs": settings.solver.eps_abs,
+            "qp_max_iter": settings.solver.qp_max_iter,
         }
         self.solver = RtiSolver(self._template, **self._solver_settings)
         self.N, self.h = N, h
         self._node_offsets = h * np.arange(N + 1)
         self._shift = self.dt / h
         self.reset()
+
+    @classmethod
+    def from_settings(
+        cls, dyn_or_plant: Any, settings: NonlinearMPCSettings, *, dt: float = 1e-3
+    ) -> NonlinearMPC:
+        """The NonlinearMPC of ``settings`` on ``dyn_or_plant`` at the control period ``dt`` [s].
+
+        Raises:
+            As the constructor.
+        """
+        return cls(dyn_or_plant, dt=dt, **settings.keywords())
 
     def reset(self) -> None:
         """Forget the plan, the warm start, the counters and the pending commands."""
@@ -419,121 +414,6 @@ def _shifted(values: np.ndarray, fraction: float) -> np.ndarray:
     nxt = np.vstack((values[1:], values[-1:]))
     result: np.ndarray = (1.0 - fraction) * values + fraction * nxt
     return result
-
-
-def _torque_per_unit(plant: Plant) -> float:
-    """The torque one unit of command gives [N·m per unit] (1 for a torque)."""
-    actuator = plant.actuator
-    if isinstance(actuator, PressureLag):
-        gain = np.abs(np.asarray(actuator.static_map_parameters()[0], dtype=float))
-        return float(gain.max())
-    return 1.0
-
-
-def _weights(
-    plant: Plant,
-    *,
-    tip: bool,
-    tracking: float | None,
-    velocity: float,
-    effort: float | None,
-    rate: float | None,
-    terminal: float | None,
-) -> OcpWeights:
-    unit = "1/m²" if tip else "1/rad²"
-    if tracking is None:
-        length = float(np.sum(plant.arm.lengths))
-        w = TRACKING_WEIGHT / length**2 if tip else TRACKING_WEIGHT
-    else:
-        w = positive(tracking, "tracking_weight", unit)
-    gain2 = _torque_per_unit(plant) ** 2
-    w_u = EFFORT_WEIGHT * gain2 if effort is None else non_negative(effort, "effort_weight")
-    w_du = RATE_WEIGHT * gain2 if rate is None else non_negative(rate, "rate_weight")
-    if w_u + w_du <= 0.0:
-        raise InvalidParameterError(
-            "effort_weight + rate_weight must be > 0 (a strictly convex QP), got "
-            f"effort_weight = {w_u!r} and rate_weight = {w_du!r}"
-        )
-    w_n = TERMINAL_FACTOR * w if terminal is None else non_negative(terminal, "terminal_weight")
-    return OcpWeights(
-        tracking=w,
-        velocity=non_negative(velocity, "velocity_weight", "s²/rad²"),
-        effort=w_u,
-        rate=w_du,
-        terminal=w_n,
-    )
-
-
-def _bound(value: npt.ArrayLike | None, name: str, size: int, default: np.ndarray) -> np.ndarray:
-    if value is None:
-        return default.copy()
-    arr = np.asarray(value, dtype=float)
-    if arr.ndim == 0:
-        arr = np.full(size, float(arr))
-    if arr.shape != (size,):
-        raise ShapeError(f"{name} must be a scalar or have shape ({size},), got {arr.shape}")
-    if np.isnan(arr).any():
-        raise NonFiniteError(f"{name} must not be NaN, got {arr.tolist()}")
-    return arr
-
-
-def _command_box(
-    plant: Plant, u_min: npt.ArrayLike | None, u_max: npt.ArrayLike | None
-) -> tuple[np.ndarray, np.ndarray]:
-    nu = plant.n_u
-    actuator = plant.actuator
-    if isinstance(actuator, PressureLag):
-        _, _, p_min, p_max = actuator.static_map_parameters()
-        low, high = np.broadcast_to(p_min, (nu,)), np.broadcast_to(p_max, (nu,))
-    elif isinstance(actuator, ValveChamber):
-        low, high = np.full(nu, -1.0), np.full(nu, 1.0)
-    else:
-        low, high = np.full(nu, -np.inf), np.full(nu, np.inf)
-    lo = _bound(u_min, "u_min", nu, np.asarray(low, dtype=float))
-    hi = _bound(u_max, "u_max", nu, np.asarray(high, dtype=float))
-    if np.any(lo >= hi):
-        raise InvalidParameterError(
-            f"u_min must be < u_max entry by entry, got u_min = {lo.tolist()} and "
-            f"u_max = {hi.tolist()}"
-        )
-    return lo, hi
-
-
-def _curvature_box(
-    n: int, q_min: npt.ArrayLike | None, q_max: npt.ArrayLike | None
-) -> tuple[np.ndarray, np.ndarray]:
-    lo = _bound(q_min, "q_min", n, np.full(n, -np.inf))
-    hi = _bound(q_max, "q_max", n, np.full(n, np.inf))
-    if np.any(lo >= hi):
-        raise InvalidParameterError(
-            f"q_min must be < q_max [rad] entry by entry, got q_min = {lo.tolist()} and "
-            f"q_max = {hi.tolist()}"
-        )
-    return lo, hi
-
-
-def _obstacle(value: Any) -> Obstacle:
-    if isinstance(value, Circle | HalfPlane):
-        return value
-    if isinstance(value, tuple | list) and len(value) == 3 and isinstance(value[0], str):
-        kind, first, second = value
-        if kind == "circle":
-            return Circle(np.asarray(first, dtype=float), second)
-        if kind == "half-plane":
-            return HalfPlane(np.asarray(first, dtype=float), second)
-    raise SoftMPCTypeError(
-        "an obstacle must be a Circle, a HalfPlane, ('circle', (x, y), r) or "
-        f"('half-plane', (nx, ny), b), got {value!r}"
-    )
-
-
-def _fractions(values: Sequence[float]) -> tuple[float, ...]:
-    arr = as_vector(np.asarray(values, dtype=float), "point_fractions")
-    if arr.shape[0] == 0 or np.any(arr <= 0.0) or np.any(arr > 1.0):
-        raise InvalidParameterError(
-            f"point_fractions must hold at least one value in (0, 1], got {arr.tolist()}"
-        )
-    return tuple(sorted(set(arr.tolist())))
 
 
 def _build(

@@ -35,7 +35,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.linalg import expm
 
-from softmpc._validation import as_real, as_vector, positive, positive_int
+from softmpc._validation import as_real, as_vector, positive
 from softmpc.errors import InvalidParameterError, ShapeError
 from softmpc.model.kinematics import point_kinematics
 from softmpc.model.plant import Plant
@@ -472,15 +472,3 @@ def _trajectory(ocp: OcpData, X: npt.ArrayLike, U: npt.ArrayLike) -> tuple[np.nd
     if Ua.shape != (ocp.N, nu):
         raise ShapeError(f"U must have shape {(ocp.N, nu)}, got {Ua.shape}")
     return Xa, Ua
-
-
-def horizon_settings(horizon: object, interval: object) -> tuple[int, float]:
-    """(N, h) checked: N an integer in [1, 1000], h > 0 [s].
-
-    Raises:
-        SoftMPCTypeError, InvalidParameterError: out of range.
-    """
-    N = positive_int(horizon, "horizon")
-    if N > 1000:
-        raise InvalidParameterError(f"horizon must be an integer in [1, 1000], got {N}")
-    return N, positive(interval, "interval", "s")
