@@ -7,12 +7,10 @@ from __future__ import annotations
 
 import base64
 import dataclasses
-import importlib
 import json
 import math
 import os
 import re
-import sys
 import types
 from html.parser import HTMLParser
 from pathlib import Path
@@ -23,8 +21,7 @@ import pytest
 import umsgpack
 from viz_helpers import ARM, make_result
 
-import softmpc.viz
-from softmpc.errors import InvalidParameterError, MissingDependencyError, SoftMPCTypeError
+from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators import PressureLag
 from softmpc.model.kinematics import segment_frames, tip_position
 from softmpc.viz.replay import DEFAULT_FPS, replay_html, write_replay
@@ -225,18 +222,6 @@ def test_replay_rejects_bad_input() -> None:
         replay_html(good, ARM, fps=-1.0)
     with pytest.raises(SoftMPCTypeError, match="arm must be a SoftArm"):
         replay_html(good, "paper")
-
-
-@pytest.mark.parametrize("module", ["softmpc.viz.scene", "softmpc.viz.replay", "softmpc.viz.live"])
-def test_missing_meshcat_says_how_to_install(monkeypatch: pytest.MonkeyPatch, module: str) -> None:
-    monkeypatch.setitem(sys.modules, "meshcat", None)
-    for name in [m for m in sys.modules if m.startswith("softmpc.viz.")]:
-        # Imported anew here; the modules and the package's attributes are put back after.
-        monkeypatch.delitem(sys.modules, name)
-        short = name.rpartition(".")[2]
-        monkeypatch.setattr(softmpc.viz, short, getattr(softmpc.viz, short))
-    with pytest.raises(MissingDependencyError, match="pip install meshcat"):
-        importlib.import_module(module)
 
 
 # --- atomic write ---------------------------------------------------------------------------

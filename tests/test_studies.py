@@ -116,7 +116,6 @@ def registry(monkeypatch: pytest.MonkeyPatch) -> StudyRegistry:
 def test_adding_a_study_is_its_registration(registry: StudyRegistry, tmp_path: Path) -> None:
     """A registered study runs through reproduce: its figure, saved run, replay, metrics.json
     keys and metrics.md section, and the progress steps step_count promised."""
-    pytest.importorskip("meshcat", reason="the replays need meshcat (pip install meshcat)")
     labels: list[str] = []
     report = reproduce(tmp_path / "out", studies=["toy-too", "toy"], progress=labels.append)
     out = report.out

@@ -65,8 +65,6 @@ def run(args: argparse.Namespace) -> int:
         )
     # check_paths has checked the outputs' paths; what writing them needs is checked
     # before simulating too.
-    if args.html is not None:
-        single.viewer_write_replay()
     if args.video is not None:
         from softmpc.viz.video import check_video_path
 

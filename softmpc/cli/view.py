@@ -18,7 +18,7 @@ from softmpc.cli.common import (
     run_scenario_options,
 )
 from softmpc.cli.robot_options import add_robot_options, hybrid_from_args
-from softmpc.errors import InvalidParameterError, SoftMPCError
+from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import SoftArm
 from softmpc.viz.server import LOOPBACK
 
@@ -81,10 +81,8 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError("a recording is played as it was recorded: drop --robot")
     if args.foxglove or args.recording is not None:
         return _play_elsewhere(args, arm, robot)
-    try:
-        from softmpc.viz.live import LiveViewer
-    except ImportError as exc:
-        raise SoftMPCError(f"the live viewer is not available: {exc}") from exc
+    from softmpc.viz.live import LiveViewer
+
     result = run_scenario_options(args, arm, robot)
     with LiveViewer(arm if robot is None else robot) as viewer:
         print(f"viewer: {viewer.url}  (Ctrl-C to stop)", flush=True)

@@ -28,7 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from softmpc._atomic import staged_directory
-from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.studies.grid import ScenarioRuns
 from softmpc.studies.paper.runs import CONTROL_DT, PAPER_INTEGRATOR, T_FINAL
@@ -40,7 +40,6 @@ from softmpc.studies.registry import (
     StudyContext,
     StudySettings,
 )
-from softmpc.studies.run import viewer_write_replay
 
 __all__ = ["ReproductionReport", "chosen_studies", "reproduce", "step_count"]
 
@@ -191,11 +190,8 @@ def _write_replays(
         _claim(files, [replay.name], name, "the file")
     if not chosen:
         return []
-    try:
-        write_replay = viewer_write_replay()
-    except MissingDependencyError as exc:
-        notes.append(f"HTML replays not written: {exc}")
-        return []
+    from softmpc.viz.replay import write_replay  # the viewer only when writing replays
+
     for _, replay in chosen:
         write_replay(replay.result, replay.model, folder / replay.name, **replay.options)
     shows = ", ".join(dict.fromkeys(replay.shows for _, replay in chosen))

@@ -12,7 +12,7 @@ these functions; the studies (:mod:`softmpc.studies.paper`, ...) make their runs
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -25,7 +25,7 @@ from softmpc.analysis.metrics import compute_metrics
 from softmpc.controllers.for_plant import plant_controller
 from softmpc.controllers.pressure_loop import LOOP_GAIN
 from softmpc.controllers.registry import require_torque_input
-from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.hybrid import HybridRobot
@@ -163,15 +163,6 @@ def result_metrics(result: SimulationResult) -> dict[str, Any]:
     return plain
 
 
-def viewer_write_replay() -> Callable[..., Path]:
-    """softmpc.viz.replay.write_replay, or MissingDependencyError naming what is missing."""
-    try:
-        from softmpc.viz.replay import write_replay
-    except ImportError as exc:  # the viewer module or meshcat is not installed
-        raise MissingDependencyError(f"HTML replays need softmpc.viz.replay: {exc}") from exc
-    return write_replay
-
-
 def write_replay_file(
     result: SimulationResult,
     arm: SoftArm | HybridRobot,
@@ -183,10 +174,10 @@ def write_replay_file(
     ``arm`` may be the HybridRobot that carried it).
 
     Raises:
-        MissingDependencyError: the viewer is not available.
         OutputExistsError: ``path`` exists and ``force`` is false.
     """
-    write_replay = viewer_write_replay()
+    from softmpc.viz.replay import write_replay  # the viewer only when writing a replay
+
     dest = Path(path)
     with staged_file(dest, force=force) as tmp:
         write_replay(result, arm, tmp)

@@ -8,14 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from softmpc.errors import MissingDependencyError
-
-try:
-    import umsgpack  # meshcat's msgpack packer, installed with meshcat
-except ImportError as exc:
-    raise MissingDependencyError(
-        "the meshcat viewer needs the meshcat package: pip install meshcat"
-    ) from exc
+import umsgpack  # meshcat's msgpack packer, installed with meshcat
 
 __all__ = ["Recorder", "pack"]
 

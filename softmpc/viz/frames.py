@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from softmpc._validation import positive_int
-from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import SoftArm
 from softmpc.model.kinematics import arc_points
 
@@ -64,7 +64,6 @@ class PlanarRenderer:
             height and a little below).
 
     Raises:
-        MissingDependencyError: matplotlib is not installed.
         InvalidParameterError: a bad size.
     """
 
@@ -74,13 +73,9 @@ class PlanarRenderer:
         size: tuple[int, int] = DEFAULT_SIZE,
         bounds: np.ndarray | None = None,
     ) -> None:
-        try:
-            from matplotlib.backends.backend_agg import FigureCanvasAgg
-            from matplotlib.figure import Figure
-        except ImportError as exc:
-            raise MissingDependencyError(
-                "the planar frame renderer needs matplotlib: pip install matplotlib"
-            ) from exc
+        from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib when drawing
+        from matplotlib.figure import Figure
+
         self.arm = arm
         self.size = frame_size(size)
         width, height = self.size

@@ -24,12 +24,13 @@ import weakref
 from pathlib import Path
 from typing import Any
 
+import meshcat.visualizer
 import numpy as np
 import numpy.typing as npt
+import zmq
 
 from softmpc._validation import as_vector, positive
 from softmpc.errors import (
-    MissingDependencyError,
     SoftMPCError,
 )
 from softmpc.model.actuators import Actuator
@@ -40,14 +41,6 @@ from softmpc.viz.robot_scene import robot_scene
 from softmpc.viz.scene import ArmScene, pressure_color
 from softmpc.viz.server import LOOPBACK, check_port, ctrl_c_raises, read_announced, stop_process
 from softmpc.viz.trajectory import ReplayTrajectory
-
-try:
-    import meshcat.visualizer
-    import zmq
-except ImportError as exc:
-    raise MissingDependencyError(
-        "the meshcat viewer needs the meshcat package: pip install meshcat"
-    ) from exc
 
 __all__ = ["LIVE_FPS", "LOOPBACK", "LiveViewer"]
 
@@ -174,7 +167,6 @@ class LiveViewer:
         process: the server process (None once closed).
 
     Raises:
-        MissingDependencyError: meshcat is not installed.
         SoftMPCError: the server did not start.
     """
 

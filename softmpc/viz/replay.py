@@ -21,6 +21,10 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
+import meshcat
+import meshcat.animation
+import meshcat.visualizer
+
 from softmpc._atomic import staged_file
 from softmpc._validation import positive
 from softmpc.errors import InvalidParameterError, MissingDependencyError
@@ -31,15 +35,6 @@ from softmpc.viz._commands import Recorder, pack
 from softmpc.viz.robot_scene import RobotScene
 from softmpc.viz.scene import ArmScene, pressure_color
 from softmpc.viz.trajectory import ReplayTrajectory
-
-try:
-    import meshcat
-    import meshcat.animation
-    import meshcat.visualizer
-except ImportError as exc:
-    raise MissingDependencyError(
-        "the meshcat viewer needs the meshcat package: pip install meshcat"
-    ) from exc
 
 __all__ = ["DEFAULT_FPS", "replay_html", "write_replay"]
 
@@ -210,7 +205,7 @@ def replay_html(
         The HTML document.
 
     Raises:
-        MissingDependencyError: meshcat is not installed.
+        MissingDependencyError: meshcat's viewer bundle is missing (a broken install).
         SoftMPCTypeError, ShapeError, InvalidParameterError: a bad result or argument.
     """
     fps = _check_fps(fps)

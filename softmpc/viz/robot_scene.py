@@ -26,6 +26,9 @@ from __future__ import annotations
 import math
 from typing import Any
 
+import meshcat.commands
+import meshcat.geometry as mg
+import meshcat.visualizer
 import numpy as np
 import pinocchio as pin
 
@@ -36,15 +39,6 @@ from softmpc.model.kinematics import arc_points
 from softmpc.viz._commands import Recorder
 from softmpc.viz.scene import GHOST_COLOR, TRACE_COLOR, ArmScene
 from softmpc.viz.trajectory import ReplayTrajectory
-
-try:
-    import meshcat.commands
-    import meshcat.geometry as mg
-    import meshcat.visualizer
-except ImportError as exc:
-    raise MissingDependencyError(
-        "the meshcat viewer needs the meshcat package: pip install meshcat"
-    ) from exc
 
 __all__ = ["MESHES", "RobotScene", "robot_scene"]
 

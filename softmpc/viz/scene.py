@@ -32,10 +32,13 @@ import math
 from collections.abc import Callable, Iterator
 from typing import Any
 
+import meshcat.commands
+import meshcat.geometry as mg
+import meshcat.visualizer
 import numpy as np
 import numpy.typing as npt
 
-from softmpc.errors import MissingDependencyError, SoftMPCTypeError
+from softmpc.errors import SoftMPCTypeError
 from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.kinematics import arc_points, segment_frames, tip_position
@@ -43,15 +46,6 @@ from softmpc.model.mapping import CurvatureMapping
 from softmpc.model.urdf import build_urdf
 from softmpc.viz._commands import Recorder
 from softmpc.viz.trajectory import ReplayTrajectory
-
-try:
-    import meshcat.commands
-    import meshcat.geometry as mg
-    import meshcat.visualizer
-except ImportError as exc:
-    raise MissingDependencyError(
-        "the meshcat viewer needs the meshcat package: pip install meshcat"
-    ) from exc
 
 __all__ = [
     "ARM_COLOR",
@@ -267,13 +261,9 @@ class ArmScene:
     def _rigid_visualizer(self) -> Any:
         """Pinocchio's MeshcatVisualizer of the arm's URDF, drawing into a recorder."""
         if self._rigid is None:
-            try:
-                import pinocchio as pin
-                from pinocchio.visualize import MeshcatVisualizer
-            except ImportError as exc:  # pragma: no cover - pin is a hard dependency
-                raise MissingDependencyError(
-                    "show_rigid needs Pinocchio's meshcat visualizer: pip install pin"
-                ) from exc
+            import pinocchio as pin
+            from pinocchio.visualize import MeshcatVisualizer
+
             urdf = build_urdf(self.arm)
             model = pin.buildModelFromXML(urdf)
             visual = pin.buildGeomFromUrdfString(model, urdf, pin.GeometryType.VISUAL)

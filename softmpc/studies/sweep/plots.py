@@ -14,7 +14,6 @@ import numpy as np
 
 from softmpc._validation import unknown_name
 from softmpc.errors import ConfigError
-from softmpc.studies.sweep.dependencies import require
 from softmpc.studies.sweep.parameters import ParameterValue
 from softmpc.studies.sweep.point import STATUS_OK
 from softmpc.studies.sweep.summary import format_value
@@ -32,8 +31,9 @@ DEFAULT_HEATMAP_METRIC = "curvature_error_rms_rad"
 
 
 def _figure(**kwargs: Any) -> Figure:
-    figure_module = require("matplotlib.figure", "the sweep's figures")
-    return figure_module.Figure(layout="constrained", **kwargs)
+    from matplotlib.figure import Figure  # matplotlib only when drawing
+
+    return Figure(layout="constrained", **kwargs)
 
 
 def heatmap_metric(study: Study, rows: Sequence[Mapping[str, Any]]) -> str | None:

@@ -41,7 +41,7 @@ def write_outputs(
         ``summary_md``, ``heatmap``, ``distributions``).
 
     Raises:
-        MissingDependencyError: pyarrow or matplotlib is not installed.
+        MissingDependencyError: pyarrow (the sweep extra) is not installed.
     """
     out = Path(out_dir)
     files = write_table(study, rows, out)
