@@ -24,9 +24,9 @@ entry's declared **limit policy** (:data:`LIMIT_POLICIES`) says:
   actuator's own box); a build given limits is refused.
 
 A controller whose limits depend on the model it is given registers a builder of its
-own (``build=``, the signature above), called after the policy's checks: NonlinearMPC,
-whose limits are its command box u_min/u_max on an ideal-torque plant and refused on an
-actuated one.
+own (``build=``, the signature above), called after the policy's refusals with the limits
+to apply itself: NonlinearMPC, whose limits are its command box u_min/u_max on an
+ideal-torque plant and refused on an actuated one.
 
 The defaults are the controller's own constructor defaults (the paper's settings for the
 paper's controllers), so they are written once; :attr:`ControllerEntry.defaults` reads
@@ -121,7 +121,8 @@ class ControllerEntry:
         limits: the limit policy (module docstring): ``"clip"``, ``"native"``,
             ``"required"`` or ``"refuse"``.
         takes_model: False for a model-free controller (built without the model).
-        builder: the entry's own builder (module docstring), or None for the generic one.
+        builder: the entry's own builder (module docstring), given the limits after the
+            policy's refusals, or None for the generic one.
         tags: subsets this controller belongs to (``"paper"``, ``"model-based"``,
             ``"actuator"``; ``"needs-limits"`` for the limit policy ``required``).
         description: one line for ``softmpc run --help`` and the docs.
