@@ -62,12 +62,25 @@ class NonlinearMPC:
         dyn_or_plant: the controller's model: a :class:`~softmpc.CurvatureDynamics` (the
             arm's own actuator, u = τ without one) or a :class:`~softmpc.Plant`.
         dt: control period Δt [s].
-        horizon, interval: the shooting grid (:class:`ShootingSettings`).
-        tip_target, tracking_weight, velocity_weight, effort_weight, rate_weight,
-            terminal_weight: the cost (:class:`CostSettings`; tip mode with a tip target).
-        u_min, u_max, q_min, q_max, obstacles, point_fractions, slack_weight,
-            slack_quadratic: the constraints (:class:`ConstraintSettings`).
-        eps_abs, qp_max_iter, initial_iterations: the solver (:class:`SolverSettings`).
+        horizon: N, the number of shooting intervals (:class:`ShootingSettings`).
+        interval: h, the length of each [s] (:class:`ShootingSettings`).
+        tip_target: p* = (x, y) [m] (tip mode), or None (:class:`CostSettings`).
+        tracking_weight: w [1/rad²] (tip mode: [1/m²]), or None (:class:`CostSettings`).
+        velocity_weight: w_q̇ [s²/rad²] (:class:`CostSettings`).
+        effort_weight: w_u [1/(command unit)²], or None (:class:`CostSettings`).
+        rate_weight: w_Δ [1/(command unit)²], or None (:class:`CostSettings`).
+        terminal_weight: w_N, or None (:class:`CostSettings`).
+        u_min: lower command bound, or None (:class:`ConstraintSettings`).
+        u_max: upper command bound, or None (:class:`ConstraintSettings`).
+        q_min: lower curvature bound [rad], or None (:class:`ConstraintSettings`).
+        q_max: upper curvature bound [rad], or None (:class:`ConstraintSettings`).
+        obstacles: circles and half-planes (:class:`ConstraintSettings`).
+        point_fractions: the constrained points on each segment (:class:`ConstraintSettings`).
+        slack_weight: ρ₁ [cost/m] (:class:`ConstraintSettings`).
+        slack_quadratic: ρ₂ [cost/m²] (:class:`ConstraintSettings`).
+        eps_abs: the QP solver's tolerance (:class:`SolverSettings`).
+        qp_max_iter: the QP solver's iteration limit (:class:`SolverSettings`).
+        initial_iterations: SQP iterations after a reset (:class:`SolverSettings`).
 
     Attributes:
         plant: the controller's model.
@@ -190,8 +203,13 @@ class NonlinearMPC:
     ) -> NonlinearMPC:
         """The NonlinearMPC of ``settings`` on ``dyn_or_plant`` at the control period ``dt`` [s].
 
+        Args:
+            dyn_or_plant: the controller's model (as the constructor's).
+            settings: every other setting, by group.
+            dt: control period Δt [s].
+
         Raises:
-            As the constructor.
+            SoftMPCTypeError, InvalidParameterError, ShapeError: as the constructor.
         """
         return cls(dyn_or_plant, dt=dt, **settings.keywords())
 
