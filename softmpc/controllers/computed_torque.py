@@ -15,22 +15,21 @@ q̇_d ≈ (q_d(t+Δt) − q_d(t−Δt)) / 2Δt and q̈_d ≈ (q_d(t+Δt) − 2q_
 (exact for the piecewise-linear ramp away from its corners).
 
 With limits, τ is clipped to [τ_min, τ_max] and the integral uses conditional integration
-(anti-windup, :func:`~softmpc.controllers.saturation.winding`): where the unclipped τ is
-beyond a limit and the error pushes it further, the integral keeps its previous value.
+(anti-windup, :func:`~softmpc.controllers.saturation.integrate_within`): where the
+unclipped τ is at or beyond a limit and the error pushes it further, the integral keeps
+its previous value.
 """
 
 from __future__ import annotations
-
-from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_array, as_vector, positive
-from softmpc.controllers.base import Controller, Reference
+from softmpc.controllers.base import Reference
 from softmpc.controllers.prediction import DynamicsModel, dynamics_model
 from softmpc.controllers.registry import CONTROLLERS
-from softmpc.controllers.saturation import input_limits, limited, winding
+from softmpc.controllers.saturation import input_limits, integrate_within, limited
 from softmpc.errors import (
     ControllerError,
     InvalidParameterError,
@@ -171,13 +170,12 @@ class ComputedTorque:
             result: np.ndarray = M @ (feedback + self.ki * integral_value) + h
             return result
 
-        tau = law(integral)
         if self.tau_min is not None and self.tau_max is not None:
-            hold = winding(tau, error, self.tau_min, self.tau_max)
-            if np.any(hold):
-                integral = np.where(hold, self._integral, integral)
-                tau = law(integral)
-            tau = np.clip(tau, self.tau_min, self.tau_max)
+            tau, integral = integrate_within(
+                law, self._integral, integral, error, self.tau_min, self.tau_max
+            )
+        else:
+            tau = law(integral)
         self._integral = integral
         return tau
 
@@ -193,16 +191,12 @@ class ComputedTorque:
         )
 
 
-@CONTROLLERS.add(
+CONTROLLERS.add(
     "computed-torque",
     label="ComputedTorque",
     color="tab:green",
     controller=ComputedTorque,
+    limits="native",
     tags=("model-based",),
     description="computed torque (feedback linearisation, Della Santina et al.)",
 )
-def _build(
-    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
-) -> Controller:
-    """ComputedTorque on ``model``; with limits, saturated with anti-windup."""
-    return ComputedTorque(model, dt=dt, tau_min=tau_min, tau_max=tau_max, **settings)

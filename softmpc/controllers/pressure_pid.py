@@ -21,16 +21,14 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from softmpc.controllers.base import Controller, Reference
-from softmpc.controllers.pid import PID
+from softmpc.controllers.base import Reference
+from softmpc.controllers.pid import PID, TABLE_II_KD, TABLE_II_KI, TABLE_II_KP
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators import PressureLag
 from softmpc.model.plant import Plant, as_plant
 
 __all__ = ["PressurePID"]
-
-_TABLE_II = (4.0, 1.0, 0.0)  # the paper's kp [N·m/rad], ki [N·m/(rad·s)], kd [N·m·s/rad]
 
 
 class PressurePID:
@@ -82,7 +80,7 @@ class PressurePID:
                 "[N·m/Pa]; give kp, ki and kd [Pa/rad, Pa/(rad·s), Pa·s/rad]"
             )
         safe = np.where(g == 0.0, 1.0, g)  # g = 0 only with every gain given
-        defaults = [value / safe for value in _TABLE_II]
+        defaults = [value / safe for value in (TABLE_II_KP, TABLE_II_KI, TABLE_II_KD)]
         self._low = np.broadcast_to(p_min, (actuator.n_inputs,)).astype(float)
         self._high = np.broadcast_to(p_max, (actuator.n_inputs,)).astype(float)
         if actuator.antagonistic:
@@ -119,25 +117,12 @@ class PressurePID:
         return f"PressurePID({self.pid!r})"
 
 
-@CONTROLLERS.add(
+CONTROLLERS.add(
     "pressure-pid",
     label="Pressure PID",
     color="tab:pink",
     controller=PressurePID,
+    limits="refuse",
     tags=("actuator",),
     description="the paper's PID in pressure units, anti-windup on the pressure box",
 )
-def _build(
-    model: Any, *, dt: float, tau_min: Any = None, tau_max: Any = None, **settings: Any
-) -> Controller:
-    """PressurePID on the plant ``model``; torque limits do not apply (the box does).
-
-    Raises:
-        InvalidParameterError: torque limits were given.
-    """
-    if tau_min is not None or tau_max is not None:
-        raise InvalidParameterError(
-            "pressure-pid commands pressures within the actuator's [p_min, p_max]; torque "
-            f"limits do not apply, got tau_min = {tau_min!r} and tau_max = {tau_max!r}"
-        )
-    return PressurePID(model, dt=dt, **settings)
