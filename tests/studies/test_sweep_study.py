@@ -208,9 +208,13 @@ BAD_STUDIES = {
         r"study.t_final: the recording would need [0-9.]+ TiB",
     ),
     "a control period over its time budget": (
-        DP5.replace("physics_dt = 2e-4", "physics_dt = 1e-9"),
+        # 5 periods: the whole run stays far below max_wall_time (60 min) even on a machine
+        # ten times slower, so the per-period budget is the check that fires
+        DP5.replace("physics_dt = 2e-4", "physics_dt = 1e-9").replace(
+            "t_final = 0.05", "t_final = 0.005"
+        ),
         r"integrator 'dp5': one control period would take about [0-9.]+ (s|min) of wall time "
-        r"\(more than 1 s: Ctrl-C is served between periods\): 50 control periods x about "
+        r"\(more than 1 s: Ctrl-C is served between periods\): 5 control periods x about "
         r"6e\+06 evaluations of the plant each \(dp5 at physics_dt = 1e-09 s\)",
     ),
     "an arm too ill-conditioned to integrate": (
