@@ -152,17 +152,19 @@ class PID:
             integral_before = self._integral
             derivative = (error - self._previous_error) / self.dt
         integral = integral_before + error * self.dt
+        if self.tau_min is None and self.tau_max is None:  # Table II as it stands
+            tau: np.ndarray = self.kp * error + self.ki * integral + self.kd * derivative
+        else:
 
-        def law(integral_value: np.ndarray) -> np.ndarray:
-            result: np.ndarray = self.kp * error + self.ki * integral_value + self.kd * derivative
-            return result
+            def law(integral_value: np.ndarray) -> np.ndarray:
+                result: np.ndarray = (
+                    self.kp * error + self.ki * integral_value + self.kd * derivative
+                )
+                return result
 
-        if self.tau_min is not None or self.tau_max is not None:
             low = -np.inf if self.tau_min is None else self.tau_min
             high = np.inf if self.tau_max is None else self.tau_max
             tau, integral = integrate_within(law, integral_before, integral, error, low, high)
-        else:
-            tau = law(integral)
         self._integral = integral
         self._previous_error = error
         return tau
