@@ -8,6 +8,7 @@ import math
 import mpmath
 import numpy as np
 import pytest
+from model_cases import SPECIAL_Q
 
 from softmpc import PAPER_ARM, Segment, SoftArm
 from softmpc.errors import ShapeError
@@ -25,25 +26,8 @@ from softmpc.model.kinematics import (
     tip_positions,
 )
 
-NEAR_ZERO_AND_THRESHOLD = [
-    0.0,
-    1e-12,
-    -1e-12,
-    1e-8,
-    -1e-8,
-    1e-4,
-    -1e-4,
-    SERIES_THRESHOLD * (1 - 1e-9),
-    SERIES_THRESHOLD,
-    SERIES_THRESHOLD * (1 + 1e-9),
-    0.2499,
-    0.2501,
-    -0.2499,
-    -0.2501,
-    0.7,
-    -2.0,
-    3.0,
-]
+NEAR_ZERO_AND_THRESHOLD = [*SPECIAL_Q, 0.7, -2.0, 3.0]
+"""The model's special angles (zero, the series threshold, either side) and large ones."""
 
 
 def _exact_half_sinc(x: float) -> list[float]:
