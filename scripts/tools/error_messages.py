@@ -221,6 +221,16 @@ RULES: tuple[Rule, ...] = (
     Rule("Segment", "length > 0", lambda _: _segment(length=0.0)),
     Rule("Segment", "mass > 0", lambda _: _segment(mass=-0.02)),
     Rule("Segment", "stiffness >= 0", lambda _: _segment(stiffness=-0.068)),
+    Rule(
+        "Segment",
+        "viscoelastic branches are pairs",
+        lambda _: _segment(viscoelastic=((0.03,),)),
+    ),
+    Rule(
+        "Segment",
+        "a branch's time constant > 0",
+        lambda _: _segment(viscoelastic=((0.03, -0.2),)),
+    ),
     Rule("Segment", "damping >= 0", lambda _: _segment(damping=-1e-3)),
     Rule("Segment", "inertia >= 0", lambda _: _segment(inertia=-1e-6)),
     Rule("Segment", "radius > 0", lambda _: _segment(radius=0.0)),
@@ -714,6 +724,11 @@ RULES: tuple[Rule, ...] = (
         "arm file",
         "required fields present",
         lambda _: arm_from_mapping({"segments": [{"length": 0.067, "mass": 0.02}]}),
+    ),
+    Rule(
+        "arm file",
+        "viscoelastic branch fields present",
+        lambda _: arm_from_mapping(_segment_table(viscoelastic=[{"stiffness": 0.03}])),
     ),
     Rule("arm file", "at least one segment", lambda _: arm_from_mapping({"segments": []})),
     Rule("arm file", "segments present", lambda _: arm_from_mapping({"gravity": [0, -9.81, 0]})),

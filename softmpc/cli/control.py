@@ -231,10 +231,13 @@ def _run(args: argparse.Namespace) -> int:
         command_min=low, command_max=high, watchdog_periods=args.watchdog,
         sync=not args.no_sync,
     )  # fmt: skip
-    with UdpDevice(host, port, n=plant.n, n_u=plant.n_u, n_z=plant.n_z) as link:
+    with UdpDevice(host, port, n=plant.n, n_u=plant.n_u, n_z=plant.n_za) as link:
         measured_z = link.first is not None and link.first.z is not None
         predictor = None
-        if not args.no_predictor and (plant.ideal_torque or measured_z):
+        # The predictor needs the whole internal state; a viscoelastic arm's branches are
+        # never measured, so its samples go to the controller as they are.
+        elastic = plant.viscoelastic is None
+        if not args.no_predictor and elastic and (plant.ideal_torque or measured_z):
             predictor = DelayPredictor(plant, dt)
         fallback = None
         if not args.no_supervisor:

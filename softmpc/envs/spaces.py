@@ -4,8 +4,9 @@ A command's range is the actuator's own: the torque limit the environment is giv
 :class:`~softmpc.model.actuators.IdealTorque` (the ideal input has none of its own), the
 valve's pressure range p_min to p_max [Pa] for
 :class:`~softmpc.model.actuators.PressureLag`, the opening [−1, 1] for
-:class:`~softmpc.model.actuators.ValveChamber`. The actuator state z (gauge pressures [Pa])
-stays within the pressures the actuator can reach.
+:class:`~softmpc.model.actuators.ValveChamber`. The actuator state z_a (gauge pressures
+[Pa]) stays within the pressures the actuator can reach, and a viscoelastic arm's branch
+states w [rad] (after z_a in z) within the range of q, as they follow it.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from softmpc.errors import SoftMPCTypeError
 from softmpc.model.actuators import IdealTorque, PressureLag, ValveChamber
 from softmpc.model.actuators.parameters import segment_array
 from softmpc.model.plant import Plant
+from softmpc.sim.integrators.base import Q_BOUND
 
 __all__ = ["command_bounds", "state_bounds"]
 
@@ -53,7 +55,8 @@ def command_bounds(plant: Plant, torque_limit: float) -> tuple[np.ndarray, np.nd
 
 
 def state_bounds(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) of the actuator state z [Pa, gauge], each (n_z,).
+    """(low, high) of the plant's internal state z, each (n_z,): the actuator's [Pa, gauge],
+    then ±:data:`~softmpc.sim.integrators.base.Q_BOUND` [rad] per viscoelastic branch.
 
     PressureLag's pressures stay between the atmosphere they start at (0) and the
     commands' range; ValveChamber's between a vacuum (−atmosphere) and the supply.
@@ -61,7 +64,16 @@ def state_bounds(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
     Raises:
         SoftMPCTypeError: an actuator whose range is not known.
     """
-    actuator, size = plant.actuator, plant.n_z
+    low, high = _actuator_state_bounds(plant)
+    branches = plant.n_z - plant.n_za
+    return (
+        np.concatenate((low, np.full(branches, -Q_BOUND))),
+        np.concatenate((high, np.full(branches, Q_BOUND))),
+    )
+
+
+def _actuator_state_bounds(plant: Plant) -> tuple[np.ndarray, np.ndarray]:
+    actuator, size = plant.actuator, plant.n_za
     if size == 0:
         return np.zeros(0), np.zeros(0)
     if isinstance(actuator, PressureLag):

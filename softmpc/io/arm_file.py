@@ -17,7 +17,12 @@ The file format, SI units throughout::
     gain = 1e-6                       # [N·m/Pa]; the other fields of PressureLag or
     p_max = 150e3                     # ValveChamber (SI units), omitted ones default
 
-Without actuator tables the arm has the ideal torque input.
+    [[segments.viscoelastic]]         # optional; one table per Maxwell branch of the segment
+    stiffness = 0.03                  # [N·m/rad]
+    time_constant = 0.2               # [s]
+
+Without actuator tables the arm has the ideal torque input; without viscoelastic tables a
+segment is the spring and damper alone (:attr:`softmpc.model.arm.Segment.viscoelastic`).
 
 Every problem is a :class:`softmpc.ConfigError` whose message names the field
 (``segments[1].mass``): unknown keys (with the closest valid key), missing fields, wrong
@@ -48,6 +53,8 @@ __all__ = ["arm_from_mapping", "arm_to_toml", "load_arm", "save_arm"]
 
 TOP_LEVEL_KEYS = ("gravity", "segments")
 SEGMENT_KEYS = (*(f.name for f in fields(Segment)), "actuator")
+BRANCH_KEYS = ("stiffness", "time_constant")
+"""The keys of a ``[[segments.viscoelastic]]`` table (both required)."""
 REQUIRED_SEGMENT_KEYS = tuple(
     f.name for f in fields(Segment) if f.default is MISSING and f.default_factory is MISSING
 )
@@ -162,13 +169,40 @@ def _segment(i: int, raw: Mapping[str, Any]) -> Segment:
     missing = [k for k in REQUIRED_SEGMENT_KEYS if k not in raw]
     if missing:
         raise ConfigError(f"{where} is missing {', '.join(missing)} (SI units)")
-    values = {
-        key: _number(raw[key], f"{where}.{key}", _UNITS[key]) for key in raw if key != "actuator"
+    values: dict[str, Any] = {
+        key: _number(raw[key], f"{where}.{key}", _UNITS[key])
+        for key in raw
+        if key not in ("actuator", "viscoelastic")
     }
+    if "viscoelastic" in raw:
+        values["viscoelastic"] = _branches(raw["viscoelastic"], f"{where}.viscoelastic")
     try:
         return Segment(**values)
     except SoftMPCError as exc:
         raise ConfigError(f"{where}: {exc}") from exc
+
+
+def _branches(tables: object, where: str) -> tuple[tuple[float, float], ...]:
+    """A segment's ``[[segments.viscoelastic]]`` tables as (stiffness, time_constant) pairs."""
+    if not isinstance(tables, list) or not all(isinstance(t, Mapping) for t in tables):
+        raise ConfigError(
+            f"{where} must be an array of tables ([[segments.viscoelastic]], one per branch), "
+            f"got {type(tables).__name__}"
+        )
+    pairs = []
+    for j, table in enumerate(tables):
+        at = f"{where}[{j}]"
+        check_keys(table, BRANCH_KEYS, f"{at}.")
+        missing = [k for k in BRANCH_KEYS if k not in table]
+        if missing:
+            raise ConfigError(f"{at} is missing {', '.join(missing)} (SI units)")
+        pairs.append(
+            (
+                _number(table["stiffness"], f"{at}.stiffness", "N·m/rad"),
+                _number(table["time_constant"], f"{at}.time_constant", "s"),
+            )
+        )
+    return tuple(pairs)
 
 
 def _actuator(tables: list[object]) -> PressureLag | ValveChamber | None:
@@ -295,7 +329,11 @@ def arm_to_toml(arm: SoftArm, header: str = "") -> str:
     for i, seg in enumerate(arm.segments):
         lines.append("[[segments]]")
         for f in fields(Segment):
-            lines.append(f"{f.name} = {float(getattr(seg, f.name))!r}  # [{_UNITS[f.name]}]")
+            if f.name != "viscoelastic":
+                lines.append(f"{f.name} = {float(getattr(seg, f.name))!r}  # [{_UNITS[f.name]}]")
+        for stiffness, time_constant in seg.viscoelastic:
+            lines += ["", "[[segments.viscoelastic]]", f"stiffness = {stiffness!r}  # [N·m/rad]"]
+            lines.append(f"time_constant = {time_constant!r}  # [s]")
         if actuator is not None:
             lines += ["", "[segments.actuator]", f'type = "{kind}"']
             for f in fields(actuator):

@@ -48,6 +48,7 @@ namespace py = pybind11;
 namespace {
 
 using softmpc::core::ActuatorModel;
+using softmpc::core::Viscoelastic;
 using softmpc::core::Matrix;
 using softmpc::core::Vector;
 using Array = py::array_t<double, py::array::c_style | py::array::forcecast>;
@@ -124,8 +125,9 @@ py::tuple forward_derivatives(Core& core, const Array& q, const Array& dq, const
 // x copied into a new array of the driven plant's state size, and u checked.
 std::pair<py::array_t<double>, const double*> period_arguments(Core& core, const Array& x,
                                                                const Array& u,
-                                                               ActuatorModel* actuator) {
-  core.plant.drive(actuator);
+                                                               ActuatorModel* actuator,
+                                                               const Viscoelastic* branches) {
+  core.plant.drive(actuator, branches);
   const auto d = core.plant.state_size();
   py::array_t<double> out(d);
   std::copy_n(vector_data(x, d, "x"), d, out.mutable_data());
@@ -134,8 +136,8 @@ std::pair<py::array_t<double>, const double*> period_arguments(Core& core, const
 
 py::tuple advance_dp5(Core& core, const Array& x, const Array& u, double h, int substeps,
                       double q_bound, double dq_bound, const std::optional<Array>& forces,
-                      ActuatorModel* actuator) {
-  auto [out, u_data] = period_arguments(core, x, u, actuator);
+                      ActuatorModel* actuator, const Viscoelastic* viscoelastic) {
+  auto [out, u_data] = period_arguments(core, x, u, actuator, viscoelastic);
   const double* force_data = nullptr;
   if (forces) {
     if (forces->ndim() != 2 || forces->shape(0) != 6 * substeps || forces->shape(1) != 2)
@@ -155,8 +157,8 @@ py::tuple advance_dp5(Core& core, const Array& x, const Array& u, double h, int 
 
 py::tuple advance_exprb43(Core& core, const Array& x, const Array& u, double dt, int substeps,
                           double tolerance, int max_substeps, double q_bound, double dq_bound,
-                          ActuatorModel* actuator) {
-  auto [out, u_data] = period_arguments(core, x, u, actuator);
+                          ActuatorModel* actuator, const Viscoelastic* viscoelastic) {
+  auto [out, u_data] = period_arguments(core, x, u, actuator, viscoelastic);
   double* state = out.mutable_data();
   std::tuple<int, int, int> result;
   {
@@ -192,16 +194,18 @@ void bind_core(py::module_& module) {
       .def("advance_dp5", &advance_dp5, py::arg("x"), py::arg("u"), py::arg("h"),
            py::arg("substeps"), py::arg("q_bound"), py::arg("dq_bound"),
            py::arg("forces") = py::none(), py::arg("actuator") = py::none(),
+           py::arg("viscoelastic") = py::none(),
            "(x, status, substep): `substeps` DP5 steps of size h with the command u held and "
-           "optionally a tip force per stage, shape (6 substeps, 2) [N]; x = (q, q̇, z) and u "
-           "are the actuator's (None: the ideal torque, x = (q, q̇), u = τ; see "
-           "_core/plant.hpp).")
+           "optionally a tip force per stage, shape (6 substeps, 2) [N]; x = (q, q̇, z, w) and "
+           "u are the actuator's (None: the ideal torque, x = (q, q̇), u = τ) and the "
+           "viscoelastic branches' (None: elastic segments, no w; see _core/plant.hpp).")
       .def("advance_exprb43", &advance_exprb43, py::arg("x"), py::arg("u"), py::arg("dt"),
            py::arg("substeps"), py::arg("tolerance"), py::arg("max_substeps"),
            py::arg("q_bound"), py::arg("dq_bound"), py::arg("actuator") = py::none(),
+           py::arg("viscoelastic") = py::none(),
            "(x, status, substeps, substep, stage_q): one control period dt of exprb43 with the "
-           "command u held and error-controlled substeps over the whole state x = (q, q̇, z) "
-           "(actuator None: the ideal torque); substep is the failing one (-1 if OK), stage_q "
+           "command u held and error-controlled substeps over the whole state x = (q, q̇, z, w) "
+           "(actuator None: the ideal torque; viscoelastic None: no w); substep is the failing one (-1 if OK), stage_q "
            "the q at which M(q) failed (NOT_POSITIVE_DEFINITE only; see _core/exprb43.hpp).");
 }
 
@@ -235,6 +239,36 @@ void bind_actuator(py::module_& module) {
           },
           py::arg("q"), py::arg("dq"), py::arg("z"), py::arg("u"),
           "ż(q, q̇, z, u), shape (n_states,).");
+  py::class_<Viscoelastic>(module, "Viscoelastic")
+      .def(py::init<std::vector<int>, Vector, Vector>(), py::arg("coordinates"),
+           py::arg("stiffness"), py::arg("time_constant"))
+      .def_property_readonly("n_states", &Viscoelastic::n_states)
+      .def(
+          "torque",
+          [](const Viscoelastic& branches, const Array& q, const Array& w) {
+            const auto n = static_cast<py::ssize_t>(q.size());
+            if (branches.max_coordinate() >= n)
+              throw std::invalid_argument("q must cover coordinate " +
+                                          std::to_string(branches.max_coordinate()));
+            py::array_t<double> out(n);
+            std::fill_n(out.mutable_data(), n, 0.0);
+            branches.add_torque(q.data(), vector_data(w, branches.n_states(), "w"),
+                                out.mutable_data());
+            return out;
+          },
+          py::arg("q"), py::arg("w"), "the branches' torque on q [N·m] (eq. (V1)), shape (n,).")
+      .def(
+          "state_derivative",
+          [](const Viscoelastic& branches, const Array& q, const Array& w) {
+            if (branches.max_coordinate() >= q.size())
+              throw std::invalid_argument("q must cover coordinate " +
+                                          std::to_string(branches.max_coordinate()));
+            py::array_t<double> out(branches.n_states());
+            branches.state_derivative(q.data(), vector_data(w, branches.n_states(), "w"),
+                                      out.mutable_data());
+            return out;
+          },
+          py::arg("q"), py::arg("w"), "ẇ (eq. (V2)), shape (n_states,).");
 }
 
 }  // namespace

@@ -67,6 +67,7 @@ class DynamicsCore:
         dq_bound: float,
         forces: npt.ArrayLike | None = None,
         actuator: Actuator | None = None,
+        viscoelastic: Viscoelastic | None = None,
     ) -> tuple[np.ndarray, int, int]: ...
     def advance_exprb43(
         self,
@@ -79,6 +80,7 @@ class DynamicsCore:
         q_bound: float,
         dq_bound: float,
         actuator: Actuator | None = None,
+        viscoelastic: Viscoelastic | None = None,
     ) -> tuple[np.ndarray, int, int, int, np.ndarray]: ...
 
 class Actuator:
@@ -91,3 +93,12 @@ class Actuator:
     def state_derivative(
         self, q: npt.ArrayLike, dq: npt.ArrayLike, z: npt.ArrayLike, u: npt.ArrayLike
     ) -> np.ndarray: ...
+
+class Viscoelastic:
+    def __init__(
+        self, coordinates: Sequence[int], stiffness: npt.ArrayLike, time_constant: npt.ArrayLike
+    ) -> None: ...
+    @property
+    def n_states(self) -> int: ...
+    def torque(self, q: npt.ArrayLike, w: npt.ArrayLike) -> np.ndarray: ...
+    def state_derivative(self, q: npt.ArrayLike, w: npt.ArrayLike) -> np.ndarray: ...

@@ -16,6 +16,7 @@ from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.actuators.base import Actuator
 
 __all__ = [
+    "BRANCH_RANGES",
     "MAX_GRAVITY",
     "PAPER_ARM",
     "SEGMENT_RANGES",
@@ -44,6 +45,44 @@ N·m·s/rad, kg·m², m): outside them a value is far from any soft bending actu
 in the wrong unit), and the plant's forces, its linearisation and its time constants
 could overflow or be singular in double precision; within them they stay finite."""
 
+BRANCH_RANGES: dict[str, tuple[float, float]] = {
+    "stiffness": (1e-9, 1e9),
+    "time_constant": (1e-6, 1e6),
+}
+"""The values a viscoelastic branch's fields may take (:attr:`Segment.viscoelastic`),
+[low, high] in N·m/rad and s: a branch of zero stiffness is no branch (leave it out)."""
+
+
+def _branches(value: object) -> tuple[tuple[float, float], ...]:
+    """``value`` as a tuple of (stiffness [N·m/rad], time_constant [s]) pairs, each checked."""
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (str, bytes)) or not isinstance(value, Sequence):
+        raise SoftMPCTypeError(
+            "segment viscoelastic must be a sequence of (stiffness, time_constant) pairs, got "
+            f"{type(value).__name__}"
+        )
+    pairs = []
+    for j, pair in enumerate(value):
+        where = f"segment viscoelastic[{j}]"
+        if isinstance(pair, (str, bytes)) or not isinstance(pair, Sequence) or len(pair) != 2:
+            raise SoftMPCTypeError(
+                f"{where} must be a (stiffness [N·m/rad], time_constant [s]) pair, got {pair!r}"
+            )
+        checked = []
+        for name, raw, unit in zip(
+            ("stiffness", "time_constant"), pair, ("N·m/rad", "s"), strict=True
+        ):
+            x = positive(raw, f"{where} {name}", unit)
+            low, high = BRANCH_RANGES[name]
+            if not low <= x <= high:
+                raise InvalidParameterError(
+                    f"{where} {name} must be in [{low:g}, {high:g}] [{unit}], got {x!r}"
+                )
+            checked.append(x)
+        pairs.append((checked[0], checked[1]))
+    return tuple(pairs)
+
 
 @dataclass(frozen=True)
 class Segment:
@@ -60,6 +99,11 @@ class Segment:
             (0 in the paper's point-mass model).
         radius: outer radius of the actuator, for visual geometry only [m]; it has no
             effect on the dynamics.
+        viscoelastic: the Maxwell branches in parallel with the spring K, each a pair
+            (stiffness k_j [N·m/rad], time_constant τ_j [s]): a spring k_j in series with
+            a dashpot of k_j τ_j [N·m·s/rad] (docs/viscoelasticity.md, eqs. (V1)-(V3));
+            one branch is the standard linear solid, several a Prony series. Empty (the
+            default): the segment is the paper's spring and damper alone.
     """
 
     length: float
@@ -68,6 +112,7 @@ class Segment:
     damping: float
     inertia: float = 0.0
     radius: float = 0.008
+    viscoelastic: tuple[tuple[float, float], ...] = ()
 
     def __post_init__(self) -> None:
         checks = (
@@ -87,6 +132,7 @@ class Segment:
                     f"segment, in SI units), got {value!r}"
                 )
             object.__setattr__(self, name, value)
+        object.__setattr__(self, "viscoelastic", _branches(self.viscoelastic))
 
 
 @dataclass(frozen=True)
@@ -159,6 +205,11 @@ class SoftArm:
         return np.array([s.damping for s in self.segments])
 
     @property
+    def is_viscoelastic(self) -> bool:
+        """Whether any segment has a viscoelastic branch (:attr:`Segment.viscoelastic`)."""
+        return any(s.viscoelastic for s in self.segments)
+
+    @property
     def inertias(self) -> np.ndarray:
         """Rotational inertias at the chord midpoints, shape (n,), [kg·m²]."""
         return np.array([s.inertia for s in self.segments])
@@ -173,7 +224,7 @@ class SoftArm:
 
         Args:
             mass: factor on every mass (and inertia).
-            stiffness: factor on every stiffness.
+            stiffness: factor on every stiffness (and every viscoelastic branch's).
             damping: factor on every damping.
         """
         factors = {"mass": mass, "stiffness": stiffness, "damping": damping}
@@ -187,6 +238,7 @@ class SoftArm:
                 damping=s.damping * damping,
                 inertia=s.inertia * mass,
                 radius=s.radius,
+                viscoelastic=tuple((k * stiffness, tau) for k, tau in s.viscoelastic),
             )
             for s in self.segments
         )

@@ -1,7 +1,13 @@
 """The plant: a model's dynamics driven through an actuator, state x = (q, q̇, z).
 
-    q̈ = M(q)⁻¹ (τ(q, z, u) + J_tipᵀ f_ext − h(q, q̇))      (eqs. (2)-(3))
-    ż = f_z(q, q̇, z, u)                                   (the actuator's own dynamics)
+    q̈ = M(q)⁻¹ (τ(q, z, u) + τ_w(q, w) + J_tipᵀ f_ext − h(q, q̇))   (eqs. (2)-(3))
+    ż_a = f_z(q, q̇, z_a, u)                             (the actuator's own dynamics)
+    ẇ = f_w(q, w)                                        (eq. (V2), viscoelastic segments)
+
+z = (z_a, w) is the plant's internal state: the actuator's (e.g. chamber pressures), then,
+for an arm with viscoelastic segments, its Maxwell branches' deflections w with their
+torque τ_w (:mod:`softmpc.model.viscoelastic`; none for an elastic arm, whose z is the
+actuator's alone).
 
 :func:`softmpc.simulate` integrates a :class:`Plant`; a bare model
 (:class:`~softmpc.model.dynamics.CurvatureDynamics`, or a
@@ -26,6 +32,7 @@ from softmpc.model.actuators.base import actuator_jacobians
 from softmpc.model.actuators.hybrid import model_actuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import RobotDynamics
+from softmpc.model.viscoelastic import Viscoelasticity
 
 __all__ = ["CompiledPlant", "Plant", "as_plant"]
 
@@ -38,6 +45,9 @@ class CompiledPlant(NamedTuple):
 
     actuator: Any
     """Its actuator (``_dynamics_core.Actuator``), or None for the ideal torque."""
+
+    viscoelastic: Any = None
+    """Its segments' Maxwell branches (``_dynamics_core.Viscoelastic``), or None."""
 
 
 class Plant:
@@ -60,7 +70,10 @@ class Plant:
         n: number of generalized coordinates (size of q: the segments, and on a robot
             its rigid joints first).
         n_rigid: number of rigid joints (0 for an arm alone).
-        n_z: size of the actuator state z.
+        viscoelastic: the arm's Maxwell branches (None for an elastic arm).
+        n_za: size of the actuator's state z_a.
+        n_z: size of the internal state z = (z_a, w): the actuator's, then one per
+            viscoelastic branch.
         n_u: size of the command u.
     """
 
@@ -89,7 +102,11 @@ class Plant:
         self.actuator, self.soft_actuator = model_actuator(
             dynamics.effort_limits(), chosen, self.n - self.n_rigid
         )
-        self.n_z = self.actuator.n_states
+        self.viscoelastic = Viscoelasticity.of(
+            self._arm, dynamics.layout.blocks[0].kind.coordinates
+        )
+        self.n_za = self.actuator.n_states
+        self.n_z = self.n_za + (0 if self.viscoelastic is None else self.viscoelastic.n_states)
         self.n_u = self.actuator.n_inputs
         self._forward = dynamics.backend.forward
         self._check_command = getattr(self.actuator, "check_command", None)
@@ -129,8 +146,12 @@ class Plant:
         return periods
 
     def initial_state(self, q0: np.ndarray, dq0: np.ndarray) -> np.ndarray:
-        """x = (q0, q̇0, z at rest), shape (2n + n_z,)."""
-        return np.concatenate((q0, dq0, self.actuator.initial_state()))
+        """x = (q0, q̇0, z at rest), shape (2n + n_z,): the actuator's rest state and every
+        viscoelastic branch relaxed at q0."""
+        if self.viscoelastic is None:
+            return np.concatenate((q0, dq0, self.actuator.initial_state()))
+        w0 = self.viscoelastic.initial_state(np.asarray(q0, dtype=float)[self.n_rigid :])
+        return np.concatenate((q0, dq0, self.actuator.initial_state(), w0))
 
     def check_command(self, u: np.ndarray) -> None:
         """Refuse a command outside the actuator's range, if the actuator has one.
@@ -162,7 +183,8 @@ class Plant:
         without a lag, :class:`~softmpc.model.actuators.ValveChamber`, and a robot's
         :class:`~softmpc.model.actuators.hybrid.HybridActuator` of one of them), evaluating
         the same formulas as the actuator's methods; otherwise None (the integrators then
-        step :meth:`derivative`). On a robot the core applies the rigid torques as they
+        step :meth:`derivative`). An arm's viscoelastic branches go with it
+        (``_dynamics_core.Viscoelastic``). On a robot the core applies the rigid torques as they
         come, so :func:`softmpc.simulate` hands it :meth:`limited` commands.
         """
         core = getattr(self.dynamics.backend, "core", None)
@@ -170,10 +192,12 @@ class Plant:
         exported = None if core is None or export is None else export()
         if exported is None:
             return None
-        from softmpc.model.backends.compiled import core_actuator
+        from softmpc.model.backends.compiled import core_actuator, core_viscoelastic
 
         kind, parameters = exported
-        return CompiledPlant(core, core_actuator(kind, self.n - self.n_rigid, parameters))
+        soft = self.n - self.n_rigid
+        branches = None if self.viscoelastic is None else core_viscoelastic(self.viscoelastic)
+        return CompiledPlant(core, core_actuator(kind, soft, parameters), branches)
 
     def derivative(
         self, x: np.ndarray, u: np.ndarray, f_ext: np.ndarray | None = None
@@ -184,19 +208,30 @@ class Plant:
             numpy.linalg.LinAlgError: M(q) is not positive definite.
         """
         n = self.n
-        q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
+        q, dq, z = x[:n], x[n : 2 * n], x[2 * n : 2 * n + self.n_za]
         tau = self.actuator.torque(q, z, u)
+        visco = self.viscoelastic
+        if visco is not None:
+            w, r = x[2 * n + self.n_za :], self.n_rigid
+            tau = tau.copy()
+            tau[r:] += visco.torque(q[r:], w)
         ddq = self._forward(q, dq, tau, f_ext)
         if self.n_z == 0:
             return np.concatenate((dq, ddq))
-        return np.concatenate((dq, ddq, self.actuator.state_derivative(q, dq, z, u)))
+        parts = [dq, ddq]
+        if self.n_za:
+            parts.append(self.actuator.state_derivative(q, dq, z, u))
+        if visco is not None:
+            parts.append(visco.state_derivative(q[self.n_rigid :], w))
+        return np.concatenate(parts)
 
     def derivative_jacobians(
         self, x: np.ndarray, u: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """ẋ = f(x, u) of :meth:`derivative` (no tip force) and its Jacobians.
 
-        With τ = τ(q, z, u) and q̈ = q̈(q, q̇, τ) (docs/derivatives.md):
+        With τ = τ(q, z, u) (the actuator's and the branches' torques) and
+        q̈ = q̈(q, q̇, τ) (docs/derivatives.md):
 
             A = ∂f/∂x = [[0, I, 0], [∂q̈/∂q + M⁻¹ ∂τ/∂q, ∂q̈/∂q̇, M⁻¹ ∂τ/∂z], [∂ż/∂q, ∂ż/∂q̇, ∂ż/∂z]]
             B = ∂f/∂u = [[0], [M⁻¹ ∂τ/∂u], [∂ż/∂u]]
@@ -204,7 +239,8 @@ class Plant:
         The actuator's part comes from its ``jacobians`` when it has one, else central
         differences (:func:`~softmpc.model.actuators.base.actuator_jacobians`); a branch
         of the actuator (the lag's inflating or deflating constant) is the one of this state.
-        The transport delay is not part of f.
+        The viscoelastic branches' part is exact (eqs. (V1)-(V2) are linear). The transport
+        delay is not part of f.
 
         Args:
             x: state (q, q̇, z), shape (2n + n_z,) (unchecked).
@@ -216,12 +252,18 @@ class Plant:
         Raises:
             numpy.linalg.LinAlgError: M(q) is not positive definite.
         """
-        n, nz = self.n, self.n_z
-        q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
+        n, na, r = self.n, self.n_za, self.n_rigid
+        q, dq, z = x[:n], x[n : 2 * n], x[2 * n : 2 * n + na]
         tau = self.actuator.torque(q, z, u)
+        visco = self.viscoelastic
+        if visco is not None:
+            w = x[2 * n + na :]
+            tau = tau.copy()
+            tau[r:] += visco.torque(q[r:], w)
         ddq, dddq_dq, dddq_ddq, m_inv = self.dynamics.backend.forward_derivatives(q, dq, tau)
         jac = actuator_jacobians(self.actuator, q, dq, z, u)
-        nx = 2 * n + nz
+        nx = 2 * n + self.n_z
+        za = slice(2 * n, 2 * n + na)
         f = np.empty(nx)
         f[:n], f[n : 2 * n] = dq, ddq
         A = np.zeros((nx, nx))
@@ -230,13 +272,21 @@ class Plant:
         A[n : 2 * n, n : 2 * n] = dddq_ddq
         B = np.zeros((nx, self.n_u))
         B[n : 2 * n] = m_inv @ jac.dtau_du
-        if nz:
-            f[2 * n :] = self.actuator.state_derivative(q, dq, z, u)
-            A[n : 2 * n, 2 * n :] = m_inv @ jac.dtau_dz
-            A[2 * n :, :n] = jac.dzdot_dq
-            A[2 * n :, n : 2 * n] = jac.dzdot_ddq
-            A[2 * n :, 2 * n :] = jac.dzdot_dz
-            B[2 * n :] = jac.dzdot_du
+        if na:
+            f[za] = self.actuator.state_derivative(q, dq, z, u)
+            A[n : 2 * n, za] = m_inv @ jac.dtau_dz
+            A[za, :n] = jac.dzdot_dq
+            A[za, n : 2 * n] = jac.dzdot_ddq
+            A[za, za] = jac.dzdot_dz
+            B[za] = jac.dzdot_du
+        if visco is not None:
+            wj = visco.jacobians()
+            ws = slice(2 * n + na, nx)
+            f[ws] = visco.state_derivative(q[r:], w)
+            A[n : 2 * n, r:n] += m_inv[:, r:] @ wj.dtau_dq
+            A[n : 2 * n, ws] = m_inv[:, r:] @ wj.dtau_dw
+            A[ws, r:n] = wj.dw_dq
+            A[ws, ws] = wj.dw_dw
         return f, A, B
 
 

@@ -184,7 +184,7 @@ class SimulatedDevice:
         self.period = 1.0 / positive(rate, "rate", "Hz")
         self.noise = non_negative(noise, "noise", "rad")
         self.faults = _faults(faults, knobs)
-        self.measure_dq, self.measure_z = measure_dq, measure_z and self.plant.n_z > 0
+        self.measure_dq, self.measure_z = measure_dq, measure_z and self.plant.n_za > 0
         self.counters = DeviceCounters()
         self.times = PeriodTimes()
         """The wall and CPU time of each period's work."""
@@ -288,7 +288,8 @@ class SimulatedDevice:
         n = self.plant.n
         q = self.x[:n] + (self._rng.normal(0.0, self.noise, n) if self.noise else 0.0)
         dq = self.x[n : 2 * n] if self.measure_dq else np.full(n, np.nan)
-        z = self.x[2 * n :] if self.measure_z else np.full(self.plant.n_z, np.nan)
+        za = self.plant.n_za  # the actuator's state: a viscoelastic branch is not measured
+        z = self.x[2 * n : 2 * n + za] if self.measure_z else np.full(za, np.nan)
         flags |= (FLAG_DQ if self.measure_dq else 0) | (FLAG_Z if self.measure_z else 0)
         command, sequence = self._applied
         self._sequence += 1

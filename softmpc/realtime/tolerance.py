@@ -67,14 +67,15 @@ class LoopTolerance:
 
 
 def _gain(
-    controller: Controller, reference: Reference, x: np.ndarray, n: int, t: float
+    controller: Controller, reference: Reference, x: np.ndarray, n: int, t: float, za: int
 ) -> tuple[np.ndarray, np.ndarray]:
-    """(u at x, ∂u/∂x) of the controller's static part at t (reset before each call)."""
+    """(u at x, ∂u/∂x) of the controller's static part at t (reset before each call); the
+    controller sees the actuator's state z_a (``za`` entries), not a branch's."""
     with_z = uses_actuator_state(controller)
 
     def command(state: np.ndarray) -> np.ndarray:
         controller.reset()
-        q, dq, z = state[:n], state[n : 2 * n], state[2 * n :]
+        q, dq, z = state[:n], state[n : 2 * n], state[2 * n : 2 * n + za]
         out = controller(t, q, dq, reference, z=z) if with_z else controller(t, q, dq, reference)  # type: ignore[call-arg]
         return np.asarray(out, float)
 
@@ -141,10 +142,10 @@ def loop_tolerance(
     n = plant.n
     q_d = np.asarray(reference(t), float)
     x = plant.initial_state(q_d, np.zeros(n))
-    u, K = _gain(controller, reference, x, n, t)
+    u, K = _gain(controller, reference, x, n, t, plant.n_za)
     if plant.n_z:  # the actuator's state at rest under that command, and the gain there
         x = _actuator_at_rest(plant, x, u)
-        u, K = _gain(controller, reference, x, n, t)
+        u, K = _gain(controller, reference, x, n, t, plant.n_za)
     A, B = _plant_matrices(plant, x, u)
     d, m = A.shape[0], B.shape[1]
     block = np.zeros((d + m, d + m))

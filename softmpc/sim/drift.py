@@ -199,7 +199,7 @@ def run_drifting(
                 plant = Plant(CurvatureDynamics(drifted_arm(arm, drifts, t), backend=backend))
                 session.switch(method(plant, dt, None, x))
                 arms.append((t, plant.arm))
-            q, dq, z = x[:n].copy(), x[n : 2 * n].copy(), x[2 * n :].copy()
+            q, dq, z = x[:n].copy(), x[n : 2 * n].copy(), x[2 * n : 2 * n + plant.n_za].copy()
             args = (t, q, dq, reference)
             u = np.asarray(controller(*args, z=z) if with_z else controller(*args), dtype=float)
             log[k] = np.concatenate((x, u, reference(t)))

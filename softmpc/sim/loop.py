@@ -174,8 +174,10 @@ def simulate(
         dq0: initial bending rates, shape (n,), [rad/s] (default at rest, 0).
         f_ext: optional planar tip force [N] in the world frame: a constant (2,) or a
             function t -> (2,) (an arm alone: a robot takes none).
-        z0: the actuator's initial state, shape (n_z,) (default its rest state, e.g.
-            every chamber at the atmosphere).
+        z0: the plant's initial internal state, shape (n_z,) (default its rest state, e.g.
+            every chamber at the atmosphere, every viscoelastic branch relaxed at q0); for
+            an arm with viscoelastic segments also the actuator's state alone, shape
+            (n_za,), the branches then relaxed at q0.
         record_every: record one sample every this many control periods (a long run's
             recording then fits in memory); must divide the number of periods.
         max_wall_time: refuse a run whose estimated wall time exceeds this [s] (None: no
@@ -234,12 +236,13 @@ def simulate(
     projection = _projection(the_plant, stepper, x, n_steps, max_wall_time)
 
     controller.reset()
+    za_end = 2 * n + the_plant.n_za  # a controller is given the actuator's state z_a
     perf_counter = time.perf_counter
     with threadpool_limits(limits=1, user_api="blas"):  # tiny matrices: threads only cost
         for k in range(n_steps):
             tk = k * dt
             reference_now = _checked_output(reference(tk), n, "reference", k, tk)
-            q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
+            q, dq, z = x[:n], x[n : 2 * n], x[2 * n : za_end]
             start = perf_counter()
             if with_z:
                 output = observing(tk, q.copy(), dq.copy(), reference, z=z.copy())
@@ -303,7 +306,11 @@ def _initial_state(
     dq_init = np.zeros(n) if dq0 is None else as_vector(dq0, "dq0", n)
     x = plant.initial_state(q_init, dq_init)
     if z0 is not None:
-        x[2 * n :] = as_vector(z0, "z0", plant.n_z)
+        actuator_only = plant.viscoelastic is not None and np.ndim(z0) == 1
+        if actuator_only and np.shape(z0)[0] == plant.n_za:
+            x[2 * n : 2 * n + plant.n_za] = as_vector(z0, "z0", plant.n_za)
+        else:
+            x[2 * n :] = as_vector(z0, "z0", plant.n_z)
     return x, q_init
 
 
@@ -345,6 +352,7 @@ class _Recording:
         self.controller_time = np.empty(samples - 1)
         self.objective: np.ndarray | None = None
         self._torque = plant.actuator.torque
+        self._za = plant.n_za
 
     def record(
         self,
@@ -368,7 +376,8 @@ class _Recording:
         n = self.plant.n
         q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
         self.q[row], self.dq[row], self.z[row] = q, dq, z
-        self.q_ref[row], self.u[row], self.tau[row] = reference_now, u, self._torque(q, z, applied)
+        self.q_ref[row], self.u[row] = reference_now, u
+        self.tau[row] = self._torque(q, z[: self._za], applied)
         self.controller_time[row] = elapsed
         if self.objective is not None:
             self.objective[row] = checked
@@ -388,7 +397,7 @@ class _Recording:
         self.q[last], self.dq[last], self.z[last] = x[:n], x[n : 2 * n], x[2 * n :]
         self.q_ref[last] = reference_now
         self.u[last] = self.u[last - 1]
-        self.tau[last] = self._torque(self.q[last], self.z[last], applied)
+        self.tau[last] = self._torque(self.q[last], self.z[last, : self._za], applied)
         if plant.ideal_torque:
             self.tau[last] = self.tau[last - 1]
         if self.objective is not None:

@@ -163,12 +163,24 @@ def _recorded(result: Any, name: str, shape: tuple[int, int]) -> np.ndarray | No
     return None if value is None else as_matrix(value, f"result.{name}", shape)
 
 
+def _actuator_state(result: Any, t: np.ndarray, actuator: Actuator) -> np.ndarray | None:
+    """The actuator's state z_a at each sample: the leading columns of ``result.z`` (a
+    viscoelastic arm's branch states follow them), or None."""
+    value = getattr(result, "z", None)
+    if value is None:
+        return None
+    z = np.asarray(value)
+    if z.ndim == 2 and z.shape[1] > actuator.n_states:
+        z = z[:, : actuator.n_states]
+    return as_matrix(z, "result.z", (t.shape[0], actuator.n_states))
+
+
 def _segment_pressures(
     result: Any, actuator: Actuator | None, t: np.ndarray, n: int
 ) -> tuple[np.ndarray, np.ndarray, bool] | None:
     """(gauge pressure per segment (N+1, n) [Pa], full scale (n,) [Pa], two-sided), or None."""
     if isinstance(actuator, ValveChamber):
-        z = _recorded(result, "z", (t.shape[0], actuator.n_states))
+        z = _actuator_state(result, t, actuator)
         scale = np.broadcast_to(np.asarray(actuator.supply_pressure, dtype=float), (n,))
         return None if z is None else (z, scale.copy(), False)
     if not isinstance(actuator, PressureLag):
@@ -184,7 +196,7 @@ def _segment_pressures(
         arrived = np.where((k >= 0)[:, None], u[np.maximum(k, 0)], 0.0)
         p = actuator.pressure(np.zeros(0), arrived)  # clip(u, p_min, p_max), row by row
     else:
-        z = _recorded(result, "z", (t.shape[0], actuator.n_states))
+        z = _actuator_state(result, t, actuator)
         if z is None:
             return None
         p = z

@@ -222,7 +222,7 @@ class NonlinearMPC:
         self._pending: deque[np.ndarray] = deque(
             self._last.copy() for _ in range(self.delay_periods)
         )
-        self._z_estimate = self.plant.actuator.initial_state()
+        self._z_estimate: np.ndarray | None = None  # set from the first sample
         self.last_status: str | None = None
         self.fallback_count = 0
         self.slack_count = 0
@@ -251,7 +251,8 @@ class NonlinearMPC:
             q: bending angles, shape (n,), [rad].
             dq: bending rates, shape (n,), [rad/s].
             reference: t -> q_d(t), shape (n,) [rad] (curvature mode; ignored in tip mode).
-            z: the actuator's state, shape (n_z,) (None: the controller's own estimate).
+            z: the actuator's state, shape (n_za,) (None: the controller's own estimate;
+                a viscoelastic plant's branch states are always its own estimate).
 
         Raises:
             ShapeError, NonFiniteError: a state of the wrong shape or not finite.
@@ -267,7 +268,11 @@ class NonlinearMPC:
         """(t₀, x₀, Φ): the problem's start (after the pending commands) and its Φ."""
         n, plant = self.n, self.plant
         qv, dqv = as_vector(q, "q", n), as_vector(dq, "dq", n)
-        zv = self._z_estimate if z is None or plant.n_z == 0 else as_vector(z, "z", plant.n_z)
+        if self._z_estimate is None:  # at rest, any viscoelastic branch relaxed at q
+            self._z_estimate = plant.initial_state(qv, dqv)[2 * n :]
+        zv = self._z_estimate
+        if z is not None and plant.n_za:  # the actuator's state, measured
+            zv = np.concatenate((as_vector(z, "z", plant.n_za), zv[plant.n_za :]))
         x0 = np.concatenate((qv, dqv, zv))
         if self._pending:  # the delayed commands still to arrive
             phi_dt = step_matrix(plant, x0, self._last, self.dt)

@@ -308,9 +308,9 @@ def node_jacobians(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """f, ∂f/∂x and ∂f/∂u of the plant at every (x_k, u_k), stacked.
 
-    :meth:`~softmpc.Plant.derivative_jacobians` per node; for the ideal torque (u = τ,
-    x = (q, q̇)) the same matrices assembled from the backend's ``forward_derivatives``
-    for all nodes at once (the control loop's fast path).
+    :meth:`~softmpc.Plant.derivative_jacobians` per node; for the ideal torque without
+    branch states (u = τ, x = (q, q̇)) the same matrices assembled from the backend's
+    ``forward_derivatives`` for all nodes at once (the control loop's fast path).
 
     Args:
         plant: the plant.
@@ -325,7 +325,7 @@ def node_jacobians(
     f = np.empty((N, nx))
     A = np.zeros((N, nx, nx))
     B = np.zeros((N, nx, U.shape[1]))
-    if plant.ideal_torque:
+    if plant.ideal_torque and plant.n_z == 0:
         backend = plant.dynamics.backend
         core = getattr(backend, "core", None)  # the compiled core's own call: no wrapper
         evaluate = (

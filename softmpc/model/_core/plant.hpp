@@ -4,11 +4,17 @@
 // torques as they come (softmpc.simulate has clipped them at their effort limits:
 // Plant.limited) and the actuator's command of the segments, τ = (τ_rigid, τ_a(q_s, z, u_s))
 // and ż = f_z(q_s, q̇_s, z, u_s) on the segments' coordinates q_s (softmpc.model.actuators.
-// hybrid.HybridActuator is the reference).
+// hybrid.HybridActuator is the reference). An arm with viscoelastic segments adds its Maxwell
+// branches' deflections w after z (x = (q, q̇, z, w)), their torque τ_j = −k_j (q_c − w_j) on
+// the branch's soft coordinate c and ẇ_j = (q_c − w_j) / τ_j (softmpc/model/viscoelastic.py,
+// eqs. (V1)-(V2), is the reference).
 #pragma once
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
+#include <utility>
+#include <vector>
 
 #include <Eigen/Core>
 
@@ -17,6 +23,49 @@
 #include "dynamics.hpp"
 
 namespace softmpc::core {
+
+// The Maxwell branches of an arm's segments: for each branch its soft coordinate (an index
+// into the segments' coordinates), its spring k [N·m/rad] and its time constant τ [s].
+class Viscoelastic {
+ public:
+  Viscoelastic(std::vector<int> coordinates, Vector stiffness, Vector time_constant)
+      : coordinates_(std::move(coordinates)),
+        stiffness_(std::move(stiffness)),
+        rate_(time_constant.cwiseInverse()) {
+    const auto m = static_cast<Eigen::Index>(coordinates_.size());
+    if (m < 1) throw std::invalid_argument("a viscoelastic element needs at least one branch");
+    if (stiffness_.size() != m || time_constant.size() != m)
+      throw std::invalid_argument("stiffness and time_constant must have one entry per branch (" +
+                                  std::to_string(m) + ")");
+    for (Eigen::Index j = 0; j < m; ++j)
+      if (!(stiffness_[j] > 0.0) || !(time_constant[j] > 0.0) || coordinates_[j] < 0)
+        throw std::invalid_argument("branch " + std::to_string(j) +
+                                    ": stiffness and time_constant must be > 0 and the "
+                                    "coordinate >= 0");
+  }
+
+  int n_states() const { return static_cast<int>(coordinates_.size()); }
+  int max_coordinate() const {
+    return *std::max_element(coordinates_.begin(), coordinates_.end());
+  }
+
+  // τ += the branches' torques on the soft coordinates q (eq. (V1)).
+  void add_torque(const double* q, const double* w, double* tau) const {
+    for (int j = 0; j < n_states(); ++j) {
+      const int c = coordinates_[j];
+      tau[c] -= stiffness_[j] * (q[c] - w[j]);
+    }
+  }
+
+  // ẇ into dw (eq. (V2)).
+  void state_derivative(const double* q, const double* w, double* dw) const {
+    for (int j = 0; j < n_states(); ++j) dw[j] = (q[coordinates_[j]] - w[j]) * rate_[j];
+  }
+
+ private:
+  std::vector<int> coordinates_;
+  Vector stiffness_, rate_;
+};
 
 class Plant {
  public:
@@ -28,18 +77,27 @@ class Plant {
   Dynamics& dynamics() { return dynamics_; }
   int n() const { return n_; }
 
-  // The plant driven by `actuator` (null: the ideal torque). Every advance_* call sets it
-  // first (the pointer is not kept between calls).
-  void drive(ActuatorModel* actuator) {
+  // The plant driven by `actuator` (null: the ideal torque), with the segments' `branches`
+  // (null: elastic segments). Every advance_* call sets them first (the pointers are not kept
+  // between calls).
+  void drive(ActuatorModel* actuator, const Viscoelastic* branches = nullptr) {
     const int soft = n_ - nr_;
     if (actuator != nullptr && actuator->n() != soft)
       throw std::invalid_argument("the actuator is for " + std::to_string(actuator->n()) +
                                   " segments, the arm has " + std::to_string(soft));
+    if (branches != nullptr && branches->max_coordinate() >= soft)
+      throw std::invalid_argument("a viscoelastic branch acts on coordinate " +
+                                  std::to_string(branches->max_coordinate()) +
+                                  ", the arm has " + std::to_string(soft));
     actuator_ = actuator;
+    branches_ = branches;
+    za_ = actuator_ == nullptr ? 0 : actuator_->n_states();
   }
 
-  // Size of the state x: 2n + the actuator's n_states().
-  int state_size() const { return 2 * n_ + (actuator_ == nullptr ? 0 : actuator_->n_states()); }
+  // Size of the state x: 2n + the actuator's n_states() + one per viscoelastic branch.
+  int state_size() const {
+    return 2 * n_ + za_ + (branches_ == nullptr ? 0 : branches_->n_states());
+  }
 
   // Size of the command u: n torques, or the rigid torques and the actuator's n_inputs().
   int input_size() const { return actuator_ == nullptr ? n_ : nr_ + actuator_->n_inputs(); }
@@ -50,12 +108,21 @@ class Plant {
                         Shared shared = Shared::kNothing) {
     const double *q = x.data(), *dq = x.data() + n_;
     dx.head(n_) = x.segment(n_, n_);
-    if (actuator_ == nullptr) return dynamics_.forward(q, dq, u, dx.data() + n_, shared);
+    if (actuator_ == nullptr && branches_ == nullptr)
+      return dynamics_.forward(q, dq, u, dx.data() + n_, shared);
     const double* z = x.data() + 2 * n_;
-    for (int a = 0; a < nr_; ++a) tau_[a] = u[a];
-    actuator_->torque(q + nr_, z, u + nr_, tau_.data() + nr_);
+    if (actuator_ == nullptr) {
+      for (int a = 0; a < n_; ++a) tau_[a] = u[a];
+    } else {
+      for (int a = 0; a < nr_; ++a) tau_[a] = u[a];
+      actuator_->torque(q + nr_, z, u + nr_, tau_.data() + nr_);
+    }
+    const double* w = z + za_;
+    if (branches_ != nullptr) branches_->add_torque(q + nr_, w, tau_.data() + nr_);
     if (!dynamics_.forward(q, dq, tau_.data(), dx.data() + n_, shared)) return false;
-    actuator_->state_derivative(q + nr_, dq + nr_, z, u + nr_, dx.data() + 2 * n_);
+    if (actuator_ != nullptr)
+      actuator_->state_derivative(q + nr_, dq + nr_, z, u + nr_, dx.data() + 2 * n_);
+    if (branches_ != nullptr) branches_->state_derivative(q + nr_, w, dx.data() + 2 * n_ + za_);
     return true;
   }
 
@@ -64,6 +131,8 @@ class Plant {
   int n_, nr_;
   Vector tau_;
   ActuatorModel* actuator_ = nullptr;  // the plant's actuator (drive()), or the ideal torque
+  const Viscoelastic* branches_ = nullptr;  // the segments' Maxwell branches (drive()), or none
+  int za_ = 0;                              // the actuator's n_states()
 };
 
 }  // namespace softmpc::core

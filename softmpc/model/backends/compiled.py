@@ -21,7 +21,7 @@ from softmpc.model.backends.base import PeriodStatus
 from softmpc.model.half_sinc import SERIES_THRESHOLD, series_coefficients
 from softmpc.model.layout import CoordinateLayout
 
-__all__ = ["CompiledBackend", "core_actuator", "joint_specs"]
+__all__ = ["CompiledBackend", "core_actuator", "core_viscoelastic", "joint_specs"]
 
 if (
     _dynamics_core.OK,
@@ -136,3 +136,14 @@ def core_actuator(kind: str, n: int, parameters: Sequence[np.ndarray]) -> Any:
     if kind == "ideal_torque":
         return None
     return _dynamics_core.Actuator(kind, n, [np.asarray(a, dtype=float) for a in parameters])
+
+
+def core_viscoelastic(branches: Any) -> Any:
+    """The compiled core's Maxwell branches (``_dynamics_core.Viscoelastic``) of a
+    :class:`~softmpc.model.viscoelastic.Viscoelasticity`, for the period integrators."""
+    coordinates, stiffness, time_constant = branches.core_parameters()
+    return _dynamics_core.Viscoelastic(
+        [int(c) for c in coordinates],
+        np.asarray(stiffness, dtype=float),
+        np.asarray(time_constant, dtype=float),
+    )

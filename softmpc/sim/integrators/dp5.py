@@ -257,9 +257,9 @@ class DormandPrince5(Integrator):
                 forces = np.array(
                     [force(t0 + j * h + c * h) for j in range(self.substeps) for c in DP5_NODES]
                 )
-            core, actuator = self._compiled
+            core, actuator, branches = self._compiled
             y, status, failed = core.advance_dp5(
-                x, u, h, self.substeps, Q_BOUND, DQ_BOUND, forces, actuator
+                x, u, h, self.substeps, Q_BOUND, DQ_BOUND, forces, actuator, branches
             )
             if status == PeriodStatus.OK:
                 return y

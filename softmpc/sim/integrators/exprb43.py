@@ -235,9 +235,18 @@ class Exprb43(Integrator):
         n = self.plant.n
         h = self.control_dt / substeps
         if self._compiled is not None:
-            core, actuator = self._compiled
+            core, actuator, branches = self._compiled
             y, status, _, failed, _ = core.advance_exprb43(
-                x, u, self.control_dt, substeps, math.inf, substeps, Q_BOUND, DQ_BOUND, actuator
+                x,
+                u,
+                self.control_dt,
+                substeps,
+                math.inf,
+                substeps,
+                Q_BOUND,
+                DQ_BOUND,
+                actuator,
+                branches,
             )
             if status == PeriodStatus.OK:
                 return y
@@ -277,9 +286,18 @@ class Exprb43(Integrator):
     def _advance_compiled(
         self, x: np.ndarray, u: np.ndarray, t0: float, substeps: int
     ) -> np.ndarray:
-        core, actuator = self._compiled  # type: ignore[misc]  # advance() checked it
+        core, actuator, branches = self._compiled  # type: ignore[misc]  # advance() checked it
         y, status, used, failed, _ = core.advance_exprb43(
-            x, u, self.control_dt, substeps, TOLERANCE, MAX_SUBSTEPS, Q_BOUND, DQ_BOUND, actuator
+            x,
+            u,
+            self.control_dt,
+            substeps,
+            TOLERANCE,
+            MAX_SUBSTEPS,
+            Q_BOUND,
+            DQ_BOUND,
+            actuator,
+            branches,
         )
         if status == PeriodStatus.OK:
             self.substeps = used
