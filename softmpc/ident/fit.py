@@ -43,7 +43,7 @@ from softmpc.ident.initial_state import check_mode, memory
 from softmpc.ident.parameters import Parametrisation, parametrise
 from softmpc.ident.problem import Problem, set_worker_problem, shooting_stretches
 from softmpc.ident.replay import DIVERGED_RESIDUAL
-from softmpc.ident.result import Curve, FitResult
+from softmpc.ident.result import Curve, FitResult, ModelComparison
 from softmpc.ident.solver import minimise
 from softmpc.ident.uncertainty import (
     CORRELATION_LIMIT,
@@ -134,7 +134,9 @@ def fit(
         progress: called with a short status after each residual evaluation.
 
     Returns:
-        The :class:`FitResult`.
+        The :class:`FitResult`; for a fit of ``relaxation`` (viscoelastic branches) its
+        ``comparison`` holds the elastic fit of the other parameters on the same data and
+        which of the two the BIC prefers (:class:`~softmpc.ident.result.ModelComparison`).
 
     Raises:
         DataError: bad data (:func:`softmpc.ident.data.load_records`), a sampling period
@@ -207,7 +209,28 @@ def fit(
     finally:
         if executor is not None:
             executor.shutdown()
-    return _result(par, problem, outcome, costs, records, splits, held_out, started, loss, shooting)
+    result = _result(
+        par, problem, outcome, costs, records, splits, held_out, started, loss, shooting
+    )
+    if any(p.name.startswith("relaxation") for p in par.parameters):
+        options = {
+            "bounds": {k: v for k, v in (bounds or {}).items() if not k.startswith("relaxation")},
+            "validation": validation,
+            "shooting": shooting,
+            "initial_state": initial_state,
+            "loss": loss,
+            "f_scale": f_scale,
+            "starts": starts,
+            "seed": seed,
+            "workers": workers,
+            "backend": backend,
+            "max_evaluations": max_evaluations,
+            "max_wall_time": None if budget is None else max(budget - result.elapsed, 1e-3),
+            "initial": initial,
+            "progress": progress,
+        }
+        result = _compare_elastic(result, data, arm, parameters, options)
+    return result
 
 
 def _workers(value: object) -> int:
@@ -359,7 +382,40 @@ def _result(
             for stretch, state in zip(problem.stretches, states, strict=True)
         ],
         consistency=consistency,
+        residual_count=m,
+        unknowns=problem.width,
     )
+
+
+def _compare_elastic(
+    result: FitResult,
+    data: object,
+    arm: SoftArm,
+    parameters: Sequence[str],
+    options: dict[str, Any],
+) -> FitResult:
+    """``result`` (a fit of ``relaxation``) with the elastic fit beside it: the other
+    parameters (or, with ``relaxation`` alone, ``stiffness`` and ``damping``) fitted on the
+    arm without its viscoelastic branches, by the same options (:class:`ModelComparison`)."""
+    others = [name for name in parameters if str(name).partition(":")[0].strip() != "relaxation"]
+    elastic_arm = replace(arm, segments=tuple(replace(s, viscoelastic=()) for s in arm.segments))
+    with warnings.catch_warnings():  # the elastic fit's own warnings are not this fit's
+        warnings.simplefilter("ignore", IdentifiabilityWarning)
+        warnings.simplefilter("ignore", ConsistencyWarning)
+        elastic = fit(data, elastic_arm, others or ["stiffness", "damping"], **options)
+    part = "validation" if "validation" in result.nrmse else "training"
+    result.comparison = ModelComparison(
+        rms={"viscoelastic": result.rms_residual, "elastic": elastic.rms_residual},
+        nrmse={
+            "viscoelastic": result.nrmse[part].tolist(),
+            "elastic": elastic.nrmse[part].tolist(),
+        },
+        unknowns={"viscoelastic": result.unknowns, "elastic": elastic.unknowns},
+        bic={"viscoelastic": result.bic, "elastic": elastic.bic},
+        elastic_values=elastic.values,
+        elastic_arm=elastic.arm,
+    )
+    return result
 
 
 def _check_fitted(problem: Problem, r: np.ndarray) -> None:

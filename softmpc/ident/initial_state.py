@@ -121,7 +121,8 @@ def check_mode(mode: object) -> str:
 def memory(arm: SoftArm) -> float:
     """How long an initial state matters [s]: :data:`MEMORY` times the slowest decay time
     of the arm linearised at rest at q = 0, 1 / min|Re λ| (and of its actuator's time
-    constants); inf for an arm with a mode that does not decay."""
+    constants and its viscoelastic branches'); inf for an arm with a mode that does not
+    decay."""
     bare = dataclasses.replace(arm, actuator=None)
     rate = float(
         np.min(-np.real(plant_eigenvalues(CurvatureDynamics(bare), np.zeros(arm.n_segments))))
@@ -130,7 +131,8 @@ def memory(arm: SoftArm) -> float:
     lags = getattr(arm.actuator, "time_constants", None)
     if lags is not None:
         slowest = max(slowest, *(float(np.max(t, initial=0.0)) for t in lags()))
-    return MEMORY * slowest
+    branches = [tau for seg in arm.segments for _, tau in seg.viscoelastic]
+    return MEMORY * max(slowest, *branches) if branches else MEMORY * slowest
 
 
 class InitialStates:

@@ -6,6 +6,12 @@ Positive quantities (stiffness, damping, mass, inertia, the actuator's gain, tau
 tau_down) are fitted as θ = ln(value) (a shared one as θ = ln(factor)), so they stay
 positive and a step in θ is a relative change; the delay [s] (>= 0) and the input offset
 are fitted as they are.
+
+``relaxation`` is the segments' viscoelastic branches (docs/viscoelasticity.md): two
+positive entries per branch, its stiffness (``relaxation_stiffness1``: segment 1's branch;
+``relaxation_stiffness1_2``: its second branch) and its time constant
+(``relaxation_time1``), for the branches the arm has, or one standard-linear-solid branch
+per segment (:data:`RELAXATION_GUESS`) for an arm that has none.
 """
 
 from __future__ import annotations
@@ -38,7 +44,20 @@ SEGMENT_PARAMETERS = ("stiffness", "damping", "mass", "inertia")
 ACTUATOR_PARAMETERS = ("gain", "tau_up", "tau_down", "delay")
 """PressureLag fields a fit may adjust."""
 
-PARAMETERS = (*SEGMENT_PARAMETERS, *ACTUATOR_PARAMETERS, "offset")
+RELAXATION = ("relaxation_stiffness", "relaxation_time")
+"""The entries ``relaxation`` adds for each viscoelastic branch."""
+
+RELAXATION_FLOOR = 1e-3
+"""A branch's stiffness may fall to this fraction of its initial value by default (÷ 1000,
+not ÷ :data:`DEFAULT_RANGE`), so a fit on data without relaxation can switch the branch
+off and match the elastic fit."""
+
+RELAXATION_GUESS = (0.5, 0.2)
+"""The initial branch of a segment without one: stiffness 0.5 × the segment's [N·m/rad]
+and time constant 0.2 s (the middle of the ÷/× 10 range a branch's time constant of a
+soft elastomer finger, 0.02 to 2 s, is fitted within by default)."""
+
+PARAMETERS = (*SEGMENT_PARAMETERS, *ACTUATOR_PARAMETERS, "offset", "relaxation")
 """Every name :func:`parametrise` accepts (each also as ``NAME:shared``)."""
 
 UNITS = {
@@ -51,6 +70,8 @@ UNITS = {
     "tau_down": "s",
     "delay": "s",
     "offset": "input units",
+    "relaxation_stiffness": "N·m/rad",
+    "relaxation_time": "s",
 }
 
 DEFAULT_RANGE = 10.0
@@ -71,6 +92,8 @@ class Parameter:
         initial: the value at θ0 (a shared positive one: the factor 1).
         lower: the lower bound on the value (or factor).
         upper: the upper bound on the value (or factor).
+        branch: for a viscoelastic branch's entry (``relaxation_*``), the branch's index
+            in its segment, and whether its segment has several (for the label).
     """
 
     name: str
@@ -79,13 +102,20 @@ class Parameter:
     initial: float
     lower: float
     upper: float
+    branch: tuple[int, bool] | None = None
 
     @property
     def label(self) -> str:
-        """``stiffness1`` (1-based, as the data's columns), ``stiffness:shared``, ``delay``."""
+        """``stiffness1`` (1-based, as the data's columns), ``stiffness:shared``, ``delay``,
+        ``relaxation_time1_2`` (segment 1's second branch)."""
         if self.name == "delay":
             return "delay"
-        return f"{self.name}:shared" if self.index is None else f"{self.name}{self.index + 1}"
+        if self.index is None:
+            return f"{self.name}:shared"
+        label = f"{self.name}{self.index + 1}"
+        if self.branch is not None and self.branch[1]:
+            label += f"_{self.branch[0] + 1}"
+        return label
 
     @property
     def unit(self) -> str:
@@ -166,8 +196,23 @@ class Parametrisation:
                     target *= value
                 else:
                     target[p.index] = value
+        branches = _relaxation_of(arm, any(p.name in RELAXATION for p in self.parameters))
+        for p, th in zip(self.parameters, theta, strict=True):
+            if p.name in RELAXATION:
+                column = RELAXATION.index(p.name)
+                value = p.to_value(float(th))
+                for i, segment_branches in enumerate(branches):
+                    for j, pair in enumerate(segment_branches):
+                        if p.index is None:
+                            pair[column] *= value
+                        elif p.index == i and p.branch is not None and p.branch[0] == j:
+                            pair[column] = value
         segments = tuple(
-            dataclasses.replace(s, **{k: float(seg[k][i]) for k in SEGMENT_PARAMETERS})
+            dataclasses.replace(
+                s,
+                **{k: float(seg[k][i]) for k in SEGMENT_PARAMETERS},
+                viscoelastic=tuple((k, tau) for k, tau in branches[i]),
+            )
             for i, s in enumerate(arm.segments)
         )
         actuator = arm.actuator
@@ -175,6 +220,47 @@ class Parametrisation:
             changes: dict[str, Any] = {k: tuple(map(float, v)) for k, v in act.items()}
             actuator = dataclasses.replace(lag, **changes)
         return SoftArm(segments=segments, gravity=arm.gravity, actuator=actuator), offset, delay
+
+
+def _relaxation_of(arm: SoftArm, fitted: bool) -> list[list[list[float]]]:
+    """Each segment's branches as mutable [stiffness, time_constant] pairs: the arm's, or,
+    when ``relaxation`` is fitted on an arm without any, one :data:`RELAXATION_GUESS`
+    branch per segment."""
+    if fitted and not arm.is_viscoelastic:
+        k, tau = RELAXATION_GUESS
+        return [[[k * s.stiffness, tau]] for s in arm.segments]
+    return [[list(pair) for pair in s.viscoelastic] for s in arm.segments]
+
+
+def _relaxation_entries(
+    arm: SoftArm, shared: bool, bounds: Mapping[str, tuple[float, float]]
+) -> list[Parameter]:
+    """The entries of ``relaxation`` (two per branch; two factors when shared), bounded by
+    ``bounds["relaxation_stiffness"]`` and ``bounds["relaxation_time"]`` when given."""
+    branches = _relaxation_of(arm, True)
+    if any(s.stiffness <= 0.0 for s in arm.segments) and not arm.is_viscoelastic:
+        raise InvalidParameterError(
+            "parameter 'relaxation' starts each branch at 0.5 × its segment's stiffness, so "
+            "every segment's stiffness must be > 0; give [[segments.viscoelastic]] guesses"
+        )
+    suffix = ":shared" if shared else ""
+    given = {name: bounds.get(name + suffix, bounds.get(name)) for name in RELAXATION}
+
+    def bounded(name: str, value: float) -> tuple[float, float] | None:
+        if given[name] is None and name == "relaxation_stiffness":
+            return (value * RELAXATION_FLOOR, value * DEFAULT_RANGE)
+        return given[name]
+
+    if shared:
+        return [_entry(name, None, True, 1.0, bounded(name, 1.0)) for name in RELAXATION]
+    entries = []
+    for i, segment_branches in enumerate(branches):
+        several = len(segment_branches) > 1
+        for j, pair in enumerate(segment_branches):
+            for name, value in zip(RELAXATION, pair, strict=True):
+                entry = _entry(name, i, True, float(value), bounded(name, float(value)))
+                entries.append(dataclasses.replace(entry, branch=(j, several)))
+    return entries
 
 
 def _initial(arm: SoftArm, name: str) -> np.ndarray:
@@ -225,11 +311,12 @@ def parametrise(
             f"parameters must be a non-empty sequence of names, got {names!r}"
         )
     bounds = dict(bounds or {})
+    bounded = (*PARAMETERS, *RELAXATION)
     for key in bounds:
-        if key.partition(":")[0] not in PARAMETERS:
+        if key.partition(":")[0] not in bounded:
             raise InvalidParameterError(
-                f"bounds: unknown parameter {key!r}{did_you_mean(key, PARAMETERS)} "
-                f"(known: {', '.join(PARAMETERS)})"
+                f"bounds: unknown parameter {key!r}{did_you_mean(key, bounded)} "
+                f"(known: {', '.join(bounded)})"
             )
     entries: list[Parameter] = []
     seen: set[str] = set()
@@ -247,6 +334,9 @@ def parametrise(
         if name in seen:
             raise InvalidParameterError(f"parameter {name!r} is given twice")
         seen.add(name)
+        if name == "relaxation":
+            entries += _relaxation_entries(arm, mode == "shared", bounds)
+            continue
         initial = _initial(arm, name)
         log = name not in ("delay", "offset")
         if log and np.any(initial <= 0.0):

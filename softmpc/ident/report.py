@@ -22,7 +22,14 @@ from softmpc._atomic import staged_directory
 from softmpc.ident.fit import FitResult
 from softmpc.io.arm_file import save_arm
 
-__all__ = ["FILES", "consistency_lines", "fit_figure", "report_markdown", "write_fit"]
+__all__ = [
+    "FILES",
+    "comparison_lines",
+    "consistency_lines",
+    "fit_figure",
+    "report_markdown",
+    "write_fit",
+]
 
 FILES = ("fitted_arm.toml", "fit.json", "report.md", "fit.png", "report.html")
 """The files :func:`write_fit` writes."""
@@ -137,6 +144,34 @@ def consistency_lines(result: FitResult) -> list[str]:
 _HEADER = ["parameter", "initial", "fitted", "standard error", "95 % interval", "unit"]
 
 
+def comparison_lines(result: FitResult) -> list[str]:
+    """The viscoelastic fit against the elastic one (empty for a fit without
+    ``relaxation``): a table of both and the BIC's verdict."""
+    c = result.comparison
+    if c is None:
+        return []
+    part = "validation" if "validation" in result.nrmse else "training"
+    lines = [
+        f"| model | unknowns | RMS residual [mrad] | {part} NRMSE | BIC |",
+        "|---|---:|---:|---|---:|",
+    ]
+    for model in ("viscoelastic", "elastic"):
+        nrmse = ", ".join(f"q{i + 1} {v:.4f}" for i, v in enumerate(c.nrmse[model]))
+        lines.append(
+            f"| {model} | {c.unknowns[model]} | {1e3 * c.rms[model]:.4g} | {nrmse} | "
+            f"{c.bic[model]:.1f} |"
+        )
+    gap = abs(c.bic["viscoelastic"] - c.bic["elastic"])
+    lines += [
+        "",
+        f"The BIC prefers the **{c.preferred}** arm (by {gap:.1f}; above 10 is strong "
+        "evidence). The elastic fit: "
+        + ", ".join(f"{label} {value:.6g}" for label, value in c.elastic_values.items())
+        + ".",
+    ]
+    return lines
+
+
 def report_markdown(result: FitResult, data: list[str], command: str = "") -> str:
     """The text of report.md (refers to fit.png next to it)."""
     lines = ["# Identification report", ""]
@@ -164,6 +199,9 @@ def report_markdown(result: FitResult, data: list[str], command: str = "") -> st
         lines += [check[0], ""] + ([*check[1:], ""] if len(check) > 1 else [])
     if len(result.starts) > 1:
         lines += ["Final cost of each start: " + ", ".join(f"{c:.6g}" for c in result.starts), ""]
+    compared = comparison_lines(result)
+    if compared:
+        lines += ["## Viscoelastic or elastic", "", *compared, ""]
     notes = _identifiability_notes(result)
     if notes:
         lines += ["## Warnings", ""] + [f"- {w}" for w in notes] + [""]
@@ -201,6 +239,11 @@ def _report_html(result: FitResult, png: bytes) -> str:
         verdict = esc(check[0]).replace("**", "")
         items = "".join(f"<li>{esc(line[2:])}</li>" for line in check[1:])
         consistency = f"<p>{verdict}</p>" + (f"<ul>{items}</ul>" if items else "")
+    compared = comparison_lines(result)
+    comparison = ""
+    if compared:
+        verdict = esc(compared[-1]).replace("**", "")
+        comparison = f"<h2>Viscoelastic or elastic</h2><p>{verdict}</p>"
     image = base64.b64encode(png).decode("ascii")
     summary = esc(
         f"Final cost {result.cost:.6g} rad² (RMS residual {1e3 * result.rms_residual:.4g} mrad); "
@@ -217,6 +260,7 @@ text-align:right}}img{{max-width:100%}}</style></head><body>
 <p>NRMSE per segment (RMSE over the standard deviation of the measured curvature):</p>
 <ul>{nrmse}</ul><p>{summary}</p>
 {consistency}
+{comparison}
 {"<h2>Warnings</h2><ul>" + notes + "</ul>" if notes else ""}
 <h2>Correlation of the estimates</h2><table><tr><th></th>{corr_head}</tr>{corr}</table>
 <h2>Measured and simulated curvature</h2>

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -10,7 +11,7 @@ import numpy as np
 from softmpc.ident.consistency import Consistency
 from softmpc.model.arm import SoftArm
 
-__all__ = ["Curve", "FitResult"]
+__all__ = ["Curve", "FitResult", "ModelComparison"]
 
 
 @dataclass(frozen=True)
@@ -30,6 +31,48 @@ class Curve:
     q_measured: np.ndarray
     q_model: np.ndarray
     split: int
+
+
+@dataclass(frozen=True)
+class ModelComparison:
+    """A viscoelastic fit against the elastic one on the same training data.
+
+    Each model's Bayesian information criterion is BIC = m ln(Σ r² / m) + k ln m, with m
+    the residuals and k its unknowns (parameters and estimated initial-state values); the
+    model of the lower BIC is preferred (a difference above 10 is strong evidence).
+
+    Attributes:
+        rms: ``{"viscoelastic": ..., "elastic": ...}`` training RMS residual [rad].
+        nrmse: the same, each model's validation NRMSE per segment (training when
+            nothing is held out).
+        unknowns: each model's k.
+        bic: each model's BIC.
+        elastic_values: the elastic fit's values (label -> value).
+        elastic_arm: the elastic fit's arm.
+    """
+
+    rms: dict[str, float]
+    nrmse: dict[str, list[float]]
+    unknowns: dict[str, int]
+    bic: dict[str, float]
+    elastic_values: dict[str, float]
+    elastic_arm: SoftArm
+
+    @property
+    def preferred(self) -> str:
+        """``"viscoelastic"`` or ``"elastic"``: the model of the lower BIC."""
+        return "viscoelastic" if self.bic["viscoelastic"] < self.bic["elastic"] else "elastic"
+
+    def to_dict(self) -> dict[str, Any]:
+        """JSON-ready values (the arm left out)."""
+        return {
+            "rms_residual": self.rms,
+            "nrmse": self.nrmse,
+            "unknowns": self.unknowns,
+            "bic": self.bic,
+            "preferred": self.preferred,
+            "elastic_values": self.elastic_values,
+        }
 
 
 @dataclass
@@ -67,6 +110,10 @@ class FitResult:
             q̇0 [rad/s] and z0, and whether they were estimated.
         consistency: the residual against the noise the data show; when it is not
             ``reliable`` the standard errors and intervals are not to be trusted.
+        residual_count: m, the number of training residuals.
+        unknowns: the number of unknowns (parameters and estimated initial-state values).
+        comparison: for a fit of ``relaxation``, the same fit without it on the elastic
+            arm (:class:`ModelComparison`); None otherwise.
     """
 
     arm: SoftArm
@@ -91,6 +138,16 @@ class FitResult:
     initial_state: str = "estimate"
     initial_states: list[dict[str, Any]] = field(default_factory=list, repr=False)
     consistency: Consistency | None = None
+    residual_count: int = 0
+    unknowns: int = 0
+    comparison: ModelComparison | None = None
+
+    @property
+    def bic(self) -> float:
+        """The Bayesian information criterion m ln(Σ r² / m) + k ln m of the training fit
+        (:class:`ModelComparison`)."""
+        m = self.residual_count
+        return m * math.log(max(self.rms_residual, 1e-300) ** 2) + self.unknowns * math.log(m)
 
     @property
     def reliable(self) -> bool:
@@ -125,4 +182,5 @@ class FitResult:
             "warnings": self.warnings,
             "offset": self.offset.tolist(),
             "initial_state": {"mode": self.initial_state, "stretches": self.initial_states},
+            "comparison": None if self.comparison is None else self.comparison.to_dict(),
         }

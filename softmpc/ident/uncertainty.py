@@ -53,6 +53,10 @@ REMEDIES = {
     "tau_down": "pressure steps down (deflation), sampled faster than the time constant",
     "delay": "sharp input changes (steps), sampled faster than the delay",
     "offset": "inputs of both signs, or a return to rest",
+    "relaxation_stiffness": "hold steps of bending for several branch time constants (slow "
+    "steps), or fit without relaxation if the BIC prefers the elastic arm",
+    "relaxation_time": "hold steps of bending for several branch time constants, and move "
+    "at rates near 1/τ; a branch of negligible stiffness has no time constant to determine",
 }
 """What excitation determines each parameter (the identifiability warnings' remedies)."""
 
