@@ -84,6 +84,7 @@ nav:
       - Sweeps: sweeps.md
       - Identification: identification.md
       - Estimation and adaptation: estimation.md
+      - Viscoelastic segments: viscoelasticity.md
       - Hardware (real-time loop): hardware.md
       - MCAP, ROS 2 bags, Foxglove: logging.md
       - Performance: performance.md
