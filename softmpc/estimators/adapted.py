@@ -85,8 +85,14 @@ class AdaptedModel:
                 if np.any(getattr(adaptation, name))
             )
         )
-        self._zero_n, self._zero_u = np.zeros(self.n), np.zeros(self.n_u)
         p = 0 if adaptation is None else adaptation.size
+        self._stiffness, self._damping = "stiffness" in self._terms, "damping" in self._terms
+        self._offsets = "offset" in self._terms
+        self._zero_n, self._zero_u = np.zeros(self.n), np.zeros(self.n_u)
+        # [A | F | f | B] of jacobians with its constant entries: q̇'s rows [0, I, 0 | 0 | · | 0]
+        nx = 2 * self.n + self.n_z
+        self._layout = np.zeros((nx, nx + p + 1 + self.n_u))
+        self._layout[: self.n, self.n : 2 * self.n] = np.eye(self.n)
         if values is None:
             v = np.zeros(0) if adaptation is None else adaptation.initial.copy()
         else:
@@ -97,7 +103,7 @@ class AdaptedModel:
 
     def _set(self, v: np.ndarray) -> None:
         """Take the values v (a fresh array this object owns)."""
-        v.flags.writeable = False
+        v.setflags(write=False)
         self.values = v
         a = self.adaptation
         if a is None:
@@ -107,10 +113,10 @@ class AdaptedModel:
             return
         d = v - a.initial
         zero_n = self._zero_n
-        self._dK = a.stiffness @ d if "stiffness" in self._terms else zero_n
-        self._dD = a.damping @ d if "damping" in self._terms else zero_n
-        self._dg = a.gain @ d if "gain" in self._terms else zero_n
-        self._offset = a.offset @ v if "offset" in self._terms else self._zero_u
+        self._dK = np.dot(a.stiffness, d) if self._stiffness else zero_n
+        self._dD = np.dot(a.damping, d) if self._damping else zero_n
+        self._dg = np.dot(a.gain, d) if self._gain else zero_n
+        self._offset = np.dot(a.offset, v) if self._offsets else self._zero_u
         self._adapted = True
 
     def with_values(self, values: npt.ArrayLike) -> AdaptedModel:
@@ -158,15 +164,17 @@ class AdaptedModel:
     ) -> tuple[np.ndarray, np.ndarray]:
         """(τ of the module docstring, the chambers' pressure difference per segment)."""
         tau = self._actuator.torque(q, z, u)
-        pressure = np.zeros(self.n)
+        pressure = self._zero_n
         if self._gain:
             lag = self._actuator
             assert isinstance(lag, PressureLag)  # adaptation() allows gain only then
             p = lag.pressure(z, u)
             pressure = p[: self.n] - p[self.n :] if self._antagonistic else p
             tau = tau + self._dg * pressure
-        if self._adapted:
-            tau = tau - self._dK * q - self._dD * dq
+        if self._stiffness:
+            tau = tau - self._dK * q
+        if self._damping:
+            tau = tau - self._dD * dq
         return tau, pressure
 
     def _actuated_blocks(
@@ -212,7 +220,7 @@ class AdaptedModel:
         """
         n = self.n
         q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
-        u = u + self._offset if self._adapted else u
+        u = u + self._offset if self._offsets else u
         tau, _ = self._torque(q, dq, z, u)
         ddq = self._backend.forward(q, dq, tau)
         if self.n_z == 0:
@@ -229,43 +237,55 @@ class AdaptedModel:
             u: command, shape (n_u,) (unchecked; the offset is added here).
 
         Returns:
-            (f (nx,), A (nx, nx), B (nx, n_u), F (nx, p)).
+            (f (nx,), A (nx, nx), B (nx, n_u), F (nx, p)): views of one new array, the
+            :meth:`linearisation`.
+
+        Raises:
+            numpy.linalg.LinAlgError: M(q) is not positive definite.
+        """
+        J = self.linearisation(x, u)
+        nx = J.shape[0]
+        m = J.shape[1] - 1 - self.n_u  # the column of f
+        return J[:, m], J[:, :nx], J[:, m + 1 :], J[:, nx:m]
+
+    def linearisation(self, x: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """[A | F | f | B] of :meth:`jacobians` as one new array, shape (nx, nx + p + 1 + n_u):
+        its first nx + p + 1 columns are the rows of x of the transition's matrix
+        (:mod:`~softmpc.estimators.transition`).
 
         Raises:
             numpy.linalg.LinAlgError: M(q) is not positive definite.
         """
         n, nz = self.n, self.n_z
         q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
-        u = u + self._offset if self._adapted else u
+        u = u + self._offset if self._offsets else u
         tau, pressure = self._torque(q, dq, z, u)
         ddq, ddq_q, ddq_dq, m_inv = self._backend.forward_derivatives(q, dq, tau)
-        nx = 2 * n + nz
-        f = np.empty(nx)
+        J = self._layout.copy()
+        nx = J.shape[0]
+        m = J.shape[1] - 1 - self.n_u  # the column of f
+        A, F, f, B = J[:, :nx], J[:, nx:m], J[:, m], J[:, m + 1 :]
         f[:n], f[n : 2 * n] = dq, ddq
-        A = np.zeros((nx, nx))
-        A[:n, n : 2 * n] = np.eye(n)
-        B = np.zeros((nx, self.n_u))
         if self._ideal:  # ∂τ/∂q = −diag ΔK, ∂τ/∂u = I: no actuator Jacobians to evaluate
-            A[n : 2 * n, :n] = ddq_q - m_inv * self._dK if self._adapted else ddq_q
+            A[n : 2 * n, :n] = ddq_q - m_inv * self._dK if self._stiffness else ddq_q
             B[n : 2 * n] = m_inv
         else:
             self._actuated_blocks(A, B, m_inv, ddq_q, q, dq, z, u)
-        A[n : 2 * n, n : 2 * n] = ddq_dq - m_inv * self._dD if self._adapted else ddq_dq
+        A[n : 2 * n, n : 2 * n] = ddq_dq - m_inv * self._dD if self._damping else ddq_dq
         if nz:
             f[2 * n :] = self._actuator.state_derivative(q, dq, z, u)
         a = self.adaptation
         if a is None:
-            return f, A, B, np.zeros((nx, 0))
-        torque = np.zeros((n, a.size))
-        if "stiffness" in self._terms:
-            torque = torque - q[:, None] * a.stiffness
-        if "damping" in self._terms:
-            torque = torque - dq[:, None] * a.damping
-        if "gain" in self._terms:
-            torque = torque + pressure[:, None] * a.gain
-        F = np.zeros((nx, a.size))
+            return J
         if self._terms != ("offset",):
-            F[n : 2 * n] = m_inv @ torque
-        if "offset" in self._terms:
-            F += B @ a.offset
-        return f, A, B, F
+            torque: float | np.ndarray = 0.0  # ∂τ/∂v of the linear terms, shape (n, p)
+            if self._stiffness:
+                torque = torque - q[:, None] * a.stiffness
+            if self._damping:
+                torque = torque - dq[:, None] * a.damping
+            if self._gain:
+                torque = torque + pressure[:, None] * a.gain
+            F[n : 2 * n] = np.dot(m_inv, torque)
+        if self._offsets:
+            F += np.dot(B, a.offset)
+        return J
