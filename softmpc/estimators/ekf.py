@@ -313,7 +313,7 @@ class ExtendedKalmanFilter:
         """Φ P Φᵀ + Q_d with Q_d = ½ (Φ Q_c Φᵀ + Q_c) Δt (scaled state): one period's
         covariance transition."""
         half = self._half_qc
-        result: np.ndarray = phi @ (P + half) @ phi.T + half
+        result: np.ndarray = np.dot(np.dot(phi, P + half), phi.T) + half
         return result
 
     def scaled_state(self) -> tuple[np.ndarray, np.ndarray]:
@@ -334,18 +334,20 @@ class ExtendedKalmanFilter:
                 f"the EKF's innovation covariance is not positive definite (LAPACK info {info})"
                 "; check the noise settings and the model"
             )
-        s = self._s + (y - self._s[rows]) @ gain_t
-        P = P - ph @ gain_t
-        self._P = 0.5 * (P + P.T)
-        if not math.isfinite(s.sum() + self._P.sum()):
+        s = self._s + np.dot(y - self._s[rows], gain_t)
+        P = P - np.dot(ph, gain_t)
+        P += P.T  # symmetrised: ½ (P + Pᵀ)
+        P *= 0.5
+        self._P = P
+        if not math.isfinite(s.sum() + P.sum()):
             raise SolverError(
                 f"the EKF's estimate left the finite range: state {(s * self.scale).tolist()}"
                 "; check the noise settings and the model"
             )
         if self.adaptation is not None:
-            nx, a = self.nx, self.adaptation
-            values = np.clip(s[nx:] * self.scale[nx:], a.lower, a.upper)
-            s[nx:] = values / self.scale[nx:]
+            nx, a, value_scale = self.nx, self.adaptation, self.scale[self.nx :]
+            values = np.minimum(np.maximum(s[nx:] * value_scale, a.lower), a.upper)
+            s[nx:] = values / value_scale
             self._model = self._model.with_values(values)
         self._s = s
 
