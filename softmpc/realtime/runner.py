@@ -433,6 +433,7 @@ class _Run:
         stats.latency, stats.jitter = trace.latency[:periods], trace.jitter[:periods]
         stats.controller_time, stats.delay = trace.spent[:periods], trace.delay[:periods]
         stats.late = self.samples.late
+        stats.estimator_time = np.array(self.samples.update_times)
         if self.log is not None:
             stats.unlogged = self.log.unlogged
         counters = getattr(self.device, "counters", None)

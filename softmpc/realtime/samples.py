@@ -9,12 +9,14 @@ guess) and, for an estimator that measures pressures, the sample's z, and are me
 lateness: a sample's age on the runner's clock beyond the link's smallest age
 (:attr:`SampleStream.smallest_age`, relaxing upwards by :data:`DRIFT` periods a sample for
 clock drift and following a sudden drop by only a tenth of a period per sample, a glitch),
-in periods. A sample more than :data:`LATE` periods late is counted late.
+in periods. A sample more than :data:`LATE` periods late is counted late. Each estimator
+update is timed (:attr:`SampleStream.update_times`).
 """
 
 from __future__ import annotations
 
 import math
+import time
 from typing import Any
 
 import numpy as np
@@ -52,6 +54,8 @@ class SampleStream:
         """The newest accepted sample's age beyond the smallest [periods]."""
         self.late = 0
         """Samples late (or stale) so far."""
+        self.update_times: list[float] = []
+        """The estimator's ``update`` time of each sample it estimated [s]."""
 
     def accept(self, m: Measurement, now: float, held: np.ndarray) -> bool:
         """Take a sample read at ``now`` [s, the run's clock]; False when it is stale.
@@ -80,10 +84,12 @@ class SampleStream:
             if last is not None:  # lost samples: the estimator predicts over them
                 for _ in range(max(0, round((m.timestamp - last.timestamp) / self.dt) - 1)):
                     self.estimator.predict(u)
+            began = time.perf_counter()
             if self._measures_z and m.z is not None:
                 self.estimate = self.estimator.update(m.q, u, z=m.z)
             else:
                 self.estimate = self.estimator.update(m.q, u)
+            self.update_times.append(time.perf_counter() - began)
         else:
             self.estimate = (m.q, m.dq if m.dq is not None else np.zeros(self.n))
         self.last = m

@@ -19,6 +19,8 @@ class RunStatistics:
         latency: read → write time of each period [s].
         jitter: each period's start behind its deadline [s].
         controller_time: the controller call's time per period [s].
+        estimator_time: the estimator's update time per sample it estimated q̇ for [s]
+            (empty without an estimator, or when the device measures q̇).
         delay: commands pending at the sample each period used (the loop's delay in periods).
         overruns: periods that ended after the next period's deadline.
         missed: periods without a new valid measurement.
@@ -38,6 +40,7 @@ class RunStatistics:
     latency: np.ndarray = field(default_factory=lambda: np.empty(0))
     jitter: np.ndarray = field(default_factory=lambda: np.empty(0))
     controller_time: np.ndarray = field(default_factory=lambda: np.empty(0))
+    estimator_time: np.ndarray = field(default_factory=lambda: np.empty(0))
     delay: np.ndarray = field(default_factory=lambda: np.empty(0, dtype=int))
     overruns: int = 0
     missed: int = 0
@@ -55,7 +58,8 @@ class RunStatistics:
         return len(self.latency)
 
     def summary(self) -> dict[str, Any]:
-        """The run in numbers: counts, overrun rate, latency and jitter p50/p99/max [ms]."""
+        """The run in numbers: counts, overrun rate, latency, jitter, controller and estimator
+        time p50/p99/max [ms] (``estimator_ms_*`` when an estimator gave q̇)."""
         out: dict[str, Any] = {
             "periods": self.periods,
             "rate_hz": 1.0 / self.period,
@@ -77,6 +81,7 @@ class RunStatistics:
             ("latency", self.latency),
             ("jitter", self.jitter),
             ("controller", self.controller_time),
+            ("estimator", self.estimator_time),
         ):
             if len(values):
                 arr = np.asarray(values) * 1e3

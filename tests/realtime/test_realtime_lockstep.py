@@ -130,6 +130,9 @@ def test_the_predictor_restores_the_simulated_loop_under_one_period_of_delay(
                      n_u=2, t_final=t_final, rate=RATE, delay_periods=1,
                      predictor=DelayPredictor(plant, DT))  # fmt: skip
     assert result.stopped_by is None  # ... and holds with the predictor
+    # the device measures q̇: no estimator ran, and the summary has no estimator time
+    assert result.statistics.estimator_time.shape == (0,)
+    assert not any(name.startswith("estimator") for name in result.statistics.summary())
     final = device.x[:2]  # at t_final - Δt: the last command is never applied
     assert _tip_error(final, sim.q_ref[-2]) <= 2 * _tip_error(sim.q[-2], sim.q_ref[-2])
     np.testing.assert_allclose(final, sim.q[-2], atol=1e-6)
@@ -318,6 +321,16 @@ def test_an_adapting_ekf_in_the_runner_updates_the_mpc_and_fills_the_log(
                      estimator=ekf, log=log)  # fmt: skip
     assert result.stopped_by is None
     assert mpc.model is ekf.model  # the model of the last update
+    # every sample's update is timed, and the summary has its p50/p99/max
+    stats = result.statistics
+    assert stats.estimator_time.shape == (stats.periods,)
+    assert np.all(stats.estimator_time > 0.0)
+    summary = stats.summary()
+    np.testing.assert_allclose(
+        [summary["estimator_ms_p50"], summary["estimator_ms_max"]],
+        [np.median(stats.estimator_time) * 1e3, stats.estimator_time.max() * 1e3],
+        rtol=1e-12,
+    )
     header = next(line for line in path.read_text().splitlines() if not line.startswith("#"))
     names = header.split(",")
     assert names[names.index("dq_est2") + 1 : names.index("t_period")] == [
