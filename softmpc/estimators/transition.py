@@ -3,8 +3,8 @@ transition the EKF predicts with and the MHE's window is simulated by.
 
 The state s = (x, v): x = (q, q̇, z) the plant's, v the adapted values (constant over a
 period). With the command u held over Δt and J = [[A, F], [0, 0]] the Jacobian of
-(f(x, u; v), 0) at s_k (:meth:`~softmpc.estimators.adapted.AdaptedModel.jacobians`), the
-local linearisation (exponential Rosenbrock-Euler, second order) is
+(f(x, u; v), 0) at s_k (:meth:`~softmpc.estimators.adapted.AdaptedModel.linearisation`
+gives the rows of x, [A | F | f], as one array), the local linearisation (exponential Rosenbrock-Euler, second order) is
 
     expm([[J Δt, (f, 0) Δt], [0, 0]]) = [[Φ, Γ], [0, 1]],   s_{k+1} = s_k + Γ,
 
@@ -17,7 +17,7 @@ out). The exponential is taken of the scaled state s / S (:attr:`Transition.scal
 [rad], q̇ over ω₀ [rad/s], z [10⁵ Pa], v over its scale). ω₀ = √max|∂q̈/∂q| at rest
 (:func:`rate_scale`, ~300 rad/s for the paper's arm) balances the matrix: the blocks
 ∂q̇/∂q̇-coupling I and ∂q̈/∂q become of the same size, so its norm falls from ~10² to the
-fast mode's |λ| Δt ≈ 4 and the exponential needs at most one squaring.
+fast mode's |λ| Δt ≈ 4 and the exponential needs at most one squaring at Δt = 1 ms.
 
 The exponential is the scaling-and-squaring [13/13] Padé approximant (Higham, SIAM J.
 Matrix Anal. Appl. 26 (2005) 1179-1193, Algorithm 2.3), written for these small matrices
@@ -31,8 +31,8 @@ Matrix Anal. Appl. 26 (2005) 1179-1193, Algorithm 2.3), written for these small 
 whose backward error is below the unit round-off 2⁻⁵³ for any consistent norm (Higham's
 bound; the Frobenius norm is one, and costs one product). SciPy's ``expm`` evaluates the
 same approximant with the same backward error, choosing s (and a lower degree for small
-norms) from estimated norms of the powers; the two agree to round-off (tested to 1e-13),
-at a fraction of the calls.
+norms) from estimated norms of the powers; the two agree to round-off, and this one takes
+a fraction of the NumPy calls.
 """
 
 from __future__ import annotations

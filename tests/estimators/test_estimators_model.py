@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import softmpc
-from softmpc.errors import InvalidParameterError
+from softmpc.errors import InvalidParameterError, SolverError
 from softmpc.estimators import AdaptedModel, adaptation, parse_adapt
 from softmpc.estimators.transition import Transition, rate_scale
 from softmpc.model.actuators import PressureLag
@@ -170,3 +170,43 @@ def test_one_period_matches_the_simulated_plant() -> None:
     # derivative of the Jacobian itself (left out; it scales with the rate of change)
     assert max(sensitivity[10:]) <= 1e-3
     assert max(sensitivity) <= 5e-2
+
+
+@pytest.mark.parametrize("dt", [1e-4, 2e-3, 2e-2])
+def test_the_period_is_the_exponential_of_its_block_to_round_off(dt: float) -> None:
+    """(s_{k+1}, Φ) of a period are the blocks of expm([[J Δt, (f, 0) Δt], [0, 0]]) taken by
+    mpmath at 30 digits, to 1e-13 of the exponential's size, adapting the stiffness of a lag
+    plant: at Δt = 0.1 ms (the block's Frobenius norm 0.37: no squaring), 2 ms (7.5: one)
+    and 20 ms (75: four)."""
+    import mpmath
+
+    plant = _plant(ACTUATORS["lag"])
+    model = AdaptedModel(plant, adaptation(plant, ("stiffness",)))
+    model = model.with_values(model.values * np.array([1.1, 0.9]))
+    x, u = _point(plant)
+    nx, p = x.shape[0], model.values.shape[0]
+    scale = np.concatenate((np.ones(2), np.full(2, 300.0), np.full(plant.n_z, 1e5), [0.07] * p))
+    s = np.concatenate((x, model.values)) / scale
+    step, phi = Transition(nx, scale, dt).step(model, s, u)
+    f, A, _, F = model.jacobians(x, u)
+    m = nx + p
+    block = np.zeros((m + 1, m + 1))
+    block[:nx, :nx] = A * scale[None, :nx] / scale[:nx, None] * dt
+    block[:nx, nx:m] = F * scale[None, nx:] / scale[:nx, None] * dt
+    block[:nx, m] = f * dt / scale[:nx]
+    with mpmath.workdps(30):
+        exact = np.array(mpmath.expm(mpmath.matrix(block.tolist())).tolist(), dtype=float)
+    size = np.abs(exact).max()
+    np.testing.assert_allclose(phi, exact[:m, :m], rtol=0, atol=1e-13 * size)
+    np.testing.assert_allclose(step - s, exact[:m, m], rtol=0, atol=1e-13 * size)
+
+
+def test_a_period_from_a_state_whose_block_is_not_finite_is_a_solver_error() -> None:
+    """q̇ of 1e200 rad/s: the block's norm overflows; the period says the estimate diverged
+    instead of returning NaN."""
+    plant = _plant(None)
+    model = AdaptedModel(plant)
+    scale = np.ones(4)
+    s = np.array([0.1, 0.2, 1e200, 0.0])
+    with pytest.raises(SolverError, match=r"not finite at q = \[0\.1, 0\.2\] rad.*diverged"):
+        Transition(4, scale, 1e-3).step(model, s, np.zeros(2))
