@@ -3,8 +3,9 @@ transition the EKF predicts with and the MHE's window is simulated by.
 
 The state s = (x, v): x = (q, q̇, z) the plant's, v the adapted values (constant over a
 period). With the command u held over Δt and J = [[A, F], [0, 0]] the Jacobian of
-(f(x, u; v), 0) at s_k (:meth:`~softmpc.estimators.adapted.AdaptedModel.linearisation`
-gives the rows of x, [A | F | f], as one array), the local linearisation (exponential Rosenbrock-Euler, second order) is
+(f(x, u; v), 0) at s_k (its rows of x and f, [A | F | f], as one array from
+:meth:`~softmpc.estimators.adapted.AdaptedModel.linearisation`), the local linearisation
+(exponential Rosenbrock-Euler, second order) is
 
     expm([[J Δt, (f, 0) Δt], [0, 0]]) = [[Φ, Γ], [0, 1]],   s_{k+1} = s_k + Γ,
 
