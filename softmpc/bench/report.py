@@ -61,6 +61,13 @@ def _per_call_rows(results: dict[str, Any]) -> list[str]:
             f"| {label} | {_us(c['median_s'])} µs | p99 {_us(c['p99_s'])} µs over "
             f"{c['count']} calls |"
         )
+    e = results["estimation"]
+    u, m = e["ekf_update"], e["mass_matrix_and_bias"]
+    rows.append(
+        f"| EKF update, adapting the stiffness | {_us(u['median_s'])} µs | p99 "
+        f"{_us(u['p99_s'])} µs over {u['count']} samples of the ramp; "
+        f"{e['update_over_model']:.1f}x one mass_matrix_and_bias ({_us(m['median_s'])} µs) |"
+    )
     return rows
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from softmpc.bench.env_steps import bench_env_steps
+from softmpc.bench.estimation import bench_estimation
 from softmpc.bench.hybrid import bench_hybrid
 from softmpc.bench.machine import machine_info
 from softmpc.bench.measurements import (
@@ -71,6 +72,11 @@ PARTS: tuple[BenchPart, ...] = (
     BenchPart("hybrid", "hybrid robot (Panda + finger)", lambda s, r: bench_hybrid(s)),
     BenchPart("periods", "integrator periods (compiled core)", lambda s, r: bench_periods(s)),
     BenchPart("controllers", "controllers", lambda s, r: bench_controllers(s)),
+    BenchPart(
+        "estimation",
+        "EKF update per sample (adapting the stiffness)",
+        lambda s, r: bench_estimation(s),
+    ),
     BenchPart("scenario_reference", "reference run (DP5, 4x finer step)", _reference),
     BenchPart(
         "scenario_default",

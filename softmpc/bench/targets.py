@@ -169,5 +169,12 @@ TARGETS: tuple[Target, ...] = (
         False,
         lambda r: r["baseline"]["sympy_over_softmpc"],
     ),
+    Target(
+        "EKF update per sample (adapting the stiffness), p99",
+        "µs",
+        100.0,
+        True,
+        lambda r: 1e6 * r["estimation"]["ekf_update"]["p99_s"],
+    ),
 )
 """Every target, in the order of the table."""

@@ -160,6 +160,7 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         "hybrid",
         "periods",
         "controllers",
+        "estimation",
         "scenario_reference",
         "scenario_default",
         "scenario_dp5",
@@ -178,6 +179,16 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
     for calls in results["dynamics"].values():
         assert set(calls) == {"forward", "mass_matrix", "bias", "forward_derivatives"}
     assert results["controllers"]["mpc"]["count"] == QUICK.controller_steps
+    estimation = results["estimation"]
+    assert estimation["ekf_update"]["count"] == estimation["mass_matrix_and_bias"]["count"]
+    assert estimation["ekf_update"]["count"] == min(
+        QUICK.controller_steps, round(QUICK.scenario_time / 1e-3) - 2
+    )
+    np.testing.assert_allclose(
+        estimation["update_over_model"],
+        estimation["ekf_update"]["median_s"] / estimation["mass_matrix_and_bias"]["median_s"],
+        rtol=1e-12,
+    )
     assert results["machine"]["nproc"] >= 1
     assert results["machine"]["compiled_core"] is True
     assert results["machine"]["blas_threads"]["OPENBLAS_NUM_THREADS"] == "1"
