@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from softmpc.errors import InvalidParameterError
 from softmpc.estimators.parameters import Adaptation
 from softmpc.model.actuators import IdealTorque, PressureLag
 from softmpc.model.actuators.base import actuator_jacobians
@@ -58,6 +59,10 @@ class AdaptedModel:
         n: number of generalized coordinates (size of q).
         n_z: size of the actuator state z.
         n_u: size of the command u.
+
+    Raises:
+        InvalidParameterError: a plant with viscoelastic segments (the estimators model
+            an elastic arm; docs/viscoelasticity.md).
     """
 
     def __init__(
@@ -66,6 +71,12 @@ class AdaptedModel:
         adaptation: Adaptation | None = None,
         values: npt.ArrayLike | None = None,
     ) -> None:
+        if plant.viscoelastic is not None:
+            raise InvalidParameterError(
+                "the estimators model an elastic arm, but this arm's segments have "
+                f"viscoelastic branches ({plant.viscoelastic.n_states} states that no sensor "
+                "measures); give the estimator the arm without [[segments.viscoelastic]]"
+            )
         self.plant = plant
         self.adaptation = adaptation
         self.n, self.n_z, self.n_u = plant.n, plant.n_z, plant.n_u
