@@ -72,6 +72,17 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"segment stiffness must be >= 0 \[N·m/rad\], got -0\.068",
     ),
+    ("Segment", "viscoelastic branches are pairs"): (
+        SoftMPCTypeError,
+        T,
+        r"segment viscoelastic\[0\] must be a \(stiffness \[N·m/rad\], time_constant \[s\]\) "
+        r"pair, got \(0\.03,\)",
+    ),
+    ("Segment", "a branch's time constant > 0"): (
+        InvalidParameterError,
+        V,
+        r"segment viscoelastic\[0\] time_constant must be > 0 \[s\], got -0\.2",
+    ),
     ("Segment", "damping >= 0"): (
         InvalidParameterError,
         V,
@@ -724,7 +735,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         ConfigError,
         V,
         r"unknown key 'segments\[0\]\.stifness'; did you mean 'stiffness'\? "
-        r"\(valid keys: length, mass, stiffness, damping, inertia, radius, actuator\)",
+        r"\(valid keys: length, mass, stiffness, damping, inertia, radius, viscoelastic, "
+        r"actuator\)",
     ),
     ("arm file", "no unknown top-level keys"): (
         ConfigError,
@@ -735,6 +747,11 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         ConfigError,
         V,
         r"segments\[0\] is missing stiffness, damping \(SI units\)",
+    ),
+    ("arm file", "viscoelastic branch fields present"): (
+        ConfigError,
+        V,
+        r"segments\[0\]\.viscoelastic\[0\] is missing time_constant \(SI units\)",
     ),
     ("arm file", "at least one segment"): (
         ConfigError,
@@ -961,7 +978,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         InvalidParameterError,
         V,
         r"unknown parameter 'stifness'; did you mean 'stiffness'\? \(known: stiffness, damping, "
-        r"mass, inertia, gain, tau_up, tau_down, delay, offset, each also as NAME:shared\)",
+        r"mass, inertia, gain, tau_up, tau_down, delay, offset, relaxation, each also as "
+        r"NAME:shared\)",
     ),
     ("fit", "bounds include the initial guess"): (
         InvalidParameterError,

@@ -151,6 +151,8 @@ def fit(
             parameters (no excitation).
         RunTooLongError: the fit would take longer than ``max_wall_time``.
     """
+    # The keywords as given, for the elastic fit beside a fit of relaxation.
+    options = {k: v for k, v in locals().items() if k not in ("data", "arm", "parameters")}
     started = time.perf_counter()
     if not isinstance(arm, SoftArm):
         raise InvalidParameterError(f"arm must be a SoftArm, got {type(arm).__name__}")
@@ -213,22 +215,6 @@ def fit(
         par, problem, outcome, costs, records, splits, held_out, started, loss, shooting
     )
     if any(p.name.startswith("relaxation") for p in par.parameters):
-        options = {
-            "bounds": {k: v for k, v in (bounds or {}).items() if not k.startswith("relaxation")},
-            "validation": validation,
-            "shooting": shooting,
-            "initial_state": initial_state,
-            "loss": loss,
-            "f_scale": f_scale,
-            "starts": starts,
-            "seed": seed,
-            "workers": workers,
-            "backend": backend,
-            "max_evaluations": max_evaluations,
-            "max_wall_time": None if budget is None else max(budget - result.elapsed, 1e-3),
-            "initial": initial,
-            "progress": progress,
-        }
         result = _compare_elastic(result, data, arm, parameters, options)
     return result
 

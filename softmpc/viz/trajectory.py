@@ -105,7 +105,8 @@ class ReplayTrajectory:
                 f"{type(actuator).__name__}"
             )
         chambers = arm.actuator if actuator is None else actuator.for_segments(arm.n_segments)
-        pressures = _segment_pressures(result, chambers, t, arm.n_segments)
+        branches = sum(len(s.viscoelastic) for s in arm.segments)
+        pressures = _segment_pressures(result, chambers, t, arm.n_segments, branches)
         if pressures is None:
             return cls(t=t, q=q, q_ref=q_ref)
         pressure, full_scale, two_sided = pressures
@@ -163,24 +164,21 @@ def _recorded(result: Any, name: str, shape: tuple[int, int]) -> np.ndarray | No
     return None if value is None else as_matrix(value, f"result.{name}", shape)
 
 
-def _actuator_state(result: Any, t: np.ndarray, actuator: Actuator) -> np.ndarray | None:
-    """The actuator's state z_a at each sample: the leading columns of ``result.z`` (a
-    viscoelastic arm's branch states follow them), or None."""
-    value = getattr(result, "z", None)
-    if value is None:
-        return None
-    z = np.asarray(value)
-    if z.ndim == 2 and z.shape[1] > actuator.n_states:
-        z = z[:, : actuator.n_states]
-    return as_matrix(z, "result.z", (t.shape[0], actuator.n_states))
+def _actuator_state(
+    result: Any, t: np.ndarray, actuator: Actuator, branches: int
+) -> np.ndarray | None:
+    """The actuator's state z_a at each sample: ``result.z``, checked to the actuator's
+    states and the arm's ``branches`` viscoelastic states after them, without those."""
+    z = _recorded(result, "z", (t.shape[0], actuator.n_states + branches))
+    return None if z is None else z[:, : actuator.n_states]
 
 
 def _segment_pressures(
-    result: Any, actuator: Actuator | None, t: np.ndarray, n: int
+    result: Any, actuator: Actuator | None, t: np.ndarray, n: int, branches: int = 0
 ) -> tuple[np.ndarray, np.ndarray, bool] | None:
     """(gauge pressure per segment (N+1, n) [Pa], full scale (n,) [Pa], two-sided), or None."""
     if isinstance(actuator, ValveChamber):
-        z = _actuator_state(result, t, actuator)
+        z = _actuator_state(result, t, actuator, branches)
         scale = np.broadcast_to(np.asarray(actuator.supply_pressure, dtype=float), (n,))
         return None if z is None else (z, scale.copy(), False)
     if not isinstance(actuator, PressureLag):
@@ -196,7 +194,7 @@ def _segment_pressures(
         arrived = np.where((k >= 0)[:, None], u[np.maximum(k, 0)], 0.0)
         p = actuator.pressure(np.zeros(0), arrived)  # clip(u, p_min, p_max), row by row
     else:
-        z = _actuator_state(result, t, actuator)
+        z = _actuator_state(result, t, actuator, branches)
         if z is None:
             return None
         p = z
