@@ -33,6 +33,12 @@ def run(args: argparse.Namespace) -> int:
     print(f"arm: {source}")
     print(f"gravity [m/s²]: {list(arm.gravity)}")
     print(_segment_table(arm))
+    for i, seg in enumerate(arm.segments, start=1):
+        if seg.viscoelastic:
+            branches = ", ".join(
+                f"k = {k:.4g} N·m/rad, τ = {tau:.4g} s" for k, tau in seg.viscoelastic
+            )
+            print(f"segment {i} viscoelastic branches: {branches}")
     print(f"curvature DOFs n: {dyn.n}; rigid RPPR equivalent DOFs (4n): {dyn.rigid_dof}")
     print(f"dynamics backend: {summary['backend']} ({summary['backend_reason']})")
     print("M(q = 0) [kg·m²]:")
