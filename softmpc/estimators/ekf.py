@@ -21,6 +21,12 @@ q̇ over ω₀, z [10⁵ Pa], v / S_v).
 Update with y: the innovation e = y − H s, S = H P Hᵀ + R, K = P Hᵀ S⁻¹, s ← s + K e and
 P ← P − K H P, symmetrised. The adapted values
 are then kept within the fit's default bounds (÷/× 10 of the model's own).
+
+For the ideal torque input (u = τ, x = (q, q̇): no actuator state, elastic segments, q
+alone measured) on the compiled backend, adapting any of the stiffness, damping and offset
+(or nothing), one call of the compiled core performs the whole update above (predict and
+correct, the same Padé exponential; ``softmpc/model/_core/ekf.hpp``); this module's
+NumPy steps are its reference and run for every other plant.
 """
 
 from __future__ import annotations
@@ -28,6 +34,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -39,7 +46,13 @@ from softmpc.estimators.adapted import AdaptedModel
 from softmpc.estimators.base import Estimate
 from softmpc.estimators.parameters import Adaptation, adaptation, parse_adapt
 from softmpc.estimators.registry import ESTIMATORS
-from softmpc.estimators.transition import PRESSURE_SCALE, Transition, rate_scale
+from softmpc.estimators.transition import (
+    PRESSURE_SCALE,
+    Transition,
+    model_error,
+    not_finite_error,
+    rate_scale,
+)
 from softmpc.model.actuators import PressureLag
 from softmpc.model.plant import Plant, as_plant
 
@@ -93,6 +106,8 @@ class ExtendedKalmanFilter:
         offset_scale: the scale S_v of an adapted offset [command units] (default: the
             torque that bends the stiffest segment by 0.1 rad, or 1 % of a chamber's
             pressure range).
+        compiled: whether :meth:`update` may run in the compiled core where it applies
+            (module docstring); False: the NumPy steps, its reference.
 
     Attributes:
         n: size of q.
@@ -131,6 +146,7 @@ class ExtendedKalmanFilter:
         drift: float = DRIFT,
         spread: float = SPREAD,
         offset_scale: float | None = None,
+        compiled: bool = True,
     ) -> None:
         self.plant = as_plant(plant)
         self.dt = positive(dt, "dt", "s")
@@ -189,6 +205,8 @@ class ExtendedKalmanFilter:
         self.prior: tuple[np.ndarray, np.ndarray] | None = None
         self.applied: np.ndarray | None = None
         self.measurement = np.zeros(0)
+        self._compiled: Any = self._compiled_update() if compiled else None
+        self._model_stale = self._compiled_synced = False  # (reset() says what they are)
         self.reset()
 
     # ---- the estimator interface ---------------------------------------------------------
@@ -201,7 +219,15 @@ class ExtendedKalmanFilter:
     @property
     def model(self) -> AdaptedModel:
         """The plant with the current adapted values (the plant itself without adaptation)."""
+        if self._model_stale:  # the compiled update has moved the values
+            self._model = self._model.with_values(self._compiled.values)
+            self._model_stale = False
         return self._model
+
+    @property
+    def fast_path(self) -> bool:
+        """Whether :meth:`update` runs in the compiled core (module docstring)."""
+        return self._compiled is not None
 
     def reset(self) -> None:
         """Forget every sample: the next update starts from it, q̇ = 0, z at rest."""
@@ -212,6 +238,8 @@ class ExtendedKalmanFilter:
             np.zeros(self.plant.n_u) for _ in range(self.delay_periods)
         )
         self._model = AdaptedModel(self.plant, self.adaptation)
+        self._model_stale = False  # the compiled update moved the values after _model's
+        self._compiled_synced = False  # the compiled update holds _model's values
 
     def update(
         self, q: npt.ArrayLike, tau: npt.ArrayLike | None = None, *, z: npt.ArrayLike | None = None
@@ -235,6 +263,8 @@ class ExtendedKalmanFilter:
             SolverError: the model could not be evaluated at the estimate (M(q) not
                 positive definite) or the estimate left the finite range.
         """
+        if self._compiled is not None and self._started and z is None and not self.keep_prior:
+            return self._compiled_step(q, tau)
         n = self.n
         y = as_vector(q, "q", n)
         if self.measures_pressure != (z is not None):
@@ -321,7 +351,7 @@ class ExtendedKalmanFilter:
         return self._s.copy(), self._P.copy()
 
     def _advance(self, u: np.ndarray) -> None:
-        self._s, phi = self.transition.step(self._model, self._s, u)
+        self._s, phi = self.transition.step(self.model, self._s, u)
         self._P = self.propagate(phi, self._P)
 
     def _correct(self, y: np.ndarray) -> None:
@@ -330,30 +360,120 @@ class ExtendedKalmanFilter:
         ph = P[:, rows]
         _, gain_t, info = dposv(ph[rows] + self.measurement_covariance, ph.T)
         if info != 0:  # a covariance that is not positive: the filter has diverged
-            raise SolverError(
-                f"the EKF's innovation covariance is not positive definite (LAPACK info {info})"
-                "; check the noise settings and the model"
-            )
+            raise _innovation_error(f"LAPACK info {info}")
         s = self._s + np.dot(y - self._s[rows], gain_t)
         P = P - np.dot(ph, gain_t)
         P += P.T  # symmetrised: ½ (P + Pᵀ)
         P *= 0.5
         self._P = P
         if not math.isfinite(s.sum() + P.sum()):
-            raise SolverError(
-                f"the EKF's estimate left the finite range: state {(s * self.scale).tolist()}"
-                "; check the noise settings and the model"
-            )
+            raise _diverged_error(s * self.scale)
         if self.adaptation is not None:
             nx, a, value_scale = self.nx, self.adaptation, self.scale[self.nx :]
             values = np.minimum(np.maximum(s[nx:] * value_scale, a.lower), a.upper)
             s[nx:] = values / value_scale
-            self._model = self._model.with_values(values)
+            self._model = self.model.with_values(values)
+            self._compiled_synced = False
         self._s = s
+
+    # ---- the compiled update -------------------------------------------------------------
+
+    def _compiled_update(self) -> Any:
+        """The compiled core's update for this filter (module docstring), or None."""
+        plant, a = self.plant, self.adaptation
+        core = getattr(plant.dynamics.backend, "core", None)
+        if (
+            core is None
+            or not plant.ideal_torque
+            or plant.n_z
+            or plant.viscoelastic is not None
+            or self.measures_pressure
+            or (a is not None and a.uses("gain"))
+        ):
+            return None
+        from softmpc.model.backends.compiled import core_ekf
+
+        n, p = self.n, 0 if a is None else a.size
+        none = np.zeros((n, p))
+        return core_ekf(
+            core,
+            dt=self.dt,
+            scale=self.scale,
+            half_qc=np.diag(self._half_qc).copy(),
+            measurement=self.measurement_covariance,
+            stiffness=none if a is None else a.stiffness,
+            damping=none if a is None else a.damping,
+            offset=none if a is None else a.offset,
+            initial=np.zeros(0) if a is None else a.initial,
+            lower=np.zeros(0) if a is None else a.lower,
+            upper=np.zeros(0) if a is None else a.upper,
+        )
+
+    def _compiled_step(
+        self, q: npt.ArrayLike, tau: npt.ArrayLike | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`update` after the first sample, in one call of the compiled core."""
+        n = self.n
+        # a float vector of the right shape is taken as it is (the core checks that it is
+        # finite); anything else goes through the full checks
+        if type(q) is np.ndarray and q.shape == (n,) and q.dtype == np.float64:
+            y = q.copy()
+        else:
+            y = as_vector(q, "q", n)
+        if self.delay_periods or not (
+            type(tau) is np.ndarray and tau.shape == (n,) and tau.dtype == np.float64
+        ):
+            if self.delay_periods:  # checked before the command enters the queue
+                y = as_vector(y, "q", n)
+            u = self._command(tau)
+        else:
+            u = tau.copy()
+        compiled = self._compiled
+        if not self._compiled_synced:
+            compiled.set_values(self.model.values)
+            self._compiled_synced = True
+        status = compiled.update(self._s, self._P, y, u)
+        if status:
+            self._compiled_error(status, y, u)
+        self.applied, self.measurement = u, y
+        self._model_stale = self.adaptation is not None
+        return self._output()
+
+    def _compiled_error(self, status: int, y: np.ndarray, u: np.ndarray) -> None:
+        """Raise the error of a compiled update's status (the NumPy path's errors)."""
+        from softmpc.model.backends.compiled import EkfStatus
+
+        q = self._s[: self.n] * self.scale[: self.n]
+        if status == EkfStatus.INPUT:
+            as_vector(y, "q", self.n)
+            as_vector(u, "command", self.plant.n_u)
+        if status == EkfStatus.MODEL:
+            raise model_error(q, "M(q) is not positive definite")
+        if status == EkfStatus.NOT_FINITE:
+            raise not_finite_error(q)
+        if status == EkfStatus.INNOVATION:
+            raise _innovation_error("its Cholesky factorisation failed")
+        if status == EkfStatus.DIVERGED:
+            raise _diverged_error(self._compiled.state * self.scale)
+        raise SolverError(f"the compiled EKF update failed with status {status}")  # a bug
 
     def _output(self) -> tuple[np.ndarray, np.ndarray]:
         n = self.n
         return self._s[:n].copy(), self._s[n : 2 * n] * self.scale[n : 2 * n]
+
+
+def _innovation_error(detail: str) -> SolverError:
+    return SolverError(
+        f"the EKF's innovation covariance is not positive definite ({detail}); check the "
+        "noise settings and the model"
+    )
+
+
+def _diverged_error(state: np.ndarray) -> SolverError:
+    return SolverError(
+        f"the EKF's estimate left the finite range: state {state.tolist()}; check the noise "
+        "settings and the model"
+    )
 
 
 def _offset_scale(plant: Plant) -> float:

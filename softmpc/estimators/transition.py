@@ -46,7 +46,7 @@ from scipy.linalg.lapack import dgesv
 from softmpc.errors import SolverError
 from softmpc.estimators.adapted import AdaptedModel
 
-__all__ = ["PRESSURE_SCALE", "Transition", "rate_scale"]
+__all__ = ["PRESSURE_SCALE", "Transition", "model_error", "not_finite_error", "rate_scale"]
 
 PRESSURE_SCALE = 1e5
 """The scale of a pressure [Pa] in the scaled state."""
@@ -130,20 +130,30 @@ class Transition:
         try:
             J = model.linearisation(x, u)
         except np.linalg.LinAlgError as exc:
-            raise SolverError(
-                f"the estimator's model cannot be evaluated at q = {x[: model.n].tolist()} rad: "
-                f"{exc}; the estimate has diverged (check the noise settings and the model)"
-            ) from exc
+            raise model_error(x[: model.n], str(exc)) from exc
         block = self._block
         np.multiply(J[:, : m + 1], self._j_scale, out=block[:nx])
         exponential = _pade13_exponential(block, self._powers, self._sums)
         if exponential is None:
-            raise SolverError(
-                f"the estimator's model is not finite at q = {x[: model.n].tolist()} rad "
-                "(its rate or Jacobian is NaN or infinite); the estimate has diverged (check "
-                "the noise settings and the model)"
-            )
+            raise not_finite_error(x[: model.n])
         return s + exponential[:m, m], exponential[:m, :m]
+
+
+def model_error(q: np.ndarray, reason: str) -> SolverError:
+    """The error of a model that cannot be evaluated at the estimate q [rad]."""
+    return SolverError(
+        f"the estimator's model cannot be evaluated at q = {q.tolist()} rad: {reason}; the "
+        "estimate has diverged (check the noise settings and the model)"
+    )
+
+
+def not_finite_error(q: np.ndarray) -> SolverError:
+    """The error of a model whose rate or Jacobian is not finite at the estimate q [rad]."""
+    return SolverError(
+        f"the estimator's model is not finite at q = {q.tolist()} rad (its rate or Jacobian "
+        "is NaN or infinite); the estimate has diverged (check the noise settings and the "
+        "model)"
+    )
 
 
 def _pade13_work(k: int) -> tuple[np.ndarray, np.ndarray]:

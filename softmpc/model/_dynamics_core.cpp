@@ -14,9 +14,10 @@
 //   _core/plant.hpp        the dynamics driven by an actuator: ẋ = (q̇, q̈, ż)
 //   _core/dp5.hpp          advance_dp5: a control period of fixed DP5 substeps
 //   _core/exprb43.hpp      advance_exprb43: a control period of error-controlled exprb43
+//   _core/ekf.hpp          one EKF update (predict and correct) for the ideal torque input
 //
 // The Python code is the reference of each (the NumPy backend, the actuator classes, the
-// integrators' NumPy paths); tests/test_backends.py, test_hybrid.py, test_derivatives.py,
+// integrators' NumPy paths, the EKF of softmpc/estimators/ekf.py); tests/test_backends.py, test_hybrid.py, test_derivatives.py,
 // test_actuated_core.py and test_integrator_backends.py compare the two through the seams.
 
 #include <pybind11/eigen.h>
@@ -25,6 +26,7 @@
 #include <pybind11/stl.h>
 
 #include <algorithm>
+#include <memory>
 #include <optional>
 #include <stdexcept>
 #include <string>
@@ -37,6 +39,7 @@
 #include "_core/derivatives.hpp"
 #include "_core/dp5.hpp"
 #include "_core/dynamics.hpp"
+#include "_core/ekf.hpp"
 #include "_core/exprb43.hpp"
 #include "_core/half_sinc.hpp"
 #include "_core/layout.hpp"
@@ -209,6 +212,58 @@ void bind_core(py::module_& module) {
            "the q at which M(q) failed (NOT_POSITIVE_DEFINITE only; see _core/exprb43.hpp).");
 }
 
+// The EKF's update bound to the core whose dynamics it evaluates (IdealTorqueEkf in Python).
+struct Ekf {
+  Ekf(Core& core, softmpc::core::IdealTorqueEkf ekf) : core(core), ekf(std::move(ekf)) {}
+  Core& core;
+  softmpc::core::IdealTorqueEkf ekf;
+};
+
+using WritableArray = py::array_t<double, py::array::c_style>;
+
+void bind_ekf(py::module_& module) {
+  py::class_<Ekf>(module, "IdealTorqueEkf")
+      .def(py::init([](Core& core, double dt, const Vector& scale, const Vector& half_qc,
+                       const Matrix& measurement, const Matrix& stiffness, const Matrix& damping,
+                       const Matrix& offset, const Vector& initial, const Vector& lower,
+                       const Vector& upper) {
+             const int n = core.dynamics.n();
+             return std::make_unique<Ekf>(
+                 core, softmpc::core::IdealTorqueEkf(n, dt, scale, half_qc, measurement,
+                                                     stiffness, damping, offset, initial,
+                                                     lower, upper));
+           }),
+           py::keep_alive<1, 2>(), py::arg("core"), py::arg("dt"), py::arg("scale"),
+           py::arg("half_qc"), py::arg("measurement"), py::arg("stiffness"),
+           py::arg("damping"), py::arg("offset"), py::arg("initial"), py::arg("lower"),
+           py::arg("upper"))
+      .def(
+          "update",
+          [](Ekf& e, WritableArray s, WritableArray P, const Array& y, const Array& u) {
+            const py::ssize_t size = e.ekf.size(), n = e.ekf.n();
+            if (s.ndim() != 1 || s.shape(0) != size || P.ndim() != 2 || P.shape(0) != size ||
+                P.shape(1) != size)
+              throw std::invalid_argument("s and P must have shapes (" + std::to_string(size) +
+                                          ",) and (" + std::to_string(size) + ", " +
+                                          std::to_string(size) + ")");
+            return e.ekf.update(e.core.dynamics, e.core.derivatives, s.mutable_data(),
+                                P.mutable_data(), vector_data(y, n, "y"),
+                                vector_data(u, n, "u"));
+          },
+          py::arg("s").noconvert(), py::arg("P").noconvert(), py::arg("y"), py::arg("u"),
+          "status: one EKF update of s and P in place (float64, C order) with the sample y "
+          "after the command u (see _core/ekf.hpp); s and P are unchanged unless OK (0).")
+      .def(
+          "set_values", [](Ekf& e, const Vector& values) { e.ekf.set_values(values); },
+          py::arg("values"), "take the adapted values v the next update starts from")
+      .def_property_readonly(
+          "values", [](const Ekf& e) { return Vector(e.ekf.values()); },
+          "the adapted values v after the last successful update")
+      .def_property_readonly(
+          "state", [](const Ekf& e) { return Vector(e.ekf.state()); },
+          "the scaled state s the last update computed");
+}
+
 void bind_actuator(py::module_& module) {
   py::class_<ActuatorModel>(module, "Actuator")
       .def(py::init<const std::string&, int, const std::vector<Vector>&>(), py::arg("kind"),
@@ -293,6 +348,12 @@ PYBIND11_MODULE(_dynamics_core, module) {
       py::arg("A"), py::arg("h"), py::arg("augmented") = false,
       "(φ1(hA/2), φ1(hA), φ3(hA), φ4(hA), augmented): exprb43's φ matrices as advance_exprb43 "
       "computes them; augmented=True forces the augmented-exponential route (for tests).");
+  module.attr("EKF_INPUT") = softmpc::core::kEkfInput;
+  module.attr("EKF_MODEL") = softmpc::core::kEkfModel;
+  module.attr("EKF_NOT_FINITE") = softmpc::core::kEkfNotFinite;
+  module.attr("EKF_INNOVATION") = softmpc::core::kEkfInnovation;
+  module.attr("EKF_DIVERGED") = softmpc::core::kEkfDiverged;
   bind_core(module);
   bind_actuator(module);
+  bind_ekf(module);
 }

@@ -9,6 +9,11 @@ OK: int
 OUT_OF_RANGE: int
 NOT_POSITIVE_DEFINITE: int
 ABOVE_TOLERANCE: int
+EKF_INPUT: int
+EKF_MODEL: int
+EKF_NOT_FINITE: int
+EKF_INNOVATION: int
+EKF_DIVERGED: int
 
 _JointSpec = tuple[
     str,
@@ -102,3 +107,25 @@ class Viscoelastic:
     def n_states(self) -> int: ...
     def torque(self, q: npt.ArrayLike, w: npt.ArrayLike) -> np.ndarray: ...
     def state_derivative(self, q: npt.ArrayLike, w: npt.ArrayLike) -> np.ndarray: ...
+
+class IdealTorqueEkf:
+    def __init__(
+        self,
+        core: DynamicsCore,
+        dt: float,
+        scale: npt.ArrayLike,
+        half_qc: npt.ArrayLike,
+        measurement: npt.ArrayLike,
+        stiffness: npt.ArrayLike,
+        damping: npt.ArrayLike,
+        offset: npt.ArrayLike,
+        initial: npt.ArrayLike,
+        lower: npt.ArrayLike,
+        upper: npt.ArrayLike,
+    ) -> None: ...
+    def update(self, s: np.ndarray, P: np.ndarray, y: npt.ArrayLike, u: npt.ArrayLike) -> int: ...
+    def set_values(self, values: npt.ArrayLike) -> None: ...
+    @property
+    def values(self) -> np.ndarray: ...
+    @property
+    def state(self) -> np.ndarray: ...

@@ -4,7 +4,8 @@ The core's one adapter. One C++ call evaluates the layout's mapping, Pinocchio's
 ``crba`` and ``rnea``, the pull-back and the solve; the core also advances the plant over
 whole control periods (DP5 or exprb43 substeps), with the ideal torque or an actuator the
 core knows (:func:`core_actuator`), which the integrators in :mod:`softmpc.sim.integrators`
-use as their fast path. The C++ side rebuilds the rigid robot joint by joint from the
+use as their fast path, and performs whole updates of the EKF for the ideal torque input
+(:func:`core_ekf`). The C++ side rebuilds the rigid robot joint by joint from the
 Pinocchio model it is given and maps q to its joints by the same coordinate layout (rigid
 joints first, then each segment by its kind), so both backends evaluate the same model.
 """
@@ -21,7 +22,14 @@ from softmpc.model.backends.base import PeriodStatus
 from softmpc.model.half_sinc import SERIES_THRESHOLD, series_coefficients
 from softmpc.model.layout import CoordinateLayout
 
-__all__ = ["CompiledBackend", "core_actuator", "core_viscoelastic", "joint_specs"]
+__all__ = [
+    "CompiledBackend",
+    "EkfStatus",
+    "core_actuator",
+    "core_ekf",
+    "core_viscoelastic",
+    "joint_specs",
+]
 
 if (
     _dynamics_core.OK,
@@ -35,6 +43,17 @@ if (
     PeriodStatus.ABOVE_TOLERANCE,
 ):  # pragma: no cover - a build of the core out of step with this module
     raise ImportError("softmpc's compiled core is out of step with softmpc.model.backends")
+
+
+class EkfStatus:
+    """The status codes of the core's EKF update (``_core/ekf.hpp``)."""
+
+    OK = 0
+    INPUT = _dynamics_core.EKF_INPUT  # the sample or the command is not finite
+    MODEL = _dynamics_core.EKF_MODEL  # M(q) not positive definite at the estimate
+    NOT_FINITE = _dynamics_core.EKF_NOT_FINITE  # the rate or its Jacobian is not finite
+    INNOVATION = _dynamics_core.EKF_INNOVATION  # S not positive definite
+    DIVERGED = _dynamics_core.EKF_DIVERGED  # the corrected estimate is not finite
 
 
 def joint_specs(model: Any) -> list[tuple[Any, ...]]:
@@ -147,3 +166,15 @@ def core_viscoelastic(branches: Any) -> Any:
         np.asarray(stiffness, dtype=float),
         np.asarray(time_constant, dtype=float),
     )
+
+
+def core_ekf(core: Any, **arrays: Any) -> Any:
+    """The compiled core's EKF update (``_dynamics_core.IdealTorqueEkf``) on ``core``'s
+    dynamics, for :class:`~softmpc.estimators.ekf.ExtendedKalmanFilter`'s fast path.
+
+    Args:
+        core: the backend's :attr:`CompiledBackend.core`.
+        arrays: ``dt``, ``scale``, ``half_qc``, ``measurement``, ``stiffness``, ``damping``,
+            ``offset``, ``initial``, ``lower``, ``upper`` (``_core/ekf.hpp``).
+    """
+    return _dynamics_core.IdealTorqueEkf(core, **arrays)
