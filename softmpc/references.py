@@ -1,7 +1,10 @@
 """Reference trajectories t -> q_d(t): the paper's ramp (eq. 50) and sine (eq. 52), and more.
 
 Every reference is a callable ``reference(t) -> q_d`` returning a new float array of shape
-(n,) [rad], as the controllers and :func:`softmpc.simulate` expect. The factories
+(n,) [rad], as the controllers and :func:`softmpc.simulate` expect. A reference may also
+have ``samples(times) -> (len(times), n)``, the same values at many times at once, which a
+predictive controller's look-ahead uses (:func:`~softmpc.controllers.base.reference_samples`);
+the references here all have it. The factories
 :func:`ramp`, :func:`sine`, :func:`constant` and :func:`interpolated` return small
 picklable objects (so references travel to worker processes); :func:`paper_ramp` and
 :func:`paper_sine` are the paper's two scenarios, instances of the first two.
@@ -52,6 +55,10 @@ class ConstantReference:
         _time(t)
         return self.q_d.copy()
 
+    def samples(self, times: np.ndarray) -> np.ndarray:
+        """q_d at each of ``times`` [s], shape (len(times), n) [rad]."""
+        return np.tile(self.q_d, (np.shape(times)[0], 1))
+
     def __repr__(self) -> str:
         return f"constant({self.q_d.tolist()})"
 
@@ -83,6 +90,16 @@ class RampReference:
         if tv > self.t_end:
             return self.q_end.copy()
         result: np.ndarray = self.q_start + self._rate * (tv - self.t_start)
+        return result
+
+    def samples(self, times: np.ndarray) -> np.ndarray:
+        """q_d at each of ``times`` [s], shape (len(times), n) [rad]: the values of
+        ``__call__``, computed at once."""
+        t = np.asarray(times, dtype=float)[:, None]
+        moving = self.q_start + self._rate * (t - self.t_start)
+        result: np.ndarray = np.where(
+            t <= self.t_start, self.q_start, np.where(t > self.t_end, self.q_end, moving)
+        )
         return result
 
     def __repr__(self) -> str:
@@ -129,6 +146,12 @@ class SineReference:
         result: np.ndarray = self.offset + self.amplitude * np.sin(self._omega * tv + self.phase)
         return result
 
+    def samples(self, times: np.ndarray) -> np.ndarray:
+        """q_d at each of ``times`` [s], shape (len(times), n) [rad]."""
+        t = np.asarray(times, dtype=float)[:, None]
+        result: np.ndarray = self.offset + self.amplitude * np.sin(self._omega * t + self.phase)
+        return result
+
     def __repr__(self) -> str:
         return (
             f"sine(offset={self.offset.tolist()}, amplitude={self.amplitude.tolist()}, "
@@ -171,6 +194,20 @@ class InterpolatedReference:
         i = int(np.searchsorted(ts, tv, side="right")) - 1
         w = (tv - ts[i]) / (ts[i + 1] - ts[i])
         result: np.ndarray = (1.0 - w) * self.q_samples[i] + w * self.q_samples[i + 1]
+        return result
+
+    def samples(self, times: np.ndarray) -> np.ndarray:
+        """q_d at each of ``times`` [s], shape (len(times), n) [rad]: the values of
+        ``__call__``, computed at once."""
+        t = np.asarray(times, dtype=float)
+        ts, qs = self.t_samples, self.q_samples
+        if ts.shape[0] == 1:
+            return np.tile(qs[0], (t.shape[0], 1))
+        i = np.clip(np.searchsorted(ts, t, side="right") - 1, 0, ts.shape[0] - 2)
+        w = ((t - ts[i]) / (ts[i + 1] - ts[i]))[:, None]
+        inner = (1.0 - w) * qs[i] + w * qs[i + 1]
+        before, after = (t <= ts[0])[:, None], (t >= ts[-1])[:, None]
+        result: np.ndarray = np.where(before, qs[0], np.where(after, qs[-1], inner))
         return result
 
     def __repr__(self) -> str:
@@ -274,6 +311,11 @@ def paper_sine(t: float) -> np.ndarray:
         Shape (2,), [rad].
     """
     return _PAPER_SINE(t)
+
+
+# The paper's references sample a look-ahead at once, as the reference objects do.
+paper_ramp.samples = _PAPER_RAMP.samples  # type: ignore[attr-defined]
+paper_sine.samples = _PAPER_SINE.samples  # type: ignore[attr-defined]
 
 
 @dataclass(frozen=True)

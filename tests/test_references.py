@@ -128,3 +128,23 @@ def test_time_must_be_a_real_number() -> None:
         paper_ramp("1 s")  # type: ignore[arg-type]
     with pytest.raises(NonFiniteError, match=r"t must be finite"):
         paper_sine(float("nan"))
+
+
+@pytest.mark.parametrize(
+    "reference",
+    [
+        paper_ramp,
+        paper_sine,
+        constant([0.1, -0.2, 0.3]),
+        ramp((0.0, 1.0), (2.0, -1.0), 0.25, 0.75),
+        sine((0.1, 0.2), (0.3, 0.05), 3.0, (0.0, 1.0)),
+        interpolated([0.0, 0.4, 1.0], [[0.0, 1.0], [0.5, -1.0], [0.25, 0.0]]),
+        interpolated([0.3], [[0.2, 0.4]]),
+    ],
+    ids=["paper_ramp", "paper_sine", "constant", "ramp", "sine", "interpolated", "one_sample"],
+)
+def test_samples_are_the_calls_at_each_time(reference) -> None:
+    # times before, at and between the breakpoints, and after them
+    times = np.concatenate((np.linspace(-0.5, 2.0, 251), [0.25, 0.4, 0.5, 0.75, 1.0, 1.5]))
+    expected = np.array([reference(t) for t in times])
+    np.testing.assert_array_equal(reference.samples(times), expected)

@@ -79,11 +79,18 @@ def uses_actuator_state(controller: object) -> bool:
 def reference_samples(reference: Reference, times: np.ndarray, n: int) -> np.ndarray:
     """q_d at ``times`` [s], shape (len(times), n) [rad]: a predictive controller's look-ahead.
 
+    A reference with ``samples(times)`` (:mod:`softmpc.references`) gives them at once,
+    any other is called at each time.
+
     Raises:
         ControllerError: a sample is not a finite vector of n values (naming its time).
     """
+    sampler = getattr(reference, "samples", None)
     try:
-        stacked = np.array([reference(tj) for tj in times.tolist()], dtype=float)
+        if sampler is not None:
+            stacked = np.asarray(sampler(times), dtype=float)
+        else:
+            stacked = np.array([reference(tj) for tj in times.tolist()], dtype=float)
     except (TypeError, ValueError):
         stacked = np.empty(0)  # ragged or non-numeric: the per-sample check below names it
     if stacked.shape == (times.shape[0], n) and np.isfinite(stacked).all():

@@ -15,6 +15,7 @@
 //   _core/dp5.hpp          advance_dp5: a control period of fixed DP5 substeps
 //   _core/exprb43.hpp      advance_exprb43: a control period of error-controlled exprb43
 //   _core/ekf.hpp          one EKF update (predict and correct) for the ideal torque input
+//   _core/condensing.hpp   NonlinearMPC's condensed QP maps M_k = [c_k | E_k] (eq. (N6))
 //
 // The Python code is the reference of each (the NumPy backend, the actuator classes, the
 // integrators' NumPy paths, the EKF of softmpc/estimators/ekf.py); tests/test_backends.py, test_hybrid.py, test_derivatives.py,
@@ -36,6 +37,7 @@
 
 #include "_core/actuators.hpp"
 #include "_core/common.hpp"
+#include "_core/condensing.hpp"
 #include "_core/derivatives.hpp"
 #include "_core/dp5.hpp"
 #include "_core/dynamics.hpp"
@@ -125,6 +127,50 @@ py::tuple forward_derivatives(Core& core, const Array& q, const Array& dq, const
   return py::make_tuple(ddq, d_q, d_dq, d_tau);
 }
 
+// f(x_k, u_k), ∂f/∂x and ∂f/∂u of the ideal-torque plant ẋ = (q̇, q̈) at N nodes at once
+// (NonlinearMPC's shooting nodes): one call instead of N forward_derivatives.
+py::tuple node_jacobians(Core& core, const Array& X, const Array& U) {
+  const auto n = core.dynamics.n();
+  const py::ssize_t nx = 2 * n;
+  if (X.ndim() != 2 || X.shape(1) != nx)
+    throw std::invalid_argument("X must have shape (N, " + std::to_string(nx) + ")");
+  const py::ssize_t N = X.shape(0);
+  if (U.ndim() != 2 || U.shape(0) != N || U.shape(1) != n)
+    throw std::invalid_argument("U must have shape (" + std::to_string(N) + ", " +
+                                std::to_string(n) + ")");
+  py::array_t<double> f({N, nx});
+  py::array_t<double> A({N, nx, nx});
+  py::array_t<double> B({N, nx, static_cast<py::ssize_t>(n)});
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  bool ok = true;
+  {
+    py::gil_scoped_release release;
+    Matrix d_q(n, n), d_dq(n, n), d_tau(n, n);
+    const double* x_data = X.data();
+    const double* u_data = U.data();
+    double* f_data = f.mutable_data();
+    double* a_data = A.mutable_data();
+    double* b_data = B.mutable_data();
+    std::fill_n(a_data, N * nx * nx, 0.0);
+    std::fill_n(b_data, N * nx * n, 0.0);
+    for (py::ssize_t k = 0; k < N && ok; ++k) {
+      const double* x = x_data + k * nx;
+      double* fk = f_data + k * nx;
+      std::copy_n(x + n, n, fk);
+      ok = core.derivatives.compute(core.dynamics, x, x + n, u_data + k * n, fk + n, d_q, d_dq,
+                                    d_tau);
+      Eigen::Map<RowMajor> a(a_data + k * nx * nx, nx, nx);
+      Eigen::Map<RowMajor> b(b_data + k * nx * n, nx, n);
+      a.block(0, n, n, n).setIdentity();
+      a.block(n, 0, n, n) = d_q;
+      a.block(n, n, n, n) = d_dq;
+      b.block(n, 0, n, n) = d_tau;
+    }
+  }
+  if (!ok) throw std::domain_error("M(q) is not positive definite");
+  return py::make_tuple(f, A, B);
+}
+
 // x copied into a new array of the driven plant's state size, and u checked.
 std::pair<py::array_t<double>, const double*> period_arguments(Core& core, const Array& x,
                                                                const Array& u,
@@ -194,6 +240,10 @@ void bind_core(py::module_& module) {
            "q̈ = M⁻¹ (τ + J_tipᵀ f_ext − h); ValueError if M is not positive definite.")
       .def("forward_derivatives", &forward_derivatives, py::arg("q"), py::arg("dq"),
            py::arg("tau"), "(q̈, ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ); ValueError if M is not positive definite.")
+      .def("node_jacobians", &node_jacobians, py::arg("X"), py::arg("U"),
+           "(f, ∂f/∂x, ∂f/∂u) of the ideal-torque plant ẋ = (q̇, q̈) at the rows of X (N, 2n) "
+           "and U (N, n), shapes (N, 2n), (N, 2n, 2n), (N, 2n, n); ValueError if M is not "
+           "positive definite at a node.")
       .def("advance_dp5", &advance_dp5, py::arg("x"), py::arg("u"), py::arg("h"),
            py::arg("substeps"), py::arg("q_bound"), py::arg("dq_bound"),
            py::arg("forces") = py::none(), py::arg("actuator") = py::none(),
@@ -348,6 +398,31 @@ PYBIND11_MODULE(_dynamics_core, module) {
       py::arg("A"), py::arg("h"), py::arg("augmented") = false,
       "(φ1(hA/2), φ1(hA), φ3(hA), φ4(hA), augmented): exprb43's φ matrices as advance_exprb43 "
       "computes them; augmented=True forces the augmented-exponential route (for tests).");
+  module.def(
+      "condense",
+      [](const Array& Fx, const Array& Fu, const Array& gaps, const Array& c0) {
+        if (Fx.ndim() != 3 || Fx.shape(1) != Fx.shape(2))
+          throw std::invalid_argument("Fx must have shape (N, nx, nx)");
+        const py::ssize_t N = Fx.shape(0), nx = Fx.shape(1);
+        if (Fu.ndim() != 3 || Fu.shape(0) != N || Fu.shape(1) != nx)
+          throw std::invalid_argument("Fu must have shape (N, nx, nu) with Fx's N and nx");
+        const py::ssize_t nu = Fu.shape(2);
+        if (gaps.ndim() != 2 || gaps.shape(0) != N || gaps.shape(1) != nx)
+          throw std::invalid_argument("gaps must have shape (N, nx)");
+        py::array_t<double> M({N + 1, nx, 1 + N * nu});
+        std::fill_n(M.mutable_data(), M.size(), 0.0);
+        const double* c0_data = vector_data(c0, nx, "c0");
+        {
+          py::gil_scoped_release release;
+          softmpc::core::condense(static_cast<int>(N), static_cast<int>(nx),
+                                  static_cast<int>(nu), Fx.data(), Fu.data(), gaps.data(),
+                                  c0_data, M.mutable_data());
+        }
+        return M;
+      },
+      py::arg("Fx"), py::arg("Fu"), py::arg("gaps"), py::arg("c0"),
+      "M, shape (N + 1, nx, 1 + N nu): M_0 = [c0 | 0], M_{k+1} = Fx_k M_k + [gap_k | Fu_k in "
+      "block k] (NonlinearMPC's condensing, see _core/condensing.hpp).");
   module.attr("EKF_INPUT") = softmpc::core::kEkfInput;
   module.attr("EKF_MODEL") = softmpc::core::kEkfModel;
   module.attr("EKF_NOT_FINITE") = softmpc::core::kEkfNotFinite;

@@ -26,6 +26,9 @@ _JointSpec = tuple[
     npt.ArrayLike,
 ]
 
+def condense(
+    Fx: npt.ArrayLike, Fu: npt.ArrayLike, gaps: npt.ArrayLike, c0: npt.ArrayLike
+) -> np.ndarray: ...
 def phi_functions(
     A: npt.ArrayLike, h: float, augmented: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]: ...
@@ -62,6 +65,9 @@ class DynamicsCore:
     def forward_derivatives(
         self, q: npt.ArrayLike, dq: npt.ArrayLike, tau: npt.ArrayLike
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]: ...
+    def node_jacobians(
+        self, X: npt.ArrayLike, U: npt.ArrayLike
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
     def advance_dp5(
         self,
         x: npt.ArrayLike,

@@ -16,6 +16,7 @@ from softmpc import (
     NonlinearMPC,
     Plant,
     PressureLag,
+    SoftArm,
     load_arm,
     simulate,
 )
@@ -28,13 +29,14 @@ from softmpc.controllers.nonlinear_mpc import (
     ocp_cost,
     rollout,
 )
-from softmpc.controllers.nonlinear_mpc.problem import shooting_sensitivities
+from softmpc.controllers.nonlinear_mpc.problem import node_jacobians, shooting_sensitivities
 from softmpc.errors import (
     ControllerError,
     InvalidParameterError,
     ShapeError,
     SoftMPCTypeError,
 )
+from softmpc.model._dynamics_core import condense
 from softmpc.model.kinematics import point_positions, tip_position
 from softmpc.references import constant, paper_ramp
 
@@ -117,6 +119,59 @@ def test_the_shooting_sensitivities_are_the_derivatives_of_the_step(dyn, rng, pl
             np.testing.assert_allclose(
                 target[:, i], column, rtol=1e-5, atol=1e-6 * np.abs(column).max()
             )
+
+
+@pytest.mark.parametrize("segments", [1, 2, 3])
+def test_the_compiled_node_jacobians_are_the_per_node_derivatives(rng, segments) -> None:
+    arm = SoftArm(segments=[PAPER_ARM.segments[i % 2] for i in range(segments)])
+    compiled = Plant(CurvatureDynamics(arm, backend="compiled"))
+    reference = Plant(CurvatureDynamics(arm, backend="numpy"))
+    n = segments
+    X = np.hstack((rng.uniform(-0.6, 0.6, (7, n)), rng.uniform(-2.0, 2.0, (7, n))))
+    U = rng.uniform(-0.05, 0.05, (7, n))
+    fast = node_jacobians(compiled, X, U)
+    for k in range(X.shape[0]):
+        f, A, B = reference.derivative_jacobians(X[k], U[k])
+        for value, expected in zip(fast, (f, A, B), strict=True):
+            np.testing.assert_allclose(value[k], expected, rtol=1e-9, atol=1e-9)
+
+
+def test_the_compiled_node_jacobians_refuse_a_mass_matrix_that_fails(dyn) -> None:
+    plant = Plant(CurvatureDynamics(PAPER_ARM, backend="compiled"))
+    X = np.array([[0.1, 0.1, 0.0, 0.0], [np.inf, 0.1, 0.0, 0.0]])
+    f, A, _ = node_jacobians(plant, X, np.zeros((2, 2)))
+    assert np.isfinite(f[0]).all()
+    assert np.isnan(A[1, 2:]).all()  # NaN in, NaN out
+    with pytest.raises(ValueError, match=r"X must have shape \(N, 4\)"):
+        plant.dynamics.backend.core.node_jacobians(X[:, :3], np.zeros((2, 2)))
+
+
+def test_the_compiled_condensing_is_the_recursion(rng) -> None:
+    N, nx, nu = 6, 4, 2
+    Fx = np.eye(nx) + 0.1 * rng.standard_normal((N, nx, nx))
+    Fu, gaps = rng.standard_normal((N, nx, nu)), rng.standard_normal((N, nx))
+    c0 = rng.standard_normal(nx)
+    expected = np.zeros((N + 1, nx, 1 + N * nu))
+    expected[0, :, 0] = c0
+    for k in range(N):  # written out: Δx_{k+1} = Fx Δx_k + Fu Δu_k + d_k
+        expected[k + 1] = Fx[k] @ expected[k]
+        expected[k + 1, :, 0] += gaps[k]
+        expected[k + 1, :, 1 + k * nu : 1 + (k + 1) * nu] += Fu[k]
+    np.testing.assert_allclose(condense(Fx, Fu, gaps, c0), expected, rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.parametrize("tip", [False, True], ids=["curvature", "tip"])
+def test_the_step_is_the_same_on_the_compiled_and_the_numpy_backend(tip) -> None:
+    """The compiled node Jacobians and condensing against the NumPy backend's per-node
+    derivatives and the NumPy recursion, through the controller."""
+    commands = []
+    for backend in ("compiled", "numpy"):
+        dyn = CurvatureDynamics(PAPER_ARM, backend=backend)
+        settings = {"tip_target": tip_position([0.3, 0.4], PAPER_ARM)} if tip else {}
+        mpc = NonlinearMPC(dyn, dt=DT, **settings)
+        result = simulate(dyn, mpc, paper_ramp, 0.05)
+        commands.append(result.tau)
+    np.testing.assert_allclose(commands[0], commands[1], rtol=1e-8, atol=1e-10)
 
 
 def test_the_discretisation_follows_the_plant_over_the_horizon(dyn) -> None:

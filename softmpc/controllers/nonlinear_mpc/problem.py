@@ -310,7 +310,8 @@ def node_jacobians(
 
     :meth:`~softmpc.Plant.derivative_jacobians` per node; for the ideal torque without
     branch states (u = τ, x = (q, q̇)) the same matrices assembled from the backend's
-    ``forward_derivatives`` for all nodes at once (the control loop's fast path).
+    ``forward_derivatives``, or the compiled core's ``node_jacobians`` for all nodes in one
+    call (the control loop's fast path).
 
     Args:
         plant: the plant.
@@ -328,15 +329,16 @@ def node_jacobians(
     if plant.ideal_torque and plant.n_z == 0:
         backend = plant.dynamics.backend
         core = getattr(backend, "core", None)  # the compiled core's own call: no wrapper
-        evaluate = (
-            core.forward_derivatives
-            if core is not None and hasattr(core, "forward_derivatives")
-            else backend.forward_derivatives
-        )
+        if core is not None and hasattr(core, "node_jacobians"):
+            try:
+                result: tuple[np.ndarray, np.ndarray, np.ndarray] = core.node_jacobians(X, U)
+            except ValueError as exc:  # the core's Cholesky failed
+                raise np.linalg.LinAlgError(str(exc)) from exc
+            return result
         try:
-            rows = map(evaluate, list(X[:, :n]), list(X[:, n:]), list(U))
+            rows = map(backend.forward_derivatives, list(X[:, :n]), list(X[:, n:]), list(U))
             ddq, d_q, d_dq, m_inv = zip(*rows, strict=True)
-        except ValueError as exc:  # the core's Cholesky failed
+        except ValueError as exc:  # M(q) not positive definite
             raise np.linalg.LinAlgError(str(exc)) from exc
         f[:, :n], f[:, n:] = X[:, n:], ddq
         A[:, :n, n:] = np.eye(n)

@@ -23,6 +23,7 @@ without any constraint is solved by a Cholesky factorisation instead (its exact 
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -38,6 +39,12 @@ from softmpc.errors import SolverError
 from softmpc.model.kinematics import point_kinematics
 
 __all__ = ["IterationResult", "RtiSolver"]
+
+_condense: Callable[..., Any] | None
+try:  # the compiled core's condensing (the recursion of RtiSolver._condense is its reference)
+    from softmpc.model._dynamics_core import condense as _condense
+except ImportError:  # an install without the compiled core
+    _condense = None
 
 
 class IterationResult:
@@ -114,6 +121,8 @@ class RtiSolver:
         self._input_hessian = w.effort * np.eye(size) + w.rate * difference.T @ difference
         self._rate_first = w.rate * difference.T[:, :nu]  # w_Δ Dᵀ e₀: u_{−1}'s term
         self.scaled = bool(np.any(self.scale != 1.0))
+        backend = getattr(template.plant.dynamics, "backend", None)
+        self._compiled_condense = _condense if getattr(backend, "core", None) is not None else None
         self._condensed = np.zeros((N + 1, self.nx, 1 + size))
         self._drive = np.zeros((N, self.nx, 1 + size))
         self._block_rows = np.arange(N)[:, None, None]
@@ -171,14 +180,7 @@ class RtiSolver:
         except np.linalg.LinAlgError as exc:  # M(q) not positive definite at a node
             raise SolverError(f"NonlinearMPC: the model failed at a shooting node: {exc}") from exc
         gaps = F - X[1:]
-        # M[k] = [c_k | E_k]: the affine map ΔU -> Δx_k of (N6), built in place.
-        M, drive = self._condensed, self._drive  # drive[k] = [d_k | B_k in block k]
-        drive[:, :, 0] = gaps
-        drive[self._block_rows, self._block_states, self._block_columns] = Fu
-        M[0, :, 0] = x0 - X[0]
-        for k in range(N):
-            np.matmul(Fx[k], M[k], out=M[k + 1])
-            M[k + 1] += drive[k]
+        M = self._condense(Fx, Fu, gaps, x0 - X[0])
         if self.tip_mode or self.obstacles:
             self._points = point_kinematics(
                 X[1:, : self.n], self.plant.arm, self._kinematic_fractions
@@ -214,6 +216,25 @@ class RtiSolver:
         return IterationResult(
             X_new, U_new, float(np.abs(v).max()), float(np.abs(gaps).max()), slack
         )
+
+    def _condense(
+        self, Fx: np.ndarray, Fu: np.ndarray, gaps: np.ndarray, c0: np.ndarray
+    ) -> np.ndarray:
+        """M[k] = [c_k | E_k], the affine maps ΔU -> Δx_k of (N6), shape (N+1, nx, 1 + N nu):
+        M[0] = [c0 | 0], M[k+1] = F_x,k M[k] + [d_k | F_u,k in block k]; the compiled
+        core's ``condense`` for a plant on the compiled backend, else this recursion in place
+        (its reference)."""
+        if self._compiled_condense is not None:
+            result: np.ndarray = self._compiled_condense(Fx, Fu, gaps, c0)
+            return result
+        M, drive = self._condensed, self._drive  # drive[k] = [d_k | B_k in block k]
+        drive[:, :, 0] = gaps
+        drive[self._block_rows, self._block_states, self._block_columns] = Fu
+        M[0, :, 0] = c0
+        for k in range(self.N):
+            np.matmul(Fx[k], M[k], out=M[k + 1])
+            M[k + 1] += drive[k]
+        return M
 
     def _state_residuals(
         self, X: np.ndarray, reference: np.ndarray | None, tip_target: np.ndarray | None
