@@ -190,15 +190,19 @@ def bench_periods(settings: BenchSettings) -> dict[str, Any]:
 
 
 def bench_controllers(settings: BenchSettings) -> dict[str, Any]:
-    """One AnalyticMPC and one PID step at the paper's settings, called along the ramp.
+    """One AnalyticMPC step (compiled, then NumPy) and one PID step at the paper's settings,
+    called along the ramp.
 
     Returns:
-        ``mpc`` and ``pid``: :func:`time_steps` figures (median and p99 of single calls).
+        ``mpc`` (the compiled step, the default on the compiled backend), ``mpc_numpy``
+        (``compiled=False``) and ``pid``: :func:`time_steps` figures (median and p99 of
+        single calls).
     """
     dyn = CurvatureDynamics(PAPER_ARM)
     q, dq, _ = _state(dyn.n)
     controllers: dict[str, Any] = {
         "mpc": AnalyticMPC(dyn, dt=CONTROL_DT),
+        "mpc_numpy": AnalyticMPC(dyn, dt=CONTROL_DT, compiled=False),
         "pid": PID(dt=CONTROL_DT),
     }
     result: dict[str, Any] = {}

@@ -55,7 +55,11 @@ def _per_call_rows(results: dict[str, Any]) -> list[str]:
             f"{substeps}, {p['evaluations']} evaluations: {_us(p['per_evaluation_s'])} µs "
             f"each; from the ramp's state at t = {t_state:g} s |"
         )
-    for name, label in (("mpc", "AnalyticMPC step"), ("pid", "PID step")):
+    for name, label in (
+        ("mpc", "AnalyticMPC step, compiled core"),
+        ("mpc_numpy", "AnalyticMPC step, NumPy (compiled=False)"),
+        ("pid", "PID step"),
+    ):
         c = results["controllers"][name]
         rows.append(
             f"| {label} | {_us(c['median_s'])} µs | p99 {_us(c['p99_s'])} µs over "
@@ -98,6 +102,23 @@ def _scenario_rows(results: dict[str, Any]) -> list[str]:
         f"| tip distance to 4x finer DP5, integrator='dp5' | "
         f"{1e6 * dp5['tip_distance_to_reference_m']:.3g} µm | {whole} |",
     ]
+
+
+def _compiled_loop_rows(results: dict[str, Any]) -> list[str]:
+    rows = []
+    for name, label in (("mpc", "MPC"), ("pid", "PID")):
+        runs = results["compiled_loop"][name]
+        for key, how in (("compiled", "compiled loop"), ("python", "controller in Python")):
+            s = runs[key]
+            rows.append(
+                f"| {s['t_final_s']:g} s {label} ramp, {how}, wall time | {s['wall_s']:.3f} s | "
+                f"real-time factor {s['real_time_factor']:.3g}x; controller "
+                f"{100 * s['controller_share']:.3g} % of the wall time, median "
+                f"{_us(s['controller_time_median_s'])} µs per step"
+                + (f"; {runs['speedup']:.2f}x the Python controller's" if key == "compiled" else "")
+                + " |"
+            )
+    return rows
 
 
 def _pneumatic_rows(results: dict[str, Any]) -> list[str]:
@@ -172,6 +193,7 @@ def format_table(results: dict[str, Any]) -> str:
         *_per_call_rows(results),
         *hybrid_rows(results),
         *_scenario_rows(results),
+        *_compiled_loop_rows(results),
         *env_steps_rows(results),
         *_pneumatic_rows(results),
         *nmpc_rows(results),

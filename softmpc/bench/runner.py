@@ -26,7 +26,12 @@ from softmpc.bench.measurements import (
     bench_sweep,
 )
 from softmpc.bench.nmpc import bench_nmpc
-from softmpc.bench.scenarios import bench_pneumatic, bench_ramp, bench_reference
+from softmpc.bench.scenarios import (
+    bench_compiled_loop,
+    bench_pneumatic,
+    bench_ramp,
+    bench_reference,
+)
 from softmpc.bench.settings import BenchSettings
 from softmpc.bench.targets import TARGETS, forward_s
 
@@ -87,6 +92,11 @@ PARTS: tuple[BenchPart, ...] = (
         "scenario_dp5",
         "scenario (integrator='dp5')",
         lambda s, r: bench_ramp(s, r["_reference_tip"], integrator="dp5"),
+    ),
+    BenchPart(
+        "compiled_loop",
+        "ramps: compiled loop vs the controller in Python (MPC, PID)",
+        lambda s, r: bench_compiled_loop(s),
     ),
     BenchPart("env_steps", "Gymnasium env steps vs simulate()", lambda s, r: bench_env_steps(s)),
     BenchPart(

@@ -26,6 +26,7 @@ from softmpc.bench.settings import BenchSettings
 from softmpc.bench.timing import time_runs
 from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.inverse_actuator import InverseActuator
+from softmpc.controllers.pid import PID
 from softmpc.model.actuators import PressureLag
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
@@ -39,6 +40,7 @@ __all__ = [
     "CONTROL_DT",
     "PNEUMATIC_ARM",
     "REFINEMENT",
+    "bench_compiled_loop",
     "bench_pneumatic",
     "bench_ramp",
     "bench_reference",
@@ -72,6 +74,9 @@ def ramp(
     t_final: float,
     integrator: str | None = None,
     physics_dt: float | None = None,
+    *,
+    controller: str = "mpc",
+    compiled: bool = True,
 ) -> SimulationResult:
     """The paper's ramp (eq. (50)) from rest, with the MPC at its paper settings.
 
@@ -80,10 +85,18 @@ def ramp(
         t_final: simulated time [s], a whole number of control periods.
         integrator: :func:`softmpc.simulate`'s option (None: its default).
         physics_dt: the integrator's step [s] (None: its default).
+        controller: ``"mpc"`` (the paper's MPC) or ``"pid"`` (Table II's PID).
+        compiled: the controller's ``compiled`` switch (False: its NumPy step, called from
+            the Python loop each period).
     """
+    law = (
+        AnalyticMPC(dyn, dt=CONTROL_DT, compiled=compiled)
+        if controller == "mpc"
+        else PID(dt=CONTROL_DT, compiled=compiled)
+    )
     return simulate(
         dyn,
-        AnalyticMPC(dyn, dt=CONTROL_DT),
+        law,
         paper_ramp,
         t_final,
         control_dt=CONTROL_DT,
@@ -182,7 +195,8 @@ def bench_ramp(
         ``t_final_s``, ``wall_s`` (median), ``wall_runs_s``, ``cpu_s``, ``real_time_factor``
         and ``real_time_factor_cpu`` (simulated s per wall or CPU s), ``integrator``,
         ``physics_dt_s`` (exprb43: its coarsest substep), ``backend``,
-        ``controller_time_median_s`` and, with a reference, ``tip_distance_to_reference_m``.
+        ``controller_time_median_s``, ``controller_time_total_s``, ``controller_share``
+        (of the last run's wall time) and, with a reference, ``tip_distance_to_reference_m``.
     """
     dyn = CurvatureDynamics(PAPER_ARM, backend=backend)
     return _timed_run(
@@ -213,9 +227,34 @@ def _timed_run(
         "backend": backend,
         "controller_time_median_s": float(np.median(result.controller_time)),
         "controller_time_total_s": float(np.sum(result.controller_time)),
+        "controller_share": float(np.sum(result.controller_time)) / timing["wall_runs_s"][-1],
     }
     if reference_tip is not None:
         figures["tip_distance_to_reference_m"] = tip_distance(result.tip, reference_tip)
+    return figures
+
+
+def bench_compiled_loop(settings: BenchSettings) -> dict[str, Any]:
+    """The default ramp with the MPC and with the PID, each run by the compiled loop (the
+    controller's compiled law, :mod:`softmpc.sim.compiled_loop`) and with the controller's
+    NumPy step called from the Python loop (``compiled=False``), in turn, in one process.
+
+    Returns:
+        ``mpc`` and ``pid``: ``compiled`` and ``python`` (:func:`bench_ramp`'s figures
+        without the accuracy) and ``speedup`` (ratio of the real-time factors).
+    """
+    dyn = CurvatureDynamics(PAPER_ARM)
+    figures: dict[str, Any] = {}
+    for controller in ("mpc", "pid"):
+        runs: dict[str, Any] = {}
+        for name, compiled in (("compiled", True), ("python", False)):
+
+            def run(t_final: float, law: str = controller, c: bool = compiled) -> SimulationResult:
+                return ramp(dyn, t_final, controller=law, compiled=c)
+
+            runs[name] = _timed_run(settings, run, dyn.backend.name, None)
+        runs["speedup"] = runs["compiled"]["real_time_factor"] / runs["python"]["real_time_factor"]
+        figures[controller] = runs
     return figures
 
 

@@ -114,11 +114,32 @@ TARGETS: tuple[Target, ...] = (
         lambda r: 1e6 * r["pneumatic"]["compiled"]["tip_distance_to_reference_m"],
     ),
     Target(
-        "MPC step, median",
+        "MPC step, NumPy (compiled=False), median",
         "µs",
         50.0,
         True,
+        lambda r: 1e6 * r["controllers"]["mpc_numpy"]["median_s"],
+    ),
+    Target(
+        "MPC step, compiled core, median",
+        "µs",
+        10.0,
+        True,
         lambda r: 1e6 * r["controllers"]["mpc"]["median_s"],
+    ),
+    Target(
+        "3 s MPC ramp, compiled loop, the controller's share of the wall time",
+        "%",
+        20.0,
+        True,
+        lambda r: 100.0 * r["compiled_loop"]["mpc"]["compiled"]["controller_share"],
+    ),
+    Target(
+        "3 s MPC ramp, real-time factor, compiled loop / the MPC in Python",
+        "x",
+        2.0,
+        False,
+        lambda r: r["compiled_loop"]["mpc"]["speedup"],
     ),
     Target(
         "NonlinearMPC step (N = 20, h = 5 ms), 2 segments, median",

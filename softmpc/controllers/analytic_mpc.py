@@ -16,6 +16,13 @@ P' = Δt⁴ AᵀWA + 𝕄 Ψ_τᵀΨ_τ 𝕄 and W = Ψ_qᵀΨ_q. The controller
 predicted accelerations a = 𝐌(T − H) with one mn × mn solve of P' and never inverts M:
 τ(k) = M a₀ + h, which is algebraically the paper's k_mpc E. The constant matrices are
 built once at construction; a step costs one ``mass_matrix_and_bias`` and one small solve.
+
+Compiled step: when the model is evaluated by the compiled core (a
+:class:`~softmpc.CurvatureDynamics` on the compiled backend), a step is one call of the
+core's ``AnalyticMpcLaw`` (``softmpc/model/_core/controllers.hpp``): the same algebra on
+the core's own M(q), h(q, q̇) and an Eigen Cholesky solve, this module's NumPy step being
+its reference (:attr:`AnalyticMPC.fast_path` says which runs; ``compiled=False`` keeps the
+NumPy step). :func:`softmpc.simulate` runs the compiled law inside the compiled loop.
 """
 
 from __future__ import annotations
@@ -24,8 +31,9 @@ import numpy as np
 import numpy.typing as npt
 from scipy.linalg.lapack import dposv
 
-from softmpc._validation import as_matrix, as_real, as_vector
+from softmpc._validation import as_matrix, as_real, as_vector, as_vectors
 from softmpc.controllers.base import Reference
+from softmpc.controllers.compiled import LoopLaw, grid_samples, model_law
 from softmpc.controllers.prediction import (
     DynamicsModel,
     TaylorPrediction,
@@ -68,6 +76,8 @@ class AnalyticMPC:
             a symmetric positive definite (pn, pn) matrix [1/rad].
         psi_tau: input weights Ψ_τ: one positive weight per control step (length m) or a
             symmetric positive definite (mn, mn) matrix [1/(N·m)].
+        compiled: whether a step may run in the compiled core when the model has one
+            (module docstring); False: always the NumPy step.
 
     Attributes:
         model: the dynamics the controller predicts with.
@@ -78,6 +88,7 @@ class AnalyticMPC:
         psi_tau: Ψ_τ as a (mn, mn) matrix.
         last_objective: objective (16) at the optimum of the last step, or None before
             the first step.
+        fast_path: whether a step runs in the compiled core (read-only).
 
     Raises:
         SoftMPCTypeError: ``dyn`` lacks the dynamics interface, or a weight is not numeric.
@@ -94,6 +105,7 @@ class AnalyticMPC:
         control_horizon: int = PAPER_HORIZON,
         psi_q: npt.ArrayLike = PAPER_PSI_Q,
         psi_tau: npt.ArrayLike = PAPER_PSI_TAU,
+        compiled: bool = True,
     ) -> None:
         self.model = dynamics_model(dyn)
         self.n = int(dyn.n)
@@ -113,6 +125,30 @@ class AnalyticMPC:
         self._input_bias = self._input_hessian @ np.kron(np.ones((m, 1)), np.eye(n))
         self.last_objective: float | None = None
         self._last_state: tuple[np.ndarray, np.ndarray] | None = None
+        self._compiled = bool(compiled) and type(self) is AnalyticMPC  # not a subclass's law
+        self._law = self._compiled_law()
+
+    @property
+    def fast_path(self) -> bool:
+        """Whether a step runs in the compiled core (module docstring), read-only."""
+        return self._law is not None
+
+    def _compiled_law(self) -> object | None:
+        """The core's law of this controller on its model's core, or None (module docstring)."""
+        if not self._compiled:
+            return None
+        return model_law(
+            "mpc",
+            self.model,
+            step_times=self.prediction.steps * self.dt,
+            tracking_hessian=self._tracking_hessian,
+            tracking_gain=self._tracking_gain,
+            input_hessian=self._input_hessian,
+            input_bias=self._input_bias,
+            psi_q_acc=self._psi_q_acc,
+            psi_q=self.psi_q,
+            psi_tau=self.psi_tau,
+        )
 
     # ---- per-step pieces -----------------------------------------------------------------
 
@@ -150,7 +186,26 @@ class AnalyticMPC:
 
         Raises:
             ControllerError: the reference returned a wrong shape or a non-finite value.
+            SolverError: P' is not positive definite (the model's M(q) is not).
         """
+        if self._law is not None:
+            qv, dqv = as_vectors((q, dq), ("q", "dq"), self.n)
+            desired = reference_samples(
+                reference, as_real(t, "t"), self.dt, self.prediction.horizon, self.n
+            )
+            status, tau, objective = self._law.step(qv, dqv, desired)  # type: ignore[attr-defined]
+            if status == 0:
+                self.last_objective = objective
+                self._last_state = (qv, dqv)
+                result: np.ndarray = tau
+                return result
+            # a failed compiled step: the NumPy step raises its error (or has none)
+        return self._numpy_step(t, q, dq, reference)
+
+    def _numpy_step(
+        self, t: float, q: npt.ArrayLike, dq: npt.ArrayLike, reference: Reference
+    ) -> np.ndarray:
+        """τ(k) by NumPy and LAPACK (the reference of the compiled step)."""
         M, h, qv, dqv, d = self._step_terms(t, q, dq, reference)
         hessian, block = self._reduced_hessian(M)
         rhs = self._tracking_gain @ d - block @ (self._input_bias @ h)
@@ -199,6 +254,29 @@ class AnalyticMPC:
             ShapeError: a model with another number of coordinates.
         """
         self.model = dynamics_model(model, self.n, "model")
+        self._law = self._compiled_law()
+
+    # ---- the compiled loop ---------------------------------------------------------------
+
+    def loop_law(self, reference: Reference, times: np.ndarray, n: int) -> LoopLaw | None:
+        """The compiled law and its reference rows for :func:`softmpc.simulate`'s compiled
+        loop at the step times ``times`` [s] (q_d(t_k + jΔt), j = 1..p, row k), or None when
+        it cannot take it (no core, or a reference sample that is not a finite (n,) vector)."""
+        if self._law is None or n != self.n:
+            return None
+        pred = self.prediction
+        offsets = np.array([self.dt * j for j in range(1, pred.horizon + 1)])
+        rows = grid_samples(reference, times[:, None] + offsets, self.n)
+        if rows is None:
+            return None
+        return LoopLaw(
+            self._law, rows.reshape(times.shape[0], -1), self._loop_finished, objective=True
+        )
+
+    def _loop_finished(self, q: np.ndarray, dq: np.ndarray, objective: float) -> None:
+        """The state the compiled loop's last step left: its (q, q̇) and objective."""
+        self.last_objective = objective
+        self._last_state = (q, dq)
 
     # ---- analysis ------------------------------------------------------------------------
 

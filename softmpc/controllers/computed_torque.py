@@ -18,15 +18,24 @@ With limits, τ is clipped to [τ_min, τ_max] and the integral uses conditional
 (anti-windup, :func:`~softmpc.controllers.saturation.integrate_within`): where the
 unclipped τ is at or beyond a limit and the error pushes it further, the integral keeps
 its previous value.
+
+Compiled step: when the model is evaluated by the compiled core, a step is one call of the
+core's ``ComputedTorqueLaw`` (``softmpc/model/_core/controllers.hpp``) with the reference
+derivatives above, the same arithmetic on the core's own M(q), h(q, q̇); this module's NumPy
+step is its reference (:attr:`ComputedTorque.fast_path`; ``compiled=False`` keeps it), and
+:func:`softmpc.simulate` runs the law inside its compiled loop.
 """
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
-from softmpc._validation import as_array, as_vector, positive
+from softmpc._validation import as_array, as_vector, as_vectors, positive
 from softmpc.controllers.base import Reference
+from softmpc.controllers.compiled import LoopLaw, grid_samples, model_law
 from softmpc.controllers.prediction import DynamicsModel, dynamics_model
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.controllers.saturation import input_limits, integrate_within, limited
@@ -57,12 +66,15 @@ class ComputedTorque:
         tau_min: lower input limit [N·m], scalar or (n,), or None (give both or neither).
         tau_max: upper input limit [N·m], scalar or (n,), or None.
         dt: control period Δt [s] (the finite-difference step and the integration step).
+        compiled: whether a step may run in the compiled core when the model has one
+            (module docstring); False: always the NumPy step.
 
     Attributes:
         n, dt: number of segments, control period [s].
         kp, kd, ki: gains per segment, shape (n,).
         tau_min, tau_max: limits per segment, shape (n,), [N·m], or None.
         last_objective: always None (computed torque minimises nothing).
+        fast_path: whether a step runs in the compiled core (read-only).
 
     Raises:
         SoftMPCTypeError: ``dyn`` lacks the dynamics interface.
@@ -80,6 +92,7 @@ class ComputedTorque:
         tau_min: npt.ArrayLike | None = None,
         tau_max: npt.ArrayLike | None = None,
         dt: float = 1e-3,
+        compiled: bool = True,
     ) -> None:
         self.model = dynamics_model(dyn)
         self.n = int(dyn.n)
@@ -94,7 +107,31 @@ class ComputedTorque:
         if limited(tau_min, tau_max) and tau_min is not None and tau_max is not None:
             self.tau_min, self.tau_max = input_limits(tau_min, tau_max, self.n)
         self.last_objective: float | None = None
+        self._compiled = bool(compiled)
+        self._law = self._compiled_law()
         self.reset()
+
+    @property
+    def fast_path(self) -> bool:
+        """Whether a step runs in the compiled core (module docstring), read-only."""
+        return self._law is not None
+
+    def _compiled_law(self) -> object | None:
+        """The core's law of this controller on its model's core, or None."""
+        if not self._compiled:
+            return None
+        limited = self.tau_min is not None and self.tau_max is not None
+        return model_law(
+            "computed_torque",
+            self.model,
+            kp=self.kp,
+            kd=self.kd,
+            ki=self.ki,
+            dt=self.dt,
+            limited=limited,
+            low=self.tau_min if self.tau_min is not None else np.full(self.n, -np.inf),
+            high=self.tau_max if self.tau_max is not None else np.full(self.n, np.inf),
+        )
 
     def _gain(self, value: npt.ArrayLike, name: str, unit: str) -> np.ndarray:
         arr = np.atleast_1d(as_array(value, name))
@@ -108,6 +145,7 @@ class ComputedTorque:
     def reset(self) -> None:
         """Clear the error integral before a new run."""
         self._integral = np.zeros(self.n)
+        self._law_synced = False  # the compiled law holds _integral (set at its next step)
 
     def update_model(self, model: DynamicsModel) -> None:
         """Compute the torque with ``model`` from the next step on (e.g. the estimator's
@@ -118,6 +156,8 @@ class ComputedTorque:
             ShapeError: a model with another number of coordinates.
         """
         self.model = dynamics_model(model, self.n, "model")
+        self._law = self._compiled_law()
+        self._law_synced = False
 
     @property
     def integral(self) -> np.ndarray:
@@ -159,6 +199,26 @@ class ComputedTorque:
         Raises:
             ControllerError: the reference returned a wrong shape or a non-finite value.
         """
+        law: Any = self._law
+        if law is not None:
+            qv, dqv = as_vectors((q, dq), ("q", "dq"), self.n)
+            row = np.concatenate(self.reference_derivatives(t, reference))
+            if not self._law_synced:
+                law.set_integral(self._integral)
+                self._law_synced = True
+            status, tau, _ = law.step(qv, dqv, row)
+            if status == 0:
+                self._integral = law.integral
+                result: np.ndarray = tau
+                return result
+            # a failed compiled step: the NumPy step raises its error (or has none)
+        return self._numpy_step(t, q, dq, reference)
+
+    def _numpy_step(
+        self, t: float, q: npt.ArrayLike, dq: npt.ArrayLike, reference: Reference
+    ) -> np.ndarray:
+        """The computed torque by NumPy (the reference of the compiled step)."""
+        self._law_synced = False
         M, h = self.model.mass_matrix_and_bias(q, dq)  # validates q and dq
         q_d, dq_d, ddq_d = self.reference_derivatives(t, reference)
         error = q_d - np.asarray(q, dtype=float)
@@ -179,6 +239,32 @@ class ComputedTorque:
         self._integral = integral
         return tau
 
+    def loop_law(self, reference: Reference, times: np.ndarray, n: int) -> LoopLaw | None:
+        """The compiled law and its reference rows (q_d, q̇_d, q̈_d)(t_k) for
+        :func:`softmpc.simulate`'s compiled loop at the step times ``times`` [s], or None
+        (no core, or a reference sample that is not a finite (n,) vector)."""
+        law: Any = self._law
+        if law is None or n != self.n:
+            return None
+        velocity = getattr(reference, "velocity", None)
+        acceleration = getattr(reference, "acceleration", None)
+        if callable(velocity) and callable(acceleration):
+            parts = [grid_samples(f, times, n) for f in (reference, velocity, acceleration)]
+        else:
+            sampled = grid_samples(
+                reference, np.stack([times, times + self.dt, times - self.dt], axis=1), n
+            )
+            parts = [None] if sampled is None else _differences(sampled, self.dt)
+        if any(part is None for part in parts):
+            return None
+        law.set_integral(self._integral)
+
+        def finished(q: np.ndarray, dq: np.ndarray, objective: float) -> None:
+            del q, dq, objective  # computed torque keeps its integral only
+            self._integral = law.integral
+
+        return LoopLaw(law, np.concatenate(parts, axis=1), finished)  # type: ignore[arg-type]
+
     def __repr__(self) -> str:
         limits = (
             ""
@@ -189,6 +275,13 @@ class ComputedTorque:
             f"ComputedTorque(n={self.n}, kp={self.kp.tolist()}, kd={self.kd.tolist()}, "
             f"ki={self.ki.tolist()}{limits}, dt={self.dt})"
         )
+
+
+def _differences(samples: np.ndarray, dt: float) -> list[np.ndarray | None]:
+    """(q_d, q̇_d, q̈_d) from samples (q_d(t), q_d(t + Δt), q_d(t − Δt)) of shape (k, 3, n)
+    by the central differences of :meth:`ComputedTorque.reference_derivatives`."""
+    q_d, after, before = samples[:, 0], samples[:, 1], samples[:, 2]
+    return [q_d, (after - before) / (2.0 * dt), (after - 2.0 * q_d + before) / dt**2]
 
 
 CONTROLLERS.add(

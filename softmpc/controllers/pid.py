@@ -11,6 +11,11 @@ Table II uses K_p = 4, K_i = 1, K_d = 0 on each segment. Optional output limits 
 (:func:`~softmpc.controllers.saturation.integrate_within`): where the unclipped τ_k is at
 or beyond a limit and e_k pushes it further out, the integral keeps I_{k−1}. Limits are off
 by default, so the default PID is exactly Table II.
+
+Compiled law: :func:`softmpc.simulate` runs the PID inside its compiled loop when the core
+is installed (``PidLaw`` of ``softmpc/model/_core/controllers.hpp``, the same arithmetic;
+``compiled=False`` keeps the loop in Python). A call of the controller itself is this
+module's NumPy step, the law's reference.
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import numpy.typing as npt
 
 from softmpc._validation import as_array, as_vector, positive
 from softmpc.controllers.base import Reference
+from softmpc.controllers.compiled import LoopLaw, grid_samples
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.controllers.saturation import integrate_within
 from softmpc.errors import ControllerError, InvalidParameterError, NonFiniteError, ShapeError
@@ -56,6 +62,8 @@ class PID:
         dt: control period Δt [s], > 0; must equal the simulation's control period.
         tau_min: lower output limit [N·m], scalar or shape (n,), or None for none.
         tau_max: upper output limit [N·m], scalar or shape (n,), or None for none.
+        compiled: whether :func:`softmpc.simulate` may run the PID in its compiled loop
+            (module docstring).
 
     Attributes:
         dt: the control period [s].
@@ -78,7 +86,9 @@ class PID:
         dt: float = 1e-3,
         tau_min: npt.ArrayLike | None = None,
         tau_max: npt.ArrayLike | None = None,
+        compiled: bool = True,
     ) -> None:
+        self._compiled = bool(compiled)
         self.kp = _gains(kp, "kp")
         self.ki = _gains(ki, "ki")
         self.kd = _gains(kd, "kd")
@@ -168,6 +178,47 @@ class PID:
         self._integral = integral
         self._previous_error = error
         return tau
+
+    def loop_law(self, reference: Reference, times: np.ndarray, n: int) -> LoopLaw | None:
+        """The compiled law and its reference rows q_d(t_k) for :func:`softmpc.simulate`'s
+        compiled loop at the step times ``times`` [s] of an n-segment arm, or None (no core,
+        ``compiled=False``, gains of another size, or a reference sample that is not a
+        finite (n,) vector)."""
+        from softmpc.model.backends import backend_status
+
+        if not self._compiled or not backend_status()[0]:
+            return None
+        try:
+            self._check_size(n)
+        except ShapeError:
+            return None
+        rows = grid_samples(reference, times, n)
+        if rows is None:
+            return None
+        from softmpc.model.backends.compiled import core_law
+
+        limited = self.tau_min is not None or self.tau_max is not None
+        low = np.full(n, -np.inf) if self.tau_min is None else self.tau_min
+        high = np.full(n, np.inf) if self.tau_max is None else self.tau_max
+        law = core_law(
+            "pid",
+            None,
+            **{
+                name: np.broadcast_to(value, (n,)).astype(float)
+                for name, value in (("kp", self.kp), ("ki", self.ki), ("kd", self.kd))
+            },
+            dt=self.dt,
+            limited=limited,
+            low=np.broadcast_to(low, (n,)).astype(float),
+            high=np.broadcast_to(high, (n,)).astype(float),
+        )
+
+        def finished(q: np.ndarray, dq: np.ndarray, objective: float) -> None:
+            del q, dq, objective  # the PID keeps its integral and its last error only
+            self._integral = law.integral
+            self._previous_error = law.previous_error
+
+        return LoopLaw(law, rows, finished)
 
     def __repr__(self) -> str:
         def show(v: np.ndarray | None) -> object:

@@ -14,6 +14,9 @@ EKF_MODEL: int
 EKF_NOT_FINITE: int
 EKF_INNOVATION: int
 EKF_DIVERGED: int
+LOOP_OK: int
+LOOP_LAW: int
+LOOP_INTEGRATOR: int
 
 _JointSpec = tuple[
     str,
@@ -129,3 +132,87 @@ class IdealTorqueEkf:
     def values(self) -> np.ndarray: ...
     @property
     def state(self) -> np.ndarray: ...
+
+class ControlLaw:
+    @property
+    def n(self) -> int: ...
+    @property
+    def reference_width(self) -> int: ...
+    def step(
+        self, q: npt.ArrayLike, dq: npt.ArrayLike, reference: npt.ArrayLike
+    ) -> tuple[int, np.ndarray, float]: ...
+    def reset(self) -> None: ...
+
+class AnalyticMpcLaw(ControlLaw):
+    def __init__(
+        self,
+        core: DynamicsCore,
+        step_times: npt.ArrayLike,
+        tracking_hessian: npt.ArrayLike,
+        tracking_gain: npt.ArrayLike,
+        input_hessian: npt.ArrayLike,
+        input_bias: npt.ArrayLike,
+        psi_q_acc: npt.ArrayLike,
+        psi_q: npt.ArrayLike,
+        psi_tau: npt.ArrayLike,
+    ) -> None: ...
+
+class PidLaw(ControlLaw):
+    def __init__(
+        self,
+        kp: npt.ArrayLike,
+        ki: npt.ArrayLike,
+        kd: npt.ArrayLike,
+        dt: float,
+        limited: bool,
+        low: npt.ArrayLike,
+        high: npt.ArrayLike,
+    ) -> None: ...
+    @property
+    def started(self) -> bool: ...
+    @property
+    def integral(self) -> np.ndarray: ...
+    @property
+    def previous_error(self) -> np.ndarray: ...
+    def set_state(self, integral: npt.ArrayLike, previous_error: npt.ArrayLike) -> None: ...
+
+class ComputedTorqueLaw(ControlLaw):
+    def __init__(
+        self,
+        core: DynamicsCore,
+        kp: npt.ArrayLike,
+        kd: npt.ArrayLike,
+        ki: npt.ArrayLike,
+        dt: float,
+        limited: bool,
+        low: npt.ArrayLike,
+        high: npt.ArrayLike,
+    ) -> None: ...
+    @property
+    def integral(self) -> np.ndarray: ...
+    def set_integral(self, integral: npt.ArrayLike) -> None: ...
+
+def run_closed_loop(
+    core: DynamicsCore,
+    law: ControlLaw,
+    x: np.ndarray,
+    k0: int,
+    k1: int,
+    references: npt.ArrayLike,
+    q: np.ndarray,
+    dq: np.ndarray,
+    z: np.ndarray,
+    u: np.ndarray,
+    controller_time: np.ndarray,
+    objective: np.ndarray | None,
+    every: int,
+    exprb43: bool,
+    dt: float,
+    coarse_substeps: int,
+    substeps: int,
+    tolerance: float,
+    max_substeps: int,
+    q_bound: float,
+    dq_bound: float,
+    viscoelastic: Viscoelastic | None = None,
+) -> tuple[int, int, int, int, np.ndarray, np.ndarray, float]: ...

@@ -25,6 +25,12 @@ With ``estimator=`` the controller is fed by an estimator
 sample of q (with the sensor's noise) and the command of the period before, a controller
 holding a model is given the estimator's adapted model (``update_model``), and the
 controller is called with the estimate; the result carries the estimates.
+
+When every part of the loop is compiled (the ideal-torque plant advanced by the compiled
+core, no tip force or estimator, a controller with a compiled law: the paper's MPC, the PID
+or computed torque), the loop runs in the core without a call into Python per period
+(:mod:`softmpc.sim.compiled_loop`), with the same result; ``AnalyticMPC(...,
+compiled=False)`` (or the PID's and computed torque's ``compiled=False``) keeps it here.
 """
 
 from __future__ import annotations
@@ -61,6 +67,7 @@ from softmpc.sim.budget import (
     control_periods,
     run_cost,
 )
+from softmpc.sim.compiled_loop import run_compiled
 from softmpc.sim.disturbances import tip_force
 from softmpc.sim.estimated import EstimatedFeedback, estimate_columns
 from softmpc.sim.integrators.base import Force, Integrator, diverged
@@ -219,7 +226,7 @@ def simulate(
         _check_period(getattr(estimator, "dt", None), control_dt, "estimator.dt")
         controller = feedback
     the_plant = as_plant(plant)
-    n, n_u = the_plant.n, the_plant.n_u
+    n = the_plant.n
     dt = positive(control_dt, "control_dt", "s")
     n_steps = control_periods(positive(t_final, "t_final", "s"), dt)
     every = _record_every(record_every, n_steps)
@@ -230,13 +237,52 @@ def simulate(
     session.reset(x)
     stepper = cast(Integrator, session.integrator)  # made from a name: an Integrator
     force = _tip_force(the_plant, f_ext)
-    with_z = uses_actuator_state(controller)
-    observing: Callable[..., object] = controller  # called with z= too when with_z
     log = _Recording(the_plant, check_recording(the_plant, n_steps, every), every, dt)
     projection = _projection(the_plant, stepper, x, n_steps, max_wall_time)
 
     controller.reset()
-    za_end = 2 * n + the_plant.n_za  # a controller is given the actuator's state z_a
+    compiled = None
+    if feedback is None and force is None and not uses_actuator_state(controller):
+        # the whole loop in the compiled core when it can (softmpc.sim.compiled_loop)
+        compiled = run_compiled(the_plant, controller, reference, session, log, projection, n_steps)
+    if compiled is not None:
+        x = compiled
+    else:
+        x = _python_loop(
+            the_plant, controller, reference, session, log, projection, n_steps, q_init, force
+        )
+
+    end = _checked_output(reference(float(log.t[-1])), n, "reference", n_steps, log.t[-1])
+    return log.result(
+        x,
+        end,
+        session.applied,
+        stepper,
+        estimates=None
+        if feedback is None
+        else estimate_columns(feedback.estimates, range(0, n_steps, every)),
+    )
+
+
+def _python_loop(
+    plant: Plant,
+    controller: Controller,
+    reference: Reference,
+    session: PlantSession,
+    log: _Recording,
+    projection: Projection,
+    n_steps: int,
+    q_init: np.ndarray,
+    force: Force | None,
+) -> np.ndarray:
+    """The loop of :func:`simulate` calling the controller from Python each period; returns
+    the final state."""
+    n, n_u, dt = plant.n, plant.n_u, session.control_dt
+    x = session.x
+    stepper = cast(Integrator, session.integrator)
+    with_z = uses_actuator_state(controller)
+    observing: Callable[..., object] = controller  # called with z= too when with_z
+    za_end = 2 * n + plant.n_za  # a controller is given the actuator's state z_a
     perf_counter = time.perf_counter
     with threadpool_limits(limits=1, user_api="blas"):  # tiny matrices: threads only cost
         for k in range(n_steps):
@@ -261,17 +307,7 @@ def simulate(
             log.record(k, tk, x, reference_now, u, session.applied, elapsed, value)
             x = after
             projection.check(k + 1, tk + dt)
-
-    end = _checked_output(reference(float(log.t[-1])), n, "reference", n_steps, log.t[-1])
-    return log.result(
-        x,
-        end,
-        session.applied,
-        stepper,
-        estimates=None
-        if feedback is None
-        else estimate_columns(feedback.estimates, range(0, n_steps, every)),
-    )
+    return x
 
 
 def _record_every(record_every: int, periods: int) -> int:

@@ -4,10 +4,13 @@ The core's one adapter. One C++ call evaluates the layout's mapping, Pinocchio's
 ``crba`` and ``rnea``, the pull-back and the solve; the core also advances the plant over
 whole control periods (DP5 or exprb43 substeps), with the ideal torque or an actuator the
 core knows (:func:`core_actuator`), which the integrators in :mod:`softmpc.sim.integrators`
-use as their fast path, and performs whole updates of the EKF for the ideal torque input
-(:func:`core_ekf`). The C++ side rebuilds the rigid robot joint by joint from the
-Pinocchio model it is given and maps q to its joints by the same coordinate layout (rigid
-joints first, then each segment by its kind), so both backends evaluate the same model.
+use as their fast path, performs whole updates of the EKF for the ideal torque input
+(:func:`core_ekf`), steps the control laws of the paper's MPC, the PID and computed torque
+(:func:`core_law`, the controllers' fast path) and runs :func:`softmpc.simulate`'s loop of
+such a law on the ideal-torque plant (:func:`run_closed_loop`). The C++ side rebuilds the
+rigid robot joint by joint from the Pinocchio model it is given and maps q to its joints by
+the same coordinate layout (rigid joints first, then each segment by its kind), so both
+backends evaluate the same model.
 """
 
 from __future__ import annotations
@@ -25,10 +28,14 @@ from softmpc.model.layout import CoordinateLayout
 __all__ = [
     "CompiledBackend",
     "EkfStatus",
+    "LawStatus",
+    "LoopStatus",
     "core_actuator",
     "core_ekf",
+    "core_law",
     "core_viscoelastic",
     "joint_specs",
+    "run_closed_loop",
 ]
 
 if (
@@ -54,6 +61,22 @@ class EkfStatus:
     NOT_FINITE = _dynamics_core.EKF_NOT_FINITE  # the rate or its Jacobian is not finite
     INNOVATION = _dynamics_core.EKF_INNOVATION  # S not positive definite
     DIVERGED = _dynamics_core.EKF_DIVERGED  # the corrected estimate is not finite
+
+
+class LawStatus:
+    """The status codes of a control law's step (``_core/controllers.hpp``)."""
+
+    OK = 0
+    NOT_POSITIVE_DEFINITE = 1  # M(q) or the MPC's Hessian P' is not positive definite
+    NOT_FINITE = 2  # τ or the objective is not finite
+
+
+class LoopStatus:
+    """The status codes of :func:`run_closed_loop` (``_core/closed_loop.hpp``)."""
+
+    OK = _dynamics_core.LOOP_OK
+    LAW = _dynamics_core.LOOP_LAW  # a law's step failed
+    INTEGRATOR = _dynamics_core.LOOP_INTEGRATOR  # the period integrator failed
 
 
 def joint_specs(model: Any) -> list[tuple[Any, ...]]:
@@ -178,3 +201,34 @@ def core_ekf(core: Any, **arrays: Any) -> Any:
             ``offset``, ``initial``, ``lower``, ``upper`` (``_core/ekf.hpp``).
     """
     return _dynamics_core.IdealTorqueEkf(core, **arrays)
+
+
+def core_law(kind: str, core: Any, **arrays: Any) -> Any:
+    """A control law of the compiled core (``_core/controllers.hpp``) for a controller's
+    fast path and :func:`run_closed_loop`.
+
+    Args:
+        kind: ``"mpc"`` (``_dynamics_core.AnalyticMpcLaw``), ``"pid"`` (``PidLaw``) or
+            ``"computed_torque"`` (``ComputedTorqueLaw``).
+        core: the core evaluating the law's model, :attr:`CompiledBackend.core` (None for
+            the PID, which has no model).
+        arrays: the law's constants, as its class in ``_dynamics_core.cpp`` names them.
+
+    Raises:
+        ValueError: an unknown kind.
+    """
+    if kind == "pid":
+        return _dynamics_core.PidLaw(**arrays)
+    if kind == "mpc":
+        return _dynamics_core.AnalyticMpcLaw(core, **arrays)
+    if kind == "computed_torque":
+        return _dynamics_core.ComputedTorqueLaw(core, **arrays)
+    raise ValueError(f"unknown control law {kind!r}")
+
+
+run_closed_loop = _dynamics_core.run_closed_loop
+"""simulate's loop of a control law on a core's ideal-torque plant (``_core/closed_loop.hpp``):
+``run_closed_loop(core, law, x, k0, k1, references, q, dq, z, u, controller_time,
+objective, every, exprb43, dt, coarse_substeps, substeps, tolerance, max_substeps, q_bound,
+dq_bound, viscoelastic) -> (status, detail, period, substeps, applied, last_x,
+last_objective)``."""
