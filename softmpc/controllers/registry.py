@@ -82,6 +82,10 @@ NEEDS_LIMITS_TAG = "needs-limits"
 _BUILDER_ARGUMENTS = frozenset({"dt", "tau_min", "tau_max"})
 """The builder's own keywords: not settings, so not in :attr:`ControllerEntry.defaults`."""
 
+_NOT_SETTINGS = _BUILDER_ARGUMENTS | {"compiled"}
+"""Keywords that are not settings: the builder's, and ``compiled`` (whether a law runs in the
+compiled core: how the controller computes, not what)."""
+
 
 class ControllerBuilder(Protocol):
     """``build(model, *, dt, tau_min=None, tau_max=None, **settings) -> Controller``."""
@@ -194,7 +198,8 @@ class ControllerEntry:
 
 
 def constructor_defaults(cls: Callable[..., Any]) -> dict[str, Any]:
-    """The keyword defaults of ``cls``'s constructor, except dt, tau_min and tau_max.
+    """The keyword defaults of ``cls``'s constructor, except dt, tau_min, tau_max and
+    compiled.
 
     Args:
         cls: a controller class (or any callable with a signature).
@@ -205,7 +210,7 @@ def constructor_defaults(cls: Callable[..., Any]) -> dict[str, Any]:
     return {
         name: parameter.default
         for name, parameter in inspect.signature(cls).parameters.items()
-        if parameter.default is not inspect.Parameter.empty and name not in _BUILDER_ARGUMENTS
+        if parameter.default is not inspect.Parameter.empty and name not in _NOT_SETTINGS
     }
 
 

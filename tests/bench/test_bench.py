@@ -164,6 +164,7 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         "scenario_reference",
         "scenario_default",
         "scenario_dp5",
+        "compiled_loop",
         "env_steps",
         "pneumatic",
         "nmpc",
@@ -179,6 +180,14 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
     for calls in results["dynamics"].values():
         assert set(calls) == {"forward", "mass_matrix", "bias", "forward_derivatives"}
     assert results["controllers"]["mpc"]["count"] == QUICK.controller_steps
+    assert results["controllers"]["mpc_numpy"]["count"] == QUICK.controller_steps
+    for controller in ("mpc", "pid"):
+        runs = results["compiled_loop"][controller]
+        assert runs["speedup"] == pytest.approx(
+            runs["compiled"]["real_time_factor"] / runs["python"]["real_time_factor"]
+        )
+        for run in (runs["compiled"], runs["python"]):
+            assert 0.0 < run["controller_share"] < 1.0
     estimation = results["estimation"]
     assert estimation["ekf_update"]["count"] == estimation["mass_matrix_and_bias"]["count"]
     assert estimation["ekf_update"]["count"] == min(
