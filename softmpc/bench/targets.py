@@ -121,11 +121,11 @@ TARGETS: tuple[Target, ...] = (
         lambda r: 1e6 * r["controllers"]["mpc_numpy"]["median_s"],
     ),
     Target(
-        "MPC step, compiled core, median",
+        "MPC step in the compiled loop (the law's time in the core), median",
         "µs",
         10.0,
         True,
-        lambda r: 1e6 * r["controllers"]["mpc"]["median_s"],
+        lambda r: 1e6 * r["compiled_loop"]["mpc"]["compiled"]["controller_time_median_s"],
     ),
     Target(
         "3 s MPC ramp, compiled loop, the controller's share of the wall time",

@@ -33,7 +33,7 @@ from scipy.linalg.lapack import dposv
 
 from softmpc._validation import as_matrix, as_real, as_vector, as_vectors
 from softmpc.controllers.base import Reference
-from softmpc.controllers.compiled import LoopLaw, grid_samples, model_law
+from softmpc.controllers.compiled import CompiledStep, LoopLaw, grid_samples, model_law
 from softmpc.controllers.prediction import (
     DynamicsModel,
     TaylorPrediction,
@@ -58,7 +58,7 @@ PAPER_PSI_TAU = (5.0, 0.1)
 """Ψ_τ of eq. (51): one input weight per control step [1/(N·m)]."""
 
 
-class AnalyticMPC:
+class AnalyticMPC(CompiledStep):
     """The paper's receding-horizon law, eqs. (7)-(29), with errata 4-6 applied.
 
     Every argument after ``dyn`` is keyword-only; the defaults are the paper's settings
@@ -128,11 +128,6 @@ class AnalyticMPC:
         self._compiled = bool(compiled) and type(self) is AnalyticMPC  # not a subclass's law
         self._law = self._compiled_law()
 
-    @property
-    def fast_path(self) -> bool:
-        """Whether a step runs in the compiled core (module docstring), read-only."""
-        return self._law is not None
-
     def _compiled_law(self) -> object | None:
         """The core's law of this controller on its model's core, or None (module docstring)."""
         if not self._compiled:
@@ -193,7 +188,7 @@ class AnalyticMPC:
             desired = reference_samples(
                 reference, as_real(t, "t"), self.dt, self.prediction.horizon, self.n
             )
-            status, tau, objective = self._law.step(qv, dqv, desired)  # type: ignore[attr-defined]
+            status, tau, objective = self._law.step(qv, dqv, desired)
             if status == 0:
                 self.last_objective = objective
                 self._last_state = (qv, dqv)

@@ -21,7 +21,20 @@ import numpy as np
 from softmpc.controllers.base import Reference
 from softmpc.errors import SoftMPCError
 
-__all__ = ["LoopLaw", "grid_samples", "model_law"]
+__all__ = ["CompiledStep", "LoopLaw", "grid_samples", "model_law"]
+
+
+class CompiledStep:
+    """What a controller with a compiled law has: the law (None: the NumPy step runs) and
+    :attr:`fast_path`."""
+
+    _law: Any = None
+
+    @property
+    def fast_path(self) -> bool:
+        """Whether a step runs in the compiled core (the controller's module docstring),
+        read-only."""
+        return self._law is not None
 
 
 @dataclass(frozen=True)

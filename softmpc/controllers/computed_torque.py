@@ -35,7 +35,7 @@ import numpy.typing as npt
 
 from softmpc._validation import as_array, as_vector, as_vectors, positive
 from softmpc.controllers.base import Reference
-from softmpc.controllers.compiled import LoopLaw, grid_samples, model_law
+from softmpc.controllers.compiled import CompiledStep, LoopLaw, grid_samples, model_law
 from softmpc.controllers.prediction import DynamicsModel, dynamics_model
 from softmpc.controllers.registry import CONTROLLERS
 from softmpc.controllers.saturation import input_limits, integrate_within, limited
@@ -50,7 +50,7 @@ from softmpc.errors import (
 __all__ = ["ComputedTorque"]
 
 
-class ComputedTorque:
+class ComputedTorque(CompiledStep):
     """τ = M(q)(q̈_d + K_p e + K_d ė + K_i ∫e) + h(q, q̇), optionally saturated.
 
     Every argument after ``dyn`` is keyword-only. The default gains place both closed-loop
@@ -110,11 +110,6 @@ class ComputedTorque:
         self._compiled = bool(compiled)
         self._law = self._compiled_law()
         self.reset()
-
-    @property
-    def fast_path(self) -> bool:
-        """Whether a step runs in the compiled core (module docstring), read-only."""
-        return self._law is not None
 
     def _compiled_law(self) -> object | None:
         """The core's law of this controller on its model's core, or None."""

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <initializer_list>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -164,6 +165,16 @@ struct Limits {
   bool limited = false;
 };
 
+// A law's gains and limits checked to have n entries each.
+inline void check_sizes(const char* law, int n, std::initializer_list<const Vector*> gains,
+                        const Limits& limits) {
+  bool ok = !limits.limited || (limits.low.size() == n && limits.high.size() == n);
+  for (const Vector* gain : gains) ok = ok && gain->size() == n;
+  if (!ok)
+    throw std::invalid_argument(std::string(law) + "'s gains and limits must have n = " +
+                                std::to_string(n) + " entries");
+}
+
 // The PID of Table II (pid.py): e = q_d − q, I ← I + e Δt, d = (e − e₋)/Δt (0 at the first
 // step), τ = K_p e + K_i I + K_d d, with the limits' conditional integration. The reference
 // row is q_d(t), n values.
@@ -176,10 +187,7 @@ class PidLaw : public ControlLaw {
         kd_(std::move(kd)),
         dt_(dt),
         limits_(std::move(limits)) {
-    if (ki_.size() != n_ || kd_.size() != n_ ||
-        (limits_.limited && (limits_.low.size() != n_ || limits_.high.size() != n_)))
-      throw std::invalid_argument("the PID's gains and limits must have n = " +
-                                  std::to_string(n_) + " entries");
+    check_sizes("the PID", n_, {&ki_, &kd_}, limits_);
     integral_.setZero(n_);
     previous_.setZero(n_);
     error_.setZero(n_);
@@ -253,10 +261,7 @@ class ComputedTorqueLaw : public ControlLaw {
         ki_(std::move(ki)),
         dt_(dt),
         limits_(std::move(limits)) {
-    if (kp_.size() != n_ || kd_.size() != n_ || ki_.size() != n_ ||
-        (limits_.limited && (limits_.low.size() != n_ || limits_.high.size() != n_)))
-      throw std::invalid_argument("computed torque's gains and limits must have n = " +
-                                  std::to_string(n_) + " entries");
+    check_sizes("computed torque", n_, {&kp_, &kd_, &ki_}, limits_);
     integral_.setZero(n_);
     error_.setZero(n_);
     feedback_.setZero(n_);
