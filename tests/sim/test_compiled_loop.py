@@ -52,8 +52,8 @@ def _assert_same(fast: Any, slow: Any) -> None:
     """The same run: q and the tips to 1e-9 (rad, m), q̇ and τ to 1e-7 of their largest
     value, the same recording and metrics. The laws' round-off (Eigen's sums against
     LAPACK's, ~1e-16) is amplified by exprb43's finite-difference Jacobian (its relative
-    step 1.5e-8) and by stiff closed loops: on the default ramp q agrees to ~3e-11 rad,
-    q̇ to ~4e-10 of its size (docs/control.md); the PID's runs are bit for bit the same."""
+    step 1.5e-8) and by stiff closed loops (docs/performance.md gives the default ramp's
+    differences)."""
     for name in ("t", "q", "q_ref", "tip", "tip_ref"):
         np.testing.assert_allclose(getattr(fast, name), getattr(slow, name), rtol=0, atol=1e-9)
     for name in ("dq", "tau"):
