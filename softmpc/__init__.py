@@ -62,6 +62,7 @@ _LAZY: dict[str, str] = {
     "constant": "softmpc.references",
     # simulation, analysis, files, viewer
     "simulate": "softmpc.sim.loop",
+    "rollout_sensitivities": "softmpc.sim.sensitivity",
     "SimulationResult": "softmpc.sim.result",
     "compute_metrics": "softmpc.analysis.metrics",
     "load_arm": "softmpc.io.arm_file",
@@ -112,6 +113,7 @@ __all__ = [
     "paper_ramp",
     "paper_sine",
     "ramp",
+    "rollout_sensitivities",
     "simulate",
     "sine",
     "tip_position",
@@ -159,6 +161,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.references import constant, paper_ramp, paper_sine, ramp, sine
     from softmpc.sim.loop import simulate
     from softmpc.sim.result import SimulationResult
+    from softmpc.sim.sensitivity import rollout_sensitivities
     from softmpc.viz.live import LiveViewer
     from softmpc.viz.replay import write_replay
     from softmpc.viz.video import write_video

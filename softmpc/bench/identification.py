@@ -8,6 +8,10 @@ backend, equation-error start, its own convergence test); the baseline is
 ``scipy.optimize.least_squares`` with its default finite-difference Jacobian (``"2-point"``)
 and tolerances over the NumPy backend, from the nominal arm, stopped at a wall-time budget
 (then its time is a lower bound).
+
+:func:`bench_fit_jacobian` times ``softmpc.fit`` on the same data twice in one run, with
+``jacobian="sensitivity"`` and ``jacobian="fd"``, and compares the two estimates in
+standard errors.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ from softmpc.ident.parameters import parametrise
 from softmpc.ident.problem import Problem
 from softmpc.model.arm import PAPER_ARM
 
-__all__ = ["BASELINE_BUDGET", "FACTORS", "bench_identification"]
+__all__ = ["BASELINE_BUDGET", "FACTORS", "bench_fit_jacobian", "bench_identification"]
 
 FACTORS = {"stiffness": 1.3, "damping": 0.75, "mass": 1.2}
 """The true arm: the paper's with these factors."""
@@ -97,3 +101,37 @@ def bench_identification(record_time: float = 10.0) -> dict[str, Any]:
         },
         "speedup": base_s / ours_s,
     }
+
+
+def bench_fit_jacobian(record_time: float = 3.0) -> dict[str, Any]:
+    """``softmpc.fit`` of the six per-segment parameters with the sensitivity Jacobian and
+    with finite differences, on one generated record (the data of
+    :func:`bench_identification`), in one run.
+
+    Args:
+        record_time: the record's length [s].
+
+    Returns:
+        ``{"record_s", "sensitivity": {...}, "fd": {...}, "speedup",
+        "max_difference_in_stderr"}``: each fit's ``wall_s``, ``evaluations`` and
+        ``jacobians``; the speed-up fd / sensitivity; the largest |difference| of the two
+        estimates over the six parameters in units of the fd fit's standard error.
+    """
+    true = PAPER_ARM.scaled(**FACTORS)
+    data = excite(true, "steps", record_time, noise=1e-3, seed=1)
+    figures: dict[str, Any] = {"record_s": record_time}
+    results = {}
+    for method in ("sensitivity", "fd"):
+        start = time.perf_counter()
+        result = fit(data, PAPER_ARM, _NAMES, jacobian=method)
+        figures[method] = {
+            "wall_s": time.perf_counter() - start,
+            "evaluations": result.evaluations,
+            "jacobians": result.jacobians,
+        }
+        results[method] = result
+    ours, theirs = results["sensitivity"], results["fd"]
+    difference = [abs(ours.values[k] - theirs.values[k]) / theirs.stderr[k] for k in theirs.values]
+    figures["speedup"] = figures["fd"]["wall_s"] / figures["sensitivity"]["wall_s"]
+    figures["max_difference_in_stderr"] = float(max(difference))
+    return figures

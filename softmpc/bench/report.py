@@ -145,6 +145,16 @@ def _other_rows(results: dict[str, Any]) -> list[str]:
             f"| sweep throughput | {w['serial_per_s']:.2f} / {w['cluster_per_s']:.2f} sim/s | "
             f"serial / {w['workers']}-worker LocalCluster ({w['speedup']:.2f}x) |"
         )
+    if "fit_jacobian" in results:
+        g = results["fit_jacobian"]
+        sens, fd = g["sensitivity"], g["fd"]
+        rows.append(
+            f"| fit, 6 parameters, {g['record_s']:g} s record, jacobian='sensitivity' | "
+            f"{sens['wall_s']:.2f} s | {sens['evaluations']} evaluations, "
+            f"{sens['jacobians']} Jacobians; jacobian='fd': {fd['wall_s']:.2f} s "
+            f"({fd['evaluations']} and {fd['jacobians']}); {g['speedup']:.1f}x; estimates "
+            f"within {g['max_difference_in_stderr']:.2g} standard errors |"
+        )
     if "identification" in results:
         f = results["identification"]
         ours, base = f["softmpc"], f["baseline"]

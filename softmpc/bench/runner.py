@@ -66,6 +66,13 @@ def _identification(settings: BenchSettings, so_far: dict[str, Any]) -> Any:
     return bench_identification(1.0 if quick else 10.0)
 
 
+def _fit_jacobian(settings: BenchSettings, so_far: dict[str, Any]) -> Any:
+    from softmpc.bench.identification import bench_fit_jacobian
+
+    quick = settings.scenario_time < BenchSettings.scenario_time
+    return bench_fit_jacobian(1.0 if quick else 10.0 if settings.identification else 3.0)
+
+
 PARTS: tuple[BenchPart, ...] = (
     BenchPart("pinocchio", "pinocchio", lambda s, r: bench_pinocchio(s)),
     BenchPart("dynamics", "dynamics", lambda s, r: bench_dynamics(s)),
@@ -105,6 +112,11 @@ PARTS: tuple[BenchPart, ...] = (
         lambda s, r: bench_numpy_backend(s, forward_s(r, 2), r["scenario_default"]["wall_s"]),
     ),
     BenchPart("baseline", "baseline (SymPy)", lambda s, r: bench_baseline(s, forward_s(r, 2))),
+    BenchPart(
+        "fit_jacobian",
+        "softmpc.fit, sensitivity vs finite-difference Jacobian (the same data)",
+        _fit_jacobian,
+    ),
     BenchPart("sweep", "sweep", lambda s, r: bench_sweep(), when=lambda s: s.sweep),
     BenchPart(
         "identification",

@@ -170,6 +170,20 @@ TARGETS: tuple[Target, ...] = (
         lambda r: r["baseline"]["sympy_over_softmpc"],
     ),
     Target(
+        "softmpc.fit, 6 parameters: fd Jacobian / sensitivity Jacobian wall time",
+        "x",
+        5.0,
+        False,
+        lambda r: r["fit_jacobian"]["speedup"],
+    ),
+    Target(
+        "softmpc.fit, sensitivity vs fd estimates, largest difference",
+        "σ",
+        0.1,
+        True,
+        lambda r: r["fit_jacobian"]["max_difference_in_stderr"],
+    ),
+    Target(
         "EKF update per sample (adapting the stiffness), p99",
         "µs",
         100.0,

@@ -51,6 +51,7 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     from softmpc.ident.fit import MAX_WALL_TIME
     from softmpc.ident.initial_state import INITIAL_STATES
     from softmpc.ident.parameters import PARAMETERS
+    from softmpc.ident.problem import JACOBIANS
 
     parser = add_command_parser(
         subparsers,
@@ -114,6 +115,13 @@ def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
         "the default), rest (at rest at the first samples) or data (from the first samples)",
     )
     parser.add_argument(
+        "--jacobian",
+        choices=JACOBIANS,
+        default="sensitivity",
+        help="sensitivity (the rollout's forward sensitivities, the default) or fd "
+        "(finite differences of the simulation)",
+    )
+    parser.add_argument(
         "--loss",
         default="linear",
         choices=("linear", "soft_l1", "huber", "cauchy", "arctan"),
@@ -168,6 +176,7 @@ def run(args: argparse.Namespace) -> int:
             validation=held_out or args.holdout,
             shooting=args.shooting,
             initial_state=args.initial_state,
+            jacobian=args.jacobian,
             loss=args.loss,
             starts=args.starts,
             seed=args.seed,

@@ -95,6 +95,7 @@ def fit(
     max_evaluations: int = 60,
     max_wall_time: float | None = MAX_WALL_TIME,
     initial: str = "equation-error",
+    jacobian: str = "sensitivity",
     progress: Callable[[str], None] | None = None,
 ) -> FitResult:
     """Identify ``parameters`` of ``arm`` from measured data (output-error least squares).
@@ -131,6 +132,10 @@ def fit(
         initial: ``"equation-error"``: start from the linear equation-error estimate
             (:mod:`softmpc.ident.equation_error`) where it applies and simulates better
             than the arm; ``"arm"``: start from the arm.
+        jacobian: ``"sensitivity"``: the Jacobian from the rollout's forward
+            sensitivities, r from the same implicit-midpoint rollout (a model or parameter they
+            do not cover falls back to forward differences); ``"fd"``: forward
+            differences of :func:`softmpc.simulate` (:mod:`softmpc.ident.problem`).
         progress: called with a short status after each residual evaluation.
 
     Returns:
@@ -176,7 +181,9 @@ def fit(
         isinstance(shooting, (int, float)) and math.isfinite(shooting) and shooting > 0
     ):
         raise InvalidParameterError(f"shooting must be a time > 0 [s] or None, got {shooting!r}")
-    problem = Problem(par, shooting_stretches(training, shooting), backend, initial_state, budget)
+    problem = Problem(
+        par, shooting_stretches(training, shooting), backend, initial_state, budget, jacobian
+    )
     p = len(par.parameters)
     needed = MIN_SAMPLES_PER_PARAMETER * p + problem.states.size
     if problem.size < needed:

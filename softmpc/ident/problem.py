@@ -5,10 +5,17 @@ and, when the initial states are estimated, every stretch's initial state ξ
 (:mod:`softmpc.ident.initial_state`). r(x) stacks q_model(t_k; x) − q_measured(t_k) [rad]
 over every sample and segment of every training stretch, each simulated from its own
 initial state (with multiple shooting a record is cut into stretches of a few seconds).
-The Jacobian is by forward differences (θ in log space for positive parameters, so the
+The Jacobian is by rollout sensitivities (``jacobian="sensitivity"``, the default,
+:mod:`softmpc.sim.sensitivity`): each stretch is simulated once by the implicit-midpoint
+rollout with S = ∂x/∂(θ, ξ) beside it, which gives r and J at once, so r and J agree. It
+covers every parameter of a model the rollout covers; a model it does not cover (a
+viscoelastic arm, so every fit of ``relaxation``; a valve-fed chamber; the NumPy backend)
+falls back to ``"fd"`` altogether. With ``jacobian="fd"`` r is :func:`softmpc.simulate`'s
+and the Jacobian by forward differences (θ in log space for positive parameters, so the
 step is a relative change of the value): a column of θ simulates every stretch, a column
-of ξ only its own stretch (the others do not depend on it). The columns may run in worker
-processes. Every simulation runs within the fit's wall-time budget.
+of ξ only its own stretch (the others do not depend on
+it). The columns may run in worker processes. Every simulation runs within the fit's
+wall-time budget.
 """
 
 from __future__ import annotations
@@ -22,14 +29,28 @@ from typing import Any
 
 import numpy as np
 
-from softmpc.errors import RunTooLongError, SimulationDiverged
+from softmpc.errors import InvalidParameterError, RunTooLongError, SimulationDiverged
 from softmpc.ident.data import Record
-from softmpc.ident.initial_state import InitialStates, memory
+from softmpc.ident.initial_state import PRESSURE_SCALE, InitialStates, memory
 from softmpc.ident.parameters import Parametrisation
-from softmpc.ident.replay import DIVERGED_RESIDUAL, replay_plant, simulate_record
+from softmpc.ident.replay import (
+    DIVERGED_RESIDUAL,
+    delay_derivative,
+    delayed_input,
+    replay_plant,
+    rollout_record,
+    simulate_record,
+)
 from softmpc.model.plant import Plant
+from softmpc.sim.sensitivity import FIELD_STEP, FieldDifference, LinearField, supports
 
-__all__ = ["DECAYED", "DIFFERENCE_STEP", "Problem", "shooting_stretches"]
+__all__ = ["DECAYED", "DIFFERENCE_STEP", "JACOBIANS", "Problem", "shooting_stretches"]
+
+JACOBIANS = ("sensitivity", "fd")
+"""How a fit's Jacobian is computed (module docstring)."""
+
+FIELD_PARAMETERS = ("stiffness", "damping", "mass", "inertia", "gain", "tau_up", "tau_down")
+"""The parameters whose sensitivity columns come from the vector field's difference."""
 
 DIFFERENCE_STEP = 1e-4
 """The forward-difference step in x (a relative change of 1e-4 of a positive value;
@@ -79,6 +100,15 @@ class Problem:
             unknowns beyond θ).
         max_wall_time: the fit's wall-time budget [s] from now (None: none); every
             simulation gets what is left of it.
+        jacobian: ``"sensitivity"`` or ``"fd"`` (module docstring).
+
+    Attributes:
+        jacobian_method: ``jacobian``.
+        sensitive: whether r and J come from the sensitivity rollout (``"sensitivity"``
+            and a model it covers).
+
+    Raises:
+        InvalidParameterError: an unknown ``jacobian``.
     """
 
     def __init__(
@@ -88,11 +118,19 @@ class Problem:
         backend: str = "auto",
         initial_state: str = "data",
         max_wall_time: float | None = None,
+        jacobian: str = "sensitivity",
     ) -> None:
+        if jacobian not in JACOBIANS:
+            raise InvalidParameterError(
+                f"jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}"
+            )
         self.parametrisation = parametrisation
+        self.jacobian_method = jacobian
         self.stretches = stretches
         self.backend = backend
-        rest = replay_plant(parametrisation.arm, backend).actuator.initial_state()
+        plant = replay_plant(parametrisation.arm, backend)
+        rest = plant.actuator.initial_state()
+        self.sensitive = jacobian == "sensitivity" and supports(plant) is None
         self.states = InitialStates(stretches, rest, initial_state)
         self.max_wall_time = max_wall_time
         self.deadline = None if max_wall_time is None else time.perf_counter() + max_wall_time
@@ -100,11 +138,13 @@ class Problem:
         self.rows = [slice(int(a), int(b)) for a, b in itertools.pairwise(bounds)]
         self._model: tuple[bytes, Plant, np.ndarray, float] | None = None
         self._memo: dict[bytes, np.ndarray] = {}
+        self._jacobian: tuple[bytes, np.ndarray] | None = None
 
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_model"] = None  # the compiled model is rebuilt where it is used
         state["_memo"] = {}
+        state["_jacobian"] = None
         return state
 
     @property
@@ -170,6 +210,9 @@ class Problem:
         plant, offset, delay = self.model(x[: self.p])
         stretch = self.stretches[index] if stretch is None else stretch
         state = self.states.state(x[self.p :], index)
+        if self.sensitive:
+            self.remaining()
+            return rollout_record(plant, stretch, offset, delay, state)[0]
         return simulate_record(plant, stretch, offset, delay, state, max_wall_time=self.remaining())
 
     def stretch_residuals(
@@ -188,14 +231,19 @@ class Problem:
 
     def residuals(self, x: np.ndarray) -> np.ndarray:
         """r(x), shape (m,), [rad] (the last few evaluations are remembered: the start's
-        checks and the solver's first evaluation share theirs)."""
+        checks and the solver's first evaluation share theirs; where :attr:`sensitive`, the
+        rollouts give J at x too, kept for :meth:`jacobian`)."""
         key = x.tobytes()
         if key not in self._memo:
             if len(self._memo) >= MEMO:
                 del self._memo[next(iter(self._memo))]
-            self._memo[key] = np.concatenate(
-                [self.stretch_residuals(x, i) for i in range(len(self.stretches))]
-            )
+            if self.sensitive:
+                self._memo[key], J = self._rollouts(x)
+                self._jacobian = (key, J)
+            else:
+                self._memo[key] = np.concatenate(
+                    [self.stretch_residuals(x, i) for i in range(len(self.stretches))]
+                )
         return self._memo[key].copy()
 
     def split(self, r: np.ndarray) -> list[np.ndarray]:
@@ -226,6 +274,91 @@ class Problem:
             self.states.begin[index] = candidates[int(np.argmin(costs))]
 
     def jacobian(
+        self,
+        x: np.ndarray,
+        r0: np.ndarray,
+        upper: np.ndarray,
+        executor: Executor | None = None,
+        columns: Sequence[int] | None = None,
+    ) -> np.ndarray:
+        """∂r/∂x at x, (m, width): from the sensitivity rollouts of :meth:`residuals` at x
+        where :attr:`sensitive`, else :meth:`difference_jacobian` (``r0`` and ``upper`` are
+        its). ``columns``: only these (the others are left zero); default all."""
+        wanted = list(range(self.width) if columns is None else columns)
+        if not self.sensitive:
+            return self.difference_jacobian(x, r0, upper, executor, wanted)
+        key = x.tobytes()
+        if self._jacobian is None or self._jacobian[0] != key:
+            self._memo.pop(key, None)
+            self.residuals(x)
+        assert self._jacobian is not None  # set by residuals()
+        J = np.zeros((self.size, self.width))
+        J[:, wanted] = self._jacobian[1][:, wanted]
+        return J
+
+    def _rollouts(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(r, J) at x from each stretch's sensitivity rollout: every θ column and the
+        stretch's own ξ columns (a stretch whose rollout diverges gets
+        :data:`DIVERGED_RESIDUAL` and zero rows of J)."""
+        theta = x[: self.p]
+        plant, offset, delay = self.model(theta)
+        par = self.parametrisation
+        fields: list[tuple[int, FieldDifference | LinearField]] = []
+        inputs: list[int] = []
+        for j, prm in enumerate(par.parameters):
+            if prm.name not in FIELD_PARAMETERS:
+                inputs.append(j)
+                continue
+            trial = theta.copy()
+            trial[j] += FIELD_STEP
+            moved = replay_plant(par.build(trial)[0], self.backend)
+            if prm.name in ("stiffness", "damping"):  # K and D are linear in the value
+                layout, changed = plant.dynamics.layout, moved.dynamics.layout
+                touched = (changed.stiffness != layout.stiffness) | (
+                    changed.damping != layout.damping
+                )
+                # θ = ln(value) or ln(factor): ∂K/∂θ = K where θ moves it, exactly.
+                dK = np.where(touched & (prm.name == "stiffness"), layout.stiffness, 0.0)
+                dD = np.where(touched & (prm.name == "damping"), layout.damping, 0.0)
+                fields.append((j, LinearField(dK, dD)))
+            else:
+                fields.append((j, FieldDifference(moved, FIELD_STEP)))
+        nx = 2 * plant.n + plant.n_z
+        n, per = plant.n, self.states.per_stretch
+        r = np.full(self.size, DIVERGED_RESIDUAL)
+        J = np.zeros((self.size, self.width))
+        for index, stretch in enumerate(self.stretches):
+            own = list(range(self.p + index * per, self.p + (index + 1) * per))
+            chosen = list(range(self.p)) + own
+            dt = stretch.period
+            s0 = np.zeros((nx, len(chosen)))
+            if per:  # ∂x0/∂ξ: ξ = (q0, q̇0 Δt, z0 / Z)
+                scale = np.concatenate(
+                    (np.ones(n), np.full(n, 1.0 / dt), np.full(per - 2 * n, PRESSURE_SCALE))
+                )
+                s0[np.arange(per), self.p + np.arange(per)] = scale
+            du = np.zeros((stretch.t.shape[0] - 1, plant.n_u, len(chosen)))
+            for j in inputs:
+                prm = par.parameters[j]
+                if prm.name == "delay":
+                    du[:, :, j] = delay_derivative(stretch.u + offset, delay, dt)[:-1]
+                else:  # offset: one input, or every input when shared
+                    unit = np.zeros_like(stretch.u)
+                    unit[:, slice(None) if prm.index is None else prm.index] = 1.0
+                    du[:, :, j] = delayed_input(unit, delay, dt)[:-1]
+            state = self.states.state(x[self.p :], index)
+            self.remaining()
+            try:
+                q, dq = rollout_record(
+                    plant, stretch, offset, delay, state, s0=s0, du=du, fields=fields
+                )
+            except SimulationDiverged:
+                continue
+            r[self.rows[index]] = (q - stretch.q).ravel()
+            J[self.rows[index], chosen] = dq.reshape(-1, len(chosen))
+        return r, J
+
+    def difference_jacobian(
         self,
         x: np.ndarray,
         r0: np.ndarray,

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Sequence
 
 import numpy as np
 
@@ -25,8 +26,16 @@ from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant
 from softmpc.sim.loop import simulate
+from softmpc.sim.sensitivity import FieldDifference, LinearField, rollout
 
-__all__ = ["InputReplay", "delayed_input", "replay_plant", "simulate_record"]
+__all__ = [
+    "InputReplay",
+    "delay_derivative",
+    "delayed_input",
+    "replay_plant",
+    "rollout_record",
+    "simulate_record",
+]
 
 DIVERGED_RESIDUAL = 10.0
 """The residual [rad] every sample gets when a trial parameter makes the model diverge."""
@@ -67,6 +76,16 @@ def delayed_input(u: np.ndarray, delay: float, dt: float) -> np.ndarray:
     later = padded[1 : n + 1]  # u_{j-k}
     earlier = padded[:n]  # u_{j-k-1}
     result: np.ndarray = (1.0 - f) * later + f * earlier
+    return result
+
+
+def delay_derivative(u: np.ndarray, delay: float, dt: float) -> np.ndarray:
+    """∂/∂d of :func:`delayed_input` at ``delay`` = d [s]: (u_{j−k−1} − u_{j−k}) / Δt, the
+    derivative from above where d is a whole number of periods; shape as ``u``."""
+    k = math.floor(max(delay, 0.0) / dt)
+    padded = np.vstack((np.zeros((k + 1, u.shape[1])), u))
+    n = u.shape[0]
+    result: np.ndarray = (padded[:n] - padded[1 : n + 1]) / dt
     return result
 
 
@@ -137,3 +156,41 @@ def simulate_record(
             f"{record.t.shape[0]} samples): {exc}"
         ) from exc
     return result.q
+
+
+def rollout_record(
+    plant: Plant,
+    record: Record,
+    offset: np.ndarray,
+    delay: float,
+    state: InitialState,
+    *,
+    s0: np.ndarray | None = None,
+    du: np.ndarray | None = None,
+    fields: Sequence[tuple[int, FieldDifference | LinearField]] = (),
+) -> tuple[np.ndarray, np.ndarray]:
+    """The model's curvature at the record's samples by the implicit-midpoint rollout of
+    :mod:`softmpc.sim.sensitivity` (the replay's input as :func:`simulate_record`'s), and
+    its sensitivities.
+
+    Args:
+        plant: the model (:func:`replay_plant`; :func:`~softmpc.sim.sensitivity.supports`).
+        record: the measured input.
+        offset: added to every input, shape (m,).
+        delay: the input's delay [s], >= 0.
+        state: the initial state.
+        s0: ∂x0/∂p, shape (nx, P) (None: no sensitivities).
+        du: ∂u_k/∂p of the replayed input, shape (N − 1, m, P) (None: zero).
+        fields: (column, field) of each parameter of the model.
+
+    Returns:
+        (q (N, n) [rad], ∂q/∂p (N, n, P)).
+
+    Raises:
+        SimulationDiverged: the model diverged on the record.
+    """
+    u = delayed_input(record.u + offset, delay, record.period)[:-1]
+    x0 = np.concatenate((state.q, state.dq, state.z))
+    with np.errstate(over="ignore", invalid="ignore"):
+        x, S = rollout(plant, u, x0, record.period, s0=s0, du=du, fields=fields)
+    return x[:, : plant.n], S[:, : plant.n]

@@ -66,6 +66,7 @@ def _held_out_state(problem: Problem, theta: np.ndarray, record: Record) -> Init
         problem.backend,
         problem.states.mode,
         problem.remaining(),
+        problem.jacobian_method,
     )
     if local.states.size == 0:
         return local.states.fixed[0]

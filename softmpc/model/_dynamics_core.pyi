@@ -1,6 +1,7 @@
 # Type stub of the compiled core (softmpc/model/_dynamics_core.cpp and the headers of
 # softmpc/model/_core/), wrapped by softmpc/model/backends/compiled.py.
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -9,6 +10,7 @@ OK: int
 OUT_OF_RANGE: int
 NOT_POSITIVE_DEFINITE: int
 ABOVE_TOLERANCE: int
+NOT_CONVERGED: int
 EKF_INPUT: int
 EKF_MODEL: int
 EKF_NOT_FINITE: int
@@ -87,6 +89,20 @@ class DynamicsCore:
         actuator: Actuator | None = None,
         viscoelastic: Viscoelastic | None = None,
     ) -> tuple[np.ndarray, int, int, int, np.ndarray]: ...
+    def rollout_sensitivities(
+        self,
+        x0: npt.ArrayLike,
+        s0: npt.ArrayLike,
+        u: npt.ArrayLike,
+        du: npt.ArrayLike,
+        dt: float,
+        substeps: int,
+        q_bound: float,
+        dq_bound: float,
+        actuator: Actuator | None = None,
+        fields: Sequence[tuple[Any, ...]] = (),
+        linear: Sequence[tuple[Any, ...]] = (),
+    ) -> tuple[int, int, np.ndarray, np.ndarray]: ...
 
 class Actuator:
     def __init__(self, kind: str, n: int, parameters: Sequence[npt.ArrayLike]) -> None: ...

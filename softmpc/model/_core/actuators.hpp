@@ -119,6 +119,46 @@ class ActuatorModel {
     }
   }
 
+  // Whether jacobians() covers this actuator (the pressure lag and the pressure source).
+  bool has_jacobians() const { return kind_ != ActuatorKind::kValveChamber; }
+
+  // The partial derivatives of torque() and state_derivative() at (q, z, u) (pressure lag
+  // and pressure source; has_jacobians()): ∂τ/∂q (diagonal, n), ∂τ/∂z (n x n_states),
+  // ∂τ/∂u (n x n_inputs), ∂ż/∂z (diagonal, n_states) and ∂ż/∂u (n_states x n_inputs); ż
+  // does not depend on q or q̇. At a kink the derivative from inside the command's range
+  // (a command at p_min or p_max passes) and, for the error at 0, T_down's (the branch
+  // state_derivative() takes there).
+  void jacobians(const double* q, const double* z, const double* u, Vector& dtau_dq,
+                 Matrix& dtau_dz, Matrix& dtau_du, Vector& dz_dz, Matrix& dz_du) {
+    const Vector &g = params_[0], &g_q = params_[1], &p_min = params_[2], &p_max = params_[3];
+    dtau_dq.setZero(n_);
+    dtau_dz.setZero(n_, states_);
+    dtau_du.setZero(n_, inputs_);
+    dz_dz.setZero(states_);
+    dz_du.setZero(states_, inputs_);
+    command(u, pressure_.data());
+    const double* p = kind_ == ActuatorKind::kPressureSource ? pressure_.data() : z;
+    for (int i = 0; i < n_; ++i) {
+      const double gain = g[i] + g_q[i] * q[i];
+      const bool antagonistic = inputs_ != n_;
+      dtau_dq[i] = g_q[i] * (antagonistic ? p[i] - p[n_ + i] : p[i]);
+      Matrix& target = kind_ == ActuatorKind::kPressureSource ? dtau_du : dtau_dz;
+      target(i, i) = gain;
+      if (antagonistic) target(i, n_ + i) = -gain;
+    }
+    for (int c = 0; c < inputs_; ++c) {
+      const double passes = u[c] >= p_min[c] && u[c] <= p_max[c] ? 1.0 : 0.0;
+      if (kind_ == ActuatorKind::kPressureSource) {
+        dtau_du.col(c) *= passes;
+        continue;
+      }
+      const double error = pressure_[c] - z[c];
+      const double rate = 1.0 / (error > 0.0 ? params_[4][c] : params_[5][c]);
+      dz_dz[c] = -rate;
+      dz_du(c, c) = passes * rate;
+    }
+  }
+
  private:
   // p_cmd = clip(u, p_min, p_max) [Pa] per chamber.
   void command(const double* u, double* out) const {
