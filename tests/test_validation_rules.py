@@ -981,6 +981,21 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"mass, inertia, gain, tau_up, tau_down, delay, offset, relaxation, each also as "
         r"NAME:shared\)",
     ),
+    ("fit", "a known Jacobian method"): (
+        InvalidParameterError,
+        V,
+        r"jacobian must be one of sensitivity, fd, got 'exact'",
+    ),
+    ("rollout_sensitivities", "u of shape (N, n_u)"): (
+        ShapeError,
+        V,
+        r"u must have shape \(N >= 1, 2\), got \(5, 1\)",
+    ),
+    ("rollout_sensitivities", "a plant the method covers"): (
+        SoftMPCTypeError,
+        T,
+        r"rollout sensitivities do not support the ValveChamber actuator",
+    ),
     ("fit", "bounds include the initial guess"): (
         InvalidParameterError,
         V,

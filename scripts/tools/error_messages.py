@@ -905,6 +905,28 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule(
         "fit",
+        "a known Jacobian method",
+        lambda _: softmpc.fit([], softmpc.PAPER_ARM, jacobian="exact"),
+    ),
+    Rule(
+        "rollout_sensitivities",
+        "u of shape (N, n_u)",
+        lambda _: softmpc.rollout_sensitivities(
+            softmpc.Plant(paper_dynamics()), np.zeros((5, 1)), np.zeros(4), 1e-3
+        ),
+    ),
+    Rule(
+        "rollout_sensitivities",
+        "a plant the method covers",
+        lambda _: softmpc.rollout_sensitivities(
+            softmpc.Plant(paper_dynamics(), softmpc.ValveChamber()),
+            np.zeros((5, 2)),
+            np.zeros(6),
+            1e-3,
+        ),
+    ),
+    Rule(
+        "fit",
         "bounds include the initial guess",
         lambda _: softmpc.fit([], softmpc.PAPER_ARM, ("mass",), bounds={"mass": (0.03, 0.1)}),
     ),

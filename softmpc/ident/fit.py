@@ -41,7 +41,7 @@ from softmpc.ident.data import Record, as_records, check_sampling_period, source
 from softmpc.ident.equation_error import equation_error_guess
 from softmpc.ident.initial_state import check_mode, memory
 from softmpc.ident.parameters import Parametrisation, parametrise
-from softmpc.ident.problem import Problem, set_worker_problem, shooting_stretches
+from softmpc.ident.problem import JACOBIANS, Problem, set_worker_problem, shooting_stretches
 from softmpc.ident.replay import DIVERGED_RESIDUAL
 from softmpc.ident.result import Curve, FitResult, ModelComparison
 from softmpc.ident.solver import minimise
@@ -148,8 +148,8 @@ def fit(
             implausible for the arm (times in milliseconds), or too few samples for the
             parameters.
         InvalidParameterError: an unknown parameter (with a did-you-mean), bounds that
-            exclude the initial guess, an unknown loss or initial-state mode, a bad
-            option value.
+            exclude the initial guess, an unknown loss, initial-state mode or Jacobian, a
+            bad option value.
         FitError: the model diverges on the data at the initial guess, the optimisation
             did not converge within ``max_evaluations`` (the message gives the final
             cost), the fitted model diverges, or the data determine none of the fitted
@@ -164,6 +164,10 @@ def fit(
     if initial not in ("equation-error", "arm"):
         raise InvalidParameterError(f"initial must be 'equation-error' or 'arm', got {initial!r}")
     check_mode(initial_state)
+    if jacobian not in JACOBIANS:
+        raise InvalidParameterError(
+            f"jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}"
+        )
     if loss not in LOSSES:
         raise InvalidParameterError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     n_starts = positive_int(starts, "starts")
