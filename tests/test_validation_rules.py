@@ -1076,7 +1076,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         FitError,
         RuntimeError,
         r"data\.csv: the initial model diverges on the data \(t = 0-0\.099 s\), so the fit "
-        r"could learn nothing from them: simulation diverged at t = .* Check the record: its "
+        r"could learn nothing from them: the rollout diverged in the period from t = .* "
+        r"Check the record: its "
         r"first samples \(the initial state\), an absurd input, the time unit \(seconds\); "
         r"or give an initial arm closer to the truth",
     ),

@@ -117,6 +117,9 @@ def bench_fit_jacobian(record_time: float = 3.0) -> dict[str, Any]:
         ``jacobians``; the speed-up fd / sensitivity; the largest |difference| of the two
         estimates over the six parameters in units of the fd fit's standard error.
     """
+    # Both fits warm: the equation-error start's one-time import (about 1.6 s) done first.
+    import scipy.signal  # noqa: F401
+
     true = PAPER_ARM.scaled(**FACTORS)
     data = excite(true, "steps", record_time, noise=1e-3, seed=1)
     figures: dict[str, Any] = {"record_s": record_time}

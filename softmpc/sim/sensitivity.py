@@ -175,8 +175,10 @@ def rollout(
         (x, S): shapes (N + 1, nx) and (N + 1, nx, P).
 
     Raises:
-        SimulationDiverged: the state left the range of :func:`softmpc.simulate`, M(q) was
-            not positive definite, or Newton's method did not converge, at a period (named).
+        SimulationDiverged: in a period, the state left the range of
+            :func:`softmpc.simulate`, M(q) was not positive definite, or Newton's method
+            did not converge (the message gives the time and the state the period started
+            from).
     """
     compiled = plant.compiled()
     if compiled is None:
@@ -197,14 +199,16 @@ def rollout(
         x0, s0, u, du, dt, substeps, Q_BOUND, DQ_BOUND, compiled.actuator, differences, linear
     )
     if status != 0:
-        why = {
+        reason = {
             1: f"the state left the range (finite, |q| <= 4π rad, |dq| <= {DQ_BOUND:g} rad/s)",
             2: "M(q) is not positive definite",
             4: "Newton's method of the midpoint step did not converge",
         }.get(status, f"status {status}")
+        n, start = plant.n, x[period]
         raise SimulationDiverged(
-            f"the rollout diverged in period {period} (t = {period * dt:.6g}-"
-            f"{(period + 1) * dt:.6g} s): {why}"
+            f"the rollout diverged in the period from t = {period * dt:.6g} s (the implicit "
+            f"midpoint rule at h = {dt / substeps:g} s): {reason}; the period started from "
+            f"q = {start[:n].tolist()} rad, dq = {start[n : 2 * n].tolist()} rad/s."
         )
     return x, S
 
