@@ -169,6 +169,7 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         "nmpc",
         "numpy_backend",
         "baseline",
+        "fit_jacobian",
         "targets",
         "total_wall_s",
     }  # no "sweep": opt-in
@@ -189,6 +190,12 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         estimation["ekf_update"]["median_s"] / estimation["mass_matrix_and_bias"]["median_s"],
         rtol=1e-12,
     )
+    fits = results["fit_jacobian"]
+    assert fits["record_s"] == 1.0  # the quick bench's record
+    np.testing.assert_allclose(
+        fits["speedup"], fits["fd"]["wall_s"] / fits["sensitivity"]["wall_s"], rtol=1e-12
+    )
+    assert fits["sensitivity"]["jacobians"] >= 1 and fits["fd"]["jacobians"] >= 1
     assert results["machine"]["nproc"] >= 1
     assert results["machine"]["compiled_core"] is True
     assert results["machine"]["blas_threads"]["OPENBLAS_NUM_THREADS"] == "1"
