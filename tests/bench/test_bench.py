@@ -195,7 +195,8 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
     np.testing.assert_allclose(
         fits["speedup"], fits["fd"]["wall_s"] / fits["sensitivity"]["wall_s"], rtol=1e-12
     )
-    assert fits["sensitivity"]["jacobians"] >= 1 and fits["fd"]["jacobians"] >= 1
+    assert fits["sensitivity"]["jacobians"] >= 1
+    assert fits["fd"]["jacobians"] >= 1
     assert results["machine"]["nproc"] >= 1
     assert results["machine"]["compiled_core"] is True
     assert results["machine"]["blas_threads"]["OPENBLAS_NUM_THREADS"] == "1"
