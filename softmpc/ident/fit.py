@@ -124,7 +124,8 @@ def fit(
             (θ0 ± ln 1.5 for positive parameters); the lowest cost wins.
         seed: seed of the random starts, >= 0.
         workers: processes evaluating the Jacobian's columns in parallel (1: none; at
-            most the machine's cores).
+            most the machine's cores); finite-difference columns only (the sensitivity
+            rollouts run in this process).
         backend: the dynamics backend (``"auto"``: the compiled core when installed).
         max_evaluations: the most residual evaluations per start.
         max_wall_time: the fit's wall-time budget [s] (None: none); every replay gets
