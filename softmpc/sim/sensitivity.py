@@ -178,7 +178,7 @@ def rollout(
         SimulationDiverged: in a period, the state left the range of
             :func:`softmpc.simulate`, M(q) was not positive definite, or Newton's method
             did not converge (the message gives the time and the state the period started
-            from).
+            from), or a perturbed plant's did not hold (S not finite).
     """
     compiled = plant.compiled()
     if compiled is None:
@@ -209,6 +209,11 @@ def rollout(
             f"the rollout diverged in the period from t = {period * dt:.6g} s (the implicit "
             f"midpoint rule at h = {dt / substeps:g} s): {reason}; the period started from "
             f"q = {start[:n].tolist()} rad, dq = {start[n : 2 * n].tolist()} rad/s."
+        )
+    if not np.all(np.isfinite(S)):  # a perturbed plant's M(q) failed where the plant's held
+        raise SimulationDiverged(
+            "the rollout's sensitivities are not finite: a perturbed plant's M(q) is not "
+            "positive definite at a state the plant reached"
         )
     return x, S
 
