@@ -66,11 +66,19 @@ def test_recovers_scaled_paper_arm_from_nominal_within_5_percent() -> None:
 @pytest.mark.parametrize(
     "names", [("stiffness", "damping", "mass"), ("stiffness:shared", "mass:shared", "offset")]
 )
-def test_fit_started_at_the_truth_stays_there(clean, names) -> None:
-    result = fit(clean, TRUE, names, validation=0.0)
+@pytest.mark.parametrize(
+    ("jacobian", "rtol", "atol"),
+    # fd replays through simulate, which made the data: the fit stays at the truth. The
+    # sensitivity rollout's implicit midpoint rule is within 1e-6 rad of simulate's exprb43,
+    # and that bias moves the clean fit by up to 2e-4 (mass1; offsets [N·m] by 4e-8), far
+    # below a noisy fit's uncertainty (tests/ident/test_sensitivity_fit.py).
+    [("fd", 1e-5, 1e-9), ("sensitivity", 5e-4, 1e-7)],
+)
+def test_fit_started_at_the_truth_stays_there(clean, names, jacobian, rtol, atol) -> None:
+    result = fit(clean, TRUE, names, validation=0.0, jacobian=jacobian)
     for label, value in result.values.items():
         expected = result.initial[label]
-        np.testing.assert_allclose(value, expected, rtol=1e-5, atol=1e-9, err_msg=label)
+        np.testing.assert_allclose(value, expected, rtol=rtol, atol=atol, err_msg=label)
     assert result.rms_residual < 1e-6
 
 
