@@ -128,8 +128,9 @@ class Problem:
         self.jacobian_method = jacobian
         self.stretches = stretches
         self.backend = backend
-        plant = replay_plant(parametrisation.arm, backend)
-        rest = plant.actuator.initial_state()
+        # The model's structure at θ0 (fitting relaxation adds branches to an elastic arm).
+        plant = replay_plant(parametrisation.build(parametrisation.theta0())[0], backend)
+        rest = replay_plant(parametrisation.arm, backend).actuator.initial_state()
         self.sensitive = jacobian == "sensitivity" and supports(plant) is None
         self.states = InitialStates(stretches, rest, initial_state)
         self.max_wall_time = max_wall_time

@@ -180,9 +180,10 @@ def rollout(
             did not converge (the message gives the time and the state the period started
             from), or a perturbed plant's did not hold (S not finite).
     """
+    why = supports(plant)
     compiled = plant.compiled()
-    if compiled is None:
-        raise SoftMPCTypeError(f"rollout sensitivities need {supports(plant)}")
+    if why is not None or compiled is None:
+        raise SoftMPCTypeError(f"rollout sensitivities do not support {why}")
     nx = 2 * plant.n + plant.n_z
     s0 = np.zeros((nx, 0)) if s0 is None else s0
     if du is None:

@@ -80,10 +80,12 @@ def test_an_unknown_jacobian_is_refused():
         Problem(par, as_records(data, PAPER_ARM), jacobian="exact")
 
 
-def test_a_numpy_model_falls_back_to_finite_differences():
-    par = parametrise(PAPER_ARM, ("stiffness",))
-    data = excite(PAPER_ARM, "steps", 0.2, noise=0.0, seed=1)
-    assert not Problem(par, as_records(data, PAPER_ARM), backend="numpy").sensitive
+def test_models_the_rollout_does_not_cover_fall_back_to_finite_differences():
+    data = as_records(excite(PAPER_ARM, "steps", 0.2, noise=0.0, seed=1), PAPER_ARM)
+    assert Problem(parametrise(PAPER_ARM, ("stiffness",)), data).sensitive
+    assert not Problem(parametrise(PAPER_ARM, ("stiffness",)), data, backend="numpy").sensitive
+    # relaxation gives the elastic arm viscoelastic branches, which the rollout lacks
+    assert not Problem(parametrise(PAPER_ARM, ("stiffness", "relaxation")), data).sensitive
 
 
 @pytest.mark.timeout(300)
