@@ -41,7 +41,12 @@ from softmpc.ident.data import Record, as_records, check_sampling_period, source
 from softmpc.ident.equation_error import equation_error_guess
 from softmpc.ident.initial_state import check_mode, memory
 from softmpc.ident.parameters import Parametrisation, parametrise
-from softmpc.ident.problem import JACOBIANS, Problem, set_worker_problem, shooting_stretches
+from softmpc.ident.problem import (
+    Problem,
+    check_jacobian,
+    set_worker_problem,
+    shooting_stretches,
+)
 from softmpc.ident.replay import DIVERGED_RESIDUAL
 from softmpc.ident.result import Curve, FitResult, ModelComparison
 from softmpc.ident.solver import minimise
@@ -165,10 +170,7 @@ def fit(
     if initial not in ("equation-error", "arm"):
         raise InvalidParameterError(f"initial must be 'equation-error' or 'arm', got {initial!r}")
     check_mode(initial_state)
-    if jacobian not in JACOBIANS:
-        raise InvalidParameterError(
-            f"jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}"
-        )
+    check_jacobian(jacobian)
     if loss not in LOSSES:
         raise InvalidParameterError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     n_starts = positive_int(starts, "starts")

@@ -44,7 +44,14 @@ from softmpc.ident.replay import (
 from softmpc.model.plant import Plant
 from softmpc.sim.sensitivity import FIELD_STEP, FieldDifference, LinearField, supports
 
-__all__ = ["DECAYED", "DIFFERENCE_STEP", "JACOBIANS", "Problem", "shooting_stretches"]
+__all__ = [
+    "DECAYED",
+    "DIFFERENCE_STEP",
+    "JACOBIANS",
+    "Problem",
+    "check_jacobian",
+    "shooting_stretches",
+]
 
 JACOBIANS = ("sensitivity", "fd")
 """How a fit's Jacobian is computed (module docstring)."""
@@ -71,6 +78,19 @@ MEMO = 4
 
 Task = tuple[np.ndarray, int | None, int]
 """A column's simulation: x, the stretch (None: every one) and its samples."""
+
+
+def check_jacobian(method: object) -> str:
+    """``method`` if it is one of :data:`JACOBIANS`.
+
+    Raises:
+        InvalidParameterError: another value.
+    """
+    if method not in JACOBIANS:
+        raise InvalidParameterError(
+            f"jacobian must be one of {', '.join(JACOBIANS)}, got {method!r}"
+        )
+    return str(method)
 
 
 def shooting_stretches(records: Sequence[Record], every: float | None) -> list[Record]:
@@ -120,10 +140,7 @@ class Problem:
         max_wall_time: float | None = None,
         jacobian: str = "sensitivity",
     ) -> None:
-        if jacobian not in JACOBIANS:
-            raise InvalidParameterError(
-                f"jacobian must be one of {', '.join(JACOBIANS)}, got {jacobian!r}"
-            )
+        check_jacobian(jacobian)
         self.parametrisation = parametrisation
         self.jacobian_method = jacobian
         self.stretches = stretches
