@@ -41,7 +41,12 @@ from softmpc.ident.data import Record, as_records, check_sampling_period, source
 from softmpc.ident.equation_error import equation_error_guess
 from softmpc.ident.initial_state import check_mode, memory
 from softmpc.ident.parameters import Parametrisation, parametrise
-from softmpc.ident.problem import Problem, set_worker_problem, shooting_stretches
+from softmpc.ident.problem import (
+    Problem,
+    check_jacobian,
+    set_worker_problem,
+    shooting_stretches,
+)
 from softmpc.ident.replay import DIVERGED_RESIDUAL
 from softmpc.ident.result import Curve, FitResult, ModelComparison
 from softmpc.ident.solver import minimise
@@ -95,6 +100,7 @@ def fit(
     max_evaluations: int = 60,
     max_wall_time: float | None = MAX_WALL_TIME,
     initial: str = "equation-error",
+    jacobian: str = "sensitivity",
     progress: Callable[[str], None] | None = None,
 ) -> FitResult:
     """Identify ``parameters`` of ``arm`` from measured data (output-error least squares).
@@ -123,7 +129,8 @@ def fit(
             (θ0 ± ln 1.5 for positive parameters); the lowest cost wins.
         seed: seed of the random starts, >= 0.
         workers: processes evaluating the Jacobian's columns in parallel (1: none; at
-            most the machine's cores).
+            most the machine's cores); finite-difference columns only (the sensitivity
+            rollouts run in this process).
         backend: the dynamics backend (``"auto"``: the compiled core when installed).
         max_evaluations: the most residual evaluations per start.
         max_wall_time: the fit's wall-time budget [s] (None: none); every replay gets
@@ -131,6 +138,10 @@ def fit(
         initial: ``"equation-error"``: start from the linear equation-error estimate
             (:mod:`softmpc.ident.equation_error`) where it applies and simulates better
             than the arm; ``"arm"``: start from the arm.
+        jacobian: ``"sensitivity"``: the Jacobian from the rollout's forward
+            sensitivities, r from the same implicit-midpoint rollout (a model or parameter they
+            do not cover falls back to forward differences); ``"fd"``: forward
+            differences of :func:`softmpc.simulate` (:mod:`softmpc.ident.problem`).
         progress: called with a short status after each residual evaluation.
 
     Returns:
@@ -143,8 +154,8 @@ def fit(
             implausible for the arm (times in milliseconds), or too few samples for the
             parameters.
         InvalidParameterError: an unknown parameter (with a did-you-mean), bounds that
-            exclude the initial guess, an unknown loss or initial-state mode, a bad
-            option value.
+            exclude the initial guess, an unknown loss, initial-state mode or Jacobian, a
+            bad option value.
         FitError: the model diverges on the data at the initial guess, the optimisation
             did not converge within ``max_evaluations`` (the message gives the final
             cost), the fitted model diverges, or the data determine none of the fitted
@@ -159,6 +170,7 @@ def fit(
     if initial not in ("equation-error", "arm"):
         raise InvalidParameterError(f"initial must be 'equation-error' or 'arm', got {initial!r}")
     check_mode(initial_state)
+    check_jacobian(jacobian)
     if loss not in LOSSES:
         raise InvalidParameterError(f"loss must be one of {', '.join(LOSSES)}, got {loss!r}")
     n_starts = positive_int(starts, "starts")
@@ -176,7 +188,9 @@ def fit(
         isinstance(shooting, (int, float)) and math.isfinite(shooting) and shooting > 0
     ):
         raise InvalidParameterError(f"shooting must be a time > 0 [s] or None, got {shooting!r}")
-    problem = Problem(par, shooting_stretches(training, shooting), backend, initial_state, budget)
+    problem = Problem(
+        par, shooting_stretches(training, shooting), backend, initial_state, budget, jacobian
+    )
     p = len(par.parameters)
     needed = MIN_SAMPLES_PER_PARAMETER * p + problem.states.size
     if problem.size < needed:
