@@ -7,6 +7,10 @@
 - ``softmpc/SoftArmReach-v0``: :class:`~softmpc.envs.reach.SoftArmReachEnv`, the tip
   reaching a point;
 
+each with a vector entry point, ``gymnasium.make_vec(id, num_envs=N,
+vectorization_mode="vector_entry_point")``: N envs stepped together by the compiled core
+(:class:`~softmpc.envs.vector.SoftArmVectorEnv`);
+
 so ``gymnasium.make("softmpc/SoftArm-v0", arm="models/pneumatic_finger.toml")`` builds one
 from any arm file. It needs gymnasium (``pip install 'softmpc[gym]'``); ``import softmpc``
 does not import it.
@@ -26,7 +30,7 @@ except ImportError as exc:
 from softmpc.envs.reach import SoftArmReachEnv
 from softmpc.envs.soft_arm import SoftArmEnv
 
-__all__ = ["ENVIRONMENTS", "SoftArmEnv", "SoftArmReachEnv"]
+__all__ = ["ENVIRONMENTS", "VECTOR_ENVIRONMENTS", "SoftArmEnv", "SoftArmReachEnv"]
 
 ENVIRONMENTS = {
     "softmpc/SoftArm-v0": "softmpc.envs.soft_arm:SoftArmEnv",
@@ -34,6 +38,13 @@ ENVIRONMENTS = {
 }
 """Registered id -> entry point."""
 
+VECTOR_ENVIRONMENTS = {
+    "softmpc/SoftArm-v0": "softmpc.envs.vector:SoftArmVectorEnv",
+    "softmpc/SoftArmReach-v0": "softmpc.envs.vector:SoftArmReachVectorEnv",
+}
+"""Registered id -> vector entry point (``gymnasium.make_vec(id, num_envs=N,
+vectorization_mode="vector_entry_point")``: :mod:`softmpc.envs.vector`)."""
+
 for _id, _entry in ENVIRONMENTS.items():
     if _id not in gymnasium.registry:
-        gymnasium.register(id=_id, entry_point=_entry)
+        gymnasium.register(id=_id, entry_point=_entry, vector_entry_point=VECTOR_ENVIRONMENTS[_id])

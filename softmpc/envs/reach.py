@@ -19,7 +19,7 @@ import numpy as np
 
 from softmpc._validation import as_vector
 from softmpc.envs.soft_arm import SoftArmEnv
-from softmpc.model.kinematics import tip_position
+from softmpc.model.kinematics import tip_position, tip_positions
 
 __all__ = ["SoftArmReachEnv"]
 
@@ -39,12 +39,18 @@ class SoftArmReachEnv(SoftArmEnv):
         span = self.target_range
         return tip_position(self.np_random.uniform(-span, span, self.plant.n), self.arm)
 
+    @property
+    def constant_target(self) -> bool:
+        """True: the tip target stays the episode's."""
+        return True
+
     def _target_now(self, t: float) -> np.ndarray:
         return self._target
 
-    def _error(self, x: np.ndarray, target: np.ndarray) -> float:
-        e = tip_position(x[: self._n], self.arm) - target
-        return float(e.dot(e)) / self.arm.total_length**2
+    def _errors(self, q: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        e = tip_positions(q, self.arm) - targets
+        result: np.ndarray = np.einsum("ij,ij->i", e, e) / self.arm.total_length**2
+        return result
 
     def _ghost(self) -> tuple[np.ndarray | None, np.ndarray | None]:
         return None, self._target

@@ -206,14 +206,36 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
         span = self.target_range
         return self.np_random.uniform(-span, span, self.plant.n)
 
+    @property
+    def constant_target(self) -> bool:
+        """Whether the target stays the episode's drawn one (no reference q_d(t))."""
+        return self._reference_fn is None
+
     def _target_now(self, t: float) -> np.ndarray:
         if self._reference_fn is None:
             return self._target
         return np.asarray(self._reference_fn(t), dtype=float)
 
-    def _error(self, x: np.ndarray, target: np.ndarray) -> float:
-        e = x[: self._n] - target
-        return float(e.dot(e))
+    def _errors(self, q: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """‖q − q_d‖² per row of q (B, n) [rad] and targets (B, n), shape (B,)."""
+        e = q - targets
+        result: np.ndarray = np.einsum("ij,ij->i", e, e)
+        return result
+
+    def _rewards(self, x: np.ndarray, targets: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """The reward (module docstring) per row of the states x (B, 2n + n_z), the targets
+        (B, n_target) and the clipped actions u (B, n_u), shape (B,); one implementation for
+        this env's step and the vector env's (:mod:`softmpc.envs.vector`)."""
+        a = (u - self._middle) / self._half
+        effort: np.ndarray = np.einsum("ij,ij->i", a, a)
+        return -self._errors(x[:, : self._n], targets) - self.effort_weight * effort
+
+    def _observations(self, x: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """The observations of the rows of x (B, 2n + n_z) and targets, clipped to the Box."""
+        n2 = 2 * self._n
+        obs = np.concatenate((x[:, :n2], targets, x[:, n2:]), axis=1)
+        # np.minimum/np.maximum: the same as np.clip, at half its call overhead.
+        return np.minimum(np.maximum(obs, self._obs_low, out=obs), self._obs_high, out=obs)
 
     # ---- the Gymnasium API ----------------------------------------------------------------
     @property
@@ -239,6 +261,22 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
         Returns:
             (observation, info); info holds ``"t"`` [s].
         """
+        x0, first = self._start(seed, options)
+        x = self.session.reset(x0)
+        self._k = 0
+        self._done = False
+        self._tips = []
+        self._wall_start = time.perf_counter()
+        if self.render_mode == "human":
+            self.render()
+        return self._observation(x, first), {"t": 0.0}
+
+    def _start(
+        self, seed: int | None, options: dict[str, Any] | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """Seed the generator, draw an episode's start and target (module docstring) and
+        return (x0, the target at t = 0): :meth:`reset`'s draw, and each sub-env's in the
+        vector env."""
         super().reset(seed=seed)
         opts = options or {}
         n = self._n
@@ -253,20 +291,10 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ShapeError(
                 f"reference must return shape ({self._target_length()},), got {first.shape}"
             )
-        x = self.session.reset(self.plant.initial_state(q0, dq0))
-        self._k = 0
-        self._done = False
-        self._tips = []
-        self._wall_start = time.perf_counter()
-        if self.render_mode == "human":
-            self.render()
-        return self._observation(x, first), {"t": 0.0}
+        return self.plant.initial_state(q0, dq0), first
 
     def _observation(self, x: np.ndarray, target: np.ndarray) -> np.ndarray:
-        n2 = 2 * self._n
-        obs = np.concatenate((x[:n2], target, x[n2:]))
-        # np.minimum/np.maximum: the same as np.clip, at half its call overhead.
-        return np.minimum(np.maximum(obs, self._obs_low, out=obs), self._obs_high, out=obs)
+        return self._observations(x[None], target[None])[0]
 
     def step(self, action: npt.ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Hold ``action`` (clipped to the Box) over one control period.
@@ -297,8 +325,7 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._k += 1
         t = self._k * self.control_dt
         target = self._target_now(t)
-        a = (u - self._middle) / self._half
-        reward = -self._error(x, target) - self.effort_weight * float(a.dot(a))
+        reward = float(self._rewards(x[None], target[None], u[None])[0])
         truncated = self._k >= self.max_steps
         self._done = truncated
         if self.render_mode is not None:

@@ -15,6 +15,7 @@
 //   _core/dp5.hpp          advance_dp5: a control period of fixed DP5 substeps
 //   _core/exprb43.hpp      advance_exprb43: a control period of error-controlled exprb43
 //   _core/ekf.hpp          one EKF update (predict and correct) for the ideal torque input
+//   _core/batch.hpp        parallel_for: a batch of plants split across threads
 //
 // The Python code is the reference of each (the NumPy backend, the actuator classes, the
 // integrators' NumPy paths, the EKF of softmpc/estimators/ekf.py); tests/test_backends.py, test_hybrid.py, test_derivatives.py,
@@ -28,6 +29,7 @@
 #include <algorithm>
 #include <memory>
 #include <optional>
+#include <set>
 #include <stdexcept>
 #include <string>
 #include <tuple>
@@ -35,6 +37,7 @@
 #include <vector>
 
 #include "_core/actuators.hpp"
+#include "_core/batch.hpp"
 #include "_core/common.hpp"
 #include "_core/derivatives.hpp"
 #include "_core/dp5.hpp"
@@ -176,6 +179,72 @@ py::tuple advance_exprb43(Core& core, const Array& x, const Array& u, double dt,
                         stage_q);
 }
 
+using WritableArray = py::array_t<double, py::array::c_style>;
+
+// B plants of one layout and actuator kind, one Core each (their parameters, Pinocchio data
+// and work space), advanced over one control period of fixed DP5 substeps with the rows of u
+// held, split across `threads` threads with the GIL released. x (B, d) is advanced in place;
+// the rows of inactive plants are left alone. Returns (status, substep) per plant, as
+// advance_dp5's (a diverged plant's row holds the state of its failure).
+py::tuple advance_dp5_batch(const std::vector<Core*>& cores, WritableArray x, const Array& u,
+                            double h, int substeps, double q_bound, double dq_bound,
+                            const py::list& actuators, const py::list& viscoelastic,
+                            const py::array_t<bool, py::array::c_style | py::array::forcecast>&
+                                active,
+                            int threads) {
+  const auto count = static_cast<py::ssize_t>(cores.size());
+  if (count < 1) throw std::invalid_argument("the batch needs at least one plant");
+  if (static_cast<py::ssize_t>(actuators.size()) != count ||
+      static_cast<py::ssize_t>(viscoelastic.size()) != count)
+    throw std::invalid_argument("actuators and viscoelastic must have one entry per plant (" +
+                                std::to_string(count) + ")");
+  if (std::set<const Core*>(cores.begin(), cores.end()).size() != cores.size())
+    throw std::invalid_argument("each plant of a batch needs a core of its own");
+  py::ssize_t d = -1, m = -1;
+  for (py::ssize_t i = 0; i < count; ++i) {
+    const py::handle a = actuators[i], b = viscoelastic[i];
+    cores[i]->plant.drive(a.is_none() ? nullptr : a.cast<ActuatorModel*>(),
+                          b.is_none() ? nullptr : b.cast<const Viscoelastic*>());
+    if (i == 0) {
+      d = cores[0]->plant.state_size();
+      m = cores[0]->plant.input_size();
+    } else if (cores[i]->plant.state_size() != d || cores[i]->plant.input_size() != m) {
+      throw std::invalid_argument("plant " + std::to_string(i) +
+                                  " has another state or command size than plant 0");
+    }
+  }
+  if (x.ndim() != 2 || x.shape(0) != count || x.shape(1) != d)
+    throw std::invalid_argument("x must have shape (" + std::to_string(count) + ", " +
+                                std::to_string(d) + ")");
+  if (u.ndim() != 2 || u.shape(0) != count || u.shape(1) != m)
+    throw std::invalid_argument("u must have shape (" + std::to_string(count) + ", " +
+                                std::to_string(m) + ")");
+  if (active.ndim() != 1 || active.shape(0) != count)
+    throw std::invalid_argument("active must have shape (" + std::to_string(count) + ",)");
+  py::array_t<int> status(count), failed(count);
+  double* states = x.mutable_data();
+  const double* commands = u.data();
+  const bool* on = active.data();
+  int* status_data = status.mutable_data();
+  int* failed_data = failed.mutable_data();
+  {
+    py::gil_scoped_release release;
+    softmpc::core::parallel_for(static_cast<int>(count), threads, [&](int i) {
+      if (!on[i]) {
+        status_data[i] = softmpc::core::kOk;
+        failed_data[i] = -1;
+        return;
+      }
+      Core& core = *cores[i];
+      const auto result = core.dp5.advance(core.plant, states + i * d, commands + i * m, h,
+                                           substeps, q_bound, dq_bound);
+      status_data[i] = result.first;
+      failed_data[i] = result.second;
+    });
+  }
+  return py::make_tuple(status, failed);
+}
+
 void bind_core(py::module_& module) {
   py::class_<Core>(module, "DynamicsCore")
       .def(py::init<const std::vector<softmpc::core::JointSpec>&, const Eigen::Vector3d&, int,
@@ -218,8 +287,6 @@ struct Ekf {
   Core& core;
   softmpc::core::IdealTorqueEkf ekf;
 };
-
-using WritableArray = py::array_t<double, py::array::c_style>;
 
 void bind_ekf(py::module_& module) {
   py::class_<Ekf>(module, "IdealTorqueEkf")
@@ -348,6 +415,16 @@ PYBIND11_MODULE(_dynamics_core, module) {
       py::arg("A"), py::arg("h"), py::arg("augmented") = false,
       "(φ1(hA/2), φ1(hA), φ3(hA), φ4(hA), augmented): exprb43's φ matrices as advance_exprb43 "
       "computes them; augmented=True forces the augmented-exponential route (for tests).");
+  module.def("advance_dp5_batch", &advance_dp5_batch, py::arg("cores"), py::arg("x").noconvert(),
+             py::arg("u"), py::arg("h"), py::arg("substeps"), py::arg("q_bound"),
+             py::arg("dq_bound"), py::arg("actuators"), py::arg("viscoelastic"),
+             py::arg("active"), py::arg("threads") = 0,
+             "(status, substep), each (B,): one control period of `substeps` DP5 steps of "
+             "size h for each of the B plants (one DynamicsCore each, with its actuator and "
+             "viscoelastic branches or None) with the rows of u held, the rows of x (B, d; "
+             "float64, C order) advanced in place, the plants with active False skipped, "
+             "across `threads` threads (0: the hardware's) with the GIL released (see "
+             "_core/batch.hpp).");
   module.attr("EKF_INPUT") = softmpc::core::kEkfInput;
   module.attr("EKF_MODEL") = softmpc::core::kEkfModel;
   module.attr("EKF_NOT_FINITE") = softmpc::core::kEkfNotFinite;
