@@ -8,6 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from softmpc._atomic import staged_file
+from softmpc.bench.batch import batch_rows
 from softmpc.bench.env_steps import env_steps_rows
 from softmpc.bench.hybrid import hybrid_rows
 from softmpc.bench.nmpc import nmpc_rows
@@ -173,6 +174,7 @@ def format_table(results: dict[str, Any]) -> str:
         *hybrid_rows(results),
         *_scenario_rows(results),
         *env_steps_rows(results),
+        *batch_rows(results),
         *_pneumatic_rows(results),
         *nmpc_rows(results),
         *_other_rows(results),

@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from softmpc.bench.batch import bench_batch
 from softmpc.bench.env_steps import bench_env_steps
 from softmpc.bench.estimation import bench_estimation
 from softmpc.bench.hybrid import bench_hybrid
@@ -89,6 +90,11 @@ PARTS: tuple[BenchPart, ...] = (
         lambda s, r: bench_ramp(s, r["_reference_tip"], integrator="dp5"),
     ),
     BenchPart("env_steps", "Gymnasium env steps vs simulate()", lambda s, r: bench_env_steps(s)),
+    BenchPart(
+        "batch",
+        "vector env (64 envs, compiled batch) vs SyncVectorEnv",
+        lambda s, r: bench_batch(s),
+    ),
     BenchPart(
         "pneumatic",
         "pneumatic ramp (compiled core, then the NumPy path)",

@@ -100,6 +100,13 @@ TARGETS: tuple[Target, ...] = (
         lambda r: r["env_steps"]["env"]["steps_per_cpu_s"] if "env" in r["env_steps"] else math.nan,
     ),
     Target(
+        "vector env over SyncVectorEnv of the single env, env-steps/s, N = 64, random actions",
+        "x",
+        10.0,
+        False,
+        lambda r: r["batch"].get("vector_over_sync_default") if "batch" in r else None,
+    ),
+    Target(
         "3 s pneumatic ramp, default simulate(), real-time factor",
         "x",
         10.0,

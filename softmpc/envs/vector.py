@@ -135,7 +135,7 @@ class SoftArmVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
     ) -> None:
         x0 = np.zeros_like(self.batch.x)
         for i in np.flatnonzero(mask):
-            x0[i], self._targets[i] = self.envs[i]._start(seeds[i], options)
+            x0[i], self._targets[i] = self.envs[i]._start(seeds[int(i)], options)
         self.batch.reset(x0, mask)
         self._k[mask] = 0
         self._autoreset[mask] = False

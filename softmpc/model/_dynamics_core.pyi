@@ -29,6 +29,19 @@ _JointSpec = tuple[
 def phi_functions(
     A: npt.ArrayLike, h: float, augmented: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]: ...
+def advance_dp5_batch(
+    cores: Sequence[DynamicsCore],
+    x: np.ndarray,
+    u: npt.ArrayLike,
+    h: float,
+    substeps: int,
+    q_bound: float,
+    dq_bound: float,
+    actuators: Sequence[Actuator | None],
+    viscoelastic: Sequence[Viscoelastic | None],
+    active: npt.ArrayLike,
+    threads: int = 0,
+) -> tuple[np.ndarray, np.ndarray]: ...
 
 class DynamicsCore:
     def __init__(

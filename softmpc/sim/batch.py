@@ -27,6 +27,7 @@ from __future__ import annotations
 import dataclasses
 import os
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -73,11 +74,11 @@ def batch_arms(
             tables[name] = as_matrix(value, name, (b, n))
     arms = []
     for i in range(b):
-        segments = tuple(
-            dataclasses.replace(seg, **{name: float(t[i, j]) for name, t in tables.items()})
-            for j, seg in enumerate(arm.segments)
-        )
-        arms.append(dataclasses.replace(arm, segments=segments))
+        segments = []
+        for j, seg in enumerate(arm.segments):
+            values: dict[str, Any] = {name: float(t[i, j]) for name, t in tables.items()}
+            segments.append(dataclasses.replace(seg, **values))
+        arms.append(dataclasses.replace(arm, segments=tuple(segments)))
     return arms
 
 

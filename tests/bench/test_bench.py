@@ -165,6 +165,7 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         "scenario_default",
         "scenario_dp5",
         "env_steps",
+        "batch",
         "pneumatic",
         "nmpc",
         "numpy_backend",
