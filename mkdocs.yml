@@ -79,6 +79,7 @@ nav:
       - Viewer: viewer.md
       - Video: video.md
       - Gymnasium environments: environments.md
+      - Batched simulation and the vector env: batch.md
       - Command line: cli.md
       - Errors: errors.md
       - Sweeps: sweeps.md

@@ -62,6 +62,7 @@ _LAZY: dict[str, str] = {
     "constant": "softmpc.references",
     # simulation, analysis, files, viewer
     "simulate": "softmpc.sim.loop",
+    "PlantBatch": "softmpc.sim.batch",
     "SimulationResult": "softmpc.sim.result",
     "compute_metrics": "softmpc.analysis.metrics",
     "load_arm": "softmpc.io.arm_file",
@@ -92,6 +93,7 @@ __all__ = [
     "NonlinearMPC",
     "Plane",
     "Plant",
+    "PlantBatch",
     "PressureLag",
     "Reference",
     "RigidObject",
@@ -157,6 +159,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.model.plant import Plant
     from softmpc.model.urdf import build_urdf
     from softmpc.references import constant, paper_ramp, paper_sine, ramp, sine
+    from softmpc.sim.batch import PlantBatch
     from softmpc.sim.loop import simulate
     from softmpc.sim.result import SimulationResult
     from softmpc.viz.live import LiveViewer
