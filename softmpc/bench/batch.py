@@ -34,6 +34,9 @@ __all__ = ["NUM_ENVS", "batch_rows", "bench_batch"]
 NUM_ENVS = 64
 """N, the envs stepped together."""
 
+WARM_UP = 5
+"""Untimed steps of each way before the timed runs."""
+
 
 def _load() -> float | None:
     return os.getloadavg()[0] if hasattr(os, "getloadavg") else None
@@ -83,17 +86,17 @@ def bench_batch(settings: BenchSettings, num_envs: int = NUM_ENVS) -> dict[str, 
     space.seed(0)
     actions = [space.sample() for _ in range(steps)]
 
-    def run(env: Any) -> tuple[np.ndarray, np.ndarray]:
+    def run(env: Any, count: int = steps) -> tuple[np.ndarray, np.ndarray]:
         observations, _ = env.reset(seed=1)
         rewards = []
-        for a in actions:
+        for a in actions[:count]:
             observations, reward, _, _, _ = env.step(a)
             rewards.append(reward)
         return observations, np.array(rewards)
 
     runs: dict[str, list[tuple[dict[str, Any], Any]]] = {name: [] for name in ways}
     for env in ways.values():
-        run(env)  # warm-up, untimed
+        run(env, WARM_UP)  # untimed
     for _ in range(settings.scenario_repeats):  # alternated: a change of load hits all alike
         for name, env in ways.items():
             runs[name].append(time_runs(partial(run, env), 1))

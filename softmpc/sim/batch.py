@@ -210,7 +210,10 @@ class PlantBatch:
             NonFiniteError: a reset row of x0 is not finite.
         """
         mask = self._mask(envs)
-        x = as_matrix(np.where(mask[:, None], x0, 0.0), "x0", self.x.shape)
+        x = np.asarray(x0, dtype=float)
+        if x.shape != self.x.shape:
+            raise ShapeError(f"x0 must have shape {self.x.shape}, got {x.shape}")
+        x = as_matrix(np.where(mask[:, None], x, 0.0), "x0", self.x.shape)
         self.x[mask] = x[mask]
         self._pending[:, mask] = 0.0
         self.applied[mask] = 0.0

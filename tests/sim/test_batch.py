@@ -12,6 +12,7 @@ import softmpc
 from softmpc.errors import (
     ControllerError,
     InvalidParameterError,
+    NonFiniteError,
     ShapeError,
     SoftMPCTypeError,
 )
@@ -161,6 +162,10 @@ def test_refusals_name_the_quantity() -> None:
         batch.step(np.zeros(2), 0.0)
     with pytest.raises(ShapeError, match=r"x0 must have shape \(1, 4\)"):
         batch.reset(np.zeros((2, 4)))
+    with pytest.raises(ShapeError, match=r"x0 must have shape \(1, 4\), got \(3, 5\)"):
+        batch.reset(np.zeros((3, 5)))
+    with pytest.raises(NonFiniteError, match="x0"):
+        batch.reset(np.full((1, 4), np.nan))
     with pytest.raises(ShapeError, match="envs must be a boolean mask"):
         batch.step(np.zeros((1, 2)), 0.0, envs=np.array([1]))
     with pytest.raises(ShapeError, match=r"stiffness must have shape \(3, 2\)"):
