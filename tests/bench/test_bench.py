@@ -426,3 +426,22 @@ def test_quick_run_env_steps_replay_the_same_physics(results: dict[str, Any]) ->
         e["env_over_simulate"], e["env"]["steps_per_s"] / e["simulate"]["steps_per_s"], rtol=1e-12
     )
     assert "Gymnasium env steps" in format_table(results)
+
+
+def test_quick_run_vector_env_against_sync_vector_env(quick_run: dict[str, Any]) -> None:
+    b = quick_run["results"]["batch"]
+    assert b["num_envs"] == 64
+    assert b["max_difference"] <= 1e-10  # the same plants, step and actions: the same figures
+    for way in ("sync_default", "sync_dp5", "vector", "vector_1_thread"):
+        np.testing.assert_allclose(
+            b[way]["env_steps_per_s"], 64 * b["steps"] / b[way]["wall_s"], rtol=1e-12
+        )
+    np.testing.assert_allclose(
+        b["vector_over_sync_default"],
+        b["vector"]["env_steps_per_s"] / b["sync_default"]["env_steps_per_s"],
+        rtol=1e-12,
+    )
+    assert (
+        "| vector env (make_vec, vector_entry_point), N = 64, random actions |"
+        in (quick_run["stdout"])
+    )

@@ -172,3 +172,21 @@ def test_refusals_name_the_quantity() -> None:
         batch_arms(softmpc.PAPER_ARM, 3, stiffness=np.ones((2, 2)))
     with pytest.raises(InvalidParameterError, match="segment stiffness"):
         batch_arms(softmpc.PAPER_ARM, 1, stiffness=[[-1.0, 0.1]])
+
+
+def test_valve_chambers_with_per_env_parameters_match_sessions() -> None:
+    rng = np.random.default_rng(11)
+    actuators = [ValveChamber(gain=g, volume=v) for g, v in ((1e-6, 2e-5), (2e-6, 1e-5))]
+    plants = [Plant(CurvatureDynamics(softmpc.PAPER_ARM), a) for a in actuators]
+    batch = PlantBatch(plants, 1e-3, threads=2)
+    reference = sessions_for(plants, batch)
+    x0 = np.stack([p.initial_state(np.zeros(2), np.zeros(2)) for p in plants])
+    batch.reset(x0)
+    for i, session in enumerate(reference):
+        session.reset(x0[i])
+    for k in range(50):
+        u = rng.uniform(-1.0, 1.0, (2, 2))
+        x = batch.step(u, k * 1e-3)
+        for i, session in enumerate(reference):
+            np.testing.assert_allclose(x[i], session.step(u[i], k * 1e-3), rtol=1e-13, atol=1e-9)
+    assert np.ptp(x[:, 4:], axis=0).max() > 1.0  # the two chambers' pressures differ [Pa]
