@@ -4,18 +4,21 @@
 actions (uniform in the action Box, seeded) from the same seeds, in one process:
 
 - ``sync_default``: ``gymnasium.vector.SyncVectorEnv`` over the single env as it comes
-  (its default integrator, exprb43, whose error control restarts at every jump of the
-  command);
-- ``sync_dp5``: the same over single envs with ``integrator="dp5"`` at the batch's step
-  (the integrator the vector env uses: the same figures, env by env);
-- ``vector``: ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``
-  (:class:`~softmpc.envs.vector.SoftArmVectorEnv`) on every core, and ``vector_1_thread``
-  on one.
+  (its default integrator, exprb43 under error control, which restarts at every jump of
+  the command);
+- ``sync_dp5``: the same over single envs with ``integrator="dp5"`` at the batch's DP5 step;
+- ``vector_dp5``: ``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``
+  (:class:`~softmpc.envs.vector.SoftArmVectorEnv`) with ``integrator="dp5"`` (env by env
+  the same figures as ``sync_dp5``);
+- ``vector``: the vector env as it comes (exprb43 with fixed substeps,
+  :data:`~softmpc.sim.batch.EXPRB43_SUBSTEPS` a period).
 
 Each figure is env-steps (N × steps) over the median wall time of alternated runs; the load
-average is read before and after; ``max_difference`` is the largest difference of the
-observations and rewards of ``sync_dp5`` and ``vector`` (they integrate the same plants with
-the same step).
+average is read before and after. ``max_difference`` is the largest difference of the
+observations and rewards of ``sync_dp5`` and ``vector_dp5`` (the same plants, integrator and
+step); ``default_q_difference_rad`` the largest difference of the joint angles observed last by
+``vector`` and ``sync_default`` (the vector env's integration error against the single env's
+error-controlled one; one episode, no reset within the run).
 """
 
 from __future__ import annotations
@@ -46,10 +49,11 @@ def bench_batch(settings: BenchSettings, num_envs: int = NUM_ENVS) -> dict[str, 
     """Env-steps per second of the four ways (module docstring) with the same actions.
 
     Returns:
-        ``{"num_envs", "steps", "physics_dt_s", "threads", "load_before", "load_after",
-        "sync_default", "sync_dp5", "vector", "vector_1_thread", "vector_over_sync_default",
-        "vector_over_sync_dp5", "max_difference"}``, each way ``{"wall_s", "env_steps_per_s"}``;
-        or ``{"skipped": reason}`` without gymnasium.
+        ``{"num_envs", "steps", "physics_dt_s", "substeps", "threads", "load_before",
+        "load_after", "sync_default", "sync_dp5", "vector_dp5", "vector",
+        "vector_over_sync_default", "vector_dp5_over_sync_dp5", "vector_over_sync_dp5",
+        "max_difference", "default_q_difference_rad"}``, each way ``{"wall_s",
+        "env_steps_per_s"}``; or ``{"skipped": reason}`` without gymnasium.
     """
     try:
         import gymnasium
@@ -61,10 +65,15 @@ def bench_batch(settings: BenchSettings, num_envs: int = NUM_ENVS) -> dict[str, 
     steps = 40 if quick else 200
     env_id = "softmpc/SoftArm-v0"
     load_before = _load()
-    vector = gymnasium.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point")
-    # make_vec is typed to return the VectorEnv base; this one is a SoftArmVectorEnv
-    single = vector.unwrapped.batch  # type: ignore[attr-defined]
-    h = single.step_size
+
+    def vectorised(**kwargs: Any) -> Any:
+        return gymnasium.make_vec(
+            env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs
+        )
+
+    vector, vector_dp5 = vectorised(), vectorised(integrator="dp5")
+    batch, batch_dp5 = (v.unwrapped.batch for v in (vector, vector_dp5))  # SoftArmVectorEnvs
+    h = batch_dp5.step_size
 
     def sync(**kwargs: Any) -> Any:
         return gymnasium.vector.SyncVectorEnv(
@@ -77,10 +86,8 @@ def bench_batch(settings: BenchSettings, num_envs: int = NUM_ENVS) -> dict[str, 
     ways = {
         "sync_default": sync(),
         "sync_dp5": sync(integrator="dp5", physics_dt=h),
+        "vector_dp5": vector_dp5,
         "vector": vector,
-        "vector_1_thread": gymnasium.make_vec(
-            env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", threads=1
-        ),
     }
     space = vector.action_space
     space.seed(0)
@@ -104,24 +111,28 @@ def bench_batch(settings: BenchSettings, num_envs: int = NUM_ENVS) -> dict[str, 
     for name, timed in runs.items():
         wall = float(np.median([timing["wall_s"] for timing, _ in timed]))
         figures[name] = {"wall_s": wall, "env_steps_per_s": num_envs * steps / wall}
-    (obs_sync, rew_sync), (obs_vec, rew_vec) = runs["sync_dp5"][-1][1], runs["vector"][-1][1]
+    (obs_sync, rew_sync), (obs_vec, rew_vec) = runs["sync_dp5"][-1][1], runs["vector_dp5"][-1][1]
+    n = batch.plants[0].n
+    q_default = runs["sync_default"][-1][1][0][:, :n] - runs["vector"][-1][1][0][:, :n]
     for env in ways.values():
         env.close()
+    rate = {name: f["env_steps_per_s"] for name, f in figures.items()}
     return {
         "num_envs": num_envs,
         "steps": steps,
         "physics_dt_s": h,
-        "threads": single.threads,
+        "substeps": batch.substeps,
+        "threads": batch.threads,
         "load_before": load_before,
         "load_after": _load(),
         **figures,
-        "vector_over_sync_default": figures["vector"]["env_steps_per_s"]
-        / figures["sync_default"]["env_steps_per_s"],
-        "vector_over_sync_dp5": figures["vector"]["env_steps_per_s"]
-        / figures["sync_dp5"]["env_steps_per_s"],
+        "vector_over_sync_default": rate["vector"] / rate["sync_default"],
+        "vector_dp5_over_sync_dp5": rate["vector_dp5"] / rate["sync_dp5"],
+        "vector_over_sync_dp5": rate["vector"] / rate["sync_dp5"],
         "max_difference": float(
             max(np.max(np.abs(obs_sync - obs_vec)), np.max(np.abs(rew_sync - rew_vec)))
         ),
+        "default_q_difference_rad": float(np.max(np.abs(q_default))),
     }
 
 
@@ -134,16 +145,20 @@ def batch_rows(results: dict[str, Any]) -> list[str]:
     def load(value: float | None) -> str:
         return "unknown" if value is None else f"{value:.2f}"
 
-    rate = {name: b[name]["env_steps_per_s"] for name in ("sync_default", "sync_dp5", "vector")}
+    rate = {
+        name: b[name]["env_steps_per_s"]
+        for name in ("sync_default", "sync_dp5", "vector_dp5", "vector")
+    }
     return [
         f"| vector env (make_vec, vector_entry_point), N = {b['num_envs']}, random actions | "
-        f"{rate['vector']:,.0f} env-steps/s | {b['threads']} threads "
-        f"({b['vector_1_thread']['env_steps_per_s']:,.0f} /s on 1); DP5 at "
-        f"{b['physics_dt_s']:.6g} s; load average {load(b['load_before'])} before, "
+        f"{rate['vector']:,.0f} env-steps/s | its default, exprb43 with {b['substeps']} fixed "
+        f"substep(s), {b['threads']} threads (q within {b['default_q_difference_rad']:.1e} rad "
+        f"of the single env's); with integrator='dp5' at {b['physics_dt_s']:.6g} s: "
+        f"{rate['vector_dp5']:,.0f} /s; load average {load(b['load_before'])} before, "
         f"{load(b['load_after'])} after |",
         f"| SyncVectorEnv over the single env, N = {b['num_envs']}, same actions | "
         f"{rate['sync_default']:,.0f} env-steps/s | default integrator; with "
         f"integrator='dp5': {rate['sync_dp5']:,.0f} /s; vector / sync "
-        f"{b['vector_over_sync_default']:.1f}x (default), {b['vector_over_sync_dp5']:.1f}x "
-        f"(dp5); vector vs sync dp5 differ by {b['max_difference']:.1e} |",
+        f"{b['vector_over_sync_default']:.1f}x (defaults), {b['vector_dp5_over_sync_dp5']:.1f}x "
+        f"(both dp5; they differ by {b['max_difference']:.1e}) |",
     ]

@@ -17,9 +17,14 @@ ignored; reward 0, neither terminated nor truncated), and ``reset(options={"rese
 mask})`` resets only the envs of the mask. Rewards, terminations (divergence) and truncations
 (``episode_time``) are the single env's.
 
-The integrator is fixed-step DP5 (:mod:`softmpc.sim.batch`); a ``SyncVectorEnv`` of single
-envs with ``integrator="dp5"`` and the same ``physics_dt`` gives the same observations and
-rewards (tests/envs/test_vector.py).
+The integrator is the batch's (:mod:`softmpc.sim.batch`), by default exprb43 with
+:data:`~softmpc.sim.batch.EXPRB43_SUBSTEPS` fixed substeps a period and no error control:
+NOT the single env's default (exprb43 under error control), a period of bounded cost under
+random actions, its q within about 2e-4 rad of a converged integration (docs/batch.md).
+``integrator="dp5"`` gives the same observations and rewards as a ``SyncVectorEnv`` of single
+envs with ``integrator="dp5"`` and the same ``physics_dt``; the default, as single envs
+whose session holds a :class:`~softmpc.realtime.fixed_step.FixedStep` of the same substeps
+(tests/envs/test_vector.py).
 """
 
 from __future__ import annotations
@@ -51,18 +56,23 @@ class SoftArmVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
         stiffness: K per env and segment, shape (N, n) [N·m/rad], or None (the arm's).
         damping: D per env and segment, shape (N, n) [N·m·s/rad], or None (the arm's).
         threads: the threads the batch uses (None: the machine's cores).
-        physics_dt: the DP5 step [s] (None: :class:`~softmpc.sim.batch.PlantBatch`'s default).
+        integrator: the batch's integrator, a name of
+            :data:`~softmpc.sim.batch.BATCH_INTEGRATORS` (fixed substeps a period).
+        substeps: its substeps a period (None: physics_dt, or the integrator's default).
+        physics_dt: its step [s] (None: substeps, or
+            :class:`~softmpc.sim.batch.PlantBatch`'s default).
         autoreset_mode: gymnasium's autoreset mode; only ``NEXT_STEP`` (the default).
         **env_kwargs: the single env's other arguments (control_dt, episode_time,
-            torque_limit, ...); not ``integrator`` (always DP5) nor ``render_mode``.
+            torque_limit, ...); not ``render_mode``.
 
     Attributes:
         envs: the N sub-environments (their ``session`` is not used).
         batch: the :class:`~softmpc.sim.batch.PlantBatch` of their plants.
 
     Raises:
-        InvalidParameterError: num_envs < 1, an integrator or render mode given, another
-            autoreset mode, or what the single env and the batch refuse.
+        InvalidParameterError: num_envs < 1, a render mode given, another autoreset mode, or
+            what the single env and the batch refuse (an unknown integrator, both substeps
+            and physics_dt).
     """
 
     env_class: type[SoftArmEnv] = SoftArmEnv
@@ -76,16 +86,18 @@ class SoftArmVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
         stiffness: npt.ArrayLike | None = None,
         damping: npt.ArrayLike | None = None,
         threads: int | None = None,
+        integrator: str = "exprb43",
+        substeps: int | None = None,
         physics_dt: float | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
         **env_kwargs: Any,
     ) -> None:
         count = positive_int(num_envs, "num_envs")
-        for key in ("integrator", "render_mode", "max_episode_steps"):
+        for key in ("render_mode", "max_episode_steps"):
             if env_kwargs.get(key) is not None:
                 raise InvalidParameterError(
-                    f"the vector env takes no {key} (DP5 over the batch, no rendering, "
-                    f"episodes of episode_time), got {key} = {env_kwargs[key]!r}"
+                    f"the vector env takes no {key} (no rendering, episodes of episode_time), "
+                    f"got {key} = {env_kwargs[key]!r}"
                 )
             env_kwargs.pop(key, None)
         mode = AutoresetMode(autoreset_mode)
@@ -94,13 +106,19 @@ class SoftArmVectorEnv(gym.vector.VectorEnv[np.ndarray, np.ndarray, np.ndarray])
                 f"the vector env resets in gymnasium's NEXT_STEP mode only, got {mode.value!r}"
             )
         arms = batch_arms(_arm_of(arm), count, stiffness=stiffness, damping=damping)
+        # the sub-envs' sessions are not stepped: the cheapest integrator to build
         self.envs: list[SoftArmEnv] = [
-            self.env_class(a, integrator="dp5", physics_dt=physics_dt, **env_kwargs) for a in arms
+            self.env_class(a, integrator="dp5", **env_kwargs) for a in arms
         ]
         first = self.envs[0]
         control_dt = first.control_dt
         self.batch = PlantBatch(
-            [env.plant for env in self.envs], control_dt, physics_dt, threads=threads
+            [env.plant for env in self.envs],
+            control_dt,
+            physics_dt,
+            integrator=integrator,
+            substeps=substeps,
+            threads=threads,
         )
         self.num_envs = count
         self.metadata = dict(first.metadata)

@@ -29,6 +29,7 @@
 #include <algorithm>
 #include <memory>
 #include <optional>
+#include <limits>
 #include <set>
 #include <stdexcept>
 #include <string>
@@ -182,16 +183,16 @@ py::tuple advance_exprb43(Core& core, const Array& x, const Array& u, double dt,
 using WritableArray = py::array_t<double, py::array::c_style>;
 
 // B plants of one layout and actuator kind, one Core each (their parameters, Pinocchio data
-// and work space), advanced over one control period of fixed DP5 substeps with the rows of u
-// held, split across `threads` threads with the GIL released. x (B, d) is advanced in place;
-// the rows of inactive plants are left alone. Returns (status, substep) per plant, as
-// advance_dp5's (a diverged plant's row holds the state of its failure).
-py::tuple advance_dp5_batch(const std::vector<Core*>& cores, WritableArray x, const Array& u,
-                            double h, int substeps, double q_bound, double dq_bound,
-                            const py::list& actuators, const py::list& viscoelastic,
-                            const py::array_t<bool, py::array::c_style | py::array::forcecast>&
-                                active,
-                            int threads) {
+// and work space), advanced over one control period with the rows of u held, split across
+// `threads` threads with the GIL released: period(core, state, command) advances one plant's
+// row in place and returns (status, failing substep or -1). x (B, d) is advanced in place;
+// the rows of inactive plants are left alone. Returns (status, substep) per plant (a diverged
+// plant's row holds the state of its failure).
+template <typename Period>
+py::tuple advance_batch(const std::vector<Core*>& cores, WritableArray x, const Array& u,
+                        const py::list& actuators, const py::list& viscoelastic,
+                        const py::array_t<bool, py::array::c_style | py::array::forcecast>& active,
+                        int threads, const Period& period) {
   const auto count = static_cast<py::ssize_t>(cores.size());
   if (count < 1) throw std::invalid_argument("the batch needs at least one plant");
   if (static_cast<py::ssize_t>(actuators.size()) != count ||
@@ -235,14 +236,48 @@ py::tuple advance_dp5_batch(const std::vector<Core*>& cores, WritableArray x, co
         failed_data[i] = -1;
         return;
       }
-      Core& core = *cores[i];
-      const auto result = core.dp5.advance(core.plant, states + i * d, commands + i * m, h,
-                                           substeps, q_bound, dq_bound);
+      const std::pair<int, int> result = period(*cores[i], states + i * d, commands + i * m);
       status_data[i] = result.first;
       failed_data[i] = result.second;
     });
   }
   return py::make_tuple(status, failed);
+}
+
+// advance_batch with `substeps` fixed DP5 steps of size h a period (advance_dp5's).
+py::tuple advance_dp5_batch(const std::vector<Core*>& cores, WritableArray x, const Array& u,
+                            double h, int substeps, double q_bound, double dq_bound,
+                            const py::list& actuators, const py::list& viscoelastic,
+                            const py::array_t<bool, py::array::c_style | py::array::forcecast>&
+                                active,
+                            int threads) {
+  return advance_batch(cores, x, u, actuators, viscoelastic, active, threads,
+                       [&](Core& core, double* state, const double* command) {
+                         return core.dp5.advance(core.plant, state, command, h, substeps,
+                                                 q_bound, dq_bound);
+                       });
+}
+
+// advance_batch with `substeps` fixed exprb43 steps over the period dt, without error
+// control (advance_exprb43 with an infinite tolerance and max_substeps = substeps, as
+// Exprb43.advance_fixed calls it).
+py::tuple advance_exprb43_batch(const std::vector<Core*>& cores, WritableArray x,
+                                const Array& u, double dt, int substeps, double q_bound,
+                                double dq_bound, const py::list& actuators,
+                                const py::list& viscoelastic,
+                                const py::array_t<bool, py::array::c_style |
+                                                            py::array::forcecast>& active,
+                                int threads) {
+  if (substeps < 1)
+    throw std::invalid_argument("substeps must be at least 1, got " + std::to_string(substeps));
+  const double tolerance = std::numeric_limits<double>::infinity();
+  return advance_batch(cores, x, u, actuators, viscoelastic, active, threads,
+                       [&](Core& core, double* state, const double* command) {
+                         const auto result =
+                             core.exprb43.advance(core.plant, state, command, dt, substeps,
+                                                  tolerance, substeps, q_bound, dq_bound);
+                         return std::make_pair(std::get<0>(result), std::get<2>(result));
+                       });
 }
 
 void bind_core(py::module_& module) {
@@ -425,6 +460,13 @@ PYBIND11_MODULE(_dynamics_core, module) {
              "float64, C order) advanced in place, the plants with active False skipped, "
              "across `threads` threads (0: the hardware's) with the GIL released (see "
              "_core/batch.hpp).");
+  module.def("advance_exprb43_batch", &advance_exprb43_batch, py::arg("cores"),
+             py::arg("x").noconvert(), py::arg("u"), py::arg("dt"), py::arg("substeps"),
+             py::arg("q_bound"), py::arg("dq_bound"), py::arg("actuators"),
+             py::arg("viscoelastic"), py::arg("active"), py::arg("threads") = 0,
+             "(status, substep), each (B,): advance_dp5_batch with one control period dt of "
+             "`substeps` fixed exprb43 steps per plant, without error control (advance_exprb43 "
+             "with tolerance inf and max_substeps = substeps).");
   module.attr("EKF_INPUT") = softmpc::core::kEkfInput;
   module.attr("EKF_MODEL") = softmpc::core::kEkfModel;
   module.attr("EKF_NOT_FINITE") = softmpc::core::kEkfNotFinite;

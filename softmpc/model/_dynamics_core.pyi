@@ -42,6 +42,19 @@ def advance_dp5_batch(
     active: npt.ArrayLike,
     threads: int = 0,
 ) -> tuple[np.ndarray, np.ndarray]: ...
+def advance_exprb43_batch(
+    cores: Sequence[DynamicsCore],
+    x: np.ndarray,
+    u: npt.ArrayLike,
+    dt: float,
+    substeps: int,
+    q_bound: float,
+    dq_bound: float,
+    actuators: Sequence[Actuator | None],
+    viscoelastic: Sequence[Viscoelastic | None],
+    active: npt.ArrayLike,
+    threads: int = 0,
+) -> tuple[np.ndarray, np.ndarray]: ...
 
 class DynamicsCore:
     def __init__(

@@ -5,28 +5,38 @@ differ env by env (:func:`batch_arms`: stiffness K and damping D per segment and
 per-env plant of one layout, e.g. actuator parameters, through the plants themselves), one
 state per env, and advances all of them over one control period Δt per :meth:`PlantBatch.step`
 with each env's command held (zero-order hold), in one call of the compiled core
-(``advance_dp5_batch``): the envs are split across ``threads`` threads with the GIL
-released, each env with a core of its own (its parameters, Pinocchio data and work space).
+(``advance_dp5_batch`` or ``advance_exprb43_batch``): the envs are split across ``threads``
+threads with the GIL released, each env with a core of its own (its parameters, Pinocchio
+data and work space).
 
 Per env, a step does what :class:`~softmpc.sim.session.PlantSession` does for one plant, in
 the same order: the command's check against the actuator's range, the actuator's transport
 delay (a delay line of whole periods), a robot's rigid torques at their effort limits, and
-fixed-step Dormand-Prince 5 substeps of eq. (2) with the divergence check after every substep
+the integrator's fixed substeps of eq. (2) with the divergence check after every substep
 (:func:`~softmpc.sim.integrators.base.check_state`'s bounds). An env that diverges is marked
 in :attr:`PlantBatch.diverged` with the message a single run would raise, its state left at
 the period's start, and it is skipped until it is reset; the other envs go on.
 
-The integrator is DP5 at a fixed step: an explicit method costs the same whatever the
-command does, while exprb43's error control restarts its step at every jump of the command
-(docs/batch.md measures both). The step is common to the batch: by default the smallest of
-the envs' :func:`~softmpc.sim.integrators.dp5.default_physics_step` at rest.
+The integrator takes a fixed number of substeps a period, so that a period costs the same
+whatever the command does (exprb43's error control restarts its step at every jump of the
+command; docs/batch.md measures it):
+
+* ``"dp5"`` (the default): Dormand-Prince 5 at a fixed step, by default the smallest of the
+  envs' :func:`~softmpc.sim.integrators.dp5.default_physics_step` at rest;
+* ``"exprb43"``: exprb43 substeps without error control, by default
+  :data:`EXPRB43_SUBSTEPS` a period, the period of
+  :meth:`Exprb43.advance_fixed <softmpc.sim.integrators.exprb43.Exprb43.advance_fixed>`
+  (it integrates the plant's linearisation exactly, so the count sets the accuracy, not the
+  stability).
+
+The step is common to the batch.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -40,7 +50,15 @@ from softmpc.model.plant import Plant
 from softmpc.sim.integrators.base import DQ_BOUND, Q_BOUND, diverged, steps_per_period
 from softmpc.sim.integrators.dp5 import default_physics_step
 
-__all__ = ["PlantBatch", "batch_arms"]
+__all__ = ["BATCH_INTEGRATORS", "EXPRB43_SUBSTEPS", "PlantBatch", "batch_arms"]
+
+BATCH_INTEGRATORS = ("dp5", "exprb43")
+"""The integrators a batch takes (module docstring)."""
+
+EXPRB43_SUBSTEPS = 1
+"""The default exprb43 substeps a period: under random command jumps on the paper's arm its
+q stays within 2.2e-4 rad of a converged integration at a quarter of DP5's cost
+(docs/batch.md's table)."""
 
 
 def batch_arms(
@@ -91,8 +109,12 @@ class PlantBatch:
             coordinate layout and actuator kind, each one the compiled core can advance
             (:meth:`~softmpc.model.plant.Plant.compiled`).
         control_dt: the control period Δt [s].
-        physics_dt: the DP5 step [s], dividing control_dt (None: the smallest of the plants'
-            :func:`~softmpc.sim.integrators.dp5.default_physics_step` at rest).
+        physics_dt: the integrator's step [s], dividing control_dt (None: ``substeps``, or
+            the integrator's default: for dp5 the smallest of the plants'
+            :func:`~softmpc.sim.integrators.dp5.default_physics_step` at rest, for exprb43
+            :data:`EXPRB43_SUBSTEPS` a period).
+        integrator: a name of :data:`BATCH_INTEGRATORS`.
+        substeps: the substeps a period (>= 1), instead of physics_dt.
         threads: the number of threads the envs are split across (None: the machine's
             cores, ``os.cpu_count()``).
 
@@ -100,8 +122,9 @@ class PlantBatch:
         plants: the plants.
         size: B.
         control_dt: Δt [s].
-        step_size: the DP5 step [s] (control_dt / substeps).
-        substeps: DP5 steps per period.
+        integrator: the integrator's name.
+        step_size: the integrator's step [s] (control_dt / substeps).
+        substeps: the integrator's steps per period.
         threads: the threads a step uses.
         x: the states, shape (B, 2n + n_z) (the batch's own array: copy it to keep it).
         applied: the commands held over the last period, shape (B, n_u).
@@ -113,8 +136,9 @@ class PlantBatch:
         SoftMPCTypeError: something other than Plants.
         InvalidParameterError: no plants, plants of different layouts or actuator kinds, a
             plant the core cannot advance (the NumPy backend, an actuator without
-            ``core_parameters``), two plants sharing a dynamics object, different delays, a
-            physics_dt that does not divide control_dt, or a non-positive threads.
+            ``core_parameters``), two plants sharing a dynamics object, different delays, an
+            unknown integrator, both physics_dt and substeps, a physics_dt that does not
+            divide control_dt, or a non-positive substeps or threads.
     """
 
     def __init__(
@@ -123,6 +147,8 @@ class PlantBatch:
         control_dt: float,
         physics_dt: float | None = None,
         *,
+        integrator: str = "dp5",
+        substeps: int | None = None,
         threads: int | None = None,
     ) -> None:
         plants = list(plants)
@@ -133,6 +159,16 @@ class PlantBatch:
                 raise SoftMPCTypeError(f"plants[{i}] must be a Plant, got {type(plant).__name__}")
         first = plants[0]
         self.control_dt = positive(control_dt, "control_dt", "s")
+        if integrator not in BATCH_INTEGRATORS:
+            raise InvalidParameterError(
+                f"integrator must be one of {BATCH_INTEGRATORS}, got {integrator!r}"
+            )
+        if physics_dt is not None and substeps is not None:
+            raise InvalidParameterError(
+                f"give physics_dt or substeps, not both: got physics_dt = {physics_dt!r} s and "
+                f"substeps = {substeps!r}"
+            )
+        self.integrator = integrator
         shape = _signature(first)
         compiled = []
         for i, plant in enumerate(plants):
@@ -164,8 +200,16 @@ class PlantBatch:
         self._cores = [c.core for c in compiled]
         self._actuators = [c.actuator for c in compiled]
         self._branches = [c.viscoelastic for c in compiled]
-        h = _common_step(plants, self.control_dt) if physics_dt is None else physics_dt
-        self.substeps = steps_per_period(self.control_dt, positive(h, "physics_dt", "s"))
+        if substeps is not None:
+            self.substeps = positive_int(substeps, "substeps")
+        elif physics_dt is not None:
+            self.substeps = steps_per_period(
+                self.control_dt, positive(physics_dt, "physics_dt", "s")
+            )
+        elif integrator == "exprb43":
+            self.substeps = EXPRB43_SUBSTEPS
+        else:
+            self.substeps = steps_per_period(self.control_dt, _common_step(plants, self.control_dt))
         self.step_size = self.control_dt / self.substeps
         self.threads = positive_int(
             (os.cpu_count() or 1) if threads is None else threads, "threads"
@@ -288,14 +332,20 @@ class PlantBatch:
 
 
 def _advance(batch: PlantBatch, u: np.ndarray, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """One period of the core's batched DP5 over the active envs (x advanced in place)."""
+    """One period of the core's batched integrator over the active envs (x advanced in
+    place): DP5 takes the step, exprb43 the period."""
     from softmpc.model import _dynamics_core
 
-    status, failed = _dynamics_core.advance_dp5_batch(
+    advance: Callable[..., tuple[np.ndarray, np.ndarray]]
+    if batch.integrator == "dp5":
+        advance, span = _dynamics_core.advance_dp5_batch, batch.step_size
+    else:
+        advance, span = _dynamics_core.advance_exprb43_batch, batch.control_dt
+    status, failed = advance(
         batch._cores,
         batch.x,
         np.ascontiguousarray(u, dtype=float),
-        batch.step_size,
+        span,
         batch.substeps,
         Q_BOUND,
         DQ_BOUND,

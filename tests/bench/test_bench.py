@@ -432,15 +432,21 @@ def test_quick_run_vector_env_against_sync_vector_env(quick_run: dict[str, Any])
     b = quick_run["results"]["batch"]
     assert b["num_envs"] == 64
     assert b["max_difference"] <= 1e-10  # the same plants, step and actions: the same figures
-    for way in ("sync_default", "sync_dp5", "vector", "vector_1_thread"):
+    # the vector env's fixed-step exprb43 against the single env's error-controlled one:
+    # docs/batch.md's accuracy, not the same figures
+    assert 0.0 < b["default_q_difference_rad"] < 1e-3
+    for way in ("sync_default", "sync_dp5", "vector_dp5", "vector"):
         np.testing.assert_allclose(
             b[way]["env_steps_per_s"], 64 * b["steps"] / b[way]["wall_s"], rtol=1e-12
         )
-    np.testing.assert_allclose(
-        b["vector_over_sync_default"],
-        b["vector"]["env_steps_per_s"] / b["sync_default"]["env_steps_per_s"],
-        rtol=1e-12,
-    )
+    for ratio, (top, bottom) in {
+        "vector_over_sync_default": ("vector", "sync_default"),
+        "vector_dp5_over_sync_dp5": ("vector_dp5", "sync_dp5"),
+        "vector_over_sync_dp5": ("vector", "sync_dp5"),
+    }.items():
+        np.testing.assert_allclose(
+            b[ratio], b[top]["env_steps_per_s"] / b[bottom]["env_steps_per_s"], rtol=1e-12
+        )
     assert (
         "| vector env (make_vec, vector_entry_point), N = 64, random actions |"
         in (quick_run["stdout"])

@@ -9,7 +9,9 @@ import pytest
 
 import softmpc
 from softmpc.errors import InvalidParameterError, ShapeError
-from softmpc.sim.batch import batch_arms
+from softmpc.realtime.fixed_step import FixedStep
+from softmpc.sim.batch import EXPRB43_SUBSTEPS, batch_arms
+from softmpc.sim.session import PlantSession
 
 gym = pytest.importorskip("gymnasium", reason="pip install 'softmpc[gym]'")
 from gymnasium.utils.env_checker import check_env  # noqa: E402
@@ -21,22 +23,43 @@ from softmpc.envs import SoftArmEnv  # noqa: E402
 
 IDS = ["softmpc/SoftArm-v0", "softmpc/SoftArmReach-v0"]
 N = 4
-SHORT = {"episode_time": 0.04, "physics_dt": 1.25e-4}  # 40 steps: autoresets in a run
+SHORT = {"episode_time": 0.04}  # 40 steps: autoresets in a run
+# the vector env's integrators and the single env stepping like each
+INTEGRATORS = {
+    "dp5": ({"integrator": "dp5", "physics_dt": 1.25e-4}, {"physics_dt": 1.25e-4}),
+    "exprb43 (default)": ({}, {"substeps": EXPRB43_SUBSTEPS}),
+    "exprb43, 2 substeps": ({"substeps": 2}, {"substeps": 2}),
+}
 
 
 def vector(env_id: str, **kwargs: object) -> VectorEnv:
     return gym.make_vec(env_id, num_envs=N, vectorization_mode="vector_entry_point", **kwargs)
 
 
+def single(env_id: str, substeps: int | None = None, **kwargs: object) -> gym.Env:
+    """The single env with DP5 (``physics_dt`` in kwargs) or, given substeps, a session
+    holding FixedStep: exprb43 substeps without error control, the vector env's exprb43."""
+    if substeps is None:
+        return gym.make(env_id, integrator="dp5", **kwargs)
+    env = gym.make(env_id, **kwargs)
+    inner = env.unwrapped
+    fixed = FixedStep(inner.plant, inner.control_dt, substeps)
+    inner.session = PlantSession(inner.plant, fixed, inner.control_dt)
+    return env
+
+
 def sync(env_id: str, **kwargs: object) -> SyncVectorEnv:
-    return SyncVectorEnv([lambda: gym.make(env_id, integrator="dp5", **kwargs) for _ in range(N)])
+    return SyncVectorEnv([lambda: single(env_id, **kwargs) for _ in range(N)])
 
 
+@pytest.mark.parametrize("integrator", INTEGRATORS)
 @pytest.mark.parametrize("env_id", IDS)
-def test_the_vector_env_steps_like_sync_vector_env(env_id: str) -> None:
+def test_the_vector_env_steps_like_sync_vector_env(env_id: str, integrator: str) -> None:
     """300 steps of random actions (a jump every period) with episodes of 40 steps, so that
     every env autoresets several times, and a non-finite action that terminates env 2."""
-    ours, theirs = vector(env_id, **SHORT), sync(env_id, **SHORT)
+    ours_kwargs, theirs_kwargs = INTEGRATORS[integrator]
+    ours = vector(env_id, **SHORT, **ours_kwargs)
+    theirs = sync(env_id, **SHORT, **theirs_kwargs)
     try:
         assert isinstance(ours, VectorEnv)
         assert ours.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
@@ -69,6 +92,8 @@ def test_the_vector_env_steps_like_sync_vector_env(env_id: str) -> None:
 def test_spaces_seeding_and_a_reset_mask_follow_gymnasium() -> None:
     envs = vector("softmpc/SoftArm-v0")
     try:
+        batch = envs.unwrapped.batch  # the default: exprb43, fixed substeps
+        assert (batch.integrator, batch.substeps) == ("exprb43", EXPRB43_SUBSTEPS)
         single = SoftArmEnv()
         assert envs.single_observation_space == single.observation_space
         assert envs.single_action_space == single.action_space
@@ -96,7 +121,9 @@ def test_spaces_seeding_and_a_reset_mask_follow_gymnasium() -> None:
 
 def test_a_sub_env_passes_the_checker_and_per_env_parameters_matter() -> None:
     stiffness = np.array([[0.068, 0.068], [0.2, 0.2], [0.068, 0.068], [0.5, 0.5]])
-    envs = vector("softmpc/SoftArm-v0", stiffness=stiffness, threads=2)
+    envs = vector(
+        "softmpc/SoftArm-v0", stiffness=stiffness, threads=2, integrator="dp5", physics_dt=1.25e-4
+    )
     try:
         check_env(envs.unwrapped.envs[0], skip_render_check=True)
         np.testing.assert_array_equal(envs.unwrapped.envs[3].arm.stiffness, [0.5, 0.5])
@@ -120,8 +147,10 @@ def test_a_sub_env_passes_the_checker_and_per_env_parameters_matter() -> None:
 
 
 def test_the_vector_env_refuses_what_it_does_not_do() -> None:
-    with pytest.raises(InvalidParameterError, match="no integrator"):
-        vector("softmpc/SoftArm-v0", integrator="exprb43")
+    with pytest.raises(InvalidParameterError, match=r"integrator must be one of .*'radau'"):
+        vector("softmpc/SoftArm-v0", integrator="radau")
+    with pytest.raises(InvalidParameterError, match="physics_dt or substeps, not both"):
+        vector("softmpc/SoftArm-v0", substeps=2, physics_dt=5e-4)
     with pytest.raises(InvalidParameterError, match="no render_mode"):
         vector("softmpc/SoftArm-v0", render_mode="rgb_array")
     with pytest.raises(InvalidParameterError, match="NEXT_STEP mode only, got 'SameStep'"):

@@ -14,29 +14,42 @@ from softmpc.errors import (
     InvalidParameterError,
     NonFiniteError,
     ShapeError,
+    SimulationDiverged,
     SoftMPCTypeError,
 )
 from softmpc.model.actuators import PressureLag, ValveChamber
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant
-from softmpc.sim.batch import PlantBatch, batch_arms
+from softmpc.realtime.fixed_step import FixedStep
+from softmpc.sim.batch import EXPRB43_SUBSTEPS, PlantBatch, batch_arms
 from softmpc.sim.session import PlantSession
 
 B = 5
 
 
 def sessions_for(plants: list[Plant], batch: PlantBatch) -> list[PlantSession]:
-    """One reference session per env: a plant of its own, DP5 at the batch's step."""
-    return [
-        PlantSession(
-            Plant(CurvatureDynamics(p.dynamics.arms[0]), p.actuator), "dp5", 1e-3, batch.step_size
-        )
-        for p in plants
-    ]
+    """One reference session per env: a plant of its own with the batch's integrator and
+    step (dp5 by name; exprb43 as FixedStep, Exprb43.advance_fixed's period)."""
+    sessions = []
+    for p in plants:
+        plant = Plant(CurvatureDynamics(p.dynamics.arms[0]), p.actuator)
+        if batch.integrator == "dp5":
+            sessions.append(PlantSession(plant, "dp5", 1e-3, batch.step_size))
+        else:
+            fixed = FixedStep(plant, batch.control_dt, batch.substeps)
+            sessions.append(PlantSession(plant, fixed, batch.control_dt))
+    return sessions
 
 
-@pytest.mark.parametrize("threads", [1, 2, 3])
-def test_envs_with_different_parameters_match_plant_sessions(threads: int) -> None:
+@pytest.mark.parametrize(
+    ("threads", "integrator", "substeps"),
+    [(1, "dp5", None), (2, "dp5", None), (3, "dp5", None)]
+    + [(2, "exprb43", s) for s in (None, 2, 4)]
+    + [(1, "exprb43", None)],
+)
+def test_envs_with_different_parameters_match_plant_sessions(
+    threads: int, integrator: str, substeps: int | None
+) -> None:
     rng = np.random.default_rng(7)
     arms = batch_arms(
         softmpc.PAPER_ARM,
@@ -45,8 +58,12 @@ def test_envs_with_different_parameters_match_plant_sessions(threads: int) -> No
         damping=rng.uniform(0.002, 0.005, (B, 2)),
     )
     plants = [Plant(CurvatureDynamics(a)) for a in arms]
-    batch = PlantBatch(plants, 1e-3, threads=threads)
+    batch = PlantBatch(plants, 1e-3, threads=threads, integrator=integrator, substeps=substeps)
     assert batch.threads == threads
+    assert batch.integrator == integrator
+    if integrator == "exprb43":
+        assert batch.substeps == (substeps or EXPRB43_SUBSTEPS)
+        np.testing.assert_allclose(batch.step_size, 1e-3 / batch.substeps, rtol=1e-15)
     reference = sessions_for(plants, batch)
     x0 = np.zeros((B, 4))
     x0[:, :2] = rng.uniform(-0.3, 0.3, (B, 2))
@@ -64,11 +81,12 @@ def test_envs_with_different_parameters_match_plant_sessions(threads: int) -> No
     assert np.ptp(x[:, :2], axis=0).max() > 1e-3
 
 
-def test_per_env_actuators_delay_lines_and_partial_resets_match_sessions() -> None:
+@pytest.mark.parametrize("integrator", ["dp5", "exprb43"])
+def test_per_env_actuators_delay_lines_and_partial_resets_match_sessions(integrator: str) -> None:
     rng = np.random.default_rng(3)
     actuators = [PressureLag(gain=g, p_max=150e3, delay=3e-3) for g in (1e-6, 2e-6, 0.5e-6)]
     plants = [Plant(CurvatureDynamics(softmpc.PAPER_ARM), a) for a in actuators]
-    batch = PlantBatch(plants, 1e-3, threads=2)
+    batch = PlantBatch(plants, 1e-3, threads=2, integrator=integrator)
     reference = sessions_for(plants, batch)
     x0 = np.stack([p.initial_state(np.full(2, 0.1), np.zeros(2)) for p in plants])
     batch.reset(x0)
@@ -120,6 +138,37 @@ def test_a_diverged_env_is_reported_alone_and_skipped() -> None:
     assert batch.messages == [None, None, None]
 
 
+def test_an_exprb43_env_that_leaves_the_range_is_reported_as_its_session_raises() -> None:
+    arms = batch_arms(softmpc.PAPER_ARM, 3, stiffness=[[0.05, 0.05], [0.08, 0.08], [0.1, 0.1]])
+    plants = [Plant(CurvatureDynamics(a)) for a in arms]
+    batch = PlantBatch(plants, 1e-3, integrator="exprb43", substeps=2, threads=2)
+    reference = sessions_for(plants, batch)
+    x0 = np.tile([0.2, -0.1, 0.0, 0.0], (3, 1))
+    batch.reset(x0)
+    for i, session in enumerate(reference):
+        session.reset(x0[i])
+    u = np.full((3, 2), 0.01)
+    u[1] = 50.0  # env 1's torque throws its segments out of the range within a few periods
+    raised = None
+    for k in range(40):
+        x = batch.step(u, k * 1e-3)
+        for i in (0, 2):
+            np.testing.assert_allclose(x[i], reference[i].step(u[i], k * 1e-3), atol=1e-12)
+        if raised is None:
+            try:
+                reference[1].step(u[1], k * 1e-3)
+            except SimulationDiverged as exc:
+                raised = str(exc)
+                assert batch.diverged.tolist() == [False, True, False]
+                assert batch.periods[1] == k
+    assert raised is not None
+    assert "simulation diverged at t = " in raised
+    # the same message (t and state included) as the single run, for env 1 alone
+    assert batch.messages == [None, raised, None]
+    assert batch.periods[[0, 2]].tolist() == [40, 40]
+    assert batch.periods[1] < 40
+
+
 def test_commands_outside_an_actuators_range_name_the_env() -> None:
     arm = dataclasses.replace(softmpc.PAPER_ARM, actuator=ValveChamber())
     plants = [Plant(CurvatureDynamics(arm)) for _ in range(2)]
@@ -157,6 +206,12 @@ def test_refusals_name_the_quantity() -> None:
         PlantBatch([Plant(dyn)], 1e-3, physics_dt=3e-4)
     with pytest.raises(InvalidParameterError, match="threads"):
         PlantBatch([Plant(dyn)], 1e-3, threads=0)
+    with pytest.raises(InvalidParameterError, match=r"integrator must be one of .*got 'radau'"):
+        PlantBatch([Plant(dyn)], 1e-3, integrator="radau")
+    with pytest.raises(InvalidParameterError, match="physics_dt or substeps, not both"):
+        PlantBatch([Plant(dyn)], 1e-3, physics_dt=5e-4, substeps=2)
+    with pytest.raises(InvalidParameterError, match="substeps must be"):
+        PlantBatch([Plant(dyn)], 1e-3, integrator="exprb43", substeps=0)
     batch = PlantBatch([Plant(dyn)], 1e-3)
     with pytest.raises(ShapeError, match=r"u must have shape \(1, 2\), got \(2,\)"):
         batch.step(np.zeros(2), 0.0)
@@ -174,11 +229,12 @@ def test_refusals_name_the_quantity() -> None:
         batch_arms(softmpc.PAPER_ARM, 1, stiffness=[[-1.0, 0.1]])
 
 
-def test_valve_chambers_with_per_env_parameters_match_sessions() -> None:
+@pytest.mark.parametrize("integrator", ["dp5", "exprb43"])
+def test_valve_chambers_with_per_env_parameters_match_sessions(integrator: str) -> None:
     rng = np.random.default_rng(11)
     actuators = [ValveChamber(gain=g, volume=v) for g, v in ((1e-6, 2e-5), (2e-6, 1e-5))]
     plants = [Plant(CurvatureDynamics(softmpc.PAPER_ARM), a) for a in actuators]
-    batch = PlantBatch(plants, 1e-3, threads=2)
+    batch = PlantBatch(plants, 1e-3, threads=2, integrator=integrator)
     reference = sessions_for(plants, batch)
     x0 = np.stack([p.initial_state(np.zeros(2), np.zeros(2)) for p in plants])
     batch.reset(x0)

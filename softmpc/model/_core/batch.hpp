@@ -1,7 +1,7 @@
 // A batch of independent plants advanced together: parallel_for splits the indices 0..count-1
 // across threads (the calling thread is one of them), each index taken by exactly one thread,
 // so work on index i may use state that belongs to i alone (one Core per plant in
-// advance_dp5_batch of _dynamics_core.cpp) without locks.
+// advance_batch of _dynamics_core.cpp) without locks.
 #pragma once
 
 #include <algorithm>
