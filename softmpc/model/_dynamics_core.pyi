@@ -1,6 +1,7 @@
 # Type stub of the compiled core (softmpc/model/_dynamics_core.cpp and the headers of
 # softmpc/model/_core/), wrapped by softmpc/model/backends/compiled.py.
 from collections.abc import Sequence
+from typing import Protocol
 
 import numpy as np
 import numpy.typing as npt
@@ -29,32 +30,28 @@ _JointSpec = tuple[
 def phi_functions(
     A: npt.ArrayLike, h: float, augmented: bool = False
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, bool]: ...
-def advance_dp5_batch(
-    cores: Sequence[DynamicsCore],
-    x: np.ndarray,
-    u: npt.ArrayLike,
-    h: float,
-    substeps: int,
-    q_bound: float,
-    dq_bound: float,
-    actuators: Sequence[Actuator | None],
-    viscoelastic: Sequence[Viscoelastic | None],
-    active: npt.ArrayLike,
-    threads: int = 0,
-) -> tuple[np.ndarray, np.ndarray]: ...
-def advance_exprb43_batch(
-    cores: Sequence[DynamicsCore],
-    x: np.ndarray,
-    u: npt.ArrayLike,
-    dt: float,
-    substeps: int,
-    q_bound: float,
-    dq_bound: float,
-    actuators: Sequence[Actuator | None],
-    viscoelastic: Sequence[Viscoelastic | None],
-    active: npt.ArrayLike,
-    threads: int = 0,
-) -> tuple[np.ndarray, np.ndarray]: ...
+
+class _BatchAdvance(Protocol):
+    # advance_dp5_batch(cores, x, u, h, ...) and advance_exprb43_batch(cores, x, u, dt, ...):
+    # the step h of DP5, the period dt of exprb43; (status, substep), each (B,)
+    def __call__(
+        self,
+        cores: Sequence[DynamicsCore],
+        x: np.ndarray,
+        u: npt.ArrayLike,
+        span: float,
+        substeps: int,
+        q_bound: float,
+        dq_bound: float,
+        actuators: Sequence[Actuator | None],
+        viscoelastic: Sequence[Viscoelastic | None],
+        active: npt.ArrayLike,
+        threads: int = 0,
+        /,
+    ) -> tuple[np.ndarray, np.ndarray]: ...
+
+advance_dp5_batch: _BatchAdvance
+advance_exprb43_batch: _BatchAdvance
 
 class DynamicsCore:
     def __init__(

@@ -36,7 +36,7 @@ from __future__ import annotations
 
 import dataclasses
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -336,7 +336,6 @@ def _advance(batch: PlantBatch, u: np.ndarray, active: np.ndarray) -> tuple[np.n
     place): DP5 takes the step, exprb43 the period."""
     from softmpc.model import _dynamics_core
 
-    advance: Callable[..., tuple[np.ndarray, np.ndarray]]
     if batch.integrator == "dp5":
         advance, span = _dynamics_core.advance_dp5_batch, batch.step_size
     else:
