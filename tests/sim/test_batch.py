@@ -18,6 +18,7 @@ from softmpc.errors import (
     SoftMPCTypeError,
 )
 from softmpc.model.actuators import PressureLag, ValveChamber
+from softmpc.model.backends.base import PeriodStatus
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant
 from softmpc.realtime.fixed_step import FixedStep
@@ -246,3 +247,27 @@ def test_valve_chambers_with_per_env_parameters_match_sessions(integrator: str) 
         for i, session in enumerate(reference):
             np.testing.assert_allclose(x[i], session.step(u[i], k * 1e-3), rtol=1e-13, atol=1e-9)
     assert np.ptp(x[:, 4:], axis=0).max() > 1.0  # the two chambers' pressures differ [Pa]
+
+
+@pytest.mark.parametrize("name", ["advance_dp5_batch", "advance_exprb43_batch"])
+def test_the_cores_batched_advances_refuse_bad_arguments(name: str) -> None:
+    from softmpc.model import _dynamics_core
+
+    advance = getattr(_dynamics_core, name)
+    plants = [Plant(CurvatureDynamics(softmpc.PAPER_ARM)) for _ in range(2)]
+    cores = [p.compiled().core for p in plants]  # type: ignore[union-attr]
+    none, on = [None, None], np.ones(2, dtype=bool)
+    x, u = np.zeros((2, 4)), np.zeros((2, 2))
+    with pytest.raises(ValueError, match="a core of its own"):
+        advance([cores[0], cores[0]], x, u, 1e-3, 1, 10.0, 10.0, none, none, on)
+    with pytest.raises(ValueError, match=r"x must have shape \(2, 4\)"):
+        advance(cores, np.zeros((2, 3)), u, 1e-3, 1, 10.0, 10.0, none, none, on)
+    with pytest.raises(ValueError, match=r"active must have shape \(2,\)"):
+        advance(cores, x, u, 1e-3, 1, 10.0, 10.0, none, none, on[:1])
+    if name == "advance_exprb43_batch":
+        with pytest.raises(ValueError, match="substeps must be at least 1, got 0"):
+            advance(cores, x, u, 1e-3, 0, 10.0, 10.0, none, none, on)
+    status, failed = advance(cores, x, u, 1e-3, 1, 10.0, 10.0, none, none, on)
+    np.testing.assert_array_equal(status, [PeriodStatus.OK, PeriodStatus.OK])
+    np.testing.assert_array_equal(failed, [-1, -1])
+    np.testing.assert_array_equal(x, 0.0)  # at rest with no torque: it stays there
