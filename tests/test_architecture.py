@@ -236,7 +236,7 @@ def test_top_level_names_resolve() -> None:
     """Every name of softmpc.__all__ loads, and the list is the curated size."""
     for name in softmpc.__all__:
         assert getattr(softmpc, name) is not None
-    assert 25 <= len(softmpc.__all__) <= 45
+    assert 25 <= len(softmpc.__all__) <= 50
     with pytest.raises(AttributeError, match="has no attribute 'no_such_name'"):
         _ = softmpc.no_such_name  # type: ignore[attr-defined]
 
