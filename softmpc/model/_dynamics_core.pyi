@@ -1,8 +1,7 @@
 # Type stub of the compiled core (softmpc/model/_dynamics_core.cpp and the headers of
 # softmpc/model/_core/), wrapped by softmpc/model/backends/compiled.py.
 from collections.abc import Sequence
-from typing import Any
-from typing import Protocol
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
