@@ -34,9 +34,14 @@ def _include(package: str, subdirectory: str = "") -> str:
     return str(path)
 
 
-# The core's headers, one concept each: listed so that a change to one rebuilds the core
-# (`python setup.py build_ext --inplace`) and so that the source distribution carries them.
-HEADERS = sorted(p.as_posix() for p in Path("softmpc/model/_core").glob("*.hpp"))
+# The core's headers, one concept each, and the binding's fragments: listed so that a change
+# to one rebuilds the core (`python setup.py build_ext --inplace`) and so that the source
+# distribution carries them.
+HEADERS = sorted(
+    p.as_posix()
+    for folder in ("softmpc/model/_core", "softmpc/model/_bindings")
+    for p in Path(folder).glob("*.hpp")
+)
 
 core = Pybind11Extension(
     "softmpc.model._dynamics_core",
