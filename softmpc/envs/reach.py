@@ -52,5 +52,8 @@ class SoftArmReachEnv(SoftArmEnv):
         result: np.ndarray = np.einsum("ij,ij->i", e, e) / self.arm.total_length**2
         return result
 
+    def _error(self, q: np.ndarray, target: np.ndarray) -> float:
+        return float(self._errors(q[None], target[None])[0])
+
     def _ghost(self) -> tuple[np.ndarray | None, np.ndarray | None]:
         return None, self._target

@@ -222,6 +222,17 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
         result: np.ndarray = np.einsum("ij,ij->i", e, e)
         return result
 
+    def _error(self, q: np.ndarray, target: np.ndarray) -> float:
+        """:meth:`_errors` of one state: the single env's step, written out for one row (a
+        batched call of one row costs it twice its time)."""
+        e = q - target
+        return float(e.dot(e))
+
+    def _reward(self, x: np.ndarray, target: np.ndarray, u: np.ndarray) -> float:
+        """:meth:`_rewards` of one env's state, target and clipped action."""
+        a = (u - self._middle) / self._half
+        return -self._error(x[: self._n], target) - self.effort_weight * float(a.dot(a))
+
     def _rewards(self, x: np.ndarray, targets: np.ndarray, u: np.ndarray) -> np.ndarray:
         """The reward (module docstring) per row of the states x (B, 2n + n_z), the targets
         (B, n_target) and the clipped actions u (B, n_u), shape (B,); one implementation for
@@ -294,7 +305,10 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
         return self.plant.initial_state(q0, dq0), first
 
     def _observation(self, x: np.ndarray, target: np.ndarray) -> np.ndarray:
-        return self._observations(x[None], target[None])[0]
+        """:meth:`_observations` of one state, written out for one row."""
+        n2 = 2 * self._n
+        obs = np.concatenate((x[:n2], target, x[n2:]))
+        return np.minimum(np.maximum(obs, self._obs_low, out=obs), self._obs_high, out=obs)
 
     def step(self, action: npt.ArrayLike) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Hold ``action`` (clipped to the Box) over one control period.
@@ -325,7 +339,7 @@ class SoftArmEnv(gym.Env[np.ndarray, np.ndarray]):
         self._k += 1
         t = self._k * self.control_dt
         target = self._target_now(t)
-        reward = float(self._rewards(x[None], target[None], u[None])[0])
+        reward = self._reward(x, target, u)
         truncated = self._k >= self.max_steps
         self._done = truncated
         if self.render_mode is not None:
