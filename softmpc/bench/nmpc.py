@@ -3,7 +3,10 @@
 The step is timed inside closed-loop runs (:func:`softmpc.simulate` records each call of the
 controller): NonlinearMPC at its defaults (N = 20 intervals of 5 ms, curvature mode)
 tracking the paper's ramp (eq. (50)) from rest, on the paper's arm and on 4 and 8 copies
-of its first segment (the ramp's two curvatures repeated). The first call of a run makes
+of its first segment (the ramp's two curvatures repeated), and the 8-segment arm once more
+with the velocity weight :data:`STIFF_VELOCITY_WEIGHT` (its defaults' plans excite the
+chain's fast modes, where the linearisation does not hold: docs/control.md, "Long, stiff
+arms"). The first call of a run makes
 :attr:`~softmpc.controllers.nonlinear_mpc.NonlinearMPC.initial_iterations` SQP iterations
 and is left out; every other call is one QP.
 
@@ -29,19 +32,39 @@ from softmpc.bench.measurements import SEGMENT_COUNTS, arm_of
 from softmpc.bench.scenarios import CONTROL_DT, ramp_state
 from softmpc.bench.settings import BenchSettings
 from softmpc.controllers.nonlinear_mpc import NonlinearMPC
+from softmpc.controllers.nonlinear_mpc.settings import VELOCITY_WEIGHT
 from softmpc.errors import MissingDependencyError
 from softmpc.model.arm import PAPER_ARM
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.references import paper_ramp
 from softmpc.sim.loop import simulate
 
-__all__ = ["BASELINE_SOLVES", "FROZEN_TIME", "bench_nmpc", "nmpc_rows"]
+__all__ = [
+    "BASELINE_SOLVES",
+    "FROZEN_TIME",
+    "STIFF_CASE",
+    "STIFF_VELOCITY_WEIGHT",
+    "bench_nmpc",
+    "nmpc_rows",
+]
 
 FROZEN_TIME = 0.5
 """The baseline's frozen state: the default ramp run's at this time [s] (the ramp rising)."""
 
 BASELINE_SOLVES = 5
 """IPOPT solves of the frozen problem; the median is reported."""
+
+STIFF_VELOCITY_WEIGHT = 1e-3
+"""w_q̇ [s²/rad²] of the 8-segment arm's second run (the default: VELOCITY_WEIGHT)."""
+
+STIFF_CASE = "8, velocity_weight 1e-3"
+"""The key of that run in :func:`bench_nmpc`'s ``steps``."""
+
+_CASES: dict[str, tuple[int, dict[str, float]]] = {
+    **{str(n): (n, {}) for n in SEGMENT_COUNTS},
+    STIFF_CASE: (8, {"velocity_weight": STIFF_VELOCITY_WEIGHT}),
+}
+"""The timed runs: key -> (segments, NonlinearMPC settings beyond its defaults)."""
 
 
 def _repeated(n: int) -> Callable[[float], np.ndarray]:
@@ -61,9 +84,11 @@ def _steps(segments: int, settings: BenchSettings) -> int:
     return max(count, 20)
 
 
-def _closed_loop(segments: int, settings: BenchSettings) -> dict[str, Any]:
+def _closed_loop(
+    segments: int, settings: BenchSettings, controller_settings: dict[str, float]
+) -> dict[str, Any]:
     dyn = CurvatureDynamics(arm_of(segments))
-    controller = NonlinearMPC(dyn, dt=CONTROL_DT)
+    controller = NonlinearMPC(dyn, dt=CONTROL_DT, **controller_settings)
     steps = _steps(segments, settings)
     log = logging.getLogger("softmpc.controllers.nonlinear_mpc.controller")
     level = log.level
@@ -73,7 +98,11 @@ def _closed_loop(segments: int, settings: BenchSettings) -> dict[str, Any]:
     finally:
         log.setLevel(level)
     times = result.controller_time[1:]  # the first call iterates initial_iterations times
+    error = result.q - result.q_ref
     return {
+        "segments": segments,
+        "velocity_weight": controller.weights.velocity,
+        "rms_error_rad": float(np.sqrt(np.mean(error**2))),
         "median_s": float(np.median(times)),
         "p99_s": float(np.percentile(times, 99)),
         "count": int(times.shape[0]),
@@ -122,16 +151,19 @@ def _baseline(rti_median_s: float) -> dict[str, Any]:
 
 
 def bench_nmpc(settings: BenchSettings) -> dict[str, Any]:
-    """NonlinearMPC's step for 2, 4 and 8 segments, and the CasADi + IPOPT baseline.
+    """NonlinearMPC's step for 2, 4 and 8 segments (and 8 with the stiff arm's velocity
+    weight), and the CasADi + IPOPT baseline.
 
     Returns:
-        ``{"steps": {"2", "4", "8": {"median_s", "p99_s", "count", "fallbacks",
-        "horizon", "interval_s"}}, "baseline": {...}}``; the baseline holds ``build_s``,
+        ``{"steps": {"2", "4", "8", "8, velocity_weight 1e-3": {"segments",
+        "velocity_weight", "rms_error_rad", "median_s", "p99_s", "count", "fallbacks",
+        "horizon", "interval_s"}}, "baseline": {...}}`` (``rms_error_rad``: the run's RMS
+        curvature error over all segments and samples); the baseline holds ``build_s``,
         ``solve_s`` (median [s]), IPOPT's and NonlinearMPC's status, iterations and cost,
         ``cost_relative_difference`` and ``ipopt_over_rti_step``, or ``{"skipped":
         reason}`` without casadi.
     """
-    steps = {str(n): _closed_loop(n, settings) for n in SEGMENT_COUNTS}
+    steps = {key: _closed_loop(n, settings, extra) for key, (n, extra) in _CASES.items()}
     return {"steps": steps, "baseline": _baseline(steps["2"]["median_s"])}
 
 
@@ -141,12 +173,15 @@ def nmpc_rows(results: dict[str, Any]) -> list[str]:
     if not part:
         return ["| NonlinearMPC step | skipped | not measured |"]
     rows = []
-    for segments, s in part["steps"].items():
+    for s in part["steps"].values():
+        weight = s.get("velocity_weight")
+        extra = "" if weight is None or weight == VELOCITY_WEIGHT else f", w_q̇ = {weight:g} s²/rad²"
+        rms = f"; RMS error {s['rms_error_rad']:.3g} rad" if "rms_error_rad" in s else ""
         rows.append(
-            f"| NonlinearMPC step (RTI: one QP), {segments} segments | "
+            f"| NonlinearMPC step (RTI: one QP), {s.get('segments', '?')} segments{extra} | "
             f"{1e6 * s['median_s']:.1f} µs | p99 {1e6 * s['p99_s']:.1f} µs over {s['count']} "
             f"steps of the closed-loop ramp; N = {s['horizon']}, h = {1e3 * s['interval_s']:g} "
-            f"ms; {s['fallbacks']} fallbacks |"
+            f"ms; {s['fallbacks']} fallbacks{rms} |"
         )
     b = part["baseline"]
     if "skipped" in b:

@@ -7,6 +7,8 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+from softmpc.bench.nmpc import STIFF_CASE
+
 __all__ = ["TARGETS", "Target", "forward_s"]
 
 
@@ -56,6 +58,12 @@ def _baseline_figure(results: dict[str, Any], key: str) -> float | None:
     """A figure of the CasADi + IPOPT baseline, None when it was skipped."""
     baseline = results["nmpc"]["baseline"]
     return None if "skipped" in baseline else float(baseline[key])
+
+
+def _stiff_figure(results: dict[str, Any], key: str) -> float:
+    """A figure of NonlinearMPC's run on the 8-segment arm at the stiff arm's velocity
+    weight (:data:`softmpc.bench.nmpc.STIFF_CASE`)."""
+    return float(results["nmpc"]["steps"][STIFF_CASE][key])
 
 
 def forward_s(results: dict[str, Any], segments: int) -> float:
@@ -154,6 +162,13 @@ TARGETS: tuple[Target, ...] = (
         500.0,
         True,
         lambda r: 1e6 * r["nmpc"]["steps"]["2"]["median_s"],
+    ),
+    Target(
+        "NonlinearMPC, 8 segments at w_q̇ = 1e-3, closed-loop ramp: fallbacks",
+        "",
+        0.0,
+        True,
+        lambda r: _stiff_figure(r, "fallbacks"),
     ),
     Target(
         "CasADi + IPOPT solve / NonlinearMPC step, the same problem",

@@ -28,10 +28,12 @@ from softmpc.bench import (
     time_steps,
     write_json,
 )
+from softmpc.bench.nmpc import STIFF_CASE, STIFF_VELOCITY_WEIGHT
 from softmpc.bench.runner import PARTS
 from softmpc.bench.scenarios import REFINEMENT
 from softmpc.bench.sympy_baseline import SympyDynamics
 from softmpc.cli import main
+from softmpc.controllers.nonlinear_mpc.settings import VELOCITY_WEIGHT
 from softmpc.errors import InvalidParameterError, MissingDependencyError
 from softmpc.sim.integrators.dp5 import default_physics_step
 from softmpc.sim.integrators.selection import DEFAULT_INTEGRATOR
@@ -179,6 +181,11 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
     assert ran == [part.key for part in PARTS if part.when(QUICK)]  # the table's order
     assert results["settings"] == {**QUICK.as_dict()}
     assert set(results["dynamics"]) == {"2", "4", "8"}
+    steps = results["nmpc"]["steps"]
+    assert set(steps) == {"2", "4", "8", STIFF_CASE}
+    assert [steps[k]["segments"] for k in ("2", "4", "8", STIFF_CASE)] == [2, 4, 8, 8]
+    assert steps[STIFF_CASE]["velocity_weight"] == STIFF_VELOCITY_WEIGHT
+    assert steps["8"]["velocity_weight"] == VELOCITY_WEIGHT
     for calls in results["dynamics"].values():
         assert set(calls) == {"forward", "mass_matrix", "bias", "forward_derivatives"}
     assert results["controllers"]["mpc"]["count"] == QUICK.controller_steps

@@ -229,7 +229,17 @@ class NonlinearMPC:
         self.last_slack = 0.0
         self.last_plan: np.ndarray | None = None
         self.last_states: np.ndarray | None = None
-        self.last_objective: float | None = None
+        self._objective: float | None = None
+        self._objective_of: tuple[OcpData, np.ndarray, np.ndarray] | None = None
+
+    @property
+    def last_objective(self) -> float | None:
+        """J of (N2) at the last step's plan (the plan applied; shifted on fallback), or None
+        before the first step. Evaluated when first read, after the step has returned its
+        command, so that the step's latency does not include it."""
+        if self._objective is None and self._objective_of is not None:
+            self._objective = ocp_cost(*self._objective_of)
+        return self._objective
 
     # ---- the problem ----------------------------------------------------------------------
 
@@ -401,7 +411,7 @@ class NonlinearMPC:
         self.last_status = status
         command = np.clip(U[0], ocp.u_min, ocp.u_max)
         self.last_plan, self.last_states = U, X
-        self.last_objective = ocp_cost(ocp, X, U)  # of the plan applied (shifted on fallback)
+        self._objective, self._objective_of = None, (ocp, X, U)  # last_objective's inputs
         self._X, self._U = _shifted(X, self._shift), _shifted(U, self._shift)
         self._advance(x0, command)
         return command
@@ -431,11 +441,15 @@ class NonlinearMPC:
 
 def _shifted(values: np.ndarray, fraction: float) -> np.ndarray:
     """The plan ``values`` (rows at t₀ + k h) resampled at t₀ + Δt + k h, the last held."""
+    result = np.empty_like(values)
     if fraction >= 1.0:
         steps = min(round(fraction), values.shape[0])
-        return np.vstack((values[steps:], np.repeat(values[-1:], steps, axis=0)))
-    nxt = np.vstack((values[1:], values[-1:]))
-    result: np.ndarray = (1.0 - fraction) * values + fraction * nxt
+        result[: values.shape[0] - steps] = values[steps:]
+        result[values.shape[0] - steps :] = values[-1]
+        return result
+    np.multiply(values[:-1], 1.0 - fraction, out=result[:-1])
+    result[:-1] += fraction * values[1:]
+    result[-1] = (1.0 - fraction) * values[-1] + fraction * values[-1]  # as the rows above
     return result
 
 

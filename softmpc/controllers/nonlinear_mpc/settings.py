@@ -91,7 +91,8 @@ class CostSettings:
             (curvature mode).
         tracking_weight: w [1/rad²] (tip mode: [1/m²]), > 0; None: TRACKING_WEIGHT
             (divided by the arm's length² in tip mode).
-        velocity_weight: w_q̇ [s²/rad²], ≥ 0.
+        velocity_weight: w_q̇ [s²/rad²], ≥ 0. An arm of many segments needs more than
+            the default (docs/control.md, "Long, stiff arms").
         effort_weight: w_u [1/(command unit)²], ≥ 0; None: EFFORT_WEIGHT per unit of the
             plant's command.
         rate_weight: w_Δ [1/(command unit)²], ≥ 0 (w_u + w_Δ > 0); None: RATE_WEIGHT
