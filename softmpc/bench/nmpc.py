@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -60,22 +59,27 @@ STIFF_VELOCITY_WEIGHT = 1e-3
 STIFF_CASE = "8, velocity_weight 1e-3"
 """The key of that run in :func:`bench_nmpc`'s ``steps``."""
 
-_CASES: dict[str, tuple[int, dict[str, float]]] = {
+_CASES: dict[str, tuple[int, dict[str, Any]]] = {
     **{str(n): (n, {}) for n in SEGMENT_COUNTS},
     STIFF_CASE: (8, {"velocity_weight": STIFF_VELOCITY_WEIGHT}),
 }
 """The timed runs: key -> (segments, NonlinearMPC settings beyond its defaults)."""
 
 
-def _repeated(n: int) -> Callable[[float], np.ndarray]:
-    """The paper's ramp for an n-segment arm: its two curvatures repeated."""
-    pick = np.arange(n) % 2
+class _Repeated:
+    """The paper's ramp for an n-segment arm: its two curvatures repeated; sampled at once
+    over a look-ahead (``samples``) as :func:`~softmpc.paper_ramp` is."""
 
-    def reference(t: float) -> np.ndarray:
-        result: np.ndarray = paper_ramp(t)[pick]
+    def __init__(self, n: int) -> None:
+        self._pick = np.arange(n) % 2
+
+    def __call__(self, t: float) -> np.ndarray:
+        result: np.ndarray = paper_ramp(t)[self._pick]
         return result
 
-    return reference
+    def samples(self, times: np.ndarray) -> np.ndarray:
+        result: np.ndarray = paper_ramp.samples(times)[:, self._pick]  # type: ignore[attr-defined]
+        return result
 
 
 def _steps(segments: int, settings: BenchSettings) -> int:
@@ -85,7 +89,7 @@ def _steps(segments: int, settings: BenchSettings) -> int:
 
 
 def _closed_loop(
-    segments: int, settings: BenchSettings, controller_settings: dict[str, float]
+    segments: int, settings: BenchSettings, controller_settings: dict[str, Any]
 ) -> dict[str, Any]:
     dyn = CurvatureDynamics(arm_of(segments))
     controller = NonlinearMPC(dyn, dt=CONTROL_DT, **controller_settings)
@@ -94,7 +98,7 @@ def _closed_loop(
     level = log.level
     log.setLevel(logging.ERROR)  # a fallback is counted below, not logged step by step
     try:
-        result = simulate(dyn, controller, _repeated(segments), steps * CONTROL_DT)
+        result = simulate(dyn, controller, _Repeated(segments), steps * CONTROL_DT)
     finally:
         log.setLevel(level)
     times = result.controller_time[1:]  # the first call iterates initial_iterations times
