@@ -62,6 +62,7 @@ _LAZY: dict[str, str] = {
     "constant": "softmpc.references",
     # simulation, analysis, files, viewer
     "simulate": "softmpc.sim.loop",
+    "simulate_batch": "softmpc.sim.batched_loop",
     "rollout_sensitivities": "softmpc.sim.sensitivity",
     "PlantBatch": "softmpc.sim.batch",
     "SimulationResult": "softmpc.sim.result",
@@ -117,6 +118,7 @@ __all__ = [
     "ramp",
     "rollout_sensitivities",
     "simulate",
+    "simulate_batch",
     "sine",
     "tip_position",
     "write_replay",
@@ -162,6 +164,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.model.urdf import build_urdf
     from softmpc.references import constant, paper_ramp, paper_sine, ramp, sine
     from softmpc.sim.batch import PlantBatch
+    from softmpc.sim.batched_loop import simulate_batch
     from softmpc.sim.loop import simulate
     from softmpc.sim.result import SimulationResult
     from softmpc.sim.sensitivity import rollout_sensitivities

@@ -199,20 +199,6 @@ PYBIND11_MODULE(_dynamics_core, module) {
   bind_core(module);
   bind_actuator(module);
   bind_ekf(module);
-  module.attr("LOOP_OK") = softmpc::core::kLoopOk;
-  module.attr("LOOP_LAW") = softmpc::core::kLoopLaw;
-  module.attr("LOOP_INTEGRATOR") = softmpc::core::kLoopIntegrator;
   bind_laws(module);
-  module.def("run_closed_loop", &run_closed_loop, py::arg("core"), py::arg("law"),
-             py::arg("x").noconvert(), py::arg("k0"), py::arg("k1"), py::arg("references"),
-             py::arg("q").noconvert(), py::arg("dq").noconvert(), py::arg("z").noconvert(),
-             py::arg("u").noconvert(), py::arg("controller_time").noconvert(),
-             py::arg("objective").noconvert(), py::arg("every"), py::arg("exprb43"),
-             py::arg("dt"), py::arg("coarse_substeps"), py::arg("substeps"),
-             py::arg("tolerance"), py::arg("max_substeps"), py::arg("q_bound"),
-             py::arg("dq_bound"), py::arg("viscoelastic") = py::none(),
-             "(status, detail, period, substeps, applied, last_x, last_objective): simulate's loop of `law` on "
-             "`core`'s ideal-torque plant over periods [k0, k1) from x (in place), recording "
-             "every `every`-th period into q, dq, z, u, controller_time, objective (None: "
-             "no objective); see _core/closed_loop.hpp.");
+  bind_closed_loop(module);
 }

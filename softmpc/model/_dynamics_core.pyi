@@ -19,6 +19,7 @@ EKF_DIVERGED: int
 LOOP_OK: int
 LOOP_LAW: int
 LOOP_INTEGRATOR: int
+LOOP_THREW: int
 
 _JointSpec = tuple[
     str,
@@ -260,3 +261,6 @@ def run_closed_loop(
     dq_bound: float,
     viscoelastic: Viscoelastic | None = None,
 ) -> tuple[int, int, int, int, np.ndarray, np.ndarray, float]: ...
+def run_closed_loops(
+    loops: list[tuple[Any, ...]], threads: int = 0
+) -> list[tuple[int, int, int, int, np.ndarray, np.ndarray, float]]: ...

@@ -18,7 +18,7 @@ result (tests/sim/test_compiled_loop.py).
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -31,7 +31,7 @@ from softmpc.sim.integrators.dp5 import DormandPrince5
 from softmpc.sim.integrators.exprb43 import MAX_SUBSTEPS, TOLERANCE, Exprb43
 from softmpc.sim.session import PlantSession
 
-__all__ = ["run_compiled"]
+__all__ = ["CompiledRun", "run_compiled"]
 
 
 def _compiled_parts(
@@ -54,6 +54,94 @@ def _compiled_parts(
     return compiled, law, now
 
 
+class CompiledRun:
+    """One run of the loop in the compiled core: its arguments of ``run_closed_loop`` period
+    range by period range, what each range left, and the run's end written into the loop's
+    recording (:func:`run_compiled` runs one; :func:`softmpc.sim.batched_loop.simulate_batch`
+    runs many in one call of the core, ``run_closed_loops``).
+
+    Made by :meth:`of`; the controller must have been reset.
+    """
+
+    def __init__(
+        self,
+        plant: Plant,
+        controller: object,
+        session: PlantSession,
+        log: Any,
+        periods: int,
+        parts: tuple[Any, LoopLaw, np.ndarray],
+    ) -> None:
+        stepper: Any = session.integrator
+        (self.core, _, self._branches), self.law, self._now = parts
+        self.plant, self.controller, self.session, self.log = plant, controller, session, log
+        self.periods = periods
+        self._exprb43 = isinstance(stepper, Exprb43)
+        self._coarse = stepper.coarse_substeps if self._exprb43 else stepper.substeps
+        self._substeps = stepper.substeps
+        self._x = session.x.copy()
+        self._objective = np.empty(log.t.shape[0]) if self.law.objective else None
+        self._last: tuple[np.ndarray, np.ndarray, float] | None = None
+
+    @classmethod
+    def of(
+        cls,
+        plant: Plant,
+        controller: object,
+        reference: Reference,
+        session: PlantSession,
+        log: Any,
+        periods: int,
+    ) -> CompiledRun | None:
+        """The compiled run of the loop, or None when it is not compiled whole (module
+        docstring)."""
+        times = np.arange(periods) * session.control_dt  # t_k = k Δt, as the loop computes it
+        stepper: Any = session.integrator
+        parts = _compiled_parts(plant, controller, reference, stepper, times)
+        return None if parts is None else cls(plant, controller, session, log, periods, parts)
+
+    def arguments(self, k0: int, k1: int) -> tuple[Any, ...]:
+        """``run_closed_loop``'s arguments for periods [k0, k1), k1 <= :attr:`periods`."""
+        log, stepper = self.log, cast(Integrator, self.session.integrator)
+        return (
+            self.core, self.law.law, self._x, k0, k1, self.law.rows, log.q, log.dq, log.z,
+            log.u, log.controller_time, self._objective, log.every, self._exprb43,
+            stepper.control_dt, self._coarse, self._substeps, TOLERANCE, MAX_SUBSTEPS,
+            Q_BOUND, DQ_BOUND, self._branches,
+        )  # fmt: skip
+
+    def advanced(self, outcome: tuple[Any, ...]) -> bool:
+        """Take the outcome of ``run_closed_loop`` on :meth:`arguments`: True if its periods
+        ran, else False, the controller reset (the run is then abandoned: nothing of the
+        session, the integrator or the controller is left changed but its reset state)."""
+        from softmpc.model.backends.compiled import LoopStatus
+
+        status, _, _, self._substeps, applied, last_x, last_objective = outcome
+        if status != LoopStatus.OK:
+            self.controller.reset()  # type: ignore[attr-defined]  # a controller: it has reset()
+            return False
+        self._last = (applied, last_x, last_objective)
+        return True
+
+    def finish(self) -> np.ndarray:
+        """Write the run's end into the recording, the controller, the integrator and the
+        session, as the Python loop leaves them; returns the final state."""
+        if self._last is None:
+            raise RuntimeError("CompiledRun.finish before its periods ran")  # a caller's bug
+        applied, last_x, last_objective = self._last
+        n, log, every = self.plant.n, self.log, self.log.every
+        self.law.finished(last_x[:n].copy(), last_x[n : 2 * n].copy(), last_objective)
+        log.objective = self._objective
+        recorded = slice(0, log.t.shape[0] - 1)
+        log.q_ref[recorded] = self._now[::every]
+        log.tau[recorded] = log.u[recorded]  # the ideal torque: τ = u as issued
+        session = self.session
+        stepper: Any = session.integrator  # exprb43 or DP5 (_compiled_parts)
+        stepper.substeps = self._substeps
+        session.x, session.applied, session.periods = self._x, applied, self.periods
+        return self._x
+
+
 def run_compiled(
     plant: Plant,
     controller: object,
@@ -71,39 +159,16 @@ def run_compiled(
     Raises:
         RunTooLongError: from ``projection``, as the Python loop raises it.
     """
-    stepper: Any = session.integrator
-    dt = session.control_dt
-    times = np.arange(periods) * dt  # t_k = k Δt, as the loop computes it
-    parts = _compiled_parts(plant, controller, reference, stepper, times)
-    if parts is None:
+    run = CompiledRun.of(plant, controller, reference, session, log, periods)
+    if run is None:
         return None
-    (core, _, branches), law, now = parts
-    from softmpc.model.backends.compiled import LoopStatus, run_closed_loop
+    from softmpc.model.backends.compiled import run_closed_loop
 
-    exprb43 = isinstance(stepper, Exprb43)
-    coarse = stepper.coarse_substeps if exprb43 else stepper.substeps
-    substeps = stepper.substeps
-    x = session.x.copy()
-    every = log.every
-    objective = log.objective = np.empty(log.t.shape[0]) if law.objective else None
+    dt = session.control_dt
     chunk = Projection.CHECK_EVERY
     for k0 in range(0, periods, chunk):
         k1 = min(k0 + chunk, periods)
-        status, _, _, substeps, applied, last_x, last_objective = run_closed_loop(
-            core, law.law, x, k0, k1, law.rows, log.q, log.dq, log.z, log.u,
-            log.controller_time, objective, every, exprb43, stepper.control_dt, coarse,
-            substeps, TOLERANCE, MAX_SUBSTEPS, Q_BOUND, DQ_BOUND, branches,
-        )  # fmt: skip
-        if status != LoopStatus.OK:
-            log.objective = None
-            controller.reset()  # type: ignore[attr-defined]  # a controller: it has reset()
+        if not run.advanced(run_closed_loop(*run.arguments(k0, k1))):
             return None
         projection.check(k1, (k1 - 1) * dt + dt)
-    n = plant.n
-    law.finished(last_x[:n].copy(), last_x[n : 2 * n].copy(), last_objective)
-    recorded = slice(0, log.t.shape[0] - 1)
-    log.q_ref[recorded] = now[::every]
-    log.tau[recorded] = log.u[recorded]  # the ideal torque: τ = u as issued
-    stepper.substeps = substeps
-    session.x, session.applied, session.periods = x, applied, periods
-    return x
+    return run.finish()

@@ -38,6 +38,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import cast
 
 import numpy as np
@@ -75,7 +76,7 @@ from softmpc.sim.integrators.selection import check_integrable
 from softmpc.sim.result import SimulationResult
 from softmpc.sim.session import PlantSession
 
-__all__ = ["simulate"]
+__all__ = ["PreparedRun", "prepare_run", "simulate"]
 
 MAX_WALL_TIME = 3600.0
 """Default limit [s] on a run's estimated wall time (``simulate(..., max_wall_time=...)``)."""
@@ -218,6 +219,39 @@ def simulate(
         SimulationDiverged: the state left the finite / physical range (the message
             names the time, the state and the remedy).
     """
+    run = prepare_run(
+        plant, controller, reference, t_final, control_dt, integrator, physics_dt, q0, dq0,
+        f_ext=f_ext, z0=z0, record_every=record_every, max_wall_time=max_wall_time,
+        estimator=estimator, sensor_noise=sensor_noise, seed=seed,
+    )  # fmt: skip
+    return run.run()
+
+
+def prepare_run(
+    plant: Plant | object,
+    controller: Controller,
+    reference: Reference,
+    t_final: float = 3.0,
+    control_dt: float = 1e-3,
+    integrator: str | None = None,
+    physics_dt: float | None = None,
+    q0: npt.ArrayLike | None = None,
+    dq0: npt.ArrayLike | None = None,
+    *,
+    f_ext: npt.ArrayLike | Callable[[float], npt.ArrayLike] | None = None,
+    z0: npt.ArrayLike | None = None,
+    record_every: int = 1,
+    max_wall_time: float | None = MAX_WALL_TIME,
+    estimator: object | None = None,
+    sensor_noise: float = 0.0,
+    seed: int = 0,
+) -> PreparedRun:
+    """:func:`simulate`'s arguments checked and its run set up, its controller not yet reset
+    (:func:`softmpc.sim.batched_loop.simulate_batch` prepares each item so).
+
+    Raises:
+        As :func:`simulate` before its first period.
+    """
     _check_interfaces(controller, reference)
     feedback = None
     if estimator is not None:
@@ -226,7 +260,6 @@ def simulate(
         _check_period(getattr(estimator, "dt", None), control_dt, "estimator.dt")
         controller = feedback
     the_plant = as_plant(plant)
-    n = the_plant.n
     dt = positive(control_dt, "control_dt", "s")
     n_steps = control_periods(positive(t_final, "t_final", "s"), dt)
     every = _record_every(record_every, n_steps)
@@ -235,33 +268,85 @@ def simulate(
     check_integrable(the_plant, q_init)
     session = PlantSession(the_plant, integrator, dt, physics_dt)
     session.reset(x)
-    stepper = cast(Integrator, session.integrator)  # made from a name: an Integrator
     force = _tip_force(the_plant, f_ext)
     log = _Recording(the_plant, check_recording(the_plant, n_steps, every), every, dt)
+    stepper = cast(Integrator, session.integrator)  # made from a name: an Integrator
     projection = _projection(the_plant, stepper, x, n_steps, max_wall_time)
+    return PreparedRun(
+        the_plant, controller, reference, session, log, projection, n_steps, q_init, force,
+        feedback,
+    )  # fmt: skip
 
-    controller.reset()
-    compiled = None
-    if feedback is None and force is None and not uses_actuator_state(controller):
-        # the whole loop in the compiled core when it can (softmpc.sim.compiled_loop)
-        compiled = run_compiled(the_plant, controller, reference, session, log, projection, n_steps)
-    if compiled is not None:
-        x = compiled
-    else:
-        x = _python_loop(
-            the_plant, controller, reference, session, log, projection, n_steps, q_init, force
+
+@dataclass
+class PreparedRun:
+    """A run of :func:`simulate` set up (:func:`prepare_run`): its parts, the compiled or
+    the Python loop to run, and the result to make of the final state."""
+
+    plant: Plant
+    controller: Controller
+    reference: Reference
+    session: PlantSession
+    log: _Recording
+    projection: Projection
+    periods: int
+    q_init: np.ndarray
+    force: Force | None
+    feedback: EstimatedFeedback | None
+
+    @property
+    def compilable(self) -> bool:
+        """Whether the compiled loop may take the run (no estimator, tip force or
+        actuator-state feedback; :mod:`softmpc.sim.compiled_loop` decides the rest)."""
+        return (
+            self.feedback is None
+            and self.force is None
+            and not uses_actuator_state(self.controller)
         )
 
-    end = _checked_output(reference(float(log.t[-1])), n, "reference", n_steps, log.t[-1])
-    return log.result(
-        x,
-        end,
-        session.applied,
-        stepper,
-        estimates=None
-        if feedback is None
-        else estimate_columns(feedback.estimates, range(0, n_steps, every)),
-    )
+    def run(self) -> SimulationResult:
+        """Reset the controller, run every period (in the compiled core when it can take
+        the whole loop, :mod:`softmpc.sim.compiled_loop`, else from Python) and return the
+        result.
+
+        Raises:
+            As :func:`simulate`'s periods.
+        """
+        self.controller.reset()
+        x = None
+        if self.compilable:
+            x = run_compiled(
+                self.plant, self.controller, self.reference, self.session, self.log,
+                self.projection, self.periods,
+            )  # fmt: skip
+        return self.finish(self.python_loop() if x is None else x)
+
+    def python_loop(self) -> np.ndarray:
+        """Run every period with the controller called from Python (reset by the caller);
+        returns the final state.
+
+        Raises:
+            As :func:`simulate`'s periods.
+        """
+        return _python_loop(
+            self.plant, self.controller, self.reference, self.session, self.log,
+            self.projection, self.periods, self.q_init, self.force,
+        )  # fmt: skip
+
+    def finish(self, x: np.ndarray) -> SimulationResult:
+        """The result of the run that ended in the state x."""
+        log, n, periods = self.log, self.plant.n, self.periods
+        end = _checked_output(self.reference(float(log.t[-1])), n, "reference", periods, log.t[-1])
+        feedback = self.feedback
+        return log.result(
+            x,
+            end,
+            self.session.applied,
+            cast(Integrator, self.session.integrator),
+            estimates=None
+            if feedback is None
+            else estimate_columns(feedback.estimates, range(0, periods, log.every)),
+        )
 
 
 def _python_loop(

@@ -85,14 +85,17 @@ void check_rows(const WritableArray& a, py::ssize_t rows, py::ssize_t cols, cons
                                 " values (float64, C order)");
 }
 
-// simulate's compiled loop (_core/closed_loop.hpp) over periods [k0, k1).
-py::tuple run_closed_loop(Core& core, softmpc::core::ControlLaw& law, WritableArray x, int k0,
-                          int k1, const Array& references, WritableArray q, WritableArray dq,
-                          WritableArray z, WritableArray u, WritableArray controller_time,
-                          std::optional<WritableArray> objective, int every, bool exprb43,
-                          double dt, int coarse_substeps, int substeps, double tolerance,
-                          int max_substeps, double q_bound, double dq_bound,
-                          const Viscoelastic* viscoelastic) {
+// One closed loop's arguments checked against its core and law (with the GIL held) as a task
+// of _core/closed_loop.hpp over periods [k0, k1) writing into the arrays; `applied` (n values)
+// receives the τ held over the last period advanced.
+softmpc::core::LoopTask loop_task(Core& core, softmpc::core::ControlLaw& law, WritableArray& x,
+                                  int k0, int k1, const Array& references, WritableArray& q,
+                                  WritableArray& dq, WritableArray& z, WritableArray& u,
+                                  WritableArray& controller_time,
+                                  std::optional<WritableArray>& objective, int every, bool exprb43,
+                                  double dt, int coarse_substeps, int substeps, double tolerance,
+                                  int max_substeps, double q_bound, double dq_bound,
+                                  const Viscoelastic* viscoelastic, double* applied) {
   core.plant.drive(nullptr, viscoelastic);
   const py::ssize_t n = core.dynamics.n(), d = core.plant.state_size();
   if (law.n() != n) throw std::invalid_argument("the law and the plant differ in n");
@@ -112,24 +115,123 @@ py::tuple run_closed_loop(Core& core, softmpc::core::ControlLaw& law, WritableAr
   if (controller_time.ndim() != 1 || controller_time.shape(0) < (k1 - 1) / every + 1)
     throw std::invalid_argument("controller_time must have an entry per recorded period");
   if (objective) check_rows(*objective, samples, -1, "objective");
-  softmpc::core::PeriodSettings settings{exprb43, dt, coarse_substeps, tolerance,
-                                         max_substeps, q_bound, dq_bound};
-  softmpc::core::LoopRecords records{q.mutable_data(),
-                                     dq.mutable_data(),
-                                     z.mutable_data(),
-                                     u.mutable_data(),
-                                     controller_time.mutable_data(),
-                                     objective ? objective->mutable_data() : nullptr,
-                                     every};
-  py::array_t<double> applied(n);
-  std::fill_n(applied.mutable_data(), n, 0.0);
-  std::tuple<int, int, int> result;
+  std::fill_n(applied, n, 0.0);
+  return softmpc::core::LoopTask{
+      &core.loop,
+      &core.plant,
+      &law,
+      softmpc::core::PeriodSettings{exprb43, dt, coarse_substeps, tolerance, max_substeps,
+                                    q_bound, dq_bound},
+      x.mutable_data(),
+      k0,
+      k1,
+      references.data(),
+      softmpc::core::LoopRecords{q.mutable_data(), dq.mutable_data(), z.mutable_data(),
+                                 u.mutable_data(), controller_time.mutable_data(),
+                                 objective ? objective->mutable_data() : nullptr, every},
+      substeps,
+      applied};
+}
+
+// What run_closed_loop returns for a task that has run.
+py::tuple loop_outcome(const softmpc::core::LoopTask& task, const py::array_t<double>& applied) {
+  return py::make_tuple(std::get<0>(task.result), std::get<1>(task.result),
+                        std::get<2>(task.result), task.substeps, applied,
+                        Vector(task.loop->last_state()), task.loop->last_objective());
+}
+
+// simulate's compiled loop (_core/closed_loop.hpp) over periods [k0, k1).
+py::tuple run_closed_loop(Core& core, softmpc::core::ControlLaw& law, WritableArray x, int k0,
+                          int k1, const Array& references, WritableArray q, WritableArray dq,
+                          WritableArray z, WritableArray u, WritableArray controller_time,
+                          std::optional<WritableArray> objective, int every, bool exprb43,
+                          double dt, int coarse_substeps, int substeps, double tolerance,
+                          int max_substeps, double q_bound, double dq_bound,
+                          const Viscoelastic* viscoelastic) {
+  py::array_t<double> applied(core.dynamics.n());
+  softmpc::core::LoopTask task =
+      loop_task(core, law, x, k0, k1, references, q, dq, z, u, controller_time, objective, every,
+                exprb43, dt, coarse_substeps, substeps, tolerance, max_substeps, q_bound,
+                dq_bound, viscoelastic, applied.mutable_data());
   {
     py::gil_scoped_release release;
-    result = core.loop.run(core.plant, law, settings, x.mutable_data(), k0, k1,
-                           references.data(), records, substeps, applied.mutable_data());
+    softmpc::core::run_task(task);
   }
-  return py::make_tuple(std::get<0>(result), std::get<1>(result), std::get<2>(result),
-                        substeps, applied, Vector(core.loop.last_state()),
-                        core.loop.last_objective());
+  return loop_outcome(task, applied);
+}
+
+constexpr std::size_t kLoopArguments = 22;  // run_closed_loop's, core to viscoelastic
+
+// B closed loops, each a tuple of run_closed_loop's 22 arguments (a core and a law of its
+// own), run across `threads` threads with the GIL released; one run_closed_loop result per
+// loop, a loop that fails (or throws: LOOP_THREW) leaving the others to finish.
+py::list run_closed_loops(const py::list& loops, int threads) {
+  std::vector<softmpc::core::LoopTask> tasks;
+  std::vector<Array> references;  // a converted copy must live as long as its task
+  std::vector<py::array_t<double>> applied;
+  std::set<const void*> owners;
+  tasks.reserve(loops.size());
+  references.reserve(loops.size());
+  applied.reserve(loops.size());
+  for (std::size_t i = 0; i < loops.size(); ++i) {
+    const std::string which = "loop " + std::to_string(i);
+    const auto item = loops[i].cast<py::tuple>();
+    if (item.size() != kLoopArguments)
+      throw std::invalid_argument(which + " must be a tuple of run_closed_loop's 22 arguments, got " +
+                                  std::to_string(item.size()));
+    auto& core = item[0].cast<Core&>();
+    auto& law = item[1].cast<softmpc::core::ControlLaw&>();
+    if (!owners.insert(&core).second || !owners.insert(&law).second)
+      throw std::invalid_argument(which + " shares its core or its law with an earlier loop");
+    const auto array = [&](std::size_t j, const char* name) {
+      if (!WritableArray::check_(item[j]))
+        throw std::invalid_argument(which + ": " + name + " must be a float64 array in C order");
+      return item[j].cast<WritableArray>();
+    };
+    WritableArray x = array(2, "x"), q = array(6, "q"), dq = array(7, "dq"), z = array(8, "z"),
+                  u = array(9, "u"), controller_time = array(10, "controller_time");
+    std::optional<WritableArray> objective;
+    if (!item[11].is_none()) objective = array(11, "objective");
+    references.push_back(item[5].cast<Array>());
+    applied.emplace_back(core.dynamics.n());
+    tasks.push_back(loop_task(
+        core, law, x, item[3].cast<int>(), item[4].cast<int>(), references.back(), q, dq, z, u,
+        controller_time, objective, item[12].cast<int>(), item[13].cast<bool>(),
+        item[14].cast<double>(), item[15].cast<int>(), item[16].cast<int>(),
+        item[17].cast<double>(), item[18].cast<int>(), item[19].cast<double>(),
+        item[20].cast<double>(),
+        item[21].is_none() ? nullptr : item[21].cast<const Viscoelastic*>(),
+        applied.back().mutable_data()));
+  }
+  {
+    py::gil_scoped_release release;
+    softmpc::core::run_loops(tasks, threads);
+  }
+  py::list out;
+  for (std::size_t i = 0; i < tasks.size(); ++i) out.append(loop_outcome(tasks[i], applied[i]));
+  return out;
+}
+
+void bind_closed_loop(py::module_& module) {
+  module.attr("LOOP_OK") = softmpc::core::kLoopOk;
+  module.attr("LOOP_LAW") = softmpc::core::kLoopLaw;
+  module.attr("LOOP_INTEGRATOR") = softmpc::core::kLoopIntegrator;
+  module.attr("LOOP_THREW") = softmpc::core::kLoopThrew;
+  module.def("run_closed_loop", &run_closed_loop, py::arg("core"), py::arg("law"),
+             py::arg("x").noconvert(), py::arg("k0"), py::arg("k1"), py::arg("references"),
+             py::arg("q").noconvert(), py::arg("dq").noconvert(), py::arg("z").noconvert(),
+             py::arg("u").noconvert(), py::arg("controller_time").noconvert(),
+             py::arg("objective").noconvert(), py::arg("every"), py::arg("exprb43"),
+             py::arg("dt"), py::arg("coarse_substeps"), py::arg("substeps"),
+             py::arg("tolerance"), py::arg("max_substeps"), py::arg("q_bound"),
+             py::arg("dq_bound"), py::arg("viscoelastic") = py::none(),
+             "(status, detail, period, substeps, applied, last_x, last_objective): simulate's "
+             "loop of `law` on `core`'s ideal-torque plant over periods [k0, k1) from x (in "
+             "place), recording every `every`-th period into q, dq, z, u, controller_time, "
+             "objective (None: no objective); see _core/closed_loop.hpp.");
+  module.def("run_closed_loops", &run_closed_loops, py::arg("loops"), py::arg("threads") = 0,
+             "[run_closed_loop's result per loop]: B loops, each a tuple of run_closed_loop's "
+             "22 arguments with a core and a law of its own, across `threads` threads (0: the "
+             "hardware's) with the GIL released; a loop that fails leaves the others to "
+             "finish (see _core/closed_loop.hpp's run_loops).");
 }

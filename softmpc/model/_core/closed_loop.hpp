@@ -6,14 +6,18 @@
 // softmpc.sim.loop's recording holds. Only the ideal-torque input without a delay line (u =
 // τ as issued): simulate takes this loop only then, and takes its own loop again, from the
 // start, when a period here fails, so that every error is the one its loop raises.
+// run_loops runs B such loops, each a LoopTask of its own plant, law and arrays, across
+// threads (parallel_for of batch.hpp): simulate_batch's loops (softmpc/sim/batched_loop.py).
 #pragma once
 
 #include <algorithm>
 #include <chrono>
 #include <tuple>
+#include <vector>
 
 #include <Eigen/Core>
 
+#include "batch.hpp"
 #include "common.hpp"
 #include "controllers.hpp"
 #include "dp5.hpp"
@@ -26,6 +30,7 @@ namespace softmpc::core {
 constexpr int kLoopOk = 0;
 constexpr int kLoopLaw = 1;         // the law's step failed (kLaw* in `detail`)
 constexpr int kLoopIntegrator = 2;  // the period integrator failed (kOutOfRange, ... in detail)
+constexpr int kLoopThrew = 3;       // the loop threw (e.g. out of memory); its arrays are partial
 
 // The period integrator's settings (softmpc/sim/integrators/exprb43.py, dp5.py).
 struct PeriodSettings {
@@ -106,5 +111,40 @@ class ClosedLoop {
   Exprb43 exprb43_;
   Dp5 dp5_;
 };
+
+// One closed loop's periods [k0, k1): ClosedLoop::run's arguments (the plant, law and arrays
+// belong to this task alone) and, once run, its result (status, detail, failing period).
+struct LoopTask {
+  ClosedLoop* loop;
+  Plant* plant;
+  ControlLaw* law;
+  PeriodSettings settings;
+  double* x;
+  int k0, k1;
+  const double* references;
+  LoopRecords records;
+  int substeps;
+  double* applied;
+  std::tuple<int, int, int> result{kLoopOk, kOk, -1};
+};
+
+// Runs one task; an exception ends that task with kLoopThrew (detail 0, period k0) instead of
+// leaving it, so that a batch's other tasks go on.
+inline void run_task(LoopTask& task) {
+  try {
+    task.result = task.loop->run(*task.plant, *task.law, task.settings, task.x, task.k0,
+                                 task.k1, task.references, task.records, task.substeps,
+                                 task.applied);
+  } catch (...) {
+    task.result = {kLoopThrew, kOk, task.k0};
+  }
+}
+
+// Runs every task once on `threads` threads (thread_count); each task's loop, plant and law
+// must be its own (the tasks share nothing).
+inline void run_loops(std::vector<LoopTask>& tasks, int threads) {
+  parallel_for(static_cast<int>(tasks.size()), threads,
+               [&](int i) { run_task(tasks[static_cast<std::size_t>(i)]); });
+}
 
 }  // namespace softmpc::core

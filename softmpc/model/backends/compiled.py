@@ -36,6 +36,7 @@ __all__ = [
     "core_viscoelastic",
     "joint_specs",
     "run_closed_loop",
+    "run_closed_loops",
 ]
 
 if (
@@ -77,6 +78,7 @@ class LoopStatus:
     OK = _dynamics_core.LOOP_OK
     LAW = _dynamics_core.LOOP_LAW  # a law's step failed
     INTEGRATOR = _dynamics_core.LOOP_INTEGRATOR  # the period integrator failed
+    THREW = _dynamics_core.LOOP_THREW  # the loop threw (e.g. out of memory)
 
 
 def joint_specs(model: Any) -> list[tuple[Any, ...]]:
@@ -232,3 +234,10 @@ run_closed_loop = _dynamics_core.run_closed_loop
 objective, every, exprb43, dt, coarse_substeps, substeps, tolerance, max_substeps, q_bound,
 dq_bound, viscoelastic) -> (status, detail, period, substeps, applied, last_x,
 last_objective)``."""
+
+run_closed_loops = _dynamics_core.run_closed_loops
+"""B such loops at once (``_core/closed_loop.hpp``'s ``run_loops``): ``run_closed_loops(loops,
+threads) -> [run_closed_loop's result per loop]``, each loop a tuple of
+:func:`run_closed_loop`'s 22 arguments with a core and a law of its own, split across
+``threads`` threads (0: the hardware's) with the GIL released; a loop that fails leaves
+the others to finish."""
