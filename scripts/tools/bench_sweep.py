@@ -1,4 +1,4 @@
-"""Sweep throughput: simulations per second, serial vs a local Dask cluster.
+"""Sweep throughput [simulations/s]: serial vs a local Dask cluster, per-point vs batched tasks.
 
     python scripts/tools/bench_sweep.py    # 40 points, the paper's 3 s ramp, 2 workers
     python scripts/tools/bench_sweep.py --t-final 0.1 --repeats 1 --json bench.json
@@ -6,7 +6,9 @@
 Each point is one closed-loop run of the paper's ramp (eq. 50) with the MPC, on a plant
 whose stiffness is spread over 0.8-1.2 of nominal. The cluster's start-up (including the
 workers' first import of softmpc) is reported separately and excluded from its
-throughput; each throughput is the median over the repeats. The measuring function is
+throughput; each throughput is the median over the repeats. Each mode runs with a task
+per point (the sweeps before batching) and with batched tasks (a chunk of points through
+simulate_batch), alternating, in the same run. The measuring function is
 :func:`softmpc.studies.sweep.benchmark_throughput`.
 """
 
@@ -47,16 +49,24 @@ def main() -> None:
         f"median of {r['repeats']} runs, {os.cpu_count()} cores, "
         f"load average {os.getloadavg()[0]:.2f}"
     )
-    print(f"serial:               {r['serial_per_s']:7.2f} simulations/s")
-    print(f"{r['workers']}-worker LocalCluster: {r['cluster_per_s']:7.2f} simulations/s")
-    print(f"speed-up:             {r['speedup']:7.2f} x (target >= 1.7 x on 2 workers)")
+    sc, cc = r["serial_chunk"], r["cluster_chunk"]
+    print("                      per-point tasks   batched tasks    batched / per-point")
+    for mode, label in (("serial", "serial:"), ("cluster", f"{r['workers']}-worker cluster:")):
+        ratio = r[f"batched_over_per_point_{mode}"]
+        print(
+            f"{label:22s}{r[f'{mode}_per_s']:8.2f} sim/s     {r[f'{mode}_batched_per_s']:8.2f} "
+            f"sim/s     {ratio:6.2f} x"
+        )
+    print(f"chunk:                {sc} points serially, {cc} per task on the cluster")
+    print(f"speed-up:             {r['speedup']:7.2f} x per-point tasks, cluster over serial")
     print(f"cluster start-up:     {r['cluster_startup_s']:7.2f} s (excluded from the above)")
-    busy = ", ".join(f"{e:.0%}" for e in r["cluster_efficiency"])
-    print(f"workers busy:         {busy} of each cluster run's wall time x workers")
-    cpu_serial, cpu_cluster = r["serial_cpu_per_simulation_s"], r["cluster_cpu_per_simulation_s"]
-    print(f"CPU per simulation:   {cpu_serial:.3f} s serial, {cpu_cluster:.3f} s on the cluster")
-    print(f"serial runs [s]:      {', '.join(f'{t:.1f}' for t in r['serial_runs_s'])}")
-    print(f"cluster runs [s]:     {', '.join(f'{t:.1f}' for t in r['cluster_runs_s'])}")
+    for mode in ("cluster", "cluster_batched"):
+        busy = ", ".join(f"{e:.0%}" for e in r[f"{mode}_efficiency"])
+        print(f"workers busy ({mode}): {busy} of each run's wall time x workers")
+    for mode in ("serial", "serial_batched", "cluster", "cluster_batched"):
+        runs = ", ".join(f"{t:.2f}" for t in r[f"{mode}_runs_s"])
+        cpu = r[f"{mode}_cpu_per_simulation_s"]
+        print(f"{mode + ':':22s}runs [s] {runs}; CPU per simulation {cpu:.3f} s")
     if args.json is not None:
         args.json.write_text(json.dumps(r, indent=2) + "\n", encoding="utf-8")
         print(f"wrote {args.json}")

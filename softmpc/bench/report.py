@@ -167,6 +167,13 @@ def _other_rows(results: dict[str, Any]) -> list[str]:
             f"| sweep throughput | {w['serial_per_s']:.2f} / {w['cluster_per_s']:.2f} sim/s | "
             f"serial / {w['workers']}-worker LocalCluster ({w['speedup']:.2f}x) |"
         )
+        rows.append(
+            f"| sweep throughput, batched tasks | {w['serial_batched_per_s']:.2f} / "
+            f"{w['cluster_batched_per_s']:.2f} sim/s | serial / cluster; "
+            f"{w['batched_over_per_point_serial']:.2f}x / "
+            f"{w['batched_over_per_point_cluster']:.2f}x the per-point tasks' throughput "
+            "(reported, no target) |"
+        )
     if "fit_jacobian" in results:
         g = results["fit_jacobian"]
         sens, fd = g["sensitivity"], g["fd"]

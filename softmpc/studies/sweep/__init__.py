@@ -16,7 +16,7 @@ The modules, one concept each:
 * :mod:`.study`: the validated study and its points; :mod:`.study_file`: reading it from
   TOML (format in docs/sweeps.md);
 * :mod:`.controllers`: a point's controller settings and build, through the registry;
-* :mod:`.point`: one simulation, one row (the Dask task);
+* :mod:`.point`: one simulation, one row; a chunk of points run together (the Dask task);
 * :mod:`.runner`: serial, local-cluster and scheduler runs; :mod:`.journal`: resume;
 * :mod:`.table`, :mod:`.summary`, :mod:`.plots`, :mod:`.report`: what a study writes;
 * :mod:`.throughput`: the serial vs cluster benchmark.
@@ -30,12 +30,19 @@ from softmpc.studies.sweep.distributions import DISTRIBUTIONS, Distribution
 from softmpc.studies.sweep.journal import JOURNAL_NAME, read_journal
 from softmpc.studies.sweep.parameters import PARAMETERS, ParameterValue, SweepParameter
 from softmpc.studies.sweep.plots import plot_distributions, plot_heatmap
-from softmpc.studies.sweep.point import STATUS_FAILED, STATUS_OK, SWEEP_METRICS, run_point
+from softmpc.studies.sweep.point import (
+    STATUS_FAILED,
+    STATUS_OK,
+    SWEEP_METRICS,
+    run_point,
+    run_points,
+)
 from softmpc.studies.sweep.report import write_outputs
 from softmpc.studies.sweep.runner import (
     SweepOutcome,
     check_scheduler_address,
     check_workers,
+    chunk_size,
     iter_rows,
     local_cluster,
     run_study,
@@ -63,6 +70,7 @@ __all__ = [
     "build_controller",
     "check_scheduler_address",
     "check_workers",
+    "chunk_size",
     "controller_settings",
     "iter_rows",
     "load_study",
@@ -71,6 +79,7 @@ __all__ = [
     "plot_heatmap",
     "read_journal",
     "run_point",
+    "run_points",
     "run_study",
     "study_from_mapping",
     "summarize",

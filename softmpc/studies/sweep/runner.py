@@ -1,17 +1,20 @@
 """Running a study's points: serially, on a local Dask cluster, or on a Dask scheduler.
 
-Points run as ``dask.distributed`` tasks (:func:`~softmpc.studies.sweep.point.run_point`),
-on a ``LocalCluster`` started for the sweep (workers bound to 127.0.0.1, no dashboard) or
-on an existing scheduler. :func:`run_study` appends each finished row to the journal at
-once, so an interrupted study loses nothing and ``resume=True`` runs only the missing
-points; the rows of a point do not depend on where it ran, so the table is the same
-serially or on any number of workers.
+Points run in chunks (:func:`chunk_size` points each), each chunk one ``dask.distributed``
+task (:func:`~softmpc.studies.sweep.point.run_points`, which runs the chunk's closed loops
+together through :func:`softmpc.sim.batched_loop.simulate_batch`; serially the same chunks
+run in this process), on a ``LocalCluster`` started for the sweep (workers bound to
+127.0.0.1, no dashboard) or on an existing scheduler. :func:`run_study` appends each row
+to the journal as its chunk finishes, so an interrupted study loses at most its running
+chunks and ``resume=True`` runs only the missing points; the rows of a point do not
+depend on where it ran, so the table is the same serially or on any number of workers.
 """
 
 from __future__ import annotations
 
 import contextlib
 import json
+import math
 import os
 import signal
 import time
@@ -26,17 +29,20 @@ from softmpc._validation import check_allocation, format_size
 from softmpc.errors import InvalidParameterError, SoftMPCError
 from softmpc.studies.sweep.dependencies import require
 from softmpc.studies.sweep.journal import JOURNAL_NAME, check_journal, open_journal
-from softmpc.studies.sweep.point import STATUS_FAILED, run_point
+from softmpc.studies.sweep.point import STATUS_FAILED, run_point, run_points
 from softmpc.studies.sweep.report import write_outputs
 from softmpc.studies.sweep.study import Study, StudyPoint
 
 __all__ = [
+    "CHUNKS_PER_WORKER",
     "CONNECT_TIMEOUT",
+    "MAX_CHUNK",
     "MAX_WORKERS_PER_CORE",
     "WORKER_BYTES",
     "SweepOutcome",
     "check_scheduler_address",
     "check_workers",
+    "chunk_size",
     "iter_rows",
     "local_cluster",
     "run_study",
@@ -55,6 +61,23 @@ MAX_WORKERS_PER_CORE = 2
 
 WORKER_BYTES = 256 * 2**20
 """The memory one local worker process takes [bytes], with a margin (docs/sweeps.md)."""
+
+
+CHUNKS_PER_WORKER = 2
+"""The chunks per worker (serially: in all) a sweep's points are split into, so that the
+workers finish together although chunks take unequal times."""
+
+MAX_CHUNK = 16
+"""The most points a chunk holds: its rows reach the journal together, so this bounds what
+an interruption loses, and the memory a task's recordings take."""
+
+
+def chunk_size(points: int, workers: int) -> int:
+    """Points per chunk for ``points`` points on ``workers`` workers (serially: 1):
+    ceil(points / (workers x :data:`CHUNKS_PER_WORKER`)), at least 1, at most
+    :data:`MAX_CHUNK`."""
+    share = math.ceil(points / (max(workers, 1) * CHUNKS_PER_WORKER))
+    return max(1, min(MAX_CHUNK, share))
 
 
 def local_cluster(n_workers: int) -> Any:
@@ -167,28 +190,46 @@ def _client(workers: int | None, scheduler: str | None, points: int) -> Iterator
 
 
 def _rows(
-    study: Study, points: Sequence[StudyPoint], client: Any
+    study: Study, points: Sequence[StudyPoint], client: Any, *, batch: bool = True
 ) -> Generator[dict[str, Any], None, None]:
-    """The rows of ``points`` as they finish: serially (``client`` None) or on ``client``."""
+    """The rows of ``points`` as their chunks finish: serially (``client`` None) or on
+    ``client``; with ``batch`` False each point is a task of its own (:func:`run_point`)."""
     if client is None:
-        for point in points:
-            yield run_point(study, point)
+        if not batch:
+            for point in points:
+                yield run_point(study, point)
+            return
+        for chunk in _chunks(points, chunk_size(len(points), 1)):
+            yield from run_points(study, chunk)
         return
     distributed = require("distributed", _PURPOSE)
-    futures = [client.submit(run_point, study, p, pure=False) for p in points]
+    if batch:
+        size = chunk_size(len(points), sum(client.nthreads().values()))
+        # one thread per task: the worker processes share the machine's cores
+        futures = [
+            client.submit(run_points, study, chunk, 1, pure=False)
+            for chunk in _chunks(points, size)
+        ]
+    else:
+        futures = [client.submit(run_point, study, p, pure=False) for p in points]
     try:
         for future in distributed.as_completed(futures):
             try:
-                row = future.result()
+                rows = future.result()
             except Exception as exc:  # a lost worker or scheduler, not a point's failure
                 raise SoftMPCError(
                     f"a Dask task failed outside the simulation ({type(exc).__name__}: "
                     f"{exc}); finished points are kept, rerun with resume"
                 ) from exc
             future.release()
-            yield row
+            yield from rows if batch else [rows]
     finally:
         client.cancel(futures)
+
+
+def _chunks(points: Sequence[StudyPoint], size: int) -> list[Sequence[StudyPoint]]:
+    """``points`` in consecutive chunks of ``size`` (the last may be shorter)."""
+    return [points[i : i + size] for i in range(0, len(points), size)]
 
 
 def iter_rows(
@@ -197,6 +238,7 @@ def iter_rows(
     *,
     workers: int | None = None,
     scheduler: str | None = None,
+    batch: bool = True,
 ) -> Generator[dict[str, Any], None, None]:
     """Run ``points`` and yield their rows as they finish (any order).
 
@@ -213,6 +255,10 @@ def iter_rows(
         scheduler: address of an existing Dask scheduler (``tcp://host:8786``); its
             workers must have softmpc installed. It is left running. A scheduler that does
             not answer within :data:`CONNECT_TIMEOUT` is an error.
+        batch: run the points in chunks, each chunk's closed loops together
+            (:func:`~softmpc.studies.sweep.point.run_points`); False: each point as a task
+            of its own (:func:`~softmpc.studies.sweep.point.run_point`). The rows are the
+            same.
 
     Raises:
         InvalidParameterError: a malformed scheduler address, or workers < 0 or too many.
@@ -223,7 +269,7 @@ def iter_rows(
     if not points:
         return
     with _client(workers, scheduler, len(points)) as client:
-        yield from _rows(study, points, client)
+        yield from _rows(study, points, client, batch=batch)
 
 
 def _cores() -> int:
