@@ -81,6 +81,18 @@ def _arm(**change: Any) -> softmpc.SoftArm:
     return softmpc.SoftArm(**{"segments": (_segment(),), **change})
 
 
+def _simulate_batch(**change: Any) -> list[Any]:
+    """Two 10 ms runs of the paper's arm under a zero input, with one argument changed."""
+    args: dict[str, Any] = {
+        "plants": [paper_dynamics(), paper_dynamics()],
+        "controllers": [FixedOutput(np.zeros(2)), FixedOutput(np.zeros(2))],
+        "reference": softmpc.paper_ramp,
+        "t_final": 0.01,
+    }
+    args.update(change)
+    return softmpc.simulate_batch(**args)
+
+
 def _simulate(**change: Any) -> softmpc.SimulationResult:
     """A 10 ms run of the paper's arm under a zero input, with one argument changed."""
     args: dict[str, Any] = {
@@ -547,6 +559,21 @@ RULES: tuple[Rule, ...] = (
         "dyn a CurvatureDynamics",
         lambda _: softmpc.sim.integrators.dp5.max_stable_step(softmpc.PAPER_ARM, (0.0, 0.0)),
     ),
+    # ---- simulate_batch ------------------------------------------------------------------
+    Rule("simulate_batch", "at least one plant", lambda _: _simulate_batch(plants=[])),
+    Rule(
+        "simulate_batch",
+        "one controller per plant",
+        lambda _: _simulate_batch(controllers=[FixedOutput(np.zeros(2))]),
+    ),
+    Rule(
+        "simulate_batch",
+        "one reference per plant",
+        lambda _: _simulate_batch(reference=[softmpc.paper_ramp]),
+    ),
+    Rule("simulate_batch", "t_final > 0", lambda _: _simulate_batch(t_final=-1.0)),
+    Rule("simulate_batch", "threads >= 1", lambda _: _simulate_batch(threads=0)),
+    Rule("simulate_batch", "errors raise or return", lambda _: _simulate_batch(errors="skip")),
     # ---- actuators and their controllers --------------------------------------------------
     Rule("PressureLag", "time constants >= 0", lambda _: softmpc.PressureLag(tau_up=-0.01)),
     Rule(
