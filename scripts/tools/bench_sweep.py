@@ -58,7 +58,10 @@ def main() -> None:
             f"sim/s     {ratio:6.2f} x"
         )
     print(f"chunk:                {sc} points serially, {cc} per task on the cluster")
-    print(f"speed-up:             {r['speedup']:7.2f} x per-point tasks, cluster over serial")
+    print(
+        f"speed-up:             {r['speedup']:7.2f} x per-point tasks, cluster over serial "
+        "(target >= 1.7 x on 2 workers)"
+    )
     print(f"cluster start-up:     {r['cluster_startup_s']:7.2f} s (excluded from the above)")
     for mode in ("cluster", "cluster_batched"):
         busy = ", ".join(f"{e:.0%}" for e in r[f"{mode}_efficiency"])

@@ -13,7 +13,7 @@ import numpy as np
 
 from softmpc.errors import SoftMPCError
 from softmpc.studies.sweep.dependencies import require
-from softmpc.studies.sweep.point import STATUS_OK, run_point
+from softmpc.studies.sweep.point import STATUS_OK, run_point, run_points
 from softmpc.studies.sweep.runner import chunk_size, iter_rows, local_cluster
 from softmpc.studies.sweep.study import Study
 
@@ -36,9 +36,9 @@ def benchmark_throughput(
     exactly as ``softmpc sweep`` runs them (the cluster through its scheduler address,
     rows streamed with ``as_completed``). Cluster start-up (and the workers' first import
     of softmpc) is measured separately and excluded: the cluster is started and warmed up
-    with one task per worker first (the serial mode is warmed up with one point too). Each
-    mode runs the points with a task per point (``batch=False``, the sweeps before
-    batching) and in batched tasks (``batch=True``: chunks of
+    with one task per worker first (one point per point and batched; the serial mode is
+    warmed up so too). Each mode runs the points with a task per point (``batch=False``,
+    the sweeps before batching) and in batched tasks (``batch=True``: chunks of
     :func:`~softmpc.studies.sweep.runner.chunk_size` points through
     :func:`~softmpc.studies.sweep.point.run_points`, serially on this process's cores, one
     thread per task on the cluster). The four runs alternate, so a machine whose load
@@ -81,14 +81,14 @@ def benchmark_throughput(
         grid=(("plant.stiffness_scale", tuple(np.linspace(0.8, 1.2, n_points).tolist())),),
     )
     points = study.points()
-    run_point(study, points[0])  # warm-up: imports, as the cluster's warm-up tasks do
+    _warm_up(study, points)  # imports, as the cluster's warm-up tasks do
     runs: dict[str, list[tuple[float, float, float]]] = {mode: [] for mode in _MODES}
     t0 = time.perf_counter()
     with (
         local_cluster(workers) as cluster,
         distributed.Client(cluster) as client,
     ):
-        warm_up = [client.submit(run_point, study, points[0], pure=False) for _ in range(workers)]
+        warm_up = [client.submit(_warm_up, study, points, pure=False) for _ in range(workers)]
         distributed.wait(warm_up)
         startup = time.perf_counter() - t0
         address = cluster.scheduler_address
@@ -124,6 +124,12 @@ def benchmark_throughput(
 _MODES = ("serial", "serial_batched", "cluster", "cluster_batched")
 """The benchmark's modes: per-point tasks (today's) and batched tasks, serial and on the
 cluster."""
+
+
+def _warm_up(study: Study, points: list[Any]) -> None:
+    """One point each way, per point and batched: the imports both kinds of task need."""
+    run_point(study, points[0])
+    run_points(study, points[:1], 1)
 
 
 def _mode(where: str, batch: bool) -> str:
