@@ -180,6 +180,8 @@ def simulate_batch(
         except Exception as exc:  # the item's error, as simulate raises it
             outcomes[i] = exc
     done = [o for o in outcomes if o is not None]
+    if len(done) != count:  # every path above sets its item's outcome
+        raise RuntimeError(f"simulate_batch left {count - len(done)} items without an outcome")
     if errors == "raise":
         for outcome in done:
             if isinstance(outcome, Exception):

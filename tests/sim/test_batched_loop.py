@@ -7,6 +7,7 @@ arithmetic, so the states agree to 1e-12 whatever ran where.
 
 from __future__ import annotations
 
+import re
 from typing import Any
 
 import numpy as np
@@ -14,11 +15,17 @@ import pytest
 
 import softmpc
 from softmpc import PAPER_ARM, PID, AnalyticMPC, ComputedTorque, CurvatureDynamics
-from softmpc.errors import InvalidParameterError, SimulationDiverged, SoftMPCTypeError
+from softmpc.errors import (
+    InvalidParameterError,
+    RunTooLongError,
+    SimulationDiverged,
+    SoftMPCTypeError,
+)
 from softmpc.model.backends import backend_status
 from softmpc.references import paper_ramp, paper_sine
 from softmpc.sim import batched_loop
 from softmpc.sim.batched_loop import simulate_batch
+from softmpc.sim.budget import Projection
 
 pytestmark = pytest.mark.skipif(
     not backend_status()[0], reason="the compiled core is not built (NumPy backend only)"
@@ -148,6 +155,20 @@ def test_an_item_refused_up_front_is_simulates_refusal() -> None:
     assert isinstance(outcomes[0], softmpc.SimulationResult)
     assert isinstance(outcomes[1], InvalidParameterError)
     assert "controller.dt must equal control_dt" in str(outcomes[1])
+
+
+def test_the_wall_time_budget_is_watched_in_the_batch(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(Projection, "MIN_ELAPSED", 0.0)
+    monkeypatch.setattr("softmpc.sim.loop.check_run_cost", lambda *args: None)  # not up front
+    calls = _batched_calls(monkeypatch)
+    outcomes = simulate_batch(
+        [CurvatureDynamics(PAPER_ARM) for _ in range(2)], [PID(dt=DT), PID(dt=DT)], paper_ramp,
+        t_final=3.0, max_wall_time=1e-6, errors="return",
+    )  # fmt: skip
+    assert calls == [2]  # stopped after the first 64 periods, in the batch
+    for outcome in outcomes:
+        assert isinstance(outcome, RunTooLongError)
+        assert re.search(r"stopped at t = 0\.064 s", str(outcome))
 
 
 def test_the_root_exposes_simulate_batch() -> None:
