@@ -582,6 +582,36 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         T,
         r"dyn must be a CurvatureDynamics or a HybridRobot \(the plant\), got SoftArm",
     ),
+    ("simulate_batch", "at least one plant"): (
+        InvalidParameterError,
+        V,
+        r"plants must hold at least one plant, got an empty sequence",
+    ),
+    ("simulate_batch", "one controller per plant"): (
+        InvalidParameterError,
+        V,
+        r"controllers must have one entry per plant \(2\), got 1",
+    ),
+    ("simulate_batch", "one reference per plant"): (
+        InvalidParameterError,
+        V,
+        r"reference must have one entry per plant \(2\), got 1",
+    ),
+    ("simulate_batch", "t_final > 0"): (
+        InvalidParameterError,
+        V,
+        r"t_final must be > 0 \[s\], got -1\.0",
+    ),
+    ("simulate_batch", "threads >= 1"): (
+        InvalidParameterError,
+        V,
+        r"threads must be an integer >= 1, got 0",
+    ),
+    ("simulate_batch", "errors raise or return"): (
+        InvalidParameterError,
+        V,
+        r"errors must be one of raise, return, got 'skip'",
+    ),
     ("PID", "state finite when called"): (
         NonFiniteError,
         V,

@@ -250,7 +250,7 @@ def prepare_run(
     (:func:`softmpc.sim.batched_loop.simulate_batch` prepares each item so).
 
     Raises:
-        As :func:`simulate` before its first period.
+        SoftMPCError: each error :func:`simulate` raises before its first period.
     """
     _check_interfaces(controller, reference)
     feedback = None
@@ -310,7 +310,7 @@ class PreparedRun:
         result.
 
         Raises:
-            As :func:`simulate`'s periods.
+            SoftMPCError: each error :func:`simulate` raises in its periods.
         """
         self.controller.reset()
         x = None
@@ -326,7 +326,7 @@ class PreparedRun:
         returns the final state.
 
         Raises:
-            As :func:`simulate`'s periods.
+            SoftMPCError: each error :func:`simulate` raises in its periods.
         """
         return _python_loop(
             self.plant, self.controller, self.reference, self.session, self.log,
