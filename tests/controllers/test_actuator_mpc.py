@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -23,8 +25,14 @@ def dyn() -> CurvatureDynamics:
 
 def _brute_force_objective(
     mpc: ActuatorMPC, q: np.ndarray, dq: np.ndarray, p: np.ndarray, t: float, reference: object
-) -> tuple[object, np.ndarray]:
-    """J(U) by integrating the linearised model with solve_ivp, independently of the QP."""
+) -> tuple[Callable[[np.ndarray], float], np.ndarray]:
+    """J(U) by integrating the linearised model with solve_ivp, independently of the QP.
+
+    The model is linear, so the predicted angles are affine in the plan: they are integrated
+    once for the zero plan and once per plan entry (a unit of 1 kPa), checked against the
+    direct integration of a plan spanning the box, and J(U) is evaluated from those columns.
+    Returns J (of the plan in kPa) and the reference over the horizon.
+    """
     model = mpc.linear_model(q, dq, p)
     n, n_u, N = mpc.n, mpc.actuator.n_inputs, mpc.horizon
     pending = [u.copy() for u in mpc._pending]
@@ -51,9 +59,18 @@ def _brute_force_objective(
                 angles.append(x[:n])
         return np.concatenate(angles)
 
+    free = rollout(np.zeros((N, n_u)))
+    columns = np.column_stack(
+        [rollout(1e3 * unit.reshape(N, n_u)) - free for unit in np.eye(N * n_u)]
+    )  # ∂ angles / ∂ plan [rad/kPa]
+    spanning = np.linspace(0.0, 150.0, N * n_u)  # [kPa]
+    np.testing.assert_allclose(
+        free + columns @ spanning, rollout(1e3 * spanning.reshape(N, n_u)), rtol=0.0, atol=1e-10
+    )  # [rad]
+
     def objective(plan_kpa: np.ndarray) -> float:
         plan = plan_kpa.reshape(N, n_u) * 1e3
-        error = rollout(plan) - q_ref
+        error = free + columns @ plan_kpa - q_ref
         steps = np.diff(np.vstack((last, plan)), axis=0)
         return float(
             mpc.tracking_weight * error @ error
