@@ -71,7 +71,7 @@ def test_relaxation_expands_into_two_entries_per_branch() -> None:
 
 def test_fit_recovers_the_branches_and_prefers_the_viscoelastic_arm() -> None:
     truth = with_branches(PAPER_ARM, TRUE_BRANCHES)
-    data = excite(truth, "steps", 5.0, noise=1e-4, seed=2)
+    data = excite(truth, "steps", 2.0, noise=1e-4, seed=2)
     result = quiet_fit(data, PAPER_ARM, ["stiffness", "relaxation"], validation=0.2)
     expected = {
         "relaxation_stiffness1": 0.045,
