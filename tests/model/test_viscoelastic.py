@@ -205,7 +205,7 @@ def test_the_branches_dissipate_energy_never_create_it(backend: str) -> None:
         q0=[0.5, -0.4],
         dq0=[2.0, 1.0],
         integrator="dp5",
-        physics_dt=1e-4,
+        physics_dt=5e-4,  # DP5's error in the balance: 4e-5 of the dissipated work
     )
     branches = plant.viscoelastic
     assert branches is not None
