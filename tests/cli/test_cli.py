@@ -291,7 +291,9 @@ def test_reproduce_refuses_existing_folder_then_force_replaces(
     out = tmp_path / "results"
     out.mkdir()
     (out / "keep.txt").write_text("mine", encoding="utf-8")
-    args = ["reproduce", "--out", str(out), "--t-final", T_SHORT, "--no-replay"]
+    # The paper's study alone: staging and replacing the folder does not depend on the
+    # studies (test_reproduce_writes_every_file runs them all).
+    args = ["reproduce", "--out", str(out), "--t-final", "0.01", *MODEL_FLAGS]
     assert main(args) == 2
     line = error_line(capsys)
     assert str(out) in line
