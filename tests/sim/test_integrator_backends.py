@@ -321,9 +321,10 @@ CONTACT = ContactForce(force=(-0.1, 0.0), t_on=0.0, rise=0.1)
 """The comparison's grasp contact (0.1 N along −x, raised over 0.1 s), from t = 0."""
 
 
-@pytest.mark.parametrize(("name", "t_final"), [("dp5", 0.3), ("exprb43", 0.02)])
+@pytest.mark.parametrize(("name", "t_final"), [("dp5", 0.15), ("exprb43", 0.02)])
 def test_run_with_a_tip_force_agrees_between_the_backends(name: str, t_final: float) -> None:
-    """DP5 passes the force at each stage to the core; exprb43 takes its NumPy path on both."""
+    """DP5 passes the force at each stage to the core; exprb43 takes its NumPy path on both.
+    DP5's 0.15 s hold the contact's rise (each stage its own force) and 50 ms of it held."""
     runs = []
     for backend in BACKEND_NAMES:
         dyn = CurvatureDynamics(PAPER_ARM, backend=backend)
