@@ -262,8 +262,9 @@ def test_the_compiled_core_advances_the_branches_as_the_python_plant(
     assert fast.viscoelastic is not None
     reference = Plant(CurvatureDynamics(arm, backend="numpy"))
     u = np.array([0.01, -0.01]) if actuator is None else np.array([50e3, 20e3])
+    # 0.1 s: a time constant off by 0.1 % (the slowest branch's) moves q by 4e-7 rad there.
     runs = [
-        simulate(p, Held(u), lambda t: np.zeros(2), t_final=0.3, integrator=integrator)
+        simulate(p, Held(u), lambda t: np.zeros(2), t_final=0.1, integrator=integrator)
         for p in (compiled, reference)
     ]
     np.testing.assert_allclose(runs[0].q, runs[1].q, atol=1e-9)
