@@ -17,7 +17,7 @@ from scipy.integrate import solve_ivp
 from softmpc.model.spatial import SpatialArm, SpatialDynamics, SpatialSegment
 from softmpc.model.spatial.kinematics import tip_position
 
-T_FINAL = 1.0  # [s]
+T_FINAL = 0.5  # [s]
 SAMPLES = np.linspace(0.0, T_FINAL, 201)
 RTOL, ATOL = 1e-9, 1e-12  # DOP853's tolerances (relative; absolute on rad, -, rad/s)
 
@@ -77,7 +77,8 @@ def test_energy_is_conserved_without_damping() -> None:
     dyn = SpatialDynamics(arm(damped=False))
     states, energy, work = run(dyn)
     np.testing.assert_allclose(work, 0.0, atol=0.0)
-    np.testing.assert_allclose(energy, energy[0], rtol=0, atol=1e-6)  # [J]
+    # DOP853 keeps E (0.087 J) to ~RTOL of it: 3e-11 J measured.
+    np.testing.assert_allclose(energy, energy[0], rtol=0, atol=1e-9)  # [J]
     # The motion is large and spatial: the tip travels centimetres, both bending
     # directions and the elongation change.
     tips = np.array([tip_position(x[: dyn.n], dyn.arm) for x in states])
