@@ -78,8 +78,10 @@ def test_mass_is_conserved_to_round_off_in_a_fixed_volume() -> None:
         return np.concatenate((valve.state_derivative(q, q, z, u), valve.mass_flow(z, u)))
 
     x = np.concatenate((np.zeros(2), valve.chamber_mass(q, np.zeros(2))))
-    h = 1e-5
-    for k in range(10_000):
+    # Mass and pressure are linear in each other at a fixed volume, an invariant every step
+    # of a Runge-Kutta method keeps whatever its size: 2000 steps of 50 µs over 0.1 s.
+    h = 5e-5
+    for k in range(2000):
         x = dormand_prince5_step(rhs, k * h, x, h)
     assert x[0] > 1e3  # filled, then partly vented (the second chamber vented fully)
     np.testing.assert_allclose(valve.chamber_mass(q, x[:2]), x[2:], rtol=1e-13)
@@ -94,7 +96,7 @@ def test_mass_is_conserved_in_a_moving_isothermal_chamber() -> None:
         return np.concatenate((valve.state_derivative(q, dq, x[:1], u), valve.mass_flow(x[:1], u)))
 
     x0 = np.concatenate((np.zeros(1), valve.chamber_mass(np.zeros(1), np.zeros(1))))
-    sol = solve_ivp(rhs, (0.0, 0.5), x0, method="DOP853", rtol=1e-12, atol=1e-14, max_step=1e-4)
+    sol = solve_ivp(rhs, (0.0, 0.5), x0, method="DOP853", rtol=1e-12, atol=1e-14, max_step=1e-3)
     q_end = np.array([0.8 * np.sin(30 * 0.5)])
     np.testing.assert_allclose(valve.chamber_mass(q_end, sol.y[:1, -1]), sol.y[1:, -1], rtol=1e-9)
 
