@@ -36,12 +36,24 @@ Hypothesis adds to its constants cache when the sources' literals change)."""
 
 
 def _checkout_entries() -> set[str]:
-    """Every file and folder of the checkout, relative to it (tools' own folders left out)."""
+    """Every file and folder of the checkout, relative to it (tools' own folders left out).
+
+    It runs twice per test, so it lists folders with ``os.scandir`` and builds each
+    relative path by concatenation; like ``os.walk``, it lists a symbolic link to a folder
+    without entering it.
+    """
     entries = set()
-    for root, dirs, files in os.walk(CHECKOUT):
-        dirs[:] = [d for d in dirs if d not in _NOT_WATCHED and not d.endswith(".egg-info")]
-        base = os.path.relpath(root, CHECKOUT)
-        entries.update(os.path.join(base, name) for name in (*dirs, *files))
+    pending = [("", os.fspath(CHECKOUT))]
+    while pending:
+        base, folder = pending.pop()
+        with os.scandir(folder) as listing:
+            for entry in listing:
+                if entry.is_dir():
+                    if entry.name in _NOT_WATCHED or entry.name.endswith(".egg-info"):
+                        continue
+                    if not entry.is_symlink():
+                        pending.append((base + entry.name + os.sep, entry.path))
+                entries.add(base + entry.name)
     return entries
 
 
