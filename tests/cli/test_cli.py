@@ -39,6 +39,8 @@ from softmpc.sim.result import SimulationResult
 
 MODELS = Path(__file__).resolve().parents[2] / "models"
 T_SHORT = "0.05"
+MODEL_FLAGS = ("--no-replay", "--no-extended", "--no-actuation", "--no-nmpc")
+"""Every study but the paper's switched off, and its replays."""
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 
 
@@ -62,6 +64,17 @@ def reproduced(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, int, str
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
         code = main(["reproduce", "--out", str(out), "--t-final", T_SHORT])
     return out, code, stdout.getvalue() + "\0" + stderr.getvalue()
+
+
+@pytest.fixture(scope="module")
+def paper_only(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The output folder of ``softmpc reproduce`` with every study switched off but the
+    paper's (MODEL_FLAGS), for 0.01 s: what each study's switch leaves out."""
+    out = tmp_path_factory.mktemp("paper-only") / "r"
+    with contextlib.redirect_stdout(io.StringIO()):
+        code = main(["reproduce", "--out", str(out), "--t-final", "0.01", *MODEL_FLAGS])
+    assert code == 0
+    return out
 
 
 def test_reproduce_writes_every_file(reproduced: tuple[Path, int, str]) -> None:
@@ -140,7 +153,7 @@ def test_reproduce_metrics_markdown(reproduced: tuple[Path, int, str]) -> None:
     assert f"| {dx:.3f}, {dy:.3f} |" in rows[("ramp", "PID")]
 
 
-def test_reproduce_extended_comparison(reproduced: tuple[Path, int, str], tmp_path: Path) -> None:
+def test_reproduce_extended_comparison(reproduced: tuple[Path, int, str], paper_only: Path) -> None:
     """The extended comparison: figure, metrics.json key, metrics.md."""
     out, _, _ = reproduced
     doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
@@ -152,11 +165,8 @@ def test_reproduce_extended_comparison(reproduced: tuple[Path, int, str], tmp_pa
     md = (out / "metrics.md").read_text(encoding="utf-8")
     assert softmpc.studies.extended.comparison_markdown(extended) in md
     assert (out / "extended_comparison.png").read_bytes()[:8] == PNG_SIGNATURE
-    skipped = tmp_path / "r"
-    argv = ["reproduce", "--out", str(skipped), "--t-final", "0.01", "--no-replay"]
-    assert main([*argv, "--no-extended"]) == 0
-    assert "extended" not in json.loads((skipped / "metrics.json").read_text(encoding="utf-8"))
-    assert not (skipped / "extended_comparison.png").exists()
+    assert "extended" not in json.loads((paper_only / "metrics.json").read_text(encoding="utf-8"))
+    assert not (paper_only / "extended_comparison.png").exists()
     runs = len(softmpc.studies.extended.CASES) * len(
         softmpc.studies.extended.COMPARISON_CONTROLLERS
     )
@@ -164,7 +174,7 @@ def test_reproduce_extended_comparison(reproduced: tuple[Path, int, str], tmp_pa
     assert softmpc.studies.step_count(replays=False) == paper + runs + 1
 
 
-def test_reproduce_actuation_study(reproduced: tuple[Path, int, str], tmp_path: Path) -> None:
+def test_reproduce_actuation_study(reproduced: tuple[Path, int, str], paper_only: Path) -> None:
     """The quick actuation study: metrics.json's actuation key, its section of metrics.md."""
     out, _, _ = reproduced
     doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
@@ -177,17 +187,14 @@ def test_reproduce_actuation_study(reproduced: tuple[Path, int, str], tmp_path: 
     md = (out / "metrics.md").read_text(encoding="utf-8")
     assert softmpc.studies.actuation.actuation_markdown(actuation) in md
     assert md.endswith(softmpc.studies.nmpc.nmpc_markdown(doc["nmpc"]))
-    skipped = tmp_path / "r"
-    argv = ["reproduce", "--out", str(skipped), "--t-final", "0.01", "--no-replay"]
-    assert main([*argv, "--no-extended", "--no-actuation"]) == 0
-    assert "actuation" not in json.loads((skipped / "metrics.json").read_text(encoding="utf-8"))
-    assert not list(skipped.glob("actuation_*.png"))
+    assert "actuation" not in json.loads((paper_only / "metrics.json").read_text(encoding="utf-8"))
+    assert not list(paper_only.glob("actuation_*.png"))
     runs = softmpc.studies.actuation.preset_runs("quick")
     paper = softmpc.studies.step_count(_without("actuation"), replays=False)
     assert softmpc.studies.step_count(replays=False) == paper + runs + 1
 
 
-def test_reproduce_nmpc_study(reproduced: tuple[Path, int, str], tmp_path: Path) -> None:
+def test_reproduce_nmpc_study(reproduced: tuple[Path, int, str], paper_only: Path) -> None:
     """The NonlinearMPC study: metrics.json's nmpc key, its figures; --no-nmpc skips it."""
     out, _, _ = reproduced
     doc = json.loads((out / "metrics.json").read_text(encoding="utf-8"))
@@ -197,11 +204,8 @@ def test_reproduce_nmpc_study(reproduced: tuple[Path, int, str], tmp_path: Path)
     assert nmpc["wall_time_s"]["ramp"]["mpc"] is None  # the reproduction's run, not repeated
     for name in ("nmpc_grasp.png", "nmpc_tracking.png"):
         assert (out / name).read_bytes()[:8] == PNG_SIGNATURE
-    skipped = tmp_path / "r"
-    argv = ["reproduce", "--out", str(skipped), "--t-final", "0.01", "--no-replay"]
-    assert main([*argv, "--no-extended", "--no-actuation", "--no-nmpc"]) == 0
-    assert "nmpc" not in json.loads((skipped / "metrics.json").read_text(encoding="utf-8"))
-    assert not list(skipped.glob("nmpc_*.png"))
+    assert "nmpc" not in json.loads((paper_only / "metrics.json").read_text(encoding="utf-8"))
+    assert not list(paper_only.glob("nmpc_*.png"))
     paper = softmpc.studies.step_count(_without("nmpc"), replays=False)
     runs = softmpc.studies.nmpc.NMPC_RUNS
     assert softmpc.studies.step_count(replays=False) == paper + runs + 1
@@ -224,9 +228,6 @@ def test_reproduce_is_its_studies_in_order(reproduced: tuple[Path, int, str]) ->
     assert list(doc) == [key for keys in owned.values() for key in keys]
     sections = [studies[name].markdown({k: doc[k] for k in keys}) for name, keys in owned.items()]
     assert md == "\n".join(sections)
-
-
-MODEL_FLAGS = ("--no-replay", "--no-extended", "--no-actuation", "--no-nmpc")
 
 
 @pytest.mark.parametrize("before", [True, False], ids=["arm-first", "arm-after"])
