@@ -336,9 +336,11 @@ def test_reproduce_failure_leaves_nothing(
     existing = tmp_path / "existing"
     existing.mkdir()
     (existing / "metrics.json").write_text("{}", encoding="utf-8")
+    # The paper's study alone: the studies run before any is written, and the paper's is
+    # written first, so each failure strikes with the same files staged as with them all.
     for out, extra in ((fresh, []), (existing, ["--force"])):
         calls["n"] = 0 if target != "paper_document" else 2
-        code = main(["reproduce", "--out", str(out), "--t-final", "0.02", "--no-replay", *extra])
+        code = main(["reproduce", "--out", str(out), "--t-final", "0.02", *MODEL_FLAGS, *extra])
         assert code == 1
         line = stderr_line(capsys)
         assert f"RuntimeError: {target} failed" in line
@@ -375,7 +377,8 @@ def test_reproduce_ctrl_c_leaves_nothing(
         raise KeyboardInterrupt
 
     monkeypatch.setattr(softmpc.studies.paper.study, "paper_document", interrupted)
-    argv = ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "0.01", "--no-replay"]
+    # The paper's study alone (as in test_reproduce_failure_leaves_nothing).
+    argv = ["reproduce", "--out", str(tmp_path / "r"), "--t-final", "0.01", *MODEL_FLAGS]
     assert main(argv) == 130
     assert stderr_line(capsys) == "softmpc: interrupted"
     assert _listing(tmp_path) == []  # the figures written so far went with the staged folder
