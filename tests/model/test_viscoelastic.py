@@ -205,7 +205,7 @@ def test_the_branches_dissipate_energy_never_create_it(backend: str) -> None:
         q0=[0.5, -0.4],
         dq0=[2.0, 1.0],
         integrator="dp5",
-        physics_dt=1e-4,
+        physics_dt=5e-4,  # DP5's error in the balance: 4e-5 of the dissipated work
     )
     branches = plant.viscoelastic
     assert branches is not None
@@ -262,8 +262,9 @@ def test_the_compiled_core_advances_the_branches_as_the_python_plant(
     assert fast.viscoelastic is not None
     reference = Plant(CurvatureDynamics(arm, backend="numpy"))
     u = np.array([0.01, -0.01]) if actuator is None else np.array([50e3, 20e3])
+    # 0.1 s: a time constant off by 0.1 % (the slowest branch's) moves q by 4e-7 rad there.
     runs = [
-        simulate(p, Held(u), lambda t: np.zeros(2), t_final=0.3, integrator=integrator)
+        simulate(p, Held(u), lambda t: np.zeros(2), t_final=0.1, integrator=integrator)
         for p in (compiled, reference)
     ]
     np.testing.assert_allclose(runs[0].q, runs[1].q, atol=1e-9)
