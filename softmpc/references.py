@@ -23,6 +23,9 @@ import numpy.typing as npt
 
 from softmpc._validation import as_array, as_real, as_vector, positive
 from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError
+from softmpc.model.arm import SoftArm
+from softmpc.model.contact.scenes import table_scene, wall_scene
+from softmpc.model.contact.shapes import Primitive
 
 __all__ = [
     "SCENARIOS",
@@ -32,6 +35,7 @@ __all__ = [
     "Scenario",
     "SineReference",
     "constant",
+    "free_space_scenario",
     "interpolated",
     "paper_ramp",
     "paper_sine",
@@ -320,19 +324,23 @@ paper_sine.samples = _PAPER_SINE.samples  # type: ignore[attr-defined]
 
 @dataclass(frozen=True)
 class Scenario:
-    """A named reference trajectory.
+    """A named reference trajectory, and for a contact scenario the obstacles it meets.
 
     Attributes:
         name: short name (``ramp``).
         reference: t [s] -> q_d, shape (n,), [rad].
-        equation: the paper's equation number, e.g. ``"(50)"``.
+        equation: the paper's equation number, e.g. ``"(50)"`` (``"contact"`` for a
+            scenario of docs/contact.md).
         description: one line.
+        environment: arm -> the obstacles of the scenario, sized to the arm
+            (:mod:`softmpc.model.contact.scenes`), or None: free space.
     """
 
     name: str
     reference: Callable[[float], np.ndarray]
     equation: str
     description: str
+    environment: Callable[[SoftArm], tuple[Primitive, ...]] | None = None
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -340,5 +348,39 @@ SCENARIOS: dict[str, Scenario] = {
         "ramp", paper_ramp, "(50)", "step to 0.1 rad, ramps to (0.35, 0.45) rad over 0.5-1.5 s"
     ),
     "sine": Scenario("sine", paper_sine, "(52)", "q1 = q2 = 30° + 10° sin(4πt), 2 Hz"),
+    "press": Scenario(
+        "press",
+        interpolated((0.2, 1.0), ((0.0, 0.0), (1.0, 1.0))),
+        "contact",
+        "ramps to (1.0, 1.0) rad over 0.2-1.0 s, the tip pressed onto a table at 0.5 L",
+        table_scene,
+    ),
+    "wall": Scenario(
+        "wall",
+        interpolated((0.5, 1.5, 2.0, 2.5), ((0.0, 0.0), (0.6, 0.6), (0.6, 0.6), (0.1, 0.1))),
+        "contact",
+        "ramps to (0.6, 0.6) rad over 0.5-1.5 s into a wall at 0.45 L, back to 0.1 rad "
+        "over 2-2.5 s",
+        wall_scene,
+    ),
 }
-"""Scenario name -> :class:`Scenario`: the paper's ramp (eq. 50) and sine (eq. 52)."""
+"""Scenario name -> :class:`Scenario`: the paper's ramp (eq. 50) and sine (eq. 52), and the
+contact scenarios ``press`` and ``wall`` (docs/contact.md, Scenarios)."""
+
+
+def free_space_scenario(name: str, where: str) -> Scenario:
+    """The scenario ``name`` for a tool that runs in free space (``where`` names the tool).
+
+    Raises:
+        InvalidParameterError: an unknown name, or a contact scenario (one with obstacles).
+    """
+    if name not in SCENARIOS:
+        raise InvalidParameterError(f"scenario must be one of {sorted(SCENARIOS)}, got {name!r}")
+    spec = SCENARIOS[name]
+    if spec.environment is not None:
+        free = sorted(k for k, s in SCENARIOS.items() if s.environment is None)
+        raise InvalidParameterError(
+            f"{where} runs in free space: the {name} scenario meets obstacles (contact), which "
+            f"it does not simulate; use softmpc run --scenario {name}, or one of {free}"
+        )
+    return spec

@@ -1311,6 +1311,33 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"environment\[0\]: Sphere radius must be > 0 \[m\], got 0\.0",
     ),
+    ("simulate", "environment: the arm not inside an obstacle at the start"): (
+        InvalidParameterError,
+        V,
+        r"the arm starts inside environment\[0\] \(Box\): segment 2 overlaps it by 28 mm at "
+        r"q0 = \[0\.0, 0\.0\] rad \(at most 0\.001 mm is allowed\); move the obstacle or "
+        r"start from another q0",
+    ),
+    ("simulate", "environment: no free object in the plant (not supported yet)"): (
+        InvalidParameterError,
+        V,
+        r"environment\[0\] is a RigidObject: free objects in the plant \(their own degrees of "
+        r"freedom in the model\) are not supported yet; a plant's environment holds fixed "
+        r"Plane, Sphere, Cylinder and Box items \(a free object alone on fixed shapes: "
+        r"softmpc\.model\.contact\.free_body\.FreeBodies\)",
+    ),
+    ("simulate", "environment: at least one obstacle"): (
+        InvalidParameterError,
+        V,
+        r"environment must hold at least one obstacle, got an empty sequence \(pass "
+        r"environment=None for free space\)",
+    ),
+    ("sweep, lag study, softmpc control", "a free-space scenario"): (
+        InvalidParameterError,
+        V,
+        r"a sweep runs in free space: the wall scenario meets obstacles \(contact\), which it "
+        r"does not simulate; use softmpc run --scenario wall, or one of \['ramp', 'sine'\]",
+    ),
 }
 
 

@@ -34,6 +34,7 @@ from softmpc.estimators import ESTIMATORS
 from softmpc.io.arm_file import arm_from_mapping, load_arm
 from softmpc.io.scene_file import environment_from_tables
 from softmpc.model.contact.free_body import FreeBodies
+from softmpc.references import free_space_scenario
 from softmpc.studies import reproduce
 
 SEGMENT = {"length": 0.067, "mass": 0.020, "stiffness": 0.068, "damping": 0.0029}
@@ -1180,6 +1181,24 @@ RULES: tuple[Rule, ...] = (
         ),
     ),
     Rule("free objects", "no object inside an obstacle at the start", lambda _: _sunk_object()),
+    Rule(
+        "simulate",
+        "environment: the arm not inside an obstacle at the start",
+        lambda _: _simulate(environment=[softmpc.Box((0.0, 0.07, 0.0), (0.02, 0.02, 0.02))]),
+    ),
+    Rule(
+        "simulate",
+        "environment: no free object in the plant (not supported yet)",
+        lambda _: _simulate(
+            environment=[softmpc.RigidObject(softmpc.Sphere((0.05, 0.05, 0), 0.01), mass=0.01)]
+        ),
+    ),
+    Rule("simulate", "environment: at least one obstacle", lambda _: _simulate(environment=[])),
+    Rule(
+        "sweep, lag study, softmpc control",
+        "a free-space scenario",
+        lambda _: free_space_scenario("wall", "a sweep"),
+    ),
     Rule(
         "scene file",
         "the field named",

@@ -58,7 +58,11 @@ def compute_metrics(result: SimulationResult, settle_band: float = 0.02) -> dict
         ``overshoot_rad`` [n]; ``overshoot_percent`` [n, None where Δ_i = 0];
         ``settling_time_s`` [n, None if not settled]; ``settle_band`` (the fraction
         used); ``controller_time_median_us``, ``controller_time_p99_us``; ``t_final_s``,
-        ``control_dt_s``, ``physics_dt_s`` (None for Radau).
+        ``control_dt_s``, ``physics_dt_s`` (None for Radau). A run among obstacles
+        (``result.contacts``) adds ``contact_force_peak_n``, ``contact_force_mean_n`` and
+        ``contact_force_final_n`` (of Σ_p |f_p| over the samples, [N]),
+        ``contact_fraction`` (of samples touching anything), ``first_contact_s`` (None if
+        never) and ``penetration_max_mm`` (the deepest active gap).
     """
     if not isinstance(result, SimulationResult):
         raise SoftMPCTypeError(f"result must be a SimulationResult, got {type(result).__name__}")
@@ -81,7 +85,7 @@ def compute_metrics(result: SimulationResult, settle_band: float = 0.02) -> dict
         distance = np.abs(result.q[:, i] - final_ref[i])
         settling.append(_settling_time(result.t, distance, band * abs(step[i])))
     times_us = result.controller_time * 1e6
-    return {
+    metrics: dict[str, Any] = {
         "tip_error_final_mm": _floats(tip_error_mm),
         "curvature_error_final_rad": _floats(np.abs(error[-1])),
         "curvature_error_rms_rad": float(np.sqrt(np.mean(error**2))),
@@ -96,4 +100,26 @@ def compute_metrics(result: SimulationResult, settle_band: float = 0.02) -> dict
         "t_final_s": float(result.t[-1]),
         "control_dt_s": float(result.control_dt),
         "physics_dt_s": None if result.physics_dt is None else float(result.physics_dt),
+    }
+    if result.contacts is not None:
+        metrics.update(_contact_metrics(result))
+    return metrics
+
+
+def _contact_metrics(result: SimulationResult) -> dict[str, Any]:
+    """The contact keys of :func:`compute_metrics` (a run among obstacles)."""
+    contacts = result.contacts
+    assert contacts is not None  # compute_metrics checked it
+    total = contacts.total_force
+    touching = contacts.active.any(axis=1)
+    first = np.flatnonzero(touching)
+    return {
+        "contact_force_peak_n": float(total.max()),
+        "contact_force_mean_n": float(total.mean()),
+        "contact_force_final_n": float(total[-1]),
+        "contact_fraction": float(touching.mean()),
+        "first_contact_s": None if first.size == 0 else float(result.t[first[0]]),
+        "penetration_max_mm": float(
+            max(0.0, -contacts.gap[contacts.active].min(initial=0.0)) * 1e3
+        ),
     }

@@ -286,13 +286,13 @@ def run_scenario_options(
             "(|τ_i| <= LIMIT [N·m])"
         )
     if robot is not None:
-        from softmpc.references import SCENARIOS
+        from softmpc.references import free_space_scenario
         from softmpc.studies.hybrid import run_robot
 
         return run_robot(
             robot,
             args.controller,
-            SCENARIOS[args.scenario].reference,
+            free_space_scenario(args.scenario, "a run with --robot").reference,
             displacement=hand_path_option(args),
             t_final=args.t_final,
             tau_min=None if limit is None else -limit,

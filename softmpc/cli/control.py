@@ -191,7 +191,7 @@ def _run(args: argparse.Namespace) -> int:
         loop_tolerance,
         parse_address,
     )
-    from softmpc.references import SCENARIOS
+    from softmpc.references import free_space_scenario
 
     host, port = parse_address(args.device, allow_remote=args.allow_remote)
     apply_priority(args)
@@ -221,7 +221,7 @@ def _run(args: argparse.Namespace) -> int:
     # standard deviations (the linear ones log q_est and dq_est alone)
     logged = list(estimator.estimate.columns()) if ESTIMATORS[args.estimator].adapts else []
     reference = (
-        SCENARIOS[args.scenario].reference
+        free_space_scenario(args.scenario, "softmpc control").reference
         if args.excite is None
         else excitation(args.excite, plant.n, args.t_final)
     )

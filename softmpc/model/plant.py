@@ -4,6 +4,10 @@
     ż_a = f_z(q, q̇, z_a, u)                             (the actuator's own dynamics)
     ẇ = f_w(q, w)                                        (eq. (V2), viscoelastic segments)
 
+with Q(q, q̇) = Σ_p J_xᵀ f_p the contacts' generalized force (docs/contact.md, eq. (C4))
+added to τ for a plant given an environment of fixed obstacles
+(:class:`~softmpc.model.contact.environment.PlantEnvironment`; none in free space).
+
 z = (z_a, w) is the plant's internal state: the actuator's (e.g. chamber pressures), then,
 for an arm with viscoelastic segments, its Maxwell branches' deflections w with their
 torque τ_w (:mod:`softmpc.model.viscoelastic`; none for an elastic arm, whose z is the
@@ -31,6 +35,7 @@ from softmpc.model.actuators import Actuator, IdealTorque
 from softmpc.model.actuators.base import actuator_jacobians
 from softmpc.model.actuators.hybrid import model_actuator
 from softmpc.model.arm import SoftArm
+from softmpc.model.contact.environment import PlantEnvironment
 from softmpc.model.dynamics import RobotDynamics
 from softmpc.model.viscoelastic import Viscoelasticity
 
@@ -49,6 +54,9 @@ class CompiledPlant(NamedTuple):
     viscoelastic: Any = None
     """Its segments' Maxwell branches (``_dynamics_core.Viscoelastic``), or None."""
 
+    contacts: Any = None
+    """Its arm's contact pairs with the environment (``_dynamics_core.Contacts``), or None."""
+
 
 class Plant:
     """Dynamics + actuator.
@@ -62,6 +70,10 @@ class Plant:
             it drives the soft joints and the plant's actuator is the
             :class:`~softmpc.model.actuators.hybrid.HybridActuator` of it and the robot's
             effort limits (or give that HybridActuator itself).
+        environment: fixed obstacles the arm's body touches (a sequence of
+            :class:`~softmpc.Plane`, :class:`~softmpc.Sphere`, :class:`~softmpc.Cylinder`,
+            :class:`~softmpc.Box`), their contact forces added to τ (eq. (C4)); None: free
+            space. An arm alone in this step.
 
     Attributes:
         dynamics: the model's dynamics.
@@ -71,13 +83,21 @@ class Plant:
             its rigid joints first).
         n_rigid: number of rigid joints (0 for an arm alone).
         viscoelastic: the arm's Maxwell branches (None for an elastic arm).
+        environment: the obstacles and the arm's contact pairs with them
+            (:class:`~softmpc.model.contact.environment.PlantEnvironment`), or None.
         n_za: size of the actuator's state z_a.
         n_z: size of the internal state z = (z_a, w): the actuator's, then one per
             viscoelastic branch.
         n_u: size of the command u.
     """
 
-    def __init__(self, dynamics: RobotDynamics, actuator: Actuator | None = None) -> None:
+    def __init__(
+        self,
+        dynamics: RobotDynamics,
+        actuator: Actuator | None = None,
+        *,
+        environment: object = None,
+    ) -> None:
         if not isinstance(dynamics, RobotDynamics):
             raise SoftMPCTypeError(
                 "dynamics must be a CurvatureDynamics or a HybridRobot, got "
@@ -108,9 +128,24 @@ class Plant:
         self.n_za = self.actuator.n_states
         self.n_z = self.n_za + (0 if self.viscoelastic is None else self.viscoelastic.n_states)
         self.n_u = self.actuator.n_inputs
+        self.environment = None if environment is None else PlantEnvironment(dynamics, environment)
         self._forward = dynamics.backend.forward
         self._check_command = getattr(self.actuator, "check_command", None)
         self._limited = getattr(self.actuator, "limited", None)
+
+    def with_environment(self, environment: object) -> Plant:
+        """This plant (its dynamics and actuator) among ``environment``'s obstacles.
+
+        Raises:
+            InvalidParameterError: this plant has an environment already, or as
+                :class:`Plant` for ``environment``.
+        """
+        if self.environment is not None:
+            raise InvalidParameterError(
+                "the plant has an environment already; pass the obstacles once (to Plant or "
+                "to simulate), got a second environment"
+            )
+        return Plant(self.dynamics, self.soft_actuator, environment=environment)
 
     @property
     def arm(self) -> SoftArm:
@@ -184,20 +219,30 @@ class Plant:
         :class:`~softmpc.model.actuators.hybrid.HybridActuator` of one of them), evaluating
         the same formulas as the actuator's methods; otherwise None (the integrators then
         step :meth:`derivative`). An arm's viscoelastic branches go with it
-        (``_dynamics_core.Viscoelastic``). On a robot the core applies the rigid torques as they
-        come, so :func:`softmpc.simulate` hands it :meth:`limited` commands.
+        (``_dynamics_core.Viscoelastic``), and so do the environment's contacts when the core
+        covers them (``core_contacts``; else None). On a robot the core applies the rigid
+        torques as they come, so :func:`softmpc.simulate` hands it :meth:`limited` commands.
         """
         core = getattr(self.dynamics.backend, "core", None)
         export = getattr(self.actuator, "core_parameters", None)
         exported = None if core is None or export is None else export()
         if exported is None:
             return None
-        from softmpc.model.backends.compiled import core_actuator, core_viscoelastic
+        from softmpc.model.backends import compiled
 
+        contacts = None
+        if self.environment is not None:
+            make = getattr(compiled, "core_contacts", None)
+            contacts = None if make is None else make(self.environment.model)
+            if contacts is None:
+                return None
         kind, parameters = exported
         soft = self.n - self.n_rigid
-        branches = None if self.viscoelastic is None else core_viscoelastic(self.viscoelastic)
-        return CompiledPlant(core, core_actuator(kind, soft, parameters), branches)
+        visco = self.viscoelastic
+        branches = None if visco is None else compiled.core_viscoelastic(visco)
+        return CompiledPlant(
+            core, compiled.core_actuator(kind, soft, parameters), branches, contacts
+        )
 
     def derivative(
         self, x: np.ndarray, u: np.ndarray, f_ext: np.ndarray | None = None
@@ -215,6 +260,8 @@ class Plant:
             w, r = x[2 * n + self.n_za :], self.n_rigid
             tau = tau.copy()
             tau[r:] += visco.torque(q[r:], w)
+        if self.environment is not None:
+            tau = tau + self.environment.generalized_force(q, dq)
         ddq = self._forward(q, dq, tau, f_ext)
         if self.n_z == 0:
             return np.concatenate((dq, ddq))
@@ -236,6 +283,8 @@ class Plant:
             A = ∂f/∂x = [[0, I, 0], [∂q̈/∂q + M⁻¹ ∂τ/∂q, ∂q̈/∂q̇, M⁻¹ ∂τ/∂z], [∂ż/∂q, ∂ż/∂q̇, ∂ż/∂z]]
             B = ∂f/∂u = [[0], [M⁻¹ ∂τ/∂u], [∂ż/∂u]]
 
+        An environment's contacts add Q to τ and M⁻¹ ∂Q/∂q, M⁻¹ ∂Q/∂q̇ to A's q̈ rows
+        (:meth:`~softmpc.model.contact.body.ArmContactModel.generalized_force_jacobians`).
         The actuator's part comes from its ``jacobians`` when it has one, else central
         differences (:func:`~softmpc.model.actuators.base.actuator_jacobians`); a branch
         of the actuator (the lag's inflating or deflating constant) is the one of this state.
@@ -260,6 +309,10 @@ class Plant:
             w = x[2 * n + na :]
             tau = tau.copy()
             tau[r:] += visco.torque(q[r:], w)
+        contact = self.environment
+        if contact is not None:
+            Q, dQ_dq, dQ_ddq = contact.generalized_force_jacobians(q, dq)
+            tau = tau + Q
         ddq, dddq_dq, dddq_ddq, m_inv = self.dynamics.backend.forward_derivatives(q, dq, tau)
         jac = actuator_jacobians(self.actuator, q, dq, z, u)
         nx = 2 * n + self.n_z
@@ -270,6 +323,9 @@ class Plant:
         A[:n, n : 2 * n] = np.eye(n)
         A[n : 2 * n, :n] = dddq_dq + m_inv @ jac.dtau_dq
         A[n : 2 * n, n : 2 * n] = dddq_ddq
+        if contact is not None:
+            A[n : 2 * n, :n] += m_inv @ dQ_dq
+            A[n : 2 * n, n : 2 * n] += m_inv @ dQ_ddq
         B = np.zeros((nx, self.n_u))
         B[n : 2 * n] = m_inv @ jac.dtau_du
         if na:

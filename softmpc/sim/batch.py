@@ -177,6 +177,11 @@ class PlantBatch:
                     f"the plants of a batch must share one layout and actuator kind: plant {i} "
                     f"has (n, n_u, n_z, actuator) = {_signature(plant)}, plant 0 {shape}"
                 )
+            if plant.environment is not None:
+                raise InvalidParameterError(
+                    f"plant {i} has an environment: a batch of compiled plants is for free "
+                    "space in this step (simulate each contact plant with softmpc.simulate)"
+                )
             made = plant.compiled()
             if made is None:
                 raise InvalidParameterError(

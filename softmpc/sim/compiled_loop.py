@@ -2,9 +2,9 @@
 
 :func:`softmpc.simulate` takes this loop when the plant is advanced by the compiled core
 with the ideal torque input (u = τ: no actuator state, no delay line, no rigid joints), the
-integrator is exprb43 or DP5 on its compiled fast path, there is no tip force, no
-estimator and no actuator-state feedback, and the controller gives a compiled law
-(``loop_law``: :class:`~softmpc.AnalyticMPC`, :class:`~softmpc.PID`,
+integrator is exprb43 or DP5 on its compiled fast path, there is no environment (contact),
+no tip force, no estimator and no actuator-state feedback, and the controller gives a
+compiled law (``loop_law``: :class:`~softmpc.AnalyticMPC`, :class:`~softmpc.PID`,
 :class:`~softmpc.ComputedTorque` on the compiled core, see
 :mod:`softmpc.controllers.compiled`). The reference is then sampled ahead, on the times
 the controllers would sample it, and the core steps the law and advances the plant over
@@ -39,7 +39,7 @@ def _compiled_parts(
 ) -> tuple[Any, LoopLaw, np.ndarray] | None:
     """(the plant's compiled parts, the controller's law, q_d at the step times), or None
     when the loop is not compiled whole (module docstring)."""
-    if not plant.ideal_torque or plant.n_rigid or plant.delay:
+    if not plant.ideal_torque or plant.n_rigid or plant.delay or plant.environment is not None:
         return None
     if not isinstance(stepper, Exprb43 | DormandPrince5) or not stepper.fast_path:
         return None
@@ -73,7 +73,7 @@ class CompiledRun:
         parts: tuple[Any, LoopLaw, np.ndarray],
     ) -> None:
         stepper: Any = session.integrator
-        (self.core, _, self._branches), self.law, self._now = parts
+        (self.core, _, self._branches, _), self.law, self._now = parts
         self.plant, self.controller, self.session, self.log = plant, controller, session, log
         self.periods = periods
         self._exprb43 = isinstance(stepper, Exprb43)

@@ -73,7 +73,7 @@ from softmpc.sim.disturbances import tip_force
 from softmpc.sim.estimated import EstimatedFeedback, estimate_columns
 from softmpc.sim.integrators.base import Force, Integrator, diverged
 from softmpc.sim.integrators.selection import check_integrable
-from softmpc.sim.result import SimulationResult
+from softmpc.sim.result import ContactRecord, SimulationResult
 from softmpc.sim.session import PlantSession
 
 __all__ = ["PreparedRun", "prepare_run", "simulate"]
@@ -153,6 +153,7 @@ def simulate(
     estimator: object | None = None,
     sensor_noise: float = 0.0,
     seed: int = 0,
+    environment: object = None,
 ) -> SimulationResult:
     """Run a controller against a plant from t = 0 to t_final.
 
@@ -199,6 +200,10 @@ def simulate(
         sensor_noise: σ of the Gaussian noise added to each sample of q given to the
             estimator [rad] (0: exact samples); unused without an estimator.
         seed: the sensor noise's seed.
+        environment: fixed obstacles the arm's body touches (Plane, Sphere, Cylinder, Box;
+            docs/contact.md), added to the plant (:meth:`Plant.with_environment`); None:
+            the plant's own (free space unless it was built with one). The result then
+            records the contacts (``result.contacts``).
 
     Returns:
         The recorded :class:`~softmpc.sim.result.SimulationResult`.
@@ -209,8 +214,9 @@ def simulate(
             t_final not a whole number of periods, controller.dt or estimator.dt !=
             control_dt, a negative sensor_noise, an actuator delay that is not a whole
             number of periods, an unknown integrator, a recording that would not fit in
-            memory, or a plant whose mass matrix is too ill-conditioned to integrate (each
-            message gives the numbers and a remedy).
+            memory, a plant whose mass matrix is too ill-conditioned to integrate (each
+            message gives the numbers and a remedy), an environment given to a plant that
+            has one, or an arm starting inside an obstacle.
         RunTooLongError: the run is estimated, up front or on the way, to take longer
             than ``max_wall_time`` (the message gives the estimate and a remedy).
         ControllerError: the controller, reference or f_ext returned a wrong shape or a
@@ -222,7 +228,7 @@ def simulate(
     run = prepare_run(
         plant, controller, reference, t_final, control_dt, integrator, physics_dt, q0, dq0,
         f_ext=f_ext, z0=z0, record_every=record_every, max_wall_time=max_wall_time,
-        estimator=estimator, sensor_noise=sensor_noise, seed=seed,
+        estimator=estimator, sensor_noise=sensor_noise, seed=seed, environment=environment,
     )  # fmt: skip
     return run.run()
 
@@ -245,6 +251,7 @@ def prepare_run(
     estimator: object | None = None,
     sensor_noise: float = 0.0,
     seed: int = 0,
+    environment: object = None,
 ) -> PreparedRun:
     """:func:`simulate`'s arguments checked and its run set up, its controller not yet reset
     (:func:`softmpc.sim.batched_loop.simulate_batch` prepares each item so).
@@ -260,11 +267,15 @@ def prepare_run(
         _check_period(getattr(estimator, "dt", None), control_dt, "estimator.dt")
         controller = feedback
     the_plant = as_plant(plant)
+    if environment is not None:
+        the_plant = the_plant.with_environment(environment)
     dt = positive(control_dt, "control_dt", "s")
     n_steps = control_periods(positive(t_final, "t_final", "s"), dt)
     every = _record_every(record_every, n_steps)
     _check_period(controller_dt(controller), dt, "controller.dt")
     x, q_init = _initial_state(the_plant, q0, dq0, z0)
+    if the_plant.environment is not None:
+        the_plant.environment.check_start(q_init)
     check_integrable(the_plant, q_init)
     session = PlantSession(the_plant, integrator, dt, physics_dt)
     session.reset(x)
@@ -543,6 +554,9 @@ class _Recording:
             n_rigid=rigid,
             tip_world=None if not rigid else _world_tips(plant.dynamics, self.q),
             estimates=estimates,
+            contacts=None
+            if plant.environment is None
+            else ContactRecord.sampled(plant.environment, self.q, self.dq),
         )
 
 

@@ -19,7 +19,59 @@ import numpy as np
 from softmpc._atomic import staged_file
 from softmpc.errors import MissingDependencyError
 
-__all__ = ["SimulationResult"]
+__all__ = ["ContactRecord", "SimulationResult"]
+
+
+@dataclass
+class ContactRecord:
+    """The contacts of a run among obstacles, at each of its N + 1 samples.
+
+    One column per contact pair, primitive-major: pair p = j·n + i is obstacle j against
+    segment i at the segment's deepest point (docs/contact.md, eqs. (G1)-(G3)); the force
+    is eq. (C1)-(C3)'s at the sampled state.
+
+    Attributes:
+        force: world-frame force on the arm, shape (N+1, k, 3), [N] (zero where inactive).
+        point: contact point in the world, shape (N+1, k, 3), [m] (meaningful where active).
+        active: whether the pair is in contact, shape (N+1, k), bool.
+        gap: the pair's gap, shape (N+1, k), [m]: negative when penetrating (a lower bound
+            where the pair was not searched).
+        obstacle: each pair's obstacle, an index into the environment, shape (k,).
+        segment: each pair's segment, shape (k,).
+    """
+
+    force: np.ndarray
+    point: np.ndarray
+    active: np.ndarray
+    gap: np.ndarray
+    obstacle: np.ndarray
+    segment: np.ndarray
+
+    _ARRAYS = ("force", "point", "active", "gap", "obstacle", "segment")
+
+    @classmethod
+    def sampled(cls, environment: Any, q: np.ndarray, dq: np.ndarray) -> ContactRecord:
+        """The record of the states (q, dq), each shape (N+1, n), among ``environment`` (a
+        :class:`~softmpc.model.contact.environment.PlantEnvironment`)."""
+        samples, k = q.shape[0], environment.n_pairs
+        force, point = np.zeros((samples, k, 3)), np.zeros((samples, k, 3))
+        active, gap = np.zeros((samples, k), dtype=bool), np.zeros((samples, k))
+        for s in range(samples):
+            state = environment.contacts(q[s], dq[s])
+            force[s], point[s], active[s], gap[s] = (
+                state.force,
+                state.point,
+                state.active,
+                state.gap,
+            )
+        arcs = environment.model.n_arcs
+        return cls(force, point, active, gap, np.arange(k) // arcs, np.arange(k) % arcs)
+
+    @property
+    def total_force(self) -> np.ndarray:
+        """Σ_p |f_p| at each sample, shape (N+1,), [N]: how hard the arm touches everything."""
+        result: np.ndarray = np.linalg.norm(self.force, axis=2).sum(axis=1)
+        return result
 
 
 @dataclass
@@ -56,6 +108,8 @@ class SimulationResult:
             ``tip``/``tip_ref`` are the soft arm's tip in its own base frame.
         tip_world: the soft arm's tip in the world frame, shape (N+1, 3), [m], on a robot
             (None: the arm alone).
+        contacts: the contacts with the plant's environment at each sample
+            (:class:`ContactRecord`; None: free space).
         estimates: an estimator's estimate at each sample, its log columns
             (``Estimate.columns()``: ``q_est1..``, ``dq_est1..``, ``z_est1..``, the adapted
             parameters, ``sd_...``) as name -> shape (N+1,), the last repeating the one
@@ -80,6 +134,7 @@ class SimulationResult:
     n_rigid: int = 0
     tip_world: np.ndarray | None = None
     estimates: dict[str, np.ndarray] | None = None
+    contacts: ContactRecord | None = None
 
     @property
     def n(self) -> int:
@@ -135,6 +190,9 @@ class SimulationResult:
         if self.estimates is not None:
             arrays["estimate_names"] = np.array(list(self.estimates))
             arrays["estimates"] = np.column_stack(list(self.estimates.values()))
+        if self.contacts is not None:
+            for name in ContactRecord._ARRAYS:
+                arrays[f"contact_{name}"] = getattr(self.contacts, name)
 
         def write(fh: Any) -> None:
             np.savez(fh, **arrays)
@@ -161,6 +219,10 @@ class SimulationResult:
             if "estimates" in data.files:
                 names = [str(name) for name in data["estimate_names"]]
                 optional["estimates"] = dict(zip(names, data["estimates"].T.copy(), strict=True))
+            if "contact_force" in data.files:
+                optional["contacts"] = ContactRecord(
+                    **{name: data[f"contact_{name}"].copy() for name in ContactRecord._ARRAYS}
+                )
             return cls(
                 **fields,
                 objective=None if objective.size == 0 else objective.copy(),
@@ -194,6 +256,9 @@ class SimulationResult:
         if self.estimates is not None:
             names += list(self.estimates)
             columns += [values[:, None] for values in self.estimates.values()]
+        if self.contacts is not None:
+            names.append("contact_force")
+            columns.append(self.contacts.total_force[:, None])
         return names, np.hstack(columns)
 
     def save_csv(self, path: str | os.PathLike[str]) -> Path:
@@ -202,7 +267,8 @@ class SimulationResult:
         Columns: t, q1..qn, dq1..dqn, q_ref1..q_refn, tau1..taun, [u1..u<n_u> and
         z1..z<n_z> for an actuated plant,] tip_x, tip_y, tip_ref_x, tip_ref_y, then on a
         robot tip_world_x, tip_world_y, tip_world_z, [objective,] [the estimates' columns
-        (:attr:`estimates`),] controller_time (empty
+        (:attr:`estimates`),] [contact_force (Σ_p |f_p| [N], :attr:`ContactRecord.total_force`)
+        among obstacles,] controller_time (empty
         in the last row, where no controller call was made). Units are SI as in the
         attributes.
         """

@@ -139,6 +139,8 @@ def supports(plant: Plant) -> str | None:
         return "a plant with rigid joints"
     if plant.viscoelastic is not None:
         return "an arm with viscoelastic branches"
+    if plant.environment is not None:
+        return "a plant with an environment (contact)"
     compiled = plant.compiled()
     if compiled is None:
         return "a plant without the compiled core (backend 'numpy', or its actuator)"

@@ -87,7 +87,8 @@ def run_scenario(
     (through the inverse static map of pressure chambers, a pressure loop around valves).
 
     Args:
-        scenario: a key of :data:`softmpc.references.SCENARIOS` (``ramp``, ``sine``).
+        scenario: a key of :data:`softmpc.references.SCENARIOS` (``ramp``, ``sine``, and
+            ``press``, ``wall`` among the obstacles of their scene, sized to the arm).
         controller: a registered controller name (``mpc``, ``pid``, ...).
         t_final: simulated time [s].
         arm: the arm (plant and, for a model-based controller, model); as many segments
@@ -122,6 +123,8 @@ def run_scenario(
         pressure_limit=pressure_limit,
     )
     options: dict[str, Any] = {} if integrator is None else {"integrator": integrator}
+    if spec.environment is not None:
+        options["environment"] = spec.environment(arm)
     return simulate(
         plant,
         ctrl,

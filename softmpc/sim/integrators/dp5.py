@@ -257,7 +257,7 @@ class DormandPrince5(Integrator):
                 forces = np.array(
                     [force(t0 + j * h + c * h) for j in range(self.substeps) for c in DP5_NODES]
                 )
-            core, actuator, branches = self._compiled
+            core, actuator, branches, _ = self._compiled
             y, status, failed = core.advance_dp5(
                 x, u, h, self.substeps, Q_BOUND, DQ_BOUND, forces, actuator, branches
             )

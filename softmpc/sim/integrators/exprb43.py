@@ -235,7 +235,7 @@ class Exprb43(Integrator):
         n = self.plant.n
         h = self.control_dt / substeps
         if self._compiled is not None:
-            core, actuator, branches = self._compiled
+            core, actuator, branches, _ = self._compiled
             y, status, _, failed, _ = core.advance_exprb43(
                 x,
                 u,
@@ -286,7 +286,7 @@ class Exprb43(Integrator):
     def _advance_compiled(
         self, x: np.ndarray, u: np.ndarray, t0: float, substeps: int
     ) -> np.ndarray:
-        core, actuator, branches = self._compiled  # type: ignore[misc]  # advance() checked it
+        core, actuator, branches, _ = self._compiled  # type: ignore[misc]  # advance() checked it
         y, status, used, failed, _ = core.advance_exprb43(
             x,
             u,

@@ -35,7 +35,7 @@ from softmpc.controllers.pressure_loop import LOOP_GAIN, equivalent_lag
 from softmpc.errors import InvalidParameterError, SimulationDiverged, SolverError
 from softmpc.model.actuators import Actuator, PressureLag, ValveChamber
 from softmpc.model.arm import PAPER_ARM, SoftArm
-from softmpc.references import SCENARIOS
+from softmpc.references import SCENARIOS, free_space_scenario
 from softmpc.sim.result import SimulationResult
 from softmpc.studies.actuation.metrics import ActuatedRun, run_summary
 from softmpc.studies.grid import ScenarioRuns, nested, run_grid
@@ -322,6 +322,8 @@ def run_lag_study(
     unknown = [s for s in scenarios if s not in SCENARIOS]
     if unknown:
         raise InvalidParameterError(f"scenarios must be of {sorted(SCENARIOS)}, got {unknown}")
+    for name in scenarios:
+        free_space_scenario(name, "the lag study")
     base = finger_chambers(0.0, chambers)
     arms = [_with_actuator(arm, finger_chambers(t, base)) for t in times]  # checks each T
     settings = _settings(t_final, control_dt, integrator, physics_dt)
@@ -387,6 +389,7 @@ def run_valve_study(
         )
     if scenario not in SCENARIOS:
         raise InvalidParameterError(f"scenario must be of {sorted(SCENARIOS)}, got {scenario!r}")
+    free_space_scenario(scenario, "the valve study")
     arms = [[_with_actuator(arm, finger_valves(s, c)) for c in conductances] for s in supplies]
     settings = _settings(t_final, control_dt, integrator, physics_dt)
     loop = settings | {"loop_gain": loop_gain, "pressure_limit": p_max}

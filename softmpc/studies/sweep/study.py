@@ -22,9 +22,9 @@ import numpy as np
 
 from softmpc._validation import check_allocation, check_keys, positive, unknown_name
 from softmpc.controllers import CONTROLLERS
-from softmpc.errors import ConfigError, SoftMPCError
+from softmpc.errors import ConfigError, InvalidParameterError, SoftMPCError
 from softmpc.model.arm import PAPER_ARM, SoftArm
-from softmpc.references import SCENARIOS
+from softmpc.references import SCENARIOS, free_space_scenario
 from softmpc.studies.sweep.controllers import build_controller, controller_settings, settable_keys
 from softmpc.studies.sweep.distributions import Distribution
 from softmpc.studies.sweep.parameters import ParameterValue, integrator_name, sweep_parameter
@@ -127,7 +127,10 @@ class Study:
             )
         if not isinstance(self.arm, SoftArm):
             raise ConfigError(f"study.arm must be a SoftArm, got {type(self.arm).__name__}")
-        spec = SCENARIOS[self.scenario]
+        try:
+            spec = free_space_scenario(self.scenario, "a sweep")
+        except InvalidParameterError as exc:
+            raise ConfigError(f"study.scenario: {exc}") from None
         size = int(np.shape(spec.reference(0.0))[0])
         if size != self.arm.n_segments:
             raise ConfigError(
