@@ -8,6 +8,7 @@ into a pandas DataFrame with the same columns (:meth:`SimulationResult.to_datafr
 from __future__ import annotations
 
 import dataclasses
+import json
 import os
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -36,8 +37,9 @@ class ContactRecord:
         active: whether the pair is in contact, shape (N+1, k), bool.
         gap: the pair's gap, shape (N+1, k), [m]: negative when penetrating (a lower bound
             where the pair was not searched).
-        obstacle: each pair's obstacle, an index into the environment, shape (k,).
+        obstacle: each pair's obstacle, an index into ``environment``, shape (k,).
         segment: each pair's segment, shape (k,).
+        environment: the obstacles (Plane, Sphere, Cylinder, Box), for the viewers.
     """
 
     force: np.ndarray
@@ -46,6 +48,7 @@ class ContactRecord:
     gap: np.ndarray
     obstacle: np.ndarray
     segment: np.ndarray
+    environment: tuple[Any, ...] = ()
 
     _ARRAYS = ("force", "point", "active", "gap", "obstacle", "segment")
 
@@ -65,7 +68,10 @@ class ContactRecord:
                 state.gap,
             )
         arcs = environment.model.n_arcs
-        return cls(force, point, active, gap, np.arange(k) // arcs, np.arange(k) % arcs)
+        return cls(
+            force, point, active, gap, np.arange(k) // arcs, np.arange(k) % arcs,
+            tuple(environment.items),
+        )  # fmt: skip
 
     @property
     def total_force(self) -> np.ndarray:
@@ -191,8 +197,12 @@ class SimulationResult:
             arrays["estimate_names"] = np.array(list(self.estimates))
             arrays["estimates"] = np.column_stack(list(self.estimates.values()))
         if self.contacts is not None:
+            from softmpc.model.contact.shapes import shape_table
+
             for name in ContactRecord._ARRAYS:
                 arrays[f"contact_{name}"] = getattr(self.contacts, name)
+            scene = [shape_table(item) for item in self.contacts.environment]
+            arrays["contact_scene"] = np.array(json.dumps(scene))
 
         def write(fh: Any) -> None:
             np.savez(fh, **arrays)
@@ -220,8 +230,12 @@ class SimulationResult:
                 names = [str(name) for name in data["estimate_names"]]
                 optional["estimates"] = dict(zip(names, data["estimates"].T.copy(), strict=True))
             if "contact_force" in data.files:
+                from softmpc.model.contact.shapes import shape_from_table
+
+                scene = tuple(shape_from_table(t) for t in json.loads(str(data["contact_scene"])))
                 optional["contacts"] = ContactRecord(
-                    **{name: data[f"contact_{name}"].copy() for name in ContactRecord._ARRAYS}
+                    **{name: data[f"contact_{name}"].copy() for name in ContactRecord._ARRAYS},
+                    environment=scene,
                 )
             return cls(
                 **fields,

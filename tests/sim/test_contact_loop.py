@@ -121,7 +121,8 @@ def test_the_plant_jacobians_hold_the_contact() -> None:
 def test_the_result_keeps_its_contacts_in_its_files(tmp_path) -> None:
     """result.contacts survives NPZ; the CSV gets a contact_force column; the metrics
     report the peak, mean and final force and the first contact."""
-    result = held((0.06, 0.04), [Plane((0.07, 0, 0), (-1, 0, 0), friction=0.0)], 0.3)
+    plane = Plane((0.07, 0, 0), (-1, 0, 0), friction=0.0, damping=2.0)
+    result = held((0.06, 0.04), [plane], 0.3)
     contacts = result.contacts
     assert contacts is not None
     samples, k = result.t.shape[0], 2
@@ -135,6 +136,7 @@ def test_the_result_keeps_its_contacts_in_its_files(tmp_path) -> None:
     assert again is not None
     for name in ("force", "point", "active", "gap", "obstacle", "segment"):
         np.testing.assert_array_equal(getattr(again, name), getattr(contacts, name))
+    assert again.environment == contacts.environment == (plane,)
     frame = result.to_dataframe()
     np.testing.assert_allclose(frame["contact_force"], contacts.total_force)
     metrics = softmpc.compute_metrics(result)

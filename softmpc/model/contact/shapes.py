@@ -17,7 +17,7 @@ a sphere at the origin, a cylinder along z, an axis-aligned box.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from functools import cached_property
 
 import numpy as np
@@ -39,6 +39,8 @@ __all__ = [
     "RigidObject",
     "Sphere",
     "rotation_about",
+    "shape_from_table",
+    "shape_table",
 ]
 
 DEFAULT_STIFFNESS = 1.0e5
@@ -455,3 +457,42 @@ def _numeric(value: object) -> bool:
 
 EnvironmentItem = Plane | Sphere | Cylinder | Box | RigidObject
 """What ``environment=[...]`` holds: fixed primitives and free objects."""
+
+
+SHAPE_TYPES: dict[str, type] = {"plane": Plane, "sphere": Sphere, "cylinder": Cylinder, "box": Box}
+"""The fixed shapes by their type name in a table (a scene file's ``type``)."""
+
+
+def shape_table(item: Primitive) -> dict[str, object]:
+    """A fixed shape as a table of plain values: its ``type`` and every field (None ones
+    left out), which :func:`shape_from_table` (and a scene file) read back to an equal shape.
+
+    Raises:
+        SoftMPCTypeError: not a Plane, Sphere, Cylinder or Box.
+    """
+    names = {cls: name for name, cls in SHAPE_TYPES.items()}
+    if type(item) not in names:
+        raise SoftMPCTypeError(
+            f"shape must be a Plane, Sphere, Cylinder or Box, got {type(item).__name__}"
+        )
+    table: dict[str, object] = {"type": names[type(item)]}
+    for entry in fields(item):
+        value = getattr(item, entry.name)
+        if value is not None:
+            table[entry.name] = np.asarray(value, dtype=float).tolist()
+    return table
+
+
+def shape_from_table(table: dict[str, object]) -> Primitive:
+    """The shape of a :func:`shape_table` table.
+
+    Raises:
+        InvalidParameterError: an unknown ``type``; the shape's own errors for its fields.
+    """
+    kind = table.get("type")
+    if kind not in SHAPE_TYPES:
+        raise InvalidParameterError(
+            f"shape type must be one of {sorted(SHAPE_TYPES)}, got {kind!r}"
+        )
+    shape: Primitive = SHAPE_TYPES[str(kind)](**{k: v for k, v in table.items() if k != "type"})
+    return shape

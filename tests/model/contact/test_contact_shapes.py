@@ -121,3 +121,33 @@ def test_rigid_object_rules() -> None:
         InvalidParameterError, match=r"RigidObject pose rotation must be a rotation"
     ):
         softmpc.RigidObject(sphere, mass=1.0, pose=((0, 0, 0), 2 * np.eye(3)))
+
+
+def test_a_shape_table_reads_back_to_an_equal_shape() -> None:
+    """shape_table / shape_from_table (a result's obstacles in its NPZ) keep every field,
+    and a scene file reads the same table to the same shape."""
+    from softmpc.io.scene_file import environment_from_tables
+    from softmpc.model.contact.shapes import shape_from_table, shape_table
+
+    items = [
+        softmpc.Plane((0.07, 0.0, 0.0), (-1.0, 0.5, 0.0), friction=0.2, stiffness=3e4),
+        softmpc.Sphere((0.0, 0.1, 0.02), 0.015, damping=1.0, slip_velocity=1e-3),
+        softmpc.Cylinder((0.0, 0.0, 0.0), (0.0, 1.0, 1.0), 0.01),
+        softmpc.Cylinder((0.1, 0.0, 0.0), (1.0, 0.0, 0.0), 0.02, length=0.05),
+        softmpc.Box((0.1, 0.05, 0.0), (0.02, 0.01, 0.03), rotation=rotation_about((0, 0, 1), 0.3)),
+    ]
+    tables = [shape_table(item) for item in items]
+    assert [t["type"] for t in tables] == ["plane", "sphere", "cylinder", "cylinder", "box"]
+    assert "length" not in tables[2]  # an infinite cylinder's None is left out
+    for table, back in zip(tables, (shape_from_table(t) for t in tables), strict=True):
+        again = shape_table(back)  # a normal or axis renormalised: equal to the last bit or so
+        assert again.keys() == table.keys()
+        for key in table:
+            if key != "type":
+                np.testing.assert_allclose(again[key], table[key], rtol=1e-15, atol=1e-16)
+    assert shape_from_table(tables[1]) == items[1]  # nothing renormalised: exactly equal
+    assert environment_from_tables(tables)[1:] == tuple(shape_from_table(t) for t in tables[1:])
+    with pytest.raises(SoftMPCTypeError, match="shape must be a Plane, Sphere, Cylinder or Box"):
+        shape_table(softmpc.RigidObject(items[1], mass=0.01))  # type: ignore[arg-type]
+    with pytest.raises(InvalidParameterError, match="shape type must be one of"):
+        shape_from_table({"type": "cone"})
