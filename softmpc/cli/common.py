@@ -237,6 +237,15 @@ def add_scenario_options(parser: argparse.ArgumentParser, *, required: bool) -> 
         default=None,
         help="the plant integrator (default: softmpc.simulate's)",
     )
+    parser.add_argument(
+        "--scene",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="fixed obstacles from a TOML scene file ([[environment]] tables: plane, sphere, "
+        "cylinder, box; docs/contact.md) the arm's body touches; with a contact scenario "
+        "(press, wall) they replace its own (default: the scenario's, none for ramp and sine)",
+    )
     add_simulation_options(parser, "simulated time [s]")
 
 
@@ -279,6 +288,16 @@ def run_scenario_options(
     from softmpc.studies import run as single
 
     limit = args.tau_limit
+    scene = getattr(args, "scene", None)
+    environment = None
+    if scene is not None:
+        from softmpc.io.scene_file import load_scene
+
+        environment = load_scene(scene)
+        if robot is not None:
+            raise InvalidParameterError(
+                "--scene puts obstacles around an arm alone; a run with --robot takes none"
+            )
     ideal = arm.actuator is None
     if limit is None and ideal and "needs-limits" in CONTROLLERS[args.controller].tags:
         raise InvalidParameterError(
@@ -307,6 +326,7 @@ def run_scenario_options(
         integrator=args.integrator,
         tau_min=None if limit is None else -limit,
         tau_max=limit,
+        environment=environment,
     )
 
 

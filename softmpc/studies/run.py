@@ -12,7 +12,7 @@ these functions; the studies (:mod:`softmpc.studies.paper`, ...) make their runs
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from os import PathLike
 from pathlib import Path
 from typing import Any
@@ -79,6 +79,7 @@ def run_scenario(
     tau_max: npt.ArrayLike | None = None,
     loop_gain: float = LOOP_GAIN,
     pressure_limit: npt.ArrayLike | None = None,
+    environment: Sequence[Any] | None = None,
 ) -> SimulationResult:
     """One closed-loop run, from straight and at rest.
 
@@ -101,6 +102,8 @@ def run_scenario(
         loop_gain: the pressure loop's gain k around a valve (``plant_controller``).
         pressure_limit: the highest pressure a valve's loop asks for [Pa] (None: the
             supply's).
+        environment: fixed obstacles of the run (Plane, Sphere, Cylinder, Box), replacing a
+            contact scenario's own (None: the scenario's, free space for ramp and sine).
 
     Returns:
         The run.
@@ -123,7 +126,9 @@ def run_scenario(
         pressure_limit=pressure_limit,
     )
     options: dict[str, Any] = {} if integrator is None else {"integrator": integrator}
-    if spec.environment is not None:
+    if environment is not None:
+        options["environment"] = environment
+    elif spec.environment is not None:
         options["environment"] = spec.environment(arm)
     return simulate(
         plant,

@@ -1,0 +1,82 @@
+"""The contact scenarios and scenes on the command line: softmpc run --scenario wall|press,
+--scene FILE.toml, and the tools that run in free space refusing them."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from cli_helpers import error_line
+
+from softmpc.cli import main
+from softmpc.sim.result import SimulationResult
+
+WALL = """
+[[environment]]
+type = "plane"
+point = [0.045, 0.0, 0.0]
+normal = [-1.0, 0.0, 0.0]
+friction = 0.0
+"""
+
+
+def _metrics(out: str) -> dict:
+    return json.loads(out[out.index("{") : out.rindex("}") + 1])
+
+
+def test_run_a_scene_file_blocks_the_ramp(tmp_path: Path, capsys) -> None:
+    """The ramp with a frictionless wall from a scene file at x = 60 mm: the tip stops at
+    the wall less the body's radius, the metrics give the force and --out keeps the
+    contacts and the obstacle."""
+    scene = tmp_path / "wall.toml"
+    scene.write_text(WALL)
+    args = ["run", "--scenario", "ramp", "--controller", "pid", "--tau-limit", "0.05"]
+    code = main([*args, "--t-final", "1.5", "--scene", str(scene), "--out", str(tmp_path / "o")])
+    assert code == 0
+    metrics = _metrics(capsys.readouterr().out)
+    assert metrics["contact_force_peak_n"] > 0.05
+    assert 0.5 < metrics["first_contact_s"] < 1.5
+    result = SimulationResult.load_npz(tmp_path / "o" / "ramp_pid.npz")
+    contacts = result.contacts
+    assert contacts is not None
+    assert len(contacts.environment) == 1
+    touching = contacts.active[-1]
+    assert touching.any()
+    points = contacts.point[-1, touching]
+    np.testing.assert_allclose(points[:, 0], 0.045, atol=5e-4)  # at the wall, within δ
+    assert result.tip[-1, 0] < 0.045 - 0.007  # the tip's centre stays a radius off
+
+
+def test_a_scene_with_a_free_object_is_refused(tmp_path: Path, capsys) -> None:
+    scene = tmp_path / "ball.toml"
+    scene.write_text(
+        '[[environment]]\ntype = "object"\nmass = 0.01\n[environment.shape]\n'
+        'type = "sphere"\ncenter = [0.05, 0.05, 0.0]\nradius = 0.01\n'
+    )
+    code = main(["run", "--scenario", "ramp", "--controller", "pid", "--scene", str(scene)])
+    assert code == 2
+    assert "environment[0] is a RigidObject: free objects in the plant" in error_line(capsys)
+
+
+def test_a_bad_scene_file_names_the_field(tmp_path: Path, capsys) -> None:
+    scene = tmp_path / "bad.toml"
+    scene.write_text('[[environment]]\ntype = "sphere"\ncenter = [0, 0.2, 0]\nradius = -1\n')
+    code = main(["run", "--scenario", "ramp", "--controller", "pid", "--scene", str(scene)])
+    assert code == 2
+    assert "environment[0]: Sphere radius must be > 0" in error_line(capsys)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["control", "--device", "udp://127.0.0.1:9", "--scenario", "wall", "--t-final", "0.1"],
+        ["run", "--scenario", "press", "--controller", "mpc", "--robot", "panda",
+         "--mount", "panda_hand"],
+    ],
+    ids=["control", "robot"],
+)  # fmt: skip
+def test_the_free_space_tools_refuse_a_contact_scenario(argv: list[str], capsys) -> None:
+    assert main(argv) == 2
+    assert "runs in free space: the" in error_line(capsys)
