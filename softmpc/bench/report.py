@@ -9,6 +9,7 @@ from typing import Any
 
 from softmpc._atomic import staged_file
 from softmpc.bench.batch import batch_rows
+from softmpc.bench.contact import contact_rows
 from softmpc.bench.env_steps import env_steps_rows
 from softmpc.bench.hybrid import hybrid_rows
 from softmpc.bench.nmpc import nmpc_rows
@@ -215,6 +216,7 @@ def format_table(results: dict[str, Any]) -> str:
         *env_steps_rows(results),
         *batch_rows(results),
         *_pneumatic_rows(results),
+        *contact_rows(results),
         *nmpc_rows(results),
         *_other_rows(results),
         "",

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from softmpc.bench.batch import bench_batch
+from softmpc.bench.contact import bench_contact
 from softmpc.bench.env_steps import bench_env_steps
 from softmpc.bench.estimation import bench_estimation
 from softmpc.bench.hybrid import bench_hybrid
@@ -116,6 +117,11 @@ PARTS: tuple[BenchPart, ...] = (
         "pneumatic",
         "pneumatic ramp (compiled core, then the NumPy path)",
         lambda s, r: bench_pneumatic(s),
+    ),
+    BenchPart(
+        "contact",
+        "press scenario among its table vs free space; contact evaluation cost",
+        lambda s, r: bench_contact(s),
     ),
     BenchPart(
         "nmpc",

@@ -129,6 +129,14 @@ TARGETS: tuple[Target, ...] = (
         lambda r: 1e6 * r["pneumatic"]["compiled"]["tip_distance_to_reference_m"],
     ),
     Target(
+        "3 s press scenario (MPC, |τ| <= 0.1 N·m, onto a table), default simulate(), "
+        "real-time factor",
+        "x",
+        5.0,
+        False,
+        lambda r: r["contact"]["press"]["real_time_factor"],
+    ),
+    Target(
         "MPC step, NumPy (compiled=False), median",
         "µs",
         50.0,

@@ -232,8 +232,7 @@ class Plant:
 
         contacts = None
         if self.environment is not None:
-            make = getattr(compiled, "core_contacts", None)
-            contacts = None if make is None else make(self.environment.model)
+            contacts = self.environment.compiled(self.dynamics)
             if contacts is None:
                 return None
         kind, parameters = exported

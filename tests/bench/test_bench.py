@@ -170,6 +170,7 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         "env_steps",
         "batch",
         "pneumatic",
+        "contact",
         "nmpc",
         "numpy_backend",
         "baseline",
@@ -278,6 +279,25 @@ def test_quick_run_periods_and_numpy_backend(results: dict[str, Any]) -> None:
         numpy["scenario"]["wall_s"] / results["scenario_default"]["wall_s"],
         rtol=1e-12,
     )
+
+
+def test_quick_run_contact(results: dict[str, Any]) -> None:
+    """The press scenario among its table and in free space, timed alike, their difference
+    per period; one evaluation of the contacts at a touching state on each path."""
+    contact = results["contact"]
+    press, free = contact["press"], contact["free_space"]
+    for run in (press, free):
+        assert run["t_final_s"] == QUICK.scenario_time
+        np.testing.assert_allclose(run["real_time_factor"], run["t_final_s"] / run["wall_s"])
+    periods = round(QUICK.scenario_time / 1e-3)
+    np.testing.assert_allclose(
+        contact["contact_cost_per_period_s"], (press["wall_s"] - free["wall_s"]) / periods
+    )
+    assert 0.0 <= press["final_force_n"] <= press["peak_force_n"]
+    evaluation = contact["evaluation"]
+    assert evaluation["touching"]
+    for key in ("numpy_s", "forward_s", *(["compiled_s"] if "compiled_s" in evaluation else [])):
+        assert evaluation[key]["median_s"] > 0.0
 
 
 def test_quick_run_pneumatic_ramp(results: dict[str, Any]) -> None:

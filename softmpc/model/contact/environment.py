@@ -16,6 +16,7 @@ plant are refused with an error that says so.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
@@ -103,6 +104,17 @@ class PlantEnvironment:
     def contacts(self, q: np.ndarray, dq: np.ndarray) -> ArmContacts:
         """Every pair's state and force at (q, q̇)."""
         return self.model.contacts(q, dq)
+
+    def compiled(self, dynamics: RobotDynamics) -> Any:
+        """The compiled core's twin of :attr:`model` (``_dynamics_core.Contacts``: the same
+        pairs, search and force law), or None when ``dynamics`` has no compiled core or the
+        core does not cover this body."""
+        if getattr(dynamics.backend, "core", None) is None:
+            return None
+        from softmpc.model.backends import compiled
+
+        make = getattr(compiled, "core_contacts", None)
+        return None if make is None else make(self.model)
 
     def check_start(self, q: np.ndarray) -> None:
         """Refuse a start with the arm's body inside an obstacle.
