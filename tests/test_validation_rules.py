@@ -1318,13 +1318,12 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"q0 = \[0\.0, 0\.0\] rad \(at most 0\.001 mm is allowed\); move the obstacle or "
         r"start from another q0",
     ),
-    ("simulate", "environment: no free object in the plant (not supported yet)"): (
+    ("simulate", "environment: the arm not inside a free object at the start"): (
         InvalidParameterError,
         V,
-        r"environment\[0\] is a RigidObject: free objects in the plant \(their own degrees of "
-        r"freedom in the model\) are not supported yet; a plant's environment holds fixed "
-        r"Plane, Sphere, Cylinder and Box items \(a free object alone on fixed shapes: "
-        r"softmpc\.model\.contact\.free_body\.FreeBodies\)",
+        r"the arm starts inside free object 0 \(Sphere\): segment 1 overlaps it by 18 mm at "
+        r"q0 = \[0\.0, 0\.0\] rad \(at most 0\.001 mm is allowed\); move the obstacle or "
+        r"start from another q0",
     ),
     ("simulate", "environment: at least one obstacle"): (
         InvalidParameterError,

@@ -1188,9 +1188,9 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule(
         "simulate",
-        "environment: no free object in the plant (not supported yet)",
+        "environment: the arm not inside a free object at the start",
         lambda _: _simulate(
-            environment=[softmpc.RigidObject(softmpc.Sphere((0.05, 0.05, 0), 0.01), mass=0.01)]
+            environment=[softmpc.RigidObject(softmpc.Sphere((0.0, 0.05, 0), 0.01), mass=0.01)]
         ),
     ),
     Rule("simulate", "environment: at least one obstacle", lambda _: _simulate(environment=[])),

@@ -242,9 +242,10 @@ def add_scenario_options(parser: argparse.ArgumentParser, *, required: bool) -> 
         type=Path,
         default=None,
         metavar="FILE",
-        help="fixed obstacles from a TOML scene file ([[environment]] tables: plane, sphere, "
-        "cylinder, box; docs/contact.md) the arm's body touches; with a contact scenario "
-        "(press, wall) they replace its own (default: the scenario's, none for ramp and sine)",
+        help="obstacles and free objects from a TOML scene file ([[environment]] tables: plane, "
+        "sphere, cylinder, box, object; docs/contact.md) the arm's body touches; with a contact "
+        "scenario (press, wall) they replace its own (default: the scenario's, none for ramp "
+        "and sine)",
     )
     add_simulation_options(parser, "simulated time [s]")
 

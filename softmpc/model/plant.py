@@ -4,9 +4,10 @@
     ż_a = f_z(q, q̇, z_a, u)                             (the actuator's own dynamics)
     ẇ = f_w(q, w)                                        (eq. (V2), viscoelastic segments)
 
-with Q(q, q̇) = Σ_p J_xᵀ f_p the contacts' generalized force (docs/contact.md, eq. (C4))
-added to τ for a plant given an environment of fixed obstacles
-(:class:`~softmpc.model.contact.environment.PlantEnvironment`; none in free space).
+with Q(q, q̇, o) = Σ_p J_xᵀ f_p the contacts' generalized force (docs/contact.md, eq. (C4))
+added to τ for a plant given an environment of obstacles and free objects
+(:class:`~softmpc.model.contact.environment.PlantEnvironment`; none in free space); the free
+objects' state o (their poses and rates, eq. (O1)) then ends z = (z_a, w, o).
 
 z = (z_a, w) is the plant's internal state: the actuator's (e.g. chamber pressures), then,
 for an arm with viscoelastic segments, its Maxwell branches' deflections w with their
@@ -41,6 +42,9 @@ from softmpc.model.viscoelastic import Viscoelasticity
 
 __all__ = ["CompiledPlant", "Plant", "as_plant"]
 
+_DIFFERENCE_STEP = 1e-7
+"""Central-difference step of a plant with free objects' Jacobians (relative, at least absolute)."""
+
 
 class CompiledPlant(NamedTuple):
     """What the compiled core needs to advance a plant (:meth:`Plant.compiled`)."""
@@ -70,10 +74,11 @@ class Plant:
             it drives the soft joints and the plant's actuator is the
             :class:`~softmpc.model.actuators.hybrid.HybridActuator` of it and the robot's
             effort limits (or give that HybridActuator itself).
-        environment: fixed obstacles the arm's body touches (a sequence of
-            :class:`~softmpc.Plane`, :class:`~softmpc.Sphere`, :class:`~softmpc.Cylinder`,
-            :class:`~softmpc.Box`), their contact forces added to τ (eq. (C4)); None: free
-            space. An arm alone in this step.
+        environment: what the arm's body touches: fixed :class:`~softmpc.Plane`,
+            :class:`~softmpc.Sphere`, :class:`~softmpc.Cylinder`, :class:`~softmpc.Box`
+            items and free :class:`~softmpc.RigidObject` items, their contact forces added
+            to τ (eq. (C4)), the objects' state appended to z (eq. (O1)); None: free space.
+            An arm alone in this step.
 
     Attributes:
         dynamics: the model's dynamics.
@@ -86,7 +91,9 @@ class Plant:
         environment: the obstacles and the arm's contact pairs with them
             (:class:`~softmpc.model.contact.environment.PlantEnvironment`), or None.
         n_za: size of the actuator's state z_a.
-        n_z: size of the internal state z = (z_a, w): the actuator's, then one per
+        n_w: number of viscoelastic branches (their state w).
+        n_o: size of the free objects' state o (6 per object: x, y, θ and their rates).
+        n_z: size of the internal state z = (z_a, w, o): the actuator's, then one per
             viscoelastic branch.
         n_u: size of the command u.
     """
@@ -126,9 +133,11 @@ class Plant:
             self._arm, dynamics.layout.blocks[0].kind.coordinates
         )
         self.n_za = self.actuator.n_states
-        self.n_z = self.n_za + (0 if self.viscoelastic is None else self.viscoelastic.n_states)
-        self.n_u = self.actuator.n_inputs
         self.environment = None if environment is None else PlantEnvironment(dynamics, environment)
+        self.n_w = 0 if self.viscoelastic is None else self.viscoelastic.n_states
+        self.n_o = 0 if self.environment is None else self.environment.n_states
+        self.n_z = self.n_za + self.n_w + self.n_o
+        self.n_u = self.actuator.n_inputs
         self._forward = dynamics.backend.forward
         self._check_command = getattr(self.actuator, "check_command", None)
         self._limited = getattr(self.actuator, "limited", None)
@@ -181,12 +190,17 @@ class Plant:
         return periods
 
     def initial_state(self, q0: np.ndarray, dq0: np.ndarray) -> np.ndarray:
-        """x = (q0, q̇0, z at rest), shape (2n + n_z,): the actuator's rest state and every
-        viscoelastic branch relaxed at q0."""
-        if self.viscoelastic is None:
-            return np.concatenate((q0, dq0, self.actuator.initial_state()))
-        w0 = self.viscoelastic.initial_state(np.asarray(q0, dtype=float)[self.n_rigid :])
-        return np.concatenate((q0, dq0, self.actuator.initial_state(), w0))
+        """x = (q0, q̇0, z at rest), shape (2n + n_z,): the actuator's rest state, every
+        viscoelastic branch relaxed at q0, and the free objects at their initial poses and
+        velocities."""
+        parts = [q0, dq0, self.actuator.initial_state()]
+        if self.viscoelastic is not None:
+            parts.append(
+                self.viscoelastic.initial_state(np.asarray(q0, dtype=float)[self.n_rigid :])
+            )
+        if self.n_o:
+            parts.append(self.environment.initial_state())  # type: ignore[union-attr]
+        return np.concatenate(parts)
 
     def check_command(self, u: np.ndarray) -> None:
         """Refuse a command outside the actuator's range, if the actuator has one.
@@ -251,24 +265,28 @@ class Plant:
         Raises:
             numpy.linalg.LinAlgError: M(q) is not positive definite.
         """
-        n = self.n
-        q, dq, z = x[:n], x[n : 2 * n], x[2 * n : 2 * n + self.n_za]
+        n, na = self.n, self.n_za
+        q, dq, z = x[:n], x[n : 2 * n], x[2 * n : 2 * n + na]
         tau = self.actuator.torque(q, z, u)
         visco = self.viscoelastic
         if visco is not None:
-            w, r = x[2 * n + self.n_za :], self.n_rigid
+            w, r = x[2 * n + na : 2 * n + na + self.n_w], self.n_rigid
             tau = tau.copy()
             tau[r:] += visco.torque(q[r:], w)
+        rates = np.zeros(0)
         if self.environment is not None:
-            tau = tau + self.environment.generalized_force(q, dq)
+            Q, rates = self.environment.coupled(q, dq, x[2 * n + na + self.n_w :])
+            tau = tau + Q
         ddq = self._forward(q, dq, tau, f_ext)
         if self.n_z == 0:
             return np.concatenate((dq, ddq))
         parts = [dq, ddq]
-        if self.n_za:
+        if na:
             parts.append(self.actuator.state_derivative(q, dq, z, u))
         if visco is not None:
             parts.append(visco.state_derivative(q[self.n_rigid :], w))
+        if self.n_o:
+            parts.append(rates)
         return np.concatenate(parts)
 
     def derivative_jacobians(
@@ -300,12 +318,14 @@ class Plant:
         Raises:
             numpy.linalg.LinAlgError: M(q) is not positive definite.
         """
+        if self.n_o:
+            return self._difference_jacobians(x, u)
         n, na, r = self.n, self.n_za, self.n_rigid
         q, dq, z = x[:n], x[n : 2 * n], x[2 * n : 2 * n + na]
         tau = self.actuator.torque(q, z, u)
         visco = self.viscoelastic
         if visco is not None:
-            w = x[2 * n + na :]
+            w = x[2 * n + na : 2 * n + na + self.n_w]
             tau = tau.copy()
             tau[r:] += visco.torque(q[r:], w)
         contact = self.environment
@@ -343,6 +363,31 @@ class Plant:
             A[ws, r:n] = wj.dw_dq
             A[ws, ws] = wj.dw_dw
         return f, A, B
+
+    def _difference_jacobians(
+        self, x: np.ndarray, u: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`derivative_jacobians` by central differences of :meth:`derivative` (a
+        plant with free objects: their contacts' derivatives are not written out)."""
+        f = self.derivative(x, u)
+        columns = []
+        for point, size in ((x, x.shape[0]), (u, u.shape[0])):
+            jac = np.empty((f.shape[0], size))
+            for j in range(size):
+                step = np.zeros(size)
+                step[j] = _DIFFERENCE_STEP * max(1.0, abs(float(point[j])))
+                plus = point + step
+                minus = point - step
+                if point is x:
+                    jac[:, j] = (self.derivative(plus, u) - self.derivative(minus, u)) / (
+                        2 * step[j]
+                    )
+                else:
+                    jac[:, j] = (self.derivative(x, plus) - self.derivative(x, minus)) / (
+                        2 * step[j]
+                    )
+            columns.append(jac)
+        return f, columns[0], columns[1]
 
 
 def as_plant(plant_or_dynamics: object) -> Plant:

@@ -200,10 +200,11 @@ def simulate(
         sensor_noise: σ of the Gaussian noise added to each sample of q given to the
             estimator [rad] (0: exact samples); unused without an estimator.
         seed: the sensor noise's seed.
-        environment: fixed obstacles the arm's body touches (Plane, Sphere, Cylinder, Box;
-            docs/contact.md), added to the plant (:meth:`Plant.with_environment`); None:
-            the plant's own (free space unless it was built with one). The result then
-            records the contacts (``result.contacts``).
+        environment: what the arm's body touches: fixed obstacles (Plane, Sphere,
+            Cylinder, Box) and free objects (RigidObject; docs/contact.md), added to the
+            plant (:meth:`Plant.with_environment`); None: the plant's own (free space
+            unless it was built with one). The result then records the contacts and the
+            objects' poses (``result.contacts``).
 
     Returns:
         The recorded :class:`~softmpc.sim.result.SimulationResult`.
@@ -216,7 +217,7 @@ def simulate(
             number of periods, an unknown integrator, a recording that would not fit in
             memory, a plant whose mass matrix is too ill-conditioned to integrate (each
             message gives the numbers and a remedy), an environment given to a plant that
-            has one, or an arm starting inside an obstacle.
+            has one, or an arm starting inside an obstacle or an object.
         RunTooLongError: the run is estimated, up front or on the way, to take longer
             than ``max_wall_time`` (the message gives the estimate and a remedy).
         ControllerError: the controller, reference or f_ext returned a wrong shape or a
@@ -556,7 +557,9 @@ class _Recording:
             estimates=estimates,
             contacts=None
             if plant.environment is None
-            else ContactRecord.sampled(plant.environment, self.q, self.dq),
+            else ContactRecord.sampled(
+                plant.environment, self.q, self.dq, self.z[:, plant.n_z - plant.n_o :]
+            ),
         )
 
 

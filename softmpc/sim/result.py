@@ -39,7 +39,11 @@ class ContactRecord:
             where the pair was not searched).
         obstacle: each pair's obstacle, an index into ``environment``, shape (k,).
         segment: each pair's segment, shape (k,).
-        environment: the obstacles (Plane, Sphere, Cylinder, Box), for the viewers.
+        environment: the obstacles (Plane, Sphere, Cylinder, Box) and then each free
+            object's shape where it started, for the viewers.
+        objects: each free object's pose (x [m], y [m], θ [rad]: its turn about z from its
+            start) at each sample, shape (N+1, m, 3); None without free objects. The last m
+            items of ``environment`` are their shapes.
     """
 
     force: np.ndarray
@@ -49,18 +53,24 @@ class ContactRecord:
     obstacle: np.ndarray
     segment: np.ndarray
     environment: tuple[Any, ...] = ()
+    objects: np.ndarray | None = None
 
     _ARRAYS = ("force", "point", "active", "gap", "obstacle", "segment")
 
     @classmethod
-    def sampled(cls, environment: Any, q: np.ndarray, dq: np.ndarray) -> ContactRecord:
-        """The record of the states (q, dq), each shape (N+1, n), among ``environment`` (a
+    def sampled(
+        cls, environment: Any, q: np.ndarray, dq: np.ndarray, o: np.ndarray
+    ) -> ContactRecord:
+        """The record of the states (q, dq), each shape (N+1, n), and the free objects'
+        states o (N+1, n_o) among ``environment`` (a
         :class:`~softmpc.model.contact.environment.PlantEnvironment`)."""
         samples, k = q.shape[0], environment.n_pairs
         force, point = np.zeros((samples, k, 3)), np.zeros((samples, k, 3))
         active, gap = np.zeros((samples, k), dtype=bool), np.zeros((samples, k))
+        objects = environment.objects
+        poses = None if objects is None else np.array([objects.poses(row) for row in o])
         for s in range(samples):
-            state = environment.contacts(q[s], dq[s])
+            state = environment.contacts(q[s], dq[s], o[s])
             force[s], point[s], active[s], gap[s] = (
                 state.force,
                 state.point,
@@ -70,7 +80,7 @@ class ContactRecord:
         arcs = environment.model.n_arcs
         return cls(
             force, point, active, gap, np.arange(k) // arcs, np.arange(k) % arcs,
-            tuple(environment.items),
+            tuple(environment.items), poses,
         )  # fmt: skip
 
     @property
@@ -203,6 +213,8 @@ class SimulationResult:
                 arrays[f"contact_{name}"] = getattr(self.contacts, name)
             scene = [shape_table(item) for item in self.contacts.environment]
             arrays["contact_scene"] = np.array(json.dumps(scene))
+            if self.contacts.objects is not None:
+                arrays["contact_objects"] = self.contacts.objects
 
         def write(fh: Any) -> None:
             np.savez(fh, **arrays)
@@ -236,6 +248,9 @@ class SimulationResult:
                 optional["contacts"] = ContactRecord(
                     **{name: data[f"contact_{name}"].copy() for name in ContactRecord._ARRAYS},
                     environment=scene,
+                    objects=data["contact_objects"].copy()
+                    if "contact_objects" in data.files
+                    else None,
                 )
             return cls(
                 **fields,

@@ -49,15 +49,28 @@ def test_run_a_scene_file_blocks_the_ramp(tmp_path: Path, capsys) -> None:
     assert result.tip[-1, 0] < 0.045 - 0.007  # the tip's centre stays a radius off
 
 
-def test_a_scene_with_a_free_object_is_refused(tmp_path: Path, capsys) -> None:
+def test_a_scene_with_a_free_object_moves_it(tmp_path: Path, capsys) -> None:
+    """A ball resting on a box table beside the arm, from a scene file: the run keeps its
+    poses in the NPZ (it rests where it was put, within its contact's compliance)."""
     scene = tmp_path / "ball.toml"
     scene.write_text(
+        '[[environment]]\ntype = "box"\ncenter = [0.15, 0.0, 0.0]\n'
+        "half_extents = [0.05, 0.05, 0.05]\n"
         '[[environment]]\ntype = "object"\nmass = 0.01\n[environment.shape]\n'
-        'type = "sphere"\ncenter = [0.05, 0.05, 0.0]\nradius = 0.01\n'
+        'type = "sphere"\ncenter = [0.15, 0.06, 0.0]\nradius = 0.01\n'
     )
-    code = main(["run", "--scenario", "ramp", "--controller", "pid", "--scene", str(scene)])
-    assert code == 2
-    assert "environment[0] is a RigidObject: free objects in the plant" in error_line(capsys)
+    out = tmp_path / "o"
+    code = main([
+        "run", "--scenario", "ramp", "--controller", "pid", "--t-final", "0.2",
+        "--scene", str(scene), "--out", str(out),
+    ])  # fmt: skip
+    assert code == 0
+    contacts = SimulationResult.load_npz(out / "ramp_pid.npz").contacts
+    assert contacts is not None
+    assert contacts.objects is not None
+    assert contacts.objects.shape[1:] == (1, 3)
+    np.testing.assert_allclose(contacts.objects[-1, 0, :2], [0.15, 0.06], atol=1e-4)
+    assert contacts.objects[-1, 0, 1] < 0.06  # settled into the table by its compliance
 
 
 def test_a_bad_scene_file_names_the_field(tmp_path: Path, capsys) -> None:

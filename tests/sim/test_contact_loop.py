@@ -164,9 +164,12 @@ def test_free_space_results_have_no_contacts() -> None:
         ([], InvalidParameterError, r"at least one obstacle"),
         ([Plane((0.07, 0, 0), (-1, 0, 0)), 3.0], SoftMPCTypeError, r"environment\[1\] must be"),
         (
-            [RigidObject(Sphere((0.05, 0.05, 0), 0.01), mass=0.01)],
+            [
+                Plane((0, 0.1, 0), (0, -1, 0)),
+                RigidObject(Sphere((0.05, 0.095, 0), 0.01), mass=0.01),
+            ],
             InvalidParameterError,
-            r"environment\[0\] is a RigidObject: free objects in the plant .* not supported yet",
+            r"objects\[0\] starts inside environment\[0\] \(Plane\)",
         ),
         (
             [Box((0.0, 0.07, 0.0), (0.02, 0.02, 0.02))],
@@ -174,7 +177,7 @@ def test_free_space_results_have_no_contacts() -> None:
             r"the arm starts inside environment\[0\] \(Box\): segment \d overlaps it by \d+",
         ),
     ],
-    ids=["not a sequence", "empty", "not a shape", "free object", "starts inside"],
+    ids=["not a sequence", "empty", "not a shape", "object inside a shape", "starts inside"],
 )
 def test_bad_environments_are_refused(environment, error, match) -> None:
     with pytest.raises(error, match=match):

@@ -265,11 +265,17 @@ class ArmContactModel:
         self, q: np.ndarray, dq: np.ndarray, placements: Sequence[Placement] | None = None
     ) -> np.ndarray:
         """Q of eq. (C4), shape (n,), [N·m] (arguments as :meth:`contacts`)."""
+        return self.contacts_and_force(q, dq, placements)[1]
+
+    def contacts_and_force(
+        self, q: np.ndarray, dq: np.ndarray, placements: Sequence[Placement] | None = None
+    ) -> tuple[ArmContacts, np.ndarray]:
+        """(:meth:`contacts`, :meth:`generalized_force`) from one evaluation."""
         state, J_x, _ = self._evaluate(q, dq, placements)
         if not state.active.any():
-            return np.zeros(self.n)
+            return state, np.zeros(self.n)
         result: np.ndarray = np.einsum("kan,ka->n", J_x, state.force[state.active])
-        return result
+        return state, result
 
     def generalized_force_jacobians(
         self, q: np.ndarray, dq: np.ndarray, placements: Sequence[Placement] | None = None

@@ -1,16 +1,19 @@
-"""A plant's environment: the fixed primitives its arm's body touches, checked once.
+"""A plant's environment: the fixed obstacles and free objects its arm's body touches.
 
 :class:`PlantEnvironment` is what :class:`~softmpc.model.plant.Plant` holds when it is
 given ``environment=[...]``: the items validated, the arm's contact pairs
-(:class:`~softmpc.model.contact.body.ArmContactModel`, docs/contact.md eqs. (G1)-(C4)) and
-the check that a run does not start with the body inside an obstacle. In the plant the
+(:class:`~softmpc.model.contact.body.ArmContactModel`, docs/contact.md eqs. (G1)-(C4))
+with every fixed primitive and every free object's shape, the free objects' own rigid
+model and state (:class:`~softmpc.model.contact.objects.PlanarObjects`, eq. (O1)), and
+the check that a run does not start with the body inside anything. In the plant the
 contacts enter the arm's equation of motion (2) as the generalized force
 
-    M(q) q̈ + h(q, q̇) = τ + Q(q, q̇),   Q = Σ_p J_xᵀ f_p                 (eq. (C4))
+    M(q) q̈ + h(q, q̇) = τ + Q(q, q̇, o),   Q = Σ_p J_xᵀ f_p                 (eq. (C4))
 
-This step covers a planar arm alone (no rigid joints) against fixed Planes, Spheres,
-Cylinders and Boxes; free objects (:class:`~softmpc.model.contact.shapes.RigidObject`) in the
-plant are refused with an error that says so.
+and each arm–object pair's reaction −f_p acts on its object at the contact point. The
+objects' state o is the plant's internal state after the actuator's and the viscoelastic
+branches'. This step covers a planar arm alone (no rigid joints); its objects move in its
+plane (3 degrees of freedom each).
 """
 
 from __future__ import annotations
@@ -22,62 +25,64 @@ import numpy as np
 
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.contact.body import ArmContactModel, ArmContacts
+from softmpc.model.contact.geometry import Placement, fixed
+from softmpc.model.contact.objects import PlanarObjects
 from softmpc.model.contact.shapes import Box, Cylinder, Plane, Primitive, RigidObject, Sphere
 from softmpc.model.dynamics import RobotDynamics
 
 __all__ = ["START_TOLERANCE", "PlantEnvironment"]
 
 START_TOLERANCE = 1e-6
-"""How deep [m] the arm's body may start inside an obstacle (a run starting in contact
-is allowed, one starting inside is refused)."""
+"""How deep [m] the arm's body may start inside an obstacle or object (a run starting in
+contact is allowed, one starting inside is refused)."""
 
 
-def _checked_items(environment: object) -> tuple[Primitive, ...]:
+def _checked_items(environment: object) -> tuple[Primitive | RigidObject, ...]:
     if isinstance(environment, (str, bytes)) or not isinstance(environment, Sequence):
         raise SoftMPCTypeError(
-            "environment must be a sequence of Plane, Sphere, Cylinder or Box items, got "
-            f"{type(environment).__name__}"
+            "environment must be a sequence of Plane, Sphere, Cylinder, Box or RigidObject "
+            f"items, got {type(environment).__name__}"
         )
     items = tuple(environment)
     for j, item in enumerate(items):
-        if isinstance(item, RigidObject):
-            raise InvalidParameterError(
-                f"environment[{j}] is a RigidObject: free objects in the plant (their own "
-                "degrees of freedom in the model) are not supported yet; a plant's environment "
-                "holds fixed Plane, Sphere, Cylinder and Box items (a free object alone on "
-                "fixed shapes: softmpc.model.contact.free_body.FreeBodies)"
-            )
-        if not isinstance(item, (Plane, Sphere, Cylinder, Box)):
+        if not isinstance(item, (Plane, Sphere, Cylinder, Box, RigidObject)):
             raise SoftMPCTypeError(
-                f"environment[{j}] must be a Plane, Sphere, Cylinder or Box, got "
+                f"environment[{j}] must be a Plane, Sphere, Cylinder, Box or RigidObject, got "
                 f"{type(item).__name__}"
             )
     return items
 
 
 class PlantEnvironment:
-    """The fixed obstacles of a plant and its arm's contact pairs with them.
+    """The obstacles and free objects of a plant, and its arm's contact pairs with them.
 
     Args:
         dynamics: the plant's dynamics: a planar arm alone (a
             :class:`~softmpc.model.dynamics.CurvatureDynamics` without rigid joints).
-        environment: the obstacles, a sequence of :class:`~softmpc.model.contact.shapes.
-            Plane`, ``Sphere``, ``Cylinder`` and ``Box`` (at least one).
+        environment: a sequence of fixed :class:`~softmpc.model.contact.shapes.Plane`,
+            ``Sphere``, ``Cylinder`` and ``Box`` items and free
+            :class:`~softmpc.model.contact.shapes.RigidObject` items (at least one item).
 
     Attributes:
-        items: the obstacles, in the order given.
-        model: the arm's contact pairs, primitive-major (pair p = j·n + i).
+        items: the fixed primitives, then the free objects' shapes (the order of the
+            contact pairs' obstacles).
+        fixed: the fixed primitives, in the order given.
+        objects: the free objects' model (None without free objects).
+        model: the arm's contact pairs, obstacle-major (pair p = j·n + i, j over ``items``).
         n_pairs: the number of pairs, k = len(items) · segments.
+        n_states: the free objects' state size, 6 per object (0 without).
 
     Raises:
-        SoftMPCTypeError: not a sequence, or an item that is not a fixed primitive.
-        InvalidParameterError: an empty sequence, a RigidObject (not supported in the plant
-            yet), or a robot with rigid joints (contact covers the arm alone in this step).
+        SoftMPCTypeError: not a sequence, or an item of another type.
+        InvalidParameterError: an empty sequence, a robot with rigid joints (contact covers
+            the arm alone in this step), or the objects' own errors
+            (:class:`~softmpc.model.contact.free_body.FreeBodies`: one starting inside a
+            fixed shape, out of the plane, ...).
     """
 
     def __init__(self, dynamics: RobotDynamics, environment: object) -> None:
-        items = _checked_items(environment)
-        if not items:
+        given = _checked_items(environment)
+        if not given:
             raise InvalidParameterError(
                 "environment must hold at least one obstacle, got an empty sequence (pass "
                 "environment=None for free space)"
@@ -87,29 +92,63 @@ class PlantEnvironment:
                 "contact with an environment covers an arm alone in this step, got a robot "
                 f"with {dynamics.n_rigid} rigid joints carrying {len(dynamics.arms)} arm(s)"
             )
-        self.items = items
-        self.model = ArmContactModel(dynamics.arms[0], items)
+        arm = dynamics.arms[0]
+        self.fixed: tuple[Primitive, ...] = tuple(
+            i for i in given if not isinstance(i, RigidObject)
+        )
+        free = tuple(i for i in given if isinstance(i, RigidObject))
+        self.objects = None if not free else PlanarObjects(free, self.fixed, arm.gravity)
+        self.items: tuple[Primitive, ...] = self.fixed + tuple(o.shape for o in free)
+        self.model = ArmContactModel(arm, self.items)
         self.n_pairs = self.model.n_pairs
+        self.n_states = 0 if self.objects is None else self.objects.size
+        self._fixed_placements = tuple(fixed(item) for item in self.fixed)
+        self._object_pairs = np.arange(self.n_pairs) >= len(self.fixed) * self.model.n_arcs
 
-    def generalized_force(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
-        """Q of eq. (C4) at (q, q̇), shape (n,), [N·m]."""
-        return self.model.generalized_force(q, dq)
+    def initial_state(self) -> np.ndarray:
+        """The free objects' initial state, shape (n_states,)."""
+        return np.zeros(0) if self.objects is None else self.objects.initial_state()
+
+    def placements(self, o: np.ndarray | None) -> list[Placement] | None:
+        """Where every item of :attr:`items` is at the objects' state o (None: no objects)."""
+        if self.objects is None:
+            return None
+        return [*self._fixed_placements, *self.objects.placements(o)]  # type: ignore[arg-type]
+
+    def generalized_force(self, q: np.ndarray, dq: np.ndarray, o: Any = None) -> np.ndarray:
+        """Q of eq. (C4) at (q, q̇) and the objects' state o, shape (n,), [N·m]."""
+        return self.model.generalized_force(q, dq, self.placements(o))
+
+    def coupled(
+        self, q: np.ndarray, dq: np.ndarray, o: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(Q (n,) [N·m], ȯ (n_states,)): the arm's generalized contact force and the
+        objects' state rate, each arm–object pair's −f acting on its object (eq. (O1))."""
+        state, Q = self.model.contacts_and_force(q, dq, self.placements(o))
+        if self.objects is None:
+            return Q, np.zeros(0)
+        rows = np.flatnonzero(state.active & self._object_pairs)
+        body = rows // self.model.n_arcs - len(self.fixed)
+        rates = self.objects.state_derivative(o, body, state.point[rows], -state.force[rows])
+        return Q, rates
 
     def generalized_force_jacobians(
         self, q: np.ndarray, dq: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(Q (n,), ∂Q/∂q (n, n), ∂Q/∂q̇ (n, n)) at (q, q̇) (docs/contact.md, Derivatives)."""
+        """(Q (n,), ∂Q/∂q (n, n), ∂Q/∂q̇ (n, n)) at (q, q̇) among the fixed obstacles
+        (docs/contact.md, Derivatives); a plant with free objects differentiates its
+        derivative as a whole instead."""
         return self.model.generalized_force_jacobians(q, dq)
 
-    def contacts(self, q: np.ndarray, dq: np.ndarray) -> ArmContacts:
-        """Every pair's state and force at (q, q̇)."""
-        return self.model.contacts(q, dq)
+    def contacts(self, q: np.ndarray, dq: np.ndarray, o: Any = None) -> ArmContacts:
+        """Every pair's state and force at (q, q̇) and the objects' state o."""
+        return self.model.contacts(q, dq, self.placements(o))
 
     def compiled(self, dynamics: RobotDynamics) -> Any:
         """The compiled core's twin of :attr:`model` (``_dynamics_core.Contacts``: the same
-        pairs, search and force law), or None when ``dynamics`` has no compiled core or the
-        core does not cover this body."""
-        if getattr(dynamics.backend, "core", None) is None:
+        pairs, search and force law), or None when ``dynamics`` has no compiled core, the
+        core does not cover this body, or there are free objects."""
+        if getattr(dynamics.backend, "core", None) is None or self.objects is not None:
             return None
         from softmpc.model.backends import compiled
 
@@ -117,22 +156,28 @@ class PlantEnvironment:
         return None if make is None else make(self.model)
 
     def check_start(self, q: np.ndarray) -> None:
-        """Refuse a start with the arm's body inside an obstacle.
+        """Refuse a start with the arm's body inside an obstacle or an object.
 
         Raises:
             InvalidParameterError: a pair's gap is below −:data:`START_TOLERANCE` (the
-                message names the obstacle, the segment and the depth).
+                message names the item, the segment and the depth).
         """
-        state = self.model.contacts(q, np.zeros_like(q))
+        state = self.contacts(q, np.zeros_like(q), self.initial_state())
         p = int(np.argmin(state.gap)) if state.gap.size else 0
         if state.gap.size and state.gap[p] < -START_TOLERANCE:
             j, i = divmod(p, self.model.n_arcs)
+            what = (
+                f"environment[{j}] ({type(self.items[j]).__name__})"
+                if j < len(self.fixed)
+                else f"free object {j - len(self.fixed)} ({type(self.items[j]).__name__})"
+            )
             raise InvalidParameterError(
-                f"the arm starts inside environment[{j}] ({type(self.items[j]).__name__}): "
-                f"segment {i + 1} overlaps it by {-state.gap[p] * 1e3:.6g} mm at q0 = "
-                f"{np.asarray(q).tolist()} rad (at most {START_TOLERANCE * 1e3:g} mm is "
-                "allowed); move the obstacle or start from another q0"
+                f"the arm starts inside {what}: segment {i + 1} overlaps it by "
+                f"{-state.gap[p] * 1e3:.6g} mm at q0 = {np.asarray(q).tolist()} rad (at most "
+                f"{START_TOLERANCE * 1e3:g} mm is allowed); move the obstacle or start from "
+                "another q0"
             )
 
     def __repr__(self) -> str:
-        return f"PlantEnvironment({list(self.items)!r})"
+        free = () if self.objects is None else self.objects.objects
+        return f"PlantEnvironment({[*self.fixed, *free]!r})"
