@@ -24,8 +24,8 @@ import numpy.typing as npt
 from softmpc._validation import as_array, as_real, as_vector, positive
 from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError
 from softmpc.model.arm import SoftArm
-from softmpc.model.contact.scenes import table_scene, wall_scene
-from softmpc.model.contact.shapes import Primitive
+from softmpc.model.contact.scenes import push_scene, table_scene, wall_scene
+from softmpc.model.contact.shapes import Primitive, RigidObject
 
 __all__ = [
     "SCENARIOS",
@@ -340,7 +340,7 @@ class Scenario:
     reference: Callable[[float], np.ndarray]
     equation: str
     description: str
-    environment: Callable[[SoftArm], tuple[Primitive, ...]] | None = None
+    environment: Callable[[SoftArm], tuple[Primitive | RigidObject, ...]] | None = None
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -355,6 +355,13 @@ SCENARIOS: dict[str, Scenario] = {
         "ramps to (1.0, 1.0) rad over 0.2-1.0 s, the tip pressed onto a table at 0.5 L",
         table_scene,
     ),
+    "push": Scenario(
+        "push",
+        interpolated((0.2, 1.0), ((0.0, 0.0), (1.0, 1.0))),
+        "contact",
+        "the press's reference, a free ball on the table in the tip's way",
+        push_scene,
+    ),
     "wall": Scenario(
         "wall",
         interpolated((0.5, 1.5, 2.0, 2.5), ((0.0, 0.0), (0.6, 0.6), (0.6, 0.6), (0.1, 0.1))),
@@ -365,7 +372,7 @@ SCENARIOS: dict[str, Scenario] = {
     ),
 }
 """Scenario name -> :class:`Scenario`: the paper's ramp (eq. 50) and sine (eq. 52), and the
-contact scenarios ``press`` and ``wall`` (docs/contact.md, Scenarios)."""
+contact scenarios ``press``, ``push`` and ``wall`` (docs/contact.md, Scenarios)."""
 
 
 def free_space_scenario(name: str, where: str) -> Scenario:

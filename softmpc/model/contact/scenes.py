@@ -9,6 +9,9 @@ and bends towards +x; docs/contact.md, Scenarios):
 - ``table``: a box with its top face at y = 0.5 L over 0.6 L ≤ x ≤ 1.5 L (down to
   y = −0.5 L, ±0.5 L across), which the tip cap reaches from above when the arm bends
   over: the paper's arm at about q = (0.86, 0.86) rad.
+- ``push``: the same table with a free ball on it (radius 0.1 L, 10 g per 0.144 m of L
+  cubed, at x = 0.82 L), which the bending finger strikes from above-left and rolls along
+  the table.
 """
 
 from __future__ import annotations
@@ -17,9 +20,9 @@ import numpy as np
 
 from softmpc.errors import SoftMPCTypeError
 from softmpc.model.arm import SoftArm
-from softmpc.model.contact.shapes import Box, Plane
+from softmpc.model.contact.shapes import Box, Plane, RigidObject, Sphere
 
-__all__ = ["table_scene", "wall_scene"]
+__all__ = ["push_scene", "table_scene", "wall_scene"]
 
 
 def _length(arm: object) -> float:
@@ -44,3 +47,12 @@ def table_scene(arm: SoftArm) -> tuple[Box]:
             half_extents=(0.5 * (right - left), 0.5 * (top - bottom), 0.5 * length),
         ),
     )
+
+
+def push_scene(arm: SoftArm) -> tuple[Box, RigidObject]:
+    """The ``push`` scenario's table and ball for ``arm`` (module docstring)."""
+    length = _length(arm)
+    radius = 0.1 * length
+    mass = 0.01 * (length / 0.144) ** 3
+    ball = Sphere(center=(0.82 * length, 0.5 * length + radius, 0.0), radius=radius)
+    return table_scene(arm)[0], RigidObject(ball, mass=mass)
