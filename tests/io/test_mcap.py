@@ -197,7 +197,7 @@ def test_contact_forces_are_written_as_a_table_and_drawn(
 ) -> None:
     n = ramp.t.shape[0]
     contacts = SimpleNamespace(point=rng.normal(size=(n, 2, 3)), force=rng.normal(size=(n, 2, 3)))
-    result = SimpleNamespace(**vars(ramp), contacts=contacts)
+    result = SimpleNamespace(**{**vars(ramp), "contacts": contacts})
     save_mcap(result, tmp_path / "contact.mcap", ARM)
     back = read_recording(tmp_path / "contact.mcap")
     np.testing.assert_array_equal(back.contact_point, contacts.point)
