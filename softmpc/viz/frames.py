@@ -7,6 +7,14 @@ base at the origin): each segment's constant-curvature arc
 boundaries as dark dots, the reference shape as a pale translucent ghost, the tip's path
 so far as a line, and the time. Each frame is an RGB array, the unit of
 :func:`softmpc.write_video` and of the Gymnasium environment's ``render()``.
+
+Among obstacles it also draws each obstacle's cross-section with the arm's plane (z = 0),
+fixed: its outline, the zero level of the obstacle's exact signed distance φ
+(:func:`~softmpc.model.contact.geometry.signed_distance`; a plane's is a line, a sphere's
+or a cylinder's a circle, an ellipse or a strip, a box's a polygon), and its solid side
+(φ < 0) hatched; and each contact pair's force as an arrow along the force with its head at
+the contact point, of the length of the meshcat scene's arrows (eq. (A1) of
+:mod:`softmpc.viz.environment`), hidden where the pair is not in contact.
 """
 
 from __future__ import annotations
@@ -18,7 +26,15 @@ import numpy as np
 from softmpc._validation import positive_int
 from softmpc.errors import InvalidParameterError
 from softmpc.model.arm import SoftArm
+from softmpc.model.contact.geometry import fixed, signed_distance
 from softmpc.model.kinematics import arc_points
+from softmpc.viz.environment import (
+    FORCE_COLOR,
+    OBSTACLE_COLOR,
+    arrow_length,
+    check_obstacles,
+    force_legend,
+)
 
 __all__ = ["BACKGROUND", "DEFAULT_SIZE", "PlanarRenderer", "frame_size"]
 
@@ -33,6 +49,9 @@ _GHOST = "#9adcff"  # scene.GHOST_COLOR
 _BOUNDARY = "#262626"  # scene.BOUNDARY_COLOR
 _TRACE = "#fff04d"  # scene.TRACE_COLOR
 _SAMPLES = 16  # arc subdivisions per segment
+_OBSTACLE = f"#{OBSTACLE_COLOR:06x}"
+_FORCE = f"#{FORCE_COLOR:06x}"
+_SECTION_PIXELS = 2  # the obstacles' signed distance is sampled every this many pixels
 _MARGIN = 1.15  # the view is this much larger than what it must show
 
 
@@ -62,9 +81,20 @@ class PlanarRenderer:
         bounds: the region of the arm's plane to show, ((x_min, y_min), (x_max, y_max))
             [m] (None: all the arm can reach, a half disc of its length above the base's
             height and a little below).
+        environment: fixed obstacles (Plane, Sphere, Cylinder, Box) to draw as their
+            cross-sections with the arm's plane (empty: none).
+
+    Attributes:
+        obstacles: the matplotlib artists of each obstacle's cross-section, per obstacle
+            a list (the hatched solid, the outline; empty where the obstacle does not
+            cross the view).
+        arrows: the force arrows (a matplotlib Quiver, offsets at the contact points,
+            U, V the arrows in metres, masked where inactive), or None before a frame
+            with contacts.
 
     Raises:
         InvalidParameterError: a bad size.
+        SoftMPCTypeError: an obstacle that is not a Plane, Sphere, Cylinder or Box.
     """
 
     def __init__(
@@ -72,6 +102,7 @@ class PlanarRenderer:
         arm: SoftArm,
         size: tuple[int, int] = DEFAULT_SIZE,
         bounds: np.ndarray | None = None,
+        environment: tuple[Any, ...] = (),
     ) -> None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg  # matplotlib when drawing
         from matplotlib.figure import Figure
@@ -106,6 +137,34 @@ class PlanarRenderer:
             [], [], "o", color=_BOUNDARY, ms=0.45 * arm_width, mec=_BOUNDARY
         )
         self._text = axes.text(0.02, 0.03, "", color="white", transform=axes.transAxes, fontsize=10)
+        environment = check_obstacles(environment, "environment")
+        self.obstacles = [self._draw_section(item) for item in environment]
+        self.arrows: Any = None
+        self._arrow_width = max(0.35 * arm_width, 1.5)  # [px]
+        if environment:
+            axes.text(0.02, 0.97, force_legend(), color=_FORCE, transform=axes.transAxes,
+                      fontsize=9, va="top")  # fmt: skip
+
+    def _draw_section(self, item: Any) -> list[Any]:
+        """Draw one obstacle's cross-section with z = 0: φ's zero level, φ < 0 hatched."""
+        (x0, x1), (y0, y1) = self._axes.get_xlim(), self._axes.get_ylim()
+        columns, rows = (max(v // _SECTION_PIXELS, 8) for v in self.size)
+        x, y = np.meshgrid(np.linspace(x0, x1, columns), np.linspace(y0, y1, rows))
+        points = np.column_stack((x.ravel(), y.ravel(), np.zeros(x.size)))
+        phi = signed_distance(fixed(item), points)[0].reshape(x.shape)
+        low, high = float(phi.min()), float(phi.max())
+        if low >= 0.0:  # the obstacle does not reach into the view
+            return []
+        solid = self._axes.contourf(
+            x, y, phi, levels=[low - 1.0, 0.0], colors=[_OBSTACLE], alpha=0.35,
+            hatches=["///"], zorder=0.5,
+        )  # fmt: skip
+        if high <= 0.0:  # the whole view is inside
+            return [solid]
+        outline = self._axes.contour(
+            x, y, phi, levels=[0.0], colors=[_OBSTACLE], linewidths=1.5, zorder=0.6
+        )
+        return [solid, outline]
 
     def _set_view(self, region: np.ndarray) -> None:
         """Show ``region`` whole, at equal scale in x and y, centred."""
@@ -135,6 +194,7 @@ class PlanarRenderer:
         trace: np.ndarray | None = None,
         time: float | None = None,
         marker: np.ndarray | None = None,
+        contacts: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
     ) -> np.ndarray:
         """One frame.
 
@@ -146,6 +206,8 @@ class PlanarRenderer:
             time: the time to print in the corner [s] (None: none).
             marker: a point to mark with a cross (a tip target), shape (2,), [m] (None:
                 none).
+            contacts: the contact pairs at this instant, (force (k, 3) [N], point (k, 3)
+                [m], active (k,)), drawn as arrows (None: none).
 
         Returns:
             The frame, shape (height, width, 3), uint8 RGB.
@@ -168,9 +230,33 @@ class PlanarRenderer:
         else:
             self._marker.set_data([marker[0]], [marker[1]])
         self._text.set_text("" if time is None else f"t = {time:.2f} s")
+        self._set_arrows(contacts)
         self._canvas.draw()
         rgba: Any = self._canvas.buffer_rgba()
         return np.array(rgba)[..., :3]
+
+    def _set_arrows(self, contacts: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> None:
+        """Point the force arrows at the contact points (head there), masked where inactive."""
+        if contacts is None:
+            if self.arrows is not None:
+                self.arrows.set_visible(False)
+            return
+        force, point, active = (np.asarray(c) for c in contacts)
+        norm = np.linalg.norm(force[:, :2], axis=1)
+        hidden = ~active.astype(bool) | (norm == 0.0)
+        scale = np.where(hidden, 0.0, arrow_length(force) / np.where(norm > 0.0, norm, 1.0))
+        u = np.ma.masked_array(force[:, 0] * scale, mask=hidden)
+        v = np.ma.masked_array(force[:, 1] * scale, mask=hidden)
+        if self.arrows is None:
+            self.arrows = self._axes.quiver(
+                point[:, 0], point[:, 1], u, v, angles="xy", scale_units="xy", scale=1.0,
+                pivot="tip", color=_FORCE, units="dots", width=self._arrow_width,
+                headwidth=3.0, headlength=3.5, headaxislength=3.0, zorder=3,
+            )  # fmt: skip
+        else:
+            self.arrows.set_offsets(point[:, :2])
+            self.arrows.set_UVC(u, v)
+        self.arrows.set_visible(True)
 
     def close(self) -> None:
         """Free the figure (frames rendered so far stay valid)."""

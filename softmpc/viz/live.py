@@ -9,7 +9,10 @@ listens on every interface and leaves its process behind, so it is not used.
 
 A played run through pressure chambers colours each segment with its gauge pressure, as
 the replay does (:func:`~softmpc.viz.scene.pressure_color`), by meshcat ``color``
-properties sent when a piece's colour changes.
+properties sent when a piece's colour changes. A played run among obstacles
+(``result.contacts``) shows the obstacles and the contact forces as arrows
+(:mod:`softmpc.viz.environment`), as the replay does, the slab of a plane sized from the
+viewer's framing of the arm's workspace.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.hybrid import HybridRobot
 from softmpc.viz._commands import pack
+from softmpc.viz.environment import ContactDrawing, stretched
 from softmpc.viz.robot_scene import robot_scene
 from softmpc.viz.scene import ArmScene, pressure_color
 from softmpc.viz.server import LOOPBACK, check_port, ctrl_c_raises, read_announced, stop_process
@@ -190,6 +194,8 @@ class LiveViewer:
         self._stop = threading.Event()
         self._connection: _Connection | None = None
         self._colors: dict[str, list[float]] = {}  # the last colour sent to each piece
+        self._drawing: ContactDrawing | None = None  # the obstacles of the run played last
+        self._shown: dict[str, bool] = {}  # whether each force arrow is visible
         log = tempfile.TemporaryFile()
         self.process: subprocess.Popen[bytes] | None = subprocess.Popen(
             [
@@ -291,6 +297,7 @@ class LiveViewer:
         rate = positive(speed, "speed")
         trajectory = self._scene.trajectory(result, actuator)
         self._scene.draw_traces(vis, trajectory.q, trajectory.q_ref)
+        self._draw_environment(vis, trajectory)
         self._stop.clear()
         with ctrl_c_raises():
             while True:
@@ -298,15 +305,40 @@ class LiveViewer:
                 if not loop or self._stop.is_set():
                     return
 
+    def _draw_environment(self, vis: Any, trajectory: ReplayTrajectory) -> None:
+        """Replace the obstacles and force arrows by those of ``trajectory`` (if any)."""
+        if self._drawing is not None:
+            self._drawing.delete(vis)
+            self._drawing, self._shown = None, {}
+        if trajectory.contacts is not None and isinstance(self._scene, ArmScene):
+            self._drawing = self._scene.draw_environment(
+                vis, trajectory.contacts, self._scene.workspace_points()
+            )
+
+    def _draw_arrows(self, force: np.ndarray, point: np.ndarray, active: np.ndarray) -> None:
+        """Pose the force arrows at one sample (force, point (k, 3), active (k,))."""
+        vis = self._require_open()
+        if self._drawing is None:
+            return
+        for path, pose, length, shown in self._drawing.arrows(force, point, active):
+            if shown or self._shown.get(path, False):
+                vis[path].set_transform(stretched(pose, length))
+            if self._shown.get(path, False) != shown:  # sent only when it changes
+                vis[path].set_property("visible", shown)
+                self._shown[path] = shown
+
     def _play_once(self, trajectory: ReplayTrajectory, rate: float) -> None:
         """Show, about LIVE_FPS times a second, the sample due at the current time."""
         t, q, q_ref = trajectory.t - trajectory.t[0], trajectory.q, trajectory.q_ref
         load = trajectory.load
         if load is None:
             load = np.zeros((q.shape[0], self._scene.arm.n_segments))
+        contacts = trajectory.contacts
 
         def draw(k: int) -> None:
             self._draw(q[k], None if q_ref is None else q_ref[k], load[k])
+            if contacts is not None:
+                self._draw_arrows(contacts.force[k], contacts.point[k], contacts.active[k])
 
         start = time.monotonic()
         while not self._stop.is_set():

@@ -5,6 +5,11 @@ recorded instead of sent, packed with the msgpack packer meshcat uses (umsgpack)
 embedded in base64 next to meshcat's own JavaScript bundle, inlined: the page loads
 nothing from anywhere and plays the motion in real time, looping.
 
+A run among obstacles (``result.contacts``) also shows the obstacles, fixed, and each
+contact pair's force as an arrow (:mod:`softmpc.viz.environment`) whose pose, length
+(a ``.scale`` track) and visibility (a ``.visible`` track) are animated with the arm, and a
+legend of the arrows' scale.
+
 A run through pressure chambers also animates each segment's colour with its gauge
 pressure (:func:`~softmpc.viz.scene.pressure_color`): a ``.material.color`` track (three.js's
 ColorKeyframeTrack) on each arm piece's mesh, next to the pieces' pose tracks, and a
@@ -32,6 +37,7 @@ from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.hybrid import HybridRobot
 from softmpc.viz._commands import Recorder, pack
+from softmpc.viz.environment import FORCE_COLOR, force_legend, stretched
 from softmpc.viz.robot_scene import RobotScene
 from softmpc.viz.scene import ArmScene, pressure_color
 from softmpc.viz.trajectory import ReplayTrajectory
@@ -98,8 +104,13 @@ def _replay_commands(
     recorder = Recorder()
     vis = meshcat.Visualizer(window=recorder)
     scene.draw(vis)
-    scene.frame(vis, scene.motion_points(q, q_ref))
+    points = scene.motion_points(q, q_ref)
+    scene.frame(vis, points)
     scene.draw_traces(vis, trajectory.q, trajectory.q_ref)
+    contacts = trajectory.contacts_at(times)
+    drawing = None
+    if contacts is not None and trajectory.contacts is not None and isinstance(scene, ArmScene):
+        drawing = scene.draw_environment(vis, trajectory.contacts, points)
     first_ref = None if q_ref is None else q_ref[0]
     for path, pose in scene.poses(q[0], first_ref):
         vis[path].set_transform(pose)
@@ -107,6 +118,10 @@ def _replay_commands(
     if load is not None:
         for path, rgb in scene.piece_colors(load[0]):
             vis[path].set_property("color", [*rgb.tolist(), 1.0])  # meshcat's (r, g, b, a)
+    if drawing is not None and contacts is not None:
+        for path, pose, length, shown in drawing.arrows(*(c[0] for c in contacts)):
+            vis[path].set_transform(stretched(pose, length))
+            vis[path].set_property("visible", shown)
     # Key times are frame numbers; the clip's fps is the true frame rate, so the clip lasts
     # exactly the result's duration and plays in real time.
     frame_rate = (times.shape[0] - 1) / trajectory.duration
@@ -119,6 +134,11 @@ def _replay_commands(
             # The colour lives on the piece's mesh, the node "<object>" under its path.
             for path, rgb in scene.piece_colors(load[k]):
                 frame[f"{path}/<object>"].set_property("material.color", "color", rgb.tolist())
+        if drawing is not None and contacts is not None:
+            for path, pose, length, shown in drawing.arrows(*(c[k] for c in contacts)):
+                frame[path].set_transform(pose)
+                frame[path].set_property("scale", "vector3", [1.0, length, 1.0])
+                frame[path].set_property("visible", "boolean", shown)
     # repetitions=inf with three.js's LoopRepeat: loops until the page is closed.
     vis.set_animation(animation, play=True, repetitions=math.inf)
     return recorder.commands, times.shape[0]
@@ -129,19 +149,29 @@ def _css_color(rgb: Any) -> str:
 
 
 def _legend(trajectory: ReplayTrajectory) -> str:
-    """The colour scale of the pressures as an HTML line ("" without pressures)."""
-    if trajectory.full_scale is None:
-        return ""
-    scales = sorted({round(float(s) / 1e3, 6) for s in trajectory.full_scale})
+    """The colour scale of the pressures and the force arrows' scale, as HTML ("" for a
+    run with neither)."""
+    lines = []
+    if trajectory.full_scale is not None:
+        lines.append(_pressure_legend(trajectory.full_scale, trajectory.two_sided))
+    if trajectory.contacts is not None:
+        arrow = f'<span style="color: #{FORCE_COLOR:06x}">&#x2192;</span>'
+        lines.append(f"{arrow} {force_legend()}")
+    return f'\n<div id="softmpc-legend">{"<br>".join(lines)}</div>' if lines else ""
+
+
+def _pressure_legend(full_scale: Any, two_sided: bool) -> str:
+    """The colour scale of the pressures, one line of HTML."""
+    scales = sorted({round(float(s) / 1e3, 6) for s in full_scale})
     top = " / ".join(f"{s:g}" for s in scales) + " kPa"
-    stops = [-1.0, 0.0, 1.0] if trajectory.two_sided else [0.0, 1.0]
+    stops = [-1.0, 0.0, 1.0] if two_sided else [0.0, 1.0]
     gradient = ", ".join(_css_color(pressure_color(f)) for f in stops)
-    what = "net chamber pressure p₁ − p₂" if trajectory.two_sided else "chamber pressure"
-    low = f"−{top}" if trajectory.two_sided else "0 kPa"
+    what = "net chamber pressure p₁ − p₂" if two_sided else "chamber pressure"
+    low = f"−{top}" if two_sided else "0 kPa"
     return (
-        f'\n<div id="softmpc-legend">segment colour: {what} (gauge) {low}'
+        f"segment colour: {what} (gauge) {low}"
         f'<span class="bar" style="background: linear-gradient(to right, {gradient})"></span>'
-        f"{top}</div>"
+        f"{top}"
     )
 
 

@@ -15,7 +15,9 @@ source of truth for the geometry):
 - the tip's trace: the whole path of the tip (and of the reference tip) as lines;
 - optionally (``show_rigid=True``) the rigid RPPR equivalent from
   :func:`~softmpc.model.urdf.build_urdf`, loaded and placed by
-  ``pinocchio.visualize.MeshcatVisualizer``, drawn just in front of the arc.
+  ``pinocchio.visualize.MeshcatVisualizer``, drawn just in front of the arc;
+- for a run among obstacles, the obstacles and the contact forces as arrows
+  (:meth:`ArmScene.draw_environment`, :mod:`softmpc.viz.environment`).
 
 The arm lives in the x-y plane with y up; meshcat's world is z-up, so the whole scene
 hangs under the node ``/softmpc`` whose transform turns arm-y into meshcat-z and puts the
@@ -45,7 +47,8 @@ from softmpc.model.kinematics import arc_points, segment_frames, tip_position
 from softmpc.model.mapping import CurvatureMapping
 from softmpc.model.urdf import build_urdf
 from softmpc.viz._commands import Recorder
-from softmpc.viz.trajectory import ReplayTrajectory
+from softmpc.viz.environment import ContactDrawing
+from softmpc.viz.trajectory import ReplayContacts, ReplayTrajectory
 
 __all__ = [
     "ARM_COLOR",
@@ -371,12 +374,15 @@ class ArmScene:
             )
 
     # Framing.
-    def frame(self, vis: Any, points: np.ndarray) -> None:
-        """Centre the scene on ``points`` (arm plane, (k, 2) [m]) and back the camera off."""
+    def _view(self, points: np.ndarray) -> tuple[np.ndarray, float]:
+        """(centre (2,) [m], half width [m]) of the view that frames ``points`` (k, 2) [m]."""
         pad = 2.0 * float(np.max(self.radii))
         low, high = points.min(axis=0) - pad, points.max(axis=0) + pad
-        centre = 0.5 * (low + high)
-        half = 0.5 * float(np.max(high - low)) * _FRAMING_MARGIN
+        return 0.5 * (low + high), 0.5 * float(np.max(high - low)) * _FRAMING_MARGIN
+
+    def frame(self, vis: Any, points: np.ndarray) -> None:
+        """Centre the scene on ``points`` (arm plane, (k, 2) [m]) and back the camera off."""
+        centre, half = self._view(points)
         distance = half / math.tan(math.radians(_CAMERA_FOV / 2.0))
         root = _rx90()
         root[:3, 3] = -(root[:3, :3] @ np.array([centre[0], centre[1], 0.0]))
@@ -385,6 +391,29 @@ class ArmScene:
         vis["/Cameras/default/rotated/<object>"].set_property(
             "position", [0.0, _CAMERA_ELEVATION * distance, distance]
         )
+
+    # Obstacles and contact forces.
+    def draw_environment(
+        self, vis: Any, contacts: ReplayContacts, points: np.ndarray
+    ) -> ContactDrawing:
+        """Send the obstacles of ``contacts`` and its force arrows (hidden until posed).
+
+        Args:
+            vis: the ``meshcat.Visualizer`` to draw into.
+            contacts: the run's obstacles and contact pairs.
+            points: the points the scene is framed on (:meth:`frame`), (k, 2) [m]; a
+                plane's slab is sized from that view.
+
+        Returns:
+            The drawing, whose :meth:`~softmpc.viz.environment.ContactDrawing.arrows` poses
+            the arrows at each instant.
+        """
+        drawing = ContactDrawing(
+            self.ROOT, contacts.environment, contacts.n_pairs, float(np.max(self.radii))
+        )
+        centre, half = self._view(points)
+        drawing.draw(vis, centre, 2.0 * half)
+        return drawing
 
     def workspace_points(self) -> np.ndarray:
         """Corners of the square the arm can reach, for framing before any motion is known."""

@@ -9,6 +9,11 @@ For a run through pressure chambers (:class:`~softmpc.model.actuators.PressureLa
 gauge pressure, which the scene shows as the segment's colour: the chamber's pressure z,
 or, for an ideal pressure source (a PressureLag without lag, no state), the command that
 reaches it, clip(u(t − d), p_min, p_max); for antagonistic chambers the net p₁ − p₂.
+
+For a run among obstacles (``result.contacts``, a
+:class:`~softmpc.sim.result.ContactRecord`) it holds the obstacles and each contact pair's
+force, point and activity (:class:`ReplayContacts`), which the scene draws as the
+obstacles and the force arrows.
 """
 
 from __future__ import annotations
@@ -20,11 +25,97 @@ from typing import Any
 import numpy as np
 
 from softmpc._validation import as_matrix, as_vector
-from softmpc.errors import InvalidParameterError, SoftMPCTypeError
+from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
 from softmpc.model.actuators import Actuator, PressureLag, ValveChamber
 from softmpc.model.arm import SoftArm
+from softmpc.viz.environment import check_obstacles
 
-__all__ = ["ReplayTrajectory"]
+__all__ = ["ReplayContacts", "ReplayTrajectory"]
+
+
+@dataclass(frozen=True)
+class ReplayContacts:
+    """The contacts of a run, as the viewer draws them: the obstacles and each pair's force.
+
+    Attributes:
+        environment: the fixed obstacles (Plane, Sphere, Cylinder, Box), in the arm's frame.
+        force: each pair's force on the arm, world frame, shape (N+1, k, 3), [N].
+        point: each pair's contact point, shape (N+1, k, 3), [m] (meaningful where active).
+        active: whether each pair touches, shape (N+1, k), bool.
+    """
+
+    environment: tuple[Any, ...]
+    force: np.ndarray
+    point: np.ndarray
+    active: np.ndarray
+
+    @classmethod
+    def from_record(cls, record: Any, samples: int) -> ReplayContacts:
+        """Read a :class:`~softmpc.sim.result.ContactRecord` of ``samples`` samples.
+
+        Raises:
+            SoftMPCTypeError: ``record`` lacks ``force``, ``point``, ``active`` or
+                ``environment``, or an obstacle is not a Plane, Sphere, Cylinder or Box.
+            ShapeError: an array does not have the shapes above for N+1 = ``samples``.
+            InvalidParameterError: a force or a point that is not finite.
+        """
+        for name in ("force", "point", "active", "environment"):
+            if not hasattr(record, name):
+                raise SoftMPCTypeError(
+                    f"result.contacts must have attribute {name!r} (a ContactRecord), "
+                    f"got {type(record).__name__}"
+                )
+        force = np.asarray(record.force, dtype=float)
+        point = np.asarray(record.point, dtype=float)
+        active = np.asarray(record.active)
+        k = force.shape[1] if force.ndim == 3 else -1
+        for name, value, expected, shape in (
+            ("force", force, "(N+1, k, 3)", (samples, k, 3)),
+            ("point", point, "(N+1, k, 3)", (samples, k, 3)),
+            ("active", active, "(N+1, k)", (samples, k)),
+        ):
+            if value.shape != shape:
+                raise ShapeError(
+                    f"result.contacts.{name} must have shape {expected} with N+1 = {samples} "
+                    f"(the samples of result.t) and k the pairs of result.contacts.force, "
+                    f"got {value.shape}"
+                )
+        if not (np.all(np.isfinite(force)) and np.all(np.isfinite(point))):
+            raise InvalidParameterError(
+                "result.contacts.force and result.contacts.point must be finite, got NaN or inf"
+            )
+        environment = check_obstacles(record.environment, "result.contacts.environment")
+        return cls(environment, force, point, active.astype(bool))
+
+    @property
+    def n_pairs(self) -> int:
+        """Number of contact pairs k."""
+        return int(self.force.shape[1])
+
+    def at(self, t: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The pairs at ``times`` (m,) [s], from samples at ``t`` (N+1,) [s].
+
+        A pair is active at a time where its nearest sample is; its force and point are
+        interpolated linearly between the two samples around that time where both are
+        active, and are the nearest sample's otherwise (a point is meaningless where the
+        pair was inactive, so it is never mixed in).
+
+        Returns:
+            (force (m, k, 3) [N], point (m, k, 3) [m], active (m, k) bool).
+        """
+        right = np.clip(np.searchsorted(t, times, side="right"), 1, t.shape[0] - 1)
+        left = right - 1
+        weight = np.clip((times - t[left]) / (t[right] - t[left]), 0.0, 1.0)
+        nearest = np.where(weight < 0.5, left, right)
+        active = self.active[nearest]
+        both = self.active[left] & self.active[right]
+        w = np.where(both, weight[:, None], np.where(nearest == right, 1.0, 0.0)[:, None])
+
+        def blend(values: np.ndarray) -> np.ndarray:
+            out: np.ndarray = (1.0 - w[..., None]) * values[left] + w[..., None] * values[right]
+            return out
+
+        return blend(self.force), blend(self.point), active
 
 
 @dataclass(frozen=True)
@@ -43,6 +134,8 @@ class ReplayTrajectory:
             ``pressure``.
         two_sided: whether the pressure can be negative (antagonistic chambers, or a
             p_min below the atmosphere), so its colour map has two sides.
+        contacts: the obstacles and the contact forces of a run among obstacles, or None
+            (free space).
     """
 
     t: np.ndarray
@@ -51,12 +144,14 @@ class ReplayTrajectory:
     pressure: np.ndarray | None = None
     full_scale: np.ndarray | None = None
     two_sided: bool = False
+    contacts: ReplayContacts | None = None
 
     @classmethod
     def from_result(
         cls, result: Any, arm: SoftArm, actuator: Actuator | None = None
     ) -> ReplayTrajectory:
-        """Read ``result.t``, ``result.q``, (if present) ``result.q_ref``, and the pressures.
+        """Read ``result.t``, ``result.q``, (if present) ``result.q_ref``, the pressures and
+        the contacts (``result.contacts``, None or absent in free space).
 
         The pressures come from ``result.z`` (the chambers' state) or, for a PressureLag
         without lag, ``result.u`` (the commands, delayed by the actuator's ``delay`` as the
@@ -107,10 +202,15 @@ class ReplayTrajectory:
         chambers = arm.actuator if actuator is None else actuator.for_segments(arm.n_segments)
         branches = sum(len(s.viscoelastic) for s in arm.segments)
         pressures = _segment_pressures(result, chambers, t, arm.n_segments, branches)
+        record = getattr(result, "contacts", None)
+        contacts = None if record is None else ReplayContacts.from_record(record, t.shape[0])
         if pressures is None:
-            return cls(t=t, q=q, q_ref=q_ref)
+            return cls(t=t, q=q, q_ref=q_ref, contacts=contacts)
         pressure, full_scale, two_sided = pressures
-        return cls(t, q, q_ref, pressure=pressure, full_scale=full_scale, two_sided=two_sided)
+        return cls(
+            t, q, q_ref, pressure=pressure, full_scale=full_scale, two_sided=two_sided,
+            contacts=contacts,
+        )  # fmt: skip
 
     @property
     def duration(self) -> float:
@@ -156,6 +256,10 @@ class ReplayTrajectory:
         if load is None:
             return None
         return np.column_stack([np.interp(times, self.t, load[:, i]) for i in range(load.shape[1])])
+
+    def contacts_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """:meth:`ReplayContacts.at` of :attr:`contacts` at ``times`` [s] (m,), or None."""
+        return None if self.contacts is None else self.contacts.at(self.t, times)
 
 
 def _recorded(result: Any, name: str, shape: tuple[int, int]) -> np.ndarray | None:

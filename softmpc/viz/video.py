@@ -9,7 +9,8 @@ frame and encodes them:
   (:mod:`softmpc.viz.browser`), the same picture as the replay;
 - renderer ``"matplotlib"``: the planar arm drawn by matplotlib
   (:class:`~softmpc.viz.frames.PlanarRenderer`), with the reference ghost and the tip's
-  path so far; it needs no browser;
+  path so far, and for a run among obstacles their cross-sections and the contact force
+  arrows; it needs no browser;
 - renderer ``"auto"`` (the default): the browser when Chromium is installed, else
   matplotlib.
 
@@ -67,7 +68,10 @@ def _planar_frames(
 ) -> list[np.ndarray]:
     times, q, q_ref = trajectory.resampled(fps)
     ghost = q_ref if show_reference else None
-    renderer = PlanarRenderer(arm, size, PlanarRenderer.motion_bounds(arm, q, ghost))
+    environment = () if trajectory.contacts is None else trajectory.contacts.environment
+    bounds = PlanarRenderer.motion_bounds(arm, q, ghost)
+    renderer = PlanarRenderer(arm, size, bounds, environment=environment)
+    contacts = trajectory.contacts_at(times)
     tips = tip_positions(q, arm)
     try:
         return [
@@ -76,6 +80,9 @@ def _planar_frames(
                 None if ghost is None else ghost[k],
                 tips[: k + 1] if show_trace else None,
                 float(times[k] - times[0]),
+                contacts=None
+                if contacts is None
+                else (contacts[0][k], contacts[1][k], contacts[2][k]),
             )
             for k in range(times.shape[0])
         ]
