@@ -142,7 +142,7 @@ class PlanarRenderer:
         self.arrows: Any = None
         self._arrow_width = max(0.35 * arm_width, 1.5)  # [px]
         if environment:
-            axes.text(0.02, 0.97, force_legend(), color=_FORCE, transform=axes.transAxes,
+            axes.text(0.02, 0.97, force_legend(), color="white", transform=axes.transAxes,
                       fontsize=9, va="top")  # fmt: skip
 
     def _draw_section(self, item: Any) -> list[Any]:

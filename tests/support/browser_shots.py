@@ -1,5 +1,5 @@
 """Screenshots in headless Chromium for the viewer tests, and the pixel masks they count:
-the arm's orange and the full-pressure red."""
+the arm's orange, the full-pressure red and the force arrows' green."""
 
 from __future__ import annotations
 
@@ -73,3 +73,11 @@ def pressure_coloured(rgb: np.ndarray) -> np.ndarray:
     hsv = rgb_to_hsv(rgb.astype(float) / 255.0)
     hue = hsv[..., 0] * 360.0
     return ((hue > 335.0) | (hue < 5.0)) & (hsv[..., 1] > 0.6) & (hsv[..., 2] > 0.3)
+
+
+def force_coloured(rgb: np.ndarray) -> np.ndarray:
+    """Pixels of the contact force arrows' green (environment.FORCE_COLOR, hue 145°), lit
+    or seen through a translucent obstacle."""
+    hsv = rgb_to_hsv(rgb.astype(float) / 255.0)
+    hue = hsv[..., 0] * 360.0
+    return (hue > 120.0) & (hue < 170.0) & (hsv[..., 1] > 0.45) & (hsv[..., 2] > 0.3)

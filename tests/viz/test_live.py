@@ -27,12 +27,21 @@ import numpy as np
 import psutil
 import pytest
 import umsgpack
-from viz_helpers import ARM, make_result, no_leftover_processes  # noqa: F401 - a fixture
+from viz_helpers import (  # noqa: F401 - no_leftover_processes is a fixture
+    ARM,
+    BOX_FORCE,
+    BOX_PAIR,
+    BOX_POINT,
+    make_contact_result,
+    make_result,
+    no_leftover_processes,
+)
 
 import softmpc
 from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCError, SoftMPCTypeError
 from softmpc.model.actuators import PressureLag
 from softmpc.model.kinematics import tip_position
+from softmpc.viz.environment import FORCE_SCALE
 from softmpc.viz.live import LiveViewer
 from softmpc.viz.scene import PIECES_PER_SEGMENT
 
@@ -165,6 +174,34 @@ def test_live_play_colours_the_segments_by_their_pressure() -> None:
         live.show([0.1, 0.1])  # a pose without a run: the rest colour again
         colours = colour_messages(asyncio.run(scene_messages(live.url)))
         np.testing.assert_allclose(colours[base][0], orange, atol=1e-6)
+
+
+def test_live_play_draws_the_obstacles_and_the_force_arrows(live: Any) -> None:
+    # Ends at 0.6 s, while the box pair touches (0.5-0.7 s): its arrow is shown last.
+    live.play(make_contact_result(duration=0.6), speed=3.0)
+    messages = asyncio.run(scene_messages(live.url))
+    objects = {m["path"] for m in messages if m["type"] == "set_object"}
+    assert {f"/softmpc/environment/obstacle{j}" for j in range(4)} <= objects
+    assert {f"/softmpc/contact/force{p:02d}/head" for p in range(8)} <= objects
+    transforms = {m["path"]: m["matrix"] for m in messages if m["type"] == "set_transform"}
+    visible = {
+        m["path"]: m["value"]
+        for m in messages
+        if m["type"] == "set_property" and m["property"] == "visible"
+    }
+    box = f"/softmpc/contact/force{BOX_PAIR:02d}"
+    node = np.array(transforms[box]).reshape(4, 4).T
+    np.testing.assert_allclose(node[:3, 3], BOX_POINT, atol=1e-7)  # the head at the point
+    # +y along the force, stretched to the stated scale: 0.3 N.
+    np.testing.assert_allclose(node[:3, 1], FORCE_SCALE * BOX_FORCE, atol=1e-7)
+    assert visible[box] is True
+    others = [f"/softmpc/contact/force{p:02d}" for p in range(8) if p != BOX_PAIR]
+    assert not any(visible[p] for p in others)  # never touching: never shown
+    # A free-space run played next: the obstacles and the arrows are gone.
+    live.play(make_result(duration=0.2), speed=2.0)
+    paths = {m["path"] for m in asyncio.run(scene_messages(live.url))}
+    assert not any(p.startswith(("/softmpc/environment", "/softmpc/contact")) for p in paths)
+    assert "/softmpc/arm/piece000" in paths
 
 
 def test_live_loop_stops_on_request(live: Any) -> None:

@@ -19,11 +19,20 @@ from typing import Any
 import numpy as np
 import pytest
 import umsgpack
-from viz_helpers import ARM, make_result
+from viz_helpers import (
+    ARM,
+    WALL_CONTACT,
+    WALL_PAIR,
+    make_contact_result,
+    make_result,
+    wall_force,
+    wall_point,
+)
 
-from softmpc.errors import InvalidParameterError, SoftMPCTypeError
+from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
 from softmpc.model.actuators import PressureLag
 from softmpc.model.kinematics import segment_frames, tip_position
+from softmpc.viz.environment import FORCE_CLIP, FORCE_SCALE, force_legend
 from softmpc.viz.replay import DEFAULT_FPS, replay_html, write_replay
 from softmpc.viz.scene import (
     ARM_COLOR,
@@ -362,3 +371,157 @@ def test_replay_sets_the_first_frame_colours_before_playing() -> None:
     np.testing.assert_allclose(
         colours["/softmpc/arm/piece000"], [*rgb_of(ARM_COLOR), 1.0], atol=1e-6
     )
+
+
+# --- a run among obstacles: the obstacles and the force arrows ---------------------------
+
+
+@pytest.fixture(scope="module")
+def contact_result() -> Any:
+    return make_contact_result()
+
+
+@pytest.fixture(scope="module")
+def contact_replay(contact_result: Any) -> str:
+    return replay_html(contact_result, ARM)
+
+
+def without_uuids(value: Any) -> Any:
+    """A lowered meshcat command without its random identifiers (meshcat draws a fresh
+    uuid for every geometry, material and object)."""
+    if isinstance(value, dict):
+        return {
+            k: without_uuids(v)
+            for k, v in value.items()
+            if k not in ("uuid", "geometry", "material")
+        }
+    if isinstance(value, list):
+        return [without_uuids(v) for v in value]
+    return value
+
+
+def rotate(quaternion: list[float], v: np.ndarray) -> np.ndarray:
+    """v turned by the unit quaternion (x, y, z, w), three.js's order."""
+    x, y, z, w = quaternion
+    u = np.array([x, y, z])
+    return 2.0 * (u @ v) * u + (w * w - u @ u) * v + 2.0 * w * np.cross(u, v)
+
+
+def test_replay_of_a_contact_run_draws_the_obstacles_under_the_turned_root(
+    contact_replay: str, contact_result: Any
+) -> None:
+    commands = embedded_commands(contact_replay)
+    objects = {c["path"]: c["object"] for c in commands if c["type"] == "set_object"}
+    transforms = {
+        c["path"]: np.array(c["matrix"]).reshape(4, 4).T
+        for c in commands
+        if c["type"] == "set_transform"
+    }
+    environment = contact_result.contacts.environment
+    kinds = ["BoxGeometry", "SphereGeometry", "CylinderGeometry", "BoxGeometry"]
+    for j, kind in enumerate(kinds):
+        (geometry,) = objects[f"/softmpc/environment/obstacle{j}"]["geometries"]
+        assert geometry["type"] == kind
+    root = transforms["/softmpc"]
+    np.testing.assert_allclose(root[:3, :3] @ [0.0, 1.0, 0.0], [0.0, 0.0, 1.0], atol=1e-7)
+    # The sphere in meshcat's world: its arm-y is meshcat's height, its arm-z is -y.
+    sphere = root @ transforms["/softmpc/environment/obstacle1"]
+    centre = np.array(environment[1].center)
+    np.testing.assert_allclose(
+        sphere[:3, 3] - root[:3, 3], centre[[0, 2, 1]] * [1, -1, 1], atol=1e-7
+    )
+    # The box keeps its turn about the arm's z (meshcat's -y).
+    box = root @ transforms["/softmpc/environment/obstacle3"]
+    np.testing.assert_allclose(box[:3, :3], root[:3, :3] @ environment[3].axes, atol=1e-7)
+    # The obstacles are fixed: not animated.
+    clips = clips_by_path(animation_of(commands))
+    assert not any(p.startswith("/softmpc/environment") for p in clips)
+    # The legend states the arrows' scale.
+    assert force_legend() in contact_replay
+
+
+def test_replay_arrows_follow_the_force_at_the_stated_scale_hidden_where_inactive(
+    contact_replay: str, contact_result: Any
+) -> None:
+    clips = clips_by_path(animation_of(embedded_commands(contact_replay)))
+    k = contact_result.contacts.force.shape[1]
+    arrows = [f"/softmpc/contact/force{p:02d}" for p in range(k)]
+    assert set(arrows) <= set(clips)
+    times = np.linspace(0.0, 3.0, math.ceil(3.0 * DEFAULT_FPS) + 1)
+    nearest = np.rint(times / 1e-3).astype(int)  # the samples are 1 ms apart
+    for p, path in enumerate(arrows):
+        clip = clips[path]
+        assert {t["name"] for t in clip["tracks"]} == {
+            ".position", ".quaternion", ".scale", ".visible"
+        }  # fmt: skip
+        visible = [key["value"] for key in track(clip, ".visible")]
+        np.testing.assert_array_equal(visible, contact_result.contacts.active[nearest, p])
+        # Nothing of an inactive pair's meaningless point reaches the page.
+        positions = np.array([key["value"] for key in track(clip, ".position")])
+        assert np.all(np.abs(positions) < 1.0), positions.max()
+    shown = np.array([key["value"] for key in track(clips[arrows[WALL_PAIR]], ".visible")])
+    on = np.flatnonzero(shown)
+    assert times[on[0]] > WALL_CONTACT[0]
+    assert times[on[-1]] < WALL_CONTACT[1] + 0.02
+    force, point = wall_force(times[on]), wall_point(times[on])
+    clip = clips[arrows[WALL_PAIR]]
+    positions = np.array([key["value"] for key in track(clip, ".position")])[on]
+    scales = np.array([key["value"] for key in track(clip, ".scale")])[on]
+    quaternions = [key["value"] for key in track(clip, ".quaternion")]
+    magnitude = np.linalg.norm(force, axis=1)
+    np.testing.assert_allclose(positions, point, atol=1e-7)  # the head at the contact point
+    np.testing.assert_allclose(
+        scales[:, 1], FORCE_SCALE * np.minimum(magnitude, FORCE_CLIP), rtol=1e-6
+    )
+    np.testing.assert_allclose(scales[:, [0, 2]], 1.0)
+    assert magnitude.min() < FORCE_CLIP < magnitude.max()  # both sides of the clip
+    for i, frame in enumerate(on):
+        along = rotate(quaternions[frame], np.array([0.0, 1.0, 0.0]))
+        np.testing.assert_allclose(along, force[i] / magnitude[i], atol=1e-6)
+    # After the contact the arrow stays where it was last shown, shrunk: hidden in place.
+    after = on[-1] + 1
+    last = np.array(track(clip, ".position")[on[-1]]["value"])
+    np.testing.assert_allclose(track(clip, ".position")[after]["value"], last, atol=0.0)
+    assert track(clip, ".scale")[after]["value"][1] <= 1e-6
+
+
+def test_replay_first_frame_hides_the_inactive_arrows(contact_replay: str) -> None:
+    commands = embedded_commands(contact_replay)
+    end = [c["type"] for c in commands].index("set_animation")
+    visible: dict[str, bool] = {}
+    for c in commands[:end]:
+        if c["type"] == "set_property" and c["property"] == "visible":
+            visible[c["path"]] = c["value"]
+    arrows = {p for p in visible if p.startswith("/softmpc/contact/")}
+    assert len(arrows) == 8
+    assert not any(visible[p] for p in arrows)  # nothing touches at t = 0
+
+
+def test_a_free_space_replay_is_the_contact_replay_without_its_obstacles(
+    replay: str, contact_replay: str
+) -> None:
+    def contact_part(path: str) -> bool:
+        return path.startswith(("/softmpc/environment", "/softmpc/contact"))
+
+    free = [without_uuids(c) for c in embedded_commands(replay)]
+    kept = []
+    for c in embedded_commands(contact_replay):
+        if contact_part(c["path"]):
+            continue
+        if c["type"] == "set_animation":
+            c["animations"] = [a for a in c["animations"] if not contact_part(a["path"])]
+        kept.append(without_uuids(c))
+    assert free == kept
+    assert not any(contact_part(c["path"]) for c in free)
+    assert 'id="softmpc-legend"' not in replay
+    assert "contact force" not in replay
+
+
+def test_replay_refuses_a_bad_contact_record(contact_result: Any) -> None:
+    contacts = contact_result.contacts
+    short = dataclasses.replace(contacts, active=contacts.active[:-1])
+    with pytest.raises(ShapeError, match=r"result\.contacts\.active must have shape \(N\+1, k\)"):
+        replay_html(dataclasses.replace(contact_result, contacts=short), ARM)
+    odd = dataclasses.replace(contacts, environment=("a wall",))
+    with pytest.raises(SoftMPCTypeError, match=r"environment\[0\] must be a Plane.*got str"):
+        replay_html(dataclasses.replace(contact_result, contacts=odd), ARM)

@@ -8,7 +8,7 @@ import types
 
 import numpy as np
 import pytest
-from viz_helpers import ARM, make_result
+from viz_helpers import ARM, contact_environment, make_contact_result, make_result
 
 from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
 from softmpc.model.actuators import IdealTorque, PressureLag, ValveChamber
@@ -17,7 +17,7 @@ from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant
 from softmpc.references import constant
 from softmpc.sim.loop import simulate
-from softmpc.viz.trajectory import ReplayTrajectory
+from softmpc.viz.trajectory import ReplayContacts, ReplayTrajectory
 
 
 def test_from_result_rejects_bad_results() -> None:
@@ -145,3 +145,75 @@ def test_an_ideal_pressure_source_shows_the_command_that_reached_it() -> None:
     np.testing.assert_allclose(trajectory.pressure[:5, 1], 0.0)  # before the first arrives
     with pytest.raises(SoftMPCTypeError, match="actuator must implement the Actuator protocol"):
         ReplayTrajectory.from_result(result, ARM, "chambers")  # type: ignore[arg-type]
+
+
+# --- the contacts of a run among obstacles ----------------------------------------------
+
+
+def tiny_record(**changes: object) -> types.SimpleNamespace:
+    """Four samples of one pair: touching at the middle two, a far-off point elsewhere."""
+    record = types.SimpleNamespace(
+        force=np.array([[[0.0, 0.0, 0.0]], [[1.0, 0.0, 0.0]], [[3.0, 2.0, 0.0]], [[0.0] * 3]]),
+        point=np.array([[[9.0] * 3], [[0.1, 0.2, 0.0]], [[0.3, 0.0, 0.0]], [[9.0] * 3]]),
+        active=np.array([[False], [True], [True], [False]]),
+        environment=(contact_environment()[0],),
+    )
+    for name, value in changes.items():
+        setattr(record, name, value)
+    return record
+
+
+def test_a_contact_run_carries_its_contacts_and_a_free_run_none() -> None:
+    result = make_contact_result(duration=1.0)
+    trajectory = ReplayTrajectory.from_result(result, ARM)
+    assert trajectory.contacts is not None
+    assert trajectory.contacts.environment == result.contacts.environment
+    assert trajectory.contacts.n_pairs == 8
+    np.testing.assert_array_equal(trajectory.contacts.active, result.contacts.active)
+    assert ReplayTrajectory.from_result(make_result(duration=1.0), ARM).contacts is None
+    assert (
+        ReplayTrajectory.from_result(make_result(duration=1.0), ARM).contacts_at(np.array([0.5]))
+        is None
+    )
+
+
+def test_contacts_resample_active_by_nearest_and_never_blend_a_meaningless_point() -> None:
+    contacts = ReplayContacts.from_record(tiny_record(), 4)
+    t = np.array([0.0, 1.0, 2.0, 3.0])
+    force, point, active = contacts.at(t, np.array([0.4, 0.6, 1.25, 2.0, 2.4, 2.6, 3.0]))
+    np.testing.assert_array_equal(active[:, 0], [False, True, True, True, True, False, False])
+    # 0.6: nearest sample 1 touches, sample 0 does not: sample 1's force and point whole.
+    np.testing.assert_allclose(force[1, 0], [1.0, 0.0, 0.0], atol=0.0)
+    np.testing.assert_allclose(point[1, 0], [0.1, 0.2, 0.0], atol=0.0)
+    # 1.25: both neighbours touch: linear interpolation, a quarter of the way.
+    np.testing.assert_allclose(force[2, 0], [1.5, 0.5, 0.0], rtol=1e-12)
+    np.testing.assert_allclose(point[2, 0], [0.15, 0.15, 0.0], rtol=1e-12)
+    # 2.0 and 2.4: sample 2 (touching) is the nearest; sample 3's far-off point is not mixed in.
+    np.testing.assert_allclose(point[3:5, 0], [[0.3, 0.0, 0.0]] * 2, atol=0.0)
+    np.testing.assert_allclose(force[3:5, 0], [[3.0, 2.0, 0.0]] * 2, atol=0.0)
+    np.testing.assert_allclose(force[5:, 0], 0.0, atol=0.0)  # inactive: the zero force
+
+
+@pytest.mark.parametrize(
+    ("changes", "error", "match"),
+    [
+        ({"active": np.zeros((3, 1), dtype=bool)}, ShapeError,
+         r"contacts\.active must have shape \(N\+1, k\) with N\+1 = 4.*got \(3, 1\)"),
+        ({"point": np.zeros((4, 2, 3))}, ShapeError,
+         r"contacts\.point must have shape \(N\+1, k, 3\).*got \(4, 2, 3\)"),
+        ({"force": np.zeros((4, 3))}, ShapeError,
+         r"contacts\.force must have shape \(N\+1, k, 3\).*got \(4, 3\)"),
+        ({"force": np.full((4, 1, 3), np.nan)}, InvalidParameterError, r"must be finite, got NaN"),
+        ({"environment": (object(),)}, SoftMPCTypeError, r"environment\[0\] must be a Plane"),
+        ({"environment": None}, SoftMPCTypeError, r"must be a sequence of obstacles, got NoneType"),
+    ],
+)  # fmt: skip
+def test_a_bad_contact_record_is_refused(changes: dict, error: type, match: str) -> None:
+    with pytest.raises(error, match=match):
+        ReplayContacts.from_record(tiny_record(**changes), 4)
+
+
+def test_a_record_without_its_fields_is_refused() -> None:
+    result = dataclasses.replace(make_result(duration=0.5), contacts=types.SimpleNamespace())
+    with pytest.raises(SoftMPCTypeError, match=r"result\.contacts must have attribute 'force'"):
+        ReplayTrajectory.from_result(result, ARM)

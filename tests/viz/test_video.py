@@ -10,12 +10,26 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from browser_shots import CHROMIUM, arm_coloured
+from browser_shots import CHROMIUM, arm_coloured, force_coloured
 from PIL import Image
-from viz_helpers import ARM, make_result, no_leftover_processes  # noqa: F401 - a fixture
+from viz_helpers import (  # noqa: F401 - no_leftover_processes is a fixture
+    ARM,
+    BOX_CONTACT,
+    WALL_CONTACT,
+    WALL_PAIR,
+    WALL_X,
+    contact_environment,
+    make_contact_result,
+    make_result,
+    no_leftover_processes,
+    wall_force,
+    wall_point,
+)
 
 import softmpc
-from softmpc.errors import InvalidParameterError, MissingDependencyError
+from softmpc.errors import InvalidParameterError, MissingDependencyError, SoftMPCTypeError
+from softmpc.viz.environment import FORCE_CLIP, FORCE_SCALE
+from softmpc.viz.frames import PlanarRenderer
 from softmpc.viz.video import render_frames, write_video
 
 imageio_ffmpeg = pytest.importorskip("imageio_ffmpeg", reason="pip install 'softmpc[video]'")
@@ -154,3 +168,127 @@ def test_auto_renders_with_matplotlib_without_chromium(monkeypatch: pytest.Monke
     np.testing.assert_array_equal(frames[0][0, 0], [0x1B, 0x23, 0x33])
     with pytest.raises(MissingDependencyError, match="apt-get install chromium"):
         render_frames(make_result(duration=0.2), ARM, 10.0, renderer="browser", size=SIZE)
+
+
+# --- a run among obstacles: their cross-sections and the force arrows -------------------
+
+VIEW = np.array([[-0.1, -0.06], [0.1, 0.16]])  # [m] every obstacle of the helpers in view
+
+
+def outline_points(artists: list) -> np.ndarray:
+    """The vertices of an obstacle's outline (its zero-level contour), (m, 2) [m]."""
+    solid, outline = artists
+    assert solid.hatches == ["///"]  # the solid side is hatched
+    (path,) = outline.get_paths()
+    return path.vertices[path.codes != Path_CLOSEPOLY] if path.codes is not None else path.vertices
+
+
+Path_CLOSEPOLY = 79  # matplotlib.path.Path.CLOSEPOLY: its vertex is ignored
+
+
+def test_matplotlib_frame_draws_each_obstacles_cross_section() -> None:
+    plane, sphere, cylinder, box = contact_environment()
+    renderer = PlanarRenderer(ARM, SIZE, VIEW, environment=(plane, sphere, cylinder, box))
+    try:
+        assert len(renderer.obstacles) == 4
+        spacing = 2.0 * float(np.max(np.diff(VIEW, axis=0))) * 1.5 / min(SIZE)  # ≥ the grid's
+        wall = outline_points(renderer.obstacles[0])
+        np.testing.assert_allclose(wall[:, 0], WALL_X, atol=spacing)  # a vertical line...
+        assert np.ptp(wall[:, 1]) > 0.2  # ...across the whole view
+        ball = outline_points(renderer.obstacles[1])
+        distance = np.linalg.norm(ball - np.array(sphere.center[:2]), axis=1)
+        np.testing.assert_allclose(distance, sphere.radius, atol=spacing)  # a circle
+        # The tilted cylinder (axis (0, 0.6, 0.8)) cuts z = 0 in a strip of its width
+        # across x, 2r wide, as long as its length's shadow, 0.6 L.
+        strip = outline_points(renderer.obstacles[2])
+        assert np.ptp(strip[:, 0]) == pytest.approx(2.0 * cylinder.radius, abs=2 * spacing)
+        # The turned box: its corners where the rotation puts them.
+        block = outline_points(renderer.obstacles[3])
+        corners = np.array(box.center[:2]) + (box.axes[:2, :2] @ (
+            np.array([[1, 1], [1, -1], [-1, 1], [-1, -1]]) * box.half_extents[:2]
+        ).T).T  # fmt: skip
+        for corner in corners:
+            assert np.min(np.linalg.norm(block - corner, axis=1)) < 2 * spacing
+        frame = renderer.render(np.zeros(2))
+        grey = np.all(np.abs(frame.astype(int) - 0xA8) < 40, axis=-1)  # the outline's colour
+        assert grey.sum() > 100
+    finally:
+        renderer.close()
+
+
+def test_matplotlib_frame_an_obstacle_out_of_view_draws_nothing() -> None:
+    far = softmpc.Sphere(center=(5.0, 5.0, 0.0), radius=0.1)
+    renderer = PlanarRenderer(ARM, SIZE, VIEW, environment=(far,))
+    try:
+        assert renderer.obstacles == [[]]
+    finally:
+        renderer.close()
+
+
+def test_matplotlib_frame_draws_the_force_arrows_head_at_the_point() -> None:
+    renderer = PlanarRenderer(ARM, SIZE, VIEW, environment=contact_environment())
+    try:
+        assert renderer.arrows is None
+        q = np.array([0.4, 0.4])
+        force = np.zeros((8, 3))
+        point = np.full((8, 3), 9.0)
+        force[WALL_PAIR], point[WALL_PAIR] = wall_force(np.array([1.5]))[0], wall_point(
+            np.array([1.5])
+        )[0]  # fmt: skip
+        active = np.zeros(8, dtype=bool)
+        active[WALL_PAIR] = True
+        frame = renderer.render(q, contacts=(force, point, active))
+        arrows = renderer.arrows
+        np.testing.assert_allclose(arrows.get_offsets()[WALL_PAIR], point[WALL_PAIR, :2])
+        f = force[WALL_PAIR]
+        expected = FORCE_SCALE * min(np.linalg.norm(f), FORCE_CLIP) * f[:2] / np.linalg.norm(f)
+        np.testing.assert_allclose([arrows.U[WALL_PAIR], arrows.V[WALL_PAIR]], expected, rtol=1e-12)
+        assert arrows.pivot == "tip"  # the head at the contact point
+        # Hidden where inactive (matplotlib keeps the mask apart, as Umask).
+        np.testing.assert_array_equal(np.broadcast_to(arrows.Umask, active.shape), ~active)
+        green = force_coloured(frame)
+        assert green.sum() > 20
+        # The green lies along the arrow, from its tail in the wall to its head at the point.
+        head = point[WALL_PAIR, :2]
+        tail = head - expected
+        to_pixels = arrows.axes.transData.transform
+        (hx, hy), (tx, ty) = to_pixels(head), to_pixels(tail)
+        rows, cols = np.nonzero(green)
+        pixels = np.column_stack((cols + 0.5, SIZE[1] - rows - 0.5))  # display: y up
+        along = np.array([tx - hx, ty - hy])
+        s = np.clip((pixels - [hx, hy]) @ along / (along @ along), 0.0, 1.0)
+        off = np.linalg.norm(pixels - ([hx, hy] + s[:, None] * along), axis=1)
+        assert off.max() < 8.0  # within the head's half width of the shaft
+        assert s.min() < 0.1  # up to the head...
+        assert s.max() > 0.9  # ...from the tail
+        assert tail[0] > WALL_X  # the tail in the wall: the wall pushes the arm
+        # Nothing touches: no arrow.
+        quiet = renderer.render(q, contacts=(np.zeros((8, 3)), point, np.zeros(8, dtype=bool)))
+        assert force_coloured(quiet).sum() == 0
+        assert renderer.render(q).shape == frame.shape  # no contacts given: none drawn
+        assert force_coloured(renderer.render(q)).sum() == 0
+    finally:
+        renderer.close()
+
+
+def test_matplotlib_video_of_a_contact_run_shows_the_arrows_while_touching() -> None:
+    result = make_contact_result(duration=1.6)
+    frames = render_frames(result, ARM, 5.0, renderer="matplotlib", size=SIZE)
+    times = np.linspace(0.0, 1.6, len(frames))
+    touching = (
+        ((times >= BOX_CONTACT[0]) & (times <= BOX_CONTACT[1]))
+        | ((times >= WALL_CONTACT[0]) & (times <= WALL_CONTACT[1]))
+    )  # fmt: skip
+    assert touching.any()
+    assert not touching.all()
+    green = np.array([force_coloured(f).sum() for f in frames])
+    assert np.all(green[touching] > 10), green
+    assert np.all(green[~touching] == 0), green
+    # A free-space run has no obstacle and no arrow.
+    free = render_frames(make_result(duration=1.6), ARM, 5.0, renderer="matplotlib", size=SIZE)
+    assert all(force_coloured(f).sum() == 0 for f in free)
+
+
+def test_matplotlib_renderer_refuses_what_is_not_an_obstacle() -> None:
+    with pytest.raises(SoftMPCTypeError, match=r"environment\[0\] must be a Plane.*got dict"):
+        PlanarRenderer(ARM, SIZE, VIEW, environment=({"type": "plane"},))

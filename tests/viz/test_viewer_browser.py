@@ -13,14 +13,21 @@ from browser_shots import (
     WINDOW,
     arm_coloured,
     chromium_screenshot,
+    force_coloured,
     pressure_coloured,
 )
 from PIL import Image
-from viz_helpers import ARM, make_result, no_leftover_processes  # noqa: F401 - a fixture
+from viz_helpers import (  # noqa: F401 - no_leftover_processes is a fixture
+    ARM,
+    make_contact_result,
+    make_result,
+    no_leftover_processes,
+)
 
 from softmpc.model.actuators import PressureLag
+from softmpc.viz.browser import browser_frames
 from softmpc.viz.live import LiveViewer
-from softmpc.viz.replay import write_replay
+from softmpc.viz.replay import replay_html, write_replay
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
@@ -64,6 +71,21 @@ def test_replay_shows_a_pressurised_segment_in_its_pressure_colour(tmp_path: Pat
     assert np.nonzero(red)[0].mean() > np.nonzero(orange)[0].mean() + 50
     # ...and nowhere in the sky.
     assert not red[: WINDOW[1] // 8, : WINDOW[0] // 8].any()
+
+
+@pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
+def test_replay_shows_the_force_arrows_only_while_touching() -> None:
+    # meshcat's renderer seeks the replay's animation: the arrows' .visible and .scale
+    # tracks must play in three.js, not just be in the page.
+    html = replay_html(make_contact_result(duration=2.0), ARM, show_reference=False)
+    times = np.array([0.3, 0.6, 1.5])  # nothing touches; the box pair; the wall pair
+    before, box, wall = browser_frames(html, times, WINDOW)
+    assert force_coloured(before).sum() == 0
+    for shot in (box, wall):
+        assert force_coloured(shot).sum() > 100, force_coloured(shot).sum()
+        assert arm_coloured(shot).sum() > 3000
+    # The wall's arrow (|f| = 1.1 N, 11 cm) is longer than the box's (0.3 N, 3 cm).
+    assert force_coloured(wall).sum() > 2 * force_coloured(box).sum()
 
 
 @pytest.mark.skipif(CHROMIUM is None, reason="chromium is not installed (apt-get install chromium)")
