@@ -10,7 +10,9 @@ transform turns it like the arm):
   arm's plane, :data:`SLAB_DEPTH` of a view across it (the camera sees the arm's plane
   face on, so a wall or a floor is seen nearly edge on, as a band this deep in
   perspective); a Sphere; a Cylinder (an infinite one as one :data:`SLAB_WIDTH` views
-  long); a Box with its rotation;
+  long); a Box with its rotation; the last ``n_moving`` items are free objects' shapes
+  where they started, which move with the poses (x, y, θ) of the run: centre (x, y) with
+  its start's z, rotation R_z(θ) R_0 (:meth:`ContactDrawing.object_poses`);
 - each contact pair's force on the arm as an arrow (a cylinder shaft and a cone head, in
   :data:`FORCE_COLOR`) along the force with its head at the contact point (the obstacle
   pushing the arm there; the tail lies in the translucent obstacle, not hidden in the
@@ -170,17 +172,27 @@ class ContactDrawing:
 
     Args:
         root: the meshcat path the scene hangs under (its transform turns the arm's frame).
-        environment: the obstacles (Plane, Sphere, Cylinder, Box).
+        environment: the obstacles (Plane, Sphere, Cylinder, Box), the last ``n_moving``
+            of them free objects' shapes where they started.
         n_pairs: the contact pairs k, one arrow each.
         radius: the arm's largest tube radius [m], which sizes the arrows' thickness.
+        n_moving: how many of the last items of ``environment`` move (free objects).
 
     Raises:
         SoftMPCTypeError: an item of ``environment`` is not one of the four obstacles.
     """
 
-    def __init__(self, root: str, environment: tuple[Any, ...], n_pairs: int, radius: float):
+    def __init__(
+        self,
+        root: str,
+        environment: tuple[Any, ...],
+        n_pairs: int,
+        radius: float,
+        n_moving: int = 0,
+    ) -> None:
         self.root = root
         self.environment = check_obstacles(environment, "environment")
+        self.n_moving = int(n_moving)
         self.n_pairs = int(n_pairs)
         self.radius = float(radius)
         self._held = [np.eye(4) for _ in range(self.n_pairs)]  # each arrow's last shown pose
@@ -221,6 +233,26 @@ class ContactDrawing:
             vis[f"{path}/head"].set_object(cone, paint)
             vis[f"{path}/head"].set_transform(_pose(np.eye(3), -0.5 * HEAD_FRACTION * _Y))
             vis[path].set_property("visible", False)
+
+    def object_poses(self, poses: np.ndarray) -> list[tuple[str, np.ndarray]]:
+        """The moving obstacles' node poses for free objects' poses (x, y, θ).
+
+        Args:
+            poses: each free object's centre in the arm's plane and its turn about z from
+                its start, shape (n_moving, 3), ([m], [m], [rad]).
+
+        Returns:
+            (meshcat path, 4x4 pose in the arm's frame) per free object: its start's pose
+            turned by R_z(θ) about its centre, the centre moved to (x, y).
+        """
+        out = []
+        paths = self.obstacle_paths()[len(self.environment) - self.n_moving :]
+        items = self.environment[len(self.environment) - self.n_moving :]
+        for path, item, (x, y, theta) in zip(paths, items, poses, strict=True):
+            start = _obstacle(item, np.zeros(3), 1.0)[1]  # a free shape is finite
+            turned = rotation_about((0.0, 0.0, 1.0), float(theta)) @ start[:3, :3]
+            out.append((path, _pose(turned, np.array([x, y, start[2, 3]]))))
+        return out
 
     def delete(self, vis: Any) -> None:
         """Delete what :meth:`draw` sent (the obstacles and the arrows)."""

@@ -14,7 +14,9 @@ fixed: its outline, the zero level of the obstacle's exact signed distance φ
 or a cylinder's a circle, an ellipse or a strip, a box's a polygon), and its solid side
 (φ < 0) hatched; and each contact pair's force as an arrow along the force with its head at
 the contact point, of the length of the meshcat scene's arrows (eq. (A1) of
-:mod:`softmpc.viz.environment`), hidden where the pair is not in contact.
+:mod:`softmpc.viz.environment`), hidden where the pair is not in contact. A free object's
+cross-section is drawn where it started and moved with its pose (x, y, θ) in each frame
+(so the part of it outside the first view is not drawn).
 """
 
 from __future__ import annotations
@@ -137,8 +139,8 @@ class PlanarRenderer:
             [], [], "o", color=_BOUNDARY, ms=0.45 * arm_width, mec=_BOUNDARY
         )
         self._text = axes.text(0.02, 0.03, "", color="white", transform=axes.transAxes, fontsize=10)
-        environment = check_obstacles(environment, "environment")
-        self.obstacles = [self._draw_section(item) for item in environment]
+        self._environment = check_obstacles(environment, "environment")
+        self.obstacles = [self._draw_section(item) for item in self._environment]
         self.arrows: Any = None
         self._arrow_width = max(0.35 * arm_width, 1.5)  # [px]
         if environment:
@@ -195,6 +197,7 @@ class PlanarRenderer:
         time: float | None = None,
         marker: np.ndarray | None = None,
         contacts: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None,
+        objects: np.ndarray | None = None,
     ) -> np.ndarray:
         """One frame.
 
@@ -208,6 +211,9 @@ class PlanarRenderer:
                 none).
             contacts: the contact pairs at this instant, (force (k, 3) [N], point (k, 3)
                 [m], active (k,)), drawn as arrows (None: none).
+            objects: the poses (x [m], y [m], θ [rad]) of free objects, the last m items of
+                the renderer's ``environment``, shape (m, 3) (None: every obstacle where it
+                is).
 
         Returns:
             The frame, shape (height, width, 3), uint8 RGB.
@@ -231,9 +237,24 @@ class PlanarRenderer:
             self._marker.set_data([marker[0]], [marker[1]])
         self._text.set_text("" if time is None else f"t = {time:.2f} s")
         self._set_arrows(contacts)
+        if objects is not None:
+            self._move_objects(np.asarray(objects, dtype=float))
         self._canvas.draw()
         rgba: Any = self._canvas.buffer_rgba()
         return np.array(rgba)[..., :3]
+
+    def _move_objects(self, poses: np.ndarray) -> None:
+        """Move the last len(poses) obstacles' cross-sections from their start to poses."""
+        from matplotlib.transforms import Affine2D
+
+        start = len(self._environment) - poses.shape[0]
+        for item, artists, (x, y, theta) in zip(
+            self._environment[start:], self.obstacles[start:], poses, strict=True
+        ):
+            cx, cy = item.position[:2]
+            moved = Affine2D().translate(-cx, -cy).rotate(theta).translate(x, y)
+            for artist in artists:
+                artist.set_transform(moved + self._axes.transData)
 
     def _set_arrows(self, contacts: tuple[np.ndarray, np.ndarray, np.ndarray] | None) -> None:
         """Point the force arrows at the contact points (head there), masked where inactive."""

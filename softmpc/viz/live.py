@@ -339,6 +339,9 @@ class LiveViewer:
             self._draw(q[k], None if q_ref is None else q_ref[k], load[k])
             if contacts is not None:
                 self._draw_arrows(contacts.force[k], contacts.point[k], contacts.active[k])
+                if contacts.objects is not None and self._drawing is not None:
+                    for path, pose in self._drawing.object_poses(contacts.objects[k]):
+                        self._vis[path].set_transform(pose)
 
         start = time.monotonic()
         while not self._stop.is_set():

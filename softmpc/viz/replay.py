@@ -5,10 +5,10 @@ recorded instead of sent, packed with the msgpack packer meshcat uses (umsgpack)
 embedded in base64 next to meshcat's own JavaScript bundle, inlined: the page loads
 nothing from anywhere and plays the motion in real time, looping.
 
-A run among obstacles (``result.contacts``) also shows the obstacles, fixed, and each
-contact pair's force as an arrow (:mod:`softmpc.viz.environment`) whose pose, length
-(a ``.scale`` track) and visibility (a ``.visible`` track) are animated with the arm, and a
-legend of the arrows' scale.
+A run among obstacles (``result.contacts``) also shows the obstacles (fixed, and free
+objects moving with their recorded poses) and each contact pair's force as an arrow
+(:mod:`softmpc.viz.environment`) whose pose, length (a ``.scale`` track) and visibility (a
+``.visible`` track) are animated with the arm, and a legend of the arrows' scale.
 
 A run through pressure chambers also animates each segment's colour with its gauge
 pressure (:func:`~softmpc.viz.scene.pressure_color`): a ``.material.color`` track (three.js's
@@ -29,6 +29,7 @@ from typing import Any
 import meshcat
 import meshcat.animation
 import meshcat.visualizer
+import numpy as np
 
 from softmpc._atomic import staged_file
 from softmpc._validation import positive
@@ -37,7 +38,7 @@ from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.hybrid import HybridRobot
 from softmpc.viz._commands import Recorder, pack
-from softmpc.viz.environment import FORCE_COLOR, force_legend, stretched
+from softmpc.viz.environment import FORCE_COLOR, ContactDrawing, force_legend, stretched
 from softmpc.viz.robot_scene import RobotScene
 from softmpc.viz.scene import ArmScene, pressure_color
 from softmpc.viz.trajectory import ReplayTrajectory
@@ -107,10 +108,10 @@ def _replay_commands(
     points = scene.motion_points(q, q_ref)
     scene.frame(vis, points)
     scene.draw_traces(vis, trajectory.q, trajectory.q_ref)
-    contacts = trajectory.contacts_at(times)
-    drawing = None
+    contacts, drawing, moving = trajectory.contacts_at(times), None, None
     if contacts is not None and trajectory.contacts is not None and isinstance(scene, ArmScene):
         drawing = scene.draw_environment(vis, trajectory.contacts, points)
+        moving = trajectory.objects_at(times)
     first_ref = None if q_ref is None else q_ref[0]
     for path, pose in scene.poses(q[0], first_ref):
         vis[path].set_transform(pose)
@@ -119,9 +120,7 @@ def _replay_commands(
         for path, rgb in scene.piece_colors(load[0]):
             vis[path].set_property("color", [*rgb.tolist(), 1.0])  # meshcat's (r, g, b, a)
     if drawing is not None and contacts is not None:
-        for path, pose, length, shown in drawing.arrows(*(c[0] for c in contacts)):
-            vis[path].set_transform(stretched(pose, length))
-            vis[path].set_property("visible", shown)
+        _pose_contacts(vis, drawing, contacts, moving, 0, animated=False)
     # Key times are frame numbers; the clip's fps is the true frame rate, so the clip lasts
     # exactly the result's duration and plays in real time.
     frame_rate = (times.shape[0] - 1) / trajectory.duration
@@ -135,13 +134,35 @@ def _replay_commands(
             for path, rgb in scene.piece_colors(load[k]):
                 frame[f"{path}/<object>"].set_property("material.color", "color", rgb.tolist())
         if drawing is not None and contacts is not None:
-            for path, pose, length, shown in drawing.arrows(*(c[k] for c in contacts)):
-                frame[path].set_transform(pose)
-                frame[path].set_property("scale", "vector3", [1.0, length, 1.0])
-                frame[path].set_property("visible", "boolean", shown)
+            _pose_contacts(frame, drawing, contacts, moving, k, animated=True)
     # repetitions=inf with three.js's LoopRepeat: loops until the page is closed.
     vis.set_animation(animation, play=True, repetitions=math.inf)
     return recorder.commands, times.shape[0]
+
+
+def _pose_contacts(
+    target: Any,
+    drawing: ContactDrawing,
+    contacts: tuple[np.ndarray, np.ndarray, np.ndarray],
+    moving: np.ndarray | None,
+    k: int,
+    *,
+    animated: bool,
+) -> None:
+    """Pose frame k's force arrows and free objects in ``target``: the visualizer (the
+    first frame, before playing) or the animation's frame k (the arrow's length as a
+    ``.scale`` track, its visibility as a ``.visible`` track)."""
+    for path, pose, length, shown in drawing.arrows(*(c[k] for c in contacts)):
+        if animated:
+            target[path].set_transform(pose)
+            target[path].set_property("scale", "vector3", [1.0, length, 1.0])
+            target[path].set_property("visible", "boolean", shown)
+        else:
+            target[path].set_transform(stretched(pose, length))
+            target[path].set_property("visible", shown)
+    if moving is not None:
+        for path, pose in drawing.object_poses(moving[k]):
+            target[path].set_transform(pose)
 
 
 def _css_color(rgb: Any) -> str:

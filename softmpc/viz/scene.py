@@ -409,7 +409,11 @@ class ArmScene:
             the arrows at each instant.
         """
         drawing = ContactDrawing(
-            self.ROOT, contacts.environment, contacts.n_pairs, float(np.max(self.radii))
+            self.ROOT,
+            contacts.environment,
+            contacts.n_pairs,
+            float(np.max(self.radii)),
+            contacts.n_moving,
         )
         centre, half = self._view(points)
         drawing.draw(vis, centre, 2.0 * half)

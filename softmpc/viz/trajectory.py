@@ -42,12 +42,16 @@ class ReplayContacts:
         force: each pair's force on the arm, world frame, shape (N+1, k, 3), [N].
         point: each pair's contact point, shape (N+1, k, 3), [m] (meaningful where active).
         active: whether each pair touches, shape (N+1, k), bool.
+        objects: each free object's pose (x [m], y [m], θ [rad]: its centre in the arm's
+            plane and its turn about z from its start), shape (N+1, m, 3); the last m items
+            of ``environment`` are their shapes where they started. None: no free objects.
     """
 
     environment: tuple[Any, ...]
     force: np.ndarray
     point: np.ndarray
     active: np.ndarray
+    objects: np.ndarray | None = None
 
     @classmethod
     def from_record(cls, record: Any, samples: int) -> ReplayContacts:
@@ -85,12 +89,40 @@ class ReplayContacts:
                 "result.contacts.force and result.contacts.point must be finite, got NaN or inf"
             )
         environment = check_obstacles(record.environment, "result.contacts.environment")
-        return cls(environment, force, point, active.astype(bool))
+        objects = getattr(record, "objects", None)
+        if objects is not None:
+            objects = np.asarray(objects, dtype=float)
+            m = objects.shape[1] if objects.ndim == 3 else -1
+            if objects.shape != (samples, m, 3) or not 1 <= m <= len(environment):
+                raise ShapeError(
+                    f"result.contacts.objects must have shape (N+1, m, 3) with N+1 = "
+                    f"{samples} and 1 <= m <= {len(environment)} (the obstacles and objects "
+                    f"of result.contacts.environment), got {objects.shape}"
+                )
+            if not np.all(np.isfinite(objects)):
+                raise InvalidParameterError(
+                    "result.contacts.objects must be finite, got NaN or inf"
+                )
+        return cls(environment, force, point, active.astype(bool), objects)
 
     @property
     def n_pairs(self) -> int:
         """Number of contact pairs k."""
         return int(self.force.shape[1])
+
+    @property
+    def n_moving(self) -> int:
+        """Number of free objects m (the last m items of ``environment``)."""
+        return 0 if self.objects is None else int(self.objects.shape[1])
+
+    def objects_at(self, t: np.ndarray, times: np.ndarray) -> np.ndarray | None:
+        """The free objects' poses at ``times`` (m,) [s], linear between the samples at
+        ``t`` (N+1,) [s]: shape (m_times, m, 3), or None without free objects."""
+        if self.objects is None:
+            return None
+        flat = self.objects.reshape(self.objects.shape[0], -1)
+        out = np.column_stack([np.interp(times, t, flat[:, i]) for i in range(flat.shape[1])])
+        return out.reshape(times.shape[0], *self.objects.shape[1:])
 
     def at(self, t: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The pairs at ``times`` (m,) [s], from samples at ``t`` (N+1,) [s].
@@ -260,6 +292,10 @@ class ReplayTrajectory:
     def contacts_at(self, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """:meth:`ReplayContacts.at` of :attr:`contacts` at ``times`` [s] (m,), or None."""
         return None if self.contacts is None else self.contacts.at(self.t, times)
+
+    def objects_at(self, times: np.ndarray) -> np.ndarray | None:
+        """:meth:`ReplayContacts.objects_at` at ``times`` [s] (m,), or None (no free objects)."""
+        return None if self.contacts is None else self.contacts.objects_at(self.t, times)
 
 
 def _recorded(result: Any, name: str, shape: tuple[int, int]) -> np.ndarray | None:

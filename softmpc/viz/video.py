@@ -72,6 +72,7 @@ def _planar_frames(
     bounds = PlanarRenderer.motion_bounds(arm, q, ghost)
     renderer = PlanarRenderer(arm, size, bounds, environment=environment)
     contacts = trajectory.contacts_at(times)
+    moving = trajectory.objects_at(times)
     tips = tip_positions(q, arm)
     try:
         return [
@@ -83,6 +84,7 @@ def _planar_frames(
                 contacts=None
                 if contacts is None
                 else (contacts[0][k], contacts[1][k], contacts[2][k]),
+                objects=None if moving is None else moving[k],
             )
             for k in range(times.shape[0])
         ]

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+from types import SimpleNamespace
 
 import numpy as np
 import psutil
@@ -118,6 +119,31 @@ def make_contact_result(duration: float = 3.0, dt: float = 1e-3) -> SimulationRe
         environment=environment,
     )
     return dataclasses.replace(result, contacts=contacts)
+
+
+OBJECT_START = np.array([0.09, 0.02, 0.0])  # [m] where the free box starts
+
+
+def object_pose(t: np.ndarray) -> np.ndarray:
+    """The free box's pose (x [m], y [m], θ [rad]) at t (m,), [s]: pushed along +x, turning."""
+    t = np.asarray(t, dtype=float)
+    return np.stack((OBJECT_START[0] + 0.01 * t, OBJECT_START[1] + 0.0 * t, 0.2 * t), axis=-1)
+
+
+def make_object_result(duration: float = 1.0) -> SimpleNamespace:
+    """:func:`make_contact_result` with a free box after the obstacles, moving by
+    :func:`object_pose` (the record's ``objects``: (N+1, 1, 3); its shape, where it
+    started, is the last item of ``environment``)."""
+    result = make_contact_result(duration=duration)
+    start = Box(center=tuple(OBJECT_START), half_extents=(0.01, 0.015, 0.01),
+                rotation=rotation_about((0.0, 0.0, 1.0), 0.4))  # fmt: skip
+    record = result.contacts
+    contacts = SimpleNamespace(
+        **{f.name: getattr(record, f.name) for f in dataclasses.fields(record)},
+    )
+    contacts.environment = (*record.environment, start)
+    contacts.objects = object_pose(result.t)[:, None, :]
+    return SimpleNamespace(t=result.t, q=result.q, q_ref=result.q_ref, contacts=contacts)
 
 
 def child_processes() -> set[int]:

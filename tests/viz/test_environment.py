@@ -14,7 +14,7 @@ import pytest
 from viz_helpers import WALL_X, contact_environment
 
 from softmpc.errors import SoftMPCTypeError
-from softmpc.model.contact.shapes import Cylinder, Plane, Sphere
+from softmpc.model.contact.shapes import Box, Cylinder, Plane, Sphere, rotation_about
 from softmpc.viz._commands import Recorder
 from softmpc.viz.environment import (
     FORCE_CLIP,
@@ -212,3 +212,29 @@ def test_the_drawing_deletes_what_it_drew() -> None:
     )
     deleted = {c.lower()["path"] for c in recorder.commands if c.lower()["type"] == "delete"}
     assert deleted == {f"{ROOT}/environment", f"{ROOT}/contact"}
+
+
+def test_a_free_object_is_drawn_turned_about_its_centre_and_moved() -> None:
+    box = Box(
+        center=(0.05, 0.02, 0.003),
+        half_extents=(0.01, 0.02, 0.01),
+        rotation=rotation_about((0.0, 0.0, 1.0), 0.4),
+    )
+    tube = Cylinder(center=(-0.04, 0.05, 0.0), axis=(1.0, 0.0, 0.0), radius=0.01, length=0.03)
+    drawing = ContactDrawing(ROOT, (contact_environment()[0], box, tube), 2, RADIUS, n_moving=2)
+    nodes = drawn((contact_environment()[0], box, tube))
+    poses = np.array([[0.07, 0.03, 0.5], [-0.04, 0.08, -1.0]])
+    moved = dict(drawing.object_poses(poses))
+    assert set(moved) == {f"{ROOT}/environment/obstacle1", f"{ROOT}/environment/obstacle2"}
+    for j, (x, y, theta) in zip((1, 2), poses, strict=True):
+        start = nodes[f"{ROOT}/environment/obstacle{j}"]["matrix"]
+        pose = moved[f"{ROOT}/environment/obstacle{j}"]
+        np.testing.assert_allclose(pose[:3, 3], [x, y, start[2, 3]], atol=1e-15)  # z kept
+        turn = rotation_about((0.0, 0.0, 1.0), theta)
+        np.testing.assert_allclose(pose[:3, :3], turn @ start[:3, :3], atol=1e-12)
+    # The box's own axes turned by 0.4 + 0.5 rad about z in all.
+    np.testing.assert_allclose(
+        moved[f"{ROOT}/environment/obstacle1"][:3, :3],
+        rotation_about((0.0, 0.0, 1.0), 0.9),
+        atol=1e-12,
+    )

@@ -10,6 +10,7 @@ import _thread
 import asyncio
 import contextlib
 import dataclasses
+import math
 import os
 import re
 import select
@@ -32,9 +33,12 @@ from viz_helpers import (  # noqa: F401 - no_leftover_processes is a fixture
     BOX_FORCE,
     BOX_PAIR,
     BOX_POINT,
+    OBJECT_START,
     make_contact_result,
+    make_object_result,
     make_result,
     no_leftover_processes,
+    object_pose,
 )
 
 import softmpc
@@ -202,6 +206,18 @@ def test_live_play_draws_the_obstacles_and_the_force_arrows(live: Any) -> None:
     paths = {m["path"] for m in asyncio.run(scene_messages(live.url))}
     assert not any(p.startswith(("/softmpc/environment", "/softmpc/contact")) for p in paths)
     assert "/softmpc/arm/piece000" in paths
+
+
+def test_live_play_moves_a_free_object(live: Any) -> None:
+    result = make_object_result(duration=0.3)
+    live.play(result, speed=3.0)
+    messages = asyncio.run(scene_messages(live.url))
+    transforms = {m["path"]: m["matrix"] for m in messages if m["type"] == "set_transform"}
+    box = np.array(transforms["/softmpc/environment/obstacle4"]).reshape(4, 4).T
+    x, y, theta = object_pose(result.t[-1:])[0]  # where the last sample left it
+    np.testing.assert_allclose(box[:3, 3], [x, y, OBJECT_START[2]], atol=1e-7)
+    turn = 0.4 + theta  # its start's own turn about z, and θ
+    np.testing.assert_allclose(box[:2, 0], [math.cos(turn), math.sin(turn)], atol=1e-6)
 
 
 def test_live_loop_stops_on_request(live: Any) -> None:

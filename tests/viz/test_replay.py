@@ -21,10 +21,13 @@ import pytest
 import umsgpack
 from viz_helpers import (
     ARM,
+    OBJECT_START,
     WALL_CONTACT,
     WALL_PAIR,
     make_contact_result,
+    make_object_result,
     make_result,
+    object_pose,
     wall_force,
     wall_point,
 )
@@ -525,3 +528,22 @@ def test_replay_refuses_a_bad_contact_record(contact_result: Any) -> None:
     odd = dataclasses.replace(contacts, environment=("a wall",))
     with pytest.raises(SoftMPCTypeError, match=r"environment\[0\] must be a Plane.*got str"):
         replay_html(dataclasses.replace(contact_result, contacts=odd), ARM)
+
+
+def test_replay_moves_a_free_object_with_its_poses() -> None:
+    result = make_object_result(duration=1.0)
+    commands = embedded_commands(replay_html(result, ARM, fps=10.0))
+    clips = clips_by_path(animation_of(commands))
+    moving = "/softmpc/environment/obstacle4"  # the free box, after the four obstacles
+    assert not any(p.startswith("/softmpc/environment/obstacle") and p != moving for p in clips)
+    times = np.linspace(0.0, 1.0, 11)
+    pose = object_pose(times)
+    positions = np.array([key["value"] for key in track(clips[moving], ".position")])
+    np.testing.assert_allclose(positions[:, :2], pose[:, :2], atol=1e-7)
+    np.testing.assert_allclose(positions[:, 2], OBJECT_START[2], atol=1e-7)
+    # Turned about z by θ from its start's own 0.4 rad: the quaternion about z by 0.4 + θ.
+    for key, theta in zip(track(clips[moving], ".quaternion"), pose[:, 2], strict=True):
+        half = 0.5 * (0.4 + theta)
+        np.testing.assert_allclose(
+            key["value"], [0.0, 0.0, math.sin(half), math.cos(half)], atol=1e-6
+        )

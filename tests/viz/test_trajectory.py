@@ -8,7 +8,14 @@ import types
 
 import numpy as np
 import pytest
-from viz_helpers import ARM, contact_environment, make_contact_result, make_result
+from viz_helpers import (
+    ARM,
+    contact_environment,
+    make_contact_result,
+    make_object_result,
+    make_result,
+    object_pose,
+)
 
 from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
 from softmpc.model.actuators import IdealTorque, PressureLag, ValveChamber
@@ -217,3 +224,29 @@ def test_a_record_without_its_fields_is_refused() -> None:
     result = dataclasses.replace(make_result(duration=0.5), contacts=types.SimpleNamespace())
     with pytest.raises(SoftMPCTypeError, match=r"result\.contacts must have attribute 'force'"):
         ReplayTrajectory.from_result(result, ARM)
+
+
+def test_a_free_objects_poses_resample_linearly() -> None:
+    result = make_object_result(duration=1.0)
+    trajectory = ReplayTrajectory.from_result(result, ARM)
+    assert trajectory.contacts.n_moving == 1
+    times = np.array([0.0, 0.2505, 1.0])
+    np.testing.assert_allclose(
+        trajectory.objects_at(times)[:, 0], object_pose(times), rtol=1e-12, atol=1e-15
+    )
+    assert (
+        ReplayTrajectory.from_result(make_contact_result(duration=0.5), ARM).objects_at(times)
+        is None
+    )
+
+
+def test_bad_free_object_poses_are_refused() -> None:
+    record = tiny_record(objects=np.zeros((4, 2, 3)))  # two objects, one item
+    with pytest.raises(
+        ShapeError,
+        match=r"contacts\.objects must have shape \(N\+1, m, 3\).*1 <= m <= 1.*got \(4, 2, 3\)",
+    ):
+        ReplayContacts.from_record(record, 4)
+    record = tiny_record(objects=np.full((4, 1, 3), np.inf))
+    with pytest.raises(InvalidParameterError, match=r"contacts\.objects must be finite"):
+        ReplayContacts.from_record(record, 4)

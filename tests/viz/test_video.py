@@ -20,14 +20,17 @@ from viz_helpers import (  # noqa: F401 - no_leftover_processes is a fixture
     WALL_X,
     contact_environment,
     make_contact_result,
+    make_object_result,
     make_result,
     no_leftover_processes,
+    object_pose,
     wall_force,
     wall_point,
 )
 
 import softmpc
 from softmpc.errors import InvalidParameterError, MissingDependencyError, SoftMPCTypeError
+from softmpc.model.contact.shapes import rotation_about
 from softmpc.viz.environment import FORCE_CLIP, FORCE_SCALE
 from softmpc.viz.frames import PlanarRenderer
 from softmpc.viz.video import render_frames, write_video
@@ -292,3 +295,26 @@ def test_matplotlib_video_of_a_contact_run_shows_the_arrows_while_touching() -> 
 def test_matplotlib_renderer_refuses_what_is_not_an_obstacle() -> None:
     with pytest.raises(SoftMPCTypeError, match=r"environment\[0\] must be a Plane.*got dict"):
         PlanarRenderer(ARM, SIZE, VIEW, environment=({"type": "plane"},))
+
+
+def test_matplotlib_frame_moves_a_free_objects_cross_section() -> None:
+    result = make_object_result(duration=1.0)
+    environment = result.contacts.environment
+    renderer = PlanarRenderer(ARM, SIZE, VIEW, environment=environment)
+    try:
+        still = renderer.obstacles[0][0].get_transform().transform([[WALL_X, 0.0]])
+        start = outline_points(renderer.obstacles[-1])
+        pose = object_pose(np.array([1.0]))[0]
+        renderer.render(np.zeros(2), objects=pose[None, :])
+        to_data = renderer.obstacles[-1][1].axes.transData.inverted()
+        moved = to_data.transform(renderer.obstacles[-1][1].get_transform().transform(start))
+        centre = np.array(environment[-1].center[:2])
+        turn = rotation_about((0.0, 0.0, 1.0), pose[2])[:2, :2]
+        expected = (turn @ (start - centre).T).T + pose[:2]
+        np.testing.assert_allclose(moved, expected, atol=1e-9)
+        # The fixed obstacles stay where they are.
+        np.testing.assert_allclose(
+            renderer.obstacles[0][0].get_transform().transform([[WALL_X, 0.0]]), still
+        )
+    finally:
+        renderer.close()
