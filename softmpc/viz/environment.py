@@ -3,8 +3,8 @@
 What is drawn (under the scene's root, in the arm's frame: x right, y up, so the root's
 transform turns it like the arm):
 
-- each fixed obstacle of ``result.contacts.environment`` in a neutral translucent grey
-  (:data:`OBSTACLE_COLOR`, :data:`OBSTACLE_OPACITY`), fixed: a
+- each obstacle of ``result.contacts.environment`` in a neutral translucent grey
+  (:data:`OBSTACLE_COLOR`, :data:`OBSTACLE_OPACITY`), fixed unless a free object: a
   :class:`~softmpc.model.contact.shapes.Plane` as a thin slab on its solid side, sized
   from the scene's framing (it is infinite): :data:`SLAB_WIDTH` views long along the
   arm's plane, :data:`SLAB_DEPTH` of a view across it (the camera sees the arm's plane
