@@ -319,8 +319,9 @@ def _search(
     # box or a cylinder): golden sections of h between the neighbouring samples.
     creased = ~bracketed & (j > 0) & (j < SAMPLES)
     if np.any(creased):
+        at, j_at = idx[creased], j[creased]  # 0 < j < SAMPLES on these rows only
         s[creased] = _golden(
-            arcs, where, rows[creased], s_grid[idx, j - 1][creased], s_grid[idx, j + 1][creased]
+            arcs, where, rows[creased], s_grid[at, j_at - 1], s_grid[at, j_at + 1]
         )
     gap, slope, backbone, normal = _gap(arcs, where, rows, s)
     return s, gap, slope, backbone, normal
