@@ -11,6 +11,8 @@
 //   _core/dynamics.hpp     M(q), h(q, q̇), q̈ (eqs. (2)-(3)), the planar tip force
 //   _core/derivatives.hpp  ∂q̈/∂q, ∂q̈/∂q̇, ∂q̈/∂τ (docs/derivatives.md)
 //   _core/actuators.hpp    the pressure lag, the pressure source, the valve-fed chamber
+//   _core/contact_geometry.hpp  signed distances, the arcs and their deepest points (G1)-(G3)
+//   _core/contact.hpp      a planar arm's contacts with fixed primitives, Q (C1)-(C4)
 //   _core/plant.hpp        the dynamics driven by an actuator: ẋ = (q̇, q̈, ż)
 //   _core/dp5.hpp          advance_dp5: a control period of fixed DP5 substeps
 //   _core/exprb43.hpp      advance_exprb43: a control period of error-controlled exprb43
@@ -23,13 +25,14 @@
 //
 // The bindings are this file (the module, DynamicsCore's methods) and its fragments in
 // _bindings/, one per group of calls: core (DynamicsCore and its dynamics and period calls),
-// sensitivity, batch, actuators, control (the laws and the compiled loop), ekf.
+// contact (Contacts), sensitivity, batch, actuators, control (the laws and the compiled
+// loop), ekf.
 //
 // The Python code is the reference of each (the NumPy backend, the actuator classes, the
 // integrators' NumPy paths, the EKF of softmpc/estimators/ekf.py, the controllers of
 // softmpc/controllers/ and the loop of softmpc/sim/loop.py); tests/test_backends.py,
 // test_hybrid.py, test_derivatives.py, test_actuated_core.py, test_integrator_backends.py,
-// tests/controllers/test_compiled_laws.py and tests/sim/test_compiled_loop.py compare the two
+// tests/model/contact/test_contact_core.py, tests/controllers/test_compiled_laws.py and tests/sim/test_compiled_loop.py compare the two
 // through the seams.
 
 #include <pybind11/eigen.h>
@@ -53,6 +56,8 @@
 #include "_core/batch.hpp"
 #include "_core/common.hpp"
 #include "_core/condensing.hpp"
+#include "_core/contact.hpp"
+#include "_core/contact_geometry.hpp"
 #include "_core/controllers.hpp"
 #include "_core/derivatives.hpp"
 #include "_core/dp5.hpp"
@@ -70,6 +75,7 @@ namespace py = pybind11;
 namespace {
 
 #include "_bindings/core.hpp"
+#include "_bindings/contact.hpp"
 #include "_bindings/sensitivity.hpp"
 #include "_bindings/batch.hpp"
 
@@ -98,11 +104,12 @@ void bind_core(py::module_& module) {
       .def("advance_dp5", &advance_dp5, py::arg("x"), py::arg("u"), py::arg("h"),
            py::arg("substeps"), py::arg("q_bound"), py::arg("dq_bound"),
            py::arg("forces") = py::none(), py::arg("actuator") = py::none(),
-           py::arg("viscoelastic") = py::none(),
+           py::arg("viscoelastic") = py::none(), py::arg("contacts") = py::none(),
            "(x, status, substep): `substeps` DP5 steps of size h with the command u held and "
            "optionally a tip force per stage, shape (6 substeps, 2) [N]; x = (q, q̇, z, w) and "
            "u are the actuator's (None: the ideal torque, x = (q, q̇), u = τ) and the "
-           "viscoelastic branches' (None: elastic segments, no w; see _core/plant.hpp).")
+           "viscoelastic branches' (None: elastic segments, no w); contacts: the arm's "
+           "Contacts with fixed primitives (None: none; see _core/plant.hpp).")
       .def("rollout_sensitivities", &rollout_sensitivities, py::arg("x0"), py::arg("s0"),
            py::arg("u"), py::arg("du"), py::arg("dt"), py::arg("substeps"), py::arg("q_bound"),
            py::arg("dq_bound"), py::arg("actuator") = py::none(),
@@ -115,10 +122,11 @@ void bind_core(py::module_& module) {
       .def("advance_exprb43", &advance_exprb43, py::arg("x"), py::arg("u"), py::arg("dt"),
            py::arg("substeps"), py::arg("tolerance"), py::arg("max_substeps"),
            py::arg("q_bound"), py::arg("dq_bound"), py::arg("actuator") = py::none(),
-           py::arg("viscoelastic") = py::none(),
+           py::arg("viscoelastic") = py::none(), py::arg("contacts") = py::none(),
            "(x, status, substeps, substep, stage_q): one control period dt of exprb43 with the "
            "command u held and error-controlled substeps over the whole state x = (q, q̇, z, w) "
-           "(actuator None: the ideal torque; viscoelastic None: no w); substep is the failing one (-1 if OK), stage_q "
+           "(actuator None: the ideal torque; viscoelastic None: no w; contacts None: no "
+           "Contacts); substep is the failing one (-1 if OK), stage_q "
            "the q at which M(q) failed (NOT_POSITIVE_DEFINITE only; see _core/exprb43.hpp).");
 }
 
@@ -196,6 +204,7 @@ PYBIND11_MODULE(_dynamics_core, module) {
   module.attr("EKF_NOT_FINITE") = softmpc::core::kEkfNotFinite;
   module.attr("EKF_INNOVATION") = softmpc::core::kEkfInnovation;
   module.attr("EKF_DIVERGED") = softmpc::core::kEkfDiverged;
+  bind_contacts(module);
   bind_core(module);
   bind_actuator(module);
   bind_ekf(module);

@@ -107,6 +107,7 @@ class DynamicsCore:
         forces: npt.ArrayLike | None = None,
         actuator: Actuator | None = None,
         viscoelastic: Viscoelastic | None = None,
+        contacts: Contacts | None = None,
     ) -> tuple[np.ndarray, int, int]: ...
     def advance_exprb43(
         self,
@@ -120,6 +121,7 @@ class DynamicsCore:
         dq_bound: float,
         actuator: Actuator | None = None,
         viscoelastic: Viscoelastic | None = None,
+        contacts: Contacts | None = None,
     ) -> tuple[np.ndarray, int, int, int, np.ndarray]: ...
     def rollout_sensitivities(
         self,
@@ -155,6 +157,26 @@ class Viscoelastic:
     def n_states(self) -> int: ...
     def torque(self, q: npt.ArrayLike, w: npt.ArrayLike) -> np.ndarray: ...
     def state_derivative(self, q: npt.ArrayLike, w: npt.ArrayLike) -> np.ndarray: ...
+
+_ContactPrimitive = tuple[str, npt.ArrayLike, npt.ArrayLike, npt.ArrayLike, Sequence[float]]
+
+class Contacts:
+    def __init__(
+        self,
+        lengths: npt.ArrayLike,
+        radii: npt.ArrayLike,
+        primitives: Sequence[_ContactPrimitive],
+        s_series: Sequence[float],
+        ds_series: Sequence[float],
+        d2s_series: Sequence[float],
+        series_threshold: float,
+    ) -> None: ...
+    @property
+    def n(self) -> int: ...
+    @property
+    def n_pairs(self) -> int: ...
+    def generalized_force(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> np.ndarray: ...
+    def evaluate(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> dict[str, np.ndarray]: ...
 
 class IdealTorqueEkf:
     def __init__(

@@ -49,6 +49,9 @@ class CompiledPlant(NamedTuple):
     viscoelastic: Any = None
     """Its segments' Maxwell branches (``_dynamics_core.Viscoelastic``), or None."""
 
+    contacts: Any = None
+    """Its arm's contacts with fixed primitives (``_dynamics_core.Contacts``), or None."""
+
 
 class Plant:
     """Dynamics + actuator.

@@ -4,6 +4,7 @@
 #pragma once
 
 using softmpc::core::ActuatorModel;
+using softmpc::core::Contacts;
 using softmpc::core::Viscoelastic;
 using softmpc::core::Matrix;
 using softmpc::core::Vector;
@@ -127,8 +128,9 @@ py::tuple node_jacobians(Core& core, const Array& X, const Array& U) {
 std::pair<py::array_t<double>, const double*> period_arguments(Core& core, const Array& x,
                                                                const Array& u,
                                                                ActuatorModel* actuator,
-                                                               const Viscoelastic* branches) {
-  core.plant.drive(actuator, branches);
+                                                               const Viscoelastic* branches,
+                                                               Contacts* contacts) {
+  core.plant.drive(actuator, branches, contacts);
   const auto d = core.plant.state_size();
   py::array_t<double> out(d);
   std::copy_n(vector_data(x, d, "x"), d, out.mutable_data());
@@ -137,8 +139,9 @@ std::pair<py::array_t<double>, const double*> period_arguments(Core& core, const
 
 py::tuple advance_dp5(Core& core, const Array& x, const Array& u, double h, int substeps,
                       double q_bound, double dq_bound, const std::optional<Array>& forces,
-                      ActuatorModel* actuator, const Viscoelastic* viscoelastic) {
-  auto [out, u_data] = period_arguments(core, x, u, actuator, viscoelastic);
+                      ActuatorModel* actuator, const Viscoelastic* viscoelastic,
+                      Contacts* contacts) {
+  auto [out, u_data] = period_arguments(core, x, u, actuator, viscoelastic, contacts);
   const double* force_data = nullptr;
   if (forces) {
     if (forces->ndim() != 2 || forces->shape(0) != 6 * substeps || forces->shape(1) != 2)
@@ -158,8 +161,9 @@ py::tuple advance_dp5(Core& core, const Array& x, const Array& u, double h, int 
 
 py::tuple advance_exprb43(Core& core, const Array& x, const Array& u, double dt, int substeps,
                           double tolerance, int max_substeps, double q_bound, double dq_bound,
-                          ActuatorModel* actuator, const Viscoelastic* viscoelastic) {
-  auto [out, u_data] = period_arguments(core, x, u, actuator, viscoelastic);
+                          ActuatorModel* actuator, const Viscoelastic* viscoelastic,
+                          Contacts* contacts) {
+  auto [out, u_data] = period_arguments(core, x, u, actuator, viscoelastic, contacts);
   double* state = out.mutable_data();
   std::tuple<int, int, int> result;
   {

@@ -7,7 +7,9 @@
 // hybrid.HybridActuator is the reference). An arm with viscoelastic segments adds its Maxwell
 // branches' deflections w after z (x = (q, q̇, z, w)), their torque τ_j = −k_j (q_c − w_j) on
 // the branch's soft coordinate c and ẇ_j = (q_c − w_j) / τ_j (softmpc/model/viscoelastic.py,
-// eqs. (V1)-(V2), is the reference).
+// eqs. (V1)-(V2), is the reference). A planar arm alone (no rigid joints) may also touch fixed
+// primitives: their generalized force Q (eq. (C4), _core/contact.hpp) joins τ before the
+// forward dynamics, q̈ = M⁻¹ (τ + Q − h).
 #pragma once
 
 #include <algorithm>
@@ -20,6 +22,7 @@
 
 #include "actuators.hpp"
 #include "common.hpp"
+#include "contact.hpp"
 #include "dynamics.hpp"
 
 namespace softmpc::core {
@@ -78,9 +81,11 @@ class Plant {
   int n() const { return n_; }
 
   // The plant driven by `actuator` (null: the ideal torque), with the segments' `branches`
-  // (null: elastic segments). Every advance_* call sets them first (the pointers are not kept
+  // (null: elastic segments) and the arm's `contacts` with fixed primitives (null: none; a
+  // planar arm alone only). Every advance_* call sets them first (the pointers are not kept
   // between calls).
-  void drive(ActuatorModel* actuator, const Viscoelastic* branches = nullptr) {
+  void drive(ActuatorModel* actuator, const Viscoelastic* branches = nullptr,
+             Contacts* contacts = nullptr) {
     const int soft = n_ - nr_;
     if (actuator != nullptr && actuator->n() != soft)
       throw std::invalid_argument("the actuator is for " + std::to_string(actuator->n()) +
@@ -89,8 +94,14 @@ class Plant {
       throw std::invalid_argument("a viscoelastic branch acts on coordinate " +
                                   std::to_string(branches->max_coordinate()) +
                                   ", the arm has " + std::to_string(soft));
+    if (contacts != nullptr && (nr_ != 0 || contacts->n() != n_))
+      throw std::invalid_argument(
+          "the contacts are for a planar arm alone of " + std::to_string(contacts->n()) +
+          " segments, the plant has " + std::to_string(nr_) + " rigid joints and " +
+          std::to_string(soft) + " segment coordinates");
     actuator_ = actuator;
     branches_ = branches;
+    contacts_ = contacts;
     za_ = actuator_ == nullptr ? 0 : actuator_->n_states();
   }
 
@@ -108,7 +119,7 @@ class Plant {
                         Shared shared = Shared::kNothing) {
     const double *q = x.data(), *dq = x.data() + n_;
     dx.head(n_) = x.segment(n_, n_);
-    if (actuator_ == nullptr && branches_ == nullptr)
+    if (actuator_ == nullptr && branches_ == nullptr && contacts_ == nullptr)
       return dynamics_.forward(q, dq, u, dx.data() + n_, shared);
     const double* z = x.data() + 2 * n_;
     if (actuator_ == nullptr) {
@@ -119,6 +130,7 @@ class Plant {
     }
     const double* w = z + za_;
     if (branches_ != nullptr) branches_->add_torque(q + nr_, w, tau_.data() + nr_);
+    if (contacts_ != nullptr) contacts_->add_generalized_force(q, dq, tau_.data());
     if (!dynamics_.forward(q, dq, tau_.data(), dx.data() + n_, shared)) return false;
     if (actuator_ != nullptr)
       actuator_->state_derivative(q + nr_, dq + nr_, z, u + nr_, dx.data() + 2 * n_);
@@ -132,6 +144,7 @@ class Plant {
   Vector tau_;
   ActuatorModel* actuator_ = nullptr;  // the plant's actuator (drive()), or the ideal torque
   const Viscoelastic* branches_ = nullptr;  // the segments' Maxwell branches (drive()), or none
+  Contacts* contacts_ = nullptr;            // the arm's contacts (drive()), or none
   int za_ = 0;                              // the actuator's n_states()
 };
 

@@ -5,7 +5,8 @@ The core's one adapter. One C++ call evaluates the layout's mapping, Pinocchio's
 whole control periods (DP5 or exprb43 substeps), with the ideal torque or an actuator the
 core knows (:func:`core_actuator`), which the integrators in :mod:`softmpc.sim.integrators`
 use as their fast path, performs whole updates of the EKF for the ideal torque input
-(:func:`core_ekf`), steps the control laws of the paper's MPC, the PID and computed torque
+(:func:`core_ekf`), evaluates a planar arm's contacts with fixed primitives inside its
+plant (:func:`core_contacts`), steps the control laws of the paper's MPC, the PID and computed torque
 (:func:`core_law`, the controllers' fast path) and runs :func:`softmpc.simulate`'s loop of
 such a law on the ideal-torque plant (:func:`run_closed_loop`). The C++ side rebuilds the
 rigid robot joint by joint from the Pinocchio model it is given and maps q to its joints by
@@ -20,8 +21,11 @@ from typing import Any
 
 import numpy as np
 
+from softmpc.errors import SoftMPCTypeError
 from softmpc.model import _dynamics_core
 from softmpc.model.backends.base import PeriodStatus
+from softmpc.model.contact.body import ArmContactModel, PlanarArmBody
+from softmpc.model.contact.shapes import Box, Cylinder, Plane, Primitive, Sphere, placement
 from softmpc.model.half_sinc import SERIES_THRESHOLD, series_coefficients
 from softmpc.model.layout import CoordinateLayout
 
@@ -31,6 +35,7 @@ __all__ = [
     "LawStatus",
     "LoopStatus",
     "core_actuator",
+    "core_contacts",
     "core_ekf",
     "core_law",
     "core_viscoelastic",
@@ -190,6 +195,63 @@ def core_viscoelastic(branches: Any) -> Any:
         [int(c) for c in coordinates],
         np.asarray(stiffness, dtype=float),
         np.asarray(time_constant, dtype=float),
+    )
+
+
+def _core_primitive(item: Primitive) -> tuple[str, np.ndarray, np.ndarray, np.ndarray, tuple]:
+    """A fixed primitive as the core's Contacts take it: (kind, position (3,), rotation
+    (3, 3), dimensions (3,) [m], (stiffness, damping, friction, slip_velocity))."""
+    position, rotation = placement(item)
+    if isinstance(item, Sphere):
+        kind, dimensions = "sphere", (item.radius, 0.0, 0.0)
+    elif isinstance(item, Cylinder):
+        length = np.inf if item.length is None else item.length
+        kind, dimensions = "cylinder", (item.radius, length, 0.0)
+    elif isinstance(item, Box):
+        kind, dimensions = "box", item.half_extents
+    else:
+        kind, dimensions = "plane", (0.0, 0.0, 0.0)
+    return (
+        kind,
+        np.asarray(position, dtype=float),
+        np.asarray(rotation, dtype=float),
+        np.asarray(dimensions, dtype=float),
+        item.contact_parameters,
+    )
+
+
+def core_contacts(model: ArmContactModel) -> Any | None:
+    """The compiled core's contacts (``_dynamics_core.Contacts``) of a planar arm alone with
+    fixed primitives, for the period integrators (``advance_dp5``, ``advance_exprb43``).
+
+    The core evaluates the same pairs, search, contact points, Jacobians and force law as
+    ``model`` (docs/contact.md, eqs. (G1)-(G3), (C1)-(C4)) for its environment fixed where
+    it is (no placements).
+
+    Args:
+        model: the arm's contacts with the environment's primitives.
+
+    Returns:
+        The core's Contacts, or None for a body the core does not cover (any but a planar
+        arm's :class:`~softmpc.model.contact.body.PlanarArmBody`).
+
+    Raises:
+        SoftMPCTypeError: ``model`` is not an ArmContactModel.
+    """
+    if not isinstance(model, ArmContactModel):
+        raise SoftMPCTypeError(f"model must be an ArmContactModel, got {type(model).__name__}")
+    body = model.body
+    if not isinstance(body, PlanarArmBody):
+        return None
+    s_series, ds_series, d2s_series = series_coefficients()
+    return _dynamics_core.Contacts(
+        np.asarray(body.arm.lengths, dtype=float),
+        np.array([segment.radius for segment in body.arm.segments], dtype=float),
+        [_core_primitive(item) for item in model.environment],
+        s_series,
+        ds_series,
+        d2s_series,
+        SERIES_THRESHOLD,
     )
 
 

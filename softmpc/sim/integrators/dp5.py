@@ -257,9 +257,9 @@ class DormandPrince5(Integrator):
                 forces = np.array(
                     [force(t0 + j * h + c * h) for j in range(self.substeps) for c in DP5_NODES]
                 )
-            core, actuator, branches = self._compiled
+            core, actuator, branches, contacts = self._compiled
             y, status, failed = core.advance_dp5(
-                x, u, h, self.substeps, Q_BOUND, DQ_BOUND, forces, actuator, branches
+                x, u, h, self.substeps, Q_BOUND, DQ_BOUND, forces, actuator, branches, contacts
             )
             if status == PeriodStatus.OK:
                 return y

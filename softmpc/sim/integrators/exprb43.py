@@ -235,7 +235,7 @@ class Exprb43(Integrator):
         n = self.plant.n
         h = self.control_dt / substeps
         if self._compiled is not None:
-            core, actuator, branches = self._compiled
+            core, actuator, branches, contacts = self._compiled
             y, status, _, failed, _ = core.advance_exprb43(
                 x,
                 u,
@@ -247,6 +247,7 @@ class Exprb43(Integrator):
                 DQ_BOUND,
                 actuator,
                 branches,
+                contacts,
             )
             if status == PeriodStatus.OK:
                 return y
@@ -286,7 +287,7 @@ class Exprb43(Integrator):
     def _advance_compiled(
         self, x: np.ndarray, u: np.ndarray, t0: float, substeps: int
     ) -> np.ndarray:
-        core, actuator, branches = self._compiled  # type: ignore[misc]  # advance() checked it
+        core, actuator, branches, contacts = self._compiled  # type: ignore[misc]  # advance() checked it
         y, status, used, failed, _ = core.advance_exprb43(
             x,
             u,
@@ -298,6 +299,7 @@ class Exprb43(Integrator):
             DQ_BOUND,
             actuator,
             branches,
+            contacts,
         )
         if status == PeriodStatus.OK:
             self.substeps = used
