@@ -4,9 +4,9 @@ The core's one adapter. One C++ call evaluates the layout's mapping, Pinocchio's
 ``crba`` and ``rnea``, the pull-back and the solve; the core also advances the plant over
 whole control periods (DP5 or exprb43 substeps), with the ideal torque or an actuator the
 core knows (:func:`core_actuator`), which the integrators in :mod:`softmpc.sim.integrators`
-use as their fast path, performs whole updates of the EKF for the ideal torque input
-(:func:`core_ekf`), evaluates a planar arm's contacts with fixed primitives inside its
-plant (:func:`core_contacts`), steps the control laws of the paper's MPC, the PID and computed torque
+use as their fast path, evaluates a planar arm's contacts with fixed primitives inside that
+plant (:func:`core_contacts`), performs whole updates of the EKF for the ideal torque input
+(:func:`core_ekf`), steps the control laws of the paper's MPC, the PID and computed torque
 (:func:`core_law`, the controllers' fast path) and runs :func:`softmpc.simulate`'s loop of
 such a law on the ideal-torque plant (:func:`run_closed_loop`). The C++ side rebuilds the
 rigid robot joint by joint from the Pinocchio model it is given and maps q to its joints by
@@ -25,7 +25,7 @@ from softmpc.errors import SoftMPCTypeError
 from softmpc.model import _dynamics_core
 from softmpc.model.backends.base import PeriodStatus
 from softmpc.model.contact.body import ArmContactModel, PlanarArmBody
-from softmpc.model.contact.shapes import Box, Cylinder, Plane, Primitive, Sphere, placement
+from softmpc.model.contact.shapes import Box, Cylinder, Primitive, Sphere, placement
 from softmpc.model.half_sinc import SERIES_THRESHOLD, series_coefficients
 from softmpc.model.layout import CoordinateLayout
 

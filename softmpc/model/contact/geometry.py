@@ -320,9 +320,7 @@ def _search(
     creased = ~bracketed & (j > 0) & (j < SAMPLES)
     if np.any(creased):
         at, j_at = idx[creased], j[creased]  # 0 < j < SAMPLES on these rows only
-        s[creased] = _golden(
-            arcs, where, rows[creased], s_grid[at, j_at - 1], s_grid[at, j_at + 1]
-        )
+        s[creased] = _golden(arcs, where, rows[creased], s_grid[at, j_at - 1], s_grid[at, j_at + 1])
     gap, slope, backbone, normal = _gap(arcs, where, rows, s)
     return s, gap, slope, backbone, normal
 
