@@ -1,8 +1,8 @@
 """simulate's loop run whole in the compiled core, when every part of it is compiled.
 
 :func:`softmpc.simulate` takes this loop when the plant is advanced by the compiled core
-with the ideal torque input (u = τ: no actuator state, no delay line, no rigid joints), the
-integrator is exprb43 or DP5 on its compiled fast path, there is no tip force, no
+with the ideal torque input (u = τ: no actuator state, no delay line, no rigid joints) and
+no contacts, the integrator is exprb43 or DP5 on its compiled fast path, there is no tip force, no
 estimator and no actuator-state feedback, and the controller gives a compiled law
 (``loop_law``: :class:`~softmpc.AnalyticMPC`, :class:`~softmpc.PID`,
 :class:`~softmpc.ComputedTorque` on the compiled core, see
@@ -47,6 +47,8 @@ def _compiled_parts(
     compiled = plant.compiled()
     if loop_law is None or compiled is None or compiled.actuator is not None:
         return None
+    if compiled.contacts is not None:  # the core's closed loop takes no contacts
+        return None
     now = grid_samples(reference, times, plant.n)
     law = None if now is None else loop_law(reference, times, plant.n)
     if law is None or now is None:
@@ -73,7 +75,8 @@ class CompiledRun:
         parts: tuple[Any, LoopLaw, np.ndarray],
     ) -> None:
         stepper: Any = session.integrator
-        (self.core, _, self._branches), self.law, self._now = parts
+        compiled, self.law, self._now = parts
+        self.core, self._branches = compiled.core, compiled.viscoelastic
         self.plant, self.controller, self.session, self.log = plant, controller, session, log
         self.periods = periods
         self._exprb43 = isinstance(stepper, Exprb43)
