@@ -3,12 +3,13 @@
 Free objects on an incline (sliding against sticking, creep) and dropped on a floor
 (impacts), each beside the same case in MuJoCo (the peer; tests/model/contact/test_contact_mujoco.py
 runs these functions too), the pressed arm against the constrained-equilibrium oracle of
-tests/support/contact_statics.py, the pressed plant's eigenvalues, and the NumPy cost of one
-contact evaluation. Run from the repository root:
+tests/support/contact_statics.py, the pressed plant's eigenvalues, and the cost of one
+contact evaluation in NumPy and in the compiled core. Run from the repository root:
 
     python scripts/tools/contact_study.py --figures docs/figures
 
-prints Markdown tables and writes contact_incline.png and contact_impacts.png.
+prints Markdown tables and writes contact_incline.png and contact_impacts.png;
+``--cost`` prints the cost table alone.
 """
 
 from __future__ import annotations
@@ -295,9 +296,25 @@ def pressed_arm() -> None:
         print(f"| {mu} | {slip:g} | {ev[0]:.4g} | {ev[1]:.4g} | {ev[-1]:.4g} |")
 
 
+def per_call(fn, batches: int, size: int) -> float:
+    """The median over ``batches`` batches of ``size`` calls of fn's time per call [s]."""
+    fn()
+    times = []
+    for _ in range(batches):
+        start = time.perf_counter()
+        for _ in range(size):
+            fn()
+        times.append((time.perf_counter() - start) / size)
+    return float(np.median(times))
+
+
 def cost() -> None:
+    """Q's cost in NumPy (ArmContactModel) and in the compiled core (its Contacts), per call."""
+    from softmpc.model.backends.compiled import core_contacts
+
     arm = softmpc.PAPER_ARM
     dyn = softmpc.CurvatureDynamics(arm, backend="numpy")
+    compiled = softmpc.CurvatureDynamics(arm, backend="compiled")
     q, dq = np.array([0.6, 0.5]), np.array([0.1, 0.2])
     scenes = {
         "no environment": [],
@@ -311,34 +328,66 @@ def cost() -> None:
             softmpc.Cylinder((0, 0.5, 0), (0, 0, 1), 0.05),
         ],
     }
-
-    def per_call(fn, repeat: int = 400) -> float:
-        fn()
-        start = time.perf_counter()
-        for _ in range(repeat):
-            fn()
-        return (time.perf_counter() - start) / repeat
-
-    baseline = per_call(lambda: dyn.backend.forward(q, dq, np.zeros(2), None))
+    tau = np.zeros(2)
+    baseline = per_call(lambda: dyn.backend.forward(q, dq, tau, None), 41, 10)
+    core_forward = per_call(lambda: compiled.backend.forward(q, dq, tau, None), 201, 200)
     load = os.getloadavg()
     print(
-        f"\n## NumPy cost of one contact evaluation (load average {load[0]:.2f}, "
-        f"{os.cpu_count()} cores)\n"
+        f"\n## Cost of one contact evaluation (load average {load[0]:.2f}, "
+        f"{os.cpu_count()} cores; medians of batches)\n"
     )
-    print(f"The NumPy backend's forward dynamics of the same arm: {baseline * 1e6:.0f} µs.\n")
-    print("| scene | Q(q, q̇) [µs] | × forward | Q and its Jacobians [µs] |")
-    print("| --- | --- | --- | --- |")
+    print(
+        f"The forward dynamics of the same arm: NumPy backend {baseline * 1e6:.0f} µs, "
+        f"compiled backend {core_forward * 1e6:.2f} µs (both called from Python).\n"
+    )
+    print(
+        "| scene | Q(q, q̇), NumPy [µs] | × NumPy forward | Q and its Jacobians, NumPy [µs] "
+        "| Q(q, q̇), core [µs] | NumPy / core |"
+    )
+    print("| --- | --- | --- | --- | --- | --- |")
     for name, items in scenes.items():
         model = ArmContactModel(arm, items)
-        force = per_call(lambda model=model: model.generalized_force(q, dq))
-        jac = per_call(lambda model=model: model.generalized_force_jacobians(q, dq), 100)
-        print(f"| {name} | {force * 1e6:.0f} | {force / baseline:.1f} | {jac * 1e6:.0f} |")
+        contacts = core_contacts(model)
+        force = per_call(lambda model=model: model.generalized_force(q, dq), 41, 5)
+        jac = per_call(lambda model=model: model.generalized_force_jacobians(q, dq), 21, 2)
+        fast = per_call(lambda c=contacts: c.generalized_force(q, dq), 201, 200)
+        print(
+            f"| {name} | {force * 1e6:.0f} | {force / baseline:.1f} | {jac * 1e6:.0f} "
+            f"| {fast * 1e6:.2f} | {force / fast:.0f} |"
+        )
+    # Inside the core's plant (no Python in between): one right-hand side of the pressed arm
+    # in DP5 stages of a period of 1000 substeps of 1 µs, with and without its Contacts.
+    wall = ArmContactModel(arm, [softmpc.Plane((0.07, 0, 0), (-1, 0, 0))])
+    contacts = core_contacts(wall)
+    x, u = np.array([0.45, 0.45, 0.0, 0.0]), np.array([0.06, 0.04])
+    assert wall.contacts(x[:2], x[2:]).active.any()
+    core = compiled.backend.core
+
+    def period(with_contacts: bool) -> None:
+        core.advance_dp5(
+            x, u, 1e-6, 1000, 100.0, 1e4, None, None, None, contacts if with_contacts else None
+        )
+
+    plain = per_call(lambda: period(False), 21, 2) / 6000
+    pressed = per_call(lambda: period(True), 21, 2) / 6000
+    print(
+        f"\nIn the core's plant, one right-hand side of the arm pressed against the plane: "
+        f"{pressed * 1e6:.2f} µs with its Contacts, {plain * 1e6:.2f} µs without "
+        f"(DP5 stages of advance_dp5)."
+    )
+    print(f"\n(load average after: {os.getloadavg()[0]:.2f})")
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--figures", type=Path, default=None, help="folder for the figures")
+    parser.add_argument(
+        "--cost", action="store_true", help="print only the cost of one contact evaluation"
+    )
     args = parser.parse_args(argv)
+    if args.cost:
+        cost()
+        return 0
     incline_table(args.figures)
     impacts(args.figures)
     pressed_arm()
