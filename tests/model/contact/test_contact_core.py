@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from softmpc import PAPER_ARM, CurvatureDynamics, SoftArm
+from softmpc import PAPER_ARM, PID, CurvatureDynamics, SoftArm, simulate
 from softmpc.errors import SoftMPCTypeError
 from softmpc.model import _dynamics_core
 from softmpc.model.backends import backend_status
@@ -28,6 +28,7 @@ from softmpc.model.contact.body import ArmContactModel, PlanarArmBody
 from softmpc.model.contact.shapes import rotation_about
 from softmpc.model.half_sinc import SERIES_THRESHOLD, series_coefficients
 from softmpc.model.plant import CompiledPlant, Plant
+from softmpc.references import constant
 from softmpc.sim.integrators.base import DQ_BOUND, Q_BOUND
 from softmpc.sim.integrators.dp5 import DormandPrince5
 from softmpc.sim.integrators.exprb43 import Exprb43
@@ -345,3 +346,21 @@ def test_the_fixed_substep_period_passes_the_contacts() -> None:
     x_ref = ref.advance_fixed(x0, u, 0.0, 8)
     np.testing.assert_allclose(core.advance_fixed(x0, u, 0.0, 8), x_ref, rtol=1e-7, atol=1e-9)
     assert np.max(np.abs(free.advance_fixed(x0, u, 0.0, 8) - x_ref)) > 1e-3
+
+
+def test_simulate_advances_a_plant_with_core_contacts_through_its_periods() -> None:
+    """A plant whose CompiledPlant carries contacts runs simulate's own loop (the core's
+    closed loop takes none) with the core's periods: the PID pushing the arm into a wall
+    gives the reference plant's run."""
+    model = ArmContactModel(PAPER_ARM, [Plane((0.07, 0.0, 0.0), (-1.0, 0.0, 0.0), friction=0.0)])
+    dynamics = CurvatureDynamics(PAPER_ARM, backend="compiled")
+    runs = [
+        simulate(plant, PID(dt=1e-3), constant([0.6, 0.5]), 0.02, 1e-3, "exprb43", q0=[0.45, 0.45])
+        for plant in (CorePlant(dynamics, model), ReferencePlant(dynamics, model))
+    ]
+    np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(runs[0].dq, runs[1].dq, rtol=0, atol=1e-7 * np.abs(runs[1].dq).max())
+    pressed = [
+        model.contacts(q, dq).active.any() for q, dq in zip(runs[1].q, runs[1].dq, strict=True)
+    ]
+    assert all(pressed[1:]), "the arm left the wall"
