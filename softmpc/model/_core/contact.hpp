@@ -9,6 +9,7 @@
 // object serves one thread at a time.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -16,6 +17,7 @@
 #include <vector>
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include "common.hpp"
 #include "contact_geometry.hpp"
@@ -61,6 +63,7 @@ class Contacts {
     arcs_.resize(n_);
     found_.resize(n_);
     pairs_.resize(static_cast<std::size_t>(n_) * primitives_.size());
+    q_.setZero(n_);
     phi_.resize(n_);
     base_.resize(n_);
     ends_.resize(n_);
@@ -143,7 +146,7 @@ class Contacts {
       ends_[i] = base;
       phi += qi;
     }
-    q_ = q;
+    q_ = Eigen::Map<const Vector>(q, n_);
   }
 
   // J_x of the material point at ℓ from the backbone point at fraction f of segment i into
@@ -193,7 +196,7 @@ class Contacts {
   std::vector<ContactPair> pairs_;
   std::vector<double> phi_;                // φ_i = q_0 + … + q_{i−1}
   std::vector<Eigen::Vector2d> base_, ends_, chords_;  // o_{i−1}, o_i, ∂chord_i/∂q_i
-  const double* q_ = nullptr;              // the q of the last kinematics()
+  Vector q_;                               // the q of the last kinematics()
   Eigen::Matrix<double, 3, Eigen::Dynamic> jacobian_;
   Vector generalized_;
 };
