@@ -50,7 +50,7 @@ class CompiledPlant(NamedTuple):
     """Its segments' Maxwell branches (``_dynamics_core.Viscoelastic``), or None."""
 
     contacts: Any = None
-    """Its arm's contacts with fixed primitives (``_dynamics_core.Contacts``), or None."""
+    """Its arm's contact pairs with the environment (``_dynamics_core.Contacts``), or None."""
 
 
 class Plant:

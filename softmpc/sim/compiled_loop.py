@@ -1,10 +1,10 @@
 """simulate's loop run whole in the compiled core, when every part of it is compiled.
 
 :func:`softmpc.simulate` takes this loop when the plant is advanced by the compiled core
-with the ideal torque input (u = τ: no actuator state, no delay line, no rigid joints) and
-no contacts, the integrator is exprb43 or DP5 on its compiled fast path, there is no tip force, no
-estimator and no actuator-state feedback, and the controller gives a compiled law
-(``loop_law``: :class:`~softmpc.AnalyticMPC`, :class:`~softmpc.PID`,
+with the ideal torque input (u = τ: no actuator state, no delay line, no rigid joints), the
+integrator is exprb43 or DP5 on its compiled fast path, there is no environment (contact),
+no tip force, no estimator and no actuator-state feedback, and the controller gives a
+compiled law (``loop_law``: :class:`~softmpc.AnalyticMPC`, :class:`~softmpc.PID`,
 :class:`~softmpc.ComputedTorque` on the compiled core, see
 :mod:`softmpc.controllers.compiled`). The reference is then sampled ahead, on the times
 the controllers would sample it, and the core steps the law and advances the plant over
@@ -75,8 +75,7 @@ class CompiledRun:
         parts: tuple[Any, LoopLaw, np.ndarray],
     ) -> None:
         stepper: Any = session.integrator
-        compiled, self.law, self._now = parts
-        self.core, self._branches = compiled.core, compiled.viscoelastic
+        (self.core, _, self._branches, _), self.law, self._now = parts
         self.plant, self.controller, self.session, self.log = plant, controller, session, log
         self.periods = periods
         self._exprb43 = isinstance(stepper, Exprb43)
