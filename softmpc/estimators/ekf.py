@@ -387,6 +387,7 @@ class ExtendedKalmanFilter:
             or not plant.ideal_torque
             or plant.n_z
             or plant.viscoelastic is not None
+            or plant.environment is not None  # the core's update has no contacts
             or self.measures_pressure
             or (a is not None and a.uses("gain"))
         ):

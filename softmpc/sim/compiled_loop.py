@@ -47,6 +47,8 @@ def _compiled_parts(
     compiled = plant.compiled()
     if loop_law is None or compiled is None or compiled.actuator is not None:
         return None
+    if compiled.contacts is not None:  # the core's closed loop takes no contacts
+        return None
     now = grid_samples(reference, times, plant.n)
     law = None if now is None else loop_law(reference, times, plant.n)
     if law is None or now is None:
