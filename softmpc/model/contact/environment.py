@@ -103,6 +103,7 @@ class PlantEnvironment:
         self.n_pairs = self.model.n_pairs
         self.n_states = 0 if self.objects is None else self.objects.size
         self._fixed_placements = tuple(fixed(item) for item in self.fixed)
+        self._twin = self.compiled(dynamics)  # the core's, for contacts() (None: NumPy only)
         self._object_pairs = np.arange(self.n_pairs) >= len(self.fixed) * self.model.n_arcs
 
     def initial_state(self) -> np.ndarray:
@@ -141,7 +142,11 @@ class PlantEnvironment:
         return self.model.generalized_force_jacobians(q, dq)
 
     def contacts(self, q: np.ndarray, dq: np.ndarray, o: Any = None) -> ArmContacts:
-        """Every pair's state and force at (q, q̇) and the objects' state o."""
+        """Every pair's state and force at (q, q̇) and the objects' state o (from the
+        compiled twin when the plant's dynamics has the core and there are no free objects:
+        the same pairs to round-off, tests/model/contact/test_contact_core.py)."""
+        if self._twin is not None:
+            return ArmContacts(**self._twin.evaluate(q, dq))
         return self.model.contacts(q, dq, self.placements(o))
 
     def compiled(self, dynamics: RobotDynamics) -> Any:
