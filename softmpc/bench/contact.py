@@ -100,7 +100,7 @@ def contact_rows(results: dict[str, Any]) -> list[str]:
     contact = results["contact"]
     press, free, evaluation = contact["press"], contact["free_space"], contact["evaluation"]
     rows = [
-        f"| {press['t_final_s']:g} s press scenario (MPC, |τ| <= {PRESS_LIMIT:g} N·m, onto "
+        f"| {press['t_final_s']:g} s press scenario (MPC, τ within ±{PRESS_LIMIT:g} N·m, onto "
         f"a table), default simulate(), wall time | {press['wall_s']:.3f} s | real-time "
         f"factor {press['real_time_factor']:.3g}x; {press['integrator']}; peak contact "
         f"force {press['peak_force_n']:.3g} N, final {press['final_force_n']:.3g} N |",

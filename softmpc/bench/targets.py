@@ -129,7 +129,7 @@ TARGETS: tuple[Target, ...] = (
         lambda r: 1e6 * r["pneumatic"]["compiled"]["tip_distance_to_reference_m"],
     ),
     Target(
-        "3 s press scenario (MPC, |τ| <= 0.1 N·m, onto a table), default simulate(), "
+        "3 s press scenario (MPC, τ within ±0.1 N·m, onto a table), default simulate(), "
         "real-time factor",
         "x",
         5.0,
