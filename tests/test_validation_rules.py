@@ -1331,6 +1331,26 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"environment must hold at least one obstacle, got an empty sequence \(pass "
         r"environment=None for free space\)",
     ),
+    ("ExtendedKalmanFilter", "a plant in free space"): (
+        InvalidParameterError,
+        V,
+        r"the estimators model an arm in free space, but this plant has an environment \(1 "
+        r"fixed obstacle and 0 free objects\): estimation among obstacles and free objects is "
+        r"not supported yet; give the estimator the plant without it",
+    ),
+    ("NonlinearMPC", "a model without free objects"): (
+        InvalidParameterError,
+        V,
+        r"NonlinearMPC's model cannot hold free objects yet \(their state is not fed back to "
+        r"it\): build it on the plant without them, or with fixed obstacles only",
+    ),
+    ("SimulatedDevice", "a plant in free space"): (
+        InvalidParameterError,
+        V,
+        r"the simulated device runs its arm in free space in this step \(its fixed substeps "
+        r"are chosen on a free motion\); give it the plant without its environment, got one "
+        r"with 1 fixed obstacle and 0 free objects",
+    ),
     ("sweep, lag study, softmpc control", "a free-space scenario"): (
         InvalidParameterError,
         V,

@@ -1194,6 +1194,9 @@ RULES: tuple[Rule, ...] = (
         ),
     ),
     Rule("simulate", "environment: at least one obstacle", lambda _: _simulate(environment=[])),
+    Rule("ExtendedKalmanFilter", "a plant in free space", lambda _: _walled("ekf")),
+    Rule("NonlinearMPC", "a model without free objects", lambda _: _walled("nmpc")),
+    Rule("SimulatedDevice", "a plant in free space", lambda _: _walled("device")),
     Rule(
         "sweep, lag study, softmpc control",
         "a free-space scenario",
@@ -1205,6 +1208,21 @@ RULES: tuple[Rule, ...] = (
         lambda _: environment_from_tables([{"type": "sphere", "center": [0, 0, 0], "radius": 0}]),
     ),
 )
+
+
+def _walled(tool: str) -> object:
+    """A tool that models the arm in free space given a plant among obstacles or objects."""
+    from softmpc.estimators.ekf import ExtendedKalmanFilter
+    from softmpc.realtime.simulated import SimulatedDevice
+
+    wall = softmpc.Plane((0.065, 0.0, 0.0), (-1.0, 0.0, 0.0))
+    if tool == "nmpc":
+        ball = softmpc.RigidObject(softmpc.Sphere((0.05, 0.1, 0.0), 0.01), mass=0.01)
+        return softmpc.NonlinearMPC(softmpc.Plant(paper_dynamics(), environment=[ball]))
+    plant = softmpc.Plant(paper_dynamics(), environment=[wall])
+    if tool == "ekf":
+        return ExtendedKalmanFilter(plant, dt=1e-3)
+    return SimulatedDevice(plant, port=0)
 
 
 def _session(integrator: Any, **options: Any) -> Any:

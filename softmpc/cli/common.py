@@ -212,7 +212,10 @@ def add_scenario_options(parser: argparse.ArgumentParser, *, required: bool) -> 
     from softmpc.references import SCENARIOS
     from softmpc.sim.integrators import INTEGRATORS
 
-    scenarios = ", ".join(f"{s.name} (eq. {s.equation})" for s in SCENARIOS.values())
+    scenarios = ", ".join(
+        f"{s.name} (eq. {s.equation})" if s.environment is None else f"{s.name} (contact)"
+        for s in SCENARIOS.values()
+    )
     needs_limits = ", ".join(e.name for e in CONTROLLERS.values() if "needs-limits" in e.tags)
     parser.add_argument(
         "--scenario",
@@ -244,7 +247,7 @@ def add_scenario_options(parser: argparse.ArgumentParser, *, required: bool) -> 
         metavar="FILE",
         help="obstacles and free objects from a TOML scene file ([[environment]] tables: plane, "
         "sphere, cylinder, box, object; docs/contact.md) the arm's body touches; with a contact "
-        "scenario (press, wall) they replace its own (default: the scenario's, none for ramp "
+        "scenario (press, push, wall) they replace its own (default: the scenario's, none for ramp "
         "and sine)",
     )
     add_simulation_options(parser, "simulated time [s]")
@@ -295,6 +298,11 @@ def run_scenario_options(
         from softmpc.io.scene_file import load_scene
 
         environment = load_scene(scene)
+        if not environment:
+            raise InvalidParameterError(
+                f"{scene}: the scene has no [[environment]] items; give one with obstacles or "
+                "objects, or leave out --scene for free space"
+            )
         if robot is not None:
             raise InvalidParameterError(
                 "--scene puts obstacles around an arm alone; a run with --robot takes none"

@@ -62,7 +62,8 @@ class AdaptedModel:
 
     Raises:
         InvalidParameterError: a plant with viscoelastic segments (the estimators model
-            an elastic arm; docs/viscoelasticity.md).
+            an elastic arm; docs/viscoelasticity.md) or with an environment (they model it
+            in free space).
     """
 
     def __init__(
@@ -76,6 +77,12 @@ class AdaptedModel:
                 "the estimators model an elastic arm, but this arm's segments have "
                 f"viscoelastic branches ({plant.viscoelastic.n_states} states that no sensor "
                 "measures); give the estimator the arm without [[segments.viscoelastic]]"
+            )
+        if plant.environment is not None:
+            raise InvalidParameterError(
+                "the estimators model an arm in free space, but this plant has an "
+                f"environment ({plant.environment.summary}): estimation among obstacles and free "
+                "objects is not supported yet; give the estimator the plant without it"
             )
         self.plant = plant
         self.adaptation = adaptation

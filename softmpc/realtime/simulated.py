@@ -176,6 +176,12 @@ class SimulatedDevice:
         given = as_plant(plant)
         # its own dynamics: the compiled core's period integrators release the GIL and keep
         # workspace per core, so a device thread must not share a core with the runner
+        if given.environment is not None:
+            raise InvalidParameterError(
+                "the simulated device runs its arm in free space in this step (its fixed "
+                "substeps are chosen on a free motion); give it the plant without its "
+                f"environment, got one with {given.environment.summary}"
+            )
         self.plant = (
             Plant(CurvatureDynamics(given.dynamics.arm), given.actuator)
             if isinstance(given.dynamics, CurvatureDynamics)

@@ -276,7 +276,7 @@ def prepare_run(
     _check_period(controller_dt(controller), dt, "controller.dt")
     x, q_init = _initial_state(the_plant, q0, dq0, z0)
     if the_plant.environment is not None:
-        the_plant.environment.check_start(q_init)
+        the_plant.environment.check_start(q_init, x[x.shape[0] - the_plant.n_o :])
     check_integrable(the_plant, q_init)
     session = PlantSession(the_plant, integrator, dt, physics_dt)
     session.reset(x)

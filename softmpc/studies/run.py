@@ -102,8 +102,9 @@ def run_scenario(
         loop_gain: the pressure loop's gain k around a valve (``plant_controller``).
         pressure_limit: the highest pressure a valve's loop asks for [Pa] (None: the
             supply's).
-        environment: fixed obstacles of the run (Plane, Sphere, Cylinder, Box), replacing a
-            contact scenario's own (None: the scenario's, free space for ramp and sine).
+        environment: the run's fixed obstacles (Plane, Sphere, Cylinder, Box) and free
+            objects (RigidObject), replacing a contact scenario's own (None: the scenario's,
+            free space for ramp and sine).
 
     Returns:
         The run.

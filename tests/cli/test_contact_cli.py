@@ -93,3 +93,11 @@ def test_a_bad_scene_file_names_the_field(tmp_path: Path, capsys) -> None:
 def test_the_free_space_tools_refuse_a_contact_scenario(argv: list[str], capsys) -> None:
     assert main(argv) == 2
     assert "runs in free space: the" in error_line(capsys)
+
+
+def test_an_empty_scene_file_is_named(tmp_path: Path, capsys) -> None:
+    scene = tmp_path / "empty.toml"
+    scene.write_text("environment = []\n")
+    code = main(["run", "--scenario", "ramp", "--controller", "pid", "--scene", str(scene)])
+    assert code == 2
+    assert f"{scene}: the scene has no [[environment]] items" in error_line(capsys)

@@ -194,3 +194,66 @@ def test_an_environment_is_given_once_and_to_an_arm_alone() -> None:
     robot = softmpc.HybridRobot("panda", "panda_hand", ARM, backend="numpy")
     with pytest.raises(InvalidParameterError, match="covers an arm alone in this step"):
         softmpc.Plant(robot, environment=[wall])
+
+
+def test_nonlinear_mpc_predicts_with_the_fixed_obstacles() -> None:
+    """NonlinearMPC's node Jacobians on a plant with a wall are the plant's, contacts
+    included (its fast path is free space's only)."""
+    from softmpc.controllers.nonlinear_mpc.problem import node_jacobians
+
+    wall = Plane((0.065, 0, 0), (-1, 0, 0))
+    plant = softmpc.Plant(softmpc.CurvatureDynamics(ARM), environment=[wall])
+    X, U = np.array([[0.4075, 0.4075, 0.1, 0.0]]), np.array([[0.05, 0.03]])
+    assert plant.environment is not None
+    assert plant.environment.contacts(X[0, :2], X[0, 2:]).active.any()
+    f, A, B = node_jacobians(plant, X, U)
+    f_plant, A_plant, B_plant = plant.derivative_jacobians(X[0], U[0])
+    np.testing.assert_array_equal(f[0], f_plant)
+    np.testing.assert_array_equal(A[0], A_plant)
+    np.testing.assert_array_equal(B[0], B_plant)
+    free = softmpc.Plant(softmpc.CurvatureDynamics(ARM))
+    assert np.abs(node_jacobians(free, X, U)[0][0] - f[0]).max() > 100.0  # the wall is felt
+
+
+@pytest.mark.parametrize("tool", ["ekf", "device", "nonlinear-mpc with objects"])
+def test_the_tools_without_contacts_refuse_a_contact_plant(tool: str) -> None:
+    from softmpc.estimators.ekf import ExtendedKalmanFilter
+    from softmpc.realtime.simulated import SimulatedDevice
+
+    wall = Plane((0.065, 0, 0), (-1, 0, 0))
+    dyn = softmpc.CurvatureDynamics(ARM)
+    if tool == "ekf":
+        with pytest.raises(
+            InvalidParameterError, match="the estimators model an arm in free space"
+        ):
+            ExtendedKalmanFilter(softmpc.Plant(dyn, environment=[wall]), dt=1e-3)
+    elif tool == "device":
+        with pytest.raises(
+            InvalidParameterError, match="the simulated device runs its arm in free"
+        ):
+            SimulatedDevice(softmpc.Plant(dyn, environment=[wall]), port=0)
+    else:
+        ball = RigidObject(Sphere((0.05, 0.1, 0), 0.01), mass=0.01)
+        with pytest.raises(InvalidParameterError, match="NonlinearMPC's model cannot hold free"):
+            softmpc.NonlinearMPC(softmpc.Plant(dyn, environment=[ball]))
+
+
+def test_the_start_check_takes_the_objects_from_z0() -> None:
+    """z0's object poses are the ones checked: a ball whose default pose overlaps the arm
+    starts clear when z0 moves it, and one z0 puts inside the arm is refused."""
+    ball = RigidObject(Sphere((0.0, 0.1, 0.0), 0.01), mass=0.01)  # on the straight arm
+    weightless = softmpc.SoftArm(ARM.segments, gravity=(0.0, 0.0, 0.0))
+    plant = softmpc.Plant(softmpc.CurvatureDynamics(weightless), environment=[ball])
+    clear = np.array([0.05, 0.1, 0.0, 0.0, 0.0, 0.0])
+    result = softmpc.simulate(
+        plant, HeldTorque((0.0, 0.0)), constant((0.0, 0.0)), t_final=0.005, z0=clear
+    )
+    assert result.contacts is not None
+    np.testing.assert_allclose(result.contacts.objects[0, 0], clear[:3])
+    far = softmpc.RigidObject(Sphere((0.05, 0.1, 0.0), 0.01), mass=0.01)
+    plant = softmpc.Plant(softmpc.CurvatureDynamics(weightless), environment=[far])
+    with pytest.raises(InvalidParameterError, match=r"the arm starts inside free object 0"):
+        softmpc.simulate(
+            plant, HeldTorque((0.0, 0.0)), constant((0.0, 0.0)), t_final=0.005,
+            z0=np.array([0.0, 0.1, 0.0, 0.0, 0.0, 0.0]),
+        )  # fmt: skip

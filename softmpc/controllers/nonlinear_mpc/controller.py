@@ -40,6 +40,7 @@ from softmpc.controllers.nonlinear_mpc.sqp import RtiSolver
 from softmpc.controllers.registry import CONTROLLERS, refuse_limits
 from softmpc.errors import (
     ControllerError,
+    InvalidParameterError,
     SolverError,
 )
 from softmpc.model.plant import as_plant
@@ -100,7 +101,7 @@ class NonlinearMPC:
     Raises:
         SoftMPCTypeError: a model or obstacle of the wrong type.
         InvalidParameterError: a weight, horizon, interval, bound or obstacle out of
-            range (an obstacle containing the base).
+            range (an obstacle containing the base), or a model with free objects.
         ShapeError: a bound or target of the wrong shape.
     """
 
@@ -131,6 +132,11 @@ class NonlinearMPC:
     ) -> None:
         self.plant = as_plant(dyn_or_plant)
         plant = self.plant
+        if plant.n_o:
+            raise InvalidParameterError(
+                "NonlinearMPC's model cannot hold free objects yet (their state is not fed "
+                "back to it): build it on the plant without them, or with fixed obstacles only"
+            )
         self.n = plant.n
         self.dt = positive(dt, "dt", "s")
         self.settings = settings = NonlinearMPCSettings(

@@ -326,7 +326,7 @@ def node_jacobians(
     f = np.empty((N, nx))
     A = np.zeros((N, nx, nx))
     B = np.zeros((N, nx, U.shape[1]))
-    if plant.ideal_torque and plant.n_z == 0:
+    if plant.ideal_torque and plant.n_z == 0 and plant.environment is None:
         backend = plant.dynamics.backend
         core = getattr(backend, "core", None)  # the compiled core's own call: no wrapper
         if core is not None and hasattr(core, "node_jacobians"):

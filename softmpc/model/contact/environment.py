@@ -64,6 +64,7 @@ class PlantEnvironment:
             :class:`~softmpc.model.contact.shapes.RigidObject` items (at least one item).
 
     Attributes:
+        given: the items as given (a plant among the same environment is built from them).
         items: the fixed primitives, then the free objects' shapes (the order of the
             contact pairs' obstacles).
         fixed: the fixed primitives, in the order given.
@@ -93,6 +94,7 @@ class PlantEnvironment:
                 f"with {dynamics.n_rigid} rigid joints carrying {len(dynamics.arms)} arm(s)"
             )
         arm = dynamics.arms[0]
+        self.given = given
         self.fixed: tuple[Primitive, ...] = tuple(
             i for i in given if not isinstance(i, RigidObject)
         )
@@ -160,14 +162,20 @@ class PlantEnvironment:
         make = getattr(compiled, "core_contacts", None)
         return None if make is None else make(self.model)
 
-    def check_start(self, q: np.ndarray) -> None:
-        """Refuse a start with the arm's body inside an obstacle or an object.
+    def check_start(self, q: np.ndarray, o: np.ndarray | None = None) -> None:
+        """Refuse a start with the arm's body inside an obstacle or an object, the objects
+        at state o (None: their initial poses).
 
         Raises:
             InvalidParameterError: a pair's gap is below −:data:`START_TOLERANCE` (the
-                message names the item, the segment and the depth).
+                message names the item, the segment and the depth), or an object starts
+                inside a fixed shape.
         """
-        state = self.contacts(q, np.zeros_like(q), self.initial_state())
+        if o is None:
+            o = self.initial_state()
+        elif self.objects is not None:
+            self.objects.world.check_state(o)
+        state = self.contacts(q, np.zeros_like(q), o)
         p = int(np.argmin(state.gap)) if state.gap.size else 0
         if state.gap.size and state.gap[p] < -START_TOLERANCE:
             j, i = divmod(p, self.model.n_arcs)
@@ -182,6 +190,15 @@ class PlantEnvironment:
                 f"{START_TOLERANCE * 1e3:g} mm is allowed); move the obstacle or start from "
                 "another q0"
             )
+
+    @property
+    def summary(self) -> str:
+        """``"2 fixed obstacles and 1 free object"``: what the environment holds."""
+        m = 0 if self.objects is None else len(self.objects.objects)
+        k = len(self.fixed)
+        return (
+            f"{k} fixed obstacle{'s' if k != 1 else ''} and {m} free object{'s' if m != 1 else ''}"
+        )
 
     def __repr__(self) -> str:
         free = () if self.objects is None else self.objects.objects

@@ -165,9 +165,17 @@ class FreeBodies:
         self.dof = 3 if self.planar else 6
         if self.planar:
             self._check_planar()
-        x0 = self.initial_state()
+        self.check_state(self.initial_state())
+
+    def check_state(self, x: np.ndarray) -> None:
+        """Refuse a start state x with an object inside a fixed shape.
+
+        Raises:
+            InvalidParameterError: an object overlaps a fixed shape by more than
+                :data:`START_TOLERANCE` (the message names both and the depth).
+        """
         for c in range(len(self.objects)):
-            for j, gaps in self._overlaps(x0, c):
+            for j, gaps in self._overlaps(x, c):
                 if gaps.min() < -START_TOLERANCE:
                     raise InvalidParameterError(
                         f"objects[{c}] starts inside environment[{j}] "
