@@ -28,6 +28,7 @@ from softmpc.model.contact.scenes import push_scene, table_scene, wall_scene
 from softmpc.model.contact.shapes import Primitive, RigidObject
 
 __all__ = [
+    "FREE_SPACE_SCENARIOS",
     "SCENARIOS",
     "ConstantReference",
     "InterpolatedReference",
@@ -375,6 +376,10 @@ SCENARIOS: dict[str, Scenario] = {
 contact scenarios ``press``, ``push`` and ``wall`` (docs/contact.md, Scenarios)."""
 
 
+FREE_SPACE_SCENARIOS = tuple(sorted(k for k, s in SCENARIOS.items() if s.environment is None))
+"""The scenarios without obstacles (``ramp``, ``sine``), which every tool runs."""
+
+
 def free_space_scenario(name: str, where: str) -> Scenario:
     """The scenario ``name`` for a tool that runs in free space (``where`` names the tool).
 
@@ -385,9 +390,9 @@ def free_space_scenario(name: str, where: str) -> Scenario:
         raise InvalidParameterError(f"scenario must be one of {sorted(SCENARIOS)}, got {name!r}")
     spec = SCENARIOS[name]
     if spec.environment is not None:
-        free = sorted(k for k, s in SCENARIOS.items() if s.environment is None)
         raise InvalidParameterError(
             f"{where} runs in free space: the {name} scenario meets obstacles (contact), which "
-            f"it does not simulate; use softmpc run --scenario {name}, or one of {free}"
+            f"it does not simulate; use softmpc run --scenario {name}, or one of "
+            f"{list(FREE_SPACE_SCENARIOS)}"
         )
     return spec

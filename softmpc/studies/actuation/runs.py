@@ -35,7 +35,7 @@ from softmpc.controllers.pressure_loop import LOOP_GAIN, equivalent_lag
 from softmpc.errors import InvalidParameterError, SimulationDiverged, SolverError
 from softmpc.model.actuators import Actuator, PressureLag, ValveChamber
 from softmpc.model.arm import PAPER_ARM, SoftArm
-from softmpc.references import SCENARIOS, free_space_scenario
+from softmpc.references import FREE_SPACE_SCENARIOS, free_space_scenario
 from softmpc.sim.result import SimulationResult
 from softmpc.studies.actuation.metrics import ActuatedRun, run_summary
 from softmpc.studies.grid import ScenarioRuns, nested, run_grid
@@ -319,11 +319,12 @@ def run_lag_study(
             f"the lag study needs lags and scenarios, got {len(times)} lags and "
             f"{len(scenarios)} scenarios"
         )
-    unknown = [s for s in scenarios if s not in SCENARIOS]
+    unknown = [s for s in scenarios if s not in FREE_SPACE_SCENARIOS]
     if unknown:
-        raise InvalidParameterError(f"scenarios must be of {sorted(SCENARIOS)}, got {unknown}")
-    for name in scenarios:
-        free_space_scenario(name, "the lag study")
+        raise InvalidParameterError(
+            f"scenarios must be of {list(FREE_SPACE_SCENARIOS)} (the lag study runs in free "
+            f"space), got {unknown}"
+        )
     base = finger_chambers(0.0, chambers)
     arms = [_with_actuator(arm, finger_chambers(t, base)) for t in times]  # checks each T
     settings = _settings(t_final, control_dt, integrator, physics_dt)
@@ -387,8 +388,6 @@ def run_valve_study(
             f"the valve study needs supplies and conductances, got {len(supplies)} and "
             f"{len(conductances)}"
         )
-    if scenario not in SCENARIOS:
-        raise InvalidParameterError(f"scenario must be of {sorted(SCENARIOS)}, got {scenario!r}")
     free_space_scenario(scenario, "the valve study")
     arms = [[_with_actuator(arm, finger_valves(s, c)) for c in conductances] for s in supplies]
     settings = _settings(t_final, control_dt, integrator, physics_dt)
