@@ -1306,6 +1306,30 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"objects\[0\] starts inside environment\[0\] \(Plane\): it overlaps it by "
         r"0\.005 m \(at most 1e-06 m is allowed\)",
     ),
+    ("Plant", "several arms: the ideal torque"): (
+        InvalidParameterError,
+        V,
+        r"a plant of 2 arms drives them by the ideal torque \(u = τ on every segment\) in this "
+        r"step, got the actuator PressureLag",
+    ),
+    ("Plant", "environment: fixed base (no rigid joints)"): (
+        InvalidParameterError,
+        V,
+        r"contact with an environment covers arms on a fixed base in this step, got a robot "
+        r"with 2 rigid joints \(they would move the arms' bases\)",
+    ),
+    ("Plant", "free objects: every arm in the world's x-y plane"): (
+        InvalidParameterError,
+        V,
+        r"free objects move in the world's x-y plane, so every arm must bend in it: arm 1's "
+        r"base frame has its z axis along \[0\.0, -0\.29552\d*, 0\.95533\d*\], expected "
+        r"\(0, 0, ±1\)",
+    ),
+    ("HybridRobot", "gravity three finite numbers"): (
+        NonFiniteError,
+        V,
+        r"gravity must be finite, got \[0\.0, nan, 0\.0\]",
+    ),
     ("scene file", "the field named"): (
         ConfigError,
         V,

@@ -1203,11 +1203,48 @@ RULES: tuple[Rule, ...] = (
         lambda _: free_space_scenario("wall", "a sweep"),
     ),
     Rule(
+        "Plant",
+        "several arms: the ideal torque",
+        lambda _: softmpc.Plant(_palm_fingers(), softmpc.PressureLag()),
+    ),
+    Rule(
+        "Plant",
+        "environment: fixed base (no rigid joints)",
+        lambda _: softmpc.Plant(
+            pendulum_finger(), environment=[softmpc.Plane((0, -1, 0), (0, 1, 0))]
+        ),
+    ),
+    Rule(
+        "Plant",
+        "free objects: every arm in the world's x-y plane",
+        lambda _: softmpc.Plant(
+            _palm_fingers(tilt=0.3),
+            environment=[softmpc.RigidObject(softmpc.Sphere((0, -0.3, 0), 0.01), mass=0.01)],
+        ),
+    ),
+    Rule(
+        "HybridRobot",
+        "gravity three finite numbers",
+        lambda _: _palm_fingers(gravity=(0.0, float("nan"), 0.0)),
+    ),
+    Rule(
         "scene file",
         "the field named",
         lambda _: environment_from_tables([{"type": "sphere", "center": [0, 0, 0], "radius": 0}]),
     ),
 )
+
+
+def _palm_fingers(tilt: float = 0.0, gravity: Any = (0.0, -9.81, 0.0)) -> softmpc.HybridRobot:
+    """Two paper fingers on a fixed palm given as URDF text, the second tilted about x."""
+    palm = '<robot name="palm"><link name="palm"/></robot>'
+    tilted = ((0.05, 0.0, 0.0), (tilt, 0.0, 0.0))
+    return softmpc.HybridRobot.with_arms(
+        palm,
+        [("palm", softmpc.PAPER_ARM, None), ("palm", softmpc.PAPER_ARM, tilted)],
+        backend="numpy",
+        gravity=gravity,
+    )
 
 
 def _walled(tool: str) -> object:

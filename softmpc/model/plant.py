@@ -68,7 +68,9 @@ class Plant:
     Args:
         dynamics: the model's dynamics: an arm's (:class:`~softmpc.model.dynamics.
             CurvatureDynamics`) or a rigid robot carrying one arm (a
-            :class:`~softmpc.model.hybrid.HybridRobot`).
+            :class:`~softmpc.model.hybrid.HybridRobot`), or a robot without rigid joints
+            carrying several (a fixed base: :meth:`HybridRobot.with_arms`), each elastic
+            and driven by the ideal torque in this step.
         actuator: the arm's actuator, sized for it (None: the arm's own actuator,
             ``arm.actuator``, or :class:`IdealTorque`, u = τ, if it has none). On a robot
             it drives the soft joints and the plant's actuator is the
@@ -78,11 +80,12 @@ class Plant:
             :class:`~softmpc.Sphere`, :class:`~softmpc.Cylinder`, :class:`~softmpc.Box`
             items and free :class:`~softmpc.RigidObject` items, their contact forces added
             to τ (eq. (C4)), the objects' state appended to z (eq. (O1)); None: free space.
-            An arm alone in this step.
+            The arms on a fixed base (no rigid joints) in this step.
 
     Attributes:
         dynamics: the model's dynamics.
         actuator: the actuator of the whole q, sized for ``dynamics.n`` coordinates.
+        arms: the soft arms, in the model's order (one, but for several on a fixed base).
         soft_actuator: the arm's actuator (``actuator`` itself for an arm alone).
         n: number of generalized coordinates (size of q: the segments, and on a robot
             its rigid joints first).
@@ -110,11 +113,8 @@ class Plant:
                 "dynamics must be a CurvatureDynamics or a HybridRobot, got "
                 f"{type(dynamics).__name__}"
             )
-        if len(dynamics.arms) != 1:
-            raise InvalidParameterError(
-                f"a Plant drives a robot carrying one soft arm, got {len(dynamics.arms)} arms"
-            )
-        self._arm = dynamics.arms[0]
+        self.arms = tuple(dynamics.arms)
+        self._arm = self.arms[0]
         given = actuator if actuator is not None else self._arm.actuator
         chosen = IdealTorque() if given is None else given
         if not isinstance(chosen, Actuator):
@@ -123,6 +123,8 @@ class Plant:
                 f"for_segments, initial_state, state_derivative, torque), got "
                 f"{type(chosen).__name__}"
             )
+        if len(self.arms) > 1:
+            _check_several_arms(self.arms, chosen)
         self.dynamics = dynamics
         self.n = dynamics.n
         self.n_rigid = dynamics.n_rigid
@@ -158,7 +160,7 @@ class Plant:
 
     @property
     def arm(self) -> SoftArm:
-        """The arm (the soft arm a robot carries)."""
+        """The arm (the soft arm a robot carries; the first of several, :attr:`arms`)."""
         return self._arm
 
     @property
@@ -246,7 +248,7 @@ class Plant:
 
         contacts = None
         if self.environment is not None:
-            contacts = self.environment.compiled(self.dynamics)
+            contacts = self.environment.twin
             if contacts is None:
                 return None
         kind, parameters = exported
@@ -388,6 +390,23 @@ class Plant:
                     )
             columns.append(jac)
         return f, columns[0], columns[1]
+
+
+def _check_several_arms(arms: tuple[SoftArm, ...], actuator: Actuator) -> None:
+    """A plant of several arms drives them by the ideal torque, all elastic (this step)."""
+    kinds = {type(a.actuator).__name__ for a in arms if a.actuator is not None}
+    if not isinstance(actuator, IdealTorque) or kinds:
+        raise InvalidParameterError(
+            f"a plant of {len(arms)} arms drives them by the ideal torque (u = τ on every "
+            f"segment) in this step, got the actuator {type(actuator).__name__}"
+            + (f" and arms with {sorted(kinds)}" if kinds else "")
+        )
+    visco = [k for k, a in enumerate(arms) if any(s.viscoelastic for s in a.segments)]
+    if visco:
+        raise InvalidParameterError(
+            f"a plant of {len(arms)} arms takes elastic arms in this step, got viscoelastic "
+            f"segments on arm(s) {visco}"
+        )
 
 
 def as_plant(plant_or_dynamics: object) -> Plant:

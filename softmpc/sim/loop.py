@@ -536,14 +536,15 @@ class _Recording:
         if self.objective is not None:
             self.objective[last] = self.objective[last - 1]
         arm, rigid = plant.arm, plant.n_rigid
+        own = plant.dynamics.layout.blocks[0].q_slice  # the (first) arm's segments
         return SimulationResult(
             t=self.t,
             q=self.q,
             dq=self.dq,
             q_ref=self.q_ref,
             tau=self.tau,
-            tip=tip_positions(self.q[:, rigid:], arm),
-            tip_ref=tip_positions(self.q_ref[:, rigid:], arm),
+            tip=tip_positions(self.q[:, own], arm),
+            tip_ref=tip_positions(self.q_ref[:, own], arm),
             objective=self.objective,
             controller_time=self.controller_time,
             control_dt=self.dt,

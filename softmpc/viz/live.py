@@ -310,7 +310,7 @@ class LiveViewer:
         if self._drawing is not None:
             self._drawing.delete(vis)
             self._drawing, self._shown = None, {}
-        if trajectory.contacts is not None and isinstance(self._scene, ArmScene):
+        if trajectory.contacts is not None:
             self._drawing = self._scene.draw_environment(
                 vis, trajectory.contacts, self._scene.workspace_points()
             )

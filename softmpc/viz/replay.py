@@ -109,7 +109,7 @@ def _replay_commands(
     scene.frame(vis, points)
     scene.draw_traces(vis, trajectory.q, trajectory.q_ref)
     contacts, drawing, moving = trajectory.contacts_at(times), None, None
-    if contacts is not None and trajectory.contacts is not None and isinstance(scene, ArmScene):
+    if contacts is not None and trajectory.contacts is not None:
         drawing = scene.draw_environment(vis, trajectory.contacts, points)
         moving = trajectory.objects_at(times)
     first_ref = None if q_ref is None else q_ref[0]

@@ -37,6 +37,7 @@ from softmpc.model.actuators import Actuator
 from softmpc.model.hybrid import HybridRobot
 from softmpc.model.kinematics import arc_points
 from softmpc.viz._commands import Recorder
+from softmpc.viz.environment import ContactDrawing
 from softmpc.viz.scene import GHOST_COLOR, TRACE_COLOR, ArmScene
 from softmpc.viz.trajectory import ReplayTrajectory
 
@@ -52,21 +53,21 @@ _MAX_TRACE_POINTS = 600
 
 
 class RobotScene:
-    """The meshcat scene of a robot carrying one soft arm, posed by q = (q_rigid, q_soft).
+    """The meshcat scene of a robot carrying soft arms, posed by q = (q_rigid, q_arm0, ...).
 
     It offers what :class:`~softmpc.viz.scene.ArmScene` offers (``draw``, ``frame``,
     ``poses``, ``piece_colors``, ``draw_traces``, ...), so the replay and the live viewer
     play either.
 
     Args:
-        robot: the robot (one arm).
-        show_reference: draw the arm's reference as a translucent ghost on its mount.
+        robot: the robot (each of its arms drawn on its mount).
+        show_reference: draw each arm's reference as a translucent ghost on its mount.
         show_trace: draw the world tip's path.
         meshes: ``"visual"`` or ``"collision"`` (:data:`MESHES`).
 
     Raises:
         SoftMPCTypeError: ``robot`` is not a HybridRobot.
-        InvalidParameterError: a robot with several arms, or an unknown ``meshes``.
+        InvalidParameterError: an unknown ``meshes``.
         MissingDependencyError: the robot's meshes cannot be loaded.
     """
 
@@ -83,10 +84,6 @@ class RobotScene:
     ) -> None:
         if not isinstance(robot, HybridRobot):
             raise SoftMPCTypeError(f"robot must be a HybridRobot, got {type(robot).__name__}")
-        if len(robot.arms) != 1:
-            raise InvalidParameterError(
-                f"a RobotScene draws a robot carrying one arm, got {len(robot.arms)} arms"
-            )
         if meshes not in MESHES:
             raise InvalidParameterError(f"meshes must be one of {list(MESHES)}, got {meshes!r}")
         self.robot = robot
@@ -95,17 +92,21 @@ class RobotScene:
         self.show_reference = bool(show_reference)
         self.show_trace = bool(show_trace)
         self.n_rigid = robot.n_rigid
-        self.finger = ArmScene(
-            self.arm,
-            show_reference=show_reference,
-            show_trace=False,
-            show_rigid=False,
-            root=f"{self.ROOT}/mount",
-        )
+        self.fingers = [
+            ArmScene(
+                mount.arm,
+                show_reference=show_reference,
+                show_trace=False,
+                show_rigid=False,
+                root=f"{self.ROOT}/mount{'' if k == 0 else k}",
+            )
+            for k, mount in enumerate(robot.mounts)
+        ]
+        self.finger = self.fingers[0]
+        self._slices = [block.q_slice for block in robot.layout.blocks]
         self._model = robot.robot.model
         self._data = self._model.createData()
-        self._mount = int(self._model.getFrameId(robot.mounts[0].frame))
-        self._placement = robot.mounts[0].placement
+        self._mounts = [(int(self._model.getFrameId(m.frame)), m.placement) for m in robot.mounts]
         self._window = Recorder()
         self._viz: Any = None
         self._setup: list[Any] = []
@@ -135,7 +136,7 @@ class RobotScene:
                 f"result must be a run of this robot ({self.n_rigid} rigid joints), got "
                 f"{type(result).__name__} with n_rigid = {getattr(result, 'n_rigid', None)}"
             )
-        arm_part = ReplayTrajectory.from_result(result.soft(), self.arm, actuator)
+        arm_part = ReplayTrajectory.from_result(_first_arm(result.soft(), self), self.arm, actuator)
         q_ref = getattr(result, "q_ref", None)
         return ReplayTrajectory(
             t=arm_part.t,
@@ -144,6 +145,7 @@ class RobotScene:
             pressure=arm_part.pressure,
             full_scale=arm_part.full_scale,
             two_sided=arm_part.two_sided,
+            contacts=arm_part.contacts,
         )
 
     # The robot's meshes, through Pinocchio's visualizer into a recorder.
@@ -170,15 +172,17 @@ class RobotScene:
         self._visualizer()
         for command in self._setup:
             vis.window.send(command)
-        self.finger.draw(vis)
+        for finger in self.fingers:
+            finger.draw(vis)
 
     def _rigid(self, q: np.ndarray) -> np.ndarray:
         return np.asarray(q[: self.n_rigid], dtype=float)
 
-    def base_pose(self, q: np.ndarray) -> np.ndarray:
-        """The arm's base frame in the world at q, a 4x4 homogeneous transform [m]."""
+    def base_pose(self, q: np.ndarray, arm: int = 0) -> np.ndarray:
+        """Arm ``arm``'s base frame in the world at q, a 4x4 homogeneous transform [m]."""
         pin.framesForwardKinematics(self._model, self._data, self._rigid(q))
-        result: np.ndarray = (self._data.oMf[self._mount] * self._placement).homogeneous
+        mount, placement = self._mounts[arm]
+        result: np.ndarray = (self._data.oMf[mount] * placement).homogeneous
         return result
 
     def _mesh_poses(self, q: np.ndarray) -> list[tuple[str, np.ndarray]]:
@@ -200,10 +204,10 @@ class RobotScene:
             (meshcat path, 4x4 pose) pairs: the meshes' in the world, the mount node's
             (the arm's base frame in the world), the arm's pieces in that frame.
         """
-        r = self.n_rigid
         out = self._mesh_poses(q)
-        out.append((self.finger.ROOT, self.base_pose(q)))
-        out.extend(self.finger.poses(q[r:], None if q_ref is None else q_ref[r:]))
+        for k, (finger, own) in enumerate(zip(self.fingers, self._slices, strict=True)):
+            out.append((finger.ROOT, self.base_pose(q, k)))
+            out.extend(finger.poses(q[own], None if q_ref is None else q_ref[own]))
         return out
 
     def piece_colors(self, load: np.ndarray) -> list[tuple[str, np.ndarray]]:
@@ -211,16 +215,19 @@ class RobotScene:
         return self.finger.piece_colors(load)
 
     def set_visible_reference(self, vis: Any, visible: bool) -> None:
-        """Show or hide the arm's reference ghost."""
-        self.finger.set_visible_reference(vis, visible)
+        """Show or hide the arms' reference ghosts."""
+        for finger in self.fingers:
+            finger.set_visible_reference(vis, visible)
 
     def _world_points(self, q: np.ndarray) -> np.ndarray:
-        """The arm's backbone in the world at q, shape (k, 3), [m]."""
-        pose = self.base_pose(q)
-        planar = arc_points(q[self.n_rigid :], self.arm, 4)
-        local = np.column_stack((planar, np.zeros(planar.shape[0]), np.ones(planar.shape[0])))
-        result: np.ndarray = (pose @ local.T).T[:, :3]
-        return result
+        """The arms' backbones in the world at q, shape (k, 3), [m]."""
+        parts = []
+        for k, (finger, own) in enumerate(zip(self.fingers, self._slices, strict=True)):
+            planar = arc_points(q[own], finger.arm, 4)
+            ones = np.ones(planar.shape[0])
+            local = np.column_stack((planar, np.zeros(planar.shape[0]), ones))
+            parts.append((self.base_pose(q, k) @ local.T).T[:, :3])
+        return np.vstack(parts)
 
     def draw_traces(self, vis: Any, q: np.ndarray, q_ref: np.ndarray | None) -> None:
         """The world tip's path (and the reference's) as lines, for every sample of q."""
@@ -254,14 +261,30 @@ class RobotScene:
         """The points framing the robot at rest (before any motion is known)."""
         return self.motion_points(self.rest()[None, :], None)
 
+    def draw_environment(self, vis: Any, contacts: Any, points: np.ndarray) -> ContactDrawing:
+        """Send the obstacles of ``contacts`` (a :class:`~softmpc.viz.trajectory.
+        ReplayContacts`, in the world frame) and its force arrows, hidden until posed, as
+        :meth:`ArmScene.draw_environment` does; ``points`` (k, 3) [m] frame the view that
+        sizes a plane's slab."""
+        radius = max(float(np.max(f.radii)) for f in self.fingers)
+        drawing = ContactDrawing(
+            self.ROOT, contacts.environment, contacts.n_pairs, radius, contacts.n_moving
+        )
+        low, high = points[:, :2].min(axis=0), points[:, :2].max(axis=0)
+        drawing.draw(vis, 0.5 * (low + high), float(np.max(high - low)) * _FRAMING_MARGIN)
+        return drawing
+
     def frame(self, vis: Any, points: np.ndarray) -> None:
-        """Centre the scene on ``points`` (world, (k, 3) [m]) and back the camera off."""
+        """Centre the scene on ``points`` (world, (k, 3) [m]), turn it so that the world's
+        gravity points down (meshcat's −z: no turn for a z-up robot), and back the camera
+        off."""
         low, high = points.min(axis=0), points.max(axis=0)
         centre = 0.5 * (low + high)
         half = 0.5 * float(np.max(high - low)) * _FRAMING_MARGIN
         distance = half / math.tan(math.radians(_CAMERA_FOV / 2.0)) + half
         root = np.eye(4)
-        root[:3, 3] = -centre
+        root[:3, :3] = _upright(np.asarray(self.robot.gravity, dtype=float))
+        root[:3, 3] = -(root[:3, :3] @ centre)
         vis[self.ROOT].set_transform(root)
         vis["/Grid"].set_property("visible", False)
         vis["/Axes"].set_property("visible", False)
@@ -276,3 +299,36 @@ def robot_scene(
 ) -> RobotScene:
     """A :class:`RobotScene` (the live viewer's and the replay's way to one)."""
     return RobotScene(robot, show_reference=show_reference, show_trace=show_trace, meshes=meshes)
+
+
+def _first_arm(result: Any, scene: RobotScene) -> Any:
+    """The first arm's part of a robot's soft part ``result`` (``result.soft()``: no
+    rigid columns), for the pressures of its pieces."""
+    first = scene._slices[0]
+    own = slice(first.start - scene.n_rigid, first.stop - scene.n_rigid)
+    if own.start == 0 and own.stop == result.q.shape[1]:
+        return result
+    import dataclasses
+
+    u = None if result.u is None else result.u[:, own]
+    return dataclasses.replace(
+        result, q=result.q[:, own], dq=result.dq[:, own], q_ref=result.q_ref[:, own],
+        tau=result.tau[:, own], u=u,
+    )  # fmt: skip
+
+
+def _upright(gravity: np.ndarray) -> np.ndarray:
+    """The rotation taking the world's up (−gravity) to +z (the identity without gravity or
+    with gravity along −z; a half turn about x for gravity along +z)."""
+    norm = float(np.linalg.norm(gravity))
+    if norm == 0.0:
+        return np.eye(3)
+    up = -gravity / norm
+    axis = np.cross(up, (0.0, 0.0, 1.0))
+    sin, cos = float(np.linalg.norm(axis)), float(up[2])
+    if sin < 1e-12:
+        return np.eye(3) if cos > 0 else np.diag([1.0, -1.0, -1.0])
+    k = axis / sin
+    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    result: np.ndarray = np.eye(3) + sin * cross + (1.0 - cos) * cross @ cross
+    return result

@@ -192,7 +192,7 @@ def test_an_environment_is_given_once_and_to_an_arm_alone() -> None:
             plant, HeldTorque((0.0, 0.0)), constant((0.0, 0.0)), t_final=0.01, environment=[wall]
         )
     robot = softmpc.HybridRobot("panda", "panda_hand", ARM, backend="numpy")
-    with pytest.raises(InvalidParameterError, match="covers an arm alone in this step"):
+    with pytest.raises(InvalidParameterError, match="covers arms on a fixed base in this step"):
         softmpc.Plant(robot, environment=[wall])
 
 

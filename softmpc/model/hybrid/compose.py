@@ -125,7 +125,7 @@ def check_not_in_base(robot: LoadedRobot, model: Any, mounts: Sequence[Mount]) -
     The base is every collision geometry fixed to the world; a finger point (its base, tip
     and three points between) inside one's bounding box in its own frame counts.
     """
-    if robot.urdf_path is None:
+    if robot.urdf() is None:
         return
     try:
         collision = robot.geometry("collision")
@@ -188,12 +188,12 @@ def combined_urdf(robot: LoadedRobot, mounts: Sequence[Mount]) -> str:
     Raises:
         InvalidParameterError: the robot was given as a model (no URDF text to extend).
     """
-    if robot.urdf_path is None:
+    text = robot.urdf()
+    if text is None:
         raise InvalidParameterError(
-            "the combined URDF needs the robot's URDF: give robot as a name or a URDF path, "
-            "not a pinocchio.Model"
+            "the combined URDF needs the robot's URDF: give robot as a name, a URDF path or "
+            "a URDF text, not a pinocchio.Model"
         )
-    text = robot.urdf_path.read_text(encoding="utf-8")
     end = text.rfind("</robot>")
     parts = [text[:end]]
     for k, mount in enumerate(mounts):

@@ -24,6 +24,7 @@ from typing import Any
 import numpy as np
 import pinocchio as pin
 
+from softmpc._validation import as_vector
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.arm import SoftArm
 from softmpc.model.backends import check_data_memory
@@ -44,9 +45,15 @@ __all__ = ["HybridRobot"]
 
 
 def _rebuild(
-    robot: Any, arms: list[tuple[str, SoftArm, Any]], backend: str, package_dirs: Any
+    robot: Any,
+    arms: list[tuple[str, SoftArm, Any]],
+    backend: str,
+    package_dirs: Any,
+    gravity: Any = None,
 ) -> HybridRobot:
-    return HybridRobot.with_arms(robot, arms, backend=backend, package_dirs=package_dirs)
+    return HybridRobot.with_arms(
+        robot, arms, backend=backend, package_dirs=package_dirs, gravity=gravity
+    )
 
 
 class HybridRobot(RobotDynamics):
@@ -57,8 +64,8 @@ class HybridRobot(RobotDynamics):
     mounts the arms and keeps what a robot has beyond them (its meshes, its URDF).
 
     Args:
-        robot: a ``pinocchio.Model``, a path to a URDF file, or an example-robot-data
-            name (``"panda"``, ``"ur5"``, ``"double_pendulum"``, ...).
+        robot: a ``pinocchio.Model``, a path to a URDF file, a URDF text, or an
+            example-robot-data name (``"panda"``, ``"ur5"``, ``"double_pendulum"``, ...).
         mount: name of the robot's frame the arm's base is attached to.
         arm: the soft arm.
         placement: the arm's base frame in the mount frame: a ``pinocchio.SE3`` or
@@ -67,6 +74,8 @@ class HybridRobot(RobotDynamics):
         backend: ``"auto"`` (the compiled core when installed, else NumPy), ``"compiled"``
             or ``"numpy"``.
         package_dirs: extra folders that ``package://`` mesh paths resolve against.
+        gravity: the world's gravity [m/s²], shape (3,) (None: the robot model's, URDF's
+            (0, 0, −9.81)).
 
     Attributes:
         n: dimension of q (rigid joints, then every arm's segments).
@@ -94,8 +103,9 @@ class HybridRobot(RobotDynamics):
         *,
         backend: str = "auto",
         package_dirs: Sequence[str] | None = None,
+        gravity: Any = None,
     ) -> None:
-        self._build(robot, [(mount, arm, placement)], backend, package_dirs)
+        self._build(robot, [(mount, arm, placement)], backend, package_dirs, gravity)
 
     @classmethod
     def with_arms(
@@ -105,10 +115,12 @@ class HybridRobot(RobotDynamics):
         *,
         backend: str = "auto",
         package_dirs: Sequence[str] | None = None,
+        gravity: Any = None,
     ) -> HybridRobot:
-        """A robot carrying several arms, each given as (mount, arm, placement)."""
+        """A robot carrying several arms, each given as (mount, arm, placement); the other
+        arguments as the constructor's."""
         self = cls.__new__(cls)
-        self._build(robot, list(arms), backend, package_dirs)
+        self._build(robot, list(arms), backend, package_dirs, gravity)
         return self
 
     def _build(
@@ -117,10 +129,14 @@ class HybridRobot(RobotDynamics):
         arms: list[tuple[str, SoftArm, Any]],
         backend: str,
         package_dirs: Sequence[str] | None,
+        gravity: Any = None,
     ) -> None:
         if not arms:
             raise InvalidParameterError("a HybridRobot needs at least one soft arm, got none")
         self.robot = load_robot(robot, list(package_dirs or []))
+        if gravity is not None:
+            g = as_vector(gravity, "gravity", size=3)
+            self.robot.model.gravity = pin.Motion(g, np.zeros(3))
         mounts = []
         for k, entry in enumerate(arms):
             try:
@@ -144,14 +160,19 @@ class HybridRobot(RobotDynamics):
             rigid_damping=np.asarray(rigid.damping, dtype=float),
         )
         self.gravity = np.array(model.gravity.linear, dtype=float)
-        self._source = (robot, [(m.frame, m.arm, m.placement) for m in mounts], package_dirs)
+        self._source = (
+            robot,
+            [(m.frame, m.arm, m.placement) for m in mounts],
+            package_dirs,
+            None if gravity is None else self.gravity.copy(),
+        )
         super().__init__(model, layout, backend=backend)
 
     def __reduce__(self) -> tuple[Any, tuple[Any, ...]]:
         # Rebuilt from what it was made of on unpickling (Dask ships models to workers):
         # the compiled core holds C++ state that does not pickle.
-        robot, arms, package_dirs = self._source
-        return _rebuild, (robot, arms, self.backend.name, package_dirs)
+        robot, arms, package_dirs, gravity = self._source
+        return _rebuild, (robot, arms, self.backend.name, package_dirs, gravity)
 
     # ---- geometry and files --------------------------------------------------------------
 

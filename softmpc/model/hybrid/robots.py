@@ -115,14 +115,22 @@ class LoadedRobot:
         model: its Pinocchio model (fixed base).
         name: a short name (the example-robot-data name, the URDF file's stem, or the
             model's own name).
-        urdf_path: the URDF file it came from (None for a model given directly).
+        urdf_path: the URDF file it came from (None for a model or a text given directly).
         package_dirs: folders that ``package://`` mesh paths resolve against.
+        urdf_text: the URDF text it came from, when given as text (else None).
     """
 
     model: Any
     name: str
     urdf_path: Path | None = None
     package_dirs: list[str] = field(default_factory=list)
+    urdf_text: str | None = None
+
+    def urdf(self) -> str | None:
+        """Its URDF text (read from its file), or None for a model given directly."""
+        if self.urdf_text is not None:
+            return self.urdf_text
+        return None if self.urdf_path is None else self.urdf_path.read_text(encoding="utf-8")
 
     def geometry(self, kind: str) -> Any | None:
         """Its ``"visual"`` or ``"collision"`` GeometryModel, or None without a URDF.
@@ -130,9 +138,11 @@ class LoadedRobot:
         Raises:
             MissingDependencyError: a mesh file cannot be found.
         """
+        geometry_type = pin.GeometryType.VISUAL if kind == "visual" else pin.GeometryType.COLLISION
+        if self.urdf_text is not None:
+            return pin.buildGeomFromUrdfString(self.model, self.urdf_text, geometry_type)
         if self.urdf_path is None:
             return None
-        geometry_type = pin.GeometryType.VISUAL if kind == "visual" else pin.GeometryType.COLLISION
         try:
             return pin.buildGeomFromUrdf(
                 self.model, str(self.urdf_path), geometry_type, package_dirs=self.package_dirs
@@ -155,8 +165,8 @@ def load_robot(robot: Any, package_dirs: list[str] | None = None) -> LoadedRobot
     """The rigid robot of ``robot``: a Pinocchio model, a URDF path, or a robot name.
 
     Args:
-        robot: a ``pinocchio.Model``, a path to a ``.urdf`` file, or a name of
-            :data:`ROBOTS` (example-robot-data).
+        robot: a ``pinocchio.Model``, a path to a ``.urdf`` file, a URDF text (a string
+            starting with ``<``), or a name of :data:`ROBOTS` (example-robot-data).
         package_dirs: extra folders for ``package://`` mesh paths.
 
     Raises:
@@ -167,6 +177,12 @@ def load_robot(robot: Any, package_dirs: list[str] | None = None) -> LoadedRobot
     dirs = [*(package_dirs or []), *_share_dirs()]
     if isinstance(robot, pin.Model):
         loaded = LoadedRobot(robot.copy(), robot.name or "robot", None, dirs)
+    elif isinstance(robot, str) and robot.lstrip().startswith("<"):
+        try:
+            model = pin.buildModelFromXML(robot)
+        except (ValueError, RuntimeError) as exc:
+            raise InvalidParameterError(f"robot URDF text does not parse: {exc}") from None
+        loaded = LoadedRobot(model, model.name or "robot", None, dirs, urdf_text=robot)
     elif isinstance(robot, (str, Path)):
         path = Path(robot)
         if path.suffix.lower() == ".urdf" or path.is_file():
