@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -24,7 +25,13 @@ import numpy.typing as npt
 from softmpc._validation import as_array, as_real, as_vector, positive
 from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError
 from softmpc.model.arm import SoftArm
-from softmpc.model.contact.scenes import push_scene, table_scene, wall_scene
+from softmpc.model.contact.scenes import (
+    hold_hand,
+    hold_scene,
+    push_scene,
+    table_scene,
+    wall_scene,
+)
 from softmpc.model.contact.shapes import Primitive, RigidObject
 
 __all__ = [
@@ -335,6 +342,10 @@ class Scenario:
         description: one line.
         environment: arm -> the obstacles of the scenario, sized to the arm
             (:mod:`softmpc.model.contact.scenes`), or None: free space.
+        hand: arm -> the fixed base carrying the scenario's fingers, copies of the arm
+            (a :class:`~softmpc.model.hybrid.HybridRobot` without rigid joints; the
+            reference then has a component per finger segment), or None: the arm alone.
+        fingers: how many copies of the arm the scenario drives (1: the arm alone).
     """
 
     name: str
@@ -342,6 +353,8 @@ class Scenario:
     equation: str
     description: str
     environment: Callable[[SoftArm], tuple[Primitive | RigidObject, ...]] | None = None
+    hand: Callable[[SoftArm], Any] | None = None
+    fingers: int = 1
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -371,12 +384,23 @@ SCENARIOS: dict[str, Scenario] = {
         "over 2-2.5 s",
         wall_scene,
     ),
+    "hold": Scenario(
+        "hold",
+        interpolated((0.0, 1.0), ((0.1,) * 4, (0.1,) * 4)),
+        "contact",
+        "two fingers on a fixed palm squeeze a free cylinder (gravity on it) towards 0.1 rad each",
+        hold_scene,
+        hold_hand,
+        fingers=2,
+    ),
 }
 """Scenario name -> :class:`Scenario`: the paper's ramp (eq. 50) and sine (eq. 52), and the
-contact scenarios ``press``, ``push`` and ``wall`` (docs/contact.md, Scenarios)."""
+contact scenarios ``press``, ``push``, ``wall`` and ``hold`` (docs/contact.md, Scenarios)."""
 
 
-FREE_SPACE_SCENARIOS = tuple(sorted(k for k, s in SCENARIOS.items() if s.environment is None))
+FREE_SPACE_SCENARIOS = tuple(
+    sorted(k for k, s in SCENARIOS.items() if s.environment is None and s.hand is None)
+)
 """The scenarios without obstacles (``ramp``, ``sine``), which every tool runs."""
 
 
@@ -389,7 +413,7 @@ def free_space_scenario(name: str, where: str) -> Scenario:
     if name not in SCENARIOS:
         raise InvalidParameterError(f"scenario must be one of {sorted(SCENARIOS)}, got {name!r}")
     spec = SCENARIOS[name]
-    if spec.environment is not None:
+    if spec.environment is not None or spec.hand is not None:
         raise InvalidParameterError(
             f"{where} runs in free space: the {name} scenario meets obstacles (contact), which "
             f"it does not simulate; use softmpc run --scenario {name}, or one of "

@@ -62,7 +62,10 @@ def compute_metrics(result: SimulationResult, settle_band: float = 0.02) -> dict
         (``result.contacts``) adds ``contact_force_peak_n``, ``contact_force_mean_n`` and
         ``contact_force_final_n`` (of Σ_p |f_p| over the samples, [N]),
         ``contact_fraction`` (of samples touching anything), ``first_contact_s`` (None if
-        never) and ``penetration_max_mm`` (the deepest active gap).
+        never) and ``penetration_max_mm`` (the deepest active gap); with free objects,
+        per object, ``object_displacement_max_mm`` and ``object_displacement_final_mm`` (its
+        distance in the plane from its start) and ``object_speed_final_mm_s`` (over the
+        last sample).
     """
     if not isinstance(result, SimulationResult):
         raise SoftMPCTypeError(f"result must be a SimulationResult, got {type(result).__name__}")
@@ -122,4 +125,22 @@ def _contact_metrics(result: SimulationResult) -> dict[str, Any]:
         "penetration_max_mm": float(
             max(0.0, -contacts.gap[contacts.active].min(initial=0.0)) * 1e3
         ),
+        **_object_metrics(contacts.objects, result.t),
+    }
+
+
+def _object_metrics(objects: np.ndarray | None, t: np.ndarray) -> dict[str, Any]:
+    """The free objects' keys (one entry per object): how far each moved in the plane from
+    its start, at most and at the end [mm], and its speed over the last sample [mm/s]."""
+    if objects is None:
+        return {}
+    moved = np.linalg.norm(objects[:, :, :2] - objects[0, :, :2], axis=2) * 1e3
+    speed = np.zeros(objects.shape[1])
+    if objects.shape[0] > 1 and t[-1] > t[-2]:
+        step = np.linalg.norm(objects[-1, :, :2] - objects[-2, :, :2], axis=1)
+        speed = step * 1e3 / (t[-1] - t[-2])
+    return {
+        "object_displacement_max_mm": moved.max(axis=0),
+        "object_displacement_final_mm": moved[-1],
+        "object_speed_final_mm_s": speed,
     }

@@ -44,6 +44,7 @@ __all__ = [
     "positive_float",
     "progress_wanted",
     "run_scenario_options",
+    "scenario_hand",
 ]
 
 PROG = "softmpc"
@@ -266,6 +267,16 @@ def add_scenario_command(
     parser = add_command_parser(subparsers, name, help=help)
     add_scenario_options(parser, required=required)
     return parser
+
+
+def scenario_hand(scenario: str, arm: SoftArm) -> Any:
+    """The fixed base carrying copies of ``arm`` that ``scenario`` drives (``hold``'s
+    palm, :attr:`softmpc.references.Scenario.hand`), or None: the arm alone (an unknown
+    name too, which :func:`run_scenario_options` refuses)."""
+    from softmpc.references import SCENARIOS
+
+    spec = SCENARIOS.get(scenario)
+    return None if spec is None or spec.hand is None else spec.hand(arm)
 
 
 def run_scenario_options(

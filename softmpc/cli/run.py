@@ -11,6 +11,7 @@ from softmpc.cli.common import (
     add_scenario_command,
     load_arm_option,
     run_scenario_options,
+    scenario_hand,
 )
 from softmpc.cli.options import add_output_option
 from softmpc.cli.robot_options import add_robot_options, hybrid_from_args
@@ -63,6 +64,12 @@ def run(args: argparse.Namespace) -> int:
         raise InvalidParameterError(
             "--video draws the arm alone; with --robot write an HTML replay (--html)"
         )
+    hand = scenario_hand(args.scenario, arm)
+    if hand is not None and args.video is not None:
+        raise InvalidParameterError(
+            f"--video draws the arm alone; the {args.scenario} scenario drives "
+            f"{len(hand.arms)} fingers: write an HTML replay (--html)"
+        )
     # check_paths has checked the outputs' paths; what writing them needs is checked
     # before simulating too.
     if args.video is not None:
@@ -83,7 +90,7 @@ def run(args: argparse.Namespace) -> int:
         )
         print(f"wrote {', '.join(str(f) for f in files)}")
     if args.html is not None:
-        drawn = arm if robot is None else robot
+        drawn = robot if robot is not None else arm if hand is None else hand
         path = single.write_replay_file(result, drawn, args.html, force=args.force)
         print(f"wrote {path}")
     if args.mcap is not None:
@@ -91,7 +98,8 @@ def run(args: argparse.Namespace) -> int:
 
         settings = {"scenario": args.scenario, "controller": args.controller,
                     "t_final": args.t_final, "tau_limit": args.tau_limit}  # fmt: skip
-        path = save_mcap(result, args.mcap, arm if robot is None else robot, settings=settings)
+        logged = robot if robot is not None else arm if hand is None else hand
+        path = save_mcap(result, args.mcap, logged, settings=settings)
         print(f"wrote {path}")
     if args.video is not None:
         from softmpc.viz.video import write_video

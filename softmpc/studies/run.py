@@ -58,10 +58,12 @@ def check_scenario_fits(scenario: str, arm: SoftArm) -> Scenario:
         )
     spec = SCENARIOS[scenario]
     size = np.shape(spec.reference(0.0))[0]
-    if size != arm.n_segments:
+    fingers = spec.fingers
+    if size != arm.n_segments * fingers:
+        each = "" if fingers == 1 else f" ({fingers} fingers of {size // fingers})"
         raise InvalidParameterError(
-            f"the {scenario} scenario (eq. {spec.equation}) is for {size} segments, "
-            f"got an arm with {arm.n_segments}"
+            f"the {scenario} scenario (eq. {spec.equation}) is for {size // fingers} "
+            f"segments{each}, got an arm with {arm.n_segments}"
         )
     return spec
 
@@ -89,7 +91,8 @@ def run_scenario(
 
     Args:
         scenario: a key of :data:`softmpc.references.SCENARIOS` (``ramp``, ``sine``, and
-            ``press``, ``wall`` among the obstacles of their scene, sized to the arm).
+            ``press``, ``push``, ``wall`` among the obstacles of their scene, sized to the
+            arm; ``hold``: two copies of the arm on its scene's palm).
         controller: a registered controller name (``mpc``, ``pid``, ...).
         t_final: simulated time [s].
         arm: the arm (plant and, for a model-based controller, model); as many segments
@@ -116,7 +119,7 @@ def run_scenario(
         SimulationDiverged, ControllerError: from :func:`softmpc.simulate`.
     """
     spec = check_scenario_fits(scenario, arm)
-    plant = Plant(CurvatureDynamics(arm))
+    plant = Plant(CurvatureDynamics(arm) if spec.hand is None else spec.hand(arm))
     ctrl = plant_controller(
         controller,
         plant,

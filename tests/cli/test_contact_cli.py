@@ -3,11 +3,14 @@
 
 from __future__ import annotations
 
+import base64
 import json
+import re
 from pathlib import Path
 
 import numpy as np
 import pytest
+import umsgpack
 from cli_helpers import error_line
 
 from softmpc.cli import main
@@ -101,3 +104,32 @@ def test_an_empty_scene_file_is_named(tmp_path: Path, capsys) -> None:
     code = main(["run", "--scenario", "ramp", "--controller", "pid", "--scene", str(scene)])
     assert code == 2
     assert f"{scene}: the scene has no [[environment]] items" in error_line(capsys)
+
+
+def test_run_hold_writes_the_two_fingers_and_the_cylinder(tmp_path: Path, capsys) -> None:
+    """``softmpc run --scenario hold``: the metrics name the object, the run's NPZ holds both
+    fingers' coordinates and the cylinder's pose, the replay draws the palm's two arms and
+    the cylinder; --video (the arm alone's drawing) is refused before simulating."""
+    html = tmp_path / "hold.html"
+    argv = ["run", "--scenario", "hold", "--controller", "mpc", "--tau-limit", "0.02",
+            "--t-final", "0.002"]  # fmt: skip
+    code = main([*argv, "--out", str(tmp_path / "o"), "--html", str(html)])
+    out = capsys.readouterr().out
+    assert code == 0
+    metrics = _metrics(out)
+    assert len(metrics["object_displacement_max_mm"]) == 1
+    assert metrics["first_contact_s"] <= 0.001  # it starts touching both fingers (gap 0)
+    result = SimulationResult.load_npz(tmp_path / "o" / "hold_mpc.npz")
+    assert result.q.shape[1] == 4
+    assert result.contacts is not None
+    assert result.contacts.objects is not None
+    page = html.read_text(encoding="utf-8")
+    found = re.search(r'id="softmpc-commands">(.*?)</script>', page, re.S)
+    assert found is not None
+    paths = {
+        str(umsgpack.unpackb(base64.b64decode(c)).get("path")) for c in json.loads(found.group(1))
+    }
+    assert "/softmpc/mount1" in paths  # the second finger's node
+    assert "/softmpc/environment/obstacle0" in paths  # the cylinder
+    assert main([*argv, "--video", str(tmp_path / "hold.gif")]) == 2
+    assert "drives 2 fingers" in error_line(capsys)
