@@ -1,0 +1,116 @@
+"""A spatial arm's body in contact: its segments' arcs in 3-D and their Jacobians.
+
+The :class:`~softmpc.model.contact.body.ArmBody` of a
+:class:`~softmpc.model.spatial.arm.SpatialArm` (docs/model.md, section 9): segment i leaves
+its base frame (o_i, R_i) along R_i ẑ and bends towards R_i (cos φ, sin φ, 0), φ =
+atan2(by, bx), with curvature κ = θ/ℓ over its length ℓ = L (1 + e), θ = |b| (eq. (G1) with
+t = R_i ẑ, b = R_i (cos φ, sin φ, 0); straight, b is R_i x̂ and κ = 0). The backbone point
+at fraction f and its frame's angular velocity come from the spatial kinematics' jets
+(:mod:`softmpc.model.spatial.kinematics`):
+
+    J_c = ∂c/∂q (its ``point_kinematics``),
+    J_ω: R_k vee(∂R_k'/∂x R_k'ᵀ) for a coordinate x of a segment k before i (the whole
+         segment's turn), R_i vee(∂R_f/∂x R_fᵀ) for one of segment i (the sub-arc's turn),
+
+so :class:`~softmpc.model.contact.body.ArmContactModel` takes a spatial arm's contacts with
+no change: the same search, force law and Q = Σ J_xᵀ f (eq. (C4)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from softmpc.errors import SoftMPCTypeError
+from softmpc.model.contact.geometry import BodyArcs
+from softmpc.model.spatial.arm import SpatialArm
+from softmpc.model.spatial.kinematics import local_geometry
+
+__all__ = ["SpatialArmBody"]
+
+
+def _frames(rows: np.ndarray, lengths: np.ndarray) -> np.ndarray:
+    p, R = local_geometry(rows, lengths, order=1)
+    frames = np.empty((rows.shape[0] + 1, 4, 4))
+    frames[0] = np.eye(4)
+    for i in range(rows.shape[0]):
+        T = np.eye(4)
+        T[:3, :3], T[:3, 3] = R.value[i], p.value[i]
+        frames[i + 1] = frames[i] @ T
+    return frames
+
+
+def _vee_rates(R: object) -> np.ndarray:
+    """ω_j = vee(∂R/∂x_j Rᵀ) per segment, shape (n, 3, 3): a rotation jet's angular
+    Jacobian in its base frame by (bx, by, e)."""
+    value, grad = R.value, R.grad  # type: ignore[attr-defined]
+    A = np.einsum("nabj,ncb->nacj", grad, value)
+    result: np.ndarray = np.stack((A[:, 2, 1], A[:, 0, 2], A[:, 1, 0]), axis=1)
+    return result
+
+
+class SpatialArmBody:
+    """A spatial arm's body: each segment a tube of its ``radius`` along its 3-D arc.
+
+    Args:
+        arm: the spatial arm (its world frame is segment 1's base frame).
+
+    Raises:
+        SoftMPCTypeError: ``arm`` is not a SpatialArm.
+    """
+
+    def __init__(self, arm: SpatialArm) -> None:
+        if not isinstance(arm, SpatialArm):
+            raise SoftMPCTypeError(f"arm must be a SpatialArm, got {type(arm).__name__}")
+        self.arm = arm
+        self.n = arm.n_coordinates
+        self._lengths = arm.lengths
+        self._radii = np.array([s.radius for s in arm.segments])
+        self._columns = arm.coordinate_columns >= 0  # (segments, 3): the (bx, by, e) in q
+
+    def arcs(self, q: np.ndarray) -> BodyArcs:
+        """The arcs at q, shape (n_coordinates,)."""
+        rows = self.arm.segment_coordinates(q)
+        frames = _frames(rows, self._lengths)[:-1]
+        theta = np.hypot(rows[:, 0], rows[:, 1])
+        direction = np.zeros((rows.shape[0], 3))
+        bent = theta > 0.0
+        direction[bent, :2] = rows[bent, :2] / theta[bent, None]
+        direction[~bent, 0] = 1.0
+        length = self._lengths * (1.0 + rows[:, 2])
+        return BodyArcs(
+            frames[:, :3, 3].copy(),
+            frames[:, :3, 2].copy(),
+            np.einsum("kab,kb->ka", frames[:, :3, :3], direction),
+            theta / length,
+            length,
+            self._radii.copy(),
+        )
+
+    def followed(self) -> np.ndarray:
+        """Every segment but the last continues into the next."""
+        return np.arange(self._lengths.shape[0]) < self._lengths.shape[0] - 1
+
+    def jacobians(
+        self, q: np.ndarray, segments: np.ndarray, fractions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """(J_c (k, 3, n) [m per unit of q], J_ω (k, 3, n)) of the backbone points at
+        ``fractions`` (k,) of the arcs ``segments`` (k,) (module docstring)."""
+        rows = self.arm.segment_coordinates(q)
+        lengths = self._lengths
+        frames = _frames(rows, lengths)
+        base_R, origins = frames[:, :3, :3], frames[:, :3, 3]
+        p_tip, R_tip = local_geometry(rows, lengths, order=1)
+        moves = np.einsum("kab,kbj->kaj", base_R[:-1], p_tip.grad)
+        turns = np.einsum("kab,kbj->kaj", base_R[:-1], _vee_rates(R_tip))
+        k, n_seg = segments.shape[0], lengths.shape[0]
+        J_c = np.zeros((k, 3, n_seg, 3))
+        J_w = np.zeros((k, 3, n_seg, 3))
+        for row, (i, f) in enumerate(zip(segments.astype(int), fractions, strict=True)):
+            p_f, R_f = local_geometry(rows, lengths, order=1, fraction=float(max(f, 1e-12)))
+            point = origins[i] + base_R[i] @ p_f.value[i]
+            J_c[row, :, i] = base_R[i] @ p_f.grad[i]
+            J_w[row, :, i] = base_R[i] @ _vee_rates(R_f)[i]
+            for j in range(i):
+                J_c[row, :, j] = moves[j] + np.cross(turns[j].T, point - origins[j + 1]).T
+                J_w[row, :, j] = turns[j]
+        return J_c[..., self._columns], J_w[..., self._columns]
