@@ -16,6 +16,7 @@ from softmpc.cli.common import (
     load_arm_option,
     positive_float,
     run_scenario_options,
+    scenario_hand,
 )
 from softmpc.cli.options import port_number
 from softmpc.cli.robot_options import add_robot_options, hybrid_from_args
@@ -85,7 +86,7 @@ def run(args: argparse.Namespace) -> int:
     from softmpc.viz.live import LiveViewer
 
     result = run_scenario_options(args, arm, robot)
-    with LiveViewer(arm if robot is None else robot) as viewer:
+    with LiveViewer(_drawn(args, arm, robot)) as viewer:
         print(f"viewer: {viewer.url}  (Ctrl-C to stop)", flush=True)
         return _played(lambda: viewer.play(result, speed=args.speed, loop=args.loop))
 
@@ -108,13 +109,20 @@ def _play_elsewhere(args: argparse.Namespace, arm: SoftArm, robot: Any) -> int:
 
     run = args.recording if args.recording is not None else run_scenario_options(args, arm, robot)
     port = DEFAULT_PORT if args.port is None else args.port
-    with FoxgloveViewer(
-        arm if robot is None else robot, port=port, host=args.host, allow_remote=args.allow_remote
-    ) as viewer:
+    drawn = arm if args.recording is not None else _drawn(args, arm, robot)
+    with FoxgloveViewer(drawn, port=port, host=args.host, allow_remote=args.allow_remote) as viewer:
         viewer.advertise(run)
         print(f"foxglove: {viewer.url}  (in Foxglove: Open connection, Foxglove WebSocket; "
               "Ctrl-C to stop)", flush=True)  # fmt: skip
         return _played(lambda: viewer.play(run, speed=args.speed, loop=args.loop))
+
+
+def _drawn(args: argparse.Namespace, arm: SoftArm, robot: Any) -> Any:
+    """What a run shows: the robot carrying the arm, the scenario's hand, or the arm."""
+    if robot is not None:
+        return robot
+    hand = scenario_hand(args.scenario, arm)
+    return arm if hand is None else hand
 
 
 def _played(play: Callable[[], object]) -> int:

@@ -447,41 +447,62 @@ class _Scene:
     def __init__(self, model: Any, recording: RunRecording) -> None:
         self.recording = recording
         self.robot = None if isinstance(model, SoftArm) else model
-        self.arm: SoftArm = model if self.robot is None else model.arms[0]
-        self.widths = [2.0 * s.radius for s in self.arm.segments]
+        self.arms: list[SoftArm] = [model] if self.robot is None else list(model.arms)
+        self.arm = self.arms[0]
+        self._slices = (
+            [slice(0, self.arm.n_segments)]
+            if self.robot is None
+            else [block.q_slice for block in model.layout.blocks]
+        )
 
-    def _placed(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """The arm's backbone points (p, 3) in the world, and a robot's joint origins."""
+    def _placed(self, q: np.ndarray) -> tuple[list[np.ndarray], np.ndarray]:
+        """Each arm's backbone points (p, 3) in the world, and a robot's joint origins."""
         r = self.recording.n_rigid
-        points = arc_points(q[r:], self.arm, _ARC_SAMPLES)
-        points = np.hstack((points, np.zeros((points.shape[0], 3 - points.shape[1]))))
+        bases = None if self.robot is None else self.robot.base_placements(q)
+        placed = []
+        for k, (arm, own) in enumerate(zip(self.arms, self._slices, strict=True)):
+            points = arc_points(q[own], arm, _ARC_SAMPLES)
+            points = np.hstack((points, np.zeros((points.shape[0], 3 - points.shape[1]))))
+            if bases is not None:  # base_placements also places the robot's joints
+                points = points @ bases[k].rotation.T + bases[k].translation
+            placed.append(points)
         if self.robot is None:
-            return points, np.empty((0, 3))
-        base = self.robot.base_placements(q)[0]  # also places the robot's joints
+            return placed, np.empty((0, 3))
         joints = np.array([self.robot.data.oMi[j].translation for j in range(1, r + 1)])
-        return points @ base.rotation.T + base.translation, joints
+        return placed, joints.reshape(-1, 3)
 
     def markers(self, k: int, ns: int) -> Any:
         r = self.recording
         out = []
-        points, joints = self._placed(r.q[k])
-        for i, width in enumerate(self.widths):
-            piece = points[i * _ARC_SAMPLES : (i + 1) * _ARC_SAMPLES + 1]
-            out.append(ros.marker(ns, WORLD, "arm", i, ros.LINE_STRIP, piece, width, _ARM_RGBA))
-        width = max(self.widths)
-        boundaries = points[::_ARC_SAMPLES]
-        out.append(
-            ros.marker(
-                ns, WORLD, "boundaries", 0, ros.SPHERE_LIST, boundaries, 1.3 * width, _BOUNDARY_RGBA
-            )
-        )
-        if r.q_ref is not None:
-            ghost, _ = self._placed(r.q_ref[k])
+        placed, joints = self._placed(r.q[k])
+        width = max(2.0 * s.radius for arm in self.arms for s in arm.segments)
+        piece_id = 0
+        for a, (arm, points) in enumerate(zip(self.arms, placed, strict=True)):
+            for i, segment in enumerate(arm.segments):
+                piece = points[i * _ARC_SAMPLES : (i + 1) * _ARC_SAMPLES + 1]
+                out.append(
+                    ros.marker(
+                        ns, WORLD, "arm", piece_id, ros.LINE_STRIP, piece,
+                        2.0 * segment.radius, _ARM_RGBA,
+                    )
+                )  # fmt: skip
+                piece_id += 1
+            boundaries = points[::_ARC_SAMPLES]
             out.append(
                 ros.marker(
-                    ns, WORLD, "reference", 0, ros.LINE_STRIP, ghost, 1.2 * width, _REFERENCE_RGBA
+                    ns, WORLD, "boundaries", a, ros.SPHERE_LIST, boundaries, 1.3 * width,
+                    _BOUNDARY_RGBA,
                 )
-            )
+            )  # fmt: skip
+        if r.q_ref is not None:
+            ghosts, _ = self._placed(r.q_ref[k])
+            for a, ghost in enumerate(ghosts):
+                out.append(
+                    ros.marker(
+                        ns, WORLD, "reference", a, ros.LINE_STRIP, ghost, 1.2 * width,
+                        _REFERENCE_RGBA,
+                    )
+                )  # fmt: skip
         if joints.shape[0]:
             out.append(
                 ros.marker(ns, WORLD, "robot", 0, ros.LINE_STRIP, joints, 2 * width, _ROBOT_RGBA)

@@ -109,11 +109,13 @@ def test_an_empty_scene_file_is_named(tmp_path: Path, capsys) -> None:
 def test_run_hold_writes_the_two_fingers_and_the_cylinder(tmp_path: Path, capsys) -> None:
     """``softmpc run --scenario hold``: the metrics name the object, the run's NPZ holds both
     fingers' coordinates and the cylinder's pose, the replay draws the palm's two arms and
-    the cylinder; --video (the arm alone's drawing) is refused before simulating."""
+    the cylinder, the MCAP log keeps the run; --video (the arm alone's drawing) is refused
+    before simulating."""
     html = tmp_path / "hold.html"
     argv = ["run", "--scenario", "hold", "--controller", "mpc", "--tau-limit", "0.02",
             "--t-final", "0.002"]  # fmt: skip
-    code = main([*argv, "--out", str(tmp_path / "o"), "--html", str(html)])
+    mcap = tmp_path / "hold.mcap"
+    code = main([*argv, "--out", str(tmp_path / "o"), "--html", str(html), "--mcap", str(mcap)])
     out = capsys.readouterr().out
     assert code == 0
     metrics = _metrics(out)
@@ -131,5 +133,9 @@ def test_run_hold_writes_the_two_fingers_and_the_cylinder(tmp_path: Path, capsys
     }
     assert "/softmpc/mount1" in paths  # the second finger's node
     assert "/softmpc/environment/obstacle0" in paths  # the cylinder
+    from softmpc.io.mcap_log import read_result
+
+    logged = read_result(mcap)  # each finger's markers drawn, the coordinates kept
+    np.testing.assert_allclose(logged.q, result.q)
     assert main([*argv, "--video", str(tmp_path / "hold.gif")]) == 2
     assert "drives 2 fingers" in error_line(capsys)
