@@ -1312,11 +1312,11 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"a plant of 2 arms drives them by the ideal torque \(u = τ on every segment\) in this "
         r"step, got the actuator PressureLag",
     ),
-    ("Plant", "environment: fixed base (no rigid joints)"): (
+    ("Plant", "free objects: a fixed base (no rigid joints)"): (
         InvalidParameterError,
         V,
-        r"contact with an environment covers arms on a fixed base in this step, got a robot "
-        r"with 2 rigid joints \(they would move the arms' bases\)",
+        r"free objects move in the world's x-y plane, which a robot's rigid joints could turn "
+        r"its arms out of: give them a fixed base, got 2 rigid joints",
     ),
     ("Plant", "free objects: every arm in the world's x-y plane"): (
         InvalidParameterError,

@@ -1209,9 +1209,10 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule(
         "Plant",
-        "environment: fixed base (no rigid joints)",
+        "free objects: a fixed base (no rigid joints)",
         lambda _: softmpc.Plant(
-            pendulum_finger(), environment=[softmpc.Plane((0, -1, 0), (0, 1, 0))]
+            pendulum_finger(),
+            environment=[softmpc.RigidObject(softmpc.Sphere((0, 0, -1.0), 0.01), mass=0.01)],
         ),
     ),
     Rule(

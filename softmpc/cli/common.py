@@ -247,8 +247,9 @@ def add_scenario_options(parser: argparse.ArgumentParser, *, required: bool) -> 
         default=None,
         metavar="FILE",
         help="obstacles and free objects from a TOML scene file ([[environment]] tables: plane, "
-        "sphere, cylinder, box, object; docs/contact.md) the arm's body touches; with a contact "
-        "scenario (press, push, wall) they replace its own (default: the scenario's, none for ramp "
+        "sphere, cylinder, box, object; docs/contact.md) the arm's body touches, in the arm's "
+        "frame (with --robot: the robot's world; fixed shapes only); with a contact scenario "
+        "(press, push, wall, hold) they replace its own (default: the scenario's, none for ramp "
         "and sine)",
     )
     add_simulation_options(parser, "simulated time [s]")
@@ -314,10 +315,6 @@ def run_scenario_options(
                 f"{scene}: the scene has no [[environment]] items; give one with obstacles or "
                 "objects, or leave out --scene for free space"
             )
-        if robot is not None:
-            raise InvalidParameterError(
-                "--scene puts obstacles around an arm alone; a run with --robot takes none"
-            )
     ideal = arm.actuator is None
     if limit is None and ideal and "needs-limits" in CONTROLLERS[args.controller].tags:
         raise InvalidParameterError(
@@ -336,6 +333,7 @@ def run_scenario_options(
             t_final=args.t_final,
             tau_min=None if limit is None else -limit,
             tau_max=limit,
+            environment=environment,
         )
     return single.run_scenario(
         args.scenario,

@@ -139,3 +139,25 @@ def test_run_hold_writes_the_two_fingers_and_the_cylinder(tmp_path: Path, capsys
     np.testing.assert_allclose(logged.q, result.q)
     assert main([*argv, "--video", str(tmp_path / "hold.gif")]) == 2
     assert "drives 2 fingers" in error_line(capsys)
+
+
+def test_a_scene_around_a_robot_is_in_its_world_frame(tmp_path: Path, capsys) -> None:
+    """``--robot`` with ``--scene``: a ball around the Panda-carried finger's tip (its world
+    position at the start) is refused as the arm starting inside it, and one far away runs."""
+    import softmpc
+    from softmpc.references import paper_ramp
+    from softmpc.studies.hybrid.scenarios import start_pose
+
+    robot = softmpc.HybridRobot("panda", "panda_hand", softmpc.PAPER_ARM, backend="numpy")
+    q0 = np.r_[start_pose(robot), paper_ramp(0.0)]  # where the run starts
+    tip = robot.tip_position(q0).tolist()
+    argv = ["run", "--robot", "panda", "--mount", "panda_hand", "--scenario", "ramp",
+            "--controller", "mpc", "--t-final", "0.002", "--scene"]  # fmt: skip
+    for name, centre, code in (("inside", tip, 2), ("far", [2.0, 2.0, 2.0], 0)):
+        scene = tmp_path / f"{name}.toml"
+        scene.write_text(f'[[environment]]\ntype = "sphere"\ncenter = {centre}\nradius = 0.01\n')
+        assert main([*argv, str(scene)]) == code
+        if code:
+            assert "the arm starts inside environment[0] (Sphere)" in error_line(capsys)
+        else:
+            assert _metrics(capsys.readouterr().out)["contact_fraction"] == 0.0

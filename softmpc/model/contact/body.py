@@ -22,7 +22,7 @@ from typing import NamedTuple, Protocol
 
 import numpy as np
 
-from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
+from softmpc.errors import ShapeError, SoftMPCTypeError
 from softmpc.model.arm import SoftArm
 from softmpc.model.contact.force import (
     ContactForceJacobians,
@@ -40,14 +40,7 @@ from softmpc.model.contact.geometry import (
 from softmpc.model.contact.shapes import Box, Cylinder, Plane, Primitive, Sphere
 from softmpc.model.kinematics import point_kinematics, segment_frames
 
-__all__ = [
-    "ArmBody",
-    "ArmContactModel",
-    "ArmContacts",
-    "ArmsBody",
-    "PlacedArmBody",
-    "PlanarArmBody",
-]
+__all__ = ["ArmBody", "ArmContactModel", "ArmContacts", "PlanarArmBody"]
 
 _FD_STEP = 1e-7  # central-difference step of ∂Q/∂q [rad]
 
@@ -119,115 +112,6 @@ class PlanarArmBody:
         before = np.arange(n)[None, :] < segments[:, None]
         own = np.arange(n)[None, :] == segments[:, None]
         J_w[:, 2, :] = -(before + own * fractions[:, None])
-        return J_c, J_w
-
-
-class PlacedArmBody:
-    """An arm's body whose base frame sits at a fixed pose in the world: x_world = R x + p.
-
-    Its arcs' origins are moved and their directions turned by R, and so are its Jacobians
-    (J_c' = R J_c, J_ω' = R J_ω): the contacts of an arm mounted on a fixed base.
-
-    Args:
-        body: the arm's body in its base frame (a :class:`SoftArm`: its
-            :class:`PlanarArmBody`).
-        rotation: R, the base frame's axes in the world, shape (3, 3), orthonormal.
-        translation: p, the base frame's origin in the world, shape (3,), [m].
-    """
-
-    def __init__(self, body: ArmBody | SoftArm, rotation: np.ndarray, translation: np.ndarray):
-        self.body: ArmBody = PlanarArmBody(body) if isinstance(body, SoftArm) else body
-        self.n = self.body.n
-        self.rotation = np.asarray(rotation, dtype=float).reshape(3, 3)
-        self.translation = np.asarray(translation, dtype=float).reshape(3)
-
-    def arcs(self, q: np.ndarray) -> BodyArcs:
-        """The body's arcs at q in the world."""
-        arcs = self.body.arcs(q)
-        turn = self.rotation.T
-        return arcs._replace(
-            origin=arcs.origin @ turn + self.translation,
-            tangent=arcs.tangent @ turn,
-            bend=arcs.bend @ turn,
-        )
-
-    def followed(self) -> np.ndarray:
-        """The body's own junctions."""
-        return self.body.followed()
-
-    def jacobians(
-        self, q: np.ndarray, segments: np.ndarray, fractions: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """The body's (J_c, J_ω), turned into the world."""
-        J_c, J_w = self.body.jacobians(q, segments, fractions)
-        R = self.rotation
-        return np.einsum("ab,kbn->kan", R, J_c), np.einsum("ab,kbn->kan", R, J_w)
-
-
-class ArmsBody:
-    """Several arms' bodies as one: q = (q_0, q_1, ...), each arm's coordinates at its
-    offset, the arcs arm after arm (arm 0's segments first) and no junction between arms.
-
-    Args:
-        bodies: each arm's body in the world (e.g. a :class:`PlacedArmBody`).
-        starts: each body's first coordinate in q.
-        n: the size of q.
-
-    Raises:
-        InvalidParameterError: no body, or a body whose coordinates leave q.
-    """
-
-    def __init__(self, bodies: Sequence[ArmBody], starts: Sequence[int], n: int) -> None:
-        self.bodies = tuple(bodies)
-        self.starts = tuple(int(s) for s in starts)
-        self.n = int(n)
-        if not self.bodies or len(self.starts) != len(self.bodies):
-            raise InvalidParameterError(
-                f"ArmsBody needs one start per body, got {len(self.bodies)} bodies and "
-                f"{len(self.starts)} starts"
-            )
-        for k, (body, start) in enumerate(zip(self.bodies, self.starts, strict=True)):
-            if start < 0 or start + body.n > self.n:
-                raise InvalidParameterError(
-                    f"body {k}'s coordinates {start}..{start + body.n - 1} must lie in q of "
-                    f"size {self.n}"
-                )
-        counts = [body.arcs(np.zeros(body.n)).length.shape[0] for body in self.bodies]
-        self.first_arc = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(int)
-        self._owner = np.repeat(np.arange(len(counts)), counts)
-
-    def _q(self, q: np.ndarray, k: int) -> np.ndarray:
-        return q[self.starts[k] : self.starts[k] + self.bodies[k].n]
-
-    def arcs(self, q: np.ndarray) -> BodyArcs:
-        """Every arm's arcs at q, arm after arm."""
-        parts = [body.arcs(self._q(q, k)) for k, body in enumerate(self.bodies)]
-        return BodyArcs(*(np.concatenate(field) for field in zip(*parts, strict=True)))
-
-    def followed(self) -> np.ndarray:
-        """Each arm's junctions (an arm's last arc continues into no other)."""
-        return np.concatenate([body.followed() for body in self.bodies])
-
-    def arm_of(self, arcs: np.ndarray) -> np.ndarray:
-        """The arm of each arc index in ``arcs``."""
-        result: np.ndarray = self._owner[np.asarray(arcs, dtype=int)]
-        return result
-
-    def jacobians(
-        self, q: np.ndarray, segments: np.ndarray, fractions: np.ndarray
-    ) -> tuple[np.ndarray, np.ndarray]:
-        """(J_c, J_ω) of each point over the whole q: its arm's columns, zero elsewhere."""
-        k = segments.shape[0]
-        J_c, J_w = np.zeros((k, 3, self.n)), np.zeros((k, 3, self.n))
-        owner = self.arm_of(segments)
-        for a, body in enumerate(self.bodies):
-            rows = np.flatnonzero(owner == a)
-            if not rows.size:
-                continue
-            local = segments[rows] - self.first_arc[a]
-            jc, jw = body.jacobians(self._q(q, a), local, fractions[rows])
-            columns = slice(self.starts[a], self.starts[a] + body.n)
-            J_c[rows, :, columns], J_w[rows, :, columns] = jc, jw
         return J_c, J_w
 
 

@@ -12,9 +12,10 @@ contacts enter the arm's equation of motion (2) as the generalized force
 
 and each arm–object pair's reaction −f_p acts on its object at the contact point. The
 objects' state o is the plant's internal state after the actuator's and the viscoelastic
-branches'. This step covers planar arms on a fixed base (no rigid joints): an arm alone, or
-a :class:`~softmpc.model.hybrid.HybridRobot` carrying several, each arm's body placed where
-its base frame is; the objects move in the world's x-y plane (3 degrees of freedom each).
+branches'. The arms are planar: an arm alone, or the arms a
+:class:`~softmpc.model.hybrid.HybridRobot` carries, each arm's body where its base frame is
+at q (:mod:`softmpc.model.contact.mounted`); free objects move in the world's x-y plane (3
+degrees of freedom each), among arms on a fixed base that bend in it.
 """
 
 from __future__ import annotations
@@ -23,23 +24,16 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-import pinocchio as pin
 
 from softmpc.errors import InvalidParameterError, SoftMPCTypeError
-from softmpc.model.contact.body import (
-    ArmBody,
-    ArmContactModel,
-    ArmContacts,
-    ArmsBody,
-    PlacedArmBody,
-    PlanarArmBody,
-)
+from softmpc.model.contact.body import ArmContactModel, ArmContacts
 from softmpc.model.contact.geometry import Placement, fixed
+from softmpc.model.contact.mounted import MountedArmsBody, arms_body
 from softmpc.model.contact.objects import PlanarObjects
 from softmpc.model.contact.shapes import Box, Cylinder, Plane, Primitive, RigidObject, Sphere
 from softmpc.model.dynamics import RobotDynamics
 
-__all__ = ["START_TOLERANCE", "PlantEnvironment", "arms_body"]
+__all__ = ["START_TOLERANCE", "PlantEnvironment"]
 
 START_TOLERANCE = 1e-6
 """How deep [m] the arm's body may start inside an obstacle or object (a run starting in
@@ -62,58 +56,15 @@ def _checked_items(environment: object) -> tuple[Primitive | RigidObject, ...]:
     return items
 
 
-def arms_body(dynamics: RobotDynamics, *, planar_world: bool = False) -> ArmBody:
-    """The body of ``dynamics``' arms in its world frame, for a model without rigid joints.
-
-    An arm alone is its :class:`~softmpc.model.contact.body.PlanarArmBody` (its base frame
-    is the world's); arms on a fixed base are one
-    :class:`~softmpc.model.contact.body.ArmsBody` of each arm's body placed at its base
-    frame's pose (Pinocchio's forward kinematics of the model's base frames, which no
-    coordinate moves).
-
-    Args:
-        dynamics: the model (no rigid joints).
-        planar_world: whether every arm must bend in the world's x-y plane (free objects
-            move in it): its base frame's z axis along ±z.
-
-    Raises:
-        InvalidParameterError: ``planar_world`` and an arm out of that plane.
-    """
-    blocks = dynamics.layout.blocks
-    if len(blocks) == 1 and dynamics.layout.n_rigid == 0:
-        base = _base_poses(dynamics)[0]
-        if np.allclose(base.rotation, np.eye(3)) and not base.translation.any():
-            return PlanarArmBody(blocks[0].arm)
-    bodies = []
-    for k, (block, pose) in enumerate(zip(blocks, _base_poses(dynamics), strict=True)):
-        normal = pose.rotation[:, 2]
-        if planar_world and not np.allclose(np.abs(normal), (0.0, 0.0, 1.0), atol=1e-9):
-            raise InvalidParameterError(
-                f"free objects move in the world's x-y plane, so every arm must bend in it: "
-                f"arm {k}'s base frame has its z axis along {np.round(normal, 9).tolist()}, "
-                "expected (0, 0, ±1)"
-            )
-        bodies.append(PlacedArmBody(block.arm, pose.rotation, pose.translation))
-    return ArmsBody(bodies, [b.q_start for b in blocks], dynamics.n)
-
-
-def _base_poses(dynamics: RobotDynamics) -> list[Any]:
-    """Each arm's base frame in the world (``pinocchio.SE3``), at the model's neutral q."""
-    model = dynamics.model
-    data = model.createData()
-    pin.framesForwardKinematics(model, data, pin.neutral(model))
-    bases, _ = dynamics.layout.frame_names()
-    return [data.oMf[model.getFrameId(name)].copy() for name in bases]
-
-
 class PlantEnvironment:
     """The obstacles and free objects of a plant, and its arm's contact pairs with them.
 
     Args:
         dynamics: the plant's dynamics: a planar arm alone (a
-            :class:`~softmpc.model.dynamics.CurvatureDynamics`) or arms on a fixed base (a
-            :class:`~softmpc.model.hybrid.HybridRobot` without rigid joints), each arm's body
-            where its base frame is in the world (:func:`arms_body`).
+            :class:`~softmpc.model.dynamics.CurvatureDynamics`) or a
+            :class:`~softmpc.model.hybrid.HybridRobot` carrying planar arms, each arm's body
+            where its base frame is in the world
+            (:func:`~softmpc.model.contact.mounted.arms_body`).
         environment: a sequence of fixed :class:`~softmpc.model.contact.shapes.Plane`,
             ``Sphere``, ``Cylinder`` and ``Box`` items and free
             :class:`~softmpc.model.contact.shapes.RigidObject` items (at least one item).
@@ -131,9 +82,9 @@ class PlantEnvironment:
 
     Raises:
         SoftMPCTypeError: not a sequence, or an item of another type.
-        InvalidParameterError: an empty sequence, a robot with rigid joints (contact covers
-            fixed bases in this step), free objects with an arm whose plane is not the
-            world's x-y plane, or the objects' own errors
+        InvalidParameterError: an empty sequence, free objects with a robot's rigid joints
+            or with an arm whose plane is not the world's x-y plane, or the objects' own
+            errors
             (:class:`~softmpc.model.contact.free_body.FreeBodies`: one starting inside a
             fixed shape, out of the plane, ...).
     """
@@ -145,19 +96,15 @@ class PlantEnvironment:
                 "environment must hold at least one obstacle, got an empty sequence (pass "
                 "environment=None for free space)"
             )
-        if dynamics.n_rigid:
-            raise InvalidParameterError(
-                "contact with an environment covers arms on a fixed base in this step, got a "
-                f"robot with {dynamics.n_rigid} rigid joints (they would move the arms' bases)"
-            )
         self.fixed: tuple[Primitive, ...] = tuple(
             i for i in given if not isinstance(i, RigidObject)
         )
         free = tuple(i for i in given if isinstance(i, RigidObject))
+        body = arms_body(dynamics, planar_world=bool(free))
         gravity = [float(g) for g in dynamics.model.gravity.linear]
         self.objects = None if not free else PlanarObjects(free, self.fixed, gravity)
         self.items: tuple[Primitive, ...] = self.fixed + tuple(o.shape for o in free)
-        self.model = ArmContactModel(arms_body(dynamics, planar_world=bool(free)), self.items)
+        self.model = ArmContactModel(body, self.items)
         self.n_pairs = self.model.n_pairs
         self.n_states = 0 if self.objects is None else self.objects.size
         self._fixed_placements = tuple(fixed(item) for item in self.fixed)
@@ -240,7 +187,7 @@ class PlantEnvironment:
                 else f"free object {j - len(self.fixed)} ({type(self.items[j]).__name__})"
             )
             body = self.model.body
-            if isinstance(body, ArmsBody):
+            if isinstance(body, MountedArmsBody):
                 a = int(body.arm_of(np.array([i]))[0])
                 where = f"arm {a}'s segment {i - int(body.first_arc[a]) + 1}"
             else:

@@ -273,6 +273,7 @@ def run_robot(
     actuator: Any = None,
     tau_min: npt.ArrayLike | None = None,
     tau_max: npt.ArrayLike | None = None,
+    environment: Any = None,
 ) -> SimulationResult:
     """The finger tracks ``finger_reference`` while the mount holds or moves along a line.
 
@@ -289,6 +290,8 @@ def run_robot(
         actuator: the finger's actuator (None: its arm's own, else the ideal torque).
         tau_min: the finger's lower torque limit [N·m] (scalar or (n_soft,)), or None.
         tau_max: its upper torque limit [N·m], or None; give both or neither.
+        environment: fixed obstacles in the robot's world frame that the finger touches
+            (:class:`~softmpc.model.plant.Plant`'s ``environment``), or None: free space.
 
     Returns:
         The run, from the reference at t = 0 at rest, the rigid joints at
@@ -300,7 +303,8 @@ def run_robot(
     reference = RobotReference(rigid, finger_reference)
     q0 = reference(0.0)
     controller = _controller(robot, soft, q0, control_dt, actuator, tau_min, tau_max)
-    return simulate(Plant(robot, actuator), controller, reference, t_final, control_dt, q0=q0)
+    plant = Plant(robot, actuator, environment=environment)
+    return simulate(plant, controller, reference, t_final, control_dt, q0=q0)
 
 
 def run_carry(
