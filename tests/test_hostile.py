@@ -500,8 +500,15 @@ def option_cases(draw: st.DrawFn) -> tuple[list[str], tuple[str, ...], dict[str,
             and "needs-limits" in CONTROLLERS[value].tags
         ):
             argv += draw(st.sampled_from([[], ["--tau-limit", "0.5"]]))
-        if (option, value) in (("--controller", "nonlinear-mpc"), ("--integrator", "radau")):
-            argv[argv.index("0.01")] = "0.002"  # ~10 ms (SQP) and ~0.3-2 s (Radau) a period
+        slow = (
+            ("--controller", "nonlinear-mpc"),
+            ("--integrator", "radau"),
+            ("--scenario", "hold"),
+        )
+        if (option, value) in slow:
+            # ~10 ms (SQP), ~0.3-2 s (Radau) and ~1 s (hold's two fingers and free cylinder
+            # on the NumPy path) a period
+            argv[argv.index("0.01")] = "0.002"
         names = (option, option.lstrip("-").replace("-", "_"), value, "tau-limit", "robot")
         return argv, names, {"option": option, "value": value}
     if command == "sweep":
