@@ -771,7 +771,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("arm file", "no unknown top-level keys"): (
         ConfigError,
         V,
-        r"unknown key 'gravity_vector'; did you mean 'gravity'\? \(valid keys: gravity, segments\)",
+        r"unknown key 'gravity_vector'; did you mean 'gravity'\? \(valid keys: environment, "
+        r"gravity, segments\)",
     ),
     ("arm file", "required fields present"): (
         ConfigError,

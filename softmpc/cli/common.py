@@ -249,8 +249,8 @@ def add_scenario_options(parser: argparse.ArgumentParser, *, required: bool) -> 
         help="obstacles and free objects from a TOML scene file ([[environment]] tables: plane, "
         "sphere, cylinder, box, object; docs/contact.md) the arm's body touches, in the arm's "
         "frame (with --robot: the robot's world; fixed shapes only); with a contact scenario "
-        "(press, push, wall, hold) they replace its own (default: the scenario's, none for ramp "
-        "and sine)",
+        "(press, push, wall, hold) they replace its own (default: the --arm file's "
+        "[[environment]] tables, else the scenario's, none for ramp and sine)",
     )
     add_simulation_options(parser, "simulated time [s]")
 
@@ -288,7 +288,8 @@ def run_scenario_options(
     With ``robot`` (:func:`softmpc.cli.robot_options.hybrid_from_args`) the arm is carried
     by it: the controller drives the arm inside a
     :class:`~softmpc.controllers.hybrid.HybridController` (computed torque on the rigid
-    joints) and the mount follows ``--hand-path``.
+    joints) and the mount follows ``--hand-path``. The run's environment is ``--scene``'s,
+    else the ``--arm`` file's ``[[environment]]`` tables, else the scenario's own.
 
     Returns:
         The :class:`~softmpc.SimulationResult`.
@@ -306,6 +307,10 @@ def run_scenario_options(
     limit = args.tau_limit
     scene = getattr(args, "scene", None)
     environment = None
+    if scene is None and getattr(args, "arm", None) is not None:
+        from softmpc.io.arm_file import load_arm_environment
+
+        environment = load_arm_environment(args.arm) or None  # the arm file's [[environment]]
     if scene is not None:
         from softmpc.io.scene_file import load_scene
 

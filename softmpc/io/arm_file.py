@@ -21,8 +21,15 @@ The file format, SI units throughout::
     stiffness = 0.03                  # [N·m/rad]
     time_constant = 0.2               # [s]
 
+    [[environment]]                   # optional; what the arm touches in its runs, the
+    type = "plane"                    # tables of a scene file (softmpc.io.scene_file),
+    point = [0.07, 0.0, 0.0]          # read by load_arm_environment
+    normal = [-1.0, 0.0, 0.0]
+
 Without actuator tables the arm has the ideal torque input; without viscoelastic tables a
 segment is the spring and damper alone (:attr:`softmpc.model.arm.Segment.viscoelastic`).
+The arm itself (:func:`load_arm`) is the same with or without ``[[environment]]`` tables,
+which are checked all the same.
 
 Every problem is a :class:`softmpc.ConfigError` whose message names the field
 (``segments[1].mass``): unknown keys (with the closest valid key), missing fields, wrong
@@ -49,9 +56,9 @@ if sys.version_info >= (3, 11):
 else:  # pragma: no cover - exercised on Python 3.10 only
     import tomli as tomllib
 
-__all__ = ["arm_from_mapping", "arm_to_toml", "load_arm", "save_arm"]
+__all__ = ["arm_from_mapping", "arm_to_toml", "load_arm", "load_arm_environment", "save_arm"]
 
-TOP_LEVEL_KEYS = ("gravity", "segments")
+TOP_LEVEL_KEYS = ("environment", "gravity", "segments")
 SEGMENT_KEYS = (*(f.name for f in fields(Segment)), "actuator")
 BRANCH_KEYS = ("stiffness", "time_constant")
 """The keys of a ``[[segments.viscoelastic]]`` table (both required)."""
@@ -117,23 +124,47 @@ def load_arm(path: str | PathLike[str]) -> SoftArm:
         raise ConfigError(f"{p}: arm file not found") from exc
     except OSError as exc:
         raise ConfigError(f"{p}: cannot read arm file: {exc.strerror}") from exc
-    try:
-        data = tomllib.loads(text.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: arm file is not UTF-8 text") from exc
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: invalid TOML: {exc}") from exc
+    data = _toml(p, text)
     try:
         return arm_from_mapping(data)
     except ConfigError as exc:
         raise ConfigError(f"{p}: {exc}") from exc
 
 
+def load_arm_environment(path: str | PathLike[str]) -> tuple[Any, ...]:
+    """The ``[[environment]]`` tables of an arm file: the fixed shapes and free objects its
+    runs take (:func:`softmpc.io.scene_file.environment_from_tables`), in the file's order;
+    empty when it has none.
+
+    Raises:
+        ConfigError: as :func:`load_arm` (the arm is checked too).
+    """
+    from softmpc.io.scene_file import environment_from_tables
+
+    p = Path(path)
+    load_arm(p)
+    try:
+        data = _toml(p, p.read_bytes())
+        return environment_from_tables(data.get("environment", []))
+    except ConfigError as exc:
+        raise ConfigError(f"{p}: {exc}") from exc
+
+
+def _toml(p: Path, text: bytes) -> dict[str, Any]:
+    try:
+        return tomllib.loads(text.decode("utf-8"))
+    except UnicodeDecodeError as exc:
+        raise ConfigError(f"{p}: arm file is not UTF-8 text") from exc
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{p}: invalid TOML: {exc}") from exc
+
+
 def arm_from_mapping(mapping: Mapping[str, Any]) -> SoftArm:
     """Build a :class:`SoftArm` from a mapping with the layout of the TOML file.
 
     Args:
-        mapping: ``{"gravity": [gx, gy, gz] (optional), "segments": [{...}, ...]}``.
+        mapping: ``{"gravity": [gx, gy, gz] (optional), "segments": [{...}, ...],
+            "environment": [{...}, ...] (optional, checked, not part of the arm)}``.
 
     Returns:
         The arm.
@@ -145,6 +176,10 @@ def arm_from_mapping(mapping: Mapping[str, Any]) -> SoftArm:
     if not isinstance(mapping, Mapping):
         raise ConfigError(f"an arm must be a table, got {type(mapping).__name__}")
     check_keys(mapping, TOP_LEVEL_KEYS, "")
+    if "environment" in mapping:
+        from softmpc.io.scene_file import environment_from_tables
+
+        environment_from_tables(mapping["environment"])  # checked here, read by the run
     if "segments" not in mapping:
         raise ConfigError("missing [[segments]]: an arm needs at least one segment")
     raw_segments = mapping["segments"]

@@ -161,3 +161,27 @@ def test_a_scene_around_a_robot_is_in_its_world_frame(tmp_path: Path, capsys) ->
             assert "the arm starts inside environment[0] (Sphere)" in error_line(capsys)
         else:
             assert _metrics(capsys.readouterr().out)["contact_fraction"] == 0.0
+
+
+def test_an_arm_file_s_environment_is_the_run_s(tmp_path: Path, capsys) -> None:
+    """``[[environment]]`` in the ``--arm`` file: the ramp meets its wall (as the same wall
+    in a ``--scene`` file does), ``--scene`` replaces it, and a bad table is named before
+    the run."""
+    import softmpc
+    from softmpc.io.arm_file import arm_to_toml, load_arm
+
+    arm_file = tmp_path / "walled.toml"
+    arm_file.write_text(arm_to_toml(softmpc.PAPER_ARM) + WALL)
+    assert load_arm(arm_file) == softmpc.PAPER_ARM  # the arm is the same
+    argv = ["run", "--arm", str(arm_file), "--scenario", "ramp", "--controller", "pid",
+            "--tau-limit", "0.05", "--t-final", "1.5"]  # fmt: skip
+    assert main(argv) == 0
+    walled = _metrics(capsys.readouterr().out)
+    assert walled["contact_force_peak_n"] > 0.05
+    scene = tmp_path / "far.toml"
+    scene.write_text('[[environment]]\ntype = "sphere"\ncenter = [1.0, 1.0, 0.0]\nradius = 0.01\n')
+    assert main([*argv, "--scene", str(scene)]) == 0
+    assert _metrics(capsys.readouterr().out)["contact_force_peak_n"] == 0.0
+    arm_file.write_text(arm_to_toml(softmpc.PAPER_ARM) + WALL.replace("normal", "normals"))
+    assert main(argv) == 2
+    assert f"{arm_file}: unknown key 'environment[0].normals'" in error_line(capsys)
