@@ -184,7 +184,9 @@ def test_bad_environments_are_refused(environment, error, match) -> None:
         held((0.0, 0.0), environment, 0.01)
 
 
-def test_an_environment_is_given_once_and_to_an_arm_alone() -> None:
+def test_an_environment_is_given_once() -> None:
+    """A plant among obstacles refuses a second environment (a robot's plant takes one
+    too: tests/model/contact/test_contact_robot.py)."""
     wall = Plane((0.07, 0, 0), (-1, 0, 0))
     plant = softmpc.Plant(softmpc.CurvatureDynamics(ARM), environment=[wall])
     with pytest.raises(InvalidParameterError, match="the plant has an environment already"):
@@ -192,8 +194,9 @@ def test_an_environment_is_given_once_and_to_an_arm_alone() -> None:
             plant, HeldTorque((0.0, 0.0)), constant((0.0, 0.0)), t_final=0.01, environment=[wall]
         )
     robot = softmpc.HybridRobot("panda", "panda_hand", ARM, backend="numpy")
-    with pytest.raises(InvalidParameterError, match="covers arms on a fixed base in this step"):
-        softmpc.Plant(robot, environment=[wall])
+    walled = softmpc.Plant(robot, environment=[wall])
+    with pytest.raises(InvalidParameterError, match="the plant has an environment already"):
+        walled.with_environment([wall])
 
 
 def test_nonlinear_mpc_predicts_with_the_fixed_obstacles() -> None:
