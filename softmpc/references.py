@@ -346,6 +346,8 @@ class Scenario:
             (a :class:`~softmpc.model.hybrid.HybridRobot` without rigid joints; the
             reference then has a component per finger segment), or None: the arm alone.
         fingers: how many copies of the arm the scenario drives (1: the arm alone).
+        tau_limit: the torque box |τ_i| <= tau_limit [N·m] its runs take when given none,
+            for a controller that takes limits (None: none).
     """
 
     name: str
@@ -355,6 +357,7 @@ class Scenario:
     environment: Callable[[SoftArm], tuple[Primitive | RigidObject, ...]] | None = None
     hand: Callable[[SoftArm], Any] | None = None
     fingers: int = 1
+    tau_limit: float | None = None
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -392,6 +395,7 @@ SCENARIOS: dict[str, Scenario] = {
         hold_scene,
         hold_hand,
         fingers=2,
+        tau_limit=0.02,
     ),
 }
 """Scenario name -> :class:`Scenario`: the paper's ramp (eq. 50) and sine (eq. 52), and the

@@ -1313,6 +1313,19 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"a plant of 2 arms drives them by the ideal torque \(u = τ on every segment\) in this "
         r"step, got the actuator PressureLag",
     ),
+    ("Plant", "several arms: a fixed base"): (
+        InvalidParameterError,
+        V,
+        r"a plant of 2 arms takes them on a fixed base in this step, got a robot with 2 rigid "
+        r"joints \(carry one arm, or mount the arms on a base without joints\)",
+    ),
+    ("NonlinearMPC", "tip target: an arm alone"): (
+        InvalidParameterError,
+        V,
+        r"NonlinearMPC's tip target and obstacles are an arm alone's \(its tip and body in its "
+        r"base frame\), got a model with 0 rigid joints and 2 arm\(s\): track the curvatures "
+        r"\(no tip_target, no obstacles\)",
+    ),
     ("Plant", "free objects: a fixed base (no rigid joints)"): (
         InvalidParameterError,
         V,

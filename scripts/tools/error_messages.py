@@ -1209,6 +1209,22 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule(
         "Plant",
+        "several arms: a fixed base",
+        lambda _: softmpc.Plant(
+            softmpc.HybridRobot.with_arms(
+                "double_pendulum",
+                [("link2", softmpc.PAPER_ARM, None), ("link2", softmpc.PAPER_ARM, None)],
+                backend="numpy",
+            )
+        ),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "tip target: an arm alone",
+        lambda _: softmpc.NonlinearMPC(softmpc.Plant(_palm_fingers()), tip_target=(0.05, 0.1)),
+    ),
+    Rule(
+        "Plant",
         "free objects: a fixed base (no rigid joints)",
         lambda _: softmpc.Plant(
             pendulum_finger(),

@@ -248,7 +248,8 @@ def add_scenario_options(parser: argparse.ArgumentParser, *, required: bool) -> 
         metavar="FILE",
         help="obstacles and free objects from a TOML scene file ([[environment]] tables: plane, "
         "sphere, cylinder, box, object; docs/contact.md) the arm's body touches, in the arm's "
-        "frame (with --robot: the robot's world; fixed shapes only); with a contact scenario "
+        "frame (with --robot: the robot's world, fixed shapes only; hold: its palm's world); "
+        "with a contact scenario "
         "(press, push, wall, hold) they replace its own (default: the --arm file's "
         "[[environment]] tables, else the scenario's, none for ramp and sine)",
     )
@@ -309,8 +310,16 @@ def run_scenario_options(
     environment = None
     if scene is None and getattr(args, "arm", None) is not None:
         from softmpc.io.arm_file import load_arm_environment
+        from softmpc.references import SCENARIOS
 
         environment = load_arm_environment(args.arm) or None  # the arm file's [[environment]]
+        spec = SCENARIOS.get(args.scenario)
+        if environment is not None and (robot is not None or (spec and spec.hand)):
+            where = "--robot's" if robot is not None else f"the {args.scenario} scenario's palm's"
+            raise InvalidParameterError(
+                f"{args.arm}: the arm file's [[environment]] is in the arm's own frame, and this "
+                f"run's world is {where}: give its obstacles in that world with --scene"
+            )
     if scene is not None:
         from softmpc.io.scene_file import load_scene
 

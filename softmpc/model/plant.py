@@ -124,7 +124,7 @@ class Plant:
                 f"{type(chosen).__name__}"
             )
         if len(self.arms) > 1:
-            _check_several_arms(self.arms, chosen)
+            _check_several_arms(self.arms, chosen, dynamics.n_rigid)
         self.dynamics = dynamics
         self.n = dynamics.n
         self.n_rigid = dynamics.n_rigid
@@ -392,8 +392,15 @@ class Plant:
         return f, columns[0], columns[1]
 
 
-def _check_several_arms(arms: tuple[SoftArm, ...], actuator: Actuator) -> None:
-    """A plant of several arms drives them by the ideal torque, all elastic (this step)."""
+def _check_several_arms(arms: tuple[SoftArm, ...], actuator: Actuator, n_rigid: int) -> None:
+    """A plant of several arms has a fixed base and drives them by the ideal torque, all
+    elastic (this step)."""
+    if n_rigid:
+        raise InvalidParameterError(
+            f"a plant of {len(arms)} arms takes them on a fixed base in this step, got a robot "
+            f"with {n_rigid} rigid joints (carry one arm, or mount the arms on a base without "
+            "joints)"
+        )
     kinds = {type(a.actuator).__name__ for a in arms if a.actuator is not None}
     if not isinstance(actuator, IdealTorque) or kinds:
         raise InvalidParameterError(

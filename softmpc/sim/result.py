@@ -38,7 +38,8 @@ class ContactRecord:
         gap: the pair's gap, shape (N+1, k), [m]: negative when penetrating (a lower bound
             where the pair was not searched).
         obstacle: each pair's obstacle, an index into ``environment``, shape (k,).
-        segment: each pair's segment, shape (k,).
+        segment: each pair's segment, shape (k,), counted over every arm of the plant in
+            q's order (arm 0's segments first; for an arm alone, its segment).
         environment: the obstacles (Plane, Sphere, Cylinder, Box) and then each free
             object's shape where it started, for the viewers.
         objects: each free object's pose (x [m], y [m], θ [rad]: its turn about z from its
@@ -106,7 +107,8 @@ class SimulationResult:
         dq: bending rates, shape (N+1, n), [rad/s].
         q_ref: reference q_d(t_k), shape (N+1, n), [rad].
         tau: generalized input torque at each sample, shape (N+1, n), [N·m].
-        tip: tip position, shape (N+1, 2), [m].
+        tip: tip position, shape (N+1, 2), [m] (of the first arm, in its base frame, for a
+            plant of several arms).
         tip_ref: tip position of q_ref (tip_position(q_ref)), shape (N+1, 2), [m].
         objective: the controller's ``last_objective`` per step, shape (N+1,), or None.
         controller_time: wall time of the controller call at each sample but the last,

@@ -100,7 +100,9 @@ def run_scenario(
         control_dt: control period [s].
         physics_dt: plant step [s] (None: :func:`softmpc.sim.loop.default_physics_step`).
         integrator: the plant integrator's name (None: :func:`softmpc.simulate`'s default).
-        tau_min: lower input limit [N·m] (scalar or (n,)), or None for none.
+        tau_min: lower input limit [N·m] (scalar or (n,)), or None for none (the
+            scenario's own box, :attr:`~softmpc.references.Scenario.tau_limit`, if it has
+            one and the controller takes limits).
         tau_max: upper input limit [N·m], or None; give both or neither.
         loop_gain: the pressure loop's gain k around a valve (``plant_controller``).
         pressure_limit: the highest pressure a valve's loop asks for [Pa] (None: the
@@ -120,6 +122,11 @@ def run_scenario(
     """
     spec = check_scenario_fits(scenario, arm)
     plant = Plant(CurvatureDynamics(arm) if spec.hand is None else spec.hand(arm))
+    if tau_min is None and tau_max is None and spec.tau_limit is not None:
+        from softmpc.controllers import CONTROLLERS
+
+        if controller in CONTROLLERS and CONTROLLERS[controller].limits != "refuse":
+            tau_min, tau_max = -spec.tau_limit, spec.tau_limit  # the scenario's torque box
     ctrl = plant_controller(
         controller,
         plant,

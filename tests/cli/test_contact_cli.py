@@ -182,6 +182,9 @@ def test_an_arm_file_s_environment_is_the_run_s(tmp_path: Path, capsys) -> None:
     scene.write_text('[[environment]]\ntype = "sphere"\ncenter = [1.0, 1.0, 0.0]\nradius = 0.01\n')
     assert main([*argv, "--scene", str(scene)]) == 0
     assert _metrics(capsys.readouterr().out)["contact_force_peak_n"] == 0.0
+    hold = ["run", "--arm", str(arm_file), "--scenario", "hold", "--controller", "pid"]
+    assert main(hold) == 2  # the arm's frame is not the palm's world
+    assert "is in the arm's own frame, and this run's world is the hold" in error_line(capsys)
     arm_file.write_text(arm_to_toml(softmpc.PAPER_ARM) + WALL.replace("normal", "normals"))
     assert main(argv) == 2
     assert f"{arm_file}: unknown key 'environment[0].normals'" in error_line(capsys)

@@ -167,6 +167,12 @@ class NonlinearMPC:
         cost, constraints = settings.cost, settings.constraints
         self.uses_actuator_state = plant.n_z > 0
         self.delay_periods = plant.delay_periods(self.dt)
+        if (cost.tip_mode or constraints.obstacles) and (plant.n_rigid or len(plant.arms) > 1):
+            raise InvalidParameterError(
+                "NonlinearMPC's tip target and obstacles are an arm alone's (its tip and body in "
+                f"its base frame), got a model with {plant.n_rigid} rigid joints and "
+                f"{len(plant.arms)} arm(s): track the curvatures (no tip_target, no obstacles)"
+            )
         self._target = None if cost.tip_target is None else np.array(cost.tip_target)
         self.weights = cost.weights(plant)
         u_lo, u_hi = constraints.command_box(plant)

@@ -139,17 +139,20 @@ class LoadedRobot:
             MissingDependencyError: a mesh file cannot be found.
         """
         geometry_type = pin.GeometryType.VISUAL if kind == "visual" else pin.GeometryType.COLLISION
-        if self.urdf_text is not None:
-            return pin.buildGeomFromUrdfString(self.model, self.urdf_text, geometry_type)
-        if self.urdf_path is None:
+        if self.urdf_text is None and self.urdf_path is None:
             return None
         try:
+            if self.urdf_text is not None:
+                return pin.buildGeomFromUrdfString(
+                    self.model, self.urdf_text, geometry_type, package_dirs=self.package_dirs
+                )
             return pin.buildGeomFromUrdf(
                 self.model, str(self.urdf_path), geometry_type, package_dirs=self.package_dirs
             )
         except ValueError as exc:
+            where = self.urdf_path if self.urdf_path is not None else "the robot's URDF text"
             raise MissingDependencyError(
-                f"the {kind} meshes of {self.urdf_path} could not be loaded ({exc}); pass the "
+                f"the {kind} meshes of {where} could not be loaded ({exc}); pass the "
                 "folder that package:// paths refer to as package_dirs"
             ) from None
 

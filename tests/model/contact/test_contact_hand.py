@@ -158,5 +158,14 @@ def test_a_plant_of_several_arms_is_refused_what_it_does_not_drive() -> None:
     robot = softmpc.HybridRobot.with_arms(PALM, [("palm", visco, None), ("palm", ARM, None)])
     with pytest.raises(InvalidParameterError, match=r"viscoelastic segments on arm\(s\) \[0\]"):
         softmpc.Plant(robot)
+    two = softmpc.HybridRobot.with_arms(
+        "double_pendulum",
+        [("link2", ARM, None), ("link2", ARM, ((0, 0, 0.05), (0, 0, 0)))],
+        backend="numpy",
+    )
+    with pytest.raises(InvalidParameterError, match="takes them on a fixed base in this step"):
+        softmpc.Plant(two)
+    with pytest.raises(InvalidParameterError, match="tip target and obstacles are an arm alone"):
+        softmpc.NonlinearMPC(softmpc.Plant(hand), tip_target=(0.05, 0.1))
     with pytest.raises(InvalidParameterError, match="is for 2 segments \\(2 fingers of 2\\)"):
         check_scenario_fits("hold", dataclasses.replace(ARM, segments=ARM.segments * 2))
