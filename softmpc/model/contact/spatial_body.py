@@ -23,29 +23,14 @@ import numpy as np
 from softmpc.errors import SoftMPCTypeError
 from softmpc.model.contact.geometry import BodyArcs
 from softmpc.model.spatial.arm import SpatialArm
-from softmpc.model.spatial.kinematics import local_geometry
+from softmpc.model.spatial.kinematics import (
+    angular_rates,
+    local_geometry,
+    point_kinematics,
+    segment_frames,
+)
 
 __all__ = ["SpatialArmBody"]
-
-
-def _frames(rows: np.ndarray, lengths: np.ndarray) -> np.ndarray:
-    p, R = local_geometry(rows, lengths, order=1)
-    frames = np.empty((rows.shape[0] + 1, 4, 4))
-    frames[0] = np.eye(4)
-    for i in range(rows.shape[0]):
-        T = np.eye(4)
-        T[:3, :3], T[:3, 3] = R.value[i], p.value[i]
-        frames[i + 1] = frames[i] @ T
-    return frames
-
-
-def _vee_rates(R: object) -> np.ndarray:
-    """ω_j = vee(∂R/∂x_j Rᵀ) per segment, shape (n, 3, 3): a rotation jet's angular
-    Jacobian in its base frame by (bx, by, e)."""
-    value, grad = R.value, R.grad  # type: ignore[attr-defined]
-    A = np.einsum("nabj,ncb->nacj", grad, value)
-    result: np.ndarray = np.stack((A[:, 2, 1], A[:, 0, 2], A[:, 1, 0]), axis=1)
-    return result
 
 
 class SpatialArmBody:
@@ -70,7 +55,7 @@ class SpatialArmBody:
     def arcs(self, q: np.ndarray) -> BodyArcs:
         """The arcs at q, shape (n_coordinates,)."""
         rows = self.arm.segment_coordinates(q)
-        frames = _frames(rows, self._lengths)[:-1]
+        frames = segment_frames(q, self.arm)[:-1]
         theta = np.hypot(rows[:, 0], rows[:, 1])
         direction = np.zeros((rows.shape[0], 3))
         bent = theta > 0.0
@@ -97,20 +82,17 @@ class SpatialArmBody:
         ``fractions`` (k,) of the arcs ``segments`` (k,) (module docstring)."""
         rows = self.arm.segment_coordinates(q)
         lengths = self._lengths
-        frames = _frames(rows, lengths)
-        base_R, origins = frames[:, :3, :3], frames[:, :3, 3]
-        p_tip, R_tip = local_geometry(rows, lengths, order=1)
-        moves = np.einsum("kab,kbj->kaj", base_R[:-1], p_tip.grad)
-        turns = np.einsum("kab,kbj->kaj", base_R[:-1], _vee_rates(R_tip))
+        base_R = segment_frames(q, self.arm)[:, :3, :3]
+        _, R_tip = local_geometry(rows, lengths, order=1)
+        turns = np.einsum("kab,kbj->kaj", base_R[:-1], angular_rates(R_tip))
         k, n_seg = segments.shape[0], lengths.shape[0]
-        J_c = np.zeros((k, 3, n_seg, 3))
+        J_c = np.zeros((k, 3, self.n))
         J_w = np.zeros((k, 3, n_seg, 3))
         for row, (i, f) in enumerate(zip(segments.astype(int), fractions, strict=True)):
-            p_f, R_f = local_geometry(rows, lengths, order=1, fraction=float(max(f, 1e-12)))
-            point = origins[i] + base_R[i] @ p_f.value[i]
-            J_c[row, :, i] = base_R[i] @ p_f.grad[i]
-            J_w[row, :, i] = base_R[i] @ _vee_rates(R_f)[i]
-            for j in range(i):
-                J_c[row, :, j] = moves[j] + np.cross(turns[j].T, point - origins[j + 1]).T
-                J_w[row, :, j] = turns[j]
-        return J_c[..., self._columns], J_w[..., self._columns]
+            f = min(max(float(f), 1e-12), 1.0)
+            _, J = point_kinematics(q, self.arm, (f,))  # every segment's point at f
+            J_c[row] = J[i]
+            _, R_f = local_geometry(rows, lengths, order=1, fraction=f)
+            J_w[row, :, i] = base_R[i] @ angular_rates(R_f)[i]
+            J_w[row, :, :i] = np.moveaxis(turns[:i], 0, 1)
+        return J_c, J_w[..., self._columns]

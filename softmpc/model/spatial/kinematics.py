@@ -27,6 +27,7 @@ from softmpc.model.spatial.half_angle import kappa, sigma, squared_bending
 from softmpc.model.spatial.jet import Jet, stack
 
 __all__ = [
+    "angular_rates",
     "arc_points",
     "local_geometry",
     "point_kinematics",
@@ -146,7 +147,7 @@ def tip_rotation(q: npt.ArrayLike, arm: SpatialArm) -> np.ndarray:
     return segment_frames(q, arm)[-1, :3, :3].copy()
 
 
-def _vee_rates(R: Jet) -> np.ndarray:
+def angular_rates(R: Jet) -> np.ndarray:
     """ω_j = vee(∂R/∂x_j Rᵀ) per segment, shape (n, 3, k): R's angular Jacobian (base frame)."""
     A = np.einsum("nabj,ncb->nacj", R.grad, R.value)
     return np.stack((A[:, 2, 1], A[:, 0, 2], A[:, 1, 0]), axis=1)
@@ -197,7 +198,7 @@ def _point_kinematics(
     p_tip, R_tip = local_geometry(rows, lengths, order=1)
     # Per segment k, in the world: the tip's motion and the turn rate by each coordinate.
     moves = np.einsum("kab,kbj->kaj", base_R[:-1], p_tip.grad)
-    turns = np.einsum("kab,kbj->kaj", base_R[:-1], _vee_rates(R_tip))
+    turns = np.einsum("kab,kbj->kaj", base_R[:-1], angular_rates(R_tip))
     P = np.empty((n, m, 3))
     J = np.zeros((n, m, 3, n, 3))
     for j, f in enumerate(fractions):
