@@ -283,7 +283,7 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("HybridRobot", "f_ext only on an arm alone"): (
         InvalidParameterError,
         V,
-        r"f_ext is a planar tip force on an arm alone; this model has 2 rigid joints and "
+        r"f_ext is a tip force on an arm alone; this model has 2 rigid joints and "
         r"1 arm\(s\), got f_ext = \(0\.1, 0\.0\)",
     ),
     ("AnalyticMPC", "dyn a dynamics model"): (
@@ -766,7 +766,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"unknown key 'segments\[0\]\.stifness'; did you mean 'stiffness'\? "
         r"\(valid keys: length, mass, stiffness, damping, inertia, radius, viscoelastic, "
-        r"actuator\)",
+        r"spatial, elongation, stiffness_y, damping_y, axial_stiffness, axial_damping, "
+        r"axial_inertia, actuator\)",
     ),
     ("arm file", "no unknown top-level keys"): (
         ConfigError,

@@ -36,14 +36,13 @@ from test_spatial_jet import sigma_exact
 from test_spatial_planar import in_plane, twin_arms
 
 import softmpc
-from softmpc.model.spatial import SpatialDynamics
 from softmpc.model.spatial.half_angle import half_sinc_of_square
 from softmpc.model.spatial.kinematics import tip_position
 
 SWITCHES = (0.0, 1e-12, 1e-8, 0.25 * (1 - 1e-9), 0.25 * (1 + 1e-9), 1 - 1e-9, 1 + 1e-9, 2 - 1e-9)
 
 
-def errors(dyn: SpatialDynamics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
+def errors(dyn: softmpc.CurvatureDynamics, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
     """(M, h, tip) errors relative to their sizes, and the largest entrywise relative error."""
     arm = dyn.arm
     ref = reference(arm, q, dq)
@@ -81,7 +80,7 @@ def main() -> None:
     for n in (1, 2, 3, 4):
         for elongation in ELONGATION:
             arm = random_arm(rng, n, elongation)
-            dyn = SpatialDynamics(arm)
+            dyn = softmpc.CurvatureDynamics(arm)
             worst = np.zeros(4)
             count = 0
             for theta in (None, None, None, *SWITCHES):
@@ -99,7 +98,7 @@ def main() -> None:
     print("| θ [rad], φ = 45° | M / size | h / size | tip / length | largest relative |")
     print("|---|---|---|---|---|")
     arm = random_arm(rng, 2, "mixed")
-    dyn = SpatialDynamics(arm)
+    dyn = softmpc.CurvatureDynamics(arm)
     for theta in (5.5, 6.0, 6.2, 6.25, 6.27, 6.28):
         worst = np.zeros(4)
         for _ in range(3):
@@ -111,7 +110,7 @@ def main() -> None:
     worst_m = worst_h = 0.0
     for n in (1, 2, 3, 4):
         planar, spatial = twin_arms(rng, n, inertia=n % 2 == 0)
-        pdyn, sdyn = softmpc.CurvatureDynamics(planar), SpatialDynamics(spatial)
+        pdyn, sdyn = softmpc.CurvatureDynamics(planar), softmpc.CurvatureDynamics(spatial)
         for q in rng.uniform(-2.5, 2.5, (5, n)):
             dq = rng.uniform(-3.0, 3.0, n)
             Mp, hp = pdyn.mass_matrix_and_bias(q, dq)
@@ -120,7 +119,7 @@ def main() -> None:
             worst_h = max(worst_h, np.abs(hs[::2] - hp).max() / np.abs(hp).max())
     print(f"planar restriction, n = 1-4, 20 states: M {worst_m:.1e}, h {worst_h:.1e} (relative)")
     for damped in (False, True):
-        _, energy, work = energy_run(SpatialDynamics(energy_arm(damped)))
+        _, energy, work = energy_run(softmpc.CurvatureDynamics(energy_arm(damped)))
         drift = np.abs(energy - energy[0]).max()
         balance = np.abs(energy + work - energy[0]).max()
         print(

@@ -22,7 +22,6 @@ import pinocchio as pin
 
 import softmpc
 from softmpc.model.backends import backend_status
-from softmpc.model.spatial import SpatialArm, SpatialDynamics, SpatialSegment
 
 CALLS = 300  # per round
 ROUNDS = 7
@@ -41,11 +40,13 @@ def models(n: int) -> dict[str, Callable[[], object]]:
     rng = np.random.default_rng(n)
     seg = softmpc.Segment(length=0.07, mass=0.02, stiffness=0.07, damping=0.003)
     planar_arm = softmpc.SoftArm(segments=(seg,) * n)
-    plain = SpatialSegment(0.07, 0.02, 0.07, 0.003)
-    stretch = SpatialSegment(0.07, 0.02, 0.07, 0.003, elongation=True, axial_stiffness=1.0)
+    plain = softmpc.Segment(0.07, 0.02, 0.07, 0.003, spatial=True)
+    stretch = softmpc.Segment(
+        0.07, 0.02, 0.07, 0.003, spatial=True, elongation=True, axial_stiffness=1.0
+    )
     planar = softmpc.CurvatureDynamics(planar_arm, backend="numpy")
-    spatial = SpatialDynamics(SpatialArm((plain,) * n))
-    elongating = SpatialDynamics(SpatialArm((stretch,) * n))
+    spatial = softmpc.CurvatureDynamics(softmpc.SoftArm((plain,) * n))
+    elongating = softmpc.CurvatureDynamics(softmpc.SoftArm((stretch,) * n))
     q, dq = rng.uniform(-1, 1, n), rng.uniform(-1, 1, n)
     qs, dqs = rng.uniform(-1, 1, 2 * n), rng.uniform(-1, 1, 2 * n)
     qe, dqe = rng.uniform(-0.5, 0.5, 3 * n), rng.uniform(-1, 1, 3 * n)

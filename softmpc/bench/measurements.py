@@ -87,9 +87,7 @@ def bench_pinocchio(settings: BenchSettings) -> dict[str, Any]:
 
     dyn = CurvatureDynamics(PAPER_ARM)
     q, dq, _ = _state(dyn.n)
-    xi = dyn.mapping.joint_positions(q)
-    dxi = dyn.mapping.jacobian(q) @ dq
-    acc = dyn.mapping.velocity_product(q, dq)
+    xi, dxi, acc, _ = dyn.layout.all_terms(q, dq)
     model, data = dyn.model, dyn.data
 
     def bare() -> None:

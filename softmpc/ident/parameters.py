@@ -20,7 +20,7 @@ import dataclasses
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -210,7 +210,7 @@ class Parametrisation:
         segments = tuple(
             dataclasses.replace(
                 s,
-                **{k: float(seg[k][i]) for k in SEGMENT_PARAMETERS},
+                **cast(dict[str, Any], {k: float(seg[k][i]) for k in SEGMENT_PARAMETERS}),
                 viscoelastic=tuple((k, tau) for k, tau in branches[i]),
             )
             for i, s in enumerate(arm.segments)

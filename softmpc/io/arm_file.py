@@ -2,7 +2,8 @@
 
 The file format, SI units throughout::
 
-    gravity = [0.0, -9.81, 0.0]      # optional [m/s²], default: the paper's (along -y)
+    gravity = [0.0, -9.81, 0.0]      # optional [m/s²], default: along -y for a planar
+                                      # arm (the paper's), along -z for a spatial one
 
     [[segments]]                      # base to tip, at least one
     length = 0.067                    # [m]
@@ -10,7 +11,16 @@ The file format, SI units throughout::
     stiffness = 0.068                 # [N·m/rad]
     damping = 0.0029                  # [N·m·s/rad]
     inertia = 0.0                     # optional [kg·m²]
-    radius = 0.008                    # optional, visual only [m]
+    radius = 0.008                    # optional, visual and contact only [m]
+    spatial = false                   # optional: true for a segment bending in 3-D
+                                      # (docs/model.md section 9); an arm is all planar
+                                      # or all spatial. A spatial segment's own keys:
+    elongation = false                # optional: true adds its elongation e
+    stiffness_y = 0.07                # optional [N·m/rad] on by (default: stiffness)
+    damping_y = 0.003                 # optional [N·m·s/rad] on ḃy (default: damping)
+    axial_stiffness = 2.0             # optional [N·m] on e (with elongation)
+    axial_damping = 0.05              # optional [N·m·s] on ė (with elongation)
+    axial_inertia = 0.0               # optional [kg·m²] about the chord
 
     [segments.actuator]               # optional; every segment or none, of one type
     type = "pressure_lag"             # or "valve_chamber"
@@ -49,7 +59,7 @@ from typing import Any
 from softmpc._validation import check_keys, did_you_mean
 from softmpc.errors import ConfigError, SoftMPCError
 from softmpc.model.actuators import PressureLag, ValveChamber
-from softmpc.model.arm import PAPER_ARM, Segment, SoftArm
+from softmpc.model.arm import Segment, SoftArm
 
 if sys.version_info >= (3, 11):
     import tomllib
@@ -73,7 +83,25 @@ _UNITS = {
     "damping": "N·m·s/rad",
     "inertia": "kg·m²",
     "radius": "m",
+    "stiffness_y": "N·m/rad",
+    "damping_y": "N·m·s/rad",
+    "axial_stiffness": "N·m",
+    "axial_damping": "N·m·s",
+    "axial_inertia": "kg·m²",
 }
+
+_SWITCHES = ("spatial", "elongation")
+"""A segment's keys that are true or false (a spatial segment, one that elongates)."""
+
+_SPATIAL_KEYS = (
+    "elongation",
+    "stiffness_y",
+    "damping_y",
+    "axial_stiffness",
+    "axial_damping",
+    "axial_inertia",
+)
+"""The keys a spatial segment writes (``spatial = true`` first); a planar one has none."""
 
 ACTUATORS: dict[str, type[PressureLag] | type[ValveChamber]] = {
     "pressure_lag": PressureLag,
@@ -191,11 +219,13 @@ def arm_from_mapping(mapping: Mapping[str, Any]) -> SoftArm:
         raise ConfigError("segments is empty: an arm needs at least one segment")
     segments = tuple(_segment(i, raw) for i, raw in enumerate(raw_segments))
     actuator = _actuator([raw.get("actuator") for raw in raw_segments])
-    gravity = _gravity(mapping.get("gravity", PAPER_ARM.gravity))
+    # Without gravity, the arm's kind's default (along -y planar, -z spatial).
+    gravity = {"gravity": _gravity(mapping["gravity"])} if "gravity" in mapping else {}
     try:
-        return SoftArm(segments=segments, gravity=gravity, actuator=actuator)
+        return SoftArm(segments=segments, actuator=actuator, **gravity)
     except SoftMPCError as exc:
-        raise ConfigError(f"gravity: {exc}") from exc
+        field = "gravity" if str(exc).startswith("gravity") else "segments"
+        raise ConfigError(f"{field}: {exc}") from exc
 
 
 def _segment(i: int, raw: Mapping[str, Any]) -> Segment:
@@ -207,8 +237,13 @@ def _segment(i: int, raw: Mapping[str, Any]) -> Segment:
     values: dict[str, Any] = {
         key: _number(raw[key], f"{where}.{key}", _UNITS[key])
         for key in raw
-        if key not in ("actuator", "viscoelastic")
+        if key not in ("actuator", "viscoelastic", *_SWITCHES)
     }
+    for key in _SWITCHES:
+        if key in raw:
+            if not isinstance(raw[key], bool):
+                raise ConfigError(f"{where}.{key} must be true or false, got {raw[key]!r}")
+            values[key] = raw[key]
     if "viscoelastic" in raw:
         values["viscoelastic"] = _branches(raw["viscoelastic"], f"{where}.viscoelastic")
     try:
@@ -364,8 +399,15 @@ def arm_to_toml(arm: SoftArm, header: str = "") -> str:
     for i, seg in enumerate(arm.segments):
         lines.append("[[segments]]")
         for f in fields(Segment):
-            if f.name != "viscoelastic":
+            if f.name in _UNITS and f.name not in _SPATIAL_KEYS:
                 lines.append(f"{f.name} = {float(getattr(seg, f.name))!r}  # [{_UNITS[f.name]}]")
+        if seg.spatial:
+            lines.append("spatial = true")
+            lines.append(f"elongation = {'true' if seg.elongation else 'false'}")
+            for name in _SPATIAL_KEYS[1:]:
+                if getattr(seg, name) is not None:
+                    value = float(getattr(seg, name))
+                    lines.append(f"{name} = {value!r}  # [{_UNITS[name]}]")
         for stiffness, time_constant in seg.viscoelastic:
             lines += ["", "[[segments.viscoelastic]]", f"stiffness = {stiffness!r}  # [N·m/rad]"]
             lines.append(f"time_constant = {time_constant!r}  # [s]")

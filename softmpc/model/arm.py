@@ -6,8 +6,9 @@ and the dynamics are all derived from it. Everything is in SI units.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass, field
+import dataclasses
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -86,24 +87,42 @@ def _branches(value: object) -> tuple[tuple[float, float], ...]:
 
 @dataclass(frozen=True)
 class Segment:
-    """One constant-curvature soft bending actuator.
+    """One constant-curvature soft bending actuator, planar or spatial.
 
-    Every field lies within its range of :data:`SEGMENT_RANGES`.
+    A planar segment (the paper's) bends in its arm's x-y plane: one coordinate, the
+    bending angle q [rad]. A spatial segment (``spatial=True``, docs/model.md section 9)
+    bends in any direction: its coordinates are the bending vector b = (bx, by) [rad] and,
+    with ``elongation=True``, the elongation e [-] (arc length L (1 + e)). Every field
+    lies within its range of :data:`SEGMENT_RANGES`.
 
     Attributes:
-        length: arc length of the segment [m].
+        length: (rest) arc length of the segment [m].
         mass: mass of the segment, lumped at the chord midpoint [kg].
-        stiffness: bending stiffness K of eq. (2) [N·m/rad].
-        damping: bending damping D of eq. (2) [N·m·s/rad].
-        inertia: optional rotational inertia about z at the chord midpoint [kg·m²]
-            (0 in the paper's point-mass model).
-        radius: outer radius of the actuator, for visual geometry only [m]; it has no
-            effect on the dynamics.
+        stiffness: bending stiffness K of eq. (2) [N·m/rad] (a spatial segment's K_b on
+            bx, and on by unless ``stiffness_y`` is given).
+        damping: bending damping D of eq. (2) [N·m·s/rad] (on ḃx, and ḃy unless
+            ``damping_y`` is given).
+        inertia: optional rotational inertia about the bending axis (a spatial segment's:
+            about both axes across the chord) at the chord midpoint [kg·m²] (0 in the
+            paper's point-mass model).
+        radius: outer radius of the actuator, for visual geometry and contact only [m];
+            it has no effect on the free dynamics.
         viscoelastic: the Maxwell branches in parallel with the spring K, each a pair
             (stiffness k_j [N·m/rad], time_constant τ_j [s]): a spring k_j in series with
             a dashpot of k_j τ_j [N·m·s/rad] (docs/viscoelasticity.md, eqs. (V1)-(V3));
             one branch is the standard linear solid, several a Prony series. Empty (the
-            default): the segment is the paper's spring and damper alone.
+            default): the segment is the paper's spring and damper alone. Planar only.
+        spatial: whether the segment bends in 3-D (coordinates (bx, by[, e])).
+        elongation: whether a spatial segment has the elongation coordinate e.
+        stiffness_y: a spatial segment's bending stiffness on by, for a section stiffer
+            one way [N·m/rad]; None: ``stiffness``.
+        damping_y: a spatial segment's bending damping on ḃy [N·m·s/rad]; None:
+            ``damping``.
+        axial_stiffness: K_e of the elastic force K_e e conjugate to e [N·m] (with
+            ``elongation``).
+        axial_damping: D_e of the damping force D_e ė [N·m·s] (with ``elongation``).
+        axial_inertia: a spatial segment's rotational inertia about its chord, at its
+            midpoint [kg·m²].
     """
 
     length: float
@@ -113,6 +132,13 @@ class Segment:
     inertia: float = 0.0
     radius: float = 0.008
     viscoelastic: tuple[tuple[float, float], ...] = ()
+    spatial: bool = False
+    elongation: bool = False
+    stiffness_y: float | None = None
+    damping_y: float | None = None
+    axial_stiffness: float = 0.0
+    axial_damping: float = 0.0
+    axial_inertia: float = 0.0
 
     def __post_init__(self) -> None:
         checks = (
@@ -124,31 +150,115 @@ class Segment:
             ("radius", positive, "m"),
         )
         for name, sign, unit in checks:
-            value = sign(getattr(self, name), f"segment {name}", unit)
-            low, high = SEGMENT_RANGES[name]
-            if not low <= value <= high:
-                raise InvalidParameterError(
-                    f"segment {name} must be in [{low:g}, {high:g}] [{unit}] (a soft bending "
-                    f"segment, in SI units), got {value!r}"
-                )
-            object.__setattr__(self, name, value)
+            self._check_range(name, sign, unit, name)
         object.__setattr__(self, "viscoelastic", _branches(self.viscoelastic))
+        for name in ("spatial", "elongation"):
+            if not isinstance(getattr(self, name), bool):
+                raise SoftMPCTypeError(
+                    f"segment {name} must be True or False, got {getattr(self, name)!r}"
+                )
+        self._check_spatial_fields()
+
+    def _check_range(
+        self, name: str, sign: Callable[[object, str, str], float], unit: str, kind: str
+    ) -> None:
+        value = sign(getattr(self, name), f"segment {name}", unit)
+        low, high = SEGMENT_RANGES[kind]
+        if not low <= value <= high:
+            raise InvalidParameterError(
+                f"segment {name} must be in [{low:g}, {high:g}] [{unit}] (a soft bending "
+                f"segment, in SI units), got {value!r}"
+            )
+        object.__setattr__(self, name, value)
+
+    def _check_spatial_fields(self) -> None:
+        given = [
+            name for name, default in _SPATIAL_DEFAULTS.items() if getattr(self, name) != default
+        ]
+        if not self.spatial and given:
+            raise InvalidParameterError(
+                f"segment {', '.join(given)}: a spatial segment's (spatial=True); a planar "
+                f"segment has one bending angle, got {given[0]} = "
+                f"{getattr(self, given[0])!r} with spatial=False"
+            )
+        if self.spatial and self.viscoelastic:
+            raise InvalidParameterError(
+                "segment viscoelastic branches are for planar segments in this version, got "
+                f"{len(self.viscoelastic)} branch(es) on a spatial segment"
+            )
+        for name, unit, kind in _SPATIAL_FIELDS:
+            if getattr(self, name) is not None:
+                self._check_range(name, non_negative, unit, kind)
+        if not self.elongation and (self.axial_stiffness or self.axial_damping):
+            raise InvalidParameterError(
+                "segment axial_stiffness and axial_damping act on the elongation e, which a "
+                "segment has only with elongation=True; got axial_stiffness="
+                f"{self.axial_stiffness}, axial_damping={self.axial_damping} without it"
+            )
+
+    @property
+    def n_coordinates(self) -> int:
+        """Coordinates of the segment: 1 (q) planar, 2 (bx, by) or 3 (bx, by, e) spatial."""
+        if not self.spatial:
+            return 1
+        return 3 if self.elongation else 2
+
+    @property
+    def coordinate_stiffness(self) -> tuple[float, ...]:
+        """The diagonal of K on the segment's coordinates: K (planar), or K_bx, K_by[, K_e]."""
+        if not self.spatial:
+            return (self.stiffness,)
+        ky = self.stiffness if self.stiffness_y is None else self.stiffness_y
+        return (self.stiffness, ky, self.axial_stiffness)[: self.n_coordinates]
+
+    @property
+    def coordinate_damping(self) -> tuple[float, ...]:
+        """The diagonal of D on the segment's coordinates: D (planar), or D_bx, D_by[, D_e]."""
+        if not self.spatial:
+            return (self.damping,)
+        dy = self.damping if self.damping_y is None else self.damping_y
+        return (self.damping, dy, self.axial_damping)[: self.n_coordinates]
+
+
+_SPATIAL_DEFAULTS: dict[str, object] = {
+    "elongation": False,
+    "stiffness_y": None,
+    "damping_y": None,
+    "axial_stiffness": 0.0,
+    "axial_damping": 0.0,
+    "axial_inertia": 0.0,
+}
+"""The spatial segment's own fields and their defaults (a planar segment keeps them)."""
+
+_SPATIAL_FIELDS = (
+    ("stiffness_y", "N·m/rad", "stiffness"),
+    ("damping_y", "N·m·s/rad", "damping"),
+    ("axial_stiffness", "N·m", "stiffness"),
+    ("axial_damping", "N·m·s", "damping"),
+    ("axial_inertia", "kg·m²", "inertia"),
+)
+"""The spatial fields checked against :data:`SEGMENT_RANGES` (name, unit, its range)."""
 
 
 @dataclass(frozen=True)
 class SoftArm:
-    """A planar arm of constant-curvature segments, base at the origin pointing +y.
+    """An arm of constant-curvature segments, all planar or all spatial.
+
+    A planar arm's base sits at the origin pointing +y and bends in the x-y plane; a
+    spatial arm's world is its first segment's base frame, the straight arm along +z
+    (docs/model.md, section 9).
 
     Attributes:
-        segments: the segments from base to tip (at least one).
+        segments: the segments from base to tip (at least one, all of one kind).
         gravity: gravity vector in the world frame [m/s²], of magnitude at most
-            :data:`MAX_GRAVITY`; the arm bends in the x-y plane.
+            :data:`MAX_GRAVITY`; default (0, −9.81, 0) for a planar arm (along −y) and
+            (0, 0, −9.81) for a spatial one (along −z, the straight arm upright).
         actuator: the arm's actuator (e.g. a pressure chamber per segment), sized for its
             segments; None for the paper's ideal torque input. ``Plant(dynamics)`` uses it.
     """
 
     segments: tuple[Segment, ...]
-    gravity: tuple[float, float, float] = field(default=(0.0, -STANDARD_GRAVITY, 0.0))
+    gravity: tuple[float, float, float] = None  # type: ignore[assignment]  # None: the kind's
     actuator: Actuator | None = None
 
     def __post_init__(self) -> None:
@@ -163,7 +273,15 @@ class SoftArm:
         for i, seg in enumerate(segs):
             if not isinstance(seg, Segment):
                 raise SoftMPCTypeError(f"segments[{i}] must be a Segment, got {type(seg).__name__}")
+            if seg.spatial != segs[0].spatial:
+                raise InvalidParameterError(
+                    "segments must be all planar or all spatial, got segment 1 "
+                    f"{_kind_word(segs[0])} and segment {i + 1} {_kind_word(seg)}"
+                )
         object.__setattr__(self, "segments", segs)
+        if self.gravity is None:
+            default = (0.0, 0.0, -STANDARD_GRAVITY) if segs[0].spatial else None
+            object.__setattr__(self, "gravity", default or (0.0, -STANDARD_GRAVITY, 0.0))
         g = as_vector(self.gravity, "gravity", 3)
         # The largest entry first: the norm of a huge vector overflows.
         if float(np.abs(g).max()) > MAX_GRAVITY or float(np.linalg.norm(g)) > MAX_GRAVITY:
@@ -180,8 +298,18 @@ class SoftArm:
             object.__setattr__(self, "actuator", self.actuator.for_segments(len(segs)))
 
     @property
+    def is_spatial(self) -> bool:
+        """Whether the arm's segments are spatial (coordinates (bx, by[, e]) each)."""
+        return self.segments[0].spatial
+
+    @property
+    def n_coordinates(self) -> int:
+        """Dimension of q: one per planar segment, 2 or 3 per spatial one."""
+        return sum(s.n_coordinates for s in self.segments)
+
+    @property
     def n_segments(self) -> int:
-        """Number of segments n (the dimension of q)."""
+        """Number of segments n (the dimension of q of a planar arm)."""
         return len(self.segments)
 
     @property
@@ -196,13 +324,15 @@ class SoftArm:
 
     @property
     def stiffness(self) -> np.ndarray:
-        """Diagonal of K, shape (n,), [N·m/rad]."""
-        return np.array([s.stiffness for s in self.segments])
+        """Diagonal of K per coordinate, shape (n_coordinates,), [N·m/rad] on bending
+        ([N·m] on a spatial segment's elongation)."""
+        return np.array([k for s in self.segments for k in s.coordinate_stiffness])
 
     @property
     def damping(self) -> np.ndarray:
-        """Diagonal of D, shape (n,), [N·m·s/rad]."""
-        return np.array([s.damping for s in self.segments])
+        """Diagonal of D per coordinate, shape (n_coordinates,), [N·m·s/rad] on bending
+        ([N·m·s] on a spatial segment's elongation)."""
+        return np.array([d for s in self.segments for d in s.coordinate_damping])
 
     @property
     def is_viscoelastic(self) -> bool:
@@ -231,18 +361,26 @@ class SoftArm:
         for name, value in factors.items():
             positive(value, f"{name} scale")
         segs = tuple(
-            Segment(
-                length=s.length,
+            dataclasses.replace(
+                s,
                 mass=s.mass * mass,
                 stiffness=s.stiffness * stiffness,
                 damping=s.damping * damping,
                 inertia=s.inertia * mass,
-                radius=s.radius,
                 viscoelastic=tuple((k * stiffness, tau) for k, tau in s.viscoelastic),
+                stiffness_y=None if s.stiffness_y is None else s.stiffness_y * stiffness,
+                damping_y=None if s.damping_y is None else s.damping_y * damping,
+                axial_stiffness=s.axial_stiffness * stiffness,
+                axial_damping=s.axial_damping * damping,
+                axial_inertia=s.axial_inertia * mass,
             )
             for s in self.segments
         )
         return SoftArm(segments=segs, gravity=self.gravity, actuator=self.actuator)
+
+
+def _kind_word(segment: Segment) -> str:
+    return "spatial" if segment.spatial else "planar"
 
 
 PAPER_ARM = SoftArm(

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import functools
 from functools import cached_property
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -38,7 +38,6 @@ from softmpc.model.backends import DynamicsBackend, check_data_memory, make_back
 from softmpc.model.backends.numpy_backend import rigid_mass_matrix
 from softmpc.model.kinematics import tip_jacobian
 from softmpc.model.layout import CoordinateLayout
-from softmpc.model.mapping import CurvatureMapping
 
 __all__ = ["CurvatureDynamics", "RobotDynamics"]
 
@@ -100,7 +99,9 @@ class RobotDynamics:
     # ---- coordinates ---------------------------------------------------------------------
 
     def _q(self, q: npt.ArrayLike, name: str = "q") -> np.ndarray:
-        return as_vector(q, name, self.n)
+        qv = as_vector(q, name, self.n)
+        self.layout.check_coordinates(qv, name)
+        return qv
 
     @cached_property
     def rigid_dof(self) -> int:
@@ -149,7 +150,7 @@ class RobotDynamics:
 
     def bias(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> np.ndarray:
         """h(q, q̇) = C(q, q̇) q̇ + D q̇ + g(q) + K q of eq. (2), shape (n,), [N·m]."""
-        qv, dqv = as_vectors((q, dq), ("q", "dq"), self.n)
+        qv, dqv = self._q(q), as_vector(dq, "dq", self.n)
         _, h = self.backend.mass_matrix_and_bias(qv, dqv)
         return h
 
@@ -157,7 +158,7 @@ class RobotDynamics:
         self, q: npt.ArrayLike, dq: npt.ArrayLike
     ) -> tuple[np.ndarray, np.ndarray]:
         """M(q) and h(q, q̇) in one pass (what the controllers and the integrator need)."""
-        qv, dqv = as_vectors((q, dq), ("q", "dq"), self.n)
+        qv, dqv = self._q(q), as_vector(dq, "dq", self.n)
         return self.backend.mass_matrix_and_bias(qv, dqv)
 
     def forward(
@@ -174,13 +175,15 @@ class RobotDynamics:
             dq: their rates, shape (n,).
             tau: generalized forces, shape (n,) (the rigid joints' torques [N·m] or forces
                 [N], then the arms' generalized torques [N·m]).
-            f_ext: optional planar tip force (f_x, f_y), shape (2,), [N], on an arm alone.
+            f_ext: optional tip force in the world frame on an arm alone [N]: (f_x, f_y),
+                shape (2,), on a planar arm, shape (3,) on a spatial one.
 
         Raises:
             InvalidParameterError: f_ext on a model that is not an arm alone.
             numpy.linalg.LinAlgError: M(q) is not positive definite.
         """
         qv, dqv, tauv = as_vectors((q, dq, tau), ("q", "dq", "tau"), self.n)
+        self.layout.check_coordinates(qv)
         force = None if f_ext is None else self._tip_force(f_ext)
         try:
             return self.backend.forward(qv, dqv, tauv, force)
@@ -190,10 +193,10 @@ class RobotDynamics:
     def _tip_force(self, f_ext: npt.ArrayLike) -> np.ndarray:
         if not self.layout.takes_tip_force:
             raise InvalidParameterError(
-                f"f_ext is a planar tip force on an arm alone; this model has {self.n_rigid} "
+                f"f_ext is a tip force on an arm alone; this model has {self.n_rigid} "
                 f"rigid joints and {len(self.arms)} arm(s), got f_ext = {f_ext!r}"
             )
-        return as_vector(f_ext, "f_ext", 2)
+        return as_vector(f_ext, "f_ext", self.layout.tip_force_size)
 
     def forward_derivatives(
         self, q: npt.ArrayLike, dq: npt.ArrayLike, tau: npt.ArrayLike
@@ -212,6 +215,7 @@ class RobotDynamics:
             numpy.linalg.LinAlgError: M(q) is not positive definite.
         """
         qv, dqv, tauv = as_vectors((q, dq, tau), ("q", "dq", "tau"), self.n)
+        self.layout.check_coordinates(qv)
         try:
             return self.backend.forward_derivatives(qv, dqv, tauv)
         except np.linalg.LinAlgError as exc:
@@ -219,7 +223,7 @@ class RobotDynamics:
 
     def inverse(self, q: npt.ArrayLike, dq: npt.ArrayLike, ddq: npt.ArrayLike) -> np.ndarray:
         """Inverse dynamics τ = M(q) q̈ + h(q, q̇), shape (n,)."""
-        ddqv = self._q(ddq, "ddq")
+        ddqv = as_vector(ddq, "ddq", self.n)
         M, h = self.mass_matrix_and_bias(q, dq)
         result: np.ndarray = M @ ddqv + h
         return result
@@ -233,7 +237,7 @@ class RobotDynamics:
 
     def coriolis(self, q: npt.ArrayLike, dq: npt.ArrayLike) -> np.ndarray:
         """C(q, q̇) q̇ of eq. (2), shape (n,), [N·m]: velocity-product forces alone."""
-        qv, dqv = self._q(q), self._q(dq, "dq")
+        qv, dqv = self._q(q), as_vector(dq, "dq", self.n)
         xi, dxi, acc, J = self.layout.all_terms(qv, dqv)
         rigid = pin.rnea(self.model, self.data, xi, dxi, acc)
         rigid = rigid - pin.computeGeneralizedGravity(self.model, self.data, xi)
@@ -246,7 +250,7 @@ class RobotDynamics:
         Built from the rigid model's Coriolis matrix: C = Jᵀ C_ξ(ξ, ξ̇) J + Jᵀ B J̇, with J̇
         the time derivative of the mapping's Jacobian.
         """
-        qv, dqv = self._q(q), self._q(dq, "dq")
+        qv, dqv = self._q(q), as_vector(dq, "dq", self.n)
         xi, dxi, _, J = self.layout.all_terms(qv, dqv)
         C_xi = pin.computeCoriolisMatrix(self.model, self.data, xi, dxi)
         B = rigid_mass_matrix(self.model, self.data, xi)
@@ -262,7 +266,7 @@ class RobotDynamics:
         (the gravity potential -Σ mᵢ g·pᵢ over the masses, zero at the origin), computed
         without CRBA or RNEA (so they check M and h independently).
         """
-        qv, dqv = self._q(q), self._q(dq, "dq")
+        qv, dqv = self._q(q), as_vector(dq, "dq", self.n)
         xi, dxi, _, _ = self.layout.all_terms(qv, dqv)
         kinetic = float(pin.computeKineticEnergy(self.model, self.data, xi, dxi))
         potential = float(pin.computePotentialEnergy(self.model, self.data, xi))
@@ -304,8 +308,8 @@ class RobotDynamics:
 
 
 class CurvatureDynamics(RobotDynamics):
-    """The dynamics of an arm alone in curvature coordinates q (one bending angle per
-    segment): the model without rigid joints.
+    """The dynamics of an arm alone in its coordinates q (one bending angle per planar
+    segment, (bx, by[, e]) per spatial one): the model without rigid joints.
 
     Args:
         arm: the soft arm (any number of segments).
@@ -314,11 +318,14 @@ class CurvatureDynamics(RobotDynamics):
 
     Attributes:
         arm: the arm the dynamics were built from.
-        n: number of segments (dimension of q).
-        model: the Pinocchio model of the rigid RPPR equivalent (4n joints), under the
-            arm's gravity; its world frame is the arm's base frame.
+        n: dimension of q (the number of segments of a planar arm).
+        model: the Pinocchio model of the rigid equivalent (the RPPR chain, 4 joints per
+            planar segment; 8 per spatial one), under the arm's gravity; its world frame
+            is the arm's base frame.
         data: Pinocchio data used by this object's own evaluations.
-        mapping: the curvature-to-joint mapping m(q).
+        mapping: the coordinates-to-joints mapping m(q) (a
+            :class:`~softmpc.model.mapping.CurvatureMapping` for a planar arm, a
+            :class:`~softmpc.model.spatial.chain.SpatialMapping` for a spatial one).
         urdf: the URDF text the model was built from.
         backend: the backend evaluating M, h and q̈ (its ``name`` says which).
     """
@@ -334,7 +341,7 @@ class CurvatureDynamics(RobotDynamics):
         model.gravity.linear = np.asarray(arm.gravity, dtype=float)
         check_data_memory(model, f"the dynamics of a {arm.n_segments}-segment arm")
         super().__init__(model, layout, backend=backend)
-        self.mapping = cast(CurvatureMapping, block.mapping)  # an arm's segments are planar
+        self.mapping = block.mapping
 
     def __reduce__(self) -> tuple[Any, tuple[SoftArm]]:
         # Rebuilt from the arm on unpickling (Dask ships plants to workers).
@@ -345,12 +352,13 @@ class CurvatureDynamics(RobotDynamics):
         return self.gravity_torque(q)
 
     def external_torque(self, q: npt.ArrayLike, f_ext: npt.ArrayLike) -> np.ndarray:
-        """J_tipᵀ f_ext: generalized torque of a planar force at the tip, shape (n,), [N·m].
+        """J_tipᵀ f_ext: generalized force of a force at the tip, shape (n,), [N·m].
 
         Args:
-            q: bending angles, shape (n,), [rad].
-            f_ext: force (f_x, f_y) at the tip in the world frame, shape (2,), [N].
+            q: the arm's coordinates, shape (n,).
+            f_ext: force at the tip in the world frame [N]: (f_x, f_y), shape (2,), on a
+                planar arm; shape (3,) on a spatial one.
         """
-        f = as_vector(f_ext, "f_ext", 2)
+        f = as_vector(f_ext, "f_ext", self.layout.tip_force_size)
         result: np.ndarray = tip_jacobian(self._q(q), self.arm).T @ f
         return result

@@ -6,8 +6,11 @@ arm pointing +y when straight; a positive bending angle q_i moves the segment's 
 the paper's eq. (1) with the rotation R(-q_i), the rigid transform of a circular arc. The
 printed eq. (1) (rotation R(+q_i)) is kept only as :func:`paper_eq1_tip`.
 
-All functions are exact at q = 0: the factor ``sin(q/2)/q`` and its derivatives come from
-:mod:`softmpc.model.half_sinc` (Taylor series below its threshold).
+A spatial arm's tip, tip Jacobian and backbone points (:func:`tip_position`,
+:func:`tip_jacobian`, :func:`arc_points`) are those of
+:mod:`softmpc.model.spatial.kinematics`, in 3-D; the other functions here are planar and
+refuse a spatial arm. All functions are exact at q = 0: the factor ``sin(q/2)/q`` and its
+derivatives come from :mod:`softmpc.model.half_sinc` (Taylor series below its threshold).
 """
 
 from __future__ import annotations
@@ -25,9 +28,10 @@ from softmpc._validation import (
     positive_int,
     positive_vector,
 )
-from softmpc.errors import ShapeError
+from softmpc.errors import InvalidParameterError, ShapeError
 from softmpc.model.arm import SoftArm
 from softmpc.model.half_sinc import half_sinc
+from softmpc.model.spatial import kinematics as spatial_kinematics
 
 __all__ = [
     "arc_points",
@@ -43,6 +47,16 @@ __all__ = [
     "tip_position",
     "tip_positions",
 ]
+
+
+def _planar_q(q: npt.ArrayLike, arm: SoftArm, what: str = "this planar kinematics") -> np.ndarray:
+    """q of a planar arm as a checked vector of its n bending angles."""
+    if arm.is_spatial:
+        raise InvalidParameterError(
+            f"{what} is for planar arms, got a spatial arm ({arm.n_segments} segment(s)); "
+            "use softmpc.model.spatial.kinematics"
+        )
+    return as_vector(q, "q", arm.n_segments)
 
 
 def rotation(angle: float) -> np.ndarray:
@@ -100,20 +114,24 @@ def segment_frames(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
     Returns:
         Homogeneous transforms, shape (n+1, 3, 3).
     """
-    qv = as_vector(q, "q", arm.n_segments)
+    qv = _planar_q(q, arm)
     return _frames(qv, arm.lengths)
 
 
 def tip_position(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
-    """Tip (x, y) of the arm in the world frame [m], consistent arc model.
+    """Tip of the arm in the world frame [m], consistent arc model: (x, y) of a planar arm,
+    (x, y, z) of a spatial one (:func:`softmpc.model.spatial.kinematics.tip_position`).
 
     Args:
-        q: bending angles, shape (n,), [rad].
+        q: the arm's coordinates: bending angles, shape (n,), [rad]; a spatial arm's
+            (bx, by[, e]) per segment, shape (n_coordinates,).
         arm: the arm.
 
     Returns:
-        Shape (2,), [m].
+        Shape (2,) planar, (3,) spatial, [m].
     """
+    if arm.is_spatial:
+        return spatial_kinematics.tip_position(q, arm)
     return segment_frames(q, arm)[-1][:2, 2].copy()
 
 
@@ -133,6 +151,7 @@ def tip_positions(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
     Raises:
         ShapeError, NonFiniteError, SoftMPCTypeError: q is not a finite (N, n) array.
     """
+    _planar_q(np.zeros(arm.n_segments), arm, "tip_positions")
     rows = np.asarray(q)
     if rows.ndim != 2:
         raise ShapeError(f"q must have shape (N, {arm.n_segments}), got {rows.shape}")
@@ -151,7 +170,7 @@ def tip_positions(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
 
 def tip_orientation(q: npt.ArrayLike, arm: SoftArm) -> float:
     """Angle of the tip tangent, measured clockwise from +y [rad]: the sum of the q_i."""
-    return float(np.sum(as_vector(q, "q", arm.n_segments)))
+    return float(np.sum(_planar_q(q, arm)))
 
 
 def tip_jacobian(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
@@ -160,8 +179,12 @@ def tip_jacobian(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
     Column k is R(-φ_k) p_k'(q_k) + S⁻¹(tip - o_k), where φ_k is the base angle of
     segment k, o_k its tip, and S⁻¹ turns a vector 90° clockwise: bending segment k turns
     everything beyond it clockwise about o_k. The last of :func:`point_jacobians`.
+    A spatial arm's is (3, n_coordinates) (:func:`softmpc.model.spatial.kinematics.
+    tip_jacobian`).
     """
-    qv = as_vector(q, "q", arm.n_segments)
+    if arm.is_spatial:
+        return spatial_kinematics.tip_jacobian(q, arm)
+    qv = _planar_q(q, arm)
     result: np.ndarray = _point_jacobians(qv, arm.lengths, _frames(qv, arm.lengths))[-1]
     return result
 
@@ -176,7 +199,7 @@ def point_positions(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
     Returns:
         Shape (n, 2), [m]: row i is the end of segment i (row n−1 the tip).
     """
-    qv = as_vector(q, "q", arm.n_segments)
+    qv = _planar_q(q, arm)
     return _frames(qv, arm.lengths)[1:, :2, 2].copy()
 
 
@@ -191,7 +214,7 @@ def point_jacobians(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
         q: bending angles, shape (n,), [rad].
         arm: the arm.
     """
-    qv = as_vector(q, "q", arm.n_segments)
+    qv = _planar_q(q, arm)
     return _point_jacobians(qv, arm.lengths, _frames(qv, arm.lengths))
 
 
@@ -237,6 +260,7 @@ def point_kinematics(
     """
     rows = np.asarray(q)
     n = arm.n_segments
+    _planar_q(np.zeros(n), arm, "point_kinematics")
     if rows.ndim != 2:
         raise ShapeError(f"q must have shape (N, {n}), got {rows.shape}")
     qm = as_matrix(rows, "q", (rows.shape[0], n))
@@ -294,10 +318,15 @@ def arc_points(q: npt.ArrayLike, arm: SoftArm, samples_per_segment: int = 16) ->
         Shape (n·samples_per_segment + 1, 2), [m]; row k·samples_per_segment is the base
         of segment k (the segment boundaries), the last row the tip.
 
+        A spatial arm's points are 3-D, shape (n·samples_per_segment + 1, 3)
+        (:func:`softmpc.model.spatial.kinematics.arc_points`).
+
     Raises:
         InvalidParameterError, SoftMPCTypeError: samples_per_segment is not an integer >= 1.
     """
-    qv = as_vector(q, "q", arm.n_segments)
+    if arm.is_spatial:
+        return spatial_kinematics.arc_points(q, arm, samples_per_segment)
+    qv = _planar_q(q, arm)
     samples = positive_int(samples_per_segment, "samples_per_segment")
     lengths = arm.lengths
     frames = _frames(qv, lengths)

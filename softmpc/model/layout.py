@@ -63,7 +63,7 @@ class ArmBlock:
     @property
     def nq(self) -> int:
         """Number of its coordinates in q."""
-        return self.kind.coordinates * self.n
+        return self.arm.n_coordinates
 
     @property
     def nxi(self) -> int:
@@ -136,6 +136,7 @@ class CoordinateLayout:
             q_start += block.nq
             v_start += block.nxi
         self.blocks = blocks
+        self._checked_blocks = [b for b in blocks if b.kind.check_coordinates is not None]
         self.arms = [b.arm for b in blocks]
         self.n, self.nxi = q_start, v_start
         self.stiffness = np.zeros(self.n)
@@ -190,20 +191,25 @@ class CoordinateLayout:
             )
         return dxi_dq, ddxi_dq, transpose
 
-    # ---- a planar tip force -------------------------------------------------------------
+    # ---- a tip force --------------------------------------------------------------------
 
     @property
     def takes_tip_force(self) -> bool:
-        """Whether the model takes a planar tip force: an arm alone, whose base frame is the
-        world (a robot carrying arms takes none)."""
+        """Whether the model takes a tip force: an arm alone, whose base frame is the world
+        (a robot carrying arms takes none)."""
         return self.n_rigid == 0 and len(self.blocks) == 1
 
+    @property
+    def tip_force_size(self) -> int:
+        """The size of a tip force: 2 (f_x, f_y) on a planar arm, 3 on a spatial one."""
+        return self.blocks[0].kind.space
+
     def tip_force_torque(self, q: np.ndarray, force: np.ndarray) -> np.ndarray:
-        """J_tipᵀ f of eq. (2), shape (n,), for a planar tip force f (2,) [N] on an arm
-        alone (validated q; :attr:`takes_tip_force`)."""
+        """J_tipᵀ f of eq. (2), shape (n,), for a tip force f [N] in the world frame,
+        (:attr:`tip_force_size`,), on an arm alone (validated q; :attr:`takes_tip_force`)."""
         if not self.takes_tip_force:
             raise InvalidParameterError(
-                "a planar tip force is for an arm alone; this model has "
+                "a tip force is for an arm alone; this model has "
                 f"{self.n_rigid} rigid joints and {len(self.blocks)} arm(s)"
             )
         result: np.ndarray = tip_jacobian(q, self.arms[0]).T @ force
@@ -211,14 +217,28 @@ class CoordinateLayout:
 
     # ---- names and checks ---------------------------------------------------------------
 
+    def check_coordinates(self, q: np.ndarray, name: str = "q") -> None:
+        """Raise InvalidParameterError when an arm's part of q (a finite vector of size n)
+        leaves its segment kind's valid range (a spatial segment's |b| < 2π, e > −1)."""
+        for b in self._checked_blocks:
+            assert b.kind.check_coordinates is not None
+            b.kind.check_coordinates(b.arm, q[b.q_slice], name)
+
     @property
     def coordinate_names(self) -> list[str]:
         """A name per coordinate: the rigid joints', then ``<prefix>q<i>`` per segment."""
         names = list(self.rigid_joints)
         for b in self.blocks:
-            for i in range(b.n):
-                names += [f"{b.prefix}{c}{i + 1}" for c in b.kind.coordinate_names]
+            for i, seg in enumerate(b.arm.segments):
+                names += [f"{b.prefix}{c}{i + 1}" for c in b.kind.coordinate_names(seg)]
         return names
+
+    @property
+    def core_kinds(self) -> str | None:
+        """None when the compiled core evaluates every arm's segment kind, else the name
+        of the first kind it lacks."""
+        missing = [b.kind.name for b in self.blocks if not b.kind.in_core]
+        return missing[0] if missing else None
 
     def core_segments(self) -> tuple[list[int], np.ndarray]:
         """Every segment's kind (its core code) and length [m], for the compiled core."""

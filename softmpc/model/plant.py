@@ -131,9 +131,7 @@ class Plant:
         self.actuator, self.soft_actuator = model_actuator(
             dynamics.effort_limits(), chosen, self.n - self.n_rigid
         )
-        self.viscoelastic = Viscoelasticity.of(
-            self._arm, dynamics.layout.blocks[0].kind.coordinates
-        )
+        self.viscoelastic = Viscoelasticity.of(self._arm)
         self.n_za = self.actuator.n_states
         self.environment = None if environment is None else PlantEnvironment(dynamics, environment)
         self.n_w = 0 if self.viscoelastic is None else self.viscoelastic.n_states

@@ -7,10 +7,11 @@ Jacobian and second-order terms, its stiffness and damping per coordinate, and t
 compiled core's code for it. The coordinate layout (:mod:`softmpc.model.layout`) asks an
 arm's kind for all of these and nothing else asks which kind an arm has.
 
-Today every arm is of one kind, :data:`PLANAR_PCC` (the paper's: one bending angle per
-segment, the RPPR chain of Table I, corrected). A new kind (spatial segments with
-coordinates (b_x, b_y) and optionally an elongation) is one more :class:`SegmentKind` and a
-case of :func:`segment_kind`; CONTRIBUTING.md has the recipe.
+An arm's segments are all of one kind: :data:`PLANAR_PCC` (the paper's: one bending angle
+per segment, the RPPR chain of Table I, corrected) or :data:`SPATIAL_PCC` (the bending
+vector (b_x, b_y) and optionally an elongation e per segment, the eight-joint chain of
+:mod:`softmpc.model.spatial.chain`; docs/model.md sections 9-11). A new kind is one more
+:class:`SegmentKind` and a case of :func:`segment_kind`; CONTRIBUTING.md has the recipe.
 """
 
 from __future__ import annotations
@@ -21,22 +22,23 @@ from typing import Protocol
 
 import numpy as np
 
-from softmpc.model.arm import SoftArm
+from softmpc.model.arm import Segment, SoftArm
 from softmpc.model.mapping import JOINTS_PER_SEGMENT, CurvatureMapping
+from softmpc.model.spatial import arm as spatial_arm
+from softmpc.model.spatial import chain as spatial_chain
+from softmpc.model.spatial import urdf as spatial_urdf
 from softmpc.model.urdf import base_link_name, build_urdf, joint_names, tip_frame_name
 
-__all__ = ["PLANAR_PCC", "ArmMapping", "SegmentKind", "segment_kind"]
+__all__ = ["PLANAR_PCC", "SPATIAL_PCC", "ArmMapping", "SegmentKind", "segment_kind"]
 
 
 class ArmMapping(Protocol):
     """What the coordinate layout needs of an arm's mapping ξ = m(q) (validated inputs).
 
-    q is the arm's coordinates (``nq`` entries, segment by segment), ξ its chain's joints
-    (``nxi`` entries, in the chain's order).
+    q is the arm's coordinates (``n_coordinates`` entries, segment by segment), ξ its
+    chain's joints (``nxi`` entries, in the chain's order).
     """
 
-    n: int
-    """Number of segments."""
     nxi: int
     """Number of joints of the arm's chain."""
 
@@ -58,13 +60,19 @@ class SegmentKind:
     """A kind of segment: its coordinates, its rigid chain and its mapping.
 
     Attributes:
-        name: a short name (``"planar"``).
-        coordinates: entries of q per segment.
-        coordinate_names: the name of each of them, numbered per segment in q's names
-            (``("q",)``: q1, q2, ...).
+        name: a short name (``"planar"``, ``"spatial"``).
+        coordinate_names: the names of a segment's entries of q, numbered per segment in
+            q's names, ``coordinate_names(segment)`` (``("q",)``: q1, q2, ...; ``("bx",
+            "by", "e")``: bx1, by1, e1, ...).
         joints: joints per segment in its chain.
         core_code: the compiled core's code of the kind (``SegmentKind`` in
             ``softmpc/model/_core/layout.hpp``).
+        in_core: whether the compiled core evaluates the kind (else the NumPy backend
+            does, alone).
+        space: the dimension of the arm's world: 2 (it bends in its x-y plane) or 3.
+        check_coordinates: ``check_coordinates(arm, q, name)`` raises
+            InvalidParameterError when the arm's coordinates q (a finite vector of its
+            size) leave the kind's valid range; None: every finite q is valid.
         urdf: the URDF of an arm's chain, ``urdf(arm, name, prefix=...)``.
         joint_names: the names of segment i's joints, ``joint_names(i, prefix)``.
         base_frame: the name of the chain's base link, ``base_frame(prefix)``.
@@ -75,10 +83,12 @@ class SegmentKind:
     """
 
     name: str
-    coordinates: int
-    coordinate_names: tuple[str, ...]
+    coordinate_names: Callable[[Segment], tuple[str, ...]]
     joints: int
     core_code: int
+    in_core: bool
+    space: int
+    check_coordinates: Callable[[SoftArm, np.ndarray, str], object] | None
     urdf: Callable[..., str]
     joint_names: Callable[[int, str], tuple[str, ...]]
     base_frame: Callable[[str], str]
@@ -92,6 +102,22 @@ def _curvature_mapping(arm: SoftArm) -> ArmMapping:
     return CurvatureMapping(arm.lengths)
 
 
+def _planar_names(segment: Segment) -> tuple[str, ...]:
+    return ("q",)
+
+
+def _spatial_names(segment: Segment) -> tuple[str, ...]:
+    return ("bx", "by", "e")[: segment.n_coordinates]
+
+
+def _spatial_mapping(arm: SoftArm) -> ArmMapping:
+    return spatial_chain.SpatialMapping(arm)
+
+
+def _spatial_tip_frame(n: int, prefix: str = "") -> str:
+    return spatial_urdf.tip_frame_name(n - 1, prefix)
+
+
 def _stiffness(arm: SoftArm) -> np.ndarray:
     return arm.stiffness
 
@@ -102,10 +128,12 @@ def _damping(arm: SoftArm) -> np.ndarray:
 
 PLANAR_PCC = SegmentKind(
     name="planar",
-    coordinates=1,
-    coordinate_names=("q",),
+    coordinate_names=_planar_names,
     joints=JOINTS_PER_SEGMENT,
     core_code=0,
+    in_core=True,
+    space=2,
+    check_coordinates=None,
     urdf=build_urdf,
     joint_names=joint_names,
     base_frame=base_link_name,
@@ -118,9 +146,27 @@ PLANAR_PCC = SegmentKind(
 (:mod:`softmpc.model.urdf`), the mapping of eqs. (4)-(5) (:mod:`softmpc.model.mapping`)."""
 
 
-def segment_kind(arm: SoftArm) -> SegmentKind:
-    """The kind of the arm's segments (an arm's segments are all of one kind).
+SPATIAL_PCC = SegmentKind(
+    name="spatial",
+    coordinate_names=_spatial_names,
+    joints=spatial_chain.JOINTS_PER_SEGMENT,
+    core_code=1,
+    in_core=False,
+    space=3,
+    check_coordinates=spatial_arm.check_configuration,
+    urdf=spatial_urdf.build_spatial_urdf,
+    joint_names=spatial_chain.joint_names,
+    base_frame=base_link_name,
+    tip_frame=_spatial_tip_frame,
+    mapping=_spatial_mapping,
+    stiffness=_stiffness,
+    damping=_damping,
+)
+"""The spatial PCC segment (docs/model.md, sections 9-11): the bending vector (bx, by) and
+optionally the elongation e, the eight-joint chain (:mod:`softmpc.model.spatial.urdf`) and
+its mapping (:mod:`softmpc.model.spatial.chain`)."""
 
-    Every arm is planar PCC so far; this is where a second kind is told apart.
-    """
-    return PLANAR_PCC
+
+def segment_kind(arm: SoftArm) -> SegmentKind:
+    """The kind of the arm's segments (an arm's segments are all of one kind)."""
+    return SPATIAL_PCC if arm.is_spatial else PLANAR_PCC

@@ -22,7 +22,7 @@ from softmpc.model.dynamics import CurvatureDynamics, RobotDynamics
 from softmpc.model.kinematics import tip_position
 from softmpc.model.layout import CoordinateLayout
 from softmpc.model.mapping import CurvatureMapping
-from softmpc.model.segments import PLANAR_PCC, segment_kind
+from softmpc.model.segments import PLANAR_PCC, SPATIAL_PCC, segment_kind
 from softmpc.model.urdf import build_urdf
 
 THREE = SoftArm(segments=(*PAPER_ARM.segments, PAPER_ARM.segments[0]))
@@ -38,10 +38,24 @@ def pendulum() -> softmpc.HybridRobot:
     )
 
 
-def test_every_arm_is_planar_pcc_so_far() -> None:
+def test_an_arms_kind_follows_its_segments() -> None:
     assert segment_kind(PAPER_ARM) is PLANAR_PCC
-    assert (PLANAR_PCC.coordinates, PLANAR_PCC.joints) == (1, 4)
+    assert (PLANAR_PCC.coordinate_names(PAPER_ARM.segments[0]), PLANAR_PCC.joints) == (("q",), 4)
     assert PLANAR_PCC.joint_names(1, "arm0_")[0] == "arm0_seg1_bend_base"
+    spatial = softmpc.SoftArm(
+        (
+            softmpc.Segment(0.1, 0.02, 0.1, 0.01, spatial=True, elongation=True),
+            softmpc.Segment(0.1, 0.02, 0.1, 0.01, spatial=True),
+        )
+    )
+    assert segment_kind(spatial) is SPATIAL_PCC
+    assert (SPATIAL_PCC.joints, SPATIAL_PCC.space, PLANAR_PCC.space) == (8, 3, 2)
+    layout = CoordinateLayout([spatial], [""])
+    (block,) = layout.blocks
+    assert (layout.n, layout.nxi, block.q_slice) == (5, 16, slice(0, 5))
+    assert layout.coordinate_names == ["bx1", "by1", "e1", "bx2", "by2"]
+    assert layout.core_kinds == "spatial"
+    assert CoordinateLayout([PAPER_ARM], [""]).core_kinds is None
 
 
 def test_layout_of_a_robot_carrying_two_arms(pendulum: softmpc.HybridRobot) -> None:
@@ -133,7 +147,7 @@ def test_curvature_dynamics_is_the_model_without_rigid_joints(rng: np.random.Gen
 
 def test_a_robots_tip_force_is_refused(pendulum: softmpc.HybridRobot) -> None:
     zero = np.zeros(pendulum.n)
-    with pytest.raises(InvalidParameterError, match=r"f_ext is a planar tip force on an arm"):
+    with pytest.raises(InvalidParameterError, match=r"f_ext is a tip force on an arm"):
         pendulum.forward(zero, zero, zero, (0.1, 0.0))
     with pytest.raises(InvalidParameterError, match=r"tip force is for an arm alone"):
         pendulum.layout.tip_force_torque(zero, np.array([0.1, 0.0]))

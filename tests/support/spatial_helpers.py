@@ -8,7 +8,13 @@ from collections.abc import Callable
 import numpy as np
 from spatial_lagrangian import SegmentParameters, SpatialReference, spatial_reference
 
-from softmpc.model.spatial import SpatialArm, SpatialSegment
+from softmpc.model.arm import Segment, SoftArm
+
+
+def spatial_segment(*args: object, **fields: object) -> Segment:
+    """A spatial :class:`~softmpc.model.arm.Segment` (``spatial=True``) of these fields."""
+    return Segment(*args, spatial=True, **fields)  # type: ignore[arg-type]
+
 
 ELONGATION = ("none", "all", "mixed")
 """Which segments of a random arm elongate: none, all, or every other one (from the first)."""
@@ -16,14 +22,14 @@ ELONGATION = ("none", "all", "mixed")
 
 def random_arm(
     rng: np.random.Generator, n: int, elongation: str = "none", *, inertia: bool = True
-) -> SpatialArm:
+) -> SoftArm:
     """An arm of n random segments (anisotropic ones among them) under a random gravity."""
     segments = []
     for i in range(n):
         elongates = elongation == "all" or (elongation == "mixed" and i % 2 == 0)
         stiffness = float(rng.uniform(0.01, 0.1))
         segments.append(
-            SpatialSegment(
+            spatial_segment(
                 length=float(rng.uniform(0.03, 0.12)),
                 mass=float(rng.uniform(0.005, 0.05)),
                 stiffness=stiffness,
@@ -38,7 +44,7 @@ def random_arm(
         )
     direction = rng.normal(size=3)
     gravity = 9.81 * direction / np.linalg.norm(direction)
-    return SpatialArm(segments=tuple(segments), gravity=tuple(float(g) for g in gravity))
+    return SoftArm(segments=tuple(segments), gravity=tuple(float(g) for g in gravity))
 
 
 def bending(theta: float, phi: float) -> np.ndarray:
@@ -47,7 +53,7 @@ def bending(theta: float, phi: float) -> np.ndarray:
 
 
 def random_state(
-    rng: np.random.Generator, arm: SpatialArm, theta_max: float = 2.5
+    rng: np.random.Generator, arm: SoftArm, theta_max: float = 2.5
 ) -> tuple[np.ndarray, np.ndarray]:
     """q with bending angles in [0, theta_max) in random directions and e in ±0.3, and q̇."""
     q, dq = [], []
@@ -60,7 +66,7 @@ def random_state(
     return np.array(q), np.array(dq)
 
 
-def reference(arm: SpatialArm, q: np.ndarray, dq: np.ndarray) -> SpatialReference:
+def reference(arm: SoftArm, q: np.ndarray, dq: np.ndarray) -> SpatialReference:
     """The independent Lagrangian of tests/support/spatial_lagrangian.py for the arm."""
     segments = [
         SegmentParameters(s.length, s.mass, s.inertia, s.axial_inertia, s.elongation)
@@ -69,7 +75,7 @@ def reference(arm: SpatialArm, q: np.ndarray, dq: np.ndarray) -> SpatialReferenc
     return spatial_reference(q, dq, segments, arm.gravity)
 
 
-def scales(arm: SpatialArm, dq: np.ndarray) -> tuple[float, float, float]:
+def scales(arm: SoftArm, dq: np.ndarray) -> tuple[float, float, float]:
     """Natural sizes of M [kg·m²], C q̇ and g [N·m]: the total mass at the arm's full reach."""
     m, length = float(arm.masses.sum()), arm.total_length * 1.3  # e up to 0.3
     inertia = m * length**2 + sum(s.inertia + s.axial_inertia for s in arm.segments)

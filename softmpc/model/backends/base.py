@@ -162,15 +162,23 @@ def make_backend(name: str, model: Any, layout: CoordinateLayout) -> DynamicsBac
     """The backend ``name`` (``"auto"``, ``"compiled"`` or ``"numpy"``) for a Pinocchio model
     and its coordinate layout.
 
-    ``"auto"`` is the compiled core when it is installed, else NumPy.
+    ``"auto"`` is the compiled core when it is installed and evaluates the layout's
+    segment kinds, else NumPy.
 
     Raises:
-        InvalidParameterError: an unknown name, or ``"compiled"`` when the core is missing.
+        InvalidParameterError: an unknown name, or ``"compiled"`` when the core is missing
+            or lacks a segment kind of the layout.
     """
+    lacking = layout.core_kinds
     if name == "auto":
-        name = "compiled" if backend_status()[0] else "numpy"
+        name = "compiled" if backend_status()[0] and lacking is None else "numpy"
     if name not in BACKENDS:
         raise InvalidParameterError(f"backend must be one of {['auto', *BACKENDS]}, got {name!r}")
     if name == "compiled" and not backend_status()[0]:
         raise InvalidParameterError(f"backend 'compiled' is not available: {backend_status()[1]}")
+    if name == "compiled" and lacking is not None:
+        raise InvalidParameterError(
+            f"backend 'compiled' has no {lacking} segments in this version: use backend="
+            f"'numpy' (or 'auto', which picks it), got backend={name!r} for {lacking} segments"
+        )
     return BACKENDS[name]()(model, layout)

@@ -1,7 +1,7 @@
 """A spatial arm's body in contact: its segments' arcs in 3-D and their Jacobians.
 
 The :class:`~softmpc.model.contact.body.ArmBody` of a
-:class:`~softmpc.model.spatial.arm.SpatialArm` (docs/model.md, section 9): segment i leaves
+spatial :class:`~softmpc.model.arm.SoftArm` (docs/model.md, section 9): segment i leaves
 its base frame (o_i, R_i) along R_i ẑ and bends towards R_i (cos φ, sin φ, 0), φ =
 atan2(by, bx), with curvature κ = θ/ℓ over its length ℓ = L (1 + e), θ = |b| (eq. (G1) with
 t = R_i ẑ, b = R_i (cos φ, sin φ, 0); straight, b is R_i x̂ and κ = 0). The backbone point
@@ -20,9 +20,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from softmpc.errors import SoftMPCTypeError
+from softmpc.model.arm import SoftArm
 from softmpc.model.contact.geometry import BodyArcs
-from softmpc.model.spatial.arm import SpatialArm
+from softmpc.model.spatial.arm import coordinate_columns, require_spatial, segment_coordinates
 from softmpc.model.spatial.kinematics import (
     angular_rates,
     local_geometry,
@@ -40,21 +40,20 @@ class SpatialArmBody:
         arm: the spatial arm (its world frame is segment 1's base frame).
 
     Raises:
-        SoftMPCTypeError: ``arm`` is not a SpatialArm.
+        SoftMPCTypeError, InvalidParameterError: ``arm`` is not a SoftArm of spatial segments.
     """
 
-    def __init__(self, arm: SpatialArm) -> None:
-        if not isinstance(arm, SpatialArm):
-            raise SoftMPCTypeError(f"arm must be a SpatialArm, got {type(arm).__name__}")
+    def __init__(self, arm: SoftArm) -> None:
+        require_spatial(arm)
         self.arm = arm
         self.n = arm.n_coordinates
         self._lengths = arm.lengths
         self._radii = np.array([s.radius for s in arm.segments])
-        self._columns = arm.coordinate_columns >= 0  # (segments, 3): the (bx, by, e) in q
+        self._columns = coordinate_columns(arm) >= 0  # (segments, 3): the (bx, by, e) in q
 
     def arcs(self, q: np.ndarray) -> BodyArcs:
         """The arcs at q, shape (n_coordinates,)."""
-        rows = self.arm.segment_coordinates(q)
+        rows = segment_coordinates(self.arm, q)
         frames = segment_frames(q, self.arm)[:-1]
         theta = np.hypot(rows[:, 0], rows[:, 1])
         direction = np.zeros((rows.shape[0], 3))
@@ -80,7 +79,7 @@ class SpatialArmBody:
     ) -> tuple[np.ndarray, np.ndarray]:
         """(J_c (k, 3, n) [m per unit of q], J_ω (k, 3, n)) of the backbone points at
         ``fractions`` (k,) of the arcs ``segments`` (k,) (module docstring)."""
-        rows = self.arm.segment_coordinates(q)
+        rows = segment_coordinates(self.arm, q)
         lengths = self._lengths
         base_R = segment_frames(q, self.arm)[:, :3, :3]
         _, R_tip = local_geometry(rows, lengths, order=1)

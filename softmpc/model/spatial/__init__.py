@@ -8,15 +8,11 @@ its URDF, and the dynamics pulled back through the mapping with their analytical
 derivatives, on Pinocchio's Python bindings.
 """
 
-from softmpc.model.spatial.arm import MAX_BENDING, SpatialArm, SpatialSegment
-from softmpc.model.spatial.dynamics import SpatialDynamics
+from softmpc.model.spatial.arm import MAX_BENDING
 from softmpc.model.spatial.kinematics import tip_jacobian, tip_position, tip_rotation
 
 __all__ = [
     "MAX_BENDING",
-    "SpatialArm",
-    "SpatialDynamics",
-    "SpatialSegment",
     "tip_jacobian",
     "tip_position",
     "tip_rotation",

@@ -37,7 +37,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from softmpc.model.spatial.arm import SpatialArm, spread
+from softmpc.model.arm import SoftArm
+from softmpc.model.spatial.arm import coordinate_columns, segment_coordinates, spread
 from softmpc.model.spatial.half_angle import kappa, sigma, squared_bending
 from softmpc.model.spatial.jet import Jet, arcsin, arctan2, stack
 
@@ -116,12 +117,13 @@ class SpatialMapping:
         nxi: dimension of ξ (8 per segment).
     """
 
-    def __init__(self, arm: SpatialArm) -> None:
+    def __init__(self, arm: SoftArm) -> None:
         self.arm = arm
+        self.n_segments = arm.n_segments
         self.lengths = arm.lengths
         self.n = arm.n_coordinates
         self.nxi = JOINTS_PER_SEGMENT * arm.n_segments
-        self._columns = arm.coordinate_columns
+        self._columns = coordinate_columns(arm)
         # Where each entry of the per-segment blocks goes in the dense J: block (i, r, c)
         # (segment, joint, coordinate) -> J[8 i + r, columns[i, c]] for the present c.
         seg, row, coord = np.nonzero(
@@ -145,9 +147,10 @@ class SpatialMapping:
 
         Raises:
             InvalidParameterError, ShapeError, NonFiniteError: q is not a finite vector of
-                the arm's size in its valid range (:meth:`SpatialArm.check_configuration`).
+                the arm's size in its valid range
+                (:func:`~softmpc.model.spatial.arm.check_configuration`).
         """
-        rows = self.arm.segment_coordinates(q)
+        rows = segment_coordinates(self.arm, q)
         return segment_joint_jets(rows, self.lengths, 1).value.reshape(-1)
 
     def all_terms(
@@ -160,6 +163,30 @@ class SpatialMapping:
         J = self._dense(jets.grad)
         acc = np.einsum("nrij,ni,nj->nr", jets.hess, rates, rates).reshape(-1)
         return jets.value.reshape(-1), J @ dq, acc, J
+
+    def dense_terms(
+        self, q: np.ndarray, dq: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """ξ, ξ̇, J̇ q̇ and J (:meth:`all_terms`; the coordinate layout's
+        :class:`~softmpc.model.segments.ArmMapping`)."""
+        return self.all_terms(q, dq)
+
+    def second_order_terms(
+        self, q: np.ndarray, dq: np.ndarray, ddq: np.ndarray, r: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """∂ξ̇/∂q = J′ q̇ and ∂ξ̈/∂q = J′ q̈ + ∂(J̇ q̇)/∂q (each (nξ, n)), and ∂(Jᵀ r)/∂q
+        = Σ_k r_k J′_k at fixed r, (n, n), with J′ = ∂J/∂q (:meth:`derivative_terms`;
+        docs/derivatives.md).
+
+        Args:
+            q: coordinates, shape (n,) (checked).
+            dq: their rates, shape (n,).
+            ddq: their accelerations, shape (n,).
+            r: a generalized force on ξ, shape (nξ,).
+        """
+        d_jac, d_acc = self.derivative_terms(q, dq)
+        transpose: np.ndarray = np.einsum("kab,k->ab", d_jac, r)
+        return d_jac @ dq, d_jac @ ddq + d_acc, transpose
 
     def derivative_terms(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """∂J/∂q, shape (nξ, n, n), and ∂(J̇ q̇)/∂q, shape (nξ, n), for checked q, q̇.

@@ -22,7 +22,8 @@ import numpy.typing as npt
 
 from softmpc._validation import as_real, as_vector, positive, positive_int
 from softmpc.errors import InvalidParameterError
-from softmpc.model.spatial.arm import MAX_BENDING, SpatialArm
+from softmpc.model.arm import SoftArm
+from softmpc.model.spatial.arm import MAX_BENDING, coordinate_columns, segment_coordinates
 from softmpc.model.spatial.half_angle import kappa, sigma, squared_bending
 from softmpc.model.spatial.jet import Jet, stack
 
@@ -124,7 +125,7 @@ def segment_transform(coordinates: npt.ArrayLike, length: float) -> np.ndarray:
     return result
 
 
-def segment_frames(q: npt.ArrayLike, arm: SpatialArm) -> np.ndarray:
+def segment_frames(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
     """World frames of every segment boundary, base first, tip last.
 
     Args:
@@ -134,15 +135,15 @@ def segment_frames(q: npt.ArrayLike, arm: SpatialArm) -> np.ndarray:
     Returns:
         Homogeneous transforms, shape (n_segments + 1, 4, 4).
     """
-    return _frames(arm.segment_coordinates(q), arm.lengths)
+    return _frames(segment_coordinates(arm, q), arm.lengths)
 
 
-def tip_position(q: npt.ArrayLike, arm: SpatialArm) -> np.ndarray:
+def tip_position(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
     """The arm's tip in the world frame, shape (3,), [m]."""
     return segment_frames(q, arm)[-1, :3, 3].copy()
 
 
-def tip_rotation(q: npt.ArrayLike, arm: SpatialArm) -> np.ndarray:
+def tip_rotation(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
     """The tip frame's orientation in the world frame, shape (3, 3) (columns: its axes)."""
     return segment_frames(q, arm)[-1, :3, :3].copy()
 
@@ -154,7 +155,7 @@ def angular_rates(R: Jet) -> np.ndarray:
 
 
 def point_kinematics(
-    q: npt.ArrayLike, arm: SpatialArm, fractions: tuple[float, ...] = (1.0,)
+    q: npt.ArrayLike, arm: SoftArm, fractions: tuple[float, ...] = (1.0,)
 ) -> tuple[np.ndarray, np.ndarray]:
     """Points at ``fractions`` of every segment's arc and their Jacobians by q.
 
@@ -178,9 +179,9 @@ def point_kinematics(
 
     Raises:
         InvalidParameterError: a fraction outside (0, 1] (and as
-            :meth:`SpatialArm.check_configuration`).
+            :func:`~softmpc.model.spatial.arm.check_configuration`).
     """
-    rows = arm.segment_coordinates(q)
+    rows = segment_coordinates(arm, q)
     fracs = [as_real(f, "fraction") for f in fractions]
     for f in fracs:
         if not 0.0 < f <= 1.0:
@@ -189,7 +190,7 @@ def point_kinematics(
 
 
 def _point_kinematics(
-    rows: np.ndarray, arm: SpatialArm, fractions: list[float]
+    rows: np.ndarray, arm: SoftArm, fractions: list[float]
 ) -> tuple[np.ndarray, np.ndarray]:
     n, m = rows.shape[0], len(fractions)
     lengths = arm.lengths
@@ -212,19 +213,19 @@ def _point_kinematics(
     return P.reshape(n * m, 3), _columns(J.reshape(n * m, 3, n, 3), arm)
 
 
-def _columns(per_segment: np.ndarray, arm: SpatialArm) -> np.ndarray:
+def _columns(per_segment: np.ndarray, arm: SoftArm) -> np.ndarray:
     """(..., n_segments, 3) derivatives by (bx, by, e) -> (..., n_coordinates) by q."""
-    result: np.ndarray = per_segment[..., arm.coordinate_columns >= 0]  # q's order
+    result: np.ndarray = per_segment[..., coordinate_columns(arm) >= 0]  # q's order
     return result
 
 
-def tip_jacobian(q: npt.ArrayLike, arm: SpatialArm) -> np.ndarray:
+def tip_jacobian(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
     """∂ tip_position / ∂q, shape (3, n_coordinates): the last of :func:`point_kinematics`."""
-    result: np.ndarray = _point_kinematics(arm.segment_coordinates(q), arm, [1.0])[1][-1]
+    result: np.ndarray = _point_kinematics(segment_coordinates(arm, q), arm, [1.0])[1][-1]
     return result
 
 
-def arc_points(q: npt.ArrayLike, arm: SpatialArm, samples_per_segment: int = 16) -> np.ndarray:
+def arc_points(q: npt.ArrayLike, arm: SoftArm, samples_per_segment: int = 16) -> np.ndarray:
     """Points along the backbone (each segment a circular arc), base to tip.
 
     Args:
@@ -236,7 +237,7 @@ def arc_points(q: npt.ArrayLike, arm: SpatialArm, samples_per_segment: int = 16)
         Shape (n_segments·samples_per_segment + 1, 3), [m]; row k·samples_per_segment is
         the base of segment k, the last row the tip.
     """
-    rows = arm.segment_coordinates(q)
+    rows = segment_coordinates(arm, q)
     samples = positive_int(samples_per_segment, "samples_per_segment")
     frames = _frames(rows, arm.lengths)
     points = np.empty((rows.shape[0], samples, 3))

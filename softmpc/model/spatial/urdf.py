@@ -13,8 +13,8 @@ from __future__ import annotations
 import math
 from xml.sax.saxutils import quoteattr
 
-from softmpc.errors import SoftMPCTypeError
-from softmpc.model.spatial.arm import SpatialArm, SpatialSegment
+from softmpc.model.arm import Segment, SoftArm
+from softmpc.model.spatial.arm import require_spatial
 from softmpc.model.spatial.chain import JOINTS, MASS_JOINT, joint_names
 from softmpc.model.urdf import _joint, _link, _num, _sphere_visual
 
@@ -49,7 +49,7 @@ def tip_frame_name(i: int, prefix: str = "") -> str:
     return link_names(i, prefix)[-1]
 
 
-def _inertial(seg: SpatialSegment) -> str:
+def _inertial(seg: Segment) -> str:
     i, a = _num(seg.inertia), _num(seg.axial_inertia)
     return (
         "    <inertial>\n"
@@ -71,7 +71,7 @@ def _rod_visual(length: float, radius: float, center_z: float) -> str:
     )
 
 
-def _segment(i: int, seg: SpatialSegment, parent: str, prefix: str) -> tuple[str, str]:
+def _segment(i: int, seg: Segment, parent: str, prefix: str) -> tuple[str, str]:
     """URDF text of segment i attached to ``parent``; returns (text, tip link name)."""
     half = seg.length / 2.0  # L σ is largest, L/2, at b = 0
     # e is unbounded above; the limit covers e <= 1 (the dynamics never read limits).
@@ -96,7 +96,7 @@ def _segment(i: int, seg: SpatialSegment, parent: str, prefix: str) -> tuple[str
     return "".join(parts), parent
 
 
-def build_spatial_urdf(arm: SpatialArm, name: str = "soft_arm_spatial", *, prefix: str = "") -> str:
+def build_spatial_urdf(arm: SoftArm, name: str = "soft_arm_spatial", *, prefix: str = "") -> str:
     """The URDF text of a spatial arm's equivalent rigid robot (8 joints per segment).
 
     Args:
@@ -108,10 +108,9 @@ def build_spatial_urdf(arm: SpatialArm, name: str = "soft_arm_spatial", *, prefi
         The URDF document (load it with ``pinocchio.buildModelFromXML``).
 
     Raises:
-        SoftMPCTypeError: arm is not a SpatialArm.
+        SoftMPCTypeError, InvalidParameterError: arm is not a SoftArm of spatial segments.
     """
-    if not isinstance(arm, SpatialArm):
-        raise SoftMPCTypeError(f"arm must be a SpatialArm, got {type(arm).__name__}")
+    require_spatial(arm)
     base = f"{prefix}base_link"
     parts = [
         '<?xml version="1.0"?>\n',

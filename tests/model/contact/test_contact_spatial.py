@@ -10,23 +10,25 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from spatial_helpers import spatial_segment
 
 import softmpc
+from softmpc.model.arm import SoftArm
 from softmpc.model.contact.body import ArmContactModel
 from softmpc.model.contact.geometry import arc_points
 from softmpc.model.contact.shapes import Plane, Sphere
 from softmpc.model.contact.spatial_body import SpatialArmBody
 from softmpc.model.kinematics import tip_position
-from softmpc.model.spatial.arm import SpatialArm, SpatialSegment
+from softmpc.model.spatial.arm import segment_coordinates
 from softmpc.model.spatial.kinematics import local_geometry, segment_frames
 
 SEGMENTS = (
-    SpatialSegment(0.067, 0.02, 0.068, 0.0029, radius=0.008, elongation=True,
+    spatial_segment(0.067, 0.02, 0.068, 0.0029, radius=0.008, elongation=True,
                    axial_stiffness=5.0),
-    SpatialSegment(0.077, 0.0251, 0.07, 0.0029, radius=0.007),
-    SpatialSegment(0.05, 0.01, 0.05, 0.002, radius=0.006, elongation=True, axial_stiffness=4.0),
+    spatial_segment(0.077, 0.0251, 0.07, 0.0029, radius=0.007),
+    spatial_segment(0.05, 0.01, 0.05, 0.002, radius=0.006, elongation=True, axial_stiffness=4.0),
 )  # fmt: skip
-ARM = SpatialArm(SEGMENTS)
+ARM = SoftArm(SEGMENTS)
 BODY = SpatialArmBody(ARM)
 
 
@@ -68,7 +70,7 @@ def test_the_jacobians_match_differences_of_the_material_points(seed: int) -> No
         return arc_points(arcs, segments, fractions * arcs.length[segments])[0]
 
     def rotations(x: np.ndarray) -> np.ndarray:
-        rows, frames = ARM.segment_coordinates(x), segment_frames(x, ARM)
+        rows, frames = segment_coordinates(ARM, x), segment_frames(x, ARM)
         out = []
         for i, f in zip(segments, fractions, strict=True):
             _, R_f = local_geometry(rows, ARM.lengths, order=1, fraction=float(f))
@@ -95,10 +97,10 @@ def test_bent_in_one_plane_it_meets_what_the_planar_arm_meets() -> None:
     plane: with the obstacles turned alike (planar (x, y, z) = spatial (x, z, −y)), the
     gaps, the forces (turned) and Q on the bx coordinates equal the planar arm's."""
     segments = tuple(
-        SpatialSegment(s.length, s.mass, s.stiffness, s.damping, radius=s.radius)
+        spatial_segment(s.length, s.mass, s.stiffness, s.damping, radius=s.radius)
         for s in softmpc.PAPER_ARM.segments
     )
-    body = SpatialArmBody(SpatialArm(segments))
+    body = SpatialArmBody(SoftArm(segments))
     turn = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 1.0], [0.0, -1.0, 0.0]])  # spatial -> planar
     touched = 0
     for q_planar in ([0.5, 0.6], [0.9, 0.2], [0.3, 1.1]):

@@ -14,12 +14,13 @@ from spatial_helpers import (
     jacobian_by_differences,
     random_arm,
     random_state,
+    spatial_segment,
 )
 
-from softmpc.errors import SoftMPCTypeError
+from softmpc.errors import InvalidParameterError, SoftMPCTypeError
+from softmpc.model.arm import SoftArm
 from softmpc.model.half_sinc import half_sinc
 from softmpc.model.mapping import CurvatureMapping
-from softmpc.model.spatial import SpatialArm, SpatialSegment
 from softmpc.model.spatial.chain import JOINTS_PER_SEGMENT, SpatialMapping, joint_names
 from softmpc.model.spatial.half_angle import SQUARE_SERIES_THRESHOLD
 from softmpc.model.spatial.kinematics import segment_frames
@@ -31,7 +32,7 @@ from softmpc.model.spatial.urdf import (
 )
 
 
-def _model(arm: SpatialArm) -> tuple[object, object]:
+def _model(arm: SoftArm) -> tuple[object, object]:
     model = pin.buildModelFromXML(build_spatial_urdf(arm))
     return model, model.createData()
 
@@ -109,7 +110,7 @@ def test_mapped_configurations_lie_within_joint_limits(rng: np.random.Generator)
 
 def test_straight_pose_values_and_jacobian() -> None:
     """At b = 0: α = β = γ = 0, ℓ = L(1 + e)/2; α moves as bx/2, γ as −by/2, ℓ as L e/2."""
-    arm = SpatialArm((SpatialSegment(0.08, 0.02, 0.05, 0.001, elongation=True),))
+    arm = SoftArm((spatial_segment(0.08, 0.02, 0.05, 0.001, elongation=True),))
     mapping = SpatialMapping(arm)
     xi, _, acc, J = mapping.all_terms(np.array([0.0, 0.0, 0.5]), np.zeros(3))
     np.testing.assert_allclose(xi, [0, 0, 0, 0.06, 0.06, 0, 0, 0], atol=1e-17)
@@ -124,7 +125,7 @@ def test_straight_pose_values_and_jacobian() -> None:
 def test_in_plane_mapping_is_the_planar_rppr_mapping(rng: np.random.Generator) -> None:
     """by = 0: ξ = (bx/2, 0, 0, L s, L s, bx/2, 0, 0), the planar (q/2, L s, L s, q/2)."""
     lengths = rng.uniform(0.03, 0.12, 3)
-    arm = SpatialArm(tuple(SpatialSegment(float(L), 0.02, 0.05, 0.001) for L in lengths))
+    arm = SoftArm(tuple(spatial_segment(float(L), 0.02, 0.05, 0.001) for L in lengths))
     mapping, planar = SpatialMapping(arm), CurvatureMapping(lengths)
     q = rng.uniform(-6.2, 6.2, 3)
     dq = rng.uniform(-3.0, 3.0, 3)
@@ -177,8 +178,10 @@ def test_mapping_derivatives_match_finite_differences(
 def test_build_spatial_urdf_refuses_a_planar_arm() -> None:
     from softmpc import PAPER_ARM
 
-    with pytest.raises(SoftMPCTypeError, match="arm must be a SpatialArm, got SoftArm"):
-        build_spatial_urdf(PAPER_ARM)  # type: ignore[arg-type]
+    with pytest.raises(InvalidParameterError, match="arm must have spatial segments"):
+        build_spatial_urdf(PAPER_ARM)
+    with pytest.raises(SoftMPCTypeError, match="arm must be a SoftArm, got str"):
+        build_spatial_urdf("arm")  # type: ignore[arg-type]
 
 
 def test_visual_geometry_follows_the_chain(rng: np.random.Generator) -> None:

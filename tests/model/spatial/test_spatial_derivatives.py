@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from spatial_helpers import ELONGATION, bending, jacobian_by_differences, random_arm, random_state
 
-from softmpc.model.spatial import SpatialDynamics
+from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.spatial.half_angle import SQUARE_SERIES_THRESHOLD
 
 
@@ -18,7 +18,7 @@ def test_forward_derivatives_match_central_differences(
     rng: np.random.Generator, n: int, elongation: str
 ) -> None:
     arm = random_arm(rng, n, elongation)
-    dyn = SpatialDynamics(arm)
+    dyn = CurvatureDynamics(arm)
     for theta in (0.0, 1e-9, SQUARE_SERIES_THRESHOLD, 2.5):
         q, dq = random_state(rng, arm)
         q[0:2] = bending(theta, rng.uniform(-math.pi, math.pi))

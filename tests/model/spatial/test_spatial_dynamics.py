@@ -9,12 +9,21 @@ import math
 import mpmath
 import numpy as np
 import pytest
-from spatial_helpers import ELONGATION, bending, random_arm, random_state, reference, scales
+from spatial_helpers import (
+    ELONGATION,
+    bending,
+    random_arm,
+    random_state,
+    reference,
+    scales,
+    spatial_segment,
+)
 from spatial_lagrangian import SegmentParameters, sinc_and_versine, spatial_reference
 
 from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
+from softmpc.model.arm import SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.half_sinc import SERIES_THRESHOLD
-from softmpc.model.spatial import SpatialArm, SpatialDynamics, SpatialSegment
 from softmpc.model.spatial.half_angle import SQUARE_SERIES_THRESHOLD
 from softmpc.model.spatial.kinematics import tip_position, tip_rotation
 
@@ -41,7 +50,7 @@ SPECIAL_THETA = [
 
 
 def assert_matches_reference(
-    dyn: SpatialDynamics,
+    dyn: CurvatureDynamics,
     q: np.ndarray,
     dq: np.ndarray,
     rtol: float = RTOL,
@@ -107,7 +116,7 @@ def test_dynamics_match_lagrangian_at_random_states(
     rng: np.random.Generator, n: int, elongation: str
 ) -> None:
     arm = random_arm(rng, n, elongation)
-    dyn = SpatialDynamics(arm)
+    dyn = CurvatureDynamics(arm)
     for _ in range(2 if n < 4 else 1):
         assert_matches_reference(dyn, *random_state(rng, arm))
 
@@ -117,7 +126,7 @@ def test_dynamics_exact_near_straight_and_across_the_series_switches(
     rng: np.random.Generator, elongation: str
 ) -> None:
     arm = random_arm(rng, 2, elongation)
-    dyn = SpatialDynamics(arm)
+    dyn = CurvatureDynamics(arm)
     for theta in SPECIAL_THETA:
         q, dq = random_state(rng, arm, theta_max=1.0)
         # Both segments at the special angle, in random directions; then the first only.
@@ -141,7 +150,7 @@ def test_dynamics_match_lagrangian_at_large_bending(rng: np.random.Generator, th
     docs/model.md)."""
     tolerances = {"rtol": 0.0, "atol_fraction": 1e-9} if theta > 6.2 else {}
     arm = random_arm(rng, 2, "mixed")
-    dyn = SpatialDynamics(arm)
+    dyn = CurvatureDynamics(arm)
     for phi in (math.pi / 4, -3 * math.pi / 4, 0.0):
         q, dq = random_state(rng, arm)
         q[0:2] = bending(theta, phi)
@@ -151,9 +160,9 @@ def test_dynamics_match_lagrangian_at_large_bending(rng: np.random.Generator, th
 def test_the_inertias_matter(rng: np.random.Generator) -> None:
     """The comparisons see the rotational inertias: removing them changes M."""
     arm = random_arm(rng, 2, "all")
-    bare = SpatialArm(
+    bare = SoftArm(
         segments=tuple(
-            SpatialSegment(
+            spatial_segment(
                 s.length,
                 s.mass,
                 s.stiffness,
@@ -166,7 +175,7 @@ def test_the_inertias_matter(rng: np.random.Generator) -> None:
         gravity=arm.gravity,
     )
     q, _ = random_state(rng, arm)
-    diff = SpatialDynamics(arm).mass_matrix(q) - SpatialDynamics(bare).mass_matrix(q)
+    diff = CurvatureDynamics(arm).mass_matrix(q) - CurvatureDynamics(bare).mass_matrix(q)
     assert np.abs(diff).max() > 1e-7
 
 
@@ -176,7 +185,7 @@ def test_the_inertias_matter(rng: np.random.Generator) -> None:
 @pytest.mark.parametrize("elongation", ELONGATION)
 def test_mass_matrix_symmetric_positive_definite(rng: np.random.Generator, elongation: str) -> None:
     arm = random_arm(rng, 4, elongation)
-    dyn = SpatialDynamics(arm)
+    dyn = CurvatureDynamics(arm)
     for _ in range(10):
         M = dyn.mass_matrix(random_state(rng, arm, theta_max=6.2)[0])
         np.testing.assert_allclose(M, M.T, rtol=0, atol=1e-15 * np.abs(M).max())
@@ -185,7 +194,7 @@ def test_mass_matrix_symmetric_positive_definite(rng: np.random.Generator, elong
 
 def test_forward_inverts_inverse_and_the_tip_force(rng: np.random.Generator) -> None:
     arm = random_arm(rng, 3, "mixed")
-    dyn = SpatialDynamics(arm)
+    dyn = CurvatureDynamics(arm)
     q, dq = random_state(rng, arm)
     tau = rng.uniform(-0.05, 0.05, dyn.n)
     ddq = dyn.forward(q, dq, tau)
@@ -201,7 +210,7 @@ def test_rigid_mass_matrix_is_singular(rng: np.random.Generator) -> None:
     """Seven massless links per segment: B has rank well below 8n (why CRBA, not ABA)."""
     import pinocchio as pin
 
-    dyn = SpatialDynamics(random_arm(rng, 2, "none", inertia=False))
+    dyn = CurvatureDynamics(random_arm(rng, 2, "none", inertia=False))
     q, _ = random_state(rng, dyn.arm)
     B = pin.crba(dyn.model, dyn.data, dyn.joint_positions(q))
     assert np.linalg.matrix_rank(B, tol=1e-12 * np.abs(B).max()) <= 3 * dyn.arm.n_segments
@@ -212,7 +221,7 @@ def test_rigid_mass_matrix_is_singular(rng: np.random.Generator) -> None:
 
 def test_states_outside_the_valid_range_are_refused(rng: np.random.Generator) -> None:
     arm = random_arm(rng, 2, "mixed")
-    dyn = SpatialDynamics(arm)
+    dyn = CurvatureDynamics(arm)
     q, dq = random_state(rng, arm)
     bad = q.copy()
     bad[arm.segments[0].n_coordinates : arm.segments[0].n_coordinates + 2] = bending(6.3, 1.0)
@@ -227,7 +236,7 @@ def test_states_outside_the_valid_range_are_refused(rng: np.random.Generator) ->
         dyn.bias([0.0, 0.0], dq)
     with pytest.raises(ShapeError, match=rf"dq must have shape \({dyn.n},\)"):
         dyn.bias(q, dq[:-1])
-    with pytest.raises(SoftMPCTypeError, match="arm must be a SpatialArm, got str"):
-        SpatialDynamics("arm")  # type: ignore[arg-type]
+    with pytest.raises(SoftMPCTypeError, match="arm must be a SoftArm, got str"):
+        CurvatureDynamics("arm")  # type: ignore[arg-type]
     with pytest.raises(ShapeError, match=r"f_ext must have shape \(3,\), got \(2,\)"):
         dyn.forward(q, dq, np.zeros(dyn.n), f_ext=[1.0, 0.0])

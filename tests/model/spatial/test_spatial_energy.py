@@ -13,8 +13,10 @@ import math
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from spatial_helpers import spatial_segment
 
-from softmpc.model.spatial import SpatialArm, SpatialDynamics, SpatialSegment
+from softmpc.model.arm import SoftArm
+from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.spatial.kinematics import tip_position
 
 T_FINAL = 0.5  # [s]
@@ -22,12 +24,12 @@ SAMPLES = np.linspace(0.0, T_FINAL, 201)
 RTOL, ATOL = 1e-9, 1e-12  # DOP853's tolerances (relative; absolute on rad, -, rad/s)
 
 
-def arm(damped: bool) -> SpatialArm:
+def arm(damped: bool) -> SoftArm:
     d = 1.0 if damped else 0.0
-    return SpatialArm(
+    return SoftArm(
         segments=(
-            SpatialSegment(0.1, 0.05, 0.02, 2e-4 * d, inertia=2e-6, axial_inertia=5e-7),
-            SpatialSegment(
+            spatial_segment(0.1, 0.05, 0.02, 2e-4 * d, inertia=2e-6, axial_inertia=5e-7),
+            spatial_segment(
                 0.08,
                 0.04,
                 0.015,
@@ -49,7 +51,7 @@ Q0 = np.array([0.6, 0.2, 0.8 * math.cos(2.3), 0.8 * math.sin(2.3), 0.1])
 DQ0 = np.array([0.0, 2.0, -1.5, 0.5, 0.3])
 
 
-def run(dyn: SpatialDynamics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def run(dyn: CurvatureDynamics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """States at SAMPLES, the energy there [J], and the work done by damping [J]."""
     n, D = dyn.n, dyn.arm.damping
 
@@ -74,7 +76,7 @@ def run(dyn: SpatialDynamics) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
 @pytest.mark.timeout(300)
 def test_energy_is_conserved_without_damping() -> None:
-    dyn = SpatialDynamics(arm(damped=False))
+    dyn = CurvatureDynamics(arm(damped=False))
     states, energy, work = run(dyn)
     np.testing.assert_allclose(work, 0.0, atol=0.0)
     # DOP853 keeps E (0.087 J) to ~RTOL of it: 3e-11 J measured.
@@ -88,7 +90,7 @@ def test_energy_is_conserved_without_damping() -> None:
 
 @pytest.mark.timeout(300)
 def test_damped_energy_never_rises_and_its_drop_is_the_dissipated_work() -> None:
-    dyn = SpatialDynamics(arm(damped=True))
+    dyn = CurvatureDynamics(arm(damped=True))
     _, energy, work = run(dyn)
     assert energy[-1] < energy[0] - 1e-3  # [J]: the damping is felt
     assert np.diff(energy).max() <= 1e-12  # [J]: never rising (integration error aside)

@@ -13,11 +13,12 @@ from spatial_helpers import (
     jacobian_by_differences,
     random_arm,
     random_state,
+    spatial_segment,
 )
 
 from softmpc.errors import InvalidParameterError, ShapeError, SoftMPCTypeError
+from softmpc.model.arm import SoftArm
 from softmpc.model.half_sinc import SERIES_THRESHOLD
-from softmpc.model.spatial import SpatialArm, SpatialSegment
 from softmpc.model.spatial.half_angle import SQUARE_SERIES_THRESHOLD
 from softmpc.model.spatial.kinematics import (
     arc_points,
@@ -133,7 +134,7 @@ def test_arc_points_run_along_the_backbone(rng: np.random.Generator) -> None:
 
 
 def test_kinematics_refuse_bad_input() -> None:
-    arm = SpatialArm((SpatialSegment(0.07, 0.02, 0.07, 0.003, elongation=True),))
+    arm = SoftArm((spatial_segment(0.07, 0.02, 0.07, 0.003, elongation=True),))
     with pytest.raises(InvalidParameterError, match=r"bending angle \|b\| must be < 2π"):
         segment_transform([2 * math.pi, 0.0], 0.07)
     with pytest.raises(InvalidParameterError, match=r"elongation e must be > −1, got -1"):

@@ -14,10 +14,10 @@ import math
 import numpy as np
 import pytest
 from model_cases import random_arm
+from spatial_helpers import spatial_segment
 
 from softmpc import CurvatureDynamics, SoftArm, tip_position
 from softmpc.model.kinematics import tip_orientation
-from softmpc.model.spatial import SpatialArm, SpatialDynamics, SpatialSegment
 from softmpc.model.spatial.kinematics import tip_position as spatial_tip
 from softmpc.model.spatial.kinematics import tip_rotation
 
@@ -25,13 +25,13 @@ RTOL = 1e-13
 """Round-off: the two models share no code below Pinocchio, and agree to ~1e-15."""
 
 
-def twin_arms(rng: np.random.Generator, n: int, inertia: bool) -> tuple[SoftArm, SpatialArm]:
+def twin_arms(rng: np.random.Generator, n: int, inertia: bool) -> tuple[SoftArm, SoftArm]:
     """The same random arm, planar (gravity in x-y) and spatial (gravity in x-z)."""
     planar = random_arm(rng, n, inertia)
     gx, gy, _ = planar.gravity
-    spatial = SpatialArm(
+    spatial = SoftArm(
         segments=tuple(
-            SpatialSegment(s.length, s.mass, s.stiffness, s.damping, inertia=s.inertia)
+            spatial_segment(s.length, s.mass, s.stiffness, s.damping, inertia=s.inertia)
             for s in planar.segments
         ),
         gravity=(gx, 0.0, gy),
@@ -52,7 +52,7 @@ def test_restricted_spatial_arm_is_the_planar_model(
     rng: np.random.Generator, n: int, inertia: bool, backend: str
 ) -> None:
     planar, spatial = twin_arms(rng, n, inertia)
-    pdyn, sdyn = CurvatureDynamics(planar, backend=backend), SpatialDynamics(spatial)
+    pdyn, sdyn = CurvatureDynamics(planar, backend=backend), CurvatureDynamics(spatial)
     bend = slice(0, 2 * n, 2)
     off = slice(1, 2 * n, 2)
     for q in (np.zeros(n), np.full(n, 1e-9), *rng.uniform(-2.5, 2.5, (4, n))):
@@ -87,7 +87,7 @@ def test_restricted_spatial_arm_is_the_planar_model(
 def test_restricted_derivatives_are_the_planar_ones(rng: np.random.Generator) -> None:
     """The in-plane block of the spatial ∂q̈/∂q and ∂q̈/∂q̇ is the planar one."""
     planar, spatial = twin_arms(rng, 3, True)
-    pdyn, sdyn = CurvatureDynamics(planar, backend="numpy"), SpatialDynamics(spatial)
+    pdyn, sdyn = CurvatureDynamics(planar, backend="numpy"), CurvatureDynamics(spatial)
     bend = slice(0, 6, 2)
     for q in (np.zeros(3), *rng.uniform(-2.0, 2.0, (3, 3))):
         dq, tau = rng.uniform(-3.0, 3.0, 3), rng.uniform(-0.05, 0.05, 3)
