@@ -35,13 +35,16 @@ from softmpc.model.contact.scenes import (
 from softmpc.model.contact.shapes import Primitive, RigidObject
 
 __all__ = [
+    "BENDING_PATHS",
     "FREE_SPACE_SCENARIOS",
     "SCENARIOS",
+    "BendingPathReference",
     "ConstantReference",
     "InterpolatedReference",
     "RampReference",
     "Scenario",
     "SineReference",
+    "bending_path",
     "constant",
     "free_space_scenario",
     "interpolated",
@@ -226,6 +229,97 @@ class InterpolatedReference:
         return f"interpolated({self.t_samples.shape[0]} samples, n={self.q_samples.shape[1]})"
 
 
+class BendingPathReference:
+    """A spatial arm's bending vectors tracing a closed path, elongations held at 0.
+
+    Every segment i bends by θ_i s(t) along the path's direction d(ωt), ω = 2π f:
+
+        b_i(t) = θ_i s(t) d(ωt),   d = (cos, sin) (``"circle"``),
+        d = (sin, sin · cos) (``"figure8"``, a lemniscate of Gerono),
+
+    with s(t) = 3u² − 2u³, u = min(t / t_ramp, 1), which brings the arm from straight onto
+    the path with continuous rate. With every segment bending the same way the tip traces
+    a circle (a figure eight) about the arm's axis. Build with :func:`bending_path`.
+    """
+
+    def __init__(
+        self,
+        columns: np.ndarray,
+        n: int,
+        angles: npt.ArrayLike,
+        frequency: float,
+        shape: str,
+        ramp_time: float,
+    ) -> None:
+        if shape not in BENDING_PATHS:
+            raise InvalidParameterError(f"shape must be one of {BENDING_PATHS}, got {shape!r}")
+        self.columns = np.asarray(columns, dtype=int)
+        self.n = int(n)
+        self.angles = as_vector(angles, "angles", self.columns.shape[0])
+        self.frequency = positive(frequency, "frequency", "Hz")
+        self.shape = shape
+        self.ramp_time = positive(ramp_time, "ramp_time", "s")
+
+    def samples(self, times: np.ndarray) -> np.ndarray:
+        """q_d at each of ``times`` [s], shape (len(times), n)."""
+        t = np.asarray(times, dtype=float)
+        u = np.clip(t / self.ramp_time, 0.0, 1.0)
+        scale = u * u * (3.0 - 2.0 * u)
+        phase = 2.0 * math.pi * self.frequency * t
+        if self.shape == "circle":
+            direction = np.stack([np.cos(phase), np.sin(phase)], axis=-1)
+        else:
+            direction = np.stack([np.sin(phase), np.sin(phase) * np.cos(phase)], axis=-1)
+        q = np.zeros((t.shape[0], self.n))
+        bend = (scale[:, None, None] * self.angles[None, :, None]) * direction[:, None, :]
+        q[:, self.columns[:, 0]] = bend[:, :, 0]
+        q[:, self.columns[:, 1]] = bend[:, :, 1]
+        return q
+
+    def __call__(self, t: float) -> np.ndarray:
+        """q_d(t), shape (n,): (bx, by) per segment [rad], 0 on the elongations."""
+        result: np.ndarray = self.samples(np.array([_time(t)]))[0]
+        return result
+
+    def __repr__(self) -> str:
+        return (
+            f"bending_path({self.shape!r}, angles={self.angles.tolist()}, "
+            f"frequency={self.frequency}, ramp_time={self.ramp_time})"
+        )
+
+
+BENDING_PATHS = ("circle", "figure8")
+"""The paths of :class:`BendingPathReference`."""
+
+
+def bending_path(
+    arm: SoftArm,
+    shape: str = "circle",
+    angle: npt.ArrayLike = 0.4,
+    frequency: float = 0.5,
+    ramp_time: float = 0.5,
+) -> BendingPathReference:
+    """A spatial arm's bending vectors tracing ``shape`` (:class:`BendingPathReference`).
+
+    Args:
+        arm: a spatial arm.
+        shape: ``"circle"`` or ``"figure8"``.
+        angle: each segment's bending angle on the path θ_i [rad], scalar or per segment.
+        frequency: the path's frequency f [Hz].
+        ramp_time: the time to reach the path from straight [s].
+
+    Raises:
+        InvalidParameterError: a planar arm, an unknown shape, a non-positive frequency or
+            ramp time.
+    """
+    from softmpc.model.spatial.arm import coordinate_columns, require_spatial
+
+    require_spatial(arm)
+    angles = np.broadcast_to(np.asarray(angle, dtype=float), (arm.n_segments,))
+    columns = coordinate_columns(arm)[:, :2]
+    return BendingPathReference(columns, arm.n_coordinates, angles, frequency, shape, ramp_time)
+
+
 def constant(q_d: npt.ArrayLike) -> ConstantReference:
     """A constant reference.
 
@@ -348,16 +442,46 @@ class Scenario:
         fingers: how many copies of the arm the scenario drives (1: the arm alone).
         tau_limit: the torque box |τ_i| <= tau_limit [N·m] its runs take when given none,
             for a controller that takes limits (None: none).
+        reference_for: arm -> the reference sized to the arm, for a scenario of spatial
+            arms (``reference`` is then None); None: ``reference`` is the planar arm's.
     """
 
     name: str
-    reference: Callable[[float], np.ndarray]
+    reference: Callable[[float], np.ndarray] | None
     equation: str
     description: str
     environment: Callable[[SoftArm], tuple[Primitive | RigidObject, ...]] | None = None
     hand: Callable[[SoftArm], Any] | None = None
     fingers: int = 1
     tau_limit: float | None = None
+    reference_for: Callable[[SoftArm], Callable[[float], np.ndarray]] | None = None
+
+    @property
+    def spatial(self) -> bool:
+        """Whether the scenario is for spatial arms (its reference is sized to the arm)."""
+        return self.reference_for is not None
+
+    @property
+    def planar_reference(self) -> Callable[[float], np.ndarray]:
+        """The reference of a planar scenario (the paper's arm's size).
+
+        Raises:
+            InvalidParameterError: a scenario of spatial arms (its reference needs the arm:
+                :meth:`reference_of`).
+        """
+        if self.reference is None:
+            raise InvalidParameterError(
+                f"the {self.name} scenario is for spatial arms: its reference is sized to "
+                "the arm (Scenario.reference_of(arm))"
+            )
+        return self.reference
+
+    def reference_of(self, arm: SoftArm) -> Callable[[float], np.ndarray]:
+        """The scenario's reference for ``arm`` (q_d(t), shape (arm's n_coordinates,))."""
+        if self.reference_for is not None:
+            return self.reference_for(arm)
+        assert self.reference is not None  # a planar scenario's own reference
+        return self.reference
 
 
 SCENARIOS: dict[str, Scenario] = {
@@ -397,15 +521,35 @@ SCENARIOS: dict[str, Scenario] = {
         fingers=2,
         tau_limit=0.02,
     ),
+    "circle": Scenario(
+        "circle",
+        None,
+        "spatial",
+        "a spatial arm's segments bend 0.4 rad each, the bending turning at 0.5 Hz: the tip "
+        "circles the axis",
+        reference_for=lambda arm: bending_path(arm, "circle"),
+    ),
+    "figure8": Scenario(
+        "figure8",
+        None,
+        "spatial",
+        "a spatial arm's segments bend up to 0.4 rad each along a figure eight at 0.5 Hz",
+        reference_for=lambda arm: bending_path(arm, "figure8"),
+    ),
 }
-"""Scenario name -> :class:`Scenario`: the paper's ramp (eq. 50) and sine (eq. 52), and the
-contact scenarios ``press``, ``push``, ``wall`` and ``hold`` (docs/contact.md, Scenarios)."""
+"""Scenario name -> :class:`Scenario`: the paper's ramp (eq. 50) and sine (eq. 52), the
+contact scenarios ``press``, ``push``, ``wall`` and ``hold`` (docs/contact.md, Scenarios),
+and the spatial arms' ``circle`` and ``figure8`` (docs/model.md, section 13)."""
 
 
 FREE_SPACE_SCENARIOS = tuple(
-    sorted(k for k, s in SCENARIOS.items() if s.environment is None and s.hand is None)
+    sorted(
+        k
+        for k, s in SCENARIOS.items()
+        if s.environment is None and s.hand is None and not s.spatial
+    )
 )
-"""The scenarios without obstacles (``ramp``, ``sine``), which every tool runs."""
+"""The planar scenarios without obstacles (``ramp``, ``sine``), which every tool runs."""
 
 
 def free_space_scenario(name: str, where: str) -> Scenario:
@@ -417,6 +561,11 @@ def free_space_scenario(name: str, where: str) -> Scenario:
     if name not in SCENARIOS:
         raise InvalidParameterError(f"scenario must be one of {sorted(SCENARIOS)}, got {name!r}")
     spec = SCENARIOS[name]
+    if spec.spatial:
+        raise InvalidParameterError(
+            f"{where} runs planar arms: the {name} scenario is for spatial arms; use "
+            f"softmpc run --scenario {name}, or one of {list(FREE_SPACE_SCENARIOS)}"
+        )
     if spec.environment is not None or spec.hand is not None:
         raise InvalidParameterError(
             f"{where} runs in free space: the {name} scenario meets obstacles (contact), which "

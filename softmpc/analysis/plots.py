@@ -109,6 +109,15 @@ def _first(results: Results) -> Any:
     return next(iter(results.values()))
 
 
+def _coordinate(result: Any, i: int) -> tuple[str, str]:
+    """(name, unit) of column i of a run's q: ``q<i+1>`` [rad], or a spatial arm's
+    coordinate name (``bx1`` [rad], ``e1`` [-])."""
+    names = getattr(result, "coordinate_names", None)
+    if names is None:
+        return f"q{i + 1}", "rad"
+    return names[i], "-" if names[i].startswith("e") else "rad"
+
+
 def _segment_index(results: Results, segment: int) -> int:
     n = int(np.shape(_first(results).q)[1])
     if not 1 <= segment <= n:
@@ -142,8 +151,14 @@ def curvature_figure(
     for label, res in results.items():
         ax.plot(res.t, res.q[:, i], linewidth=1.4, **controller_style(label))
     ax.set_xlabel("time t [s]")
-    ax.set_ylabel(f"curvature q{segment} [rad]")
-    ax.set_title(_title(figure_number, f"curvature of segment {segment}, {scenario}".rstrip(", ")))
+    name, unit = _coordinate(ref, i)
+    if name == f"q{segment}":
+        ax.set_ylabel(f"curvature q{segment} [rad]")
+        what = f"curvature of segment {segment}"
+    else:
+        ax.set_ylabel(f"{name} [{unit}]")
+        what = f"coordinate {name}"
+    ax.set_title(_title(figure_number, f"{what}, {scenario}".rstrip(", ")))
     ax.grid(True, alpha=0.3)
     ax.legend(loc="best")
     return fig
@@ -166,7 +181,10 @@ def curvature_error_figure(
         for label, res in results.items():
             ax.plot(res.t, res.q_ref[:, i] - res.q[:, i], linewidth=1.2, **controller_style(label))
         ax.axhline(0.0, color="black", linewidth=0.6)
-        ax.set_ylabel(f"segment {i + 1}: q_d − q [rad]")
+        name, unit = _coordinate(_first(results), i)
+        ax.set_ylabel(
+            f"segment {i + 1}: q_d − q [rad]" if name == f"q{i + 1}" else f"{name}: error [{unit}]"
+        )
         ax.grid(True, alpha=0.3)
         ax.legend(loc="best")
     axes[-1].set_xlabel("time t [s]")
@@ -277,7 +295,8 @@ def tip_path_figure(
     marker_label: str = "",
     zoom_mm: float = 1.0,
 ) -> Figure:
-    """The tip's path in the x-y plane, desired and each run, in millimetres (Fig. 9).
+    """The tip's path in the x-y plane, desired and each run, in millimetres (Fig. 9); a
+    spatial arm's projected on its x-y plane, across its straight backbone.
 
     Args:
         results: label -> result; the desired path is the first run's ``tip_ref``.
@@ -330,7 +349,8 @@ def tip_path_figure(
     ax.set_xlabel("tip x [mm]")
     ax.set_ylabel("tip y [mm]")
     ax.legend(loc="upper right")
-    ax.set_title(_title(figure_number, f"tip path in the x-y plane, {scenario}".rstrip(", ")))
+    plane = "x-y plane" if tip_ref.shape[1] == 2 else "x-y plane (seen along the straight backbone)"
+    ax.set_title(_title(figure_number, f"tip path in the {plane}, {scenario}".rstrip(", ")))
     ax.grid(True, alpha=0.3)
     return fig
 

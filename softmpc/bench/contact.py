@@ -42,7 +42,7 @@ def _free_space(t_final: float) -> SimulationResult:
     """The press scenario's controller and reference without its table."""
     plant = Plant(CurvatureDynamics(PAPER_ARM))
     controller = plant_controller("mpc", plant, dt=1e-3, tau_min=-PRESS_LIMIT, tau_max=PRESS_LIMIT)
-    return simulate(plant, controller, SCENARIOS["press"].reference, t_final)
+    return simulate(plant, controller, SCENARIOS["press"].planar_reference, t_final)
 
 
 def bench_contact(settings: BenchSettings) -> dict[str, Any]:

@@ -342,7 +342,7 @@ def run_scenario_options(
         return run_robot(
             robot,
             args.controller,
-            free_space_scenario(args.scenario, "a run with --robot").reference,
+            free_space_scenario(args.scenario, "a run with --robot").planar_reference,
             displacement=hand_path_option(args),
             t_final=args.t_final,
             tau_min=None if limit is None else -limit,

@@ -221,7 +221,7 @@ def _run(args: argparse.Namespace) -> int:
     # standard deviations (the linear ones log q_est and dq_est alone)
     logged = list(estimator.estimate.columns()) if ESTIMATORS[args.estimator].adapts else []
     reference = (
-        free_space_scenario(args.scenario, "softmpc control").reference
+        free_space_scenario(args.scenario, "softmpc control").planar_reference
         if args.excite is None
         else excitation(args.excite, plant.n, args.t_final)
     )

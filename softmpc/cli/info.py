@@ -39,7 +39,14 @@ def run(args: argparse.Namespace) -> int:
                 f"k = {k:.4g} N·m/rad, τ = {tau:.4g} s" for k, tau in seg.viscoelastic
             )
             print(f"segment {i} viscoelastic branches: {branches}")
-    print(f"curvature DOFs n: {dyn.n}; rigid RPPR equivalent DOFs (4n): {dyn.rigid_dof}")
+    if arm.is_spatial:
+        print(_spatial_table(arm))
+        print(
+            f"spatial coordinates n: {dyn.n} ({', '.join(dyn.coordinate_names)}); rigid "
+            f"equivalent DOFs (8 per segment, docs/model.md section 10): {dyn.rigid_dof}"
+        )
+    else:
+        print(f"curvature DOFs n: {dyn.n}; rigid RPPR equivalent DOFs (4n): {dyn.rigid_dof}")
     print(f"dynamics backend: {summary['backend']} ({summary['backend_reason']})")
     print("M(q = 0) [kg·m²]:")
     for row in dyn.mass_matrix(np.zeros(dyn.n)):
@@ -68,6 +75,20 @@ def run(args: argparse.Namespace) -> int:
         f"({summary['integrator_reason']})"
     )
     return 0
+
+
+def _spatial_table(arm: SoftArm) -> str:
+    rows = [
+        "segment  elongation  stiffness_y [N·m/rad]  damping_y [N·m·s/rad]  axial_stiffness "
+        "[N·m]  axial_damping [N·m·s]  axial_inertia [kg·m²]"
+    ]
+    for i, s in enumerate(arm.segments, start=1):
+        ky, dy = s.coordinate_stiffness[1], s.coordinate_damping[1]
+        rows.append(
+            f"{i:>7}  {'yes' if s.elongation else 'no':>10}  {ky:>21.4g}  {dy:>21.4g}  "
+            f"{s.axial_stiffness:>21.4g}  {s.axial_damping:>21.4g}  {s.axial_inertia:>21.4g}"
+        )
+    return "\n".join(rows)
 
 
 def _segment_table(arm: SoftArm) -> str:

@@ -21,7 +21,10 @@ __all__ = ["add_parser", "run"]
 def add_parser(subparsers: Subparsers) -> argparse.ArgumentParser:
     """Add ``softmpc urdf`` and its options."""
     parser = add_command_parser(
-        subparsers, "urdf", help="write the URDF of the arm's rigid RPPR equivalent"
+        subparsers,
+        "urdf",
+        help="write the URDF of the arm's rigid equivalent (RPPR chains, or a spatial "
+        "arm's eight-joint chains)",
     )
     add_output_option(parser, "--out", kind="file", help="file to write (default: stdout)")
     add_robot_options(parser)

@@ -295,6 +295,12 @@ class SoftArm:
                     "actuator must implement the Actuator protocol or be None, got "
                     f"{type(self.actuator).__name__}"
                 )
+            if segs[0].spatial:
+                raise InvalidParameterError(
+                    "actuator: a spatial arm takes the ideal torque input in this version "
+                    "(chambers at angles around a spatial segment are not built yet), got "
+                    f"{type(self.actuator).__name__}"
+                )
             object.__setattr__(self, "actuator", self.actuator.for_segments(len(segs)))
 
     @property

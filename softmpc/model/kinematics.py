@@ -146,13 +146,16 @@ def tip_positions(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
         arm: the arm.
 
     Returns:
-        Shape (N, 2), [m].
+        Shape (N, 2), [m]; a spatial arm's (q of shape (N, n_coordinates)): (N, 3).
 
     Raises:
         ShapeError, NonFiniteError, SoftMPCTypeError: q is not a finite (N, n) array.
     """
-    _planar_q(np.zeros(arm.n_segments), arm, "tip_positions")
     rows = np.asarray(q)
+    if arm.is_spatial:
+        if rows.ndim != 2:
+            raise ShapeError(f"q must have shape (N, {arm.n_coordinates}), got {rows.shape}")
+        return np.array([spatial_kinematics.tip_position(row, arm) for row in rows]).reshape(-1, 3)
     if rows.ndim != 2:
         raise ShapeError(f"q must have shape (N, {arm.n_segments}), got {rows.shape}")
     qm = as_matrix(rows, "q", (rows.shape[0], arm.n_segments))

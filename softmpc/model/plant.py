@@ -125,6 +125,12 @@ class Plant:
             )
         if len(self.arms) > 1:
             _check_several_arms(self.arms, chosen, dynamics.n_rigid)
+        if any(arm.is_spatial for arm in self.arms) and not isinstance(chosen, IdealTorque):
+            raise InvalidParameterError(
+                "actuator: a spatial arm takes the ideal torque input in this version "
+                "(chambers at angles around a spatial segment are not built yet), got "
+                f"{type(chosen).__name__}"
+            )
         self.dynamics = dynamics
         self.n = dynamics.n
         self.n_rigid = dynamics.n_rigid

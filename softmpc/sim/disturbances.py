@@ -47,14 +47,16 @@ class ContactForce:
         return f"ContactForce(force={self.force.tolist()}, t_on={self.t_on}, rise={self.rise})"
 
 
-def tip_force(f_ext: object) -> Force | None:
-    """``simulate``'s f_ext as a function of time returning a checked (2,) force [N].
+def tip_force(f_ext: object, size: int = 2) -> Force | None:
+    """``simulate``'s f_ext as a function of time returning a checked force [N].
 
     Args:
-        f_ext: None, a constant force (f_x, f_y) [N], or a function t -> (f_x, f_y).
+        f_ext: None, a constant force [N] (f_x, f_y) (a spatial arm's (f_x, f_y, f_z)), or
+            a function t -> that force.
+        size: the force's size: 2 for a planar arm, 3 for a spatial one.
 
     Returns:
-        None for None, else t [s] -> the force, shape (2,), [N].
+        None for None, else t [s] -> the force, shape (size,), [N].
 
     Raises:
         ShapeError, NonFiniteError: a constant force of the wrong shape or not finite.
@@ -68,13 +70,13 @@ def tip_force(f_ext: object) -> Force | None:
 
         def force(t: float) -> np.ndarray:
             value = np.asarray(fn(t), dtype=float)
-            if value.shape != (2,) or not np.isfinite(value).all():
+            if value.shape != (size,) or not np.isfinite(value).all():
                 raise ControllerError(
-                    f"f_ext(t) must return a finite force of shape (2,) [N], got "
+                    f"f_ext(t) must return a finite force of shape ({size},) [N], got "
                     f"{value.tolist()} (shape {value.shape}) at t = {t} s"
                 )
             return value
 
         return force
-    constant = as_vector(f_ext, "f_ext", 2)  # type: ignore[arg-type]
+    constant = as_vector(f_ext, "f_ext", size)  # type: ignore[arg-type]
     return lambda t: constant

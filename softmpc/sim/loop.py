@@ -181,8 +181,8 @@ def simulate(
             for exprb43, must be None for radau); must divide control_dt.
         q0: initial bending angles, shape (n,), [rad] (default straight, 0).
         dq0: initial bending rates, shape (n,), [rad/s] (default at rest, 0).
-        f_ext: optional planar tip force [N] in the world frame: a constant (2,) or a
-            function t -> (2,) (an arm alone: a robot takes none).
+        f_ext: optional tip force [N] in the world frame: a constant (2,) or a function
+            t -> (2,) (a spatial arm's (3,); an arm alone: a robot takes none).
         z0: the plant's initial internal state, shape (n_z,) (default its rest state, e.g.
             every chamber at the atmosphere, every viscoelastic branch relaxed at q0); for
             an arm with viscoelastic segments also the actuator's state alone, shape
@@ -427,7 +427,7 @@ def _tip_force(
             "f_ext is a planar tip force on an arm alone; a robot carrying the arm "
             f"({plant.n_rigid} rigid joints) takes no f_ext, got {f_ext!r}"
         )
-    return tip_force(f_ext)
+    return tip_force(f_ext, plant.dynamics.layout.tip_force_size)
 
 
 def _initial_state(
@@ -556,6 +556,7 @@ class _Recording:
             n_rigid=rigid,
             tip_world=None if not rigid else _world_tips(plant.dynamics, self.q),
             estimates=estimates,
+            coordinate_names=tuple(plant.dynamics.coordinate_names) if arm.is_spatial else None,
             contacts=None
             if plant.environment is None
             else ContactRecord.sampled(

@@ -108,8 +108,9 @@ class SimulationResult:
         q_ref: reference q_d(t_k), shape (N+1, n), [rad].
         tau: generalized input torque at each sample, shape (N+1, n), [N·m].
         tip: tip position, shape (N+1, 2), [m] (of the first arm, in its base frame, for a
-            plant of several arms).
-        tip_ref: tip position of q_ref (tip_position(q_ref)), shape (N+1, 2), [m].
+            plant of several arms; a spatial arm's (N+1, 3)).
+        tip_ref: tip position of q_ref (tip_position(q_ref)), shape (N+1, 2) (a spatial
+            arm's (N+1, 3)), [m].
         objective: the controller's ``last_objective`` per step, shape (N+1,), or None.
         controller_time: wall time of the controller call at each sample but the last,
             shape (N,), [s].
@@ -132,6 +133,9 @@ class SimulationResult:
             (``Estimate.columns()``: ``q_est1..``, ``dq_est1..``, ``z_est1..``, the adapted
             parameters, ``sd_...``) as name -> shape (N+1,), the last repeating the one
             before (None: the controller was given the true state).
+        coordinate_names: a spatial arm's name of each column of q (``bx1``, ``by1``,
+            ``e1``, ...: :attr:`~softmpc.model.dynamics.RobotDynamics.coordinate_names`);
+            None: a planar arm's bending angles, q1..qn.
     """
 
     t: np.ndarray
@@ -153,6 +157,7 @@ class SimulationResult:
     tip_world: np.ndarray | None = None
     estimates: dict[str, np.ndarray] | None = None
     contacts: ContactRecord | None = None
+    coordinate_names: tuple[str, ...] | None = None
 
     @property
     def n(self) -> int:
@@ -205,6 +210,8 @@ class SimulationResult:
         arrays["integrator"] = np.array(self.integrator)
         arrays["n_rigid"] = np.array(self.n_rigid)
         arrays["tip_world"] = np.empty(0) if self.tip_world is None else self.tip_world
+        if self.coordinate_names is not None:
+            arrays["coordinate_names"] = np.array(list(self.coordinate_names))
         if self.estimates is not None:
             arrays["estimate_names"] = np.array(list(self.estimates))
             arrays["estimates"] = np.column_stack(list(self.estimates.values()))
@@ -240,6 +247,8 @@ class SimulationResult:
                 optional["n_rigid"] = int(data["n_rigid"])
                 world = data["tip_world"]
                 optional["tip_world"] = None if world.size == 0 else world.copy()
+            if "coordinate_names" in data.files:
+                optional["coordinate_names"] = tuple(str(c) for c in data["coordinate_names"])
             if "estimates" in data.files:
                 names = [str(name) for name in data["estimate_names"]]
                 optional["estimates"] = dict(zip(names, data["estimates"].T.copy(), strict=True))
@@ -270,13 +279,17 @@ class SimulationResult:
         n = self.n
         names = ["t"]
         for prefix in ("q", "dq", "q_ref", "tau"):
-            names += [f"{prefix}{i + 1}" for i in range(n)]
+            if self.coordinate_names is None:
+                names += [f"{prefix}{i + 1}" for i in range(n)]
+            else:
+                names += [f"{prefix}_{c}" for c in self.coordinate_names]
         columns = [self.t[:, None], self.q, self.dq, self.q_ref, self.tau]
         for prefix, values in (("u", self.u), ("z", self.z)):
             if values is not None and values.shape[1] > 0:
                 names += [f"{prefix}{i + 1}" for i in range(values.shape[1])]
                 columns.append(values)
-        names += ["tip_x", "tip_y", "tip_ref_x", "tip_ref_y"]
+        axes = "xyz"[: self.tip.shape[1]]
+        names += [f"tip_{a}" for a in axes] + [f"tip_ref_{a}" for a in axes]
         columns += [self.tip, self.tip_ref]
         if self.tip_world is not None:
             names += ["tip_world_x", "tip_world_y", "tip_world_z"]
@@ -297,7 +310,8 @@ class SimulationResult:
 
         Columns: t, q1..qn, dq1..dqn, q_ref1..q_refn, tau1..taun, [u1..u<n_u> and
         z1..z<n_z> for an actuated plant,] tip_x, tip_y, tip_ref_x, tip_ref_y, then on a
-        robot tip_world_x, tip_world_y, tip_world_z, [objective,] [the estimates' columns
+        robot tip_world_x, tip_world_y, tip_world_z (a spatial arm's: q_bx1, q_by1, ... by
+        :attr:`coordinate_names`, and tip_z, tip_ref_z), [objective,] [the estimates' columns
         (:attr:`estimates`),] [contact_force (Σ_p |f_p| [N], :attr:`ContactRecord.total_force`)
         among obstacles,] controller_time (empty
         in the last row, where no controller call was made). Units are SI as in the

@@ -57,7 +57,16 @@ def check_scenario_fits(scenario: str, arm: SoftArm) -> Scenario:
             f"scenario must be one of {sorted(SCENARIOS)}, got {scenario!r}"
         )
     spec = SCENARIOS[scenario]
-    size = np.shape(spec.reference(0.0))[0]
+    if spec.spatial != arm.is_spatial:
+        given, other = ("spatial", "planar") if arm.is_spatial else ("planar", "spatial")
+        fitting = sorted(k for k, s in SCENARIOS.items() if s.spatial == arm.is_spatial)
+        raise InvalidParameterError(
+            f"the {scenario} scenario is for {other} arms, got a {given} arm; its scenarios "
+            f"are {fitting}"
+        )
+    if spec.spatial:
+        return spec
+    size = np.shape(spec.reference_of(arm)(0.0))[0]
     fingers = spec.fingers
     if size != arm.n_segments * fingers:
         each = "" if fingers == 1 else f" ({fingers} fingers of {size // fingers})"
@@ -144,7 +153,7 @@ def run_scenario(
     return simulate(
         plant,
         ctrl,
-        spec.reference,
+        spec.reference_of(arm),
         t_final,
         control_dt=control_dt,
         physics_dt=physics_dt,
@@ -213,7 +222,9 @@ def write_run(
 ) -> list[Path]:
     """Save one run into the folder ``out`` (staged): ``<name>.npz`` and its figures.
 
-    Figures: ``curvature_segment<i>.png`` for each segment, ``curvature_error.png``,
+    Figures: ``curvature_segment<i>.png`` for each segment (a spatial arm's
+    ``coordinate_<name>.png`` for each coordinate, ``coordinate_bx1.png``, ...),
+    ``curvature_error.png``,
     ``control_input.png``, ``tip_path.png``, and ``objective.png`` when the run has one
     (for a robot's run, of its arm's part; the ``.npz`` holds the whole run).
 
@@ -239,9 +250,15 @@ def write_run(
     dest = Path(out)
     finger = result.soft()
     runs = {label: finger}
-    figures = {
-        f"curvature_segment{i + 1}.png": curvature_figure(runs, i + 1) for i in range(finger.n)
-    }
+    coordinates = finger.coordinate_names
+    if coordinates is None:
+        figures = {
+            f"curvature_segment{i + 1}.png": curvature_figure(runs, i + 1) for i in range(finger.n)
+        }
+    else:  # a spatial arm's coordinates, by name
+        figures = {
+            f"coordinate_{c}.png": curvature_figure(runs, i + 1) for i, c in enumerate(coordinates)
+        }
     figures["curvature_error.png"] = curvature_error_figure(runs)
     figures["control_input.png"] = control_input_figure(runs)
     figures["tip_path.png"] = tip_path_figure(runs)

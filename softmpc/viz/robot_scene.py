@@ -38,7 +38,7 @@ from softmpc.model.hybrid import HybridRobot
 from softmpc.model.kinematics import arc_points
 from softmpc.viz._commands import Recorder
 from softmpc.viz.environment import ContactDrawing
-from softmpc.viz.scene import GHOST_COLOR, TRACE_COLOR, ArmScene
+from softmpc.viz.scene import GHOST_COLOR, TRACE_COLOR, ArmScene, upright
 from softmpc.viz.trajectory import ReplayTrajectory
 
 __all__ = ["MESHES", "RobotScene", "robot_scene"]
@@ -283,7 +283,7 @@ class RobotScene:
         half = 0.5 * float(np.max(high - low)) * _FRAMING_MARGIN
         distance = half / math.tan(math.radians(_CAMERA_FOV / 2.0)) + half
         root = np.eye(4)
-        root[:3, :3] = _upright(np.asarray(self.robot.gravity, dtype=float))
+        root[:3, :3] = upright(np.asarray(self.robot.gravity, dtype=float))
         root[:3, 3] = -(root[:3, :3] @ centre)
         vis[self.ROOT].set_transform(root)
         vis["/Grid"].set_property("visible", False)
@@ -317,18 +317,3 @@ def _first_arm(result: Any, scene: RobotScene) -> Any:
     )  # fmt: skip
 
 
-def _upright(gravity: np.ndarray) -> np.ndarray:
-    """The rotation taking the world's up (−gravity) to +z (the identity without gravity or
-    with gravity along −z; a half turn about x for gravity along +z)."""
-    norm = float(np.linalg.norm(gravity))
-    if norm == 0.0:
-        return np.eye(3)
-    up = -gravity / norm
-    axis = np.cross(up, (0.0, 0.0, 1.0))
-    sin, cos = float(np.linalg.norm(axis)), float(up[2])
-    if sin < 1e-12:
-        return np.eye(3) if cos > 0 else np.diag([1.0, -1.0, -1.0])
-    k = axis / sin
-    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
-    result: np.ndarray = np.eye(3) + sin * cross + (1.0 - cos) * cross @ cross
-    return result

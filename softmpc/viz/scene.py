@@ -44,7 +44,8 @@ from softmpc.errors import SoftMPCTypeError
 from softmpc.model.actuators import Actuator
 from softmpc.model.arm import SoftArm
 from softmpc.model.kinematics import arc_points, segment_frames, tip_position
-from softmpc.model.mapping import CurvatureMapping
+from softmpc.model.segments import segment_kind
+from softmpc.model.spatial import kinematics as spatial_kinematics
 from softmpc.model.urdf import build_urdf
 from softmpc.viz._commands import Recorder
 from softmpc.viz.environment import ContactDrawing
@@ -100,6 +101,7 @@ _GHOST_SCALE = 1.2  # the ghost is a little wider than the arm, so it envelops i
 _CAMERA_FOV = 75.0  # [deg] vertical field of view of meshcat's default camera
 _CAMERA_ELEVATION = 0.15  # camera height over the arm's plane, per unit of distance
 _FRAMING_MARGIN = 1.25  # the view is this much larger than the motion's bounding box
+_SPATIAL_CAMERA = np.array([0.8, 0.45, 1.0])  # a spatial arm's camera direction (three.js)
 _MAX_TRACE_POINTS = 600  # the tip path is decimated to at most this many vertices
 
 
@@ -137,6 +139,39 @@ def _planar_to_4x4(frames: np.ndarray) -> np.ndarray:
     return out
 
 
+def upright(gravity: np.ndarray) -> np.ndarray:
+    """The rotation taking the world's up (−gravity) to +z (the identity without gravity or
+    with gravity along −z; a half turn about x for gravity along +z)."""
+    norm = float(np.linalg.norm(gravity))
+    if norm == 0.0:
+        return np.eye(3)
+    up = -gravity / norm
+    axis = np.cross(up, (0.0, 0.0, 1.0))
+    sin, cos = float(np.linalg.norm(axis)), float(up[2])
+    if sin < 1e-12:
+        return np.eye(3) if cos > 0 else np.diag([1.0, -1.0, -1.0])
+    k = axis / sin
+    cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+    result: np.ndarray = np.eye(3) + sin * cross + (1.0 - cos) * cross @ cross
+    return result
+
+
+def _y_onto(directions: np.ndarray) -> np.ndarray:
+    """Rotations taking +y onto each unit vector of ``directions`` (k, 3), shape (k, 3, 3)
+    (the shortest turn; a half turn about z for −y)."""
+    out = np.empty((directions.shape[0], 3, 3))
+    for j, u in enumerate(directions):
+        axis = np.cross((0.0, 1.0, 0.0), u)
+        sin, cos = float(np.linalg.norm(axis)), float(u[1])
+        if sin < 1e-12:
+            out[j] = np.eye(3) if cos > 0 else np.diag([-1.0, -1.0, 1.0])
+            continue
+        k = axis / sin
+        cross = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
+        out[j] = np.eye(3) + sin * cross + (1.0 - cos) * cross @ cross
+    return out
+
+
 def _rx90() -> np.ndarray:
     """Rotation by +90° about x: arm-y (up in the arm's plane) becomes meshcat-z."""
     return np.array(
@@ -146,6 +181,9 @@ def _rx90() -> np.ndarray:
 
 class ArmScene:
     """The meshcat scene of one arm: its objects, their poses for a q, traces and framing.
+
+    A planar arm is drawn in its x-y plane, turned so that its +y is up; a spatial arm in
+    3-D, turned so that its gravity points down.
 
     Args:
         arm: the arm to draw; every size comes from it.
@@ -185,12 +223,13 @@ class ArmScene:
         self._rigid: Any = None
         self._rigid_setup: list[Any] = []
         self._rigid_window = Recorder()
-        self._mapping = CurvatureMapping(arm.lengths)
+        self._mapping = segment_kind(arm).mapping(arm)
+        self.spatial = arm.is_spatial
 
     @property
     def n(self) -> int:
-        """Number of coordinates a pose takes (the arm's segments)."""
-        return self.arm.n_segments
+        """Number of coordinates a pose takes (the arm's: its segments, if planar)."""
+        return self.arm.n_coordinates
 
     def rest(self) -> np.ndarray:
         """The pose drawn before any motion: straight, shape (n,)."""
@@ -252,8 +291,9 @@ class ArmScene:
         if self.show_reference:
             self._draw_chain(vis, "reference", ghost_material)
         r_base = float(self.radii[0])
-        mount = np.eye(4)
-        mount[1, 3] = -0.3 * r_base  # a short disc just below the base, along -y
+        # A short disc just behind the base, along the backbone's -y (planar) or -z.
+        mount = _rx90() if self.spatial else np.eye(4)
+        mount[1 + self.spatial, 3] = -0.3 * r_base
         vis[self._chain("base")].set_object(
             mg.Cylinder(0.6 * r_base, 1.8 * r_base), mg.MeshPhongMaterial(color=BASE_COLOR)
         )
@@ -294,6 +334,17 @@ class ArmScene:
         points = arc_points(q, self.arm, self.pieces)
         chord = points[1:] - points[:-1]
         middle = 0.5 * (points[1:] + points[:-1])
+        if self.spatial:
+            # Each cylinder lies along +y in its own frame: turn +y onto the chord; a
+            # boundary's collar onto the backbone's tangent (+z of its frame).
+            turns = _y_onto(chord / np.linalg.norm(chord, axis=1, keepdims=True))
+            for j, path in enumerate(self.piece_paths(chain)):
+                pose = np.eye(4)
+                pose[:3, :3], pose[:3, 3] = turns[j], middle[j]
+                yield path, pose
+            frames = spatial_kinematics.segment_frames(q, self.arm) @ _rx90()
+            yield from zip(self.boundary_paths(chain), frames, strict=True)
+            return
         # Each cylinder lies along +y in its own frame: turn +y onto the chord.
         angle = np.arctan2(-chord[:, 0], chord[:, 1])
         c, s = np.cos(angle), np.sin(angle)
@@ -308,7 +359,7 @@ class ArmScene:
     def _rigid_poses(self, q: np.ndarray) -> Iterator[tuple[str, np.ndarray]]:
         viz = self._rigid_visualizer()
         self._rigid_window.commands.clear()
-        viz.display(self._mapping.joint_positions(q))
+        viz.display(self._mapping.dense_terms(q, np.zeros_like(q))[0])
         for command in self._rigid_window.commands:
             if isinstance(command, meshcat.commands.SetTransform):
                 yield command.path.lower(), np.asarray(command.matrix, dtype=float)
@@ -368,7 +419,7 @@ class ArmScene:
             rows = np.unique(np.r_[np.arange(0, angles.shape[0], step), angles.shape[0] - 1])
             tips = np.array([tip_position(angles[k], self.arm) for k in rows])
             position = np.zeros((3, tips.shape[0]), dtype=np.float32)
-            position[:2] = tips.T
+            position[: tips.shape[1]] = tips.T
             vis[self._chain(name)].set_object(
                 mg.Line(mg.PointsGeometry(position), mg.LineBasicMaterial(color=color))
             )
@@ -381,7 +432,11 @@ class ArmScene:
         return 0.5 * (low + high), 0.5 * float(np.max(high - low)) * _FRAMING_MARGIN
 
     def frame(self, vis: Any, points: np.ndarray) -> None:
-        """Centre the scene on ``points`` (arm plane, (k, 2) [m]) and back the camera off."""
+        """Centre the scene on ``points`` (arm plane, (k, 2) [m]; a spatial arm's (k, 3))
+        and back the camera off."""
+        if self.spatial:
+            self._frame_spatial(vis, points)
+            return
         centre, half = self._view(points)
         distance = half / math.tan(math.radians(_CAMERA_FOV / 2.0))
         root = _rx90()
@@ -390,6 +445,23 @@ class ArmScene:
         # The camera's own frame is three.js's y-up one: (x, height, towards the viewer).
         vis["/Cameras/default/rotated/<object>"].set_property(
             "position", [0.0, _CAMERA_ELEVATION * distance, distance]
+        )
+
+    def _frame_spatial(self, vis: Any, points: np.ndarray) -> None:
+        """Centre a spatial arm's scene on ``points`` (k, 3) [m], turned so that its gravity
+        points down, the camera backed off along a diagonal."""
+        pad = 2.0 * float(np.max(self.radii))
+        low, high = points.min(axis=0) - pad, points.max(axis=0) + pad
+        centre = 0.5 * (low + high)
+        half = 0.5 * float(np.max(high - low)) * _FRAMING_MARGIN
+        distance = half / math.tan(math.radians(_CAMERA_FOV / 2.0))
+        root = np.eye(4)
+        root[:3, :3] = upright(np.asarray(self.arm.gravity, dtype=float))
+        root[:3, 3] = -(root[:3, :3] @ centre)
+        vis[self.ROOT].set_transform(root)
+        direction = _SPATIAL_CAMERA / np.linalg.norm(_SPATIAL_CAMERA)
+        vis["/Cameras/default/rotated/<object>"].set_property(
+            "position", (distance * direction).tolist()
         )
 
     # Obstacles and contact forces.
@@ -422,6 +494,8 @@ class ArmScene:
     def workspace_points(self) -> np.ndarray:
         """Corners of the square the arm can reach, for framing before any motion is known."""
         reach = self.arm.total_length
+        if self.spatial:
+            return np.array([[-reach, -reach, -0.25 * reach], [reach, reach, reach]])
         return np.array([[-reach, -0.25 * reach], [reach, reach]])
 
     def motion_points(self, q: np.ndarray, q_ref: np.ndarray | None) -> np.ndarray:

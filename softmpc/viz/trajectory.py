@@ -222,7 +222,7 @@ class ReplayTrajectory:
                 f"result.t must be strictly increasing, got t[{k}]={t[k]!r} and "
                 f"t[{k + 1}]={t[k + 1]!r}"
             )
-        shape = (t.shape[0], arm.n_segments)
+        shape = (t.shape[0], arm.n_coordinates)
         q = as_matrix(result.q, "result.q", shape)
         q_ref_raw = getattr(result, "q_ref", None)
         q_ref = None if q_ref_raw is None else as_matrix(q_ref_raw, "result.q_ref", shape)

@@ -25,6 +25,7 @@ import pinocchio as pin
 from softmpc.errors import InvalidParameterError
 from softmpc.model.contact.body import ArmBody, PlanarArmBody
 from softmpc.model.contact.geometry import BodyArcs, arc_points, cross
+from softmpc.model.contact.spatial_body import SpatialArmBody
 from softmpc.model.dynamics import RobotDynamics
 
 __all__ = ["MountedArmsBody", "arms_body"]
@@ -158,8 +159,21 @@ class MountedArmsBody:
 
 def arms_body(dynamics: RobotDynamics, *, planar_world: bool = False) -> ArmBody:
     """The body of ``dynamics``' arms in its world frame: an arm alone is its
-    :class:`~softmpc.model.contact.body.PlanarArmBody` (its base frame is the world's), any
-    other model a :class:`MountedArmsBody` (``planar_world`` as there)."""
+    :class:`~softmpc.model.contact.body.PlanarArmBody` (its base frame is the world's), a
+    spatial arm alone its :class:`~softmpc.model.contact.spatial_body.SpatialArmBody`, any
+    other model a :class:`MountedArmsBody` (``planar_world`` as there; planar arms).
+
+    Raises:
+        InvalidParameterError: a spatial arm on a robot or among several arms.
+    """
+    if any(b.arm.is_spatial for b in dynamics.layout.blocks):
+        if dynamics.n_rigid or len(dynamics.layout.blocks) > 1:
+            raise InvalidParameterError(
+                "contact of a spatial arm is for the arm alone in this version, got one on a "
+                f"model of {dynamics.n_rigid} rigid joints and {len(dynamics.layout.blocks)} "
+                "arm(s)"
+            )
+        return SpatialArmBody(dynamics.layout.blocks[0].arm)
     if dynamics.n_rigid == 0 and len(dynamics.layout.blocks) == 1:
         model = dynamics.model
         data = model.createData()

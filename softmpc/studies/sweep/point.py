@@ -79,7 +79,7 @@ def run_point(study: Study, point: StudyPoint) -> dict[str, Any]:
             result = simulate(
                 item.plant,
                 item.controller,
-                SCENARIOS[study.scenario].reference,
+                SCENARIOS[study.scenario].planar_reference,
                 t_final=study.t_final,
                 control_dt=study.control_dt,
                 integrator=item.integrator,
@@ -132,7 +132,7 @@ def run_points(
             outcomes = simulate_batch(
                 [item.plant for item in items],
                 [item.controller for item in items],
-                SCENARIOS[study.scenario].reference,
+                SCENARIOS[study.scenario].planar_reference,
                 t_final=study.t_final,
                 control_dt=study.control_dt,
                 integrator=[item.integrator for item in items],

@@ -131,7 +131,7 @@ class Study:
             spec = free_space_scenario(self.scenario, "a sweep")
         except InvalidParameterError as exc:
             raise ConfigError(f"study.scenario: {exc}") from None
-        size = int(np.shape(spec.reference(0.0))[0])
+        size = int(np.shape(spec.planar_reference(0.0))[0])
         if size != self.arm.n_segments:
             raise ConfigError(
                 f"study.scenario: the {self.scenario} scenario, eq. {spec.equation}, is for "
