@@ -315,5 +315,3 @@ def _first_arm(result: Any, scene: RobotScene) -> Any:
         result, q=result.q[:, own], dq=result.dq[:, own], q_ref=result.q_ref[:, own],
         tau=result.tau[:, own], u=u,
     )  # fmt: skip
-
-
