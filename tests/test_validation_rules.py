@@ -144,6 +144,52 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"gravity must have a magnitude <= 1000 \[m/s²\], got \[0\.0, -9810\.0, 0\.0\]",
     ),
+    ("Segment", "a planar segment has no spatial fields"): (
+        InvalidParameterError,
+        V,
+        r"segment axial_stiffness: a spatial segment's \(spatial=True\); a planar segment has "
+        r"one bending angle, got axial_stiffness = 2\.0 with spatial=False",
+    ),
+    ("Segment", "spatial True or False"): (
+        SoftMPCTypeError,
+        TypeError,
+        r"segment spatial must be True or False, got 'yes'",
+    ),
+    ("Segment", "axial stiffness only with elongation"): (
+        InvalidParameterError,
+        V,
+        r"segment axial_stiffness and axial_damping act on the elongation e, which a segment "
+        r"has only with elongation=True; got axial_stiffness=2\.0, axial_damping=0\.0 without it",
+    ),
+    ("Segment", "viscoelastic branches on planar segments"): (
+        InvalidParameterError,
+        V,
+        r"segment viscoelastic branches are for planar segments in this version, got 1 "
+        r"branch\(es\) on a spatial segment",
+    ),
+    ("SoftArm", "segments of one kind"): (
+        InvalidParameterError,
+        V,
+        r"segments must be all planar or all spatial, got segment 1 planar and segment 2 spatial",
+    ),
+    ("SoftArm", "a spatial arm takes the ideal torque"): (
+        InvalidParameterError,
+        V,
+        r"actuator: a spatial arm takes the ideal torque input in this version \(chambers at "
+        r"angles around a spatial segment are not built yet\), got PressureLag",
+    ),
+    ("CurvatureDynamics", "a spatial bending angle < 2π"): (
+        InvalidParameterError,
+        V,
+        r"bending angle \|b\| of segment 1 must be < 2π = 6\.283185 \[rad\], got 6\.32456 "
+        r"\(b = \[6\.0, 2\.0\], in q = \[6\.0, 2\.0\]\)",
+    ),
+    ("run_scenario", "a scenario of the arm's kind"): (
+        InvalidParameterError,
+        V,
+        r"the ramp scenario is for planar arms, got a spatial arm; its scenarios are "
+        r"\['circle', 'figure8'\]",
+    ),
     ("SoftArm.scaled", "factors > 0"): (
         InvalidParameterError,
         V,

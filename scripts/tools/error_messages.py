@@ -74,6 +74,12 @@ def paper_dynamics() -> softmpc.CurvatureDynamics:
     return softmpc.CurvatureDynamics(softmpc.PAPER_ARM)
 
 
+@functools.cache
+def _spatial_dynamics() -> softmpc.CurvatureDynamics:
+    """A one-segment spatial arm's dynamics (built once)."""
+    return softmpc.CurvatureDynamics(softmpc.SoftArm((_segment(spatial=True),)))
+
+
 def _segment(**change: Any) -> softmpc.Segment:
     return softmpc.Segment(**{**SEGMENT, **change})
 
@@ -254,6 +260,22 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule("Segment", "every field finite", lambda _: _segment(length=NAN)),
     Rule("Segment", "every field a real number", lambda _: _segment(length="67 mm")),
+    Rule(
+        "Segment",
+        "a planar segment has no spatial fields",
+        lambda _: _segment(axial_stiffness=2.0),
+    ),
+    Rule("Segment", "spatial True or False", lambda _: _segment(spatial="yes")),
+    Rule(
+        "Segment",
+        "axial stiffness only with elongation",
+        lambda _: _segment(spatial=True, axial_stiffness=2.0),
+    ),
+    Rule(
+        "Segment",
+        "viscoelastic branches on planar segments",
+        lambda _: _segment(spatial=True, viscoelastic=((0.03, 0.2),)),
+    ),
     # ---- SoftArm -------------------------------------------------------------------------
     Rule("SoftArm", "at least one segment", lambda _: softmpc.SoftArm(segments=())),
     Rule("SoftArm", "segments a sequence", lambda _: softmpc.SoftArm(segments=_segment())),
@@ -261,6 +283,30 @@ RULES: tuple[Rule, ...] = (
     Rule("SoftArm", "gravity a 3-vector", lambda _: _arm(gravity=(0.0, -9.81))),
     Rule("SoftArm", "gravity finite", lambda _: _arm(gravity=(0.0, INF, 0.0))),
     Rule("SoftArm", "gravity within 1000 m/s²", lambda _: _arm(gravity=(0.0, -9810.0, 0.0))),
+    Rule(
+        "SoftArm",
+        "segments of one kind",
+        lambda _: _arm(segments=(_segment(), _segment(spatial=True))),
+    ),
+    Rule(
+        "SoftArm",
+        "a spatial arm takes the ideal torque",
+        lambda _: softmpc.SoftArm(
+            (_segment(spatial=True),), actuator=softmpc.PressureLag(gain=1e-6)
+        ),
+    ),
+    Rule(
+        "CurvatureDynamics",
+        "a spatial bending angle < 2π",
+        lambda _: _spatial_dynamics().mass_matrix((6.0, 2.0)),
+    ),
+    Rule(
+        "run_scenario",
+        "a scenario of the arm's kind",
+        lambda _: softmpc.studies.run.run_scenario(
+            "ramp", "mpc", t_final=0.01, arm=_spatial_dynamics().arm
+        ),
+    ),
     Rule("SoftArm.scaled", "factors > 0", lambda _: softmpc.PAPER_ARM.scaled(mass=0.0)),
     # ---- kinematics and mapping ----------------------------------------------------------
     Rule(
