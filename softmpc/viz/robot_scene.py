@@ -223,9 +223,9 @@ class RobotScene:
         """The arms' backbones in the world at q, shape (k, 3), [m]."""
         parts = []
         for k, (finger, own) in enumerate(zip(self.fingers, self._slices, strict=True)):
-            planar = arc_points(q[own], finger.arm, 4)
-            ones = np.ones(planar.shape[0])
-            local = np.column_stack((planar, np.zeros(planar.shape[0]), ones))
+            points = arc_points(q[own], finger.arm, 4)  # (k, 2) planar, (k, 3) spatial
+            local = np.zeros((points.shape[0], 4))
+            local[:, : points.shape[1]], local[:, 3] = points, 1.0
             parts.append((self.base_pose(q, k) @ local.T).T[:, :3])
         return np.vstack(parts)
 

@@ -493,3 +493,31 @@ def test_nonlinear_mpc_over_the_whole_robot() -> None:
     result = simulate(robot, NonlinearMPC(robot, dt=1e-3), lambda t: target, t_final=0.5)
     # Rigid joints and finger reach their targets (hundreds of mrad from the start) together.
     np.testing.assert_allclose(result.q[-1], target, atol=2e-3)
+
+
+def test_a_hand_path_across_the_old_plane_excites_a_spatial_finger() -> None:
+    """The Panda's hand moving along world y at the ready pose (normal to the planar
+    finger's bending plane, which it leaves still) bends a spatial finger's by, and the
+    replay draws the finger on the robot in 3-D."""
+    from softmpc.model.arm import Segment
+    from softmpc.studies.hybrid.scenarios import PANDA_SPATIAL_PLACEMENT, panda_finger, run_robot
+
+    segments = tuple(
+        Segment(s.length, s.mass, s.stiffness, s.damping, spatial=True) for s in PAPER_ARM.segments
+    )
+    robot = panda_finger(SoftArm(segments))
+    assert PANDA_SPATIAL_PLACEMENT[1] == (0.0, 0.0, 0.0)  # the backbone along the hand's +z
+    result = run_robot(
+        robot, "mpc", lambda t: np.zeros(4), displacement=(0.0, 0.3, 0.0), t_final=0.8
+    )
+    soft = result.soft()
+    assert np.abs(soft.q[:, [1, 3]]).max() > 2e-5  # by: out of the old plane
+    assert np.abs(soft.q[:, [0, 2]]).max() < 1e-6  # bx: in it, as the planar finger's q
+    assert result.tip_world[-1, 1] > 0.04  # the hand has moved along world y
+    page = replay_html(result, robot)
+    found = re.search(r'id="softmpc-commands">(.*?)</script>', page, re.S)
+    assert found is not None
+    paths = {
+        str(umsgpack.unpackb(base64.b64decode(c)).get("path")) for c in json.loads(found.group(1))
+    }
+    assert any(p.startswith("/softmpc/mount/arm/piece") for p in paths)

@@ -51,6 +51,7 @@ __all__ = [
     "HAND_PATH",
     "PANDA_PLACEMENT",
     "PANDA_READY",
+    "PANDA_SPATIAL_PLACEMENT",
     "JointTrajectory",
     "RobotReference",
     "carry_metrics",
@@ -74,6 +75,10 @@ PANDA_READY = (0.0, -math.pi / 4, 0.0, -3 * math.pi / 4, 0.0, math.pi / 2, math.
 PANDA_PLACEMENT = ((0.0, 0.0, 0.11), (math.pi / 2, 0.0, 0.0))
 """The finger's base in the Panda's ``panda_hand`` frame, (xyz [m], rpy [rad]): 0.11 m out
 of the hand, between the gripper's jaws, its +y (the straight finger) along the hand's +z."""
+
+PANDA_SPATIAL_PLACEMENT = ((0.0, 0.0, 0.11), (0.0, 0.0, 0.0))
+"""A spatial finger's base in ``panda_hand``: 0.11 m out of the hand, its +z (the straight
+finger's backbone) along the hand's +z."""
 
 HAND_PATH = (0.3, 0.0, 0.0)
 """The hand's displacement in the world frame over the carry scenario [m]: 0.3 m along
@@ -174,8 +179,10 @@ class RobotReference:
 
 
 def panda_finger(arm: SoftArm = PAPER_ARM, **options: Any) -> HybridRobot:
-    """The Panda carrying ``arm`` at ``panda_hand`` in :data:`PANDA_PLACEMENT`."""
-    return HybridRobot("panda", "panda_hand", arm, PANDA_PLACEMENT, **options)
+    """The Panda carrying ``arm`` at ``panda_hand`` in :data:`PANDA_PLACEMENT` (a spatial
+    arm in :data:`PANDA_SPATIAL_PLACEMENT`)."""
+    placement = PANDA_SPATIAL_PLACEMENT if arm.is_spatial else PANDA_PLACEMENT
+    return HybridRobot("panda", "panda_hand", arm, placement, **options)
 
 
 def _mount_frame(robot: HybridRobot) -> int:
