@@ -6,6 +6,7 @@
 //
 //   _core/common.hpp       numeric types, status codes, the divergence check
 //   _core/half_sinc.hpp    s(q) = sin(q/2)/q, its series and closed forms
+//   _core/spatial_chain.hpp  jets, σ(θ²), a spatial segment's ξ and its derivatives
 //   _core/layout.hpp       the coordinate layout and its mapping ξ = m(q), per segment kind
 //   _core/rigid_model.hpp  the rigid robot rebuilt from the Python Pinocchio model
 //   _core/dynamics.hpp     M(q), h(q, q̇), q̈ (eqs. (2)-(3)), the planar tip force
@@ -69,6 +70,7 @@
 #include "_core/plant.hpp"
 #include "_core/rigid_model.hpp"
 #include "_core/sensitivity.hpp"
+#include "_core/spatial_chain.hpp"
 
 namespace py = pybind11;
 
@@ -82,11 +84,13 @@ namespace {
 void bind_core(py::module_& module) {
   py::class_<Core>(module, "DynamicsCore")
       .def(py::init<const std::vector<softmpc::core::JointSpec>&, const Eigen::Vector3d&, int,
-                    const std::vector<int>&, const Vector&, const Vector&, const Vector&,
-                    std::vector<double>, std::vector<double>, std::vector<double>, double>(),
+                    const std::vector<int>&, const std::vector<int>&, const Vector&,
+                    const Vector&, const Vector&, std::vector<double>, std::vector<double>,
+                    std::vector<double>, double, double>(),
            py::arg("joints"), py::arg("gravity"), py::arg("rigid_joints"), py::arg("kinds"),
-           py::arg("lengths"), py::arg("stiffness"), py::arg("damping"), py::arg("s_series"),
-           py::arg("ds_series"), py::arg("d2s_series"), py::arg("series_threshold"))
+           py::arg("coordinates"), py::arg("lengths"), py::arg("stiffness"), py::arg("damping"),
+           py::arg("s_series"), py::arg("ds_series"), py::arg("d2s_series"),
+           py::arg("series_threshold"), py::arg("square_series_threshold"))
       .def_property_readonly("n", [](const Core& core) { return core.dynamics.n(); })
       .def_property_readonly("rigid_joints",
                              [](const Core& core) { return core.dynamics.layout().rigid(); })
@@ -106,7 +110,7 @@ void bind_core(py::module_& module) {
            py::arg("forces") = py::none(), py::arg("actuator") = py::none(),
            py::arg("viscoelastic") = py::none(), py::arg("contacts") = py::none(),
            "(x, status, substep): `substeps` DP5 steps of size h with the command u held and "
-           "optionally a tip force per stage, shape (6 substeps, 2) [N]; x = (q, q̇, z, w) and "
+           "optionally a tip force per stage, shape (6 substeps, 2) [N] (3 on a spatial arm); x = (q, q̇, z, w) and "
            "u are the actuator's (None: the ideal torque, x = (q, q̇), u = τ) and the "
            "viscoelastic branches' (None: elastic segments, no w); contacts: the arm's "
            "Contacts with fixed primitives (None: none; see _core/plant.hpp).")

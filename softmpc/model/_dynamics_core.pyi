@@ -68,6 +68,7 @@ class DynamicsCore:
         gravity: npt.ArrayLike,
         rigid_joints: int,
         kinds: Sequence[int],
+        coordinates: Sequence[int],
         lengths: npt.ArrayLike,
         stiffness: npt.ArrayLike,
         damping: npt.ArrayLike,
@@ -75,6 +76,7 @@ class DynamicsCore:
         ds_series: Sequence[float],
         d2s_series: Sequence[float],
         series_threshold: float,
+        square_series_threshold: float,
     ) -> None: ...
     @property
     def n(self) -> int: ...

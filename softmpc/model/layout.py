@@ -240,10 +240,14 @@ class CoordinateLayout:
         missing = [b.kind.name for b in self.blocks if not b.kind.in_core]
         return missing[0] if missing else None
 
-    def core_segments(self) -> tuple[list[int], np.ndarray]:
-        """Every segment's kind (its core code) and length [m], for the compiled core."""
+    def core_segments(self) -> tuple[list[int], list[int], np.ndarray]:
+        """Every segment's kind (its core code), number of coordinates and length [m], for
+        the compiled core."""
         kinds = [b.kind.core_code for b in self.blocks for _ in range(b.n)]
-        return kinds, np.concatenate([b.arm.lengths for b in self.blocks])
+        coordinates = [
+            len(b.kind.coordinate_names(seg)) for b in self.blocks for seg in b.arm.segments
+        ]
+        return kinds, coordinates, np.concatenate([b.arm.lengths for b in self.blocks])
 
     def frame_names(self) -> tuple[list[str], list[str]]:
         """(each arm's base frame, each arm's tip frame): the names in the model."""

@@ -167,7 +167,11 @@ def test_core_refuses_an_unsupported_joint() -> None:
 
 def test_core_refuses_a_model_of_another_size() -> None:
     model = chain(("PY",), 1.0)
-    with pytest.raises(ValueError, match=r"4 joints per segment, got 1 joints for 1 segments"):
+    with pytest.raises(
+        ValueError,
+        match=r"must have 4 joints \(0 rigid joints, then 4 per planar and 8 per spatial segment "
+        r"of its 1\), got 1",
+    ):
         make_backend("compiled", model, ONE_SEGMENT_LAYOUT)
 
 
@@ -177,20 +181,33 @@ def test_core_refuses_a_segment_kind_it_does_not_know() -> None:
     from softmpc.model import _dynamics_core
     from softmpc.model.backends.compiled import joint_specs
     from softmpc.model.half_sinc import SERIES_THRESHOLD, series_coefficients
+    from softmpc.model.spatial.half_angle import SQUARE_SERIES_THRESHOLD
 
     model = CurvatureDynamics(ONE_SEGMENT, backend="numpy").model
-    with pytest.raises(ValueError, match=r"segment kind must be 0 \(planar PCC\), got 7"):
-        _dynamics_core.DynamicsCore(
+
+    def core(kind: int, coordinates: int) -> object:
+        return _dynamics_core.DynamicsCore(
             joint_specs(model),
             np.zeros(3),
             0,
-            [7],
+            [kind],
+            [coordinates],
             ONE_SEGMENT.lengths,
             ONE_SEGMENT.stiffness,
             ONE_SEGMENT.damping,
             *series_coefficients(),
             SERIES_THRESHOLD,
+            SQUARE_SERIES_THRESHOLD,
         )
+
+    with pytest.raises(
+        ValueError, match=r"segment kind must be 0 \(planar PCC\) or 1 \(spatial PCC\), got 7"
+    ):
+        core(7, 1)
+    with pytest.raises(ValueError, match=r"a planar segment has 1 coordinate, got 2"):
+        core(0, 2)
+    with pytest.raises(ValueError, match=r"a spatial segment has 2 or 3 coordinates, got 1"):
+        core(1, 1)
 
 
 def test_core_refuses_wrong_sizes() -> None:

@@ -54,7 +54,10 @@ def test_an_arms_kind_follows_its_segments() -> None:
     (block,) = layout.blocks
     assert (layout.n, layout.nxi, block.q_slice) == (5, 16, slice(0, 5))
     assert layout.coordinate_names == ["bx1", "by1", "e1", "bx2", "by2"]
-    assert layout.core_kinds == "spatial"
+    assert layout.core_kinds is None  # the compiled core evaluates both kinds
+    kinds, coordinates, lengths = layout.core_segments()
+    assert (kinds, coordinates) == ([SPATIAL_PCC.core_code] * 2, [3, 2])
+    np.testing.assert_array_equal(lengths, spatial.lengths)
     assert CoordinateLayout([PAPER_ARM], [""]).core_kinds is None
 
 
@@ -77,8 +80,8 @@ def test_layout_of_a_robot_carrying_two_arms(pendulum: softmpc.HybridRobot) -> N
     np.testing.assert_array_equal(layout.stiffness[4:], THREE.stiffness)
     np.testing.assert_array_equal(layout.damping[2:4], PAPER_ARM.damping)
     np.testing.assert_array_equal(layout.damping[:2], pendulum.robot.model.damping)
-    kinds, lengths = layout.core_segments()
-    assert kinds == [PLANAR_PCC.core_code] * 5
+    kinds, coordinates, lengths = layout.core_segments()
+    assert (kinds, coordinates) == ([PLANAR_PCC.core_code] * 5, [1] * 5)
     np.testing.assert_array_equal(lengths, np.r_[PAPER_ARM.lengths, THREE.lengths])
 
 

@@ -22,14 +22,16 @@ const double* vector_data(const Array& value, py::ssize_t size, const char* name
 class Core {
  public:
   Core(const std::vector<softmpc::core::JointSpec>& joints, const Eigen::Vector3d& gravity,
-       int rigid_joints, const std::vector<int>& kinds, const Vector& lengths,
-       const Vector& stiffness, const Vector& damping, std::vector<double> s_series,
-       std::vector<double> ds_series, std::vector<double> d2s_series, double series_threshold)
+       int rigid_joints, const std::vector<int>& kinds, const std::vector<int>& coordinates,
+       const Vector& lengths, const Vector& stiffness, const Vector& damping,
+       std::vector<double> s_series, std::vector<double> ds_series,
+       std::vector<double> d2s_series, double series_threshold, double square_series_threshold)
       : dynamics(joints, gravity,
                  softmpc::core::CoordinateLayout(
-                     rigid_joints, kinds, lengths,
+                     rigid_joints, kinds, coordinates, lengths,
                      softmpc::core::HalfSinc(std::move(s_series), std::move(ds_series),
-                                             std::move(d2s_series), series_threshold)),
+                                             std::move(d2s_series), series_threshold),
+                     square_series_threshold),
                  stiffness, damping),
         derivatives(dynamics),
         plant(dynamics) {}
@@ -62,7 +64,8 @@ py::array_t<double> forward(Core& core, const Array& q, const Array& dq, const A
   const double* q_data = vector_data(q, n, "q");
   const double* dq_data = vector_data(dq, n, "dq");
   const double* tau_data = vector_data(tau, n, "tau");
-  core.dynamics.set_force(f_ext ? vector_data(*f_ext, 2, "f_ext") : nullptr);
+  core.dynamics.set_force(f_ext ? vector_data(*f_ext, core.dynamics.layout().space(), "f_ext")
+                                : nullptr);
   const bool ok = core.dynamics.forward(q_data, dq_data, tau_data, out.mutable_data());
   core.dynamics.set_force(nullptr);
   if (!ok) throw std::domain_error("M(q) is not positive definite");
@@ -144,9 +147,10 @@ py::tuple advance_dp5(Core& core, const Array& x, const Array& u, double h, int 
   auto [out, u_data] = period_arguments(core, x, u, actuator, viscoelastic, contacts);
   const double* force_data = nullptr;
   if (forces) {
-    if (forces->ndim() != 2 || forces->shape(0) != 6 * substeps || forces->shape(1) != 2)
+    const int space = core.dynamics.layout().space();
+    if (forces->ndim() != 2 || forces->shape(0) != 6 * substeps || forces->shape(1) != space)
       throw std::invalid_argument("forces must have shape (" + std::to_string(6 * substeps) +
-                                  ", 2)");
+                                  ", " + std::to_string(space) + ")");
     force_data = forces->data();
   }
   double* state = out.mutable_data();

@@ -26,8 +26,8 @@ constexpr double kB1 = 35.0 / 384.0, kB3 = 500.0 / 1113.0, kB4 = 125.0 / 192.0,
 class Dp5 {
  public:
   // `substeps` fixed DP5 steps of size h from x (in place) with the command u held.
-  // `forces`: null, or the tip force (f_x, f_y) [N] at each stage, 6 per substep in order
-  // (2 * 6 * substeps values). Returns (status, index of the failing substep or -1); on
+  // `forces`: null, or the tip force [N] at each stage (layout().space() values: (f_x, f_y)
+  // or (f_x, f_y, f_z)), 6 per substep in order (space * 6 * substeps values). Returns (status, index of the failing substep or -1); on
   // failure x holds the state of the failure: the state after the substep for kOutOfRange,
   // before it for kNotPositiveDefinite.
   std::pair<int, int> advance(Plant& plant, double* state, const double* u, double h,
@@ -40,8 +40,9 @@ class Dp5 {
     Vector& y = stage_[6];
     auto& k = stage_;
     Dynamics& dynamics = plant.dynamics();
+    const int space = dynamics.layout().space();
     const auto stage = [&](int j, int i, const Vector& at, Vector& dx) {
-      dynamics.set_force(forces == nullptr ? nullptr : forces + 2 * (6 * j + i));
+      dynamics.set_force(forces == nullptr ? nullptr : forces + space * (6 * j + i));
       const bool ok = plant.state_derivative(at, u, dx);
       dynamics.set_force(nullptr);
       return ok;

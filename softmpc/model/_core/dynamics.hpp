@@ -43,10 +43,11 @@ class Dynamics {
       : layout_(std::move(layout)), n_(layout_.n()), stiffness_(stiffness), damping_(damping) {
     if (static_cast<int>(joints.size()) != layout_.joints())
       throw std::invalid_argument(
-          "the rigid model must have " + std::to_string(kJointsPerSegment) +
-          " joints per segment, got " + std::to_string(joints.size()) + " joints for " +
-          std::to_string(layout_.segments()) + " segments (after " +
-          std::to_string(layout_.rigid()) + " rigid joints)");
+          "the rigid model must have " + std::to_string(layout_.joints()) + " joints (" +
+          std::to_string(layout_.rigid()) + " rigid joints, then " +
+          std::to_string(kPlanarJoints) + " per planar and " + std::to_string(kSpatialJoints) +
+          " per spatial segment of its " + std::to_string(layout_.segments()) + "), got " +
+          std::to_string(joints.size()));
     if (stiffness.size() != n_ || damping.size() != n_)
       throw std::invalid_argument("stiffness and damping must have one entry per coordinate (" +
                                   std::to_string(n_) + ")");
@@ -100,11 +101,12 @@ class Dynamics {
     return true;
   }
 
-  // The planar tip force (f_x, f_y) [N] the next forward() calls apply (null: none). Only
-  // for an arm without rigid joints: the force is in the arm's base frame, the world.
+  // The tip force [N] the next forward() calls apply (null: none): (f_x, f_y) on a planar
+  // arm, (f_x, f_y, f_z) on a spatial one (layout().space() entries). Only for an arm
+  // without rigid joints: the force is in the arm's base frame, the world.
   void set_force(const double* force) {
     if (force != nullptr && layout_.rigid() > 0)
-      throw std::invalid_argument("a planar tip force is for an arm without rigid joints");
+      throw std::invalid_argument("a tip force is for an arm without rigid joints");
     force_ = force;
   }
 
@@ -114,10 +116,11 @@ class Dynamics {
     layout_.pull_back_mass(data_.M, mass_);
   }
 
-  // J_tipᵀ f of eq. (2) added to the right-hand side, for the planar tip force f at the ξ of
-  // the last evaluate(). The tip is the origin of the chain's last joint (the RPPR
-  // equivalence keeps tip position and orientation), so J_tip = [x, y rows of that joint's
-  // world-aligned linear Jacobian] J; tests check it against kinematics.tip_jacobian.
+  // J_tipᵀ f of eq. (2) added to the right-hand side, for the tip force f at the ξ of the
+  // last evaluate(). The tip is the origin of the chain's last joint (both chains keep the
+  // tip's position and orientation, and a spatial chain's last joints sit at its tip), so
+  // J_tip = [the linear rows of that joint's world-aligned Jacobian] J; tests check it
+  // against kinematics.tip_jacobian.
   void add_tip_force(const double* f) {
     const auto tip = static_cast<pinocchio::JointIndex>(model_.njoints - 1);
     tip_jacobian_.setZero();
@@ -126,8 +129,9 @@ class Dynamics {
     // algorithm above fills data_.oMi).
     Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();
     for (auto i = tip; i > 0; i = model_.parents[i]) rotation = data_.liMi[i].rotation() * rotation;
-    // Generalized force on ξ: (R J_local_linear)ᵀ (f_x, f_y, 0).
-    const Eigen::Vector3d force = rotation.transpose() * Eigen::Vector3d(f[0], f[1], 0.0);
+    // Generalized force on ξ: (R J_local_linear)ᵀ (f_x, f_y, f_z), f_z = 0 on a planar arm.
+    const double fz = layout_.space() == 3 ? f[2] : 0.0;
+    const Eigen::Vector3d force = rotation.transpose() * Eigen::Vector3d(f[0], f[1], fz);
     rigid_force_.noalias() = tip_jacobian_.topRows<3>().transpose() * force;
     layout_.add_segment_pull_back(rigid_force_, rhs_);
   }
@@ -140,7 +144,7 @@ class Dynamics {
   Vector xi_, dxi_, acc_, bias_, rhs_, pulled_;
   Matrix mass_;
   Eigen::LLT<Matrix> cholesky_;
-  const double* force_ = nullptr;  // the current stage's tip force (2,) [N], or none
+  const double* force_ = nullptr;  // the current stage's tip force (space,) [N], or none
   pinocchio::Data::Matrix6x tip_jacobian_;
   Vector rigid_force_;
 };

@@ -46,6 +46,9 @@ class HalfSinc {
     d2s = -sn / (4.0 * q) - cs / (q * q) + 2.0 * sn / (q * q * q);
   }
 
+  // The Horner coefficients of s (highest power of u = q² first).
+  const std::vector<double>& s_series() const { return s_series_; }
+
   // d³s/dq³ (softmpc.model.half_sinc.half_sinc_third).
   double third(double q) const {
     if (-threshold_ < q && q < threshold_) return q * horner(d3s_series_, q * q);

@@ -28,6 +28,7 @@ from softmpc.model.contact.body import ArmContactModel, PlanarArmBody
 from softmpc.model.contact.shapes import Box, Cylinder, Primitive, Sphere, placement
 from softmpc.model.half_sinc import SERIES_THRESHOLD, series_coefficients
 from softmpc.model.layout import CoordinateLayout
+from softmpc.model.spatial.half_angle import SQUARE_SERIES_THRESHOLD
 
 __all__ = [
     "CompiledBackend",
@@ -120,19 +121,20 @@ class CompiledBackend:
 
     Raises:
         ValueError: the model does not have the joints the layout says (one-coordinate
-            revolute or prismatic joints, four per planar segment).
+            revolute or prismatic joints, four per planar and eight per spatial segment).
     """
 
     name = "compiled"
 
     def __init__(self, model: Any, layout: CoordinateLayout) -> None:
         s_series, ds_series, d2s_series = series_coefficients()
-        kinds, lengths = layout.core_segments()
+        kinds, coordinates, lengths = layout.core_segments()
         self.core = _dynamics_core.DynamicsCore(
             joint_specs(model),
             np.asarray(model.gravity.linear, dtype=float),
             layout.n_rigid,
             kinds,
+            coordinates,
             lengths,
             layout.stiffness,
             layout.damping,
@@ -140,6 +142,7 @@ class CompiledBackend:
             ds_series,
             d2s_series,
             SERIES_THRESHOLD,
+            SQUARE_SERIES_THRESHOLD,
         )
 
     def mass_matrix_and_bias(self, q: np.ndarray, dq: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
