@@ -247,3 +247,129 @@ def test_public_forward_names_the_configuration_of_a_singular_mass_matrix(name: 
         np.linalg.LinAlgError, match=r"^M\(q\) is not positive definite, at q = \[0\.5\]$"
     ):
         dyn.forward([0.5], [0.0], [1.0])
+
+
+# ---- spatial segments ------------------------------------------------------------------
+
+
+def spatial_states(rng: np.random.Generator, arm: SoftArm) -> list[tuple[np.ndarray, np.ndarray]]:
+    """The straight arm, |b| = 1e-12 and 1e-9, both sides of σ's series switch (|b| =
+    SQUARE_SERIES_THRESHOLD) and of κ's (σ(θ²/4): |b| = 2 SQUARE_SERIES_THRESHOLD), and
+    random states, each with random directions, elongations and rates."""
+    from spatial_helpers import bending, random_state
+
+    from softmpc.model.spatial.half_angle import SQUARE_SERIES_THRESHOLD
+
+    cases = [(np.zeros(arm.n_coordinates), np.zeros(arm.n_coordinates))]
+    switch = SQUARE_SERIES_THRESHOLD
+    angles = [1e-12, 1e-9, switch * (1 - 1e-9), switch * (1 + 1e-9)]
+    angles += [2 * switch * (1 - 1e-9), 2 * switch * (1 + 1e-9)]
+    for theta in angles:
+        q, dq = random_state(rng, arm)
+        for i, column in enumerate(np.cumsum([0, *(s.n_coordinates for s in arm.segments)])[:-1]):
+            q[column : column + 2] = bending(theta, rng.uniform(-np.pi, np.pi))
+            if i == 0:  # one segment on an axis (b_y = 0)
+                q[column : column + 2] = (theta, 0.0)
+        cases.append((q, dq))
+    cases += [random_state(rng, arm, theta_max=5.0) for _ in range(4)]
+    return cases
+
+
+@pytest.mark.parametrize("elongation", ["none", "all", "mixed"])
+@pytest.mark.parametrize("n", [1, 2, 3, 4])
+def test_spatial_dynamics_and_derivatives_agree(
+    rng: np.random.Generator, n: int, elongation: str
+) -> None:
+    """M, h, q̈ and ∂q̈/∂(q, q̇, τ) of a spatial arm on the core equal the NumPy reference's
+    (spatial/chain.py's jets), at b = 0, near the series switches and at random states."""
+    from spatial_helpers import random_arm as random_spatial_arm
+
+    arm = random_spatial_arm(rng, n, elongation)
+    compiled, numpy_dyn = both(arm)
+    assert CurvatureDynamics(arm).backend.name == "compiled"  # "auto" takes the core
+    for q, dq in spatial_states(rng, arm):
+        tau = rng.uniform(-0.05, 0.05, arm.n_coordinates)
+        M, h = compiled.mass_matrix_and_bias(q, dq)
+        M_ref, h_ref = numpy_dyn.mass_matrix_and_bias(q, dq)
+        assert_close(M, M_ref)
+        np.testing.assert_array_equal(M, M.T)
+        assert_close(h, h_ref)
+        condition = float(np.linalg.cond(M_ref))
+        assert_close(compiled.forward(q, dq, tau), numpy_dyn.forward(q, dq, tau), condition)
+        actual = compiled.backend.forward_derivatives(q, dq, tau)
+        desired = numpy_dyn.backend.forward_derivatives(q, dq, tau)
+        for got, want in zip(actual, desired, strict=True):
+            assert_close(got, want, condition)
+
+
+def test_spatial_tip_force_agrees(rng: np.random.Generator) -> None:
+    """J_tipᵀ f of a 3-D tip force from the core's joint Jacobian vs the spatial kinematics."""
+    from spatial_helpers import random_arm as random_spatial_arm
+
+    arm = random_spatial_arm(rng, 3, "mixed")
+    compiled, numpy_dyn = both(arm)
+    for q, dq in spatial_states(rng, arm):
+        tau, force = rng.uniform(-0.05, 0.05, arm.n_coordinates), rng.uniform(-1.0, 1.0, 3)
+        condition = float(np.linalg.cond(numpy_dyn.mass_matrix(q)))
+        expected = numpy_dyn.forward(q, dq, tau, force)
+        assert_close(compiled.forward(q, dq, tau, force), expected, condition)
+    with pytest.raises(ValueError, match=r"f_ext must have shape \(3,\)"):
+        compiled.backend.forward(q, dq, tau, np.zeros(2))
+
+
+def test_spatial_plant_derivative_and_jacobians_agree(rng: np.random.Generator) -> None:
+    """Plant.derivative and derivative_jacobians of a spatial arm, and one DP5 period of the
+    core's plant (its fast path) against the NumPy plant's steps."""
+    from spatial_helpers import random_arm as random_spatial_arm
+
+    from softmpc import IdealTorque, Plant
+    from softmpc.sim.integrators.dp5 import dormand_prince5_step
+
+    arm = random_spatial_arm(rng, 2, "mixed")
+    compiled, numpy_dyn = (Plant(dyn, IdealTorque()) for dyn in both(arm))
+    for q, dq in spatial_states(rng, arm):
+        x, u = np.concatenate([q, dq]), rng.uniform(-0.05, 0.05, arm.n_coordinates)
+        condition = float(np.linalg.cond(numpy_dyn.dynamics.mass_matrix(q)))
+        assert_close(compiled.derivative(x, u), numpy_dyn.derivative(x, u), condition)
+        for got, want in zip(
+            compiled.derivative_jacobians(x, u), numpy_dyn.derivative_jacobians(x, u), strict=True
+        ):
+            assert_close(got, want, condition)
+    core = compiled.dynamics.backend.core  # type: ignore[attr-defined]
+    h, substeps = 1e-4, 4
+    y, status, _ = core.advance_dp5(x, u, h, substeps, Q_BOUND, DQ_BOUND)
+    expected = x
+    for j in range(substeps):
+        expected = dormand_prince5_step(lambda t, s: numpy_dyn.derivative(s, u), j * h, expected, h)
+    assert status == 0
+    assert_close(y, expected, condition)
+
+
+def test_robot_carrying_a_planar_and_a_spatial_arm_agrees(rng: np.random.Generator) -> None:
+    """Rigid joints, a planar arm and a spatial one in one layout: the core's mixed blocks
+    (identity, 4-vectors, 8 x 2 and 8 x 3 blocks and their couplings) against NumPy's."""
+    from spatial_helpers import random_arm as random_spatial_arm
+
+    from softmpc import HybridRobot
+
+    arms = [
+        ("link2", PAPER_ARM, None),
+        ("link1", random_spatial_arm(rng, 2, "mixed"), ([0.0, 0.0, 0.2], [0.0, 0.0, 0.0])),
+    ]
+    compiled, numpy_robot = (
+        HybridRobot.with_arms("double_pendulum", arms, backend=name)
+        for name in ("compiled", "numpy")
+    )
+    assert (compiled.backend.name, compiled.n) == ("compiled", 2 + 2 + 5)
+    for _ in range(5):
+        q, dq = rng.uniform(-1.0, 1.0, compiled.n), rng.uniform(-2.0, 2.0, compiled.n)
+        tau = rng.uniform(-0.1, 0.1, compiled.n)
+        M_ref, h_ref = numpy_robot.mass_matrix_and_bias(q, dq)
+        M, h = compiled.mass_matrix_and_bias(q, dq)
+        assert_close(M, M_ref)
+        assert_close(h, h_ref)
+        condition = float(np.linalg.cond(M_ref))
+        actual = compiled.backend.forward_derivatives(q, dq, tau)
+        desired = numpy_robot.backend.forward_derivatives(q, dq, tau)
+        for got, want in zip(actual, desired, strict=True):
+            assert_close(got, want, condition)
