@@ -317,6 +317,31 @@ def test_mpc_ramp_agrees_between_the_backends(name: str, t_final: float) -> None
     assert_same_run(fast, reference, RUN_RTOL[name])
 
 
+def test_spatial_mpc_agrees_between_the_backends() -> None:
+    """The paper's MPC on a two-segment spatial arm whose reference turns the bending
+    vectors, b_i(t) = 0.6 (cos ωt, sin ωt): the compiled core (its closed loop) against
+    the NumPy backend, plant and controller model on each."""
+    from softmpc import Segment
+    from softmpc.controllers.registry import CONTROLLERS
+
+    segment = Segment(length=0.067, mass=0.020, stiffness=0.068, damping=0.0029, spatial=True)
+    arm = SoftArm(segments=(segment, segment))
+    omega = 2.0  # [rad/s]
+
+    def turning(t: float) -> np.ndarray:
+        b = 0.6 * np.array([np.cos(omega * t), np.sin(omega * t)])
+        return np.concatenate([b, b])
+
+    runs = []
+    for backend in BACKEND_NAMES:
+        dyn = CurvatureDynamics(arm, backend=backend)
+        controller = CONTROLLERS.build("mpc", dyn, dt=1e-3)
+        runs.append(run_simulation(dyn, controller, turning, 0.1, control_dt=1e-3))
+    fast, reference = runs
+    assert fast.q.shape == (101, 4)
+    assert_same_run(fast, reference, 1e-9)
+
+
 CONTACT = ContactForce(force=(-0.1, 0.0), t_on=0.0, rise=0.1)
 """The comparison's grasp contact (0.1 N along −x, raised over 0.1 s), from t = 0."""
 

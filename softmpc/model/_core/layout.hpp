@@ -141,7 +141,7 @@ class CoordinateLayout {
         double rate = 0.0, second = 0.0;
         for (int a = 0; a < 3; ++a) {
           rate += jet.grad[a] * v[a];
-          for (int b = 0; b < 3; ++b) second += jet.hess[a][b] * v[a] * v[b];
+          for (int b = 0; b < 3; ++b) second += jet.hessian(a, b) * v[a] * v[b];
         }
         for (int a = 0; a < s.coordinates; ++a) jacobian_[i](k, a) = jet.grad[a];
         dxi[r + k] = rate;
@@ -258,10 +258,11 @@ class CoordinateLayout {
         for (int c = 0; c < s.coordinates; ++c) {
           double rate = 0.0, second = 0.0;
           for (int b = 0; b < 3; ++b) {
-            rate += jet.hess[c][b] * v[b];
-            second += jet.hess[c][b] * w[b];
-            for (int d = 0; d < 3; ++d) second += jet.third[b][d][c] * v[b] * v[d];
-            hessians_[i][k](c, b) = jet.hess[c][b];
+            const double hessian = jet.hessian(c, b);
+            rate += hessian * v[b];
+            second += hessian * w[b];
+            for (int d = 0; d < 3; ++d) second += jet.third_derivative(b, d, c) * v[b] * v[d];
+            hessians_[i][k](c, b) = hessian;
           }
           jacobian(r + k, a + c) = jet.grad[c];
           dxi_dq(r + k, a + c) = rate;

@@ -17,6 +17,7 @@
 #include <array>
 #include <cmath>
 #include <complex>
+#include <utility>
 #include <vector>
 
 #include "half_sinc.hpp"
@@ -26,19 +27,30 @@ namespace softmpc::core {
 constexpr int kJetVariables = 3;  // (bx, by, e)
 
 // A value and its derivatives up to Order (1-3) by the three variables; T is double or
-// std::complex<double>. The arrays beyond Order are left zero.
+// std::complex<double>. The derivatives are symmetric in their indices, so only the entries
+// with sorted indices (i <= j <= k) are computed and read (hessian(), third_derivative());
+// the arrays are sized to Order.
 template <typename T, int Order>
 struct Jet {
   T value{};
   std::array<T, 3> grad{};
-  std::array<std::array<T, 3>, 3> hess{};
-  std::array<std::array<std::array<T, 3>, 3>, 3> third{};
+  std::array<std::array<T, 3>, (Order >= 2 ? 3 : 0)> hess{};
+  std::array<std::array<std::array<T, 3>, 3>, (Order >= 3 ? 3 : 0)> third{};
 
   static Jet variable(double x, int i) {
     Jet jet;
     jet.value = x;
     jet.grad[i] = 1.0;
     return jet;
+  }
+
+  // ∂²f/∂x_a∂x_b and ∂³f/∂x_a∂x_b∂x_c, any order of the indices.
+  T hessian(int a, int b) const { return a <= b ? hess[a][b] : hess[b][a]; }
+  T third_derivative(int a, int b, int c) const {
+    if (a > b) std::swap(a, b);
+    if (b > c) std::swap(b, c);
+    if (a > b) std::swap(a, b);
+    return third[a][b][c];
   }
 };
 
@@ -48,10 +60,10 @@ Jet<T, O> operator+(Jet<T, O> u, const Jet<T, O>& v) {
   for (int i = 0; i < 3; ++i) {
     u.grad[i] += v.grad[i];
     if constexpr (O >= 2)
-      for (int j = 0; j < 3; ++j) {
+      for (int j = i; j < 3; ++j) {
         u.hess[i][j] += v.hess[i][j];
         if constexpr (O >= 3)
-          for (int k = 0; k < 3; ++k) u.third[i][j][k] += v.third[i][j][k];
+          for (int k = j; k < 3; ++k) u.third[i][j][k] += v.third[i][j][k];
       }
   }
   return u;
@@ -64,10 +76,10 @@ Jet<T, O> scaled(Jet<T, O> u, C c) {
   for (int i = 0; i < 3; ++i) {
     u.grad[i] *= c;
     if constexpr (O >= 2)
-      for (int j = 0; j < 3; ++j) {
+      for (int j = i; j < 3; ++j) {
         u.hess[i][j] *= c;
         if constexpr (O >= 3)
-          for (int k = 0; k < 3; ++k) u.third[i][j][k] *= c;
+          for (int k = j; k < 3; ++k) u.third[i][j][k] *= c;
       }
   }
   return u;
@@ -87,11 +99,11 @@ Jet<T, O> operator*(const Jet<T, O>& u, const Jet<T, O>& v) {
   for (int i = 0; i < 3; ++i) w.grad[i] = u.value * v.grad[i] + v.value * u.grad[i];
   if constexpr (O >= 2)
     for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) {
+      for (int j = i; j < 3; ++j) {
         w.hess[i][j] = u.value * v.hess[i][j] + v.value * u.hess[i][j] +
                        u.grad[i] * v.grad[j] + v.grad[i] * u.grad[j];
         if constexpr (O >= 3)
-          for (int k = 0; k < 3; ++k)
+          for (int k = j; k < 3; ++k)
             w.third[i][j][k] = u.value * v.third[i][j][k] + v.value * u.third[i][j][k] +
                                u.hess[i][j] * v.grad[k] + u.hess[i][k] * v.grad[j] +
                                u.hess[j][k] * v.grad[i] + v.hess[i][j] * u.grad[k] +
@@ -109,10 +121,10 @@ Jet<T, O> compose(const Jet<T, O>& u, T f0, T f1, T f2, T f3) {
   for (int i = 0; i < 3; ++i) w.grad[i] = f1 * g[i];
   if constexpr (O >= 2)
     for (int i = 0; i < 3; ++i)
-      for (int j = 0; j < 3; ++j) {
+      for (int j = i; j < 3; ++j) {
         w.hess[i][j] = f2 * g[i] * g[j] + f1 * u.hess[i][j];
         if constexpr (O >= 3)
-          for (int k = 0; k < 3; ++k)
+          for (int k = j; k < 3; ++k)
             w.third[i][j][k] =
                 f3 * g[i] * g[j] * g[k] +
                 f2 * (u.hess[i][j] * g[k] + u.hess[i][k] * g[j] + u.hess[j][k] * g[i]) +
@@ -129,10 +141,12 @@ Jet<double, O> atan2(const Jet<double, O>& y, const Jet<double, O>& x) {
   z.value = C(x.value, y.value);
   for (int i = 0; i < 3; ++i) {
     z.grad[i] = C(x.grad[i], y.grad[i]);
-    for (int j = 0; j < 3; ++j) {
-      z.hess[i][j] = C(x.hess[i][j], y.hess[i][j]);
-      for (int k = 0; k < 3; ++k) z.third[i][j][k] = C(x.third[i][j][k], y.third[i][j][k]);
-    }
+    if constexpr (O >= 2)
+      for (int j = i; j < 3; ++j) {
+        z.hess[i][j] = C(x.hess[i][j], y.hess[i][j]);
+        if constexpr (O >= 3)
+          for (int k = j; k < 3; ++k) z.third[i][j][k] = C(x.third[i][j][k], y.third[i][j][k]);
+      }
   }
   const C inv = 1.0 / z.value;
   const Jet<C, O> log = compose(z, std::log(z.value), inv, -(inv * inv), 2.0 * inv * inv * inv);
@@ -140,10 +154,12 @@ Jet<double, O> atan2(const Jet<double, O>& y, const Jet<double, O>& x) {
   out.value = log.value.imag();
   for (int i = 0; i < 3; ++i) {
     out.grad[i] = log.grad[i].imag();
-    for (int j = 0; j < 3; ++j) {
-      out.hess[i][j] = log.hess[i][j].imag();
-      for (int k = 0; k < 3; ++k) out.third[i][j][k] = log.third[i][j][k].imag();
-    }
+    if constexpr (O >= 2)
+      for (int j = i; j < 3; ++j) {
+        out.hess[i][j] = log.hess[i][j].imag();
+        if constexpr (O >= 3)
+          for (int k = j; k < 3; ++k) out.third[i][j][k] = log.third[i][j][k].imag();
+      }
   }
   return out;
 }
