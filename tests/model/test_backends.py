@@ -323,7 +323,7 @@ def test_spatial_plant_derivative_and_jacobians_agree(rng: np.random.Generator) 
     from spatial_helpers import random_arm as random_spatial_arm
 
     from softmpc import IdealTorque, Plant
-    from softmpc.sim.integrators.dp5 import dormand_prince5_step
+    from softmpc.sim.integrators.dp5 import DP5_NODES, dormand_prince5_step
 
     arm = random_spatial_arm(rng, 2, "mixed")
     compiled, numpy_dyn = (Plant(dyn, IdealTorque()) for dyn in both(arm))
@@ -343,6 +343,19 @@ def test_spatial_plant_derivative_and_jacobians_agree(rng: np.random.Generator) 
         expected = dormand_prince5_step(lambda t, s: numpy_dyn.derivative(s, u), j * h, expected, h)
     assert status == 0
     assert_close(y, expected, condition)
+    # The same period under a 3-D tip force per stage (the DP5 fast path's forces).
+    force = rng.uniform(-0.2, 0.2, 3)  # growing in time: f(t) = force t / h
+    forces = np.array([force * (j + c) for j in range(substeps) for c in DP5_NODES])
+    y, status, _ = core.advance_dp5(x, u, h, substeps, Q_BOUND, DQ_BOUND, forces)
+    expected = x
+    for j in range(substeps):
+        expected = dormand_prince5_step(
+            lambda t, s: numpy_dyn.derivative(s, u, force * t / h), j * h, expected, h
+        )
+    assert status == 0
+    assert_close(y, expected, condition)
+    with pytest.raises(ValueError, match=r"forces must have shape \(24, 3\)"):
+        core.advance_dp5(x, u, h, substeps, Q_BOUND, DQ_BOUND, forces[:, :2])
 
 
 def test_robot_carrying_a_planar_and_a_spatial_arm_agrees(rng: np.random.Generator) -> None:

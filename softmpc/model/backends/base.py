@@ -92,7 +92,8 @@ class DynamicsBackend(Protocol):
     def forward(
         self, q: np.ndarray, dq: np.ndarray, tau: np.ndarray, f_ext: np.ndarray | None = None
     ) -> np.ndarray:
-        """q̈ [rad/s²] (eq. (3)); f_ext a planar tip force (2,) [N] on an arm alone, or None.
+        """q̈ [rad/s²] (eq. (3)); f_ext a tip force [N] on an arm alone, (2,) on a planar
+        arm and (3,) on a spatial one, or None.
 
         Raises:
             numpy.linalg.LinAlgError: M(q) is not positive definite.
