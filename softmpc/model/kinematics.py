@@ -6,8 +6,9 @@ arm pointing +y when straight; a positive bending angle q_i moves the segment's 
 the paper's eq. (1) with the rotation R(-q_i), the rigid transform of a circular arc. The
 printed eq. (1) (rotation R(+q_i)) is kept only as :func:`paper_eq1_tip`.
 
-A spatial arm's tip, tip Jacobian and backbone points (:func:`tip_position`,
-:func:`tip_jacobian`, :func:`arc_points`) are those of
+A spatial arm's tip, tip Jacobian, backbone points and constrained points
+(:func:`tip_position`, :func:`tip_jacobian`, :func:`arc_points`, :func:`point_kinematics`)
+are those of
 :mod:`softmpc.model.spatial.kinematics`, in 3-D; the other functions here are planar and
 refuse a spatial arm. All functions are exact at q = 0: the factor ``sin(q/2)/q`` and its
 derivatives come from :mod:`softmpc.model.half_sinc` (Taylor series below its threshold).
@@ -258,12 +259,17 @@ def point_kinematics(
         (P, J): shapes (N, m, 2) [m] and (N, m, 2, n) [m/rad], m = n·len(fractions),
         segment by segment, fractions in the given order.
 
+        A spatial arm's (q of shape (N, n_coordinates)): shapes (N, m, 3) and
+        (N, m, 3, n_coordinates)
+        (:func:`softmpc.model.spatial.kinematics.batch_point_kinematics`).
+
     Raises:
         ShapeError, NonFiniteError, SoftMPCTypeError: q is not a finite (N, n) array.
     """
+    if arm.is_spatial:
+        return spatial_kinematics.batch_point_kinematics(q, arm, fractions)
     rows = np.asarray(q)
     n = arm.n_segments
-    _planar_q(np.zeros(n), arm, "point_kinematics")
     if rows.ndim != 2:
         raise ShapeError(f"q must have shape (N, {n}), got {rows.shape}")
     qm = as_matrix(rows, "q", (rows.shape[0], n))

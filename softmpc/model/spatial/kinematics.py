@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_real, as_vector, positive, positive_int
-from softmpc.errors import InvalidParameterError
+from softmpc.errors import InvalidParameterError, ShapeError
 from softmpc.model.arm import SoftArm
 from softmpc.model.spatial.arm import MAX_BENDING, coordinate_columns, segment_coordinates
 from softmpc.model.spatial.half_angle import kappa, sigma, squared_bending
@@ -30,6 +30,7 @@ from softmpc.model.spatial.jet import Jet, stack
 __all__ = [
     "angular_rates",
     "arc_points",
+    "batch_point_kinematics",
     "local_geometry",
     "point_kinematics",
     "segment_frames",
@@ -181,36 +182,84 @@ def point_kinematics(
         InvalidParameterError: a fraction outside (0, 1] (and as
             :func:`~softmpc.model.spatial.arm.check_configuration`).
     """
-    rows = segment_coordinates(arm, q)
+    rows = segment_coordinates(arm, q)[None]
+    P, J = _point_kinematics(rows, arm, _checked_fractions(fractions))
+    return P[0], J[0]
+
+
+def batch_point_kinematics(
+    q: npt.ArrayLike, arm: SoftArm, fractions: tuple[float, ...] = (1.0,)
+) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`point_kinematics` of many configurations at once (vectorised over the rows).
+
+    Args:
+        q: the arm's coordinates, shape (N, n_coordinates) (one configuration per row).
+        arm: the arm.
+        fractions: fractions of each segment's arc length in (0, 1].
+
+    Returns:
+        (P, J): shapes (N, n_segments·m, 3) [m] and (N, n_segments·m, 3, n_coordinates),
+        m = len(fractions), segment by segment, fractions in the given order.
+
+    Raises:
+        ShapeError: q is not of shape (N, n_coordinates).
+        InvalidParameterError: a fraction outside (0, 1] (and as
+            :func:`~softmpc.model.spatial.arm.check_configuration`, row by row).
+    """
+    configurations = np.asarray(q)
+    if configurations.ndim != 2:
+        raise ShapeError(f"q must have shape (N, {arm.n_coordinates}), got {configurations.shape}")
+    rows = np.array([segment_coordinates(arm, row) for row in configurations]).reshape(
+        -1, arm.n_segments, 3
+    )
+    return _point_kinematics(rows, arm, _checked_fractions(fractions))
+
+
+def _checked_fractions(fractions: tuple[float, ...]) -> list[float]:
     fracs = [as_real(f, "fraction") for f in fractions]
     for f in fracs:
         if not 0.0 < f <= 1.0:
             raise InvalidParameterError(f"fractions must lie in (0, 1], got {f}")
-    return _point_kinematics(rows, arm, fracs)
+    return fracs
 
 
 def _point_kinematics(
     rows: np.ndarray, arm: SoftArm, fractions: list[float]
 ) -> tuple[np.ndarray, np.ndarray]:
-    n, m = rows.shape[0], len(fractions)
-    lengths = arm.lengths
-    frames = _frames(rows, lengths)
-    base_R, origins = frames[:, :3, :3], frames[:, :3, 3]
-    p_tip, R_tip = local_geometry(rows, lengths, order=1)
+    """P, J of the configurations ``rows`` (N, n_segments, 3): (N, n·m, 3), (N, n·m, 3, nq)."""
+    count, n, m = rows.shape[0], rows.shape[1], len(fractions)
+    flat = rows.reshape(count * n, 3)  # the jets are elementwise: every segment of every row
+    lengths = np.tile(arm.lengths, count)
+    p_tip, R_tip = local_geometry(flat, lengths, order=1)
+    local_p = p_tip.value.reshape(count, n, 3)
+    local_R = R_tip.value.reshape(count, n, 3, 3)
+    base_R = np.empty((count, n + 1, 3, 3))
+    origins = np.empty((count, n + 1, 3))
+    base_R[:, 0], origins[:, 0] = np.eye(3), 0.0
+    for i in range(n):  # F_i = F_{i−1} T_i
+        origins[:, i + 1] = origins[:, i] + np.einsum("Nab,Nb->Na", base_R[:, i], local_p[:, i])
+        base_R[:, i + 1] = base_R[:, i] @ local_R[:, i]
     # Per segment k, in the world: the tip's motion and the turn rate by each coordinate.
-    moves = np.einsum("kab,kbj->kaj", base_R[:-1], p_tip.grad)
-    turns = np.einsum("kab,kbj->kaj", base_R[:-1], angular_rates(R_tip))
-    P = np.empty((n, m, 3))
-    J = np.zeros((n, m, 3, n, 3))
+    outer_R = base_R[:, :-1]
+    moves = np.einsum("Nkab,Nkbj->Nkaj", outer_R, p_tip.grad.reshape(count, n, 3, 3))
+    rates = angular_rates(R_tip).reshape(count, n, 3, 3)
+    turns = np.einsum("Nkab,Nkbj->Nkaj", outer_R, rates).swapaxes(-1, -2)  # [.., j, a]
+    P = np.empty((count, n, m, 3))
+    J = np.zeros((count, n, m, 3, n, 3))
     for j, f in enumerate(fractions):
-        p_f, _ = local_geometry(rows, lengths, order=1, fraction=f)
-        P[:, j] = origins[:-1] + np.einsum("kab,kb->ka", base_R[:-1], p_f.value)
+        p_f, _ = local_geometry(flat, lengths, order=1, fraction=f)
+        P[:, :, j] = origins[:, :-1] + np.einsum(
+            "Nkab,Nkb->Nka", outer_R, p_f.value.reshape(count, n, 3)
+        )
+        own = np.einsum("Nkab,Nkbj->Nkaj", outer_R, p_f.grad.reshape(count, n, 3, 3))
         for i in range(n):
-            J[i, j, :, i] = base_R[i] @ p_f.grad[i]
+            J[:, i, j, :, i] = own[:, i]
             for k in range(i):
-                lever = P[i, j] - origins[k + 1]
-                J[i, j, :, k] = moves[k] + np.cross(turns[k].T, lever).T
-    return P.reshape(n * m, 3), _columns(J.reshape(n * m, 3, n, 3), arm)
+                lever = P[:, i, j] - origins[:, k + 1]
+                J[:, i, j, :, k] = moves[:, k] + np.cross(turns[:, k], lever[:, None]).swapaxes(
+                    -1, -2
+                )
+    return P.reshape(count, n * m, 3), _columns(J.reshape(count, n * m, 3, n, 3), arm)
 
 
 def _columns(per_segment: np.ndarray, arm: SoftArm) -> np.ndarray:
@@ -221,7 +270,7 @@ def _columns(per_segment: np.ndarray, arm: SoftArm) -> np.ndarray:
 
 def tip_jacobian(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
     """∂ tip_position / ∂q, shape (3, n_coordinates): the last of :func:`point_kinematics`."""
-    result: np.ndarray = _point_kinematics(segment_coordinates(arm, q), arm, [1.0])[1][-1]
+    result: np.ndarray = _point_kinematics(segment_coordinates(arm, q)[None], arm, [1.0])[1][0, -1]
     return result
 
 

@@ -89,7 +89,8 @@ def test_an_arm_is_all_planar_or_all_spatial_and_takes_no_chambers() -> None:
 
 def test_the_model_front_end_equals_the_spatial_kinematics(rng: np.random.Generator) -> None:
     """CurvatureDynamics' tip frame (Pinocchio on the eight-joint chains) equals the arc
-    kinematics, and softmpc.tip_position / tip_jacobian dispatch to them in 3-D."""
+    kinematics, and softmpc.tip_position / tip_jacobian / point_kinematics dispatch to them
+    in 3-D."""
     for n in (1, 3):
         arm = random_arm(rng, n, "mixed")
         dyn = softmpc.CurvatureDynamics(arm)
@@ -111,14 +112,20 @@ def test_the_model_front_end_equals_the_spatial_kinematics(rng: np.random.Genera
         points = kinematics.arc_points(q, arm, 4)
         assert points.shape == (4 * n + 1, 3)
         np.testing.assert_allclose(points[-1], tip, atol=1e-14)
+        rows, rows_jac = kinematics.point_kinematics(np.vstack([q, 0.5 * q]), arm, (0.5, 1.0))
+        half, half_jac = spatial_kinematics.point_kinematics(0.5 * q, arm, (0.5, 1.0))
+        assert rows.shape == (2, 2 * n, 3)
+        assert rows_jac.shape == (2, 2 * n, 3, arm.n_coordinates)
+        np.testing.assert_allclose(rows[1], half, atol=1e-15)
+        np.testing.assert_allclose(rows_jac[1], half_jac, atol=1e-14)
+        np.testing.assert_allclose(rows[0, -1], tip, atol=1e-14)
+        np.testing.assert_allclose(rows_jac[0, -1], jac, atol=1e-14)
 
 
 def test_the_planar_kinematics_refuse_a_spatial_arm() -> None:
     arm = _arm()
     with pytest.raises(InvalidParameterError, match="is for planar arms, got a spatial arm"):
         kinematics.segment_frames(np.zeros(5), arm)
-    with pytest.raises(InvalidParameterError, match="point_kinematics is for planar arms"):
-        kinematics.point_kinematics(np.zeros((1, 2)), arm)
 
 
 def test_the_backends_and_the_valid_range() -> None:
