@@ -493,10 +493,22 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         r"effort_weight \+ rate_weight must be > 0 \(a strictly convex QP\), got effort_weight = "
         r"0\.0 and rate_weight = 0\.0",
     ),
-    ("NonlinearMPC", "tip_target an (x, y) point"): (
+    ("NonlinearMPC", "tip_target an (x, y) or (x, y, z) point"): (
         ShapeError,
         V,
-        r"tip_target must have shape \(2,\), got \(3,\)",
+        r"tip_target must have shape \(2,\) or \(3,\), got \(4,\)",
+    ),
+    ("NonlinearMPC", "tip_target in the arm's world (2-D planar, 3-D spatial)"): (
+        InvalidParameterError,
+        V,
+        r"tip_target must be 2-D \(x, y\) on a planar arm \(its world is 2-D\), got 3-D: "
+        r"\[0\.05, 0\.1, 0\.0\] m",
+    ),
+    ("NonlinearMPC", "obstacles in the arm's world (2-D planar, 3-D spatial)"): (
+        InvalidParameterError,
+        V,
+        r"obstacles\[0\] \(Sphere\) must be 2-D \(x, y\) on a planar arm \(its world is "
+        r"2-D\), got 3-D: centre \[0\.05, 0\.1, 0\.0\]",
     ),
     ("NonlinearMPC", "u_min/u_max a scalar or one per input"): (
         ShapeError,
@@ -531,8 +543,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("NonlinearMPC", "obstacles are circles or half-planes"): (
         SoftMPCTypeError,
         T,
-        r"an obstacle must be a Circle, a HalfPlane, \('circle', \(x, y\), r\) or "
-        r"\('half-plane', \(nx, ny\), b\), got 'wall'",
+        r"an obstacle must be a Circle, a Sphere, a HalfPlane, \('circle', \(x, y\), r\), "
+        r"\('sphere', \(x, y, z\), r\) or \('half-plane', \(nx, ny\[, nz\]\), b\), got 'wall'",
     ),
     ("NonlinearMPC", "point_fractions in (0, 1]"): (
         InvalidParameterError,

@@ -720,8 +720,20 @@ RULES: tuple[Rule, ...] = (
     ),
     Rule(
         "NonlinearMPC",
-        "tip_target an (x, y) point",
+        "tip_target an (x, y) or (x, y, z) point",
+        lambda _: softmpc.NonlinearMPC(paper_dynamics(), tip_target=(0.05, 0.1, 0.0, 0.0)),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "tip_target in the arm's world (2-D planar, 3-D spatial)",
         lambda _: softmpc.NonlinearMPC(paper_dynamics(), tip_target=(0.05, 0.1, 0.0)),
+    ),
+    Rule(
+        "NonlinearMPC",
+        "obstacles in the arm's world (2-D planar, 3-D spatial)",
+        lambda _: softmpc.NonlinearMPC(
+            paper_dynamics(), obstacles=[("sphere", (0.05, 0.1, 0.0), 0.01)]
+        ),
     ),
     Rule(
         "NonlinearMPC",

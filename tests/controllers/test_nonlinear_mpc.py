@@ -335,7 +335,33 @@ def test_the_finger_file_through_the_registry_and_plant_controller(dyn) -> None:
             InvalidParameterError,
             r"effort_weight \+ rate_weight must be > 0",
         ),
-        ({"tip_target": [0.1, 0.1, 0.0]}, ShapeError, r"tip_target must have shape \(2,\)"),
+        (
+            {"tip_target": [0.1, 0.1, 0.0]},
+            InvalidParameterError,
+            r"tip_target must be 2-D \(x, y\) on a planar arm \(its world is 2-D\), got 3-D: "
+            r"\[0.1, 0.1, 0.0\] m",
+        ),
+        (
+            {"tip_target": [0.1, 0.1, 0.0, 0.0]},
+            ShapeError,
+            r"tip_target must have shape \(2,\) or \(3,\), got \(4,\)",
+        ),
+        (
+            {"obstacles": [("sphere", (0.05, 0.1, 0.0), 0.01)]},
+            InvalidParameterError,
+            r"obstacles\[0\] \(Sphere\) must be 2-D \(x, y\) on a planar arm \(its world is "
+            r"2-D\), got 3-D: centre \[0.05, 0.1, 0.0\]",
+        ),
+        (
+            {"obstacles": [("circle", (0.05, 0.1), 0.01), HalfPlane((0.0, 0.0, -1.0), -0.2)]},
+            InvalidParameterError,
+            r"obstacles\[1\] \(HalfPlane\) must be 2-D \(x, y\) on a planar arm",
+        ),
+        (
+            {"obstacles": [("sphere", (0.05, 0.1), 0.01)]},
+            ShapeError,
+            r"obstacle centre must have shape \(3,\), got \(2,\)",
+        ),
         ({"u_min": [0.0, 0.0, 0.0]}, ShapeError, r"u_min must be a scalar or have shape \(2,\)"),
         ({"u_min": 0.1, "u_max": 0.1}, InvalidParameterError, r"u_min must be < u_max"),
         ({"q_min": 0.5, "q_max": 0.1}, InvalidParameterError, r"q_min must be < q_max"),

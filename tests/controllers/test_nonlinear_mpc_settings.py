@@ -101,8 +101,9 @@ def test_each_group_checks_its_values() -> None:
         CostSettings(tip_target=(0.05, 0.1), tracking_weight=0.0)
     with pytest.raises(InvalidParameterError, match=r"tracking_weight must be > 0 \[1/rad²\]"):
         CostSettings(tracking_weight=0.0)
-    with pytest.raises(ShapeError, match=r"tip_target must have shape \(2,\)"):
-        CostSettings(tip_target=(0.1, 0.1, 0.0))
+    with pytest.raises(ShapeError, match=r"tip_target must have shape \(2,\) or \(3,\)"):
+        CostSettings(tip_target=(0.1, 0.1, 0.0, 0.0))
+    assert CostSettings(tip_target=(0.1, 0.1, 0.0)).tip_target == (0.1, 0.1, 0.0)
     with pytest.raises(InvalidParameterError, match=r"slack_quadratic must be > 0 \[cost/m²\]"):
         ConstraintSettings(slack_quadratic=0.0)
     with pytest.raises(InvalidParameterError, match=r"qp_max_iter must be an integer >= 1"):

@@ -65,7 +65,8 @@ class NonlinearMPC:
         dt: control period Δt [s].
         horizon: N, the number of shooting intervals (:class:`ShootingSettings`).
         interval: h, the length of each [s] (:class:`ShootingSettings`).
-        tip_target: p* = (x, y) [m] (tip mode), or None (:class:`CostSettings`).
+        tip_target: p* = (x, y) [m] on a planar arm, (x, y, z) [m] on a spatial one (tip
+            mode), or None (:class:`CostSettings`).
         tracking_weight: w [1/rad²] (tip mode: [1/m²]), or None (:class:`CostSettings`).
         velocity_weight: w_q̇ [s²/rad²] (:class:`CostSettings`).
         effort_weight: w_u [1/(command unit)²], or None (:class:`CostSettings`).
@@ -75,7 +76,8 @@ class NonlinearMPC:
         u_max: upper command bound, or None (:class:`ConstraintSettings`).
         q_min: lower curvature bound [rad], or None (:class:`ConstraintSettings`).
         q_max: upper curvature bound [rad], or None (:class:`ConstraintSettings`).
-        obstacles: circles and half-planes (:class:`ConstraintSettings`).
+        obstacles: circles (spheres) and half-planes (half-spaces) in the arm's world
+            (:class:`ConstraintSettings`).
         point_fractions: the constrained points on each segment (:class:`ConstraintSettings`).
         slack_weight: ρ₁ [cost/m] (:class:`ConstraintSettings`).
         slack_quadratic: ρ₂ [cost/m²] (:class:`ConstraintSettings`).
@@ -101,7 +103,9 @@ class NonlinearMPC:
     Raises:
         SoftMPCTypeError: a model or obstacle of the wrong type.
         InvalidParameterError: a weight, horizon, interval, bound or obstacle out of
-            range (an obstacle containing the base), or a model with free objects.
+            range (an obstacle containing the base), a tip target or obstacle whose
+            dimension is not the arm's world's (2 planar, 3 spatial), or a model with free
+            objects.
         ShapeError: a bound or target of the wrong shape.
     """
 
@@ -173,7 +177,8 @@ class NonlinearMPC:
                 f"its base frame), got a model with {plant.n_rigid} rigid joints and "
                 f"{len(plant.arms)} arm(s): track the curvatures (no tip_target, no obstacles)"
             )
-        self._target = None if cost.tip_target is None else np.array(cost.tip_target)
+        self._target = cost.target(plant)
+        obstacles = constraints.world_obstacles(plant)
         self.weights = cost.weights(plant)
         u_lo, u_hi = constraints.command_box(plant)
         q_lo, q_hi = constraints.curvature_box(self.n)
@@ -193,7 +198,7 @@ class NonlinearMPC:
             u_max=u_hi,
             q_min=q_lo,
             q_max=q_hi,
-            obstacles=tuple(constraints.obstacles),
+            obstacles=obstacles,
             point_fractions=tuple(constraints.point_fractions),
             u_prev=np.zeros(plant.n_u),
         )

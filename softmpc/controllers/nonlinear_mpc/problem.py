@@ -17,7 +17,10 @@ reasoning and the measured error). The state constraints g stack the curvature b
 q − q_min ≥ 0, q_max − q ≥ 0 and, for every obstacle and every point on the arm (segment
 ends, the tip included, and optional points inside the arcs), the clearance of a circle
 ‖p − c‖ − r ≥ 0 or of a half-plane nᵀp − b ≥ 0 (n a unit normal): the points stay in
-nᵀp ≥ b and outside every circle.
+nᵀp ≥ b and outside every circle. The points, the tip target and the obstacles live in the
+arm's world: the plane (x, y) of a planar arm, the space (x, y, z) of a spatial one (segment
+1's base frame, the backbone along +z), where the circles are spheres and the half-planes
+half-spaces.
 
 :class:`OcpData` is the problem at one instant, :func:`discrete_step` the discretisation,
 :func:`ocp_cost` and :func:`ocp_constraints` the cost and the constraint values, so an
@@ -52,6 +55,7 @@ __all__ = [
     "OcpData",
     "OcpSolution",
     "OcpWeights",
+    "Sphere",
     "clearances_and_gradients",
     "discrete_step",
     "node_jacobians",
@@ -62,40 +66,83 @@ __all__ = [
     "rollout",
     "shooting_sensitivities",
     "step_matrix",
+    "world_dimension",
+    "world_vector",
 ]
+
+
+WORLD_DIMENSIONS = (2, 3)
+"""The dimensions of an arm's world: 2 (x, y) for a planar arm, 3 (x, y, z) for a spatial one."""
+
+
+def world_vector(value: npt.ArrayLike, name: str, dimensions: tuple[int, ...]) -> np.ndarray:
+    """``value`` as a finite vector of one of ``dimensions`` entries (a point or direction).
+
+    Raises:
+        ShapeError, NonFiniteError, SoftMPCTypeError: not a finite vector of such a size.
+    """
+    vector = as_vector(value, name)
+    if vector.shape[0] not in dimensions:
+        expected = " or ".join(f"({d},)" for d in dimensions)
+        raise ShapeError(f"{name} must have shape {expected}, got {vector.shape}")
+    return vector
 
 
 @dataclass(frozen=True)
 class Circle:
-    """A circular obstacle the arm's points keep out of.
+    """A round obstacle the arm's points keep out of: a circle in the plane of a planar arm,
+    a sphere in the world of a spatial one (a centre of 3 entries; :class:`Sphere` names it).
 
     Attributes:
-        centre: (x, y) [m], shape (2,).
+        centre: (x, y) or (x, y, z) [m], shape (2,) or (3,).
         radius: [m], > 0.
     """
 
     centre: np.ndarray
     radius: float
 
+    _dimensions = WORLD_DIMENSIONS
+
     def __post_init__(self) -> None:
-        centre = as_vector(self.centre, "obstacle centre", 2)
+        centre = world_vector(self.centre, "obstacle centre", self._dimensions)
         radius = positive(self.radius, "obstacle radius", "m")
-        if float(np.hypot(*centre)) <= radius:
+        distance = float(np.linalg.norm(centre))
+        if distance <= radius:
+            shape = "circular" if centre.shape[0] == 2 else "spherical"
             raise InvalidParameterError(
-                f"a circular obstacle must leave the arm's base (the origin) outside, got "
+                f"a {shape} obstacle must leave the arm's base (the origin) outside, got "
                 f"centre = {centre.tolist()} m and radius = {radius!r} m (distance to the "
-                f"base {float(np.hypot(*centre)):.6g} m)"
+                f"base {distance:.6g} m)"
             )
         object.__setattr__(self, "centre", centre)
         object.__setattr__(self, "radius", radius)
 
+    @property
+    def dimension(self) -> int:
+        """The dimension of the world it lies in: 2 (a circle) or 3 (a sphere)."""
+        return int(self.centre.shape[0])
+
+
+@dataclass(frozen=True)
+class Sphere(Circle):
+    """A spherical obstacle of a spatial arm's world: a :class:`Circle` whose centre must be
+    (x, y, z).
+
+    Attributes:
+        centre: (x, y, z) [m], shape (3,).
+        radius: [m], > 0.
+    """
+
+    _dimensions = (3,)
+
 
 @dataclass(frozen=True)
 class HalfPlane:
-    """A half-plane keep-out region: the arm's points stay where nᵀp ≥ b.
+    """A half-plane (planar arm) or half-space (spatial arm) keep-out region: the arm's
+    points stay where nᵀp ≥ b.
 
     Attributes:
-        normal: n, shape (2,), non-zero; stored as a unit vector (b scaled with it).
+        normal: n, shape (2,) or (3,), non-zero; stored as a unit vector (b scaled with it).
         offset: b [m] (for the unit normal), < 0 when the base (the origin) is allowed.
     """
 
@@ -103,20 +150,28 @@ class HalfPlane:
     offset: float
 
     def __post_init__(self) -> None:
-        normal = as_vector(self.normal, "half-plane normal", 2)
+        normal = world_vector(self.normal, "half-plane normal", WORLD_DIMENSIONS)
         offset = as_real(self.offset, "half-plane offset")
-        length = float(np.hypot(*normal))
+        length = float(np.linalg.norm(normal))
         if length == 0.0:
-            raise InvalidParameterError("half-plane normal must be non-zero, got [0.0, 0.0]")
+            raise InvalidParameterError(
+                f"half-plane normal must be non-zero, got {normal.tolist()}"
+            )
         normal, offset = normal / length, offset / length
         if offset >= 0.0:
+            kind = "half-plane" if normal.shape[0] == 2 else "half-space"
             raise InvalidParameterError(
-                "a half-plane obstacle must leave the arm's base (the origin) in the allowed "
+                f"a {kind} obstacle must leave the arm's base (the origin) in the allowed "
                 f"side nᵀp ≥ b, i.e. b < 0, got normal = {normal.tolist()} and b = "
                 f"{offset!r} m (for the unit normal)"
             )
         object.__setattr__(self, "normal", normal)
         object.__setattr__(self, "offset", offset)
+
+    @property
+    def dimension(self) -> int:
+        """The dimension of the world it lies in: 2 (a half-plane) or 3 (a half-space)."""
+        return int(self.normal.shape[0])
 
 
 Obstacle = Circle | HalfPlane
@@ -155,10 +210,10 @@ class OcpData:
         weights: the cost's weights.
         reference: q_ref at t0 + k h for k = 0..N, shape (N+1, n), [rad] (curvature
             mode), or None (tip mode).
-        tip_target: p*, shape (2,), [m] (tip mode), or None.
+        tip_target: p*, shape (d,), [m] (tip mode), or None; d = :func:`world_dimension`.
         u_min, u_max: the command box, shape (nu,) each (entries may be ±inf).
         q_min, q_max: the curvature bounds, shape (n,) each, [rad] (entries may be ±inf).
-        obstacles: the circles and half-planes.
+        obstacles: the circles (spheres) and half-planes (half-spaces), of dimension d.
         point_fractions: where on each segment the constrained points lie, as fractions
             of its arc length in (0, 1]; 1 is the segment's end (the tip for the last).
         u_prev: u_{−1}, the command applied last, shape (nu,).
@@ -189,7 +244,7 @@ class OcpData:
     @property
     def n_points(self) -> int:
         """The number of constrained points: len(point_fractions) per segment."""
-        return len(self.point_fractions) * self.plant.n
+        return len(self.point_fractions) * self.plant.arm.n_segments
 
     @property
     def bounded_q(self) -> np.ndarray:
@@ -224,6 +279,11 @@ class OcpSolution:
     iterations: int
     status: str
     slack: float = field(default=0.0)
+
+
+def world_dimension(plant: Plant) -> int:
+    """The dimension of the arm's world: 2 for a planar arm, 3 for a spatial one."""
+    return WORLD_DIMENSIONS[1] if plant.arm.is_spatial else WORLD_DIMENSIONS[0]
 
 
 # ---- the discretisation -----------------------------------------------------------------
@@ -384,7 +444,8 @@ def ocp_residuals(ocp: OcpData, X: npt.ArrayLike, U: npt.ArrayLike) -> np.ndarra
         U: the commands, shape (N, nu).
 
     Returns:
-        Shape (N·(n_track + n) + 2·N·nu,) with n_track = n (curvature) or 2 (tip).
+        Shape (N·(n_track + n) + 2·N·nu,) with n_track = n (curvature) or d (tip: 2 planar,
+        3 spatial).
     """
     Xa, Ua = _trajectory(ocp, X, U)
     n, N = ocp.plant.n, ocp.N
@@ -442,8 +503,8 @@ def clearances_and_gradients(
     """Each point's clearance of each obstacle and its gradient by q.
 
     Args:
-        points: positions, shape (N, m, 2), [m].
-        jac: their Jacobians, shape (N, m, 2, n), [m/rad].
+        points: positions, shape (N, m, d), [m] (d = 2 planar, 3 spatial).
+        jac: their Jacobians, shape (N, m, d, n), [m/rad].
         obstacles: the obstacles.
 
     Returns:
@@ -456,7 +517,7 @@ def clearances_and_gradients(
     for j, obstacle in enumerate(obstacles):
         if isinstance(obstacle, Circle):
             offset = points - obstacle.centre
-            distance = np.hypot(offset[..., 0], offset[..., 1])
+            distance = np.linalg.norm(offset, axis=-1)
             values[:, :, j] = distance - obstacle.radius
             direction = offset / np.maximum(distance, 1e-12)[..., None]
             grads[:, :, j] = np.einsum("kpa,kpan->kpn", direction, jac)

@@ -4,10 +4,11 @@ the solver (:class:`NonlinearMPCSettings`).
 Each group is a frozen dataclass that checks its values in ``__post_init__``; its field
 defaults are :class:`~softmpc.controllers.nonlinear_mpc.controller.NonlinearMPC`'s
 keyword defaults (written once, here). The values that need the plant (the default
-weights, the command box, the curvature bounds' shape) are resolved against it by
-:meth:`CostSettings.weights`, :meth:`ConstraintSettings.command_box` and
-:meth:`ConstraintSettings.curvature_box`. docs/control.md, "NonlinearMPC", has the
-formulation the names refer to ((N1)-(N9)).
+weights, the command box, the curvature bounds' shape, the world's dimension of the tip
+target and the obstacles) are resolved against it by :meth:`CostSettings.weights`,
+:meth:`CostSettings.target`, :meth:`ConstraintSettings.command_box`,
+:meth:`ConstraintSettings.curvature_box` and :meth:`ConstraintSettings.world_obstacles`.
+docs/control.md, "NonlinearMPC", has the formulation the names refer to ((N1)-(N9)).
 """
 
 from __future__ import annotations
@@ -20,7 +21,16 @@ import numpy as np
 import numpy.typing as npt
 
 from softmpc._validation import as_vector, non_negative, positive, positive_int
-from softmpc.controllers.nonlinear_mpc.problem import Circle, HalfPlane, Obstacle, OcpWeights
+from softmpc.controllers.nonlinear_mpc.problem import (
+    WORLD_DIMENSIONS,
+    Circle,
+    HalfPlane,
+    Obstacle,
+    OcpWeights,
+    Sphere,
+    world_dimension,
+    world_vector,
+)
 from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError, SoftMPCTypeError
 from softmpc.model.actuators import PressureLag, ValveChamber
 from softmpc.model.plant import Plant
@@ -87,8 +97,8 @@ class CostSettings:
     """The objective (N2)-(N3): what is tracked and the weights (None: the default).
 
     Attributes:
-        tip_target: p* = (x, y) [m] for the tip (tip mode; kept as a tuple), or None
-            (curvature mode).
+        tip_target: p* = (x, y) [m] (a planar arm) or (x, y, z) [m] (a spatial arm) for
+            the tip (tip mode; kept as a tuple), or None (curvature mode).
         tracking_weight: w [1/rad²] (tip mode: [1/m²]), > 0; None: TRACKING_WEIGHT
             (divided by the arm's length² in tip mode).
         velocity_weight: w_q̇ [s²/rad²], ≥ 0. An arm of many segments needs more than
@@ -100,7 +110,7 @@ class CostSettings:
         terminal_weight: w_N [as tracking_weight], ≥ 0; None: TERMINAL_FACTOR w.
 
     Raises:
-        ShapeError, NonFiniteError: a tip target that is not a finite (x, y).
+        ShapeError, NonFiniteError: a tip target that is not a finite (x, y) or (x, y, z).
         InvalidParameterError: a weight out of range.
     """
 
@@ -113,7 +123,7 @@ class CostSettings:
 
     def __post_init__(self) -> None:
         if self.tip_target is not None:
-            target = as_vector(self.tip_target, "tip_target", 2)
+            target = world_vector(self.tip_target, "tip_target", WORLD_DIMENSIONS)
             object.__setattr__(self, "tip_target", tuple(float(x) for x in target))
         unit = "1/m²" if self.tip_mode else "1/rad²"
         checks = {
@@ -132,6 +142,19 @@ class CostSettings:
     def tip_mode(self) -> bool:
         """Whether the tip is put on a point (else the curvature reference is tracked)."""
         return self.tip_target is not None
+
+    def target(self, plant: Plant) -> np.ndarray | None:
+        """p* as an array in ``plant``'s arm's world, shape (d,) [m], or None (curvature mode).
+
+        Raises:
+            InvalidParameterError: a target whose dimension is not the world's (2 for a
+                planar arm, 3 for a spatial one).
+        """
+        if self.tip_target is None:
+            return None
+        target = np.array(self.tip_target, dtype=float)
+        _check_dimension("tip_target", target.shape[0], plant, f"{list(self.tip_target)} m")
+        return target
 
     def weights(self, plant: Plant) -> OcpWeights:
         """The weights of (N3) for ``plant``, the defaults filled in.
@@ -167,8 +190,10 @@ class ConstraintSettings:
         u_max: upper command bound (None: the actuator's, +∞ for torques).
         q_min: lower curvature bound [rad], scalar or (n,), or None.
         q_max: upper curvature bound [rad], scalar or (n,), or None.
-        obstacles: circles and half-planes (:class:`Circle`, :class:`HalfPlane`, or the
-            tuples ``("circle", (x, y), r)`` and ``("half-plane", (nx, ny), b)``).
+        obstacles: circles (spheres) and half-planes (half-spaces): :class:`Circle`,
+            :class:`Sphere`, :class:`HalfPlane`, or the tuples ``("circle", centre, r)``,
+            ``("sphere", (x, y, z), r)`` and ``("half-plane", normal, b)`` (centre and
+            normal of 2 entries for a planar arm, 3 for a spatial one).
         point_fractions: where the constrained points lie on each segment, as fractions
             of its arc length in (0, 1] (1: the segment's end), sorted, without repeats.
         slack_weight: ρ₁, the L1 penalty of a relaxed state constraint [cost/m], > 0.
@@ -224,6 +249,25 @@ class ConstraintSettings:
                 f"u_max = {hi.tolist()}"
             )
         return lo, hi
+
+    def world_obstacles(self, plant: Plant) -> tuple[Obstacle, ...]:
+        """The obstacles, checked to lie in ``plant``'s arm's world.
+
+        Raises:
+            InvalidParameterError: an obstacle whose dimension is not the world's (2 for a
+                planar arm, 3 for a spatial one).
+        """
+        obstacles: tuple[Obstacle, ...] = tuple(self.obstacles)
+        for i, obstacle in enumerate(obstacles):
+            vector = obstacle.centre if isinstance(obstacle, Circle) else obstacle.normal
+            what = "centre" if isinstance(obstacle, Circle) else "normal"
+            _check_dimension(
+                f"obstacles[{i}] ({type(obstacle).__name__})",
+                obstacle.dimension,
+                plant,
+                f"{what} {vector.tolist()}",
+            )
+        return obstacles
 
     def curvature_box(self, n: int) -> tuple[np.ndarray, np.ndarray]:
         """(q_min, q_max) of (N9) for ``n`` segments [rad], each shape (n,) (±∞: none).
@@ -286,6 +330,18 @@ class NonlinearMPCSettings:
         return {f.name: getattr(group, f.name) for group in groups for f in fields(group)}
 
 
+def _check_dimension(name: str, dimension: int, plant: Plant, given: str) -> None:
+    """Refuse a point or obstacle of ``dimension`` outside the arm's world."""
+    world = world_dimension(plant)
+    if dimension != world:
+        kind = "spatial" if plant.arm.is_spatial else "planar"
+        axes = "(x, y, z)" if world == 3 else "(x, y)"
+        raise InvalidParameterError(
+            f"{name} must be {world}-D {axes} on a {kind} arm (its world is {world}-D), got "
+            f"{dimension}-D: {given}"
+        )
+
+
 def _torque_per_unit(plant: Plant) -> float:
     """The torque one unit of command gives [N·m per unit] (1 for a torque)."""
     actuator = plant.actuator
@@ -313,14 +369,21 @@ def _obstacle(value: Any) -> Obstacle:
         return value
     if isinstance(value, tuple | list) and len(value) == 3 and isinstance(value[0], str):
         kind, first, second = value
-        if kind == "circle":
-            return Circle(np.asarray(first, dtype=float), second)
-        if kind == "half-plane":
-            return HalfPlane(np.asarray(first, dtype=float), second)
+        if kind in _OBSTACLE_KINDS:
+            return _OBSTACLE_KINDS[kind](np.asarray(first, dtype=float), second)
     raise SoftMPCTypeError(
-        "an obstacle must be a Circle, a HalfPlane, ('circle', (x, y), r) or "
-        f"('half-plane', (nx, ny), b), got {value!r}"
+        "an obstacle must be a Circle, a Sphere, a HalfPlane, ('circle', (x, y), r), "
+        "('sphere', (x, y, z), r) or ('half-plane', (nx, ny[, nz]), b), got "
+        f"{value!r}"
     )
+
+
+_OBSTACLE_KINDS: dict[str, type[Circle] | type[HalfPlane]] = {
+    "circle": Circle,
+    "sphere": Sphere,
+    "half-plane": HalfPlane,
+}
+"""The obstacles' tuple forms ``(kind, centre or normal, radius or offset)`` by kind."""
 
 
 def _fractions(values: Sequence[float]) -> tuple[float, ...]:

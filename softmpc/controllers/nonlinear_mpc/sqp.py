@@ -103,9 +103,10 @@ class RtiSolver:
         ends = self.fractions if self.fractions[-1] == 1.0 else (*self.fractions, 1.0)
         per = len(ends)
         self._kinematic_fractions = ends
-        self._tip_row = self.n * per - 1
+        segments = template.plant.arm.n_segments
+        self._tip_row = segments * per - 1
         self._obstacle_points = np.array(
-            [i * per + j for i in range(self.n) for j in range(len(self.fractions))]
+            [i * per + j for i in range(segments) for j in range(len(self.fractions))]
         )
         self._points: tuple[np.ndarray, np.ndarray] = (np.empty(0), np.empty(0))  # this iterate's
         self.n_constraints = template.n_constraints
@@ -128,7 +129,9 @@ class RtiSolver:
         self._block_rows = np.arange(N)[:, None, None]
         self._block_states = np.arange(self.nx)[None, :, None]
         self._block_columns = (1 + np.arange(N)[:, None] * nu + np.arange(nu)[None, :])[:, None, :]
-        track = 2 if self.tip_mode else n
+        # The tip's d residual rows (d = 2 planar, 3 spatial) or the n coordinates'.
+        track = template.tip_target.shape[0] if template.tip_target is not None else n
+        self._track = track
         self.n_residuals = track + n
         roots = np.full(N, math.sqrt(w.tracking))
         roots[-1] = math.sqrt(w.terminal)
@@ -240,7 +243,7 @@ class RtiSolver:
         self, X: np.ndarray, reference: np.ndarray | None, tip_target: np.ndarray | None
     ) -> tuple[np.ndarray, np.ndarray]:
         """r_k and ∂r_k/∂x_k of the state terms for k = 1..N, shapes (N, nr), (N, nr, nx)."""
-        n = self.n
+        n, track = self.n, self._track
         q = X[1:, :n]
         r = np.empty((self.N, self.n_residuals))
         roots = self._track_roots[:, None]
@@ -251,9 +254,8 @@ class RtiSolver:
         else:
             R = self._R.copy()
             points, jac = self._points
-            r[:, :2] = roots * (points[:, self._tip_row] - tip_target)
-            R[:, :2, :n] = roots[:, :, None] * jac[:, self._tip_row]
-        track = r.shape[1] - n
+            r[:, :track] = roots * (points[:, self._tip_row] - tip_target)
+            R[:, :track, :n] = roots[:, :, None] * jac[:, self._tip_row]
         r[:, track:] = math.sqrt(self.weights.velocity) * X[1:, n : 2 * n]
         return r, R
 
