@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import numpy.typing as npt
@@ -101,7 +101,7 @@ class Circle:
     centre: np.ndarray
     radius: float
 
-    _dimensions = WORLD_DIMENSIONS
+    _dimensions: ClassVar[tuple[int, ...]] = WORLD_DIMENSIONS
 
     def __post_init__(self) -> None:
         centre = world_vector(self.centre, "obstacle centre", self._dimensions)
@@ -133,7 +133,7 @@ class Sphere(Circle):
         radius: [m], > 0.
     """
 
-    _dimensions = (3,)
+    _dimensions: ClassVar[tuple[int, ...]] = (3,)
 
 
 @dataclass(frozen=True)

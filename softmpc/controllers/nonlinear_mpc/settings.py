@@ -153,7 +153,7 @@ class CostSettings:
         if self.tip_target is None:
             return None
         target = np.array(self.tip_target, dtype=float)
-        _check_dimension("tip_target", target.shape[0], plant, f"{list(self.tip_target)} m")
+        _check_dimension("tip_target", target.shape[0], plant, f"{target.tolist()} m")
         return target
 
     def weights(self, plant: Plant) -> OcpWeights:
