@@ -156,7 +156,9 @@ def tip_positions(q: npt.ArrayLike, arm: SoftArm) -> np.ndarray:
     if arm.is_spatial:
         if rows.ndim != 2:
             raise ShapeError(f"q must have shape (N, {arm.n_coordinates}), got {rows.shape}")
-        return np.array([spatial_kinematics.tip_position(row, arm) for row in rows]).reshape(-1, 3)
+        points = spatial_kinematics.batch_point_kinematics(rows, arm, (1.0,))[0]
+        result: np.ndarray = points[:, -1].copy()
+        return result
     if rows.ndim != 2:
         raise ShapeError(f"q must have shape (N, {arm.n_segments}), got {rows.shape}")
     qm = as_matrix(rows, "q", (rows.shape[0], arm.n_segments))
