@@ -217,6 +217,17 @@ class CoordinateLayout:
 
     # ---- names and checks ---------------------------------------------------------------
 
+    def first_invalid(self, rows: np.ndarray) -> tuple[int, str] | None:
+        """The first of the configurations ``rows`` (N, n) with an arm outside its kind's
+        valid range, and why (None: all valid)."""
+        found = []
+        for b in self._checked_blocks:
+            assert b.kind.first_invalid is not None
+            bad = b.kind.first_invalid(b.arm, rows[:, b.q_slice])
+            if bad is not None:
+                found.append(bad)
+        return min(found) if found else None
+
     def check_coordinates(self, q: np.ndarray, name: str = "q") -> None:
         """Raise InvalidParameterError when an arm's part of q (a finite vector of size n)
         leaves its segment kind's valid range (a spatial segment's |b| < 2π, e > −1)."""

@@ -73,6 +73,9 @@ class SegmentKind:
         check_coordinates: ``check_coordinates(arm, q, name)`` raises
             InvalidParameterError when the arm's coordinates q (a finite vector of its
             size) leave the kind's valid range; None: every finite q is valid.
+        first_invalid: ``first_invalid(arm, rows)``: the first of the configurations
+            ``rows`` (N, its coordinates) outside that range and why, or None (None: the
+            kind has no range).
         urdf: the URDF of an arm's chain, ``urdf(arm, name, prefix=...)``.
         joint_names: the names of segment i's joints, ``joint_names(i, prefix)``.
         base_frame: the name of the chain's base link, ``base_frame(prefix)``.
@@ -89,6 +92,7 @@ class SegmentKind:
     in_core: bool
     space: int
     check_coordinates: Callable[[SoftArm, np.ndarray, str], object] | None
+    first_invalid: Callable[[SoftArm, np.ndarray], tuple[int, str] | None] | None
     urdf: Callable[..., str]
     joint_names: Callable[[int, str], tuple[str, ...]]
     base_frame: Callable[[str], str]
@@ -134,6 +138,7 @@ PLANAR_PCC = SegmentKind(
     in_core=True,
     space=2,
     check_coordinates=None,
+    first_invalid=None,
     urdf=build_urdf,
     joint_names=joint_names,
     base_frame=base_link_name,
@@ -154,6 +159,7 @@ SPATIAL_PCC = SegmentKind(
     in_core=True,
     space=3,
     check_coordinates=spatial_arm.check_configuration,
+    first_invalid=spatial_arm.first_invalid,
     urdf=spatial_urdf.build_spatial_urdf,
     joint_names=spatial_chain.joint_names,
     base_frame=base_link_name,

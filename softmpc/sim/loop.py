@@ -528,6 +528,11 @@ class _Recording:
         last repeated)."""
         plant, n, last = self.plant, self.plant.n, self.t.shape[0] - 1
         self.q[last], self.dq[last], self.z[last] = x[:n], x[n : 2 * n], x[2 * n :]
+        invalid = plant.dynamics.layout.first_invalid(self.q)  # a spatial arm's |b| < 2π
+        if invalid is not None:
+            k, why = invalid
+            state = np.concatenate((self.q[k], self.dq[k], self.z[k]))
+            raise diverged(float(self.t[k]), state, n, f"control_dt = {self.dt:g} s", why)
         self.q_ref[last] = reference_now
         self.u[last] = self.u[last - 1]
         self.tau[last] = self._torque(self.q[last], self.z[last, : self._za], applied)

@@ -137,3 +137,33 @@ def test_a_spatial_arm_meets_a_plane_in_the_plant() -> None:
     np.testing.assert_allclose(forces[:, [0, 2]], 0.0, atol=1e-12)  # frictionless: along -y
     assert (forces[:, 1] < 0.0).all()
     assert result.tip[-1, 1] < 0.04
+
+
+class _Push:
+    """A constant bending torque about the base segment's x axis [N·m]."""
+
+    dt = 1e-3
+
+    def __call__(self, t: float, q: np.ndarray, dq: np.ndarray, reference: object) -> np.ndarray:
+        return np.array([0.05, 0.0])
+
+    def reset(self) -> None:
+        """Nothing to reset."""
+
+
+def test_a_run_past_a_full_turn_is_a_divergence() -> None:
+    """A soft segment driven past |b| = 2π (its arc closed into a circle, the chain singular)
+    is reported as a divergence at the first sample beyond, with the state."""
+    arm = softmpc.SoftArm(
+        (softmpc.Segment(0.067, 0.02, 0.0068, 0.0001, spatial=True),), gravity=(0.0, 0.0, 0.0)
+    )
+    plant = softmpc.Plant(softmpc.CurvatureDynamics(arm))
+    with pytest.raises(
+        softmpc.errors.SimulationDiverged,
+        match=r"diverged at t = 0\.0\d* s .* segment 1's bending angle \|b\| = 6\.\d+ rad >= 2π",
+    ):
+        softmpc.simulate(plant, _Push(), lambda t: np.zeros(2), 0.5)
+    with pytest.raises(
+        InvalidParameterError, match=r"bending angle \|b\| of segment 1 must be < 2π"
+    ):
+        softmpc.simulate(plant, _Push(), lambda t: np.zeros(2), 0.01, q0=[6.5, 0.0])

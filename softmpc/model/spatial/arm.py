@@ -24,6 +24,7 @@ __all__ = [
     "MAX_BENDING",
     "check_configuration",
     "coordinate_columns",
+    "first_invalid",
     "require_spatial",
     "segment_coordinates",
     "spread",
@@ -96,6 +97,31 @@ def check_configuration(arm: SoftArm, q: npt.ArrayLike, name: str = "q") -> np.n
             f"{rows[i, 2]:.6g} (in {name} = {qv.tolist()})"
         )
     return qv
+
+
+def first_invalid(arm: SoftArm, rows: np.ndarray) -> tuple[int, str] | None:
+    """The first of many configurations outside the valid range, and why.
+
+    Args:
+        arm: a spatial arm.
+        rows: configurations, shape (N, n_coordinates) (finite).
+
+    Returns:
+        (its row, the reason) or None when every row is valid (|b| < 2π, e > −1).
+    """
+    columns = coordinate_columns(arm)
+    padded = np.column_stack((rows, np.zeros(rows.shape[0])))
+    per_segment = padded[:, columns]  # (N, n_segments, 3)
+    theta = np.hypot(per_segment[..., 0], per_segment[..., 1])
+    bad = (theta >= MAX_BENDING) | (per_segment[..., 2] <= -1.0)
+    if not bad.any():
+        return None
+    row, segment = np.argwhere(bad)[0]
+    if theta[row, segment] >= MAX_BENDING:
+        why = f"segment {segment + 1}'s bending angle |b| = {theta[row, segment]:.6g} rad >= 2π"
+    else:
+        why = f"segment {segment + 1}'s elongation e = {per_segment[row, segment, 2]:.6g} <= −1"
+    return int(row), why
 
 
 def segment_coordinates(arm: SoftArm, q: npt.ArrayLike, name: str = "q") -> np.ndarray:
