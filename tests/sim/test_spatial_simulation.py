@@ -160,7 +160,7 @@ def test_a_run_past_a_full_turn_is_a_divergence() -> None:
     plant = softmpc.Plant(softmpc.CurvatureDynamics(arm))
     with pytest.raises(
         softmpc.errors.SimulationDiverged,
-        match=r"diverged at t = 0\.0\d* s .* segment 1's bending angle \|b\| = 6\.\d+ rad >= 2π",
+        match=r"diverged at t = 0\.0\d* s .*\(segment 1's bending angle \|b\| = 6\.\d+ rad >= 2π",
     ):
         softmpc.simulate(plant, _Push(), lambda t: np.zeros(2), 0.5)
     with pytest.raises(
