@@ -450,7 +450,7 @@ class _Scene:
         self.arms: list[SoftArm] = [model] if self.robot is None else list(model.arms)
         self.arm = self.arms[0]
         self._slices = (
-            [slice(0, self.arm.n_segments)]
+            [slice(0, self.arm.n_coordinates)]
             if self.robot is None
             else [block.q_slice for block in model.layout.blocks]
         )

@@ -166,7 +166,7 @@ def _serve() -> None:
     header = json.loads(source.readline())
     arm = arm_from_mapping(tomllib.loads(header["arm"]))
     # the topics of a run whose device measures q̇ (its log has every column)
-    expected = log_columns(n=arm.n_segments, n_u=header["n_u"],
+    expected = log_columns(n=arm.n_coordinates, n_u=header["n_u"],
                            torque_input=header["torque_input"], measured_dq=True)  # fmt: skip
     with FoxgloveViewer(arm, port=int(port), host=host, allow_remote=remote) as viewer:
         viewer.advertise(recording_from_columns(expected, np.zeros((1, len(expected))), arm))

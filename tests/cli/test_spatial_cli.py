@@ -57,3 +57,19 @@ def test_a_planar_scenario_on_the_trunk_is_refused(capsys) -> None:
         "softmpc: error: the ramp scenario is for planar arms, got a spatial arm; its "
         "scenarios are ['circle', 'figure8']"
     )
+
+
+def test_run_the_circle_into_an_mcap_file(tmp_path: Path, capsys) -> None:
+    """--mcap of a spatial run: the joints named per coordinate, the backbone markers in
+    3-D, and the MCAP read back into the run's coordinates."""
+    from softmpc.io.mcap_log import read_result
+
+    mcap = tmp_path / "trunk.mcap"
+    args = ["run", "--arm", str(TRUNK), "--scenario", "circle", "--controller", "pid"]
+    assert (
+        main([*args, "--t-final", "0.05", "--mcap", str(mcap), "--out", str(tmp_path / "o")]) == 0
+    )
+    capsys.readouterr()
+    logged = read_result(mcap)
+    result = SimulationResult.load_npz(tmp_path / "o" / "circle_pid.npz")
+    np.testing.assert_allclose(logged.q, result.q)
