@@ -123,6 +123,11 @@ void bind_core(py::module_& module) {
            "its sensitivities S = ∂x/∂p from s0 (nx, P), the input's du (periods, n_u, P), "
            "the perturbed plants in fields and the stiffness and damping fields in linear (see "
            "_core/sensitivity.hpp); status NOT_CONVERGED if Newton's method failed.")
+      .def("plant_jacobians", &plant_jacobians, py::arg("x"), py::arg("u"),
+           py::arg("actuator") = py::none(), py::arg("viscoelastic") = py::none(),
+           "(f, ∂f/∂x, ∂f/∂u) of the plant ẋ = f(x, u) driven by the actuator (None: the ideal "
+           "torque) and the viscoelastic branches (None: none), analytically (_core/plant.hpp); "
+           "ValueError if M is not positive definite.")
       .def("advance_exprb43", &advance_exprb43, py::arg("x"), py::arg("u"), py::arg("dt"),
            py::arg("substeps"), py::arg("tolerance"), py::arg("max_substeps"),
            py::arg("q_bound"), py::arg("dq_bound"), py::arg("actuator") = py::none(),

@@ -98,6 +98,13 @@ class DynamicsCore:
     def node_jacobians(
         self, X: npt.ArrayLike, U: npt.ArrayLike
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+    def plant_jacobians(
+        self,
+        x: npt.ArrayLike,
+        u: npt.ArrayLike,
+        actuator: Actuator | None = None,
+        viscoelastic: Viscoelastic | None = None,
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
     def advance_dp5(
         self,
         x: npt.ArrayLike,

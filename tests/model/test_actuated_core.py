@@ -118,6 +118,36 @@ def test_core_actuator_evaluates_the_python_formulas(name: str, rng: np.random.G
         )
 
 
+@pytest.mark.parametrize("name", ACTUATORS)
+def test_the_cores_plant_jacobians_are_the_python_ones(name: str, rng: np.random.Generator) -> None:
+    """f, A = ∂f/∂x and B = ∂f/∂u of the core's plant (Plant::jacobians, what its exprb43 and
+    sensitivity rollout take) against Plant.derivative_jacobians (the Python actuator's
+    jacobians and the NumPy pull-back of the same M and h): to 1e-10 of each block's size,
+    at random states and at a valve's kink u = 0."""
+    plant = plant_of(name, "compiled")
+    compiled = plant.compiled()
+    assert compiled is not None
+    for k in range(6):
+        q, dq, z, u = random_state(plant, rng)
+        if k == 0 and name in VALVE:
+            u[0] = 0.0
+        x = np.concatenate((q, dq, z))
+        f, A, B = compiled.core.plant_jacobians(x, u, compiled.actuator)
+        f_ref, A_ref, B_ref = plant.derivative_jacobians(x, u)
+        np.testing.assert_allclose(f, f_ref, rtol=1e-12, atol=1e-12 * np.abs(f_ref).max())
+        n = plant.n
+        rows = {"q̈": slice(n, 2 * n), "ż": slice(2 * n, None)}
+        for label, block in rows.items():
+            for got, want, what in ((A, A_ref, "A"), (B, B_ref, "B")):
+                scale = float(np.abs(want[block]).max()) if want[block].size else 0.0
+                message = f"{what}, {label} rows"
+                np.testing.assert_allclose(
+                    got[block], want[block], rtol=0.0, atol=1e-10 * scale, err_msg=message
+                )
+        if name == "valve, volume_slope":  # ż depends on q and q̇ through V(q)
+            assert np.abs(A[2 * n :, : 2 * n]).max() > 0.0
+
+
 def test_valve_at_the_side_it_is_open_to_has_no_flow() -> None:
     """p = the supply's pressure with the valve open to it: ṁ = 0 on both sides (the sign
     of the pressure difference is 0, as NumPy's)."""
@@ -134,7 +164,7 @@ def test_core_actuator_refuses_a_wrong_parameter_block() -> None:
     kind, parameters = ACTUATORS["one-sided"].for_segments(2).core_parameters()  # type: ignore[attr-defined]
     from softmpc.model.backends.compiled import core_actuator
 
-    with pytest.raises(ValueError, match=r"pressure_lag takes 6 parameter arrays, got 5"):
+    with pytest.raises(ValueError, match=r"pressure_lag takes 6 or 7 parameter arrays, got 5"):
         core_actuator(kind, 2, parameters[:5])
     with pytest.raises(ValueError, match=r"p_min must have n or 2n entries"):
         core_actuator(kind, 2, [*parameters[:2], np.zeros(3), *parameters[3:]])
@@ -231,7 +261,7 @@ def test_a_run_agrees_with_the_numpy_path(integrator: str, name: str) -> None:
     fast, python = (closed_loop(name, b, integrator, 0.3) for b in ("compiled", "same f"))
     assert fast.integrator == python.integrator == integrator
     assert_same_run(fast, python, RUN_RTOL[integrator])
-    if name in ("one-sided", "valve"):  # a lagged or valve-fed chamber: far tighter
+    if name in ("one-sided", *VALVE):  # a lagged or valve-fed chamber: far tighter
         assert_same_run(fast, python, 1e3 * RUN_RTOL["dp5"])
 
 

@@ -163,6 +163,28 @@ py::tuple advance_dp5(Core& core, const Array& x, const Array& u, double h, int 
   return py::make_tuple(out, result.first, result.second);
 }
 
+// (f, A, B) of the plant driven by the actuator and branches at (x, u): Plant::jacobians,
+// the analytical f = ẋ, ∂f/∂x and ∂f/∂u that exprb43 and the sensitivity rollout take.
+py::tuple plant_jacobians(Core& core, const Array& x, const Array& u, ActuatorModel* actuator,
+                          const Viscoelastic* viscoelastic) {
+  auto [state, u_data] = period_arguments(core, x, u, actuator, viscoelastic, nullptr);
+  const auto d = core.plant.state_size();
+  const auto m = core.plant.input_size();
+  Vector f(d);
+  Matrix A(d, d), B(d, m);
+  const bool ok = core.plant.jacobians(core.derivatives, Eigen::Map<const Vector>(state.data(), d),
+                                       u_data, f, A, &B);
+  if (!ok) throw std::domain_error("M(q) is not positive definite");
+  py::array_t<double> f_out(d);
+  Eigen::Map<Vector>(f_out.mutable_data(), d) = f;
+  using RowMajor = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>;
+  py::array_t<double> a_out({static_cast<py::ssize_t>(d), static_cast<py::ssize_t>(d)});
+  py::array_t<double> b_out({static_cast<py::ssize_t>(d), static_cast<py::ssize_t>(m)});
+  Eigen::Map<RowMajor>(a_out.mutable_data(), d, d) = A;
+  Eigen::Map<RowMajor>(b_out.mutable_data(), d, m) = B;
+  return py::make_tuple(f_out, a_out, b_out);
+}
+
 py::tuple advance_exprb43(Core& core, const Array& x, const Array& u, double dt, int substeps,
                           double tolerance, int max_substeps, double q_bound, double dq_bound,
                           ActuatorModel* actuator, const Viscoelastic* viscoelastic,

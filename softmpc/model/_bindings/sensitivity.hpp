@@ -56,7 +56,7 @@ py::tuple rollout_sensitivities(Core& core, const Array& x0, const Array& s0, co
     py::gil_scoped_release release;
     softmpc::core::Sensitivity sensitivity;
     result = sensitivity.rollout(
-        core.plant, core.derivatives, actuator, vector_data(x0, nx, "x0"), s0.data(), u.data(),
+        core.plant, core.derivatives, vector_data(x0, nx, "x0"), s0.data(), u.data(),
         du.data(), static_cast<int>(periods), static_cast<int>(p), dt, substeps, differences,
         linear_fields, q_bound, dq_bound, x_out.mutable_data(), s_out.mutable_data());
   }

@@ -29,7 +29,10 @@ class ActuatorModel {
   // spatial segments (pressure_lag.py, eqs. (S14)-(S15)): then τ = G p, gain and gain_q are
   // empty and the k chambers' limits and lags follow; or
   // "valve_chamber" (gain, flow_scale, critical_ratio, supply, volume, volume_slope,
-  // polytropic_index, gas_rt, atmosphere, each per segment; see valve_chamber.py).
+  // polytropic_index, gas_rt, atmosphere, each per segment; see valve_chamber.py), or the
+  // same around spatial segments: gain empty, the other eight per chamber (m of them), then
+  // the chamber map G and the chamber directions S (n x m each, row-major): τ = G (p − p_atm)
+  // and chamber i's bending coordinate s_i = S[:, i] · q (its volume V₀ + V_q s_i).
   ActuatorModel(const std::string& kind, int n, const std::vector<Vector>& parameters) : n_(n) {
     if (n < 1) throw std::invalid_argument("n must be >= 1, got " + std::to_string(n));
     std::size_t expected = 0;
@@ -43,24 +46,30 @@ class ActuatorModel {
       throw std::invalid_argument(
           "actuator kind must be pressure_lag, pressure_source or valve_chamber, got " + kind);
     }
-    mapped_ = kind_ != ActuatorKind::kValveChamber && parameters.size() == expected + 1;
+    const bool valve = kind_ == ActuatorKind::kValveChamber;
+    const std::size_t mapped_arrays = expected + (valve ? 2 : 1);
+    mapped_ = parameters.size() == mapped_arrays;
     if (parameters.size() != expected && !mapped_)
-      throw std::invalid_argument(kind + " takes " + std::to_string(expected) +
-                                  " parameter arrays, got " + std::to_string(parameters.size()));
+      throw std::invalid_argument(kind + " takes " + std::to_string(expected) + " or " +
+                                  std::to_string(mapped_arrays) + " parameter arrays, got " +
+                                  std::to_string(parameters.size()));
     params_ = parameters;
     inputs_ = n;
-    if (kind_ != ActuatorKind::kValveChamber) {
+    if (valve && mapped_) {
+      inputs_ = static_cast<int>(params_[1].size());
+      check_map(kind, expected);
+    } else if (!valve) {
       inputs_ = static_cast<int>(params_[2].size());
       if (mapped_) {
-        check_map(kind);
+        check_map(kind, expected);
       } else if (inputs_ != n && inputs_ != 2 * n)
         throw std::invalid_argument("p_min must have n or 2n entries (one per chamber), got " +
                                     std::to_string(inputs_));
     }
     for (std::size_t i = 0; i < expected; ++i) {
       const auto size = static_cast<int>(params_[i].size());
-      const bool per_segment = kind_ == ActuatorKind::kValveChamber || i < 2;
-      const int want = per_segment ? (mapped_ ? 0 : n) : inputs_;
+      const bool gains = valve ? i == 0 : i < 2;  // empty with a chamber map
+      const int want = gains ? (mapped_ ? 0 : n) : (valve && !mapped_ ? n : inputs_);
       if (size != want)
         throw std::invalid_argument(kind + " parameter " + std::to_string(i) + " must have " +
                                     std::to_string(want) + " entries, got " +
@@ -76,19 +85,18 @@ class ActuatorModel {
 
   // τ(q, z, u) [N·m] into tau (n entries).
   void torque(const double* q, const double* z, const double* u, double* tau) {
-    const Vector& g = params_[0];
-    if (kind_ == ActuatorKind::kValveChamber) {  // τ = g · (p − p_atm)
-      for (int i = 0; i < n_; ++i) tau[i] = g[i] * z[i];
-      return;
-    }
-    const Vector& g_q = params_[1];
-    const double* p = z;  // the chambers' pressures: z, or p_cmd without a lag
+    const Vector &g = params_[0], &g_q = params_[1];
+    const double* p = z;  // the chambers' (gauge) pressures: z, or p_cmd without a lag
     if (kind_ == ActuatorKind::kPressureSource) {
       command(u, pressure_.data());
       p = pressure_.data();
     }
     if (mapped_) {  // τ = G p
       Eigen::Map<Vector>(tau, n_).noalias() = map_ * Eigen::Map<const Vector>(p, inputs_);
+      return;
+    }
+    if (kind_ == ActuatorKind::kValveChamber) {  // τ = g · (p − p_atm)
+      for (int i = 0; i < n_; ++i) tau[i] = g[i] * z[i];
       return;
     }
     for (int i = 0; i < n_; ++i) {
@@ -111,42 +119,42 @@ class ActuatorModel {
       return;
     }
     // ISO 6358 flow into a polytropic chamber: ṗ = (n / V) (R T ṁ − p V̇).
-    const Vector &scale = params_[1], &ratio = params_[2], &supply = params_[3],
-                 &volume = params_[4], &slope = params_[5], &index = params_[6],
-                 &gas_rt = params_[7], &atmosphere = params_[8];
-    for (int i = 0; i < n_; ++i) {
+    const Vector &supply = params_[3], &volume = params_[4], &slope = params_[5],
+                 &index = params_[6], &gas_rt = params_[7], &atmosphere = params_[8];
+    for (int i = 0; i < states_; ++i) {
       const double p = z[i] + atmosphere[i];
-      const double other = u[i] > 0.0 ? supply[i] : atmosphere[i];
-      const double upstream = std::max(other, p), downstream = std::min(other, p);
-      const double r = downstream / upstream;
-      const double x = std::clamp((r - ratio[i]) / (1.0 - ratio[i]), 0.0, 1.0);
-      const double phi = std::sqrt(1.0 - x * x);
-      const double sign = (other > p) - (other < p);
-      const double mass_flow = std::abs(u[i]) * sign * scale[i] * upstream * phi;
-      const double dV = slope[i] * dq[i];
+      double flow, unused;
+      unit_flow(i, p, u[i] > 0.0 ? supply[i] : atmosphere[i], flow, unused);
+      const double mass_flow = std::abs(u[i]) * flow;
+      const double dV = slope[i] * chamber_coordinate(dq, i);
       const double rt_mdot = gas_rt[i] * mass_flow;
-      dz[i] = index[i] / (volume[i] + slope[i] * q[i]) * (rt_mdot - p * dV);
+      dz[i] = index[i] / (volume[i] + slope[i] * chamber_coordinate(q, i)) * (rt_mdot - p * dV);
     }
   }
 
-  // Whether jacobians() covers this actuator (the pressure lag and the pressure source).
-  bool has_jacobians() const { return kind_ != ActuatorKind::kValveChamber; }
-
-  // The partial derivatives of torque() and state_derivative() at (q, z, u) (pressure lag
-  // and pressure source; has_jacobians()): ∂τ/∂q (diagonal, n; 0 with a chamber map),
-  // ∂τ/∂z (n x n_states),
-  // ∂τ/∂u (n x n_inputs), ∂ż/∂z (diagonal, n_states) and ∂ż/∂u (n_states x n_inputs); ż
-  // does not depend on q or q̇. At a kink the derivative from inside the command's range
-  // (a command at p_min or p_max passes) and, for the error at 0, T_down's (the branch
-  // state_derivative() takes there).
-  void jacobians(const double* q, const double* z, const double* u, Vector& dtau_dq,
-                 Matrix& dtau_dz, Matrix& dtau_du, Vector& dz_dz, Matrix& dz_du) {
+  // The partial derivatives of torque() and state_derivative() at (q, q̇, z, u): ∂τ/∂q
+  // (diagonal, n; 0 with a chamber map or a valve), ∂τ/∂z (n x n_states), ∂τ/∂u (n x
+  // n_inputs), ∂ż/∂q and ∂ż/∂q̇ (n_states x n; 0 but for the valve-fed chamber, whose volume
+  // follows its bending), ∂ż/∂z (diagonal, n_states) and ∂ż/∂u (n_states x n_inputs). At a
+  // kink the derivative from inside the command's range (a command at p_min or p_max
+  // passes) and, for the lag's error at 0, T_down's (the branch state_derivative() takes
+  // there); the valve's as valve_chamber.py's jacobians() (at u = 0 the mean of the two
+  // sides' slopes).
+  void jacobians(const double* q, const double* dq, const double* z, const double* u,
+                 Vector& dtau_dq, Matrix& dtau_dz, Matrix& dtau_du, Matrix& dz_dq,
+                 Matrix& dz_ddq, Vector& dz_dz, Matrix& dz_du) {
     const Vector &g = params_[0], &g_q = params_[1], &p_min = params_[2], &p_max = params_[3];
     dtau_dq.setZero(n_);
     dtau_dz.setZero(n_, states_);
     dtau_du.setZero(n_, inputs_);
+    dz_dq.setZero(states_, n_);
+    dz_ddq.setZero(states_, n_);
     dz_dz.setZero(states_);
     dz_du.setZero(states_, inputs_);
+    if (kind_ == ActuatorKind::kValveChamber) {
+      valve_jacobians(q, dq, z, u, dtau_dz, dz_dq, dz_ddq, dz_dz, dz_du);
+      return;
+    }
     command(u, pressure_.data());
     const double* p = kind_ == ActuatorKind::kPressureSource ? pressure_.data() : z;
     Matrix& pressures = kind_ == ActuatorKind::kPressureSource ? dtau_du : dtau_dz;
@@ -172,17 +180,84 @@ class ActuatorModel {
   }
 
  private:
-  // The chamber map G from the seventh array: n x k entries, row-major, finite.
-  void check_map(const std::string& kind) {
-    const Vector& flat = params_[6];
-    if (inputs_ < 1 || flat.size() != static_cast<Eigen::Index>(n_) * inputs_)
-      throw std::invalid_argument(kind + " chamber map must have n x k = " +
-                                  std::to_string(n_) + " x " + std::to_string(inputs_) +
-                                  " entries, got " + std::to_string(flat.size()));
-    if (!flat.allFinite())
-      throw std::invalid_argument(kind + " chamber map must be finite");
-    map_ = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic,
-                                          Eigen::RowMajor>>(flat.data(), n_, inputs_);
+  // The valve-fed chambers' part of jacobians(): ∂τ/∂z = G (or diag g), and each chamber's
+  // ṗ = (n / V) (R T ṁ − p V_q ṡ) differentiated through V = V₀ + V_q s and ṁ.
+  void valve_jacobians(const double* q, const double* dq, const double* z, const double* u,
+                       Matrix& dtau_dz, Matrix& dz_dq, Matrix& dz_ddq, Vector& dz_dz,
+                       Matrix& dz_du) const {
+    const Vector &g = params_[0], &supply = params_[3], &volume = params_[4],
+                 &slope = params_[5], &index = params_[6], &gas_rt = params_[7],
+                 &atmosphere = params_[8];
+    if (mapped_) dtau_dz = map_;
+    for (int i = 0; i < states_; ++i) {
+      if (!mapped_) dtau_dz(i, i) = g[i];
+      const double p = z[i] + atmosphere[i];
+      double fill, dfill, vent, dvent;
+      unit_flow(i, p, supply[i], fill, dfill);
+      unit_flow(i, p, atmosphere[i], vent, dvent);
+      const double opening = std::abs(u[i]);
+      const double mdot = opening * (u[i] > 0.0 ? fill : vent);
+      const double dmdot_dz = opening * (u[i] > 0.0 ? dfill : dvent);
+      const double dmdot_du = u[i] > 0.0 ? fill : (u[i] < 0.0 ? -vent : 0.5 * (fill - vent));
+      const double v = volume[i] + slope[i] * chamber_coordinate(q, i);
+      const double ds = chamber_coordinate(dq, i);
+      const double rate = gas_rt[i] * mdot - p * slope[i] * ds;
+      const double dzdot_ds = -index[i] * slope[i] * rate / (v * v);
+      const double dzdot_dds = -index[i] / v * p * slope[i];
+      if (mapped_) {  // ∂s_i/∂q = S[:, i]ᵀ
+        dz_dq.row(i) = dzdot_ds * directions_.col(i).transpose();
+        dz_ddq.row(i) = dzdot_dds * directions_.col(i).transpose();
+      } else {
+        dz_dq(i, i) = dzdot_ds;
+        dz_ddq(i, i) = dzdot_dds;
+      }
+      dz_dz[i] = index[i] / v * (gas_rt[i] * dmdot_dz - slope[i] * ds);
+      dz_du(i, i) = index[i] / v * gas_rt[i] * dmdot_du;
+    }
+  }
+
+  // Chamber i's mass flow at a full opening [kg/s] between the chamber (absolute p [Pa])
+  // and the side `other` [Pa] it is open to (ISO 6358, valve_chamber.py's _unit_flow), and
+  // its derivative by p [kg/(s·Pa)]: ∂φ/∂r = −x / (φ (1 − b)) inside the subsonic range, 0
+  // where choked (x = 0) and where p = other (x = 1, the slope infinite).
+  void unit_flow(int i, double p, double other, double& flow, double& dflow) const {
+    const double ratio = params_[2][i];
+    const double upstream = std::max(other, p), downstream = std::min(other, p);
+    const double r = downstream / upstream;
+    const double x_raw = (r - ratio) / (1.0 - ratio);
+    const double x = std::clamp(x_raw, 0.0, 1.0);
+    const double phi = std::sqrt(1.0 - x * x);
+    const double d_up = p > other ? 1.0 : 0.0;
+    const double dr_dp = ((1.0 - d_up) * upstream - downstream * d_up) / (upstream * upstream);
+    const bool inside = x_raw > 0.0 && x_raw < 1.0;
+    const double dphi_dp = inside ? -x / phi * dr_dp / (1.0 - ratio) : 0.0;
+    const double scale = static_cast<double>((other > p) - (other < p)) * params_[1][i];
+    flow = scale * upstream * phi;
+    dflow = scale * (d_up * phi + upstream * dphi_dp);
+  }
+
+  // Chamber i's bending coordinate of x (q or q̇): S[:, i] · x with a chamber map, else x_i.
+  double chamber_coordinate(const double* x, int i) const {
+    if (!mapped_) return x[i];
+    return directions_.col(i).dot(Eigen::Map<const Vector>(x, n_));
+  }
+
+  // The chamber map G from the array after the per-chamber ones (`first`), and for the
+  // valve-fed chambers the directions S from the next: n x k entries each, row-major, finite.
+  void check_map(const std::string& kind, std::size_t first) {
+    const bool valve = kind_ == ActuatorKind::kValveChamber;
+    for (std::size_t a = first; a < first + (valve ? 2 : 1); ++a) {
+      const std::string what = a == first ? " chamber map" : " chamber directions";
+      const Vector& flat = params_[a];
+      if (inputs_ < 1 || flat.size() != static_cast<Eigen::Index>(n_) * inputs_)
+        throw std::invalid_argument(kind + what + " must have n x k = " + std::to_string(n_) +
+                                    " x " + std::to_string(inputs_) + " entries, got " +
+                                    std::to_string(flat.size()));
+      if (!flat.allFinite()) throw std::invalid_argument(kind + what + " must be finite");
+      (a == first ? map_ : directions_) =
+          Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic,
+                                         Eigen::RowMajor>>(flat.data(), n_, inputs_);
+    }
   }
 
   // p_cmd = clip(u, p_min, p_max) [Pa] per chamber.
@@ -193,7 +268,7 @@ class ActuatorModel {
 
   ActuatorKind kind_;
   bool mapped_ = false;  // the torque through the chamber map G (map_)
-  Matrix map_;
+  Matrix map_, directions_;  // G, and S of valve-fed chambers (chamber_coordinate())
   int n_, inputs_, states_;
   std::vector<Vector> params_;
   Vector pressure_;

@@ -3,7 +3,8 @@
 // substep's error estimate of q is within the tolerance), the same step as exprb43.py's
 // exponential_rosenbrock4_step. Its Jacobian A = ∂f/∂x is the plant's analytical one
 // (Plant::jacobians, as exprb43.py takes Plant.derivative_jacobians') where the plant has
-// it (Plant::analytic()), else forward differences (finite_difference_jacobian's). Its φ
+// it (Plant::analytic(): no contacts, no tip force), else forward differences
+// (finite_difference_jacobian's). Its φ
 // matrices are computed here by an eigendecomposition or a Taylor exponential of the
 // augmented matrix (exprb43.py takes SciPy's expm of it); the module's phi_functions
 // exposes them for the tests.

@@ -14,8 +14,7 @@
 // jacobians() gives f = ẋ with A = ∂f/∂x and B = ∂f/∂u analytically (softmpc.model.plant.
 // Plant.derivative_jacobians is the reference): ∂q̈/∂(q, q̇) at fixed τ and M⁻¹ from
 // Derivatives::compute, the actuator's jacobians() and the branches' linear terms through
-// the chain rule; for a plant without contacts and without a tip force whose actuator has
-// jacobians() (analytic()).
+// the chain rule; for a plant without contacts and without a tip force (analytic()).
 #pragma once
 
 #include <algorithm>
@@ -163,12 +162,8 @@ class Plant {
   // M(q)⁻¹ = ∂q̈/∂τ of the last jacobians() (n x n).
   const Matrix& inverse_mass() const { return m_inv_; }
 
-  // Whether jacobians() covers this plant: no contacts, no tip force set on the dynamics,
-  // the ideal torque or an actuator with jacobians().
-  bool analytic() const {
-    return contacts_ == nullptr && !dynamics_.has_force() &&
-           (actuator_ == nullptr || actuator_->has_jacobians());
-  }
+  // Whether jacobians() covers this plant: no contacts, no tip force set on the dynamics.
+  bool analytic() const { return contacts_ == nullptr && !dynamics_.has_force(); }
 
   // f = ẋ at x under u (state_derivative()'s), A = ∂f/∂x (state_size() square) and, if B
   // is not null, B = ∂f/∂u (state_size() x input_size()); for an analytic() plant. With
@@ -176,12 +171,12 @@ class Plant {
   //
   //   A = [[0, I, 0, 0],
   //        [∂q̈/∂q + M⁻¹_s (∂τ_a/∂q_s + ∂τ_w/∂q_s), ∂q̈/∂q̇, M⁻¹_s ∂τ_a/∂z, M⁻¹_s ∂τ_w/∂w],
-  //        [0, 0, ∂ż/∂z, 0],
+  //        [∂ż/∂q_s, ∂ż/∂q̇_s, ∂ż/∂z, 0],
   //        [∂ẇ/∂q_s, 0, 0, ∂ẇ/∂w]]
   //   B = [[0, 0], [M⁻¹_r, M⁻¹_s ∂τ_a/∂u], [0, ∂ż/∂u], [0, 0]]
   //
-  // (without an actuator B's q̈ rows are M⁻¹; ż of the pressure lag does not depend on q or
-  // q̇). False if M(q) is not positive definite. A NaN state gives NaN f and A.
+  // (without an actuator B's q̈ rows are M⁻¹; ż depends on q_s and q̇_s for the valve-fed
+  // chamber only). False if M(q) is not positive definite. A NaN state gives NaN f and A.
   bool jacobians(Derivatives& derivatives, const Vector& x, const double* u, Vector& f,
                  Matrix& A, Matrix* B = nullptr) {
     const int soft = n_ - nr_, nw = branches_ == nullptr ? 0 : branches_->n_states();
@@ -191,7 +186,8 @@ class Plant {
     } else {
       for (int a = 0; a < nr_; ++a) tau_[a] = u[a];
       actuator_->torque(q + nr_, z, u + nr_, tau_.data() + nr_);
-      actuator_->jacobians(q + nr_, z, u + nr_, dtau_dq_, dtau_dz_, dtau_du_, dz_dz_, dz_du_);
+      actuator_->jacobians(q + nr_, dq + nr_, z, u + nr_, dtau_dq_, dtau_dz_, dtau_du_, dz_dq_,
+                           dz_ddq_, dz_dz_, dz_du_);
     }
     if (branches_ != nullptr) branches_->add_torque(q + nr_, w, tau_.data() + nr_);
     if (!derivatives.compute(dynamics_, q, dq, tau_.data(), ddq_.data(), d_q_, d_dq_, m_inv_))
@@ -207,6 +203,8 @@ class Plant {
       actuator_->state_derivative(q + nr_, dq + nr_, z, u + nr_, f.data() + 2 * n_);
       A.block(n_, nr_, n_, soft) += m_inv_soft * dtau_dq_.asDiagonal();
       A.block(n_, 2 * n_, n_, za_) = m_inv_soft * dtau_dz_;
+      A.block(2 * n_, nr_, za_, soft) = dz_dq_;
+      A.block(2 * n_, n_ + nr_, za_, soft) = dz_ddq_;
       A.block(2 * n_, 2 * n_, za_, za_) = dz_dz_.asDiagonal();
     }
     if (branches_ != nullptr) {
@@ -246,7 +244,7 @@ class Plant {
   int za_ = 0;                              // the actuator's n_states()
   // jacobians()' work: q̈, ∂q̈/∂q, ∂q̈/∂q̇, M⁻¹, the actuator's and the branches' derivatives.
   Vector ddq_, dtau_dq_, dz_dz_;
-  Matrix d_q_, d_dq_, m_inv_, dtau_dz_, dtau_du_, dz_du_;
+  Matrix d_q_, d_dq_, m_inv_, dtau_dz_, dtau_du_, dz_dq_, dz_ddq_, dz_du_;
   Matrix branch_tau_q_, branch_tau_w_, branch_dw_q_, branch_dw_w_;
 };
 

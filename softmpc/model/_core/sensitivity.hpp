@@ -14,8 +14,8 @@
 // difference (f_p(x_m) − f(x_m)) / step of a perturbed plant's vector field at the same
 // state (a FieldDifference); zero for one that enters only through the input or the initial state.
 // Newton's iterations are chord steps with I − h/2 A of the last midpoint, then one full
-// step with A at the new midpoint. The state is x = (q, q̇, z): the ideal torque (no actuator)
-// or an actuator with jacobians(); no rigid joints, no viscoelastic branches.
+// step with A at the new midpoint. The state is x = (q, q̇, z) of the plant's actuator (none:
+// the ideal torque); no rigid joints, no viscoelastic branches.
 #pragma once
 
 #include <algorithm>
@@ -66,7 +66,7 @@ class Sensitivity {
   // initial sensitivity (nx x P, row-major). Writes X (periods + 1 rows of nx) and, for P > 0,
   // S (periods + 1 blocks of nx x P, row-major). Returns (status, failing period or -1);
   // on failure X and S after that period are left as they were.
-  std::pair<int, int> rollout(Plant& plant, Derivatives& derivatives, ActuatorModel* actuator,
+  std::pair<int, int> rollout(Plant& plant, Derivatives& derivatives,
                               const double* x0, const double* s0, const double* u,
                               const double* du, int periods, int parameters, double dt,
                               int substeps, const std::vector<FieldDifference>& fields,
@@ -74,8 +74,6 @@ class Sensitivity {
                               double dq_bound, double* x_out, double* s_out) {
     const int n = plant.n(), nx = plant.state_size(), nu = plant.input_size();
     const int p = parameters;
-    if (actuator != nullptr && !actuator->has_jacobians())
-      throw std::invalid_argument("the actuator has no analytical Jacobians");
     resize(n, nx, nu, p);
     const double h = dt / substeps;
     Vector x = Eigen::Map<const Vector>(x0, nx);

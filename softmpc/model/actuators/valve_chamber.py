@@ -301,16 +301,16 @@ class ValveChamber(SegmentActuator):
         Returns:
             (``"valve_chamber"``; (g [N·m/Pa], C ρ₀ sqrt(T₀/T) [kg/(s·Pa)], b [1], the
             supply's absolute pressure [Pa], V₀ [m³], V_q [m³/rad], n [1], R T [J/kg], the
-            atmosphere [Pa])); None for a spatial arm's chambers, which the core does not
-            drive (the plant is then stepped in NumPy).
+            atmosphere [Pa])), each per segment. Chambers at angles around spatial segments
+            give g empty, the other eight per chamber and two arrays more, the chamber map
+            G [N·m/Pa] and the chamber directions S, each flattened row by row: τ = G p,
+            chamber i's bending coordinate s_i = S[:, i] · q.
 
         Raises:
             InvalidParameterError: the actuator is not sized (``n = 0``, see
                 :meth:`for_segments`).
         """
         n = segment_count(self.n, 1)
-        if self._map is not None:
-            return None
         gain, _, ratio, supply, volume, slope, index, temperature, atmosphere = self._arrays
         values = (
             gain,
@@ -323,7 +323,12 @@ class ValveChamber(SegmentActuator):
             GAS_CONSTANT * temperature,
             atmosphere,
         )
-        return "valve_chamber", tuple(np.broadcast_to(v, (n,)).copy() for v in values)
+        if self._map is None:
+            return "valve_chamber", tuple(np.broadcast_to(v, (n,)).copy() for v in values)
+        chambers = self.n_states
+        per_chamber = tuple(np.broadcast_to(v, (chambers,)).copy() for v in values[1:])
+        matrices = (self._map.matrix.ravel().copy(), self._map.directions.ravel().copy())
+        return "valve_chamber", (np.zeros(0), *per_chamber, *matrices)
 
     def chamber_mass(self, q: np.ndarray, z: np.ndarray) -> np.ndarray:
         """The gas in each chamber, m = p V / (R T) [kg] (absolute p), shape (n_states,)."""

@@ -266,9 +266,31 @@ CORE_CASES = {
         PressureLag(gain=GAIN, chamber_radius=RADIUS, tau_up=0.0, tau_down=0.0),
         True,
     ),
+    "valve, elongation": (
+        ValveChamber(gain=GAIN, chamber_radius=RADIUS, volume=8e-6, volume_slope=1e-6),
+        True,
+    ),
+    "valve, bending only": (
+        ValveChamber(
+            gain=(GAIN, 2 * GAIN),
+            chamber_radius=RADIUS,
+            chamber_angles=(0.2, 1.9, 4.0),
+            volume=8e-6,
+            volume_slope=(1e-6, -0.5e-6),
+            polytropic_index=1.3,
+        ),
+        False,
+    ),
 }
-"""Chambers at angles the compiled core drives: with a lag and without, with and without
-elongation, two segments (their chambers' columns and rows apart)."""
+"""Chambers at angles the compiled core drives: with a lag and without, valve-fed, with and
+without elongation, two segments (their chambers' columns and rows apart)."""
+
+
+def _random_command(plant: Plant, rng: np.random.Generator) -> np.ndarray:
+    """A pressure command beyond the chambers' range (it is clipped) or a valve opening."""
+    if isinstance(plant.actuator, ValveChamber):
+        return rng.uniform(-1.0, 1.0, plant.n_u)
+    return rng.uniform(-30e3, 200e3, plant.n_u)
 
 
 class _WithoutCore:
@@ -306,7 +328,7 @@ def test_the_cores_chamber_map_evaluates_the_python_formulas(case: str) -> None:
     rng = np.random.default_rng(4)
     for _ in range(10):
         q, dq = rng.uniform(-0.8, 0.8, plant.n), rng.uniform(-3.0, 3.0, plant.n)
-        z, u = rng.uniform(0.0, 150e3, plant.n_z), rng.uniform(-30e3, 200e3, plant.n_u)
+        z, u = rng.uniform(0.0, 150e3, plant.n_z), _random_command(plant, rng)
         tau = plant.actuator.torque(q, z, u)
         assert np.abs(tau).max() > 0.0
         np.testing.assert_allclose(
@@ -316,6 +338,33 @@ def test_the_cores_chamber_map_evaluates_the_python_formulas(case: str) -> None:
             core.state_derivative(q, dq, z, u), plant.actuator.state_derivative(q, dq, z, u),
             rtol=1e-14, atol=1e-300,
         )  # fmt: skip
+
+
+@pytest.mark.parametrize("case", CORE_CASES)
+def test_the_cores_plant_jacobians_are_the_python_ones(case: str) -> None:
+    """f, ∂f/∂x and ∂f/∂u of the core's plant (Plant::jacobians: the chamber map, the valves'
+    volumes V₀ + V_q s_i through the chamber directions) against Plant.derivative_jacobians,
+    to 1e-10 of each block's size, at random states."""
+    pytest.importorskip("softmpc.model._dynamics_core")
+    plant = _core_plant(case)
+    compiled = plant.compiled()
+    assert compiled is not None
+    n = plant.n
+    rng = np.random.default_rng(7)
+    for _ in range(6):
+        q, dq = rng.uniform(-0.8, 0.8, n), rng.uniform(-3.0, 3.0, n)
+        x = np.concatenate((q, dq, rng.uniform(0.0, 150e3, plant.n_z)))
+        u = _random_command(plant, rng)
+        f, A, B = compiled.core.plant_jacobians(x, u, compiled.actuator)
+        f_ref, A_ref, B_ref = plant.derivative_jacobians(x, u)
+        np.testing.assert_allclose(f, f_ref, rtol=0.0, atol=1e-12 * np.abs(f_ref).max())
+        for rows in (slice(n, 2 * n), slice(2 * n, None)):
+            for got, want in ((A, A_ref), (B, B_ref)):
+                if want[rows].size:  # no ż rows without a lag
+                    scale = float(np.abs(want[rows]).max())
+                    np.testing.assert_allclose(got[rows], want[rows], rtol=0.0, atol=1e-10 * scale)
+        if isinstance(plant.actuator, ValveChamber):  # ż couples to q, q̇ through S
+            assert np.abs(A[2 * n :, : 2 * n]).max() > 0.0
 
 
 @pytest.mark.parametrize("integrator", ["dp5", "exprb43"])
@@ -328,7 +377,8 @@ def test_a_run_on_the_core_agrees_with_the_numpy_path(case: str, integrator: str
     from softmpc.references import constant
     from softmpc.sim.loop import simulate
 
-    command = [20e3, 90e3, 40e3, 120e3, 10e3, 60e3]
+    valve = isinstance(CORE_CASES[case][0], ValveChamber)
+    command = [0.2, 0.9, 0.4, 1.0, 0.1, 0.6] if valve else [20e3, 90e3, 40e3, 120e3, 10e3, 60e3]
     runs = []
     for core in (True, False):
         plant = _core_plant(case, core)
