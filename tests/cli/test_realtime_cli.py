@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from processes import stop_process
 
 import softmpc
 from softmpc.cli.app import main
@@ -223,7 +224,6 @@ def test_two_controls_in_a_row_against_one_device_sim(tmp_path: Path) -> None:
     `softmpc device-sim` has every command taken from its first (issue 32: before the
     sessions its first N commands were refused, N the first run's count)."""
     import json
-    import signal
     import subprocess
     import sys
 
@@ -243,8 +243,7 @@ def test_two_controls_in_a_row_against_one_device_sim(tmp_path: Path) -> None:
                     "--t-final", "0.5", "--log", str(log)]  # fmt: skip
             codes.append(main(argv))
     finally:
-        device.send_signal(signal.SIGTERM)
-        out, _ = device.communicate(timeout=20)
+        out, _ = stop_process(device)
     # The first run completes. The second, from where the first left the arm and on a
     # device whose clock kept running, may be handed to the fallback and stopped by the
     # watchdog (about one run in four here: the paper's MPC tolerates no delay at 500 Hz);
@@ -312,7 +311,6 @@ def test_control_with_the_ekf_follows_the_device_sims_drifting_stiffness(
     the device echoes, ends within 5 % of the truth (the median of the last 0.2 s: a
     supervisor's hand-back, under load, moves it for a moment); the MPC was given its model
     after each sample, and the log has a column per adapted parameter."""
-    import signal
     import subprocess
     import sys
 
@@ -332,8 +330,7 @@ def test_control_with_the_ekf_follows_the_device_sims_drifting_stiffness(
         code = main(["control", "--device", url, "--rate", "500", "--t-final", "2.0",
                      "--estimator", "ekf", "--adapt", "stiffness", "--log", str(log)])  # fmt: skip
     finally:
-        device.send_signal(signal.SIGTERM)
-        device.communicate(timeout=20)
+        stop_process(device)
     assert code == 0, capsys.readouterr().err
     names, rows = _log_table(log)
     for name in ("stiffness1", "stiffness2", "sd_stiffness1", "sd_dq_est2", "q_est1"):

@@ -13,7 +13,6 @@ are a slow test here and ``scripts/tools/realtime_bench.py repeat``.
 from __future__ import annotations
 
 import json
-import signal
 import socket
 import subprocess
 import sys
@@ -23,6 +22,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from processes import stop_process
 
 import softmpc
 from softmpc.cli.app import main
@@ -96,12 +96,7 @@ def _device(port: int, *options: str) -> subprocess.Popen[str]:
 
 def _stop(device: subprocess.Popen[str]) -> tuple[dict[str, Any], str]:
     """SIGTERM (the device prints its counters and period times), then its JSON summary."""
-    device.send_signal(signal.SIGTERM)
-    try:
-        out, err = device.communicate(timeout=20)
-    except subprocess.TimeoutExpired:
-        device.kill()
-        out, err = device.communicate()
+    out, err = stop_process(device)
     summaries = [line for line in out.splitlines() if line.startswith("{")]
     return (json.loads(summaries[-1]) if summaries else {}), err
 

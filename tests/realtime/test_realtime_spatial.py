@@ -10,7 +10,6 @@ allow on this machine (docs/hardware.md, "A spatial arm").
 
 from __future__ import annotations
 
-import signal
 import socket
 import subprocess
 import sys
@@ -18,6 +17,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from processes import stop_process
 
 import softmpc
 from softmpc.cli.app import main
@@ -72,17 +72,6 @@ def _device(port: int, arm_file: Path) -> subprocess.Popen[str]:
     return device
 
 
-def _stop(device: subprocess.Popen[str]) -> str:
-    """SIGTERM, then the device's stderr (it ends within 20 s, or is killed)."""
-    device.send_signal(signal.SIGTERM)
-    try:
-        _, err = device.communicate(timeout=20)
-    except subprocess.TimeoutExpired:
-        device.kill()
-        _, err = device.communicate()
-    return err
-
-
 @pytest.mark.wall_clock
 @pytest.mark.filterwarnings("ignore::softmpc.errors.SoftMPCWarning")
 @pytest.mark.timeout(120)
@@ -103,7 +92,7 @@ def test_control_runs_a_spatial_arm_against_device_sim(
                      "--controller", "mpc", "--scenario", "circle", "--t-final", str(T_FINAL),
                      "--rate", str(RATE), "--log", str(log)])  # fmt: skip
     finally:
-        device_err = _stop(device)
+        _, device_err = stop_process(device)
     err = capsys.readouterr().err
     assert device.returncode is not None
     assert code == 0, err
