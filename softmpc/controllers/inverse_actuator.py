@@ -18,14 +18,24 @@ least-pressure answer of the bounded least-squares problem
 
     minimise ‖G_s p − τ_s‖² / τ̄² + ε ‖p‖² / p̄²   subject to   p_min ≤ p ≤ p_max,
 
-τ̄ = p̄ max|G_s| and p̄ = max(p_max − p_min) its scales and ε = :data:`LEAST_PRESSURE`
-(scipy's bounded-variable least squares, exact for the few chambers of a segment): a
+τ̄ = p̄ max|G_s| and p̄ = max(p_max − p_min) its scales and ε = :data:`LEAST_PRESSURE`: a
 torque the chambers can give is met to a relative ~ε with the smallest pressures among
 the answers (three chambers at 120°: the chamber the bend points at stays at p_min); one
 they cannot give is met as closely as the bounds allow.
+
+It is solved exactly by its faces (:func:`bounded_least_squares`): the objective is
+strictly convex (ε > 0), so its minimiser is the minimiser of the objective on the affine
+hull of the face of the box whose relative interior holds it, and every other face's
+minimiser that lies in the box has an objective at least as large. Each of the 3^k faces
+(each chamber free, at p_min or at p_max) is one small least-squares problem; all of them
+are solved at once (a stacked QR), the feasible one of least objective is the answer:
+27 problems for three chambers, 81 for four, in a few tens of µs.
 """
 
 from __future__ import annotations
+
+import functools
+import math
 
 import numpy as np
 
@@ -41,11 +51,76 @@ from softmpc.model.actuators import IdealTorque, PressureLag
 from softmpc.model.actuators.chambers import ChamberMap
 from softmpc.model.plant import Plant, as_plant
 
-__all__ = ["LEAST_PRESSURE", "InverseActuator", "chamber_pressures"]
+__all__ = ["LEAST_PRESSURE", "InverseActuator", "bounded_least_squares", "chamber_pressures"]
 
 LEAST_PRESSURE = 1e-12
 """ε of the spatial chambers' least-pressure problem (module docstring): the weight of the
 scaled pressures against the scaled torque error."""
+
+FACE_BATCH = 4096
+"""The most faces :func:`bounded_least_squares` solves in one stacked call (bounds its
+memory for many chambers: 3^k faces per problem)."""
+
+
+@functools.cache
+def _faces(k: int) -> np.ndarray:
+    """Every face of a k-dimensional box: 0 free, 1 at the lower bound, 2 at the upper,
+    shape (3^k, k)."""
+    return np.indices((3,) * k).reshape(k, -1).T
+
+
+def bounded_least_squares(
+    matrix: np.ndarray, target: np.ndarray, low: np.ndarray, high: np.ndarray, weight: float
+) -> np.ndarray:
+    """argmin ‖A x − b‖² + w ‖x‖² over low ≤ x ≤ high, exactly, by the faces of the box
+    (module docstring), for a batch of problems at once.
+
+    On a face with the fixed entries x_c at their bounds, the free ones solve the scaled
+    augmented system [[√w I, A_f], [A_fᵀ, −√w I]] [r / √w; x_f] = [b − A_c x_c; 0] (r the
+    residual), whose condition number is sqrt((σ_max² + w) / w) even where A_f is rank
+    deficient, against (σ_max² + w) / w for the normal equations.
+
+    Args:
+        matrix: A of each problem, shape (S, m, k).
+        target: b, shape (S, m).
+        low: lower bounds, shape (S, k).
+        high: upper bounds, shape (S, k), >= low.
+        weight: w > 0 (the objective's strict convexity).
+
+    Returns:
+        x of each problem, shape (S, k), within [low, high].
+    """
+    count, m, k = matrix.shape
+    root = math.sqrt(weight)
+    best = low.copy()  # each problem's vertex at ``low`` is feasible
+    best_value = np.full(count, np.inf)
+    rows, columns = np.arange(m), m + np.arange(k)
+    faces = _faces(k)
+    for start in range(0, faces.shape[0], FACE_BATCH):
+        face = faces[start : start + FACE_BATCH]  # (F, k)
+        free = np.broadcast_to(face == 0, (count, *face.shape))  # (S, F, k)
+        fixed = np.where(face == 1, low[:, None, :], np.where(face == 2, high[:, None, :], 0.0))
+        a = matrix[:, None, :, :] * free[:, :, None, :]  # free columns, (S, F, m, k)
+        system = np.zeros((count, face.shape[0], m + k, m + k))
+        system[..., rows, rows] = root
+        system[..., :m, m:] = a
+        system[..., m:, :m] = np.swapaxes(a, -1, -2)
+        system[..., columns, columns] = np.where(free, -root, 1.0)  # a fixed entry's pin
+        transposed = np.swapaxes(matrix, -1, -2)[:, None, :, :]  # (S, 1, k, m)
+        rhs = np.concatenate((target[:, None, :] - (fixed[..., None, :] @ transposed)[..., 0, :],
+                              fixed), axis=-1)  # fmt: skip
+        x = np.linalg.solve(system, rhs[..., None])[..., m:, 0]
+        x = np.where(free, x, fixed)
+        inside = np.all((x >= low[:, None, :]) & (x <= high[:, None, :]), axis=-1)
+        residual = (x[..., None, :] @ transposed)[..., 0, :] - target[:, None, :]
+        value = (residual * residual).sum(axis=-1) + weight * (x * x).sum(axis=-1)
+        value = np.where(inside, value, np.inf)
+        i = np.argmin(value, axis=1)
+        chosen = value[np.arange(count), i]
+        better = chosen < best_value
+        best[better] = x[np.arange(count), i][better]
+        best_value[better] = chosen[better]
+    return best
 
 
 def chamber_pressures(
@@ -67,22 +142,23 @@ def chamber_pressures(
     Returns:
         The pressures, shape (k · segments,), segment by segment.
     """
-    from scipy.optimize import lsq_linear
-
-    k = chambers.k
-    result = np.empty(k * len(layout))
+    k, segments = chambers.k, len(layout)
+    rows = max(coordinates for _, coordinates in layout)
+    matrix = np.zeros((segments, rows, k))
+    target = np.zeros((segments, rows))
+    low = p_min.reshape(segments, k)
+    high = p_max.reshape(segments, k)
+    p_scale = np.max(high - low, axis=1)
     row = 0
     for j, (_, coordinates) in enumerate(layout):
-        rows, columns = slice(row, row + coordinates), slice(j * k, (j + 1) * k)
-        row += coordinates
-        low, high = p_min[columns], p_max[columns]
-        p_scale = float(np.max(high - low))
-        block = chambers.matrix[rows, columns] * p_scale
+        block = chambers.matrix[row : row + coordinates, j * k : (j + 1) * k] * p_scale[j]
         tau_scale = float(np.max(np.abs(block)))
-        system = np.vstack((block / tau_scale, np.sqrt(LEAST_PRESSURE) * np.eye(k)))
-        target = np.concatenate((tau[rows] / tau_scale, np.zeros(k)))
-        answer = lsq_linear(system, target, bounds=(low / p_scale, high / p_scale), method="bvls")
-        result[columns] = np.clip(answer.x * p_scale, low, high)
+        matrix[j, :coordinates] = block / tau_scale
+        target[j, :coordinates] = tau[row : row + coordinates] / tau_scale
+        row += coordinates
+    scale = p_scale[:, None]
+    answer = bounded_least_squares(matrix, target, low / scale, high / scale, LEAST_PRESSURE)
+    result: np.ndarray = np.clip(answer * scale, low, high).reshape(-1)
     return result
 
 

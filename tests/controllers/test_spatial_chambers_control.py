@@ -138,3 +138,33 @@ def test_a_tracking_weight_per_coordinate_is_checked() -> None:
         ActuatorMPC(plant, tracking_weight=[1.0, 1.0, 1.0])
     with pytest.raises(InvalidParameterError, match=r"not all 0, got \[0\.0, 0\.0\]"):
         ActuatorMPC(plant, tracking_weight=[0.0, 0.0])
+
+
+def test_the_faces_solve_the_bounded_least_squares_problem_as_scipy_does() -> None:
+    """bounded_least_squares against scipy's bounded-variable least squares (another
+    algorithm) on random problems, rank-deficient ones among them: never a larger objective
+    (to 1e-12 of it), always within the box."""
+    from scipy.optimize import lsq_linear
+
+    from softmpc.controllers.inverse_actuator import bounded_least_squares
+
+    rng = np.random.default_rng(11)
+    for trial in range(300):
+        m, k, count = int(rng.integers(1, 4)), int(rng.integers(1, 6)), int(rng.integers(1, 4))
+        A = rng.normal(size=(count, m, k))
+        if trial % 3 == 0:  # two equal columns: rank deficient
+            A[:, :, -1] = A[:, :, 0]
+        b = rng.normal(size=(count, m)) * rng.uniform(0.1, 5.0)
+        low = rng.uniform(-1.0, 0.5, (count, k))
+        high = low + rng.uniform(0.01, 1.5, (count, k))
+        w = 10.0 ** rng.uniform(-12.0, -2.0)
+        x = bounded_least_squares(A, b, low, high, w)
+        for s in range(count):
+            system = np.vstack((A[s], math.sqrt(w) * np.eye(k)))
+            rhs = np.concatenate((b[s], np.zeros(k)))
+            bounds = (low[s], high[s])
+            reference = lsq_linear(system, rhs, bounds=bounds, method="bvls", tol=1e-15).x
+            objective = [float(np.sum((system @ p - rhs) ** 2)) for p in (x[s], reference)]
+            assert objective[0] <= objective[1] * (1.0 + 1e-12) + 1e-300
+            assert np.all(x[s] >= low[s])
+            assert np.all(x[s] <= high[s])
