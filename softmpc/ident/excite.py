@@ -5,8 +5,8 @@ static inverse of the chambers' map for a PressureLag arm) on a reference rich i
 frequencies and returns the run with Gaussian noise of standard deviation σ added to the
 recorded curvature q (the rates q̇ and the inputs stay as simulated). Signals, per
 coordinate i = 0..n−1 (a planar arm's segments; a spatial arm's bx, by[, e] of each
-segment, the elongation's at :data:`ELONGATION_SCALE` of the size) with amplitude A [rad]
-around the offset q̄ [rad]:
+segment, the elongation's at :data:`~softmpc.model.layout.ELONGATION_SCALE` of the size)
+with amplitude A [rad] around the offset q̄ [rad]:
 
 - ``chirp``: q̄ + A sin(φ(t) + iπ/2), the frequency swept exponentially from f_min to
   f_max [Hz] over the record;
@@ -37,6 +37,7 @@ from softmpc.errors import InvalidParameterError
 from softmpc.model.actuators import PressureLag
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
+from softmpc.model.layout import CoordinateLayout
 from softmpc.model.plant import Plant
 from softmpc.sim.loop import simulate
 from softmpc.sim.result import SimulationResult
@@ -140,27 +141,16 @@ def excitation(
     return ExcitationReference(t, fade[:, None] * (offset + amplitude * q))
 
 
-ELONGATION_SCALE = 0.1
-"""On a spatial arm's elongation coordinates e (strain, dimensionless) the reference is
-this fraction of the bending one's amplitude and offset: the default 0.25 ± 0.2 becomes a
-strain of 0.025 ± 0.02, which a soft segment reaches (e > −1 is its valid range)."""
-
-
 def excite_reference(
     signal: str, arm: SoftArm, t_final: float, **options: Any
 ) -> ExcitationReference:
     """:func:`excitation` on every coordinate of ``arm`` (a spatial arm's elongation columns
-    scaled by :data:`ELONGATION_SCALE`); ``options`` as :func:`excitation`'s."""
+    scaled by :data:`~softmpc.model.layout.ELONGATION_SCALE`); ``options`` as
+    :func:`excitation`'s."""
     reference = excitation(signal, arm.n_coordinates, t_final, **options)
     if not arm.is_spatial:
         return reference
-    scale = np.array(
-        [
-            ELONGATION_SCALE if j == 2 else 1.0
-            for seg in arm.segments
-            for j in range(seg.n_coordinates)
-        ]
-    )
+    scale = CoordinateLayout([arm], [""]).motion_scale
     return ExcitationReference(reference.t, reference.q * scale)
 
 

@@ -32,7 +32,14 @@ from softmpc.model.arm import SoftArm
 from softmpc.model.kinematics import tip_jacobian
 from softmpc.model.segments import ArmMapping, SegmentKind, segment_kind
 
-__all__ = ["ArmBlock", "CoordinateLayout"]
+__all__ = ["ELONGATION_SCALE", "ArmBlock", "CoordinateLayout"]
+
+
+ELONGATION_SCALE = 0.1
+"""The size of a motion's elongation e [-] against its bending [rad] wherever one size
+serves every coordinate (an identification excitation, the simulated device's test motion):
+e gets this fraction of it, so an offset of 0.25 rad becomes a strain of 0.025, which a soft
+segment reaches (its valid range is e > −1)."""
 
 
 @dataclass(frozen=True)
@@ -256,6 +263,13 @@ class CoordinateLayout:
             for seg in b.arm.segments:
                 flags += [c == "e" for c in b.kind.coordinate_names(seg)]
         return np.array(flags, dtype=bool)
+
+    @property
+    def motion_scale(self) -> np.ndarray:
+        """The size of a motion in each coordinate against a bending angle's: 1 on angles
+        [rad] and rigid joints, :data:`ELONGATION_SCALE` on elongations [-], shape (n,)."""
+        scale: np.ndarray = np.where(self.elongations, ELONGATION_SCALE, 1.0)
+        return scale
 
     @property
     def core_kinds(self) -> str | None:

@@ -14,9 +14,10 @@ stability; the count sets the accuracy.
 checks it:
 
 * the test motion: the arm released at q0 + 0.5 rad with q̇ = ±50 rad/s alternating per
-  segment (a near-deadbeat controller's first step is that fast), the safe command
-  held, over the slowest time constant 1/|Re λ| of the arm linearised at q0 (at least 20
-  periods);
+  coordinate (a near-deadbeat controller's first step is that fast; a spatial segment's
+  elongation at a tenth of that, :data:`~softmpc.model.layout.ELONGATION_SCALE`: a strain
+  of 0.05 at 5 /s), the safe command held, over the slowest time constant 1/|Re λ| of the
+  arm linearised at q0 (at least 20 periods);
 * the count: the smallest of 1, 2, 4, … :data:`MAX_SUBSTEPS` whose motion stays within
   :data:`ACCURACY` of the error-controlled exprb43 over it;
 * the check: the one-period map linearised at rest has spectral radius < 1 (the fixed
@@ -49,10 +50,12 @@ MAX_SUBSTEPS = 64
 """The most substeps a period :meth:`FixedStep.choose` tries."""
 
 RELEASE_OFFSET = 0.5
-"""The test motion's initial bend beyond q0 [rad]."""
+"""The test motion's initial bend beyond q0 [rad] (on an elongation its
+:data:`~softmpc.model.layout.ELONGATION_SCALE`)."""
 
 RELEASE_RATE = 50.0
-"""The test motion's initial |q̇| per segment [rad/s] (alternating in sign)."""
+"""The test motion's initial |q̇| per coordinate [rad/s] (alternating in sign; on an
+elongation its :data:`~softmpc.model.layout.ELONGATION_SCALE` [1/s])."""
 
 MIN_TEST_PERIODS = 20
 """The fewest periods the test motion lasts."""
@@ -139,8 +142,9 @@ class FixedStep:
         n = plant.n
         slowest = 1.0 / float(np.min(np.abs(plant_eigenvalues(plant.dynamics, q0).real)))
         periods = max(MIN_TEST_PERIODS, math.ceil(slowest / period))
-        rates = RELEASE_RATE * (-1.0) ** np.arange(n)
-        x0 = plant.initial_state(q0 + RELEASE_OFFSET, rates)
+        scale = plant.dynamics.layout.motion_scale
+        rates = RELEASE_RATE * (-1.0) ** np.arange(n) * scale
+        x0 = plant.initial_state(q0 + RELEASE_OFFSET * scale, rates)
         reference = _error_controlled(plant, period, x0, command, periods)
         substeps = 1
         while True:

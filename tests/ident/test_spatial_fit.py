@@ -17,10 +17,11 @@ import softmpc
 from softmpc.cli.app import main
 from softmpc.errors import DataError, InvalidParameterError
 from softmpc.ident.data import as_records, coordinate_columns, load_records
-from softmpc.ident.excite import ELONGATION_SCALE, excite
+from softmpc.ident.excite import excite
 from softmpc.ident.parameters import parametrise
 from softmpc.ident.problem import Problem
 from softmpc.io.arm_file import arm_to_toml
+from softmpc.model.layout import ELONGATION_SCALE
 
 FITTED = ("stiffness", "stiffness_y", "damping", "axial_stiffness", "axial_damping", "mass")
 PERTURBATION = {
