@@ -128,6 +128,16 @@ def plant_jacobian(arm: SoftArm, x: np.ndarray) -> np.ndarray:
     return A
 
 
+def lagged(A: np.ndarray) -> np.ndarray:
+    """A with two pressure-lag states (T = 30 and 50 ms) acting on q̈ through a gain: the
+    trailing rows zero but for their decay, A = [[A₁, A₁₂], [0, D]]."""
+    n2 = A.shape[0]
+    coupling = np.zeros((n2, 2))
+    coupling[n2 // 2 :] = [[3e-4, -1e-4], [-2e-4, 5e-4]]
+    decay = np.diag([-1.0 / 0.03, -1.0 / 0.05])
+    return np.block([[A, coupling], [np.zeros((2, n2)), decay]])
+
+
 def light_arm() -> SoftArm:
     """The paper's arm with 1/100 of its masses: a fast mode at λ ≈ -8e5 1/s."""
     segments = tuple(
@@ -147,6 +157,8 @@ def phi_matrices() -> dict[str, np.ndarray]:
         "defective, small": 2.5 * DEFECTIVE,
         "paper plant at q = 0": plant_jacobian(PAPER_ARM, np.zeros(4)),
         "paper plant moving": plant_jacobian(PAPER_ARM, np.array([0.8, -1.2, 3.0, -5.0])),
+        # chambers that decay on their own (the core decomposes the mechanics' block only)
+        "lagged paper plant": lagged(plant_jacobian(PAPER_ARM, np.array([0.8, -1.2, 3.0, -5.0]))),
         "stiff, normal (-1e6, -3e5)": rotation @ np.diag([-1e6, -3e5, -20.0, -1.0]) @ rotation.T,
         "stiff plant (light arm, -8e5)": plant_jacobian(light_arm(), np.zeros(4)),
         "stiff, non-normal (|λ| = 1e6)": np.array([[0.0, 1.0], [-1e12, -6e5]]),

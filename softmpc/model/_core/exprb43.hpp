@@ -64,13 +64,23 @@ inline void phi_scalars(Complex z, Complex& p1, Complex& p3, Complex& p4) {
 // needs (five products of a φ with a vector), without forming a matrix; form() writes the
 // four matrices (the module's phi_functions, for the tests). Otherwise the matrices come
 // from the augmented matrix exponential and apply() multiplies by them.
+//
+// States that only decay on their own (trailing rows of A zero but for their diagonal
+// entry: a pressure lag's chambers, ṗ = (p_cmd − p) / T) make A = [[A₁, A₁₂], [0, D]] with
+// D diagonal; then only A₁ is decomposed, A₁ = V₁ Λ₁ V₁⁻¹, and D's eigenvalue d_j has the
+// eigenvector [w_j; e_j], (A₁ − d_j I) w_j = −A₁₂ e_j, w_j = −V₁ s_j with
+// s_j = (Λ₁ − d_j)⁻¹ V₁⁻¹ A₁₂ e_j, so V = [[V₁, −V₁ S], [0, I]] and V⁻¹ = [[V₁⁻¹, S],
+// [0, I]]: the decomposition of A at the cost of A₁'s (the 2n × 2n of the mechanics). V's
+// condition number is then taken as the bound ‖V‖₁ ‖V⁻¹‖₁ ≤
+// max(‖V₁‖₁, ‖V₁‖₁ ‖S‖₁ + 1) · max(‖V₁⁻¹‖₁, ‖S‖₁ + 1).
 struct PhiFunctions {
   enum Which { kHalfPhi1 = 0, kPhi1 = 1, kPhi3 = 2, kPhi4 = 3 };
   Matrix half_phi1, phi1, phi3, phi4;  // by the augmented route, or after form()
   bool augmented = false;  // whether the last compute() took the augmented route
 
   // By the eigendecomposition when its eigenvectors are well conditioned (the LU's
-  // estimate of V's 1-norm condition number below kEigenvectorCondition; not when
+  // estimate of V's 1-norm condition number, or its bound of the class comment, below
+  // kEigenvectorCondition; not when
   // `force_augmented`), else by the augmented matrix exponential.
   void compute(const Matrix& A, double h, bool force_augmented = false) {
     const int d = static_cast<int>(A.rows());
@@ -81,13 +91,17 @@ struct PhiFunctions {
       augmented = true;
       return;
     }
-    if (!force_augmented) eigen_.compute(A, true);
-    if (!force_augmented && eigen_.info() == Eigen::Success) {
-      vectors_ = eigen_.eigenvectors();
-      const ComplexVector& lambda = eigen_.eigenvalues();
-      lu_.compute(vectors_);
-      const double condition = 1.0 / lu_.rcond();
-      if (vectors_.allFinite() && std::isfinite(condition) && condition < kEigenvectorCondition) {
+    if (!force_augmented && decompose(A)) {
+      const ComplexVector& lambda = lambda_;
+      double condition = 1.0 / lu_.rcond();
+      if (m_ < d) {  // the bound of the class comment
+        const double norm1 = vectors_.cwiseAbs().colwise().sum().maxCoeff();
+        const double norm_s = scaled_.cwiseAbs().colwise().sum().maxCoeff();
+        condition = std::max(norm1, norm1 * norm_s + 1.0) *
+                    std::max(condition / norm1, norm_s + 1.0);
+      }
+      const bool finite = vectors_.allFinite() && scaled_.allFinite();
+      if (finite && std::isfinite(condition) && condition < kEigenvectorCondition) {
         for (auto& v : scalars_) v.resize(d);
         int j = 0;
         while (j < d) {
@@ -109,6 +123,38 @@ struct PhiFunctions {
     by_augmented_exponential(A, h);
   }
 
+  // A = V Λ V⁻¹ (class comment): V₁ into vectors_, S into scaled_ (m_ x (d − m_), empty
+  // without decaying trailing states, m_ = d), Λ into lambda_; false if the eigensolver
+  // failed.
+  bool decompose(const Matrix& A) {
+    const int d = static_cast<int>(A.rows());
+    int m = d;  // A₁'s size: the rows above the decaying trailing ones
+    while (m > 1) {
+      const auto row = A.row(m - 1);
+      if (row.head(m - 1).cwiseAbs().maxCoeff() != 0.0 ||
+          (m < d && row.tail(d - m).cwiseAbs().maxCoeff() != 0.0))
+        break;
+      --m;
+    }
+    if (m == 1) m = d;
+    m_ = m;
+    eigen_.compute(A.topLeftCorner(m, m), true);
+    if (eigen_.info() != Eigen::Success) return false;
+    vectors_ = eigen_.eigenvectors();
+    lu_.compute(vectors_);
+    lambda_.resize(d);
+    lambda_.head(m) = eigen_.eigenvalues();
+    scaled_.resize(m, d - m);
+    if (m == d) return true;
+    scaled_ = lu_.solve(A.topRightCorner(m, d - m).cast<Complex>());
+    for (int j = 0; j < d - m; ++j) {
+      const double decay = A(m + j, m + j);
+      lambda_[m + j] = decay;
+      scaled_.col(j).array() /= lambda_.head(m).array() - decay;
+    }
+    return true;
+  }
+
   // out = φ v for the φ `which` of the last compute().
   void apply(Which which, const Vector& v, Vector& out) {
     if (augmented) {
@@ -116,7 +162,18 @@ struct PhiFunctions {
       out.noalias() = *matrices[which] * v;
       return;
     }
-    coefficients_ = lu_.solve(v.cast<Complex>());
+    const int m = m_, t = static_cast<int>(v.size()) - m_;
+    coefficients_ = lu_.solve(v.head(m).cast<Complex>());
+    if (t > 0) {
+      // c = V⁻¹ v = [V₁⁻¹ v₁ + S v₂; v₂], then V (φ ⊙ c) = [V₁ (φ₁ ⊙ c₁ − S (φ₂ ⊙ c₂)); φ₂ ⊙ c₂]
+      tail_ = v.tail(t).cast<Complex>().array() * scalars_[which].tail(t).array();
+      coefficients_ += scaled_ * v.tail(t).cast<Complex>();
+      coefficients_.array() *= scalars_[which].head(m).array();
+      coefficients_.noalias() -= scaled_ * tail_;
+      out.head(m).noalias() = (vectors_ * coefficients_).real();
+      out.tail(t) = tail_.real();
+      return;
+    }
     coefficients_.array() *= scalars_[which].array();
     out.noalias() = (vectors_ * coefficients_).real();
   }
@@ -124,9 +181,15 @@ struct PhiFunctions {
   // The four φ matrices of the last compute() into half_phi1, phi1, phi3 and phi4.
   void form() {
     if (augmented) return;
-    const ComplexMatrix inverse = lu_.inverse();
+    const int m = m_, d = m_ + static_cast<int>(scaled_.cols());
+    ComplexMatrix full = ComplexMatrix::Identity(d, d), inverse = ComplexMatrix::Identity(d, d);
+    // V = [[V₁, −V₁ S], [0, I]], V⁻¹ = [[V₁⁻¹, S], [0, I]] (class comment)
+    full.topLeftCorner(m, m) = vectors_;
+    full.topRightCorner(m, d - m) = -(vectors_ * scaled_);
+    inverse.topLeftCorner(m, m) = lu_.inverse();
+    inverse.topRightCorner(m, d - m) = scaled_;
     Matrix* out[4] = {&half_phi1, &phi1, &phi3, &phi4};
-    for (int i = 0; i < 4; ++i) *out[i] = ((vectors_ * scalars_[i].asDiagonal()) * inverse).real();
+    for (int i = 0; i < 4; ++i) *out[i] = ((full * scalars_[i].asDiagonal()) * inverse).real();
   }
 
   // The top block row of exp(Ã) with
@@ -155,8 +218,12 @@ struct PhiFunctions {
   }
 
   Eigen::EigenSolver<Matrix> eigen_;
-  Eigen::PartialPivLU<ComplexMatrix> lu_;  // of the eigenvectors V
-  ComplexMatrix vectors_;                  // V
+  Eigen::PartialPivLU<ComplexMatrix> lu_;  // of A₁'s eigenvectors V₁
+  ComplexMatrix vectors_;                  // V₁
+  ComplexMatrix scaled_;                   // S (class comment), m_ x (d − m_)
+  ComplexVector lambda_;                   // Λ
+  ComplexVector tail_;                     // apply()'s φ₂ ⊙ v₂
+  int m_ = 0;                              // A₁'s size (the whole of A without decaying states)
   ComplexVector scalars_[4];               // φ(hλ_j) of each φ, by Which
   ComplexVector coefficients_;             // apply()'s V⁻¹ v, then φ ⊙ V⁻¹ v
 };
