@@ -76,8 +76,8 @@ def bounded_least_squares(
     (module docstring), for a batch of problems at once.
 
     On a face with the fixed entries x_c at their bounds, the free ones solve the scaled
-    augmented system [[√w I, A_f], [A_fᵀ, −√w I]] [r / √w; x_f] = [b − A_c x_c; 0] (r the
-    residual), whose condition number is sqrt((σ_max² + w) / w) even where A_f is rank
+    augmented system ``[[√w I, A_f], [A_fᵀ, −√w I]] (r / √w, x_f) = (b − A_c x_c, 0)`` (r
+    the residual), whose condition number is sqrt((σ_max² + w) / w) even where A_f is rank
     deficient, against (σ_max² + w) / w for the normal equations.
 
     Args:
