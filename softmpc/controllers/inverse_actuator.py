@@ -28,8 +28,8 @@ strictly convex (ε > 0), so its minimiser is the minimiser of the objective on 
 hull of the face of the box whose relative interior holds it, and every other face's
 minimiser that lies in the box has an objective at least as large. Each of the 3^k faces
 (each chamber free, at p_min or at p_max) is one small least-squares problem; all of them
-are solved at once (a stacked QR), the feasible one of least objective is the answer:
-27 problems for three chambers, 81 for four, in a few tens of µs.
+are solved at once (one stacked solve of their augmented normal systems), and the
+feasible one of least objective is the answer: 27 problems for three chambers, 81 for four.
 """
 
 from __future__ import annotations
