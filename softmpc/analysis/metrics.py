@@ -130,14 +130,16 @@ def _contact_metrics(result: SimulationResult) -> dict[str, Any]:
 
 
 def _object_metrics(objects: np.ndarray | None, t: np.ndarray) -> dict[str, Any]:
-    """The free objects' keys (one entry per object): how far each moved in the plane from
-    its start, at most and at the end [mm], and its speed over the last sample [mm/s]."""
+    """The free objects' keys (one entry per object): how far each centre moved from its
+    start (in the plane in a planar world, in space in a spatial one), at most and at the
+    end [mm], and its speed over the last sample [mm/s]."""
     if objects is None:
         return {}
-    moved = np.linalg.norm(objects[:, :, :2] - objects[0, :, :2], axis=2) * 1e3
+    d = 2 if objects.shape[2] == 3 else 3  # (x, y, θ) or (x, y, z, quaternion)
+    moved = np.linalg.norm(objects[:, :, :d] - objects[0, :, :d], axis=2) * 1e3
     speed = np.zeros(objects.shape[1])
     if objects.shape[0] > 1 and t[-1] > t[-2]:
-        step = np.linalg.norm(objects[-1, :, :2] - objects[-2, :, :2], axis=1)
+        step = np.linalg.norm(objects[-1, :, :d] - objects[-2, :, :d], axis=1)
         speed = step * 1e3 / (t[-1] - t[-2])
     return {
         "object_displacement_max_mm": moved.max(axis=0),

@@ -42,9 +42,11 @@ class ContactRecord:
             q's order (arm 0's segments first; for an arm alone, its segment).
         environment: the obstacles (Plane, Sphere, Cylinder, Box) and then each free
             object's shape where it started, for the viewers.
-        objects: each free object's pose (x [m], y [m], θ [rad]: its turn about z from its
-            start) at each sample, shape (N+1, m, 3); None without free objects. The last m
-            items of ``environment`` are their shapes.
+        objects: each free object's pose at each sample: in a planar world (x [m], y [m],
+            θ [rad]: its turn about z from its start), shape (N+1, m, 3); in a spatial
+            world (x, y, z [m], and the unit quaternion w, x, y, z of its rotation), shape
+            (N+1, m, 7); None without free objects. The last m items of ``environment``
+            are their shapes.
     """
 
     force: np.ndarray

@@ -11,8 +11,9 @@ transform turns it like the arm):
   face on, so a wall or a floor is seen nearly edge on, as a band this deep in
   perspective); a Sphere; a Cylinder (an infinite one as one :data:`SLAB_WIDTH` views
   long); a Box with its rotation; the last ``n_moving`` items are free objects' shapes
-  where they started, which move with the poses (x, y, θ) of the run: centre (x, y) with
-  its start's z, rotation R_z(θ) R_0 (:meth:`ContactDrawing.object_poses`);
+  where they started, which move with the poses of the run: a planar world's (x, y, θ),
+  centre (x, y) with its start's z, rotation R_z(θ) R_0; a spatial world's (x, y, z and
+  the quaternion of R), centre x, rotation R (:meth:`ContactDrawing.object_poses`);
 - each contact pair's force on the arm as an arrow (a cylinder shaft and a cone head, in
   :data:`FORCE_COLOR`) along the force with its head at the contact point (the obstacle
   pushing the arm there; the tail lies in the translucent obstacle, not hidden in the
@@ -37,7 +38,15 @@ from typing import Any
 import numpy as np
 
 from softmpc.errors import SoftMPCTypeError
-from softmpc.model.contact.shapes import Box, Cylinder, Plane, Sphere, rotation_about
+from softmpc.model.contact.free_body import quaternion_to_matrix
+from softmpc.model.contact.shapes import (
+    Box,
+    Cylinder,
+    Plane,
+    Sphere,
+    placement,
+    rotation_about,
+)
 
 __all__ = [
     "FORCE_CLIP",
@@ -235,21 +244,30 @@ class ContactDrawing:
             vis[path].set_property("visible", False)
 
     def object_poses(self, poses: np.ndarray) -> list[tuple[str, np.ndarray]]:
-        """The moving obstacles' node poses for free objects' poses (x, y, θ).
+        """The moving obstacles' node poses for free objects' poses.
 
         Args:
-            poses: each free object's centre in the arm's plane and its turn about z from
-                its start, shape (n_moving, 3), ([m], [m], [rad]).
+            poses: each free object's pose, shape (n_moving, 3) in a planar world (its
+                centre in the arm's plane and its turn about z from its start, [m], [m],
+                [rad]) or (n_moving, 7) in a spatial one (its centre [m] and the unit
+                quaternion (w, x, y, z) of its rotation R).
 
         Returns:
-            (meshcat path, 4x4 pose in the arm's frame) per free object: its start's pose
-            turned by R_z(θ) about its centre, the centre moved to (x, y).
+            (meshcat path, 4x4 pose in the arm's frame) per free object: planar, its
+            start's pose turned by R_z(θ) about its centre, the centre moved to (x, y);
+            spatial, its shape's canonical form turned by R, the centre at x.
         """
         out = []
         paths = self.obstacle_paths()[len(self.environment) - self.n_moving :]
         items = self.environment[len(self.environment) - self.n_moving :]
-        for path, item, (x, y, theta) in zip(paths, items, poses, strict=True):
+        for path, item, pose in zip(paths, items, np.asarray(poses, dtype=float), strict=True):
             start = _obstacle(item, np.zeros(3), 1.0)[1]  # a free shape is finite
+            if pose.shape[0] == 7:
+                # The start's node rotation is the shape's R_0 times its canonical turn.
+                canonical = placement(item)[1].T @ start[:3, :3]
+                out.append((path, _pose(quaternion_to_matrix(pose[3:]) @ canonical, pose[:3])))
+                continue
+            x, y, theta = pose
             turned = rotation_about((0.0, 0.0, 1.0), float(theta)) @ start[:3, :3]
             out.append((path, _pose(turned, np.array([x, y, start[2, 3]]))))
         return out

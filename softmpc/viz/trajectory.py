@@ -42,9 +42,11 @@ class ReplayContacts:
         force: each pair's force on the arm, world frame, shape (N+1, k, 3), [N].
         point: each pair's contact point, shape (N+1, k, 3), [m] (meaningful where active).
         active: whether each pair touches, shape (N+1, k), bool.
-        objects: each free object's pose (x [m], y [m], θ [rad]: its centre in the arm's
-            plane and its turn about z from its start), shape (N+1, m, 3); the last m items
-            of ``environment`` are their shapes where they started. None: no free objects.
+        objects: each free object's pose, shape (N+1, m, 3) in a planar world (x [m], y
+            [m], θ [rad]: its centre in the arm's plane and its turn about z from its start)
+            or (N+1, m, 7) in a spatial one (its centre [m] and the unit quaternion (w, x,
+            y, z) of its rotation); the last m items of ``environment`` are their shapes
+            where they started. None: no free objects.
     """
 
     environment: tuple[Any, ...]
@@ -93,11 +95,17 @@ class ReplayContacts:
         if objects is not None:
             objects = np.asarray(objects, dtype=float)
             m = objects.shape[1] if objects.ndim == 3 else -1
-            if objects.shape != (samples, m, 3) or not 1 <= m <= len(environment):
+            width = objects.shape[2] if objects.ndim == 3 else -1
+            if (
+                objects.shape != (samples, m, width)
+                or width not in (3, 7)
+                or not 1 <= m <= len(environment)
+            ):
                 raise ShapeError(
-                    f"result.contacts.objects must have shape (N+1, m, 3) with N+1 = "
-                    f"{samples} and 1 <= m <= {len(environment)} (the obstacles and objects "
-                    f"of result.contacts.environment), got {objects.shape}"
+                    f"result.contacts.objects must have shape (N+1, m, 3) (planar poses) or "
+                    f"(N+1, m, 7) (spatial ones) with N+1 = {samples} and 1 <= m <= "
+                    f"{len(environment)} (the obstacles and objects of "
+                    f"result.contacts.environment), got {objects.shape}"
                 )
             if not np.all(np.isfinite(objects)):
                 raise InvalidParameterError(
@@ -117,12 +125,16 @@ class ReplayContacts:
 
     def objects_at(self, t: np.ndarray, times: np.ndarray) -> np.ndarray | None:
         """The free objects' poses at ``times`` (m,) [s], linear between the samples at
-        ``t`` (N+1,) [s]: shape (m_times, m, 3), or None without free objects."""
+        ``t`` (N+1,) [s] (a spatial pose's quaternion normalised after): shape
+        (m_times, m, 3) or (m_times, m, 7), or None without free objects."""
         if self.objects is None:
             return None
         flat = self.objects.reshape(self.objects.shape[0], -1)
         out = np.column_stack([np.interp(times, t, flat[:, i]) for i in range(flat.shape[1])])
-        return out.reshape(times.shape[0], *self.objects.shape[1:])
+        poses = out.reshape(times.shape[0], *self.objects.shape[1:])
+        if poses.shape[2] == 7:
+            poses[..., 3:] /= np.linalg.norm(poses[..., 3:], axis=2, keepdims=True)
+        return poses
 
     def at(self, t: np.ndarray, times: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """The pairs at ``times`` (m,) [s], from samples at ``t`` (N+1,) [s].

@@ -4,7 +4,7 @@
 given ``environment=[...]``: the items validated, the arm's contact pairs
 (:class:`~softmpc.model.contact.body.ArmContactModel`, docs/contact.md eqs. (G1)-(C4))
 with every fixed primitive and every free object's shape, the free objects' own rigid
-model and state (:class:`~softmpc.model.contact.objects.PlanarObjects`, eq. (O1)), and
+model and state (:mod:`softmpc.model.contact.objects`, eqs. (O1)-(O2)), and
 the check that a run does not start with the body inside anything. In the plant the
 contacts enter the arm's equation of motion (2) as the generalized force
 
@@ -12,10 +12,12 @@ contacts enter the arm's equation of motion (2) as the generalized force
 
 and each arm–object pair's reaction −f_p acts on its object at the contact point. The
 objects' state o is the plant's internal state after the actuator's and the viscoelastic
-branches'. The arms are planar: an arm alone, or the arms a
+branches'. The arms are a planar arm alone, the planar arms a
 :class:`~softmpc.model.hybrid.HybridRobot` carries, each arm's body where its base frame is
-at q (:mod:`softmpc.model.contact.mounted`); free objects move in the world's x-y plane (3
-degrees of freedom each), among arms on a fixed base that bend in it.
+at q (:mod:`softmpc.model.contact.mounted`), or a spatial arm alone. Among planar arms on
+a fixed base that bend in the world's x-y plane free objects move in that plane (3 degrees
+of freedom each, :class:`~softmpc.model.contact.objects.PlanarObjects`); in a spatial
+arm's world they have all 6 (:class:`~softmpc.model.contact.objects.SpatialObjects`).
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.contact.body import ArmContactModel, ArmContacts
 from softmpc.model.contact.geometry import Placement, fixed
 from softmpc.model.contact.mounted import MountedArmsBody, arms_body
-from softmpc.model.contact.objects import PlanarObjects
+from softmpc.model.contact.objects import FreeObjects, free_objects
 from softmpc.model.contact.shapes import Box, Cylinder, Plane, Primitive, RigidObject, Sphere
 from softmpc.model.dynamics import RobotDynamics
 
@@ -60,8 +62,8 @@ class PlantEnvironment:
     """The obstacles and free objects of a plant, and its arm's contact pairs with them.
 
     Args:
-        dynamics: the plant's dynamics: a planar arm alone (a
-            :class:`~softmpc.model.dynamics.CurvatureDynamics`) or a
+        dynamics: the plant's dynamics: an arm alone, planar or spatial (a
+            :class:`~softmpc.model.dynamics.CurvatureDynamics`), or a
             :class:`~softmpc.model.hybrid.HybridRobot` carrying planar arms, each arm's body
             where its base frame is in the world
             (:func:`~softmpc.model.contact.mounted.arms_body`).
@@ -73,10 +75,12 @@ class PlantEnvironment:
         items: the fixed primitives, then the free objects' shapes (the order of the
             contact pairs' obstacles).
         fixed: the fixed primitives, in the order given.
-        objects: the free objects' model (None without free objects).
+        objects: the free objects' model (None without free objects): planar (3 degrees
+            of freedom each) for planar arms, spatial (6) for a spatial arm.
         model: the arm's contact pairs, obstacle-major (pair p = j·n + i, j over ``items``).
         n_pairs: the number of pairs, k = len(items) · segments.
-        n_states: the free objects' state size, 6 per object (0 without).
+        n_states: the free objects' state size, 6 per object planar, 13 spatial (0
+            without).
         twin: the compiled core's twin of ``model`` for ``dynamics`` (:meth:`compiled`), or
             None (the NumPy path).
 
@@ -100,9 +104,12 @@ class PlantEnvironment:
             i for i in given if not isinstance(i, RigidObject)
         )
         free = tuple(i for i in given if isinstance(i, RigidObject))
-        body = arms_body(dynamics, planar_world=bool(free))
+        spatial = any(b.arm.is_spatial for b in dynamics.layout.blocks)
+        body = arms_body(dynamics, planar_world=bool(free) and not spatial)
         gravity = [float(g) for g in dynamics.model.gravity.linear]
-        self.objects = None if not free else PlanarObjects(free, self.fixed, gravity)
+        self.objects: FreeObjects | None = (
+            None if not free else free_objects(free, self.fixed, gravity, planar=not spatial)
+        )
         self.items: tuple[Primitive, ...] = self.fixed + tuple(o.shape for o in free)
         self.model = ArmContactModel(body, self.items)
         self.n_pairs = self.model.n_pairs

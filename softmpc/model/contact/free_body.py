@@ -49,6 +49,8 @@ __all__ = [
     "FreeBodies",
     "FreeBodyTrajectory",
     "ObjectContacts",
+    "matrix_to_quaternion",
+    "quaternion_to_matrix",
     "simulate_free_bodies",
 ]
 
@@ -56,7 +58,8 @@ START_TOLERANCE = 1e-6
 """How far [m] an object may overlap a fixed shape at the start (more is refused)."""
 
 
-def _quaternion_to_matrix(quat: np.ndarray) -> np.ndarray:
+def quaternion_to_matrix(quat: np.ndarray) -> np.ndarray:
+    """The rotation matrix of a quaternion (w, x, y, z), normalised first."""
     w, x, y, z = quat / np.linalg.norm(quat)
     return np.array(
         [
@@ -67,7 +70,7 @@ def _quaternion_to_matrix(quat: np.ndarray) -> np.ndarray:
     )
 
 
-def _matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
+def matrix_to_quaternion(R: np.ndarray) -> np.ndarray:
     """The unit quaternion (w, x, y, z), w >= 0, of a rotation matrix (Shepperd's method:
     divide by the largest of 4w², 4x², 4y², 4z²)."""
     trace = float(np.trace(R))
@@ -209,7 +212,7 @@ class FreeBodies:
                 x, v = obj.position, obj.velocity
                 parts.append(np.array([x[0], x[1], 0.0, v[0], v[1], obj.angular_velocity[2]]))
             else:
-                quat = _matrix_to_quaternion(obj.rotation)
+                quat = matrix_to_quaternion(obj.rotation)
                 parts.append(
                     np.concatenate((obj.position, quat, obj.velocity, obj.angular_velocity))
                 )
@@ -226,7 +229,7 @@ class FreeBodies:
             rotation = turn @ self._rotation0[c]
             return position, rotation, np.array([s[3], s[4], 0.0]), np.array([0.0, 0.0, s[5]])
         s = x[13 * c : 13 * c + 13]
-        return s[:3], _quaternion_to_matrix(s[3:7]), s[7:10], s[10:13]
+        return s[:3], quaternion_to_matrix(s[3:7]), s[7:10], s[10:13]
 
     def _points(
         self, shape: Primitive, position: np.ndarray, rotation: np.ndarray, where: Placement

@@ -14,8 +14,8 @@ from softmpc.errors import InvalidParameterError, SoftMPCTypeError
 from softmpc.model.contact import Box, Cylinder, Plane, RigidObject, Sphere
 from softmpc.model.contact.free_body import (
     FreeBodies,
-    _matrix_to_quaternion,
-    _quaternion_to_matrix,
+    matrix_to_quaternion,
+    quaternion_to_matrix,
     simulate_free_bodies,
 )
 from softmpc.model.contact.shapes import rotation_about
@@ -131,11 +131,11 @@ def test_the_spatial_and_planar_worlds_agree_in_the_plane() -> None:
 def test_quaternions_round_trip(rng) -> None:
     for _ in range(20):
         R = rotation_about(rng.normal(size=3), rng.uniform(-np.pi, np.pi))
-        quat = _matrix_to_quaternion(R)
+        quat = matrix_to_quaternion(R)
         np.testing.assert_allclose(np.linalg.norm(quat), 1.0, rtol=1e-14)
-        np.testing.assert_allclose(_quaternion_to_matrix(quat), R, atol=1e-14)
+        np.testing.assert_allclose(quaternion_to_matrix(quat), R, atol=1e-14)
     for R in (np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]), np.diag([-1.0, -1.0, 1.0])):
-        np.testing.assert_allclose(_quaternion_to_matrix(_matrix_to_quaternion(R)), R, atol=1e-15)
+        np.testing.assert_allclose(quaternion_to_matrix(matrix_to_quaternion(R)), R, atol=1e-15)
 
 
 def test_an_object_may_not_start_inside_an_obstacle() -> None:
