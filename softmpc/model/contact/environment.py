@@ -72,8 +72,9 @@ class PlantEnvironment:
             :class:`~softmpc.model.contact.shapes.RigidObject` items (at least one item).
 
     Attributes:
-        items: the fixed primitives, then the free objects' shapes (the order of the
-            contact pairs' obstacles).
+        items: the fixed primitives, then the free objects' shapes where they start
+            (:attr:`~softmpc.model.contact.shapes.RigidObject.start_shape`; the order of
+            the contact pairs' obstacles).
         fixed: the fixed primitives, in the order given.
         objects: the free objects' model (None without free objects): planar (3 degrees
             of freedom each) for planar arms, spatial (6) for a spatial arm.
@@ -110,7 +111,7 @@ class PlantEnvironment:
         self.objects: FreeObjects | None = (
             None if not free else free_objects(free, self.fixed, gravity, planar=not spatial)
         )
-        self.items: tuple[Primitive, ...] = self.fixed + tuple(o.shape for o in free)
+        self.items: tuple[Primitive, ...] = self.fixed + tuple(o.start_shape for o in free)
         self.model = ArmContactModel(body, self.items)
         self.n_pairs = self.model.n_pairs
         self.n_states = 0 if self.objects is None else self.objects.size

@@ -17,7 +17,7 @@ a sphere at the origin, a cylinder along z, an axis-aligned box.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 from functools import cached_property
 
 import numpy as np
@@ -445,6 +445,20 @@ class RigidObject:
     def inertia_matrix(self) -> np.ndarray:
         """The inertia about the centre in the body frame, shape (3, 3), [kg·m²]."""
         return np.array(self.inertia)
+
+    @property
+    def start_shape(self) -> ObjectShape:
+        """Its shape where it starts: moved to :attr:`position` and turned to
+        :attr:`rotation` (a cylinder's axis along the rotation's third column), which the
+        viewers draw and move with the object's poses."""
+        x, R = self.position, self.rotation
+        centre = (float(x[0]), float(x[1]), float(x[2]))
+        if isinstance(self.shape, Box):
+            axes = tuple(tuple(float(v) for v in row) for row in R)
+            return replace(self.shape, center=centre, rotation=axes)
+        if isinstance(self.shape, Cylinder):
+            return replace(self.shape, center=centre, axis=(R[0, 2], R[1, 2], R[2, 2]))
+        return replace(self.shape, center=centre)
 
 
 def _numeric(value: object) -> bool:

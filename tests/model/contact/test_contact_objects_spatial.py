@@ -17,7 +17,7 @@ from softmpc.model.contact.objects import SpatialObjects
 from softmpc.model.contact.shapes import placement, rotation_about
 from softmpc.references import constant
 from softmpc.sim.result import SimulationResult
-from softmpc.viz.environment import ContactDrawing
+from softmpc.viz.environment import ContactDrawing, _obstacle
 from softmpc.viz.trajectory import ReplayContacts
 
 SPATIAL = softmpc.SoftArm(
@@ -262,3 +262,37 @@ def test_the_record_holds_the_spatial_poses(thrown, tmp_path) -> None:
     metrics = softmpc.compute_metrics(result)
     moved = np.linalg.norm(contacts.objects[-1, 0, :3] - contacts.objects[0, 0, :3]) * 1e3
     np.testing.assert_allclose(metrics["object_displacement_final_mm"], [moved])
+
+
+@pytest.mark.parametrize("arm", [PLANAR, SPATIAL], ids=["planar", "spatial"])
+def test_an_object_given_a_pose_is_drawn_where_it_starts(arm) -> None:
+    """A box and a cylinder whose pose moves and turns them from their shapes' own
+    placements: the record's environment holds them at their start (centre, axes), and the
+    viewer's first node pose is the one of that shape."""
+    turn = rotation_about((0, 0, 1), 0.4) if not arm.is_spatial else rotation_about((1, 1, 0), 0.4)
+    box = softmpc.RigidObject(
+        softmpc.Box((0.0, 0.0, 0.0), (0.01, 0.005, 0.004)), mass=0.01,
+        pose=((0.2, 0.15, 0.02), turn),
+    )  # fmt: skip
+    can = softmpc.RigidObject(
+        softmpc.Cylinder((0.0, 0.0, 0.0), (1, 0, 0), 0.005, length=0.02), mass=0.01,
+        pose=((-0.2, 0.1, 0.01), turn),
+    )  # fmt: skip
+    plant = softmpc.Plant(softmpc.CurvatureDynamics(arm), environment=[box, can])
+    environment = plant.environment
+    start = environment.items[-2:]
+    np.testing.assert_allclose(start[0].position, (0.2, 0.15, 0.02))
+    np.testing.assert_allclose(start[0].axes, turn, atol=1e-15)
+    np.testing.assert_allclose(start[1].position, (-0.2, 0.1, 0.01))
+    np.testing.assert_allclose(start[1].rotation[:, 2], turn[:, 2], atol=1e-15)
+    drawing = ContactDrawing("root", environment.items, environment.n_pairs, 0.01, n_moving=2)
+    poses = environment.objects.poses(environment.initial_state())
+    (_, box_node), (_, can_node) = drawing.object_poses(poses)
+    box_start = _obstacle(start[0], np.zeros(3), 1.0)[1]
+    np.testing.assert_allclose(box_node, box_start, atol=1e-12)
+    np.testing.assert_allclose(box_node[:3, 3], (0.2, 0.15, 0.02), atol=1e-15)
+    can_start = _obstacle(start[1], np.zeros(3), 1.0)[1]
+    np.testing.assert_allclose(can_node[:3, 3], (-0.2, 0.1, 0.01), atol=1e-15)
+    # meshcat's cylinder lies along its node's y; a turn about the axis does not show
+    np.testing.assert_allclose(can_node[:3, 1], can_start[:3, 1], atol=1e-12)
+    np.testing.assert_allclose(can_node[:3, 1] @ turn[:, 2], 1.0, atol=1e-12)
