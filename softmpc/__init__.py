@@ -36,6 +36,7 @@ _LAZY: dict[str, str] = {
     "IdealTorque": "softmpc.model.actuators",
     "PressureLag": "softmpc.model.actuators",
     "ValveChamber": "softmpc.model.actuators",
+    "Tendons": "softmpc.model.actuators",
     "Plant": "softmpc.model.plant",
     "HybridRobot": "softmpc.model.hybrid",
     # the environment (docs/contact.md)
@@ -105,6 +106,7 @@ __all__ = [
     "SoftArm",
     "SoftMPCError",
     "Sphere",
+    "Tendons",
     "ValveChamber",
     "__version__",
     "build_urdf",
@@ -154,7 +156,7 @@ if TYPE_CHECKING:  # for type checkers and IDEs: the same names, imported eagerl
     from softmpc.errors import SimulationDiverged, SoftMPCError
     from softmpc.ident.fit import FitResult, fit
     from softmpc.io.arm_file import load_arm
-    from softmpc.model.actuators import IdealTorque, PressureLag, ValveChamber
+    from softmpc.model.actuators import IdealTorque, PressureLag, Tendons, ValveChamber
     from softmpc.model.arm import PAPER_ARM, Segment, SoftArm
     from softmpc.model.contact import Box, Cylinder, Plane, RigidObject, Sphere
     from softmpc.model.dynamics import CurvatureDynamics

@@ -47,11 +47,17 @@ from softmpc.controllers.base import (
     update_inner_model,
 )
 from softmpc.errors import SoftMPCTypeError
-from softmpc.model.actuators import IdealTorque, PressureLag
+from softmpc.model.actuators import IdealTorque, PressureLag, Tendons
 from softmpc.model.actuators.chambers import ChamberMap
 from softmpc.model.plant import Plant, as_plant
 
-__all__ = ["LEAST_PRESSURE", "InverseActuator", "bounded_least_squares", "chamber_pressures"]
+__all__ = [
+    "LEAST_PRESSURE",
+    "InverseActuator",
+    "bounded_least_squares",
+    "chamber_pressures",
+    "tendon_tensions",
+]
 
 LEAST_PRESSURE = 1e-12
 """ε of the spatial chambers' least-pressure problem (module docstring): the weight of the
@@ -162,13 +168,46 @@ def chamber_pressures(
     return result
 
 
+def tendon_tensions(tendons: Tendons, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
+    """The least tensions [N] within [0, tension_max] whose frictionless moment arms give
+    τ [N·m] at q: the problem of :func:`chamber_pressures` over all tendons at once,
+    minimise ‖G T − τ‖² / τ̄² + ε ‖T‖² / T̄² (G = :meth:`Tendons.moment_arms`, τ̄ =
+    T̄ max|G|, T̄ the largest tension_max, ε = :data:`LEAST_PRESSURE`): a cable only pulls,
+    so antagonistic and redundant tendons resolve to the least tensions that give τ (a
+    slack tendon where the other side pulls), and a τ they cannot give is met as closely
+    as the box allows.
+
+    Args:
+        tendons: the tendons, sized for the arm.
+        q: the coordinates (unused by the frictionless map; kept for a map that bends).
+        tau: the generalized forces wanted, shape (n,).
+
+    Returns:
+        The tension commands, shape (m,).
+    """
+    del q
+    G = tendons.moment_arms()
+    high = tendons.command(np.full(tendons.n_tendons, np.inf))
+    t_scale = float(np.max(high))
+    block = G * t_scale
+    tau_scale = float(np.max(np.abs(block)))
+    answer = bounded_least_squares(
+        (block / tau_scale)[None], (np.asarray(tau, dtype=float) / tau_scale)[None],
+        np.zeros((1, G.shape[1])), (high / t_scale)[None], LEAST_PRESSURE,
+    )[0]  # fmt: skip
+    result: np.ndarray = np.clip(answer * t_scale, 0.0, high)
+    return result
+
+
 class InverseActuator:
     """``torque_controller`` commanding ``plant``'s actuator through its static map.
 
     Args:
         torque_controller: any controller returning τ [N·m], shape (n,).
         plant: the plant (a Plant or a CurvatureDynamics); its actuator an
-            :class:`IdealTorque` (then τ passes through) or a :class:`PressureLag`.
+            :class:`IdealTorque` (then τ passes through), a :class:`PressureLag` or
+            :class:`Tendons` (their least tensions, :func:`tendon_tensions`; the friction
+            is not compensated).
 
     Attributes:
         controller: the wrapped torque controller.
@@ -183,10 +222,10 @@ class InverseActuator:
     def __init__(self, torque_controller: Controller, plant: Plant | object) -> None:
         self.controller = torque_controller
         self.actuator = as_plant(plant).actuator
-        if not isinstance(self.actuator, IdealTorque | PressureLag):
+        if not isinstance(self.actuator, IdealTorque | PressureLag | Tendons):
             raise SoftMPCTypeError(
                 "InverseActuator needs an actuator with a static map from command to torque "
-                f"(IdealTorque or PressureLag), got {type(self.actuator).__name__} (its "
+                f"(IdealTorque, PressureLag or Tendons), got {type(self.actuator).__name__} (its "
                 "command sets a flow: close a pressure loop around it first)"
             )
         self.dt = controller_dt(torque_controller)
@@ -225,6 +264,11 @@ class InverseActuator:
                 angles around a spatial segment, whose torques are not a box either.
         """
         actuator = self.actuator
+        if isinstance(actuator, Tendons):
+            raise SoftMPCTypeError(
+                "tendons have no torque box (their torques fill the cone of their moment "
+                "arms); give the torque controller no box"
+            )
         if not isinstance(actuator, PressureLag):
             raise SoftMPCTypeError("the ideal torque input has no torque limits")
         if actuator.chamber_map is not None:
@@ -249,6 +293,8 @@ class InverseActuator:
     def command(self, q: np.ndarray, tau: np.ndarray) -> np.ndarray:
         """The actuator command that gives τ [N·m] at steady state, shape (n_inputs,)."""
         actuator = self.actuator
+        if isinstance(actuator, Tendons):
+            return tendon_tensions(actuator, q, tau)
         if not isinstance(actuator, PressureLag):
             return tau  # the ideal torque input
         gain, gain_q, p_min, p_max = actuator.static_map_parameters()

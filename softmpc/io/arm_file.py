@@ -34,6 +34,12 @@ The file format, SI units throughout::
     stiffness = 0.03                  # [N·m/rad]
     time_constant = 0.2               # [s]
 
+    [[tendons]]                       # optional, instead of actuator tables: one per
+    offsets = [0.005, 0.005]          # tendon, its offset in each segment [m] (signed
+    friction = 0.1                    # planar, [dx, dy] spatial; 0: not there), the
+    tension_max = 10.0                # capstan μ, the largest tension [N] and the lag
+    tau = 0.02                        # [s] (the same for every tendon; docs/actuation.md)
+
     [[environment]]                   # optional; what the arm touches in its runs, the
     type = "plane"                    # tables of a scene file (softmpc.io.scene_file),
     point = [0.07, 0.0, 0.0]          # read by load_arm_environment
@@ -61,7 +67,7 @@ from typing import Any
 
 from softmpc._validation import check_keys, did_you_mean
 from softmpc.errors import ConfigError, SoftMPCError
-from softmpc.model.actuators import PressureLag, ValveChamber
+from softmpc.model.actuators import Actuator, PressureLag, Tendons, ValveChamber
 from softmpc.model.arm import Segment, SoftArm
 
 if sys.version_info >= (3, 11):
@@ -71,7 +77,7 @@ else:  # pragma: no cover - exercised on Python 3.10 only
 
 __all__ = ["arm_from_mapping", "arm_to_toml", "load_arm", "load_arm_environment", "save_arm"]
 
-TOP_LEVEL_KEYS = ("environment", "gravity", "segments")
+TOP_LEVEL_KEYS = ("environment", "gravity", "segments", "tendons")
 SEGMENT_KEYS = (*(f.name for f in fields(Segment)), "actuator")
 BRANCH_KEYS = ("stiffness", "time_constant")
 """The keys of a ``[[segments.viscoelastic]]`` table (both required)."""
@@ -225,7 +231,14 @@ def arm_from_mapping(mapping: Mapping[str, Any]) -> SoftArm:
     if not raw_segments:
         raise ConfigError("segments is empty: an arm needs at least one segment")
     segments = tuple(_segment(i, raw) for i, raw in enumerate(raw_segments))
-    actuator = _actuator([raw.get("actuator") for raw in raw_segments])
+    actuator: Actuator | None = _actuator([raw.get("actuator") for raw in raw_segments])
+    if "tendons" in mapping:
+        if actuator is not None:
+            raise ConfigError(
+                "tendons: an arm has one actuator: give [[tendons]] or [segments.actuator] "
+                "tables, not both"
+            )
+        actuator = _tendons(mapping["tendons"])
     # Without gravity, the arm's kind's default (along -y planar, -z spatial).
     gravity = {"gravity": _gravity(mapping["gravity"])} if "gravity" in mapping else {}
     try:
@@ -344,6 +357,60 @@ def _actuator(tables: list[object]) -> PressureLag | ValveChamber | None:
         return cls(**combined)
     except SoftMPCError as exc:
         raise ConfigError(f"segments[*].actuator: {exc}") from exc
+
+
+_TENDON_UNITS = {"friction": "-", "tension_max": "N", "tau": "s", "slip_length": "m"}
+"""The fields of a ``[[tendons]]`` table besides ``offsets``, with their units."""
+
+
+def _tendons(tables: object) -> Tendons:
+    """The arm's :class:`Tendons` from its ``[[tendons]]`` tables (one per tendon)."""
+    if (
+        not isinstance(tables, list)
+        or not all(isinstance(t, Mapping) for t in tables)
+        or not tables
+    ):
+        raise ConfigError(
+            "tendons must be a non-empty array of tables ([[tendons]], one per tendon), got "
+            f"{tables!r}"
+        )
+    offsets: list[object] = []
+    columns: dict[str, list[float]] = {key: [] for key in _TENDON_UNITS}
+    defaults = {"friction": 0.0, "tension_max": 10.0, "tau": 0.0, "slip_length": 1e-4}
+    for j, table in enumerate(tables):
+        where = f"tendons[{j}]"
+        check_keys(table, ("offsets", *_TENDON_UNITS), f"{where}.")
+        if "offsets" not in table:
+            raise ConfigError(f"{where}.offsets is missing: each tendon's offset per segment [m]")
+        raw = table["offsets"]
+        if not isinstance(raw, list) or not raw:
+            raise ConfigError(
+                f"{where}.offsets must be an array with one offset per segment [m], got {raw!r}"
+            )
+        row: list[object] = []
+        for i, value in enumerate(raw):
+            name = f"{where}.offsets[{i}]"
+            if isinstance(value, list):
+                row.append(tuple(_number(v, f"{name}[{k}]", "m") for k, v in enumerate(value)))
+            else:
+                row.append(_number(value, name, "m"))
+        offsets.append(row)
+        for key, unit in _TENDON_UNITS.items():
+            value = table.get(key, defaults[key])
+            columns[key].append(_number(value, f"{where}.{key}", unit))
+    for key in ("tau", "slip_length"):
+        if len(set(columns[key])) > 1:
+            raise ConfigError(
+                f"tendons[*].{key} must be the same for every tendon, got {columns[key]}"
+            )
+    try:
+        return Tendons(
+            offsets, friction=tuple(columns["friction"]),
+            tension_max=tuple(columns["tension_max"]), tau=columns["tau"][0],
+            slip_length=columns["slip_length"][0],
+        )  # fmt: skip
+    except SoftMPCError as exc:
+        raise ConfigError(f"tendons: {exc}") from exc
 
 
 _UNIT_STRING = re.compile(r"^\s*([-+]?[0-9]*\.?[0-9]+(?:[eE][-+]?[0-9]+)?)\s*([A-Za-z]+)\s*$")
