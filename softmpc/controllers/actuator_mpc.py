@@ -156,7 +156,8 @@ class ActuatorMPC:
             raise SoftMPCTypeError(
                 "ActuatorMPC needs a plant with PressureLag chambers (pressure commands), got "
                 f"{type(actuator).__name__} (a valve: close a pressure loop around it and "
-                "give this controller the loop's equivalent PressureLag)"
+                "give this controller the loop's equivalent PressureLag; tendons: run a "
+                "torque controller through their inverse map, e.g. --controller mpc)"
             )
         self.actuator: PressureLag = actuator
         self.n = self.plant.n

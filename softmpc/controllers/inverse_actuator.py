@@ -267,7 +267,8 @@ class InverseActuator:
         if isinstance(actuator, Tendons):
             raise SoftMPCTypeError(
                 "tendons have no torque box (their torques fill the cone of their moment "
-                "arms); give the torque controller no box"
+                "arms); give the torque controller limits of its own (tau_min and tau_max, "
+                "--tau-limit on the command line) or one that needs none"
             )
         if not isinstance(actuator, PressureLag):
             raise SoftMPCTypeError("the ideal torque input has no torque limits")

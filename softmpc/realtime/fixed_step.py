@@ -21,8 +21,11 @@ checks it:
 * the count: the smallest of 1, 2, 4, … :data:`MAX_SUBSTEPS` whose motion stays within
   :data:`ACCURACY` of the error-controlled exprb43 over it;
 * the check: the one-period map linearised at rest has spectral radius < 1 (the fixed
-  step is stable for the arm), and the cost: the median time of a period over the test
-  motion (:attr:`FixedStep.cost`), which also warms up every path a period takes.
+  step is stable for the arm; a state that no state depends on there, such as a tendon's
+  friction state at zero tension, whose own eigenvalue is 1 as it holds its value, is
+  left out: it cannot make the step unstable), and the cost: the median time of a period
+  over the test motion (:attr:`FixedStep.cost`), which also warms up every path a period
+  takes.
 """
 
 from __future__ import annotations
@@ -199,7 +202,12 @@ class FixedStep:
             plus = self.advance(x + dx, command)
             minus = self.advance(x - dx, command)
             jacobian[:, j] = (plus - minus) / (2.0 * dx[j])
-        return float(np.max(np.abs(np.linalg.eigvals(jacobian))))
+        # A state no other state depends on (its column is the identity's) holds its
+        # eigenvalue 1 for itself: a memory, not an instability.
+        column = np.abs(jacobian - np.eye(d)).max(axis=0)
+        kept = np.flatnonzero(column > 1e-9 * max(1.0, float(np.abs(jacobian).max())))
+        jacobian = jacobian[np.ix_(kept, kept)]
+        return float(np.max(np.abs(np.linalg.eigvals(jacobian)), initial=0.0))
 
 
 def _error_controlled(

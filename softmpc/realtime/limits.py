@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from softmpc.model.actuators import PressureLag, ValveChamber
+from softmpc.model.actuators import PressureLag, Tendons, ValveChamber
 from softmpc.model.plant import Plant
 from softmpc.sim.integrators.base import Q_BOUND
 
@@ -29,8 +29,9 @@ def command_limits(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
 
     The safe command takes the arm to rest unactuated: zero torque for the ideal torque
     input, zero gauge pressure (vented; p_min if that is above zero) for pressure chambers,
-    a valve fully open to the atmosphere (u = −1) for valves. Limits: none for the torque,
-    [p_min, p_max] for pressure commands, [−1, 1] for valve openings.
+    a valve fully open to the atmosphere (u = −1) for valves, slack tendons (0 N). Limits:
+    none for the torque, [p_min, p_max] for pressure commands, [−1, 1] for valve openings,
+    [0, tension_max] for tendon tensions.
     """
     n_u = plant.n_u
     actuator = plant.actuator
@@ -40,6 +41,8 @@ def command_limits(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         return np.clip(np.zeros(n_u), low, high), low.astype(float), high.astype(float)
     if isinstance(actuator, ValveChamber):
         return -np.ones(n_u), -np.ones(n_u), np.ones(n_u)
+    if isinstance(actuator, Tendons):
+        return np.zeros(n_u), np.zeros(n_u), actuator.command(np.full(n_u, np.inf))
     return np.zeros(n_u), np.full(n_u, -np.inf), np.full(n_u, np.inf)
 
 

@@ -369,3 +369,25 @@ def _assert_jacobians(
     for name, mine, reference_block in zip(ours._fields, ours, theirs, strict=True):
         size = max(np.abs(reference_block).max(initial=0.0), 1e-12)
         np.testing.assert_allclose(mine, reference_block, rtol=0, atol=1e-7 * size, err_msg=name)
+
+
+def test_the_simulated_device_takes_tendons_with_friction() -> None:
+    """The device's fixed step on the tendon finger: its friction states hold their value
+    at rest (an eigenvalue 1 of their own, on which nothing depends), which the stability
+    check leaves out; the rest of the one-period map is stable, and the device's command
+    range is [0, tension_max]."""
+    from pathlib import Path
+
+    from softmpc.io.arm_file import load_arm
+    from softmpc.realtime.fixed_step import FixedStep
+    from softmpc.realtime.limits import command_limits
+
+    arm = load_arm(Path(__file__).parents[2] / "models" / "tendon_finger.toml")
+    plant = softmpc.Plant(softmpc.CurvatureDynamics(arm))
+    safe, low, high = command_limits(plant)
+    np.testing.assert_array_equal(safe, 0.0)
+    np.testing.assert_array_equal(low, 0.0)
+    np.testing.assert_array_equal(high, 20.0)
+    stepper = FixedStep.choose(plant, 2e-3, np.zeros(2), safe)
+    assert stepper.spectral_radius is not None
+    assert 0.9 < stepper.spectral_radius < 1.0
