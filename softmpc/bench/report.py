@@ -125,8 +125,10 @@ def _compiled_loop_rows(results: dict[str, Any]) -> list[str]:
     return rows
 
 
-def _pneumatic_rows(results: dict[str, Any]) -> list[str]:
-    pneumatic = results["pneumatic"]
+def _pneumatic_rows(results: dict[str, Any], part: str = "pneumatic") -> list[str]:
+    if part not in results:
+        return []
+    pneumatic = results[part]
     ref, compiled, numpy = pneumatic["reference"], pneumatic["compiled"], pneumatic["numpy"]
     rows = []
     for s, note in (
@@ -134,14 +136,14 @@ def _pneumatic_rows(results: dict[str, Any]) -> list[str]:
         (numpy, f"; {pneumatic['numpy_over_compiled']:.2f}x the compiled core's wall time"),
     ):
         rows.append(
-            f"| {s['t_final_s']:g} s pneumatic ramp, default simulate(), {s['backend']} "
+            f"| {s['t_final_s']:g} s {part} ramp, default simulate(), {s['backend']} "
             f"backend, wall time | {s['wall_s']:.3f} s | real-time factor "
             f"{s['real_time_factor']:.3g}x (CPU time: {s['real_time_factor_cpu']:.3g}x); "
             f"{s['integrator']}, physics step {_step(s['physics_dt_s'])}; MPC through the "
             f"inverse map {s['controller_time_total_s']:.3f} s of it{note} |"
         )
     rows.append(
-        f"| tip distance to 4x finer DP5, pneumatic ramp | "
+        f"| tip distance to 4x finer DP5, {part} ramp | "
         f"{1e6 * compiled['tip_distance_to_reference_m']:.3g} µm | {ref['integrator']} at "
         f"{_step(ref['physics_dt_s'])} ({ref['wall_s']:.2f} s); the NumPy path's run is "
         f"{1e6 * pneumatic['tip_distance_numpy_m']:.2g} µm from the compiled one |"
@@ -218,6 +220,7 @@ def format_table(results: dict[str, Any]) -> str:
         *env_steps_rows(results),
         *batch_rows(results),
         *_pneumatic_rows(results),
+        *_pneumatic_rows(results, "tendon"),
         *spatial_rows(results),
         *contact_rows(results),
         *nmpc_rows(results),

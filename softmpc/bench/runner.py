@@ -29,6 +29,7 @@ from softmpc.bench.measurements import (
 )
 from softmpc.bench.nmpc import bench_nmpc
 from softmpc.bench.scenarios import (
+    TENDON_ARM,
     bench_compiled_loop,
     bench_pneumatic,
     bench_ramp,
@@ -119,6 +120,11 @@ PARTS: tuple[BenchPart, ...] = (
         "pneumatic",
         "pneumatic ramp (compiled core, then the NumPy path)",
         lambda s, r: bench_pneumatic(s),
+    ),
+    BenchPart(
+        "tendon",
+        "tendon ramp (compiled core, then the NumPy path)",
+        lambda s, r: bench_pneumatic(s, TENDON_ARM),
     ),
     BenchPart(
         "spatial",

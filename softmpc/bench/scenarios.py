@@ -17,6 +17,7 @@ chambers' pressures, as ``softmpc run --arm models/pneumatic_finger.toml --scena
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -28,7 +29,7 @@ from softmpc.controllers.analytic_mpc import AnalyticMPC
 from softmpc.controllers.base import Reference
 from softmpc.controllers.inverse_actuator import InverseActuator
 from softmpc.controllers.pid import PID
-from softmpc.model.actuators import PressureLag
+from softmpc.model.actuators import PressureLag, Tendons
 from softmpc.model.arm import PAPER_ARM, SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.plant import Plant
@@ -41,6 +42,7 @@ __all__ = [
     "CONTROL_DT",
     "PNEUMATIC_ARM",
     "REFINEMENT",
+    "TENDON_ARM",
     "bench_compiled_loop",
     "bench_pneumatic",
     "bench_ramp",
@@ -68,6 +70,19 @@ PNEUMATIC_ARM = SoftArm(
 )
 """The pneumatic finger of ``models/pneumatic_finger.toml``: the paper's arm with one
 one-sided chamber per segment (tests/bench/test_bench.py checks that the two are equal)."""
+
+TENDON_ARM = SoftArm(
+    segments=tuple(dataclasses.replace(s, radius=0.008) for s in PAPER_ARM.segments),
+    gravity=PAPER_ARM.gravity,
+    actuator=Tendons(
+        [[0.006, 0.0], [-0.006, 0.0], [0.006, 0.006], [-0.006, -0.006]],
+        friction=(0.1, 0.1, 0.1, 0.1),
+        tension_max=(20.0, 20.0, 20.0, 20.0),
+    ),
+)
+"""The tendon finger of ``models/tendon_finger.toml``: the paper's arm with two antagonistic
+pairs of tendons at 6 mm, μ = 0.1 (tests/bench/test_bench.py checks that the two are
+equal)."""
 
 
 def ramp(
@@ -114,8 +129,10 @@ def pneumatic_ramp(
     backend: str = "auto",
     integrator: str | None = None,
     physics_dt: float | None = None,
+    arm: SoftArm = PNEUMATIC_ARM,
 ) -> SimulationResult:
-    """The paper's ramp on :data:`PNEUMATIC_ARM`, the MPC through the inverse static map.
+    """The paper's ramp on an actuated arm (default :data:`PNEUMATIC_ARM`), the MPC
+    through the inverse static map.
 
     Args:
         t_final: simulated time [s], a whole number of control periods.
@@ -123,8 +140,9 @@ def pneumatic_ramp(
             ``"numpy"``); the MPC's model and the plant share it.
         integrator: :func:`softmpc.simulate`'s option (None: its default).
         physics_dt: the integrator's step [s] (None: its default).
+        arm: the arm and its actuator (:data:`TENDON_ARM`: the tendon ramp).
     """
-    dyn = CurvatureDynamics(PNEUMATIC_ARM, backend=backend)
+    dyn = CurvatureDynamics(arm, backend=backend)
     plant = Plant(dyn)
     controller = InverseActuator(AnalyticMPC(dyn, dt=CONTROL_DT), plant)
     return simulate(
@@ -274,10 +292,11 @@ def bench_compiled_loop(settings: BenchSettings) -> dict[str, Any]:
     return figures
 
 
-def bench_pneumatic(settings: BenchSettings) -> dict[str, Any]:
-    """The pneumatic ramp (:func:`pneumatic_ramp`) with the default integrator, timed on the
-    compiled backend and (one run) on the NumPy backend, with its accuracy against DP5 at
-    DP5's default step / :data:`REFINEMENT` on the compiled backend.
+def bench_pneumatic(settings: BenchSettings, arm: SoftArm = PNEUMATIC_ARM) -> dict[str, Any]:
+    """The pneumatic ramp (:func:`pneumatic_ramp`, on ``arm``: :data:`TENDON_ARM` for the
+    tendon ramp) with the default integrator, timed on the compiled backend and (one run)
+    on the NumPy backend, with its accuracy against DP5 at DP5's default step /
+    :data:`REFINEMENT` on the compiled backend.
 
     Returns:
         ``reference`` (``integrator``, ``physics_dt_s``, ``wall_s``), ``compiled`` and
@@ -285,16 +304,17 @@ def bench_pneumatic(settings: BenchSettings) -> dict[str, Any]:
         ``numpy_over_compiled`` (ratio of wall times) and ``tip_distance_numpy_m`` (between
         the two backends' runs [m]).
     """
-    step = default_physics_step(CurvatureDynamics(PNEUMATIC_ARM), CONTROL_DT) / REFINEMENT
+    step = default_physics_step(CurvatureDynamics(arm), CONTROL_DT) / REFINEMENT
     timing, reference = time_runs(
-        lambda: pneumatic_ramp(settings.scenario_time, integrator="dp5", physics_dt=step), 1
+        lambda: pneumatic_ramp(settings.scenario_time, integrator="dp5", physics_dt=step, arm=arm),
+        1,
     )
     runs: dict[str, Any] = {}
     tips: dict[str, np.ndarray] = {}
     for backend in ("compiled", "numpy"):
 
         def run(t_final: float, backend: str = backend) -> SimulationResult:
-            result = pneumatic_ramp(t_final, backend=backend)
+            result = pneumatic_ramp(t_final, backend=backend, arm=arm)
             tips[backend] = result.tip
             return result
 

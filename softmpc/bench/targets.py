@@ -130,6 +130,22 @@ TARGETS: tuple[Target, ...] = (
         lambda r: 1e6 * r["pneumatic"]["compiled"]["tip_distance_to_reference_m"],
     ),
     Target(
+        "3 s tendon ramp (the tendon finger, μ = 0.1), default simulate(), real-time factor",
+        "x",
+        10.0,
+        False,
+        lambda r: r["tendon"]["compiled"]["real_time_factor"] if "tendon" in r else None,
+    ),
+    Target(
+        "3 s tendon ramp, default simulate(), tip distance to 4x finer DP5",
+        "µm",
+        1.0,
+        True,
+        lambda r: (
+            1e6 * r["tendon"]["compiled"]["tip_distance_to_reference_m"] if "tendon" in r else None
+        ),
+    ),
+    Target(
         "spatial forward (2 elongating segments) / bare Pinocchio calls",
         "x",
         3.0,

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Any
 
 import numpy as np
 
@@ -97,36 +98,66 @@ def bounded_least_squares(
         x of each problem, shape (S, k), within [low, high].
     """
     count, m, k = matrix.shape
-    root = math.sqrt(weight)
     best = low.copy()  # each problem's vertex at ``low`` is feasible
     best_value = np.full(count, np.inf)
-    rows, columns = np.arange(m), m + np.arange(k)
     faces = _faces(k)
     for start in range(0, faces.shape[0], FACE_BATCH):
         face = faces[start : start + FACE_BATCH]  # (F, k)
-        free = np.broadcast_to(face == 0, (count, *face.shape))  # (S, F, k)
-        fixed = np.where(face == 1, low[:, None, :], np.where(face == 2, high[:, None, :], 0.0))
-        a = matrix[:, None, :, :] * free[:, :, None, :]  # free columns, (S, F, m, k)
-        system = np.zeros((count, face.shape[0], m + k, m + k))
-        system[..., rows, rows] = root
-        system[..., :m, m:] = a
-        system[..., m:, :m] = np.swapaxes(a, -1, -2)
-        system[..., columns, columns] = np.where(free, -root, 1.0)  # a fixed entry's pin
-        transposed = np.swapaxes(matrix, -1, -2)[:, None, :, :]  # (S, 1, k, m)
-        rhs = np.concatenate((target[:, None, :] - (fixed[..., None, :] @ transposed)[..., 0, :],
-                              fixed), axis=-1)  # fmt: skip
-        x = np.linalg.solve(system, rhs[..., None])[..., m:, 0]
-        x = np.where(free, x, fixed)
-        inside = np.all((x >= low[:, None, :]) & (x <= high[:, None, :]), axis=-1)
-        residual = (x[..., None, :] @ transposed)[..., 0, :] - target[:, None, :]
-        value = (residual * residual).sum(axis=-1) + weight * (x * x).sum(axis=-1)
-        value = np.where(inside, value, np.inf)
-        i = np.argmin(value, axis=1)
-        chosen = value[np.arange(count), i]
-        better = chosen < best_value
-        best[better] = x[np.arange(count), i][better]
-        best_value[better] = chosen[better]
+        system, fixed, free = _face_systems(matrix, low, high, weight, face)
+        x = np.linalg.solve(system, _face_rhs(matrix, target, fixed)[..., None])[..., m:, 0]
+        _keep_best(np.where(free, x, fixed), matrix, target, low, high, weight, best, best_value)
     return best
+
+
+def _face_systems(
+    matrix: np.ndarray, low: np.ndarray, high: np.ndarray, weight: float, face: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Each problem's augmented system on each face (S, F, m+k, m+k), the fixed entries'
+    values (S, F, k) and which entries are free (S, F, k)."""
+    count, m, k = matrix.shape
+    root = math.sqrt(weight)
+    rows, columns = np.arange(m), m + np.arange(k)
+    free = np.broadcast_to(face == 0, (count, *face.shape))  # (S, F, k)
+    fixed = np.where(face == 1, low[:, None, :], np.where(face == 2, high[:, None, :], 0.0))
+    a = matrix[:, None, :, :] * free[:, :, None, :]  # free columns, (S, F, m, k)
+    system = np.zeros((count, face.shape[0], m + k, m + k))
+    system[..., rows, rows] = root
+    system[..., :m, m:] = a
+    system[..., m:, :m] = np.swapaxes(a, -1, -2)
+    system[..., columns, columns] = np.where(free, -root, 1.0)  # a fixed entry's pin
+    return system, fixed, free
+
+
+def _face_rhs(matrix: np.ndarray, target: np.ndarray, fixed: np.ndarray) -> np.ndarray:
+    """The augmented systems' right-hand sides (b − A_c x_c, x_c), (S, F, m+k)."""
+    transposed = np.swapaxes(matrix, -1, -2)[:, None, :, :]  # (S, 1, k, m)
+    rest = target[:, None, :] - (fixed[..., None, :] @ transposed)[..., 0, :]
+    return np.concatenate((rest, fixed), axis=-1)
+
+
+def _keep_best(
+    x: np.ndarray,
+    matrix: np.ndarray,
+    target: np.ndarray,
+    low: np.ndarray,
+    high: np.ndarray,
+    weight: float,
+    best: np.ndarray,
+    best_value: np.ndarray,
+) -> None:
+    """Update ``best`` (S, k) and ``best_value`` (S,) with the feasible face minimiser x
+    (S, F, k) of least objective, where it is lower."""
+    count = matrix.shape[0]
+    transposed = np.swapaxes(matrix, -1, -2)[:, None, :, :]
+    inside = np.all((x >= low[:, None, :]) & (x <= high[:, None, :]), axis=-1)
+    residual = (x[..., None, :] @ transposed)[..., 0, :] - target[:, None, :]
+    value = (residual * residual).sum(axis=-1) + weight * (x * x).sum(axis=-1)
+    value = np.where(inside, value, np.inf)
+    i = np.argmin(value, axis=1)
+    chosen = value[np.arange(count), i]
+    better = chosen < best_value
+    best[better] = x[np.arange(count), i][better]
+    best_value[better] = chosen[better]
 
 
 def chamber_pressures(
@@ -175,7 +206,8 @@ def tendon_tensions(tendons: Tendons, q: np.ndarray, tau: np.ndarray) -> np.ndar
     T̄ max|G|, T̄ the largest tension_max, ε = :data:`LEAST_PRESSURE`): a cable only pulls,
     so antagonistic and redundant tendons resolve to the least tensions that give τ (a
     slack tendon where the other side pulls), and a τ they cannot give is met as closely
-    as the box allows.
+    as the box allows. Solved by the faces of the box as :func:`bounded_least_squares`;
+    G is constant, so each face's augmented system is inverted once per set of tendons.
 
     Args:
         tendons: the tendons, sized for the arm.
@@ -186,17 +218,32 @@ def tendon_tensions(tendons: Tendons, q: np.ndarray, tau: np.ndarray) -> np.ndar
         The tension commands, shape (m,).
     """
     del q
+    faces = _tendon_faces(tendons)
+    matrix, high, t_scale, tau_scale, inverse, fixed, free = faces
+    k = matrix.shape[2]
+    target = (np.asarray(tau, dtype=float) / tau_scale)[None]
+    x = (inverse @ _face_rhs(matrix, target, fixed)[..., None])[..., -k:, 0]
+    best, value = np.zeros((1, k)), np.full(1, np.inf)
+    _keep_best(np.where(free, x, fixed), matrix, target, np.zeros((1, k)), high, LEAST_PRESSURE,
+               best, value)  # fmt: skip
+    result: np.ndarray = np.clip(best[0] * t_scale, 0.0, high[0] * t_scale)
+    return result
+
+
+@functools.lru_cache(maxsize=16)
+def _tendon_faces(tendons: Tendons) -> tuple[Any, ...]:
+    """The scaled problem of :func:`tendon_tensions` for these tendons and its faces'
+    inverted augmented systems (one problem, 3^m faces)."""
     G = tendons.moment_arms()
-    high = tendons.command(np.full(tendons.n_tendons, np.inf))
-    t_scale = float(np.max(high))
+    t_max = tendons.command(np.full(tendons.n_tendons, np.inf))
+    t_scale = float(np.max(t_max))
     block = G * t_scale
     tau_scale = float(np.max(np.abs(block)))
-    answer = bounded_least_squares(
-        (block / tau_scale)[None], (np.asarray(tau, dtype=float) / tau_scale)[None],
-        np.zeros((1, G.shape[1])), (high / t_scale)[None], LEAST_PRESSURE,
-    )[0]  # fmt: skip
-    result: np.ndarray = np.clip(answer * t_scale, 0.0, high)
-    return result
+    matrix = (block / tau_scale)[None]
+    high = (t_max / t_scale)[None]
+    low = np.zeros_like(high)
+    system, fixed, free = _face_systems(matrix, low, high, LEAST_PRESSURE, _faces(G.shape[1]))
+    return matrix, high, t_scale, tau_scale, np.linalg.inv(system), fixed, free
 
 
 class InverseActuator:

@@ -172,6 +172,7 @@ def test_quick_run_has_every_part(results: dict[str, Any]) -> None:
         "env_steps",
         "batch",
         "pneumatic",
+        "tendon",
         "spatial",
         "contact",
         "nmpc",
@@ -303,10 +304,12 @@ def test_quick_run_contact(results: dict[str, Any]) -> None:
         assert evaluation[key]["median_s"] > 0.0
 
 
-def test_quick_run_pneumatic_ramp(results: dict[str, Any]) -> None:
-    """The pneumatic ramp on both paths: the default integrator, the same run to round-off
-    (tests/model/test_actuated_core.py), accurate to the 1 µm criterion, against 4x finer DP5."""
-    pneumatic = results["pneumatic"]
+@pytest.mark.parametrize("part", ["pneumatic", "tendon"])
+def test_quick_run_pneumatic_ramp(results: dict[str, Any], part: str) -> None:
+    """The pneumatic and the tendon ramps on both paths: the default integrator, the same
+    run to round-off (tests/model/test_actuated_core.py, test_tendons.py), accurate to the
+    1 µm criterion, against 4x finer DP5."""
+    pneumatic = results[part]
     compiled, numpy = pneumatic["compiled"], pneumatic["numpy"]
     assert (compiled["backend"], numpy["backend"]) == ("compiled", "numpy")
     assert compiled["integrator"] == numpy["integrator"] == DEFAULT_INTEGRATOR
@@ -385,6 +388,13 @@ def test_the_bench_pneumatic_arm_is_the_model_file() -> None:
 
     models = Path(__file__).resolve().parents[2] / "models"
     assert load_arm(models / "pneumatic_finger.toml") == PNEUMATIC_ARM
+
+
+def test_the_bench_tendon_arm_is_the_model_file() -> None:
+    from softmpc.bench.scenarios import TENDON_ARM
+
+    models = Path(__file__).resolve().parents[2] / "models"
+    assert load_arm(models / "tendon_finger.toml") == TENDON_ARM
 
 
 def test_quick_run_checks_every_target(results: dict[str, Any]) -> None:

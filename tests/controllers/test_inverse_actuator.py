@@ -80,7 +80,7 @@ def test_a_valve_has_no_static_map(dyn: CurvatureDynamics) -> None:
     with pytest.raises(
         SoftMPCTypeError,
         match=r"InverseActuator needs an actuator with a static map from command to torque "
-        r"\(IdealTorque or PressureLag\), got ValveChamber",
+        r"\(IdealTorque, PressureLag or Tendons\), got ValveChamber",
     ):
         InverseActuator(Fixed([0.0, 0.0]), Plant(dyn, ValveChamber()))
 

@@ -391,3 +391,89 @@ def test_the_simulated_device_takes_tendons_with_friction() -> None:
     stepper = FixedStep.choose(plant, 2e-3, np.zeros(2), safe)
     assert stepper.spectral_radius is not None
     assert 0.9 < stepper.spectral_radius < 1.0
+
+
+def _core_cases() -> dict[str, tuple[softmpc.SoftArm, Tendons]]:
+    return {
+        "planar, friction and lag": (
+            PAPER,
+            Tendons(
+                [[0.006, 0.0], [-0.006, 0.0], [0.006, 0.006], [-0.005, -0.004]],
+                friction=[0.3, 0.0, 0.2, 0.4], tau=0.02, tension_max=[8.0, 9.0, 10.0, 7.0],
+            ),
+        ),
+        "planar, frictionless": (PAPER, Tendons([[0.005, 0.005], [-0.005, 0.0]])),
+        "spatial, friction": (
+            SPATIAL,
+            Tendons([[(0.004, 0.0), (0.003, 0.001)], [(-0.002, 0.003), (0.0, 0.0)]], friction=0.3),
+        ),
+    }  # fmt: skip
+
+
+def _random_point(plant: softmpc.Plant, rng: np.random.Generator) -> tuple:
+    tendons = plant.actuator
+    n, m = plant.n, tendons.n_tendons
+    q = rng.uniform(0.05, 0.7, n) * rng.choice([-1.0, 1.0], n)
+    dq = rng.uniform(0.2, 1.0, n) * rng.choice([-1.0, 1.0], n)
+    parts = [rng.uniform(0.0, 8.0, m)] if tendons.has_lag else []
+    if tendons.has_friction:
+        parts.append(rng.uniform(-1.2, 1.2, m))  # beyond ±1 too (σ is clipped)
+    z = np.concatenate(parts) if parts else np.zeros(0)
+    u = rng.uniform(-2.0, 12.0, m)  # beyond [0, tension_max] too
+    return q, dq, z, u
+
+
+@pytest.mark.parametrize("case", list(_core_cases()))
+def test_the_cores_tendons_are_the_python_ones(case: str, rng) -> None:
+    """The compiled core's tendons: τ and ż equal the Python class's to 1e-13, and the
+    core's plant Jacobians (f, A, B, what its exprb43 takes) Plant.derivative_jacobians'
+    (the Python jacobians) to 1e-10 of each block's size, at random states."""
+    from softmpc.model.backends import backend_status
+
+    if not backend_status()[0]:
+        pytest.skip("the compiled core is not built")
+    arm, tendons = _core_cases()[case]
+    plant = softmpc.Plant(softmpc.CurvatureDynamics(arm), tendons)
+    compiled = plant.compiled()
+    assert compiled is not None
+    core = compiled.actuator
+    assert (core.n_states, core.n_inputs) == (plant.n_z, plant.n_u)
+    n = plant.n
+    for _ in range(10):
+        q, dq, z, u = _random_point(plant, rng)
+        tau = plant.actuator.torque(q, z, u)
+        np.testing.assert_allclose(core.torque(q, z, u), tau, rtol=1e-13, atol=1e-15)
+        dz = plant.actuator.state_derivative(q, dq, z, u)
+        np.testing.assert_allclose(core.state_derivative(q, dq, z, u), dz, rtol=1e-13, atol=1e-12)
+        x = np.concatenate((q, dq, z))
+        f, A, B = compiled.core.plant_jacobians(x, u, compiled.actuator)
+        f_ref, A_ref, B_ref = plant.derivative_jacobians(x, u)
+        np.testing.assert_allclose(f, f_ref, rtol=0, atol=1e-12 * np.abs(f_ref).max())
+        for block in (slice(n, 2 * n), slice(2 * n, None)):
+            for got, want in ((A, A_ref), (B, B_ref)):
+                scale = float(np.abs(want[block]).max(initial=0.0))
+                np.testing.assert_allclose(got[block], want[block], rtol=0, atol=1e-10 * scale)
+
+
+def test_the_tendon_finger_runs_in_the_core_as_on_the_numpy_backend() -> None:
+    """The paper's MPC through the tendon finger's four tendons (μ = 0.1), 0.5 s of the
+    ramp: the compiled core's periods and the NumPy backend's give the same curvatures to
+    1e-7 rad."""
+    from pathlib import Path
+
+    from softmpc.controllers import plant_controller
+    from softmpc.io.arm_file import load_arm
+    from softmpc.model.backends import backend_status
+    from softmpc.references import paper_ramp
+
+    if not backend_status()[0]:
+        pytest.skip("the compiled core is not built")
+    arm = load_arm(Path(__file__).parents[2] / "models" / "tendon_finger.toml")
+    runs = []
+    for backend in ("compiled", "numpy"):
+        plant = softmpc.Plant(softmpc.CurvatureDynamics(arm, backend=backend))
+        assert (plant.compiled() is not None) == (backend == "compiled")
+        controller = plant_controller("mpc", plant, dt=1e-3)
+        runs.append(softmpc.simulate(plant, controller, paper_ramp, t_final=0.5))
+    np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=1e-7)
+    assert np.abs(runs[0].q).max() > 0.1

@@ -1,6 +1,6 @@
 // The actuators the period integrators can drive (softmpc/model/actuators/: the Python
 // classes are the reference, tests/test_actuated_core.py compares the two): the pressure
-// lag, the ideal pressure source and the valve-fed chamber, the same formulas.
+// lag, the ideal pressure source, the valve-fed chamber and tendons, the same formulas.
 #pragma once
 
 #include <algorithm>
@@ -18,7 +18,7 @@ namespace softmpc::core {
 // An actuator of n segments: its state z (the plant's x = (q, q̇, z), plant.hpp) and the
 // torque on the segments' coordinates. Its parameters, one per chamber (or per segment), come
 // from the Python actuator's core_parameters() through softmpc.model.plant.Plant.
-enum class ActuatorKind { kPressureLag, kPressureSource, kValveChamber };
+enum class ActuatorKind { kPressureLag, kPressureSource, kValveChamber, kTendons };
 
 class ActuatorModel {
  public:
@@ -32,9 +32,17 @@ class ActuatorModel {
   // polytropic_index, gas_rt, atmosphere, each per segment; see valve_chamber.py), or the
   // same around spatial segments: gain empty, the other eight per chamber (m of them), then
   // the chamber map G and the chamber directions S (n x m each, row-major): τ = G (p − p_atm)
-  // and chamber i's bending coordinate s_i = S[:, i] · q (its volume V₀ + V_q s_i).
+  // and chamber i's bending coordinate s_i = S[:, i] · q (its volume V₀ + V_q s_i); or
+  // "tendons" (tendons.py, eqs. (T1)-(T3)): the moment arms G (n x m, row-major), whether
+  // tendon j runs through segment i (m x segments, row-major, 0 or 1), each segment's
+  // number of coordinates (1 planar: its wrap |q|; 2 or 3 spatial: |b|), μ and
+  // tension_max per tendon, and (tau, slip_length).
   ActuatorModel(const std::string& kind, int n, const std::vector<Vector>& parameters) : n_(n) {
     if (n < 1) throw std::invalid_argument("n must be >= 1, got " + std::to_string(n));
+    if (kind == "tendons") {
+      init_tendons(parameters);
+      return;
+    }
     std::size_t expected = 0;
     if (kind == "pressure_lag" || kind == "pressure_source") {
       kind_ = kind == "pressure_lag" ? ActuatorKind::kPressureLag : ActuatorKind::kPressureSource;
@@ -44,7 +52,8 @@ class ActuatorModel {
       expected = 9;
     } else {
       throw std::invalid_argument(
-          "actuator kind must be pressure_lag, pressure_source or valve_chamber, got " + kind);
+          "actuator kind must be pressure_lag, pressure_source, valve_chamber or tendons, got " +
+          kind);
     }
     const bool valve = kind_ == ActuatorKind::kValveChamber;
     const std::size_t mapped_arrays = expected + (valve ? 2 : 1);
@@ -85,6 +94,10 @@ class ActuatorModel {
 
   // τ(q, z, u) [N·m] into tau (n entries).
   void torque(const double* q, const double* z, const double* u, double* tau) {
+    if (kind_ == ActuatorKind::kTendons) {
+      tendon_torque(q, z, u, tau, nullptr, nullptr);
+      return;
+    }
     const Vector &g = params_[0], &g_q = params_[1];
     const double* p = z;  // the chambers' (gauge) pressures: z, or p_cmd without a lag
     if (kind_ == ActuatorKind::kPressureSource) {
@@ -109,6 +122,18 @@ class ActuatorModel {
   void state_derivative(const double* q, const double* dq, const double* z, const double* u,
                         double* dz) {
     if (kind_ == ActuatorKind::kPressureSource) return;
+    if (kind_ == ActuatorKind::kTendons) {
+      const int m = inputs_, lag = tendon_lag_ ? m : 0;
+      const Vector& t_max = params_[4];
+      for (int j = 0; j < lag; ++j)
+        dz[j] = (std::clamp(u[j], 0.0, t_max[j]) - z[j]) / params_[5][0];
+      if (!tendon_friction_) return;
+      for (int j = 0; j < m; ++j) {
+        const double v = map_.col(j).dot(Eigen::Map<const Vector>(dq, n_));
+        dz[lag + j] = params_[3][j] > 0.0 ? (v - std::abs(v) * z[lag + j]) / params_[5][1] : 0.0;
+      }
+      return;
+    }
     if (kind_ == ActuatorKind::kPressureLag) {  // ṗ = (p_cmd − p) / T, T_up or T_down
       const Vector &tau_up = params_[4], &tau_down = params_[5];
       command(u, pressure_.data());
@@ -133,7 +158,7 @@ class ActuatorModel {
   }
 
   // The partial derivatives of torque() and state_derivative() at (q, q̇, z, u): ∂τ/∂q
-  // (diagonal, n; 0 with a chamber map or a valve), ∂τ/∂z (n x n_states), ∂τ/∂u (n x
+  // (n x n; diagonal but for tendons with friction, 0 with a chamber map or a valve), ∂τ/∂z (n x n_states), ∂τ/∂u (n x
   // n_inputs), ∂ż/∂q and ∂ż/∂q̇ (n_states x n; 0 but for the valve-fed chamber, whose volume
   // follows its bending), ∂ż/∂z (diagonal, n_states) and ∂ż/∂u (n_states x n_inputs). At a
   // kink the derivative from inside the command's range (a command at p_min or p_max
@@ -141,10 +166,10 @@ class ActuatorModel {
   // there); the valve's as valve_chamber.py's jacobians() (at u = 0 the mean of the two
   // sides' slopes).
   void jacobians(const double* q, const double* dq, const double* z, const double* u,
-                 Vector& dtau_dq, Matrix& dtau_dz, Matrix& dtau_du, Matrix& dz_dq,
+                 Matrix& dtau_dq, Matrix& dtau_dz, Matrix& dtau_du, Matrix& dz_dq,
                  Matrix& dz_ddq, Vector& dz_dz, Matrix& dz_du) {
     const Vector &g = params_[0], &g_q = params_[1], &p_min = params_[2], &p_max = params_[3];
-    dtau_dq.setZero(n_);
+    dtau_dq.setZero(n_, n_);
     dtau_dz.setZero(n_, states_);
     dtau_du.setZero(n_, inputs_);
     dz_dq.setZero(states_, n_);
@@ -155,6 +180,10 @@ class ActuatorModel {
       valve_jacobians(q, dq, z, u, dtau_dz, dz_dq, dz_ddq, dz_dz, dz_du);
       return;
     }
+    if (kind_ == ActuatorKind::kTendons) {
+      tendon_jacobians(q, dq, z, u, dtau_dq, dtau_dz, dtau_du, dz_ddq, dz_dz, dz_du);
+      return;
+    }
     command(u, pressure_.data());
     const double* p = kind_ == ActuatorKind::kPressureSource ? pressure_.data() : z;
     Matrix& pressures = kind_ == ActuatorKind::kPressureSource ? dtau_du : dtau_dz;
@@ -162,7 +191,7 @@ class ActuatorModel {
     for (int i = 0; i < n_ && !mapped_; ++i) {
       const double gain = g[i] + g_q[i] * q[i];
       const bool antagonistic = inputs_ != n_;
-      dtau_dq[i] = g_q[i] * (antagonistic ? p[i] - p[n_ + i] : p[i]);
+      dtau_dq(i, i) = g_q[i] * (antagonistic ? p[i] - p[n_ + i] : p[i]);
       pressures(i, i) = gain;
       if (antagonistic) pressures(i, n_ + i) = -gain;
     }
@@ -180,6 +209,159 @@ class ActuatorModel {
   }
 
  private:
+  // Tendons (tendons.py): the parameters checked, G in map_, the wraps' rows.
+  void init_tendons(const std::vector<Vector>& parameters) {
+    kind_ = ActuatorKind::kTendons;
+    if (parameters.size() != 6)
+      throw std::invalid_argument("tendons take 6 parameter arrays, got " +
+                                  std::to_string(parameters.size()));
+    params_ = parameters;
+    const int m = static_cast<int>(params_[3].size());
+    const int segments = static_cast<int>(params_[2].size());
+    if (m < 1 || params_[4].size() != m || params_[5].size() != 2)
+      throw std::invalid_argument("tendons: mu and tension_max need one entry per tendon, and "
+                                  "(tau, slip_length) two");
+    if (params_[0].size() != static_cast<Eigen::Index>(n_) * m || !params_[0].allFinite())
+      throw std::invalid_argument("tendons: the moment arms must have n x m finite entries");
+    if (params_[1].size() != static_cast<Eigen::Index>(m) * segments)
+      throw std::invalid_argument("tendons: the routing must have m x segments entries");
+    int rows = 0;
+    for (int i = 0; i < segments; ++i) {
+      const int c = static_cast<int>(params_[2][i]);
+      if (c < 1 || c > 3) throw std::invalid_argument("tendons: a segment has 1 to 3 coordinates");
+      segment_start_.push_back(rows);
+      rows += c;
+    }
+    if (rows != n_) throw std::invalid_argument("tendons: the segments' coordinates must sum to n");
+    segment_start_.push_back(rows);
+    map_ = Eigen::Map<const Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+        params_[0].data(), n_, m);
+    inputs_ = m;
+    tendon_lag_ = params_[5][0] > 0.0;
+    tendon_friction_ = (params_[3].array() > 0.0).any();
+    states_ = m * (static_cast<int>(tendon_lag_) + static_cast<int>(tendon_friction_));
+    pressure_.setZero(m);
+    mean_.setZero(m, segments);
+    slope_.setZero(m, segments);
+    wrap_.setZero(segments);
+  }
+
+  // The wraps θ_i (|q_i| planar, |b_i| spatial) into wrap_.
+  void tendon_wraps(const double* q) {
+    const auto segments = static_cast<int>(wrap_.size());
+    for (int i = 0; i < segments; ++i) {
+      const int r = segment_start_[i];
+      wrap_[i] = segment_start_[i + 1] - r == 1 ? std::abs(q[r]) : std::hypot(q[r], q[r + 1]);
+    }
+  }
+
+  // τ (T3) into tau; with dtau_dq and dtau_dsigma (not null) also their derivatives
+  // (n x n, n x m). The tensions T into pressure_.
+  void tendon_torque(const double* q, const double* z, const double* u, double* tau,
+                     Matrix* dtau_dq, Matrix* dtau_dsigma) {
+    const int m = inputs_, lag = tendon_lag_ ? m : 0;
+    const auto segments = static_cast<int>(wrap_.size());
+    for (int j = 0; j < m; ++j) pressure_[j] = lag ? z[j] : std::clamp(u[j], 0.0, params_[4][j]);
+    Eigen::Map<Vector> out(tau, n_);
+    if (!tendon_friction_) {
+      out.noalias() = map_ * pressure_;
+      return;
+    }
+    tendon_wraps(q);
+    out.setZero();
+    for (int j = 0; j < m; ++j) {
+      const double sigma = std::clamp(z[lag + j], -1.0, 1.0);
+      const double a = params_[3][j] * sigma;
+      double before = 0.0;
+      for (int i = 0; i < segments; ++i) {
+        if (params_[1][j * segments + i] == 0.0) {
+          mean_(j, i) = slope_(j, i) = 0.0;
+          continue;
+        }
+        const double x = a * wrap_[i], lead = std::exp(-a * before);
+        mean_(j, i) = lead * mean_factor(x);
+        slope_(j, i) = lead * mean_factor_slope(x);
+        for (int r = segment_start_[i]; r < segment_start_[i + 1]; ++r)
+          out[r] += map_(r, j) * mean_(j, i) * pressure_[j];
+        if (dtau_dsigma != nullptr && std::abs(z[lag + j]) <= 1.0) {
+          const double dc_da = -before * mean_(j, i) + wrap_[i] * slope_(j, i);
+          for (int r = segment_start_[i]; r < segment_start_[i + 1]; ++r)
+            (*dtau_dsigma)(r, j) = map_(r, j) * dc_da * params_[3][j] * pressure_[j];
+        }
+        if (dtau_dq != nullptr) {
+          // ∂c_ji/∂θ_k: −a c_ji for k < i, a e^(−a B_i) φ'(a θ_i) for k = i; times ∂θ_k/∂q
+          for (int k = 0; k <= i; ++k) {
+            const double dc = k == i ? a * slope_(j, i) : -a * mean_(j, i);
+            const int s = segment_start_[k];
+            double weight = 0.0;
+            for (int r = segment_start_[i]; r < segment_start_[i + 1]; ++r) {
+              weight = map_(r, j) * dc * pressure_[j];
+              if (segment_start_[k + 1] - s == 1) {
+                (*dtau_dq)(r, s) += weight * static_cast<double>((q[s] > 0.0) - (q[s] < 0.0));
+              } else if (wrap_[k] > 0.0) {
+                (*dtau_dq)(r, s) += weight * q[s] / wrap_[k];
+                (*dtau_dq)(r, s + 1) += weight * q[s + 1] / wrap_[k];
+              }
+            }
+          }
+        }
+        before += wrap_[i];
+      }
+    }
+  }
+
+  void tendon_jacobians(const double* q, const double* dq, const double* z, const double* u,
+                        Matrix& dtau_dq, Matrix& dtau_dz, Matrix& dtau_du, Matrix& dz_ddq,
+                        Vector& dz_dz, Matrix& dz_du) {
+    const int m = inputs_, lag = tendon_lag_ ? m : 0;
+    const auto segments = static_cast<int>(wrap_.size());
+    sigma_jacobian_.setZero(n_, m);
+    tendon_torque(q, z, u, scratch_tau(), &dtau_dq, &sigma_jacobian_);
+    // ∂τ/∂T: G with each segment's mean factor
+    tension_map_ = map_;
+    if (tendon_friction_) {
+      for (int j = 0; j < m; ++j)
+        for (int i = 0; i < segments; ++i)
+          for (int r = segment_start_[i]; r < segment_start_[i + 1]; ++r)
+            tension_map_(r, j) = map_(r, j) * mean_(j, i);
+    }
+    for (int j = 0; j < m; ++j) {
+      const double passes = u[j] > 0.0 && u[j] < params_[4][j] ? 1.0 : 0.0;
+      if (lag) {
+        dtau_dz.col(j) = tension_map_.col(j);
+        dz_dz[j] = -1.0 / params_[5][0];
+        dz_du(j, j) = passes / params_[5][0];
+      } else {
+        dtau_du.col(j) = tension_map_.col(j) * passes;
+      }
+    }
+    if (!tendon_friction_) return;
+    dtau_dz.rightCols(m) = sigma_jacobian_;
+    for (int j = 0; j < m; ++j) {
+      if (params_[3][j] <= 0.0) continue;
+      const double v = map_.col(j).dot(Eigen::Map<const Vector>(dq, n_));
+      const double sigma = z[lag + j];
+      const double sign = static_cast<double>((v > 0.0) - (v < 0.0));
+      dz_ddq.row(lag + j) = (1.0 - sign * sigma) / params_[5][1] * map_.col(j).transpose();
+      dz_dz[lag + j] = -std::abs(v) / params_[5][1];
+    }
+  }
+
+  double* scratch_tau() {
+    scratch_.resize(n_);
+    return scratch_.data();
+  }
+
+  // (1 − e^(−x)) / x and its slope (e^(−x) (1 + x) − 1) / x², by their series near 0.
+  static double mean_factor(double x) {
+    if (std::abs(x) < 1e-6) return 1.0 - 0.5 * x + x * x / 6.0;
+    return -std::expm1(-x) / x;
+  }
+  static double mean_factor_slope(double x) {
+    if (std::abs(x) < 1e-4) return -0.5 + x / 3.0 - x * x / 8.0;
+    return (std::exp(-x) * (1.0 + x) - 1.0) / (x * x);
+  }
+
   // The valve-fed chambers' part of jacobians(): ∂τ/∂z = G (or diag g), and each chamber's
   // ṗ = (n / V) (R T ṁ − p V_q ṡ) differentiated through V = V₀ + V_q s and ṁ.
   void valve_jacobians(const double* q, const double* dq, const double* z, const double* u,
@@ -268,6 +450,10 @@ class ActuatorModel {
 
   ActuatorKind kind_;
   bool mapped_ = false;  // the torque through the chamber map G (map_)
+  bool tendon_lag_ = false, tendon_friction_ = false;
+  std::vector<int> segment_start_;  // tendons: each segment's first coordinate, then n
+  Matrix mean_, slope_, tension_map_, sigma_jacobian_;  // tendons: per (tendon, segment)
+  Vector wrap_, scratch_;
   Matrix map_, directions_;  // G, and S of valve-fed chambers (chamber_coordinate())
   int n_, inputs_, states_;
   std::vector<Vector> params_;

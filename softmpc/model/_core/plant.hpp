@@ -201,7 +201,7 @@ class Plant {
     const auto m_inv_soft = m_inv_.rightCols(soft);
     if (actuator_ != nullptr) {
       actuator_->state_derivative(q + nr_, dq + nr_, z, u + nr_, f.data() + 2 * n_);
-      A.block(n_, nr_, n_, soft) += m_inv_soft * dtau_dq_.asDiagonal();
+      A.block(n_, nr_, n_, soft) += m_inv_soft * dtau_dq_;
       A.block(n_, 2 * n_, n_, za_) = m_inv_soft * dtau_dz_;
       A.block(2 * n_, nr_, za_, soft) = dz_dq_;
       A.block(2 * n_, n_ + nr_, za_, soft) = dz_ddq_;
@@ -243,7 +243,8 @@ class Plant {
   Contacts* contacts_ = nullptr;            // the arm's contacts (drive()), or none
   int za_ = 0;                              // the actuator's n_states()
   // jacobians()' work: q̈, ∂q̈/∂q, ∂q̈/∂q̇, M⁻¹, the actuator's and the branches' derivatives.
-  Vector ddq_, dtau_dq_, dz_dz_;
+  Vector ddq_, dz_dz_;
+  Matrix dtau_dq_;
   Matrix d_q_, d_dq_, m_inv_, dtau_dz_, dtau_du_, dz_dq_, dz_ddq_, dz_du_;
   Matrix branch_tau_q_, branch_tau_w_, branch_dw_q_, branch_dw_w_;
 };

@@ -362,6 +362,24 @@ class Tendons(SegmentActuator):
             out[start:stop] = per_segment[:, i]
         return out
 
+    def core_parameters(self) -> tuple[str, tuple[np.ndarray, ...]]:
+        """These tendons as the compiled core drives them (``_dynamics_core.Actuator``):
+        ``"tendons"`` and (G (n x m) flattened row by row, the routing (m x segments, 0 or
+        1) flattened, each segment's number of coordinates, μ and tension_max per tendon,
+        (tau, slip_length)).
+
+        Raises:
+            InvalidParameterError: the actuator is not sized (see :meth:`for_arm`).
+        """
+        return "tendons", (
+            self._G.ravel().copy(),
+            self._routed_mask.astype(float).ravel(),
+            np.array([float(c) for _, c in self.segment_layout]),
+            self._mu.copy(),
+            self._t_max.copy(),
+            np.array([self.tau, self.slip_length]),
+        )
+
     # The actuator protocol --------------------------------------------------------
 
     def initial_state(self) -> np.ndarray:
