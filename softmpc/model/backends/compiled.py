@@ -175,7 +175,7 @@ def core_actuator(kind: str, n: int, parameters: Sequence[np.ndarray]) -> Any:
 
     Args:
         kind: ``"ideal_torque"`` (the core's plant without an actuator, u = τ),
-            ``"pressure_lag"``, ``"pressure_source"`` or ``"valve_chamber"``.
+            ``"pressure_lag"``, ``"pressure_source"``, ``"valve_chamber"`` or ``"tendons"``.
         n: number of coordinates it drives (the arm's, after the rigid joints).
         parameters: the actuator's parameter arrays, as its ``core_parameters()`` gives them.
 
