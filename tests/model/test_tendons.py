@@ -9,14 +9,14 @@ import math
 
 import numpy as np
 import pytest
+from contact_statics import ArmData, energy
 from scipy.optimize import minimize, root
+from spatial_helpers import reference
 
 import softmpc
 from softmpc.errors import InvalidParameterError, ShapeError
 from softmpc.model.actuators.tendons import Tendons
 from softmpc.references import constant
-from tests.support.contact_statics import ArmData, energy
-from tests.support.spatial_helpers import reference
 
 PAPER = softmpc.PAPER_ARM
 SPATIAL = softmpc.SoftArm(
