@@ -495,7 +495,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         T,
         r"ActuatorMPC needs a plant with PressureLag chambers \(pressure commands\), got "
         r"ValveChamber \(a valve: close a pressure loop around it and give this controller the "
-        r"loop's equivalent PressureLag\)",
+        r"loop's equivalent PressureLag; tendons: run a torque controller through their "
+        r"inverse map, e\.g\. --controller mpc\)",
     ),
     ("ActuatorMPC", "step a whole number of periods"): (
         InvalidParameterError,
@@ -595,9 +596,9 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("InverseActuator", "actuator with a static map"): (
         SoftMPCTypeError,
         T,
-        r"InverseActuator needs an actuator with a static map from command to torque \(IdealTorque "
-        r"or PressureLag\), got ValveChamber \(its command sets a flow: close a pressure loop "
-        r"around it first\)",
+        r"InverseActuator needs an actuator with a static map from command to torque \(IdealTorque, "
+        r"PressureLag or Tendons\), got ValveChamber \(its command sets a flow: close a pressure "
+        r"loop around it first\)",
     ),
     ("PID", "gains >= 0"): (InvalidParameterError, V, r"kp must be >= 0, got \[-4\.0\]"),
     ("PID", "gains finite"): (NonFiniteError, V, r"ki must be finite, got \[inf\]"),
@@ -861,7 +862,7 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         ConfigError,
         V,
         r"unknown key 'gravity_vector'; did you mean 'gravity'\? \(valid keys: environment, "
-        r"gravity, segments\)",
+        r"gravity, segments, tendons\)",
     ),
     ("arm file", "required fields present"): (
         ConfigError,
