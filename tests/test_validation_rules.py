@@ -596,9 +596,9 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("InverseActuator", "actuator with a static map"): (
         SoftMPCTypeError,
         T,
-        r"InverseActuator needs an actuator with a static map from command to torque \(IdealTorque, "
-        r"PressureLag or Tendons\), got ValveChamber \(its command sets a flow: close a pressure "
-        r"loop around it first\)",
+        r"InverseActuator needs an actuator with a static map from command to torque "
+        r"\(IdealTorque, PressureLag or Tendons\), got ValveChamber \(its command sets a flow: "
+        r"close a pressure loop around it first\)",
     ),
     ("PID", "gains >= 0"): (InvalidParameterError, V, r"kp must be >= 0, got \[-4\.0\]"),
     ("PID", "gains finite"): (NonFiniteError, V, r"ki must be finite, got \[inf\]"),
