@@ -15,6 +15,14 @@ state x₀ (p from the pressure sensors ``z``, or from the controller's own esti
 eqs. (S14)-(S15), and q all the arm's coordinates (bx, by[, e]) per segment)
     ṗ = Λ (p_cmd − p),   Λ = diag(1 / T_i),  T_i = T_up if the last command > p_i else T_down
 
+Tendons (:class:`~softmpc.Tendons`) take the same form with p their tensions [N]: G the
+tension map ∂τ/∂T of eq. (T3) at q₀ and the friction states σ measured (or estimated, below),
+Λ = 1/tau with a lag, p = the command without, and the box [0, tension_max] (a cable only
+pulls). The friction states are held at σ₀ over the horizon (the Dahl model (T2) is not
+smooth at rest, where the hysteresis lives); without a measured σ the controller steps
+eq. (T2) itself from the measured q̇, σ⁺ = s + (σ − s) e^(−|v| Δt / δ), s = sign v, with
+v = Gᵀq̇ the pull-in speeds held over the period.
+
 with q̈₀ the forward dynamics at x₀ and A_q, A_q̇ their central differences. This affine
 system, ẋ = A (x − x₀) + B p_cmd + c, is discretised exactly for a held command (zero-order
 hold, the exponential of the augmented matrix [[A, B, c], [0, 0, 0]]).
@@ -29,7 +37,7 @@ each interval are affine in U, Q = S U + f.
 Objective. With the reference sampled at the same instants, Q_d, and u₋₁ the last command:
 
     J(U) = w_q ‖Q − Q_d‖² + w_Δ Σ_j ‖u_j − u_{j−1}‖² + w_u ‖U‖²,
-    p_min ≤ u_j ≤ p_max,
+    p_min ≤ u_j ≤ p_max   (0 ≤ u_j ≤ tension_max for tendons),
 
 a box-constrained QP in U (:class:`~softmpc.controllers.box_qp.BoxQP`), warm-started from
 the previous plan shifted by one interval. The controller applies u₀ and re-plans at the
@@ -53,7 +61,7 @@ from softmpc.errors import (
     InvalidParameterError,
     SoftMPCTypeError,
 )
-from softmpc.model.actuators import PressureLag
+from softmpc.model.actuators import PressureLag, Tendons
 from softmpc.model.plant import Plant, as_plant
 
 __all__ = ["ActuatorMPC", "LinearModel"]
@@ -101,7 +109,8 @@ class ActuatorMPC:
     Args:
         plant: the controller's model of the plant: a :class:`~softmpc.Plant` (or a
             CurvatureDynamics whose arm carries one) with a
-            :class:`~softmpc.model.actuators.PressureLag` actuator. It may differ from the
+            :class:`~softmpc.model.actuators.PressureLag` or :class:`~softmpc.Tendons`
+            actuator. It may differ from the
             simulated plant (mismatch studies).
         dt: control period Δt [s]; the actuator's delay must be a whole number of them.
         horizon: N, the number of planned commands (≥ 1).
@@ -112,10 +121,14 @@ class ActuatorMPC:
             None: 1 on every angle and 0 on the elongations of spatial segments, which
             chambers that only push cannot hold apart from the bending (bending a
             segment needs a pressure difference, whose mean pressure stretches it).
-        rate_weight: w_Δ [1/Pa²], ≥ 0.
-        effort_weight: w_u [1/Pa²], ≥ 0 (w_Δ + w_u > 0 keeps the QP strictly convex). A
-            w_u > 0 biases the hold (it trades curvature error for lower pressure); it is
-            for antagonistic chambers, to prefer no co-contraction.
+        rate_weight: w_Δ [1/Pa²] (tendons: [1/N²]), ≥ 0. None: 1e-12 1/Pa² for chambers,
+            1e-4 1/N² for tendons (the same weight on a change of 1 % of a typical command:
+            10 kPa, 1 N).
+        effort_weight: w_u [1/Pa²] (tendons: [1/N²]), ≥ 0 (w_Δ + w_u > 0 keeps the QP
+            strictly convex). A w_u > 0 biases the hold (it trades curvature error for a
+            lower command); it is for antagonistic chambers and tendons, to prefer no
+            co-contraction. None: 0 for chambers, 1e-8 1/N² for tendons (the least-tension
+            rule among the tensions that track equally well, at a hold bias ~1e-5 rad).
         eps_abs: the QP solver's tolerance (> 0), see :class:`BoxQP`.
         max_iter: the QP solver's iteration limit (≥ 1).
 
@@ -125,12 +138,16 @@ class ActuatorMPC:
         dt: control period [s].
         last_objective: J at the returned plan of the last step (constant terms included),
             or None before the first step.
-        last_plan: the planned commands U of the last step, shape (N, n_u), [Pa], or None.
-        pressure_estimate: the controller's estimate of p [Pa] for the next step (used
-            when it is called without ``z``), shape (n_u,).
+        last_plan: the planned commands U of the last step, shape (N, n_u), [Pa] or [N],
+            or None.
+        pressure_estimate: the controller's estimate of p (pressures [Pa], tendons'
+            tensions [N]) for the next step (used when it is called without ``z``), shape
+            (n_u,).
+        friction_estimate: tendons' friction states σ (eq. (T2)) for the next step (used
+            when ``z`` does not give them), shape (m,); empty for chambers.
 
     Raises:
-        SoftMPCTypeError: the plant's actuator is not a PressureLag.
+        SoftMPCTypeError: the plant's actuator is neither PressureLag nor Tendons.
         InvalidParameterError: a non-positive period, horizon, step or weight, a step or
             delay that is not a whole number of periods.
     """
@@ -145,21 +162,24 @@ class ActuatorMPC:
         horizon: int = 20,
         step: float = 5e-3,
         tracking_weight: float | npt.ArrayLike | None = None,
-        rate_weight: float = 1e-12,
-        effort_weight: float = 0.0,
+        rate_weight: float | None = None,
+        effort_weight: float | None = None,
         eps_abs: float = 1e-9,
         max_iter: int = 1000,
     ) -> None:
         self.plant = as_plant(plant)
         actuator = self.plant.actuator
-        if not isinstance(actuator, PressureLag):
+        if not isinstance(actuator, PressureLag | Tendons):
             raise SoftMPCTypeError(
-                "ActuatorMPC needs a plant with PressureLag chambers (pressure commands), got "
-                f"{type(actuator).__name__} (a valve: close a pressure loop around it and "
-                "give this controller the loop's equivalent PressureLag; tendons: run a "
-                "torque controller through their inverse map, e.g. --controller mpc)"
+                "ActuatorMPC needs a plant with PressureLag chambers (pressure commands) or "
+                f"Tendons (tension commands), got {type(actuator).__name__} (a valve: close a "
+                "pressure loop around it and give this controller the loop's equivalent "
+                "PressureLag)"
             )
-        self.actuator: PressureLag = actuator
+        self.actuator: PressureLag | Tendons = actuator
+        self._inputs: _Inputs = (
+            _TendonInputs(actuator) if isinstance(actuator, Tendons) else _PressureInputs(actuator)
+        )
         self.n = self.plant.n
         self.dt = positive(dt, "dt", "s")
         self.horizon = positive_int(horizon, "horizon")
@@ -173,18 +193,25 @@ class ActuatorMPC:
         self.tracking_weight, self._weights = _tracking_weights(
             tracking_weight, self.n, self.horizon
         )
-        self.rate_weight = _non_negative(rate_weight, "rate_weight", "1/Pa²")
-        self.effort_weight = _non_negative(effort_weight, "effort_weight", "1/Pa²")
+        inputs = self._inputs
+        weight_unit = f"1/{inputs.unit}²"
+        self.rate_weight = _non_negative(
+            inputs.rate_weight if rate_weight is None else rate_weight, "rate_weight", weight_unit
+        )
+        self.effort_weight = _non_negative(
+            inputs.effort_weight if effort_weight is None else effort_weight,
+            "effort_weight",
+            weight_unit,
+        )
         if self.rate_weight + self.effort_weight <= 0.0:
             raise InvalidParameterError(
-                "rate_weight + effort_weight must be > 0 [1/Pa²] (a strictly convex QP), got "
-                f"rate_weight = {self.rate_weight!r} and effort_weight = {self.effort_weight!r}"
+                f"rate_weight + effort_weight must be > 0 [{weight_unit}] (a strictly convex "
+                f"QP), got rate_weight = {self.rate_weight!r} and effort_weight = "
+                f"{self.effort_weight!r}"
             )
-        _, _, p_min, p_max = actuator.static_map_parameters()
         n_u = actuator.n_inputs
-        self._p_min = np.broadcast_to(p_min, (n_u,)).astype(float)
-        self._p_max = np.broadcast_to(p_max, (n_u,)).astype(float)
-        self._t_up, self._t_down = actuator.time_constants()
+        self._p_min, self._p_max = inputs.low, inputs.high
+        self._t_up, self._t_down = inputs.t_up, inputs.t_down
         self._scale = float(np.max(self._p_max - self._p_min))  # QP variables in p / scale
         self._plan_min = np.tile(self._p_min, self.horizon)
         self._plan_max = np.tile(self._p_max, self.horizon)
@@ -198,7 +225,7 @@ class ActuatorMPC:
             self._plan_min / self._scale,
             self._plan_max / self._scale,
             owner="ActuatorMPC",
-            unit="(scaled pressure)",
+            unit=f"(scaled {inputs.quantity})",
             eps_abs=eps_abs,
             max_iter=max_iter,
         )
@@ -212,7 +239,8 @@ class ActuatorMPC:
         rest = np.clip(np.zeros(n_u), self._p_min, self._p_max)
         self._last = rest.copy()
         self._pending: deque[np.ndarray] = deque(rest.copy() for _ in range(self.delay_periods))
-        self.pressure_estimate = self.actuator.initial_state() if not self._instant else rest
+        self.pressure_estimate = rest.copy() if self._instant else self._inputs.initial_levels()
+        self.friction_estimate = self._inputs.initial_friction()
         self._warm: np.ndarray | None = None
         self._box.reset()
         self.last_objective: float | None = None
@@ -220,12 +248,13 @@ class ActuatorMPC:
 
     @property
     def _instant(self) -> bool:
-        return self.actuator.instantaneous
+        return self._inputs.instant
 
     def _gain_matrix(self, q: np.ndarray) -> np.ndarray:
         """G = ∂τ/∂p at q, shape (n, n_u) [N·m/Pa] (the actuator's ``pressure_map``: on a
-        spatial arm the chambers' constant map, eqs. (S14)-(S15))."""
-        return self.actuator.pressure_map(q)
+        spatial arm the chambers' constant map, eqs. (S14)-(S15)); for tendons ∂τ/∂T [m]
+        of eq. (T3) at the friction states σ of :attr:`friction_estimate`."""
+        return self._inputs.gain(q, self.friction_estimate)
 
     def linear_model(self, q: np.ndarray, dq: np.ndarray, p: np.ndarray) -> LinearModel:
         """The affine model at (q, q̇, p) (module docstring): x = (q, q̇[, p]), u = p_cmd.
@@ -233,15 +262,17 @@ class ActuatorMPC:
         Args:
             q: bending angles, shape (n,), [rad].
             dq: bending rates, shape (n,), [rad/s].
-            p: the chambers' pressures (without a lag: the pressure applied last), shape
-                (n_u,), [Pa].
+            p: the chambers' pressures [Pa] or the tendons' tensions [N] (without a lag:
+                the command applied last), shape (n_u,).
         """
         n, n_u = self.n, self.actuator.n_inputs
         dynamics = self.plant.dynamics
         forward = dynamics.backend.forward
 
+        sigma, torque = self.friction_estimate, self._inputs.torque
+
         def acceleration(qv: np.ndarray, dqv: np.ndarray) -> np.ndarray:
-            return forward(qv, dqv, self.actuator.torque(qv, p, p))
+            return forward(qv, dqv, torque(qv, p, sigma))
 
         ddq0 = acceleration(q, dq)
         jac = np.empty((n, 2 * n))
@@ -339,15 +370,18 @@ class ActuatorMPC:
         reference: Reference,
         z: npt.ArrayLike | None = None,
     ) -> np.ndarray:
-        """The pressure command p_cmd(k) [Pa], shape (n_u,), within [p_min, p_max].
+        """The command p_cmd(k), shape (n_u,): pressures [Pa] within [p_min, p_max], or
+        tendons' tensions [N] within [0, tension_max].
 
         Args:
             t: time of step k [s].
             q: bending angles, shape (n,), [rad].
             dq: bending rates, shape (n,), [rad/s].
             reference: t -> q_d(t), shape (n,), [rad].
-            z: the measured chamber pressures [Pa], shape (n_states,), or None to use the
-                controller's own estimate (its model of the lag driven by its commands).
+            z: the actuator's measured state, shape (n_states,): the chamber pressures
+                [Pa], or the tendons' (T [N] with a lag, σ with friction); None to use the
+                controller's own estimate (its model of the lag driven by its commands, and
+                of σ driven by the measured q̇).
 
         Raises:
             ControllerError: the reference returned a wrong shape or a non-finite value.
@@ -355,10 +389,13 @@ class ActuatorMPC:
         """
         qv, dqv = as_vector(q, "q", self.n), as_vector(dq, "dq", self.n)
         n_u = self.actuator.n_inputs
-        if z is None or self._instant:
-            p = self.pressure_estimate
-        else:
-            p = as_vector(z, "z", n_u)
+        p = self.pressure_estimate
+        if z is not None and self.actuator.n_states:
+            measured = as_vector(z, "z", self.actuator.n_states)
+            if not self._instant:
+                p = measured[:n_u]
+            sigma = self._inputs.measured_friction(measured, self.friction_estimate)
+            self.friction_estimate = sigma
         model = self.linear_model(qv, dqv, p)
         S, f = self.condensed(model)
         q_ref = reference_samples(reference, self.prediction_times(t), self.n).ravel()
@@ -374,6 +411,7 @@ class ActuatorMPC:
         self._warm = np.concatenate((plan[n_u:], plan[-n_u:]))
         command = plan[:n_u].copy()
         self._advance_estimate(p, command)
+        self.friction_estimate = self._inputs.next_friction(self.friction_estimate, dqv, self.dt)
         self._last = command
         return command
 
@@ -395,6 +433,113 @@ class ActuatorMPC:
             f"ActuatorMPC(n={self.n}, dt={self.dt}, horizon={self.horizon}, step={self.step}, "
             f"delay_periods={self.delay_periods})"
         )
+
+
+class _Inputs:
+    """What the MPC needs of its actuator's inputs: the box, the lag, ∂τ/∂p and τ."""
+
+    unit: str
+    quantity: str
+    rate_weight: float
+    effort_weight: float
+    low: np.ndarray
+    high: np.ndarray
+    t_up: np.ndarray
+    t_down: np.ndarray
+    instant: bool
+
+    def initial_levels(self) -> np.ndarray:
+        """The lagged levels p at rest."""
+        raise NotImplementedError
+
+    def initial_friction(self) -> np.ndarray:
+        """The friction states at rest (empty without)."""
+        return np.zeros(0)
+
+    def measured_friction(self, z: np.ndarray, estimate: np.ndarray) -> np.ndarray:
+        """The friction states from a measured actuator state z."""
+        return estimate
+
+    def next_friction(self, sigma: np.ndarray, dq: np.ndarray, dt: float) -> np.ndarray:
+        """The friction states one period on."""
+        return sigma
+
+    def gain(self, q: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """∂τ/∂p at q, shape (n, n_u)."""
+        raise NotImplementedError
+
+    def torque(self, q: np.ndarray, p: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """τ at q with the levels p."""
+        raise NotImplementedError
+
+
+class _PressureInputs(_Inputs):
+    """Chambers: p the gauge pressures [Pa], T_up/T_down their lag."""
+
+    unit, quantity, rate_weight, effort_weight = "Pa", "pressure", 1e-12, 0.0
+
+    def __init__(self, actuator: PressureLag) -> None:
+        self.actuator = actuator
+        _, _, p_min, p_max = actuator.static_map_parameters()
+        n_u = actuator.n_inputs
+        self.low = np.broadcast_to(p_min, (n_u,)).astype(float)
+        self.high = np.broadcast_to(p_max, (n_u,)).astype(float)
+        self.t_up, self.t_down = actuator.time_constants()
+        self.instant = actuator.instantaneous
+
+    def initial_levels(self) -> np.ndarray:
+        return self.actuator.initial_state()
+
+    def gain(self, q: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        return self.actuator.pressure_map(q)
+
+    def torque(self, q: np.ndarray, p: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        return self.actuator.torque(q, p, p)
+
+
+class _TendonInputs(_Inputs):
+    """Tendons: p the tensions [N] in [0, tension_max], tau their lag, σ their friction."""
+
+    unit, quantity, rate_weight, effort_weight = "N", "tension", 1e-4, 1e-8
+
+    def __init__(self, actuator: Tendons) -> None:
+        self.actuator = actuator
+        m = actuator.n_tendons
+        self.low = np.zeros(m)
+        self.high = actuator.command(np.full(m, np.inf))
+        self.t_up = self.t_down = np.full(m, actuator.tau)
+        self.instant = not actuator.has_lag
+        self._mu_active = np.asarray(actuator.friction, dtype=float) > 0.0
+        self._G = actuator.moment_arms()
+
+    def initial_levels(self) -> np.ndarray:
+        return np.zeros(self.actuator.n_tendons)
+
+    def initial_friction(self) -> np.ndarray:
+        return np.zeros(self.actuator.n_tendons)
+
+    def measured_friction(self, z: np.ndarray, estimate: np.ndarray) -> np.ndarray:
+        return self.actuator.friction_state(z) if self.actuator.has_friction else estimate
+
+    def next_friction(self, sigma: np.ndarray, dq: np.ndarray, dt: float) -> np.ndarray:
+        if not self.actuator.has_friction:
+            return sigma
+        v = self._G.T @ dq  # the pull-in speeds −ℓ̇ [m/s], held over the period
+        s = np.sign(v)
+        decay = np.exp(-np.abs(v) * dt / self.actuator.slip_length)
+        return np.where(self._mu_active, s + (sigma - s) * decay, sigma)
+
+    def _state(self, p: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        parts = [p] if self.actuator.has_lag else []
+        if self.actuator.has_friction:
+            parts.append(sigma)
+        return np.concatenate(parts) if parts else np.zeros(0)
+
+    def gain(self, q: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        return self.actuator.tension_map(q, self._state(np.zeros(len(sigma)), sigma))
+
+    def torque(self, q: np.ndarray, p: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        return self.actuator.torque(q, self._state(p, sigma), p)
 
 
 def _tracking_weights(value: object, n: int, horizon: int) -> tuple[object, np.ndarray | None]:
@@ -435,5 +580,8 @@ CONTROLLERS.add(
     controller=ActuatorMPC,
     limits="refuse",
     tags=("model-based", "actuator"),
-    description="MPC of the chamber pressures whose prediction includes their lag and delay",
+    description=(
+        "MPC of the chamber pressures or tendon tensions whose prediction includes their "
+        "lag and delay"
+    ),
 )

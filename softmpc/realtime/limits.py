@@ -35,14 +35,10 @@ def command_limits(plant: Plant) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """
     n_u = plant.n_u
     actuator = plant.actuator
-    if isinstance(actuator, PressureLag):
-        _, _, p_min, p_max = actuator.static_map_parameters()
-        low, high = np.broadcast_to(p_min, (n_u,)), np.broadcast_to(p_max, (n_u,))
-        return np.clip(np.zeros(n_u), low, high), low.astype(float), high.astype(float)
-    if isinstance(actuator, ValveChamber):
-        return -np.ones(n_u), -np.ones(n_u), np.ones(n_u)
-    if isinstance(actuator, Tendons):
-        return np.zeros(n_u), np.zeros(n_u), actuator.command(np.full(n_u, np.inf))
+    if isinstance(actuator, PressureLag | ValveChamber | Tendons):
+        low, high = actuator.command_box()
+        safe = -np.ones(n_u) if isinstance(actuator, ValveChamber) else np.clip(0.0, low, high)
+        return safe, low, high
     return np.zeros(n_u), np.full(n_u, -np.inf), np.full(n_u, np.inf)
 
 

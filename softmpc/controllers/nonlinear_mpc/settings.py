@@ -32,7 +32,7 @@ from softmpc.controllers.nonlinear_mpc.problem import (
     world_vector,
 )
 from softmpc.errors import InvalidParameterError, NonFiniteError, ShapeError, SoftMPCTypeError
-from softmpc.model.actuators import PressureLag, ValveChamber
+from softmpc.model.actuators import PressureLag, Tendons, ValveChamber
 from softmpc.model.plant import Plant
 
 __all__ = [
@@ -234,11 +234,8 @@ class ConstraintSettings:
         """
         nu = plant.n_u
         actuator = plant.actuator
-        if isinstance(actuator, PressureLag):
-            _, _, p_min, p_max = actuator.static_map_parameters()
-            low, high = np.broadcast_to(p_min, (nu,)), np.broadcast_to(p_max, (nu,))
-        elif isinstance(actuator, ValveChamber):
-            low, high = np.full(nu, -1.0), np.full(nu, 1.0)
+        if isinstance(actuator, PressureLag | ValveChamber | Tendons):
+            low, high = actuator.command_box()  # pressures, valve openings, tensions
         else:
             low, high = np.full(nu, -np.inf), np.full(nu, np.inf)
         lo = _bound(self.u_min, "u_min", nu, np.asarray(low, dtype=float))
@@ -348,6 +345,8 @@ def _torque_per_unit(plant: Plant) -> float:
     if isinstance(actuator, PressureLag):
         gain = np.abs(np.asarray(actuator.static_map_parameters()[0], dtype=float))
         return float(gain.max())
+    if isinstance(actuator, Tendons):  # the largest moment arm [m]
+        return float(np.abs(actuator.moment_arms()).max())
     return 1.0
 
 

@@ -326,7 +326,7 @@ class ActuatorModel {
             tension_map_(r, j) = map_(r, j) * mean_(j, i);
     }
     for (int j = 0; j < m; ++j) {
-      const double passes = u[j] > 0.0 && u[j] < params_[4][j] ? 1.0 : 0.0;
+      const double passes = u[j] >= 0.0 && u[j] <= params_[4][j] ? 1.0 : 0.0;  // closed range
       if (lag) {
         dtau_dz.col(j) = tension_map_.col(j);
         dz_dz[j] = -1.0 / params_[5][0];

@@ -51,6 +51,10 @@ class IdealTorque(SegmentActuator):
         """τ = u [N·m]."""
         return u
 
+    def command_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lowest, highest) torque [N·m]: unbounded, ±inf, shape (n,) each."""
+        return np.full(self.n, -np.inf), np.full(self.n, np.inf)
+
     def core_parameters(self) -> tuple[str, tuple[np.ndarray, ...]]:
         """The ideal torque as the compiled core drives it: its plant without an actuator.
 

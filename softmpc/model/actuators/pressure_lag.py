@@ -228,6 +228,15 @@ class PressureLag(SegmentActuator):
         """
         return self._arrays[0], self._arrays[1], self._arrays[2], self._arrays[3]
 
+    def command_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """(p_min, p_max) [Pa] per chamber, shape (n_inputs,) each: the commands are
+        clipped to it."""
+        size = self.n_inputs
+        return (
+            np.broadcast_to(self._arrays[2], (size,)).astype(float),
+            np.broadcast_to(self._arrays[3], (size,)).astype(float),
+        )
+
     def core_parameters(self) -> tuple[str, tuple[np.ndarray, ...]] | None:
         """These chambers as the compiled core drives them (``_dynamics_core.Actuator``).
 

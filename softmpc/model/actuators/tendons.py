@@ -333,6 +333,10 @@ class Tendons(SegmentActuator):
         far = np.exp(-a * (before + wrap))
         return np.where(routed, mean, 0.0), np.where(routed, far, 0.0)
 
+    def command_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """(0, tension_max) [N] per tendon, shape (m,) each: the commands are clipped to it."""
+        return np.zeros(self.n_tendons), self._t_max.copy()
+
     def command(self, u: np.ndarray) -> np.ndarray:
         """The tensions the motors aim at, clip(u, 0, tension_max) [N], shape (m,)."""
         return np.clip(np.asarray(u, dtype=float), 0.0, self._t_max)
@@ -410,7 +414,8 @@ class Tendons(SegmentActuator):
         """The analytical Jacobians of τ (T3) and ż ((T2) and the lag) at (q, q̇, z, u).
 
         The wrap angles' derivatives are those of |q_i| and |b_i| (0 at the straight
-        segment, where they kink), the clip's 1 inside (0, tension_max) and 0 outside, the
+        segment, where they kink), the clip's 1 on the closed range [0, tension_max] (a
+        command at a bound, slack at 0, still moves the tension from inside) and 0 outside, the
         Dahl rate's |v| that of its sign (0 at v = 0); the mean factor's slope is
         (e^(−x) (1 + x) − 1) / x².
         """
@@ -418,7 +423,7 @@ class Tendons(SegmentActuator):
         lag, friction = self.has_lag, self._friction
         T = self.tensions(z, u)
         sigma = self.friction_state(z)
-        clip_slope = ((u > 0.0) & (u < self._t_max)).astype(float)
+        clip_slope = ((u >= 0.0) & (u <= self._t_max)).astype(float)
         dtau_dq = np.zeros((n, n))
         dtau_dsigma = np.zeros((n, m))
         M = self._G.copy()

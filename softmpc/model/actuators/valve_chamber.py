@@ -203,6 +203,11 @@ class ValveChamber(SegmentActuator):
         """Each chamber's bending coordinate [rad]: q (planar), s = −(cos α, sin α) · b."""
         return q if self._map is None else self._map.chamber_coordinates(q)
 
+    def command_box(self) -> tuple[np.ndarray, np.ndarray]:
+        """(lowest, highest) valve opening [-]: −1 (open to the atmosphere) and 1 (to the
+        supply), shape (n_inputs,) each."""
+        return np.full(self.n_inputs, -1.0), np.full(self.n_inputs, 1.0)
+
     def check_command(self, u: np.ndarray) -> None:
         """Refuse a valve opening outside [−1, 1].
 
