@@ -65,6 +65,8 @@ from os import PathLike
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from softmpc._validation import check_keys, did_you_mean
 from softmpc.errors import ConfigError, SoftMPCError
 from softmpc.model.actuators import Actuator, PressureLag, Tendons, ValveChamber
@@ -456,7 +458,8 @@ def arm_to_toml(arm: SoftArm, header: str = "") -> str:
     """The TOML text of ``arm`` (the format above), which :func:`load_arm` reads back exactly.
 
     Every number is written with ``repr`` (the shortest text that reads back as the same
-    float); an actuator is written as one ``[segments.actuator]`` table per segment.
+    float); an actuator is written as one ``[segments.actuator]`` table per segment,
+    tendons as one ``[[tendons]]`` table per tendon.
 
     Args:
         arm: the arm.
@@ -464,13 +467,16 @@ def arm_to_toml(arm: SoftArm, header: str = "") -> str:
 
     Raises:
         ConfigError: an actuator that arm files cannot describe (not one of
-            :data:`ACTUATORS`).
+            :data:`ACTUATORS`, nor Tendons).
     """
     lines = [f"# {line}" if line else "#" for line in header.splitlines()]
     g = arm.gravity
     lines += [f"gravity = [{g[0]!r}, {g[1]!r}, {g[2]!r}]  # [m/s²]", ""]
     actuator = arm.actuator
     kind = None
+    tendons = actuator if isinstance(actuator, Tendons) else None
+    if tendons is not None:
+        actuator = None  # written as [[tendons]] tables after the segments
     if actuator is not None:
         kind = next((k for k, cls in ACTUATORS.items() if isinstance(actuator, cls)), None)
         if kind is None or not isinstance(actuator, (PressureLag, ValveChamber)):
@@ -510,7 +516,32 @@ def arm_to_toml(arm: SoftArm, header: str = "") -> str:
                     unit = _ACTUATOR_UNITS[f.name]
                     lines.append(f"{f.name} = {float(value)!r}  # [{unit}]")
         lines.append("")
+    if tendons is not None:
+        lines += _tendon_tables(tendons)
     return "\n".join(lines)
+
+
+def _tendon_tables(tendons: Tendons) -> list[str]:
+    """The ``[[tendons]]`` tables of ``tendons``, one per tendon, every field written."""
+    m = tendons.n_tendons
+    per_tendon = {
+        key: np.broadcast_to(np.asarray(getattr(tendons, key), dtype=float), (m,))
+        for key in ("friction", "tension_max")
+    }
+    lines = []
+    rows: tuple[tuple[Any, ...], ...] = tendons.offsets  # type: ignore[assignment]
+    for j, row in enumerate(rows):
+        if isinstance(row[0], tuple):
+            text = ", ".join(f"[{float(a)!r}, {float(b)!r}]" for a, b in row)
+        else:
+            text = ", ".join(repr(float(v)) for v in row)
+        lines += ["[[tendons]]", f"offsets = [{text}]  # [m]"]
+        for key, values in per_tendon.items():
+            lines.append(f"{key} = {float(values[j])!r}  # [{_TENDON_UNITS[key]}]")
+        lines.append(f"tau = {float(tendons.tau)!r}  # [s]")
+        lines.append(f"slip_length = {float(tendons.slip_length)!r}  # [m]")
+        lines.append("")
+    return lines
 
 
 def save_arm(

@@ -477,3 +477,37 @@ def test_the_tendon_finger_runs_in_the_core_as_on_the_numpy_backend() -> None:
         runs.append(softmpc.simulate(plant, controller, paper_ramp, t_final=0.5))
     np.testing.assert_allclose(runs[0].q, runs[1].q, rtol=0, atol=1e-7)
     assert np.abs(runs[0].q).max() > 0.1
+
+
+@pytest.mark.parametrize("name", ["tendon_finger.toml", "spatial_tendon_arm.toml"])
+def test_an_arm_with_tendons_is_saved_and_read_back_exactly(name: str, tmp_path) -> None:
+    """save_arm writes [[tendons]] tables that load_arm reads back as the same tendons
+    (offsets, μ, limits, lag and slip length; planar and spatial offsets)."""
+    from pathlib import Path
+
+    from softmpc.io.arm_file import load_arm, save_arm
+
+    arm = load_arm(Path(__file__).parents[2] / "models" / name)
+    m = arm.actuator.n_tendons
+    friction = tuple(0.05 * (j + 1) for j in range(m))  # one μ per tendon, as the tables give
+    lagged = dataclasses.replace(arm.actuator, tau=0.015, slip_length=2e-4, friction=friction)
+    arm = softmpc.SoftArm(arm.segments, gravity=arm.gravity, actuator=lagged)
+    again = load_arm(save_arm(arm, tmp_path / "arm.toml"))
+    assert again.actuator == arm.actuator
+    assert again.segments == arm.segments
+
+
+def test_the_spatial_tendon_arm_bends_its_segments_any_way() -> None:
+    """models/spatial_tendon_arm.toml: four tendons at 90° per segment; their moment arms
+    span both bending coordinates of each segment with opposite pairs antagonistic."""
+    from pathlib import Path
+
+    from softmpc.io.arm_file import load_arm
+
+    arm = load_arm(Path(__file__).parents[2] / "models" / "spatial_tendon_arm.toml")
+    G = arm.actuator.moment_arms()
+    assert G.shape == (4, 8)
+    assert np.linalg.matrix_rank(G) == 4
+    for j in range(0, 8, 2):  # tendon j and j + 2 of each segment's four pull opposite ways
+        if j % 4 < 2:
+            np.testing.assert_allclose(G[:, j], -G[:, j + 2], atol=0.0)
