@@ -493,10 +493,9 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("ActuatorMPC", "plant with PressureLag chambers"): (
         SoftMPCTypeError,
         T,
-        r"ActuatorMPC needs a plant with PressureLag chambers \(pressure commands\), got "
-        r"ValveChamber \(a valve: close a pressure loop around it and give this controller the "
-        r"loop's equivalent PressureLag; tendons: run a torque controller through their "
-        r"inverse map, e\.g\. --controller mpc\)",
+        r"ActuatorMPC needs a plant with PressureLag chambers \(pressure commands\) or Tendons "
+        r"\(tension commands\), got ValveChamber \(a valve: close a pressure loop around it and "
+        r"give this controller the loop's equivalent PressureLag\)",
     ),
     ("ActuatorMPC", "step a whole number of periods"): (
         InvalidParameterError,
@@ -1082,8 +1081,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
     ("reproduce", "a registered study"): (
         InvalidParameterError,
         V,
-        r"study must be one of \['paper', 'extended', 'actuation', 'nmpc', 'hybrid'\], got "
-        r"'nmcp'; did you mean 'nmpc'\?",
+        r"study must be one of \['paper', 'extended', 'actuation', 'nmpc', 'hybrid', "
+        r"'tendons'\], got 'nmcp'; did you mean 'nmpc'\?",
     ),
     ("reproduce", "an option the study has"): (
         InvalidParameterError,

@@ -1,6 +1,7 @@
 """Studies built on the library (layer 7): one folder per study, one registry, one reproduction.
 
-Every study is a folder (``paper/``, ``extended/``, ``actuation/``, ``nmpc/``, ``hybrid/``)
+Every study is a folder (``paper/``, ``extended/``, ``actuation/``, ``nmpc/``, ``hybrid/``,
+``tendons/``)
 that registers itself in :data:`STUDIES` (``registry``); :func:`reproduce`
 (``reproduction``) runs the chosen ones into one folder, as ``softmpc reproduce`` does.
 ``grid`` holds the one timed run grid and the runs a reproduction's studies share; ``run``
@@ -17,6 +18,7 @@ from softmpc.studies import extended  # noqa: F401
 from softmpc.studies import actuation  # noqa: F401
 from softmpc.studies import nmpc  # noqa: F401
 from softmpc.studies import hybrid  # noqa: F401
+from softmpc.studies import tendons  # noqa: F401
 
 # isort: on
 from softmpc.studies.registry import (

@@ -41,8 +41,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 def test_every_study_is_registered_in_its_order() -> None:
     """Registration order is run order: the NonlinearMPC study after the two whose runs it
-    takes; the hybrid study (minutes) only when asked for."""
-    assert STUDIES.names() == ("paper", "extended", "actuation", "nmpc", "hybrid")
+    takes; the hybrid study (minutes) and the tendon study only when asked for."""
+    assert STUDIES.names() == ("paper", "extended", "actuation", "nmpc", "hybrid", "tendons")
     assert STUDIES.names(REPRODUCE) == ("paper", "extended", "actuation", "nmpc")
     for name, study in STUDIES.items():
         assert study.name == name

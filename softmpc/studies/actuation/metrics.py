@@ -1,8 +1,9 @@
 """The metrics of one run of the actuation study (:mod:`softmpc.studies.actuation.runs`).
 
 :func:`run_summary` summarises an :class:`ActuatedRun`: RMS curvature error, final tip
-error, the chamber pressures' range, the fraction of control periods with a command at a
-limit of :func:`command_limits`, whether the run is stable (:func:`is_stable`: no
+error, the chamber pressures' range (tendons: their tensions'), the fraction of control
+periods with a command at a limit of :func:`command_limits` and the number of commands
+outside it (clipped by the actuator), whether the run is stable (:func:`is_stable`: no
 divergence, no bang-bang limit cycle, a small final error) and its wall time.
 """
 
@@ -14,7 +15,7 @@ from typing import Any
 import numpy as np
 
 from softmpc.errors import InvalidParameterError
-from softmpc.model.actuators import Actuator, PressureLag, ValveChamber
+from softmpc.model.actuators import Actuator, PressureLag, Tendons, ValveChamber
 from softmpc.sim.result import SimulationResult
 
 __all__ = [
@@ -22,6 +23,7 @@ __all__ = [
     "STABLE_RMS",
     "ActuatedRun",
     "chamber_pressures",
+    "clipped_commands",
     "command_limits",
     "is_stable",
     "limit_switches",
@@ -55,30 +57,36 @@ class ActuatedRun:
 
 
 def command_limits(actuator: Actuator) -> tuple[np.ndarray, np.ndarray]:
-    """The command's range per entry: p_min to p_max [Pa] for chambers, −1 to 1 for valves."""
-    if isinstance(actuator, PressureLag):
-        _, _, low, high = actuator.static_map_parameters()
-    elif isinstance(actuator, ValveChamber):
-        low, high = np.array(-1.0), np.array(1.0)
-    else:
+    """The command's range per entry: p_min to p_max [Pa] for chambers, −1 to 1 for valves,
+    0 to tension_max [N] for tendons (the actuator's ``command_box``)."""
+    if not isinstance(actuator, PressureLag | ValveChamber | Tendons):
         raise InvalidParameterError(
-            f"the study's actuators are PressureLag or ValveChamber, got {type(actuator).__name__}"
+            "the study's actuators are PressureLag, ValveChamber or Tendons, got "
+            f"{type(actuator).__name__}"
         )
-    size = actuator.n_inputs
-    return np.broadcast_to(low, (size,)).copy(), np.broadcast_to(high, (size,)).copy()
+    low, high = actuator.command_box()
+    return low.copy(), high.copy()
 
 
 def chamber_pressures(run: ActuatedRun) -> np.ndarray:
-    """The chambers' gauge pressures at every sample [Pa], shape (N+1, chambers).
+    """The chambers' gauge pressures at every sample [Pa], shape (N+1, chambers); for
+    tendons their tensions at the motors [N], shape (N+1, m).
 
-    The state z, or the clipped command for chambers without a lag (the pressure then).
+    The state z, or the clipped command for chambers (tendons) without a lag (the pressure,
+    the tension then).
     """
     result = run.result
     if result is None:
         raise InvalidParameterError(f"the run failed and has no pressures: {run.failure}")
+    actuator = run.actuator
+    if isinstance(actuator, Tendons):
+        if actuator.has_lag and result.z is not None:
+            return result.z[:, : actuator.n_tendons]
+        if result.u is None:
+            raise InvalidParameterError("a run of Tendons without commands")
+        return actuator.command(result.u)
     if result.z is not None and result.z.shape[1]:
         return result.z
-    actuator = run.actuator
     if not isinstance(actuator, PressureLag) or result.u is None:
         raise InvalidParameterError(f"a run of {type(actuator).__name__} without pressures")
     return np.asarray(actuator.command(result.u))
@@ -96,6 +104,14 @@ def _at_limits(run: ActuatedRun, window: np.ndarray) -> tuple[np.ndarray, np.nda
     u = np.clip(_commands(run)[window], low, high)
     margin = 1e-9 * (high - low)
     return u <= low + margin, u >= high - margin
+
+
+def clipped_commands(run: ActuatedRun) -> int:
+    """How many command entries of the control periods lie outside :func:`command_limits`
+    (the actuator clips them: a negative tension, a pressure above p_max)."""
+    low, high = command_limits(run.actuator)
+    u = _commands(run)[:-1]  # the last sample repeats the last period's command
+    return int(np.count_nonzero((u < low) | (u > high)))
 
 
 def limit_switches(run: ActuatedRun, window: np.ndarray) -> list[int]:
@@ -144,8 +160,11 @@ def run_summary(run: ActuatedRun, *, pressure_range: tuple[float, float]) -> dic
         (the final :data:`FINAL_WINDOW`), ``tip_error_final_mm`` (x, y) and its norm
         ``tip_error_final_norm_mm``, ``pressure_max_Pa`` and ``pressure_min_Pa`` per
         chamber, ``pressures_within_limits``, ``at_limit_fraction`` (control periods with
-        any command entry at a limit of :func:`command_limits`), ``limit_switches_final``
-        (:func:`limit_switches` over the final window) and ``limit_cycle``.
+        any command entry at a limit of :func:`command_limits`), ``clipped_commands``
+        (:func:`clipped_commands`), ``limit_switches_final`` (:func:`limit_switches` over
+        the final window) and ``limit_cycle``. For tendons the tensions' keys replace the
+        pressures': ``tension_max_N``, ``tension_min_N``, ``tensions_within_limits``
+        (``pressure_range`` then the tensions' [N]).
     """
     summary: dict[str, Any] = {
         "status": "ok" if run.failure is None else run.failure.split(":", 1)[0],
@@ -165,16 +184,18 @@ def run_summary(run: ActuatedRun, *, pressure_range: tuple[float, float]) -> dic
     switches = limit_switches(run, final & periods)
     tip = np.abs(result.tip[-1] - result.tip_ref[-1]) * 1e3
     low, high = pressure_range
+    level, unit = ("tension", "N") if isinstance(run.actuator, Tendons) else ("pressure", "Pa")
     summary.update(
         {
             "curvature_error_rms_rad": float(np.sqrt(np.mean(error**2))),
             "curvature_error_rms_final_rad": float(np.sqrt(np.mean(error[final] ** 2))),
             "tip_error_final_mm": [float(v) for v in tip],
             "tip_error_final_norm_mm": float(np.hypot(*tip)),
-            "pressure_max_Pa": [float(v) for v in pressures.max(axis=0)],
-            "pressure_min_Pa": [float(v) for v in pressures.min(axis=0)],
-            "pressures_within_limits": bool(np.all(pressures >= low) and np.all(pressures <= high)),
+            f"{level}_max_{unit}": [float(v) for v in pressures.max(axis=0)],
+            f"{level}_min_{unit}": [float(v) for v in pressures.min(axis=0)],
+            f"{level}s_within_limits": bool(np.all(pressures >= low) and np.all(pressures <= high)),
             "at_limit_fraction": float(np.mean(np.any(lower | upper, axis=1))),
+            "clipped_commands": clipped_commands(run),
             "limit_switches_final": switches,
             "limit_cycle": bool(max(switches) >= 2),
         }
