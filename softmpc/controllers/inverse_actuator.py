@@ -206,8 +206,16 @@ def tendon_tensions(tendons: Tendons, q: np.ndarray, tau: np.ndarray) -> np.ndar
     T̄ max|G|, T̄ the largest tension_max, ε = :data:`LEAST_PRESSURE`): a cable only pulls,
     so antagonistic and redundant tendons resolve to the least tensions that give τ (a
     slack tendon where the other side pulls), and a τ they cannot give is met as closely
-    as the box allows. Solved by the faces of the box as :func:`bounded_least_squares`;
-    G is constant, so each face's augmented system is inverted once per set of tendons.
+    as the box allows.
+
+    Solved on the faces of the box as :func:`bounded_least_squares` (G is constant, so each
+    face's augmented system is inverted once per set of tendons), walking from face to face
+    by the active-set rule rather than trying every face: from all tendons free, the free
+    ones outside the box go to the bound they cross; at a face whose free tensions lie
+    inside, a tendon at a bound whose KKT multiplier has the wrong sign (the objective's
+    gradient pointing into the box) is freed, the most wrong first; the face where none is
+    left is the optimum (the problem is strictly convex). After 4 m steps without one (a
+    cycle on a degenerate problem) every face is tried, as :func:`bounded_least_squares`.
 
     Args:
         tendons: the tendons, sized for the arm.
@@ -219,21 +227,54 @@ def tendon_tensions(tendons: Tendons, q: np.ndarray, tau: np.ndarray) -> np.ndar
     """
     del q
     faces = _tendon_faces(tendons)
-    matrix, high, t_scale, tau_scale, inverse, fixed, free = faces
-    k = matrix.shape[2]
-    target = (np.asarray(tau, dtype=float) / tau_scale)[None]
-    x = (inverse @ _face_rhs(matrix, target, fixed)[..., None])[..., -k:, 0]
-    best, value = np.zeros((1, k)), np.full(1, np.inf)
-    _keep_best(np.where(free, x, fixed), matrix, target, np.zeros((1, k)), high, LEAST_PRESSURE,
-               best, value)  # fmt: skip
-    result: np.ndarray = np.clip(best[0] * t_scale, 0.0, high[0] * t_scale)
+    matrix, high, t_scale, tau_scale, inverse, fixed, free, gain, offset, hessian = faces
+    A, upper = matrix[0], high[0]
+    k = A.shape[1]
+    target = np.asarray(tau, dtype=float) / tau_scale
+    hessian_target = A.T @ target
+    bounds = upper.tolist()
+    state = [0] * k  # 0 free, 1 at 0, 2 at the upper bound (k is small: Python scalars)
+    tolerance = 1e-12 * max(1.0, float(np.abs(target).max()))
+    x: np.ndarray | None = None
+    for _ in range(4 * k):
+        face = 0
+        for entry in state:  # the face's index in _faces(k)
+            face = 3 * face + entry
+        x = gain[face] @ target + offset[face]  # the face's minimiser, pinned entries exact
+        values, moved = x.tolist(), False
+        for i in range(k):
+            if state[i] == 0 and (values[i] < 0.0 or values[i] > bounds[i]):
+                state[i], moved = (1 if values[i] < 0.0 else 2), True
+        if moved:
+            continue
+        gradient = (hessian @ x - hessian_target).tolist()  # half the objective's
+        worst, size = -1, tolerance
+        for i in range(k):
+            wrong = -gradient[i] if state[i] == 1 else gradient[i] if state[i] == 2 else 0.0
+            if wrong > size:
+                worst, size = i, wrong
+        if worst < 0:
+            break
+        state[worst] = 0
+    else:  # no optimum within 4 m steps: try every face
+        x = None
+    if x is None:
+        k_faces = _face_rhs(matrix, target[None], fixed)[..., None]
+        solved = (inverse @ k_faces)[..., -k:, 0]
+        best, value = np.zeros((1, k)), np.full(1, np.inf)
+        _keep_best(np.where(free, solved, fixed), matrix, target[None], np.zeros((1, k)), high,
+                   LEAST_PRESSURE, best, value)  # fmt: skip
+        x = best[0]
+    result: np.ndarray = np.minimum(np.maximum(x, 0.0), upper) * t_scale
     return result
 
 
 @functools.lru_cache(maxsize=16)
 def _tendon_faces(tendons: Tendons) -> tuple[Any, ...]:
-    """The scaled problem of :func:`tendon_tensions` for these tendons and its faces'
-    inverted augmented systems (one problem, 3^m faces)."""
+    """The scaled problem of :func:`tendon_tensions` for these tendons, its faces' inverted
+    augmented systems (one problem, 3^m faces) and each face's minimiser as an affine map
+    of the scaled torque (gain (3^m, m, n), offset (3^m, m)), and half the objective's
+    Hessian AᵀA + ε I."""
     G = tendons.moment_arms()
     t_max = tendons.command(np.full(tendons.n_tendons, np.inf))
     t_scale = float(np.max(t_max))
@@ -243,7 +284,16 @@ def _tendon_faces(tendons: Tendons) -> tuple[Any, ...]:
     high = (t_max / t_scale)[None]
     low = np.zeros_like(high)
     system, fixed, free = _face_systems(matrix, low, high, LEAST_PRESSURE, _faces(G.shape[1]))
-    return matrix, high, t_scale, tau_scale, np.linalg.inv(system), fixed, free
+    inverse = np.linalg.inv(system)
+    # a face's minimiser is affine in the target b: x = gain b + offset, the augmented
+    # system's solution for the right-hand side (b − A_c x_c, x_c) split into its two parts
+    n = matrix.shape[1]
+    gain = inverse[0, :, n:, :n]  # (faces, k, n)
+    pinned_rhs = _face_rhs(matrix, np.zeros((1, n)), fixed)[0]  # (−A_c x_c, x_c), (faces, n+k)
+    offset = (inverse[0] @ pinned_rhs[..., None])[:, n:, 0]
+    offset = np.where(free[0], offset, fixed[0])  # the pinned entries exactly
+    hessian = matrix[0].T @ matrix[0] + LEAST_PRESSURE * np.eye(matrix.shape[2])
+    return matrix, high, t_scale, tau_scale, inverse, fixed, free, gain, offset, hessian
 
 
 class InverseActuator:

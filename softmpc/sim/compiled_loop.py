@@ -136,7 +136,7 @@ class CompiledRun:
         log.objective = self._objective
         recorded = slice(0, log.t.shape[0] - 1)
         log.q_ref[recorded] = self._now[::every]
-        log.tau[recorded] = log.u[recorded]  # the ideal torque: τ = u as issued
+        log.applied[recorded] = log.u[recorded]  # the ideal torque: applied as issued
         session = self.session
         stepper: Any = session.integrator  # exprb43 or DP5 (_compiled_parts)
         stepper.substeps = self._substeps

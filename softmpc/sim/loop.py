@@ -484,7 +484,9 @@ class _Recording:
         self.u = np.empty((samples, n_u))
         self.controller_time = np.empty(samples - 1)
         self.objective: np.ndarray | None = None
+        self.applied = np.empty((samples, n_u))  # the command applied from each sample on
         self._torque = plant.actuator.torque
+        self._torques = getattr(plant.actuator, "torque_samples", None)  # all samples at once
         self._za = plant.n_za
 
     def record(
@@ -510,7 +512,7 @@ class _Recording:
         q, dq, z = x[:n], x[n : 2 * n], x[2 * n :]
         self.q[row], self.dq[row], self.z[row] = q, dq, z
         self.q_ref[row], self.u[row] = reference_now, u
-        self.tau[row] = self._torque(q, z[: self._za], applied)
+        self.applied[row] = applied  # τ of every sample is evaluated once, in result()
         self.controller_time[row] = elapsed
         if self.objective is not None:
             self.objective[row] = checked
@@ -535,7 +537,13 @@ class _Recording:
             raise diverged(float(self.t[k]), state, n, f"control_dt = {self.dt:g} s", why)
         self.q_ref[last] = reference_now
         self.u[last] = self.u[last - 1]
-        self.tau[last] = self._torque(self.q[last], self.z[last, : self._za], applied)
+        self.applied[last] = applied
+        z_a = self.z[:, : self._za]
+        if self._torques is not None:
+            self.tau[:] = self._torques(self.q, z_a, self.applied)
+        else:
+            for row in range(self.t.shape[0]):
+                self.tau[row] = self._torque(self.q[row], z_a[row], self.applied[row])
         if plant.ideal_torque:
             self.tau[last] = self.tau[last - 1]
         if self.objective is not None:

@@ -326,6 +326,33 @@ def test_the_inverse_map_gives_the_least_tensions(rng) -> None:
     np.testing.assert_allclose(T, [20.0, 0.0, 20.0, 0.0], atol=1e-9)
 
 
+@pytest.mark.parametrize("name", ["tendon_finger.toml", "spatial_tendon_arm.toml"])
+def test_the_least_tensions_walk_finds_the_face_every_face_search_finds(name, rng) -> None:
+    """tendon_tensions' active-set walk against bounded_least_squares, which tries all 3^m
+    faces, on the same scaled problem: torques within reach and beyond it (4 tendons on the
+    finger, 8 on the spatial arm), the same tensions to 1e-9 of tension_max."""
+    from pathlib import Path
+
+    from softmpc.controllers.inverse_actuator import (
+        LEAST_PRESSURE,
+        bounded_least_squares,
+        tendon_tensions,
+    )
+    from softmpc.io.arm_file import load_arm
+
+    tendons = load_arm(Path(__file__).parents[2] / "models" / name).actuator
+    G, m = tendons.moment_arms(), tendons.n_tendons
+    reach = 20.0 * 0.006
+    A = (G * 20.0 / np.abs(G * 20.0).max())[None]
+    for size in (0.3, 1.0, 3.0):  # within reach, at its edge, beyond
+        for _ in range(10):
+            tau = rng.uniform(-size, size, G.shape[0]) * reach
+            ours = tendon_tensions(tendons, np.zeros(G.shape[0]), tau)
+            b = (tau / np.abs(G * 20.0).max())[None]
+            theirs = bounded_least_squares(A, b, np.zeros((1, m)), np.ones((1, m)), LEAST_PRESSURE)
+            np.testing.assert_allclose(ours, 20.0 * theirs[0], rtol=0, atol=1e-9 * 20.0)
+
+
 @pytest.mark.parametrize("spatial", [False, True], ids=["planar", "spatial"])
 @pytest.mark.parametrize("lag", [0.0, 0.02], ids=["no-lag", "lag"])
 def test_the_jacobians_are_the_central_differences(rng, spatial, lag) -> None:

@@ -51,6 +51,10 @@ class IdealTorque(SegmentActuator):
         """τ = u [N·m]."""
         return u
 
+    def torque_samples(self, q: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """τ = u at many samples at once (rows), shape (S, n)."""
+        return np.array(u, dtype=float)
+
     def command_box(self) -> tuple[np.ndarray, np.ndarray]:
         """(lowest, highest) torque [N·m]: unbounded, ±inf, shape (n,) each."""
         return np.full(self.n, -np.inf), np.full(self.n, np.inf)

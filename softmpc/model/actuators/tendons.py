@@ -395,6 +395,31 @@ class Tendons(SegmentActuator):
         result: np.ndarray = self.tension_map(q, z) @ self.tensions(z, u)
         return result
 
+    def torque_samples(self, q: np.ndarray, z: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """τ of eq. (T3) at many samples at once: rows of q (S, n), z (S, n_states) and
+        u (S, m); shape (S, n), each row :meth:`torque` of its sample's."""
+        q, z, u = (np.asarray(a, dtype=float) for a in (q, z, u))
+        m = self.n_tendons
+        T = z[:, :m] if self.has_lag else np.clip(u, 0.0, self._t_max)
+        if not self._friction:
+            result: np.ndarray = T @ self._G.T
+            return result
+        theta = np.empty((q.shape[0], len(self._rows)))
+        for i, (start, _) in enumerate(self._rows):
+            theta[:, i] = (
+                np.hypot(q[:, start], q[:, start + 1]) if self._spatial else np.abs(q[:, start])
+            )
+        routed = self._routed_mask[None]  # (1, m, segments)
+        wrap = np.where(routed, theta[:, None, :], 0.0)
+        sigma = z[:, m * int(self.has_lag) :]
+        a = (self._mu[None] * np.clip(sigma, -1.0, 1.0))[:, :, None]
+        before = np.cumsum(wrap, axis=2) - wrap
+        mean = np.where(routed, np.exp(-a * before) * _mean_factor(a * wrap), 0.0)
+        out = np.empty((q.shape[0], self.n))
+        for i, (start, stop) in enumerate(self._rows):  # rows of segment i: G (mean_i T)
+            out[:, start:stop] = (mean[:, :, i] * T) @ self._G[start:stop].T
+        return out
+
     def state_derivative(
         self, q: np.ndarray, dq: np.ndarray, z: np.ndarray, u: np.ndarray
     ) -> np.ndarray:
