@@ -34,7 +34,7 @@ from softmpc.controllers import CONTROLLERS
 from softmpc.controllers.inverse_actuator import InverseActuator
 from softmpc.controllers.registry import require_torque_input
 from softmpc.errors import InvalidParameterError
-from softmpc.model.actuators import PressureLag
+from softmpc.model.actuators import PressureLag, Tendons
 from softmpc.model.arm import SoftArm
 from softmpc.model.dynamics import CurvatureDynamics
 from softmpc.model.layout import CoordinateLayout
@@ -193,7 +193,7 @@ def excite(
 
     Raises:
         InvalidParameterError: bad options, an unknown controller or signal, an arm with
-            an actuator other than PressureLag.
+            an actuator other than PressureLag or Tendons.
         SimulationDiverged, ControllerError: from :func:`softmpc.simulate`.
     """
     sigma = non_negative(noise, "noise", "rad")
@@ -209,7 +209,7 @@ def excite(
         dt=control_dt,
         fade_in=fade_in,
     )
-    if not isinstance(arm.actuator, PressureLag | None):
+    if not isinstance(arm.actuator, PressureLag | Tendons | None):
         require_torque_input(arm)
     dyn = CurvatureDynamics(arm)
     plant = Plant(dyn)

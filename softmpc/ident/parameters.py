@@ -7,6 +7,13 @@ tau_down) are fitted as θ = ln(value) (a shared one as θ = ln(factor)), so the
 positive and a step in θ is a relative change; the delay [s] (>= 0) and the input offset
 are fitted as they are.
 
+On an arm with :class:`~softmpc.Tendons`, ``tendon_gain`` is one positive factor per
+tendon on its offsets (its effective moment arms: a guide that lets the cable sit closer to
+the backbone than drawn, a cable that stretches), fitted as θ = ln(factor) from 1, and
+``friction`` each tendon's capstan coefficient μ [-], fitted as it is within [0, 1] (its
+start must be > 0: a tendon without friction has no friction state to fit);
+``friction:shared`` is one μ for every tendon.
+
 ``relaxation`` is the segments' viscoelastic branches (docs/viscoelasticity.md): two
 positive entries per branch, its stiffness (``relaxation_stiffness1``: segment 1's branch;
 ``relaxation_stiffness1_2``: its second branch) and its time constant
@@ -26,7 +33,7 @@ import numpy as np
 
 from softmpc._validation import did_you_mean
 from softmpc.errors import InvalidParameterError
-from softmpc.model.actuators import PressureLag
+from softmpc.model.actuators import PressureLag, Tendons
 from softmpc.model.arm import Segment, SoftArm
 
 __all__ = [
@@ -34,6 +41,7 @@ __all__ = [
     "PARAMETERS",
     "SEGMENT_PARAMETERS",
     "SPATIAL_PARAMETERS",
+    "TENDON_PARAMETERS",
     "Parameter",
     "Parametrisation",
     "parametrise",
@@ -56,6 +64,12 @@ elongation's ``axial_*`` on the segments that have it (docs/model.md section 9).
 ACTUATOR_PARAMETERS = ("gain", "tau_up", "tau_down", "delay")
 """PressureLag fields a fit may adjust."""
 
+TENDON_PARAMETERS = ("tendon_gain", "friction")
+"""Tendons' quantities a fit may adjust, one per tendon (module docstring)."""
+
+MAX_FRICTION = 1.0
+"""Default upper bound on a fitted capstan coefficient μ [-] (guides run 0.05-0.5)."""
+
 RELAXATION = ("relaxation_stiffness", "relaxation_time")
 """The entries ``relaxation`` adds for each viscoelastic branch."""
 
@@ -73,6 +87,7 @@ PARAMETERS = (
     *SEGMENT_PARAMETERS,
     *SPATIAL_PARAMETERS,
     *ACTUATOR_PARAMETERS,
+    *TENDON_PARAMETERS,
     "offset",
     "relaxation",
 )
@@ -92,6 +107,8 @@ UNITS = {
     "tau_up": "s",
     "tau_down": "s",
     "delay": "s",
+    "tendon_gain": "1",
+    "friction": "-",
     "offset": "input units",
     "relaxation_stiffness": "N·m/rad",
     "relaxation_time": "s",
@@ -201,6 +218,10 @@ class Parametrisation:
         if isinstance(lag, PressureLag):
             for name in ("gain", "tau_up", "tau_down"):
                 act[name] = np.array(getattr(lag, name), dtype=float).copy()
+        if isinstance(lag, Tendons):
+            m = lag.n_tendons
+            act["tendon_gain"] = np.ones(m)
+            act["friction"] = np.broadcast_to(np.asarray(lag.friction, dtype=float), (m,)).copy()
         m = 0 if lag is None else lag.n_inputs
         offset = np.zeros(arm.n_coordinates if lag is None else m)
         delay = float(getattr(lag, "delay", 0.0))
@@ -215,7 +236,9 @@ class Parametrisation:
                 else:
                     offset[p.index] = value
             elif target is not None:
-                if p.index is None:
+                if p.index is None and not p.log:  # one value for all (friction:shared)
+                    target[:] = value
+                elif p.index is None:
                     target *= value
                 else:
                     target[p.index] = value
@@ -242,6 +265,12 @@ class Parametrisation:
         if isinstance(lag, PressureLag) and act:
             changes: dict[str, Any] = {k: tuple(map(float, v)) for k, v in act.items()}
             actuator = dataclasses.replace(lag, **changes)
+        elif isinstance(lag, Tendons):
+            offsets = np.asarray(lag.offsets, dtype=float)
+            gains = act["tendon_gain"].reshape((-1,) + (1,) * (offsets.ndim - 1))
+            actuator = dataclasses.replace(
+                lag, offsets=offsets * gains, friction=tuple(map(float, act["friction"]))
+            )
         return SoftArm(segments=segments, gravity=arm.gravity, actuator=actuator), offset, delay
 
 
@@ -294,6 +323,8 @@ def _owners(arm: SoftArm, name: str) -> list[int]:
         InvalidParameterError: a spatial field on a planar arm, an axial one on an arm
             without elongation.
     """
+    if name in TENDON_PARAMETERS:
+        return list(range(_tendons(arm, name).n_tendons))
     if name not in SPATIAL_PARAMETERS:
         return list(range(arm.n_segments))
     if not arm.is_spatial:
@@ -323,6 +354,11 @@ def _initial(arm: SoftArm, name: str) -> np.ndarray:
     lag = arm.actuator
     if name == "offset":
         return np.zeros(arm.n_coordinates if lag is None else lag.n_inputs)
+    if name == "tendon_gain":
+        return np.ones(_tendons(arm, name).n_tendons)
+    if name == "friction":
+        tendons = _tendons(arm, name)
+        return np.broadcast_to(np.asarray(tendons.friction, dtype=float), (tendons.n_tendons,))
     if not isinstance(lag, PressureLag):
         kind = "the ideal torque input" if lag is None else type(lag).__name__
         raise InvalidParameterError(
@@ -338,6 +374,21 @@ def _initial(arm: SoftArm, name: str) -> np.ndarray:
         )
     values = np.array(getattr(lag, name), dtype=float)
     return values[: arm.n_segments] if values.ndim else np.full(arm.n_segments, float(values))
+
+
+def _tendons(arm: SoftArm, name: str) -> Tendons:
+    """The arm's tendons, for a tendon parameter.
+
+    Raises:
+        InvalidParameterError: the arm has no tendons.
+    """
+    if not isinstance(arm.actuator, Tendons):
+        kind = "the ideal torque input" if arm.actuator is None else type(arm.actuator).__name__
+        raise InvalidParameterError(
+            f"parameter {name!r} belongs to Tendons, but the arm has {kind}; give an arm "
+            "file with [[tendons]] tables"
+        )
+    return arm.actuator
 
 
 def _by_values(segment: Segment) -> tuple[float, float]:
@@ -408,7 +459,13 @@ def parametrise(
         initial = _initial(arm, name)
         if name in SPATIAL_PARAMETERS:
             initial = initial[owners]
-        log = name not in ("delay", "offset")
+        if name == "friction" and np.any(initial <= 0.0):
+            raise InvalidParameterError(
+                f"parameter 'friction' starts from the arm's capstan coefficients, got "
+                f"{initial.tolist()} [-]: a tendon with μ = 0 has no friction state, so its μ "
+                "cannot move from there; give each tendon a positive guess (friction = 0.05)"
+            )
+        log = name not in ("delay", "offset", "friction")
         if log and np.any(initial <= 0.0):
             raise InvalidParameterError(
                 f"parameter {name!r} is fitted in log space, so its initial value must be > 0, "
@@ -417,10 +474,14 @@ def parametrise(
         shared = mode == "shared" or name == "delay"
         given = bounds.get(raw, bounds.get(name))
         if shared:
-            start = 1.0 if log else float(initial[0] if name == "delay" else 0.0)
+            start = 1.0 if log else float(initial[0] if name in ("delay", "friction") else 0.0)
+            if name == "friction" and given is None:
+                given = (0.0, MAX_FRICTION)
             entries.append(_entry(name, None, log, start, given))
         else:
             indices = owners if name in SPATIAL_PARAMETERS else range(initial.shape[0])
+            if name == "friction" and given is None:
+                given = (0.0, MAX_FRICTION)
             entries += [
                 _entry(name, i, log, float(v), given) for i, v in zip(indices, initial, strict=True)
             ]
