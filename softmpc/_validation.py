@@ -77,7 +77,10 @@ def as_vectors(values: tuple[npt.ArrayLike, ...], names: tuple[str, ...], size: 
     except (TypeError, ValueError):
         stacked = None
     if stacked is not None and stacked.shape == (len(values), size):
-        if np.isfinite(stacked).all():
+        flat = stacked.ravel()
+        # the sum of squares is finite only when every entry is (an overflow above ~1e154
+        # is finite too: it takes the per-input path, which accepts it)
+        if math.isfinite(float(flat @ flat)):
             return stacked
     return np.array([as_vector(v, name, size) for v, name in zip(values, names, strict=True)])
 

@@ -1099,8 +1099,8 @@ EXPECTED: dict[tuple[str, str], tuple[type[SoftMPCError], type[Exception], str]]
         V,
         r"unknown parameter 'stifness'; did you mean 'stiffness'\? \(known: stiffness, damping, "
         r"mass, inertia, stiffness_y, damping_y, axial_stiffness, axial_damping, "
-        r"axial_inertia, gain, tau_up, tau_down, delay, offset, relaxation, each also as "
-        r"NAME:shared\)",
+        r"axial_inertia, gain, tau_up, tau_down, delay, tendon_gain, friction, offset, "
+        r"relaxation, each also as NAME:shared\)",
     ),
     ("fit", "a known Jacobian method"): (
         InvalidParameterError,

@@ -104,6 +104,9 @@ def range_check(arm: SoftArm) -> Callable[[np.ndarray, str], None]:
     e = columns[columns[:, 2] >= 0, 2]
 
     def check(q: np.ndarray, name: str) -> None:
+        values = q.tolist()
+        if max(values) < 1.0 and min(values) > -1.0:  # every |b| < √2 < 2π, every e > −1
+            return
         if np.hypot(q[bx], q[by]).max() < MAX_BENDING and (not e.size or q[e].min() > -1.0):
             return
         _refuse(q, columns, name)
