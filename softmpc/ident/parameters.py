@@ -473,6 +473,11 @@ def parametrise(
             )
         shared = mode == "shared" or name == "delay"
         given = bounds.get(raw, bounds.get(name))
+        if name == "friction" and given is not None and float(given[0]) < 0.0:
+            raise InvalidParameterError(
+                f"bounds of {raw} must keep μ >= 0 (a capstan coefficient), got lower = "
+                f"{float(given[0]):g}"
+            )
         if shared:
             start = 1.0 if log else float(initial[0] if name in ("delay", "friction") else 0.0)
             if name == "friction" and given is None:

@@ -46,3 +46,5 @@ def test_tendon_parameters_are_refused_where_they_cannot_be_fitted() -> None:
     frictionless = _with(Tendons(FINGER.actuator.offsets, friction=0.0, tension_max=20.0))
     with pytest.raises(InvalidParameterError, match="a tendon with μ = 0 has no friction state"):
         softmpc.fit(np.zeros(1), frictionless, ["friction:shared"])
+    with pytest.raises(InvalidParameterError, match="bounds of friction must keep μ >= 0"):
+        softmpc.fit(np.zeros(1), FINGER, ["friction"], bounds={"friction": (-1.0, 0.5)})
