@@ -47,6 +47,7 @@ def run(args: argparse.Namespace) -> int:
         )
     else:
         print(f"curvature DOFs n: {dyn.n}; rigid RPPR equivalent DOFs (4n): {dyn.rigid_dof}")
+    print(_actuator_line(arm))
     print(f"dynamics backend: {summary['backend']} ({summary['backend_reason']})")
     print("M(q = 0) [kg·m²]:")
     for row in dyn.mass_matrix(np.zeros(dyn.n)):
@@ -102,3 +103,28 @@ def _segment_table(arm: SoftArm) -> str:
             f"{s.damping:>19.4g}  {s.inertia:>15.4g}"
         )
     return "\n".join(rows)
+
+
+def _actuator_line(arm: SoftArm) -> str:
+    """What the arm's commands are: the actuator, its inputs and their box, its states; for
+    tendons each one's offsets, μ and limit too."""
+    from softmpc.model.actuators import PressureLag, Tendons, ValveChamber
+
+    actuator = arm.actuator
+    if actuator is None:
+        return "actuator: none (the ideal torque input: one generalized force per coordinate)"
+    name = type(actuator).__name__
+    unit = {PressureLag: "Pa", ValveChamber: "valve opening", Tendons: "N"}.get(type(actuator), "")
+    line = f"actuator: {name}, {actuator.n_inputs} commands"
+    if isinstance(actuator, PressureLag | ValveChamber | Tendons):
+        low, high = actuator.command_box()
+        line += f" in [{float(low.min()):g}, {float(high.max()):g}] [{unit}]"
+    line += f", {actuator.n_states} states"
+    if isinstance(actuator, Tendons):
+        friction = np.broadcast_to(
+            np.asarray(actuator.friction, dtype=float), (actuator.n_tendons,)
+        )
+        rows: tuple[tuple[object, ...], ...] = actuator.offsets  # type: ignore[assignment]
+        for j, offsets in enumerate(rows):
+            line += f"\n  tendon {j + 1}: offsets {list(offsets)} m, μ = {friction[j]:g}"
+    return line

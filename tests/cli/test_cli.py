@@ -637,6 +637,21 @@ def test_info_summary(capsys: pytest.CaptureFixture[str]) -> None:
     assert [float(r[1]) for r in table] == [0.06, 0.05, 0.04]
 
 
+def test_info_names_the_actuator(capsys: pytest.CaptureFixture[str]) -> None:
+    """The actuator line: the tendons' box and each tendon's offsets and μ; the chambers'
+    box; the ideal torque input."""
+    assert main(["info", "--arm", str(MODELS / "tendon_finger.toml")]) == 0
+    out = capsys.readouterr().out
+    assert "actuator: Tendons, 4 commands in [0, 20] [N], 4 states" in out
+    assert "tendon 4: offsets [-0.006, -0.006] m, μ = 0.1" in out
+    assert main(["info", "--arm", str(MODELS / "pneumatic_finger.toml")]) == 0
+    assert (
+        "actuator: PressureLag, 2 commands in [0, 150000] [Pa], 2 states" in capsys.readouterr().out
+    )
+    assert main(["info"]) == 0
+    assert "actuator: none (the ideal torque input" in capsys.readouterr().out
+
+
 def test_info_paper_arm_says_one_millisecond_is_unstable(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
