@@ -23,7 +23,9 @@ smooth at rest, where the hysteresis lives); without a measured σ the controlle
 eq. (T2) itself from the measured q̇, σ⁺ = s + (σ − s) e^(−|v| Δt / δ), s = sign v, with
 v = Gᵀq̇ the pull-in speeds held over the period.
 
-with q̈₀ the forward dynamics at x₀ and A_q, A_q̇ their central differences. This affine
+with q̈₀ the forward dynamics at x₀ and A_q, A_q̇ their analytical Jacobians
+(``forward_derivatives``, docs/derivatives.md; A_q with the actuator's ∂τ/∂q at the held
+input, M⁻¹ ∂τ/∂q, where the chambers' gain bends with q or the tendons' wrap). This affine
 system, ẋ = A (x − x₀) + B p_cmd + c, is discretised exactly for a held command (zero-order
 hold, the exponential of the augmented matrix [[A, B, c], [0, 0, 0]]).
 
@@ -65,8 +67,6 @@ from softmpc.model.actuators import PressureLag, Tendons
 from softmpc.model.plant import Plant, as_plant
 
 __all__ = ["ActuatorMPC", "LinearModel"]
-
-_STEP = 1e-6  # central-difference step of q [rad] and q̇ [rad/s]
 
 
 class LinearModel:
@@ -266,24 +266,12 @@ class ActuatorMPC:
                 the command applied last), shape (n_u,).
         """
         n, n_u = self.n, self.actuator.n_inputs
-        dynamics = self.plant.dynamics
-        forward = dynamics.backend.forward
-
-        sigma, torque = self.friction_estimate, self._inputs.torque
-
-        def acceleration(qv: np.ndarray, dqv: np.ndarray) -> np.ndarray:
-            return forward(qv, dqv, torque(qv, p, sigma))
-
-        ddq0 = acceleration(q, dq)
-        jac = np.empty((n, 2 * n))
-        for j in range(2 * n):
-            dx = np.zeros(2 * n)
-            dx[j] = _STEP
-            jac[:, j] = (
-                acceleration(q + dx[:n], dq + dx[n:]) - acceleration(q - dx[:n], dq - dx[n:])
-            ) / (2.0 * _STEP)
-        M, _ = dynamics.mass_matrix_and_bias(q, dq)
-        input_gain = np.linalg.solve(M, self._gain_matrix(q))  # ∂q̈/∂p = M⁻¹ G
+        sigma, inputs = self.friction_estimate, self._inputs
+        tau = inputs.torque(q, p, sigma)
+        # q̈₀ and its analytical Jacobians at the held input, the actuator's ∂τ/∂q added
+        ddq0, d_q, d_dq, inverse_mass = self.plant.dynamics.backend.forward_derivatives(q, dq, tau)
+        jac = np.hstack((d_q + inverse_mass @ inputs.torque_slope(q, p, sigma), d_dq))
+        input_gain = inverse_mass @ self._gain_matrix(q)  # ∂q̈/∂p = M⁻¹ G
         size = 2 * n if self._instant else 2 * n + n_u
         A = np.zeros((size, size))
         A[:n, n : 2 * n] = np.eye(n)
@@ -472,6 +460,10 @@ class _Inputs:
         """τ at q with the levels p."""
         raise NotImplementedError
 
+    def torque_slope(self, q: np.ndarray, p: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        """∂τ/∂q at q with the levels p held, shape (n, n)."""
+        raise NotImplementedError
+
 
 class _PressureInputs(_Inputs):
     """Chambers: p the gauge pressures [Pa], T_up/T_down their lag."""
@@ -495,6 +487,10 @@ class _PressureInputs(_Inputs):
 
     def torque(self, q: np.ndarray, p: np.ndarray, sigma: np.ndarray) -> np.ndarray:
         return self.actuator.torque(q, p, p)
+
+    def torque_slope(self, q: np.ndarray, p: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        z = np.zeros(0) if self.instant else p
+        return self.actuator.jacobians(q, np.zeros_like(q), z, p).dtau_dq
 
 
 class _TendonInputs(_Inputs):
@@ -540,6 +536,10 @@ class _TendonInputs(_Inputs):
 
     def torque(self, q: np.ndarray, p: np.ndarray, sigma: np.ndarray) -> np.ndarray:
         return self.actuator.torque(q, self._state(p, sigma), p)
+
+    def torque_slope(self, q: np.ndarray, p: np.ndarray, sigma: np.ndarray) -> np.ndarray:
+        state = self._state(p, sigma)
+        return self.actuator.jacobians(q, np.zeros_like(q), state, p).dtau_dq
 
 
 def _tracking_weights(value: object, n: int, horizon: int) -> tuple[object, np.ndarray | None]:
